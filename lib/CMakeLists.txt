@@ -19,6 +19,7 @@ function(crossid_library name)
 endfunction()
 
 crossid_library(common SOURCES common/error.cc common/atomic_file.cc common/numbers.cc common/csv.cc
+  common/limits.cc
   PRIVATE_DEPS fmt::fmt)
 crossid_library(dataset SOURCES dataset/channels.cc dataset/dataset.cc dataset/timing.cc
   DEPS crossid::common PRIVATE_DEPS fmt::fmt)
@@ -50,7 +51,7 @@ file(GLOB model_headers ${CMAKE_CURRENT_SOURCE_DIR}/model/*.h)
 install(FILES ${model_headers} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/crossid/model)
 
 # Fit: output-error identification with Ceres (one translation unit holds the templates).
-crossid_library(fit SOURCES fit/estimator.cc fit/experiments.cc fit/chirp_fit.cc fit/oscillation.cc
+crossid_library(fit SOURCES fit/estimator.cc fit/experiments.cc fit/chirp_fit.cc fit/oscillation.cc fit/solver.cc
   DEPS crossid::dataset crossid::model crossid::excitation PRIVATE_DEPS crossid::preprocess Ceres::ceres fmt::fmt)
 
 # Flight core: the full model, the gyro-in-the-loop plant, sensors, wind, pilot, autopilot and

@@ -4,19 +4,20 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
+#include <iostream>
+#include <typeinfo>
 
 #include "common/error.h"
-#include <iostream>
 
 namespace crossid::cli {
 
 const std::vector<Command>& Commands() {
-  static const std::vector<Command> kCommands = {InfoCommand(), PreprocessCommand(), SegmentCommand(),
-                                                 ChirpCommand(), IdentifyCommand(), SimulateCommand(),
-                                                 ValidateCommand(), InertiaCommand(), CgCommand(),
-                                                 UlogCommand(), ImportCommand(), RecordCommand(),
-                                                 ReplayCommand()};
+  static const std::vector<Command> kCommands = {
+      InfoCommand(),     PreprocessCommand(), SegmentCommand(), ChirpCommand(), IdentifyCommand(),
+      SimulateCommand(), ValidateCommand(),   InertiaCommand(), CgCommand(),    UlogCommand(),
+      ImportCommand(),   RecordCommand(),     ReplayCommand()};
   return kCommands;
 }
 
@@ -43,6 +44,44 @@ void PrintCommandHelp(const Command& cmd, std::ostream& out) {
   out << "\n" << desc;
 }
 
+namespace {
+
+// Every number on a command line is checked before any command sees it: a floating-point
+// option must be finite (nan and inf would switch checks off or size buffers), and an unsigned
+// one cannot be given a sign (Boost reads "-1" as 2^64 - 1).
+void CheckNumbers(const po::parsed_options& parsed, const po::variables_map& vm) {
+  for (const auto& o : parsed.options) {
+    if (o.string_key.empty() || !vm.count(o.string_key) || o.string_key == "log") continue;
+    const po::variable_value& v = vm[o.string_key];
+    const std::string token = o.value.empty() ? "" : o.value.front();
+    if (v.value().type() == typeid(double) && !std::isfinite(v.as<double>())) {
+      throw UsageError(fmt::format("--{} must be a finite number, found {}", o.string_key, token));
+    }
+    const bool is_unsigned = v.value().type() == typeid(std::size_t) ||
+                             v.value().type() == typeid(std::uint64_t) ||
+                             v.value().type() == typeid(unsigned);
+    if (is_unsigned && token.find('-') != std::string::npos) {
+      throw UsageError(fmt::format("--{} must be a whole number >= 0, found {}", o.string_key, token));
+    }
+  }
+}
+
+}  // namespace
+
+double RangeOption(const po::variables_map& vm, const char* name, double lo, double hi, double fallback) {
+  if (!vm.count(name)) return fallback;
+  const double v = vm[name].as<double>();
+  if (!(v >= lo && v <= hi))
+    throw UsageError(fmt::format("--{} must lie in {:g} .. {:g}, found {:g}", name, lo, hi, v));
+  return v;
+}
+
+void RequireWithin(const char* name, double v, double lo, double hi, const char* unit) {
+  if (!(v >= lo && v <= hi)) {
+    throw UsageError(fmt::format("--{} must lie in {:g} .. {:g}{}, found {:g}", name, lo, hi, unit, v));
+  }
+}
+
 bool ParseCommandLine(const Command& cmd, const Args& args, po::variables_map* vm) {
   po::options_description desc = cmd.options();
   desc.add_options()("help,h", "show this help");
@@ -50,17 +89,19 @@ bool ParseCommandLine(const Command& cmd, const Args& args, po::variables_map* v
   all.add(desc);
   po::positional_options_description pos;
   if (cmd.max_positional != 0) {
-    all.add_options()(std::string(cmd.positional).c_str(),
-                      po::value<std::vector<std::string>>()->composing(), "positional");
+    all.add_options()(std::string(cmd.positional).c_str(), po::value<std::vector<std::string>>()->composing(),
+                      "positional");
     pos.add(std::string(cmd.positional).c_str(), cmd.max_positional);
   }
   try {
-    po::store(po::command_line_parser(args).options(all).positional(pos).run(), *vm);
+    const po::parsed_options parsed = po::command_line_parser(args).options(all).positional(pos).run();
+    po::store(parsed, *vm);
     if (vm->count("help")) {
       PrintCommandHelp(cmd, std::cout);
       return false;
     }
     po::notify(*vm);
+    CheckNumbers(parsed, *vm);
   } catch (const po::too_many_positional_options_error&) {
     throw UsageError(fmt::format("too many arguments (usage: {})", cmd.usage));
   } catch (const po::error& e) {
@@ -75,14 +116,16 @@ LogReadResult LoadLog(std::string_view command, const std::string& path, bool sk
   LogReadResult res = ReadLog(path, opt);
   for (const auto& w : res.report.warnings) Warn(command, fmt::format("{}:{}: {}", path, w.line, w.message));
   if (res.report.skipped_count) {
-    Warn(command, fmt::format("{}: skipped {} bad lines (first at line {}: {})", path, res.report.skipped_count,
-                              res.report.skipped.front().line, res.report.skipped.front().message));
+    Warn(command,
+         fmt::format("{}: skipped {} bad lines (first at line {}: {})", path, res.report.skipped_count,
+                     res.report.skipped.front().line, res.report.skipped.front().message));
   }
   return res;
 }
 
 void AddLogReadOptions(po::options_description& d) {
-  d.add_options()("skip-bad-lines", "skip malformed data lines (each counted and reported) instead of failing");
+  d.add_options()("skip-bad-lines",
+                  "skip malformed data lines (each counted and reported) instead of failing");
 }
 
 double OptionOr(const po::variables_map& vm, const char* name, double fallback) {
@@ -107,7 +150,8 @@ std::vector<std::string> SplitList(const std::string& text) {
 void EnsureFolder(const std::string& dir) {
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
-  if (ec || !std::filesystem::is_directory(dir)) throw Error(dir, "cannot create the folder: " + ec.message());
+  if (ec || !std::filesystem::is_directory(dir))
+    throw Error(dir, "cannot create the folder: " + ec.message());
 }
 
 std::string PathStem(const std::string& path) {
@@ -117,7 +161,10 @@ std::string PathStem(const std::string& path) {
   return dot == std::string::npos || dot == 0 ? base : base.substr(0, dot);
 }
 
-void PrintJson(const nlohmann::json& j) { std::cout << j.dump() << std::endl; }
+void PrintJson(const nlohmann::json& j) {
+  // Text from a user's file may not be UTF-8: such bytes become U+FFFD rather than an exception.
+  std::cout << j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << std::endl;
+}
 
 nlohmann::json JsonNumber(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 

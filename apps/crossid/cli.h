@@ -3,10 +3,9 @@
 #pragma once
 
 #include <boost/program_options.hpp>
-#include <nlohmann/json.hpp>
-
 #include <functional>
 #include <iosfwd>
+#include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -73,6 +72,12 @@ void AddLogReadOptions(po::options_description& d);
 
 /// The value of an optional numeric option, or `fallback`.
 double OptionOr(const po::variables_map& vm, const char* name, double fallback);
+
+/// The value of an optional numeric option, checked to lie in lo..hi (UsageError otherwise).
+double RangeOption(const po::variables_map& vm, const char* name, double lo, double hi, double fallback);
+
+/// Throws UsageError "--NAME must lie in lo .. hi UNIT, found v" unless lo <= v <= hi.
+void RequireWithin(const char* name, double v, double lo, double hi, const char* unit = "");
 
 /// Splits "a,b,c" into names.
 std::vector<std::string> SplitList(const std::string& text);

@@ -10,15 +10,20 @@
 #include "excitation/chirp.h"
 #include "fit/chirp_fit.h"
 #include "log/log_writer.h"
-#include "report/report.h"
 #include "preprocess/segment.h"
+#include "report/report.h"
 
 namespace crossid::cli {
 namespace {
 
 nlohmann::json ModelJson(const ChirpModelFit& m) {
-  return {{"amplitude", m.amplitude}, {"offset", m.offset}, {"f0_hz", m.f0_hz}, {"k_hz_per_s", m.k_hz_per_s},
-          {"rms_residual", m.rms_residual}, {"fit", m.fit_percent}, {"phase_coefficients", m.phase_coefficients}};
+  return {{"amplitude", m.amplitude},
+          {"offset", m.offset},
+          {"f0_hz", m.f0_hz},
+          {"k_hz_per_s", m.k_hz_per_s},
+          {"rms_residual", m.rms_residual},
+          {"fit", m.fit_percent},
+          {"phase_coefficients", m.phase_coefficients}};
 }
 
 int RunFit(const po::variables_map& vm) {
@@ -30,7 +35,8 @@ int RunFit(const po::variables_map& vm) {
   std::string why;
   if (!opt.IsValid(&why)) throw UsageError(why);
   std::optional<ChirpOptions> profile;
-  if (vm.count("profile")) profile = ChirpOptionsFromMetadata(LoadLog("chirp", vm["profile"].as<std::string>(), false).data);
+  if (vm.count("profile"))
+    profile = ChirpOptionsFromMetadata(LoadLog("chirp", vm["profile"].as<std::string>(), false).data);
   const LogReadResult in = LoadLog("chirp", path, vm.count("skip-bad-lines") > 0);
   std::vector<std::pair<double, double>> windows;
   if (vm.count("range")) {
@@ -38,7 +44,8 @@ int RunFit(const po::variables_map& vm) {
   } else {
     const SegmentResult seg = FindSegments(in.data, channel);
     if (seg.segments.empty()) {
-      throw Error(path, fmt::format("{}: no sweep found (no perturbation segment); give --range T0:T1", channel));
+      throw Error(path,
+                  fmt::format("{}: no sweep found (no perturbation segment); give --range T0:T1", channel));
     }
     for (const auto& s : seg.segments) windows.emplace_back(s.t0, s.t1);
   }
@@ -46,15 +53,25 @@ int RunFit(const po::variables_map& vm) {
   for (const auto& [a, b] : windows) {
     const ChirpFitResult r = FitChirp(in.data.Slice(a, b), channel, opt, profile);
     if (vm.count("json")) {
-      nlohmann::json j = {{"t0", r.t0}, {"t1", r.t1}, {"channel", channel}, {"zero_crossings", r.zero_crossings},
-                          {"linear", ModelJson(r.linear)}, {"polynomial", ModelJson(r.polynomial)},
-                          {"band_lo_hz", r.band_lo_hz}, {"band_hi_hz", r.band_hi_hz},
-                          {"max_nonlinearity_hz", r.max_nonlinearity_hz}, {"tau", r.tau}, {"freq_hz", r.freq_hz},
+      nlohmann::json j = {{"t0", r.t0},
+                          {"t1", r.t1},
+                          {"channel", channel},
+                          {"zero_crossings", r.zero_crossings},
+                          {"linear", ModelJson(r.linear)},
+                          {"polynomial", ModelJson(r.polynomial)},
+                          {"band_lo_hz", r.band_lo_hz},
+                          {"band_hi_hz", r.band_hi_hz},
+                          {"max_nonlinearity_hz", r.max_nonlinearity_hz},
+                          {"tau", r.tau},
+                          {"freq_hz", r.freq_hz},
                           {"freq_linear_hz", r.freq_linear_hz}};
       if (r.has_profile) {
-        j["profile"] = {{"freq_hz", r.freq_profile_hz}, {"freq_rms_error_hz", r.profile_freq_rms_hz},
-                        {"freq_max_error_hz", r.profile_freq_max_hz}, {"amplitude_ratio", r.amplitude_ratio},
-                        {"rise_ratio", r.rise_ratio}, {"band_lo_hz", r.profile_band_lo_hz},
+        j["profile"] = {{"freq_hz", r.freq_profile_hz},
+                        {"freq_rms_error_hz", r.profile_freq_rms_hz},
+                        {"freq_max_error_hz", r.profile_freq_max_hz},
+                        {"amplitude_ratio", r.amplitude_ratio},
+                        {"rise_ratio", r.rise_ratio},
+                        {"band_lo_hz", r.profile_band_lo_hz},
                         {"band_hi_hz", r.profile_band_hi_hz}};
       }
       all.push_back(j);
@@ -64,16 +81,19 @@ int RunFit(const po::variables_map& vm) {
                              r.zero_crossings);
     std::cout << fmt::format("  eq. 3.21 (linear)   A {:.4f}  f0 {:.3f} Hz  k {:.4f} Hz/s  fit {:.1f} %\n",
                              r.linear.amplitude, r.linear.f0_hz, r.linear.k_hz_per_s, r.linear.fit_percent);
-    std::cout << fmt::format("  polynomial phase    A {:.4f}  f0 {:.3f} Hz  k {:.4f} Hz/s  fit {:.1f} % (degree {})\n",
-                             r.polynomial.amplitude, r.polynomial.f0_hz, r.polynomial.k_hz_per_s,
-                             r.polynomial.fit_percent, opt.phase_degree);
-    std::cout << fmt::format("  band covered        {:.3f}-{:.3f} Hz; frequency rise departs from linear by up to {:.3f} Hz\n",
-                             r.band_lo_hz, r.band_hi_hz, r.max_nonlinearity_hz);
+    std::cout << fmt::format(
+        "  polynomial phase    A {:.4f}  f0 {:.3f} Hz  k {:.4f} Hz/s  fit {:.1f} % (degree {})\n",
+        r.polynomial.amplitude, r.polynomial.f0_hz, r.polynomial.k_hz_per_s, r.polynomial.fit_percent,
+        opt.phase_degree);
+    std::cout << fmt::format(
+        "  band covered        {:.3f}-{:.3f} Hz; frequency rise departs from linear by up to {:.3f} Hz\n",
+        r.band_lo_hz, r.band_hi_hz, r.max_nonlinearity_hz);
     if (r.has_profile) {
-      std::cout << fmt::format("  against the profile frequency error {:.3f} Hz RMS ({:.3f} max); amplitude x{:.2f}; "
-                               "rise x{:.2f}; profile band {:.3f}-{:.3f} Hz\n",
-                               r.profile_freq_rms_hz, r.profile_freq_max_hz, r.amplitude_ratio, r.rise_ratio,
-                               r.profile_band_lo_hz, r.profile_band_hi_hz);
+      std::cout << fmt::format(
+          "  against the profile frequency error {:.3f} Hz RMS ({:.3f} max); amplitude x{:.2f}; "
+          "rise x{:.2f}; profile band {:.3f}-{:.3f} Hz\n",
+          r.profile_freq_rms_hz, r.profile_freq_max_hz, r.amplitude_ratio, r.rise_ratio, r.profile_band_lo_hz,
+          r.profile_band_hi_hz);
     }
     std::cout << "  instantaneous frequency (s: Hz):";
     for (std::size_t i = 0; i < r.tau.size(); ++i) {
@@ -105,7 +125,7 @@ int RunChirp(const po::variables_map& vm) {
   o.repeat = vm["repeat"].as<int>();
   o.gap_s = vm["gap"].as<double>();
   std::string why;
-  if (!o.IsValid(&why)) throw Error(why);
+  if (!o.IsValid(&why)) throw UsageError(why);
   Dataset d = MakeChirp(o);
   const std::string out = vm["output"].as<std::string>();
   d.set_source(out);
@@ -128,11 +148,13 @@ int RunChirp(const po::variables_map& vm) {
     if (!PlotLog(dir, "chirp", "crossid chirp profile", withf, {{"u"}, {"f_hz"}}, &msg)) Warn("chirp", msg);
   }
   if (vm.count("json")) {
-    PrintJson({{"output", out}, {"samples", d.size()}, {"duration", d.Duration()}, {"k_hz_per_s", o.SweepRate()}});
+    PrintJson(
+        {{"output", out}, {"samples", d.size()}, {"duration", d.Duration()}, {"k_hz_per_s", o.SweepRate()}});
   } else {
-    std::cout << fmt::format("{}: {} sweep {}-{} Hz, {} s ({} dwell cycles), amplitude {}, {} x, {} samples at {} Hz\n",
-                             out, o.logarithmic ? "logarithmic" : "linear", o.f0_hz, o.f1_hz, o.duration_s,
-                             o.dwell_cycles, o.amplitude, o.repeat, d.size(), o.rate_hz);
+    std::cout << fmt::format(
+        "{}: {} sweep {}-{} Hz, {} s ({} dwell cycles), amplitude {}, {} x, {} samples at {} Hz\n", out,
+        o.logarithmic ? "logarithmic" : "linear", o.f0_hz, o.f1_hz, o.duration_s, o.dwell_cycles, o.amplitude,
+        o.repeat, d.size(), o.rate_hz);
   }
   return 0;
 }
@@ -156,24 +178,26 @@ Command ChirpCommand() {
       "amplitude, f0, frequency rise, instantaneous frequency, band, and the departure from --profile.";
   c.options = [] {
     po::options_description d("options");
-    d.add_options()("f0", po::value<double>(), "start frequency, Hz")("f1", po::value<double>(), "end frequency, Hz")(
+    d.add_options()("f0", po::value<double>(), "start frequency, Hz")("f1", po::value<double>(),
+                                                                      "end frequency, Hz")(
         "duration", po::value<double>(), "one sweep, dwell included, s")("amplitude", po::value<double>(),
                                                                          "amplitude (input units)")(
         "rate", po::value<double>()->default_value(50), "sample rate, Hz")(
         "dwell", po::value<int>()->default_value(0), "whole cycles at f0 before the sweep")(
         "log", "logarithmic (exponential) sweep")("fade", po::value<double>()->default_value(0),
-                                                   "raised-cosine fade in and out, s")(
+                                                  "raised-cosine fade in and out, s")(
         "wander", po::value<double>()->default_value(0), "relative amplitude wander, e.g. 0.15")(
         "seed", po::value<std::uint64_t>()->default_value(1), "seed of the wander")(
         "repeat", po::value<int>()->default_value(1), "number of sweeps")(
         "gap", po::value<double>()->default_value(0), "hover before, between and after sweeps, s")(
-        "output,o", po::value<std::string>(), "output profile log")(
-        "fit", po::value<std::string>(), "fit the sweep(s) flown in LOG")(
-        "channel", po::value<std::string>(), "input channel of --fit")(
-        "range", po::value<std::string>(), "--fit only this window T0:T1")(
+        "output,o", po::value<std::string>(), "output profile log")("fit", po::value<std::string>(),
+                                                                    "fit the sweep(s) flown in LOG")(
+        "channel", po::value<std::string>(), "input channel of --fit")("range", po::value<std::string>(),
+                                                                       "--fit only this window T0:T1")(
         "profile", po::value<std::string>(), "the profile the pilot meant to fly (a crossid chirp output)")(
         "degree", po::value<int>()->default_value(4), "degree of the polynomial phase (--fit)")(
-        "plot", po::value<std::string>(), "also draw the profile into DIR (gnuplot: chirp.svg, .png, .gp, .dat)")(
+        "plot", po::value<std::string>(),
+        "also draw the profile into DIR (gnuplot: chirp.svg, .png, .gp, .dat)")(
         "json", "print the result as one JSON object");
     AddLogReadOptions(d);
     return d;

@@ -31,25 +31,33 @@ int RunInertia(const po::variables_map& vm) {
   if (vm.count("json")) {
     nlohmann::json out = {{"rig", rig}, {"vehicle", vm["params"].as<std::string>()}};
     for (const auto& a : r) {
-      out["axes"][a.axis] = {{"J", a.J}, {"std", a.std}, {"std_spread", a.std_spread}, {"std_measurement", a.std_measurement},
-                             {"periods", a.periods}, {"J_trials", a.J_trials}, {"platform_J", a.platform_J},
+      out["axes"][a.axis] = {{"J", a.J},
+                             {"std", a.std},
+                             {"std_spread", a.std_spread},
+                             {"std_measurement", a.std_measurement},
+                             {"periods", a.periods},
+                             {"J_trials", a.J_trials},
+                             {"platform_J", a.platform_J},
                              {"damping_ratio", a.damping_ratio}};
     }
     PrintJson(out);
     return 0;
   }
-  std::cout << fmt::format("inertia from {} (eq. 3.18, corrected) -> {}\n", rig, vm["params"].as<std::string>());
+  std::cout << fmt::format("inertia from {} (eq. 3.18, corrected) -> {}\n", rig,
+                           vm["params"].as<std::string>());
   for (const auto& a : r) {
-    std::cout << fmt::format("  J{}  {:.6g} kg m^2  +- {:.2g} (trials {:.2g}, measurement {:.2g}); {} trial{}, mean period "
-                             "{:.4g} s{}{}\n",
-                             a.axis, a.J, a.std, a.std_spread, a.std_measurement, a.periods.size(),
-                             a.periods.size() > 1 ? "s" : "", [&] {
-                               double s = 0;
-                               for (double p : a.periods) s += p;
-                               return s / static_cast<double>(a.periods.size());
-                             }(),
-                             a.platform_J > 0 ? fmt::format(", platform {:.4g} subtracted", a.platform_J) : "",
-                             a.damping_ratio > 0 ? fmt::format(", damping ratio {:.3g}", a.damping_ratio) : "");
+    std::cout << fmt::format(
+        "  J{}  {:.6g} kg m^2  +- {:.2g} (trials {:.2g}, measurement {:.2g}); {} trial{}, mean period "
+        "{:.4g} s{}{}\n",
+        a.axis, a.J, a.std, a.std_spread, a.std_measurement, a.periods.size(),
+        a.periods.size() > 1 ? "s" : "",
+        [&] {
+          double s = 0;
+          for (double p : a.periods) s += p;
+          return s / static_cast<double>(a.periods.size());
+        }(),
+        a.platform_J > 0 ? fmt::format(", platform {:.4g} subtracted", a.platform_J) : "",
+        a.damping_ratio > 0 ? fmt::format(", damping ratio {:.3g}", a.damping_ratio) : "");
   }
   return 0;
 }
@@ -67,13 +75,18 @@ int RunCg(const po::variables_map& vm) {
     MergeIntoVehicleFile(vm["params"].as<std::string>(), up);
   }
   if (vm.count("json")) {
-    PrintJson({{"photos", path}, {r.axis_u, r.u}, {r.axis_v, r.v}, {"distance", r.distance},
-               {"rms_line_distance", r.rms_line_distance}, {"lines", r.lines}});
+    PrintJson({{"photos", path},
+               {r.axis_u, r.u},
+               {r.axis_v, r.v},
+               {"distance", r.distance},
+               {"rms_line_distance", r.rms_line_distance},
+               {"lines", r.lines}});
     return 0;
   }
-  std::cout << fmt::format("CG from {} plumb lines in {}: {} {:+.4f} m, {} {:+.4f} m from the geometric centre ({:.4f} m "
-                           "away); the lines pass within {:.4f} m RMS of it\n",
-                           r.lines, path, r.axis_u, r.u, r.axis_v, r.v, r.distance, r.rms_line_distance);
+  std::cout << fmt::format(
+      "CG from {} plumb lines in {}: {} {:+.4f} m, {} {:+.4f} m from the geometric centre ({:.4f} m "
+      "away); the lines pass within {:.4f} m RMS of it\n",
+      r.lines, path, r.axis_u, r.u, r.axis_v, r.v, r.distance, r.rms_line_distance);
   return 0;
 }
 
@@ -99,6 +112,16 @@ int RunStatic(const po::variables_map& vm) {
       e.u = *in;
       e.y = *out;
       const auto& tt = *t.Find("t");
+      if (tt.size() < 10)
+        throw Error(f, fmt::format("a step record needs at least 10 rows, found {}", tt.size()));
+      for (std::size_t k = 1; k < tt.size(); ++k) {
+        if (!(tt[k] > tt[k - 1])) {
+          throw Error(
+              f, fmt::format(
+                     "data row {} (t = {}) does not come after the row before it (t = {}): t must increase",
+                     k + 1, tt[k], tt[k - 1]));
+        }
+      }
       e.h = (tt.back() - tt.front()) / static_cast<double>(tt.size() - 1);
       e.t0 = tt.front();
       e.t1 = tt.back();
@@ -112,17 +135,21 @@ int RunStatic(const po::variables_map& vm) {
       st["tau_f"] = NumberNode(r.Value("tau"));
       st["std"]["tau_f"] = NumberNode(r.Std("tau"));
       if (!vf.params.rotor.tau_f) up["rotor"]["tau_f"] = NumberNode(r.Value("tau"));
-      js["tau_f"] = {{"value", r.Value("tau")}, {"std", JsonNumber(r.Std("tau"))}, {"fit", r.fit_percent}, {"file", f}};
-      text += fmt::format("  tau_f   {:.5g} s +- {:.2g} (first-order step fit of {}, fit {:.1f} %)\n", r.Value("tau"),
-                          r.Std("tau"), t.Find("thrust") ? "thrust" : "voltage", r.fit_percent);
+      js["tau_f"] = {
+          {"value", r.Value("tau")}, {"std", JsonNumber(r.Std("tau"))}, {"fit", r.fit_percent}, {"file", f}};
+      text +=
+          fmt::format("  tau_f   {:.5g} s +- {:.2g} (first-order step fit of {}, fit {:.1f} %)\n",
+                      r.Value("tau"), r.Std("tau"), t.Find("thrust") ? "thrust" : "voltage", r.fit_percent);
       continue;
     }
     const StandResult r = FitThrustStand(t, f);
     st["K_f"] = NumberNode(r.K_f);
     st["r2"]["thrust_input"] = NumberNode(r.thrust_vs_input.r2);
     if (!vf.params.rotor.K_f) up["rotor"]["K_f"] = NumberNode(r.K_f);  // a start for the flight's fit
-    text += fmt::format("  K_f     {:.5g} N per unit input (R^2 {:.4f}, {} points)\n", r.K_f, r.thrust_vs_input.r2, r.samples);
-    js["K_f"] = {{"value", r.K_f}, {"r2", r.thrust_vs_input.r2}, {"coefficients", r.thrust_vs_input.coefficients}};
+    text += fmt::format("  K_f     {:.5g} N per unit input (R^2 {:.4f}, {} points)\n", r.K_f,
+                        r.thrust_vs_input.r2, r.samples);
+    js["K_f"] = {
+        {"value", r.K_f}, {"r2", r.thrust_vs_input.r2}, {"coefficients", r.thrust_vs_input.coefficients}};
     if (r.thrust_vs_omega2) {
       st["K_omega"] = NumberNode(r.K_omega);
       st["K_v"] = NumberNode(r.K_v);
@@ -130,14 +157,18 @@ int RunStatic(const po::variables_map& vm) {
       st["r2"]["omega_input"] = NumberNode(r.omega_vs_input->r2);
       up["rotor"]["K_omega"] = NumberNode(r.K_omega);
       up["rotor"]["K_v"] = NumberNode(r.K_v);
-      text += fmt::format("  K_omega {:.5g} N/(rad/s)^2 (R^2 {:.4f})\n  K_v     {:.5g} rad/s per unit input (R^2 {:.4f})\n",
-                          r.K_omega, r.thrust_vs_omega2->r2, r.K_v, r.omega_vs_input->r2);
+      text += fmt::format(
+          "  K_omega {:.5g} N/(rad/s)^2 (R^2 {:.4f})\n  K_v     {:.5g} rad/s per unit input (R^2 {:.4f})\n",
+          r.K_omega, r.thrust_vs_omega2->r2, r.K_v, r.omega_vs_input->r2);
       js["K_omega"] = {{"value", r.K_omega}, {"r2", r.thrust_vs_omega2->r2}};
-      js["K_v"] = {{"value", r.K_v}, {"r2", r.omega_vs_input->r2}, {"quadratic", r.omega_vs_input_quadratic->coefficients}};
+      js["K_v"] = {{"value", r.K_v},
+                   {"r2", r.omega_vs_input->r2},
+                   {"quadratic", r.omega_vs_input_quadratic->coefficients}};
     }
     if (r.power_vs_thrust) {
-      text += fmt::format("  power   {:.4g} T^2 + {:.4g} T + {:.4g} W (R^2 {:.4f})\n", r.power_vs_thrust->coefficients[0],
-                          r.power_vs_thrust->coefficients[1], r.power_vs_thrust->coefficients[2], r.power_vs_thrust->r2);
+      text += fmt::format("  power   {:.4g} T^2 + {:.4g} T + {:.4g} W (R^2 {:.4f})\n",
+                          r.power_vs_thrust->coefficients[0], r.power_vs_thrust->coefficients[1],
+                          r.power_vs_thrust->coefficients[2], r.power_vs_thrust->r2);
       js["power_vs_thrust"] = r.power_vs_thrust->coefficients;
     }
     for (const auto& n : r.notes) {
@@ -150,7 +181,8 @@ int RunStatic(const po::variables_map& vm) {
   if (vm.count("json")) {
     PrintJson(js);
   } else {
-    std::cout << "thrust stand (eqs. 3.4, 3.5, 3.19; fits centred and scaled, eq. 3.20) -> " << vpath << "\n" << text;
+    std::cout << "thrust stand (eqs. 3.4, 3.5, 3.19; fits centred and scaled, eq. 3.20) -> " << vpath << "\n"
+              << text;
   }
   return 0;
 }
@@ -158,7 +190,8 @@ int RunStatic(const po::variables_map& vm) {
 // The options every ground-experiment command takes: where to merge the result, and JSON output.
 po::options_description GroundOptions() {
   po::options_description d("options");
-  d.add_options()("params,p", po::value<std::string>(), "vehicle file to write (merged)")("json", "print one JSON object");
+  d.add_options()("params,p", po::value<std::string>(), "vehicle file to write (merged)")(
+      "json", "print one JSON object");
   return d;
 }
 
@@ -169,7 +202,8 @@ Command InertiaCommand() {
   c.name = "inertia";
   c.summary = "moments of inertia from trifilar pendulum periods (eq. 3.18, corrected)";
   c.usage = "crossid inertia RIG.yaml -p VEHICLE [--json]";
-  c.description = "The rig file is described in docs/ground.md. Writes vehicle.inertia and vehicle.inertia.std.";
+  c.description =
+      "The rig file is described in docs/ground.md. Writes vehicle.inertia and vehicle.inertia.std.";
   c.options = GroundOptions;
   c.run = RunInertia;
   c.positional = "rig";
@@ -196,9 +230,11 @@ Command StaticCommand() {
   c.summary = "K_f, K_v, K_omega (and tau_f from a step record) from thrust-stand data";
   c.usage = "crossid identify static STAND.csv [STEP.csv] -p VEHICLE [--json]";
   c.description =
-      "STAND.csv: a header naming input, thrust (N), optionally rpm or omega, current, voltage; several sweeps\n"
+      "STAND.csv: a header naming input, thrust (N), optionally rpm or omega, current, voltage; several "
+      "sweeps\n"
       "may follow each other. A CSV with a t column is a square-wave record (t, input, thrust or voltage):\n"
-      "tau_f from a first-order step-response fit. Writes rotor.static (and rotor.K_v, rotor.K_omega; K_f and\n"
+      "tau_f from a first-order step-response fit. Writes rotor.static (and rotor.K_v, rotor.K_omega; K_f "
+      "and\n"
       "tau_f only where the file has none yet, as the start of the flight identification).";
   c.options = GroundOptions;
   c.run = RunStatic;

@@ -1,4 +1,5 @@
-// crossid import FILE... -o LOG: PX4 ULog, PX4 ulog2csv CSVs or a Betaflight blackbox_decode CSV to a crossid log.
+// crossid import FILE... -o LOG: PX4 ULog, PX4 ulog2csv CSVs or a Betaflight blackbox_decode CSV to a crossid
+// log.
 #include <fmt/format.h>
 
 #include <iostream>
@@ -16,19 +17,23 @@ int RunImport(const po::variables_map& vm) {
   if (!vm.count("output")) throw UsageError("give the output log with -o LOG");
   ImportOptions o;
   const std::string prof = vm["profile"].as<std::string>();
-  if (prof == "px4") o.profile = ImportProfile::kPx4;
-  else if (prof == "betaflight") o.profile = ImportProfile::kBetaflight;
-  else if (prof != "auto") throw UsageError("--profile must be auto, px4 or betaflight");
-  o.rate_hz = OptionOr(vm, "rate", 0);
+  if (prof == "px4")
+    o.profile = ImportProfile::kPx4;
+  else if (prof == "betaflight")
+    o.profile = ImportProfile::kBetaflight;
+  else if (prof != "auto")
+    throw UsageError("--profile must be auto, px4 or betaflight");
+  o.rate_hz = RangeOption(vm, "rate", 1e-3, 1e5, 0);
+  if (vm.count("rate") && !(o.rate_hz > 0)) throw UsageError("--rate must be a positive number of Hz");
   const auto files = vm["file"].as<std::vector<std::string>>();
   Dataset d = ImportFlight(files, o);
   const std::string out = vm["output"].as<std::string>();
   WriteLogFile(d, out);
   std::string chans;
   for (const auto& c : d.channels()) chans += " " + c.name;
-  std::cout << fmt::format("{}: {} samples over {:.2f} s at {} Hz from {} file{} ({}):{}\n", out, d.size(), d.Duration(),
-                           *d.metadata().Find("rate_hz"), files.size(), files.size() > 1 ? "s" : "",
-                           *d.metadata().Find("source_format"), chans);
+  std::cout << fmt::format("{}: {} samples over {:.2f} s at {} Hz from {} file{} ({}):{}\n", out, d.size(),
+                           d.Duration(), *d.metadata().Find("rate_hz"), files.size(),
+                           files.size() > 1 ? "s" : "", *d.metadata().Find("source_format"), chans);
   return 0;
 }
 

@@ -8,6 +8,7 @@
 
 #include "cli.h"
 #include "common/error.h"
+#include "common/limits.h"
 #include "dataset/channels.h"
 #include "dataset/timing.h"
 #include "log/log_reader.h"
@@ -57,14 +58,20 @@ nlohmann::json InfoJson(const LogReadResult& res, const TimingReport& tr) {
   j["default_layout"] = res.report.default_layout;
   j["rate_hz"] = JsonNumber(tr.nominal_rate_hz);
   j["measured_rate_hz"] = JsonNumber(tr.measured_rate_hz);
-  j["timing"] = {{"median_dt", tr.median_dt},     {"mean_dt", tr.mean_dt},
-                 {"jitter_rms", tr.jitter_rms},   {"jitter_max", tr.jitter_max},
-                 {"gaps", tr.gap_count},          {"missing_samples", tr.missing_samples},
-                 {"jitter_events", tr.jitter_count}, {"rate_mismatch", tr.rate_mismatch}};
+  j["timing"] = {{"median_dt", tr.median_dt},
+                 {"mean_dt", tr.mean_dt},
+                 {"jitter_rms", tr.jitter_rms},
+                 {"jitter_max", tr.jitter_max},
+                 {"gaps", tr.gap_count},
+                 {"missing_samples", tr.missing_samples},
+                 {"jitter_events", tr.jitter_count},
+                 {"rate_mismatch", tr.rate_mismatch}};
   auto events = nlohmann::json::array();
   for (const auto& e : tr.events) {
     events.push_back({{"kind", e.kind == TimingEvent::Kind::kGap ? "gap" : "jitter"},
-                      {"t", e.t}, {"dt", e.dt}, {"missing", e.missing}});
+                      {"t", e.t},
+                      {"dt", e.dt},
+                      {"missing", e.missing}});
   }
   j["timing"]["events"] = events;
   nlohmann::json meta = nlohmann::json::object();
@@ -73,8 +80,12 @@ nlohmann::json InfoJson(const LogReadResult& res, const TimingReport& tr) {
   auto chans = nlohmann::json::array();
   const auto add = [&](const std::string& name, const std::vector<double>& v) {
     const ChannelStats s = Stats(v);
-    chans.push_back({{"name", name}, {"unit", std::string(ChannelUnit(name))}, {"known", FindChannelSpec(name) != nullptr},
-                     {"min", JsonNumber(s.min)}, {"max", JsonNumber(s.max)}, {"mean", JsonNumber(s.mean)},
+    chans.push_back({{"name", name},
+                     {"unit", std::string(ChannelUnit(name))},
+                     {"known", FindChannelSpec(name) != nullptr},
+                     {"min", JsonNumber(s.min)},
+                     {"max", JsonNumber(s.max)},
+                     {"mean", JsonNumber(s.mean)},
                      {"nan", s.nan}});
   };
   add("t", d.t());
@@ -93,18 +104,18 @@ void PrintInfoText(const LogReadResult& res, const TimingReport& tr, std::ostrea
   const Dataset& d = res.data;
   out << d.source() << "\n";
   out << fmt::format("  samples    {} over {:.3f} s (t {:.3f} .. {:.3f}){}\n", d.size(), d.Duration(),
-                     d.t().front(), d.t().back(),
-                     res.report.default_layout ? ", default column layout" : "");
+                     d.t().front(), d.t().back(), res.report.default_layout ? ", default column layout" : "");
   const bool from_meta = d.metadata().Find("rate_hz") != nullptr;
   out << fmt::format("  rate       {:g} Hz nominal{}, {:.3f} Hz measured (median dt {:.5f} s){}\n",
-                     tr.nominal_rate_hz, from_meta ? " (rate_hz)" : " (from the data)",
-                     tr.measured_rate_hz, tr.median_dt,
-                     tr.rate_mismatch ? "  <- rate_hz disagrees with the data" : "");
-  out << fmt::format("  timing     {} gaps ({} samples missing), {} jitter events; jitter rms {:.2e} s, max {:.2e} s\n",
-                     tr.gap_count, tr.missing_samples, tr.jitter_count, tr.jitter_rms, tr.jitter_max);
+                     tr.nominal_rate_hz, from_meta ? " (rate_hz)" : " (from the data)", tr.measured_rate_hz,
+                     tr.median_dt, tr.rate_mismatch ? "  <- rate_hz disagrees with the data" : "");
+  out << fmt::format(
+      "  timing     {} gaps ({} samples missing), {} jitter events; jitter rms {:.2e} s, max {:.2e} s\n",
+      tr.gap_count, tr.missing_samples, tr.jitter_count, tr.jitter_rms, tr.jitter_max);
   for (const auto& e : tr.events) {
     if (e.kind == TimingEvent::Kind::kGap) {
-      out << fmt::format("    gap at t = {:.3f} s: dt {:.4f} s, about {} samples missing\n", e.t, e.dt, e.missing);
+      out << fmt::format("    gap at t = {:.3f} s: dt {:.4f} s, about {} samples missing\n", e.t, e.dt,
+                         e.missing);
     } else {
       out << fmt::format("    jitter at t = {:.3f} s: dt {:.4f} s\n", e.t, e.dt);
     }
@@ -121,12 +132,14 @@ void PrintInfoText(const LogReadResult& res, const TimingReport& tr, std::ostrea
     for (const auto& s : res.report.skipped) out << fmt::format("    line {}: {}\n", s.line, s.message);
   }
   out << fmt::format("  channels ({})\n", d.channels().size() + 1);
-  out << fmt::format("    {:<10} {:<6} {:>12} {:>12} {:>12} {:>6}\n", "name", "unit", "min", "max", "mean", "nan");
+  out << fmt::format("    {:<10} {:<6} {:>12} {:>12} {:>12} {:>6}\n", "name", "unit", "min", "max", "mean",
+                     "nan");
   const auto row = [&](const std::string& name, const std::vector<double>& v) {
     const ChannelStats s = Stats(v);
     std::string unit(ChannelUnit(name));
     if (unit.empty()) unit = "?";
-    out << fmt::format("    {:<10} {:<6} {:>12.5g} {:>12.5g} {:>12.5g} {:>6}\n", name, unit, s.min, s.max, s.mean, s.nan);
+    out << fmt::format("    {:<10} {:<6} {:>12.5g} {:>12.5g} {:>12.5g} {:>6}\n", name, unit, s.min, s.max,
+                       s.mean, s.nan);
   };
   row("t", d.t());
   for (const auto& c : d.channels()) row(c.name, c.values);
@@ -144,17 +157,22 @@ int RunInfo(const po::variables_map& vm) {
     const LogReadResult res = ReadLog(path, opt);
     for (const auto& w : res.report.warnings) Warn("info", fmt::format("{}:{}: {}", path, w.line, w.message));
     if (res.report.skipped_count) {
-      Warn("info", fmt::format("{}: skipped {} bad lines (first at line {}: {})", path, res.report.skipped_count,
-                               res.report.skipped.front().line, res.report.skipped.front().message));
+      Warn("info",
+           fmt::format("{}: skipped {} bad lines (first at line {}: {})", path, res.report.skipped_count,
+                       res.report.skipped.front().line, res.report.skipped.front().message));
     }
     const TimingReport tr = AnalyseTiming(res.data);
     std::optional<Spectrum> sp;
     std::string spec_channel;
     if (vm.count("spectrum")) {
       spec_channel = vm["spectrum"].as<std::string>();
+      const std::size_t nper = vm["nperseg"].as<std::size_t>();
+      if (nper < 8 || nper > kMaxGridSamples) {  // the FFT buffers are sized by it
+        throw UsageError(fmt::format("--nperseg must be 8 .. {} samples, found {}", kMaxGridSamples, nper));
+      }
       if (tr.gap_count) {
-        Warn("info", fmt::format("{}: {} gaps in the time base: the spectrum treats the samples as uniform", path,
-                                 tr.gap_count));
+        Warn("info", fmt::format("{}: {} gaps in the time base: the spectrum treats the samples as uniform",
+                                 path, tr.gap_count));
       }
       try {
         sp = WelchSpectrum(res.data.Get(spec_channel), tr.nominal_rate_hz, vm["nperseg"].as<std::size_t>());
@@ -165,9 +183,10 @@ int RunInfo(const po::variables_map& vm) {
     if (json) {
       nlohmann::json j = InfoJson(res, tr);
       if (sp) {
-        j["spectrum"] = {{"channel", spec_channel}, {"band_lo_hz", sp->band_lo_hz}, {"band_hi_hz", sp->band_hi_hz},
-                         {"peak_hz", sp->peak_hz}, {"power", sp->total_power}, {"freq_hz", sp->freq_hz},
-                         {"psd", sp->psd}};
+        j["spectrum"] = {
+            {"channel", spec_channel}, {"band_lo_hz", sp->band_lo_hz}, {"band_hi_hz", sp->band_hi_hz},
+            {"peak_hz", sp->peak_hz},  {"power", sp->total_power},     {"freq_hz", sp->freq_hz},
+            {"psd", sp->psd}};
       }
       all.push_back(j);
     } else {
@@ -176,8 +195,9 @@ int RunInfo(const po::variables_map& vm) {
       if (sp) {
         std::cout << fmt::format("  spectrum of {} (Welch, Hann {} samples, 50 % overlap)\n", spec_channel,
                                  std::min(vm["nperseg"].as<std::size_t>(), res.data.size()));
-        std::cout << fmt::format("    95 % of the power in {:.3f}-{:.3f} Hz; peak at {:.3f} Hz; variance {:.4g}\n",
-                                 sp->band_lo_hz, sp->band_hi_hz, sp->peak_hz, sp->total_power);
+        std::cout << fmt::format(
+            "    95 % of the power in {:.3f}-{:.3f} Hz; peak at {:.3f} Hz; variance {:.4g}\n", sp->band_lo_hz,
+            sp->band_hi_hz, sp->peak_hz, sp->total_power);
       }
     }
     first = false;
@@ -201,7 +221,8 @@ Command InfoCommand() {
     po::options_description d("options");
     d.add_options()("json", "print one JSON object on stdout (with several logs: {\"logs\": [...]})")(
         "skip-bad-lines", "skip malformed data lines (each counted and reported) instead of failing")(
-        "spectrum", po::value<std::string>(), "Welch power spectrum of CHANNEL and the band holding 95 % of its power")(
+        "spectrum", po::value<std::string>(),
+        "Welch power spectrum of CHANNEL and the band holding 95 % of its power")(
         "nperseg", po::value<std::size_t>()->default_value(256), "Welch segment length (samples)");
     return d;
   };

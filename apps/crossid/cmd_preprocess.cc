@@ -19,6 +19,12 @@ int RunPreprocess(const po::variables_map& vm) {
   if (!vm.count("output")) throw UsageError("give the output log with -o OUT");
   const std::string out = vm["output"].as<std::string>();
   PreprocessOptions opt;
+  // 0 means "off" inside the options; a user who writes --lowpass 0 has made a mistake.
+  for (const char* k : {"lowpass", "resample"}) {
+    if (vm.count(k) && !(vm[k].as<double>() > 0)) {
+      throw UsageError(fmt::format("--{} must be a positive number of Hz, found {}", k, vm[k].as<double>()));
+    }
+  }
   opt.lowpass_hz = OptionOr(vm, "lowpass", 0);
   opt.order = vm["order"].as<int>();
   opt.resample_hz = OptionOr(vm, "resample", 0);

@@ -1,18 +1,18 @@
 // crossid simulate -p VEHICLE --scenario NAME -o LOG: flies the flight core and logs the flight.
 #include <fmt/format.h>
+#include <time.h>
 
 #include <cstdlib>
 #include <iostream>
 #include <memory>
-#include <time.h>
 
 #include "cli.h"
 #include "common/error.h"
 #include "flight/simulator.h"
 #include "log/log_writer.h"
+#include "report/report.h"
 #include "serial/port.h"
 #include "serial/servo.h"
-#include "report/report.h"
 
 namespace crossid::cli {
 namespace {
@@ -33,19 +33,29 @@ int RunSimulate(const po::variables_map& vm) {
   const std::string plant = vm["plant"].as<std::string>();
   if (plant != "gyro" && plant != "full") throw UsageError("--plant must be gyro or full");
   o.plant = plant == "gyro" ? PlantKind::kGyro : PlantKind::kFull;
-  o.duration = OptionOr(vm, "duration", 0);
   o.seed = vm["seed"].as<std::uint64_t>();
   o.rate_hz = vm["rate"].as<double>();
+  RequireWithin("rate", o.rate_hz, 1, kMaxSimRateHz, " Hz");
+  o.duration = RangeOption(vm, "duration", 1e-3, 1e9, 0);
+  if (o.duration * o.rate_hz > static_cast<double>(kMaxSimSamples)) {
+    throw UsageError(
+        fmt::format("--duration {:g} s at --rate {:g} Hz is {:.4g} samples, above the {} M samples a "
+                    "simulated flight may have",
+                    o.duration, o.rate_hz, o.duration * o.rate_hz, kMaxSimSamples / 1'000'000));
+  }
   o.wind = DefaultWind();
   if (vm.count("wind")) {
     const double w = vm["wind"].as<double>();
-    if (w < 0) throw UsageError("--wind must be >= 0 (m/s)");
+    RequireWithin("wind", w, 0, 100, " m/s");
     o.wind.mean = o.wind.mean.normalized() * w;
     o.wind.gust_std = 0.4 * w;
   }
-  if (vm.count("gust")) o.wind.gust_std = vm["gust"].as<double>();
+  o.wind.gust_std = RangeOption(vm, "gust", 0, 100, o.wind.gust_std);
   if (vm.count("no-noise")) o.sensors.noiseless = true;
-  o.tuned_gains = vm["gains"].as<std::string>() != "thesis";
+  const std::string gains = vm["gains"].as<std::string>();
+  if (gains != "thesis" && gains != "tuned")
+    throw UsageError("--gains must be tuned or thesis, found " + gains);
+  o.tuned_gains = gains == "tuned";
   if (vm.count("profile")) {
     const LogReadResult p = LoadLog("simulate", vm["profile"].as<std::string>(), false);
     o.profile = ChirpOptionsFromMetadata(p.data);
@@ -62,7 +72,8 @@ int RunSimulate(const po::variables_map& vm) {
   timespec next{}, tick_start{}, prev_start{};
   if (vm.count("hil")) {
     if (!vm.count("port")) throw UsageError("--hil needs the servo controller's serial device: --port DEV");
-    if (!v.params.servo) throw Error(v.path, "servo is missing: --hil needs the servo section (channels, pulse_us)");
+    if (!v.params.servo)
+      throw Error(v.path, "servo is missing: --hil needs the servo section (channels, pulse_us)");
     smap.channels = v.params.servo->channels;
     smap.min_us = v.params.servo->pulse_min_us;
     smap.center_us = v.params.servo->pulse_center_us;
@@ -74,20 +85,26 @@ int RunSimulate(const po::variables_map& vm) {
     clock_gettime(CLOCK_MONOTONIC, &next);
     prev_start = next;
     const long period_ns = static_cast<long>(1e9 / o.rate_hz);
-    o.tick_hook = [&, period_ns](std::size_t k, const GyroInputs& u, double* period, double* compute, bool* missed) {
+    o.tick_hook = [&, period_ns](std::size_t k, const GyroInputs& u, double* period, double* compute,
+                                 bool* missed) {
       timespec now{};
       clock_gettime(CLOCK_MONOTONIC, &now);
       tick_start = k == 0 ? now : tick_start;
       const auto secs = [](const timespec& a, const timespec& b) {
         return static_cast<double>(a.tv_sec - b.tv_sec) + 1e-9 * static_cast<double>(a.tv_nsec - b.tv_nsec);
       };
-      const auto bytes = ServoCommands(smap, proto, {{"ua", u.ua}, {"ue", u.ue}, {"uth", u.uth}, {"ur", u.ur}});
-      if (!port->Write(bytes.data(), bytes.size())) throw Error(port->device(), "the servo controller's port went away");
+      const auto bytes =
+          ServoCommands(smap, proto, {{"ua", u.ua}, {"ue", u.ue}, {"uth", u.uth}, {"ur", u.ur}});
+      if (!port->Write(bytes.data(), bytes.size()))
+        throw Error(port->device(), "the servo controller's port went away");
       timespec done{};
       clock_gettime(CLOCK_MONOTONIC, &done);
       *compute = secs(done, prev_start);  // from the tick's wake-up to the commands out
       next.tv_nsec += period_ns;
-      while (next.tv_nsec >= 1000000000L) { next.tv_nsec -= 1000000000L; ++next.tv_sec; }
+      while (next.tv_nsec >= 1000000000L) {
+        next.tv_nsec -= 1000000000L;
+        ++next.tv_sec;
+      }
       *missed = secs(done, next) > 0;
       clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
       timespec woke{};
@@ -106,7 +123,9 @@ int RunSimulate(const po::variables_map& vm) {
     EnsureFolder(dir);
     std::string msg;
     if (!PlotLog(dir, "flight", "crossid simulate " + vm["scenario"].as<std::string>(), r.log,
-                 {{"phi", "ref_phi", "theta", "ref_theta"}, {"p", "q", "r"}, {"x", "y", "ref_x", "ref_y"},
+                 {{"phi", "ref_phi", "theta", "ref_theta"},
+                  {"p", "q", "r"},
+                  {"x", "y", "ref_x", "ref_y"},
                   {"ua", "ue", "uth", "ur"}},
                  &msg)) {
       Warn("simulate", msg);
@@ -114,11 +133,18 @@ int RunSimulate(const po::variables_map& vm) {
   }
   const SimSummary& s = r.summary;
   if (vm.count("json")) {
-    PrintJson({{"output", out}, {"samples", r.log.size()}, {"duration", s.duration}, {"diverged", s.diverged},
-               {"period_jitter_rms", s.period_jitter_rms}, {"period_max", s.period_max}, {"compute_max", s.compute_max},
+    PrintJson({{"output", out},
+               {"samples", r.log.size()},
+               {"duration", s.duration},
+               {"diverged", s.diverged},
+               {"period_jitter_rms", s.period_jitter_rms},
+               {"period_max", s.period_max},
+               {"compute_max", s.compute_max},
                {"missed_deadlines", s.missed_deadlines},
-               {"max_attitude_error_deg", s.max_attitude_error_deg}, {"rms_attitude_error_deg", s.rms_attitude_error_deg},
-               {"max_position_error_m", s.max_position_error_m}, {"rms_position_error_m", s.rms_position_error_m},
+               {"max_attitude_error_deg", s.max_attitude_error_deg},
+               {"rms_attitude_error_deg", s.rms_attitude_error_deg},
+               {"max_position_error_m", s.max_position_error_m},
+               {"rms_position_error_m", s.rms_position_error_m},
                {"max_tilt_deg", s.max_tilt_deg}});
   } else {
     std::cout << fmt::format("{}: {} s of {} ({} plant, gyro {}), {} samples", out, s.duration,
@@ -128,16 +154,20 @@ int RunSimulate(const po::variables_map& vm) {
                                s.rms_attitude_error_deg);
     }
     if (s.max_position_error_m > 0) {
-      std::cout << fmt::format("; position error {:.2f} m max, {:.2f} RMS", s.max_position_error_m, s.rms_position_error_m);
+      std::cout << fmt::format("; position error {:.2f} m max, {:.2f} RMS", s.max_position_error_m,
+                               s.rms_position_error_m);
     }
     std::cout << "\n";
     if (port) {
-      std::cout << fmt::format("  HIL loop: period jitter {:.3f} ms RMS, longest period {:.2f} ms, compute up to {:.3f} ms, "
-                               "{} missed deadlines\n",
-                               1e3 * s.period_jitter_rms, 1e3 * s.period_max, 1e3 * s.compute_max, s.missed_deadlines);
+      std::cout << fmt::format(
+          "  HIL loop: period jitter {:.3f} ms RMS, longest period {:.2f} ms, compute up to {:.3f} ms, "
+          "{} missed deadlines\n",
+          1e3 * s.period_jitter_rms, 1e3 * s.period_max, 1e3 * s.compute_max, s.missed_deadlines);
     }
   }
-  if (s.diverged) throw Error(out, fmt::format("the flight diverged at t = {:.2f} s (the log holds it up to there)", s.duration));
+  if (s.diverged)
+    throw Error(
+        out, fmt::format("the flight diverged at t = {:.2f} s (the log holds it up to there)", s.duration));
   return 0;
 }
 
@@ -149,29 +179,32 @@ Command SimulateCommand() {
   c.summary = "fly the flight core (gyro-in-the-loop or full 6-DOF model) and log the flight";
   c.usage =
       "crossid simulate -p VEHICLE --scenario NAME -o LOG [--gyro-mode hover|cruise] [--plant gyro|full]\n"
-      "                 [--duration S] [--seed N] [--wind MS] [--profile FILE --axis AXIS] [--gains thesis|tuned]";
+      "                 [--duration S] [--seed N] [--wind MS] [--profile FILE --axis AXIS] [--gains "
+      "thesis|tuned]";
   c.description =
-      "Scenarios: trim-hover, chirp-roll, chirp-pitch, chirp-yaw, chirp-throttle (a pilot flies three sweeps\n"
+      "Scenarios: trim-hover, chirp-roll, chirp-pitch, chirp-yaw, chirp-throttle (a pilot flies three "
+      "sweeps\n"
       "on one channel in manual mode), attitude-regulation, attitude-tracking (a sinusoid reference),\n"
       "position-hold (the autopilot of chapter 4, engaged at 5 s with a bumpless switch). The log holds\n"
       "every default column plus vn ve vd, the autopilot outputs ctl_*, the references ref_*, baro_alt,\n"
       "gps_alt and sat (a motor saturated). Everything random is seeded by --seed.";
   c.options = [] {
     po::options_description d("options");
-    d.add_options()("params,p", po::value<std::string>(), "vehicle file")("scenario", po::value<std::string>(),
-                                                                            "what to fly")(
-        "output,o", po::value<std::string>(), "output log")(
+    d.add_options()("params,p", po::value<std::string>(), "vehicle file")(
+        "scenario", po::value<std::string>(), "what to fly")("output,o", po::value<std::string>(),
+                                                             "output log")(
         "gyro-mode", po::value<std::string>()->default_value("hover"), "hover or cruise")(
         "plant", po::value<std::string>()->default_value("gyro"), "gyro (identified models) or full (6-DOF)")(
-        "duration", po::value<double>(), "s (default: the scenario's)")(
+        "duration", po::value<double>(), "s (default: the scenario's; at most 2 M samples at --rate)")(
         "seed", po::value<std::uint64_t>()->default_value(1), "seed of wind, sensors and pilot")(
-        "rate", po::value<double>()->default_value(50), "avionics loop rate, Hz")(
+        "rate", po::value<double>()->default_value(50), "avionics loop rate, Hz (1 .. 2000)")(
         "wind", po::value<double>(), "mean wind speed, m/s (default 1.5, gusts 0.6)")(
         "gust", po::value<double>(), "gust standard deviation, m/s")("no-noise", "perfect sensors")(
         "gains", po::value<std::string>()->default_value("tuned"), "tuned, or thesis (Table 4.1 as printed)")(
         "profile", po::value<std::string>(), "a crossid chirp profile for the pilot to fly")(
         "axis", po::value<std::string>(), "the input the profile is flown on: ua, ue, uth, ur")(
-        "plot", po::value<std::string>(), "also draw the flight into DIR (gnuplot: flight.svg, .png, .gp, .dat)")(
+        "plot", po::value<std::string>(),
+        "also draw the flight into DIR (gnuplot: flight.svg, .png, .gp, .dat)")(
         "digits", po::value<int>()->default_value(7), "significant digits of the logged numbers (0: exact)")(
         "hil", "hardware in the loop: real-time 20 ms loop, servo commands out through --port")(
         "port", po::value<std::string>(), "the servo controller's serial device (--hil)")(

@@ -1,13 +1,21 @@
 #include "common/atomic_file.h"
 
+#include <dirent.h>
 #include <fcntl.h>
+#include <signal.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <array>
+#include <atomic>
 #include <cerrno>
+#include <climits>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
-#include <fstream>
-#include <sstream>
+#include <ctime>
 #include <vector>
 
 #include "common/error.h"
@@ -25,6 +33,104 @@ std::string DirectoryOf(const std::string& path) {
 std::string BaseOf(const std::string& path) {
   const auto slash = path.find_last_of('/');
   return slash == std::string::npos ? path : path.substr(slash + 1);
+}
+
+std::string Errno(int err) { return std::strerror(err); }
+
+const char* KindOf(mode_t m) {
+  if (S_ISDIR(m)) return "a folder";
+  if (S_ISFIFO(m)) return "a FIFO";
+  if (S_ISCHR(m)) return "a character device";
+  if (S_ISBLK(m)) return "a block device";
+  if (S_ISSOCK(m)) return "a socket";
+  return "not a regular file";
+}
+
+// Temporary files being written, removed by the signal handler before the process ends. A fixed
+// table of fixed buffers: the handler may only touch what is async-signal-safe.
+constexpr std::size_t kSlots = 8;
+enum SlotState : int { kFree = 0, kFilling = 1, kActive = 2 };
+struct TempSlot {
+  std::atomic<int> state{kFree};
+  char path[PATH_MAX + 1] = {};
+};
+std::array<TempSlot, kSlots> g_temps;
+std::atomic<bool> g_handlers_installed{false};
+constexpr int kCleanupSignals[] = {SIGINT, SIGTERM, SIGHUP};
+
+void CleanupAndReraise(int sig) {
+  for (auto& s : g_temps) {
+    if (s.state.load() == kActive) ::unlink(s.path);
+  }
+  ::signal(sig, SIG_DFL);
+  ::raise(sig);
+}
+
+// Installs the clean-up handler for the signals nobody else handles (a command with its own
+// handler, such as record, keeps it: its writes finish normally).
+void InstallCleanupHandlers() {
+  if (g_handlers_installed.exchange(true)) return;
+  for (int sig : kCleanupSignals) {
+    struct sigaction old {};
+    if (::sigaction(sig, nullptr, &old) != 0) continue;
+    if (!(old.sa_flags & SA_SIGINFO) && old.sa_handler == SIG_DFL) {
+      struct sigaction sa {};
+      sa.sa_handler = CleanupAndReraise;
+      sigemptyset(&sa.sa_mask);
+      ::sigaction(sig, &sa, nullptr);
+    }
+  }
+}
+
+// A temporary file the signal handler removes while the object lives.
+class TempRegistration {
+ public:
+  explicit TempRegistration(const std::string& path) {
+    if (path.size() > PATH_MAX) return;
+    for (auto& s : g_temps) {
+      int expected = kFree;
+      if (!s.state.compare_exchange_strong(expected, kFilling)) continue;
+      std::memcpy(s.path, path.c_str(), path.size() + 1);
+      s.state = kActive;
+      slot_ = &s;
+      return;
+    }
+  }
+  ~TempRegistration() {
+    if (slot_) slot_->state = kFree;
+  }
+  TempRegistration(const TempRegistration&) = delete;
+  TempRegistration& operator=(const TempRegistration&) = delete;
+
+ private:
+  TempSlot* slot_ = nullptr;
+};
+
+// Removes `.BASE.tmp.PID.XXXXXX` files in `dir` whose process is gone, and the older
+// `.BASE.tmp.XXXXXX` files (no PID; earlier versions) older than an hour.
+void SweepStaleTemps(const std::string& dir, const std::string& base) {
+  DIR* d = ::opendir(dir.c_str());
+  if (!d) return;
+  const std::string prefix = "." + base + ".tmp.";
+  while (const dirent* e = ::readdir(d)) {
+    const std::string name = e->d_name;
+    if (name.size() <= prefix.size() || name.compare(0, prefix.size(), prefix) != 0) continue;
+    const std::string rest = name.substr(prefix.size());
+    const std::string full = dir + "/" + name;
+    const auto dot = rest.find('.');
+    bool stale = false;
+    if (dot != std::string::npos && dot > 0 && rest.size() - dot - 1 == 6 &&
+        rest.find_first_not_of("0123456789") == dot) {
+      const long pid = std::strtol(rest.substr(0, dot).c_str(), nullptr, 10);
+      stale = pid > 0 && pid != ::getpid() && ::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH;
+    } else if (dot == std::string::npos && rest.size() == 6) {
+      struct stat st {};
+      stale =
+          ::lstat(full.c_str(), &st) == 0 && S_ISREG(st.st_mode) && std::time(nullptr) - st.st_mtime > 3600;
+    }
+    if (stale) ::unlink(full.c_str());
+  }
+  ::closedir(d);
 }
 
 // A streambuf that writes straight to a file descriptor and remembers the first error.
@@ -70,33 +176,112 @@ class FdStreamBuf : public std::streambuf {
   int error_ = 0;
 };
 
+// Opens `path` for reading and checks it is a regular file; returns the descriptor and its size.
+int OpenRegular(const std::string& path, std::uint64_t* size) {
+  // O_NONBLOCK: opening a FIFO without a writer must not hang before the check below.
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
+  if (fd < 0) throw Error(path, "cannot open: " + Errno(errno));
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) {
+    const int err = errno;
+    ::close(fd);
+    throw Error(path, "cannot read: " + Errno(err));
+  }
+  if (!S_ISREG(st.st_mode)) {
+    ::close(fd);
+    throw Error(path, std::string("is ") + KindOf(st.st_mode) + ", not a regular file");
+  }
+  const int flags = ::fcntl(fd, F_GETFL);
+  if (flags >= 0) ::fcntl(fd, F_SETFL, flags & ~O_NONBLOCK);
+  *size = static_cast<std::uint64_t>(st.st_size);
+  return fd;
+}
+
+// Reads up to `limit` bytes (stops at end of file).
+std::string ReadUpTo(int fd, const std::string& path, std::uint64_t hint, std::uint64_t limit) {
+  std::string out;
+  out.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(hint, limit)));
+  std::vector<char> buf(1 << 20);
+  while (out.size() < limit) {
+    const std::size_t want =
+        static_cast<std::size_t>(std::min<std::uint64_t>(buf.size(), limit - out.size()));
+    const ssize_t r = ::read(fd, buf.data(), want);
+    if (r < 0) {
+      if (errno == EINTR) continue;
+      const int err = errno;
+      ::close(fd);
+      throw Error(path, "read failed: " + Errno(err));
+    }
+    if (r == 0) break;
+    out.append(buf.data(), static_cast<std::size_t>(r));
+  }
+  return out;
+}
+
 }  // namespace
 
+std::string ResolveWriteTarget(const std::string& path) {
+  std::string p = path;
+  for (int hops = 0; hops < 40; ++hops) {
+    struct stat st {};
+    if (::lstat(p.c_str(), &st) != 0 || !S_ISLNK(st.st_mode)) return p;
+    std::vector<char> buf(static_cast<std::size_t>(PATH_MAX) + 1);
+    const ssize_t n = ::readlink(p.c_str(), buf.data(), buf.size() - 1);
+    if (n < 0) throw Error(path, "cannot read the symbolic link: " + Errno(errno));
+    std::string link(buf.data(), static_cast<std::size_t>(n));
+    p = link.starts_with("/") ? link : DirectoryOf(p) + "/" + link;
+  }
+  throw Error(path, "too many levels of symbolic links");
+}
+
+namespace {
+
+// The permission bits the replacement gets: the old file's, or what a new file would get.
+mode_t CheckReplaceableTarget(const std::string& path, const std::string& target) {
+  struct stat old {};
+  if (::stat(target.c_str(), &old) != 0) {
+    const mode_t mask = ::umask(0);
+    ::umask(mask);
+    return 0666 & ~mask;
+  }
+  if (!S_ISREG(old.st_mode)) {
+    throw Error(path,
+                std::string("is ") + KindOf(old.st_mode) + ": refusing to replace it with a regular file");
+  }
+  // Root may write anything; a file nobody may write is still not to be replaced.
+  const bool writable = ::geteuid() == 0 ? (old.st_mode & 0222) != 0 : ::access(target.c_str(), W_OK) == 0;
+  if (!writable) {
+    char octal[8];
+    std::snprintf(octal, sizeof octal, "%04o", static_cast<unsigned>(old.st_mode & 07777));
+    throw Error(path,
+                std::string("is read-only (mode ") + octal + "): refusing to replace it; chmod u+w it first");
+  }
+  return old.st_mode & 07777;
+}
+
+}  // namespace
+
+void RequireReplaceable(const std::string& path) { CheckReplaceableTarget(path, ResolveWriteTarget(path)); }
+
 void WriteFileAtomically(const std::string& path, const std::function<void(std::ostream&)>& write) {
-  const std::string dir = DirectoryOf(path);
-  std::string tmpl = dir + "/." + BaseOf(path) + ".tmp.XXXXXX";
+  const std::string target = ResolveWriteTarget(path);
+  const std::string dir = DirectoryOf(target);
+  const std::string base = BaseOf(target);
+  const mode_t mode = CheckReplaceableTarget(path, target);
+  SweepStaleTemps(dir, base);
+  InstallCleanupHandlers();
+  std::string tmpl = dir + "/." + base + ".tmp." + std::to_string(::getpid()) + ".XXXXXX";
   std::vector<char> name(tmpl.begin(), tmpl.end());
   name.push_back('\0');
   const int fd = ::mkstemp(name.data());
-  if (fd < 0) {
-    throw Error(path, std::string("cannot create a temporary file in ") + dir + ": " +
-                          std::strerror(errno));
-  }
+  if (fd < 0) throw Error(path, "cannot create a temporary file in " + dir + ": " + Errno(errno));
   const std::string tmp(name.data());
+  TempRegistration registered(tmp);
   auto fail = [&](const std::string& what, int err) {
     ::close(fd);
     ::unlink(tmp.c_str());
-    throw Error(path, what + (err ? std::string(": ") + std::strerror(err) : std::string()));
+    throw Error(path, what + (err ? ": " + Errno(err) : std::string()));
   };
-  struct stat old {};
-  mode_t mode = 0644;
-  if (::stat(path.c_str(), &old) == 0) {
-    mode = old.st_mode & 07777;
-  } else {
-    const mode_t mask = ::umask(0);
-    ::umask(mask);
-    mode = 0666 & ~mask;
-  }
   {
     FdStreamBuf buf(fd);
     std::ostream out(&buf);
@@ -115,14 +300,14 @@ void WriteFileAtomically(const std::string& path, const std::function<void(std::
   if (::close(fd) != 0) {
     const int err = errno;
     ::unlink(tmp.c_str());
-    throw Error(path, std::string("close failed: ") + std::strerror(err));
+    throw Error(path, "close failed: " + Errno(err));
   }
-  if (::rename(tmp.c_str(), path.c_str()) != 0) {
+  if (::rename(tmp.c_str(), target.c_str()) != 0) {
     const int err = errno;
     ::unlink(tmp.c_str());
-    throw Error(path, std::string("cannot replace the file: ") + std::strerror(err));
+    throw Error(path, "cannot replace the file: " + Errno(err));
   }
-  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
+  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (dfd >= 0) {
     ::fsync(dfd);  // best effort: the rename is durable once the folder is synced
     ::close(dfd);
@@ -130,16 +315,54 @@ void WriteFileAtomically(const std::string& path, const std::function<void(std::
 }
 
 void WriteFileAtomically(const std::string& path, std::string_view content) {
-  WriteFileAtomically(path, [&](std::ostream& out) { out.write(content.data(), static_cast<std::streamsize>(content.size())); });
+  WriteFileAtomically(path, [&](std::ostream& out) {
+    out.write(content.data(), static_cast<std::streamsize>(content.size()));
+  });
 }
 
-std::string ReadWholeFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(path, std::string("cannot open: ") + std::strerror(errno));
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) throw Error(path, "read failed");
-  return ss.str();
+std::string ReadWholeFile(const std::string& path, std::uint64_t max_bytes) {
+  std::uint64_t size = 0;
+  const int fd = OpenRegular(path, &size);
+  if (size > max_bytes) {
+    ::close(fd);
+    throw Error(path, "is " + std::to_string(size) + " bytes, more than the " + std::to_string(max_bytes) +
+                          " this kind of file may have");
+  }
+  const std::uint64_t limit =
+      max_bytes == std::numeric_limits<std::uint64_t>::max() ? max_bytes : max_bytes + 1;
+  std::string out = ReadUpTo(fd, path, size, limit);
+  ::close(fd);
+  if (out.size() > max_bytes) {
+    throw Error(path, "grew past " + std::to_string(max_bytes) + " bytes while it was read");
+  }
+  return out;
+}
+
+std::string ReadFileHead(const std::string& path, std::size_t n) {
+  std::uint64_t size = 0;
+  const int fd = OpenRegular(path, &size);
+  std::string out = ReadUpTo(fd, path, n, n);
+  ::close(fd);
+  return out;
+}
+
+FileLock::FileLock(const std::string& path) {
+  const std::string target = ResolveWriteTarget(path);
+  CheckReplaceableTarget(path, target);  // no lock file beside what will not be written
+  const std::string lock = DirectoryOf(target) + "/." + BaseOf(target) + ".lock";
+  fd_ = ::open(lock.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0666);
+  if (fd_ < 0) throw Error(path, "cannot create the lock file " + lock + ": " + Errno(errno));
+  while (::flock(fd_, LOCK_EX) != 0) {
+    if (errno == EINTR) continue;
+    const int err = errno;
+    ::close(fd_);
+    fd_ = -1;
+    throw Error(path, "cannot lock " + lock + ": " + Errno(err));
+  }
+}
+
+FileLock::~FileLock() {
+  if (fd_ >= 0) ::close(fd_);  // closing releases the flock
 }
 
 }  // namespace crossid

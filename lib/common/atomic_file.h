@@ -4,7 +4,9 @@
 // and removes the temporary file.
 #pragma once
 
+#include <cstdint>
 #include <functional>
+#include <limits>
 #include <ostream>
 #include <string>
 #include <string_view>
@@ -14,13 +16,49 @@ namespace crossid {
 /// Calls `write(out)` with a stream on a temporary file next to `path`, then atomically
 /// replaces `path` with it. If `write` throws, or any I/O step fails, `path` is untouched,
 /// the temporary file is removed and the exception (or a crossid::Error naming `path`)
-/// propagates. An existing file's permission bits are kept.
+/// propagates.
+///
+/// What is replaced: a symbolic link is followed to the file it names (the link stays a link);
+/// an existing target must be a regular file the user may write (a FIFO, a device, a folder
+/// or a read-only file is refused, naming it); its permission bits are kept. The temporary
+/// file is `.NAME.tmp.PID.XXXXXX`: SIGINT, SIGTERM and SIGHUP during the write remove it
+/// before the process ends, and a later write sweeps those a killed process left behind.
 void WriteFileAtomically(const std::string& path, const std::function<void(std::ostream&)>& write);
+
+/// Throws the crossid::Error WriteFileAtomically would throw for a target it may not replace
+/// (not a regular file, read-only), before any work is done.
+void RequireReplaceable(const std::string& path);
 
 /// Convenience overload for content already in memory.
 void WriteFileAtomically(const std::string& path, std::string_view content);
 
-/// Reads a whole (small) file; throws crossid::Error naming the file when it cannot.
-std::string ReadWholeFile(const std::string& path);
+/// Reads a whole file; throws crossid::Error naming the file when it cannot, when it is not a
+/// regular file (a FIFO, a device such as /dev/zero, a folder) or when it is larger than
+/// `max_bytes` (the message says how large it is and what the limit is).
+std::string ReadWholeFile(const std::string& path,
+                          std::uint64_t max_bytes = std::numeric_limits<std::uint64_t>::max());
+
+/// The first `n` bytes of a regular file (fewer when it is shorter), checked as ReadWholeFile
+/// checks it: a reader checks a magic number before it reads on.
+std::string ReadFileHead(const std::string& path, std::size_t n);
+
+/// The path a write to `path` replaces: `path` itself, or, for a symbolic link, the file it
+/// finally names (relative links resolved against their own folder).
+std::string ResolveWriteTarget(const std::string& path);
+
+/// An exclusive advisory lock (flock) on `.NAME.lock` beside the file a write to `path`
+/// replaces, held for the object's lifetime: read-merge-replace cycles of several processes on
+/// one file serialise, so none loses another's update. The lock file is left in place (removing
+/// it would let two processes lock two different files).
+class FileLock {
+ public:
+  explicit FileLock(const std::string& path);
+  ~FileLock();
+  FileLock(const FileLock&) = delete;
+  FileLock& operator=(const FileLock&) = delete;
+
+ private:
+  int fd_ = -1;
+};
 
 }  // namespace crossid

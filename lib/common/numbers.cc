@@ -45,4 +45,15 @@ std::optional<double> ParseDouble(std::string_view text) {
   return v;
 }
 
+std::string RangeTextInside(double first, double last, double step) {
+  const double lo0 = first - 0.45 * step, hi0 = first - 0.05 * step;
+  const double lo1 = last + 0.05 * step, hi1 = last + 0.45 * step;
+  for (int d = 0; d <= 15; ++d) {
+    const double scale = std::pow(10.0, d);
+    const double a = std::ceil(lo0 * scale) / scale, b = std::floor(hi1 * scale) / scale;
+    if (a <= hi0 && b >= lo1) return fmt::format("{:.{}f}:{:.{}f}", a, d, b, d);
+  }
+  return FormatDouble(first) + ":" + FormatDouble(last);
+}
+
 }  // namespace crossid

@@ -106,7 +106,7 @@ inline int ScanDigitRun(const char*& p, const char* end, std::uint64_t& m) {
     int n = LeadingDigits8(v);
     if (n > end - p) n = static_cast<int>(end - p);
     if (n == 0) return count;
-    m = m * kPow10Int[n] + Parse8Digits(v << (8 * (8 - n)) );
+    m = m * kPow10Int[n] + Parse8Digits(v << (8 * (8 - n)));
     p += n;
     count += n;
     if (n < 8) return count;
@@ -167,6 +167,12 @@ inline bool ParseSimpleDecimal(const char* p, const char* end, double* out) {
 
 /// Shortest round-trip decimal text of `v`; NaN is "nan", infinities "inf" / "-inf".
 std::string FormatDouble(double v);
+
+/// "T0:T1" for a --range that selects exactly the samples first .. last of a grid with spacing
+/// `step`: each end sits between its sample and the neighbour outside (about a twentieth to a
+/// half step away), with the fewest decimals that allow it, so a rounded printout never
+/// takes in the sample beyond nor drops the end sample.
+std::string RangeTextInside(double first, double last, double step);
 
 /// Appends FormatDouble(v) to `out` without a temporary string.
 void AppendDouble(std::string& out, double v);

@@ -7,6 +7,7 @@
 #include <random>
 
 #include "common/error.h"
+#include "common/limits.h"
 #include "common/numbers.h"
 
 namespace crossid {
@@ -23,23 +24,30 @@ bool ChirpOptions::IsValid(std::string* why) const {
     if (!std::isfinite(v)) return fail("chirp settings must be finite numbers");
   }
   if (f0_hz < 0) return fail(fmt::format("--f0 must be >= 0 Hz, found {}", f0_hz));
-  if (!(f1_hz > f0_hz)) return fail(fmt::format("--f1 ({} Hz) must be above --f0 ({} Hz): a sweep rises", f1_hz, f0_hz));
+  if (!(f1_hz > f0_hz))
+    return fail(fmt::format("--f1 ({} Hz) must be above --f0 ({} Hz): a sweep rises", f1_hz, f0_hz));
   if (logarithmic && !(f0_hz > 0)) return fail("a logarithmic sweep needs --f0 above 0 Hz");
   if (dwell_cycles < 0) return fail("--dwell must be a whole number of cycles >= 0");
   if (dwell_cycles > 0 && !(f0_hz > 0)) return fail("--dwell needs --f0 above 0 Hz");
   if (!(duration_s > 0)) return fail(fmt::format("--duration must be positive, found {}", duration_s));
   if (!(duration_s > DwellTime())) {
-    return fail(fmt::format("--duration {} s is not longer than the dwell ({} cycles at {} Hz = {} s)", duration_s,
-                            dwell_cycles, f0_hz, DwellTime()));
+    return fail(fmt::format("--duration {} s is not longer than the dwell ({} cycles at {} Hz = {} s)",
+                            duration_s, dwell_cycles, f0_hz, DwellTime()));
   }
   if (!(amplitude > 0)) return fail(fmt::format("--amplitude must be positive, found {}", amplitude));
   if (!(rate_hz >= 2 * f1_hz)) {
-    return fail(fmt::format("--rate {} Hz is below twice --f1 ({} Hz): the sweep's top would alias", rate_hz, 2 * f1_hz));
+    return fail(fmt::format("--rate {} Hz is below twice --f1 ({} Hz): the sweep's top would alias", rate_hz,
+                            2 * f1_hz));
   }
   if (fade_s < 0 || 2 * fade_s > duration_s) return fail("--fade must be between 0 and half the duration");
   if (wander < 0 || wander >= 1) return fail(fmt::format("--wander must be in [0, 1), found {}", wander));
   if (repeat < 1) return fail("--repeat must be at least 1");
   if (gap_s < 0) return fail("--gap must be >= 0");
+  // The profile's length is checked before anything is allocated.
+  std::string grid_why;
+  if (GridSamples(gap_s + repeat * (duration_s + gap_s), rate_hz, 2, &grid_why) == 0) {
+    return fail("the profile is too long: " + grid_why);
+  }
   return true;
 }
 

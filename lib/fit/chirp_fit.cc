@@ -11,6 +11,7 @@
 
 #include "common/error.h"
 #include "fit/estimator.h"
+#include "fit/solver.h"
 
 namespace crossid {
 namespace {
@@ -45,7 +46,8 @@ struct Crossings {
 
 // Zero crossings of u - level with hysteresis (the signal must leave a band of +-h between
 // crossings), each placed by linear interpolation.
-Crossings FindCrossings(const std::vector<double>& tau, const std::vector<double>& u, double level, double h) {
+Crossings FindCrossings(const std::vector<double>& tau, const std::vector<double>& u, double level,
+                        double h) {
   Crossings c;
   int state = 0;  // -1 below -h, +1 above +h
   std::size_t last_i = 0;
@@ -95,7 +97,7 @@ ChirpModelFit FitModel(const std::vector<double>& s, const std::vector<double>& 
   cost->AddParameterBlock(3 + degree);
   cost->SetNumResiduals(static_cast<int>(s.size()));
   problem.AddResidualBlock(cost, nullptr, p.data());
-  ceres::Solver::Options so;
+  ceres::Solver::Options so = QuietSolverOptions();
   so.linear_solver_type = ceres::DENSE_QR;
   so.max_num_iterations = 200;
   so.function_tolerance = 1e-12;
@@ -159,7 +161,8 @@ ChirpFitResult FitChirp(const Dataset& w, const std::string& channel, const Chir
   const std::string where = w.source().empty() ? "dataset" : w.source();
   const auto& u = w.Get(channel);
   for (double v : u) {
-    if (std::isnan(v)) throw Error(where, fmt::format("channel {} has missing (nan) samples in the window", channel));
+    if (std::isnan(v))
+      throw Error(where, fmt::format("channel {} has missing (nan) samples in the window", channel));
   }
   ChirpFitResult r;
   r.channel = channel;
@@ -172,7 +175,8 @@ ChirpFitResult FitChirp(const Dataset& w, const std::string& channel, const Chir
     s[i] = tau[i] / T;
   }
   std::vector<double> sorted = u;
-  std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
+  std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2),
+                   sorted.end());
   const double level = sorted[sorted.size() / 2];
   std::vector<double> dev(u.size());
   for (std::size_t i = 0; i < u.size(); ++i) dev[i] = u[i] - level;
@@ -180,9 +184,10 @@ ChirpFitResult FitChirp(const Dataset& w, const std::string& channel, const Chir
   const Crossings cr = FindCrossings(tau, u, level, 0.3 * rms);
   r.zero_crossings = cr.tau.size();
   if (cr.tau.size() < 6) {
-    throw Error(where, fmt::format("{}: {} zero crossings in {:.1f}-{:.1f} s: not a sweep (a sweep needs several "
-                                   "cycles; check the channel and the range)",
-                                   channel, cr.tau.size(), r.t0, r.t1));
+    throw Error(where,
+                fmt::format("{}: {} zero crossings in {:.1f}-{:.1f} s: not a sweep (a sweep needs several "
+                            "cycles; check the channel and the range)",
+                            channel, cr.tau.size(), r.t0, r.t1));
   }
   const double amp0 = std::sqrt(2.0) * rms;
   r.linear = FitModel(s, u, T, 2, cr, level, amp0);

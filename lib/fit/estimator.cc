@@ -11,6 +11,8 @@
 #include <limits>
 
 #include "common/error.h"
+#include "common/numbers.h"
+#include "fit/solver.h"
 #include "model/lti.h"
 #include "model/process_models.h"
 
@@ -27,7 +29,8 @@ struct Traits<ModelKind::kFirstOrder> {
   static std::vector<std::string> NuisanceNames() { return {"y0", "x0"}; }
   static std::vector<int> TimeConstants() { return {1}; }
   template <typename T>
-  static void Matrices(const T* p, const ModelStructure&, Eigen::Matrix<T, NS, NS>* A, Eigen::Matrix<T, NS, NU>* B) {
+  static void Matrices(const T* p, const ModelStructure&, Eigen::Matrix<T, NS, NS>* A,
+                       Eigen::Matrix<T, NS, NU>* B) {
     FirstOrderMatrices(p[0], p[1], A, B);
   }
   template <typename T>
@@ -45,7 +48,8 @@ struct Traits<ModelKind::kSecondOrder> {
   static std::vector<std::string> NuisanceNames() { return {"y0", "x0", "xdot0"}; }
   static std::vector<int> TimeConstants() { return {1, 2}; }
   template <typename T>
-  static void Matrices(const T* p, const ModelStructure&, Eigen::Matrix<T, NS, NS>* A, Eigen::Matrix<T, NS, NU>* B) {
+  static void Matrices(const T* p, const ModelStructure&, Eigen::Matrix<T, NS, NS>* A,
+                       Eigen::Matrix<T, NS, NU>* B) {
     SecondOrderMatrices(p[0], p[1], p[2], A, B);
   }
   template <typename T>
@@ -64,7 +68,8 @@ struct Traits<ModelKind::kSecondOrderTied> {
   static std::vector<std::string> NuisanceNames() { return {"y0", "x0", "xdot0"}; }
   static std::vector<int> TimeConstants() { return {1}; }
   template <typename T>
-  static void Matrices(const T* p, const ModelStructure&, Eigen::Matrix<T, NS, NS>* A, Eigen::Matrix<T, NS, NU>* B) {
+  static void Matrices(const T* p, const ModelStructure&, Eigen::Matrix<T, NS, NS>* A,
+                       Eigen::Matrix<T, NS, NU>* B) {
     SecondOrderMatrices(p[0], p[1], p[1], A, B);
   }
   template <typename T>
@@ -80,7 +85,8 @@ struct Traits<ModelKind::kYaw> {
   static std::vector<std::string> NuisanceNames() { return {"input_offset", "r0", "Omega0"}; }
   static std::vector<int> TimeConstants() { return {}; }
   template <typename T>
-  static void Matrices(const T* p, const ModelStructure& s, Eigen::Matrix<T, NS, NS>* A, Eigen::Matrix<T, NS, NU>* B) {
+  static void Matrices(const T* p, const ModelStructure& s, Eigen::Matrix<T, NS, NS>* A,
+                       Eigen::Matrix<T, NS, NU>* B) {
     YawMatrices(p[0], s.Jzz, s.K_v, s.tau_f, s.coupling, A, B);
   }
   template <typename T>
@@ -159,23 +165,28 @@ double Dot(const double* a, const double* b, std::size_t n) {
   return (s0 + s1) + (s2 + s3);
 }
 
-std::vector<double> Sim(const Experiment& e, const ModelStructure& s, ModelKind kind, const double* p, double delay,
-                        const double* nu);
+std::vector<double> Sim(const Experiment& e, const ModelStructure& s, ModelKind kind, const double* p,
+                        double delay, const double* nu);
 
 template <ModelKind Kind>
-std::vector<double> SimT(const Experiment& e, const ModelStructure& s, const double* p, double delay, const double* nu) {
+std::vector<double> SimT(const Experiment& e, const ModelStructure& s, const double* p, double delay,
+                         const double* nu) {
   std::vector<double> out(e.y.size());
   OutputError<Kind>(e, s).Simulate(p, &delay, nu, out.data());
   return out;
 }
 
-std::vector<double> Sim(const Experiment& e, const ModelStructure& s, ModelKind kind, const double* p, double delay,
-                        const double* nu) {
+std::vector<double> Sim(const Experiment& e, const ModelStructure& s, ModelKind kind, const double* p,
+                        double delay, const double* nu) {
   switch (kind) {
-    case ModelKind::kFirstOrder: return SimT<ModelKind::kFirstOrder>(e, s, p, delay, nu);
-    case ModelKind::kSecondOrder: return SimT<ModelKind::kSecondOrder>(e, s, p, delay, nu);
-    case ModelKind::kSecondOrderTied: return SimT<ModelKind::kSecondOrderTied>(e, s, p, delay, nu);
-    case ModelKind::kYaw: return SimT<ModelKind::kYaw>(e, s, p, delay, nu);
+    case ModelKind::kFirstOrder:
+      return SimT<ModelKind::kFirstOrder>(e, s, p, delay, nu);
+    case ModelKind::kSecondOrder:
+      return SimT<ModelKind::kSecondOrder>(e, s, p, delay, nu);
+    case ModelKind::kSecondOrderTied:
+      return SimT<ModelKind::kSecondOrderTied>(e, s, p, delay, nu);
+    case ModelKind::kYaw:
+      return SimT<ModelKind::kYaw>(e, s, p, delay, nu);
   }
   return {};
 }
@@ -190,8 +201,8 @@ struct Start {
 };
 
 template <ModelKind Kind>
-Start GridStart(const std::vector<Experiment>& ex, const ModelStructure& s, const FitOptions& o, double tau_min,
-                int* delays_searched) {
+Start GridStart(const std::vector<Experiment>& ex, const ModelStructure& s, const FitOptions& o,
+                double tau_min, int* delays_searched) {
   using Tr = Traits<Kind>;
   constexpr int NS = Tr::NS, NP = Tr::NP, NE = Tr::NE;
   const double h = ex[0].h;
@@ -221,7 +232,8 @@ Start GridStart(const std::vector<Experiment>& ex, const ModelStructure& s, cons
   Start best;
   // Keeps (p with gain beta(0), delay, the experiments' linear parameters) when it is the best
   // start so far. The columns are [gain, per experiment: free responses..., offset].
-  const auto consider = [&](const std::vector<double>& p, double delay, const Eigen::VectorXd& beta, double cost) {
+  const auto consider = [&](const std::vector<double>& p, double delay, const Eigen::VectorXd& beta,
+                            double cost) {
     if (!(cost < best.cost) || !beta.allFinite()) return;
     best.cost = cost;
     best.p = p;
@@ -316,7 +328,8 @@ Start GridStart(const std::vector<Experiment>& ex, const ModelStructure& s, cons
             b0(c0 + static_cast<int>(a)) = Dot(colp[j][a], ex[j].y.data(), n);
             for (std::size_t b = 0; b <= a; ++b) {
               const double g = Dot(colp[j][a], colp[j][b], n);
-              G0(c0 + static_cast<int>(a), c0 + static_cast<int>(b)) = G0(c0 + static_cast<int>(b), c0 + static_cast<int>(a)) = g;
+              G0(c0 + static_cast<int>(a), c0 + static_cast<int>(b)) =
+                  G0(c0 + static_cast<int>(b), c0 + static_cast<int>(a)) = g;
             }
           }
           yy += Dot(ex[j].y.data(), ex[j].y.data(), ex[j].y.size());
@@ -388,12 +401,14 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
   const double tau_min = o.tau_min_s > 0 ? o.tau_min_s : h / 20;
   FitResult res;
   Start st = GridStart<Kind>(ex, s, o, tau_min, &res.delay_samples_searched);
-  if (!std::isfinite(st.cost)) throw Error(ex[0].source, "no starting point for the fit: the data holds NaN or Inf");
+  if (!std::isfinite(st.cost))
+    throw Error(ex[0].source, "no starting point for the fit: the data holds NaN or Inf");
   std::vector<double> p = st.p;
   double delay = st.delay;
   std::vector<std::vector<double>> nu = st.nu;
   for (int i : Tr::TimeConstants()) {
-    p[static_cast<std::size_t>(i)] = std::clamp(p[static_cast<std::size_t>(i)], tau_min * 1.01, o.tau_max_s * 0.99);
+    p[static_cast<std::size_t>(i)] =
+        std::clamp(p[static_cast<std::size_t>(i)], tau_min * 1.01, o.tau_max_s * 0.99);
   }
 
   ceres::Problem problem;
@@ -416,7 +431,7 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
   } else {
     problem.SetParameterBlockConstant(&delay);
   }
-  ceres::Solver::Options so;
+  ceres::Solver::Options so = QuietSolverOptions();
   so.linear_solver_type = ceres::DENSE_QR;
   so.max_num_iterations = o.max_iterations;
   so.function_tolerance = 1e-10;
@@ -429,29 +444,33 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
   res.solver_report = sum.BriefReport();
   const std::string where = ex[0].source;
   if (!sum.IsSolutionUsable() || sum.termination_type == ceres::NO_CONVERGENCE) {
-    throw Error(where, fmt::format("the fit did not converge in {} iterations ({}): check that the log holds the "
-                                   "model's input and output, or try --lowpass to remove noise",
-                                   res.iterations, sum.message));
+    throw Error(where,
+                fmt::format("the fit did not converge in {} iterations ({}): check that the log holds the "
+                            "model's input and output, or try --lowpass to remove noise",
+                            res.iterations, sum.message));
   }
   // Parameters at a bound are answers the data cannot give.
   const auto names = Tr::Names();
   for (int i : Tr::TimeConstants()) {
     const double v = p[static_cast<std::size_t>(i)];
     if (v <= tau_min * 1.001) {
-      throw Error(where, fmt::format("{} ended at its lower bound ({} s): the data cannot resolve it (too slow a "
-                                     "sample rate, or no dynamics to see); fix the model structure or sample faster",
-                                     names[static_cast<std::size_t>(i)], Fmt(tau_min)));
+      throw Error(where,
+                  fmt::format("{} ended at its lower bound ({} s): the data cannot resolve it (too slow a "
+                              "sample rate, or no dynamics to see); fix the model structure or sample faster",
+                              names[static_cast<std::size_t>(i)], Fmt(tau_min)));
     }
     if (v >= o.tau_max_s * 0.999) {
-      throw Error(where, fmt::format("{} ended at its upper bound ({} s): the output does not follow the input "
-                                     "(wrong channel or mode, or no excitation of this axis)",
-                                     names[static_cast<std::size_t>(i)], Fmt(o.tau_max_s)));
+      throw Error(where,
+                  fmt::format("{} ended at its upper bound ({} s): the output does not follow the input "
+                              "(wrong channel or mode, or no excitation of this axis)",
+                              names[static_cast<std::size_t>(i)], Fmt(o.tau_max_s)));
     }
   }
   if (s.estimate_delay && delay >= o.max_delay_s * 0.999) {
-    throw Error(where, fmt::format("the delay ended at the top of its range ({} s): raise --max-delay, or check "
-                                   "that input and output belong together",
-                                   Fmt(o.max_delay_s)));
+    throw Error(where,
+                fmt::format("the delay ended at the top of its range ({} s): raise --max-delay, or check "
+                            "that input and output belong together",
+                            Fmt(o.max_delay_s)));
   }
   // Report.
   res.names = names;
@@ -476,7 +495,8 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
   }
   res.fit_percent = FitPercent(all_y, all_sim);
   res.rmse = std::sqrt(sq / static_cast<double>(total));
-  int free_params = NP + (s.estimate_delay ? 1 : 0) + static_cast<int>(ex.size()) * (NE - (s.estimate_offsets ? 0 : 1));
+  int free_params =
+      NP + (s.estimate_delay ? 1 : 0) + static_cast<int>(ex.size()) * (NE - (s.estimate_offsets ? 0 : 1));
   const double dof = std::max(1.0, static_cast<double>(total) - free_params);
   const double sigma2 = sq / dof;
   res.noise_std = std::sqrt(sigma2);
@@ -508,8 +528,9 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
         cov(NP, NP) = cdd * sigma2;
       }
     } else {
-      res.warnings.push_back("the covariance could not be computed (the parameters are not all identifiable from "
-                             "this data): no uncertainties");
+      res.warnings.push_back(
+          "the covariance could not be computed (the parameters are not all identifiable from "
+          "this data): no uncertainties");
     }
   }
   // Second order: report the slower pole as tau1.
@@ -525,25 +546,29 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
   for (int a = 0; a < nrep; ++a) res.std[static_cast<std::size_t>(a)] = std::sqrt(cov(a, a));
   for (int a = 0; a < nrep; ++a) {
     for (int b = 0; b < nrep; ++b) {
-      if (a != b) res.correlation(a, b) = cov(a, b) / (res.std[static_cast<std::size_t>(a)] * res.std[static_cast<std::size_t>(b)]);
+      if (a != b)
+        res.correlation(a, b) =
+            cov(a, b) / (res.std[static_cast<std::size_t>(a)] * res.std[static_cast<std::size_t>(b)]);
     }
   }
   for (int a = 0; a < nrep; ++a) {
     for (int b = a + 1; b < nrep; ++b) {
       const double c = res.correlation(a, b);
       if (std::isfinite(c) && std::abs(c) > o.correlation_warning) {
-        res.warnings.push_back(fmt::format("{} and {} are nearly indistinguishable (correlation {:.3f}): the data "
-                                           "cannot separate them{}",
-                                           res.names[static_cast<std::size_t>(a)], res.names[static_cast<std::size_t>(b)], c,
-                                           Kind == ModelKind::kSecondOrder ? " (try --tie-poles)" : ""));
+        res.warnings.push_back(
+            fmt::format("{} and {} are nearly indistinguishable (correlation {:.3f}): the data "
+                        "cannot separate them{}",
+                        res.names[static_cast<std::size_t>(a)], res.names[static_cast<std::size_t>(b)], c,
+                        Kind == ModelKind::kSecondOrder ? " (try --tie-poles)" : ""));
       }
     }
   }
   if (res.fit_percent < o.min_fit_percent) {
-    throw Error(where, fmt::format("fit {:.1f} % is below the minimum {:.0f} %: the model does not explain this "
-                                   "data (wrong gyro mode or axis, a missing delay, or too much noise: try "
-                                   "--lowpass); nothing written",
-                                   res.fit_percent, o.min_fit_percent));
+    throw Error(where,
+                fmt::format("fit {:.1f} % is below the minimum {:.0f} %: the model does not explain this "
+                            "data (wrong gyro mode or axis, a missing delay, or too much noise: try "
+                            "--lowpass); nothing written",
+                            res.fit_percent, o.min_fit_percent));
   }
   return res;
 }
@@ -561,15 +586,16 @@ void CheckExcitation(const Experiment& e, const FitOptions& o) {
   // White noise of std s has first differences of std s sqrt(2): an upper bound of the noise.
   const double noise = std::sqrt(dsq / std::max<double>(1.0, static_cast<double>(e.u.size() - 1)) / 2.0);
   if (rms < o.min_excitation || rms < 2.0 * noise) {
-    throw Error(e.source, fmt::format("{}: {:.4f} RMS, below the noise: no {} excitation in {:.1f}-{:.1f} s (fly a "
-                                      "sweep on this channel, or choose its window with --range)",
-                                      e.input_name, rms, e.excitation, e.t0, e.t1));
+    throw Error(e.source,
+                fmt::format("{}: {:.4f} RMS, below the noise: no {} excitation in {:.1f}-{:.1f} s (fly a "
+                            "sweep on this channel, or choose its window with --range)",
+                            e.input_name, rms, e.excitation, e.t0, e.t1));
   }
 }
 
 template <ModelKind Kind>
-bool CheckJacobians(const Experiment& e, const ModelStructure& s, std::vector<double> p, std::vector<double> nu,
-                    double* err) {
+bool CheckJacobians(const Experiment& e, const ModelStructure& s, std::vector<double> p,
+                    std::vector<double> nu, double* err) {
   using Tr = Traits<Kind>;
   double delay = s.fixed_delay;
   if (s.estimate_delay) {
@@ -577,7 +603,8 @@ bool CheckJacobians(const Experiment& e, const ModelStructure& s, std::vector<do
     p.pop_back();
   }
   const int n = static_cast<int>(e.y.size());
-  ceres::AutoDiffCostFunction<OutputError<Kind>, ceres::DYNAMIC, Tr::NP, 1, Tr::NE> cost(new OutputError<Kind>(e, s), n);
+  ceres::AutoDiffCostFunction<OutputError<Kind>, ceres::DYNAMIC, Tr::NP, 1, Tr::NE> cost(
+      new OutputError<Kind>(e, s), n);
   std::vector<double*> blocks = {p.data(), &delay, nu.data()};
   const std::vector<int> sizes = {Tr::NP, 1, Tr::NE};
   std::vector<std::vector<double>> jac(3);
@@ -600,10 +627,13 @@ bool CheckJacobians(const Experiment& e, const ModelStructure& s, std::vector<do
       cost.Evaluate(blocks.data(), rm.data(), nullptr);
       x = x0;
       double scale = 0;
-      for (int k = 0; k < n; ++k) scale = std::max(scale, std::abs(jac[static_cast<std::size_t>(b)][static_cast<std::size_t>(k * sizes[static_cast<std::size_t>(b)] + c)]));
+      for (int k = 0; k < n; ++k)
+        scale = std::max(scale, std::abs(jac[static_cast<std::size_t>(b)][static_cast<std::size_t>(
+                                    k * sizes[static_cast<std::size_t>(b)] + c)]));
       for (int k = 0; k < n; ++k) {
         const double num = (rp[static_cast<std::size_t>(k)] - rm[static_cast<std::size_t>(k)]) / (2 * step);
-        const double ad = jac[static_cast<std::size_t>(b)][static_cast<std::size_t>(k * sizes[static_cast<std::size_t>(b)] + c)];
+        const double ad = jac[static_cast<std::size_t>(b)]
+                             [static_cast<std::size_t>(k * sizes[static_cast<std::size_t>(b)] + c)];
         *err = std::max(*err, std::abs(num - ad) / std::max(scale, 1e-12));
       }
     }
@@ -629,13 +659,14 @@ std::vector<double> NuisanceOnly(const Experiment& e, const ModelStructure& s, s
     nu[1] = e.y[0];
   }
   ceres::Problem problem;
-  problem.AddResidualBlock(new ceres::AutoDiffCostFunction<OutputError<Kind>, ceres::DYNAMIC, Tr::NP, 1, Tr::NE>(
-                               new OutputError<Kind>(e, s), static_cast<int>(e.y.size())),
-                           nullptr, p.data(), &delay, nu.data());
+  problem.AddResidualBlock(
+      new ceres::AutoDiffCostFunction<OutputError<Kind>, ceres::DYNAMIC, Tr::NP, 1, Tr::NE>(
+          new OutputError<Kind>(e, s), static_cast<int>(e.y.size())),
+      nullptr, p.data(), &delay, nu.data());
   problem.SetParameterBlockConstant(p.data());
   problem.SetParameterBlockConstant(&delay);
   if (!s.estimate_offsets) problem.SetManifold(nu.data(), new ceres::SubsetManifold(Tr::NE, {0}));
-  ceres::Solver::Options so;
+  ceres::Solver::Options so = QuietSolverOptions();
   so.linear_solver_type = ceres::DENSE_QR;
   so.max_num_iterations = 50;
   so.num_threads = 1;
@@ -648,12 +679,17 @@ std::vector<double> NuisanceOnly(const Experiment& e, const ModelStructure& s, s
 }  // namespace
 
 std::vector<double> SimulateWithEstimatedInitialState(const Experiment& e, const ModelStructure& s,
-                                                      const std::vector<double>& values, std::vector<double>* nu) {
+                                                      const std::vector<double>& values,
+                                                      std::vector<double>* nu) {
   switch (s.kind) {
-    case ModelKind::kFirstOrder: return NuisanceOnly<ModelKind::kFirstOrder>(e, s, values, nu);
-    case ModelKind::kSecondOrder: return NuisanceOnly<ModelKind::kSecondOrder>(e, s, values, nu);
-    case ModelKind::kSecondOrderTied: return NuisanceOnly<ModelKind::kSecondOrderTied>(e, s, values, nu);
-    case ModelKind::kYaw: return NuisanceOnly<ModelKind::kYaw>(e, s, values, nu);
+    case ModelKind::kFirstOrder:
+      return NuisanceOnly<ModelKind::kFirstOrder>(e, s, values, nu);
+    case ModelKind::kSecondOrder:
+      return NuisanceOnly<ModelKind::kSecondOrder>(e, s, values, nu);
+    case ModelKind::kSecondOrderTied:
+      return NuisanceOnly<ModelKind::kSecondOrderTied>(e, s, values, nu);
+    case ModelKind::kYaw:
+      return NuisanceOnly<ModelKind::kYaw>(e, s, values, nu);
   }
   return {};
 }
@@ -661,10 +697,14 @@ std::vector<double> SimulateWithEstimatedInitialState(const Experiment& e, const
 bool CheckResidualJacobians(const Experiment& e, const ModelStructure& s, const std::vector<double>& values,
                             const std::vector<double>& nuisance, double* err) {
   switch (s.kind) {
-    case ModelKind::kFirstOrder: return CheckJacobians<ModelKind::kFirstOrder>(e, s, values, nuisance, err);
-    case ModelKind::kSecondOrder: return CheckJacobians<ModelKind::kSecondOrder>(e, s, values, nuisance, err);
-    case ModelKind::kSecondOrderTied: return CheckJacobians<ModelKind::kSecondOrderTied>(e, s, values, nuisance, err);
-    case ModelKind::kYaw: return CheckJacobians<ModelKind::kYaw>(e, s, values, nuisance, err);
+    case ModelKind::kFirstOrder:
+      return CheckJacobians<ModelKind::kFirstOrder>(e, s, values, nuisance, err);
+    case ModelKind::kSecondOrder:
+      return CheckJacobians<ModelKind::kSecondOrder>(e, s, values, nuisance, err);
+    case ModelKind::kSecondOrderTied:
+      return CheckJacobians<ModelKind::kSecondOrderTied>(e, s, values, nuisance, err);
+    case ModelKind::kYaw:
+      return CheckJacobians<ModelKind::kYaw>(e, s, values, nuisance, err);
   }
   return false;
 }
@@ -675,7 +715,8 @@ bool FitOptions::IsValid(std::string* why) const {
     return false;
   };
   if (!(max_delay_s >= 0)) return fail("--max-delay must be >= 0");
-  if (!(tau_max_s > 0) || tau_min_s < 0 || (tau_min_s > 0 && tau_min_s >= tau_max_s)) return fail("bad time-constant bounds");
+  if (!(tau_max_s > 0) || tau_min_s < 0 || (tau_min_s > 0 && tau_min_s >= tau_max_s))
+    return fail("bad time-constant bounds");
   if (max_iterations < 1) return fail("max_iterations must be >= 1");
   if (min_fit_percent > 100) return fail("--min-fit must be at most 100 %");
   return true;
@@ -713,6 +754,32 @@ double FitPercent(const std::vector<double>& y, const std::vector<double>& yhat)
   return den > 0 ? 100.0 * (1.0 - std::sqrt(num / den)) : -std::numeric_limits<double>::infinity();
 }
 
+void RequireCompleteSamples(const Experiment& e) {
+  for (const auto* sig : {&e.y, &e.u}) {
+    if (std::all_of(sig->begin(), sig->end(), [](double v) { return std::isfinite(v); })) continue;
+    // Say where the longest complete stretch is, so the user can cut to it.
+    std::size_t best_a = 0, best_n = 0, a = 0;
+    for (std::size_t k = 0; k <= sig->size(); ++k) {
+      const bool ok = k < sig->size() && std::isfinite(e.y[k]) && std::isfinite(e.u[k]);
+      if (!ok) {
+        if (k - a > best_n) {
+          best_n = k - a;
+          best_a = a;
+        }
+        a = k + 1;
+      }
+    }
+    const char* which = sig == &e.y ? "output" : "input";
+    if (best_n == 0) throw Error(e.source, fmt::format("the {} has no complete sample in the window", which));
+    const double first = e.t0 + static_cast<double>(best_a) * e.h;
+    const double last = e.t0 + static_cast<double>(best_a + best_n - 1) * e.h;
+    throw Error(e.source,
+                fmt::format("the {} has missing (nan) samples in the window: cut them out; the longest "
+                            "complete stretch is {:.2f}-{:.2f} s (--range {})",
+                            which, first, last, RangeTextInside(first, last, e.h)));
+  }
+}
+
 FitResult FitProcessModel(const std::vector<Experiment>& ex, const ModelStructure& s, const FitOptions& o) {
   std::string why;
   if (!o.IsValid(&why)) throw Error(why);
@@ -721,46 +788,31 @@ FitResult FitProcessModel(const std::vector<Experiment>& ex, const ModelStructur
     if (e.u.size() != e.y.size() || (!e.w.empty() && e.w.size() != e.y.size())) {
       throw Error(e.source, "internal: input and output lengths differ");
     }
-    if (e.y.size() < 20) throw Error(e.source, fmt::format("{} samples are too few to identify a model", e.y.size()));
+    if (e.y.size() < 20)
+      throw Error(e.source, fmt::format("{} samples are too few to identify a model", e.y.size()));
     if (std::abs(e.h - ex[0].h) > 1e-9 * ex[0].h) {
-      throw Error(e.source, fmt::format("sampled every {} s, the first experiment every {} s: resample them to one "
-                                        "rate (crossid preprocess --resample)",
-                                        e.h, ex[0].h));
+      throw Error(e.source,
+                  fmt::format("sampled every {} s, the first experiment every {} s: resample them to one "
+                              "rate (crossid preprocess --resample)",
+                              e.h, ex[0].h));
     }
-    for (const auto* sig : {&e.y, &e.u}) {
-      if (std::all_of(sig->begin(), sig->end(), [](double v) { return std::isfinite(v); })) continue;
-      // Say where the longest complete stretch is, so the user can cut to it.
-      std::size_t best_a = 0, best_n = 0, a = 0;
-      for (std::size_t k = 0; k <= sig->size(); ++k) {
-        const bool ok = k < sig->size() && std::isfinite(e.y[k]) && std::isfinite(e.u[k]);
-        if (!ok) {
-          if (k - a > best_n) {
-            best_n = k - a;
-            best_a = a;
-          }
-          a = k + 1;
-        }
-      }
-      throw Error(e.source, fmt::format("the {} has missing (nan) samples in the window: cut them out; the longest "
-                                        "complete stretch is {:.2f}-{:.2f} s (--range {:.2f}:{:.2f})",
-                                        sig == &e.y ? "output" : "input", e.t0 + static_cast<double>(best_a) * e.h,
-                                        e.t0 + static_cast<double>(best_a + best_n - 1) * e.h,
-                                        e.t0 + static_cast<double>(best_a) * e.h,
-                                        e.t0 + static_cast<double>(best_a + best_n - 1) * e.h));
-    }
+    RequireCompleteSamples(e);
     CheckExcitation(e, o);
   }
   if (s.kind == ModelKind::kYaw && !(s.Jzz > 0 && s.K_v > 0 && s.tau_f > 0)) {
     throw Error("the yaw model needs Jzz, K_v and tau_f from the vehicle file");
   }
   switch (s.kind) {
-    case ModelKind::kFirstOrder: return Fit<ModelKind::kFirstOrder>(ex, s, o);
-    case ModelKind::kSecondOrder: return Fit<ModelKind::kSecondOrder>(ex, s, o);
-    case ModelKind::kSecondOrderTied: return Fit<ModelKind::kSecondOrderTied>(ex, s, o);
-    case ModelKind::kYaw: return Fit<ModelKind::kYaw>(ex, s, o);
+    case ModelKind::kFirstOrder:
+      return Fit<ModelKind::kFirstOrder>(ex, s, o);
+    case ModelKind::kSecondOrder:
+      return Fit<ModelKind::kSecondOrder>(ex, s, o);
+    case ModelKind::kSecondOrderTied:
+      return Fit<ModelKind::kSecondOrderTied>(ex, s, o);
+    case ModelKind::kYaw:
+      return Fit<ModelKind::kYaw>(ex, s, o);
   }
   throw Error("unknown model");
 }
-
 
 }  // namespace crossid

@@ -9,6 +9,7 @@
 
 #include "common/error.h"
 #include "fit/estimator.h"
+#include "fit/solver.h"
 
 namespace crossid {
 namespace {
@@ -41,7 +42,8 @@ DampedSine FitDampedSine(const std::vector<double>& t0, const std::vector<double
     const double a = y[i - 1] - mean, b = y[i] - mean;
     if ((a < 0) != (b < 0)) cross.push_back(t[i - 1] + a / (a - b) * (t[i] - t[i - 1]));
   }
-  if (cross.size() < 3) throw Error(fmt::format("{} zero crossings: the record holds no oscillation", cross.size()));
+  if (cross.size() < 3)
+    throw Error(fmt::format("{} zero crossings: the record holds no oscillation", cross.size()));
   const double half = (cross.back() - cross.front()) / static_cast<double>(cross.size() - 1);
   const double wd0 = std::numbers::pi / half;
   double amp0 = 0;
@@ -55,7 +57,7 @@ DampedSine FitDampedSine(const std::vector<double>& t0, const std::vector<double
                                new DampedResidual(t, y), static_cast<int>(t.size())),
                            nullptr, p);
   problem.SetParameterLowerBound(p, 1, 0.0);
-  ceres::Solver::Options so;
+  ceres::Solver::Options so = QuietSolverOptions();
   so.linear_solver_type = ceres::DENSE_QR;
   so.max_num_iterations = 200;
   ceres::Solver::Summary sum;
@@ -71,7 +73,8 @@ DampedSine FitDampedSine(const std::vector<double>& t0, const std::vector<double
   d.period_damped = 2 * std::numbers::pi / d.wd;
   d.period_undamped = 2 * std::numbers::pi / d.wn;
   std::vector<double> yhat(y.size());
-  for (std::size_t i = 0; i < y.size(); ++i) yhat[i] = p[4] + p[0] * std::exp(-p[1] * t[i]) * std::sin(p[2] * t[i] + p[3]);
+  for (std::size_t i = 0; i < y.size(); ++i)
+    yhat[i] = p[4] + p[0] * std::exp(-p[1] * t[i]) * std::sin(p[2] * t[i] + p[3]);
   d.fit_percent = FitPercent(y, yhat);
   return d;
 }

@@ -43,7 +43,7 @@ PidGains AttitudeGainsFromTable(const PidGains& t) {
   return {t.kp * k, t.kd * k, t.ki * k};
 }
 
-ControlGains GainsFromVehicle(const YAML::Node& root, const Vehicle& v, bool tuned) {
+ControlGains GainsFromVehicle(const Vehicle& v, bool tuned) {
   // Defaults: Table 4.1 for the attitude loops; our tuned position loops.
   ControlGains g;
   g.roll = AttitudeGainsFromTable(v.control.roll.value_or(PidGains{50, 10, 0.02}));
@@ -52,24 +52,19 @@ ControlGains GainsFromVehicle(const YAML::Node& root, const Vehicle& v, bool tun
   g.x = v.control.x.value_or(PidGains{0.01, 0.001, 0.05});
   g.y = v.control.y.value_or(PidGains{0.2, 0.002, 0.0001});
   if (tuned) {
-    const YAML::Node t = root["control"] ? root["control"]["tuned"] : YAML::Node(YAML::NodeType::Undefined);
-    auto read = [&](const char* key, PidGains* out, bool attitude) {
-      if (!t || !t[key]) return;
-      PidGains p{t[key]["kp"].as<double>(), t[key]["kd"].as<double>(), t[key]["ki"].as<double>()};
-      *out = attitude ? AttitudeGainsFromTable(p) : p;
-    };
-    read("roll", &g.roll, true);
-    read("pitch", &g.pitch, true);
-    read("heading", &g.heading, true);
-    read("x", &g.x, false);
-    read("y", &g.y, false);
-    if (!t || !t["x"]) g.x = {0.8, 1.4, 0.05};
-    if (!t || !t["y"]) g.y = {0.8, 1.4, 0.05};
+    // control.tuned was read and checked with the rest of the vehicle file (ReadVehicle).
+    const LoopGains& t = v.control.tuned;
+    if (t.roll) g.roll = AttitudeGainsFromTable(*t.roll);
+    if (t.pitch) g.pitch = AttitudeGainsFromTable(*t.pitch);
+    if (t.heading) g.heading = AttitudeGainsFromTable(*t.heading);
+    g.x = t.x.value_or(PidGains{0.8, 1.4, 0.05});
+    g.y = t.y.value_or(PidGains{0.8, 1.4, 0.05});
   }
   return g;
 }
 
-Autopilot::Autopilot(const ControlGains& g, const GyroPlantParams& gyro, GyroMode mode) : gp_(gyro), mode_(mode) {
+Autopilot::Autopilot(const ControlGains& g, const GyroPlantParams& gyro, GyroMode mode)
+    : gp_(gyro), mode_(mode) {
   PidLimits att;
   att.out_min = -0.5;
   att.out_max = 0.5;

@@ -54,10 +54,10 @@ struct ControlGains {
 /// The gains of the vehicle file: `control.<loop>` with the attitude loops converted from
 /// Table 4.1's units; `tuned = true` takes `control.tuned.<loop>` where present (the position
 /// loops of Table 4.1 are unstable under any reading we found: docs/flight-core.md).
-ControlGains GainsFromVehicle(const YAML::Node& root, const Vehicle& v, bool tuned);
+ControlGains GainsFromVehicle(const Vehicle& v, bool tuned);
 
 struct AutopilotInputs {
-  double x = 0, y = 0, vn = 0, ve = 0;          ///< measured position and velocity, NED
+  double x = 0, y = 0, vn = 0, ve = 0;  ///< measured position and velocity, NED
   double phi = 0, theta = 0, psi = 0, p = 0, q = 0, r = 0;
 };
 
@@ -79,7 +79,7 @@ class Autopilot {
   /// integral gains are too small for the usual integrator preset: a reference step at the
   /// switch would sit in the integrator for minutes.
   void Engage(const GyroInputs& manual, const AutopilotInputs& in, const AutopilotRefs& refs);
-  double blend_time = 0.5;  ///< s
+  double blend_time = 0.5;                ///< s
   double max_tilt = 15.0 * M_PI / 180.0;  ///< limit of the position loop's attitude references
 
  private:
@@ -93,8 +93,6 @@ class Autopilot {
 };
 
 /// Wraps an angle into (-pi, pi].
-inline double WrapPi(double a) {
-  return std::remainder(a, 2 * M_PI);
-}
+inline double WrapPi(double a) { return std::remainder(a, 2 * M_PI); }
 
 }  // namespace crossid

@@ -21,10 +21,14 @@ struct ScenarioInfo {
   double duration;
 };
 constexpr ScenarioInfo kScenarios[] = {
-    {Scenario::kTrimHover, "trim-hover", 60},          {Scenario::kChirpRoll, "chirp-roll", 130},
-    {Scenario::kChirpPitch, "chirp-pitch", 130},       {Scenario::kChirpYaw, "chirp-yaw", 130},
-    {Scenario::kChirpThrottle, "chirp-throttle", 130}, {Scenario::kAttitudeRegulation, "attitude-regulation", 65},
-    {Scenario::kAttitudeTracking, "attitude-tracking", 65}, {Scenario::kPositionHold, "position-hold", 125},
+    {Scenario::kTrimHover, "trim-hover", 60},
+    {Scenario::kChirpRoll, "chirp-roll", 130},
+    {Scenario::kChirpPitch, "chirp-pitch", 130},
+    {Scenario::kChirpYaw, "chirp-yaw", 130},
+    {Scenario::kChirpThrottle, "chirp-throttle", 130},
+    {Scenario::kAttitudeRegulation, "attitude-regulation", 65},
+    {Scenario::kAttitudeTracking, "attitude-tracking", 65},
+    {Scenario::kPositionHold, "position-hold", 125},
 };
 
 }  // namespace
@@ -58,11 +62,17 @@ GyroPlantParams GyroParamsFromVehicle(const VehicleFile& vf) {
   GyroPlantParams p;
   p.body = FullConstantsFromVehicle(vf);
   auto need2 = [&](const std::optional<SecondOrderDelayModel>& m, const char* key) {
-    if (!m) throw Error(vf.path, fmt::format("{} is missing: the gyro plant needs it (identify it, or use --plant full)", key));
+    if (!m)
+      throw Error(
+          vf.path,
+          fmt::format("{} is missing: the gyro plant needs it (identify it, or use --plant full)", key));
     return GyroAxis{m->K, m->tau1, m->tau2, m->delay};
   };
   auto need1 = [&](const std::optional<FirstOrderModel>& m, const char* key) {
-    if (!m) throw Error(vf.path, fmt::format("{} is missing: the gyro plant needs it (identify it, or use --plant full)", key));
+    if (!m)
+      throw Error(
+          vf.path,
+          fmt::format("{} is missing: the gyro plant needs it (identify it, or use --plant full)", key));
     return GyroAxis{m->K, m->tau, m->tau, m->delay};
   };
   p.hover_roll = need2(v.gyro_hover.roll, "gyro.hover.roll");
@@ -128,7 +138,8 @@ Eigen::Vector4d FullPlant::Emulate(const FullState<double>& x, const GyroInputs&
     p_cmd = gp_.cruise_roll_rate.K * (in.ua - gp_.ua0);
     q_cmd = gp_.cruise_pitch_rate.K * (in.ue - gp_.ue0);
   }
-  const double r_cmd = (mode_ == GyroMode::kHover ? gp_.hover_yaw_rate.K : gp_.cruise_yaw_rate.K) * (in.ur - gp_.ur0);
+  const double r_cmd =
+      (mode_ == GyroMode::kHover ? gp_.hover_yaw_rate.K : gp_.cruise_yaw_rate.K) * (in.ur - gp_.ur0);
   return MixCross(in.uth, g_.rate_roll * (p_cmd - p), g_.rate_pitch * (q_cmd - q), g_.rate_yaw * (r_cmd - r));
 }
 
@@ -245,7 +256,8 @@ class Pilot {
     }
     // Heading: held gently between sweeps, left alone during them (unless sweeping yaw).
     const double ky = mode_ == GyroMode::kHover ? gp_.hover_yaw_rate.K : gp_.cruise_yaw_rate.K;
-    if (!sweeping) u.ur = gp_.ur0 + (ky < 0 ? -1 : 1) * (0.3 * WrapPi(psi_home_ - m.s.eul(2)) - 0.1 * m.s.rate(2));
+    if (!sweeping)
+      u.ur = gp_.ur0 + (ky < 0 ? -1 : 1) * (0.3 * WrapPi(psi_home_ - m.s.eul(2)) - 0.1 * m.s.rate(2));
     // Altitude: throttle PD, unless the throttle is being swept (then only far off).
     const double alt_err = home(2) - m.s.pos(2);  // NED: positive when too high
     if (axis_ != "uth" || !sweeping) {
@@ -322,7 +334,14 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
   for (const auto& i : kScenarios) {
     if (i.s == opt.scenario && duration <= 0) duration = i.duration;
   }
-  if (!(opt.rate_hz > 0) || !(duration > 0)) throw Error("the duration and rate must be positive");
+  if (!(opt.rate_hz > 0) || !(duration > 0) || !std::isfinite(duration) || !(opt.rate_hz <= kMaxSimRateHz)) {
+    throw Error(fmt::format("the duration and rate must be positive and finite, the rate at most {:g} Hz",
+                            kMaxSimRateHz));
+  }
+  if (duration * opt.rate_hz > static_cast<double>(kMaxSimSamples)) {
+    throw Error(fmt::format("{:g} s at {:g} Hz is {:.4g} samples, above the {} a simulated flight may have",
+                            duration, opt.rate_hz, duration * opt.rate_hz, kMaxSimSamples));
+  }
   const double dt = 1.0 / opt.rate_hz;
   // Seeds of the independent random sources, all from the one seed.
   std::mt19937_64 seeder(opt.seed);
@@ -343,11 +362,20 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
   // Sweeps.
   std::string axis;
   switch (opt.scenario) {
-    case Scenario::kChirpRoll: axis = "ua"; break;
-    case Scenario::kChirpPitch: axis = "ue"; break;
-    case Scenario::kChirpYaw: axis = "ur"; break;
-    case Scenario::kChirpThrottle: axis = "uth"; break;
-    default: break;
+    case Scenario::kChirpRoll:
+      axis = "ua";
+      break;
+    case Scenario::kChirpPitch:
+      axis = "ue";
+      break;
+    case Scenario::kChirpYaw:
+      axis = "ur";
+      break;
+    case Scenario::kChirpThrottle:
+      axis = "uth";
+      break;
+    default:
+      break;
   }
   if (opt.profile) {
     if (opt.profile_axis.empty()) throw Error("--profile needs --axis (ua, ue, uth or ur)");
@@ -360,18 +388,21 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
     pilot.SetSweep(axis, opt.profile ? *opt.profile : DefaultSweep(axis, opt.gyro_mode), 10.0);
   }
   const bool autopilot = opt.scenario == Scenario::kAttitudeRegulation ||
-                         opt.scenario == Scenario::kAttitudeTracking || opt.scenario == Scenario::kPositionHold;
+                         opt.scenario == Scenario::kAttitudeTracking ||
+                         opt.scenario == Scenario::kPositionHold;
   const double engage_at = 5.0;
-  Autopilot ap(GainsFromVehicle(vehicle.root, vehicle.params, opt.tuned_gains), gp,
+  Autopilot ap(GainsFromVehicle(vehicle.params, opt.tuned_gains), gp,
                opt.scenario == Scenario::kPositionHold || opt.scenario == Scenario::kAttitudeRegulation ||
                        opt.scenario == Scenario::kAttitudeTracking
                    ? opt.gyro_mode
                    : opt.gyro_mode);
   // The log.
   const std::vector<std::string> cols = {
-      "x", "y", "z", "vn", "ve", "vd", "u", "v", "w", "phi", "theta", "psi", "p", "q", "r", "acx", "acy", "acz",
-      "ua", "ue", "uth", "ur", "m1", "m2", "m3", "m4", "mode", "ctl_ua", "ctl_ue", "ctl_uth", "ctl_ur", "ref_phi",
-      "ref_theta", "ref_psi", "ref_x", "ref_y", "ref_z", "baro_alt", "gps_alt", "sat"};
+      "x",         "y",       "z",     "vn",     "ve",     "vd",       "u",       "v",
+      "w",         "phi",     "theta", "psi",    "p",      "q",        "r",       "acx",
+      "acy",       "acz",     "ua",    "ue",     "uth",    "ur",       "m1",      "m2",
+      "m3",        "m4",      "mode",  "ctl_ua", "ctl_ue", "ctl_uth",  "ctl_ur",  "ref_phi",
+      "ref_theta", "ref_psi", "ref_x", "ref_y",  "ref_z",  "baro_alt", "gps_alt", "sat"};
   const auto n = static_cast<std::size_t>(std::floor(duration * opt.rate_hz + 1e-9)) + 1;
   std::vector<std::vector<double>> data(cols.size(), std::vector<double>(n, NAN));
   std::vector<double> loop_dt, loop_compute, loop_missed;
@@ -406,8 +437,8 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
         refs.theta = a * std::sin(2 * std::numbers::pi * 0.1 * tk + std::numbers::pi / 2);
       }
       refs.position = opt.scenario == Scenario::kPositionHold;
-      AutopilotInputs ai{m.s.pos(0), m.s.pos(1), m.s.vel_ned(0), m.s.vel_ned(1), m.s.eul(0), m.s.eul(1),
-                         m.s.eul(2), m.s.rate(0), m.s.rate(1), m.s.rate(2)};
+      AutopilotInputs ai{m.s.pos(0), m.s.pos(1), m.s.vel_ned(0), m.s.vel_ned(1), m.s.eul(0),
+                         m.s.eul(1), m.s.eul(2), m.s.rate(0),    m.s.rate(1),    m.s.rate(2)};
       if (on && !engaged) {
         ap.Engage(manual, ai, refs);  // bumpless: the fail-safe switch flips to autopilot
         engaged = true;
@@ -421,12 +452,45 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
     const Eigen::Vector4d motors_now = full ? full->MotorsNow(u) : Eigen::Vector4d::Constant(u.uth);
     // Log the sample (what the INS reports, and what was commanded).
     const Eigen::Vector3d& p = m.s.pos;
-    const double row[] = {p(0), p(1), p(2), m.s.vel_ned(0), m.s.vel_ned(1), m.s.vel_ned(2), m.s.vel_body(0),
-                          m.s.vel_body(1), m.s.vel_body(2), m.s.eul(0), m.s.eul(1), WrapPi(m.s.eul(2)), m.s.rate(0),
-                          m.s.rate(1), m.s.rate(2), m.s.accel(0), m.s.accel(1), m.s.accel(2), u.ua, u.ue, u.uth, u.ur,
-                          motors_now(0), motors_now(1), motors_now(2), motors_now(3), mode, ctl.ua, ctl.ue, ctl.uth, ctl.ur,
-                          autopilot ? refs.phi : NAN, autopilot ? refs.theta : NAN, autopilot ? refs.psi : NAN,
-                          refs.position ? refs.x : NAN, refs.position ? refs.y : NAN, NAN, m.baro_alt, m.gps_alt,
+    const double row[] = {p(0),
+                          p(1),
+                          p(2),
+                          m.s.vel_ned(0),
+                          m.s.vel_ned(1),
+                          m.s.vel_ned(2),
+                          m.s.vel_body(0),
+                          m.s.vel_body(1),
+                          m.s.vel_body(2),
+                          m.s.eul(0),
+                          m.s.eul(1),
+                          WrapPi(m.s.eul(2)),
+                          m.s.rate(0),
+                          m.s.rate(1),
+                          m.s.rate(2),
+                          m.s.accel(0),
+                          m.s.accel(1),
+                          m.s.accel(2),
+                          u.ua,
+                          u.ue,
+                          u.uth,
+                          u.ur,
+                          motors_now(0),
+                          motors_now(1),
+                          motors_now(2),
+                          motors_now(3),
+                          mode,
+                          ctl.ua,
+                          ctl.ue,
+                          ctl.uth,
+                          ctl.ur,
+                          autopilot ? refs.phi : NAN,
+                          autopilot ? refs.theta : NAN,
+                          autopilot ? refs.psi : NAN,
+                          refs.position ? refs.x : NAN,
+                          refs.position ? refs.y : NAN,
+                          NAN,
+                          m.baro_alt,
+                          m.gps_alt,
                           s.saturated ? 1.0 : 0.0};
     for (std::size_t c = 0; c < cols.size(); ++c) data[c][k] = row[c];
     if (opt.tick_hook) {
@@ -456,8 +520,10 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
         ++pos_n;
       }
     }
-    res.summary.max_tilt_deg = std::max(res.summary.max_tilt_deg, std::max(std::abs(s.eul(0)), std::abs(s.eul(1))) * kDeg);
-    if (!std::isfinite(s.pos.norm()) || std::abs(s.eul(0)) > 1.4 || std::abs(s.eul(1)) > 1.4 || s.pos.norm() > 1e4) {
+    res.summary.max_tilt_deg =
+        std::max(res.summary.max_tilt_deg, std::max(std::abs(s.eul(0)), std::abs(s.eul(1))) * kDeg);
+    if (!std::isfinite(s.pos.norm()) || std::abs(s.eul(0)) > 1.4 || std::abs(s.eul(1)) > 1.4 ||
+        s.pos.norm() > 1e4) {
       res.summary.diverged = true;
       t.resize(k + 1);
       for (auto& col : data) col.resize(k + 1);
@@ -475,8 +541,10 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
       if (!on) stick = [&pilot, tk, u](double t) { return pilot.Between(t, tk, u); };
       // RK4 substeps of 10 ms: h times the fastest pole (the rotor lag, the gyro's rate loops)
       // stays near 0.1, where RK4's error is below 1e-6 of the state.
-      if (gyro) gyro->Step(u, dt, w, 0.005, stick);  // the gyro plant: 5 ms, for the 34 ms cruise lag
-      else full->Step(u, dt, w, 0.01, stick);
+      if (gyro)
+        gyro->Step(u, dt, w, 0.005, stick);  // the gyro plant: 5 ms, for the 34 ms cruise lag
+      else
+        full->Step(u, dt, w, 0.01, stick);
     }
   }
   res.summary.duration = t.back();
@@ -493,9 +561,10 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
   d.metadata().Set("wind", fmt::format("mean {} {} {} m/s, gusts {} m/s", FormatDouble(opt.wind.mean(0)),
                                        FormatDouble(opt.wind.mean(1)), FormatDouble(opt.wind.mean(2)),
                                        FormatDouble(opt.wind.gust_std)));
-  d.metadata().Set("note", fmt::format("crossid simulate {} ({} plant, gyro in {} mode)", ScenarioName(opt.scenario),
-                                       opt.plant == PlantKind::kGyro ? "gyro-in-the-loop" : "full 6-DOF",
-                                       opt.gyro_mode == GyroMode::kHover ? "hover" : "cruise"));
+  d.metadata().Set("note",
+                   fmt::format("crossid simulate {} ({} plant, gyro in {} mode)", ScenarioName(opt.scenario),
+                               opt.plant == PlantKind::kGyro ? "gyro-in-the-loop" : "full 6-DOF",
+                               opt.gyro_mode == GyroMode::kHover ? "hover" : "cruise"));
   d.mutable_t() = std::move(t);
   for (std::size_t c = 0; c < cols.size(); ++c) d.AddChannel(cols[c], std::move(data[c]));
   if (opt.tick_hook) {
@@ -505,7 +574,8 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
     d.AddChannel("loop_dt", std::move(loop_dt));
     d.AddChannel("loop_compute", std::move(loop_compute));
     d.AddChannel("loop_missed", std::move(loop_missed));
-    res.summary.period_jitter_rms = d.size() > 1 ? std::sqrt(jitter_sq / static_cast<double>(d.size() - 1)) : 0;
+    res.summary.period_jitter_rms =
+        d.size() > 1 ? std::sqrt(jitter_sq / static_cast<double>(d.size() - 1)) : 0;
     d.metadata().Set("hil", "1");
   }
   return res;

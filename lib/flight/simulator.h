@@ -19,8 +19,14 @@
 namespace crossid {
 
 enum class Scenario {
-  kTrimHover, kChirpRoll, kChirpPitch, kChirpYaw, kChirpThrottle,
-  kAttitudeRegulation, kAttitudeTracking, kPositionHold,
+  kTrimHover,
+  kChirpRoll,
+  kChirpPitch,
+  kChirpYaw,
+  kChirpThrottle,
+  kAttitudeRegulation,
+  kAttitudeTracking,
+  kPositionHold,
 };
 
 /// "trim-hover", "chirp-roll", ...; throws crossid::Error listing the names otherwise.
@@ -29,23 +35,28 @@ std::string ScenarioName(Scenario s);
 
 enum class PlantKind { kGyro, kFull };
 
+/// The longest simulated flight (about 40 columns of doubles each: 640 MB) and the fastest
+/// avionics loop the simulator runs.
+inline constexpr std::size_t kMaxSimSamples = 2'000'000;
+inline constexpr double kMaxSimRateHz = 2000;
+
 /// The gyro emulation that drives the full model: rate (cruise) or angle + rate (hover)
 /// stabilisation loops and the cross mixer, run at every integration substep.
 struct GyroEmulationGains {
   double rate_roll = 0.05, rate_pitch = 0.05, rate_yaw = 0.5;  ///< mixer units per rad/s of rate error
-  double angle = 3.0;                                           ///< hover mode: rad/s of rate per rad
+  double angle = 3.0;                                          ///< hover mode: rad/s of rate per rad
 };
 
 struct SimOptions {
   Scenario scenario = Scenario::kTrimHover;
   GyroMode gyro_mode = GyroMode::kHover;
   PlantKind plant = PlantKind::kGyro;
-  double duration = 0;        ///< s; 0 = the scenario's own length
-  double rate_hz = 50;        ///< the avionics' loop (20 ms)
+  double duration = 0;  ///< s; 0 = the scenario's own length
+  double rate_hz = 50;  ///< the avionics' loop (20 ms)
   std::uint64_t seed = 1;
-  WindOptions wind;           ///< set by DefaultWind unless given
+  WindOptions wind;  ///< set by DefaultWind unless given
   SensorOptions sensors;
-  bool tuned_gains = true;    ///< false: Table 4.1 as printed, position loops included
+  bool tuned_gains = true;              ///< false: Table 4.1 as printed, position loops included
   std::optional<ChirpOptions> profile;  ///< the pilot flies this profile ...
   std::string profile_axis;             ///< ... on this input (ua, ue, uth, ur)
   GyroEmulationGains emulation;
@@ -54,7 +65,8 @@ struct SimOptions {
   /// controllers ran); it sends them to the servos and waits for the tick's absolute deadline,
   /// reporting the tick's period and compute time (s) and whether the deadline was missed. The
   /// log then has loop_dt, loop_compute and loop_missed columns.
-  std::function<void(std::size_t tick, const GyroInputs& u, double* period, double* compute, bool* missed)> tick_hook;
+  std::function<void(std::size_t tick, const GyroInputs& u, double* period, double* compute, bool* missed)>
+      tick_hook;
 };
 
 /// The wind of the thesis's outdoor flights: 1.5 m/s mean from the south-west, 0.6 m/s gusts.
@@ -87,7 +99,8 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& options);
 /// The full model with its gyro emulation, as a plant with the gyro plant's interface.
 class FullPlant {
  public:
-  FullPlant(const FullModelConstants& c, const GyroPlantParams& gyro, GyroMode mode, const GyroEmulationGains& g);
+  FullPlant(const FullModelConstants& c, const GyroPlantParams& gyro, GyroMode mode,
+            const GyroEmulationGains& g);
   void Reset(const Eigen::Vector3d& pos, double psi);
   void Step(const GyroInputs& in, double dt, const Eigen::Vector3d& wind, double max_substep = 0.005,
             const GyroPlant::InputSignal& signal = nullptr);

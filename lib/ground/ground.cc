@@ -20,7 +20,8 @@ constexpr double kPi = std::numbers::pi;
 double Num(const YAML::Node& n, const std::string& name, const std::string& key) {
   if (!n || !n.IsScalar()) throw Error(name, fmt::format("{} must be a number", key));
   const auto v = ParseDouble(n.Scalar());
-  if (!v || !std::isfinite(*v)) throw Error(name, fmt::format("{} must be a number, found \"{}\"", key, n.Scalar()));
+  if (!v || !std::isfinite(*v))
+    throw Error(name, fmt::format("{} must be a number, found \"{}\"", key, n.Scalar()));
   return *v;
 }
 
@@ -29,6 +30,22 @@ std::vector<double> List(const YAML::Node& n, const std::string& name, const std
   std::vector<double> out;
   for (std::size_t i = 0; i < n.size(); ++i) out.push_back(Num(n[i], name, fmt::format("{}[{}]", key, i)));
   return out;
+}
+
+std::string Str(const YAML::Node& n, const std::string& name, const std::string& key) {
+  if (!n || !n.IsScalar()) throw Error(name, fmt::format("{} must be a name", key));
+  return n.Scalar();
+}
+
+void RequireMap(const YAML::Node& n, const std::string& name, const std::string& key, const char* what) {
+  if (!n.IsMap()) throw Error(name, fmt::format("{} must be a map ({})", key, what));
+}
+
+// A result computed from the file's numbers must be finite: extreme inputs are the file's fault.
+double Finite(double v, const std::string& name, const std::string& what) {
+  if (!std::isfinite(v))
+    throw Error(name, fmt::format("{} is not a finite number: check the values it comes from", what));
+  return v;
 }
 
 YAML::Node Pick(const YAML::Node& axis, const YAML::Node& top, const char* key) {
@@ -55,15 +72,17 @@ TrifilarGeometry ReadGeometry(const YAML::Node& axis, const YAML::Node& top, con
   }
   if (!(g.length > 0)) throw Error(name, where + ".length must be positive");
   if (std::abs(sum - 360) > 0.5) {
-    throw Error(name, fmt::format("{}.angles sum to {:g} degrees, not 360: each is the angle at the axis between "
-                                  "the two other strings",
-                                  where, sum));
+    throw Error(name,
+                fmt::format("{}.angles sum to {:g} degrees, not 360: each is the angle at the axis between "
+                            "the two other strings",
+                            where, sum));
   }
   for (int i = 0; i < 3; ++i) {
     if (!(g.angles_deg[i] > 0 && g.angles_deg[i] < 180)) {
-      throw Error(name, fmt::format("{}.angles[{}] = {:g} degrees: the rotation axis (through the CG) is not inside "
-                                    "the strings' triangle; a trifilar rig needs every angle below 180",
-                                    where, i, g.angles_deg[i]));
+      throw Error(
+          name, fmt::format("{}.angles[{}] = {:g} degrees: the rotation axis (through the CG) is not inside "
+                            "the strings' triangle; a trifilar rig needs every angle below 180",
+                            where, i, g.angles_deg[i]));
     }
   }
   if (const YAML::Node s = Pick(axis, top, "length_std")) g.length_std = Num(s, name, where + ".length_std");
@@ -74,7 +93,8 @@ TrifilarGeometry ReadGeometry(const YAML::Node& axis, const YAML::Node& top, con
 std::vector<double> ReadPeriods(const YAML::Node& n, const std::string& name, const std::string& where) {
   if (n["periods"]) return List(n["periods"], name, where + ".periods");
   if (n["times"]) {
-    if (!n["cycles"]) throw Error(name, where + ": times need cycles (how many whole oscillations each time holds)");
+    if (!n["cycles"])
+      throw Error(name, where + ": times need cycles (how many whole oscillations each time holds)");
     const double c = Num(n["cycles"], name, where + ".cycles");
     if (!(c >= 1)) throw Error(name, where + ".cycles must be at least 1");
     std::vector<double> p = List(n["times"], name, where + ".times");
@@ -123,52 +143,64 @@ std::vector<AxisResult> ComputeInertia(const YAML::Node& rig, const std::string&
   const double period_std_default = rig["period_std"] ? Num(rig["period_std"], name, "period_std") : 0.0;
   std::vector<AxisResult> out;
   for (const auto& kv : axes) {
-    const std::string axis = kv.first.as<std::string>();
-    if (axis != "xx" && axis != "yy" && axis != "zz") throw Error(name, fmt::format("axes.{}: an axis is xx, yy or zz", axis));
+    const std::string axis = Str(kv.first, name, "an axis of axes");
+    if (axis != "xx" && axis != "yy" && axis != "zz") {
+      throw Error(name, fmt::format("axes.{}: an axis is xx, yy or zz", QuoteForMessage(axis)));
+    }
     const YAML::Node a = kv.second;
     const std::string where = "axes." + axis;
+    RequireMap(a, name, where, "periods or times with cycles, or a record; length, radii, angles");
     const TrifilarGeometry g = ReadGeometry(a, rig, name, where);
     AxisResult r;
     r.axis = axis;
     r.periods = ReadPeriods(a, name, where);
     if (r.periods.empty() && a["record"]) {
       // The on-board IMU logged the oscillation: fit a damped sinusoid to the angle.
-      const std::string log = DirOf(name) + "/" + a["record"].as<std::string>();
-      const std::string chan = a["channel"] ? a["channel"].as<std::string>() : (axis == "zz" ? "psi" : axis == "xx" ? "phi" : "theta");
+      const std::string log = DirOf(name) + "/" + Str(a["record"], name, where + ".record");
+      const std::string chan = a["channel"] ? Str(a["channel"], name, where + ".channel")
+                                            : (axis == "zz"   ? "psi"
+                                               : axis == "xx" ? "phi"
+                                                              : "theta");
       const LogReadResult lr = ReadLog(log);
       const DampedSine ds = FitDampedSine(lr.data.t(), lr.data.Get(chan));
       r.damping_ratio = ds.zeta;
       r.periods = {ds.period_undamped};  // the damping correction: T_n = T_d sqrt(1 - zeta^2)
     }
     if (r.periods.empty()) throw Error(name, where + ": give periods, cycles with times, or a record");
-    const double period_std = a["period_std"] ? Num(a["period_std"], name, where + ".period_std") : period_std_default;
+    const double period_std =
+        a["period_std"] ? Num(a["period_std"], name, where + ".period_std") : period_std_default;
     for (double T : r.periods) {
       if (!(T > 0)) throw Error(name, where + ": periods must be positive");
-      const double J = TrifilarInertia(mass, T, g);
+      const double J = Finite(TrifilarInertia(mass, T, g), name,
+                              fmt::format("{}: the inertia from a period of {:g} s", where, T));
       // The radius of gyration this implies; a rigid vehicle on the rig cannot be a point on the axis.
       const double k = std::sqrt(J / mass);
       const double rmin = std::min({g.radii[0], g.radii[1], g.radii[2]});
       if (k < 0.02 * rmin) {
-        throw Error(name, fmt::format("{}: a period of {:g} s is too short for this rig (radius of gyration {:.2g} m "
-                                      "with strings {:.2g} m from the axis): check the period and the lengths",
-                                      where, T, k, rmin));
+        throw Error(
+            name, fmt::format("{}: a period of {:g} s is too short for this rig (radius of gyration {:.2g} m "
+                              "with strings {:.2g} m from the axis): check the period and the lengths",
+                              where, T, k, rmin));
       }
       r.J_trials.push_back(J);
     }
     // The platform, measured empty, is subtracted.
     const YAML::Node pf = a["platform"] ? a["platform"] : rig["platform"];
     if (pf) {
+      RequireMap(pf, name, "platform", "mass, periods or times with cycles");
       const double pm = Num(pf["mass"], name, "platform.mass");
       const std::vector<double> pp = ReadPeriods(pf, name, "platform");
       if (pp.empty()) throw Error(name, "platform: give its periods (or cycles with times)");
-      if (!(pm > 0 && pm < mass)) throw Error(name, "platform.mass must be positive and below the mass hung with it");
+      if (!(pm > 0 && pm < mass))
+        throw Error(name, "platform.mass must be positive and below the mass hung with it");
       std::vector<double> pj;
       for (double T : pp) pj.push_back(TrifilarInertia(pm, T, g));
       r.platform_J = Mean(pj);
     }
     const double n = static_cast<double>(r.J_trials.size());
     r.J = Mean(r.J_trials) - r.platform_J;
-    if (!(r.J > 0)) throw Error(name, where + ": the platform's inertia exceeds the total: check its mass and periods");
+    if (!(r.J > 0))
+      throw Error(name, where + ": the platform's inertia exceeds the total: check its mass and periods");
     r.std_spread = SampleStd(r.J_trials) / std::sqrt(n);
     // First-order propagation of the stated uncertainties through eq. 3.18 (mean of n trials).
     const double Tm = Mean(r.periods);
@@ -185,6 +217,8 @@ std::vector<AxisResult> ComputeInertia(const YAML::Node& rig, const std::string&
     }
     r.std_measurement = std::sqrt(var);
     r.std = std::hypot(r.std_spread, r.std_measurement);
+    Finite(r.J, name, where + ": the inertia");
+    Finite(r.std, name, where + ": the inertia's standard deviation");
     out.push_back(r);
   }
   return out;
@@ -197,8 +231,19 @@ CgResult ComputeCg(const YAML::Node& ph, const std::string& name) {
   const std::vector<double> c = List(ph["centre"], name, "centre");
   if (c.size() != 2) throw Error(name, "centre is [u, v], the geometric centre's pixel");
   CgResult r;
-  r.axis_u = ph["axes"] && ph["axes"].size() == 2 ? ph["axes"][0].as<std::string>() : "x";
-  r.axis_v = ph["axes"] && ph["axes"].size() == 2 ? ph["axes"][1].as<std::string>() : "y";
+  r.axis_u = "x";
+  r.axis_v = "y";
+  if (const YAML::Node ax = ph["axes"]) {
+    if (!ax.IsSequence() || ax.size() != 2)
+      throw Error(name, "axes must be a list of two body axes, e.g. [x, y]");
+    r.axis_u = Str(ax[0], name, "axes[0]");
+    r.axis_v = Str(ax[1], name, "axes[1]");
+    for (const std::string* a : {&r.axis_u, &r.axis_v}) {
+      if (*a != "x" && *a != "y" && *a != "z")
+        throw Error(name, fmt::format("axes: {} is not x, y or z", QuoteForMessage(*a)));
+    }
+    if (r.axis_u == r.axis_v) throw Error(name, "axes: the two axes must differ");
+  }
   const YAML::Node photos = ph["photos"];
   if (!photos || !photos.IsSequence() || photos.size() < 3) {
     throw Error(name, "photos: at least three suspension photos are needed (two lines always meet)");
@@ -208,10 +253,12 @@ CgResult ComputeCg(const YAML::Node& ph, const std::string& name) {
   std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> lines;
   for (std::size_t i = 0; i < photos.size(); ++i) {
     const std::string w = fmt::format("photos[{}]", i);
+    RequireMap(photos[i], name, w, "suspension and plumb pixels");
     const std::vector<double> s = List(photos[i]["suspension"], name, w + ".suspension");
     const std::vector<double> p = List(photos[i]["plumb"], name, w + ".plumb");
     if (s.size() != 2 || p.size() != 2) throw Error(name, w + ": suspension and plumb are [u, v] pixels");
-    const Eigen::Vector2d a((s[0] - c[0]) * scale, (s[1] - c[1]) * scale), q((p[0] - c[0]) * scale, (p[1] - c[1]) * scale);
+    const Eigen::Vector2d a((s[0] - c[0]) * scale, (s[1] - c[1]) * scale),
+        q((p[0] - c[0]) * scale, (p[1] - c[1]) * scale);
     Eigen::Vector2d d = q - a;
     if (d.norm() < 1e-12) throw Error(name, w + ": the two points of a plumb line coincide");
     d.normalize();
@@ -231,8 +278,8 @@ CgResult ComputeCg(const YAML::Node& ph, const std::string& name) {
     const Eigen::Vector2d e = (x - a) - d * d.dot(x - a);
     sq += e.squaredNorm();
   }
-  r.u = x(0);
-  r.v = x(1);
+  r.u = Finite(x(0), name, "the CG's " + r.axis_u);
+  r.v = Finite(x(1), name, "the CG's " + r.axis_v);
   r.distance = x.norm();
   r.rms_line_distance = std::sqrt(sq / static_cast<double>(lines.size()));
   r.lines = lines.size();
@@ -247,7 +294,8 @@ double PolyFit::Eval(double x) const {
 
 PolyFit FitPolynomial(const std::vector<double>& x, const std::vector<double>& y, int degree) {
   const std::size_t n = x.size();
-  if (n != y.size() || n < static_cast<std::size_t>(degree) + 2) throw Error("too few points for the polynomial fit");
+  if (n != y.size() || n < static_cast<std::size_t>(degree) + 2)
+    throw Error("too few points for the polynomial fit");
   PolyFit f;
   f.mu1 = 0;
   for (double v : x) f.mu1 += v;
@@ -277,7 +325,8 @@ PolyFit FitPolynomial(const std::vector<double>& x, const std::vector<double>& y
     for (int m = 0; m <= k; ++m) {
       double binom = 1;
       for (int q = 1; q <= m; ++q) binom = binom * (k - m + q) / q;
-      poly[static_cast<std::size_t>(degree - m)] += ch(j) * binom * std::pow(-f.mu1, k - m) / std::pow(f.mu2, k);
+      poly[static_cast<std::size_t>(degree - m)] +=
+          ch(j) * binom * std::pow(-f.mu1, k - m) / std::pow(f.mu2, k);
     }
   }
   f.coefficients = poly;
@@ -294,7 +343,9 @@ PolyFit FitPolynomial(const std::vector<double>& x, const std::vector<double>& y
   return f;
 }
 
-StandResult FitThrustStand(const CsvTable& t, const std::string& name) {
+namespace {
+
+StandResult FitThrustStandChecked(const CsvTable& t, const std::string& name) {
   const auto* input = t.Find("input");
   const auto* thrust = t.Find("thrust");
   if (!input || !thrust) throw Error(name, "the thrust-stand CSV needs columns input and thrust");
@@ -303,8 +354,10 @@ StandResult FitThrustStand(const CsvTable& t, const std::string& name) {
   r.thrust_vs_input = FitPolynomial(*input, *thrust, 1);
   r.K_f = r.thrust_vs_input.coefficients[0];
   std::vector<double> omega;
-  if (const auto* w = t.Find("omega")) omega = *w;
-  else if (const auto* rpm = t.Find("rpm")) for (double v : *rpm) omega.push_back(v * 2 * kPi / 60);
+  if (const auto* w = t.Find("omega"))
+    omega = *w;
+  else if (const auto* rpm = t.Find("rpm"))
+    for (double v : *rpm) omega.push_back(v * 2 * kPi / 60);
   if (!omega.empty()) {
     std::vector<double> w2;
     for (double w : omega) w2.push_back(w * w);
@@ -315,9 +368,10 @@ StandResult FitThrustStand(const CsvTable& t, const std::string& name) {
     r.omega_vs_input_quadratic = FitPolynomial(*input, omega, 2);
     const double lin = r.omega_vs_input->rms_residual, quad = r.omega_vs_input_quadratic->rms_residual;
     if (r.omega_vs_input->r2 < 0.999 && quad < 0.7 * lin) {
-      r.notes.push_back(fmt::format("omega is not linear in the input (R^2 {:.4f}; a quadratic halves the residual "
-                                    "to {:.3g} rad/s): as the thesis found, eq. 3.5's K_v is a local slope only",
-                                    r.omega_vs_input->r2, quad));
+      r.notes.push_back(
+          fmt::format("omega is not linear in the input (R^2 {:.4f}; a quadratic halves the residual "
+                      "to {:.3g} rad/s): as the thesis found, eq. 3.5's K_v is a local slope only",
+                      r.omega_vs_input->r2, quad));
     }
   }
   const auto* v = t.Find("voltage");
@@ -328,9 +382,21 @@ StandResult FitThrustStand(const CsvTable& t, const std::string& name) {
     r.power_vs_thrust = FitPolynomial(*thrust, p, 2);
   }
   if (r.thrust_vs_input.r2 < 0.99) {
-    r.notes.push_back(fmt::format("thrust is not linear in the input (R^2 {:.4f}): K_f is a mean slope", r.thrust_vs_input.r2));
+    r.notes.push_back(fmt::format("thrust is not linear in the input (R^2 {:.4f}): K_f is a mean slope",
+                                  r.thrust_vs_input.r2));
   }
   return r;
+}
+
+}  // namespace
+
+StandResult FitThrustStand(const CsvTable& t, const std::string& name) {
+  try {
+    return FitThrustStandChecked(t, name);
+  } catch (const Error& e) {
+    if (!e.file().empty()) throw;
+    throw Error(name, e.what());  // the polynomial fits know no file: name the stand's
+  }
 }
 
 }  // namespace crossid

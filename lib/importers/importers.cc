@@ -10,6 +10,7 @@
 
 #include "common/csv.h"
 #include "common/error.h"
+#include "common/limits.h"
 #include "common/numbers.h"
 #include "ulog/ulog.h"
 
@@ -18,6 +19,9 @@ namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 constexpr double kG = 9.80665;
+// About the channels an import fills (rates, setpoints, sticks, motors, attitude, PID terms):
+// the time base's size is checked for that many.
+constexpr std::size_t kImportColumns = 32;
 
 // A topic as columns on its own time base (seconds).
 struct Source {
@@ -38,7 +42,8 @@ double MedianDt(const std::vector<double>& t) {
 }
 
 // Linear interpolation onto tq; NaN outside the source's span or across its gaps (> 5 periods).
-std::vector<double> Resample(const std::vector<double>& t, const std::vector<double>& x, const std::vector<double>& tq) {
+std::vector<double> Resample(const std::vector<double>& t, const std::vector<double>& x,
+                             const std::vector<double>& tq) {
   std::vector<double> y(tq.size(), NAN);
   if (t.size() < 2) return y;
   const double gap = 5 * MedianDt(t);
@@ -64,11 +69,31 @@ void Map(Dataset& d, const Source& s, const std::string& field, const std::strin
   d.AddChannel(channel, std::move(y));
 }
 
-std::vector<double> Grid(double t0, double t1, double rate) {
-  std::vector<double> t;
-  const auto n = static_cast<std::size_t>(std::floor((t1 - t0) * rate)) + 1;
-  for (std::size_t i = 0; i < n; ++i) t.push_back(static_cast<double>(i) / rate);
+// The common time base 0, 1/rate, ... over t1 - t0; its size is checked before it is allocated.
+std::vector<double> Grid(double t0, double t1, double rate, const std::string& name) {
+  if (!(t1 > t0)) {
+    throw Error(name,
+                fmt::format("the time base has no extent ({} distinct time stamps): nothing to resample",
+                            t1 == t0 ? "one" : "no"));
+  }
+  std::string why;
+  const std::size_t n = GridSamples(t1 - t0, rate, kImportColumns, &why);
+  if (n == 0)
+    throw Error(name, "cannot resample onto one time base: " + why + " (cut the log, or lower --rate)");
+  std::vector<double> t(n);
+  for (std::size_t i = 0; i < n; ++i) t[i] = static_cast<double>(i) / rate;
   return t;
+}
+
+// The rate of a time base from its median step; refused when the times do not advance.
+double RateOf(const std::vector<double>& t, const std::string& name) {
+  const double dt = MedianDt(t);
+  if (!(dt > 0)) {
+    throw Error(
+        name,
+        "its time stamps do not advance (the median step is 0): give the time base rate with --rate HZ");
+  }
+  return 1.0 / dt;
 }
 
 void QuaternionToEuler(double w, double x, double y, double z, double* phi, double* theta, double* psi) {
@@ -89,7 +114,9 @@ Dataset FromPx4(std::map<std::string, Source> topics, const std::map<std::string
   if (!gyro) gyro = sh("vehicle_attitude");
   if (!gyro) gyro = sh("sensor_combined");
   if (!gyro) gyro = sh("sensor_gyro");
-  if (!gyro && !rates) throw Error(name, "no body-rate topic (vehicle_attitude, sensor_combined, sensor_gyro) nor rate setpoints");
+  if (!gyro && !rates)
+    throw Error(name,
+                "no body-rate topic (vehicle_attitude, sensor_combined, sensor_gyro) nor rate setpoints");
   // The common time base: the span every mapped topic shares with the gyro, at the setpoint's rate.
   const Source* base = rates ? rates : gyro;
   double t0 = base->t.front(), t1 = base->t.back();
@@ -97,9 +124,10 @@ Dataset FromPx4(std::map<std::string, Source> topics, const std::map<std::string
     t0 = std::max(t0, gyro->t.front());
     t1 = std::min(t1, gyro->t.back());
   }
-  const double rate = o.rate_hz > 0 ? o.rate_hz : std::min(1000.0, std::round(1.0 / MedianDt(base->t)));
+  const double rate =
+      o.rate_hz > 0 ? o.rate_hz : std::min(1000.0, std::max(1.0, std::round(RateOf(base->t, name))));
   Dataset d(name);
-  d.mutable_t() = Grid(0, t1 - t0, rate);
+  d.mutable_t() = Grid(t0, t1, rate, name);
   // Shift every source to the common zero (the topics are ours: in place).
   for (auto& [k, src] : topics) {
     for (double& v : src.t) v -= t0;
@@ -118,7 +146,8 @@ Dataset FromPx4(std::map<std::string, Source> topics, const std::map<std::string
       Source e;
       e.t = s->t;
       std::vector<double> ph(e.t.size()), th(e.t.size()), ps(e.t.size());
-      for (std::size_t i = 0; i < e.t.size(); ++i) QuaternionToEuler((*qw)[i], (*qx)[i], (*qy)[i], (*qz)[i], &ph[i], &th[i], &ps[i]);
+      for (std::size_t i = 0; i < e.t.size(); ++i)
+        QuaternionToEuler((*qw)[i], (*qx)[i], (*qy)[i], (*qz)[i], &ph[i], &th[i], &ps[i]);
       e.fields = {{"phi", ph}, {"theta", th}, {"psi", ps}};
       Map(d, e, "phi", "phi");
       Map(d, e, "theta", "theta");
@@ -159,7 +188,10 @@ Dataset FromPx4(std::map<std::string, Source> topics, const std::map<std::string
     Map(d, *s, "yaw_body", "ref_psi");
   }
   if (const Source* s = sh("actuator_controls_0")) {
-    for (int i = 0; i < 4; ++i) Map(d, *s, fmt::format("control[{}]", i), std::vector<std::string>{"ctl_roll", "ctl_pitch", "ctl_yaw", "ctl_thrust"}[static_cast<std::size_t>(i)]);
+    for (int i = 0; i < 4; ++i)
+      Map(d, *s, fmt::format("control[{}]", i),
+          std::vector<std::string>{"ctl_roll", "ctl_pitch", "ctl_yaw",
+                                   "ctl_thrust"}[static_cast<std::size_t>(i)]);
   }
   if (const Source* s = sh("actuator_outputs")) {
     // PWM to -1..1 with PWM_MIN / PWM_MAX; PX4's quad X order (1 front-right, 2 rear-left,
@@ -232,10 +264,12 @@ std::string TopicOfCsv(const std::string& file) {
   const auto last = b.find_last_of('_');
   if (last == std::string::npos) return b;
   b.resize(last);  // drop the multi id
-  static const char* kKnown[] = {"vehicle_rates_setpoint", "vehicle_attitude_setpoint", "vehicle_attitude",
-                                 "vehicle_angular_velocity", "sensor_combined", "sensor_gyro", "sensor_accel",
-                                 "actuator_controls_0", "actuator_outputs", "input_rc", "vehicle_local_position",
-                                 "vehicle_status"};
+  static const char* kKnown[] = {"vehicle_rates_setpoint", "vehicle_attitude_setpoint",
+                                 "vehicle_attitude",       "vehicle_angular_velocity",
+                                 "sensor_combined",        "sensor_gyro",
+                                 "sensor_accel",           "actuator_controls_0",
+                                 "actuator_outputs",       "input_rc",
+                                 "vehicle_local_position", "vehicle_status"};
   for (const char* k : kKnown) {
     const std::string ks(k);
     if (b.size() >= ks.size() && b.compare(b.size() - ks.size(), ks.size(), ks) == 0) return ks;
@@ -251,16 +285,17 @@ Dataset FromBetaflight(const CsvTable& t, const std::string& name, const ImportO
   const double t0 = s.t.front();
   for (double& v : s.t) v -= t0;
   // Blackbox logging keeps one PID loop in N: uniform but for missing iterations; resample.
-  const double rate = o.rate_hz > 0 ? o.rate_hz : std::round(1.0 / MedianDt(s.t));
+  if (s.t.size() < 2) throw Error(name, fmt::format("{} data row: at least two are needed", s.t.size()));
+  const double rate = o.rate_hz > 0 ? o.rate_hz : std::max(1.0, std::round(RateOf(s.t, name)));
   Dataset d(name);
-  d.mutable_t() = Grid(0, s.t.back(), rate);
+  d.mutable_t() = Grid(0, s.t.back(), rate, name);
   for (int i = 0; i < 3; ++i) {
     const char* rate_ch[] = {"p", "q", "r"};
     const char* sp_ch[] = {"sp_p", "sp_q", "sp_r"};
     const char* stick[] = {"ua", "ue", "ur"};
-    Map(d, s, fmt::format("gyroADC[{}]", i), rate_ch[i], kDeg);          // deg/s -> rad/s
+    Map(d, s, fmt::format("gyroADC[{}]", i), rate_ch[i], kDeg);  // deg/s -> rad/s
     Map(d, s, fmt::format("setpoint[{}]", i), sp_ch[i], kDeg);
-    Map(d, s, fmt::format("rcCommand[{}]", i), stick[i], 1 / 500.0);     // +-500 -> +-1
+    Map(d, s, fmt::format("rcCommand[{}]", i), stick[i], 1 / 500.0);  // +-500 -> +-1
     Map(d, s, fmt::format("debug[{}]", i), fmt::format("gyro_raw_{}", rate_ch[i]), kDeg);
   }
   Map(d, s, "rcCommand[3]", "uth", 1 / 500.0, -3.0);  // 1000..2000 us -> -1..1
@@ -271,7 +306,8 @@ Dataset FromBetaflight(const CsvTable& t, const std::string& name, const ImportO
   Map(d, s, "accSmooth[2]", "fz", -kG / 2048.0);
   // Motors: DShot motorOutput range to -1..1; Betaflight's quad X order (0 rear-right,
   // 1 front-right, 2 rear-left, 3 front-left) to ours.
-  const double sc = 2.0 / (o.bf_motor_max - o.bf_motor_min), of = -1.0 - 2.0 * o.bf_motor_min / (o.bf_motor_max - o.bf_motor_min);
+  const double sc = 2.0 / (o.bf_motor_max - o.bf_motor_min),
+               of = -1.0 - 2.0 * o.bf_motor_min / (o.bf_motor_max - o.bf_motor_min);
   Map(d, s, "motor[1]", "m1", sc, of);
   Map(d, s, "motor[3]", "m2", sc, of);
   Map(d, s, "motor[2]", "m3", sc, of);
@@ -308,7 +344,8 @@ Dataset Tidy(Dataset d) {
   for (double& t : out.mutable_t()) t -= t0;
   std::vector<Channel> keep;
   for (auto& c : out.mutable_channels()) {
-    if (std::any_of(c.values.begin(), c.values.end(), [](double v) { return std::isfinite(v); })) keep.push_back(std::move(c));
+    if (std::any_of(c.values.begin(), c.values.end(), [](double v) { return std::isfinite(v); }))
+      keep.push_back(std::move(c));
   }
   out.mutable_channels() = std::move(keep);
   return out;
@@ -349,7 +386,8 @@ Dataset ImportFlight(const std::vector<std::string>& files, const ImportOptions&
   std::map<std::string, double> params;
   for (std::size_t i = 0; i < files.size(); ++i) {
     if (!tables[i].Find("timestamp")) {
-      throw Error(files[i], "not a ulog2csv file (no timestamp column) nor a blackbox_decode CSV (no \"time (us)\")");
+      throw Error(files[i],
+                  "not a ulog2csv file (no timestamp column) nor a blackbox_decode CSV (no \"time (us)\")");
     }
     topics[TopicOfCsv(files[i])] = SourceFromCsv(tables[i], "timestamp", 1e-6);
   }

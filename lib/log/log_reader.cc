@@ -1,6 +1,7 @@
 #include "log/log_reader.h"
 
 #include <fcntl.h>
+#include <fmt/format.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -11,8 +12,6 @@
 #include <cstring>
 #include <memory>
 #include <optional>
-
-#include <fmt/format.h>
 
 #include "common/error.h"
 #include "common/numbers.h"
@@ -167,7 +166,6 @@ std::string_view Trim(std::string_view s) {
   return s;
 }
 
-
 // A bad data line: either thrown or, when skipping, counted.
 struct LineError {
   std::string message;
@@ -196,10 +194,10 @@ class Parser {
     if (!any_bytes) throw Error(name_, "empty file: no header and no samples");
     if (!columns_set_) SetColumns(DefaultColumns(), 0);
     if (result_.data.empty()) {
-      throw Error(name_, result_.report.skipped_count
-                             ? fmt::format("no valid samples ({} bad lines skipped)",
-                                           result_.report.skipped_count)
-                             : std::string("no samples: the log has a header but no data lines"));
+      throw Error(name_,
+                  result_.report.skipped_count
+                      ? fmt::format("no valid samples ({} bad lines skipped)", result_.report.skipped_count)
+                      : std::string("no samples: the log has a header but no data lines"));
     }
     result_.report.data_lines = result_.data.size();
     return std::move(result_);
@@ -246,10 +244,10 @@ class Parser {
     if (key == "columns") {
       if (columns_set_) {
         throw Error(name_, lineno_,
-                    columns_line_ ? fmt::format("a second \"# columns:\" line (the first is line {})",
-                                                columns_line_)
-                                  : std::string("\"# columns:\" after the first data line: the "
-                                                "header must come before the samples"));
+                    columns_line_
+                        ? fmt::format("a second \"# columns:\" line (the first is line {})", columns_line_)
+                        : std::string("\"# columns:\" after the first data line: the "
+                                      "header must come before the samples"));
       }
       std::vector<std::string> names;
       std::size_t p = 0;
@@ -285,8 +283,8 @@ class Parser {
     for (std::size_t i = 0; i < names.size(); ++i) {
       for (std::size_t j = 0; j < i; ++j) {
         if (names[j] == names[i]) {
-          throw Error(name_, line, fmt::format("column {} is named twice (columns {} and {})",
-                                               names[i], j + 1, i + 1));
+          throw Error(name_, line,
+                      fmt::format("column {} is named twice (columns {} and {})", names[i], j + 1, i + 1));
         }
       }
       if (names[i] == "t") t_index = static_cast<int>(i);
@@ -368,8 +366,8 @@ class Parser {
     }
     const auto& tv = result_.data.t();
     if (!tv.empty() && !(t > tv.back())) {
-      BadLine(line, fmt::format("t = {} does not increase (the previous sample, line {}, has t = {})",
-                                t, last_data_line_, tv.back()));
+      BadLine(line, fmt::format("t = {} does not increase (the previous sample, line {}, has t = {})", t,
+                                last_data_line_, tv.back()));
       return;
     }
     for (std::size_t i = 0; i < ncols_; ++i) targets_[i]->push_back(row_[i]);
@@ -451,13 +449,21 @@ LogReadResult ReadLog(const std::string& path, const LogReadOptions& options) {
   FileSource src(fd, path);
   struct stat st {};
   if (::fstat(fd, &st) == 0 && S_ISDIR(st.st_mode)) throw Error(path, "is a folder, not a log file");
+  if (!S_ISREG(st.st_mode)) {
+    throw Error(
+        path, "is not a regular file (a device, FIFO or socket): the reader needs a file it can read twice");
+  }
   // First pass: count the lines so that every column is reserved once, at its final size.
   std::size_t lines = 1;
   {
     std::unique_ptr<char[]> buf(new char[kChunk]);
-    for (;;) {
+    for (bool first = true;; first = false) {
       const std::size_t got = src.Read(buf.get(), kChunk);
       if (got == 0) break;
+      // A binary file is refused on its first bytes, before the rest of it is read.
+      if (first && std::memchr(buf.get(), '\0', std::min<std::size_t>(got, 4096))) {
+        throw Error(path, 1, "binary data (NUL bytes): not a crossid text log");
+      }
       const char* p = buf.get();
       const char* end = p + got;
       while ((p = static_cast<const char*>(std::memchr(p, '\n', static_cast<std::size_t>(end - p))))) {

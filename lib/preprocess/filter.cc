@@ -34,8 +34,9 @@ FilterCoefficients ButterworthLowPass(int order, double cutoff_hz, double sample
     throw Error(fmt::format("sample rate must be a positive number, found {}", sample_rate_hz));
   }
   if (!(cutoff_hz > 0) || !(cutoff_hz < sample_rate_hz / 2)) {
-    throw Error(fmt::format("low-pass cut-off must lie between 0 and the Nyquist frequency {} Hz, found {} Hz",
-                            sample_rate_hz / 2, cutoff_hz));
+    throw Error(
+        fmt::format("low-pass cut-off must lie between 0 and the Nyquist frequency {} Hz, found {} Hz",
+                    sample_rate_hz / 2, cutoff_hz));
   }
   const double pi = std::numbers::pi;
   const int n = order;
@@ -69,7 +70,66 @@ FilterCoefficients ButterworthLowPass(int order, double cutoff_hz, double sample
   return f;
 }
 
-std::vector<double> LFilter(const FilterCoefficients& f, std::span<const double> x, std::span<const double> zi) {
+std::string FilterProblem(const FilterCoefficients& f) {
+  if (f.a.empty() || f.b.empty() || f.a[0] == 0) return "the filter has no coefficients";
+  for (double v : f.a) {
+    if (!std::isfinite(v)) return "its coefficients are not finite";
+  }
+  for (double v : f.b) {
+    if (!std::isfinite(v)) return "its coefficients are not finite";
+  }
+  const auto n = static_cast<Eigen::Index>(f.a.size()) - 1;
+  if (n > 0) {
+    // Poles: eigenvalues of the companion matrix of a(z) = z^n + a1 z^(n-1) + ... + an.
+    Eigen::MatrixXd c = Eigen::MatrixXd::Zero(n, n);
+    for (Eigen::Index j = 0; j < n; ++j) c(0, j) = -f.a[static_cast<std::size_t>(j) + 1] / f.a[0];
+    for (Eigen::Index i = 1; i < n; ++i) c(i, i - 1) = 1;
+    const Eigen::VectorXcd poles = c.eigenvalues();
+    const double r = poles.cwiseAbs().maxCoeff();
+    if (!(r < 1)) return fmt::format("its largest pole has modulus {:.12g}: unstable", r);
+  }
+  double sb = 0, sa = 0;
+  for (double v : f.b) sb += v;
+  for (double v : f.a) sa += v;
+  const double dc = sb / sa;
+  if (!(std::abs(dc - 1) < 1e-6))
+    return fmt::format("its DC gain is {:.6g}, not 1: the coefficients lost their precision", dc);
+  return "";
+}
+
+FilterCoefficients UsableButterworthLowPass(int order, double cutoff_hz, double sample_rate_hz) {
+  FilterCoefficients f = ButterworthLowPass(order, cutoff_hz, sample_rate_hz);
+  const std::string problem = FilterProblem(f);
+  if (problem.empty()) return f;
+  auto works = [&](int n, double fc) {
+    return FilterProblem(ButterworthLowPass(n, fc, sample_rate_hz)).empty();
+  };
+  // The cut-offs that work at this order: scan a log grid between 1e-6 and 0.9999 of Nyquist.
+  const double nyq = sample_rate_hz / 2;
+  double lo = NAN, hi = NAN;
+  for (int i = 0; i <= 240; ++i) {
+    const double fc = nyq * std::pow(10.0, -6.0 + 6.0 * i / 240.0) * (i == 240 ? 0.9999 : 1.0);
+    if (works(order, fc)) {
+      if (std::isnan(lo)) lo = fc;
+      hi = fc;
+    }
+  }
+  int best = 0;
+  for (int n = order - 1; n >= 1 && best == 0; --n) {
+    if (works(n, cutoff_hz)) best = n;
+  }
+  std::string alt;
+  if (!std::isnan(lo)) alt = fmt::format("at order {} a cut-off of {:.4g} to {:.6g} Hz works", order, lo, hi);
+  if (best > 0)
+    alt += fmt::format("{}at {:g} Hz an order of at most {} works", alt.empty() ? "" : "; ", cutoff_hz, best);
+  if (alt.empty()) alt = "no Butterworth design near it works: resample the log first";
+  throw Error(fmt::format(
+      "a Butterworth low-pass of order {} at {:g} Hz (sample rate {:g} Hz) cannot be used: {}; {}", order,
+      cutoff_hz, sample_rate_hz, problem, alt));
+}
+
+std::vector<double> LFilter(const FilterCoefficients& f, std::span<const double> x,
+                            std::span<const double> zi) {
   const std::size_t n = std::max(f.a.size(), f.b.size());
   std::vector<double> b(n, 0.0), a(n, 0.0);
   const double a0 = f.a[0];
@@ -102,7 +162,8 @@ std::vector<double> LFilterZi(const FilterCoefficients& f) {
   for (int i = 1; i < m; ++i) companion(i, i - 1) = 1.0;
   const Eigen::MatrixXd lhs = Eigen::MatrixXd::Identity(m, m) - companion.transpose();
   Eigen::VectorXd rhs(m);
-  for (int i = 0; i < m; ++i) rhs(i) = b[static_cast<std::size_t>(i) + 1] - a[static_cast<std::size_t>(i) + 1] * b[0];
+  for (int i = 0; i < m; ++i)
+    rhs(i) = b[static_cast<std::size_t>(i) + 1] - a[static_cast<std::size_t>(i) + 1] * b[0];
   const Eigen::VectorXd zi = lhs.partialPivLu().solve(rhs);
   return std::vector<double>(zi.data(), zi.data() + m);
 }
@@ -127,16 +188,17 @@ void RunIir(const double* b, const double* a, double* z_io, std::size_t n, In in
 }
 
 template <typename In, typename Out>
-void RunIirAny(const std::vector<double>& b, const std::vector<double>& a, std::vector<double>& z, std::size_t n,
-               In in, Out out) {
+void RunIirAny(const std::vector<double>& b, const std::vector<double>& a, std::vector<double>& z,
+               std::size_t n, In in, Out out) {
   switch (z.size()) {
 #define CROSSID_IIR_CASE(M) \
   case M:                   \
     return RunIir<M>(b.data(), a.data(), z.data(), n, in, out);
-    CROSSID_IIR_CASE(1) CROSSID_IIR_CASE(2) CROSSID_IIR_CASE(3) CROSSID_IIR_CASE(4) CROSSID_IIR_CASE(5)
-    CROSSID_IIR_CASE(6) CROSSID_IIR_CASE(7) CROSSID_IIR_CASE(8) CROSSID_IIR_CASE(9) CROSSID_IIR_CASE(10)
+    CROSSID_IIR_CASE(1)
+    CROSSID_IIR_CASE(2) CROSSID_IIR_CASE(3) CROSSID_IIR_CASE(4) CROSSID_IIR_CASE(5) CROSSID_IIR_CASE(6)
+        CROSSID_IIR_CASE(7) CROSSID_IIR_CASE(8) CROSSID_IIR_CASE(9) CROSSID_IIR_CASE(10)
 #undef CROSSID_IIR_CASE
-    default: {
+            default : {
       const std::size_t m = z.size();
       for (std::size_t i = 0; i < n; ++i) {
         const double xi = in(i);
@@ -154,8 +216,9 @@ void RunIirAny(const std::vector<double>& b, const std::vector<double>& a, std::
 std::vector<double> FiltFilt(const FilterCoefficients& f, std::span<const double> x) {
   const std::size_t edge = 3 * std::max(f.a.size(), f.b.size());
   if (x.size() <= edge) {
-    throw Error(fmt::format("{} samples are too few to filter: filtfilt needs more than {} (3 x the filter length)",
-                            x.size(), edge));
+    throw Error(
+        fmt::format("{} samples are too few to filter: filtfilt needs more than {} (3 x the filter length)",
+                    x.size(), edge));
   }
   for (double v : x) {
     if (std::isnan(v)) throw Error("cannot filter a signal with missing (nan) samples: cut them out first");

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <span>
+#include <string>
 #include <vector>
 
 namespace crossid {
@@ -20,6 +21,16 @@ struct FilterCoefficients {
 /// cut-off 2 fs' tan(pi Wn / fs') with fs' = 2; bilinear transform; N zeros at z = -1.
 /// Throws crossid::Error unless 1 <= order <= 20 and 0 < cutoff < rate / 2.
 FilterCoefficients ButterworthLowPass(int order, double cutoff_hz, double sample_rate_hz);
+
+/// Why a designed filter cannot be applied as it stands, or "" when it can: the roots of `a`
+/// must lie inside the unit circle and the DC gain sum(b) / sum(a) must be 1 to 1e-6. A
+/// Butterworth design in transfer-function form loses both when its poles crowd together, at a
+/// very low cut-off or a cut-off near Nyquist with a high order (SciPy's butter does the same).
+std::string FilterProblem(const FilterCoefficients& f);
+
+/// ButterworthLowPass, refused with a crossid::Error when FilterProblem finds the design unusable;
+/// the message names the cut-offs that work at this order and the orders that work at this cut-off.
+FilterCoefficients UsableButterworthLowPass(int order, double cutoff_hz, double sample_rate_hz);
 
 /// Direct-form II transposed filter (scipy.signal.lfilter) with initial state `zi`
 /// (size max(len a, len b) - 1; empty for zero state).

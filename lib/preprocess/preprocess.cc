@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "common/error.h"
+#include "common/limits.h"
 #include "common/numbers.h"
 #include "dataset/timing.h"
 
@@ -18,7 +19,8 @@ bool PreprocessOptions::IsValid(std::string* why) const {
     return false;
   };
   if (resample_hz < 0 || !std::isfinite(resample_hz)) return fail("--resample must be a positive rate in Hz");
-  if (lowpass_hz < 0 || !std::isfinite(lowpass_hz)) return fail("--lowpass must be a positive frequency in Hz");
+  if (lowpass_hz < 0 || !std::isfinite(lowpass_hz))
+    return fail("--lowpass must be a positive frequency in Hz");
   if (order < 1 || order > 20) return fail(fmt::format("--order must be 1..20, found {}", order));
   if (range && !(range->first < range->second)) return fail("--range T0:T1 needs T0 < T1");
   return true;
@@ -46,7 +48,9 @@ PreprocessResult Preprocess(const Dataset& in, const PreprocessOptions& opt) {
   if (opt.resample_hz > 0) {
     const double dt = 1.0 / opt.resample_hz;
     const double t0 = d.t().front(), t1 = d.t().back();
-    const auto n = static_cast<std::size_t>(std::floor((t1 - t0) / dt * (1 + 1e-12))) + 1;
+    std::string why;
+    const std::size_t n = GridSamples(t1 - t0, opt.resample_hz, d.channels().size() + 1, &why);
+    if (n == 0) throw Error(where, "cannot resample: " + why);
     if (n < 2) throw Error(where, "the data is too short to resample");
     std::vector<double> tq(n);
     for (std::size_t i = 0; i < n; ++i) tq[i] = t0 + static_cast<double>(i) * dt;
@@ -64,15 +68,16 @@ PreprocessResult Preprocess(const Dataset& in, const PreprocessOptions& opt) {
   if (opt.lowpass_hz > 0) {
     const TimingReport tr = AnalyseTiming(d);
     if (tr.gap_count || tr.jitter_count) {
-      throw Error(where, fmt::format("the time base has {} gaps and {} jitter events (first at t = {:.3f} s): "
-                                     "a digital filter needs uniform samples; cut them out with --range or "
-                                     "resample with --resample HZ",
-                                     tr.gap_count, tr.jitter_count, tr.events.front().t));
+      throw Error(where,
+                  fmt::format("the time base has {} gaps and {} jitter events (first at t = {:.3f} s): "
+                              "a digital filter needs uniform samples; cut them out with --range or "
+                              "resample with --resample HZ",
+                              tr.gap_count, tr.jitter_count, tr.events.front().t));
     }
     const double fs = d.NominalRate();
     FilterCoefficients f;
     try {
-      f = ButterworthLowPass(opt.order, opt.lowpass_hz, fs);
+      f = UsableButterworthLowPass(opt.order, opt.lowpass_hz, fs);
     } catch (const Error& e) {
       throw Error(where, e.reason());
     }
@@ -85,8 +90,8 @@ PreprocessResult Preprocess(const Dataset& in, const PreprocessOptions& opt) {
       }
     }
     res.filter = f;
-    res.steps.push_back(fmt::format("lowpass {} Hz butterworth order {} zero-phase", FormatDouble(opt.lowpass_hz),
-                                    opt.order));
+    res.steps.push_back(fmt::format("lowpass {} Hz butterworth order {} zero-phase",
+                                    FormatDouble(opt.lowpass_hz), opt.order));
   }
   switch (opt.detrend) {
     case DetrendKind::kNone:
@@ -101,8 +106,9 @@ PreprocessResult Preprocess(const Dataset& in, const PreprocessOptions& opt) {
       break;
     case DetrendKind::kTrim: {
       if (opt.trims.empty()) {
-        throw Error(where, "--detrend trim needs the vehicle file's trim section (give -p VEHICLE, and run "
-                           "crossid identify trim first)");
+        throw Error(where,
+                    "--detrend trim needs the vehicle file's trim section (give -p VEHICLE, and run "
+                    "crossid identify trim first)");
       }
       std::vector<std::string> done;
       for (const auto& [name, value] : opt.trims) {

@@ -114,6 +114,8 @@ Spectrum WelchSpectrum(std::span<const double> x, double fs, std::size_t segment
     if (std::isnan(v)) throw Error("cannot compute a spectrum of a signal with missing (nan) samples");
   }
   if (x.size() < 8) throw Error(fmt::format("{} samples are too few for a spectrum", x.size()));
+  if (segment < 8)
+    throw Error(fmt::format("a Welch segment of {} samples is too short: at least 8", segment));
   const std::size_t nper = std::min(segment, x.size());
   const std::size_t step = nper - nper / 2;
   std::vector<double> w(nper);
@@ -145,7 +147,8 @@ Spectrum WelchSpectrum(std::span<const double> x, double fs, std::size_t segment
     if (k != 0 && !(nper % 2 == 0 && k == nfreq - 1)) s.psd[k] *= 2.0;
   }
   s.freq_hz.resize(nfreq);
-  for (std::size_t k = 0; k < nfreq; ++k) s.freq_hz[k] = static_cast<double>(k) * fs / static_cast<double>(nper);
+  for (std::size_t k = 0; k < nfreq; ++k)
+    s.freq_hz[k] = static_cast<double>(k) * fs / static_cast<double>(nper);
   const double df = fs / static_cast<double>(nper);
   std::size_t peak = 1;
   for (std::size_t k = 0; k < nfreq; ++k) {

@@ -14,6 +14,8 @@
 namespace crossid {
 namespace {
 
+constexpr unsigned char kMagic[7] = {'U', 'L', 'o', 'g', 0x01, 0x12, 0x35};
+
 struct FormatField {
   std::string type;  // base type or nested format name
   int array = 0;     // 0: scalar
@@ -40,23 +42,33 @@ T Get(const char* p) {
 
 double Decode(const char* p, char kind, int size) {
   switch (kind) {
-    case 'f': return Get<float>(p);
-    case 'd': return Get<double>(p);
+    case 'f':
+      return Get<float>(p);
+    case 'd':
+      return Get<double>(p);
     case 'b':
     case 'c':
     case 'u':
       switch (size) {
-        case 1: return Get<std::uint8_t>(p);
-        case 2: return Get<std::uint16_t>(p);
-        case 4: return Get<std::uint32_t>(p);
-        default: return static_cast<double>(Get<std::uint64_t>(p));
+        case 1:
+          return Get<std::uint8_t>(p);
+        case 2:
+          return Get<std::uint16_t>(p);
+        case 4:
+          return Get<std::uint32_t>(p);
+        default:
+          return static_cast<double>(Get<std::uint64_t>(p));
       }
     default:
       switch (size) {
-        case 1: return Get<std::int8_t>(p);
-        case 2: return Get<std::int16_t>(p);
-        case 4: return Get<std::int32_t>(p);
-        default: return static_cast<double>(Get<std::int64_t>(p));
+        case 1:
+          return Get<std::int8_t>(p);
+        case 2:
+          return Get<std::int16_t>(p);
+        case 4:
+          return Get<std::int32_t>(p);
+        default:
+          return static_cast<double>(Get<std::int64_t>(p));
       }
   }
 }
@@ -66,8 +78,8 @@ class Parser {
   Parser(const std::string& bytes, const std::string& name) : b_(bytes), name_(name) {}
 
   UlogFile Run() {
-    if (b_.size() < 16) throw Error(name_, fmt::format("{} bytes: shorter than a ULog header (16)", b_.size()));
-    static const unsigned char kMagic[7] = {'U', 'L', 'o', 'g', 0x01, 0x12, 0x35};
+    if (b_.size() < 16)
+      throw Error(name_, fmt::format("{} bytes: shorter than a ULog header (16)", b_.size()));
     if (std::memcmp(b_.data(), kMagic, 7) != 0) throw Error(name_, "not a ULog file (bad magic at byte 0)");
     f_.version = static_cast<unsigned char>(b_[7]);
     f_.start_timestamp = Get<std::uint64_t>(b_.data() + 8);
@@ -77,9 +89,10 @@ class Parser {
       const char type = b_[pos + 2];
       const std::size_t body = pos + 3;
       if (body + size > b_.size()) {
-        f_.warnings.push_back(fmt::format("a '{}' message at byte {} is cut off by the end of the file ({} of {} bytes): "
-                                          "dropped",
-                                          type, pos, b_.size() - body, size));
+        f_.warnings.push_back(
+            fmt::format("a '{}' message at byte {} is cut off by the end of the file ({} of {} bytes): "
+                        "dropped",
+                        type, pos, b_.size() - body, size));
         break;
       }
       Handle(type, b_.data() + body, size, pos);
@@ -94,18 +107,23 @@ class Parser {
  private:
   void Handle(char type, const char* p, std::size_t n, std::size_t at) {
     switch (type) {
-      case 'B': break;  // flag bits: compatible and incompatible flags, appended offsets (read on)
-      case 'F': DefineFormat(std::string(p, n), at); break;
+      case 'B':
+        break;  // flag bits: compatible and incompatible flags, appended offsets (read on)
+      case 'F':
+        DefineFormat(std::string(p, n), at);
+        break;
       case 'I':
       case 'M': {
         const std::size_t off = type == 'M' ? 1 : 0;
         if (n < off + 1) throw Error(name_, fmt::format("byte {}: an info message too short", at));
         const std::size_t klen = static_cast<unsigned char>(p[off]);
-        if (off + 1 + klen > n) throw Error(name_, fmt::format("byte {}: an info key longer than its message", at));
+        if (off + 1 + klen > n)
+          throw Error(name_, fmt::format("byte {}: an info key longer than its message", at));
         const std::string key(p + off + 1, klen);
         const std::string value(p + off + 1 + klen, n - off - 1 - klen);
         const auto sp = key.find(' ');
-        const std::string ktype = key.substr(0, sp), kname = sp == std::string::npos ? key : key.substr(sp + 1);
+        const std::string ktype = key.substr(0, sp),
+                          kname = sp == std::string::npos ? key : key.substr(sp + 1);
         std::string text;
         char kind;
         const int bs = BaseSize(ktype, &kind);
@@ -115,8 +133,10 @@ class Parser {
         } else if (static_cast<std::size_t>(bs) <= value.size()) {
           text = fmt::format("{}", Decode(value.data(), kind, bs));
         }
-        if (type == 'M' && f_.info.count(kname)) f_.info[kname] += text;
-        else f_.info[kname] = text;
+        if (type == 'M' && f_.info.count(kname))
+          f_.info[kname] += text;
+        else
+          f_.info[kname] = text;
         break;
       }
       case 'P':
@@ -124,7 +144,8 @@ class Parser {
         const std::size_t off = type == 'Q' ? 1 : 0;
         if (n < off + 1) throw Error(name_, fmt::format("byte {}: a parameter message too short", at));
         const std::size_t klen = static_cast<unsigned char>(p[off]);
-        if (off + 1 + klen > n) throw Error(name_, fmt::format("byte {}: a parameter key longer than its message", at));
+        if (off + 1 + klen > n)
+          throw Error(name_, fmt::format("byte {}: a parameter key longer than its message", at));
         const std::string key(p + off + 1, klen);
         const auto sp = key.find(' ');
         const std::string ktype = key.substr(0, sp), kname = key.substr(sp + 1);
@@ -141,7 +162,9 @@ class Parser {
         const int id = Get<std::uint16_t>(p + 1);
         const std::string topic(p + 3, n - 3);
         auto it = formats_.find(topic);
-        if (it == formats_.end()) throw Error(name_, fmt::format("byte {}: subscription to {}, which no format defines", at, topic));
+        if (it == formats_.end())
+          throw Error(name_, fmt::format("byte {}: subscription to {}, which no format defines", at,
+                                         QuoteForMessage(topic)));
         UlogTopic t;
         t.name = topic;
         t.multi_id = multi;
@@ -150,13 +173,15 @@ class Parser {
         t.message_size = offset;
         // The specification: padding at the end of a message is not written.
         t.min_message_size = 0;
-        for (const auto& f : t.fields) t.min_message_size = std::max(t.min_message_size, f.offset + static_cast<std::size_t>(f.size));
+        for (const auto& f : t.fields)
+          t.min_message_size = std::max(t.min_message_size, f.offset + static_cast<std::size_t>(f.size));
         t.columns.assign(t.fields.size(), {});
         subs_[id] = f_.topics.size();
         f_.topics.push_back(std::move(t));
         break;
       }
-      case 'R': break;
+      case 'R':
+        break;
       case 'D': {
         if (n < 2) throw Error(name_, fmt::format("byte {}: a data message too short", at));
         const int id = Get<std::uint16_t>(p);
@@ -164,11 +189,14 @@ class Parser {
         if (it == subs_.end()) break;  // data of a subscription never made: skipped, as pyulog does
         UlogTopic& t = f_.topics[it->second];
         if (n - 2 > t.message_size || n - 2 < t.min_message_size) {
-          throw Error(name_, fmt::format("byte {}: a {} message holds {} bytes, its format defines {}: the definition lies "
-                                         "about its size",
-                                         at, t.name, n - 2, t.message_size == t.min_message_size
-                                                                ? fmt::format("{}", t.message_size)
-                                                                : fmt::format("{}-{}", t.min_message_size, t.message_size)));
+          throw Error(
+              name_,
+              fmt::format("byte {}: a {} message holds {} bytes, its format defines {}: the definition lies "
+                          "about its size",
+                          at, t.name, n - 2,
+                          t.message_size == t.min_message_size
+                              ? fmt::format("{}", t.message_size)
+                              : fmt::format("{}-{}", t.min_message_size, t.message_size)));
         }
         for (std::size_t c = 0; c < t.fields.size(); ++c) {
           t.columns[c].push_back(Decode(p + 2 + t.fields[c].offset, t.fields[c].kind, t.fields[c].size));
@@ -191,8 +219,10 @@ class Parser {
         ++f_.dropouts;
         if (n >= 2) f_.dropout_ms += Get<std::uint16_t>(p);
         break;
-      case 'S': break;  // sync
-      default: break;   // unknown message types are skipped, per the specification
+      case 'S':
+        break;  // sync
+      default:
+        break;  // unknown message types are skipped, per the specification
     }
   }
 
@@ -209,7 +239,9 @@ class Parser {
       a = e + 1;
       if (item.empty()) continue;
       const auto sp = item.find(' ');
-      if (sp == std::string::npos) throw Error(name_, fmt::format("byte {}: format {}: field \"{}\" has no name", at, name, item));
+      if (sp == std::string::npos)
+        throw Error(name_, fmt::format("byte {}: format {}: field {} has no name", at, QuoteForMessage(name),
+                                       QuoteForMessage(item)));
       FormatField ff;
       ff.type = item.substr(0, sp);
       ff.name = item.substr(sp + 1);
@@ -217,18 +249,23 @@ class Parser {
       if (br != std::string::npos) {
         ff.array = std::atoi(ff.type.c_str() + br + 1);
         ff.type = ff.type.substr(0, br);
-        if (ff.array <= 0) throw Error(name_, fmt::format("byte {}: format {}: bad array size in \"{}\"", at, name, item));
+        if (ff.array <= 0)
+          throw Error(name_, fmt::format("byte {}: format {}: bad array size in {}", at,
+                                         QuoteForMessage(name), QuoteForMessage(item)));
       }
       fields.push_back(ff);
     }
     formats_[name] = fields;
   }
 
-  void Flatten(const std::string& fmtname, const std::string& prefix, std::vector<UlogField>* out, std::size_t* offset,
-               int depth, std::size_t at) {
-    if (depth > 8) throw Error(name_, fmt::format("byte {}: format {} nests too deep (a cycle?)", at, fmtname));
+  void Flatten(const std::string& fmtname, const std::string& prefix, std::vector<UlogField>* out,
+               std::size_t* offset, int depth, std::size_t at) {
+    if (depth > 8)
+      throw Error(name_,
+                  fmt::format("byte {}: format {} nests too deep (a cycle?)", at, QuoteForMessage(fmtname)));
     auto it = formats_.find(fmtname);
-    if (it == formats_.end()) throw Error(name_, fmt::format("byte {}: unknown type {}", at, fmtname));
+    if (it == formats_.end())
+      throw Error(name_, fmt::format("byte {}: unknown type {}", at, QuoteForMessage(fmtname)));
     for (const FormatField& f : it->second) {
       char kind = 0;
       const int bs = BaseSize(f.type, &kind);
@@ -242,7 +279,9 @@ class Parser {
           *offset += static_cast<std::size_t>(bs);
         } else {
           if (formats_.find(f.type) == formats_.end()) {
-            throw Error(name_, fmt::format("byte {}: format {}: field {} has unknown type {}", at, fmtname, f.name, f.type));
+            throw Error(name_, fmt::format("byte {}: format {}: field {} has unknown type {}", at,
+                                           QuoteForMessage(fmtname), QuoteForMessage(f.name),
+                                           QuoteForMessage(f.type)));
           }
           Flatten(f.type, nm + ".", out, offset, depth + 1, at);
         }
@@ -275,13 +314,22 @@ const UlogTopic* UlogFile::Find(const std::string& name, int multi_id) const {
 
 UlogFile ParseUlog(const std::string& bytes, const std::string& name) { return Parser(bytes, name).Run(); }
 
-UlogFile ReadUlog(const std::string& path) { return ParseUlog(ReadWholeFile(path), path); }
+UlogFile ReadUlog(const std::string& path) {
+  // The magic first: a large file that is no ULog (or /dev/zero) is refused before it is read.
+  const std::string head = ReadFileHead(path, 16);
+  if (head.size() < 16)
+    throw Error(path, fmt::format("{} bytes: shorter than a ULog header (16)", head.size()));
+  if (std::memcmp(head.data(), kMagic, 7) != 0) throw Error(path, "not a ULog file (bad magic at byte 0)");
+  return ParseUlog(ReadWholeFile(path), path);
+}
 
 bool LooksLikeUlog(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  char m[4] = {0, 0, 0, 0};
-  in.read(m, 4);
-  return in.gcount() == 4 && std::memcmp(m, "ULog", 4) == 0;
+  try {
+    const std::string head = ReadFileHead(path, 4);
+    return head.size() == 4 && std::memcmp(head.data(), "ULog", 4) == 0;
+  } catch (const Error&) {
+    return false;  // not a readable regular file: the reader that takes it says why
+  }
 }
 
 std::string UlogTopicCsv(const UlogTopic& t) {

@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "common/error.h"
+#include "common/numbers.h"
 #include "flight/gyro_plant.h"
 #include "flight/simulator.h"
 
@@ -33,12 +34,12 @@ struct VehicleModel {
   std::string section;
 };
 
+// A parameter's standard deviation from its group's `std` map (checked by ReadVehicle when the
+// file was loaded), or NaN when the file does not give one.
 double StdOf(const YAML::Node& sec, const std::string& key) {
-  if (sec && sec["std"] && sec["std"][key]) {
-    try {
-      return sec["std"][key].as<double>();
-    } catch (...) {
-    }
+  if (sec && sec.IsMap() && sec["std"] && sec["std"].IsMap() && sec["std"][key] &&
+      sec["std"][key].IsScalar()) {
+    return ParseDouble(sec["std"][key].Scalar()).value_or(NAN);
   }
   return NAN;
 }
@@ -56,14 +57,18 @@ VehicleModel FromVehicle(const VehicleFile& vf, const ModelSpec& spec) {
     m.stds = {StdOf(node, "K"), StdOf(node, "tau")};
   };
   const YAML::Node g = vf.root["gyro"];
-  auto node = [&](const char* mode, const char* key) { return g && g[mode] ? g[mode][key] : YAML::Node(YAML::NodeType::Undefined); };
+  auto node = [&](const char* mode, const char* key) {
+    return g && g[mode] ? g[mode][key] : YAML::Node(YAML::NodeType::Undefined);
+  };
   switch (spec.model) {
     case IdentifiedModel::kGyroHoverRoll:
     case IdentifiedModel::kGyroHoverPitch: {
       const bool roll = spec.model == IdentifiedModel::kGyroHoverRoll;
       const auto& h = roll ? v.gyro_hover.roll : v.gyro_hover.pitch;
       m.section = roll ? "gyro.hover.roll" : "gyro.hover.pitch";
-      if (!h) throw Error(vf.path, fmt::format("{} is missing: identify it first (crossid identify gyro)", m.section));
+      if (!h)
+        throw Error(vf.path,
+                    fmt::format("{} is missing: identify it first (crossid identify gyro)", m.section));
       m.names = {"K", "tau1", "tau2"};
       m.values = {h->K, h->tau1, h->tau2};
       m.structure.fixed_delay = h->delay;
@@ -71,14 +76,23 @@ VehicleModel FromVehicle(const VehicleFile& vf, const ModelSpec& spec) {
       m.stds = {StdOf(n, "K"), StdOf(n, "tau1"), StdOf(n, "tau2")};
       break;
     }
-    case IdentifiedModel::kGyroHoverYaw: first(v.gyro_hover.yaw_rate, "gyro.hover.yaw_rate", node("hover", "yaw_rate")); break;
-    case IdentifiedModel::kGyroCruiseRoll: first(v.gyro_cruise.roll_rate, "gyro.cruise.roll_rate", node("cruise", "roll_rate")); break;
-    case IdentifiedModel::kGyroCruisePitch: first(v.gyro_cruise.pitch_rate, "gyro.cruise.pitch_rate", node("cruise", "pitch_rate")); break;
-    case IdentifiedModel::kGyroCruiseYaw: first(v.gyro_cruise.yaw_rate, "gyro.cruise.yaw_rate", node("cruise", "yaw_rate")); break;
+    case IdentifiedModel::kGyroHoverYaw:
+      first(v.gyro_hover.yaw_rate, "gyro.hover.yaw_rate", node("hover", "yaw_rate"));
+      break;
+    case IdentifiedModel::kGyroCruiseRoll:
+      first(v.gyro_cruise.roll_rate, "gyro.cruise.roll_rate", node("cruise", "roll_rate"));
+      break;
+    case IdentifiedModel::kGyroCruisePitch:
+      first(v.gyro_cruise.pitch_rate, "gyro.cruise.pitch_rate", node("cruise", "pitch_rate"));
+      break;
+    case IdentifiedModel::kGyroCruiseYaw:
+      first(v.gyro_cruise.yaw_rate, "gyro.cruise.yaw_rate", node("cruise", "yaw_rate"));
+      break;
     case IdentifiedModel::kThrust: {
       m.section = "rotor";
       m.names = {"K_f", "tau_f"};
-      m.values = {vf.Require(v.rotor.K_f, "rotor.K_f", "identify it first"), vf.Require(v.rotor.tau_f, "rotor.tau_f")};
+      m.values = {vf.Require(v.rotor.K_f, "rotor.K_f", "identify it first"),
+                  vf.Require(v.rotor.tau_f, "rotor.tau_f")};
       m.stds = {StdOf(vf.root["rotor"], "K_f"), StdOf(vf.root["rotor"], "tau_f")};
       break;
     }
@@ -106,7 +120,8 @@ std::string Unit(const ModelSpec& s) {
 
 }  // namespace
 
-ResidualAnalysis AnalyseResiduals(const std::vector<double>& e, const std::vector<double>& u, int L, double confidence) {
+ResidualAnalysis AnalyseResiduals(const std::vector<double>& e, const std::vector<double>& u, int L,
+                                  double confidence) {
   ResidualAnalysis r;
   r.lags = L;
   const std::size_t n = e.size();
@@ -122,7 +137,8 @@ ResidualAnalysis AnalyseResiduals(const std::vector<double>& e, const std::vecto
   r.crosscorr.assign(2 * static_cast<std::size_t>(L) + 1, 0.0);
   for (int lag = 0; lag <= L; ++lag) {
     double s = 0;
-    for (std::size_t k = static_cast<std::size_t>(lag); k < n; ++k) s += (e[k] - me) * (e[k - static_cast<std::size_t>(lag)] - me);
+    for (std::size_t k = static_cast<std::size_t>(lag); k < n; ++k)
+      s += (e[k] - me) * (e[k - static_cast<std::size_t>(lag)] - me);
     r.autocorr[static_cast<std::size_t>(lag)] = ee > 0 ? s / ee : 0;
   }
   const double norm = std::sqrt(ee * uu);
@@ -158,24 +174,28 @@ ResidualAnalysis AnalyseResiduals(const std::vector<double>& e, const std::vecto
   const bool feedback = r.cross_future_outside > 1 || future_peak > 1.5 * r.band;
   std::vector<std::string> said;
   if (!r.white) {
-    said.push_back(fmt::format("the residuals are not white ({} of {} lags outside the 99 % band): dynamics the "
-                               "model does not have, or coloured sensor noise",
-                               r.auto_outside, L));
+    said.push_back(
+        fmt::format("the residuals are not white ({} of {} lags outside the 99 % band): dynamics the "
+                    "model does not have, or coloured sensor noise",
+                    r.auto_outside, L));
   }
   if (!r.independent) {
     if (r.cross_peak_lag > 0 && r.cross_peak_lag <= 3) {
-      said.push_back(fmt::format("the residuals follow the input {} samples earlier: the delay is probably wrong",
-                                 r.cross_peak_lag));
+      said.push_back(
+          fmt::format("the residuals follow the input {} samples earlier: the delay is probably wrong",
+                      r.cross_peak_lag));
     } else {
-      said.push_back(fmt::format("the residuals correlate with past inputs ({} lags outside the band, peak at lag "
-                                 "{}): the model misses part of the input's effect (a gain, a pole or the delay)",
-                                 r.cross_past_outside, r.cross_peak_lag));
+      said.push_back(
+          fmt::format("the residuals correlate with past inputs ({} lags outside the band, peak at lag "
+                      "{}): the model misses part of the input's effect (a gain, a pole or the delay)",
+                      r.cross_past_outside, r.cross_peak_lag));
     }
   }
   if (feedback) {
-    said.push_back(fmt::format("the input correlates with later residuals ({} negative lags): the input reacts to "
-                               "the output, i.e. feedback (a pilot or controller correcting); expect some bias",
-                               r.cross_future_outside));
+    said.push_back(
+        fmt::format("the input correlates with later residuals ({} negative lags): the input reacts to "
+                    "the output, i.e. feedback (a pilot or controller correcting); expect some bias",
+                    r.cross_future_outside));
   }
   r.reading = said.empty() ? "white and independent of the input: nothing left to explain" : "";
   for (const auto& s : said) r.reading += (r.reading.empty() ? "" : "; ") + s;
@@ -200,10 +220,12 @@ std::vector<IdentifiedModel> ModelsForLog(const Dataset& log, const Vehicle& v) 
   }
   const std::string* gm = log.metadata().Find("gyro_mode");
   const std::string mode = gm ? *gm : "hover";
-  const bool motors = log.Has("m1") && log.Has("m2") && log.Has("m3") && log.Has("m4") && Spread(log.Get("m1")) > 1e-6;
+  const bool motors =
+      log.Has("m1") && log.Has("m2") && log.Has("m3") && log.Has("m4") && Spread(log.Get("m1")) > 1e-6;
   const bool motor_diff = motors && [&] {
     std::vector<double> d(log.size());
-    for (std::size_t k = 0; k < log.size(); ++k) d[k] = log.Get("m1")[k] - log.Get("m2")[k] + log.Get("m3")[k] - log.Get("m4")[k];
+    for (std::size_t k = 0; k < log.size(); ++k)
+      d[k] = log.Get("m1")[k] - log.Get("m2")[k] + log.Get("m3")[k] - log.Get("m4")[k];
     return Spread(d) > 0.01;
   }();
   std::vector<IdentifiedModel> out;
@@ -214,7 +236,8 @@ std::vector<IdentifiedModel> ModelsForLog(const Dataset& log, const Vehicle& v) 
     if (motor_diff && v.rotor.d) out.push_back(IdentifiedModel::kYaw);
   }
   if (axis == "uth" && motors && v.rotor.K_f) out.push_back(IdentifiedModel::kThrust);
-  if (out.empty()) throw Error(where, fmt::format("no model for the perturbed input {}: name it with --model", axis));
+  if (out.empty())
+    throw Error(where, fmt::format("no model for the perturbed input {}: name it with --model", axis));
   return out;
 }
 
@@ -236,6 +259,7 @@ ValidationReport Validate(const VehicleFile& vf, const std::vector<Dataset>& log
         eo.drag = vf.params.vehicle.drag.value_or(0.0);
       }
       Experiment e = MakeExperiment(log, spec, eo);
+      RequireCompleteSamples(e);  // as identify: NaN windows are refused with the stretch to cut to
       ModelValidation mv;
       mv.model = spec.name;
       mv.equation = spec.equation;
@@ -249,8 +273,10 @@ ValidationReport Validate(const VehicleFile& vf, const std::vector<Dataset>& log
       mv.output_name = spec.model == IdentifiedModel::kThrust ? "thrust" : spec.output;
       if (o.holdout > 0) {
         // Fit on the first part, validate on the rest, both from this log.
-        const auto cut = static_cast<std::size_t>(std::floor((1.0 - o.holdout) * static_cast<double>(e.y.size())));
-        if (cut < 50 || e.y.size() - cut < 50) throw Error(e.source, "--holdout leaves too few samples on one side");
+        const auto cut =
+            static_cast<std::size_t>(std::floor((1.0 - o.holdout) * static_cast<double>(e.y.size())));
+        if (cut < 50 || e.y.size() - cut < 50)
+          throw Error(e.source, "--holdout leaves too few samples on one side");
         Experiment fit_part = e, val_part = e;
         fit_part.u.resize(cut);
         fit_part.y.resize(cut);
@@ -258,7 +284,8 @@ ValidationReport Validate(const VehicleFile& vf, const std::vector<Dataset>& log
         fit_part.t1 = e.t0 + static_cast<double>(cut - 1) * e.h;
         val_part.u.erase(val_part.u.begin(), val_part.u.begin() + static_cast<std::ptrdiff_t>(cut));
         val_part.y.erase(val_part.y.begin(), val_part.y.begin() + static_cast<std::ptrdiff_t>(cut));
-        if (!e.w.empty()) val_part.w.erase(val_part.w.begin(), val_part.w.begin() + static_cast<std::ptrdiff_t>(cut));
+        if (!e.w.empty())
+          val_part.w.erase(val_part.w.begin(), val_part.w.begin() + static_cast<std::ptrdiff_t>(cut));
         val_part.t0 = e.t0 + static_cast<double>(cut) * e.h;
         ModelStructure s = vm.structure;
         s.kind = spec.kind == ModelKind::kSecondOrderTied ? ModelKind::kSecondOrder : spec.kind;
@@ -293,8 +320,8 @@ ValidationReport Validate(const VehicleFile& vf, const std::vector<Dataset>& log
       mv.rmse = std::sqrt(sq / static_cast<double>(e.y.size()));
       mv.fit = FitPercent(e.y, mv.yhat);
       mv.min_fit = o.min_fit ? *o.min_fit : (id == IdentifiedModel::kThrust ? 50.0 : 75.0);
-      mv.limit = o.max_error ? *o.max_error
-                 : mv.unit == "N" ? o.accel_limit * eo.mass
+      mv.limit = o.max_error        ? *o.max_error
+                 : mv.unit == "N"   ? o.accel_limit * eo.mass
                  : mv.unit == "rad" ? o.angle_limit
                                     : o.rate_limit;
       mv.residuals = AnalyseResiduals(res, e.u, o.lags);
@@ -302,8 +329,8 @@ ValidationReport Validate(const VehicleFile& vf, const std::vector<Dataset>& log
         mv.reasons.push_back(fmt::format("fit {:.1f} % is below the minimum {:.0f} %", mv.fit, mv.min_fit));
       }
       if (mv.max_error > mv.limit) {
-        mv.reasons.push_back(fmt::format("the error reaches {:.3g} {}, beyond the limit of {:.3g} {}", mv.max_error,
-                                         mv.unit, mv.limit, mv.unit));
+        mv.reasons.push_back(fmt::format("the error reaches {:.3g} {}, beyond the limit of {:.3g} {}",
+                                         mv.max_error, mv.unit, mv.limit, mv.unit));
       }
       if (o.strict && (!mv.residuals.white || !mv.residuals.independent)) {
         mv.reasons.push_back("residual tests fail (--strict): " + mv.residuals.reading);
@@ -337,8 +364,9 @@ ValidationReport Validate(const VehicleFile& vf, const std::vector<Dataset>& log
       }
       if (fc.channels.empty()) continue;
       GyroPlant plant(gp, mode);
-      plant.Reset({d.Has("x") ? d.Get("x")[0] : 0, d.Has("y") ? d.Get("y")[0] : 0, d.Has("z") ? d.Get("z")[0] : 0},
-                  d.Has("psi") ? d.Get("psi")[0] : 0);
+      plant.Reset(
+          {d.Has("x") ? d.Get("x")[0] : 0, d.Has("y") ? d.Get("y")[0] : 0, d.Has("z") ? d.Get("z")[0] : 0},
+          d.Has("psi") ? d.Get("psi")[0] : 0);
       fc.measured.assign(6, {});
       fc.predicted.assign(6, {});
       const auto &ua = d.Get("ua"), &ue = d.Get("ue"), &uth = d.Get("uth"), &ur = d.Get("ur");
@@ -347,10 +375,12 @@ ValidationReport Validate(const VehicleFile& vf, const std::vector<Dataset>& log
         const VehicleState& s = plant.state();
         const double pred[6] = {s.rate(0), s.rate(1), s.rate(2), s.accel(0), s.accel(1), s.accel(2)};
         for (int c = 0; c < 6; ++c) {
-          fc.measured[static_cast<std::size_t>(c)].push_back(d.Get(fc.channels[static_cast<std::size_t>(c)])[k]);
+          fc.measured[static_cast<std::size_t>(c)].push_back(
+              d.Get(fc.channels[static_cast<std::size_t>(c)])[k]);
           fc.predicted[static_cast<std::size_t>(c)].push_back(pred[c]);
         }
-        if (k + 1 < d.size()) plant.Step(GyroInputs{ua[k], ue[k], uth[k], ur[k]}, d.t()[k + 1] - d.t()[k], {0, 0, 0});
+        if (k + 1 < d.size())
+          plant.Step(GyroInputs{ua[k], ue[k], uth[k], ur[k]}, d.t()[k + 1] - d.t()[k], {0, 0, 0});
       }
       for (int c = 0; c < 6; ++c) {
         double sq = 0, mx = 0;
@@ -367,8 +397,9 @@ ValidationReport Validate(const VehicleFile& vf, const std::vector<Dataset>& log
         fc.limit.push_back(lim);
         if (mx > lim) {
           fc.pass = false;
-          fc.reasons.push_back(fmt::format("{} error reaches {:.3g}, beyond +-{:.3g} {}", fc.channels[static_cast<std::size_t>(c)],
-                                           mx, lim, c < 3 ? "rad/s" : "m/s^2"));
+          fc.reasons.push_back(fmt::format("{} error reaches {:.3g}, beyond +-{:.3g} {}",
+                                           fc.channels[static_cast<std::size_t>(c)], mx, lim,
+                                           c < 3 ? "rad/s" : "m/s^2"));
         }
       }
       rep.pass = rep.pass && fc.pass;

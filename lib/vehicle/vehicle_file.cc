@@ -2,12 +2,19 @@
 
 #include <fmt/format.h>
 #include <sys/stat.h>
+#include <yaml-cpp/eventhandler.h>
 
+#include <array>
+#include <cctype>
 #include <cmath>
+#include <cstdint>
 #include <set>
+#include <sstream>
+#include <vector>
 
 #include "common/atomic_file.h"
 #include "common/error.h"
+#include "common/limits.h"
 #include "common/numbers.h"
 
 namespace crossid {
@@ -46,8 +53,8 @@ class Reader {
     return *v;
   }
 
-  std::optional<double> Optional(const YAML::Node& parent, const std::string& prefix,
-                                 const char* key, Sign sign) const {
+  std::optional<double> Optional(const YAML::Node& parent, const std::string& prefix, const char* key,
+                                 Sign sign) const {
     const YAML::Node n = parent[key];
     if (!n || n.IsNull()) return std::nullopt;
     return Number(n, prefix + "." + key, sign);
@@ -65,17 +72,41 @@ class Reader {
     return true;
   }
 
+  // A map key as text; a list or map used as a key is an error naming its parent.
+  std::string Key(const YAML::Node& k, const std::string& parent) const {
+    if (!k.IsScalar()) Fail(parent, fmt::format("has a key that is {}, not a name", Describe(k)));
+    return k.Scalar();
+  }
+
   const std::string& name() const { return name_; }
 
  private:
   const std::string& name_;
 };
 
+// An identified group's `std` map: a standard deviation per parameter, each a number >= 0; and
+// its `fit`, a percentage or a map of them.
+void CheckStatistics(const Reader& r, const YAML::Node& n, const std::string& key) {
+  if (!n || !n.IsMap()) return;
+  if (const YAML::Node s = n["std"]; r.Map(s, key + ".std")) {
+    for (const auto& kv : s)
+      r.Number(kv.second, key + ".std." + r.Key(kv.first, key + ".std"), Sign::kNonNegative);
+  }
+  if (const YAML::Node f = n["fit"]) {
+    if (f.IsMap()) {
+      for (const auto& kv : f) r.Number(kv.second, key + ".fit." + r.Key(kv.first, key + ".fit"), Sign::kAny);
+    } else {
+      r.Number(f, key + ".fit", Sign::kAny);
+    }
+  }
+}
+
 Inertia ReadInertia(const Reader& r, const YAML::Node& n, const std::string& key, Sign sign) {
   return {r.Required(n, key, "Jxx", sign), r.Required(n, key, "Jyy", sign), r.Required(n, key, "Jzz", sign)};
 }
 
 FirstOrderModel ReadFirstOrder(const Reader& r, const YAML::Node& n, const std::string& key) {
+  CheckStatistics(r, n, key);
   FirstOrderModel m;
   m.K = r.Required(n, key, "K", Sign::kAny);
   m.tau = r.Required(n, key, "tau", Sign::kPositive);
@@ -84,6 +115,7 @@ FirstOrderModel ReadFirstOrder(const Reader& r, const YAML::Node& n, const std::
 }
 
 SecondOrderDelayModel ReadSecondOrder(const Reader& r, const YAML::Node& n, const std::string& key) {
+  CheckStatistics(r, n, key);
   SecondOrderDelayModel m;
   m.K = r.Required(n, key, "K", Sign::kAny);
   m.tau1 = r.Required(n, key, "tau1", Sign::kPositive);
@@ -97,30 +129,163 @@ PidGains ReadPid(const Reader& r, const YAML::Node& n, const std::string& key) {
           r.Required(n, key, "ki", Sign::kNonNegative)};
 }
 
+// Text that is not UTF-8 is refused with its line: yaml-cpp would carry the bytes on silently.
+void CheckUtf8(const std::string& text, const std::string& name) {
+  std::size_t line = 1;
+  for (std::size_t i = 0; i < text.size();) {
+    const auto c = static_cast<unsigned char>(text[i]);
+    if (c == '\n') ++line;
+    if (c < 0x80) {
+      ++i;
+      continue;
+    }
+    int len = 0;
+    std::uint32_t cp = 0;
+    if ((c & 0xE0) == 0xC0)
+      len = 2, cp = c & 0x1F;
+    else if ((c & 0xF0) == 0xE0)
+      len = 3, cp = c & 0x0F;
+    else if ((c & 0xF8) == 0xF0)
+      len = 4, cp = c & 0x07;
+    bool ok = len > 0 && i + static_cast<std::size_t>(len) <= text.size();
+    for (int k = 1; ok && k < len; ++k) {
+      const auto cc = static_cast<unsigned char>(text[i + static_cast<std::size_t>(k)]);
+      ok = (cc & 0xC0) == 0x80;
+      cp = (cp << 6) | (cc & 0x3F);
+    }
+    // Overlong forms, surrogates and code points past U+10FFFF are not UTF-8 either.
+    ok = ok && !(len == 2 && cp < 0x80) && !(len == 3 && cp < 0x800) && !(len == 4 && cp < 0x10000) &&
+         !(cp >= 0xD800 && cp <= 0xDFFF) && cp <= 0x10FFFF;
+    if (!ok) throw Error(name, line, fmt::format("not UTF-8 text (byte 0x{:02X})", c));
+    i += static_cast<std::size_t>(len);
+  }
+}
+
+// Walks the parser's events: one document only, and no key twice in one map (yaml-cpp keeps
+// the first, PyYAML the last: a file that two tools read differently is refused).
+class StructureChecker : public YAML::EventHandler {
+ public:
+  explicit StructureChecker(const std::string& name) : name_(name) {}
+  void OnDocumentStart(const YAML::Mark& mark) override {
+    if (++documents_ > 1) {
+      throw Error(name_, static_cast<std::size_t>(mark.line + 1),
+                  "a second YAML document: a vehicle file holds one (remove the \"---\" and what follows, or "
+                  "merge it)");
+    }
+  }
+  void OnDocumentEnd() override {}
+  void OnNull(const YAML::Mark& mark, YAML::anchor_t) override { Node(mark, nullptr); }
+  void OnAlias(const YAML::Mark& mark, YAML::anchor_t) override { Node(mark, nullptr); }
+  void OnScalar(const YAML::Mark& mark, const std::string&, YAML::anchor_t,
+                const std::string& value) override {
+    Node(mark, &value);
+  }
+  void OnSequenceStart(const YAML::Mark& mark, const std::string&, YAML::anchor_t,
+                       YAML::EmitterStyle::value) override {
+    Node(mark, nullptr);
+    stack_.push_back({false, true, {}});
+  }
+  void OnSequenceEnd() override { stack_.pop_back(); }
+  void OnMapStart(const YAML::Mark& mark, const std::string&, YAML::anchor_t,
+                  YAML::EmitterStyle::value) override {
+    Node(mark, nullptr);
+    stack_.push_back({true, true, {}});
+  }
+  void OnMapEnd() override { stack_.pop_back(); }
+
+ private:
+  struct Frame {
+    bool is_map;
+    bool expect_key;
+    std::set<std::string> keys;
+  };
+  void Node(const YAML::Mark& mark, const std::string* scalar) {
+    if (stack_.empty() || !stack_.back().is_map) return;
+    Frame& f = stack_.back();
+    if (f.expect_key && scalar && !f.keys.insert(*scalar).second) {
+      throw Error(name_, static_cast<std::size_t>(mark.line + 1),
+                  fmt::format("key {} appears twice in one map", QuoteForMessage(*scalar)));
+    }
+    f.expect_key = !f.expect_key;
+  }
+  const std::string& name_;
+  int documents_ = 0;
+  std::vector<Frame> stack_;
+};
+
+// True for the spellings of a non-finite number (yaml's .nan / .inf, C's nan / inf).
+bool IsNonFiniteText(std::string t) {
+  if (!t.empty() && (t[0] == '+' || t[0] == '-')) t.erase(0, 1);
+  if (!t.empty() && t[0] == '.') t.erase(0, 1);
+  for (char& c : t) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return t == "nan" || t == "inf" || t == "infinity";
+}
+
+// Every number in the tree is finite: the identified sections and every group beside them.
+// `source` maps hold file names and times; names are not numbers.
+void CheckFinite(const YAML::Node& n, const std::string& key, const std::string& name) {
+  if (n.IsScalar()) {
+    const auto v = ParseDouble(n.Scalar());
+    if ((v && !std::isfinite(*v)) || IsNonFiniteText(n.Scalar())) {
+      throw Error(name,
+                  fmt::format("{} must be a finite number, found {}", key, QuoteForMessage(n.Scalar())));
+    }
+  } else if (n.IsMap()) {
+    for (const auto& kv : n) {
+      const std::string k = kv.first.IsScalar() ? kv.first.Scalar() : "?";
+      if (k == "source") continue;
+      CheckFinite(kv.second, key.empty() ? k : key + "." + k, name);
+    }
+  } else if (n.IsSequence()) {
+    for (std::size_t i = 0; i < n.size(); ++i) CheckFinite(n[i], fmt::format("{}[{}]", key, i), name);
+  }
+}
+
 }  // namespace
 
 Vehicle ReadVehicle(const YAML::Node& root, const std::string& name) {
   Reader r(name);
   Vehicle out;
   if (!root || root.IsNull()) throw Error(name, "empty vehicle file");
-  if (!root.IsMap()) throw Error(name, "a vehicle file is a YAML map of sections (format, vehicle, rotor, ...)");
+  if (!root.IsMap())
+    throw Error(name, "a vehicle file is a YAML map of sections (format, vehicle, rotor, ...)");
   if (const YAML::Node f = root["format"]) {
     if (!f.IsScalar() || f.Scalar() != kFormat) {
       throw Error(name, fmt::format("format must be {}, found {}", kFormat, r.Describe(f)));
     }
   }
+  CheckFinite(root, "", name);
   if (const YAML::Node v = root["vehicle"]; r.Map(v, "vehicle")) {
     out.vehicle.mass = r.Optional(v, "vehicle", "mass", Sign::kPositive);
     out.vehicle.arm_length = r.Optional(v, "vehicle", "arm_length", Sign::kPositive);
     out.vehicle.drag = r.Optional(v, "vehicle", "drag", Sign::kNonNegative);
+    if (const YAML::Node cg = v["cg"]; r.Map(cg, "vehicle.cg")) {
+      Inertia c;  // three lengths, not moments: any sign
+      for (const auto& kv : cg) {
+        const std::string axis = r.Key(kv.first, "vehicle.cg");
+        const double x = r.Number(kv.second, "vehicle.cg." + axis, Sign::kAny);
+        if (axis == "x")
+          c.Jxx = x;
+        else if (axis == "y")
+          c.Jyy = x;
+        else if (axis == "z")
+          c.Jzz = x;
+        else
+          r.Fail("vehicle.cg." + axis, "is not an axis (x, y or z)");
+      }
+      out.vehicle.cg = std::array<double, 3>{c.Jxx, c.Jyy, c.Jzz};
+    }
     if (const YAML::Node j = v["inertia"]; r.Map(j, "vehicle.inertia")) {
       // A rig may have measured only some axes so far: each is checked; the typed view holds
       // the inertia once all three are known.
       for (const char* k : {"Jxx", "Jyy", "Jzz"}) r.Optional(j, "vehicle.inertia", k, Sign::kPositive);
-      if (j["Jxx"] && j["Jyy"] && j["Jzz"]) out.vehicle.inertia = ReadInertia(r, j, "vehicle.inertia", Sign::kPositive);
+      if (j["Jxx"] && j["Jyy"] && j["Jzz"])
+        out.vehicle.inertia = ReadInertia(r, j, "vehicle.inertia", Sign::kPositive);
       if (const YAML::Node s = j["std"]; r.Map(s, "vehicle.inertia.std")) {
-        for (const char* k : {"Jxx", "Jyy", "Jzz"}) r.Optional(s, "vehicle.inertia.std", k, Sign::kNonNegative);
-        if (s["Jxx"] && s["Jyy"] && s["Jzz"]) out.vehicle.inertia_std = ReadInertia(r, s, "vehicle.inertia.std", Sign::kNonNegative);
+        for (const char* k : {"Jxx", "Jyy", "Jzz"})
+          r.Optional(s, "vehicle.inertia.std", k, Sign::kNonNegative);
+        if (s["Jxx"] && s["Jyy"] && s["Jzz"])
+          out.vehicle.inertia_std = ReadInertia(r, s, "vehicle.inertia.std", Sign::kNonNegative);
       }
     }
   }
@@ -130,17 +295,24 @@ Vehicle ReadVehicle(const YAML::Node& root, const std::string& name) {
     out.rotor.K_v = r.Optional(n, "rotor", "K_v", Sign::kPositive);
     out.rotor.K_omega = r.Optional(n, "rotor", "K_omega", Sign::kPositive);
     out.rotor.d = r.Optional(n, "rotor", "d", Sign::kPositive);
+    CheckStatistics(r, n, "rotor");
   }
   if (const YAML::Node g = root["gyro"]; r.Map(g, "gyro")) {
     if (const YAML::Node h = g["hover"]; r.Map(h, "gyro.hover")) {
-      if (r.Map(h["roll"], "gyro.hover.roll")) out.gyro_hover.roll = ReadSecondOrder(r, h["roll"], "gyro.hover.roll");
-      if (r.Map(h["pitch"], "gyro.hover.pitch")) out.gyro_hover.pitch = ReadSecondOrder(r, h["pitch"], "gyro.hover.pitch");
-      if (r.Map(h["yaw_rate"], "gyro.hover.yaw_rate")) out.gyro_hover.yaw_rate = ReadFirstOrder(r, h["yaw_rate"], "gyro.hover.yaw_rate");
+      if (r.Map(h["roll"], "gyro.hover.roll"))
+        out.gyro_hover.roll = ReadSecondOrder(r, h["roll"], "gyro.hover.roll");
+      if (r.Map(h["pitch"], "gyro.hover.pitch"))
+        out.gyro_hover.pitch = ReadSecondOrder(r, h["pitch"], "gyro.hover.pitch");
+      if (r.Map(h["yaw_rate"], "gyro.hover.yaw_rate"))
+        out.gyro_hover.yaw_rate = ReadFirstOrder(r, h["yaw_rate"], "gyro.hover.yaw_rate");
     }
     if (const YAML::Node c = g["cruise"]; r.Map(c, "gyro.cruise")) {
-      if (r.Map(c["roll_rate"], "gyro.cruise.roll_rate")) out.gyro_cruise.roll_rate = ReadFirstOrder(r, c["roll_rate"], "gyro.cruise.roll_rate");
-      if (r.Map(c["pitch_rate"], "gyro.cruise.pitch_rate")) out.gyro_cruise.pitch_rate = ReadFirstOrder(r, c["pitch_rate"], "gyro.cruise.pitch_rate");
-      if (r.Map(c["yaw_rate"], "gyro.cruise.yaw_rate")) out.gyro_cruise.yaw_rate = ReadFirstOrder(r, c["yaw_rate"], "gyro.cruise.yaw_rate");
+      if (r.Map(c["roll_rate"], "gyro.cruise.roll_rate"))
+        out.gyro_cruise.roll_rate = ReadFirstOrder(r, c["roll_rate"], "gyro.cruise.roll_rate");
+      if (r.Map(c["pitch_rate"], "gyro.cruise.pitch_rate"))
+        out.gyro_cruise.pitch_rate = ReadFirstOrder(r, c["pitch_rate"], "gyro.cruise.pitch_rate");
+      if (r.Map(c["yaw_rate"], "gyro.cruise.yaw_rate"))
+        out.gyro_cruise.yaw_rate = ReadFirstOrder(r, c["yaw_rate"], "gyro.cruise.yaw_rate");
     }
   }
   if (const YAML::Node t = root["trim"]; r.Map(t, "trim")) {
@@ -156,6 +328,13 @@ Vehicle ReadVehicle(const YAML::Node& root, const std::string& name) {
       tp.theta = r.Optional(a, "trim.attitude", "theta", Sign::kAny).value_or(0);
       tp.psi = r.Optional(a, "trim.attitude", "psi", Sign::kAny).value_or(0);
     }
+    // The other groups identify trim writes: maps of numbers, each checked.
+    for (const char* group : {"rates", "velocity", "acceleration", "motors", "std"}) {
+      const std::string g = std::string("trim.") + group;
+      if (const YAML::Node m = t[group]; r.Map(m, g)) {
+        for (const auto& kv : m) r.Number(kv.second, g + "." + r.Key(kv.first, g), Sign::kAny);
+      }
+    }
     for (const double* v : {&tp.ua, &tp.ue, &tp.uth, &tp.ur}) {
       if (std::abs(*v) > 1) throw Error(name, fmt::format("trim.inputs must lie in -1..1, found {}", *v));
     }
@@ -168,29 +347,41 @@ Vehicle ReadVehicle(const YAML::Node& root, const std::string& name) {
       const std::string k = std::string("control.") + key;
       if (r.Map(c[key], k)) *slot = ReadPid(r, c[key], k);
     }
+    if (const YAML::Node t = c["tuned"]; r.Map(t, "control.tuned")) {
+      for (auto [key, slot] :
+           {std::pair{"roll", &out.control.tuned.roll}, std::pair{"pitch", &out.control.tuned.pitch},
+            std::pair{"heading", &out.control.tuned.heading}, std::pair{"x", &out.control.tuned.x},
+            std::pair{"y", &out.control.tuned.y}}) {
+        const std::string k = std::string("control.tuned.") + key;
+        if (r.Map(t[key], k)) *slot = ReadPid(r, t[key], k);
+      }
+    }
   }
   if (const YAML::Node s = root["servo"]; r.Map(s, "servo")) {
     ServoParams sp;
     if (const YAML::Node ch = s["channels"]; r.Map(ch, "servo.channels")) {
       std::set<int> used;
       for (const auto& kv : ch) {
-        const std::string input = kv.first.as<std::string>();
+        const std::string input = r.Key(kv.first, "servo.channels");
         const std::string key = "servo.channels." + input;
         const double v = r.Number(kv.second, key, Sign::kNonNegative);
-        if (v != std::floor(v) || v > 23) r.Fail(key, fmt::format("must be a servo output 0..23, found {}", r.Describe(kv.second)));
+        if (v != std::floor(v) || v > 23)
+          r.Fail(key, fmt::format("must be a servo output 0..23, found {}", r.Describe(kv.second)));
         if (!used.insert(static_cast<int>(v)).second) r.Fail(key, fmt::format("uses output {} twice", v));
         sp.channels[input] = static_cast<int>(v);
       }
     }
     if (const YAML::Node p = s["pulse_us"]; r.Map(p, "servo.pulse_us")) {
       sp.pulse_min_us = r.Optional(p, "servo.pulse_us", "min", Sign::kPositive).value_or(sp.pulse_min_us);
-      sp.pulse_center_us = r.Optional(p, "servo.pulse_us", "center", Sign::kPositive).value_or(sp.pulse_center_us);
+      sp.pulse_center_us =
+          r.Optional(p, "servo.pulse_us", "center", Sign::kPositive).value_or(sp.pulse_center_us);
       sp.pulse_max_us = r.Optional(p, "servo.pulse_us", "max", Sign::kPositive).value_or(sp.pulse_max_us);
     }
     if (!(sp.pulse_min_us < sp.pulse_center_us && sp.pulse_center_us < sp.pulse_max_us) ||
         sp.pulse_min_us < 250 || sp.pulse_max_us > 2750) {
       throw Error(name, fmt::format("servo.pulse_us must satisfy 250 <= min < center < max <= 2750 us, found "
-                                    "{} {} {}", sp.pulse_min_us, sp.pulse_center_us, sp.pulse_max_us));
+                                    "{} {} {}",
+                                    sp.pulse_min_us, sp.pulse_center_us, sp.pulse_max_us));
     }
     out.servo = sp;
   }
@@ -198,14 +389,22 @@ Vehicle ReadVehicle(const YAML::Node& root, const std::string& name) {
 }
 
 YAML::Node ParseYaml(const std::string& text, const std::string& name) {
+  CheckUtf8(text, name);
   try {
+    std::istringstream in(text);
+    YAML::Parser parser(in);
+    StructureChecker check(name);
+    while (parser.HandleNextDocument(check)) {
+    }
     return YAML::Load(text);
   } catch (const YAML::Exception& e) {
     throw Error(name, static_cast<std::size_t>(e.mark.line + 1), "not valid YAML: " + e.msg);
   }
 }
 
-YAML::Node LoadYamlFile(const std::string& path) { return ParseYaml(ReadWholeFile(path), path); }
+YAML::Node LoadYamlFile(const std::string& path) {
+  return ParseYaml(ReadWholeFile(path, kMaxSmallFileBytes), path);
+}
 
 YAML::Node FlowMap() {
   YAML::Node n(YAML::NodeType::Map);
@@ -225,7 +424,7 @@ VehicleFile VehicleFile::Load(const std::string& path) {
   struct stat st {};
   if (::stat(path.c_str(), &st) != 0) throw Error(path, "no such vehicle file");
   if (S_ISDIR(st.st_mode)) throw Error(path, "is a folder, not a vehicle file");
-  return Parse(ReadWholeFile(path), path);
+  return Parse(ReadWholeFile(path, kMaxSmallFileBytes), path);
 }
 
 double VehicleFile::Require(const std::optional<double>& v, const std::string& key,
@@ -255,7 +454,12 @@ std::string EmitVehicleYaml(const YAML::Node& root) {
   return std::string(out.c_str()) + "\n";
 }
 
-void MergeIntoVehicleFile(const std::string& path, const YAML::Node& update, const std::vector<std::string>& replace) {
+void MergeIntoVehicleFile(const std::string& path, const YAML::Node& update,
+                          const std::vector<std::string>& replace) {
+  // Nothing non-finite is ever written, whatever computed it (named by its key).
+  CheckFinite(update, "", path);
+  // The whole read-merge-replace under one lock: concurrent runs on one file serialise.
+  const FileLock lock(path);
   YAML::Node root;
   struct stat st {};
   if (::stat(path.c_str(), &st) == 0) {

@@ -9,6 +9,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <array>
 #include <map>
 #include <optional>
 #include <string>
@@ -26,7 +27,9 @@ struct VehicleParams {
   std::optional<double> arm_length;  ///< m, CG to each rotor (l in eqs. 3.11-3.12)
   std::optional<Inertia> inertia;
   std::optional<Inertia> inertia_std;
-  std::optional<double> drag;        ///< kg/m, lumped (1/2) rho C_d A of eq. 3.6 (a crossid extension)
+  std::optional<double> drag;  ///< kg/m, lumped (1/2) rho C_d A of eq. 3.6 (a crossid extension)
+  std::optional<std::array<double, 3>>
+      cg;  ///< m, CG position {x, y, z} (crossid cg; axes not measured are 0)
 };
 
 /// Rotor model, eqs. 3.4, 3.5, 3.10, 3.19: f = K_f / (1 + tau_f s) v, Omega = K_v / (1 + tau_f s) v.
@@ -67,8 +70,13 @@ struct PidGains {
   double kp = 0, kd = 0, ki = 0;
 };
 
+struct LoopGains {
+  std::optional<PidGains> roll, pitch, heading, x, y;
+};
+
 struct ControlParams {
   std::optional<PidGains> roll, pitch, heading, x, y;
+  LoopGains tuned;  ///< control.tuned: crossid's gains where Table 4.1's do not fly
 };
 
 struct ServoParams {

@@ -4,8 +4,8 @@
 
 #include <array>
 #include <cmath>
-#include <cstdlib>
 #include <cstdio>
+#include <cstdlib>
 #include <string>
 
 #include "../unit/test_util.h"
@@ -76,8 +76,8 @@ TEST(Cli, InfoOnTheBundledSample) {
 
 TEST(Cli, InfoJsonIsOneObject) {
   crossid::test::TempDir dir;
-  crossid::test::WriteText(dir.File("a.log"),
-                           "# crossid-log 1\n# rate_hz: 50\n# columns: t phi\n0 1\n0.02 nan\n0.04 3\n0.10 5\n");
+  crossid::test::WriteText(
+      dir.File("a.log"), "# crossid-log 1\n# rate_hz: 50\n# columns: t phi\n0 1\n0.02 nan\n0.04 3\n0.10 5\n");
   const CmdResult r = Crossid("info --json " + dir.File("a.log"));
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_EQ(r.out.front(), '{');
@@ -128,13 +128,13 @@ TEST(CliChirp, WritesAProfileAndRefusesNonsense) {
   EXPECT_NE(text.find("# columns: t u\n"), std::string::npos);
   EXPECT_NE(text.find("# chirp_dwell: 2\n"), std::string::npos);
   r = Crossid("chirp --f0 2 --f1 1 --duration 30 --amplitude 0.1 -o " + out);
-  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(r.status, 2);  // a profile the options cannot make is a usage error
   EXPECT_NE(r.err.find("must be above --f0"), std::string::npos);
   r = Crossid("chirp --f0 0.2 --f1 30 --duration 30 --amplitude 0.1 -o " + out);
-  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(r.status, 2);  // a profile the options cannot make is a usage error
   EXPECT_NE(r.err.find("below twice --f1"), std::string::npos);
   r = Crossid("chirp --f0 0.2 --f1 2 --duration 5 --amplitude 0.1 --dwell 2 -o " + out);
-  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(r.status, 2);  // a profile the options cannot make is a usage error
   EXPECT_NE(r.err.find("not longer than the dwell"), std::string::npos);
   r = Crossid("chirp --f0 0.2 --f1 2 --amplitude 0.1 -o " + out);
   EXPECT_EQ(r.status, 2);
@@ -145,7 +145,8 @@ TEST(CliChirp, WritesAProfileAndRefusesNonsense) {
 TEST(CliChirp, FitsAFlownSweepAgainstItsProfile) {
   crossid::test::TempDir dir;
   const std::string p = dir.File("p.log");
-  ASSERT_EQ(Crossid("chirp --f0 0.3 --f1 2 --duration 25 --amplitude 0.1 --repeat 2 --gap 6 -o " + p).status, 0);
+  ASSERT_EQ(Crossid("chirp --f0 0.3 --f1 2 --duration 25 --amplitude 0.1 --repeat 2 --gap 6 -o " + p).status,
+            0);
   const CmdResult r = Crossid("chirp --fit " + p + " --channel u --profile " + p + " --json");
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("\"sweeps\":["), std::string::npos);
@@ -158,7 +159,8 @@ TEST(CliChirp, FitsAFlownSweepAgainstItsProfile) {
 TEST(CliSegment, FindsAndSplitsSweeps) {
   crossid::test::TempDir dir;
   const std::string p = dir.File("flight.log");
-  ASSERT_EQ(Crossid("chirp --f0 0.3 --f1 2 --duration 20 --amplitude 0.1 --repeat 3 --gap 6 -o " + p).status, 0);
+  ASSERT_EQ(Crossid("chirp --f0 0.3 --f1 2 --duration 20 --amplitude 0.1 --repeat 3 --gap 6 -o " + p).status,
+            0);
   CmdResult r = Crossid("segment " + p + " --channel u --json --split " + dir.File("parts"));
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("\"segments\":[{"), std::string::npos);
@@ -174,7 +176,8 @@ TEST(CliSegment, FindsAndSplitsSweeps) {
 TEST(CliPreprocess, FiltersAndCuts) {
   crossid::test::TempDir dir;
   const std::string in = kData + "/flights/sample.log", out = dir.File("pre.log");
-  CmdResult r = Crossid("preprocess " + in + " -o " + out + " --range 2:18 --lowpass 5 --detrend mean --json");
+  CmdResult r =
+      Crossid("preprocess " + in + " -o " + out + " --range 2:18 --lowpass 5 --detrend mean --json");
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("\"samples\":801"), std::string::npos) << r.out;
   EXPECT_NE(crossid::test::ReadText(out).find("# preprocess: range 2:18; lowpass 5 Hz"), std::string::npos);
@@ -203,7 +206,8 @@ TEST(CliIdentifyTrim, WritesTheTrimSectionOnlyForASteadyHover) {
   EXPECT_EQ(r.status, 1);  // too short
   r = Crossid("identify trim " + kData + "/flights/sample.log --range 18.1:20 --json -p " + v);
   EXPECT_EQ(r.status, 1);
-  r = Crossid("identify trim " + kData + "/flights/sample.log --range 17.9:20 -p " + v + " --max-input-std 0.05");
+  r = Crossid("identify trim " + kData + "/flights/sample.log --range 17.9:20 -p " + v +
+              " --max-input-std 0.05");
   EXPECT_EQ(r.status, 0) << r.err;
   const std::string after = crossid::test::ReadText(v);
   EXPECT_NE(after.find("source: {log: "), std::string::npos) << after;
@@ -228,7 +232,8 @@ TEST(CliInfo, SpectrumBandOfTheSampleSweep) {
 
 namespace {
 
-std::string Synth(const crossid::test::TempDir& dir, const std::string& model, const std::string& extra = "") {
+std::string Synth(const crossid::test::TempDir& dir, const std::string& model,
+                  const std::string& extra = "") {
   const std::string out = dir.File(model + ".log");
   const std::string cmd = std::string("'") + SYNTH_EXE + "' " + model + " " + out + " " + extra;
   EXPECT_EQ(std::system(cmd.c_str()), 0);
@@ -239,8 +244,8 @@ TEST(CliIdentify, GyroHoverAndCruiseWriteTheirSections) {
   crossid::test::TempDir dir;
   const std::string v = dir.File("v.yaml");
   crossid::test::WriteText(v, "format: crossid-params/1\nvehicle: {mass: 1.37}\n");
-  CmdResult r = Crossid("identify gyro --mode hover --axis roll --tie-poles " + Synth(dir, "hover-roll") + " -p " + v +
-                        " --json");
+  CmdResult r = Crossid("identify gyro --mode hover --axis roll --tie-poles " + Synth(dir, "hover-roll") +
+                        " -p " + v + " --json");
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("\"model\":\"gyro-hover-roll\""), std::string::npos);
   EXPECT_NE(r.out.find("\"correlation\":{"), std::string::npos);
@@ -264,7 +269,9 @@ TEST(CliIdentify, FailuresLeaveTheVehicleFileUntouched) {
   const std::string hover = Synth(dir, "hover");
   CmdResult r = Crossid("identify gyro --mode hover --axis roll " + hover + " -p " + v);
   EXPECT_EQ(r.status, 1);
-  EXPECT_NE(r.err.find("ua: 0.0000 RMS, below the noise: no roll excitation in 0.0-100.0 s"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("ua: 0.0000 RMS, below the noise: no roll excitation in 0.0-100.0 s"),
+            std::string::npos)
+      << r.err;
   // The roll sweep does not excite pitch.
   const std::string roll = Synth(dir, "hover-roll");
   r = Crossid("identify gyro --mode hover --axis pitch " + roll + " -p " + v);
@@ -296,21 +303,25 @@ namespace {
 TEST(CliSimulate, FliesAScenarioAndReportsIt) {
   crossid::test::TempDir dir;
   const std::string v = kData + "/vehicles/thesis.yaml";
-  CmdResult r = Crossid("simulate -p " + v + " --scenario position-hold --gyro-mode cruise --duration 30 --json -o " +
-                        dir.File("ph.log"));
+  CmdResult r =
+      Crossid("simulate -p " + v + " --scenario position-hold --gyro-mode cruise --duration 30 --json -o " +
+              dir.File("ph.log"));
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("\"max_position_error_m\":"), std::string::npos);
   r = Crossid("info --json " + dir.File("ph.log"));
   EXPECT_NE(r.out.find("\"scenario\":\"position-hold\""), std::string::npos);
   EXPECT_NE(r.out.find("\"name\":\"ref_x\""), std::string::npos);
   EXPECT_EQ(Crossid("simulate -p " + v + " --scenario loop-the-loop -o " + dir.File("x.log")).status, 2);
-  EXPECT_EQ(Crossid("simulate -p " + v + " --scenario trim-hover --plant rocket -o " + dir.File("x.log")).status, 2);
+  EXPECT_EQ(
+      Crossid("simulate -p " + v + " --scenario trim-hover --plant rocket -o " + dir.File("x.log")).status,
+      2);
   crossid::test::WriteText(dir.File("thin.yaml"), "vehicle: {mass: 1.2}\n");
   r = Crossid("simulate -p " + dir.File("thin.yaml") + " --scenario trim-hover -o " + dir.File("x.log"));
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find("is missing"), std::string::npos) << r.err;
   // A crossid chirp profile, flown by the pilot.
-  ASSERT_EQ(Crossid("chirp --f0 0.3 --f1 1.5 --duration 20 --amplitude 0.08 -o " + dir.File("p.log")).status, 0);
+  ASSERT_EQ(Crossid("chirp --f0 0.3 --f1 1.5 --duration 20 --amplitude 0.08 -o " + dir.File("p.log")).status,
+            0);
   r = Crossid("simulate -p " + v + " --scenario trim-hover --duration 40 --profile " + dir.File("p.log") +
               " --axis ua -o " + dir.File("flown.log"));
   ASSERT_EQ(r.status, 0) << r.err;
@@ -331,7 +342,8 @@ TEST(CliCampaign, IdentificationRecoversTheBundledVehicle) {
     const auto q = json.find("\"value\":", p);
     return std::atof(json.c_str() + q + 8);
   };
-  CmdResult r = Crossid("identify gyro --mode hover --axis roll --tie-poles " + f + "hover_roll_est.log -p " + v + " --json");
+  CmdResult r = Crossid("identify gyro --mode hover --axis roll --tie-poles " + f + "hover_roll_est.log -p " +
+                        v + " --json");
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NEAR(value(r.out, "K"), -0.8628, 0.03 * 0.8628) << r.out;
   EXPECT_NEAR(value(r.out, "tau1"), 0.076615, 0.08 * 0.076615);
@@ -339,7 +351,8 @@ TEST(CliCampaign, IdentificationRecoversTheBundledVehicle) {
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NEAR(value(r.out, "K"), -4.8121, 0.03 * 4.8121);
   EXPECT_NEAR(value(r.out, "tau"), 0.37029, 0.08 * 0.37029);
-  r = Crossid("identify gyro --mode cruise --axis pitch --delay " + f + "cruise_pitch_est.log -p " + v + " --json");
+  r = Crossid("identify gyro --mode cruise --axis pitch --delay " + f + "cruise_pitch_est.log -p " + v +
+              " --json");
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NEAR(value(r.out, "K"), -2.4967, 0.03 * 2.4967);
   r = Crossid("identify thrust " + f + "throttle_est.log -p " + v + " --json");
@@ -366,12 +379,15 @@ TEST(CliValidate, VerdictsExitStatusAndReport) {
   std::string text = crossid::test::ReadText(kData + "/vehicles/thesis.yaml");
   text.replace(text.find("K: -0.8628,"), 11, "K: -0.60396,");
   crossid::test::WriteText(dir.File("bad.yaml"), text);
-  r = Crossid("validate -p " + dir.File("bad.yaml") + " " + f + "hover_roll_val.log --report " + dir.File("rep"));
+  r = Crossid("validate -p " + dir.File("bad.yaml") + " " + f + "hover_roll_val.log --report " +
+              dir.File("rep"));
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.out.find("falls short: fit"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("report: " + dir.File("rep") + "/index.html"), std::string::npos);
   EXPECT_NE(crossid::test::ReadText(dir.File("rep/index.html")).find("falls short"), std::string::npos);
-  EXPECT_EQ(Crossid("validate -p " + dir.File("bad.yaml") + " " + f + "hover_roll_val.log --model sideways").status, 2);
+  EXPECT_EQ(
+      Crossid("validate -p " + dir.File("bad.yaml") + " " + f + "hover_roll_val.log --model sideways").status,
+      2);
   r = Crossid("validate -p " + kData + "/vehicles/thesis.yaml " + f + "cruise_roll_est.log --holdout 0.3");
   EXPECT_EQ(r.status, 0) << r.out;
   EXPECT_NE(r.out.find("gyro-cruise-roll*"), std::string::npos);
@@ -379,11 +395,15 @@ TEST(CliValidate, VerdictsExitStatusAndReport) {
 
 TEST(CliPlot, ChirpAndSimulateDrawWithTheSamePlotting) {
   crossid::test::TempDir dir;
-  ASSERT_EQ(Crossid("chirp --f0 0.2 --f1 2 --duration 20 --amplitude 0.1 -o " + dir.File("c.log") + " --plot " +
-                    dir.File("plots")).status, 0);
+  ASSERT_EQ(Crossid("chirp --f0 0.2 --f1 2 --duration 20 --amplitude 0.1 -o " + dir.File("c.log") +
+                    " --plot " + dir.File("plots"))
+                .status,
+            0);
   EXPECT_FALSE(crossid::test::ReadText(dir.File("plots/chirp.gp")).empty());
   ASSERT_EQ(Crossid("simulate -p " + kData + "/vehicles/thesis.yaml --scenario trim-hover --duration 10 -o " +
-                    dir.File("s.log") + " --plot " + dir.File("plots")).status, 0);
+                    dir.File("s.log") + " --plot " + dir.File("plots"))
+                .status,
+            0);
   EXPECT_FALSE(crossid::test::ReadText(dir.File("plots/flight.dat")).empty());
 }
 
@@ -410,8 +430,9 @@ TEST(CliGround, InertiaCgAndStandWriteTheVehicleFile) {
   EXPECT_NE(y.find("cg: {x: 0.004"), std::string::npos) << y;
   EXPECT_NE(y.find("tau_f: 0.0599"), std::string::npos) << y;
   // A rig that cannot be: exit 1, one line, the file untouched.
-  crossid::test::WriteText(dir.File("bad.yaml"), "mass: 1\nlength: 1\nradii: [0.2,0.2,0.2]\nangles: [100,100,100]\n"
-                                                 "axes: {zz: {periods: [2]}}\n");
+  crossid::test::WriteText(dir.File("bad.yaml"),
+                           "mass: 1\nlength: 1\nradii: [0.2,0.2,0.2]\nangles: [100,100,100]\n"
+                           "axes: {zz: {periods: [2]}}\n");
   r = Crossid("inertia " + dir.File("bad.yaml") + " -p " + v);
   EXPECT_EQ(r.status, 1);
   EXPECT_EQ(r.err.find('\n'), r.err.size() - 1);
@@ -551,8 +572,8 @@ TEST(CliSerial, SigintLeavesACompleteLog) {
   crossid::test::TempDir dir;
   Line line(0.0, 3);
   const std::string rec = dir.File("rec.log");
-  const std::string cmd_rec = std::string("'") + CROSSID_EXE + "' record --port " + line.b + " -o " + rec + " 2>" +
-                              dir.File("rec.err") + " & echo $! > " + dir.File("pid");
+  const std::string cmd_rec = std::string("'") + CROSSID_EXE + "' record --port " + line.b + " -o " + rec +
+                              " 2>" + dir.File("rec.err") + " & echo $! > " + dir.File("pid");
   ASSERT_EQ(std::system(cmd_rec.c_str()), 0);
   ::usleep(300000);
   const std::string log = ShortFlight(dir, 200);
@@ -599,9 +620,10 @@ TEST(CliSerial, HilLoopDrivesTheServosOnARealTimeClock) {
       if (n > 0) bytes.insert(bytes.end(), buf, buf + n);
     }
   });
-  const CmdResult r = Crossid("simulate -p " + kData + "/vehicles/thesis.yaml --scenario attitude-regulation --gyro-mode "
-                              "cruise --duration 2 --hil --port " + std::string(name) + " --baud 115200 -o " +
-                              dir.File("hil.log"));
+  const CmdResult r = Crossid("simulate -p " + kData +
+                              "/vehicles/thesis.yaml --scenario attitude-regulation --gyro-mode "
+                              "cruise --duration 2 --hil --port " +
+                              std::string(name) + " --baud 115200 -o " + dir.File("hil.log"));
   ::usleep(200000);
   stop = true;
   reader.join();
@@ -609,7 +631,8 @@ TEST(CliSerial, HilLoopDrivesTheServosOnARealTimeClock) {
   ::close(master);
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("HIL loop: period jitter"), std::string::npos) << r.out;
-  const crossid::LogReadResult log = crossid::ParseLog(crossid::test::ReadText(dir.File("hil.log")), "hil.log");
+  const crossid::LogReadResult log =
+      crossid::ParseLog(crossid::test::ReadText(dir.File("hil.log")), "hil.log");
   const auto& period = log.data.Get("loop_dt");
   double sum = 0;
   int n = 0;
@@ -644,13 +667,13 @@ namespace {
 
 TEST(CliSegment, FindsEverySweepOfTheBundledFlights) {
   // Every chirp flight of the campaign holds three sweeps, at 10-40, 50-80 and 90-120 s.
-  for (const char* f : {"hover_roll_est", "hover_pitch_val", "hover_yaw_est", "cruise_roll_val", "cruise_yaw_est",
-                        "throttle_est", "rudder_val"}) {
+  for (const char* f : {"hover_roll_est", "hover_pitch_val", "hover_yaw_est", "cruise_roll_val",
+                        "cruise_yaw_est", "throttle_est", "rudder_val"}) {
     const std::string name(f);
-    const std::string ch = name.find("roll") != std::string::npos    ? "ua"
-                           : name.find("pitch") != std::string::npos ? "ue"
+    const std::string ch = name.find("roll") != std::string::npos       ? "ua"
+                           : name.find("pitch") != std::string::npos    ? "ue"
                            : name.find("throttle") != std::string::npos ? "uth"
-                                                                          : "ur";
+                                                                        : "ur";
     const CmdResult r = Crossid("segment " + kData + "/flights/" + name + ".log --channel " + ch);
     ASSERT_EQ(r.status, 0) << r.err;
     EXPECT_NE(r.out.find(": 3 perturbation segments"), std::string::npos) << name << "\n" << r.out;
