@@ -56,6 +56,13 @@ if(NOT CROSSID_PARSERS_ONLY)
   add_dependencies(crossid_cli_tests crossid make_synthetic_log)
   gtest_discover_tests(crossid_cli_tests DISCOVERY_TIMEOUT 60)
 
+  add_executable(crossid_reliability_tests cli/reliability_test.cc)
+  target_link_libraries(crossid_reliability_tests PRIVATE GTest::gtest_main pthread)
+  target_compile_definitions(crossid_reliability_tests PRIVATE
+    CROSSID_EXE="$<TARGET_FILE:crossid>" CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_dependencies(crossid_reliability_tests crossid)
+  gtest_discover_tests(crossid_reliability_tests DISCOVERY_TIMEOUT 60)
+
   if(CROSSID_BUILD_BENCHMARKS)
     find_package(benchmark REQUIRED)
     add_executable(bench_log_reader bench/bench_log_reader.cc)

@@ -9,6 +9,7 @@
 #include "cli.h"
 #include "common/error.h"
 #include "common/limits.h"
+#include "common/text.h"
 #include "dataset/channels.h"
 #include "dataset/timing.h"
 #include "log/log_reader.h"
@@ -181,6 +182,20 @@ int RunInfo(const po::variables_map& vm) {
       }
     }
     if (json) {
+      // JSON carries UTF-8 only: a name it cannot carry is the log's fault, said with the name.
+      for (const auto& c : res.data.channels()) {
+        if (!IsUtf8(c.name)) {
+          throw Error(path,
+                      fmt::format("column {} is not UTF-8 text: --json cannot carry it (rename the column)",
+                                  QuoteForMessage(c.name)));
+        }
+      }
+      for (const auto& [k, v] : res.data.metadata().entries()) {
+        if (!IsUtf8(k) || !IsUtf8(v)) {
+          throw Error(
+              path, fmt::format("metadata {} is not UTF-8 text: --json cannot carry it", QuoteForMessage(k)));
+        }
+      }
       nlohmann::json j = InfoJson(res, tr);
       if (sp) {
         j["spectrum"] = {

@@ -50,7 +50,9 @@ CsvTable ParseCsv(const std::string& text, const std::string& name) {
     }
     for (std::size_t i = 0; i < f.size(); ++i) {
       const auto v = ParseDouble(f[i]);
-      if (!v) throw Error(name, line, fmt::format("field {} ({}) is not a number: \"{}\"", i + 1, t.names[i], f[i]));
+      if (!v)
+        throw Error(name, line,
+                    fmt::format("field {} ({}) is not a number: \"{}\"", i + 1, t.names[i], f[i]));
       t.columns[i].push_back(*v);
     }
     if (pos > text.size()) break;

@@ -444,7 +444,8 @@ LogReadResult ParseLog(std::string_view text, const std::string& name, const Log
 
 LogReadResult ReadLog(const std::string& path, const LogReadOptions& options) {
   CheckOptions(options);
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  // O_NONBLOCK: a FIFO without a writer must not hang before the check below.
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
   if (fd < 0) throw Error(path, std::string("cannot open: ") + std::strerror(errno));
   FileSource src(fd, path);
   struct stat st {};
@@ -453,6 +454,7 @@ LogReadResult ReadLog(const std::string& path, const LogReadOptions& options) {
     throw Error(
         path, "is not a regular file (a device, FIFO or socket): the reader needs a file it can read twice");
   }
+  if (const int flags = ::fcntl(fd, F_GETFL); flags >= 0) ::fcntl(fd, F_SETFL, flags & ~O_NONBLOCK);
   // First pass: count the lines so that every column is reserved once, at its final size.
   std::size_t lines = 1;
   {

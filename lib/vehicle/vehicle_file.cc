@@ -4,6 +4,7 @@
 #include <sys/stat.h>
 #include <yaml-cpp/eventhandler.h>
 
+#include <algorithm>
 #include <array>
 #include <cctype>
 #include <cmath>
@@ -16,6 +17,7 @@
 #include "common/error.h"
 #include "common/limits.h"
 #include "common/numbers.h"
+#include "common/text.h"
 
 namespace crossid {
 namespace {
@@ -131,34 +133,13 @@ PidGains ReadPid(const Reader& r, const YAML::Node& n, const std::string& key) {
 
 // Text that is not UTF-8 is refused with its line: yaml-cpp would carry the bytes on silently.
 void CheckUtf8(const std::string& text, const std::string& name) {
-  std::size_t line = 1;
-  for (std::size_t i = 0; i < text.size();) {
-    const auto c = static_cast<unsigned char>(text[i]);
-    if (c == '\n') ++line;
-    if (c < 0x80) {
-      ++i;
-      continue;
-    }
-    int len = 0;
-    std::uint32_t cp = 0;
-    if ((c & 0xE0) == 0xC0)
-      len = 2, cp = c & 0x1F;
-    else if ((c & 0xF0) == 0xE0)
-      len = 3, cp = c & 0x0F;
-    else if ((c & 0xF8) == 0xF0)
-      len = 4, cp = c & 0x07;
-    bool ok = len > 0 && i + static_cast<std::size_t>(len) <= text.size();
-    for (int k = 1; ok && k < len; ++k) {
-      const auto cc = static_cast<unsigned char>(text[i + static_cast<std::size_t>(k)]);
-      ok = (cc & 0xC0) == 0x80;
-      cp = (cp << 6) | (cc & 0x3F);
-    }
-    // Overlong forms, surrogates and code points past U+10FFFF are not UTF-8 either.
-    ok = ok && !(len == 2 && cp < 0x80) && !(len == 3 && cp < 0x800) && !(len == 4 && cp < 0x10000) &&
-         !(cp >= 0xD800 && cp <= 0xDFFF) && cp <= 0x10FFFF;
-    if (!ok) throw Error(name, line, fmt::format("not UTF-8 text (byte 0x{:02X})", c));
-    i += static_cast<std::size_t>(len);
-  }
+  std::size_t bad = 0;
+  if (IsUtf8(text, &bad)) return;
+  const auto line = static_cast<std::size_t>(
+                        std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(bad), '\n')) +
+                    1;
+  throw Error(name, line,
+              fmt::format("not UTF-8 text (byte 0x{:02X})", static_cast<unsigned char>(text[bad])));
 }
 
 // Walks the parser's events: one document only, and no key twice in one map (yaml-cpp keeps

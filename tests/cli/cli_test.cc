@@ -9,25 +9,14 @@
 #include <string>
 
 #include "../unit/test_util.h"
+#include "cli_util.h"
 #include "log/log_reader.h"
 
 namespace {
 
-struct CmdResult {
-  int status;
-  std::string out, err;
-};
-
-CmdResult Crossid(const std::string& args) {
-  crossid::test::TempDir dir;
-  const std::string cmd = std::string("'") + CROSSID_EXE + "' " + args + " >" + dir.File("out") + " 2>" +
-                          dir.File("err") + " </dev/null";
-  const int rc = std::system(cmd.c_str());
-  return {WIFEXITED(rc) ? WEXITSTATUS(rc) : -1, crossid::test::ReadText(dir.File("out")),
-          crossid::test::ReadText(dir.File("err"))};
-}
-
-const std::string kData = std::string(CROSSID_SOURCE_DIR) + "/data";
+using crossid::test::CmdResult;
+using crossid::test::Crossid;
+using crossid::test::kData;
 
 TEST(Cli, HelpAndVersion) {
   CmdResult r = Crossid("--help");
@@ -588,6 +577,41 @@ TEST(CliSerial, SigintLeavesACompleteLog) {
   EXPECT_EQ(DataLines(text), 200u);
   EXPECT_NE(crossid::test::ReadText(dir.File("rec.err")).find("200 packets"), std::string::npos);
   EXPECT_EQ(Crossid("info " + rec).status, 0);
+}
+
+TEST(CliSerial, AFullDiskStopsTheRecordingNamingTheFileAndCountsWhatWasWritten) {
+  crossid::test::TempDir dir;
+  // /dev/full: the very first write fails.
+  CmdResult r = Crossid("record --port " + Line(0.0, 5).b + " -o /dev/full --duration 1");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("crossid record: /dev/full: cannot write the log: No space left on device"),
+            std::string::npos)
+      << r.err;
+  // A file-size limit of 4 KB (SIGXFSZ ignored, so the write fails with EFBIG): the recording
+  // stops mid-stream with exit 1, and the statistics count exactly the complete rows.
+  Line line(0.0, 4);
+  const std::string rec = dir.File("rec.log");
+  const std::string cmd_rec = "(bash -c \"trap '' XFSZ; ulimit -f 8; exec '" + std::string(CROSSID_EXE) +
+                              "' record --port " + line.b + " -o " + rec + " --duration 3\" 2>" +
+                              dir.File("rec.err") + "; echo $? > " + dir.File("rc") + ") &";
+  ASSERT_EQ(std::system(cmd_rec.c_str()), 0);
+  ::usleep(300000);
+  ASSERT_EQ(Crossid("replay " + ShortFlight(dir, 200) + " --port " + line.a + " --rate 200").status, 0);
+  for (int i = 0; i < 50 && crossid::test::ReadText(dir.File("rc")).empty(); ++i) ::usleep(100000);
+  EXPECT_EQ(crossid::test::ReadText(dir.File("rc")), "1\n");
+  const std::string err = crossid::test::ReadText(dir.File("rec.err"));
+  EXPECT_NE(err.find("crossid record: " + rec + ": write failed after "), std::string::npos) << err;
+  EXPECT_NE(err.find("File too large"), std::string::npos) << err;
+  const auto at = err.find(" rows written");
+  ASSERT_NE(at, std::string::npos) << err;
+  const std::size_t written = std::stoul(err.substr(err.rfind(' ', at - 1) + 1));
+  const std::string text = crossid::test::ReadText(rec);
+  EXPECT_GT(written, 5u);
+  EXPECT_LT(written, 200u);
+  std::size_t complete = 0;  // data rows that end in a newline (a cut-off last row may follow)
+  for (std::size_t p = 0, e; (e = text.find('\n', p)) != std::string::npos; p = e + 1)
+    complete += text[p] != '#';
+  EXPECT_EQ(complete, written) << text.size() << " bytes";
 }
 
 TEST(CliSerial, MissingDeviceIsOneLineExitOne) {

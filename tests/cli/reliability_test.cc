@@ -1,0 +1,473 @@
+// Hostile and odd inputs through the whole program: every number in an option or a file is
+// bounded before it sizes anything, every failure is one line naming the file with exit 1 (2
+// for usage), and no run loses or corrupts a file it writes.
+#include <dirent.h>
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <regex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "../unit/test_util.h"
+#include "cli_util.h"
+
+namespace {
+
+using crossid::test::CmdResult;
+using crossid::test::Crossid;
+using crossid::test::kData;
+using crossid::test::ReadText;
+using crossid::test::TempDir;
+using crossid::test::WriteText;
+
+const std::string kSample = kData + "/flights/sample.log";
+const std::string kVehicle = kData + "/vehicles/thesis.yaml";
+
+// One line on stderr, starting with "crossid CMD: ".
+void ExpectOneLine(const CmdResult& r, const std::string& fragment) {
+  EXPECT_NE(r.err.find(fragment), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << r.err;
+  EXPECT_EQ(r.err.find("internal error"), std::string::npos) << r.err;
+}
+
+std::vector<std::string> Entries(const std::string& dir) {
+  std::vector<std::string> out;
+  DIR* d = ::opendir(dir.c_str());
+  while (const dirent* e = ::readdir(d)) {
+    const std::string n = e->d_name;
+    if (n != "." && n != "..") out.push_back(n);
+  }
+  ::closedir(d);
+  return out;
+}
+
+bool AnyTempFile(const std::string& dir) {
+  for (const auto& n : Entries(dir)) {
+    if (n.find(".tmp.") != std::string::npos) return true;
+  }
+  return false;
+}
+
+TEST(Reliability, OptionsThatSizeBuffersAreBoundedUpFront) {
+  TempDir dir;
+  const std::string v = dir.File("v.yaml"), o = dir.File("o.log");
+  WriteText(v, ReadText(kVehicle));
+  struct Case {
+    std::string args, fragment;
+  };
+  const std::vector<Case> usage = {
+      {"info " + kSample + " --spectrum u --nperseg 0", "--nperseg must be 8"},
+      {"info " + kSample + " --spectrum u --nperseg 1", "--nperseg must be 8"},
+      {"info " + kSample + " --spectrum u --nperseg -1", "--nperseg must be a whole number >= 0"},
+      {"chirp --f0 0.1 --f1 1 --duration 1e7 --amplitude 1 -o " + o, "above the limit of 50 M samples"},
+      {"chirp --f0 0.1 --f1 1 --duration 10 --amplitude 1 --repeat 100000 --gap 10 -o " + o,
+       "above the limit"},
+      {"chirp --f0 0.1 --f1 1 --duration 1e308 --amplitude 1 -o " + o, "above the limit"},
+      {"simulate -p " + v + " --scenario trim-hover -o " + o + " --duration 1e7", "above the 2 M samples"},
+      {"simulate -p " + v + " --scenario trim-hover -o " + o + " --rate 1e6", "--rate must lie in 1 .. 2000"},
+      {"simulate -p " + v + " --scenario trim-hover -o " + o + " --duration inf",
+       "--duration must be a finite"},
+      {"simulate -p " + v + " --scenario trim-hover -o " + o + " --gains bogus",
+       "--gains must be tuned or thesis"},
+      {"import " + kSample + " -o " + o + " --rate 1e9", "--rate must lie in"},
+      {"import " + kSample + " -o " + o + " --rate 0", "--rate must lie in"},
+      {"identify trim " + kSample + " --range 1:5 -p " + v + " --max-rate nan",
+       "--max-rate must be a finite"},
+      {"preprocess " + kSample + " -o " + o + " --lowpass 0", "--lowpass must be a positive"},
+      {"preprocess " + kSample + " -o " + o + " --resample -5", "--resample must be a positive"},
+      {"record --port /dev/null -o " + o + " --duration -1", "--duration must lie in"},
+      {"record --port /dev/null -o " + o + " --duration nan", "--duration must be a finite"},
+      {"replay " + kSample + " --port /dev/null --duration -1", "--duration must lie in"},
+      {"replay " + kSample + " --port /dev/null --rate 1e-9 --duration 0.3",
+       "--rate must lie in 0.1 .. 10000"},
+  };
+  for (const auto& c : usage) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const CmdResult r = Crossid(c.args);
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    EXPECT_EQ(r.status, 2) << c.args << "\n" << r.err;
+    ExpectOneLine(r, c.fragment);
+    EXPECT_LT(secs, 5.0) << c.args;
+  }
+  EXPECT_EQ(::access(o.c_str(), F_OK), -1);  // nothing was written by any of them
+  // A grid sized by the data, not by an option alone: exit 1, naming the log and the number.
+  const CmdResult r = Crossid("preprocess " + kSample + " -o " + o + " --resample 1e6");
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, kSample + ": cannot resample: 20 s at 1e+06 Hz is 2e+07 samples of 25 channels");
+}
+
+TEST(Reliability, BetaflightCsvWithoutATimeBaseIsRefusedNotResampledForever) {
+  TempDir dir;
+  const std::string head =
+      "loopIteration,time (us),gyroADC[0],gyroADC[1],gyroADC[2],setpoint[0],setpoint[1],setpoint[2]\n";
+  WriteText(dir.File("one.csv"), head + "0,1000,1,2,3,1,2,3\n");
+  CmdResult r = Crossid("import " + dir.File("one.csv") + " -o " + dir.File("o.log"));
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, dir.File("one.csv") + ": 1 data row: at least two are needed");
+  WriteText(dir.File("same.csv"), head + "0,1000,1,2,3,1,2,3\n1,1000,1,2,3,1,2,3\n2,1000,1,2,3,1,2,3\n");
+  r = Crossid("import " + dir.File("same.csv") + " -o " + dir.File("o.log"));
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, dir.File("same.csv") + ": its time stamps do not advance");
+  std::string gap = head;
+  for (int i = 0; i < 10; ++i) gap += std::to_string(i) + "," + std::to_string(1000 * i) + ",1,2,3,1,2,3\n";
+  gap += "10,10000001000,1,2,3,1,2,3\n";  // a 10^10 us gap after 10 rows at 1 kHz
+  WriteText(dir.File("gap.csv"), gap);
+  r = Crossid("import " + dir.File("gap.csv") + " -o " + dir.File("o.log"));
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, "above the limit");
+  EXPECT_EQ(::access(dir.File("o.log").c_str(), F_OK), -1);
+}
+
+TEST(Reliability, DevicesFifosAndHugeFilesAreRefusedBeforeTheyAreRead) {
+  TempDir dir;
+  const std::string fifo = dir.File("fifo");
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0644), 0);
+  for (const std::string& in : {std::string("/dev/zero"), std::string("/dev/urandom"), fifo}) {
+    for (const std::string& cmd : {"info " + in, "ulog " + in, "import " + in + " -o " + dir.File("o.log"),
+                                   "simulate -p " + in + " --scenario trim-hover -o " + dir.File("o.log"),
+                                   "inertia " + in + " -p " + dir.File("v.yaml")}) {
+      const CmdResult r = Crossid(cmd);
+      EXPECT_EQ(r.status, 1) << cmd << "\n" << r.err;
+      ExpectOneLine(r, in + ": is ");
+    }
+  }
+  // A 20 MB vehicle file (one long line) is refused by its size, not parsed for 40 s.
+  WriteText(dir.File("big.yaml"), "format: crossid-params/1\nnote: " + std::string(20 << 20, 'x') + "\n");
+  CmdResult r =
+      Crossid("simulate -p " + dir.File("big.yaml") + " --scenario trim-hover -o " + dir.File("o.log"));
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, dir.File("big.yaml") + ": is 20971552 bytes, more than the 16777216");
+  // A large file of zeros: the ULog reader reads its magic, the log reader its first bytes.
+  {
+    const int fd = ::open(dir.File("zeros.bin").c_str(), O_WRONLY | O_CREAT, 0644);
+    ASSERT_EQ(::ftruncate(fd, 200 << 20), 0);
+    ::close(fd);
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  r = Crossid("ulog " + dir.File("zeros.bin"));
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, "not a ULog file (bad magic at byte 0)");
+  r = Crossid("info " + dir.File("zeros.bin"));
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, dir.File("zeros.bin") + ":1: binary data (NUL bytes)");
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 5.0);
+}
+
+TEST(Reliability, ConcurrentWritersOfOneVehicleFileLoseNothing) {
+  TempDir dir;
+  const std::string v = dir.File("v.yaml");
+  WriteText(v, "format: crossid-params/1\nvehicle: {mass: 1.37, arm_length: 0.325}\n");
+  std::vector<std::string> cmds;
+  for (const char* m : {"hover", "cruise"}) {
+    for (const char* a : {"roll", "pitch", "yaw"}) {
+      cmds.push_back(std::string("identify gyro --mode ") + m + " --axis " + a + " " + kData + "/flights/" +
+                     m + "_" + a + "_est.log -p " + v);
+    }
+  }
+  cmds.push_back("identify trim " + kData + "/flights/trim_hover.log --range 5:25 -p " + v);
+  cmds.push_back("inertia " + kData + "/ground/rig.yaml -p " + v);
+  for (int round = 0; round < 3; ++round) {
+    std::vector<std::thread> threads;
+    std::vector<int> status(cmds.size(), -2);
+    for (std::size_t i = 0; i < cmds.size(); ++i) {
+      threads.emplace_back([&, i] { status[i] = Crossid(cmds[i]).status; });
+    }
+    for (auto& t : threads) t.join();
+    for (std::size_t i = 0; i < cmds.size(); ++i) EXPECT_EQ(status[i], 0) << cmds[i];
+    const std::string text = ReadText(v);
+    for (const char* key :
+         {"roll:", "pitch:", "yaw_rate:", "roll_rate:", "pitch_rate:", "trim:", "inertia:", "mass: 1.37"}) {
+      EXPECT_NE(text.find(key), std::string::npos) << "round " << round << ": " << key << " lost\n" << text;
+    }
+    EXPECT_NE(text.find("cruise:"), std::string::npos);
+    EXPECT_NE(text.find("hover:"), std::string::npos);
+    // Every writer's section is complete: the file loads and checks whole for one more merge.
+    EXPECT_EQ(Crossid("cg " + kData + "/ground/photos.yaml -p " + v).status, 0);
+  }
+}
+
+TEST(Reliability, WritesFollowSymlinksKeepModesAndRefuseWhatIsNotARegularFile) {
+  TempDir dir;
+  const std::string real = dir.File("real.yaml"), link = dir.File("link.yaml");
+  WriteText(real, ReadText(kVehicle));
+  ::chmod(real.c_str(), 0640);
+  ASSERT_EQ(::symlink("real.yaml", link.c_str()), 0);
+  CmdResult r = Crossid("cg " + kData + "/ground/photos.yaml -p " + link);
+  ASSERT_EQ(r.status, 0) << r.err;
+  struct stat st {};
+  ASSERT_EQ(::lstat(link.c_str(), &st), 0);
+  EXPECT_TRUE(S_ISLNK(st.st_mode));                          // still a link
+  EXPECT_NE(ReadText(real).find("cg:"), std::string::npos);  // the real file took the update
+  ASSERT_EQ(::stat(real.c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 07777, 0640u);
+  // A FIFO, a device and a read-only file are refused, and left as they were.
+  const std::string fifo = dir.File("fifo.log");
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0644), 0);
+  r = Crossid("preprocess " + kSample + " -o " + fifo);
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, fifo + ": is a FIFO: refusing to replace it");
+  ASSERT_EQ(::lstat(fifo.c_str(), &st), 0);
+  EXPECT_TRUE(S_ISFIFO(st.st_mode));
+  r = Crossid("preprocess " + kSample + " -o /dev/full");
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, "/dev/full: is a character device");
+  ASSERT_EQ(::stat("/dev/full", &st), 0);
+  EXPECT_TRUE(S_ISCHR(st.st_mode));
+  const std::string ro = dir.File("ro.yaml");
+  WriteText(ro, ReadText(kVehicle));
+  ::chmod(ro.c_str(), 0444);
+  r = Crossid("cg " + kData + "/ground/photos.yaml -p " + ro);
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, ro + ": is read-only (mode 0444)");
+  EXPECT_EQ(ReadText(ro), ReadText(kVehicle));
+  r = Crossid("preprocess " + kSample + " -o " + dir.File("no/such/dir/o.log"));
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, dir.File("no/such/dir/o.log") + ": cannot create a temporary file");
+  EXPECT_FALSE(AnyTempFile(dir.path()));
+}
+
+TEST(Reliability, ASignalMidWriteLeavesNoTemporaryFileAndStaleOnesAreSwept) {
+  TempDir dir;
+  const std::string out = dir.File("long.log");
+  bool caught = false;
+  // A 4 M-sample profile takes a second or more to write: SIGINT / SIGTERM land inside it.
+  for (int sig : {SIGTERM, SIGINT}) {
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      const int devnull = ::open("/dev/null", O_WRONLY);
+      ::dup2(devnull, 1);
+      ::dup2(devnull, 2);
+      ::execl(CROSSID_EXE, CROSSID_EXE, "chirp", "--f0", "0.1", "--f1", "5", "--duration", "4000",
+              "--amplitude", "1", "--rate", "1000", "-o", out.c_str(), static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+    // Wait until the temporary file exists, then interrupt.
+    for (int i = 0; i < 400 && !AnyTempFile(dir.path()); ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    ::kill(pid, sig);
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    if (WIFSIGNALED(status)) {
+      caught = true;
+      EXPECT_EQ(WTERMSIG(status), sig);
+      EXPECT_FALSE(AnyTempFile(dir.path())) << "signal " << sig;
+      EXPECT_EQ(::access(out.c_str(), F_OK), -1);  // no half-written output either
+    }
+  }
+  EXPECT_TRUE(caught) << "the write finished before the signal: make the profile longer";
+  // A temporary file whose process is gone is swept by the next write to the same file; one
+  // of a live process (this test's) is left alone.
+  const std::string dead = dir.File(".o.log.tmp.4194303.AbCdEf");
+  const std::string live = dir.File(".o.log.tmp." + std::to_string(::getpid()) + ".AbCdEf");
+  WriteText(dead, "stale");
+  WriteText(live, "busy");
+  ASSERT_EQ(Crossid("preprocess " + kSample + " -o " + dir.File("o.log")).status, 0);
+  EXPECT_EQ(::access(dead.c_str(), F_OK), -1);
+  EXPECT_EQ(::access(live.c_str(), F_OK), 0);
+}
+
+TEST(Reliability, NothingNonFiniteReachesOrLeavesAVehicleFile) {
+  TempDir dir;
+  const std::string v = dir.File("v.yaml");
+  WriteText(v, ReadText(kVehicle));
+  // cg with scale 1e308: the photo file is at fault, the vehicle file is untouched.
+  std::string ph = ReadText(kData + "/ground/photos.yaml");
+  ph.replace(ph.find("scale: 0.0005"), 13, "scale: 1e308");
+  WriteText(dir.File("ph.yaml"), ph);
+  CmdResult r = Crossid("cg " + dir.File("ph.yaml") + " -p " + v);
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, dir.File("ph.yaml") + ": the CG's x is not a finite number");
+  EXPECT_EQ(ReadText(v), ReadText(kVehicle));
+  // A rig period of 1e200 is the rig file's fault.
+  std::string rig = ReadText(kData + "/ground/rig.yaml");
+  rig.replace(rig.find("[2.455, 2.434, 2.442]"), 21, "[1e200]");
+  WriteText(dir.File("rig.yaml"), rig);
+  r = Crossid("inertia " + dir.File("rig.yaml") + " -p " + v);
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(
+      r, dir.File("rig.yaml") + ": axes.zz: the inertia from a period of 1e+200 s is not a finite number");
+  EXPECT_EQ(ReadText(v), ReadText(kVehicle));
+  // Non-finite or mistyped numbers in sections that used to go unchecked.
+  struct Case {
+    std::string from, to, fragment;
+  };
+  const std::vector<Case> cases = {
+      {"  arm_length: 0.325", "  arm_length: 0.325\n  cg: {x: nan}", "vehicle.cg.x must be a finite number"},
+      {"  arm_length: 0.325", "  arm_length: 0.325\n  cg: {x: abc}", "vehicle.cg.x must be a number"},
+      {"    x:     {kp: 0.8, kd: 1.4, ki: 0.05}", "    x:     {kp: .inf, kd: 1.4, ki: 0.05}",
+       "control.tuned.x.kp must be a finite number"},
+      {"    x:     {kp: 0.8, kd: 1.4, ki: 0.05}", "    x:     {kd: 1.4, ki: 0.05}",
+       "control.tuned.x.kp is missing"},
+      {"    x:     {kp: 0.8, kd: 1.4, ki: 0.05}", "    x: 5", "control.tuned.x must be a map"},
+      {"  attitude: {", "  velocity: {u: [1], v: 0}\n  attitude: {", "trim.velocity.u must be a number"},
+      {"channels: {ua: 0,", "channels: {ua: [0],", "servo.channels.ua must be a number >= 0, found a list"},
+      {"roll_rate:  {K: -2.3167, tau: 0.033855}", "roll_rate:  {K: -2.3167, tau: 0.033855, std: {K: x}}",
+       "gyro.cruise.roll_rate.std.K must be a number >= 0"},
+  };
+  for (const auto& c : cases) {
+    std::string text = ReadText(kVehicle);
+    ASSERT_NE(text.find(c.from), std::string::npos) << c.from;
+    text.replace(text.find(c.from), c.from.size(), c.to);
+    WriteText(v, text);
+    r = Crossid("simulate -p " + v + " --scenario trim-hover --duration 1 -o " + dir.File("s.log"));
+    EXPECT_EQ(r.status, 1) << c.to;
+    ExpectOneLine(r, v + ": " + c.fragment);
+    r = Crossid("cg " + kData + "/ground/photos.yaml -p " + v);  // a merge never writes past a bad file
+    EXPECT_EQ(r.status, 1) << c.to;
+    EXPECT_EQ(ReadText(v), text);
+  }
+}
+
+TEST(Reliability, VehicleYamlThatTwoToolsWouldReadDifferentlyIsRefused) {
+  TempDir dir;
+  const std::string v = dir.File("v.yaml");
+  const std::string sim = " --scenario trim-hover --duration 1 -o " + dir.File("s.log");
+  WriteText(v, "format: crossid-params/1\nvehicle: {mass: 1.37}\nvehicle: {mass: 2}\n");
+  CmdResult r = Crossid("simulate -p " + v + sim);
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, v + ":3: key \"vehicle\" appears twice in one map");
+  WriteText(v, "format: crossid-params/1\nvehicle: {mass: 1.37, mass: 2}\n");
+  r = Crossid("simulate -p " + v + sim);
+  ExpectOneLine(r, v + ":2: key \"mass\" appears twice in one map");
+  WriteText(v, "format: crossid-params/1\nvehicle: {mass: 1.37}\n---\nvehicle: {mass: 2}\n");
+  r = Crossid("cg " + kData + "/ground/photos.yaml -p " + v);
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, v + ":3: a second YAML document");
+  WriteText(v, "format: crossid-params/1\nvehicle: {mass: 1.37}\nnote: \"\xff\xfe\"\n");
+  r = Crossid("simulate -p " + v + sim);
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, v + ":3: not UTF-8 text (byte 0xFF)");
+}
+
+TEST(Reliability, GroundFilesOfTheWrongShapeAreOneLineErrorsNamingTheFile) {
+  TempDir dir;
+  const std::string v = dir.File("v.yaml");
+  WriteText(v, ReadText(kVehicle));
+  std::string rig = ReadText(kData + "/ground/rig.yaml");
+  rig.replace(rig.find("  zz: {"), 7, "  zz: 5\n  ww: {");
+  WriteText(dir.File("rig.yaml"), rig);
+  CmdResult r = Crossid("inertia " + dir.File("rig.yaml") + " -p " + v);
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, dir.File("rig.yaml") + ": axes.zz must be a map");
+  std::string ph = ReadText(kData + "/ground/photos.yaml");
+  ph.replace(ph.find("axes: [x, y]"), 12, "axes: [[1], y]");
+  WriteText(dir.File("ph.yaml"), ph);
+  r = Crossid("cg " + dir.File("ph.yaml") + " -p " + v);
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, dir.File("ph.yaml") + ": axes[0] must be a name");
+  WriteText(dir.File("st.csv"), "input,thrust\n1,2\n");
+  r = Crossid("identify static " + dir.File("st.csv") + " -p " + v);
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, dir.File("st.csv") + ": too few points");
+  // A step record whose time goes backwards.
+  std::string step = ReadText(kData + "/ground/step.csv");
+  step.replace(step.find("\n0.01,"), 6, "\n-0.01,");
+  WriteText(dir.File("step.csv"), step);
+  r = Crossid("identify static " + dir.File("step.csv") + " -p " + v);
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, dir.File("step.csv") + ": data row 2 (t = -0.01) does not come after");
+  EXPECT_EQ(ReadText(v), ReadText(kVehicle));
+}
+
+TEST(Reliability, AnUnusableFilterDesignIsRefusedWithOneThatWorks) {
+  TempDir dir;
+  const std::string o = dir.File("o.log");
+  CmdResult r = Crossid("preprocess " + kSample + " -o " + o + " --lowpass 0.001");
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, "a Butterworth low-pass of order 4 at 0.001 Hz (sample rate 50 Hz) cannot be used");
+  EXPECT_EQ(::access(o.c_str(), F_OK), -1);
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(r.err, m, std::regex("an order of at most ([0-9]+) works"))) << r.err;
+  // The advice works, and gives finite samples.
+  r = Crossid("preprocess " + kSample + " -o " + o + " --lowpass 0.001 --order " + m[1].str());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(ReadText(o).find("nan"), std::string::npos);
+  r = Crossid("preprocess " + kSample + " -o " + o + " --lowpass 24.99 --order 20");
+  EXPECT_EQ(r.status, 1);
+  ASSERT_TRUE(std::regex_search(r.err, m, std::regex("a cut-off of ([0-9.]+) to ([0-9.]+) Hz works")))
+      << r.err;
+  r = Crossid("preprocess " + kSample + " -o " + o + " --lowpass " + m[2].str() + " --order 20");
+  EXPECT_EQ(r.status, 0) << r.err;
+}
+
+TEST(Reliability, ValidateOnALogWithNanSamplesSaysWhereToCutQuietly) {
+  TempDir dir;
+  const std::string text = ReadText(kData + "/flights/cruise_roll_val.log");
+  std::string out;
+  int row = 0, field = -1;
+  for (std::size_t p = 0; p < text.size();) {
+    std::size_t e = text.find('\n', p);
+    std::string l = text.substr(p, e - p + 1);
+    p = e + 1;
+    if (l.rfind("# columns:", 0) == 0) {  // the output p's place among the columns
+      const std::string cols = l.substr(10);
+      field = static_cast<int>(
+          std::count(cols.begin(), cols.begin() + static_cast<std::ptrdiff_t>(cols.find(" p ")), ' '));
+    }
+    if (l[0] != '#' && (++row == 300 || row == 900)) {
+      ASSERT_GT(field, 0);
+      std::size_t a = 0;
+      for (int f = 0; f < field; ++f) a = l.find(' ', a) + 1;
+      l.replace(a, l.find(' ', a) - a, "nan");
+    }
+    out += l;
+  }
+  WriteText(dir.File("nan.log"), out);
+  CmdResult r = Crossid("validate " + dir.File("nan.log") + " -p " + kVehicle);
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, dir.File("nan.log") + ": the output has missing (nan) samples");
+  EXPECT_LT(r.err.size(), 400u);
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(r.err, m, std::regex("--range ([0-9.]+:[0-9.]+)"))) << r.err;
+  r = Crossid("validate " + dir.File("nan.log") + " -p " + kVehicle + " --range " + m[1].str());
+  EXPECT_EQ(r.status, 0) << r.err;  // the suggested range holds no NaN: validate runs (and the model passes)
+  EXPECT_EQ(r.err.find("nan"), std::string::npos) << r.err;
+}
+
+TEST(Reliability, InfoJsonOnANonUtf8ColumnNameIsAnErrorNamingTheFile) {
+  TempDir dir;
+  WriteText(dir.File("a.log"),
+            "# crossid-log 1\n# columns: t m\xf6"
+            "de\n0 1\n0.02 2\n0.04 3\n");
+  CmdResult r = Crossid("info --json " + dir.File("a.log"));
+  EXPECT_EQ(r.status, 1);
+  ExpectOneLine(r, dir.File("a.log") + ": column \"m\\xf6de\" is not UTF-8 text");
+  r = Crossid("info " + dir.File("a.log"));  // the text view still shows it
+  EXPECT_EQ(r.status, 0) << r.err;
+}
+
+TEST(Reliability, ACorruptULogNeverPrintsRawBytes) {
+  TempDir dir;
+  // A header, then a format message whose name and field hold binary bytes.
+  std::string u("ULog\x01\x12\x35\x01", 8);
+  u += std::string(8, '\0');  // timestamp
+  const std::string body = std::string("\x01\xff\x1b[31m:bad\x02 \x01name;", 18);
+  u += static_cast<char>(body.size() & 0xff);
+  u += static_cast<char>(body.size() >> 8);
+  u += 'F';
+  u += body;
+  const std::string sub = std::string("\0\0\0", 3) + std::string("\x01\xff\x1b[31m", 7);  // subscribe to it
+  u += static_cast<char>(sub.size());
+  u += '\0';
+  u += 'A';
+  u += sub;
+  WriteText(dir.File("bad.ulg"), u);
+  const CmdResult r = Crossid("ulog " + dir.File("bad.ulg"));
+  EXPECT_EQ(r.status, 1);
+  for (char c : r.err) {
+    EXPECT_TRUE(c == '\n' || (c >= 0x20 && c < 0x7f))
+        << "raw byte " << static_cast<int>(static_cast<unsigned char>(c));
+  }
+  EXPECT_NE(r.err.find(dir.File("bad.ulg") + ": byte "), std::string::npos) << r.err;
+}
+
+}  // namespace
