@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Set-up as scripts/setup.sh, then every test: the unit and CLI tests through CTest, and the
-# parser tests again under AddressSanitizer and UndefinedBehaviorSanitizer.
+# whole suite again under AddressSanitizer and UndefinedBehaviorSanitizer, then a seeded random
+# campaign of hostile options and inputs over every subcommand.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
@@ -8,16 +9,20 @@ scripts/setup.sh
 echo "== tests (Release build)"
 ctest --test-dir build --output-on-failure -j "${JOBS:-2}"
 
-echo "== parser tests under ASan + UBSan"
-if [ ! -f build-asan/CMakeCache.txt ]; then
+echo "== every test again under ASan + UBSan (the program itself too: the CLI tests run it)"
+if [ ! -f build-asan/CMakeCache.txt ] || grep -q "CROSSID_PARSERS_ONLY:BOOL=ON" build-asan/CMakeCache.txt; then
+  rm -rf build-asan
   GEN=()
   command -v ninja >/dev/null && GEN=(-G Ninja)
-  cmake -S . -B build-asan "${GEN[@]}" -DCMAKE_BUILD_TYPE=Debug -DCROSSID_SANITIZE=ON \
-    -DCROSSID_PARSERS_ONLY=ON -DCROSSID_BUILD_BENCHMARKS=OFF >/dev/null
+  cmake -S . -B build-asan "${GEN[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCROSSID_SANITIZE=ON \
+    -DCROSSID_BUILD_BENCHMARKS=OFF >/dev/null
 fi
 cmake --build build-asan -j "${JOBS:-2}"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-  ctest --test-dir build-asan --output-on-failure -j "${JOBS:-2}"
+  ctest --test-dir build-asan --output-on-failure -j "${JOBS:-2}" --timeout 600
+
+echo "== seeded random campaign over every subcommand (Release build)"
+python3 tests/campaign/campaign.py --exe build/apps/crossid/crossid --cases "${CAMPAIGN_CASES:-2500}" --seed 1
 
 echo "== libFuzzer on the INS stream decoder (when clang is installed)"
 probe='extern "C" int LLVMFuzzerTestOneInput(const unsigned char*, unsigned long) { return 0; }'

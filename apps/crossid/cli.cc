@@ -103,7 +103,8 @@ bool ParseCommandLine(const Command& cmd, const Args& args, po::variables_map* v
     po::notify(*vm);
     CheckNumbers(parsed, *vm);
   } catch (const po::too_many_positional_options_error&) {
-    throw UsageError(fmt::format("too many arguments (usage: {})", cmd.usage));
+    throw UsageError(cmd.max_positional == 0 ? "this command takes no positional argument"
+                                             : fmt::format("too many arguments: at most {}", cmd.max_positional));
   } catch (const po::error& e) {
     throw UsageError(e.what());
   }
@@ -126,6 +127,10 @@ LogReadResult LoadLog(std::string_view command, const std::string& path, bool sk
 void AddLogReadOptions(po::options_description& d) {
   d.add_options()("skip-bad-lines",
                   "skip malformed data lines (each counted and reported) instead of failing");
+}
+
+std::pair<double, double> RangeArgument(const po::variables_map& vm) {
+  return ParseOptionValue([&] { return ParseTimeRange(vm["range"].as<std::string>()); });
 }
 
 double OptionOr(const po::variables_map& vm, const char* name, double fallback) {

@@ -9,8 +9,10 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
+#include "common/error.h"
 #include "log/log_reader.h"
 
 namespace crossid::cli {
@@ -78,6 +80,20 @@ double RangeOption(const po::variables_map& vm, const char* name, double lo, dou
 
 /// Throws UsageError "--NAME must lie in lo .. hi UNIT, found v" unless lo <= v <= hi.
 void RequireWithin(const char* name, double v, double lo, double hi, const char* unit = "");
+
+/// Runs `parse` on an option's text; a crossid::Error it throws (a malformed value) becomes a
+/// UsageError (exit 2): the option, not an input file, is wrong.
+template <typename F>
+auto ParseOptionValue(F&& parse) -> decltype(parse()) {
+  try {
+    return parse();
+  } catch (const Error& e) {
+    throw UsageError(e.what());
+  }
+}
+
+/// --range T0:T1 parsed (ParseTimeRange), a malformed one a UsageError.
+std::pair<double, double> RangeArgument(const po::variables_map& vm);
 
 /// Splits "a,b,c" into names.
 std::vector<std::string> SplitList(const std::string& text);

@@ -40,7 +40,7 @@ int RunFit(const po::variables_map& vm) {
   const LogReadResult in = LoadLog("chirp", path, vm.count("skip-bad-lines") > 0);
   std::vector<std::pair<double, double>> windows;
   if (vm.count("range")) {
-    windows.push_back(ParseTimeRange(vm["range"].as<std::string>()));
+    windows.push_back(RangeArgument(vm));
   } else {
     const SegmentResult seg = FindSegments(in.data, channel);
     if (seg.segments.empty()) {

@@ -31,7 +31,7 @@ int RunTrim(const po::variables_map& vm) {
   if (!vm.count("params")) throw UsageError("give the vehicle file to write with -p VEHICLE");
   const std::string path = vm["log"].as<std::vector<std::string>>()[0];
   const std::string vehicle = vm["params"].as<std::string>();
-  const auto range = ParseTimeRange(vm["range"].as<std::string>());
+  const auto range = RangeArgument(vm);
   TrimOptions opt;
   opt.max_rate_rms = OptionOr(vm, "max-rate", opt.max_rate_rms);
   opt.max_input_std = OptionOr(vm, "max-input-std", opt.max_input_std);
@@ -141,7 +141,7 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   const Vehicle& v = vf.params;
   const std::string cmd = "identify " + std::string(job.spec.name.substr(0, job.spec.name.find('-')));
   ExperimentOptions eo;
-  if (vm.count("range")) eo.range = ParseTimeRange(vm["range"].as<std::string>());
+  if (vm.count("range")) eo.range = RangeArgument(vm);
   eo.lowpass_hz = OptionOr(vm, "lowpass", 0);
   eo.order = vm["order"].as<int>();
   eo.input_override = input_override;

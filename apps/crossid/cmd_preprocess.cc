@@ -28,10 +28,10 @@ int RunPreprocess(const po::variables_map& vm) {
   opt.lowpass_hz = OptionOr(vm, "lowpass", 0);
   opt.order = vm["order"].as<int>();
   opt.resample_hz = OptionOr(vm, "resample", 0);
-  opt.detrend = ParseDetrendKind(vm["detrend"].as<std::string>());
+  opt.detrend = ParseOptionValue([&] { return ParseDetrendKind(vm["detrend"].as<std::string>()); });
   if (vm.count("channels")) opt.channels = SplitList(vm["channels"].as<std::string>());
   if (vm.count("range") && vm.count("segment")) throw UsageError("give --range or --segment, not both");
-  if (vm.count("range")) opt.range = ParseTimeRange(vm["range"].as<std::string>());
+  if (vm.count("range")) opt.range = RangeArgument(vm);
   if (opt.detrend == DetrendKind::kTrim) {
     if (!vm.count("params")) throw UsageError("--detrend trim needs the vehicle file: --params VEHICLE");
     opt.trims = TrimMap(VehicleFile::Load(vm["params"].as<std::string>()).params);

@@ -39,7 +39,7 @@ int RunValidate(const po::variables_map& vm) {
   o.lowpass_hz = OptionOr(vm, "lowpass", 0);
   o.full_model = !vm.count("no-full-model");
   if (vm.count("input")) o.input = vm["input"].as<std::string>() == "stick" ? "" : vm["input"].as<std::string>();
-  if (vm.count("range")) o.range = ParseTimeRange(vm["range"].as<std::string>());
+  if (vm.count("range")) o.range = RangeArgument(vm);
   const std::string vpath = vm["params"].as<std::string>();
   const VehicleFile vf = VehicleFile::Load(vpath);
   std::vector<Dataset> logs;
