@@ -32,6 +32,10 @@ if(NOT CROSSID_PARSERS_ONLY)
   target_link_libraries(crossid_ground_tests PRIVATE crossid::ground crossid::fit crossid::log GTest::gtest_main)
   gtest_discover_tests(crossid_ground_tests DISCOVERY_TIMEOUT 60)
 
+  add_executable(crossid_ulog_tests unit/ulog_test.cc)
+  target_link_libraries(crossid_ulog_tests PRIVATE crossid::ulog GTest::gtest_main)
+  gtest_discover_tests(crossid_ulog_tests DISCOVERY_TIMEOUT 60)
+
   add_executable(crossid_real_log_tests unit/real_logs_test.cc)
   target_link_libraries(crossid_real_log_tests PRIVATE crossid::importers crossid::validate crossid::fit GTest::gtest_main)
   target_compile_definitions(crossid_real_log_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -40,6 +44,10 @@ if(NOT CROSSID_PARSERS_ONLY)
   add_executable(crossid_serial_tests unit/serial_test.cc)
   target_link_libraries(crossid_serial_tests PRIVATE crossid::serial GTest::gtest_main util)
   gtest_discover_tests(crossid_serial_tests DISCOVERY_TIMEOUT 60)
+
+  add_test(NAME UlogCsvEqualsPyulog COMMAND bash ${PROJECT_SOURCE_DIR}/tests/scripts/ulog_vs_pyulog.sh)
+  set_tests_properties(UlogCsvEqualsPyulog PROPERTIES SKIP_RETURN_CODE 77
+    ENVIRONMENT "CROSSID=$<TARGET_FILE:crossid>" WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 
   add_test(NAME BundledFlightsAreReproducible COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check-data.sh)
   set_tests_properties(BundledFlightsAreReproducible PROPERTIES

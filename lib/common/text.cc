@@ -40,4 +40,31 @@ bool IsUtf8(std::string_view s, std::size_t* bad) {
   return true;
 }
 
+std::string EscapeForTerminal(std::string_view s, std::size_t max_chars) {
+  static const char* kHex = "0123456789abcdef";
+  std::string out;
+  for (std::size_t i = 0; i < s.size() && i < max_chars;) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    std::size_t len = 1;
+    if (c >= 0x80) {
+      len = (c & 0xE0) == 0xC0 ? 2 : (c & 0xF0) == 0xE0 ? 3 : (c & 0xF8) == 0xF0 ? 4 : 0;
+      if (len == 0 || i + len > s.size() || !IsUtf8(s.substr(i, len))) len = 0;
+    }
+    if (len > 1) {
+      out.append(s.substr(i, len));
+      i += len;
+    } else if (len == 1 && c >= 0x20 && c != 0x7f) {
+      out += static_cast<char>(c);
+      ++i;
+    } else {
+      out += "\\x";
+      out += kHex[c >> 4];
+      out += kHex[c & 15];
+      ++i;
+    }
+  }
+  if (s.size() > max_chars) out += "...";
+  return out;
+}
+
 }  // namespace crossid

@@ -73,6 +73,65 @@ double Decode(const char* p, char kind, int size) {
   }
 }
 
+// One primitive of a flattened format, padding included (pyulog's field_data).
+struct Primitive {
+  std::string name, type;
+  std::size_t offset, size;
+};
+
+// ulog2csv's columns: top-level padding left out; "name[i]" char elements become one string
+// column "name" (pyulog's regex (.*)\[(.*?)\]: the last index); timestamp moved first.
+std::vector<UlogCsvField> CsvFields(const std::vector<Primitive>& all) {
+  std::vector<UlogCsvField> out;
+  std::map<std::string, std::size_t> strings;
+  for (const Primitive& p : all) {
+    if (p.name.rfind("_padding", 0) == 0) continue;
+    const auto br = p.name.rfind('[');
+    if (p.type == "char" && !p.name.empty() && p.name.back() == ']' && br != std::string::npos) {
+      const std::string base = p.name.substr(0, br);
+      const int index = std::atoi(p.name.c_str() + br + 1);
+      auto it = strings.find(base);
+      if (it == strings.end()) {
+        if (index != 0) continue;  // pyulog opens the column at element 0
+        strings[base] = out.size();
+        out.push_back({base, "char", p.offset, 1});
+      } else {
+        out[it->second].string_length = std::max(out[it->second].string_length, index + 1);
+      }
+      continue;
+    }
+    out.push_back({p.name, p.type, p.offset, 0});
+  }
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    if (out[i].name == "timestamp") {
+      std::rotate(out.begin(), out.begin() + static_cast<std::ptrdiff_t>(i),
+                  out.begin() + static_cast<std::ptrdiff_t>(i) + 1);
+      break;
+    }
+  }
+  return out;
+}
+
+// An info value as text: a char array up to its NUL, a number, or other bytes in hex.
+std::string InfoValueText(const std::string& ktype, const std::string& value) {
+  const auto br = ktype.find('[');
+  const std::string base = ktype.substr(0, br);
+  if (base == "char") return std::string(value.data(), std::min(value.size(), std::strlen(value.c_str())));
+  char kind = 0;
+  const int bs = BaseSize(base, &kind);
+  if (br == std::string::npos && bs && static_cast<std::size_t>(bs) <= value.size()) {
+    if (kind == 'u' && bs == 8) return fmt::format("{}", Get<std::uint64_t>(value.data()));
+    if (kind == 'i' && bs == 8) return fmt::format("{}", Get<std::int64_t>(value.data()));
+    return fmt::format("{}", Decode(value.data(), kind, bs));
+  }
+  std::string hex = fmt::format("<{} bytes>", value.size());
+  for (std::size_t i = 0; i < value.size() && i < 64; ++i) {
+    hex += fmt::format("{}{:02x}", i ? "" : " ", static_cast<unsigned char>(value[i]));
+  }
+  if (value.size() > 64) hex += "...";
+  return hex;
+}
+
 class Parser {
  public:
   Parser(const std::string& bytes, const std::string& name) : b_(bytes), name_(name) {}
@@ -101,6 +160,10 @@ class Parser {
     if (pos < b_.size() && pos + 3 > b_.size()) {
       f_.warnings.push_back(fmt::format("{} stray bytes at the end of the file", b_.size() - pos));
     }
+    if (f_.corrupt_messages) {
+      f_.warnings.push_back(fmt::format("{} data messages of the wrong size skipped as corrupt ({})",
+                                        f_.corrupt_messages, first_corrupt_));
+    }
     return std::move(f_);
   }
 
@@ -124,19 +187,16 @@ class Parser {
         const auto sp = key.find(' ');
         const std::string ktype = key.substr(0, sp),
                           kname = sp == std::string::npos ? key : key.substr(sp + 1);
-        std::string text;
-        char kind;
-        const int bs = BaseSize(ktype, &kind);
-        if (ktype.rfind("char[", 0) == 0 || bs == 0) {
-          text = value.c_str();  // up to a NUL
-          text = std::string(value.data(), std::min(value.size(), std::strlen(value.c_str())));
-        } else if (static_cast<std::size_t>(bs) <= value.size()) {
-          text = fmt::format("{}", Decode(value.data(), kind, bs));
-        }
-        if (type == 'M' && f_.info.count(kname))
-          f_.info[kname] += text;
-        else
+        const std::string text = InfoValueText(ktype, value);
+        if (type == 'I') {
           f_.info[kname] = text;
+        } else {
+          auto& seqs = f_.info_multiple[kname];
+          if (p[0] != 0 && !seqs.empty())
+            seqs.back().push_back(text);  // is_continued
+          else
+            seqs.push_back({text});
+        }
         break;
       }
       case 'P':
@@ -169,12 +229,14 @@ class Parser {
         t.name = topic;
         t.multi_id = multi;
         std::size_t offset = 0;
-        Flatten(topic, "", &t.fields, &offset, 0, at);
+        std::vector<Primitive> all;
+        Flatten(topic, "", &t.fields, &all, &offset, 0, at);
         t.message_size = offset;
-        // The specification: padding at the end of a message is not written.
-        t.min_message_size = 0;
-        for (const auto& f : t.fields)
-          t.min_message_size = std::max(t.min_message_size, f.offset + static_cast<std::size_t>(f.size));
+        // The specification: padding at the end of a message is not written. As pyulog, the
+        // minimum drops trailing top-level padding fields only.
+        while (!all.empty() && all.back().name.rfind("_padding", 0) == 0) all.pop_back();
+        t.min_message_size = all.empty() ? 0 : all.back().offset + all.back().size;
+        t.csv_fields = CsvFields(all);
         t.columns.assign(t.fields.size(), {});
         subs_[id] = f_.topics.size();
         f_.topics.push_back(std::move(t));
@@ -189,15 +251,19 @@ class Parser {
         if (it == subs_.end()) break;  // data of a subscription never made: skipped, as pyulog does
         UlogTopic& t = f_.topics[it->second];
         if (n - 2 > t.message_size || n - 2 < t.min_message_size) {
-          throw Error(
-              name_,
-              fmt::format("byte {}: a {} message holds {} bytes, its format defines {}: the definition lies "
-                          "about its size",
-                          at, t.name, n - 2,
-                          t.message_size == t.min_message_size
-                              ? fmt::format("{}", t.message_size)
-                              : fmt::format("{}-{}", t.min_message_size, t.message_size)));
+          // pyulog skips such a message as corrupt; so do we, counted, with the first one's place.
+          if (f_.corrupt_messages++ == 0) {
+            first_corrupt_ =
+                fmt::format("the first at byte {}: a {} message of {} bytes, its format defines {}", at,
+                            QuoteForMessage(t.name), n - 2,
+                            t.message_size == t.min_message_size
+                                ? fmt::format("{}", t.message_size)
+                                : fmt::format("{}-{}", t.min_message_size, t.message_size));
+          }
+          ++t.corrupt_messages;
+          break;
         }
+        t.raw.append(p + 2, t.min_message_size);
         for (std::size_t c = 0; c < t.fields.size(); ++c) {
           t.columns[c].push_back(Decode(p + 2 + t.fields[c].offset, t.fields[c].kind, t.fields[c].size));
         }
@@ -259,7 +325,7 @@ class Parser {
   }
 
   void Flatten(const std::string& fmtname, const std::string& prefix, std::vector<UlogField>* out,
-               std::size_t* offset, int depth, std::size_t at) {
+               std::vector<Primitive>* all, std::size_t* offset, int depth, std::size_t at) {
     if (depth > 8)
       throw Error(name_,
                   fmt::format("byte {}: format {} nests too deep (a cycle?)", at, QuoteForMessage(fmtname)));
@@ -274,6 +340,7 @@ class Parser {
       for (int i = 0; i < count; ++i) {
         const std::string nm = prefix + f.name + (f.array ? fmt::format("[{}]", i) : "");
         if (bs) {
+          all->push_back({nm, f.type, *offset, static_cast<std::size_t>(bs)});
           if (!padding && !(kind == 'c' && f.array)) out->push_back({nm, kind, bs, *offset});
           if (!padding && kind == 'c' && f.array) out->push_back({nm, 'u', 1, *offset});
           *offset += static_cast<std::size_t>(bs);
@@ -283,13 +350,14 @@ class Parser {
                                            QuoteForMessage(fmtname), QuoteForMessage(f.name),
                                            QuoteForMessage(f.type)));
           }
-          Flatten(f.type, nm + ".", out, offset, depth + 1, at);
+          Flatten(f.type, nm + ".", out, all, offset, depth + 1, at);
         }
       }
     }
   }
 
   const std::string& b_;
+  std::string first_corrupt_;
   const std::string& name_;
   UlogFile f_;
   std::map<std::string, std::vector<FormatField>> formats_;
@@ -332,22 +400,58 @@ bool LooksLikeUlog(const std::string& path) {
   }
 }
 
+namespace {
+
+// numpy's str() of a float: the shortest round-trip digits, ".0" on a whole number.
+template <typename F>
+void AppendNumpyFloat(std::string& out, F v) {
+  const std::size_t at = out.size();
+  fmt::format_to(std::back_inserter(out), "{}", v);
+  if (out.find_first_of(".en", at) == std::string::npos) out += ".0";
+}
+
+void AppendCell(std::string& out, const UlogCsvField& f, const char* p) {
+  if (f.string_length > 0) {
+    for (int i = 0; i < f.string_length && p[i] != '\0'; ++i) out += p[i];
+    return;
+  }
+  const std::string& t = f.type;
+  auto put = [&](auto v) { fmt::format_to(std::back_inserter(out), "{}", v); };
+  if (t == "float")
+    AppendNumpyFloat(out, Get<float>(p));
+  else if (t == "double")
+    AppendNumpyFloat(out, Get<double>(p));
+  else if (t == "int8_t" || t == "bool" || t == "char")
+    put(static_cast<int>(Get<std::int8_t>(p)));
+  else if (t == "uint8_t")
+    put(static_cast<unsigned>(Get<std::uint8_t>(p)));
+  else if (t == "int16_t")
+    put(Get<std::int16_t>(p));
+  else if (t == "uint16_t")
+    put(Get<std::uint16_t>(p));
+  else if (t == "int32_t")
+    put(Get<std::int32_t>(p));
+  else if (t == "uint32_t")
+    put(Get<std::uint32_t>(p));
+  else if (t == "int64_t")
+    put(Get<std::int64_t>(p));
+  else if (t == "uint64_t")
+    put(Get<std::uint64_t>(p));
+}
+
+}  // namespace
+
 std::string UlogTopicCsv(const UlogTopic& t) {
   std::string out;
-  for (std::size_t c = 0; c < t.fields.size(); ++c) out += (c ? "," : "") + t.fields[c].name;
+  for (std::size_t c = 0; c < t.csv_fields.size(); ++c) out += (c ? "," : "") + t.csv_fields[c].name;
   out += '\n';
-  for (std::size_t r = 0; r < t.Rows(); ++r) {
-    for (std::size_t c = 0; c < t.fields.size(); ++c) {
+  const std::size_t rows = t.min_message_size ? t.raw.size() / t.min_message_size : 0;
+  out.reserve(out.size() + rows * t.csv_fields.size() * 10);
+  for (std::size_t r = 0; r < rows; ++r) {
+    const char* row = t.raw.data() + r * t.min_message_size;
+    for (std::size_t c = 0; c < t.csv_fields.size(); ++c) {
       if (c) out += ',';
-      const double v = t.columns[c][r];
-      const char k = t.fields[c].kind;
-      if (k == 'f' || k == 'd') {
-        std::string s = k == 'f' ? fmt::format("{}", static_cast<float>(v)) : fmt::format("{}", v);
-        if (s.find_first_of(".en") == std::string::npos) s += ".0";  // numpy's str() of a whole float
-        out += s;
-      } else {
-        out += fmt::format("{}", static_cast<long long>(v));
-      }
+      AppendCell(out, t.csv_fields[c], row + t.csv_fields[c].offset);
     }
     out += '\n';
   }

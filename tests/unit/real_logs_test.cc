@@ -99,12 +99,12 @@ TEST(Ulog, MalformedFilesAreClearErrors) {
   const auto at = lie.find("cpuload:uint64_t timestamp;float load;");
   ASSERT_NE(at, std::string::npos);
   lie.replace(at, 38, "cpuload:uint64_t timestamp;double lod;");  // same length, 4 more bytes of payload
-  try {
-    ParseUlog(lie, "lie.ulg");
-    FAIL();
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("the definition lies about its size"), std::string::npos) << e.what();
-  }
+  // pyulog skips such messages as corrupt; so does crossid, with a warning that counts them.
+  const UlogFile lied = ParseUlog(lie, "lie.ulg");
+  EXPECT_EQ(lied.Find("cpuload")->Rows(), 0u);
+  EXPECT_GT(lied.Find("cpuload")->corrupt_messages, 0u);
+  ASSERT_FALSE(lied.warnings.empty());
+  EXPECT_NE(lied.warnings.back().find("skipped as corrupt"), std::string::npos) << lied.warnings.back();
 }
 
 TEST(Ulog, CsvLayoutIsUlog2csvs) {
