@@ -29,6 +29,7 @@ find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Ceres REQUIRED)
+find_package(ZLIB REQUIRED)
 
 add_subdirectory(lib)
 if(NOT CROSSID_PARSERS_ONLY)

@@ -20,7 +20,7 @@ endfunction()
 
 crossid_library(common SOURCES common/error.cc common/atomic_file.cc common/numbers.cc common/csv.cc
   common/limits.cc common/text.cc
-  PRIVATE_DEPS fmt::fmt)
+  PRIVATE_DEPS fmt::fmt ZLIB::ZLIB)
 crossid_library(dataset SOURCES dataset/channels.cc dataset/dataset.cc dataset/timing.cc
   DEPS crossid::common PRIVATE_DEPS fmt::fmt)
 crossid_library(log SOURCES log/log_reader.cc log/log_writer.cc

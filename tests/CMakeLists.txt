@@ -36,6 +36,10 @@ if(NOT CROSSID_PARSERS_ONLY)
   target_link_libraries(crossid_ulog_tests PRIVATE crossid::ulog GTest::gtest_main)
   gtest_discover_tests(crossid_ulog_tests DISCOVERY_TIMEOUT 60)
 
+  add_executable(crossid_import_tests unit/import_test.cc)
+  target_link_libraries(crossid_import_tests PRIVATE crossid::importers ZLIB::ZLIB GTest::gtest_main)
+  gtest_discover_tests(crossid_import_tests DISCOVERY_TIMEOUT 60)
+
   add_executable(crossid_real_log_tests unit/real_logs_test.cc)
   target_link_libraries(crossid_real_log_tests PRIVATE crossid::importers crossid::validate crossid::fit GTest::gtest_main)
   target_compile_definitions(crossid_real_log_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

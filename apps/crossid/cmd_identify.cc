@@ -59,14 +59,16 @@ int RunTrim(const po::variables_map& vm) {
   trim["source"] = SourceNode(path, r.t0, r.t1);
   MergeIntoVehicleFile(vehicle, up);
   if (vm.count("json")) {
-    nlohmann::json j = {{"vehicle", vehicle}, {"log", path}, {"t0", r.t0}, {"t1", r.t1}, {"samples", r.samples}};
+    nlohmann::json j = {
+        {"vehicle", vehicle}, {"log", path}, {"t0", r.t0}, {"t1", r.t1}, {"samples", r.samples}};
     for (const auto& [k, v] : r.mean) j["trim"][k] = v;
     for (const auto& [k, v] : r.std) j["std"][k] = v;
     PrintJson(j);
   } else {
-    std::cout << fmt::format("hover trim from {} {:.2f}-{:.2f} s ({} samples) -> {}\n", path, r.t0, r.t1, r.samples,
-                             vehicle);
-    for (const auto& [k, v] : r.mean) std::cout << fmt::format("  {:<6} {:>10.5f}  (std {:.5f})\n", k, v, r.std.at(k));
+    std::cout << fmt::format("hover trim from {} {:.2f}-{:.2f} s ({} samples) -> {}\n", path, r.t0, r.t1,
+                             r.samples, vehicle);
+    for (const auto& [k, v] : r.mean)
+      std::cout << fmt::format("  {:<6} {:>10.5f}  (std {:.5f})\n", k, v, r.std.at(k));
   }
   return 0;
 }
@@ -103,16 +105,18 @@ Command TrimCommand() {
 
 po::options_description FitOptionsDescription() {
   po::options_description d("options");
-  d.add_options()("params,p", po::value<std::string>(), "vehicle file: read for known numbers, written with the result")(
+  d.add_options()("params,p", po::value<std::string>(),
+                  "vehicle file: read for known numbers, written with the result")(
       "range", po::value<std::string>(), "limit each log to T0:T1 (s)")(
       "lowpass", po::value<double>(), "zero-phase Butterworth prefilter on input and output (Hz)")(
       "order", po::value<int>()->default_value(4), "order of the prefilter")(
       "detrend", po::value<std::string>()->default_value("none"),
-      "none: estimate offsets and initial state; trim: subtract the vehicle file's trims, offsets fixed at 0")(
-      "min-fit", po::value<double>()->default_value(50.0), "a fit below this (percent) is not usable")(
+      "none: estimate offsets and initial state; trim: subtract the vehicle file's trims, offsets fixed at "
+      "0")("min-fit", po::value<double>()->default_value(50.0), "a fit below this (percent) is not usable")(
       "max-delay", po::value<double>()->default_value(0.5), "delay search range (s)")(
       "dry-run", "fit and report, but do not write the vehicle file")(
-      "intersample", po::value<std::string>(), "foh (input linear between samples, the default) or zoh (held: a slow digital controller's commands)")(
+      "intersample", po::value<std::string>(),
+      "foh (input linear between samples, the default) or zoh (held: a slow digital controller's commands)")(
       "json", "print the result as one JSON object");
   AddLogReadOptions(d);
   return d;
@@ -121,9 +125,9 @@ po::options_description FitOptionsDescription() {
 struct FitJob {
   ModelSpec spec;
   ModelStructure structure;
-  std::string section;          // "gyro.hover.roll"
+  std::string section;                  // "gyro.hover.roll"
   std::vector<std::string> yaml_names;  // vehicle-file keys for FitResult::names
-  std::string fit_key;          // rotor: fit: {thrust: ..}; empty = fit: X in the section
+  std::string fit_key;                  // rotor: fit: {thrust: ..}; empty = fit: X in the section
 };
 
 std::string Join(const std::vector<std::string>& v, const char* sep) {
@@ -148,7 +152,8 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   const std::string detrend = vm["detrend"].as<std::string>();
   if (detrend == "trim") {
     eo.trims = TrimMap(v);
-    if (eo.trims.empty()) throw Error(vpath, "has no trim section for --detrend trim: run crossid identify trim first");
+    if (eo.trims.empty())
+      throw Error(vpath, "has no trim section for --detrend trim: run crossid identify trim first");
     job.structure.estimate_offsets = false;
   } else if (detrend != "none") {
     throw UsageError("--detrend must be none or trim for identify");
@@ -158,12 +163,16 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
     if (!vm.count("no-drag")) eo.drag = v.vehicle.drag.value_or(0.0);
   }
   if (job.spec.model == IdentifiedModel::kYaw) {
-    const Inertia& J = v.vehicle.inertia ? *v.vehicle.inertia
-                                         : throw Error(vpath, "vehicle.inertia is missing: measure it first (crossid inertia)");
+    const Inertia& J =
+        v.vehicle.inertia
+            ? *v.vehicle.inertia
+            : throw Error(vpath, "vehicle.inertia is missing: measure it first (crossid inertia)");
     job.structure.Jzz = J.Jzz;
     job.structure.coupling = (J.Jxx - J.Jyy) / J.Jzz;
-    job.structure.K_v = vf.Require(v.rotor.K_v, "rotor.K_v", "measure it on the thrust stand (crossid identify static)");
-    job.structure.tau_f = vf.Require(v.rotor.tau_f, "rotor.tau_f", "identify it first (crossid identify thrust)");
+    job.structure.K_v =
+        vf.Require(v.rotor.K_v, "rotor.K_v", "measure it on the thrust stand (crossid identify static)");
+    job.structure.tau_f =
+        vf.Require(v.rotor.tau_f, "rotor.tau_f", "identify it first (crossid identify thrust)");
   }
   if (vm.count("intersample")) {
     const std::string is = vm["intersample"].as<std::string>();
@@ -188,9 +197,11 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   }
   const FitResult r = FitProcessModel(ex, job.structure, fo);
   if (job.spec.model == IdentifiedModel::kYaw && r.Value("d") <= 0) {
-    throw Error(logs[0], fmt::format("d came out {:.4g}, not positive: the motor differential m1 - m2 + m3 - m4 has the "
-                                     "opposite sign to the yaw rate; check the rotor numbering (docs/log-format.md)",
-                                     r.Value("d")));
+    throw Error(
+        logs[0],
+        fmt::format("d came out {:.4g}, not positive: the motor differential m1 - m2 + m3 - m4 has the "
+                    "opposite sign to the yaw rate; check the rotor numbering (docs/log-format.md)",
+                    r.Value("d")));
   }
   // The vehicle-file update.
   // Build the nested update {gyro: {hover: {roll: sec}}} from the dotted section name.
@@ -219,8 +230,8 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
     sec["tau2"] = NumberNode(r.values[1]);
     if (std::isfinite(r.std[1])) stds["tau2"] = NumberNode(r.std[1]);
   }
-  if (job.spec.model != IdentifiedModel::kThrust && job.spec.model != IdentifiedModel::kYaw && !job.structure.estimate_delay &&
-      job.spec.kind != ModelKind::kFirstOrder) {
+  if (job.spec.model != IdentifiedModel::kThrust && job.spec.model != IdentifiedModel::kYaw &&
+      !job.structure.estimate_delay && job.spec.kind != ModelKind::kFirstOrder) {
     sec["delay"] = NumberNode(0.0);
   }
   if (stds.size()) sec["std"] = stds;
@@ -239,7 +250,9 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   sec[job.fit_key.empty() || job.fit_key == "thrust" ? "source" : "source_" + job.fit_key] = src;
   const bool dry = vm.count("dry-run") > 0;
   // A gyro axis is one model: replace it whole. The rotor section also holds ground results.
-  if (!dry) MergeIntoVehicleFile(vpath, up, job.fit_key.empty() ? std::vector<std::string>{job.section} : std::vector<std::string>{});
+  if (!dry)
+    MergeIntoVehicleFile(
+        vpath, up, job.fit_key.empty() ? std::vector<std::string>{job.section} : std::vector<std::string>{});
   for (const auto& w : r.warnings) Warn(cmd, w);
   if (vm.count("json")) {
     nlohmann::json j;
@@ -265,9 +278,13 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
     j["warnings"] = r.warnings;
     nlohmann::json exps = nlohmann::json::array();
     for (std::size_t k = 0; k < ex.size(); ++k) {
-      nlohmann::json e = {{"log", ex[k].source}, {"t0", ex[k].t0}, {"t1", ex[k].t1}, {"samples", ex[k].y.size()},
+      nlohmann::json e = {{"log", ex[k].source},
+                          {"t0", ex[k].t0},
+                          {"t1", ex[k].t1},
+                          {"samples", ex[k].y.size()},
                           {"fit", r.fit_per_experiment[k]}};
-      for (std::size_t i = 0; i < r.nuisance_names.size(); ++i) e["initial"][r.nuisance_names[i]] = r.nuisance[k][i];
+      for (std::size_t i = 0; i < r.nuisance_names.size(); ++i)
+        e["initial"][r.nuisance_names[i]] = r.nuisance[k][i];
       exps.push_back(e);
     }
     j["experiments"] = exps;
@@ -277,17 +294,21 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   std::size_t samples = 0;
   for (const auto& e : ex) samples += e.y.size();
   std::cout << fmt::format("{} ({}): {} experiment{}, {} samples at {:g} Hz, {} iterations\n", job.spec.name,
-                           job.spec.equation, ex.size(), ex.size() > 1 ? "s" : "", samples, 1.0 / ex[0].h, r.iterations);
+                           job.spec.equation, ex.size(), ex.size() > 1 ? "s" : "", samples, 1.0 / ex[0].h,
+                           r.iterations);
   for (std::size_t i = 0; i < r.names.size(); ++i) {
     const double val = r.values[i], sd = r.std[i];
-    std::cout << fmt::format("  {:<6} {:>12.6g}  +- {:<10.3g} ({:.1f} %)\n", job.yaml_names[i], val, sd,
-                             100 * sd / std::max(std::abs(val), 1e-300));
+    // A relative uncertainty exists only for a non-zero estimate: "-" otherwise.
+    std::cout << fmt::format("  {:<6} {:>12.6g}  +- {:<10.3g} ({})\n", job.yaml_names[i], val, sd,
+                             RelativeUncertaintyText(val, sd));
   }
   std::vector<std::string> per;
   for (double f : r.fit_per_experiment) per.push_back(fmt::format("{:.1f}", f));
   std::cout << fmt::format("  fit {:.1f} %{}, RMSE {:.4g}, residual std {:.4g}\n", r.fit_percent,
-                           ex.size() > 1 ? " (per experiment " + Join(per, ", ") + ")" : "", r.rmse, r.noise_std);
-  std::cout << fmt::format("  {} {}: {}\n", dry ? "not written (--dry-run)" : "written to", vpath, job.section);
+                           ex.size() > 1 ? " (per experiment " + Join(per, ", ") + ")" : "", r.rmse,
+                           r.noise_std);
+  std::cout << fmt::format("  {} {}: {}\n", dry ? "not written (--dry-run)" : "written to", vpath,
+                           job.section);
   return 0;
 }
 
@@ -307,9 +328,12 @@ FitJob GyroJob(const po::variables_map& vm) {
   const bool angle = mode == "hover" && axis != "yaw";
   job.structure.estimate_delay = angle ? !vm.count("no-delay") : vm.count("delay") > 0;
   job.section = "gyro." + mode + "." + (angle ? axis : axis + (mode == "hover" ? "_rate" : "_rate"));
-  if (job.spec.kind == ModelKind::kSecondOrder) job.yaml_names = {"K", "tau1", "tau2"};
-  else if (job.spec.kind == ModelKind::kSecondOrderTied) job.yaml_names = {"K", "tau1"};
-  else job.yaml_names = {"K", "tau"};
+  if (job.spec.kind == ModelKind::kSecondOrder)
+    job.yaml_names = {"K", "tau1", "tau2"};
+  else if (job.spec.kind == ModelKind::kSecondOrderTied)
+    job.yaml_names = {"K", "tau1"};
+  else
+    job.yaml_names = {"K", "tau"};
   if (job.structure.estimate_delay) job.yaml_names.push_back("delay");
   return job;
 }
@@ -351,7 +375,8 @@ int RunYaw(const po::variables_map& vm) {
 Command GyroCommand() {
   Command c;
   c.name = "gyro";
-  c.summary = "gyro-in-the-loop attitude models: hover (angle, 2nd order + delay) or cruise (rate, 1st order)";
+  c.summary =
+      "gyro-in-the-loop attitude models: hover (angle, 2nd order + delay) or cruise (rate, 1st order)";
   c.usage = "crossid identify gyro --mode hover|cruise --axis roll|pitch|yaw LOG... -p VEHICLE [options]";
   c.description =
       "hover, roll / pitch: angle = K / ((1 + tau1 s)(1 + tau2 s)) e^(-delay s) u (eqs. 3.24, 3.25),\n"
@@ -362,10 +387,11 @@ Command GyroCommand() {
   c.options = [] {
     po::options_description d = FitOptionsDescription();
     d.add_options()("mode", po::value<std::string>(), "hover or cruise")("axis", po::value<std::string>(),
-                                                                           "roll, pitch or yaw")(
+                                                                         "roll, pitch or yaw")(
         "tie-poles", "hover roll / pitch: one time constant for both poles (tau1 = tau2, as Table 3.7)")(
         "delay", "first-order models: estimate a delay too")("no-delay", "hover roll / pitch: no delay")(
-        "input", po::value<std::string>(), "the input: stick (default), setpoint (the axis's rate setpoint sp_p / sp_q / sp_r), or a channel");
+        "input", po::value<std::string>(),
+        "the input: stick (default), setpoint (the axis's rate setpoint sp_p / sp_q / sp_r), or a channel");
     return d;
   };
   c.run = RunGyro;
@@ -419,7 +445,8 @@ Command IdentifyCommand() {
   c.name = "identify";
   c.summary = "identify a model from logs and write it into the vehicle file";
   c.usage = "crossid identify MODEL LOG... -p VEHICLE [options]";
-  c.description = "Each model writes its own section of the vehicle file (merged, atomically), only when it succeeds.";
+  c.description =
+      "Each model writes its own section of the vehicle file (merged, atomically), only when it succeeds.";
   c.subcommands = {TrimCommand(), ThrustCommand(), YawCommand(), GyroCommand(), StaticCommand()};
   return c;
 }

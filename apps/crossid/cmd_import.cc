@@ -25,6 +25,19 @@ int RunImport(const po::variables_map& vm) {
     throw UsageError("--profile must be auto, px4 or betaflight");
   o.rate_hz = RangeOption(vm, "rate", 1e-3, 1e5, 0);
   if (vm.count("rate") && !(o.rate_hz > 0)) throw UsageError("--rate must be a positive number of Hz");
+  if (vm.count("instance")) {
+    for (const auto& spec : vm["instance"].as<std::vector<std::string>>()) {
+      const auto colon = spec.rfind(':');
+      const std::string topic = colon == std::string::npos ? "" : spec.substr(0, colon);
+      const std::string n = colon == std::string::npos ? "" : spec.substr(colon + 1);
+      if (topic.empty() || n.empty() || n.size() > 3 ||
+          n.find_first_not_of("0123456789") != std::string::npos || std::stoi(n) > 255) {
+        throw UsageError(
+            fmt::format("--instance must be TOPIC:N with N a multi-instance 0..255, found {}", spec));
+      }
+      o.instances[topic] = std::stoi(n);
+    }
+  }
   const auto files = vm["file"].as<std::vector<std::string>>();
   Dataset d = ImportFlight(files, o);
   const std::string out = vm["output"].as<std::string>();
@@ -43,7 +56,8 @@ Command ImportCommand() {
   Command c;
   c.name = "import";
   c.summary = "PX4 ULog, PX4 ulog2csv CSV or Betaflight blackbox_decode CSV to a crossid log";
-  c.usage = "crossid import FILE... -o LOG [--profile auto|px4|betaflight] [--rate HZ]";
+  c.usage =
+      "crossid import FILE... -o LOG [--profile auto|px4|betaflight] [--rate HZ] [--instance TOPIC:N]...";
   c.description =
       "Topics and fields map onto crossid channels in SI units, resampled onto one uniform time base by\n"
       "explicit linear interpolation (NaN outside a topic's span): body rates p q r, rate setpoints sp_p\n"
@@ -53,7 +67,9 @@ Command ImportCommand() {
     po::options_description d("options");
     d.add_options()("output,o", po::value<std::string>(), "output crossid log")(
         "profile", po::value<std::string>()->default_value("auto"), "auto, px4 or betaflight")(
-        "rate", po::value<double>(), "time base rate, Hz (default: the rate-setpoint topic's)");
+        "rate", po::value<double>(), "time base rate, Hz (default: the rate-setpoint topic's)")(
+        "instance", po::value<std::vector<std::string>>()->composing(),
+        "TOPIC:N reads PX4 multi-instance N of TOPIC (default 0; repeatable)");
     return d;
   };
   c.run = RunImport;

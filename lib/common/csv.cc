@@ -1,10 +1,17 @@
 #include "common/csv.h"
 
 #include <fmt/format.h>
+#include <zlib.h>
+
+#include <cctype>
+#include <cerrno>
+#include <cstring>
+#include <limits>
 
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/numbers.h"
+#include "common/text.h"
 
 namespace crossid {
 
@@ -15,7 +22,58 @@ const std::vector<double>* CsvTable::Find(const std::string& n) const {
   return nullptr;
 }
 
-CsvTable ParseCsv(const std::string& text, const std::string& name) {
+bool ParseCsvNumber(const std::string& cell, double* out) {
+  if (const auto v = ParseDouble(cell)) {
+    *out = *v;
+    return true;
+  }
+  std::string t = cell;
+  for (char& c : t) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  const bool neg = !t.empty() && t[0] == '-';
+  if (!t.empty() && (t[0] == '-' || t[0] == '+')) t.erase(0, 1);
+  if (t == "inf" || t == "infinity") {
+    *out = neg ? -std::numeric_limits<double>::infinity() : std::numeric_limits<double>::infinity();
+    return true;
+  }
+  if (t == "nan") {
+    *out = std::numeric_limits<double>::quiet_NaN();
+    return true;
+  }
+  return false;
+}
+
+std::string ReadTextMaybeGzip(const std::string& path) {
+  const std::string head = ReadFileHead(path, 2);
+  if (head.size() < 2 || static_cast<unsigned char>(head[0]) != 0x1f ||
+      static_cast<unsigned char>(head[1]) != 0x8b) {
+    return ReadWholeFile(path);
+  }
+  gzFile gz = gzopen(path.c_str(), "rb");
+  if (!gz) throw Error(path, std::string("cannot open the gzip file: ") + std::strerror(errno));
+  gzbuffer(gz, 1 << 20);
+  std::string out;
+  std::vector<char> buf(1 << 20);
+  constexpr std::size_t kLimit = std::size_t{4} << 30;
+  for (;;) {
+    const int got = gzread(gz, buf.data(), static_cast<unsigned>(buf.size()));
+    if (got < 0) {
+      int code = 0;
+      const std::string msg = gzerror(gz, &code);
+      gzclose(gz);
+      throw Error(path, "not a valid gzip file: " + msg);
+    }
+    if (got == 0) break;
+    out.append(buf.data(), static_cast<std::size_t>(got));
+    if (out.size() > kLimit) {
+      gzclose(gz);
+      throw Error(path, "decompresses to more than 4 GiB: refused");
+    }
+  }
+  gzclose(gz);
+  return out;
+}
+
+CsvTable ParseCsv(const std::string& text, const std::string& name, const CsvOptions& options) {
   CsvTable t;
   std::size_t line = 0, pos = 0;
   while (pos <= text.size()) {
@@ -49,11 +107,17 @@ CsvTable ParseCsv(const std::string& text, const std::string& name) {
       throw Error(name, line, fmt::format("expected {} fields, found {}", t.names.size(), f.size()));
     }
     for (std::size_t i = 0; i < f.size(); ++i) {
-      const auto v = ParseDouble(f[i]);
-      if (!v)
-        throw Error(name, line,
-                    fmt::format("field {} ({}) is not a number: \"{}\"", i + 1, t.names[i], f[i]));
-      t.columns[i].push_back(*v);
+      double v = 0;
+      if (!ParseCsvNumber(f[i], &v)) {
+        if (!options.allow_text_columns) {
+          throw Error(name, line,
+                      fmt::format("field {} ({}) is not a number: {}", i + 1, EscapeForTerminal(t.names[i]),
+                                  QuoteForMessage(f[i])));
+        }
+        if (!t.text_columns.count(t.names[i])) t.text_columns[t.names[i]] = f[i];
+        v = std::numeric_limits<double>::quiet_NaN();
+      }
+      t.columns[i].push_back(v);
     }
     if (pos > text.size()) break;
   }
@@ -62,6 +126,8 @@ CsvTable ParseCsv(const std::string& text, const std::string& name) {
   return t;
 }
 
-CsvTable ReadCsv(const std::string& path) { return ParseCsv(ReadWholeFile(path), path); }
+CsvTable ReadCsv(const std::string& path, const CsvOptions& options) {
+  return ParseCsv(ReadTextMaybeGzip(path), path, options);
+}
 
 }  // namespace crossid

@@ -45,6 +45,11 @@ std::optional<double> ParseDouble(std::string_view text) {
   return v;
 }
 
+std::string RelativeUncertaintyText(double value, double std_dev) {
+  if (value == 0 || !std::isfinite(value) || !std::isfinite(std_dev)) return "-";
+  return fmt::format("{:.1f} %", 100 * std_dev / std::abs(value));
+}
+
 std::string RangeTextInside(double first, double last, double step) {
   const double lo0 = first - 0.45 * step, hi0 = first - 0.05 * step;
   const double lo1 = last + 0.05 * step, hi1 = last + 0.45 * step;

@@ -174,6 +174,10 @@ std::string FormatDouble(double v);
 /// takes in the sample beyond nor drops the end sample.
 std::string RangeTextInside(double first, double last, double step);
 
+/// A standard deviation relative to its estimate, "12.3 %", or "-" when there is none (the
+/// estimate is 0, or either is not finite).
+std::string RelativeUncertaintyText(double value, double std_dev);
+
 /// Appends FormatDouble(v) to `out` without a temporary string.
 void AppendDouble(std::string& out, double v);
 

@@ -5,7 +5,7 @@
 namespace crossid {
 namespace {
 
-constexpr std::array<ChannelSpec, 44> kChannels{{
+constexpr std::array<ChannelSpec, 71> kChannels{{
     {"t", "s", "time since the logger started"},
     {"x", "m", "north position (NED)"},
     {"y", "m", "east position (NED)"},
@@ -50,13 +50,39 @@ constexpr std::array<ChannelSpec, 44> kChannels{{
     {"lat", "deg", "GPS latitude"},
     {"lon", "deg", "GPS longitude"},
     {"airspeed", "m/s", "pitot airspeed"},
+    // Channels of imported logs (crossid import; docs/import.md).
+    {"sp_p", "rad/s", "roll rate setpoint"},
+    {"sp_q", "rad/s", "pitch rate setpoint"},
+    {"sp_r", "rad/s", "yaw rate setpoint"},
+    {"sp_thrust", "1", "collective thrust setpoint, 0..1"},
+    {"fx", "m/s^2", "body x specific force (accelerometer)"},
+    {"fy", "m/s^2", "body y specific force (accelerometer)"},
+    {"fz", "m/s^2", "body z specific force (accelerometer)"},
+    {"ctl_roll", "1", "roll torque command (mixer input)"},
+    {"ctl_pitch", "1", "pitch torque command (mixer input)"},
+    {"ctl_yaw", "1", "yaw torque command (mixer input)"},
+    {"ctl_thrust", "1", "thrust command (mixer input), 0..1"},
+    {"gyro_raw_p", "rad/s", "unfiltered roll rate"},
+    {"gyro_raw_q", "rad/s", "unfiltered pitch rate"},
+    {"gyro_raw_r", "rad/s", "unfiltered yaw rate"},
+    {"nav_state", "-", "PX4 navigation state (0 manual, 10 acro, ...)"},
+    {"axisP_0", "-", "Betaflight roll P term"},
+    {"axisP_1", "-", "Betaflight pitch P term"},
+    {"axisP_2", "-", "Betaflight yaw P term"},
+    {"axisI_0", "-", "Betaflight roll I term"},
+    {"axisI_1", "-", "Betaflight pitch I term"},
+    {"axisI_2", "-", "Betaflight yaw I term"},
+    {"axisD_0", "-", "Betaflight roll D term"},
+    {"axisD_1", "-", "Betaflight pitch D term"},
+    {"axisD_2", "-", "Betaflight yaw D term"},
+    {"axisF_0", "-", "Betaflight roll feed-forward term"},
+    {"axisF_1", "-", "Betaflight pitch feed-forward term"},
+    {"axisF_2", "-", "Betaflight yaw feed-forward term"},
 }};
 
 }  // namespace
 
-std::span<const ChannelSpec> KnownChannels() {
-  return {kChannels.data(), kChannels.size()};
-}
+std::span<const ChannelSpec> KnownChannels() { return {kChannels.data(), kChannels.size()}; }
 
 const ChannelSpec* FindChannelSpec(std::string_view name) {
   for (const auto& c : kChannels) {
@@ -72,8 +98,8 @@ std::string_view ChannelUnit(std::string_view name) {
 
 const std::vector<std::string>& DefaultColumns() {
   static const std::vector<std::string> kDefault = {
-      "t",   "x",   "y",   "z",   "u",  "v",  "w",  "phi", "theta", "psi", "p",  "q",   "r",
-      "acx", "acy", "acz", "ua",  "ue", "uth", "ur", "m1",  "m2",    "m3",  "m4", "mode"};
+      "t",   "x",   "y",   "z",  "u",  "v",   "w",  "phi", "theta", "psi", "p",  "q",   "r",
+      "acx", "acy", "acz", "ua", "ue", "uth", "ur", "m1",  "m2",    "m3",  "m4", "mode"};
   return kDefault;
 }
 

@@ -87,14 +87,14 @@ struct FitResult {
 FitResult FitProcessModel(const std::vector<Experiment>& experiments, const ModelStructure& structure,
                           const FitOptions& options);
 
-/// With the model parameters fixed at `values` (FitResult::names order, delay last when
-/// estimated), estimates only experiment `e`'s offsets and initial state and returns the
-/// simulated output (what MATLAB's compare does with InitialCondition 'estimate').
-/// `nuisance_out` receives them when not null.
 /// Throws crossid::Error naming the experiment's source unless every input and output sample
 /// is finite; the message gives the longest complete stretch as a --range that selects exactly it.
 void RequireCompleteSamples(const Experiment& e);
 
+/// With the model parameters fixed at `values` (FitResult::names order, delay last when
+/// estimated), estimates only experiment `e`'s offsets and initial state and returns the
+/// simulated output (what MATLAB's compare does with InitialCondition 'estimate').
+/// `nuisance_out` receives them when not null.
 std::vector<double> SimulateWithEstimatedInitialState(const Experiment& e, const ModelStructure& structure,
                                                       const std::vector<double>& values,
                                                       std::vector<double>* nuisance_out = nullptr);

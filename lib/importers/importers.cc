@@ -3,11 +3,13 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <fstream>
 #include <map>
 #include <numbers>
 
+#include "common/atomic_file.h"
 #include "common/csv.h"
 #include "common/error.h"
 #include "common/limits.h"
@@ -17,21 +19,31 @@
 namespace crossid {
 namespace {
 
-constexpr double kDeg = std::numbers::pi / 180.0;
+constexpr double kPi = std::numbers::pi;
+constexpr double kDeg = kPi / 180.0;
 constexpr double kG = 9.80665;
 // About the channels an import fills (rates, setpoints, sticks, motors, attitude, PID terms):
 // the time base's size is checked for that many.
 constexpr std::size_t kImportColumns = 32;
 
-// A topic as columns on its own time base (seconds).
+// A topic as columns on its own time base (seconds). An on-change topic (vehicle_status, ...)
+// is published only when something changes: its values hold between messages.
 struct Source {
   std::vector<double> t;
   std::map<std::string, std::vector<double>> fields;
+  bool on_change = false;
   const std::vector<double>* Get(const std::string& f) const {
     auto it = fields.find(f);
     return it == fields.end() ? nullptr : &it->second;
   }
 };
+
+// Microseconds as text: an integer when it is one (to a nanosecond), else to a nanosecond.
+std::string FormatMicroseconds(double us) {
+  const double r = std::round(us);
+  if (std::abs(us - r) < 1e-3) return fmt::format("{}", static_cast<long long>(r));
+  return FormatDouble(std::round(us * 1000) / 1000);
+}
 
 double MedianDt(const std::vector<double>& t) {
   std::vector<double> d;
@@ -41,10 +53,37 @@ double MedianDt(const std::vector<double>& t) {
   return d[d.size() / 2];
 }
 
-// Linear interpolation onto tq; NaN outside the source's span or across its gaps (> 5 periods).
+void QuaternionToEuler(double w, double x, double y, double z, double* phi, double* theta, double* psi) {
+  *phi = std::atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y));
+  *theta = std::asin(std::clamp(2 * (w * y - z * x), -1.0, 1.0));
+  *psi = std::atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z));
+}
+
+// How a field is carried onto the common time base.
+enum class Interp {
+  kLinear,  // continuous signals: linear, NaN outside the span and across gaps (> 5 periods)
+  kAngle,   // an angle on the circle: linear along the shorter arc, the result in (-pi, pi]
+  kHold,    // discrete values (modes, states, flags): the last value at or before the instant
+};
+
+double WrapPi(double a) { return a - 2 * kPi * std::floor((a + kPi) / (2 * kPi)); }
+
 std::vector<double> Resample(const std::vector<double>& t, const std::vector<double>& x,
-                             const std::vector<double>& tq) {
+                             const std::vector<double>& tq, Interp how, bool on_change = false) {
   std::vector<double> y(tq.size(), NAN);
+  if (t.empty()) return y;
+  if (how == Interp::kHold || on_change) {
+    // Zero-order hold; an on-change topic's last value holds to the end of the log.
+    std::size_t j = 0;
+    for (std::size_t i = 0; i < tq.size(); ++i) {
+      const double q = tq[i];
+      if (q < t.front()) continue;
+      if (!on_change && q > t.back()) continue;
+      while (j + 1 < t.size() && t[j + 1] <= q) ++j;
+      y[i] = x[j];
+    }
+    return y;
+  }
   if (t.size() < 2) return y;
   const double gap = 5 * MedianDt(t);
   std::size_t j = 0;
@@ -54,19 +93,57 @@ std::vector<double> Resample(const std::vector<double>& t, const std::vector<dou
     while (j + 2 < t.size() && t[j + 1] < q) ++j;
     if (t[j + 1] - t[j] > gap) continue;
     const double w = (q - t[j]) / (t[j + 1] - t[j]);
-    y[i] = x[j] + w * (x[j + 1] - x[j]);
+    y[i] = how == Interp::kAngle ? WrapPi(x[j] + w * WrapPi(x[j + 1] - x[j])) : x[j] + w * (x[j + 1] - x[j]);
   }
   return y;
 }
 
 // Adds channels to `d` from source fields: out = scale * in + offset.
 void Map(Dataset& d, const Source& s, const std::string& field, const std::string& channel, double scale = 1,
-         double offset = 0) {
+         double offset = 0, Interp how = Interp::kLinear) {
   const auto* v = s.Get(field);
   if (!v || d.Has(channel)) return;
-  std::vector<double> y = Resample(s.t, *v, d.t());
+  std::vector<double> y = Resample(s.t, *v, d.t(), how, s.on_change);
   for (double& x : y) x = scale * x + offset;
   d.AddChannel(channel, std::move(y));
+}
+
+// The attitude from a quaternion topic: the quaternion itself is interpolated (normalised
+// linear interpolation along the shorter arc), then turned into Z-Y-X Euler angles, so a roll
+// through +-180 degrees never blends +179 and -179 into 0.
+void MapAttitude(Dataset& d, const Source& s, const char* prefix) {
+  std::array<const std::vector<double>*, 4> q{};
+  for (int k = 0; k < 4; ++k) q[static_cast<std::size_t>(k)] = s.Get(fmt::format("{}[{}]", prefix, k));
+  if (!q[0] || !q[1] || !q[2] || !q[3] || d.Has("phi") || s.t.size() < 2) return;
+  const std::vector<double>& tq = d.t();
+  std::vector<double> ph(tq.size(), NAN), th(tq.size(), NAN), ps(tq.size(), NAN);
+  const double gap = 5 * MedianDt(s.t);
+  std::size_t j = 0;
+  for (std::size_t i = 0; i < tq.size(); ++i) {
+    const double tt = tq[i];
+    if (tt < s.t.front() || tt > s.t.back()) continue;
+    while (j + 2 < s.t.size() && s.t[j + 1] < tt) ++j;
+    if (s.t[j + 1] - s.t[j] > gap) continue;
+    const double w = (tt - s.t[j]) / (s.t[j + 1] - s.t[j]);
+    double a[4], b[4], dot = 0;
+    for (std::size_t k = 0; k < 4; ++k) {
+      a[k] = (*q[k])[j];
+      b[k] = (*q[k])[j + 1];
+      dot += a[k] * b[k];
+    }
+    const double sign = dot < 0 ? -1.0 : 1.0;  // q and -q are one attitude: take the shorter arc
+    double m[4], norm = 0;
+    for (std::size_t k = 0; k < 4; ++k) {
+      m[k] = (1 - w) * a[k] + w * sign * b[k];
+      norm += m[k] * m[k];
+    }
+    norm = std::sqrt(norm);
+    if (!(norm > 0)) continue;
+    QuaternionToEuler(m[0] / norm, m[1] / norm, m[2] / norm, m[3] / norm, &ph[i], &th[i], &ps[i]);
+  }
+  d.AddChannel("phi", std::move(ph));
+  d.AddChannel("theta", std::move(th));
+  d.AddChannel("psi", std::move(ps));
 }
 
 // The common time base 0, 1/rate, ... over t1 - t0; its size is checked before it is allocated.
@@ -96,18 +173,13 @@ double RateOf(const std::vector<double>& t, const std::string& name) {
   return 1.0 / dt;
 }
 
-void QuaternionToEuler(double w, double x, double y, double z, double* phi, double* theta, double* psi) {
-  *phi = std::atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y));
-  *theta = std::asin(std::clamp(2 * (w * y - z * x), -1.0, 1.0));
-  *psi = std::atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z));
-}
-
 // The PX4 mapping, from topics by name (ULog or ulog2csv), timestamps in microseconds.
 Dataset FromPx4(std::map<std::string, Source> topics, const std::map<std::string, double>& params,
                 const std::string& name, const ImportOptions& o) {
   auto sh = [&](const char* n) -> const Source* {
     auto it = topics.find(n);
-    return it == topics.end() || it->second.t.size() < 2 ? nullptr : &it->second;
+    return it == topics.end() || it->second.t.size() < (it->second.on_change ? 1u : 2u) ? nullptr
+                                                                                        : &it->second;
   };
   const Source* rates = sh("vehicle_rates_setpoint");
   const Source* gyro = sh("vehicle_angular_velocity");
@@ -141,18 +213,7 @@ Dataset FromPx4(std::map<std::string, Source> topics, const std::map<std::string
     Map(d, *s, "rollspeed", "p");
     Map(d, *s, "pitchspeed", "q");
     Map(d, *s, "yawspeed", "r");
-    const auto *qw = s->Get("q[0]"), *qx = s->Get("q[1]"), *qy = s->Get("q[2]"), *qz = s->Get("q[3]");
-    if (qw && qx && qy && qz) {
-      Source e;
-      e.t = s->t;
-      std::vector<double> ph(e.t.size()), th(e.t.size()), ps(e.t.size());
-      for (std::size_t i = 0; i < e.t.size(); ++i)
-        QuaternionToEuler((*qw)[i], (*qx)[i], (*qy)[i], (*qz)[i], &ph[i], &th[i], &ps[i]);
-      e.fields = {{"phi", ph}, {"theta", th}, {"psi", ps}};
-      Map(d, e, "phi", "phi");
-      Map(d, e, "theta", "theta");
-      Map(d, e, "psi", "psi");
-    }
+    MapAttitude(d, *s, "q");
   }
   if (const Source* s = sh("sensor_combined")) {
     Map(d, *s, "gyro_rad[0]", "p");
@@ -183,9 +244,9 @@ Dataset FromPx4(std::map<std::string, Source> topics, const std::map<std::string
     Map(d, *s, "thrust_body[2]", "sp_thrust", -1.0);
   }
   if (const Source* s = sh("vehicle_attitude_setpoint")) {
-    Map(d, *s, "roll_body", "ref_phi");
-    Map(d, *s, "pitch_body", "ref_theta");
-    Map(d, *s, "yaw_body", "ref_psi");
+    Map(d, *s, "roll_body", "ref_phi", 1, 0, Interp::kAngle);
+    Map(d, *s, "pitch_body", "ref_theta", 1, 0, Interp::kAngle);
+    Map(d, *s, "yaw_body", "ref_psi", 1, 0, Interp::kAngle);
   }
   if (const Source* s = sh("actuator_controls_0")) {
     for (int i = 0; i < 4; ++i)
@@ -217,7 +278,7 @@ Dataset FromPx4(std::map<std::string, Source> topics, const std::map<std::string
     Map(d, *s, "z", "z");
     Map(d, *s, "vz", "vd");
   }
-  if (const Source* s = sh("vehicle_status")) Map(d, *s, "nav_state", "nav_state");
+  if (const Source* s = sh("vehicle_status")) Map(d, *s, "nav_state", "nav_state", 1, 0, Interp::kHold);
   // The log's acz (gravity removed, eq. 3.22) from the specific force and the attitude.
   if (d.Has("fz") && d.Has("phi") && d.Has("theta")) {
     std::vector<double> acz(d.size());
@@ -229,9 +290,17 @@ Dataset FromPx4(std::map<std::string, Source> topics, const std::map<std::string
   d.metadata().Set("rate_hz", FormatDouble(rate));
   d.metadata().Set("gyro_mode", "cruise");  // a stabilised vehicle's rate loop: the cruise-mode model
   d.metadata().Set("source_format", "px4");
-  d.metadata().Set("t0_us", FormatDouble(t0 * 1e6));
+  d.metadata().Set("t0_us", FormatMicroseconds(t0 * 1e6));
   d.metadata().Set("note", "imported from " + name + " (crossid import; docs/import.md)");
   return d;
+}
+
+// PX4 topics published on change, not periodically: their values hold between messages.
+bool IsOnChangeTopic(const std::string& topic) {
+  static const char* kOnChange[] = {"vehicle_status",       "vehicle_status_flags", "vehicle_land_detected",
+                                    "vehicle_control_mode", "actuator_armed",       "commander_state",
+                                    "home_position"};
+  return std::any_of(std::begin(kOnChange), std::end(kOnChange), [&](const char* k) { return topic == k; });
 }
 
 Source SourceFromUlog(const UlogTopic& t) {
@@ -240,6 +309,7 @@ Source SourceFromUlog(const UlogTopic& t) {
   if (!ts) return s;
   for (double v : *ts) s.t.push_back(v * 1e-6);
   for (std::size_t c = 0; c < t.fields.size(); ++c) s.fields[t.fields[c].name] = t.columns[c];
+  s.on_change = IsOnChangeTopic(t.name);
   return s;
 }
 
@@ -248,7 +318,9 @@ Source SourceFromCsv(const CsvTable& t, const std::string& time_col, double time
   const auto* ts = t.Find(time_col);
   if (!ts) return s;
   for (double v : *ts) s.t.push_back(v * time_scale);
-  for (std::size_t c = 0; c < t.names.size(); ++c) s.fields[t.names[c]] = t.columns[c];
+  for (std::size_t c = 0; c < t.names.size(); ++c) {
+    if (!t.text_columns.count(t.names[c])) s.fields[t.names[c]] = t.columns[c];
+  }
   return s;
 }
 
@@ -257,35 +329,158 @@ std::string Base(const std::string& p) {
   return s == std::string::npos ? p : p.substr(s + 1);
 }
 
-// "<log>_<topic>_<multi>.csv" -> topic, from the topics PX4 has (the log name may hold '_').
-std::string TopicOfCsv(const std::string& file) {
-  std::string b = Base(file);
-  if (b.size() > 4 && b.substr(b.size() - 4) == ".csv") b.resize(b.size() - 4);
-  const auto last = b.find_last_of('_');
-  if (last == std::string::npos) return b;
-  b.resize(last);  // drop the multi id
-  static const char* kKnown[] = {"vehicle_rates_setpoint", "vehicle_attitude_setpoint",
-                                 "vehicle_attitude",       "vehicle_angular_velocity",
-                                 "sensor_combined",        "sensor_gyro",
-                                 "sensor_accel",           "actuator_controls_0",
-                                 "actuator_outputs",       "input_rc",
-                                 "vehicle_local_position", "vehicle_status"};
-  for (const char* k : kKnown) {
-    const std::string ks(k);
-    if (b.size() >= ks.size() && b.compare(b.size() - ks.size(), ks.size(), ks) == 0) return ks;
+// "<log>_<topic>_<multi>.csv" split into topic and multi id. The log's name may hold '_' and
+// topic names end in one another ("vehicle_status", "vtol_vehicle_status"): with several files
+// of one flight their common "<log>_" prefix is cut off exactly; a lone file falls back to the
+// longest topic name PX4 has that ends the name at a '_' boundary.
+struct CsvTopic {
+  std::string topic;
+  int multi = 0;
+};
+
+std::vector<CsvTopic> TopicsOfCsvs(const std::vector<std::string>& files) {
+  std::vector<std::string> stems;
+  for (const auto& f : files) {
+    std::string b = Base(f);
+    if (b.size() > 4 && b.substr(b.size() - 4) == ".csv") b.resize(b.size() - 4);
+    stems.push_back(b);
   }
-  return b;
+  std::vector<CsvTopic> out(files.size());
+  std::vector<std::string> rest(files.size());
+  for (std::size_t i = 0; i < stems.size(); ++i) {
+    const auto u = stems[i].find_last_of('_');
+    if (u != std::string::npos && u + 1 < stems[i].size() &&
+        stems[i].find_first_not_of("0123456789", u + 1) == std::string::npos) {
+      out[i].multi = std::atoi(stems[i].c_str() + u + 1);
+      rest[i] = stems[i].substr(0, u);
+    } else {
+      rest[i] = stems[i];
+    }
+  }
+  static const char* kKnown[] = {"vehicle_rates_setpoint",
+                                 "vehicle_attitude_setpoint",
+                                 "vehicle_attitude",
+                                 "vehicle_angular_velocity",
+                                 "sensor_combined",
+                                 "sensor_gyro",
+                                 "sensor_accel",
+                                 "actuator_controls_0",
+                                 "actuator_outputs",
+                                 "input_rc",
+                                 "vehicle_local_position",
+                                 "vehicle_status",
+                                 "vtol_vehicle_status",
+                                 "vehicle_status_flags",
+                                 "vehicle_land_detected",
+                                 "vehicle_attitude_groundtruth",
+                                 "vehicle_local_position_setpoint",
+                                 "vehicle_local_position_groundtruth",
+                                 "vehicle_angular_velocity_groundtruth",
+                                 "vehicle_control_mode",
+                                 "actuator_armed",
+                                 "estimator_status",
+                                 "cpuload",
+                                 "battery_status",
+                                 "rate_ctrl_status"};
+  auto is_known = [&](const std::string& t) {
+    return std::any_of(std::begin(kKnown), std::end(kKnown), [&](const char* k) { return t == k; });
+  };
+  // The "<log>_" prefix: among the '_' boundaries inside the names' common prefix, the one
+  // after which most names are topics PX4 has (the shortest on a tie).
+  std::size_t common = std::string::npos;
+  if (files.size() > 1) {
+    std::size_t len = rest[0].size();
+    for (const auto& r : rest) {
+      std::size_t k = 0;
+      while (k < len && k < r.size() && r[k] == rest[0][k]) ++k;
+      len = k;
+    }
+    int best = 0;
+    for (std::size_t b = 0; b < len; ++b) {
+      if (rest[0][b] != '_') continue;
+      int score = 0;
+      for (const auto& r : rest) score += is_known(r.substr(b + 1));
+      if (score > best) {
+        best = score;
+        common = b + 1;
+      }
+    }
+  }
+  for (std::size_t i = 0; i < rest.size(); ++i) {
+    if (common != std::string::npos && common < rest[i].size()) {
+      out[i].topic = rest[i].substr(common);
+      continue;
+    }
+    std::string best;
+    for (const char* k : kKnown) {
+      const std::string ks(k);
+      const bool ends =
+          rest[i].size() >= ks.size() && rest[i].compare(rest[i].size() - ks.size(), ks.size(), ks) == 0;
+      const bool at_boundary =
+          rest[i].size() == ks.size() || (ends && rest[i][rest[i].size() - ks.size() - 1] == '_');
+      if (ends && at_boundary && ks.size() > best.size()) best = ks;
+    }
+    out[i].topic = best.empty() ? rest[i] : best;
+  }
+  return out;
 }
 
-Dataset FromBetaflight(const CsvTable& t, const std::string& name, const ImportOptions& o) {
-  if (!t.Find("time (us)") || !t.Find("gyroADC[0]")) {
+// blackbox_decode's headers carry units: "gyroADC[0] (deg/s)", "time (us)", "accSmooth[0] (g)".
+// Each field is renamed to its bare name and scaled to what the mapping below expects (the
+// decoder's raw defaults): time in us, rotation in deg/s, acceleration in counts (acc_1G 2048).
+// Returns what it did, for the import note; a unit it does not know leaves the field out.
+std::vector<std::string> NormaliseBetaflightUnits(CsvTable* t) {
+  std::vector<std::string> notes;
+  for (std::size_t c = 0; c < t->names.size(); ++c) {
+    std::string& n = t->names[c];
+    const auto open = n.rfind(" (");
+    if (open == std::string::npos || n.back() != ')') continue;
+    const std::string base = n.substr(0, open), unit = n.substr(open + 2, n.size() - open - 3);
+    double scale = 1;
+    bool known = true;
+    const bool rotation =
+        base.rfind("gyroADC", 0) == 0 || base.rfind("setpoint[", 0) == 0 || base.rfind("debug", 0) == 0;
+    const bool accel = base.rfind("accSmooth", 0) == 0 || base.rfind("accADC", 0) == 0;
+    if (base == "time") {
+      scale = unit == "us" ? 1 : unit == "ms" ? 1e3 : unit == "s" ? 1e6 : (known = false, 1);
+    } else if (rotation && base != "setpoint[3]") {
+      scale = unit == "deg/s" ? 1 : unit == "rad/s" ? 180 / kPi : (known = false, 1);
+    } else if (accel) {
+      scale = unit == "g"                                              ? 2048
+              : (unit == "m/s/s" || unit == "m/s^2" || unit == "m/s2") ? 2048 / kG
+                                                                       : (known = false, 1);
+    } else {
+      // Units of channels crossid does not map (V, A, mAh, cm, flags): the bare name, as it is.
+    }
+    if (!known) {
+      notes.push_back(fmt::format("{} left out: unit {} not known", n, unit));
+      n = "\x01" + n;  // no mapping will find it
+      continue;
+    }
+    if (scale != 1) {
+      for (double& v : t->columns[c]) v *= scale;
+      notes.push_back(fmt::format("{} converted from {}", base, unit));
+    }
+    n = base;
+  }
+  return notes;
+}
+
+Dataset FromBetaflight(CsvTable t, const std::string& name, const ImportOptions& o) {
+  std::vector<std::string> notes = NormaliseBetaflightUnits(&t);
+  if (!t.Find("time") || !t.Find("gyroADC[0]")) {
     throw Error(name, "not a blackbox_decode CSV: no \"time (us)\" or gyroADC[0] column");
   }
-  Source s = SourceFromCsv(t, "time (us)", 1e-6);
+  for (const auto& [col, example] : t.text_columns) {
+    notes.push_back(
+        fmt::format("{} left out: it holds names (e.g. {}); decode with --unit-flags raw for numbers", col,
+                    QuoteForMessage(example)));
+  }
+  Source s = SourceFromCsv(t, "time", 1e-6);
+  if (s.t.size() < 2) throw Error(name, fmt::format("{} data row: at least two are needed", s.t.size()));
   const double t0 = s.t.front();
   for (double& v : s.t) v -= t0;
   // Blackbox logging keeps one PID loop in N: uniform but for missing iterations; resample.
-  if (s.t.size() < 2) throw Error(name, fmt::format("{} data row: at least two are needed", s.t.size()));
   const double rate = o.rate_hz > 0 ? o.rate_hz : std::max(1.0, std::round(RateOf(s.t, name)));
   Dataset d(name);
   d.mutable_t() = Grid(0, s.t.back(), rate, name);
@@ -318,12 +513,19 @@ Dataset FromBetaflight(const CsvTable& t, const std::string& name, const ImportO
   d.metadata().Set("rate_hz", FormatDouble(rate));
   d.metadata().Set("gyro_mode", "cruise");
   d.metadata().Set("source_format", "betaflight");
+  d.metadata().Set("t0_us", FormatMicroseconds(t0 * 1e6));
   d.metadata().Set("note", "imported from " + name + " (crossid import; docs/import.md)");
+  if (!notes.empty()) {
+    std::string all;
+    for (const auto& n : notes) all += (all.empty() ? "" : "; ") + n;
+    d.metadata().Set("import_note", all);
+  }
   return d;
 }
 
-// Keeps the span where the rates (and rate setpoints) are all known, re-zeroes the time, and
-// drops channels with no value at all (a topic logged only in another flight mode).
+// Keeps the span where the rates (and rate setpoints) are all known, re-zeroes the time (t0_us
+// moves with it: it stays the source time of t = 0), and drops channels with no value at all
+// (a topic logged only in another flight mode).
 Dataset Tidy(Dataset d) {
   std::vector<std::string> core;
   for (const char* c : {"p", "q", "r", "sp_p", "sp_q", "sp_r"}) {
@@ -342,6 +544,10 @@ Dataset Tidy(Dataset d) {
   Dataset out = d.SliceIndex(first, last + 1);
   const double t0 = out.t().front();
   for (double& t : out.mutable_t()) t -= t0;
+  if (const std::string* us = out.metadata().Find("t0_us")) {
+    const double base = ParseDouble(*us).value_or(0);
+    out.metadata().Set("t0_us", FormatMicroseconds(base + t0 * 1e6));
+  }
   std::vector<Channel> keep;
   for (auto& c : out.mutable_channels()) {
     if (std::any_of(c.values.begin(), c.values.end(), [](double v) { return std::isfinite(v); }))
@@ -351,45 +557,90 @@ Dataset Tidy(Dataset d) {
   return out;
 }
 
+// The multi-instance a topic is read from: 0 unless --instance TOPIC:N says otherwise.
+int InstanceOf(const ImportOptions& o, const std::string& topic) {
+  auto it = o.instances.find(topic);
+  return it == o.instances.end() ? 0 : it->second;
+}
+
+// A raw Betaflight / INAV blackbox log starts with its header lines.
+bool LooksLikeBlackbox(const std::string& path) {
+  try {
+    const std::string head = ReadFileHead(path, 64);
+    return head.rfind("H Product:Blackbox flight data recorder", 0) == 0;
+  } catch (const Error&) {
+    return false;
+  }
+}
+
 }  // namespace
 
 bool IsForeignLog(const std::string& path) {
   if (LooksLikeUlog(path)) return true;
   const auto b = Base(path);
-  return b.size() > 4 && b.substr(b.size() - 4) == ".csv";
+  return (b.size() > 4 && b.substr(b.size() - 4) == ".csv") ||
+         (b.size() > 7 && b.substr(b.size() - 7) == ".csv.gz");
 }
 
 Dataset ImportFlight(const std::vector<std::string>& files, const ImportOptions& o) {
   if (files.empty()) throw Error("give at least one file to import");
   const std::string& first = files.front();
+  for (const auto& f : files) {
+    if (LooksLikeBlackbox(f)) {
+      throw Error(
+          f,
+          "a raw Betaflight blackbox log (.bbl / .BFL): crossid does not decode it natively yet; run "
+          "blackbox_decode on it and import the CSV it writes (any --unit-* options; .csv.gz is read too)");
+    }
+  }
   if (LooksLikeUlog(first)) {
     if (files.size() > 1) throw Error(files[1], "give one ULog file (its topics are all inside it)");
     const UlogFile u = ReadUlog(first);
     std::map<std::string, Source> topics;
     for (const auto& t : u.topics) {
-      if (t.multi_id == 0 && t.Rows() > 0) topics[t.name] = SourceFromUlog(t);
+      if (t.multi_id == InstanceOf(o, t.name) && t.Rows() > 0) topics[t.name] = SourceFromUlog(t);
+    }
+    for (const auto& [topic, n] : o.instances) {
+      if (!topics.count(topic))
+        throw Error(first, fmt::format("no instance {} of topic {} with data", n, topic));
     }
     Dataset d = Tidy(FromPx4(std::move(topics), u.parameters, first, o));
-    for (const auto& w : u.warnings) d.metadata().Set("import_warning", w);
+    std::string warnings;
+    for (const auto& w : u.warnings) warnings += (warnings.empty() ? "" : "; ") + w;
+    if (!warnings.empty()) d.metadata().Set("import_warning", warnings);
     return d;
   }
   // CSV: Betaflight's one file, or PX4's one file per topic.
+  CsvOptions co;
+  co.allow_text_columns = true;  // blackbox_decode's flag columns hold names
   std::vector<CsvTable> tables;
-  for (const auto& f : files) tables.push_back(ReadCsv(f));
-  const bool bf = o.profile == ImportProfile::kBetaflight ||
-                  (o.profile == ImportProfile::kAuto && tables[0].Find("time (us)"));
+  for (const auto& f : files) tables.push_back(ReadCsv(f, co));
+  auto has_time = [](const CsvTable& t) {
+    return std::any_of(t.names.begin(), t.names.end(),
+                       [](const std::string& n) { return n.rfind("time (", 0) == 0; });
+  };
+  const bool bf =
+      o.profile == ImportProfile::kBetaflight || (o.profile == ImportProfile::kAuto && has_time(tables[0]));
   if (bf) {
     if (files.size() > 1) throw Error(files[1], "give one blackbox_decode CSV (one log)");
-    return Tidy(FromBetaflight(tables[0], first, o));
+    return Tidy(FromBetaflight(std::move(tables[0]), first, o));
   }
   std::map<std::string, Source> topics;
   std::map<std::string, double> params;
+  const std::vector<CsvTopic> names = TopicsOfCsvs(files);
   for (std::size_t i = 0; i < files.size(); ++i) {
     if (!tables[i].Find("timestamp")) {
       throw Error(files[i],
                   "not a ulog2csv file (no timestamp column) nor a blackbox_decode CSV (no \"time (us)\")");
     }
-    topics[TopicOfCsv(files[i])] = SourceFromCsv(tables[i], "timestamp", 1e-6);
+    for (const auto& [col, example] : tables[i].text_columns) {
+      throw Error(files[i], fmt::format("column {} holds text ({}): not a ulog2csv number",
+                                        QuoteForMessage(col), QuoteForMessage(example)));
+    }
+    if (names[i].multi != InstanceOf(o, names[i].topic)) continue;  // another instance, whatever the order
+    Source src = SourceFromCsv(tables[i], "timestamp", 1e-6);
+    src.on_change = IsOnChangeTopic(names[i].topic);
+    topics[names[i].topic] = std::move(src);
   }
   return Tidy(FromPx4(std::move(topics), params, first, o));
 }

@@ -2,6 +2,7 @@
 // blackbox_decode writes, mapped onto crossid channels with SI units (docs/import.md).
 #pragma once
 
+#include <map>
 #include <string>
 #include <vector>
 
@@ -16,6 +17,9 @@ struct ImportOptions {
   double rate_hz = 0;  ///< the common time base; 0: the rate-setpoint (or gyro) topic's own rate
   /// Betaflight's motorOutput range (the decoder's header gives it; its CSV does not).
   double bf_motor_min = 158, bf_motor_max = 2047;
+  /// PX4 multi-instance topics: the instance each topic is read from (default 0), e.g. a
+  /// second gyro {"sensor_gyro", 1} (crossid import --instance sensor_gyro:1).
+  std::map<std::string, int> instances;
 };
 
 /// Reads FILES (one ULog, or ulog2csv CSVs of one flight, or one blackbox_decode CSV) into one

@@ -11,7 +11,7 @@
 
 namespace crossid {
 
-bool IsDiscreteChannel(const std::string& name) { return name == "mode"; }
+bool IsDiscreteChannel(const std::string& name) { return name == "mode" || name == "nav_state"; }
 
 bool PreprocessOptions::IsValid(std::string* why) const {
   auto fail = [&](std::string m) {

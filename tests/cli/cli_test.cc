@@ -178,7 +178,8 @@ TEST(CliPreprocess, FiltersAndCuts) {
   r = Crossid("preprocess " + in + " -o " + out + " --detrend trim -p " + kData + "/vehicles/thesis.yaml");
   EXPECT_EQ(r.status, 0) << r.err;
   r = Crossid("preprocess " + in + " -o " + out + " --detrend cubic");
-  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(r.status, 2);  // a bad option value is a usage error
+  EXPECT_NE(r.err.find("--detrend must be none, mean, linear or trim"), std::string::npos) << r.err;
 }
 
 TEST(CliIdentifyTrim, WritesTheTrimSectionOnlyForASteadyHover) {
@@ -612,6 +613,30 @@ TEST(CliSerial, AFullDiskStopsTheRecordingNamingTheFileAndCountsWhatWasWritten) 
   for (std::size_t p = 0, e; (e = text.find('\n', p)) != std::string::npos; p = e + 1)
     complete += text[p] != '#';
   EXPECT_EQ(complete, written) << text.size() << " bytes";
+}
+
+TEST(CliImport, ImportedChannelsHaveUnitsAndAnOwnCsvReimports) {
+  const std::string ulg =
+      std::string(CROSSID_SOURCE_DIR) + "/../shared/data/real/PX4-pyulog/test/sample_log_small.ulg";
+  if (::access(ulg.c_str(), R_OK) != 0) GTEST_SKIP() << ulg << " is absent";
+  crossid::test::TempDir dir;
+  CmdResult r = Crossid("import " + ulg + " -o " + dir.File("a.log"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  r = Crossid("info " + dir.File("a.log"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  for (const char* row : {"sp_p       rad/s", "fx         m/s^2", "ctl_roll   1", "nav_state  -"}) {
+    EXPECT_NE(r.out.find(row), std::string::npos) << row << "\n" << r.out;
+  }
+  EXPECT_EQ(r.out.find(" ?  "), std::string::npos) << r.out;
+  // crossid's own ulog --csv output imports (inf cells of vehicle_local_position included).
+  ASSERT_EQ(Crossid("ulog " + ulg + " --csv " + dir.File("csv") + " --quiet").status, 0);
+  r = Crossid("import " + dir.File("csv") + "/*.csv -o " + dir.File("b.log"));
+  EXPECT_EQ(r.status, 0) << r.err;
+  r = Crossid("import " + ulg + " -o " + dir.File("c.log") + " --instance bogus");
+  EXPECT_EQ(r.status, 2);
+  r = Crossid("import " + ulg + " -o " + dir.File("c.log") + " --instance sensor_gyro:7");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("no instance 7 of topic sensor_gyro"), std::string::npos) << r.err;
 }
 
 TEST(CliSerial, MissingDeviceIsOneLineExitOne) {

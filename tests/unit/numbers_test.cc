@@ -2,11 +2,12 @@
 
 #include <gtest/gtest.h>
 
-#include <cmath>
 #include <charconv>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <random>
+#include <tuple>
 
 namespace crossid {
 namespace {
@@ -29,8 +30,8 @@ TEST(Numbers, NanInAnyCaseIsMissing) {
 }
 
 TEST(Numbers, RejectsWhatIsNotOneNumber) {
-  for (const char* s : {"", "+", "-", "abc", "1.0x", "1,5", "inf", "-inf", "infinity", "nan(1)", "++1",
-                        "+-1", "0x10", " 1", "1 ", "1e", "1e999"}) {
+  for (const char* s : {"", "+", "-", "abc", "1.0x", "1,5", "inf", "-inf", "infinity", "nan(1)", "++1", "+-1",
+                        "0x10", " 1", "1 ", "1e", "1e999"}) {
     EXPECT_FALSE(ParseDouble(s).has_value()) << '"' << s << '"';
   }
 }
@@ -100,6 +101,29 @@ TEST(Numbers, SimpleDecimalFastPathAgreesWithFromChars) {
   }
   EXPECT_TRUE(ParseSimpleDecimal("-0", "-0" + 2, &v));
   EXPECT_TRUE(std::signbit(v));
+}
+
+TEST(Numbers, RelativeUncertaintyOfAZeroEstimateIsADash) {
+  EXPECT_EQ(RelativeUncertaintyText(2.0, 0.1), "5.0 %");
+  EXPECT_EQ(RelativeUncertaintyText(-4.0, 1.0), "25.0 %");
+  EXPECT_EQ(RelativeUncertaintyText(0.0, 0.003), "-");  // not a 300-digit percentage
+  EXPECT_EQ(RelativeUncertaintyText(1.0, std::nan("")), "-");
+}
+
+TEST(Numbers, SuggestedRangesSelectExactlyTheStretch) {
+  // Samples every 0.02 s; the stretch 18.02 .. 130.00 s: the text's ends lie strictly between
+  // each end sample and its outside neighbour.
+  for (const auto& [first, last, step] : {std::tuple{18.02, 130.0, 0.02}, std::tuple{0.0005, 2.0, 0.0005},
+                                          std::tuple{3.0, 3.5, 0.25}, std::tuple{1234.56789, 1300.0, 1e-4}}) {
+    const std::string r = RangeTextInside(first, last, step);
+    const auto colon = r.find(':');
+    const double a = std::stod(r.substr(0, colon)), b = std::stod(r.substr(colon + 1));
+    EXPECT_GT(a, first - step) << r;
+    EXPECT_LT(a, first) << r;
+    EXPECT_GT(b, last) << r;
+    EXPECT_LT(b, last + step) << r;
+  }
+  EXPECT_EQ(RangeTextInside(18.02, 130.0, 0.02), "18.011:130.008");
 }
 
 }  // namespace

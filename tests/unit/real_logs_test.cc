@@ -3,14 +3,17 @@
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
 #include "common/atomic_file.h"
 #include "common/csv.h"
 #include "common/error.h"
+#include "common/numbers.h"
 #include "fit/estimator.h"
 #include "fit/experiments.h"
 #include "importers/importers.h"
@@ -36,8 +39,8 @@ TEST(Ulog, ReproducesTheOwnersReferenceCsvsForLog1) {
   const UlogFile u = ReadUlog(kLog1Dir + "log1.ulg");
   EXPECT_TRUE(u.warnings.empty());
   int compared_topics = 0;
-  for (const char* topic : {"cpuload", "sensor_accel", "sensor_gyro", "vehicle_attitude_setpoint", "vehicle_rates_setpoint",
-                            "vehicle_status"}) {
+  for (const char* topic : {"cpuload", "sensor_accel", "sensor_gyro", "vehicle_attitude_setpoint",
+                            "vehicle_rates_setpoint", "vehicle_status"}) {
     const CsvTable ref = ReadCsv(kLog1Dir + "log1_" + topic + "_0.csv");
     const UlogTopic* t = u.Find(topic);
     ASSERT_NE(t, nullptr) << topic;
@@ -116,7 +119,8 @@ TEST(Ulog, CsvLayoutIsUlog2csvs) {
   EXPECT_NE(csv.find(",0.0\n"), std::string::npos);  // whole floats as numpy prints them
 }
 
-Experiment SetpointExperiment(const Dataset& d, const char* axis, std::optional<std::pair<double, double>> range = {}) {
+Experiment SetpointExperiment(const Dataset& d, const char* axis,
+                              std::optional<std::pair<double, double>> range = {}) {
   ExperimentOptions eo;
   eo.range = range;
   eo.input_override = std::string("sp_") + axis;
@@ -134,8 +138,8 @@ TEST(RealLogs, BetaflightRateModelsReachNinetyPercentAndHoldOnAHeldOutStretch) {
   for (const char* axis : {"p", "r"}) {
     const FitResult r = FitProcessModel({SetpointExperiment(d, axis)}, s, {});
     EXPECT_GT(r.fit_percent, 90) << axis;
-    EXPECT_NEAR(r.Value("K"), 1.0, 0.05) << axis;             // Betaflight tracks its setpoint
-    EXPECT_LT(r.Value("delay"), 0.012) << axis;              // 4-8 ms in the data's README
+    EXPECT_NEAR(r.Value("K"), 1.0, 0.05) << axis;  // Betaflight tracks its setpoint
+    EXPECT_LT(r.Value("delay"), 0.012) << axis;    // 4-8 ms in the data's README
   }
   // Held out: fitted on the first 70 %, validated on the rest.
   ValidateOptions vo;
@@ -143,7 +147,8 @@ TEST(RealLogs, BetaflightRateModelsReachNinetyPercentAndHoldOnAHeldOutStretch) {
   vo.input = "setpoint";
   vo.holdout = 0.3;
   vo.full_model = false;
-  const VehicleFile v = VehicleFile::Parse("gyro: {cruise: {roll_rate: {K: 1, tau: 0.01, delay: 0.005}}}", "bf.yaml");
+  const VehicleFile v =
+      VehicleFile::Parse("gyro: {cruise: {roll_rate: {K: 1, tau: 0.01, delay: 0.005}}}", "bf.yaml");
   const ValidationReport rep = Validate(v, {d}, vo);
   ASSERT_EQ(rep.models.size(), 1u);
   EXPECT_GT(rep.models[0].fit, 90);
@@ -156,7 +161,8 @@ TEST(RealLogs, Px4RateModelOfTheZmr250FlipsFlight) {
   const std::string dir = kReal + "kd0aij-impulse-response/sample_ulogs/ZMR250/flips_250/";
   NEED(dir + "log001_vehicle_rates_setpoint_0.csv");
   std::vector<std::string> files;
-  for (const char* t : {"vehicle_rates_setpoint_0", "vehicle_attitude_0", "actuator_outputs_0", "sensor_combined_0"}) {
+  for (const char* t :
+       {"vehicle_rates_setpoint_0", "vehicle_attitude_0", "actuator_outputs_0", "sensor_combined_0"}) {
     files.push_back(dir + "log001_" + t + ".csv");
   }
   const Dataset d = ImportFlight(files, {});
@@ -170,7 +176,7 @@ TEST(RealLogs, Px4RateModelOfTheZmr250FlipsFlight) {
   }
   const FitResult r = FitProcessModel({SetpointExperiment(d, "p", std::make_pair(11.6, 100.0))}, s, {});
   EXPECT_GT(r.fit_percent, 90);
-  EXPECT_NEAR(r.Value("K"), 1.09, 0.05);       // the README's quick fit: K about 1.09,
+  EXPECT_NEAR(r.Value("K"), 1.09, 0.05);        // the README's quick fit: K about 1.09,
   EXPECT_NEAR(r.Value("delay"), 0.045, 0.015);  // delay about 50 ms, tau 16-24 ms
   EXPECT_NEAR(r.Value("tau"), 0.02, 0.008);
 }
@@ -181,6 +187,118 @@ TEST(RealLogs, Log1UlogImportsWithItsRateSetpoints) {
   EXPECT_TRUE(d.Has("p") && d.Has("sp_p") && d.Has("fz"));
   EXPECT_NEAR(d.Duration(), 46, 1.0);
   EXPECT_NEAR(d.NominalRate(), 208, 5);
+}
+
+TEST(RealLogs, DefaultDecodeBlackboxCsvGzImportsAndGivesARateModel) {
+  const std::string p = kReal + "ilya-epifanov-fc-blackbox/derived/LOG00037.BFL.01.default-decode.csv.gz";
+  NEED(p);
+  const Dataset d = ImportFlight({p}, {});
+  EXPECT_NEAR(d.NominalRate(), 1000, 1e-9);
+  EXPECT_NEAR(d.Duration(), 17.0, 0.1);
+  EXPECT_EQ(*d.metadata().Find("t0_us"), "452208896");  // its first "time (us)"
+  ASSERT_NE(d.metadata().Find("import_note"), nullptr);
+  EXPECT_NE(d.metadata().Find("import_note")->find("flightModeFlags (flags) left out"), std::string::npos);
+  ModelStructure s;
+  s.kind = ModelKind::kFirstOrder;
+  s.estimate_delay = true;
+  FitOptions o;
+  o.max_delay_s = 0.05;
+  const FitResult r = FitProcessModel({SetpointExperiment(d, "p")}, s, o);  // throws when not usable
+  EXPECT_GT(r.fit_percent, 65);
+  EXPECT_NEAR(r.Value("K"), 1.0, 0.15);  // a rate loop follows its setpoint
+}
+
+// Every shared ULog through crossid's own ulog2csv CSVs imports, and gives what the ULog gives.
+TEST(RealLogs, Ulog2csvOfEverySharedUlogImportsAsTheUlogDoes) {
+  const std::vector<std::string> logs = {kLog1Dir + "log1.ulg",
+                                         kReal + "PX4-pyulog/test/sample_log_small.ulg"};
+  for (const auto& log : logs) {
+    NEED(log);
+    const UlogFile u = ReadUlog(log);
+    const std::string dir = ::testing::TempDir() + "/ulog2csv_" + std::to_string(&log - logs.data());
+    ::mkdir(dir.c_str(), 0755);
+    std::vector<std::string> files;
+    for (const auto& t : u.topics) {
+      if (t.Rows() == 0) continue;
+      files.push_back(dir + "/flight_" + t.name + "_" + std::to_string(t.multi_id) + ".csv");
+      WriteFileAtomically(files.back(), UlogTopicCsv(t));
+    }
+    const Dataset a = ImportFlight({log}, {});
+    const Dataset b = ImportFlight(files, {});
+    ASSERT_EQ(a.size(), b.size()) << log;
+    EXPECT_EQ(*a.metadata().Find("t0_us"), *b.metadata().Find("t0_us")) << log;
+    for (const auto& c : a.channels()) {
+      // The motors and sticks are scaled by parameters (PWM_MIN/MAX, RC_MAP_*) that a ULog
+      // holds and its CSVs do not: the CSV route takes the defaults (docs/import.md).
+      if (c.name.size() == 2 && (c.name[0] == 'm' || c.name[0] == 'u')) continue;
+      ASSERT_TRUE(b.Has(c.name)) << log << " " << c.name;
+      for (std::size_t k = 0; k < a.size(); ++k) {
+        const double x = c.values[k], y = b.Get(c.name)[k];
+        if (std::isnan(x)) {
+          EXPECT_TRUE(std::isnan(y)) << c.name << " " << k;
+        } else {
+          ASSERT_NEAR(x, y, 1e-6 * (1 + std::abs(x))) << log << " " << c.name << " " << k;
+        }
+      }
+    }
+  }
+}
+
+TEST(RealLogs, TheOwnersUlog2csvDumpsImport) {
+  for (const std::string& dir : std::vector<std::string>{
+           kLog1Dir, kReal + "kd0aij-impulse-response/sample_ulogs/S250AQ/2016-12-05/log002/",
+           kReal + "kd0aij-impulse-response/sample_ulogs/ZMR250/flips_250/"}) {
+    NEED(dir);
+    std::vector<std::string> files;
+    for (const auto& e : std::filesystem::directory_iterator(dir)) {
+      if (e.path().extension() == ".csv") files.push_back(e.path().string());
+    }
+    std::sort(files.begin(), files.end());
+    const Dataset d = ImportFlight(files, {});
+    EXPECT_TRUE(d.Has("p") && d.Has("sp_p")) << dir;
+    EXPECT_GT(d.Duration(), 10) << dir;
+  }
+}
+
+// A ULog import's rates and attitude are the source topics' values at t0_us + t (linear
+// between messages; the attitude compared on the circle).
+TEST(RealLogs, UlogImportEqualsTheTopicsSampledAtTZeroPlusT) {
+  const std::string log = kReal + "PX4-pyulog/test/sample_log_small.ulg";
+  NEED(log);
+  const UlogFile u = ReadUlog(log);
+  const Dataset d = ImportFlight({log}, {});
+  const double t0 = *ParseDouble(*d.metadata().Find("t0_us"));
+  auto at = [](const UlogTopic& t, const std::string& field, double us) {
+    const auto& ts = *t.Column("timestamp");
+    const auto& x = *t.Column(field);
+    const auto it = std::upper_bound(ts.begin(), ts.end(), us);
+    const std::size_t j = static_cast<std::size_t>(it - ts.begin());
+    if (j == 0 || j >= ts.size()) return std::nan("");
+    const double w = (us - ts[j - 1]) / (ts[j] - ts[j - 1]);
+    return x[j - 1] + w * (x[j] - x[j - 1]);
+  };
+  const UlogTopic* av = u.Find("vehicle_angular_velocity");
+  const UlogTopic* att = u.Find("vehicle_attitude");
+  ASSERT_NE(av, nullptr);
+  ASSERT_NE(att, nullptr);
+  std::size_t checked = 0;
+  for (std::size_t k = 0; k < d.size(); ++k) {
+    const double us = t0 + d.t()[k] * 1e6;
+    const double p = at(*av, "xyz[0]", us);
+    if (std::isnan(p)) continue;
+    EXPECT_NEAR(d.Get("p")[k], p, 1e-9 + 1e-7 * std::abs(p)) << k;
+    // Roll from the quaternion at the same instant.
+    double q[4];
+    for (int i = 0; i < 4; ++i) q[i] = at(*att, "q[" + std::to_string(i) + "]", us);
+    const double n = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    const double roll =
+        std::atan2(2 * (q[0] * q[1] + q[2] * q[3]) / (n * n), 1 - 2 * (q[1] * q[1] + q[2] * q[2]) / (n * n));
+    double diff = d.Get("phi")[k] - roll;
+    diff -= 2 * M_PI * std::round(diff / (2 * M_PI));
+    EXPECT_NEAR(diff, 0, 1e-4) << k;
+    ++checked;
+  }
+  EXPECT_GT(checked, 100u);
 }
 
 }  // namespace

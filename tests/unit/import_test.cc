@@ -1,0 +1,227 @@
+// The importers on small files written here in the layouts the reference tools write
+// (blackbox_decode with its option variants, pyulog's ulog2csv): numbers, units, text columns,
+// gzip, topic names, instances, t0_us, and how each kind of channel crosses onto the time base.
+#include <gtest/gtest.h>
+#include <zlib.h>
+
+#include <cmath>
+#include <numbers>
+#include <string>
+
+#include "common/csv.h"
+#include "common/error.h"
+#include "common/numbers.h"
+#include "importers/importers.h"
+#include "test_util.h"
+
+namespace crossid {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+// A blackbox_decode-like CSV at 500 Hz: gyro and setpoint sinusoids, flags as names.
+std::string BetaflightCsv(const std::string& time_header, double time_scale, const std::string& gyro_unit,
+                          double gyro_scale, int rows = 1000, double t0_us = 5000000) {
+  std::string s = "loopIteration, " + time_header +
+                  ", rcCommand[0], rcCommand[1], rcCommand[2], rcCommand[3], " +
+                  "setpoint[0], setpoint[1], setpoint[2], setpoint[3], vbatLatest (V), gyroADC[0]" +
+                  gyro_unit + ", gyroADC[1]" + gyro_unit + ", gyroADC[2]" + gyro_unit +
+                  ", flightModeFlags (flags), stateFlags (flags), failsafePhase (flags)\n";
+  for (int i = 0; i < rows; ++i) {
+    const double t = t0_us + 2000.0 * i;
+    const double deg = 100 * std::sin(2 * kPi * 2 * i / 500.0);
+    s += std::to_string(i) + ", " + FormatDouble(t * time_scale) + ", 10, 0, 0, 1500, " + FormatDouble(deg) +
+         ", 0, 0, 500, 16.2, " + FormatDouble(deg * gyro_scale) + ", 0, 0, " +
+         (i < 100 ? "0" : "ANGLE_MODE") + ", GPS_FIX_HOME|GPS_FIX, IDLE\n";
+  }
+  return s;
+}
+
+TEST(CsvNumbers, InfinitiesAndNanAreNumbersAsUlog2csvWritesThem) {
+  double v = 0;
+  ASSERT_TRUE(ParseCsvNumber("inf", &v));
+  EXPECT_TRUE(std::isinf(v) && v > 0);
+  ASSERT_TRUE(ParseCsvNumber("-inf", &v));
+  EXPECT_TRUE(std::isinf(v) && v < 0);
+  ASSERT_TRUE(ParseCsvNumber("+Infinity", &v));
+  EXPECT_TRUE(std::isinf(v) && v > 0);
+  ASSERT_TRUE(ParseCsvNumber("NaN", &v));
+  EXPECT_TRUE(std::isnan(v));
+  EXPECT_FALSE(ParseCsvNumber("infx", &v));
+  EXPECT_FALSE(ParseCsvNumber("1,5", &v));
+  const CsvTable t = ParseCsv("timestamp,vxy_max,hagl_min\n1,inf,-inf\n2,nan,3\n", "p.csv");
+  EXPECT_TRUE(std::isinf((*t.Find("vxy_max"))[0]));
+  EXPECT_TRUE(std::isnan((*t.Find("vxy_max"))[1]));
+  // Text is still an error where numbers are required.
+  try {
+    ParseCsv("input,thrust\n1,IDLE\n", "stand.csv");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_STREQ(e.what(), "stand.csv:2: field 2 (thrust) is not a number: \"IDLE\"");
+  }
+}
+
+TEST(BetaflightCsv, DefaultDecodeWithFlagNamesAndUnitsImports) {
+  test::TempDir dir;
+  test::WriteText(dir.File("a.csv"), BetaflightCsv("time (us)", 1, "", 1));
+  const Dataset d = ImportFlight({dir.File("a.csv")}, {});
+  ASSERT_TRUE(d.Has("p") && d.Has("sp_p"));
+  EXPECT_NEAR(d.NominalRate(), 500, 1e-9);
+  EXPECT_EQ(*d.metadata().Find("t0_us"), "5000000");
+  const std::string* note = d.metadata().Find("import_note");
+  ASSERT_NE(note, nullptr);
+  EXPECT_NE(note->find("flightModeFlags (flags) left out: it holds names (e.g. \"ANGLE_MODE\")"),
+            std::string::npos)
+      << *note;
+  EXPECT_NE(note->find("failsafePhase (flags) left out"), std::string::npos);
+  // The setpoint and gyro (deg/s) in rad/s.
+  EXPECT_NEAR(d.Get("p")[125], 100 * std::sin(2 * kPi * 2 * 125 / 500.0) * kPi / 180, 1e-9);
+}
+
+TEST(BetaflightCsv, UnitOptionsOfTheDecoderGiveTheSameChannels) {
+  test::TempDir dir;
+  test::WriteText(dir.File("raw.csv"), BetaflightCsv("time (us)", 1, "", 1));
+  test::WriteText(dir.File("rad.csv"), BetaflightCsv("time (s)", 1e-6, " (rad/s)", kPi / 180));
+  test::WriteText(dir.File("deg.csv"), BetaflightCsv("time (ms)", 1e-3, " (deg/s)", 1));
+  const Dataset a = ImportFlight({dir.File("raw.csv")}, {});
+  for (const char* f : {"rad.csv", "deg.csv"}) {
+    const Dataset b = ImportFlight({dir.File(f)}, {});
+    ASSERT_EQ(b.size(), a.size()) << f;
+    for (std::size_t k = 0; k < a.size(); k += 37)
+      EXPECT_NEAR(b.Get("p")[k], a.Get("p")[k], 1e-9) << f << " " << k;
+    EXPECT_EQ(*b.metadata().Find("t0_us"), "5000000") << f;
+  }
+  // A unit the importer does not know leaves the field out with a note; the rest imports.
+  test::WriteText(dir.File("odd.csv"), BetaflightCsv("time (us)", 1, " (furlongs)", 1));
+  EXPECT_THROW(ImportFlight({dir.File("odd.csv")}, {}), Error);  // no gyro at all: said, not guessed
+}
+
+TEST(BetaflightCsv, GzipIsReadDirectly) {
+  test::TempDir dir;
+  const std::string text = BetaflightCsv("time (us)", 1, "", 1);
+  gzFile gz = gzopen(dir.File("a.csv.gz").c_str(), "wb");
+  ASSERT_NE(gz, nullptr);
+  ASSERT_EQ(gzwrite(gz, text.data(), static_cast<unsigned>(text.size())), static_cast<int>(text.size()));
+  gzclose(gz);
+  test::WriteText(dir.File("a.csv"), text);
+  const Dataset z = ImportFlight({dir.File("a.csv.gz")}, {});
+  const Dataset p = ImportFlight({dir.File("a.csv")}, {});
+  ASSERT_EQ(z.size(), p.size());
+  EXPECT_EQ(z.Get("p"), p.Get("p"));
+  test::WriteText(dir.File("bad.csv.gz"), std::string("\x1f\x8b\x08\x00garbage", 12));
+  EXPECT_THROW(ImportFlight({dir.File("bad.csv.gz")}, {}), Error);
+}
+
+TEST(BetaflightCsv, ARawBlackboxLogIsNamedWithWhatToRun) {
+  test::TempDir dir;
+  test::WriteText(dir.File("LOG1.BFL"),
+                  "H Product:Blackbox flight data recorder by Nicholas Sherlock\nH Data version:2\n");
+  try {
+    ImportFlight({dir.File("LOG1.BFL")}, {});
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("a raw Betaflight blackbox log (.bbl / .BFL)"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("blackbox_decode"), std::string::npos);
+  }
+}
+
+// ulog2csv layout: <log>_<topic>_<multi>.csv, timestamps in us.
+std::string RatesCsv(double t0_us, int rows, double dt_us, double value) {
+  std::string s = "timestamp,roll,pitch,yaw,thrust\n";
+  for (int i = 0; i < rows; ++i)
+    s += FormatDouble(t0_us + dt_us * i) + "," + FormatDouble(value) + ",0,0,0.5\n";
+  return s;
+}
+
+std::string AttitudeCsv(double t0_us, int rows, double dt_us, double roll0_deg, double roll_step_deg,
+                        double rollspeed = 0.5) {
+  std::string s = "timestamp,rollspeed,pitchspeed,yawspeed,q[0],q[1],q[2],q[3]\n";
+  for (int i = 0; i < rows; ++i) {
+    const double roll = (roll0_deg + roll_step_deg * i) * kPi / 180;
+    s += FormatDouble(t0_us + dt_us * i) + "," + FormatDouble(rollspeed) + ",0,0," +
+         FormatDouble(std::cos(roll / 2)) + "," + FormatDouble(std::sin(roll / 2)) + ",0,0\n";
+  }
+  return s;
+}
+
+std::string StatusCsv(const std::vector<std::pair<double, int>>& rows) {
+  std::string s = "timestamp,nav_state,arming_state\n";
+  for (const auto& [t, n] : rows) s += FormatDouble(t) + "," + std::to_string(n) + ",2\n";
+  return s;
+}
+
+TEST(Px4Csv, TopicNamesAreMatchedExactlyAndInstanceZeroIsUsedWhateverTheOrder) {
+  test::TempDir dir;
+  test::WriteText(dir.File("my_log_vehicle_rates_setpoint_0.csv"), RatesCsv(1e6, 500, 4000, 0.1));
+  test::WriteText(dir.File("my_log_vehicle_attitude_0.csv"), AttitudeCsv(1e6, 500, 4000, 0, 0));
+  test::WriteText(dir.File("my_log_vehicle_attitude_1.csv"), AttitudeCsv(1e6, 500, 4000, 0, 0, 9.5));
+  test::WriteText(dir.File("my_log_vtol_vehicle_status_0.csv"), StatusCsv({{1e6, 17}, {3e6, 17}}));
+  test::WriteText(dir.File("my_log_vehicle_status_0.csv"), StatusCsv({{1e6, 0}, {2e6, 10}}));
+  const std::vector<std::string> files = {
+      dir.File("my_log_vehicle_attitude_1.csv"), dir.File("my_log_vtol_vehicle_status_0.csv"),
+      dir.File("my_log_vehicle_rates_setpoint_0.csv"), dir.File("my_log_vehicle_attitude_0.csv"),
+      dir.File("my_log_vehicle_status_0.csv")};
+  const Dataset d = ImportFlight(files, {});
+  ASSERT_TRUE(d.Has("nav_state"));
+  for (double v : d.Get("nav_state")) EXPECT_TRUE(v == 0 || v == 10) << v;  // never vtol's 17, never blended
+  for (double v : d.Get("p")) EXPECT_DOUBLE_EQ(v, 0.5);                     // instance 0's rollspeed
+  ImportOptions o;
+  o.instances["vehicle_attitude"] = 1;
+  const Dataset d1 = ImportFlight(files, o);
+  EXPECT_DOUBLE_EQ(d1.Get("p")[10], 9.5);  // instance 1 when asked
+  // A lone vtol file is not vehicle_status.
+  const Dataset lone =
+      ImportFlight({dir.File("my_log_vehicle_rates_setpoint_0.csv"),
+                    dir.File("my_log_vehicle_attitude_0.csv"), dir.File("my_log_vtol_vehicle_status_0.csv")},
+                   {});
+  EXPECT_FALSE(lone.Has("nav_state"));
+}
+
+TEST(Px4Csv, TZeroIsTheSourceTimeOfTheFirstSampleKeptAndAnInteger) {
+  test::TempDir dir;
+  // The gyro starts at 1 s, the rate setpoints at 1.25 s: t = 0 is 1.25 s of source time.
+  test::WriteText(dir.File("f_vehicle_attitude_0.csv"), AttitudeCsv(1e6, 500, 4000, 0, 0));
+  test::WriteText(dir.File("f_vehicle_rates_setpoint_0.csv"), RatesCsv(1.25e6, 400, 4000, 0.1));
+  const Dataset d =
+      ImportFlight({dir.File("f_vehicle_attitude_0.csv"), dir.File("f_vehicle_rates_setpoint_0.csv")}, {});
+  EXPECT_EQ(*d.metadata().Find("t0_us"), "1250000");
+  EXPECT_DOUBLE_EQ(d.t().front(), 0);
+}
+
+TEST(Px4Csv, AttitudeThroughPlusMinus180IsInterpolatedOnTheCircle) {
+  test::TempDir dir;
+  // Roll rises 170 -> 190 (= -170) degrees, 1 degree per 4 ms sample; the time base is 300 Hz,
+  // so most of its instants fall between two attitude samples.
+  test::WriteText(dir.File("f_vehicle_attitude_0.csv"), AttitudeCsv(1e6, 21, 4000, 170, 1));
+  test::WriteText(dir.File("f_vehicle_rates_setpoint_0.csv"), RatesCsv(1e6, 21, 4000, 0.1));
+  ImportOptions o;
+  o.rate_hz = 300;
+  const Dataset d =
+      ImportFlight({dir.File("f_vehicle_attitude_0.csv"), dir.File("f_vehicle_rates_setpoint_0.csv")}, o);
+  for (std::size_t k = 0; k < d.size(); ++k) {
+    const double expected = 170 + (d.t()[k] * 1e6) / 4000;  // degrees, unwrapped
+    double diff = d.Get("phi")[k] * 180 / kPi - expected;
+    diff -= 360 * std::round(diff / 360);
+    EXPECT_NEAR(diff, 0, 0.01) << "t " << d.t()[k] << " phi " << d.Get("phi")[k];
+  }
+}
+
+TEST(Px4Csv, OnChangeTopicsHoldAcrossTheirNormalGaps) {
+  test::TempDir dir;
+  test::WriteText(dir.File("f_vehicle_attitude_0.csv"), AttitudeCsv(1e6, 2500, 4000, 0, 0));
+  test::WriteText(dir.File("f_vehicle_rates_setpoint_0.csv"), RatesCsv(1e6, 2500, 4000, 0.1));
+  // vehicle_status is published on change: at 1 s, then 6 s later; nothing after.
+  test::WriteText(dir.File("f_vehicle_status_0.csv"), StatusCsv({{1e6, 0}, {7e6, 10}}));
+  const Dataset d =
+      ImportFlight({dir.File("f_vehicle_attitude_0.csv"), dir.File("f_vehicle_rates_setpoint_0.csv"),
+                    dir.File("f_vehicle_status_0.csv")},
+                   {});
+  const auto& nav = d.Get("nav_state");
+  for (std::size_t k = 0; k < d.size(); ++k) {
+    ASSERT_FALSE(std::isnan(nav[k])) << "t " << d.t()[k];
+    EXPECT_EQ(nav[k], d.t()[k] < 6.0 ? 0 : 10) << "t " << d.t()[k];
+  }
+}
+
+}  // namespace
+}  // namespace crossid
