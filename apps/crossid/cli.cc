@@ -103,8 +103,9 @@ bool ParseCommandLine(const Command& cmd, const Args& args, po::variables_map* v
     po::notify(*vm);
     CheckNumbers(parsed, *vm);
   } catch (const po::too_many_positional_options_error&) {
-    throw UsageError(cmd.max_positional == 0 ? "this command takes no positional argument"
-                                             : fmt::format("too many arguments: at most {}", cmd.max_positional));
+    throw UsageError(cmd.max_positional == 0
+                         ? "this command takes no positional argument"
+                         : fmt::format("too many arguments: at most {}", cmd.max_positional));
   } catch (const po::error& e) {
     throw UsageError(e.what());
   }

@@ -43,7 +43,10 @@ int RunImport(const po::variables_map& vm) {
   const std::string out = vm["output"].as<std::string>();
   WriteLogFile(d, out);
   std::string chans;
-  for (const auto& c : d.channels()) chans += " " + c.name;
+  for (const auto& c : d.channels()) {
+    chans += ' ';
+    chans += c.name;
+  }
   std::cout << fmt::format("{}: {} samples over {:.2f} s at {} Hz from {} file{} ({}):{}\n", out, d.size(),
                            d.Duration(), *d.metadata().Find("rate_hz"), files.size(),
                            files.size() > 1 ? "s" : "", *d.metadata().Find("source_format"), chans);

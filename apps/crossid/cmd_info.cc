@@ -135,10 +135,10 @@ void PrintInfoText(const LogReadResult& res, const TimingReport& tr, std::ostrea
   out << fmt::format("  channels ({})\n", d.channels().size() + 1);
   out << fmt::format("    {:<10} {:<6} {:>12} {:>12} {:>12} {:>6}\n", "name", "unit", "min", "max", "mean",
                      "nan");
-  const auto row = [&](const std::string& name, const std::vector<double>& v) {
+  const auto row = [&](std::string_view name, const std::vector<double>& v) {
     const ChannelStats s = Stats(v);
-    std::string unit(ChannelUnit(name));
-    if (unit.empty()) unit = "?";
+    const std::string_view known = ChannelUnit(name);
+    const std::string_view unit = known.empty() ? std::string_view("?") : known;
     out << fmt::format("    {:<10} {:<6} {:>12.5g} {:>12.5g} {:>12.5g} {:>6}\n", name, unit, s.min, s.max,
                        s.mean, s.nan);
   };

@@ -15,7 +15,8 @@ namespace {
 
 int RunSegment(const po::variables_map& vm) {
   if (!vm.count("log")) throw UsageError("give one LOG");
-  if (!vm.count("channel")) throw UsageError("give the input channel with --channel NAME (ua, ue, uth, ur, ...)");
+  if (!vm.count("channel"))
+    throw UsageError("give the input channel with --channel NAME (ua, ue, uth, ur, ...)");
   const std::string path = vm["log"].as<std::vector<std::string>>()[0];
   const std::string channel = vm["channel"].as<std::string>();
   SegmentOptions opt;
@@ -34,8 +35,9 @@ int RunSegment(const po::variables_map& vm) {
     for (std::size_t k = 0; k < res.segments.size(); ++k) {
       const Segment& s = res.segments[k];
       Dataset part = in.data.SliceIndex(s.first, s.last + 1);
-      part.metadata().Set("segment", fmt::format("{} of {} on {}: {}-{} s (from {})", k + 1, res.segments.size(),
-                                                 channel, FormatDouble(s.t0), FormatDouble(s.t1), path));
+      part.metadata().Set(
+          "segment", fmt::format("{} of {} on {}: {}-{} s (from {})", k + 1, res.segments.size(), channel,
+                                 FormatDouble(s.t0), FormatDouble(s.t1), path));
       const std::string out = fmt::format("{}/{}_{}_seg{}.log", dir, PathStem(path), channel, k + 1);
       WriteLogFile(part, out);
       written.push_back(out);
@@ -51,8 +53,13 @@ int RunSegment(const po::variables_map& vm) {
     auto segs = nlohmann::json::array();
     for (std::size_t k = 0; k < res.segments.size(); ++k) {
       const Segment& s = res.segments[k];
-      nlohmann::json e = {{"t0", s.t0}, {"t1", s.t1}, {"duration", s.t1 - s.t0}, {"rms", s.rms},
-                          {"band_lo_hz", s.band_lo_hz}, {"band_hi_hz", s.band_hi_hz}, {"peak_hz", s.peak_hz}};
+      nlohmann::json e = {{"t0", s.t0},
+                          {"t1", s.t1},
+                          {"duration", s.t1 - s.t0},
+                          {"rms", s.rms},
+                          {"band_lo_hz", s.band_lo_hz},
+                          {"band_hi_hz", s.band_hi_hz},
+                          {"peak_hz", s.peak_hz}};
       if (k < written.size()) e["file"] = written[k];
       segs.push_back(e);
     }
@@ -60,16 +67,16 @@ int RunSegment(const po::variables_map& vm) {
     PrintJson(j);
     return 0;
   }
-  std::cout << fmt::format("{}: {} perturbation segments on {} (hover level {:.4f}, threshold {:.4f} RMS)\n", path,
-                           res.segments.size(), channel, res.hover_level, res.threshold);
+  std::cout << fmt::format("{}: {} perturbation segments on {} (hover level {:.4f}, threshold {:.4f} RMS)\n",
+                           path, res.segments.size(), channel, res.hover_level, res.threshold);
   if (!res.segments.empty()) {
-    std::cout << fmt::format("  {:>3} {:>9} {:>9} {:>8} {:>8} {:>15}\n", "#", "start s", "end s", "dur s", "rms",
-                             "band (95 %) Hz");
+    std::cout << fmt::format("  {:>3} {:>9} {:>9} {:>8} {:>8} {:>15}\n", "#", "start s", "end s", "dur s",
+                             "rms", "band (95 %) Hz");
   }
   for (std::size_t k = 0; k < res.segments.size(); ++k) {
     const Segment& s = res.segments[k];
-    std::cout << fmt::format("  {:>3} {:>9.2f} {:>9.2f} {:>8.2f} {:>8.4f} {:>7.2f}-{:<7.2f}{}\n", k + 1, s.t0, s.t1,
-                             s.t1 - s.t0, s.rms, s.band_lo_hz, s.band_hi_hz,
+    std::cout << fmt::format("  {:>3} {:>9.2f} {:>9.2f} {:>8.2f} {:>8.4f} {:>7.2f}-{:<7.2f}{}\n", k + 1, s.t0,
+                             s.t1, s.t1 - s.t0, s.rms, s.band_lo_hz, s.band_hi_hz,
                              k < written.size() ? "  -> " + written[k] : "");
   }
   return 0;
@@ -91,7 +98,7 @@ Command SegmentCommand() {
     po::options_description d("options");
     d.add_options()("channel", po::value<std::string>(), "the perturbed input channel")(
         "json", "print the result as one JSON object")("split", po::value<std::string>(),
-                                                         "write each segment as DIR/<log>_<channel>_segN.log")(
+                                                       "write each segment as DIR/<log>_<channel>_segN.log")(
         "threshold", po::value<double>(), "moving-RMS threshold (input units); default automatic")(
         "min-duration", po::value<double>(), "shortest segment, s (default 5)")(
         "merge-gap", po::value<double>(), "quiet spells shorter than this are bridged, s (default 1.5)")(

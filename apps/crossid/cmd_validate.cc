@@ -12,10 +12,16 @@ namespace crossid::cli {
 namespace {
 
 nlohmann::json ResidJson(const ResidualAnalysis& r) {
-  return {{"lags", r.lags}, {"band", r.band}, {"white", r.white}, {"independent", r.independent},
-          {"autocorr_outside", r.auto_outside}, {"crosscorr_outside", r.cross_past_outside},
-          {"feedback_lags_outside", r.cross_future_outside}, {"reading", r.reading},
-          {"autocorr", r.autocorr}, {"crosscorr", r.crosscorr}};
+  return {{"lags", r.lags},
+          {"band", r.band},
+          {"white", r.white},
+          {"independent", r.independent},
+          {"autocorr_outside", r.auto_outside},
+          {"crosscorr_outside", r.cross_past_outside},
+          {"feedback_lags_outside", r.cross_future_outside},
+          {"reading", r.reading},
+          {"autocorr", r.autocorr},
+          {"crosscorr", r.crosscorr}};
 }
 
 int RunValidate(const po::variables_map& vm) {
@@ -38,12 +44,14 @@ int RunValidate(const po::variables_map& vm) {
   if (o.holdout < 0 || o.holdout >= 0.9) throw UsageError("--holdout must be a fraction in [0, 0.9)");
   o.lowpass_hz = OptionOr(vm, "lowpass", 0);
   o.full_model = !vm.count("no-full-model");
-  if (vm.count("input")) o.input = vm["input"].as<std::string>() == "stick" ? "" : vm["input"].as<std::string>();
+  if (vm.count("input"))
+    o.input = vm["input"].as<std::string>() == "stick" ? "" : vm["input"].as<std::string>();
   if (vm.count("range")) o.range = RangeArgument(vm);
   const std::string vpath = vm["params"].as<std::string>();
   const VehicleFile vf = VehicleFile::Load(vpath);
   std::vector<Dataset> logs;
-  for (const auto& p : vm["log"].as<std::vector<std::string>>()) logs.push_back(LoadLog("validate", p, vm.count("skip-bad-lines") > 0).data);
+  for (const auto& p : vm["log"].as<std::vector<std::string>>())
+    logs.push_back(LoadLog("validate", p, vm.count("skip-bad-lines") > 0).data);
   const ValidationReport rep = Validate(vf, logs, o);
   std::optional<ReportResult> rr;
   if (vm.count("report")) {
@@ -56,12 +64,24 @@ int RunValidate(const po::variables_map& vm) {
     j["pass"] = rep.pass;
     auto ms = nlohmann::json::array();
     for (const auto& m : rep.models) {
-      nlohmann::json e = {{"model", m.model}, {"equation", m.equation}, {"log", m.log}, {"t0", m.t0}, {"t1", m.t1},
-                          {"fit", m.fit}, {"rmse", m.rmse}, {"max_error", m.max_error}, {"limit", m.limit},
-                          {"unit", m.unit}, {"pass", m.pass}, {"reasons", m.reasons}, {"holdout", m.holdout},
-                          {"delay", m.delay}, {"residuals", ResidJson(m.residuals)}};
+      nlohmann::json e = {{"model", m.model},
+                          {"equation", m.equation},
+                          {"log", m.log},
+                          {"t0", m.t0},
+                          {"t1", m.t1},
+                          {"fit", m.fit},
+                          {"rmse", m.rmse},
+                          {"max_error", m.max_error},
+                          {"limit", m.limit},
+                          {"unit", m.unit},
+                          {"pass", m.pass},
+                          {"reasons", m.reasons},
+                          {"holdout", m.holdout},
+                          {"delay", m.delay},
+                          {"residuals", ResidJson(m.residuals)}};
       for (std::size_t i = 0; i < m.names.size(); ++i) {
-        e["parameters"][m.names[i]] = {{"value", m.values[i]}, {"std", JsonNumber(i < m.stds.size() ? m.stds[i] : NAN)}};
+        e["parameters"][m.names[i]] = {{"value", m.values[i]},
+                                       {"std", JsonNumber(i < m.stds.size() ? m.stds[i] : NAN)}};
       }
       ms.push_back(e);
     }
@@ -70,7 +90,8 @@ int RunValidate(const po::variables_map& vm) {
     for (const auto& f : rep.full) {
       nlohmann::json e = {{"log", f.log}, {"mode", f.mode}, {"pass", f.pass}, {"reasons", f.reasons}};
       for (std::size_t c = 0; c < f.channels.size(); ++c) {
-        e["channels"][f.channels[c]] = {{"rmse", f.rmse[c]}, {"max_error", f.max_error[c]}, {"limit", f.limit[c]}};
+        e["channels"][f.channels[c]] = {
+            {"rmse", f.rmse[c]}, {"max_error", f.max_error[c]}, {"limit", f.limit[c]}};
       }
       fs.push_back(e);
     }
@@ -79,18 +100,19 @@ int RunValidate(const po::variables_map& vm) {
     j["notes"] = rep.notes;
     PrintJson(j);
   } else {
-    std::cout << fmt::format("{:<18} {:<28} {:>7} {:>10} {:>10} {:>9} {:>6} {:>6}  {}\n", "model", "log", "fit %", "rmse",
-                             "max err", "limit", "white", "indep", "verdict");
+    std::cout << fmt::format("{:<18} {:<28} {:>7} {:>10} {:>10} {:>9} {:>6} {:>6}  {}\n", "model", "log",
+                             "fit %", "rmse", "max err", "limit", "white", "indep", "verdict");
     for (const auto& m : rep.models) {
       std::string log = m.log.size() > 28 ? "..." + m.log.substr(m.log.size() - 25) : m.log;
-      std::cout << fmt::format("{:<18} {:<28} {:>7.1f} {:>10.3g} {:>10.3g} {:>9.3g} {:>6} {:>6}  {}\n",
-                               m.model + (m.holdout ? "*" : ""), log, m.fit, m.rmse, m.max_error, m.limit,
-                               m.residuals.white ? "yes" : "no", m.residuals.independent ? "yes" : "no",
-                               m.pass ? "passes" : "falls short: " + [&] {
-                                 std::string r;
-                                 for (const auto& x : m.reasons) r += (r.empty() ? "" : "; ") + x;
-                                 return r;
-                               }());
+      std::cout << fmt::format(
+          "{:<18} {:<28} {:>7.1f} {:>10.3g} {:>10.3g} {:>9.3g} {:>6} {:>6}  {}\n",
+          m.model + (m.holdout ? "*" : ""), log, m.fit, m.rmse, m.max_error, m.limit,
+          m.residuals.white ? "yes" : "no", m.residuals.independent ? "yes" : "no",
+          m.pass ? "passes" : "falls short: " + [&] {
+            std::string r;
+            for (const auto& x : m.reasons) r += (r.empty() ? "" : "; ") + x;
+            return r;
+          }());
       if (!m.residuals.white || !m.residuals.independent || m.residuals.cross_future_outside > 1) {
         std::cout << "    residuals: " << m.residuals.reading << "\n";
       }
@@ -98,13 +120,15 @@ int RunValidate(const po::variables_map& vm) {
     for (const auto& f : rep.full) {
       std::string worst;
       for (std::size_t c = 0; c < f.channels.size(); ++c) {
-        worst += fmt::format("{}{} {:.2g}/{:.2g}", worst.empty() ? "" : ", ", f.channels[c], f.max_error[c], f.limit[c]);
+        worst += fmt::format("{}{} {:.2g}/{:.2g}", worst.empty() ? "" : ", ", f.channels[c], f.max_error[c],
+                             f.limit[c]);
       }
       std::cout << fmt::format("full model ({}) on {}: {} (max error / limit: {})\n", f.mode, f.log,
                                f.pass ? "passes" : "falls short", worst);
     }
     for (const auto& n : rep.notes) std::cout << "note: " << n << "\n";
-    if (o.holdout > 0) std::cout << "* parameters fitted on the first part of the log, validated on the rest\n";
+    if (o.holdout > 0)
+      std::cout << "* parameters fitted on the first part of the log, validated on the rest\n";
     if (rr) std::cout << "report: " << rr->index << "\n";
   }
   return rep.pass ? 0 : 1;
@@ -117,7 +141,8 @@ Command ValidateCommand() {
   c.name = "validate";
   c.summary = "simulate the identified models on recorded flights, compare, test the residuals, judge";
   c.usage =
-      "crossid validate -p VEHICLE LOG... [--model M]... [--report DIR] [--json] [--min-fit PCT] [--max-error X]\n"
+      "crossid validate -p VEHICLE LOG... [--model M]... [--report DIR] [--json] [--min-fit PCT] "
+      "[--max-error X]\n"
       "                 [--strict] [--holdout FRACTION] [--range T0:T1] [--lowpass HZ]";
   c.description =
       "For each log, the models its perturbed input and gyro mode call for (or --model: thrust, yaw,\n"

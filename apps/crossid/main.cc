@@ -81,10 +81,12 @@ int main(int argc, char** argv) {
       if (s.name == args[0]) sub = &s;
     }
     if (!sub) {
-      std::cerr << fmt::format("crossid {}: no model \"{}\" (see crossid help {})\n", cmd->name, args[0], cmd->name);
+      std::cerr << fmt::format("crossid {}: no model \"{}\" (see crossid help {})\n", cmd->name, args[0],
+                               cmd->name);
       return 2;
     }
-    name += " " + std::string(sub->name);
+    name += ' ';
+    name += sub->name;
     cmd = sub;
     args.erase(args.begin());
   }

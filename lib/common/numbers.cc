@@ -32,10 +32,8 @@ std::optional<double> ParseDouble(std::string_view text) {
   if (first == last) return std::nullopt;
   double v = 0.0;
   if (ParseSimpleDecimal(first, last, &v)) return v;
-  const auto [ptr, ec] = std::from_chars(first, last, v);
-  if (ptr != last) return std::nullopt;
-  if (ec == std::errc::result_out_of_range) return std::nullopt;
-  if (ec != std::errc()) return std::nullopt;
+  const std::from_chars_result res = std::from_chars(first, last, v);
+  if (res.ptr != last || res.ec != std::errc()) return std::nullopt;  // out of range included
   if (std::isinf(v)) return std::nullopt;
   if (std::isnan(v)) {
     // from_chars also takes "nan(chars)"; only a plain nan marks a missing value.

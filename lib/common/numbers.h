@@ -159,7 +159,7 @@ inline const char* ScanSimpleDecimalPadded(const char* p, const char* end, doubl
 }
 
 inline bool ParseSimpleDecimal(const char* p, const char* end, double* out) {
-  double v;
+  double v = 0;  // (set by ScanSimpleDecimal whenever it returns `end`)
   if (ScanSimpleDecimal(p, end, &v) != end) return false;
   *out = v;
   return true;

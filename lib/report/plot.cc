@@ -19,8 +19,10 @@ const char* kColors[] = {"#1f77b4", "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", 
 std::string Quote(const std::string& s) {
   std::string out = "'";
   for (char c : s) {
-    if (c == '\'') out += "'\\''";
-    else out += c;
+    if (c == '\'')
+      out += "'\\''";
+    else
+      out += c;
   }
   return out + "'";
 }
@@ -48,8 +50,12 @@ bool WriteFigure(const std::string& dir, const Figure& f, std::string* message) 
       dat += fmt::format("# {} ({})\n", s.title, f.panels[p].ylabel);
       for (std::size_t k = 0; k < s.x.size() && k < s.y.size(); ++k) {
         if (!std::isfinite(s.x[k])) continue;
-        dat += FormatDouble(s.x[k]) + " " + (std::isfinite(s.y[k]) ? FormatDouble(s.y[k]) : std::string("NaN"));
-        if (!s.y_high.empty()) dat += " " + FormatDouble(s.y_high[k]);
+        dat +=
+            FormatDouble(s.x[k]) + " " + (std::isfinite(s.y[k]) ? FormatDouble(s.y[k]) : std::string("NaN"));
+        if (!s.y_high.empty()) {
+          dat += ' ';  // (not " " + string: GCC 12's -Wrestrict misfires on it, GCC bug 105329)
+          dat += FormatDouble(s.y_high[k]);
+        }
         dat += '\n';
       }
       dat += "\n\n";
@@ -61,18 +67,23 @@ bool WriteFigure(const std::string& dir, const Figure& f, std::string* message) 
   std::ostringstream gp;
   gp << "# " << f.title << ": edit and re-run with  gnuplot " << f.name << ".gp\n";
   gp << "set datafile missing 'NaN'\n";
-  gp << "set grid lc rgb '#dddddd'\nset key outside right top box opaque\nset border lw 1\nset autoscale xfix\n";
+  gp << "set grid lc rgb '#dddddd'\nset key outside right top box opaque\nset border lw 1\nset autoscale "
+        "xfix\n";
   if (f.logx) gp << "set logscale x\n";
   for (int pass = 0; pass < 2; ++pass) {
-    if (pass == 0) gp << "set terminal svg size " << f.width << "," << h << " dynamic font 'Sans,12' background '#ffffff'\n"
-                      << "set output '" << f.name << ".svg'\n";
-    else gp << "set terminal pngcairo size " << f.width << "," << h << " font 'Sans,10' background '#ffffff'\n"
-            << "set output '" << f.name << ".png'\n";
+    if (pass == 0)
+      gp << "set terminal svg size " << f.width << "," << h
+         << " dynamic font 'Sans,12' background '#ffffff'\n"
+         << "set output '" << f.name << ".svg'\n";
+    else
+      gp << "set terminal pngcairo size " << f.width << "," << h << " font 'Sans,10' background '#ffffff'\n"
+         << "set output '" << f.name << ".png'\n";
     gp << "set multiplot layout " << f.panels.size() << ",1 title " << GnuString(f.title) << "\n";
     for (std::size_t p = 0; p < f.panels.size(); ++p) {
       const PlotPanel& pn = f.panels[p];
       gp << "set ylabel " << GnuString(pn.ylabel) << "\n";
-      gp << (p + 1 == f.panels.size() ? "set xlabel " + GnuString(f.xlabel) : std::string("unset xlabel")) << "\n";
+      gp << (p + 1 == f.panels.size() ? "set xlabel " + GnuString(f.xlabel) : std::string("unset xlabel"))
+         << "\n";
       gp << (pn.logy ? "set logscale y\n" : "unset logscale y\n");
       gp << "unset arrow\n";
       int a = 1;
@@ -99,14 +110,17 @@ bool WriteFigure(const std::string& dir, const Figure& f, std::string* message) 
   }
   WriteFileAtomically(dir + "/" + f.name + ".gp", gp.str());
   if (!GnuplotAvailable()) {
-    if (message) *message = "gnuplot is not installed (apt-get install gnuplot-nox): the figures' .dat and .gp are written";
+    if (message)
+      *message =
+          "gnuplot is not installed (apt-get install gnuplot-nox): the figures' .dat and .gp are written";
     return false;
   }
   const std::string cmd = "cd " + Quote(dir) + " && gnuplot " + Quote(f.name + ".gp") + " >/dev/null 2>" +
                           Quote(f.name + ".gnuplot-errors.txt");
   const int rc = std::system(cmd.c_str());
   if (rc != 0) {
-    if (message) *message = fmt::format("gnuplot failed on {}/{}.gp (see {}.gnuplot-errors.txt)", dir, f.name, f.name);
+    if (message)
+      *message = fmt::format("gnuplot failed on {}/{}.gp (see {}.gnuplot-errors.txt)", dir, f.name, f.name);
     return false;
   }
   std::remove((dir + "/" + f.name + ".gnuplot-errors.txt").c_str());

@@ -67,7 +67,9 @@ TEST(Chirp, DwellLogFadeRepeatAndWander) {
   double peak = 0;
   for (std::size_t i = 0; i < d.size(); ++i) {
     const double t = d.t()[i];
-    if (t < 5 || (t > 33 && t < 38) || t > 66) EXPECT_EQ(d.Get("u")[i], 0.0) << t;  // hover gaps
+    if (t < 5 || (t > 33 && t < 38) || t > 66) {
+      EXPECT_EQ(d.Get("u")[i], 0.0) << t;  // hover gaps
+    }
     peak = std::max(peak, std::abs(d.Get("u")[i]));
   }
   EXPECT_LE(peak, 0.1 * 1.15 + 1e-12);

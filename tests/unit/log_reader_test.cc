@@ -57,7 +57,10 @@ TEST(LogReader, HeaderlessLogUsesTheDefaultLayout) {
   std::string text;
   for (int i = 0; i < 3; ++i) {
     text += std::to_string(i * 0.02);
-    for (int k = 1; k < 25; ++k) text += " " + std::to_string(k + i);
+    for (int k = 1; k < 25; ++k) {
+      text += ' ';
+      text += std::to_string(k + i);
+    }
     text += "\n";
   }
   const LogReadResult r = ParseLog(text, "plain.log");
@@ -110,15 +113,16 @@ TEST(LogReader, TimeMustIncreaseStrictly) {
             "flight.log:9: t = 0.04 does not increase (the previous sample, line 8, has t = 0.04)");
   EXPECT_EQ(ErrorOf(std::string(kSmall) + "0.01 1 2 3 4\n"),
             "flight.log:9: t = 0.01 does not increase (the previous sample, line 8, has t = 0.04)");
-  EXPECT_EQ(ErrorOf(std::string(kSmall) + "nan 1 2 3 4\n"), "flight.log:9: t is nan: every sample needs a time");
+  EXPECT_EQ(ErrorOf(std::string(kSmall) + "nan 1 2 3 4\n"),
+            "flight.log:9: t is nan: every sample needs a time");
 }
 
 TEST(LogReader, SkipBadLinesCountsAndReportsEach) {
   const std::string text = std::string(kSmall) +
-                           "0.06 1 2 3\n"        // line 9: field count
-                           "0.08 1 x 3 4\n"      // line 10: not a number
-                           "0.02 1 2 3 4\n"      // line 11: t goes back
-                           "0.10 1 2 3 4\n";     // line 12: fine
+                           "0.06 1 2 3\n"     // line 9: field count
+                           "0.08 1 x 3 4\n"   // line 10: not a number
+                           "0.02 1 2 3 4\n"   // line 11: t goes back
+                           "0.10 1 2 3 4\n";  // line 12: fine
   LogReadOptions opt;
   opt.skip_bad_lines = true;
   const LogReadResult r = ParseLog(text, "flight.log", opt);
@@ -146,12 +150,16 @@ TEST(LogReader, SkippedListIsBoundedButCountIsExact) {
 }
 
 TEST(LogReader, BinaryGarbageIsAnError) {
-  std::string bin("\x7f" "ELF\x02\x01\x01\0\0\0\0\0\0\0\0\0\x03\0>\0\x01\0\0\0", 24);
+  std::string bin(
+      "\x7f"
+      "ELF\x02\x01\x01\0\0\0\0\0\0\0\0\0\x03\0>\0\x01\0\0\0",
+      24);
   EXPECT_EQ(ErrorOf(bin), "flight.log:1: binary data (NUL bytes): not a crossid text log");
   std::string png("\x89PNG\r\n\x1a\n\0\0\0\rIHDR", 16);
   EXPECT_EQ(ErrorOf(png), "flight.log:1: binary data (NUL bytes): not a crossid text log");
   // High bytes without NULs: reported as a field that is not a number.
-  EXPECT_EQ(ErrorOf("# columns: t a\n0 \xff\xfe\n"), "flight.log:2: field 2 (a) is not a number: \"\\xff\\xfe\"");
+  EXPECT_EQ(ErrorOf("# columns: t a\n0 \xff\xfe\n"),
+            "flight.log:2: field 2 (a) is not a number: \"\\xff\\xfe\"");
 }
 
 TEST(LogReader, EmptyAndHeaderOnlyFiles) {
@@ -168,7 +176,8 @@ TEST(LogReader, FiveMegabyteLineIsAnErrorNotACrash) {
   std::string text = "# columns: t a\n0 0\n";
   text += std::string(5 << 20, '1');
   text += "\n1 1\n";
-  EXPECT_EQ(ErrorOf(text), "flight.log:3: line is 5242880 bytes long, over the limit of 1048576 bytes: not a log line");
+  EXPECT_EQ(ErrorOf(text),
+            "flight.log:3: line is 5242880 bytes long, over the limit of 1048576 bytes: not a log line");
   LogReadOptions opt;
   opt.skip_bad_lines = true;
   const LogReadResult r = ParseLog(text, "flight.log", opt);
@@ -207,7 +216,8 @@ TEST(LogReader, HeaderErrors) {
   EXPECT_EQ(ErrorOf("# crossid-log 2\n0 1\n"),
             "flight.log:1: unsupported log version \"2\" (this crossid reads version 1)");
   EXPECT_EQ(ErrorOf("# columns: t a a\n0 1 2\n"), "flight.log:1: column a is named twice (columns 2 and 3)");
-  EXPECT_EQ(ErrorOf("# columns: x y\n0 1\n"), "flight.log:1: \"# columns:\" has no t column: every sample needs a time");
+  EXPECT_EQ(ErrorOf("# columns: x y\n0 1\n"),
+            "flight.log:1: \"# columns:\" has no t column: every sample needs a time");
   EXPECT_EQ(ErrorOf("# columns:\n0 1\n"), "flight.log:1: \"# columns:\" names no columns");
   EXPECT_EQ(ErrorOf("# columns: t a\n# columns: t b\n0 1\n"),
             "flight.log:2: a second \"# columns:\" line (the first is line 1)");
@@ -215,8 +225,9 @@ TEST(LogReader, HeaderErrors) {
             "flight.log:3: a second \"# columns:\" line (the first is line 1)");
   std::string headerless;
   for (int k = 0; k < 25; ++k) headerless += std::to_string(k) + " ";
-  EXPECT_EQ(ErrorOf(headerless + "\n# columns: t a\n"),
-            "flight.log:2: \"# columns:\" after the first data line: the header must come before the samples");
+  EXPECT_EQ(
+      ErrorOf(headerless + "\n# columns: t a\n"),
+      "flight.log:2: \"# columns:\" after the first data line: the header must come before the samples");
   EXPECT_EQ(ErrorOf("# rate_hz: fast\n# columns: t\n0\n"),
             "flight.log:1: rate_hz must be a positive number, found \"fast\"");
   EXPECT_EQ(ErrorOf("# rate_hz: -50\n# columns: t\n0\n"),
@@ -247,7 +258,8 @@ TEST(LogReader, FileReadMatchesMemoryParseAcrossChunkBoundaries) {
   // Over 3 MiB, so lines straddle the reader's 1 MiB chunks.
   std::string text = "# crossid-log 1\n# rate_hz: 100\n# columns: t a b c\n";
   for (int i = 0; i < 120000; ++i) {
-    text += std::to_string(i * 0.01) + " " + std::to_string(i * 0.5) + " -" + std::to_string(i) + ".125 1e-3\n";
+    text +=
+        std::to_string(i * 0.01) + " " + std::to_string(i * 0.5) + " -" + std::to_string(i) + ".125 1e-3\n";
   }
   test::TempDir dir;
   test::WriteText(dir.File("big.log"), text);
@@ -280,10 +292,18 @@ TEST(LogReader, RandomCorruptionNeverCrashes) {
     for (int e = 0; e < edits; ++e) {
       const std::size_t pos = rng() % s.size();
       switch (rng() % 4) {
-        case 0: s[pos] = static_cast<char>(rng() % 256); break;  // flip a byte
-        case 1: s.erase(pos, 1 + rng() % 8); break;               // drop bytes
-        case 2: s.insert(pos, std::string(1 + rng() % 4, static_cast<char>(rng() % 256))); break;
-        case 3: s.resize(pos); break;                               // truncate
+        case 0:
+          s[pos] = static_cast<char>(rng() % 256);
+          break;  // flip a byte
+        case 1:
+          s.erase(pos, 1 + rng() % 8);
+          break;  // drop bytes
+        case 2:
+          s.insert(pos, std::string(1 + rng() % 4, static_cast<char>(rng() % 256)));
+          break;
+        case 3:
+          s.resize(pos);
+          break;  // truncate
       }
       if (s.empty()) s = "x";
     }
