@@ -10,12 +10,14 @@ echo "== tests (Release build)"
 ctest --test-dir build --output-on-failure -j "${JOBS:-2}"
 
 echo "== every test again under ASan + UBSan (the program itself too: the CLI tests run it)"
-if [ ! -f build-asan/CMakeCache.txt ] || grep -q "CROSSID_PARSERS_ONLY:BOOL=ON" build-asan/CMakeCache.txt; then
+if [ ! -f build-asan/CMakeCache.txt ] || ! grep -q "CMAKE_BUILD_TYPE:STRING=Sanitize" build-asan/CMakeCache.txt; then
   rm -rf build-asan
   GEN=()
   command -v ninja >/dev/null && GEN=(-G Ninja)
-  cmake -S . -B build-asan "${GEN[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCROSSID_SANITIZE=ON \
-    -DCROSSID_BUILD_BENCHMARKS=OFF >/dev/null
+  # -O1 with line tables only: a sanitised build that compiles in minutes on two cores, keeps
+  # its asserts, and still names the file and line of a fault.
+  cmake -S . -B build-asan "${GEN[@]}" -DCMAKE_BUILD_TYPE=Sanitize -DCMAKE_CXX_FLAGS_SANITIZE="-O1 -g1" \
+    -DCROSSID_SANITIZE=ON -DCROSSID_BUILD_BENCHMARKS=OFF >/dev/null
 fi
 cmake --build build-asan -j "${JOBS:-2}"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
