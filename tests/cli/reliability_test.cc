@@ -12,7 +12,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <regex>
 #include <string>
 #include <thread>
 #include <vector>
@@ -48,6 +47,14 @@ std::vector<std::string> Entries(const std::string& dir) {
   }
   ::closedir(d);
   return out;
+}
+
+// The word after `before` in `text` (up to a space, ')' or the end), or "" when `before` is absent.
+std::string WordAfter(const std::string& text, const std::string& before) {
+  const auto at = text.find(before);
+  if (at == std::string::npos) return "";
+  const auto a = at + before.size();
+  return text.substr(a, text.find_first_of(" )\n", a) - a);
 }
 
 bool AnyTempFile(const std::string& dir) {
@@ -385,17 +392,19 @@ TEST(Reliability, AnUnusableFilterDesignIsRefusedWithOneThatWorks) {
   EXPECT_EQ(r.status, 1);
   ExpectOneLine(r, "a Butterworth low-pass of order 4 at 0.001 Hz (sample rate 50 Hz) cannot be used");
   EXPECT_EQ(::access(o.c_str(), F_OK), -1);
-  std::smatch m;
-  ASSERT_TRUE(std::regex_search(r.err, m, std::regex("an order of at most ([0-9]+) works"))) << r.err;
+  const std::string order = WordAfter(r.err, "an order of at most ");
+  ASSERT_FALSE(order.empty()) << r.err;
   // The advice works, and gives finite samples.
-  r = Crossid("preprocess " + kSample + " -o " + o + " --lowpass 0.001 --order " + m[1].str());
+  r = Crossid("preprocess " + kSample + " -o " + o + " --lowpass 0.001 --order " + order);
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_EQ(ReadText(o).find("nan"), std::string::npos);
   r = Crossid("preprocess " + kSample + " -o " + o + " --lowpass 24.99 --order 20");
   EXPECT_EQ(r.status, 1);
-  ASSERT_TRUE(std::regex_search(r.err, m, std::regex("a cut-off of ([0-9.]+) to ([0-9.]+) Hz works")))
-      << r.err;
-  r = Crossid("preprocess " + kSample + " -o " + o + " --lowpass " + m[2].str() + " --order 20");
+  const auto advice = r.err.find("a cut-off of ");
+  ASSERT_NE(advice, std::string::npos) << r.err;
+  const std::string top = WordAfter(r.err.substr(advice), " to ");  // "... of LO to HI Hz works"
+  ASSERT_FALSE(top.empty()) << r.err;
+  r = Crossid("preprocess " + kSample + " -o " + o + " --lowpass " + top + " --order 20");
   EXPECT_EQ(r.status, 0) << r.err;
 }
 
@@ -426,9 +435,9 @@ TEST(Reliability, ValidateOnALogWithNanSamplesSaysWhereToCutQuietly) {
   EXPECT_EQ(r.status, 1);
   ExpectOneLine(r, dir.File("nan.log") + ": the output has missing (nan) samples");
   EXPECT_LT(r.err.size(), 400u);
-  std::smatch m;
-  ASSERT_TRUE(std::regex_search(r.err, m, std::regex("--range ([0-9.]+:[0-9.]+)"))) << r.err;
-  r = Crossid("validate " + dir.File("nan.log") + " -p " + kVehicle + " --range " + m[1].str());
+  const std::string range = WordAfter(r.err, "--range ");
+  ASSERT_NE(range.find(':'), std::string::npos) << r.err;
+  r = Crossid("validate " + dir.File("nan.log") + " -p " + kVehicle + " --range " + range);
   EXPECT_EQ(r.status, 0) << r.err;  // the suggested range holds no NaN: validate runs (and the model passes)
   EXPECT_EQ(r.err.find("nan"), std::string::npos) << r.err;
 }
