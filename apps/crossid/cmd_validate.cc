@@ -131,6 +131,17 @@ int RunValidate(const po::variables_map& vm) {
       std::cout << "* parameters fitted on the first part of the log, validated on the rest\n";
     if (rr) std::cout << "report: " << rr->index << "\n";
   }
+  if (!rep.pass) {
+    // The verdict is on stdout (text or JSON); stderr says in one line why the exit status is 1.
+    std::size_t short_models = 0, short_full = 0;
+    for (const auto& m : rep.models) short_models += !m.pass;
+    for (const auto& f : rep.full) short_full += !f.pass;
+    std::string logs;
+    for (const auto& l : vm["log"].as<std::vector<std::string>>()) logs += (logs.empty() ? "" : ", ") + l;
+    std::cerr << fmt::format(
+        "crossid validate: {}: {} of {} models and {} of {} full-model checks fall short\n", logs,
+        short_models, rep.models.size(), short_full, rep.full.size());
+  }
   return rep.pass ? 0 : 1;
 }
 

@@ -269,8 +269,7 @@ def main():
             if "internal error" in err_text:
                 problems.append("internal error")
             last = err_text.strip().split("\n")[-1] if err_text.strip() else ""
-            verdict = command == ("validate",) and b"falls short" in out  # validate's own exit 1
-            if rc == 1 and not verdict:
+            if rc == 1:
                 if not last.startswith("crossid "):
                     problems.append("no crossid message")
                 # A file it was given, or a token the option parser took as one (a value that

@@ -374,6 +374,12 @@ TEST(CliValidate, VerdictsExitStatusAndReport) {
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.out.find("falls short: fit"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("report: " + dir.File("rep") + "/index.html"), std::string::npos);
+  // Why the exit status is 1, in one line on stderr (in --json mode too).
+  EXPECT_EQ(r.err, "crossid validate: " + f +
+                       "hover_roll_val.log: 1 of 1 models and 0 of 1 full-model checks fall short\n");
+  r = Crossid("validate -p " + dir.File("bad.yaml") + " " + f + "hover_roll_val.log --json");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("1 of 1 models"), std::string::npos) << r.err;
   EXPECT_NE(crossid::test::ReadText(dir.File("rep/index.html")).find("falls short"), std::string::npos);
   EXPECT_EQ(
       Crossid("validate -p " + dir.File("bad.yaml") + " " + f + "hover_roll_val.log --model sideways").status,
