@@ -18,7 +18,7 @@ namespace {
 int RunUlog(const po::variables_map& vm) {
   if (!vm.count("file")) throw UsageError("give the ULog FILE");
   const std::string path = vm["file"].as<std::vector<std::string>>()[0];
-  const UlogFile u = ReadUlog(path);
+  const UlogFile u = ReadUlog(path, vm.count("csv") > 0);
   for (const auto& w : u.warnings) Warn("ulog", path + ": " + w);
   const std::string only = vm.count("topic") ? vm["topic"].as<std::string>() : "";
   if (!only.empty() &&

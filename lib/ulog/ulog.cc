@@ -134,7 +134,8 @@ std::string InfoValueText(const std::string& ktype, const std::string& value) {
 
 class Parser {
  public:
-  Parser(const std::string& bytes, const std::string& name) : b_(bytes), name_(name) {}
+  Parser(const std::string& bytes, const std::string& name, bool keep_bytes)
+      : b_(bytes), name_(name), keep_bytes_(keep_bytes) {}
 
   UlogFile Run() {
     if (b_.size() < 16)
@@ -263,7 +264,7 @@ class Parser {
           ++t.corrupt_messages;
           break;
         }
-        t.raw.append(p + 2, t.min_message_size);
+        if (keep_bytes_) t.raw.append(p + 2, t.min_message_size);
         for (std::size_t c = 0; c < t.fields.size(); ++c) {
           t.columns[c].push_back(Decode(p + 2 + t.fields[c].offset, t.fields[c].kind, t.fields[c].size));
         }
@@ -357,8 +358,9 @@ class Parser {
   }
 
   const std::string& b_;
-  std::string first_corrupt_;
   const std::string& name_;
+  bool keep_bytes_ = false;
+  std::string first_corrupt_;
   UlogFile f_;
   std::map<std::string, std::vector<FormatField>> formats_;
   std::map<int, std::size_t> subs_;
@@ -380,15 +382,17 @@ const UlogTopic* UlogFile::Find(const std::string& name, int multi_id) const {
   return nullptr;
 }
 
-UlogFile ParseUlog(const std::string& bytes, const std::string& name) { return Parser(bytes, name).Run(); }
+UlogFile ParseUlog(const std::string& bytes, const std::string& name, bool keep_message_bytes) {
+  return Parser(bytes, name, keep_message_bytes).Run();
+}
 
-UlogFile ReadUlog(const std::string& path) {
+UlogFile ReadUlog(const std::string& path, bool keep_message_bytes) {
   // The magic first: a large file that is no ULog (or /dev/zero) is refused before it is read.
   const std::string head = ReadFileHead(path, 16);
   if (head.size() < 16)
     throw Error(path, fmt::format("{} bytes: shorter than a ULog header (16)", head.size()));
   if (std::memcmp(head.data(), kMagic, 7) != 0) throw Error(path, "not a ULog file (bad magic at byte 0)");
-  return ParseUlog(ReadWholeFile(path), path);
+  return ParseUlog(ReadWholeFile(path), path, keep_message_bytes);
 }
 
 bool LooksLikeUlog(const std::string& path) {
@@ -446,6 +450,7 @@ std::string UlogTopicCsv(const UlogTopic& t) {
   for (std::size_t c = 0; c < t.csv_fields.size(); ++c) out += (c ? "," : "") + t.csv_fields[c].name;
   out += '\n';
   const std::size_t rows = t.min_message_size ? t.raw.size() / t.min_message_size : 0;
+  if (rows != t.Rows()) throw Error(t.name + ": read without its message bytes: ReadUlog(..., true) for CSV");
   out.reserve(out.size() + rows * t.csv_fields.size() * 10);
   for (std::size_t r = 0; r < rows; ++r) {
     const char* row = t.raw.data() + r * t.min_message_size;

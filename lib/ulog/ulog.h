@@ -74,8 +74,11 @@ struct UlogFile {
 /// file shorter than its header, a format that names an unknown type, a data message whose
 /// size differs from its format's. A message cut off at the end of the file is dropped with a
 /// warning (the logger lost power).
-UlogFile ReadUlog(const std::string& path);
-UlogFile ParseUlog(const std::string& bytes, const std::string& name);
+/// `keep_message_bytes` keeps every data message's bytes in UlogTopic::raw, which
+/// UlogTopicCsv needs (exact 64-bit integers); an import, which needs only the columns, leaves
+/// it off and reads faster.
+UlogFile ReadUlog(const std::string& path, bool keep_message_bytes = false);
+UlogFile ParseUlog(const std::string& bytes, const std::string& name, bool keep_message_bytes = false);
 
 /// True when the first bytes are ULog's magic.
 bool LooksLikeUlog(const std::string& path);
@@ -84,6 +87,7 @@ bool LooksLikeUlog(const std::string& path);
 /// message; top-level padding left out (nested padding kept, as pyulog keeps it), char arrays
 /// as one string up to the first NUL, integers (64-bit too) exact from the message bytes,
 /// floats in numpy's str() form (shortest round-trip, ".0" on whole numbers).
+/// Needs the topic read with keep_message_bytes (throws crossid::Error otherwise).
 std::string UlogTopicCsv(const UlogTopic& topic);
 
 }  // namespace crossid

@@ -45,9 +45,18 @@ void BM_ParseUlogSynthetic(benchmark::State& state) {
 }
 BENCHMARK(BM_ParseUlogSynthetic)->Unit(benchmark::kMillisecond);
 
+// As `crossid ulog --csv` reads: every message's bytes kept too (exact 64-bit integers).
+void BM_ParseUlogSyntheticKeepingBytes(benchmark::State& state) {
+  static const std::string bytes = Synthetic();
+  for (auto _ : state) benchmark::DoNotOptimize(crossid::ParseUlog(bytes, "synthetic.ulg", true));
+  state.SetBytesProcessed(state.iterations() * static_cast<std::int64_t>(bytes.size()));
+}
+BENCHMARK(BM_ParseUlogSyntheticKeepingBytes)->Unit(benchmark::kMillisecond);
+
 void BM_ReadUlogLog1(benchmark::State& state) {
-  const std::string p = std::string(CROSSID_SOURCE_DIR) +
-                        "/../shared/data/real/kd0aij-impulse-response/sample_ulogs/1KHz/S250/flight3/log1.ulg";
+  const std::string p =
+      std::string(CROSSID_SOURCE_DIR) +
+      "/../shared/data/real/kd0aij-impulse-response/sample_ulogs/1KHz/S250/flight3/log1.ulg";
   struct stat st {};
   if (::stat(p.c_str(), &st) != 0) {
     state.SkipWithError("../shared is absent");

@@ -36,7 +36,7 @@ bool Have(const std::string& path) {
 
 TEST(Ulog, ReproducesTheOwnersReferenceCsvsForLog1) {
   NEED(kLog1Dir + "log1.ulg");
-  const UlogFile u = ReadUlog(kLog1Dir + "log1.ulg");
+  const UlogFile u = ReadUlog(kLog1Dir + "log1.ulg", true);
   EXPECT_TRUE(u.warnings.empty());
   int compared_topics = 0;
   for (const char* topic : {"cpuload", "sensor_accel", "sensor_gyro", "vehicle_attitude_setpoint",
@@ -112,7 +112,7 @@ TEST(Ulog, MalformedFilesAreClearErrors) {
 
 TEST(Ulog, CsvLayoutIsUlog2csvs) {
   NEED(kLog1Dir + "log1.ulg");
-  const UlogFile u = ReadUlog(kLog1Dir + "log1.ulg");
+  const UlogFile u = ReadUlog(kLog1Dir + "log1.ulg", true);
   const std::string csv = UlogTopicCsv(*u.Find("vehicle_rates_setpoint"));
   EXPECT_EQ(csv.substr(0, csv.find('\n')), "timestamp,roll,pitch,yaw,thrust");
   EXPECT_NE(csv.find("\n20393133,"), std::string::npos);
@@ -214,7 +214,7 @@ TEST(RealLogs, Ulog2csvOfEverySharedUlogImportsAsTheUlogDoes) {
                                          kReal + "PX4-pyulog/test/sample_log_small.ulg"};
   for (const auto& log : logs) {
     NEED(log);
-    const UlogFile u = ReadUlog(log);
+    const UlogFile u = ReadUlog(log, true);
     const std::string dir = ::testing::TempDir() + "/ulog2csv_" + std::to_string(&log - logs.data());
     ::mkdir(dir.c_str(), 0755);
     std::vector<std::string> files;

@@ -29,7 +29,10 @@ class UlogWriter {
   }
   void Info(const std::string& key, const std::string& value) { Msg('I', Key(key) + value); }
   void Multi(bool continued, const std::string& key, const std::string& value) {
-    Msg('M', std::string(1, continued ? '\x01' : '\x00') + Key(key) + value);
+    std::string body(1, continued ? '\x01' : '\x00');  // built in steps: GCC 12's -Wrestrict misfires
+    body += Key(key);
+    body += value;
+    Msg('M', body);
   }
   void Subscribe(int msg_id, const std::string& topic, int multi = 0) {
     std::string s(1, static_cast<char>(multi));
@@ -73,7 +76,7 @@ TEST(UlogCsv, NestedPaddingCharArraysAndSixtyFourBitIntegersAsPyulogWritesThem) 
     // trailing top-level padding (2 bytes) not logged
     w.Data(3, p);
   }
-  const UlogFile u = ParseUlog(w.bytes(), "probe.ulg");
+  const UlogFile u = ParseUlog(w.bytes(), "probe.ulg", true);
   const UlogTopic* t = u.Find("probe");
   ASSERT_NE(t, nullptr);
   EXPECT_EQ(t->Rows(), 2u);
@@ -116,7 +119,7 @@ TEST(UlogData, MessagesOfTheWrongSizeAreSkippedAndCountedAsPyulogSkipsThem) {
   w.Data(1, ok.substr(0, 9));  // too short
   w.Data(1, ok + "xxxx");      // too long
   w.Data(1, ok);
-  const UlogFile u = ParseUlog(w.bytes(), "c.ulg");
+  const UlogFile u = ParseUlog(w.bytes(), "c.ulg", true);
   EXPECT_EQ(u.Find("t")->Rows(), 2u);
   EXPECT_EQ(u.Find("t")->corrupt_messages, 2u);
   EXPECT_EQ(u.corrupt_messages, 2u);
