@@ -126,6 +126,18 @@ SecondOrderDelayModel ReadSecondOrder(const Reader& r, const YAML::Node& n, cons
   return m;
 }
 
+PidGains ReadPid(const Reader& r, const YAML::Node& n, const std::string& key);
+
+// The loops of a control group (control, control.tuned): each a PID map when present.
+void ReadLoops(const Reader& r, const YAML::Node& n, const std::string& prefix, LoopGains* out) {
+  for (auto [key, slot] :
+       {std::pair{"roll", &out->roll}, std::pair{"pitch", &out->pitch}, std::pair{"heading", &out->heading},
+        std::pair{"x", &out->x}, std::pair{"y", &out->y}}) {
+    const std::string k = prefix + "." + key;
+    if (r.Map(n[key], k)) *slot = ReadPid(r, n[key], k);
+  }
+}
+
 PidGains ReadPid(const Reader& r, const YAML::Node& n, const std::string& key) {
   return {r.Required(n, key, "kp", Sign::kNonNegative), r.Required(n, key, "kd", Sign::kNonNegative),
           r.Required(n, key, "ki", Sign::kNonNegative)};
@@ -322,21 +334,9 @@ Vehicle ReadVehicle(const YAML::Node& root, const std::string& name) {
     out.trim = tp;
   }
   if (const YAML::Node c = root["control"]; r.Map(c, "control")) {
-    for (auto [key, slot] : {std::pair{"roll", &out.control.roll}, std::pair{"pitch", &out.control.pitch},
-                             std::pair{"heading", &out.control.heading}, std::pair{"x", &out.control.x},
-                             std::pair{"y", &out.control.y}}) {
-      const std::string k = std::string("control.") + key;
-      if (r.Map(c[key], k)) *slot = ReadPid(r, c[key], k);
-    }
-    if (const YAML::Node t = c["tuned"]; r.Map(t, "control.tuned")) {
-      for (auto [key, slot] :
-           {std::pair{"roll", &out.control.tuned.roll}, std::pair{"pitch", &out.control.tuned.pitch},
-            std::pair{"heading", &out.control.tuned.heading}, std::pair{"x", &out.control.tuned.x},
-            std::pair{"y", &out.control.tuned.y}}) {
-        const std::string k = std::string("control.tuned.") + key;
-        if (r.Map(t[key], k)) *slot = ReadPid(r, t[key], k);
-      }
-    }
+    ReadLoops(r, c, "control", &out.control);
+    if (const YAML::Node t = c["tuned"]; r.Map(t, "control.tuned"))
+      ReadLoops(r, t, "control.tuned", &out.control.tuned);
   }
   if (const YAML::Node s = root["servo"]; r.Map(s, "servo")) {
     ServoParams sp;

@@ -74,8 +74,8 @@ struct LoopGains {
   std::optional<PidGains> roll, pitch, heading, x, y;
 };
 
-struct ControlParams {
-  std::optional<PidGains> roll, pitch, heading, x, y;
+/// control: the loops' gains (Table 4.1's units), and control.tuned beside them.
+struct ControlParams : LoopGains {
   LoopGains tuned;  ///< control.tuned: crossid's gains where Table 4.1's do not fly
 };
 
