@@ -68,6 +68,22 @@ enum class Interp {
 
 double WrapPi(double a) { return a - 2 * kPi * std::floor((a + kPi) / (2 * kPi)); }
 
+// Calls f(i, j, w) for every instant tq[i] within the source's span and not inside one of its
+// gaps (> 5 of its periods: a dropout): tq[i] lies between t[j] and t[j + 1], at fraction w.
+template <typename F>
+void ForEachBracket(const std::vector<double>& t, const std::vector<double>& tq, F&& f) {
+  if (t.size() < 2) return;
+  const double gap = 5 * MedianDt(t);
+  std::size_t j = 0;
+  for (std::size_t i = 0; i < tq.size(); ++i) {
+    const double q = tq[i];
+    if (q < t.front() || q > t.back()) continue;
+    while (j + 2 < t.size() && t[j + 1] < q) ++j;
+    if (t[j + 1] - t[j] > gap) continue;
+    f(i, j, (q - t[j]) / (t[j + 1] - t[j]));
+  }
+}
+
 std::vector<double> Resample(const std::vector<double>& t, const std::vector<double>& x,
                              const std::vector<double>& tq, Interp how, bool on_change = false) {
   std::vector<double> y(tq.size(), NAN);
@@ -84,17 +100,9 @@ std::vector<double> Resample(const std::vector<double>& t, const std::vector<dou
     }
     return y;
   }
-  if (t.size() < 2) return y;
-  const double gap = 5 * MedianDt(t);
-  std::size_t j = 0;
-  for (std::size_t i = 0; i < tq.size(); ++i) {
-    const double q = tq[i];
-    if (q < t.front() || q > t.back()) continue;
-    while (j + 2 < t.size() && t[j + 1] < q) ++j;
-    if (t[j + 1] - t[j] > gap) continue;
-    const double w = (q - t[j]) / (t[j + 1] - t[j]);
+  ForEachBracket(t, tq, [&](std::size_t i, std::size_t j, double w) {
     y[i] = how == Interp::kAngle ? WrapPi(x[j] + w * WrapPi(x[j + 1] - x[j])) : x[j] + w * (x[j + 1] - x[j]);
-  }
+  });
   return y;
 }
 
@@ -117,14 +125,7 @@ void MapAttitude(Dataset& d, const Source& s, const char* prefix) {
   if (!q[0] || !q[1] || !q[2] || !q[3] || d.Has("phi") || s.t.size() < 2) return;
   const std::vector<double>& tq = d.t();
   std::vector<double> ph(tq.size(), NAN), th(tq.size(), NAN), ps(tq.size(), NAN);
-  const double gap = 5 * MedianDt(s.t);
-  std::size_t j = 0;
-  for (std::size_t i = 0; i < tq.size(); ++i) {
-    const double tt = tq[i];
-    if (tt < s.t.front() || tt > s.t.back()) continue;
-    while (j + 2 < s.t.size() && s.t[j + 1] < tt) ++j;
-    if (s.t[j + 1] - s.t[j] > gap) continue;
-    const double w = (tt - s.t[j]) / (s.t[j + 1] - s.t[j]);
+  ForEachBracket(s.t, tq, [&](std::size_t i, std::size_t j, double w) {
     double a[4], b[4], dot = 0;
     for (std::size_t k = 0; k < 4; ++k) {
       a[k] = (*q[k])[j];
@@ -138,9 +139,9 @@ void MapAttitude(Dataset& d, const Source& s, const char* prefix) {
       norm += m[k] * m[k];
     }
     norm = std::sqrt(norm);
-    if (!(norm > 0)) continue;
-    QuaternionToEuler(m[0] / norm, m[1] / norm, m[2] / norm, m[3] / norm, &ph[i], &th[i], &ps[i]);
-  }
+    if (norm > 0)
+      QuaternionToEuler(m[0] / norm, m[1] / norm, m[2] / norm, m[3] / norm, &ph[i], &th[i], &ps[i]);
+  });
   d.AddChannel("phi", std::move(ph));
   d.AddChannel("theta", std::move(th));
   d.AddChannel("psi", std::move(ps));
