@@ -49,6 +49,16 @@ std::vector<std::string> Entries(const std::string& dir) {
   return out;
 }
 
+// The text of `src` with its first `from` replaced by `to`; `from` must be there (a data file
+// that changed under the test is its failure, not a silent no-op).
+std::string Edited(const std::string& src, const std::string& from, const std::string& to) {
+  std::string text = ReadText(src);
+  const auto at = text.find(from);
+  EXPECT_NE(at, std::string::npos) << src << " no longer holds " << from;
+  if (at != std::string::npos) text.replace(at, from.size(), to);
+  return text;
+}
+
 // The word after `before` in `text` (up to a space, ')' or the end), or "" when `before` is absent.
 std::string WordAfter(const std::string& text, const std::string& before) {
   const auto at = text.find(before);
@@ -287,17 +297,13 @@ TEST(Reliability, NothingNonFiniteReachesOrLeavesAVehicleFile) {
   const std::string v = dir.File("v.yaml");
   WriteText(v, ReadText(kVehicle));
   // cg with scale 1e308: the photo file is at fault, the vehicle file is untouched.
-  std::string ph = ReadText(kData + "/ground/photos.yaml");
-  ph.replace(ph.find("scale: 0.0005"), 13, "scale: 1e308");
-  WriteText(dir.File("ph.yaml"), ph);
+  WriteText(dir.File("ph.yaml"), Edited(kData + "/ground/photos.yaml", "scale: 0.0005", "scale: 1e308"));
   CmdResult r = Crossid("cg " + dir.File("ph.yaml") + " -p " + v);
   EXPECT_EQ(r.status, 1);
   ExpectOneLine(r, dir.File("ph.yaml") + ": the CG's x is not a finite number");
   EXPECT_EQ(ReadText(v), ReadText(kVehicle));
   // A rig period of 1e200 is the rig file's fault.
-  std::string rig = ReadText(kData + "/ground/rig.yaml");
-  rig.replace(rig.find("[2.455, 2.434, 2.442]"), 21, "[1e200]");
-  WriteText(dir.File("rig.yaml"), rig);
+  WriteText(dir.File("rig.yaml"), Edited(kData + "/ground/rig.yaml", "[2.455, 2.434, 2.442]", "[1e200]"));
   r = Crossid("inertia " + dir.File("rig.yaml") + " -p " + v);
   EXPECT_EQ(r.status, 1);
   ExpectOneLine(
@@ -321,9 +327,7 @@ TEST(Reliability, NothingNonFiniteReachesOrLeavesAVehicleFile) {
        "gyro.cruise.roll_rate.std.K must be a number >= 0"},
   };
   for (const auto& c : cases) {
-    std::string text = ReadText(kVehicle);
-    ASSERT_NE(text.find(c.from), std::string::npos) << c.from;
-    text.replace(text.find(c.from), c.from.size(), c.to);
+    const std::string text = Edited(kVehicle, c.from, c.to);
     WriteText(v, text);
     r = Crossid("simulate -p " + v + " --scenario trim-hover --duration 1 -o " + dir.File("s.log"));
     EXPECT_EQ(r.status, 1) << c.to;
@@ -359,15 +363,11 @@ TEST(Reliability, GroundFilesOfTheWrongShapeAreOneLineErrorsNamingTheFile) {
   TempDir dir;
   const std::string v = dir.File("v.yaml");
   WriteText(v, ReadText(kVehicle));
-  std::string rig = ReadText(kData + "/ground/rig.yaml");
-  rig.replace(rig.find("  zz: {"), 7, "  zz: 5\n  ww: {");
-  WriteText(dir.File("rig.yaml"), rig);
+  WriteText(dir.File("rig.yaml"), Edited(kData + "/ground/rig.yaml", "  zz: {", "  zz: 5\n  ww: {"));
   CmdResult r = Crossid("inertia " + dir.File("rig.yaml") + " -p " + v);
   EXPECT_EQ(r.status, 1);
   ExpectOneLine(r, dir.File("rig.yaml") + ": axes.zz must be a map");
-  std::string ph = ReadText(kData + "/ground/photos.yaml");
-  ph.replace(ph.find("axes: [x, y]"), 12, "axes: [[1], y]");
-  WriteText(dir.File("ph.yaml"), ph);
+  WriteText(dir.File("ph.yaml"), Edited(kData + "/ground/photos.yaml", "axes: [x, y]", "axes: [[1], y]"));
   r = Crossid("cg " + dir.File("ph.yaml") + " -p " + v);
   EXPECT_EQ(r.status, 1);
   ExpectOneLine(r, dir.File("ph.yaml") + ": axes[0] must be a name");
@@ -376,9 +376,7 @@ TEST(Reliability, GroundFilesOfTheWrongShapeAreOneLineErrorsNamingTheFile) {
   EXPECT_EQ(r.status, 1);
   ExpectOneLine(r, dir.File("st.csv") + ": too few points");
   // A step record whose time goes backwards.
-  std::string step = ReadText(kData + "/ground/step.csv");
-  step.replace(step.find("\n0.01,"), 6, "\n-0.01,");
-  WriteText(dir.File("step.csv"), step);
+  WriteText(dir.File("step.csv"), Edited(kData + "/ground/step.csv", "\n0.01,", "\n-0.01,"));
   r = Crossid("identify static " + dir.File("step.csv") + " -p " + v);
   EXPECT_EQ(r.status, 1);
   ExpectOneLine(r, dir.File("step.csv") + ": data row 2 (t = -0.01) does not come after");
