@@ -68,18 +68,17 @@ void CheckNumbers(const po::parsed_options& parsed, const po::variables_map& vm)
 
 }  // namespace
 
-double RangeOption(const po::variables_map& vm, const char* name, double lo, double hi, double fallback) {
-  if (!vm.count(name)) return fallback;
-  const double v = vm[name].as<double>();
-  if (!(v >= lo && v <= hi))
-    throw UsageError(fmt::format("--{} must lie in {:g} .. {:g}, found {:g}", name, lo, hi, v));
-  return v;
-}
-
 void RequireWithin(const char* name, double v, double lo, double hi, const char* unit) {
   if (!(v >= lo && v <= hi)) {
     throw UsageError(fmt::format("--{} must lie in {:g} .. {:g}{}, found {:g}", name, lo, hi, unit, v));
   }
+}
+
+double RangeOption(const po::variables_map& vm, const char* name, double lo, double hi, double fallback) {
+  if (!vm.count(name)) return fallback;
+  const double v = vm[name].as<double>();
+  RequireWithin(name, v, lo, hi);
+  return v;
 }
 
 bool ParseCommandLine(const Command& cmd, const Args& args, po::variables_map* vm) {
