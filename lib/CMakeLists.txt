@@ -26,7 +26,7 @@ crossid_library(dataset SOURCES dataset/channels.cc dataset/dataset.cc dataset/t
 crossid_library(log SOURCES log/log_reader.cc log/log_writer.cc
   DEPS crossid::dataset PRIVATE_DEPS fmt::fmt)
 crossid_library(vehicle SOURCES vehicle/vehicle_file.cc
-  DEPS crossid::common yaml-cpp PRIVATE_DEPS fmt::fmt)
+  DEPS crossid::common crossid::model yaml-cpp PRIVATE_DEPS fmt::fmt)
 
 # Preprocessing: filters, detrend, resampling, spectra, segments, hover trim (Eigen only).
 
@@ -38,17 +38,10 @@ crossid_library(preprocess SOURCES preprocess/filter.cc preprocess/signal.cc pre
 crossid_library(excitation SOURCES excitation/chirp.cc
   DEPS crossid::dataset PRIVATE_DEPS fmt::fmt)
 
-# Model: the process models and their exact discretisation, header-only and templated on
-# the scalar type (the flight core and the estimator share them; no Ceres here).
-add_library(crossid_model INTERFACE)
-add_library(crossid::model ALIAS crossid_model)
-set_target_properties(crossid_model PROPERTIES EXPORT_NAME model)
-target_include_directories(crossid_model INTERFACE
-  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/lib> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/crossid>)
-target_link_libraries(crossid_model INTERFACE Eigen3::Eigen)
-install(TARGETS crossid_model EXPORT crossidTargets)
-file(GLOB model_headers ${CMAKE_CURRENT_SOURCE_DIR}/model/*.h)
-install(FILES ${model_headers} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/crossid/model)
+# Model: each process model written once (named parameters, state-space matrices templated on
+# the scalar, H(jw), packing) and their exact discretisation. The estimator, the flight core,
+# validate, the report and the vehicle file all use it; no Ceres here.
+crossid_library(model SOURCES model/models.cc DEPS Eigen3::Eigen)
 
 # Fit: output-error identification with Ceres (one translation unit holds the templates).
 crossid_library(fit SOURCES fit/estimator.cc fit/experiments.cc fit/chirp_fit.cc fit/oscillation.cc fit/solver.cc
@@ -57,7 +50,7 @@ crossid_library(fit SOURCES fit/estimator.cc fit/experiments.cc fit/chirp_fit.cc
 # Flight core: the full model, the gyro-in-the-loop plant, sensors, wind, pilot, autopilot and
 # the simulator. No Ceres.
 crossid_library(flight SOURCES flight/gyro_plant.cc flight/environment.cc flight/control.cc flight/simulator.cc
-  DEPS crossid::dataset crossid::vehicle crossid::excitation Eigen3::Eigen PRIVATE_DEPS fmt::fmt)
+  DEPS crossid::dataset crossid::model crossid::vehicle crossid::excitation Eigen3::Eigen PRIVATE_DEPS fmt::fmt)
 
 # Validation: models against flights, residual tests, the full-model check, a verdict.
 crossid_library(validate SOURCES validate/validate.cc

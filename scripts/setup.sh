@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
 # Idempotent set-up on Debian 12: installs the apt packages crossid needs (only those that
 # are missing), then configures and builds into build/ (Release, Ninja when present).
-#   scripts/setup.sh [extra cmake args...]
+#   scripts/setup.sh [extra cmake args...]     (EXTRA_PACKAGES="..." installs more)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 PACKAGES=(g++ cmake ninja-build pkg-config
   libeigen3-dev libceres-dev libboost-program-options-dev libfmt-dev libyaml-cpp-dev
-  nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox zlib1g-dev python3 python3-numpy)
+  nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox zlib1g-dev python3 python3-numpy
+  ${EXTRA_PACKAGES:-})
 
 missing=()
 for p in "${PACKAGES[@]}"; do
@@ -26,5 +27,7 @@ command -v ninja >/dev/null && GEN=(-G Ninja)
 BUILD_DIR=${BUILD_DIR:-build}
 if [ ! -f "$BUILD_DIR/CMakeCache.txt" ]; then
   cmake -S . -B "$BUILD_DIR" "${GEN[@]}" -DCMAKE_BUILD_TYPE=Release "$@" >/dev/null
+elif [ $# -gt 0 ]; then
+  cmake -S . -B "$BUILD_DIR" "$@" >/dev/null  # new options for an existing build
 fi
 cmake --build "$BUILD_DIR" -j "${JOBS:-2}"

@@ -4,20 +4,35 @@
 # campaign of hostile options and inputs over every subcommand.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-scripts/setup.sh
+# The test build treats every compiler warning (-Wall -Wextra -Wpedantic) as an error.
+EXTRA_PACKAGES="clang-format-14" scripts/setup.sh -DCROSSID_WERROR=ON
+
+echo "== formatting: every C++ file as the repository's .clang-format writes it"
+if git rev-parse --is-inside-work-tree >/dev/null 2>&1; then
+  mapfile -t sources < <(git ls-files '*.cc' '*.h')
+else
+  mapfile -t sources < <(find apps lib tests -name '*.cc' -o -name '*.h')
+fi
+clang-format-14 --dry-run --Werror "${sources[@]}" 2>&1 | head -40
+if ! clang-format-14 --dry-run --Werror "${sources[@]}" >/dev/null 2>&1; then
+  echo "format differs: run  clang-format-14 -i \$(git ls-files '*.cc' '*.h')" >&2
+  exit 1
+fi
+echo "${#sources[@]} files formatted"
 
 echo "== tests (Release build)"
 ctest --test-dir build --output-on-failure -j "${JOBS:-2}"
 
 echo "== every test again under ASan + UBSan (the program itself too: the CLI tests run it)"
-if [ ! -f build-asan/CMakeCache.txt ] || ! grep -q "CMAKE_BUILD_TYPE:STRING=Sanitize" build-asan/CMakeCache.txt; then
+if [ ! -f build-asan/CMakeCache.txt ] || ! grep -q "CMAKE_BUILD_TYPE:STRING=Sanitize" build-asan/CMakeCache.txt \
+  || ! grep -q "CROSSID_WERROR:BOOL=ON" build-asan/CMakeCache.txt; then
   rm -rf build-asan
   GEN=()
   command -v ninja >/dev/null && GEN=(-G Ninja)
   # -O1 with line tables only: a sanitised build that compiles in minutes on two cores, keeps
   # its asserts, and still names the file and line of a fault.
   cmake -S . -B build-asan "${GEN[@]}" -DCMAKE_BUILD_TYPE=Sanitize -DCMAKE_CXX_FLAGS_SANITIZE="-O1 -g1" \
-    -DCROSSID_SANITIZE=ON -DCROSSID_BUILD_BENCHMARKS=OFF >/dev/null
+    -DCROSSID_SANITIZE=ON -DCROSSID_WERROR=ON -DCROSSID_BUILD_BENCHMARKS=OFF >/dev/null
 fi
 cmake --build build-asan -j "${JOBS:-2}"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
@@ -26,11 +41,11 @@ ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:ha
 echo "== seeded random campaign over every subcommand (Release build)"
 python3 tests/campaign/campaign.py --exe build/apps/crossid/crossid --cases "${CAMPAIGN_CASES:-2500}" --seed 1
 
-echo "== libFuzzer on the INS stream decoder (when clang is installed)"
+echo "== libFuzzer on the INS packet codec (stream decoding and encode -> decode round trips) (when clang is installed)"
 probe='extern "C" int LLVMFuzzerTestOneInput(const unsigned char*, unsigned long) { return 0; }'
 if command -v clang++ >/dev/null 2>&1 && echo "$probe" | clang++ -x c++ -fsanitize=fuzzer - -o /tmp/crossid-fuzz-probe 2>/dev/null; then
   mkdir -p build-fuzz
-  clang++ -std=c++20 -O1 -g -fsanitize=fuzzer,address,undefined -Ilib tests/fuzz/fuzz_ins_decoder.cc \
+  clang++ -std=c++20 -O1 -g -Wall -Wextra -Werror -fsanitize=fuzzer,address,undefined -Ilib tests/fuzz/fuzz_ins_decoder.cc \
     lib/serial/ins_packet.cc -o build-fuzz/fuzz_ins_decoder
   build-fuzz/fuzz_ins_decoder -max_total_time=20 -seed=1 -max_len=2048 >build-fuzz/fuzz.log 2>&1 \
     || { tail -30 build-fuzz/fuzz.log; exit 1; }

@@ -128,18 +128,19 @@ int RunStatic(const po::variables_map& vm) {
       e.input_name = "input";
       e.excitation = "step";
       ModelStructure s;
+      s.kind = ModelKind::kThrust;
       s.zero_order_hold = true;
       FitOptions o;
       o.min_fit_percent = 50;
       const FitResult r = FitProcessModel({e}, s, o);
-      st["tau_f"] = NumberNode(r.Value("tau"));
-      st["std"]["tau_f"] = NumberNode(r.Std("tau"));
-      if (!vf.params.rotor.tau_f) up["rotor"]["tau_f"] = NumberNode(r.Value("tau"));
-      js["tau_f"] = {
-          {"value", r.Value("tau")}, {"std", JsonNumber(r.Std("tau"))}, {"fit", r.fit_percent}, {"file", f}};
-      text +=
-          fmt::format("  tau_f   {:.5g} s +- {:.2g} (first-order step fit of {}, fit {:.1f} %)\n",
-                      r.Value("tau"), r.Std("tau"), t.Find("thrust") ? "thrust" : "voltage", r.fit_percent);
+      if (!r.IsUsable()) throw Error(f, r.problems.front().message);
+      const double tau = r.Model<RotorThrust<>>().tau_f, tau_sd = r.ModelStd<RotorThrust<>>().tau_f;
+      st["tau_f"] = NumberNode(tau);
+      st["std"]["tau_f"] = NumberNode(tau_sd);
+      if (!vf.params.rotor.tau_f) up["rotor"]["tau_f"] = NumberNode(tau);
+      js["tau_f"] = {{"value", tau}, {"std", JsonNumber(tau_sd)}, {"fit", r.fit_percent}, {"file", f}};
+      text += fmt::format("  tau_f   {:.5g} s +- {:.2g} (first-order step fit of {}, fit {:.1f} %)\n", tau,
+                          tau_sd, t.Find("thrust") ? "thrust" : "voltage", r.fit_percent);
       continue;
     }
     const StandResult r = FitThrustStand(t, f);

@@ -3,6 +3,8 @@
 
 #include <cmath>
 #include <iostream>
+#include <type_traits>
+#include <variant>
 
 #include "cli.h"
 #include "common/error.h"
@@ -15,15 +17,6 @@
 
 namespace crossid::cli {
 namespace {
-
-// A fit's `source: {log, t0, t1}` entry.
-YAML::Node SourceNode(const std::string& log, double t0, double t1) {
-  YAML::Node n = FlowMap();
-  n["log"] = log;
-  n["t0"] = NumberNode(t0);
-  n["t1"] = NumberNode(t1);
-  return n;
-}
 
 int RunTrim(const po::variables_map& vm) {
   if (!vm.count("log")) throw UsageError("give the hover LOG");
@@ -39,24 +32,7 @@ int RunTrim(const po::variables_map& vm) {
   const LogReadResult in = LoadLog("identify trim", path, vm.count("skip-bad-lines") > 0);
   const TrimResult r = EstimateHoverTrim(in.data.Slice(range.first, range.second), opt);
   YAML::Node up;
-  YAML::Node trim = up["trim"];
-  auto put = [&](const char* group, std::initializer_list<const char*> names) {
-    YAML::Node g = FlowMap();
-    for (const char* n : names) {
-      if (r.mean.count(n)) g[n] = NumberNode(r.mean.at(n));
-    }
-    if (g.size()) trim[group] = g;
-  };
-  put("inputs", {"ua", "ue", "uth", "ur"});
-  put("attitude", {"phi", "theta", "psi"});
-  put("rates", {"p", "q", "r"});
-  put("velocity", {"u", "v", "w"});
-  put("acceleration", {"acx", "acy", "acz"});
-  put("motors", {"m1", "m2", "m3", "m4"});
-  YAML::Node sd = FlowMap();
-  for (const auto& [k, v] : r.std) sd[k] = NumberNode(v);
-  trim["std"] = sd;
-  trim["source"] = SourceNode(path, r.t0, r.t1);
+  up["trim"] = TrimSection(r.mean, r.std, {path, r.t0, r.t1});
   MergeIntoVehicleFile(vehicle, up);
   if (vm.count("json")) {
     nlohmann::json j = {
@@ -125,10 +101,47 @@ po::options_description FitOptionsDescription() {
 struct FitJob {
   ModelSpec spec;
   ModelStructure structure;
-  std::string section;                  // "gyro.hover.roll"
-  std::vector<std::string> yaml_names;  // vehicle-file keys for FitResult::names
-  std::string fit_key;                  // rotor: fit: {thrust: ..}; empty = fit: X in the section
+  std::string section;  // "gyro.hover.roll", or "rotor" (which also holds ground results: merged)
 };
+
+// What to do about a fit that is not usable, by the option that fixes it.
+std::string WhatToDo(const FitProblem& p) {
+  switch (p.kind) {
+    case FitProblem::Kind::kNotConverged:
+      return "check that the log holds the model's input and output, or try --lowpass to remove noise";
+    case FitProblem::Kind::kAtLowerBound:
+      return "fix the model structure or sample faster";
+    case FitProblem::Kind::kAtUpperBound:
+      return "check the channels and the gyro mode, or choose a window with --range";
+    case FitProblem::Kind::kDelayAtRangeEnd:
+      return "raise --max-delay, or check that input and output belong together";
+    case FitProblem::Kind::kBelowMinimumFit:
+      return "try --lowpass, --delay, or lower --min-fit; nothing written";
+  }
+  return "";
+}
+
+// The vehicle-file update of a fit, from the typed writers of lib/vehicle.
+YAML::Node VehicleUpdate(const FitJob& job, const FitResult& r, const FitRecord& rec) {
+  const bool with_delay = job.structure.estimate_delay;
+  YAML::Node sec;
+  std::visit(
+      [&](const auto& m) {
+        using M = std::decay_t<decltype(m)>;
+        const M& sd = std::get<M>(r.model_std);
+        if constexpr (std::is_same_v<M, GyroHover<>>) {
+          sec = GyroHoverSection(m, sd, rec);
+        } else if constexpr (std::is_same_v<M, FirstOrderRate<>>) {
+          sec = FirstOrderRateSection(m, sd, with_delay, rec);
+        } else if constexpr (std::is_same_v<M, RotorThrust<>>) {
+          sec = RotorThrustKeys(m, sd, with_delay, rec);
+        } else {
+          sec = YawTorqueKeys(m, sd, rec);
+        }
+      },
+      r.model);
+  return UpdateAt(job.section, sec);
+}
 
 std::string Join(const std::vector<std::string>& v, const char* sep) {
   std::string s;
@@ -167,11 +180,11 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
         v.vehicle.inertia
             ? *v.vehicle.inertia
             : throw Error(vpath, "vehicle.inertia is missing: measure it first (crossid inertia)");
-    job.structure.Jzz = J.Jzz;
-    job.structure.coupling = (J.Jxx - J.Jyy) / J.Jzz;
-    job.structure.K_v =
+    job.structure.yaw.Jzz = J.Jzz;
+    job.structure.yaw.coupling = (J.Jxx - J.Jyy) / J.Jzz;
+    job.structure.yaw.K_v =
         vf.Require(v.rotor.K_v, "rotor.K_v", "measure it on the thrust stand (crossid identify static)");
-    job.structure.tau_f =
+    job.structure.yaw.tau_f =
         vf.Require(v.rotor.tau_f, "rotor.tau_f", "identify it first (crossid identify thrust)");
   }
   if (vm.count("intersample")) {
@@ -182,6 +195,7 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   FitOptions fo;
   fo.min_fit_percent = vm["min-fit"].as<double>();
   fo.max_delay_s = vm["max-delay"].as<double>();
+  if (*fo.min_fit_percent > 100) throw UsageError("--min-fit must be at most 100 %");
   std::string why;
   if (!fo.IsValid(&why)) throw UsageError(why);
   std::vector<Experiment> ex;
@@ -196,64 +210,32 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
     ex.push_back(MakeExperiment(in.data, job.spec, eo));
   }
   const FitResult r = FitProcessModel(ex, job.structure, fo);
-  if (job.spec.model == IdentifiedModel::kYaw && r.Value("d") <= 0) {
+  if (!r.IsUsable()) {
+    const FitProblem& p = r.problems.front();
+    throw Error(ex[0].source, p.message + ": " + WhatToDo(p));
+  }
+  if (const auto* yaw = std::get_if<YawTorque<>>(&r.model); yaw && yaw->d <= 0) {
     throw Error(
         logs[0],
         fmt::format("d came out {:.4g}, not positive: the motor differential m1 - m2 + m3 - m4 has the "
                     "opposite sign to the yaw rate; check the rotor numbering (docs/log-format.md)",
-                    r.Value("d")));
+                    yaw->d));
   }
-  // The vehicle-file update.
-  // Build the nested update {gyro: {hover: {roll: sec}}} from the dotted section name.
-  // One line per gyro axis, as the spec shows; the rotor section stays in block style.
-  YAML::Node sec = job.fit_key.empty() ? FlowMap() : YAML::Node(YAML::NodeType::Map);
-  YAML::Node up = sec;
-  {
-    std::vector<std::string> parts;
-    for (std::size_t a = 0; a <= job.section.size();) {
-      const std::size_t b = std::min(job.section.find('.', a), job.section.size());
-      parts.push_back(job.section.substr(a, b - a));
-      a = b + 1;
-    }
-    for (auto it = parts.rbegin(); it != parts.rend(); ++it) {
-      YAML::Node parent(YAML::NodeType::Map);
-      parent[*it] = up;
-      up.reset(parent);
-    }
-  }
-  YAML::Node stds = FlowMap();
-  for (std::size_t i = 0; i < r.names.size(); ++i) {
-    sec[job.yaml_names[i]] = NumberNode(r.values[i]);
-    if (std::isfinite(r.std[i])) stds[job.yaml_names[i]] = NumberNode(r.std[i]);
-  }
-  if (job.spec.kind == ModelKind::kSecondOrderTied) {
-    sec["tau2"] = NumberNode(r.values[1]);
-    if (std::isfinite(r.std[1])) stds["tau2"] = NumberNode(r.std[1]);
-  }
-  if (job.spec.model != IdentifiedModel::kThrust && job.spec.model != IdentifiedModel::kYaw &&
-      !job.structure.estimate_delay && job.spec.kind != ModelKind::kFirstOrder) {
-    sec["delay"] = NumberNode(0.0);
-  }
-  if (stds.size()) sec["std"] = stds;
-  if (job.fit_key.empty()) {
-    sec["fit"] = NumberNode(std::round(r.fit_percent * 100) / 100);
-  } else {
-    sec["fit"][job.fit_key] = NumberNode(std::round(r.fit_percent * 100) / 100);
-  }
-  YAML::Node src;
-  if (ex.size() == 1) {
-    src = SourceNode(ex[0].source, ex[0].t0, ex[0].t1);
-  } else {
-    src = YAML::Node(YAML::NodeType::Sequence);
-    for (const auto& e : ex) src.push_back(SourceNode(e.source, e.t0, e.t1));
-  }
-  sec[job.fit_key.empty() || job.fit_key == "thrust" ? "source" : "source_" + job.fit_key] = src;
+  FitRecord record{r.fit_percent, {}};
+  for (const auto& e : ex) record.sources.push_back({e.source, e.t0, e.t1});
+  const YAML::Node up = VehicleUpdate(job, r, record);
   const bool dry = vm.count("dry-run") > 0;
   // A gyro axis is one model: replace it whole. The rotor section also holds ground results.
-  if (!dry)
+  if (!dry) {
     MergeIntoVehicleFile(
-        vpath, up, job.fit_key.empty() ? std::vector<std::string>{job.section} : std::vector<std::string>{});
-  for (const auto& w : r.warnings) Warn(cmd, w);
+        vpath, up,
+        job.section == "rotor" ? std::vector<std::string>{} : std::vector<std::string>{job.section});
+  }
+  for (const auto& w : r.warnings) {
+    // Two poles the data cannot separate: the tied form has one time constant.
+    const bool poles = w.kind == FitWarning::Kind::kCorrelated && w.first == "tau1" && w.second == "tau2";
+    Warn(cmd, w.message + (poles ? " (try --tie-poles)" : ""));
+  }
   if (vm.count("json")) {
     nlohmann::json j;
     j["model"] = job.spec.name;
@@ -261,8 +243,10 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
     j["vehicle"] = vpath;
     j["section"] = job.section;
     j["written"] = !dry;
-    for (std::size_t i = 0; i < r.names.size(); ++i) {
-      j["parameters"][job.yaml_names[i]] = {{"value", r.values[i]}, {"std", JsonNumber(r.std[i])}};
+    std::vector<std::string> names;
+    for (const ParameterEstimate& p : r.parameters) {
+      j["parameters"][p.name] = {{"value", p.value}, {"std", JsonNumber(p.std)}};
+      names.push_back(p.name);
     }
     nlohmann::json corr = nlohmann::json::array();
     for (Eigen::Index a = 0; a < r.correlation.rows(); ++a) {
@@ -270,12 +254,14 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
       for (Eigen::Index b = 0; b < r.correlation.cols(); ++b) row.push_back(JsonNumber(r.correlation(a, b)));
       corr.push_back(row);
     }
-    j["correlation"] = {{"names", job.yaml_names}, {"matrix", corr}};
+    j["correlation"] = {{"names", names}, {"matrix", corr}};
     j["fit"] = r.fit_percent;
     j["rmse"] = r.rmse;
     j["noise_std"] = r.noise_std;
     j["iterations"] = r.iterations;
-    j["warnings"] = r.warnings;
+    std::vector<std::string> warnings;
+    for (const auto& w : r.warnings) warnings.push_back(w.message);
+    j["warnings"] = warnings;
     nlohmann::json exps = nlohmann::json::array();
     for (std::size_t k = 0; k < ex.size(); ++k) {
       nlohmann::json e = {{"log", ex[k].source},
@@ -296,11 +282,10 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   std::cout << fmt::format("{} ({}): {} experiment{}, {} samples at {:g} Hz, {} iterations\n", job.spec.name,
                            job.spec.equation, ex.size(), ex.size() > 1 ? "s" : "", samples, 1.0 / ex[0].h,
                            r.iterations);
-  for (std::size_t i = 0; i < r.names.size(); ++i) {
-    const double val = r.values[i], sd = r.std[i];
+  for (const ParameterEstimate& p : r.parameters) {
     // A relative uncertainty exists only for a non-zero estimate: "-" otherwise.
-    std::cout << fmt::format("  {:<6} {:>12.6g}  +- {:<10.3g} ({})\n", job.yaml_names[i], val, sd,
-                             RelativeUncertaintyText(val, sd));
+    std::cout << fmt::format("  {:<6} {:>12.6g}  +- {:<10.3g} ({})\n", p.name, p.value, p.std,
+                             RelativeUncertaintyText(p.value, p.std));
   }
   std::vector<std::string> per;
   for (double f : r.fit_per_experiment) per.push_back(fmt::format("{:.1f}", f));
@@ -327,14 +312,7 @@ FitJob GyroJob(const po::variables_map& vm) {
   job.structure.kind = job.spec.kind;
   const bool angle = mode == "hover" && axis != "yaw";
   job.structure.estimate_delay = angle ? !vm.count("no-delay") : vm.count("delay") > 0;
-  job.section = "gyro." + mode + "." + (angle ? axis : axis + (mode == "hover" ? "_rate" : "_rate"));
-  if (job.spec.kind == ModelKind::kSecondOrder)
-    job.yaml_names = {"K", "tau1", "tau2"};
-  else if (job.spec.kind == ModelKind::kSecondOrderTied)
-    job.yaml_names = {"K", "tau1"};
-  else
-    job.yaml_names = {"K", "tau"};
-  if (job.structure.estimate_delay) job.yaml_names.push_back("delay");
+  job.section = "gyro." + mode + "." + (angle ? axis : axis + "_rate");
   return job;
 }
 
@@ -353,12 +331,9 @@ int RunGyro(const po::variables_map& vm) {
 int RunThrust(const po::variables_map& vm) {
   FitJob job;
   job.spec = SpecOf(IdentifiedModel::kThrust);
-  job.structure.kind = ModelKind::kFirstOrder;
+  job.structure.kind = ModelKind::kThrust;
   job.structure.estimate_delay = vm.count("delay") > 0;
   job.section = "rotor";
-  job.yaml_names = {"K_f", "tau_f"};
-  if (job.structure.estimate_delay) job.yaml_names.push_back("delay_f");
-  job.fit_key = "thrust";
   return RunFitJob(vm, job, vm.count("input") ? vm["input"].as<std::string>() : "");
 }
 
@@ -367,8 +342,6 @@ int RunYaw(const po::variables_map& vm) {
   job.spec = SpecOf(IdentifiedModel::kYaw);
   job.structure.kind = ModelKind::kYaw;
   job.section = "rotor";
-  job.yaml_names = {"d"};
-  job.fit_key = "yaw";
   return RunFitJob(vm, job);
 }
 

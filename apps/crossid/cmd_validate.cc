@@ -77,11 +77,12 @@ int RunValidate(const po::variables_map& vm) {
                           {"pass", m.pass},
                           {"reasons", m.reasons},
                           {"holdout", m.holdout},
-                          {"delay", m.delay},
+                          {"delay", DelayOf(m.estimate)},
                           {"residuals", ResidJson(m.residuals)}};
-      for (std::size_t i = 0; i < m.names.size(); ++i) {
-        e["parameters"][m.names[i]] = {{"value", m.values[i]},
-                                       {"std", JsonNumber(i < m.stds.size() ? m.stds[i] : NAN)}};
+      const std::vector<std::string> names = ParameterNames(m.estimate);
+      const std::vector<double> values = ParameterValues(m.estimate), stds = ParameterValues(m.estimate_std);
+      for (std::size_t i = 0; i < names.size(); ++i) {
+        e["parameters"][names[i]] = {{"value", values[i]}, {"std", JsonNumber(stds[i])}};
       }
       ms.push_back(e);
     }

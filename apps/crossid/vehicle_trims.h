@@ -13,7 +13,8 @@ inline std::map<std::string, double> TrimMap(const Vehicle& v) {
   std::map<std::string, double> m;
   if (!v.trim) return m;
   const TrimParams& t = *v.trim;
-  m = {{"ua", t.ua}, {"ue", t.ue}, {"uth", t.uth}, {"ur", t.ur}, {"phi", t.phi}, {"theta", t.theta}, {"psi", t.psi}};
+  m = {{"ua", t.ua},   {"ue", t.ue},       {"uth", t.uth}, {"ur", t.ur},
+       {"phi", t.phi}, {"theta", t.theta}, {"psi", t.psi}};
   return m;
 }
 

@@ -10,7 +10,7 @@ namespace crossid {
 
 struct ChannelSpec {
   std::string_view name;
-  std::string_view unit;     ///< SI unit, "1" for normalised, "-" for a code
+  std::string_view unit;  ///< SI unit, "1" for normalised, "-" for a code
   std::string_view meaning;
 };
 

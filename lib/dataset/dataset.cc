@@ -30,8 +30,7 @@ const std::string* Metadata::Find(std::string_view key) const {
 
 bool Dataset::Has(std::string_view name) const {
   if (name == "t") return true;
-  return std::any_of(channels_.begin(), channels_.end(),
-                     [&](const Channel& c) { return c.name == name; });
+  return std::any_of(channels_.begin(), channels_.end(), [&](const Channel& c) { return c.name == name; });
 }
 
 const std::vector<double>& Dataset::Get(std::string_view name) const {
@@ -55,8 +54,8 @@ std::vector<double>& Dataset::GetMutable(std::string_view name) {
 void Dataset::AddChannel(std::string name, std::vector<double> values) {
   if (Has(name)) throw Error(source_, fmt::format("channel {} is already present", name));
   if (values.size() != t_.size()) {
-    throw Error(source_, fmt::format("channel {} has {} values for {} samples", name,
-                                     values.size(), t_.size()));
+    throw Error(source_,
+                fmt::format("channel {} has {} values for {} samples", name, values.size(), t_.size()));
   }
   channels_.push_back({std::move(name), std::move(values)});
 }
@@ -64,8 +63,8 @@ void Dataset::AddChannel(std::string name, std::vector<double> values) {
 void Dataset::SetChannel(const std::string& name, std::vector<double> values) {
   if (Has(name) && name != "t") {
     if (values.size() != t_.size()) {
-      throw Error(source_, fmt::format("channel {} has {} values for {} samples", name,
-                                       values.size(), t_.size()));
+      throw Error(source_,
+                  fmt::format("channel {} has {} values for {} samples", name, values.size(), t_.size()));
     }
     GetMutable(name) = std::move(values);
   } else {
@@ -102,8 +101,9 @@ Dataset Dataset::SliceIndex(std::size_t first, std::size_t last) const {
                 t_.begin() + static_cast<std::ptrdiff_t>(last));
   out.channels_.reserve(channels_.size());
   for (const auto& c : channels_) {
-    out.channels_.push_back({c.name, std::vector<double>(c.values.begin() + static_cast<std::ptrdiff_t>(first),
-                                                         c.values.begin() + static_cast<std::ptrdiff_t>(last))});
+    out.channels_.push_back(
+        {c.name, std::vector<double>(c.values.begin() + static_cast<std::ptrdiff_t>(first),
+                                     c.values.begin() + static_cast<std::ptrdiff_t>(last))});
   }
   return out;
 }

@@ -11,10 +11,10 @@ namespace crossid {
 struct TimingEvent {
   enum class Kind { kGap, kJitter };
   Kind kind;
-  std::size_t index;   ///< sample index i: the interval is t[i] - t[i-1]
-  double t;            ///< t[i]
-  double dt;           ///< the interval (s)
-  std::size_t missing; ///< for a gap: samples that would fit in it at the nominal rate
+  std::size_t index;    ///< sample index i: the interval is t[i] - t[i-1]
+  double t;             ///< t[i]
+  double dt;            ///< the interval (s)
+  std::size_t missing;  ///< for a gap: samples that would fit in it at the nominal rate
 };
 
 struct TimingReport {
@@ -22,8 +22,8 @@ struct TimingReport {
   double measured_rate_hz = 0;  ///< 1 / median interval
   double median_dt = 0;
   double mean_dt = 0;
-  double jitter_rms = 0;        ///< RMS of (dt - nominal dt), s
-  double jitter_max = 0;        ///< max |dt - nominal dt| over intervals that are not gaps, s
+  double jitter_rms = 0;  ///< RMS of (dt - nominal dt), s
+  double jitter_max = 0;  ///< max |dt - nominal dt| over intervals that are not gaps, s
   std::size_t gap_count = 0;
   std::size_t jitter_count = 0;
   std::size_t missing_samples = 0;

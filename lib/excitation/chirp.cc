@@ -11,9 +11,7 @@
 #include "common/numbers.h"
 
 namespace crossid {
-namespace {
-constexpr double kPi = std::numbers::pi;
-}
+namespace {}
 
 bool ChirpOptions::IsValid(std::string* why) const {
   auto fail = [&](std::string m) {
@@ -54,21 +52,22 @@ bool ChirpOptions::IsValid(std::string* why) const {
 void ChirpPhase(const ChirpOptions& o, double tau, double* phase, double* freq) {
   const double td = o.DwellTime();
   if (tau < td) {
-    *phase = 2 * kPi * o.f0_hz * tau;
+    *phase = 2 * std::numbers::pi * o.f0_hz * tau;
     *freq = o.f0_hz;
     return;
   }
   const double t = tau - td;
-  const double dwell_phase = 2 * kPi * o.dwell_cycles;  // whole cycles: the sweep starts at phase 0
+  const double dwell_phase =
+      2 * std::numbers::pi * o.dwell_cycles;  // whole cycles: the sweep starts at phase 0
   if (o.logarithmic) {
     const double T = o.duration_s - td;
     const double ratio = o.f1_hz / o.f0_hz;
     const double lr = std::log(ratio);
-    *phase = dwell_phase + 2 * kPi * o.f0_hz * T / lr * (std::pow(ratio, t / T) - 1.0);
+    *phase = dwell_phase + 2 * std::numbers::pi * o.f0_hz * T / lr * (std::pow(ratio, t / T) - 1.0);
     *freq = o.f0_hz * std::pow(ratio, t / T);
   } else {
     const double k = o.SweepRate();
-    *phase = dwell_phase + 2 * kPi * (o.f0_hz + 0.5 * k * t) * t;  // eq. 3.21
+    *phase = dwell_phase + 2 * std::numbers::pi * (o.f0_hz + 0.5 * k * t) * t;  // eq. 3.21
     *freq = o.f0_hz + k * t;
   }
 }
@@ -88,7 +87,7 @@ Dataset MakeChirp(const ChirpOptions& o) {
     double f, ph;
   };
   std::vector<Wave> waves;
-  for (int i = 0; i < 4; ++i) waves.push_back({0.05 + 0.28 * uni(rng), 2 * kPi * uni(rng)});
+  for (int i = 0; i < 4; ++i) waves.push_back({0.05 + 0.28 * uni(rng), 2 * std::numbers::pi * uni(rng)});
   Dataset d("chirp");
   d.mutable_t().resize(n);
   std::vector<double> u(n, 0.0);
@@ -106,11 +105,11 @@ Dataset MakeChirp(const ChirpOptions& o) {
     double amp = o.amplitude;
     if (o.fade_s > 0) {
       const double edge = std::min(tau, o.duration_s - tau);
-      if (edge < o.fade_s) amp *= 0.5 - 0.5 * std::cos(kPi * edge / o.fade_s);
+      if (edge < o.fade_s) amp *= 0.5 - 0.5 * std::cos(std::numbers::pi * edge / o.fade_s);
     }
     if (o.wander > 0) {
       double w = 0;
-      for (const Wave& wv : waves) w += std::sin(2 * kPi * wv.f * t + wv.ph);
+      for (const Wave& wv : waves) w += std::sin(2 * std::numbers::pi * wv.f * t + wv.ph);
       amp *= 1.0 + o.wander * w / static_cast<double>(waves.size());
     }
     u[i] = amp * std::sin(ph);

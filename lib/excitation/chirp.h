@@ -9,18 +9,18 @@
 namespace crossid {
 
 struct ChirpOptions {
-  double f0_hz = 0.2;       ///< start frequency
-  double f1_hz = 2.0;       ///< end frequency
-  double duration_s = 30;   ///< one sweep, dwell included
-  double amplitude = 0.1;   ///< A_chirp, normalised input units
-  double rate_hz = 50;      ///< sample rate of the profile
-  int dwell_cycles = 0;     ///< whole cycles at f0 before the sweep ("two long-period sinusoids first")
-  bool logarithmic = false; ///< exponential sweep instead of eq. 3.21's linear one
-  double fade_s = 0;        ///< raised-cosine fade in and out of each sweep
-  double wander = 0;        ///< relative amplitude wander, e.g. 0.15 for +-15 % (section 3.3.2.2)
-  std::uint64_t seed = 1;   ///< seed of the wander
-  int repeat = 1;           ///< sweeps in the profile
-  double gap_s = 0;         ///< hover (u = 0) before, between and after sweeps
+  double f0_hz = 0.2;        ///< start frequency
+  double f1_hz = 2.0;        ///< end frequency
+  double duration_s = 30;    ///< one sweep, dwell included
+  double amplitude = 0.1;    ///< A_chirp, normalised input units
+  double rate_hz = 50;       ///< sample rate of the profile
+  int dwell_cycles = 0;      ///< whole cycles at f0 before the sweep ("two long-period sinusoids first")
+  bool logarithmic = false;  ///< exponential sweep instead of eq. 3.21's linear one
+  double fade_s = 0;         ///< raised-cosine fade in and out of each sweep
+  double wander = 0;         ///< relative amplitude wander, e.g. 0.15 for +-15 % (section 3.3.2.2)
+  std::uint64_t seed = 1;    ///< seed of the wander
+  int repeat = 1;            ///< sweeps in the profile
+  double gap_s = 0;          ///< hover (u = 0) before, between and after sweeps
 
   /// False with a reason for nonsense: f1 <= f0, f0 <= 0, a duration not longer than the
   /// dwell, a rate below 2 f1, fades longer than half a sweep, ...

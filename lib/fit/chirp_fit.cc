@@ -16,7 +16,6 @@
 namespace crossid {
 namespace {
 
-constexpr double kPi = std::numbers::pi;
 constexpr int kMaxCoef = 8;
 
 // Residual of one sample: u_i - (offset + A sin(sum_j c_j s^j)), s = tau_i / T.
@@ -84,7 +83,7 @@ ChirpModelFit FitModel(const std::vector<double>& s, const std::vector<double>& 
       A(i, j) = pw;
       pw *= si;
     }
-    b(i) = kPi * i + (cr.first_up ? 0.0 : kPi);
+    b(i) = std::numbers::pi * i + (cr.first_up ? 0.0 : std::numbers::pi);
   }
   const Eigen::VectorXd c0 = A.colPivHouseholderQr().solve(b);
   std::vector<double> p(static_cast<std::size_t>(3 + degree), 0.0);
@@ -111,9 +110,9 @@ ChirpModelFit FitModel(const std::vector<double>& s, const std::vector<double>& 
   f.phase_coefficients.assign(p.begin() + 2, p.end());
   if (f.amplitude < 0) {  // A sin(x) = -A sin(x + pi)
     f.amplitude = -f.amplitude;
-    f.phase_coefficients[0] += kPi;
+    f.phase_coefficients[0] += std::numbers::pi;
   }
-  f.phase_coefficients[0] = std::remainder(f.phase_coefficients[0], 2 * kPi);
+  f.phase_coefficients[0] = std::remainder(f.phase_coefficients[0], 2 * std::numbers::pi);
   std::vector<double> model(s.size()), res(s.size());
   for (std::size_t i = 0; i < s.size(); ++i) {
     double ph = 0, pw = 1;
@@ -137,7 +136,7 @@ double InstFreq(const std::vector<double>& c, double tau, double T) {
     d += static_cast<double>(j) * c[j] * pw;
     pw *= s;
   }
-  return d / (2 * kPi * T);
+  return d / (2 * std::numbers::pi * T);
 }
 
 }  // namespace

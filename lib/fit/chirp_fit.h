@@ -20,18 +20,18 @@ struct ChirpFitOptions {
 /// One fitted model of u(tau) = offset + A sin(phase(tau)), tau = t - t0.
 struct ChirpModelFit {
   double amplitude = 0, offset = 0;
-  double f0_hz = 0;        ///< instantaneous frequency at tau = 0
-  double k_hz_per_s = 0;   ///< mean frequency rise (f(T) - f(0)) / T
+  double f0_hz = 0;       ///< instantaneous frequency at tau = 0
+  double k_hz_per_s = 0;  ///< mean frequency rise (f(T) - f(0)) / T
   double rms_residual = 0;
-  double fit_percent = 0;  ///< NRMSE fit, 100 (1 - |u - model| / |u - mean u|)
+  double fit_percent = 0;                  ///< NRMSE fit, 100 (1 - |u - model| / |u - mean u|)
   std::vector<double> phase_coefficients;  ///< phase = sum c_j (tau / T)^j, rad
 };
 
 struct ChirpFitResult {
   std::string channel;
   double t0 = 0, t1 = 0;
-  ChirpModelFit linear;      ///< eq. 3.21: phase = phi + 2 pi (f0 tau + k/2 tau^2)
-  ChirpModelFit polynomial;  ///< smooth polynomial phase
+  ChirpModelFit linear;                   ///< eq. 3.21: phase = phi + 2 pi (f0 tau + k/2 tau^2)
+  ChirpModelFit polynomial;               ///< smooth polynomial phase
   double band_lo_hz = 0, band_hi_hz = 0;  ///< range of the polynomial fit's instantaneous frequency
   double max_nonlinearity_hz = 0;         ///< max |f_poly - f_linear| over the window
   std::vector<double> tau;                ///< instantaneous frequency, sampled every ~1 s
@@ -54,7 +54,8 @@ struct ChirpFitResult {
 /// comes from the zero crossings (a linear least-squares fit of their phase), so no starting
 /// frequencies are needed. Throws crossid::Error when the window has too few crossings to be
 /// a sweep, or a fit does not converge.
-ChirpFitResult FitChirp(const Dataset& window, const std::string& channel, const ChirpFitOptions& options = {},
+ChirpFitResult FitChirp(const Dataset& window, const std::string& channel,
+                        const ChirpFitOptions& options = {},
                         const std::optional<ChirpOptions>& profile = std::nullopt);
 
 }  // namespace crossid

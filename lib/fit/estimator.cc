@@ -14,81 +14,81 @@
 #include "common/numbers.h"
 #include "fit/solver.h"
 #include "model/lti.h"
-#include "model/process_models.h"
+#include "model/models.h"
 
 namespace crossid {
 namespace {
+
+// How each ModelKind's model (lib/model/models.h) is packed for the optimiser, and its nuisance
+// parameters: an output offset (or the yaw model's input offset) and the initial state.
+template <template <typename> class M, template <typename> class Packing = M>
+struct ModelTraits {
+  static constexpr int NP = Packing<double>::kShape, NS = M<double>::kStates, NU = M<double>::kInputs;
+  static std::vector<std::string> Names() {
+    std::vector<std::string> n;
+    for (const ParameterInfo& p : Packing<double>::kParameters) n.emplace_back(p.name);
+    return n;
+  }
+  static std::string DelayName() {
+    if constexpr (requires { M<double>::kDelayName; }) {
+      return std::string(M<double>::kDelayName);
+    } else {
+      return "delay";
+    }
+  }
+  static constexpr auto TimeConstants() { return Packing<double>::kTimeConstants; }
+  /// The model of packed parameters p and delay.
+  template <typename T>
+  static M<T> Unpacked(const T* p, const T& delay, const ModelStructure& s) {
+    M<T> m = Packing<T>::Unpack(p, delay);
+    if constexpr (requires { m.known; }) m.known = s.yaw;
+    return m;
+  }
+  template <typename T>
+  static void Matrices(const T* p, const ModelStructure& s, Eigen::Matrix<T, NS, NS>* A,
+                       Eigen::Matrix<T, NS, NU>* B) {
+    Unpacked(p, T(0.0), s).StateSpace(A, B);
+  }
+  // Default nuisance layout: [y0, initial state...].
+  template <typename T>
+  static void Initial(const T* e, Eigen::Matrix<T, NS, 1>* x0, T* y0, T* u_off) {
+    for (int i = 0; i < NS; ++i) (*x0)(i) = e[1 + i];
+    *y0 = e[0];
+    *u_off = T(0.0);
+  }
+};
 
 template <ModelKind Kind>
 struct Traits;
 
 template <>
-struct Traits<ModelKind::kFirstOrder> {
-  static constexpr int NP = 2, NS = 1, NU = 1, NE = 2;
-  static std::vector<std::string> Names() { return {"K", "tau"}; }
+struct Traits<ModelKind::kFirstOrder> : ModelTraits<FirstOrderRate> {
+  static constexpr int NE = 2;
   static std::vector<std::string> NuisanceNames() { return {"y0", "x0"}; }
-  static std::vector<int> TimeConstants() { return {1}; }
-  template <typename T>
-  static void Matrices(const T* p, const ModelStructure&, Eigen::Matrix<T, NS, NS>* A,
-                       Eigen::Matrix<T, NS, NU>* B) {
-    FirstOrderMatrices(p[0], p[1], A, B);
-  }
-  template <typename T>
-  static void Initial(const T* e, Eigen::Matrix<T, NS, 1>* x0, T* y0, T* u_off) {
-    (*x0)(0) = e[1];
-    *y0 = e[0];
-    *u_off = T(0.0);
-  }
 };
 
 template <>
-struct Traits<ModelKind::kSecondOrder> {
-  static constexpr int NP = 3, NS = 2, NU = 1, NE = 3;
-  static std::vector<std::string> Names() { return {"K", "tau1", "tau2"}; }
+struct Traits<ModelKind::kThrust> : ModelTraits<RotorThrust> {
+  static constexpr int NE = 2;
+  static std::vector<std::string> NuisanceNames() { return {"y0", "x0"}; }
+};
+
+template <>
+struct Traits<ModelKind::kSecondOrder> : ModelTraits<GyroHover> {
+  static constexpr int NE = 3;
   static std::vector<std::string> NuisanceNames() { return {"y0", "x0", "xdot0"}; }
-  static std::vector<int> TimeConstants() { return {1, 2}; }
-  template <typename T>
-  static void Matrices(const T* p, const ModelStructure&, Eigen::Matrix<T, NS, NS>* A,
-                       Eigen::Matrix<T, NS, NU>* B) {
-    SecondOrderMatrices(p[0], p[1], p[2], A, B);
-  }
-  template <typename T>
-  static void Initial(const T* e, Eigen::Matrix<T, NS, 1>* x0, T* y0, T* u_off) {
-    (*x0)(0) = e[1];
-    (*x0)(1) = e[2];
-    *y0 = e[0];
-    *u_off = T(0.0);
-  }
 };
 
 template <>
-struct Traits<ModelKind::kSecondOrderTied> {
-  static constexpr int NP = 2, NS = 2, NU = 1, NE = 3;
-  static std::vector<std::string> Names() { return {"K", "tau"}; }
+struct Traits<ModelKind::kSecondOrderTied> : ModelTraits<GyroHover, GyroHoverTied> {
+  static constexpr int NE = 3;
   static std::vector<std::string> NuisanceNames() { return {"y0", "x0", "xdot0"}; }
-  static std::vector<int> TimeConstants() { return {1}; }
-  template <typename T>
-  static void Matrices(const T* p, const ModelStructure&, Eigen::Matrix<T, NS, NS>* A,
-                       Eigen::Matrix<T, NS, NU>* B) {
-    SecondOrderMatrices(p[0], p[1], p[1], A, B);
-  }
-  template <typename T>
-  static void Initial(const T* e, Eigen::Matrix<T, NS, 1>* x0, T* y0, T* u_off) {
-    Traits<ModelKind::kSecondOrder>::Initial(e, x0, y0, u_off);
-  }
 };
 
 template <>
-struct Traits<ModelKind::kYaw> {
-  static constexpr int NP = 1, NS = 2, NU = 2, NE = 3;
-  static std::vector<std::string> Names() { return {"d"}; }
+struct Traits<ModelKind::kYaw> : ModelTraits<YawTorque> {
+  static constexpr int NE = 3;
   static std::vector<std::string> NuisanceNames() { return {"input_offset", "r0", "Omega0"}; }
-  static std::vector<int> TimeConstants() { return {}; }
-  template <typename T>
-  static void Matrices(const T* p, const ModelStructure& s, Eigen::Matrix<T, NS, NS>* A,
-                       Eigen::Matrix<T, NS, NU>* B) {
-    YawMatrices(p[0], s.Jzz, s.K_v, s.tau_f, s.coupling, A, B);
-  }
   template <typename T>
   static void Initial(const T* e, Eigen::Matrix<T, NS, 1>* x0, T* y0, T* u_off) {
     (*x0)(0) = e[1];
@@ -99,7 +99,7 @@ struct Traits<ModelKind::kYaw> {
 };
 
 // Output error of one experiment: y[k] - yhat[k], yhat simulated from the experiment's
-// initial state (eqs. as in lib/model/process_models.h, discretised by lib/model/lti.h).
+// initial state (the models of lib/model/models.h, discretised by lib/model/lti.h).
 template <ModelKind Kind>
 struct OutputError {
   using Tr = Traits<Kind>;
@@ -187,6 +187,8 @@ std::vector<double> Sim(const Experiment& e, const ModelStructure& s, ModelKind 
       return SimT<ModelKind::kSecondOrderTied>(e, s, p, delay, nu);
     case ModelKind::kYaw:
       return SimT<ModelKind::kYaw>(e, s, p, delay, nu);
+    case ModelKind::kThrust:
+      return SimT<ModelKind::kThrust>(e, s, p, delay, nu);
   }
   return {};
 }
@@ -442,42 +444,36 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
   ceres::Solve(so, &problem, &sum);
   res.iterations = static_cast<int>(sum.iterations.size());
   res.solver_report = sum.BriefReport();
-  const std::string where = ex[0].source;
+  using Problem = FitProblem::Kind;
   if (!sum.IsSolutionUsable() || sum.termination_type == ceres::NO_CONVERGENCE) {
-    throw Error(where,
-                fmt::format("the fit did not converge in {} iterations ({}): check that the log holds the "
-                            "model's input and output, or try --lowpass to remove noise",
-                            res.iterations, sum.message));
+    res.problems.push_back(
+        {Problem::kNotConverged,
+         fmt::format("the fit did not converge in {} iterations ({})", res.iterations, sum.message)});
   }
   // Parameters at a bound are answers the data cannot give.
   const auto names = Tr::Names();
   for (int i : Tr::TimeConstants()) {
     const double v = p[static_cast<std::size_t>(i)];
+    const std::string& name = names[static_cast<std::size_t>(i)];
     if (v <= tau_min * 1.001) {
-      throw Error(where,
-                  fmt::format("{} ended at its lower bound ({} s): the data cannot resolve it (too slow a "
-                              "sample rate, or no dynamics to see); fix the model structure or sample faster",
-                              names[static_cast<std::size_t>(i)], Fmt(tau_min)));
+      res.problems.push_back(
+          {Problem::kAtLowerBound,
+           fmt::format("{} ended at its lower bound ({} s): the data cannot resolve it (too slow a "
+                       "sample rate, or no dynamics to see)",
+                       name, Fmt(tau_min))});
     }
     if (v >= o.tau_max_s * 0.999) {
-      throw Error(where,
-                  fmt::format("{} ended at its upper bound ({} s): the output does not follow the input "
-                              "(wrong channel or mode, or no excitation of this axis)",
-                              names[static_cast<std::size_t>(i)], Fmt(o.tau_max_s)));
+      res.problems.push_back(
+          {Problem::kAtUpperBound,
+           fmt::format("{} ended at its upper bound ({} s): the output does not follow the input "
+                       "(wrong channel or mode, or no excitation of this axis)",
+                       name, Fmt(o.tau_max_s))});
     }
   }
   if (s.estimate_delay && delay >= o.max_delay_s * 0.999) {
-    throw Error(where,
-                fmt::format("the delay ended at the top of its range ({} s): raise --max-delay, or check "
-                            "that input and output belong together",
-                            Fmt(o.max_delay_s)));
-  }
-  // Report.
-  res.names = names;
-  res.values = p;
-  if (s.estimate_delay) {
-    res.names.push_back("delay");
-    res.values.push_back(delay);
+    res.problems.push_back(
+        {Problem::kDelayAtRangeEnd,
+         fmt::format("the delay ended at the top of its search range ({} s)", Fmt(o.max_delay_s))});
   }
   res.nuisance_names = Tr::NuisanceNames();
   res.nuisance = nu;
@@ -501,7 +497,7 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
   const double sigma2 = sq / dof;
   res.noise_std = std::sqrt(sigma2);
   // Covariance of the model parameters (and the delay), scaled by the residual variance.
-  const int nrep = static_cast<int>(res.values.size());
+  const int nrep = NP + (s.estimate_delay ? 1 : 0);
   Eigen::MatrixXd cov = Eigen::MatrixXd::Constant(nrep, nrep, std::numeric_limits<double>::quiet_NaN());
   {
     ceres::Covariance::Options co;
@@ -528,47 +524,58 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
         cov(NP, NP) = cdd * sigma2;
       }
     } else {
-      res.warnings.push_back(
-          "the covariance could not be computed (the parameters are not all identifiable from "
-          "this data): no uncertainties");
+      res.warnings.push_back({FitWarning::Kind::kNoCovariance,
+                              "the covariance could not be computed (the parameters are not all identifiable "
+                              "from this data): no uncertainties",
+                              "", ""});
     }
   }
-  // Second order: report the slower pole as tau1.
+  // Second order: report the slower pole as tau1 (the response is symmetric in the two).
   if constexpr (Kind == ModelKind::kSecondOrder) {
-    if (res.values[2] > res.values[1]) {
-      std::swap(res.values[1], res.values[2]);
+    if (p[2] > p[1]) {
+      std::swap(p[1], p[2]);
       cov.row(1).swap(cov.row(2));
       cov.col(1).swap(cov.col(2));
     }
   }
-  res.std.resize(static_cast<std::size_t>(nrep));
+  std::vector<double> sd(static_cast<std::size_t>(nrep));
+  for (int a = 0; a < nrep; ++a) sd[static_cast<std::size_t>(a)] = std::sqrt(cov(a, a));
+  res.model = Tr::Unpacked(p.data(), delay, s);
+  res.model_std = Tr::Unpacked(sd.data(), s.estimate_delay ? sd.back() : std::nan(""), s);
+  for (int a = 0; a < NP; ++a) {
+    res.parameters.push_back({names[static_cast<std::size_t>(a)], p[static_cast<std::size_t>(a)],
+                              sd[static_cast<std::size_t>(a)]});
+  }
+  if (s.estimate_delay) res.parameters.push_back({Tr::DelayName(), delay, sd.back()});
   res.correlation = Eigen::MatrixXd::Identity(nrep, nrep);
-  for (int a = 0; a < nrep; ++a) res.std[static_cast<std::size_t>(a)] = std::sqrt(cov(a, a));
   for (int a = 0; a < nrep; ++a) {
     for (int b = 0; b < nrep; ++b) {
       if (a != b)
         res.correlation(a, b) =
-            cov(a, b) / (res.std[static_cast<std::size_t>(a)] * res.std[static_cast<std::size_t>(b)]);
+            cov(a, b) / (sd[static_cast<std::size_t>(a)] * sd[static_cast<std::size_t>(b)]);
     }
   }
   for (int a = 0; a < nrep; ++a) {
     for (int b = a + 1; b < nrep; ++b) {
       const double c = res.correlation(a, b);
       if (std::isfinite(c) && std::abs(c) > o.correlation_warning) {
+        const std::string& na = res.parameters[static_cast<std::size_t>(a)].name;
+        const std::string& nb = res.parameters[static_cast<std::size_t>(b)].name;
         res.warnings.push_back(
-            fmt::format("{} and {} are nearly indistinguishable (correlation {:.3f}): the data "
-                        "cannot separate them{}",
-                        res.names[static_cast<std::size_t>(a)], res.names[static_cast<std::size_t>(b)], c,
-                        Kind == ModelKind::kSecondOrder ? " (try --tie-poles)" : ""));
+            {FitWarning::Kind::kCorrelated,
+             fmt::format("{} and {} are nearly indistinguishable (correlation {:.3f}): the "
+                         "data cannot separate them",
+                         na, nb, c),
+             na, nb});
       }
     }
   }
-  if (res.fit_percent < o.min_fit_percent) {
-    throw Error(where,
-                fmt::format("fit {:.1f} % is below the minimum {:.0f} %: the model does not explain this "
-                            "data (wrong gyro mode or axis, a missing delay, or too much noise: try "
-                            "--lowpass); nothing written",
-                            res.fit_percent, o.min_fit_percent));
+  if (o.min_fit_percent && !(res.fit_percent >= *o.min_fit_percent)) {
+    res.problems.push_back(
+        {Problem::kBelowMinimumFit,
+         fmt::format("fit {:.1f} % is below the minimum {:.0f} %: the model does not explain "
+                     "this data (wrong gyro mode or axis, a missing delay, or too much noise)",
+                     res.fit_percent, *o.min_fit_percent)});
   }
   return res;
 }
@@ -588,20 +595,32 @@ void CheckExcitation(const Experiment& e, const FitOptions& o) {
   if (rms < o.min_excitation || rms < 2.0 * noise) {
     throw Error(e.source,
                 fmt::format("{}: {:.4f} RMS, below the noise: no {} excitation in {:.1f}-{:.1f} s (fly a "
-                            "sweep on this channel, or choose its window with --range)",
+                            "sweep on this channel, or choose a window that holds one)",
                             e.input_name, rms, e.excitation, e.t0, e.t1));
   }
 }
 
+// The optimiser's vector of `model` as `Kind` packs it.
 template <ModelKind Kind>
-bool CheckJacobians(const Experiment& e, const ModelStructure& s, std::vector<double> p,
+std::vector<double> Packed(const ProcessModel& model) {
+  using Tr = Traits<Kind>;
+  using M = decltype(Tr::Unpacked(static_cast<const double*>(nullptr), 0.0, ModelStructure{}));
+  const M* m = std::get_if<M>(&model);
+  if (!m) throw Error("internal: the model is not of the structure's kind");
+  std::vector<double> p(Tr::NP);
+  if constexpr (Kind == ModelKind::kSecondOrderTied) {
+    p = {m->K, m->tau1};
+  } else {
+    m->Pack(p.data());
+  }
+  return p;
+}
+
+template <ModelKind Kind>
+bool CheckJacobians(const Experiment& e, const ModelStructure& s, const ProcessModel& model, double delay,
                     std::vector<double> nu, double* err) {
   using Tr = Traits<Kind>;
-  double delay = s.fixed_delay;
-  if (s.estimate_delay) {
-    delay = p.back();
-    p.pop_back();
-  }
+  std::vector<double> p = Packed<Kind>(model);
   const int n = static_cast<int>(e.y.size());
   ceres::AutoDiffCostFunction<OutputError<Kind>, ceres::DYNAMIC, Tr::NP, 1, Tr::NE> cost(
       new OutputError<Kind>(e, s), n);
@@ -642,14 +661,11 @@ bool CheckJacobians(const Experiment& e, const ModelStructure& s, std::vector<do
 }
 
 template <ModelKind Kind>
-std::vector<double> NuisanceOnly(const Experiment& e, const ModelStructure& s, std::vector<double> p,
+std::vector<double> NuisanceOnly(const Experiment& e, const ModelStructure& s, const ProcessModel& model,
                                  std::vector<double>* nu_out) {
   using Tr = Traits<Kind>;
-  double delay = s.fixed_delay;
-  if (s.estimate_delay) {
-    delay = p.back();
-    p.pop_back();
-  }
+  std::vector<double> p = Packed<Kind>(model);
+  double delay = DelayOf(model);
   std::vector<double> nu(Tr::NE, 0.0);
   // Start from the measured first output, at rest.
   if constexpr (Kind != ModelKind::kYaw) {
@@ -679,32 +695,35 @@ std::vector<double> NuisanceOnly(const Experiment& e, const ModelStructure& s, s
 }  // namespace
 
 std::vector<double> SimulateWithEstimatedInitialState(const Experiment& e, const ModelStructure& s,
-                                                      const std::vector<double>& values,
-                                                      std::vector<double>* nu) {
+                                                      const ProcessModel& model, std::vector<double>* nu) {
   switch (s.kind) {
     case ModelKind::kFirstOrder:
-      return NuisanceOnly<ModelKind::kFirstOrder>(e, s, values, nu);
+      return NuisanceOnly<ModelKind::kFirstOrder>(e, s, model, nu);
     case ModelKind::kSecondOrder:
-      return NuisanceOnly<ModelKind::kSecondOrder>(e, s, values, nu);
+      return NuisanceOnly<ModelKind::kSecondOrder>(e, s, model, nu);
     case ModelKind::kSecondOrderTied:
-      return NuisanceOnly<ModelKind::kSecondOrderTied>(e, s, values, nu);
+      return NuisanceOnly<ModelKind::kSecondOrderTied>(e, s, model, nu);
     case ModelKind::kYaw:
-      return NuisanceOnly<ModelKind::kYaw>(e, s, values, nu);
+      return NuisanceOnly<ModelKind::kYaw>(e, s, model, nu);
+    case ModelKind::kThrust:
+      return NuisanceOnly<ModelKind::kThrust>(e, s, model, nu);
   }
   return {};
 }
 
-bool CheckResidualJacobians(const Experiment& e, const ModelStructure& s, const std::vector<double>& values,
-                            const std::vector<double>& nuisance, double* err) {
+bool CheckResidualJacobians(const Experiment& e, const ModelStructure& s, const ProcessModel& model,
+                            double delay, const std::vector<double>& nuisance, double* err) {
   switch (s.kind) {
     case ModelKind::kFirstOrder:
-      return CheckJacobians<ModelKind::kFirstOrder>(e, s, values, nuisance, err);
+      return CheckJacobians<ModelKind::kFirstOrder>(e, s, model, delay, nuisance, err);
     case ModelKind::kSecondOrder:
-      return CheckJacobians<ModelKind::kSecondOrder>(e, s, values, nuisance, err);
+      return CheckJacobians<ModelKind::kSecondOrder>(e, s, model, delay, nuisance, err);
     case ModelKind::kSecondOrderTied:
-      return CheckJacobians<ModelKind::kSecondOrderTied>(e, s, values, nuisance, err);
+      return CheckJacobians<ModelKind::kSecondOrderTied>(e, s, model, delay, nuisance, err);
     case ModelKind::kYaw:
-      return CheckJacobians<ModelKind::kYaw>(e, s, values, nuisance, err);
+      return CheckJacobians<ModelKind::kYaw>(e, s, model, delay, nuisance, err);
+    case ModelKind::kThrust:
+      return CheckJacobians<ModelKind::kThrust>(e, s, model, delay, nuisance, err);
   }
   return false;
 }
@@ -714,26 +733,36 @@ bool FitOptions::IsValid(std::string* why) const {
     if (why) *why = m;
     return false;
   };
-  if (!(max_delay_s >= 0)) return fail("--max-delay must be >= 0");
+  if (!(max_delay_s >= 0)) return fail("the delay search range must be >= 0 s");
   if (!(tau_max_s > 0) || tau_min_s < 0 || (tau_min_s > 0 && tau_min_s >= tau_max_s))
     return fail("bad time-constant bounds");
   if (max_iterations < 1) return fail("max_iterations must be >= 1");
-  if (min_fit_percent > 100) return fail("--min-fit must be at most 100 %");
+  if (min_fit_percent && !(*min_fit_percent <= 100)) return fail("the minimum fit must be at most 100 %");
   return true;
 }
 
 double FitResult::Value(const std::string& name) const {
-  for (std::size_t i = 0; i < names.size(); ++i) {
-    if (names[i] == name) return values[i];
+  for (const ParameterEstimate& p : parameters) {
+    if (p.name == name) return p.value;
   }
   return std::numeric_limits<double>::quiet_NaN();
 }
 
 double FitResult::Std(const std::string& name) const {
-  for (std::size_t i = 0; i < names.size(); ++i) {
-    if (names[i] == name) return std[i];
+  for (const ParameterEstimate& p : parameters) {
+    if (p.name == name) return p.std;
   }
   return std::numeric_limits<double>::quiet_NaN();
+}
+
+std::string FitResult::BriefReport() const {
+  std::string s;
+  for (const ParameterEstimate& p : parameters) {
+    s += fmt::format("{}{} {:.6g} +- {:.3g}", s.empty() ? "" : ", ", p.name, p.value, p.std);
+  }
+  s += fmt::format("; fit {:.1f} %, {} iterations; {}", fit_percent, iterations,
+                   IsUsable() ? "usable" : "not usable: " + problems.front().message);
+  return s;
 }
 
 double Rms(const std::vector<double>& v) {
@@ -793,13 +822,13 @@ FitResult FitProcessModel(const std::vector<Experiment>& ex, const ModelStructur
     if (std::abs(e.h - ex[0].h) > 1e-9 * ex[0].h) {
       throw Error(e.source,
                   fmt::format("sampled every {} s, the first experiment every {} s: resample them to one "
-                              "rate (crossid preprocess --resample)",
+                              "rate",
                               e.h, ex[0].h));
     }
     RequireCompleteSamples(e);
     CheckExcitation(e, o);
   }
-  if (s.kind == ModelKind::kYaw && !(s.Jzz > 0 && s.K_v > 0 && s.tau_f > 0)) {
+  if (s.kind == ModelKind::kYaw && !(s.yaw.Jzz > 0 && s.yaw.K_v > 0 && s.yaw.tau_f > 0)) {
     throw Error("the yaw model needs Jzz, K_v and tau_f from the vehicle file");
   }
   switch (s.kind) {
@@ -811,6 +840,8 @@ FitResult FitProcessModel(const std::vector<Experiment>& ex, const ModelStructur
       return Fit<ModelKind::kSecondOrderTied>(ex, s, o);
     case ModelKind::kYaw:
       return Fit<ModelKind::kYaw>(ex, s, o);
+    case ModelKind::kThrust:
+      return Fit<ModelKind::kThrust>(ex, s, o);
   }
   throw Error("unknown model");
 }

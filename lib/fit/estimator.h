@@ -11,8 +11,12 @@
 #pragma once
 
 #include <Eigen/Dense>
+#include <optional>
 #include <string>
+#include <variant>
 #include <vector>
+
+#include "model/models.h"
 
 namespace crossid {
 
@@ -28,11 +32,13 @@ struct Experiment {
   std::string excitation = "input";  ///< for messages: "roll"
 };
 
+/// Which model of lib/model/models.h is fitted, and how it is packed for the optimiser.
 enum class ModelKind {
-  kFirstOrder,       ///< [K, tau]
-  kSecondOrder,      ///< [K, tau1, tau2]
-  kSecondOrderTied,  ///< [K, tau] with tau1 = tau2 = tau
-  kYaw,              ///< [d], eq. 3.23
+  kFirstOrder,       ///< FirstOrderRate [K, tau]
+  kSecondOrder,      ///< GyroHover [K, tau1, tau2]
+  kSecondOrderTied,  ///< GyroHover packed as [K, tau] with tau1 = tau2 = tau
+  kYaw,              ///< YawTorque [d], eq. 3.23
+  kThrust,           ///< RotorThrust [K_f, tau_f], eqs. 3.19, 3.22
 };
 
 struct ModelStructure {
@@ -44,8 +50,7 @@ struct ModelStructure {
   /// as a stick) or held (zero-order hold, for the commands of a digital controller, which the
   /// servo and ESC hold until the next one). MATLAB's InterSample 'foh' / 'zoh'.
   bool zero_order_hold = false;
-  // Known constants of the yaw model.
-  double Jzz = 0, K_v = 0, tau_f = 0, coupling = 0;
+  YawConstants yaw;  ///< the yaw model's known numbers
 };
 
 struct FitOptions {
@@ -53,17 +58,49 @@ struct FitOptions {
   double tau_min_s = 0;      ///< 0: a twentieth of a sample
   double tau_max_s = 20;
   int max_iterations = 100;
-  double min_fit_percent = 50;   ///< below this the fit is not usable
-  double min_excitation = 0.01;  ///< input RMS below this is no excitation (input units)
+  std::optional<double> min_fit_percent;  ///< a fit below this (percent) is not usable; unset: no bar
+  double min_excitation = 0.01;           ///< input RMS below this is no excitation (input units)
   double correlation_warning = 0.95;
   bool IsValid(std::string* why) const;
 };
 
+/// Why a converged fit is not an answer (FitResult::problems); the message says what is wrong,
+/// the caller adds what to do.
+struct FitProblem {
+  enum class Kind {
+    kNotConverged,     ///< the solver stopped without converging
+    kAtLowerBound,     ///< a time constant at its lower bound: not resolved by the data
+    kAtUpperBound,     ///< a time constant at its upper bound: the output does not follow
+    kDelayAtRangeEnd,  ///< the delay at the top of its search range
+    kBelowMinimumFit,  ///< the fit is below FitOptions::min_fit_percent
+  };
+  Kind kind;
+  std::string message;
+};
+
+struct FitWarning {
+  enum class Kind {
+    kCorrelated,    ///< two parameters nearly indistinguishable
+    kNoCovariance,  ///< no uncertainties
+  };
+  Kind kind;
+  std::string message;
+  std::string first, second;  ///< the parameters of a kCorrelated warning
+};
+
+/// One estimated parameter, in the model's order with its delay last (for reports and JSON).
+struct ParameterEstimate {
+  std::string name;
+  double value = 0, std = 0;  ///< std NaN when the covariance is singular
+};
+
+/// The estimate: the model with named parameters, their standard deviations in a model of the
+/// same type, the fit, and whether it is usable (as Ceres' Solver::Summary).
 struct FitResult {
-  std::vector<std::string> names;  ///< model parameters (and "delay" when estimated)
-  std::vector<double> values;
-  std::vector<double> std;      ///< standard deviations (NaN when the covariance is singular)
-  Eigen::MatrixXd correlation;  ///< of the reported parameters
+  ProcessModel model;
+  ProcessModel model_std;  ///< each parameter's standard deviation in its own field (NaN unknown)
+  std::vector<ParameterEstimate> parameters;
+  Eigen::MatrixXd correlation;  ///< of `parameters`
   double fit_percent = 0;       ///< NRMSE fit over all experiments (MATLAB compare)
   std::vector<double> fit_per_experiment;
   double rmse = 0;
@@ -71,19 +108,34 @@ struct FitResult {
   std::vector<std::vector<double>> simulated;  ///< model output per experiment
   std::vector<std::vector<double>> nuisance;   ///< per experiment: offsets and initial state
   std::vector<std::string> nuisance_names;
-  std::vector<std::string> warnings;
+  std::vector<FitWarning> warnings;
+  std::vector<FitProblem> problems;  ///< empty: usable
   int iterations = 0;
   int delay_samples_searched = 0;
-  std::string solver_report;
+  std::string solver_report;  ///< Ceres' BriefReport
 
+  bool IsUsable() const { return problems.empty(); }
+  /// One line: the parameters with their uncertainties, the fit, and the first problem if any.
+  std::string BriefReport() const;
+  /// The model as its type: Model<GyroHover<>>(); throws std::bad_variant_access for another.
+  template <typename M>
+  const M& Model() const {
+    return std::get<M>(model);
+  }
+  template <typename M>
+  const M& ModelStd() const {
+    return std::get<M>(model_std);
+  }
+  /// A parameter's value / standard deviation by name (NaN when the model has none such).
   double Value(const std::string& name) const;
   double Std(const std::string& name) const;
 };
 
 /// Fits `structure` to `experiments` (all with the same sample interval). Throws
-/// crossid::Error with a one-line reason and what to do when an experiment has no
-/// excitation, the solver does not converge, a parameter ends at a bound, or the fit is
-/// below options.min_fit_percent.
+/// crossid::Error with a one-line reason when the data cannot be fitted (too few or missing
+/// samples, different rates, no excitation of the input). A fit that is not an answer (not
+/// converged, a parameter at a bound, below options.min_fit_percent) is returned with its
+/// FitResult::problems.
 FitResult FitProcessModel(const std::vector<Experiment>& experiments, const ModelStructure& structure,
                           const FitOptions& options);
 
@@ -91,22 +143,23 @@ FitResult FitProcessModel(const std::vector<Experiment>& experiments, const Mode
 /// is finite; the message gives the longest complete stretch as a --range that selects exactly it.
 void RequireCompleteSamples(const Experiment& e);
 
-/// With the model parameters fixed at `values` (FitResult::names order, delay last when
-/// estimated), estimates only experiment `e`'s offsets and initial state and returns the
-/// simulated output (what MATLAB's compare does with InitialCondition 'estimate').
-/// `nuisance_out` receives them when not null.
+/// With the model fixed (its delay included; structure.kind tells how it is packed, the rest of
+/// `structure` how the input is held and whether offsets are estimated), estimates only
+/// experiment `e`'s offsets and initial state and returns the simulated output (what MATLAB's
+/// compare does with InitialCondition 'estimate'). `nuisance_out` receives them when not null.
 std::vector<double> SimulateWithEstimatedInitialState(const Experiment& e, const ModelStructure& structure,
-                                                      const std::vector<double>& values,
+                                                      const ProcessModel& model,
                                                       std::vector<double>* nuisance_out = nullptr);
 
 /// Compares the automatic-differentiation Jacobians of the output-error residual of `e`
-/// at (`values`, `nuisance`) with central finite differences; returns true when they agree
+/// at (`model`, `nuisance`) with central finite differences; returns true when they agree
 /// to 1e-5 of each Jacobian column's largest entry, and the worst such error.
 /// (ceres::GradientChecker's Ridders differences disagreed with both here; see the note in
 /// docs/identification.md.)
-bool CheckResidualJacobians(const Experiment& e, const ModelStructure& structure,
-                            const std::vector<double>& values, const std::vector<double>& nuisance,
-                            double* max_relative_error);
+/// The delay block is evaluated at `delay` (DelayOf(model) for models with one; any value for
+/// the yaw model, whose residual takes a delay block though eq. 3.23 has none).
+bool CheckResidualJacobians(const Experiment& e, const ModelStructure& structure, const ProcessModel& model,
+                            double delay, const std::vector<double>& nuisance, double* max_relative_error);
 
 /// Root mean square.
 double Rms(const std::vector<double>& v);

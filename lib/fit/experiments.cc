@@ -14,7 +14,7 @@ ModelSpec SpecOf(IdentifiedModel m, bool tie) {
   const ModelKind second = tie ? ModelKind::kSecondOrderTied : ModelKind::kSecondOrder;
   switch (m) {
     case IdentifiedModel::kThrust:
-      return {m, "thrust", "m1+m2+m3+m4", "thrust", "throttle", "eqs. 3.19, 3.22", ModelKind::kFirstOrder};
+      return {m, "thrust", "m1+m2+m3+m4", "thrust", "throttle", "eqs. 3.19, 3.22", ModelKind::kThrust};
     case IdentifiedModel::kYaw:
       return {m, "yaw", "m1-m2+m3-m4", "r", "rudder", "eq. 3.23", ModelKind::kYaw};
     case IdentifiedModel::kGyroHoverRoll:
@@ -34,16 +34,19 @@ ModelSpec SpecOf(IdentifiedModel m, bool tie) {
 }
 
 IdentifiedModel ParseModelName(const std::string& n) {
-  for (auto m : {IdentifiedModel::kThrust, IdentifiedModel::kYaw, IdentifiedModel::kGyroHoverRoll,
-                 IdentifiedModel::kGyroHoverPitch, IdentifiedModel::kGyroHoverYaw, IdentifiedModel::kGyroCruiseRoll,
-                 IdentifiedModel::kGyroCruisePitch, IdentifiedModel::kGyroCruiseYaw}) {
+  for (auto m :
+       {IdentifiedModel::kThrust, IdentifiedModel::kYaw, IdentifiedModel::kGyroHoverRoll,
+        IdentifiedModel::kGyroHoverPitch, IdentifiedModel::kGyroHoverYaw, IdentifiedModel::kGyroCruiseRoll,
+        IdentifiedModel::kGyroCruisePitch, IdentifiedModel::kGyroCruiseYaw}) {
     if (SpecOf(m).name == n) return m;
   }
-  throw Error(fmt::format("unknown model \"{}\": thrust, yaw or gyro-MODE-AXIS (gyro-hover-roll, gyro-cruise-yaw, ...)", n));
+  throw Error(fmt::format(
+      "unknown model \"{}\": thrust, yaw or gyro-MODE-AXIS (gyro-hover-roll, gyro-cruise-yaw, ...)", n));
 }
 
 IdentifiedModel GyroModel(const std::string& mode, const std::string& axis) {
-  if (mode != "hover" && mode != "cruise") throw Error(fmt::format("--mode must be hover or cruise, found \"{}\"", mode));
+  if (mode != "hover" && mode != "cruise")
+    throw Error(fmt::format("--mode must be hover or cruise, found \"{}\"", mode));
   if (axis != "roll" && axis != "pitch" && axis != "yaw") {
     throw Error(fmt::format("--axis must be roll, pitch or yaw, found \"{}\"", axis));
   }
@@ -71,12 +74,12 @@ Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const Exper
   }
   for (const auto& c : need) {
     if (!log.Has(c)) {
-      throw Error(where, fmt::format("no channel {}: the {} model ({}) needs {}", c, spec.name, spec.equation,
-                                     [&] {
-                                       std::string s;
-                                       for (const auto& n : need) s += (s.empty() ? "" : " ") + n;
-                                       return s;
-                                     }()));
+      throw Error(where,
+                  fmt::format("no channel {}: the {} model ({}) needs {}", c, spec.name, spec.equation, [&] {
+                    std::string s;
+                    for (const auto& n : need) s += (s.empty() ? "" : " ") + n;
+                    return s;
+                  }()));
     }
   }
   PreprocessOptions po;
@@ -90,9 +93,11 @@ Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const Exper
   }
   const TimingReport tr = AnalyseTiming(o.range ? log.Slice(o.range->first, o.range->second) : log);
   if (tr.gap_count) {
-    throw Error(where, fmt::format("{} gaps in the time base (first at t = {:.3f} s): the fit needs uniform samples; "
-                                   "choose a window without them (--range) or resample (crossid preprocess --resample)",
-                                   tr.gap_count, tr.events.front().t));
+    throw Error(
+        where,
+        fmt::format("{} gaps in the time base (first at t = {:.3f} s): the fit needs uniform samples; "
+                    "choose a window without them (--range) or resample (crossid preprocess --resample)",
+                    tr.gap_count, tr.events.front().t));
   }
   const Dataset d = Preprocess(log, po).data;
   Experiment e;
@@ -105,7 +110,8 @@ Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const Exper
   const std::size_t n = d.size();
   switch (spec.model) {
     case IdentifiedModel::kThrust: {
-      if (!(o.mass > 0)) throw Error(where, "the thrust model needs the vehicle mass (vehicle.mass in the vehicle file)");
+      if (!(o.mass > 0))
+        throw Error(where, "the thrust model needs the vehicle mass (vehicle.mass in the vehicle file)");
       e.u.resize(n);
       if (o.input_override.empty()) {
         const auto &m1 = d.Get("m1"), &m2 = d.Get("m2"), &m3 = d.Get("m3"), &m4 = d.Get("m4");
@@ -116,7 +122,8 @@ Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const Exper
       const auto &acz = d.Get("acz"), &phi = d.Get("phi"), &theta = d.Get("theta");
       e.y.resize(n);
       // ERRATA eq. 3.22: the log's acz already holds dw/dt + p v - q u.
-      for (std::size_t k = 0; k < n; ++k) e.y[k] = o.mass * (o.gravity * std::cos(theta[k]) * std::cos(phi[k]) - acz[k]);
+      for (std::size_t k = 0; k < n; ++k)
+        e.y[k] = o.mass * (o.gravity * std::cos(theta[k]) * std::cos(phi[k]) - acz[k]);
       // Eq. 3.9 keeps the drag that eq. 3.22 drops: m acz = m g c c - sum f - c |v| w.
       if (o.drag > 0 && d.Has("u") && d.Has("v") && d.Has("w")) {
         const auto &u = d.Get("u"), &v = d.Get("v"), &w = d.Get("w");

@@ -46,11 +46,11 @@ struct ExperimentOptions {
   std::optional<std::pair<double, double>> range;  ///< cut each log to this window
   double lowpass_hz = 0;                           ///< zero-phase prefilter on input and output
   int order = 4;
-  std::map<std::string, double> trims;             ///< subtracted from inputs and attitudes when set
-  std::string input_override;                      ///< read the input from this channel instead
-  double mass = 0;                                 ///< kg, the thrust model's output
-  double drag = 0;                                 ///< kg/m: when > 0 and the log has u v w, the body drag
-                                                   ///< of eq. 3.6 is added back to the thrust (eq. 3.9)
+  std::map<std::string, double> trims;  ///< subtracted from inputs and attitudes when set
+  std::string input_override;           ///< read the input from this channel instead
+  double mass = 0;                      ///< kg, the thrust model's output
+  double drag = 0;                      ///< kg/m: when > 0 and the log has u v w, the body drag
+                                        ///< of eq. 3.6 is added back to the thrust (eq. 3.9)
   double gravity = 9.80665;
 };
 

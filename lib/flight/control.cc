@@ -1,6 +1,7 @@
 #include "flight/control.h"
 
 #include <algorithm>
+#include <numbers>
 
 namespace crossid {
 
@@ -39,7 +40,7 @@ void Pid::Reset() {
 }
 
 PidGains AttitudeGainsFromTable(const PidGains& t) {
-  const double k = (180.0 / M_PI) / 500.0;
+  const double k = (180.0 / std::numbers::pi) / 500.0;
   return {t.kp * k, t.kd * k, t.ki * k};
 }
 

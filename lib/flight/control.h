@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cmath>
+#include <numbers>
 
 #include "flight/gyro_plant.h"
 #include "vehicle/vehicle_file.h"
@@ -79,8 +80,8 @@ class Autopilot {
   /// integral gains are too small for the usual integrator preset: a reference step at the
   /// switch would sit in the integrator for minutes.
   void Engage(const GyroInputs& manual, const AutopilotInputs& in, const AutopilotRefs& refs);
-  double blend_time = 0.5;                ///< s
-  double max_tilt = 15.0 * M_PI / 180.0;  ///< limit of the position loop's attitude references
+  double blend_time = 0.5;                            ///< s
+  double max_tilt = 15.0 * std::numbers::pi / 180.0;  ///< limit of the position loop's attitude references
 
  private:
   GyroPlantParams gp_;
@@ -93,6 +94,6 @@ class Autopilot {
 };
 
 /// Wraps an angle into (-pi, pi].
-inline double WrapPi(double a) { return std::remainder(a, 2 * M_PI); }
+inline double WrapPi(double a) { return std::remainder(a, 2 * std::numbers::pi); }
 
 }  // namespace crossid

@@ -35,18 +35,18 @@ class Wind {
 /// The INS as the avionics read it every 20 ms (thesis section 2.3.3): noise, a constant bias
 /// per channel, and a latency of whole samples; GPS position noise and a slow random-walk drift.
 struct SensorOptions {
-  double angle_noise = 0.003;     ///< rad
-  double angle_bias = 0.002;      ///< rad, the std of each channel's constant bias
-  double rate_noise = 0.01;       ///< rad/s
-  double rate_bias = 0.002;       ///< rad/s
-  double accel_noise = 0.15;      ///< m/s^2
-  double accel_bias = 0.02;       ///< m/s^2
-  double gps_noise = 0.15;        ///< m
-  double gps_drift = 0.01;        ///< m/sqrt(s), random walk of the position error
-  double velocity_noise = 0.05;   ///< m/s
-  double baro_noise = 0.1;        ///< m
-  int latency_samples = 0;        ///< measurement delay in control periods (the INS stamps its samples)
-  bool noiseless = false;         ///< true: perfect sensors (tests)
+  double angle_noise = 0.003;    ///< rad
+  double angle_bias = 0.002;     ///< rad, the std of each channel's constant bias
+  double rate_noise = 0.01;      ///< rad/s
+  double rate_bias = 0.002;      ///< rad/s
+  double accel_noise = 0.15;     ///< m/s^2
+  double accel_bias = 0.02;      ///< m/s^2
+  double gps_noise = 0.15;       ///< m
+  double gps_drift = 0.01;       ///< m/sqrt(s), random walk of the position error
+  double velocity_noise = 0.05;  ///< m/s
+  double baro_noise = 0.1;       ///< m
+  int latency_samples = 0;       ///< measurement delay in control periods (the INS stamps its samples)
+  bool noiseless = false;        ///< true: perfect sensors (tests)
 };
 
 struct Measurement {

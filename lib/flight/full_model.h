@@ -18,16 +18,16 @@ namespace crossid {
 
 /// The numbers the full model needs (SI units), from the vehicle file.
 struct FullModelConstants {
-  double mass = 1.37;          ///< kg
-  double gravity = 9.80665;    ///< m/s^2
-  double arm = 0.325;          ///< m, CG to each rotor
+  double mass = 1.37;                                  ///< kg
+  double gravity = 9.80665;                            ///< m/s^2
+  double arm = 0.325;                                  ///< m, CG to each rotor
   double Jxx = 0.03356, Jyy = 0.03122, Jzz = 0.05423;  ///< kg m^2
-  double K_f = 3.8738;         ///< N per unit motor input (eq. 3.19)
-  double tau_f = 0.095583;     ///< s
-  double K_v = 9.2994;         ///< rad/s per unit motor input (eq. 3.5)
-  double d = 0.013;            ///< reactive torque coefficient, Q = d Omega (eq. 3.10)
-  double drag = 0.0;           ///< lumped (1/2) rho C_d A of eq. 3.6, kg/m
-  double motor_trim = 0.18;    ///< motor input at hover (the throttle trim, Table 3.4)
+  double K_f = 3.8738;                                 ///< N per unit motor input (eq. 3.19)
+  double tau_f = 0.095583;                             ///< s
+  double K_v = 9.2994;                                 ///< rad/s per unit motor input (eq. 3.5)
+  double d = 0.013;          ///< reactive torque coefficient, Q = d Omega (eq. 3.10)
+  double drag = 0.0;         ///< lumped (1/2) rho C_d A of eq. 3.6, kg/m
+  double motor_trim = 0.18;  ///< motor input at hover (the throttle trim, Table 3.4)
 };
 
 constexpr int kFullStateSize = 20;
@@ -42,7 +42,8 @@ struct FullIndex {
 
 /// Body-to-NED rotation of eq. 3.2 from the sines and cosines of the Z-Y-X Euler angles.
 template <typename T>
-Eigen::Matrix<T, 3, 3> RotationFromTrig(const T& cf, const T& sf, const T& ct, const T& st, const T& cp, const T& sp) {
+Eigen::Matrix<T, 3, 3> RotationFromTrig(const T& cf, const T& sf, const T& ct, const T& st, const T& cp,
+                                        const T& sp) {
   Eigen::Matrix<T, 3, 3> R;
   R << ct * cp, cp * st * sf - sp * cf, cp * st * cf + sp * sf,  //
       sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf,   //
@@ -66,7 +67,8 @@ T SaturateMotor(const T& v) {
 
 /// Total rotor thrust and body torques of eqs. 3.11-3.13 from the rotor states.
 template <typename T>
-void RotorForces(const FullState<T>& x, const FullModelConstants& c, T* thrust, Eigen::Matrix<T, 3, 1>* torque) {
+void RotorForces(const FullState<T>& x, const FullModelConstants& c, T* thrust,
+                 Eigen::Matrix<T, 3, 1>* torque) {
   const T hover = T(c.mass * c.gravity / 4.0);
   T f[4];
   for (int i = 0; i < 4; ++i) {
@@ -108,17 +110,17 @@ FullState<T> FullDerivative(const FullState<T>& x, const Eigen::Matrix<T, 4, 1>&
   F += R.transpose() * Eigen::Matrix<T, 3, 1>(T(0.0), T(0.0), T(c.mass * c.gravity));
   F(2) -= thrust;
   FullState<T> dx;
-  dx.template segment<3>(FullIndex::kPos) = R * vel;                                   // eq. 3.14
+  dx.template segment<3>(FullIndex::kPos) = R * vel;  // eq. 3.14
   const Eigen::Matrix<T, 3, 1> accel = F / T(c.mass);
-  dx.template segment<3>(FullIndex::kVel) = accel - w.cross(vel);                       // eq. 3.1
+  dx.template segment<3>(FullIndex::kVel) = accel - w.cross(vel);  // eq. 3.1
   if (body_accel) *body_accel = accel;
   const T tt = st / ct;
-  dx(FullIndex::kEul) = w(0) + sf * tt * w(1) + cf * tt * w(2);           // eq. 3.16
+  dx(FullIndex::kEul) = w(0) + sf * tt * w(1) + cf * tt * w(2);  // eq. 3.16
   dx(FullIndex::kEul + 1) = cf * w(1) - sf * w(2);
   dx(FullIndex::kEul + 2) = (sf * w(1) + cf * w(2)) / ct;
   const Eigen::Matrix<T, 3, 1> J(T(c.Jxx), T(c.Jyy), T(c.Jzz));
   const Eigen::Matrix<T, 3, 1> Jw = J.cwiseProduct(w);
-  dx.template segment<3>(FullIndex::kRate) = (tau - w.cross(Jw)).cwiseQuotient(J);    // eq. 3.17
+  dx.template segment<3>(FullIndex::kRate) = (tau - w.cross(Jw)).cwiseQuotient(J);  // eq. 3.17
   for (int i = 0; i < 4; ++i) {
     const T dv = SaturateMotor(motors(i)) - T(c.motor_trim);
     dx(FullIndex::kThrust + i) = (T(c.K_f) * dv - x(FullIndex::kThrust + i)) / T(c.tau_f);  // eq. 3.19

@@ -10,9 +10,18 @@ constexpr int kPos = 0, kVel = 3;
 // hover: 6 = phi dev, 7 = phi dot, 8 = theta dev, 9 = theta dot, 10 = r, 11 = psi
 // cruise: 6 = p, 7 = q, 8 = r, 9 = phi, 10 = theta, 11 = psi
 constexpr int kThrust = 12;
+
+// One single-input model's state derivative at state x and input u.
+template <typename Model>
+Eigen::Matrix<double, Model::kStates, 1> Axis(const Model& m,
+                                              const Eigen::Matrix<double, Model::kStates, 1>& x, double u) {
+  return Derivative(m, x, Eigen::Matrix<double, 1, 1>(u));
+}
 }  // namespace
 
-GyroPlant::GyroPlant(const GyroPlantParams& params, GyroMode mode) : p_(params), mode_(mode) { Reset({0, 0, 0}, 0); }
+GyroPlant::GyroPlant(const GyroPlantParams& params, GyroMode mode) : p_(params), mode_(mode) {
+  Reset({0, 0, 0}, 0);
+}
 
 void GyroPlant::Reset(const Eigen::Vector3d& pos, double psi) {
   x_.setZero();
@@ -48,17 +57,12 @@ GyroPlant::Vec GyroPlant::Derivative(const Vec& x, double t, const Eigen::Vector
   Vec dx = Vec::Zero();
   double phi, theta, psi = x(11);
   if (mode_ == GyroMode::kHover) {
-    // Second-order angle models with delay (4.15, 4.16): y'' = (K u - (t1 + t2) y' - y) / (t1 t2).
-    const auto axis2 = [&](const GyroAxis& a, double u, double y, double yd) {
-      return (a.K * u - (a.tau1 + a.tau2) * yd - y) / (a.tau1 * a.tau2);
-    };
+    // Second-order angle models with delay (4.15, 4.16) and the yaw rate (4.17), state (y, y').
     const GyroInputs ur = Delayed(t, p_.hover_roll.delay), up = Delayed(t, p_.hover_pitch.delay),
                      uy = Delayed(t, p_.hover_yaw_rate.delay);
-    dx(6) = x(7);
-    dx(7) = axis2(p_.hover_roll, ur.ua - p_.ua0, x(6), x(7));
-    dx(8) = x(9);
-    dx(9) = axis2(p_.hover_pitch, up.ue - p_.ue0, x(8), x(9));
-    dx(10) = (p_.hover_yaw_rate.K * (uy.ur - p_.ur0) - x(10)) / p_.hover_yaw_rate.tau1;
+    dx.segment<2>(6) = Axis(p_.hover_roll, x.segment<2>(6), ur.ua - p_.ua0);
+    dx.segment<2>(8) = Axis(p_.hover_pitch, x.segment<2>(8), up.ue - p_.ue0);
+    dx.segment<1>(10) = Axis(p_.hover_yaw_rate, x.segment<1>(10), uy.ur - p_.ur0);
     phi = p_.phi0 + x(6);
     theta = p_.theta0 + x(8);
     // psi' from eq. 3.16 with the body yaw rate r of the model and the body q implied by
@@ -69,9 +73,9 @@ GyroPlant::Vec GyroPlant::Derivative(const Vec& x, double t, const Eigen::Vector
   } else {
     const GyroInputs a = Delayed(t, p_.cruise_roll_rate.delay), b = Delayed(t, p_.cruise_pitch_rate.delay),
                      c = Delayed(t, p_.cruise_yaw_rate.delay);
-    dx(6) = (p_.cruise_roll_rate.K * (a.ua - p_.ua0) - x(6)) / p_.cruise_roll_rate.tau1;   // 4.18
-    dx(7) = (p_.cruise_pitch_rate.K * (b.ue - p_.ue0) - x(7)) / p_.cruise_pitch_rate.tau1; // 4.19
-    dx(8) = (p_.cruise_yaw_rate.K * (c.ur - p_.ur0) - x(8)) / p_.cruise_yaw_rate.tau1;     // 4.20
+    dx.segment<1>(6) = Axis(p_.cruise_roll_rate, x.segment<1>(6), a.ua - p_.ua0);   // 4.18
+    dx.segment<1>(7) = Axis(p_.cruise_pitch_rate, x.segment<1>(7), b.ue - p_.ue0);  // 4.19
+    dx.segment<1>(8) = Axis(p_.cruise_yaw_rate, x.segment<1>(8), c.ur - p_.ur0);    // 4.20
     phi = x(9);
     theta = x(10);
     const double pr = x(6), qr = x(7), rr = x(8);
@@ -82,7 +86,9 @@ GyroPlant::Vec GyroPlant::Derivative(const Vec& x, double t, const Eigen::Vector
   // Thrust (4.14) about the hover trim, and the translation (4.11-4.13) for any heading.
   const GyroInputs th = Delayed(t, 0.0);
   const double m = p_.body.mass, g = p_.body.gravity;
-  dx(kThrust) = (4.0 * p_.body.K_f * (th.uth - p_.uth0) - x(kThrust)) / p_.body.tau_f;
+  // The four rotors of eq. 3.19 together: 4 K_f / (1 + tau_f s).
+  const RotorThrust<> rotors{4.0 * p_.body.K_f, p_.body.tau_f, 0.0};
+  dx.segment<1>(kThrust) = Axis(rotors, x.segment<1>(kThrust), th.uth - p_.uth0);
   const double F = std::max(0.0, m * g + x(kThrust));
   const Eigen::Matrix3d R = RotationBodyToNed(phi, theta, psi);
   const Eigen::Vector3d v = x.segment<3>(kVel);
@@ -103,8 +109,9 @@ void GyroPlant::Step(const GyroInputs& in, double dt, const Eigen::Vector3d& win
     history_.push_back({t_, in, true});
   }
   // Keep what the longest delay can still reach.
-  const double keep = 1.0 + std::max({p_.hover_roll.delay, p_.hover_pitch.delay, p_.cruise_roll_rate.delay,
-                                      p_.cruise_pitch_rate.delay, p_.cruise_yaw_rate.delay, p_.hover_yaw_rate.delay});
+  const double keep =
+      1.0 + std::max({p_.hover_roll.delay, p_.hover_pitch.delay, p_.cruise_roll_rate.delay,
+                      p_.cruise_pitch_rate.delay, p_.cruise_yaw_rate.delay, p_.hover_yaw_rate.delay});
   while (history_.size() > 2 && history_[1].t < t_ - keep) history_.pop_front();
   for (int i = 0; i < n; ++i) {
     const Vec k1 = Derivative(x_, t_, wind);

@@ -2,6 +2,8 @@
 // and 4.2): the attitude follows the identified closed-loop models and drives the
 // translational dynamics of eqs. 4.11-4.14.
 //
+// Each axis is its lib/model model (GyroHover, FirstOrderRate, RotorThrust), evaluated through
+// the model's own state-space matrices (crossid::Derivative), here inside the 6-DOF RK4.
 //   hover mode   phi   = K_phi   / ((1 + tau1 s)(1 + tau2 s)) e^(-T s) (ua - ua0) + phi0   (4.15)
 //                theta = K_theta / ((1 + tau1 s)(1 + tau2 s)) e^(-T s) (ue - ue0) + theta0 (4.16)
 //                r     = K_r / (1 + tau_r s) (ur - ur0)                                      (4.17)
@@ -16,21 +18,21 @@
 #include <functional>
 
 #include "flight/full_model.h"
+#include "model/models.h"
 
 namespace crossid {
 
 enum class GyroMode { kHover, kCruise };
 
-struct GyroAxis {
-  double K = 0, tau1 = 0.05, tau2 = 0.05, delay = 0;  ///< tau2 unused by first-order axes
-};
-
+/// The identified closed-loop models (lib/model), as the vehicle file holds them.
 struct GyroPlantParams {
-  GyroAxis hover_roll, hover_pitch, hover_yaw_rate;
-  GyroAxis cruise_roll_rate, cruise_pitch_rate, cruise_yaw_rate;
-  double ua0 = 0, ue0 = 0, uth0 = 0.18, ur0 = 0;   ///< input trims
-  double phi0 = 0, theta0 = 0;                     ///< attitude trims (hover mode)
-  FullModelConstants body;                         ///< mass, K_f, tau_f, drag
+  GyroHover<> hover_roll{0.0, 0.05, 0.05, 0.0}, hover_pitch{0.0, 0.05, 0.05, 0.0};
+  FirstOrderRate<> hover_yaw_rate{0.0, 0.05, 0.0};
+  FirstOrderRate<> cruise_roll_rate{0.0, 0.05, 0.0}, cruise_pitch_rate{0.0, 0.05, 0.0},
+      cruise_yaw_rate{0.0, 0.05, 0.0};
+  double ua0 = 0, ue0 = 0, uth0 = 0.18, ur0 = 0;  ///< input trims
+  double phi0 = 0, theta0 = 0;                    ///< attitude trims (hover mode)
+  FullModelConstants body;                        ///< mass, K_f, tau_f, drag
 };
 
 /// Stick / autopilot inputs to the gyro, normalised.
@@ -43,9 +45,9 @@ struct VehicleState {
   Eigen::Vector3d pos{0, 0, 0};      ///< NED, m
   Eigen::Vector3d vel_ned{0, 0, 0};  ///< m/s
   Eigen::Vector3d vel_body{0, 0, 0};
-  Eigen::Vector3d eul{0, 0, 0};      ///< phi, theta, psi
-  Eigen::Vector3d rate{0, 0, 0};     ///< p, q, r
-  Eigen::Vector3d accel{0, 0, 0};    ///< body, dv/dt + omega x v
+  Eigen::Vector3d eul{0, 0, 0};    ///< phi, theta, psi
+  Eigen::Vector3d rate{0, 0, 0};   ///< p, q, r
+  Eigen::Vector3d accel{0, 0, 0};  ///< body, dv/dt + omega x v
   Eigen::Vector4d motors{0, 0, 0, 0};
   bool saturated = false;
 };

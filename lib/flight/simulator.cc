@@ -61,26 +61,21 @@ GyroPlantParams GyroParamsFromVehicle(const VehicleFile& vf) {
   const Vehicle& v = vf.params;
   GyroPlantParams p;
   p.body = FullConstantsFromVehicle(vf);
-  auto need2 = [&](const std::optional<SecondOrderDelayModel>& m, const char* key) {
-    if (!m)
+  auto need = [&](const auto& m, const char* key) {
+    if (!m) {
       throw Error(
           vf.path,
-          fmt::format("{} is missing: the gyro plant needs it (identify it, or use --plant full)", key));
-    return GyroAxis{m->K, m->tau1, m->tau2, m->delay};
+          fmt::format("{} is missing: the gyro plant needs it (identify it, or simulate the full model)",
+                      key));
+    }
+    return *m;
   };
-  auto need1 = [&](const std::optional<FirstOrderModel>& m, const char* key) {
-    if (!m)
-      throw Error(
-          vf.path,
-          fmt::format("{} is missing: the gyro plant needs it (identify it, or use --plant full)", key));
-    return GyroAxis{m->K, m->tau, m->tau, m->delay};
-  };
-  p.hover_roll = need2(v.gyro_hover.roll, "gyro.hover.roll");
-  p.hover_pitch = need2(v.gyro_hover.pitch, "gyro.hover.pitch");
-  p.hover_yaw_rate = need1(v.gyro_hover.yaw_rate, "gyro.hover.yaw_rate");
-  p.cruise_roll_rate = need1(v.gyro_cruise.roll_rate, "gyro.cruise.roll_rate");
-  p.cruise_pitch_rate = need1(v.gyro_cruise.pitch_rate, "gyro.cruise.pitch_rate");
-  p.cruise_yaw_rate = need1(v.gyro_cruise.yaw_rate, "gyro.cruise.yaw_rate");
+  p.hover_roll = need(v.gyro_hover.roll, "gyro.hover.roll");
+  p.hover_pitch = need(v.gyro_hover.pitch, "gyro.hover.pitch");
+  p.hover_yaw_rate = need(v.gyro_hover.yaw_rate, "gyro.hover.yaw_rate");
+  p.cruise_roll_rate = need(v.gyro_cruise.roll_rate, "gyro.cruise.roll_rate");
+  p.cruise_pitch_rate = need(v.gyro_cruise.pitch_rate, "gyro.cruise.pitch_rate");
+  p.cruise_yaw_rate = need(v.gyro_cruise.yaw_rate, "gyro.cruise.yaw_rate");
   if (v.trim) {
     p.ua0 = v.trim->ua;
     p.ue0 = v.trim->ue;

@@ -15,8 +15,6 @@
 namespace crossid {
 namespace {
 
-constexpr double kPi = std::numbers::pi;
-
 double Num(const YAML::Node& n, const std::string& name, const std::string& key) {
   if (!n || !n.IsScalar()) throw Error(name, fmt::format("{} must be a number", key));
   const auto v = ParseDouble(n.Scalar());
@@ -127,11 +125,13 @@ std::string DirOf(const std::string& path) {
 
 double TrifilarInertia(double m, double T, const TrifilarGeometry& g, double gravity) {
   const double l1 = g.radii[0], l2 = g.radii[1], l3 = g.radii[2];
-  const double s1 = std::sin(g.angles_deg[0] * kPi / 180), s2 = std::sin(g.angles_deg[1] * kPi / 180),
-               s3 = std::sin(g.angles_deg[2] * kPi / 180);
+  const double s1 = std::sin(g.angles_deg[0] * std::numbers::pi / 180),
+               s2 = std::sin(g.angles_deg[1] * std::numbers::pi / 180),
+               s3 = std::sin(g.angles_deg[2] * std::numbers::pi / 180);
   const double num = l1 * s1 + l2 * s2 + l3 * s3;
   const double den = l2 * l3 * s1 + l1 * l3 * s2 + l1 * l2 * s3;  // ERRATA: l1 l3 in the middle term
-  return m * gravity * l1 * l2 * l3 * T * T / (4 * kPi * kPi * g.length) * num / den;
+  return m * gravity * l1 * l2 * l3 * T * T / (4 * std::numbers::pi * std::numbers::pi * g.length) * num /
+         den;
 }
 
 std::vector<AxisResult> ComputeInertia(const YAML::Node& rig, const std::string& name) {
@@ -357,7 +357,7 @@ StandResult FitThrustStandChecked(const CsvTable& t, const std::string& name) {
   if (const auto* w = t.Find("omega"))
     omega = *w;
   else if (const auto* rpm = t.Find("rpm"))
-    for (double v : *rpm) omega.push_back(v * 2 * kPi / 60);
+    for (double v : *rpm) omega.push_back(v * 2 * std::numbers::pi / 60);
   if (!omega.empty()) {
     std::vector<double> w2;
     for (double w : omega) w2.push_back(w * w);

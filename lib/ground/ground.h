@@ -2,12 +2,12 @@
 // corrected), the CG from suspension photos, and the thrust stand's polynomial fits (eq. 3.20).
 #pragma once
 
+#include <yaml-cpp/yaml.h>
+
 #include <map>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <yaml-cpp/yaml.h>
 
 #include "common/csv.h"
 
@@ -31,14 +31,14 @@ struct TrifilarGeometry {
 double TrifilarInertia(double mass, double period, const TrifilarGeometry& g, double gravity = 9.80665);
 
 struct AxisResult {
-  std::string axis;                 ///< "xx", "yy", "zz"
-  std::vector<double> periods;      ///< per trial, s (after the damping correction, if any)
-  std::vector<double> J_trials;     ///< kg m^2
-  double J = 0;                     ///< mean, kg m^2 (platform subtracted)
-  double std = 0;                   ///< from the trials' spread and the stated uncertainties
+  std::string axis;              ///< "xx", "yy", "zz"
+  std::vector<double> periods;   ///< per trial, s (after the damping correction, if any)
+  std::vector<double> J_trials;  ///< kg m^2
+  double J = 0;                  ///< mean, kg m^2 (platform subtracted)
+  double std = 0;                ///< from the trials' spread and the stated uncertainties
   double std_spread = 0, std_measurement = 0;
   double platform_J = 0;
-  double damping_ratio = 0;         ///< from a recorded oscillation, 0 otherwise
+  double damping_ratio = 0;  ///< from a recorded oscillation, 0 otherwise
 };
 
 /// Reads a rig file (docs/ground.md) and computes every axis. `record_loader` reads the
@@ -49,10 +49,10 @@ std::vector<AxisResult> ComputeInertia(const YAML::Node& rig, const std::string&
 // ---- centre of gravity -------------------------------------------------------------------------
 
 struct CgResult {
-  double u = 0, v = 0;        ///< intersection, in the photos' common frame (m, from the centre)
-  double distance = 0;        ///< from the geometric centre, m
+  double u = 0, v = 0;  ///< intersection, in the photos' common frame (m, from the centre)
+  double distance = 0;  ///< from the geometric centre, m
   double rms_line_distance = 0;
-  std::string axis_u, axis_v; ///< body axes of the photos' u and v (e.g. "x", "y")
+  std::string axis_u, axis_v;  ///< body axes of the photos' u and v (e.g. "x", "y")
   std::size_t lines = 0;
 };
 
@@ -72,7 +72,7 @@ struct PolyFit {
 PolyFit FitPolynomial(const std::vector<double>& x, const std::vector<double>& y, int degree);
 
 struct StandResult {
-  PolyFit thrust_vs_input;        ///< K_f = slope (eq. 3.19's static gain)
+  PolyFit thrust_vs_input;                  ///< K_f = slope (eq. 3.19's static gain)
   std::optional<PolyFit> thrust_vs_omega2;  ///< K_omega = slope (eq. 3.4)
   std::optional<PolyFit> omega_vs_input;    ///< K_v = slope (eq. 3.5)
   std::optional<PolyFit> omega_vs_input_quadratic;

@@ -19,8 +19,7 @@
 namespace crossid {
 namespace {
 
-constexpr double kPi = std::numbers::pi;
-constexpr double kDeg = kPi / 180.0;
+constexpr double kDeg = std::numbers::pi / 180.0;
 constexpr double kG = 9.80665;
 // About the channels an import fills (rates, setpoints, sticks, motors, attitude, PID terms):
 // the time base's size is checked for that many.
@@ -66,7 +65,9 @@ enum class Interp {
   kHold,    // discrete values (modes, states, flags): the last value at or before the instant
 };
 
-double WrapPi(double a) { return a - 2 * kPi * std::floor((a + kPi) / (2 * kPi)); }
+double WrapPi(double a) {
+  return a - 2 * std::numbers::pi * std::floor((a + std::numbers::pi) / (2 * std::numbers::pi));
+}
 
 // Calls f(i, j, w) for every instant tq[i] within the source's span and not inside one of its
 // gaps (> 5 of its periods: a dropout): tq[i] lies between t[j] and t[j + 1], at fraction w.
@@ -445,7 +446,7 @@ std::vector<std::string> NormaliseBetaflightUnits(CsvTable* t) {
     if (base == "time") {
       scale = unit == "us" ? 1 : unit == "ms" ? 1e3 : unit == "s" ? 1e6 : (known = false, 1);
     } else if (rotation && base != "setpoint[3]") {
-      scale = unit == "deg/s" ? 1 : unit == "rad/s" ? 180 / kPi : (known = false, 1);
+      scale = unit == "deg/s" ? 1 : unit == "rad/s" ? 180 / std::numbers::pi : (known = false, 1);
     } else if (accel) {
       scale = unit == "g"                                              ? 2048
               : (unit == "m/s/s" || unit == "m/s^2" || unit == "m/s2") ? 2048 / kG

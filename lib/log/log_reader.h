@@ -59,7 +59,6 @@ bool IsMetadataKey(std::string_view key);
 LogReadResult ReadLog(const std::string& path, const LogReadOptions& options = {});
 
 /// Parses log text held in memory; `name` stands for the file in messages.
-LogReadResult ParseLog(std::string_view text, const std::string& name,
-                       const LogReadOptions& options = {});
+LogReadResult ParseLog(std::string_view text, const std::string& name, const LogReadOptions& options = {});
 
 }  // namespace crossid

@@ -18,7 +18,8 @@ namespace {
 void CheckWritable(const Dataset& data) {
   const std::string where = data.source().empty() ? "log writer" : data.source();
   for (const auto& [k, v] : data.metadata().entries()) {
-    if (!IsMetadataKey(k)) throw Error(where, fmt::format("metadata key \"{}\" is not a name (letters, digits, _ - .)", k));
+    if (!IsMetadataKey(k))
+      throw Error(where, fmt::format("metadata key \"{}\" is not a name (letters, digits, _ - .)", k));
     if (k == "columns") throw Error(where, "metadata key \"columns\" is reserved for the column list");
     if (v.find_first_of("\r\n") != std::string::npos) {
       throw Error(where, fmt::format("metadata {} holds a line break", k));
@@ -29,8 +30,8 @@ void CheckWritable(const Dataset& data) {
       throw Error(where, fmt::format("channel name \"{}\" cannot be a log column", c.name));
     }
     if (c.values.size() != data.size()) {
-      throw Error(where, fmt::format("channel {} has {} values for {} samples", c.name,
-                                     c.values.size(), data.size()));
+      throw Error(where, fmt::format("channel {} has {} values for {} samples", c.name, c.values.size(),
+                                     data.size()));
     }
   }
 }

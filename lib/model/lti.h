@@ -65,7 +65,8 @@ struct FohDiscrete {
 };
 
 template <typename T, int N, int M>
-FohDiscrete<T, N, M> DiscretiseFoh(const Eigen::Matrix<T, N, N>& A, const Eigen::Matrix<T, N, M>& B, double h) {
+FohDiscrete<T, N, M> DiscretiseFoh(const Eigen::Matrix<T, N, N>& A, const Eigen::Matrix<T, N, M>& B,
+                                   double h) {
   constexpr int S = N + 2 * M;
   Eigen::Matrix<T, S, S> aug = Eigen::Matrix<T, S, S>::Zero();
   aug.template block<N, N>(0, 0) = A * T(h);
@@ -88,8 +89,8 @@ T DelayedSample(const std::vector<double>& u, std::size_t k, const T& delay, dou
   const double dv = ScalarValue(delay) / h;
   const auto whole = static_cast<long>(std::floor(dv));
   const T frac = delay / T(h) - T(static_cast<double>(whole));
-  const long i0 = static_cast<long>(k) - whole;      // u at t_k - whole h
-  const long i1 = i0 - 1;                            // one sample earlier
+  const long i0 = static_cast<long>(k) - whole;  // u at t_k - whole h
+  const long i1 = i0 - 1;                        // one sample earlier
   const double u0 = u[static_cast<std::size_t>(std::clamp(i0, 0L, static_cast<long>(u.size()) - 1))];
   const double u1 = u[static_cast<std::size_t>(std::clamp(i1, 0L, static_cast<long>(u.size()) - 1))];
   return T(u0) + frac * T(u1 - u0);

@@ -191,14 +191,27 @@ template <typename In, typename Out>
 void RunIirAny(const std::vector<double>& b, const std::vector<double>& a, std::vector<double>& z,
                std::size_t n, In in, Out out) {
   switch (z.size()) {
-#define CROSSID_IIR_CASE(M) \
-  case M:                   \
-    return RunIir<M>(b.data(), a.data(), z.data(), n, in, out);
-    CROSSID_IIR_CASE(1)
-    CROSSID_IIR_CASE(2) CROSSID_IIR_CASE(3) CROSSID_IIR_CASE(4) CROSSID_IIR_CASE(5) CROSSID_IIR_CASE(6)
-        CROSSID_IIR_CASE(7) CROSSID_IIR_CASE(8) CROSSID_IIR_CASE(9) CROSSID_IIR_CASE(10)
-#undef CROSSID_IIR_CASE
-            default : {
+    case 1:
+      return RunIir<1>(b.data(), a.data(), z.data(), n, in, out);
+    case 2:
+      return RunIir<2>(b.data(), a.data(), z.data(), n, in, out);
+    case 3:
+      return RunIir<3>(b.data(), a.data(), z.data(), n, in, out);
+    case 4:
+      return RunIir<4>(b.data(), a.data(), z.data(), n, in, out);
+    case 5:
+      return RunIir<5>(b.data(), a.data(), z.data(), n, in, out);
+    case 6:
+      return RunIir<6>(b.data(), a.data(), z.data(), n, in, out);
+    case 7:
+      return RunIir<7>(b.data(), a.data(), z.data(), n, in, out);
+    case 8:
+      return RunIir<8>(b.data(), a.data(), z.data(), n, in, out);
+    case 9:
+      return RunIir<9>(b.data(), a.data(), z.data(), n, in, out);
+    case 10:
+      return RunIir<10>(b.data(), a.data(), z.data(), n, in, out);
+    default: {
       const std::size_t m = z.size();
       for (std::size_t i = 0; i < n; ++i) {
         const double xi = in(i);

@@ -21,7 +21,8 @@ double Quantile(std::vector<double> v, double q) {
 }  // namespace
 
 bool SegmentOptions::IsValid(std::string* why) const {
-  if (!(window_s > 0) || !(min_duration_s >= 0) || !(merge_gap_s >= 0) || !(threshold >= 0) || !(slow_window_s > 0)) {
+  if (!(window_s > 0) || !(min_duration_s >= 0) || !(merge_gap_s >= 0) || !(threshold >= 0) ||
+      !(slow_window_s > 0)) {
     if (why) *why = "segment options must be positive (window, minimum duration, merge gap, threshold)";
     return false;
   }
@@ -106,7 +107,8 @@ SegmentResult FindSegments(const Dataset& data, const std::string& channel, cons
     s.last = b;
     s.t0 = t[a];
     s.t1 = t[b];
-    std::vector<double> seg(x.begin() + static_cast<std::ptrdiff_t>(a), x.begin() + static_cast<std::ptrdiff_t>(b) + 1);
+    std::vector<double> seg(x.begin() + static_cast<std::ptrdiff_t>(a),
+                            x.begin() + static_cast<std::ptrdiff_t>(b) + 1);
     double sq = 0;
     for (double v : seg) sq += (v - level) * (v - level);
     s.rms = std::sqrt(sq / static_cast<double>(seg.size()));

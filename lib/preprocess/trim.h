@@ -9,9 +9,9 @@
 namespace crossid {
 
 struct TrimOptions {
-  double max_rate_rms = 0.15;     ///< rad/s: p, q, r RMS above this is not a steady hover
-  double max_input_std = 0.03;    ///< normalised: stick spread above this is not a steady hover
-  double max_attitude_std = 0.05; ///< rad: roll / pitch spread above this is not a steady hover
+  double max_rate_rms = 0.15;      ///< rad/s: p, q, r RMS above this is not a steady hover
+  double max_input_std = 0.03;     ///< normalised: stick spread above this is not a steady hover
+  double max_attitude_std = 0.05;  ///< rad: roll / pitch spread above this is not a steady hover
   double min_duration_s = 2.0;
 };
 

@@ -11,9 +11,9 @@ namespace crossid {
 struct PlotSeries {
   std::string title;
   std::vector<double> x, y;
-  std::vector<double> y_high;  ///< when set: a shaded band from y to y_high
-  std::string style = "lines"; ///< gnuplot style: lines, points, impulses, steps
-  int color = 1;               ///< 1 blue, 2 orange, 3 green, 4 red, 5 grey
+  std::vector<double> y_high;   ///< when set: a shaded band from y to y_high
+  std::string style = "lines";  ///< gnuplot style: lines, points, impulses, steps
+  int color = 1;                ///< 1 blue, 2 orange, 3 green, 4 red, 5 grey
   double width = 1.5;
 };
 
@@ -25,12 +25,12 @@ struct PlotPanel {
 };
 
 struct Figure {
-  std::string name;            ///< file stem
+  std::string name;  ///< file stem
   std::string title;
   std::string xlabel;
   std::vector<PlotPanel> panels;  ///< stacked, sharing the x axis
   bool logx = false;
-  int width = 960, height = 0;    ///< pixels; height 0: 300 per panel + 60
+  int width = 960, height = 0;  ///< pixels; height 0: 300 per panel + 60
 };
 
 /// True when `gnuplot` can be run.

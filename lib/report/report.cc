@@ -22,10 +22,14 @@ using cd = std::complex<double>;
 std::string Html(const std::string& s) {
   std::string o;
   for (char c : s) {
-    if (c == '<') o += "&lt;";
-    else if (c == '>') o += "&gt;";
-    else if (c == '&') o += "&amp;";
-    else o += c;
+    if (c == '<')
+      o += "&lt;";
+    else if (c == '>')
+      o += "&gt;";
+    else if (c == '&')
+      o += "&amp;";
+    else
+      o += c;
   }
   return o;
 }
@@ -35,44 +39,27 @@ double Percentile(std::vector<double> v, double q) {
   return v[static_cast<std::size_t>(q * static_cast<double>(v.size() - 1))];
 }
 
-cd Response(const std::string& model, const std::vector<std::string>& names, const std::vector<double>& v, double delay,
-            double f) {
-  const cd s(0, 2 * std::numbers::pi * f);
-  auto get = [&](const char* n) {
-    for (std::size_t i = 0; i < names.size(); ++i)
-      if (names[i] == n) return v[i];
-    return std::nan("");
-  };
-  cd h;
-  if (model == "thrust") {
-    h = get("K_f") / (1.0 + get("tau_f") * s);
-  } else if (!std::isnan(get("tau1"))) {
-    const double t2 = std::isnan(get("tau2")) ? get("tau1") : get("tau2");
-    h = get("K") / ((1.0 + get("tau1") * s) * (1.0 + t2 * s));
-  } else {
-    h = get("K") / (1.0 + get("tau") * s);
-  }
-  return h * std::exp(-s * delay);
-}
-
 }  // namespace
 
-Bode ModelBode(const ModelValidation& m, double delay, const std::vector<double>& freq, int samples) {
+Bode ModelBode(const ProcessModel& model, const ProcessModel& std, const std::vector<double>& freq,
+               int samples) {
   Bode b;
   b.freq_hz = freq;
   std::mt19937_64 rng(12345);  // seeded: the same band every time
   std::normal_distribution<double> n(0, 1);
   std::vector<std::vector<double>> mags(freq.size()), phases(freq.size());
+  const std::vector<double> values = ParameterValues(model), sd = ParameterValues(std);
   for (int k = 0; k <= samples; ++k) {
-    std::vector<double> v = m.values;
+    std::vector<double> v = values;
     if (k > 0) {
       for (std::size_t i = 0; i < v.size(); ++i) {
-        if (i < m.stds.size() && std::isfinite(m.stds[i])) v[i] += m.stds[i] * n(rng);
+        if (std::isfinite(sd[i])) v[i] += sd[i] * n(rng);
       }
     }
+    const ProcessModel drawn = WithParameterValues(model, v);
     double prev = 0;
     for (std::size_t j = 0; j < freq.size(); ++j) {
-      const cd h = Response(m.model, m.names, v, delay, freq[j]);
+      const cd h = FrequencyResponse(drawn, 2 * std::numbers::pi * freq[j]);
       double ph = std::arg(h) * 180 / std::numbers::pi;
       while (j > 0 && ph - prev > 180) ph -= 360;  // unwrap
       while (j > 0 && ph - prev < -180) ph += 360;
@@ -128,10 +115,11 @@ bool PlotLog(const std::string& dir, const std::string& name, const std::string&
   return WriteFigure(dir, f, message);
 }
 
-ReportResult WriteValidationReport(const std::string& dir, const std::string& vehicle_path, const ValidationReport& rep,
-                                   const VehicleFile& vehicle) {
+ReportResult WriteValidationReport(const std::string& dir, const std::string& vehicle_path,
+                                   const ValidationReport& rep, const VehicleFile& vehicle) {
   struct stat st {};
-  if (::stat(dir.c_str(), &st) != 0 && ::mkdir(dir.c_str(), 0777) != 0) throw Error(dir, "cannot create the report folder");
+  if (::stat(dir.c_str(), &st) != 0 && ::mkdir(dir.c_str(), 0777) != 0)
+    throw Error(dir, "cannot create the report folder");
   ReportResult out;
   out.index = dir + "/index.html";
   auto plot = [&](const Figure& f) {
@@ -145,40 +133,53 @@ ReportResult WriteValidationReport(const std::string& dir, const std::string& ve
   std::ostringstream h;
   h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>crossid validation</title>\n"
        "<style>body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}"
-       "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:4px 8px;text-align:right}"
+       "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:4px "
+       "8px;text-align:right}"
        "th{background:#f4f4f4}td.l,th.l{text-align:left}.pass{color:#2a7d2a;font-weight:bold}"
-       ".short{color:#c0392b;font-weight:bold}figure{margin:1em 0}figure img{width:100%;border:1px solid #eee}"
+       ".short{color:#c0392b;font-weight:bold}figure{margin:1em 0}figure img{width:100%;border:1px solid "
+       "#eee}"
        "figcaption{font-size:90%;color:#555}code{background:#f6f6f6;padding:1px 3px}</style></head><body>\n";
   h << "<h1>Validation of " << Html(vehicle_path) << "</h1>\n";
-  h << "<p>Verdict: " << (rep.pass ? "<span class=\"pass\">every model passes</span>" : "<span class=\"short\">"
-                                                                                       "at least one model falls short</span>")
-    << ". Each model is simulated on the recorded input from an estimated initial state (MATLAB <code>compare</code>) "
-       "and judged by its fit (NRMSE) and its largest error against the thesis's limits (section 3.5: body rates "
-       "within &plusmn;1 rad/s, accelerations within &plusmn;5 m/s&sup2;; angles within a few degrees).</p>\n";
+  h << "<p>Verdict: "
+    << (rep.pass ? "<span class=\"pass\">every model passes</span>"
+                 : "<span class=\"short\">"
+                   "at least one model falls short</span>")
+    << ". Each model is simulated on the recorded input from an estimated initial state (MATLAB "
+       "<code>compare</code>) "
+       "and judged by its fit (NRMSE) and its largest error against the thesis's limits (section 3.5: body "
+       "rates "
+       "within &plusmn;1 rad/s, accelerations within &plusmn;5 m/s&sup2;; angles within a few "
+       "degrees).</p>\n";
   if (!out.plotted || !GnuplotAvailable()) {
     h << "<p class=\"short\">gnuplot is not installed: the figures' numbers and scripts are written, not the "
          "pictures (apt-get install gnuplot-nox).</p>\n";
   }
-  h << "<h2>Verdict</h2>\n<table><tr><th class=\"l\">model</th><th class=\"l\">log</th><th>window (s)</th><th>fit %</th>"
+  h << "<h2>Verdict</h2>\n<table><tr><th class=\"l\">model</th><th class=\"l\">log</th><th>window "
+       "(s)</th><th>fit %</th>"
        "<th>RMSE</th><th>max error</th><th>limit</th><th>residuals white</th><th>independent of input</th>"
        "<th class=\"l\">verdict</th></tr>\n";
   for (const auto& m : rep.models) {
-    h << fmt::format("<tr><td class=\"l\">{}{}</td><td class=\"l\">{}</td><td>{:.1f}-{:.1f}</td><td>{:.1f}</td><td>{:.3g} {}</td>"
-                     "<td>{:.3g}</td><td>{:.3g}</td><td>{}</td><td>{}</td><td class=\"l\">{}</td></tr>\n",
-                     Html(m.model), m.holdout ? " (holdout)" : "", Html(m.log), m.t0, m.t1, m.fit, m.rmse, m.unit,
-                     m.max_error, m.limit, m.residuals.white ? "yes" : "no", m.residuals.independent ? "yes" : "no",
-                     m.pass ? "<span class=\"pass\">passes</span>"
-                            : "<span class=\"short\">falls short</span>: " + Html([&] {
-                                std::string r;
-                                for (const auto& x : m.reasons) r += (r.empty() ? "" : "; ") + x;
-                                return r;
-                              }()));
+    h << fmt::format(
+        "<tr><td class=\"l\">{}{}</td><td class=\"l\">{}</td><td>{:.1f}-{:.1f}</td><td>{:.1f}</td><td>{:.3g} "
+        "{}</td>"
+        "<td>{:.3g}</td><td>{:.3g}</td><td>{}</td><td>{}</td><td class=\"l\">{}</td></tr>\n",
+        Html(m.model), m.holdout ? " (holdout)" : "", Html(m.log), m.t0, m.t1, m.fit, m.rmse, m.unit,
+        m.max_error, m.limit, m.residuals.white ? "yes" : "no", m.residuals.independent ? "yes" : "no",
+        m.pass ? "<span class=\"pass\">passes</span>"
+               : "<span class=\"short\">falls short</span>: " + Html([&] {
+                   std::string r;
+                   for (const auto& x : m.reasons) r += (r.empty() ? "" : "; ") + x;
+                   return r;
+                 }()));
   }
   for (const auto& f : rep.full) {
-    h << fmt::format("<tr><td class=\"l\">full model (gyro {})</td><td class=\"l\">{}</td><td></td><td></td><td></td><td></td>"
-                     "<td></td><td></td><td></td><td class=\"l\">{}</td></tr>\n",
-                     f.mode, Html(f.log),
-                     f.pass ? "<span class=\"pass\">passes</span>" : "<span class=\"short\">falls short</span>: " + Html(f.reasons.front()));
+    h << fmt::format(
+        "<tr><td class=\"l\">full model (gyro {})</td><td "
+        "class=\"l\">{}</td><td></td><td></td><td></td><td></td>"
+        "<td></td><td></td><td></td><td class=\"l\">{}</td></tr>\n",
+        f.mode, Html(f.log),
+        f.pass ? "<span class=\"pass\">passes</span>"
+               : "<span class=\"short\">falls short</span>: " + Html(f.reasons.front()));
   }
   h << "</table>\n";
   for (const auto& n : rep.notes) h << "<p>" << Html(n) << "</p>\n";
@@ -190,13 +191,17 @@ ReportResult WriteValidationReport(const std::string& dir, const std::string& ve
     const std::string id = fmt::format("m{}", i + 1);
     h << "<h2>" << Html(m.model) << " (" << Html(m.equation) << ") on " << Html(m.log) << "</h2>\n";
     h << "<table><tr><th class=\"l\">parameter</th><th>value</th><th>std</th><th>relative</th></tr>\n";
-    for (std::size_t k = 0; k < m.names.size(); ++k) {
-      const double sd = k < m.stds.size() ? m.stds[k] : NAN;
-      h << fmt::format("<tr><td class=\"l\">{}</td><td>{:.6g}</td><td>{}</td><td>{}</td></tr>\n", Html(m.names[k]),
-                       m.values[k], std::isfinite(sd) ? fmt::format("{:.3g}", sd) : "-",
-                       std::isfinite(sd) ? fmt::format("{:.1f} %", 100 * sd / std::max(1e-300, std::abs(m.values[k]))) : "-");
+    const std::vector<std::string> names = ParameterNames(m.estimate);
+    const std::vector<double> values = ParameterValues(m.estimate), stds = ParameterValues(m.estimate_std);
+    for (std::size_t k = 0; k < names.size(); ++k) {
+      const double sd = stds[k];
+      h << fmt::format("<tr><td class=\"l\">{}</td><td>{:.6g}</td><td>{}</td><td>{}</td></tr>\n",
+                       Html(names[k]), values[k], std::isfinite(sd) ? fmt::format("{:.3g}", sd) : "-",
+                       std::isfinite(sd)
+                           ? fmt::format("{:.1f} %", 100 * sd / std::max(1e-300, std::abs(values[k])))
+                           : "-");
     }
-    h << fmt::format("<tr><td class=\"l\">delay</td><td>{:.4g} s</td><td></td><td></td></tr></table>\n", m.delay);
+    h << "</table>\n";
     h << "<p>Residual tests: " << Html(m.residuals.reading) << ".</p>\n";
     Figure fit;
     fit.name = id + "_fit";
@@ -235,7 +240,8 @@ ReportResult WriteValidationReport(const std::string& dir, const std::string& ve
     pa.series.push_back({"whiteness", la, m.residuals.autocorr, {}, "impulses", 1, 3});
     pa.hlines = {m.residuals.band, -m.residuals.band};
     pc.ylabel = "cross-corr. e, " + m.input_name;
-    pc.series.push_back({"independence (lag > 0: past input)", lc, m.residuals.crosscorr, {}, "impulses", 3, 3});
+    pc.series.push_back(
+        {"independence (lag > 0: past input)", lc, m.residuals.crosscorr, {}, "impulses", 3, 3});
     pc.hlines = {m.residuals.band, -m.residuals.band};
     corr.panels = {pa, pc};
     plot(corr);
@@ -255,11 +261,11 @@ ReportResult WriteValidationReport(const std::string& dir, const std::string& ve
       ps.series.push_back({"Welch PSD", fx, py, {}, "lines", 1, 1.5});
       spec.panels = {ps};
       plot(spec);
-      h << fmt::format("<p>Excitation: 95 % of the input's power lies in {:.2f}-{:.2f} Hz.</p>\n", sp.band_lo_hz,
-                       sp.band_hi_hz);
+      h << fmt::format("<p>Excitation: 95 % of the input's power lies in {:.2f}-{:.2f} Hz.</p>\n",
+                       sp.band_lo_hz, sp.band_hi_hz);
     }
     if (m.model != "yaw") {
-      const Bode b = ModelBode(m, m.delay, freq);
+      const Bode b = ModelBode(m.estimate, m.estimate_std, freq);
       Figure bode;
       bode.name = id + "_bode";
       bode.title = m.model + ": Bode plot with the 90 % band of its parameters' uncertainty";
@@ -279,7 +285,8 @@ ReportResult WriteValidationReport(const std::string& dir, const std::string& ve
       const std::string stem = id + kind;
       if (std::find(out.figures.begin(), out.figures.end(), stem) == out.figures.end()) continue;
       h << "<figure><a href=\"" << stem << ".png\"><img src=\"" << stem << ".svg\" alt=\"" << stem
-        << "\"></a><figcaption>" << stem << ".svg (also .png; numbers in .dat, script in .gp)</figcaption></figure>\n";
+        << "\"></a><figcaption>" << stem
+        << ".svg (also .png; numbers in .dat, script in .gp)</figcaption></figure>\n";
     }
   }
   for (std::size_t j = 0; j < rep.full.size(); ++j) {
@@ -288,8 +295,8 @@ ReportResult WriteValidationReport(const std::string& dir, const std::string& ve
     h << "<h2>Full model on " << Html(f.log) << " (gyro " << f.mode << " mode; Figures 3.32-3.35)</h2>\n";
     h << "<table><tr><th class=\"l\">channel</th><th>RMSE</th><th>max error</th><th>limit</th></tr>\n";
     for (std::size_t c = 0; c < f.channels.size(); ++c) {
-      h << fmt::format("<tr><td class=\"l\">{}</td><td>{:.3g}</td><td>{:.3g}</td><td>{:.3g}</td></tr>\n", f.channels[c],
-                       f.rmse[c], f.max_error[c], f.limit[c]);
+      h << fmt::format("<tr><td class=\"l\">{}</td><td>{:.3g}</td><td>{:.3g}</td><td>{:.3g}</td></tr>\n",
+                       f.channels[c], f.rmse[c], f.max_error[c], f.limit[c]);
     }
     h << "</table>\n";
     Figure fig;
@@ -304,13 +311,17 @@ ReportResult WriteValidationReport(const std::string& dir, const std::string& ve
       fig.panels.push_back(p);
     }
     plot(fig);
-    h << "<figure><a href=\"" << id << ".png\"><img src=\"" << id << ".svg\" alt=\"" << id << "\"></a></figure>\n";
+    h << "<figure><a href=\"" << id << ".png\"><img src=\"" << id << ".svg\" alt=\"" << id
+      << "\"></a></figure>\n";
   }
-  h << "<h2>How to read this page</h2><p>See docs/validation.md. Fit is 100 (1 - |y - y&#770;| / |y - mean y|); the "
+  h << "<h2>How to read this page</h2><p>See docs/validation.md. Fit is 100 (1 - |y - y&#770;| / |y - mean "
+       "y|); the "
        "residual correlations should stay inside the dashed 99 % bands: outside in the autocorrelation means "
-       "dynamics the model lacks, in the cross-correlation at small positive lags a wrong delay, at negative lags "
+       "dynamics the model lacks, in the cross-correlation at small positive lags a wrong delay, at negative "
+       "lags "
        "feedback.</p>\n";
-  h << "<p>Vehicle file format: " << Html(vehicle.root["format"] ? vehicle.root["format"].Scalar() : "crossid-params/1")
+  h << "<p>Vehicle file format: "
+    << Html(vehicle.root["format"] ? vehicle.root["format"].Scalar() : "crossid-params/1")
     << ". Written by crossid validate.</p>\n</body></html>\n";
   WriteFileAtomically(out.index, h.str());
   return out;

@@ -10,18 +10,20 @@
 
 namespace crossid {
 
-/// Bode magnitude (dB) and phase (deg) of a validated model at `freq_hz`, with a band from a
-/// seeded Monte Carlo over its parameters' standard deviations (5th-95th percentile).
+/// Bode magnitude (dB) and phase (deg) of a model at `freq_hz` (its own H(jw), lib/model), with
+/// a band from a seeded Monte Carlo over its parameters' standard deviations `std` (a model of
+/// the same type; NaN ones are not drawn), 5th-95th percentile.
 struct Bode {
   std::vector<double> freq_hz, mag_db, phase_deg, mag_lo, mag_hi, phase_lo, phase_hi;
 };
-Bode ModelBode(const ModelValidation& m, double delay, const std::vector<double>& freq_hz, int samples = 200);
+Bode ModelBode(const ProcessModel& model, const ProcessModel& std, const std::vector<double>& freq_hz,
+               int samples = 200);
 
 struct ReportResult {
   std::string index;                 ///< path of index.html
   std::vector<std::string> figures;  ///< stems written
   bool plotted = true;
-  std::string message;               ///< why figures are missing, when they are
+  std::string message;  ///< why figures are missing, when they are
 };
 
 /// Writes DIR/index.html and the figures. Creates DIR. Throws crossid::Error when it cannot.

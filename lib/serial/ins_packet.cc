@@ -28,7 +28,8 @@ struct CrcTable {
   constexpr CrcTable() : t{} {
     for (int i = 0; i < 256; ++i) {
       std::uint16_t c = static_cast<std::uint16_t>(i << 8);
-      for (int b = 0; b < 8; ++b) c = (c & 0x8000) ? static_cast<std::uint16_t>((c << 1) ^ 0x1021) : static_cast<std::uint16_t>(c << 1);
+      for (int b = 0; b < 8; ++b)
+        c = (c & 0x8000) ? static_cast<std::uint16_t>((c << 1) ^ 0x1021) : static_cast<std::uint16_t>(c << 1);
       t[i] = c;
     }
   }
@@ -37,7 +38,8 @@ constexpr CrcTable kCrc;
 }  // namespace
 
 std::uint16_t Crc16Ccitt(const std::uint8_t* d, std::size_t n, std::uint16_t crc) {
-  for (std::size_t i = 0; i < n; ++i) crc = static_cast<std::uint16_t>((crc << 8) ^ kCrc.t[((crc >> 8) ^ d[i]) & 0xFF]);
+  for (std::size_t i = 0; i < n; ++i)
+    crc = static_cast<std::uint16_t>((crc << 8) ^ kCrc.t[((crc >> 8) ^ d[i]) & 0xFF]);
   return crc;
 }
 
@@ -51,8 +53,8 @@ std::vector<std::uint8_t> EncodeInsPacket(const InsState& s) {
   Put(b, s.time_ms);
   Put(b, s.lat_deg);
   Put(b, s.lon_deg);
-  for (float v : {s.gps_alt, s.vn, s.ve, s.vd, s.x, s.y, s.z, s.baro_alt, s.acx, s.acy, s.acz, s.phi, s.theta, s.psi, s.p,
-                  s.q, s.r})
+  for (float v : {s.gps_alt, s.vn, s.ve, s.vd, s.x, s.y, s.z, s.baro_alt, s.acx, s.acy, s.acz, s.phi, s.theta,
+                  s.psi, s.p, s.q, s.r})
     Put(b, v);
   for (std::uint16_t v : s.rc) Put(b, v);
   Put(b, s.airspeed);
@@ -64,7 +66,8 @@ std::vector<std::uint8_t> EncodeInsPacket(const InsState& s) {
 }
 
 bool DecodeInsPacket(const std::uint8_t* d, std::size_t n, InsState* out) {
-  if (n != kInsPacketSize || d[0] != kInsSync0 || d[1] != kInsSync1 || d[2] != kInsPayloadSize || d[3] != kInsStateId) {
+  if (n != kInsPacketSize || d[0] != kInsSync0 || d[1] != kInsSync1 || d[2] != kInsPayloadSize ||
+      d[3] != kInsStateId) {
     return false;
   }
   std::uint16_t crc;
@@ -75,8 +78,8 @@ bool DecodeInsPacket(const std::uint8_t* d, std::size_t n, InsState* out) {
   s.time_ms = Take<std::uint32_t>(p);
   s.lat_deg = Take<double>(p);
   s.lon_deg = Take<double>(p);
-  for (float* v : {&s.gps_alt, &s.vn, &s.ve, &s.vd, &s.x, &s.y, &s.z, &s.baro_alt, &s.acx, &s.acy, &s.acz, &s.phi, &s.theta,
-                   &s.psi, &s.p, &s.q, &s.r})
+  for (float* v : {&s.gps_alt, &s.vn, &s.ve, &s.vd, &s.x, &s.y, &s.z, &s.baro_alt, &s.acx, &s.acy, &s.acz,
+                   &s.phi, &s.theta, &s.psi, &s.p, &s.q, &s.r})
     *v = Take<float>(p);
   for (auto& v : s.rc) v = Take<std::uint16_t>(p);
   s.airspeed = Take<float>(p);
@@ -106,8 +109,10 @@ void InsStreamDecoder::Feed(const std::uint8_t* data, std::size_t len) {
       std::size_t s = 0;
       while (s + 1 < n_ && !(buf_[s] == kInsSync0 && buf_[s + 1] == kInsSync1)) ++s;
       if (s > 0) {
-        if (s + 1 >= n_ && buf_[n_ - 1] == kInsSync0) s = n_ - 1;  // keep a lone first sync byte
-        else if (s + 1 >= n_) s = n_;
+        if (s + 1 >= n_ && buf_[n_ - 1] == kInsSync0)
+          s = n_ - 1;  // keep a lone first sync byte
+        else if (s + 1 >= n_)
+          s = n_;
         stats_.resyncs++;
         stats_.bytes_dropped += s;
         Drop(s);

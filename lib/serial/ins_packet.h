@@ -20,16 +20,16 @@ constexpr std::uint8_t kInsStateId = 0x01;
 struct InsState {
   std::uint32_t time_ms = 0;
   double lat_deg = 0, lon_deg = 0;
-  float gps_alt = 0;                 ///< m
-  float vn = 0, ve = 0, vd = 0;      ///< m/s, GPS
-  float x = 0, y = 0, z = 0;         ///< m, NED position estimate
-  float baro_alt = 0;                ///< m
-  float acx = 0, acy = 0, acz = 0;   ///< m/s^2, body, gravity removed
-  float phi = 0, theta = 0, psi = 0; ///< rad
-  float p = 0, q = 0, r = 0;         ///< rad/s
-  std::array<std::uint16_t, 8> rc{}; ///< RC receiver pulses, us (ua ue uth ur mode ...)
-  float airspeed = 0, sonar = 0;     ///< m/s, m: valid when the flags say so
-  std::uint8_t flags = 0;            ///< bit 0 airspeed, bit 1 sonar, bit 2 GPS fix
+  float gps_alt = 0;                  ///< m
+  float vn = 0, ve = 0, vd = 0;       ///< m/s, GPS
+  float x = 0, y = 0, z = 0;          ///< m, NED position estimate
+  float baro_alt = 0;                 ///< m
+  float acx = 0, acy = 0, acz = 0;    ///< m/s^2, body, gravity removed
+  float phi = 0, theta = 0, psi = 0;  ///< rad
+  float p = 0, q = 0, r = 0;          ///< rad/s
+  std::array<std::uint16_t, 8> rc{};  ///< RC receiver pulses, us (ua ue uth ur mode ...)
+  float airspeed = 0, sonar = 0;      ///< m/s, m: valid when the flags say so
+  std::uint8_t flags = 0;             ///< bit 0 airspeed, bit 1 sonar, bit 2 GPS fix
   bool operator==(const InsState&) const = default;
 };
 
@@ -42,10 +42,10 @@ std::uint16_t Crc16Ccitt(const std::uint8_t* data, std::size_t n, std::uint16_t 
 std::vector<std::uint8_t> EncodeInsPacket(const InsState& s);
 
 struct InsDecoderStats {
-  std::size_t packets = 0;        ///< good packets emitted
-  std::size_t crc_failures = 0;   ///< framed packets whose CRC failed (dropped)
-  std::size_t foreign = 0;        ///< good CRC, unknown id or length (dropped)
-  std::size_t resyncs = 0;        ///< times the decoder skipped bytes to find a sync
+  std::size_t packets = 0;       ///< good packets emitted
+  std::size_t crc_failures = 0;  ///< framed packets whose CRC failed (dropped)
+  std::size_t foreign = 0;       ///< good CRC, unknown id or length (dropped)
+  std::size_t resyncs = 0;       ///< times the decoder skipped bytes to find a sync
   std::size_t bytes_dropped = 0;
 };
 

@@ -1,6 +1,7 @@
 #include "serial/port.h"
 
 #include <fcntl.h>
+#include <fmt/format.h>
 #include <poll.h>
 #include <sys/file.h>
 #include <termios.h>
@@ -9,24 +10,33 @@
 #include <cerrno>
 #include <cstring>
 
-#include <fmt/format.h>
-
 #include "common/error.h"
 
 namespace crossid {
 
 unsigned BaudConstant(int baud) {
   switch (baud) {
-    case 9600: return B9600;
-    case 19200: return B19200;
-    case 38400: return B38400;
-    case 57600: return B57600;
-    case 115200: return B115200;
-    case 230400: return B230400;
-    case 460800: return B460800;
-    case 500000: return B500000;
-    case 921600: return B921600;
-    default: throw Error(fmt::format("baud rate {} is not one of 9600 19200 38400 57600 115200 230400 460800 500000 921600", baud));
+    case 9600:
+      return B9600;
+    case 19200:
+      return B19200;
+    case 38400:
+      return B38400;
+    case 57600:
+      return B57600;
+    case 115200:
+      return B115200;
+    case 230400:
+      return B230400;
+    case 460800:
+      return B460800;
+    case 500000:
+      return B500000;
+    case 921600:
+      return B921600;
+    default:
+      throw Error(fmt::format(
+          "baud rate {} is not one of 9600 19200 38400 57600 115200 230400 460800 500000 921600", baud));
   }
 }
 

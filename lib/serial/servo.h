@@ -15,7 +15,7 @@ enum class ServoProtocol { kPololu, kMiniSsc };
 struct ServoMap {
   std::map<std::string, int> channels;  ///< input name -> servo output
   double min_us = 1000, center_us = 1500, max_us = 2000;
-  int device = 1;                       ///< Pololu mode device number
+  int device = 1;  ///< Pololu mode device number
 };
 
 /// Normalised -1..1 to a pulse: -1 -> min, 0 -> center, 1 -> max, linear between; clamped
@@ -31,7 +31,8 @@ std::vector<std::uint8_t> PololuAbsolute(int device, int servo, double pulse_us)
 std::vector<std::uint8_t> MiniSsc(int servo, double pulse_us);
 
 /// The commands for one tick: every mapped input, in the map's order.
-std::vector<std::uint8_t> ServoCommands(const ServoMap& m, ServoProtocol p, const std::map<std::string, double>& inputs);
+std::vector<std::uint8_t> ServoCommands(const ServoMap& m, ServoProtocol p,
+                                        const std::map<std::string, double>& inputs);
 
 /// Decodes a stream of commands (either protocol) into (servo, pulse us) pairs, for tests.
 std::vector<std::pair<int, double>> DecodeServoStream(const std::vector<std::uint8_t>& bytes);

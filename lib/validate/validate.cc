@@ -26,35 +26,34 @@ double Spread(const std::vector<double>& v) {
   return s[s.size() * 95 / 100] - s[s.size() * 5 / 100];
 }
 
-// The model structure and parameter values of a vehicle file for one model.
+// The model of a vehicle file for one model: its structure, the model and its standard deviations.
 struct VehicleModel {
   ModelStructure structure;
-  std::vector<std::string> names;
-  std::vector<double> values, stds;
+  ProcessModel model, std;
   std::string section;
 };
 
 // A parameter's standard deviation from its group's `std` map (checked by ReadVehicle when the
 // file was loaded), or NaN when the file does not give one.
 double StdOf(const YAML::Node& sec, const std::string& key) {
-  if (sec && sec.IsMap() && sec["std"] && sec["std"].IsMap() && sec["std"][key] &&
-      sec["std"][key].IsScalar()) {
-    return ParseDouble(sec["std"][key].Scalar()).value_or(NAN);
+  if (!(sec && sec.IsMap() && sec["std"] && sec["std"].IsMap() && sec["std"][key] &&
+        sec["std"][key].IsScalar())) {
+    return NAN;
   }
-  return NAN;
+  const std::optional<double> v = ParseDouble(sec["std"][key].Scalar());
+  if (!v) throw Error("internal: a std entry that ReadVehicle accepted does not parse");
+  return *v;
 }
 
 VehicleModel FromVehicle(const VehicleFile& vf, const ModelSpec& spec) {
   const Vehicle& v = vf.params;
   VehicleModel m;
   m.structure.kind = spec.kind == ModelKind::kSecondOrderTied ? ModelKind::kSecondOrder : spec.kind;
-  auto first = [&](const std::optional<FirstOrderModel>& f, const std::string& sec, const YAML::Node& node) {
+  auto first = [&](const std::optional<FirstOrderRate<>>& f, const std::string& sec, const YAML::Node& node) {
     if (!f) throw Error(vf.path, fmt::format("{} is missing: identify it first (crossid identify)", sec));
     m.section = sec;
-    m.names = {"K", "tau"};
-    m.values = {f->K, f->tau};
-    m.structure.fixed_delay = f->delay;
-    m.stds = {StdOf(node, "K"), StdOf(node, "tau")};
+    m.model = *f;
+    m.std = FirstOrderRate<>{StdOf(node, "K"), StdOf(node, "tau"), StdOf(node, "delay")};
   };
   const YAML::Node g = vf.root["gyro"];
   auto node = [&](const char* mode, const char* key) {
@@ -69,11 +68,9 @@ VehicleModel FromVehicle(const VehicleFile& vf, const ModelSpec& spec) {
       if (!h)
         throw Error(vf.path,
                     fmt::format("{} is missing: identify it first (crossid identify gyro)", m.section));
-      m.names = {"K", "tau1", "tau2"};
-      m.values = {h->K, h->tau1, h->tau2};
-      m.structure.fixed_delay = h->delay;
+      m.model = *h;
       const YAML::Node n = node("hover", roll ? "roll" : "pitch");
-      m.stds = {StdOf(n, "K"), StdOf(n, "tau1"), StdOf(n, "tau2")};
+      m.std = GyroHover<>{StdOf(n, "K"), StdOf(n, "tau1"), StdOf(n, "tau2"), StdOf(n, "delay")};
       break;
     }
     case IdentifiedModel::kGyroHoverYaw:
@@ -90,22 +87,20 @@ VehicleModel FromVehicle(const VehicleFile& vf, const ModelSpec& spec) {
       break;
     case IdentifiedModel::kThrust: {
       m.section = "rotor";
-      m.names = {"K_f", "tau_f"};
-      m.values = {vf.Require(v.rotor.K_f, "rotor.K_f", "identify it first"),
-                  vf.Require(v.rotor.tau_f, "rotor.tau_f")};
-      m.stds = {StdOf(vf.root["rotor"], "K_f"), StdOf(vf.root["rotor"], "tau_f")};
+      m.model = RotorThrust<>{vf.Require(v.rotor.K_f, "rotor.K_f", "identify it first"),
+                              vf.Require(v.rotor.tau_f, "rotor.tau_f"), 0.0};
+      m.std = RotorThrust<>{StdOf(vf.root["rotor"], "K_f"), StdOf(vf.root["rotor"], "tau_f"), NAN};
       break;
     }
     case IdentifiedModel::kYaw: {
       m.section = "rotor";
-      m.names = {"d"};
-      m.values = {vf.Require(v.rotor.d, "rotor.d", "identify it first (crossid identify yaw)")};
-      m.stds = {StdOf(vf.root["rotor"], "d")};
       if (!v.vehicle.inertia) throw Error(vf.path, "vehicle.inertia is missing");
-      m.structure.Jzz = v.vehicle.inertia->Jzz;
-      m.structure.coupling = (v.vehicle.inertia->Jxx - v.vehicle.inertia->Jyy) / v.vehicle.inertia->Jzz;
-      m.structure.K_v = vf.Require(v.rotor.K_v, "rotor.K_v");
-      m.structure.tau_f = vf.Require(v.rotor.tau_f, "rotor.tau_f");
+      const Inertia& J = *v.vehicle.inertia;
+      m.structure.yaw = {J.Jzz, vf.Require(v.rotor.K_v, "rotor.K_v"),
+                         vf.Require(v.rotor.tau_f, "rotor.tau_f"), (J.Jxx - J.Jyy) / J.Jzz};
+      m.model = YawTorque<>{vf.Require(v.rotor.d, "rotor.d", "identify it first (crossid identify yaw)"),
+                            m.structure.yaw};
+      m.std = YawTorque<>{StdOf(vf.root["rotor"], "d"), m.structure.yaw};
       break;
     }
   }
@@ -265,9 +260,8 @@ ValidationReport Validate(const VehicleFile& vf, const std::vector<Dataset>& log
       mv.equation = spec.equation;
       mv.section = vm.section;
       mv.log = e.source;
-      mv.names = vm.names;
-      mv.values = vm.values;
-      mv.stds = vm.stds;
+      mv.estimate = vm.model;
+      mv.estimate_std = vm.std;
       mv.unit = Unit(spec);
       mv.input_name = e.input_name;
       mv.output_name = spec.model == IdentifiedModel::kThrust ? "thrust" : spec.output;
@@ -291,21 +285,19 @@ ValidationReport Validate(const VehicleFile& vf, const std::vector<Dataset>& log
         s.kind = spec.kind == ModelKind::kSecondOrderTied ? ModelKind::kSecondOrder : spec.kind;
         // As `crossid identify` is best used: a delay for every model but yaw's integrator.
         s.estimate_delay = spec.model != IdentifiedModel::kYaw;
-        FitOptions fo;
-        fo.min_fit_percent = -1e9;
-        const FitResult fr = FitProcessModel({fit_part}, s, fo);
+        const FitResult fr = FitProcessModel({fit_part}, s, FitOptions{});  // no fit bar: validate judges
+        if (!fr.IsUsable())
+          throw Error(e.source, "the holdout fit is not usable: " + fr.problems.front().message);
         vm.structure = s;
-        vm.values = fr.values;
-        mv.values = fr.values;
-        mv.stds = fr.std;
-        mv.names = fr.names;
+        vm.model = fr.model;
+        mv.estimate = fr.model;
+        mv.estimate_std = fr.model_std;
         mv.holdout = true;
         e = val_part;
       }
       mv.t0 = e.t0;
       mv.t1 = e.t1;
-      mv.delay = vm.structure.estimate_delay ? vm.values.back() : vm.structure.fixed_delay;
-      mv.yhat = SimulateWithEstimatedInitialState(e, vm.structure, vm.values);
+      mv.yhat = SimulateWithEstimatedInitialState(e, vm.structure, vm.model);
       mv.y = e.y;
       mv.u = e.u;
       mv.t.resize(e.y.size());

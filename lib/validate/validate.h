@@ -2,6 +2,7 @@
 // fitted to, compared with the measurement, residual tests, and a verdict.
 #pragma once
 
+#include <numbers>
 #include <optional>
 #include <string>
 #include <vector>
@@ -17,37 +18,36 @@ namespace crossid {
 /// with the input (independence), normalised, with the band a white residual stays inside.
 struct ResidualAnalysis {
   int lags = 25;
-  double band = 0;                 ///< confidence band: z / sqrt(N) (z = 2.576 for 99 %)
-  std::vector<double> autocorr;    ///< lags 0..L, autocorr[0] = 1
-  std::vector<double> crosscorr;   ///< lags -L..L: corr(e(t), u(t - k)); k > 0 is a past input
-  int auto_outside = 0;            ///< lags 1..L outside the band
-  int cross_past_outside = 0;      ///< lags 0..L
-  int cross_future_outside = 0;    ///< lags -L..-1 (the input reacting to the residual: feedback)
+  double band = 0;                ///< confidence band: z / sqrt(N) (z = 2.576 for 99 %)
+  std::vector<double> autocorr;   ///< lags 0..L, autocorr[0] = 1
+  std::vector<double> crosscorr;  ///< lags -L..L: corr(e(t), u(t - k)); k > 0 is a past input
+  int auto_outside = 0;           ///< lags 1..L outside the band
+  int cross_past_outside = 0;     ///< lags 0..L
+  int cross_future_outside = 0;   ///< lags -L..-1 (the input reacting to the residual: feedback)
   int cross_peak_lag = 0;
   bool white = true, independent = true;
-  std::string reading;             ///< what a failure means, in plain words
+  std::string reading;  ///< what a failure means, in plain words
 };
 
 /// Computes the tests. A test fails when more than one lag leaves the band (at 99 % one stray
 /// lag in 25 is chance).
-ResidualAnalysis AnalyseResiduals(const std::vector<double>& residual, const std::vector<double>& input, int lags = 25,
-                                  double confidence = 0.99);
+ResidualAnalysis AnalyseResiduals(const std::vector<double>& residual, const std::vector<double>& input,
+                                  int lags = 25, double confidence = 0.99);
 
 struct ModelValidation {
   std::string model, equation, section, log;
   double t0 = 0, t1 = 0;
-  std::vector<std::string> names;  ///< the model's parameters, as in the vehicle file
-  std::vector<double> values, stds;
-  double delay = 0;                ///< s, the model's input delay
+  ProcessModel estimate;      ///< the model validated (from the vehicle file, or the holdout fit)
+  ProcessModel estimate_std;  ///< its parameters' standard deviations (NaN unknown)
   double fit = 0, rmse = 0, max_error = 0;
-  double limit = 0;                ///< the error limit in the output's unit
+  double limit = 0;  ///< the error limit in the output's unit
   double min_fit = 0;
-  std::string unit;                ///< of the output
+  std::string unit;  ///< of the output
   std::string input_name, output_name;
   bool pass = false;
   std::vector<std::string> reasons;  ///< why it falls short (empty when it passes)
   ResidualAnalysis residuals;
-  bool holdout = false;            ///< parameters fitted on the first part of this log
+  bool holdout = false;  ///< parameters fitted on the first part of this log
   std::vector<double> t, u, y, yhat;
 };
 
@@ -70,12 +70,12 @@ struct ValidateOptions {
   /// delay twice too long falls below it on the bundled flights), 50 for thrust, whose output
   /// comes from the accelerometer and is noise-limited.
   std::optional<double> min_fit;
-  std::optional<double> max_error;      ///< overrides every model's limit (in its output's unit)
-  double rate_limit = 1.0;              ///< rad/s (section 3.5)
-  double accel_limit = 5.0;             ///< m/s^2 (section 3.5); the thrust model's limit is m times it
-  double angle_limit = 5.0 * 3.14159265358979 / 180.0;  ///< rad: "a few degrees" (section 3.3.2.6)
-  bool strict = false;                  ///< residual tests count toward the verdict
-  double holdout = 0;                   ///< fit on the first 1 - holdout of each log, validate on the rest
+  std::optional<double> max_error;  ///< overrides every model's limit (in its output's unit)
+  double rate_limit = 1.0;          ///< rad/s (section 3.5)
+  double accel_limit = 5.0;         ///< m/s^2 (section 3.5); the thrust model's limit is m times it
+  double angle_limit = 5.0 * std::numbers::pi / 180.0;  ///< rad: "a few degrees" (section 3.3.2.6)
+  bool strict = false;                                  ///< residual tests count toward the verdict
+  double holdout = 0;  ///< fit on the first 1 - holdout of each log, validate on the rest
   int lags = 25;
   double lowpass_hz = 0;
   bool full_model = true;
@@ -97,6 +97,7 @@ struct ValidationReport {
 std::vector<IdentifiedModel> ModelsForLog(const Dataset& log, const Vehicle& v);
 
 /// Validates the vehicle file's models on the logs.
-ValidationReport Validate(const VehicleFile& vehicle, const std::vector<Dataset>& logs, const ValidateOptions& options);
+ValidationReport Validate(const VehicleFile& vehicle, const std::vector<Dataset>& logs,
+                          const ValidateOptions& options);
 
 }  // namespace crossid

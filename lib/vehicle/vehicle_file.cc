@@ -11,6 +11,8 @@
 #include <cstdint>
 #include <set>
 #include <sstream>
+#include <string>
+#include <tuple>
 #include <vector>
 
 #include "common/atomic_file.h"
@@ -107,18 +109,18 @@ Inertia ReadInertia(const Reader& r, const YAML::Node& n, const std::string& key
   return {r.Required(n, key, "Jxx", sign), r.Required(n, key, "Jyy", sign), r.Required(n, key, "Jzz", sign)};
 }
 
-FirstOrderModel ReadFirstOrder(const Reader& r, const YAML::Node& n, const std::string& key) {
+FirstOrderRate<> ReadFirstOrder(const Reader& r, const YAML::Node& n, const std::string& key) {
   CheckStatistics(r, n, key);
-  FirstOrderModel m;
+  FirstOrderRate<> m;
   m.K = r.Required(n, key, "K", Sign::kAny);
   m.tau = r.Required(n, key, "tau", Sign::kPositive);
   m.delay = r.Optional(n, key, "delay", Sign::kNonNegative).value_or(0.0);
   return m;
 }
 
-SecondOrderDelayModel ReadSecondOrder(const Reader& r, const YAML::Node& n, const std::string& key) {
+GyroHover<> ReadSecondOrder(const Reader& r, const YAML::Node& n, const std::string& key) {
   CheckStatistics(r, n, key);
-  SecondOrderDelayModel m;
+  GyroHover<> m;
   m.K = r.Required(n, key, "K", Sign::kAny);
   m.tau1 = r.Required(n, key, "tau1", Sign::kPositive);
   m.tau2 = r.Optional(n, key, "tau2", Sign::kPositive).value_or(m.tau1);
@@ -435,6 +437,122 @@ std::string EmitVehicleYaml(const YAML::Node& root) {
   return std::string(out.c_str()) + "\n";
 }
 
+std::vector<std::string> SplitDottedKey(const std::string& dotted) {
+  std::vector<std::string> parts;
+  for (std::size_t a = 0; a <= dotted.size();) {
+    const std::size_t b = std::min(dotted.find('.', a), dotted.size());
+    parts.push_back(dotted.substr(a, b - a));
+    a = b + 1;
+  }
+  return parts;
+}
+
+YAML::Node UpdateAt(const std::string& dotted, const YAML::Node& section) {
+  YAML::Node up = section;
+  const std::vector<std::string> parts = SplitDottedKey(dotted);
+  for (auto it = parts.rbegin(); it != parts.rend(); ++it) {
+    YAML::Node parent(YAML::NodeType::Map);
+    parent[*it] = up;
+    up.reset(parent);
+  }
+  return up;
+}
+
+namespace {
+
+YAML::Node SourceNode(const FitSource& s) {
+  YAML::Node n = FlowMap();
+  n["log"] = s.log;
+  n["t0"] = NumberNode(s.t0);
+  n["t1"] = NumberNode(s.t1);
+  return n;
+}
+
+YAML::Node SourcesNode(const std::vector<FitSource>& sources) {
+  if (sources.size() == 1) return SourceNode(sources[0]);
+  YAML::Node list(YAML::NodeType::Sequence);
+  for (const FitSource& s : sources) list.push_back(SourceNode(s));
+  return list;
+}
+
+double RoundedFit(double fit) { return std::round(fit * 100) / 100; }
+
+// Writes each named value, and its standard deviation into `std` when finite.
+void PutValues(YAML::Node sec, YAML::Node* stds,
+               std::initializer_list<std::tuple<const char*, double, double>> v) {
+  for (const auto& [name, value, sd] : v) {
+    sec[name] = NumberNode(value);
+    if (std::isfinite(sd)) (*stds)[name] = NumberNode(sd);
+  }
+}
+
+}  // namespace
+
+YAML::Node GyroHoverSection(const GyroHover<>& m, const GyroHover<>& sd, const FitRecord& rec) {
+  YAML::Node sec = FlowMap(), stds = FlowMap();
+  PutValues(
+      sec, &stds,
+      {{"K", m.K, sd.K}, {"tau1", m.tau1, sd.tau1}, {"tau2", m.tau2, sd.tau2}, {"delay", m.delay, sd.delay}});
+  if (stds.size()) sec["std"] = stds;
+  sec["fit"] = NumberNode(RoundedFit(rec.fit_percent));
+  sec["source"] = SourcesNode(rec.sources);
+  return sec;
+}
+
+YAML::Node FirstOrderRateSection(const FirstOrderRate<>& m, const FirstOrderRate<>& sd, bool with_delay,
+                                 const FitRecord& rec) {
+  YAML::Node sec = FlowMap(), stds = FlowMap();
+  PutValues(sec, &stds, {{"K", m.K, sd.K}, {"tau", m.tau, sd.tau}});
+  if (with_delay) PutValues(sec, &stds, {{"delay", m.delay, sd.delay}});
+  if (stds.size()) sec["std"] = stds;
+  sec["fit"] = NumberNode(RoundedFit(rec.fit_percent));
+  sec["source"] = SourcesNode(rec.sources);
+  return sec;
+}
+
+YAML::Node RotorThrustKeys(const RotorThrust<>& m, const RotorThrust<>& sd, bool with_delay,
+                           const FitRecord& rec) {
+  YAML::Node sec(YAML::NodeType::Map), stds = FlowMap();
+  PutValues(sec, &stds, {{"K_f", m.K_f, sd.K_f}, {"tau_f", m.tau_f, sd.tau_f}});
+  if (with_delay) PutValues(sec, &stds, {{"delay_f", m.delay_f, sd.delay_f}});
+  if (stds.size()) sec["std"] = stds;
+  sec["fit"]["thrust"] = NumberNode(RoundedFit(rec.fit_percent));
+  sec["source"] = SourcesNode(rec.sources);
+  return sec;
+}
+
+YAML::Node YawTorqueKeys(const YawTorque<>& m, const YawTorque<>& sd, const FitRecord& rec) {
+  YAML::Node sec(YAML::NodeType::Map), stds = FlowMap();
+  PutValues(sec, &stds, {{"d", m.d, sd.d}});
+  if (stds.size()) sec["std"] = stds;
+  sec["fit"]["yaw"] = NumberNode(RoundedFit(rec.fit_percent));
+  sec["source_yaw"] = SourcesNode(rec.sources);
+  return sec;
+}
+
+YAML::Node TrimSection(const std::map<std::string, double>& mean, const std::map<std::string, double>& sd,
+                       const FitSource& source) {
+  YAML::Node trim(YAML::NodeType::Map);
+  const auto group = [&](const char* name, std::initializer_list<const char*> keys) {
+    YAML::Node g = FlowMap();
+    for (const char* k : keys) {
+      if (mean.count(k)) g[k] = NumberNode(mean.at(k));
+    }
+    if (g.size()) trim[name] = g;
+  };
+  group("inputs", {"ua", "ue", "uth", "ur"});
+  group("attitude", {"phi", "theta", "psi"});
+  group("rates", {"p", "q", "r"});
+  group("velocity", {"u", "v", "w"});
+  group("acceleration", {"acx", "acy", "acz"});
+  group("motors", {"m1", "m2", "m3", "m4"});
+  YAML::Node s = FlowMap();
+  for (const auto& [k, v] : sd) s[k] = NumberNode(v);
+  trim["std"] = s;
+  trim["source"] = SourceNode(source);
+  return trim;
+}
+
 void MergeIntoVehicleFile(const std::string& path, const YAML::Node& update,
                           const std::vector<std::string>& replace) {
   // Nothing non-finite is ever written, whatever computed it (named by its key).
@@ -451,22 +569,27 @@ void MergeIntoVehicleFile(const std::string& path, const YAML::Node& update,
   }
   if (!update.IsMap()) throw Error(path, "internal: a vehicle update must be a map of sections");
   for (const std::string& dotted : replace) {
-    YAML::Node parent = root;
-    std::string key;
+    // Replaced in place (so it keeps its position among its siblings) by the update's section,
+    // or removed when the update has none.
+    const std::vector<std::string> parts = SplitDottedKey(dotted);
+    YAML::Node parent = root, from = update;
     bool found = true;
-    for (std::size_t a = 0; a <= dotted.size();) {
-      const std::size_t b = std::min(dotted.find('.', a), dotted.size());
-      if (!key.empty()) {
-        if (!parent[key] || !parent[key].IsMap()) {
-          found = false;
-          break;
-        }
-        parent.reset(parent[key]);
+    for (std::size_t i = 0; i + 1 < parts.size() && found; ++i) {
+      found = parent[parts[i]] && parent[parts[i]].IsMap();
+      if (found) parent.reset(parent[parts[i]]);
+      if (from.IsMap() && from[parts[i]]) {
+        from.reset(from[parts[i]]);
+      } else {
+        from = YAML::Node();
       }
-      key = dotted.substr(a, b - a);
-      a = b + 1;
     }
-    if (found && parent.IsMap() && parent[key]) parent.remove(key);
+    const std::string& key = parts.back();
+    if (!found || !parent.IsMap() || !parent[key]) continue;
+    if (from.IsMap() && from[key]) {
+      parent[key] = YAML::Clone(from[key]);
+    } else {
+      parent.remove(key);
+    }
   }
   MergeNode(root, update);
   const std::string text = EmitVehicleYaml(root);

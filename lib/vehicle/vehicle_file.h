@@ -15,6 +15,8 @@
 #include <string>
 #include <vector>
 
+#include "model/models.h"
+
 namespace crossid {
 
 /// Principal moments of inertia, kg m^2 (J = diag(Jxx, Jyy, Jzz), thesis eq. 3.1).
@@ -41,23 +43,15 @@ struct RotorParams {
   std::optional<double> d;        ///< reactive torque coefficient, Q = d Omega
 };
 
-/// angle = K / ((1 + tau1 s)(1 + tau2 s)) e^(-delay s) u  (eqs. 3.24, 3.25, corrected).
-struct SecondOrderDelayModel {
-  double K = 0, tau1 = 0, tau2 = 0, delay = 0;
-};
-
-/// rate = K / (1 + tau s) e^(-delay s) u  (eqs. 3.26-3.29).
-struct FirstOrderModel {
-  double K = 0, tau = 0, delay = 0;
-};
-
+/// gyro.hover: the angle models of eqs. 3.24, 3.25 and the yaw rate of eq. 3.26 (lib/model).
 struct GyroHoverParams {
-  std::optional<SecondOrderDelayModel> roll, pitch;
-  std::optional<FirstOrderModel> yaw_rate;
+  std::optional<GyroHover<>> roll, pitch;
+  std::optional<FirstOrderRate<>> yaw_rate;
 };
 
+/// gyro.cruise: the rate models of eqs. 3.27-3.29.
 struct GyroCruiseParams {
-  std::optional<FirstOrderModel> roll_rate, pitch_rate, yaw_rate;
+  std::optional<FirstOrderRate<>> roll_rate, pitch_rate, yaw_rate;
 };
 
 /// Hover trim, Table 3.4.
@@ -133,11 +127,54 @@ void MergeNode(YAML::Node base, const YAML::Node& update);
 /// atomically; a missing file is created with "format: crossid-params/1". The merged tree is
 /// checked before writing: if it is not a valid vehicle file, nothing is written.
 /// `replace` names dotted paths ("gyro.hover.roll") that the update replaces whole instead of
-/// merging into, so no stale key of an earlier fit survives beside the new one.
+/// merging into, so no stale key of an earlier fit survives beside the new one; a replaced
+/// section keeps its place among its siblings.
 void MergeIntoVehicleFile(const std::string& path, const YAML::Node& update,
                           const std::vector<std::string>& replace = {});
 
 /// YAML text of a vehicle tree (block style, keys in their order).
 std::string EmitVehicleYaml(const YAML::Node& root);
+
+/// "gyro.hover.roll" -> {"gyro", "hover", "roll"}.
+std::vector<std::string> SplitDottedKey(const std::string& dotted);
+
+/// The update {gyro: {hover: {roll: section}}} that puts `section` at the dotted key.
+YAML::Node UpdateAt(const std::string& dotted, const YAML::Node& section);
+
+// ---- Typed writers: what `crossid identify` writes (docs/vehicle-file.md). Each gives the
+// section or the keys that ReadVehicle reads back into the same struct, bit for bit.
+
+/// Where a fit came from: `source: {log, t0, t1}` (a list for several experiments).
+struct FitSource {
+  std::string log;
+  double t0 = 0, t1 = 0;
+};
+
+/// A fit's record beside its parameters: standard deviations (NaN ones left out), the fit in
+/// percent (rounded to 0.01) and the sources.
+struct FitRecord {
+  double fit_percent = 0;
+  std::vector<FitSource> sources;
+};
+
+/// gyro.hover.roll / pitch on one line: {K, tau1, tau2, delay, std: {...}, fit, source}.
+YAML::Node GyroHoverSection(const GyroHover<>& m, const GyroHover<>& std, const FitRecord& record);
+
+/// A first-order rate axis: {K, tau[, delay], std, fit, source}; the delay when `with_delay`.
+YAML::Node FirstOrderRateSection(const FirstOrderRate<>& m, const FirstOrderRate<>& std, bool with_delay,
+                                 const FitRecord& record);
+
+/// The rotor keys of the thrust fit: K_f, tau_f[, delay_f], std, fit.thrust, source (a map to
+/// merge into `rotor`, which also holds ground results).
+YAML::Node RotorThrustKeys(const RotorThrust<>& m, const RotorThrust<>& std, bool with_delay,
+                           const FitRecord& record);
+
+/// The rotor keys of the yaw fit: d, std.d, fit.yaw, source_yaw.
+YAML::Node YawTorqueKeys(const YawTorque<>& m, const YawTorque<>& std, const FitRecord& record);
+
+/// The trim section (Table 3.4) from channel means and spreads of a steady hover window:
+/// inputs, attitude, rates, velocity, acceleration, motors, std, source.
+YAML::Node TrimSection(const std::map<std::string, double>& mean, const std::map<std::string, double>& std,
+                       const FitSource& source);
 
 }  // namespace crossid

@@ -11,7 +11,8 @@ namespace {
 using namespace crossid;
 
 const VehicleFile& Thesis() {
-  static const VehicleFile v = VehicleFile::Load(std::string(CROSSID_SOURCE_DIR) + "/data/vehicles/thesis.yaml");
+  static const VehicleFile v =
+      VehicleFile::Load(std::string(CROSSID_SOURCE_DIR) + "/data/vehicles/thesis.yaml");
   return v;
 }
 

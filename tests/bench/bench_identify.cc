@@ -4,7 +4,7 @@
 
 #include "../unit/synthetic.h"
 #include "fit/estimator.h"
-#include "model/process_models.h"
+#include "model/models.h"
 
 namespace {
 
@@ -13,7 +13,7 @@ using namespace crossid;
 Experiment Hover() {
   Eigen::Matrix<double, 2, 2> A;
   Eigen::Matrix<double, 2, 1> B1;
-  SecondOrderMatrices(-0.8628, 0.076615, 0.076615, &A, &B1);
+  GyroHover<>{-0.8628, 0.076615, 0.076615, 0.0}.StateSpace(&A, &B1);
   Eigen::Matrix<double, 2, Eigen::Dynamic> B = B1;
   test::SweepInput in;
   in.lead = 5;
@@ -25,7 +25,7 @@ Experiment Hover() {
 
 Experiment Cruise() {
   Eigen::Matrix<double, 1, 1> A, B1;
-  FirstOrderMatrices(-2.3167, 0.033855, &A, &B1);
+  FirstOrderRate<>{-2.3167, 0.033855, 0.0}.StateSpace(&A, &B1);
   Eigen::Matrix<double, 1, Eigen::Dynamic> B = B1;
   test::SweepInput in;
   in.lead = 5;

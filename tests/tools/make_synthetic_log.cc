@@ -10,13 +10,14 @@
 
 #include "../unit/synthetic.h"
 #include "log/log_writer.h"
-#include "model/process_models.h"
+#include "model/models.h"
 
 using namespace crossid;
 
 int main(int argc, char** argv) {
   if (argc < 3) {
-    std::fprintf(stderr, "usage: make_synthetic_log MODEL OUT [--duration S] [--rate HZ] [--noise X] [--seed N]\n");
+    std::fprintf(stderr,
+                 "usage: make_synthetic_log MODEL OUT [--duration S] [--rate HZ] [--noise X] [--seed N]\n");
     return 2;
   }
   const std::string model = argv[1], out = argv[2];
@@ -24,10 +25,14 @@ int main(int argc, char** argv) {
   std::uint64_t seed = 1;
   for (int i = 3; i + 1 < argc; i += 2) {
     const std::string k = argv[i];
-    if (k == "--duration") duration = std::atof(argv[i + 1]);
-    else if (k == "--rate") rate = std::atof(argv[i + 1]);
-    else if (k == "--noise") noise = std::atof(argv[i + 1]);
-    else if (k == "--seed") seed = std::strtoull(argv[i + 1], nullptr, 10);
+    if (k == "--duration")
+      duration = std::atof(argv[i + 1]);
+    else if (k == "--rate")
+      rate = std::atof(argv[i + 1]);
+    else if (k == "--noise")
+      noise = std::atof(argv[i + 1]);
+    else if (k == "--seed")
+      seed = std::strtoull(argv[i + 1], nullptr, 10);
   }
   test::SweepInput in;
   in.lead = 5;
@@ -38,16 +43,17 @@ int main(int argc, char** argv) {
   if (model == "hover-roll" || model == "hover") {
     Eigen::Matrix<double, 2, 2> A;
     Eigen::Matrix<double, 2, 1> B1;
-    SecondOrderMatrices(-0.8628, 0.076615, 0.076615, &A, &B1);
+    GyroHover<>{-0.8628, 0.076615, 0.076615, 0.0}.StateSpace(&A, &B1);
     Eigen::Matrix<double, 2, Eigen::Dynamic> B = B1;
     in.offset = 0.066;
     in.amplitude = model == "hover" ? 0.0 : 0.1;
     Eigen::Matrix<double, 2, 1> x0(-0.8628 * 0.066, 0);
-    e = test::Synthesize<2>(A, B, in, nullptr, 0.1, rate, duration, noise < 0 ? 0.01 : noise, seed, x0, -0.0381);
+    e = test::Synthesize<2>(A, B, in, nullptr, 0.1, rate, duration, noise < 0 ? 0.01 : noise, seed, x0,
+                            -0.0381);
   } else if (model == "cruise-roll" || model == "hover-yaw") {
     const bool yaw = model == "hover-yaw";
     Eigen::Matrix<double, 1, 1> A, B1;
-    FirstOrderMatrices(yaw ? -4.8121 : -2.3167, yaw ? 0.37029 : 0.033855, &A, &B1);
+    FirstOrderRate<>{yaw ? -4.8121 : -2.3167, yaw ? 0.37029 : 0.033855, 0.0}.StateSpace(&A, &B1);
     Eigen::Matrix<double, 1, Eigen::Dynamic> B = B1;
     in.offset = yaw ? -0.013 : 0.066;
     in.f1 = yaw ? 1.5 : 3.0;
@@ -63,14 +69,17 @@ int main(int argc, char** argv) {
   Dataset d(out);
   d.metadata().Set("rate_hz", std::to_string(static_cast<int>(rate)));
   d.metadata().Set("gyro_mode", mode);
-  d.metadata().Set("note", "synthetic " + model + " flight (tests/tools/make_synthetic_log.cc), seed " + std::to_string(seed));
-  for (std::size_t k = 0; k < n && k < e.y.size(); ++k) d.mutable_t().push_back(static_cast<double>(k) / rate);
+  d.metadata().Set("note", "synthetic " + model + " flight (tests/tools/make_synthetic_log.cc), seed " +
+                               std::to_string(seed));
+  for (std::size_t k = 0; k < n && k < e.y.size(); ++k)
+    d.mutable_t().push_back(static_cast<double>(k) / rate);
   const std::size_t m = d.size();
-  const std::map<std::string, double> trim = {{"ua", 0.066}, {"ue", 0.066}, {"uth", 0.18}, {"ur", -0.013},
-                                              {"phi", -0.0381}, {"theta", 0.0035}, {"psi", -0.0288}, {"z", -2.3},
-                                              {"m1", 0.18}, {"m2", 0.18}, {"m3", 0.18}, {"m4", 0.18}, {"mode", 0}};
-  for (const char* c : {"x", "y", "z", "u", "v", "w", "phi", "theta", "psi", "p", "q", "r", "acx", "acy", "acz", "ua",
-                        "ue", "uth", "ur", "m1", "m2", "m3", "m4", "mode"}) {
+  const std::map<std::string, double> trim = {
+      {"ua", 0.066},     {"ue", 0.066},    {"uth", 0.18}, {"ur", -0.013}, {"phi", -0.0381},
+      {"theta", 0.0035}, {"psi", -0.0288}, {"z", -2.3},   {"m1", 0.18},   {"m2", 0.18},
+      {"m3", 0.18},      {"m4", 0.18},     {"mode", 0}};
+  for (const char* c : {"x",   "y",   "z",   "u",  "v",  "w",   "phi", "theta", "psi", "p",  "q",  "r",
+                        "acx", "acy", "acz", "ua", "ue", "uth", "ur",  "m1",    "m2",  "m3", "m4", "mode"}) {
     std::vector<double> v(m, trim.count(c) ? trim.at(c) : 0.0);
     if (c == input) v.assign(e.u.begin(), e.u.begin() + static_cast<std::ptrdiff_t>(m));
     if (c == output) v.assign(e.y.begin(), e.y.begin() + static_cast<std::ptrdiff_t>(m));

@@ -12,8 +12,6 @@
 namespace crossid {
 namespace {
 
-constexpr double kPi = std::numbers::pi;
-
 TEST(Chirp, LinearSweepIsEq321SampleBySample) {
   ChirpOptions o;
   o.f0_hz = 0.3;
@@ -26,7 +24,7 @@ TEST(Chirp, LinearSweepIsEq321SampleBySample) {
   const double k = (2.5 - 0.3) / 20;
   for (std::size_t i = 0; i < d.size(); ++i) {
     const double t = d.t()[i];
-    EXPECT_NEAR(d.Get("u")[i], 0.2 * std::sin(2 * kPi * (0.3 + k / 2 * t) * t), 1e-12) << t;
+    EXPECT_NEAR(d.Get("u")[i], 0.2 * std::sin(2 * std::numbers::pi * (0.3 + k / 2 * t) * t), 1e-12) << t;
     double ph, f;
     ChirpPhase(o, t, &ph, &f);
     EXPECT_NEAR(f, 0.3 + k * t, 1e-12);
@@ -45,7 +43,7 @@ TEST(Chirp, DwellLogFadeRepeatAndWander) {
   double ph, f;
   ChirpPhase(o, 4.0, &ph, &f);
   EXPECT_DOUBLE_EQ(f, 0.25);
-  EXPECT_NEAR(ph, 2 * kPi * 1.0, 1e-12);
+  EXPECT_NEAR(ph, 2 * std::numbers::pi * 1.0, 1e-12);
   ChirpPhase(o, 8.0 + 10.0, &ph, &f);
   EXPECT_NEAR(f, 0.25 + (2 - 0.25) / 20 * 10, 1e-12);
   o.logarithmic = true;
@@ -56,7 +54,7 @@ TEST(Chirp, DwellLogFadeRepeatAndWander) {
   double p1, p2, f1;
   ChirpPhase(o, 10.0, &p1, &f1);
   ChirpPhase(o, 10.0 + 1e-6, &p2, &f1);
-  EXPECT_NEAR((p2 - p1) / 1e-6 / (2 * kPi), f1, 1e-5);
+  EXPECT_NEAR((p2 - p1) / 1e-6 / (2 * std::numbers::pi), f1, 1e-5);
   o.logarithmic = false;
   o.fade_s = 2;
   o.repeat = 2;
@@ -106,7 +104,7 @@ TEST(ChirpFit, RecoversEq321FromANoisyFlownSweep) {
   for (int i = 0; i <= 1500; ++i) {
     const double t = i * 0.02;
     d.mutable_t().push_back(10 + t);
-    u.push_back(0.066 + A * std::sin(2 * kPi * (f0 + k / 2 * t) * t + phi) + g(rng));
+    u.push_back(0.066 + A * std::sin(2 * std::numbers::pi * (f0 + k / 2 * t) * t + phi) + g(rng));
   }
   d.AddChannel("ua", u);
   const ChirpFitResult r = FitChirp(d, "ua");
@@ -129,7 +127,7 @@ TEST(ChirpFit, SeesANonLinearRiseAndTheDepartureFromTheProfile) {
     const double t = i * 0.02;
     d.mutable_t().push_back(t);
     // phase = 2 pi (0.2 t + 0.6 T (t/T)^3)
-    u.push_back(0.1 * std::sin(2 * kPi * (0.2 * t + 0.6 * T * std::pow(t / T, 3))));
+    u.push_back(0.1 * std::sin(2 * std::numbers::pi * (0.2 * t + 0.6 * T * std::pow(t / T, 3))));
   }
   d.AddChannel("ua", u);
   ChirpOptions profile;

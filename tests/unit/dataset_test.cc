@@ -62,7 +62,8 @@ TEST(Dataset, ParseTimeRange) {
   EXPECT_EQ(ParseTimeRange("12:58.5"), std::make_pair(12.0, 58.5));
   EXPECT_TRUE(std::isinf(ParseTimeRange(":3").first));
   EXPECT_TRUE(std::isinf(ParseTimeRange("3:").second));
-  for (const char* bad : {"12", "a:b", "5:1", "1:2:3", "1:1"}) EXPECT_THROW(ParseTimeRange(bad), Error) << bad;
+  for (const char* bad : {"12", "a:b", "5:1", "1:2:3", "1:1"})
+    EXPECT_THROW(ParseTimeRange(bad), Error) << bad;
 }
 
 TEST(Timing, CleanLogHasNoEvents) {

@@ -7,7 +7,7 @@
 
 #include "common/error.h"
 #include "model/lti.h"
-#include "model/process_models.h"
+#include "model/models.h"
 #include "synthetic.h"
 
 namespace crossid {
@@ -30,7 +30,8 @@ Experiment FirstOrderFlight(double K, double tau, double delay, double rate, dou
   return Synthesize<1>(A, B, in, nullptr, delay, rate, in.Total(), noise, seed, x0, 0.02);
 }
 
-Experiment SecondOrderFlight(double K, double t1, double t2, double delay, double rate, double noise, std::uint64_t seed) {
+Experiment SecondOrderFlight(double K, double t1, double t2, double delay, double rate, double noise,
+                             std::uint64_t seed) {
   Eigen::Matrix<double, 2, 2> A;
   Eigen::Matrix<double, 2, 1> B1;
   SecondOrderMatrices(K, t1, t2, &A, &B1);
@@ -103,10 +104,12 @@ TEST(Estimator, HoverRollSecondOrderWithDelay) {
       s.estimate_delay = true;
       const FitResult r = FitProcessModel({e}, s, {});
       EXPECT_NEAR(r.Value("K"), K, 0.03 * std::abs(K)) << delay;
-      EXPECT_NEAR(r.Value("tau"), tau, 0.08 * tau) << delay;
-      EXPECT_NEAR(r.Value("delay"), delay, 0.02) << delay;
+      const GyroHover<>& m = r.Model<GyroHover<>>();
+      EXPECT_NEAR(m.tau1, tau, 0.08 * tau) << delay;
+      EXPECT_EQ(m.tau2, m.tau1) << delay;  // tied: one time constant
+      EXPECT_NEAR(m.delay, delay, 0.02) << delay;
       ExpectWithin3Sigma(r, "K", K);
-      ExpectWithin3Sigma(r, "tau", tau);
+      ExpectWithin3Sigma(r, "tau1", tau);
       ExpectWithin3Sigma(r, "delay", delay);
     }
   }
@@ -157,7 +160,7 @@ TEST(Estimator, ThrustModel) {
 Experiment YawFlight(double d, double b, double noise, std::uint64_t seed) {
   const double Jzz = 0.05423, Kv = 9.2994, tauf = 0.095583, c = (0.03356 - 0.03122) / 0.05423;
   Eigen::Matrix<double, 2, 2> A, B2;
-  YawMatrices(d, Jzz, Kv, tauf, c, &A, &B2);
+  YawTorque<>{d, {Jzz, Kv, tauf, c}}.StateSpace(&A, &B2);
   Eigen::Matrix<double, 2, Eigen::Dynamic> B = B2;
   SweepInput in;
   in.amplitude = 0.08;
@@ -175,10 +178,7 @@ TEST(Estimator, YawReactiveTorqueWithARotorImbalance) {
   const double d = 0.013, b = 0.006;  // the logged differential is biased by b
   ModelStructure s;
   s.kind = ModelKind::kYaw;
-  s.Jzz = 0.05423;
-  s.K_v = 9.2994;
-  s.tau_f = 0.095583;
-  s.coupling = (0.03356 - 0.03122) / 0.05423;
+  s.yaw = {0.05423, 9.2994, 0.095583, (0.03356 - 0.03122) / 0.05423};
   for (std::uint64_t seed : {1u, 2u, 3u}) {
     // The imbalance makes the yaw rate drift: the offset of the input must be estimated.
     Experiment e = YawFlight(d, b, 0.01, seed);
@@ -203,32 +203,39 @@ TEST(Estimator, FailuresAreAnswers) {
     FitProcessModel({hover}, s, {});
     FAIL();
   } catch (const Error& err) {
-    EXPECT_NE(std::string(err.what()).find("ua: 0.0000 RMS, below the noise: no roll excitation in 0.0-46.0 s"),
-              std::string::npos)
+    EXPECT_NE(
+        std::string(err.what()).find("ua: 0.0000 RMS, below the noise: no roll excitation in 0.0-46.0 s"),
+        std::string::npos)
         << err.what();
   }
-  // An output that has nothing to do with the input: the fit is not usable.
+  // An output that has nothing to do with the input: the fit is not usable (at the CLI's bar).
   Experiment unrelated = e;
   std::mt19937_64 rng(1);
   std::normal_distribution<double> g(0, 1);
   for (auto& y : unrelated.y) y = g(rng);
-  try {
-    FitProcessModel({unrelated}, s, {});
-    FAIL();
-  } catch (const Error& err) {
-    const std::string m = err.what();
-    EXPECT_TRUE(m.find("below the minimum") != std::string::npos || m.find("bound") != std::string::npos) << m;
+  FitOptions bar;
+  bar.min_fit_percent = 50;
+  const FitResult u = FitProcessModel({unrelated}, s, bar);
+  ASSERT_FALSE(u.IsUsable());
+  {
+    const std::string m = u.problems.front().message;
+    EXPECT_TRUE(m.find("below the minimum") != std::string::npos || m.find("bound") != std::string::npos)
+        << m;
+    EXPECT_NE(u.BriefReport().find("not usable: " + m), std::string::npos) << u.BriefReport();
   }
   // A time constant far below what the sample rate can see ends at its bound.
   Experiment fast = FirstOrderFlight(-2.3, 0.002, 0, 50, 0.001, 6);
   FitOptions o;
   o.tau_min_s = 0.005;
-  try {
-    FitProcessModel({fast}, s, o);
-    FAIL();
-  } catch (const Error& err) {
-    EXPECT_NE(std::string(err.what()).find("tau ended at its lower bound"), std::string::npos) << err.what();
-  }
+  const FitResult f = FitProcessModel({fast}, s, o);
+  ASSERT_FALSE(f.IsUsable());
+  EXPECT_EQ(f.problems.front().kind, FitProblem::Kind::kAtLowerBound);
+  EXPECT_NE(f.problems.front().message.find("tau ended at its lower bound"), std::string::npos)
+      << f.problems.front().message;
+  // A good fit is usable and says so.
+  const FitResult good = FitProcessModel({e}, s, bar);
+  EXPECT_TRUE(good.IsUsable()) << good.BriefReport();
+  EXPECT_NE(good.BriefReport().find("usable"), std::string::npos);
   // Different rates.
   Experiment other = FirstOrderFlight(-2.3, 0.034, 0, 100, 0.01, 7);
   EXPECT_THROW(FitProcessModel({e, other}, s, {}), Error);
@@ -273,16 +280,20 @@ TEST(Estimator, ResidualJacobiansMatchFiniteDifferences) {
   ModelStructure sy;
   sy.kind = ModelKind::kYaw;
   sy.estimate_delay = true;
-  sy.Jzz = 0.05423;
-  sy.K_v = 9.2994;
-  sy.tau_f = 0.095583;
-  sy.coupling = 0.043;
+  sy.yaw = {0.05423, 9.2994, 0.095583, 0.043};
   double err = 0;
   // Delays off the sample grid, so the interpolation derivative is smooth where checked.
-  EXPECT_TRUE(CheckResidualJacobians(first, s1, {-2.2, 0.04, 0.033}, {0.01, -0.1}, &err)) << err;
-  EXPECT_TRUE(CheckResidualJacobians(second, s2, {-0.8, 0.1, 0.05, 0.091}, {0.0, -0.05, 0.01}, &err)) << err;
-  EXPECT_TRUE(CheckResidualJacobians(second, s3, {-0.8, 0.08, 0.091}, {0.0, -0.05, 0.01}, &err)) << err;
-  EXPECT_TRUE(CheckResidualJacobians(yaw, sy, {0.012, 0.011}, {0.003, 0.01, 0.02}, &err)) << err;
+  EXPECT_TRUE(
+      CheckResidualJacobians(first, s1, FirstOrderRate<>{-2.2, 0.04, 0.033}, 0.033, {0.01, -0.1}, &err))
+      << err;
+  EXPECT_TRUE(CheckResidualJacobians(second, s2, GyroHover<>{-0.8, 0.1, 0.05, 0.091}, 0.091,
+                                     {0.0, -0.05, 0.01}, &err))
+      << err;
+  EXPECT_TRUE(CheckResidualJacobians(second, s3, GyroHover<>{-0.8, 0.08, 0.08, 0.091}, 0.091,
+                                     {0.0, -0.05, 0.01}, &err))
+      << err;
+  EXPECT_TRUE(CheckResidualJacobians(yaw, sy, YawTorque<>{0.012, sy.yaw}, 0.011, {0.003, 0.01, 0.02}, &err))
+      << err;
 }
 
 }  // namespace

@@ -44,7 +44,8 @@ std::vector<double> TestSignal() {
   return x;
 }
 
-void ExpectClose(const std::vector<double>& got, const std::vector<double>& want, double tol, const std::string& what) {
+void ExpectClose(const std::vector<double>& got, const std::vector<double>& want, double tol,
+                 const std::string& what) {
   ASSERT_EQ(got.size(), want.size()) << what;
   for (std::size_t i = 0; i < got.size(); ++i) {
     ASSERT_NEAR(got[i], want[i], tol * std::max(1.0, std::abs(want[i]))) << what << " [" << i << "]";
@@ -56,8 +57,9 @@ struct Design {
   double fc, fs;
   std::string tag;
 };
-const Design kDesigns[] = {{1, 5, 50, "1_5_50"}, {2, 5, 50, "2_5_50"},   {4, 5, 50, "4_5_50"}, {4, 2, 50, "4_2_50"},
-                           {6, 10, 100, "6_10_100"}, {8, 3, 50, "8_3_50"}, {3, 20, 50, "3_20_50"}};
+const Design kDesigns[] = {{1, 5, 50, "1_5_50"},  {2, 5, 50, "2_5_50"},     {4, 5, 50, "4_5_50"},
+                           {4, 2, 50, "4_2_50"},  {6, 10, 100, "6_10_100"}, {8, 3, 50, "8_3_50"},
+                           {3, 20, 50, "3_20_50"}};
 
 TEST(Butterworth, CoefficientsMatchScipy) {
   const auto& ref = Reference();
@@ -125,15 +127,16 @@ TEST(FiltFilt, SlowSinePassesFastSineIsRemovedNoLag) {
     ef = std::max(ef, std::abs(yf[i]));
     ec = std::max(ec, std::abs(yc[i] - chirp[i]));
   }
-  EXPECT_LT(es, 1e-6);   // unchanged far below the cut-off
-  EXPECT_LT(ef, 1e-4);   // removed far above it
-  EXPECT_LT(ec, 2e-3);   // a chirp in the pass band comes out in place: zero phase, no lag
+  EXPECT_LT(es, 1e-6);  // unchanged far below the cut-off
+  EXPECT_LT(ef, 1e-4);  // removed far above it
+  EXPECT_LT(ec, 2e-3);  // a chirp in the pass band comes out in place: zero phase, no lag
   // The cross-correlation of chirp and filtered chirp peaks at lag 0.
   double best = -1;
   int best_lag = 99;
   for (int lag = -5; lag <= 5; ++lag) {
     double c = 0;
-    for (int i = 100; i < 1900; ++i) c += chirp[static_cast<std::size_t>(i)] * yc[static_cast<std::size_t>(i + lag)];
+    for (int i = 100; i < 1900; ++i)
+      c += chirp[static_cast<std::size_t>(i)] * yc[static_cast<std::size_t>(i + lag)];
     if (c > best) {
       best = c;
       best_lag = lag;
@@ -160,7 +163,8 @@ TEST(Detrend, LinearMatchesScipyAndRemovesExactLines) {
   ExpectClose(DetrendLinear(t, x), ref.at("detrend_linear"), 1e-11, "detrend");
   std::vector<double> line(50);
   for (std::size_t i = 0; i < line.size(); ++i) line[i] = 2.5 - 0.75 * t[i];
-  for (double v : DetrendLinear(std::vector<double>(t.begin(), t.begin() + 50), line)) EXPECT_NEAR(v, 0.0, 1e-13);
+  for (double v : DetrendLinear(std::vector<double>(t.begin(), t.begin() + 50), line))
+    EXPECT_NEAR(v, 0.0, 1e-13);
   for (double v : DetrendMean(std::vector<double>(10, -4.0))) EXPECT_EQ(v, 0.0);
   EXPECT_EQ(ParseDetrendKind("trim"), DetrendKind::kTrim);
   EXPECT_THROW(ParseDetrendKind("quadratic"), Error);
@@ -175,7 +179,8 @@ TEST(Welch, MatchesScipy) {
 
 TEST(Welch, BandOfASineAndParseval) {
   std::vector<double> x(5000);
-  for (std::size_t i = 0; i < x.size(); ++i) x[i] = 2.0 * std::sin(2 * std::numbers::pi * 3.0 * static_cast<double>(i) / 50.0);
+  for (std::size_t i = 0; i < x.size(); ++i)
+    x[i] = 2.0 * std::sin(2 * std::numbers::pi * 3.0 * static_cast<double>(i) / 50.0);
   const Spectrum s = WelchSpectrum(x, 50.0, 500);
   EXPECT_NEAR(s.peak_hz, 3.0, 0.1);
   EXPECT_NEAR(s.total_power, 2.0, 0.05);  // variance of a sine of amplitude 2

@@ -16,8 +16,8 @@ const std::string kThesis = std::string(CROSSID_SOURCE_DIR) + "/data/vehicles/th
 
 FullModelConstants Thesis() { return FullConstantsFromVehicle(VehicleFile::Load(kThesis)); }
 
-FullState<double> Integrate(FullState<double> x, const Eigen::Vector4d& m, const FullModelConstants& c, double T,
-                            const Eigen::Vector3d& wind = {0, 0, 0}) {
+FullState<double> Integrate(FullState<double> x, const Eigen::Vector4d& m, const FullModelConstants& c,
+                            double T, const Eigen::Vector3d& wind = {0, 0, 0}) {
   const double h = 0.002;
   for (int i = 0; i < static_cast<int>(T / h); ++i) {
     auto f = [&](const FullState<double>& s) { return FullDerivative<double>(s, m, wind, c); };
@@ -76,7 +76,8 @@ TEST(FullModel, FreeFallIsG) {
   FullState<double> x = FullState<double>::Zero();
   for (int i = 0; i < 4; ++i) x(FullIndex::kThrust + i) = -c.mass * c.gravity / 4;  // rotors stopped
   Eigen::Vector3d acc;
-  const FullState<double> dx = FullDerivative<double>(x, Eigen::Vector4d::Constant(-1.0), Eigen::Vector3d::Zero(), c, &acc);
+  const FullState<double> dx =
+      FullDerivative<double>(x, Eigen::Vector4d::Constant(-1.0), Eigen::Vector3d::Zero(), c, &acc);
   EXPECT_NEAR(dx(FullIndex::kVel + 2), c.gravity, 1e-12);
   EXPECT_NEAR(acc(2), c.gravity, 1e-12);
 }
@@ -125,7 +126,7 @@ TEST(Pid, AntiWindupAndBumpless) {
   PidLimits l;
   l.out_min = -0.2;
   l.out_max = 0.2;
-  Pid pid(PidGains{1.0, 0.0, 10.0}, l);  // kp, kd, ki
+  Pid pid(PidGains{1.0, 0.0, 10.0}, l);                 // kp, kd, ki
   for (int i = 0; i < 500; ++i) pid.Update(1.0, 0.02);  // saturated for 10 s
   EXPECT_DOUBLE_EQ(pid.last_output(), 0.2);
   // Error reversal: the output leaves saturation at once (no wound-up integrator to unwind).

@@ -17,8 +17,6 @@
 namespace crossid {
 namespace {
 
-constexpr double kPi = std::numbers::pi;
-
 // A blackbox_decode-like CSV at 500 Hz: gyro and setpoint sinusoids, flags as names.
 std::string BetaflightCsv(const std::string& time_header, double time_scale, const std::string& gyro_unit,
                           double gyro_scale, int rows = 1000, double t0_us = 5000000) {
@@ -29,7 +27,7 @@ std::string BetaflightCsv(const std::string& time_header, double time_scale, con
                   ", flightModeFlags (flags), stateFlags (flags), failsafePhase (flags)\n";
   for (int i = 0; i < rows; ++i) {
     const double t = t0_us + 2000.0 * i;
-    const double deg = 100 * std::sin(2 * kPi * 2 * i / 500.0);
+    const double deg = 100 * std::sin(2 * std::numbers::pi * 2 * i / 500.0);
     s += std::to_string(i) + ", " + FormatDouble(t * time_scale) + ", 10, 0, 0, 1500, " + FormatDouble(deg) +
          ", 0, 0, 500, 16.2, " + FormatDouble(deg * gyro_scale) + ", 0, 0, " +
          (i < 100 ? "0" : "ANGLE_MODE") + ", GPS_FIX_HOME|GPS_FIX, IDLE\n";
@@ -75,13 +73,14 @@ TEST(BetaflightCsv, DefaultDecodeWithFlagNamesAndUnitsImports) {
       << *note;
   EXPECT_NE(note->find("failsafePhase (flags) left out"), std::string::npos);
   // The setpoint and gyro (deg/s) in rad/s.
-  EXPECT_NEAR(d.Get("p")[125], 100 * std::sin(2 * kPi * 2 * 125 / 500.0) * kPi / 180, 1e-9);
+  EXPECT_NEAR(d.Get("p")[125],
+              100 * std::sin(2 * std::numbers::pi * 2 * 125 / 500.0) * std::numbers::pi / 180, 1e-9);
 }
 
 TEST(BetaflightCsv, UnitOptionsOfTheDecoderGiveTheSameChannels) {
   test::TempDir dir;
   test::WriteText(dir.File("raw.csv"), BetaflightCsv("time (us)", 1, "", 1));
-  test::WriteText(dir.File("rad.csv"), BetaflightCsv("time (s)", 1e-6, " (rad/s)", kPi / 180));
+  test::WriteText(dir.File("rad.csv"), BetaflightCsv("time (s)", 1e-6, " (rad/s)", std::numbers::pi / 180));
   test::WriteText(dir.File("deg.csv"), BetaflightCsv("time (ms)", 1e-3, " (deg/s)", 1));
   const Dataset a = ImportFlight({dir.File("raw.csv")}, {});
   for (const char* f : {"rad.csv", "deg.csv"}) {
@@ -137,7 +136,7 @@ std::string AttitudeCsv(double t0_us, int rows, double dt_us, double roll0_deg, 
                         double rollspeed = 0.5) {
   std::string s = "timestamp,rollspeed,pitchspeed,yawspeed,q[0],q[1],q[2],q[3]\n";
   for (int i = 0; i < rows; ++i) {
-    const double roll = (roll0_deg + roll_step_deg * i) * kPi / 180;
+    const double roll = (roll0_deg + roll_step_deg * i) * std::numbers::pi / 180;
     s += FormatDouble(t0_us + dt_us * i) + "," + FormatDouble(rollspeed) + ",0,0," +
          FormatDouble(std::cos(roll / 2)) + "," + FormatDouble(std::sin(roll / 2)) + ",0,0\n";
   }
@@ -200,7 +199,7 @@ TEST(Px4Csv, AttitudeThroughPlusMinus180IsInterpolatedOnTheCircle) {
       ImportFlight({dir.File("f_vehicle_attitude_0.csv"), dir.File("f_vehicle_rates_setpoint_0.csv")}, o);
   for (std::size_t k = 0; k < d.size(); ++k) {
     const double expected = 170 + (d.t()[k] * 1e6) / 4000;  // degrees, unwrapped
-    double diff = d.Get("phi")[k] * 180 / kPi - expected;
+    double diff = d.Get("phi")[k] * 180 / std::numbers::pi - expected;
     diff -= 360 * std::round(diff / 360);
     EXPECT_NEAR(diff, 0, 0.01) << "t " << d.t()[k] << " phi " << d.Get("phi")[k];
   }

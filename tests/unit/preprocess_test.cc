@@ -46,7 +46,8 @@ TEST(Preprocess, RangeFilterDetrendInOrder) {
   EXPECT_NE(r.data.metadata().Find("preprocess")->find("lowpass 5 Hz"), std::string::npos);
   // The 20 Hz component is gone, the 0.5 Hz one kept (and detrended like everything else).
   std::vector<double> slow(r.data.size());
-  for (std::size_t i = 0; i < slow.size(); ++i) slow[i] = std::sin(2 * std::numbers::pi * 0.5 * r.data.t()[i]);
+  for (std::size_t i = 0; i < slow.size(); ++i)
+    slow[i] = std::sin(2 * std::numbers::pi * 0.5 * r.data.t()[i]);
   slow = DetrendLinear(r.data.t(), slow);
   double m = 0;
   for (std::size_t i = 100; i < 700; ++i) m = std::max(m, std::abs(r.data.Get("ua")[i] - slow[i]));
@@ -69,7 +70,8 @@ TEST(Preprocess, FilterRefusesGapsUnlessResampled) {
   Dataset tail = d.SliceIndex(450, 1000);
   for (std::size_t i = 0; i < tail.size(); ++i) {
     g.mutable_t().push_back(tail.t()[i]);
-    for (std::size_t c = 0; c < g.channels().size(); ++c) g.mutable_channels()[c].values.push_back(tail.channels()[c].values[i]);
+    for (std::size_t c = 0; c < g.channels().size(); ++c)
+      g.mutable_channels()[c].values.push_back(tail.channels()[c].values[i]);
   }
   PreprocessOptions o;
   o.lowpass_hz = 5;
@@ -170,7 +172,8 @@ TEST(Trim, AveragesASteadyHoverAndRefusesAManoeuvre) {
     EstimateHoverTrim(d);
     FAIL();
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("not a steady hover in 0.00-9.98 s: input ua spreads"), std::string::npos)
+    EXPECT_NE(std::string(e.what()).find("not a steady hover in 0.00-9.98 s: input ua spreads"),
+              std::string::npos)
         << e.what();
   }
   EXPECT_THROW(EstimateHoverTrim(d.SliceIndex(0, 50)), Error);  // 1 s is too short

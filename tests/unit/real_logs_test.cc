@@ -8,6 +8,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <numbers>
 #include <sstream>
 
 #include "common/atomic_file.h"
@@ -137,6 +138,7 @@ TEST(RealLogs, BetaflightRateModelsReachNinetyPercentAndHoldOnAHeldOutStretch) {
   s.estimate_delay = true;
   for (const char* axis : {"p", "r"}) {
     const FitResult r = FitProcessModel({SetpointExperiment(d, axis)}, s, {});
+    EXPECT_TRUE(r.IsUsable()) << r.BriefReport();
     EXPECT_GT(r.fit_percent, 90) << axis;
     EXPECT_NEAR(r.Value("K"), 1.0, 0.05) << axis;  // Betaflight tracks its setpoint
     EXPECT_LT(r.Value("delay"), 0.012) << axis;    // 4-8 ms in the data's README
@@ -175,6 +177,7 @@ TEST(RealLogs, Px4RateModelOfTheZmr250FlipsFlight) {
     EXPECT_NE(std::string(e.what()).find("the longest complete stretch is"), std::string::npos);
   }
   const FitResult r = FitProcessModel({SetpointExperiment(d, "p", std::make_pair(11.6, 100.0))}, s, {});
+  EXPECT_TRUE(r.IsUsable()) << r.BriefReport();
   EXPECT_GT(r.fit_percent, 90);
   EXPECT_NEAR(r.Value("K"), 1.09, 0.05);        // the README's quick fit: K about 1.09,
   EXPECT_NEAR(r.Value("delay"), 0.045, 0.015);  // delay about 50 ms, tau 16-24 ms
@@ -203,7 +206,8 @@ TEST(RealLogs, DefaultDecodeBlackboxCsvGzImportsAndGivesARateModel) {
   s.estimate_delay = true;
   FitOptions o;
   o.max_delay_s = 0.05;
-  const FitResult r = FitProcessModel({SetpointExperiment(d, "p")}, s, o);  // throws when not usable
+  const FitResult r = FitProcessModel({SetpointExperiment(d, "p")}, s, o);
+  EXPECT_TRUE(r.IsUsable()) << r.BriefReport();
   EXPECT_GT(r.fit_percent, 65);
   EXPECT_NEAR(r.Value("K"), 1.0, 0.15);  // a rate loop follows its setpoint
 }
@@ -294,7 +298,7 @@ TEST(RealLogs, UlogImportEqualsTheTopicsSampledAtTZeroPlusT) {
     const double roll =
         std::atan2(2 * (q[0] * q[1] + q[2] * q[3]) / (n * n), 1 - 2 * (q[1] * q[1] + q[2] * q[2]) / (n * n));
     double diff = d.Get("phi")[k] - roll;
-    diff -= 2 * M_PI * std::round(diff / (2 * M_PI));
+    diff -= 2 * std::numbers::pi * std::round(diff / (2 * std::numbers::pi));
     EXPECT_NEAR(diff, 0, 1e-4) << k;
     ++checked;
   }

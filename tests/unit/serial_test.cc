@@ -90,11 +90,13 @@ TEST(InsPacket, SurvivesEveryCorruptionClass) {
       case 3:  // truncated packets
         for (int i = 0; i < 50; ++i) {
           const std::size_t at = (rng() % 300) * kInsPacketSize;
-          if (at + 60 < b.size()) b.erase(b.begin() + static_cast<long>(at + 20), b.begin() + static_cast<long>(at + 60));
+          if (at + 60 < b.size())
+            b.erase(b.begin() + static_cast<long>(at + 20), b.begin() + static_cast<long>(at + 60));
         }
         break;
       case 4:  // a length field that lies
-        for (std::size_t at = 0; at + 3 < b.size(); at += kInsPacketSize * 3) b[at + 2] = static_cast<std::uint8_t>(rng());
+        for (std::size_t at = 0; at + 3 < b.size(); at += kInsPacketSize * 3)
+          b[at + 2] = static_cast<std::uint8_t>(rng());
         break;
       case 5:  // noise between packets, including false syncs
         for (int i = 0; i < 100; ++i) {
@@ -129,7 +131,8 @@ TEST(Servo, PulsesAndBothProtocolsDecodeToWhatWasCommanded) {
   wide.min_us = 100;
   wide.max_us = 3000;
   EXPECT_DOUBLE_EQ(PulseUs(wide, -1), 250);  // and to the board's 250-2750 us
-  EXPECT_EQ(PololuAbsolute(1, 2, 1500), (std::vector<std::uint8_t>{0x80, 0x01, 0x04, 0x02, 23, 56}));  // 3000 = 23*128+56
+  EXPECT_EQ(PololuAbsolute(1, 2, 1500),
+            (std::vector<std::uint8_t>{0x80, 0x01, 0x04, 0x02, 23, 56}));  // 3000 = 23*128+56
   const std::map<std::string, double> in = {{"ua", 0.066}, {"ue", -0.2}, {"uth", 0.18}, {"ur", -0.013}};
   const auto pol = DecodeServoStream(ServoCommands(m, ServoProtocol::kPololu, in));
   ASSERT_EQ(pol.size(), 4u);

@@ -31,9 +31,10 @@ struct SweepInput {
 /// dx/dt = A x + B [u(t - delay); w(t)], y = x(0) + noise, sampled at `rate`.
 template <int N>
 Experiment Synthesize(const Eigen::Matrix<double, N, N>& A, const Eigen::Matrix<double, N, Eigen::Dynamic>& B,
-                      const std::function<double(double)>& u, const std::function<double(double)>& w, double delay,
-                      double rate, double duration, double noise_std, std::uint64_t seed,
-                      Eigen::Matrix<double, N, 1> x0 = Eigen::Matrix<double, N, 1>::Zero(), double y_offset = 0) {
+                      const std::function<double(double)>& u, const std::function<double(double)>& w,
+                      double delay, double rate, double duration, double noise_std, std::uint64_t seed,
+                      Eigen::Matrix<double, N, 1> x0 = Eigen::Matrix<double, N, 1>::Zero(),
+                      double y_offset = 0) {
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> g(0.0, noise_std);
   const double dt = 1e-3;
@@ -43,7 +44,9 @@ Experiment Synthesize(const Eigen::Matrix<double, N, N>& A, const Eigen::Matrix<
     if (B.cols() > 1) v(1) = w(t);
     return v;
   };
-  auto f = [&](double t, const Eigen::Matrix<double, N, 1>& x) -> Eigen::Matrix<double, N, 1> { return A * x + B * in(t); };
+  auto f = [&](double t, const Eigen::Matrix<double, N, 1>& x) -> Eigen::Matrix<double, N, 1> {
+    return A * x + B * in(t);
+  };
   Experiment e;
   e.source = "synthetic.log";
   e.h = 1.0 / rate;

@@ -51,7 +51,8 @@ TEST(Residuals, HandComputedCorrelations) {
   const double w = 0.3;
   for (std::size_t k = 0; k < n; ++k) e[k] = std::sin(w * static_cast<double>(k));
   ResidualAnalysis r = AnalyseResiduals(e, e, 5);
-  for (int k = 0; k <= 5; ++k) EXPECT_NEAR(r.autocorr[static_cast<std::size_t>(k)], std::cos(w * k) * (1.0 - k / 20000.0), 2e-3) << k;
+  for (int k = 0; k <= 5; ++k)
+    EXPECT_NEAR(r.autocorr[static_cast<std::size_t>(k)], std::cos(w * k) * (1.0 - k / 20000.0), 2e-3) << k;
   std::mt19937_64 rng(4);
   std::normal_distribution<double> g(0, 1);
   for (auto& x : u) x = g(rng);
@@ -70,8 +71,9 @@ TEST(Residuals, HandComputedCorrelations) {
 TEST(Validate, TheTrueVehiclePassesOnTheFlightCoresFlights) {
   ValidateOptions o;
   o.full_model = true;
-  const ValidationReport r = Validate(Thesis(), {Flight("hover_roll_val.log"), Flight("cruise_pitch_val.log"),
-                                                 Flight("hover_yaw_val.log")}, o);
+  const ValidationReport r = Validate(
+      Thesis(), {Flight("hover_roll_val.log"), Flight("cruise_pitch_val.log"), Flight("hover_yaw_val.log")},
+      o);
   ASSERT_EQ(r.models.size(), 3u);
   for (const auto& m : r.models) {
     EXPECT_TRUE(m.pass) << m.model << ": " << (m.reasons.empty() ? "" : m.reasons[0]);
@@ -95,7 +97,8 @@ TEST(Validate, AGainThirtyPercentOffOrADelayTwiceTooLongFallsShort) {
   EXPECT_FALSE(k.models[0].pass);
   EXPECT_FALSE(k.pass);
   EXPECT_NE(k.models[0].reasons[0].find("below the minimum 75 %"), std::string::npos);
-  const ValidationReport d = Validate(Edited("tau2: 0.076615, delay: 0.1}", "tau2: 0.076615, delay: 0.2}"), {log}, o);
+  const ValidationReport d =
+      Validate(Edited("tau2: 0.076615, delay: 0.1}", "tau2: 0.076615, delay: 0.2}"), {log}, o);
   EXPECT_FALSE(d.models[0].pass);
   EXPECT_LT(d.models[0].fit, k.models[0].fit);
   // The residuals then correlate with past inputs, at a lag near the 0.1 s of extra delay.
@@ -115,7 +118,7 @@ TEST(Validate, HoldoutFitsOnTheFirstPartAndValidatesOnTheRest) {
   ASSERT_EQ(r.models.size(), 1u);
   EXPECT_TRUE(r.models[0].holdout);
   EXPECT_GT(r.models[0].t0, 90.0);
-  EXPECT_NEAR(r.models[0].values[0], -2.3167, 0.05 * 2.3167);
+  EXPECT_NEAR(std::get<FirstOrderRate<>>(r.models[0].estimate).K, -2.3167, 0.05 * 2.3167);
   EXPECT_TRUE(r.models[0].pass);
 }
 
@@ -124,7 +127,8 @@ TEST(Validate, ModelsFromTheLogsMetadata) {
   ASSERT_EQ(m.size(), 2u);
   EXPECT_EQ(m[0], IdentifiedModel::kGyroHoverYaw);
   EXPECT_EQ(m[1], IdentifiedModel::kYaw);
-  EXPECT_EQ(ModelsForLog(Flight("cruise_pitch_est.log"), Thesis().params)[0], IdentifiedModel::kGyroCruisePitch);
+  EXPECT_EQ(ModelsForLog(Flight("cruise_pitch_est.log"), Thesis().params)[0],
+            IdentifiedModel::kGyroCruisePitch);
   Dataset flat("flat.log");
   flat.mutable_t() = {0, 0.02, 0.04};
   flat.AddChannel("ua", {0.066, 0.066, 0.067});
@@ -165,22 +169,20 @@ TEST(Report, EveryFigureExistsIsValidAndIsReferenced) {
   // A headless browser renders the page, when one is installed.
   if (std::system("command -v chromium >/dev/null 2>&1") == 0) {
     const std::string shot = dir.File("shot.png");
-    const std::string cmd = "chromium --headless --no-sandbox --disable-gpu --disable-quic --no-first-run "
-                            "--disable-background-networking --disable-component-update --disable-sync "
-                            "--user-data-dir=" + dir.File("chrome") + " --screenshot=" + shot +
-                            " --window-size=1000,2000 file://" + rr.index + " >/dev/null 2>&1";
+    const std::string cmd =
+        "chromium --headless --no-sandbox --disable-gpu --disable-quic --no-first-run "
+        "--disable-background-networking --disable-component-update --disable-sync "
+        "--user-data-dir=" +
+        dir.File("chrome") + " --screenshot=" + shot + " --window-size=1000,2000 file://" + rr.index +
+        " >/dev/null 2>&1";
     EXPECT_EQ(std::system(cmd.c_str()), 0);
     EXPECT_GT(test::ReadText(shot).size(), 10000u);
   }
 }
 
 TEST(Report, ModelBodeIsTheTransferFunction) {
-  ModelValidation m;
-  m.model = "gyro-cruise-roll";
-  m.names = {"K", "tau"};
-  m.values = {-2.0, 0.1};
-  m.stds = {0.1, 0.01};
-  const Bode b = ModelBode(m, 0.0, {0.01, 1.0 / (2 * std::numbers::pi * 0.1)});
+  const FirstOrderRate<> m{-2.0, 0.1, 0.0}, sd{0.1, 0.01, std::nan("")};
+  const Bode b = ModelBode(m, sd, {0.01, 1.0 / (2 * std::numbers::pi * 0.1)});
   EXPECT_NEAR(b.mag_db[0], 20 * std::log10(2.0), 1e-3);
   EXPECT_NEAR(b.mag_db[1], 20 * std::log10(2.0 / std::sqrt(2.0)), 1e-9);  // the corner: -3 dB
   EXPECT_LT(b.mag_lo[1], b.mag_db[1]);

@@ -47,23 +47,33 @@ TEST(VehicleFile, ReadsTheReferenceVehicle) {
 }
 
 TEST(VehicleFile, TypedErrorsNameTheKeyAndValue) {
-  EXPECT_EQ(ErrorOf("rotor: {tau_f: abc}"), "vehicle.yaml: rotor.tau_f must be a positive number, found \"abc\"");
-  EXPECT_EQ(ErrorOf("rotor: {tau_f: -0.1}"), "vehicle.yaml: rotor.tau_f must be a positive number, found \"-0.1\"");
-  EXPECT_EQ(ErrorOf("rotor: {K_f: [1, 2]}"), "vehicle.yaml: rotor.K_f must be a positive number, found a list");
-  EXPECT_EQ(ErrorOf("vehicle: {mass: 0}"), "vehicle.yaml: vehicle.mass must be a positive number, found \"0\"");
+  EXPECT_EQ(ErrorOf("rotor: {tau_f: abc}"),
+            "vehicle.yaml: rotor.tau_f must be a positive number, found \"abc\"");
+  EXPECT_EQ(ErrorOf("rotor: {tau_f: -0.1}"),
+            "vehicle.yaml: rotor.tau_f must be a positive number, found \"-0.1\"");
+  EXPECT_EQ(ErrorOf("rotor: {K_f: [1, 2]}"),
+            "vehicle.yaml: rotor.K_f must be a positive number, found a list");
+  EXPECT_EQ(ErrorOf("vehicle: {mass: 0}"),
+            "vehicle.yaml: vehicle.mass must be a positive number, found \"0\"");
   EXPECT_EQ(ErrorOf("vehicle: {inertia: {Jxx: 1, Jyy: 1}}"), "");  // partial: a rig measured two axes so far
-  EXPECT_EQ(ErrorOf("vehicle: {inertia: {Jxx: 1, Jyy: -1}}"), "vehicle.yaml: vehicle.inertia.Jyy must be a positive number, found \"-1\"");
+  EXPECT_EQ(ErrorOf("vehicle: {inertia: {Jxx: 1, Jyy: -1}}"),
+            "vehicle.yaml: vehicle.inertia.Jyy must be a positive number, found \"-1\"");
   EXPECT_EQ(ErrorOf("gyro: {hover: {roll: {K: 1, tau1: 0.1, delay: -1}}}"),
             "vehicle.yaml: gyro.hover.roll.delay must be a number >= 0, found \"-1\"");
-  EXPECT_EQ(ErrorOf("gyro: {cruise: {roll_rate: {tau: 0.1}}}"), "vehicle.yaml: gyro.cruise.roll_rate.K is missing");
+  EXPECT_EQ(ErrorOf("gyro: {cruise: {roll_rate: {tau: 0.1}}}"),
+            "vehicle.yaml: gyro.cruise.roll_rate.K is missing");
   EXPECT_EQ(ErrorOf("rotor: 5"), "vehicle.yaml: rotor must be a map, found \"5\"");
-  EXPECT_EQ(ErrorOf("format: crossid-params/9"), "vehicle.yaml: format must be crossid-params/1, found \"crossid-params/9\"");
-  EXPECT_EQ(ErrorOf("- a\n- b\n"), "vehicle.yaml: a vehicle file is a YAML map of sections (format, vehicle, rotor, ...)");
+  EXPECT_EQ(ErrorOf("format: crossid-params/9"),
+            "vehicle.yaml: format must be crossid-params/1, found \"crossid-params/9\"");
+  EXPECT_EQ(ErrorOf("- a\n- b\n"),
+            "vehicle.yaml: a vehicle file is a YAML map of sections (format, vehicle, rotor, ...)");
   EXPECT_EQ(ErrorOf(""), "vehicle.yaml: empty vehicle file");
   EXPECT_EQ(ErrorOf("trim: {inputs: {uth: 1.5}}"), "vehicle.yaml: trim.inputs must lie in -1..1, found 1.5");
-  EXPECT_EQ(ErrorOf("servo: {channels: {ua: 0, ue: 0}}"), "vehicle.yaml: servo.channels.ue uses output 0 twice");
-  EXPECT_EQ(ErrorOf("servo: {pulse_us: {min: 100, center: 1500, max: 2000}}"),
-            "vehicle.yaml: servo.pulse_us must satisfy 250 <= min < center < max <= 2750 us, found 100 1500 2000");
+  EXPECT_EQ(ErrorOf("servo: {channels: {ua: 0, ue: 0}}"),
+            "vehicle.yaml: servo.channels.ue uses output 0 twice");
+  EXPECT_EQ(
+      ErrorOf("servo: {pulse_us: {min: 100, center: 1500, max: 2000}}"),
+      "vehicle.yaml: servo.pulse_us must satisfy 250 <= min < center < max <= 2750 us, found 100 1500 2000");
   const std::string bad = ErrorOf("rotor: {K_f: 1\nvehicle: [");
   EXPECT_EQ(bad.rfind("vehicle.yaml:", 0), 0u);
   EXPECT_NE(bad.find("not valid YAML"), std::string::npos);
@@ -98,7 +108,8 @@ TEST(VehicleFile, MergeKeepsEveryOtherKey) {
   EXPECT_EQ(f.params.servo->channels.size(), 4u);
   // Every scalar that the update did not touch reads back as the same text.
   const VehicleFile orig = VehicleFile::Load(kThesis);
-  EXPECT_EQ(f.root["gyro"]["cruise"]["pitch_rate"]["tau"].Scalar(), orig.root["gyro"]["cruise"]["pitch_rate"]["tau"].Scalar());
+  EXPECT_EQ(f.root["gyro"]["cruise"]["pitch_rate"]["tau"].Scalar(),
+            orig.root["gyro"]["cruise"]["pitch_rate"]["tau"].Scalar());
   EXPECT_EQ(f.root["control"]["x"]["kd"].Scalar(), "0.001");
 }
 
@@ -160,9 +171,9 @@ TEST(VehicleFile, ReplaceDropsStaleKeysOfOneSectionOnly) {
   up["gyro"]["hover"]["roll"]["tau1"] = NumberNode(0.08);
   MergeIntoVehicleFile(p, up, {"gyro.hover.roll"});
   const VehicleFile f = VehicleFile::Load(p);
-  EXPECT_FALSE(f.root["gyro"]["hover"]["roll"]["delay"]);       // the old key is gone
-  EXPECT_EQ(f.params.gyro_hover.roll->tau2, 0.08);              // tau2 defaults to tau1
-  EXPECT_EQ(f.params.gyro_hover.pitch->K, -0.59151);            // siblings kept
+  EXPECT_FALSE(f.root["gyro"]["hover"]["roll"]["delay"]);  // the old key is gone
+  EXPECT_EQ(f.params.gyro_hover.roll->tau2, 0.08);         // tau2 defaults to tau1
+  EXPECT_EQ(f.params.gyro_hover.pitch->K, -0.59151);       // siblings kept
   EXPECT_EQ(*f.params.rotor.K_f, 3.8738);
 }
 

@@ -1,0 +1,60 @@
+#include "model/models.h"
+
+#include <stdexcept>
+
+namespace crossid {
+namespace {
+
+template <typename M>
+constexpr bool kHasDelay = requires(M m) {
+  M::kDelayName;
+};
+
+}  // namespace
+
+std::vector<std::string> ParameterNames(const ProcessModel& model) {
+  return std::visit(
+      [](const auto& m) {
+        using M = std::decay_t<decltype(m)>;
+        std::vector<std::string> names;
+        for (const ParameterInfo& p : M::kParameters) names.emplace_back(p.name);
+        if constexpr (kHasDelay<M>) names.emplace_back(M::kDelayName);
+        return names;
+      },
+      model);
+}
+
+std::vector<double> ParameterValues(const ProcessModel& model) {
+  return std::visit(
+      [](const auto& m) {
+        using M = std::decay_t<decltype(m)>;
+        std::vector<double> v(M::kShape);
+        m.Pack(v.data());
+        if constexpr (kHasDelay<M>) v.push_back(DelayOf(m));
+        return v;
+      },
+      model);
+}
+
+ProcessModel WithParameterValues(const ProcessModel& like, const std::vector<double>& values) {
+  return std::visit(
+      [&](const auto& m) -> ProcessModel {
+        using M = std::decay_t<decltype(m)>;
+        constexpr std::size_t n = M::kShape + (kHasDelay<M> ? 1 : 0);
+        if (values.size() != n) throw std::invalid_argument("WithParameterValues: wrong number of values");
+        M out = M::Unpack(values.data(), kHasDelay<M> ? values.back() : 0.0);
+        if constexpr (requires { out.known; }) out.known = m.known;
+        return out;
+      },
+      like);
+}
+
+double DelayOf(const ProcessModel& model) {
+  return std::visit([](const auto& m) { return DelayOf(m); }, model);
+}
+
+std::complex<double> FrequencyResponse(const ProcessModel& model, double w) {
+  return std::visit([w](const auto& m) { return FrequencyResponse(m, w); }, model);
+}
+
+}  // namespace crossid

@@ -1,0 +1,201 @@
+// The models of the identification campaign (thesis sections 3.3.2.6 and 3.4), each written
+// once: named parameters with units, continuous-time state-space matrices for any scalar type
+// (double for simulation, ceres::Jet for the estimator's automatic differentiation), one packing
+// to and from the optimiser's parameter vector, and the frequency response H(jw) derived from
+// those same matrices. The estimator (lib/fit), the gyro-in-the-loop plant (lib/flight), validate
+// and the report all use these; lib/vehicle reads and writes them as vehicle-file sections.
+//
+//   FirstOrderRate  rate  = K / (1 + tau s) e^(-delay s) u                   eqs. 3.26-3.29
+//   GyroHover       angle = K / ((1 + tau1 s)(1 + tau2 s)) e^(-delay s) u    eqs. 3.24, 3.25 (corrected)
+//   RotorThrust     sum f = K_f / (1 + tau_f s) e^(-delay_f s) sum v         eqs. 3.19, 3.22
+//   YawTorque       dr/dt = (Jxx - Jyy)/Jzz p q + (d / Jzz) Omega,
+//                   Omega = K_v / (1 + tau_f s) (m1 - m2 + m3 - m4 - b)       eq. 3.23
+//
+// State x, input u; the output is the first state, y = x(0). Every model's delay (the yaw model
+// has none) shifts its first input.
+#pragma once
+
+#include <Eigen/Dense>
+#include <array>
+#include <complex>
+#include <string>
+#include <string_view>
+#include <variant>
+#include <vector>
+
+namespace crossid {
+
+/// One estimated parameter: its name (as in the vehicle file) and unit.
+struct ParameterInfo {
+  std::string_view name;
+  std::string_view unit;
+};
+
+/// y = K / (1 + tau s) u with state x = y (the thesis's first-order lag).
+template <typename T>
+void FirstOrderMatrices(const T& K, const T& tau, Eigen::Matrix<T, 1, 1>* A, Eigen::Matrix<T, 1, 1>* B) {
+  (*A)(0, 0) = T(-1.0) / tau;
+  (*B)(0, 0) = K / tau;
+}
+
+/// y = K / ((1 + tau1 s)(1 + tau2 s)) u with state x = (y, dy/dt), controllable canonical form.
+template <typename T>
+void SecondOrderMatrices(const T& K, const T& tau1, const T& tau2, Eigen::Matrix<T, 2, 2>* A,
+                         Eigen::Matrix<T, 2, 1>* B) {
+  const T p = tau1 * tau2;
+  *A << T(0.0), T(1.0), T(-1.0) / p, -(tau1 + tau2) / p;
+  *B << T(0.0), K / p;
+}
+
+/// Closed-loop body rate with the gyro in the loop, cruise mode (eqs. 3.27-3.29) and the hover
+/// mode's yaw rate (eq. 3.26): rate = K / (1 + tau s) e^(-delay s) u.
+template <typename T = double>
+struct FirstOrderRate {
+  T K{0.0};                                                   ///< rad/s per unit input
+  T tau{0.0};                                                 ///< s
+  T delay{0.0};                                               ///< s
+  static constexpr int kStates = 1, kInputs = 1, kShape = 2;  ///< kShape: parameters packed (delay apart)
+  static constexpr std::array<ParameterInfo, 2> kParameters{{{"K", "rad/s per unit input"}, {"tau", "s"}}};
+  static constexpr std::array<int, 1> kTimeConstants{1};  ///< packed indices that are time constants
+  static constexpr std::string_view kDelayName = "delay";
+  static FirstOrderRate Unpack(const T* p, const T& delay) { return {p[0], p[1], delay}; }
+  void Pack(T* p) const {
+    p[0] = K;
+    p[1] = tau;
+  }
+  void StateSpace(Eigen::Matrix<T, 1, 1>* A, Eigen::Matrix<T, 1, 1>* B) const {
+    FirstOrderMatrices(K, tau, A, B);
+  }
+};
+
+/// Closed-loop attitude angle with the gyro in the loop, hover mode (eqs. 3.24, 3.25 as
+/// corrected in the ERRATA): angle = K / ((1 + tau1 s)(1 + tau2 s)) e^(-delay s) u. tau1 is the
+/// slower pole.
+template <typename T = double>
+struct GyroHover {
+  T K{0.0};      ///< rad per unit input
+  T tau1{0.0};   ///< s
+  T tau2{0.0};   ///< s
+  T delay{0.0};  ///< s
+  static constexpr int kStates = 2, kInputs = 1, kShape = 3;
+  static constexpr std::array<ParameterInfo, 3> kParameters{
+      {{"K", "rad per unit input"}, {"tau1", "s"}, {"tau2", "s"}}};
+  static constexpr std::array<int, 2> kTimeConstants{1, 2};
+  static constexpr std::string_view kDelayName = "delay";
+  static GyroHover Unpack(const T* p, const T& delay) { return {p[0], p[1], p[2], delay}; }
+  void Pack(T* p) const {
+    p[0] = K;
+    p[1] = tau1;
+    p[2] = tau2;
+  }
+  void StateSpace(Eigen::Matrix<T, 2, 2>* A, Eigen::Matrix<T, 2, 1>* B) const {
+    SecondOrderMatrices(K, tau1, tau2, A, B);
+  }
+};
+
+/// GyroHover with one time constant for both poles (tau1 = tau2, as Table 3.7 gives it): the
+/// same model, packed as {K, tau1}.
+template <typename T = double>
+struct GyroHoverTied {
+  static constexpr int kStates = 2, kInputs = 1, kShape = 2;
+  static constexpr std::array<ParameterInfo, 2> kParameters{{{"K", "rad per unit input"}, {"tau1", "s"}}};
+  static constexpr std::array<int, 1> kTimeConstants{1};
+  static GyroHover<T> Unpack(const T* p, const T& delay) { return {p[0], p[1], p[1], delay}; }
+};
+
+/// Total rotor thrust against the motors' summed input (eqs. 3.19, 3.22):
+/// sum f = K_f / (1 + tau_f s) e^(-delay_f s) sum v.
+template <typename T = double>
+struct RotorThrust {
+  T K_f{0.0};      ///< N per unit motor input
+  T tau_f{0.0};    ///< s
+  T delay_f{0.0};  ///< s (a crossid extension; 0 in the thesis)
+  static constexpr int kStates = 1, kInputs = 1, kShape = 2;
+  static constexpr std::array<ParameterInfo, 2> kParameters{{{"K_f", "N per unit input"}, {"tau_f", "s"}}};
+  static constexpr std::array<int, 1> kTimeConstants{1};
+  static constexpr std::string_view kDelayName = "delay_f";
+  static RotorThrust Unpack(const T* p, const T& delay) { return {p[0], p[1], delay}; }
+  void Pack(T* p) const {
+    p[0] = K_f;
+    p[1] = tau_f;
+  }
+  void StateSpace(Eigen::Matrix<T, 1, 1>* A, Eigen::Matrix<T, 1, 1>* B) const {
+    FirstOrderMatrices(K_f, tau_f, A, B);
+  }
+};
+
+/// The yaw model's known numbers (the vehicle file): Jzz, the rotor's K_v and tau_f, and the
+/// coupling coefficient c = (Jxx - Jyy) / Jzz.
+struct YawConstants {
+  double Jzz = 0, K_v = 0, tau_f = 0, coupling = 0;
+};
+
+/// Eq. 3.23 with state x = (r, Omega) and inputs (u_d = m1 - m2 + m3 - m4, w = p q); the
+/// reactive-torque coefficient d (Q = d Omega) is the unknown.
+template <typename T = double>
+struct YawTorque {
+  T d{0.0};  ///< N m per rad/s
+  YawConstants known;
+  static constexpr int kStates = 2, kInputs = 2, kShape = 1;
+  static constexpr std::array<ParameterInfo, 1> kParameters{{{"d", "N m s/rad"}}};
+  static constexpr std::array<int, 0> kTimeConstants{};
+  static YawTorque Unpack(const T* p, const T& /*delay*/) { return {p[0], {}}; }
+  void Pack(T* p) const { p[0] = d; }
+  void StateSpace(Eigen::Matrix<T, 2, 2>* A, Eigen::Matrix<T, 2, 2>* B) const {
+    *A << T(0.0), d / T(known.Jzz), T(0.0), T(-1.0 / known.tau_f);
+    *B << T(0.0), T(known.coupling), T(known.K_v / known.tau_f), T(0.0);
+  }
+};
+
+/// The model's state derivative A x + B u, the one place a simulation evaluates its dynamics.
+template <typename Model, typename T, int N, int M>
+Eigen::Matrix<T, N, 1> Derivative(const Model& m, const Eigen::Matrix<T, N, 1>& x,
+                                  const Eigen::Matrix<T, M, 1>& u) {
+  Eigen::Matrix<T, N, N> A;
+  Eigen::Matrix<T, N, M> B;
+  m.StateSpace(&A, &B);
+  return A * x + B * u;
+}
+
+/// The model's delay (0 for models without one).
+template <typename Model>
+double DelayOf(const Model& m) {
+  if constexpr (requires { m.delay; }) {
+    return m.delay;
+  } else if constexpr (requires { m.delay_f; }) {
+    return m.delay_f;
+  } else {
+    return 0.0;
+  }
+}
+
+/// H(j w) from the first input to the output, from the model's own state-space matrices:
+/// C (j w I - A)^-1 B e^(-j w delay) with C = [1 0 ...]. w in rad/s.
+template <typename Model>
+std::complex<double> FrequencyResponse(const Model& m, double w) {
+  constexpr int N = Model::kStates, M = Model::kInputs;
+  Eigen::Matrix<double, N, N> A;
+  Eigen::Matrix<double, N, M> B;
+  m.StateSpace(&A, &B);
+  using C = std::complex<double>;
+  const Eigen::Matrix<C, N, N> sIA = C(0, w) * Eigen::Matrix<C, N, N>::Identity() - A.template cast<C>();
+  const Eigen::Matrix<C, N, 1> x = sIA.partialPivLu().solve(B.template cast<C>().col(0));
+  return x(0) * std::exp(C(0, -w * DelayOf(m)));
+}
+
+/// Any identified model, as the estimator returns it and validate and the report take it.
+using ProcessModel = std::variant<FirstOrderRate<>, GyroHover<>, RotorThrust<>, YawTorque<>>;
+
+/// The model's parameters in order, its delay last when it has one: names, and values read
+/// from or written into a flat vector (the report's Monte Carlo band perturbs them).
+std::vector<std::string> ParameterNames(const ProcessModel& m);
+std::vector<double> ParameterValues(const ProcessModel& m);
+/// `like` with its parameters replaced by `values` (ParameterNames' order); the yaw model's
+/// known constants are kept. Throws std::invalid_argument for a vector of the wrong size.
+ProcessModel WithParameterValues(const ProcessModel& like, const std::vector<double>& values);
+
+/// The model's delay and its frequency response, whichever model it is.
+double DelayOf(const ProcessModel& m);
+std::complex<double> FrequencyResponse(const ProcessModel& m, double w);
+
+}  // namespace crossid
