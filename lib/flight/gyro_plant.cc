@@ -37,10 +37,12 @@ void GyroPlant::Reset(const Eigen::Vector3d& pos, double psi) {
   UpdateOutputs({0, 0, 0});
 }
 
-GyroInputs GyroPlant::Delayed(double t, double delay) const {
+GyroInputs GyroPlant::Delayed(double t, double delay, bool left_limit) const {
   // The newest input that had taken effect by t - delay; searched from the newest end, since
   // delays are a few samples.
-  const double when = t - delay + 1e-12;
+  // At the end of an integration substep the input that held over it counts (the left limit):
+  // an input taking effect at exactly that time must not leak into the substep before it.
+  const double when = t - delay + (left_limit ? -1e-9 : 1e-12);
   for (std::size_t i = history_.size(); i-- > 0;) {
     const Sample& a = history_[i];
     if (a.t > when) continue;
@@ -53,7 +55,9 @@ GyroInputs GyroPlant::Delayed(double t, double delay) const {
   return history_.front().in;
 }
 
-GyroPlant::Vec GyroPlant::Derivative(const Vec& x, double t, const Eigen::Vector3d& wind) const {
+GyroPlant::Vec GyroPlant::Derivative(const Vec& x, double t, const Eigen::Vector3d& wind,
+                                     bool left_limit) const {
+  const auto Delayed = [&](double at, double delay) { return GyroPlant::Delayed(at, delay, left_limit); };
   Vec dx = Vec::Zero();
   double phi, theta, psi = x(11);
   if (mode_ == GyroMode::kHover) {
@@ -117,7 +121,7 @@ void GyroPlant::Step(const GyroInputs& in, double dt, const Eigen::Vector3d& win
     const Vec k1 = Derivative(x_, t_, wind);
     const Vec k2 = Derivative(x_ + h / 2 * k1, t_ + h / 2, wind);
     const Vec k3 = Derivative(x_ + h / 2 * k2, t_ + h / 2, wind);
-    const Vec k4 = Derivative(x_ + h * k3, t_ + h, wind);
+    const Vec k4 = Derivative(x_ + h * k3, t_ + h, wind, /*left_limit=*/true);
     x_ += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
     t_ += h;
   }

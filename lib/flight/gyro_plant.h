@@ -74,8 +74,10 @@ class GyroPlant {
  private:
   static constexpr int N = 14;  // pos 3, vel_ned 3, attitude 6, psi-or-spare, thrust
   using Vec = Eigen::Matrix<double, N, 1>;
-  Vec Derivative(const Vec& x, double t, const Eigen::Vector3d& wind) const;
-  GyroInputs Delayed(double t, double delay) const;
+  /// The state derivative at t; `left_limit` at the end of a substep (see Delayed).
+  Vec Derivative(const Vec& x, double t, const Eigen::Vector3d& wind, bool left_limit = false) const;
+  /// The input that had taken effect by t - delay (just before it, with `left_limit`).
+  GyroInputs Delayed(double t, double delay, bool left_limit = false) const;
   void UpdateOutputs(const Eigen::Vector3d& wind);
 
   GyroPlantParams p_;

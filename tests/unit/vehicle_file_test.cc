@@ -177,5 +177,65 @@ TEST(VehicleFile, ReplaceDropsStaleKeysOfOneSectionOnly) {
   EXPECT_EQ(*f.params.rotor.K_f, 3.8738);
 }
 
+// The typed writers: what identify writes reads back into the same structs, bit for bit, and a
+// replaced section keeps its place among its siblings.
+TEST(VehicleFile, TypedWritersReadBackBitForBitAndKeepKeyOrder) {
+  test::TempDir dir;
+  const std::string p = dir.File("v.yaml");
+  test::WriteText(p, test::ReadText(kThesis));
+  const auto order = [&](const char* mode) {
+    std::vector<std::string> keys;
+    for (const auto& kv : VehicleFile::Load(p).root["gyro"][mode]) keys.push_back(kv.first.as<std::string>());
+    return keys;
+  };
+  const std::vector<std::string> before = order("hover");
+  ASSERT_GE(before.size(), 2u);
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> U(0.001, 2.0);
+  const GyroHover<> roll{-U(rng), U(rng), U(rng), U(rng)}, sd{U(rng), U(rng), U(rng), std::nan("")};
+  const FirstOrderRate<> rate{-U(rng), U(rng), U(rng)}, rsd{U(rng), U(rng), U(rng)};
+  const RotorThrust<> thrust{U(rng), U(rng), U(rng)}, tsd{U(rng), U(rng), U(rng)};
+  const YawTorque<> yaw{U(rng), {}}, ysd{U(rng), {}};
+  const FitRecord rec{87.654321, {{"a.log", 1.5, 99.25}, {"b.log", 0.0, 50.0}}};
+  MergeIntoVehicleFile(p, UpdateAt("gyro.hover.roll", GyroHoverSection(roll, sd, rec)), {"gyro.hover.roll"});
+  MergeIntoVehicleFile(p, UpdateAt("gyro.cruise.pitch_rate", FirstOrderRateSection(rate, rsd, true, rec)),
+                       {"gyro.cruise.pitch_rate"});
+  MergeIntoVehicleFile(p, UpdateAt("rotor", RotorThrustKeys(thrust, tsd, true, rec)));
+  MergeIntoVehicleFile(p, UpdateAt("rotor", YawTorqueKeys(yaw, ysd, rec)));
+  const VehicleFile vf = VehicleFile::Load(p);
+  const Vehicle& v = vf.params;
+  ASSERT_TRUE(v.gyro_hover.roll && v.gyro_cruise.pitch_rate);
+  EXPECT_EQ(v.gyro_hover.roll->K, roll.K);
+  EXPECT_EQ(v.gyro_hover.roll->tau1, roll.tau1);
+  EXPECT_EQ(v.gyro_hover.roll->tau2, roll.tau2);
+  EXPECT_EQ(v.gyro_hover.roll->delay, roll.delay);
+  EXPECT_EQ(v.gyro_cruise.pitch_rate->K, rate.K);
+  EXPECT_EQ(v.gyro_cruise.pitch_rate->tau, rate.tau);
+  EXPECT_EQ(v.gyro_cruise.pitch_rate->delay, rate.delay);
+  EXPECT_EQ(*v.rotor.K_f, thrust.K_f);
+  EXPECT_EQ(*v.rotor.tau_f, thrust.tau_f);
+  EXPECT_EQ(*v.rotor.d, yaw.d);
+  const YAML::Node r = vf.root["gyro"]["hover"]["roll"];
+  EXPECT_EQ(r["std"]["tau2"].as<double>(), sd.tau2);
+  EXPECT_FALSE(r["std"]["delay"]);  // NaN: not written
+  EXPECT_EQ(r["fit"].as<double>(), 87.65);
+  ASSERT_TRUE(r["source"].IsSequence());
+  EXPECT_EQ(r["source"][1]["log"].as<std::string>(), "b.log");
+  EXPECT_EQ(vf.root["rotor"]["std"]["delay_f"].as<double>(), tsd.delay_f);
+  EXPECT_EQ(vf.root["rotor"]["fit"]["yaw"].as<double>(), 87.65);
+  EXPECT_EQ(vf.root["rotor"]["source_yaw"][0]["t1"].as<double>(), 99.25);
+  // roll was replaced, not moved below pitch and yaw_rate.
+  EXPECT_EQ(order("hover"), before);
+  const YAML::Node rotor = vf.root["rotor"];
+  EXPECT_TRUE(rotor["K_omega"]);  // the ground results beside the fit are kept
+}
+
+TEST(VehicleFile, DottedKeys) {
+  EXPECT_EQ(SplitDottedKey("gyro.hover.roll"), (std::vector<std::string>{"gyro", "hover", "roll"}));
+  EXPECT_EQ(SplitDottedKey("rotor"), (std::vector<std::string>{"rotor"}));
+  const YAML::Node up = UpdateAt("a.b", YAML::Node(3));
+  EXPECT_EQ(up["a"]["b"].as<int>(), 3);
+}
+
 }  // namespace
 }  // namespace crossid
