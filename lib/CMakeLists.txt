@@ -19,7 +19,7 @@ function(crossid_library name)
 endfunction()
 
 crossid_library(common SOURCES common/error.cc common/atomic_file.cc common/numbers.cc common/csv.cc
-  common/limits.cc common/text.cc
+  common/limits.cc common/text.cc common/ticker.cc
   PRIVATE_DEPS fmt::fmt ZLIB::ZLIB)
 crossid_library(dataset SOURCES dataset/channels.cc dataset/dataset.cc dataset/timing.cc
   DEPS crossid::common PRIVATE_DEPS fmt::fmt)
@@ -72,5 +72,5 @@ crossid_library(importers SOURCES importers/importers.cc
   DEPS crossid::dataset crossid::ulog PRIVATE_DEPS fmt::fmt)
 
 # Serial driver: the INS packet codec, the Pololu servo protocols (pure), the POSIX port. No Ceres.
-crossid_library(serial SOURCES serial/ins_packet.cc serial/servo.cc serial/port.cc
-  DEPS crossid::common PRIVATE_DEPS fmt::fmt)
+crossid_library(serial SOURCES serial/ins_packet.cc serial/ins_log.cc serial/servo.cc serial/port.cc
+  DEPS crossid::common crossid::log PRIVATE_DEPS fmt::fmt)

@@ -46,7 +46,7 @@ if(NOT CROSSID_PARSERS_ONLY)
   gtest_discover_tests(crossid_real_log_tests DISCOVERY_TIMEOUT 60)
 
   add_executable(crossid_serial_tests unit/serial_test.cc)
-  target_link_libraries(crossid_serial_tests PRIVATE crossid::serial GTest::gtest_main util)
+  target_link_libraries(crossid_serial_tests PRIVATE crossid::serial crossid::log GTest::gtest_main util)
   gtest_discover_tests(crossid_serial_tests DISCOVERY_TIMEOUT 60)
 
   add_test(NAME UlogCsvEqualsPyulog COMMAND bash ${PROJECT_SOURCE_DIR}/tests/scripts/ulog_vs_pyulog.sh)

@@ -13,9 +13,12 @@
 #include "cli.h"
 #include "common/error.h"
 #include "common/numbers.h"
+#include "common/ticker.h"
 #include "log/log_reader.h"
+#include "serial/ins_log.h"
 #include "serial/ins_packet.h"
 #include "serial/port.h"
+#include "vehicle/vehicle_file.h"
 
 namespace crossid::cli {
 namespace {
@@ -24,17 +27,24 @@ std::atomic<bool> g_stop{false};
 constexpr double kMaxWallSeconds = 1e7;  // 116 days: --duration beyond it is a typing error
 void OnSignal(int) { g_stop = true; }
 
-const char* kColumns[] = {"x",  "y",    "z",        "vn",      "ve",  "vd",  "phi",      "theta",    "psi",
-                          "p",  "q",    "r",        "acx",     "acy", "acz", "ua",       "ue",       "uth",
-                          "ur", "mode", "baro_alt", "gps_alt", "lat", "lon", "airspeed", "sonar_alt"};
-
-double RcNorm(std::uint16_t us) { return us == 0 ? NAN : (static_cast<double>(us) - 1500.0) / 500.0; }
+// The receiver's pulse range: the vehicle file's servo.pulse_us with -p, else 1000/1500/2000 us.
+ServoMap PulseRange(const po::variables_map& vm) {
+  ServoMap m;
+  if (!vm.count("params")) return m;
+  const VehicleFile vf = VehicleFile::Load(vm["params"].as<std::string>());
+  if (!vf.params.servo) throw Error(vf.path, "servo is missing: the pulse range comes from servo.pulse_us");
+  m.min_us = vf.params.servo->pulse_min_us;
+  m.center_us = vf.params.servo->pulse_center_us;
+  m.max_us = vf.params.servo->pulse_max_us;
+  return m;
+}
 
 int RunRecord(const po::variables_map& vm) {
   if (!vm.count("port")) throw UsageError("give the serial device with --port DEV");
   if (!vm.count("output")) throw UsageError("give the output log with -o LOG");
   const std::string out = vm["output"].as<std::string>();
   const double duration = RangeOption(vm, "duration", 1e-3, kMaxWallSeconds, 0);
+  const ServoMap pulses = PulseRange(vm);
   SerialPort port(vm["port"].as<std::string>(), vm["baud"].as<int>());
   std::FILE* f = std::fopen(out.c_str(), "w");
   if (!f) throw Error(out, std::string("cannot create the log: ") + std::strerror(errno));
@@ -51,10 +61,7 @@ int RunRecord(const po::variables_map& vm) {
     return true;
   };
   // A recording is written as it goes (flushed every packet), so a crash keeps what was logged.
-  std::string head = "# crossid-log 1\n# rate_hz: 50\n# note: recorded by crossid record from " +
-                     port.device() + "\n# columns: t";
-  for (const char* c : kColumns) head += std::string(" ") + c;
-  if (!put(head + "\n")) {
+  if (!put(InsLogHeader("recorded by crossid record from " + port.device()))) {
     std::fclose(f);
     throw Error(out, fmt::format("cannot write the log: {}", std::strerror(write_error)));
   }
@@ -74,45 +81,8 @@ int RunRecord(const po::variables_map& vm) {
     if (last_ms >= 0 && static_cast<std::int64_t>(s.time_ms) - last_ms > 30) ++gaps;
     last_ms = s.time_ms;
     last_t = t;
-    const double v[] = {s.x,
-                        s.y,
-                        s.z,
-                        s.vn,
-                        s.ve,
-                        s.vd,
-                        s.phi,
-                        s.theta,
-                        s.psi,
-                        s.p,
-                        s.q,
-                        s.r,
-                        s.acx,
-                        s.acy,
-                        s.acz,
-                        RcNorm(s.rc[0]),
-                        RcNorm(s.rc[1]),
-                        RcNorm(s.rc[2]),
-                        RcNorm(s.rc[3]),
-                        s.rc[4] > 1500 ? 1.0 : 0.0,
-                        s.baro_alt,
-                        s.gps_alt,
-                        s.lat_deg,
-                        s.lon_deg,
-                        (s.flags & 1) ? s.airspeed : NAN,
-                        (s.flags & 2) ? s.sonar : NAN};
     line.clear();
-    AppendDouble(line, t);
-    for (std::size_t i = 0; i < sizeof v / sizeof v[0]; ++i) {
-      line += ' ';
-      const bool wide = i == 22 || i == 23;  // lat, lon travel as doubles, the rest as floats
-      if (std::isnan(v[i]))
-        line += "nan";
-      else if (wide)
-        AppendDouble(line, v[i]);
-      else
-        line += fmt::format("{}", static_cast<float>(v[i]));
-    }
-    line += '\n';
+    AppendInsLogRow(s, t, pulses, &line);
     if (put(line)) ++written;
   });
   std::uint8_t buf[4096];
@@ -159,90 +129,21 @@ int RunReplay(const po::variables_map& vm) {
   }
   RequireWithin("rate", rate, 0.1, 10000, " Hz");
   const double duration = RangeOption(vm, "duration", 1e-3, kMaxWallSeconds, 0);
+  const ServoMap pulses = PulseRange(vm);
   SerialPort port(vm["port"].as<std::string>(), vm["baud"].as<int>());
-  auto get = [&](const char* c, std::size_t k) -> double { return d.Has(c) ? d.Get(c)[k] : NAN; };
-  auto f0 = [](double v) { return std::isfinite(v) ? static_cast<float>(v) : 0.0f; };
-  auto us = [](double u) -> std::uint16_t {
-    return std::isfinite(u) ? static_cast<std::uint16_t>(std::lround(1500 + 500 * std::clamp(u, -1.0, 1.0)))
-                            : 0;
-  };
   struct sigaction sa {};
   sa.sa_handler = OnSignal;
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
   g_stop = false;
-  timespec next{};
-  clock_gettime(CLOCK_MONOTONIC, &next);
-  const timespec start = next;
-  const long period_ns = static_cast<long>(1e9 / rate);
+  DeadlineTicker ticker(rate);  // absolute deadlines: the stream keeps its rate whatever a write took
   std::size_t sent = 0;
-  auto elapsed = [&start] {
-    timespec now{};
-    clock_gettime(CLOCK_MONOTONIC, &now);
-    return static_cast<double>(now.tv_sec - start.tv_sec) +
-           1e-9 * static_cast<double>(now.tv_nsec - start.tv_nsec);
-  };
   for (std::size_t k = 0; k < d.size() && !g_stop; ++k) {
-    if (duration > 0 && elapsed() >= duration) break;  // wall-clock seconds, whatever the rate
-    InsState s;
-    s.time_ms = static_cast<std::uint32_t>(std::lround((d.t()[k] - d.t()[0]) * 1000.0));
-    s.lat_deg = std::isfinite(get("lat", k)) ? get("lat", k) : 0;
-    s.lon_deg = std::isfinite(get("lon", k)) ? get("lon", k) : 0;
-    s.gps_alt = f0(get("gps_alt", k));
-    s.vn = f0(get("vn", k));
-    s.ve = f0(get("ve", k));
-    s.vd = f0(get("vd", k));
-    s.x = f0(get("x", k));
-    s.y = f0(get("y", k));
-    s.z = f0(get("z", k));
-    s.baro_alt = f0(get("baro_alt", k));
-    s.acx = f0(get("acx", k));
-    s.acy = f0(get("acy", k));
-    s.acz = f0(get("acz", k));
-    s.phi = f0(get("phi", k));
-    s.theta = f0(get("theta", k));
-    s.psi = f0(get("psi", k));
-    s.p = f0(get("p", k));
-    s.q = f0(get("q", k));
-    s.r = f0(get("r", k));
-    s.rc = {us(get("ua", k)),
-            us(get("ue", k)),
-            us(get("uth", k)),
-            us(get("ur", k)),
-            static_cast<std::uint16_t>(get("mode", k) > 0.5 ? 2000 : 1000),
-            0,
-            0,
-            0};
-    if (std::isfinite(get("airspeed", k))) {
-      s.airspeed = f0(get("airspeed", k));
-      s.flags |= 1;
-    }
-    if (std::isfinite(get("sonar_alt", k))) {
-      s.sonar = f0(get("sonar_alt", k));
-      s.flags |= 2;
-    }
-    s.flags |= 4;
-    const auto b = EncodeInsPacket(s);
+    if (duration > 0 && ticker.Now() >= duration) break;  // wall-clock seconds, whatever the rate
+    const auto b = EncodeInsPacket(InsStateOfSample(d, k, pulses));
     if (!port.Write(b.data(), b.size())) break;
     ++sent;
-    // Absolute deadlines: the stream keeps its rate whatever each write took.
-    next.tv_nsec += period_ns;
-    while (next.tv_nsec >= 1000000000L) {
-      next.tv_nsec -= 1000000000L;
-      ++next.tv_sec;
-    }
-    timespec wake = next;
-    if (duration > 0) {  // never sleep past the end of --duration
-      const double end_ns = 1e9 * duration;
-      const double next_ns = 1e9 * static_cast<double>(next.tv_sec - start.tv_sec) +
-                             static_cast<double>(next.tv_nsec - start.tv_nsec);
-      if (next_ns > end_ns) {
-        const auto total = static_cast<long long>(start.tv_nsec) + static_cast<long long>(end_ns);
-        wake.tv_sec = start.tv_sec + static_cast<time_t>(total / 1000000000LL);
-        wake.tv_nsec = static_cast<long>(total % 1000000000LL);
-      }
-    }
-    clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &wake, nullptr);
+    ticker.SleepUntilNext(duration);  // never past the end of --duration
   }
   std::cerr << fmt::format("crossid replay: {} packets sent at {:g} Hz\n", sent, rate);
   return 0;
@@ -252,7 +153,8 @@ po::options_description PortOptions() {
   po::options_description d("options");
   d.add_options()("port", po::value<std::string>(), "serial device, e.g. /dev/ttyUSB0")(
       "baud", po::value<int>()->default_value(115200), "baud rate (9600 .. 921600)")(
-      "duration", po::value<double>(), "stop after S seconds of wall-clock time");
+      "duration", po::value<double>(), "stop after S seconds of wall-clock time")(
+      "params,p", po::value<std::string>(), "vehicle file whose servo.pulse_us maps the receiver's pulses");
   return d;
 }
 
@@ -262,7 +164,7 @@ Command RecordCommand() {
   Command c;
   c.name = "record";
   c.summary = "read the INS packet stream from a serial port into a crossid log (SIGINT ends it cleanly)";
-  c.usage = "crossid record --port DEV -o LOG [--baud B] [--duration S]";
+  c.usage = "crossid record --port DEV -o LOG [--baud B] [--duration S] [-p VEHICLE]";
   c.description =
       "The packet is docs/ins-packet.md. The log is written and flushed packet by packet; at the end one\n"
       "line of statistics goes to stderr: packets, CRC failures, foreign packets, resyncs, gaps.";
@@ -279,7 +181,7 @@ Command ReplayCommand() {
   Command c;
   c.name = "replay";
   c.summary = "send a log as an INS packet stream (an INS emulator for bench and HIL tests)";
-  c.usage = "crossid replay LOG --port DEV [--rate HZ] [--baud B] [--duration S]";
+  c.usage = "crossid replay LOG --port DEV [--rate HZ] [--baud B] [--duration S] [-p VEHICLE]";
   c.options = [] {
     po::options_description d = PortOptions();
     d.add_options()("rate", po::value<double>(), "packets per second (default: the log's rate)");

@@ -8,6 +8,7 @@
 
 #include "cli.h"
 #include "common/error.h"
+#include "common/ticker.h"
 #include "flight/simulator.h"
 #include "log/log_writer.h"
 #include "report/report.h"
@@ -69,7 +70,7 @@ int RunSimulate(const po::variables_map& vm) {
   std::unique_ptr<SerialPort> port;
   ServoMap smap;
   ServoProtocol proto = ServoProtocol::kPololu;
-  timespec next{}, tick_start{}, prev_start{};
+  std::unique_ptr<DeadlineTicker> ticker;
   if (vm.count("hil")) {
     if (!vm.count("port")) throw UsageError("--hil needs the servo controller's serial device: --port DEV");
     if (!v.params.servo)
@@ -82,35 +83,16 @@ int RunSimulate(const po::variables_map& vm) {
     if (pr != "pololu" && pr != "minissc") throw UsageError("--servo-protocol must be pololu or minissc");
     proto = pr == "pololu" ? ServoProtocol::kPololu : ServoProtocol::kMiniSsc;
     port = std::make_unique<SerialPort>(vm["port"].as<std::string>(), vm["baud"].as<int>());
-    clock_gettime(CLOCK_MONOTONIC, &next);
-    prev_start = next;
-    const long period_ns = static_cast<long>(1e9 / o.rate_hz);
-    o.tick_hook = [&, period_ns](std::size_t k, const GyroInputs& u, double* period, double* compute,
-                                 bool* missed) {
-      timespec now{};
-      clock_gettime(CLOCK_MONOTONIC, &now);
-      tick_start = k == 0 ? now : tick_start;
-      const auto secs = [](const timespec& a, const timespec& b) {
-        return static_cast<double>(a.tv_sec - b.tv_sec) + 1e-9 * static_cast<double>(a.tv_nsec - b.tv_nsec);
-      };
+    ticker = std::make_unique<DeadlineTicker>(o.rate_hz);
+    o.tick_hook = [&](std::size_t k, const GyroInputs& u, double* period, double* compute, bool* missed) {
+      const double woke_before = ticker->last_wake();
       const auto bytes =
           ServoCommands(smap, proto, {{"ua", u.ua}, {"ue", u.ue}, {"uth", u.uth}, {"ur", u.ur}});
       if (!port->Write(bytes.data(), bytes.size()))
         throw Error(port->device(), "the servo controller's port went away");
-      timespec done{};
-      clock_gettime(CLOCK_MONOTONIC, &done);
-      *compute = secs(done, prev_start);  // from the tick's wake-up to the commands out
-      next.tv_nsec += period_ns;
-      while (next.tv_nsec >= 1000000000L) {
-        next.tv_nsec -= 1000000000L;
-        ++next.tv_sec;
-      }
-      *missed = secs(done, next) > 0;
-      clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, nullptr);
-      timespec woke{};
-      clock_gettime(CLOCK_MONOTONIC, &woke);
-      *period = k == 0 ? NAN : secs(woke, prev_start);
-      prev_start = woke;
+      *compute = ticker->Now() - woke_before;  // from the tick's wake-up to the commands out
+      *missed = ticker->SleepUntilNext();
+      *period = k == 0 ? NAN : ticker->last_wake() - woke_before;
     };
   }
   SimResult r = Simulate(v, o);

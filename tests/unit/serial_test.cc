@@ -11,6 +11,8 @@
 #include <thread>
 
 #include "common/error.h"
+#include "log/log_reader.h"
+#include "serial/ins_log.h"
 #include "serial/ins_packet.h"
 #include "serial/port.h"
 #include "serial/servo.h"
@@ -140,6 +142,50 @@ TEST(Servo, PulsesAndBothProtocolsDecodeToWhatWasCommanded) {
   const auto ssc = DecodeServoStream(ServoCommands(m, ServoProtocol::kMiniSsc, in));
   ASSERT_EQ(ssc.size(), 4u);
   for (std::size_t i = 0; i < 4; ++i) EXPECT_NEAR(ssc[i].second, pol[i].second, 500.0 / 127.0);
+}
+
+// record's rows and replay's packets are one mapping: a packet written as a log row, read by the
+// log reader and sent again is the same packet; sticks go through the vehicle's pulse range.
+TEST(InsLog, RowsReadBackAndReplayAsTheSamePacket) {
+  ServoMap pulses;  // a receiver with an off-centre range, as servo.pulse_us may say
+  pulses.min_us = 1100;
+  pulses.center_us = 1520;
+  pulses.max_us = 1940;
+  EXPECT_EQ(NormalisedPulse(pulses, 1940), 1.0);
+  EXPECT_EQ(NormalisedPulse(pulses, 1100), -1.0);
+  EXPECT_EQ(NormalisedPulse(pulses, 1520), 0.0);
+  EXPECT_NEAR(NormalisedPulse(pulses, 1730), 0.5, 1e-15);
+  EXPECT_NEAR(NormalisedPulse(pulses, 1310), -0.5, 1e-15);
+  EXPECT_TRUE(std::isnan(NormalisedPulse(pulses, 0)));
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<float> U(-3, 3);
+  std::uniform_int_distribution<int> P(1100, 1940);
+  std::string text = InsLogHeader("test");
+  std::vector<InsState> sent;
+  for (int k = 0; k < 20; ++k) {
+    InsState s;
+    s.time_ms = static_cast<std::uint32_t>(20 * k);
+    s.lat_deg = 42.123456789012 + k * 1e-9;
+    s.lon_deg = -71.98765432101;
+    s.gps_alt = U(rng), s.vn = U(rng), s.ve = U(rng), s.vd = U(rng), s.x = U(rng), s.y = U(rng), s.z = U(rng);
+    s.baro_alt = U(rng), s.acx = U(rng), s.acy = U(rng), s.acz = U(rng), s.phi = U(rng), s.theta = U(rng);
+    s.psi = U(rng), s.p = U(rng), s.q = U(rng), s.r = U(rng);
+    for (int c = 0; c < 4; ++c) s.rc[static_cast<std::size_t>(c)] = static_cast<std::uint16_t>(P(rng));
+    s.rc[4] = k % 2 ? 1940 : 1100;
+    s.flags = static_cast<std::uint8_t>(4 | (k % 3 == 0 ? 1 : 0) | (k % 2 ? 2 : 0));
+    s.airspeed = s.flags & 1 ? U(rng) : 0.0f;
+    s.sonar = s.flags & 2 ? U(rng) : 0.0f;
+    AppendInsLogRow(s, 0.02 * k, pulses, &text);
+    sent.push_back(s);
+  }
+  const LogReadResult log = ParseLog(text, "recorded.log");
+  ASSERT_EQ(log.data.size(), sent.size());
+  EXPECT_EQ(log.data.metadata().Find("note") ? *log.data.metadata().Find("note") : "", "test");
+  for (const std::string& c : InsLogColumns()) EXPECT_TRUE(log.data.Has(c)) << c;
+  for (std::size_t k = 0; k < sent.size(); ++k) {
+    const InsState back = InsStateOfSample(log.data, k, pulses);
+    EXPECT_EQ(back, sent[k]) << k;  // every field, the sticks through the pulse range and back
+  }
 }
 
 TEST(SerialPort, ClearErrorsForMissingDevicesAndBadRates) {
