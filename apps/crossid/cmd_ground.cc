@@ -102,45 +102,15 @@ int RunStatic(const po::variables_map& vm) {
   std::string text;
   for (const auto& f : files) {
     const CsvTable t = ReadCsv(f);
-    if (t.Find("t")) {
-      // A square-wave record: tau_f from a first-order step-response fit (input held: ZOH).
-      const auto* in = t.Find("input");
-      const auto* out = t.Find("thrust") ? t.Find("thrust") : t.Find("voltage");
-      if (!in || !out) throw Error(f, "a step record needs columns t, input and thrust (or voltage)");
-      Experiment e;
-      e.source = f;
-      e.u = *in;
-      e.y = *out;
-      const auto& tt = *t.Find("t");
-      if (tt.size() < 10)
-        throw Error(f, fmt::format("a step record needs at least 10 rows, found {}", tt.size()));
-      for (std::size_t k = 1; k < tt.size(); ++k) {
-        if (!(tt[k] > tt[k - 1])) {
-          throw Error(
-              f, fmt::format(
-                     "data row {} (t = {}) does not come after the row before it (t = {}): t must increase",
-                     k + 1, tt[k], tt[k - 1]));
-        }
-      }
-      e.h = (tt.back() - tt.front()) / static_cast<double>(tt.size() - 1);
-      e.t0 = tt.front();
-      e.t1 = tt.back();
-      e.input_name = "input";
-      e.excitation = "step";
-      ModelStructure s;
-      s.kind = ModelKind::kThrust;
-      s.zero_order_hold = true;
-      FitOptions o;
-      o.min_fit_percent = 50;
-      const FitResult r = FitProcessModel({e}, s, o);
-      if (!r.IsUsable()) throw Error(f, r.problems.front().message);
-      const double tau = r.Model<RotorThrust<>>().tau_f, tau_sd = r.ModelStd<RotorThrust<>>().tau_f;
-      st["tau_f"] = NumberNode(tau);
-      st["std"]["tau_f"] = NumberNode(tau_sd);
-      if (!vf.params.rotor.tau_f) up["rotor"]["tau_f"] = NumberNode(tau);
-      js["tau_f"] = {{"value", tau}, {"std", JsonNumber(tau_sd)}, {"fit", r.fit_percent}, {"file", f}};
-      text += fmt::format("  tau_f   {:.5g} s +- {:.2g} (first-order step fit of {}, fit {:.1f} %)\n", tau,
-                          tau_sd, t.Find("thrust") ? "thrust" : "voltage", r.fit_percent);
+    if (IsStepRecord(t)) {
+      const StepRecordFit r = FitStepRecord(t, f);
+      st["tau_f"] = NumberNode(r.tau_f);
+      st["std"]["tau_f"] = NumberNode(r.tau_f_std);
+      if (!vf.params.rotor.tau_f) up["rotor"]["tau_f"] = NumberNode(r.tau_f);
+      js["tau_f"] = {
+          {"value", r.tau_f}, {"std", JsonNumber(r.tau_f_std)}, {"fit", r.fit_percent}, {"file", f}};
+      text += fmt::format("  tau_f   {:.5g} s +- {:.2g} (first-order step fit of {}, fit {:.1f} %)\n",
+                          r.tau_f, r.tau_f_std, r.output, r.fit_percent);
       continue;
     }
     const StandResult r = FitThrustStand(t, f);

@@ -117,6 +117,8 @@ std::string WhatToDo(const FitProblem& p) {
       return "raise --max-delay, or check that input and output belong together";
     case FitProblem::Kind::kBelowMinimumFit:
       return "try --lowpass, --delay, or lower --min-fit; nothing written";
+    case FitProblem::Kind::kWrongSign:
+      return "";
   }
   return "";
 }
@@ -212,14 +214,8 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   const FitResult r = FitProcessModel(ex, job.structure, fo);
   if (!r.IsUsable()) {
     const FitProblem& p = r.problems.front();
-    throw Error(ex[0].source, p.message + ": " + WhatToDo(p));
-  }
-  if (const auto* yaw = std::get_if<YawTorque<>>(&r.model); yaw && yaw->d <= 0) {
-    throw Error(
-        logs[0],
-        fmt::format("d came out {:.4g}, not positive: the motor differential m1 - m2 + m3 - m4 has the "
-                    "opposite sign to the yaw rate; check the rotor numbering (docs/log-format.md)",
-                    yaw->d));
+    const std::string what = WhatToDo(p);
+    throw Error(ex[0].source, what.empty() ? p.message : p.message + ": " + what);
   }
   FitRecord record{r.fit_percent, {}};
   for (const auto& e : ex) record.sources.push_back({e.source, e.t0, e.t1});

@@ -570,6 +570,16 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
       }
     }
   }
+  if constexpr (Kind == ModelKind::kYaw) {
+    if (!(p[0] > 0)) {
+      res.problems.push_back(
+          {Problem::kWrongSign,
+           fmt::format("d came out {:.4g}, not positive: the motor differential m1 - m2 + m3 - "
+                       "m4 has the opposite sign to the yaw rate; check the rotor numbering "
+                       "(docs/log-format.md)",
+                       p[0])});
+    }
+  }
   if (o.min_fit_percent && !(res.fit_percent >= *o.min_fit_percent)) {
     res.problems.push_back(
         {Problem::kBelowMinimumFit,

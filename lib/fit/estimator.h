@@ -73,6 +73,7 @@ struct FitProblem {
     kAtUpperBound,     ///< a time constant at its upper bound: the output does not follow
     kDelayAtRangeEnd,  ///< the delay at the top of its search range
     kBelowMinimumFit,  ///< the fit is below FitOptions::min_fit_percent
+    kWrongSign,        ///< a parameter whose sign the physics fixes came out the other way (yaw d <= 0)
   };
   Kind kind;
   std::string message;

@@ -9,6 +9,7 @@
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/numbers.h"
+#include "fit/estimator.h"
 #include "fit/oscillation.h"
 #include "log/log_reader.h"
 
@@ -397,6 +398,47 @@ StandResult FitThrustStand(const CsvTable& t, const std::string& name) {
     if (!e.file().empty()) throw;
     throw Error(name, e.what());  // the polynomial fits know no file: name the stand's
   }
+}
+
+bool IsStepRecord(const CsvTable& t) { return t.Find("t") != nullptr; }
+
+StepRecordFit FitStepRecord(const CsvTable& t, const std::string& f) {
+  const auto* in = t.Find("input");
+  const auto* out = t.Find("thrust") ? t.Find("thrust") : t.Find("voltage");
+  const auto* tt = t.Find("t");
+  if (!tt || !in || !out) throw Error(f, "a step record needs columns t, input and thrust (or voltage)");
+  if (tt->size() < 10)
+    throw Error(f, fmt::format("a step record needs at least 10 rows, found {}", tt->size()));
+  for (std::size_t k = 1; k < tt->size(); ++k) {
+    if (!((*tt)[k] > (*tt)[k - 1])) {
+      throw Error(
+          f,
+          fmt::format("data row {} (t = {}) does not come after the row before it (t = {}): t must increase",
+                      k + 1, (*tt)[k], (*tt)[k - 1]));
+    }
+  }
+  Experiment e;
+  e.source = f;
+  e.u = *in;
+  e.y = *out;
+  e.h = (tt->back() - tt->front()) / static_cast<double>(tt->size() - 1);
+  e.t0 = tt->front();
+  e.t1 = tt->back();
+  e.input_name = "input";
+  e.excitation = "step";
+  ModelStructure s;
+  s.kind = ModelKind::kThrust;
+  s.zero_order_hold = true;  // the ESC holds each command
+  FitOptions o;
+  o.min_fit_percent = 50;
+  const FitResult r = FitProcessModel({e}, s, o);
+  if (!r.IsUsable()) throw Error(f, r.problems.front().message);
+  StepRecordFit out_fit;
+  out_fit.tau_f = r.Model<RotorThrust<>>().tau_f;
+  out_fit.tau_f_std = r.ModelStd<RotorThrust<>>().tau_f;
+  out_fit.fit_percent = r.fit_percent;
+  out_fit.output = t.Find("thrust") ? "thrust" : "voltage";
+  return out_fit;
 }
 
 }  // namespace crossid

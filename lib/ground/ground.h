@@ -83,4 +83,20 @@ struct StandResult {
 };
 StandResult FitThrustStand(const CsvTable& t, const std::string& name);
 
+/// tau_f from a thrust-stand step record (columns t, input, and thrust or voltage): the rotor's
+/// first-order lag of eq. 3.19 fitted to the square-wave response, the input held between
+/// samples (the ESC holds its command).
+struct StepRecordFit {
+  double tau_f = 0, tau_f_std = 0;  ///< s
+  double fit_percent = 0;
+  std::string output;  ///< "thrust" or "voltage"
+};
+
+/// True when `t` is a step record (it has a t column) rather than a steady-state table.
+bool IsStepRecord(const CsvTable& t);
+
+/// Fits the record. Throws crossid::Error naming `name` for missing columns, fewer than 10 rows,
+/// times that do not increase, or a fit that is not usable.
+StepRecordFit FitStepRecord(const CsvTable& t, const std::string& name);
+
 }  // namespace crossid
