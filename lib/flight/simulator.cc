@@ -187,8 +187,49 @@ class Pilot {
     warp_ = u(rng_);  // how unevenly this pilot raises the frequency
   }
 
+  /// The stick a sweep moves, parsed once (not compared as a string every tick).
+  enum class Stick { kNone, kUa, kUe, kUth, kUr };
+  static Stick StickNamed(const std::string& axis) {
+    return axis == "ua"    ? Stick::kUa
+           : axis == "ue"  ? Stick::kUe
+           : axis == "uth" ? Stick::kUth
+           : axis == "ur"  ? Stick::kUr
+                           : Stick::kNone;
+  }
+  static double* Slot(GyroInputs* u, Stick s) {
+    switch (s) {
+      case Stick::kUa:
+        return &u->ua;
+      case Stick::kUe:
+        return &u->ue;
+      case Stick::kUth:
+        return &u->uth;
+      case Stick::kUr:
+        return &u->ur;
+      case Stick::kNone:
+        break;
+    }
+    return nullptr;
+  }
+  // The hand's jitter on a stick: channels 0 1 2 on ua ue ur, half of channel 3 on the throttle.
+  double Jitter(Stick s) const {
+    switch (s) {
+      case Stick::kUa:
+        return jitter_[0];
+      case Stick::kUe:
+        return jitter_[1];
+      case Stick::kUr:
+        return jitter_[2];
+      case Stick::kUth:
+        return 0.5 * jitter_[3];
+      case Stick::kNone:
+        break;
+    }
+    return 0;
+  }
+
   void SetSweep(const std::string& axis, const ChirpOptions& profile, double start) {
-    axis_ = axis;
+    axis_ = StickNamed(axis);
     profile_ = profile;
     start_ = start;
   }
@@ -197,7 +238,7 @@ class Pilot {
   /// profile's time runs as T (tau / T)^warp, so the frequency rise is not linear.
   double SweepValue(double t, bool* sweeping) const {
     *sweeping = false;
-    if (axis_.empty()) return 0;
+    if (axis_ == Stick::kNone) return 0;
     const ChirpOptions& o = profile_;
     const double period = o.duration_s + o.gap_s;
     const double rel = t - start_;
@@ -255,7 +296,7 @@ class Pilot {
       u.ur = gp_.ur0 + (ky < 0 ? -1 : 1) * (0.3 * WrapPi(psi_home_ - m.s.eul(2)) - 0.1 * m.s.rate(2));
     // Altitude: throttle PD, unless the throttle is being swept (then only far off).
     const double alt_err = home(2) - m.s.pos(2);  // NED: positive when too high
-    if (axis_ != "uth" || !sweeping) {
+    if (axis_ != Stick::kUth || !sweeping) {
       u.uth = gp_.uth0 - std::clamp(0.05 * alt_err - 0.08 * m.s.vel_ned(2), -0.1, 0.1);
     } else if (std::abs(alt_err) > 3.0) {  // sweeping the throttle: only keep it in the field
       u.uth = gp_.uth0 - std::clamp(0.02 * alt_err - 0.03 * m.s.vel_ned(2), -0.03, 0.03);
@@ -265,10 +306,8 @@ class Pilot {
     u.ur += jitter_[2];
     u.uth += 0.5 * jitter_[3];
     if (sweeping) {
-      if (axis_ == "ua") u.ua = gp_.ua0 + sweep + jitter_[0];
-      if (axis_ == "ue") u.ue = gp_.ue0 + sweep + jitter_[1];
-      if (axis_ == "ur") u.ur = gp_.ur0 + sweep + jitter_[2];
-      if (axis_ == "uth") u.uth = gp_.uth0 + sweep + 0.5 * jitter_[3];
+      GyroInputs trim{gp_.ua0, gp_.ue0, gp_.uth0, gp_.ur0};
+      *Slot(&u, axis_) = *Slot(&trim, axis_) + sweep + Jitter(axis_);
     }
     (void)dt;
     return u;
@@ -280,10 +319,7 @@ class Pilot {
     bool s1, s2;
     const double d = SweepValue(t, &s1) - SweepValue(tk, &s2);
     GyroInputs u = at_tick;
-    if (axis_ == "ua") u.ua += d;
-    if (axis_ == "ue") u.ue += d;
-    if (axis_ == "ur") u.ur += d;
-    if (axis_ == "uth") u.uth += d;
+    if (double* slot = Slot(&u, axis_)) *slot += d;
     return u;
   }
 
@@ -297,7 +333,7 @@ class Pilot {
   double radius_;
   double warp_ = 1.0;
   double jitter_[4] = {0, 0, 0, 0};
-  std::string axis_;
+  Stick axis_ = Stick::kNone;
   ChirpOptions profile_;
   double start_ = 0;
 };
