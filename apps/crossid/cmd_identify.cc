@@ -158,7 +158,7 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   const std::string vpath = vm["params"].as<std::string>();
   const VehicleFile vf = VehicleFile::Load(vpath);
   const Vehicle& v = vf.params;
-  const std::string cmd = "identify " + std::string(job.spec.name.substr(0, job.spec.name.find('-')));
+  const std::string cmd = job.spec.gyro_mode ? "identify gyro" : "identify " + job.spec.name;
   ExperimentOptions eo;
   if (vm.count("range")) eo.range = RangeArgument(vm);
   eo.lowpass_hz = OptionOr(vm, "lowpass", 0);
@@ -203,8 +203,8 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   std::vector<Experiment> ex;
   for (const auto& path : logs) {
     const LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0);
-    if (job.spec.name.rfind("gyro-", 0) == 0) {
-      const std::string mode = job.spec.name.substr(5, job.spec.name.find('-', 5) - 5);
+    if (job.spec.gyro_mode) {
+      const char* mode = Name(*job.spec.gyro_mode);
       if (const std::string* m = in.data.metadata().Find("gyro_mode"); m && *m != mode) {
         Warn(cmd, fmt::format("{}: the log says gyro_mode {}, fitting the {} model", path, *m, mode));
       }
@@ -296,19 +296,17 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
 FitJob GyroJob(const po::variables_map& vm) {
   if (!vm.count("mode")) throw UsageError("give the gyro mode: --mode hover|cruise");
   if (!vm.count("axis")) throw UsageError("give the axis: --axis roll|pitch|yaw");
-  const std::string mode = vm["mode"].as<std::string>(), axis = vm["axis"].as<std::string>();
-  IdentifiedModel m;
-  try {
-    m = GyroModel(mode, axis);
-  } catch (const Error& e) {
-    throw UsageError(e.what());
-  }
+  const std::string mode_text = vm["mode"].as<std::string>(), axis_text = vm["axis"].as<std::string>();
+  const std::optional<GyroMode> mode = ParseGyroMode(mode_text);
+  const std::optional<Axis> axis = ParseAxis(axis_text);
+  if (!mode) throw UsageError(fmt::format("--mode must be hover or cruise, found \"{}\"", mode_text));
+  if (!axis) throw UsageError(fmt::format("--axis must be roll, pitch or yaw, found \"{}\"", axis_text));
   FitJob job;
-  job.spec = SpecOf(m, vm.count("tie-poles") > 0);
+  job.spec = SpecOf(GyroModel(*mode, *axis), vm.count("tie-poles") > 0);
   job.structure.kind = job.spec.kind;
-  const bool angle = mode == "hover" && axis != "yaw";
+  const bool angle = *mode == GyroMode::kHover && *axis != Axis::kYaw;
   job.structure.estimate_delay = angle ? !vm.count("no-delay") : vm.count("delay") > 0;
-  job.section = "gyro." + mode + "." + (angle ? axis : axis + "_rate");
+  job.section = fmt::format("gyro.{}.{}{}", Name(*mode), Name(*axis), angle ? "" : "_rate");
   return job;
 }
 

@@ -18,17 +18,19 @@ ModelSpec SpecOf(IdentifiedModel m, bool tie) {
     case IdentifiedModel::kYaw:
       return {m, "yaw", "m1-m2+m3-m4", "r", "rudder", "eq. 3.23", ModelKind::kYaw};
     case IdentifiedModel::kGyroHoverRoll:
-      return {m, "gyro-hover-roll", "ua", "phi", "roll", "eq. 3.24", second};
+      return {m, "gyro-hover-roll", "ua", "phi", "roll", "eq. 3.24", second, GyroMode::kHover};
     case IdentifiedModel::kGyroHoverPitch:
-      return {m, "gyro-hover-pitch", "ue", "theta", "pitch", "eq. 3.25", second};
+      return {m, "gyro-hover-pitch", "ue", "theta", "pitch", "eq. 3.25", second, GyroMode::kHover};
     case IdentifiedModel::kGyroHoverYaw:
-      return {m, "gyro-hover-yaw", "ur", "r", "yaw", "eq. 3.26", ModelKind::kFirstOrder};
+      return {m, "gyro-hover-yaw", "ur", "r", "yaw", "eq. 3.26", ModelKind::kFirstOrder, GyroMode::kHover};
     case IdentifiedModel::kGyroCruiseRoll:
-      return {m, "gyro-cruise-roll", "ua", "p", "roll", "eq. 3.27", ModelKind::kFirstOrder};
+      return {
+          m, "gyro-cruise-roll", "ua", "p", "roll", "eq. 3.27", ModelKind::kFirstOrder, GyroMode::kCruise};
     case IdentifiedModel::kGyroCruisePitch:
-      return {m, "gyro-cruise-pitch", "ue", "q", "pitch", "eq. 3.28", ModelKind::kFirstOrder};
+      return {
+          m, "gyro-cruise-pitch", "ue", "q", "pitch", "eq. 3.28", ModelKind::kFirstOrder, GyroMode::kCruise};
     case IdentifiedModel::kGyroCruiseYaw:
-      return {m, "gyro-cruise-yaw", "ur", "r", "yaw", "eq. 3.29", ModelKind::kFirstOrder};
+      return {m, "gyro-cruise-yaw", "ur", "r", "yaw", "eq. 3.29", ModelKind::kFirstOrder, GyroMode::kCruise};
   }
   throw Error("unknown model");
 }
@@ -44,13 +46,31 @@ IdentifiedModel ParseModelName(const std::string& n) {
       "unknown model \"{}\": thrust, yaw or gyro-MODE-AXIS (gyro-hover-roll, gyro-cruise-yaw, ...)", n));
 }
 
-IdentifiedModel GyroModel(const std::string& mode, const std::string& axis) {
-  if (mode != "hover" && mode != "cruise")
-    throw Error(fmt::format("--mode must be hover or cruise, found \"{}\"", mode));
-  if (axis != "roll" && axis != "pitch" && axis != "yaw") {
-    throw Error(fmt::format("--axis must be roll, pitch or yaw, found \"{}\"", axis));
+IdentifiedModel GyroModel(GyroMode mode, Axis axis) {
+  const bool hover = mode == GyroMode::kHover;
+  switch (axis) {
+    case Axis::kRoll:
+      return hover ? IdentifiedModel::kGyroHoverRoll : IdentifiedModel::kGyroCruiseRoll;
+    case Axis::kPitch:
+      return hover ? IdentifiedModel::kGyroHoverPitch : IdentifiedModel::kGyroCruisePitch;
+    case Axis::kYaw:
+      return hover ? IdentifiedModel::kGyroHoverYaw : IdentifiedModel::kGyroCruiseYaw;
   }
-  return ParseModelName("gyro-" + mode + "-" + axis);
+  throw Error("unknown axis");
+}
+
+std::optional<GyroMode> ParseGyroMode(const std::string& name) {
+  for (GyroMode m : {GyroMode::kHover, GyroMode::kCruise}) {
+    if (name == Name(m)) return m;
+  }
+  return std::nullopt;
+}
+
+std::optional<Axis> ParseAxis(const std::string& name) {
+  for (Axis a : {Axis::kRoll, Axis::kPitch, Axis::kYaw}) {
+    if (name == Name(a)) return a;
+  }
+  return std::nullopt;
 }
 
 Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const ExperimentOptions& o) {

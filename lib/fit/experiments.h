@@ -31,6 +31,7 @@ struct ModelSpec {
   std::string excitation;  ///< "roll"
   std::string equation;    ///< "eq. 3.24"
   ModelKind kind;          ///< first / second order, or the yaw model
+  std::optional<GyroMode> gyro_mode = std::nullopt;  ///< the gyro models' mode (none for thrust and yaw)
 };
 
 /// The spec of a model; `tie_poles` picks the tied second-order form for hover roll / pitch.
@@ -39,8 +40,12 @@ ModelSpec SpecOf(IdentifiedModel m, bool tie_poles = false);
 /// "thrust", "yaw", "gyro-hover-roll", ... ; throws crossid::Error for an unknown name.
 IdentifiedModel ParseModelName(const std::string& name);
 
-/// The gyro model for a mode ("hover" / "cruise") and axis ("roll" / "pitch" / "yaw").
-IdentifiedModel GyroModel(const std::string& mode, const std::string& axis);
+/// The gyro model of a mode and axis.
+IdentifiedModel GyroModel(GyroMode mode, Axis axis);
+
+/// "hover" / "cruise" and "roll" / "pitch" / "yaw" (as Name() writes them); nothing for another word.
+std::optional<GyroMode> ParseGyroMode(const std::string& name);
+std::optional<Axis> ParseAxis(const std::string& name);
 
 struct ExperimentOptions {
   std::optional<std::pair<double, double>> range;  ///< cut each log to this window

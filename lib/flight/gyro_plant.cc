@@ -13,8 +13,8 @@ constexpr int kThrust = 12;
 
 // One single-input model's state derivative at state x and input u.
 template <typename Model>
-Eigen::Matrix<double, Model::kStates, 1> Axis(const Model& m,
-                                              const Eigen::Matrix<double, Model::kStates, 1>& x, double u) {
+Eigen::Matrix<double, Model::kStates, 1> SingleInputDerivative(
+    const Model& m, const Eigen::Matrix<double, Model::kStates, 1>& x, double u) {
   return Derivative(m, x, Eigen::Matrix<double, 1, 1>(u));
 }
 }  // namespace
@@ -64,9 +64,9 @@ GyroPlant::Vec GyroPlant::Derivative(const Vec& x, double t, const Eigen::Vector
     // Second-order angle models with delay (4.15, 4.16) and the yaw rate (4.17), state (y, y').
     const GyroInputs ur = Delayed(t, p_.hover_roll.delay), up = Delayed(t, p_.hover_pitch.delay),
                      uy = Delayed(t, p_.hover_yaw_rate.delay);
-    dx.segment<2>(6) = Axis(p_.hover_roll, x.segment<2>(6), ur.ua - p_.ua0);
-    dx.segment<2>(8) = Axis(p_.hover_pitch, x.segment<2>(8), up.ue - p_.ue0);
-    dx.segment<1>(10) = Axis(p_.hover_yaw_rate, x.segment<1>(10), uy.ur - p_.ur0);
+    dx.segment<2>(6) = SingleInputDerivative(p_.hover_roll, x.segment<2>(6), ur.ua - p_.ua0);
+    dx.segment<2>(8) = SingleInputDerivative(p_.hover_pitch, x.segment<2>(8), up.ue - p_.ue0);
+    dx.segment<1>(10) = SingleInputDerivative(p_.hover_yaw_rate, x.segment<1>(10), uy.ur - p_.ur0);
     phi = p_.phi0 + x(6);
     theta = p_.theta0 + x(8);
     // psi' from eq. 3.16 with the body yaw rate r of the model and the body q implied by
@@ -77,9 +77,9 @@ GyroPlant::Vec GyroPlant::Derivative(const Vec& x, double t, const Eigen::Vector
   } else {
     const GyroInputs a = Delayed(t, p_.cruise_roll_rate.delay), b = Delayed(t, p_.cruise_pitch_rate.delay),
                      c = Delayed(t, p_.cruise_yaw_rate.delay);
-    dx.segment<1>(6) = Axis(p_.cruise_roll_rate, x.segment<1>(6), a.ua - p_.ua0);   // 4.18
-    dx.segment<1>(7) = Axis(p_.cruise_pitch_rate, x.segment<1>(7), b.ue - p_.ue0);  // 4.19
-    dx.segment<1>(8) = Axis(p_.cruise_yaw_rate, x.segment<1>(8), c.ur - p_.ur0);    // 4.20
+    dx.segment<1>(6) = SingleInputDerivative(p_.cruise_roll_rate, x.segment<1>(6), a.ua - p_.ua0);   // 4.18
+    dx.segment<1>(7) = SingleInputDerivative(p_.cruise_pitch_rate, x.segment<1>(7), b.ue - p_.ue0);  // 4.19
+    dx.segment<1>(8) = SingleInputDerivative(p_.cruise_yaw_rate, x.segment<1>(8), c.ur - p_.ur0);    // 4.20
     phi = x(9);
     theta = x(10);
     const double pr = x(6), qr = x(7), rr = x(8);
@@ -92,7 +92,7 @@ GyroPlant::Vec GyroPlant::Derivative(const Vec& x, double t, const Eigen::Vector
   const double m = p_.body.mass, g = p_.body.gravity;
   // The four rotors of eq. 3.19 together: 4 K_f / (1 + tau_f s).
   const RotorThrust<> rotors{4.0 * p_.body.K_f, p_.body.tau_f, 0.0};
-  dx.segment<1>(kThrust) = Axis(rotors, x.segment<1>(kThrust), th.uth - p_.uth0);
+  dx.segment<1>(kThrust) = SingleInputDerivative(rotors, x.segment<1>(kThrust), th.uth - p_.uth0);
   const double F = std::max(0.0, m * g + x(kThrust));
   const Eigen::Matrix3d R = RotationBodyToNed(phi, theta, psi);
   const Eigen::Vector3d v = x.segment<3>(kVel);

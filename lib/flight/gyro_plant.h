@@ -22,8 +22,6 @@
 
 namespace crossid {
 
-enum class GyroMode { kHover, kCruise };
-
 /// The identified closed-loop models (lib/model), as the vehicle file holds them.
 struct GyroPlantParams {
   GyroHover<> hover_roll{0.0, 0.05, 0.05, 0.0}, hover_pitch{0.0, 0.05, 0.05, 0.0};

@@ -25,6 +25,17 @@
 
 namespace crossid {
 
+/// The commercial gyro's two modes (thesis section 3.4): hover holds angles, cruise holds rates.
+enum class GyroMode { kHover, kCruise };
+
+/// A body axis.
+enum class Axis { kRoll, kPitch, kYaw };
+
+/// "hover" / "cruise"; "roll" / "pitch" / "yaw": the names the logs, the vehicle file and the
+/// command line use.
+constexpr const char* Name(GyroMode m) { return m == GyroMode::kHover ? "hover" : "cruise"; }
+constexpr const char* Name(Axis a) { return a == Axis::kRoll ? "roll" : a == Axis::kPitch ? "pitch" : "yaw"; }
+
 /// One estimated parameter: its name (as in the vehicle file) and unit.
 struct ParameterInfo {
   std::string_view name;

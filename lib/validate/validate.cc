@@ -214,7 +214,7 @@ std::vector<IdentifiedModel> ModelsForLog(const Dataset& log, const Vehicle& v) 
     if (best < 0.05) throw Error(where, "no input is excited: name the model with --model");
   }
   const std::string* gm = log.metadata().Find("gyro_mode");
-  const std::string mode = gm ? *gm : "hover";
+  const GyroMode mode = gm ? ParseGyroMode(*gm).value_or(GyroMode::kHover) : GyroMode::kHover;
   const bool motors =
       log.Has("m1") && log.Has("m2") && log.Has("m3") && log.Has("m4") && Spread(log.Get("m1")) > 1e-6;
   const bool motor_diff = motors && [&] {
@@ -224,10 +224,10 @@ std::vector<IdentifiedModel> ModelsForLog(const Dataset& log, const Vehicle& v) 
     return Spread(d) > 0.01;
   }();
   std::vector<IdentifiedModel> out;
-  if (axis == "ua") out.push_back(GyroModel(mode, "roll"));
-  if (axis == "ue") out.push_back(GyroModel(mode, "pitch"));
+  if (axis == "ua") out.push_back(GyroModel(mode, Axis::kRoll));
+  if (axis == "ue") out.push_back(GyroModel(mode, Axis::kPitch));
   if (axis == "ur") {
-    out.push_back(GyroModel(mode, "yaw"));
+    out.push_back(GyroModel(mode, Axis::kYaw));
     if (motor_diff && v.rotor.d) out.push_back(IdentifiedModel::kYaw);
   }
   if (axis == "uth" && motors && v.rotor.K_f) out.push_back(IdentifiedModel::kThrust);
@@ -341,11 +341,11 @@ ValidationReport Validate(const VehicleFile& vf, const std::vector<Dataset>& log
         continue;
       }
       const std::string* gm = log.metadata().Find("gyro_mode");
-      const GyroMode mode = gm && *gm == "cruise" ? GyroMode::kCruise : GyroMode::kHover;
+      const GyroMode mode = gm ? ParseGyroMode(*gm).value_or(GyroMode::kHover) : GyroMode::kHover;
       Dataset d = o.range ? log.Slice(o.range->first, o.range->second) : log;
       FullModelCheck fc;
       fc.log = log.source();
-      fc.mode = mode == GyroMode::kCruise ? "cruise" : "hover";
+      fc.mode = Name(mode);
       fc.channels = {"p", "q", "r", "acx", "acy", "acz"};
       for (const auto& c : fc.channels) {
         if (!d.Has(c)) {

@@ -125,7 +125,9 @@ Experiment SetpointExperiment(const Dataset& d, const char* axis,
   ExperimentOptions eo;
   eo.range = range;
   eo.input_override = std::string("sp_") + axis;
-  const IdentifiedModel m = GyroModel("cruise", axis[0] == 'p' ? "roll" : axis[0] == 'q' ? "pitch" : "yaw");
+  const IdentifiedModel m = GyroModel(GyroMode::kCruise, axis[0] == 'p'   ? Axis::kRoll
+                                                         : axis[0] == 'q' ? Axis::kPitch
+                                                                          : Axis::kYaw);
   return MakeExperiment(d, SpecOf(m), eo);
 }
 
