@@ -179,4 +179,12 @@ void Warn(std::string_view command, std::string_view message) {
   std::cerr << fmt::format("crossid {}: warning: {}\n", command, message);
 }
 
+void ThrowInvalidOption(const std::string& why, const std::string& field,
+                        std::initializer_list<std::pair<const char*, const char*>> flags) {
+  for (const auto& [member, flag] : flags) {
+    if (field == member) throw UsageError(std::string(flag) + ": " + why);
+  }
+  throw UsageError(why);
+}
+
 }  // namespace crossid::cli

@@ -92,6 +92,22 @@ auto ParseOptionValue(F&& parse) -> decltype(parse()) {
   }
 }
 
+/// The same, naming the option: "--NAME: what is wrong".
+template <typename F>
+auto ParseOptionValue(const char* name, F&& parse) -> decltype(parse()) {
+  try {
+    return parse();
+  } catch (const Error& e) {
+    throw UsageError(std::string(name) + ": " + e.what());
+  }
+}
+
+/// An options struct's IsValid reason as a UsageError naming the option that sets the wrong
+/// member: "--f1: the end frequency f1 (3 Hz) must be above f0 (5 Hz)". `flags` maps members
+/// ("f1_hz") to options ("--f1"); a member it lacks gives the reason alone.
+[[noreturn]] void ThrowInvalidOption(const std::string& why, const std::string& field,
+                                     std::initializer_list<std::pair<const char*, const char*>> flags);
+
 /// --range T0:T1 parsed (ParseTimeRange), a malformed one a UsageError.
 std::pair<double, double> RangeArgument(const po::variables_map& vm);
 

@@ -124,8 +124,20 @@ int RunChirp(const po::variables_map& vm) {
   o.seed = vm["seed"].as<std::uint64_t>();
   o.repeat = vm["repeat"].as<int>();
   o.gap_s = vm["gap"].as<double>();
-  std::string why;
-  if (!o.IsValid(&why)) throw UsageError(why);
+  std::string why, field;
+  if (!o.IsValid(&why, &field)) {
+    ThrowInvalidOption(why, field,
+                       {{"f0_hz", "--f0"},
+                        {"f1_hz", "--f1"},
+                        {"duration_s", "--duration"},
+                        {"amplitude", "--amplitude"},
+                        {"rate_hz", "--rate"},
+                        {"dwell_cycles", "--dwell"},
+                        {"fade_s", "--fade"},
+                        {"wander", "--wander"},
+                        {"repeat", "--repeat"},
+                        {"gap_s", "--gap"}});
+  }
   Dataset d = MakeChirp(o);
   const std::string out = vm["output"].as<std::string>();
   d.set_source(out);

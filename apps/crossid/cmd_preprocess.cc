@@ -28,7 +28,8 @@ int RunPreprocess(const po::variables_map& vm) {
   opt.lowpass_hz = OptionOr(vm, "lowpass", 0);
   opt.order = vm["order"].as<int>();
   opt.resample_hz = OptionOr(vm, "resample", 0);
-  opt.detrend = ParseOptionValue([&] { return ParseDetrendKind(vm["detrend"].as<std::string>()); });
+  opt.detrend =
+      ParseOptionValue("--detrend", [&] { return ParseDetrendKind(vm["detrend"].as<std::string>()); });
   if (vm.count("channels")) opt.channels = SplitList(vm["channels"].as<std::string>());
   if (vm.count("range") && vm.count("segment")) throw UsageError("give --range or --segment, not both");
   if (vm.count("range")) opt.range = RangeArgument(vm);
@@ -39,8 +40,14 @@ int RunPreprocess(const po::variables_map& vm) {
       throw Error(vm["params"].as<std::string>(), "has no trim section: run crossid identify trim first");
     }
   }
-  std::string why;
-  if (!opt.IsValid(&why)) throw UsageError(why);
+  std::string why, field;
+  if (!opt.IsValid(&why, &field)) {
+    ThrowInvalidOption(why, field,
+                       {{"resample_hz", "--resample"},
+                        {"lowpass_hz", "--lowpass"},
+                        {"order", "--order"},
+                        {"range", "--range"}});
+  }
   const LogReadResult in = LoadLog("preprocess", logs[0], vm.count("skip-bad-lines") > 0);
   if (vm.count("segment")) {
     if (!vm.count("channel")) throw UsageError("--segment N needs --channel NAME (the perturbed input)");

@@ -13,38 +13,52 @@
 namespace crossid {
 namespace {}
 
-bool ChirpOptions::IsValid(std::string* why) const {
-  auto fail = [&](std::string m) {
+bool ChirpOptions::IsValid(std::string* why, std::string* field) const {
+  auto fail = [&](const char* f, std::string m) {
     if (why) *why = std::move(m);
+    if (field) *field = f;
     return false;
   };
-  for (double v : {f0_hz, f1_hz, duration_s, amplitude, rate_hz, fade_s, wander, gap_s}) {
-    if (!std::isfinite(v)) return fail("chirp settings must be finite numbers");
+  for (auto [name, v] :
+       {std::pair{"f0_hz", f0_hz}, std::pair{"f1_hz", f1_hz}, std::pair{"duration_s", duration_s},
+        std::pair{"amplitude", amplitude}, std::pair{"rate_hz", rate_hz}, std::pair{"fade_s", fade_s},
+        std::pair{"wander", wander}, std::pair{"gap_s", gap_s}}) {
+    if (!std::isfinite(v)) return fail(name, "chirp settings must be finite numbers");
   }
-  if (f0_hz < 0) return fail(fmt::format("--f0 must be >= 0 Hz, found {}", f0_hz));
-  if (!(f1_hz > f0_hz))
-    return fail(fmt::format("--f1 ({} Hz) must be above --f0 ({} Hz): a sweep rises", f1_hz, f0_hz));
-  if (logarithmic && !(f0_hz > 0)) return fail("a logarithmic sweep needs --f0 above 0 Hz");
-  if (dwell_cycles < 0) return fail("--dwell must be a whole number of cycles >= 0");
-  if (dwell_cycles > 0 && !(f0_hz > 0)) return fail("--dwell needs --f0 above 0 Hz");
-  if (!(duration_s > 0)) return fail(fmt::format("--duration must be positive, found {}", duration_s));
+  // In eq. 3.21's terms: f0 the start, f1 the end frequency, T the duration.
+  if (f0_hz < 0) return fail("f0_hz", fmt::format("the start frequency f0 must be >= 0 Hz, found {}", f0_hz));
+  if (!(f1_hz > f0_hz)) {
+    return fail("f1_hz", fmt::format("the end frequency f1 ({} Hz) must be above f0 ({} Hz): a sweep rises",
+                                     f1_hz, f0_hz));
+  }
+  if (logarithmic && !(f0_hz > 0))
+    return fail("f0_hz", "a logarithmic sweep needs a start frequency f0 above 0 Hz");
+  if (dwell_cycles < 0) return fail("dwell_cycles", "the dwell must be a whole number of cycles >= 0");
+  if (dwell_cycles > 0 && !(f0_hz > 0)) return fail("f0_hz", "a dwell at f0 needs f0 above 0 Hz");
+  if (!(duration_s > 0))
+    return fail("duration_s", fmt::format("the duration must be positive, found {}", duration_s));
   if (!(duration_s > DwellTime())) {
-    return fail(fmt::format("--duration {} s is not longer than the dwell ({} cycles at {} Hz = {} s)",
+    return fail("duration_s",
+                fmt::format("the duration {} s is not longer than the dwell ({} cycles at {} Hz = {} s)",
                             duration_s, dwell_cycles, f0_hz, DwellTime()));
   }
-  if (!(amplitude > 0)) return fail(fmt::format("--amplitude must be positive, found {}", amplitude));
+  if (!(amplitude > 0))
+    return fail("amplitude", fmt::format("the amplitude must be positive, found {}", amplitude));
   if (!(rate_hz >= 2 * f1_hz)) {
-    return fail(fmt::format("--rate {} Hz is below twice --f1 ({} Hz): the sweep's top would alias", rate_hz,
-                            2 * f1_hz));
+    return fail("rate_hz",
+                fmt::format("the sample rate {} Hz is below twice f1 ({} Hz): the sweep's top would alias",
+                            rate_hz, 2 * f1_hz));
   }
-  if (fade_s < 0 || 2 * fade_s > duration_s) return fail("--fade must be between 0 and half the duration");
-  if (wander < 0 || wander >= 1) return fail(fmt::format("--wander must be in [0, 1), found {}", wander));
-  if (repeat < 1) return fail("--repeat must be at least 1");
-  if (gap_s < 0) return fail("--gap must be >= 0");
+  if (fade_s < 0 || 2 * fade_s > duration_s)
+    return fail("fade_s", "the fade must be between 0 and half the duration");
+  if (wander < 0 || wander >= 1)
+    return fail("wander", fmt::format("the wander must be in [0, 1), found {}", wander));
+  if (repeat < 1) return fail("repeat", "the sweep must be flown at least once");
+  if (gap_s < 0) return fail("gap_s", "the gap between sweeps must be >= 0 s");
   // The profile's length is checked before anything is allocated.
   std::string grid_why;
   if (GridSamples(gap_s + repeat * (duration_s + gap_s), rate_hz, 2, &grid_why) == 0) {
-    return fail("the profile is too long: " + grid_why);
+    return fail("duration_s", "the profile is too long: " + grid_why);
   }
   return true;
 }

@@ -23,8 +23,10 @@ struct ChirpOptions {
   double gap_s = 0;          ///< hover (u = 0) before, between and after sweeps
 
   /// False with a reason for nonsense: f1 <= f0, f0 <= 0, a duration not longer than the
-  /// dwell, a rate below 2 f1, fades longer than half a sweep, ...
-  bool IsValid(std::string* why) const;
+  /// dwell, a rate below 2 f1, fades longer than half a sweep, ... The reason is in the
+  /// profile's own terms; `field` receives the member that is wrong ("f1_hz"), for the caller to
+  /// name its option.
+  bool IsValid(std::string* why, std::string* field = nullptr) const;
   /// Time of the dwell (dwell_cycles / f0).
   double DwellTime() const { return dwell_cycles > 0 ? dwell_cycles / f0_hz : 0.0; }
   /// Sweep rate k of eq. 3.21 (Hz/s): (f1 - f0) / (duration - dwell).

@@ -814,7 +814,7 @@ void RequireCompleteSamples(const Experiment& e) {
     const double last = e.t0 + static_cast<double>(best_a + best_n - 1) * e.h;
     throw Error(e.source,
                 fmt::format("the {} has missing (nan) samples in the window: cut them out; the longest "
-                            "complete stretch is {:.2f}-{:.2f} s (--range {})",
+                            "complete stretch is {:.2f}-{:.2f} s (the window {})",
                             which, first, last, RangeTextInside(first, last, e.h)));
   }
 }

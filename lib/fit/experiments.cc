@@ -114,10 +114,9 @@ Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const Exper
   const TimingReport tr = AnalyseTiming(o.range ? log.Slice(o.range->first, o.range->second) : log);
   if (tr.gap_count) {
     throw Error(
-        where,
-        fmt::format("{} gaps in the time base (first at t = {:.3f} s): the fit needs uniform samples; "
-                    "choose a window without them (--range) or resample (crossid preprocess --resample)",
-                    tr.gap_count, tr.events.front().t));
+        where, fmt::format("{} gaps in the time base (first at t = {:.3f} s): the fit needs uniform samples; "
+                           "choose a window without them or resample the log onto a uniform time base",
+                           tr.gap_count, tr.events.front().t));
   }
   const Dataset d = Preprocess(log, po).data;
   Experiment e;

@@ -409,12 +409,12 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
       break;
   }
   if (opt.profile) {
-    if (opt.profile_axis.empty()) throw Error("--profile needs --axis (ua, ue, uth or ur)");
+    if (opt.profile_axis.empty()) throw Error("a sweep profile needs the stick it moves (ua, ue, uth or ur)");
     axis = opt.profile_axis;
   }
   if (!axis.empty()) {
     if (axis != "ua" && axis != "ue" && axis != "uth" && axis != "ur") {
-      throw Error(fmt::format("--axis must be ua, ue, uth or ur, found \"{}\"", axis));
+      throw Error(fmt::format("the swept stick must be ua, ue, uth or ur, found \"{}\"", axis));
     }
     pilot.SetSweep(axis, opt.profile ? *opt.profile : DefaultSweep(axis, opt.gyro_mode), 10.0);
   }

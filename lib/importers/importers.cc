@@ -158,7 +158,8 @@ std::vector<double> Grid(double t0, double t1, double rate, const std::string& n
   std::string why;
   const std::size_t n = GridSamples(t1 - t0, rate, kImportColumns, &why);
   if (n == 0)
-    throw Error(name, "cannot resample onto one time base: " + why + " (cut the log, or lower --rate)");
+    throw Error(name, "cannot resample onto one time base: " + why +
+                          " (cut the log, or choose a lower time-base rate)");
   std::vector<double> t(n);
   for (std::size_t i = 0; i < n; ++i) t[i] = static_cast<double>(i) / rate;
   return t;
@@ -170,7 +171,7 @@ double RateOf(const std::vector<double>& t, const std::string& name) {
   if (!(dt > 0)) {
     throw Error(
         name,
-        "its time stamps do not advance (the median step is 0): give the time base rate with --rate HZ");
+        "its time stamps do not advance (the median step is 0): the time base needs a rate given explicitly");
   }
   return 1.0 / dt;
 }

@@ -13,16 +13,19 @@ namespace crossid {
 
 bool IsDiscreteChannel(const std::string& name) { return name == "mode" || name == "nav_state"; }
 
-bool PreprocessOptions::IsValid(std::string* why) const {
-  auto fail = [&](std::string m) {
+bool PreprocessOptions::IsValid(std::string* why, std::string* field) const {
+  auto fail = [&](const char* f, std::string m) {
     if (why) *why = std::move(m);
+    if (field) *field = f;
     return false;
   };
-  if (resample_hz < 0 || !std::isfinite(resample_hz)) return fail("--resample must be a positive rate in Hz");
+  if (resample_hz < 0 || !std::isfinite(resample_hz))
+    return fail("resample_hz", "the resampling rate must be a positive rate in Hz");
   if (lowpass_hz < 0 || !std::isfinite(lowpass_hz))
-    return fail("--lowpass must be a positive frequency in Hz");
-  if (order < 1 || order > 20) return fail(fmt::format("--order must be 1..20, found {}", order));
-  if (range && !(range->first < range->second)) return fail("--range T0:T1 needs T0 < T1");
+    return fail("lowpass_hz", "the low-pass cut-off must be a positive frequency in Hz");
+  if (order < 1 || order > 20)
+    return fail("order", fmt::format("the filter order must be 1..20, found {}", order));
+  if (range && !(range->first < range->second)) return fail("range", "a time window T0:T1 needs T0 < T1");
   return true;
 }
 
@@ -70,8 +73,8 @@ PreprocessResult Preprocess(const Dataset& in, const PreprocessOptions& opt) {
     if (tr.gap_count || tr.jitter_count) {
       throw Error(where,
                   fmt::format("the time base has {} gaps and {} jitter events (first at t = {:.3f} s): "
-                              "a digital filter needs uniform samples; cut them out with --range or "
-                              "resample with --resample HZ",
+                              "a digital filter needs uniform samples; cut them out or resample the "
+                              "log",
                               tr.gap_count, tr.jitter_count, tr.events.front().t));
     }
     const double fs = d.NominalRate();
@@ -107,8 +110,8 @@ PreprocessResult Preprocess(const Dataset& in, const PreprocessOptions& opt) {
     case DetrendKind::kTrim: {
       if (opt.trims.empty()) {
         throw Error(where,
-                    "--detrend trim needs the vehicle file's trim section (give -p VEHICLE, and run "
-                    "crossid identify trim first)");
+                    "a detrend against the trims needs the vehicle file's trim section (crossid "
+                    "identify trim writes it)");
       }
       std::vector<std::string> done;
       for (const auto& [name, value] : opt.trims) {

@@ -29,7 +29,8 @@ struct PreprocessOptions {
   /// Channels to filter and detrend; empty = every channel but t and mode.
   std::vector<std::string> channels;
 
-  bool IsValid(std::string* why) const;
+  /// False with the reason (in the pipeline's terms) and, in `field`, the member that is wrong.
+  bool IsValid(std::string* why, std::string* field = nullptr) const;
 };
 
 struct PreprocessResult {

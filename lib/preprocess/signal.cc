@@ -17,7 +17,7 @@ DetrendKind ParseDetrendKind(const std::string& text) {
   if (text == "mean") return DetrendKind::kMean;
   if (text == "linear") return DetrendKind::kLinear;
   if (text == "trim") return DetrendKind::kTrim;
-  throw Error(fmt::format("--detrend must be none, mean, linear or trim, found \"{}\"", text));
+  throw Error(fmt::format("a detrend must be none, mean, linear or trim, found \"{}\"", text));
 }
 
 std::vector<double> DetrendMean(std::span<const double> x) {

@@ -46,17 +46,16 @@ TrimResult EstimateHoverTrim(const Dataset& d, const TrimOptions& opt) {
     if (rms > opt.max_rate_rms) {
       throw Error(where,
                   fmt::format("not a steady hover in {:.2f}-{:.2f} s: {} is {:.3f} rad/s RMS, above {:.3f} "
-                              "(choose a calmer window with --range)",
+                              "(choose a calmer window)",
                               r.t0, r.t1, name, rms, opt.max_rate_rms));
     }
   }
   for (const char* name : {"ua", "ue", "uth", "ur"}) {
     if (r.std[name] > opt.max_input_std) {
-      throw Error(
-          where,
-          fmt::format("not a steady hover in {:.2f}-{:.2f} s: input {} spreads {:.4f} (std), above "
-                      "{:.4f}: the pilot was correcting or sweeping (choose a calmer window with --range)",
-                      r.t0, r.t1, name, r.std[name], opt.max_input_std));
+      throw Error(where,
+                  fmt::format("not a steady hover in {:.2f}-{:.2f} s: input {} spreads {:.4f} (std), above "
+                              "{:.4f}: the pilot was correcting or sweeping (choose a calmer window)",
+                              r.t0, r.t1, name, r.std[name], opt.max_input_std));
     }
   }
   for (const char* name : {"phi", "theta"}) {

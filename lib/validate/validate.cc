@@ -211,7 +211,7 @@ std::vector<IdentifiedModel> ModelsForLog(const Dataset& log, const Vehicle& v) 
         axis = c;
       }
     }
-    if (best < 0.05) throw Error(where, "no input is excited: name the model with --model");
+    if (best < 0.05) throw Error(where, "no input is excited: name the model to validate");
   }
   const std::string* gm = log.metadata().Find("gyro_mode");
   const GyroMode mode = gm ? ParseGyroMode(*gm).value_or(GyroMode::kHover) : GyroMode::kHover;
@@ -232,7 +232,7 @@ std::vector<IdentifiedModel> ModelsForLog(const Dataset& log, const Vehicle& v) 
   }
   if (axis == "uth" && motors && v.rotor.K_f) out.push_back(IdentifiedModel::kThrust);
   if (out.empty())
-    throw Error(where, fmt::format("no model for the perturbed input {}: name it with --model", axis));
+    throw Error(where, fmt::format("no model for the perturbed input {}: name the model to validate", axis));
   return out;
 }
 
@@ -270,7 +270,7 @@ ValidationReport Validate(const VehicleFile& vf, const std::vector<Dataset>& log
         const auto cut =
             static_cast<std::size_t>(std::floor((1.0 - o.holdout) * static_cast<double>(e.y.size())));
         if (cut < 50 || e.y.size() - cut < 50)
-          throw Error(e.source, "--holdout leaves too few samples on one side");
+          throw Error(e.source, "the holdout split leaves too few samples on one side");
         Experiment fit_part = e, val_part = e;
         fit_part.u.resize(cut);
         fit_part.y.resize(cut);
@@ -325,7 +325,7 @@ ValidationReport Validate(const VehicleFile& vf, const std::vector<Dataset>& log
                                          mv.max_error, mv.unit, mv.limit, mv.unit));
       }
       if (o.strict && (!mv.residuals.white || !mv.residuals.independent)) {
-        mv.reasons.push_back("residual tests fail (--strict): " + mv.residuals.reading);
+        mv.reasons.push_back("residual tests fail (strict verdict): " + mv.residuals.reading);
       }
       mv.pass = mv.reasons.empty();
       rep.pass = rep.pass && mv.pass;

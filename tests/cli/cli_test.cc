@@ -118,10 +118,10 @@ TEST(CliChirp, WritesAProfileAndRefusesNonsense) {
   EXPECT_NE(text.find("# chirp_dwell: 2\n"), std::string::npos);
   r = Crossid("chirp --f0 2 --f1 1 --duration 30 --amplitude 0.1 -o " + out);
   EXPECT_EQ(r.status, 2);  // a profile the options cannot make is a usage error
-  EXPECT_NE(r.err.find("must be above --f0"), std::string::npos);
+  EXPECT_NE(r.err.find("--f1: the end frequency f1 (1 Hz) must be above f0 (2 Hz)"), std::string::npos);
   r = Crossid("chirp --f0 0.2 --f1 30 --duration 30 --amplitude 0.1 -o " + out);
   EXPECT_EQ(r.status, 2);  // a profile the options cannot make is a usage error
-  EXPECT_NE(r.err.find("below twice --f1"), std::string::npos);
+  EXPECT_NE(r.err.find("--rate: the sample rate 50 Hz is below twice f1"), std::string::npos) << r.err;
   r = Crossid("chirp --f0 0.2 --f1 2 --duration 5 --amplitude 0.1 --dwell 2 -o " + out);
   EXPECT_EQ(r.status, 2);  // a profile the options cannot make is a usage error
   EXPECT_NE(r.err.find("not longer than the dwell"), std::string::npos);
@@ -179,7 +179,8 @@ TEST(CliPreprocess, FiltersAndCuts) {
   EXPECT_EQ(r.status, 0) << r.err;
   r = Crossid("preprocess " + in + " -o " + out + " --detrend cubic");
   EXPECT_EQ(r.status, 2);  // a bad option value is a usage error
-  EXPECT_NE(r.err.find("--detrend must be none, mean, linear or trim"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--detrend: a detrend must be none, mean, linear or trim"), std::string::npos)
+      << r.err;
 }
 
 TEST(CliIdentifyTrim, WritesTheTrimSectionOnlyForASteadyHover) {

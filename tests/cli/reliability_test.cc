@@ -433,7 +433,7 @@ TEST(Reliability, ValidateOnALogWithNanSamplesSaysWhereToCutQuietly) {
   EXPECT_EQ(r.status, 1);
   ExpectOneLine(r, dir.File("nan.log") + ": the output has missing (nan) samples");
   EXPECT_LT(r.err.size(), 400u);
-  const std::string range = WordAfter(r.err, "--range ");
+  const std::string range = WordAfter(r.err, "the window ");
   ASSERT_NE(range.find(':'), std::string::npos) << r.err;
   r = Crossid("validate " + dir.File("nan.log") + " -p " + kVehicle + " --range " + range);
   EXPECT_EQ(r.status, 0) << r.err;  // the suggested range holds no NaN: validate runs (and the model passes)

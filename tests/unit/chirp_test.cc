@@ -80,15 +80,17 @@ TEST(Chirp, RefusesNonsense) {
   std::string why;
   o.f1_hz = o.f0_hz;
   EXPECT_FALSE(o.IsValid(&why));
-  EXPECT_NE(why.find("must be above --f0"), std::string::npos);
+  EXPECT_NE(why.find("must be above f0"), std::string::npos);
   o = ChirpOptions{};
   o.dwell_cycles = 10;  // 50 s at 0.2 Hz > 30 s
   EXPECT_FALSE(o.IsValid(&why));
   EXPECT_NE(why.find("not longer than the dwell"), std::string::npos);
   o = ChirpOptions{};
   o.f1_hz = 30;
-  EXPECT_FALSE(o.IsValid(&why));
-  EXPECT_NE(why.find("below twice --f1"), std::string::npos);
+  std::string field;
+  EXPECT_FALSE(o.IsValid(&why, &field));
+  EXPECT_NE(why.find("below twice f1"), std::string::npos);
+  EXPECT_EQ(field, "rate_hz");  // the member that is wrong, for the caller to name its option
   o = ChirpOptions{};
   o.amplitude = 0;
   EXPECT_FALSE(o.IsValid(&why));
