@@ -358,6 +358,63 @@ ChirpOptions DefaultSweep(const std::string& axis, GyroMode mode) {
 
 }  // namespace
 
+// The stick a scenario or a given profile sweeps ("" for none).
+std::string SweptStick(const SimOptions& opt) {
+  std::string axis;
+  switch (opt.scenario) {
+    case Scenario::kChirpRoll:
+      axis = "ua";
+      break;
+    case Scenario::kChirpPitch:
+      axis = "ue";
+      break;
+    case Scenario::kChirpYaw:
+      axis = "ur";
+      break;
+    case Scenario::kChirpThrottle:
+      axis = "uth";
+      break;
+    default:
+      break;
+  }
+  if (opt.profile) {
+    if (opt.profile_axis.empty()) throw Error("a sweep profile needs the stick it moves (ua, ue, uth or ur)");
+    axis = opt.profile_axis;
+  }
+  if (!axis.empty() && axis != "ua" && axis != "ue" && axis != "uth" && axis != "ur") {
+    throw Error(fmt::format("the swept stick must be ua, ue, uth or ur, found \"{}\"", axis));
+  }
+  return axis;
+}
+
+// The log's channels, filled a sample at a time with each value beside its name (the columns
+// are the names of the first row, in its order; every row names the same ones).
+class ChannelTable {
+ public:
+  explicit ChannelTable(std::size_t samples) : n_(samples) {}
+  void Put(std::size_t k, std::initializer_list<std::pair<const char*, double>> row) {
+    if (names_.empty()) {
+      for (const auto& [name, v] : row) {
+        names_.emplace_back(name);
+        data_.emplace_back(n_, NAN);
+      }
+    }
+    std::size_t c = 0;
+    for (const auto& [name, v] : row) data_[c++][k] = v;
+  }
+  void Resize(std::size_t samples) {
+    for (auto& col : data_) col.resize(samples);
+  }
+  void MoveInto(Dataset* d) {
+    for (std::size_t c = 0; c < names_.size(); ++c) d->AddChannel(names_[c], std::move(data_[c]));
+  }
+
+ private:
+  std::size_t n_;
+  std::vector<std::string> names_;
+  std::vector<std::vector<double>> data_;
+};
+
 SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
   const GyroPlantParams gp = GyroParamsFromVehicle(vehicle);
   const FullModelConstants fc = gp.body;
@@ -390,52 +447,16 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
     full->Reset(home, 0);
   }
   auto truth = [&]() -> const VehicleState& { return gyro ? gyro->state() : full->state(); };
-  // Sweeps.
-  std::string axis;
-  switch (opt.scenario) {
-    case Scenario::kChirpRoll:
-      axis = "ua";
-      break;
-    case Scenario::kChirpPitch:
-      axis = "ue";
-      break;
-    case Scenario::kChirpYaw:
-      axis = "ur";
-      break;
-    case Scenario::kChirpThrottle:
-      axis = "uth";
-      break;
-    default:
-      break;
-  }
-  if (opt.profile) {
-    if (opt.profile_axis.empty()) throw Error("a sweep profile needs the stick it moves (ua, ue, uth or ur)");
-    axis = opt.profile_axis;
-  }
-  if (!axis.empty()) {
-    if (axis != "ua" && axis != "ue" && axis != "uth" && axis != "ur") {
-      throw Error(fmt::format("the swept stick must be ua, ue, uth or ur, found \"{}\"", axis));
-    }
+  const std::string axis = SweptStick(opt);
+  if (!axis.empty())
     pilot.SetSweep(axis, opt.profile ? *opt.profile : DefaultSweep(axis, opt.gyro_mode), 10.0);
-  }
   const bool autopilot = opt.scenario == Scenario::kAttitudeRegulation ||
                          opt.scenario == Scenario::kAttitudeTracking ||
                          opt.scenario == Scenario::kPositionHold;
   const double engage_at = 5.0;
-  Autopilot ap(GainsFromVehicle(vehicle.params, opt.tuned_gains), gp,
-               opt.scenario == Scenario::kPositionHold || opt.scenario == Scenario::kAttitudeRegulation ||
-                       opt.scenario == Scenario::kAttitudeTracking
-                   ? opt.gyro_mode
-                   : opt.gyro_mode);
-  // The log.
-  const std::vector<std::string> cols = {
-      "x",         "y",       "z",     "vn",     "ve",     "vd",       "u",       "v",
-      "w",         "phi",     "theta", "psi",    "p",      "q",        "r",       "acx",
-      "acy",       "acz",     "ua",    "ue",     "uth",    "ur",       "m1",      "m2",
-      "m3",        "m4",      "mode",  "ctl_ua", "ctl_ue", "ctl_uth",  "ctl_ur",  "ref_phi",
-      "ref_theta", "ref_psi", "ref_x", "ref_y",  "ref_z",  "baro_alt", "gps_alt", "sat"};
+  Autopilot ap(GainsFromVehicle(vehicle.params, opt.tuned_gains), gp, opt.gyro_mode);
   const auto n = static_cast<std::size_t>(std::floor(duration * opt.rate_hz + 1e-9)) + 1;
-  std::vector<std::vector<double>> data(cols.size(), std::vector<double>(n, NAN));
+  ChannelTable data(n);
   std::vector<double> loop_dt, loop_compute, loop_missed;
   double jitter_sq = 0;
   std::vector<double> t(n);
@@ -483,47 +504,46 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
     const Eigen::Vector4d motors_now = full ? full->MotorsNow(u) : Eigen::Vector4d::Constant(u.uth);
     // Log the sample (what the INS reports, and what was commanded).
     const Eigen::Vector3d& p = m.s.pos;
-    const double row[] = {p(0),
-                          p(1),
-                          p(2),
-                          m.s.vel_ned(0),
-                          m.s.vel_ned(1),
-                          m.s.vel_ned(2),
-                          m.s.vel_body(0),
-                          m.s.vel_body(1),
-                          m.s.vel_body(2),
-                          m.s.eul(0),
-                          m.s.eul(1),
-                          WrapPi(m.s.eul(2)),
-                          m.s.rate(0),
-                          m.s.rate(1),
-                          m.s.rate(2),
-                          m.s.accel(0),
-                          m.s.accel(1),
-                          m.s.accel(2),
-                          u.ua,
-                          u.ue,
-                          u.uth,
-                          u.ur,
-                          motors_now(0),
-                          motors_now(1),
-                          motors_now(2),
-                          motors_now(3),
-                          mode,
-                          ctl.ua,
-                          ctl.ue,
-                          ctl.uth,
-                          ctl.ur,
-                          autopilot ? refs.phi : NAN,
-                          autopilot ? refs.theta : NAN,
-                          autopilot ? refs.psi : NAN,
-                          refs.position ? refs.x : NAN,
-                          refs.position ? refs.y : NAN,
-                          NAN,
-                          m.baro_alt,
-                          m.gps_alt,
-                          s.saturated ? 1.0 : 0.0};
-    for (std::size_t c = 0; c < cols.size(); ++c) data[c][k] = row[c];
+    data.Put(k, {{"x", p(0)},
+                 {"y", p(1)},
+                 {"z", p(2)},
+                 {"vn", m.s.vel_ned(0)},
+                 {"ve", m.s.vel_ned(1)},
+                 {"vd", m.s.vel_ned(2)},
+                 {"u", m.s.vel_body(0)},
+                 {"v", m.s.vel_body(1)},
+                 {"w", m.s.vel_body(2)},
+                 {"phi", m.s.eul(0)},
+                 {"theta", m.s.eul(1)},
+                 {"psi", WrapPi(m.s.eul(2))},
+                 {"p", m.s.rate(0)},
+                 {"q", m.s.rate(1)},
+                 {"r", m.s.rate(2)},
+                 {"acx", m.s.accel(0)},
+                 {"acy", m.s.accel(1)},
+                 {"acz", m.s.accel(2)},
+                 {"ua", u.ua},
+                 {"ue", u.ue},
+                 {"uth", u.uth},
+                 {"ur", u.ur},
+                 {"m1", motors_now(0)},
+                 {"m2", motors_now(1)},
+                 {"m3", motors_now(2)},
+                 {"m4", motors_now(3)},
+                 {"mode", mode},
+                 {"ctl_ua", ctl.ua},
+                 {"ctl_ue", ctl.ue},
+                 {"ctl_uth", ctl.uth},
+                 {"ctl_ur", ctl.ur},
+                 {"ref_phi", autopilot ? refs.phi : NAN},
+                 {"ref_theta", autopilot ? refs.theta : NAN},
+                 {"ref_psi", autopilot ? refs.psi : NAN},
+                 {"ref_x", refs.position ? refs.x : NAN},
+                 {"ref_y", refs.position ? refs.y : NAN},
+                 {"ref_z", NAN},
+                 {"baro_alt", m.baro_alt},
+                 {"gps_alt", m.gps_alt},
+                 {"sat", s.saturated ? 1.0 : 0.0}});
     if (opt.tick_hook) {
       double period = NAN, compute = NAN;
       bool missed = false;
@@ -557,7 +577,7 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
         s.pos.norm() > 1e4) {
       res.summary.diverged = true;
       t.resize(k + 1);
-      for (auto& col : data) col.resize(k + 1);
+      data.Resize(k + 1);
       if (opt.tick_hook) {
         loop_dt.resize(k + 1);
         loop_compute.resize(k + 1);
@@ -584,7 +604,7 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
   Dataset& d = res.log;
   d.set_source("simulate");
   d.metadata().Set("rate_hz", FormatDouble(opt.rate_hz));
-  d.metadata().Set("gyro_mode", opt.gyro_mode == GyroMode::kHover ? "hover" : "cruise");
+  d.metadata().Set("gyro_mode", Name(opt.gyro_mode));
   d.metadata().Set("scenario", ScenarioName(opt.scenario));
   d.metadata().Set("plant", opt.plant == PlantKind::kGyro ? "gyro" : "full");
   d.metadata().Set("seed", std::to_string(opt.seed));
@@ -592,12 +612,12 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
   d.metadata().Set("wind", fmt::format("mean {} {} {} m/s, gusts {} m/s", FormatDouble(opt.wind.mean(0)),
                                        FormatDouble(opt.wind.mean(1)), FormatDouble(opt.wind.mean(2)),
                                        FormatDouble(opt.wind.gust_std)));
-  d.metadata().Set("note",
-                   fmt::format("crossid simulate {} ({} plant, gyro in {} mode)", ScenarioName(opt.scenario),
-                               opt.plant == PlantKind::kGyro ? "gyro-in-the-loop" : "full 6-DOF",
-                               opt.gyro_mode == GyroMode::kHover ? "hover" : "cruise"));
+  d.metadata().Set(
+      "note",
+      fmt::format("crossid simulate {} ({} plant, gyro in {} mode)", ScenarioName(opt.scenario),
+                  opt.plant == PlantKind::kGyro ? "gyro-in-the-loop" : "full 6-DOF", Name(opt.gyro_mode)));
   d.mutable_t() = std::move(t);
-  for (std::size_t c = 0; c < cols.size(); ++c) d.AddChannel(cols[c], std::move(data[c]));
+  data.MoveInto(&d);
   if (opt.tick_hook) {
     loop_dt.resize(d.size(), NAN);
     loop_compute.resize(d.size(), NAN);
