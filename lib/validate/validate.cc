@@ -236,166 +236,190 @@ std::vector<IdentifiedModel> ModelsForLog(const Dataset& log, const Vehicle& v) 
   return out;
 }
 
+namespace {
+
+// The first 1 - fraction of an experiment (to fit) and the rest (to validate on).
+std::pair<Experiment, Experiment> SplitHoldout(const Experiment& e, double fraction) {
+  const auto cut = static_cast<std::size_t>(std::floor((1.0 - fraction) * static_cast<double>(e.y.size())));
+  if (cut < 50 || e.y.size() - cut < 50)
+    throw Error(e.source, "the holdout split leaves too few samples on one side");
+  Experiment fit_part = e, val_part = e;
+  fit_part.u.resize(cut);
+  fit_part.y.resize(cut);
+  if (!e.w.empty()) fit_part.w.resize(cut);
+  fit_part.t1 = e.t0 + static_cast<double>(cut - 1) * e.h;
+  const auto at = static_cast<std::ptrdiff_t>(cut);
+  val_part.u.erase(val_part.u.begin(), val_part.u.begin() + at);
+  val_part.y.erase(val_part.y.begin(), val_part.y.begin() + at);
+  if (!e.w.empty()) val_part.w.erase(val_part.w.begin(), val_part.w.begin() + at);
+  val_part.t0 = e.t0 + static_cast<double>(cut) * e.h;
+  return {std::move(fit_part), std::move(val_part)};
+}
+
+// One model of the vehicle file on one log: simulated, compared, tested, judged.
+ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, IdentifiedModel id,
+                              const ValidateOptions& o) {
+  const ModelSpec spec = SpecOf(id);
+  VehicleModel vm = FromVehicle(vf, spec);
+  ExperimentOptions eo;
+  eo.range = o.range;
+  eo.lowpass_hz = o.lowpass_hz;
+  if (!o.input.empty() && id != IdentifiedModel::kThrust && id != IdentifiedModel::kYaw) {
+    eo.input_override = o.input == "setpoint" ? "sp_" + spec.output : o.input;
+  }
+  if (id == IdentifiedModel::kThrust) {
+    eo.mass = vf.Require(vf.params.vehicle.mass, "vehicle.mass");
+    eo.drag = vf.params.vehicle.drag.value_or(0.0);
+  }
+  Experiment e = MakeExperiment(log, spec, eo);
+  RequireCompleteSamples(e);  // as identify: NaN windows are refused with the stretch to cut to
+  ModelValidation mv;
+  mv.model = spec.name;
+  mv.equation = spec.equation;
+  mv.section = vm.section;
+  mv.log = e.source;
+  mv.estimate = vm.model;
+  mv.estimate_std = vm.std;
+  mv.unit = Unit(spec);
+  mv.input_name = e.input_name;
+  mv.output_name = spec.model == IdentifiedModel::kThrust ? "thrust" : spec.output;
+  if (o.holdout > 0) {
+    // Fit on the first part, validate on the rest, both from this log.
+    const auto [fit_part, val_part] = SplitHoldout(e, o.holdout);
+    ModelStructure s = vm.structure;
+    s.kind = spec.kind == ModelKind::kSecondOrderTied ? ModelKind::kSecondOrder : spec.kind;
+    // As `crossid identify` is best used: a delay for every model but yaw's integrator.
+    s.estimate_delay = spec.model != IdentifiedModel::kYaw;
+    const FitResult fr = FitProcessModel({fit_part}, s, FitOptions{});  // no fit bar: validate judges
+    if (!fr.IsUsable())
+      throw Error(e.source, "the holdout fit is not usable: " + fr.problems.front().message);
+    vm.structure = s;
+    vm.model = fr.model;
+    mv.estimate = fr.model;
+    mv.estimate_std = fr.model_std;
+    mv.holdout = true;
+    e = val_part;
+  }
+  mv.t0 = e.t0;
+  mv.t1 = e.t1;
+  mv.yhat = SimulateWithEstimatedInitialState(e, vm.structure, vm.model);
+  mv.y = e.y;
+  mv.u = e.u;
+  mv.t.resize(e.y.size());
+  for (std::size_t k = 0; k < e.y.size(); ++k) mv.t[k] = e.t0 + static_cast<double>(k) * e.h;
+  std::vector<double> res(e.y.size());
+  double sq = 0;
+  for (std::size_t k = 0; k < e.y.size(); ++k) {
+    res[k] = e.y[k] - mv.yhat[k];
+    sq += res[k] * res[k];
+    mv.max_error = std::max(mv.max_error, std::abs(res[k]));
+  }
+  mv.rmse = std::sqrt(sq / static_cast<double>(e.y.size()));
+  mv.fit = FitPercent(e.y, mv.yhat);
+  mv.min_fit = o.min_fit ? *o.min_fit : (id == IdentifiedModel::kThrust ? 50.0 : 75.0);
+  mv.limit = o.max_error        ? *o.max_error
+             : mv.unit == "N"   ? o.accel_limit * eo.mass
+             : mv.unit == "rad" ? o.angle_limit
+                                : o.rate_limit;
+  mv.residuals = AnalyseResiduals(res, e.u, o.lags);
+  if (!(mv.fit >= mv.min_fit)) {
+    mv.reasons.push_back(fmt::format("fit {:.1f} % is below the minimum {:.0f} %", mv.fit, mv.min_fit));
+  }
+  if (mv.max_error > mv.limit) {
+    mv.reasons.push_back(fmt::format("the error reaches {:.3g} {}, beyond the limit of {:.3g} {}",
+                                     mv.max_error, mv.unit, mv.limit, mv.unit));
+  }
+  if (o.strict && (!mv.residuals.white || !mv.residuals.independent)) {
+    mv.reasons.push_back("residual tests fail (strict verdict): " + mv.residuals.reading);
+  }
+  mv.pass = mv.reasons.empty();
+  return mv;
+}
+
+// The gyro-in-the-loop plant driven by the log's recorded sticks (Figures 3.32-3.35). False, with
+// a note, when the vehicle file or the log cannot give the check.
+bool CheckFullModel(const VehicleFile& vf, const Dataset& log, const ValidateOptions& o, FullModelCheck* fc,
+                    std::vector<std::string>* notes) {
+  GyroPlantParams gp;
+  try {
+    gp = GyroParamsFromVehicle(vf);
+  } catch (const Error& e) {
+    notes->push_back(std::string("no full-model check: ") + e.reason());
+    return false;
+  }
+  const std::string* gm = log.metadata().Find("gyro_mode");
+  const GyroMode mode = gm ? ParseGyroMode(*gm).value_or(GyroMode::kHover) : GyroMode::kHover;
+  Dataset d = o.range ? log.Slice(o.range->first, o.range->second) : log;
+  fc->log = log.source();
+  fc->mode = Name(mode);
+  fc->channels = {"p", "q", "r", "acx", "acy", "acz"};
+  for (const auto& c : fc->channels) {
+    if (!d.Has(c)) {
+      notes->push_back(fmt::format("{}: no full-model check: no channel {}", log.source(), c));
+      fc->channels.clear();
+      break;
+    }
+  }
+  if (fc->channels.empty()) return false;
+  GyroPlant plant(gp, mode);
+  plant.Reset(
+      {d.Has("x") ? d.Get("x")[0] : 0, d.Has("y") ? d.Get("y")[0] : 0, d.Has("z") ? d.Get("z")[0] : 0},
+      d.Has("psi") ? d.Get("psi")[0] : 0);
+  fc->measured.assign(6, {});
+  fc->predicted.assign(6, {});
+  const auto &ua = d.Get("ua"), &ue = d.Get("ue"), &uth = d.Get("uth"), &ur = d.Get("ur");
+  for (std::size_t k = 0; k < d.size(); ++k) {
+    fc->t.push_back(d.t()[k]);
+    const VehicleState& s = plant.state();
+    const double pred[6] = {s.rate(0), s.rate(1), s.rate(2), s.accel(0), s.accel(1), s.accel(2)};
+    for (int c = 0; c < 6; ++c) {
+      fc->measured[static_cast<std::size_t>(c)].push_back(
+          d.Get(fc->channels[static_cast<std::size_t>(c)])[k]);
+      fc->predicted[static_cast<std::size_t>(c)].push_back(pred[c]);
+    }
+    if (k + 1 < d.size())
+      plant.Step(GyroInputs{ua[k], ue[k], uth[k], ur[k]}, d.t()[k + 1] - d.t()[k], {0, 0, 0});
+  }
+  for (int c = 0; c < 6; ++c) {
+    double sq = 0, mx = 0;
+    const auto& m = fc->measured[static_cast<std::size_t>(c)];
+    const auto& p = fc->predicted[static_cast<std::size_t>(c)];
+    for (std::size_t k = 0; k < m.size(); ++k) {
+      if (!std::isfinite(m[k])) continue;
+      sq += (m[k] - p[k]) * (m[k] - p[k]);
+      mx = std::max(mx, std::abs(m[k] - p[k]));
+    }
+    const double lim = c < 3 ? o.rate_limit : o.accel_limit;
+    fc->rmse.push_back(std::sqrt(sq / static_cast<double>(m.size())));
+    fc->max_error.push_back(mx);
+    fc->limit.push_back(lim);
+    if (mx > lim) {
+      fc->pass = false;
+      fc->reasons.push_back(fmt::format("{} error reaches {:.3g}, beyond +-{:.3g} {}",
+                                        fc->channels[static_cast<std::size_t>(c)], mx, lim,
+                                        c < 3 ? "rad/s" : "m/s^2"));
+    }
+  }
+  return true;
+}
+
+}  // namespace
+
 ValidationReport Validate(const VehicleFile& vf, const std::vector<Dataset>& logs, const ValidateOptions& o) {
   ValidationReport rep;
   for (const Dataset& log : logs) {
     const std::vector<IdentifiedModel> models = o.models.empty() ? ModelsForLog(log, vf.params) : o.models;
     for (IdentifiedModel id : models) {
-      const ModelSpec spec = SpecOf(id);
-      VehicleModel vm = FromVehicle(vf, spec);
-      ExperimentOptions eo;
-      eo.range = o.range;
-      eo.lowpass_hz = o.lowpass_hz;
-      if (!o.input.empty() && id != IdentifiedModel::kThrust && id != IdentifiedModel::kYaw) {
-        eo.input_override = o.input == "setpoint" ? "sp_" + spec.output : o.input;
-      }
-      if (id == IdentifiedModel::kThrust) {
-        eo.mass = vf.Require(vf.params.vehicle.mass, "vehicle.mass");
-        eo.drag = vf.params.vehicle.drag.value_or(0.0);
-      }
-      Experiment e = MakeExperiment(log, spec, eo);
-      RequireCompleteSamples(e);  // as identify: NaN windows are refused with the stretch to cut to
-      ModelValidation mv;
-      mv.model = spec.name;
-      mv.equation = spec.equation;
-      mv.section = vm.section;
-      mv.log = e.source;
-      mv.estimate = vm.model;
-      mv.estimate_std = vm.std;
-      mv.unit = Unit(spec);
-      mv.input_name = e.input_name;
-      mv.output_name = spec.model == IdentifiedModel::kThrust ? "thrust" : spec.output;
-      if (o.holdout > 0) {
-        // Fit on the first part, validate on the rest, both from this log.
-        const auto cut =
-            static_cast<std::size_t>(std::floor((1.0 - o.holdout) * static_cast<double>(e.y.size())));
-        if (cut < 50 || e.y.size() - cut < 50)
-          throw Error(e.source, "the holdout split leaves too few samples on one side");
-        Experiment fit_part = e, val_part = e;
-        fit_part.u.resize(cut);
-        fit_part.y.resize(cut);
-        if (!e.w.empty()) fit_part.w.resize(cut);
-        fit_part.t1 = e.t0 + static_cast<double>(cut - 1) * e.h;
-        val_part.u.erase(val_part.u.begin(), val_part.u.begin() + static_cast<std::ptrdiff_t>(cut));
-        val_part.y.erase(val_part.y.begin(), val_part.y.begin() + static_cast<std::ptrdiff_t>(cut));
-        if (!e.w.empty())
-          val_part.w.erase(val_part.w.begin(), val_part.w.begin() + static_cast<std::ptrdiff_t>(cut));
-        val_part.t0 = e.t0 + static_cast<double>(cut) * e.h;
-        ModelStructure s = vm.structure;
-        s.kind = spec.kind == ModelKind::kSecondOrderTied ? ModelKind::kSecondOrder : spec.kind;
-        // As `crossid identify` is best used: a delay for every model but yaw's integrator.
-        s.estimate_delay = spec.model != IdentifiedModel::kYaw;
-        const FitResult fr = FitProcessModel({fit_part}, s, FitOptions{});  // no fit bar: validate judges
-        if (!fr.IsUsable())
-          throw Error(e.source, "the holdout fit is not usable: " + fr.problems.front().message);
-        vm.structure = s;
-        vm.model = fr.model;
-        mv.estimate = fr.model;
-        mv.estimate_std = fr.model_std;
-        mv.holdout = true;
-        e = val_part;
-      }
-      mv.t0 = e.t0;
-      mv.t1 = e.t1;
-      mv.yhat = SimulateWithEstimatedInitialState(e, vm.structure, vm.model);
-      mv.y = e.y;
-      mv.u = e.u;
-      mv.t.resize(e.y.size());
-      for (std::size_t k = 0; k < e.y.size(); ++k) mv.t[k] = e.t0 + static_cast<double>(k) * e.h;
-      std::vector<double> res(e.y.size());
-      double sq = 0;
-      for (std::size_t k = 0; k < e.y.size(); ++k) {
-        res[k] = e.y[k] - mv.yhat[k];
-        sq += res[k] * res[k];
-        mv.max_error = std::max(mv.max_error, std::abs(res[k]));
-      }
-      mv.rmse = std::sqrt(sq / static_cast<double>(e.y.size()));
-      mv.fit = FitPercent(e.y, mv.yhat);
-      mv.min_fit = o.min_fit ? *o.min_fit : (id == IdentifiedModel::kThrust ? 50.0 : 75.0);
-      mv.limit = o.max_error        ? *o.max_error
-                 : mv.unit == "N"   ? o.accel_limit * eo.mass
-                 : mv.unit == "rad" ? o.angle_limit
-                                    : o.rate_limit;
-      mv.residuals = AnalyseResiduals(res, e.u, o.lags);
-      if (!(mv.fit >= mv.min_fit)) {
-        mv.reasons.push_back(fmt::format("fit {:.1f} % is below the minimum {:.0f} %", mv.fit, mv.min_fit));
-      }
-      if (mv.max_error > mv.limit) {
-        mv.reasons.push_back(fmt::format("the error reaches {:.3g} {}, beyond the limit of {:.3g} {}",
-                                         mv.max_error, mv.unit, mv.limit, mv.unit));
-      }
-      if (o.strict && (!mv.residuals.white || !mv.residuals.independent)) {
-        mv.reasons.push_back("residual tests fail (strict verdict): " + mv.residuals.reading);
-      }
-      mv.pass = mv.reasons.empty();
+      ModelValidation mv = ValidateModel(vf, log, id, o);
       rep.pass = rep.pass && mv.pass;
       rep.models.push_back(std::move(mv));
     }
-    // The whole vehicle: the gyro-in-the-loop plant on the recorded sticks.
     if (o.full_model && log.Has("ua") && log.Has("ue") && log.Has("uth") && log.Has("ur")) {
-      GyroPlantParams gp;
-      try {
-        gp = GyroParamsFromVehicle(vf);
-      } catch (const Error& e) {
-        rep.notes.push_back(std::string("no full-model check: ") + e.reason());
-        continue;
-      }
-      const std::string* gm = log.metadata().Find("gyro_mode");
-      const GyroMode mode = gm ? ParseGyroMode(*gm).value_or(GyroMode::kHover) : GyroMode::kHover;
-      Dataset d = o.range ? log.Slice(o.range->first, o.range->second) : log;
       FullModelCheck fc;
-      fc.log = log.source();
-      fc.mode = Name(mode);
-      fc.channels = {"p", "q", "r", "acx", "acy", "acz"};
-      for (const auto& c : fc.channels) {
-        if (!d.Has(c)) {
-          rep.notes.push_back(fmt::format("{}: no full-model check: no channel {}", log.source(), c));
-          fc.channels.clear();
-          break;
-        }
+      if (CheckFullModel(vf, log, o, &fc, &rep.notes)) {
+        rep.pass = rep.pass && fc.pass;
+        rep.full.push_back(std::move(fc));
       }
-      if (fc.channels.empty()) continue;
-      GyroPlant plant(gp, mode);
-      plant.Reset(
-          {d.Has("x") ? d.Get("x")[0] : 0, d.Has("y") ? d.Get("y")[0] : 0, d.Has("z") ? d.Get("z")[0] : 0},
-          d.Has("psi") ? d.Get("psi")[0] : 0);
-      fc.measured.assign(6, {});
-      fc.predicted.assign(6, {});
-      const auto &ua = d.Get("ua"), &ue = d.Get("ue"), &uth = d.Get("uth"), &ur = d.Get("ur");
-      for (std::size_t k = 0; k < d.size(); ++k) {
-        fc.t.push_back(d.t()[k]);
-        const VehicleState& s = plant.state();
-        const double pred[6] = {s.rate(0), s.rate(1), s.rate(2), s.accel(0), s.accel(1), s.accel(2)};
-        for (int c = 0; c < 6; ++c) {
-          fc.measured[static_cast<std::size_t>(c)].push_back(
-              d.Get(fc.channels[static_cast<std::size_t>(c)])[k]);
-          fc.predicted[static_cast<std::size_t>(c)].push_back(pred[c]);
-        }
-        if (k + 1 < d.size())
-          plant.Step(GyroInputs{ua[k], ue[k], uth[k], ur[k]}, d.t()[k + 1] - d.t()[k], {0, 0, 0});
-      }
-      for (int c = 0; c < 6; ++c) {
-        double sq = 0, mx = 0;
-        const auto& m = fc.measured[static_cast<std::size_t>(c)];
-        const auto& p = fc.predicted[static_cast<std::size_t>(c)];
-        for (std::size_t k = 0; k < m.size(); ++k) {
-          if (!std::isfinite(m[k])) continue;
-          sq += (m[k] - p[k]) * (m[k] - p[k]);
-          mx = std::max(mx, std::abs(m[k] - p[k]));
-        }
-        const double lim = c < 3 ? o.rate_limit : o.accel_limit;
-        fc.rmse.push_back(std::sqrt(sq / static_cast<double>(m.size())));
-        fc.max_error.push_back(mx);
-        fc.limit.push_back(lim);
-        if (mx > lim) {
-          fc.pass = false;
-          fc.reasons.push_back(fmt::format("{} error reaches {:.3g}, beyond +-{:.3g} {}",
-                                           fc.channels[static_cast<std::size_t>(c)], mx, lim,
-                                           c < 3 ? "rad/s" : "m/s^2"));
-        }
-      }
-      rep.pass = rep.pass && fc.pass;
-      rep.full.push_back(std::move(fc));
     }
   }
   return rep;
