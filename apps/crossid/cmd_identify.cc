@@ -151,6 +151,71 @@ std::string Join(const std::vector<std::string>& v, const char* sep) {
   return s;
 }
 
+// The fit as one JSON object (docs/identification.md).
+nlohmann::json FitJson(const FitJob& job, const FitResult& r, const std::vector<Experiment>& ex,
+                       const std::string& vpath, bool dry) {
+  nlohmann::json j;
+  j["model"] = job.spec.name;
+  j["equation"] = job.spec.equation;
+  j["vehicle"] = vpath;
+  j["section"] = job.section;
+  j["written"] = !dry;
+  std::vector<std::string> names;
+  for (const ParameterEstimate& p : r.parameters) {
+    j["parameters"][p.name] = {{"value", p.value}, {"std", JsonNumber(p.std)}};
+    names.push_back(p.name);
+  }
+  nlohmann::json corr = nlohmann::json::array();
+  for (Eigen::Index a = 0; a < r.correlation.rows(); ++a) {
+    nlohmann::json row = nlohmann::json::array();
+    for (Eigen::Index b = 0; b < r.correlation.cols(); ++b) row.push_back(JsonNumber(r.correlation(a, b)));
+    corr.push_back(row);
+  }
+  j["correlation"] = {{"names", names}, {"matrix", corr}};
+  j["fit"] = r.fit_percent;
+  j["rmse"] = r.rmse;
+  j["noise_std"] = r.noise_std;
+  j["iterations"] = r.iterations;
+  std::vector<std::string> warnings;
+  for (const auto& w : r.warnings) warnings.push_back(w.message);
+  j["warnings"] = warnings;
+  nlohmann::json exps = nlohmann::json::array();
+  for (std::size_t k = 0; k < ex.size(); ++k) {
+    nlohmann::json e = {{"log", ex[k].source},
+                        {"t0", ex[k].t0},
+                        {"t1", ex[k].t1},
+                        {"samples", ex[k].y.size()},
+                        {"fit", r.fit_per_experiment[k]}};
+    for (std::size_t i = 0; i < r.nuisance_names.size(); ++i)
+      e["initial"][r.nuisance_names[i]] = r.nuisance[k][i];
+    exps.push_back(e);
+  }
+  j["experiments"] = exps;
+  return j;
+}
+
+// The fit as text: the parameters with their uncertainties, the fit, where it was written.
+void PrintFitText(const FitJob& job, const FitResult& r, const std::vector<Experiment>& ex,
+                  const std::string& vpath, bool dry) {
+  std::size_t samples = 0;
+  for (const auto& e : ex) samples += e.y.size();
+  std::cout << fmt::format("{} ({}): {} experiment{}, {} samples at {:g} Hz, {} iterations\n", job.spec.name,
+                           job.spec.equation, ex.size(), ex.size() > 1 ? "s" : "", samples, 1.0 / ex[0].h,
+                           r.iterations);
+  for (const ParameterEstimate& p : r.parameters) {
+    // A relative uncertainty exists only for a non-zero estimate: "-" otherwise.
+    std::cout << fmt::format("  {:<6} {:>12.6g}  +- {:<10.3g} ({})\n", p.name, p.value, p.std,
+                             RelativeUncertaintyText(p.value, p.std));
+  }
+  std::vector<std::string> per;
+  for (double f : r.fit_per_experiment) per.push_back(fmt::format("{:.1f}", f));
+  std::cout << fmt::format("  fit {:.1f} %{}, RMSE {:.4g}, residual std {:.4g}\n", r.fit_percent,
+                           ex.size() > 1 ? " (per experiment " + Join(per, ", ") + ")" : "", r.rmse,
+                           r.noise_std);
+  std::cout << fmt::format("  {} {}: {}\n", dry ? "not written (--dry-run)" : "written to", vpath,
+                           job.section);
+}
+
 int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_override = "") {
   if (!vm.count("log")) throw UsageError("give at least one LOG");
   if (!vm.count("params")) throw UsageError("give the vehicle file with -p VEHICLE");
@@ -233,63 +298,10 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
     Warn(cmd, w.message + (poles ? " (try --tie-poles)" : ""));
   }
   if (vm.count("json")) {
-    nlohmann::json j;
-    j["model"] = job.spec.name;
-    j["equation"] = job.spec.equation;
-    j["vehicle"] = vpath;
-    j["section"] = job.section;
-    j["written"] = !dry;
-    std::vector<std::string> names;
-    for (const ParameterEstimate& p : r.parameters) {
-      j["parameters"][p.name] = {{"value", p.value}, {"std", JsonNumber(p.std)}};
-      names.push_back(p.name);
-    }
-    nlohmann::json corr = nlohmann::json::array();
-    for (Eigen::Index a = 0; a < r.correlation.rows(); ++a) {
-      nlohmann::json row = nlohmann::json::array();
-      for (Eigen::Index b = 0; b < r.correlation.cols(); ++b) row.push_back(JsonNumber(r.correlation(a, b)));
-      corr.push_back(row);
-    }
-    j["correlation"] = {{"names", names}, {"matrix", corr}};
-    j["fit"] = r.fit_percent;
-    j["rmse"] = r.rmse;
-    j["noise_std"] = r.noise_std;
-    j["iterations"] = r.iterations;
-    std::vector<std::string> warnings;
-    for (const auto& w : r.warnings) warnings.push_back(w.message);
-    j["warnings"] = warnings;
-    nlohmann::json exps = nlohmann::json::array();
-    for (std::size_t k = 0; k < ex.size(); ++k) {
-      nlohmann::json e = {{"log", ex[k].source},
-                          {"t0", ex[k].t0},
-                          {"t1", ex[k].t1},
-                          {"samples", ex[k].y.size()},
-                          {"fit", r.fit_per_experiment[k]}};
-      for (std::size_t i = 0; i < r.nuisance_names.size(); ++i)
-        e["initial"][r.nuisance_names[i]] = r.nuisance[k][i];
-      exps.push_back(e);
-    }
-    j["experiments"] = exps;
-    PrintJson(j);
-    return 0;
+    PrintJson(FitJson(job, r, ex, vpath, dry));
+  } else {
+    PrintFitText(job, r, ex, vpath, dry);
   }
-  std::size_t samples = 0;
-  for (const auto& e : ex) samples += e.y.size();
-  std::cout << fmt::format("{} ({}): {} experiment{}, {} samples at {:g} Hz, {} iterations\n", job.spec.name,
-                           job.spec.equation, ex.size(), ex.size() > 1 ? "s" : "", samples, 1.0 / ex[0].h,
-                           r.iterations);
-  for (const ParameterEstimate& p : r.parameters) {
-    // A relative uncertainty exists only for a non-zero estimate: "-" otherwise.
-    std::cout << fmt::format("  {:<6} {:>12.6g}  +- {:<10.3g} ({})\n", p.name, p.value, p.std,
-                             RelativeUncertaintyText(p.value, p.std));
-  }
-  std::vector<std::string> per;
-  for (double f : r.fit_per_experiment) per.push_back(fmt::format("{:.1f}", f));
-  std::cout << fmt::format("  fit {:.1f} %{}, RMSE {:.4g}, residual std {:.4g}\n", r.fit_percent,
-                           ex.size() > 1 ? " (per experiment " + Join(per, ", ") + ")" : "", r.rmse,
-                           r.noise_std);
-  std::cout << fmt::format("  {} {}: {}\n", dry ? "not written (--dry-run)" : "written to", vpath,
-                           job.section);
   return 0;
 }
 
