@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
@@ -108,6 +109,18 @@ struct OutputError {
 
   template <typename T>
   void Simulate(const T* p, const T* delay, const T* nu, T* out) const {
+    Trajectory(p, delay, nu, [out](std::size_t k, const T& yhat) { out[k] = yhat; });
+  }
+
+  // Streams the residual r[k] = y[k] - yhat[k] to each(k, r), storing nothing.
+  template <typename T, typename F>
+  void Run(const T* p, const T* delay, const T* nu, F&& each) const {
+    Trajectory(p, delay, nu, [&](std::size_t k, const T& yhat) { each(k, T(e_.y[k]) - yhat); });
+  }
+
+  // The simulated output, sample by sample: each(k, yhat[k]).
+  template <typename T, typename F>
+  void Trajectory(const T* p, const T* delay, const T* nu, F&& each) const {
     Eigen::Matrix<T, NS, NS> A;
     Eigen::Matrix<T, NS, NU> B;
     Tr::Matrices(p, s_, &A, &B);
@@ -118,7 +131,7 @@ struct OutputError {
     const std::size_t n = e_.y.size();
     Eigen::Matrix<T, NU, 1> uk = Input(0, delay[0], uoff), uk1;
     for (std::size_t k = 0; k < n; ++k) {
-      out[k] = x(0) + y0;
+      each(k, x(0) + y0);
       if (k + 1 < n) {
         uk1 = Input(k + 1, delay[0], uoff);
         if (s_.zero_order_hold) {
@@ -395,29 +408,37 @@ Start GridStart(const std::vector<Experiment>& ex, const ModelStructure& s, cons
 
 std::string Fmt(double v) { return fmt::format("{:.4g}", v); }
 
+// Both solvers stop on the same tolerances (Ceres' meanings): tight enough that the optimum is
+// found to 6 digits whichever path finds it; the iterations near the optimum are cheap.
+constexpr double kFunctionTolerance = 1e-14, kGradientTolerance = 1e-14, kParameterTolerance = 1e-12;
+
+// What a solver returns: the optimum, how it got there, and the unscaled covariance
+// (J^T J)^-1 of the model parameters and the delay (when estimated), NaN when not computable.
+struct Solution {
+  std::vector<double> p;
+  double delay = 0;
+  std::vector<std::vector<double>> nu;
+  int iterations = 0;
+  bool converged = false;
+  std::string message, report;
+  Eigen::MatrixXd cov;  // (NP + estimated delay)^2
+  bool cov_ok = false;
+};
+
+// The dense path: Ceres with automatic differentiation over whole trajectories (an N x p
+// Jacobian per evaluation, DENSE_QR) and ceres::Covariance. Kept as the reference the streaming
+// path is tested against (FitSolver::kDense).
 template <ModelKind Kind>
-FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const FitOptions& o) {
+Solution SolveDense(const std::vector<Experiment>& ex, const ModelStructure& s, const FitOptions& o,
+                    double tau_min, Solution st) {
   using Tr = Traits<Kind>;
   constexpr int NP = Tr::NP, NE = Tr::NE;
-  const double h = ex[0].h;
-  const double tau_min = o.tau_min_s > 0 ? o.tau_min_s : h / 20;
-  FitResult res;
-  Start st = GridStart<Kind>(ex, s, o, tau_min, &res.delay_samples_searched);
-  if (!std::isfinite(st.cost))
-    throw Error(ex[0].source, "no starting point for the fit: the data holds NaN or Inf");
-  std::vector<double> p = st.p;
-  double delay = st.delay;
-  std::vector<std::vector<double>> nu = st.nu;
-  for (int i : Tr::TimeConstants()) {
-    p[static_cast<std::size_t>(i)] =
-        std::clamp(p[static_cast<std::size_t>(i)], tau_min * 1.01, o.tau_max_s * 0.99);
-  }
-
+  std::vector<double>& p = st.p;
+  double& delay = st.delay;
+  std::vector<std::vector<double>>& nu = st.nu;
   ceres::Problem problem;
-  std::size_t total = 0;
   for (std::size_t j = 0; j < ex.size(); ++j) {
     const int n = static_cast<int>(ex[j].y.size());
-    total += ex[j].y.size();
     auto* cost = new ceres::AutoDiffCostFunction<OutputError<Kind>, ceres::DYNAMIC, NP, 1, NE>(
         new OutputError<Kind>(ex[j], s), n);
     problem.AddResidualBlock(cost, nullptr, p.data(), &delay, nu[j].data());
@@ -436,19 +457,296 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
   ceres::Solver::Options so = QuietSolverOptions();
   so.linear_solver_type = ceres::DENSE_QR;
   so.max_num_iterations = o.max_iterations;
-  so.function_tolerance = 1e-10;
-  so.gradient_tolerance = 1e-12;
-  so.parameter_tolerance = 1e-10;
+  so.function_tolerance = kFunctionTolerance;
+  so.gradient_tolerance = kGradientTolerance;
+  so.parameter_tolerance = kParameterTolerance;
   so.num_threads = 1;
   ceres::Solver::Summary sum;
   ceres::Solve(so, &problem, &sum);
-  res.iterations = static_cast<int>(sum.iterations.size());
-  res.solver_report = sum.BriefReport();
+  st.iterations = static_cast<int>(sum.iterations.size());
+  st.report = sum.BriefReport();
+  st.message = sum.message;
+  st.converged = sum.IsSolutionUsable() && sum.termination_type != ceres::NO_CONVERGENCE;
+  const int nrep = NP + (s.estimate_delay ? 1 : 0);
+  st.cov = Eigen::MatrixXd::Constant(nrep, nrep, std::numeric_limits<double>::quiet_NaN());
+  ceres::Covariance::Options co;
+  co.algorithm_type = ceres::DENSE_SVD;
+  co.null_space_rank = -1;
+  co.num_threads = 1;
+  ceres::Covariance covariance(co);
+  std::vector<std::pair<const double*, const double*>> blocks = {{p.data(), p.data()}};
+  if (s.estimate_delay) {
+    blocks.push_back({p.data(), &delay});
+    blocks.push_back({&delay, &delay});
+  }
+  if (covariance.Compute(blocks, &problem)) {
+    st.cov_ok = true;
+    std::vector<double> cpp(NP * NP);
+    covariance.GetCovarianceBlock(p.data(), p.data(), cpp.data());
+    for (int a = 0; a < NP; ++a)
+      for (int b = 0; b < NP; ++b) st.cov(a, b) = cpp[static_cast<std::size_t>(a * NP + b)];
+    if (s.estimate_delay) {
+      std::vector<double> cpd(NP);
+      double cdd = 0;
+      covariance.GetCovarianceBlock(p.data(), &delay, cpd.data());
+      covariance.GetCovarianceBlock(&delay, &delay, &cdd);
+      for (int a = 0; a < NP; ++a) st.cov(a, NP) = st.cov(NP, a) = cpd[static_cast<std::size_t>(a)];
+      st.cov(NP, NP) = cdd;
+    }
+  }
+  return st;
+}
+
+// The streaming path: Levenberg-Marquardt on the normal equations, J^T J and J^T r accumulated
+// sample by sample from forward sensitivities (the trajectory simulated once with Jets that
+// carry the derivatives with respect to the model, its delay and the experiment's nuisance
+// parameters), so no N x p Jacobian is ever stored: memory is the log's own, the cost linear in
+// N. The trust region follows Ceres' LM (Jacobi scaling, the same tolerances), the covariance is
+// the pseudo-inverse of J^T J (eigenvalues below 1e-14 of the largest dropped, as Ceres' DENSE_SVD).
+template <ModelKind Kind>
+class StreamingProblem {
+ public:
+  using Tr = Traits<Kind>;
+  static constexpr int NP = Tr::NP, NE = Tr::NE, D = NP + 1 + NE;
+  using Jet = ceres::Jet<double, D>;
+
+  StreamingProblem(const std::vector<Experiment>& ex, const ModelStructure& s) : ex_(ex), s_(s) {}
+  int size() const { return NP + 1 + static_cast<int>(ex_.size()) * NE; }
+  // The layout of x: [p (NP), delay, nu of experiment 0 (NE), nu of experiment 1, ...].
+  static int NuIndex(std::size_t j, int l) { return NP + 1 + static_cast<int>(j) * NE + l; }
+
+  // 1/2 sum r^2 at x.
+  double Cost(const Eigen::VectorXd& x) const {
+    double sq = 0;
+    for (std::size_t j = 0; j < ex_.size(); ++j) {
+      const double delay = x(NP);
+      OutputError<Kind>(ex_[j], s_)
+          .Run(x.data(), &delay, x.data() + NuIndex(j, 0), [&](std::size_t, double r) { sq += r * r; });
+    }
+    return 0.5 * sq;
+  }
+
+  // The cost, J^T J and J^T r at x (J = dr/dx).
+  double Linearize(const Eigen::VectorXd& x, Eigen::MatrixXd* H, Eigen::VectorXd* g) const {
+    const int m = size();
+    H->setZero(m, m);
+    g->setZero(m);
+    double sq = 0;
+    for (std::size_t j = 0; j < ex_.size(); ++j) {
+      std::array<Jet, NP> p;
+      for (int i = 0; i < NP; ++i) p[static_cast<std::size_t>(i)] = Jet(x(i), i);
+      const Jet delay(x(NP), NP);
+      std::array<Jet, NE> nu;
+      for (int l = 0; l < NE; ++l) nu[static_cast<std::size_t>(l)] = Jet(x(NuIndex(j, l)), NP + 1 + l);
+      Eigen::Matrix<double, D, D> h = Eigen::Matrix<double, D, D>::Zero();
+      Eigen::Matrix<double, D, 1> gl = Eigen::Matrix<double, D, 1>::Zero();
+      double sqj = 0;
+      OutputError<Kind>(ex_[j], s_).Run(p.data(), &delay, nu.data(), [&](std::size_t, const Jet& r) {
+        sqj += r.a * r.a;
+        gl.noalias() += r.a * r.v;
+        h.template selfadjointView<Eigen::Lower>().rankUpdate(r.v);
+      });
+      h = h.template selfadjointView<Eigen::Lower>();
+      sq += sqj;
+      // Scatter the experiment's block: shared model parameters and delay, its own nuisance.
+      std::array<int, D> at{};
+      for (int i = 0; i <= NP; ++i) at[static_cast<std::size_t>(i)] = i;
+      for (int l = 0; l < NE; ++l) at[static_cast<std::size_t>(NP + 1 + l)] = NuIndex(j, l);
+      for (int a = 0; a < D; ++a) {
+        (*g)(at[static_cast<std::size_t>(a)]) += gl(a);
+        for (int b = 0; b < D; ++b)
+          (*H)(at[static_cast<std::size_t>(a)], at[static_cast<std::size_t>(b)]) += h(a, b);
+      }
+    }
+    return 0.5 * sq;
+  }
+
+ private:
+  const std::vector<Experiment>& ex_;
+  const ModelStructure& s_;
+};
+
+template <ModelKind Kind>
+Solution SolveStreaming(const std::vector<Experiment>& ex, const ModelStructure& s, const FitOptions& o,
+                        double tau_min, Solution st) {
+  using Tr = Traits<Kind>;
+  using SP = StreamingProblem<Kind>;
+  constexpr int NP = Tr::NP, NE = Tr::NE;
+  const SP prob(ex, s);
+  const int m = prob.size();
+  Eigen::VectorXd x(m), lo = Eigen::VectorXd::Constant(m, -std::numeric_limits<double>::infinity()),
+                        hi = Eigen::VectorXd::Constant(m, std::numeric_limits<double>::infinity());
+  for (int i = 0; i < NP; ++i) x(i) = st.p[static_cast<std::size_t>(i)];
+  x(NP) = st.delay;
+  for (std::size_t j = 0; j < ex.size(); ++j)
+    for (int l = 0; l < NE; ++l) x(SP::NuIndex(j, l)) = st.nu[j][static_cast<std::size_t>(l)];
+  for (int i : Tr::TimeConstants()) {
+    lo(i) = tau_min;
+    hi(i) = o.tau_max_s;
+  }
+  // Fixed parameters: the delay unless estimated, the offsets unless estimated.
+  std::vector<bool> fixed(static_cast<std::size_t>(m), false);
+  if (s.estimate_delay) {
+    lo(NP) = 0;
+    hi(NP) = o.max_delay_s;
+  } else {
+    fixed[static_cast<std::size_t>(NP)] = true;
+  }
+  if (!s.estimate_offsets) {
+    for (std::size_t j = 0; j < ex.size(); ++j) fixed[static_cast<std::size_t>(SP::NuIndex(j, 0))] = true;
+  }
+  const auto project = [&](Eigen::VectorXd v) {
+    for (int i = 0; i < m; ++i) v(i) = std::clamp(v(i), lo(i), hi(i));
+    return v;
+  };
+  const auto freeze = [&](Eigen::MatrixXd* H, Eigen::VectorXd* g) {
+    for (int i = 0; i < m; ++i) {
+      if (!fixed[static_cast<std::size_t>(i)]) continue;
+      H->row(i).setZero();
+      H->col(i).setZero();
+      (*H)(i, i) = 1;
+      (*g)(i) = 0;
+    }
+  };
+  Eigen::MatrixXd H;
+  Eigen::VectorXd g;
+  double cost = prob.Linearize(x, &H, &g);
+  freeze(&H, &g);
+  const double cost0 = cost;
+  // Jacobi scaling of the columns, fixed at the start (Ceres: 1 / (1 + |J_j|)).
+  Eigen::VectorXd scale(m);
+  for (int i = 0; i < m; ++i) scale(i) = 1.0 / (1.0 + std::sqrt(std::max(0.0, H(i, i))));
+  double radius = 1e4, decrease = 2;
+  int iterations = 1;  // Ceres counts the evaluation at the start as iteration 0
+  const char* why = "maximum number of iterations reached";
+  bool converged = false;
+  for (int it = 0; it < o.max_iterations; ++it) {
+    // Projected gradient (Ceres' gradient tolerance).
+    const Eigen::VectorXd projected_gradient = x - project(x - g);
+    if (projected_gradient.lpNorm<Eigen::Infinity>() <= kGradientTolerance) {
+      converged = true;
+      why = "gradient tolerance reached";
+      break;
+    }
+    // Parameters held at a bound by the gradient take no part in the step (an active set), so
+    // the others move as they would with those fixed.
+    Eigen::MatrixXd Ha = H;
+    Eigen::VectorXd ga = g;
+    for (int i = 0; i < m; ++i) {
+      const bool held = (x(i) <= lo(i) && g(i) > 0) || (x(i) >= hi(i) && g(i) < 0);
+      if (!held) continue;
+      Ha.row(i).setZero();
+      Ha.col(i).setZero();
+      Ha(i, i) = 1;
+      ga(i) = 0;
+    }
+    const Eigen::MatrixXd Hs = scale.asDiagonal() * Ha * scale.asDiagonal();
+    const Eigen::VectorXd gs = scale.cwiseProduct(ga);
+    Eigen::MatrixXd A = Hs;
+    for (int i = 0; i < m; ++i) A(i, i) += std::clamp(Hs(i, i), 1e-6, 1e32) / radius;
+    const Eigen::VectorXd step = scale.cwiseProduct(A.ldlt().solve(-gs));
+    Eigen::VectorXd xn = project(x + step);
+    for (int i = 0; i < m; ++i)
+      if (fixed[static_cast<std::size_t>(i)]) xn(i) = x(i);
+    const Eigen::VectorXd dx = xn - x;
+    ++iterations;
+    if (dx.norm() <= (x.norm() + kParameterTolerance) * kParameterTolerance) {
+      converged = true;
+      why = "parameter tolerance reached";
+      break;
+    }
+    const double model_change = -(g.dot(dx) + 0.5 * dx.dot(H * dx));
+    const double cost_new = prob.Cost(xn);
+    const double rho = model_change > 0 ? (cost - cost_new) / model_change : -1;
+    if (std::isfinite(cost_new) && rho > 1e-3) {
+      const bool small = std::abs(cost - cost_new) <= kFunctionTolerance * cost;
+      x = xn;
+      radius = std::min(1e16, radius / std::max(1.0 / 3.0, 1.0 - std::pow(2 * rho - 1, 3)));
+      decrease = 2;
+      cost = prob.Linearize(x, &H, &g);
+      freeze(&H, &g);
+      if (small) {
+        converged = true;
+        why = "function tolerance reached";
+        break;
+      }
+    } else {
+      radius /= decrease;
+      decrease *= 2;
+      if (radius < 1e-32) {
+        converged = true;  // Ceres: the trust region shrank below its minimum
+        why = "minimum trust region radius reached";
+        break;
+      }
+    }
+  }
+  for (int i = 0; i < NP; ++i) st.p[static_cast<std::size_t>(i)] = x(i);
+  st.delay = x(NP);
+  for (std::size_t j = 0; j < ex.size(); ++j)
+    for (int l = 0; l < NE; ++l) st.nu[j][static_cast<std::size_t>(l)] = x(SP::NuIndex(j, l));
+  st.iterations = iterations;
+  st.converged = converged;
+  st.message = why;
+  st.report = fmt::format("Streaming Levenberg-Marquardt: {} iterations, cost {:.6g} -> {:.6g}, {}",
+                          iterations, cost0, cost, why);
+  // Covariance: the pseudo-inverse of J^T J over the free parameters, its model and delay block.
+  std::vector<int> free_index;
+  for (int i = 0; i < m; ++i)
+    if (!fixed[static_cast<std::size_t>(i)]) free_index.push_back(i);
+  const int nf = static_cast<int>(free_index.size());
+  Eigen::MatrixXd Hf(nf, nf);
+  for (int a = 0; a < nf; ++a)
+    for (int b = 0; b < nf; ++b)
+      Hf(a, b) = H(free_index[static_cast<std::size_t>(a)], free_index[static_cast<std::size_t>(b)]);
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(Hf);
+  const double top = eig.eigenvalues().cwiseAbs().maxCoeff();
+  Eigen::VectorXd inv = eig.eigenvalues();
+  for (int i = 0; i < nf; ++i) inv(i) = inv(i) > 1e-14 * top ? 1.0 / inv(i) : 0.0;
+  const Eigen::MatrixXd C = eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose();
+  const int nrep = NP + (s.estimate_delay ? 1 : 0);
+  st.cov.resize(nrep, nrep);
+  for (int a = 0; a < nrep; ++a)
+    for (int b = 0; b < nrep; ++b) st.cov(a, b) = C(a, b);  // p and the delay are free_index 0..nrep-1
+  st.cov_ok = eig.info() == Eigen::Success && top > 0;
+  return st;
+}
+
+template <ModelKind Kind>
+FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const FitOptions& o) {
+  using Tr = Traits<Kind>;
+  constexpr int NP = Tr::NP, NE = Tr::NE;
+  const double h = ex[0].h;
+  const double tau_min = o.tau_min_s > 0 ? o.tau_min_s : h / 20;
+  FitResult res;
+  Start st = GridStart<Kind>(ex, s, o, tau_min, &res.delay_samples_searched);
+  if (!std::isfinite(st.cost))
+    throw Error(ex[0].source, "no starting point for the fit: the data holds NaN or Inf");
+  std::vector<double> p = st.p;
+  double delay = st.delay;
+  std::vector<std::vector<double>> nu = st.nu;
+  for (int i : Tr::TimeConstants()) {
+    p[static_cast<std::size_t>(i)] =
+        std::clamp(p[static_cast<std::size_t>(i)], tau_min * 1.01, o.tau_max_s * 0.99);
+  }
+
+  std::size_t total = 0;
+  for (const auto& e : ex) total += e.y.size();
+  Solution start;
+  start.p = p;
+  start.delay = delay;
+  start.nu = nu;
+  Solution sol = o.solver == FitSolver::kDense ? SolveDense<Kind>(ex, s, o, tau_min, std::move(start))
+                                               : SolveStreaming<Kind>(ex, s, o, tau_min, std::move(start));
+  p = sol.p;
+  delay = sol.delay;
+  nu = sol.nu;
+  res.iterations = sol.iterations;
+  res.solver_report = sol.report;
   using Problem = FitProblem::Kind;
-  if (!sum.IsSolutionUsable() || sum.termination_type == ceres::NO_CONVERGENCE) {
+  if (!sol.converged) {
     res.problems.push_back(
         {Problem::kNotConverged,
-         fmt::format("the fit did not converge in {} iterations ({})", res.iterations, sum.message)});
+         fmt::format("the fit did not converge in {} iterations ({})", res.iterations, sol.message)});
   }
   // Parameters at a bound are answers the data cannot give.
   const auto names = Tr::Names();
@@ -499,36 +797,13 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
   // Covariance of the model parameters (and the delay), scaled by the residual variance.
   const int nrep = NP + (s.estimate_delay ? 1 : 0);
   Eigen::MatrixXd cov = Eigen::MatrixXd::Constant(nrep, nrep, std::numeric_limits<double>::quiet_NaN());
-  {
-    ceres::Covariance::Options co;
-    co.algorithm_type = ceres::DENSE_SVD;
-    co.null_space_rank = -1;
-    co.num_threads = 1;
-    ceres::Covariance covariance(co);
-    std::vector<std::pair<const double*, const double*>> blocks = {{p.data(), p.data()}};
-    if (s.estimate_delay) {
-      blocks.push_back({p.data(), &delay});
-      blocks.push_back({&delay, &delay});
-    }
-    if (covariance.Compute(blocks, &problem)) {
-      std::vector<double> cpp(NP * NP);
-      covariance.GetCovarianceBlock(p.data(), p.data(), cpp.data());
-      for (int a = 0; a < NP; ++a)
-        for (int b = 0; b < NP; ++b) cov(a, b) = cpp[static_cast<std::size_t>(a * NP + b)] * sigma2;
-      if (s.estimate_delay) {
-        std::vector<double> cpd(NP);
-        double cdd = 0;
-        covariance.GetCovarianceBlock(p.data(), &delay, cpd.data());
-        covariance.GetCovarianceBlock(&delay, &delay, &cdd);
-        for (int a = 0; a < NP; ++a) cov(a, NP) = cov(NP, a) = cpd[static_cast<std::size_t>(a)] * sigma2;
-        cov(NP, NP) = cdd * sigma2;
-      }
-    } else {
-      res.warnings.push_back({FitWarning::Kind::kNoCovariance,
-                              "the covariance could not be computed (the parameters are not all identifiable "
-                              "from this data): no uncertainties",
-                              "", ""});
-    }
+  if (sol.cov_ok) {
+    cov = sol.cov * sigma2;
+  } else {
+    res.warnings.push_back({FitWarning::Kind::kNoCovariance,
+                            "the covariance could not be computed (the parameters are not all identifiable "
+                            "from this data): no uncertainties",
+                            "", ""});
   }
   // Second order: report the slower pole as tau1 (the response is symmetric in the two).
   if constexpr (Kind == ModelKind::kSecondOrder) {

@@ -53,6 +53,12 @@ struct ModelStructure {
   YawConstants yaw;  ///< the yaw model's known numbers
 };
 
+/// How the output-error problem is solved: the same optimum either way (a test checks it).
+enum class FitSolver {
+  kStreaming,  ///< LM on normal equations accumulated sample by sample: memory and time linear in N
+  kDense,      ///< Ceres with an N x p autodiff Jacobian (the reference; memory N x p)
+};
+
 struct FitOptions {
   double max_delay_s = 0.5;  ///< delay search range [0, max]
   double tau_min_s = 0;      ///< 0: a twentieth of a sample
@@ -61,6 +67,7 @@ struct FitOptions {
   std::optional<double> min_fit_percent;  ///< a fit below this (percent) is not usable; unset: no bar
   double min_excitation = 0.01;           ///< input RMS below this is no excitation (input units)
   double correlation_warning = 0.95;
+  FitSolver solver = FitSolver::kStreaming;
   bool IsValid(std::string* why) const;
 };
 

@@ -241,6 +241,65 @@ TEST(Estimator, FailuresAreAnswers) {
   EXPECT_THROW(FitProcessModel({e, other}, s, {}), Error);
 }
 
+// The streaming solver (normal equations accumulated sample by sample) and the dense Ceres
+// reference reach the same optimum with the same standard deviations, for every model kind, with
+// and without a delay, one or two experiments, offsets estimated or fixed.
+TEST(Estimator, StreamingAndDenseSolversAgree) {
+  struct Case {
+    const char* name;
+    std::vector<Experiment> ex;
+    ModelStructure s;
+  };
+  std::vector<Case> cases;
+  {
+    ModelStructure s;
+    cases.push_back({"first order", {FirstOrderFlight(-2.3, 0.034, 0, 50, 0.01, 31)}, s});
+    s.estimate_delay = true;
+    cases.push_back({"first order + delay, two experiments",
+                     {FirstOrderFlight(-2.3, 0.034, 0.04, 50, 0.01, 32),
+                      FirstOrderFlight(-2.3, 0.034, 0.04, 50, 0.02, 33)},
+                     s});
+    s.kind = ModelKind::kThrust;
+    s.estimate_delay = false;
+    s.zero_order_hold = true;
+    cases.push_back({"thrust, zoh", {FirstOrderFlight(3.87, 0.095, 0, 50, 0.2, 34, 0.72, 2.5, 0.4)}, s});
+    ModelStructure h;
+    h.kind = ModelKind::kSecondOrder;
+    h.estimate_delay = true;
+    cases.push_back({"second order + delay", {SecondOrderFlight(-0.86, 0.09, 0.05, 0.1, 50, 0.01, 35)}, h});
+    h.kind = ModelKind::kSecondOrderTied;
+    h.estimate_offsets = false;
+    cases.push_back(
+        {"tied, offsets fixed", {SecondOrderFlight(-0.86, 0.077, 0.077, 0.087, 50, 0.01, 36)}, h});
+    ModelStructure y;
+    y.kind = ModelKind::kYaw;
+    y.yaw = {0.05423, 9.2994, 0.095583, (0.03356 - 0.03122) / 0.05423};
+    Experiment ye = YawFlight(0.013, 0.006, 0.01, 37);
+    for (auto& u : ye.u) u -= 0.006;
+    cases.push_back({"yaw", {ye}, y});
+  }
+  for (const Case& c : cases) {
+    FitOptions streaming, dense;
+    dense.solver = FitSolver::kDense;
+    const FitResult a = FitProcessModel(c.ex, c.s, streaming), b = FitProcessModel(c.ex, c.s, dense);
+    ASSERT_TRUE(a.IsUsable()) << c.name << ": " << a.BriefReport();
+    ASSERT_TRUE(b.IsUsable()) << c.name << ": " << b.BriefReport();
+    ASSERT_EQ(a.parameters.size(), b.parameters.size()) << c.name;
+    for (std::size_t i = 0; i < a.parameters.size(); ++i) {
+      const ParameterEstimate &pa = a.parameters[i], &pb = b.parameters[i];
+      EXPECT_EQ(pa.name, pb.name);
+      // The same optimum to 6 digits, the same uncertainty to 4 (one Jacobian, two factorisations).
+      EXPECT_NEAR(pa.value, pb.value, 1e-6 * std::max(std::abs(pb.value), pb.std))
+          << c.name << " " << pa.name;
+      EXPECT_NEAR(pa.std, pb.std, 1e-4 * pb.std) << c.name << " " << pa.name;
+    }
+    EXPECT_NEAR(a.fit_percent, b.fit_percent, 1e-6) << c.name;
+    for (std::size_t j = 0; j < a.nuisance.size(); ++j)
+      for (std::size_t l = 0; l < a.nuisance[j].size(); ++l)
+        EXPECT_NEAR(a.nuisance[j][l], b.nuisance[j][l], 1e-5 * (1 + std::abs(b.nuisance[j][l]))) << c.name;
+  }
+}
+
 TEST(Lti, ExpmAgainstClosedForms) {
   Eigen::Matrix<double, 2, 2> m;
   m << 0, 1, -4, 0;  // harmonic oscillator, omega = 2
