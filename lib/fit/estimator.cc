@@ -129,11 +129,24 @@ struct OutputError {
     T y0, uoff;
     Tr::Initial(nu, &x, &y0, &uoff);
     const std::size_t n = e_.y.size();
-    Eigen::Matrix<T, NU, 1> uk = Input(0, delay[0], uoff), uk1;
+    // The delay split once into whole samples and a fraction (DelayedSample's arithmetic).
+    const long whole = static_cast<long>(std::floor(ScalarValue(delay[0]) / e_.h));
+    const T frac = delay[0] / T(e_.h) - T(static_cast<double>(whole));
+    const long last = static_cast<long>(e_.u.size()) - 1;
+    const auto input = [&](std::size_t k) {
+      Eigen::Matrix<T, NU, 1> v;
+      const long i0 = static_cast<long>(k) - whole;
+      const double u0 = e_.u[static_cast<std::size_t>(std::clamp(i0, 0L, last))];
+      const double u1 = e_.u[static_cast<std::size_t>(std::clamp(i0 - 1, 0L, last))];
+      v(0) = T(u0) + frac * T(u1 - u0) - uoff;
+      if constexpr (NU == 2) v(1) = T(e_.w[k]);
+      return v;
+    };
+    Eigen::Matrix<T, NU, 1> uk = input(0), uk1;
     for (std::size_t k = 0; k < n; ++k) {
       each(k, x(0) + y0);
       if (k + 1 < n) {
-        uk1 = Input(k + 1, delay[0], uoff);
+        uk1 = input(k + 1);
         if (s_.zero_order_hold) {
           x = d.phi * x + d.g0 * uk;
         } else {
@@ -217,7 +230,7 @@ struct Start {
 
 template <ModelKind Kind>
 Start GridStart(const std::vector<Experiment>& ex, const ModelStructure& s, const FitOptions& o,
-                double tau_min, int* delays_searched) {
+                double tau_min, int* delays_searched, const std::vector<double>& delay_grid = {}) {
   using Tr = Traits<Kind>;
   constexpr int NS = Tr::NS, NP = Tr::NP, NE = Tr::NE;
   const double h = ex[0].h;
@@ -229,8 +242,10 @@ Start GridStart(const std::vector<Experiment>& ex, const ModelStructure& s, cons
   } else {
     taus.push_back(0);  // no shape parameter: tau_f is known
   }
-  std::vector<double> delays;
-  if (s.estimate_delay) {
+  std::vector<double> delays = delay_grid;
+  if (!delays.empty()) {
+    // given by the caller (the refinement of a coarse search)
+  } else if (s.estimate_delay) {
     const int nmax = static_cast<int>(std::floor(o.max_delay_s / h + 1e-9));
     for (int n = 0; n <= nmax; ++n) delays.push_back(n * h);
   } else {
@@ -406,6 +421,90 @@ Start GridStart(const std::vector<Experiment>& ex, const ModelStructure& s, cons
   return best;
 }
 
+// Where a long experiment is best excited: its window of `cap` samples in which the input moves
+// most (the largest sum of squared steps: the fastest part of a sweep, where a lag and a delay
+// look different); short experiments are kept whole.
+Experiment StartWindow(const Experiment& e, std::size_t cap) {
+  if (e.y.size() <= cap) return e;
+  double moved = 0, best = -1;
+  std::size_t at = 0;
+  const auto step2 = [&](std::size_t k) { return k ? (e.u[k] - e.u[k - 1]) * (e.u[k] - e.u[k - 1]) : 0.0; };
+  for (std::size_t k = 0; k < e.u.size(); ++k) {
+    moved += step2(k);
+    if (k >= cap) moved -= step2(k - cap);
+    if (k + 1 >= cap && moved > best) {
+      best = moved;
+      at = k + 1 - cap;
+    }
+  }
+  Experiment w;
+  w.source = e.source;
+  w.h = e.h;
+  w.t0 = e.t0 + static_cast<double>(at) * e.h;
+  w.t1 = w.t0 + static_cast<double>(cap - 1) * e.h;
+  const auto a = static_cast<std::ptrdiff_t>(at), b = static_cast<std::ptrdiff_t>(at + cap);
+  w.u.assign(e.u.begin() + a, e.u.begin() + b);
+  w.y.assign(e.y.begin() + a, e.y.begin() + b);
+  if (!e.w.empty()) w.w.assign(e.w.begin() + a, e.w.begin() + b);
+  return w;
+}
+
+// The starting point of the fit. Its shape parameters and delay come from the grid of GridStart,
+// on at most kStartSamples of each experiment (its best-excited window: a start needs seconds of a
+// sweep, not a 20-minute log) and, over more than kCoarseDelays delays, on a coarse delay grid
+// refined at whole samples about its best; the cost stays independent of N and of the delay
+// range. Experiments cut to a window start from rest at their first sample; the solver refines.
+constexpr std::size_t kStartSamples = 20000;
+constexpr int kCoarseDelays = 48;
+
+template <ModelKind Kind>
+Start StartingPoint(const std::vector<Experiment>& ex, const ModelStructure& s, const FitOptions& o,
+                    double tau_min, int* delays_searched) {
+  using Tr = Traits<Kind>;
+  bool cut = false;
+  std::vector<Experiment> win;
+  for (const auto& e : ex) {
+    cut = cut || e.y.size() > kStartSamples;
+    win.push_back(StartWindow(e, kStartSamples));
+  }
+  const double h = ex[0].h;
+  const int nmax = s.estimate_delay ? static_cast<int>(std::floor(o.max_delay_s / h + 1e-9)) : 0;
+  Start st;
+  if (nmax + 1 > kCoarseDelays) {
+    const int step = (nmax + kCoarseDelays - 1) / kCoarseDelays;
+    std::vector<double> coarse;
+    for (int n = 0; n <= nmax; n += step) coarse.push_back(n * h);
+    int searched = 0;
+    const Start c = GridStart<Kind>(win, s, o, tau_min, &searched, coarse);
+    const int best = static_cast<int>(std::lround(c.delay / h));
+    std::vector<double> fine;
+    for (int n = std::max(0, best - step); n <= std::min(nmax, best + step); ++n) fine.push_back(n * h);
+    int searched_fine = 0;
+    st = GridStart<Kind>(win, s, o, tau_min, &searched_fine, fine);
+    if (!(st.cost <= c.cost)) st = c;
+    *delays_searched = searched + searched_fine;
+  } else {
+    st = GridStart<Kind>(win, s, o, tau_min, delays_searched);
+  }
+  if (cut) {
+    // The windows' initial states do not belong to the whole experiments: start those at rest.
+    for (std::size_t j = 0; j < ex.size(); ++j) {
+      std::vector<double>& nu = st.nu[j];
+      std::fill(nu.begin(), nu.end(), 0.0);
+      const Experiment& e = ex[j];
+      if constexpr (Kind == ModelKind::kYaw) {
+        nu[1] = e.y[0];
+      } else {
+        const double K = st.p[0];
+        nu[0] = s.estimate_offsets ? e.y[0] - K * e.u[0] : 0.0;
+        nu[1] = s.estimate_offsets ? K * e.u[0] : e.y[0];
+      }
+    }
+    (void)Tr::NP;
+  }
+  return st;
+}
+
 std::string Fmt(double v) { return fmt::format("{:.4g}", v); }
 
 // Both solvers stop on the same tolerances (Ceres' meanings): tight enough that the optimum is
@@ -543,8 +642,10 @@ class StreamingProblem {
       double sqj = 0;
       OutputError<Kind>(ex_[j], s_).Run(p.data(), &delay, nu.data(), [&](std::size_t, const Jet& r) {
         sqj += r.a * r.a;
-        gl.noalias() += r.a * r.v;
-        h.template selfadjointView<Eigen::Lower>().rankUpdate(r.v);
+        for (int a = 0; a < D; ++a) {
+          gl(a) += r.a * r.v(a);
+          for (int b = 0; b <= a; ++b) h(a, b) += r.v(a) * r.v(b);  // the lower triangle
+        }
       });
       h = h.template selfadjointView<Eigen::Lower>();
       sq += sqj;
@@ -657,9 +758,20 @@ Solution SolveStreaming(const std::vector<Experiment>& ex, const ModelStructure&
     }
     const double model_change = -(g.dot(dx) + 0.5 * dx.dot(H * dx));
     const double cost_new = prob.Cost(xn);
+    if (std::isfinite(cost_new) && std::abs(cost - cost_new) <= kFunctionTolerance * cost) {
+      // The cost no longer changes beyond its rounding: converged (keep the better point).
+      if (cost_new < cost) {
+        x = xn;
+        cost = prob.Linearize(x, &H, &g);
+        freeze(&H, &g);
+      }
+      converged = true;
+      why = "function tolerance reached";
+      break;
+    }
     const double rho = model_change > 0 ? (cost - cost_new) / model_change : -1;
     if (std::isfinite(cost_new) && rho > 1e-3) {
-      const bool small = std::abs(cost - cost_new) <= kFunctionTolerance * cost;
+      const bool small = false;
       x = xn;
       radius = std::min(1e16, radius / std::max(1.0 / 3.0, 1.0 - std::pow(2 * rho - 1, 3)));
       decrease = 2;
@@ -718,7 +830,7 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
   const double h = ex[0].h;
   const double tau_min = o.tau_min_s > 0 ? o.tau_min_s : h / 20;
   FitResult res;
-  Start st = GridStart<Kind>(ex, s, o, tau_min, &res.delay_samples_searched);
+  Start st = StartingPoint<Kind>(ex, s, o, tau_min, &res.delay_samples_searched);
   if (!std::isfinite(st.cost))
     throw Error(ex[0].source, "no starting point for the fit: the data holds NaN or Inf");
   std::vector<double> p = st.p;
@@ -775,19 +887,21 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
   }
   res.nuisance_names = Tr::NuisanceNames();
   res.nuisance = nu;
-  std::vector<double> all_y, all_sim;
-  double sq = 0;
+  // The fit over all experiments (MATLAB compare's NRMSE on them joined), without joining them.
+  double sq = 0, ysum = 0, yy = 0;
   for (std::size_t j = 0; j < ex.size(); ++j) {
     std::vector<double> yhat = Sim(ex[j], s, Kind, p.data(), delay, nu[j].data());
     res.fit_per_experiment.push_back(FitPercent(ex[j].y, yhat));
     for (std::size_t k = 0; k < yhat.size(); ++k) {
       sq += (ex[j].y[k] - yhat[k]) * (ex[j].y[k] - yhat[k]);
-      all_y.push_back(ex[j].y[k]);
-      all_sim.push_back(yhat[k]);
+      ysum += ex[j].y[k];
     }
     res.simulated.push_back(std::move(yhat));
   }
-  res.fit_percent = FitPercent(all_y, all_sim);
+  const double ymean = ysum / static_cast<double>(total);
+  for (const auto& e : ex)
+    for (double v : e.y) yy += (v - ymean) * (v - ymean);
+  res.fit_percent = yy > 0 ? 100.0 * (1.0 - std::sqrt(sq / yy)) : -std::numeric_limits<double>::infinity();
   res.rmse = std::sqrt(sq / static_cast<double>(total));
   int free_params =
       NP + (s.estimate_delay ? 1 : 0) + static_cast<int>(ex.size()) * (NE - (s.estimate_offsets ? 0 : 1));

@@ -37,7 +37,8 @@ Experiment Synthesize(const Eigen::Matrix<double, N, N>& A, const Eigen::Matrix<
                       double y_offset = 0) {
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> g(0.0, noise_std);
-  const double dt = 1e-3;
+  // RK4 at 1 ms, or at the sample interval when that is shorter (a 2 kHz log).
+  double dt = 1e-3;
   auto in = [&](double t) {
     Eigen::VectorXd v(B.cols());
     v(0) = u(t - delay);
@@ -53,7 +54,8 @@ Experiment Synthesize(const Eigen::Matrix<double, N, N>& A, const Eigen::Matrix<
   Eigen::Matrix<double, N, 1> x = x0;
   double t = 0;
   const auto n = static_cast<std::size_t>(std::floor(duration * rate)) + 1;
-  const int sub = static_cast<int>(std::lround(e.h / dt));
+  const int sub = std::max(1, static_cast<int>(std::lround(e.h / dt)));
+  dt = e.h / sub;
   for (std::size_t k = 0; k < n; ++k) {
     const double tk = static_cast<double>(k) * e.h;
     e.u.push_back(u(tk));
