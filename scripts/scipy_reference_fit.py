@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """The same output-error fit crossid makes, done with SciPy, for the speed comparison.
 
-  scipy_reference_fit.py LOG hover-roll|cruise-roll [--delay-search]
+  scipy_reference_fit.py LOG hover-roll|cruise-roll [--delay-search] [--lfilter]
 
 Reads a crossid log, fits the model (hover roll: phi = K / (1 + tau s)^2 e^(-D s) ua, with
 output offset and initial state; cruise roll: p = K / (1 + tau s) ua) by
@@ -11,7 +11,10 @@ applied by interpolating the input. SciPy is given a good start (within 20 % of 
 so it needs no grid search). With --delay-search it does what crossid does for a delay: one
 fit per whole-sample delay 0..0.5 s with the delay fixed, then a free refinement from the
 best. Prints the fit time (imports and file reading excluded) and
-the parameters, one line. Needs Debian's python3-scipy; not part of the tests.
+the parameters, one line. With --lfilter (cruise roll) the model is written as a SciPy user
+writes it for a long log: the first-order lag discretised (zero-order hold) and run by
+scipy.signal.lfilter inside least_squares, the initial state through lfilter's zi. Needs Debian's
+python3-scipy; not part of the tests.
 """
 import sys
 import time
@@ -29,6 +32,38 @@ def load(path):
                 break
     data = np.loadtxt(path, comments="#")
     return {n: data[:, i] for i, n in enumerate(names)}
+
+
+def load_fast(path, names_wanted):
+    names = None
+    with open(path) as f:
+        for line in f:
+            if line.startswith("# columns:"):
+                names = line.split(":", 1)[1].split()
+                break
+    cols = [names.index(n) for n in names_wanted]
+    data = np.loadtxt(path, comments="#", usecols=cols)
+    return {n: data[:, i] for i, n in enumerate(names_wanted)}
+
+
+def main_lfilter(path):
+    d = load_fast(path, ["t", "ua", "p"])
+    t, u, y = d["t"], d["ua"], d["p"]
+    h = t[1] - t[0]
+
+    def simulate(th):
+        K, tau, y0, z0 = th
+        a1 = np.exp(-h / tau)
+        yo, _ = signal.lfilter([0.0, K * (1 - a1)], [1.0, -a1], u, zi=[z0])
+        return yo + y0
+
+    start = [-2.3167 * 1.2, 0.033855 * 0.8, 0.0, 0.0]
+    t0 = time.perf_counter()
+    res = optimize.least_squares(lambda th: y - simulate(th), start,
+                                 bounds=([-np.inf, 1e-4, -np.inf, -np.inf], [np.inf, 20, np.inf, np.inf]))
+    elapsed = time.perf_counter() - t0
+    print("scipy lfilter + least_squares cruise-roll (%d samples): %.3f s, %d evaluations, params %s" %
+          (len(y), elapsed, res.nfev, " ".join("%.6g" % v for v in res.x)))
 
 
 def main(path, model, search=False):
@@ -81,4 +116,7 @@ def main(path, model, search=False):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], sys.argv[2], "--delay-search" in sys.argv[3:])
+    if "--lfilter" in sys.argv[3:]:
+        main_lfilter(sys.argv[1])
+    else:
+        main(sys.argv[1], sys.argv[2], "--delay-search" in sys.argv[3:])

@@ -102,6 +102,17 @@ Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const Exper
                   }()));
     }
   }
+  // Only the channels the model reads are cut and filtered (a long log has dozens more).
+  Dataset sub;
+  sub.set_source(log.source());
+  sub.metadata() = log.metadata();
+  sub.mutable_t() = log.t();
+  std::vector<std::string> keep = need;
+  if (spec.model == IdentifiedModel::kThrust) {
+    for (const char* c : {"u", "v", "w"})
+      if (log.Has(c)) keep.push_back(c);
+  }
+  for (const auto& c : keep) sub.AddChannel(c, log.Get(c));
   PreprocessOptions po;
   po.range = o.range;
   po.lowpass_hz = o.lowpass_hz;
@@ -111,14 +122,14 @@ Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const Exper
     po.detrend = DetrendKind::kTrim;
     po.trims = o.trims;
   }
-  const TimingReport tr = AnalyseTiming(o.range ? log.Slice(o.range->first, o.range->second) : log);
+  const TimingReport tr = AnalyseTiming(o.range ? sub.Slice(o.range->first, o.range->second) : sub);
   if (tr.gap_count) {
     throw Error(
         where, fmt::format("{} gaps in the time base (first at t = {:.3f} s): the fit needs uniform samples; "
                            "choose a window without them or resample the log onto a uniform time base",
                            tr.gap_count, tr.events.front().t));
   }
-  const Dataset d = Preprocess(log, po).data;
+  const Dataset d = Preprocess(sub, po).data;
   Experiment e;
   e.source = where;
   e.t0 = d.t().front();
