@@ -285,6 +285,35 @@ Start GridStart(const std::vector<Experiment>& ex, const ModelStructure& s, cons
       }
     }
   };
+  // Buffers reused for every time constant (fresh big allocations cost page faults), and the
+  // inputs of the shifted-response trick, made once: u - u[0] and the constant u[0].
+  const auto sim_into = [&](const Experiment& e, const std::vector<double>& pp, double dl,
+                            const std::vector<double>& nn, std::vector<double>* out) {
+    out->resize(e.y.size());
+    OutputError<Kind>(e, s).Simulate(pp.data(), &dl, nn.data(), out->data());
+  };
+  std::vector<std::vector<std::vector<double>>> free(E);
+  std::vector<std::vector<double>> base(E), offset(E), resp(E), step(E);
+  std::vector<Experiment> deviation, constant;
+  if constexpr (Kind != ModelKind::kYaw) {
+    for (std::size_t j = 0; j < E; ++j) {
+      base[j].assign(ex[j].y.size(), 0.0);
+      offset[j].assign(ex[j].y.size(), 1.0);
+    }
+    if (s.estimate_delay || s.fixed_delay == 0) {
+      for (std::size_t j = 0; j < E; ++j) {
+        Experiment v;
+        v.h = ex[j].h;
+        v.y.assign(ex[j].y.size(), 0.0);
+        v.u = ex[j].u;
+        const double u0 = v.u[0];
+        for (double& x : v.u) x -= u0;
+        deviation.push_back(v);
+        std::fill(v.u.begin(), v.u.end(), u0);
+        constant.push_back(std::move(v));
+      }
+    }
+  }
   for (double tau : taus) {
     std::vector<double> p(NP, 0.0);
     if constexpr (Kind == ModelKind::kSecondOrder) {
@@ -293,8 +322,6 @@ Start GridStart(const std::vector<Experiment>& ex, const ModelStructure& s, cons
       p[1] = tau;
     }
     // Responses that do not depend on the delay: free responses of the initial state.
-    std::vector<std::vector<std::vector<double>>> free(E);
-    std::vector<std::vector<double>> base(E), offset(E);
     for (std::size_t j = 0; j < E; ++j) {
       std::vector<double> p0 = p, nu(NE, 0.0);
       if constexpr (Kind == ModelKind::kYaw) {
@@ -304,6 +331,7 @@ Start GridStart(const std::vector<Experiment>& ex, const ModelStructure& s, cons
         base[j] = Sim(ex[j], s, Kind, p0.data(), 0, nu.data());
         p0[0] = 1;
         std::vector<double> ref = Sim(ex[j], s, Kind, p0.data(), 0, nu.data());
+        free[j].clear();
         for (int i = 1; i <= 2; ++i) {
           std::vector<double> n1 = nu;
           n1[static_cast<std::size_t>(i)] = 1;
@@ -317,13 +345,12 @@ Start GridStart(const std::vector<Experiment>& ex, const ModelStructure& s, cons
         for (std::size_t k = 0; k < offset[j].size(); ++k) offset[j][k] -= ref[k];
       } else {
         p0[0] = 0;  // zero gain: the input has no effect
+        free[j].resize(NS);
         for (int i = 0; i < NS; ++i) {
           std::vector<double> n1 = nu;
           n1[static_cast<std::size_t>(1 + i)] = 1;
-          free[j].push_back(Sim(ex[j], s, Kind, p0.data(), 0, n1.data()));
+          sim_into(ex[j], p0, 0, n1, &free[j][static_cast<std::size_t>(i)]);
         }
-        base[j].assign(ex[j].y.size(), 0.0);
-        offset[j].assign(ex[j].y.size(), 1.0);
       }
     }
     if constexpr (Kind != ModelKind::kYaw) {
@@ -333,16 +360,11 @@ Start GridStart(const std::vector<Experiment>& ex, const ModelStructure& s, cons
       // column depends on the delay, so the rest of the normal equations is formed once.
       if (s.estimate_delay || s.fixed_delay == 0) {
         const int nf = NS;
-        std::vector<std::vector<double>> resp(E), step(E);
         for (std::size_t j = 0; j < E; ++j) {
-          Experiment v = ex[j];
-          const double u0 = v.u[0];
-          for (double& x : v.u) x -= u0;
           std::vector<double> p1 = p, nu(NE, 0.0);
           p1[0] = 1;
-          resp[j] = Sim(v, s, Kind, p1.data(), 0, nu.data());
-          std::fill(v.u.begin(), v.u.end(), u0);
-          step[j] = Sim(v, s, Kind, p1.data(), 0, nu.data());
+          sim_into(deviation[j], p1, 0, nu, &resp[j]);
+          sim_into(constant[j], p1, 0, nu, &step[j]);
         }
         // Delay-independent blocks.
         Eigen::MatrixXd G0 = Eigen::MatrixXd::Zero(cols, cols);
@@ -615,7 +637,7 @@ class StreamingProblem {
   static int NuIndex(std::size_t j, int l) { return NP + 1 + static_cast<int>(j) * NE + l; }
 
   // 1/2 sum r^2 at x.
-  double Cost(const Eigen::VectorXd& x) const {
+  [[gnu::flatten]] double Cost(const Eigen::VectorXd& x) const {
     double sq = 0;
     for (std::size_t j = 0; j < ex_.size(); ++j) {
       const double delay = x(NP);
@@ -626,7 +648,7 @@ class StreamingProblem {
   }
 
   // The cost, J^T J and J^T r at x (J = dr/dx).
-  double Linearize(const Eigen::VectorXd& x, Eigen::MatrixXd* H, Eigen::VectorXd* g) const {
+  [[gnu::flatten]] double Linearize(const Eigen::VectorXd& x, Eigen::MatrixXd* H, Eigen::VectorXd* g) const {
     const int m = size();
     H->setZero(m, m);
     g->setZero(m);
