@@ -142,6 +142,21 @@ struct OutputError {
       if constexpr (NU == 2) v(1) = T(e_.w[k]);
       return v;
     };
+    if constexpr (NS == 1 && NU == 1) {
+      // One state, one input: the same recursion on scalars (Eigen's 1 x 1 products of Jets
+      // cost more than the arithmetic).
+      const T phi = d.phi(0, 0), g0 = d.g0(0, 0), g1 = s_.zero_order_hold ? T(0.0) : d.g1(0, 0);
+      T xs = x(0), uks = input(0)(0);
+      for (std::size_t k = 0; k < n; ++k) {
+        each(k, xs + y0);
+        if (k + 1 < n) {
+          const T uk1s = input(k + 1)(0);
+          xs = phi * xs + g0 * uks + g1 * (uk1s - uks);
+          uks = uk1s;
+        }
+      }
+      return;
+    }
     Eigen::Matrix<T, NU, 1> uk = input(0), uk1;
     for (std::size_t k = 0; k < n; ++k) {
       each(k, x(0) + y0);
