@@ -1,6 +1,10 @@
-// In-process speed of the output-error fits on 100 s of 50 Hz data (the whole-process figures,
-// and the SciPy comparison, come from scripts/bench-identify.sh).
+// In-process speed of the output-error fits on 100 s of 50 Hz data, and at the sizes of real
+// rate-loop logs (1 and 10 minutes at 2 kHz: 120 000 and 1.2 M samples) with the streaming
+// solver beside the dense Ceres reference (the whole-process figures, and the SciPy comparison,
+// come from scripts/bench-identify.sh and scripts/bench-identify-scale.sh).
 #include <benchmark/benchmark.h>
+
+#include <map>
 
 #include "../unit/synthetic.h"
 #include "fit/estimator.h"
@@ -23,14 +27,14 @@ Experiment Hover() {
   return test::Synthesize<2>(A, B, in, nullptr, 0.1, 50, 100, 0.01, 1);
 }
 
-Experiment Cruise() {
+Experiment Cruise(double rate = 50, double duration = 100) {
   Eigen::Matrix<double, 1, 1> A, B1;
   FirstOrderRate<>{-2.3167, 0.033855, 0.0}.StateSpace(&A, &B1);
   Eigen::Matrix<double, 1, Eigen::Dynamic> B = B1;
   test::SweepInput in;
   in.lead = 5;
-  in.duration = 90;
-  return test::Synthesize<1>(A, B, in, nullptr, 0, 50, 100, 0.03, 1);
+  in.duration = duration - 10;
+  return test::Synthesize<1>(A, B, in, nullptr, 0, rate, duration, 0.03, 1);
 }
 
 void BM_FitCruiseFirstOrder(benchmark::State& state) {
@@ -48,6 +52,28 @@ void BM_FitHoverSecondOrderDelay(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(FitProcessModel({e}, s, {}));
 }
 BENCHMARK(BM_FitHoverSecondOrderDelay)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
+// A first-order rate fit of a 2 kHz log of range(0) seconds, by the solver range(1) (0 streaming,
+// 1 dense). Cost linear in N: 10x the samples, about 10x the time.
+void BM_FitCruiseAtScale(benchmark::State& state) {
+  static std::map<int, Experiment> logs;
+  const int seconds = static_cast<int>(state.range(0));
+  if (!logs.count(seconds)) logs[seconds] = Cruise(2000, seconds);
+  const Experiment& e = logs[seconds];
+  ModelStructure s;
+  FitOptions o;
+  o.solver = state.range(1) ? FitSolver::kDense : FitSolver::kStreaming;
+  for (auto _ : state) benchmark::DoNotOptimize(FitProcessModel({e}, s, o));
+  state.counters["samples"] = static_cast<double>(e.y.size());
+  state.counters["samples/s"] =
+      benchmark::Counter(static_cast<double>(e.y.size()), benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_FitCruiseAtScale)
+    ->Args({60, 0})
+    ->Args({600, 0})
+    ->Args({60, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(3);
 
 }  // namespace
 
