@@ -486,6 +486,50 @@ Experiment StartWindow(const Experiment& e, std::size_t cap) {
   return w;
 }
 
+// Each experiment's offsets and initial state that fit it best with the model (p, delay) fixed:
+// they enter the output linearly, so one simulation per nuisance parameter and a small least
+// squares give them exactly (a long experiment's start, next to the optimum).
+template <ModelKind Kind>
+std::vector<std::vector<double>> LinearNuisance(const std::vector<Experiment>& ex, const ModelStructure& s,
+                                                const std::vector<double>& p, double delay) {
+  constexpr int NE = Traits<Kind>::NE;
+  std::vector<std::vector<double>> out;
+  std::vector<double> r0, ri;
+  for (const Experiment& e : ex) {
+    const std::size_t n = e.y.size();
+    const OutputError<Kind> oe(e, s);
+    std::vector<double> nu(NE, 0.0);
+    r0.resize(n);
+    oe.Simulate(p.data(), &delay, nu.data(), r0.data());
+    const int first = s.estimate_offsets ? 0 : 1;  // the offset is fixed at 0 otherwise
+    const int m = NE - first;
+    std::vector<std::vector<double>> cols(static_cast<std::size_t>(m));
+    for (int c = 0; c < m; ++c) {
+      std::vector<double> unit(NE, 0.0);
+      unit[static_cast<std::size_t>(first + c)] = 1;
+      ri.resize(n);
+      oe.Simulate(p.data(), &delay, unit.data(), ri.data());
+      auto& col = cols[static_cast<std::size_t>(c)];
+      col.resize(n);
+      for (std::size_t k = 0; k < n; ++k) col[k] = ri[k] - r0[k];
+    }
+    Eigen::MatrixXd G(m, m);
+    Eigen::VectorXd b(m);
+    for (int a = 0; a < m; ++a) {
+      double by = 0;
+      const auto& ca = cols[static_cast<std::size_t>(a)];
+      for (std::size_t k = 0; k < n; ++k) by += ca[k] * (e.y[k] - r0[k]);
+      b(a) = by;
+      for (int c = 0; c <= a; ++c)
+        G(a, c) = G(c, a) = Dot(ca.data(), cols[static_cast<std::size_t>(c)].data(), n);
+    }
+    const Eigen::VectorXd beta = G.completeOrthogonalDecomposition().solve(b);
+    for (int c = 0; c < m; ++c) nu[static_cast<std::size_t>(first + c)] = beta.allFinite() ? beta(c) : 0.0;
+    out.push_back(std::move(nu));
+  }
+  return out;
+}
+
 // The starting point of the fit. Its shape parameters and delay come from the grid of GridStart,
 // on at most kStartSamples of each experiment (its best-excited window: a start needs seconds of a
 // sweep, not a 20-minute log) and, over more than kCoarseDelays delays, on a coarse delay grid
@@ -497,7 +541,6 @@ constexpr int kCoarseDelays = 48;
 template <ModelKind Kind>
 Start StartingPoint(const std::vector<Experiment>& ex, const ModelStructure& s, const FitOptions& o,
                     double tau_min, int* delays_searched) {
-  using Tr = Traits<Kind>;
   bool cut = false;
   std::vector<Experiment> win;
   for (const auto& e : ex) {
@@ -523,22 +566,8 @@ Start StartingPoint(const std::vector<Experiment>& ex, const ModelStructure& s, 
   } else {
     st = GridStart<Kind>(win, s, o, tau_min, delays_searched);
   }
-  if (cut) {
-    // The windows' initial states do not belong to the whole experiments: start those at rest.
-    for (std::size_t j = 0; j < ex.size(); ++j) {
-      std::vector<double>& nu = st.nu[j];
-      std::fill(nu.begin(), nu.end(), 0.0);
-      const Experiment& e = ex[j];
-      if constexpr (Kind == ModelKind::kYaw) {
-        nu[1] = e.y[0];
-      } else {
-        const double K = st.p[0];
-        nu[0] = s.estimate_offsets ? e.y[0] - K * e.u[0] : 0.0;
-        nu[1] = s.estimate_offsets ? K * e.u[0] : e.y[0];
-      }
-    }
-    (void)Tr::NP;
-  }
+  // The windows' initial states do not belong to the whole experiments: start those at rest.
+  if (cut) st.nu = LinearNuisance<Kind>(ex, s, st.p, st.delay);
   return st;
 }
 
