@@ -17,6 +17,14 @@
 #include "model/lti.h"
 #include "model/models.h"
 
+// The streaming passes inline every call (the Jet arithmetic was left as calls: 2x slower). Not in
+// sanitizer builds, where the flattened, instrumented passes take many minutes to compile.
+#if defined(__SANITIZE_ADDRESS__) || !defined(__OPTIMIZE__)
+#define CROSSID_FLATTEN
+#else
+#define CROSSID_FLATTEN [[gnu::flatten]]
+#endif
+
 namespace crossid {
 namespace {
 
@@ -681,7 +689,7 @@ class StreamingProblem {
   static int NuIndex(std::size_t j, int l) { return NP + 1 + static_cast<int>(j) * NE + l; }
 
   // 1/2 sum r^2 at x.
-  [[gnu::flatten]] double Cost(const Eigen::VectorXd& x) const {
+  CROSSID_FLATTEN double Cost(const Eigen::VectorXd& x) const {
     double sq = 0;
     for (std::size_t j = 0; j < ex_.size(); ++j) {
       const double delay = x(NP);
@@ -692,7 +700,7 @@ class StreamingProblem {
   }
 
   // The cost, J^T J and J^T r at x (J = dr/dx).
-  [[gnu::flatten]] double Linearize(const Eigen::VectorXd& x, Eigen::MatrixXd* H, Eigen::VectorXd* g) const {
+  CROSSID_FLATTEN double Linearize(const Eigen::VectorXd& x, Eigen::MatrixXd* H, Eigen::VectorXd* g) const {
     const int m = size();
     H->setZero(m, m);
     g->setZero(m);

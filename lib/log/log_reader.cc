@@ -14,6 +14,7 @@
 #include <optional>
 
 #include "common/error.h"
+#include "common/memory.h"
 #include "common/numbers.h"
 #include "dataset/channels.h"
 
@@ -297,14 +298,14 @@ class Parser {
     t_index_ = static_cast<std::size_t>(t_index);
     row_.assign(ncols_, 0.0);
     auto& data = result_.data;
-    data.mutable_t().reserve(expected_lines_);
+    ReserveLarge(data.mutable_t(), expected_lines_);
     targets_.assign(ncols_, nullptr);
     auto& chans = data.mutable_channels();
     chans.reserve(ncols_ - 1);
     for (std::size_t i = 0; i < ncols_; ++i) {
       if (i == t_index_) continue;
       chans.push_back({names[i], {}});
-      chans.back().values.reserve(expected_lines_);
+      ReserveLarge(chans.back().values, expected_lines_);
     }
     targets_[t_index_] = &data.mutable_t();
     std::size_t c = 0;

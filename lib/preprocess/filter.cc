@@ -8,6 +8,7 @@
 #include <numbers>
 
 #include "common/error.h"
+#include "common/memory.h"
 
 namespace crossid {
 namespace {
@@ -242,34 +243,43 @@ std::vector<double> FiltFilt(const FilterCoefficients& f, std::span<const double
   for (std::size_t i = 0; i < f.b.size(); ++i) b[i] = f.b[i] / f.a[0];
   for (std::size_t i = 0; i < f.a.size(); ++i) a[i] = f.a[i] / f.a[0];
   const std::size_t total = n + 2 * edge;
-  // The odd extension (scipy's default padding), read on the fly:
-  //   2 x[0] - x[edge..1], x[0..n-1], 2 x[n-1] - x[n-2..n-1-edge].
-  const double x0 = x[0], xn = x[n - 1];
-  auto ext = [&](std::size_t i) {
-    if (i < edge) return 2.0 * x0 - x[edge - i];
-    if (i < edge + n) return x[i - edge];
-    return 2.0 * xn - x[n - 2 - (i - edge - n)];
-  };
   const std::vector<double> zi = LFilterZi(f);
-  std::vector<double> out(n);
   if (zi.empty()) {  // a pure gain (no designed filter is one): lfilter twice
-    for (std::size_t i = 0; i < n; ++i) out[i] = b[0] * b[0] * x[i];
+    std::vector<double> out(x.begin(), x.end());
+    for (double& v : out) v *= b[0] * b[0];
     return out;
   }
-  std::vector<double> y(total);
+  // One working buffer, reused from call to call (a fresh big allocation costs its page faults on
+  // these machines, and is zero-filled for nothing): the odd extension (scipy's default padding)
+  //   2 x[0] - x[edge..1], x[0..n-1], 2 x[n-1] - x[n-2..n-1-edge]
+  // is written into it, filtered forward in place, then backward in place, and the original
+  // range is copied out.
+  thread_local std::vector<double> scratch;
+  if (scratch.size() < total) {
+    scratch.clear();
+    ReserveLarge(scratch, total);
+    scratch.resize(total);
+  }
+  double* y = scratch.data();
+  const double x0 = x[0], xn = x[n - 1];
+  for (std::size_t i = 0; i < edge; ++i) y[i] = 2.0 * x0 - x[edge - i];
+  std::copy(x.begin(), x.end(), y + edge);
+  for (std::size_t i = 0; i < edge; ++i) y[edge + n + i] = 2.0 * xn - x[n - 2 - i];
   std::vector<double> z(zi.size());
-  for (std::size_t i = 0; i < zi.size(); ++i) z[i] = zi[i] * ext(0);
-  RunIirAny(b, a, z, total, ext, [&](std::size_t i, double v) { y[i] = v; });
-  // Backward pass over the reversed forward output, started from its steady state; only the
-  // samples of the original range are kept, straight into the result.
+  for (std::size_t i = 0; i < zi.size(); ++i) z[i] = zi[i] * y[0];
+  RunIirAny(
+      b, a, z, total, [y](std::size_t i) { return y[i]; }, [y](std::size_t i, double v) { y[i] = v; });
+  // Backward over the reversed forward output, started from its steady state; the front padding
+  // is not needed.
   const double y_end = y[total - 1];
   for (std::size_t i = 0; i < zi.size(); ++i) z[i] = zi[i] * y_end;
+  double* back = y + total - 1;
   RunIirAny(
-      b, a, z, total - edge, [&](std::size_t i) { return y[total - 1 - i]; },
-      [&](std::size_t i, double v) {
-        const std::size_t k = total - 1 - i;
-        if (k < edge + n) out[k - edge] = v;
-      });
+      b, a, z, total - edge, [back](std::size_t i) { return *(back - i); },
+      [back](std::size_t i, double v) { *(back - i) = v; });
+  std::vector<double> out;
+  ReserveLarge(out, n);  // a fresh buffer: huge pages, one fault per 2 MiB instead of per 4 KiB
+  out.assign(y + edge, y + edge + n);
   return out;
 }
 

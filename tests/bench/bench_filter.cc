@@ -30,6 +30,8 @@ void BM_FiltFilt(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * state.range(1));
 }
 BENCHMARK(BM_FiltFilt)->ArgsProduct({{2, 4, 8}, {5000, 1000000}})->Unit(benchmark::kMicrosecond);
+// The size of a long high-rate log, beside SciPy in scripts/bench-filtfilt.sh.
+BENCHMARK(BM_FiltFilt)->Args({4, 10000000})->Unit(benchmark::kMillisecond);
 
 void BM_Welch(benchmark::State& state) {
   const std::vector<double> x = Signal(static_cast<std::size_t>(state.range(0)));
