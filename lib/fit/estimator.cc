@@ -187,14 +187,6 @@ struct OutputError {
     return true;
   }
 
-  template <typename T>
-  Eigen::Matrix<T, NU, 1> Input(std::size_t k, const T& delay, const T& uoff) const {
-    Eigen::Matrix<T, NU, 1> v;
-    v(0) = DelayedSample(e_.u, k, delay, e_.h) - uoff;
-    if constexpr (NU == 2) v(1) = T(e_.w[k]);
-    return v;
-  }
-
   const Experiment& e_;
   const ModelStructure& s_;
 };
