@@ -23,31 +23,21 @@ import numpy as np
 from scipy import optimize, signal
 
 
-def load(path):
+def load(path, wanted=None):
+    """The log's columns by name (only `wanted` ones when given: a long log reads faster)."""
     names = None
     with open(path) as f:
         for line in f:
             if line.startswith("# columns:"):
                 names = line.split(":", 1)[1].split()
                 break
-    data = np.loadtxt(path, comments="#")
-    return {n: data[:, i] for i, n in enumerate(names)}
-
-
-def load_fast(path, names_wanted):
-    names = None
-    with open(path) as f:
-        for line in f:
-            if line.startswith("# columns:"):
-                names = line.split(":", 1)[1].split()
-                break
-    cols = [names.index(n) for n in names_wanted]
-    data = np.loadtxt(path, comments="#", usecols=cols)
-    return {n: data[:, i] for i, n in enumerate(names_wanted)}
+    wanted = wanted or names
+    data = np.loadtxt(path, comments="#", usecols=[names.index(n) for n in wanted])
+    return {n: data[:, i] for i, n in enumerate(wanted)}
 
 
 def main_lfilter(path):
-    d = load_fast(path, ["t", "ua", "p"])
+    d = load(path, ["t", "ua", "p"])
     t, u, y = d["t"], d["ua"], d["p"]
     h = t[1] - t[0]
 

@@ -137,7 +137,9 @@ struct OutputError {
     T y0, uoff;
     Tr::Initial(nu, &x, &y0, &uoff);
     const std::size_t n = e_.y.size();
-    // The delay split once into whole samples and a fraction (DelayedSample's arithmetic).
+    // u(t_k - delay), linear between samples and held at u[0] before the first (consistent with
+    // the first-order hold), the delay split once into whole samples and a fraction that carries
+    // its derivative.
     const long whole = static_cast<long>(std::floor(ScalarValue(delay[0]) / e_.h));
     const T frac = delay[0] / T(e_.h) - T(static_cast<double>(whole));
     const long last = static_cast<long>(e_.u.size()) - 1;
@@ -534,7 +536,7 @@ std::vector<std::vector<double>> LinearNuisance(const std::vector<Experiment>& e
 // on at most kStartSamples of each experiment (its best-excited window: a start needs seconds of a
 // sweep, not a 20-minute log) and, over more than kCoarseDelays delays, on a coarse delay grid
 // refined at whole samples about its best; the cost stays independent of N and of the delay
-// range. Experiments cut to a window start from rest at their first sample; the solver refines.
+// range. Experiments cut to a window get their offsets and initial state by LinearNuisance.
 constexpr std::size_t kStartSamples = 20000;
 constexpr int kCoarseDelays = 48;
 
@@ -566,7 +568,7 @@ Start StartingPoint(const std::vector<Experiment>& ex, const ModelStructure& s, 
   } else {
     st = GridStart<Kind>(win, s, o, tau_min, delays_searched);
   }
-  // The windows' initial states do not belong to the whole experiments: start those at rest.
+  // The windows' initial states do not belong to the whole experiments: fit those linearly.
   if (cut) st.nu = LinearNuisance<Kind>(ex, s, st.p, st.delay);
   return st;
 }
@@ -766,19 +768,22 @@ Solution SolveStreaming(const std::vector<Experiment>& ex, const ModelStructure&
     for (int i = 0; i < m; ++i) v(i) = std::clamp(v(i), lo(i), hi(i));
     return v;
   };
-  const auto freeze = [&](Eigen::MatrixXd* H, Eigen::VectorXd* g) {
-    for (int i = 0; i < m; ++i) {
-      if (!fixed[static_cast<std::size_t>(i)]) continue;
-      H->row(i).setZero();
-      H->col(i).setZero();
-      (*H)(i, i) = 1;
-      (*g)(i) = 0;
-    }
+  // Takes parameter i out of a step: no gradient, decoupled from the others.
+  const auto hold = [](Eigen::MatrixXd* H, Eigen::VectorXd* g, int i) {
+    H->row(i).setZero();
+    H->col(i).setZero();
+    (*H)(i, i) = 1;
+    (*g)(i) = 0;
   };
   Eigen::MatrixXd H;
   Eigen::VectorXd g;
-  double cost = prob.Linearize(x, &H, &g);
-  freeze(&H, &g);
+  double cost = 0;
+  const auto linearize = [&] {
+    cost = prob.Linearize(x, &H, &g);
+    for (int i = 0; i < m; ++i)
+      if (fixed[static_cast<std::size_t>(i)]) hold(&H, &g, i);
+  };
+  linearize();
   const double cost0 = cost;
   // Jacobi scaling of the columns, fixed at the start (Ceres: 1 / (1 + |J_j|)).
   Eigen::VectorXd scale(m);
@@ -799,14 +804,8 @@ Solution SolveStreaming(const std::vector<Experiment>& ex, const ModelStructure&
     // the others move as they would with those fixed.
     Eigen::MatrixXd Ha = H;
     Eigen::VectorXd ga = g;
-    for (int i = 0; i < m; ++i) {
-      const bool held = (x(i) <= lo(i) && g(i) > 0) || (x(i) >= hi(i) && g(i) < 0);
-      if (!held) continue;
-      Ha.row(i).setZero();
-      Ha.col(i).setZero();
-      Ha(i, i) = 1;
-      ga(i) = 0;
-    }
+    for (int i = 0; i < m; ++i)
+      if ((x(i) <= lo(i) && g(i) > 0) || (x(i) >= hi(i) && g(i) < 0)) hold(&Ha, &ga, i);
     const Eigen::MatrixXd Hs = scale.asDiagonal() * Ha * scale.asDiagonal();
     const Eigen::VectorXd gs = scale.cwiseProduct(ga);
     Eigen::MatrixXd A = Hs;
@@ -828,8 +827,7 @@ Solution SolveStreaming(const std::vector<Experiment>& ex, const ModelStructure&
       // The cost no longer changes beyond its rounding: converged (keep the better point).
       if (cost_new < cost) {
         x = xn;
-        cost = prob.Linearize(x, &H, &g);
-        freeze(&H, &g);
+        linearize();
       }
       converged = true;
       why = "function tolerance reached";
@@ -837,17 +835,10 @@ Solution SolveStreaming(const std::vector<Experiment>& ex, const ModelStructure&
     }
     const double rho = model_change > 0 ? (cost - cost_new) / model_change : -1;
     if (std::isfinite(cost_new) && rho > 1e-3) {
-      const bool small = false;
       x = xn;
       radius = std::min(1e16, radius / std::max(1.0 / 3.0, 1.0 - std::pow(2 * rho - 1, 3)));
       decrease = 2;
-      cost = prob.Linearize(x, &H, &g);
-      freeze(&H, &g);
-      if (small) {
-        converged = true;
-        why = "function tolerance reached";
-        break;
-      }
+      linearize();
     } else {
       radius /= decrease;
       decrease *= 2;

@@ -80,20 +80,4 @@ FohDiscrete<T, N, M> DiscretiseFoh(const Eigen::Matrix<T, N, N>& A, const Eigen:
   return d;
 }
 
-/// Input sequence `u` delayed by `delay` seconds on the sample grid h: u(t_k - delay) with
-/// the signal linear between samples (consistent with the first-order hold), and held at
-/// u[0] before the first sample. Differentiable in `delay` (the whole-sample part comes
-/// from its value, the fraction carries the derivative).
-template <typename T>
-T DelayedSample(const std::vector<double>& u, std::size_t k, const T& delay, double h) {
-  const double dv = ScalarValue(delay) / h;
-  const auto whole = static_cast<long>(std::floor(dv));
-  const T frac = delay / T(h) - T(static_cast<double>(whole));
-  const long i0 = static_cast<long>(k) - whole;  // u at t_k - whole h
-  const long i1 = i0 - 1;                        // one sample earlier
-  const double u0 = u[static_cast<std::size_t>(std::clamp(i0, 0L, static_cast<long>(u.size()) - 1))];
-  const double u1 = u[static_cast<std::size_t>(std::clamp(i1, 0L, static_cast<long>(u.size()) - 1))];
-  return T(u0) + frac * T(u1 - u0);
-}
-
 }  // namespace crossid

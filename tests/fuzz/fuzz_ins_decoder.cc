@@ -17,6 +17,16 @@
 
 namespace {
 
+// Every float field of the packet, for the bitwise comparison and the state built from bytes.
+constexpr float crossid::InsState::*kFloatFields[] = {
+    &crossid::InsState::gps_alt, &crossid::InsState::vn,       &crossid::InsState::ve,
+    &crossid::InsState::vd,      &crossid::InsState::x,        &crossid::InsState::y,
+    &crossid::InsState::z,       &crossid::InsState::baro_alt, &crossid::InsState::acx,
+    &crossid::InsState::acy,     &crossid::InsState::acz,      &crossid::InsState::phi,
+    &crossid::InsState::theta,   &crossid::InsState::psi,      &crossid::InsState::p,
+    &crossid::InsState::q,       &crossid::InsState::r,        &crossid::InsState::airspeed,
+    &crossid::InsState::sonar};
+
 // Field-by-field bitwise equality: operator== says NaN != NaN, the codec must keep the bits.
 template <typename T>
 bool SameBits(const T& a, const T& b) {
@@ -26,12 +36,7 @@ bool SameBits(const T& a, const T& b) {
 bool SameState(const crossid::InsState& a, const crossid::InsState& b) {
   bool same =
       SameBits(a.time_ms, b.time_ms) && SameBits(a.lat_deg, b.lat_deg) && SameBits(a.lon_deg, b.lon_deg);
-  for (auto f :
-       {&crossid::InsState::gps_alt, &crossid::InsState::vn, &crossid::InsState::ve, &crossid::InsState::vd,
-        &crossid::InsState::x, &crossid::InsState::y, &crossid::InsState::z, &crossid::InsState::baro_alt,
-        &crossid::InsState::acx, &crossid::InsState::acy, &crossid::InsState::acz, &crossid::InsState::phi,
-        &crossid::InsState::theta, &crossid::InsState::psi, &crossid::InsState::p, &crossid::InsState::q,
-        &crossid::InsState::r, &crossid::InsState::airspeed, &crossid::InsState::sonar}) {
+  for (auto f : kFloatFields) {
     same = same && SameBits(a.*f, b.*f);
   }
   return same && a.rc == b.rc && a.flags == b.flags;
@@ -70,12 +75,7 @@ void CheckRoundTrip(const std::uint8_t* data, std::size_t size) {
   in.Into(&s.time_ms);
   in.Into(&s.lat_deg);
   in.Into(&s.lon_deg);
-  for (auto f :
-       {&crossid::InsState::gps_alt, &crossid::InsState::vn, &crossid::InsState::ve, &crossid::InsState::vd,
-        &crossid::InsState::x, &crossid::InsState::y, &crossid::InsState::z, &crossid::InsState::baro_alt,
-        &crossid::InsState::acx, &crossid::InsState::acy, &crossid::InsState::acz, &crossid::InsState::phi,
-        &crossid::InsState::theta, &crossid::InsState::psi, &crossid::InsState::p, &crossid::InsState::q,
-        &crossid::InsState::r, &crossid::InsState::airspeed, &crossid::InsState::sonar}) {
+  for (auto f : kFloatFields) {
     in.Into(&(s.*f));
   }
   for (auto& c : s.rc) in.Into(&c);
