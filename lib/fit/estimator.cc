@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <limits>
+#include <type_traits>
 
 #include "common/error.h"
 #include "common/numbers.h"
@@ -46,6 +47,8 @@ struct ModelTraits {
     }
   }
   static constexpr auto TimeConstants() { return Packing<double>::kTimeConstants; }
+  /// Whether a nuisance parameter offsets the input (else it offsets the output).
+  static constexpr bool kInputOffset = false;
   /// The model of packed parameters p and delay.
   template <typename T>
   static M<T> Unpacked(const T* p, const T& delay, const ModelStructure& s) {
@@ -97,6 +100,7 @@ struct Traits<ModelKind::kSecondOrderTied> : ModelTraits<GyroHover, GyroHoverTie
 template <>
 struct Traits<ModelKind::kYaw> : ModelTraits<YawTorque> {
   static constexpr int NE = 3;
+  static constexpr bool kInputOffset = true;
   static std::vector<std::string> NuisanceNames() { return {"input_offset", "r0", "Omega0"}; }
   template <typename T>
   static void Initial(const T* e, Eigen::Matrix<T, NS, 1>* x0, T* y0, T* u_off) {
@@ -107,6 +111,41 @@ struct Traits<ModelKind::kYaw> : ModelTraits<YawTorque> {
   }
 };
 
+// J^T J, J^T r and r^T r accumulated row by row: rows [dr/dx (D), r] are gathered in a block
+// that fits the L1 cache and each block's [J r]^T [J r] added by vectorised dot products of its
+// columns (summed sample by sample, every accumulator would be one long dependency chain).
+template <int D>
+class NormalEquations {
+ public:
+  static constexpr int kBlock = 128;
+  /// Entry a of the current row (a = D: the residual).
+  double& operator()(int a) { return rows_(filled_, a); }
+  /// The current row is complete.
+  void Next() {
+    if (++filled_ == kBlock) Flush();
+  }
+  /// [J r]^T [J r] of every row so far (its lower triangle is complete; the upper is not kept).
+  Eigen::Matrix<double, D + 1, D + 1> Sum() {
+    Flush();
+    return hh_.template selfadjointView<Eigen::Lower>();
+  }
+
+ private:
+  void Flush() {
+    if (filled_ == kBlock) {
+      for (int a = 0; a <= D; ++a)
+        for (int b = 0; b <= a; ++b) hh_(a, b) += rows_.col(a).dot(rows_.col(b));
+    } else {
+      for (int a = 0; a <= D; ++a)
+        for (int b = 0; b <= a; ++b) hh_(a, b) += rows_.col(a).head(filled_).dot(rows_.col(b).head(filled_));
+    }
+    filled_ = 0;
+  }
+  Eigen::Matrix<double, kBlock, D + 1> rows_;
+  Eigen::Matrix<double, D + 1, D + 1> hh_ = Eigen::Matrix<double, D + 1, D + 1>::Zero();
+  int filled_ = 0;
+};
+
 // Output error of one experiment: y[k] - yhat[k], yhat simulated from the experiment's
 // initial state (the models of lib/model/models.h, discretised by lib/model/lti.h).
 template <ModelKind Kind>
@@ -115,20 +154,23 @@ struct OutputError {
   static constexpr int NS = Tr::NS, NU = Tr::NU;
   OutputError(const Experiment& e, const ModelStructure& s) : e_(e), s_(s) {}
 
-  template <typename T>
-  void Simulate(const T* p, const T* delay, const T* nu, T* out) const {
+  template <typename T, typename TD>
+  void Simulate(const T* p, const TD* delay, const T* nu, T* out) const {
     Trajectory(p, delay, nu, [out](std::size_t k, const T& yhat) { out[k] = yhat; });
   }
 
   // Streams the residual r[k] = y[k] - yhat[k] to each(k, r), storing nothing.
-  template <typename T, typename F>
-  void Run(const T* p, const T* delay, const T* nu, F&& each) const {
+  template <typename T, typename TD, typename F>
+  void Run(const T* p, const TD* delay, const T* nu, F&& each) const {
     Trajectory(p, delay, nu, [&](std::size_t k, const T& yhat) { each(k, T(e_.y[k]) - yhat); });
   }
 
-  // The simulated output, sample by sample: each(k, yhat[k]).
-  template <typename T, typename F>
-  void Trajectory(const T* p, const T* delay, const T* nu, F&& each) const {
+  // The simulated output, sample by sample: each(k, yhat[k]). The delay may be a plain double
+  // (held fixed) while the rest carries derivatives: the input is then plain doubles too, unless
+  // an input offset (yaw) enters it, and each step multiplies by it as by a constant.
+  template <typename T, typename TD, typename F>
+  void Trajectory(const T* p, const TD* delay, const T* nu, F&& each) const {
+    using TU = std::conditional_t<std::is_same_v<TD, double> && !Tr::kInputOffset, double, T>;
     Eigen::Matrix<T, NS, NS> A;
     Eigen::Matrix<T, NS, NU> B;
     Tr::Matrices(p, s_, &A, &B);
@@ -140,34 +182,34 @@ struct OutputError {
     // u(t_k - delay), linear between samples and held at u[0] before the first (consistent with
     // the first-order hold), the delay split once into whole samples and a fraction that carries
     // its derivative.
-    const long whole = static_cast<long>(std::floor(ScalarValue(delay[0]) / e_.h));
-    const T frac = delay[0] / T(e_.h) - T(static_cast<double>(whole));
-    const long last = static_cast<long>(e_.u.size()) - 1;
+    const long whole = WholeSamples(ScalarValue(delay[0]));
+    const TD frac = delay[0] / e_.h - static_cast<double>(whole);
     const auto input = [&](std::size_t k) {
-      Eigen::Matrix<T, NU, 1> v;
-      const long i0 = static_cast<long>(k) - whole;
-      const double u0 = e_.u[static_cast<std::size_t>(std::clamp(i0, 0L, last))];
-      const double u1 = e_.u[static_cast<std::size_t>(std::clamp(i0 - 1, 0L, last))];
-      v(0) = T(u0) + frac * T(u1 - u0) - uoff;
-      if constexpr (NU == 2) v(1) = T(e_.w[k]);
+      Eigen::Matrix<TU, NU, 1> v;
+      double u0, u1;
+      Bracket(k, whole, &u0, &u1);
+      v(0) = TU(u0) + frac * (u1 - u0);
+      if constexpr (Tr::kInputOffset) v(0) -= uoff;
+      if constexpr (NU == 2) v(1) = TU(e_.w[k]);
       return v;
     };
     if constexpr (NS == 1 && NU == 1) {
       // One state, one input: the same recursion on scalars (Eigen's 1 x 1 products of Jets
       // cost more than the arithmetic).
       const T phi = d.phi(0, 0), g0 = d.g0(0, 0), g1 = s_.zero_order_hold ? T(0.0) : d.g1(0, 0);
-      T xs = x(0), uks = input(0)(0);
+      T xs = x(0);
+      TU uks = input(0)(0);
       for (std::size_t k = 0; k < n; ++k) {
         each(k, xs + y0);
         if (k + 1 < n) {
-          const T uk1s = input(k + 1)(0);
+          const TU uk1s = input(k + 1)(0);
           xs = phi * xs + g0 * uks + g1 * (uk1s - uks);
           uks = uk1s;
         }
       }
       return;
     }
-    Eigen::Matrix<T, NU, 1> uk = input(0), uk1;
+    Eigen::Matrix<TU, NU, 1> uk = input(0), uk1;
     for (std::size_t k = 0; k < n; ++k) {
       each(k, x(0) + y0);
       if (k + 1 < n) {
@@ -180,6 +222,143 @@ struct OutputError {
         uk = uk1;
       }
     }
+  }
+
+  // The residual and its derivatives with respect to [p, the delay (when kDelay), nu], sample by
+  // sample, as Run with Jets in all of them gives, into `acc` (rows of [dr/dx, r]), by forward
+  // sensitivities in plain doubles: the discretised matrices' derivatives are taken once, then
+  // each parameter's state sensitivity follows the recursion's derivative
+  // S' = Phi S + (dPhi) x + (dG0) u + (dG1) du, the delay's through the input's slope
+  // (u(t_k - delay) is linear between samples), the initial state's S' = Phi S, and the output
+  // offset's is 1. The Jets would also multiply every zero derivative of the input, and keep the
+  // state in memory; this is the streaming solver's pass for the output-offset models (all but
+  // yaw), on scalars for one state.
+  // With kModel false, only the nuisance parameters' derivatives (and the delay's when kDelay).
+  template <bool kModel, bool kDelay, int D>
+  void RunSensitivities(const double* p, double delay, const double* nu, NormalEquations<D>* acc) const {
+    constexpr int NP = kModel ? Tr::NP : 0, ND = kDelay ? 1 : 0, NQ = NP + ND;
+    static_assert(!Tr::kInputOffset && NU == 1 && Tr::NE == 1 + NS && D == NQ + 1 + NS);
+    using JP = ceres::Jet<double, Tr::NP>;
+    std::array<JP, Tr::NP> pj;
+    for (int i = 0; i < Tr::NP; ++i) pj[static_cast<std::size_t>(i)] = JP(p[i], i);
+    Eigen::Matrix<JP, NS, NS> A;
+    Eigen::Matrix<JP, NS, NU> B;
+    Tr::Matrices(pj.data(), s_, &A, &B);
+    const FohDiscrete<JP, NS, NU> d = DiscretiseFoh<JP, NS, NU>(A, B, e_.h);
+    using Vec = Eigen::Matrix<double, NS, 1>;
+    using Mat = Eigen::Matrix<double, NS, NS>;
+    Mat phi;
+    Vec g0, g1 = Vec::Zero();
+    std::array<Mat, NP> dphi;
+    std::array<Vec, NP> dg0, dg1;
+    for (int i = 0; i < NP; ++i) dg1[static_cast<std::size_t>(i)].setZero();
+    for (int a = 0; a < NS; ++a) {
+      g0(a) = d.g0(a, 0).a;
+      if (!s_.zero_order_hold) g1(a) = d.g1(a, 0).a;
+      for (int b = 0; b < NS; ++b) phi(a, b) = d.phi(a, b).a;
+      for (int i = 0; i < NP; ++i) {
+        const auto u = static_cast<std::size_t>(i);
+        dg0[u](a) = d.g0(a, 0).v(i);
+        if (!s_.zero_order_hold) dg1[u](a) = d.g1(a, 0).v(i);
+        for (int b = 0; b < NS; ++b) dphi[u](a, b) = d.phi(a, b).v(i);
+      }
+    }
+    Vec x;
+    double y0, uoff;
+    Tr::Initial(nu, &x, &y0, &uoff);
+    // The delayed input u0 + frac (u1 - u0) and its derivative with respect to the delay, for
+    // k = 0, 1, ... in turn: u1 at k is u0 at k - 1, so one load per sample.
+    const long whole = WholeSamples(delay), last = static_cast<long>(e_.u.size()) - 1;
+    const double frac = delay / e_.h - static_cast<double>(whole);
+    const auto at = [&](long i) { return e_.u[static_cast<std::size_t>(std::clamp(i, 0L, last))]; };
+    double before = at(-whole - 1);
+    const auto input = [&](std::size_t k, double* u, double* du_dd) {
+      const double u0 = at(static_cast<long>(k) - whole);
+      *u = u0 + frac * (before - u0);
+      *du_dd = (before - u0) / e_.h;
+      before = u0;
+    };
+    const std::size_t n = e_.y.size();
+    double uk, dk;
+    input(0, &uk, &dk);
+    if constexpr (NS == 1) {
+      // One state: every sensitivity a scalar, each recursion's own term added last (its
+      // dependency chain one product and one sum).
+      const double ph = phi(0, 0), a0 = g0(0), a1 = g1(0);
+      std::array<double, NP> dph, dg0s, dg1s;
+      for (int i = 0; i < NP; ++i) {
+        const auto u = static_cast<std::size_t>(i);
+        dph[u] = dphi[u](0, 0);
+        dg0s[u] = dg0[u](0);
+        dg1s[u] = dg1[u](0);
+      }
+      double xs = x(0), sx = 1;
+      std::array<double, NQ> sv{};
+      for (std::size_t k = 0; k < n; ++k) {
+        for (int i = 0; i < NQ; ++i) (*acc)(i) = -sv[static_cast<std::size_t>(i)];
+        (*acc)(NQ) = -1;
+        (*acc)(NQ + 1) = -sx;
+        (*acc)(D) = e_.y[k] - (xs + y0);
+        acc->Next();
+        if (k + 1 < n) {
+          double uk1, dk1;
+          input(k + 1, &uk1, &dk1);
+          const double du = uk1 - uk;
+          for (int i = 0; i < NP; ++i) {
+            const auto u = static_cast<std::size_t>(i);
+            sv[u] = ph * sv[u] + (dph[u] * xs + (dg0s[u] * uk + dg1s[u] * du));
+          }
+          if constexpr (kDelay) sv[NP] = ph * sv[NP] + (a0 * dk + a1 * (dk1 - dk));
+          sx *= ph;
+          xs = ph * xs + (a0 * uk + a1 * du);
+          uk = uk1;
+          dk = dk1;
+        }
+      }
+    } else {
+      Eigen::Matrix<double, NS, NQ> S = Eigen::Matrix<double, NS, NQ>::Zero();
+      Mat Sx = Mat::Identity();
+      for (std::size_t k = 0; k < n; ++k) {
+        for (int i = 0; i < NQ; ++i) (*acc)(i) = -S(0, i);
+        (*acc)(NQ) = -1;
+        for (int i = 0; i < NS; ++i) (*acc)(NQ + 1 + i) = -Sx(0, i);
+        (*acc)(D) = e_.y[k] - (x(0) + y0);
+        acc->Next();
+        if (k + 1 < n) {
+          double uk1, dk1;
+          input(k + 1, &uk1, &dk1);
+          const double du = uk1 - uk;
+          if constexpr (NQ > 0) {
+            Eigen::Matrix<double, NS, NQ> Sn;
+            for (int i = 0; i < NP; ++i) {
+              const auto u = static_cast<std::size_t>(i);
+              const Vec drive = dphi[u] * x + (dg0[u] * uk + dg1[u] * du);
+              Sn.col(i) = (phi * S.col(i)).eval() + drive;
+            }
+            if constexpr (kDelay) {
+              const Vec drive = g0 * dk + g1 * (dk1 - dk);
+              Sn.col(NP) = (phi * S.col(NP)).eval() + drive;
+            }
+            S = Sn;
+          }
+          Sx = (phi * Sx).eval();
+          const Vec drive = g0 * uk + g1 * du;
+          x = (phi * x).eval() + drive;
+          uk = uk1;
+          dk = dk1;
+        }
+      }
+    }
+  }
+
+  // The delay in whole samples (the rest is the fraction that interpolates the input).
+  long WholeSamples(double delay) const { return static_cast<long>(std::floor(delay / e_.h)); }
+  // u[k - whole] and u[k - whole - 1], held at u[0] before the first sample: u(t_k - delay) is
+  // u0 + frac (u1 - u0).
+  void Bracket(std::size_t k, long whole, double* u0, double* u1) const {
+    const long last = static_cast<long>(e_.u.size()) - 1, i0 = static_cast<long>(k) - whole;
+    *u0 = e_.u[static_cast<std::size_t>(std::clamp(i0, 0L, last))];
+    *u1 = e_.u[static_cast<std::size_t>(std::clamp(i0 - 1, 0L, last))];
   }
 
   template <typename T>
@@ -489,43 +668,42 @@ Experiment StartWindow(const Experiment& e, std::size_t cap) {
 }
 
 // Each experiment's offsets and initial state that fit it best with the model (p, delay) fixed:
-// they enter the output linearly, so one simulation per nuisance parameter and a small least
-// squares give them exactly (a long experiment's start, next to the optimum).
+// they enter the output linearly, so one streamed pass and a small least squares give them
+// exactly (a long experiment's start, next to the optimum), storing nothing of length N.
 template <ModelKind Kind>
 std::vector<std::vector<double>> LinearNuisance(const std::vector<Experiment>& ex, const ModelStructure& s,
                                                 const std::vector<double>& p, double delay) {
-  constexpr int NE = Traits<Kind>::NE;
+  using Tr = Traits<Kind>;
+  constexpr int NP = Tr::NP, NE = Tr::NE;
+  // One pass from nu = 0 with the derivatives in the nuisance parameters only: r = r(0) + J nu
+  // exactly (they enter linearly), so the normal equations J^T J nu = -J^T r(0) accumulate as the
+  // pass streams (the output-offset models by their sensitivity pass, yaw by Jets).
   std::vector<std::vector<double>> out;
-  std::vector<double> r0, ri;
   for (const Experiment& e : ex) {
-    const std::size_t n = e.y.size();
     const OutputError<Kind> oe(e, s);
-    std::vector<double> nu(NE, 0.0);
-    r0.resize(n);
-    oe.Simulate(p.data(), &delay, nu.data(), r0.data());
+    const std::vector<double> zero(NE, 0.0);
+    NormalEquations<NE> acc;
+    if constexpr (!Tr::kInputOffset) {
+      oe.template RunSensitivities<false, false>(p.data(), delay, zero.data(), &acc);
+    } else {
+      using Jet = ceres::Jet<double, NE>;
+      std::array<Jet, NP> pj;
+      for (int i = 0; i < NP; ++i) pj[static_cast<std::size_t>(i)] = Jet(p[static_cast<std::size_t>(i)]);
+      std::array<Jet, NE> nj;
+      for (int l = 0; l < NE; ++l) nj[static_cast<std::size_t>(l)] = Jet(0.0, l);
+      oe.Run(pj.data(), &delay, nj.data(), [&](std::size_t, const Jet& r) {
+        for (int a = 0; a < NE; ++a) acc(a) = r.v(a);
+        acc(NE) = r.a;
+        acc.Next();
+      });
+    }
+    const Eigen::Matrix<double, NE + 1, NE + 1> full = acc.Sum();
     const int first = s.estimate_offsets ? 0 : 1;  // the offset is fixed at 0 otherwise
     const int m = NE - first;
-    std::vector<std::vector<double>> cols(static_cast<std::size_t>(m));
-    for (int c = 0; c < m; ++c) {
-      std::vector<double> unit(NE, 0.0);
-      unit[static_cast<std::size_t>(first + c)] = 1;
-      ri.resize(n);
-      oe.Simulate(p.data(), &delay, unit.data(), ri.data());
-      auto& col = cols[static_cast<std::size_t>(c)];
-      col.resize(n);
-      for (std::size_t k = 0; k < n; ++k) col[k] = ri[k] - r0[k];
-    }
-    Eigen::MatrixXd G(m, m);
-    Eigen::VectorXd b(m);
-    for (int a = 0; a < m; ++a) {
-      double by = 0;
-      const auto& ca = cols[static_cast<std::size_t>(a)];
-      for (std::size_t k = 0; k < n; ++k) by += ca[k] * (e.y[k] - r0[k]);
-      b(a) = by;
-      for (int c = 0; c <= a; ++c)
-        G(a, c) = G(c, a) = Dot(ca.data(), cols[static_cast<std::size_t>(c)].data(), n);
-    }
+    const Eigen::MatrixXd G = full.topLeftCorner(NE, NE).bottomRightCorner(m, m);
+    const Eigen::VectorXd b = -full.col(NE).segment(first, m);
     const Eigen::VectorXd beta = G.completeOrthogonalDecomposition().solve(b);
+    std::vector<double> nu(NE, 0.0);
     for (int c = 0; c < m; ++c) nu[static_cast<std::size_t>(first + c)] = beta.allFinite() ? beta(c) : 0.0;
     out.push_back(std::move(nu));
   }
@@ -670,28 +848,19 @@ Solution SolveDense(const std::vector<Experiment>& ex, const ModelStructure& s, 
 // parameters), so no N x p Jacobian is ever stored: memory is the log's own, the cost linear in
 // N. The trust region follows Ceres' LM (Jacobi scaling, the same tolerances), the covariance is
 // the pseudo-inverse of J^T J (eigenvalues below 1e-14 of the largest dropped, as Ceres' DENSE_SVD).
-template <ModelKind Kind>
+// The Jets carry the delay's derivative only when it is estimated (kDelay); a fixed delay is a
+// plain double, and so, through it, is the input.
+template <ModelKind Kind, bool kDelay>
 class StreamingProblem {
  public:
   using Tr = Traits<Kind>;
-  static constexpr int NP = Tr::NP, NE = Tr::NE, D = NP + 1 + NE;
+  static constexpr int NP = Tr::NP, NE = Tr::NE, ND = kDelay ? 1 : 0, D = NP + ND + NE;
   using Jet = ceres::Jet<double, D>;
 
   StreamingProblem(const std::vector<Experiment>& ex, const ModelStructure& s) : ex_(ex), s_(s) {}
   int size() const { return NP + 1 + static_cast<int>(ex_.size()) * NE; }
   // The layout of x: [p (NP), delay, nu of experiment 0 (NE), nu of experiment 1, ...].
   static int NuIndex(std::size_t j, int l) { return NP + 1 + static_cast<int>(j) * NE + l; }
-
-  // 1/2 sum r^2 at x.
-  CROSSID_FLATTEN double Cost(const Eigen::VectorXd& x) const {
-    double sq = 0;
-    for (std::size_t j = 0; j < ex_.size(); ++j) {
-      const double delay = x(NP);
-      OutputError<Kind>(ex_[j], s_)
-          .Run(x.data(), &delay, x.data() + NuIndex(j, 0), [&](std::size_t, double r) { sq += r * r; });
-    }
-    return 0.5 * sq;
-  }
 
   // The cost, J^T J and J^T r at x (J = dr/dx).
   CROSSID_FLATTEN double Linearize(const Eigen::VectorXd& x, Eigen::MatrixXd* H, Eigen::VectorXd* g) const {
@@ -702,25 +871,34 @@ class StreamingProblem {
     for (std::size_t j = 0; j < ex_.size(); ++j) {
       std::array<Jet, NP> p;
       for (int i = 0; i < NP; ++i) p[static_cast<std::size_t>(i)] = Jet(x(i), i);
-      const Jet delay(x(NP), NP);
       std::array<Jet, NE> nu;
-      for (int l = 0; l < NE; ++l) nu[static_cast<std::size_t>(l)] = Jet(x(NuIndex(j, l)), NP + 1 + l);
-      Eigen::Matrix<double, D, D> h = Eigen::Matrix<double, D, D>::Zero();
-      Eigen::Matrix<double, D, 1> gl = Eigen::Matrix<double, D, 1>::Zero();
-      double sqj = 0;
-      OutputError<Kind>(ex_[j], s_).Run(p.data(), &delay, nu.data(), [&](std::size_t, const Jet& r) {
-        sqj += r.a * r.a;
-        for (int a = 0; a < D; ++a) {
-          gl(a) += r.a * r.v(a);
-          for (int b = 0; b <= a; ++b) h(a, b) += r.v(a) * r.v(b);  // the lower triangle
+      for (int l = 0; l < NE; ++l) nu[static_cast<std::size_t>(l)] = Jet(x(NuIndex(j, l)), NP + ND + l);
+      NormalEquations<D> acc;
+      const OutputError<Kind> oe(ex_[j], s_);
+      if constexpr (!Tr::kInputOffset) {
+        oe.template RunSensitivities<true, kDelay>(x.data(), x(NP), x.data() + NuIndex(j, 0), &acc);
+      } else {
+        const auto add = [&](std::size_t, const Jet& r) {
+          for (int a = 0; a < D; ++a) acc(a) = r.v(a);
+          acc(D) = r.a;
+          acc.Next();
+        };
+        if constexpr (kDelay) {
+          const Jet delay(x(NP), NP);
+          oe.Run(p.data(), &delay, nu.data(), add);
+        } else {
+          const double delay = x(NP);
+          oe.Run(p.data(), &delay, nu.data(), add);
         }
-      });
-      h = h.template selfadjointView<Eigen::Lower>();
-      sq += sqj;
+      }
+      const Eigen::Matrix<double, D + 1, D + 1> full = acc.Sum();
+      const auto h = full.template topLeftCorner<D, D>();
+      const auto gl = full.template block<D, 1>(0, D);
+      sq += full(D, D);
       // Scatter the experiment's block: shared model parameters and delay, its own nuisance.
       std::array<int, D> at{};
-      for (int i = 0; i <= NP; ++i) at[static_cast<std::size_t>(i)] = i;
-      for (int l = 0; l < NE; ++l) at[static_cast<std::size_t>(NP + 1 + l)] = NuIndex(j, l);
+      for (int i = 0; i < NP + ND; ++i) at[static_cast<std::size_t>(i)] = i;
+      for (int l = 0; l < NE; ++l) at[static_cast<std::size_t>(NP + ND + l)] = NuIndex(j, l);
       for (int a = 0; a < D; ++a) {
         (*g)(at[static_cast<std::size_t>(a)]) += gl(a);
         for (int b = 0; b < D; ++b)
@@ -735,11 +913,11 @@ class StreamingProblem {
   const ModelStructure& s_;
 };
 
-template <ModelKind Kind>
+template <ModelKind Kind, bool kDelay>
 Solution SolveStreaming(const std::vector<Experiment>& ex, const ModelStructure& s, const FitOptions& o,
                         double tau_min, Solution st) {
   using Tr = Traits<Kind>;
-  using SP = StreamingProblem<Kind>;
+  using SP = StreamingProblem<Kind, kDelay>;
   constexpr int NP = Tr::NP, NE = Tr::NE;
   const SP prob(ex, s);
   const int m = prob.size();
@@ -775,15 +953,16 @@ Solution SolveStreaming(const std::vector<Experiment>& ex, const ModelStructure&
     (*H)(i, i) = 1;
     (*g)(i) = 0;
   };
-  Eigen::MatrixXd H;
-  Eigen::VectorXd g;
-  double cost = 0;
-  const auto linearize = [&] {
-    cost = prob.Linearize(x, &H, &g);
+  // The cost, J^T J and J^T r at v, the fixed parameters held.
+  const auto linearize = [&](const Eigen::VectorXd& v, Eigen::MatrixXd* Hv, Eigen::VectorXd* gv) {
+    const double c = prob.Linearize(v, Hv, gv);
     for (int i = 0; i < m; ++i)
-      if (fixed[static_cast<std::size_t>(i)]) hold(&H, &g, i);
+      if (fixed[static_cast<std::size_t>(i)]) hold(Hv, gv, i);
+    return c;
   };
-  linearize();
+  Eigen::MatrixXd H, Hn;
+  Eigen::VectorXd g, gn;
+  double cost = linearize(x, &H, &g);
   const double cost0 = cost;
   // Jacobi scaling of the columns, fixed at the start (Ceres: 1 / (1 + |J_j|)).
   Eigen::VectorXd scale(m);
@@ -822,23 +1001,27 @@ Solution SolveStreaming(const std::vector<Experiment>& ex, const ModelStructure&
       break;
     }
     const double model_change = -(g.dot(dx) + 0.5 * dx.dot(H * dx));
-    const double cost_new = prob.Cost(xn);
+    // The trial point linearised at once (from a start near the optimum nearly every step is
+    // taken, and a separate cost pass would then repeat the simulation).
+    const double cost_new = linearize(xn, &Hn, &gn);
+    const auto take = [&] {
+      x = xn;
+      cost = cost_new;
+      H.swap(Hn);
+      g.swap(gn);
+    };
     if (std::isfinite(cost_new) && std::abs(cost - cost_new) <= kFunctionTolerance * cost) {
       // The cost no longer changes beyond its rounding: converged (keep the better point).
-      if (cost_new < cost) {
-        x = xn;
-        linearize();
-      }
+      if (cost_new < cost) take();
       converged = true;
       why = "function tolerance reached";
       break;
     }
     const double rho = model_change > 0 ? (cost - cost_new) / model_change : -1;
     if (std::isfinite(cost_new) && rho > 1e-3) {
-      x = xn;
+      take();
       radius = std::min(1e16, radius / std::max(1.0 / 3.0, 1.0 - std::pow(2 * rho - 1, 3)));
       decrease = 2;
-      linearize();
     } else {
       radius /= decrease;
       decrease *= 2;
@@ -905,7 +1088,8 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
   start.delay = delay;
   start.nu = nu;
   Solution sol = o.solver == FitSolver::kDense ? SolveDense<Kind>(ex, s, o, tau_min, std::move(start))
-                                               : SolveStreaming<Kind>(ex, s, o, tau_min, std::move(start));
+                 : s.estimate_delay ? SolveStreaming<Kind, true>(ex, s, o, tau_min, std::move(start))
+                                    : SolveStreaming<Kind, false>(ex, s, o, tau_min, std::move(start));
   p = sol.p;
   delay = sol.delay;
   nu = sol.nu;
@@ -1117,6 +1301,48 @@ bool CheckJacobians(const Experiment& e, const ModelStructure& s, const ProcessM
 }
 
 template <ModelKind Kind>
+bool CheckNormalEquations(const Experiment& e, const ModelStructure& s, const ProcessModel& model,
+                          double delay, std::vector<double> nu, double* err) {
+  using Tr = Traits<Kind>;
+  constexpr int NP = Tr::NP, NE = Tr::NE, M = NP + 1 + NE;
+  std::vector<double> p = Packed<Kind>(model);
+  const int n = static_cast<int>(e.y.size());
+  ceres::AutoDiffCostFunction<OutputError<Kind>, ceres::DYNAMIC, NP, 1, NE> cost(new OutputError<Kind>(e, s),
+                                                                                 n);
+  const std::vector<double*> blocks = {p.data(), &delay, nu.data()};
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> jp(n, NP), jn(n, NE);
+  Eigen::VectorXd jd(n);
+  Eigen::VectorXd r(n);
+  std::array<double*, 3> jac = {jp.data(), jd.data(), jn.data()};
+  cost.Evaluate(blocks.data(), r.data(), jac.data());
+  Eigen::MatrixXd J(n, M);
+  J << jp, jd, jn;
+  const Eigen::MatrixXd Href = J.transpose() * J;
+  const Eigen::VectorXd gref = J.transpose() * r;
+  Eigen::VectorXd x(M);
+  for (int i = 0; i < NP; ++i) x(i) = p[static_cast<std::size_t>(i)];
+  x(NP) = delay;
+  for (int l = 0; l < NE; ++l) x(NP + 1 + l) = nu[static_cast<std::size_t>(l)];
+  const std::vector<Experiment> ex = {e};
+  Eigen::MatrixXd H;
+  Eigen::VectorXd g;
+  const double c = s.estimate_delay ? StreamingProblem<Kind, true>(ex, s).Linearize(x, &H, &g)
+                                    : StreamingProblem<Kind, false>(ex, s).Linearize(x, &H, &g);
+  const double rr = r.squaredNorm();
+  *err = std::abs(c - 0.5 * rr) / std::max(0.5 * rr, 1e-300);
+  for (int a = 0; a < M; ++a) {
+    if (a == NP && !s.estimate_delay) continue;
+    *err = std::max(*err, std::abs(g(a) - gref(a)) / std::max(std::sqrt(Href(a, a) * rr), 1e-300));
+    for (int b = 0; b < M; ++b) {
+      if (b == NP && !s.estimate_delay) continue;
+      *err = std::max(*err,
+                      std::abs(H(a, b) - Href(a, b)) / std::max(std::sqrt(Href(a, a) * Href(b, b)), 1e-300));
+    }
+  }
+  return *err < 1e-9;
+}
+
+template <ModelKind Kind>
 std::vector<double> NuisanceOnly(const Experiment& e, const ModelStructure& s, const ProcessModel& model,
                                  std::vector<double>* nu_out) {
   using Tr = Traits<Kind>;
@@ -1180,6 +1406,23 @@ bool CheckResidualJacobians(const Experiment& e, const ModelStructure& s, const 
       return CheckJacobians<ModelKind::kYaw>(e, s, model, delay, nuisance, err);
     case ModelKind::kThrust:
       return CheckJacobians<ModelKind::kThrust>(e, s, model, delay, nuisance, err);
+  }
+  return false;
+}
+
+bool CheckStreamingNormalEquations(const Experiment& e, const ModelStructure& s, const ProcessModel& model,
+                                   double delay, const std::vector<double>& nuisance, double* err) {
+  switch (s.kind) {
+    case ModelKind::kFirstOrder:
+      return CheckNormalEquations<ModelKind::kFirstOrder>(e, s, model, delay, nuisance, err);
+    case ModelKind::kSecondOrder:
+      return CheckNormalEquations<ModelKind::kSecondOrder>(e, s, model, delay, nuisance, err);
+    case ModelKind::kSecondOrderTied:
+      return CheckNormalEquations<ModelKind::kSecondOrderTied>(e, s, model, delay, nuisance, err);
+    case ModelKind::kYaw:
+      return CheckNormalEquations<ModelKind::kYaw>(e, s, model, delay, nuisance, err);
+    case ModelKind::kThrust:
+      return CheckNormalEquations<ModelKind::kThrust>(e, s, model, delay, nuisance, err);
   }
   return false;
 }

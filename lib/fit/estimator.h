@@ -169,6 +169,15 @@ std::vector<double> SimulateWithEstimatedInitialState(const Experiment& e, const
 bool CheckResidualJacobians(const Experiment& e, const ModelStructure& structure, const ProcessModel& model,
                             double delay, const std::vector<double>& nuisance, double* max_relative_error);
 
+/// Checks the streaming solver's normal equations (J^T J, J^T r and the cost, accumulated from
+/// its sensitivity pass, hand-written for all but the yaw model) against those formed from the
+/// autodiff Jacobian of the dense solver's residual, at (`model`, `delay`, `nuisance`) with the
+/// delay free when `structure.estimate_delay`; true when every entry agrees to 1e-9 of its scale
+/// (sqrt(H_aa H_bb) for H, sqrt(H_aa r^T r) for J^T r), and the worst such error.
+bool CheckStreamingNormalEquations(const Experiment& e, const ModelStructure& structure,
+                                   const ProcessModel& model, double delay,
+                                   const std::vector<double>& nuisance, double* max_relative_error);
+
 /// Root mean square.
 double Rms(const std::vector<double>& v);
 

@@ -56,17 +56,18 @@ BENCHMARK(BM_FitHoverSecondOrderDelay)->Arg(0)->Arg(1)->Unit(benchmark::kMillise
 // A first-order rate fit of a 2 kHz log of range(0) seconds, by the solver range(1) (0 streaming,
 // 1 dense). Cost linear in N: 10x the samples, about 10x the time.
 void BM_FitCruiseAtScale(benchmark::State& state) {
-  static std::map<int, Experiment> logs;
+  // Made once (not timed) and not copied per fit: the fit alone is timed, as SciPy's is.
+  static std::map<int, std::vector<Experiment>> logs;
   const int seconds = static_cast<int>(state.range(0));
-  if (!logs.count(seconds)) logs[seconds] = Cruise(2000, seconds);
-  const Experiment& e = logs[seconds];
+  if (!logs.count(seconds)) logs[seconds] = {Cruise(2000, seconds)};
+  const std::vector<Experiment>& ex = logs[seconds];
   ModelStructure s;
   FitOptions o;
   o.solver = state.range(1) ? FitSolver::kDense : FitSolver::kStreaming;
-  for (auto _ : state) benchmark::DoNotOptimize(FitProcessModel({e}, s, o));
-  state.counters["samples"] = static_cast<double>(e.y.size());
-  state.counters["samples/s"] =
-      benchmark::Counter(static_cast<double>(e.y.size()), benchmark::Counter::kIsIterationInvariantRate);
+  for (auto _ : state) benchmark::DoNotOptimize(FitProcessModel(ex, s, o));
+  const auto n = static_cast<double>(ex[0].y.size());
+  state.counters["samples"] = n;
+  state.counters["samples/s"] = benchmark::Counter(n, benchmark::Counter::kIsIterationInvariantRate);
 }
 BENCHMARK(BM_FitCruiseAtScale)
     ->Args({60, 0})

@@ -355,5 +355,47 @@ TEST(Estimator, ResidualJacobiansMatchFiniteDifferences) {
       << err;
 }
 
+// The streaming solver's J^T J and J^T r (hand-written sensitivities for all but yaw, Jets for
+// yaw) against those of the autodiff Jacobian, with the delay free and fixed, first-order and
+// zero-order hold, off and on the sample grid.
+TEST(Estimator, StreamingNormalEquationsMatchAutodiff) {
+  const Experiment first = FirstOrderFlight(-2.3, 0.034, 0.03, 50, 0.01, 1);
+  const Experiment second = SecondOrderFlight(-0.86, 0.09, 0.06, 0.1, 50, 0.003, 2);
+  const Experiment yaw = YawFlight(0.013, 0.004, 0.01, 3);
+  for (const bool delay : {false, true}) {
+    for (const bool zoh : {false, true}) {
+      SCOPED_TRACE(testing::Message() << "delay " << delay << ", zoh " << zoh);
+      ModelStructure s;
+      s.estimate_delay = delay;
+      s.zero_order_hold = zoh;
+      double err = 0;
+      s.kind = ModelKind::kFirstOrder;
+      EXPECT_TRUE(CheckStreamingNormalEquations(first, s, FirstOrderRate<>{-2.2, 0.04, 0.033}, 0.033,
+                                                {0.01, -0.1}, &err))
+          << err;
+      EXPECT_TRUE(CheckStreamingNormalEquations(first, s, FirstOrderRate<>{-2.2, 0.04, 0.04}, 0.04,
+                                                {0.01, -0.1}, &err))
+          << err;  // on the grid: two whole samples
+      s.kind = ModelKind::kThrust;
+      EXPECT_TRUE(
+          CheckStreamingNormalEquations(first, s, RotorThrust<>{1.9, 0.05, 0.013}, 0.013, {0.2, 0.1}, &err))
+          << err;
+      s.kind = ModelKind::kSecondOrder;
+      EXPECT_TRUE(CheckStreamingNormalEquations(second, s, GyroHover<>{-0.8, 0.1, 0.05, 0.091}, 0.091,
+                                                {0.02, -0.05, 0.01}, &err))
+          << err;
+      s.kind = ModelKind::kSecondOrderTied;
+      EXPECT_TRUE(CheckStreamingNormalEquations(second, s, GyroHover<>{-0.8, 0.08, 0.08, 0.091}, 0.091,
+                                                {0.02, -0.05, 0.01}, &err))
+          << err;
+      s.kind = ModelKind::kYaw;
+      s.yaw = {0.05423, 9.2994, 0.095583, 0.043};
+      EXPECT_TRUE(
+          CheckStreamingNormalEquations(yaw, s, YawTorque<>{0.012, s.yaw}, 0.011, {0.003, 0.01, 0.02}, &err))
+          << err;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace crossid
