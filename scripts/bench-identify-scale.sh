@@ -10,6 +10,7 @@ cd "$(dirname "$0")/.."
 runs=${1:-3}
 CROSSID=build/apps/crossid/crossid
 SYNTH=build/tests/make_synthetic_log
+BENCH=build/tests/bench_identify
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 cp data/vehicles/thesis.yaml "$tmp/v.yaml"
@@ -27,14 +28,29 @@ run() {  # median wall time and the largest peak RSS of RUNS runs of "$@"
   echo "$med s, peak $((peak / 1024)) MB"
 }
 
+median() { printf '%s\n' "$@" | sort -g | awk '{a[NR]=$1} END {print a[int((NR+1)/2)]}'; }
+
 for minutes in 1 10; do
   log="$tmp/cruise_${minutes}min.log"
   "$SYNTH" cruise-roll "$log" --rate 2000 --duration $((minutes * 60))
   size=$(stat -c %s "$log")
   echo "== gyro cruise roll, $minutes min at 2 kHz ($((minutes * 120000)) samples, log $((size / 1000000)) MB)"
   echo "  crossid identify (whole process: read, cut, fit)   $(run "$CROSSID" identify gyro --mode cruise --axis roll "$log" -p "$tmp/v.yaml" --dry-run)"
-  if /usr/bin/python3 -c "import scipy" 2>/dev/null; then
-    echo "  $(/usr/bin/python3 scripts/scipy_reference_fit.py "$log" cruise-roll --lfilter)"
+  # The fit alone, in process, on the same flight (bench_identify synthesises exactly this log's
+  # samples), beside SciPy's fit alone: the median of RUNS runs of each, alternated.
+  fits=() refs=()
+  for _ in $(seq "$runs"); do
+    fits+=("$("$BENCH" --benchmark_filter="BM_FitCruiseAtScale/$((minutes * 60))/0" --benchmark_format=csv 2>/dev/null |
+      awk -F, 'END {print $3}')")
+    if /usr/bin/python3 -c "import scipy" 2>/dev/null; then
+      refs+=("$(/usr/bin/python3 scripts/scipy_reference_fit.py "$log" cruise-roll --lfilter | sed -n 's/.*: \([0-9.]*\) s,.*/\1/p')")
+    fi
+  done
+  fit=$(median "${fits[@]}")
+  echo "  crossid fit alone (bench_identify, streaming LM)   $fit ms"
+  if [ ${#refs[@]} -gt 0 ]; then
+    ref=$(median "${refs[@]}")
+    echo "  scipy lfilter + least_squares fit alone            $ref s   -> crossid $(awk -v a="$ref" -v b="$fit" 'BEGIN {printf "%.1f", a * 1000 / b}')x faster"
   else
     echo "  (python3-scipy missing: no SciPy comparison)"
   fi

@@ -199,13 +199,18 @@ int OpenRegular(const std::string& path, std::uint64_t* size) {
 
 // Reads up to `limit` bytes (stops at end of file).
 std::string ReadUpTo(int fd, const std::string& path, std::uint64_t hint, std::uint64_t limit) {
+  // Straight into the string, sized for the expected bytes and one more (the end is then seen
+  // without growing), doubled when the file turns out longer: no bounce buffer to zero and fault
+  // in (a 1 MiB one cost a small file's read most of its time).
   std::string out;
-  out.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(hint, limit)));
-  std::vector<char> buf(1 << 20);
-  while (out.size() < limit) {
-    const std::size_t want =
-        static_cast<std::size_t>(std::min<std::uint64_t>(buf.size(), limit - out.size()));
-    const ssize_t r = ::read(fd, buf.data(), want);
+  out.resize(static_cast<std::size_t>(std::min(hint + (hint < limit ? 1 : 0), limit)));
+  std::size_t len = 0;
+  while (len < limit) {
+    if (len == out.size()) {
+      out.resize(static_cast<std::size_t>(
+          std::min<std::uint64_t>(limit, std::max<std::uint64_t>(2 * out.size(), 4096))));
+    }
+    const ssize_t r = ::read(fd, out.data() + len, out.size() - len);
     if (r < 0) {
       if (errno == EINTR) continue;
       const int err = errno;
@@ -213,8 +218,9 @@ std::string ReadUpTo(int fd, const std::string& path, std::uint64_t hint, std::u
       throw Error(path, "read failed: " + Errno(err));
     }
     if (r == 0) break;
-    out.append(buf.data(), static_cast<std::size_t>(r));
+    len += static_cast<std::size_t>(r);
   }
+  out.resize(len);
   return out;
 }
 

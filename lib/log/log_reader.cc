@@ -10,7 +10,9 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <memory>
+#include <new>
 #include <optional>
 
 #include "common/error.h"
@@ -75,10 +77,13 @@ class LineSplitter {
   };
 
   LineSplitter(ByteSource& src, std::size_t max_line)
-      : src_(src), max_line_(max_line), cap_(max_line + kChunk), buf_(new char[cap_ + kPad]()) {}
+      : src_(src), max_line_(max_line), cap_(max_line + kChunk), buf_(new char[cap_ + kPad]) {
+    std::memset(buf_.get(), 0, kPad);
+  }
 
-  // Bytes after the buffer's end that are always readable: the number scanner reads 8 bytes
-  // at a time (ScanSimpleDecimalPadded).
+  // Bytes after the data's end that are always readable, and zero: the number scanner reads 8
+  // bytes at a time (ScanSimpleDecimalPadded). Only they are cleared, not the whole buffer (whose
+  // untouched pages then cost nothing).
   static constexpr std::size_t kPad = 16;
 
   bool Next(Line* out) {
@@ -131,6 +136,7 @@ class LineSplitter {
         saw_first_ = true;
       }
       end_ += got;
+      std::memset(buf_.get() + end_, 0, kPad);
     }
   }
 
@@ -456,6 +462,33 @@ LogReadResult ReadLog(const std::string& path, const LogReadOptions& options) {
         path, "is not a regular file (a device, FIFO or socket): the reader needs a file it can read twice");
   }
   if (const int flags = ::fcntl(fd, F_GETFL); flags >= 0) ::fcntl(fd, F_SETFL, flags & ~O_NONBLOCK);
+  // A regular file is read whole, with large reads, into one buffer (huge pages asked for), then
+  // counted and parsed from memory: reading it twice through a small buffer (the line count, then
+  // the parse) cost a third of the read on these machines, and a mapping of the page cache is
+  // slower still to touch (and would die of SIGBUS if another process truncated the file). A file
+  // too large for one buffer is read twice as before.
+  if (st.st_size > 0 && static_cast<std::uint64_t>(st.st_size) <= (std::uint64_t{1} << 34)) {
+    const auto size = static_cast<std::size_t>(st.st_size);
+    std::unique_ptr<char[]> whole(new (std::nothrow) char[size]);
+    if (whole) {
+      AdviseHugePages(whole.get(), size);
+      std::size_t got = 0;
+      while (got < size) {
+        const std::size_t r =
+            src.Read(whole.get() + got, std::min<std::size_t>(size - got, std::size_t{1} << 26));
+        if (r == 0) break;  // shrank while read: parse what there is
+        got += r;
+      }
+      const std::string_view text(whole.get(), got);
+      // A binary file is refused on its first bytes.
+      if (std::memchr(text.data(), '\0', std::min<std::size_t>(got, 4096))) {
+        throw Error(path, 1, "binary data (NUL bytes): not a crossid text log");
+      }
+      const std::size_t lines = static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n')) + 1;
+      MemorySource buffered(text);
+      return Parser(path, options, lines).Run(buffered);
+    }
+  }
   // First pass: count the lines so that every column is reserved once, at its final size.
   std::size_t lines = 1;
   {

@@ -54,12 +54,14 @@ void BM_FitHoverSecondOrderDelay(benchmark::State& state) {
 BENCHMARK(BM_FitHoverSecondOrderDelay)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 // A first-order rate fit of a 2 kHz log of range(0) seconds, by the solver range(1) (0 streaming,
-// 1 dense). Cost linear in N: 10x the samples, about 10x the time.
+// 1 dense): the flight of `make_synthetic_log cruise-roll --rate 2000 --duration range(0)`, whose
+// log scripts/bench-identify-scale.sh gives SciPy. Cost linear in N: 10x the samples, about 10x
+// the time.
 void BM_FitCruiseAtScale(benchmark::State& state) {
   // Made once (not timed) and not copied per fit: the fit alone is timed, as SciPy's is.
   static std::map<int, std::vector<Experiment>> logs;
   const int seconds = static_cast<int>(state.range(0));
-  if (!logs.count(seconds)) logs[seconds] = {Cruise(2000, seconds)};
+  if (!logs.count(seconds)) logs[seconds] = {test::CruiseRollFlight(2000, seconds)};
   const std::vector<Experiment>& ex = logs[seconds];
   ModelStructure s;
   FitOptions o;

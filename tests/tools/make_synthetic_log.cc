@@ -50,18 +50,22 @@ int main(int argc, char** argv) {
     Eigen::Matrix<double, 2, 1> x0(-0.8628 * 0.066, 0);
     e = test::Synthesize<2>(A, B, in, nullptr, 0.1, rate, duration, noise < 0 ? 0.01 : noise, seed, x0,
                             -0.0381);
-  } else if (model == "cruise-roll" || model == "hover-yaw") {
-    const bool yaw = model == "hover-yaw";
+  } else if (model == "cruise-roll") {
+    e = test::CruiseRollFlight(rate, duration, noise < 0 ? 0.03 : noise, seed);
+    input = "ua";
+    output = "p";
+    mode = "cruise";
+  } else if (model == "hover-yaw") {
     Eigen::Matrix<double, 1, 1> A, B1;
-    FirstOrderRate<>{yaw ? -4.8121 : -2.3167, yaw ? 0.37029 : 0.033855, 0.0}.StateSpace(&A, &B1);
+    FirstOrderRate<>{-4.8121, 0.37029, 0.0}.StateSpace(&A, &B1);
     Eigen::Matrix<double, 1, Eigen::Dynamic> B = B1;
-    in.offset = yaw ? -0.013 : 0.066;
-    in.f1 = yaw ? 1.5 : 3.0;
+    in.offset = -0.013;
+    in.f1 = 1.5;
     e = test::Synthesize<1>(A, B, in, nullptr, 0, rate, duration, noise < 0 ? 0.03 : noise, seed,
                             Eigen::Matrix<double, 1, 1>(0.0), 0.0);
-    input = yaw ? "ur" : "ua";
-    output = yaw ? "r" : "p";
-    mode = yaw ? "hover" : "cruise";
+    input = "ur";
+    output = "r";
+    mode = "hover";
   } else {
     std::fprintf(stderr, "unknown model %s\n", model.c_str());
     return 2;

@@ -10,6 +10,7 @@
 #include <random>
 
 #include "fit/estimator.h"
+#include "model/models.h"
 
 namespace crossid::test {
 
@@ -71,6 +72,23 @@ Experiment Synthesize(const Eigen::Matrix<double, N, N>& A, const Eigen::Matrix<
   e.t0 = 0;
   e.t1 = static_cast<double>(n - 1) * e.h;
   return e;
+}
+
+/// The cruise roll-rate flight of `make_synthetic_log cruise-roll` (eq. 3.27 with the thesis's
+/// K and tau, a 0.2-3 Hz sweep about 0.066), so a benchmark fits in memory the very flight whose
+/// log a SciPy reference reads.
+inline Experiment CruiseRollFlight(double rate, double duration, double noise_std = 0.03,
+                                   std::uint64_t seed = 1) {
+  Eigen::Matrix<double, 1, 1> A, B1;
+  FirstOrderRate<>{-2.3167, 0.033855, 0.0}.StateSpace(&A, &B1);
+  const Eigen::Matrix<double, 1, Eigen::Dynamic> B = B1;
+  SweepInput in;
+  in.lead = 5;
+  in.duration = duration - 10;
+  in.offset = 0.066;
+  in.f1 = 3.0;
+  return Synthesize<1>(A, B, in, nullptr, 0, rate, duration, noise_std, seed,
+                       Eigen::Matrix<double, 1, 1>(0.0), 0.0);
 }
 
 }  // namespace crossid::test
