@@ -8,14 +8,21 @@
 
 namespace crossid {
 
-/// Advises the kernel to back the 2 MiB-aligned interior of [p, p + bytes) with huge pages; a
-/// no-op for small buffers or where the kernel declines. Contents are unchanged.
+/// Advises the kernel to back the 2 MiB-aligned cover of [p, p + bytes) with huge pages; a no-op
+/// for buffers under 1 MiB or where the kernel declines. Contents are unchanged.
 void AdviseHugePages(void* p, std::size_t bytes);
 
-/// Reserves `n` values in `v` and advises huge pages for the reserved storage.
+/// Maps the pages of [p, p + bytes) in one call (MADV_POPULATE_WRITE, Linux 5.14 on) instead of a
+/// fault at each first write: half the cost on these machines, where a fault traps to the
+/// hypervisor. A no-op for buffers under 1 MiB or where the kernel lacks it. Contents unchanged.
+void PopulatePages(void* p, std::size_t bytes);
+
+/// Reserves `n` values in `v` that are about to be written: huge pages advised for the reserved
+/// storage, and its pages mapped at once.
 inline void ReserveLarge(std::vector<double>& v, std::size_t n) {
   v.reserve(n);
   AdviseHugePages(v.data(), v.capacity() * sizeof(double));
+  PopulatePages(v.data(), v.capacity() * sizeof(double));
 }
 
 }  // namespace crossid

@@ -66,6 +66,26 @@ class FileSource : public ByteSource {
   std::string name_;
 };
 
+// Bytes already read (a file's first chunk), then the rest of the source.
+class PrefixedSource : public ByteSource {
+ public:
+  PrefixedSource(std::string_view head, ByteSource& rest) : head_(head), rest_(rest) {}
+  std::size_t Read(char* dst, std::size_t n) override {
+    if (pos_ < head_.size()) {
+      const std::size_t k = std::min(n, head_.size() - pos_);
+      std::memcpy(dst, head_.data() + pos_, k);
+      pos_ += k;
+      return k;
+    }
+    return rest_.Read(dst, n);
+  }
+
+ private:
+  std::string_view head_;
+  ByteSource& rest_;
+  std::size_t pos_ = 0;
+};
+
 // Splits a byte stream into lines through a fixed buffer of max_line + kChunk bytes.
 class LineSplitter {
  public:
@@ -180,8 +200,9 @@ struct LineError {
 
 class Parser {
  public:
-  Parser(const std::string& name, const LogReadOptions& opt, std::size_t expected_lines)
-      : name_(name), opt_(opt), expected_lines_(expected_lines) {
+  // expected_lines: how many lines to reserve the columns for (at most what `bytes` can hold).
+  Parser(const std::string& name, const LogReadOptions& opt, std::size_t expected_lines, std::size_t bytes)
+      : name_(name), opt_(opt), expected_lines_(expected_lines), bytes_(bytes) {
     result_.data.set_source(name);
   }
 
@@ -304,14 +325,18 @@ class Parser {
     t_index_ = static_cast<std::size_t>(t_index);
     row_.assign(ncols_, 0.0);
     auto& data = result_.data;
-    ReserveLarge(data.mutable_t(), expected_lines_);
+    // A sample line holds ncols values of at least one byte and their separators: never reserve
+    // more samples than the bytes can hold (blank lines or a short-lined head would otherwise
+    // size the columns).
+    const std::size_t reserve = std::min(expected_lines_, bytes_ / (2 * ncols_) + 1);
+    ReserveLarge(data.mutable_t(), reserve);
     targets_.assign(ncols_, nullptr);
     auto& chans = data.mutable_channels();
     chans.reserve(ncols_ - 1);
     for (std::size_t i = 0; i < ncols_; ++i) {
       if (i == t_index_) continue;
       chans.push_back({names[i], {}});
-      ReserveLarge(chans.back().values, expected_lines_);
+      ReserveLarge(chans.back().values, reserve);
     }
     targets_[t_index_] = &data.mutable_t();
     std::size_t c = 0;
@@ -407,6 +432,7 @@ class Parser {
   const std::string& name_;
   const LogReadOptions& opt_;
   std::size_t expected_lines_;
+  std::size_t bytes_;
   LogReadResult result_;
   std::size_t lineno_ = 0;
   bool columns_set_ = false;
@@ -446,7 +472,7 @@ LogReadResult ParseLog(std::string_view text, const std::string& name, const Log
   CheckOptions(options);
   const std::size_t lines = static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n')) + 1;
   MemorySource src(text);
-  return Parser(name, options, lines).Run(src);
+  return Parser(name, options, lines, text.size()).Run(src);
 }
 
 LogReadResult ReadLog(const std::string& path, const LogReadOptions& options) {
@@ -458,61 +484,34 @@ LogReadResult ReadLog(const std::string& path, const LogReadOptions& options) {
   struct stat st {};
   if (::fstat(fd, &st) == 0 && S_ISDIR(st.st_mode)) throw Error(path, "is a folder, not a log file");
   if (!S_ISREG(st.st_mode)) {
-    throw Error(
-        path, "is not a regular file (a device, FIFO or socket): the reader needs a file it can read twice");
+    throw Error(path,
+                "is not a regular file (a device, FIFO or socket): the reader needs a file of known size");
   }
   if (const int flags = ::fcntl(fd, F_GETFL); flags >= 0) ::fcntl(fd, F_SETFL, flags & ~O_NONBLOCK);
-  // A regular file is read whole, with large reads, into one buffer (huge pages asked for), then
-  // counted and parsed from memory: reading it twice through a small buffer (the line count, then
-  // the parse) cost a third of the read on these machines, and a mapping of the page cache is
-  // slower still to touch (and would die of SIGBUS if another process truncated the file). A file
-  // too large for one buffer is read twice as before.
-  if (st.st_size > 0 && static_cast<std::uint64_t>(st.st_size) <= (std::uint64_t{1} << 34)) {
-    const auto size = static_cast<std::size_t>(st.st_size);
-    std::unique_ptr<char[]> whole(new (std::nothrow) char[size]);
-    if (whole) {
-      AdviseHugePages(whole.get(), size);
-      std::size_t got = 0;
-      while (got < size) {
-        const std::size_t r =
-            src.Read(whole.get() + got, std::min<std::size_t>(size - got, std::size_t{1} << 26));
-        if (r == 0) break;  // shrank while read: parse what there is
-        got += r;
-      }
-      const std::string_view text(whole.get(), got);
-      // A binary file is refused on its first bytes.
-      if (std::memchr(text.data(), '\0', std::min<std::size_t>(got, 4096))) {
-        throw Error(path, 1, "binary data (NUL bytes): not a crossid text log");
-      }
-      const std::size_t lines = static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n')) + 1;
-      MemorySource buffered(text);
-      return Parser(path, options, lines).Run(buffered);
-    }
+  // One pass. The first MiB gives the lines per byte, from which every column is reserved once
+  // (a tenth more than the estimate: the columns' pages are mapped at once), and the
+  // parse goes on through the same small, cache-warm buffer; a file of shorter lines further on
+  // grows its columns. Counting the lines first meant reading the file twice, a third of the
+  // read's time on these machines; reading it whole into one buffer costs its page faults.
+  std::unique_ptr<char[]> head(new char[kChunk]);
+  std::size_t got = 0;
+  while (got < kChunk) {
+    const std::size_t r = src.Read(head.get() + got, kChunk - got);
+    if (r == 0) break;
+    got += r;
   }
-  // First pass: count the lines so that every column is reserved once, at its final size.
-  std::size_t lines = 1;
-  {
-    std::unique_ptr<char[]> buf(new char[kChunk]);
-    for (bool first = true;; first = false) {
-      const std::size_t got = src.Read(buf.get(), kChunk);
-      if (got == 0) break;
-      // A binary file is refused on its first bytes, before the rest of it is read.
-      if (first && std::memchr(buf.get(), '\0', std::min<std::size_t>(got, 4096))) {
-        throw Error(path, 1, "binary data (NUL bytes): not a crossid text log");
-      }
-      const char* p = buf.get();
-      const char* end = p + got;
-      while ((p = static_cast<const char*>(std::memchr(p, '\n', static_cast<std::size_t>(end - p))))) {
-        ++lines;
-        ++p;
-      }
-    }
-    if (::lseek(fd, 0, SEEK_SET) != 0) {
-      // Not seekable (a pipe): read it again is impossible; parse from memory instead.
-      throw Error(path, "cannot rewind the file (is it a pipe?); give a regular file");
-    }
+  // A binary file is refused on its first bytes, before the rest of it is read.
+  if (std::memchr(head.get(), '\0', std::min<std::size_t>(got, 4096))) {
+    throw Error(path, 1, "binary data (NUL bytes): not a crossid text log");
   }
-  return Parser(path, options, lines).Run(src);
+  const auto newlines = static_cast<std::size_t>(std::count(head.get(), head.get() + got, '\n'));
+  std::size_t lines = newlines + 1;  // exact when the file fits in the first MiB
+  if (got == kChunk && st.st_size > 0) {
+    const double per_byte = static_cast<double>(newlines + 1) / static_cast<double>(got);
+    lines = static_cast<std::size_t>(1.1 * per_byte * static_cast<double>(st.st_size)) + 64;
+  }
+  PrefixedSource rest(std::string_view(head.get(), got), src);
+  return Parser(path, options, lines, static_cast<std::size_t>(std::max<off_t>(st.st_size, 0))).Run(rest);
 }
 
 }  // namespace crossid

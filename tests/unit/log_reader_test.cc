@@ -269,9 +269,52 @@ TEST(LogReader, FileReadMatchesMemoryParseAcrossChunkBoundaries) {
   ASSERT_EQ(a.data.size(), 120000u);
   EXPECT_EQ(a.data.Get("b")[119999], -119999.125);
   EXPECT_EQ(a.data.Get("c")[5], 1e-3);
-  // Memory: the parsed doubles (reserved once, from the line count) and nothing more.
+  // Memory: the parsed doubles, reserved once from the first MiB's lines per byte (a tenth more;
+  // here the first lines are the shortest, as the numbers grow: 15 % more in all), and nothing
+  // more; memory parsing reserves from the exact line count.
   const std::size_t doubles = 4 * (a.report.lines + 1);
-  EXPECT_LE(a.data.StorageBytes(), doubles * sizeof(double));
+  EXPECT_LE(a.data.StorageBytes(),
+            static_cast<std::size_t>(1.2 * static_cast<double>(doubles * sizeof(double))));
+  EXPECT_LE(b.data.StorageBytes(), doubles * sizeof(double));
+}
+
+TEST(LogReader, ColumnsGrowWhenLaterLinesAreShorter) {
+  // The first MiB of long lines makes the reader reserve for few samples; the short lines after
+  // it are four times as many per byte: the columns grow, and the file reads as the memory parse.
+  std::string text = "# crossid-log 1\n# rate_hz: 100\n# columns: t a\n";
+  int i = 0;
+  while (text.size() < (std::size_t{3} << 19)) {
+    text += std::to_string(i * 0.01) + " 0.12345678901234567890123456789012345678901234567890" + "\n";
+    ++i;
+  }
+  const int first = i;
+  for (; i < first + 200000; ++i) text += std::to_string(i) + " 1\n";
+  test::TempDir dir;
+  test::WriteText(dir.File("grow.log"), text);
+  const LogReadResult a = ReadLog(dir.File("grow.log"));
+  const LogReadResult b = ParseLog(text, dir.File("grow.log"));
+  EXPECT_EQ(a.data, b.data);
+  ASSERT_EQ(a.data.size(), static_cast<std::size_t>(i));
+  EXPECT_EQ(a.data.Get("a")[static_cast<std::size_t>(i) - 1], 1.0);
+}
+
+TEST(LogReader, BlankLinesDoNotSizeTheColumns) {
+  // 2 MiB of blank lines, then two samples of 200 columns: the columns are reserved for what the
+  // bytes can hold as samples (a line per byte would reserve 800 MB here), not per line.
+  std::string text = "# crossid-log 1\n# rate_hz: 100\n# columns: t";
+  for (int c = 1; c < 200; ++c) text += " c" + std::to_string(c);
+  text += "\n" + std::string(std::size_t{2} << 20, '\n');
+  for (int k = 0; k < 2; ++k) {
+    text += std::to_string(k * 0.01);
+    for (int c = 1; c < 200; ++c) text += " 1";
+    text += "\n";
+  }
+  test::TempDir dir;
+  test::WriteText(dir.File("blank.log"), text);
+  const LogReadResult a = ReadLog(dir.File("blank.log"));
+  ASSERT_EQ(a.data.size(), 2u);
+  // At most the file's bytes / (2 x 200 columns) samples per column: 200 x 5.3 k x 8 B = 8.4 MB.
+  EXPECT_LE(a.data.StorageBytes(), 200u * (text.size() / 400 + 1) * sizeof(double));
 }
 
 }  // namespace
