@@ -639,32 +639,40 @@ Start GridStart(const std::vector<Experiment>& ex, const ModelStructure& s, cons
   return best;
 }
 
-// Where a long experiment is best excited: its window of `cap` samples in which the input moves
-// most (the largest sum of squared steps: the fastest part of a sweep, where a lag and a delay
-// look different); short experiments are kept whole.
-Experiment StartWindow(const Experiment& e, std::size_t cap) {
-  if (e.y.size() <= cap) return e;
-  double moved = 0, best = -1;
-  std::size_t at = 0;
+// Where a long experiment is best excited, for the start: in each of `parts` equal stretches of
+// it, the window of cap / parts samples in which the input moves most (the largest sum of squared
+// steps). One window alone would be the fastest part of a sweep, a narrow band in which a gain, a
+// lag and a delay trade off (a hover flight's start came out with tau 3.5x and K 8x the truth);
+// windows from across the record see the whole band. Short experiments are kept whole.
+std::vector<Experiment> StartWindows(const Experiment& e, std::size_t cap, std::size_t parts) {
+  if (e.y.size() <= cap) return {e};
+  const std::size_t len = cap / parts, stretch = e.y.size() / parts;
   const auto step2 = [&](std::size_t k) { return k ? (e.u[k] - e.u[k - 1]) * (e.u[k] - e.u[k - 1]) : 0.0; };
-  for (std::size_t k = 0; k < e.u.size(); ++k) {
-    moved += step2(k);
-    if (k >= cap) moved -= step2(k - cap);
-    if (k + 1 >= cap && moved > best) {
-      best = moved;
-      at = k + 1 - cap;
+  std::vector<Experiment> out;
+  for (std::size_t part = 0; part < parts; ++part) {
+    const std::size_t lo = part * stretch, hi = part + 1 == parts ? e.y.size() : lo + stretch;
+    double moved = 0, best = -1;
+    std::size_t at = lo;
+    for (std::size_t k = lo; k < hi; ++k) {
+      moved += step2(k);
+      if (k >= lo + len) moved -= step2(k - len);
+      if (k + 1 >= lo + len && moved > best) {
+        best = moved;
+        at = k + 1 - len;
+      }
     }
+    Experiment w;
+    w.source = e.source;
+    w.h = e.h;
+    w.t0 = e.t0 + static_cast<double>(at) * e.h;
+    w.t1 = w.t0 + static_cast<double>(len - 1) * e.h;
+    const auto a = static_cast<std::ptrdiff_t>(at), b = static_cast<std::ptrdiff_t>(at + len);
+    w.u.assign(e.u.begin() + a, e.u.begin() + b);
+    w.y.assign(e.y.begin() + a, e.y.begin() + b);
+    if (!e.w.empty()) w.w.assign(e.w.begin() + a, e.w.begin() + b);
+    out.push_back(std::move(w));
   }
-  Experiment w;
-  w.source = e.source;
-  w.h = e.h;
-  w.t0 = e.t0 + static_cast<double>(at) * e.h;
-  w.t1 = w.t0 + static_cast<double>(cap - 1) * e.h;
-  const auto a = static_cast<std::ptrdiff_t>(at), b = static_cast<std::ptrdiff_t>(at + cap);
-  w.u.assign(e.u.begin() + a, e.u.begin() + b);
-  w.y.assign(e.y.begin() + a, e.y.begin() + b);
-  if (!e.w.empty()) w.w.assign(e.w.begin() + a, e.w.begin() + b);
-  return w;
+  return out;
 }
 
 // Each experiment's offsets and initial state that fit it best with the model (p, delay) fixed:
@@ -711,11 +719,11 @@ std::vector<std::vector<double>> LinearNuisance(const std::vector<Experiment>& e
 }
 
 // The starting point of the fit. Its shape parameters and delay come from the grid of GridStart,
-// on at most kStartSamples of each experiment (its best-excited window: a start needs seconds of a
-// sweep, not a 20-minute log) and, over more than kCoarseDelays delays, on a coarse delay grid
-// refined at whole samples about its best; the cost stays independent of N and of the delay
-// range. Experiments cut to a window get their offsets and initial state by LinearNuisance.
-constexpr std::size_t kStartSamples = 20000;
+// on at most kStartSamples of each experiment (its best-excited windows in kStartParts stretches
+// of it: a start needs seconds of a sweep, not a 20-minute log) and, over more than kCoarseDelays delays, on
+// a coarse delay grid refined at whole samples about its best; the cost stays independent of N and of the
+// delay range. Experiments cut to a window get their offsets and initial state by LinearNuisance.
+constexpr std::size_t kStartSamples = 20000, kStartParts = 4;
 constexpr int kCoarseDelays = 48;
 
 template <ModelKind Kind>
@@ -725,7 +733,7 @@ Start StartingPoint(const std::vector<Experiment>& ex, const ModelStructure& s, 
   std::vector<Experiment> win;
   for (const auto& e : ex) {
     cut = cut || e.y.size() > kStartSamples;
-    win.push_back(StartWindow(e, kStartSamples));
+    for (Experiment& w : StartWindows(e, kStartSamples, kStartParts)) win.push_back(std::move(w));
   }
   const double h = ex[0].h;
   const int nmax = s.estimate_delay ? static_cast<int>(std::floor(o.max_delay_s / h + 1e-9)) : 0;

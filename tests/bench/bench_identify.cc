@@ -78,6 +78,25 @@ BENCHMARK(BM_FitCruiseAtScale)
     ->Unit(benchmark::kMillisecond)
     ->Iterations(3);
 
+// The hover model (second order) on the 10-minute 2 kHz flight of `make_synthetic_log hover-roll`:
+// range(0) 0 with the delay held at its true 0.1 s, else searched over 0..range(0) ms (0.5 s:
+// 1000 samples); range(1) 1 ties the poles (the flight's are equal). The delay search should cost
+// at most twice the fit without it, whatever its range.
+void BM_FitHoverAtScale(benchmark::State& state) {
+  static const std::vector<Experiment> ex = {test::HoverRollFlight(2000, 600)};
+  ModelStructure s;
+  s.kind = state.range(1) ? ModelKind::kSecondOrderTied : ModelKind::kSecondOrder;
+  s.estimate_delay = state.range(0) > 0;
+  s.fixed_delay = 0.1;
+  FitOptions o;
+  if (s.estimate_delay) o.max_delay_s = static_cast<double>(state.range(0)) / 1000.0;
+  for (auto _ : state) benchmark::DoNotOptimize(FitProcessModel(ex, s, o));
+}
+BENCHMARK(BM_FitHoverAtScale)
+    ->ArgsProduct({{0, 150, 500}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(3);
+
 }  // namespace
 
 BENCHMARK_MAIN();

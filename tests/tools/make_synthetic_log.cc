@@ -41,15 +41,7 @@ int main(int argc, char** argv) {
   std::string input = "ua", output = "phi", mode = "hover";
   Experiment e;
   if (model == "hover-roll" || model == "hover") {
-    Eigen::Matrix<double, 2, 2> A;
-    Eigen::Matrix<double, 2, 1> B1;
-    GyroHover<>{-0.8628, 0.076615, 0.076615, 0.0}.StateSpace(&A, &B1);
-    Eigen::Matrix<double, 2, Eigen::Dynamic> B = B1;
-    in.offset = 0.066;
-    in.amplitude = model == "hover" ? 0.0 : 0.1;
-    Eigen::Matrix<double, 2, 1> x0(-0.8628 * 0.066, 0);
-    e = test::Synthesize<2>(A, B, in, nullptr, 0.1, rate, duration, noise < 0 ? 0.01 : noise, seed, x0,
-                            -0.0381);
+    e = test::HoverRollFlight(rate, duration, noise < 0 ? 0.01 : noise, seed, model == "hover" ? 0.0 : 0.1);
   } else if (model == "cruise-roll") {
     e = test::CruiseRollFlight(rate, duration, noise < 0 ? 0.03 : noise, seed);
     input = "ua";

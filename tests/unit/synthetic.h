@@ -74,6 +74,23 @@ Experiment Synthesize(const Eigen::Matrix<double, N, N>& A, const Eigen::Matrix<
   return e;
 }
 
+/// The hover roll-angle flight of `make_synthetic_log hover-roll` (eqs. 3.24, 3.25: the thesis's
+/// K and tied poles, a 0.1 s delay, a sweep about 0.066 from trim).
+inline Experiment HoverRollFlight(double rate, double duration, double noise_std = 0.01,
+                                  std::uint64_t seed = 1, double amplitude = 0.1) {
+  Eigen::Matrix<double, 2, 2> A;
+  Eigen::Matrix<double, 2, 1> B1;
+  GyroHover<>{-0.8628, 0.076615, 0.076615, 0.0}.StateSpace(&A, &B1);
+  const Eigen::Matrix<double, 2, Eigen::Dynamic> B = B1;
+  SweepInput in;
+  in.lead = 5;
+  in.duration = duration - 10;
+  in.offset = 0.066;
+  in.amplitude = amplitude;
+  const Eigen::Matrix<double, 2, 1> x0(-0.8628 * 0.066, 0);
+  return Synthesize<2>(A, B, in, nullptr, 0.1, rate, duration, noise_std, seed, x0, -0.0381);
+}
+
 /// The cruise roll-rate flight of `make_synthetic_log cruise-roll` (eq. 3.27 with the thesis's
 /// K and tau, a 0.2-3 Hz sweep about 0.066), so a benchmark fits in memory the very flight whose
 /// log a SciPy reference reads.
