@@ -66,26 +66,6 @@ class FileSource : public ByteSource {
   std::string name_;
 };
 
-// Bytes already read (a file's first chunk), then the rest of the source.
-class PrefixedSource : public ByteSource {
- public:
-  PrefixedSource(std::string_view head, ByteSource& rest) : head_(head), rest_(rest) {}
-  std::size_t Read(char* dst, std::size_t n) override {
-    if (pos_ < head_.size()) {
-      const std::size_t k = std::min(n, head_.size() - pos_);
-      std::memcpy(dst, head_.data() + pos_, k);
-      pos_ += k;
-      return k;
-    }
-    return rest_.Read(dst, n);
-  }
-
- private:
-  std::string_view head_;
-  ByteSource& rest_;
-  std::size_t pos_ = 0;
-};
-
 // Splits a byte stream into lines through a fixed buffer of max_line + kChunk bytes.
 class LineSplitter {
  public:
@@ -154,11 +134,17 @@ class LineSplitter {
         first_read_ = false;
         first_bytes_ = std::string_view(buf_.get(), std::min<std::size_t>(got, 4096));
         saw_first_ = true;
+        first_read_bytes_ = got;
+        first_read_newlines_ = static_cast<std::size_t>(std::count(buf_.get(), buf_.get() + got, '\n'));
       }
       end_ += got;
       std::memset(buf_.get() + end_, 0, kPad);
     }
   }
+
+  // The size of the first read, and its newlines (the lines per byte of the stream's start).
+  std::size_t FirstReadBytes() const { return first_read_bytes_; }
+  std::size_t FirstReadNewlines() const { return first_read_newlines_; }
 
   // The first bytes of the stream (valid only until the next Next()).
   bool LooksBinary() const {
@@ -174,6 +160,7 @@ class LineSplitter {
   bool eof_ = false;
   bool discarding_ = false;
   std::size_t discarded_ = 0;
+  std::size_t first_read_bytes_ = 0, first_read_newlines_ = 0;
   bool first_read_ = true;
   bool saw_first_ = false;
   std::string_view first_bytes_;
@@ -200,7 +187,9 @@ struct LineError {
 
 class Parser {
  public:
-  // expected_lines: how many lines to reserve the columns for (at most what `bytes` can hold).
+  // expected_lines: how many lines to reserve the columns for (at most what `bytes` can hold);
+  // kEstimateLines: from the lines per byte of the stream's first read, for a stream of `bytes`.
+  static constexpr std::size_t kEstimateLines = 0;
   Parser(const std::string& name, const LogReadOptions& opt, std::size_t expected_lines, std::size_t bytes)
       : name_(name), opt_(opt), expected_lines_(expected_lines), bytes_(bytes) {
     result_.data.set_source(name);
@@ -208,6 +197,7 @@ class Parser {
 
   LogReadResult Run(ByteSource& src) {
     LineSplitter split(src, opt_.max_line_bytes);
+    split_ = &split;
     LineSplitter::Line line{};
     bool any_bytes = false;
     while (split.Next(&line)) {
@@ -328,7 +318,18 @@ class Parser {
     // A sample line holds ncols values of at least one byte and their separators: never reserve
     // more samples than the bytes can hold (blank lines or a short-lined head would otherwise
     // size the columns).
-    const std::size_t reserve = std::min(expected_lines_, bytes_ / (2 * ncols_) + 1);
+    std::size_t lines = expected_lines_;
+    if (lines == kEstimateLines) {
+      // The first read's lines per byte, a tenth more (a file of shorter lines further on grows
+      // its columns); exact when that read was the whole stream.
+      const std::size_t got = split_->FirstReadBytes(), newlines = split_->FirstReadNewlines();
+      lines = newlines + 1;
+      if (got > 0 && got < bytes_) {
+        const double per_byte = static_cast<double>(newlines + 1) / static_cast<double>(got);
+        lines = static_cast<std::size_t>(1.1 * per_byte * static_cast<double>(bytes_)) + 64;
+      }
+    }
+    const std::size_t reserve = std::min(lines, bytes_ / (2 * ncols_) + 1);
     ReserveLarge(data.mutable_t(), reserve);
     targets_.assign(ncols_, nullptr);
     auto& chans = data.mutable_channels();
@@ -433,6 +434,7 @@ class Parser {
   const LogReadOptions& opt_;
   std::size_t expected_lines_;
   std::size_t bytes_;
+  const LineSplitter* split_ = nullptr;
   LogReadResult result_;
   std::size_t lineno_ = 0;
   bool columns_set_ = false;
@@ -488,30 +490,14 @@ LogReadResult ReadLog(const std::string& path, const LogReadOptions& options) {
                 "is not a regular file (a device, FIFO or socket): the reader needs a file of known size");
   }
   if (const int flags = ::fcntl(fd, F_GETFL); flags >= 0) ::fcntl(fd, F_SETFL, flags & ~O_NONBLOCK);
-  // One pass. The first MiB gives the lines per byte, from which every column is reserved once
-  // (a tenth more than the estimate: the columns' pages are mapped at once), and the
-  // parse goes on through the same small, cache-warm buffer; a file of shorter lines further on
-  // grows its columns. Counting the lines first meant reading the file twice, a third of the
-  // read's time on these machines; reading it whole into one buffer costs its page faults.
-  std::unique_ptr<char[]> head(new char[kChunk]);
-  std::size_t got = 0;
-  while (got < kChunk) {
-    const std::size_t r = src.Read(head.get() + got, kChunk - got);
-    if (r == 0) break;
-    got += r;
-  }
-  // A binary file is refused on its first bytes, before the rest of it is read.
-  if (std::memchr(head.get(), '\0', std::min<std::size_t>(got, 4096))) {
-    throw Error(path, 1, "binary data (NUL bytes): not a crossid text log");
-  }
-  const auto newlines = static_cast<std::size_t>(std::count(head.get(), head.get() + got, '\n'));
-  std::size_t lines = newlines + 1;  // exact when the file fits in the first MiB
-  if (got == kChunk && st.st_size > 0) {
-    const double per_byte = static_cast<double>(newlines + 1) / static_cast<double>(got);
-    lines = static_cast<std::size_t>(1.1 * per_byte * static_cast<double>(st.st_size)) + 64;
-  }
-  PrefixedSource rest(std::string_view(head.get(), got), src);
-  return Parser(path, options, lines, static_cast<std::size_t>(std::max<off_t>(st.st_size, 0))).Run(rest);
+  // One pass. The columns are reserved once from the lines per byte of the first read (1 MiB,
+  // into the parse's own buffer: no copy of it, no second buffer to fault in), a tenth more
+  // than the estimate, their pages mapped at once; a file of shorter lines further on grows its
+  // columns. Counting the lines first meant reading the file twice, a third of the read's time
+  // on these machines; reading it whole into one buffer costs its page faults.
+  return Parser(path, options, Parser::kEstimateLines,
+                static_cast<std::size_t>(std::max<off_t>(st.st_size, 0)))
+      .Run(src);
 }
 
 }  // namespace crossid

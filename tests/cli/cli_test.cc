@@ -444,6 +444,7 @@ TEST(CliGround, InertiaCgAndStandWriteTheVehicleFile) {
 
 }  // namespace
 
+#include <fcntl.h>
 #include <poll.h>
 #include <pty.h>
 #include <termios.h>
@@ -474,6 +475,7 @@ struct Line {
       cfmakeraw(&t);
       tcsetattr(fd, TCSANOW, &t);
     }
+    ::fcntl(mb, F_SETFL, ::fcntl(mb, F_GETFL) | O_NONBLOCK);
     relay = std::thread([this, flip_probability, seed] {
       std::mt19937_64 rng(seed);
       std::bernoulli_distribution flip(flip_probability);
@@ -486,10 +488,17 @@ struct Line {
         for (long i = 0; i < n; ++i) {
           if (flip(rng)) buf[i] ^= static_cast<std::uint8_t>(1u << (rng() % 8));
         }
+        // The far end may have stopped reading (a recorder that quit): wait for room, but give
+        // up when told to stop, or the destructor's join would wait forever on a full pty.
         long off = 0;
-        while (off < n) {
+        while (off < n && !stop) {
           const long w = ::write(mb, buf + off, static_cast<std::size_t>(n - off));
-          if (w > 0) off += w;
+          if (w > 0) {
+            off += w;
+          } else {
+            pollfd q{mb, POLLOUT, 0};
+            ::poll(&q, 1, 50);
+          }
         }
       }
     });
