@@ -9,7 +9,8 @@ target_compile_definitions(crossid_parser_tests PRIVATE
 gtest_discover_tests(crossid_parser_tests DISCOVERY_TIMEOUT 60)
 
 if(NOT CROSSID_PARSERS_ONLY)
-  add_executable(crossid_preprocess_tests unit/filter_test.cc unit/preprocess_test.cc unit/chirp_test.cc)
+  add_executable(crossid_preprocess_tests unit/filter_test.cc unit/preprocess_test.cc unit/chirp_test.cc
+    unit/frequency_response_test.cc)
   target_link_libraries(crossid_preprocess_tests PRIVATE crossid::preprocess crossid::excitation crossid::fit GTest::gtest_main)
   target_compile_definitions(crossid_preprocess_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(crossid_preprocess_tests DISCOVERY_TIMEOUT 60)
@@ -61,7 +62,8 @@ if(NOT CROSSID_PARSERS_ONLY)
   target_link_libraries(make_synthetic_log PRIVATE crossid::log crossid::fit)
 
   add_executable(crossid_cli_tests cli/cli_test.cc)
-  target_link_libraries(crossid_cli_tests PRIVATE crossid::log fmt::fmt GTest::gtest_main util pthread)
+  target_link_libraries(crossid_cli_tests PRIVATE crossid::log fmt::fmt GTest::gtest_main util pthread
+    nlohmann_json::nlohmann_json)
   target_compile_definitions(crossid_cli_tests PRIVATE
     CROSSID_EXE="$<TARGET_FILE:crossid>" CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     SYNTH_EXE="$<TARGET_FILE:make_synthetic_log>")

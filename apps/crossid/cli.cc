@@ -17,7 +17,7 @@ const std::vector<Command>& Commands() {
   static const std::vector<Command> kCommands = {
       InfoCommand(),     PreprocessCommand(), SegmentCommand(), ChirpCommand(), IdentifyCommand(),
       SimulateCommand(), ValidateCommand(),   InertiaCommand(), CgCommand(),    UlogCommand(),
-      ImportCommand(),   RecordCommand(),     ReplayCommand()};
+      ImportCommand(),   RecordCommand(),     ReplayCommand(),  FrfCommand()};
   return kCommands;
 }
 

@@ -135,5 +135,6 @@ Command UlogCommand();
 Command ImportCommand();
 Command RecordCommand();
 Command ReplayCommand();
+Command FrfCommand();
 
 }  // namespace crossid::cli

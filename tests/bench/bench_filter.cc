@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "preprocess/filter.h"
+#include "preprocess/frequency_response.h"
 #include "preprocess/signal.h"
 
 namespace {
@@ -39,6 +40,27 @@ void BM_Welch(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * state.range(0));
 }
 BENCHMARK(BM_Welch)->Arg(5000)->Arg(1000000)->Unit(benchmark::kMicrosecond);
+
+// The frequency response of a 10-minute 2 kHz log (1.2 M samples): a plain Welch H1 with
+// coherence, 4096-sample Hann window (range 0), and the 5-window composite (range 1); beside
+// SciPy's csd + welch in scripts/bench-frf.sh.
+void BM_FrequencyResponse(benchmark::State& state) {
+  static const std::vector<double> x = Signal(1200000), y = [] {
+    std::vector<double> v = Signal(1200000);
+    double z = 0;
+    for (double& e : v) e = z = 0.9 * z + 0.1 * e;
+    return v;
+  }();
+  const std::vector<crossid::Record> rec = {{x, y}};
+  crossid::WelchOptions w;
+  w.window = 4096;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(state.range(0) ? crossid::CompositeFrequencyResponse(rec, 2000.0, {})
+                                            : crossid::WelchFrequencyResponse(rec, 2000.0, w));
+  }
+  state.SetItemsProcessed(state.iterations() * 1200000);
+}
+BENCHMARK(BM_FrequencyResponse)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -146,7 +146,7 @@ COMMANDS = {
     ("identify", "trim"): ["log"], ("identify", "thrust"): ["log"], ("identify", "yaw"): ["log"],
     ("identify", "gyro"): ["log"], ("identify", "static"): ["csv"], ("simulate",): [], ("validate",): ["log"],
     ("inertia",): ["rig"], ("cg",): ["photos"], ("ulog",): ["ulog"], ("import",): ["csv", "ulog", "log"],
-    ("record",): [], ("replay",): ["log"],
+    ("record",): [], ("replay",): ["log"], ("frf",): ["log"],
 }
 VALUE_KIND = {"params": "vehicle", "profile": "log", "fit": "log"}
 OUTPUTS = {"output", "csv", "split", "report", "plot"}

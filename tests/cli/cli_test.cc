@@ -2,10 +2,12 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "../unit/test_util.h"
@@ -629,6 +631,47 @@ TEST(CliSerial, AFullDiskStopsTheRecordingNamingTheFileAndCountsWhatWasWritten) 
   for (std::size_t p = 0, e; (e = text.find('\n', p)) != std::string::npos; p = e + 1)
     complete += text[p] != '#';
   EXPECT_EQ(complete, written) << text.size() << " bytes";
+}
+
+TEST(CliFrf, JsonCsvAndErrorsOfTheFrequencyResponse) {
+  crossid::test::TempDir dir;
+  const std::string log = Synth(dir, "cruise-roll");
+  // The plain Welch estimate: the spec's equal-length arrays, the bins of a 256-sample window.
+  CmdResult r =
+      Crossid("frf " + log + " --input ua --output p --window 256 --json --csv " + dir.File("h.csv"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["method"], "welch");
+  EXPECT_EQ(j["window"], 256);
+  for (const char* key :
+       {"frequency_hz", "magnitude_db", "phase_deg", "coherence", "random_error_db", "random_error_deg"})
+    EXPECT_EQ(j[key].size(), 129u) << key;
+  // The model is K / (1 + tau s), K = -2.3167: at 0.39 Hz |H| = 7.3 dB and the phase near 180 deg.
+  EXPECT_NEAR(j["magnitude_db"][2].get<double>(), 20 * std::log10(2.3167), 0.3);
+  EXPECT_NEAR(std::fmod(j["phase_deg"][2].get<double>() + 720.0, 360.0), 175, 6);
+  EXPECT_GT(j["coherence"][2].get<double>(), 0.98);
+  const std::string csv = crossid::test::ReadText(dir.File("h.csv"));
+  EXPECT_EQ(csv.substr(0, csv.find('\n')),
+            "frequency_hz,magnitude_db,phase_deg,coherence,random_error_db,random_error_deg");
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 130);
+  // The composite (default): 200 log-spaced points.
+  r = Crossid("frf " + log + " " + log + " --input ua --output p --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["frequency_hz"].size(), 200u);
+  // Errors: a missing channel names the file; options out of range and what is not built are usage.
+  r = Crossid("frf " + log + " --input ua --output nope");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find(log + ": no channel nope"), std::string::npos) << r.err;
+  EXPECT_EQ(Crossid("frf " + log + " --input ua --output p --window 4").status, 2);
+  EXPECT_EQ(Crossid("frf " + log + " --input ua --output p --window 1e300").status, 2);
+  EXPECT_EQ(Crossid("frf " + log + " --input ua --output p --window 256 --overlap 1").status, 2);
+  EXPECT_EQ(Crossid("frf " + log + " --input ua --output p --points 1e12").status, 2);
+  r = Crossid("frf " + log + " --input ua --output p --window 10000000");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("longer than every record"), std::string::npos) << r.err;
+  r = Crossid("frf " + log + " --input ua --input ue --output p");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("not built yet"), std::string::npos) << r.err;
 }
 
 TEST(CliImport, ImportedChannelsHaveUnitsAndAnOwnCsvReimports) {

@@ -1,0 +1,168 @@
+// crossid frf LOG... --input CH --output CH: the frequency response, coherence and random error
+// of a channel pair (lib/preprocess/frequency_response.h).
+#include <fmt/format.h>
+
+#include <cmath>
+#include <iostream>
+
+#include "cli.h"
+#include "common/atomic_file.h"
+#include "common/error.h"
+#include "dataset/timing.h"
+#include "preprocess/frequency_response.h"
+
+namespace crossid::cli {
+namespace {
+
+int RunFrf(const po::variables_map& vm) {
+  if (!vm.count("log")) throw UsageError("give at least one LOG");
+  if (!vm.count("input") || !vm.count("output"))
+    throw UsageError("give the channel pair with --input CH --output CH (e.g. --input ua --output p)");
+  const auto inputs = vm["input"].as<std::vector<std::string>>();
+  if (inputs.size() > 1) {
+    throw UsageError(
+        "two --input channels (the conditioned, multiple-input responses) are not built yet: give one");
+  }
+  if (vm.count("plot"))
+    throw UsageError("--plot is not built yet for frf: use --json or --csv and plot those");
+  const std::string in = inputs[0], out = vm["output"].as<std::string>();
+  const bool plain = vm.count("window") > 0;
+  WelchOptions wo;
+  CompositeOptions co;
+  if (vm.count("taper")) {
+    const Taper t = ParseOptionValue("--taper", [&] { return ParseTaper(vm["taper"].as<std::string>()); });
+    wo.taper = co.taper = t;
+  }
+  if (plain) {
+    const double w = vm["window"].as<double>();
+    RequireWithin("window", w, 8, static_cast<double>(std::size_t{1} << 26), " samples");
+    if (w != std::floor(w))
+      throw UsageError(fmt::format("--window must be a whole number of samples, found {}", w));
+    wo.window = static_cast<std::size_t>(w);
+    wo.overlap = OptionOr(vm, "overlap", wo.overlap);
+    std::string why, field;
+    if (!wo.IsValid(&why, &field))
+      ThrowInvalidOption(why, field, {{"window", "--window"}, {"overlap", "--overlap"}});
+  } else {
+    co.overlap = OptionOr(vm, "overlap", co.overlap);
+    co.points = static_cast<int>(RangeOption(vm, "points", 2, 100000, co.points));
+    co.f_max_hz = OptionOr(vm, "fmax", co.f_max_hz);
+    std::string why, field;
+    if (!co.IsValid(&why, &field))
+      ThrowInvalidOption(why, field,
+                         {{"overlap", "--overlap"}, {"points", "--points"}, {"f_max_hz", "--fmax"}});
+  }
+  const auto paths = vm["log"].as<std::vector<std::string>>();
+  std::vector<Dataset> logs;
+  double rate = 0;
+  for (const std::string& p : paths) {
+    Dataset d = LoadLog("frf", p, vm.count("skip-bad-lines") > 0).data;
+    if (vm.count("range")) {
+      const auto [t0, t1] = RangeArgument(vm);
+      d = d.Slice(t0, t1);
+      if (d.size() < 8)
+        throw Error(p, fmt::format("--range {}:{} holds {} samples: too few", t0, t1, d.size()));
+    }
+    for (const std::string& ch : {in, out}) {
+      if (!d.Has(ch)) throw Error(p, fmt::format("no channel {} (see crossid info {})", ch, p));
+    }
+    const TimingReport t = AnalyseTiming(d);
+    const double r = t.nominal_rate_hz;
+    if (!(r > 0)) throw Error(p, "no sample rate: the log needs rate_hz or a regular time base");
+    if (rate > 0 && std::abs(r - rate) > 1e-6 * rate)
+      throw Error(p, fmt::format("sampled at {} Hz, the first log at {} Hz: resample one first", r, rate));
+    rate = r;
+    logs.push_back(std::move(d));
+  }
+  std::vector<Record> records;
+  for (const Dataset& d : logs) records.push_back({d.Get(in), d.Get(out)});
+  const FrequencyResponse f =
+      plain ? WelchFrequencyResponse(records, rate, wo) : CompositeFrequencyResponse(records, rate, co);
+  const auto mag = f.MagnitudeDb(), phase = f.PhaseDegUnwrapped(), edb = f.RandomErrorDb(),
+             edeg = f.RandomErrorDeg();
+  if (vm.count("csv")) {
+    std::string text = "frequency_hz,magnitude_db,phase_deg,coherence,random_error_db,random_error_deg\n";
+    for (std::size_t k = 0; k < f.freq_hz.size(); ++k)
+      text +=
+          fmt::format("{},{},{},{},{},{}\n", f.freq_hz[k], mag[k], phase[k], f.coherence[k], edb[k], edeg[k]);
+    WriteFileAtomically(vm["csv"].as<std::string>(), text);
+  }
+  if (vm.count("json")) {
+    nlohmann::json j;
+    j["input"] = in;
+    j["output"] = out;
+    j["logs"] = paths;
+    j["sample_rate_hz"] = rate;
+    j["method"] = plain ? "welch" : "composite";
+    if (plain) {
+      j["window"] = f.window;
+      j["segments"] = f.segments;
+    }
+    const auto arr = [](const std::vector<double>& v) {
+      auto a = nlohmann::json::array();
+      for (double x : v) a.push_back(JsonNumber(x));
+      return a;
+    };
+    j["frequency_hz"] = arr(f.freq_hz);
+    j["magnitude_db"] = arr(mag);
+    j["phase_deg"] = arr(phase);
+    j["coherence"] = arr(f.coherence);
+    j["random_error_db"] = arr(edb);
+    j["random_error_deg"] = arr(edeg);
+    PrintJson(j);
+    return 0;
+  }
+  std::cout << fmt::format("{} -> {}: {} ({} log{}, {} Hz)\n", in, out,
+                           plain ? fmt::format("Welch H1, {}-sample {} window, {} segments", f.window,
+                                               wo.taper == Taper::kHann ? "Hann" : "rectangular", f.segments)
+                                 : "composite of 5 windows",
+                           paths.size(), paths.size() == 1 ? "" : "s", rate);
+  std::cout << fmt::format("  {:>10} {:>9} {:>9} {:>7} {:>8} {:>8}\n", "f Hz", "|H| dB", "phase", "coh",
+                           "err dB", "err deg");
+  for (std::size_t k = 0; k < f.freq_hz.size(); ++k) {
+    if (plain && k == 0) continue;  // DC: the means are removed
+    std::cout << fmt::format("  {:>10.4g} {:>9.2f} {:>9.1f} {:>7.3f} {:>8.2f} {:>8.1f}\n", f.freq_hz[k],
+                             mag[k], phase[k], f.coherence[k], edb[k], edeg[k]);
+  }
+  return 0;
+}
+
+}  // namespace
+
+Command FrfCommand() {
+  Command c;
+  c.name = "frf";
+  c.summary = "frequency response, coherence and random error of a channel pair";
+  c.usage =
+      "crossid frf LOG... --input CH --output CH [--range T0:T1] [--window N --overlap F --taper hann|rect] "
+      "[--points N] [--fmax HZ] [--json] [--csv FILE]";
+  c.description =
+      "H1 = Gxy / Gxx from Welch-averaged spectra, the coherence gamma^2 = |Gxy|^2 / (Gxx Gyy) and the\n"
+      "random error of |H| (eps = sqrt(1 - gamma^2) / (|gamma| sqrt(2 n_d)), n_d the independent\n"
+      "averages) and of the phase (eps rad). Several LOGs are averaged segment by segment. By default a\n"
+      "composite of 5 window lengths (a fifth of the longest record down to 1/16 of that, 80 % overlap,\n"
+      "Hann), combined at each of --points log-spaced frequencies by their random errors (CIFER);\n"
+      "--window N gives one plain Welch estimate (scipy.signal.csd / welch, --overlap 0.5, --taper hann).";
+  c.options = [] {
+    po::options_description d("options");
+    d.add_options()("input", po::value<std::vector<std::string>>(), "input channel (ua, ue, ur, uth, ...)")(
+        "output", po::value<std::string>(), "output channel (p, q, r, phi, ...)")(
+        "range", po::value<std::string>(), "limit each log to T0:T1 (s)")(
+        "window", po::value<double>(), "one plain Welch estimate with segments of N samples")(
+        "overlap", po::value<double>(), "segment overlap, fraction (plain 0.5, composite 0.8)")(
+        "taper", po::value<std::string>(), "hann (default) or rect")(
+        "points", po::value<double>(), "composite: log-spaced frequencies (default 200)")(
+        "fmax", po::value<double>(), "composite: top frequency, Hz (default half the Nyquist frequency)")(
+        "json", "print the response as one JSON object")("csv", po::value<std::string>(),
+                                                         "write the response as CSV to FILE")(
+        "plot", po::value<std::string>(), "(not built yet)");
+    AddLogReadOptions(d);
+    return d;
+  };
+  c.run = RunFrf;
+  c.positional = "log";
+  c.max_positional = -1;
+  return c;
+}
+
+}  // namespace crossid::cli

@@ -1,0 +1,343 @@
+#include "preprocess/frequency_response.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <unsupported/Eigen/FFT>
+
+#include "common/error.h"
+
+namespace crossid {
+namespace {
+
+using cd = std::complex<double>;
+
+std::vector<double> Window(std::size_t n, Taper taper) {
+  std::vector<double> w(n, 1.0);
+  if (taper == Taper::kHann) {
+    // Periodic Hann, as scipy.signal.get_window('hann', n) (fftbins=True).
+    for (std::size_t i = 0; i < n; ++i)
+      w[i] = 0.5 - 0.5 * std::cos(2.0 * std::numbers::pi * static_cast<double>(i) / static_cast<double>(n));
+  }
+  return w;
+}
+
+// Sums over every segment of every record of |X|^2, |Y|^2 and conj(X) Y (the bins 0 .. n / 2),
+// each segment's means removed and tapered.
+struct SegmentSums {
+  std::vector<double> sxx, syy;
+  std::vector<cd> sxy;
+  std::size_t segments = 0;
+  double equivalent = 0;  // independent averages: the records' EquivalentAverages summed
+};
+
+SegmentSums SumSegments(const std::vector<Record>& records, std::size_t n, std::size_t step, Taper taper) {
+  const std::vector<double> w = Window(n, taper);
+  const std::size_t bins = n / 2 + 1;
+  SegmentSums s;
+  s.sxx.assign(bins, 0.0);
+  s.syy.assign(bins, 0.0);
+  s.sxy.assign(bins, cd(0.0, 0.0));
+  Eigen::FFT<double> fft;
+  std::vector<double> sx(n), sy(n);
+  std::vector<cd> fx, fy;
+  for (const Record& r : records) {
+    if (r.x.size() < n) continue;
+    std::size_t k_here = 0;
+    for (std::size_t start = 0; start + n <= r.x.size(); start += step) {
+      double mx = 0, my = 0;
+      for (std::size_t i = 0; i < n; ++i) {
+        mx += r.x[start + i];
+        my += r.y[start + i];
+      }
+      mx /= static_cast<double>(n);
+      my /= static_cast<double>(n);
+      for (std::size_t i = 0; i < n; ++i) {
+        sx[i] = (r.x[start + i] - mx) * w[i];
+        sy[i] = (r.y[start + i] - my) * w[i];
+      }
+      fft.fwd(fx, sx);
+      fft.fwd(fy, sy);
+      for (std::size_t k = 0; k < bins; ++k) {
+        s.sxx[k] += std::norm(fx[k]);
+        s.syy[k] += std::norm(fy[k]);
+        s.sxy[k] += std::conj(fx[k]) * fy[k];
+      }
+      ++k_here;
+    }
+    s.segments += k_here;
+    s.equivalent += EquivalentAverages(k_here, n, step, taper);
+  }
+  return s;
+}
+
+double RandomError(double coherence, double averages) {
+  if (!(coherence > 0) || !(averages > 0)) return std::numeric_limits<double>::infinity();
+  return std::sqrt(std::max(0.0, 1.0 - coherence)) / (std::sqrt(coherence) * std::sqrt(2.0 * averages));
+}
+
+void CheckRecords(const std::vector<Record>& records, double fs) {
+  if (records.empty())
+    throw Error("no records: give an input and an output to estimate a frequency response");
+  if (!(fs > 0) || !std::isfinite(fs))
+    throw Error(fmt::format("the sample rate must be positive, not {}", fs));
+  for (std::size_t r = 0; r < records.size(); ++r) {
+    if (records[r].x.size() != records[r].y.size())
+      throw Error(fmt::format("record {}: input and output differ in length ({} and {} samples)", r + 1,
+                              records[r].x.size(), records[r].y.size()));
+    for (std::size_t i = 0; i < records[r].x.size(); ++i) {
+      if (!std::isfinite(records[r].x[i]) || !std::isfinite(records[r].y[i]))
+        throw Error(
+            fmt::format("record {}: sample {} is missing (nan) or infinite: cut it out first", r + 1, i + 1));
+    }
+  }
+}
+
+// The response of summed spectra (scaled alike, so the density scaling cancels in H and gamma^2;
+// Gxx and Gyy get it for the caller).
+void FillFromSums(const std::vector<double>& sxx, const std::vector<double>& syy, const std::vector<cd>& sxy,
+                  std::size_t k, FrequencyResponse* out) {
+  const double gxy2 = std::norm(sxy[k]);
+  out->h.push_back(sxx[k] > 0 ? sxy[k] / sxx[k] : cd(std::nan(""), std::nan("")));
+  out->coherence.push_back(sxx[k] > 0 && syy[k] > 0 ? std::min(1.0, gxy2 / (sxx[k] * syy[k])) : 0.0);
+}
+
+}  // namespace
+
+Taper ParseTaper(const std::string& text) {
+  if (text == "hann" || text == "hanning") return Taper::kHann;
+  if (text == "rect" || text == "boxcar" || text == "rectangular") return Taper::kRectangular;
+  throw Error(fmt::format("unknown taper \"{}\": use hann or rect", text));
+}
+
+bool WelchOptions::IsValid(std::string* why, std::string* field) const {
+  const auto fail = [&](const std::string& m, const char* f) {
+    if (why) *why = m;
+    if (field) *field = f;
+    return false;
+  };
+  if (window < 8)
+    return fail(fmt::format("the window of {} samples is too short: at least 8", window), "window");
+  if (window > (std::size_t{1} << 26))
+    return fail(fmt::format("the window of {} samples is too long: at most 2^26", window), "window");
+  if (!(overlap >= 0 && overlap < 1))
+    return fail(fmt::format("the overlap {} must be in [0, 1)", overlap), "overlap");
+  if (window - static_cast<std::size_t>(std::floor(overlap * static_cast<double>(window))) < 1)
+    return fail("the overlap leaves no step between segments", "overlap");
+  return true;
+}
+
+bool CompositeOptions::IsValid(std::string* why, std::string* field) const {
+  const auto fail = [&](const std::string& m, const char* f) {
+    if (why) *why = m;
+    if (field) *field = f;
+    return false;
+  };
+  if (windows < 1 || windows > 12) return fail(fmt::format("{} windows: give 1 to 12", windows), "windows");
+  if (!(overlap >= 0 && overlap <= 0.95))
+    return fail(fmt::format("the overlap {} must be in [0, 0.95]", overlap), "overlap");
+  if (points < 2 || points > 100000)
+    return fail(fmt::format("{} frequencies: give 2 to 100000", points), "points");
+  if (!(f_max_hz >= 0) || !std::isfinite(f_max_hz))
+    return fail(
+        fmt::format("the top frequency {} Hz must be positive (0: half the Nyquist frequency)", f_max_hz),
+        "f_max_hz");
+  return true;
+}
+
+double EquivalentAverages(std::size_t segments, std::size_t window, std::size_t step, Taper taper) {
+  if (segments == 0) return 0;
+  const std::vector<double> w = Window(window, taper);
+  double ww = 0;
+  for (double v : w) ww += v * v;
+  double sum = 0;
+  const auto k = static_cast<double>(segments);
+  for (std::size_t j = 1; j < segments && j * step < window; ++j) {
+    double c = 0;
+    for (std::size_t i = 0; i + j * step < window; ++i) c += w[i] * w[i + j * step];
+    const double rho = (c / ww) * (c / ww);
+    sum += (1.0 - static_cast<double>(j) / k) * rho;
+  }
+  return k / (1.0 + 2.0 * sum);
+}
+
+FrequencyResponse WelchFrequencyResponse(const std::vector<Record>& records, double fs,
+                                         const WelchOptions& o) {
+  CheckRecords(records, fs);
+  std::string why;
+  if (!o.IsValid(&why)) throw Error(why);
+  const std::size_t n = o.window;
+  const std::size_t step = n - static_cast<std::size_t>(std::floor(o.overlap * static_cast<double>(n)));
+  // Checked before anything of the window's size is allocated.
+  std::size_t longest = 0;
+  for (const Record& r : records) longest = std::max(longest, r.x.size());
+  if (n > longest) {
+    throw Error(fmt::format("the window of {} samples is longer than every record (the longest holds {})", n,
+                            longest));
+  }
+  const SegmentSums s = SumSegments(records, n, step, o.taper);
+  const std::vector<double> w = Window(n, o.taper);
+  double wss = 0;
+  for (double v : w) wss += v * v;
+  const double scale = 1.0 / (fs * wss * static_cast<double>(s.segments));
+  FrequencyResponse out;
+  out.segments = s.segments;
+  out.window = n;
+  const std::size_t bins = n / 2 + 1;
+  for (std::size_t k = 0; k < bins; ++k) {
+    out.freq_hz.push_back(static_cast<double>(k) * fs / static_cast<double>(n));
+    FillFromSums(s.sxx, s.syy, s.sxy, k, &out);
+    const double one_sided = (k == 0 || (n % 2 == 0 && k == bins - 1)) ? 1.0 : 2.0;
+    out.gxx.push_back(s.sxx[k] * scale * one_sided);
+    out.gyy.push_back(s.syy[k] * scale * one_sided);
+    out.averages.push_back(s.equivalent);
+    out.random_error.push_back(RandomError(out.coherence.back(), s.equivalent));
+  }
+  return out;
+}
+
+FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records, double fs,
+                                             const CompositeOptions& o) {
+  CheckRecords(records, fs);
+  std::string why;
+  if (!o.IsValid(&why)) throw Error(why);
+  std::size_t longest = 0;
+  for (const Record& r : records) longest = std::max(longest, r.x.size());
+  const std::size_t wmax = longest / 5;
+  if (wmax < 32) {
+    throw Error(
+        fmt::format("the longest record holds {} samples: a composite response needs at least 160 "
+                    "(five of its longest window); give --window for one plain estimate",
+                    longest));
+  }
+  const std::size_t wmin = std::max<std::size_t>(32, wmax / 16);
+  std::vector<std::size_t> sizes;
+  for (int i = 0; i < o.windows; ++i) {
+    const double f = o.windows == 1 ? 0.0 : static_cast<double>(i) / (o.windows - 1);
+    const auto n = static_cast<std::size_t>(
+        std::lround(static_cast<double>(wmax) * std::pow(static_cast<double>(wmin) / wmax, f)));
+    if (sizes.empty() || n < sizes.back()) sizes.push_back(n);
+  }
+  // Each window's spectra (density-scaled, one-sided) and its independent averages.
+  struct Est {
+    std::size_t n;
+    std::vector<double> gxx, gyy;
+    std::vector<cd> gxy;
+    double averages;
+  };
+  std::vector<Est> est;
+  for (std::size_t n : sizes) {
+    const std::size_t step = std::max<std::size_t>(
+        1, n - static_cast<std::size_t>(std::floor(o.overlap * static_cast<double>(n))));
+    const SegmentSums s = SumSegments(records, n, step, o.taper);
+    if (s.segments == 0) continue;
+    const std::vector<double> w = Window(n, o.taper);
+    double wss = 0;
+    for (double v : w) wss += v * v;
+    const double scale = 2.0 / (fs * wss * static_cast<double>(s.segments));
+    Est e{n, s.sxx, s.syy, s.sxy, s.equivalent};
+    for (std::size_t k = 0; k < e.gxx.size(); ++k) {
+      e.gxx[k] *= scale;
+      e.gyy[k] *= scale;
+      e.gxy[k] *= scale;
+    }
+    est.push_back(std::move(e));
+  }
+  const double nyquist = fs / 2;
+  const double f_hi = o.f_max_hz > 0 ? std::min(o.f_max_hz, nyquist) : nyquist / 2;
+  const double f_lo = 2.0 * fs / static_cast<double>(sizes.front());
+  if (!(f_hi > f_lo)) {
+    throw Error(fmt::format(
+        "the band {:.4g}-{:.4g} Hz is empty: the records are too short for the top frequency", f_lo, f_hi));
+  }
+  FrequencyResponse out;
+  for (int i = 0; i < o.points; ++i) {
+    const double f = f_lo * std::pow(f_hi / f_lo, static_cast<double>(i) / (o.points - 1));
+    double wsum = 0, gxx = 0, gyy = 0, best = std::numeric_limits<double>::infinity(), nd = 0;
+    cd gxy(0.0, 0.0);
+    for (const Est& e : est) {
+      const double df = fs / static_cast<double>(e.n);
+      if (f < 2 * df) continue;
+      const double pos = f / df;
+      const auto k0 = static_cast<std::size_t>(std::floor(pos));
+      if (k0 + 1 >= e.gxx.size()) continue;
+      const double t = pos - static_cast<double>(k0);
+      const double ex = (1 - t) * e.gxx[k0] + t * e.gxx[k0 + 1];
+      const double ey = (1 - t) * e.gyy[k0] + t * e.gyy[k0 + 1];
+      const cd exy = (1 - t) * e.gxy[k0] + t * e.gxy[k0 + 1];
+      const double coh = ex > 0 && ey > 0 ? std::min(1.0, std::norm(exy) / (ex * ey)) : 0.0;
+      const double eps = RandomError(coh, e.averages);
+      if (!std::isfinite(eps) || eps <= 0) continue;
+      const double weight = 1.0 / (eps * eps);
+      wsum += weight;
+      gxx += weight * ex;
+      gyy += weight * ey;
+      gxy += weight * exy;
+      if (eps < best) {
+        best = eps;
+        nd = e.averages;
+      }
+    }
+    out.freq_hz.push_back(f);
+    if (wsum > 0) {
+      gxx /= wsum;
+      gyy /= wsum;
+      gxy /= wsum;
+      out.h.push_back(gxy / gxx);
+      out.coherence.push_back(std::min(1.0, std::norm(gxy) / (gxx * gyy)));
+      out.gxx.push_back(gxx);
+      out.gyy.push_back(gyy);
+      // The windows share their data: the composite's error is taken as its best window's, not
+      // as that of independent estimates (which would be optimistic).
+      out.random_error.push_back(best);
+      out.averages.push_back(nd);
+    } else {
+      out.h.push_back(cd(std::nan(""), std::nan("")));
+      out.coherence.push_back(0.0);
+      out.gxx.push_back(0.0);
+      out.gyy.push_back(0.0);
+      out.random_error.push_back(std::numeric_limits<double>::infinity());
+      out.averages.push_back(0.0);
+    }
+  }
+  return out;
+}
+
+std::vector<double> FrequencyResponse::MagnitudeDb() const {
+  std::vector<double> m;
+  for (const cd& v : h) m.push_back(20.0 * std::log10(std::abs(v)));
+  return m;
+}
+
+std::vector<double> FrequencyResponse::PhaseDegUnwrapped() const {
+  std::vector<double> p;
+  double offset = 0, last = std::nan("");
+  for (const cd& v : h) {
+    double a = std::arg(v) * 180.0 / std::numbers::pi;
+    if (std::isfinite(a) && std::isfinite(last)) {
+      while (a + offset - last > 180) offset -= 360;
+      while (a + offset - last < -180) offset += 360;
+    }
+    a += offset;
+    if (std::isfinite(a)) last = a;
+    p.push_back(a);
+  }
+  return p;
+}
+
+std::vector<double> FrequencyResponse::RandomErrorDb() const {
+  std::vector<double> e;
+  for (double v : random_error) e.push_back(20.0 * std::log10(1.0 + v));
+  return e;
+}
+
+std::vector<double> FrequencyResponse::RandomErrorDeg() const {
+  std::vector<double> e;
+  for (double v : random_error) e.push_back(v * 180.0 / std::numbers::pi);
+  return e;
+}
+
+}  // namespace crossid

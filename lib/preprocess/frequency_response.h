@@ -1,0 +1,85 @@
+// Frequency responses estimated from flight records (issue 17's first half): the H1 estimate
+// H = Gxy / Gxx from Welch-averaged cross and auto spectra, the coherence
+// gamma^2 = |Gxy|^2 / (Gxx Gyy), and the normalised random error of |H| (Bendat and Piersol,
+// Random Data, eq. 9.90; Tischler and Remple, Aircraft and Rotorcraft System Identification,
+// eq. 7.43): eps = sqrt(1 - gamma^2) / (|gamma| sqrt(2 n_d)), n_d the number of independent
+// segment averages, the phase's random error eps radians. Several records (several logs or
+// segments of a sweep) are averaged together, segment by segment, as CIFER concatenates them.
+// The composite response combines several window lengths, each frequency taking every window's
+// estimate weighted by its inverse random error squared (CIFER's COMPOSITE).
+#pragma once
+
+#include <complex>
+#include <cstddef>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace crossid {
+
+enum class Taper { kHann, kRectangular };
+
+/// Parses "hann" or "rect" (also "boxcar"); throws crossid::Error otherwise.
+Taper ParseTaper(const std::string& text);
+
+/// One plain Welch estimate: segments of `window` samples, each `overlap` (fraction, 0 <= f < 1)
+/// overlapping the last, tapered, their means removed (scipy.signal.csd's defaults with
+/// nperseg = window, noverlap = floor(overlap x window)).
+struct WelchOptions {
+  std::size_t window = 256;
+  double overlap = 0.5;
+  Taper taper = Taper::kHann;
+  /// Why not, and the member (`window`, `overlap`), when the options cannot be used.
+  bool IsValid(std::string* why, std::string* field = nullptr) const;
+};
+
+/// An input / output record pair on one time base (equal lengths).
+struct Record {
+  std::span<const double> x, y;
+};
+
+struct FrequencyResponse {
+  std::vector<double> freq_hz;
+  std::vector<std::complex<double>> h;  ///< H1 = Gxy / Gxx
+  std::vector<double> coherence;        ///< |Gxy|^2 / (Gxx Gyy), 0..1
+  std::vector<double> gxx, gyy;         ///< one-sided auto spectra, units^2 / Hz
+  std::vector<double> random_error;     ///< normalised random error of |H| (fraction)
+  std::vector<double> averages;         ///< the independent averages n_d behind each point
+  std::size_t segments = 0;             ///< plain Welch: segments averaged (all records)
+  std::size_t window = 0;               ///< plain Welch: the window, samples
+
+  std::vector<double> MagnitudeDb() const;        ///< 20 log10 |H|
+  std::vector<double> PhaseDegUnwrapped() const;  ///< angle H in degrees, unwrapped from the lowest frequency
+  std::vector<double> RandomErrorDb() const;      ///< 20 log10(1 + eps)
+  std::vector<double> RandomErrorDeg() const;     ///< eps in degrees
+};
+
+/// The equivalent number of independent averages of `segments` segments of `window` samples,
+/// `step` apart, tapered by `taper` (Welch 1967: overlapping tapered segments are correlated;
+/// n_d = K / (1 + 2 sum_j (1 - j / K) rho(j step)), rho the squared normalised overlap
+/// correlation of the taper).
+double EquivalentAverages(std::size_t segments, std::size_t window, std::size_t step, Taper taper);
+
+/// The plain Welch H1 estimate over all records (each must hold at least one window; shorter
+/// records are refused). The bins are k fs / window, k = 0 .. window / 2.
+FrequencyResponse WelchFrequencyResponse(const std::vector<Record>& records, double sample_rate_hz,
+                                         const WelchOptions& options);
+
+/// CIFER-style composite: `windows` window lengths, log-spaced from a fifth of the longest
+/// record down to 1/16 of that (at least 32 samples), each a Welch estimate with `overlap`,
+/// evaluated on `points` log-spaced frequencies from 2 / (longest window) Hz up to `f_max_hz`
+/// (0: half the Nyquist frequency); at each frequency every window whose resolution reaches it
+/// (f >= 2 bins) contributes its (linearly interpolated) Gxx, Gyy, Gxy weighted by
+/// 1 / eps^2, and H, gamma^2 and eps follow from the combined spectra.
+struct CompositeOptions {
+  int windows = 5;
+  double overlap = 0.8;
+  int points = 200;
+  double f_max_hz = 0;
+  Taper taper = Taper::kHann;
+  bool IsValid(std::string* why, std::string* field = nullptr) const;
+};
+FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records, double sample_rate_hz,
+                                             const CompositeOptions& options);
+
+}  // namespace crossid

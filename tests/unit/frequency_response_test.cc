@@ -1,0 +1,291 @@
+#include "preprocess/frequency_response.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <complex>
+#include <fstream>
+#include <map>
+#include <numbers>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "common/error.h"
+
+namespace crossid {
+namespace {
+
+using cd = std::complex<double>;
+
+// tests/fixtures/scipy_frf.txt, written by scripts/make-frf-fixtures.py with SciPy.
+const std::map<std::string, std::vector<double>>& Reference() {
+  static const auto ref = [] {
+    std::map<std::string, std::vector<double>> m;
+    std::ifstream in(std::string(CROSSID_SOURCE_DIR) + "/tests/fixtures/scipy_frf.txt");
+    std::string line;
+    while (std::getline(in, line)) {
+      if (line.empty() || line[0] == '#') continue;
+      std::istringstream ss(line);
+      std::string name;
+      std::size_t n;
+      ss >> name >> n;
+      std::vector<double> v(n);
+      for (auto& x : v) ss >> x;
+      m[name] = v;
+    }
+    return m;
+  }();
+  return ref;
+}
+
+// The fixture's records (see scripts/make-frf-fixtures.py): a swept sine and LCG noise through
+// y = (0.05 + 0.03 z^-1) / (1 - 1.2 z^-1 + 0.44 z^-2) u, plus output noise.
+struct Pair {
+  std::vector<double> u, y;
+};
+Pair FixtureRecord(std::uint64_t seed, std::size_t n) {
+  std::uint64_t s = seed;
+  const auto noise = [&] {
+    s = (1103515245 * s + 12345) % (std::uint64_t{1} << 31);
+    return static_cast<double>(s) / static_cast<double>(std::uint64_t{1} << 31) - 0.5;
+  };
+  Pair p;
+  std::vector<double> nu(n), ny(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    nu[k] = noise();
+    ny[k] = noise();
+  }
+  for (std::size_t k = 0; k < n; ++k) {
+    const double kk = static_cast<double>(k);
+    p.u.push_back(0.5 * std::sin(0.031 * kk + 0.001 * kk * kk) + 0.2 * nu[k]);
+  }
+  double y1 = 0, y2 = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double v = 0.05 * p.u[k] + (k ? 0.03 * p.u[k - 1] : 0.0) + 1.2 * y1 - 0.44 * y2;
+    y2 = y1;
+    y1 = v;
+    p.y.push_back(v + 0.05 * ny[k]);
+  }
+  return p;
+}
+
+TEST(FrequencyResponse, WelchH1AndCoherenceEqualScipy) {
+  const auto& ref = Reference();
+  ASSERT_FALSE(ref.empty()) << "tests/fixtures/scipy_frf.txt is missing";
+  const Pair a = FixtureRecord(7, 3000), b = FixtureRecord(11, 2200);
+  for (const auto& [tag, window, overlap, taper] :
+       {std::tuple{std::string("hann256"), 256, 0.5, Taper::kHann},
+        std::tuple{std::string("rect200"), 200, 0.75, Taper::kRectangular}}) {
+    SCOPED_TRACE(tag);
+    WelchOptions o;
+    o.window = static_cast<std::size_t>(window);
+    o.overlap = overlap;
+    o.taper = taper;
+    const FrequencyResponse f = WelchFrequencyResponse({{a.u, a.y}, {b.u, b.y}}, 50.0, o);
+    const auto& fr = ref.at("f_" + tag);
+    ASSERT_EQ(f.freq_hz.size(), fr.size());
+    double worst_h = 0, worst_c = 0, worst_g = 0;
+    for (std::size_t k = 1; k < fr.size(); ++k) {
+      EXPECT_DOUBLE_EQ(f.freq_hz[k], fr[k]);
+      const cd h(ref.at("hre_" + tag)[k], ref.at("him_" + tag)[k]);
+      worst_h = std::max(worst_h, std::abs(f.h[k] - h) / std::abs(h));
+      worst_c = std::max(worst_c, std::abs(f.coherence[k] - ref.at("coh_" + tag)[k]));
+      worst_g = std::max(worst_g, std::abs(f.gxx[k] - ref.at("gxx_" + tag)[k]) / ref.at("gxx_" + tag)[k]);
+      worst_g = std::max(worst_g, std::abs(f.gyy[k] - ref.at("gyy_" + tag)[k]) / ref.at("gyy_" + tag)[k]);
+    }
+    EXPECT_LT(worst_h, 1e-9);
+    EXPECT_LT(worst_c, 1e-9);
+    EXPECT_LT(worst_g, 1e-9);
+    // One record alone against scipy.signal.coherence itself.
+    const FrequencyResponse one = WelchFrequencyResponse({{a.u, a.y}}, 50.0, o);
+    for (std::size_t k = 1; k < fr.size(); ++k) EXPECT_NEAR(one.coherence[k], ref.at("coh1_" + tag)[k], 1e-9);
+  }
+}
+
+// A Hann window 50 % overlapped: neighbouring segments correlate by rho = 1/36 (the squared
+// normalised overlap of sin^2 and cos^2), so K segments count as K / (1 + 2 (1 - 1/K) / 36).
+TEST(FrequencyResponse, EquivalentAveragesByHand) {
+  EXPECT_NEAR(EquivalentAverages(10, 256, 128, Taper::kHann), 10.0 / (1.0 + 2.0 * 0.9 / 36.0), 1e-12);
+  EXPECT_DOUBLE_EQ(EquivalentAverages(10, 256, 256, Taper::kHann), 10.0);
+  EXPECT_DOUBLE_EQ(EquivalentAverages(7, 100, 100, Taper::kRectangular), 7.0);
+  // Rectangular, half overlap: rho = (1/2)^2.
+  EXPECT_NEAR(EquivalentAverages(4, 100, 50, Taper::kRectangular), 4.0 / (1.0 + 2.0 * 0.75 * 0.25), 1e-12);
+  EXPECT_EQ(EquivalentAverages(0, 100, 50, Taper::kHann), 0.0);
+}
+
+// A known discrete filter driven by white noise: H1 is the filter's H(e^jw) where the input has
+// power, to within the estimate's random error; the coherence falls with output noise as
+// gamma^2 = |H|^2 Gxx / (|H|^2 Gxx + Gnn).
+TEST(FrequencyResponse, RecoversAKnownFilterAndTheCoherenceTheoryGives) {
+  std::mt19937_64 rng(2026);
+  std::normal_distribution<double> g(0.0, 1.0);
+  const std::size_t n = 200000;
+  std::vector<double> u(n), clean(n);
+  double y1 = 0, y2 = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    u[k] = g(rng);
+    const double v = 0.05 * u[k] + (k ? 0.03 * u[k - 1] : 0.0) + 1.2 * y1 - 0.44 * y2;
+    y2 = y1;
+    y1 = v;
+    clean[k] = v;
+  }
+  const double fs = 100;
+  const auto truth = [&](double f) {
+    const cd z1 = std::exp(cd(0.0, -2.0 * std::numbers::pi * f / fs));
+    return (0.05 + 0.03 * z1) / (1.0 - 1.2 * z1 + 0.44 * z1 * z1);
+  };
+  WelchOptions o;
+  o.window = 512;
+  for (const double sigma : {0.0, 0.05, 0.2}) {
+    SCOPED_TRACE(sigma);
+    std::vector<double> y = clean;
+    for (double& v : y) v += sigma * g(rng);
+    const FrequencyResponse f = WelchFrequencyResponse({{u, y}}, fs, o);
+    int outside = 0, checked = 0;
+    std::string outside_at;
+    double worst_coh = 0;
+    for (std::size_t k = 2; k + 1 < f.freq_hz.size(); ++k) {
+      const cd h = truth(f.freq_hz[k]);
+      // Theory: white input (Gxx = 2/fs), white output noise (Gnn = 2 sigma^2 / fs).
+      const double s = std::norm(h) * 2.0 / fs, nn = 2.0 * sigma * sigma / fs;
+      worst_coh = std::max(worst_coh, std::abs(f.coherence[k] - s / (s + nn)));
+      // The random error holds where the coherence does (CIFER's gamma^2 >= 0.6); below, the
+      // output is mostly noise and |H| far from Gaussian.
+      if (f.coherence[k] < 0.6) continue;
+      ++checked;
+      // 3 random errors, plus a bias floor of 0.2 % (leakage of a 512-sample window).
+      if (std::abs(f.h[k] - h) / std::abs(h) > 3 * f.random_error[k] + 2e-3) {
+        ++outside;
+        outside_at += " " + std::to_string(f.freq_hz[k]) + " Hz";
+      }
+    }
+    EXPECT_LE(outside, checked / 100) << outside << " of " << checked << " bins, at" << outside_at;
+    EXPECT_GT(checked, 40);  // the band of coherence >= 0.6 (46 bins of 255 at the most noise)
+    EXPECT_LT(worst_coh, sigma == 0 ? 1e-3 : 0.06);
+  }
+}
+
+// The random-error formula against a Monte Carlo: over seeded realisations of a white input
+// through a first-order lag and its output noise, the spread of |H| at each bin matches eps |H|
+// (within a quarter), the overlapped Hann segments counted as their equivalent averages.
+TEST(FrequencyResponse, RandomErrorMatchesAMonteCarlo) {
+  const std::size_t n = 8192;
+  const double fs = 100;
+  std::mt19937_64 rng(99);
+  std::normal_distribution<double> g(0.0, 1.0);
+  WelchOptions o;
+  o.window = 256;
+  const int runs = 300;
+  const std::vector<std::size_t> bins = {3, 5, 20, 40, 80, 120};
+  std::vector<double> sum(bins.size()), sq(bins.size()), eps(bins.size());
+  std::vector<double> u(n), y(n);
+  for (int r = 0; r < runs; ++r) {
+    // Input and noise both random, as the formula assumes (with one input held, the segments'
+    // start-up transients repeat and are no longer noise).
+    double x = 0;
+    for (std::size_t k = 0; k < n; ++k) {
+      u[k] = g(rng);
+      x = 0.9 * x + 0.1 * u[k];
+      y[k] = x + 0.05 * g(rng);
+    }
+    const FrequencyResponse f = WelchFrequencyResponse({{u, y}}, fs, o);
+    for (std::size_t i = 0; i < bins.size(); ++i) {
+      const double m = std::abs(f.h[bins[i]]);
+      sum[i] += m;
+      sq[i] += m * m;
+      eps[i] += f.random_error[bins[i]] / runs;
+    }
+  }
+  for (std::size_t i = 0; i < bins.size(); ++i) {
+    const double mean = sum[i] / runs, sd = std::sqrt(sq[i] / runs - mean * mean);
+    const double predicted = eps[i] * mean;
+    EXPECT_NEAR(sd / predicted, 1.0, 0.25)
+        << "bin " << bins[i] << ": spread " << sd << ", predicted " << predicted;
+  }
+}
+
+TEST(FrequencyResponse, CompositeFollowsAKnownFilterOverItsBand) {
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> g(0.0, 1.0);
+  const std::size_t n = 60000;
+  const double fs = 200;
+  std::vector<double> u(n), y(n);
+  double x = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    u[k] = g(rng);
+    x = 0.95 * x + 0.05 * u[k];  // a first-order lag, pole at about 1.6 Hz
+    y[k] = x + 0.01 * g(rng);
+  }
+  CompositeOptions o;
+  o.f_max_hz = 20;
+  const FrequencyResponse f = CompositeFrequencyResponse({{u, y}}, fs, o);
+  ASSERT_EQ(f.freq_hz.size(), 200u);
+  EXPECT_NEAR(f.freq_hz.front(), 2.0 * fs / static_cast<double>(n / 5), 1e-12);
+  EXPECT_NEAR(f.freq_hz.back(), 20.0, 1e-9);
+  int outside = 0;
+  for (std::size_t k = 0; k < f.freq_hz.size(); ++k) {
+    const cd z1 = std::exp(cd(0.0, -2.0 * std::numbers::pi * f.freq_hz[k] / fs));
+    const cd h = 0.05 / (1.0 - 0.95 * z1);
+    if (std::abs(f.h[k] - h) / std::abs(h) > 3 * f.random_error[k] + 5e-3) ++outside;
+    EXPECT_GT(f.coherence[k], 0.9);
+  }
+  EXPECT_LE(outside, 4);
+  // Phase unwrapped and continuous: a lag from about 0 down towards -90 degrees.
+  const auto ph = f.PhaseDegUnwrapped();
+  for (std::size_t k = 1; k < ph.size(); ++k) EXPECT_LT(std::abs(ph[k] - ph[k - 1]), 10.0);
+  EXPECT_LT(ph.back(), -60.0);
+}
+
+TEST(FrequencyResponse, BadInputsAreClearErrors) {
+  const std::vector<double> a(100, 1.0), b(99, 1.0);
+  WelchOptions o;
+  o.window = 64;
+  const auto message = [](auto&& f) {
+    try {
+      f();
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(message([&] {
+              WelchFrequencyResponse({{a, b}}, 50, o);
+            }).find("differ in length (100 and 99"),
+            std::string::npos);
+  EXPECT_NE(message([&] { WelchFrequencyResponse({}, 50, o); }).find("no records"), std::string::npos);
+  o.window = 128;
+  EXPECT_NE(message([&] {
+              WelchFrequencyResponse({{a, a}}, 50, o);
+            }).find("longer than every record"),
+            std::string::npos);
+  std::vector<double> nan = a;
+  nan[10] = std::nan("");
+  o.window = 64;
+  EXPECT_NE(message([&] {
+              WelchFrequencyResponse({{nan, a}}, 50, o);
+            }).find("sample 11 is missing"),
+            std::string::npos);
+  std::string why, field;
+  o.overlap = 1.0;
+  EXPECT_FALSE(o.IsValid(&why, &field));
+  EXPECT_EQ(field, "overlap");
+  o.overlap = 0.5;
+  o.window = 4;
+  EXPECT_FALSE(o.IsValid(&why, &field));
+  EXPECT_EQ(field, "window");
+  CompositeOptions c;
+  EXPECT_NE(message([&] {
+              CompositeFrequencyResponse({{a, a}}, 50, c);
+            }).find("at least 160"),
+            std::string::npos);
+  c.points = 1;
+  EXPECT_FALSE(c.IsValid(&why, &field));
+  EXPECT_EQ(field, "points");
+  EXPECT_THROW(ParseTaper("kaiser"), Error);
+  EXPECT_EQ(ParseTaper("rect"), Taper::kRectangular);
+}
+
+}  // namespace
+}  // namespace crossid
