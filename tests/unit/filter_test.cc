@@ -10,28 +10,15 @@
 
 #include "common/error.h"
 #include "preprocess/signal.h"
+#include "test_util.h"
 
 namespace crossid {
 namespace {
 
 // tests/fixtures/scipy_reference.txt, written by scripts/make-filter-fixtures.py with SciPy.
 const std::map<std::string, std::vector<double>>& Reference() {
-  static const auto ref = [] {
-    std::map<std::string, std::vector<double>> m;
-    std::ifstream in(std::string(CROSSID_SOURCE_DIR) + "/tests/fixtures/scipy_reference.txt");
-    std::string line;
-    while (std::getline(in, line)) {
-      if (line.empty() || line[0] == '#') continue;
-      std::istringstream ss(line);
-      std::string name;
-      std::size_t n;
-      ss >> name >> n;
-      std::vector<double> v(n);
-      for (auto& x : v) ss >> x;
-      m[name] = v;
-    }
-    return m;
-  }();
+  static const auto ref =
+      test::LoadFixture(std::string(CROSSID_SOURCE_DIR) + "/tests/fixtures/scipy_reference.txt");
   return ref;
 }
 

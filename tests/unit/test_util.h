@@ -5,7 +5,10 @@
 
 #include <cstdlib>
 #include <fstream>
+#include <map>
+#include <sstream>
 #include <string>
+#include <vector>
 
 namespace crossid::test {
 
@@ -33,6 +36,25 @@ inline void WriteText(const std::string& path, const std::string& text) {
 inline std::string ReadText(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+/// A reference-value fixture (tests/fixtures/*.txt, written by a scripts/make-*-fixtures.py with
+/// SciPy): lines "NAME COUNT v1 v2 ...", '#' lines ignored; empty when the file is missing.
+inline std::map<std::string, std::vector<double>> LoadFixture(const std::string& path) {
+  std::map<std::string, std::vector<double>> m;
+  std::ifstream in(path);
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream ss(line);
+    std::string name;
+    std::size_t n = 0;
+    ss >> name >> n;
+    std::vector<double> v(n);
+    for (auto& x : v) ss >> x;
+    m[name] = v;
+  }
+  return m;
 }
 
 }  // namespace crossid::test
