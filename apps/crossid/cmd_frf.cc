@@ -35,7 +35,8 @@ int RunFrf(const po::variables_map& vm) {
   }
   if (plain) {
     const double w = vm["window"].as<double>();
-    RequireWithin("window", w, 8, static_cast<double>(std::size_t{1} << 26), " samples");
+    // Bounded before the conversion to a size (1e300 would not fit); IsValid says the rest.
+    RequireWithin("window", w, 8, static_cast<double>(WelchOptions::kMaxWindow), " samples");
     if (w != std::floor(w))
       throw UsageError(fmt::format("--window must be a whole number of samples, found {}", w));
     wo.window = static_cast<std::size_t>(w);
@@ -115,7 +116,7 @@ int RunFrf(const po::variables_map& vm) {
   std::cout << fmt::format("{} -> {}: {} ({} log{}, {} Hz)\n", in, out,
                            plain ? fmt::format("Welch H1, {}-sample {} window, {} segments", f.window,
                                                wo.taper == Taper::kHann ? "Hann" : "rectangular", f.segments)
-                                 : "composite of 5 windows",
+                                 : fmt::format("composite of {} windows", co.windows),
                            paths.size(), paths.size() == 1 ? "" : "s", rate);
   std::cout << fmt::format("  {:>10} {:>9} {:>9} {:>7} {:>8} {:>8}\n", "f Hz", "|H| dB", "phase", "coh",
                            "err dB", "err deg");

@@ -124,6 +124,13 @@ class NormalEquations {
   void Next() {
     if (++filled_ == kBlock) Flush();
   }
+  /// A row from a residual Jet: its derivatives, then its value.
+  template <typename J>
+  void Add(const J& r) {
+    for (int a = 0; a < D; ++a) rows_(filled_, a) = r.v(a);
+    rows_(filled_, D) = r.a;
+    Next();
+  }
   /// [J r]^T [J r] of every row so far (its lower triangle is complete; the upper is not kept).
   Eigen::Matrix<double, D + 1, D + 1> Sum() {
     Flush();
@@ -268,12 +275,11 @@ struct OutputError {
     Tr::Initial(nu, &x, &y0, &uoff);
     // The delayed input u0 + frac (u1 - u0) and its derivative with respect to the delay, for
     // k = 0, 1, ... in turn: u1 at k is u0 at k - 1, so one load per sample.
-    const long whole = WholeSamples(delay), last = static_cast<long>(e_.u.size()) - 1;
+    const long whole = WholeSamples(delay);
     const double frac = delay / e_.h - static_cast<double>(whole);
-    const auto at = [&](long i) { return e_.u[static_cast<std::size_t>(std::clamp(i, 0L, last))]; };
-    double before = at(-whole - 1);
+    double before = InputAt(-whole - 1);
     const auto input = [&](std::size_t k, double* u, double* du_dd) {
-      const double u0 = at(static_cast<long>(k) - whole);
+      const double u0 = InputAt(static_cast<long>(k) - whole);
       *u = u0 + frac * (before - u0);
       *du_dd = (before - u0) / e_.h;
       before = u0;
@@ -353,12 +359,15 @@ struct OutputError {
 
   // The delay in whole samples (the rest is the fraction that interpolates the input).
   long WholeSamples(double delay) const { return static_cast<long>(std::floor(delay / e_.h)); }
-  // u[k - whole] and u[k - whole - 1], held at u[0] before the first sample: u(t_k - delay) is
-  // u0 + frac (u1 - u0).
+  // u[i], held at u[0] before the first sample and at the last after it.
+  double InputAt(long i) const {
+    return e_.u[static_cast<std::size_t>(std::clamp(i, 0L, static_cast<long>(e_.u.size()) - 1))];
+  }
+  // u[k - whole] and u[k - whole - 1]: u(t_k - delay) is u0 + frac (u1 - u0).
   void Bracket(std::size_t k, long whole, double* u0, double* u1) const {
-    const long last = static_cast<long>(e_.u.size()) - 1, i0 = static_cast<long>(k) - whole;
-    *u0 = e_.u[static_cast<std::size_t>(std::clamp(i0, 0L, last))];
-    *u1 = e_.u[static_cast<std::size_t>(std::clamp(i0 - 1, 0L, last))];
+    const long i0 = static_cast<long>(k) - whole;
+    *u0 = InputAt(i0);
+    *u1 = InputAt(i0 - 1);
   }
 
   template <typename T>
@@ -699,11 +708,7 @@ std::vector<std::vector<double>> LinearNuisance(const std::vector<Experiment>& e
       for (int i = 0; i < NP; ++i) pj[static_cast<std::size_t>(i)] = Jet(p[static_cast<std::size_t>(i)]);
       std::array<Jet, NE> nj;
       for (int l = 0; l < NE; ++l) nj[static_cast<std::size_t>(l)] = Jet(0.0, l);
-      oe.Run(pj.data(), &delay, nj.data(), [&](std::size_t, const Jet& r) {
-        for (int a = 0; a < NE; ++a) acc(a) = r.v(a);
-        acc(NE) = r.a;
-        acc.Next();
-      });
+      oe.Run(pj.data(), &delay, nj.data(), [&](std::size_t, const Jet& r) { acc.Add(r); });
     }
     const Eigen::Matrix<double, NE + 1, NE + 1> full = acc.Sum();
     const int first = s.estimate_offsets ? 0 : 1;  // the offset is fixed at 0 otherwise
@@ -877,20 +882,16 @@ class StreamingProblem {
     g->setZero(m);
     double sq = 0;
     for (std::size_t j = 0; j < ex_.size(); ++j) {
-      std::array<Jet, NP> p;
-      for (int i = 0; i < NP; ++i) p[static_cast<std::size_t>(i)] = Jet(x(i), i);
-      std::array<Jet, NE> nu;
-      for (int l = 0; l < NE; ++l) nu[static_cast<std::size_t>(l)] = Jet(x(NuIndex(j, l)), NP + ND + l);
       NormalEquations<D> acc;
       const OutputError<Kind> oe(ex_[j], s_);
       if constexpr (!Tr::kInputOffset) {
         oe.template RunSensitivities<true, kDelay>(x.data(), x(NP), x.data() + NuIndex(j, 0), &acc);
       } else {
-        const auto add = [&](std::size_t, const Jet& r) {
-          for (int a = 0; a < D; ++a) acc(a) = r.v(a);
-          acc(D) = r.a;
-          acc.Next();
-        };
+        std::array<Jet, NP> p;
+        for (int i = 0; i < NP; ++i) p[static_cast<std::size_t>(i)] = Jet(x(i), i);
+        std::array<Jet, NE> nu;
+        for (int l = 0; l < NE; ++l) nu[static_cast<std::size_t>(l)] = Jet(x(NuIndex(j, l)), NP + ND + l);
+        const auto add = [&](std::size_t, const Jet& r) { acc.Add(r); };
         if constexpr (kDelay) {
           const Jet delay(x(NP), NP);
           oe.Run(p.data(), &delay, nu.data(), add);

@@ -10,9 +10,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
-#include <limits>
 #include <memory>
-#include <new>
 #include <optional>
 
 #include "common/error.h"

@@ -15,29 +15,36 @@ namespace {
 
 using cd = std::complex<double>;
 
-std::vector<double> Window(std::size_t n, Taper taper) {
-  std::vector<double> w(n, 1.0);
-  if (taper == Taper::kHann) {
-    // Periodic Hann, as scipy.signal.get_window('hann', n) (fftbins=True).
-    for (std::size_t i = 0; i < n; ++i)
-      w[i] = 0.5 - 0.5 * std::cos(2.0 * std::numbers::pi * static_cast<double>(i) / static_cast<double>(n));
-  }
-  return w;
-}
-
 // Sums over every segment of every record of |X|^2, |Y|^2 and conj(X) Y (the bins 0 .. n / 2),
 // each segment's means removed and tapered.
 struct SegmentSums {
   std::vector<double> sxx, syy;
   std::vector<cd> sxy;
   std::size_t segments = 0;
-  double equivalent = 0;  // independent averages: the records' EquivalentAverages summed
+  double equivalent = 0;    // independent averages: the records' EquivalentAverages summed
+  double window_power = 0;  // sum of the window's squares (the density scaling's)
 };
 
+double EquivalentAveragesOf(std::size_t segments, const std::vector<double>& w, std::size_t step) {
+  if (segments == 0) return 0;
+  double ww = 0;
+  for (double v : w) ww += v * v;
+  double sum = 0;
+  const auto k = static_cast<double>(segments);
+  for (std::size_t j = 1; j < segments && j * step < w.size(); ++j) {
+    double c = 0;
+    for (std::size_t i = 0; i + j * step < w.size(); ++i) c += w[i] * w[i + j * step];
+    const double rho = (c / ww) * (c / ww);
+    sum += (1.0 - static_cast<double>(j) / k) * rho;
+  }
+  return k / (1.0 + 2.0 * sum);
+}
+
 SegmentSums SumSegments(const std::vector<Record>& records, std::size_t n, std::size_t step, Taper taper) {
-  const std::vector<double> w = Window(n, taper);
+  const std::vector<double> w = TaperWindow(n, taper);
   const std::size_t bins = n / 2 + 1;
   SegmentSums s;
+  for (double v : w) s.window_power += v * v;
   s.sxx.assign(bins, 0.0);
   s.syy.assign(bins, 0.0);
   s.sxy.assign(bins, cd(0.0, 0.0));
@@ -69,7 +76,7 @@ SegmentSums SumSegments(const std::vector<Record>& records, std::size_t n, std::
       ++k_here;
     }
     s.segments += k_here;
-    s.equivalent += EquivalentAverages(k_here, n, step, taper);
+    s.equivalent += EquivalentAveragesOf(k_here, w, step);
   }
   return s;
 }
@@ -121,8 +128,9 @@ bool WelchOptions::IsValid(std::string* why, std::string* field) const {
   };
   if (window < 8)
     return fail(fmt::format("the window of {} samples is too short: at least 8", window), "window");
-  if (window > (std::size_t{1} << 26))
-    return fail(fmt::format("the window of {} samples is too long: at most 2^26", window), "window");
+  if (window > kMaxWindow)
+    return fail(fmt::format("the window of {} samples is too long: at most {}", window, kMaxWindow),
+                "window");
   if (!(overlap >= 0 && overlap < 1))
     return fail(fmt::format("the overlap {} must be in [0, 1)", overlap), "overlap");
   if (window - static_cast<std::size_t>(std::floor(overlap * static_cast<double>(window))) < 1)
@@ -149,19 +157,7 @@ bool CompositeOptions::IsValid(std::string* why, std::string* field) const {
 }
 
 double EquivalentAverages(std::size_t segments, std::size_t window, std::size_t step, Taper taper) {
-  if (segments == 0) return 0;
-  const std::vector<double> w = Window(window, taper);
-  double ww = 0;
-  for (double v : w) ww += v * v;
-  double sum = 0;
-  const auto k = static_cast<double>(segments);
-  for (std::size_t j = 1; j < segments && j * step < window; ++j) {
-    double c = 0;
-    for (std::size_t i = 0; i + j * step < window; ++i) c += w[i] * w[i + j * step];
-    const double rho = (c / ww) * (c / ww);
-    sum += (1.0 - static_cast<double>(j) / k) * rho;
-  }
-  return k / (1.0 + 2.0 * sum);
+  return segments == 0 ? 0.0 : EquivalentAveragesOf(segments, TaperWindow(window, taper), step);
 }
 
 FrequencyResponse WelchFrequencyResponse(const std::vector<Record>& records, double fs,
@@ -179,10 +175,7 @@ FrequencyResponse WelchFrequencyResponse(const std::vector<Record>& records, dou
                             longest));
   }
   const SegmentSums s = SumSegments(records, n, step, o.taper);
-  const std::vector<double> w = Window(n, o.taper);
-  double wss = 0;
-  for (double v : w) wss += v * v;
-  const double scale = 1.0 / (fs * wss * static_cast<double>(s.segments));
+  const double scale = 1.0 / (fs * s.window_power * static_cast<double>(s.segments));
   FrequencyResponse out;
   out.segments = s.segments;
   out.window = n;
@@ -234,10 +227,7 @@ FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records,
         1, n - static_cast<std::size_t>(std::floor(o.overlap * static_cast<double>(n))));
     const SegmentSums s = SumSegments(records, n, step, o.taper);
     if (s.segments == 0) continue;
-    const std::vector<double> w = Window(n, o.taper);
-    double wss = 0;
-    for (double v : w) wss += v * v;
-    const double scale = 2.0 / (fs * wss * static_cast<double>(s.segments));
+    const double scale = 2.0 / (fs * s.window_power * static_cast<double>(s.segments));
     Est e{n, s.sxx, s.syy, s.sxy, s.equivalent};
     for (std::size_t k = 0; k < e.gxx.size(); ++k) {
       e.gxx[k] *= scale;

@@ -15,9 +15,9 @@
 #include <string>
 #include <vector>
 
-namespace crossid {
+#include "preprocess/signal.h"
 
-enum class Taper { kHann, kRectangular };
+namespace crossid {
 
 /// Parses "hann" or "rect" (also "boxcar"); throws crossid::Error otherwise.
 Taper ParseTaper(const std::string& text);
@@ -26,6 +26,7 @@ Taper ParseTaper(const std::string& text);
 /// overlapping the last, tapered, their means removed (scipy.signal.csd's defaults with
 /// nperseg = window, noverlap = floor(overlap x window)).
 struct WelchOptions {
+  static constexpr std::size_t kMaxWindow = std::size_t{1} << 26;
   std::size_t window = 256;
   double overlap = 0.5;
   Taper taper = Taper::kHann;

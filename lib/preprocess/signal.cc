@@ -109,6 +109,15 @@ void PowerBand(const std::vector<double>& freq_hz, const std::vector<double>& ps
   }
 }
 
+std::vector<double> TaperWindow(std::size_t n, Taper taper) {
+  std::vector<double> w(n, 1.0);
+  if (taper == Taper::kHann) {
+    for (std::size_t i = 0; i < n; ++i)
+      w[i] = 0.5 - 0.5 * std::cos(2.0 * std::numbers::pi * static_cast<double>(i) / static_cast<double>(n));
+  }
+  return w;
+}
+
 Spectrum WelchSpectrum(std::span<const double> x, double fs, std::size_t segment) {
   for (double v : x) {
     if (std::isnan(v)) throw Error("cannot compute a spectrum of a signal with missing (nan) samples");
@@ -118,12 +127,9 @@ Spectrum WelchSpectrum(std::span<const double> x, double fs, std::size_t segment
     throw Error(fmt::format("a Welch segment of {} samples is too short: at least 8", segment));
   const std::size_t nper = std::min(segment, x.size());
   const std::size_t step = nper - nper / 2;
-  std::vector<double> w(nper);
+  const std::vector<double> w = TaperWindow(nper, Taper::kHann);
   double wss = 0;
-  for (std::size_t i = 0; i < nper; ++i) {
-    w[i] = 0.5 - 0.5 * std::cos(2.0 * std::numbers::pi * static_cast<double>(i) / static_cast<double>(nper));
-    wss += w[i] * w[i];
-  }
+  for (double v : w) wss += v * v;
   const std::size_t nfreq = nper / 2 + 1;
   Spectrum s;
   s.psd.assign(nfreq, 0.0);

@@ -28,6 +28,12 @@ std::vector<double> InterpolateLinear(std::span<const double> t, std::span<const
 std::vector<double> InterpolatePrevious(std::span<const double> t, std::span<const double> x,
                                         std::span<const double> tq);
 
+enum class Taper { kHann, kRectangular };
+
+/// A segment window of n samples: the periodic Hann window (scipy.signal.get_window('hann', n),
+/// fftbins=True) or the rectangular one.
+std::vector<double> TaperWindow(std::size_t n, Taper taper);
+
 /// One-sided power spectral density by Welch's method with scipy.signal.welch's defaults:
 /// periodic Hann window of `segment` samples (default 256, shortened to the signal), 50 %
 /// overlap, each segment's mean removed, density scaling (units^2 / Hz).
