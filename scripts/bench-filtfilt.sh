@@ -2,9 +2,12 @@
 # Order-4 zero-phase Butterworth (filtfilt) of 10 M samples, crossid's bench_filter beside
 # scipy.signal.filtfilt on the same kind of signal, in one run (SciPy from Debian's
 # python3-scipy; skipped when it is missing).
-#   scripts/bench-filtfilt.sh     (build first: scripts/setup.sh)
+#   scripts/bench-filtfilt.sh     (installs SciPy and builds first)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# shellcheck source=scripts/bench-common.sh
+. scripts/bench-common.sh
+bench_setup
 build/tests/bench_filter --benchmark_filter='BM_FiltFilt/4/(1000000|10000000)' --benchmark_repetitions=3 \
   --benchmark_report_aggregates_only=true 2>/dev/null | grep -E "median|BM_"
 if /usr/bin/python3 -c "import scipy" 2>/dev/null; then

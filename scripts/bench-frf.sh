@@ -3,29 +3,20 @@
 # (read, estimate, print), plain Welch (--window 4096) and composite, beside SciPy's H1 and
 # coherence from scipy.signal.csd and welch on the same samples (their np.loadtxt excluded), in
 # one run (SciPy from Debian's python3-scipy; skipped when it is missing).
-#   scripts/bench-frf.sh [RUNS]     (build first: scripts/setup.sh)
+#   scripts/bench-frf.sh [RUNS]     (installs SciPy and builds first)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# shellcheck source=scripts/bench-common.sh
+. scripts/bench-common.sh
+bench_setup
 runs=${1:-3}
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 build/tests/make_synthetic_log cruise-roll "$tmp/c.log" --rate 2000 --duration 600
-median() { printf '%s\n' "$@" | sort -g | awk '{a[NR]=$1} END {print a[int((NR+1)/2)]}'; }
-timed() {
-  local t=()
-  for _ in $(seq "$runs"); do
-    local t0 t1
-    t0=$(date +%s.%N)
-    "$@" >/dev/null
-    t1=$(date +%s.%N)
-    t+=("$(awk -v a="$t0" -v b="$t1" 'BEGIN {print b - a}')")
-  done
-  median "${t[@]}"
-}
 echo "crossid frf, whole process, median of $runs (1.2 M samples, 164 MB log):"
-echo "  plain Welch, 4096-sample Hann window    $(timed build/apps/crossid/crossid frf "$tmp/c.log" --input ua --output p --window 4096 --json) s"
-echo "  composite of 5 windows                  $(timed build/apps/crossid/crossid frf "$tmp/c.log" --input ua --output p --json) s"
-echo "  crossid info (the read alone)           $(timed build/apps/crossid/crossid info "$tmp/c.log") s"
+echo "  plain Welch, 4096-sample Hann window    $(median_time build/apps/crossid/crossid frf "$tmp/c.log" --input ua --output p --window 4096 --json) s"
+echo "  composite of 5 windows                  $(median_time build/apps/crossid/crossid frf "$tmp/c.log" --input ua --output p --json) s"
+echo "  crossid info (the read alone)           $(median_time build/apps/crossid/crossid info "$tmp/c.log") s"
 if /usr/bin/python3 -c "import scipy" 2>/dev/null; then
   /usr/bin/python3 - "$tmp/c.log" "$runs" <<'PY'
 import sys, time

@@ -4,9 +4,12 @@
 # and peak memory) beside SciPy's lfilter + least_squares fit of the same model on the same log
 # (fit time only: its np.loadtxt of the log is excluded), in one run. The hover model (second
 # order + a delay searched over 0..0.5 s) on the 10-minute log is timed too.
-#   scripts/bench-identify-scale.sh [RUNS]     (build first: scripts/setup.sh; needs GNU time)
+#   scripts/bench-identify-scale.sh [RUNS]     (installs SciPy and GNU time and builds first)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# shellcheck source=scripts/bench-common.sh
+. scripts/bench-common.sh
+bench_setup
 runs=${1:-3}
 CROSSID=build/apps/crossid/crossid
 SYNTH=build/tests/make_synthetic_log
@@ -23,12 +26,8 @@ run() {  # median wall time and the largest peak RSS of RUNS runs of "$@"
     times+=("$t")
     [ "$m" -gt "$peak" ] && peak=$m
   done
-  local med
-  med=$(printf '%s\n' "${times[@]}" | sort -g | awk '{a[NR]=$1} END {print a[int((NR+1)/2)]}')
-  echo "$med s, peak $((peak / 1024)) MB"
+  echo "$(median "${times[@]}") s, peak $((peak / 1024)) MB"
 }
-
-median() { printf '%s\n' "$@" | sort -g | awk '{a[NR]=$1} END {print a[int((NR+1)/2)]}'; }
 
 for minutes in 1 10; do
   log="$tmp/cruise_${minutes}min.log"

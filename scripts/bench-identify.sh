@@ -3,9 +3,12 @@
 # 0.1 s, the hover model with its delay under 0.3 s, and the first-order fit 30x faster than
 # SciPy's whole process), and the same fits done with SciPy's least_squares, whole process and
 # fit alone (needs Debian's python3-scipy; skipped when it is missing).
-#   scripts/bench-identify.sh [RUNS]     (build first: scripts/setup.sh)
+#   scripts/bench-identify.sh [RUNS]     (installs SciPy and builds first)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# shellcheck source=scripts/bench-common.sh
+. scripts/bench-common.sh
+bench_setup
 runs=${1:-7}
 CROSSID=build/apps/crossid/crossid
 SYNTH=build/tests/make_synthetic_log
@@ -15,17 +18,6 @@ trap 'rm -rf "$tmp"' EXIT
 "$SYNTH" cruise-roll "$tmp/cruise.log"
 cp data/vehicles/thesis.yaml "$tmp/v.yaml"
 
-median_time() {  # median wall time of RUNS runs of "$@", seconds
-  local times=()
-  for _ in $(seq "$runs"); do
-    local t0 t1
-    t0=$(date +%s.%N)
-    "$@" >/dev/null 2>&1
-    t1=$(date +%s.%N)
-    times+=("$(awk -v a="$t0" -v b="$t1" 'BEGIN {print b - a}')")
-  done
-  printf '%s\n' "${times[@]}" | sort -g | awk '{a[NR]=$1} END {printf "%.3f", a[int((NR+1)/2)]}'
-}
 
 cruise=$(median_time "$CROSSID" identify gyro --mode cruise --axis roll "$tmp/cruise.log" -p "$tmp/v.yaml" --dry-run)
 hover=$(median_time "$CROSSID" identify gyro --mode hover --axis roll "$tmp/hover.log" -p "$tmp/v.yaml" --dry-run)

@@ -1,0 +1,21 @@
+# Helpers the bench-*.sh scripts share (sourced, not run).
+
+# The median of the numbers given.
+median() { printf '%s\n' "$@" | sort -g | awk '{a[NR]=$1} END {print a[int((NR+1)/2)]}'; }
+
+# The median wall time, in seconds, of $runs runs of "$@" (its output discarded).
+median_time() {
+  local times=()
+  for _ in $(seq "$runs"); do
+    local t0 t1
+    t0=$(date +%s.%N)
+    "$@" >/dev/null 2>&1
+    t1=$(date +%s.%N)
+    times+=("$(awk -v a="$t0" -v b="$t1" 'BEGIN {print b - a}')")
+  done
+  printf '%.3f' "$(median "${times[@]}")"
+}
+
+# Installs what the benchmarks use beyond the build (SciPy for the peer's side, GNU time for peak
+# memory) and builds what is missing, through scripts/setup.sh (idempotent; its output on stderr).
+bench_setup() { EXTRA_PACKAGES="python3-scipy time ${EXTRA_PACKAGES:-}" scripts/setup.sh >&2; }
