@@ -2,6 +2,7 @@
 // of a channel pair (lib/preprocess/frequency_response.h).
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <iostream>
 
@@ -66,6 +67,14 @@ int RunFrf(const po::variables_map& vm) {
     }
     for (const std::string& ch : {in, out}) {
       if (!d.Has(ch)) throw Error(p, fmt::format("no channel {} (see crossid info {})", ch, p));
+      // Named here, with the file and time (a PX4 setpoint is missing until its first message).
+      const auto& v = d.Get(ch);
+      const auto bad = std::find_if(v.begin(), v.end(), [](double x) { return !std::isfinite(x); });
+      if (bad != v.end()) {
+        const auto k = static_cast<std::size_t>(bad - v.begin());
+        throw Error(p, fmt::format("{} is missing (nan) at t = {:.3f} s (sample {}): cut it out with --range",
+                                   ch, d.t()[k], k + 1));
+      }
     }
     const TimingReport t = AnalyseTiming(d);
     const double r = t.nominal_rate_hz;

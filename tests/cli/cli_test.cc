@@ -669,6 +669,18 @@ TEST(CliFrf, JsonCsvAndErrorsOfTheFrequencyResponse) {
   r = Crossid("frf " + log + " --input ua --output p --window 10000000");
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find("longer than every record"), std::string::npos) << r.err;
+  // A missing sample is named with the file and its time.
+  std::string gap = "# crossid-log 1\n# rate_hz: 50\n# columns: t ua p\n";
+  for (int k = 0; k < 400; ++k)
+    gap += std::to_string(k * 0.02) + " " +
+           (k == 7 ? std::string("nan") : std::to_string(std::sin(0.3 * k))) + " " +
+           std::to_string(std::cos(0.3 * k)) + "\n";
+  crossid::test::WriteText(dir.File("gap.log"), gap);
+  r = Crossid("frf " + dir.File("gap.log") + " --input ua --output p --window 64");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find(dir.File("gap.log") + ": ua is missing (nan) at t = 0.140 s (sample 8)"),
+            std::string::npos)
+      << r.err;
   r = Crossid("frf " + log + " --input ua --input ue --output p");
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("not built yet"), std::string::npos) << r.err;
