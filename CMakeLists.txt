@@ -34,6 +34,8 @@ find_package(nlohmann_json REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Ceres REQUIRED)
 find_package(ZLIB REQUIRED)
+# Boost: Math's distributions (the residual tests' quantiles) in lib/, ProgramOptions in apps/.
+find_package(Boost REQUIRED)
 
 add_subdirectory(lib)
 if(NOT CROSSID_PARSERS_ONLY)

@@ -173,6 +173,69 @@ void PrintJson(const nlohmann::json& j) {
 
 nlohmann::json JsonNumber(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
+nlohmann::json ResidualJson(const ResidualAnalysis& r) {
+  return {{"confidence", r.confidence},
+          {"lags", r.lags},
+          {"band", r.band},
+          {"white", r.white},
+          {"whiteness_q", r.whiteness_q},
+          {"whiteness_p", r.whiteness_p},
+          {"independent", r.independent},
+          {"dependence_f", r.dependence_f},
+          {"dependence_p", r.dependence_p},
+          {"dependence_significant", r.dependence_significant},
+          {"basis", r.basis},
+          {"basis_pole", r.basis_pole},
+          {"model_error_std", r.model_error_std},
+          {"model_error_percent", r.model_error_percent},
+          {"max_model_error", r.max_model_error},
+          {"noise_std", r.noise_std},
+          {"output_std", r.output_std},
+          {"fit", JsonNumber(r.fit)},
+          {"attainable_fit", JsonNumber(r.attainable_fit)},
+          {"noise_model",
+           {{"order", r.noise.order()},
+            {"a", r.noise.a},
+            {"variance", r.noise.variance},
+            {"innovation_variance", r.noise.innovation_variance}}},
+          {"autocorr_outside", r.auto_outside},
+          {"crosscorr_outside", r.cross_past_outside},
+          {"feedback_lags_outside", r.cross_future_outside},
+          {"feedback", r.feedback},
+          {"reading", r.reading},
+          {"autocorr", r.autocorr},
+          {"crosscorr", r.crosscorr}};
+}
+
+void AddVerdictOptions(po::options_description& d) {
+  d.add_options()("confidence", po::value<double>(),
+                  "confidence of the residual tests, in (0.5, 1) (default 0.99)")(
+      "max-model-error", po::value<double>(),
+      "largest share of the output's spread (percent) the model may miss of the input's effect (default 5)")(
+      "max-std", po::value<double>(),
+      "largest relative standard deviation of a model parameter, percent (default 20)");
+}
+
+VerdictOptions VerdictOptionsFrom(const po::variables_map& vm) {
+  VerdictOptions v;
+  if (vm.count("confidence")) {
+    v.confidence = vm["confidence"].as<double>();
+    if (!(v.confidence > 0.5 && v.confidence < 1))
+      throw UsageError("--confidence must lie in (0.5, 1), e.g. 0.99");
+  }
+  if (vm.count("max-model-error")) {
+    v.max_model_error = vm["max-model-error"].as<double>();
+    if (!(v.max_model_error >= 0 && v.max_model_error <= 100))
+      throw UsageError("--max-model-error must be 0..100 (percent)");
+  }
+  if (vm.count("max-std")) {
+    const double p = vm["max-std"].as<double>();
+    if (!(p > 0 && p <= 1e6)) throw UsageError("--max-std must be a positive percentage");
+    v.max_relative_std = p / 100;
+  }
+  return v;
+}
+
 bool StderrIsTerminal() { return ::isatty(STDERR_FILENO) == 1; }
 
 void Warn(std::string_view command, std::string_view message) {

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "common/error.h"
+#include "fit/residuals.h"
 #include "log/log_reader.h"
 
 namespace crossid::cli {
@@ -59,6 +60,17 @@ void PrintJson(const nlohmann::json& j);
 
 /// A number for JSON: NaN and infinities become null.
 nlohmann::json JsonNumber(double v);
+
+/// The residual tests as JSON (identify and validate; docs/validation.md).
+nlohmann::json ResidualJson(const ResidualAnalysis& r);
+
+/// The residual-test options identify and validate share: --confidence, --max-model-error,
+/// --max-std (checked, UsageError otherwise).
+void AddVerdictOptions(po::options_description& d);
+struct VerdictOptions {
+  double confidence = 0.99, max_model_error = 5, max_relative_std = 0.2;
+};
+VerdictOptions VerdictOptionsFrom(const po::variables_map& vm);
 
 /// True when stderr is a terminal (progress is printed only then).
 bool StderrIsTerminal();

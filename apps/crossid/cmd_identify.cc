@@ -88,12 +88,14 @@ po::options_description FitOptionsDescription() {
       "order", po::value<int>()->default_value(4), "order of the prefilter")(
       "detrend", po::value<std::string>()->default_value("none"),
       "none: estimate offsets and initial state; trim: subtract the vehicle file's trims, offsets fixed at "
-      "0")("min-fit", po::value<double>()->default_value(50.0), "a fit below this (percent) is not usable")(
-      "max-delay", po::value<double>()->default_value(0.5), "delay search range (s)")(
+      "0")("min-fit", po::value<double>(),
+           "an extra bar: a fit below this (percent) is not usable (default none: the verdict rests on the "
+           "residual tests)")("max-delay", po::value<double>()->default_value(0.5), "delay search range (s)")(
       "dry-run", "fit and report, but do not write the vehicle file")(
       "intersample", po::value<std::string>(),
       "foh (input linear between samples, the default) or zoh (held: a slow digital controller's commands)")(
       "json", "print the result as one JSON object");
+  AddVerdictOptions(d);
   AddLogReadOptions(d);
   return d;
 }
@@ -119,6 +121,11 @@ std::string WhatToDo(const FitProblem& p) {
       return "try --lowpass, --delay, or lower --min-fit; nothing written";
     case FitProblem::Kind::kWrongSign:
       return "";
+    case FitProblem::Kind::kInputDependent:
+      return "check the gyro mode and axis, try --delay (or --tie-poles), or fly a longer sweep; nothing "
+             "written";
+    case FitProblem::Kind::kUndetermined:
+      return "fly a longer or stronger sweep of this axis, or fit several logs together; nothing written";
   }
   return "";
 }
@@ -162,7 +169,8 @@ nlohmann::json FitJson(const FitJob& job, const FitResult& r, const std::vector<
   j["written"] = !dry;
   std::vector<std::string> names;
   for (const ParameterEstimate& p : r.parameters) {
-    j["parameters"][p.name] = {{"value", p.value}, {"std", JsonNumber(p.std)}};
+    j["parameters"][p.name] = {
+        {"value", p.value}, {"std", JsonNumber(p.std)}, {"std_white", JsonNumber(p.std_white)}};
     names.push_back(p.name);
   }
   nlohmann::json corr = nlohmann::json::array();
@@ -176,6 +184,18 @@ nlohmann::json FitJson(const FitJob& job, const FitResult& r, const std::vector<
   j["rmse"] = r.rmse;
   j["noise_std"] = r.noise_std;
   j["iterations"] = r.iterations;
+  j["usable"] = r.IsUsable();
+  std::vector<std::string> decided;
+  for (const auto& p : r.problems) decided.push_back(p.Test());
+  if (decided.empty())
+    decided.push_back(r.analysed ? "all tests passed"
+                                 : "all tests passed (record too short "
+                                   "for the residual tests)");
+  j["decided_by"] = decided;
+  if (r.analysed) {
+    j["attainable_fit"] = JsonNumber(r.residuals.attainable_fit);
+    j["residuals"] = ResidualJson(r.residuals);
+  }
   std::vector<std::string> warnings;
   for (const auto& w : r.warnings) warnings.push_back(w.message);
   j["warnings"] = warnings;
@@ -204,14 +224,22 @@ void PrintFitText(const FitJob& job, const FitResult& r, const std::vector<Exper
                            r.iterations);
   for (const ParameterEstimate& p : r.parameters) {
     // A relative uncertainty exists only for a non-zero estimate: "-" otherwise.
-    std::cout << fmt::format("  {:<6} {:>12.6g}  +- {:<10.3g} ({})\n", p.name, p.value, p.std,
-                             RelativeUncertaintyText(p.value, p.std));
+    std::cout << fmt::format("  {:<6} {:>12.6g}  +- {:<10.3g} ({}; {:.3g} if the residuals were white)\n",
+                             p.name, p.value, p.std, RelativeUncertaintyText(p.value, p.std), p.std_white);
   }
   std::vector<std::string> per;
   for (double f : r.fit_per_experiment) per.push_back(fmt::format("{:.1f}", f));
   std::cout << fmt::format("  fit {:.1f} %{}, RMSE {:.4g}, residual std {:.4g}\n", r.fit_percent,
                            ex.size() > 1 ? " (per experiment " + Join(per, ", ") + ")" : "", r.rmse,
                            r.noise_std);
+  if (r.analysed) {
+    const ResidualAnalysis& a = r.residuals;
+    std::cout << fmt::format(
+        "  fit {:.1f} % of an attainable {:.1f} %: noise {:.4g} (AR({})), model error {:.1f} % of the output "
+        "(bar {:g} %)\n  residuals: {}\n",
+        r.fit_percent, a.attainable_fit, a.noise_std, a.noise.order(), a.model_error_percent,
+        a.max_model_error, a.reading);
+  }
   std::cout << fmt::format("  {} {}: {}\n", dry ? "not written (--dry-run)" : "written to", vpath,
                            job.section);
 }
@@ -260,9 +288,15 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
     job.structure.zero_order_hold = is == "zoh";
   }
   FitOptions fo;
-  fo.min_fit_percent = vm["min-fit"].as<double>();
+  if (vm.count("min-fit")) {
+    fo.min_fit_percent = vm["min-fit"].as<double>();
+    if (*fo.min_fit_percent > 100) throw UsageError("--min-fit must be at most 100 %");
+  }
   fo.max_delay_s = vm["max-delay"].as<double>();
-  if (*fo.min_fit_percent > 100) throw UsageError("--min-fit must be at most 100 %");
+  const VerdictOptions vo = VerdictOptionsFrom(vm);
+  fo.confidence = vo.confidence;
+  fo.max_model_error = vo.max_model_error;
+  fo.max_relative_std = vo.max_relative_std;
   std::string why;
   if (!fo.IsValid(&why)) throw UsageError(why);
   std::vector<Experiment> ex;

@@ -11,19 +11,6 @@
 namespace crossid::cli {
 namespace {
 
-nlohmann::json ResidJson(const ResidualAnalysis& r) {
-  return {{"lags", r.lags},
-          {"band", r.band},
-          {"white", r.white},
-          {"independent", r.independent},
-          {"autocorr_outside", r.auto_outside},
-          {"crosscorr_outside", r.cross_past_outside},
-          {"feedback_lags_outside", r.cross_future_outside},
-          {"reading", r.reading},
-          {"autocorr", r.autocorr},
-          {"crosscorr", r.crosscorr}};
-}
-
 int RunValidate(const po::variables_map& vm) {
   if (!vm.count("params")) throw UsageError("give the vehicle file with -p VEHICLE");
   if (!vm.count("log")) throw UsageError("give at least one LOG");
@@ -40,6 +27,12 @@ int RunValidate(const po::variables_map& vm) {
   if (vm.count("min-fit")) o.min_fit = vm["min-fit"].as<double>();
   if (vm.count("max-error")) o.max_error = vm["max-error"].as<double>();
   o.strict = vm.count("strict") > 0;
+  {
+    const VerdictOptions v = VerdictOptionsFrom(vm);
+    o.confidence = v.confidence;
+    o.max_model_error = v.max_model_error;
+    o.max_relative_std = v.max_relative_std;
+  }
   o.holdout = OptionOr(vm, "holdout", 0);
   if (o.holdout < 0 || o.holdout >= 0.9) throw UsageError("--holdout must be a fraction in [0, 0.9)");
   o.lowpass_hz = OptionOr(vm, "lowpass", 0);
@@ -76,9 +69,13 @@ int RunValidate(const po::variables_map& vm) {
                           {"unit", m.unit},
                           {"pass", m.pass},
                           {"reasons", m.reasons},
+                          {"decided_by", m.decided_by},
+                          {"attainable_fit", JsonNumber(m.residuals.attainable_fit)},
+                          {"noise_std", m.residuals.noise_std},
+                          {"model_error_percent", m.residuals.model_error_percent},
                           {"holdout", m.holdout},
                           {"delay", DelayOf(m.estimate)},
-                          {"residuals", ResidJson(m.residuals)}};
+                          {"residuals", ResidualJson(m.residuals)}};
       const std::vector<std::string> names = ParameterNames(m.estimate);
       const std::vector<double> values = ParameterValues(m.estimate), stds = ParameterValues(m.estimate_std);
       for (std::size_t i = 0; i < names.size(); ++i) {
@@ -101,22 +98,24 @@ int RunValidate(const po::variables_map& vm) {
     j["notes"] = rep.notes;
     PrintJson(j);
   } else {
-    std::cout << fmt::format("{:<18} {:<28} {:>7} {:>10} {:>10} {:>9} {:>6} {:>6}  {}\n", "model", "log",
-                             "fit %", "rmse", "max err", "limit", "white", "indep", "verdict");
+    std::cout << fmt::format("{:<18} {:<28} {:>7} {:>7} {:>10} {:>10} {:>9} {:>6} {:>6}  {}\n", "model",
+                             "log", "fit %", "attain", "rmse", "max err", "limit", "white", "indep",
+                             "verdict");
     for (const auto& m : rep.models) {
       std::string log = m.log.size() > 28 ? "..." + m.log.substr(m.log.size() - 25) : m.log;
       std::cout << fmt::format(
-          "{:<18} {:<28} {:>7.1f} {:>10.3g} {:>10.3g} {:>9.3g} {:>6} {:>6}  {}\n",
-          m.model + (m.holdout ? "*" : ""), log, m.fit, m.rmse, m.max_error, m.limit,
-          m.residuals.white ? "yes" : "no", m.residuals.independent ? "yes" : "no",
+          "{:<18} {:<28} {:>7.1f} {:>7.1f} {:>10.3g} {:>10.3g} {:>9.3g} {:>6} {:>6}  {}\n",
+          m.model + (m.holdout ? "*" : ""), log, m.fit, m.residuals.attainable_fit, m.rmse, m.max_error,
+          m.limit, m.residuals.white ? "yes" : "no", m.residuals.independent ? "yes" : "no",
           m.pass ? "passes" : "falls short: " + [&] {
             std::string r;
             for (const auto& x : m.reasons) r += (r.empty() ? "" : "; ") + x;
             return r;
           }());
-      if (!m.residuals.white || !m.residuals.independent || m.residuals.cross_future_outside > 1) {
-        std::cout << "    residuals: " << m.residuals.reading << "\n";
-      }
+      std::cout << fmt::format(
+          "    noise {:.3g} {} (AR({})), model error {:.1f} % of the output (bar {:g} %); residuals: {}\n",
+          m.residuals.noise_std, m.unit, m.residuals.noise.order(), m.residuals.model_error_percent,
+          m.residuals.max_model_error, m.residuals.reading);
     }
     for (const auto& f : rep.full) {
       std::string worst;
@@ -155,12 +154,17 @@ Command ValidateCommand() {
   c.usage =
       "crossid validate -p VEHICLE LOG... [--model M]... [--report DIR] [--json] [--min-fit PCT] "
       "[--max-error X]\n"
-      "                 [--strict] [--holdout FRACTION] [--range T0:T1] [--lowpass HZ]";
+      "                 [--strict] [--confidence C] [--max-model-error PCT] [--max-std PCT]\n"
+      "                 [--holdout FRACTION] [--range T0:T1] [--lowpass HZ]";
   c.description =
       "For each log, the models its perturbed input and gyro mode call for (or --model: thrust, yaw,\n"
       "gyro-hover-roll, ..., gyro-cruise-yaw) are simulated on the recorded input from an estimated initial\n"
       "state and compared with the measurement: fit % (NRMSE), RMSE, max error against the thesis's limits\n"
-      "(rates 1 rad/s, accelerations 5 m/s^2, angles 5 degrees), and MATLAB resid's tests (25 lags, 99 %).\n"
+      "(rates 1 rad/s, accelerations 5 m/s^2, angles 5 degrees), and the residual tests: the noise the data\n"
+      "holds (an AR model of the residual), the fit it allows, and whether the residuals depend on the "
+      "input\n"
+      "(prewhitened, at --confidence 0.99). A model passes within the limits when it misses no more than\n"
+      "--max-model-error (5 %) of the output's spread that the input explains (docs/validation.md).\n"
       "The gyro-in-the-loop plant driven by the recorded sticks is checked on body rates and accelerations.\n"
       "Exit status 1 when any model falls short. --report DIR writes index.html with the figures.";
   c.options = [] {
@@ -169,14 +173,15 @@ Command ValidateCommand() {
         "model", po::value<std::vector<std::string>>()->composing(), "model to validate (repeatable)")(
         "report", po::value<std::string>(), "write DIR/index.html with the figures (gnuplot)")(
         "json", "print the result as one JSON object")("min-fit", po::value<double>(),
-                                                       "minimum fit, percent (default 75; thrust 50)")(
+                                                       "an extra bar: minimum fit, percent (default none)")(
         "max-error", po::value<double>(), "error limit for every model, in its output's unit")(
-        "strict", "residual tests count toward the verdict")(
+        "strict", "the whiteness test counts toward the verdict too")(
         "holdout", po::value<double>(), "fit on the first 1 - F of each log, validate on the rest")(
         "range", po::value<std::string>(), "limit each log to T0:T1")(
         "lowpass", po::value<double>(), "zero-phase prefilter on input and output, Hz")(
         "no-full-model", "skip the full-model check")(
         "input", po::value<std::string>(), "gyro models' input: stick (default), setpoint, or a channel");
+    AddVerdictOptions(d);
     AddLogReadOptions(d);
     return d;
   };

@@ -117,7 +117,7 @@ struct Traits<ModelKind::kYaw> : ModelTraits<YawTorque> {
 template <int D>
 class NormalEquations {
  public:
-  static constexpr int kBlock = 128;
+  static constexpr int kBlock = 128, kDim = D;
   /// Entry a of the current row (a = D: the residual).
   double& operator()(int a) { return rows_(filled_, a); }
   /// The current row is complete.
@@ -151,6 +151,48 @@ class NormalEquations {
   Eigen::Matrix<double, kBlock, D + 1> rows_;
   Eigen::Matrix<double, D + 1, D + 1> hh_ = Eigen::Matrix<double, D + 1, D + 1>::Zero();
   int filled_ = 0;
+};
+
+// The rows of a pass as they are (J^T J) and filtered by the residual's noise model 1 / A(q)
+// (Z^T Z, Z = A(q)^-1 J): with e = w / A(q), J^T Cov(e) J = sigma_w^2 J^T A^-1 A^-T J, which is
+// Z^T Z up to the record's ends (A^-1 and A^-T commute but for the first and last few correlation
+// times). Morelli and Klein's correction of the Cramer-Rao bound for coloured residuals, the
+// double sum over the residual's autocorrelation done by a recursion.
+template <int D>
+class ColouredRows {
+ public:
+  static constexpr int kDim = D;
+  explicit ColouredRows(const std::vector<double>& a) : a_(a), past_(a.size()) {}
+  double& operator()(int i) { return row_(i); }
+  template <typename J>
+  void Add(const J& r) {
+    for (int i = 0; i < D; ++i) row_(i) = r.v(i);
+    row_(D) = r.a;
+    Next();
+  }
+  void Next() {
+    Eigen::Matrix<double, D + 1, 1> z = row_;
+    const std::size_t na = a_.size();
+    for (std::size_t i = 0; i < na && i < seen_; ++i) z -= a_[i] * past_[(head_ + na - 1 - i) % na];
+    for (int i = 0; i <= D; ++i) {
+      raw(i) = row_(i);
+      filtered(i) = z(i);
+    }
+    raw.Next();
+    filtered.Next();
+    if (na) {
+      past_[head_] = z;
+      head_ = (head_ + 1) % na;
+    }
+    ++seen_;
+  }
+  NormalEquations<D> raw, filtered;
+
+ private:
+  const std::vector<double>& a_;
+  std::vector<Eigen::Matrix<double, D + 1, 1>> past_;
+  Eigen::Matrix<double, D + 1, 1> row_ = Eigen::Matrix<double, D + 1, 1>::Zero();
+  std::size_t head_ = 0, seen_ = 0;
 };
 
 // Output error of one experiment: y[k] - yhat[k], yhat simulated from the experiment's
@@ -241,8 +283,9 @@ struct OutputError {
   // state in memory; this is the streaming solver's pass for the output-offset models (all but
   // yaw), on scalars for one state.
   // With kModel false, only the nuisance parameters' derivatives (and the delay's when kDelay).
-  template <bool kModel, bool kDelay, int D>
-  void RunSensitivities(const double* p, double delay, const double* nu, NormalEquations<D>* acc) const {
+  template <bool kModel, bool kDelay, typename Acc>
+  void RunSensitivities(const double* p, double delay, const double* nu, Acc* acc) const {
+    constexpr int D = Acc::kDim;
     constexpr int NP = kModel ? Tr::NP : 0, ND = kDelay ? 1 : 0, NQ = NP + ND;
     static_assert(!Tr::kInputOffset && NU == 1 && Tr::NE == 1 + NS && D == NQ + 1 + NS);
     using JP = ceres::Jet<double, Tr::NP>;
@@ -770,6 +813,17 @@ std::string Fmt(double v) { return fmt::format("{:.4g}", v); }
 // found to 6 digits whichever path finds it; the iterations near the optimum are cheap.
 constexpr double kFunctionTolerance = 1e-14, kGradientTolerance = 1e-14, kParameterTolerance = 1e-12;
 
+// The pseudo-inverse of a symmetric positive semi-definite H, eigenvalues below 1e-14 of the
+// largest dropped (as Ceres' DENSE_SVD covariance); *ok false when H is zero or not decomposed.
+Eigen::MatrixXd PseudoInverse(const Eigen::MatrixXd& H, bool* ok) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(H);
+  const double top = H.size() ? eig.eigenvalues().cwiseAbs().maxCoeff() : 0.0;
+  Eigen::VectorXd inv = eig.eigenvalues();
+  for (Eigen::Index i = 0; i < inv.size(); ++i) inv(i) = inv(i) > 1e-14 * top ? 1.0 / inv(i) : 0.0;
+  *ok = eig.info() == Eigen::Success && top > 0;
+  return eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose();
+}
+
 // What a solver returns: the optimum, how it got there, and the unscaled covariance
 // (J^T J)^-1 of the model parameters and the delay (when estimated), NaN when not computable.
 struct Solution {
@@ -875,6 +929,42 @@ class StreamingProblem {
   // The layout of x: [p (NP), delay, nu of experiment 0 (NE), nu of experiment 1, ...].
   static int NuIndex(std::size_t j, int l) { return NP + 1 + static_cast<int>(j) * NE + l; }
 
+  // Experiment j's rows [dr/dx, r] at x into `acc` (a NormalEquations or ColouredRows).
+  template <typename Acc>
+  void Pass(const Eigen::VectorXd& x, std::size_t j, Acc* acc) const {
+    const OutputError<Kind> oe(ex_[j], s_);
+    if constexpr (!Tr::kInputOffset) {
+      oe.template RunSensitivities<true, kDelay>(x.data(), x(NP), x.data() + NuIndex(j, 0), acc);
+    } else {
+      std::array<Jet, NP> p;
+      for (int i = 0; i < NP; ++i) p[static_cast<std::size_t>(i)] = Jet(x(i), i);
+      std::array<Jet, NE> nu;
+      for (int l = 0; l < NE; ++l) nu[static_cast<std::size_t>(l)] = Jet(x(NuIndex(j, l)), NP + ND + l);
+      const auto add = [&](std::size_t, const Jet& r) { acc->Add(r); };
+      if constexpr (kDelay) {
+        const Jet delay(x(NP), NP);
+        oe.Run(p.data(), &delay, nu.data(), add);
+      } else {
+        const double delay = x(NP);
+        oe.Run(p.data(), &delay, nu.data(), add);
+      }
+    }
+  }
+
+  // Adds experiment j's block of D x D (its shared model parameters and delay, its own nuisance)
+  // to the m x m matrix M, and of its D-vector to v when not null.
+  template <typename Block, typename Vec>
+  static void Scatter(std::size_t j, const Block& h, const Vec* gl, Eigen::MatrixXd* M, Eigen::VectorXd* v) {
+    std::array<int, D> at{};
+    for (int i = 0; i < NP + ND; ++i) at[static_cast<std::size_t>(i)] = i;
+    for (int l = 0; l < NE; ++l) at[static_cast<std::size_t>(NP + ND + l)] = NuIndex(j, l);
+    for (int a = 0; a < D; ++a) {
+      if (gl) (*v)(at[static_cast<std::size_t>(a)]) += (*gl)(a);
+      for (int b = 0; b < D; ++b)
+        (*M)(at[static_cast<std::size_t>(a)], at[static_cast<std::size_t>(b)]) += h(a, b);
+    }
+  }
+
   // The cost, J^T J and J^T r at x (J = dr/dx).
   CROSSID_FLATTEN double Linearize(const Eigen::VectorXd& x, Eigen::MatrixXd* H, Eigen::VectorXd* g) const {
     const int m = size();
@@ -883,38 +973,29 @@ class StreamingProblem {
     double sq = 0;
     for (std::size_t j = 0; j < ex_.size(); ++j) {
       NormalEquations<D> acc;
-      const OutputError<Kind> oe(ex_[j], s_);
-      if constexpr (!Tr::kInputOffset) {
-        oe.template RunSensitivities<true, kDelay>(x.data(), x(NP), x.data() + NuIndex(j, 0), &acc);
-      } else {
-        std::array<Jet, NP> p;
-        for (int i = 0; i < NP; ++i) p[static_cast<std::size_t>(i)] = Jet(x(i), i);
-        std::array<Jet, NE> nu;
-        for (int l = 0; l < NE; ++l) nu[static_cast<std::size_t>(l)] = Jet(x(NuIndex(j, l)), NP + ND + l);
-        const auto add = [&](std::size_t, const Jet& r) { acc.Add(r); };
-        if constexpr (kDelay) {
-          const Jet delay(x(NP), NP);
-          oe.Run(p.data(), &delay, nu.data(), add);
-        } else {
-          const double delay = x(NP);
-          oe.Run(p.data(), &delay, nu.data(), add);
-        }
-      }
+      Pass(x, j, &acc);
       const Eigen::Matrix<double, D + 1, D + 1> full = acc.Sum();
-      const auto h = full.template topLeftCorner<D, D>();
-      const auto gl = full.template block<D, 1>(0, D);
+      const Eigen::Matrix<double, D, 1> gl = full.template block<D, 1>(0, D);
       sq += full(D, D);
-      // Scatter the experiment's block: shared model parameters and delay, its own nuisance.
-      std::array<int, D> at{};
-      for (int i = 0; i < NP + ND; ++i) at[static_cast<std::size_t>(i)] = i;
-      for (int l = 0; l < NE; ++l) at[static_cast<std::size_t>(NP + ND + l)] = NuIndex(j, l);
-      for (int a = 0; a < D; ++a) {
-        (*g)(at[static_cast<std::size_t>(a)]) += gl(a);
-        for (int b = 0; b < D; ++b)
-          (*H)(at[static_cast<std::size_t>(a)], at[static_cast<std::size_t>(b)]) += h(a, b);
-      }
+      Scatter(j, full.template topLeftCorner<D, D>(), &gl, H, g);
     }
     return 0.5 * sq;
+  }
+
+  // J^T J and Z^T Z (J filtered by 1 / A(q), `a` the noise model's coefficients) at x.
+  CROSSID_FLATTEN void ColouredGram(const Eigen::VectorXd& x, const std::vector<double>& a,
+                                    Eigen::MatrixXd* H, Eigen::MatrixXd* B) const {
+    const int m = size();
+    H->setZero(m, m);
+    B->setZero(m, m);
+    for (std::size_t j = 0; j < ex_.size(); ++j) {
+      ColouredRows<D> acc(a);
+      Pass(x, j, &acc);
+      const Eigen::Matrix<double, D + 1, D + 1> raw = acc.raw.Sum(), filtered = acc.filtered.Sum();
+      const Eigen::Matrix<double, D, 1>* none = nullptr;
+      Scatter(j, raw.template topLeftCorner<D, D>(), none, H, nullptr);
+      Scatter(j, filtered.template topLeftCorner<D, D>(), none, B, nullptr);
+    }
   }
 
  private:
@@ -1059,17 +1140,51 @@ Solution SolveStreaming(const std::vector<Experiment>& ex, const ModelStructure&
   for (int a = 0; a < nf; ++a)
     for (int b = 0; b < nf; ++b)
       Hf(a, b) = H(free_index[static_cast<std::size_t>(a)], free_index[static_cast<std::size_t>(b)]);
-  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(Hf);
-  const double top = eig.eigenvalues().cwiseAbs().maxCoeff();
-  Eigen::VectorXd inv = eig.eigenvalues();
-  for (int i = 0; i < nf; ++i) inv(i) = inv(i) > 1e-14 * top ? 1.0 / inv(i) : 0.0;
-  const Eigen::MatrixXd C = eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose();
+  const Eigen::MatrixXd C = PseudoInverse(Hf, &st.cov_ok);
   const int nrep = NP + (s.estimate_delay ? 1 : 0);
-  st.cov.resize(nrep, nrep);
-  for (int a = 0; a < nrep; ++a)
-    for (int b = 0; b < nrep; ++b) st.cov(a, b) = C(a, b);  // p and the delay are free_index 0..nrep-1
-  st.cov_ok = eig.info() == Eigen::Success && top > 0;
+  st.cov = C.topLeftCorner(nrep, nrep);  // p and the delay are free_index 0..nrep-1
   return st;
+}
+
+// The covariance of the model parameters and the delay (when estimated) with the residual's
+// colour: C (sigma_w^2 Z^T Z) C, C = (J^T J)^+ over the free parameters, Z = J / A(q) (see
+// ColouredRows), at the solution (p, delay, nu). NaN when J^T J is singular.
+template <ModelKind Kind, bool kDelay>
+Eigen::MatrixXd ColouredCovariance(const std::vector<Experiment>& ex, const ModelStructure& s,
+                                   const std::vector<double>& p, double delay,
+                                   const std::vector<std::vector<double>>& nu, const NoiseModel& noise,
+                                   double innovation_variance) {
+  using SP = StreamingProblem<Kind, kDelay>;
+  constexpr int NP = Traits<Kind>::NP, NE = Traits<Kind>::NE;
+  const SP prob(ex, s);
+  const int m = prob.size();
+  Eigen::VectorXd x(m);
+  for (int i = 0; i < NP; ++i) x(i) = p[static_cast<std::size_t>(i)];
+  x(NP) = delay;
+  for (std::size_t j = 0; j < ex.size(); ++j)
+    for (int l = 0; l < NE; ++l) x(SP::NuIndex(j, l)) = nu[j][static_cast<std::size_t>(l)];
+  Eigen::MatrixXd H, B;
+  prob.ColouredGram(x, noise.a, &H, &B);
+  std::vector<int> free_index;
+  for (int i = 0; i < m; ++i) {
+    const bool fixed_delay = i == NP && !kDelay;
+    bool fixed_offset = false;
+    for (std::size_t j = 0; j < ex.size(); ++j) fixed_offset |= !s.estimate_offsets && i == SP::NuIndex(j, 0);
+    if (!fixed_delay && !fixed_offset) free_index.push_back(i);
+  }
+  const auto nf = static_cast<Eigen::Index>(free_index.size());
+  Eigen::MatrixXd Hf(nf, nf), Bf(nf, nf);
+  for (Eigen::Index a = 0; a < nf; ++a) {
+    for (Eigen::Index b = 0; b < nf; ++b) {
+      Hf(a, b) = H(free_index[static_cast<std::size_t>(a)], free_index[static_cast<std::size_t>(b)]);
+      Bf(a, b) = B(free_index[static_cast<std::size_t>(a)], free_index[static_cast<std::size_t>(b)]);
+    }
+  }
+  bool ok = false;
+  const Eigen::MatrixXd C = PseudoInverse(Hf, &ok);
+  const int nrep = NP + (kDelay ? 1 : 0);
+  if (!ok) return Eigen::MatrixXd::Constant(nrep, nrep, std::numeric_limits<double>::quiet_NaN());
+  return (innovation_variance * C * Bf * C).topLeftCorner(nrep, nrep);
 }
 
 template <ModelKind Kind>
@@ -1115,12 +1230,11 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
   for (int i : Tr::TimeConstants()) {
     const double v = p[static_cast<std::size_t>(i)];
     const std::string& name = names[static_cast<std::size_t>(i)];
-    if (v <= tau_min * 1.001) {
-      res.problems.push_back(
-          {Problem::kAtLowerBound,
-           fmt::format("{} ended at its lower bound ({} s): the data cannot resolve it (too slow a "
-                       "sample rate, or no dynamics to see)",
-                       name, Fmt(tau_min))});
+    // Below one sample the lag is an answer, not a failure (judged with the uncertainties below).
+    if (v <= tau_min * 1.001 && tau_min >= h) {
+      res.problems.push_back({Problem::kAtLowerBound,
+                              fmt::format("{} ended at its lower bound ({} s): the data cannot resolve it",
+                                          name, Fmt(tau_min))});
     }
     if (v >= o.tau_max_s * 0.999) {
       res.problems.push_back(
@@ -1158,11 +1272,43 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
   const double dof = std::max(1.0, static_cast<double>(total) - free_params);
   const double sigma2 = sq / dof;
   res.noise_std = std::sqrt(sigma2);
-  // Covariance of the model parameters (and the delay), scaled by the residual variance.
+  // The residual tests (fit/residuals.h): the noise model, the fit the noise allows, the
+  // dependence on the input. Short records get only the noise model, for the covariance.
+  NoiseModel noise;
+  if (total >= 200) {
+    std::vector<ResidualSegment> segs;
+    for (std::size_t j = 0; j < ex.size(); ++j) segs.push_back({&ex[j].y, &res.simulated[j], &ex[j].u});
+    ResidualTestOptions ro;
+    ro.confidence = o.confidence;
+    ro.max_model_error = o.max_model_error;
+    ro.h = h;
+    ro.time_scale_s = TimeScale(Tr::Unpacked(p.data(), delay, s));
+    ro.delay_s = delay;
+    res.residuals = AnalyseResiduals(segs, ro);
+    res.analysed = true;
+    noise = res.residuals.noise;
+  } else {
+    std::vector<std::vector<double>> e(ex.size());
+    std::vector<const std::vector<double>*> ep;
+    for (std::size_t j = 0; j < ex.size(); ++j) {
+      for (std::size_t k = 0; k < ex[j].y.size(); ++k) e[j].push_back(ex[j].y[k] - res.simulated[j][k]);
+      ep.push_back(&e[j]);
+    }
+    noise = FitNoiseModel(ep, 5);
+  }
+  // Covariance of the model parameters (and the delay): the classical sigma^2 (J^T J)^-1, and
+  // the one corrected for the residual's colour, whose innovation variance has the same degrees
+  // of freedom.
   const int nrep = NP + (s.estimate_delay ? 1 : 0);
-  Eigen::MatrixXd cov = Eigen::MatrixXd::Constant(nrep, nrep, std::numeric_limits<double>::quiet_NaN());
+  Eigen::MatrixXd cov_white = Eigen::MatrixXd::Constant(nrep, nrep, std::numeric_limits<double>::quiet_NaN());
+  Eigen::MatrixXd cov = cov_white;
   if (sol.cov_ok) {
-    cov = sol.cov * sigma2;
+    cov_white = sol.cov * sigma2;
+    const double innovation = noise.innovation_variance * static_cast<double>(total) / dof;
+    // White residuals (order 0): Z = J, the correction is the variance's alone.
+    cov = noise.order() == 0 ? Eigen::MatrixXd(sol.cov * innovation)
+          : s.estimate_delay ? ColouredCovariance<Kind, true>(ex, s, p, delay, nu, noise, innovation)
+                             : ColouredCovariance<Kind, false>(ex, s, p, delay, nu, noise, innovation);
   } else {
     res.warnings.push_back({FitWarning::Kind::kNoCovariance,
                             "the covariance could not be computed (the parameters are not all identifiable "
@@ -1173,19 +1319,25 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
   if constexpr (Kind == ModelKind::kSecondOrder) {
     if (p[2] > p[1]) {
       std::swap(p[1], p[2]);
-      cov.row(1).swap(cov.row(2));
-      cov.col(1).swap(cov.col(2));
+      for (Eigen::MatrixXd* c : {&cov, &cov_white}) {
+        c->row(1).swap(c->row(2));
+        c->col(1).swap(c->col(2));
+      }
     }
   }
-  std::vector<double> sd(static_cast<std::size_t>(nrep));
-  for (int a = 0; a < nrep; ++a) sd[static_cast<std::size_t>(a)] = std::sqrt(cov(a, a));
+  std::vector<double> sd(static_cast<std::size_t>(nrep)), sdw(sd.size());
+  for (int a = 0; a < nrep; ++a) {
+    sd[static_cast<std::size_t>(a)] = std::sqrt(cov(a, a));
+    sdw[static_cast<std::size_t>(a)] = std::sqrt(cov_white(a, a));
+  }
   res.model = Tr::Unpacked(p.data(), delay, s);
   res.model_std = Tr::Unpacked(sd.data(), s.estimate_delay ? sd.back() : std::nan(""), s);
+  res.model_std_white = Tr::Unpacked(sdw.data(), s.estimate_delay ? sdw.back() : std::nan(""), s);
   for (int a = 0; a < NP; ++a) {
-    res.parameters.push_back({names[static_cast<std::size_t>(a)], p[static_cast<std::size_t>(a)],
-                              sd[static_cast<std::size_t>(a)]});
+    const auto u = static_cast<std::size_t>(a);
+    res.parameters.push_back({names[u], p[u], sd[u], sdw[u]});
   }
-  if (s.estimate_delay) res.parameters.push_back({Tr::DelayName(), delay, sd.back()});
+  if (s.estimate_delay) res.parameters.push_back({Tr::DelayName(), delay, sd.back(), sdw.back()});
   res.correlation = Eigen::MatrixXd::Identity(nrep, nrep);
   for (int a = 0; a < nrep; ++a) {
     for (int b = 0; b < nrep; ++b) {
@@ -1219,12 +1371,59 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
                        p[0])});
     }
   }
+  // The verdict on what the data allows: the residuals independent of the input (the model
+  // misses no more of its effect than the bar), every model parameter determined.
+  if (res.analysed && !res.residuals.independent) {
+    const ResidualAnalysis& ra = res.residuals;
+    res.problems.push_back(
+        {Problem::kInputDependent,
+         fmt::format("the residuals depend on the input ({} at {:g} % confidence): the model misses {:.1f} % "
+                     "of the output's spread that the input explains (bar {:g} %); fit {:.1f} % of an "
+                     "attainable {:.1f} % (wrong gyro mode or axis, a missing delay or pole)",
+                     ra.dependence_p < 1e-6 ? "p < 1e-6" : fmt::format("p = {:.2g}", ra.dependence_p),
+                     100 * o.confidence, ra.model_error_percent, o.max_model_error, res.fit_percent,
+                     ra.attainable_fit)});
+  }
+  // A time constant below one sample (at its lower bound, or not told from zero): the output
+  // follows the input within a sample, and the model is read as one with fewer lags.
+  std::vector<bool> below_sample(NP, false);
+  for (int i : Tr::TimeConstants()) {
+    const ParameterEstimate& pe = res.parameters[static_cast<std::size_t>(i)];
+    if (!(pe.value < h)) continue;
+    if (!(pe.value <= tau_min * 1.001 || !(pe.std <= o.max_relative_std * pe.value))) continue;
+    below_sample[static_cast<std::size_t>(i)] = true;
+    const ParameterEstimate& k = res.parameters[0];
+    const std::string reduced =
+        NP == 2 ? fmt::format(
+                      "the output follows the input within a sample: the model reduces to a gain "
+                      "{} = {:.4g} +- {:.2g}{}",
+                      k.name, k.value, k.std,
+                      s.estimate_delay ? fmt::format(" with a delay of {:.3g} ms", 1000 * delay) : "")
+                : std::string("the model reduces to one pole (or try --tie-poles)");
+    res.warnings.push_back({FitWarning::Kind::kBelowOneSample,
+                            fmt::format("{} = {:.3g} ms is below one sample ({:.3g} ms) here: {}", pe.name,
+                                        1000 * pe.value, 1000 * h, reduced),
+                            pe.name, ""});
+  }
+  for (int a = 0; a < NP; ++a) {
+    const ParameterEstimate& pe = res.parameters[static_cast<std::size_t>(a)];
+    if (below_sample[static_cast<std::size_t>(a)]) continue;
+    if (std::isfinite(pe.std) && pe.std > o.max_relative_std * std::abs(pe.value)) {
+      res.problems.push_back(
+          {Problem::kUndetermined,
+           fmt::format("{} is not determined by this data: {:.4g} +- {:.3g} ({:.0f} %, bar {:.0f} %)",
+                       pe.name, pe.value, pe.std, 100 * pe.std / std::abs(pe.value),
+                       100 * o.max_relative_std)});
+    }
+  }
   if (o.min_fit_percent && !(res.fit_percent >= *o.min_fit_percent)) {
     res.problems.push_back(
         {Problem::kBelowMinimumFit,
-         fmt::format("fit {:.1f} % is below the minimum {:.0f} %: the model does not explain "
-                     "this data (wrong gyro mode or axis, a missing delay, or too much noise)",
-                     res.fit_percent, *o.min_fit_percent)});
+         res.analysed ? fmt::format("fit {:.1f} % is below the minimum {:g} % (--min-fit), of an attainable "
+                                    "{:.1f} % with this noise",
+                                    res.fit_percent, *o.min_fit_percent, res.residuals.attainable_fit)
+                      : fmt::format("fit {:.1f} % is below the minimum {:g} % (--min-fit)", res.fit_percent,
+                                    *o.min_fit_percent)});
   }
   return res;
 }
@@ -1446,7 +1645,32 @@ bool FitOptions::IsValid(std::string* why) const {
     return fail("bad time-constant bounds");
   if (max_iterations < 1) return fail("max_iterations must be >= 1");
   if (min_fit_percent && !(*min_fit_percent <= 100)) return fail("the minimum fit must be at most 100 %");
+  if (!(confidence > 0.5 && confidence < 1)) return fail("the confidence must lie in (0.5, 1), e.g. 0.99");
+  if (!(max_model_error >= 0 && max_model_error <= 100))
+    return fail("the largest model error must be 0..100 % of the output");
+  if (!(max_relative_std > 0)) return fail("the largest relative std must be positive");
   return true;
+}
+
+const char* FitProblem::Test() const {
+  switch (kind) {
+    case Kind::kNotConverged:
+      return "converged";
+    case Kind::kAtLowerBound:
+    case Kind::kAtUpperBound:
+      return "bounds";
+    case Kind::kDelayAtRangeEnd:
+      return "delay-range";
+    case Kind::kBelowMinimumFit:
+      return "min-fit";
+    case Kind::kWrongSign:
+      return "sign";
+    case Kind::kInputDependent:
+      return "independence";
+    case Kind::kUndetermined:
+      return "determined";
+  }
+  return "";
 }
 
 double FitResult::Value(const std::string& name) const {

@@ -16,6 +16,7 @@
 #include <variant>
 #include <vector>
 
+#include "fit/residuals.h"
 #include "model/models.h"
 
 namespace crossid {
@@ -65,7 +66,14 @@ struct FitOptions {
   double tau_max_s = 20;
   int max_iterations = 100;
   std::optional<double> min_fit_percent;  ///< a fit below this (percent) is not usable; unset: no bar
-  double min_excitation = 0.01;           ///< input RMS below this is no excitation (input units)
+  /// The residual tests (fit/residuals.h) at this confidence; a model whose residuals depend on
+  /// the input by more than max_model_error percent of the output's spread is not usable.
+  double confidence = 0.99;
+  double max_model_error = 5;
+  /// A model parameter whose (colour-corrected) standard deviation exceeds this fraction of its
+  /// value is not determined by the data: not usable. The delay is exempt (it may be 0).
+  double max_relative_std = 0.2;
+  double min_excitation = 0.01;  ///< input RMS below this is no excitation (input units)
   double correlation_warning = 0.95;
   FitSolver solver = FitSolver::kStreaming;
   bool IsValid(std::string* why) const;
@@ -76,20 +84,26 @@ struct FitOptions {
 struct FitProblem {
   enum class Kind {
     kNotConverged,     ///< the solver stopped without converging
-    kAtLowerBound,     ///< a time constant at its lower bound: not resolved by the data
+    kAtLowerBound,     ///< a time constant at a lower bound of a sample or more (below: a warning)
     kAtUpperBound,     ///< a time constant at its upper bound: the output does not follow
     kDelayAtRangeEnd,  ///< the delay at the top of its search range
     kBelowMinimumFit,  ///< the fit is below FitOptions::min_fit_percent
     kWrongSign,        ///< a parameter whose sign the physics fixes came out the other way (yaw d <= 0)
+    kInputDependent,   ///< the residuals depend on the input beyond FitOptions::max_model_error
+    kUndetermined,     ///< a parameter's relative std beyond FitOptions::max_relative_std
   };
   Kind kind;
   std::string message;
+  /// The test that found it, for reports and JSON: "converged", "bounds", "delay-range",
+  /// "min-fit", "sign", "independence", "determined".
+  const char* Test() const;
 };
 
 struct FitWarning {
   enum class Kind {
-    kCorrelated,    ///< two parameters nearly indistinguishable
-    kNoCovariance,  ///< no uncertainties
+    kCorrelated,      ///< two parameters nearly indistinguishable
+    kNoCovariance,    ///< no uncertainties
+    kBelowOneSample,  ///< a time constant below one sample: the model reads as one with fewer lags
   };
   Kind kind;
   std::string message;
@@ -99,20 +113,29 @@ struct FitWarning {
 /// One estimated parameter, in the model's order with its delay last (for reports and JSON).
 struct ParameterEstimate {
   std::string name;
-  double value = 0, std = 0;  ///< std NaN when the covariance is singular
+  double value = 0;
+  /// The standard deviation corrected for the residual's colour (Morelli and Klein's correction
+  /// of the Cramer-Rao bound, with the residual's autoregressive noise model), and the classical
+  /// one that assumes white residuals (sigma^2 (J^T J)^-1). NaN when the covariance is singular.
+  double std = 0, std_white = 0;
 };
 
 /// The estimate: the model with named parameters, their standard deviations in a model of the
 /// same type, the fit, and whether it is usable (as Ceres' Solver::Summary).
 struct FitResult {
   ProcessModel model;
-  ProcessModel model_std;  ///< each parameter's standard deviation in its own field (NaN unknown)
+  ProcessModel model_std;        ///< each parameter's (colour-corrected) standard deviation in its own field
+  ProcessModel model_std_white;  ///< the classical standard deviations (white residuals assumed)
   std::vector<ParameterEstimate> parameters;
-  Eigen::MatrixXd correlation;  ///< of `parameters`
+  Eigen::MatrixXd correlation;  ///< of `parameters`, from the corrected covariance
   double fit_percent = 0;       ///< NRMSE fit over all experiments (MATLAB compare)
   std::vector<double> fit_per_experiment;
   double rmse = 0;
-  double noise_std = 0;                        ///< residual standard deviation
+  double noise_std = 0;  ///< residual standard deviation
+  /// The residual tests (noise model, attainable fit, dependence on the input, whiteness); not
+  /// `analysed` for records too short for them (under 200 samples).
+  ResidualAnalysis residuals;
+  bool analysed = false;
   std::vector<std::vector<double>> simulated;  ///< model output per experiment
   std::vector<std::vector<double>> nuisance;   ///< per experiment: offsets and initial state
   std::vector<std::string> nuisance_names;

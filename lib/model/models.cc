@@ -1,5 +1,6 @@
 #include "model/models.h"
 
+#include <algorithm>
 #include <stdexcept>
 
 namespace crossid {
@@ -51,6 +52,23 @@ ProcessModel WithParameterValues(const ProcessModel& like, const std::vector<dou
 
 double DelayOf(const ProcessModel& model) {
   return std::visit([](const auto& m) { return DelayOf(m); }, model);
+}
+
+double TimeScale(const ProcessModel& model) {
+  return std::visit(
+      [](const auto& m) {
+        using M = std::decay_t<decltype(m)>;
+        if constexpr (M::kTimeConstants.empty()) {
+          return std::max(1.0, m.known.tau_f);
+        } else {
+          std::vector<double> v(M::kShape);
+          m.Pack(v.data());
+          double top = 0;
+          for (int i : M::kTimeConstants) top = std::max(top, v[static_cast<std::size_t>(i)]);
+          return top;
+        }
+      },
+      model);
 }
 
 std::complex<double> FrequencyResponse(const ProcessModel& model, double w) {

@@ -207,6 +207,10 @@ ProcessModel WithParameterValues(const ProcessModel& like, const std::vector<dou
 
 /// The model's delay and its frequency response, whichever model it is.
 double DelayOf(const ProcessModel& m);
+/// The model's slowest time constant, s (the residual tests' time scale): the largest of its
+/// time constants; for the yaw model, whose rate integrates the torque, 1 s (an integrator's
+/// error builds up over seconds, not over its rotor lag tau_f).
+double TimeScale(const ProcessModel& m);
 std::complex<double> FrequencyResponse(const ProcessModel& m, double w);
 
 }  // namespace crossid

@@ -13,12 +13,6 @@
 namespace crossid {
 namespace {
 
-double Mean(const std::vector<double>& v) {
-  double s = 0;
-  for (double x : v) s += x;
-  return v.empty() ? 0 : s / static_cast<double>(v.size());
-}
-
 double Spread(const std::vector<double>& v) {
   std::vector<double> s = v;
   std::sort(s.begin(), s.end());
@@ -114,88 +108,6 @@ std::string Unit(const ModelSpec& s) {
 }
 
 }  // namespace
-
-ResidualAnalysis AnalyseResiduals(const std::vector<double>& e, const std::vector<double>& u, int L,
-                                  double confidence) {
-  ResidualAnalysis r;
-  r.lags = L;
-  const std::size_t n = e.size();
-  const double z = confidence >= 0.99 ? 2.5758 : 1.96;
-  r.band = z / std::sqrt(static_cast<double>(n));
-  const double me = Mean(e), mu = Mean(u);
-  double ee = 0, uu = 0;
-  for (std::size_t k = 0; k < n; ++k) {
-    ee += (e[k] - me) * (e[k] - me);
-    uu += (u[k] - mu) * (u[k] - mu);
-  }
-  r.autocorr.assign(static_cast<std::size_t>(L) + 1, 0.0);
-  r.crosscorr.assign(2 * static_cast<std::size_t>(L) + 1, 0.0);
-  for (int lag = 0; lag <= L; ++lag) {
-    double s = 0;
-    for (std::size_t k = static_cast<std::size_t>(lag); k < n; ++k)
-      s += (e[k] - me) * (e[k - static_cast<std::size_t>(lag)] - me);
-    r.autocorr[static_cast<std::size_t>(lag)] = ee > 0 ? s / ee : 0;
-  }
-  const double norm = std::sqrt(ee * uu);
-  double peak = 0;
-  for (int lag = -L; lag <= L; ++lag) {
-    double s = 0;
-    for (std::size_t k = 0; k < n; ++k) {
-      const long j = static_cast<long>(k) - lag;
-      if (j < 0 || j >= static_cast<long>(n)) continue;
-      s += (e[k] - me) * (u[static_cast<std::size_t>(j)] - mu);
-    }
-    const double c = norm > 0 ? s / norm : 0;
-    r.crosscorr[static_cast<std::size_t>(lag + L)] = c;
-    if (std::abs(c) > r.band) (lag >= 0 ? r.cross_past_outside : r.cross_future_outside)++;
-    if (std::abs(c) > peak) {
-      peak = std::abs(c);
-      r.cross_peak_lag = lag;
-    }
-  }
-  double auto_peak = 0, past_peak = 0, future_peak = 0;
-  for (int lag = 1; lag <= L; ++lag) {
-    const double a = std::abs(r.autocorr[static_cast<std::size_t>(lag)]);
-    if (a > r.band) ++r.auto_outside;
-    auto_peak = std::max(auto_peak, a);
-  }
-  for (int lag = -L; lag <= L; ++lag) {
-    const double c = std::abs(r.crosscorr[static_cast<std::size_t>(lag + L)]);
-    (lag >= 0 ? past_peak : future_peak) = std::max(lag >= 0 ? past_peak : future_peak, c);
-  }
-  // One stray lag in 25 is chance at 99 %; two, or one far outside (1.5 bands), is not.
-  r.white = r.auto_outside <= 1 && auto_peak <= 1.5 * r.band;
-  r.independent = r.cross_past_outside <= 1 && past_peak <= 1.5 * r.band;
-  const bool feedback = r.cross_future_outside > 1 || future_peak > 1.5 * r.band;
-  std::vector<std::string> said;
-  if (!r.white) {
-    said.push_back(
-        fmt::format("the residuals are not white ({} of {} lags outside the 99 % band): dynamics the "
-                    "model does not have, or coloured sensor noise",
-                    r.auto_outside, L));
-  }
-  if (!r.independent) {
-    if (r.cross_peak_lag > 0 && r.cross_peak_lag <= 3) {
-      said.push_back(
-          fmt::format("the residuals follow the input {} samples earlier: the delay is probably wrong",
-                      r.cross_peak_lag));
-    } else {
-      said.push_back(
-          fmt::format("the residuals correlate with past inputs ({} lags outside the band, peak at lag "
-                      "{}): the model misses part of the input's effect (a gain, a pole or the delay)",
-                      r.cross_past_outside, r.cross_peak_lag));
-    }
-  }
-  if (feedback) {
-    said.push_back(
-        fmt::format("the input correlates with later residuals ({} negative lags): the input reacts to "
-                    "the output, i.e. feedback (a pilot or controller correcting); expect some bias",
-                    r.cross_future_outside));
-  }
-  r.reading = said.empty() ? "white and independent of the input: nothing left to explain" : "";
-  for (const auto& s : said) r.reading += (r.reading.empty() ? "" : "; ") + s;
-  return r;
-}
 
 std::vector<IdentifiedModel> ModelsForLog(const Dataset& log, const Vehicle& v) {
   const std::string where = log.source().empty() ? "log" : log.source();
@@ -307,31 +219,69 @@ ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, Identif
   mv.u = e.u;
   mv.t.resize(e.y.size());
   for (std::size_t k = 0; k < e.y.size(); ++k) mv.t[k] = e.t0 + static_cast<double>(k) * e.h;
-  std::vector<double> res(e.y.size());
   double sq = 0;
   for (std::size_t k = 0; k < e.y.size(); ++k) {
-    res[k] = e.y[k] - mv.yhat[k];
-    sq += res[k] * res[k];
-    mv.max_error = std::max(mv.max_error, std::abs(res[k]));
+    const double r = e.y[k] - mv.yhat[k];
+    sq += r * r;
+    mv.max_error = std::max(mv.max_error, std::abs(r));
   }
   mv.rmse = std::sqrt(sq / static_cast<double>(e.y.size()));
   mv.fit = FitPercent(e.y, mv.yhat);
-  mv.min_fit = o.min_fit ? *o.min_fit : (id == IdentifiedModel::kThrust ? 50.0 : 75.0);
+  mv.min_fit = o.min_fit;
   mv.limit = o.max_error        ? *o.max_error
              : mv.unit == "N"   ? o.accel_limit * eo.mass
              : mv.unit == "rad" ? o.angle_limit
                                 : o.rate_limit;
-  mv.residuals = AnalyseResiduals(res, e.u, o.lags);
-  if (!(mv.fit >= mv.min_fit)) {
-    mv.reasons.push_back(fmt::format("fit {:.1f} % is below the minimum {:.0f} %", mv.fit, mv.min_fit));
-  }
+  ResidualTestOptions ro;
+  ro.lags = o.lags;
+  ro.confidence = o.confidence;
+  ro.max_model_error = o.max_model_error;
+  ro.h = e.h;
+  ro.time_scale_s = TimeScale(mv.estimate);
+  ro.delay_s = DelayOf(mv.estimate);
+  mv.residuals = AnalyseResiduals({{&e.y, &mv.yhat, &e.u}}, ro);
+  const ResidualAnalysis& ra = mv.residuals;
+  // The verdict: the thesis's error limit (section 3.5), the residuals independent of the input
+  // at the stated confidence (a model that misses the input's effect by more than the bar), the
+  // parameters determined; the user's fit bar and, with --strict, whiteness, when asked for.
   if (mv.max_error > mv.limit) {
     mv.reasons.push_back(fmt::format("the error reaches {:.3g} {}, beyond the limit of {:.3g} {}",
                                      mv.max_error, mv.unit, mv.limit, mv.unit));
+    mv.decided_by.push_back("limit");
   }
-  if (o.strict && (!mv.residuals.white || !mv.residuals.independent)) {
-    mv.reasons.push_back("residual tests fail (strict verdict): " + mv.residuals.reading);
+  if (!ra.independent) {
+    mv.reasons.push_back(fmt::format(
+        "the residuals depend on the input ({} at {:g} % confidence): the model misses {:.1f} % of the "
+        "output's spread (bar {:g} %); fit {:.1f} % of an attainable {:.1f} %",
+        ra.dependence_p < 1e-6 ? "p < 1e-6" : fmt::format("p = {:.2g}", ra.dependence_p), 100 * o.confidence,
+        ra.model_error_percent, o.max_model_error, mv.fit, ra.attainable_fit));
+    mv.decided_by.push_back("independence");
   }
+  {
+    const std::vector<std::string> names = ParameterNames(mv.estimate);
+    const std::vector<double> values = ParameterValues(mv.estimate), stds = ParameterValues(mv.estimate_std);
+    for (std::size_t i = 0; i < names.size(); ++i) {
+      if (names[i] == "delay" || names[i] == "delay_f") continue;  // a delay near 0 has no relative std
+      if (std::isfinite(stds[i]) && stds[i] > o.max_relative_std * std::abs(values[i])) {
+        mv.reasons.push_back(fmt::format("{} is not determined: std {:.3g} is {:.0f} % of it (bar {:.0f} %)",
+                                         names[i], stds[i], 100 * stds[i] / std::abs(values[i]),
+                                         100 * o.max_relative_std));
+        mv.decided_by.push_back("determined");
+      }
+    }
+  }
+  if (o.min_fit && !(mv.fit >= *o.min_fit)) {
+    mv.reasons.push_back(
+        fmt::format("fit {:.1f} % is below the minimum {:g} % (--min-fit; {:.1f} % is "
+                    "attainable with this noise)",
+                    mv.fit, *o.min_fit, ra.attainable_fit));
+    mv.decided_by.push_back("min-fit");
+  }
+  if (o.strict && !ra.white) {
+    mv.reasons.push_back("the residuals are not white (strict verdict): " + ra.reading);
+    mv.decided_by.push_back("whiteness");
+  }
+  if (mv.reasons.empty()) mv.decided_by.push_back("residuals independent, within limits");
   mv.pass = mv.reasons.empty();
   return mv;
 }

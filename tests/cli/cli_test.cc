@@ -375,7 +375,8 @@ TEST(CliValidate, VerdictsExitStatusAndReport) {
   r = Crossid("validate -p " + dir.File("bad.yaml") + " " + f + "hover_roll_val.log --report " +
               dir.File("rep"));
   EXPECT_EQ(r.status, 1);
-  EXPECT_NE(r.out.find("falls short: fit"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("falls short: the residuals depend on the input"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("of an attainable"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("report: " + dir.File("rep") + "/index.html"), std::string::npos);
   // Why the exit status is 1, in one line on stderr (in --json mode too).
   EXPECT_EQ(r.err, "crossid validate: " + f +

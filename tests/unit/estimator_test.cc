@@ -219,19 +219,31 @@ TEST(Estimator, FailuresAreAnswers) {
   ASSERT_FALSE(u.IsUsable());
   {
     const std::string m = u.problems.front().message;
-    EXPECT_TRUE(m.find("below the minimum") != std::string::npos || m.find("bound") != std::string::npos)
+    EXPECT_TRUE(m.find("below the minimum") != std::string::npos ||
+                m.find("not determined") != std::string::npos)
         << m;
     EXPECT_NE(u.BriefReport().find("not usable: " + m), std::string::npos) << u.BriefReport();
   }
-  // A time constant far below what the sample rate can see ends at its bound.
+  // A time constant far below what the sample rate can see ends at its bound: an answer, read as
+  // the gain it reduces to.
   Experiment fast = FirstOrderFlight(-2.3, 0.002, 0, 50, 0.001, 6);
   FitOptions o;
   o.tau_min_s = 0.005;
   const FitResult f = FitProcessModel({fast}, s, o);
-  ASSERT_FALSE(f.IsUsable());
-  EXPECT_EQ(f.problems.front().kind, FitProblem::Kind::kAtLowerBound);
-  EXPECT_NE(f.problems.front().message.find("tau ended at its lower bound"), std::string::npos)
-      << f.problems.front().message;
+  EXPECT_TRUE(f.IsUsable()) << f.BriefReport();
+  ASSERT_FALSE(f.warnings.empty());
+  EXPECT_EQ(f.warnings.front().kind, FitWarning::Kind::kBelowOneSample);
+  EXPECT_NE(
+      f.warnings.front().message.find("tau = 5 ms is below one sample (20 ms) here: the output follows "
+                                      "the input within a sample: the model reduces to a gain K = -2.3"),
+      std::string::npos)
+      << f.warnings.front().message;
+  // A lower bound of a sample or more is a refusal: the data cannot resolve the lag.
+  o.tau_min_s = 0.02;
+  const FitResult f2 = FitProcessModel({fast}, s, o);
+  ASSERT_FALSE(f2.IsUsable());
+  EXPECT_EQ(f2.problems.front().kind, FitProblem::Kind::kAtLowerBound);
+  EXPECT_NE(f2.problems.front().message.find("tau ended at its lower bound"), std::string::npos);
   // A good fit is usable and says so.
   const FitResult good = FitProcessModel({e}, s, bar);
   EXPECT_TRUE(good.IsUsable()) << good.BriefReport();
@@ -281,6 +293,8 @@ TEST(Estimator, StreamingAndDenseSolversAgree) {
   for (const Case& c : cases) {
     FitOptions streaming, dense;
     dense.solver = FitSolver::kDense;
+    // The solvers are compared, not the verdict: the fixed offsets of one case leave a model error.
+    streaming.max_model_error = dense.max_model_error = 100;
     const FitResult a = FitProcessModel(c.ex, c.s, streaming), b = FitProcessModel(c.ex, c.s, dense);
     ASSERT_TRUE(a.IsUsable()) << c.name << ": " << a.BriefReport();
     ASSERT_TRUE(b.IsUsable()) << c.name << ": " << b.BriefReport();

@@ -209,9 +209,18 @@ TEST(RealLogs, DefaultDecodeBlackboxCsvGzImportsAndGivesARateModel) {
   FitOptions o;
   o.max_delay_s = 0.05;
   const FitResult r = FitProcessModel({SetpointExperiment(d, "p")}, s, o);
-  EXPECT_TRUE(r.IsUsable()) << r.BriefReport();
   EXPECT_GT(r.fit_percent, 65);
   EXPECT_NEAR(r.Value("K"), 1.0, 0.15);  // a rate loop follows its setpoint
+  // A first-order model of this real rate loop is an approximation, and the verdict says by how
+  // much: it misses 14 % of what the setpoint explains (fit 74.4 % of an attainable 78.7 %).
+  ASSERT_TRUE(r.analysed);
+  EXPECT_FALSE(r.IsUsable());
+  EXPECT_EQ(r.problems.front().kind, FitProblem::Kind::kInputDependent);
+  EXPECT_NEAR(r.residuals.model_error_percent, 14, 2);
+  EXPECT_GT(r.residuals.attainable_fit, r.fit_percent + 2);
+  // A user who accepts that (an explicit bar) gets it.
+  o.max_model_error = 20;
+  EXPECT_TRUE(FitProcessModel({SetpointExperiment(d, "p")}, s, o).IsUsable());
 }
 
 // Every shared ULog through crossid's own ulog2csv CSVs imports, and gives what the ULog gives.

@@ -36,7 +36,7 @@ TEST(Residuals, WhiteNoiseStaysInsideTheBandAndTheBandIsZOverSqrtN) {
   for (auto& x : e) x = g(rng);
   for (auto& x : u) x = g(rng);
   const ResidualAnalysis r = AnalyseResiduals(e, u, 25);
-  EXPECT_NEAR(r.band, 2.5758 / std::sqrt(4000.0), 1e-12);
+  EXPECT_NEAR(r.band, 2.5758293035489 / std::sqrt(4000.0), 1e-12);
   EXPECT_DOUBLE_EQ(r.autocorr[0], 1.0);
   EXPECT_TRUE(r.white);
   EXPECT_TRUE(r.independent);
@@ -96,7 +96,17 @@ TEST(Validate, AGainThirtyPercentOffOrADelayTwiceTooLongFallsShort) {
   ASSERT_EQ(k.models.size(), 1u);
   EXPECT_FALSE(k.models[0].pass);
   EXPECT_FALSE(k.pass);
-  EXPECT_NE(k.models[0].reasons[0].find("below the minimum 75 %"), std::string::npos);
+  // Not by a fit bar: the residuals follow the input, and the model misses far more than 5 %.
+  EXPECT_NE(k.models[0].reasons[0].find("the residuals depend on the input"), std::string::npos)
+      << k.models[0].reasons[0];
+  EXPECT_GT(k.models[0].residuals.model_error_percent, 20);
+  EXPECT_EQ(k.models[0].decided_by, std::vector<std::string>{"independence"});
+  // The user's own bar still counts when given.
+  ValidateOptions bar = o;
+  bar.min_fit = 99;
+  const ValidationReport kb = Validate(Thesis(), {log}, bar);
+  EXPECT_FALSE(kb.models[0].pass);
+  EXPECT_NE(kb.models[0].reasons.back().find("below the minimum 99 % (--min-fit"), std::string::npos);
   const ValidationReport d =
       Validate(Edited("tau2: 0.076615, delay: 0.1}", "tau2: 0.076615, delay: 0.2}"), {log}, o);
   EXPECT_FALSE(d.models[0].pass);

@@ -1,0 +1,419 @@
+#include "fit/residuals.h"
+
+#include <fmt/format.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <boost/math/distributions/chi_squared.hpp>
+#include <boost/math/distributions/fisher_f.hpp>
+#include <boost/math/distributions/normal.hpp>
+#include <cmath>
+#include <limits>
+
+#include "common/error.h"
+#include "common/memory.h"
+
+namespace crossid {
+namespace {
+
+// Four accumulators: one sum would be a single dependency chain.
+double Dot(const double* a, const double* b, std::size_t n) {
+  double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+  std::size_t k = 0;
+  for (; k + 4 <= n; k += 4) {
+    s0 += a[k] * b[k];
+    s1 += a[k + 1] * b[k + 1];
+    s2 += a[k + 2] * b[k + 2];
+    s3 += a[k + 3] * b[k + 3];
+  }
+  for (; k < n; ++k) s0 += a[k] * b[k];
+  return (s0 + s1) + (s2 + s3);
+}
+
+double Mean(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return v.empty() ? 0 : s / static_cast<double>(v.size());
+}
+
+// out[lag - lo] += sum_k x[k] y[k - lag] for lag = lo..hi (lo <= 0 <= hi allowed, k and k - lag
+// inside both), in blocks of samples so that every lag of a block is summed while it is in cache
+// (a dot product per lag would stream both series from memory once per lag).
+void AddLaggedProducts(const double* x, const double* y, std::size_t n, int lo, int hi, double* out) {
+  constexpr std::size_t kBlock = 2048;
+  const long nl = static_cast<long>(n);
+  for (std::size_t c0 = 0; c0 < n; c0 += kBlock) {
+    const long b0 = static_cast<long>(c0), b1 = std::min<long>(nl, b0 + static_cast<long>(kBlock));
+    for (int lag = lo; lag <= hi; ++lag) {
+      const long k0 = std::max(b0, static_cast<long>(lag)), k1 = std::min(b1, nl + std::min(0, lag));
+      if (k1 > k0) out[lag - lo] += Dot(x + k0, y + (k0 - lag), static_cast<std::size_t>(k1 - k0));
+    }
+  }
+}
+
+// sum_k x[k] x[k - lag] for lag = 0..max_lag, added to `out`.
+void AddAutocovariance(const std::vector<double>& x, int max_lag, std::vector<double>* out) {
+  AddLaggedProducts(x.data(), x.data(), x.size(), 0, max_lag, out->data());
+}
+
+struct Levinson {
+  std::vector<std::vector<double>> a;  // a[p]: the order-p coefficients a1..ap
+  std::vector<double> error;           // error[p]: the order-p prediction error variance
+};
+
+// Levinson-Durbin on autocovariances r[0..P]: every order's coefficients (a stable A(q) for a
+// positive definite r, which a biased estimate is).
+Levinson Recursion(const std::vector<double>& r, int max_order) {
+  Levinson l;
+  l.a.push_back({});
+  l.error.push_back(r[0]);
+  std::vector<double> a;
+  double err = r[0];
+  for (int p = 1; p <= max_order; ++p) {
+    if (!(err > 1e-300 * r[0])) break;
+    double acc = r[static_cast<std::size_t>(p)];
+    for (int i = 1; i < p; ++i)
+      acc += a[static_cast<std::size_t>(i - 1)] * r[static_cast<std::size_t>(p - i)];
+    const double k = -acc / err;
+    std::vector<double> next(static_cast<std::size_t>(p));
+    for (int i = 1; i < p; ++i)
+      next[static_cast<std::size_t>(i - 1)] =
+          a[static_cast<std::size_t>(i - 1)] + k * a[static_cast<std::size_t>(p - i - 1)];
+    next[static_cast<std::size_t>(p - 1)] = k;
+    a = std::move(next);
+    err *= (1 - k * k);
+    l.a.push_back(a);
+    l.error.push_back(err);
+  }
+  return l;
+}
+
+NoiseModel ChooseOrder(const std::vector<double>& r, double n, int max_order) {
+  NoiseModel m;
+  m.variance = r[0];
+  m.innovation_variance = r[0];
+  if (!(r[0] > 0)) return m;
+  const Levinson l = Recursion(r, max_order);
+  double best = std::numeric_limits<double>::infinity();
+  for (std::size_t p = 0; p < l.a.size(); ++p) {
+    const double bic = n * std::log(std::max(l.error[p], 1e-300)) + static_cast<double>(p) * std::log(n);
+    if (bic < best) {
+      best = bic;
+      m.a = l.a[p];
+      m.innovation_variance = l.error[p];
+    }
+  }
+  return m;
+}
+
+// x - mean filtered by A(q) = 1 + a1 q^-1 + ..., from the sample where A's memory is full, into
+// `out` (its storage kept from call to call).
+void Whiten(const double* x, std::size_t n, double mean, const std::vector<double>& a,
+            std::vector<double>* out) {
+  const std::size_t na = a.size();
+  out->clear();
+  for (std::size_t k = na; k < n; ++k) {
+    double v = x[k] - mean;
+    for (std::size_t i = 0; i < na; ++i) v += a[i] * (x[k - 1 - i] - mean);
+    out->push_back(v);
+  }
+}
+
+// The lower triangle of rows^T rows of the first `filled` rows, by dot products of columns
+// (contiguous, vectorised; Eigen's rank update of so narrow a block is slower).
+void AddBlock(const Eigen::MatrixXd& rows, int filled, Eigen::MatrixXd* gram) {
+  for (Eigen::Index a = 0; a < rows.cols(); ++a)
+    for (Eigen::Index b = 0; b <= a; ++b)
+      (*gram)(a, b) += rows.col(a).head(filled).dot(rows.col(b).head(filled));
+}
+
+// The Gram matrix [Phi t]^T [Phi t] of the basis regressors of input v (the input s0 samples
+// back, then its Laguerre functions of pole `pole`) and the target t, rows gathered in blocks.
+// The discrete Laguerre functions: L1 = sqrt(1 - a^2) q^-1 / (1 - a q^-1), L(i+1) = Li (q^-1 - a) /
+// (1 - a q^-1): orthonormal for a white input, so the regression is well conditioned.
+Eigen::MatrixXd BasisGram(const double* v, double v_mean, const double* t, std::size_t n, std::size_t s0,
+                          int nl, double pole) {
+  const int nb = 1 + nl;
+  constexpr int kBlock = 256;
+  Eigen::MatrixXd rows(kBlock, nb + 1), gram = Eigen::MatrixXd::Zero(nb + 1, nb + 1);
+  std::vector<double> x(static_cast<std::size_t>(nl), 0.0);
+  const double gain = std::sqrt(1 - pole * pole);
+  double prev_in = 0;
+  int filled = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double in = k >= s0 ? v[k - s0] - v_mean : 0.0;
+    rows(filled, 0) = in;
+    // Each stage from its input's previous and current values (the chain's order matters).
+    double prev_stage_old = prev_in, stage_in_new = 0;
+    for (int i = 0; i < nl; ++i) {
+      const auto u = static_cast<std::size_t>(i);
+      const double old = x[u];
+      double now;
+      if (i == 0) {
+        now = pole * old + gain * prev_in;
+      } else {
+        now = pole * old + prev_stage_old - pole * stage_in_new;
+      }
+      prev_stage_old = old;
+      stage_in_new = now;
+      x[u] = now;
+      rows(filled, 1 + i) = now;
+    }
+    prev_in = in;
+    rows(filled, nb) = t[k];
+    if (++filled == kBlock) {
+      AddBlock(rows, kBlock, &gram);
+      filled = 0;
+    }
+  }
+  AddBlock(rows, filled, &gram);
+  return gram.selfadjointView<Eigen::Lower>();
+}
+
+// g^T G^-1 g of a Gram [G g; g^T tt]: the part of tt the regressors explain, and the solution.
+double Explained(const Eigen::MatrixXd& gram, Eigen::VectorXd* b) {
+  const Eigen::Index nb = gram.rows() - 1;
+  const Eigen::MatrixXd G = gram.topLeftCorner(nb, nb);
+  const Eigen::VectorXd g = gram.topRightCorner(nb, 1);
+  // Pseudo-inverse by eigenvalues (a constant input leaves the basis rank deficient).
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(G);
+  const double top = eig.eigenvalues().cwiseAbs().maxCoeff();
+  Eigen::VectorXd inv = eig.eigenvalues();
+  for (Eigen::Index i = 0; i < nb; ++i) inv(i) = top > 0 && inv(i) > 1e-12 * top ? 1.0 / inv(i) : 0.0;
+  *b = eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose() * g;
+  return std::max(0.0, g.dot(*b));
+}
+
+std::string PValue(double p) { return p < 1e-6 ? "p < 1e-6" : fmt::format("p = {:.2g}", p); }
+
+}  // namespace
+
+double NoiseModel::LowFrequencyGain() const {
+  double a1 = 1;
+  for (double x : a) a1 += x;
+  return variance > 0 && a1 != 0 ? innovation_variance / (variance * a1 * a1) : 1.0;
+}
+
+double NormalQuantile(double confidence) {
+  const boost::math::normal n;
+  return boost::math::quantile(n, 0.5 + 0.5 * confidence);
+}
+
+bool ResidualTestOptions::IsValid(std::string* why) const {
+  auto fail = [why](const char* w) {
+    *why = w;
+    return false;
+  };
+  if (!(lags >= 1 && lags <= 10000)) return fail("the residual lags must be 1..10000");
+  if (!(confidence > 0.5 && confidence < 1)) return fail("the confidence must lie in (0.5, 1), e.g. 0.99");
+  if (!(max_model_error >= 0 && max_model_error <= 100))
+    return fail("the largest model error must be 0..100 % of the output");
+  if (!(h > 0 && std::isfinite(h))) return fail("the sample interval must be positive");
+  if (!(time_scale_s >= 0 && std::isfinite(time_scale_s))) return fail("the time scale must be finite");
+  if (!(delay_s >= 0 && std::isfinite(delay_s))) return fail("the delay must be finite and not negative");
+  if (!(max_noise_order >= 0 && max_noise_order <= 200)) return fail("the noise order must be 0..200");
+  return true;
+}
+
+NoiseModel FitNoiseModel(const std::vector<const std::vector<double>*>& residuals, int max_order) {
+  std::vector<double> r(static_cast<std::size_t>(max_order) + 1, 0.0);
+  double n = 0;
+  for (const std::vector<double>* e : residuals) {
+    const double m = Mean(*e);
+    std::vector<double> x(e->size());
+    for (std::size_t k = 0; k < x.size(); ++k) x[k] = (*e)[k] - m;
+    AddAutocovariance(x, max_order, &r);
+    n += static_cast<double>(x.size());
+  }
+  if (n < 1) return {};
+  for (double& v : r) v /= n;
+  return ChooseOrder(r, n, std::min<int>(max_order, static_cast<int>(n / 10)));
+}
+
+ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, const ResidualTestOptions& o) {
+  std::string why;
+  if (!o.IsValid(&why)) throw Error("residual analysis: " + why);
+  ResidualAnalysis r;
+  r.lags = o.lags;
+  r.confidence = o.confidence;
+  r.max_model_error = o.max_model_error;
+  const int nl = 8, nb = 1 + nl;
+  // The output's spread and the fit, each segment's residual and input means.
+  double n = 0, ysum = 0, sq = 0;
+  std::vector<double> me, mu;
+  std::size_t longest = 0;
+  for (const ResidualSegment& s : segs) {
+    if (s.y->size() != s.yhat->size() || s.y->size() != s.u->size())
+      throw Error("residual analysis: the output, model output and input differ in length");
+    double es = 0;
+    for (std::size_t k = 0; k < s.y->size(); ++k) {
+      const double e = (*s.y)[k] - (*s.yhat)[k];
+      sq += e * e;
+      es += e;
+      ysum += (*s.y)[k];
+    }
+    n += static_cast<double>(s.y->size());
+    me.push_back(s.y->empty() ? 0 : es / static_cast<double>(s.y->size()));
+    mu.push_back(Mean(*s.u));
+    longest = std::max(longest, s.y->size());
+  }
+  const int max_order = std::min<int>(o.max_noise_order, static_cast<int>(n / 20));
+  if (n < 4.0 * (nb + o.lags) || n < 50)
+    throw Error(fmt::format("residual analysis: {} samples are too few for {} lags", n, o.lags));
+  const double ymean = ysum / n;
+  double yy = 0;
+  for (const ResidualSegment& s : segs)
+    for (double v : *s.y) yy += (v - ymean) * (v - ymean);
+  r.output_std = std::sqrt(yy / n);
+  r.fit = yy > 0 ? 100.0 * (1.0 - std::sqrt(sq / yy)) : -std::numeric_limits<double>::infinity();
+  // Three buffers of the longest segment, reused (a fresh one per segment would cost its page
+  // faults each time): the residual less its mean, and the prewhitened residual and input.
+  std::vector<double> e, ew, vw;
+  ReserveLarge(e, longest);
+  ReserveLarge(ew, longest);
+  ReserveLarge(vw, longest);
+  const auto residual = [&](std::size_t j) {
+    const ResidualSegment& s = segs[j];
+    e.clear();
+    for (std::size_t k = 0; k < s.y->size(); ++k) e.push_back((*s.y)[k] - (*s.yhat)[k] - me[j]);
+  };
+
+  // The residual's autocovariance: its correlations, its whiteness, its colour.
+  const int top = std::max(o.lags, max_order);
+  std::vector<double> acov(static_cast<std::size_t>(top) + 1, 0.0);
+  for (std::size_t j = 0; j < segs.size(); ++j) {
+    residual(j);
+    AddAutocovariance(e, top, &acov);
+  }
+  for (double& v : acov) v /= n;
+  r.autocorr.assign(static_cast<std::size_t>(o.lags) + 1, 0.0);
+  const double z = NormalQuantile(o.confidence);
+  for (int k = 0; k <= o.lags; ++k)
+    r.autocorr[static_cast<std::size_t>(k)] = acov[0] > 0 ? acov[static_cast<std::size_t>(k)] / acov[0] : 0;
+  r.band = z / std::sqrt(n);
+  double q = 0;
+  for (int k = 1; k <= o.lags; ++k) {
+    const double rho = r.autocorr[static_cast<std::size_t>(k)];
+    q += rho * rho / (n - k);
+    if (std::abs(rho) > r.band) ++r.auto_outside;
+  }
+  r.whiteness_q = n * (n + 2) * q;
+  r.whiteness_p = boost::math::cdf(boost::math::complement(boost::math::chi_squared(o.lags), r.whiteness_q));
+  r.white = r.whiteness_p >= 1 - o.confidence;
+  {
+    std::vector<double> head(acov.begin(), acov.begin() + max_order + 1);
+    r.noise = ChooseOrder(head, n, max_order);
+  }
+
+  // Dependence on the input: prewhitened by the noise's A(q), the residual regressed on the
+  // basis of the input; on the raw series, the same regression gives the model's own error.
+  r.basis = nb;
+  const double tau = o.time_scale_s > 0 ? o.time_scale_s : 2 * o.h;
+  r.basis_pole = std::clamp(std::exp(-o.h / tau), 0.0, 0.995);
+  const long delay_samples = std::lround(o.delay_s / o.h);
+  const auto s0 = static_cast<std::size_t>(std::max(0L, delay_samples - 2));
+  Eigen::MatrixXd gw = Eigen::MatrixXd::Zero(nb + 1, nb + 1), graw = gw;
+  std::vector<double> cross(2 * static_cast<std::size_t>(o.lags) + 1, 0.0);
+  double nw = 0, ew2 = 0, vw2 = 0;
+  for (std::size_t j = 0; j < segs.size(); ++j) {
+    residual(j);
+    const std::vector<double>& u = *segs[j].u;
+    Whiten(e.data(), e.size(), 0.0, r.noise.a, &ew);
+    Whiten(u.data(), u.size(), mu[j], r.noise.a, &vw);
+    gw += BasisGram(vw.data(), 0.0, ew.data(), ew.size(), s0, nl, r.basis_pole);
+    graw += BasisGram(u.data(), mu[j], e.data(), e.size(), s0, nl, r.basis_pole);
+    const std::size_t m = ew.size();
+    nw += static_cast<double>(m);
+    ew2 += Dot(ew.data(), ew.data(), m);
+    vw2 += Dot(vw.data(), vw.data(), m);
+    AddLaggedProducts(ew.data(), vw.data(), m, -o.lags, o.lags, cross.data());  // sum_k eps[k] v[k - lag]
+  }
+  r.crosscorr.assign(cross.size(), 0.0);
+  const double norm = std::sqrt(ew2 * vw2);
+  double peak = 0, future_peak = 0;
+  const double wband = z / std::sqrt(std::max(1.0, nw));
+  for (int lag = -o.lags; lag <= o.lags; ++lag) {
+    const double c = norm > 0 ? cross[static_cast<std::size_t>(lag + o.lags)] / norm : 0;
+    r.crosscorr[static_cast<std::size_t>(lag + o.lags)] = c;
+    if (std::abs(c) > wband) (lag >= 0 ? r.cross_past_outside : r.cross_future_outside)++;
+    if (lag < 0) future_peak = std::max(future_peak, std::abs(c));
+    if (lag >= 0 && std::abs(c) > peak) {
+      peak = std::abs(c);
+      r.cross_peak_lag = lag;
+    }
+  }
+  r.feedback = r.cross_future_outside > 1 || future_peak > 1.5 * wband;
+  Eigen::VectorXd b;
+  const double rss0 = gw(nb, nb), explained_w = std::min(rss0, Explained(gw, &b));
+  const double dof = nw - nb * static_cast<double>(segs.size());
+  if (rss0 > 0 && dof > 1) {
+    const double rss1 = std::max(rss0 - explained_w, 1e-300 * rss0);
+    r.dependence_f = (explained_w / nb) / (rss1 / dof);
+    r.dependence_p =
+        boost::math::cdf(boost::math::complement(boost::math::fisher_f(nb, dof), r.dependence_f));
+  }
+  r.dependence_significant = r.dependence_p < 1 - o.confidence;
+  const double ee = graw(nb, nb), explained = std::min(ee, Explained(graw, &b));
+  const double dof_raw = std::max(1.0, n - nb * static_cast<double>(segs.size()));
+  const double noise_var = std::max(0.0, ee - explained) / dof_raw;
+  r.noise_std = std::sqrt(noise_var);
+  // The model's error: what the basis explains, less what it explains of white noise by chance.
+  r.model_error_std = std::sqrt(std::max(0.0, explained - nb * noise_var) / n);
+  r.model_error_percent = r.output_std > 0 ? 100 * r.model_error_std / r.output_std : 0;
+  r.attainable_fit = r.output_std > 0 ? 100.0 * (1.0 - r.noise_std / r.output_std)
+                                      : -std::numeric_limits<double>::infinity();
+  r.independent = !r.dependence_significant || r.model_error_percent <= o.max_model_error;
+
+  std::vector<std::string> said;
+  const int pct = static_cast<int>(std::lround(100 * o.confidence));
+  if (!r.independent) {
+    std::string where =
+        r.cross_peak_lag >= 1 && r.cross_peak_lag <= 3
+            ? fmt::format("the residuals follow the input {} samples earlier: the delay is probably wrong",
+                          r.cross_peak_lag)
+            : fmt::format(
+                  "a gain, a pole or the delay is wrong (the correlation with past inputs peaks "
+                  "at lag {})",
+                  r.cross_peak_lag);
+    said.push_back(fmt::format(
+        "the residuals depend on the input (F = {:.3g}, {}): the model misses {:.1f} % of the output's "
+        "spread that the input explains, above the {:g} % bar; {}",
+        r.dependence_f, PValue(r.dependence_p), r.model_error_percent, o.max_model_error, where));
+  } else if (r.dependence_significant) {
+    said.push_back(fmt::format(
+        "the residuals depend on the input (F = {:.3g}, {}) by {:.1f} % of the output's spread, within "
+        "the {:g} % bar",
+        r.dependence_f, PValue(r.dependence_p), r.model_error_percent, o.max_model_error));
+  }
+  if (!r.white) {
+    said.push_back(fmt::format(
+        "the residuals are coloured (Ljung-Box Q = {:.3g} over {} lags, {}; {} of them outside the {} % "
+        "band): coloured sensor noise or dynamics the input does not drive; {}",
+        r.whiteness_q, o.lags, PValue(r.whiteness_p), r.auto_outside, pct,
+        r.noise.order() > 0
+            ? fmt::format("the standard deviations allow for it (an AR({}) noise model)", r.noise.order())
+            : std::string("too weakly for a noise model to pay (BIC), so the standard "
+                          "deviations take them as white")));
+  }
+  if (r.feedback) {
+    said.push_back(
+        fmt::format("the input correlates with later residuals ({} negative lags): the input reacts to "
+                    "the output, i.e. feedback (a pilot or controller correcting); expect some bias",
+                    r.cross_future_outside));
+  }
+  if (said.empty()) said.push_back("white and independent of the input: nothing left to explain");
+  for (const auto& s : said) r.reading += (r.reading.empty() ? "" : "; ") + s;
+  return r;
+}
+
+ResidualAnalysis AnalyseResiduals(const std::vector<double>& residual, const std::vector<double>& input,
+                                  int lags, double confidence) {
+  const std::vector<double> zero(residual.size(), 0.0);
+  ResidualTestOptions o;
+  o.lags = lags;
+  o.confidence = confidence;
+  o.h = 1;
+  return AnalyseResiduals({{&residual, &zero, &input}}, o);
+}
+
+}  // namespace crossid
