@@ -5,9 +5,11 @@
 #include <cstdlib>
 #include <iostream>
 #include <memory>
+#include <optional>
 
 #include "cli.h"
 #include "common/error.h"
+#include "common/numbers.h"
 #include "common/ticker.h"
 #include "flight/simulator.h"
 #include "log/log_writer.h"
@@ -53,6 +55,22 @@ int RunSimulate(const po::variables_map& vm) {
   }
   o.wind.gust_std = RangeOption(vm, "gust", 0, 100, o.wind.gust_std);
   if (vm.count("no-noise")) o.sensors.noiseless = true;
+  o.sensors.rate_noise = RangeOption(vm, "rate-noise", 0, 10, o.sensors.rate_noise);
+  o.sensors.accel_noise = RangeOption(vm, "accel-noise", 0, 100, o.sensors.accel_noise);
+  if (vm.count("vibration")) {
+    // RMS[:HZ]
+    const std::string text = vm["vibration"].as<std::string>();
+    const auto colon = text.find(':');
+    const std::optional<double> rms = ParseDouble(text.substr(0, colon));
+    const std::optional<double> hz = colon == std::string::npos
+                                         ? std::optional<double>(o.sensors.vibration_hz)
+                                         : ParseDouble(text.substr(colon + 1));
+    if (!rms || !hz || !(*rms >= 0 && *rms <= 100) || !(*hz > 0 && *hz <= 1e5))
+      throw UsageError("--vibration must be RMS[:HZ]: 0..100 m/s^2, 0..100000 Hz, e.g. 0.35:87, found \"" +
+                       text + "\"");
+    o.sensors.accel_vibration = *rms;
+    o.sensors.vibration_hz = *hz;
+  }
   const std::string gains = vm["gains"].as<std::string>();
   if (gains != "thesis" && gains != "tuned")
     throw UsageError("--gains must be tuned or thesis, found " + gains);
@@ -182,6 +200,10 @@ Command SimulateCommand() {
         "rate", po::value<double>()->default_value(50), "avionics loop rate, Hz (1 .. 2000)")(
         "wind", po::value<double>(), "mean wind speed, m/s (default 1.5, gusts 0.6)")(
         "gust", po::value<double>(), "gust standard deviation, m/s")("no-noise", "perfect sensors")(
+        "rate-noise", po::value<double>(), "gyro white noise, rad/s rms (default 0.01)")(
+        "accel-noise", po::value<double>(), "accelerometer white noise, m/s^2 rms (default 0.15)")(
+        "vibration", po::value<std::string>(),
+        "accelerometer vibration RMS[:HZ], m/s^2 rms at HZ (default 87 Hz; aliased at the loop rate)")(
         "gains", po::value<std::string>()->default_value("tuned"), "tuned, or thesis (Table 4.1 as printed)")(
         "profile", po::value<std::string>(), "a crossid chirp profile for the pilot to fly")(
         "axis", po::value<std::string>(), "the input the profile is flown on: ua, ue, uth, ur")(

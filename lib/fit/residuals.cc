@@ -311,7 +311,9 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
   const double tau = o.time_scale_s > 0 ? o.time_scale_s : 2 * o.h;
   r.basis_pole = std::clamp(std::exp(-o.h / tau), 0.0, 0.995);
   const long delay_samples = std::lround(o.delay_s / o.h);
-  const auto s0 = static_cast<std::size_t>(std::max(0L, delay_samples - 2));
+  // Lag 0 is left out: a controller (or a simulated pilot) acting on the same sample's
+  // measurement puts that sample's noise into the input (feedback, not a model error).
+  const auto s0 = static_cast<std::size_t>(std::max(1L, delay_samples - 2));
   Eigen::MatrixXd gw = Eigen::MatrixXd::Zero(nb + 1, nb + 1), graw = gw;
   std::vector<double> cross(2 * static_cast<std::size_t>(o.lags) + 1, 0.0);
   double nw = 0, ew2 = 0, vw2 = 0;

@@ -45,7 +45,8 @@ struct ResidualTestOptions {
                                ///< error is not a failure even when significant
   double h = 0.02;             ///< sample interval, s
   double time_scale_s = 0;     ///< the model's slowest time constant (the basis's pole); 0: 2 samples
-  double delay_s = 0;          ///< the model's delay (the basis starts two samples before it)
+  double delay_s = 0;          ///< the model's delay (the basis starts two samples before it, at
+                               ///< lag 1 at the earliest)
   int max_noise_order = 20;
   bool IsValid(std::string* why) const;
 };

@@ -1,6 +1,7 @@
 #include "flight/environment.h"
 
 #include <cmath>
+#include <numbers>
 
 namespace crossid {
 
@@ -18,6 +19,7 @@ Sensors::Sensors(const SensorOptions& o, std::uint64_t seed) : o_(o), rng_(seed)
     angle_bias_(i) = o_.noiseless ? 0 : o_.angle_bias * n_(rng_);
     rate_bias_(i) = o_.noiseless ? 0 : o_.rate_bias * n_(rng_);
     accel_bias_(i) = o_.noiseless ? 0 : o_.accel_bias * n_(rng_);
+    vibration_phase_(i) = 2.0 * std::numbers::pi * i / 3.0;
   }
 }
 
@@ -38,7 +40,16 @@ Measurement Sensors::Sample(const VehicleState& truth, double dt) {
     }
     m.baro_alt += o_.baro_noise * n_(rng_);
     m.gps_alt = -m.s.pos(2);
+    if (o_.accel_vibration > 0) {
+      // Amplitude sqrt(2) rms; the phase a random walk of 2 rad/sqrt(s) (a band of about 0.3 Hz).
+      for (int i = 0; i < 3; ++i) {
+        vibration_phase_(i) += 2.0 * std::sqrt(dt) * n_(rng_);
+        m.s.accel(i) += std::sqrt(2.0) * o_.accel_vibration *
+                        std::sin(2.0 * std::numbers::pi * o_.vibration_hz * time_ + vibration_phase_(i));
+      }
+    }
   }
+  time_ += dt;
   pipe_.push_back(m);
   while (static_cast<int>(pipe_.size()) > o_.latency_samples + 1) pipe_.pop_front();
   return pipe_.front();

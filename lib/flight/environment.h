@@ -35,12 +35,17 @@ class Wind {
 /// The INS as the avionics read it every 20 ms (thesis section 2.3.3): noise, a constant bias
 /// per channel, and a latency of whole samples; GPS position noise and a slow random-walk drift.
 struct SensorOptions {
-  double angle_noise = 0.003;    ///< rad
-  double angle_bias = 0.002;     ///< rad, the std of each channel's constant bias
-  double rate_noise = 0.01;      ///< rad/s
-  double rate_bias = 0.002;      ///< rad/s
-  double accel_noise = 0.15;     ///< m/s^2
-  double accel_bias = 0.02;      ///< m/s^2
+  double angle_noise = 0.003;  ///< rad
+  double angle_bias = 0.002;   ///< rad, the std of each channel's constant bias
+  double rate_noise = 0.01;    ///< rad/s
+  double rate_bias = 0.002;    ///< rad/s
+  double accel_noise = 0.15;   ///< m/s^2
+  double accel_bias = 0.02;    ///< m/s^2
+  /// Vibration of the accelerometer (rotors, frame): on each axis a sinusoid of this rms at
+  /// vibration_hz whose phase wanders (a narrow band, not a line), sampled at the loop rate and so
+  /// aliased when above its Nyquist frequency. 0: none.
+  double accel_vibration = 0;    ///< m/s^2 rms
+  double vibration_hz = 87;      ///< about 5200 rpm
   double gps_noise = 0.15;       ///< m
   double gps_drift = 0.01;       ///< m/sqrt(s), random walk of the position error
   double velocity_noise = 0.05;  ///< m/s
@@ -64,7 +69,8 @@ class Sensors {
   SensorOptions o_;
   std::mt19937_64 rng_;
   std::normal_distribution<double> n_{0.0, 1.0};
-  Eigen::Vector3d angle_bias_, rate_bias_, accel_bias_, gps_walk_{0, 0, 0};
+  Eigen::Vector3d angle_bias_, rate_bias_, accel_bias_, gps_walk_{0, 0, 0}, vibration_phase_{0, 0, 0};
+  double time_ = 0;
   std::deque<Measurement> pipe_;
 };
 

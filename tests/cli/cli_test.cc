@@ -1,4 +1,5 @@
 // Runs the built program and checks exit status, stdout and stderr.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
@@ -360,6 +361,71 @@ TEST(CliCampaign, IdentificationRecoversTheBundledVehicle) {
 }  // namespace
 
 namespace {
+
+// Issue 14's flights: a vibrating accelerometer (0.35 m/s^2 rms) and a noisy gyro (0.05 rad/s).
+// The true vehicle's thrust model is identified and written, the true models pass on other
+// flights, and a wrong gain falls short for its residuals, whatever the fit the noise leaves.
+TEST(CliValidate, NoisySensorsVerdictsFollowTheModelNotTheNoise) {
+  crossid::test::TempDir dir;
+  const std::string thesis = kData + "/vehicles/thesis.yaml";
+  for (int s = 1; s <= 2; ++s) {
+    ASSERT_EQ(
+        Crossid(fmt::format("simulate -p {} --scenario chirp-throttle --plant full --seed {} --vibration "
+                            "0.35 -o {}",
+                            thesis, 400 + s, dir.File(fmt::format("t{}.log", s))))
+            .status,
+        0);
+    ASSERT_EQ(Crossid(fmt::format("simulate -p {} --scenario chirp-pitch --gyro-mode cruise --seed {} "
+                                  "--rate-noise 0.05 -o {}",
+                                  thesis, 500 + s, dir.File(fmt::format("c{}.log", s))))
+                  .status,
+              0);
+  }
+  crossid::test::WriteText(dir.File("v.yaml"), crossid::test::ReadText(thesis));
+  CmdResult r = Crossid("identify thrust " + dir.File("t1.log") + " -p " + dir.File("v.yaml") + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(j["written"].get<bool>());
+  EXPECT_LT(j["fit"].get<double>(), 50);  // the noise's doing: a fixed 50 % bar refused this
+  EXPECT_NEAR(j["fit"].get<double>(), j["attainable_fit"].get<double>(), 1.0);
+  EXPECT_NEAR(j["parameters"]["K_f"]["value"].get<double>(), 3.8738, 0.04 * 3.8738);
+  EXPECT_EQ(j["decided_by"][0], "all tests passed");
+  EXPECT_GT(j["residuals"]["noise_model"]["order"].get<int>(), 0);  // the vibration is coloured
+  for (const char* k : {"std", "std_white"}) EXPECT_GT(j["parameters"]["K_f"][k].get<double>(), 0);
+  // The true models pass on flights not fitted; the gain 30 % off falls short, saying why.
+  r = Crossid("validate -p " + thesis + " --model thrust " + dir.File("t2.log") + " --no-full-model --json");
+  EXPECT_EQ(r.status, 0) << r.out;
+  r = Crossid("validate -p " + thesis + " " + dir.File("c2.log") + " --no-full-model --json");
+  EXPECT_EQ(r.status, 0) << r.out;
+  EXPECT_LT(nlohmann::json::parse(r.out)["models"][0]["fit"].get<double>(), 75);  // below the old bar
+  std::string text = crossid::test::ReadText(thesis);
+  text.replace(text.find("K_f: 3.8738"), 11, "K_f: 2.7117");
+  text.replace(text.find("pitch_rate: {K: -2.4967"), 23, "pitch_rate: {K: -1.7477");
+  crossid::test::WriteText(dir.File("bad.yaml"), text);
+  for (const std::string& args : {"--model thrust " + dir.File("t2.log"), dir.File("c2.log")}) {
+    r = Crossid("validate -p " + dir.File("bad.yaml") + " " + args + " --no-full-model --json");
+    EXPECT_EQ(r.status, 1) << args;
+    const nlohmann::json v = nlohmann::json::parse(r.out)["models"][0];
+    EXPECT_EQ(v["decided_by"][0], "independence") << args;
+    EXPECT_GT(v["model_error_percent"].get<double>(), 10) << args;
+  }
+  // The options at their edges.
+  EXPECT_EQ(Crossid("validate -p " + thesis + " " + dir.File("c2.log") + " --confidence 1").status, 2);
+  EXPECT_EQ(Crossid("validate -p " + thesis + " " + dir.File("c2.log") + " --confidence 0.5").status, 2);
+  EXPECT_EQ(Crossid("validate -p " + thesis + " " + dir.File("c2.log") + " --max-model-error -1").status, 2);
+  EXPECT_EQ(
+      Crossid("identify thrust " + dir.File("t1.log") + " -p " + dir.File("v.yaml") + " --max-std 0").status,
+      2);
+  EXPECT_EQ(Crossid("simulate -p " + thesis + " --scenario chirp-pitch -o " + dir.File("x.log") +
+                    " --vibration 0.3:0")
+                .status,
+            2);
+  // A stricter confidence of 0.9 still passes the true model here; --max-model-error 0 makes any
+  // significant dependence a failure.
+  EXPECT_EQ(Crossid("validate -p " + thesis + " " + dir.File("c2.log") + " --no-full-model --confidence 0.9")
+                .status,
+            0);
+}
 
 TEST(CliValidate, VerdictsExitStatusAndReport) {
   crossid::test::TempDir dir;
