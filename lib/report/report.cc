@@ -154,17 +154,22 @@ ReportResult WriteValidationReport(const std::string& dir, const std::string& ve
     h << "<p class=\"short\">gnuplot is not installed: the figures' numbers and scripts are written, not the "
          "pictures (apt-get install gnuplot-nox).</p>\n";
   }
-  h << "<h2>Verdict</h2>\n<table><tr><th class=\"l\">model</th><th class=\"l\">log</th><th>window "
-       "(s)</th><th>fit %</th>"
+  h << "<h2>Verdict</h2>\n<p>A model passes within the error limits when its residuals do not depend on "
+       "the input beyond the bar (the share of the output's spread the model misses), at the tests' "
+       "confidence; the fit the sensor noise allows is shown beside the fit obtained.</p>\n"
+       "<table><tr><th class=\"l\">model</th><th class=\"l\">log</th><th>window "
+       "(s)</th><th>fit %</th><th>attainable %</th><th>model error %</th>"
        "<th>RMSE</th><th>max error</th><th>limit</th><th>residuals white</th><th>independent of input</th>"
        "<th class=\"l\">verdict</th></tr>\n";
   for (const auto& m : rep.models) {
     h << fmt::format(
-        "<tr><td class=\"l\">{}{}</td><td class=\"l\">{}</td><td>{:.1f}-{:.1f}</td><td>{:.1f}</td><td>{:.3g} "
-        "{}</td>"
+        "<tr><td class=\"l\">{}{}</td><td "
+        "class=\"l\">{}</td><td>{:.1f}-{:.1f}</td><td>{:.1f}</td><td>{:.1f}</td>"
+        "<td>{:.1f}</td><td>{:.3g} {}</td>"
         "<td>{:.3g}</td><td>{:.3g}</td><td>{}</td><td>{}</td><td class=\"l\">{}</td></tr>\n",
-        Html(m.model), m.holdout ? " (holdout)" : "", Html(m.log), m.t0, m.t1, m.fit, m.rmse, m.unit,
-        m.max_error, m.limit, m.residuals.white ? "yes" : "no", m.residuals.independent ? "yes" : "no",
+        Html(m.model), m.holdout ? " (holdout)" : "", Html(m.log), m.t0, m.t1, m.fit,
+        m.residuals.attainable_fit, m.residuals.model_error_percent, m.rmse, m.unit, m.max_error, m.limit,
+        m.residuals.white ? "yes" : "no", m.residuals.independent ? "yes" : "no",
         m.pass ? "<span class=\"pass\">passes</span>"
                : "<span class=\"short\">falls short</span>: " + Html([&] {
                    std::string r;
@@ -202,6 +207,15 @@ ReportResult WriteValidationReport(const std::string& dir, const std::string& ve
                            : "-");
     }
     h << "</table>\n";
+    h << fmt::format(
+        "<p>Noise {:.3g} {} (an AR({}) model of the residual), fit {:.1f} % of an attainable {:.1f} %, the "
+        "model "
+        "missing {:.1f} % of the output's spread (bar {:g} %; dependence F = {:.3g}, p = {:.2g}; whiteness "
+        "Ljung-Box Q = {:.3g}, p = {:.2g}; confidence {:g} %).</p>\n",
+        m.residuals.noise_std, Html(m.unit), m.residuals.noise.order(), m.fit, m.residuals.attainable_fit,
+        m.residuals.model_error_percent, m.residuals.max_model_error, m.residuals.dependence_f,
+        m.residuals.dependence_p, m.residuals.whiteness_q, m.residuals.whiteness_p,
+        100 * m.residuals.confidence);
     h << "<p>Residual tests: " << Html(m.residuals.reading) << ".</p>\n";
     Figure fit;
     fit.name = id + "_fit";
@@ -230,7 +244,9 @@ ReportResult WriteValidationReport(const std::string& dir, const std::string& ve
     plot(res);
     Figure corr;
     corr.name = id + "_correlation";
-    corr.title = m.model + ": residual correlations with their 99 % bands";
+    corr.title =
+        fmt::format("{}: residual correlations with their {:g} % bands (the cross-correlation prewhitened)",
+                    m.model, 100 * m.residuals.confidence);
     corr.xlabel = "lag (samples)";
     PlotPanel pa, pc;
     std::vector<double> la, lc;
@@ -239,7 +255,7 @@ ReportResult WriteValidationReport(const std::string& dir, const std::string& ve
     pa.ylabel = "autocorrelation of e";
     pa.series.push_back({"whiteness", la, m.residuals.autocorr, {}, "impulses", 1, 3});
     pa.hlines = {m.residuals.band, -m.residuals.band};
-    pc.ylabel = "cross-corr. e, " + m.input_name;
+    pc.ylabel = "cross-corr. e, " + m.input_name + " (prewhitened)";
     pc.series.push_back(
         {"independence (lag > 0: past input)", lc, m.residuals.crosscorr, {}, "impulses", 3, 3});
     pc.hlines = {m.residuals.band, -m.residuals.band};
