@@ -2,7 +2,9 @@
 # Identification at the size of real rate-loop logs: a first-order rate fit (gyro cruise roll) of
 # 1 and 10 minutes at 2 kHz (120 000 and 1.2 M samples), crossid's whole process (median wall time
 # and peak memory) beside SciPy's lfilter + least_squares fit of the same model on the same log
-# (fit time only: its np.loadtxt of the log is excluded), in one run. The hover model (second
+# (fit time only: its np.loadtxt of the log is excluded), and both with the verdict's residual
+# tests (crossid's fit includes them; SciPy's written with scipy.signal / linalg / stats), in one
+# run. The hover model (second
 # order + a delay searched over 0..0.5 s) on the 10-minute log is timed too.
 #   scripts/bench-identify-scale.sh [RUNS]     (installs SciPy and GNU time and builds first)
 set -euo pipefail
@@ -35,21 +37,33 @@ for minutes in 1 10; do
   size=$(stat -c %s "$log")
   echo "== gyro cruise roll, $minutes min at 2 kHz ($((minutes * 120000)) samples, log $((size / 1000000)) MB)"
   echo "  crossid identify (whole process: read, cut, fit)   $(run "$CROSSID" identify gyro --mode cruise --axis roll "$log" -p "$tmp/v.yaml" --dry-run)"
-  # The fit alone, in process, on the same flight (bench_identify synthesises exactly this log's
-  # samples), beside SciPy's fit alone: the median of RUNS runs of each, alternated.
-  fits=() refs=()
+  # The fit with its verdict, in process, on the same flight (bench_identify synthesises exactly
+  # this log's samples), beside SciPy's fit and the same residual tests written with SciPy: the
+  # median of RUNS runs of each, alternated. The residual tests alone too (BM_ResidualTests is the
+  # 10-minute flight).
+  fits=() refs=() vrefs=() tests=() trefs=()
   for _ in $(seq "$runs"); do
     fits+=("$("$BENCH" --benchmark_filter="BM_FitCruiseAtScale/$((minutes * 60))/0" --benchmark_format=csv 2>/dev/null |
       awk -F, 'END {print $3}')")
+    [ "$minutes" = 10 ] && tests+=("$("$BENCH" --benchmark_filter="BM_ResidualTests/0" --benchmark_format=csv 2>/dev/null |
+      awk -F, 'END {print $3}')")
     if /usr/bin/python3 -c "import scipy" 2>/dev/null; then
-      refs+=("$(/usr/bin/python3 scripts/scipy_reference_fit.py "$log" cruise-roll --lfilter | sed -n 's/.*: \([0-9.]*\) s,.*/\1/p')")
+      out=$(/usr/bin/python3 scripts/scipy_reference_fit.py "$log" cruise-roll --lfilter --verdict)
+      refs+=("$(echo "$out" | sed -n 's/^scipy lfilter.*: \([0-9.]*\) s,.*/\1/p')")
+      vrefs+=("$(echo "$out" | sed -n 's/.*fit + verdict \([0-9.]*\) s.*/\1/p')")
+      trefs+=("$(echo "$out" | sed -n 's/^scipy verdict[^:]*: \([0-9.]*\) s,.*/\1/p')")
     fi
   done
   fit=$(median "${fits[@]}")
-  echo "  crossid fit alone (bench_identify, streaming LM)   $fit ms"
+  echo "  crossid fit + verdict (bench_identify)            $fit ms"
   if [ ${#refs[@]} -gt 0 ]; then
-    ref=$(median "${refs[@]}")
-    echo "  scipy lfilter + least_squares fit alone            $ref s   -> crossid $(awk -v a="$ref" -v b="$fit" 'BEGIN {printf "%.1f", a * 1000 / b}')x faster"
+    ref=$(median "${refs[@]}") vref=$(median "${vrefs[@]}")
+    echo "  scipy lfilter + least_squares fit alone            $ref s   -> crossid with its verdict $(awk -v a="$ref" -v b="$fit" 'BEGIN {printf "%.1f", a * 1000 / b}')x faster"
+    echo "  scipy fit + the same residual tests                $vref s   -> crossid $(awk -v a="$vref" -v b="$fit" 'BEGIN {printf "%.1f", a * 1000 / b}')x faster"
+    if [ "$minutes" = 10 ]; then
+      t=$(median "${tests[@]}") tref=$(median "${trefs[@]}")
+      echo "  residual tests alone: crossid $t ms, scipy $tref s -> $(awk -v a="$tref" -v b="$t" 'BEGIN {printf "%.1f", a * 1000 / b}')x"
+    fi
   else
     echo "  (python3-scipy missing: no SciPy comparison)"
   fi

@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """The same output-error fit crossid makes, done with SciPy, for the speed comparison.
 
-  scipy_reference_fit.py LOG hover-roll|cruise-roll [--delay-search] [--lfilter]
+  scipy_reference_fit.py LOG hover-roll|cruise-roll [--delay-search] [--lfilter [--verdict]]
 
 Reads a crossid log, fits the model (hover roll: phi = K / (1 + tau s)^2 e^(-D s) ua, with
 output offset and initial state; cruise roll: p = K / (1 + tau s) ua) by
@@ -54,6 +54,72 @@ def main_lfilter(path):
     elapsed = time.perf_counter() - t0
     print("scipy lfilter + least_squares cruise-roll (%d samples): %.3f s, %d evaluations, params %s" %
           (len(y), elapsed, res.nfev, " ".join("%.6g" % v for v in res.x)))
+    if "--verdict" in sys.argv[3:]:
+        t1 = time.perf_counter()
+        v = verdict(y, simulate(res.x), u, h, res.x[1], res.jac)
+        spent = time.perf_counter() - t1
+        print("scipy verdict (the same residual tests): %.3f s, fit + verdict %.3f s; %s" %
+              (spent, elapsed + spent, v))
+
+
+def verdict(y, yhat, u, h, tau, jac, lags=25, max_order=20, nl=8, confidence=0.99):
+    """crossid's residual tests (lib/fit/residuals.cc) as a SciPy user writes them: an AR noise
+    model by Levinson (solve_toeplitz) with its order by BIC, Ljung-Box, the prewhitened residual
+    regressed on a Laguerre basis of past inputs (lfilter cascades, normal equations) with an F
+    test, the prewhitened cross-correlation, and the colour-corrected covariance."""
+    from scipy import linalg, stats
+    n = len(y)
+    e = y - yhat
+    e = e - e.mean()
+    uc = u - u.mean()
+    full = signal.correlate(e, e, mode="full", method="fft")[n - 1:n + max(lags, max_order)] / n
+    best = (n * np.log(full[0]), np.zeros(0), full[0])
+    for p in range(1, max_order + 1):
+        a = linalg.solve_toeplitz(full[:p], -full[1:p + 1])
+        err = full[0] + np.dot(a, full[1:p + 1])
+        bic = n * np.log(err) + p * np.log(n)
+        if bic < best[0]:
+            best = (bic, a, err)
+    a, innovation = best[1], best[2]
+    rho = full[1:lags + 1] / full[0]
+    q = n * (n + 2) * np.sum(rho ** 2 / (n - np.arange(1, lags + 1)))
+    p_white = stats.chi2.sf(q, lags)
+    A = np.concatenate(([1.0], a))
+    ew = signal.lfilter(A, [1.0], e)[len(a):]
+    vw = signal.lfilter(A, [1.0], uc)[len(a):]
+    pole = np.exp(-h / tau)
+
+    def basis(x):
+        x = np.concatenate(([0.0], x[:-1]))  # from lag 1
+        cols = [x]
+        z = signal.lfilter([0.0, np.sqrt(1 - pole ** 2)], [1.0, -pole], x)
+        cols.append(z)
+        for _ in range(nl - 1):
+            z = signal.lfilter([-pole, 1.0], [1.0, -pole], z)
+            cols.append(z)
+        return np.column_stack(cols)
+
+    X = basis(vw)
+    G = X.T @ X
+    g = X.T @ ew
+    b = linalg.solve(G, g, assume_a="pos")
+    explained = g @ b
+    rss1 = ew @ ew - explained
+    dof = len(ew) - X.shape[1]
+    F = (explained / X.shape[1]) / (rss1 / dof)
+    p_dep = stats.f.sf(F, X.shape[1], dof)
+    Xr = basis(uc)
+    gr = Xr.T @ e
+    br = linalg.solve(Xr.T @ Xr, gr, assume_a="pos")
+    noise = np.sqrt((e @ e - gr @ br) / (n - Xr.shape[1]))
+    cross = signal.correlate(ew, vw, mode="full", method="fft")[len(ew) - 1 - lags:len(ew) + lags]
+    cross /= np.sqrt((ew @ ew) * (vw @ vw))
+    C = np.linalg.pinv(jac.T @ jac)
+    Z = signal.lfilter([1.0], A, jac, axis=0)
+    cov = innovation * C @ (Z.T @ Z) @ C
+    return ("AR(%d), Q p %.3g, F %.3g p %.3g, noise %.4g, std %s, peak lag %d" %
+            (len(a), p_white, F, p_dep, noise, " ".join("%.3g" % v for v in np.sqrt(np.diag(cov))),
+             int(np.argmax(np.abs(cross[lags:])))))
 
 
 def main(path, model, search=False):

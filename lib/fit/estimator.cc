@@ -13,6 +13,7 @@
 #include <type_traits>
 
 #include "common/error.h"
+#include "common/memory.h"
 #include "common/numbers.h"
 #include "fit/solver.h"
 #include "model/lti.h"
@@ -445,7 +446,9 @@ std::vector<double> Sim(const Experiment& e, const ModelStructure& s, ModelKind 
 template <ModelKind Kind>
 std::vector<double> SimT(const Experiment& e, const ModelStructure& s, const double* p, double delay,
                          const double* nu) {
-  std::vector<double> out(e.y.size());
+  std::vector<double> out;
+  ReserveLarge(out, e.y.size());  // a record-long buffer: its pages mapped at once, not fault by fault
+  out.resize(e.y.size());
   OutputError<Kind>(e, s).Simulate(p, &delay, nu, out.data());
   return out;
 }

@@ -8,26 +8,25 @@
 #include <boost/math/distributions/fisher_f.hpp>
 #include <boost/math/distributions/normal.hpp>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "common/error.h"
-#include "common/memory.h"
 
 namespace crossid {
 namespace {
 
-// Four accumulators: one sum would be a single dependency chain.
-double Dot(const double* a, const double* b, std::size_t n) {
-  double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+// Eight accumulators: one sum would be a single dependency chain. Built twice, for AVX2 with FMA
+// and for the baseline, the loader choosing the one the processor runs (the tests' correlations
+// and Gram matrices are these dot products, 60 % of their time).
+[[gnu::target_clones("avx2,fma", "default")]] double Dot(const double* a, const double* b, std::size_t n) {
+  double s[8] = {0, 0, 0, 0, 0, 0, 0, 0};
   std::size_t k = 0;
-  for (; k + 4 <= n; k += 4) {
-    s0 += a[k] * b[k];
-    s1 += a[k + 1] * b[k + 1];
-    s2 += a[k + 2] * b[k + 2];
-    s3 += a[k + 3] * b[k + 3];
-  }
-  for (; k < n; ++k) s0 += a[k] * b[k];
-  return (s0 + s1) + (s2 + s3);
+  for (; k + 8 <= n; k += 8)
+    for (int i = 0; i < 8; ++i)
+      s[i] += a[k + static_cast<std::size_t>(i)] * b[k + static_cast<std::size_t>(i)];
+  for (; k < n; ++k) s[0] += a[k] * b[k];
+  return ((s[0] + s[4]) + (s[1] + s[5])) + ((s[2] + s[6]) + (s[3] + s[7]));
 }
 
 double Mean(const std::vector<double>& v) {
@@ -106,69 +105,98 @@ NoiseModel ChooseOrder(const std::vector<double>& r, double n, int max_order) {
   return m;
 }
 
-// x - mean filtered by A(q) = 1 + a1 q^-1 + ..., from the sample where A's memory is full, into
-// `out` (its storage kept from call to call).
-void Whiten(const double* x, std::size_t n, double mean, const std::vector<double>& a,
-            std::vector<double>* out) {
-  const std::size_t na = a.size();
-  out->clear();
-  for (std::size_t k = na; k < n; ++k) {
-    double v = x[k] - mean;
-    for (std::size_t i = 0; i < na; ++i) v += a[i] * (x[k - 1 - i] - mean);
-    out->push_back(v);
-  }
-}
+// A series streamed in blocks, with the `halo` samples before the block kept in front of it (zeros
+// before the series' start): lagged products and filters read back into the halo, and no buffer
+// is ever as long as the record (a 10-minute 2 kHz log would fault in 10 MB per series).
+class Blocked {
+ public:
+  Blocked(std::size_t halo, std::size_t block) : halo_(halo), v_(halo + block, 0.0) {}
+  double* cur() { return v_.data() + halo_; }
+  /// After a block of `filled` samples: its last `halo` samples (and the halo's older ones when
+  /// the block is shorter) become the next halo.
+  void Shift(std::size_t filled) { std::memmove(v_.data(), v_.data() + filled, halo_ * sizeof(double)); }
+  void Reset() { std::fill(v_.begin(), v_.end(), 0.0); }
 
-// The lower triangle of rows^T rows of the first `filled` rows, by dot products of columns
-// (contiguous, vectorised; Eigen's rank update of so narrow a block is slower).
-void AddBlock(const Eigen::MatrixXd& rows, int filled, Eigen::MatrixXd* gram) {
-  for (Eigen::Index a = 0; a < rows.cols(); ++a)
-    for (Eigen::Index b = 0; b <= a; ++b)
-      (*gram)(a, b) += rows.col(a).head(filled).dot(rows.col(b).head(filled));
-}
+ private:
+  std::size_t halo_;
+  std::vector<double> v_;
+};
 
-// The Gram matrix [Phi t]^T [Phi t] of the basis regressors of input v (the input s0 samples
-// back, then its Laguerre functions of pole `pole`) and the target t, rows gathered in blocks.
-// The discrete Laguerre functions: L1 = sqrt(1 - a^2) q^-1 / (1 - a q^-1), L(i+1) = Li (q^-1 - a) /
-// (1 - a q^-1): orthonormal for a white input, so the regression is well conditioned.
-Eigen::MatrixXd BasisGram(const double* v, double v_mean, const double* t, std::size_t n, std::size_t s0,
-                          int nl, double pole) {
-  const int nb = 1 + nl;
-  constexpr int kBlock = 256;
-  Eigen::MatrixXd rows(kBlock, nb + 1), gram = Eigen::MatrixXd::Zero(nb + 1, nb + 1);
-  std::vector<double> x(static_cast<std::size_t>(nl), 0.0);
-  const double gain = std::sqrt(1 - pole * pole);
-  double prev_in = 0;
-  int filled = 0;
-  for (std::size_t k = 0; k < n; ++k) {
-    const double in = k >= s0 ? v[k - s0] - v_mean : 0.0;
-    rows(filled, 0) = in;
-    // Each stage from its input's previous and current values (the chain's order matters).
-    double prev_stage_old = prev_in, stage_in_new = 0;
-    for (int i = 0; i < nl; ++i) {
-      const auto u = static_cast<std::size_t>(i);
-      const double old = x[u];
-      double now;
-      if (i == 0) {
-        now = pole * old + gain * prev_in;
-      } else {
-        now = pole * old + prev_stage_old - pole * stage_in_new;
-      }
-      prev_stage_old = old;
-      stage_in_new = now;
-      x[u] = now;
-      rows(filled, 1 + i) = now;
-    }
-    prev_in = in;
-    rows(filled, nb) = t[k];
-    if (++filled == kBlock) {
-      AddBlock(rows, kBlock, &gram);
-      filled = 0;
-    }
+// Rows [basis regressors, target] gathered in blocks and added to the lower triangle of their
+// Gram matrix by dot products of columns (contiguous, vectorised; Eigen's rank update of so narrow
+// a block is slower).
+class GramRows {
+ public:
+  static constexpr int kBlock = 256;
+  explicit GramRows(int width)
+      : row_(static_cast<std::size_t>(width)),
+        rows_(kBlock, width),
+        gram_(Eigen::MatrixXd::Zero(width, width)) {}
+  double* Row() { return row_.data(); }  // the current row, stored into the block by Next()
+  void Next() {
+    for (Eigen::Index c = 0; c < rows_.cols(); ++c) rows_(filled_, c) = row_[static_cast<std::size_t>(c)];
+    if (++filled_ == kBlock) Flush();
   }
-  AddBlock(rows, filled, &gram);
-  return gram.selfadjointView<Eigen::Lower>();
-}
+  Eigen::MatrixXd Gram() {
+    Flush();
+    return gram_.selfadjointView<Eigen::Lower>();
+  }
+
+ private:
+  void Flush() {
+    for (Eigen::Index a = 0; a < rows_.cols(); ++a)
+      for (Eigen::Index b = 0; b <= a; ++b)
+        gram_(a, b) += rows_.col(a).head(filled_).dot(rows_.col(b).head(filled_));
+    filled_ = 0;
+  }
+  std::vector<double> row_;
+  Eigen::MatrixXd rows_;  // column-major: each column contiguous for the dot products
+  Eigen::MatrixXd gram_;
+  int filled_ = 0;
+};
+
+// The basis of an input: the input itself, then its discrete Laguerre functions of pole a,
+// L1 = sqrt(1 - a^2) q^-1 / (1 - a q^-1), L(i+1) = Li (q^-1 - a) / (1 - a q^-1): orthonormal for a
+// white input, so the regression is well conditioned. Two inputs at once (the raw and the
+// prewhitened): each stage is a recursion whose latency bounds the speed, and two independent ones
+// run in the time of one.
+class LaguerrePair {
+ public:
+  LaguerrePair(int nl, double pole) : nl_(nl), a_(pole), gain_(std::sqrt(1 - pole * pole)), x_(2 * nl, 0.0) {}
+  void Reset() {
+    std::fill(x_.begin(), x_.end(), 0.0);
+    prev_[0] = prev_[1] = 0;
+  }
+  // The regressors of inputs p and q at this sample into rp[0..nl], rq[0..nl].
+  void Step(double p, double q, double* rp, double* rq) {
+    rp[0] = p;
+    rq[0] = q;
+    double op = prev_[0], oq = prev_[1];  // each stage's input, the sample before
+    double np = 0, nq = 0;                // each stage's input, now
+    for (int i = 0; i < nl_; ++i) {
+      double& xp = x_[static_cast<std::size_t>(2 * i)];
+      double& xq = x_[static_cast<std::size_t>(2 * i + 1)];
+      const double yp = i == 0 ? a_ * xp + gain_ * op : a_ * xp + op - a_ * np;
+      const double yq = i == 0 ? a_ * xq + gain_ * oq : a_ * xq + oq - a_ * nq;
+      op = xp;
+      oq = xq;
+      np = yp;
+      nq = yq;
+      xp = yp;
+      xq = yq;
+      rp[1 + i] = yp;
+      rq[1 + i] = yq;
+    }
+    prev_[0] = p;
+    prev_[1] = q;
+  }
+
+ private:
+  int nl_;
+  double a_, gain_;
+  std::vector<double> x_;  // stage states, interleaved p q
+  double prev_[2] = {0, 0};
+};
 
 // g^T G^-1 g of a Gram [G g; g^T tt]: the part of tt the regressors explain, and the solution.
 double Explained(const Eigen::MatrixXd& gram, Eigen::VectorXd* b) {
@@ -241,7 +269,6 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
   // The output's spread and the fit, each segment's residual and input means.
   double n = 0, ysum = 0, sq = 0;
   std::vector<double> me, mu;
-  std::size_t longest = 0;
   for (const ResidualSegment& s : segs) {
     if (s.y->size() != s.yhat->size() || s.y->size() != s.u->size())
       throw Error("residual analysis: the output, model output and input differ in length");
@@ -255,7 +282,6 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
     n += static_cast<double>(s.y->size());
     me.push_back(s.y->empty() ? 0 : es / static_cast<double>(s.y->size()));
     mu.push_back(Mean(*s.u));
-    longest = std::max(longest, s.y->size());
   }
   const int max_order = std::min<int>(o.max_noise_order, static_cast<int>(n / 20));
   if (n < 4.0 * (nb + o.lags) || n < 50)
@@ -266,24 +292,27 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
     for (double v : *s.y) yy += (v - ymean) * (v - ymean);
   r.output_std = std::sqrt(yy / n);
   r.fit = yy > 0 ? 100.0 * (1.0 - std::sqrt(sq / yy)) : -std::numeric_limits<double>::infinity();
-  // Three buffers of the longest segment, reused (a fresh one per segment would cost its page
-  // faults each time): the residual less its mean, and the prewhitened residual and input.
-  std::vector<double> e, ew, vw;
-  ReserveLarge(e, longest);
-  ReserveLarge(ew, longest);
-  ReserveLarge(vw, longest);
-  const auto residual = [&](std::size_t j) {
-    const ResidualSegment& s = segs[j];
-    e.clear();
-    for (std::size_t k = 0; k < s.y->size(); ++k) e.push_back((*s.y)[k] - (*s.yhat)[k] - me[j]);
+  constexpr std::size_t kBlock = 4096;
+  const auto residual_at = [&](std::size_t j, std::size_t k) {
+    return (*segs[j].y)[k] - (*segs[j].yhat)[k] - me[j];
   };
 
   // The residual's autocovariance: its correlations, its whiteness, its colour.
   const int top = std::max(o.lags, max_order);
   std::vector<double> acov(static_cast<std::size_t>(top) + 1, 0.0);
-  for (std::size_t j = 0; j < segs.size(); ++j) {
-    residual(j);
-    AddAutocovariance(e, top, &acov);
+  {
+    Blocked eb(static_cast<std::size_t>(top), kBlock);
+    for (std::size_t j = 0; j < segs.size(); ++j) {
+      eb.Reset();
+      const std::size_t len = segs[j].y->size();
+      for (std::size_t c0 = 0; c0 < len; c0 += kBlock) {
+        const std::size_t m = std::min(kBlock, len - c0);
+        double* e = eb.cur();
+        for (std::size_t i = 0; i < m; ++i) e[i] = residual_at(j, c0 + i);
+        for (int lag = 0; lag <= top; ++lag) acov[static_cast<std::size_t>(lag)] += Dot(e, e - lag, m);
+        eb.Shift(m);
+      }
+    }
   }
   for (double& v : acov) v /= n;
   r.autocorr.assign(static_cast<std::size_t>(o.lags) + 1, 0.0);
@@ -314,21 +343,62 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
   // Lag 0 is left out: a controller (or a simulated pilot) acting on the same sample's
   // measurement puts that sample's noise into the input (feedback, not a model error).
   const auto s0 = static_cast<std::size_t>(std::max(1L, delay_samples - 2));
-  Eigen::MatrixXd gw = Eigen::MatrixXd::Zero(nb + 1, nb + 1), graw = gw;
+  const std::vector<double>& a = r.noise.a;
+  const std::size_t na = a.size();
+  const std::size_t halo = std::max({static_cast<std::size_t>(o.lags), na, s0}) + 1;
+  GramRows gw(nb + 1), graw(nb + 1);
   std::vector<double> cross(2 * static_cast<std::size_t>(o.lags) + 1, 0.0);
   double nw = 0, ew2 = 0, vw2 = 0;
+  Blocked eb(halo, kBlock), ub(halo, kBlock), ewb(halo, kBlock), vwb(halo, kBlock);
+  LaguerrePair basis(nl, r.basis_pole);
   for (std::size_t j = 0; j < segs.size(); ++j) {
-    residual(j);
+    for (Blocked* b : {&eb, &ub, &ewb, &vwb}) b->Reset();
+    basis.Reset();
     const std::vector<double>& u = *segs[j].u;
-    Whiten(e.data(), e.size(), 0.0, r.noise.a, &ew);
-    Whiten(u.data(), u.size(), mu[j], r.noise.a, &vw);
-    gw += BasisGram(vw.data(), 0.0, ew.data(), ew.size(), s0, nl, r.basis_pole);
-    graw += BasisGram(u.data(), mu[j], e.data(), e.size(), s0, nl, r.basis_pole);
-    const std::size_t m = ew.size();
-    nw += static_cast<double>(m);
-    ew2 += Dot(ew.data(), ew.data(), m);
-    vw2 += Dot(vw.data(), vw.data(), m);
-    AddLaggedProducts(ew.data(), vw.data(), m, -o.lags, o.lags, cross.data());  // sum_k eps[k] v[k - lag]
+    const std::size_t len = u.size();
+    for (std::size_t c0 = 0; c0 < len; c0 += kBlock) {
+      const std::size_t m = std::min(kBlock, len - c0);
+      double *e = eb.cur(), *uu = ub.cur(), *ew = ewb.cur(), *vw = vwb.cur();
+      for (std::size_t i = 0; i < m; ++i) {
+        e[i] = residual_at(j, c0 + i);
+        uu[i] = u[c0 + i] - mu[j];
+      }
+      // A(q) from the sample where its memory is full (zeros before: those rows add nothing).
+      for (std::size_t i = 0; i < m; ++i) {
+        if (c0 + i < na) {
+          ew[i] = vw[i] = 0;
+          continue;
+        }
+        double pe = e[i], pu = uu[i];
+        const double *ep = e + i - 1, *up = uu + i - 1;  // the halo holds the samples before the block
+        for (std::size_t t = 0; t < na; ++t) {
+          pe += a[t] * *(ep - t);
+          pu += a[t] * *(up - t);
+        }
+        ew[i] = pe;
+        vw[i] = pu;
+      }
+      for (std::size_t i = 0; i < m; ++i) {
+        double* rw = gw.Row();
+        double* rr = graw.Row();
+        basis.Step(*(vw + i - s0), *(uu + i - s0), rw, rr);  // the input s0 samples back (the halo holds it)
+        rw[nb] = ew[i];
+        rr[nb] = e[i];
+        gw.Next();
+        graw.Next();
+      }
+      const std::size_t start = c0 < na ? std::min(m, na - c0) : 0;  // whitened samples counted
+      nw += static_cast<double>(m - start);
+      ew2 += Dot(ew, ew, m);
+      vw2 += Dot(vw, vw, m);
+      // sum_k eps[k] v[k - lag]: past inputs from v's halo, and for negative lags
+      // sum_k v[k] eps[k - lag'] (the input against past residuals) from eps's halo.
+      for (int lag = 0; lag <= o.lags; ++lag)
+        cross[static_cast<std::size_t>(lag + o.lags)] += Dot(ew, vw - lag, m);
+      for (int lag = 1; lag <= o.lags; ++lag)
+        cross[static_cast<std::size_t>(o.lags - lag)] += Dot(vw, ew - lag, m);
+      for (Blocked* b : {&eb, &ub, &ewb, &vwb}) b->Shift(m);
+    }
   }
   r.crosscorr.assign(cross.size(), 0.0);
   const double norm = std::sqrt(ew2 * vw2);
@@ -346,7 +416,8 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
   }
   r.feedback = r.cross_future_outside > 1 || future_peak > 1.5 * wband;
   Eigen::VectorXd b;
-  const double rss0 = gw(nb, nb), explained_w = std::min(rss0, Explained(gw, &b));
+  const Eigen::MatrixXd gram_w = gw.Gram(), gram_raw = graw.Gram();
+  const double rss0 = gram_w(nb, nb), explained_w = std::min(rss0, Explained(gram_w, &b));
   const double dof = nw - nb * static_cast<double>(segs.size());
   if (rss0 > 0 && dof > 1) {
     const double rss1 = std::max(rss0 - explained_w, 1e-300 * rss0);
@@ -355,7 +426,7 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
         boost::math::cdf(boost::math::complement(boost::math::fisher_f(nb, dof), r.dependence_f));
   }
   r.dependence_significant = r.dependence_p < 1 - o.confidence;
-  const double ee = graw(nb, nb), explained = std::min(ee, Explained(graw, &b));
+  const double ee = gram_raw(nb, nb), explained = std::min(ee, Explained(gram_raw, &b));
   const double dof_raw = std::max(1.0, n - nb * static_cast<double>(segs.size()));
   const double noise_var = std::max(0.0, ee - explained) / dof_raw;
   r.noise_std = std::sqrt(noise_var);

@@ -5,9 +5,11 @@
 #include <benchmark/benchmark.h>
 
 #include <map>
+#include <random>
 
 #include "../unit/synthetic.h"
 #include "fit/estimator.h"
+#include "fit/residuals.h"
 #include "model/models.h"
 
 namespace {
@@ -96,6 +98,31 @@ BENCHMARK(BM_FitHoverAtScale)
     ->ArgsProduct({{0, 150, 500}, {0, 1}})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(3);
+
+// The residual tests of a fit (fit/residuals.h) on the 10-minute 2 kHz cruise flight with its true
+// model's output: the noise model, the prewhitened dependence regression, whiteness and the
+// correlations; range(0) 1 adds a coloured (AR(1) 0.9) noise, whose whitening the white case skips.
+void BM_ResidualTests(benchmark::State& state) {
+  static const Experiment e = test::CruiseRollFlight(2000, 600);
+  static std::vector<double> yhat_white, y_coloured;
+  if (yhat_white.empty()) {
+    ModelStructure s;
+    yhat_white = SimulateWithEstimatedInitialState(e, s, FirstOrderRate<>{-2.3167, 0.033855, 0.0});
+    y_coloured = e.y;
+    std::mt19937_64 rng(5);
+    std::normal_distribution<double> g(0, 0.02);
+    double c = 0;
+    for (double& v : y_coloured) v += (c = 0.9 * c + g(rng));
+  }
+  const std::vector<double>& y = state.range(0) ? y_coloured : e.y;
+  ResidualTestOptions o;
+  o.h = e.h;
+  o.time_scale_s = 0.033855;
+  for (auto _ : state) benchmark::DoNotOptimize(AnalyseResiduals({{&y, &yhat_white, &e.u}}, o));
+  state.counters["samples/s"] =
+      benchmark::Counter(static_cast<double>(e.y.size()), benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(BM_ResidualTests)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(5);
 
 }  // namespace
 
