@@ -122,80 +122,73 @@ class Blocked {
   std::vector<double> v_;
 };
 
-// Rows [basis regressors, target] gathered in blocks and added to the lower triangle of their
-// Gram matrix by dot products of columns (contiguous, vectorised; Eigen's rank update of so narrow
-// a block is slower).
-class GramRows {
+// The regression on the basis of an input, a block of rows at a time: the input itself, then its
+// discrete Laguerre functions of pole a, L1 = sqrt(1 - a^2) q^-1 / (1 - a q^-1),
+// L(i+1) = Li (q^-1 - a) / (1 - a q^-1) (orthonormal for a white input, so the regression is well
+// conditioned), and the target; the lower triangle of the block's Gram matrix added by dot
+// products of its columns. The stages are filled column by column: each is the recursion
+// y[k] = a y[k-1] + c[k] with c from the stage before (computed ahead), so the chain a sample
+// waits on is one multiply-add per stage, not the whole cascade (and that chain is split in four).
+class BasisRegression {
  public:
   static constexpr int kBlock = 256;
-  explicit GramRows(int width)
-      : row_(static_cast<std::size_t>(width)),
-        rows_(kBlock, width),
-        gram_(Eigen::MatrixXd::Zero(width, width)) {}
-  double* Row() { return row_.data(); }  // the current row, stored into the block by Next()
-  void Next() {
-    for (Eigen::Index c = 0; c < rows_.cols(); ++c) rows_(filled_, c) = row_[static_cast<std::size_t>(c)];
-    if (++filled_ == kBlock) Flush();
+  BasisRegression(int nl, double pole)
+      : nl_(nl),
+        a_(pole),
+        gain_(std::sqrt(1 - pole * pole)),
+        cols_(kBlock, nl + 2),
+        gram_(Eigen::MatrixXd::Zero(nl + 2, nl + 2)),
+        last_(static_cast<std::size_t>(nl) + 1, 0.0),
+        c_(kBlock) {}
+  void Reset() { std::fill(last_.begin(), last_.end(), 0.0); }
+  /// The block's input column (m <= kBlock values) and target column, to be filled by the caller.
+  double* Input() { return cols_.col(0).data(); }
+  double* Target() { return cols_.col(nl_ + 1).data(); }
+  /// Fills the Laguerre columns of the block of m rows from its input and adds the block.
+  void Add(int m) {
+    Stages(m);
+    Flush(m);
   }
-  Eigen::MatrixXd Gram() {
-    Flush();
-    return gram_.selfadjointView<Eigen::Lower>();
-  }
+  Eigen::MatrixXd Gram() const { return gram_.selfadjointView<Eigen::Lower>(); }
 
  private:
-  void Flush() {
-    for (Eigen::Index a = 0; a < rows_.cols(); ++a)
-      for (Eigen::Index b = 0; b <= a; ++b)
-        gram_(a, b) += rows_.col(a).head(filled_).dot(rows_.col(b).head(filled_));
-    filled_ = 0;
-  }
-  std::vector<double> row_;
-  Eigen::MatrixXd rows_;  // column-major: each column contiguous for the dot products
-  Eigen::MatrixXd gram_;
-  int filled_ = 0;
-};
-
-// The basis of an input: the input itself, then its discrete Laguerre functions of pole a,
-// L1 = sqrt(1 - a^2) q^-1 / (1 - a q^-1), L(i+1) = Li (q^-1 - a) / (1 - a q^-1): orthonormal for a
-// white input, so the regression is well conditioned. Two inputs at once (the raw and the
-// prewhitened): each stage is a recursion whose latency bounds the speed, and two independent ones
-// run in the time of one.
-class LaguerrePair {
- public:
-  LaguerrePair(int nl, double pole) : nl_(nl), a_(pole), gain_(std::sqrt(1 - pole * pole)), x_(2 * nl, 0.0) {}
-  void Reset() {
-    std::fill(x_.begin(), x_.end(), 0.0);
-    prev_[0] = prev_[1] = 0;
-  }
-  // The regressors of inputs p and q at this sample into rp[0..nl], rq[0..nl].
-  void Step(double p, double q, double* rp, double* rq) {
-    rp[0] = p;
-    rq[0] = q;
-    double op = prev_[0], oq = prev_[1];  // each stage's input, the sample before
-    double np = 0, nq = 0;                // each stage's input, now
-    for (int i = 0; i < nl_; ++i) {
-      double& xp = x_[static_cast<std::size_t>(2 * i)];
-      double& xq = x_[static_cast<std::size_t>(2 * i + 1)];
-      const double yp = i == 0 ? a_ * xp + gain_ * op : a_ * xp + op - a_ * np;
-      const double yq = i == 0 ? a_ * xq + gain_ * oq : a_ * xq + oq - a_ * nq;
-      op = xp;
-      oq = xq;
-      np = yp;
-      nq = yq;
-      xp = yp;
-      xq = yq;
-      rp[1 + i] = yp;
-      rq[1 + i] = yq;
+  // The stages, column by column: each the recursion y[k] = a y[k-1] + c[k], c from the stage
+  // before, computed four samples ahead as y[k] = a^4 y[k-4] + (c[k] + a c[k-1] + a^2 c[k-2] +
+  // a^3 c[k-3]) so that four independent chains share the multiply-add's latency.
+  void Stages(int m) {
+    const double a2 = a_ * a_, a3 = a2 * a_, a4 = a2 * a2;
+    for (int i = 1; i <= nl_; ++i) {
+      const double* x = cols_.col(i - 1).data();
+      double* y = cols_.col(i).data();
+      const auto u = static_cast<std::size_t>(i);
+      double b = last_[u - 1];
+      for (int k = 0; k < m; ++k) {
+        c_[static_cast<std::size_t>(k)] = i == 1 ? gain_ * b : b - a_ * x[k];
+        b = x[k];
+      }
+      const double* c = c_.data();
+      double st = last_[u];
+      const int head = std::min(m, 4);
+      for (int k = 0; k < head; ++k) y[k] = st = a_ * st + c[k];
+      for (int k = 4; k < m; ++k)
+        y[k] = a4 * y[k - 4] + ((c[k] + a_ * c[k - 1]) + (a2 * c[k - 2] + a3 * c[k - 3]));
     }
-    prev_[0] = p;
-    prev_[1] = q;
+    Remember(m);
   }
-
- private:
+  void Remember(int m) {
+    for (int i = 0; i <= nl_; ++i) last_[static_cast<std::size_t>(i)] = cols_(m - 1, i);
+  }
+  void Flush(int m) {
+    for (Eigen::Index a = 0; a < cols_.cols(); ++a)
+      for (Eigen::Index b = 0; b <= a; ++b)
+        gram_(a, b) += Dot(cols_.col(a).data(), cols_.col(b).data(), static_cast<std::size_t>(m));
+  }
   int nl_;
   double a_, gain_;
-  std::vector<double> x_;  // stage states, interleaved p q
-  double prev_[2] = {0, 0};
+  Eigen::MatrixXd cols_;  // column-major: input, nl Laguerre functions, target
+  Eigen::MatrixXd gram_;
+  std::vector<double> last_;  // each column's last value (input, stages) of the block before
+  std::vector<double> c_;     // a stage's drive
 };
 
 // g^T G^-1 g of a Gram [G g; g^T tt]: the part of tt the regressors explain, and the solution.
@@ -346,14 +339,14 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
   const std::vector<double>& a = r.noise.a;
   const std::size_t na = a.size();
   const std::size_t halo = std::max({static_cast<std::size_t>(o.lags), na, s0}) + 1;
-  GramRows gw(nb + 1), graw(nb + 1);
+  BasisRegression gw(nl, r.basis_pole), graw(nl, r.basis_pole);
   std::vector<double> cross(2 * static_cast<std::size_t>(o.lags) + 1, 0.0);
   double nw = 0, ew2 = 0, vw2 = 0;
   Blocked eb(halo, kBlock), ub(halo, kBlock), ewb(halo, kBlock), vwb(halo, kBlock);
-  LaguerrePair basis(nl, r.basis_pole);
   for (std::size_t j = 0; j < segs.size(); ++j) {
     for (Blocked* b : {&eb, &ub, &ewb, &vwb}) b->Reset();
-    basis.Reset();
+    gw.Reset();
+    graw.Reset();
     const std::vector<double>& u = *segs[j].u;
     const std::size_t len = u.size();
     for (std::size_t c0 = 0; c0 < len; c0 += kBlock) {
@@ -378,14 +371,16 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
         ew[i] = pe;
         vw[i] = pu;
       }
-      for (std::size_t i = 0; i < m; ++i) {
-        double* rw = gw.Row();
-        double* rr = graw.Row();
-        basis.Step(*(vw + i - s0), *(uu + i - s0), rw, rr);  // the input s0 samples back (the halo holds it)
-        rw[nb] = ew[i];
-        rr[nb] = e[i];
-        gw.Next();
-        graw.Next();
+      for (std::size_t b0 = 0; b0 < m; b0 += BasisRegression::kBlock) {
+        const std::size_t mb = std::min<std::size_t>(BasisRegression::kBlock, m - b0);
+        // The input s0 samples back (the halo holds it), and the target.
+        std::copy(vw + b0 - s0, vw + b0 - s0 + mb, gw.Input());
+        std::copy(ew + b0, ew + b0 + mb, gw.Target());
+        gw.Add(static_cast<int>(mb));
+        if (na == 0) continue;  // white: the prewhitened series are the raw ones, one regression is both
+        std::copy(uu + b0 - s0, uu + b0 - s0 + mb, graw.Input());
+        std::copy(e + b0, e + b0 + mb, graw.Target());
+        graw.Add(static_cast<int>(mb));
       }
       const std::size_t start = c0 < na ? std::min(m, na - c0) : 0;  // whitened samples counted
       nw += static_cast<double>(m - start);
@@ -416,7 +411,7 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
   }
   r.feedback = r.cross_future_outside > 1 || future_peak > 1.5 * wband;
   Eigen::VectorXd b;
-  const Eigen::MatrixXd gram_w = gw.Gram(), gram_raw = graw.Gram();
+  const Eigen::MatrixXd gram_w = gw.Gram(), gram_raw = na == 0 ? gram_w : graw.Gram();
   const double rss0 = gram_w(nb, nb), explained_w = std::min(rss0, Explained(gram_w, &b));
   const double dof = nw - nb * static_cast<double>(segs.size());
   if (rss0 > 0 && dof > 1) {

@@ -202,7 +202,11 @@ ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, Identif
     s.kind = spec.kind == ModelKind::kSecondOrderTied ? ModelKind::kSecondOrder : spec.kind;
     // As `crossid identify` is best used: a delay for every model but yaw's integrator.
     s.estimate_delay = spec.model != IdentifiedModel::kYaw;
-    const FitResult fr = FitProcessModel({fit_part}, s, FitOptions{});  // no fit bar: validate judges
+    FitOptions fo;  // no fit bar: validate judges; the user's verdict options for the residuals
+    fo.confidence = o.confidence;
+    fo.max_model_error = o.max_model_error;
+    fo.max_relative_std = o.max_relative_std;
+    const FitResult fr = FitProcessModel({fit_part}, s, fo);
     if (!fr.IsUsable())
       throw Error(e.source, "the holdout fit is not usable: " + fr.problems.front().message);
     vm.structure = s;

@@ -301,6 +301,88 @@ TEST(Residuals, NoiseModelRecoversAnAutoregression) {
   EXPECT_DOUBLE_EQ(mw.LowFrequencyGain(), 1.0);
 }
 
+// The streamed, blocked regression (blocks of 4096 samples with halos, Laguerre stages filled
+// column by column in blocks of 256) against the regression written out sample by sample.
+TEST(Residuals, TheBlockedRegressionEqualsADirectOne) {
+  const std::size_t n = 10007;  // across several blocks, and a short last one
+  std::vector<double> y = Noise(n, 1.0, Colour::kLowPass, 61), u = Noise(n, 1.0, Colour::kLowPass, 62);
+  std::vector<double> yhat(n, 0.0);
+  for (std::size_t k = 5; k < n; ++k) y[k] += 0.3 * u[k - 5];  // a model error the basis must see
+  ResidualTestOptions o;
+  o.h = 0.02;
+  o.time_scale_s = 0.08;
+  o.delay_s = 0.1;  // the basis from the input 3 samples back
+  const ResidualAnalysis r = AnalyseResiduals({{&y, &yhat, &u}}, o);
+  ASSERT_GT(r.noise.order(), 0);
+  // Written out: means off, prewhitened from the sample where A's memory is full, the basis.
+  auto mean = [](const std::vector<double>& v) {
+    double m = 0;
+    for (double x : v) m += x;
+    return m / static_cast<double>(v.size());
+  };
+  const double me = mean(y), mu = mean(u);
+  const std::vector<double>& a = r.noise.a;
+  const std::size_t na = a.size(), s0 = 3;
+  const int nb = r.basis;
+  const double pole = r.basis_pole, g = std::sqrt(1 - pole * pole);
+  auto regression = [&](bool whiten) {
+    std::vector<double> t(n), v(n);
+    for (std::size_t k = 0; k < n; ++k) {
+      t[k] = y[k] - me;
+      v[k] = u[k] - mu;
+    }
+    if (whiten) {
+      std::vector<double> tw(n, 0.0), vw(n, 0.0);
+      for (std::size_t k = na; k < n; ++k) {
+        tw[k] = t[k];
+        vw[k] = v[k];
+        for (std::size_t i = 0; i < na; ++i) {
+          tw[k] += a[i] * t[k - 1 - i];
+          vw[k] += a[i] * v[k - 1 - i];
+        }
+      }
+      t = tw;
+      v = vw;
+    }
+    Eigen::MatrixXd gram = Eigen::MatrixXd::Zero(nb + 1, nb + 1);
+    std::vector<double> x(static_cast<std::size_t>(nb - 1), 0.0);
+    double prev = 0;
+    for (std::size_t k = 0; k < n; ++k) {
+      Eigen::VectorXd row(nb + 1);
+      row(0) = k >= s0 ? v[k - s0] : 0.0;
+      double in_old = prev, in_new = 0;
+      for (int i = 0; i < nb - 1; ++i) {
+        const double old = x[static_cast<std::size_t>(i)];
+        const double now = i == 0 ? pole * old + g * in_old : pole * old + in_old - pole * in_new;
+        in_old = old;
+        in_new = now;
+        x[static_cast<std::size_t>(i)] = now;
+        row(1 + i) = now;
+      }
+      prev = row(0);
+      row(nb) = t[k];
+      gram += row * row.transpose();
+    }
+    return gram;
+  };
+  for (bool whiten : {true, false}) {
+    const Eigen::MatrixXd G = regression(whiten);
+    const Eigen::VectorXd gv = G.col(nb).head(nb);
+    const Eigen::VectorXd b = G.topLeftCorner(nb, nb).ldlt().solve(gv);
+    const double explained = gv.dot(b), tt = G(nb, nb);
+    if (whiten) {
+      const double dof = static_cast<double>(n - na) - nb;
+      EXPECT_NEAR(r.dependence_f, (explained / nb) / ((tt - explained) / dof), 1e-8 * r.dependence_f);
+    } else {
+      const double noise_var = (tt - explained) / (static_cast<double>(n) - nb);
+      EXPECT_NEAR(r.noise_std, std::sqrt(noise_var), 1e-10);
+      EXPECT_NEAR(r.model_error_std, std::sqrt((explained - nb * noise_var) / static_cast<double>(n)), 1e-10);
+    }
+  }
+  EXPECT_FALSE(r.independent);
+  EXPECT_NEAR(r.model_error_std, 0.3, 0.03);  // the 0.3 u[k - 5] added
+}
+
 TEST(Residuals, BadOptionsAreRefused) {
   std::vector<double> e(500, 0.0), u(500, 1.0);
   EXPECT_THROW(AnalyseResiduals(e, u, 25, 1.0), Error);
