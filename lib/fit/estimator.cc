@@ -12,6 +12,7 @@
 #include <limits>
 #include <type_traits>
 
+#include "common/dot.h"
 #include "common/error.h"
 #include "common/memory.h"
 #include "common/numbers.h"
@@ -424,21 +425,6 @@ struct OutputError {
   const Experiment& e_;
   const ModelStructure& s_;
 };
-
-// Dot product with four accumulators: without -ffast-math a single sum is one long
-// dependency chain (latency-bound); four independent ones keep the adder busy.
-double Dot(const double* a, const double* b, std::size_t n) {
-  double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
-  std::size_t k = 0;
-  for (; k + 4 <= n; k += 4) {
-    s0 += a[k] * b[k];
-    s1 += a[k + 1] * b[k + 1];
-    s2 += a[k + 2] * b[k + 2];
-    s3 += a[k + 3] * b[k + 3];
-  }
-  for (; k < n; ++k) s0 += a[k] * b[k];
-  return (s0 + s1) + (s2 + s3);
-}
 
 std::vector<double> Sim(const Experiment& e, const ModelStructure& s, ModelKind kind, const double* p,
                         double delay, const double* nu);

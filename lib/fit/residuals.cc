@@ -11,23 +11,11 @@
 #include <cstring>
 #include <limits>
 
+#include "common/dot.h"
 #include "common/error.h"
 
 namespace crossid {
 namespace {
-
-// Eight accumulators: one sum would be a single dependency chain. Built twice, for AVX2 with FMA
-// and for the baseline, the loader choosing the one the processor runs (the tests' correlations
-// and Gram matrices are these dot products, 60 % of their time).
-[[gnu::target_clones("avx2,fma", "default")]] double Dot(const double* a, const double* b, std::size_t n) {
-  double s[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-  std::size_t k = 0;
-  for (; k + 8 <= n; k += 8)
-    for (int i = 0; i < 8; ++i)
-      s[i] += a[k + static_cast<std::size_t>(i)] * b[k + static_cast<std::size_t>(i)];
-  for (; k < n; ++k) s[0] += a[k] * b[k];
-  return ((s[0] + s[4]) + (s[1] + s[5])) + ((s[2] + s[6]) + (s[3] + s[7]));
-}
 
 double Mean(const std::vector<double>& v) {
   double s = 0;
