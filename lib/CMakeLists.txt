@@ -68,6 +68,8 @@ crossid_library(ground SOURCES ground/ground.cc
 
 # PX4 ULog reader (from the public file-format specification).
 crossid_library(ulog SOURCES ulog/ulog.cc DEPS crossid::common PRIVATE_DEPS fmt::fmt)
+# ArduPilot DataFlash (.bin) logs: the self-describing FMT format.
+crossid_library(dataflash SOURCES dataflash/dataflash.cc DEPS crossid::common PRIVATE_DEPS fmt::fmt)
 
 # Importers: PX4 ULog, PX4 ulog2csv CSV and Betaflight blackbox_decode CSV to a crossid dataset.
 crossid_library(importers SOURCES importers/importers.cc

@@ -16,7 +16,7 @@ namespace crossid::cli {
 const std::vector<Command>& Commands() {
   static const std::vector<Command> kCommands = {
       InfoCommand(),     PreprocessCommand(), SegmentCommand(), ChirpCommand(), IdentifyCommand(),
-      SimulateCommand(), ValidateCommand(),   InertiaCommand(), CgCommand(),    UlogCommand(),
+      SimulateCommand(), ValidateCommand(),   InertiaCommand(), CgCommand(),    UlogCommand(), DataflashCommand(),
       ImportCommand(),   RecordCommand(),     ReplayCommand(),  FrfCommand()};
   return kCommands;
 }

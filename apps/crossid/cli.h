@@ -144,6 +144,7 @@ Command InertiaCommand();
 Command CgCommand();
 Command StaticCommand();
 Command UlogCommand();
+Command DataflashCommand();
 Command ImportCommand();
 Command RecordCommand();
 Command ReplayCommand();

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "common/error.h"
+#include "common/memory.h"
 
 namespace crossid {
 namespace {
@@ -203,7 +204,11 @@ std::string ReadUpTo(int fd, const std::string& path, std::uint64_t hint, std::u
   // without growing), doubled when the file turns out longer: no bounce buffer to zero and fault
   // in (a 1 MiB one cost a small file's read most of its time).
   std::string out;
-  out.resize(static_cast<std::size_t>(std::min(hint + (hint < limit ? 1 : 0), limit)));
+  const auto first = static_cast<std::size_t>(std::min(hint + (hint < limit ? 1 : 0), limit));
+  // A big file's buffer in huge pages: one fault per 2 MiB instead of per 4 KiB as it is filled.
+  out.reserve(first);
+  AdviseHugePages(out.data(), out.capacity());
+  out.resize(first);
   std::size_t len = 0;
   while (len < limit) {
     if (len == out.size()) {

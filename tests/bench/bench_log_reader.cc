@@ -1,15 +1,18 @@
 // Throughput of the crossid log reader (target: >= 300 MB/s of log text on one core) and its
-// memory (target: the parsed doubles plus a small constant).
+// memory (target: the parsed doubles plus a small constant); of the DataFlash reader (target:
+// >= 200 MB/s), in memory and from a file.
 //   build/tests/bench_log_reader [--benchmark_filter=...]
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
 #include <unistd.h>
 
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <random>
 #include <string>
 
+#include "dataflash/dataflash.h"
 #include "log/log_reader.h"
 
 namespace {
@@ -76,6 +79,70 @@ void BM_ParseLogInMemory(benchmark::State& state) {
   state.SetBytesProcessed(state.iterations() * static_cast<std::int64_t>(text.size()));
 }
 BENCHMARK(BM_ParseLogInMemory)->Arg(300000)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
+// A DataFlash log of `megabytes` MB as ArduCopter writes one in a rate-loop flight: FMT messages,
+// then RATE and ATT at 400 Hz and IMU (seeded values), target >= 200 MB/s.
+std::string DataflashBytes(std::size_t megabytes) {
+  std::string b;
+  auto fmt = [&](int id, int len, const char* name, const char* format, const char* cols) {
+    std::string p(86, '\0');
+    p[0] = static_cast<char>(id);
+    p[1] = static_cast<char>(len);
+    std::memcpy(&p[2], name, std::strlen(name));
+    std::memcpy(&p[6], format, std::strlen(format));
+    std::memcpy(&p[22], cols, std::strlen(cols));
+    b += std::string("\xA3\x95\x80", 3) + p;
+  };
+  fmt(75, 63, "RATE", "Qfffffffffffff", "TimeUS,RDes,R,ROut,PDes,P,POut,YDes,Y,YOut,ADes,A,AOut,AOutSlew");
+  fmt(72, 36, "ATT", "QffffffB", "TimeUS,DesRoll,Roll,DesPitch,Pitch,DesYaw,Yaw,AEKF");
+  fmt(163, 54, "IMU", "QBffffffIIfBBHH", "TimeUS,I,GyrX,GyrY,GyrZ,AccX,AccY,AccZ,EG,EA,T,GH,AH,GHz,AHz");
+  std::mt19937_64 rng(3);
+  std::uint64_t t = 60000000;
+  const int ids[3] = {75, 72, 163}, lens[3] = {63, 36, 54};
+  while (b.size() < megabytes * 1000000) {
+    for (int k = 0; k < 3; ++k) {
+      std::string m = std::string("\xA3\x95", 2) + static_cast<char>(ids[k]);
+      m.append(reinterpret_cast<const char*>(&t), 8);
+      while (static_cast<int>(m.size()) < lens[k]) {
+        const float v = static_cast<float>(rng() % 20001) * 0.001f - 10.0f;
+        m.append(reinterpret_cast<const char*>(&v),
+                 std::min<std::size_t>(4, static_cast<std::size_t>(lens[k]) - m.size()));
+      }
+      b += m;
+    }
+    t += 2500;
+  }
+  return b;
+}
+
+void BM_ParseDataflash(benchmark::State& state) {
+  static const std::string bytes = DataflashBytes(static_cast<std::size_t>(state.range(0)));
+  for (auto _ : state) {
+    state.PauseTiming();  // the parse owns its bytes: the copy handed to it is not the parse
+    std::string copy = bytes;
+    state.ResumeTiming();
+    benchmark::DoNotOptimize(crossid::ParseDataflash(std::move(copy), "bench.bin"));
+  }
+  state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) *
+                          static_cast<std::int64_t>(bytes.size()));
+}
+BENCHMARK(BM_ParseDataflash)->Arg(64)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
+void BM_ReadDataflash(benchmark::State& state) {
+  static std::string path;
+  static std::size_t size = 0;
+  if (path.empty()) {
+    path = "/tmp/crossid-bench-" + std::to_string(::getpid()) + ".bin";
+    const std::string bytes = DataflashBytes(static_cast<std::size_t>(state.range(0)));
+    std::ofstream(path, std::ios::binary) << bytes;
+    size = bytes.size();
+  }
+  for (auto _ : state) benchmark::DoNotOptimize(crossid::ReadDataflash(path));
+  state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) * static_cast<std::int64_t>(size));
+  std::remove(path.c_str());
+  path.clear();
+}
+BENCHMARK(BM_ReadDataflash)->Arg(64)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
 }  // namespace
 

@@ -37,7 +37,7 @@ RANGES = ["1:5", "5:1", ":", "1:", ":3", "nan:1", "0:1e308", "-inf:inf", "abc", 
 
 def make_inputs(work, rng):
     """The file pool: name -> path, grouped by what a command expects."""
-    files = {"log": [], "vehicle": [], "rig": [], "photos": [], "csv": [], "ulog": [], "odd": []}
+    files = {"log": [], "vehicle": [], "rig": [], "photos": [], "csv": [], "ulog": [], "bin": [], "odd": []}
     sample = os.path.join(DATA, "flights", "sample.log")
     text = open(sample).read()
     lines = text.split("\n")
@@ -123,6 +123,17 @@ def make_inputs(work, rng):
             for _ in range(rng.randint(1, 20)):
                 b[rng.randrange(16, len(b))] = rng.getrandbits(8)
             put("ulog", f"flipped{k}.ulg", bytes(b[: rng.randint(len(b) // 2, len(b))]), binary=True)
+    put("bin", "fmt_only.bin", b"\xa3\x95\x80" + bytes(86), binary=True)
+    put("bin", "junk.bin", b"\xa3\x95" + bytes(rng.getrandbits(8) for _ in range(2000)), binary=True)
+    ardu = os.path.join(os.path.dirname(ROOT), "shared", "data", "ardupilot", "arducopter-4.6.2_backend_log_80k.bin")
+    if os.path.exists(ardu):
+        raw = open(ardu, "rb").read()
+        files["bin"].append(ardu)
+        for k in range(3):  # a real log with bytes flipped, or cut short
+            b = bytearray(raw)
+            for _ in range(rng.randint(1, 40)):
+                b[rng.randrange(0, len(b))] = rng.getrandbits(8)
+            put("bin", f"flipped{k}.bin", bytes(b[: rng.randint(len(b) // 3, len(b))]), binary=True)
     fifo = os.path.join(work, "fifo")
     os.mkfifo(fifo)
     os.mkdir(os.path.join(work, "folder"))
@@ -146,7 +157,7 @@ COMMANDS = {
     ("identify", "trim"): ["log"], ("identify", "thrust"): ["log"], ("identify", "yaw"): ["log"],
     ("identify", "gyro"): ["log"], ("identify", "static"): ["csv"], ("simulate",): [], ("validate",): ["log"],
     ("inertia",): ["rig"], ("cg",): ["photos"], ("ulog",): ["ulog"], ("import",): ["csv", "ulog", "log"],
-    ("record",): [], ("replay",): ["log"], ("frf",): ["log"],
+    ("record",): [], ("replay",): ["log"], ("frf",): ["log"], ("dataflash",): ["bin", "ulog"],
 }
 VALUE_KIND = {"params": "vehicle", "profile": "log", "fit": "log"}
 OUTPUTS = {"output", "csv", "split", "report", "plot"}

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -425,6 +426,40 @@ TEST(CliValidate, NoisySensorsVerdictsFollowTheModelNotTheNoise) {
   EXPECT_EQ(Crossid("validate -p " + thesis + " " + dir.File("c2.log") + " --no-full-model --confidence 0.9")
                 .status,
             0);
+}
+
+TEST(CliDataflash, TypesParametersCsvAndBadFiles) {
+  const std::string bin = kData + "/../../shared/data/ardupilot/arducopter-4.6.2_backend_log_80k.bin";
+  if (!std::ifstream(bin).good()) GTEST_SKIP() << bin << " is absent (../shared not beside the repository)";
+  crossid::test::TempDir dir;
+  CmdResult r = Crossid("dataflash " + bin);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("1817 messages, 58 types with messages (184 declared), 1077 parameters"),
+            std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find("RATE         5 id=75  len=63  fmt=Qfffffffffffff   t0=140184892 t1=140591423"),
+            std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find(" MODE Mode="), std::string::npos);  // the mode changes with their times
+  r = Crossid("dataflash " + bin + " --params ATC_RAT_RLL_");
+  ASSERT_EQ(r.status, 0);
+  EXPECT_NE(r.out.find("ATC_RAT_RLL_P"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("ATC_RAT_PIT"), std::string::npos);
+  r = Crossid("dataflash " + bin + " --csv " + dir.File("csv") + " --type RATE,ATT");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(crossid::test::ReadText(dir.File("csv/RATE.csv")),
+            crossid::test::ReadText(kData + "/../../shared/data/ardupilot/reference/"
+                                            "arducopter-4.6.2_backend_log_80k.RATE.csv"));
+  EXPECT_FALSE(std::ifstream(dir.File("csv/RCOU.csv")).good());
+  r = Crossid("dataflash " + bin + " --type NOPE");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find(bin + ": no message type \"NOPE\" in the log"), std::string::npos) << r.err;
+  crossid::test::WriteText(dir.File("text.bin"), "not a log at all\n");
+  r = Crossid("dataflash " + dir.File("text.bin"));
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find(dir.File("text.bin") + ": no DataFlash message"), std::string::npos) << r.err;
+  EXPECT_EQ(Crossid("dataflash " + dir.File("missing.bin")).status, 1);
+  EXPECT_EQ(Crossid("dataflash").status, 2);
 }
 
 TEST(CliValidate, VerdictsExitStatusAndReport) {

@@ -1,0 +1,402 @@
+#include "dataflash/dataflash.h"
+
+#include <fmt/format.h>
+
+#include <cmath>
+#include <cstring>
+#include <iterator>
+#include <limits>
+
+#include "common/atomic_file.h"
+#include "common/error.h"
+
+namespace crossid {
+namespace {
+
+constexpr unsigned char kHead1 = 0xA3, kHead2 = 0x95;
+constexpr int kFmtId = 128;  // the FMT message describes itself as type 128, format BBnNZ
+constexpr int kFmtLength = 89;
+
+template <typename T>
+T Get(const char* p) {
+  T v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
+std::string CString(const char* p, std::size_t n) {
+  std::size_t k = 0;
+  while (k < n && p[k] != '\0') ++k;
+  return std::string(p, k);
+}
+
+std::vector<std::string> Split(const std::string& s, char sep) {
+  std::vector<std::string> out;
+  std::string cur;
+  for (char c : s) {
+    if (c == sep) {
+      out.push_back(cur);
+      cur.clear();
+    } else {
+      cur += c;
+    }
+  }
+  out.push_back(cur);
+  return out;
+}
+
+// Lays out the columns of a type: offsets, whether its format fits its length.
+void Layout(DataflashType* t, std::vector<std::string>* warnings) {
+  t->offsets.clear();
+  int at = 0;
+  bool known = true;
+  for (char c : t->format) {
+    const int size = DataflashFieldSize(c);
+    if (size == 0) known = false;
+    t->offsets.push_back(at);
+    at += size;
+  }
+  t->decodable = known && at + 3 <= t->length && t->columns.size() == t->format.size();
+  if (!known) {
+    warnings->push_back(
+        fmt::format("type {} ({}): unknown format character in \"{}\": its messages are "
+                    "framed but not decoded",
+                    t->name, t->id, t->format));
+  } else if (at + 3 != t->length) {
+    warnings->push_back(fmt::format("type {} ({}): its FMT says {} bytes, its format \"{}\" needs {}{}",
+                                    t->name, t->id, t->length, t->format, at + 3,
+                                    at + 3 > t->length ? ": not decoded" : " (the rest ignored)"));
+  } else if (t->columns.size() != t->format.size()) {
+    warnings->push_back(fmt::format("type {} ({}): {} columns for {} format characters: not decoded", t->name,
+                                    t->id, t->columns.size(), t->format.size()));
+  }
+}
+
+// Python's repr of a float (shortest round-trip digits, ".0" on a whole number): what DFReader's
+// values print as.
+void AppendPythonFloat(std::string& out, double v) {
+  if (std::isnan(v)) {
+    out += "nan";
+    return;
+  }
+  if (std::isinf(v)) {
+    out += v > 0 ? "inf" : "-inf";
+    return;
+  }
+  const std::size_t at = out.size();
+  fmt::format_to(std::back_inserter(out), "{}", v);
+  if (out.find_first_of(".e", at) == std::string::npos) out += ".0";
+}
+
+}  // namespace
+
+int DataflashFieldSize(char c) {
+  switch (c) {
+    case 'b':
+    case 'B':
+    case 'M':
+      return 1;
+    case 'h':
+    case 'H':
+    case 'c':
+    case 'C':
+      return 2;
+    case 'i':
+    case 'I':
+    case 'f':
+    case 'e':
+    case 'E':
+    case 'L':
+    case 'n':
+      return 4;
+    case 'd':
+    case 'q':
+    case 'Q':
+      return 8;
+    case 'N':
+      return 16;
+    case 'Z':
+      return 64;
+    case 'a':
+      return 64;  // int16[32]
+    default:
+      return 0;
+  }
+}
+
+int DataflashType::Column(const std::string& n) const {
+  for (std::size_t i = 0; i < columns.size(); ++i)
+    if (columns[i] == n) return static_cast<int>(i);
+  return -1;
+}
+
+const DataflashType* DataflashLog::Find(const std::string& name) const {
+  for (const auto& t : types)
+    if (t.name == name) return &t;
+  return nullptr;
+}
+
+double DataflashLog::Value(const DataflashType& t, std::size_t row, int column, bool apply_units) const {
+  const char* p = t.Payload(row) + t.offsets[static_cast<std::size_t>(column)];
+  const char c = t.format[static_cast<std::size_t>(column)];
+  double v;
+  switch (c) {
+    case 'b':
+      v = Get<std::int8_t>(p);
+      break;
+    case 'B':
+    case 'M':
+      v = Get<std::uint8_t>(p);
+      break;
+    case 'h':
+      v = Get<std::int16_t>(p);
+      break;
+    case 'H':
+      v = Get<std::uint16_t>(p);
+      break;
+    case 'i':
+      v = Get<std::int32_t>(p);
+      break;
+    case 'I':
+      v = Get<std::uint32_t>(p);
+      break;
+    case 'f':
+      v = Get<float>(p);
+      break;
+    case 'd':
+      v = Get<double>(p);
+      break;
+    case 'q':
+      v = static_cast<double>(Get<std::int64_t>(p));
+      break;
+    case 'Q':
+      v = static_cast<double>(Get<std::uint64_t>(p));
+      break;
+    case 'c':
+      v = Get<std::int16_t>(p) / 100.0;
+      break;
+    case 'C':
+      v = Get<std::uint16_t>(p) / 100.0;
+      break;
+    case 'e':
+      v = Get<std::int32_t>(p) / 100.0;
+      break;
+    case 'E':
+      v = Get<std::uint32_t>(p) / 100.0;
+      break;
+    case 'L':
+      v = Get<std::int32_t>(p) / 1e7;
+      break;
+    default:
+      return std::numeric_limits<double>::quiet_NaN();
+  }
+  if (apply_units && static_cast<std::size_t>(column) < t.multipliers.size()) {
+    const double m = t.multipliers[static_cast<std::size_t>(column)];
+    if (std::isfinite(m)) v *= m;
+  }
+  return v;
+}
+
+std::string DataflashLog::Text(const DataflashType& t, std::size_t row, int column) const {
+  const char* p = t.Payload(row) + t.offsets[static_cast<std::size_t>(column)];
+  const char c = t.format[static_cast<std::size_t>(column)];
+  if (c == 'n' || c == 'N' || c == 'Z') return CString(p, static_cast<std::size_t>(DataflashFieldSize(c)));
+  if (c == 'a') {
+    std::string s = "[";
+    for (int i = 0; i < 32; ++i) s += fmt::format("{}{}", i ? ", " : "", Get<std::int16_t>(p + 2 * i));
+    return s + "]";
+  }
+  std::string s;
+  const double v = Value(t, row, column);
+  if (c == 'f' || c == 'd' || c == 'c' || c == 'C' || c == 'e' || c == 'E' || c == 'L') {
+    AppendPythonFloat(s, v);
+  } else if (c == 'q') {
+    s = fmt::format("{}", Get<std::int64_t>(p));
+  } else if (c == 'Q') {
+    s = fmt::format("{}", Get<std::uint64_t>(p));
+  } else {
+    s = fmt::format("{}", static_cast<long long>(v));
+  }
+  return s;
+}
+
+DataflashLog ParseDataflash(std::string bytes, const std::string& name) {
+  DataflashLog log;
+  log.path = name;
+  log.bytes = std::move(bytes);
+  const std::string& b = log.bytes;
+  // The FMT type describes itself; a log's own FMT of FMT replaces this one.
+  {
+    DataflashType f;
+    f.id = kFmtId;
+    f.length = kFmtLength;
+    f.name = "FMT";
+    f.format = "BBnNZ";
+    f.columns = {"Type", "Length", "Name", "Format", "Columns"};
+    Layout(&f, &log.warnings);
+    log.by_id[kFmtId] = 0;
+    log.types.push_back(std::move(f));
+  }
+  // The type of each id byte (-1: none declared), the per-message lookup.
+  std::vector<int> slot(256, -1);
+  slot[kFmtId] = 0;
+  log.types[0].base = b.data();
+  const auto* u = reinterpret_cast<const unsigned char*>(b.data());
+  const std::size_t n = b.size();
+  std::size_t pos = 0, garbage_runs = 0;
+  bool in_garbage = false;
+  // FMTU, UNIT and MULT are applied once all are read (a FMTU may come before its UNIT).
+  std::map<char, std::string> unit_names;
+  std::map<char, double> mult_values;
+  std::vector<std::pair<int, std::pair<std::string, std::string>>> fmtu;  // type index -> unit, mult ids
+  while (pos + 3 <= n) {
+    if (u[pos] != kHead1 || u[pos + 1] != kHead2) {
+      ++log.skipped_bytes;
+      if (!in_garbage) ++garbage_runs;
+      in_garbage = true;
+      ++pos;
+      continue;
+    }
+    const int id = u[pos + 2];
+    const int index = slot[static_cast<std::size_t>(id)];
+    if (index < 0) {
+      ++log.unknown_messages;  // a header of an undeclared type: resynchronise at the next byte
+      ++log.skipped_bytes;
+      ++pos;
+      continue;
+    }
+    DataflashType& t = log.types[static_cast<std::size_t>(index)];
+    if (t.length < 3) {
+      ++log.skipped_bytes;
+      ++pos;
+      continue;
+    }
+    const auto len = static_cast<std::size_t>(t.length);
+    if (pos + len > n) {
+      log.truncated = true;
+      break;
+    }
+    in_garbage = false;
+    const char* payload = b.data() + pos + 3;
+    t.at.push_back(pos + 3);
+    t.base = b.data();
+    ++t.count;
+    ++log.messages;
+    if (id == kFmtId) {
+      DataflashType nt;
+      nt.id = Get<std::uint8_t>(payload);
+      nt.length = Get<std::uint8_t>(payload + 1);
+      nt.name = CString(payload + 2, 4);
+      nt.format = CString(payload + 6, 16);
+      const std::string cols = CString(payload + 22, 64);
+      if (!cols.empty()) nt.columns = Split(cols, ',');
+      if (nt.id != kFmtId) {
+        Layout(&nt, &log.warnings);
+        const auto old = log.by_id.find(nt.id);
+        if (old != log.by_id.end() && log.types[old->second].name == nt.name &&
+            log.types[old->second].format == nt.format) {
+          // The same FMT again (a log restarted): keep the messages under one type.
+        } else {
+          log.by_id[nt.id] = log.types.size();
+          slot[static_cast<std::size_t>(nt.id)] = static_cast<int>(log.types.size());
+          nt.base = b.data();
+          log.types.push_back(std::move(nt));
+        }
+      }
+    } else if (t.decodable && t.name == "FMTU") {
+      const int ft = t.Column("FmtType"), ui = t.Column("UnitIds"), mi = t.Column("MultIds");
+      const std::size_t row = t.count - 1;
+      // It describes the type that holds the id now (a FMTU before its type's FMT describes nothing).
+      const auto at = ft >= 0 ? log.by_id.find(static_cast<int>(log.Value(t, row, ft))) : log.by_id.end();
+      if (at != log.by_id.end() && ui >= 0 && mi >= 0)
+        fmtu.push_back({static_cast<int>(at->second), {log.Text(t, row, ui), log.Text(t, row, mi)}});
+    } else if (t.decodable && t.name == "UNIT") {
+      const int ci = t.Column("Id"), cl = t.Column("Label");
+      if (ci >= 0 && cl >= 0)
+        unit_names[static_cast<char>(static_cast<int>(log.Value(t, t.count - 1, ci)))] =
+            log.Text(t, t.count - 1, cl);
+    } else if (t.decodable && t.name == "MULT") {
+      const int ci = t.Column("Id"), cm = t.Column("Mult");
+      if (ci >= 0 && cm >= 0)
+        mult_values[static_cast<char>(static_cast<int>(log.Value(t, t.count - 1, ci)))] =
+            log.Value(t, t.count - 1, cm);
+    } else if (t.decodable && t.name == "PARM") {
+      const int cn = t.Column("Name"), cv = t.Column("Value");
+      if (cn >= 0 && cv >= 0)
+        log.parameters.push_back({log.Text(t, t.count - 1, cn), log.Value(t, t.count - 1, cv)});
+    }
+    pos += len;
+  }
+  if (log.messages == 0)
+    throw Error(name,
+                "no DataFlash message (0xA3 0x95 framing with a FMT) in the file: not an ArduPilot .bin log");
+  for (const auto& [index, ids] : fmtu) {
+    DataflashType& t = log.types[static_cast<std::size_t>(index)];
+    t.units.assign(t.columns.size(), "");
+    t.multipliers.assign(t.columns.size(), std::numeric_limits<double>::quiet_NaN());
+    for (std::size_t c = 0; c < t.columns.size(); ++c) {
+      if (c < ids.second.size()) {
+        const auto mu = mult_values.find(ids.second[c]);
+        if (mu != mult_values.end() && ids.second[c] != '-' && ids.second[c] != '?')
+          t.multipliers[c] = mu->second;
+      }
+      if (c >= ids.first.size()) continue;
+      const auto un = unit_names.find(ids.first[c]);
+      t.units[c] = un != unit_names.end() ? un->second : "UNKNOWN";
+      // The unit of the stored number, as DFReader names it: the multiplier as an SI prefix ("s" at
+      // 1e-6 is "µs"), except for the fields whose format already scales them (c C e E L). MULT holds
+      // float32 values widened (1e-6 is 9.99999997e-07): compared to 1e-6 relative.
+      const char f = c < t.format.size() ? t.format[c] : '?';
+      const double m = t.multipliers[c];
+      if (un == unit_names.end() || !std::isfinite(m) || std::abs(m - 1) < 1e-6 || std::strchr("cCeEL", f))
+        continue;
+      const auto near = [m](double p) { return std::abs(m / p - 1) < 1e-6; };
+      const char* prefix = near(1e-1)   ? "d"
+                           : near(1e-2) ? "c"
+                           : near(1e-3) ? "m"
+                           : near(1e-6) ? "µ"
+                           : near(1e-9) ? "n"
+                                        : nullptr;
+      t.units[c] = prefix ? prefix + t.units[c] : fmt::format("{:g} {}", m, t.units[c]);
+    }
+  }
+  if (log.skipped_bytes > 0) {
+    log.warnings.push_back(
+        fmt::format("{} bytes skipped between messages ({} runs, {} headers of undeclared types)",
+                    log.skipped_bytes, garbage_runs, log.unknown_messages));
+  }
+  if (log.truncated) log.warnings.push_back("the last message is cut off (the log ends inside it)");
+  return log;
+}
+
+DataflashLog ReadDataflash(const std::string& path) { return ParseDataflash(ReadWholeFile(path), path); }
+
+bool LooksLikeDataflash(const std::string& path) {
+  const std::string h = ReadFileHead(path, 3);
+  return h.size() == 3 && static_cast<unsigned char>(h[0]) == kHead1 &&
+         static_cast<unsigned char>(h[1]) == kHead2;
+}
+
+std::string DataflashCsv(const DataflashLog& log, const DataflashType& t, bool apply_units) {
+  std::string out;
+  for (std::size_t c = 0; c < t.columns.size(); ++c) out += (c ? "," : "") + t.columns[c];
+  out += '\n';
+  if (!t.decodable) return out;
+  for (std::size_t r = 0; r < t.count; ++r) {
+    for (std::size_t c = 0; c < t.columns.size(); ++c) {
+      if (c) out += ',';
+      const int ci = static_cast<int>(c);
+      const char f = t.format[c];
+      if (apply_units && f != 'n' && f != 'N' && f != 'Z' && f != 'a' && c < t.multipliers.size() &&
+          std::isfinite(t.multipliers[c])) {
+        AppendPythonFloat(out, log.Value(t, r, ci, true));
+      } else {
+        out += log.Text(t, r, ci);
+      }
+    }
+    out += '\n';
+  }
+  return out;
+}
+
+}  // namespace crossid
