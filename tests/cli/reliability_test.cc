@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <fstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -277,7 +278,19 @@ TEST(Reliability, ASignalMidWriteLeavesNoTemporaryFileAndStaleOnesAreSwept) {
       caught = true;
       EXPECT_EQ(WTERMSIG(status), sig);
       EXPECT_FALSE(AnyTempFile(dir.path())) << "signal " << sig;
-      EXPECT_EQ(::access(out.c_str(), F_OK), -1);  // no half-written output either
+      if (::access(out.c_str(), F_OK) == 0) {
+        // The signal landed after the rename, as the process was leaving: the output is then
+        // whole (its last line the profile's last sample), never half written.
+        std::ifstream f(out, std::ios::binary | std::ios::ate);
+        const auto size = static_cast<long>(f.tellg());
+        std::string tail(64, '\0');
+        f.seekg(std::max(0L, size - 64));
+        f.read(tail.data(), 64);
+        EXPECT_EQ(tail.back(), '\n') << "signal " << sig;
+        EXPECT_NE(tail.substr(0, tail.size() - 1).rfind("\n4000"), std::string::npos)
+            << "signal " << sig << ": " << tail;
+        ::unlink(out.c_str());
+      }
     }
   }
   EXPECT_TRUE(caught) << "the write finished before the signal: make the profile longer";
