@@ -52,8 +52,8 @@ if command -v clang++ >/dev/null 2>&1 && echo "$probe" | clang++ -x c++ -fsaniti
   grep -E "^Done|#[0-9]+ *DONE" build-fuzz/fuzz.log | tail -1 || true
   # The DataFlash reader, seeded with the shared real logs when they are there.
   clang++ -std=c++20 -O1 -g -Wall -Wextra -Werror -fsanitize=fuzzer,address,undefined -Ilib tests/fuzz/fuzz_dataflash.cc \
-    lib/dataflash/dataflash.cc lib/common/atomic_file.cc lib/common/error.cc lib/common/memory.cc -lfmt \
-    -o build-fuzz/fuzz_dataflash
+    lib/dataflash/dataflash.cc lib/common/atomic_file.cc lib/common/error.cc lib/common/memory.cc \
+    lib/common/numbers.cc -lfmt -o build-fuzz/fuzz_dataflash
   mkdir -p build-fuzz/dataflash-corpus
   cp ../shared/data/ardupilot/*.bin ../shared/data/ardupilot/*.BIN build-fuzz/dataflash-corpus/ 2>/dev/null || true
   build-fuzz/fuzz_dataflash -max_total_time=20 -seed=1 -max_len=16384 build-fuzz/dataflash-corpus \

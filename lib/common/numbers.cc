@@ -22,6 +22,18 @@ void AppendDouble(std::string& out, double v) {
   fmt::format_to(std::back_inserter(out), "{}", v);  // shortest round-trip (Dragonbox)
 }
 
+namespace {
+template <typename F>
+void AppendShortest(std::string& out, F v) {
+  const std::size_t at = out.size();
+  fmt::format_to(std::back_inserter(out), "{}", v);
+  if (out.find_first_of(".en", at) == std::string::npos) out += ".0";  // "nan" and "inf" hold an n
+}
+}  // namespace
+
+void AppendShortestFloat(std::string& out, double v) { AppendShortest(out, v); }
+void AppendShortestFloat(std::string& out, float v) { AppendShortest(out, v); }
+
 std::optional<double> ParseDouble(std::string_view text) {
   const char* first = text.data();
   const char* last = text.data() + text.size();

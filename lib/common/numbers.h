@@ -181,6 +181,12 @@ std::string RelativeUncertaintyText(double value, double std_dev);
 /// Appends FormatDouble(v) to `out` without a temporary string.
 void AppendDouble(std::string& out, double v);
 
+/// Appends v as Python's repr and numpy's str print a float: the shortest digits that read back
+/// to v in its own precision, ".0" on a whole number, "nan", "inf", "-inf" (what pyulog's and
+/// DFReader's CSVs hold).
+void AppendShortestFloat(std::string& out, double v);
+void AppendShortestFloat(std::string& out, float v);
+
 /// Parses the whole of `text` as a decimal number (an optional leading '+' or '-', digits,
 /// '.', exponent; "nan" in any case). Returns nullopt when `text` is not exactly one number.
 /// Infinities are rejected: no crossid file stores them.

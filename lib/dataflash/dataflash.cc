@@ -4,11 +4,11 @@
 
 #include <cmath>
 #include <cstring>
-#include <iterator>
 #include <limits>
 
 #include "common/atomic_file.h"
 #include "common/error.h"
+#include "common/numbers.h"
 
 namespace crossid {
 namespace {
@@ -70,22 +70,6 @@ void Layout(DataflashType* t, std::vector<std::string>* warnings) {
     warnings->push_back(fmt::format("type {} ({}): {} columns for {} format characters: not decoded", t->name,
                                     t->id, t->columns.size(), t->format.size()));
   }
-}
-
-// Python's repr of a float (shortest round-trip digits, ".0" on a whole number): what DFReader's
-// values print as.
-void AppendPythonFloat(std::string& out, double v) {
-  if (std::isnan(v)) {
-    out += "nan";
-    return;
-  }
-  if (std::isinf(v)) {
-    out += v > 0 ? "inf" : "-inf";
-    return;
-  }
-  const std::size_t at = out.size();
-  fmt::format_to(std::back_inserter(out), "{}", v);
-  if (out.find_first_of(".e", at) == std::string::npos) out += ".0";
 }
 
 }  // namespace
@@ -209,7 +193,7 @@ std::string DataflashLog::Text(const DataflashType& t, std::size_t row, int colu
   std::string s;
   const double v = Value(t, row, column);
   if (c == 'f' || c == 'd' || c == 'c' || c == 'C' || c == 'e' || c == 'E' || c == 'L') {
-    AppendPythonFloat(s, v);
+    AppendShortestFloat(s, v);
   } else if (c == 'q') {
     s = fmt::format("{}", Get<std::int64_t>(p));
   } else if (c == 'Q') {
@@ -389,7 +373,7 @@ std::string DataflashCsv(const DataflashLog& log, const DataflashType& t, bool a
       const char f = t.format[c];
       if (apply_units && f != 'n' && f != 'N' && f != 'Z' && f != 'a' && c < t.multipliers.size() &&
           std::isfinite(t.multipliers[c])) {
-        AppendPythonFloat(out, log.Value(t, r, ci, true));
+        AppendShortestFloat(out, log.Value(t, r, ci, true));
       } else {
         out += log.Text(t, r, ci);
       }

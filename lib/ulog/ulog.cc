@@ -10,6 +10,7 @@
 
 #include "common/atomic_file.h"
 #include "common/error.h"
+#include "common/numbers.h"
 
 namespace crossid {
 namespace {
@@ -406,14 +407,6 @@ bool LooksLikeUlog(const std::string& path) {
 
 namespace {
 
-// numpy's str() of a float: the shortest round-trip digits, ".0" on a whole number.
-template <typename F>
-void AppendNumpyFloat(std::string& out, F v) {
-  const std::size_t at = out.size();
-  fmt::format_to(std::back_inserter(out), "{}", v);
-  if (out.find_first_of(".en", at) == std::string::npos) out += ".0";
-}
-
 void AppendCell(std::string& out, const UlogCsvField& f, const char* p) {
   if (f.string_length > 0) {
     for (int i = 0; i < f.string_length && p[i] != '\0'; ++i) out += p[i];
@@ -422,9 +415,9 @@ void AppendCell(std::string& out, const UlogCsvField& f, const char* p) {
   const std::string& t = f.type;
   auto put = [&](auto v) { fmt::format_to(std::back_inserter(out), "{}", v); };
   if (t == "float")
-    AppendNumpyFloat(out, Get<float>(p));
+    AppendShortestFloat(out, Get<float>(p));
   else if (t == "double")
-    AppendNumpyFloat(out, Get<double>(p));
+    AppendShortestFloat(out, Get<double>(p));
   else if (t == "int8_t" || t == "bool" || t == "char")
     put(static_cast<int>(Get<std::int8_t>(p)));
   else if (t == "uint8_t")
