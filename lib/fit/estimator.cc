@@ -1363,15 +1363,9 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
   // The verdict on what the data allows: the residuals independent of the input (the model
   // misses no more of its effect than the bar), every model parameter determined.
   if (res.analysed && !res.residuals.independent) {
-    const ResidualAnalysis& ra = res.residuals;
     res.problems.push_back(
         {Problem::kInputDependent,
-         fmt::format("the residuals depend on the input ({} at {:g} % confidence): the model misses {:.1f} % "
-                     "of the output's spread that the input explains (bar {:g} %); fit {:.1f} % of an "
-                     "attainable {:.1f} % (wrong gyro mode or axis, a missing delay or pole)",
-                     ra.dependence_p < 1e-6 ? "p < 1e-6" : fmt::format("p = {:.2g}", ra.dependence_p),
-                     100 * o.confidence, ra.model_error_percent, o.max_model_error, res.fit_percent,
-                     ra.attainable_fit)});
+         res.residuals.DependenceReason() + " (wrong gyro mode or axis, a missing delay or pole)"});
   }
   // A time constant below one sample (at its lower bound, or not told from zero): the output
   // follows the input within a sample, and the model is read as one with fewer lags.

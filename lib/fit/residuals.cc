@@ -203,6 +203,14 @@ double NoiseModel::LowFrequencyGain() const {
   return variance > 0 && a1 != 0 ? innovation_variance / (variance * a1 * a1) : 1.0;
 }
 
+std::string ResidualAnalysis::DependenceReason() const {
+  return fmt::format(
+      "the residuals depend on the input ({} at {:g} % confidence): the model misses {:.1f} % of the "
+      "output's "
+      "spread that the input explains (bar {:g} %); fit {:.1f} % of an attainable {:.1f} %",
+      PValue(dependence_p), 100 * confidence, model_error_percent, max_model_error, fit, attainable_fit);
+}
+
 double NormalQuantile(double confidence) {
   const boost::math::normal n;
   return boost::math::quantile(n, 0.5 + 0.5 * confidence);

@@ -89,6 +89,11 @@ struct ResidualAnalysis {
   bool independent = true;
 
   std::string reading;  ///< what the tests say, in plain words
+
+  /// The one-line reason of a model whose residuals are not independent (identify's and
+  /// validate's): the p value at the confidence, the model's error against its bar, the fit
+  /// against the attainable one.
+  std::string DependenceReason() const;
 };
 
 /// The analysis of one model's residuals over its experiments (pooled). Throws crossid::Error for

@@ -254,11 +254,7 @@ ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, Identif
     mv.decided_by.push_back("limit");
   }
   if (!ra.independent) {
-    mv.reasons.push_back(fmt::format(
-        "the residuals depend on the input ({} at {:g} % confidence): the model misses {:.1f} % of the "
-        "output's spread (bar {:g} %); fit {:.1f} % of an attainable {:.1f} %",
-        ra.dependence_p < 1e-6 ? "p < 1e-6" : fmt::format("p = {:.2g}", ra.dependence_p), 100 * o.confidence,
-        ra.model_error_percent, o.max_model_error, mv.fit, ra.attainable_fit));
+    mv.reasons.push_back(ra.DependenceReason());
     mv.decided_by.push_back("independence");
   }
   {
