@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <map>
 
 #include "common/atomic_file.h"
 #include "common/error.h"
@@ -218,12 +219,9 @@ DataflashLog ParseDataflash(std::string bytes, const std::string& name) {
     f.format = "BBnNZ";
     f.columns = {"Type", "Length", "Name", "Format", "Columns"};
     Layout(&f, &log.warnings);
-    log.by_id[kFmtId] = 0;
+    log.by_id[kFmtId] = 0;  // the type of each id byte: the per-message lookup
     log.types.push_back(std::move(f));
   }
-  // The type of each id byte (-1: none declared), the per-message lookup.
-  std::vector<int> slot(256, -1);
-  slot[kFmtId] = 0;
   log.types[0].base = b.data();
   const auto* u = reinterpret_cast<const unsigned char*>(b.data());
   const std::size_t n = b.size();
@@ -242,7 +240,7 @@ DataflashLog ParseDataflash(std::string bytes, const std::string& name) {
       continue;
     }
     const int id = u[pos + 2];
-    const int index = slot[static_cast<std::size_t>(id)];
+    const int index = log.by_id[static_cast<std::size_t>(id)];
     if (index < 0) {
       ++log.unknown_messages;  // a header of an undeclared type: resynchronise at the next byte
       ++log.skipped_bytes;
@@ -263,7 +261,6 @@ DataflashLog ParseDataflash(std::string bytes, const std::string& name) {
     in_garbage = false;
     const char* payload = b.data() + pos + 3;
     t.at.push_back(pos + 3);
-    t.base = b.data();
     ++t.count;
     ++log.messages;
     if (id == kFmtId) {
@@ -276,13 +273,12 @@ DataflashLog ParseDataflash(std::string bytes, const std::string& name) {
       if (!cols.empty()) nt.columns = Split(cols, ',');
       if (nt.id != kFmtId) {
         Layout(&nt, &log.warnings);
-        const auto old = log.by_id.find(nt.id);
-        if (old != log.by_id.end() && log.types[old->second].name == nt.name &&
-            log.types[old->second].format == nt.format) {
+        const int old = log.by_id[static_cast<std::size_t>(nt.id)];
+        if (old >= 0 && log.types[static_cast<std::size_t>(old)].name == nt.name &&
+            log.types[static_cast<std::size_t>(old)].format == nt.format) {
           // The same FMT again (a log restarted): keep the messages under one type.
         } else {
-          log.by_id[nt.id] = log.types.size();
-          slot[static_cast<std::size_t>(nt.id)] = static_cast<int>(log.types.size());
+          log.by_id[static_cast<std::size_t>(nt.id)] = static_cast<int>(log.types.size());
           nt.base = b.data();
           log.types.push_back(std::move(nt));
         }
@@ -291,9 +287,9 @@ DataflashLog ParseDataflash(std::string bytes, const std::string& name) {
       const int ft = t.Column("FmtType"), ui = t.Column("UnitIds"), mi = t.Column("MultIds");
       const std::size_t row = t.count - 1;
       // It describes the type that holds the id now (a FMTU before its type's FMT describes nothing).
-      const auto at = ft >= 0 ? log.by_id.find(static_cast<int>(log.Value(t, row, ft))) : log.by_id.end();
-      if (at != log.by_id.end() && ui >= 0 && mi >= 0)
-        fmtu.push_back({static_cast<int>(at->second), {log.Text(t, row, ui), log.Text(t, row, mi)}});
+      const double ftype = ft >= 0 ? log.Value(t, row, ft) : -1;  // FmtType is a byte ('B')
+      const int at = ftype >= 0 && ftype < 256 ? log.by_id[static_cast<std::size_t>(ftype)] : -1;
+      if (at >= 0 && ui >= 0 && mi >= 0) fmtu.push_back({at, {log.Text(t, row, ui), log.Text(t, row, mi)}});
     } else if (t.decodable && t.name == "UNIT") {
       const int ci = t.Column("Id"), cl = t.Column("Label");
       if (ci >= 0 && cl >= 0)

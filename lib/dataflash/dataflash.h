@@ -6,7 +6,6 @@
 #pragma once
 
 #include <cstdint>
-#include <map>
 #include <string>
 #include <vector>
 
@@ -37,9 +36,10 @@ struct DataflashLog {
   DataflashLog& operator=(const DataflashLog&) = delete;
   DataflashLog(DataflashLog&&) = default;  // a moved string keeps its buffer
   DataflashLog& operator=(DataflashLog&&) = default;
-  std::vector<DataflashType> types;  ///< in the order of their FMT
-  std::map<int, std::size_t> by_id;  ///< FMT id -> index in types (the latest FMT of an id wins)
-  std::size_t messages = 0;          ///< decoded messages (FMT included)
+  std::vector<DataflashType> types;                    ///< in the order of their FMT
+  std::vector<int> by_id = std::vector<int>(256, -1);  ///< FMT id -> index in types (-1: none; the latest
+                                                       ///< FMT of an id wins)
+  std::size_t messages = 0;                            ///< decoded messages (FMT included)
   std::size_t skipped_bytes = 0;     ///< bytes between messages that were not a message start
   std::size_t unknown_messages = 0;  ///< headers of a type no FMT had declared (skipped)
   bool truncated = false;            ///< the last message was cut off
