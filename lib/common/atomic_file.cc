@@ -2,6 +2,7 @@
 
 #include <dirent.h>
 #include <fcntl.h>
+#include <pthread.h>
 #include <signal.h>
 #include <sys/file.h>
 #include <sys/stat.h>
@@ -16,6 +17,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
+#include <optional>
 #include <vector>
 
 #include "common/error.h"
@@ -284,10 +286,24 @@ void WriteFileAtomically(const std::string& path, const std::function<void(std::
   std::string tmpl = dir + "/." + base + ".tmp." + std::to_string(::getpid()) + ".XXXXXX";
   std::vector<char> name(tmpl.begin(), tmpl.end());
   name.push_back('\0');
+  // The clean-up signals held off from the temporary file's creation to its registration: one
+  // landing in between would leave the file behind (it is delivered once the handler knows it).
+  struct HeldSignals {
+    sigset_t before;
+    HeldSignals() {
+      sigset_t cleanup;
+      sigemptyset(&cleanup);
+      for (int sig : kCleanupSignals) sigaddset(&cleanup, sig);
+      ::pthread_sigmask(SIG_BLOCK, &cleanup, &before);
+    }
+    ~HeldSignals() { ::pthread_sigmask(SIG_SETMASK, &before, nullptr); }
+  };
+  std::optional<HeldSignals> held(std::in_place);
   const int fd = ::mkstemp(name.data());
   if (fd < 0) throw Error(path, "cannot create a temporary file in " + dir + ": " + Errno(errno));
   const std::string tmp(name.data());
   TempRegistration registered(tmp);
+  held.reset();
   auto fail = [&](const std::string& what, int err) {
     ::close(fd);
     ::unlink(tmp.c_str());
