@@ -92,6 +92,9 @@ po::options_description FitOptionsDescription() {
            "an extra bar: a fit below this (percent) is not usable (default none: the verdict rests on the "
            "residual tests)")("max-delay", po::value<double>()->default_value(0.5), "delay search range (s)")(
       "dry-run", "fit and report, but do not write the vehicle file")(
+      "output-shift", po::value<double>(),
+      "s: each output sample was measured this long after its time stamp (e.g. one loop); the delay is then "
+      "the physical one")(
       "intersample", po::value<std::string>(),
       "foh (input linear between samples, the default) or zoh (held: a slow digital controller's commands)")(
       "json", "print the result as one JSON object");
@@ -101,7 +104,7 @@ po::options_description FitOptionsDescription() {
 }
 
 struct FitJob {
-  ModelSpec spec;
+  ModelSpec spec;  ///< a process model's: its structure as given ("P2D") in `equation`
   ModelStructure structure;
   std::string section;  // "gyro.hover.roll", or "rotor" (which also holds ground results: merged)
 };
@@ -144,6 +147,8 @@ YAML::Node VehicleUpdate(const FitJob& job, const FitResult& r, const FitRecord&
           sec = FirstOrderRateSection(m, sd, with_delay, rec);
         } else if constexpr (std::is_same_v<M, RotorThrust<>>) {
           sec = RotorThrustKeys(m, sd, with_delay, rec);
+        } else if constexpr (requires { M::kStructure; }) {
+          sec = ProcessSection(m, sd, with_delay, job.spec.equation, job.spec.input, job.spec.output, rec);
         } else {
           sec = YawTorqueKeys(m, sd, rec);
         }
@@ -252,11 +257,15 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   const VehicleFile vf = VehicleFile::Load(vpath);
   const Vehicle& v = vf.params;
   const std::string cmd = job.spec.gyro_mode ? "identify gyro" : "identify " + job.spec.name;
+  if (job.spec.model == IdentifiedModel::kProcess && job.spec.input == job.spec.output) {
+    throw UsageError(fmt::format("--input and --output are the same channel ({})", job.spec.input));
+  }
   ExperimentOptions eo;
   if (vm.count("range")) eo.range = RangeArgument(vm);
   eo.lowpass_hz = OptionOr(vm, "lowpass", 0);
   eo.order = vm["order"].as<int>();
   eo.input_override = input_override;
+  eo.output_shift_s = RangeOption(vm, "output-shift", 0, 10, 0);
   const std::string detrend = vm["detrend"].as<std::string>();
   if (detrend == "trim") {
     eo.trims = TrimMap(v);
@@ -385,6 +394,75 @@ int RunYaw(const po::variables_map& vm) {
   return RunFitJob(vm, job);
 }
 
+// A process model: the structure's name (with D: a delay), the channels, the section's name.
+int RunProcess(const po::variables_map& vm) {
+  if (!vm.count("structure"))
+    throw UsageError("give the model structure: --structure P1|P1D|P2|P2D|P2DI|...");
+  if (!vm.count("input") || !vm.count("output"))
+    throw UsageError("give the channels: --input CH --output CH");
+  const std::string text = vm["structure"].as<std::string>();
+  bool delay = false;
+  const std::optional<ProcessStructure> st = ParseProcessStructure(text, &delay);
+  if (!st) {
+    throw UsageError(fmt::format(
+        "--structure must be P1, P2 or P3 with D (delay) and one of I (integrator; P1, P2), Z (zero; "
+        "P2) or U (underdamped; P2), found \"{}\"",
+        text));
+  }
+  FitJob job;
+  job.spec = SpecOf(IdentifiedModel::kProcess);
+  job.spec.input = vm["input"].as<std::string>();
+  job.spec.output = vm["output"].as<std::string>();
+  job.spec.equation = Name(*st);  // procest's name, with D after the poles when delayed: "P2DI"
+  if (delay) job.spec.equation.insert(2, "D");
+  job.spec.kind = ProcessKind(*st);
+  job.structure.kind = job.spec.kind;
+  job.structure.estimate_delay = delay;
+  std::string name =
+      vm.count("name") ? vm["name"].as<std::string>() : job.spec.input + "_to_" + job.spec.output;
+  if (name.empty() || name.size() > 64 ||
+      name.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-") !=
+          std::string::npos) {
+    throw UsageError(fmt::format(
+        "--name must be 1 to 64 letters, digits, '_' or '-' (the vehicle file's process.NAME), found \"{}\"",
+        name));
+  }
+  job.section = "process." + name;
+  job.spec.name = "process " + name;
+  return RunFitJob(vm, job);
+}
+
+Command ProcessCommand() {
+  Command c;
+  c.name = "process";
+  c.summary = "a generic process model (MATLAB procest's structures) on any input / output channel pair";
+  c.usage =
+      "crossid identify process LOG... --input CH --output CH --structure "
+      "P1|P1D|P2|P2D|P3D|P1DI|P2DI|P2DZ|P2DU "
+      "[--name NAME] -p VEHICLE [options]";
+  c.description =
+      "P1  K / (1 + Tp1 s)            P2  K / ((1 + Tp1 s)(1 + Tp2 s))    P3  three real poles\n"
+      "I   an integrator: K / s ...   Z   a zero (1 + Tz s) (P2)          U   K / (1 + 2 Zeta Tw s + (Tw "
+      "s)^2)\n"
+      "D   a delay e^(-Td s), estimated (--max-delay). Written under process.NAME of the vehicle file\n"
+      "(NAME: --name, default INPUT_to_OUTPUT) with the structure and channels. An ArduPilot SystemID\n"
+      "mixer-axis sweep (crossid import --systemid N) is P2D from ctl_roll to sid_p: b = K / Tp1,\n"
+      "d = 1 / Tp1, tau_m = Tp2 (docs/identification.md).";
+  c.options = [] {
+    po::options_description d = FitOptionsDescription();
+    d.add_options()("input", po::value<std::string>(), "the input channel")(
+        "output", po::value<std::string>(), "the output channel")(
+        "structure", po::value<std::string>(), "P1, P2, P3 with D, I, Z or U (procest's names)")(
+        "name", po::value<std::string>(),
+        "the vehicle file's section process.NAME (default INPUT_to_OUTPUT)");
+    return d;
+  };
+  c.run = RunProcess;
+  c.positional = "log";
+  c.max_positional = -1;
+  return c;
+}
+
 Command GyroCommand() {
   Command c;
   c.name = "gyro";
@@ -460,7 +538,8 @@ Command IdentifyCommand() {
   c.usage = "crossid identify MODEL LOG... -p VEHICLE [options]";
   c.description =
       "Each model writes its own section of the vehicle file (merged, atomically), only when it succeeds.";
-  c.subcommands = {TrimCommand(), ThrustCommand(), YawCommand(), GyroCommand(), StaticCommand()};
+  c.subcommands = {TrimCommand(), ThrustCommand(),  YawCommand(),
+                   GyroCommand(), ProcessCommand(), StaticCommand()};
   return c;
 }
 

@@ -36,6 +36,7 @@ namespace {
 template <template <typename> class M, template <typename> class Packing = M>
 struct ModelTraits {
   static constexpr int NP = Packing<double>::kShape, NS = M<double>::kStates, NU = M<double>::kInputs;
+  using Shape = Packing<double>;
   static std::vector<std::string> Names() {
     std::vector<std::string> n;
     for (const ParameterInfo& p : Packing<double>::kParameters) n.emplace_back(p.name);
@@ -49,6 +50,13 @@ struct ModelTraits {
     }
   }
   static constexpr auto TimeConstants() { return Packing<double>::kTimeConstants; }
+  /// Bounds of packed parameters other than the time constants: {index, lower, upper}.
+  static std::vector<std::array<double, 3>> OtherBounds() {
+    if constexpr (requires { M<double>::kStructure; }) {
+      if constexpr (M<double>::kStructure == ProcessStructure::kP2U) return {{2, 0.01, 10.0}};  // Zeta
+    }
+    return {};
+  }
   /// Whether a nuisance parameter offsets the input (else it offsets the output).
   static constexpr bool kInputOffset = false;
   /// The model of packed parameters p and delay.
@@ -98,6 +106,65 @@ struct Traits<ModelKind::kSecondOrderTied> : ModelTraits<GyroHover, GyroHoverTie
   static constexpr int NE = 3;
   static std::vector<std::string> NuisanceNames() { return {"y0", "x0", "xdot0"}; }
 };
+
+// The process models: nuisance [y0, x0, x1, ...] (y0 fixed at 0 for an integrating one, whose
+// initial state is the offset).
+template <template <typename> class M>
+struct ProcessTraits : ModelTraits<M> {
+  static constexpr int NE = 1 + M<double>::kStates;
+  static std::vector<std::string> NuisanceNames() {
+    std::vector<std::string> n{"y0"};
+    for (int i = 0; i < M<double>::kStates; ++i) n.push_back(fmt::format("x{}", i));
+    return n;
+  }
+};
+template <>
+struct Traits<ModelKind::kP1> : ProcessTraits<ProcessP1> {};
+template <>
+struct Traits<ModelKind::kP2> : ProcessTraits<ProcessP2> {};
+template <>
+struct Traits<ModelKind::kP3> : ProcessTraits<ProcessP3> {};
+template <>
+struct Traits<ModelKind::kP1I> : ProcessTraits<ProcessP1I> {};
+template <>
+struct Traits<ModelKind::kP2I> : ProcessTraits<ProcessP2I> {};
+template <>
+struct Traits<ModelKind::kP2Z> : ProcessTraits<ProcessP2Z> {};
+template <>
+struct Traits<ModelKind::kP2U> : ProcessTraits<ProcessP2U> {};
+
+// Calls f(std::integral_constant<ModelKind, k>) for the kind k: the one switch over the kinds.
+template <typename F>
+decltype(auto) Dispatch(ModelKind k, F&& f) {
+  using K = ModelKind;
+  switch (k) {
+    case K::kFirstOrder:
+      return f(std::integral_constant<K, K::kFirstOrder>{});
+    case K::kSecondOrder:
+      return f(std::integral_constant<K, K::kSecondOrder>{});
+    case K::kSecondOrderTied:
+      return f(std::integral_constant<K, K::kSecondOrderTied>{});
+    case K::kYaw:
+      return f(std::integral_constant<K, K::kYaw>{});
+    case K::kThrust:
+      return f(std::integral_constant<K, K::kThrust>{});
+    case K::kP1:
+      return f(std::integral_constant<K, K::kP1>{});
+    case K::kP2:
+      return f(std::integral_constant<K, K::kP2>{});
+    case K::kP3:
+      return f(std::integral_constant<K, K::kP3>{});
+    case K::kP1I:
+      return f(std::integral_constant<K, K::kP1I>{});
+    case K::kP2I:
+      return f(std::integral_constant<K, K::kP2I>{});
+    case K::kP2Z:
+      return f(std::integral_constant<K, K::kP2Z>{});
+    case K::kP2U:
+      return f(std::integral_constant<K, K::kP2U>{});
+  }
+  throw Error("internal: unknown model kind");
+}
 
 template <>
 struct Traits<ModelKind::kYaw> : ModelTraits<YawTorque> {
@@ -441,19 +508,7 @@ std::vector<double> SimT(const Experiment& e, const ModelStructure& s, const dou
 
 std::vector<double> Sim(const Experiment& e, const ModelStructure& s, ModelKind kind, const double* p,
                         double delay, const double* nu) {
-  switch (kind) {
-    case ModelKind::kFirstOrder:
-      return SimT<ModelKind::kFirstOrder>(e, s, p, delay, nu);
-    case ModelKind::kSecondOrder:
-      return SimT<ModelKind::kSecondOrder>(e, s, p, delay, nu);
-    case ModelKind::kSecondOrderTied:
-      return SimT<ModelKind::kSecondOrderTied>(e, s, p, delay, nu);
-    case ModelKind::kYaw:
-      return SimT<ModelKind::kYaw>(e, s, p, delay, nu);
-    case ModelKind::kThrust:
-      return SimT<ModelKind::kThrust>(e, s, p, delay, nu);
-  }
-  return {};
+  return Dispatch(kind, [&](auto k) { return SimT<decltype(k)::value>(e, s, p, delay, nu); });
 }
 
 // A starting point: shape parameters on a grid, the delay on whole samples, and for each
@@ -553,7 +608,9 @@ Start GridStart(const std::vector<Experiment>& ex, const ModelStructure& s, cons
   }
   for (double tau : taus) {
     std::vector<double> p(NP, 0.0);
-    if constexpr (Kind == ModelKind::kSecondOrder) {
+    if constexpr (requires { Tr::Shape::GridShape(0.0, p.data()); }) {
+      Tr::Shape::GridShape(tau, p.data());
+    } else if constexpr (Kind == ModelKind::kSecondOrder) {
       p[1] = p[2] = tau;
     } else if constexpr (Kind != ModelKind::kYaw) {
       p[1] = tau;
@@ -672,10 +729,16 @@ Start GridStart(const std::vector<Experiment>& ex, const ModelStructure& s, cons
       consider(p, delay, beta, (Y - X * beta).squaredNorm());
     }
   }
+  // Break the symmetry of a start with equal poles so they can separate.
   if constexpr (Kind == ModelKind::kSecondOrder) {
-    // Break the symmetry of the tied start so the two poles can separate.
     best.p[1] *= 1.25;
     best.p[2] *= 0.8;
+  } else if constexpr (requires { Tr::Shape::kInterchangeablePoles; }) {
+    if (Tr::Shape::kInterchangeablePoles && !best.p.empty()) {
+      constexpr std::array<double, 3> spread{1.25, 0.8, 0.64};
+      std::size_t n = 0;
+      for (int i : Tr::TimeConstants()) best.p[static_cast<std::size_t>(i)] *= spread[n++];
+    }
   }
   return best;
 }
@@ -849,6 +912,10 @@ Solution SolveDense(const std::vector<Experiment>& ex, const ModelStructure& s, 
     problem.SetParameterLowerBound(p.data(), i, tau_min);
     problem.SetParameterUpperBound(p.data(), i, o.tau_max_s);
   }
+  for (const auto& [i, lo, hi] : Tr::OtherBounds()) {
+    problem.SetParameterLowerBound(p.data(), static_cast<int>(i), lo);
+    problem.SetParameterUpperBound(p.data(), static_cast<int>(i), hi);
+  }
   if (s.estimate_delay) {
     problem.SetParameterLowerBound(&delay, 0, 0.0);
     problem.SetParameterUpperBound(&delay, 0, o.max_delay_s);
@@ -1009,6 +1076,10 @@ Solution SolveStreaming(const std::vector<Experiment>& ex, const ModelStructure&
   for (int i : Tr::TimeConstants()) {
     lo(i) = tau_min;
     hi(i) = o.tau_max_s;
+  }
+  for (const auto& [i, l, u] : Tr::OtherBounds()) {
+    lo(static_cast<Eigen::Index>(i)) = l;
+    hi(static_cast<Eigen::Index>(i)) = u;
   }
   // Fixed parameters: the delay unless estimated, the offsets unless estimated.
   std::vector<bool> fixed(static_cast<std::size_t>(m), false);
@@ -1193,6 +1264,10 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
     p[static_cast<std::size_t>(i)] =
         std::clamp(p[static_cast<std::size_t>(i)], tau_min * 1.01, o.tau_max_s * 0.99);
   }
+  for (const auto& [i, lo, hi] : Tr::OtherBounds()) {
+    double& v = p[static_cast<std::size_t>(i)];
+    v = std::clamp(v, lo * 1.01, hi * 0.99);
+  }
 
   std::size_t total = 0;
   for (const auto& e : ex) total += e.y.size();
@@ -1231,6 +1306,14 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
            fmt::format("{} ended at its upper bound ({} s): the output does not follow the input "
                        "(wrong channel or mode, or no excitation of this axis)",
                        name, Fmt(o.tau_max_s))});
+    }
+  }
+  for (const auto& [i, lo, hi] : Tr::OtherBounds()) {
+    const double v = p[static_cast<std::size_t>(i)];
+    if (v <= lo * 1.001 || v >= hi * 0.999) {
+      res.problems.push_back({v <= lo * 1.001 ? Problem::kAtLowerBound : Problem::kAtUpperBound,
+                              fmt::format("{} ended at its bound ({} to {}): the data cannot resolve it",
+                                          names[static_cast<std::size_t>(i)], Fmt(lo), Fmt(hi))});
     }
   }
   if (s.estimate_delay && delay >= o.max_delay_s * 0.999) {
@@ -1304,14 +1387,33 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
                             "from this data): no uncertainties",
                             "", ""});
   }
-  // Second order: report the slower pole as tau1 (the response is symmetric in the two).
-  if constexpr (Kind == ModelKind::kSecondOrder) {
-    if (p[2] > p[1]) {
-      std::swap(p[1], p[2]);
-      for (Eigen::MatrixXd* c : {&cov, &cov_white}) {
-        c->row(1).swap(c->row(2));
-        c->col(1).swap(c->col(2));
-      }
+  // Poles that may be listed in any order are reported slowest first (tau1 the slower pole of
+  // the hover model; Tp1 >= Tp2 >= Tp3): the response is symmetric in them.
+  constexpr bool kInterchangeable = [] {
+    if constexpr (Kind == ModelKind::kSecondOrder) {
+      return true;
+    } else if constexpr (requires { Tr::Shape::kInterchangeablePoles; }) {
+      return Tr::Shape::kInterchangeablePoles;
+    } else {
+      return false;
+    }
+  }();
+  if constexpr (kInterchangeable) {
+    const auto tc = Tr::TimeConstants();
+    std::vector<int> order(tc.begin(), tc.end());
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+      return p[static_cast<std::size_t>(a)] > p[static_cast<std::size_t>(b)];
+    });
+    Eigen::VectorXi perm = Eigen::VectorXi::LinSpaced(nrep, 0, nrep - 1);
+    for (std::size_t k = 0; k < order.size(); ++k) perm(tc[k]) = order[k];
+    std::vector<double> q = p;
+    for (int a = 0; a < NP; ++a) q[static_cast<std::size_t>(a)] = p[static_cast<std::size_t>(perm(a))];
+    p = q;
+    for (Eigen::MatrixXd* c : {&cov, &cov_white}) {
+      Eigen::MatrixXd m(nrep, nrep);
+      for (int a = 0; a < nrep; ++a)
+        for (int b = 0; b < nrep; ++b) m(a, b) = (*c)(perm(a), perm(b));
+      *c = m;
     }
   }
   std::vector<double> sd(static_cast<std::size_t>(nrep)), sdw(sd.size());
@@ -1542,8 +1644,9 @@ std::vector<double> NuisanceOnly(const Experiment& e, const ModelStructure& s, c
   std::vector<double> nu(Tr::NE, 0.0);
   // Start from the measured first output, at rest.
   if constexpr (Kind != ModelKind::kYaw) {
-    nu[0] = s.estimate_offsets ? e.y[0] - p[0] * e.u[0] : 0.0;
-    nu[1] = s.estimate_offsets ? p[0] * e.u[0] : e.y[0];
+    const bool integrates = Integrates(Kind);
+    nu[0] = s.estimate_offsets && !integrates ? e.y[0] - p[0] * e.u[0] : 0.0;
+    nu[1] = s.estimate_offsets && !integrates ? p[0] * e.u[0] : e.y[0];
   } else {
     nu[1] = e.y[0];
   }
@@ -1569,53 +1672,25 @@ std::vector<double> NuisanceOnly(const Experiment& e, const ModelStructure& s, c
 
 std::vector<double> SimulateWithEstimatedInitialState(const Experiment& e, const ModelStructure& s,
                                                       const ProcessModel& model, std::vector<double>* nu) {
-  switch (s.kind) {
-    case ModelKind::kFirstOrder:
-      return NuisanceOnly<ModelKind::kFirstOrder>(e, s, model, nu);
-    case ModelKind::kSecondOrder:
-      return NuisanceOnly<ModelKind::kSecondOrder>(e, s, model, nu);
-    case ModelKind::kSecondOrderTied:
-      return NuisanceOnly<ModelKind::kSecondOrderTied>(e, s, model, nu);
-    case ModelKind::kYaw:
-      return NuisanceOnly<ModelKind::kYaw>(e, s, model, nu);
-    case ModelKind::kThrust:
-      return NuisanceOnly<ModelKind::kThrust>(e, s, model, nu);
+  if (Integrates(s.kind) && s.estimate_offsets) {
+    ModelStructure without = s;
+    without.estimate_offsets = false;
+    return SimulateWithEstimatedInitialState(e, without, model, nu);
   }
-  return {};
+  return Dispatch(s.kind, [&](auto k) { return NuisanceOnly<decltype(k)::value>(e, s, model, nu); });
 }
 
 bool CheckResidualJacobians(const Experiment& e, const ModelStructure& s, const ProcessModel& model,
                             double delay, const std::vector<double>& nuisance, double* err) {
-  switch (s.kind) {
-    case ModelKind::kFirstOrder:
-      return CheckJacobians<ModelKind::kFirstOrder>(e, s, model, delay, nuisance, err);
-    case ModelKind::kSecondOrder:
-      return CheckJacobians<ModelKind::kSecondOrder>(e, s, model, delay, nuisance, err);
-    case ModelKind::kSecondOrderTied:
-      return CheckJacobians<ModelKind::kSecondOrderTied>(e, s, model, delay, nuisance, err);
-    case ModelKind::kYaw:
-      return CheckJacobians<ModelKind::kYaw>(e, s, model, delay, nuisance, err);
-    case ModelKind::kThrust:
-      return CheckJacobians<ModelKind::kThrust>(e, s, model, delay, nuisance, err);
-  }
-  return false;
+  return Dispatch(
+      s.kind, [&](auto k) { return CheckJacobians<decltype(k)::value>(e, s, model, delay, nuisance, err); });
 }
 
 bool CheckStreamingNormalEquations(const Experiment& e, const ModelStructure& s, const ProcessModel& model,
                                    double delay, const std::vector<double>& nuisance, double* err) {
-  switch (s.kind) {
-    case ModelKind::kFirstOrder:
-      return CheckNormalEquations<ModelKind::kFirstOrder>(e, s, model, delay, nuisance, err);
-    case ModelKind::kSecondOrder:
-      return CheckNormalEquations<ModelKind::kSecondOrder>(e, s, model, delay, nuisance, err);
-    case ModelKind::kSecondOrderTied:
-      return CheckNormalEquations<ModelKind::kSecondOrderTied>(e, s, model, delay, nuisance, err);
-    case ModelKind::kYaw:
-      return CheckNormalEquations<ModelKind::kYaw>(e, s, model, delay, nuisance, err);
-    case ModelKind::kThrust:
-      return CheckNormalEquations<ModelKind::kThrust>(e, s, model, delay, nuisance, err);
-  }
-  return false;
+  return Dispatch(s.kind, [&](auto k) {
+    return CheckNormalEquations<decltype(k)::value>(e, s, model, delay, nuisance, err);
+  });
 }
 
 bool FitOptions::IsValid(std::string* why) const {
@@ -1746,19 +1821,34 @@ FitResult FitProcessModel(const std::vector<Experiment>& ex, const ModelStructur
   if (s.kind == ModelKind::kYaw && !(s.yaw.Jzz > 0 && s.yaw.K_v > 0 && s.yaw.tau_f > 0)) {
     throw Error("the yaw model needs Jzz, K_v and tau_f from the vehicle file");
   }
-  switch (s.kind) {
-    case ModelKind::kFirstOrder:
-      return Fit<ModelKind::kFirstOrder>(ex, s, o);
-    case ModelKind::kSecondOrder:
-      return Fit<ModelKind::kSecondOrder>(ex, s, o);
-    case ModelKind::kSecondOrderTied:
-      return Fit<ModelKind::kSecondOrderTied>(ex, s, o);
-    case ModelKind::kYaw:
-      return Fit<ModelKind::kYaw>(ex, s, o);
-    case ModelKind::kThrust:
-      return Fit<ModelKind::kThrust>(ex, s, o);
+  if (Integrates(s.kind) && s.estimate_offsets) {
+    ModelStructure without = s;  // the integrator's initial state is the output's offset
+    without.estimate_offsets = false;
+    return FitProcessModel(ex, without, o);
   }
-  throw Error("unknown model");
+  return Dispatch(s.kind, [&](auto k) { return Fit<decltype(k)::value>(ex, s, o); });
 }
+
+ModelKind ProcessKind(ProcessStructure s) {
+  switch (s) {
+    case ProcessStructure::kP1:
+      return ModelKind::kP1;
+    case ProcessStructure::kP2:
+      return ModelKind::kP2;
+    case ProcessStructure::kP3:
+      return ModelKind::kP3;
+    case ProcessStructure::kP1I:
+      return ModelKind::kP1I;
+    case ProcessStructure::kP2I:
+      return ModelKind::kP2I;
+    case ProcessStructure::kP2Z:
+      return ModelKind::kP2Z;
+    case ProcessStructure::kP2U:
+      return ModelKind::kP2U;
+  }
+  throw Error("internal: unknown process structure");
+}
+
+bool Integrates(ModelKind k) { return k == ModelKind::kP1I || k == ModelKind::kP2I; }
 
 }  // namespace crossid

@@ -40,7 +40,22 @@ enum class ModelKind {
   kSecondOrderTied,  ///< GyroHover packed as [K, tau] with tau1 = tau2 = tau
   kYaw,              ///< YawTorque [d], eq. 3.23
   kThrust,           ///< RotorThrust [K_f, tau_f], eqs. 3.19, 3.22
+  // The generic process models (models.h Process, MATLAB procest's structures), packed as their
+  // ProcessLayout lists them.
+  kP1,
+  kP2,
+  kP3,
+  kP1I,
+  kP2I,
+  kP2Z,
+  kP2U,
 };
+
+/// The estimator's kind of a process structure.
+ModelKind ProcessKind(ProcessStructure s);
+/// Whether the kind's model integrates its input (P1I, P2I): its initial state then carries the
+/// output's offset, so no separate offset is estimated.
+bool Integrates(ModelKind k);
 
 struct ModelStructure {
   ModelKind kind = ModelKind::kFirstOrder;

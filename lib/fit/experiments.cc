@@ -31,6 +31,8 @@ ModelSpec SpecOf(IdentifiedModel m, bool tie) {
           m, "gyro-cruise-pitch", "ue", "q", "pitch", "eq. 3.28", ModelKind::kFirstOrder, GyroMode::kCruise};
     case IdentifiedModel::kGyroCruiseYaw:
       return {m, "gyro-cruise-yaw", "ur", "r", "yaw", "eq. 3.29", ModelKind::kFirstOrder, GyroMode::kCruise};
+    case IdentifiedModel::kProcess:  // the channels and the structure are the caller's
+      return {m, "process", "", "", "input", "procest", ModelKind::kP1};
   }
   throw Error("unknown model");
 }
@@ -180,6 +182,27 @@ Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const Exper
     default:
       e.u = d.Get(input);
       e.y = d.Get(spec.output);
+  }
+  if (o.output_shift_s != 0) {
+    // Row k's output was measured at t_k + shift: the output at t_k is the logged one at t_k - shift
+    // (linear between rows); the samples the shift leaves without one are dropped from the start.
+    const double s = o.output_shift_s / e.h;
+    const auto whole = static_cast<std::size_t>(std::floor(s));
+    const double frac = s - static_cast<double>(whole);
+    const std::size_t drop = whole + (frac > 0 ? 1 : 0);
+    if (drop + 20 > n) {
+      throw Error(where, fmt::format("--output-shift {} s leaves fewer than 20 of the {} samples",
+                                     o.output_shift_s, n));
+    }
+    std::vector<double> y(n - drop);
+    for (std::size_t k = drop; k < n; ++k) {
+      const double a = e.y[k - whole], b = frac > 0 ? e.y[k - whole - 1] : a;
+      y[k - drop] = a + frac * (b - a);
+    }
+    e.y = std::move(y);
+    e.u.erase(e.u.begin(), e.u.begin() + static_cast<std::ptrdiff_t>(drop));
+    if (!e.w.empty()) e.w.erase(e.w.begin(), e.w.begin() + static_cast<std::ptrdiff_t>(drop));
+    e.t0 += static_cast<double>(drop) * e.h;
   }
   return e;
 }

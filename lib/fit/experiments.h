@@ -21,6 +21,7 @@ enum class IdentifiedModel {
   kGyroCruiseRoll,   ///< eq. 3.27: p from ua
   kGyroCruisePitch,  ///< eq. 3.28: q from ue
   kGyroCruiseYaw,    ///< eq. 3.29: r from ur
+  kProcess,          ///< a generic process model (MATLAB procest) on a channel pair the user names
 };
 
 struct ModelSpec {
@@ -57,6 +58,10 @@ struct ExperimentOptions {
   double drag = 0;                      ///< kg/m: when > 0 and the log has u v w, the body drag
                                         ///< of eq. 3.6 is added back to the thrust (eq. 3.9)
   double gravity = 9.80665;
+  /// s, >= 0: each output sample was measured this long after its time stamp (a logger that stamps
+  /// a loop's start and samples the gyro at its end: one loop). The fitted delay is then the
+  /// physical one; 0 (default): the stamps are taken as they are.
+  double output_shift_s = 0;
 };
 
 /// Builds the experiment of `spec` from one log: cut, prefilter, detrend by the trims, and

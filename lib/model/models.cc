@@ -60,6 +60,14 @@ double TimeScale(const ProcessModel& model) {
         using M = std::decay_t<decltype(m)>;
         if constexpr (M::kTimeConstants.empty()) {
           return std::max(1.0, m.known.tau_f);
+        } else if constexpr (requires { M::kIntegrates; }) {
+          std::vector<double> v(M::kShape);
+          m.Pack(v.data());
+          double top = 0;
+          for (int i : M::kTimeConstants) top = std::max(top, v[static_cast<std::size_t>(i)]);
+          if constexpr (M::kStructure == ProcessStructure::kP2U)
+            top = std::max(top, m.Tw / std::max(m.Zeta, 0.1));
+          return M::kIntegrates ? std::max(1.0, top) : top;
         } else {
           std::vector<double> v(M::kShape);
           m.Pack(v.data());
@@ -69,6 +77,47 @@ double TimeScale(const ProcessModel& model) {
         }
       },
       model);
+}
+
+std::optional<ProcessStructure> ParseProcessStructure(std::string_view name, bool* delay) {
+  *delay = false;
+  if (name.size() < 2 || (name[0] != 'P' && name[0] != 'p')) return std::nullopt;
+  const char poles = name[1];
+  bool i = false, z = false, u = false, d = false;
+  for (char c : name.substr(2)) {
+    bool* flag = nullptr;
+    switch (c) {
+      case 'D':
+      case 'd':
+        flag = &d;
+        break;
+      case 'I':
+      case 'i':
+        flag = &i;
+        break;
+      case 'Z':
+      case 'z':
+        flag = &z;
+        break;
+      case 'U':
+      case 'u':
+        flag = &u;
+        break;
+      default:
+        return std::nullopt;
+    }
+    if (*flag) return std::nullopt;  // a letter twice
+    *flag = true;
+  }
+  *delay = d;
+  if (poles == '1' && !z && !u) return i ? ProcessStructure::kP1I : ProcessStructure::kP1;
+  if (poles == '2' && !u) {
+    if (i && z) return std::nullopt;
+    return i ? ProcessStructure::kP2I : z ? ProcessStructure::kP2Z : ProcessStructure::kP2;
+  }
+  if (poles == '2' && u && !i && !z) return ProcessStructure::kP2U;
+  if (poles == '3' && !i && !z && !u) return ProcessStructure::kP3;
+  return std::nullopt;
 }
 
 std::complex<double> FrequencyResponse(const ProcessModel& model, double w) {

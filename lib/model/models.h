@@ -18,6 +18,7 @@
 #include <Eigen/Dense>
 #include <array>
 #include <complex>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <variant>
@@ -158,6 +159,201 @@ struct YawTorque {
   }
 };
 
+/// MATLAB procest's process-model structures (System Identification Toolbox, `idproc`): the
+/// number of real poles, an integrator (I), a zero (Z), or a pair of underdamped poles (U); a
+/// delay (D) is the estimator's option (ModelStructure::estimate_delay), not a structure.
+///   P1   y = K / (1 + Tp1 s) e^(-Td s) u
+///   P2   y = K / ((1 + Tp1 s)(1 + Tp2 s)) e^(-Td s) u
+///   P3   y = K / ((1 + Tp1 s)(1 + Tp2 s)(1 + Tp3 s)) e^(-Td s) u
+///   P1I  y = K / (s (1 + Tp1 s)) e^(-Td s) u
+///   P2I  y = K / (s (1 + Tp1 s)(1 + Tp2 s)) e^(-Td s) u
+///   P2Z  y = K (1 + Tz s) / ((1 + Tp1 s)(1 + Tp2 s)) e^(-Td s) u
+///   P2U  y = K / (1 + 2 Zeta Tw s + (Tw s)^2) e^(-Td s) u
+/// An ArduPilot SystemID mixer-axis sweep's plant b e^(-Td s) / ((tau_m s + 1)(s + d)) is P2D
+/// with K = b / d, Tp1 = 1 / d, Tp2 = tau_m.
+enum class ProcessStructure { kP1, kP2, kP3, kP1I, kP2I, kP2Z, kP2U };
+
+/// The structure's name without the delay letter ("P2I"), as procest spells it.
+constexpr const char* Name(ProcessStructure s) {
+  switch (s) {
+    case ProcessStructure::kP1:
+      return "P1";
+    case ProcessStructure::kP2:
+      return "P2";
+    case ProcessStructure::kP3:
+      return "P3";
+    case ProcessStructure::kP1I:
+      return "P1I";
+    case ProcessStructure::kP2I:
+      return "P2I";
+    case ProcessStructure::kP2Z:
+      return "P2Z";
+    case ProcessStructure::kP2U:
+      return "P2U";
+  }
+  return "?";
+}
+
+/// A structure's name as the command line gives it: P, the number of poles, then D, I, Z or U in any
+/// order ("P2D", "P2DI", "P1ID", "P2ZD", "P2DU"); `delay` is set when it holds D. Nothing for a
+/// structure crossid has not (P0, P3I, P3Z, P1Z, an underdamped pair with I or Z, a letter twice).
+std::optional<ProcessStructure> ParseProcessStructure(std::string_view name, bool* delay);
+
+/// The parameters of each structure, in the optimiser's order (the gain first), which of them are
+/// time constants (bounded by the fit's tau range) and the states of its canonical form.
+template <ProcessStructure S>
+struct ProcessLayout;
+template <>
+struct ProcessLayout<ProcessStructure::kP1> {
+  static constexpr int kStates = 1;
+  static constexpr std::array<ParameterInfo, 2> kParameters{{{"K", "output per unit input"}, {"Tp1", "s"}}};
+  static constexpr std::array<int, 1> kTimeConstants{1};
+};
+template <>
+struct ProcessLayout<ProcessStructure::kP2> {
+  static constexpr int kStates = 2;
+  static constexpr std::array<ParameterInfo, 3> kParameters{
+      {{"K", "output per unit input"}, {"Tp1", "s"}, {"Tp2", "s"}}};
+  static constexpr std::array<int, 2> kTimeConstants{1, 2};
+};
+template <>
+struct ProcessLayout<ProcessStructure::kP3> {
+  static constexpr int kStates = 3;
+  static constexpr std::array<ParameterInfo, 4> kParameters{
+      {{"K", "output per unit input"}, {"Tp1", "s"}, {"Tp2", "s"}, {"Tp3", "s"}}};
+  static constexpr std::array<int, 3> kTimeConstants{1, 2, 3};
+};
+template <>
+struct ProcessLayout<ProcessStructure::kP1I> {
+  static constexpr int kStates = 2;
+  static constexpr std::array<ParameterInfo, 2> kParameters{{{"K", "output/s per unit input"}, {"Tp1", "s"}}};
+  static constexpr std::array<int, 1> kTimeConstants{1};
+};
+template <>
+struct ProcessLayout<ProcessStructure::kP2I> {
+  static constexpr int kStates = 3;
+  static constexpr std::array<ParameterInfo, 3> kParameters{
+      {{"K", "output/s per unit input"}, {"Tp1", "s"}, {"Tp2", "s"}}};
+  static constexpr std::array<int, 2> kTimeConstants{1, 2};
+};
+template <>
+struct ProcessLayout<ProcessStructure::kP2Z> {
+  static constexpr int kStates = 2;
+  static constexpr std::array<ParameterInfo, 4> kParameters{
+      {{"K", "output per unit input"}, {"Tp1", "s"}, {"Tp2", "s"}, {"Tz", "s"}}};
+  static constexpr std::array<int, 2> kTimeConstants{1, 2};
+};
+template <>
+struct ProcessLayout<ProcessStructure::kP2U> {
+  static constexpr int kStates = 2;
+  static constexpr std::array<ParameterInfo, 3> kParameters{
+      {{"K", "output per unit input"}, {"Tw", "s"}, {"Zeta", "1"}}};
+  static constexpr std::array<int, 1> kTimeConstants{1};
+};
+
+/// A process model of structure S (see ProcessStructure). The output is the first state: the
+/// pole-only structures in controllable canonical form (y, dy/dt, ...), P2Z in observable form.
+template <typename T, ProcessStructure S>
+struct Process {
+  T K{0.0};     ///< output (per s, with an integrator) per unit input
+  T Tp1{0.0};   ///< s
+  T Tp2{0.0};   ///< s
+  T Tp3{0.0};   ///< s
+  T Tz{0.0};    ///< s (P2Z; negative: a non-minimum-phase zero)
+  T Tw{0.0};    ///< s (P2U: 1 / natural frequency)
+  T Zeta{0.0};  ///< P2U damping ratio
+  T Td{0.0};    ///< s
+  using Layout = ProcessLayout<S>;
+  static constexpr ProcessStructure kStructure = S;
+  static constexpr int kStates = Layout::kStates, kInputs = 1;
+  static constexpr int kShape = static_cast<int>(Layout::kParameters.size());
+  static constexpr auto kParameters = Layout::kParameters;
+  static constexpr auto kTimeConstants = Layout::kTimeConstants;
+  static constexpr std::string_view kDelayName = "Td";
+  /// Structures whose poles may be listed in any order (reported slowest first).
+  static constexpr bool kInterchangeablePoles =
+      S != ProcessStructure::kP1 && S != ProcessStructure::kP1I && S != ProcessStructure::kP2U;
+  /// An integrator: the residual tests' time scale is at least a second (as for yaw).
+  static constexpr bool kIntegrates = S == ProcessStructure::kP1I || S == ProcessStructure::kP2I;
+  /// A start for the fit's grid over one time constant tau: every pole at tau, no zero, damping 0.7.
+  static void GridShape(double tau, double* p) {
+    for (int i = 1; i < kShape; ++i) p[i] = tau;
+    if constexpr (S == ProcessStructure::kP2Z) p[3] = 0.0;
+    if constexpr (S == ProcessStructure::kP2U) p[2] = 0.7;
+  }
+  static Process Unpack(const T* p, const T& delay) {
+    Process m;
+    m.K = p[0];
+    if constexpr (S == ProcessStructure::kP2U) {
+      m.Tw = p[1];
+      m.Zeta = p[2];
+    } else {
+      m.Tp1 = p[1];
+      if constexpr (kShape > 2) m.Tp2 = p[2];
+      if constexpr (S == ProcessStructure::kP3) m.Tp3 = p[3];
+      if constexpr (S == ProcessStructure::kP2Z) m.Tz = p[3];
+    }
+    m.Td = delay;
+    return m;
+  }
+  void Pack(T* p) const {
+    p[0] = K;
+    if constexpr (S == ProcessStructure::kP2U) {
+      p[1] = Tw;
+      p[2] = Zeta;
+    } else {
+      p[1] = Tp1;
+      if constexpr (kShape > 2) p[2] = Tp2;
+      if constexpr (S == ProcessStructure::kP3) p[3] = Tp3;
+      if constexpr (S == ProcessStructure::kP2Z) p[3] = Tz;
+    }
+  }
+  void StateSpace(Eigen::Matrix<T, kStates, kStates>* A, Eigen::Matrix<T, kStates, 1>* B) const {
+    if constexpr (S == ProcessStructure::kP1) {
+      FirstOrderMatrices(K, Tp1, A, B);
+    } else if constexpr (S == ProcessStructure::kP2) {
+      SecondOrderMatrices(K, Tp1, Tp2, A, B);
+    } else if constexpr (S == ProcessStructure::kP3) {
+      // (1 + Tp1 s)(1 + Tp2 s)(1 + Tp3 s) = a3 s^3 + a2 s^2 + a1 s + 1
+      const T a3 = Tp1 * Tp2 * Tp3, a2 = Tp1 * Tp2 + Tp1 * Tp3 + Tp2 * Tp3, a1 = Tp1 + Tp2 + Tp3;
+      *A << T(0.0), T(1.0), T(0.0), T(0.0), T(0.0), T(1.0), T(-1.0) / a3, -a1 / a3, -a2 / a3;
+      *B << T(0.0), T(0.0), K / a3;
+    } else if constexpr (S == ProcessStructure::kP1I) {
+      *A << T(0.0), T(1.0), T(0.0), T(-1.0) / Tp1;
+      *B << T(0.0), K / Tp1;
+    } else if constexpr (S == ProcessStructure::kP2I) {
+      const T p = Tp1 * Tp2;
+      *A << T(0.0), T(1.0), T(0.0), T(0.0), T(0.0), T(1.0), T(0.0), T(-1.0) / p, -(Tp1 + Tp2) / p;
+      *B << T(0.0), T(0.0), K / p;
+    } else if constexpr (S == ProcessStructure::kP2Z) {
+      // (b1 s + b0) / (s^2 + a1 s + a0) in observable form: x1' = -a1 x1 + x2 + b1 u,
+      // x2' = -a0 x1 + b0 u, y = x1.
+      const T p = Tp1 * Tp2;
+      *A << -(Tp1 + Tp2) / p, T(1.0), T(-1.0) / p, T(0.0);
+      *B << K * Tz / p, K / p;
+    } else {
+      const T w2 = Tw * Tw;
+      *A << T(0.0), T(1.0), T(-1.0) / w2, T(-2.0) * Zeta / Tw;
+      *B << T(0.0), K / w2;
+    }
+  }
+};
+
+template <typename T = double>
+using ProcessP1 = Process<T, ProcessStructure::kP1>;
+template <typename T = double>
+using ProcessP2 = Process<T, ProcessStructure::kP2>;
+template <typename T = double>
+using ProcessP3 = Process<T, ProcessStructure::kP3>;
+template <typename T = double>
+using ProcessP1I = Process<T, ProcessStructure::kP1I>;
+template <typename T = double>
+using ProcessP2I = Process<T, ProcessStructure::kP2I>;
+template <typename T = double>
+using ProcessP2Z = Process<T, ProcessStructure::kP2Z>;
+template <typename T = double>
+using ProcessP2U = Process<T, ProcessStructure::kP2U>;
+
 /// The model's state derivative A x + B u, the one place a simulation evaluates its dynamics.
 template <typename Model, typename T, int N, int M>
 Eigen::Matrix<T, N, 1> Derivative(const Model& m, const Eigen::Matrix<T, N, 1>& x,
@@ -175,6 +371,8 @@ double DelayOf(const Model& m) {
     return m.delay;
   } else if constexpr (requires { m.delay_f; }) {
     return m.delay_f;
+  } else if constexpr (requires { m.Td; }) {
+    return m.Td;
   } else {
     return 0.0;
   }
@@ -195,7 +393,9 @@ std::complex<double> FrequencyResponse(const Model& m, double w) {
 }
 
 /// Any identified model, as the estimator returns it and validate and the report take it.
-using ProcessModel = std::variant<FirstOrderRate<>, GyroHover<>, RotorThrust<>, YawTorque<>>;
+using ProcessModel =
+    std::variant<FirstOrderRate<>, GyroHover<>, RotorThrust<>, YawTorque<>, ProcessP1<>, ProcessP2<>,
+                 ProcessP3<>, ProcessP1I<>, ProcessP2I<>, ProcessP2Z<>, ProcessP2U<>>;
 
 /// The model's parameters in order, its delay last when it has one: names, and values read
 /// from or written into a flat vector (the report's Monte Carlo band perturbs them).

@@ -86,6 +86,9 @@ VehicleModel FromVehicle(const VehicleFile& vf, const ModelSpec& spec) {
       m.std = RotorThrust<>{StdOf(vf.root["rotor"], "K_f"), StdOf(vf.root["rotor"], "tau_f"), NAN};
       break;
     }
+    case IdentifiedModel::kProcess:
+      throw Error(vf.path,
+                  "validate takes the thesis's models (--model); a process model is checked by its fit");
     case IdentifiedModel::kYaw: {
       m.section = "rotor";
       if (!v.vehicle.inertia) throw Error(vf.path, "vehicle.inertia is missing");

@@ -510,6 +510,26 @@ YAML::Node FirstOrderRateSection(const FirstOrderRate<>& m, const FirstOrderRate
   return sec;
 }
 
+YAML::Node ProcessSection(const ProcessModel& m, const ProcessModel& sd, bool with_delay,
+                          const std::string& structure, const std::string& input, const std::string& output,
+                          const FitRecord& rec) {
+  YAML::Node sec(YAML::NodeType::Map), stds = FlowMap();
+  sec["structure"] = structure;
+  sec["input"] = input;
+  sec["output"] = output;
+  const std::vector<std::string> names = ParameterNames(m);
+  const std::vector<double> v = ParameterValues(m), s = ParameterValues(sd);
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    if (i + 1 == names.size() && !with_delay) break;  // the delay is last
+    sec[names[i]] = NumberNode(v[i]);
+    if (std::isfinite(s[i])) stds[names[i]] = NumberNode(s[i]);
+  }
+  if (stds.size()) sec["std"] = stds;
+  sec["fit"] = NumberNode(RoundedFit(rec.fit_percent));
+  sec["source"] = SourcesNode(rec.sources);
+  return sec;
+}
+
 YAML::Node RotorThrustKeys(const RotorThrust<>& m, const RotorThrust<>& sd, bool with_delay,
                            const FitRecord& rec) {
   YAML::Node sec(YAML::NodeType::Map), stds = FlowMap();

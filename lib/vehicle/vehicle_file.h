@@ -172,6 +172,13 @@ YAML::Node RotorThrustKeys(const RotorThrust<>& m, const RotorThrust<>& std, boo
 /// The rotor keys of the yaw fit: d, std.d, fit.yaw, source_yaw.
 YAML::Node YawTorqueKeys(const YawTorque<>& m, const YawTorque<>& std, const FitRecord& record);
 
+/// A generic process model (MATLAB procest's structures) under process.NAME: {structure (with D
+/// when the delay was estimated), input, output, its parameters (K, Tp1, ..., Td), std, fit,
+/// source}.
+YAML::Node ProcessSection(const ProcessModel& m, const ProcessModel& std, bool with_delay,
+                          const std::string& structure, const std::string& input, const std::string& output,
+                          const FitRecord& record);
+
 /// The trim section (Table 3.4) from channel means and spreads of a steady hover window:
 /// inputs, attitude, rates, velocity, acceleration, motors, std, source.
 YAML::Node TrimSection(const std::map<std::string, double>& mean, const std::map<std::string, double>& std,

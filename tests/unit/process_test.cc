@@ -1,0 +1,196 @@
+// The generic process models (MATLAB procest's structures): names, frequency responses against
+// their transfer functions written out by hand, the estimator's derivatives, and every structure
+// recovered from a seeded synthetic flight of its own.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <complex>
+
+#include "fit/estimator.h"
+#include "model/models.h"
+#include "synthetic.h"
+
+namespace crossid {
+namespace {
+
+using C = std::complex<double>;
+using test::SweepInput;
+using test::Synthesize;
+
+TEST(Process, StructureNamesParseAsProcestWritesThem) {
+  bool d = false;
+  EXPECT_EQ(ParseProcessStructure("P1", &d), ProcessStructure::kP1);
+  EXPECT_FALSE(d);
+  EXPECT_EQ(ParseProcessStructure("P2D", &d), ProcessStructure::kP2);
+  EXPECT_TRUE(d);
+  EXPECT_EQ(ParseProcessStructure("P2DI", &d), ProcessStructure::kP2I);
+  EXPECT_TRUE(d);
+  EXPECT_EQ(ParseProcessStructure("P1ID", &d), ProcessStructure::kP1I);  // letters in any order
+  EXPECT_TRUE(d);
+  EXPECT_EQ(ParseProcessStructure("p2zd", &d), ProcessStructure::kP2Z);
+  EXPECT_EQ(ParseProcessStructure("P2DU", &d), ProcessStructure::kP2U);
+  EXPECT_EQ(ParseProcessStructure("P3D", &d), ProcessStructure::kP3);
+  for (const char* bad : {"", "P", "P0", "P0D", "P4", "P3I", "P3Z", "P1Z", "P1U", "P2IZ", "P2UI", "P2DD",
+                          "P2X", "Q2D", "P2 D", "P22"}) {
+    EXPECT_FALSE(ParseProcessStructure(bad, &d)) << bad;
+  }
+  EXPECT_STREQ(Name(ProcessStructure::kP2U), "P2U");
+}
+
+TEST(Process, FrequencyResponsesAreTheirTransferFunctions) {
+  const double K = 3.0, T1 = 0.4, T2 = 0.05, T3 = 0.01, Tz = 0.2, Tw = 0.08, zeta = 0.3, Td = 0.012;
+  for (double w : {0.1, 1.0, 7.0, 40.0, 300.0}) {
+    const C s(0, w), delay = std::exp(-s * Td);
+    const auto near = [&](const ProcessModel& m, C want, const char* what) {
+      const C got = FrequencyResponse(m, w);
+      EXPECT_LT(std::abs(got - want), 1e-10 * std::abs(want))
+          << what << " at " << w << ": " << got << " vs " << want;
+    };
+    ProcessP1<> p1;
+    p1.K = K, p1.Tp1 = T1, p1.Td = Td;
+    near(p1, K / (1.0 + T1 * s) * delay, "P1D");
+    ProcessP2<> p2;
+    p2.K = K, p2.Tp1 = T1, p2.Tp2 = T2, p2.Td = Td;
+    near(p2, K / ((1.0 + T1 * s) * (1.0 + T2 * s)) * delay, "P2D");
+    ProcessP3<> p3;
+    p3.K = K, p3.Tp1 = T1, p3.Tp2 = T2, p3.Tp3 = T3, p3.Td = Td;
+    near(p3, K / ((1.0 + T1 * s) * (1.0 + T2 * s) * (1.0 + T3 * s)) * delay, "P3D");
+    ProcessP1I<> p1i;
+    p1i.K = K, p1i.Tp1 = T1, p1i.Td = Td;
+    near(p1i, K / (s * (1.0 + T1 * s)) * delay, "P1DI");
+    ProcessP2I<> p2i;
+    p2i.K = K, p2i.Tp1 = T1, p2i.Tp2 = T2, p2i.Td = Td;
+    near(p2i, K / (s * (1.0 + T1 * s) * (1.0 + T2 * s)) * delay, "P2DI");
+    ProcessP2Z<> p2z;
+    p2z.K = K, p2z.Tp1 = T1, p2z.Tp2 = T2, p2z.Tz = Tz, p2z.Td = Td;
+    near(p2z, K * (1.0 + Tz * s) / ((1.0 + T1 * s) * (1.0 + T2 * s)) * delay, "P2DZ");
+    p2z.Tz = -Tz;  // a non-minimum-phase zero
+    near(p2z, K * (1.0 - Tz * s) / ((1.0 + T1 * s) * (1.0 + T2 * s)) * delay, "P2DZ, Tz < 0");
+    ProcessP2U<> p2u;
+    p2u.K = K, p2u.Tw = Tw, p2u.Zeta = zeta, p2u.Td = Td;
+    near(p2u, K / (1.0 + 2.0 * zeta * Tw * s + Tw * Tw * s * s) * delay, "P2DU");
+  }
+  // Names and values in the estimator's order, the delay last.
+  ProcessP2Z<> m;
+  m.K = 1, m.Tp1 = 2, m.Tp2 = 3, m.Tz = 4, m.Td = 5;
+  EXPECT_EQ(ParameterNames(m), (std::vector<std::string>{"K", "Tp1", "Tp2", "Tz", "Td"}));
+  EXPECT_EQ(ParameterValues(m), (std::vector<double>{1, 2, 3, 4, 5}));
+  EXPECT_EQ(TimeScale(m), 3);
+  ProcessP1I<> integ;
+  integ.K = 1, integ.Tp1 = 0.05;
+  EXPECT_EQ(TimeScale(integ), 1.0);  // an integrator's error builds up over seconds
+}
+
+// A flight of `m` (its own state-space matrices) on a sweep, sampled at `rate` with noise.
+template <typename M>
+Experiment FlightOf(const M& m, double rate, double noise, std::uint64_t seed, double offset) {
+  constexpr int N = M::kStates;
+  Eigen::Matrix<double, N, N> A;
+  Eigen::Matrix<double, N, 1> B1;
+  m.StateSpace(&A, &B1);
+  const Eigen::Matrix<double, N, Eigen::Dynamic> B = B1;
+  SweepInput in;
+  in.f0 = 0.1;
+  in.f1 = 15.0;
+  in.duration = 60;
+  in.amplitude = 0.1;
+  return Synthesize<N>(A, B, in, nullptr, m.Td, rate, in.Total(), noise, seed,
+                       Eigen::Matrix<double, N, 1>::Zero(), offset);
+}
+
+template <typename M>
+void ExpectRecovered(const M& truth, ModelKind kind, double noise, double tolerance) {
+  SCOPED_TRACE(Name(M::kStructure));
+  const bool integrates = M::kIntegrates;
+  const Experiment e = FlightOf(truth, 200, noise, 7, integrates ? 0.0 : 0.3);
+  ModelStructure s;
+  s.kind = kind;
+  s.estimate_delay = true;
+  FitOptions o;
+  o.max_delay_s = 0.1;
+  const FitResult r = FitProcessModel({e}, s, o);
+  EXPECT_TRUE(r.IsUsable()) << r.BriefReport();
+  const std::vector<std::string> names = ParameterNames(truth);
+  const std::vector<double> want = ParameterValues(truth);
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    const double v = r.Value(names[i]), sd = r.Std(names[i]);
+    EXPECT_NEAR(v, want[i], tolerance * std::abs(want[i]) + 2e-4) << names[i];
+    EXPECT_LE(std::abs(v - want[i]), 4 * sd + 0.01 * std::abs(want[i]) + 2e-4)
+        << names[i] << " = " << v << " +- " << sd << ", truth " << want[i];
+  }
+}
+
+// Within a few percent, and within 4 standard deviations; with three lags (P3, P2I) the fastest
+// pole and the delay trade against each other (their sum is what the band determines), so those
+// two are held to 25 % and to their uncertainties.
+TEST(Process, EveryStructureIsRecoveredFromItsOwnFlight) {
+  ProcessP1<> p1;
+  p1.K = 2.5, p1.Tp1 = 0.15, p1.Td = 0.02;
+  ExpectRecovered(p1, ModelKind::kP1, 0.01, 0.03);
+  ProcessP2<> p2;  // the ArduPilot mixer-roll plant: b = 45, d = 1.6, tau_m = 0.024
+  p2.K = 45 / 1.6, p2.Tp1 = 1 / 1.6, p2.Tp2 = 0.024, p2.Td = 0.0075;
+  ExpectRecovered(p2, ModelKind::kP2, 0.05, 0.03);
+  ProcessP3<> p3;
+  p3.K = 1.2, p3.Tp1 = 0.5, p3.Tp2 = 0.12, p3.Tp3 = 0.03, p3.Td = 0.01;
+  ExpectRecovered(p3, ModelKind::kP3, 0.002, 0.25);
+  ProcessP1I<> p1i;  // an angle from a rate command
+  p1i.K = 1.8, p1i.Tp1 = 0.06, p1i.Td = 0.015;
+  ExpectRecovered(p1i, ModelKind::kP1I, 0.002, 0.03);
+  ProcessP2I<> p2i;
+  p2i.K = 1.8, p2i.Tp1 = 0.2, p2i.Tp2 = 0.03, p2i.Td = 0.01;
+  ExpectRecovered(p2i, ModelKind::kP2I, 0.002, 0.25);
+  ProcessP2Z<> p2z;
+  p2z.K = 1.5, p2z.Tp1 = 0.3, p2z.Tp2 = 0.05, p2z.Tz = 0.1, p2z.Td = 0.01;
+  ExpectRecovered(p2z, ModelKind::kP2Z, 0.003, 0.05);
+  ProcessP2U<> p2u;  // an underdamped rate loop
+  p2u.K = 1.05, p2u.Tw = 0.03, p2u.Zeta = 0.45, p2u.Td = 0.005;
+  ExpectRecovered(p2u, ModelKind::kP2U, 0.01, 0.03);
+}
+
+TEST(Process, TheSlowerPoleIsReportedFirst) {
+  ProcessP2<> truth;
+  truth.K = 2, truth.Tp1 = 0.05, truth.Tp2 = 0.4;  // given fast first
+  const Experiment e = FlightOf(truth, 100, 0.005, 3, 0.1);
+  ModelStructure s;
+  s.kind = ModelKind::kP2;
+  const FitResult r = FitProcessModel({e}, s, {});
+  const auto& m = r.Model<ProcessP2<>>();
+  EXPECT_NEAR(m.Tp1, 0.4, 0.02);
+  EXPECT_NEAR(m.Tp2, 0.05, 0.005);
+  EXPECT_GT(r.Std("Tp1"), r.Std("Tp2"));  // the standard deviations moved with their poles
+}
+
+TEST(Process, DerivativesMatchFiniteDifferencesAndTheStreamingPass) {
+  ProcessP2U<> u;
+  u.K = 1.0, u.Tw = 0.03, u.Zeta = 0.5, u.Td = 0.0132;
+  ProcessP2Z<> z;
+  z.K = 1.5, z.Tp1 = 0.3, z.Tp2 = 0.05, z.Tz = 0.1, z.Td = 0.0132;
+  ProcessP3<> p3;
+  p3.K = 1.2, p3.Tp1 = 0.5, p3.Tp2 = 0.12, p3.Tp3 = 0.03, p3.Td = 0.0132;
+  ProcessP2I<> i2;
+  i2.K = 1.8, i2.Tp1 = 0.2, i2.Tp2 = 0.03, i2.Td = 0.0132;
+  ProcessP1I<> i1;
+  i1.K = 1.8, i1.Tp1 = 0.06, i1.Td = 0.0132;
+  const auto check = [](const auto& m, ModelKind kind) {
+    SCOPED_TRACE(Name(std::decay_t<decltype(m)>::kStructure));
+    const Experiment e = FlightOf(m, 100, 0.01, 5, 0.0);
+    std::vector<double> nu(1 + std::decay_t<decltype(m)>::kStates, 0.01);
+    for (const bool zoh : {false, true}) {
+      ModelStructure s;
+      s.kind = kind;
+      s.estimate_delay = true;
+      s.zero_order_hold = zoh;
+      double err = 0;
+      EXPECT_TRUE(CheckResidualJacobians(e, s, m, m.Td, nu, &err)) << err;
+      EXPECT_TRUE(CheckStreamingNormalEquations(e, s, m, m.Td, nu, &err)) << err;
+    }
+  };
+  check(u, ModelKind::kP2U);
+  check(z, ModelKind::kP2Z);
+  check(p3, ModelKind::kP3);
+  check(i2, ModelKind::kP2I);
+  check(i1, ModelKind::kP1I);
+}
+
+}  // namespace
+}  // namespace crossid
