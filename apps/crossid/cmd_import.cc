@@ -38,6 +38,12 @@ int RunImport(const po::variables_map& vm) {
       o.instances[topic] = std::stoi(n);
     }
   }
+  if (vm.count("systemid")) {
+    const int n = vm["systemid"].as<int>();
+    if (n < 1)
+      throw UsageError("--systemid must be a sweep number from 1 (crossid segment LOG.bin --systemid)");
+    o.systemid = n;
+  }
   const auto files = vm["file"].as<std::vector<std::string>>();
   Dataset d = ImportFlight(files, o);
   const std::string out = vm["output"].as<std::string>();
@@ -58,21 +64,27 @@ int RunImport(const po::variables_map& vm) {
 Command ImportCommand() {
   Command c;
   c.name = "import";
-  c.summary = "PX4 ULog, PX4 ulog2csv CSV or Betaflight blackbox_decode CSV to a crossid log";
+  c.summary =
+      "PX4 ULog, PX4 ulog2csv CSV, ArduPilot DataFlash or Betaflight blackbox_decode CSV to a crossid log";
   c.usage =
-      "crossid import FILE... -o LOG [--profile auto|px4|betaflight] [--rate HZ] [--instance TOPIC:N]...";
+      "crossid import FILE... -o LOG [--profile auto|px4|betaflight] [--rate HZ] [--instance TOPIC:N]... "
+      "[--systemid N]";
   c.description =
       "Topics and fields map onto crossid channels in SI units, resampled onto one uniform time base by\n"
       "explicit linear interpolation (NaN outside a topic's span): body rates p q r, rate setpoints sp_p\n"
       "sp_q sp_r sp_thrust, sticks ua ue uth ur, motors m1..m4 in our rotor order, attitude, specific force\n"
-      "fx fy fz. docs/import.md gives every mapping.";
+      "fx fy fz; ArduPilot's controller outputs ctl_roll ctl_pitch ctl_yaw ctl_thrust, mode ap_mode and "
+      "SystemID\n"
+      "gyro sid_p sid_q sid_r. docs/import.md gives every mapping.";
   c.options = [] {
     po::options_description d("options");
     d.add_options()("output,o", po::value<std::string>(), "output crossid log")(
         "profile", po::value<std::string>()->default_value("auto"), "auto, px4 or betaflight")(
         "rate", po::value<double>(), "time base rate, Hz (default: the rate-setpoint topic's)")(
         "instance", po::value<std::vector<std::string>>()->composing(),
-        "TOPIC:N reads PX4 multi-instance N of TOPIC (default 0; repeatable)");
+        "TOPIC:N reads PX4 multi-instance N of TOPIC (default 0; repeatable)")(
+        "systemid", po::value<int>(),
+        "ArduPilot: cut to SystemID sweep N (1-based) on the SIDD rate's time base");
     return d;
   };
   c.run = RunImport;

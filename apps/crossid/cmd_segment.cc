@@ -7,14 +7,64 @@
 #include "cli.h"
 #include "common/error.h"
 #include "common/numbers.h"
+#include "importers/importers.h"
 #include "log/log_writer.h"
 #include "preprocess/segment.h"
 
 namespace crossid::cli {
 namespace {
 
+// crossid segment LOG.bin --systemid: the SystemID sweeps of an ArduPilot log.
+int RunSystemIdSweeps(const std::string& path, bool json) {
+  const std::vector<SystemIdSweep> sweeps = SystemIdSweeps(path);
+  if (json) {
+    nlohmann::json j;
+    j["file"] = path;
+    auto arr = nlohmann::json::array();
+    for (const SystemIdSweep& w : sweeps) {
+      arr.push_back({{"index", w.index},
+                     {"axis", w.axis},
+                     {"axis_name", w.axis_name},
+                     {"magnitude", w.magnitude},
+                     {"f_start_hz", w.f_start_hz},
+                     {"f_stop_hz", w.f_stop_hz},
+                     {"fade_in_s", w.fade_in_s},
+                     {"const_freq_s", w.const_freq_s},
+                     {"record_s", w.record_s},
+                     {"fade_out_s", w.fade_out_s},
+                     {"declared_s", w.declared_s},
+                     {"t0", w.t0},
+                     {"t1", w.t1},
+                     {"left_s", w.left_s},
+                     {"rows", w.rows},
+                     {"rate_hz", w.rate_hz},
+                     {"input", w.input},
+                     {"output", w.output}});
+    }
+    j["sweeps"] = arr;
+    PrintJson(j);
+    return 0;
+  }
+  std::cout << fmt::format("{}: {} SystemID sweep{}\n", path, sweeps.size(), sweeps.size() == 1 ? "" : "s");
+  for (const SystemIdSweep& w : sweeps) {
+    std::cout << fmt::format(
+        "  {:>2}  SID_AXIS {} ({}), {:g} to {:g} Hz, magnitude {:g}; chirp {:.3f}-{:.3f} s ({:.2f} s of a "
+        "declared "
+        "{:g} s, {} rows at {:.0f} Hz); SIDS at {:.3f} s, SIDD until {:.3f} s\n"
+        "      model: crossid import {} --systemid {} -o SWEEP.log; identify process SWEEP.log --input {} "
+        "--output "
+        "{} ...\n",
+        w.index, w.axis, w.axis_name, w.f_start_hz, w.f_stop_hz, w.magnitude, w.t0, w.t1, w.t1 - w.t0,
+        w.record_s, w.rows, w.rate_hz, w.declared_s, w.left_s, path, w.index, w.input,
+        w.output.empty() ? "?" : w.output);
+  }
+  return 0;
+}
+
 int RunSegment(const po::variables_map& vm) {
   if (!vm.count("log")) throw UsageError("give one LOG");
+  if (vm.count("systemid"))
+    return RunSystemIdSweeps(vm["log"].as<std::vector<std::string>>()[0], vm.count("json") > 0);
   if (!vm.count("channel"))
     throw UsageError("give the input channel with --channel NAME (ua, ue, uth, ur, ...)");
   const std::string path = vm["log"].as<std::vector<std::string>>()[0];
@@ -88,7 +138,9 @@ Command SegmentCommand() {
   Command c;
   c.name = "segment";
   c.summary = "find the perturbation segments (sweeps between hovers) of one input channel";
-  c.usage = "crossid segment LOG --channel NAME [--json] [--split DIR] [--threshold X] [--min-duration S]";
+  c.usage =
+      "crossid segment LOG --channel NAME [--json] [--split DIR] [--threshold X] [--min-duration S]\n"
+      "       crossid segment LOG.bin --systemid [--json]";
   c.description =
       "A segment is a stretch where the moving RMS of the input about its hover level stays above\n"
       "a threshold (automatic: 4 x the hover noise, or a quarter of the strongest excitation),\n"
@@ -102,7 +154,8 @@ Command SegmentCommand() {
         "threshold", po::value<double>(), "moving-RMS threshold (input units); default automatic")(
         "min-duration", po::value<double>(), "shortest segment, s (default 5)")(
         "merge-gap", po::value<double>(), "quiet spells shorter than this are bridged, s (default 1.5)")(
-        "window", po::value<double>(), "moving-RMS window, s (default 1)");
+        "window", po::value<double>(), "moving-RMS window, s (default 1)")(
+        "systemid", "LOG is an ArduPilot .bin: list its SystemID sweeps (axis, band, magnitude, times)");
     AddLogReadOptions(d);
     return d;
   };

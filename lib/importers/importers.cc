@@ -14,6 +14,7 @@
 #include "common/error.h"
 #include "common/limits.h"
 #include "common/numbers.h"
+#include "dataflash/dataflash.h"
 #include "ulog/ulog.h"
 
 namespace crossid {
@@ -529,6 +530,392 @@ Dataset FromBetaflight(CsvTable t, const std::string& name, const ImportOptions&
 // Keeps the span where the rates (and rate setpoints) are all known, re-zeroes the time (t0_us
 // moves with it: it stays the source time of t = 0), and drops channels with no value at all
 // (a topic logged only in another flight mode).
+// ---- ArduPilot DataFlash -----------------------------------------------------------------------
+
+// A column's factor to SI from its FMTU unit (DFReader's names), or from the unit ArduPilot's
+// LogStructure.h gives the field when the log has no FMTU (old firmware): deg -> rad, cm -> m.
+// NaN for a unit that is not the quantity expected.
+double SiFactor(const DataflashType& t, int col, const char* fallback) {
+  const std::string unit =
+      col < static_cast<int>(t.units.size()) && !t.units[static_cast<std::size_t>(col)].empty()
+          ? t.units[static_cast<std::size_t>(col)]
+          : std::string(fallback);
+  if (unit == "deg" || unit == "degheading" || unit == "deg/s") return kDeg;
+  if (unit == "rad" || unit == "rad/s" || unit == "m/s/s" || unit == "-" || unit == "us" || unit == "Hz" ||
+      unit == "s")
+    return 1;
+  if (unit == "cdeg" || unit == "cdeg/s") return kDeg / 100;  // (DFReader already divides c / e by 100)
+  if (unit == "cm/s/s") return 0.01;
+  return NAN;
+}
+
+// The message type's rows as a Source (time in s of the log, TimeUS or TimeMS), its fields by
+// column name in DFReader's values; rows of other instances dropped (a column "I" or "C").
+Source SourceOf(const DataflashLog& log, const DataflashType& t, int instance = 0) {
+  Source s;
+  int tc = t.Column("TimeUS");
+  double tscale = 1e-6;
+  if (tc < 0) {
+    tc = t.Column("TimeMS");
+    tscale = 1e-3;
+  }
+  if (tc < 0 || !t.decodable) return s;
+  const int ic = t.Column("I");
+  std::vector<std::size_t> rows;
+  rows.reserve(t.count);
+  double last = -std::numeric_limits<double>::infinity();
+  for (std::size_t r = 0; r < t.count; ++r) {
+    if (ic >= 0 && log.Value(t, r, ic) != instance) continue;
+    const double tt = log.Value(t, r, tc) * tscale;
+    if (!(tt > last)) continue;  // a repeated or backwards stamp: not a new sample
+    last = tt;
+    rows.push_back(r);
+    s.t.push_back(tt);
+  }
+  for (std::size_t c = 0; c < t.columns.size(); ++c) {
+    if (static_cast<int>(c) == tc || t.format[c] == 'n' || t.format[c] == 'N' || t.format[c] == 'Z') continue;
+    std::vector<double> v(rows.size());
+    for (std::size_t k = 0; k < rows.size(); ++k) v[k] = log.Value(t, rows[k], static_cast<int>(c));
+    s.fields[t.columns[c]] = std::move(v);
+  }
+  return s;
+}
+
+// Adds a DataFlash field in SI (its FMTU unit, else `fallback`); a field of an unexpected unit is
+// left out and said in `notes`.
+void MapSi(Dataset& d, const DataflashType& t, const Source& s, const char* field, const std::string& channel,
+           const char* fallback, std::vector<std::string>* notes, Interp how = Interp::kLinear) {
+  const int c = t.Column(field);
+  if (c < 0 || !s.Get(field) || d.Has(channel)) return;
+  const double k = SiFactor(t, c, fallback);
+  if (!std::isfinite(k)) {
+    notes->push_back(fmt::format("{}.{} left out: unit {} not known", t.name, field,
+                                 t.units[static_cast<std::size_t>(c)]));
+    return;
+  }
+  Map(d, s, field, channel, k, 0, how);
+}
+
+double Param(const std::map<std::string, double>& p, const char* name, double def) {
+  const auto it = p.find(name);
+  return it == p.end() ? def : it->second;
+}
+
+const char* SidAxisName(int axis) {
+  static const char* const kNames[] = {"none",
+                                       "input roll angle",
+                                       "input pitch angle",
+                                       "input yaw angle",
+                                       "recovery roll angle",
+                                       "recovery pitch angle",
+                                       "recovery yaw angle",
+                                       "rate roll",
+                                       "rate pitch",
+                                       "rate yaw",
+                                       "mixer roll",
+                                       "mixer pitch",
+                                       "mixer yaw",
+                                       "mixer thrust",
+                                       "measured lateral position",
+                                       "measured longitudinal position",
+                                       "measured lateral velocity",
+                                       "measured longitudinal velocity",
+                                       "input lateral velocity",
+                                       "input longitudinal velocity"};
+  return axis >= 0 && axis < static_cast<int>(std::size(kNames)) ? kNames[axis] : "unknown axis";
+}
+
+// The natural model of a sweep on SID_AXIS `axis` (docs/import.md): the chirp enters at the input
+// and the gyro (SIDD, unfiltered) or the attitude answers.
+void NaturalModel(int axis, std::string* in, std::string* out) {
+  static const char* const kRate[] = {"sid_p", "sid_q", "sid_r"};
+  static const char* const kAngle[] = {"phi", "theta", "psi"};
+  static const char* const kRef[] = {"ref_phi", "ref_theta", "ref_psi"};
+  static const char* const kSp[] = {"sp_p", "sp_q", "sp_r"};
+  static const char* const kCtl[] = {"ctl_roll", "ctl_pitch", "ctl_yaw"};
+  if (axis >= 1 && axis <= 6) {
+    *in = kRef[(axis - 1) % 3];
+    *out = kAngle[(axis - 1) % 3];
+  } else if (axis >= 7 && axis <= 9) {
+    *in = kSp[axis - 7];
+    *out = kRate[axis - 7];
+  } else if (axis >= 10 && axis <= 12) {
+    *in = kCtl[axis - 10];
+    *out = kRate[axis - 10];
+  } else if (axis == 13) {
+    *in = "ctl_thrust";
+    *out = "sid_az";
+  } else {
+    *in = "sid_targ";
+    out->clear();
+  }
+}
+
+// The sweeps: each SIDS opens one, holding the SIDD rows up to the next SIDS (or a restart of
+// SIDD's own clock); the chirp is where the target is not zero (SIDD goes on, target 0, until the
+// pilot leaves the mode).
+std::vector<SystemIdSweep> Sweeps(const DataflashLog& log) {
+  std::vector<SystemIdSweep> out;
+  const DataflashType* sidd = log.Find("SIDD");
+  if (!sidd || sidd->count == 0 || !sidd->decodable) return out;
+  const Source dd = SourceOf(log, *sidd);
+  const auto* targ = dd.Get("Targ");
+  const auto* clock = dd.Get("Time");
+  if (!targ || dd.t.size() < 2) return out;
+  std::vector<std::pair<double, std::vector<double>>> declared;  // SIDS time, its fields
+  if (const DataflashType* sids = log.Find("SIDS"); sids && sids->decodable) {
+    const Source ss = SourceOf(log, *sids);
+    for (std::size_t r = 0; r < ss.t.size(); ++r) {
+      std::vector<double> f;
+      for (const char* c : {"Ax", "Mag", "FSt", "FSp", "TFin", "TC", "TR", "TFout"}) {
+        const auto* v = ss.Get(c);
+        f.push_back(v ? (*v)[r] : NAN);
+      }
+      declared.emplace_back(ss.t[r], std::move(f));
+    }
+  }
+  // Runs of SIDD rows: split at a SIDS, a restart of SIDD's clock, or a gap of a second.
+  std::vector<std::pair<std::size_t, std::size_t>> runs;
+  std::size_t start = 0, next_sids = 0;
+  while (next_sids < declared.size() && declared[next_sids].first <= dd.t[0]) ++next_sids;
+  for (std::size_t k = 1; k <= dd.t.size(); ++k) {
+    bool split = k == dd.t.size() || dd.t[k] - dd.t[k - 1] > 1.0 || (clock && (*clock)[k] < (*clock)[k - 1]);
+    if (!split && next_sids < declared.size() && declared[next_sids].first <= dd.t[k]) split = true;
+    if (!split) continue;
+    runs.emplace_back(start, k);
+    while (next_sids < declared.size() && k < dd.t.size() && declared[next_sids].first <= dd.t[k])
+      ++next_sids;
+    start = k;
+  }
+  const double median = MedianDt(dd.t);
+  for (const auto& [a, b] : runs) {
+    std::size_t first = b, last = a;
+    for (std::size_t k = a; k < b; ++k) {
+      if ((*targ)[k] != 0 && std::isfinite((*targ)[k])) {
+        first = std::min(first, k);
+        last = k;
+      }
+    }
+    if (first >= b) continue;  // no chirp in this run
+    SystemIdSweep w;
+    w.index = static_cast<int>(out.size()) + 1;
+    // The SIDS at or before the run's start (within a second) declares it.
+    const std::vector<double>* decl = nullptr;
+    for (const auto& [t, f] : declared) {
+      if (t <= dd.t[a] + 1e-6 && t >= dd.t[a] - 1.0) {
+        w.declared_s = t;
+        decl = &f;
+      }
+    }
+    if (decl) {
+      w.axis = static_cast<int>((*decl)[0]);
+      w.magnitude = (*decl)[1];
+      w.f_start_hz = (*decl)[2];
+      w.f_stop_hz = (*decl)[3];
+      w.fade_in_s = (*decl)[4];
+      w.const_freq_s = (*decl)[5];
+      w.record_s = (*decl)[6];
+      w.fade_out_s = (*decl)[7];
+    } else {
+      w.declared_s = dd.t[a];
+      const std::map<std::string, double> params(log.parameters.begin(), log.parameters.end());
+      w.axis = static_cast<int>(Param(params, "SID_AXIS", 0));
+      if (const auto* f = dd.Get("F")) {
+        w.f_start_hz = (*f)[first];
+        w.f_stop_hz = (*f)[last];
+      }
+    }
+    w.axis_name = SidAxisName(w.axis);
+    w.t0 = dd.t[first];
+    w.t1 = dd.t[last];
+    w.left_s = dd.t[b - 1];
+    w.rows = last - first + 1;
+    w.rate_hz = median > 0 ? 1.0 / median : 0;
+    NaturalModel(w.axis, &w.input, &w.output);
+    out.push_back(std::move(w));
+  }
+  return out;
+}
+
+// The ArduPilot mapping (docs/import.md): RATE, ATT, IMU (instance 0), RCOU (the frame's motor
+// order to ours), RCIN (RCMAP_*), MODE, SIDD onto one time base at RATE's rate (or, for a sweep,
+// SIDD's over its chirp).
+Dataset FromDataflash(const DataflashLog& log, const ImportOptions& o) {
+  const std::string& name = log.path;
+  const std::map<std::string, double> params(log.parameters.begin(), log.parameters.end());
+  std::map<std::string, std::pair<const DataflashType*, Source>> src;
+  for (const char* n : {"RATE", "ATT", "IMU", "RCOU", "RCIN", "MODE", "SIDD"}) {
+    const DataflashType* t = log.Find(n);
+    if (!t || t->count == 0) continue;
+    Source s = SourceOf(log, *t);
+    if (s.t.size() >= (std::string(n) == "MODE" ? 1u : 2u)) src[n] = {t, std::move(s)};
+  }
+  if (auto it = src.find("MODE"); it != src.end())
+    it->second.second.on_change = true;  // held between changes
+  const auto get = [&](const char* n) -> std::pair<const DataflashType*, const Source*> {
+    const auto it = src.find(n);
+    return it == src.end()
+               ? std::pair<const DataflashType*, const Source*>{nullptr, nullptr}
+               : std::pair<const DataflashType*, const Source*>{it->second.first, &it->second.second};
+  };
+  const auto [rate_t, rate] = get("RATE");
+  const auto [imu_t, imu] = get("IMU");
+  const auto [att_t, att] = get("ATT");
+  const Source* base = rate ? rate : imu ? imu : att;
+  if (!base) {
+    throw Error(name,
+                "no RATE, IMU or ATT messages with time stamps: nothing to import (crossid dataflash "
+                "lists what the log holds)");
+  }
+  double t0 = base->t.front(), t1 = base->t.back(), hz = 0;
+  if (o.systemid != 0) {
+    const std::vector<SystemIdSweep> sw = Sweeps(log);
+    if (sw.empty()) throw Error(name, "no SystemID sweep (SIDD rows with a non-zero target) in the log");
+    if (o.systemid < 1 || o.systemid > static_cast<int>(sw.size())) {
+      throw Error(name,
+                  fmt::format("--systemid {}: the log has {} sweep{} (crossid segment --systemid lists them)",
+                              o.systemid, sw.size(), sw.size() == 1 ? "" : "s"));
+    }
+    const SystemIdSweep& w = sw[static_cast<std::size_t>(o.systemid - 1)];
+    t0 = w.t0;
+    t1 = w.t1;
+    hz = std::round(w.rate_hz);
+  } else if (rate && imu) {
+    t0 = std::max(t0, imu->t.front());
+    t1 = std::min(t1, imu->t.back());
+    if (!(t1 > t0)) t0 = base->t.front(), t1 = base->t.back();
+  }
+  const double rate_hz = o.rate_hz > 0 ? o.rate_hz
+                         : hz > 0      ? hz
+                                       : std::min(2000.0, std::max(1.0, std::round(RateOf(base->t, name))));
+  Dataset d(name);
+  d.mutable_t() = Grid(0, t1 - t0, rate_hz, name);
+  for (auto& [k, v] : src)
+    for (double& t : v.second.t) t -= t0;
+  std::vector<std::string> notes;
+  if (rate) {
+    MapSi(d, *rate_t, *rate, "R", "p", "deg/s", &notes);
+    MapSi(d, *rate_t, *rate, "P", "q", "deg/s", &notes);
+    MapSi(d, *rate_t, *rate, "Y", "r", "deg/s", &notes);
+    MapSi(d, *rate_t, *rate, "RDes", "sp_p", "deg/s", &notes);
+    MapSi(d, *rate_t, *rate, "PDes", "sp_q", "deg/s", &notes);
+    MapSi(d, *rate_t, *rate, "YDes", "sp_r", "deg/s", &notes);
+    MapSi(d, *rate_t, *rate, "ROut", "ctl_roll", "-", &notes);
+    MapSi(d, *rate_t, *rate, "POut", "ctl_pitch", "-", &notes);
+    MapSi(d, *rate_t, *rate, "YOut", "ctl_yaw", "-", &notes);
+    MapSi(d, *rate_t, *rate, "AOut", "ctl_thrust", "-", &notes);
+  }
+  if (imu) {
+    MapSi(d, *imu_t, *imu, "GyrX", "p", "rad/s", &notes);
+    MapSi(d, *imu_t, *imu, "GyrY", "q", "rad/s", &notes);
+    MapSi(d, *imu_t, *imu, "GyrZ", "r", "rad/s", &notes);
+    MapSi(d, *imu_t, *imu, "AccX", "fx", "m/s/s", &notes);
+    MapSi(d, *imu_t, *imu, "AccY", "fy", "m/s/s", &notes);
+    MapSi(d, *imu_t, *imu, "AccZ", "fz", "m/s/s", &notes);
+  }
+  if (att) {
+    MapSi(d, *att_t, *att, "Roll", "phi", "deg", &notes, Interp::kAngle);
+    MapSi(d, *att_t, *att, "Pitch", "theta", "deg", &notes, Interp::kAngle);
+    MapSi(d, *att_t, *att, "Yaw", "psi", "deg", &notes, Interp::kAngle);
+    MapSi(d, *att_t, *att, "DesRoll", "ref_phi", "deg", &notes, Interp::kAngle);
+    MapSi(d, *att_t, *att, "DesPitch", "ref_theta", "deg", &notes, Interp::kAngle);
+    MapSi(d, *att_t, *att, "DesYaw", "ref_psi", "deg", &notes, Interp::kAngle);
+    // psi in (-pi, pi] like every import (ATT.Yaw is a 0..360 heading)
+    if (d.Has("psi")) {
+      std::vector<double> v = d.Get("psi");
+      for (double& x : v) x = WrapPi(x);
+      d.SetChannel("psi", v);
+    }
+  }
+  if (const auto [t, s] = get("RCOU"); s) {
+    // ArduPilot's quad X motors: 1 front-right, 2 rear-left, 3 front-left, 4 rear-right (as PX4),
+    // on the outputs whose SERVOn_FUNCTION is 33 + motor - 1 (default: output n is motor n); ours
+    // 1 front-right, 2 front-left, 3 rear-left, 4 rear-right.
+    const double fclass = Param(params, "FRAME_CLASS", NAN), ftype = Param(params, "FRAME_TYPE", NAN);
+    if (fclass == 1 && ftype == 1) {
+      std::array<int, 4> out_of_motor{1, 2, 3, 4};
+      for (int n = 1; n <= 16; ++n) {
+        const double f = Param(params, fmt::format("SERVO{}_FUNCTION", n).c_str(), 0);
+        if (f >= 33 && f <= 36) out_of_motor[static_cast<std::size_t>(f - 33)] = n;
+      }
+      double lo = Param(params, "MOT_PWM_MIN", 0), hi = Param(params, "MOT_PWM_MAX", 0);
+      if (!(hi > lo)) {
+        lo = Param(params, "RC3_MIN", 1000);
+        hi = Param(params, "RC3_MAX", 2000);
+      }
+      if (!(hi > lo)) lo = 1000, hi = 2000;
+      const double sc = 2.0 / (hi - lo), of = -1.0 - 2.0 * lo / (hi - lo);
+      const std::array<int, 4> ours{1, 3, 2, 4};  // our m1..m4 are ArduPilot's motors 1, 3, 2, 4
+      for (int m = 0; m < 4; ++m) {
+        const int ap = ours[static_cast<std::size_t>(m)];
+        Map(d, *s, fmt::format("C{}", out_of_motor[static_cast<std::size_t>(ap - 1)]),
+            fmt::format("m{}", m + 1), sc, of);
+      }
+    } else {
+      notes.push_back(
+          std::isnan(fclass) || std::isnan(ftype)
+              ? std::string("RCOU not mapped to motors: no FRAME_CLASS / FRAME_TYPE parameter (not "
+                            "an ArduCopter 3.5+ log)")
+              : fmt::format("RCOU not mapped to motors: FRAME_CLASS {} FRAME_TYPE {} is not a quad X", fclass,
+                            ftype));
+    }
+    (void)t;
+  }
+  if (const auto [t, s] = get("RCIN"); s) {
+    const auto ch = [&](const char* p, int def) {
+      const double v = Param(params, p, def);
+      return v >= 1 && v <= 16 ? static_cast<int>(v) : def;
+    };
+    Map(d, *s, fmt::format("C{}", ch("RCMAP_ROLL", 1)), "ua", 1 / 500.0, -3.0);
+    Map(d, *s, fmt::format("C{}", ch("RCMAP_PITCH", 2)), "ue", 1 / 500.0, -3.0);
+    Map(d, *s, fmt::format("C{}", ch("RCMAP_THROTTLE", 3)), "uth", 1 / 500.0, -3.0);
+    Map(d, *s, fmt::format("C{}", ch("RCMAP_YAW", 4)), "ur", 1 / 500.0, -3.0);
+    (void)t;
+  }
+  if (const auto [t, s] = get("MODE"); s) {
+    Map(d, *s, s->Get("ModeNum") ? "ModeNum" : "Mode", "ap_mode", 1, 0, Interp::kHold);
+    (void)t;
+  }
+  if (const auto [t, s] = get("SIDD"); s) {
+    MapSi(d, *t, *s, "Gx", "sid_p", "deg/s", &notes);
+    MapSi(d, *t, *s, "Gy", "sid_q", "deg/s", &notes);
+    MapSi(d, *t, *s, "Gz", "sid_r", "deg/s", &notes);
+    MapSi(d, *t, *s, "Ax", "sid_ax", "m/s/s", &notes);
+    MapSi(d, *t, *s, "Ay", "sid_ay", "m/s/s", &notes);
+    MapSi(d, *t, *s, "Az", "sid_az", "m/s/s", &notes);
+    Map(d, *s, "Targ", "sid_targ");
+    Map(d, *s, "F", "sid_f");
+  }
+  if (d.Has("fz") && d.Has("phi") && d.Has("theta")) {
+    std::vector<double> acz(d.size());
+    for (std::size_t i = 0; i < d.size(); ++i)
+      acz[i] = d.Get("fz")[i] + kG * std::cos(d.Get("theta")[i]) * std::cos(d.Get("phi")[i]);
+    d.AddChannel("acz", acz);
+  }
+  d.metadata().Set("rate_hz", FormatDouble(rate_hz));
+  d.metadata().Set("gyro_mode", "cruise");
+  d.metadata().Set("source_format", "ardupilot-dataflash");
+  d.metadata().Set("t0_us", FormatMicroseconds(t0 * 1e6));
+  if (o.systemid) {
+    const SystemIdSweep w = Sweeps(log)[static_cast<std::size_t>(o.systemid - 1)];
+    d.metadata().Set(
+        "systemid", fmt::format("sweep {}: SID_AXIS {} ({}), {:g} to {:g} Hz, magnitude {:g}; natural "
+                                "model {} -> {}",
+                                w.index, w.axis, w.axis_name, w.f_start_hz, w.f_stop_hz, w.magnitude, w.input,
+                                w.output.empty() ? "?" : w.output));
+  }
+  for (const auto& [k, v] : log.parameters) {
+    if (k == "FRAME_CLASS" || k == "FRAME_TYPE" || k == "SCHED_LOOP_RATE")
+      d.metadata().Set("ap_" + k, FormatDouble(v));
+  }
+  std::string warn;
+  for (const auto& w : log.warnings) warn += (warn.empty() ? "" : "; ") + w;
+  for (const auto& n : notes) warn += (warn.empty() ? "" : "; ") + n;
+  if (!warn.empty()) d.metadata().Set("import_warning", warn);
+  d.metadata().Set("note", "imported from " + name + " (crossid import; docs/import.md)");
+  return d;
+}
+
 Dataset Tidy(Dataset d) {
   std::vector<std::string> core;
   for (const char* c : {"p", "q", "r", "sp_p", "sp_q", "sp_r"}) {
@@ -596,6 +983,13 @@ Dataset ImportFlight(const std::vector<std::string>& files, const ImportOptions&
           "blackbox_decode on it and import the CSV it writes (any --unit-* options; .csv.gz is read too)");
     }
   }
+  if (LooksLikeDataflash(first)) {
+    if (files.size() > 1) throw Error(files[1], "give one DataFlash log (its messages are all inside it)");
+    const DataflashLog log = ReadDataflash(first);
+    Dataset d = FromDataflash(log, o);
+    return o.systemid ? d : Tidy(std::move(d));
+  }
+  if (o.systemid) throw Error(first, "--systemid reads an ArduPilot DataFlash log (.bin); this is not one");
   if (LooksLikeUlog(first)) {
     if (files.size() > 1) throw Error(files[1], "give one ULog file (its topics are all inside it)");
     const UlogFile u = ReadUlog(first);
@@ -647,5 +1041,7 @@ Dataset ImportFlight(const std::vector<std::string>& files, const ImportOptions&
   }
   return Tidy(FromPx4(std::move(topics), params, first, o));
 }
+
+std::vector<SystemIdSweep> SystemIdSweeps(const std::string& path) { return Sweeps(ReadDataflash(path)); }
 
 }  // namespace crossid

@@ -428,15 +428,81 @@ TEST(CliValidate, NoisySensorsVerdictsFollowTheModelNotTheNoise) {
             0);
 }
 
+// The SystemID workflow of docs/import.md through the command line: list the sweeps, cut one,
+// fit its plant as a process model into the vehicle file; bad structures, names and options are
+// usage errors, and a failed run leaves the vehicle file as it was.
+TEST(CliSystemId, SweepsImportAndProcessModel) {
+  const std::string bin = kData + "/../../shared/data/ardupilot/synthetic_systemid_roll.bin";
+  if (!std::ifstream(bin).good()) GTEST_SKIP() << bin << " is absent (../shared not beside the repository)";
+  crossid::test::TempDir dir;
+  CmdResult r = Crossid("segment " + bin + " --systemid");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find(bin + ": 1 SystemID sweep\n"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("SID_AXIS 10 (mixer roll), 0.5 to 20 Hz, magnitude 0.1; chirp 64.003-93.999 s"),
+            std::string::npos)
+      << r.out;
+  r = Crossid("segment " + bin + " --systemid --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["sweeps"].size(), 1u);
+  EXPECT_EQ(j["sweeps"][0]["input"], "ctl_roll");
+  EXPECT_EQ(j["sweeps"][0]["output"], "sid_p");
+  EXPECT_NEAR(j["sweeps"][0]["t1"].get<double>() - j["sweeps"][0]["t0"].get<double>(), 30.0, 0.01);
+
+  const std::string sweep = dir.File("sweep.log");
+  r = Crossid("import " + bin + " --systemid 1 -o " + sweep);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("11999 samples over 30.00 s at 400 Hz"), std::string::npos) << r.out;
+  EXPECT_EQ(Crossid("import " + bin + " --systemid 2 -o " + dir.File("x.log")).status, 1);
+  EXPECT_EQ(Crossid("import " + bin + " --systemid 0 -o " + dir.File("x.log")).status, 2);
+  EXPECT_FALSE(std::ifstream(dir.File("x.log")).good());
+
+  const std::string v = dir.File("v.yaml");
+  crossid::test::WriteText(v, "format: crossid-params/1\nvehicle: {mass: 1.2}\n");
+  const std::string fit = "identify process " + sweep + " --input ctl_roll --output sid_p -p " + v;
+  r = Crossid(fit + " --structure P2D --intersample zoh --output-shift 0.0025 --name mixer_roll --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto f = nlohmann::json::parse(r.out);
+  EXPECT_EQ(f["section"], "process.mixer_roll");
+  const double K = f["parameters"]["K"]["value"], Tp1 = f["parameters"]["Tp1"]["value"];
+  EXPECT_NEAR(K / Tp1, 45.0, 0.9);   // b
+  EXPECT_NEAR(1 / Tp1, 1.6, 0.032);  // d
+  EXPECT_NEAR(f["parameters"]["Tp2"]["value"].get<double>(), 0.024, 0.00048);
+  EXPECT_NEAR(f["parameters"]["Td"]["value"].get<double>(), 0.0075, 0.00015);
+  const std::string written = crossid::test::ReadText(v);
+  EXPECT_NE(written.find("mixer_roll:\n    structure: P2D\n    input: ctl_roll\n    output: sid_p\n"),
+            std::string::npos)
+      << written;
+  EXPECT_NE(written.find("mass: 1.2"), std::string::npos);  // merged
+  // Usage errors change nothing.
+  for (const std::string bad : {" --structure P0D", " --structure P2DD", " --structure P3I", " --structure",
+                                " --structure P2D --name 'a b'", " --structure P2D --output-shift -1",
+                                " --structure P2D --output-shift 1e9", " --structure P2D --input sid_p"}) {
+    r = Crossid(fit + bad);
+    EXPECT_EQ(r.status, 2) << bad << ": " << r.err;
+    EXPECT_EQ(crossid::test::ReadText(v), written) << bad;
+  }
+  r = Crossid("identify process " + sweep + " --input nope --output sid_p --structure P1 -p " + v);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("no channel nope"), std::string::npos) << r.err;
+  EXPECT_EQ(crossid::test::ReadText(v), written);
+  // A first-order model misses the plant's second pole: refused by the residual tests, nothing written.
+  r = Crossid(fit + " --structure P1 --name first");
+  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_NE(r.err.find("depend on the input"), std::string::npos) << r.err;
+  EXPECT_EQ(crossid::test::ReadText(v), written);
+}
+
 TEST(CliDataflash, TypesParametersCsvAndBadFiles) {
   const std::string bin = kData + "/../../shared/data/ardupilot/arducopter-4.6.2_backend_log_80k.bin";
   if (!std::ifstream(bin).good()) GTEST_SKIP() << bin << " is absent (../shared not beside the repository)";
   crossid::test::TempDir dir;
   CmdResult r = Crossid("dataflash " + bin);
   ASSERT_EQ(r.status, 0) << r.err;
-  EXPECT_NE(r.out.find("1817 messages, 58 types with messages (184 declared), 1077 parameters"),
-            std::string::npos)
-      << r.out;
+  // The first line whole: the size in bytes, not the file's contents.
+  EXPECT_EQ(r.out.substr(0, r.out.find('\n')),
+            bin + ": 81920 bytes, 1817 messages, 58 types with messages (184 declared), 1077 parameters");
+  EXPECT_LT(r.out.size(), 20000u);
   EXPECT_NE(r.out.find("RATE         5 id=75  len=63  fmt=Qfffffffffffff   t0=140184892 t1=140591423"),
             std::string::npos)
       << r.out;

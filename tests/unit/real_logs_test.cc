@@ -318,3 +318,128 @@ TEST(RealLogs, UlogImportEqualsTheTopicsSampledAtTZeroPlusT) {
 
 }  // namespace
 }  // namespace crossid
+
+namespace crossid {
+namespace {
+
+const std::string kArdu = std::string(CROSSID_SOURCE_DIR) + "/../shared/data/ardupilot/";
+
+// A number of the synthetic flight's truth.json ("b": 45.0, ...): read from the file, not copied.
+double TruthNumber(const std::string& text, const std::string& key) {
+  const auto at = text.find("\"" + key + "\":");
+  if (at == std::string::npos) return NAN;
+  return std::strtod(text.c_str() + at + key.size() + 3, nullptr);
+}
+
+// The synthetic SystemID flight: its one sweep found where the chirp really is (SIDD runs on,
+// target 0, until the pilot leaves mode 25), and its plant b e^(-Td s) / ((tau_m s + 1)(s + d))
+// recovered as P2D from the mixer output to the SIDD gyro, within 2 %.
+TEST(ArduPilot, SyntheticSystemIdSweepGivesItsPlant) {
+  const std::string bin = kArdu + "synthetic_systemid_roll.bin";
+  NEED(bin);
+  std::ifstream tf(kArdu + "synthetic_systemid_roll.truth.json");
+  const std::string truth((std::istreambuf_iterator<char>(tf)), std::istreambuf_iterator<char>());
+  const double b = TruthNumber(truth, "b"), d = TruthNumber(truth, "d"), tau_m = TruthNumber(truth, "tau_m"),
+               Td = TruthNumber(truth, "Td"), loop = TruthNumber(truth, "loop_hz");
+  ASSERT_TRUE(std::isfinite(b) && std::isfinite(d) && std::isfinite(tau_m) && std::isfinite(Td) && loop > 0);
+
+  const std::vector<SystemIdSweep> sweeps = SystemIdSweeps(bin);
+  ASSERT_EQ(sweeps.size(), 1u);
+  const SystemIdSweep& w = sweeps[0];
+  EXPECT_EQ(w.axis, static_cast<int>(TruthNumber(truth, "SID_AXIS")));
+  EXPECT_EQ(w.axis_name, "mixer roll");
+  EXPECT_DOUBLE_EQ(w.f_start_hz, TruthNumber(truth, "SID_F_START_HZ"));
+  EXPECT_DOUBLE_EQ(w.f_stop_hz, TruthNumber(truth, "SID_F_STOP_HZ"));
+  EXPECT_NEAR(w.magnitude, TruthNumber(truth, "SID_MAGNITUDE"), 1e-7);
+  EXPECT_DOUBLE_EQ(w.record_s, TruthNumber(truth, "SID_T_REC"));
+  // The chirp starts SYSTEM_ID_DELAY after SIDS and lasts SID_T_REC; SIDD goes on after it.
+  EXPECT_NEAR(w.t0 - w.declared_s, TruthNumber(truth, "SYSTEM_ID_DELAY"), 2 / loop);
+  EXPECT_NEAR(w.t1 - w.t0, w.record_s, 2 / loop);
+  EXPECT_GT(w.left_s, w.t1 + 2.5);
+  EXPECT_NEAR(w.rate_hz, loop, 1);
+  EXPECT_EQ(w.input, "ctl_roll");
+  EXPECT_EQ(w.output, "sid_p");
+
+  ImportOptions io;
+  io.systemid = 1;
+  const Dataset sweep = ImportFlight({bin}, io);
+  EXPECT_NEAR(sweep.Duration(), w.record_s, 2 / loop);
+  EXPECT_EQ(*sweep.metadata().Find("rate_hz"), "400");
+  ModelSpec spec = SpecOf(IdentifiedModel::kProcess);
+  spec.input = w.input;
+  spec.output = w.output;
+  ExperimentOptions eo;
+  eo.output_shift_s = 1 / loop;  // truth.json: p sampled at the end of each loop
+  const Experiment e = MakeExperiment(sweep, spec, eo);
+  ModelStructure s;
+  s.kind = ProcessKind(ProcessStructure::kP2);
+  s.estimate_delay = true;
+  s.zero_order_hold = true;  // u held over each loop
+  const FitResult r = FitProcessModel({e}, s, {});
+  EXPECT_TRUE(r.IsUsable()) << r.BriefReport();
+  const auto& m = r.Model<ProcessP2<>>();
+  EXPECT_NEAR(m.K / m.Tp1, b, 0.02 * b);
+  EXPECT_NEAR(1 / m.Tp1, d, 0.02 * d);
+  EXPECT_NEAR(m.Tp2, tau_m, 0.02 * tau_m);
+  EXPECT_NEAR(m.Td, Td, 0.02 * Td);
+  EXPECT_GT(r.fit_percent, 95);
+  // Without the end-of-loop sampling and with the input linear between samples, the delay comes
+  // out half a loop short (what the log's stamps say): the option is what the truth needs.
+  const FitResult stamped = FitProcessModel({MakeExperiment(sweep, spec, {})},
+                                            [&] {
+                                              ModelStructure f = s;
+                                              f.zero_order_hold = false;
+                                              return f;
+                                            }(),
+                                            {});
+  EXPECT_NEAR(stamped.Model<ProcessP2<>>().Td, Td - 0.5 / loop, 0.3 / loop);
+}
+
+// Both real logs import: ArduCopter 4.6.2 (RATE, ATT, IMU, RCOU, RCIN on RATE's time base, its motors
+// in our order) and ArduPlane 3.8.2 (no RATE: the IMU's rates; no motor mapping for a plane), with
+// the channels equal to the messages' values at the grid's instants.
+TEST(ArduPilot, RealLogsImportOnOneTimeBase) {
+  const std::string copter = kArdu + "arducopter-4.6.2_backend_log_80k.bin";
+  const std::string plane = kArdu + "arduplane-3.8.2_pymavlink_test.BIN";
+  NEED(copter);
+  const Dataset c = ImportFlight({copter}, {});
+  EXPECT_EQ(*c.metadata().Find("source_format"), "ardupilot-dataflash");
+  for (const char* ch :
+       {"p", "q", "r", "sp_p", "ctl_roll", "phi", "psi", "fz", "m1", "m4", "ua", "uth", "ap_mode"})
+    EXPECT_TRUE(c.Has(ch)) << ch;
+  // RATE's first row (reference/...RATE.csv: TimeUS 140184892, R in deg/s) against the channel.
+  const CsvTable rate = ReadCsv(kArdu + "reference/arducopter-4.6.2_backend_log_80k.RATE.csv");
+  const double t0_us = ParseDouble(*c.metadata().Find("t0_us")).value();
+  const auto& tus = *rate.Find("TimeUS");
+  const auto& R = *rate.Find("R");
+  int checked = 0;
+  for (std::size_t i = 0; i < c.size(); ++i) {  // linear between RATE's rows, as docs/import.md says
+    const double t = t0_us + c.t()[i] * 1e6;
+    for (std::size_t k = 0; k + 1 < tus.size(); ++k) {
+      if (tus[k] <= t && t <= tus[k + 1]) {
+        const double want = R[k] + (t - tus[k]) / (tus[k + 1] - tus[k]) * (R[k + 1] - R[k]);
+        EXPECT_NEAR(c.Get("p")[i], want * std::numbers::pi / 180, 1e-6) << c.t()[i];
+        ++checked;
+      }
+    }
+  }
+  EXPECT_GE(checked, 1);
+  for (double m : c.Get("m1")) EXPECT_TRUE(!std::isfinite(m) || (m >= -1.0001 && m <= 1.0001)) << m;
+  NEED(plane);
+  const Dataset p = ImportFlight({plane}, {});
+  EXPECT_TRUE(p.Has("p") && p.Has("phi"));
+  EXPECT_FALSE(p.Has("m1"));
+  EXPECT_NE(p.metadata().Find("import_warning")->find("RCOU not mapped to motors"), std::string::npos);
+  // No sweep: --systemid is a clear error naming the file.
+  ImportOptions io;
+  io.systemid = 1;
+  try {
+    ImportFlight({copter}, io);
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(copter + ": no SystemID sweep"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace crossid
