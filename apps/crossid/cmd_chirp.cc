@@ -1,12 +1,15 @@
 // crossid chirp: excitation profiles (eq. 3.21) for the pilot, and the fit of a flown sweep.
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <iostream>
 
 #include "cli.h"
+#include "common/atomic_file.h"
 #include "common/error.h"
+#include "common/numbers.h"
 #include "excitation/chirp.h"
 #include "fit/chirp_fit.h"
 #include "log/log_writer.h"
@@ -124,6 +127,8 @@ int RunChirp(const po::variables_map& vm) {
   o.seed = vm["seed"].as<std::uint64_t>();
   o.repeat = vm["repeat"].as<int>();
   o.gap_s = vm["gap"].as<double>();
+  // ArduPilot samples the sweep at its loop rate: the profile's rate does not apply.
+  if (vm.count("ardupilot-axis")) o.rate_hz = std::max(o.rate_hz, 4 * o.f1_hz);
   std::string why, field;
   if (!o.IsValid(&why, &field)) {
     ThrowInvalidOption(why, field,
@@ -138,8 +143,29 @@ int RunChirp(const po::variables_map& vm) {
                         {"repeat", "--repeat"},
                         {"gap_s", "--gap"}});
   }
-  Dataset d = MakeChirp(o);
   const std::string out = vm["output"].as<std::string>();
+  if (vm.count("ardupilot-axis")) {
+    // A parameter file for the ground station (Mission Planner's NAME,VALUE lines), not a profile.
+    std::string reason;
+    const auto params = SystemIdParameters(o, vm["ardupilot-axis"].as<int>(), &reason);
+    if (params.empty()) throw UsageError(reason);
+    std::string text = fmt::format(
+        "# crossid chirp: ArduPilot SystemID (mode 25) sweep {:g}-{:g} Hz over {:g} s, magnitude {:g}\n"
+        "# (ArduPilot holds {:g} Hz for two cycles, then sweeps exponentially; load in the ground station)\n",
+        o.f0_hz, o.f1_hz, o.duration_s, o.amplitude, o.f0_hz);
+    for (const auto& [name, value] : params) text += fmt::format("{},{}\n", name, FormatDouble(value));
+    WriteFileAtomically(out, text);
+    if (vm.count("json")) {
+      nlohmann::json j = {{"output", out}};
+      for (const auto& [name, value] : params) j["parameters"][name] = value;
+      PrintJson(j);
+    } else {
+      std::cout << fmt::format("{}: ArduPilot SystemID parameters ({} of them) for SID_AXIS {}\n", out,
+                               params.size(), vm["ardupilot-axis"].as<int>());
+    }
+    return 0;
+  }
+  Dataset d = MakeChirp(o);
   d.set_source(out);
   WriteLogFile(d, out);
   if (vm.count("plot")) {
@@ -180,6 +206,8 @@ Command ChirpCommand() {
   c.usage =
       "crossid chirp --f0 HZ --f1 HZ --duration S --amplitude A [--rate HZ] [--dwell N] [--log] [--fade S]\n"
       "              [--wander W] [--seed N] [--repeat N --gap S] -o OUT\n"
+      "       crossid chirp --f0 HZ --f1 HZ --duration S --amplitude A [--fade S] --ardupilot-axis N -o "
+      "OUT.param\n"
       "       crossid chirp --fit LOG --channel NAME [--range T0:T1] [--profile FILE] [--degree N] [--json]";
   c.description =
       "The linear sweep is eq. 3.21: u = A sin(2 pi (f0 + k/2 t) t), k = (f1 - f0) / (duration - dwell);\n"
@@ -210,7 +238,9 @@ Command ChirpCommand() {
         "degree", po::value<int>()->default_value(4), "degree of the polynomial phase (--fit)")(
         "plot", po::value<std::string>(),
         "also draw the profile into DIR (gnuplot: chirp.svg, .png, .gp, .dat)")(
-        "json", "print the result as one JSON object");
+        "ardupilot-axis", po::value<int>(),
+        "write the ArduPilot SystemID parameters (SID_*, a .param file) for this SID_AXIS instead of a "
+        "profile")("json", "print the result as one JSON object");
     AddLogReadOptions(d);
     return d;
   };

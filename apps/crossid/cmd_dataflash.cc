@@ -57,6 +57,57 @@ int RunDataflash(const po::variables_map& vm) {
     std::cout << fmt::format("{}: {} message types written to {}\n", path, written, dir);
     return 0;
   }
+  if (vm.count("json")) {
+    // Everything the text gives, as one object: types, parameters (or those of --params PREFIX),
+    // mode changes and messages with their times, the damage counts.
+    nlohmann::json j = {{"file", path},
+                        {"bytes", log.bytes.size()},
+                        {"messages", log.messages},
+                        {"skipped_bytes", log.skipped_bytes},
+                        {"unknown_messages", log.unknown_messages},
+                        {"truncated", log.truncated},
+                        {"warnings", log.warnings}};
+    nlohmann::json types = nlohmann::json::array();
+    for (const auto& t : log.types) {
+      if (!wanted(t)) continue;
+      const auto [t0, t1] = TimeRange(log, t);
+      types.push_back({{"name", t.name},
+                       {"id", t.id},
+                       {"length", t.length},
+                       {"format", t.format},
+                       {"columns", t.columns},
+                       {"units", t.units},
+                       {"count", t.count},
+                       {"first_time_us", t0 == "-" ? nlohmann::json() : nlohmann::json(std::stod(t0))},
+                       {"last_time_us", t1 == "-" ? nlohmann::json() : nlohmann::json(std::stod(t1))}});
+    }
+    j["types"] = types;
+    const std::string prefix = vm.count("params") ? vm["params"].as<std::string>() : "";
+    j["parameters"] = nlohmann::json::object();
+    for (const auto& [name, value] : log.parameters)
+      if (name.rfind(prefix, 0) == 0) j["parameters"][name] = JsonNumber(value);
+    for (const char* kind : {"MODE", "MSG"}) {
+      const DataflashType* t = log.Find(kind);
+      nlohmann::json rows = nlohmann::json::array();
+      if (t && t->decodable) {
+        const int time = t->Column("TimeUS");
+        for (std::size_t r = 0; r < t->count; ++r) {
+          nlohmann::json row;
+          for (std::size_t c = 0; c < t->columns.size(); ++c) {
+            const int ci = static_cast<int>(c);
+            const char f = t->format[c];
+            row[t->columns[c]] = f == 'n' || f == 'N' || f == 'Z' ? nlohmann::json(log.Text(*t, r, ci))
+                                                                  : nlohmann::json(log.Value(*t, r, ci));
+          }
+          if (time >= 0) row["t"] = log.Value(*t, r, time) * 1e-6;
+          rows.push_back(row);
+        }
+      }
+      j[std::string(kind) == "MODE" ? "modes" : "texts"] = rows;
+    }
+    PrintJson(j);
+    return 0;
+  }
   if (vm.count("params")) {
     const std::string prefix = vm["params"].as<std::string>();
     for (const auto& [name, value] : log.parameters) {
@@ -68,7 +119,8 @@ int RunDataflash(const po::variables_map& vm) {
   std::size_t with = 0;
   for (const auto& t : log.types) with += t.count > 0;
   std::cout << fmt::format("{}: {} bytes, {} messages, {} types with messages ({} declared), {} parameters\n",
-                           path, log.bytes.size(), log.messages, with, log.types.size(), log.parameters.size());
+                           path, log.bytes.size(), log.messages, with, log.types.size(),
+                           log.parameters.size());
   for (const auto& t : log.types) {
     if (!wanted(t) || t.count == 0) continue;
     const auto [t0, t1] = TimeRange(log, t);
@@ -104,7 +156,8 @@ Command DataflashCommand() {
   c.name = "dataflash";
   c.summary =
       "an ArduPilot DataFlash log (.bin): its types, parameters, messages; --csv as DFReader gives them";
-  c.usage = "crossid dataflash LOG.bin [--type T1,T2] [--params [PREFIX]] [--csv DIR [--apply-units]]";
+  c.usage =
+      "crossid dataflash LOG.bin [--type T1,T2] [--params [PREFIX]] [--csv DIR [--apply-units]] [--json]";
   c.description =
       "Without options: every message type with its count, FMT id, length, format, first and last TimeUS,\n"
       "columns and units (FMTU / UNIT), then the mode changes and text messages with their times.\n"
@@ -118,7 +171,8 @@ Command DataflashCommand() {
         "params", po::value<std::string>()->implicit_value(""),
         "list the parameters (those starting with PREFIX)")(
         "csv", po::value<std::string>(), "write DIR/TYPE.csv")("apply-units",
-                                                               "apply the FMTU multipliers in --csv");
+                                                               "apply the FMTU multipliers in --csv")(
+        "json", "print the types, parameters, modes and messages as one JSON object");
     return d;
   };
   c.run = RunDataflash;

@@ -175,4 +175,36 @@ ChirpOptions ChirpOptionsFromMetadata(const Dataset& p) {
   return o;
 }
 
+std::vector<std::pair<std::string, double>> SystemIdParameters(const ChirpOptions& o, int axis,
+                                                               std::string* why) {
+  std::string reason;
+  if (!o.IsValid(&reason)) {
+    *why = reason;
+    return {};
+  }
+  if (axis < 1 || axis > 19) {
+    *why = fmt::format("SID_AXIS must be 1 to 19 (10 is mixer roll, 7 rate roll), found {}", axis);
+    return {};
+  }
+  if (o.repeat != 1 || o.gap_s != 0) {
+    *why = "ArduPilot flies one sweep per SystemID engagement: give no --repeat or --gap";
+    return {};
+  }
+  if (o.dwell_cycles != 0) {
+    *why = "ArduPilot holds the start frequency for two cycles of its own: give no --dwell";
+    return {};
+  }
+  if (2.0 / o.f0_hz + 2 * o.fade_s >= o.duration_s) {
+    *why = fmt::format(
+        "ArduPilot's two cycles at the start frequency ({:g} s) and the fades ({:g} s each) leave no time to "
+        "sweep "
+        "in {:g} s: lengthen --duration or raise --f0",
+        2.0 / o.f0_hz, o.fade_s, o.duration_s);
+    return {};
+  }
+  return {{"SID_AXIS", axis},          {"SID_MAGNITUDE", o.amplitude}, {"SID_F_START_HZ", o.f0_hz},
+          {"SID_F_STOP_HZ", o.f1_hz},  {"SID_T_FADE_IN", o.fade_s},    {"SID_T_REC", o.duration_s},
+          {"SID_T_FADE_OUT", o.fade_s}};
+}
+
 }  // namespace crossid

@@ -42,6 +42,16 @@ void ChirpPhase(const ChirpOptions& o, double tau, double* phase, double* freq_h
 /// (chirp_f0, chirp_f1, ...; rate_hz). Throws crossid::Error when !IsValid().
 Dataset MakeChirp(const ChirpOptions& options);
 
+/// The ArduPilot SystemID mode (ArduCopter mode 25) parameters that fly the sweep of `options` on
+/// SID_AXIS `axis` (1 to 19: 10 is mixer roll): SID_F_START_HZ f0, SID_F_STOP_HZ f1, SID_T_REC the
+/// sweep's duration, SID_MAGNITUDE the amplitude, SID_T_FADE_IN / OUT the fade. ArduPilot holds
+/// its start frequency for two cycles, then sweeps exponentially (Tischler's recommended sweep),
+/// not linearly as eq. 3.21: the band, duration and amplitude are the profile's. Empty with a
+/// reason in `why` when ArduPilot cannot fly it (no dwell, a fixed 2-cycle one; repeats; the two
+/// start cycles and the fades longer than the sweep; the axis outside 1..19).
+std::vector<std::pair<std::string, double>> SystemIdParameters(const ChirpOptions& options, int axis,
+                                                               std::string* why);
+
 /// Reads a profile's settings back from its metadata (for `simulate --profile` and
 /// `chirp --fit --profile`). Throws crossid::Error naming the file when one is missing.
 ChirpOptions ChirpOptionsFromMetadata(const Dataset& profile);

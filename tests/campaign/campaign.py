@@ -126,6 +126,9 @@ def make_inputs(work, rng):
     put("bin", "fmt_only.bin", b"\xa3\x95\x80" + bytes(86), binary=True)
     put("bin", "junk.bin", b"\xa3\x95" + bytes(rng.getrandbits(8) for _ in range(2000)), binary=True)
     ardu = os.path.join(os.path.dirname(ROOT), "shared", "data", "ardupilot", "arducopter-4.6.2_backend_log_80k.bin")
+    sysid = os.path.join(os.path.dirname(ardu), "synthetic_systemid_roll.bin")
+    if os.path.exists(sysid):
+        files["bin"].append(sysid)
     if os.path.exists(ardu):
         raw = open(ardu, "rb").read()
         files["bin"].append(ardu)
@@ -153,10 +156,10 @@ def parse_options(exe, command):
 
 # What each command takes as positional inputs, and which kinds of file its options name.
 COMMANDS = {
-    ("info",): ["log"], ("preprocess",): ["log"], ("segment",): ["log"], ("chirp",): [],
+    ("info",): ["log"], ("preprocess",): ["log"], ("segment",): ["log", "bin"], ("chirp",): [],
     ("identify", "trim"): ["log"], ("identify", "thrust"): ["log"], ("identify", "yaw"): ["log"],
-    ("identify", "gyro"): ["log"], ("identify", "static"): ["csv"], ("simulate",): [], ("validate",): ["log"],
-    ("inertia",): ["rig"], ("cg",): ["photos"], ("ulog",): ["ulog"], ("import",): ["csv", "ulog", "log"],
+    ("identify", "gyro"): ["log"], ("identify", "process"): ["log"], ("identify", "static"): ["csv"], ("simulate",): [], ("validate",): ["log"],
+    ("inertia",): ["rig"], ("cg",): ["photos"], ("ulog",): ["ulog"], ("import",): ["csv", "ulog", "log", "bin"],
     ("record",): [], ("replay",): ["log"], ("frf",): ["log"], ("dataflash",): ["bin", "ulog"],
 }
 VALUE_KIND = {"params": "vehicle", "profile": "log", "fit": "log"}

@@ -486,6 +486,33 @@ TEST(CliSystemId, SweepsImportAndProcessModel) {
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find("no channel nope"), std::string::npos) << r.err;
   EXPECT_EQ(crossid::test::ReadText(v), written);
+  // The profile for the next flight: the SID_* parameters of this one (truth.json's sid_params; one
+  // fade for both ends), as a ground station loads them.
+  const std::string param = dir.File("sid.param");
+  r = Crossid("chirp --f0 0.5 --f1 20 --duration 30 --amplitude 0.1 --fade 1 --ardupilot-axis 10 -o " +
+              param);
+  ASSERT_EQ(r.status, 0) << r.err;
+  const std::string ptext = crossid::test::ReadText(param);
+  for (const char* line :
+       {"\nSID_AXIS,10\n", "\nSID_MAGNITUDE,0.1\n", "\nSID_F_START_HZ,0.5\n", "\nSID_F_STOP_HZ,20\n",
+        "\nSID_T_FADE_IN,1\n", "\nSID_T_REC,30\n", "\nSID_T_FADE_OUT,1\n"})
+    EXPECT_NE(ptext.find(line), std::string::npos) << line << ptext;
+  for (const std::string bad :
+       {" --ardupilot-axis 0", " --ardupilot-axis 20", " --ardupilot-axis 10 --dwell 2",
+        " --ardupilot-axis 10 --repeat 2 --gap 3", " --ardupilot-axis 10 --fade 14"}) {
+    r = Crossid("chirp --f0 0.5 --f1 20 --duration 30 --amplitude 0.1 -o " + dir.File("bad.param") + bad);
+    EXPECT_EQ(r.status, 2) << bad << ": " << r.err;
+  }
+  EXPECT_FALSE(std::ifstream(dir.File("bad.param")).good());
+  // dataflash --json: the SID_* parameters as flown and the mode changes into and out of 25.
+  r = Crossid("dataflash " + bin + " --json --params SID_");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto dj = nlohmann::json::parse(r.out);
+  EXPECT_EQ(dj["parameters"]["SID_AXIS"], 10.0);
+  EXPECT_EQ(dj["parameters"].size(), 7u);
+  ASSERT_EQ(dj["modes"].size(), 3u);
+  EXPECT_EQ(dj["modes"][1]["ModeNum"], 25.0);
+  EXPECT_EQ(dj["types"].size(), 13u);
   // A first-order model misses the plant's second pole: refused by the residual tests, nothing written.
   r = Crossid(fit + " --structure P1 --name first");
   EXPECT_EQ(r.status, 1) << r.out;
