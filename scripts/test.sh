@@ -59,6 +59,17 @@ if command -v clang++ >/dev/null 2>&1 && echo "$probe" | clang++ -x c++ -fsaniti
   build-fuzz/fuzz_dataflash -max_total_time=20 -seed=1 -max_len=16384 build-fuzz/dataflash-corpus \
     >build-fuzz/fuzz-dataflash.log 2>&1 || { tail -30 build-fuzz/fuzz-dataflash.log; exit 1; }
   grep -E "^Done|#[0-9]+ *DONE" build-fuzz/fuzz-dataflash.log | tail -1 || true
+  # The blackbox decoder, seeded with the heads of the shared real logs (headers and first frames).
+  clang++ -std=c++20 -O1 -g -Wall -Wextra -Werror -fsanitize=fuzzer,address,undefined -Ilib tests/fuzz/fuzz_blackbox.cc \
+    lib/blackbox/blackbox.cc lib/common/atomic_file.cc lib/common/error.cc lib/common/memory.cc \
+    -lfmt -o build-fuzz/fuzz_blackbox
+  mkdir -p build-fuzz/blackbox-corpus
+  for f in ../shared/data/real/*/test/*.bbl ../shared/data/real/*/src/test-data/*; do
+    [ -f "$f" ] && head -c 12000 "$f" >"build-fuzz/blackbox-corpus/$(basename "$f")"
+  done
+  build-fuzz/fuzz_blackbox -max_total_time=20 -seed=1 -max_len=16384 build-fuzz/blackbox-corpus \
+    >build-fuzz/fuzz-blackbox.log 2>&1 || { tail -30 build-fuzz/fuzz-blackbox.log; exit 1; }
+  grep -E "^Done|#[0-9]+ *DONE" build-fuzz/fuzz-blackbox.log | tail -1 || true
 else
   echo "clang with libFuzzer is not installed: skipped"
 fi

@@ -44,6 +44,12 @@ int RunImport(const po::variables_map& vm) {
       throw UsageError("--systemid must be a sweep number from 1 (crossid segment LOG.bin --systemid)");
     o.systemid = n;
   }
+  if (vm.count("log")) {
+    const int n = vm["log"].as<int>();
+    if (n < 1 || n > 1000)
+      throw UsageError("--log must be a log number from 1 (crossid info FILE.bbl lists them)");
+    o.log = n;
+  }
   const auto files = vm["file"].as<std::vector<std::string>>();
   Dataset d = ImportFlight(files, o);
   const std::string out = vm["output"].as<std::string>();
@@ -65,10 +71,12 @@ Command ImportCommand() {
   Command c;
   c.name = "import";
   c.summary =
-      "PX4 ULog, PX4 ulog2csv CSV, ArduPilot DataFlash or Betaflight blackbox_decode CSV to a crossid log";
+      "PX4 ULog, PX4 ulog2csv CSV, ArduPilot DataFlash, Betaflight blackbox (.bbl, .BFL) or its "
+      "blackbox_decode CSV to a "
+      "crossid log";
   c.usage =
       "crossid import FILE... -o LOG [--profile auto|px4|betaflight] [--rate HZ] [--instance TOPIC:N]... "
-      "[--systemid N]";
+      "[--systemid N] [--log N]";
   c.description =
       "Topics and fields map onto crossid channels in SI units, resampled onto one uniform time base by\n"
       "explicit linear interpolation (NaN outside a topic's span): body rates p q r, rate setpoints sp_p\n"
@@ -83,6 +91,7 @@ Command ImportCommand() {
         "rate", po::value<double>(), "time base rate, Hz (default: the rate-setpoint topic's)")(
         "instance", po::value<std::vector<std::string>>()->composing(),
         "TOPIC:N reads PX4 multi-instance N of TOPIC (default 0; repeatable)")(
+        "log", po::value<int>(), "Betaflight blackbox: the log N (1-based) of a file of several")(
         "systemid", po::value<int>(),
         "ArduPilot: cut to SystemID sweep N (1-based) on the SIDD rate's time base");
     return d;

@@ -6,6 +6,7 @@
 #include <limits>
 #include <optional>
 
+#include "blackbox/blackbox.h"
 #include "cli.h"
 #include "common/error.h"
 #include "common/limits.h"
@@ -155,6 +156,45 @@ int RunInfo(const po::variables_map& vm) {
   nlohmann::json all = nlohmann::json::array();
   bool first = true;
   for (const auto& path : logs) {
+    if (LooksLikeBlackboxFile(path)) {  // a raw blackbox file: its logs
+      const std::vector<BlackboxLog> bl = ReadBlackboxLogs(path, false);
+      nlohmann::json j = {{"file", path}, {"format", "blackbox"}, {"logs", nlohmann::json::array()}};
+      if (!json)
+        std::cout << fmt::format("{}: Betaflight blackbox, {} log{}\n", path, bl.size(),
+                                 bl.size() == 1 ? "" : "s");
+      for (const BlackboxLog& l : bl) {
+        for (const auto& w : l.warnings) Warn("info", path + ": " + w);
+        const double t0 = l.rows() ? static_cast<double>(l.Value(0, 1)) : 0;
+        const double t1 = l.rows() ? static_cast<double>(l.Value(l.rows() - 1, 1)) : 0;
+        const std::string* craft = l.Header("Craft name");
+        j["logs"].push_back({{"index", l.index},
+                             {"offset", l.offset},
+                             {"bytes", l.size},
+                             {"firmware", l.Firmware()},
+                             {"craft", craft ? *craft : ""},
+                             {"main_frames", l.rows()},
+                             {"duration", (t1 - t0) * 1e-6},
+                             {"i_frames", l.stats.i_frames},
+                             {"p_frames", l.stats.p_frames},
+                             {"slow_frames", l.stats.s_frames},
+                             {"gps_frames", l.stats.g_frames},
+                             {"events", l.stats.e_frames},
+                             {"corrupt_frames", l.stats.corrupt_frames},
+                             {"ended", l.stats.ended}});
+        if (!json) {
+          std::cout << fmt::format(
+              "  log {}: byte {}, {} bytes, {}{}; {} main frames over {:.2f} s (I {}, P {}), {} slow, {} "
+              "GPS, {} "
+              "events, {} damaged\n",
+              l.index, l.offset, l.size, EscapeForTerminal(l.Firmware()),
+              craft && !craft->empty() ? ", " + EscapeForTerminal(*craft) : "", l.rows(), (t1 - t0) * 1e-6,
+              l.stats.i_frames, l.stats.p_frames, l.stats.s_frames, l.stats.g_frames, l.stats.e_frames,
+              l.stats.corrupt_frames);
+        }
+      }
+      all.push_back(j);
+      continue;
+    }
     const LogReadResult res = ReadLog(path, opt);
     for (const auto& w : res.report.warnings) Warn("info", fmt::format("{}:{}: {}", path, w.line, w.message));
     if (res.report.skipped_count) {

@@ -9,6 +9,7 @@
 #include <map>
 #include <numbers>
 
+#include "blackbox/blackbox.h"
 #include "common/atomic_file.h"
 #include "common/csv.h"
 #include "common/error.h"
@@ -530,6 +531,61 @@ Dataset FromBetaflight(CsvTable t, const std::string& name, const ImportOptions&
 // Keeps the span where the rates (and rate setpoints) are all known, re-zeroes the time (t0_us
 // moves with it: it stays the source time of t = 0), and drops channels with no value at all
 // (a topic logged only in another flight mode).
+// ---- Betaflight blackbox ----------------------------------------------------------------------
+
+// A decoded blackbox log through the blackbox_decode CSV mapping (FromBetaflight): its fields by
+// name in the decoder's raw units, the motor range and acc_1G from the log's own header.
+Dataset FromBlackbox(const std::string& path, const ImportOptions& o) {
+  const std::string bytes = ReadWholeFile(path);
+  const std::vector<std::size_t> logs = FindBlackboxLogs(bytes);
+  if (logs.size() > 1 && o.log == 0) {
+    throw Error(path, fmt::format("holds {} logs: give --log N (1 to {}; crossid info lists them)",
+                                  logs.size(), logs.size()));
+  }
+  const BlackboxLog log = DecodeBlackbox(bytes, o.log == 0 ? 1 : o.log, path);
+  if (log.rows() < 2)
+    throw Error(path, fmt::format("log {}: {} main frames: at least two are needed", log.index, log.rows()));
+  CsvTable t;
+  std::vector<std::string> notes = log.warnings;
+  double acc = 2048;
+  if (const std::string* a = log.Header("acc_1G")) {
+    const auto v = ParseDouble(*a);
+    if (v && *v > 0) acc = *v;
+  }
+  if (const std::string* g = log.Header("gyro_scale"); g && *g != "0x3f800000") {
+    notes.push_back(fmt::format("gyro_scale {} is not 1.0: gyroADC taken as deg/s all the same", *g));
+  }
+  for (std::size_t j = 0; j < log.i.size(); ++j) {
+    t.names.push_back(log.i.names[j]);
+    std::vector<double> c(log.rows());
+    const bool accel = log.i.names[j].rfind("accSmooth", 0) == 0;
+    for (std::size_t r = 0; r < log.rows(); ++r) {
+      c[r] = static_cast<double>(log.Value(r, j));
+      if (accel) c[r] *= 2048 / acc;  // the mapping's counts are 2048 per g
+    }
+    t.columns.push_back(std::move(c));
+  }
+  ImportOptions bo = o;
+  if (const std::string* m = log.Header("motorOutput")) {
+    const auto comma = m->find(',');
+    const auto lo = ParseDouble(m->substr(0, comma));
+    const auto hi = comma == std::string::npos ? std::nullopt : ParseDouble(m->substr(comma + 1));
+    if (lo && hi && *hi > *lo) {
+      bo.bf_motor_min = *lo;
+      bo.bf_motor_max = *hi;
+    }
+  }
+  Dataset d = FromBetaflight(std::move(t), path, bo);
+  d.metadata().Set("source_format", "betaflight-blackbox");
+  d.metadata().Set("blackbox_log", fmt::format("{}", log.index));
+  d.metadata().Set("firmware", log.Firmware());
+  std::string warn;
+  if (const std::string* w = d.metadata().Find("import_warning")) warn = *w;
+  for (const auto& n : notes) warn += (warn.empty() ? "" : "; ") + n;
+  if (!warn.empty()) d.metadata().Set("import_warning", warn);
+  return d;
+}
+
 // ---- ArduPilot DataFlash -----------------------------------------------------------------------
 
 // A column's factor to SI from its FMTU unit (DFReader's names), or from the unit ArduPilot's
@@ -953,16 +1009,6 @@ int InstanceOf(const ImportOptions& o, const std::string& topic) {
   return it == o.instances.end() ? 0 : it->second;
 }
 
-// A raw Betaflight / INAV blackbox log starts with its header lines.
-bool LooksLikeBlackbox(const std::string& path) {
-  try {
-    const std::string head = ReadFileHead(path, 64);
-    return head.rfind("H Product:Blackbox flight data recorder", 0) == 0;
-  } catch (const Error&) {
-    return false;
-  }
-}
-
 }  // namespace
 
 bool IsForeignLog(const std::string& path) {
@@ -975,13 +1021,13 @@ bool IsForeignLog(const std::string& path) {
 Dataset ImportFlight(const std::vector<std::string>& files, const ImportOptions& o) {
   if (files.empty()) throw Error("give at least one file to import");
   const std::string& first = files.front();
-  for (const auto& f : files) {
-    if (LooksLikeBlackbox(f)) {
-      throw Error(
-          f,
-          "a raw Betaflight blackbox log (.bbl / .BFL): crossid does not decode it natively yet; run "
-          "blackbox_decode on it and import the CSV it writes (any --unit-* options; .csv.gz is read too)");
-    }
+  if (o.log != 0 && !LooksLikeBlackboxFile(first))
+    throw Error(first, "--log picks a log of a Betaflight blackbox file (.bbl, .BFL); this is not one");
+  if (LooksLikeBlackboxFile(first)) {
+    if (files.size() > 1) throw Error(files[1], "give one blackbox file (--log N picks one of its logs)");
+    if (o.systemid)
+      throw Error(first, "--systemid reads an ArduPilot DataFlash log (.bin); this is a blackbox log");
+    return Tidy(FromBlackbox(first, o));
   }
   if (LooksLikeDataflash(first)) {
     if (files.size() > 1) throw Error(files[1], "give one DataFlash log (its messages are all inside it)");

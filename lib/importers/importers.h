@@ -23,6 +23,9 @@ struct ImportOptions {
   /// ArduPilot: cut the log to SystemID sweep N (1-based, as crossid segment --systemid lists them)
   /// on the SIDD rate's time base; 0: the whole log.
   int systemid = 0;
+  /// Betaflight blackbox: the log of the file (1-based, as blackbox_decode --index); 0: the only one
+  /// (a file of several logs then needs it).
+  int log = 0;
 };
 
 /// One SystemID sweep of an ArduPilot log (mode 25): its SIDS declaration (the SID_* parameters as

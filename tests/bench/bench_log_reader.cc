@@ -1,6 +1,6 @@
 // Throughput of the crossid log reader (target: >= 300 MB/s of log text on one core) and its
 // memory (target: the parsed doubles plus a small constant); of the DataFlash reader (target:
-// >= 200 MB/s), in memory and from a file.
+// >= 200 MB/s), in memory and from a file; of the blackbox decoder (target: >= 100 MB/s).
 //   build/tests/bench_log_reader [--benchmark_filter=...]
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
@@ -12,6 +12,7 @@
 #include <random>
 #include <string>
 
+#include "blackbox/blackbox.h"
 #include "dataflash/dataflash.h"
 #include "log/log_reader.h"
 
@@ -143,6 +144,23 @@ void BM_ReadDataflash(benchmark::State& state) {
   path.clear();
 }
 BENCHMARK(BM_ReadDataflash)->Arg(64)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
+// The blackbox decoder (target: >= 100 MB/s) on a real Betaflight 4.2 log, 500 Hz, 38 fields: the
+// shared btfl_002.bbl (1.9 MB, 66 640 main frames), decoded whole from memory each time.
+void BM_DecodeBlackbox(benchmark::State& state) {
+  const std::string path = std::string(CROSSID_SOURCE_DIR) +
+                           "/../shared/data/real/ilya-epifanov-fc-blackbox/src/test-data/btfl_002.bbl";
+  std::ifstream f(path, std::ios::binary);
+  if (!f) {
+    state.SkipWithError("../shared/data/real is absent");
+    return;
+  }
+  const std::string bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  for (auto _ : state) benchmark::DoNotOptimize(crossid::DecodeBlackbox(bytes, 1, "bench.bbl"));
+  state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) *
+                          static_cast<std::int64_t>(bytes.size()));
+}
+BENCHMARK(BM_DecodeBlackbox)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
 }  // namespace
 

@@ -37,7 +37,7 @@ RANGES = ["1:5", "5:1", ":", "1:", ":3", "nan:1", "0:1e308", "-inf:inf", "abc", 
 
 def make_inputs(work, rng):
     """The file pool: name -> path, grouped by what a command expects."""
-    files = {"log": [], "vehicle": [], "rig": [], "photos": [], "csv": [], "ulog": [], "bin": [], "odd": []}
+    files = {"log": [], "vehicle": [], "rig": [], "photos": [], "csv": [], "ulog": [], "bin": [], "bbl": [], "odd": []}
     sample = os.path.join(DATA, "flights", "sample.log")
     text = open(sample).read()
     lines = text.split("\n")
@@ -137,6 +137,21 @@ def make_inputs(work, rng):
             for _ in range(rng.randint(1, 40)):
                 b[rng.randrange(0, len(b))] = rng.getrandbits(8)
             put("bin", f"flipped{k}.bin", bytes(b[: rng.randint(len(b) // 3, len(b))]), binary=True)
+    real = os.path.join(os.path.dirname(ROOT), "shared", "data", "real")
+    lfile = os.path.join(real, "ilya-epifanov-fc-blackbox", "src", "test-data", "LOG00037.BFL")
+    multi = os.path.join(real, "gimbal-ghost", "test", "btfl_001.bbl")
+    for f in (lfile, multi):
+        if os.path.exists(f):
+            files["bbl"].append(f)
+    if os.path.exists(lfile):
+        raw = open(lfile, "rb").read()
+        for k in range(3):  # a real blackbox log with bytes flipped, dropped or cut short
+            b = bytearray(raw)
+            for _ in range(rng.randint(1, 40)):
+                b[rng.randrange(0, len(b))] = rng.getrandbits(8)
+            del b[rng.randrange(0, len(b)) : rng.randrange(0, len(b))]
+            put("bbl", f"flipped{k}.bbl", bytes(b[: rng.randint(len(b) // 3, len(b))]), binary=True)
+        put("bbl", "header_only.bbl", raw[: raw.find(b"\nI") + 1], binary=True)
     fifo = os.path.join(work, "fifo")
     os.mkfifo(fifo)
     os.mkdir(os.path.join(work, "folder"))
@@ -156,10 +171,10 @@ def parse_options(exe, command):
 
 # What each command takes as positional inputs, and which kinds of file its options name.
 COMMANDS = {
-    ("info",): ["log"], ("preprocess",): ["log"], ("segment",): ["log", "bin"], ("chirp",): [],
+    ("info",): ["log", "bbl"], ("preprocess",): ["log"], ("segment",): ["log", "bin"], ("chirp",): [],
     ("identify", "trim"): ["log"], ("identify", "thrust"): ["log"], ("identify", "yaw"): ["log"],
     ("identify", "gyro"): ["log"], ("identify", "process"): ["log"], ("identify", "static"): ["csv"], ("simulate",): [], ("validate",): ["log"],
-    ("inertia",): ["rig"], ("cg",): ["photos"], ("ulog",): ["ulog"], ("import",): ["csv", "ulog", "log", "bin"],
+    ("inertia",): ["rig"], ("cg",): ["photos"], ("ulog",): ["ulog"], ("import",): ["csv", "ulog", "log", "bin", "bbl"],
     ("record",): [], ("replay",): ["log"], ("frf",): ["log"], ("dataflash",): ["bin", "ulog"],
 }
 VALUE_KIND = {"params": "vehicle", "profile": "log", "fit": "log"}

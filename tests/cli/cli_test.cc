@@ -520,6 +520,50 @@ TEST(CliSystemId, SweepsImportAndProcessModel) {
   EXPECT_EQ(crossid::test::ReadText(v), written);
 }
 
+// Betaflight blackbox files natively: info lists the logs, import takes one (--log N for a file
+// of several) and gives what the blackbox_decode CSV route gives; bad uses are clear errors.
+TEST(CliBlackbox, InfoListsTheLogsAndImportTakesOne) {
+  const std::string bbl = kData + "/../../shared/data/real/gimbal-ghost/test/btfl_001.bbl";
+  if (!std::ifstream(bbl).good()) GTEST_SKIP() << bbl << " is absent (../shared not beside the repository)";
+  crossid::test::TempDir dir;
+  CmdResult r = Crossid("info " + bbl);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find(bbl + ": Betaflight blackbox, 3 logs\n"), std::string::npos) << r.out;
+  EXPECT_NE(
+      r.out.find("  log 3: byte 1324829, 1118435 bytes, Betaflight 4.2.9 (e097f4ab7) STM32F7X2, DIATONE "
+                 "ROMA F5; 32387 main frames over 130.02 s (I 4049, P 28338)"),
+      std::string::npos)
+      << r.out;
+  r = Crossid("info " + bbl + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["logs"].size(), 3u);
+  EXPECT_EQ(j["logs"][0]["main_frames"], 16420);
+  EXPECT_EQ(j["logs"][2]["corrupt_frames"], 0);
+
+  const std::string out = dir.File("bb.log");
+  r = Crossid("import " + bbl + " -o " + out);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find(bbl + ": holds 3 logs: give --log N (1 to 3"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::ifstream(out).good());
+  EXPECT_EQ(Crossid("import " + bbl + " --log 4 -o " + out).status, 1);
+  EXPECT_EQ(Crossid("import " + bbl + " --log 0 -o " + out).status, 2);
+  EXPECT_EQ(Crossid("import " + bbl + " --log 3 --systemid 1 -o " + out).status, 1);
+  EXPECT_FALSE(std::ifstream(out).good());
+  r = Crossid("import " + bbl + " --log 3 -o " + out);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("samples over 130.02 s at 250 Hz from 1 file (betaflight-blackbox)"),
+            std::string::npos)
+      << r.out;
+  const std::string text = crossid::test::ReadText(out);
+  EXPECT_NE(text.find("# blackbox_log: 3\n"), std::string::npos);
+  EXPECT_NE(text.find("# firmware: Betaflight 4.2.9 (e097f4ab7) STM32F7X2\n"), std::string::npos);
+  // --log on a file that is not a blackbox log.
+  r = Crossid("import " + kData + "/flights/sample.log --log 1 -o " + out + "2");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("--log picks a log of a Betaflight blackbox file"), std::string::npos) << r.err;
+}
+
 TEST(CliDataflash, TypesParametersCsvAndBadFiles) {
   const std::string bin = kData + "/../../shared/data/ardupilot/arducopter-4.6.2_backend_log_80k.bin";
   if (!std::ifstream(bin).good()) GTEST_SKIP() << bin << " is absent (../shared not beside the repository)";

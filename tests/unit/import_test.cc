@@ -111,7 +111,9 @@ TEST(BetaflightCsv, GzipIsReadDirectly) {
   EXPECT_THROW(ImportFlight({dir.File("bad.csv.gz")}, {}), Error);
 }
 
-TEST(BetaflightCsv, ARawBlackboxLogIsNamedWithWhatToRun) {
+// A raw blackbox file is decoded natively (tests/unit/blackbox_test.cc); one whose header
+// declares no fields is one line naming the file and the log's byte offset.
+TEST(BetaflightCsv, ARawBlackboxLogWithoutFieldsIsAClearError) {
   test::TempDir dir;
   test::WriteText(dir.File("LOG1.BFL"),
                   "H Product:Blackbox flight data recorder by Nicholas Sherlock\nH Data version:2\n");
@@ -119,8 +121,8 @@ TEST(BetaflightCsv, ARawBlackboxLogIsNamedWithWhatToRun) {
     ImportFlight({dir.File("LOG1.BFL")}, {});
     FAIL();
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("a raw Betaflight blackbox log (.bbl / .BFL)"), std::string::npos);
-    EXPECT_NE(std::string(e.what()).find("blackbox_decode"), std::string::npos);
+    EXPECT_EQ(std::string(e.what()),
+              dir.File("LOG1.BFL") + ": log 1 (byte 0): no \"Field I name\" header: not a blackbox log");
   }
 }
 
