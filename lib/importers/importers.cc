@@ -649,8 +649,57 @@ void MapSi(Dataset& d, const DataflashType& t, const Source& s, const char* fiel
                                  t.units[static_cast<std::size_t>(c)]));
     return;
   }
-  Map(d, s, field, channel, k, 0, how);
+  if (how != Interp::kAngle) {
+    Map(d, s, field, channel, k, 0, how);
+    return;
+  }
+  // An angle is interpolated on the circle in radians: scaled before, not after.
+  Source rad;
+  rad.t = s.t;
+  rad.on_change = s.on_change;
+  std::vector<double>& v = rad.fields[field] = *s.Get(field);
+  for (double& x : v) x *= k;
+  Map(d, rad, field, channel, 1, 0, how);
 }
+
+// The DataFlash fields crossid import maps (docs/import.md), in order: a channel already filled is
+// not filled again (RATE's rates before IMU's gyro).
+struct DataflashField {
+  const char *type, *field, *channel, *unit;  // unit: the field's when the log has no FMTU
+  Interp how;
+};
+constexpr DataflashField kDataflashFields[] = {
+    {"RATE", "R", "p", "deg/s", Interp::kLinear},
+    {"RATE", "P", "q", "deg/s", Interp::kLinear},
+    {"RATE", "Y", "r", "deg/s", Interp::kLinear},
+    {"RATE", "RDes", "sp_p", "deg/s", Interp::kLinear},
+    {"RATE", "PDes", "sp_q", "deg/s", Interp::kLinear},
+    {"RATE", "YDes", "sp_r", "deg/s", Interp::kLinear},
+    {"RATE", "ROut", "ctl_roll", "-", Interp::kLinear},
+    {"RATE", "POut", "ctl_pitch", "-", Interp::kLinear},
+    {"RATE", "YOut", "ctl_yaw", "-", Interp::kLinear},
+    {"RATE", "AOut", "ctl_thrust", "-", Interp::kLinear},
+    {"IMU", "GyrX", "p", "rad/s", Interp::kLinear},
+    {"IMU", "GyrY", "q", "rad/s", Interp::kLinear},
+    {"IMU", "GyrZ", "r", "rad/s", Interp::kLinear},
+    {"IMU", "AccX", "fx", "m/s/s", Interp::kLinear},
+    {"IMU", "AccY", "fy", "m/s/s", Interp::kLinear},
+    {"IMU", "AccZ", "fz", "m/s/s", Interp::kLinear},
+    {"ATT", "Roll", "phi", "deg", Interp::kAngle},
+    {"ATT", "Pitch", "theta", "deg", Interp::kAngle},
+    {"ATT", "Yaw", "psi", "deg", Interp::kAngle},
+    {"ATT", "DesRoll", "ref_phi", "deg", Interp::kAngle},
+    {"ATT", "DesPitch", "ref_theta", "deg", Interp::kAngle},
+    {"ATT", "DesYaw", "ref_psi", "deg", Interp::kAngle},
+    {"SIDD", "Gx", "sid_p", "deg/s", Interp::kLinear},
+    {"SIDD", "Gy", "sid_q", "deg/s", Interp::kLinear},
+    {"SIDD", "Gz", "sid_r", "deg/s", Interp::kLinear},
+    {"SIDD", "Ax", "sid_ax", "m/s/s", Interp::kLinear},
+    {"SIDD", "Ay", "sid_ay", "m/s/s", Interp::kLinear},
+    {"SIDD", "Az", "sid_az", "m/s/s", Interp::kLinear},
+    {"SIDD", "Targ", "sid_targ", "-", Interp::kLinear},
+    {"SIDD", "F", "sid_f", "Hz", Interp::kLinear},
+};
 
 double Param(const std::map<std::string, double>& p, const char* name, double def) {
   const auto it = p.find(name);
@@ -849,33 +898,10 @@ Dataset FromDataflash(const DataflashLog& log, const ImportOptions& o) {
   for (auto& [k, v] : src)
     for (double& t : v.second.t) t -= t0;
   std::vector<std::string> notes;
-  if (rate) {
-    MapSi(d, *rate_t, *rate, "R", "p", "deg/s", &notes);
-    MapSi(d, *rate_t, *rate, "P", "q", "deg/s", &notes);
-    MapSi(d, *rate_t, *rate, "Y", "r", "deg/s", &notes);
-    MapSi(d, *rate_t, *rate, "RDes", "sp_p", "deg/s", &notes);
-    MapSi(d, *rate_t, *rate, "PDes", "sp_q", "deg/s", &notes);
-    MapSi(d, *rate_t, *rate, "YDes", "sp_r", "deg/s", &notes);
-    MapSi(d, *rate_t, *rate, "ROut", "ctl_roll", "-", &notes);
-    MapSi(d, *rate_t, *rate, "POut", "ctl_pitch", "-", &notes);
-    MapSi(d, *rate_t, *rate, "YOut", "ctl_yaw", "-", &notes);
-    MapSi(d, *rate_t, *rate, "AOut", "ctl_thrust", "-", &notes);
-  }
-  if (imu) {
-    MapSi(d, *imu_t, *imu, "GyrX", "p", "rad/s", &notes);
-    MapSi(d, *imu_t, *imu, "GyrY", "q", "rad/s", &notes);
-    MapSi(d, *imu_t, *imu, "GyrZ", "r", "rad/s", &notes);
-    MapSi(d, *imu_t, *imu, "AccX", "fx", "m/s/s", &notes);
-    MapSi(d, *imu_t, *imu, "AccY", "fy", "m/s/s", &notes);
-    MapSi(d, *imu_t, *imu, "AccZ", "fz", "m/s/s", &notes);
+  for (const DataflashField& f : kDataflashFields) {
+    if (const auto [t, src] = get(f.type); src) MapSi(d, *t, *src, f.field, f.channel, f.unit, &notes, f.how);
   }
   if (att) {
-    MapSi(d, *att_t, *att, "Roll", "phi", "deg", &notes, Interp::kAngle);
-    MapSi(d, *att_t, *att, "Pitch", "theta", "deg", &notes, Interp::kAngle);
-    MapSi(d, *att_t, *att, "Yaw", "psi", "deg", &notes, Interp::kAngle);
-    MapSi(d, *att_t, *att, "DesRoll", "ref_phi", "deg", &notes, Interp::kAngle);
-    MapSi(d, *att_t, *att, "DesPitch", "ref_theta", "deg", &notes, Interp::kAngle);
-    MapSi(d, *att_t, *att, "DesYaw", "ref_psi", "deg", &notes, Interp::kAngle);
     // psi in (-pi, pi] like every import (ATT.Yaw is a 0..360 heading)
     if (d.Has("psi")) {
       std::vector<double> v = d.Get("psi");
@@ -931,16 +957,6 @@ Dataset FromDataflash(const DataflashLog& log, const ImportOptions& o) {
   if (const auto [t, s] = get("MODE"); s) {
     Map(d, *s, s->Get("ModeNum") ? "ModeNum" : "Mode", "ap_mode", 1, 0, Interp::kHold);
     (void)t;
-  }
-  if (const auto [t, s] = get("SIDD"); s) {
-    MapSi(d, *t, *s, "Gx", "sid_p", "deg/s", &notes);
-    MapSi(d, *t, *s, "Gy", "sid_q", "deg/s", &notes);
-    MapSi(d, *t, *s, "Gz", "sid_r", "deg/s", &notes);
-    MapSi(d, *t, *s, "Ax", "sid_ax", "m/s/s", &notes);
-    MapSi(d, *t, *s, "Ay", "sid_ay", "m/s/s", &notes);
-    MapSi(d, *t, *s, "Az", "sid_az", "m/s/s", &notes);
-    Map(d, *s, "Targ", "sid_targ");
-    Map(d, *s, "F", "sid_f");
   }
   if (d.Has("fz") && d.Has("phi") && d.Has("theta")) {
     std::vector<double> acz(d.size());

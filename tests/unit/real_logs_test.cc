@@ -424,6 +424,26 @@ TEST(ArduPilot, RealLogsImportOnOneTimeBase) {
     }
   }
   EXPECT_GE(checked, 1);
+  // Angles too (ATT.Roll in degrees, interpolated on the circle in radians).
+  const CsvTable att = ReadCsv(kArdu + "reference/arducopter-4.6.2_backend_log_80k.ATT.csv");
+  const auto& aus = *att.Find("TimeUS");
+  const auto& roll = *att.Find("Roll");
+  const auto& yaw = *att.Find("Yaw");
+  int angles = 0;
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    const double t = t0_us + c.t()[i] * 1e6;
+    for (std::size_t k = 0; k + 1 < aus.size(); ++k) {
+      if (aus[k] <= t && t <= aus[k + 1]) {
+        const double w = (t - aus[k]) / (aus[k + 1] - aus[k]);
+        EXPECT_NEAR(c.Get("phi")[i], (roll[k] + w * (roll[k + 1] - roll[k])) * std::numbers::pi / 180, 1e-6);
+        double psi = (yaw[k] + w * (yaw[k + 1] - yaw[k])) * std::numbers::pi / 180;  // no wrap inside a step
+        psi = std::remainder(psi, 2 * std::numbers::pi);
+        EXPECT_NEAR(std::remainder(c.Get("psi")[i] - psi, 2 * std::numbers::pi), 0, 1e-6);
+        ++angles;
+      }
+    }
+  }
+  EXPECT_GE(angles, 1);
   for (double m : c.Get("m1")) EXPECT_TRUE(!std::isfinite(m) || (m >= -1.0001 && m <= 1.0001)) << m;
   NEED(plane);
   const Dataset p = ImportFlight({plane}, {});
