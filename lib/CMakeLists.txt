@@ -45,8 +45,8 @@ crossid_library(model SOURCES model/models.cc DEPS Eigen3::Eigen)
 
 # Fit: output-error identification with Ceres (one translation unit holds the templates).
 crossid_library(fit SOURCES fit/estimator.cc fit/residuals.cc fit/experiments.cc fit/chirp_fit.cc fit/oscillation.cc
-  fit/solver.cc
-  DEPS crossid::dataset crossid::model crossid::excitation PRIVATE_DEPS crossid::preprocess Ceres::ceres fmt::fmt
+  fit/solver.cc fit/frequency_fit.cc
+  DEPS crossid::dataset crossid::model crossid::excitation crossid::preprocess PRIVATE_DEPS Ceres::ceres fmt::fmt
   Boost::headers)
 
 # Flight core: the full model, the gyro-in-the-loop plant, sensors, wind, pilot, autopilot and

@@ -15,7 +15,8 @@ if(NOT CROSSID_PARSERS_ONLY)
   target_compile_definitions(crossid_preprocess_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(crossid_preprocess_tests DISCOVERY_TIMEOUT 60)
 
-  add_executable(crossid_fit_tests unit/estimator_test.cc unit/verdict_test.cc unit/process_test.cc)
+  add_executable(crossid_fit_tests unit/estimator_test.cc unit/verdict_test.cc unit/process_test.cc
+    unit/frequency_fit_test.cc)
   target_link_libraries(crossid_fit_tests PRIVATE crossid::fit Ceres::ceres fmt::fmt GTest::gtest_main)
   gtest_discover_tests(crossid_fit_tests DISCOVERY_TIMEOUT 60)
 

@@ -11,6 +11,7 @@
 #include "common/numbers.h"
 #include "fit/estimator.h"
 #include "fit/experiments.h"
+#include "fit/frequency_fit.h"
 #include "preprocess/trim.h"
 #include "vehicle/vehicle_file.h"
 #include "vehicle_trims.h"
@@ -92,6 +93,15 @@ po::options_description FitOptionsDescription() {
            "an extra bar: a fit below this (percent) is not usable (default none: the verdict rests on the "
            "residual tests)")("max-delay", po::value<double>()->default_value(0.5), "delay search range (s)")(
       "dry-run", "fit and report, but do not write the vehicle file")(
+      "domain", po::value<std::string>()->default_value("time"),
+      "time (output error) or frequency (CIFER's cost on the composite frequency response)")(
+      "min-coherence", po::value<double>(), "frequency domain: the band's coherence bar (default 0.6)")(
+      "fmax", po::value<double>(),
+      "frequency domain: the highest frequency fitted, Hz (default: half Nyquist)")(
+      "max-cost", po::value<double>(),
+      "frequency domain: the largest CIFER cost J of a usable fit (default 100)")(
+      "verify", po::value<std::vector<std::string>>()->composing(),
+      "frequency domain: a flight not used in the fit, for the time-domain verification (repeatable)")(
       "output-shift", po::value<double>(),
       "s: each output sample was measured this long after its time stamp (e.g. one loop); the delay is then "
       "the physical one")(
@@ -249,6 +259,112 @@ void PrintFitText(const FitJob& job, const FitResult& r, const std::vector<Exper
                            job.section);
 }
 
+// identify ... --domain frequency: the model fitted to the flights' composite frequency response with
+// CIFER's cost (fit/frequency_fit.h), started from the time-domain estimate `td`, verified in the
+// time domain on the flights (and on --verify flights not used), written as the time-domain fit is.
+int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::vector<Experiment>& ex,
+                    const FitResult& td, const FitOptions& fo, const ExperimentOptions& eo,
+                    const std::string& vpath) {
+  const std::string cmd = job.spec.gyro_mode ? "identify gyro" : "identify " + job.spec.name;
+  FrequencyFitOptions o;
+  o.max_delay_s = fo.max_delay_s;
+  o.min_coherence = RangeOption(vm, "min-coherence", 0, 0.99, o.min_coherence);
+  o.f_max_hz = RangeOption(vm, "fmax", 1e-3, 1e6, 0);
+  o.composite.f_max_hz = o.f_max_hz;
+  const double max_cost = RangeOption(vm, "max-cost", 1, 1e6, 100);
+  const FrequencyFitResult ff = FitFrequencyDomain(ex, job.structure, td.model, o);
+  // The time-domain verification: each flight simulated with the frequency-domain model.
+  const auto verify = [&](const Experiment& e) {
+    return FitPercent(e.y, SimulateWithEstimatedInitialState(e, job.structure, ff.model));
+  };
+  std::vector<double> fits;
+  for (const Experiment& e : ex) fits.push_back(verify(e));
+  std::vector<std::pair<std::string, double>> held_out;
+  if (vm.count("verify")) {
+    for (const auto& path : vm["verify"].as<std::vector<std::string>>()) {
+      const LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0);
+      held_out.emplace_back(path, verify(MakeExperiment(in.data, job.spec, eo)));
+    }
+  }
+  std::vector<std::string> problems;
+  if (!ff.converged) problems.push_back("the frequency-domain fit did not converge (" + ff.report + ")");
+  if (!(ff.cost <= max_cost)) {
+    problems.push_back(
+        fmt::format("CIFER cost J = {:.1f} is above {:g} (J <= 100 acceptable, <= 50 excellent): the "
+                    "model does not follow the response",
+                    ff.cost, max_cost));
+  }
+  for (const FrequencyParameter& p : ff.parameters) {
+    if (p.name == "delay" || p.name == "delay_f" || p.name == "Td") continue;
+    if (!(p.cramer_rao_percent <= 100 * fo.max_relative_std)) {
+      problems.push_back(
+          fmt::format("{} is not determined by the response: Cramer-Rao bound {:.1f} % (bar {:g} %)", p.name,
+                      p.cramer_rao_percent, 100 * fo.max_relative_std));
+    }
+  }
+  if (!problems.empty()) throw Error(ex[0].source, problems.front() + "; nothing written");
+  FitResult as;  // what the vehicle file's writers take
+  as.model = ff.model;
+  as.model_std = ff.model_std;
+  double mean = 0;
+  for (double f : fits) mean += f / static_cast<double>(fits.size());
+  FitRecord record{mean, {}};
+  for (const auto& e : ex) record.sources.push_back({e.source, e.t0, e.t1});
+  const bool dry = vm.count("dry-run") > 0;
+  if (!dry) {
+    MergeIntoVehicleFile(
+        vpath, VehicleUpdate(job, as, record),
+        job.section == "rotor" ? std::vector<std::string>{} : std::vector<std::string>{job.section});
+  }
+  if (vm.count("json")) {
+    nlohmann::json j;
+    j["model"] = job.spec.name;
+    j["equation"] = job.spec.equation;
+    j["domain"] = "frequency";
+    j["vehicle"] = vpath;
+    j["section"] = job.section;
+    j["written"] = !dry;
+    j["usable"] = true;
+    for (const FrequencyParameter& p : ff.parameters) {
+      j["parameters"][p.name] = {{"value", p.value},
+                                 {"std", JsonNumber(p.cramer_rao)},
+                                 {"cramer_rao_percent", JsonNumber(p.cramer_rao_percent)},
+                                 {"insensitivity_percent", JsonNumber(p.insensitivity_percent)}};
+    }
+    for (const ParameterEstimate& p : td.parameters)
+      j["time_domain"][p.name] = {{"value", p.value}, {"std", JsonNumber(p.std)}};
+    j["cost"] = ff.cost;
+    j["band_hz"] = {ff.band_lo_hz, ff.band_hi_hz};
+    j["points"] = ff.points;
+    j["iterations"] = ff.iterations;
+    j["fit"] = mean;
+    j["fit_per_experiment"] = fits;
+    for (const auto& [path, f] : held_out) j["verification"].push_back({{"log", path}, {"fit", f}});
+    PrintJson(j);
+    return 0;
+  }
+  std::cout << fmt::format(
+      "{} ({}), frequency domain: {} frequencies with coherence >= {:g} in {:.3g}-{:.3g} Hz, {} "
+      "iterations\n",
+      job.spec.name, job.spec.equation, ff.points, o.min_coherence, ff.band_lo_hz, ff.band_hi_hz,
+      ff.iterations);
+  for (const FrequencyParameter& p : ff.parameters) {
+    const ParameterEstimate* t = nullptr;
+    for (const ParameterEstimate& q : td.parameters)
+      if (q.name == p.name) t = &q;
+    std::cout << fmt::format("  {:<6} {:>12.6g}  CR {:<10.3g} ({:.1f} %, insensitivity {:.1f} %){}\n", p.name,
+                             p.value, p.cramer_rao, p.cramer_rao_percent, p.insensitivity_percent,
+                             t ? fmt::format("; time domain {:.6g} +- {:.3g}", t->value, t->std) : "");
+  }
+  std::cout << fmt::format("  CIFER cost J = {:.1f} ({}); time-domain fit of the flights {:.1f} %\n", ff.cost,
+                           ff.cost <= 50 ? "excellent, <= 50" : "acceptable, <= 100", mean);
+  for (const auto& [path, f] : held_out)
+    std::cout << fmt::format("  verified on {}: fit {:.1f} %\n", path, f);
+  std::cout << fmt::format("  {} {}: {}\n", dry ? "not written (--dry-run)" : "written to", vpath,
+                           job.section);
+  return 0;
+}
+
 int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_override = "") {
   if (!vm.count("log")) throw UsageError("give at least one LOG");
   if (!vm.count("params")) throw UsageError("give the vehicle file with -p VEHICLE");
@@ -308,6 +424,13 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   fo.max_relative_std = vo.max_relative_std;
   std::string why;
   if (!fo.IsValid(&why)) throw UsageError(why);
+  const std::string domain = vm["domain"].as<std::string>();
+  if (domain != "time" && domain != "frequency") throw UsageError("--domain must be time or frequency");
+  const bool frequency = domain == "frequency";
+  for (const char* only : {"min-coherence", "fmax", "max-cost", "verify"}) {
+    if (vm.count(only) && !frequency)
+      throw UsageError(fmt::format("--{} goes with --domain frequency", only));
+  }
   std::vector<Experiment> ex;
   for (const auto& path : logs) {
     const LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0);
@@ -320,6 +443,7 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
     ex.push_back(MakeExperiment(in.data, job.spec, eo));
   }
   const FitResult r = FitProcessModel(ex, job.structure, fo);
+  if (frequency) return RunFrequencyJob(vm, job, ex, r, fo, eo, vpath);
   if (!r.IsUsable()) {
     const FitProblem& p = r.problems.front();
     const std::string what = WhatToDo(p);

@@ -55,6 +55,11 @@ struct FrequencyResponse {
   std::vector<double> RandomErrorDeg() const;     ///< eps in degrees
 };
 
+/// The same type by another name, for code that also sees model/models.h's FrequencyResponse()
+/// function of a model (which hides the struct's name there; hence `struct` in the declarations
+/// that follow).
+using FrequencyResponseEstimate = struct FrequencyResponse;
+
 /// The equivalent number of independent averages of `segments` segments of `window` samples,
 /// `step` apart, tapered by `taper` (Welch 1967: overlapping tapered segments are correlated;
 /// n_d = K / (1 + 2 sum_j (1 - j / K) rho(j step)), rho the squared normalised overlap
@@ -63,7 +68,7 @@ double EquivalentAverages(std::size_t segments, std::size_t window, std::size_t 
 
 /// The plain Welch H1 estimate over all records (each must hold at least one window; shorter
 /// records are refused). The bins are k fs / window, k = 0 .. window / 2.
-FrequencyResponse WelchFrequencyResponse(const std::vector<Record>& records, double sample_rate_hz,
+struct FrequencyResponse WelchFrequencyResponse(const std::vector<Record>& records, double sample_rate_hz,
                                          const WelchOptions& options);
 
 /// CIFER-style composite: `windows` window lengths, log-spaced from a fifth of the longest
@@ -80,7 +85,7 @@ struct CompositeOptions {
   Taper taper = Taper::kHann;
   bool IsValid(std::string* why, std::string* field = nullptr) const;
 };
-FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records, double sample_rate_hz,
+struct FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records, double sample_rate_hz,
                                              const CompositeOptions& options);
 
 }  // namespace crossid

@@ -428,6 +428,57 @@ TEST(CliValidate, NoisySensorsVerdictsFollowTheModelNotTheNoise) {
             0);
 }
 
+// identify --domain frequency on the bundled cruise flights: CIFER's cost, Cramer-Rao bounds, the
+// time-domain verification on the other flight; the bars refuse and write nothing; the options
+// that belong to it are usage errors in the time domain.
+TEST(CliIdentify, FrequencyDomainFitOfTheBundledCruiseRoll) {
+  crossid::test::TempDir dir;
+  const std::string v = dir.File("v.yaml");
+  crossid::test::WriteText(v, crossid::test::ReadText(kData + "/vehicles/thesis.yaml"));
+  const std::string before = crossid::test::ReadText(v);
+  const std::string cmd =
+      "identify gyro --mode cruise --axis roll " + kData + "/flights/cruise_roll_est.log -p " + v;
+  CmdResult r =
+      Crossid(cmd + " --domain frequency --verify " + kData + "/flights/cruise_roll_val.log --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["domain"], "frequency");
+  EXPECT_NEAR(j["parameters"]["K"]["value"].get<double>(), -2.3167, 0.03 * 2.3167);  // Table 3.7
+  EXPECT_NEAR(j["parameters"]["tau"]["value"].get<double>(), 0.033855, 0.05 * 0.033855);
+  EXPECT_LT(j["parameters"]["tau"]["cramer_rao_percent"].get<double>(), 5);
+  EXPECT_LE(j["parameters"]["tau"]["insensitivity_percent"].get<double>(),
+            j["parameters"]["tau"]["cramer_rao_percent"].get<double>());
+  EXPECT_LT(j["cost"].get<double>(), 50);
+  EXPECT_GT(j["points"].get<int>(), 100);
+  EXPECT_GT(j["verification"][0]["fit"].get<double>(), 80);
+  EXPECT_TRUE(j["time_domain"].contains("tau"));
+  const std::string written = crossid::test::ReadText(v);
+  EXPECT_NE(written, before);
+  EXPECT_NE(written.find("roll_rate: {K: -2.31"), std::string::npos) << written;
+  // A cost bar it cannot meet: refused, nothing written.
+  r = Crossid(cmd + " --domain frequency --max-cost 1e-3");
+  EXPECT_EQ(r.status, 2) << r.err;  // below the option's range
+  r = Crossid(cmd + " --domain frequency --max-cost 1");
+  EXPECT_EQ(r.status, 0) << r.err;  // J = 0.8 here: excellent
+  const std::string after = crossid::test::ReadText(v);
+  r = Crossid(cmd + " --domain frequency --fmax 0.05");  // below the response's lowest frequency
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find(kData + "/flights/cruise_roll_est.log: the band 0.07692-0.05 Hz is empty"),
+            std::string::npos)
+      << r.err;
+  r = Crossid(cmd + " --domain frequency --min-coherence 0.99 --fmax 0.1");  // a band far below the pole
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("tau is not determined by the response: Cramer-Rao bound"), std::string::npos)
+      << r.err;
+  EXPECT_EQ(crossid::test::ReadText(v), after);
+  for (const std::string bad : {" --domain space", " --min-coherence 0.5", " --fmax 3", " --max-cost 50",
+                                " --domain frequency --min-coherence 1.2", " --domain frequency --fmax -1"}) {
+    r = Crossid(cmd + bad);
+    EXPECT_EQ(r.status, 2) << bad << ": " << r.err;
+  }
+  EXPECT_EQ(crossid::test::ReadText(v), after);
+}
+
 // The SystemID workflow of docs/import.md through the command line: list the sweeps, cut one,
 // fit its plant as a process model into the vehicle file; bad structures, names and options are
 // usage errors, and a failed run leaves the vehicle file as it was.

@@ -1,0 +1,237 @@
+#include "fit/frequency_fit.h"
+
+#include <ceres/ceres.h>
+#include <fmt/format.h>
+
+#include <cmath>
+#include <complex>
+#include <numbers>
+
+#include "common/error.h"
+#include "fit/solver.h"
+
+namespace crossid {
+namespace {
+
+// CIFER's coherence weighting and its phase weight (1 dB of magnitude error counts as 7.57 deg of
+// phase error: 0.01745 = (1 / 7.57)^2).
+constexpr double kPhaseWeight = 0.01745;
+double CoherenceWeight(double gamma2) {
+  const double w = 1.58 * (1 - std::exp(-gamma2));
+  return w * w;
+}
+
+double WrapDeg(double d) { return d - 360 * std::floor((d + 180) / 360); }
+
+// Which of the model's parameters (ParameterNames order) the fit moves, and how they are bounded.
+struct Layout {
+  std::vector<std::string> names;  // all of the model's
+  std::vector<double> full;        // the start, all of them
+  std::vector<std::size_t> free;   // indices into full
+  int tied_to = -1, tied = -1;     // full[tied] = full[tied_to] (the tied hover model)
+  std::vector<double> lo, hi;      // per free parameter
+};
+
+bool IsDelay(const std::string& n) { return n == "delay" || n == "delay_f" || n == "Td"; }
+bool IsTimeConstant(const std::string& n) {
+  return n == "tau" || n == "tau1" || n == "tau2" || n == "tau_f" || n == "Tp1" || n == "Tp2" || n == "Tp3" ||
+         n == "Tw";
+}
+
+Layout MakeLayout(const ModelStructure& s, const ProcessModel& start, const FrequencyFitOptions& o,
+                  double h) {
+  Layout l;
+  l.names = ParameterNames(start);
+  l.full = ParameterValues(start);
+  const double tau_min = o.tau_min_s > 0 ? o.tau_min_s : h / 20;
+  for (std::size_t i = 0; i < l.names.size(); ++i) {
+    const std::string& n = l.names[i];
+    if (IsDelay(n) && !s.estimate_delay) continue;
+    if (s.kind == ModelKind::kSecondOrderTied && n == "tau2") {
+      l.tied = static_cast<int>(i);
+      continue;
+    }
+    if (s.kind == ModelKind::kSecondOrderTied && n == "tau1") l.tied_to = static_cast<int>(i);
+    l.free.push_back(i);
+    double lo = -std::numeric_limits<double>::infinity(), hi = -lo;
+    if (IsDelay(n)) lo = 0, hi = o.max_delay_s;
+    if (IsTimeConstant(n)) lo = tau_min, hi = o.tau_max_s;
+    if (n == "Zeta") lo = 0.01, hi = 10;
+    l.lo.push_back(lo);
+    l.hi.push_back(hi);
+    l.full[i] = std::clamp(l.full[i], lo, hi);
+  }
+  return l;
+}
+
+ProcessModel ModelOf(const Layout& l, const ProcessModel& like, const double* x) {
+  std::vector<double> v = l.full;
+  for (std::size_t k = 0; k < l.free.size(); ++k) v[l.free[k]] = x[k];
+  if (l.tied >= 0 && l.tied_to >= 0)
+    v[static_cast<std::size_t>(l.tied)] = v[static_cast<std::size_t>(l.tied_to)];
+  return WithParameterValues(like, v);
+}
+
+// The weighted residuals whose squares sum to J: per frequency in the band, magnitude (dB) and
+// phase (deg) errors.
+struct Residuals {
+  const FrequencyResponseEstimate& r;
+  std::vector<std::size_t> at;  // frequencies in the band
+  const Layout& l;
+  const ProcessModel& like;
+  bool operator()(double const* const* x, double* out) const {
+    const ProcessModel m = ModelOf(l, like, x[0]);
+    const double scale = 20.0 / static_cast<double>(at.size());
+    for (std::size_t k = 0; k < at.size(); ++k) {
+      const std::size_t i = at[k];
+      const std::complex<double> t = FrequencyResponse(m, 2 * std::numbers::pi * r.freq_hz[i]);
+      const std::complex<double> hm = r.h[i];
+      const double mag = 20 * std::log10(std::abs(hm)) - 20 * std::log10(std::abs(t));
+      const double ph = WrapDeg((std::arg(hm) - std::arg(t)) * 180 / std::numbers::pi);
+      const double w = std::sqrt(scale * CoherenceWeight(r.coherence[i]));
+      out[2 * k] = std::isfinite(mag) ? w * mag : 1e6;
+      out[2 * k + 1] = w * std::sqrt(kPhaseWeight) * ph;
+    }
+    return true;
+  }
+};
+
+}  // namespace
+
+bool FrequencyFitOptions::IsValid(std::string* why) const {
+  std::string composite_why;
+  if (!composite.IsValid(&composite_why)) return *why = composite_why, false;
+  if (!(min_coherence >= 0 && min_coherence < 1)) return *why = "the coherence bar must be in [0, 1)", false;
+  if (!(f_min_hz >= 0) || !(f_max_hz >= 0) || (f_max_hz > 0 && f_max_hz <= f_min_hz))
+    return *why = "the band must have 0 <= f_min < f_max", false;
+  if (!(max_delay_s >= 0) || !(tau_max_s > 0) || !(tau_min_s >= 0) || max_iterations < 1)
+    return *why = "the delay range, time-constant bounds and iterations must be positive", false;
+  return true;
+}
+
+double CiferCost(const FrequencyResponseEstimate& response, const std::vector<bool>& in_band,
+                 const ProcessModel& model) {
+  Layout l;
+  l.full = ParameterValues(model);
+  Residuals res{response, {}, l, model};
+  for (std::size_t i = 0; i < in_band.size(); ++i)
+    if (in_band[i]) res.at.push_back(i);
+  if (res.at.empty()) return NAN;
+  std::vector<double> r(2 * res.at.size());
+  const double* none = nullptr;
+  res(&none, r.data());
+  double j = 0;
+  for (double v : r) j += v * v;
+  return j;
+}
+
+FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& ex, const ModelStructure& s,
+                                      const ProcessModel& start, const FrequencyFitOptions& o) {
+  if (ex.empty()) throw Error("no experiment to fit");
+  std::string why;
+  if (!o.IsValid(&why)) throw Error(why);
+  if (s.kind == ModelKind::kYaw) {
+    throw Error(
+        ex[0].source,
+        "the yaw model has a second input (p q, eq. 3.23) that a single-input frequency response cannot "
+        "hold: fit it in the time domain");
+  }
+  std::vector<Record> records;
+  for (const Experiment& e : ex) {
+    if (std::abs(e.h - ex[0].h) > 1e-9 * ex[0].h)
+      throw Error(e.source, "sampled at another rate than the first experiment: one rate for a response");
+    records.push_back({e.u, e.y});
+  }
+  FrequencyFitResult out;
+  try {
+    out.response = CompositeFrequencyResponse(records, 1.0 / ex[0].h, o.composite);
+  } catch (const Error& e) {
+    throw Error(ex[0].source, e.what());  // the response's reason, naming the flight
+  }
+  const FrequencyResponseEstimate& r = out.response;
+  out.in_band.assign(r.freq_hz.size(), false);
+  std::vector<std::size_t> at;
+  for (std::size_t i = 0; i < r.freq_hz.size(); ++i) {
+    const double f = r.freq_hz[i];
+    const bool ok = std::isfinite(r.coherence[i]) && r.coherence[i] >= o.min_coherence && f >= o.f_min_hz &&
+                    (o.f_max_hz == 0 || f <= o.f_max_hz) && std::abs(r.h[i]) > 0 &&
+                    std::isfinite(std::abs(r.h[i]));
+    out.in_band[i] = ok;
+    if (ok) at.push_back(i);
+  }
+  if (at.size() < 5) {
+    throw Error(
+        ex[0].source,
+        fmt::format("{} frequencies with coherence >= {:g}: too few for a fit in the frequency domain (fly a "
+                    "longer or stronger sweep, or check the channels)",
+                    at.size(), o.min_coherence));
+  }
+  out.points = at.size();
+  out.band_lo_hz = r.freq_hz[at.front()];
+  out.band_hi_hz = r.freq_hz[at.back()];
+  const Layout l = MakeLayout(s, start, o, ex[0].h);
+  const int np = static_cast<int>(l.free.size());
+  std::vector<double> x(l.free.size());
+  for (std::size_t k = 0; k < l.free.size(); ++k) x[k] = l.full[l.free[k]];
+  auto* cost =
+      new ceres::DynamicNumericDiffCostFunction<Residuals, ceres::CENTRAL>(new Residuals{r, at, l, start});
+  cost->AddParameterBlock(np);
+  cost->SetNumResiduals(static_cast<int>(2 * at.size()));
+  ceres::Problem problem;
+  problem.AddResidualBlock(cost, nullptr, x.data());
+  for (int k = 0; k < np; ++k) {
+    const auto u = static_cast<std::size_t>(k);
+    if (std::isfinite(l.lo[u])) problem.SetParameterLowerBound(x.data(), k, l.lo[u]);
+    if (std::isfinite(l.hi[u])) problem.SetParameterUpperBound(x.data(), k, l.hi[u]);
+  }
+  ceres::Solver::Options so = QuietSolverOptions();
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.max_num_iterations = o.max_iterations;
+  so.function_tolerance = 1e-12;
+  so.parameter_tolerance = 1e-12;
+  ceres::Solver::Summary sum;
+  ceres::Solve(so, &problem, &sum);
+  out.converged = sum.termination_type == ceres::CONVERGENCE;
+  out.iterations = static_cast<int>(sum.iterations.size());
+  out.report = sum.BriefReport();
+  out.model = ModelOf(l, start, x.data());
+  out.cost = 2 * sum.final_cost;  // Ceres' cost is half the sum of squares
+  // The Cramer-Rao bounds: the weighted residuals' Jacobian at the optimum, scaled by the fit's own
+  // residual variance (J over the degrees of freedom); the insensitivity holds the others fixed.
+  std::vector<double> res(2 * at.size()), jac(res.size() * l.free.size());
+  double* jp = jac.data();
+  const double* xp = x.data();
+  cost->Evaluate(&xp, res.data(), &jp);
+  const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> J(
+      jac.data(), static_cast<Eigen::Index>(res.size()), np);
+  const Eigen::MatrixXd M = J.transpose() * J;
+  // The composite's points are interpolated from spectra they share, not independent: the bounds
+  // count the band as CIFER's recommended 20 points per decade when it holds more (a response of 200
+  // points over 2.5 decades: bounds twice those of 200 independent points).
+  const double decades = std::log10(out.band_hi_hz / out.band_lo_hz);
+  const double independent = std::min(static_cast<double>(at.size()), std::max(5.0, 20 * decades));
+  const double dof = std::max(1.0, static_cast<double>(res.size()) - np);
+  const double s2 = out.cost / dof * static_cast<double>(at.size()) / independent;
+  Eigen::MatrixXd C = Eigen::MatrixXd::Constant(np, np, NAN);
+  Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod(M);
+  if (cod.rank() == np) C = cod.pseudoInverse() * s2;
+  std::vector<double> sd(l.full.size(), NAN);
+  for (int k = 0; k < np; ++k) {
+    const auto u = static_cast<std::size_t>(k);
+    FrequencyParameter p;
+    p.name = l.names[l.free[u]];
+    p.value = x[u];
+    p.cramer_rao = std::sqrt(C(k, k));
+    p.insensitivity = M(k, k) > 0 ? std::sqrt(s2 / M(k, k)) : NAN;
+    p.cramer_rao_percent = 100 * p.cramer_rao / std::abs(p.value);
+    p.insensitivity_percent = 100 * p.insensitivity / std::abs(p.value);
+    sd[l.free[u]] = p.cramer_rao;
+    out.parameters.push_back(p);
+  }
+  if (l.tied >= 0 && l.tied_to >= 0)
+    sd[static_cast<std::size_t>(l.tied)] = sd[static_cast<std::size_t>(l.tied_to)];
+  out.model_std = WithParameterValues(start, sd);
+  return out;
+}
+
+}  // namespace crossid

@@ -1,0 +1,72 @@
+// The models fitted in the frequency domain, as CIFER's NAVFIT does it (Tischler and Remple,
+// Aircraft and Rotorcraft System Identification, chapter 11): the composite frequency response of
+// the flights (preprocess/frequency_response.h) against the model's own H(jw) (model/models.h),
+// with CIFER's cost
+//   J = 20/n sum_k W_k [ (|H_k| - |T_k|)^2 (dB) + 0.01745 (angle H_k - angle T_k)^2 (deg) ],
+//   W_k = [1.58 (1 - exp(-gamma_k^2))]^2,
+// over the n frequencies of the band where the coherence gamma^2 >= 0.6 (J <= 100 acceptable,
+// <= 50 excellent), minimised by Ceres. The Cramer-Rao bound of each parameter and its
+// insensitivity (the bound with the others held) come from the weighted residuals' Jacobian and
+// the fit's own residual, the band counted as 20 independent points per decade (CIFER's spacing;
+// the composite's denser points share their spectra).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "fit/estimator.h"
+#include "model/models.h"
+#include "preprocess/frequency_response.h"
+
+namespace crossid {
+
+struct FrequencyFitOptions {
+  CompositeOptions composite;  ///< the response's windows and frequency points
+  double min_coherence = 0.6;  ///< CIFER's band: gamma^2 at least this
+  double f_min_hz = 0;         ///< 0: the response's lowest frequency
+  double f_max_hz = 0;         ///< 0: the response's highest (composite.f_max_hz)
+  double tau_min_s = 0;        ///< 0: a twentieth of a sample (as the time-domain fit)
+  double tau_max_s = 20;
+  double max_delay_s = 0.5;
+  int max_iterations = 200;
+  bool IsValid(std::string* why) const;
+};
+
+/// One parameter: its value, Cramer-Rao bound (a standard deviation) and insensitivity, both also
+/// in percent of the value (CIFER's guidelines: CR <= 20 %, insensitivity <= 10 %).
+struct FrequencyParameter {
+  std::string name;
+  double value = 0, cramer_rao = 0, insensitivity = 0;
+  double cramer_rao_percent = 0, insensitivity_percent = 0;
+};
+
+struct FrequencyFitResult {
+  ProcessModel model;
+  ProcessModel model_std;  ///< each parameter's Cramer-Rao bound in its own field (NaN: not fitted)
+  std::vector<FrequencyParameter> parameters;  ///< the fitted ones, in the model's order (delay last)
+  double cost = 0;                             ///< CIFER's J at the optimum
+  std::size_t points = 0;                      ///< frequencies in the band
+  double band_lo_hz = 0, band_hi_hz = 0;
+  FrequencyResponseEstimate response;  ///< the flights' composite response
+  std::vector<bool> in_band;           ///< per frequency of `response`
+  bool converged = false;
+  int iterations = 0;
+  std::string report;  ///< Ceres' BriefReport
+};
+
+/// Fits `structure`'s model (started from `start`, e.g. the time-domain estimate; its delay held
+/// unless structure.estimate_delay; the tied hover model keeps tau2 = tau1) to the composite
+/// response of `experiments` (their inputs and outputs; all at one sample rate). Throws
+/// crossid::Error naming the first experiment when the response has fewer than 5 frequencies with
+/// gamma^2 >= min_coherence, or for the yaw model (its second input, p q, has no place in a
+/// single-input response).
+FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& experiments,
+                                      const ModelStructure& structure, const ProcessModel& start,
+                                      const FrequencyFitOptions& options);
+
+/// CIFER's cost of `model` against `response` over the frequencies where `in_band` (the same
+/// definition the fit minimises).
+double CiferCost(const FrequencyResponseEstimate& response, const std::vector<bool>& in_band,
+                 const ProcessModel& model);
+
+}  // namespace crossid

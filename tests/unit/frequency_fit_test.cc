@@ -1,0 +1,173 @@
+// Models fitted in the frequency domain with CIFER's cost (fit/frequency_fit.h): seeded synthetic
+// open-loop sweeps of known models, the parameters recovered within their Cramer-Rao bounds, the
+// cost against hand-computed values, and the refusals.
+#include "fit/frequency_fit.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+
+#include "common/error.h"
+#include "synthetic.h"
+
+namespace crossid {
+namespace {
+
+template <typename M>
+Experiment Sweep(const M& m, double rate, double f1, double duration, double noise, std::uint64_t seed,
+                 double f0 = 0.1) {
+  constexpr int N = M::kStates;
+  Eigen::Matrix<double, N, N> A;
+  Eigen::Matrix<double, N, 1> B1;
+  m.StateSpace(&A, &B1);
+  const Eigen::Matrix<double, N, Eigen::Dynamic> B = B1;
+  test::SweepInput in;
+  in.f0 = f0;
+  in.f1 = f1;
+  in.duration = duration;
+  in.amplitude = 0.1;
+  return test::Synthesize<N>(A, B, in, nullptr, DelayOf(m), rate, in.Total(), noise, seed,
+                             Eigen::Matrix<double, N, 1>::Zero(), 0.0);
+}
+
+// A stationary broadband input: a multisine of `n` log-spaced tones from f0 to f1 Hz with seeded
+// random phases (a frequency response's ideal excitation: no sweep edges, every band excited all
+// the time).
+template <typename M>
+Experiment Multisine(const M& m, double rate, double f0, double f1, double duration, double noise,
+                     std::uint64_t seed) {
+  constexpr int N = M::kStates;
+  Eigen::Matrix<double, N, N> A;
+  Eigen::Matrix<double, N, 1> B1;
+  m.StateSpace(&A, &B1);
+  const Eigen::Matrix<double, N, Eigen::Dynamic> B = B1;
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> phase(0, 2 * std::numbers::pi);
+  std::vector<double> f, ph;
+  const int n = 60;
+  for (int k = 0; k < n; ++k) {
+    f.push_back(f0 * std::pow(f1 / f0, k / (n - 1.0)));
+    ph.push_back(phase(rng));
+  }
+  const auto u = [f, ph](double t) {
+    double v = 0;
+    for (std::size_t k = 0; k < f.size(); ++k) v += std::sin(2 * std::numbers::pi * f[k] * t + ph[k]);
+    return 0.1 * v / std::sqrt(static_cast<double>(f.size()) / 2);
+  };
+  return test::Synthesize<N>(A, B, u, nullptr, DelayOf(m), rate, duration, noise, seed,
+                             Eigen::Matrix<double, N, 1>::Zero(), 0.0);
+}
+
+void ExpectWithin(const FrequencyFitResult& r, const std::string& name, double truth, double relative) {
+  for (const FrequencyParameter& p : r.parameters) {
+    if (p.name != name) continue;
+    EXPECT_NEAR(p.value, truth, relative * std::abs(truth)) << name;
+    EXPECT_LE(std::abs(p.value - truth), 4 * p.cramer_rao)
+        << name << " = " << p.value << " CR " << p.cramer_rao << ", truth " << truth;
+    EXPECT_LE(p.insensitivity, p.cramer_rao * 1.0001) << name;  // holding the others can only help
+    return;
+  }
+  ADD_FAILURE() << "no parameter " << name;
+}
+
+TEST(FrequencyFit, FirstOrderRateFromAnOpenLoopSweep) {
+  const FirstOrderRate<> truth{-2.3167, 0.033855, 0.0};  // Table 3.7, cruise roll
+  const Experiment e = Sweep(truth, 100, 8, 120, 0.02, 11);
+  ModelStructure s;
+  s.kind = ModelKind::kFirstOrder;
+  const FrequencyFitResult r = FitFrequencyDomain({e}, s, FirstOrderRate<>{-3.0, 0.06, 0.0}, {});
+  EXPECT_TRUE(r.converged) << r.report;
+  ExpectWithin(r, "K", truth.K, 0.02);
+  ExpectWithin(r, "tau", truth.tau, 0.03);
+  EXPECT_LT(r.cost, 5);  // a right model: CIFER's "excellent" is 50
+  EXPECT_GT(r.points, 100u);
+  EXPECT_LT(r.band_lo_hz, 0.3);
+  EXPECT_GT(r.band_hi_hz, 6);
+  EXPECT_EQ(r.parameters.size(), 2u);  // no delay asked for
+}
+
+TEST(FrequencyFit, TheSystemIdPlantWithItsDelay) {
+  ProcessP2<> truth;  // b = 45, d = 1.6, tau_m = 24 ms, Td = 7.5 ms
+  truth.K = 45 / 1.6, truth.Tp1 = 1 / 1.6, truth.Tp2 = 0.024, truth.Td = 0.0075;
+  // A multisine over 0.05-15 Hz: a linear sweep to 15 Hz passes the pole at 0.25 Hz in one cycle,
+  // and a sweep's band edges bias a response estimated with long windows (docs/frequency-domain.md).
+  const Experiment e = Multisine(truth, 400, 0.05, 15, 200, 0.05, 12);
+  ModelStructure s;
+  s.kind = ModelKind::kP2;
+  s.estimate_delay = true;
+  ProcessP2<> start = truth;
+  start.K *= 1.3, start.Tp1 *= 0.7, start.Tp2 *= 1.5, start.Td = 0.002;
+  FrequencyFitOptions o;
+  o.f_max_hz = 15;
+  o.composite.f_max_hz = 15;
+  const FrequencyFitResult r = FitFrequencyDomain({e}, s, start, o);
+  EXPECT_TRUE(r.converged) << r.report;
+  ExpectWithin(r, "K", truth.K, 0.05);
+  ExpectWithin(r, "Tp1", truth.Tp1, 0.05);
+  ExpectWithin(r, "Tp2", truth.Tp2, 0.05);
+  ExpectWithin(r, "Td", truth.Td, 0.1);
+  EXPECT_LT(r.cost, 10);
+  const auto& m = std::get<ProcessP2<>>(r.model);
+  EXPECT_NEAR(m.K / m.Tp1, 45, 0.05 * 45);  // b
+}
+
+// J by hand: a model 50 % too strong everywhere misses every magnitude by 20 log10 1.5 = 3.52 dB
+// and no phase, so J = 20/n sum W (3.52)^2 = 20 W (3.52)^2 with W the mean coherence weight.
+TEST(FrequencyFit, CiferCostAsDefined) {
+  const FirstOrderRate<> truth{-2.3167, 0.033855, 0.0};
+  const Experiment e = Sweep(truth, 100, 8, 120, 0.02, 13);
+  ModelStructure s;
+  s.kind = ModelKind::kFirstOrder;
+  const FrequencyFitResult r = FitFrequencyDomain({e}, s, truth, {});
+  double w = 0;
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < r.in_band.size(); ++i) {
+    if (!r.in_band[i]) continue;
+    const double g = 1.58 * (1 - std::exp(-r.response.coherence[i]));
+    w += g * g;
+    ++n;
+  }
+  w /= static_cast<double>(n);
+  // The fitted model scaled by 1.5: its own (small) misfit plus the 3.52 dB everywhere.
+  FirstOrderRate<> strong = std::get<FirstOrderRate<>>(r.model);
+  const double own = CiferCost(r.response, r.in_band, r.model);
+  EXPECT_NEAR(own, r.cost, 1e-9 * std::max(1.0, r.cost));
+  strong.K *= 1.5;
+  const double db = 20 * std::log10(1.5);
+  // (|H| - 1.5 |T|) = (|H| - |T|) - 3.52 dB: J = own + 20 W 3.52^2 - 2 * 3.52 * (20/n) sum W (dH - dT)
+  const double j = CiferCost(r.response, r.in_band, strong);
+  EXPECT_NEAR(j, own + 20 * w * db * db, 0.1 * 20 * w * db * db);
+  EXPECT_GT(j, 100);  // beyond CIFER's "acceptable"
+}
+
+TEST(FrequencyFit, RefusalsNameTheLog) {
+  const FirstOrderRate<> truth{-2.3167, 0.033855, 0.0};
+  Experiment e = Sweep(truth, 100, 8, 60, 0.02, 14);
+  e.source = "flight.log";
+  ModelStructure yaw;
+  yaw.kind = ModelKind::kYaw;
+  EXPECT_THROW(FitFrequencyDomain({e}, yaw, YawTorque<>{}, {}), Error);
+  // No input: no coherence anywhere.
+  Experiment quiet = e;
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> g(0, 1);
+  for (double& u : quiet.u) u = g(rng) * 1e-9;
+  for (double& y : quiet.y) y = g(rng);
+  ModelStructure s;
+  s.kind = ModelKind::kFirstOrder;
+  try {
+    FitFrequencyDomain({quiet}, s, truth, {});
+    ADD_FAILURE() << "no error";
+  } catch (const Error& err) {
+    EXPECT_NE(std::string(err.what()).find("flight.log: "), std::string::npos) << err.what();
+    EXPECT_NE(std::string(err.what()).find("too few for a fit in the frequency domain"), std::string::npos);
+  }
+  FrequencyFitOptions bad;
+  bad.min_coherence = 1.5;
+  EXPECT_THROW(FitFrequencyDomain({e}, s, truth, bad), Error);
+}
+
+}  // namespace
+}  // namespace crossid
