@@ -69,7 +69,7 @@ double EquivalentAverages(std::size_t segments, std::size_t window, std::size_t 
 /// The plain Welch H1 estimate over all records (each must hold at least one window; shorter
 /// records are refused). The bins are k fs / window, k = 0 .. window / 2.
 struct FrequencyResponse WelchFrequencyResponse(const std::vector<Record>& records, double sample_rate_hz,
-                                         const WelchOptions& options);
+                                                const WelchOptions& options);
 
 /// CIFER-style composite: `windows` window lengths, log-spaced from a fifth of the longest
 /// record down to 1/16 of that (at least 32 samples), each a Welch estimate with `overlap`,
@@ -86,6 +86,6 @@ struct CompositeOptions {
   bool IsValid(std::string* why, std::string* field = nullptr) const;
 };
 struct FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records, double sample_rate_hz,
-                                             const CompositeOptions& options);
+                                                    const CompositeOptions& options);
 
 }  // namespace crossid
