@@ -11,6 +11,7 @@
 #include "common/error.h"
 #include "dataset/timing.h"
 #include "preprocess/frequency_response.h"
+#include "report/report.h"
 
 namespace crossid::cli {
 namespace {
@@ -24,8 +25,6 @@ int RunFrf(const po::variables_map& vm) {
     throw UsageError(
         "two --input channels (the conditioned, multiple-input responses) are not built yet: give one");
   }
-  if (vm.count("plot"))
-    throw UsageError("--plot is not built yet for frf: use --json or --csv and plot those");
   const std::string in = inputs[0], out = vm["output"].as<std::string>();
   const bool plain = vm.count("window") > 0;
   WelchOptions wo;
@@ -86,10 +85,18 @@ int RunFrf(const po::variables_map& vm) {
   }
   std::vector<Record> records;
   for (const Dataset& d : logs) records.push_back({d.Get(in), d.Get(out)});
-  const FrequencyResponse f =
+  const FrequencyResponseEstimate f =
       plain ? WelchFrequencyResponse(records, rate, wo) : CompositeFrequencyResponse(records, rate, co);
   const auto mag = f.MagnitudeDb(), phase = f.PhaseDegUnwrapped(), edb = f.RandomErrorDb(),
              edeg = f.RandomErrorDeg();
+  if (vm.count("plot")) {
+    const std::string dir = vm["plot"].as<std::string>();
+    EnsureFolder(dir);
+    std::string msg;
+    if (!PlotFrequencyResponse(dir, fmt::format("frf_{}_{}", in, out), fmt::format("{} -> {}", in, out), f,
+                               {}, 0.6, &msg))
+      Warn("frf", msg);
+  }
   if (vm.count("csv")) {
     std::string text = "frequency_hz,magnitude_db,phase_deg,coherence,random_error_db,random_error_deg\n";
     for (std::size_t k = 0; k < f.freq_hz.size(); ++k)
@@ -145,7 +152,7 @@ Command FrfCommand() {
   c.summary = "frequency response, coherence and random error of a channel pair";
   c.usage =
       "crossid frf LOG... --input CH --output CH [--range T0:T1] [--window N --overlap F --taper hann|rect] "
-      "[--points N] [--fmax HZ] [--json] [--csv FILE]";
+      "[--points N] [--fmax HZ] [--json] [--csv FILE] [--plot DIR]";
   c.description =
       "H1 = Gxy / Gxx from Welch-averaged spectra, the coherence gamma^2 = |Gxy|^2 / (Gxx Gyy) and the\n"
       "random error of |H| (eps = sqrt(1 - gamma^2) / (|gamma| sqrt(2 n_d)), n_d the independent\n"
@@ -165,7 +172,8 @@ Command FrfCommand() {
         "fmax", po::value<double>(), "composite: top frequency, Hz (default half the Nyquist frequency)")(
         "json", "print the response as one JSON object")("csv", po::value<std::string>(),
                                                          "write the response as CSV to FILE")(
-        "plot", po::value<std::string>(), "(not built yet)");
+        "plot", po::value<std::string>(),
+        "draw the Bode plot with coherence into DIR (gnuplot: frf_IN_OUT.svg, .png, .gp, .dat)");
     AddLogReadOptions(d);
     return d;
   };

@@ -1,8 +1,10 @@
 // crossid identify MODEL ...: the identification commands, one subcommand per model.
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <iostream>
+#include <numbers>
 #include <type_traits>
 #include <variant>
 
@@ -13,6 +15,7 @@
 #include "fit/experiments.h"
 #include "fit/frequency_fit.h"
 #include "preprocess/trim.h"
+#include "report/report.h"
 #include "vehicle/vehicle_file.h"
 #include "vehicle_trims.h"
 
@@ -96,10 +99,14 @@ po::options_description FitOptionsDescription() {
       "domain", po::value<std::string>()->default_value("time"),
       "time (output error) or frequency (CIFER's cost on the composite frequency response)")(
       "min-coherence", po::value<double>(), "frequency domain: the band's coherence bar (default 0.6)")(
-      "fmax", po::value<double>(),
-      "frequency domain: the highest frequency fitted, Hz (default: half Nyquist)")(
+      "fmin", po::value<double>(),
+      "frequency domain: the lowest frequency fitted, Hz (default: the response's; set it to the sweep's "
+      "start)")("fmax", po::value<double>(),
+                "frequency domain: the highest frequency fitted, Hz (default: half Nyquist)")(
       "max-cost", po::value<double>(),
       "frequency domain: the largest CIFER cost J of a usable fit (default 100)")(
+      "plot", po::value<std::string>(),
+      "frequency domain: draw the response with the model into DIR (gnuplot: fit_SECTION.svg, ...)")(
       "verify", po::value<std::vector<std::string>>()->composing(),
       "frequency domain: a flight not used in the fit, for the time-domain verification (repeatable)")(
       "output-shift", po::value<double>(),
@@ -270,6 +277,9 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
   o.max_delay_s = fo.max_delay_s;
   o.min_coherence = RangeOption(vm, "min-coherence", 0, 0.99, o.min_coherence);
   o.f_max_hz = RangeOption(vm, "fmax", 1e-3, 1e6, 0);
+  o.f_min_hz = RangeOption(vm, "fmin", 0, 1e6, 0);
+  if (o.f_max_hz > 0 && o.f_min_hz >= o.f_max_hz)
+    throw UsageError(fmt::format("--fmin {} must be below --fmax {}", o.f_min_hz, o.f_max_hz));
   o.composite.f_max_hz = o.f_max_hz;
   const double max_cost = RangeOption(vm, "max-cost", 1, 1e6, 100);
   const FrequencyFitResult ff = FitFrequencyDomain(ex, job.structure, td.model, o);
@@ -285,6 +295,22 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
       const LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0);
       held_out.emplace_back(path, verify(MakeExperiment(in.data, job.spec, eo)));
     }
+  }
+  if (vm.count("plot")) {  // drawn whatever the verdict: a refused fit is worth seeing
+    const std::string dir = vm["plot"].as<std::string>();
+    EnsureFolder(dir);
+    std::vector<std::complex<double>> model, start;
+    for (double f : ff.response.freq_hz) {
+      model.push_back(FrequencyResponse(ff.model, 2 * std::numbers::pi * f));
+      start.push_back(FrequencyResponse(td.model, 2 * std::numbers::pi * f));
+    }
+    std::string name = "fit_" + job.section, msg;
+    std::replace(name.begin(), name.end(), '.', '_');
+    if (!PlotFrequencyResponse(dir, name,
+                               fmt::format("{} ({}): J = {:.1f}", job.spec.name, job.spec.equation, ff.cost),
+                               ff.response, {{"frequency-domain fit", model}, {"time-domain fit", start}},
+                               o.min_coherence, &msg))
+      Warn(cmd, msg);
   }
   std::vector<std::string> problems;
   if (!ff.converged) problems.push_back("the frequency-domain fit did not converge (" + ff.report + ")");
@@ -427,7 +453,7 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   const std::string domain = vm["domain"].as<std::string>();
   if (domain != "time" && domain != "frequency") throw UsageError("--domain must be time or frequency");
   const bool frequency = domain == "frequency";
-  for (const char* only : {"min-coherence", "fmax", "max-cost", "verify"}) {
+  for (const char* only : {"min-coherence", "fmin", "fmax", "max-cost", "verify", "plot"}) {
     if (vm.count(only) && !frequency)
       throw UsageError(fmt::format("--{} goes with --domain frequency", only));
   }

@@ -73,10 +73,11 @@ bool WriteFigure(const std::string& dir, const Figure& f, std::string* message) 
   for (int pass = 0; pass < 2; ++pass) {
     if (pass == 0)
       gp << "set terminal svg size " << f.width << "," << h
-         << " dynamic font 'Sans,12' background '#ffffff'\n"
+         << " dynamic noenhanced font 'Sans,12' background '#ffffff'\n"
          << "set output '" << f.name << ".svg'\n";
     else
-      gp << "set terminal pngcairo size " << f.width << "," << h << " font 'Sans,10' background '#ffffff'\n"
+      gp << "set terminal pngcairo size " << f.width << "," << h
+         << " noenhanced font 'Sans,10' background '#ffffff'\n"
          << "set output '" << f.name << ".png'\n";
     gp << "set multiplot layout " << f.panels.size() << ",1 title " << GnuString(f.title) << "\n";
     for (std::size_t p = 0; p < f.panels.size(); ++p) {

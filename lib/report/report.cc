@@ -82,6 +82,66 @@ Bode ModelBode(const ProcessModel& model, const ProcessModel& std, const std::ve
   return b;
 }
 
+bool PlotFrequencyResponse(
+    const std::string& dir, const std::string& name, const std::string& title,
+    const FrequencyResponseEstimate& r,
+    const std::vector<std::pair<std::string, std::vector<std::complex<double>>>>& models,
+    double min_coherence, std::string* message) {
+  Figure f;
+  f.name = name;
+  f.title = title;
+  f.xlabel = "frequency (Hz)";
+  f.logx = true;
+  const std::vector<double> mag = r.MagnitudeDb(), phase = r.PhaseDegUnwrapped(), edb = r.RandomErrorDb(),
+                            edeg = r.RandomErrorDeg();
+  std::vector<double> x, m, p, mlo, mhi, plo, phi, coh;
+  for (std::size_t k = 0; k < r.freq_hz.size(); ++k) {
+    if (!(r.freq_hz[k] > 0) || !std::isfinite(mag[k])) continue;  // a log axis: no DC
+    x.push_back(r.freq_hz[k]);
+    m.push_back(mag[k]);
+    p.push_back(phase[k]);
+    mlo.push_back(mag[k] - edb[k]);
+    mhi.push_back(mag[k] + edb[k]);
+    plo.push_back(phase[k] - edeg[k]);
+    phi.push_back(phase[k] + edeg[k]);
+    coh.push_back(r.coherence[k]);
+  }
+  if (x.size() < 2) {
+    if (message) *message = "fewer than two frequencies to plot";
+    return false;
+  }
+  PlotPanel pm{"|H| (dB)", {}, {}, false}, pp{"phase (deg)", {}, {}, false},
+      pc{"coherence", {}, {min_coherence}, false};
+  pm.series.push_back({"random error", x, mlo, mhi, "lines", 5, 1.0});
+  pm.series.push_back({"flights", x, m, {}, "lines", 1, 1.5});
+  pp.series.push_back({"random error", x, plo, phi, "lines", 5, 1.0});
+  pp.series.push_back({"flights", x, p, {}, "lines", 1, 1.5});
+  int color = 2;
+  for (const auto& [label, h] : models) {
+    std::vector<double> hm, hp;
+    double last = 0;
+    for (std::size_t k = 0; k < r.freq_hz.size(); ++k) {
+      if (!(r.freq_hz[k] > 0) || !std::isfinite(mag[k])) continue;
+      hm.push_back(20 * std::log10(std::abs(h[k])));
+      // Unwrapped, and placed on the flights' branch at the first frequency.
+      double a = std::arg(h[k]) * 180 / std::numbers::pi;
+      if (hp.empty()) {
+        a += 360 * std::round((p.front() - a) / 360);
+      } else {
+        a += 360 * std::round((last - a) / 360);
+      }
+      last = a;
+      hp.push_back(a);
+    }
+    pm.series.push_back({label, x, hm, {}, "lines", color, 1.5});
+    pp.series.push_back({label, x, hp, {}, "lines", color, 1.5});
+    ++color;
+  }
+  pc.series.push_back({"gamma^2", x, coh, {}, "lines", 3, 1.5});
+  f.panels = {pm, pp, pc};
+  return WriteFigure(dir, f, message);
+}
+
 bool PlotLog(const std::string& dir, const std::string& name, const std::string& title, const Dataset& log,
              const std::vector<std::vector<std::string>>& panels, std::string* message) {
   Figure f;

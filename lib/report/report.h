@@ -2,9 +2,12 @@
 // parameters with their uncertainties and the figures.
 #pragma once
 
+#include <complex>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "preprocess/frequency_response.h"
 #include "report/plot.h"
 #include "validate/validate.h"
 
@@ -29,6 +32,17 @@ struct ReportResult {
 /// Writes DIR/index.html and the figures. Creates DIR. Throws crossid::Error when it cannot.
 ReportResult WriteValidationReport(const std::string& dir, const std::string& vehicle_path,
                                    const ValidationReport& report, const VehicleFile& vehicle);
+
+/// A Bode figure of a response estimated from flights (crossid frf --plot, identify --domain
+/// frequency --plot): magnitude (dB) with its random-error band, phase (deg, unwrapped) with its
+/// band, and the coherence with the `min_coherence` line; each model in `models` (a name and its
+/// H(jw) at the response's frequencies) drawn over magnitude and phase. Returns what WriteFigure
+/// returned.
+bool PlotFrequencyResponse(
+    const std::string& dir, const std::string& name, const std::string& title,
+    const FrequencyResponseEstimate& response,
+    const std::vector<std::pair<std::string, std::vector<std::complex<double>>>>& models,
+    double min_coherence, std::string* message);
 
 /// Figures for `crossid simulate --plot` and `crossid chirp --plot`: the named channels of a
 /// log against time, one panel each. Returns what WriteFigure returned.

@@ -460,7 +460,21 @@ TEST(CliIdentify, FrequencyDomainFitOfTheBundledCruiseRoll) {
   EXPECT_EQ(r.status, 2) << r.err;  // below the option's range
   r = Crossid(cmd + " --domain frequency --max-cost 1");
   EXPECT_EQ(r.status, 0) << r.err;  // J = 0.8 here: excellent
+  // The Bode figure of the fit: the response, its random error, both models, the coherence.
+  r = Crossid(cmd + " --domain frequency --dry-run --plot " + dir.File("plots"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  const std::string gp = crossid::test::ReadText(dir.File("plots/fit_gyro_cruise_roll_rate.gp"));
+  for (const char* s :
+       {"set logscale x", "frequency-domain fit", "time-domain fit", "random error", "coherence"})
+    EXPECT_NE(gp.find(s), std::string::npos) << s;
+  EXPECT_TRUE(std::ifstream(dir.File("plots/fit_gyro_cruise_roll_rate.dat")).good());
+  r = Crossid("frf " + kData + "/flights/cruise_roll_est.log --input ua --output p --plot " +
+              dir.File("plots"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(crossid::test::ReadText(dir.File("plots/frf_ua_p.gp")).find("phase (deg)"), std::string::npos);
   const std::string after = crossid::test::ReadText(v);
+  r = Crossid(cmd + " --domain frequency --fmin 3 --fmax 2");
+  EXPECT_EQ(r.status, 2) << r.err;
   r = Crossid(cmd + " --domain frequency --fmax 0.05");  // below the response's lowest frequency
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find(kData + "/flights/cruise_roll_est.log: the band 0.07692-0.05 Hz is empty"),
