@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 #include <iostream>
+#include <numbers>
+#include <optional>
 
 #include "cli.h"
 #include "common/atomic_file.h"
@@ -87,6 +89,13 @@ int RunFrf(const po::variables_map& vm) {
   for (const Dataset& d : logs) records.push_back({d.Get(in), d.Get(out)});
   const FrequencyResponseEstimate f =
       plain ? WelchFrequencyResponse(records, rate, wo) : CompositeFrequencyResponse(records, rate, co);
+  std::optional<HandlingQualities> hq;
+  if (vm.count("handling-qualities")) {
+    const std::string kind = vm["handling-qualities"].as<std::string>();
+    if (kind != "attitude" && kind != "rate")
+      throw UsageError(fmt::format("--handling-qualities must be attitude or rate, found \"{}\"", kind));
+    hq = AttitudeBandwidth(f, kind == "rate");
+  }
   const auto mag = f.MagnitudeDb(), phase = f.PhaseDegUnwrapped(), edb = f.RandomErrorDb(),
              edeg = f.RandomErrorDeg();
   if (vm.count("plot")) {
@@ -126,6 +135,15 @@ int RunFrf(const po::variables_map& vm) {
     j["coherence"] = arr(f.coherence);
     j["random_error_db"] = arr(edb);
     j["random_error_deg"] = arr(edeg);
+    if (hq) {
+      j["handling_qualities"] = {{"f180_hz", JsonNumber(hq->f180_hz)},
+                                 {"bandwidth_phase_hz", JsonNumber(hq->bandwidth_phase_hz)},
+                                 {"bandwidth_gain_hz", JsonNumber(hq->bandwidth_gain_hz)},
+                                 {"bandwidth_hz", JsonNumber(hq->bandwidth_hz)},
+                                 {"gain_limited", hq->gain_limited},
+                                 {"phase_delay_s", JsonNumber(hq->phase_delay_s)},
+                                 {"note", hq->note}};
+    }
     PrintJson(j);
     return 0;
   }
@@ -134,6 +152,17 @@ int RunFrf(const po::variables_map& vm) {
                                                wo.taper == Taper::kHann ? "Hann" : "rectangular", f.segments)
                                  : fmt::format("composite of {} windows", co.windows),
                            paths.size(), paths.size() == 1 ? "" : "s", rate);
+  if (hq) {
+    const auto rad = [](double hz) { return 2 * std::numbers::pi * hz; };
+    std::cout << fmt::format(
+        "  ADS-33 (attitude response{}): bandwidth {:.3g} Hz ({:.3g} rad/s, {}), phase -135 deg at {:.3g} "
+        "Hz, 6 dB "
+        "gain margin at {:.3g} Hz, -180 deg at {:.3g} Hz; phase delay {:.4g} s{}\n",
+        vm["handling-qualities"].as<std::string>() == "rate" ? ", from the rate response / jw" : "",
+        hq->bandwidth_hz, rad(hq->bandwidth_hz), hq->gain_limited ? "gain-limited" : "phase-limited",
+        hq->bandwidth_phase_hz, hq->bandwidth_gain_hz, hq->f180_hz, hq->phase_delay_s,
+        hq->note.empty() ? "" : " (" + hq->note + ")");
+  }
   std::cout << fmt::format("  {:>10} {:>9} {:>9} {:>7} {:>8} {:>8}\n", "f Hz", "|H| dB", "phase", "coh",
                            "err dB", "err deg");
   for (std::size_t k = 0; k < f.freq_hz.size(); ++k) {
@@ -152,7 +181,7 @@ Command FrfCommand() {
   c.summary = "frequency response, coherence and random error of a channel pair";
   c.usage =
       "crossid frf LOG... --input CH --output CH [--range T0:T1] [--window N --overlap F --taper hann|rect] "
-      "[--points N] [--fmax HZ] [--json] [--csv FILE] [--plot DIR]";
+      "[--points N] [--fmax HZ] [--json] [--csv FILE] [--plot DIR] [--handling-qualities attitude|rate]";
   c.description =
       "H1 = Gxy / Gxx from Welch-averaged spectra, the coherence gamma^2 = |Gxy|^2 / (Gxx Gyy) and the\n"
       "random error of |H| (eps = sqrt(1 - gamma^2) / (|gamma| sqrt(2 n_d)), n_d the independent\n"
@@ -173,7 +202,10 @@ Command FrfCommand() {
         "json", "print the response as one JSON object")("csv", po::value<std::string>(),
                                                          "write the response as CSV to FILE")(
         "plot", po::value<std::string>(),
-        "draw the Bode plot with coherence into DIR (gnuplot: frf_IN_OUT.svg, .png, .gp, .dat)");
+        "draw the Bode plot with coherence into DIR (gnuplot: frf_IN_OUT.svg, .png, .gp, .dat)")(
+        "handling-qualities", po::value<std::string>(),
+        "attitude or rate: ADS-33 bandwidth and phase delay of the attitude response (a rate one divided by "
+        "jw)");
     AddLogReadOptions(d);
     return d;
   };

@@ -330,4 +330,80 @@ std::vector<double> FrequencyResponse::RandomErrorDeg() const {
   return e;
 }
 
+HandlingQualities AttitudeBandwidth(const FrequencyResponse& r, bool rate_response, double min_coherence) {
+  HandlingQualities q;
+  const std::vector<double> mag_all = r.MagnitudeDb(), ph_all = r.PhaseDegUnwrapped();
+  std::vector<double> lf, mag, ph;  // the coherent points: log10 f, dB, deg
+  for (std::size_t k = 0; k < r.freq_hz.size(); ++k) {
+    const double f = r.freq_hz[k];
+    if (!(f > 0) || !(r.coherence[k] >= min_coherence) || !std::isfinite(mag_all[k]) ||
+        !std::isfinite(ph_all[k]))
+      continue;
+    double m = mag_all[k], p = ph_all[k];
+    if (rate_response) {  // attitude = rate / (j w)
+      m -= 20 * std::log10(2 * std::numbers::pi * f);
+      p -= 90;
+    }
+    lf.push_back(std::log10(f));
+    mag.push_back(m);
+    ph.push_back(p);
+  }
+  if (lf.size() < 2) {
+    q.note = "fewer than two frequencies reach the coherence bar";
+    return q;
+  }
+  // The lowest frequency's phase on the principal branch, in (-180, 0] for an attitude response (an
+  // integrator and lags, or a stable attitude hold near 0); a response of the other sense (the
+  // stick rolls the vehicle the other way, K < 0) is taken as -H.
+  const double p0 = ph.front() - 360 * std::floor((ph.front() + 180) / 360);  // in [-180, 180)
+  double shift = ph.front() - p0;
+  std::string sense;
+  if (p0 > 0) {
+    shift += 180;
+    sense = "the response is of negative sense: taken as -H";
+  }
+  for (double& p : ph) p -= shift;
+  // The first frequency at which `v` falls through `level`, linear in log f (NaN: none).
+  const auto crossing = [&](const std::vector<double>& v, double level, std::size_t from = 0) {
+    for (std::size_t k = std::max<std::size_t>(from, 1); k < v.size(); ++k) {
+      if (v[k - 1] >= level && v[k] < level) {
+        const double w = (v[k - 1] - level) / (v[k - 1] - v[k]);
+        return std::pow(10.0, lf[k - 1] + w * (lf[k] - lf[k - 1]));
+      }
+    }
+    return std::numeric_limits<double>::quiet_NaN();
+  };
+  const auto at = [&](const std::vector<double>& v, double f) {
+    const double x = std::log10(f);
+    if (!(x >= lf.front() && x <= lf.back())) return std::numeric_limits<double>::quiet_NaN();
+    std::size_t k = 1;
+    while (k + 1 < lf.size() && lf[k] < x) ++k;
+    const double w = (x - lf[k - 1]) / (lf[k] - lf[k - 1]);
+    return v[k - 1] + w * (v[k] - v[k - 1]);
+  };
+  std::vector<std::string> missing;
+  q.bandwidth_phase_hz = crossing(ph, -135);
+  q.f180_hz = crossing(ph, -180);
+  if (std::isnan(q.bandwidth_phase_hz)) missing.push_back("the phase does not reach -135 deg");
+  if (std::isnan(q.f180_hz)) {
+    missing.push_back("the phase does not reach -180 deg: no gain bandwidth or phase delay");
+  } else {
+    const double m180 = at(mag, q.f180_hz);
+    q.bandwidth_gain_hz = crossing(mag, m180 + 6);
+    if (!(q.bandwidth_gain_hz < q.f180_hz)) q.bandwidth_gain_hz = NAN;
+    const double p2 = at(ph, 2 * q.f180_hz);
+    q.phase_delay_s = -(p2 + 180) * std::numbers::pi / 180 / (2 * std::numbers::pi * 2 * q.f180_hz);
+    if (std::isnan(p2))
+      missing.push_back("twice the -180 deg frequency is beyond the coherent band: no phase delay");
+  }
+  q.bandwidth_hz = q.bandwidth_phase_hz;
+  if (q.bandwidth_gain_hz < q.bandwidth_phase_hz || std::isnan(q.bandwidth_phase_hz)) {
+    q.bandwidth_hz = q.bandwidth_gain_hz;
+    q.gain_limited = !std::isnan(q.bandwidth_gain_hz);
+  }
+  if (!sense.empty()) missing.insert(missing.begin(), sense);
+  for (const auto& m : missing) q.note += (q.note.empty() ? "" : "; ") + m;
+  return q;
+}
+
 }  // namespace crossid

@@ -9,6 +9,7 @@
 // estimate weighted by its inverse random error squared (CIFER's COMPOSITE).
 #pragma once
 
+#include <cmath>
 #include <complex>
 #include <cstddef>
 #include <span>
@@ -87,5 +88,23 @@ struct CompositeOptions {
 };
 struct FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records, double sample_rate_hz,
                                                     const CompositeOptions& options);
+
+/// ADS-33E-PRF's bandwidth and phase delay of an attitude response (Tischler and Remple, chapter
+/// 13): from the response's magnitude and unwrapped phase over the frequencies where its coherence
+/// reaches `min_coherence` (linear in log frequency between them):
+///   f180: the phase crosses -180 deg; bandwidth_phase: it crosses -135 deg; bandwidth_gain: the
+///   magnitude is 6 dB above its value at f180 (a 6 dB gain margin); the bandwidth is the smaller
+///   of the two (ADS-33's rate-response types; attitude-command types use bandwidth_phase);
+///   phase_delay = -(phase(2 f180) + 180 deg) / (2 pi 2 f180) in seconds, with the phase in rad.
+/// A rate response (p over its stick) is first integrated (divided by j w) into the attitude
+/// response. A figure whose crossing lies outside the coherent band is NaN, and `note` says which.
+struct HandlingQualities {
+  double f180_hz = NAN, bandwidth_phase_hz = NAN, bandwidth_gain_hz = NAN, bandwidth_hz = NAN;
+  double phase_delay_s = NAN;
+  bool gain_limited = false;  ///< the bandwidth is the gain one
+  std::string note;
+};
+HandlingQualities AttitudeBandwidth(const struct FrequencyResponse& response, bool rate_response,
+                                    double min_coherence = 0.6);
 
 }  // namespace crossid

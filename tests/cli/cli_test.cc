@@ -472,6 +472,18 @@ TEST(CliIdentify, FrequencyDomainFitOfTheBundledCruiseRoll) {
               dir.File("plots"));
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(crossid::test::ReadText(dir.File("plots/frf_ua_p.gp")).find("phase (deg)"), std::string::npos);
+  // ADS-33 figures of the bundled hover roll (an attitude response).
+  r = Crossid("frf " + kData +
+              "/flights/hover_roll_est.log --input ua --output phi --handling-qualities attitude --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto hq = nlohmann::json::parse(r.out)["handling_qualities"];
+  EXPECT_GT(hq["bandwidth_phase_hz"].get<double>(), 0.5);
+  EXPECT_LT(hq["bandwidth_phase_hz"].get<double>(), 3);
+  EXPECT_NE(hq["note"].get<std::string>().find("negative sense"), std::string::npos);  // K < 0 (Table 3.7)
+  EXPECT_EQ(
+      Crossid("frf " + kData + "/flights/hover_roll_est.log --input ua --output phi --handling-qualities yaw")
+          .status,
+      2);
   const std::string after = crossid::test::ReadText(v);
   r = Crossid(cmd + " --domain frequency --fmin 3 --fmax 2");
   EXPECT_EQ(r.status, 2) << r.err;

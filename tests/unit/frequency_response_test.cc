@@ -5,6 +5,7 @@
 #include <cmath>
 #include <complex>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <numbers>
 #include <random>
@@ -272,6 +273,66 @@ TEST(FrequencyResponse, BadInputsAreClearErrors) {
   EXPECT_EQ(field, "points");
   EXPECT_THROW(ParseTaper("kaiser"), Error);
   EXPECT_EQ(ParseTaper("rect"), Taper::kRectangular);
+}
+
+// ADS-33's bandwidth and phase delay against the closed forms of a known attitude response,
+// phi / stick = K e^(-Td s) / (s (T s + 1)): phase(w) = -90 - atan(w T) - w Td (deg, Td in deg/rad),
+// |phi / stick| = K / (w sqrt(1 + (w T)^2)); each crossing solved by bisection here.
+FrequencyResponse Analytic(double K, double T, double Td, bool rate, double coherence_above_hz = 1e9) {
+  FrequencyResponse r;
+  for (int k = 0; k < 2000; ++k) {
+    const double f = 0.05 * std::pow(10.0, k / 1999.0 * 3);  // 0.05-50 Hz
+    const std::complex<double> s(0, 2 * std::numbers::pi * f);
+    std::complex<double> h = K * std::exp(-s * Td) / (s * (T * s + 1.0));
+    if (rate) h *= s;  // the rate response: the attitude one times s
+    r.freq_hz.push_back(f);
+    r.h.push_back(h);
+    r.coherence.push_back(f <= coherence_above_hz ? 1.0 : 0.2);
+    r.random_error.push_back(0);
+  }
+  return r;
+}
+
+double Bisect(const std::function<double(double)>& g, double lo, double hi) {
+  for (int i = 0; i < 200; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (g(lo) > 0) == (g(mid) > 0) ? lo = mid : hi = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+TEST(HandlingQualities, BandwidthAndPhaseDelayOfAKnownAttitudeResponse) {
+  const double K = 3, T = 0.08, Td = 0.03;
+  const auto phase = [&](double w) {
+    return -90 - std::atan(w * T) * 180 / std::numbers::pi - w * Td * 180 / std::numbers::pi;
+  };
+  const auto mag = [&](double w) { return 20 * std::log10(K / (w * std::sqrt(1 + w * w * T * T))); };
+  const double w135 = Bisect([&](double w) { return phase(w) + 135; }, 0.1, 300);
+  const double w180 = Bisect([&](double w) { return phase(w) + 180; }, 0.1, 300);
+  const double wg = Bisect([&](double w) { return mag(w) - (mag(w180) + 6); }, 0.1, w180);
+  const double tau_p = -(phase(2 * w180) + 180) * std::numbers::pi / 180 / (2 * w180);
+  for (const bool rate : {false, true}) {
+    SCOPED_TRACE(rate ? "rate response" : "attitude response");
+    const HandlingQualities q = AttitudeBandwidth(Analytic(K, T, Td, rate), rate);
+    const double to_hz = 1 / (2 * std::numbers::pi);
+    EXPECT_NEAR(q.bandwidth_phase_hz, w135 * to_hz, 1e-3 * w135 * to_hz);
+    EXPECT_NEAR(q.f180_hz, w180 * to_hz, 1e-3 * w180 * to_hz);
+    EXPECT_NEAR(q.bandwidth_gain_hz, wg * to_hz, 2e-3 * wg * to_hz);
+    EXPECT_NEAR(q.bandwidth_hz, std::min(w135, wg) * to_hz, 2e-3 * w135 * to_hz);
+    EXPECT_EQ(q.gain_limited, wg < w135);
+    EXPECT_NEAR(q.phase_delay_s, tau_p, 2e-3 * tau_p);
+    EXPECT_TRUE(q.note.empty()) << q.note;
+  }
+  // The other sense (K < 0) is the same vehicle: the same figures, and said.
+  const HandlingQualities neg = AttitudeBandwidth(Analytic(-K, T, Td, false), false);
+  EXPECT_NEAR(neg.bandwidth_phase_hz, w135 / (2 * std::numbers::pi), 1e-2);
+  EXPECT_NE(neg.note.find("negative sense"), std::string::npos);
+  // Twice the -180 deg frequency beyond the coherent band: no phase delay, and the reason.
+  const HandlingQualities cut =
+      AttitudeBandwidth(Analytic(K, T, Td, false, 1.5 * w180 / (2 * std::numbers::pi)), false);
+  EXPECT_NEAR(cut.f180_hz, w180 / (2 * std::numbers::pi), 1e-2);
+  EXPECT_TRUE(std::isnan(cut.phase_delay_s));
+  EXPECT_NE(cut.note.find("no phase delay"), std::string::npos) << cut.note;
 }
 
 }  // namespace
