@@ -31,7 +31,7 @@ crossid_library(vehicle SOURCES vehicle/vehicle_file.cc
 # Preprocessing: filters, detrend, resampling, spectra, segments, hover trim (Eigen only).
 
 crossid_library(preprocess SOURCES preprocess/filter.cc preprocess/signal.cc preprocess/preprocess.cc
-  preprocess/segment.cc preprocess/trim.cc preprocess/frequency_response.cc
+  preprocess/segment.cc preprocess/trim.cc preprocess/frequency_response.cc preprocess/step_response.cc
   DEPS crossid::dataset Eigen3::Eigen PRIVATE_DEPS fmt::fmt)
 
 # Excitation: chirp profiles (eq. 3.21); no Ceres (the fit of a flown sweep is in fit/).

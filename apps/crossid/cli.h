@@ -149,5 +149,6 @@ Command ImportCommand();
 Command RecordCommand();
 Command ReplayCommand();
 Command FrfCommand();
+Command StepCommand();
 
 }  // namespace crossid::cli

@@ -505,6 +505,37 @@ TEST(CliIdentify, FrequencyDomainFitOfTheBundledCruiseRoll) {
   EXPECT_EQ(crossid::test::ReadText(v), after);
 }
 
+// crossid step on the bundled cruise roll (ua -> p, eq. 3.27: K = -2.3167, tau = 33.9 ms at 50 Hz):
+// its figures, JSON, CSV and figure; bad options are usage errors.
+TEST(CliStep, StepResponseOfTheBundledCruiseRoll) {
+  crossid::test::TempDir dir;
+  const std::string log = kData + "/flights/cruise_roll_est.log";
+  CmdResult r = Crossid("step " + log + " --input ua --output p --json --csv " + dir.File("s.csv") +
+                        " --plot " + dir.File("plots"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_NEAR(j["final_value"].get<double>(), -2.3167, 0.15);  // 5 % low: the regularisation at 50 Hz
+  EXPECT_NEAR(j["rise_time_s"].get<double>(), 0.033855 * std::log(9.0), 0.025);  // a sample is 20 ms
+  EXPECT_LT(j["overshoot_percent"].get<double>(), 5);
+  EXPECT_EQ(j["t"].size(), j["step"].size());
+  EXPECT_EQ(j["t"].size(), 25u);  // 0.5 s at 50 Hz
+  EXPECT_NE(crossid::test::ReadText(dir.File("s.csv")).find("t,step,lo,hi\n0,"), std::string::npos);
+  EXPECT_TRUE(std::ifstream(dir.File("plots/step_ua_p.gp")).good());
+  r = Crossid("step " + log + " --input ua --output p");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("ua -> p: step response from"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("rise time (10-90 %)"), std::string::npos);
+  for (const std::string bad :
+       {" --length 5", " --window 0.1", " --window 1e9", " --overlap 1", " --regularisation 0"}) {
+    r = Crossid("step " + log + " --input ua --output p" + bad);
+    EXPECT_EQ(r.status, 2) << bad << ": " << r.err;
+  }
+  r = Crossid("step " + log + " --input nope --output p");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("no channel nope"), std::string::npos);
+  EXPECT_EQ(Crossid("step " + log + " --input ua").status, 2);
+}
+
 // The SystemID workflow of docs/import.md through the command line: list the sweeps, cut one,
 // fit its plant as a process model into the vehicle file; bad structures, names and options are
 // usage errors, and a failed run leaves the vehicle file as it was.

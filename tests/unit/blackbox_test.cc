@@ -10,10 +10,10 @@
 #include <sys/stat.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <map>
 #include <random>
-#include <regex>
 #include <set>
 #include <sstream>
 
@@ -52,20 +52,24 @@ std::string Bare(std::string n) {
   return p == std::string::npos ? n : n.substr(0, p);
 }
 
+// The number after `key` in `text` (0 when `key` is not there), skipping spaces: no std::regex (GCC
+// 12's -Wmaybe-uninitialized trips on it in the sanitizer build).
+std::size_t NumberAfter(const std::string& text, const std::string& key) {
+  const auto at = text.find(key);
+  if (at == std::string::npos) return 0;
+  return static_cast<std::size_t>(std::strtoul(text.c_str() + at + key.size(), nullptr, 10));
+}
 // "rendering N loop iterations unreadable" of a decode_stats.txt (0 when it does not say).
 std::size_t Unreadable(const std::string& stats) {
-  std::smatch m;
   const std::string t = Text(stats);
-  return std::regex_search(t, m, std::regex("rendering ([0-9]+) loop iterations unreadable"))
-             ? static_cast<std::size_t>(std::stoul(m[1]))
-             : 0;
+  const auto at = t.find(" loop iterations unreadable");
+  if (at == std::string::npos) return 0;
+  const auto from = t.rfind("rendering ", at);
+  return from == std::string::npos ? 0 : NumberAfter(t.substr(from, at - from), "rendering ");
 }
+// "I frames   4049 ..." of a decode_stats.txt.
 std::size_t Frames(const std::string& stats, const char* kind) {
-  std::smatch m;
-  const std::string t = Text(stats);
-  return std::regex_search(t, m, std::regex(std::string("\\n") + kind + " frames +([0-9]+)"))
-             ? static_cast<std::size_t>(std::stoul(m[1]))
-             : 0;
+  return NumberAfter(Text(stats), std::string("\n") + kind + " frames");
 }
 
 // Every row of blackbox_decode's CSV `ref` is a row of `log` (matched by loopIteration) with equal
@@ -202,18 +206,15 @@ TEST(Blackbox, EveryLogHasTheSnapshotsFrameCounts) {
     NEED(bbl);
     NEED(snap);
     const std::string s = Text(snap), bytes = Text(bbl);
-    const std::regex count_re("\\n  count: (\\d+),");
-    std::smatch files_count;
-    ASSERT_TRUE(std::regex_search(s, files_count, count_re));
-    EXPECT_EQ(FindBlackboxLogs(bytes).size(), std::stoul(files_count[1]));
-    const std::regex log_re(
-        "counts: FrameCounts\\(\\s*event: (\\d+),\\s*main: (\\d+),\\s*slow: (\\d+),\\s*gps: (\\d+),");
+    EXPECT_EQ(FindBlackboxLogs(bytes).size(), NumberAfter(s, "\n  count: "));
     int k = 0;
-    for (auto m = std::sregex_iterator(s.begin(), s.end(), log_re); m != std::sregex_iterator(); ++m) {
+    for (std::size_t at = s.find("counts: FrameCounts("); at != std::string::npos;
+         at = s.find("counts: FrameCounts(", at + 1)) {
+      const std::string block = s.substr(at, 200);
       const BlackboxLog log = DecodeBlackbox(bytes, ++k, bbl);
-      EXPECT_EQ(log.rows(), std::stoul((*m)[2])) << "log " << k;
-      EXPECT_EQ(log.stats.s_frames, std::stoul((*m)[3])) << "log " << k;
-      EXPECT_EQ(log.stats.g_frames, std::stoul((*m)[4])) << "log " << k;
+      EXPECT_EQ(log.rows(), NumberAfter(block, "main: ")) << "log " << k;
+      EXPECT_EQ(log.stats.s_frames, NumberAfter(block, "slow: ")) << "log " << k;
+      EXPECT_EQ(log.stats.g_frames, NumberAfter(block, "gps: ")) << "log " << k;
       EXPECT_EQ(log.stats.corrupt_frames, 0u) << "log " << k;
       EXPECT_TRUE(log.stats.ended) << "log " << k;
       ++logs_checked;

@@ -18,6 +18,7 @@
 #include "fit/estimator.h"
 #include "fit/experiments.h"
 #include "importers/importers.h"
+#include "preprocess/step_response.h"
 #include "ulog/ulog.h"
 #include "validate/validate.h"
 
@@ -459,6 +460,50 @@ TEST(ArduPilot, RealLogsImportOnOneTimeBase) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find(copter + ": no SystemID sweep"), std::string::npos) << e.what();
   }
+}
+
+}  // namespace
+}  // namespace crossid
+
+namespace crossid {
+namespace {
+
+// Step responses of real rate loops (crossid step): Betaflight's roll, pitch and yaw (btfl_001 log 3,
+// 250 Hz, decoded natively) and PX4's roll (ZMR250 flips), against what their time-domain fits say
+// (K about 1, delays of 5 and 45 ms) and what a tuned rate loop is (a rise of tens of ms).
+TEST(RealLogs, StepResponsesOfBetaflightAndPx4RateLoops) {
+  const std::string bbl = kReal + "gimbal-ghost/test/btfl_001.bbl";
+  NEED(bbl);
+  ImportOptions io;
+  io.log = 3;
+  const Dataset bf = ImportFlight({bbl}, io);
+  StepOptions o;
+  o.window_s = 3;
+  o.length_s = 0.8;
+  for (const char* ax : {"p", "q", "r"}) {
+    SCOPED_TRACE(ax);
+    const StepResponse s = EstimateStepResponse(bf.Get(std::string("sp_") + ax), bf.Get(ax), 250, o);
+    EXPECT_NEAR(s.final_value, 1.0, 0.06);
+    EXPECT_GT(s.rise_time_s, 0.008);
+    EXPECT_LT(s.rise_time_s, 0.04);
+    EXPECT_GT(s.delay_s, 0.004);  // the time-domain fit's 5 ms delay plus the rise to 50 %
+    EXPECT_LT(s.delay_s, 0.015);
+    EXPECT_LT(s.overshoot_percent, 40);
+    EXPECT_GT(s.windows_used, 60u);
+  }
+  const std::string dir = kReal + "kd0aij-impulse-response/sample_ulogs/ZMR250/flips_250/";
+  NEED(dir + "log001_vehicle_rates_setpoint_0.csv");
+  std::vector<std::string> files;
+  for (const char* t :
+       {"vehicle_rates_setpoint_0", "vehicle_attitude_0", "actuator_outputs_0", "sensor_combined_0"})
+    files.push_back(dir + "log001_" + t + ".csv");
+  const Dataset px = ImportFlight(files, {}).Slice(11.6, 100.0);  // the complete stretch (see above)
+  const double fs = std::round(1.0 / (px.t()[1] - px.t()[0]));
+  o.window_s = 4;  // 3 s windows cut its flips: the mean of 3 s ones came out 1.30
+  const StepResponse s = EstimateStepResponse(px.Get("sp_p"), px.Get("p"), fs, o);
+  EXPECT_NEAR(s.final_value, 1.09, 0.1);  // the fit's K
+  EXPECT_GT(s.delay_s, 0.04);             // its 45 ms delay and more
+  EXPECT_LT(s.delay_s, 0.1);
 }
 
 }  // namespace

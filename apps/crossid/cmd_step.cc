@@ -1,0 +1,157 @@
+// crossid step LOG --input CH --output CH: the step response of a loop estimated from a flight
+// (lib/preprocess/step_response.h), with rise time, overshoot and settling.
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <iostream>
+
+#include "cli.h"
+#include "common/atomic_file.h"
+#include "common/error.h"
+#include "dataset/timing.h"
+#include "preprocess/step_response.h"
+#include "report/plot.h"
+
+namespace crossid::cli {
+namespace {
+
+int RunStep(const po::variables_map& vm) {
+  if (!vm.count("log")) throw UsageError("give the LOG");
+  if (!vm.count("input") || !vm.count("output"))
+    throw UsageError("give the loop's channels with --input CH --output CH (e.g. --input sp_p --output p)");
+  const std::string path = vm["log"].as<std::vector<std::string>>()[0];
+  const std::string in = vm["input"].as<std::string>(), out = vm["output"].as<std::string>();
+  StepOptions o;
+  o.window_s = RangeOption(vm, "window", 1e-3, 1e5, o.window_s);
+  o.length_s = RangeOption(vm, "length", 1e-4, 1e5, o.length_s);
+  o.overlap = RangeOption(vm, "overlap", 0, 0.99, o.overlap);
+  o.regularisation = RangeOption(vm, "regularisation", 1e-9, 1e3, o.regularisation);
+  Dataset d = LoadLog("step", path, vm.count("skip-bad-lines") > 0).data;
+  if (vm.count("range")) {
+    const auto [t0, t1] = RangeArgument(vm);
+    d = d.Slice(t0, t1);
+  }
+  for (const std::string& ch : {in, out}) {
+    if (!d.Has(ch)) throw Error(path, fmt::format("no channel {} (see crossid info {})", ch, path));
+    const auto& v = d.Get(ch);
+    const auto bad = std::find_if(v.begin(), v.end(), [](double x) { return !std::isfinite(x); });
+    if (bad != v.end()) {
+      const auto k = static_cast<std::size_t>(bad - v.begin());
+      throw Error(path,
+                  fmt::format("{} is missing (nan) at t = {:.3f} s (sample {}): cut it out with --range", ch,
+                              d.t()[k], k + 1));
+    }
+  }
+  const TimingReport tr = AnalyseTiming(d);
+  if (!(tr.nominal_rate_hz > 0))
+    throw Error(path, "no sample rate: the log needs rate_hz or a regular time base");
+  if (tr.gap_count) {
+    throw Error(path,
+                fmt::format("{} gaps in the time base (first at t = {:.3f} s): choose a window without them "
+                            "with --range",
+                            tr.gap_count, tr.events.front().t));
+  }
+  std::string why;
+  if (!o.IsValid(tr.nominal_rate_hz, &why)) throw UsageError(why);
+  StepResponse s;
+  try {
+    s = EstimateStepResponse(d.Get(in), d.Get(out), tr.nominal_rate_hz, o);
+  } catch (const Error& e) {
+    throw Error(path, e.what());
+  }
+  if (vm.count("csv")) {
+    std::string text = "t,step,lo,hi\n";
+    for (std::size_t k = 0; k < s.t.size(); ++k)
+      text += fmt::format("{},{},{},{}\n", s.t[k], s.mean[k], s.lo[k], s.hi[k]);
+    WriteFileAtomically(vm["csv"].as<std::string>(), text);
+  }
+  if (vm.count("plot")) {
+    const std::string dir = vm["plot"].as<std::string>();
+    EnsureFolder(dir);
+    Figure f;
+    f.name = fmt::format("step_{}_{}", in, out);
+    f.title = fmt::format("{} -> {}: step response of {} windows (95 % band)", in, out, s.windows_used);
+    f.xlabel = "time (s)";
+    PlotPanel p;
+    p.ylabel = fmt::format("{} per unit {}", out, in);
+    p.series.push_back({"95 % band", s.t, s.lo, s.hi, "lines", 5, 1.0});
+    p.series.push_back({"step response", s.t, s.mean, {}, "lines", 1, 1.5});
+    p.hlines = {s.final_value, 0.98 * s.final_value, 1.02 * s.final_value};
+    f.panels = {p};
+    std::string msg;
+    if (!WriteFigure(dir, f, &msg)) Warn("step", msg);
+  }
+  if (vm.count("json")) {
+    nlohmann::json j;
+    j["log"] = path;
+    j["input"] = in;
+    j["output"] = out;
+    j["sample_rate_hz"] = tr.nominal_rate_hz;
+    j["windows_used"] = s.windows_used;
+    j["windows_total"] = s.windows_total;
+    j["final_value"] = s.final_value;
+    j["delay_s"] = JsonNumber(s.delay_s);
+    j["t10_s"] = JsonNumber(s.t10_s);
+    j["t90_s"] = JsonNumber(s.t90_s);
+    j["rise_time_s"] = JsonNumber(s.rise_time_s);
+    j["overshoot_percent"] = JsonNumber(s.overshoot_percent);
+    j["settling_time_s"] = JsonNumber(s.settling_time_s);
+    j["note"] = s.note;
+    j["t"] = s.t;
+    j["step"] = s.mean;
+    j["lo"] = s.lo;
+    j["hi"] = s.hi;
+    PrintJson(j);
+    return 0;
+  }
+  std::cout << fmt::format("{} -> {}: step response from {} of {} {:g} s windows ({} Hz)\n", in, out,
+                           s.windows_used, s.windows_total, o.window_s, tr.nominal_rate_hz);
+  std::cout << fmt::format(
+      "  final value {:.4g}, delay (50 %) {:.1f} ms, rise time (10-90 %) {:.1f} ms, overshoot {:.1f} %, "
+      "settling "
+      "(2 %) {:.1f} ms{}\n",
+      s.final_value, 1000 * s.delay_s, 1000 * s.rise_time_s, s.overshoot_percent, 1000 * s.settling_time_s,
+      s.note.empty() ? "" : " (" + s.note + ")");
+  return 0;
+}
+
+}  // namespace
+
+Command StepCommand() {
+  Command c;
+  c.name = "step";
+  c.summary = "the step response of a loop estimated from a flight (deconvolution, as PID-Analyzer does)";
+  c.usage =
+      "crossid step LOG --input CH --output CH [--range T0:T1] [--window S] [--length S] [--overlap F] "
+      "[--regularisation L] [--json] [--csv FILE] [--plot DIR]";
+  c.description =
+      "The record is cut into --window s Hann-tapered windows (--overlap 0.5); in each the impulse response "
+      "is\n"
+      "deconvolved, H = Y conj(X) / (|X|^2 + L mean |X|^2) (--regularisation L, 0.01), integrated into a "
+      "step\n"
+      "response of --length s (0.5), and the windows where the input moves are averaged with a 95 % band.\n"
+      "Reported: final value, delay (50 %), rise time (10-90 %), overshoot and 2 % settling time.\n"
+      "For a rate loop: --input sp_p --output p (the setpoint to the rate; crossid import names them).";
+  c.options = [] {
+    po::options_description d("options");
+    d.add_options()("input", po::value<std::string>(), "the loop's input (its setpoint)")(
+        "output", po::value<std::string>(), "the loop's output")(
+        "range", po::value<std::string>(), "only T0:T1 (s)")("window", po::value<double>(),
+                                                             "deconvolution window, s (default 2)")(
+        "length", po::value<double>(), "step response length, s (default 0.5, at most half the window)")(
+        "overlap", po::value<double>(), "window overlap, fraction (default 0.5)")(
+        "regularisation", po::value<double>(), "Tikhonov lambda, of the mean input power (default 0.01)")(
+        "json", "print the result as one JSON object")("csv", po::value<std::string>(),
+                                                       "write t, step, lo, hi to FILE")(
+        "plot", po::value<std::string>(), "draw the step response into DIR (gnuplot: step_IN_OUT.svg, ...)");
+    AddLogReadOptions(d);
+    return d;
+  };
+  c.run = RunStep;
+  c.positional = "log";
+  c.max_positional = 1;
+  return c;
+}
+
+}  // namespace crossid::cli

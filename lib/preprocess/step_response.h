@@ -1,0 +1,48 @@
+// The step response of a loop estimated from a flight, as Betaflight's PID-Analyzer and
+// PIDtoolbox do it (regularised deconvolution of windows, averaged): the record is cut into
+// overlapping windows; in each, the impulse response h of the response's length is deconvolved
+// from input and output by Tikhonov-regularised least squares (the finite-impulse-response
+// Wiener-Hopf equations, (R + lambda mean(diag R) I) h = r, with the input before the window where
+// the record has it: no window edges, no taper's smearing), integrated into a step response, and
+// the windows where the input moves are averaged, with the 95 % confidence band of that mean. The
+// figures of the mean response: final value, delay (50 %), rise time (10 to 90 %), overshoot and
+// 2 % settling time.
+#pragma once
+
+#include <cstddef>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace crossid {
+
+struct StepOptions {
+  double window_s = 2;           ///< each deconvolution window
+  double overlap = 0.5;          ///< fraction, 0 <= f < 1
+  double length_s = 0.5;         ///< the step response's length (at most half the window)
+  double regularisation = 0.01;  ///< lambda, of the window's mean lagged input power
+  double min_activity = 0.25;  ///< windows whose input RMS is below this fraction of the median are left out
+  /// Why not (in the options' terms) when they cannot be used at `sample_rate_hz`.
+  bool IsValid(double sample_rate_hz, std::string* why) const;
+};
+
+struct StepResponse {
+  std::vector<double> t;       ///< s, from 0
+  std::vector<double> mean;    ///< the windows' mean step response
+  std::vector<double> lo, hi;  ///< its 95 % confidence band (1.96 standard errors)
+  std::size_t windows_used = 0, windows_total = 0;
+  double final_value = 0;        ///< the mean over the last fifth of the response
+  double delay_s = 0;            ///< first reaching 50 % of the final value
+  double t10_s = 0, t90_s = 0;   ///< first reaching 10 % and 90 %
+  double rise_time_s = 0;        ///< t90 - t10
+  double overshoot_percent = 0;  ///< (peak - final) / |final|, 0 when it never exceeds it
+  double settling_time_s = 0;    ///< after which it stays within 2 % of the final value
+  std::string note;              ///< figures that could not be found, and why
+};
+
+/// Throws crossid::Error for records of unequal length, non-finite samples, a record shorter than
+/// one window, or no window with input activity.
+StepResponse EstimateStepResponse(std::span<const double> input, std::span<const double> output,
+                                  double sample_rate_hz, const StepOptions& options);
+
+}  // namespace crossid

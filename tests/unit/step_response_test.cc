@@ -1,0 +1,130 @@
+// The step response estimated from a flight (preprocess/step_response.h): seeded synthetic loops
+// of known step responses (first order with a delay, an underdamped second order), their figures
+// against the closed forms, the band covering the truth, and the refusals.
+#include "preprocess/step_response.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <vector>
+
+#include "common/error.h"
+
+namespace crossid {
+namespace {
+
+// A pilot-like input (filtered noise with held steps), the loop's output integrated finely (RK4 at
+// 10 kHz of dx/dt = A x + B u(t - delay), the input held between its samples), sampled, with noise.
+struct Loop {
+  std::vector<double> u, y;
+};
+Loop Fly(double fs, double seconds, double delay, double wn, double zeta, double tau, double noise,
+         std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g(0, 1);
+  const auto n = static_cast<std::size_t>(seconds * fs);
+  Loop l;
+  l.u.resize(n);
+  double a = 0, held = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    a = 0.98 * a + 0.2 * g(rng);
+    if (k % static_cast<std::size_t>(0.8 * fs) == 0) held = 3 * g(rng);
+    l.u[k] = a + held;
+  }
+  const auto u_at = [&](double t) {
+    const double s = (t - delay) * fs;
+    if (s < 0) return l.u[0];
+    return l.u[std::min(n - 1, static_cast<std::size_t>(std::floor(s)))];
+  };
+  // State: first order (tau > 0) or second order (wn, zeta).
+  double x1 = 0, x2 = 0;
+  const double dt = 1e-4;
+  const auto f = [&](double t, double a1, double a2, double* d1, double* d2) {
+    if (tau > 0) {
+      *d1 = (u_at(t) - a1) / tau;
+      *d2 = 0;
+    } else {
+      *d1 = a2;
+      *d2 = wn * wn * (u_at(t) - a1) - 2 * zeta * wn * a2;
+    }
+  };
+  double t = 0;
+  l.y.resize(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    const double tk = static_cast<double>(k) / fs;
+    while (t < tk - 1e-12) {
+      double k1a, k1b, k2a, k2b, k3a, k3b, k4a, k4b;
+      f(t, x1, x2, &k1a, &k1b);
+      f(t + dt / 2, x1 + dt / 2 * k1a, x2 + dt / 2 * k1b, &k2a, &k2b);
+      f(t + dt / 2, x1 + dt / 2 * k2a, x2 + dt / 2 * k2b, &k3a, &k3b);
+      f(t + dt, x1 + dt * k3a, x2 + dt * k3b, &k4a, &k4b);
+      x1 += dt / 6 * (k1a + 2 * k2a + 2 * k3a + k4a);
+      x2 += dt / 6 * (k1b + 2 * k2b + 2 * k3b + k4b);
+      t += dt;
+    }
+    l.y[k] = x1 + noise * g(rng);
+  }
+  return l;
+}
+
+TEST(StepResponse, FirstOrderWithADelayAsTheClosedFormGives) {
+  const double fs = 500, tau = 0.02, delay = 0.006;
+  const Loop l = Fly(fs, 60, delay, 0, 0, tau, 0.05, 1);
+  const StepResponse s = EstimateStepResponse(l.u, l.y, fs, {});
+  // y = 1 - exp(-(t - delay) / tau): 10-90 % in tau ln 9, 50 % at delay + tau ln 2; the input is
+  // held over each sample, so the sampled response lags the continuous one by half a sample.
+  const double half = 0.5 / fs;
+  EXPECT_NEAR(s.final_value, 1, 0.01);
+  EXPECT_NEAR(s.rise_time_s, tau * std::log(9.0), 0.05 * tau * std::log(9.0));
+  EXPECT_NEAR(s.delay_s, delay + tau * std::log(2.0) + half, 1.0 / fs);
+  EXPECT_LT(s.overshoot_percent, 2);
+  EXPECT_NEAR(s.settling_time_s, delay + tau * std::log(50.0) + half, 2.5 / fs);  // within 2 %
+  EXPECT_GT(s.windows_used, 40u);
+  // The band covers the truth at most instants.
+  int inside = 0, total = 0;
+  for (std::size_t i = 0; i < s.t.size(); ++i) {
+    const double te = s.t[i] - delay - half;
+    const double truth = te > 0 ? 1 - std::exp(-te / tau) : 0;
+    inside += s.lo[i] - 0.01 <= truth && truth <= s.hi[i] + 0.01;
+    ++total;
+  }
+  EXPECT_GT(inside, 0.9 * total);
+  EXPECT_TRUE(s.note.empty()) << s.note;
+}
+
+TEST(StepResponse, UnderdampedSecondOrderOvershoot) {
+  const double fs = 1000, wn = 2 * std::numbers::pi * 8, zeta = 0.4;
+  const Loop l = Fly(fs, 40, 0.003, wn, zeta, 0, 0.05, 2);
+  const StepResponse s = EstimateStepResponse(l.u, l.y, fs, {});
+  const double overshoot = 100 * std::exp(-std::numbers::pi * zeta / std::sqrt(1 - zeta * zeta));  // 25.4 %
+  EXPECT_NEAR(s.final_value, 1, 0.02);
+  EXPECT_NEAR(s.overshoot_percent, overshoot, 2.5);
+  // The 2 % settling time of an underdamped pair: the envelope's, about 4 / (zeta wn) (within 25 %).
+  EXPECT_NEAR(s.settling_time_s, 4 / (zeta * wn), 0.25 * 4 / (zeta * wn));
+}
+
+TEST(StepResponse, RefusalsAndOptionBounds) {
+  const Loop l = Fly(250, 20, 0.01, 0, 0, 0.03, 0.01, 3);
+  StepOptions o;
+  std::string why;
+  o.length_s = 1.5;  // more than half the window
+  EXPECT_FALSE(o.IsValid(250, &why));
+  o = {};
+  o.window_s = 0.01;  // 2.5 samples
+  EXPECT_FALSE(o.IsValid(250, &why));
+  o = {};
+  o.window_s = 1e9;  // a window that would size a huge matrix
+  EXPECT_FALSE(o.IsValid(250, &why));
+  EXPECT_THROW(EstimateStepResponse(std::vector<double>(100, 0.0), std::vector<double>(100, 0.0), 250, {}),
+               Error);
+  std::vector<double> flat(l.u.size(), 1.0);
+  EXPECT_THROW(EstimateStepResponse(flat, l.y, 250, {}), Error);  // no input activity
+  std::vector<double> bad = l.y;
+  bad[10] = NAN;
+  EXPECT_THROW(EstimateStepResponse(l.u, bad, 250, {}), Error);
+}
+
+}  // namespace
+}  // namespace crossid
