@@ -28,6 +28,9 @@ int RunFrf(const po::variables_map& vm) {
         "two --input channels (the conditioned, multiple-input responses) are not built yet: give one");
   }
   const std::string in = inputs[0], out = vm["output"].as<std::string>();
+  const std::string reference = vm.count("reference") ? vm["reference"].as<std::string>() : "";
+  if (reference == in || reference == out)
+    throw UsageError("--reference must be a third channel (the loop's setpoint or excitation)");
   const bool plain = vm.count("window") > 0;
   WelchOptions wo;
   CompositeOptions co;
@@ -66,7 +69,9 @@ int RunFrf(const po::variables_map& vm) {
       if (d.size() < 8)
         throw Error(p, fmt::format("--range {}:{} holds {} samples: too few", t0, t1, d.size()));
     }
-    for (const std::string& ch : {in, out}) {
+    std::vector<std::string> need = {in, out};
+    if (!reference.empty()) need.push_back(reference);
+    for (const std::string& ch : need) {
       if (!d.Has(ch)) throw Error(p, fmt::format("no channel {} (see crossid info {})", ch, p));
       // Named here, with the file and time (a PX4 setpoint is missing until its first message).
       const auto& v = d.Get(ch);
@@ -85,10 +90,23 @@ int RunFrf(const po::variables_map& vm) {
     rate = r;
     logs.push_back(std::move(d));
   }
-  std::vector<Record> records;
-  for (const Dataset& d : logs) records.push_back({d.Get(in), d.Get(out)});
-  const FrequencyResponseEstimate f =
-      plain ? WelchFrequencyResponse(records, rate, wo) : CompositeFrequencyResponse(records, rate, co);
+  const auto estimate = [&](const std::vector<Record>& rs) {
+    return plain ? WelchFrequencyResponse(rs, rate, wo) : CompositeFrequencyResponse(rs, rate, co);
+  };
+  FrequencyResponseEstimate f;
+  if (!reference.empty()) {
+    // Closed loop: the plant as (reference -> output) / (reference -> input).
+    std::vector<Record> rx, ry;
+    for (const Dataset& d : logs) {
+      rx.push_back({d.Get(reference), d.Get(in)});
+      ry.push_back({d.Get(reference), d.Get(out)});
+    }
+    f = ClosedLoopResponse(estimate(rx), estimate(ry));
+  } else {
+    std::vector<Record> records;
+    for (const Dataset& d : logs) records.push_back({d.Get(in), d.Get(out)});
+    f = estimate(records);
+  }
   std::optional<HandlingQualities> hq;
   if (vm.count("handling-qualities")) {
     const std::string kind = vm["handling-qualities"].as<std::string>();
@@ -120,6 +138,7 @@ int RunFrf(const po::variables_map& vm) {
     j["logs"] = paths;
     j["sample_rate_hz"] = rate;
     j["method"] = plain ? "welch" : "composite";
+    if (!reference.empty()) j["reference"] = reference;  // closed loop: (r -> output) / (r -> input)
     if (plain) {
       j["window"] = f.window;
       j["segments"] = f.segments;
@@ -147,11 +166,14 @@ int RunFrf(const po::variables_map& vm) {
     PrintJson(j);
     return 0;
   }
-  std::cout << fmt::format("{} -> {}: {} ({} log{}, {} Hz)\n", in, out,
-                           plain ? fmt::format("Welch H1, {}-sample {} window, {} segments", f.window,
-                                               wo.taper == Taper::kHann ? "Hann" : "rectangular", f.segments)
-                                 : fmt::format("composite of {} windows", co.windows),
-                           paths.size(), paths.size() == 1 ? "" : "s", rate);
+  std::cout << fmt::format(
+      "{} -> {}: {} ({} log{}, {} Hz)\n", in, out,
+      (plain ? fmt::format("Welch H1, {}-sample {} window, {} segments", f.window,
+                           wo.taper == Taper::kHann ? "Hann" : "rectangular", f.segments)
+             : fmt::format("composite of {} windows", co.windows)) +
+          (reference.empty() ? std::string()
+                             : fmt::format(", closed loop: ({0} -> {1}) / ({0} -> {2})", reference, out, in)),
+      paths.size(), paths.size() == 1 ? "" : "s", rate);
   if (hq) {
     const auto rad = [](double hz) { return 2 * std::numbers::pi * hz; };
     std::cout << fmt::format(
@@ -203,6 +225,10 @@ Command FrfCommand() {
                                                          "write the response as CSV to FILE")(
         "plot", po::value<std::string>(),
         "draw the Bode plot with coherence into DIR (gnuplot: frf_IN_OUT.svg, .png, .gp, .dat)")(
+        "reference", po::value<std::string>(),
+        "closed-loop data: the loop's reference (setpoint or excitation); the plant as (reference -> output) "
+        "/ "
+        "(reference -> input)")(
         "handling-qualities", po::value<std::string>(),
         "attitude or rate: ADS-33 bandwidth and phase delay of the attitude response (a rate one divided by "
         "jw)");

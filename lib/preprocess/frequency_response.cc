@@ -296,6 +296,20 @@ FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records,
   return out;
 }
 
+FrequencyResponse ClosedLoopResponse(const FrequencyResponse& rx, const FrequencyResponse& ry) {
+  if (rx.freq_hz != ry.freq_hz) throw Error("internal: the two closed-loop responses have other frequencies");
+  FrequencyResponse h = ry;
+  for (std::size_t k = 0; k < h.freq_hz.size(); ++k) {
+    h.h[k] = ry.h[k] / rx.h[k];
+    h.coherence[k] = std::min(rx.coherence[k], ry.coherence[k]);
+    h.random_error[k] = std::hypot(rx.random_error[k], ry.random_error[k]);
+    if (k < h.gxx.size() && k < rx.gyy.size()) h.gxx[k] = rx.gyy[k];  // the input's spectrum
+    if (k < h.averages.size() && k < rx.averages.size())
+      h.averages[k] = std::min(rx.averages[k], ry.averages[k]);
+  }
+  return h;
+}
+
 std::vector<double> FrequencyResponse::MagnitudeDb() const {
   std::vector<double> m;
   for (const cd& v : h) m.push_back(20.0 * std::log10(std::abs(v)));

@@ -89,6 +89,16 @@ struct CompositeOptions {
 struct FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records, double sample_rate_hz,
                                                     const CompositeOptions& options);
 
+/// The plant's response from closed-loop data, with a reference (an excitation the loop's noise
+/// does not reach: the setpoint, or the sweep added to it): H = H_ry / H_rx, the responses of the
+/// output and of the input to the reference (Tischler and Remple's indirect method; the H1
+/// estimate of a loop closed on a noisy measurement is biased towards -1 / controller where the
+/// noise dominates). `to_input` holds (reference, input) records, `to_output` (reference, output),
+/// from one call of the same estimator (`estimate`: Welch or composite) so their frequencies agree.
+/// Its coherence is the smaller of the two; its random error their errors combined.
+struct FrequencyResponse ClosedLoopResponse(const struct FrequencyResponse& to_input,
+                                            const struct FrequencyResponse& to_output);
+
 /// ADS-33E-PRF's bandwidth and phase delay of an attitude response (Tischler and Remple, chapter
 /// 13): from the response's magnitude and unwrapped phase over the frequencies where its coherence
 /// reaches `min_coherence` (linear in log frequency between them):

@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <numbers>
 #include <string>
 
 #include "../unit/test_util.h"
@@ -564,6 +565,31 @@ TEST(CliSystemId, SweepsImportAndProcessModel) {
   EXPECT_EQ(Crossid("import " + bin + " --systemid 2 -o " + dir.File("x.log")).status, 1);
   EXPECT_EQ(Crossid("import " + bin + " --systemid 0 -o " + dir.File("x.log")).status, 2);
   EXPECT_FALSE(std::ifstream(dir.File("x.log")).good());
+
+  // The closed-loop estimate with the injected chirp as the reference: the plant within 0.7 dB over
+  // 1-15 Hz of truth.json's magnitude (the ratio of two responses to the same excitation).
+  r = Crossid("frf " + sweep + " --input ctl_roll --output sid_p --reference sid_targ --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto fr = nlohmann::json::parse(r.out);
+  EXPECT_EQ(fr["reference"], "sid_targ");
+  const std::string truth_text =
+      crossid::test::ReadText(kData + "/../../shared/data/ardupilot/synthetic_systemid_roll.truth.json");
+  const auto truth = nlohmann::json::parse(truth_text);
+  int compared = 0;
+  for (const auto& pt : truth["H_truth"]) {
+    const double f0 = pt["f_hz"].get<double>();
+    if (f0 < 1 || f0 > 15) continue;
+    std::size_t best = 0;
+    for (std::size_t k = 0; k < fr["frequency_hz"].size(); ++k)
+      if (std::abs(fr["frequency_hz"][k].get<double>() - f0) <
+          std::abs(fr["frequency_hz"][best].get<double>() - f0))
+        best = k;
+    const double want = pt["mag_db_deg_per_unit"].get<double>() - 20 * std::log10(180 / std::numbers::pi);
+    EXPECT_NEAR(fr["magnitude_db"][best].get<double>(), want, 0.7) << f0;
+    ++compared;
+  }
+  EXPECT_EQ(compared, 7);
+  EXPECT_EQ(Crossid("frf " + sweep + " --input ctl_roll --output sid_p --reference sid_p").status, 2);
 
   const std::string v = dir.File("v.yaml");
   crossid::test::WriteText(v, "format: crossid-params/1\nvehicle: {mass: 1.2}\n");

@@ -335,5 +335,52 @@ TEST(HandlingQualities, BandwidthAndPhaseDelayOfAKnownAttitudeResponse) {
   EXPECT_NE(cut.note.find("no phase delay"), std::string::npos) << cut.note;
 }
 
+// A loop closed on a noisy measurement: plant y = P u (a first-order lag), controller
+// u = kp (r - (y + n)) with a reference r and a large measurement noise n. The H1 estimate from
+// (u, y + n) is pulled towards -1 / kp where n dominates; the reference-signal estimate
+// (r -> y) / (r -> u) gives the plant.
+TEST(FrequencyResponse, TheClosedLoopEstimateRemovesTheFeedbackBias) {
+  const double fs = 100, tau = 0.1, K = 2, kp = 1.5;
+  std::mt19937_64 rng(21);
+  std::normal_distribution<double> g(0, 1);
+  const std::size_t n = 60000;
+  std::vector<double> r(n), u(n), ym(n);
+  double rf = 0, x = 0;
+  const double a = std::exp(-1 / (tau * fs));
+  for (std::size_t k = 0; k < n; ++k) {
+    rf = 0.9 * rf + 0.3 * g(rng);  // a low-passed reference
+    r[k] = rf;
+    const double meas = x + 1.0 * g(rng);  // the measurement the controller sees (and we record)
+    u[k] = kp * (r[k] - meas);
+    ym[k] = meas;
+    x = a * x + K * (1 - a) * u[k];  // the plant, held input
+  }
+  WelchOptions o;
+  o.window = 512;
+  const FrequencyResponse h1 = WelchFrequencyResponse({{u, ym}}, fs, o);
+  const FrequencyResponse closed =
+      ClosedLoopResponse(WelchFrequencyResponse({{r, u}}, fs, o), WelchFrequencyResponse({{r, ym}}, fs, o));
+  double mean_h1 = 0, mean_closed = 0;
+  int checked = 0, within = 0;
+  for (std::size_t k = 1; k < closed.freq_hz.size(); ++k) {
+    const double f = closed.freq_hz[k];
+    if (f > 5) break;  // where the reference moves
+    const std::complex<double> z = std::exp(std::complex<double>(0, -2 * std::numbers::pi * f / fs));
+    const std::complex<double> p = K * (1 - a) * z / (1.0 - a * z);  // the discrete plant, one sample late
+    const double e1 = std::abs(h1.h[k] - p) / std::abs(p), ec = std::abs(closed.h[k] - p) / std::abs(p);
+    mean_h1 += e1;
+    mean_closed += ec;
+    within += ec <= 3 * closed.random_error[k] + 0.02;  // the combined random error holds it
+    ++checked;
+  }
+  ASSERT_GT(checked, 20);
+  mean_h1 /= checked;
+  mean_closed /= checked;
+  EXPECT_LT(mean_closed, 0.05);  // the plant
+  EXPECT_GT(mean_h1, 0.2);       // the open-loop estimate is biased
+  EXPECT_GE(within, 0.95 * checked);
+  for (std::size_t k = 1; k < 20; ++k) EXPECT_LE(closed.coherence[k], 1.0);
+}
+
 }  // namespace
 }  // namespace crossid
