@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <iostream>
 #include <numbers>
@@ -18,15 +19,106 @@
 namespace crossid::cli {
 namespace {
 
+// --input twice: the conditioned responses of two correlated inputs (one plain Welch estimate;
+// without --window, a fifth of the longest record, as the composite's longest window).
+int TwoInputs(const po::variables_map& vm, const std::vector<Dataset>& logs,
+              const std::vector<std::string>& paths, const std::vector<std::string>& inputs,
+              const std::string& out, double rate, WelchOptions wo) {
+  std::vector<TwoInputRecord> records;
+  std::size_t longest = 0;
+  for (const Dataset& d : logs) {
+    records.push_back({d.Get(inputs[0]), d.Get(inputs[1]), d.Get(out)});
+    longest = std::max(longest, d.size());
+  }
+  if (!vm.count("window")) {
+    wo.window = std::max<std::size_t>(32, longest / 5);
+    wo.overlap = OptionOr(vm, "overlap", 0.5);
+  }
+  const TwoInputResponse m = WelchTwoInputResponse(records, rate, wo);
+  std::array<FrequencyResponseEstimate, 2> r = {m.Response(0), m.Response(1)};
+  if (vm.count("plot")) {
+    const std::string dir = vm["plot"].as<std::string>();
+    EnsureFolder(dir);
+    for (int i = 0; i < 2; ++i) {
+      std::string msg;
+      const std::string other = inputs[static_cast<std::size_t>(1 - i)];
+      if (!PlotFrequencyResponse(dir, fmt::format("frf_{}_{}", inputs[static_cast<std::size_t>(i)], out),
+                                 fmt::format("{} -> {} (conditioned on {}; partial coherence)",
+                                             inputs[static_cast<std::size_t>(i)], out, other),
+                                 r[static_cast<std::size_t>(i)], {}, 0.6, &msg))
+        Warn("frf", msg);
+    }
+  }
+  const auto arr = [](const std::vector<double>& v) {
+    auto a = nlohmann::json::array();
+    for (double x : v) a.push_back(JsonNumber(x));
+    return a;
+  };
+  if (vm.count("csv")) {
+    std::string text = "frequency_hz";
+    for (const auto& in : inputs)
+      text += fmt::format(",{0}_magnitude_db,{0}_phase_deg,{0}_partial_coherence,{0}_random_error_db", in);
+    text += ",multiple_coherence,input_coherence\n";
+    const auto m0 = r[0].MagnitudeDb(), p0 = r[0].PhaseDegUnwrapped(), e0 = r[0].RandomErrorDb();
+    const auto m1 = r[1].MagnitudeDb(), p1 = r[1].PhaseDegUnwrapped(), e1 = r[1].RandomErrorDb();
+    for (std::size_t k = 0; k < m.freq_hz.size(); ++k)
+      text += fmt::format("{},{},{},{},{},{},{},{},{},{},{}\n", m.freq_hz[k], m0[k], p0[k], r[0].coherence[k],
+                          e0[k], m1[k], p1[k], r[1].coherence[k], e1[k], m.multiple_coherence[k],
+                          m.input_coherence[k]);
+    WriteFileAtomically(vm["csv"].as<std::string>(), text);
+  }
+  if (vm.count("json")) {
+    nlohmann::json j;
+    j["inputs"] = inputs;
+    j["output"] = out;
+    j["logs"] = paths;
+    j["sample_rate_hz"] = rate;
+    j["method"] = "welch-two-input";
+    j["window"] = m.window;
+    j["segments"] = m.segments;
+    j["frequency_hz"] = arr(m.freq_hz);
+    for (int i = 0; i < 2; ++i) {
+      const auto& ri = r[static_cast<std::size_t>(i)];
+      j["responses"].push_back({{"input", inputs[static_cast<std::size_t>(i)]},
+                                {"magnitude_db", arr(ri.MagnitudeDb())},
+                                {"phase_deg", arr(ri.PhaseDegUnwrapped())},
+                                {"partial_coherence", arr(ri.coherence)},
+                                {"random_error_db", arr(ri.RandomErrorDb())},
+                                {"random_error_deg", arr(ri.RandomErrorDeg())}});
+    }
+    j["multiple_coherence"] = arr(m.multiple_coherence);
+    j["input_coherence"] = arr(m.input_coherence);
+    PrintJson(j);
+    return 0;
+  }
+  std::cout << fmt::format(
+      "{}, {} -> {}: conditioned two-input responses, Welch {}-sample window, {} segments ({} "
+      "log{}, {} Hz)\n",
+      inputs[0], inputs[1], out, m.window, m.segments, paths.size(), paths.size() == 1 ? "" : "s", rate);
+  std::cout << fmt::format("  {:>10} {:>9} {:>8} {:>6}  {:>9} {:>8} {:>6}  {:>6} {:>6}\n", "f Hz", "|H1| dB",
+                           "phase", "pcoh", "|H2| dB", "phase", "pcoh", "mcoh", "x12");
+  const auto m0 = r[0].MagnitudeDb(), p0 = r[0].PhaseDegUnwrapped();
+  const auto m1 = r[1].MagnitudeDb(), p1 = r[1].PhaseDegUnwrapped();
+  for (std::size_t k = 1; k < m.freq_hz.size(); ++k) {
+    std::cout << fmt::format(
+        "  {:>10.4g} {:>9.2f} {:>8.1f} {:>6.3f}  {:>9.2f} {:>8.1f} {:>6.3f}  {:>6.3f} {:>6.3f}\n",
+        m.freq_hz[k], m0[k], p0[k], r[0].coherence[k], m1[k], p1[k], r[1].coherence[k],
+        m.multiple_coherence[k], m.input_coherence[k]);
+  }
+  return 0;
+}
+
 int RunFrf(const po::variables_map& vm) {
   if (!vm.count("log")) throw UsageError("give at least one LOG");
   if (!vm.count("input") || !vm.count("output"))
     throw UsageError("give the channel pair with --input CH --output CH (e.g. --input ua --output p)");
   const auto inputs = vm["input"].as<std::vector<std::string>>();
-  if (inputs.size() > 1) {
-    throw UsageError(
-        "two --input channels (the conditioned, multiple-input responses) are not built yet: give one");
-  }
+  if (inputs.size() > 2) throw UsageError("give one --input, or two for the conditioned two-input responses");
+  const bool two = inputs.size() == 2;
+  if (two && (inputs[0] == inputs[1] || inputs[1] == vm["output"].as<std::string>()))
+    throw UsageError("the two --input channels and --output must be three different channels");
+  if (two && (vm.count("reference") || vm.count("handling-qualities")))
+    throw UsageError("--reference and --handling-qualities take one --input");
   const std::string in = inputs[0], out = vm["output"].as<std::string>();
   const std::string reference = vm.count("reference") ? vm["reference"].as<std::string>() : "";
   if (reference == in || reference == out)
@@ -70,6 +162,7 @@ int RunFrf(const po::variables_map& vm) {
         throw Error(p, fmt::format("--range {}:{} holds {} samples: too few", t0, t1, d.size()));
     }
     std::vector<std::string> need = {in, out};
+    if (two) need.push_back(inputs[1]);
     if (!reference.empty()) need.push_back(reference);
     for (const std::string& ch : need) {
       if (!d.Has(ch)) throw Error(p, fmt::format("no channel {} (see crossid info {})", ch, p));
@@ -90,6 +183,7 @@ int RunFrf(const po::variables_map& vm) {
     rate = r;
     logs.push_back(std::move(d));
   }
+  if (two) return TwoInputs(vm, logs, paths, inputs, out, rate, wo);
   const auto estimate = [&](const std::vector<Record>& rs) {
     return plain ? WelchFrequencyResponse(rs, rate, wo) : CompositeFrequencyResponse(rs, rate, co);
   };
@@ -213,7 +307,8 @@ Command FrfCommand() {
       "--window N gives one plain Welch estimate (scipy.signal.csd / welch, --overlap 0.5, --taper hann).";
   c.options = [] {
     po::options_description d("options");
-    d.add_options()("input", po::value<std::vector<std::string>>(), "input channel (ua, ue, ur, uth, ...)")(
+    d.add_options()("input", po::value<std::vector<std::string>>(),
+                    "input channel (ua, ue, ur, uth, ...); twice: the conditioned two-input responses")(
         "output", po::value<std::string>(), "output channel (p, q, r, phi, ...)")(
         "range", po::value<std::string>(), "limit each log to T0:T1 (s)")(
         "window", po::value<double>(), "one plain Welch estimate with segments of N samples")(

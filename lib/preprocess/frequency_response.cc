@@ -192,6 +192,109 @@ FrequencyResponse WelchFrequencyResponse(const std::vector<Record>& records, dou
   return out;
 }
 
+TwoInputResponse WelchTwoInputResponse(const std::vector<TwoInputRecord>& records, double fs,
+                                       const WelchOptions& o) {
+  std::vector<Record> check;
+  for (const TwoInputRecord& r : records) {
+    if (r.x2.size() != r.x1.size()) throw Error("the two inputs' records differ in length");
+    check.push_back({r.x1, r.y});
+    check.push_back({r.x2, r.y});
+  }
+  CheckRecords(check, fs);
+  std::string why;
+  if (!o.IsValid(&why)) throw Error(why);
+  const std::size_t n = o.window;
+  const std::size_t step = n - static_cast<std::size_t>(std::floor(o.overlap * static_cast<double>(n)));
+  std::size_t longest = 0;
+  for (const auto& r : records) longest = std::max(longest, r.x1.size());
+  if (n > longest) {
+    throw Error(fmt::format("the window of {} samples is longer than every record (the longest holds {})", n,
+                            longest));
+  }
+  const std::vector<double> w = TaperWindow(n, o.taper);
+  const std::size_t bins = n / 2 + 1;
+  // G[a][b] = sum conj(A) B over the segments, signals 0 = x1, 1 = x2, 2 = y.
+  std::array<std::array<std::vector<cd>, 3>, 3> G;
+  for (auto& row : G)
+    for (auto& v : row) v.assign(bins, cd(0.0, 0.0));
+  Eigen::FFT<double> fft;
+  std::array<std::vector<double>, 3> seg;
+  for (auto& v : seg) v.resize(n);
+  std::array<std::vector<cd>, 3> F;
+  std::size_t segments = 0;
+  double equivalent = 0;
+  for (const TwoInputRecord& r : records) {
+    if (r.x1.size() < n) continue;
+    std::size_t here = 0;
+    const std::array<std::span<const double>, 3> sig = {r.x1, r.x2, r.y};
+    for (std::size_t start = 0; start + n <= r.x1.size(); start += step) {
+      for (int c = 0; c < 3; ++c) {
+        double m = 0;
+        for (std::size_t i = 0; i < n; ++i) m += sig[static_cast<std::size_t>(c)][start + i];
+        m /= static_cast<double>(n);
+        for (std::size_t i = 0; i < n; ++i)
+          seg[static_cast<std::size_t>(c)][i] = (sig[static_cast<std::size_t>(c)][start + i] - m) * w[i];
+        fft.fwd(F[static_cast<std::size_t>(c)], seg[static_cast<std::size_t>(c)]);
+      }
+      for (std::size_t a = 0; a < 3; ++a)
+        for (std::size_t b = 0; b < 3; ++b)
+          for (std::size_t k = 0; k < bins; ++k) G[a][b][k] += std::conj(F[a][k]) * F[b][k];
+      ++here;
+    }
+    segments += here;
+    equivalent += EquivalentAveragesOf(here, w, step);
+  }
+  TwoInputResponse out;
+  out.segments = segments;
+  out.window = n;
+  for (int i = 0; i < 2; ++i) {
+    out.h[static_cast<std::size_t>(i)].resize(bins);
+    out.partial_coherence[static_cast<std::size_t>(i)].resize(bins);
+    out.random_error[static_cast<std::size_t>(i)].resize(bins);
+  }
+  out.multiple_coherence.resize(bins);
+  out.input_coherence.resize(bins);
+  for (std::size_t k = 0; k < bins; ++k) {
+    out.freq_hz.push_back(static_cast<double>(k) * fs / static_cast<double>(n));
+    const cd g11 = G[0][0][k], g22 = G[1][1][k], g12 = G[0][1][k], g21 = G[1][0][k];
+    const cd g1y = G[0][2][k], g2y = G[1][2][k], gy1 = G[2][0][k], gy2 = G[2][1][k], gyy = G[2][2][k];
+    // [H1 H2]: the solution of G_xx H = G_xy (G_xx Hermitian: rows conj(X_a) X_b).
+    const cd det = g11 * g22 - g12 * g21;
+    out.h[0][k] = (g22 * g1y - g12 * g2y) / det;
+    out.h[1][k] = (g11 * g2y - g21 * g1y) / det;
+    out.input_coherence[k] = std::norm(g12) / (g11.real() * g22.real());
+    // Conditioned on the other input.
+    const auto partial = [&](const cd& gii, const cd& gij, const cd& gji, const cd& gjj, const cd& giy,
+                             const cd& gjy, const cd& gyj) {
+      const cd gii_j = gii - gij * gji / gjj, giy_j = giy - gij * gjy / gjj, gyy_j = gyy - gyj * gjy / gjj;
+      return std::norm(giy_j) / (gii_j.real() * gyy_j.real());
+    };
+    out.partial_coherence[0][k] = partial(g11, g12, g21, g22, g1y, g2y, gy2);
+    out.partial_coherence[1][k] = partial(g22, g21, g12, g11, g2y, g1y, gy1);
+    // Multiple coherence: the output's part the two inputs explain.
+    const cd explained = std::conj(out.h[0][k]) * g1y + std::conj(out.h[1][k]) * g2y;
+    out.multiple_coherence[k] = std::clamp(explained.real() / gyy.real(), 0.0, 1.0);
+    for (int i = 0; i < 2; ++i) {
+      const double c = std::clamp(out.partial_coherence[static_cast<std::size_t>(i)][k], 0.0, 1.0);
+      out.partial_coherence[static_cast<std::size_t>(i)][k] = c;
+      // One input conditioned away: one average fewer (Bendat and Piersol, eq. 9.97).
+      out.random_error[static_cast<std::size_t>(i)][k] = RandomError(c, std::max(0.0, equivalent - 1));
+    }
+  }
+  return out;
+}
+
+FrequencyResponse TwoInputResponse::Response(int i) const {
+  FrequencyResponse r;
+  r.freq_hz = freq_hz;
+  r.h = h[static_cast<std::size_t>(i)];
+  r.coherence = partial_coherence[static_cast<std::size_t>(i)];
+  r.random_error = random_error[static_cast<std::size_t>(i)];
+  r.segments = segments;
+  r.window = window;
+  return r;
+}
+
 FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records, double fs,
                                              const CompositeOptions& o) {
   CheckRecords(records, fs);

@@ -9,6 +9,7 @@
 // estimate weighted by its inverse random error squared (CIFER's COMPOSITE).
 #pragma once
 
+#include <array>
 #include <cmath>
 #include <complex>
 #include <cstddef>
@@ -98,6 +99,30 @@ struct FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& r
 /// Its coherence is the smaller of the two; its random error their errors combined.
 struct FrequencyResponse ClosedLoopResponse(const struct FrequencyResponse& to_input,
                                             const struct FrequencyResponse& to_output);
+
+/// Two correlated inputs (a pilot or controller moving two sticks, Bendat and Piersol chapter 7):
+/// the conditioned responses from the 2 x 2 input spectral matrix, [H1 H2] = G_xx^-1 G_xy at each
+/// frequency (each input's response with the other's correlated part removed), each input's
+/// partial coherence with the output (gamma^2_{iy.j} = |G_iy.j|^2 / (G_ii.j G_yy.j), G_ab.j =
+/// G_ab - G_aj G_jb / G_jj) and the multiple coherence (1 - G_yy.12 / G_yy), and the random error
+/// of each response from its partial coherence with the averages less one (Bendat and Piersol eq.
+/// 9.97). One plain Welch estimate over the records.
+struct TwoInputRecord {
+  std::span<const double> x1, x2, y;
+};
+struct TwoInputResponse {
+  std::vector<double> freq_hz;
+  std::array<std::vector<std::complex<double>>, 2> h;  ///< the conditioned responses
+  std::array<std::vector<double>, 2> partial_coherence, random_error;
+  std::vector<double> multiple_coherence;
+  std::vector<double> input_coherence;  ///< |G_12|^2 / (G_11 G_22): how correlated the inputs are
+  std::size_t segments = 0, window = 0;
+  /// input i's response as a single-input one (its partial coherence as the coherence), for the
+  /// text / JSON writers and the plots.
+  struct FrequencyResponse Response(int i) const;
+};
+TwoInputResponse WelchTwoInputResponse(const std::vector<TwoInputRecord>& records, double sample_rate_hz,
+                                       const WelchOptions& options);
 
 /// ADS-33E-PRF's bandwidth and phase delay of an attitude response (Tischler and Remple, chapter
 /// 13): from the response's magnitude and unwrapped phase over the frequencies where its coherence

@@ -1054,9 +1054,24 @@ TEST(CliFrf, JsonCsvAndErrorsOfTheFrequencyResponse) {
   EXPECT_NE(r.err.find(dir.File("gap.log") + ": ua is missing (nan) at t = 0.140 s (sample 8)"),
             std::string::npos)
       << r.err;
+  // Two inputs: the conditioned responses, their partial and the multiple coherence.
+  r = Crossid("frf " + log + " --input ua --input ue --output p --json --csv " + dir.File("two.csv") +
+              " --plot " + dir.File("two"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto two = nlohmann::json::parse(r.out);
+  EXPECT_EQ(two["method"], "welch-two-input");
+  ASSERT_EQ(two["responses"].size(), 2u);
+  EXPECT_EQ(two["responses"][1]["input"], "ue");
+  EXPECT_EQ(two["responses"][0]["magnitude_db"].size(), two["frequency_hz"].size());
+  EXPECT_EQ(two["multiple_coherence"].size(), two["frequency_hz"].size());
+  EXPECT_NE(crossid::test::ReadText(dir.File("two.csv")).find("ua_partial_coherence"), std::string::npos);
+  EXPECT_TRUE(std::ifstream(dir.File("two/frf_ue_p.gp")).good());
   r = Crossid("frf " + log + " --input ua --input ue --output p");
-  EXPECT_EQ(r.status, 2);
-  EXPECT_NE(r.err.find("not built yet"), std::string::npos) << r.err;
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("ua, ue -> p: conditioned two-input responses"), std::string::npos) << r.out;
+  EXPECT_EQ(Crossid("frf " + log + " --input ua --input ue --input ur --output p").status, 2);
+  EXPECT_EQ(Crossid("frf " + log + " --input ua --input ua --output p").status, 2);
+  EXPECT_EQ(Crossid("frf " + log + " --input ua --input ue --output p --reference ur").status, 2);
 }
 
 TEST(CliImport, ImportedChannelsHaveUnitsAndAnOwnCsvReimports) {

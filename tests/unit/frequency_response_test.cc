@@ -382,5 +382,61 @@ TEST(FrequencyResponse, TheClosedLoopEstimateRemovesTheFeedbackBias) {
   for (std::size_t k = 1; k < 20; ++k) EXPECT_LE(closed.coherence[k], 1.0);
 }
 
+// Two correlated inputs (x2 follows x1 in part, as a pilot's two sticks do): y = H1 x1 + H2 x2 + n
+// with H1 a one-sample-late first-order lag and H2 = -0.5 two samples late. The single-input
+// estimate of x1 -> y takes in x2's correlated part; the conditioned responses give each, the
+// multiple coherence the share the inputs explain (1 - Gnn / Gyy).
+TEST(FrequencyResponse, TwoCorrelatedInputsConditionedApart) {
+  std::mt19937_64 rng(31);
+  std::normal_distribution<double> g(0, 1);
+  const std::size_t n = 200000;
+  const double a = 0.8, noise = 0.3;
+  std::vector<double> x1(n), x2(n), y(n);
+  double lag = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    x1[k] = g(rng);
+    x2[k] = 0.7 * x1[k] + 0.5 * g(rng);
+  }
+  double ysig2 = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double part1 = lag, part2 = k >= 2 ? -0.5 * x2[k - 2] : 0.0;
+    y[k] = part1 + part2 + noise * g(rng);
+    lag = a * lag + (1 - a) * x1[k];
+    ysig2 += (part1 + part2) * (part1 + part2);
+  }
+  WelchOptions o;
+  o.window = 256;
+  const TwoInputResponse m = WelchTwoInputResponse({{x1, x2, y}}, 100, o);
+  const FrequencyResponse single = WelchFrequencyResponse({{x1, y}}, 100, o);
+  double e1 = 0, e2 = 0, es = 0;
+  int bins = 0, within = 0;
+  for (std::size_t k = 1; k < m.freq_hz.size(); ++k) {
+    const std::complex<double> z =
+        std::exp(std::complex<double>(0, -2 * std::numbers::pi * m.freq_hz[k] / 100));
+    const std::complex<double> h1 = (1 - a) * z / (1.0 - a * z), h2 = -0.5 * z * z;
+    const double r1 = std::abs(m.h[0][k] - h1) / std::abs(h1);
+    e1 += r1;
+    within += r1 <= 3 * m.random_error[0][k] + 0.02;  // its own random error holds it
+    e2 += std::abs(m.h[1][k] - h2) / std::abs(h2);
+    es += std::abs(single.h[k] - h1) / std::abs(h1);
+    EXPECT_NEAR(m.input_coherence[k], 0.7 * 0.7 / (0.7 * 0.7 + 0.25), 0.05);
+    ++bins;
+  }
+  EXPECT_LT(e1 / bins, 0.1);  // |H1| falls to 0.11 at Nyquist, under the noise: relative errors grow
+  EXPECT_GE(within, 0.9 * bins);
+  EXPECT_LT(e2 / bins, 0.05);
+  EXPECT_GT(es / bins, 0.5);  // the single-input estimate is the other input's too
+  // Noise power 0.09 against the signal's: the multiple coherence over the band.
+  double mc = 0;
+  for (std::size_t k = 1; k < m.freq_hz.size(); ++k) mc += m.multiple_coherence[k];
+  mc /= static_cast<double>(m.freq_hz.size() - 1);
+  const double sig = ysig2 / static_cast<double>(n);
+  EXPECT_NEAR(mc, sig / (sig + noise * noise), 0.05);
+  for (std::size_t k = 1; k < m.freq_hz.size(); ++k) {
+    EXPECT_LE(m.partial_coherence[0][k], 1.0);
+    EXPECT_GE(m.partial_coherence[1][k], 0.0);
+  }
+}
+
 }  // namespace
 }  // namespace crossid
