@@ -8,6 +8,7 @@
 #include <fstream>
 #include <map>
 #include <numbers>
+#include <optional>
 
 #include "blackbox/blackbox.h"
 #include "common/atomic_file.h"
@@ -873,6 +874,7 @@ Dataset FromDataflash(const DataflashLog& log, const ImportOptions& o) {
                 "lists what the log holds)");
   }
   double t0 = base->t.front(), t1 = base->t.back(), hz = 0;
+  std::optional<SystemIdSweep> sweep;  // the one --systemid cuts (found once)
   if (o.systemid != 0) {
     const std::vector<SystemIdSweep> sw = Sweeps(log);
     if (sw.empty()) throw Error(name, "no SystemID sweep (SIDD rows with a non-zero target) in the log");
@@ -881,10 +883,10 @@ Dataset FromDataflash(const DataflashLog& log, const ImportOptions& o) {
                   fmt::format("--systemid {}: the log has {} sweep{} (crossid segment --systemid lists them)",
                               o.systemid, sw.size(), sw.size() == 1 ? "" : "s"));
     }
-    const SystemIdSweep& w = sw[static_cast<std::size_t>(o.systemid - 1)];
-    t0 = w.t0;
-    t1 = w.t1;
-    hz = std::round(w.rate_hz);
+    sweep = sw[static_cast<std::size_t>(o.systemid - 1)];
+    t0 = sweep->t0;
+    t1 = sweep->t1;
+    hz = std::round(sweep->rate_hz);
   } else if (rate && imu) {
     t0 = std::max(t0, imu->t.front());
     t1 = std::min(t1, imu->t.back());
@@ -968,8 +970,8 @@ Dataset FromDataflash(const DataflashLog& log, const ImportOptions& o) {
   d.metadata().Set("gyro_mode", "cruise");
   d.metadata().Set("source_format", "ardupilot-dataflash");
   d.metadata().Set("t0_us", FormatMicroseconds(t0 * 1e6));
-  if (o.systemid) {
-    const SystemIdSweep w = Sweeps(log)[static_cast<std::size_t>(o.systemid - 1)];
+  if (sweep) {
+    const SystemIdSweep& w = *sweep;
     d.metadata().Set(
         "systemid", fmt::format("sweep {}: SID_AXIS {} ({}), {:g} to {:g} Hz, magnitude {:g}; natural "
                                 "model {} -> {}",
@@ -1037,9 +1039,10 @@ bool IsForeignLog(const std::string& path) {
 Dataset ImportFlight(const std::vector<std::string>& files, const ImportOptions& o) {
   if (files.empty()) throw Error("give at least one file to import");
   const std::string& first = files.front();
-  if (o.log != 0 && !LooksLikeBlackboxFile(first))
+  const bool blackbox = LooksLikeBlackboxFile(first);
+  if (o.log != 0 && !blackbox)
     throw Error(first, "--log picks a log of a Betaflight blackbox file (.bbl, .BFL); this is not one");
-  if (LooksLikeBlackboxFile(first)) {
+  if (blackbox) {
     if (files.size() > 1) throw Error(files[1], "give one blackbox file (--log N picks one of its logs)");
     if (o.systemid)
       throw Error(first, "--systemid reads an ArduPilot DataFlash log (.bin); this is a blackbox log");
