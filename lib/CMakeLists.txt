@@ -33,6 +33,18 @@ crossid_library(vehicle SOURCES vehicle/vehicle_file.cc
 crossid_library(preprocess SOURCES preprocess/filter.cc preprocess/signal.cc preprocess/preprocess.cc
   preprocess/segment.cc preprocess/trim.cc preprocess/frequency_response.cc preprocess/step_response.cc
   DEPS crossid::dataset Eigen3::Eigen PRIVATE_DEPS fmt::fmt)
+# The frequency responses' FFT: pocketfft (BSD; NumPy's and SciPy's), which Debian ships as a C++
+# header in python3-pythran; Eigen's kissfft when it is missing or CROSSID_POCKETFFT is OFF.
+option(CROSSID_POCKETFFT "Use pocketfft's header for the frequency responses when found" ON)
+find_path(CROSSID_POCKETFFT_DIR pythran/pythonic/numpy/fft/pocketfft.hpp
+  HINTS /usr/lib/python3/dist-packages /usr/local/lib/python3/dist-packages)
+if(CROSSID_POCKETFFT AND CROSSID_POCKETFFT_DIR)
+  message(STATUS "crossid: frequency responses with pocketfft (${CROSSID_POCKETFFT_DIR})")
+  target_include_directories(crossid_preprocess SYSTEM PRIVATE ${CROSSID_POCKETFFT_DIR})
+  set_property(SOURCE preprocess/frequency_response.cc APPEND PROPERTY COMPILE_DEFINITIONS CROSSID_HAVE_POCKETFFT=1)
+else()
+  message(STATUS "crossid: frequency responses with Eigen's FFT (pocketfft not found or off)")
+endif()
 
 # Excitation: chirp profiles (eq. 3.21); no Ceres (the fit of a flown sweep is in fit/).
 crossid_library(excitation SOURCES excitation/chirp.cc

@@ -5,8 +5,15 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <numbers>
+#include <thread>
+#if CROSSID_HAVE_POCKETFFT
+#define POCKETFFT_NO_MULTITHREADING
+#include <pythran/pythonic/numpy/fft/pocketfft.hpp>
+#else
 #include <unsupported/Eigen/FFT>
+#endif
 
 #include "common/error.h"
 
@@ -14,16 +21,6 @@ namespace crossid {
 namespace {
 
 using cd = std::complex<double>;
-
-// Sums over every segment of every record of |X|^2, |Y|^2 and conj(X) Y (the bins 0 .. n / 2),
-// each segment's means removed and tapered.
-struct SegmentSums {
-  std::vector<double> sxx, syy;
-  std::vector<cd> sxy;
-  std::size_t segments = 0;
-  double equivalent = 0;    // independent averages: the records' EquivalentAverages summed
-  double window_power = 0;  // sum of the window's squares (the density scaling's)
-};
 
 double EquivalentAveragesOf(std::size_t segments, const std::vector<double>& w, std::size_t step) {
   if (segments == 0) return 0;
@@ -40,44 +37,233 @@ double EquivalentAveragesOf(std::size_t segments, const std::vector<double>& w, 
   return k / (1.0 + 2.0 * sum);
 }
 
-SegmentSums SumSegments(const std::vector<Record>& records, std::size_t n, std::size_t step, Taper taper) {
+// One record's signals, of equal lengths.
+using SignalSet = std::vector<std::span<const double>>;
+
+// Sums over every segment of every record of conj(F_a) F_b for each pair a <= b of the records'
+// signals (the bins 0 .. n / 2), each segment's means removed and tapered: the spectral matrix
+// every estimate here is made of. Two real signals share one complex FFT (x_a + j x_b, separated
+// by the transform's conjugate symmetry); the segments are split into a number of contiguous
+// chunks fixed by the amount of work alone (so the sums do not depend on the machine), summed on
+// their own threads and added in order.
+struct SpectralSums {
+  std::size_t m = 0;               // signals
+  std::vector<std::vector<cd>> g;  // pair (a, b), a <= b, row-major over the upper triangle
+  std::size_t segments = 0;
+  double equivalent = 0;    // independent averages: the records' EquivalentAverages summed
+  double window_power = 0;  // sum of the window's squares (the density scaling's)
+
+  static std::size_t Pair(std::size_t m, std::size_t a, std::size_t b) { return a * m - a * (a + 1) / 2 + b; }
+  const std::vector<cd>& G(std::size_t a, std::size_t b) const { return g[Pair(m, a, b)]; }
+};
+
+// The mean of x[0 .. n), in four interleaved sums (one sum is bound by the latency of its adds:
+// this loop took a quarter of the estimate's time).
+double Mean(const double* x, std::size_t n) {
+  double s[4] = {0, 0, 0, 0};
+  std::size_t i = 0;
+  for (; i + 4 <= n; i += 4) {
+    s[0] += x[i];
+    s[1] += x[i + 1];
+    s[2] += x[i + 2];
+    s[3] += x[i + 3];
+  }
+  for (; i < n; ++i) s[0] += x[i];
+  return ((s[0] + s[1]) + (s[2] + s[3])) / static_cast<double>(n);
+}
+
+// One segment's transforms of the m signals into f[a][0 .. n / 2].
+// Forward transforms of one length: pocketfft's (the FFT of NumPy and SciPy, from Debian's
+// python3-pythran, which ships it as a C++ header) when the build found it, about 2.5 times as
+// fast here as Eigen's kissfft and O(n log n) for any length (Bluestein's algorithm for large
+// prime factors); otherwise Eigen's.
+class Fft {
+ public:
+  explicit Fft(std::size_t n) : n_(n) {
+#if CROSSID_HAVE_POCKETFFT
+    complex_ = std::make_unique<pocketfft::detail::pocketfft_c<double>>(n);
+#else
+    fft_.SetFlag(Eigen::FFT<double>::HalfSpectrum);
+#endif
+  }
+  // z <- FFT(z), all n bins.
+  void Complex(std::vector<cd>& z, std::vector<cd>& scratch) {
+#if CROSSID_HAVE_POCKETFFT
+    (void)scratch;
+    complex_->exec(reinterpret_cast<pocketfft::detail::cmplx<double>*>(z.data()), 1.0, true);
+#else
+    fft_.fwd(scratch, z);
+    z.swap(scratch);
+#endif
+  }
+  // out[0 .. n / 2] <- FFT(x) (x is overwritten).
+  void Real(std::vector<double>& x, std::vector<cd>& out) {
+#if CROSSID_HAVE_POCKETFFT
+    if (!real_) real_ = std::make_unique<pocketfft::detail::pocketfft_r<double>>(n_);
+    real_->exec(x.data(), 1.0, true);  // FFTPACK's order: r0, r1, i1, r2, i2, ... (r_n/2)
+    out.resize(n_ / 2 + 1);
+    out[0] = cd(x[0], 0.0);
+    for (std::size_t k = 1; 2 * k < n_; ++k) out[k] = cd(x[2 * k - 1], x[2 * k]);
+    if (n_ % 2 == 0) out[n_ / 2] = cd(x[n_ - 1], 0.0);
+#else
+    fft_.fwd(out, x);
+#endif
+  }
+
+ private:
+  std::size_t n_;
+#if CROSSID_HAVE_POCKETFFT
+  std::unique_ptr<pocketfft::detail::pocketfft_c<double>> complex_;
+  std::unique_ptr<pocketfft::detail::pocketfft_r<double>> real_;
+#else
+  Eigen::FFT<double> fft_;
+#endif
+};
+
+// One segment's transforms of the m signals into f[a][0 .. n / 2].
+class SegmentTransform {
+ public:
+  SegmentTransform(std::size_t n, std::size_t m)
+      : n_(n), fft_(n), z_(n), re_(n), mean_(m), f_(m, std::vector<cd>(n / 2 + 1)) {}
+  const std::vector<std::vector<cd>>& operator()(const SignalSet& sig, std::size_t start,
+                                                 const std::vector<double>& w) {
+    const std::size_t m = sig.size(), bins = n_ / 2 + 1;
+    for (std::size_t a = 0; a < m; ++a) mean_[a] = Mean(sig[a].data() + start, n_);
+    for (std::size_t a = 0; a < m; a += 2) {
+      if (a + 1 < m) {  // Z = FFT(x_a + j x_b): A_k = (Z_k + conj Z_-k) / 2, B_k = (Z_k - conj Z_-k) / 2j
+        const double ma = mean_[a], mb = mean_[a + 1];
+        const double *xa = sig[a].data() + start, *xb = sig[a + 1].data() + start;
+        z_.resize(n_);
+        for (std::size_t i = 0; i < n_; ++i) z_[i] = cd((xa[i] - ma) * w[i], (xb[i] - mb) * w[i]);
+        fft_.Complex(z_, scratch_);
+        // In doubles: as std::complex values GCC stored each part and loaded them back as a pair,
+        // stalling store forwarding (a fifth of the estimate's time).
+        const double* zv = reinterpret_cast<const double*>(z_.data());
+        double* fa = reinterpret_cast<double*>(f_[a].data());
+        double* fb = reinterpret_cast<double*>(f_[a + 1].data());
+        fa[0] = zv[0], fa[1] = 0, fb[0] = zv[1], fb[1] = 0;
+        for (std::size_t k = 1; k < bins; ++k) {
+          const double zr = zv[2 * k], zi = zv[2 * k + 1], cr = zv[2 * (n_ - k)], ci = zv[2 * (n_ - k) + 1];
+          fa[2 * k] = 0.5 * (zr + cr);
+          fa[2 * k + 1] = 0.5 * (zi - ci);
+          fb[2 * k] = 0.5 * (zi + ci);
+          fb[2 * k + 1] = -0.5 * (zr - cr);
+        }
+      } else {
+        const double* x = sig[a].data() + start;
+        for (std::size_t i = 0; i < n_; ++i) re_[i] = (x[i] - mean_[a]) * w[i];
+        fft_.Real(re_, f_[a]);
+      }
+    }
+    return f_;
+  }
+
+ private:
+  std::size_t n_;
+  Fft fft_;
+  std::vector<cd> z_, scratch_;
+  std::vector<double> re_, mean_;
+  std::vector<std::vector<cd>> f_;
+};
+
+SpectralSums SumSpectra(const std::vector<SignalSet>& records, std::size_t n, std::size_t step, Taper taper) {
   const std::vector<double> w = TaperWindow(n, taper);
   const std::size_t bins = n / 2 + 1;
-  SegmentSums s;
+  SpectralSums s;
+  s.m = records.empty() ? 0 : records.front().size();
+  const std::size_t m = s.m, pairs = m * (m + 1) / 2;
   for (double v : w) s.window_power += v * v;
-  s.sxx.assign(bins, 0.0);
-  s.syy.assign(bins, 0.0);
-  s.sxy.assign(bins, cd(0.0, 0.0));
-  Eigen::FFT<double> fft;
-  std::vector<double> sx(n), sy(n);
-  std::vector<cd> fx, fy;
-  for (const Record& r : records) {
-    if (r.x.size() < n) continue;
-    std::size_t k_here = 0;
-    for (std::size_t start = 0; start + n <= r.x.size(); start += step) {
-      double mx = 0, my = 0;
-      for (std::size_t i = 0; i < n; ++i) {
-        mx += r.x[start + i];
-        my += r.y[start + i];
-      }
-      mx /= static_cast<double>(n);
-      my /= static_cast<double>(n);
-      for (std::size_t i = 0; i < n; ++i) {
-        sx[i] = (r.x[start + i] - mx) * w[i];
-        sy[i] = (r.y[start + i] - my) * w[i];
-      }
-      fft.fwd(fx, sx);
-      fft.fwd(fy, sy);
-      for (std::size_t k = 0; k < bins; ++k) {
-        s.sxx[k] += std::norm(fx[k]);
-        s.syy[k] += std::norm(fy[k]);
-        s.sxy[k] += std::conj(fx[k]) * fy[k];
-      }
-      ++k_here;
-    }
-    s.segments += k_here;
-    s.equivalent += EquivalentAveragesOf(k_here, w, step);
+  struct Segment {
+    std::size_t record, start;
+  };
+  std::vector<Segment> segs;
+  for (std::size_t r = 0; r < records.size(); ++r) {
+    const std::size_t len = records[r].front().size();
+    if (len < n) continue;
+    std::size_t here = 0;
+    for (std::size_t start = 0; start + n <= len; start += step, ++here) segs.push_back({r, start});
+    s.segments += here;
+    s.equivalent += EquivalentAveragesOf(here, w, step);
   }
+  // A chunk per 2^21 transformed samples (a few milliseconds of work), at most 4.
+  const std::size_t work = segs.size() * n * m;
+  const std::size_t chunks =
+      std::clamp<std::size_t>(work >> 21, 1, std::clamp<std::size_t>(segs.size(), 1, 2));
+  std::vector<std::vector<std::vector<cd>>> part(chunks, std::vector<std::vector<cd>>(pairs));
+  const auto run = [&](std::size_t c) {
+    std::vector<std::vector<cd>>& acc = part[c];
+    for (auto& v : acc) v.assign(bins, cd(0.0, 0.0));
+    SegmentTransform transform(n, m);
+    const std::size_t lo = segs.size() * c / chunks, hi = segs.size() * (c + 1) / chunks;
+    for (std::size_t q = lo; q < hi; ++q) {
+      const std::vector<std::vector<cd>>& f = transform(records[segs[q].record], segs[q].start, w);
+      for (std::size_t a = 0; a < m; ++a) {
+        for (std::size_t b = a; b < m; ++b) {
+          std::vector<cd>& g = acc[SpectralSums::Pair(m, a, b)];
+          // In doubles: std::complex's product tests every result for NaN.
+          const double* __restrict fa = reinterpret_cast<const double*>(f[a].data());
+          const double* __restrict fb = reinterpret_cast<const double*>(f[b].data());
+          double* __restrict gk = reinterpret_cast<double*>(g.data());
+          if (a == b) {
+            for (std::size_t k = 0; k < 2 * bins; k += 2) gk[k] += fa[k] * fa[k] + fa[k + 1] * fa[k + 1];
+          } else {
+            for (std::size_t k = 0; k < 2 * bins; k += 2) {
+              gk[k] += fa[k] * fb[k] + fa[k + 1] * fb[k + 1];
+              gk[k + 1] += fa[k] * fb[k + 1] - fa[k + 1] * fb[k];
+            }
+          }
+        }
+      }
+    }
+  };
+  if (chunks == 1) {
+    run(0);
+  } else {
+    std::vector<std::thread> threads;
+    for (std::size_t c = 1; c < chunks; ++c) threads.emplace_back(run, c);
+    run(0);
+    for (std::thread& t : threads) t.join();
+  }
+  s.g = std::move(part[0]);
+  for (std::size_t c = 1; c < chunks; ++c)
+    for (std::size_t p = 0; p < pairs; ++p)
+      for (std::size_t k = 0; k < bins; ++k) s.g[p][k] += part[c][p][k];
+  return s;
+}
+
+// The largest 2^a 3^b 5^c <= n (n >= 1): the composite's window lengths, whose transforms are
+// then of the fastest kind (a fifth of a record can be a large prime).
+std::size_t SmoothAtMost(std::size_t n) {
+  std::size_t best = 1;
+  for (std::size_t p5 = 1; p5 <= n; p5 *= 5)
+    for (std::size_t p3 = p5; p3 <= n; p3 *= 3) {
+      std::size_t v = p3;
+      while (v * 2 <= n) v *= 2;
+      best = std::max(best, v);
+    }
+  return best;
+}
+
+// The single-input sums: |X|^2, |Y|^2 and conj(X) Y.
+struct SegmentSums {
+  std::vector<double> sxx, syy;
+  std::vector<cd> sxy;
+  std::size_t segments = 0;
+  double equivalent = 0;
+  double window_power = 0;
+};
+
+SegmentSums SumSegments(const std::vector<Record>& records, std::size_t n, std::size_t step, Taper taper) {
+  std::vector<SignalSet> sets;
+  for (const Record& r : records) sets.push_back({r.x, r.y});
+  const SpectralSums g = SumSpectra(sets, n, step, taper);
+  SegmentSums s;
+  s.segments = g.segments;
+  s.equivalent = g.equivalent;
+  s.window_power = g.window_power;
+  for (const cd& v : g.G(0, 0)) s.sxx.push_back(v.real());
+  for (const cd& v : g.G(1, 1)) s.syy.push_back(v.real());
+  s.sxy = g.G(0, 1);
   return s;
 }
 
@@ -211,39 +397,15 @@ TwoInputResponse WelchTwoInputResponse(const std::vector<TwoInputRecord>& record
     throw Error(fmt::format("the window of {} samples is longer than every record (the longest holds {})", n,
                             longest));
   }
-  const std::vector<double> w = TaperWindow(n, o.taper);
-  const std::size_t bins = n / 2 + 1;
-  // G[a][b] = sum conj(A) B over the segments, signals 0 = x1, 1 = x2, 2 = y.
-  std::array<std::array<std::vector<cd>, 3>, 3> G;
-  for (auto& row : G)
-    for (auto& v : row) v.assign(bins, cd(0.0, 0.0));
-  Eigen::FFT<double> fft;
-  std::array<std::vector<double>, 3> seg;
-  for (auto& v : seg) v.resize(n);
-  std::array<std::vector<cd>, 3> F;
-  std::size_t segments = 0;
-  double equivalent = 0;
-  for (const TwoInputRecord& r : records) {
-    if (r.x1.size() < n) continue;
-    std::size_t here = 0;
-    const std::array<std::span<const double>, 3> sig = {r.x1, r.x2, r.y};
-    for (std::size_t start = 0; start + n <= r.x1.size(); start += step) {
-      for (int c = 0; c < 3; ++c) {
-        double m = 0;
-        for (std::size_t i = 0; i < n; ++i) m += sig[static_cast<std::size_t>(c)][start + i];
-        m /= static_cast<double>(n);
-        for (std::size_t i = 0; i < n; ++i)
-          seg[static_cast<std::size_t>(c)][i] = (sig[static_cast<std::size_t>(c)][start + i] - m) * w[i];
-        fft.fwd(F[static_cast<std::size_t>(c)], seg[static_cast<std::size_t>(c)]);
-      }
-      for (std::size_t a = 0; a < 3; ++a)
-        for (std::size_t b = 0; b < 3; ++b)
-          for (std::size_t k = 0; k < bins; ++k) G[a][b][k] += std::conj(F[a][k]) * F[b][k];
-      ++here;
-    }
-    segments += here;
-    equivalent += EquivalentAveragesOf(here, w, step);
-  }
+  std::vector<SignalSet> sets;
+  for (const TwoInputRecord& r : records) sets.push_back({r.x1, r.x2, r.y});
+  const SpectralSums sums = SumSpectra(sets, n, step, o.taper);
+  const std::size_t bins = n / 2 + 1, segments = sums.segments;
+  const double equivalent = sums.equivalent;
+  // G(a, b) = sum conj(A) B over the segments, signals 0 = x1, 1 = x2, 2 = y; G(b, a) = conj G(a, b).
+  const auto G = [&](std::size_t i, std::size_t j, std::size_t k) {
+    return i <= j ? sums.G(i, j)[k] : std::conj(sums.G(j, i)[k]);
+  };
   TwoInputResponse out;
   out.segments = segments;
   out.window = n;
@@ -256,8 +418,8 @@ TwoInputResponse WelchTwoInputResponse(const std::vector<TwoInputRecord>& record
   out.input_coherence.resize(bins);
   for (std::size_t k = 0; k < bins; ++k) {
     out.freq_hz.push_back(static_cast<double>(k) * fs / static_cast<double>(n));
-    const cd g11 = G[0][0][k], g22 = G[1][1][k], g12 = G[0][1][k], g21 = G[1][0][k];
-    const cd g1y = G[0][2][k], g2y = G[1][2][k], gy1 = G[2][0][k], gy2 = G[2][1][k], gyy = G[2][2][k];
+    const cd g11 = G(0, 0, k), g22 = G(1, 1, k), g12 = G(0, 1, k), g21 = G(1, 0, k);
+    const cd g1y = G(0, 2, k), g2y = G(1, 2, k), gy1 = G(2, 0, k), gy2 = G(2, 1, k), gyy = G(2, 2, k);
     // [H1 H2]: the solution of G_xx H = G_xy (G_xx Hermitian: rows conj(X_a) X_b).
     const cd det = g11 * g22 - g12 * g21;
     out.h[0][k] = (g22 * g1y - g12 * g2y) / det;
@@ -313,8 +475,8 @@ FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records,
   std::vector<std::size_t> sizes;
   for (int i = 0; i < o.windows; ++i) {
     const double f = o.windows == 1 ? 0.0 : static_cast<double>(i) / (o.windows - 1);
-    const auto n = static_cast<std::size_t>(
-        std::lround(static_cast<double>(wmax) * std::pow(static_cast<double>(wmin) / wmax, f)));
+    const std::size_t n = SmoothAtMost(static_cast<std::size_t>(
+        std::lround(static_cast<double>(wmax) * std::pow(static_cast<double>(wmin) / wmax, f))));
     if (sizes.empty() || n < sizes.back()) sizes.push_back(n);
   }
   // Each window's spectra (density-scaled, one-sided) and its independent averages.

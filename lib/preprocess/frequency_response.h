@@ -74,7 +74,8 @@ struct FrequencyResponse WelchFrequencyResponse(const std::vector<Record>& recor
                                                 const WelchOptions& options);
 
 /// CIFER-style composite: `windows` window lengths, log-spaced from a fifth of the longest
-/// record down to 1/16 of that (at least 32 samples), each a Welch estimate with `overlap`,
+/// record down to 1/16 of that (at least 32 samples; each rounded down to a product of 2, 3 and 5,
+/// the fastest lengths to transform), each a Welch estimate with `overlap`,
 /// evaluated on `points` log-spaced frequencies from 2 / (longest window) Hz up to `f_max_hz`
 /// (0: half the Nyquist frequency); at each frequency every window whose resolution reaches it
 /// (f >= 2 bins) contributes its (linearly interpolated) Gxx, Gyy, Gxy weighted by

@@ -490,7 +490,7 @@ TEST(CliIdentify, FrequencyDomainFitOfTheBundledCruiseRoll) {
   EXPECT_EQ(r.status, 2) << r.err;
   r = Crossid(cmd + " --domain frequency --fmax 0.05");  // below the response's lowest frequency
   EXPECT_EQ(r.status, 1);
-  EXPECT_NE(r.err.find(kData + "/flights/cruise_roll_est.log: the band 0.07692-0.05 Hz is empty"),
+  EXPECT_NE(r.err.find(kData + "/flights/cruise_roll_est.log: the band 0.07716-0.05 Hz is empty"),
             std::string::npos)
       << r.err;
   r = Crossid(cmd + " --domain frequency --min-coherence 0.99 --fmax 0.1");  // a band far below the pole
