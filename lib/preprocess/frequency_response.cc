@@ -123,8 +123,17 @@ class Fft {
 // One segment's transforms of the m signals into f[a][0 .. n / 2].
 class SegmentTransform {
  public:
-  SegmentTransform(std::size_t n, std::size_t m)
-      : n_(n), fft_(n), z_(n), re_(n), mean_(m), f_(m, std::vector<cd>(n / 2 + 1)) {}
+  // For n samples of m signals; the buffers keep their storage from an earlier, longer use (a
+  // fresh big allocation costs a page fault per 4 KiB on these machines).
+  void Reset(std::size_t n, std::size_t m) {
+    if (!fft_ || n != n_) fft_ = std::make_unique<Fft>(n);
+    n_ = n;
+    z_.resize(n);
+    re_.resize(n);
+    mean_.resize(m);
+    f_.resize(m);
+    for (auto& v : f_) v.resize(n / 2 + 1);
+  }
   const std::vector<std::vector<cd>>& operator()(const SignalSet& sig, std::size_t start,
                                                  const std::vector<double>& w) {
     const std::size_t m = sig.size(), bins = n_ / 2 + 1;
@@ -135,7 +144,7 @@ class SegmentTransform {
         const double *xa = sig[a].data() + start, *xb = sig[a + 1].data() + start;
         z_.resize(n_);
         for (std::size_t i = 0; i < n_; ++i) z_[i] = cd((xa[i] - ma) * w[i], (xb[i] - mb) * w[i]);
-        fft_.Complex(z_, scratch_);
+        fft_->Complex(z_, scratch_);
         // In doubles: as std::complex values GCC stored each part and loaded them back as a pair,
         // stalling store forwarding (a fifth of the estimate's time).
         const double* zv = reinterpret_cast<const double*>(z_.data());
@@ -152,21 +161,30 @@ class SegmentTransform {
       } else {
         const double* x = sig[a].data() + start;
         for (std::size_t i = 0; i < n_; ++i) re_[i] = (x[i] - mean_[a]) * w[i];
-        fft_.Real(re_, f_[a]);
+        fft_->Real(re_, f_[a]);
       }
     }
     return f_;
   }
 
  private:
-  std::size_t n_;
-  Fft fft_;
+  std::size_t n_ = 0;
+  std::unique_ptr<Fft> fft_;
   std::vector<cd> z_, scratch_;
   std::vector<double> re_, mean_;
   std::vector<std::vector<cd>> f_;
 };
 
-SpectralSums SumSpectra(const std::vector<SignalSet>& records, std::size_t n, std::size_t step, Taper taper) {
+// What each chunk of SumSpectra works in, kept across calls of one estimate (the composite's
+// windows, longest first, reuse the first's storage).
+struct ChunkSpace {
+  SegmentTransform transform;
+  std::vector<std::vector<cd>> acc;
+};
+using SpectralWorkspace = std::vector<std::unique_ptr<ChunkSpace>>;
+
+SpectralSums SumSpectra(const std::vector<SignalSet>& records, std::size_t n, std::size_t step, Taper taper,
+                        SpectralWorkspace* workspace = nullptr) {
   const std::vector<double> w = TaperWindow(n, taper);
   const std::size_t bins = n / 2 + 1;
   SpectralSums s;
@@ -189,11 +207,15 @@ SpectralSums SumSpectra(const std::vector<SignalSet>& records, std::size_t n, st
   const std::size_t work = segs.size() * n * m;
   const std::size_t chunks =
       std::clamp<std::size_t>(work >> 21, 1, std::clamp<std::size_t>(segs.size(), 1, 2));
-  std::vector<std::vector<std::vector<cd>>> part(chunks, std::vector<std::vector<cd>>(pairs));
+  SpectralWorkspace local;
+  SpectralWorkspace& space = workspace ? *workspace : local;
+  while (space.size() < chunks) space.push_back(std::make_unique<ChunkSpace>());
   const auto run = [&](std::size_t c) {
-    std::vector<std::vector<cd>>& acc = part[c];
+    std::vector<std::vector<cd>>& acc = space[c]->acc;
+    acc.resize(pairs);
     for (auto& v : acc) v.assign(bins, cd(0.0, 0.0));
-    SegmentTransform transform(n, m);
+    SegmentTransform& transform = space[c]->transform;
+    transform.Reset(n, m);
     const std::size_t lo = segs.size() * c / chunks, hi = segs.size() * (c + 1) / chunks;
     for (std::size_t q = lo; q < hi; ++q) {
       const std::vector<std::vector<cd>>& f = transform(records[segs[q].record], segs[q].start, w);
@@ -224,10 +246,10 @@ SpectralSums SumSpectra(const std::vector<SignalSet>& records, std::size_t n, st
     run(0);
     for (std::thread& t : threads) t.join();
   }
-  s.g = std::move(part[0]);
+  s.g = space[0]->acc;
   for (std::size_t c = 1; c < chunks; ++c)
     for (std::size_t p = 0; p < pairs; ++p)
-      for (std::size_t k = 0; k < bins; ++k) s.g[p][k] += part[c][p][k];
+      for (std::size_t k = 0; k < bins; ++k) s.g[p][k] += space[c]->acc[p][k];
   return s;
 }
 
@@ -253,17 +275,18 @@ struct SegmentSums {
   double window_power = 0;
 };
 
-SegmentSums SumSegments(const std::vector<Record>& records, std::size_t n, std::size_t step, Taper taper) {
+SegmentSums SumSegments(const std::vector<Record>& records, std::size_t n, std::size_t step, Taper taper,
+                        SpectralWorkspace* workspace = nullptr) {
   std::vector<SignalSet> sets;
   for (const Record& r : records) sets.push_back({r.x, r.y});
-  const SpectralSums g = SumSpectra(sets, n, step, taper);
+  SpectralSums g = SumSpectra(sets, n, step, taper, workspace);
   SegmentSums s;
   s.segments = g.segments;
   s.equivalent = g.equivalent;
   s.window_power = g.window_power;
   for (const cd& v : g.G(0, 0)) s.sxx.push_back(v.real());
   for (const cd& v : g.G(1, 1)) s.syy.push_back(v.real());
-  s.sxy = g.G(0, 1);
+  s.sxy = std::move(g.g[SpectralSums::Pair(2, 0, 1)]);
   return s;
 }
 
@@ -487,13 +510,14 @@ FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records,
     double averages;
   };
   std::vector<Est> est;
+  SpectralWorkspace workspace;
   for (std::size_t n : sizes) {
     const std::size_t step = std::max<std::size_t>(
         1, n - static_cast<std::size_t>(std::floor(o.overlap * static_cast<double>(n))));
-    const SegmentSums s = SumSegments(records, n, step, o.taper);
+    SegmentSums s = SumSegments(records, n, step, o.taper, &workspace);
     if (s.segments == 0) continue;
     const double scale = 2.0 / (fs * s.window_power * static_cast<double>(s.segments));
-    Est e{n, s.sxx, s.syy, s.sxy, s.equivalent};
+    Est e{n, std::move(s.sxx), std::move(s.syy), std::move(s.sxy), s.equivalent};
     for (std::size_t k = 0; k < e.gxx.size(); ++k) {
       e.gxx[k] *= scale;
       e.gyy[k] *= scale;
