@@ -92,6 +92,62 @@ TEST(FrequencyResponse, WelchH1AndCoherenceEqualScipy) {
   }
 }
 
+// The spectra by a direct DFT of every segment (means removed, tapered), against both
+// estimators for even, odd and prime windows and a window over several chunks of work: the
+// packing of two signals into one complex transform and the real transform of a third
+// (the two-input estimate's output) are checked bin by bin.
+TEST(FrequencyResponse, SpectraEqualADirectDftForEveryWindowLength) {
+  std::mt19937_64 rng(20261215);
+  std::normal_distribution<double> g;
+  for (const std::size_t n : {8, 9, 13, 16, 60, 97}) {
+    SCOPED_TRACE(n);
+    // n = 16 over 600 000 samples: 75 000 segments, the work of two chunks on two threads.
+    const std::size_t len = n == 16 ? 600000 : 11 * n + 3, step = n - n / 3;
+    std::vector<double> x1(len), x2(len), y(len);
+    for (std::size_t i = 0; i < len; ++i) {
+      x1[i] = 3.0 + g(rng);
+      x2[i] = 0.6 * x1[i] + g(rng);
+      y[i] = 0.5 * x1[i] - 0.2 * x2[i] + (i ? 0.3 * x1[i - 1] : 0.0) + 0.1 * g(rng) - 7.0;
+    }
+    const std::vector<double> w = TaperWindow(n, Taper::kHann);
+    const std::size_t bins = n / 2 + 1;
+    // G[a][b][k] = sum over segments of conj(A_k) B_k, signals x1, x2, y.
+    std::vector<std::vector<std::vector<cd>>> G(3, std::vector<std::vector<cd>>(3, std::vector<cd>(bins)));
+    const std::vector<const std::vector<double>*> sig = {&x1, &x2, &y};
+    for (std::size_t start = 0; start + n <= len; start += step) {
+      std::vector<std::vector<cd>> F(3, std::vector<cd>(bins));
+      for (std::size_t a = 0; a < 3; ++a) {
+        double mean = 0;
+        for (std::size_t i = 0; i < n; ++i) mean += (*sig[a])[start + i] / static_cast<double>(n);
+        for (std::size_t k = 0; k < bins; ++k)
+          for (std::size_t i = 0; i < n; ++i)
+            F[a][k] +=
+                ((*sig[a])[start + i] - mean) * w[i] *
+                std::polar(1.0, -2 * std::numbers::pi * static_cast<double>(k * i) / static_cast<double>(n));
+      }
+      for (std::size_t a = 0; a < 3; ++a)
+        for (std::size_t b = 0; b < 3; ++b)
+          for (std::size_t k = 0; k < bins; ++k) G[a][b][k] += std::conj(F[a][k]) * F[b][k];
+    }
+    WelchOptions o;
+    o.window = n;
+    o.overlap = static_cast<double>(n / 3) / static_cast<double>(n) + 1e-12;
+    const FrequencyResponse one = WelchFrequencyResponse({{x1, y}}, 1.0, o);
+    const TwoInputResponse two = WelchTwoInputResponse({{x1, x2, y}}, 1.0, o);
+    ASSERT_EQ(one.h.size(), bins);
+    for (std::size_t k = 1; k < bins; ++k) {
+      const cd h = G[0][2][k] / G[0][0][k];
+      EXPECT_LT(std::abs(one.h[k] - h), 1e-10 * std::abs(h)) << k;
+      EXPECT_NEAR(one.coherence[k], std::norm(G[0][2][k]) / (G[0][0][k].real() * G[2][2][k].real()), 1e-10);
+      const cd det = G[0][0][k] * G[1][1][k] - G[0][1][k] * G[1][0][k];
+      const cd h1 = (G[1][1][k] * G[0][2][k] - G[0][1][k] * G[1][2][k]) / det;
+      const cd h2 = (G[0][0][k] * G[1][2][k] - G[1][0][k] * G[0][2][k]) / det;
+      EXPECT_LT(std::abs(two.h[0][k] - h1), 1e-9 * std::abs(h1)) << k;
+      EXPECT_LT(std::abs(two.h[1][k] - h2), 1e-9 * std::abs(h2)) << k;
+    }
+  }
+}
+
 // A Hann window 50 % overlapped: neighbouring segments correlate by rho = 1/36 (the squared
 // normalised overlap of sin^2 and cos^2), so K segments count as K / (1 + 2 (1 - 1/K) / 36).
 TEST(FrequencyResponse, EquivalentAveragesByHand) {
