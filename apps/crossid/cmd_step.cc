@@ -27,6 +27,8 @@ int RunStep(const po::variables_map& vm) {
   o.length_s = RangeOption(vm, "length", 1e-4, 1e5, o.length_s);
   o.overlap = RangeOption(vm, "overlap", 0, 0.99, o.overlap);
   o.regularisation = RangeOption(vm, "regularisation", 1e-9, 1e3, o.regularisation);
+  o.max_taps = static_cast<std::size_t>(
+      std::lround(RangeOption(vm, "max-taps", 16, 4096, static_cast<double>(o.max_taps))));
   Dataset d = LoadLog("step", path, vm.count("skip-bad-lines") > 0).data;
   if (vm.count("range")) {
     const auto [t0, t1] = RangeArgument(vm);
@@ -90,6 +92,8 @@ int RunStep(const po::variables_map& vm) {
     j["sample_rate_hz"] = tr.nominal_rate_hz;
     j["windows_used"] = s.windows_used;
     j["windows_total"] = s.windows_total;
+    j["decimation"] = s.decimation;
+    j["response_rate_hz"] = tr.nominal_rate_hz / static_cast<double>(s.decimation);
     j["final_value"] = s.final_value;
     j["delay_s"] = JsonNumber(s.delay_s);
     j["t10_s"] = JsonNumber(s.t10_s);
@@ -105,8 +109,12 @@ int RunStep(const po::variables_map& vm) {
     PrintJson(j);
     return 0;
   }
-  std::cout << fmt::format("{} -> {}: step response from {} of {} {:g} s windows ({} Hz)\n", in, out,
-                           s.windows_used, s.windows_total, o.window_s, tr.nominal_rate_hz);
+  std::cout << fmt::format("{} -> {}: step response from {} of {} {:g} s windows ({} Hz{})\n", in, out,
+                           s.windows_used, s.windows_total, o.window_s, tr.nominal_rate_hz,
+                           s.decimation > 1
+                               ? fmt::format(", decimated by {} to {:g} Hz", s.decimation,
+                                             tr.nominal_rate_hz / static_cast<double>(s.decimation))
+                               : std::string());
   std::cout << fmt::format(
       "  final value {:.4g}, delay (50 %) {:.1f} ms, rise time (10-90 %) {:.1f} ms, overshoot {:.1f} %, "
       "settling "
@@ -124,13 +132,14 @@ Command StepCommand() {
   c.summary = "the step response of a loop estimated from a flight (deconvolution, as PID-Analyzer does)";
   c.usage =
       "crossid step LOG --input CH --output CH [--range T0:T1] [--window S] [--length S] [--overlap F] "
-      "[--regularisation L] [--json] [--csv FILE] [--plot DIR]";
+      "[--regularisation L] [--max-taps N] [--json] [--csv FILE] [--plot DIR]";
   c.description =
-      "The record is cut into --window s Hann-tapered windows (--overlap 0.5); in each the impulse response "
-      "is\n"
-      "deconvolved, H = Y conj(X) / (|X|^2 + L mean |X|^2) (--regularisation L, 0.01), integrated into a "
-      "step\n"
-      "response of --length s (0.5), and the windows where the input moves are averaged with a 95 % band.\n"
+      "The record is cut into --window s windows (2, --overlap 0.5); in each the impulse response of "
+      "--length s\n"
+      "(0.5) that best explains the output is found by least squares, (R + L mean(diag R) I) h = r\n"
+      "(--regularisation L, 0.01; the input before each window taken from the record), integrated into a\n"
+      "step response, and the windows where the input moves are averaged with a 95 % band. A response of\n"
+      "more than --max-taps samples (250) is estimated on the record low-passed (zero phase) and decimated.\n"
       "Reported: final value, delay (50 %), rise time (10-90 %), overshoot and 2 % settling time.\n"
       "For a rate loop: --input sp_p --output p (the setpoint to the rate; crossid import names them).";
   c.options = [] {
@@ -142,6 +151,8 @@ Command StepCommand() {
         "length", po::value<double>(), "step response length, s (default 0.5, at most half the window)")(
         "overlap", po::value<double>(), "window overlap, fraction (default 0.5)")(
         "regularisation", po::value<double>(), "Tikhonov lambda, of the mean input power (default 0.01)")(
+        "max-taps", po::value<double>(),
+        "the response's samples at most, else decimated (16-4096, default 250)")(
         "json", "print the result as one JSON object")("csv", po::value<std::string>(),
                                                        "write t, step, lo, hi to FILE")(
         "plot", po::value<std::string>(), "draw the step response into DIR (gnuplot: step_IN_OUT.svg, ...)");

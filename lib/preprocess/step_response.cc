@@ -10,6 +10,7 @@
 
 #include "common/error.h"
 #include "common/limits.h"
+#include "preprocess/filter.h"
 #include "preprocess/signal.h"
 
 namespace crossid {
@@ -34,17 +35,36 @@ bool StepOptions::IsValid(double fs, std::string* why) const {
   if (!(regularisation > 0) || !std::isfinite(regularisation))
     return fail("the regularisation must be positive");
   if (!(min_activity >= 0 && min_activity < 1)) return fail("the activity fraction must be in [0, 1)");
+  if (max_taps < 16 || max_taps > 4096) return fail(fmt::format("{} taps: give 16 to 4096", max_taps));
   return true;
 }
 
-StepResponse EstimateStepResponse(std::span<const double> x, std::span<const double> y, double fs,
+StepResponse EstimateStepResponse(std::span<const double> x_in, std::span<const double> y_in, double fs_in,
                                   const StepOptions& o) {
   std::string why;
-  if (!o.IsValid(fs, &why)) throw Error(why);
-  if (x.size() != y.size()) throw Error("internal: input and output lengths differ");
-  for (std::size_t k = 0; k < x.size(); ++k) {
-    if (!std::isfinite(x[k]) || !std::isfinite(y[k]))
+  if (!o.IsValid(fs_in, &why)) throw Error(why);
+  if (x_in.size() != y_in.size()) throw Error("internal: input and output lengths differ");
+  for (std::size_t k = 0; k < x_in.size(); ++k) {
+    if (!std::isfinite(x_in[k]) || !std::isfinite(y_in[k]))
       throw Error(fmt::format("sample {} is not finite: cut the record to its complete part", k + 1));
+  }
+  // A response longer than max_taps samples: on the record decimated by D (anti-aliased, zero phase).
+  const auto taps_in = static_cast<std::size_t>(std::lround(o.length_s * fs_in));
+  const std::size_t dec = std::max<std::size_t>(1, (taps_in + o.max_taps - 1) / o.max_taps);
+  std::vector<double> xd, yd;
+  std::span<const double> x = x_in, y = y_in;
+  double fs = fs_in;
+  if (dec > 1) {
+    const FilterCoefficients lp =
+        UsableButterworthLowPass(4, 0.8 * fs_in / (2.0 * static_cast<double>(dec)), fs_in);
+    const std::vector<double> xf = FiltFilt(lp, x_in), yf = FiltFilt(lp, y_in);
+    for (std::size_t k = 0; k < xf.size(); k += dec) {
+      xd.push_back(xf[k]);
+      yd.push_back(yf[k]);
+    }
+    x = xd;
+    y = yd;
+    fs = fs_in / static_cast<double>(dec);
   }
   const auto n = static_cast<std::size_t>(std::lround(o.window_s * fs));
   const auto len = std::max<std::size_t>(2, static_cast<std::size_t>(std::lround(o.length_s * fs)));
@@ -71,6 +91,7 @@ StepResponse EstimateStepResponse(std::span<const double> x, std::span<const dou
   const double bar = o.min_activity * sorted[sorted.size() / 2];
   StepResponse out;
   out.windows_total = starts.size();
+  out.decimation = dec;
   // In each window, the impulse response h[0..len) that best explains the output from the input by
   // least squares, u[k - i] taken from before the window where the record has it (no edge effects),
   // Tikhonov-regularised: (R + lambda mean(diag R) I) h = r, R the input's lagged products, r the

@@ -22,15 +22,22 @@ struct StepOptions {
   double length_s = 0.5;         ///< the step response's length (at most half the window)
   double regularisation = 0.01;  ///< lambda, of the window's mean lagged input power
   double min_activity = 0.25;  ///< windows whose input RMS is below this fraction of the median are left out
+  /// The response's samples at most: a longer one (a high-rate log) is estimated on the record
+  /// decimated by D = ceil(length / max_taps) (both signals low-passed, zero phase, 4th-order
+  /// Butterworth at 0.8 of the new Nyquist frequency, then every D-th sample). A thousand taps of
+  /// an input with no content above a few hertz leave the regularisation to shape the answer (at
+  /// 2 kHz the final value came out 22 % low, with a false overshoot) and cost len^2 per window.
+  std::size_t max_taps = 250;
   /// Why not (in the options' terms) when they cannot be used at `sample_rate_hz`.
   bool IsValid(double sample_rate_hz, std::string* why) const;
 };
 
 struct StepResponse {
-  std::vector<double> t;       ///< s, from 0
+  std::vector<double> t;       ///< s, from 0, at the record's rate over `decimation`
   std::vector<double> mean;    ///< the windows' mean step response
   std::vector<double> lo, hi;  ///< its 95 % confidence band (1.96 standard errors)
   std::size_t windows_used = 0, windows_total = 0;
+  std::size_t decimation = 1;    ///< D: the response is sampled at the record's rate / D
   double final_value = 0;        ///< the mean over the last fifth of the response
   double delay_s = 0;            ///< first reaching 50 % of the final value
   double t10_s = 0, t90_s = 0;   ///< first reaching 10 % and 90 %

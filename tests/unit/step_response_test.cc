@@ -94,6 +94,27 @@ TEST(StepResponse, FirstOrderWithADelayAsTheClosedFormGives) {
   EXPECT_TRUE(s.note.empty()) << s.note;
 }
 
+// A 2 kHz log: the 0.5 s response (1 000 samples) is estimated on the record decimated by 4
+// (250 lags at 500 Hz) and keeps the closed form's figures.
+TEST(StepResponse, AHighRateRecordIsDecimatedToTheTapLimit) {
+  const double fs = 2000, tau = 0.02, delay = 0.006;
+  const Loop l = Fly(fs, 60, delay, 0, 0, tau, 0.05, 4);
+  const StepResponse s = EstimateStepResponse(l.u, l.y, fs, {});
+  EXPECT_EQ(s.decimation, 4u);
+  ASSERT_EQ(s.t.size(), 250u);
+  EXPECT_DOUBLE_EQ(s.t[1], 1.0 / 500);
+  EXPECT_NEAR(s.final_value, 1, 0.01);
+  EXPECT_NEAR(s.rise_time_s, tau * std::log(9.0), 0.05 * tau * std::log(9.0));
+  EXPECT_NEAR(s.delay_s, delay + tau * std::log(2.0), 1.0 / 500);
+  EXPECT_LT(s.overshoot_percent, 2);
+  StepOptions o;
+  o.max_taps = 1000;  // no decimation: the same figures from the full rate
+  const StepResponse full = EstimateStepResponse(l.u, l.y, fs, o);
+  EXPECT_EQ(full.decimation, 1u);
+  EXPECT_NEAR(full.final_value, s.final_value, 0.01);
+  EXPECT_NEAR(full.rise_time_s, s.rise_time_s, 0.05 * s.rise_time_s);
+}
+
 TEST(StepResponse, UnderdampedSecondOrderOvershoot) {
   const double fs = 1000, wn = 2 * std::numbers::pi * 8, zeta = 0.4;
   const Loop l = Fly(fs, 40, 0.003, wn, zeta, 0, 0.05, 2);
@@ -113,6 +134,11 @@ TEST(StepResponse, RefusalsAndOptionBounds) {
   EXPECT_FALSE(o.IsValid(250, &why));
   o = {};
   o.window_s = 0.01;  // 2.5 samples
+  EXPECT_FALSE(o.IsValid(250, &why));
+  o = {};
+  o.max_taps = 8;
+  EXPECT_FALSE(o.IsValid(250, &why));
+  o.max_taps = 5000;
   EXPECT_FALSE(o.IsValid(250, &why));
   o = {};
   o.window_s = 1e9;  // a window that would size a huge matrix
