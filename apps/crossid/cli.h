@@ -150,5 +150,6 @@ Command RecordCommand();
 Command ReplayCommand();
 Command FrfCommand();
 Command StepCommand();
+Command MarginsCommand();
 
 }  // namespace crossid::cli

@@ -15,6 +15,7 @@
 #include "dataset/timing.h"
 #include "preprocess/frequency_response.h"
 #include "report/report.h"
+#include "response_logs.h"
 
 namespace crossid::cli {
 namespace {
@@ -108,29 +109,18 @@ int TwoInputs(const po::variables_map& vm, const std::vector<Dataset>& logs,
   return 0;
 }
 
-int RunFrf(const po::variables_map& vm) {
-  if (!vm.count("log")) throw UsageError("give at least one LOG");
-  if (!vm.count("input") || !vm.count("output"))
-    throw UsageError("give the channel pair with --input CH --output CH (e.g. --input ua --output p)");
-  const auto inputs = vm["input"].as<std::vector<std::string>>();
-  if (inputs.size() > 2) throw UsageError("give one --input, or two for the conditioned two-input responses");
-  const bool two = inputs.size() == 2;
-  if (two && (inputs[0] == inputs[1] || inputs[1] == vm["output"].as<std::string>()))
-    throw UsageError("the two --input channels and --output must be three different channels");
-  if (two && (vm.count("reference") || vm.count("handling-qualities")))
-    throw UsageError("--reference and --handling-qualities take one --input");
-  const std::string in = inputs[0], out = vm["output"].as<std::string>();
-  const std::string reference = vm.count("reference") ? vm["reference"].as<std::string>() : "";
-  if (reference == in || reference == out)
-    throw UsageError("--reference must be a third channel (the loop's setpoint or excitation)");
-  const bool plain = vm.count("window") > 0;
-  WelchOptions wo;
-  CompositeOptions co;
+}  // namespace
+
+ResponseEstimator ResponseEstimatorFromOptions(const po::variables_map& vm) {
+  ResponseEstimator e;
+  e.plain = vm.count("window") > 0;
+  WelchOptions& wo = e.welch;
+  CompositeOptions& co = e.composite;
   if (vm.count("taper")) {
     const Taper t = ParseOptionValue("--taper", [&] { return ParseTaper(vm["taper"].as<std::string>()); });
     wo.taper = co.taper = t;
   }
-  if (plain) {
+  if (e.plain) {
     const double w = vm["window"].as<double>();
     // Bounded before the conversion to a size (1e300 would not fit); IsValid says the rest.
     RequireWithin("window", w, 8, static_cast<double>(WelchOptions::kMaxWindow), " samples");
@@ -150,20 +140,30 @@ int RunFrf(const po::variables_map& vm) {
       ThrowInvalidOption(why, field,
                          {{"overlap", "--overlap"}, {"points", "--points"}, {"f_max_hz", "--fmax"}});
   }
-  const auto paths = vm["log"].as<std::vector<std::string>>();
-  std::vector<Dataset> logs;
-  double rate = 0;
+  return e;
+}
+
+FrequencyResponseEstimate ResponseEstimator::operator()(const std::vector<Record>& records,
+                                                        double rate) const {
+  return plain ? WelchFrequencyResponse(records, rate, welch)
+               : CompositeFrequencyResponse(records, rate, composite);
+}
+
+ResponseLogs LoadResponseLogs(const po::variables_map& vm, const std::string& command,
+                              const std::vector<std::string>& need) {
+  ResponseLogs out;
+  out.paths = vm["log"].as<std::vector<std::string>>();
+  const std::vector<std::string>& paths = out.paths;
+  std::vector<Dataset>& logs = out.logs;
+  double& rate = out.rate;
   for (const std::string& p : paths) {
-    Dataset d = LoadLog("frf", p, vm.count("skip-bad-lines") > 0).data;
+    Dataset d = LoadLog(command, p, vm.count("skip-bad-lines") > 0).data;
     if (vm.count("range")) {
       const auto [t0, t1] = RangeArgument(vm);
       d = d.Slice(t0, t1);
       if (d.size() < 8)
         throw Error(p, fmt::format("--range {}:{} holds {} samples: too few", t0, t1, d.size()));
     }
-    std::vector<std::string> need = {in, out};
-    if (two) need.push_back(inputs[1]);
-    if (!reference.empty()) need.push_back(reference);
     for (const std::string& ch : need) {
       if (!d.Has(ch)) throw Error(p, fmt::format("no channel {} (see crossid info {})", ch, p));
       // Named here, with the file and time (a PX4 setpoint is missing until its first message).
@@ -183,10 +183,39 @@ int RunFrf(const po::variables_map& vm) {
     rate = r;
     logs.push_back(std::move(d));
   }
+  return out;
+}
+
+namespace {
+
+int RunFrf(const po::variables_map& vm) {
+  if (!vm.count("log")) throw UsageError("give at least one LOG");
+  if (!vm.count("input") || !vm.count("output"))
+    throw UsageError("give the channel pair with --input CH --output CH (e.g. --input ua --output p)");
+  const auto inputs = vm["input"].as<std::vector<std::string>>();
+  if (inputs.size() > 2) throw UsageError("give one --input, or two for the conditioned two-input responses");
+  const bool two = inputs.size() == 2;
+  if (two && (inputs[0] == inputs[1] || inputs[1] == vm["output"].as<std::string>()))
+    throw UsageError("the two --input channels and --output must be three different channels");
+  if (two && (vm.count("reference") || vm.count("handling-qualities")))
+    throw UsageError("--reference and --handling-qualities take one --input");
+  const std::string in = inputs[0], out = vm["output"].as<std::string>();
+  const std::string reference = vm.count("reference") ? vm["reference"].as<std::string>() : "";
+  if (reference == in || reference == out)
+    throw UsageError("--reference must be a third channel (the loop's setpoint or excitation)");
+  const ResponseEstimator estimator = ResponseEstimatorFromOptions(vm);
+  std::vector<std::string> need = {in, out};
+  if (two) need.push_back(inputs[1]);
+  if (!reference.empty()) need.push_back(reference);
+  const ResponseLogs loaded = LoadResponseLogs(vm, "frf", need);
+  const std::vector<Dataset>& logs = loaded.logs;
+  const std::vector<std::string>& paths = loaded.paths;
+  const double rate = loaded.rate;
+  const bool plain = estimator.plain;
+  const WelchOptions& wo = estimator.welch;
+  const CompositeOptions& co = estimator.composite;
   if (two) return TwoInputs(vm, logs, paths, inputs, out, rate, wo);
-  const auto estimate = [&](const std::vector<Record>& rs) {
-    return plain ? WelchFrequencyResponse(rs, rate, wo) : CompositeFrequencyResponse(rs, rate, co);
-  };
+  const auto estimate = [&](const std::vector<Record>& rs) { return estimator(rs, rate); };
   FrequencyResponseEstimate f;
   if (!reference.empty()) {
     // Closed loop: the plant as (reference -> output) / (reference -> input).

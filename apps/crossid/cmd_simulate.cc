@@ -185,6 +185,7 @@ Command SimulateCommand() {
       "Scenarios: trim-hover, chirp-roll, chirp-pitch, chirp-yaw, chirp-throttle (a pilot flies three "
       "sweeps\n"
       "on one channel in manual mode), attitude-regulation, attitude-tracking (a sinusoid reference),\n"
+      "attitude-sweep (a sweep added to the autopilot's roll output, 0.1 Hz to 0.4 of --rate),\n"
       "position-hold (the autopilot of chapter 4, engaged at 5 s with a bumpless switch). The log holds\n"
       "every default column plus vn ve vd, the autopilot outputs ctl_*, the references ref_*, baro_alt,\n"
       "gps_alt and sat (a motor saturated). Everything random is seeded by --seed.";

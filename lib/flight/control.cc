@@ -1,7 +1,12 @@
 #include "flight/control.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <numbers>
+
+#include "common/error.h"
+#include "model/lti.h"
 
 namespace crossid {
 
@@ -139,6 +144,69 @@ void Autopilot::Engage(const GyroInputs& manual, const AutopilotInputs&, const A
   prev_phi_ref_ = prev_theta_ref_ = prev_psi_ref_ = NAN;
   pending_manual_ = manual;
   blend_pending_ = true;
+}
+
+AttitudeLoop ParseAttitudeLoop(const std::string& name) {
+  if (name == "roll") return AttitudeLoop::kRoll;
+  if (name == "pitch") return AttitudeLoop::kPitch;
+  if (name == "heading" || name == "yaw") return AttitudeLoop::kHeading;
+  throw Error(fmt::format("unknown loop \"{}\": use roll, pitch or heading", name));
+}
+
+const char* AttitudeLoopName(AttitudeLoop loop) {
+  switch (loop) {
+    case AttitudeLoop::kRoll:
+      return "roll";
+    case AttitudeLoop::kPitch:
+      return "pitch";
+    case AttitudeLoop::kHeading:
+      break;
+  }
+  return "heading";
+}
+
+std::complex<double> BrokenLoopResponse(const ControlGains& gains, const GyroPlantParams& gp, GyroMode mode,
+                                        AttitudeLoop loop, double loop_rate_hz, double w) {
+  using C = std::complex<double>;
+  if (!(loop_rate_hz > 0) || !std::isfinite(loop_rate_hz))
+    throw Error(fmt::format("the loop rate must be positive, not {}", loop_rate_hz));
+  const FirstOrderRate<>* rate = nullptr;
+  const PidGains* g = nullptr;
+  if (mode == GyroMode::kCruise) {
+    rate = loop == AttitudeLoop::kRoll    ? &gp.cruise_roll_rate
+           : loop == AttitudeLoop::kPitch ? &gp.cruise_pitch_rate
+                                          : &gp.cruise_yaw_rate;
+  } else if (loop == AttitudeLoop::kHeading) {
+    rate = &gp.hover_yaw_rate;
+  } else {
+    throw Error(fmt::format(
+        "in hover mode the gyro holds the {} angle: the autopilot closes no {} loop (the identified hover "
+        "model is the gyro's closed loop itself)",
+        AttitudeLoopName(loop), AttitudeLoopName(loop)));
+  }
+  g = loop == AttitudeLoop::kRoll    ? &gains.roll
+      : loop == AttitudeLoop::kPitch ? &gains.pitch
+                                     : &gains.heading;
+  const double T = 1.0 / loop_rate_hz;
+  // The plant from the held input to the sampled angle and rate, exactly (zero-order hold): the
+  // rate model's (A, B) with the angle its integral, x = [angle, rate], over one step.
+  Eigen::Matrix<double, 1, 1> a, b;
+  rate->StateSpace(&a, &b);
+  Eigen::Matrix3d aug = Eigen::Matrix3d::Zero();
+  aug(0, 1) = 1.0;
+  aug(1, 1) = a(0, 0);
+  aug(1, 2) = b(0, 0);
+  const Eigen::Matrix3d e = Expm<double, 3>(aug * T);
+  const Eigen::Matrix2d phi = e.topLeftCorner<2, 2>();
+  const Eigen::Vector2d gamma = e.topRightCorner<2, 1>();
+  const C z = std::exp(C(0.0, w * T));
+  const Eigen::Vector2cd x =
+      (z * Eigen::Matrix2cd::Identity() - phi.cast<C>()).partialPivLu().solve(gamma.cast<C>());  // per unit u
+  // Pid::Update on the sampled error -angle and its rate -rate: kp e + kd (measured error rate) +
+  // the integral advanced by ki e T each step; the rate model's delay as e^-jw delay.
+  const C integral = g->ki * T / (1.0 - 1.0 / z);
+  const C l = (g->kp + integral) * x(0) + g->kd * x(1);
+  return Sign(rate->K) * l * std::exp(C(0.0, -w * rate->delay));
 }
 
 }  // namespace crossid

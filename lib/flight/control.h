@@ -4,7 +4,9 @@
 #pragma once
 
 #include <cmath>
+#include <complex>
 #include <numbers>
+#include <string>
 
 #include "flight/gyro_plant.h"
 #include "vehicle/vehicle_file.h"
@@ -92,6 +94,25 @@ class Autopilot {
   bool blend_pending_ = false;
   GyroInputs pending_manual_;
 };
+
+/// One attitude loop of the autopilot.
+enum class AttitudeLoop { kRoll, kPitch, kHeading };
+/// "roll", "pitch", "heading" (also "yaw"); throws crossid::Error otherwise.
+AttitudeLoop ParseAttitudeLoop(const std::string& name);
+const char* AttitudeLoopName(AttitudeLoop loop);
+
+/// The broken-loop response L(e^jwT) of one autopilot loop, cut at the plant's input (w in rad/s,
+/// T = 1 / loop_rate_hz), as the simulator flies it: the identified rate model (gyro.cruise.*_rate,
+/// or gyro.hover.yaw_rate for the heading in hover mode) with the angle its integral, discretised
+/// exactly for an input held over each step, its angle and rate sampled; the PID of
+/// Autopilot::Update on them (4.21-4.23: kp on the error, kd on the measured rate, the integral
+/// summed each step, ki T / (1 - z^-1)) with the sign of the gyro's gain; the model's delay as
+/// e^-jw delay. L = 1 at the crossover, -1 the loop's instability. Linear: the output limits and
+/// the anti-windup are not in it. Throws crossid::Error for hover roll or pitch: there the
+/// gyro holds the angles and the autopilot closes no loop (it applies the references through the
+/// closed loop's static gain).
+std::complex<double> BrokenLoopResponse(const ControlGains& gains, const GyroPlantParams& plant,
+                                        GyroMode mode, AttitudeLoop loop, double loop_rate_hz, double w);
 
 /// Wraps an angle into (-pi, pi].
 inline double WrapPi(double a) { return std::remainder(a, 2 * std::numbers::pi); }

@@ -28,6 +28,7 @@ constexpr ScenarioInfo kScenarios[] = {
     {Scenario::kChirpThrottle, "chirp-throttle", 130},
     {Scenario::kAttitudeRegulation, "attitude-regulation", 65},
     {Scenario::kAttitudeTracking, "attitude-tracking", 65},
+    {Scenario::kAttitudeSweep, "attitude-sweep", 135},
     {Scenario::kPositionHold, "position-hold", 125},
 };
 
@@ -452,7 +453,7 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
     pilot.SetSweep(axis, opt.profile ? *opt.profile : DefaultSweep(axis, opt.gyro_mode), 10.0);
   const bool autopilot = opt.scenario == Scenario::kAttitudeRegulation ||
                          opt.scenario == Scenario::kAttitudeTracking ||
-                         opt.scenario == Scenario::kPositionHold;
+                         opt.scenario == Scenario::kAttitudeSweep || opt.scenario == Scenario::kPositionHold;
   const double engage_at = 5.0;
   Autopilot ap(GainsFromVehicle(vehicle.params, opt.tuned_gains), gp, opt.gyro_mode);
   const auto n = static_cast<std::size_t>(std::floor(duration * opt.rate_hz + 1e-9)) + 1;
@@ -499,6 +500,27 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
       ctl.uth = manual.uth;  // the pilot keeps the altitude (section 4.5)
     }
     u = on ? ctl : manual;
+    if (on && opt.scenario == Scenario::kAttitudeSweep) {
+      // A logarithmic sweep added to the roll controller's output, as ArduPilot's SystemID mode
+      // injects into the mixer: 0.1 Hz to 0.4 of the loop rate over 120 s from 10 s, 0.05 of full
+      // input (eased in and out over a second), the references held at 0. The log's ctl_ua is the
+      // controller's output, ua what the gyro receives: their difference the injection (crossid
+      // margins LOG --controller-output ctl_ua --plant-input ua).
+      ChirpOptions c;
+      c.f0_hz = 0.1;
+      c.f1_hz = 0.4 * opt.rate_hz;
+      c.duration_s = 120;
+      c.logarithmic = true;
+      c.rate_hz = opt.rate_hz;
+      const double tau = tk - 10.0;
+      if (tau >= 0 && tau <= c.duration_s) {
+        double ph = 0, f = 0;
+        ChirpPhase(c, tau, &ph, &f);
+        const double edge = std::min(1.0, std::min(tau, c.duration_s - tau));
+        u.ua = std::clamp(u.ua + 0.05 * (0.5 - 0.5 * std::cos(std::numbers::pi * edge)) * std::sin(ph), -1.0,
+                          1.0);
+      }
+    }
     // The motor inputs at this tick, for the inputs just decided (the PWM measurement board
     // logs what the gyro sends the ESCs now; the gyro plant's motors follow the throttle).
     const Eigen::Vector4d motors_now = full ? full->MotorsNow(u) : Eigen::Vector4d::Constant(u.uth);

@@ -26,6 +26,7 @@ enum class Scenario {
   kChirpThrottle,
   kAttitudeRegulation,
   kAttitudeTracking,
+  kAttitudeSweep,
   kPositionHold,
 };
 

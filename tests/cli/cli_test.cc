@@ -508,6 +508,51 @@ TEST(CliIdentify, FrequencyDomainFitOfTheBundledCruiseRoll) {
 
 // crossid step on the bundled cruise roll (ua -> p, eq. 3.27: K = -2.3167, tau = 33.9 ms at 50 Hz):
 // its figures, JSON, CSV and figure; bad options are usage errors.
+// crossid margins: the vehicle file's loops, and the roll loop measured on a simulated flight
+// with the sweep added to the controller's output (seeded sensor noise and wind) beside them.
+TEST(CliMargins, TheVehicleFilesLoopsAndAMeasuredOne) {
+  crossid::test::TempDir dir;
+  const std::string vehicle = kData + "/vehicles/thesis.yaml";
+  CmdResult r = Crossid("margins -p " + vehicle + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  auto j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["loops"].size(), 3u);
+  const auto roll = j["loops"][0]["margins"];
+  EXPECT_EQ(j["loops"][0]["loop"], "roll");
+  EXPECT_NEAR(roll["crossover_hz"].get<double>(), 13.3, 0.1);
+  EXPECT_NEAR(roll["phase_margin_deg"].get<double>(), 54.1, 0.2);
+  EXPECT_NEAR(roll["gain_margin_db"].get<double>(), 2.3, 0.1);
+  EXPECT_NEAR(roll["f180_hz"].get<double>(), 25,
+              1e-6);  // the phase reaches -180 deg at the Nyquist frequency
+  r = Crossid("margins -p " + vehicle + " --gyro-mode hover --loop roll");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("closes no roll loop"), std::string::npos) << r.err;
+  EXPECT_EQ(Crossid("margins -p " + vehicle + " --loop elevator").status, 2);
+  // Measured at 200 Hz: the model's crossover 11.7 Hz, phase margin 97.3 deg.
+  const std::string log = dir.File("sweep.log");
+  ASSERT_EQ(Crossid("simulate -p " + vehicle +
+                    " --scenario attitude-sweep --gyro-mode cruise --rate 200 --seed 3 -o " + log)
+                .status,
+            0);
+  r = Crossid("margins " + log + " --controller-output ctl_ua --plant-input ua --range 10:130 --fmax 60 -p " +
+              vehicle + " --loop roll --json --plot " + dir.File("plots"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["broken_at"], "plant input");
+  const double fc = j["model_margins"]["crossover_hz"].get<double>(),
+               pm = j["model_margins"]["phase_margin_deg"];
+  EXPECT_NEAR(fc, 11.7, 0.1);
+  EXPECT_NEAR(j["margins"]["crossover_hz"].get<double>(), fc, 0.1 * fc);
+  EXPECT_NEAR(j["margins"]["phase_margin_deg"].get<double>(), pm,
+              3 * j["margins"]["phase_margin_error_deg"].get<double>());
+  EXPECT_TRUE(std::ifstream(dir.File("plots/loop_ctl_ua_ua.gp")).good());
+  r = Crossid("margins " + log + " --controller-output ctl_ua --range 10:130");
+  EXPECT_EQ(r.status, 2) << r.err;
+  r = Crossid("margins " + log + " --reference ref_phi --output nope");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("no channel nope"), std::string::npos) << r.err;
+}
+
 TEST(CliStep, StepResponseOfTheBundledCruiseRoll) {
   crossid::test::TempDir dir;
   const std::string log = kData + "/flights/cruise_roll_est.log";

@@ -2,12 +2,15 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <complex>
+#include <numbers>
 
 #include "common/error.h"
 #include "flight/full_model.h"
 #include "flight/gyro_plant.h"
 #include "flight/simulator.h"
 #include "log/log_writer.h"
+#include "preprocess/frequency_response.h"
 
 namespace crossid {
 namespace {
@@ -191,6 +194,54 @@ TEST_F(ClosedLoop, DeterministicForASeed) {
   EXPECT_EQ(FormatLog(a.log), FormatLog(b.log));  // NaN columns compare as text
   const SimResult c = Fly(Scenario::kChirpRoll, GyroMode::kHover, PlantKind::kFull, true, 8);
   EXPECT_NE(a.log.Get("phi"), c.log.Get("phi"));
+}
+
+// The autopilot's roll loop as the simulator flies it, measured from the sweep the attitude-sweep
+// scenario adds to the controller's output (perfect sensors, no wind), against BrokenLoopResponse
+// of the vehicle file: L = -H(d -> ctl_ua) / H(d -> ua), at the 50 Hz of the thesis and at 200 Hz.
+TEST(BrokenLoop, TheSimulatedLoopIsTheVehicleFilesController) {
+  const VehicleFile v = VehicleFile::Load(kThesis);
+  for (const double rate : {50.0, 200.0}) {
+    SCOPED_TRACE(rate);
+    SimOptions o;
+    o.scenario = Scenario::kAttitudeSweep;
+    o.gyro_mode = GyroMode::kCruise;
+    o.rate_hz = rate;
+    o.sensors.noiseless = true;
+    const SimResult r = Simulate(v, o);
+    const Dataset d = r.log.Slice(10, 130);
+    const auto& u = d.Get("ctl_ua");
+    const auto& w = d.Get("ua");
+    std::vector<double> inj(u.size());
+    for (std::size_t k = 0; k < u.size(); ++k) inj[k] = w[k] - u[k];
+    CompositeOptions co;
+    co.f_max_hz = 0.35 * rate;
+    const FrequencyResponseEstimate to_u = CompositeFrequencyResponse({{inj, u}}, rate, co);
+    const FrequencyResponseEstimate to_v = CompositeFrequencyResponse({{inj, w}}, rate, co);
+    const ControlGains g = GainsFromVehicle(v.params, true);
+    const GyroPlantParams gp = GyroParamsFromVehicle(v);
+    FrequencyResponseEstimate measured = ClosedLoopResponse(to_v, to_u), model = measured;
+    double worst = 0, worst_f = 0;
+    for (std::size_t k = 0; k < measured.freq_hz.size(); ++k) {
+      const double f = measured.freq_hz[k];
+      measured.h[k] = -measured.h[k];
+      model.h[k] =
+          BrokenLoopResponse(g, gp, GyroMode::kCruise, AttitudeLoop::kRoll, rate, 2 * std::numbers::pi * f);
+      model.coherence[k] = 1;
+      if (f < 0.3) continue;  // below the sweep's first seconds
+      const double e = std::abs(measured.h[k] / model.h[k] - 1.0);
+      if (e > worst) worst = e, worst_f = f;
+    }
+    EXPECT_LT(worst, 0.05) << "at " << worst_f << " Hz";
+    const LoopMargins mm = BrokenLoopMargins(measured), pm = BrokenLoopMargins(model);
+    EXPECT_NEAR(mm.crossover_hz, pm.crossover_hz, 0.01 * pm.crossover_hz);
+    EXPECT_NEAR(mm.phase_margin_deg, pm.phase_margin_deg, 1.0);
+  }
+  // Hover roll: the gyro holds the angle, the autopilot closes no loop.
+  EXPECT_THROW(BrokenLoopResponse(GainsFromVehicle(v.params, true), GyroParamsFromVehicle(v),
+                                  GyroMode::kHover, AttitudeLoop::kRoll, 50, 1.0),
+               Error);
+  EXPECT_THROW(ParseAttitudeLoop("elevator"), Error);
 }
 
 TEST(Simulator, RefusesWhatItCannotFly) {

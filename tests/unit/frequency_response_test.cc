@@ -395,6 +395,42 @@ TEST(HandlingQualities, BandwidthAndPhaseDelayOfAKnownAttitudeResponse) {
 // u = kp (r - (y + n)) with a reference r and a large measurement noise n. The H1 estimate from
 // (u, y + n) is pulled towards -1 / kp where n dominates; the reference-signal estimate
 // (r -> y) / (r -> u) gives the plant.
+// L = K e^(-s Td) / (s (T s + 1)): the crossover, phase margin and delay margin, the -180 deg
+// frequency and the gain margin by bisection on the closed form; L from T = L / (1 + L) again.
+TEST(LoopMargins, MarginsOfAKnownLoop) {
+  const double K = 12, T = 0.05, Td = 0.02;
+  const FrequencyResponse L = Analytic(K, T, Td, false);
+  const auto phase = [&](double w) {
+    return -90 - std::atan(w * T) * 180 / std::numbers::pi - w * Td * 180 / std::numbers::pi;
+  };
+  const auto mag = [&](double w) { return 20 * std::log10(K / (w * std::sqrt(1 + w * w * T * T))); };
+  const double wc = Bisect(mag, 0.1, 300), w180 = Bisect([&](double w) { return phase(w) + 180; }, 0.1, 300);
+  const double to_hz = 1 / (2 * std::numbers::pi);
+  const LoopMargins m = BrokenLoopMargins(L);
+  EXPECT_NEAR(m.crossover_hz, wc * to_hz, 1e-3 * wc * to_hz);
+  EXPECT_NEAR(m.phase_margin_deg, 180 + phase(wc), 0.05);
+  EXPECT_NEAR(m.delay_margin_s, (180 + phase(wc)) / (360 * wc * to_hz), 1e-4);
+  EXPECT_NEAR(m.f180_hz, w180 * to_hz, 1e-3 * w180 * to_hz);
+  EXPECT_NEAR(m.gain_margin_db, -mag(w180), 0.02);
+  EXPECT_TRUE(std::isnan(m.lower_gain_margin_db));
+  EXPECT_TRUE(m.note.empty()) << m.note;
+  ASSERT_EQ(m.crossovers_hz.size(), 1u);
+  // Six times the gain: the loop is unstable, its phase margin negative and the gain margin gone.
+  const LoopMargins u = BrokenLoopMargins(Analytic(6 * K, T, Td, false));
+  EXPECT_LT(u.phase_margin_deg, 0);
+  EXPECT_TRUE(std::isnan(u.gain_margin_db));
+  // From the closed loop's response T = L / (1 + L).
+  FrequencyResponse closed = L;
+  for (auto& h : closed.h) h = h / (1.0 + h);
+  const FrequencyResponse back = BrokenLoopFromClosedLoop(closed);
+  for (std::size_t k = 0; k < L.h.size(); k += 97)
+    EXPECT_LT(std::abs(back.h[k] - L.h[k]), 1e-9 * std::abs(L.h[k]));
+  // Only a coherent band up to below the crossover: no crossover, and the reason.
+  const LoopMargins cut = BrokenLoopMargins(Analytic(K, T, Td, false, 0.5 * wc * to_hz));
+  EXPECT_TRUE(std::isnan(cut.crossover_hz));
+  EXPECT_NE(cut.note.find("0 dB"), std::string::npos) << cut.note;
+}
+
 TEST(FrequencyResponse, TheClosedLoopEstimateRemovesTheFeedbackBias) {
   const double fs = 100, tau = 0.1, K = 2, kp = 1.5;
   std::mt19937_64 rng(21);
