@@ -20,22 +20,15 @@
 namespace crossid::cli {
 namespace {
 
-// --input twice: the conditioned responses of two correlated inputs (one plain Welch estimate;
-// without --window, a fifth of the longest record, as the composite's longest window).
+// --input twice: the conditioned responses of two correlated inputs (the composite, or one plain
+// Welch estimate with --window).
 int TwoInputs(const po::variables_map& vm, const std::vector<Dataset>& logs,
               const std::vector<std::string>& paths, const std::vector<std::string>& inputs,
-              const std::string& out, double rate, WelchOptions wo) {
+              const std::string& out, double rate, const ResponseEstimator& estimator) {
   std::vector<TwoInputRecord> records;
-  std::size_t longest = 0;
-  for (const Dataset& d : logs) {
-    records.push_back({d.Get(inputs[0]), d.Get(inputs[1]), d.Get(out)});
-    longest = std::max(longest, d.size());
-  }
-  if (!vm.count("window")) {
-    wo.window = std::max<std::size_t>(32, longest / 5);
-    wo.overlap = OptionOr(vm, "overlap", 0.5);
-  }
-  const TwoInputResponse m = WelchTwoInputResponse(records, rate, wo);
+  for (const Dataset& d : logs) records.push_back({d.Get(inputs[0]), d.Get(inputs[1]), d.Get(out)});
+  const TwoInputResponse m = estimator.plain ? WelchTwoInputResponse(records, rate, estimator.welch)
+                                             : CompositeTwoInputResponse(records, rate, estimator.composite);
   std::array<FrequencyResponseEstimate, 2> r = {m.Response(0), m.Response(1)};
   if (vm.count("plot")) {
     const std::string dir = vm["plot"].as<std::string>();
@@ -74,9 +67,11 @@ int TwoInputs(const po::variables_map& vm, const std::vector<Dataset>& logs,
     j["output"] = out;
     j["logs"] = paths;
     j["sample_rate_hz"] = rate;
-    j["method"] = "welch-two-input";
-    j["window"] = m.window;
-    j["segments"] = m.segments;
+    j["method"] = estimator.plain ? "welch-two-input" : "composite-two-input";
+    if (estimator.plain) {
+      j["window"] = m.window;
+      j["segments"] = m.segments;
+    }
     j["frequency_hz"] = arr(m.freq_hz);
     for (int i = 0; i < 2; ++i) {
       const auto& ri = r[static_cast<std::size_t>(i)];
@@ -93,14 +88,15 @@ int TwoInputs(const po::variables_map& vm, const std::vector<Dataset>& logs,
     return 0;
   }
   std::cout << fmt::format(
-      "{}, {} -> {}: conditioned two-input responses, Welch {}-sample window, {} segments ({} "
-      "log{}, {} Hz)\n",
-      inputs[0], inputs[1], out, m.window, m.segments, paths.size(), paths.size() == 1 ? "" : "s", rate);
+      "{}, {} -> {}: conditioned two-input responses, {} ({} log{}, {} Hz)\n", inputs[0], inputs[1], out,
+      estimator.plain ? fmt::format("Welch {}-sample window, {} segments", m.window, m.segments)
+                      : fmt::format("composite of {} windows", estimator.composite.windows),
+      paths.size(), paths.size() == 1 ? "" : "s", rate);
   std::cout << fmt::format("  {:>10} {:>9} {:>8} {:>6}  {:>9} {:>8} {:>6}  {:>6} {:>6}\n", "f Hz", "|H1| dB",
                            "phase", "pcoh", "|H2| dB", "phase", "pcoh", "mcoh", "x12");
   const auto m0 = r[0].MagnitudeDb(), p0 = r[0].PhaseDegUnwrapped();
   const auto m1 = r[1].MagnitudeDb(), p1 = r[1].PhaseDegUnwrapped();
-  for (std::size_t k = 1; k < m.freq_hz.size(); ++k) {
+  for (std::size_t k = estimator.plain ? 1 : 0; k < m.freq_hz.size(); ++k) {
     std::cout << fmt::format(
         "  {:>10.4g} {:>9.2f} {:>8.1f} {:>6.3f}  {:>9.2f} {:>8.1f} {:>6.3f}  {:>6.3f} {:>6.3f}\n",
         m.freq_hz[k], m0[k], p0[k], r[0].coherence[k], m1[k], p1[k], r[1].coherence[k],
@@ -214,7 +210,7 @@ int RunFrf(const po::variables_map& vm) {
   const bool plain = estimator.plain;
   const WelchOptions& wo = estimator.welch;
   const CompositeOptions& co = estimator.composite;
-  if (two) return TwoInputs(vm, logs, paths, inputs, out, rate, wo);
+  if (two) return TwoInputs(vm, logs, paths, inputs, out, rate, estimator);
   const auto estimate = [&](const std::vector<Record>& rs) { return estimator(rs, rate); };
   FrequencyResponseEstimate f;
   if (!reference.empty()) {

@@ -266,6 +266,42 @@ std::size_t SmoothAtMost(std::size_t n) {
   return best;
 }
 
+// The composite's window lengths for records of at most `longest` samples (longest first).
+std::vector<std::size_t> CompositeWindowLengths(std::size_t longest, int windows) {
+  const std::size_t wmax = longest / 5;
+  if (wmax < 32) {
+    throw Error(
+        fmt::format("the longest record holds {} samples: a composite response needs at least 160 "
+                    "(five of its longest window); give --window for one plain estimate",
+                    longest));
+  }
+  const std::size_t wmin = std::max<std::size_t>(32, wmax / 16);
+  std::vector<std::size_t> sizes;
+  for (int i = 0; i < windows; ++i) {
+    const double f = windows == 1 ? 0.0 : static_cast<double>(i) / (windows - 1);
+    const std::size_t n = SmoothAtMost(static_cast<std::size_t>(
+        std::lround(static_cast<double>(wmax) * std::pow(static_cast<double>(wmin) / wmax, f))));
+    if (sizes.empty() || n < sizes.back()) sizes.push_back(n);
+  }
+  return sizes;
+}
+
+std::size_t CompositeStep(std::size_t n, double overlap) {
+  return std::max<std::size_t>(1, n - static_cast<std::size_t>(std::floor(overlap * static_cast<double>(n))));
+}
+
+// The composite's band: from two bins of the longest window to --fmax (half the Nyquist frequency).
+std::pair<double, double> CompositeBand(double fs, std::size_t longest_window, const CompositeOptions& o) {
+  const double nyquist = fs / 2;
+  const double f_hi = o.f_max_hz > 0 ? std::min(o.f_max_hz, nyquist) : nyquist / 2;
+  const double f_lo = 2.0 * fs / static_cast<double>(longest_window);
+  if (!(f_hi > f_lo)) {
+    throw Error(fmt::format(
+        "the band {:.4g}-{:.4g} Hz is empty: the records are too short for the top frequency", f_lo, f_hi));
+  }
+  return {f_lo, f_hi};
+}
+
 // The single-input sums: |X|^2, |Y|^2 and conj(X) Y.
 struct SegmentSums {
   std::vector<double> sxx, syy;
@@ -401,6 +437,41 @@ FrequencyResponse WelchFrequencyResponse(const std::vector<Record>& records, dou
   return out;
 }
 
+namespace {
+
+// One frequency of the two-input estimate from the upper triangle of the 3 x 3 spectral matrix of
+// (x1, x2, y) (SpectralSums' order: 11, 12, 1y, 22, 2y, yy) and its independent averages.
+void AppendTwoInput(double f, const std::array<cd, 6>& u, double equivalent, TwoInputResponse* out) {
+  const cd g11 = u[0], g12 = u[1], g1y = u[2], g22 = u[3], g2y = u[4], gyy = u[5];
+  const cd g21 = std::conj(g12), gy1 = std::conj(g1y), gy2 = std::conj(g2y);
+  out->freq_hz.push_back(f);
+  // [H1 H2]: the solution of G_xx H = G_xy (G_xx Hermitian: rows conj(X_a) X_b).
+  const cd det = g11 * g22 - g12 * g21;
+  const cd h1 = (g22 * g1y - g12 * g2y) / det, h2 = (g11 * g2y - g21 * g1y) / det;
+  out->h[0].push_back(h1);
+  out->h[1].push_back(h2);
+  out->input_coherence.push_back(std::norm(g12) / (g11.real() * g22.real()));
+  // Conditioned on the other input.
+  const auto partial = [&](const cd& gii, const cd& gij, const cd& gji, const cd& gjj, const cd& giy,
+                           const cd& gjy, const cd& gyj) {
+    const cd gii_j = gii - gij * gji / gjj, giy_j = giy - gij * gjy / gjj, gyy_j = gyy - gyj * gjy / gjj;
+    return std::norm(giy_j) / (gii_j.real() * gyy_j.real());
+  };
+  const std::array<double, 2> pc = {partial(g11, g12, g21, g22, g1y, g2y, gy2),
+                                    partial(g22, g21, g12, g11, g2y, g1y, gy1)};
+  // Multiple coherence: the output's part the two inputs explain.
+  const cd explained = std::conj(h1) * g1y + std::conj(h2) * g2y;
+  out->multiple_coherence.push_back(std::clamp(explained.real() / gyy.real(), 0.0, 1.0));
+  for (std::size_t i = 0; i < 2; ++i) {
+    const double c = std::clamp(pc[i], 0.0, 1.0);
+    out->partial_coherence[i].push_back(c);
+    // One input conditioned away: one average fewer (Bendat and Piersol, eq. 9.97).
+    out->random_error[i].push_back(RandomError(c, std::max(0.0, equivalent - 1)));
+  }
+}
+
+}  // namespace
+
 TwoInputResponse WelchTwoInputResponse(const std::vector<TwoInputRecord>& records, double fs,
                                        const WelchOptions& o) {
   std::vector<Record> check;
@@ -425,45 +496,90 @@ TwoInputResponse WelchTwoInputResponse(const std::vector<TwoInputRecord>& record
   const SpectralSums sums = SumSpectra(sets, n, step, o.taper);
   const std::size_t bins = n / 2 + 1, segments = sums.segments;
   const double equivalent = sums.equivalent;
-  // G(a, b) = sum conj(A) B over the segments, signals 0 = x1, 1 = x2, 2 = y; G(b, a) = conj G(a, b).
-  const auto G = [&](std::size_t i, std::size_t j, std::size_t k) {
-    return i <= j ? sums.G(i, j)[k] : std::conj(sums.G(j, i)[k]);
-  };
   TwoInputResponse out;
   out.segments = segments;
   out.window = n;
-  for (int i = 0; i < 2; ++i) {
-    out.h[static_cast<std::size_t>(i)].resize(bins);
-    out.partial_coherence[static_cast<std::size_t>(i)].resize(bins);
-    out.random_error[static_cast<std::size_t>(i)].resize(bins);
-  }
-  out.multiple_coherence.resize(bins);
-  out.input_coherence.resize(bins);
   for (std::size_t k = 0; k < bins; ++k) {
-    out.freq_hz.push_back(static_cast<double>(k) * fs / static_cast<double>(n));
-    const cd g11 = G(0, 0, k), g22 = G(1, 1, k), g12 = G(0, 1, k), g21 = G(1, 0, k);
-    const cd g1y = G(0, 2, k), g2y = G(1, 2, k), gy1 = G(2, 0, k), gy2 = G(2, 1, k), gyy = G(2, 2, k);
-    // [H1 H2]: the solution of G_xx H = G_xy (G_xx Hermitian: rows conj(X_a) X_b).
-    const cd det = g11 * g22 - g12 * g21;
-    out.h[0][k] = (g22 * g1y - g12 * g2y) / det;
-    out.h[1][k] = (g11 * g2y - g21 * g1y) / det;
-    out.input_coherence[k] = std::norm(g12) / (g11.real() * g22.real());
-    // Conditioned on the other input.
-    const auto partial = [&](const cd& gii, const cd& gij, const cd& gji, const cd& gjj, const cd& giy,
-                             const cd& gjy, const cd& gyj) {
-      const cd gii_j = gii - gij * gji / gjj, giy_j = giy - gij * gjy / gjj, gyy_j = gyy - gyj * gjy / gjj;
-      return std::norm(giy_j) / (gii_j.real() * gyy_j.real());
-    };
-    out.partial_coherence[0][k] = partial(g11, g12, g21, g22, g1y, g2y, gy2);
-    out.partial_coherence[1][k] = partial(g22, g21, g12, g11, g2y, g1y, gy1);
-    // Multiple coherence: the output's part the two inputs explain.
-    const cd explained = std::conj(out.h[0][k]) * g1y + std::conj(out.h[1][k]) * g2y;
-    out.multiple_coherence[k] = std::clamp(explained.real() / gyy.real(), 0.0, 1.0);
-    for (int i = 0; i < 2; ++i) {
-      const double c = std::clamp(out.partial_coherence[static_cast<std::size_t>(i)][k], 0.0, 1.0);
-      out.partial_coherence[static_cast<std::size_t>(i)][k] = c;
-      // One input conditioned away: one average fewer (Bendat and Piersol, eq. 9.97).
-      out.random_error[static_cast<std::size_t>(i)][k] = RandomError(c, std::max(0.0, equivalent - 1));
+    std::array<cd, 6> g;
+    for (std::size_t p = 0; p < 6; ++p) g[p] = sums.g[p][k];
+    AppendTwoInput(static_cast<double>(k) * fs / static_cast<double>(n), g, equivalent, &out);
+  }
+  return out;
+}
+
+TwoInputResponse CompositeTwoInputResponse(const std::vector<TwoInputRecord>& records, double fs,
+                                           const CompositeOptions& o) {
+  std::vector<Record> check;
+  for (const TwoInputRecord& r : records) {
+    if (r.x2.size() != r.x1.size()) throw Error("the two inputs' records differ in length");
+    check.push_back({r.x1, r.y});
+    check.push_back({r.x2, r.y});
+  }
+  CheckRecords(check, fs);
+  std::string why;
+  if (!o.IsValid(&why)) throw Error(why);
+  std::size_t longest = 0;
+  for (const auto& r : records) longest = std::max(longest, r.x1.size());
+  const std::vector<std::size_t> sizes = CompositeWindowLengths(longest, o.windows);
+  std::vector<SignalSet> sets;
+  for (const TwoInputRecord& r : records) sets.push_back({r.x1, r.x2, r.y});
+  // Each window's spectral matrix, density-scaled (so that the windows' matrices weigh by their
+  // errors alone when they are summed), and its independent averages.
+  struct Est {
+    std::size_t n;
+    std::vector<std::vector<cd>> g;
+    double averages;
+  };
+  std::vector<Est> est;
+  SpectralWorkspace workspace;
+  for (std::size_t n : sizes) {
+    SpectralSums sums = SumSpectra(sets, n, CompositeStep(n, o.overlap), o.taper, &workspace);
+    if (sums.segments == 0) continue;
+    const double scale = 2.0 / (fs * sums.window_power * static_cast<double>(sums.segments));
+    for (auto& v : sums.g)
+      for (cd& x : v) x *= scale;
+    est.push_back({n, std::move(sums.g), sums.equivalent});
+  }
+  const auto [f_lo, f_hi] = CompositeBand(fs, sizes.front(), o);
+  TwoInputResponse out;
+  out.window = sizes.front();
+  for (int i = 0; i < o.points; ++i) {
+    const double f = f_lo * std::pow(f_hi / f_lo, static_cast<double>(i) / (o.points - 1));
+    std::array<cd, 6> sum{};
+    double wsum = 0, best = std::numeric_limits<double>::infinity(), nd = 0;
+    for (const Est& e : est) {
+      const double df = fs / static_cast<double>(e.n);
+      if (f < 2 * df) continue;
+      const double pos = f / df;
+      const auto k0 = static_cast<std::size_t>(std::floor(pos));
+      if (k0 + 1 >= e.g[0].size()) continue;
+      const double t = pos - static_cast<double>(k0);
+      std::array<cd, 6> g;
+      for (std::size_t p = 0; p < 6; ++p) g[p] = (1 - t) * e.g[p][k0] + t * e.g[p][k0 + 1];
+      // Weighted by the random error of the two inputs' joint estimate: the multiple coherence's.
+      TwoInputResponse one;
+      AppendTwoInput(f, g, e.averages, &one);
+      const double eps = RandomError(one.multiple_coherence[0], std::max(0.0, e.averages - 1));
+      if (!std::isfinite(eps) || eps <= 0) continue;
+      const double weight = 1.0 / (eps * eps);
+      wsum += weight;
+      for (std::size_t p = 0; p < 6; ++p) sum[p] += weight * g[p];
+      if (eps < best) best = eps, nd = e.averages;
+    }
+    if (wsum > 0) {
+      for (cd& x : sum) x /= wsum;
+      // As the single-input composite: the best window's averages behind the errors.
+      AppendTwoInput(f, sum, nd, &out);
+    } else {
+      const cd nan(std::nan(""), std::nan(""));
+      out.freq_hz.push_back(f);
+      for (std::size_t k = 0; k < 2; ++k) {
+        out.h[k].push_back(nan);
+        out.partial_coherence[k].push_back(0.0);
+        out.random_error[k].push_back(std::numeric_limits<double>::infinity());
+      }
+      out.multiple_coherence.push_back(0.0);
+      out.input_coherence.push_back(0.0);
     }
   }
   return out;
@@ -487,21 +603,7 @@ FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records,
   if (!o.IsValid(&why)) throw Error(why);
   std::size_t longest = 0;
   for (const Record& r : records) longest = std::max(longest, r.x.size());
-  const std::size_t wmax = longest / 5;
-  if (wmax < 32) {
-    throw Error(
-        fmt::format("the longest record holds {} samples: a composite response needs at least 160 "
-                    "(five of its longest window); give --window for one plain estimate",
-                    longest));
-  }
-  const std::size_t wmin = std::max<std::size_t>(32, wmax / 16);
-  std::vector<std::size_t> sizes;
-  for (int i = 0; i < o.windows; ++i) {
-    const double f = o.windows == 1 ? 0.0 : static_cast<double>(i) / (o.windows - 1);
-    const std::size_t n = SmoothAtMost(static_cast<std::size_t>(
-        std::lround(static_cast<double>(wmax) * std::pow(static_cast<double>(wmin) / wmax, f))));
-    if (sizes.empty() || n < sizes.back()) sizes.push_back(n);
-  }
+  const std::vector<std::size_t> sizes = CompositeWindowLengths(longest, o.windows);
   // Each window's spectra (density-scaled, one-sided) and its independent averages.
   struct Est {
     std::size_t n;
@@ -512,9 +614,7 @@ FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records,
   std::vector<Est> est;
   SpectralWorkspace workspace;
   for (std::size_t n : sizes) {
-    const std::size_t step = std::max<std::size_t>(
-        1, n - static_cast<std::size_t>(std::floor(o.overlap * static_cast<double>(n))));
-    SegmentSums s = SumSegments(records, n, step, o.taper, &workspace);
+    SegmentSums s = SumSegments(records, n, CompositeStep(n, o.overlap), o.taper, &workspace);
     if (s.segments == 0) continue;
     const double scale = 2.0 / (fs * s.window_power * static_cast<double>(s.segments));
     Est e{n, std::move(s.sxx), std::move(s.syy), std::move(s.sxy), s.equivalent};
@@ -525,13 +625,7 @@ FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records,
     }
     est.push_back(std::move(e));
   }
-  const double nyquist = fs / 2;
-  const double f_hi = o.f_max_hz > 0 ? std::min(o.f_max_hz, nyquist) : nyquist / 2;
-  const double f_lo = 2.0 * fs / static_cast<double>(sizes.front());
-  if (!(f_hi > f_lo)) {
-    throw Error(fmt::format(
-        "the band {:.4g}-{:.4g} Hz is empty: the records are too short for the top frequency", f_lo, f_hi));
-  }
+  const auto [f_lo, f_hi] = CompositeBand(fs, sizes.front(), o);
   FrequencyResponse out;
   for (int i = 0; i < o.points; ++i) {
     const double f = f_lo * std::pow(f_hi / f_lo, static_cast<double>(i) / (o.points - 1));

@@ -107,7 +107,7 @@ struct FrequencyResponse ClosedLoopResponse(const struct FrequencyResponse& to_i
 /// partial coherence with the output (gamma^2_{iy.j} = |G_iy.j|^2 / (G_ii.j G_yy.j), G_ab.j =
 /// G_ab - G_aj G_jb / G_jj) and the multiple coherence (1 - G_yy.12 / G_yy), and the random error
 /// of each response from its partial coherence with the averages less one (Bendat and Piersol eq.
-/// 9.97). One plain Welch estimate over the records.
+/// 9.97). One plain Welch estimate over the records (WelchTwoInputResponse), or a composite.
 struct TwoInputRecord {
   std::span<const double> x1, x2, y;
 };
@@ -124,6 +124,13 @@ struct TwoInputResponse {
 };
 TwoInputResponse WelchTwoInputResponse(const std::vector<TwoInputRecord>& records, double sample_rate_hz,
                                        const WelchOptions& options);
+/// The same from the composite's windows (CompositeOptions): at each log-spaced frequency every
+/// window's 3 x 3 spectral matrix, interpolated, weighted by the inverse square of its joint
+/// estimate's random error (from the multiple coherence), and the responses, coherences and errors
+/// from the combined matrix (the errors with the best window's averages, as the single-input
+/// composite). `window` is the longest window, `segments` 0.
+TwoInputResponse CompositeTwoInputResponse(const std::vector<TwoInputRecord>& records, double sample_rate_hz,
+                                           const CompositeOptions& options);
 
 /// ADS-33E-PRF's bandwidth and phase delay of an attitude response (Tischler and Remple, chapter
 /// 13): from the response's magnitude and unwrapped phase over the frequencies where its coherence

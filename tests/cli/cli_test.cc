@@ -1104,7 +1104,7 @@ TEST(CliFrf, JsonCsvAndErrorsOfTheFrequencyResponse) {
               " --plot " + dir.File("two"));
   ASSERT_EQ(r.status, 0) << r.err;
   const auto two = nlohmann::json::parse(r.out);
-  EXPECT_EQ(two["method"], "welch-two-input");
+  EXPECT_EQ(two["method"], "composite-two-input");
   ASSERT_EQ(two["responses"].size(), 2u);
   EXPECT_EQ(two["responses"][1]["input"], "ue");
   EXPECT_EQ(two["responses"][0]["magnitude_db"].size(), two["frequency_hz"].size());

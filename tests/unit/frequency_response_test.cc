@@ -202,7 +202,8 @@ TEST(FrequencyResponse, RecoversAKnownFilterAndTheCoherenceTheoryGives) {
       // 3 random errors, plus a bias floor of 0.2 % (leakage of a 512-sample window).
       if (std::abs(f.h[k] - h) / std::abs(h) > 3 * f.random_error[k] + 2e-3) {
         ++outside;
-        outside_at += " " + std::to_string(f.freq_hz[k]) + " Hz";
+        // Appended piece by piece: GCC 12 warns -Wrestrict (falsely) inside operator+ here.
+        outside_at.append(" ").append(std::to_string(f.freq_hz[k])).append(" Hz");
       }
     }
     EXPECT_LE(outside, checked / 100) << outside << " of " << checked << " bins, at" << outside_at;
@@ -528,6 +529,30 @@ TEST(FrequencyResponse, TwoCorrelatedInputsConditionedApart) {
     EXPECT_LE(m.partial_coherence[0][k], 1.0);
     EXPECT_GE(m.partial_coherence[1][k], 0.0);
   }
+  // The composite of the same records: its windows (2 500 to 40 000 samples, 21 to 396
+  // segments) average far fewer segments than the 256-sample estimate's 1 562, so each response
+  // is held by its own random error (3 eps at 85 % of the log-spaced frequencies up to half the
+  // Nyquist frequency: 89 % for the second input with this seed; neighbouring points share their
+  // bins, so they are not independent trials), and the coherences by their theory.
+  const TwoInputResponse c = CompositeTwoInputResponse({{x1, x2, y}}, 100, {});
+  ASSERT_EQ(c.freq_hz.size(), 200u);
+  double c1 = 0, c2 = 0, cin = 0;
+  for (std::size_t k = 0; k < c.freq_hz.size(); ++k) {
+    const std::complex<double> z =
+        std::exp(std::complex<double>(0, -2 * std::numbers::pi * c.freq_hz[k] / 100));
+    const std::complex<double> h1 = (1 - a) * z / (1.0 - a * z), h2 = -0.5 * z * z;
+    c1 += std::abs(c.h[0][k] - h1) / std::abs(h1) <= 3 * c.random_error[0][k] + 0.02;
+    c2 += std::abs(c.h[1][k] - h2) / std::abs(h2) <= 3 * c.random_error[1][k] + 0.02;
+    // The lowest frequencies rest on the longest window alone (21 segments): a wider spread.
+    EXPECT_NEAR(c.input_coherence[k], 0.7 * 0.7 / (0.7 * 0.7 + 0.25), 0.15);
+    cin += c.input_coherence[k] / 200;
+    // The output's share the inputs explain: S / (S + noise^2), S = |h1 + 0.7 h2|^2 + 0.25 |h2|^2.
+    const double sig = std::norm(h1 + 0.7 * h2) + 0.25 * std::norm(h2);
+    EXPECT_NEAR(c.multiple_coherence[k], sig / (sig + noise * noise), 0.15) << c.freq_hz[k];
+  }
+  EXPECT_NEAR(cin, 0.7 * 0.7 / (0.7 * 0.7 + 0.25), 0.03);
+  EXPECT_GE(c1, 0.85 * 200);
+  EXPECT_GE(c2, 0.85 * 200);
 }
 
 }  // namespace
