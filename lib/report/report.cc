@@ -12,6 +12,7 @@
 
 #include "common/atomic_file.h"
 #include "common/error.h"
+#include "preprocess/frequency_response.h"
 #include "preprocess/signal.h"
 
 namespace crossid {
@@ -357,7 +358,28 @@ ReportResult WriteValidationReport(const std::string& dir, const std::string& ve
       bode.panels = {pm, pp};
       plot(bode);
     }
-    for (const char* kind : {"_fit", "_residuals", "_correlation", "_input_spectrum", "_bode"}) {
+    // The flight's own frequency response (composite, with coherence and random-error bands),
+    // the identified model drawn over it: the frequency-domain view of the same check.
+    if (m.model != "yaw" && m.u.size() >= 160 && m.u.size() == m.y.size()) {
+      const double fs = 1.0 / ((m.t.back() - m.t.front()) / static_cast<double>(m.t.size() - 1));
+      try {
+        const FrequencyResponseEstimate r = CompositeFrequencyResponse({{m.u, m.y}}, fs, {});
+        std::vector<std::complex<double>> hm;
+        for (double f : r.freq_hz) hm.push_back(FrequencyResponse(m.estimate, 2 * std::numbers::pi * f));
+        std::string msg;
+        if (!PlotFrequencyResponse(
+                dir, id + "_frf",
+                fmt::format("{}: {} -> {} on {}, and the model", m.model, m.input_name, m.output_name, m.log),
+                r, {{"identified", hm}}, 0.6, &msg)) {
+          out.plotted = false;
+          out.message = msg;
+        }
+        out.figures.push_back(id + "_frf");
+      } catch (const Error& e) {
+        h << "<p>No frequency response of this flight: " << Html(e.what()) << ".</p>\n";
+      }
+    }
+    for (const char* kind : {"_fit", "_residuals", "_correlation", "_input_spectrum", "_bode", "_frf"}) {
       const std::string stem = id + kind;
       if (std::find(out.figures.begin(), out.figures.end(), stem) == out.figures.end()) continue;
       h << "<figure><a href=\"" << stem << ".png\"><img src=\"" << stem << ".svg\" alt=\"" << stem

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <numbers>
@@ -171,6 +172,11 @@ TEST(Report, EveryFigureExistsIsValidAndIsReferenced) {
     EXPECT_FALSE(test::ReadText(out + "/" + f + ".dat").empty());
     EXPECT_NE(html.find("src=\"" + f + ".svg\""), std::string::npos) << f;
   }
+  // The flight's own frequency response with its coherence, the model over it.
+  ASSERT_NE(std::find(rr.figures.begin(), rr.figures.end(), "m1_frf"), rr.figures.end());
+  const std::string frf = test::ReadText(out + "/m1_frf.gp");
+  EXPECT_NE(frf.find("coherence"), std::string::npos);
+  EXPECT_NE(frf.find("title \"identified\""), std::string::npos) << frf;
   // Axis labels with units, and legends.
   const std::string fit = test::ReadText(out + "/m1_fit.gp");
   EXPECT_NE(fit.find("set ylabel \"phi (rad)\""), std::string::npos);
