@@ -109,6 +109,9 @@ po::options_description FitOptionsDescription() {
       "frequency domain: draw the response with the model into DIR (gnuplot: fit_SECTION.svg, ...)")(
       "verify", po::value<std::vector<std::string>>()->composing(),
       "frequency domain: a flight not used in the fit, for the time-domain verification (repeatable)")(
+      "reference", po::value<std::string>(),
+      "frequency domain, closed-loop flights: the loop's reference or injected sweep; the plant's response "
+      "as (reference -> output) / (reference -> input)")(
       "output-shift", po::value<double>(),
       "s: each output sample was measured this long after its time stamp (e.g. one loop); the delay is then "
       "the physical one")(
@@ -271,9 +274,10 @@ void PrintFitText(const FitJob& job, const FitResult& r, const std::vector<Exper
 // time domain on the flights (and on --verify flights not used), written as the time-domain fit is.
 int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::vector<Experiment>& ex,
                     const FitResult& td, const FitOptions& fo, const ExperimentOptions& eo,
-                    const std::string& vpath) {
+                    const std::string& vpath, std::vector<std::vector<double>> references) {
   const std::string cmd = job.spec.gyro_mode ? "identify gyro" : "identify " + job.spec.name;
   FrequencyFitOptions o;
+  o.references = std::move(references);
   o.max_delay_s = fo.max_delay_s;
   o.min_coherence = RangeOption(vm, "min-coherence", 0, 0.99, o.min_coherence);
   o.f_max_hz = RangeOption(vm, "fmax", 1e-3, 1e6, 0);
@@ -347,6 +351,7 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
     j["model"] = job.spec.name;
     j["equation"] = job.spec.equation;
     j["domain"] = "frequency";
+    if (vm.count("reference")) j["reference"] = vm["reference"].as<std::string>();
     j["vehicle"] = vpath;
     j["section"] = job.section;
     j["written"] = !dry;
@@ -370,10 +375,13 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
     return 0;
   }
   std::cout << fmt::format(
-      "{} ({}), frequency domain: {} frequencies with coherence >= {:g} in {:.3g}-{:.3g} Hz, {} "
+      "{} ({}), frequency domain{}: {} frequencies with coherence >= {:g} in {:.3g}-{:.3g} Hz, {} "
       "iterations\n",
-      job.spec.name, job.spec.equation, ff.points, o.min_coherence, ff.band_lo_hz, ff.band_hi_hz,
-      ff.iterations);
+      job.spec.name, job.spec.equation,
+      vm.count("reference") ? fmt::format(" (closed loop: the plant as ({0} -> output) / ({0} -> input))",
+                                          vm["reference"].as<std::string>())
+                            : std::string(),
+      ff.points, o.min_coherence, ff.band_lo_hz, ff.band_hi_hz, ff.iterations);
   for (const FrequencyParameter& p : ff.parameters) {
     const ParameterEstimate* t = nullptr;
     for (const ParameterEstimate& q : td.parameters)
@@ -453,11 +461,16 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   const std::string domain = vm["domain"].as<std::string>();
   if (domain != "time" && domain != "frequency") throw UsageError("--domain must be time or frequency");
   const bool frequency = domain == "frequency";
-  for (const char* only : {"min-coherence", "fmin", "fmax", "max-cost", "verify", "plot"}) {
+  for (const char* only : {"min-coherence", "fmin", "fmax", "max-cost", "verify", "plot", "reference"}) {
     if (vm.count(only) && !frequency)
       throw UsageError(fmt::format("--{} goes with --domain frequency", only));
   }
   std::vector<Experiment> ex;
+  std::vector<std::vector<double>> references;  // --reference: each log's, cut and filtered as its input
+  const std::string reference = vm.count("reference") ? vm["reference"].as<std::string>() : "";
+  if (!reference.empty() && job.spec.model == IdentifiedModel::kThrust)
+    throw UsageError(
+        "--reference takes a model of one input channel (not thrust, whose input is the four motors)");
   for (const auto& path : logs) {
     const LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0);
     if (job.spec.gyro_mode) {
@@ -467,9 +480,17 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
       }
     }
     ex.push_back(MakeExperiment(in.data, job.spec, eo));
+    if (!reference.empty()) {
+      if (reference == ex.back().input_name || reference == job.spec.output)
+        throw UsageError("--reference must be a third channel (the loop's setpoint or injected sweep)");
+      ExperimentOptions ro = eo;
+      ro.input_override = reference;
+      ro.trims.clear();
+      references.push_back(MakeExperiment(in.data, job.spec, ro).u);
+    }
   }
   const FitResult r = FitProcessModel(ex, job.structure, fo);
-  if (frequency) return RunFrequencyJob(vm, job, ex, r, fo, eo, vpath);
+  if (frequency) return RunFrequencyJob(vm, job, ex, r, fo, eo, vpath, std::move(references));
   if (!r.IsUsable()) {
     const FitProblem& p = r.problems.front();
     const std::string what = WhatToDo(p);

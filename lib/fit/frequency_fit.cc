@@ -79,12 +79,14 @@ struct Residuals {
   std::vector<std::size_t> at;  // frequencies in the band
   const Layout& l;
   const ProcessModel& like;
+  Intersample hold{};
   bool operator()(double const* const* x, double* out) const {
     const ProcessModel m = ModelOf(l, like, x[0]);
     const double scale = 20.0 / static_cast<double>(at.size());
     for (std::size_t k = 0; k < at.size(); ++k) {
       const std::size_t i = at[k];
-      const std::complex<double> t = FrequencyResponse(m, 2 * std::numbers::pi * r.freq_hz[i]);
+      const double w_rad = 2 * std::numbers::pi * r.freq_hz[i];
+      const std::complex<double> t = hold.Response(m, w_rad);
       const std::complex<double> hm = r.h[i];
       const double mag = 20 * std::log10(std::abs(hm)) - 20 * std::log10(std::abs(t));
       const double ph = WrapDeg((std::arg(hm) - std::arg(t)) * 180 / std::numbers::pi);
@@ -109,11 +111,16 @@ bool FrequencyFitOptions::IsValid(std::string* why) const {
   return true;
 }
 
+std::complex<double> Intersample::Response(const ProcessModel& m, double w) const {
+  return interval_s > 0 && zero_order ? DiscreteFrequencyResponse(m, w, interval_s, true)
+                                      : FrequencyResponse(m, w);
+}
+
 double CiferCost(const FrequencyResponseEstimate& response, const std::vector<bool>& in_band,
-                 const ProcessModel& model) {
+                 const ProcessModel& model, const Intersample& hold) {
   Layout l;
   l.full = ParameterValues(model);
-  Residuals res{response, {}, l, model};
+  Residuals res{response, {}, l, model, hold};
   for (std::size_t i = 0; i < in_band.size(); ++i)
     if (in_band[i]) res.at.push_back(i);
   if (res.at.empty()) return NAN;
@@ -142,9 +149,23 @@ FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& ex, const M
       throw Error(e.source, "sampled at another rate than the first experiment: one rate for a response");
     records.push_back({e.u, e.y});
   }
+  if (!o.references.empty() && o.references.size() != ex.size())
+    throw Error("internal: one reference per experiment");
   FrequencyFitResult out;
   try {
-    out.response = CompositeFrequencyResponse(records, 1.0 / ex[0].h, o.composite);
+    if (o.references.empty()) {
+      out.response = CompositeFrequencyResponse(records, 1.0 / ex[0].h, o.composite);
+    } else {
+      std::vector<Record> to_input, to_output;
+      for (std::size_t i = 0; i < ex.size(); ++i) {
+        if (o.references[i].size() != ex[i].u.size())
+          throw Error(ex[i].source, "the reference and the input differ in length");
+        to_input.push_back({o.references[i], ex[i].u});
+        to_output.push_back({o.references[i], ex[i].y});
+      }
+      out.response = ClosedLoopResponse(CompositeFrequencyResponse(to_input, 1.0 / ex[0].h, o.composite),
+                                        CompositeFrequencyResponse(to_output, 1.0 / ex[0].h, o.composite));
+    }
   } catch (const Error& e) {
     throw Error(ex[0].source, e.what());  // the response's reason, naming the flight
   }
@@ -170,11 +191,12 @@ FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& ex, const M
   out.band_lo_hz = r.freq_hz[at.front()];
   out.band_hi_hz = r.freq_hz[at.back()];
   const Layout l = MakeLayout(s, start, o, ex[0].h);
+  out.hold = Intersample{ex[0].h, s.zero_order_hold};
   const int np = static_cast<int>(l.free.size());
   std::vector<double> x(l.free.size());
   for (std::size_t k = 0; k < l.free.size(); ++k) x[k] = l.full[l.free[k]];
-  auto* cost =
-      new ceres::DynamicNumericDiffCostFunction<Residuals, ceres::CENTRAL>(new Residuals{r, at, l, start});
+  auto* cost = new ceres::DynamicNumericDiffCostFunction<Residuals, ceres::CENTRAL>(
+      new Residuals{r, at, l, start, out.hold});
   cost->AddParameterBlock(np);
   cost->SetNumResiduals(static_cast<int>(2 * at.size()));
   ceres::Problem problem;

@@ -11,6 +11,7 @@
 // the composite's denser points share their spectra).
 #pragma once
 
+#include <complex>
 #include <string>
 #include <vector>
 
@@ -29,6 +30,11 @@ struct FrequencyFitOptions {
   double tau_max_s = 20;
   double max_delay_s = 0.5;
   int max_iterations = 200;
+  /// Closed-loop flights: each experiment's reference (the setpoint, or an injected sweep: an
+  /// excitation the loop's noise does not reach), as long as its input; the response is then the
+  /// plant's from the reference, (reference -> output) / (reference -> input) (ClosedLoopResponse),
+  /// free of the feedback's bias. Empty: the plain input -> output response.
+  std::vector<std::vector<double>> references;
   bool IsValid(std::string* why) const;
 };
 
@@ -40,11 +46,25 @@ struct FrequencyParameter {
   double cramer_rao_percent = 0, insensitivity_percent = 0;
 };
 
+/// The model's response as the fit compares it with a flight's. An input held over each sample
+/// (ModelStructure's zero_order_hold: a digital command to the servos or the mixer) makes the
+/// sampled output's response to the sampled input exactly the discrete one of the model held
+/// (DiscreteFrequencyResponse, with the delay as the time-domain fit applies it: half a sample of
+/// the hold's lag is not taken for the plant's delay). Otherwise (the default, foh: a pilot's
+/// stick, a smooth signal sampled) the continuous H(jw), exact for a band-limited input, which the
+/// time-domain fit's linear interpolation approximates.
+struct Intersample {
+  double interval_s = 0;
+  bool zero_order = false;
+  std::complex<double> Response(const ProcessModel& m, double w) const;
+};
+
 struct FrequencyFitResult {
   ProcessModel model;
   ProcessModel model_std;  ///< each parameter's Cramer-Rao bound in its own field (NaN: not fitted)
   std::vector<FrequencyParameter> parameters;  ///< the fitted ones, in the model's order (delay last)
   double cost = 0;                             ///< CIFER's J at the optimum
+  Intersample hold;                            ///< how the model's response was taken (CiferCost's)
   std::size_t points = 0;                      ///< frequencies in the band
   double band_lo_hz = 0, band_hi_hz = 0;
   FrequencyResponseEstimate response;  ///< the flights' composite response
@@ -55,7 +75,8 @@ struct FrequencyFitResult {
 };
 
 /// Fits `structure`'s model (started from `start`, e.g. the time-domain estimate; its delay held
-/// unless structure.estimate_delay; the tied hover model keeps tau2 = tau1) to the composite
+/// unless structure.estimate_delay; the tied hover model keeps tau2 = tau1; its response times the
+/// intersample hold's, structure.zero_order_hold at the flights' interval) to the composite
 /// response of `experiments` (their inputs and outputs; all at one sample rate). Throws
 /// crossid::Error naming the first experiment when the response has fewer than 5 frequencies with
 /// gamma^2 >= min_coherence, or for the yaw model (its second input, p q, has no place in a
@@ -65,8 +86,8 @@ FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& experiments
                                       const FrequencyFitOptions& options);
 
 /// CIFER's cost of `model` against `response` over the frequencies where `in_band` (the same
-/// definition the fit minimises).
+/// definition the fit minimises; the fit takes the flights' intersample behaviour).
 double CiferCost(const FrequencyResponseEstimate& response, const std::vector<bool>& in_band,
-                 const ProcessModel& model);
+                 const ProcessModel& model, const Intersample& hold = {});
 
 }  // namespace crossid

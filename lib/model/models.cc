@@ -124,4 +124,8 @@ std::complex<double> FrequencyResponse(const ProcessModel& model, double w) {
   return std::visit([w](const auto& m) { return FrequencyResponse(m, w); }, model);
 }
 
+std::complex<double> DiscreteFrequencyResponse(const ProcessModel& model, double w, double h, bool zoh) {
+  return std::visit([&](const auto& m) { return DiscreteFrequencyResponse(m, w, h, zoh); }, model);
+}
+
 }  // namespace crossid

@@ -24,6 +24,8 @@
 #include <variant>
 #include <vector>
 
+#include "model/lti.h"
+
 namespace crossid {
 
 /// The commercial gyro's two modes (thesis section 3.4): hover holds angles, cruise holds rates.
@@ -392,6 +394,31 @@ std::complex<double> FrequencyResponse(const Model& m, double w) {
   return x(0) * std::exp(C(0, -w * DelayOf(m)));
 }
 
+/// H(e^jwh) from the first input to the output of the model as the time-domain fit simulates it
+/// at the sample interval h: discretised exactly (DiscretiseFoh: the input interpolated linearly
+/// between samples, or held when `zero_order_hold`), x[k+1] = Phi x[k] + G0 u[k] + G1 (u[k+1] -
+/// u[k]), so C (zI - Phi)^-1 (G0 + G1 (z - 1)); its delay as the fit applies it, whole samples and
+/// the fraction f between two, z^-n (1 - f + f z^-1). Below about a tenth of the sample rate it is
+/// the continuous FrequencyResponse; towards the Nyquist frequency the hold's phase (half a sample)
+/// and the interpolation's gain set it apart.
+template <typename Model>
+std::complex<double> DiscreteFrequencyResponse(const Model& m, double w, double h, bool zero_order_hold) {
+  constexpr int N = Model::kStates, M = Model::kInputs;
+  using C = std::complex<double>;
+  Eigen::Matrix<double, N, N> A;
+  Eigen::Matrix<double, N, M> B;
+  m.StateSpace(&A, &B);
+  const FohDiscrete<double, N, M> d = DiscretiseFoh<double, N, M>(A, B, h);
+  const C z = std::exp(C(0.0, w * h));
+  Eigen::Matrix<C, N, 1> g = d.g0.template cast<C>().col(0);
+  if (!zero_order_hold) g += (z - 1.0) * d.g1.template cast<C>().col(0);
+  const Eigen::Matrix<C, N, N> zI = z * Eigen::Matrix<C, N, N>::Identity() - d.phi.template cast<C>();
+  const Eigen::Matrix<C, N, 1> x = zI.partialPivLu().solve(g);
+  const double samples = DelayOf(m) / h;
+  const double whole = std::floor(samples), f = samples - whole;
+  return x(0) * std::pow(z, -whole) * (1.0 - f + f / z);
+}
+
 /// Any identified model, as the estimator returns it and validate and the report take it.
 using ProcessModel =
     std::variant<FirstOrderRate<>, GyroHover<>, RotorThrust<>, YawTorque<>, ProcessP1<>, ProcessP2<>,
@@ -412,5 +439,7 @@ double DelayOf(const ProcessModel& m);
 /// error builds up over seconds, not over its rotor lag tau_f).
 double TimeScale(const ProcessModel& m);
 std::complex<double> FrequencyResponse(const ProcessModel& m, double w);
+std::complex<double> DiscreteFrequencyResponse(const ProcessModel& m, double w, double h,
+                                               bool zero_order_hold);
 
 }  // namespace crossid

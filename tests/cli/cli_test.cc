@@ -653,6 +653,23 @@ TEST(CliSystemId, SweepsImportAndProcessModel) {
             std::string::npos)
       << written;
   EXPECT_NE(written.find("mass: 1.2"), std::string::npos);  // merged
+  // In the frequency domain, the plant from the injected chirp as the reference and the held
+  // input's own response (no half sample of the hold taken for delay): b, d, tau_m within a few
+  // Cramer-Rao bounds, Td within one.
+  r = Crossid(
+      fit +
+      " --structure P2D --intersample zoh --output-shift 0.0025 --domain frequency --reference sid_targ "
+      "--dry-run --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto fd = nlohmann::json::parse(r.out);
+  EXPECT_EQ(fd["reference"], "sid_targ");
+  const auto fp = fd["parameters"];
+  EXPECT_NEAR(fp["Td"]["value"].get<double>(), 0.0075, fp["Td"]["std"].get<double>());
+  EXPECT_NEAR(fp["K"]["value"].get<double>(), 45.0 / 1.6, 2 * fp["K"]["std"].get<double>());
+  EXPECT_NEAR(fp["Tp1"]["value"].get<double>(), 1 / 1.6, 2 * fp["Tp1"]["std"].get<double>());
+  EXPECT_NEAR(fp["Tp2"]["value"].get<double>(), 0.024, 4 * fp["Tp2"]["std"].get<double>());
+  EXPECT_EQ(Crossid(fit + " --structure P2D --reference sid_targ").status, 2);  // time domain: no reference
+  EXPECT_EQ(Crossid(fit + " --structure P2D --domain frequency --reference sid_p").status, 2);
   // Usage errors change nothing.
   for (const std::string bad : {" --structure P0D", " --structure P2DD", " --structure P3I", " --structure",
                                 " --structure P2D --name 'a b'", " --structure P2D --output-shift -1",

@@ -132,7 +132,7 @@ TEST(FrequencyFit, CiferCostAsDefined) {
   w /= static_cast<double>(n);
   // The fitted model scaled by 1.5: its own (small) misfit plus the 3.52 dB everywhere.
   FirstOrderRate<> strong = std::get<FirstOrderRate<>>(r.model);
-  const double own = CiferCost(r.response, r.in_band, r.model);
+  const double own = CiferCost(r.response, r.in_band, r.model, r.hold);
   EXPECT_NEAR(own, r.cost, 1e-9 * std::max(1.0, r.cost));
   strong.K *= 1.5;
   const double db = 20 * std::log10(1.5);

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <complex>
+#include <numbers>
 
 #include "fit/estimator.h"
 #include "model/models.h"
@@ -123,6 +124,33 @@ void ExpectRecovered(const M& truth, ModelKind kind, double noise, double tolera
 // Within a few percent, and within 4 standard deviations; with three lags (P3, P2I) the fastest
 // pole and the delay trade against each other (their sum is what the band determines), so those
 // two are held to 25 % and to their uncertainties.
+// The discrete response of a first-order model held over each sample, against its closed form
+// K (1 - a) z^-1 / (1 - a z^-1), a = e^(-h / tau), with a delay of 2.4 samples as the time-domain
+// fit applies it (z^-2 (0.6 + 0.4 z^-1)); interpolated (foh) it is the continuous response at low
+// frequency.
+TEST(Process, DiscreteResponsesAreTheirDifferenceEquations) {
+  const double K = -2.3, tau = 0.03, h = 0.01;
+  const FirstOrderRate<> m{K, tau, 2.4 * h};
+  const double a = std::exp(-h / tau);
+  for (const double f : {0.5, 5.0, 20.0, 49.0}) {
+    const double w = 2 * std::numbers::pi * f;
+    const std::complex<double> z = std::exp(std::complex<double>(0, w * h));
+    const std::complex<double> want = K * (1 - a) / z / (1.0 - a / z) / (z * z) * (0.6 + 0.4 / z);
+    EXPECT_LT(std::abs(DiscreteFrequencyResponse(ProcessModel(m), w, h, true) - want), 1e-12 * std::abs(want))
+        << f;
+  }
+  const double w = 2 * std::numbers::pi * 0.5;
+  const std::complex<double> c = FrequencyResponse(ProcessModel(m), w);
+  EXPECT_LT(std::abs(DiscreteFrequencyResponse(ProcessModel(m), w, h, false) / c - 1.0), 2e-3);
+  // A second-order model: the held response is the continuous one lagged by about half a sample
+  // at low frequency.
+  const GyroHover<> g{0.86, 0.08, 0.05, 0.0};
+  const std::complex<double> held = DiscreteFrequencyResponse(ProcessModel(g), w, h, true);
+  const std::complex<double> cont = FrequencyResponse(ProcessModel(g), w);
+  EXPECT_NEAR(std::abs(held) / std::abs(cont), 1, 1e-3);
+  EXPECT_NEAR(std::arg(cont / held) / w, h / 2, 0.02 * h);
+}
+
 TEST(Process, EveryStructureIsRecoveredFromItsOwnFlight) {
   ProcessP1<> p1;
   p1.K = 2.5, p1.Tp1 = 0.15, p1.Td = 0.02;
