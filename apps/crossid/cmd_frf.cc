@@ -145,6 +145,15 @@ FrequencyResponseEstimate ResponseEstimator::operator()(const std::vector<Record
                : CompositeFrequencyResponse(records, rate, composite);
 }
 
+void AddResponseEstimateOptions(po::options_description& d) {
+  d.add_options()("range", po::value<std::string>(), "limit each log to T0:T1 (s)")(
+      "window", po::value<double>(), "one plain Welch estimate with segments of N samples")(
+      "overlap", po::value<double>(), "segment overlap, fraction (plain 0.5, composite 0.8)")(
+      "taper", po::value<std::string>(), "hann (default) or rect")(
+      "points", po::value<double>(), "composite: log-spaced frequencies (default 200)")(
+      "fmax", po::value<double>(), "composite: top frequency, Hz (default half the Nyquist frequency)");
+}
+
 ResponseLogs LoadResponseLogs(const po::variables_map& vm, const std::string& command,
                               const std::vector<std::string>& need) {
   ResponseLogs out;
@@ -335,12 +344,6 @@ Command FrfCommand() {
     d.add_options()("input", po::value<std::vector<std::string>>(),
                     "input channel (ua, ue, ur, uth, ...); twice: the conditioned two-input responses")(
         "output", po::value<std::string>(), "output channel (p, q, r, phi, ...)")(
-        "range", po::value<std::string>(), "limit each log to T0:T1 (s)")(
-        "window", po::value<double>(), "one plain Welch estimate with segments of N samples")(
-        "overlap", po::value<double>(), "segment overlap, fraction (plain 0.5, composite 0.8)")(
-        "taper", po::value<std::string>(), "hann (default) or rect")(
-        "points", po::value<double>(), "composite: log-spaced frequencies (default 200)")(
-        "fmax", po::value<double>(), "composite: top frequency, Hz (default half the Nyquist frequency)")(
         "json", "print the response as one JSON object")("csv", po::value<std::string>(),
                                                          "write the response as CSV to FILE")(
         "plot", po::value<std::string>(),
@@ -352,6 +355,7 @@ Command FrfCommand() {
         "handling-qualities", po::value<std::string>(),
         "attitude or rate: ADS-33 bandwidth and phase delay of the attitude response (a rate one divided by "
         "jw)");
+    AddResponseEstimateOptions(d);
     AddLogReadOptions(d);
     return d;
   };

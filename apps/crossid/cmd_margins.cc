@@ -336,15 +336,10 @@ Command MarginsCommand() {
         "injection", po::value<std::string>(), "the injection itself, when the plant input is not logged")(
         "reference", po::value<std::string>(), "the loop's reference channel (ref_phi, ...)")(
         "output", po::value<std::string>(), "the loop's measured output (phi, ...)")(
-        "range", po::value<std::string>(), "limit each log to T0:T1 (s)")(
-        "window", po::value<double>(), "one plain Welch estimate with segments of N samples")(
-        "overlap", po::value<double>(), "segment overlap, fraction (plain 0.5, composite 0.8)")(
-        "taper", po::value<std::string>(), "hann (default) or rect")(
-        "points", po::value<double>(), "composite: log-spaced frequencies (default 200)")(
-        "fmax", po::value<double>(), "composite: top frequency, Hz (default half the Nyquist frequency)")(
         "min-coherence", po::value<double>(), "the band the margins are read in (default 0.6)")(
         "json", "print the margins as one JSON object")(
         "plot", po::value<std::string>(), "draw the broken loop's Bode plot into DIR (gnuplot)");
+    AddResponseEstimateOptions(d);
     AddLogReadOptions(d);
     return d;
   };

@@ -30,5 +30,7 @@ struct ResponseEstimator {
 };
 /// From --window, --overlap, --taper, --points, --fmax; throws UsageError for values out of range.
 ResponseEstimator ResponseEstimatorFromOptions(const po::variables_map& vm);
+/// --range, --window, --overlap, --taper, --points, --fmax: the options the two functions above read.
+void AddResponseEstimateOptions(po::options_description& d);
 
 }  // namespace crossid::cli

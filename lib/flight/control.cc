@@ -192,13 +192,14 @@ std::complex<double> BrokenLoopResponse(const ControlGains& gains, const GyroPla
   // rate model's (A, B) with the angle its integral, x = [angle, rate], over one step.
   Eigen::Matrix<double, 1, 1> a, b;
   rate->StateSpace(&a, &b);
-  Eigen::Matrix3d aug = Eigen::Matrix3d::Zero();
-  aug(0, 1) = 1.0;
-  aug(1, 1) = a(0, 0);
-  aug(1, 2) = b(0, 0);
-  const Eigen::Matrix3d e = Expm<double, 3>(aug * T);
-  const Eigen::Matrix2d phi = e.topLeftCorner<2, 2>();
-  const Eigen::Vector2d gamma = e.topRightCorner<2, 1>();
+  Eigen::Matrix2d A = Eigen::Matrix2d::Zero();
+  Eigen::Vector2d B = Eigen::Vector2d::Zero();
+  A(0, 1) = 1.0;
+  A(1, 1) = a(0, 0);
+  B(1) = b(0, 0);
+  const FohDiscrete<double, 2, 1> held = DiscretiseFoh<double, 2, 1>(A, B, T);  // g0: the held input's
+  const Eigen::Matrix2d& phi = held.phi;
+  const Eigen::Vector2d gamma = held.g0;
   const C z = std::exp(C(0.0, w * T));
   const Eigen::Vector2cd x =
       (z * Eigen::Matrix2cd::Identity() - phi.cast<C>()).partialPivLu().solve(gamma.cast<C>());  // per unit u

@@ -472,27 +472,40 @@ void AppendTwoInput(double f, const std::array<cd, 6>& u, double equivalent, Two
 
 }  // namespace
 
-TwoInputResponse WelchTwoInputResponse(const std::vector<TwoInputRecord>& records, double fs,
-                                       const WelchOptions& o) {
+namespace {
+
+// The two-input records as signal sets (x1, x2, y), checked (equal lengths, finite samples, a
+// positive rate); `longest` the longest record.
+std::vector<SignalSet> TwoInputSets(const std::vector<TwoInputRecord>& records, double fs,
+                                    std::size_t* longest) {
   std::vector<Record> check;
+  std::vector<SignalSet> sets;
+  *longest = 0;
   for (const TwoInputRecord& r : records) {
     if (r.x2.size() != r.x1.size()) throw Error("the two inputs' records differ in length");
     check.push_back({r.x1, r.y});
     check.push_back({r.x2, r.y});
+    sets.push_back({r.x1, r.x2, r.y});
+    *longest = std::max(*longest, r.x1.size());
   }
   CheckRecords(check, fs);
+  return sets;
+}
+
+}  // namespace
+
+TwoInputResponse WelchTwoInputResponse(const std::vector<TwoInputRecord>& records, double fs,
+                                       const WelchOptions& o) {
   std::string why;
   if (!o.IsValid(&why)) throw Error(why);
+  std::size_t longest = 0;
+  const std::vector<SignalSet> sets = TwoInputSets(records, fs, &longest);
   const std::size_t n = o.window;
   const std::size_t step = n - static_cast<std::size_t>(std::floor(o.overlap * static_cast<double>(n)));
-  std::size_t longest = 0;
-  for (const auto& r : records) longest = std::max(longest, r.x1.size());
   if (n > longest) {
     throw Error(fmt::format("the window of {} samples is longer than every record (the longest holds {})", n,
                             longest));
   }
-  std::vector<SignalSet> sets;
-  for (const TwoInputRecord& r : records) sets.push_back({r.x1, r.x2, r.y});
   const SpectralSums sums = SumSpectra(sets, n, step, o.taper);
   const std::size_t bins = n / 2 + 1, segments = sums.segments;
   const double equivalent = sums.equivalent;
@@ -509,20 +522,11 @@ TwoInputResponse WelchTwoInputResponse(const std::vector<TwoInputRecord>& record
 
 TwoInputResponse CompositeTwoInputResponse(const std::vector<TwoInputRecord>& records, double fs,
                                            const CompositeOptions& o) {
-  std::vector<Record> check;
-  for (const TwoInputRecord& r : records) {
-    if (r.x2.size() != r.x1.size()) throw Error("the two inputs' records differ in length");
-    check.push_back({r.x1, r.y});
-    check.push_back({r.x2, r.y});
-  }
-  CheckRecords(check, fs);
   std::string why;
   if (!o.IsValid(&why)) throw Error(why);
   std::size_t longest = 0;
-  for (const auto& r : records) longest = std::max(longest, r.x1.size());
+  const std::vector<SignalSet> sets = TwoInputSets(records, fs, &longest);
   const std::vector<std::size_t> sizes = CompositeWindowLengths(longest, o.windows);
-  std::vector<SignalSet> sets;
-  for (const TwoInputRecord& r : records) sets.push_back({r.x1, r.x2, r.y});
   // Each window's spectral matrix, density-scaled (so that the windows' matrices weigh by their
   // errors alone when they are summed), and its independent averages.
   struct Est {
