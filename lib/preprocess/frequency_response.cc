@@ -9,8 +9,19 @@
 #include <numbers>
 #include <thread>
 #if CROSSID_HAVE_POCKETFFT
+#include <cstdlib>
+// pocketfft asks aligned_alloc(64, n) for sizes n that are not multiples of 64, which C11 leaves
+// undefined (glibc takes them, AddressSanitizer refuses them): its calls are sent here, the size
+// rounded up (its buffers are freed with free(), as aligned_alloc's may be).
+namespace crossid::pocketfft_alloc {
+inline void* Aligned(std::size_t alignment, std::size_t size) {
+  return std::aligned_alloc(alignment, (size + alignment - 1) / alignment * alignment);
+}
+}  // namespace crossid::pocketfft_alloc
 #define POCKETFFT_NO_MULTITHREADING
+#define aligned_alloc(alignment, size) crossid::pocketfft_alloc::Aligned(alignment, size)
 #include <pythran/pythonic/numpy/fft/pocketfft.hpp>
+#undef aligned_alloc
 #else
 #include <unsupported/Eigen/FFT>
 #endif
