@@ -175,7 +175,7 @@ COMMANDS = {
     ("identify", "trim"): ["log"], ("identify", "thrust"): ["log"], ("identify", "yaw"): ["log"],
     ("identify", "gyro"): ["log"], ("identify", "process"): ["log"], ("identify", "static"): ["csv"], ("simulate",): [], ("validate",): ["log"],
     ("inertia",): ["rig"], ("cg",): ["photos"], ("ulog",): ["ulog"], ("import",): ["csv", "ulog", "log", "bin", "bbl"],
-    ("record",): [], ("replay",): ["log"], ("frf",): ["log"], ("step",): ["log"], ("dataflash",): ["bin", "ulog"],
+    ("record",): [], ("replay",): ["log"], ("frf",): ["log"], ("step",): ["log"], ("margins",): ["log"], ("dataflash",): ["bin", "ulog"],
 }
 VALUE_KIND = {"params": "vehicle", "profile": "log", "fit": "log"}
 OUTPUTS = {"output", "csv", "split", "report", "plot"}
