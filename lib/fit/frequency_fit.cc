@@ -112,8 +112,7 @@ bool FrequencyFitOptions::IsValid(std::string* why) const {
 }
 
 std::complex<double> Intersample::Response(const ProcessModel& m, double w) const {
-  return interval_s > 0 && zero_order ? DiscreteFrequencyResponse(m, w, interval_s, true)
-                                      : FrequencyResponse(m, w);
+  return interval_s > 0 ? DiscreteFrequencyResponse(m, w, interval_s, zero_order) : FrequencyResponse(m, w);
 }
 
 double CiferCost(const FrequencyResponseEstimate& response, const std::vector<bool>& in_band,
@@ -130,6 +129,14 @@ double CiferCost(const FrequencyResponseEstimate& response, const std::vector<bo
   double j = 0;
   for (double v : r) j += v * v;
   return j;
+}
+
+double ResponseTimeScale(const ProcessModel& m, double f_hz) {
+  const double w = 2 * std::numbers::pi * f_hz, dw = 1e-3 * w;
+  // ln H's step as the log of the ratio: no phase unwrapping.
+  const std::complex<double> a = FrequencyResponse(m, w - dw), b = FrequencyResponse(m, w + dw);
+  const double tau = std::abs(std::log(b / a)) / (2 * dw);
+  return std::isfinite(tau) ? tau : 0.0;
 }
 
 FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& ex, const ModelStructure& s,
@@ -152,9 +159,11 @@ FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& ex, const M
   if (!o.references.empty() && o.references.size() != ex.size())
     throw Error("internal: one reference per experiment");
   FrequencyFitResult out;
+  CompositeOptions co = o.composite;
+  if (!co.time_scale) co.time_scale = [&start](double f) { return ResponseTimeScale(start, f); };
   try {
     if (o.references.empty()) {
-      out.response = CompositeFrequencyResponse(records, 1.0 / ex[0].h, o.composite);
+      out.response = CompositeFrequencyResponse(records, 1.0 / ex[0].h, co);
     } else {
       std::vector<Record> to_input, to_output;
       for (std::size_t i = 0; i < ex.size(); ++i) {
@@ -163,8 +172,8 @@ FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& ex, const M
         to_input.push_back({o.references[i], ex[i].u});
         to_output.push_back({o.references[i], ex[i].y});
       }
-      out.response = ClosedLoopResponse(CompositeFrequencyResponse(to_input, 1.0 / ex[0].h, o.composite),
-                                        CompositeFrequencyResponse(to_output, 1.0 / ex[0].h, o.composite));
+      out.response = ClosedLoopResponse(CompositeFrequencyResponse(to_input, 1.0 / ex[0].h, co),
+                                        CompositeFrequencyResponse(to_output, 1.0 / ex[0].h, co));
     }
   } catch (const Error& e) {
     throw Error(ex[0].source, e.what());  // the response's reason, naming the flight

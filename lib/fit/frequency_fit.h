@@ -22,7 +22,10 @@
 namespace crossid {
 
 struct FrequencyFitOptions {
-  CompositeOptions composite;  ///< the response's windows and frequency points
+  /// The response's windows and frequency points. Without a time_scale of its own, the fit gives
+  /// it the start model's (ResponseTimeScale), so that no window too short to resolve the model's
+  /// response at a frequency is used there.
+  CompositeOptions composite;
   double min_coherence = 0.6;  ///< CIFER's band: gamma^2 at least this
   double f_min_hz = 0;         ///< 0: the response's lowest frequency
   double f_max_hz = 0;         ///< 0: the response's highest (composite.f_max_hz)
@@ -37,6 +40,11 @@ struct FrequencyFitOptions {
   std::vector<std::vector<double>> references;
   bool IsValid(std::string* why) const;
 };
+
+/// How fast a model's response changes at f Hz: |d ln H / d omega|, s (its group delay and the
+/// slope of its log magnitude together), from its continuous response by a central difference
+/// over 0.1 % of f. A first-order lag's is tau / sqrt(1 + (omega tau)^2), a delay's the delay.
+double ResponseTimeScale(const ProcessModel& m, double f_hz);
 
 /// One parameter: its value, Cramer-Rao bound (a standard deviation) and insensitivity, both also
 /// in percent of the value (CIFER's guidelines: CR <= 20 %, insensitivity <= 10 %).

@@ -107,8 +107,13 @@ void GyroPlant::Step(const GyroInputs& in, double dt, const Eigen::Vector3d& win
                      const InputSignal& signal) {
   const int n = std::max(1, static_cast<int>(std::ceil(dt / max_substep - 1e-9)));
   const double h = dt / n;
+  // The step's end sampled too, so the input is linear over the last substep as over the others
+  // (held there, it lagged a quarter of a 20 ms step behind the stick); the next step's first
+  // sample, at the same time, replaces it.
+  if (!history_.empty() && std::abs(history_.back().t - t_) < 1e-9 * std::max(1.0, std::abs(t_)))
+    history_.pop_back();
   if (signal) {
-    for (int i = 0; i < n; ++i) history_.push_back({t_ + i * h, signal(t_ + i * h), false});
+    for (int i = 0; i <= n; ++i) history_.push_back({t_ + i * h, signal(t_ + i * h), false});
   } else {
     history_.push_back({t_, in, true});
   }

@@ -314,16 +314,6 @@ class Pilot {
     return u;
   }
 
-  /// The stick between avionics samples: the command given at tick tk plus how far the sweep
-  /// has moved since (a hand moves continuously; the corrections change at the pilot's pace).
-  GyroInputs Between(double t, double tk, const GyroInputs& at_tick) const {
-    bool s1, s2;
-    const double d = SweepValue(t, &s1) - SweepValue(tk, &s2);
-    GyroInputs u = at_tick;
-    if (double* slot = Slot(&u, axis_)) *slot += d;
-    return u;
-  }
-
   double psi_home_ = 0;
 
  private:
@@ -463,6 +453,7 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
   std::vector<double> t(n);
   SimResult res;
   GyroInputs u{gp.ua0, gp.ue0, gp.uth0, gp.ur0};
+  GyroInputs stick_at = u;  // the pilot's stick at this tick
   bool engaged = false;
   Eigen::Vector2d hold = home.head<2>();  // position hold: where the switch was flipped
   double att_sq = 0, pos_sq = 0;
@@ -474,7 +465,12 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
     const VehicleState& s = truth();
     const Measurement m = sensors.Sample(s, dt);
     // Who flies.
-    GyroInputs manual = pilot.Command(tk, m, home, dt);
+    // The pilot's hand: it decides now where the stick is to be at the next tick (the sweep at
+    // its schedule's value then, the corrections from what it sees now) and moves it there
+    // evenly, so the logged stick is exactly linear between samples (the time-domain fit's and
+    // the frequency response's --intersample foh) and the corrections come one tick late.
+    const GyroInputs manual = stick_at;
+    const GyroInputs target = pilot.Command(tk + dt, m, home, dt);
     AutopilotRefs refs;
     if (autopilot && tk >= engage_at && !engaged) hold = m.s.pos.head<2>();
     refs.x = hold(0);
@@ -611,7 +607,13 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
       w = wind.Step(dt);
       // In manual mode the stick moves between samples; an autopilot's command is held.
       GyroPlant::InputSignal stick;
-      if (!on) stick = [&pilot, tk, u](double t) { return pilot.Between(t, tk, u); };
+      if (!on) {
+        stick = [tk, dt, u, target](double t) {
+          const double f = std::clamp((t - tk) / dt, 0.0, 1.0);
+          return GyroInputs{u.ua + f * (target.ua - u.ua), u.ue + f * (target.ue - u.ue),
+                            u.uth + f * (target.uth - u.uth), u.ur + f * (target.ur - u.ur)};
+        };
+      }
       // RK4 substeps of 10 ms: h times the fastest pole (the rotor lag, the gyro's rate loops)
       // stays near 0.1, where RK4's error is below 1e-6 of the state.
       if (gyro)
@@ -619,6 +621,7 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
       else
         full->Step(u, dt, w, 0.01, stick);
     }
+    stick_at = target;
   }
   res.summary.duration = t.back();
   res.summary.rms_attitude_error_deg = att_n ? std::sqrt(att_sq / static_cast<double>(att_n)) : 0;

@@ -297,6 +297,13 @@ std::vector<std::size_t> CompositeWindowLengths(std::size_t longest, int windows
   return sizes;
 }
 
+// Whether a composite window of n samples resolves the response at f (CompositeOptions::time_scale).
+bool Resolves(const CompositeOptions& o, std::size_t n, double fs, double f) {
+  if (!o.time_scale) return true;
+  const double tau = o.time_scale(f);
+  return !(tau > 0) || static_cast<double>(n) / fs >= o.window_time_scales * tau;
+}
+
 std::size_t CompositeStep(std::size_t n, double overlap) {
   return std::max<std::size_t>(1, n - static_cast<std::size_t>(std::floor(overlap * static_cast<double>(n))));
 }
@@ -403,6 +410,9 @@ bool CompositeOptions::IsValid(std::string* why, std::string* field) const {
   if (windows < 1 || windows > 12) return fail(fmt::format("{} windows: give 1 to 12", windows), "windows");
   if (!(overlap >= 0 && overlap <= 0.95))
     return fail(fmt::format("the overlap {} must be in [0, 0.95]", overlap), "overlap");
+  if (!(window_time_scales > 0 && window_time_scales <= 1e6))
+    return fail(fmt::format("{} time scales per window: give a number in (0, 1e6]", window_time_scales),
+                "window_time_scales");
   if (points < 2 || points > 100000)
     return fail(fmt::format("{} frequencies: give 2 to 100000", points), "points");
   if (!(f_max_hz >= 0) || !std::isfinite(f_max_hz))
@@ -564,7 +574,7 @@ TwoInputResponse CompositeTwoInputResponse(const std::vector<TwoInputRecord>& re
     double wsum = 0, best = std::numeric_limits<double>::infinity(), nd = 0;
     for (const Est& e : est) {
       const double df = fs / static_cast<double>(e.n);
-      if (f < 2 * df) continue;
+      if (f < 2 * df || (e.n != est.front().n && !Resolves(o, e.n, fs, f))) continue;
       const double pos = f / df;
       const auto k0 = static_cast<std::size_t>(std::floor(pos));
       if (k0 + 1 >= e.g[0].size()) continue;
@@ -648,7 +658,7 @@ FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records,
     cd gxy(0.0, 0.0);
     for (const Est& e : est) {
       const double df = fs / static_cast<double>(e.n);
-      if (f < 2 * df) continue;
+      if (f < 2 * df || (e.n != est.front().n && !Resolves(o, e.n, fs, f))) continue;
       const double pos = f / df;
       const auto k0 = static_cast<std::size_t>(std::floor(pos));
       if (k0 + 1 >= e.gxx.size()) continue;

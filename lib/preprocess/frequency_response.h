@@ -13,6 +13,7 @@
 #include <cmath>
 #include <complex>
 #include <cstddef>
+#include <functional>
 #include <span>
 #include <string>
 #include <vector>
@@ -80,12 +81,23 @@ struct FrequencyResponse WelchFrequencyResponse(const std::vector<Record>& recor
 /// (0: half the Nyquist frequency); at each frequency every window whose resolution reaches it
 /// (f >= 2 bins) contributes its (linearly interpolated) Gxx, Gyy, Gxy weighted by
 /// 1 / eps^2, and H, gamma^2 and eps follow from the combined spectra.
+///
+/// `time_scale` (optional; a fit gives its start model's |d ln H / d omega|, s at f Hz: the group
+/// delay and the log magnitude's slope together) leaves out, at each frequency, the windows
+/// shorter than `window_time_scales` times it (the longest window is always kept). A Hann
+/// window's main lobe is 4 / T Hz wide: across it ln H changes by 8 pi tau / T, 0.25 for T = 100
+/// tau (2 dB, or 14 deg). A shorter window averages the response over its lobe, with weights that
+/// a sweep's steep band edge makes one-sided (resolution bias), and its many averages would give it
+/// the largest weight there: with the default windows the bundled hover flights' 100 ms delay came
+/// out 1.7 % short and a 0.37 s yaw pole's gain 0.5 % low.
 struct CompositeOptions {
   int windows = 5;
   double overlap = 0.8;
   int points = 200;
   double f_max_hz = 0;
   Taper taper = Taper::kHann;
+  std::function<double(double f_hz)> time_scale;
+  double window_time_scales = 100;
   bool IsValid(std::string* why, std::string* field = nullptr) const;
 };
 struct FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records, double sample_rate_hz,

@@ -506,6 +506,53 @@ TEST(CliIdentify, FrequencyDomainFitOfTheBundledCruiseRoll) {
   EXPECT_EQ(crossid::test::ReadText(v), after);
 }
 
+// The two domains on the same flights (issue 17): the frequency-domain estimate and the
+// time-domain one of each bundled gyro flight agree within their bounds combined, |FD - TD| <=
+// 2 sqrt(CR^2 + std^2), over the sweep's band (0.2-2 Hz hover, 0.2-3 Hz cruise) and, within 2.5,
+// over the default band. And with perfect sensors and no wind, where the pilot's stick is exactly
+// linear between samples (docs/flight-core.md), the time domain returns Table 3.7 to its digits
+// and the frequency domain within 0.5 %.
+TEST(CliIdentify, FrequencyAndTimeDomainsAgreeOnTheBundledFlights) {
+  crossid::test::TempDir dir;
+  const std::string v = dir.File("v.yaml");
+  crossid::test::WriteText(v, crossid::test::ReadText(kData + "/vehicles/thesis.yaml"));
+  for (const char* mode : {"hover", "cruise"}) {
+    for (const char* axis : {"roll", "pitch", "yaw"}) {
+      const bool hover = std::string(mode) == "hover";
+      std::string cmd = std::string("identify gyro --mode ") + mode + " --axis " + axis + " " + kData +
+                        "/flights/" + mode + "_" + axis + "_est.log -p " + v +
+                        " --domain frequency --dry-run --json";
+      if (hover && std::string(axis) != "yaw") cmd += " --tie-poles";
+      for (const bool sweep_band : {true, false}) {
+        const std::string run =
+            sweep_band ? cmd + (hover ? " --fmin 0.2 --fmax 2" : " --fmin 0.2 --fmax 3") : cmd;
+        const CmdResult r = Crossid(run);
+        ASSERT_EQ(r.status, 0) << run << "\n" << r.err;
+        const auto j = nlohmann::json::parse(r.out);
+        for (const auto& [name, p] : j["parameters"].items()) {
+          const double fd = p["value"].get<double>(), cr = p["std"].get<double>();
+          const double td = j["time_domain"][name]["value"].get<double>();
+          const double sd = j["time_domain"][name]["std"].get<double>();
+          EXPECT_LE(std::abs(fd - td), (sweep_band ? 2.0 : 2.5) * std::hypot(cr, sd))
+              << run << ": " << name << " FD " << fd << " +- " << cr << ", TD " << td << " +- " << sd;
+        }
+      }
+    }
+  }
+  const std::string clean = dir.File("clean.log");
+  CmdResult r = Crossid("simulate -p " + kData + "/vehicles/thesis.yaml --scenario chirp-roll --gyro-mode " +
+                        "cruise --seed 7 --digits 0 --no-noise --wind 0 --gust 0 -o " + clean);
+  ASSERT_EQ(r.status, 0) << r.err;
+  r = Crossid("identify gyro --mode cruise --axis roll " + clean + " -p " + v +
+              " --domain frequency --fmin 0.2 --fmax 3 --dry-run --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_NEAR(j["time_domain"]["K"]["value"].get<double>(), -2.3167, 1e-4);
+  EXPECT_NEAR(j["time_domain"]["tau"]["value"].get<double>(), 0.033855, 1e-6);
+  EXPECT_NEAR(j["parameters"]["K"]["value"].get<double>(), -2.3167, 0.005 * 2.3167);
+  EXPECT_NEAR(j["parameters"]["tau"]["value"].get<double>(), 0.033855, 0.005 * 0.033855);
+}
+
 // crossid step on the bundled cruise roll (ua -> p, eq. 3.27: K = -2.3167, tau = 33.9 ms at 50 Hz):
 // its figures, JSON, CSV and figure; bad options are usage errors.
 // crossid margins: the vehicle file's loops, and the roll loop measured on a simulated flight

@@ -125,6 +125,28 @@ TEST(GyroPlant, HoverModelFollowsEq324WithItsDelay) {
   EXPECT_NEAR(plant.state().eul(0), p.phi0 + p.hover_roll.K * 0.1, 1e-6);
 }
 
+// A stick moving linearly between ticks (the simulated pilot's, docs/flight-core.md): the cruise
+// roll rate is exactly the first-order model's response to that ramp, p(t) = K (a (t - tau (1 -
+// e^(-t / tau)))) for u - u0 = a t, over every substep, the last one of each tick included (it
+// had held the input at its value a quarter tick earlier).
+TEST(GyroPlant, FollowsALinearStickExactly) {
+  const VehicleFile v = VehicleFile::Load(kThesis);
+  GyroPlantParams p = GyroParamsFromVehicle(v);
+  GyroPlant plant(p, GyroMode::kCruise);
+  plant.Reset({0, 0, 0}, 0);
+  const double a = 0.5, dt = 0.02, K = p.cruise_roll_rate.K, tau = p.cruise_roll_rate.tau;
+  for (int k = 0; k < 10; ++k) {
+    const double t0 = k * dt;
+    const GyroPlant::InputSignal stick = [&](double t) {
+      return GyroInputs{p.ua0 + a * t, p.ue0, p.uth0, p.ur0};
+    };
+    plant.Step(GyroInputs{p.ua0 + a * t0, p.ue0, p.uth0, p.ur0}, dt, {0, 0, 0}, 0.005, stick);
+    const double t = t0 + dt;
+    // RK4 over 5 ms substeps of a 34 ms lag: 1e-7; the held last substep was off by 4e-4.
+    EXPECT_NEAR(plant.state().rate(0), K * a * (t - tau * (1 - std::exp(-t / tau))), 1e-6) << "tick " << k;
+  }
+}
+
 TEST(Pid, AntiWindupAndBumpless) {
   PidLimits l;
   l.out_min = -0.2;

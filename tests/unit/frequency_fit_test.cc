@@ -142,6 +142,21 @@ TEST(FrequencyFit, CiferCostAsDefined) {
   EXPECT_GT(j, 100);  // beyond CIFER's "acceptable"
 }
 
+// A model's time scale |d ln H / d omega| (the composite's window rule): a first-order lag's is
+// tau / sqrt(1 + (w tau)^2), a pure delay adds its delay to the phase's part.
+TEST(FrequencyFit, ResponseTimeScaleByHand) {
+  const FirstOrderRate<> lag{-2.3167, 0.033855, 0.0};
+  for (double f : {0.1, 1.0, 5.0, 20.0}) {
+    const double w = 2 * std::numbers::pi * f, tau = 0.033855;
+    EXPECT_NEAR(ResponseTimeScale(lag, f), tau / std::sqrt(1 + w * w * tau * tau), 1e-6 * tau) << f;
+  }
+  // With a delay T: d ln H / d w = -j T + d ln(lag) / d w, so |.|^2 = (T + phase part)^2 + (log
+  // magnitude part)^2.
+  const FirstOrderRate<> delayed{-2.3167, 0.033855, 0.1};
+  const double w = 2 * std::numbers::pi * 2.0, tau = 0.033855, d = 1 + w * w * tau * tau;
+  EXPECT_NEAR(ResponseTimeScale(delayed, 2.0), std::hypot(0.1 + tau / d, w * tau * tau / d), 1e-7);
+}
+
 TEST(FrequencyFit, RefusalsNameTheLog) {
   const FirstOrderRate<> truth{-2.3167, 0.033855, 0.0};
   Experiment e = Sweep(truth, 100, 8, 60, 0.02, 14);

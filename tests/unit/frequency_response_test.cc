@@ -283,6 +283,51 @@ TEST(FrequencyResponse, CompositeFollowsAKnownFilterOverItsBand) {
   EXPECT_LT(ph.back(), -60.0);
 }
 
+// CompositeOptions::time_scale: a window shorter than window_time_scales times it is left out at
+// that frequency; with a time scale that rules out every window but the longest, the composite is
+// the longest window's estimate alone, and with none it is the default composite.
+TEST(FrequencyResponse, CompositeLeavesOutWindowsTooShortForTheTimeScale) {
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> g(0.0, 1.0);
+  const std::size_t n = 20000;
+  const double fs = 100;
+  std::vector<double> u(n), y(n);
+  double x = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    u[k] = g(rng);
+    x = 0.9 * x + 0.1 * u[k];
+    y[k] = x + 0.05 * g(rng);
+  }
+  CompositeOptions all, longest_only, one;
+  one.windows = 1;
+  longest_only.time_scale = [](double) { return 1e3; };  // no window is 100 000 s long
+  const FrequencyResponse a = CompositeFrequencyResponse({{u, y}}, fs, all);
+  const FrequencyResponse b = CompositeFrequencyResponse({{u, y}}, fs, longest_only);
+  const FrequencyResponse c = CompositeFrequencyResponse({{u, y}}, fs, one);
+  ASSERT_EQ(b.freq_hz, c.freq_hz);
+  double differ = 0;
+  for (std::size_t k = 0; k < b.freq_hz.size(); ++k) {
+    EXPECT_NEAR(std::abs(b.h[k] - c.h[k]), 0.0, 1e-12 * std::abs(c.h[k])) << b.freq_hz[k];
+    EXPECT_NEAR(b.random_error[k], c.random_error[k], 1e-12);
+    differ = std::max(differ, std::abs(a.h[k] - c.h[k]));
+  }
+  EXPECT_GT(differ, 1e-4);  // the default composite does use the shorter windows
+  // A time scale of 0.4 s: at 100 of it (40 s) only the 40 s window counts, so below ...
+  CompositeOptions some;
+  some.time_scale = [](double f) { return f < 5 ? 0.4 : 0.0; };
+  const FrequencyResponse d = CompositeFrequencyResponse({{u, y}}, fs, some);
+  for (std::size_t k = 0; k < d.freq_hz.size(); ++k) {
+    if (d.freq_hz[k] < 5)
+      EXPECT_NEAR(std::abs(d.h[k] - c.h[k]), 0.0, 1e-12 * std::abs(c.h[k])) << d.freq_hz[k];
+    else
+      EXPECT_NEAR(std::abs(d.h[k] - a.h[k]), 0.0, 1e-12 * std::abs(a.h[k])) << d.freq_hz[k];
+  }
+  some.window_time_scales = 0;
+  std::string why;
+  EXPECT_FALSE(some.IsValid(&why));
+  EXPECT_NE(why.find("time scales per window"), std::string::npos) << why;
+}
+
 TEST(FrequencyResponse, BadInputsAreClearErrors) {
   const std::vector<double> a(100, 1.0), b(99, 1.0);
   WelchOptions o;
