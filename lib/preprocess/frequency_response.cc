@@ -320,30 +320,6 @@ std::pair<double, double> CompositeBand(double fs, std::size_t longest_window, c
   return {f_lo, f_hi};
 }
 
-// The single-input sums: |X|^2, |Y|^2 and conj(X) Y.
-struct SegmentSums {
-  std::vector<double> sxx, syy;
-  std::vector<cd> sxy;
-  std::size_t segments = 0;
-  double equivalent = 0;
-  double window_power = 0;
-};
-
-SegmentSums SumSegments(const std::vector<Record>& records, std::size_t n, std::size_t step, Taper taper,
-                        SpectralWorkspace* workspace = nullptr) {
-  std::vector<SignalSet> sets;
-  for (const Record& r : records) sets.push_back({r.x, r.y});
-  SpectralSums g = SumSpectra(sets, n, step, taper, workspace);
-  SegmentSums s;
-  s.segments = g.segments;
-  s.equivalent = g.equivalent;
-  s.window_power = g.window_power;
-  for (const cd& v : g.G(0, 0)) s.sxx.push_back(v.real());
-  for (const cd& v : g.G(1, 1)) s.syy.push_back(v.real());
-  s.sxy = std::move(g.g[SpectralSums::Pair(2, 0, 1)]);
-  return s;
-}
-
 double RandomError(double coherence, double averages) {
   if (!(coherence > 0) || !(averages > 0)) return std::numeric_limits<double>::infinity();
   return std::sqrt(std::max(0.0, 1.0 - coherence)) / (std::sqrt(coherence) * std::sqrt(2.0 * averages));
@@ -368,11 +344,76 @@ void CheckRecords(const std::vector<Record>& records, double fs) {
 
 // The response of summed spectra (scaled alike, so the density scaling cancels in H and gamma^2;
 // Gxx and Gyy get it for the caller).
-void FillFromSums(const std::vector<double>& sxx, const std::vector<double>& syy, const std::vector<cd>& sxy,
-                  std::size_t k, FrequencyResponse* out) {
-  const double gxy2 = std::norm(sxy[k]);
-  out->h.push_back(sxx[k] > 0 ? sxy[k] / sxx[k] : cd(std::nan(""), std::nan("")));
-  out->coherence.push_back(sxx[k] > 0 && syy[k] > 0 ? std::min(1.0, gxy2 / (sxx[k] * syy[k])) : 0.0);
+void FillFromSums(const SpectralSums& s, std::size_t k, FrequencyResponse* out) {
+  const double sxx = s.G(0, 0)[k].real(), syy = s.G(1, 1)[k].real();
+  const cd sxy = s.G(0, 1)[k];
+  out->h.push_back(sxx > 0 ? sxy / sxx : cd(std::nan(""), std::nan("")));
+  out->coherence.push_back(sxx > 0 && syy > 0 ? std::min(1.0, std::norm(sxy) / (sxx * syy)) : 0.0);
+}
+
+// One frequency of a composite: its windows' density-scaled spectral matrices (the upper
+// triangle, SpectralSums' order) interpolated between two bins and weighted by 1 / eps^2, with the
+// best window's error and averages behind it (the windows share their data: taking the composite's
+// error as that of independent estimates would be optimistic). `g` is empty where no window counts.
+struct CompositePoint {
+  double f = 0;
+  std::vector<cd> g;
+  double eps = std::numeric_limits<double>::infinity(), averages = 0;
+};
+
+// The composite's frequencies from its windows (CompositeOptions), for the signal sets' spectral
+// matrices; eps_of(g, averages) is one window's random error from its interpolated matrix (the
+// single input's coherence, the two inputs' multiple coherence).
+template <typename ErrorOf>
+std::vector<CompositePoint> CombineWindows(const std::vector<SignalSet>& sets, std::size_t longest, double fs,
+                                           const CompositeOptions& o, const ErrorOf& eps_of) {
+  const std::vector<std::size_t> sizes = CompositeWindowLengths(longest, o.windows);
+  struct Est {
+    std::size_t n;
+    std::vector<std::vector<cd>> g;
+    double averages;
+  };
+  std::vector<Est> est;
+  SpectralWorkspace workspace;
+  for (std::size_t n : sizes) {
+    SpectralSums sums = SumSpectra(sets, n, CompositeStep(n, o.overlap), o.taper, &workspace);
+    if (sums.segments == 0) continue;
+    // Density-scaled (one-sided), so that the windows' matrices weigh by their errors alone.
+    const double scale = 2.0 / (fs * sums.window_power * static_cast<double>(sums.segments));
+    for (auto& v : sums.g)
+      for (cd& x : v) x *= scale;
+    est.push_back({n, std::move(sums.g), sums.equivalent});
+  }
+  const auto [f_lo, f_hi] = CompositeBand(fs, sizes.front(), o);
+  const std::size_t m = sets.front().size(), pairs = m * (m + 1) / 2;
+  std::vector<CompositePoint> out(static_cast<std::size_t>(o.points));
+  std::vector<cd> g(pairs), sum(pairs);
+  for (int i = 0; i < o.points; ++i) {
+    CompositePoint& pt = out[static_cast<std::size_t>(i)];
+    pt.f = f_lo * std::pow(f_hi / f_lo, static_cast<double>(i) / (o.points - 1));
+    std::fill(sum.begin(), sum.end(), cd(0.0, 0.0));
+    double wsum = 0;
+    for (const Est& e : est) {
+      const double df = fs / static_cast<double>(e.n);
+      if (pt.f < 2 * df || (e.n != est.front().n && !Resolves(o, e.n, fs, pt.f))) continue;
+      const double pos = pt.f / df;
+      const auto k0 = static_cast<std::size_t>(std::floor(pos));
+      if (k0 + 1 >= e.g[0].size()) continue;
+      const double t = pos - static_cast<double>(k0);
+      for (std::size_t p = 0; p < pairs; ++p) g[p] = (1 - t) * e.g[p][k0] + t * e.g[p][k0 + 1];
+      const double eps = eps_of(g.data(), e.averages);
+      if (!std::isfinite(eps) || eps <= 0) continue;
+      const double weight = 1.0 / (eps * eps);
+      wsum += weight;
+      for (std::size_t p = 0; p < pairs; ++p) sum[p] += weight * g[p];
+      if (eps < pt.eps) pt.eps = eps, pt.averages = e.averages;
+    }
+    if (wsum > 0) {
+      pt.g = sum;
+      for (cd& x : pt.g) x /= wsum;
+    }
+  }
+  return out;
 }
 
 }  // namespace
@@ -440,7 +481,9 @@ FrequencyResponse WelchFrequencyResponse(const std::vector<Record>& records, dou
     throw Error(fmt::format("the window of {} samples is longer than every record (the longest holds {})", n,
                             longest));
   }
-  const SegmentSums s = SumSegments(records, n, step, o.taper);
+  std::vector<SignalSet> sets;
+  for (const Record& r : records) sets.push_back({r.x, r.y});
+  const SpectralSums s = SumSpectra(sets, n, step, o.taper);
   const double scale = 1.0 / (fs * s.window_power * static_cast<double>(s.segments));
   FrequencyResponse out;
   out.segments = s.segments;
@@ -448,10 +491,10 @@ FrequencyResponse WelchFrequencyResponse(const std::vector<Record>& records, dou
   const std::size_t bins = n / 2 + 1;
   for (std::size_t k = 0; k < bins; ++k) {
     out.freq_hz.push_back(static_cast<double>(k) * fs / static_cast<double>(n));
-    FillFromSums(s.sxx, s.syy, s.sxy, k, &out);
+    FillFromSums(s, k, &out);
     const double one_sided = (k == 0 || (n % 2 == 0 && k == bins - 1)) ? 1.0 : 2.0;
-    out.gxx.push_back(s.sxx[k] * scale * one_sided);
-    out.gyy.push_back(s.syy[k] * scale * one_sided);
+    out.gxx.push_back(s.G(0, 0)[k].real() * scale * one_sided);
+    out.gyy.push_back(s.G(1, 1)[k].real() * scale * one_sided);
     out.averages.push_back(s.equivalent);
     out.random_error.push_back(RandomError(out.coherence.back(), s.equivalent));
   }
@@ -462,15 +505,27 @@ namespace {
 
 // One frequency of the two-input estimate from the upper triangle of the 3 x 3 spectral matrix of
 // (x1, x2, y) (SpectralSums' order: 11, 12, 1y, 22, 2y, yy) and its independent averages.
-void AppendTwoInput(double f, const std::array<cd, 6>& u, double equivalent, TwoInputResponse* out) {
+struct TwoInputSolution {
+  cd h1, h2;
+  double multiple_coherence;  // the output's part the two inputs explain
+};
+TwoInputSolution SolveTwoInput(const cd* u) {
   const cd g11 = u[0], g12 = u[1], g1y = u[2], g22 = u[3], g2y = u[4], gyy = u[5];
-  const cd g21 = std::conj(g12), gy1 = std::conj(g1y), gy2 = std::conj(g2y);
-  out->freq_hz.push_back(f);
+  const cd g21 = std::conj(g12);
   // [H1 H2]: the solution of G_xx H = G_xy (G_xx Hermitian: rows conj(X_a) X_b).
   const cd det = g11 * g22 - g12 * g21;
   const cd h1 = (g22 * g1y - g12 * g2y) / det, h2 = (g11 * g2y - g21 * g1y) / det;
-  out->h[0].push_back(h1);
-  out->h[1].push_back(h2);
+  const cd explained = std::conj(h1) * g1y + std::conj(h2) * g2y;
+  return {h1, h2, std::clamp(explained.real() / gyy.real(), 0.0, 1.0)};
+}
+
+void AppendTwoInput(double f, const cd* u, double equivalent, TwoInputResponse* out) {
+  const cd g11 = u[0], g12 = u[1], g1y = u[2], g22 = u[3], g2y = u[4], gyy = u[5];
+  const cd g21 = std::conj(g12), gy1 = std::conj(g1y), gy2 = std::conj(g2y);
+  out->freq_hz.push_back(f);
+  const TwoInputSolution sol = SolveTwoInput(u);
+  out->h[0].push_back(sol.h1);
+  out->h[1].push_back(sol.h2);
   out->input_coherence.push_back(std::norm(g12) / (g11.real() * g22.real()));
   // Conditioned on the other input.
   const auto partial = [&](const cd& gii, const cd& gij, const cd& gji, const cd& gjj, const cd& giy,
@@ -480,9 +535,7 @@ void AppendTwoInput(double f, const std::array<cd, 6>& u, double equivalent, Two
   };
   const std::array<double, 2> pc = {partial(g11, g12, g21, g22, g1y, g2y, gy2),
                                     partial(g22, g21, g12, g11, g2y, g1y, gy1)};
-  // Multiple coherence: the output's part the two inputs explain.
-  const cd explained = std::conj(h1) * g1y + std::conj(h2) * g2y;
-  out->multiple_coherence.push_back(std::clamp(explained.real() / gyy.real(), 0.0, 1.0));
+  out->multiple_coherence.push_back(sol.multiple_coherence);
   for (std::size_t i = 0; i < 2; ++i) {
     const double c = std::clamp(pc[i], 0.0, 1.0);
     out->partial_coherence[i].push_back(c);
@@ -536,7 +589,7 @@ TwoInputResponse WelchTwoInputResponse(const std::vector<TwoInputRecord>& record
   for (std::size_t k = 0; k < bins; ++k) {
     std::array<cd, 6> g;
     for (std::size_t p = 0; p < 6; ++p) g[p] = sums.g[p][k];
-    AppendTwoInput(static_cast<double>(k) * fs / static_cast<double>(n), g, equivalent, &out);
+    AppendTwoInput(static_cast<double>(k) * fs / static_cast<double>(n), g.data(), equivalent, &out);
   }
   return out;
 }
@@ -547,65 +600,29 @@ TwoInputResponse CompositeTwoInputResponse(const std::vector<TwoInputRecord>& re
   if (!o.IsValid(&why)) throw Error(why);
   std::size_t longest = 0;
   const std::vector<SignalSet> sets = TwoInputSets(records, fs, &longest);
-  const std::vector<std::size_t> sizes = CompositeWindowLengths(longest, o.windows);
-  // Each window's spectral matrix, density-scaled (so that the windows' matrices weigh by their
-  // errors alone when they are summed), and its independent averages.
-  struct Est {
-    std::size_t n;
-    std::vector<std::vector<cd>> g;
-    double averages;
-  };
-  std::vector<Est> est;
-  SpectralWorkspace workspace;
-  for (std::size_t n : sizes) {
-    SpectralSums sums = SumSpectra(sets, n, CompositeStep(n, o.overlap), o.taper, &workspace);
-    if (sums.segments == 0) continue;
-    const double scale = 2.0 / (fs * sums.window_power * static_cast<double>(sums.segments));
-    for (auto& v : sums.g)
-      for (cd& x : v) x *= scale;
-    est.push_back({n, std::move(sums.g), sums.equivalent});
-  }
-  const auto [f_lo, f_hi] = CompositeBand(fs, sizes.front(), o);
+  // Each window weighted by the random error of the two inputs' joint estimate: the multiple
+  // coherence's, one average fewer.
+  const std::vector<CompositePoint> points =
+      CombineWindows(sets, longest, fs, o, [](const cd* g, double averages) {
+        return RandomError(SolveTwoInput(g).multiple_coherence, std::max(0.0, averages - 1));
+      });
   TwoInputResponse out;
-  out.window = sizes.front();
-  for (int i = 0; i < o.points; ++i) {
-    const double f = f_lo * std::pow(f_hi / f_lo, static_cast<double>(i) / (o.points - 1));
-    std::array<cd, 6> sum{};
-    double wsum = 0, best = std::numeric_limits<double>::infinity(), nd = 0;
-    for (const Est& e : est) {
-      const double df = fs / static_cast<double>(e.n);
-      if (f < 2 * df || (e.n != est.front().n && !Resolves(o, e.n, fs, f))) continue;
-      const double pos = f / df;
-      const auto k0 = static_cast<std::size_t>(std::floor(pos));
-      if (k0 + 1 >= e.g[0].size()) continue;
-      const double t = pos - static_cast<double>(k0);
-      std::array<cd, 6> g;
-      for (std::size_t p = 0; p < 6; ++p) g[p] = (1 - t) * e.g[p][k0] + t * e.g[p][k0 + 1];
-      // Weighted by the random error of the two inputs' joint estimate: the multiple coherence's.
-      TwoInputResponse one;
-      AppendTwoInput(f, g, e.averages, &one);
-      const double eps = RandomError(one.multiple_coherence[0], std::max(0.0, e.averages - 1));
-      if (!std::isfinite(eps) || eps <= 0) continue;
-      const double weight = 1.0 / (eps * eps);
-      wsum += weight;
-      for (std::size_t p = 0; p < 6; ++p) sum[p] += weight * g[p];
-      if (eps < best) best = eps, nd = e.averages;
-    }
-    if (wsum > 0) {
-      for (cd& x : sum) x /= wsum;
+  out.window = CompositeWindowLengths(longest, o.windows).front();
+  for (const CompositePoint& pt : points) {
+    if (!pt.g.empty()) {
       // As the single-input composite: the best window's averages behind the errors.
-      AppendTwoInput(f, sum, nd, &out);
-    } else {
-      const cd nan(std::nan(""), std::nan(""));
-      out.freq_hz.push_back(f);
-      for (std::size_t k = 0; k < 2; ++k) {
-        out.h[k].push_back(nan);
-        out.partial_coherence[k].push_back(0.0);
-        out.random_error[k].push_back(std::numeric_limits<double>::infinity());
-      }
-      out.multiple_coherence.push_back(0.0);
-      out.input_coherence.push_back(0.0);
+      AppendTwoInput(pt.f, pt.g.data(), pt.averages, &out);
+      continue;
     }
+    const cd nan(std::nan(""), std::nan(""));
+    out.freq_hz.push_back(pt.f);
+    for (std::size_t k = 0; k < 2; ++k) {
+      out.h[k].push_back(nan);
+      out.partial_coherence[k].push_back(0.0);
+      out.random_error[k].push_back(std::numeric_limits<double>::infinity());
+    }
+    out.multiple_coherence.push_back(0.0);
+    out.input_coherence.push_back(0.0);
   }
   return out;
 }
@@ -627,71 +644,28 @@ FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records,
   std::string why;
   if (!o.IsValid(&why)) throw Error(why);
   std::size_t longest = 0;
-  for (const Record& r : records) longest = std::max(longest, r.x.size());
-  const std::vector<std::size_t> sizes = CompositeWindowLengths(longest, o.windows);
-  // Each window's spectra (density-scaled, one-sided) and its independent averages.
-  struct Est {
-    std::size_t n;
-    std::vector<double> gxx, gyy;
-    std::vector<cd> gxy;
-    double averages;
-  };
-  std::vector<Est> est;
-  SpectralWorkspace workspace;
-  for (std::size_t n : sizes) {
-    SegmentSums s = SumSegments(records, n, CompositeStep(n, o.overlap), o.taper, &workspace);
-    if (s.segments == 0) continue;
-    const double scale = 2.0 / (fs * s.window_power * static_cast<double>(s.segments));
-    Est e{n, std::move(s.sxx), std::move(s.syy), std::move(s.sxy), s.equivalent};
-    for (std::size_t k = 0; k < e.gxx.size(); ++k) {
-      e.gxx[k] *= scale;
-      e.gyy[k] *= scale;
-      e.gxy[k] *= scale;
-    }
-    est.push_back(std::move(e));
+  std::vector<SignalSet> sets;
+  for (const Record& r : records) {
+    longest = std::max(longest, r.x.size());
+    sets.push_back({r.x, r.y});
   }
-  const auto [f_lo, f_hi] = CompositeBand(fs, sizes.front(), o);
+  // Each window weighted by its own random error, from its coherence (matrix [xx, xy, yy]).
+  const std::vector<CompositePoint> points =
+      CombineWindows(sets, longest, fs, o, [](const cd* g, double averages) {
+        const double ex = g[0].real(), ey = g[2].real();
+        return RandomError(ex > 0 && ey > 0 ? std::min(1.0, std::norm(g[1]) / (ex * ey)) : 0.0, averages);
+      });
   FrequencyResponse out;
-  for (int i = 0; i < o.points; ++i) {
-    const double f = f_lo * std::pow(f_hi / f_lo, static_cast<double>(i) / (o.points - 1));
-    double wsum = 0, gxx = 0, gyy = 0, best = std::numeric_limits<double>::infinity(), nd = 0;
-    cd gxy(0.0, 0.0);
-    for (const Est& e : est) {
-      const double df = fs / static_cast<double>(e.n);
-      if (f < 2 * df || (e.n != est.front().n && !Resolves(o, e.n, fs, f))) continue;
-      const double pos = f / df;
-      const auto k0 = static_cast<std::size_t>(std::floor(pos));
-      if (k0 + 1 >= e.gxx.size()) continue;
-      const double t = pos - static_cast<double>(k0);
-      const double ex = (1 - t) * e.gxx[k0] + t * e.gxx[k0 + 1];
-      const double ey = (1 - t) * e.gyy[k0] + t * e.gyy[k0 + 1];
-      const cd exy = (1 - t) * e.gxy[k0] + t * e.gxy[k0 + 1];
-      const double coh = ex > 0 && ey > 0 ? std::min(1.0, std::norm(exy) / (ex * ey)) : 0.0;
-      const double eps = RandomError(coh, e.averages);
-      if (!std::isfinite(eps) || eps <= 0) continue;
-      const double weight = 1.0 / (eps * eps);
-      wsum += weight;
-      gxx += weight * ex;
-      gyy += weight * ey;
-      gxy += weight * exy;
-      if (eps < best) {
-        best = eps;
-        nd = e.averages;
-      }
-    }
-    out.freq_hz.push_back(f);
-    if (wsum > 0) {
-      gxx /= wsum;
-      gyy /= wsum;
-      gxy /= wsum;
-      out.h.push_back(gxy / gxx);
-      out.coherence.push_back(std::min(1.0, std::norm(gxy) / (gxx * gyy)));
+  for (const CompositePoint& pt : points) {
+    out.freq_hz.push_back(pt.f);
+    if (!pt.g.empty()) {
+      const double gxx = pt.g[0].real(), gyy = pt.g[2].real();
+      out.h.push_back(pt.g[1] / gxx);
+      out.coherence.push_back(std::min(1.0, std::norm(pt.g[1]) / (gxx * gyy)));
       out.gxx.push_back(gxx);
       out.gyy.push_back(gyy);
-      // The windows share their data: the composite's error is taken as its best window's, not
-      // as that of independent estimates (which would be optimistic).
-      out.random_error.push_back(best);
-      out.averages.push_back(nd);
+      out.random_error.push_back(pt.eps);
+      out.averages.push_back(pt.averages);
     } else {
       out.h.push_back(cd(std::nan(""), std::nan("")));
       out.coherence.push_back(0.0);
