@@ -112,9 +112,11 @@ bool ParseCommandLine(const Command& cmd, const Args& args, po::variables_map* v
   return true;
 }
 
-LogReadResult LoadLog(std::string_view command, const std::string& path, bool skip_bad_lines) {
+LogReadResult LoadLog(std::string_view command, const std::string& path, bool skip_bad_lines,
+                      const std::vector<std::string>& columns) {
   LogReadOptions opt;
   opt.skip_bad_lines = skip_bad_lines;
+  opt.columns = columns;
   LogReadResult res = ReadLog(path, opt);
   for (const auto& w : res.report.warnings) Warn(command, fmt::format("{}:{}: {}", path, w.line, w.message));
   if (res.report.skipped_count) {

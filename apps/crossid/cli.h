@@ -78,8 +78,10 @@ bool StderrIsTerminal();
 /// Warnings go to stderr as "crossid CMD: warning: ...".
 void Warn(std::string_view command, std::string_view message);
 
-/// Reads a log, printing its warnings (cut-off last line, skipped lines) on stderr.
-LogReadResult LoadLog(std::string_view command, const std::string& path, bool skip_bad_lines);
+/// Reads a log, printing its warnings (cut-off last line, skipped lines) on stderr; with `columns`,
+/// only those and t (LogReadOptions::columns).
+LogReadResult LoadLog(std::string_view command, const std::string& path, bool skip_bad_lines,
+                      const std::vector<std::string>& columns = {});
 
 /// Options every log-reading command shares.
 void AddLogReadOptions(po::options_description& d);

@@ -29,7 +29,7 @@ int RunStep(const po::variables_map& vm) {
   o.regularisation = RangeOption(vm, "regularisation", 1e-9, 1e3, o.regularisation);
   o.max_taps = static_cast<std::size_t>(
       std::lround(RangeOption(vm, "max-taps", 16, 4096, static_cast<double>(o.max_taps))));
-  Dataset d = LoadLog("step", path, vm.count("skip-bad-lines") > 0).data;
+  Dataset d = LoadLog("step", path, vm.count("skip-bad-lines") > 0, {in, out}).data;
   if (vm.count("range")) {
     const auto [t0, t1] = RangeArgument(vm);
     d = d.Slice(t0, t1);

@@ -330,18 +330,25 @@ class Parser {
     const std::size_t reserve = std::min(lines, bytes_ / (2 * ncols_) + 1);
     ReserveLarge(data.mutable_t(), reserve);
     targets_.assign(ncols_, nullptr);
+    wanted_.assign(ncols_, opt_.columns.empty());
+    wanted_[t_index_] = true;
+    for (const std::string& c : opt_.columns)
+      for (std::size_t i = 0; i < ncols_; ++i)
+        if (names[i] == c) wanted_[i] = true;
     auto& chans = data.mutable_channels();
-    chans.reserve(ncols_ - 1);
+    chans.reserve(static_cast<std::size_t>(std::count(wanted_.begin(), wanted_.end(), true)) - 1);
     for (std::size_t i = 0; i < ncols_; ++i) {
-      if (i == t_index_) continue;
+      if (i == t_index_ || !wanted_[i]) continue;
       chans.push_back({names[i], {}});
       ReserveLarge(chans.back().values, reserve);
     }
     targets_[t_index_] = &data.mutable_t();
     std::size_t c = 0;
     for (std::size_t i = 0; i < ncols_; ++i) {
-      if (i != t_index_) targets_[i] = &chans[c++].values;
+      if (i != t_index_ && wanted_[i]) targets_[i] = &chans[c++].values;
     }
+    all_wanted_ = opt_.columns.empty();
+    names_ = names;
   }
 
   void HandleData(const LineSplitter::Line& line, std::string_view s) {
@@ -353,6 +360,12 @@ class Parser {
     while (true) {
       while (p < end && IsBlank(*p)) ++p;
       if (p == end) break;
+      if (!all_wanted_ && k < ncols_ && !wanted_[k]) {
+        // A column not asked for: counted, not parsed.
+        while (p < end && !IsBlank(*p)) ++p;
+        ++k;
+        continue;
+      }
       if (k < ncols_ && bad_field == 0) {
         // The common case in one scan: a plain decimal followed by a separator (numbers.h).
         const char* q = ScanSimpleDecimalPadded(p, end, &row_[k]);
@@ -401,16 +414,12 @@ class Parser {
                                 last_data_line_, tv.back()));
       return;
     }
-    for (std::size_t i = 0; i < ncols_; ++i) targets_[i]->push_back(row_[i]);
+    for (std::size_t i = 0; i < ncols_; ++i)
+      if (targets_[i]) targets_[i]->push_back(row_[i]);
     last_data_line_ = lineno_;
   }
 
-  const std::string& ColumnName(std::size_t col) const {
-    static const std::string kT = "t";
-    if (col == t_index_) return kT;
-    const std::size_t c = col < t_index_ ? col : col - 1;
-    return result_.data.channels()[c].name;
-  }
+  const std::string& ColumnName(std::size_t col) const { return names_[col]; }
 
   void BadLine(const LineSplitter::Line& line, std::string message) {
     if (!line.terminated) {
@@ -440,7 +449,10 @@ class Parser {
   std::size_t ncols_ = 0;
   std::size_t t_index_ = 0;
   std::vector<double> row_;
-  std::vector<std::vector<double>*> targets_;
+  std::vector<std::vector<double>*> targets_;  // null for a column not asked for
+  std::vector<bool> wanted_;
+  bool all_wanted_ = true;
+  std::vector<std::string> names_;
   std::size_t last_data_line_ = 0;
 };
 

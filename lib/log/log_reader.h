@@ -27,6 +27,11 @@ struct LogReadOptions {
   bool skip_bad_lines = false;
   /// A line longer than this is malformed (a log line is a few hundred bytes).
   std::size_t max_line_bytes = std::size_t{1} << 20;
+  /// Only these columns (and t) are parsed and kept; empty: all. Every data line's fields are
+  /// still counted, but a column not asked for is only skipped over, so a malformed number in it
+  /// is not an error (a command reading two channels of a 25-column log parses three numbers a
+  /// line instead of 25). Names the log does not have are left for the caller to report.
+  std::vector<std::string> columns;
 
   /// Returns false and sets *why when the options make no sense.
   bool IsValid(std::string* why) const;

@@ -53,6 +53,32 @@ TEST(LogReader, ReadsHeaderMetadataAndChannels) {
   EXPECT_EQ(r.report.skipped_count, 0u);
 }
 
+// LogReadOptions::columns: only the columns asked for (and t) are kept, in the log's order, equal
+// to a full read's; every line's fields are still counted and a bad number in a kept column is
+// still an error naming it, but one in a column not asked for is skipped over; a name the log
+// does not have is simply absent (the command names it).
+TEST(LogReader, OnlyTheColumnsAskedFor) {
+  LogReadOptions some;
+  some.columns = {"ua", "phi", "nosuch"};
+  const LogReadResult full = ParseLog(kSmall, "flight.log"), part = ParseLog(kSmall, "flight.log", some);
+  ASSERT_EQ(part.data.size(), 3u);
+  ASSERT_EQ(part.data.channels().size(), 2u);
+  EXPECT_EQ(part.data.channels()[0].name, "phi");
+  EXPECT_EQ(part.data.channels()[1].name, "ua");
+  EXPECT_EQ(part.data.t(), full.data.t());
+  EXPECT_EQ(part.data.Get("phi"), full.data.Get("phi"));
+  EXPECT_EQ(part.data.Get("ua"), full.data.Get("ua"));
+  EXPECT_FALSE(part.data.Has("p"));
+  EXPECT_FALSE(part.data.Has("nosuch"));
+  EXPECT_EQ(*part.data.metadata().Find("rate_hz"), "50");
+  const std::string head = "# columns: t phi p ua\n0 0.1 0.2 0.3\n";
+  EXPECT_EQ(ErrorOf(head + "0.02 0.1 0.2\n", some), "flight.log:3: expected 4 fields, found 3");
+  EXPECT_EQ(ErrorOf(head + "0.02 0.1 x 0.3\n", some), "");  // p is not read
+  EXPECT_EQ(ErrorOf(head + "0.02 0.1 0.2 x\n", some), "flight.log:3: field 4 (ua) is not a number: \"x\"");
+  EXPECT_EQ(ErrorOf(head + "0.01 0.1 0.2 0.3\n0.005 0 0 0\n", some),
+            "flight.log:4: t = 0.005 does not increase (the previous sample, line 3, has t = 0.01)");
+}
+
 TEST(LogReader, HeaderlessLogUsesTheDefaultLayout) {
   std::string text;
   for (int i = 0; i < 3; ++i) {
