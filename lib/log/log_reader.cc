@@ -6,9 +6,11 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <bit>
 #include <cctype>
 #include <charconv>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <memory>
 #include <optional>
@@ -171,6 +173,32 @@ struct BlankTable {
 };
 constexpr BlankTable kBlanks;
 inline bool IsBlank(char c) { return kBlanks.blank[static_cast<unsigned char>(c)]; }
+
+// The end of the field at p: its first separator, or `end`. Eight bytes at a time: every
+// separator is below 0x21, and the bytes below 0x21 of a word are found as "has a zero byte" finds
+// zeros (Hacker's Delight 6-1; a borrow can only flag bytes after the first true one). The line's
+// buffer is readable past its end (its '\n', or LineSplitter::kPad zero bytes).
+inline const char* SkipField(const char* p, const char* end) {
+  if constexpr (std::endian::native == std::endian::little) {
+    constexpr std::uint64_t kOnes = 0x0101010101010101ull, kHigh = 0x8080808080808080ull;
+    while (p < end) {
+      std::uint64_t w;
+      std::memcpy(&w, p, sizeof w);
+      const std::uint64_t low = (w - 0x21 * kOnes) & ~w & kHigh;
+      if (low == 0) {
+        p += sizeof w;
+        continue;
+      }
+      const char* q = p + (std::countr_zero(low) >> 3);
+      if (q >= end) return end;
+      if (IsBlank(*q)) return q;
+      p = q + 1;  // a control byte inside the field, not a separator
+    }
+    return end;
+  }
+  while (p < end && !IsBlank(*p)) ++p;
+  return p;
+}
 
 std::string_view Trim(std::string_view s) {
   while (!s.empty() && (IsBlank(s.front()))) s.remove_prefix(1);
@@ -361,8 +389,7 @@ class Parser {
       while (p < end && IsBlank(*p)) ++p;
       if (p == end) break;
       if (!all_wanted_ && k < ncols_ && !wanted_[k]) {
-        // A column not asked for: counted, not parsed.
-        while (p < end && !IsBlank(*p)) ++p;
+        p = SkipField(p, end);  // a column not asked for: counted, not parsed
         ++k;
         continue;
       }
