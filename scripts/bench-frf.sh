@@ -16,7 +16,7 @@ build/tests/make_synthetic_log cruise-roll "$tmp/c.log" --rate 2000 --duration 6
 echo "crossid frf, whole process, median of $runs (1.2 M samples, 164 MB log):"
 echo "  plain Welch, 4096-sample Hann window    $(median_time build/apps/crossid/crossid frf "$tmp/c.log" --input ua --output p --window 4096 --json) s"
 echo "  composite of 5 windows                  $(median_time build/apps/crossid/crossid frf "$tmp/c.log" --input ua --output p --json) s"
-echo "  crossid info (the read alone)           $(median_time build/apps/crossid/crossid info "$tmp/c.log") s"
+echo "  crossid info (reads all 25 columns)     $(median_time build/apps/crossid/crossid info "$tmp/c.log") s"
 echo "crossid's estimate alone (bench_filter, 1.2 M samples, median of $runs):"
 build/tests/bench_filter --benchmark_filter='BM_FrequencyResponse' --benchmark_repetitions="$runs" \
   --benchmark_report_aggregates_only=true 2>/dev/null | awk '/_median/ {printf "  %-40s %s %s\n", ($1 ~ /\/0/ ? "plain Welch, 4096-sample Hann window" : "composite of 5 windows"), $2, $3}'
