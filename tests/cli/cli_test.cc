@@ -509,9 +509,9 @@ TEST(CliIdentify, FrequencyDomainFitOfTheBundledCruiseRoll) {
 // The two domains on the same flights (issue 17): the frequency-domain estimate and the
 // time-domain one of each bundled gyro flight agree within their bounds combined, |FD - TD| <=
 // 2 sqrt(CR^2 + std^2), over the sweep's band (0.2-2 Hz hover, 0.2-3 Hz cruise) and, within 2.5,
-// over the default band. And with perfect sensors and no wind, where the pilot's stick is exactly
-// linear between samples (docs/flight-core.md), the time domain returns Table 3.7 to its digits
-// and the frequency domain within 0.5 %.
+// over the default band; the thrust flights within 2.5 over either. And with perfect sensors and no wind,
+// where the pilot's stick is exactly linear between samples (docs/flight-core.md), the time domain returns
+// Table 3.7 to its digits and the frequency domain within 0.5 %.
 TEST(CliIdentify, FrequencyAndTimeDomainsAgreeOnTheBundledFlights) {
   crossid::test::TempDir dir;
   const std::string v = dir.File("v.yaml");
@@ -536,6 +536,22 @@ TEST(CliIdentify, FrequencyAndTimeDomainsAgreeOnTheBundledFlights) {
           EXPECT_LE(std::abs(fd - td), (sweep_band ? 2.0 : 2.5) * std::hypot(cr, sd))
               << run << ": " << name << " FD " << fd << " +- " << cr << ", TD " << td << " +- " << sd;
         }
+      }
+    }
+  }
+  // The rotors' thrust (the 6-DOF flights, with their gyro emulation) within 2.5 either way.
+  for (const char* f : {"throttle_est", "throttle_val"}) {
+    for (const std::string band : {"", " --fmin 0.2 --fmax 3"}) {
+      const std::string run = "identify thrust " + kData + "/flights/" + f + ".log -p " + v +
+                              " --domain frequency --dry-run --json" + band;
+      const CmdResult r = Crossid(run);
+      ASSERT_EQ(r.status, 0) << run << "\n" << r.err;
+      const auto j = nlohmann::json::parse(r.out);
+      for (const auto& [name, p] : j["parameters"].items()) {
+        const double fd = p["value"].get<double>(), cr = p["std"].get<double>();
+        const double td = j["time_domain"][name]["value"].get<double>();
+        const double sd = j["time_domain"][name]["std"].get<double>();
+        EXPECT_LE(std::abs(fd - td), 2.5 * std::hypot(cr, sd)) << run << ": " << name;
       }
     }
   }
