@@ -516,6 +516,19 @@ TEST(CliIdentify, FrequencyAndTimeDomainsAgreeOnTheBundledFlights) {
   crossid::test::TempDir dir;
   const std::string v = dir.File("v.yaml");
   crossid::test::WriteText(v, crossid::test::ReadText(kData + "/vehicles/thesis.yaml"));
+  // Every fitted parameter of one frequency-domain run against its time-domain start.
+  const auto agree = [](const std::string& run, double bound) {
+    const CmdResult r = Crossid(run);
+    ASSERT_EQ(r.status, 0) << run << "\n" << r.err;
+    const auto j = nlohmann::json::parse(r.out);
+    for (const auto& [name, p] : j["parameters"].items()) {
+      const double fd = p["value"].get<double>(), cr = p["std"].get<double>();
+      const double td = j["time_domain"][name]["value"].get<double>();
+      const double sd = j["time_domain"][name]["std"].get<double>();
+      EXPECT_LE(std::abs(fd - td), bound * std::hypot(cr, sd))
+          << run << ": " << name << " FD " << fd << " +- " << cr << ", TD " << td << " +- " << sd;
+    }
+  };
   for (const char* mode : {"hover", "cruise"}) {
     for (const char* axis : {"roll", "pitch", "yaw"}) {
       const bool hover = std::string(mode) == "hover";
@@ -523,37 +536,16 @@ TEST(CliIdentify, FrequencyAndTimeDomainsAgreeOnTheBundledFlights) {
                         "/flights/" + mode + "_" + axis + "_est.log -p " + v +
                         " --domain frequency --dry-run --json";
       if (hover && std::string(axis) != "yaw") cmd += " --tie-poles";
-      for (const bool sweep_band : {true, false}) {
-        const std::string run =
-            sweep_band ? cmd + (hover ? " --fmin 0.2 --fmax 2" : " --fmin 0.2 --fmax 3") : cmd;
-        const CmdResult r = Crossid(run);
-        ASSERT_EQ(r.status, 0) << run << "\n" << r.err;
-        const auto j = nlohmann::json::parse(r.out);
-        for (const auto& [name, p] : j["parameters"].items()) {
-          const double fd = p["value"].get<double>(), cr = p["std"].get<double>();
-          const double td = j["time_domain"][name]["value"].get<double>();
-          const double sd = j["time_domain"][name]["std"].get<double>();
-          EXPECT_LE(std::abs(fd - td), (sweep_band ? 2.0 : 2.5) * std::hypot(cr, sd))
-              << run << ": " << name << " FD " << fd << " +- " << cr << ", TD " << td << " +- " << sd;
-        }
-      }
+      agree(cmd + (hover ? " --fmin 0.2 --fmax 2" : " --fmin 0.2 --fmax 3"), 2.0);
+      agree(cmd, 2.5);
     }
   }
   // The rotors' thrust (the 6-DOF flights, with their gyro emulation) within 2.5 either way.
   for (const char* f : {"throttle_est", "throttle_val"}) {
-    for (const std::string band : {"", " --fmin 0.2 --fmax 3"}) {
-      const std::string run = "identify thrust " + kData + "/flights/" + f + ".log -p " + v +
-                              " --domain frequency --dry-run --json" + band;
-      const CmdResult r = Crossid(run);
-      ASSERT_EQ(r.status, 0) << run << "\n" << r.err;
-      const auto j = nlohmann::json::parse(r.out);
-      for (const auto& [name, p] : j["parameters"].items()) {
-        const double fd = p["value"].get<double>(), cr = p["std"].get<double>();
-        const double td = j["time_domain"][name]["value"].get<double>();
-        const double sd = j["time_domain"][name]["std"].get<double>();
-        EXPECT_LE(std::abs(fd - td), 2.5 * std::hypot(cr, sd)) << run << ": " << name;
-      }
-    }
+    const std::string cmd = "identify thrust " + kData + "/flights/" + f + ".log -p " + v +
+                            " --domain frequency --dry-run --json";
+    agree(cmd, 2.5);
+    agree(cmd + " --fmin 0.2 --fmax 3", 2.5);
   }
   const std::string clean = dir.File("clean.log");
   CmdResult r = Crossid("simulate -p " + kData + "/vehicles/thesis.yaml --scenario chirp-roll --gyro-mode " +

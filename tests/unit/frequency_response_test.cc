@@ -251,18 +251,27 @@ TEST(FrequencyResponse, RandomErrorMatchesAMonteCarlo) {
   }
 }
 
-TEST(FrequencyResponse, CompositeFollowsAKnownFilterOverItsBand) {
-  std::mt19937_64 rng(7);
+// White noise through the first-order lag y = (1 - a) / (1 - a z^-1) u, plus white output noise,
+// seeded.
+void LagRecord(std::uint64_t seed, std::size_t n, double a, double noise, std::vector<double>* u,
+               std::vector<double>* y) {
+  std::mt19937_64 rng(seed);
   std::normal_distribution<double> g(0.0, 1.0);
-  const std::size_t n = 60000;
-  const double fs = 200;
-  std::vector<double> u(n), y(n);
+  u->resize(n);
+  y->resize(n);
   double x = 0;
   for (std::size_t k = 0; k < n; ++k) {
-    u[k] = g(rng);
-    x = 0.95 * x + 0.05 * u[k];  // a first-order lag, pole at about 1.6 Hz
-    y[k] = x + 0.01 * g(rng);
+    (*u)[k] = g(rng);
+    x = a * x + (1 - a) * (*u)[k];
+    (*y)[k] = x + noise * g(rng);
   }
+}
+
+TEST(FrequencyResponse, CompositeFollowsAKnownFilterOverItsBand) {
+  const std::size_t n = 60000;
+  const double fs = 200;
+  std::vector<double> u, y;
+  LagRecord(7, n, 0.95, 0.01, &u, &y);  // a first-order lag, pole at about 1.6 Hz
   CompositeOptions o;
   o.f_max_hz = 20;
   const FrequencyResponse f = CompositeFrequencyResponse({{u, y}}, fs, o);
@@ -287,17 +296,9 @@ TEST(FrequencyResponse, CompositeFollowsAKnownFilterOverItsBand) {
 // that frequency; with a time scale that rules out every window but the longest, the composite is
 // the longest window's estimate alone, and with none it is the default composite.
 TEST(FrequencyResponse, CompositeLeavesOutWindowsTooShortForTheTimeScale) {
-  std::mt19937_64 rng(11);
-  std::normal_distribution<double> g(0.0, 1.0);
-  const std::size_t n = 20000;
   const double fs = 100;
-  std::vector<double> u(n), y(n);
-  double x = 0;
-  for (std::size_t k = 0; k < n; ++k) {
-    u[k] = g(rng);
-    x = 0.9 * x + 0.1 * u[k];
-    y[k] = x + 0.05 * g(rng);
-  }
+  std::vector<double> u, y;
+  LagRecord(11, 20000, 0.9, 0.05, &u, &y);
   CompositeOptions all, longest_only, one;
   one.windows = 1;
   longest_only.time_scale = [](double) { return 1e3; };  // no window is 100 000 s long
