@@ -12,6 +12,7 @@
 #include "cli.h"
 #include "common/atomic_file.h"
 #include "common/error.h"
+#include "dataset/channels.h"
 #include "dataset/timing.h"
 #include "preprocess/frequency_response.h"
 #include "report/report.h"
@@ -178,6 +179,18 @@ ResponseLogs LoadResponseLogs(const po::variables_map& vm, const std::string& co
         const auto k = static_cast<std::size_t>(bad - v.begin());
         throw Error(p, fmt::format("{} is missing (nan) at t = {:.3f} s (sample {}): cut it out with --range",
                                    ch, d.t()[k], k + 1));
+      }
+      // An angle (phi, theta, psi, their references) made continuous: a heading logged in
+      // (-pi, pi] jumps by 2 pi where it crosses south, which no vehicle does.
+      if (ChannelUnit(ch) == "rad") {
+        std::vector<double>& x = d.GetMutable(ch);
+        double shift = 0;
+        for (std::size_t k = 1; k < x.size(); ++k) {
+          const double step = x[k] + shift - x[k - 1];
+          if (std::abs(step) > std::numbers::pi)
+            shift -= 2 * std::numbers::pi * std::round(step / (2 * std::numbers::pi));
+          x[k] += shift;
+        }
       }
     }
     const TimingReport t = AnalyseTiming(d);

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <numbers>
+#include <random>
 #include <string>
 
 #include "../unit/test_util.h"
@@ -1121,6 +1122,38 @@ TEST(CliSerial, AFullDiskStopsTheRecordingNamingTheFileAndCountsWhatWasWritten) 
   for (std::size_t p = 0, e; (e = text.find('\n', p)) != std::string::npos; p = e + 1)
     complete += text[p] != '#';
   EXPECT_EQ(complete, written) << text.size() << " bytes";
+}
+
+// A heading that crosses south (psi logged in (-pi, pi], jumping by 2 pi) gives the response of
+// the continuous heading: the angles a response reads are unwrapped.
+TEST(CliFrf, AHeadingThatWrapsIsUnwrapped) {
+  crossid::test::TempDir dir;
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> g(0.0, 1.0);
+  std::string wrapped = "# rate_hz: 50\n# columns: t ur psi\n", straight = wrapped;
+  double x = 0;
+  int wraps = 0;
+  for (int k = 0; k < 3000; ++k) {
+    const double u = g(rng), psi = 3.0 + x;  // near pi: it crosses it again and again
+    x = 0.9 * x + 0.05 * u;
+    const double w = std::remainder(psi, 2 * std::numbers::pi);
+    wraps += w < 0;
+    wrapped += fmt::format("{:.2f} {:.17g} {:.17g}\n", 0.02 * k, u, w);
+    straight += fmt::format("{:.2f} {:.17g} {:.17g}\n", 0.02 * k, u, psi);
+  }
+  ASSERT_GT(wraps, 100);
+  crossid::test::WriteText(dir.File("w.log"), wrapped);
+  crossid::test::WriteText(dir.File("s.log"), straight);
+  const CmdResult a = Crossid("frf " + dir.File("w.log") + " --input ur --output psi --window 256 --json");
+  const CmdResult b = Crossid("frf " + dir.File("s.log") + " --input ur --output psi --window 256 --json");
+  ASSERT_EQ(a.status, 0) << a.err;
+  ASSERT_EQ(b.status, 0) << b.err;
+  const auto ja = nlohmann::json::parse(a.out), jb = nlohmann::json::parse(b.out);
+  for (const char* key : {"magnitude_db", "phase_deg", "coherence"}) {
+    ASSERT_EQ(ja[key].size(), jb[key].size());
+    for (std::size_t k = 1; k < ja[key].size(); ++k)
+      EXPECT_NEAR(ja[key][k].get<double>(), jb[key][k].get<double>(), 1e-6) << key << " " << k;
+  }
 }
 
 TEST(CliFrf, JsonCsvAndErrorsOfTheFrequencyResponse) {
