@@ -144,17 +144,24 @@ FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& ex, const M
   if (ex.empty()) throw Error("no experiment to fit");
   std::string why;
   if (!o.IsValid(&why)) throw Error(why);
-  if (s.kind == ModelKind::kYaw) {
-    throw Error(
-        ex[0].source,
-        "the yaw model has a second input (p q, eq. 3.23) that a single-input frequency response cannot "
-        "hold: fit it in the time domain");
-  }
+  // The yaw model has a second input, the gyroscopic p q of eq. 3.23: its response is the motor
+  // input's conditioned on p q (the two-input composite's first response, its partial coherence),
+  // so that a p q correlated with the motors is not taken for them.
+  const bool two_inputs = s.kind == ModelKind::kYaw;
+  if (two_inputs && !o.references.empty())
+    throw Error(ex[0].source,
+                "the yaw model's response is conditioned on its second input (p q), not "
+                "taken from a reference: fit it without --reference");
   std::vector<Record> records;
+  std::vector<TwoInputRecord> two;
   for (const Experiment& e : ex) {
     if (std::abs(e.h - ex[0].h) > 1e-9 * ex[0].h)
       throw Error(e.source, "sampled at another rate than the first experiment: one rate for a response");
     records.push_back({e.u, e.y});
+    if (two_inputs) {
+      if (e.w.size() != e.u.size()) throw Error(e.source, "the yaw model needs its second input, p q");
+      two.push_back({e.u, e.w, e.y});
+    }
   }
   if (!o.references.empty() && o.references.size() != ex.size())
     throw Error("internal: one reference per experiment");
@@ -162,7 +169,9 @@ FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& ex, const M
   CompositeOptions co = o.composite;
   if (!co.time_scale) co.time_scale = [&start](double f) { return ResponseTimeScale(start, f); };
   try {
-    if (o.references.empty()) {
+    if (two_inputs) {
+      out.response = CompositeTwoInputResponse(two, 1.0 / ex[0].h, co).Response(0);
+    } else if (o.references.empty()) {
       out.response = CompositeFrequencyResponse(records, 1.0 / ex[0].h, co);
     } else {
       std::vector<Record> to_input, to_output;

@@ -510,7 +510,8 @@ TEST(CliIdentify, FrequencyDomainFitOfTheBundledCruiseRoll) {
 // The two domains on the same flights (issue 17): the frequency-domain estimate and the
 // time-domain one of each bundled gyro flight agree within their bounds combined, |FD - TD| <=
 // 2 sqrt(CR^2 + std^2), over the sweep's band (0.2-2 Hz hover, 0.2-3 Hz cruise) and, within 2.5,
-// over the default band; the thrust flights within 2.5 over either. And with perfect sensors and no wind,
+// over the default band; the thrust flights within 2.5 over either, the yaw model's d within 2 over
+// the sweep's band. And with perfect sensors and no wind,
 // where the pilot's stick is exactly linear between samples (docs/flight-core.md), the time domain returns
 // Table 3.7 to its digits and the frequency domain within 0.5 %.
 TEST(CliIdentify, FrequencyAndTimeDomainsAgreeOnTheBundledFlights) {
@@ -548,6 +549,11 @@ TEST(CliIdentify, FrequencyAndTimeDomainsAgreeOnTheBundledFlights) {
     agree(cmd, 2.5);
     agree(cmd + " --fmin 0.2 --fmax 3", 2.5);
   }
+  // The yaw model's d, its motors' response conditioned on p q, within 2 over the sweep's band.
+  for (const char* f : {"rudder_est", "rudder_val"})
+    agree("identify yaw " + kData + "/flights/" + f + ".log -p " + v +
+              " --domain frequency --dry-run --json --fmin 0.2 --fmax 2",
+          2.0);
   const std::string clean = dir.File("clean.log");
   CmdResult r = Crossid("simulate -p " + kData + "/vehicles/thesis.yaml --scenario chirp-roll --gyro-mode " +
                         "cruise --seed 7 --digits 0 --no-noise --wind 0 --gust 0 -o " + clean);

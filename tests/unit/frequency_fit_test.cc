@@ -157,13 +157,69 @@ TEST(FrequencyFit, ResponseTimeScaleByHand) {
   EXPECT_NEAR(ResponseTimeScale(delayed, 2.0), std::hypot(0.1 + tau / d, w * tau * tau / d), 1e-7);
 }
 
+// The yaw model (eq. 3.23) from its motor input conditioned on its second input p q: with a p q
+// that partly follows the motors (0.3 of them, plus a sweep of its own) and a coupling large
+// enough to matter, the conditioned response gives d within 3 % and 4 bounds, and over the fit's
+// band it is closer to the model than the motors' plain response, which takes p q's share of r
+// for theirs.
+TEST(FrequencyFit, TheYawModelConditionedOnItsSecondInput) {
+  YawTorque<> truth;
+  truth.d = 0.013;
+  truth.known = {0.05423, 9.2994, 0.095583, 2.0};
+  Eigen::Matrix<double, 2, 2> A, B;
+  truth.StateSpace(&A, &B);
+  const Eigen::Matrix<double, 2, Eigen::Dynamic> Bd = B;
+  test::SweepInput in, own;
+  in.f0 = 0.2;
+  in.f1 = 5;
+  in.duration = 100;
+  in.amplitude = 0.1;
+  own.f0 = 5;  // downwards, so that the two pass each frequency at other times
+  own.f1 = 0.2;
+  own.duration = 100;
+  own.amplitude = 0.1;
+  const auto w = [in, own](double t) { return 0.3 * in(t) + own(t); };
+  const Experiment e = test::Synthesize<2>(A, Bd, in, w, 0.0, 100, in.Total(), 0.02, 21);
+  ModelStructure s;
+  s.kind = ModelKind::kYaw;
+  s.yaw = truth.known;
+  YawTorque<> start = truth;
+  start.d *= 1.4;
+  FrequencyFitOptions o;
+  o.f_min_hz = 0.2;
+  o.f_max_hz = 5;
+  const FrequencyFitResult r = FitFrequencyDomain({e}, s, start, o);
+  EXPECT_TRUE(r.converged) << r.report;
+  ExpectWithin(r, "d", 0.013, 0.03);
+  const FrequencyResponseEstimate plain = CompositeFrequencyResponse({{e.u, e.y}}, 100, o.composite);
+  ASSERT_EQ(plain.freq_hz, r.response.freq_hz);
+  double err_plain = 0, err_conditioned = 0;
+  std::size_t n = 0;
+  for (std::size_t k = 0; k < plain.freq_hz.size(); ++k) {
+    if (!r.in_band[k]) continue;
+    const std::complex<double> t =
+        FrequencyResponse(ProcessModel(truth), 2 * std::numbers::pi * plain.freq_hz[k]);
+    err_plain += std::abs(plain.h[k] / t - 1.0);
+    err_conditioned += std::abs(r.response.h[k] / t - 1.0);
+    ++n;
+  }
+  ASSERT_GT(n, 50u);
+  EXPECT_LT(err_conditioned, 0.5 * err_plain) << err_conditioned / n << " against " << err_plain / n;
+}
+
 TEST(FrequencyFit, RefusalsNameTheLog) {
   const FirstOrderRate<> truth{-2.3167, 0.033855, 0.0};
   Experiment e = Sweep(truth, 100, 8, 60, 0.02, 14);
   e.source = "flight.log";
+  // The yaw model without its second input, or with a reference.
   ModelStructure yaw;
   yaw.kind = ModelKind::kYaw;
   EXPECT_THROW(FitFrequencyDomain({e}, yaw, YawTorque<>{}, {}), Error);
+  FrequencyFitOptions with_reference;
+  with_reference.references = {e.u};
+  Experiment both = e;
+  both.w = e.u;
+  EXPECT_THROW(FitFrequencyDomain({both}, yaw, YawTorque<>{}, with_reference), Error);
   // No input: no coherence anywhere.
   Experiment quiet = e;
   std::mt19937_64 rng(3);
