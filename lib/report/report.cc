@@ -359,11 +359,15 @@ ReportResult WriteValidationReport(const std::string& dir, const std::string& ve
       plot(bode);
     }
     // The flight's own frequency response (composite, with coherence and random-error bands),
-    // the identified model drawn over it: the frequency-domain view of the same check.
-    if (m.model != "yaw" && m.u.size() >= 160 && m.u.size() == m.y.size()) {
+    // the identified model drawn over it: the frequency-domain view of the same check. The yaw
+    // model's is its motors' response conditioned on its second input, p q (as its fit's).
+    const bool two_inputs = !m.w.empty();
+    if (m.u.size() >= 160 && m.u.size() == m.y.size() && (!two_inputs || m.w.size() == m.u.size())) {
       const double fs = 1.0 / ((m.t.back() - m.t.front()) / static_cast<double>(m.t.size() - 1));
       try {
-        const FrequencyResponseEstimate r = CompositeFrequencyResponse({{m.u, m.y}}, fs, {});
+        const FrequencyResponseEstimate r =
+            two_inputs ? CompositeTwoInputResponse({{m.u, m.w, m.y}}, fs, {}).Response(0)
+                       : CompositeFrequencyResponse({{m.u, m.y}}, fs, {});
         std::vector<std::complex<double>> hm;
         for (double f : r.freq_hz) hm.push_back(FrequencyResponse(m.estimate, 2 * std::numbers::pi * f));
         std::string msg;

@@ -224,6 +224,7 @@ ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, Identif
   mv.yhat = SimulateWithEstimatedInitialState(e, vm.structure, vm.model);
   mv.y = e.y;
   mv.u = e.u;
+  mv.w = e.w;
   mv.t.resize(e.y.size());
   for (std::size_t k = 0; k < e.y.size(); ++k) mv.t[k] = e.t0 + static_cast<double>(k) * e.h;
   double sq = 0;

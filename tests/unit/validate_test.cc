@@ -196,6 +196,24 @@ TEST(Report, EveryFigureExistsIsValidAndIsReferenced) {
   }
 }
 
+// The yaw model's figure of the flight's own response: its motors' response conditioned on p q,
+// the model over it.
+TEST(Report, TheYawModelsFrequencyResponseIsConditionedOnPq) {
+  if (!GnuplotAvailable()) GTEST_SKIP() << "gnuplot is not installed";
+  ValidateOptions o;
+  o.models = {IdentifiedModel::kYaw};
+  o.full_model = false;
+  const ValidationReport r = Validate(Thesis(), {Flight("rudder_val.log")}, o);
+  ASSERT_EQ(r.models.size(), 1u);
+  EXPECT_EQ(r.models[0].w.size(), r.models[0].u.size());
+  test::TempDir dir;
+  const ReportResult rr = WriteValidationReport(dir.File("report"), "thesis.yaml", r, Thesis());
+  EXPECT_TRUE(rr.plotted) << rr.message;
+  ASSERT_NE(std::find(rr.figures.begin(), rr.figures.end(), "m1_frf"), rr.figures.end());
+  EXPECT_NE(test::ReadText(dir.File("report") + "/m1_frf.gp").find("title \"identified\""),
+            std::string::npos);
+}
+
 TEST(Report, ModelBodeIsTheTransferFunction) {
   const FirstOrderRate<> m{-2.0, 0.1, 0.0}, sd{0.1, 0.01, std::nan("")};
   const Bode b = ModelBode(m, sd, {0.01, 1.0 / (2 * std::numbers::pi * 0.1)});
