@@ -15,6 +15,7 @@
 #include "dataset/channels.h"
 #include "dataset/timing.h"
 #include "preprocess/frequency_response.h"
+#include "preprocess/signal.h"
 #include "report/report.h"
 #include "response_logs.h"
 
@@ -182,16 +183,7 @@ ResponseLogs LoadResponseLogs(const po::variables_map& vm, const std::string& co
       }
       // An angle (phi, theta, psi, their references) made continuous: a heading logged in
       // (-pi, pi] jumps by 2 pi where it crosses south, which no vehicle does.
-      if (ChannelUnit(ch) == "rad") {
-        std::vector<double>& x = d.GetMutable(ch);
-        double shift = 0;
-        for (std::size_t k = 1; k < x.size(); ++k) {
-          const double step = x[k] + shift - x[k - 1];
-          if (std::abs(step) > std::numbers::pi)
-            shift -= 2 * std::numbers::pi * std::round(step / (2 * std::numbers::pi));
-          x[k] += shift;
-        }
-      }
+      if (ChannelUnit(ch) == "rad") UnwrapInPlace(d.GetMutable(ch), 2 * std::numbers::pi);
     }
     const TimingReport t = AnalyseTiming(d);
     const double r = t.nominal_rate_hz;

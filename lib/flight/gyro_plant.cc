@@ -49,8 +49,7 @@ GyroInputs GyroPlant::Delayed(double t, double delay, bool left_limit) const {
     if (a.held || i + 1 == history_.size()) return a.in;
     const Sample& b = history_[i + 1];
     const double w = std::clamp((when - a.t) / (b.t - a.t), 0.0, 1.0);
-    return GyroInputs{a.in.ua + w * (b.in.ua - a.in.ua), a.in.ue + w * (b.in.ue - a.in.ue),
-                      a.in.uth + w * (b.in.uth - a.in.uth), a.in.ur + w * (b.in.ur - a.in.ur)};
+    return Interpolate(a.in, b.in, w);
   }
   return history_.front().in;
 }

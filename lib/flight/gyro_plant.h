@@ -37,6 +37,11 @@ struct GyroPlantParams {
 struct GyroInputs {
   double ua = 0, ue = 0, uth = 0, ur = 0;
 };
+/// a + f (b - a), input by input.
+inline GyroInputs Interpolate(const GyroInputs& a, const GyroInputs& b, double f) {
+  return {a.ua + f * (b.ua - a.ua), a.ue + f * (b.ue - a.ue), a.uth + f * (b.uth - a.uth),
+          a.ur + f * (b.ur - a.ur)};
+}
 
 /// What the vehicle does, in the log's channels (true values, before the sensors).
 struct VehicleState {

@@ -609,9 +609,7 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
       GyroPlant::InputSignal stick;
       if (!on) {
         stick = [tk, dt, u, target](double t) {
-          const double f = std::clamp((t - tk) / dt, 0.0, 1.0);
-          return GyroInputs{u.ua + f * (target.ua - u.ua), u.ue + f * (target.ue - u.ue),
-                            u.uth + f * (target.uth - u.uth), u.ur + f * (target.ur - u.ur)};
+          return Interpolate(u, target, std::clamp((t - tk) / dt, 0.0, 1.0));
         };
       }
       // RK4 substeps of 10 ms: h times the fastest pole (the rotor lag, the gyro's rate loops)

@@ -182,11 +182,10 @@ inline const char* SkipField(const char* p, const char* end) {
   if constexpr (std::endian::native == std::endian::little) {
     constexpr std::uint64_t kOnes = 0x0101010101010101ull, kHigh = 0x8080808080808080ull;
     while (p < end) {
-      std::uint64_t w;
-      std::memcpy(&w, p, sizeof w);
+      const std::uint64_t w = detail::Load8(p);
       const std::uint64_t low = (w - 0x21 * kOnes) & ~w & kHigh;
       if (low == 0) {
-        p += sizeof w;
+        p += 8;
         continue;
       }
       const char* q = p + (std::countr_zero(low) >> 3);

@@ -700,17 +700,8 @@ std::vector<double> FrequencyResponse::MagnitudeDb() const {
 
 std::vector<double> FrequencyResponse::PhaseDegUnwrapped() const {
   std::vector<double> p;
-  double offset = 0, last = std::nan("");
-  for (const cd& v : h) {
-    double a = std::arg(v) * 180.0 / std::numbers::pi;
-    if (std::isfinite(a) && std::isfinite(last)) {
-      while (a + offset - last > 180) offset -= 360;
-      while (a + offset - last < -180) offset += 360;
-    }
-    a += offset;
-    if (std::isfinite(a)) last = a;
-    p.push_back(a);
-  }
+  for (const cd& v : h) p.push_back(std::arg(v) * 180.0 / std::numbers::pi);
+  UnwrapInPlace(p, 360);
   return p;
 }
 

@@ -166,4 +166,16 @@ Spectrum WelchSpectrum(std::span<const double> x, double fs, std::size_t segment
   return s;
 }
 
+void UnwrapInPlace(std::span<double> x, double period) {
+  double offset = 0, last = std::nan("");
+  for (double& v : x) {
+    if (std::isfinite(v) && std::isfinite(last)) {
+      while (v + offset - last > period / 2) offset -= period;
+      while (v + offset - last < -period / 2) offset += period;
+    }
+    v += offset;
+    if (std::isfinite(v)) last = v;
+  }
+}
+
 }  // namespace crossid

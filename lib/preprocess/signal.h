@@ -34,6 +34,10 @@ enum class Taper { kHann, kRectangular };
 /// fftbins=True) or the rectangular one.
 std::vector<double> TaperWindow(std::size_t n, Taper taper);
 
+/// Makes an angle continuous in place: each finite sample is shifted by whole periods until it is
+/// within half a period of the last finite one before it (non-finite samples are left as they are).
+void UnwrapInPlace(std::span<double> x, double period);
+
 /// One-sided power spectral density by Welch's method with scipy.signal.welch's defaults:
 /// periodic Hann window of `segment` samples (default 256, shortened to the signal), 50 %
 /// overlap, each segment's mean removed, density scaling (units^2 / Hz).
