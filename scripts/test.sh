@@ -4,6 +4,8 @@
 # campaign of hostile options and inputs over every subcommand.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# The third-party logs beside the repository (CI has them; a user's clone has not).
+SHARED=${CROSSID_SHARED_DIR:-../shared}
 # The test build treats every compiler warning (-Wall -Wextra -Wpedantic) as an error.
 EXTRA_PACKAGES="clang-format-14" scripts/setup.sh -DCROSSID_WERROR=ON
 
@@ -22,6 +24,14 @@ echo "${#sources[@]} files formatted"
 
 echo "== tests (Release build)"
 ctest --test-dir build --output-on-failure -j "${JOBS:-2}"
+
+echo "== the tests and the campaign that read ../shared, once more with it hidden (as in a clone without it)"
+# They must skip cleanly, each saying what it skipped, and the campaign draw its seeds from data/.
+hidden=$(mktemp -d)/no-shared
+CROSSID_SHARED_DIR=$hidden ctest --test-dir build --output-on-failure -j "${JOBS:-2}" \
+  -R '^(RealLogs|Ulog|ArduPilot|Blackbox|Dataflash|CliSystemId|CliBlackbox|CliDataflash|CliImport)\.|^UlogCsvEqualsPyulog$'
+CROSSID_SHARED_DIR=$hidden python3 tests/campaign/campaign.py --exe build/apps/crossid/crossid \
+  --cases "${CAMPAIGN_HIDDEN_CASES:-300}" --seed 2
 
 echo "== every test again under ASan + UBSan (the program itself too: the CLI tests run it)"
 if [ ! -f build-asan/CMakeCache.txt ] || ! grep -q "CMAKE_BUILD_TYPE:STRING=Sanitize" build-asan/CMakeCache.txt \
@@ -55,7 +65,7 @@ if command -v clang++ >/dev/null 2>&1 && echo "$probe" | clang++ -x c++ -fsaniti
     lib/dataflash/dataflash.cc lib/common/atomic_file.cc lib/common/error.cc lib/common/memory.cc \
     lib/common/numbers.cc -lfmt -o build-fuzz/fuzz_dataflash
   mkdir -p build-fuzz/dataflash-corpus
-  cp ../shared/data/ardupilot/*.bin ../shared/data/ardupilot/*.BIN build-fuzz/dataflash-corpus/ 2>/dev/null || true
+  cp "$SHARED"/data/ardupilot/*.bin "$SHARED"/data/ardupilot/*.BIN build-fuzz/dataflash-corpus/ 2>/dev/null || true
   build-fuzz/fuzz_dataflash -max_total_time=20 -seed=1 -max_len=16384 build-fuzz/dataflash-corpus \
     >build-fuzz/fuzz-dataflash.log 2>&1 || { tail -30 build-fuzz/fuzz-dataflash.log; exit 1; }
   grep -E "^Done|#[0-9]+ *DONE" build-fuzz/fuzz-dataflash.log | tail -1 || true
@@ -64,7 +74,7 @@ if command -v clang++ >/dev/null 2>&1 && echo "$probe" | clang++ -x c++ -fsaniti
     lib/blackbox/blackbox.cc lib/common/atomic_file.cc lib/common/error.cc lib/common/memory.cc \
     -lfmt -o build-fuzz/fuzz_blackbox
   mkdir -p build-fuzz/blackbox-corpus
-  for f in ../shared/data/real/*/test/*.bbl ../shared/data/real/*/src/test-data/*; do
+  for f in data/real/*.BFL "$SHARED"/data/real/*/test/*.bbl "$SHARED"/data/real/*/src/test-data/*; do
     [ -f "$f" ] && head -c 12000 "$f" >"build-fuzz/blackbox-corpus/$(basename "$f")"
   done
   build-fuzz/fuzz_blackbox -max_total_time=20 -seed=1 -max_len=16384 build-fuzz/blackbox-corpus \

@@ -8,6 +8,7 @@
 
 #include "common/atomic_file.h"
 #include "ulog/ulog.h"
+#include "../unit/test_util.h"
 
 namespace {
 
@@ -55,8 +56,8 @@ BENCHMARK(BM_ParseUlogSyntheticKeepingBytes)->Unit(benchmark::kMillisecond);
 
 void BM_ReadUlogLog1(benchmark::State& state) {
   const std::string p =
-      std::string(CROSSID_SOURCE_DIR) +
-      "/../shared/data/real/kd0aij-impulse-response/sample_ulogs/1KHz/S250/flight3/log1.ulg";
+      crossid::test::SharedDir() +
+      "/data/real/kd0aij-impulse-response/sample_ulogs/1KHz/S250/flight3/log1.ulg";
   struct stat st {};
   if (::stat(p.c_str(), &st) != 0) {
     state.SkipWithError("../shared is absent");

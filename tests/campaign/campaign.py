@@ -27,6 +27,9 @@ import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 DATA = os.path.join(ROOT, "data")
+# The third-party logs beside the repository; a clone without them runs too (fewer seeds).
+SHARED = os.environ.get("CROSSID_SHARED_DIR") or os.path.join(os.path.dirname(ROOT), "shared")
+SKIPPED = []
 
 NUMBERS = ["0", "-1", "1", "2", "0.5", "1e-300", "1e308", "-1e308", "nan", "-nan", "inf", "-inf", "1e9", "1e7",
            "18446744073709551616", "99999999999", "abc", "", "0x10", "1,5", "--", "5", "50", "0.02", "3"]
@@ -113,19 +116,23 @@ def make_inputs(work, rng):
     for k in range(3):
         junk = bytes(rng.getrandbits(8) for _ in range(rng.randint(1, 3000)))
         put("ulog", f"junk{k}.ulg", ulog + junk, binary=True)
-    shared = os.path.join(os.path.dirname(ROOT), "shared", "data", "real")
-    small = os.path.join(shared, "PX4-pyulog", "test", "sample_log_small.ulg")
-    if os.path.exists(small):
-        raw = open(small, "rb").read()
-        files["ulog"].append(small)
-        for k in range(3):  # a real log with a few bytes flipped, or cut short
-            b = bytearray(raw)
-            for _ in range(rng.randint(1, 20)):
-                b[rng.randrange(16, len(b))] = rng.getrandbits(8)
-            put("ulog", f"flipped{k}.ulg", bytes(b[: rng.randint(len(b) // 2, len(b))]), binary=True)
+    # Real logs to corrupt: the two copies data/real ships (BSD-3 and MIT/Apache, see its README)
+    # always, the rest of ../shared (or $CROSSID_SHARED_DIR) when it is there.
+    shared = SHARED
+    real = os.path.join(shared, "data", "real")
+    ulogs = [os.path.join(DATA, "real", "sample_log_small.ulg")]
+    for p in ulogs:
+        if os.path.exists(p):
+            raw = open(p, "rb").read()
+            files["ulog"].append(p)
+            for k in range(3):  # a real log with a few bytes flipped, or cut short
+                b = bytearray(raw)
+                for _ in range(rng.randint(1, 20)):
+                    b[rng.randrange(16, len(b))] = rng.getrandbits(8)
+                put("ulog", f"flipped{k}.ulg", bytes(b[: rng.randint(len(b) // 2, len(b))]), binary=True)
     put("bin", "fmt_only.bin", b"\xa3\x95\x80" + bytes(86), binary=True)
     put("bin", "junk.bin", b"\xa3\x95" + bytes(rng.getrandbits(8) for _ in range(2000)), binary=True)
-    ardu = os.path.join(os.path.dirname(ROOT), "shared", "data", "ardupilot", "arducopter-4.6.2_backend_log_80k.bin")
+    ardu = os.path.join(shared, "data", "ardupilot", "arducopter-4.6.2_backend_log_80k.bin")
     sysid = os.path.join(os.path.dirname(ardu), "synthetic_systemid_roll.bin")
     if os.path.exists(sysid):
         files["bin"].append(sysid)
@@ -137,12 +144,15 @@ def make_inputs(work, rng):
             for _ in range(rng.randint(1, 40)):
                 b[rng.randrange(0, len(b))] = rng.getrandbits(8)
             put("bin", f"flipped{k}.bin", bytes(b[: rng.randint(len(b) // 3, len(b))]), binary=True)
-    real = os.path.join(os.path.dirname(ROOT), "shared", "data", "real")
-    lfile = os.path.join(real, "ilya-epifanov-fc-blackbox", "src", "test-data", "LOG00037.BFL")
+    else:
+        SKIPPED.append(f"the real DataFlash logs ({os.path.dirname(ardu)} is absent: synthetic .bin seeds only)")
+    lfile = os.path.join(DATA, "real", "LOG00037.BFL")
     multi = os.path.join(real, "gimbal-ghost", "test", "btfl_001.bbl")
     for f in (lfile, multi):
         if os.path.exists(f):
             files["bbl"].append(f)
+    if not os.path.exists(multi):
+        SKIPPED.append(f"the multi-log blackbox file ({multi} is absent)")
     if os.path.exists(lfile):
         raw = open(lfile, "rb").read()
         for k in range(3):  # a real blackbox log with bytes flipped, dropped or cut short
@@ -152,6 +162,10 @@ def make_inputs(work, rng):
             del b[rng.randrange(0, len(b)) : rng.randrange(0, len(b))]
             put("bbl", f"flipped{k}.bbl", bytes(b[: rng.randint(len(b) // 3, len(b))]), binary=True)
         put("bbl", "header_only.bbl", raw[: raw.find(b"\nI") + 1], binary=True)
+    # A pool the commands draw from is never empty: a file of each kind that is not one.
+    for kind, ext in (("ulog", "ulg"), ("bin", "bin"), ("bbl", "bbl"), ("csv", "csv"), ("log", "log")):
+        if not files[kind]:
+            put(kind, f"empty.{ext}", "")
     fifo = os.path.join(work, "fifo")
     os.mkfifo(fifo)
     os.mkdir(os.path.join(work, "folder"))
@@ -320,6 +334,8 @@ def main():
             print(f"  {'; '.join(problems)}: crossid {' '.join(x if x else repr(x) for x in args[1:])} -> {rc}: {last}")
         for name, (ok, bad) in sorted(per_command.items()):
             print(f"  {name:<18} {ok + bad:5d} cases, {bad} failed")
+        for what in SKIPPED:
+            print(f"campaign: skipped {what}")
         print(f"campaign: seed {a.seed}, {spent.children_user - before.children_user:.1f} s of CPU in the program")
         print(f"{a.cases - len(failures)} passed, {len(failures)} failed")
         return 1 if failures else 0

@@ -648,7 +648,7 @@ TEST(CliStep, StepResponseOfTheBundledCruiseRoll) {
 // fit its plant as a process model into the vehicle file; bad structures, names and options are
 // usage errors, and a failed run leaves the vehicle file as it was.
 TEST(CliSystemId, SweepsImportAndProcessModel) {
-  const std::string bin = kData + "/../../shared/data/ardupilot/synthetic_systemid_roll.bin";
+  const std::string bin = crossid::test::SharedDir() + "/data/ardupilot/synthetic_systemid_roll.bin";
   if (!std::ifstream(bin).good()) GTEST_SKIP() << bin << " is absent (../shared not beside the repository)";
   crossid::test::TempDir dir;
   CmdResult r = Crossid("segment " + bin + " --systemid");
@@ -680,7 +680,7 @@ TEST(CliSystemId, SweepsImportAndProcessModel) {
   const auto fr = nlohmann::json::parse(r.out);
   EXPECT_EQ(fr["reference"], "sid_targ");
   const std::string truth_text =
-      crossid::test::ReadText(kData + "/../../shared/data/ardupilot/synthetic_systemid_roll.truth.json");
+      crossid::test::ReadText(crossid::test::SharedDir() + "/data/ardupilot/synthetic_systemid_roll.truth.json");
   const auto truth = nlohmann::json::parse(truth_text);
   int compared = 0;
   for (const auto& pt : truth["H_truth"]) {
@@ -781,7 +781,7 @@ TEST(CliSystemId, SweepsImportAndProcessModel) {
 // Betaflight blackbox files natively: info lists the logs, import takes one (--log N for a file
 // of several) and gives what the blackbox_decode CSV route gives; bad uses are clear errors.
 TEST(CliBlackbox, InfoListsTheLogsAndImportTakesOne) {
-  const std::string bbl = kData + "/../../shared/data/real/gimbal-ghost/test/btfl_001.bbl";
+  const std::string bbl = crossid::test::SharedDir() + "/data/real/gimbal-ghost/test/btfl_001.bbl";
   if (!std::ifstream(bbl).good()) GTEST_SKIP() << bbl << " is absent (../shared not beside the repository)";
   crossid::test::TempDir dir;
   CmdResult r = Crossid("info " + bbl);
@@ -823,7 +823,7 @@ TEST(CliBlackbox, InfoListsTheLogsAndImportTakesOne) {
 }
 
 TEST(CliDataflash, TypesParametersCsvAndBadFiles) {
-  const std::string bin = kData + "/../../shared/data/ardupilot/arducopter-4.6.2_backend_log_80k.bin";
+  const std::string bin = crossid::test::SharedDir() + "/data/ardupilot/arducopter-4.6.2_backend_log_80k.bin";
   if (!std::ifstream(bin).good()) GTEST_SKIP() << bin << " is absent (../shared not beside the repository)";
   crossid::test::TempDir dir;
   CmdResult r = Crossid("dataflash " + bin);
@@ -843,7 +843,7 @@ TEST(CliDataflash, TypesParametersCsvAndBadFiles) {
   r = Crossid("dataflash " + bin + " --csv " + dir.File("csv") + " --type RATE,ATT");
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_EQ(crossid::test::ReadText(dir.File("csv/RATE.csv")),
-            crossid::test::ReadText(kData + "/../../shared/data/ardupilot/reference/"
+            crossid::test::ReadText(crossid::test::SharedDir() + "/data/ardupilot/reference/"
                                             "arducopter-4.6.2_backend_log_80k.RATE.csv"));
   EXPECT_FALSE(std::ifstream(dir.File("csv/RCOU.csv")).good());
   r = Crossid("dataflash " + bin + " --type NOPE");
@@ -1231,8 +1231,8 @@ TEST(CliFrf, JsonCsvAndErrorsOfTheFrequencyResponse) {
 }
 
 TEST(CliImport, ImportedChannelsHaveUnitsAndAnOwnCsvReimports) {
-  const std::string ulg =
-      std::string(CROSSID_SOURCE_DIR) + "/../shared/data/real/PX4-pyulog/test/sample_log_small.ulg";
+  // The copy data/real ships (BSD-3-Clause, PX4/pyulog's test log): read in every clone.
+  const std::string ulg = kData + "/real/sample_log_small.ulg";
   if (::access(ulg.c_str(), R_OK) != 0) GTEST_SKIP() << ulg << " is absent";
   crossid::test::TempDir dir;
   CmdResult r = Crossid("import " + ulg + " -o " + dir.File("a.log"));

@@ -4,7 +4,7 @@
 set -euo pipefail
 CROSSID=${CROSSID:?set CROSSID to the crossid program}
 here=$(cd "$(dirname "$0")/../.." && pwd)
-shared="$here/../shared"
+shared="${CROSSID_SHARED_DIR:-$here/../shared}"
 pyulog="$shared/tools/pyulog-1.2.3"
 PY=""
 for p in /usr/bin/python3 python3; do

@@ -22,11 +22,12 @@
 #include "common/error.h"
 #include "dataset/dataset.h"
 #include "importers/importers.h"
+#include "test_util.h"
 
 namespace crossid {
 namespace {
 
-const std::string kReal = std::string(CROSSID_SOURCE_DIR) + "/../shared/data/real/";
+const std::string kReal = crossid::test::SharedDir() + "/data/real/";
 const std::string kBtfl001 = kReal + "gimbal-ghost/test/btfl_001.bbl";
 const std::string kBtfl002 = kReal + "ilya-epifanov-fc-blackbox/src/test-data/btfl_002.bbl";
 const std::string kLog37 = kReal + "ilya-epifanov-fc-blackbox/src/test-data/LOG00037.BFL";

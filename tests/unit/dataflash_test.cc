@@ -19,7 +19,7 @@
 namespace crossid {
 namespace {
 
-const std::string kDir = std::string(CROSSID_SOURCE_DIR) + "/../shared/data/ardupilot/";
+const std::string kDir = crossid::test::SharedDir() + "/data/ardupilot/";
 
 bool Have(const std::string& p) { return std::ifstream(p).good(); }
 #define NEED(path) \

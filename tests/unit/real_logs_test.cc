@@ -21,11 +21,12 @@
 #include "preprocess/step_response.h"
 #include "ulog/ulog.h"
 #include "validate/validate.h"
+#include "test_util.h"
 
 namespace crossid {
 namespace {
 
-const std::string kReal = std::string(CROSSID_SOURCE_DIR) + "/../shared/data/real/";
+const std::string kReal = crossid::test::SharedDir() + "/data/real/";
 const std::string kLog1Dir = kReal + "kd0aij-impulse-response/sample_ulogs/1KHz/S250/flight3/";
 
 bool Have(const std::string& path) {
@@ -323,7 +324,7 @@ TEST(RealLogs, UlogImportEqualsTheTopicsSampledAtTZeroPlusT) {
 namespace crossid {
 namespace {
 
-const std::string kArdu = std::string(CROSSID_SOURCE_DIR) + "/../shared/data/ardupilot/";
+const std::string kArdu = crossid::test::SharedDir() + "/data/ardupilot/";
 
 // A number of the synthetic flight's truth.json ("b": 45.0, ...): read from the file, not copied.
 double TruthNumber(const std::string& text, const std::string& key) {

@@ -12,6 +12,20 @@
 
 namespace crossid::test {
 
+/// The folder of third-party logs and reference tools beside the repository (`../shared`), or
+/// `$CROSSID_SHARED_DIR` when that is set. Every test that reads it skips when a file is absent;
+/// scripts/test.sh runs them once more with the variable pointing at a missing folder, so that a
+/// clone without `../shared` (every user's) is what CI runs too.
+inline std::string SharedDir() {
+  const char* env = std::getenv("CROSSID_SHARED_DIR");
+  if (env && *env) return env;
+#ifdef CROSSID_SOURCE_DIR
+  return std::string(CROSSID_SOURCE_DIR) + "/../shared";
+#else
+  return "../shared";
+#endif
+}
+
 /// A fresh folder under $TMPDIR, removed with everything in it at destruction.
 class TempDir {
  public:
