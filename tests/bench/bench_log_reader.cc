@@ -12,10 +12,10 @@
 #include <random>
 #include <string>
 
+#include "../unit/test_util.h"
 #include "blackbox/blackbox.h"
 #include "dataflash/dataflash.h"
 #include "log/log_reader.h"
-#include "../unit/test_util.h"
 
 namespace {
 
@@ -149,8 +149,8 @@ BENCHMARK(BM_ReadDataflash)->Arg(64)->Unit(benchmark::kMillisecond)->MinTime(2.0
 // The blackbox decoder (target: >= 100 MB/s) on a real Betaflight 4.2 log, 500 Hz, 38 fields: the
 // shared btfl_002.bbl (1.9 MB, 66 640 main frames), decoded whole from memory each time.
 void BM_DecodeBlackbox(benchmark::State& state) {
-  const std::string path = crossid::test::SharedDir() +
-                           "/data/real/ilya-epifanov-fc-blackbox/src/test-data/btfl_002.bbl";
+  const std::string path =
+      crossid::test::SharedDir() + "/data/real/ilya-epifanov-fc-blackbox/src/test-data/btfl_002.bbl";
   std::ifstream f(path, std::ios::binary);
   if (!f) {
     state.SkipWithError("../shared/data/real is absent");

@@ -6,9 +6,9 @@
 #include <cstring>
 #include <string>
 
+#include "../unit/test_util.h"
 #include "common/atomic_file.h"
 #include "ulog/ulog.h"
-#include "../unit/test_util.h"
 
 namespace {
 
@@ -55,9 +55,8 @@ void BM_ParseUlogSyntheticKeepingBytes(benchmark::State& state) {
 BENCHMARK(BM_ParseUlogSyntheticKeepingBytes)->Unit(benchmark::kMillisecond);
 
 void BM_ReadUlogLog1(benchmark::State& state) {
-  const std::string p =
-      crossid::test::SharedDir() +
-      "/data/real/kd0aij-impulse-response/sample_ulogs/1KHz/S250/flight3/log1.ulg";
+  const std::string p = crossid::test::SharedDir() +
+                        "/data/real/kd0aij-impulse-response/sample_ulogs/1KHz/S250/flight3/log1.ulg";
   struct stat st {};
   if (::stat(p.c_str(), &st) != 0) {
     state.SkipWithError("../shared is absent");

@@ -679,8 +679,8 @@ TEST(CliSystemId, SweepsImportAndProcessModel) {
   ASSERT_EQ(r.status, 0) << r.err;
   const auto fr = nlohmann::json::parse(r.out);
   EXPECT_EQ(fr["reference"], "sid_targ");
-  const std::string truth_text =
-      crossid::test::ReadText(crossid::test::SharedDir() + "/data/ardupilot/synthetic_systemid_roll.truth.json");
+  const std::string truth_text = crossid::test::ReadText(
+      crossid::test::SharedDir() + "/data/ardupilot/synthetic_systemid_roll.truth.json");
   const auto truth = nlohmann::json::parse(truth_text);
   int compared = 0;
   for (const auto& pt : truth["H_truth"]) {
@@ -842,9 +842,10 @@ TEST(CliDataflash, TypesParametersCsvAndBadFiles) {
   EXPECT_EQ(r.out.find("ATC_RAT_PIT"), std::string::npos);
   r = Crossid("dataflash " + bin + " --csv " + dir.File("csv") + " --type RATE,ATT");
   ASSERT_EQ(r.status, 0) << r.err;
-  EXPECT_EQ(crossid::test::ReadText(dir.File("csv/RATE.csv")),
-            crossid::test::ReadText(crossid::test::SharedDir() + "/data/ardupilot/reference/"
-                                            "arducopter-4.6.2_backend_log_80k.RATE.csv"));
+  EXPECT_EQ(
+      crossid::test::ReadText(dir.File("csv/RATE.csv")),
+      crossid::test::ReadText(crossid::test::SharedDir() + "/data/ardupilot/reference/"
+                                                           "arducopter-4.6.2_backend_log_80k.RATE.csv"));
   EXPECT_FALSE(std::ifstream(dir.File("csv/RCOU.csv")).good());
   r = Crossid("dataflash " + bin + " --type NOPE");
   EXPECT_EQ(r.status, 1);

@@ -19,9 +19,9 @@
 #include "fit/experiments.h"
 #include "importers/importers.h"
 #include "preprocess/step_response.h"
+#include "test_util.h"
 #include "ulog/ulog.h"
 #include "validate/validate.h"
-#include "test_util.h"
 
 namespace crossid {
 namespace {
