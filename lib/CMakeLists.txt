@@ -55,8 +55,17 @@ crossid_library(excitation SOURCES excitation/chirp.cc
 # validate, the report and the vehicle file all use it; no Ceres here.
 crossid_library(model SOURCES model/models.cc DEPS Eigen3::Eigen)
 
-# Fit: output-error identification with Ceres (one translation unit holds the templates).
-crossid_library(fit SOURCES fit/estimator.cc fit/residuals.cc fit/experiments.cc fit/chirp_fit.cc fit/oscillation.cc
+# Fit: output-error identification with Ceres. The non-template core (estimator.cc: entry points;
+# levenberg_marquardt, covariance, start, verdict) and one translation unit per model kind
+# (fit/kinds/NAME.cc instantiate fit/kind_fit.h for their kind, NAME_reference.cc the dense Ceres
+# reference and checks), so the kinds build in parallel and an edit to one model rebuilds its files.
+set(CROSSID_FIT_KINDS first_order second_order second_order_tied yaw thrust p1 p2 p3 p1i p2i p2z p2u)
+list(TRANSFORM CROSSID_FIT_KINDS PREPEND fit/kinds/ OUTPUT_VARIABLE kind_fits)
+list(TRANSFORM kind_fits APPEND .cc OUTPUT_VARIABLE kind_fit_sources)
+list(TRANSFORM kind_fits APPEND _reference.cc OUTPUT_VARIABLE kind_reference_sources)
+set(CROSSID_FIT_KINDS ${kind_fit_sources} ${kind_reference_sources})
+crossid_library(fit SOURCES fit/estimator.cc fit/levenberg_marquardt.cc fit/covariance.cc fit/start.cc
+  fit/verdict.cc ${CROSSID_FIT_KINDS} fit/residuals.cc fit/experiments.cc fit/chirp_fit.cc fit/oscillation.cc
   fit/solver.cc fit/frequency_fit.cc
   DEPS crossid::dataset crossid::model crossid::excitation crossid::preprocess PRIVATE_DEPS Ceres::ceres fmt::fmt
   Boost::headers)

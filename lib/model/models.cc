@@ -58,13 +58,13 @@ double TimeScale(const ProcessModel& model) {
   return std::visit(
       [](const auto& m) {
         using M = std::decay_t<decltype(m)>;
-        if constexpr (M::kTimeConstants.empty()) {
+        if constexpr (TimeConstantsOf<M>().empty()) {
           return std::max(1.0, m.known.tau_f);
         } else if constexpr (requires { M::kIntegrates; }) {
           std::vector<double> v(M::kShape);
           m.Pack(v.data());
           double top = 0;
-          for (int i : M::kTimeConstants) top = std::max(top, v[static_cast<std::size_t>(i)]);
+          for (int i : TimeConstantsOf<M>()) top = std::max(top, v[static_cast<std::size_t>(i)]);
           if constexpr (M::kStructure == ProcessStructure::kP2U)
             top = std::max(top, m.Tw / std::max(m.Zeta, 0.1));
           return M::kIntegrates ? std::max(1.0, top) : top;
@@ -72,7 +72,7 @@ double TimeScale(const ProcessModel& model) {
           std::vector<double> v(M::kShape);
           m.Pack(v.data());
           double top = 0;
-          for (int i : M::kTimeConstants) top = std::max(top, v[static_cast<std::size_t>(i)]);
+          for (int i : TimeConstantsOf<M>()) top = std::max(top, v[static_cast<std::size_t>(i)]);
           return top;
         }
       },

@@ -18,6 +18,7 @@
 #include <Eigen/Dense>
 #include <array>
 #include <complex>
+#include <limits>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -39,11 +40,47 @@ enum class Axis { kRoll, kPitch, kYaw };
 constexpr const char* Name(GyroMode m) { return m == GyroMode::kHover ? "hover" : "cruise"; }
 constexpr const char* Name(Axis a) { return a == Axis::kRoll ? "roll" : a == Axis::kPitch ? "pitch" : "yaw"; }
 
-/// One estimated parameter: its name (as in the vehicle file) and unit.
+/// What a parameter is to the estimators, the verdict and the vehicle file: each model declares
+/// its parameters' roles once (kParameters) and every stage reads them from there.
+enum class ParameterRole {
+  kGain,          ///< enters the output linearly; any sign
+  kTimeConstant,  ///< s, bounded by the fit's time-constant range; may fall below one sample
+  kDelay,         ///< s, bounded by the delay search range; may be 0 (no relative std)
+  kDamping,       ///< dimensionless damping ratio, within its declared bounds
+  kZero,          ///< s, a zero's time constant; any sign (negative: non-minimum phase)
+  kCoefficient,   ///< a physical coefficient (the yaw model's d)
+};
+
+/// One estimated parameter: its name (as in the vehicle file), unit, role, the bounds the fit
+/// keeps it within beyond its role's own (a damping ratio's range), and, when the physics fixes its
+/// sign, what a value at or below zero means (it is then a problem, not an answer).
 struct ParameterInfo {
   std::string_view name;
   std::string_view unit;
+  ParameterRole role = ParameterRole::kGain;
+  double lower = -std::numeric_limits<double>::infinity();
+  double upper = std::numeric_limits<double>::infinity();
+  std::string_view if_not_positive = {};
+  constexpr bool HasBounds() const {
+    return lower > -std::numeric_limits<double>::infinity() ||
+           upper < std::numeric_limits<double>::infinity();
+  }
 };
+
+/// The packed indices of a model's time constants, from its declared roles.
+template <typename M>
+constexpr auto TimeConstantsOf() {
+  constexpr std::size_t n = [] {
+    std::size_t c = 0;
+    for (const ParameterInfo& p : M::kParameters) c += p.role == ParameterRole::kTimeConstant ? 1 : 0;
+    return c;
+  }();
+  std::array<int, n> out{};
+  std::size_t j = 0;
+  for (std::size_t i = 0; i < M::kParameters.size(); ++i)
+    if (M::kParameters[i].role == ParameterRole::kTimeConstant) out[j++] = static_cast<int>(i);
+  return out;
+}
 
 /// y = K / (1 + tau s) u with state x = y (the thesis's first-order lag).
 template <typename T>
@@ -69,8 +106,8 @@ struct FirstOrderRate {
   T tau{0.0};                                                 ///< s
   T delay{0.0};                                               ///< s
   static constexpr int kStates = 1, kInputs = 1, kShape = 2;  ///< kShape: parameters packed (delay apart)
-  static constexpr std::array<ParameterInfo, 2> kParameters{{{"K", "rad/s per unit input"}, {"tau", "s"}}};
-  static constexpr std::array<int, 1> kTimeConstants{1};  ///< packed indices that are time constants
+  static constexpr std::array<ParameterInfo, 2> kParameters{
+      {{"K", "rad/s per unit input"}, {"tau", "s", ParameterRole::kTimeConstant}}};
   static constexpr std::string_view kDelayName = "delay";
   static FirstOrderRate Unpack(const T* p, const T& delay) { return {p[0], p[1], delay}; }
   void Pack(T* p) const {
@@ -92,9 +129,9 @@ struct GyroHover {
   T tau2{0.0};   ///< s
   T delay{0.0};  ///< s
   static constexpr int kStates = 2, kInputs = 1, kShape = 3;
-  static constexpr std::array<ParameterInfo, 3> kParameters{
-      {{"K", "rad per unit input"}, {"tau1", "s"}, {"tau2", "s"}}};
-  static constexpr std::array<int, 2> kTimeConstants{1, 2};
+  static constexpr std::array<ParameterInfo, 3> kParameters{{{"K", "rad per unit input"},
+                                                             {"tau1", "s", ParameterRole::kTimeConstant},
+                                                             {"tau2", "s", ParameterRole::kTimeConstant}}};
   static constexpr std::string_view kDelayName = "delay";
   static GyroHover Unpack(const T* p, const T& delay) { return {p[0], p[1], p[2], delay}; }
   void Pack(T* p) const {
@@ -112,8 +149,8 @@ struct GyroHover {
 template <typename T = double>
 struct GyroHoverTied {
   static constexpr int kStates = 2, kInputs = 1, kShape = 2;
-  static constexpr std::array<ParameterInfo, 2> kParameters{{{"K", "rad per unit input"}, {"tau1", "s"}}};
-  static constexpr std::array<int, 1> kTimeConstants{1};
+  static constexpr std::array<ParameterInfo, 2> kParameters{
+      {{"K", "rad per unit input"}, {"tau1", "s", ParameterRole::kTimeConstant}}};
   static GyroHover<T> Unpack(const T* p, const T& delay) { return {p[0], p[1], p[1], delay}; }
 };
 
@@ -125,8 +162,8 @@ struct RotorThrust {
   T tau_f{0.0};    ///< s
   T delay_f{0.0};  ///< s (a crossid extension; 0 in the thesis)
   static constexpr int kStates = 1, kInputs = 1, kShape = 2;
-  static constexpr std::array<ParameterInfo, 2> kParameters{{{"K_f", "N per unit input"}, {"tau_f", "s"}}};
-  static constexpr std::array<int, 1> kTimeConstants{1};
+  static constexpr std::array<ParameterInfo, 2> kParameters{
+      {{"K_f", "N per unit input"}, {"tau_f", "s", ParameterRole::kTimeConstant}}};
   static constexpr std::string_view kDelayName = "delay_f";
   static RotorThrust Unpack(const T* p, const T& delay) { return {p[0], p[1], delay}; }
   void Pack(T* p) const {
@@ -151,8 +188,11 @@ struct YawTorque {
   T d{0.0};  ///< N m per rad/s
   YawConstants known;
   static constexpr int kStates = 2, kInputs = 2, kShape = 1;
-  static constexpr std::array<ParameterInfo, 1> kParameters{{{"d", "N m s/rad"}}};
-  static constexpr std::array<int, 0> kTimeConstants{};
+  static constexpr std::array<ParameterInfo, 1> kParameters{
+      {{"d", "N m s/rad", ParameterRole::kCoefficient, -std::numeric_limits<double>::infinity(),
+        std::numeric_limits<double>::infinity(),
+        "the motor differential m1 - m2 + m3 - m4 has the opposite sign "
+        "to the yaw rate; check the rotor numbering (docs/log-format.md)"}}};
   static YawTorque Unpack(const T* p, const T& /*delay*/) { return {p[0], {}}; }
   void Pack(T* p) const { p[0] = d; }
   void StateSpace(Eigen::Matrix<T, 2, 2>* A, Eigen::Matrix<T, 2, 2>* B) const {
@@ -201,56 +241,59 @@ constexpr const char* Name(ProcessStructure s) {
 /// structure crossid has not (P0, P3I, P3Z, P1Z, an underdamped pair with I or Z, a letter twice).
 std::optional<ProcessStructure> ParseProcessStructure(std::string_view name, bool* delay);
 
-/// The parameters of each structure, in the optimiser's order (the gain first), which of them are
-/// time constants (bounded by the fit's tau range) and the states of its canonical form.
+/// The parameters of each structure, in the optimiser's order (the gain first), with their roles,
+/// and the states of its canonical form.
 template <ProcessStructure S>
 struct ProcessLayout;
 template <>
 struct ProcessLayout<ProcessStructure::kP1> {
   static constexpr int kStates = 1;
-  static constexpr std::array<ParameterInfo, 2> kParameters{{{"K", "output per unit input"}, {"Tp1", "s"}}};
-  static constexpr std::array<int, 1> kTimeConstants{1};
+  static constexpr std::array<ParameterInfo, 2> kParameters{
+      {{"K", "output per unit input"}, {"Tp1", "s", ParameterRole::kTimeConstant}}};
 };
 template <>
 struct ProcessLayout<ProcessStructure::kP2> {
   static constexpr int kStates = 2;
-  static constexpr std::array<ParameterInfo, 3> kParameters{
-      {{"K", "output per unit input"}, {"Tp1", "s"}, {"Tp2", "s"}}};
-  static constexpr std::array<int, 2> kTimeConstants{1, 2};
+  static constexpr std::array<ParameterInfo, 3> kParameters{{{"K", "output per unit input"},
+                                                             {"Tp1", "s", ParameterRole::kTimeConstant},
+                                                             {"Tp2", "s", ParameterRole::kTimeConstant}}};
 };
 template <>
 struct ProcessLayout<ProcessStructure::kP3> {
   static constexpr int kStates = 3;
-  static constexpr std::array<ParameterInfo, 4> kParameters{
-      {{"K", "output per unit input"}, {"Tp1", "s"}, {"Tp2", "s"}, {"Tp3", "s"}}};
-  static constexpr std::array<int, 3> kTimeConstants{1, 2, 3};
+  static constexpr std::array<ParameterInfo, 4> kParameters{{{"K", "output per unit input"},
+                                                             {"Tp1", "s", ParameterRole::kTimeConstant},
+                                                             {"Tp2", "s", ParameterRole::kTimeConstant},
+                                                             {"Tp3", "s", ParameterRole::kTimeConstant}}};
 };
 template <>
 struct ProcessLayout<ProcessStructure::kP1I> {
   static constexpr int kStates = 2;
-  static constexpr std::array<ParameterInfo, 2> kParameters{{{"K", "output/s per unit input"}, {"Tp1", "s"}}};
-  static constexpr std::array<int, 1> kTimeConstants{1};
+  static constexpr std::array<ParameterInfo, 2> kParameters{
+      {{"K", "output/s per unit input"}, {"Tp1", "s", ParameterRole::kTimeConstant}}};
 };
 template <>
 struct ProcessLayout<ProcessStructure::kP2I> {
   static constexpr int kStates = 3;
-  static constexpr std::array<ParameterInfo, 3> kParameters{
-      {{"K", "output/s per unit input"}, {"Tp1", "s"}, {"Tp2", "s"}}};
-  static constexpr std::array<int, 2> kTimeConstants{1, 2};
+  static constexpr std::array<ParameterInfo, 3> kParameters{{{"K", "output/s per unit input"},
+                                                             {"Tp1", "s", ParameterRole::kTimeConstant},
+                                                             {"Tp2", "s", ParameterRole::kTimeConstant}}};
 };
 template <>
 struct ProcessLayout<ProcessStructure::kP2Z> {
   static constexpr int kStates = 2;
-  static constexpr std::array<ParameterInfo, 4> kParameters{
-      {{"K", "output per unit input"}, {"Tp1", "s"}, {"Tp2", "s"}, {"Tz", "s"}}};
-  static constexpr std::array<int, 2> kTimeConstants{1, 2};
+  static constexpr std::array<ParameterInfo, 4> kParameters{{{"K", "output per unit input"},
+                                                             {"Tp1", "s", ParameterRole::kTimeConstant},
+                                                             {"Tp2", "s", ParameterRole::kTimeConstant},
+                                                             {"Tz", "s", ParameterRole::kZero}}};
 };
 template <>
 struct ProcessLayout<ProcessStructure::kP2U> {
   static constexpr int kStates = 2;
   static constexpr std::array<ParameterInfo, 3> kParameters{
-      {{"K", "output per unit input"}, {"Tw", "s"}, {"Zeta", "1"}}};
-  static constexpr std::array<int, 1> kTimeConstants{1};
+      {{"K", "output per unit input"},
+       {"Tw", "s", ParameterRole::kTimeConstant},
+       {"Zeta", "1", ParameterRole::kDamping, 0.01, 10.0}}};
 };
 
 /// A process model of structure S (see ProcessStructure). The output is the first state: the
@@ -270,7 +313,6 @@ struct Process {
   static constexpr int kStates = Layout::kStates, kInputs = 1;
   static constexpr int kShape = static_cast<int>(Layout::kParameters.size());
   static constexpr auto kParameters = Layout::kParameters;
-  static constexpr auto kTimeConstants = Layout::kTimeConstants;
   static constexpr std::string_view kDelayName = "Td";
   /// Structures whose poles may be listed in any order (reported slowest first).
   static constexpr bool kInterchangeablePoles =

@@ -1,5 +1,5 @@
 // Writes a seeded synthetic identification log for the CLI tests and the benchmarks:
-//   make_synthetic_log MODEL OUT [--duration S] [--rate HZ] [--noise X] [--seed N]
+//   make_synthetic_log MODEL OUT [--duration S] [--rate HZ] [--noise X] [--seed N] [--delay S]
 // MODEL: hover-roll | cruise-roll | hover-yaw | thrust | yaw | hover (a quiet hover).
 // The process models are integrated with RK4 at 1 kHz on a pilot-like chirp (tests/unit/
 // synthetic.h), every default column is written, the unexcited ones at the hover trim.
@@ -17,11 +17,12 @@ using namespace crossid;
 int main(int argc, char** argv) {
   if (argc < 3) {
     std::fprintf(stderr,
-                 "usage: make_synthetic_log MODEL OUT [--duration S] [--rate HZ] [--noise X] [--seed N]\n");
+                 "usage: make_synthetic_log MODEL OUT [--duration S] [--rate HZ] [--noise X] [--seed N] "
+                 "[--delay S]\n");
     return 2;
   }
   const std::string model = argv[1], out = argv[2];
-  double duration = 100, rate = 50, noise = -1;
+  double duration = 100, rate = 50, noise = -1, delay = 0;
   std::uint64_t seed = 1;
   for (int i = 3; i + 1 < argc; i += 2) {
     const std::string k = argv[i];
@@ -31,6 +32,8 @@ int main(int argc, char** argv) {
       rate = std::atof(argv[i + 1]);
     else if (k == "--noise")
       noise = std::atof(argv[i + 1]);
+    else if (k == "--delay")
+      delay = std::atof(argv[i + 1]);  // cruise-roll: the rate's delay behind the stick, s
     else if (k == "--seed")
       seed = std::strtoull(argv[i + 1], nullptr, 10);
   }
@@ -43,7 +46,7 @@ int main(int argc, char** argv) {
   if (model == "hover-roll" || model == "hover") {
     e = test::HoverRollFlight(rate, duration, noise < 0 ? 0.01 : noise, seed, model == "hover" ? 0.0 : 0.1);
   } else if (model == "cruise-roll") {
-    e = test::CruiseRollFlight(rate, duration, noise < 0 ? 0.03 : noise, seed);
+    e = test::CruiseRollFlight(rate, duration, noise < 0 ? 0.03 : noise, seed, delay);
     input = "ua";
     output = "p";
     mode = "cruise";

@@ -95,7 +95,7 @@ inline Experiment HoverRollFlight(double rate, double duration, double noise_std
 /// K and tau, a 0.2-3 Hz sweep about 0.066), so a benchmark fits in memory the very flight whose
 /// log a SciPy reference reads.
 inline Experiment CruiseRollFlight(double rate, double duration, double noise_std = 0.03,
-                                   std::uint64_t seed = 1) {
+                                   std::uint64_t seed = 1, double delay = 0) {
   Eigen::Matrix<double, 1, 1> A, B1;
   FirstOrderRate<>{-2.3167, 0.033855, 0.0}.StateSpace(&A, &B1);
   const Eigen::Matrix<double, 1, Eigen::Dynamic> B = B1;
@@ -104,7 +104,7 @@ inline Experiment CruiseRollFlight(double rate, double duration, double noise_st
   in.duration = duration - 10;
   in.offset = 0.066;
   in.f1 = 3.0;
-  return Synthesize<1>(A, B, in, nullptr, 0, rate, duration, noise_std, seed,
+  return Synthesize<1>(A, B, in, nullptr, delay, rate, duration, noise_std, seed,
                        Eigen::Matrix<double, 1, 1>(0.0), 0.0);
 }
 

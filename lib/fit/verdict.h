@@ -1,0 +1,61 @@
+// The output-error fit's verdict, for every model kind from its declared parameters (names, roles,
+// bounds: lib/model/models.h): parameters at a bound, the estimates with their standard deviations
+// and correlations, a sign the physics fixes, the residuals' dependence on the input, time
+// constants below one sample, undetermined parameters and the fit bar. Non-template.
+#pragma once
+
+#include <Eigen/Dense>
+#include <string>
+#include <vector>
+
+#include "fit/estimator.h"
+#include "model/models.h"
+
+namespace crossid {
+
+/// What the verdict knows of the fitted model: its packed parameters' declarations, its delay's
+/// name, and the fit's settings that bound them.
+struct VerdictModel {
+  std::vector<ParameterInfo> declared;
+  std::string delay_name;
+  bool estimate_delay = false;
+  double h = 0;        ///< sample interval, s
+  double tau_min = 0;  ///< the time constants' lower bound, s
+};
+
+/// The noise the residuals show, for the covariances: the noise model, the residual variance (its
+/// degrees of freedom those of the fit) and the innovation variance with the same.
+struct FitNoise {
+  NoiseModel noise;
+  double sigma2 = 0, innovation = 0;
+};
+
+/// From res->simulated (one per experiment): the fit over all experiments (MATLAB compare's NRMSE
+/// on them joined) and per experiment, the RMSE, the residual std, and the residual tests
+/// (fit/residuals.h) at the model's time scale and delay; records under 200 samples get only the
+/// noise model.
+FitNoise AnalyseFit(const std::vector<Experiment>& ex, double time_scale, double delay, int free_params,
+                    const FitOptions& o, FitResult* res);
+
+/// Problems of parameters that ended at a bound (time constants at either end of their range, a
+/// declared bound, the delay at the top of its search range), of the packed p and delay.
+void AddBoundProblems(const VerdictModel& m, const std::vector<double>& p, double delay, const FitOptions& o,
+                      std::vector<FitProblem>* problems);
+
+/// Sorts the time constants of p slowest first, permuting both covariances (the model's parameters
+/// then its delay) with them: for models whose poles are interchangeable.
+void SortPolesSlowestFirst(const VerdictModel& m, std::vector<double>* p, Eigen::MatrixXd* cov,
+                           Eigen::MatrixXd* cov_white);
+
+/// res->parameters (value, corrected and classical std), the correlation matrix and a warning for
+/// each pair beyond o.correlation_warning, from the covariances of [p, delay when estimated].
+void SetEstimates(const VerdictModel& m, const std::vector<double>& p, double delay,
+                  const Eigen::MatrixXd& cov, const Eigen::MatrixXd& cov_white, const FitOptions& o,
+                  FitResult* res);
+
+/// The verdict on what the data allow, after SetEstimates: a sign the physics fixes, residuals that
+/// depend on the input, time constants below one sample (a warning: the model reads as one with
+/// fewer lags), parameters the data do not determine, and the fit bar.
+void AddVerdict(const VerdictModel& m, double delay, const FitOptions& o, FitResult* res);
+
+}  // namespace crossid
