@@ -51,6 +51,66 @@ void ExpectWithin3Sigma(const FitResult& r, const std::string& name, double trut
 }
 
 // Thesis Table 3.7, cruise roll rate: K = -2.3167, tau = 0.033855.
+// SimulateWithEstimatedInitialState (validate's compare with an estimated initial condition) gives
+// the exact least-squares offsets and initial state: they enter the output linearly, so the residual
+// is orthogonal to every direction they move it in (the constant offset, and C Phi^k e_i, each
+// state's free response through the model's own exact discretisation), and on a seeded flight they
+// come back near the truth.
+template <int N>
+void ExpectExactNuisance(const Experiment& e, const ModelStructure& s, const ProcessModel& m,
+                         const Eigen::Matrix<double, N, N>& A, const Eigen::Matrix<double, N, 1>& B) {
+  std::vector<double> nu;
+  const std::vector<double> yhat = SimulateWithEstimatedInitialState(e, s, m, &nu);
+  ASSERT_EQ(yhat.size(), e.y.size());
+  const FohDiscrete<double, N, 1> d = DiscretiseFoh<double, N, 1>(A, B, e.h);
+  std::vector<std::vector<double>> directions(1, std::vector<double>(e.y.size(), 1.0));
+  for (int i = 0; i < N; ++i) {
+    Eigen::Matrix<double, N, 1> x = Eigen::Matrix<double, N, 1>::Unit(i);
+    std::vector<double> col;
+    for (std::size_t k = 0; k < e.y.size(); ++k, x = d.phi * x) col.push_back(x(0));
+    directions.push_back(std::move(col));
+  }
+  double rr = 0;
+  for (std::size_t k = 0; k < e.y.size(); ++k) rr += (e.y[k] - yhat[k]) * (e.y[k] - yhat[k]);
+  for (std::size_t c = 0; c < directions.size(); ++c) {
+    double rd = 0, dd = 0;
+    for (std::size_t k = 0; k < e.y.size(); ++k) {
+      rd += (e.y[k] - yhat[k]) * directions[c][k];
+      dd += directions[c][k] * directions[c][k];
+    }
+    EXPECT_LE(std::abs(rd), 1e-8 * std::sqrt(rr * dd)) << "direction " << c;
+  }
+}
+
+TEST(Estimator, EstimatedInitialStateIsTheExactLeastSquares) {
+  // First order, 20 s at 50 Hz: steady at the trim, the output offset 0.02 (FirstOrderFlight).
+  {
+    const double K = -2.3167, tau = 0.033855;
+    const Experiment e = FirstOrderFlight(K, tau, 0.0, 50, 0.03, 11);
+    ModelStructure s;
+    s.kind = ModelKind::kFirstOrder;
+    Eigen::Matrix<double, 1, 1> A, B;
+    FirstOrderMatrices(K, tau, &A, &B);
+    ExpectExactNuisance<1>(e, s, FirstOrderRate<>{K, tau, 0.0}, A, B);
+    std::vector<double> nu;
+    SimulateWithEstimatedInitialState(e, s, FirstOrderRate<>{K, tau, 0.0}, &nu);
+    ASSERT_EQ(nu.size(), 2u);
+    // y0 + x0 is the first sample's level: the trim's steady output K * 0.05 plus the offset 0.02.
+    EXPECT_NEAR(nu[0] + nu[1], K * 0.05 + 0.02, 0.03);
+  }
+  // Second order with a delay, its offset and both states.
+  {
+    const double K = -0.8628, t1 = 0.09, t2 = 0.05;
+    const Experiment e = SecondOrderFlight(K, t1, t2, 0.1, 50, 0.01, 12);
+    ModelStructure s;
+    s.kind = ModelKind::kSecondOrder;
+    Eigen::Matrix<double, 2, 2> A;
+    Eigen::Matrix<double, 2, 1> B;
+    SecondOrderMatrices(K, t1, t2, &A, &B);
+    ExpectExactNuisance<2>(e, s, GyroHover<>{K, t1, t2, 0.1}, A, B);
+  }
+}
+
 TEST(Estimator, CruiseRollRateAtSeveralNoiseLevelsAndRates) {
   const double K = -2.3167, tau = 0.033855;
   for (double noise : {0.02, 0.05, 0.1}) {
