@@ -2,6 +2,7 @@
 """The same output-error fit crossid makes, done with SciPy, for the speed comparison.
 
   scipy_reference_fit.py LOG hover-roll|cruise-roll [--delay-search] [--lfilter [--verdict]]
+  scipy_reference_fit.py LOG cruise-roll --lfilter-delay MAX_DELAY
 
 Reads a crossid log, fits the model (hover roll: phi = K / (1 + tau s)^2 e^(-D s) ua, with
 output offset and initial state; cruise roll: p = K / (1 + tau s) ua) by
@@ -13,7 +14,9 @@ fit per whole-sample delay 0..0.5 s with the delay fixed, then a free refinement
 best. Prints the fit time (imports and file reading excluded) and
 the parameters, one line. With --lfilter (cruise roll) the model is written as a SciPy user
 writes it for a long log: the first-order lag discretised (zero-order hold) and run by
-scipy.signal.lfilter inside least_squares, the initial state through lfilter's zi. Needs Debian's
+scipy.signal.lfilter inside least_squares, the initial state through lfilter's zi. With
+--lfilter-delay the same with the delay as a fifth parameter in [0, MAX_DELAY] s: the input
+interpolated at t - delay (np.interp, a first-order hold), then lfilter. Needs Debian's
 python3-scipy; not part of the tests.
 """
 import sys
@@ -60,6 +63,28 @@ def main_lfilter(path):
         spent = time.perf_counter() - t1
         print("scipy verdict (the same residual tests): %.3f s, fit + verdict %.3f s; %s" %
               (spent, elapsed + spent, v))
+
+
+def main_lfilter_delay(path, max_delay):
+    d = load(path, ["t", "ua", "p"])
+    t, u, y = d["t"], d["ua"], d["p"]
+    h = t[1] - t[0]
+
+    def simulate(th):
+        K, tau, delay, y0, z0 = th
+        a1 = np.exp(-h / tau)
+        ud = np.interp(t - delay, t, u)  # u(t - delay), linear between samples, held before the first
+        yo, _ = signal.lfilter([0.0, K * (1 - a1)], [1.0, -a1], ud, zi=[z0])
+        return yo + y0
+
+    start = [-2.3167 * 1.2, 0.033855 * 0.8, 0.5 * max_delay, 0.0, 0.0]
+    t0 = time.perf_counter()
+    res = optimize.least_squares(lambda th: y - simulate(th), start,
+                                 bounds=([-np.inf, 1e-4, 0.0, -np.inf, -np.inf],
+                                         [np.inf, 20, max_delay, np.inf, np.inf]))
+    elapsed = time.perf_counter() - t0
+    print("scipy lfilter + least_squares cruise-roll with delay (%d samples): %.3f s, %d evaluations, params %s" %
+          (len(y), elapsed, res.nfev, " ".join("%.6g" % v for v in res.x)))
 
 
 def verdict(y, yhat, u, h, tau, jac, lags=25, max_order=20, nl=8, confidence=0.99):
@@ -172,7 +197,9 @@ def main(path, model, search=False):
 
 
 if __name__ == "__main__":
-    if "--lfilter" in sys.argv[3:]:
+    if "--lfilter-delay" in sys.argv[3:]:
+        main_lfilter_delay(sys.argv[1], float(sys.argv[sys.argv.index("--lfilter-delay") + 1]))
+    elif "--lfilter" in sys.argv[3:]:
         main_lfilter(sys.argv[1])
     else:
         main(sys.argv[1], sys.argv[2], "--delay-search" in sys.argv[3:])

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <iostream>
+#include <limits>
 #include <numbers>
 #include <type_traits>
 #include <variant>
@@ -14,6 +15,7 @@
 #include "fit/estimator.h"
 #include "fit/experiments.h"
 #include "fit/frequency_fit.h"
+#include "fit/verdict.h"
 #include "preprocess/trim.h"
 #include "report/report.h"
 #include "vehicle/vehicle_file.h"
@@ -324,9 +326,14 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
                     "model does not follow the response",
                     ff.cost, max_cost));
   }
+  const std::vector<ParameterInfo> declared = DeclaredParameters(ff.model);
   for (const FrequencyParameter& p : ff.parameters) {
-    if (p.name == "delay" || p.name == "delay_f" || p.name == "Td") continue;
-    if (!(p.cramer_rao_percent <= 100 * fo.max_relative_std)) {
+    const auto d = std::find_if(declared.begin(), declared.end(),
+                                [&](const ParameterInfo& i) { return i.name == p.name; });
+    // No Cramer-Rao bound (a singular information matrix) is no determination either.
+    const double relative = std::isfinite(p.cramer_rao_percent) ? p.cramer_rao_percent / 100
+                                                                : std::numeric_limits<double>::infinity();
+    if (d != declared.end() && Undetermined(*d, relative, fo.max_relative_std)) {
       problems.push_back(
           fmt::format("{} is not determined by the response: Cramer-Rao bound {:.1f} % (bar {:g} %)", p.name,
                       p.cramer_rao_percent, 100 * fo.max_relative_std));
@@ -471,8 +478,11 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   if (!reference.empty() && job.spec.model == IdentifiedModel::kThrust)
     throw UsageError(
         "--reference takes a model of one input channel (not thrust, whose input is the four motors)");
+  // Only the channels the model reads (and the reference) are parsed (LogReadOptions::columns).
+  std::vector<std::string> columns = ChannelsRead(job.spec, eo);
+  if (!reference.empty()) columns.push_back(reference);
   for (const auto& path : logs) {
-    const LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0);
+    const LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0, columns);
     if (job.spec.gyro_mode) {
       const char* mode = Name(*job.spec.gyro_mode);
       if (const std::string* m = in.data.metadata().Find("gyro_mode"); m && *m != mode) {

@@ -75,25 +75,29 @@ std::optional<Axis> ParseAxis(const std::string& name) {
   return std::nullopt;
 }
 
-Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const ExperimentOptions& o) {
-  const std::string where = log.source().empty() ? "log" : log.source();
-  // Channels this model reads.
-  std::vector<std::string> need;
-  std::string input = o.input_override.empty() ? spec.input : o.input_override;
+std::vector<std::string> ChannelsNeeded(const ModelSpec& spec, const ExperimentOptions& o) {
+  const std::string input = o.input_override.empty() ? spec.input : o.input_override;
   switch (spec.model) {
     case IdentifiedModel::kThrust:
-      if (o.input_override.empty()) {
-        need = {"m1", "m2", "m3", "m4", "acz", "phi", "theta"};
-      } else {
-        need = {input, "acz", "phi", "theta"};
-      }
-      break;
+      if (o.input_override.empty()) return {"m1", "m2", "m3", "m4", "acz", "phi", "theta"};
+      return {input, "acz", "phi", "theta"};
     case IdentifiedModel::kYaw:
-      need = {"m1", "m2", "m3", "m4", "r", "p", "q"};
-      break;
+      return {"m1", "m2", "m3", "m4", "r", "p", "q"};
     default:
-      need = {input, spec.output};
+      return {input, spec.output};
   }
+}
+
+std::vector<std::string> ChannelsRead(const ModelSpec& spec, const ExperimentOptions& o) {
+  std::vector<std::string> read = ChannelsNeeded(spec, o);
+  if (spec.model == IdentifiedModel::kThrust) read.insert(read.end(), {"u", "v", "w"});
+  return read;
+}
+
+Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const ExperimentOptions& o) {
+  const std::string where = log.source().empty() ? "log" : log.source();
+  const std::string input = o.input_override.empty() ? spec.input : o.input_override;
+  const std::vector<std::string> need = ChannelsNeeded(spec, o);
   for (const auto& c : need) {
     if (!log.Has(c)) {
       throw Error(where,
@@ -109,12 +113,8 @@ Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const Exper
   sub.set_source(log.source());
   sub.metadata() = log.metadata();
   sub.mutable_t() = log.t();
-  std::vector<std::string> keep = need;
-  if (spec.model == IdentifiedModel::kThrust) {
-    for (const char* c : {"u", "v", "w"})
-      if (log.Has(c)) keep.push_back(c);
-  }
-  for (const auto& c : keep) sub.AddChannel(c, log.Get(c));
+  for (const auto& c : ChannelsRead(spec, o))
+    if (log.Has(c)) sub.AddChannel(c, log.Get(c));
   PreprocessOptions po;
   po.range = o.range;
   po.lowpass_hz = o.lowpass_hz;

@@ -71,4 +71,10 @@ struct ExperimentOptions {
 /// missing channel, gaps in the time base, or a missing mass.
 Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const ExperimentOptions& options);
 
+/// The channels MakeExperiment needs (an error names them when the log lacks one), and those it
+/// reads when they are there (the thrust model's body velocities, for the drag): a command that
+/// reads only these of a long log parses a few numbers a line instead of dozens.
+std::vector<std::string> ChannelsNeeded(const ModelSpec& spec, const ExperimentOptions& options);
+std::vector<std::string> ChannelsRead(const ModelSpec& spec, const ExperimentOptions& options);
+
 }  // namespace crossid

@@ -32,21 +32,17 @@ struct Layout {
   std::vector<double> lo, hi;      // per free parameter
 };
 
-bool IsDelay(const std::string& n) { return n == "delay" || n == "delay_f" || n == "Td"; }
-bool IsTimeConstant(const std::string& n) {
-  return n == "tau" || n == "tau1" || n == "tau2" || n == "tau_f" || n == "Tp1" || n == "Tp2" || n == "Tp3" ||
-         n == "Tw";
-}
-
 Layout MakeLayout(const ModelStructure& s, const ProcessModel& start, const FrequencyFitOptions& o,
                   double h) {
   Layout l;
   l.names = ParameterNames(start);
   l.full = ParameterValues(start);
+  const std::vector<ParameterInfo> declared = DeclaredParameters(start);
   const double tau_min = o.tau_min_s > 0 ? o.tau_min_s : h / 20;
   for (std::size_t i = 0; i < l.names.size(); ++i) {
     const std::string& n = l.names[i];
-    if (IsDelay(n) && !s.estimate_delay) continue;
+    const ParameterRole role = declared[i].role;
+    if (role == ParameterRole::kDelay && !s.estimate_delay) continue;
     if (s.kind == ModelKind::kSecondOrderTied && n == "tau2") {
       l.tied = static_cast<int>(i);
       continue;
@@ -54,9 +50,9 @@ Layout MakeLayout(const ModelStructure& s, const ProcessModel& start, const Freq
     if (s.kind == ModelKind::kSecondOrderTied && n == "tau1") l.tied_to = static_cast<int>(i);
     l.free.push_back(i);
     double lo = -std::numeric_limits<double>::infinity(), hi = -lo;
-    if (IsDelay(n)) lo = 0, hi = o.max_delay_s;
-    if (IsTimeConstant(n)) lo = tau_min, hi = o.tau_max_s;
-    if (n == "Zeta") lo = 0.01, hi = 10;
+    if (role == ParameterRole::kDelay) lo = 0, hi = o.max_delay_s;
+    if (role == ParameterRole::kTimeConstant) lo = tau_min, hi = o.tau_max_s;
+    if (declared[i].HasBounds()) lo = declared[i].lower, hi = declared[i].upper;
     l.lo.push_back(lo);
     l.hi.push_back(hi);
     l.full[i] = std::clamp(l.full[i], lo, hi);

@@ -308,11 +308,21 @@ std::vector<double> LinearNuisanceOf(const Experiment& e, const ModelStructure& 
 // The starting point: the grid on at most kStartSamples of each experiment (its best-excited
 // windows), the delays searched coarse-then-fine (start.h); experiments cut to windows get their
 // offsets and initial state by LinearNuisanceOf.
+// The start, and when an experiment was cut to windows for it, the windows and the start's own
+// offsets and initial states of them.
+struct WindowedStart {
+  StartPoint point;                 // on the whole experiments
+  bool cut = false;                 // an experiment was longer than kStartSamples
+  std::vector<Experiment> windows;  // what the grid saw
+  std::vector<std::vector<double>> window_nu;
+};
+
 template <ModelKind Kind>
-StartPoint StartingPoint(const std::vector<Experiment>& ex, const ModelStructure& s, const FitOptions& o,
-                         double tau_min, int* delays_searched) {
-  bool cut = false;
-  std::vector<Experiment> win;
+WindowedStart StartingPoint(const std::vector<Experiment>& ex, const ModelStructure& s, const FitOptions& o,
+                            double tau_min, int* delays_searched) {
+  WindowedStart out;
+  bool& cut = out.cut;
+  std::vector<Experiment>& win = out.windows;
   for (const auto& e : ex) {
     cut = cut || e.y.size() > kStartSamples;
     for (Experiment& w : StartWindows(e, kStartSamples, kStartParts)) win.push_back(std::move(w));
@@ -332,10 +342,12 @@ StartPoint StartingPoint(const std::vector<Experiment>& ex, const ModelStructure
     st = grid.Run(taus, delays);
   }
   if (cut) {
+    out.window_nu = st.nu;
     st.nu.clear();
     for (const Experiment& e : ex) st.nu.push_back(LinearNuisanceOf<Kind>(e, s, st.p, st.delay));
   }
-  return st;
+  out.point = std::move(st);
+  return out;
 }
 
 // What a solver returns: the optimum, how it got there, and the unscaled covariance (J^T J)^-1 of

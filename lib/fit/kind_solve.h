@@ -209,6 +209,28 @@ Solution Solve(const std::vector<Experiment>& ex, const ModelStructure& s, const
   return SolveStreaming<Kind, false>(ex, s, o, tau_min, std::move(start));
 }
 
+// Where the fit of the whole experiments starts. A long record's start came from its windows: the
+// fit converges on them first (a few thousand samples an iteration), and the whole record's fit
+// starts at that optimum with its own offsets and initial states, so its iterations are those of a
+// start next to the optimum whatever the record's length.
+template <ModelKind Kind>
+Solution FullStart(const std::vector<Experiment>& ex, const ModelStructure& s, const FitOptions& o,
+                   double tau_min, const WindowedStart& ws) {
+  if (!ws.cut) return ClampedStart<Kind>(ws.point, o, tau_min);
+  StartPoint on_windows = ws.point;
+  on_windows.nu = ws.window_nu;
+  const Solution w = Solve<Kind>(ws.windows, s, o, tau_min, ClampedStart<Kind>(on_windows, o, tau_min));
+  StartPoint next = ws.point;
+  const auto finite = [](double v) { return std::isfinite(v); };
+  if (std::all_of(w.p.begin(), w.p.end(), finite) && std::isfinite(w.delay)) {
+    next.p = w.p;
+    next.delay = w.delay;
+    next.nu.clear();
+    for (const Experiment& e : ex) next.nu.push_back(LinearNuisanceOf<Kind>(e, s, next.p, next.delay));
+  }
+  return ClampedStart<Kind>(next, o, tau_min);
+}
+
 // The covariances of the model's parameters and delay: the classical sigma^2 (J^T J)^-1 and the
 // one corrected for the residual's colour (white residuals: the variance's correction alone).
 template <ModelKind Kind>
@@ -250,10 +272,10 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
   const double h = ex[0].h;
   const double tau_min = o.tau_min_s > 0 ? o.tau_min_s : h / 20;
   FitResult res;
-  const StartPoint st = StartingPoint<Kind>(ex, s, o, tau_min, &res.delay_samples_searched);
-  if (!std::isfinite(st.cost))
+  const WindowedStart ws = StartingPoint<Kind>(ex, s, o, tau_min, &res.delay_samples_searched);
+  if (!std::isfinite(ws.point.cost))
     throw Error(ex[0].source, "no starting point for the fit: the data holds NaN or Inf");
-  const Solution sol = Solve<Kind>(ex, s, o, tau_min, ClampedStart<Kind>(st, o, tau_min));
+  const Solution sol = Solve<Kind>(ex, s, o, tau_min, FullStart<Kind>(ex, s, o, tau_min, ws));
   std::vector<double> p = sol.p;
   const double delay = sol.delay;
   res.iterations = sol.iterations;

@@ -48,6 +48,10 @@ std::vector<bool> BelowOneSample(const VerdictModel& m, double delay, const FitO
 
 }  // namespace
 
+bool Undetermined(const ParameterInfo& p, double relative_std, double max_relative_std) {
+  return p.role != ParameterRole::kDelay && !std::isnan(relative_std) && relative_std > max_relative_std;
+}
+
 FitNoise AnalyseFit(const std::vector<Experiment>& ex, double time_scale, double delay, int free_params,
                     const FitOptions& o, FitResult* res) {
   const double h = ex[0].h;
@@ -207,7 +211,7 @@ void AddVerdict(const VerdictModel& m, double delay, const FitOptions& o, FitRes
   for (std::size_t a = 0; a < m.declared.size(); ++a) {
     const ParameterEstimate& pe = res->parameters[a];
     if (below[a]) continue;
-    if (std::isfinite(pe.std) && pe.std > o.max_relative_std * std::abs(pe.value)) {
+    if (Undetermined(m.declared[a], pe.std / std::abs(pe.value), o.max_relative_std)) {
       res->problems.push_back(
           {Problem::kUndetermined,
            fmt::format("{} is not determined by this data: {:.4g} +- {:.3g} ({:.0f} %, bar {:.0f} %)",

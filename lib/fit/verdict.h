@@ -13,6 +13,12 @@
 
 namespace crossid {
 
+/// The one "determined" rule of every verdict (time- and frequency-domain fits, validate): a
+/// parameter whose relative standard deviation exceeds max_relative_std is not determined by the
+/// data (a value of 0 with any std: infinite). A delay is exempt (it may be 0, where a relative std
+/// means nothing); a NaN relative std (no covariance) is not judged here.
+bool Undetermined(const ParameterInfo& p, double relative_std, double max_relative_std);
+
 /// What the verdict knows of the fitted model: its packed parameters' declarations, its delay's
 /// name, and the fit's settings that bound them.
 struct VerdictModel {

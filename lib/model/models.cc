@@ -13,16 +13,21 @@ constexpr bool kHasDelay = requires(M m) {
 
 }  // namespace
 
-std::vector<std::string> ParameterNames(const ProcessModel& model) {
+std::vector<ParameterInfo> DeclaredParameters(const ProcessModel& model) {
   return std::visit(
       [](const auto& m) {
         using M = std::decay_t<decltype(m)>;
-        std::vector<std::string> names;
-        for (const ParameterInfo& p : M::kParameters) names.emplace_back(p.name);
-        if constexpr (kHasDelay<M>) names.emplace_back(M::kDelayName);
-        return names;
+        std::vector<ParameterInfo> declared(M::kParameters.begin(), M::kParameters.end());
+        if constexpr (kHasDelay<M>) declared.push_back({M::kDelayName, "s", ParameterRole::kDelay});
+        return declared;
       },
       model);
+}
+
+std::vector<std::string> ParameterNames(const ProcessModel& model) {
+  std::vector<std::string> names;
+  for (const ParameterInfo& p : DeclaredParameters(model)) names.emplace_back(p.name);
+  return names;
 }
 
 std::vector<double> ParameterValues(const ProcessModel& model) {

@@ -466,6 +466,10 @@ using ProcessModel =
     std::variant<FirstOrderRate<>, GyroHover<>, RotorThrust<>, YawTorque<>, ProcessP1<>, ProcessP2<>,
                  ProcessP3<>, ProcessP1I<>, ProcessP2I<>, ProcessP2Z<>, ProcessP2U<>>;
 
+/// The model's declared parameters (kParameters), its delay last (role kDelay, unit s) when it has
+/// one: what every stage reads of a parameter's name, unit, role and bounds.
+std::vector<ParameterInfo> DeclaredParameters(const ProcessModel& m);
+
 /// The model's parameters in order, its delay last when it has one: names, and values read
 /// from or written into a flat vector (the report's Monte Carlo band perturbs them).
 std::vector<std::string> ParameterNames(const ProcessModel& m);

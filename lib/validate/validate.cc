@@ -7,6 +7,7 @@
 
 #include "common/error.h"
 #include "common/numbers.h"
+#include "fit/verdict.h"
 #include "flight/gyro_plant.h"
 #include "flight/simulator.h"
 
@@ -39,6 +40,13 @@ double StdOf(const YAML::Node& sec, const std::string& key) {
   return *v;
 }
 
+// Every declared parameter's standard deviation from the section's `std` map, in a model like `m`.
+ProcessModel StdsOf(const YAML::Node& sec, const ProcessModel& m) {
+  std::vector<double> v;
+  for (const ParameterInfo& p : DeclaredParameters(m)) v.push_back(StdOf(sec, std::string(p.name)));
+  return WithParameterValues(m, v);
+}
+
 VehicleModel FromVehicle(const VehicleFile& vf, const ModelSpec& spec) {
   const Vehicle& v = vf.params;
   VehicleModel m;
@@ -47,7 +55,7 @@ VehicleModel FromVehicle(const VehicleFile& vf, const ModelSpec& spec) {
     if (!f) throw Error(vf.path, fmt::format("{} is missing: identify it first (crossid identify)", sec));
     m.section = sec;
     m.model = *f;
-    m.std = FirstOrderRate<>{StdOf(node, "K"), StdOf(node, "tau"), StdOf(node, "delay")};
+    m.std = StdsOf(node, m.model);
   };
   const YAML::Node g = vf.root["gyro"];
   auto node = [&](const char* mode, const char* key) {
@@ -64,7 +72,7 @@ VehicleModel FromVehicle(const VehicleFile& vf, const ModelSpec& spec) {
                     fmt::format("{} is missing: identify it first (crossid identify gyro)", m.section));
       m.model = *h;
       const YAML::Node n = node("hover", roll ? "roll" : "pitch");
-      m.std = GyroHover<>{StdOf(n, "K"), StdOf(n, "tau1"), StdOf(n, "tau2"), StdOf(n, "delay")};
+      m.std = StdsOf(n, m.model);
       break;
     }
     case IdentifiedModel::kGyroHoverYaw:
@@ -83,7 +91,7 @@ VehicleModel FromVehicle(const VehicleFile& vf, const ModelSpec& spec) {
       m.section = "rotor";
       m.model = RotorThrust<>{vf.Require(v.rotor.K_f, "rotor.K_f", "identify it first"),
                               vf.Require(v.rotor.tau_f, "rotor.tau_f"), 0.0};
-      m.std = RotorThrust<>{StdOf(vf.root["rotor"], "K_f"), StdOf(vf.root["rotor"], "tau_f"), NAN};
+      m.std = StdsOf(vf.root["rotor"], m.model);
       break;
     }
     case IdentifiedModel::kProcess:
@@ -97,7 +105,7 @@ VehicleModel FromVehicle(const VehicleFile& vf, const ModelSpec& spec) {
                          vf.Require(v.rotor.tau_f, "rotor.tau_f"), (J.Jxx - J.Jyy) / J.Jzz};
       m.model = YawTorque<>{vf.Require(v.rotor.d, "rotor.d", "identify it first (crossid identify yaw)"),
                             m.structure.yaw};
-      m.std = YawTorque<>{StdOf(vf.root["rotor"], "d"), m.structure.yaw};
+      m.std = StdsOf(vf.root["rotor"], m.model);
       break;
     }
   }
@@ -262,13 +270,12 @@ ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, Identif
     mv.decided_by.push_back("independence");
   }
   {
-    const std::vector<std::string> names = ParameterNames(mv.estimate);
+    const std::vector<ParameterInfo> declared = DeclaredParameters(mv.estimate);
     const std::vector<double> values = ParameterValues(mv.estimate), stds = ParameterValues(mv.estimate_std);
-    for (std::size_t i = 0; i < names.size(); ++i) {
-      if (names[i] == "delay" || names[i] == "delay_f") continue;  // a delay near 0 has no relative std
-      if (std::isfinite(stds[i]) && stds[i] > o.max_relative_std * std::abs(values[i])) {
+    for (std::size_t i = 0; i < declared.size(); ++i) {
+      if (Undetermined(declared[i], stds[i] / std::abs(values[i]), o.max_relative_std)) {
         mv.reasons.push_back(fmt::format("{} is not determined: std {:.3g} is {:.0f} % of it (bar {:.0f} %)",
-                                         names[i], stds[i], 100 * stds[i] / std::abs(values[i]),
+                                         declared[i].name, stds[i], 100 * stds[i] / std::abs(values[i]),
                                          100 * o.max_relative_std));
         mv.decided_by.push_back("determined");
       }

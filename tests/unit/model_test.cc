@@ -6,8 +6,10 @@
 #include <cmath>
 #include <complex>
 #include <numbers>
+#include <random>
 
 #include "fit/estimator.h"
+#include "flight/full_model.h"
 #include "flight/gyro_plant.h"
 #include "model/lti.h"
 #include "model/models.h"
@@ -46,6 +48,40 @@ TEST(Models, PackAndUnpackRoundTrip) {
   EXPECT_EQ(ParameterNames(models[3]), (std::vector<std::string>{"d"}));
   // The yaw model keeps its known constants through the flat view.
   EXPECT_EQ(std::get<YawTorque<>>(WithParameterValues(models[3], {0.02})).known.K_v, 9.3);
+}
+
+// The 6-DOF model writes its rotors' lag and the yaw torque out in full (eqs. 3.5, 3.10, 3.13,
+// 3.19); they must be the identified models' own equations (RotorThrust, eqs. 3.19, 3.22, for
+// each rotor's thrust and so their sum; YawTorque, eq. 3.23, for the yaw rate and the alternating
+// sum of the rotor speeds), at any state and input: seeded random ones, saturation included.
+TEST(Models, FullModelsRotorsAndYawAreTheIdentifiedModels) {
+  const FullModelConstants c;
+  const RotorThrust<> thrust{c.K_f, c.tau_f, 0.0};
+  const YawTorque<> yaw{c.d, {c.Jzz, c.K_v, c.tau_f, (c.Jxx - c.Jyy) / c.Jzz}};
+  std::mt19937_64 rng(27);
+  std::uniform_real_distribution<double> state(-3, 3), motor(-1.3, 1.3);
+  for (int trial = 0; trial < 200; ++trial) {
+    FullState<double> x;
+    for (int i = 0; i < kFullStateSize; ++i) x(i) = state(rng);
+    x(FullIndex::kEul + 1) = 0.3 * x(FullIndex::kEul + 1);  // away from the Euler singularity
+    Eigen::Matrix<double, 4, 1> m;
+    for (int i = 0; i < 4; ++i) m(i) = motor(rng);
+    const FullState<double> dx = FullDerivative<double>(x, m, Eigen::Vector3d::Zero(), c);
+    double u_d = 0, omega = 0, domega = 0;
+    for (int i = 0; i < 4; ++i) {
+      const double v = SaturateMotor(m(i)) - c.motor_trim, sign = i % 2 == 0 ? 1.0 : -1.0;
+      const Eigen::Matrix<double, 1, 1> f = Derivative(
+          thrust, Eigen::Matrix<double, 1, 1>(x(FullIndex::kThrust + i)), Eigen::Matrix<double, 1, 1>(v));
+      EXPECT_NEAR(dx(FullIndex::kThrust + i), f(0), 1e-12 * (1 + std::abs(f(0)))) << "rotor " << i;
+      u_d += sign * v;
+      omega += sign * x(FullIndex::kSpeed + i);
+      domega += sign * dx(FullIndex::kSpeed + i);
+    }
+    const Eigen::Vector2d y = Derivative(yaw, Eigen::Vector2d(x(FullIndex::kRate + 2), omega),
+                                         Eigen::Vector2d(u_d, x(FullIndex::kRate) * x(FullIndex::kRate + 1)));
+    EXPECT_NEAR(dx(FullIndex::kRate + 2), y(0), 1e-12 * (1 + std::abs(y(0))));
+    EXPECT_NEAR(domega, y(1), 1e-12 * (1 + std::abs(y(1))));
+  }
 }
 
 TEST(Models, FrequencyResponsesAreTheTransferFunctions) {
