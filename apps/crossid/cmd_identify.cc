@@ -151,6 +151,8 @@ std::string WhatToDo(const FitProblem& p) {
              "written";
     case FitProblem::Kind::kUndetermined:
       return "fly a longer or stronger sweep of this axis, or fit several logs together; nothing written";
+    case FitProblem::Kind::kAboveMaximumCost:
+      return "";
   }
   return "";
 }
@@ -287,7 +289,8 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
   if (o.f_max_hz > 0 && o.f_min_hz >= o.f_max_hz)
     throw UsageError(fmt::format("--fmin {} must be below --fmax {}", o.f_min_hz, o.f_max_hz));
   o.composite.f_max_hz = o.f_max_hz;
-  const double max_cost = RangeOption(vm, "max-cost", 1, 1e6, 100);
+  o.max_cost = RangeOption(vm, "max-cost", 1, 1e6, o.max_cost);
+  o.max_relative_std = fo.max_relative_std;
   const FrequencyFitResult ff = FitFrequencyDomain(ex, job.structure, td.model, o);
   // The time-domain verification: each flight simulated with the frequency-domain model.
   const auto verify = [&](const Experiment& e) {
@@ -318,28 +321,7 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
                                o.min_coherence, &msg))
       Warn(cmd, msg);
   }
-  std::vector<std::string> problems;
-  if (!ff.converged) problems.push_back("the frequency-domain fit did not converge (" + ff.report + ")");
-  if (!(ff.cost <= max_cost)) {
-    problems.push_back(
-        fmt::format("CIFER cost J = {:.1f} is above {:g} (J <= 100 acceptable, <= 50 excellent): the "
-                    "model does not follow the response",
-                    ff.cost, max_cost));
-  }
-  const std::vector<ParameterInfo> declared = DeclaredParameters(ff.model);
-  for (const FrequencyParameter& p : ff.parameters) {
-    const auto d = std::find_if(declared.begin(), declared.end(),
-                                [&](const ParameterInfo& i) { return i.name == p.name; });
-    // No Cramer-Rao bound (a singular information matrix) is no determination either.
-    const double relative = std::isfinite(p.cramer_rao_percent) ? p.cramer_rao_percent / 100
-                                                                : std::numeric_limits<double>::infinity();
-    if (d != declared.end() && Undetermined(*d, relative, fo.max_relative_std)) {
-      problems.push_back(
-          fmt::format("{} is not determined by the response: Cramer-Rao bound {:.1f} % (bar {:g} %)", p.name,
-                      p.cramer_rao_percent, 100 * fo.max_relative_std));
-    }
-  }
-  if (!problems.empty()) throw Error(ex[0].source, problems.front() + "; nothing written");
+  if (!ff.IsUsable()) throw Error(ex[0].source, ff.problems.front().message + "; nothing written");
   FitResult as;  // what the vehicle file's writers take
   as.model = ff.model;
   as.model_std = ff.model_std;

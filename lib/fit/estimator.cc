@@ -127,6 +127,8 @@ const char* FitProblem::Test() const {
       return "independence";
     case Kind::kUndetermined:
       return "determined";
+    case Kind::kAboveMaximumCost:
+      return "max-cost";
   }
   return "";
 }

@@ -98,19 +98,20 @@ struct FitOptions {
 /// the caller adds what to do.
 struct FitProblem {
   enum class Kind {
-    kNotConverged,     ///< the solver stopped without converging
-    kAtLowerBound,     ///< a time constant at a lower bound of a sample or more (below: a warning)
-    kAtUpperBound,     ///< a time constant at its upper bound: the output does not follow
-    kDelayAtRangeEnd,  ///< the delay at the top of its search range
-    kBelowMinimumFit,  ///< the fit is below FitOptions::min_fit_percent
-    kWrongSign,        ///< a parameter whose sign the physics fixes came out the other way (yaw d <= 0)
-    kInputDependent,   ///< the residuals depend on the input beyond FitOptions::max_model_error
-    kUndetermined,     ///< a parameter's relative std beyond FitOptions::max_relative_std
+    kNotConverged,      ///< the solver stopped without converging
+    kAtLowerBound,      ///< a time constant at a lower bound of a sample or more (below: a warning)
+    kAtUpperBound,      ///< a time constant at its upper bound: the output does not follow
+    kDelayAtRangeEnd,   ///< the delay at the top of its search range
+    kBelowMinimumFit,   ///< the fit is below FitOptions::min_fit_percent
+    kWrongSign,         ///< a parameter whose sign the physics fixes came out the other way (yaw d <= 0)
+    kInputDependent,    ///< the residuals depend on the input beyond FitOptions::max_model_error
+    kUndetermined,      ///< a parameter's relative std beyond FitOptions::max_relative_std
+    kAboveMaximumCost,  ///< the frequency-domain fit's CIFER cost beyond its bar
   };
   Kind kind;
   std::string message;
   /// The test that found it, for reports and JSON: "converged", "bounds", "delay-range",
-  /// "min-fit", "sign", "independence", "determined".
+  /// "min-fit", "sign", "independence", "determined", "max-cost".
   const char* Test() const;
 };
 

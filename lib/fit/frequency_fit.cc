@@ -3,12 +3,15 @@
 #include <ceres/ceres.h>
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <complex>
+#include <limits>
 #include <numbers>
 
 #include "common/error.h"
 #include "fit/solver.h"
+#include "fit/verdict.h"
 
 namespace crossid {
 namespace {
@@ -94,6 +97,36 @@ struct Residuals {
   }
 };
 
+// The frequency-domain fit's verdict, with the time-domain fit's rules where they are the same
+// (Undetermined), in the order the user reads them.
+void JudgeFrequencyFit(const FrequencyFitOptions& o, FrequencyFitResult* ff) {
+  using Kind = FitProblem::Kind;
+  if (!ff->converged)
+    ff->problems.push_back(
+        {Kind::kNotConverged, "the frequency-domain fit did not converge (" + ff->report + ")"});
+  if (!(ff->cost <= o.max_cost)) {
+    ff->problems.push_back(
+        {Kind::kAboveMaximumCost,
+         fmt::format("CIFER cost J = {:.1f} is above {:g} (J <= 100 acceptable, <= 50 excellent): the "
+                     "model does not follow the response",
+                     ff->cost, o.max_cost)});
+  }
+  const std::vector<ParameterInfo> declared = DeclaredParameters(ff->model);
+  for (const FrequencyParameter& p : ff->parameters) {
+    const auto d = std::find_if(declared.begin(), declared.end(),
+                                [&](const ParameterInfo& i) { return i.name == p.name; });
+    // No Cramer-Rao bound (a singular information matrix) is no determination either.
+    const double relative = std::isfinite(p.cramer_rao_percent) ? p.cramer_rao_percent / 100
+                                                                : std::numeric_limits<double>::infinity();
+    if (d != declared.end() && Undetermined(*d, relative, o.max_relative_std)) {
+      ff->problems.push_back(
+          {Kind::kUndetermined,
+           fmt::format("{} is not determined by the response: Cramer-Rao bound {:.1f} % (bar {:g} %)", p.name,
+                       p.cramer_rao_percent, 100 * o.max_relative_std)});
+    }
+  }
+}
+
 }  // namespace
 
 bool FrequencyFitOptions::IsValid(std::string* why) const {
@@ -104,6 +137,8 @@ bool FrequencyFitOptions::IsValid(std::string* why) const {
     return *why = "the band must have 0 <= f_min < f_max", false;
   if (!(max_delay_s >= 0) || !(tau_max_s > 0) || !(tau_min_s >= 0) || max_iterations < 1)
     return *why = "the delay range, time-constant bounds and iterations must be positive", false;
+  if (!(max_cost > 0) || !(max_relative_std > 0))
+    return *why = "the cost and std bars must be positive", false;
   return true;
 }
 
@@ -267,6 +302,7 @@ FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& ex, const M
   if (l.tied >= 0 && l.tied_to >= 0)
     sd[static_cast<std::size_t>(l.tied)] = sd[static_cast<std::size_t>(l.tied_to)];
   out.model_std = WithParameterValues(start, sd);
+  JudgeFrequencyFit(o, &out);
   return out;
 }
 

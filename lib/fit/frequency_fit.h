@@ -38,6 +38,10 @@ struct FrequencyFitOptions {
   /// plant's from the reference, (reference -> output) / (reference -> input) (ClosedLoopResponse),
   /// free of the feedback's bias. Empty: the plain input -> output response.
   std::vector<std::vector<double>> references;
+  /// The verdict's bars: CIFER's cost J (<= 100 acceptable, <= 50 excellent), and each fitted
+  /// parameter's Cramer-Rao bound against its value (the time-domain fit's max_relative_std).
+  double max_cost = 100;
+  double max_relative_std = 0.2;
   bool IsValid(std::string* why) const;
 };
 
@@ -80,6 +84,10 @@ struct FrequencyFitResult {
   bool converged = false;
   int iterations = 0;
   std::string report;  ///< Ceres' BriefReport
+  /// Why the fit is not an answer, as FitResult's: not converged, J above options.max_cost, a
+  /// parameter the response does not determine (its Cramer-Rao bound, or none). Empty: usable.
+  std::vector<FitProblem> problems;
+  bool IsUsable() const { return problems.empty(); }
 };
 
 /// Fits `structure`'s model (started from `start`, e.g. the time-domain estimate; its delay held
