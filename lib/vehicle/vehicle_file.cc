@@ -477,12 +477,17 @@ YAML::Node SourcesNode(const std::vector<FitSource>& sources) {
 
 double RoundedFit(double fit) { return std::round(fit * 100) / 100; }
 
-// Writes each named value, and its standard deviation into `std` when finite.
-void PutValues(YAML::Node sec, YAML::Node* stds,
-               std::initializer_list<std::tuple<const char*, double, double>> v) {
-  for (const auto& [name, value, sd] : v) {
-    sec[name] = NumberNode(value);
-    if (std::isfinite(sd)) (*stds)[name] = NumberNode(sd);
+// Every declared parameter of m (its delay only when with_delay) with its std when that is finite:
+// the names come from the model's declaration (lib/model/models.h), in its order.
+void PutModel(YAML::Node sec, YAML::Node* stds, const ProcessModel& m, const ProcessModel& sd,
+              bool with_delay) {
+  const std::vector<ParameterInfo> declared = DeclaredParameters(m);
+  const std::vector<double> v = ParameterValues(m), s = ParameterValues(sd);
+  for (std::size_t i = 0; i < declared.size(); ++i) {
+    if (declared[i].role == ParameterRole::kDelay && !with_delay) continue;
+    const std::string name(declared[i].name);
+    sec[name] = NumberNode(v[i]);
+    if (std::isfinite(s[i])) (*stds)[name] = NumberNode(s[i]);
   }
 }
 
@@ -490,9 +495,7 @@ void PutValues(YAML::Node sec, YAML::Node* stds,
 
 YAML::Node GyroHoverSection(const GyroHover<>& m, const GyroHover<>& sd, const FitRecord& rec) {
   YAML::Node sec = FlowMap(), stds = FlowMap();
-  PutValues(
-      sec, &stds,
-      {{"K", m.K, sd.K}, {"tau1", m.tau1, sd.tau1}, {"tau2", m.tau2, sd.tau2}, {"delay", m.delay, sd.delay}});
+  PutModel(sec, &stds, m, sd, true);
   if (stds.size()) sec["std"] = stds;
   sec["fit"] = NumberNode(RoundedFit(rec.fit_percent));
   sec["source"] = SourcesNode(rec.sources);
@@ -502,8 +505,7 @@ YAML::Node GyroHoverSection(const GyroHover<>& m, const GyroHover<>& sd, const F
 YAML::Node FirstOrderRateSection(const FirstOrderRate<>& m, const FirstOrderRate<>& sd, bool with_delay,
                                  const FitRecord& rec) {
   YAML::Node sec = FlowMap(), stds = FlowMap();
-  PutValues(sec, &stds, {{"K", m.K, sd.K}, {"tau", m.tau, sd.tau}});
-  if (with_delay) PutValues(sec, &stds, {{"delay", m.delay, sd.delay}});
+  PutModel(sec, &stds, m, sd, with_delay);
   if (stds.size()) sec["std"] = stds;
   sec["fit"] = NumberNode(RoundedFit(rec.fit_percent));
   sec["source"] = SourcesNode(rec.sources);
@@ -517,13 +519,7 @@ YAML::Node ProcessSection(const ProcessModel& m, const ProcessModel& sd, bool wi
   sec["structure"] = structure;
   sec["input"] = input;
   sec["output"] = output;
-  const std::vector<std::string> names = ParameterNames(m);
-  const std::vector<double> v = ParameterValues(m), s = ParameterValues(sd);
-  for (std::size_t i = 0; i < names.size(); ++i) {
-    if (i + 1 == names.size() && !with_delay) break;  // the delay is last
-    sec[names[i]] = NumberNode(v[i]);
-    if (std::isfinite(s[i])) stds[names[i]] = NumberNode(s[i]);
-  }
+  PutModel(sec, &stds, m, sd, with_delay);
   if (stds.size()) sec["std"] = stds;
   sec["fit"] = NumberNode(RoundedFit(rec.fit_percent));
   sec["source"] = SourcesNode(rec.sources);
@@ -533,8 +529,7 @@ YAML::Node ProcessSection(const ProcessModel& m, const ProcessModel& sd, bool wi
 YAML::Node RotorThrustKeys(const RotorThrust<>& m, const RotorThrust<>& sd, bool with_delay,
                            const FitRecord& rec) {
   YAML::Node sec(YAML::NodeType::Map), stds = FlowMap();
-  PutValues(sec, &stds, {{"K_f", m.K_f, sd.K_f}, {"tau_f", m.tau_f, sd.tau_f}});
-  if (with_delay) PutValues(sec, &stds, {{"delay_f", m.delay_f, sd.delay_f}});
+  PutModel(sec, &stds, m, sd, with_delay);
   if (stds.size()) sec["std"] = stds;
   sec["fit"]["thrust"] = NumberNode(RoundedFit(rec.fit_percent));
   sec["source"] = SourcesNode(rec.sources);
@@ -543,7 +538,7 @@ YAML::Node RotorThrustKeys(const RotorThrust<>& m, const RotorThrust<>& sd, bool
 
 YAML::Node YawTorqueKeys(const YawTorque<>& m, const YawTorque<>& sd, const FitRecord& rec) {
   YAML::Node sec(YAML::NodeType::Map), stds = FlowMap();
-  PutValues(sec, &stds, {{"d", m.d, sd.d}});
+  PutModel(sec, &stds, m, sd, false);
   if (stds.size()) sec["std"] = stds;
   sec["fit"]["yaw"] = NumberNode(RoundedFit(rec.fit_percent));
   sec["source_yaw"] = SourcesNode(rec.sources);

@@ -2,6 +2,8 @@
 // levels, the true model is usable and its residuals pass, models with a wrong gain, pole or
 // delay fall short; the colour-corrected standard deviations cover the truth as often as they
 // say; the residual tests reject a true model as often as their confidence allows.
+#include "fit/verdict.h"
+
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
@@ -14,6 +16,7 @@
 #include "fit/residuals.h"
 #include "model/models.h"
 #include "synthetic.h"
+#include "vehicle/vehicle_file.h"
 
 namespace crossid {
 namespace {
@@ -391,6 +394,44 @@ TEST(Residuals, BadOptionsAreRefused) {
   EXPECT_THROW(AnalyseResiduals(e, u, 200, 0.99), Error);  // too few samples for the lags
   EXPECT_NEAR(NormalQuantile(0.99), 2.5758293035489, 1e-9);
   EXPECT_NEAR(NormalQuantile(0.95), 1.9599639845401, 1e-9);
+}
+
+// Every model's declared parameters (models.h) walk through the vehicle file's writer, YAML text and
+// back, and the one "determined" rule: the names, values and stds come back bit for bit, and exactly
+// the parameter given a 50 % std is undetermined (never a delay, which may be 0).
+template <std::size_t I = 0>
+void WalkEveryModel(int* walked) {
+  if constexpr (I < std::variant_size_v<ProcessModel>) {
+    const ProcessModel like{std::in_place_index<I>};
+    const std::vector<ParameterInfo> declared = DeclaredParameters(like);
+    ASSERT_EQ(declared.size(), ParameterNames(like).size());
+    std::vector<double> values, stds;
+    for (std::size_t k = 0; k < declared.size(); ++k) {
+      values.push_back(declared[k].HasBounds() ? 0.5 * (declared[k].lower + std::min(declared[k].upper, 1.0))
+                                               : 0.0123 * static_cast<double>(k + 1));
+      stds.push_back(k == 1 ? 0.5 * values.back() : 0.01 * values.back());
+    }
+    const ProcessModel m = WithParameterValues(like, values), sd = WithParameterValues(like, stds);
+    const YAML::Node sec = ProcessSection(m, sd, true, "S", "u", "y", FitRecord{90, {{"a.log", 0, 1}}});
+    const YAML::Node back = YAML::Load(YAML::Dump(sec));
+    for (std::size_t k = 0; k < declared.size(); ++k) {
+      const std::string name(declared[k].name);
+      ASSERT_TRUE(back[name].IsScalar()) << I << " " << name;
+      EXPECT_EQ(back[name].as<double>(), values[k]) << I << " " << name;
+      EXPECT_EQ(back["std"][name].as<double>(), stds[k]) << I << " " << name;
+      EXPECT_EQ(Undetermined(declared[k], stds[k] / std::abs(values[k]), 0.2),
+                k == 1 && declared[k].role != ParameterRole::kDelay)
+          << I << " " << name;
+    }
+    ++*walked;
+    WalkEveryModel<I + 1>(walked);
+  }
+}
+
+TEST(Verdict, EveryDeclaredParameterWritesReadsAndIsJudged) {
+  int walked = 0;
+  WalkEveryModel(&walked);
+  EXPECT_EQ(walked, static_cast<int>(std::variant_size_v<ProcessModel>));
 }
 
 }  // namespace
