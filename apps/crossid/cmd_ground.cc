@@ -18,16 +18,9 @@ int RunInertia(const po::variables_map& vm) {
   if (!vm.count("params")) throw UsageError("give the vehicle file with -p VEHICLE");
   const std::string rig = vm["rig"].as<std::vector<std::string>>()[0];
   const std::vector<AxisResult> r = ComputeInertia(LoadYamlFile(rig), rig);
-  YAML::Node up;
-  YAML::Node j = FlowMap(), sd = FlowMap();
-  for (const auto& a : r) {
-    const std::string key = "J" + a.axis;
-    j[key] = NumberNode(a.J);
-    sd[key] = NumberNode(a.std);
-  }
-  up["vehicle"]["inertia"] = j;
-  up["vehicle"]["inertia"]["std"] = sd;
-  MergeIntoVehicleFile(vm["params"].as<std::string>(), up);
+  std::vector<AxisInertia> axes;
+  for (const auto& a : r) axes.push_back({a.axis, a.J, a.std});
+  MergeIntoVehicleFile(vm["params"].as<std::string>(), InertiaUpdate(axes));
   if (vm.count("json")) {
     nlohmann::json out = {{"rig", rig}, {"vehicle", vm["params"].as<std::string>()}};
     for (const auto& a : r) {
@@ -67,12 +60,7 @@ int RunCg(const po::variables_map& vm) {
   const std::string path = vm["photos"].as<std::vector<std::string>>()[0];
   const CgResult r = ComputeCg(LoadYamlFile(path), path);
   if (vm.count("params")) {
-    YAML::Node up;
-    YAML::Node cg = FlowMap();
-    cg[r.axis_u] = NumberNode(r.u);
-    cg[r.axis_v] = NumberNode(r.v);
-    up["vehicle"]["cg"] = cg;
-    MergeIntoVehicleFile(vm["params"].as<std::string>(), up);
+    MergeIntoVehicleFile(vm["params"].as<std::string>(), CgUpdate(r.axis_u, r.u, r.axis_v, r.v));
   }
   if (vm.count("json")) {
     PrintJson({{"photos", path},
@@ -96,17 +84,15 @@ int RunStatic(const po::variables_map& vm) {
   const auto files = vm["csv"].as<std::vector<std::string>>();
   const std::string vpath = vm["params"].as<std::string>();
   const VehicleFile vf = VehicleFile::Load(vpath);
-  YAML::Node up;
-  YAML::Node st(YAML::NodeType::Map);
+  StaticRotor rotor;
   nlohmann::json js = {{"vehicle", vpath}};
   std::string text;
   for (const auto& f : files) {
     const CsvTable t = ReadCsv(f);
     if (IsStepRecord(t)) {
       const StepRecordFit r = FitStepRecord(t, f);
-      st["tau_f"] = NumberNode(r.tau_f);
-      st["std"]["tau_f"] = NumberNode(r.tau_f_std);
-      if (!vf.params.rotor.tau_f) up["rotor"]["tau_f"] = NumberNode(r.tau_f);
+      rotor.tau_f = r.tau_f;
+      rotor.tau_f_std = r.tau_f_std;
       js["tau_f"] = {
           {"value", r.tau_f}, {"std", JsonNumber(r.tau_f_std)}, {"fit", r.fit_percent}, {"file", f}};
       text += fmt::format("  tau_f   {:.5g} s +- {:.2g} (first-order step fit of {}, fit {:.1f} %)\n",
@@ -114,20 +100,17 @@ int RunStatic(const po::variables_map& vm) {
       continue;
     }
     const StandResult r = FitThrustStand(t, f);
-    st["K_f"] = NumberNode(r.K_f);
-    st["r2"]["thrust_input"] = NumberNode(r.thrust_vs_input.r2);
-    if (!vf.params.rotor.K_f) up["rotor"]["K_f"] = NumberNode(r.K_f);  // a start for the flight's fit
+    rotor.K_f = r.K_f;
+    rotor.r2_thrust_input = r.thrust_vs_input.r2;
     text += fmt::format("  K_f     {:.5g} N per unit input (R^2 {:.4f}, {} points)\n", r.K_f,
                         r.thrust_vs_input.r2, r.samples);
     js["K_f"] = {
         {"value", r.K_f}, {"r2", r.thrust_vs_input.r2}, {"coefficients", r.thrust_vs_input.coefficients}};
     if (r.thrust_vs_omega2) {
-      st["K_omega"] = NumberNode(r.K_omega);
-      st["K_v"] = NumberNode(r.K_v);
-      st["r2"]["thrust_omega2"] = NumberNode(r.thrust_vs_omega2->r2);
-      st["r2"]["omega_input"] = NumberNode(r.omega_vs_input->r2);
-      up["rotor"]["K_omega"] = NumberNode(r.K_omega);
-      up["rotor"]["K_v"] = NumberNode(r.K_v);
+      rotor.K_omega = r.K_omega;
+      rotor.K_v = r.K_v;
+      rotor.r2_thrust_omega2 = r.thrust_vs_omega2->r2;
+      rotor.r2_omega_input = r.omega_vs_input->r2;
       text += fmt::format(
           "  K_omega {:.5g} N/(rad/s)^2 (R^2 {:.4f})\n  K_v     {:.5g} rad/s per unit input (R^2 {:.4f})\n",
           r.K_omega, r.thrust_vs_omega2->r2, r.K_v, r.omega_vs_input->r2);
@@ -147,8 +130,7 @@ int RunStatic(const po::variables_map& vm) {
       js["notes"].push_back(n);
     }
   }
-  up["rotor"]["static"] = st;
-  MergeIntoVehicleFile(vpath, up);
+  MergeIntoVehicleFile(vpath, StaticRotorUpdate(rotor, vf.params.rotor));
   if (vm.count("json")) {
     PrintJson(js);
   } else {

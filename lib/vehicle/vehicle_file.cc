@@ -545,6 +545,49 @@ YAML::Node YawTorqueKeys(const YawTorque<>& m, const YawTorque<>& sd, const FitR
   return sec;
 }
 
+YAML::Node InertiaUpdate(const std::vector<AxisInertia>& axes) {
+  YAML::Node up, j = FlowMap(), sd = FlowMap();
+  for (const AxisInertia& a : axes) {
+    j["J" + a.axis] = NumberNode(a.J);
+    sd["J" + a.axis] = NumberNode(a.std);
+  }
+  up["vehicle"]["inertia"] = j;
+  up["vehicle"]["inertia"]["std"] = sd;
+  return up;
+}
+
+YAML::Node CgUpdate(const std::string& axis_u, double u, const std::string& axis_v, double v) {
+  YAML::Node up, cg = FlowMap();
+  cg[axis_u] = NumberNode(u);
+  cg[axis_v] = NumberNode(v);
+  up["vehicle"]["cg"] = cg;
+  return up;
+}
+
+YAML::Node StaticRotorUpdate(const StaticRotor& m, const RotorParams& existing) {
+  YAML::Node up, st(YAML::NodeType::Map);
+  if (m.K_f) {
+    st["K_f"] = NumberNode(*m.K_f);
+    st["r2"]["thrust_input"] = NumberNode(*m.r2_thrust_input);
+    if (!existing.K_f) up["rotor"]["K_f"] = NumberNode(*m.K_f);  // a start for the flight's fit
+  }
+  if (m.K_omega) {
+    st["K_omega"] = NumberNode(*m.K_omega);
+    st["K_v"] = NumberNode(*m.K_v);
+    st["r2"]["thrust_omega2"] = NumberNode(*m.r2_thrust_omega2);
+    st["r2"]["omega_input"] = NumberNode(*m.r2_omega_input);
+    up["rotor"]["K_omega"] = NumberNode(*m.K_omega);
+    up["rotor"]["K_v"] = NumberNode(*m.K_v);
+  }
+  if (m.tau_f) {
+    st["tau_f"] = NumberNode(*m.tau_f);
+    st["std"]["tau_f"] = NumberNode(*m.tau_f_std);
+    if (!existing.tau_f) up["rotor"]["tau_f"] = NumberNode(*m.tau_f);
+  }
+  up["rotor"]["static"] = st;
+  return up;
+}
+
 YAML::Node TrimSection(const std::map<std::string, double>& mean, const std::map<std::string, double>& sd,
                        const FitSource& source) {
   YAML::Node trim(YAML::NodeType::Map);

@@ -179,6 +179,25 @@ YAML::Node ProcessSection(const ProcessModel& m, const ProcessModel& std, bool w
                           const std::string& structure, const std::string& input, const std::string& output,
                           const FitRecord& record);
 
+/// The ground experiments' updates (section 3.3.1), each the whole update MergeIntoVehicleFile takes.
+/// vehicle.inertia from the trifilar pendulum's axes: {J<axis>: J, std: {J<axis>: std}}.
+struct AxisInertia {
+  std::string axis;  ///< "xx", "yy", "zz"
+  double J = 0, std = 0;
+};
+YAML::Node InertiaUpdate(const std::vector<AxisInertia>& axes);
+/// vehicle.cg from the plumb lines' intersection: the two body axes it locates, in m.
+YAML::Node CgUpdate(const std::string& axis_u, double u, const std::string& axis_v, double v);
+/// rotor.static from the thrust stand and the step record (each measured only when its file was
+/// given), and the rotor's own K_f / tau_f as starts for the flights' fits where `existing` has none;
+/// K_omega and K_v always (only the stand measures them).
+struct StaticRotor {
+  std::optional<double> K_f, r2_thrust_input;                            ///< thrust vs input
+  std::optional<double> K_omega, K_v, r2_thrust_omega2, r2_omega_input;  ///< with rpm
+  std::optional<double> tau_f, tau_f_std;                                ///< the step record
+};
+YAML::Node StaticRotorUpdate(const StaticRotor& m, const RotorParams& existing);
+
 /// The trim section (Table 3.4) from channel means and spreads of a steady hover window:
 /// inputs, attitude, rates, velocity, acceleration, motors, std, source.
 YAML::Node TrimSection(const std::map<std::string, double>& mean, const std::map<std::string, double>& std,
