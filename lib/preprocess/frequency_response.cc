@@ -344,7 +344,7 @@ void CheckRecords(const std::vector<Record>& records, double fs) {
 
 // The response of summed spectra (scaled alike, so the density scaling cancels in H and gamma^2;
 // Gxx and Gyy get it for the caller).
-void FillFromSums(const SpectralSums& s, std::size_t k, FrequencyResponse* out) {
+void FillFromSums(const SpectralSums& s, std::size_t k, FrequencyResponseEstimate* out) {
   const double sxx = s.G(0, 0)[k].real(), syy = s.G(1, 1)[k].real();
   const cd sxy = s.G(0, 1)[k];
   out->h.push_back(sxx > 0 ? sxy / sxx : cd(std::nan(""), std::nan("")));
@@ -467,8 +467,8 @@ double EquivalentAverages(std::size_t segments, std::size_t window, std::size_t 
   return segments == 0 ? 0.0 : EquivalentAveragesOf(segments, TaperWindow(window, taper), step);
 }
 
-FrequencyResponse WelchFrequencyResponse(const std::vector<Record>& records, double fs,
-                                         const WelchOptions& o) {
+FrequencyResponseEstimate WelchFrequencyResponse(const std::vector<Record>& records, double fs,
+                                                 const WelchOptions& o) {
   CheckRecords(records, fs);
   std::string why;
   if (!o.IsValid(&why)) throw Error(why);
@@ -485,7 +485,7 @@ FrequencyResponse WelchFrequencyResponse(const std::vector<Record>& records, dou
   for (const Record& r : records) sets.push_back({r.x, r.y});
   const SpectralSums s = SumSpectra(sets, n, step, o.taper);
   const double scale = 1.0 / (fs * s.window_power * static_cast<double>(s.segments));
-  FrequencyResponse out;
+  FrequencyResponseEstimate out;
   out.segments = s.segments;
   out.window = n;
   const std::size_t bins = n / 2 + 1;
@@ -627,8 +627,8 @@ TwoInputResponse CompositeTwoInputResponse(const std::vector<TwoInputRecord>& re
   return out;
 }
 
-FrequencyResponse TwoInputResponse::Response(int i) const {
-  FrequencyResponse r;
+FrequencyResponseEstimate TwoInputResponse::Response(int i) const {
+  FrequencyResponseEstimate r;
   r.freq_hz = freq_hz;
   r.h = h[static_cast<std::size_t>(i)];
   r.coherence = partial_coherence[static_cast<std::size_t>(i)];
@@ -638,8 +638,8 @@ FrequencyResponse TwoInputResponse::Response(int i) const {
   return r;
 }
 
-FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records, double fs,
-                                             const CompositeOptions& o) {
+FrequencyResponseEstimate CompositeFrequencyResponse(const std::vector<Record>& records, double fs,
+                                                     const CompositeOptions& o) {
   CheckRecords(records, fs);
   std::string why;
   if (!o.IsValid(&why)) throw Error(why);
@@ -655,7 +655,7 @@ FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records,
         const double ex = g[0].real(), ey = g[2].real();
         return RandomError(ex > 0 && ey > 0 ? std::min(1.0, std::norm(g[1]) / (ex * ey)) : 0.0, averages);
       });
-  FrequencyResponse out;
+  FrequencyResponseEstimate out;
   for (const CompositePoint& pt : points) {
     out.freq_hz.push_back(pt.f);
     if (!pt.g.empty()) {
@@ -678,9 +678,10 @@ FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records,
   return out;
 }
 
-FrequencyResponse ClosedLoopResponse(const FrequencyResponse& rx, const FrequencyResponse& ry) {
+FrequencyResponseEstimate ClosedLoopResponse(const FrequencyResponseEstimate& rx,
+                                             const FrequencyResponseEstimate& ry) {
   if (rx.freq_hz != ry.freq_hz) throw Error("internal: the two closed-loop responses have other frequencies");
-  FrequencyResponse h = ry;
+  FrequencyResponseEstimate h = ry;
   for (std::size_t k = 0; k < h.freq_hz.size(); ++k) {
     h.h[k] = ry.h[k] / rx.h[k];
     h.coherence[k] = std::min(rx.coherence[k], ry.coherence[k]);
@@ -692,32 +693,33 @@ FrequencyResponse ClosedLoopResponse(const FrequencyResponse& rx, const Frequenc
   return h;
 }
 
-std::vector<double> FrequencyResponse::MagnitudeDb() const {
+std::vector<double> FrequencyResponseEstimate::MagnitudeDb() const {
   std::vector<double> m;
   for (const cd& v : h) m.push_back(20.0 * std::log10(std::abs(v)));
   return m;
 }
 
-std::vector<double> FrequencyResponse::PhaseDegUnwrapped() const {
+std::vector<double> FrequencyResponseEstimate::PhaseDegUnwrapped() const {
   std::vector<double> p;
   for (const cd& v : h) p.push_back(std::arg(v) * 180.0 / std::numbers::pi);
   UnwrapInPlace(p, 360);
   return p;
 }
 
-std::vector<double> FrequencyResponse::RandomErrorDb() const {
+std::vector<double> FrequencyResponseEstimate::RandomErrorDb() const {
   std::vector<double> e;
   for (double v : random_error) e.push_back(20.0 * std::log10(1.0 + v));
   return e;
 }
 
-std::vector<double> FrequencyResponse::RandomErrorDeg() const {
+std::vector<double> FrequencyResponseEstimate::RandomErrorDeg() const {
   std::vector<double> e;
   for (double v : random_error) e.push_back(v * 180.0 / std::numbers::pi);
   return e;
 }
 
-HandlingQualities AttitudeBandwidth(const FrequencyResponse& r, bool rate_response, double min_coherence) {
+HandlingQualities AttitudeBandwidth(const FrequencyResponseEstimate& r, bool rate_response,
+                                    double min_coherence) {
   HandlingQualities q;
   const std::vector<double> mag_all = r.MagnitudeDb(), ph_all = r.PhaseDegUnwrapped();
   std::vector<double> lf, mag, ph;  // the coherent points: log10 f, dB, deg
@@ -793,8 +795,8 @@ HandlingQualities AttitudeBandwidth(const FrequencyResponse& r, bool rate_respon
   return q;
 }
 
-FrequencyResponse BrokenLoopFromClosedLoop(const FrequencyResponse& closed) {
-  FrequencyResponse l = closed;
+FrequencyResponseEstimate BrokenLoopFromClosedLoop(const FrequencyResponseEstimate& closed) {
+  FrequencyResponseEstimate l = closed;
   for (std::size_t k = 0; k < l.h.size(); ++k) {
     const cd t = closed.h[k];
     l.h[k] = t / (1.0 - t);
@@ -805,7 +807,7 @@ FrequencyResponse BrokenLoopFromClosedLoop(const FrequencyResponse& closed) {
   return l;
 }
 
-LoopMargins BrokenLoopMargins(const FrequencyResponse& r, double min_coherence) {
+LoopMargins BrokenLoopMargins(const FrequencyResponseEstimate& r, double min_coherence) {
   LoopMargins m;
   const std::vector<double> mag_all = r.MagnitudeDb(), ph_all = r.PhaseDegUnwrapped();
   std::vector<double> lf, mag, ph, err;  // the coherent points: log10 f, dB, deg, eps

@@ -42,7 +42,9 @@ struct Record {
   std::span<const double> x, y;
 };
 
-struct FrequencyResponse {
+/// A frequency response estimated from records (H1 with coherence, spectra and random errors); the
+/// function FrequencyResponse() is a model's exact response (model/models.h).
+struct FrequencyResponseEstimate {
   std::vector<double> freq_hz;
   std::vector<std::complex<double>> h;  ///< H1 = Gxy / Gxx
   std::vector<double> coherence;        ///< |Gxy|^2 / (Gxx Gyy), 0..1
@@ -58,11 +60,6 @@ struct FrequencyResponse {
   std::vector<double> RandomErrorDeg() const;     ///< eps in degrees
 };
 
-/// The same type by another name, for code that also sees model/models.h's FrequencyResponse()
-/// function of a model (which hides the struct's name there; hence `struct` in the declarations
-/// that follow).
-using FrequencyResponseEstimate = struct FrequencyResponse;
-
 /// The equivalent number of independent averages of `segments` segments of `window` samples,
 /// `step` apart, tapered by `taper` (Welch 1967: overlapping tapered segments are correlated;
 /// n_d = K / (1 + 2 sum_j (1 - j / K) rho(j step)), rho the squared normalised overlap
@@ -71,8 +68,8 @@ double EquivalentAverages(std::size_t segments, std::size_t window, std::size_t 
 
 /// The plain Welch H1 estimate over all records (each must hold at least one window; shorter
 /// records are refused). The bins are k fs / window, k = 0 .. window / 2.
-struct FrequencyResponse WelchFrequencyResponse(const std::vector<Record>& records, double sample_rate_hz,
-                                                const WelchOptions& options);
+FrequencyResponseEstimate WelchFrequencyResponse(const std::vector<Record>& records, double sample_rate_hz,
+                                                 const WelchOptions& options);
 
 /// CIFER-style composite: `windows` window lengths, log-spaced from a fifth of the longest
 /// record down to 1/16 of that (at least 32 samples; each rounded down to a product of 2, 3 and 5,
@@ -100,8 +97,8 @@ struct CompositeOptions {
   double window_time_scales = 100;
   bool IsValid(std::string* why, std::string* field = nullptr) const;
 };
-struct FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& records, double sample_rate_hz,
-                                                    const CompositeOptions& options);
+FrequencyResponseEstimate CompositeFrequencyResponse(const std::vector<Record>& records,
+                                                     double sample_rate_hz, const CompositeOptions& options);
 
 /// The plant's response from closed-loop data, with a reference (an excitation the loop's noise
 /// does not reach: the setpoint, or the sweep added to it): H = H_ry / H_rx, the responses of the
@@ -110,8 +107,8 @@ struct FrequencyResponse CompositeFrequencyResponse(const std::vector<Record>& r
 /// noise dominates). `to_input` holds (reference, input) records, `to_output` (reference, output),
 /// from one call of the same estimator (`estimate`: Welch or composite) so their frequencies agree.
 /// Its coherence is the smaller of the two; its random error their errors combined.
-struct FrequencyResponse ClosedLoopResponse(const struct FrequencyResponse& to_input,
-                                            const struct FrequencyResponse& to_output);
+FrequencyResponseEstimate ClosedLoopResponse(const FrequencyResponseEstimate& to_input,
+                                             const FrequencyResponseEstimate& to_output);
 
 /// Two correlated inputs (a pilot or controller moving two sticks, Bendat and Piersol chapter 7):
 /// the conditioned responses from the 2 x 2 input spectral matrix, [H1 H2] = G_xx^-1 G_xy at each
@@ -132,7 +129,7 @@ struct TwoInputResponse {
   std::size_t segments = 0, window = 0;
   /// input i's response as a single-input one (its partial coherence as the coherence), for the
   /// text / JSON writers and the plots.
-  struct FrequencyResponse Response(int i) const;
+  FrequencyResponseEstimate Response(int i) const;
 };
 TwoInputResponse WelchTwoInputResponse(const std::vector<TwoInputRecord>& records, double sample_rate_hz,
                                        const WelchOptions& options);
@@ -159,7 +156,7 @@ struct HandlingQualities {
   bool gain_limited = false;  ///< the bandwidth is the gain one
   std::string note;
 };
-HandlingQualities AttitudeBandwidth(const struct FrequencyResponse& response, bool rate_response,
+HandlingQualities AttitudeBandwidth(const FrequencyResponseEstimate& response, bool rate_response,
                                     double min_coherence = 0.6);
 
 /// Stability margins of a broken-loop response L (the loop cut at one point, L = -1 its
@@ -181,11 +178,11 @@ struct LoopMargins {
   std::vector<double> crossovers_hz, phase_crossovers_hz;
   std::string note;
 };
-LoopMargins BrokenLoopMargins(const struct FrequencyResponse& loop, double min_coherence = 0.6);
+LoopMargins BrokenLoopMargins(const FrequencyResponseEstimate& loop, double min_coherence = 0.6);
 
 /// The broken loop from the closed loop's response T = reference -> output of a unity-feedback
 /// loop (the error e = r - y drives the controller): L = T / (1 - T), its coherence and random
 /// error T's (the error's response to the reference, 1 - T, shares T's spectra).
-struct FrequencyResponse BrokenLoopFromClosedLoop(const struct FrequencyResponse& closed);
+FrequencyResponseEstimate BrokenLoopFromClosedLoop(const FrequencyResponseEstimate& closed);
 
 }  // namespace crossid

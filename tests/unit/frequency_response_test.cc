@@ -71,7 +71,7 @@ TEST(FrequencyResponse, WelchH1AndCoherenceEqualScipy) {
     o.window = static_cast<std::size_t>(window);
     o.overlap = overlap;
     o.taper = taper;
-    const FrequencyResponse f = WelchFrequencyResponse({{a.u, a.y}, {b.u, b.y}}, 50.0, o);
+    const FrequencyResponseEstimate f = WelchFrequencyResponse({{a.u, a.y}, {b.u, b.y}}, 50.0, o);
     const auto& fr = ref.at("f_" + tag);
     ASSERT_EQ(f.freq_hz.size(), fr.size());
     double worst_h = 0, worst_c = 0, worst_g = 0;
@@ -87,7 +87,7 @@ TEST(FrequencyResponse, WelchH1AndCoherenceEqualScipy) {
     EXPECT_LT(worst_c, 1e-9);
     EXPECT_LT(worst_g, 1e-9);
     // One record alone against scipy.signal.coherence itself.
-    const FrequencyResponse one = WelchFrequencyResponse({{a.u, a.y}}, 50.0, o);
+    const FrequencyResponseEstimate one = WelchFrequencyResponse({{a.u, a.y}}, 50.0, o);
     for (std::size_t k = 1; k < fr.size(); ++k) EXPECT_NEAR(one.coherence[k], ref.at("coh1_" + tag)[k], 1e-9);
   }
 }
@@ -132,7 +132,7 @@ TEST(FrequencyResponse, SpectraEqualADirectDftForEveryWindowLength) {
     WelchOptions o;
     o.window = n;
     o.overlap = static_cast<double>(n / 3) / static_cast<double>(n) + 1e-12;
-    const FrequencyResponse one = WelchFrequencyResponse({{x1, y}}, 1.0, o);
+    const FrequencyResponseEstimate one = WelchFrequencyResponse({{x1, y}}, 1.0, o);
     const TwoInputResponse two = WelchTwoInputResponse({{x1, x2, y}}, 1.0, o);
     ASSERT_EQ(one.h.size(), bins);
     for (std::size_t k = 1; k < bins; ++k) {
@@ -186,7 +186,7 @@ TEST(FrequencyResponse, RecoversAKnownFilterAndTheCoherenceTheoryGives) {
     SCOPED_TRACE(sigma);
     std::vector<double> y = clean;
     for (double& v : y) v += sigma * g(rng);
-    const FrequencyResponse f = WelchFrequencyResponse({{u, y}}, fs, o);
+    const FrequencyResponseEstimate f = WelchFrequencyResponse({{u, y}}, fs, o);
     int outside = 0, checked = 0;
     std::string outside_at;
     double worst_coh = 0;
@@ -235,7 +235,7 @@ TEST(FrequencyResponse, RandomErrorMatchesAMonteCarlo) {
       x = 0.9 * x + 0.1 * u[k];
       y[k] = x + 0.05 * g(rng);
     }
-    const FrequencyResponse f = WelchFrequencyResponse({{u, y}}, fs, o);
+    const FrequencyResponseEstimate f = WelchFrequencyResponse({{u, y}}, fs, o);
     for (std::size_t i = 0; i < bins.size(); ++i) {
       const double m = std::abs(f.h[bins[i]]);
       sum[i] += m;
@@ -274,7 +274,7 @@ TEST(FrequencyResponse, CompositeFollowsAKnownFilterOverItsBand) {
   LagRecord(7, n, 0.95, 0.01, &u, &y);  // a first-order lag, pole at about 1.6 Hz
   CompositeOptions o;
   o.f_max_hz = 20;
-  const FrequencyResponse f = CompositeFrequencyResponse({{u, y}}, fs, o);
+  const FrequencyResponseEstimate f = CompositeFrequencyResponse({{u, y}}, fs, o);
   ASSERT_EQ(f.freq_hz.size(), 200u);
   EXPECT_NEAR(f.freq_hz.front(), 2.0 * fs / static_cast<double>(n / 5), 1e-12);
   EXPECT_NEAR(f.freq_hz.back(), 20.0, 1e-9);
@@ -302,9 +302,9 @@ TEST(FrequencyResponse, CompositeLeavesOutWindowsTooShortForTheTimeScale) {
   CompositeOptions all, longest_only, one;
   one.windows = 1;
   longest_only.time_scale = [](double) { return 1e3; };  // no window is 100 000 s long
-  const FrequencyResponse a = CompositeFrequencyResponse({{u, y}}, fs, all);
-  const FrequencyResponse b = CompositeFrequencyResponse({{u, y}}, fs, longest_only);
-  const FrequencyResponse c = CompositeFrequencyResponse({{u, y}}, fs, one);
+  const FrequencyResponseEstimate a = CompositeFrequencyResponse({{u, y}}, fs, all);
+  const FrequencyResponseEstimate b = CompositeFrequencyResponse({{u, y}}, fs, longest_only);
+  const FrequencyResponseEstimate c = CompositeFrequencyResponse({{u, y}}, fs, one);
   ASSERT_EQ(b.freq_hz, c.freq_hz);
   double differ = 0;
   for (std::size_t k = 0; k < b.freq_hz.size(); ++k) {
@@ -316,7 +316,7 @@ TEST(FrequencyResponse, CompositeLeavesOutWindowsTooShortForTheTimeScale) {
   // A time scale of 0.4 s: at 100 of it (40 s) only the 40 s window counts, so below ...
   CompositeOptions some;
   some.time_scale = [](double f) { return f < 5 ? 0.4 : 0.0; };
-  const FrequencyResponse d = CompositeFrequencyResponse({{u, y}}, fs, some);
+  const FrequencyResponseEstimate d = CompositeFrequencyResponse({{u, y}}, fs, some);
   for (std::size_t k = 0; k < d.freq_hz.size(); ++k) {
     if (d.freq_hz[k] < 5)
       EXPECT_NEAR(std::abs(d.h[k] - c.h[k]), 0.0, 1e-12 * std::abs(c.h[k])) << d.freq_hz[k];
@@ -381,8 +381,8 @@ TEST(FrequencyResponse, BadInputsAreClearErrors) {
 // ADS-33's bandwidth and phase delay against the closed forms of a known attitude response,
 // phi / stick = K e^(-Td s) / (s (T s + 1)): phase(w) = -90 - atan(w T) - w Td (deg, Td in deg/rad),
 // |phi / stick| = K / (w sqrt(1 + (w T)^2)); each crossing solved by bisection here.
-FrequencyResponse Analytic(double K, double T, double Td, bool rate, double coherence_above_hz = 1e9) {
-  FrequencyResponse r;
+FrequencyResponseEstimate Analytic(double K, double T, double Td, bool rate, double coherence_above_hz = 1e9) {
+  FrequencyResponseEstimate r;
   for (int k = 0; k < 2000; ++k) {
     const double f = 0.05 * std::pow(10.0, k / 1999.0 * 3);  // 0.05-50 Hz
     const std::complex<double> s(0, 2 * std::numbers::pi * f);
@@ -446,7 +446,7 @@ TEST(HandlingQualities, BandwidthAndPhaseDelayOfAKnownAttitudeResponse) {
 // frequency and the gain margin by bisection on the closed form; L from T = L / (1 + L) again.
 TEST(LoopMargins, MarginsOfAKnownLoop) {
   const double K = 12, T = 0.05, Td = 0.02;
-  const FrequencyResponse L = Analytic(K, T, Td, false);
+  const FrequencyResponseEstimate L = Analytic(K, T, Td, false);
   const auto phase = [&](double w) {
     return -90 - std::atan(w * T) * 180 / std::numbers::pi - w * Td * 180 / std::numbers::pi;
   };
@@ -467,9 +467,9 @@ TEST(LoopMargins, MarginsOfAKnownLoop) {
   EXPECT_LT(u.phase_margin_deg, 0);
   EXPECT_TRUE(std::isnan(u.gain_margin_db));
   // From the closed loop's response T = L / (1 + L).
-  FrequencyResponse closed = L;
+  FrequencyResponseEstimate closed = L;
   for (auto& h : closed.h) h = h / (1.0 + h);
-  const FrequencyResponse back = BrokenLoopFromClosedLoop(closed);
+  const FrequencyResponseEstimate back = BrokenLoopFromClosedLoop(closed);
   for (std::size_t k = 0; k < L.h.size(); k += 97)
     EXPECT_LT(std::abs(back.h[k] - L.h[k]), 1e-9 * std::abs(L.h[k]));
   // Only a coherent band up to below the crossover: no crossover, and the reason.
@@ -496,8 +496,8 @@ TEST(FrequencyResponse, TheClosedLoopEstimateRemovesTheFeedbackBias) {
   }
   WelchOptions o;
   o.window = 512;
-  const FrequencyResponse h1 = WelchFrequencyResponse({{u, ym}}, fs, o);
-  const FrequencyResponse closed =
+  const FrequencyResponseEstimate h1 = WelchFrequencyResponse({{u, ym}}, fs, o);
+  const FrequencyResponseEstimate closed =
       ClosedLoopResponse(WelchFrequencyResponse({{r, u}}, fs, o), WelchFrequencyResponse({{r, ym}}, fs, o));
   double mean_h1 = 0, mean_closed = 0;
   int checked = 0, within = 0;
@@ -546,7 +546,7 @@ TEST(FrequencyResponse, TwoCorrelatedInputsConditionedApart) {
   WelchOptions o;
   o.window = 256;
   const TwoInputResponse m = WelchTwoInputResponse({{x1, x2, y}}, 100, o);
-  const FrequencyResponse single = WelchFrequencyResponse({{x1, y}}, 100, o);
+  const FrequencyResponseEstimate single = WelchFrequencyResponse({{x1, y}}, 100, o);
   double e1 = 0, e2 = 0, es = 0;
   int bins = 0, within = 0;
   for (std::size_t k = 1; k < m.freq_hz.size(); ++k) {
