@@ -381,7 +381,8 @@ TEST(FrequencyResponse, BadInputsAreClearErrors) {
 // ADS-33's bandwidth and phase delay against the closed forms of a known attitude response,
 // phi / stick = K e^(-Td s) / (s (T s + 1)): phase(w) = -90 - atan(w T) - w Td (deg, Td in deg/rad),
 // |phi / stick| = K / (w sqrt(1 + (w T)^2)); each crossing solved by bisection here.
-FrequencyResponseEstimate Analytic(double K, double T, double Td, bool rate, double coherence_above_hz = 1e9) {
+FrequencyResponseEstimate Analytic(double K, double T, double Td, bool rate,
+                                   double coherence_above_hz = 1e9) {
   FrequencyResponseEstimate r;
   for (int k = 0; k < 2000; ++k) {
     const double f = 0.05 * std::pow(10.0, k / 1999.0 * 3);  // 0.05-50 Hz
