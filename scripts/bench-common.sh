@@ -19,3 +19,11 @@ median_time() {
 # Installs what the benchmarks use beyond the build (SciPy for the peer's side, GNU time for peak
 # memory) and builds what is missing, through scripts/setup.sh (idempotent; its output on stderr).
 bench_setup() { EXTRA_PACKAGES="python3-scipy time ${EXTRA_PACKAGES:-}" scripts/setup.sh >&2; }
+
+# The programs the identification benchmarks run, and $tmp, a scratch folder removed at exit.
+bench_identify_env() {
+  CROSSID=build/apps/crossid/crossid
+  SYNTH=build/tests/make_synthetic_log
+  tmp=$(mktemp -d)
+  trap 'rm -rf "$tmp"' EXIT
+}

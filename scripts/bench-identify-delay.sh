@@ -12,10 +12,7 @@ cd "$(dirname "$0")/.."
 . scripts/bench-common.sh
 bench_setup
 runs=${1:-3}
-CROSSID=build/apps/crossid/crossid
-SYNTH=build/tests/make_synthetic_log
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
+bench_identify_env
 cp data/vehicles/thesis.yaml "$tmp/v.yaml"
 for minutes in 1 10; do
   log="$tmp/cruise_${minutes}min.log"

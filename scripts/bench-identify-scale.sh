@@ -13,11 +13,8 @@ cd "$(dirname "$0")/.."
 . scripts/bench-common.sh
 bench_setup
 runs=${1:-3}
-CROSSID=build/apps/crossid/crossid
-SYNTH=build/tests/make_synthetic_log
+bench_identify_env
 BENCH=build/tests/bench_identify
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
 cp data/vehicles/thesis.yaml "$tmp/v.yaml"
 
 run() {  # median wall time and the largest peak RSS of RUNS runs of "$@"

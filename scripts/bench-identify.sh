@@ -10,10 +10,7 @@ cd "$(dirname "$0")/.."
 . scripts/bench-common.sh
 bench_setup
 runs=${1:-7}
-CROSSID=build/apps/crossid/crossid
-SYNTH=build/tests/make_synthetic_log
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
+bench_identify_env
 "$SYNTH" hover-roll "$tmp/hover.log"
 "$SYNTH" cruise-roll "$tmp/cruise.log"
 cp data/vehicles/thesis.yaml "$tmp/v.yaml"

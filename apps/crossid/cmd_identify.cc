@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <cmath>
 #include <iostream>
-#include <limits>
 #include <numbers>
 #include <type_traits>
 #include <variant>
@@ -15,7 +14,6 @@
 #include "fit/estimator.h"
 #include "fit/experiments.h"
 #include "fit/frequency_fit.h"
-#include "fit/verdict.h"
 #include "preprocess/trim.h"
 #include "report/report.h"
 #include "vehicle/vehicle_file.h"

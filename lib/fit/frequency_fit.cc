@@ -42,6 +42,7 @@ Layout MakeLayout(const ModelStructure& s, const ProcessModel& start, const Freq
   l.full = ParameterValues(start);
   const std::vector<ParameterInfo> declared = DeclaredParameters(start);
   const double tau_min = o.tau_min_s > 0 ? o.tau_min_s : h / 20;
+  const auto bounds = ParameterBounds(declared, tau_min, o.tau_max_s, o.max_delay_s);
   for (std::size_t i = 0; i < l.names.size(); ++i) {
     const std::string& n = l.names[i];
     const ParameterRole role = declared[i].role;
@@ -52,10 +53,7 @@ Layout MakeLayout(const ModelStructure& s, const ProcessModel& start, const Freq
     }
     if (s.kind == ModelKind::kSecondOrderTied && n == "tau1") l.tied_to = static_cast<int>(i);
     l.free.push_back(i);
-    double lo = -std::numeric_limits<double>::infinity(), hi = -lo;
-    if (role == ParameterRole::kDelay) lo = 0, hi = o.max_delay_s;
-    if (role == ParameterRole::kTimeConstant) lo = tau_min, hi = o.tau_max_s;
-    if (declared[i].HasBounds()) lo = declared[i].lower, hi = declared[i].upper;
+    const auto [lo, hi] = bounds[i];
     l.lo.push_back(lo);
     l.hi.push_back(hi);
     l.full[i] = std::clamp(l.full[i], lo, hi);

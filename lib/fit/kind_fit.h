@@ -249,15 +249,11 @@ class GridStart {
 
   // Breaks the symmetry of a start with equal poles so they can separate.
   void SpreadPoles() {
-    if constexpr (Kind == ModelKind::kSecondOrder) {
-      best_.p[1] *= 1.25;
-      best_.p[2] *= 0.8;
-    } else if constexpr (requires { Tr::Shape::kInterchangeablePoles; }) {
-      if (Tr::Shape::kInterchangeablePoles && !best_.p.empty()) {
-        constexpr std::array<double, 3> spread{1.25, 0.8, 0.64};
-        std::size_t n = 0;
-        for (int i : Tr::TimeConstants()) best_.p[static_cast<std::size_t>(i)] *= spread[n++];
-      }
+    if constexpr (Tr::kInterchangeablePoles) {
+      if (best_.p.empty()) return;  // no finite start: the caller says so
+      constexpr std::array<double, 3> spread{1.25, 0.8, 0.64};
+      std::size_t n = 0;
+      for (int i : Tr::TimeConstants()) best_.p[static_cast<std::size_t>(i)] *= spread[n++];
     }
   }
 
@@ -306,15 +302,13 @@ std::vector<double> LinearNuisanceOf(const Experiment& e, const ModelStructure& 
 }
 
 // The starting point: the grid on at most kStartSamples of each experiment (its best-excited
-// windows), the delays searched coarse-then-fine (start.h); experiments cut to windows get their
-// offsets and initial state by LinearNuisanceOf.
-// The start, and when an experiment was cut to windows for it, the windows and the start's own
-// offsets and initial states of them.
+// windows), the delays searched coarse-then-fine (start.h). When an experiment was cut to windows,
+// the point is the windows' (their own offsets and initial states), and FullStart takes it on to
+// the whole experiments.
 struct WindowedStart {
-  StartPoint point;                 // on the whole experiments
+  StartPoint point;                 // on `windows` when cut, else on the experiments
   bool cut = false;                 // an experiment was longer than kStartSamples
   std::vector<Experiment> windows;  // what the grid saw
-  std::vector<std::vector<double>> window_nu;
 };
 
 template <ModelKind Kind>
@@ -340,11 +334,6 @@ WindowedStart StartingPoint(const std::vector<Experiment>& ex, const ModelStruct
     const std::vector<double> delays = DelayGrid(s, o, h);
     *delays_searched = static_cast<int>(delays.size());
     st = grid.Run(taus, delays);
-  }
-  if (cut) {
-    out.window_nu = st.nu;
-    st.nu.clear();
-    for (const Experiment& e : ex) st.nu.push_back(LinearNuisanceOf<Kind>(e, s, st.p, st.delay));
   }
   out.point = std::move(st);
   return out;

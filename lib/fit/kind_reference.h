@@ -64,15 +64,12 @@ Solution SolveDense(const std::vector<Experiment>& ex, const ModelStructure& s, 
     problem.AddResidualBlock(cost, nullptr, p.data(), &delay, nu[j].data());
     if (!s.estimate_offsets) problem.SetManifold(nu[j].data(), new ceres::SubsetManifold(NE, {0}));
   }
-  for (int i : Tr::TimeConstants()) {
-    problem.SetParameterLowerBound(p.data(), i, tau_min);
-    problem.SetParameterUpperBound(p.data(), i, o.tau_max_s);
-  }
-  const std::vector<ParameterInfo> declared = Tr::Declared();
-  for (std::size_t i = 0; i < declared.size(); ++i) {
-    if (!declared[i].HasBounds()) continue;
-    problem.SetParameterLowerBound(p.data(), static_cast<int>(i), declared[i].lower);
-    problem.SetParameterUpperBound(p.data(), static_cast<int>(i), declared[i].upper);
+  const auto bounds = ParameterBounds(Tr::Declared(), tau_min, o.tau_max_s, o.max_delay_s);
+  for (std::size_t i = 0; i < bounds.size(); ++i) {
+    if (std::isfinite(bounds[i].first))
+      problem.SetParameterLowerBound(p.data(), static_cast<int>(i), bounds[i].first);
+    if (std::isfinite(bounds[i].second))
+      problem.SetParameterUpperBound(p.data(), static_cast<int>(i), bounds[i].second);
   }
   if (s.estimate_delay) {
     problem.SetParameterLowerBound(&delay, 0, 0.0);

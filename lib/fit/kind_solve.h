@@ -129,15 +129,10 @@ BoxConstraints StreamingBounds(const StreamingProblem<Kind, kDelay>& prob, const
                                double tau_min) {
   using Tr = Traits<Kind>;
   BoxConstraints box = BoxConstraints::Free(prob.size());
-  for (int i : Tr::TimeConstants()) {
-    box.lower(i) = tau_min;
-    box.upper(i) = o.tau_max_s;
-  }
-  const std::vector<ParameterInfo> declared = Tr::Declared();
-  for (std::size_t i = 0; i < declared.size(); ++i) {
-    if (!declared[i].HasBounds()) continue;
-    box.lower(static_cast<Eigen::Index>(i)) = declared[i].lower;
-    box.upper(static_cast<Eigen::Index>(i)) = declared[i].upper;
+  const auto bounds = ParameterBounds(Tr::Declared(), tau_min, o.tau_max_s, o.max_delay_s);
+  for (std::size_t i = 0; i < bounds.size(); ++i) {
+    box.lower(static_cast<Eigen::Index>(i)) = bounds[i].first;
+    box.upper(static_cast<Eigen::Index>(i)) = bounds[i].second;
   }
   if (kDelay) {
     box.lower(Tr::NP) = 0;
@@ -188,14 +183,10 @@ Solution ClampedStart(const StartPoint& st, const FitOptions& o, double tau_min)
   start.p = st.p;
   start.delay = st.delay;
   start.nu = st.nu;
-  for (int i : Tr::TimeConstants()) {
-    double& v = start.p[static_cast<std::size_t>(i)];
-    v = std::clamp(v, tau_min * 1.01, o.tau_max_s * 0.99);
-  }
-  const std::vector<ParameterInfo> declared = Tr::Declared();
-  for (std::size_t i = 0; i < declared.size(); ++i) {
-    if (declared[i].HasBounds())
-      start.p[i] = std::clamp(start.p[i], declared[i].lower * 1.01, declared[i].upper * 0.99);
+  const auto bounds = ParameterBounds(Tr::Declared(), tau_min, o.tau_max_s, o.max_delay_s);
+  for (std::size_t i = 0; i < bounds.size(); ++i) {
+    const auto [lo, hi] = bounds[i];
+    if (std::isfinite(lo) && std::isfinite(hi)) start.p[i] = std::clamp(start.p[i], lo * 1.01, hi * 0.99);
   }
   return start;
 }
@@ -217,17 +208,15 @@ template <ModelKind Kind>
 Solution FullStart(const std::vector<Experiment>& ex, const ModelStructure& s, const FitOptions& o,
                    double tau_min, const WindowedStart& ws) {
   if (!ws.cut) return ClampedStart<Kind>(ws.point, o, tau_min);
-  StartPoint on_windows = ws.point;
-  on_windows.nu = ws.window_nu;
-  const Solution w = Solve<Kind>(ws.windows, s, o, tau_min, ClampedStart<Kind>(on_windows, o, tau_min));
+  const Solution w = Solve<Kind>(ws.windows, s, o, tau_min, ClampedStart<Kind>(ws.point, o, tau_min));
   StartPoint next = ws.point;
   const auto finite = [](double v) { return std::isfinite(v); };
   if (std::all_of(w.p.begin(), w.p.end(), finite) && std::isfinite(w.delay)) {
     next.p = w.p;
     next.delay = w.delay;
-    next.nu.clear();
-    for (const Experiment& e : ex) next.nu.push_back(LinearNuisanceOf<Kind>(e, s, next.p, next.delay));
   }
+  next.nu.clear();
+  for (const Experiment& e : ex) next.nu.push_back(LinearNuisanceOf<Kind>(e, s, next.p, next.delay));
   return ClampedStart<Kind>(next, o, tau_min);
 }
 
@@ -250,19 +239,6 @@ void Covariances(const std::vector<Experiment>& ex, const ModelStructure& s, con
   *cov = fn.noise.order() == 0 ? Eigen::MatrixXd(sol.cov * fn.innovation)
          : s.estimate_delay    ? ColouredCovarianceOf<Kind, true>(ex, s, sol, fn.noise, fn.innovation)
                                : ColouredCovarianceOf<Kind, false>(ex, s, sol, fn.noise, fn.innovation);
-}
-
-// Poles that may be listed in any order (reported slowest first).
-template <ModelKind Kind>
-constexpr bool Interchangeable() {
-  using Tr = Traits<Kind>;
-  if constexpr (Kind == ModelKind::kSecondOrder) {
-    return true;
-  } else if constexpr (requires { Tr::Shape::kInterchangeablePoles; }) {
-    return Tr::Shape::kInterchangeablePoles;
-  } else {
-    return false;
-  }
 }
 
 template <ModelKind Kind>
@@ -297,7 +273,7 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
       AnalyseFit(ex, TimeScale(Tr::Unpacked(p.data(), delay, s)), delay, free_params, o, &res);
   Eigen::MatrixXd cov, cov_white;
   Covariances<Kind>(ex, s, sol, fn, &cov, &cov_white, &res);
-  if constexpr (Interchangeable<Kind>()) SortPolesSlowestFirst(vm, &p, &cov, &cov_white);
+  if constexpr (Tr::kInterchangeablePoles) SortPolesSlowestFirst(vm, &p, &cov, &cov_white);
   SetEstimates(vm, p, delay, cov, cov_white, o, &res);
   std::vector<double> sd, sdw;
   for (const ParameterEstimate& pe : res.parameters) {

@@ -48,6 +48,19 @@ std::vector<bool> BelowOneSample(const VerdictModel& m, double delay, const FitO
 
 }  // namespace
 
+std::vector<std::pair<double, double>> ParameterBounds(const std::vector<ParameterInfo>& declared,
+                                                       double tau_min, double tau_max, double max_delay) {
+  std::vector<std::pair<double, double>> b;
+  for (const ParameterInfo& p : declared) {
+    double lo = -std::numeric_limits<double>::infinity(), hi = -lo;
+    if (p.role == ParameterRole::kTimeConstant) lo = tau_min, hi = tau_max;
+    if (p.role == ParameterRole::kDelay) lo = 0, hi = max_delay;
+    if (p.HasBounds()) lo = p.lower, hi = p.upper;
+    b.emplace_back(lo, hi);
+  }
+  return b;
+}
+
 bool Undetermined(const ParameterInfo& p, double relative_std, double max_relative_std) {
   return p.role != ParameterRole::kDelay && !std::isnan(relative_std) && relative_std > max_relative_std;
 }

@@ -6,6 +6,7 @@
 
 #include <Eigen/Dense>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "fit/estimator.h"
@@ -18,6 +19,12 @@ namespace crossid {
 /// data (a value of 0 with any std: infinite). A delay is exempt (it may be 0, where a relative std
 /// means nothing); a NaN relative std (no covariance) is not judged here.
 bool Undetermined(const ParameterInfo& p, double relative_std, double max_relative_std);
+
+/// Each parameter's bounds in a fit, from its declared role: a time constant within [tau_min,
+/// tau_max], a delay within [0, max_delay], a model's declared range where it gives one (it takes
+/// precedence over the role's); otherwise unbounded (infinite).
+std::vector<std::pair<double, double>> ParameterBounds(const std::vector<ParameterInfo>& declared,
+                                                       double tau_min, double tau_max, double max_delay);
 
 /// What the verdict knows of the fitted model: its packed parameters' declarations, its delay's
 /// name, and the fit's settings that bound them.

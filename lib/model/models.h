@@ -133,6 +133,8 @@ struct GyroHover {
                                                              {"tau1", "s", ParameterRole::kTimeConstant},
                                                              {"tau2", "s", ParameterRole::kTimeConstant}}};
   static constexpr std::string_view kDelayName = "delay";
+  /// The two poles may be listed in any order (reported slowest first).
+  static constexpr bool kInterchangeablePoles = true;
   static GyroHover Unpack(const T* p, const T& delay) { return {p[0], p[1], p[2], delay}; }
   void Pack(T* p) const {
     p[0] = K;
