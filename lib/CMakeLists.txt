@@ -56,14 +56,23 @@ crossid_library(excitation SOURCES excitation/chirp.cc
 crossid_library(model SOURCES model/models.cc DEPS Eigen3::Eigen)
 
 # Fit: output-error identification with Ceres. The non-template core (estimator.cc: entry points;
-# levenberg_marquardt, covariance, start, verdict) and one translation unit per model kind
-# (fit/kinds/NAME.cc instantiate fit/kind_fit.h for their kind, NAME_reference.cc the dense Ceres
-# reference and checks), so the kinds build in parallel and an edit to one model rebuilds its files.
-set(CROSSID_FIT_KINDS first_order second_order second_order_tied yaw thrust p1 p2 p3 p1i p2i p2z p2u)
-list(TRANSFORM CROSSID_FIT_KINDS PREPEND fit/kinds/ OUTPUT_VARIABLE kind_fits)
-list(TRANSFORM kind_fits APPEND .cc OUTPUT_VARIABLE kind_fit_sources)
-list(TRANSFORM kind_fits APPEND _reference.cc OUTPUT_VARIABLE kind_reference_sources)
-set(CROSSID_FIT_KINDS ${kind_fit_sources} ${kind_reference_sources})
+# levenberg_marquardt, covariance, start, verdict) and two translation units per model kind,
+# generated here: kind_I.cc instantiates fit/kind_fit.h for kind I, kind_I_reference.cc the dense
+# Ceres reference and checks, so the kinds build in parallel. The kinds are the ProcessModel
+# variant's models, then those with a tied packing (fit/kinds.h); estimator.cc checks that this
+# count is theirs, so a model added to the variant without raising it fails to compile, saying so.
+set(CROSSID_FIT_KIND_COUNT 12)
+set(CROSSID_FIT_KINDS "")
+math(EXPR last_kind "${CROSSID_FIT_KIND_COUNT} - 1")
+foreach(KIND RANGE ${last_kind})
+  foreach(unit kind kind_reference)
+    string(REPLACE kind "kind_${KIND}" out ${unit})
+    configure_file(fit/kinds/${unit}.cc.in ${CMAKE_CURRENT_BINARY_DIR}/fit/kinds/${out}.cc @ONLY)
+    list(APPEND CROSSID_FIT_KINDS ${CMAKE_CURRENT_BINARY_DIR}/fit/kinds/${out}.cc)
+  endforeach()
+endforeach()
+set_property(SOURCE fit/estimator.cc APPEND PROPERTY COMPILE_DEFINITIONS
+  CROSSID_FIT_KIND_COUNT=${CROSSID_FIT_KIND_COUNT})
 crossid_library(fit SOURCES fit/estimator.cc fit/levenberg_marquardt.cc fit/covariance.cc fit/start.cc
   fit/verdict.cc ${CROSSID_FIT_KINDS} fit/residuals.cc fit/experiments.cc fit/chirp_fit.cc fit/oscillation.cc
   fit/solver.cc fit/frequency_fit.cc

@@ -7,9 +7,12 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <type_traits>
+#include <utility>
+#include <variant>
 
 #include "common/error.h"
 #include "common/numbers.h"
@@ -18,38 +21,58 @@
 namespace crossid {
 namespace {
 
-// Calls f(std::integral_constant<ModelKind, k>) for the run-time kind k: the one switch over them.
-template <typename F>
-decltype(auto) WithKind(ModelKind k, F&& f) {
-  using K = ModelKind;
-  switch (k) {
-    case K::kFirstOrder:
-      return f(std::integral_constant<K, K::kFirstOrder>{});
-    case K::kSecondOrder:
-      return f(std::integral_constant<K, K::kSecondOrder>{});
-    case K::kSecondOrderTied:
-      return f(std::integral_constant<K, K::kSecondOrderTied>{});
-    case K::kYaw:
-      return f(std::integral_constant<K, K::kYaw>{});
-    case K::kThrust:
-      return f(std::integral_constant<K, K::kThrust>{});
-    case K::kP1:
-      return f(std::integral_constant<K, K::kP1>{});
-    case K::kP2:
-      return f(std::integral_constant<K, K::kP2>{});
-    case K::kP3:
-      return f(std::integral_constant<K, K::kP3>{});
-    case K::kP1I:
-      return f(std::integral_constant<K, K::kP1I>{});
-    case K::kP2I:
-      return f(std::integral_constant<K, K::kP2I>{});
-    case K::kP2Z:
-      return f(std::integral_constant<K, K::kP2Z>{});
-    case K::kP2U:
-      return f(std::integral_constant<K, K::kP2U>{});
-  }
-  throw Error("internal: unknown model kind");
+#ifdef CROSSID_FIT_KIND_COUNT
+static_assert(kKindCount == CROSSID_FIT_KIND_COUNT,
+              "lib/CMakeLists.txt's CROSSID_FIT_KIND_COUNT must be fit/kinds.h's kKindCount: the number of "
+              "models in the ProcessModel variant plus those with a Tied packing");
+#endif
+
+// The kinds' tables, in KindAt's order.
+template <std::size_t... I>
+constexpr std::array<const KindOps& (*)(), sizeof...(I)> FitTables(std::index_sequence<I...>) {
+  return {&OpsFor<KindAt(static_cast<int>(I))>...};
 }
+template <std::size_t... I>
+constexpr std::array<const ReferenceOps& (*)(), sizeof...(I)> ReferenceTables(std::index_sequence<I...>) {
+  return {&ReferenceOpsFor<KindAt(static_cast<int>(I))>...};
+}
+
+std::size_t TableIndex(ModelKind k) {
+  const int i = KindIndex(k);
+  if (i < 0) throw Error("internal: no such model kind (a tied packing of a model that has none)");
+  return static_cast<std::size_t>(i);
+}
+
+// Whether the model of variant index I carries the output's offset in its initial state.
+template <std::size_t... I>
+bool OffsetInStateOf(int model, std::index_sequence<I...>) {
+  constexpr std::array<bool, sizeof...(I)> in_state{[] {
+    using M = std::variant_alternative_t<I, ProcessModel>;
+    if constexpr (requires { M::kOffsetInState; }) {
+      return M::kOffsetInState;
+    } else {
+      return false;
+    }
+  }()...};
+  return in_state[static_cast<std::size_t>(model)];
+}
+
+// The variant index of the process model of structure s (-1: none).
+template <std::size_t... I>
+int ProcessIndex(ProcessStructure s, std::index_sequence<I...>) {
+  int found = -1;
+  (
+      [&] {
+        using M = std::variant_alternative_t<I, ProcessModel>;
+        if constexpr (requires { M::kStructure; }) {
+          if (M::kStructure == s) found = static_cast<int>(I);
+        }
+      }(),
+      ...);
+  return found;
+}
+
+constexpr auto kModelSequence = std::make_index_sequence<std::variant_size_v<ProcessModel>>{};
 
 void CheckExcitation(const Experiment& e, const FitOptions& o) {
   double mean = 0;
@@ -75,7 +98,7 @@ void CheckExcitation(const Experiment& e, const FitOptions& o) {
 
 std::vector<double> SimulateWithEstimatedInitialState(const Experiment& e, const ModelStructure& s,
                                                       const ProcessModel& model, std::vector<double>* nu) {
-  if (Integrates(s.kind) && s.estimate_offsets) {
+  if (OffsetInInitialState(s.kind) && s.estimate_offsets) {
     ModelStructure without = s;
     without.estimate_offsets = false;
     return SimulateWithEstimatedInitialState(e, without, model, nu);
@@ -223,7 +246,7 @@ FitResult FitProcessModel(const std::vector<Experiment>& ex, const ModelStructur
   if (s.kind == ModelKind::kYaw && !(s.yaw.Jzz > 0 && s.yaw.K_v > 0 && s.yaw.tau_f > 0)) {
     throw Error("the yaw model needs Jzz, K_v and tau_f from the vehicle file");
   }
-  if (Integrates(s.kind) && s.estimate_offsets) {
+  if (OffsetInInitialState(s.kind) && s.estimate_offsets) {
     ModelStructure without = s;  // the integrator's initial state is the output's offset
     without.estimate_offsets = false;
     return FitProcessModel(ex, without, o);
@@ -232,33 +255,22 @@ FitResult FitProcessModel(const std::vector<Experiment>& ex, const ModelStructur
 }
 
 ModelKind ProcessKind(ProcessStructure s) {
-  switch (s) {
-    case ProcessStructure::kP1:
-      return ModelKind::kP1;
-    case ProcessStructure::kP2:
-      return ModelKind::kP2;
-    case ProcessStructure::kP3:
-      return ModelKind::kP3;
-    case ProcessStructure::kP1I:
-      return ModelKind::kP1I;
-    case ProcessStructure::kP2I:
-      return ModelKind::kP2I;
-    case ProcessStructure::kP2Z:
-      return ModelKind::kP2Z;
-    case ProcessStructure::kP2U:
-      return ModelKind::kP2U;
-  }
-  throw Error("internal: unknown process structure");
+  const int i = ProcessIndex(s, kModelSequence);
+  if (i < 0)
+    throw Error(fmt::format("internal: process structure {} is not a model of ProcessModel", Name(s)));
+  return {i, false};
 }
 
-bool Integrates(ModelKind k) { return k == ModelKind::kP1I || k == ModelKind::kP2I; }
+bool OffsetInInitialState(ModelKind k) { return OffsetInStateOf(k.model, kModelSequence); }
 
 const KindOps& OpsOf(ModelKind k) {
-  return WithKind(k, [](auto c) -> const KindOps& { return OpsFor<decltype(c)::value>(); });
+  static constexpr auto tables = FitTables(std::make_index_sequence<kKindCount>{});
+  return tables[TableIndex(k)]();
 }
 
 const ReferenceOps& ReferenceOpsOf(ModelKind k) {
-  return WithKind(k, [](auto c) -> const ReferenceOps& { return ReferenceOpsFor<decltype(c)::value>(); });
+  static constexpr auto tables = ReferenceTables(std::make_index_sequence<kKindCount>{});
+  return tables[TableIndex(k)]();
 }
 
 }  // namespace crossid

@@ -13,6 +13,7 @@
 #include <Eigen/Dense>
 #include <optional>
 #include <string>
+#include <type_traits>
 #include <variant>
 #include <vector>
 
@@ -33,29 +34,45 @@ struct Experiment {
   std::string excitation = "input";  ///< for messages: "roll"
 };
 
-/// Which model of lib/model/models.h is fitted, and how it is packed for the optimiser.
-enum class ModelKind {
-  kFirstOrder,       ///< FirstOrderRate [K, tau]
-  kSecondOrder,      ///< GyroHover [K, tau1, tau2]
-  kSecondOrderTied,  ///< GyroHover packed as [K, tau] with tau1 = tau2 = tau
-  kYaw,              ///< YawTorque [d], eq. 3.23
-  kThrust,           ///< RotorThrust [K_f, tau_f], eqs. 3.19, 3.22
-  // The generic process models (models.h Process, MATLAB procest's structures), packed as their
-  // ProcessLayout lists them.
-  kP1,
-  kP2,
-  kP3,
-  kP1I,
-  kP2I,
-  kP2Z,
-  kP2U,
+/// Which model is fitted: an alternative of the ProcessModel variant (lib/model/models.h), by its
+/// index there, packed for the optimiser as the model declares (kParameters) or, when `tied`, with
+/// its time constants tied into one (the model's Tied packing: GyroHover's tau1 = tau2). The kinds
+/// are the variant's alternatives, then those with a Tied packing (fit/kinds.h): adding a model to
+/// the variant adds its kind.
+struct ModelKind {
+  int model = 0;
+  bool tied = false;
+  constexpr bool operator==(const ModelKind&) const = default;
+  /// The thesis's models, by name.
+  static const ModelKind kFirstOrder, kSecondOrder, kSecondOrderTied, kYaw, kThrust;
 };
+
+/// The index of M in the ProcessModel variant.
+template <typename M, std::size_t I = 0>
+constexpr int ModelIndex() {
+  static_assert(I < std::variant_size_v<ProcessModel>, "not a model of the ProcessModel variant");
+  if constexpr (std::is_same_v<std::variant_alternative_t<I, ProcessModel>, M>) {
+    return static_cast<int>(I);
+  } else {
+    return ModelIndex<M, I + 1>();
+  }
+}
+/// The kind that fits M (a model for double), tied or not.
+template <typename M>
+constexpr ModelKind KindOf(bool tied = false) {
+  return {ModelIndex<M>(), tied};
+}
+inline constexpr ModelKind ModelKind::kFirstOrder = KindOf<FirstOrderRate<>>();
+inline constexpr ModelKind ModelKind::kSecondOrder = KindOf<GyroHover<>>();
+inline constexpr ModelKind ModelKind::kSecondOrderTied = KindOf<GyroHover<>>(true);
+inline constexpr ModelKind ModelKind::kYaw = KindOf<YawTorque<>>();
+inline constexpr ModelKind ModelKind::kThrust = KindOf<RotorThrust<>>();
 
 /// The estimator's kind of a process structure.
 ModelKind ProcessKind(ProcessStructure s);
-/// Whether the kind's model integrates its input (P1I, P2I): its initial state then carries the
-/// output's offset, so no separate offset is estimated.
-bool Integrates(ModelKind k);
+/// Whether the kind's initial state carries the output's offset (an integrator's, P1I and P2I):
+/// no separate offset is then estimated.
+bool OffsetInInitialState(ModelKind k);
 
 struct ModelStructure {
   ModelKind kind = ModelKind::kFirstOrder;

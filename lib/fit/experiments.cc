@@ -32,7 +32,7 @@ ModelSpec SpecOf(IdentifiedModel m, bool tie) {
     case IdentifiedModel::kGyroCruiseYaw:
       return {m, "gyro-cruise-yaw", "ur", "r", "yaw", "eq. 3.29", ModelKind::kFirstOrder, GyroMode::kCruise};
     case IdentifiedModel::kProcess:  // the channels and the structure are the caller's
-      return {m, "process", "", "", "input", "procest", ModelKind::kP1};
+      return {m, "process", "", "", "input", "procest", ProcessKind(ProcessStructure::kP1)};
   }
   throw Error("unknown model");
 }

@@ -44,14 +44,16 @@ Layout MakeLayout(const ModelStructure& s, const ProcessModel& start, const Freq
   const double tau_min = o.tau_min_s > 0 ? o.tau_min_s : h / 20;
   const auto bounds = ParameterBounds(declared, tau_min, o.tau_max_s, o.max_delay_s);
   for (std::size_t i = 0; i < l.names.size(); ++i) {
-    const std::string& n = l.names[i];
     const ParameterRole role = declared[i].role;
     if (role == ParameterRole::kDelay && !s.estimate_delay) continue;
-    if (s.kind == ModelKind::kSecondOrderTied && n == "tau2") {
-      l.tied = static_cast<int>(i);
-      continue;
+    // A tied packing: the model's second time constant follows its first.
+    if (s.kind.tied && role == ParameterRole::kTimeConstant) {
+      if (l.tied_to >= 0) {
+        l.tied = static_cast<int>(i);
+        continue;
+      }
+      l.tied_to = static_cast<int>(i);
     }
-    if (s.kind == ModelKind::kSecondOrderTied && n == "tau1") l.tied_to = static_cast<int>(i);
     l.free.push_back(i);
     const auto [lo, hi] = bounds[i];
     l.lo.push_back(lo);

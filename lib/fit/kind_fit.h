@@ -43,7 +43,9 @@ class GridStart {
  public:
   using Tr = Traits<Kind>;
   static constexpr int NS = Tr::NS, NP = Tr::NP, NE = Tr::NE;
-  static constexpr bool kYaw = Kind == ModelKind::kYaw;
+  // The yaw model's way (its gain d scales a state, its offset is the input's): the start regresses
+  // on its base, free and offset responses; the others' gain scales the input's response.
+  static constexpr bool kYaw = Tr::kInputOffset;
 
   GridStart(const std::vector<Experiment>& ex, const ModelStructure& s) : ex_(ex), s_(s), E_(ex.size()) {
     per_exp_ = (kYaw ? 2 : NS) + (s.estimate_offsets ? 1 : 0);
@@ -322,8 +324,10 @@ WindowedStart StartingPoint(const std::vector<Experiment>& ex, const ModelStruct
     for (Experiment& w : StartWindows(e, kStartSamples, kStartParts)) win.push_back(std::move(w));
   }
   const double h = ex[0].h;
-  const std::vector<double> taus =
-      Kind == ModelKind::kYaw ? std::vector<double>{0.0} : TimeConstantGrid(tau_min, o.tau_max_s, h);
+  // A model without time constants (yaw, a pure gain) has one grid point.
+  const std::vector<double> taus = Traits<Kind>::TimeConstants().empty()
+                                       ? std::vector<double>{0.0}
+                                       : TimeConstantGrid(tau_min, o.tau_max_s, h);
   GridStart<Kind> grid(win, s);
   StartPoint st;
   if (s.estimate_delay) {

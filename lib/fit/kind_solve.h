@@ -295,11 +295,7 @@ std::vector<double> Packed(const ProcessModel& model) {
   const M* m = std::get_if<M>(&model);
   if (!m) throw Error("internal: the model is not of the structure's kind");
   std::vector<double> p(Tr::NP);
-  if constexpr (Kind == ModelKind::kSecondOrderTied) {
-    p = {m->K, m->tau1};
-  } else {
-    m->Pack(p.data());
-  }
+  Tr::Pack(*m, p.data());
   return p;
 }
 

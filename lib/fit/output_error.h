@@ -31,11 +31,28 @@
 
 namespace crossid::fit_detail {
 
-// How each ModelKind's model (lib/model/models.h) is packed for the optimiser, and its nuisance
-// parameters: an output offset (or the yaw model's input offset) and the initial state.
-template <template <typename> class M, template <typename> class Packing = M>
+// How a kind's model (lib/model/models.h, MD its instance for double) is packed for the optimiser,
+// and its nuisance parameters, [offset, initial state...]: the offset is the output's, or the
+// input's for a model that declares kInputOffset (yaw's motor differential b); the states are
+// named as the model declares (kStateNames) or x0, x1, ...
+template <typename MD, bool kTied>
+struct PackingOf {
+  template <typename T>
+  using type = WithScalar<MD, T>;
+};
+template <typename MD>
+struct PackingOf<MD, true> {
+  template <typename T>
+  using type = typename WithScalar<MD, T>::template Tied<T>;
+};
+
+template <typename MD, bool kTied>
 struct ModelTraits {
-  static constexpr int NP = Packing<double>::kShape, NS = M<double>::kStates, NU = M<double>::kInputs;
+  template <typename T>
+  using M = WithScalar<MD, T>;
+  template <typename T>
+  using Packing = typename PackingOf<MD, kTied>::template type<T>;
+  static constexpr int NP = Packing<double>::kShape, NS = MD::kStates, NU = MD::kInputs, NE = 1 + NS;
   using Shape = Packing<double>;
   static std::vector<std::string> Names() {
     std::vector<std::string> n;
@@ -43,8 +60,8 @@ struct ModelTraits {
     return n;
   }
   static std::string DelayName() {
-    if constexpr (requires { M<double>::kDelayName; }) {
-      return std::string(M<double>::kDelayName);
+    if constexpr (requires { MD::kDelayName; }) {
+      return std::string(MD::kDelayName);
     } else {
       return "delay";
     }
@@ -62,8 +79,27 @@ struct ModelTraits {
   static std::vector<ParameterInfo> Declared() {
     return {Packing<double>::kParameters.begin(), Packing<double>::kParameters.end()};
   }
-  /// Whether a nuisance parameter offsets the input (else it offsets the output).
-  static constexpr bool kInputOffset = false;
+  /// Whether the offset is the input's (else the output's).
+  static constexpr bool kInputOffset = [] {
+    if constexpr (requires { MD::kInputOffset; }) {
+      return MD::kInputOffset;
+    } else {
+      return false;
+    }
+  }();
+  /// Whether the output has a direct feedthrough of the input (y = x(0) + D u: a pure gain).
+  static constexpr bool kFeedthrough = requires(const MD& m) { m.Feedthrough(); };
+  static std::vector<std::string> NuisanceNames() {
+    std::vector<std::string> n{kInputOffset ? "input_offset" : "y0"};
+    for (int i = 0; i < NS; ++i) {
+      if constexpr (requires { MD::kStateNames; }) {
+        n.emplace_back(MD::kStateNames[static_cast<std::size_t>(i)]);
+      } else {
+        n.push_back(fmt::format("x{}", i));
+      }
+    }
+    return n;
+  }
   /// The model of packed parameters p and delay.
   template <typename T>
   static M<T> Unpacked(const T* p, const T& delay, const ModelStructure& s) {
@@ -71,85 +107,33 @@ struct ModelTraits {
     if constexpr (requires { m.known; }) m.known = s.yaw;
     return m;
   }
+  /// The packed parameters of the model m.
+  static void Pack(const MD& m, double* p) {
+    if constexpr (kTied) {
+      Packing<double>::Pack(m, p);
+    } else {
+      m.Pack(p);
+    }
+  }
   template <typename T>
   static void Matrices(const T* p, const ModelStructure& s, Eigen::Matrix<T, NS, NS>* A,
-                       Eigen::Matrix<T, NS, NU>* B) {
-    Unpacked(p, T(0.0), s).StateSpace(A, B);
+                       Eigen::Matrix<T, NS, NU>* B, T* D) {
+    const M<T> m = Unpacked(p, T(0.0), s);
+    m.StateSpace(A, B);
+    *D = FeedthroughOf<T>(m);
   }
-  // Default nuisance layout: [y0, initial state...].
+  // The nuisance e = [offset, initial state...].
   template <typename T>
   static void Initial(const T* e, Eigen::Matrix<T, NS, 1>* x0, T* y0, T* u_off) {
     for (int i = 0; i < NS; ++i) (*x0)(i) = e[1 + i];
-    *y0 = e[0];
-    *u_off = T(0.0);
+    *y0 = kInputOffset ? T(0.0) : e[0];
+    *u_off = kInputOffset ? e[0] : T(0.0);
   }
 };
 
 template <ModelKind Kind>
-struct Traits;
-
-template <>
-struct Traits<ModelKind::kFirstOrder> : ModelTraits<FirstOrderRate> {
-  static constexpr int NE = 2;
-  static std::vector<std::string> NuisanceNames() { return {"y0", "x0"}; }
-};
-
-template <>
-struct Traits<ModelKind::kThrust> : ModelTraits<RotorThrust> {
-  static constexpr int NE = 2;
-  static std::vector<std::string> NuisanceNames() { return {"y0", "x0"}; }
-};
-
-template <>
-struct Traits<ModelKind::kSecondOrder> : ModelTraits<GyroHover> {
-  static constexpr int NE = 3;
-  static std::vector<std::string> NuisanceNames() { return {"y0", "x0", "xdot0"}; }
-};
-
-template <>
-struct Traits<ModelKind::kSecondOrderTied> : ModelTraits<GyroHover, GyroHoverTied> {
-  static constexpr int NE = 3;
-  static std::vector<std::string> NuisanceNames() { return {"y0", "x0", "xdot0"}; }
-};
-
-// The process models: nuisance [y0, x0, x1, ...] (y0 fixed at 0 for an integrating one, whose
-// initial state is the offset).
-template <template <typename> class M>
-struct ProcessTraits : ModelTraits<M> {
-  static constexpr int NE = 1 + M<double>::kStates;
-  static std::vector<std::string> NuisanceNames() {
-    std::vector<std::string> n{"y0"};
-    for (int i = 0; i < M<double>::kStates; ++i) n.push_back(fmt::format("x{}", i));
-    return n;
-  }
-};
-template <>
-struct Traits<ModelKind::kP1> : ProcessTraits<ProcessP1> {};
-template <>
-struct Traits<ModelKind::kP2> : ProcessTraits<ProcessP2> {};
-template <>
-struct Traits<ModelKind::kP3> : ProcessTraits<ProcessP3> {};
-template <>
-struct Traits<ModelKind::kP1I> : ProcessTraits<ProcessP1I> {};
-template <>
-struct Traits<ModelKind::kP2I> : ProcessTraits<ProcessP2I> {};
-template <>
-struct Traits<ModelKind::kP2Z> : ProcessTraits<ProcessP2Z> {};
-template <>
-struct Traits<ModelKind::kP2U> : ProcessTraits<ProcessP2U> {};
-
-template <>
-struct Traits<ModelKind::kYaw> : ModelTraits<YawTorque> {
-  static constexpr int NE = 3;
-  static constexpr bool kInputOffset = true;
-  static std::vector<std::string> NuisanceNames() { return {"input_offset", "r0", "Omega0"}; }
-  template <typename T>
-  static void Initial(const T* e, Eigen::Matrix<T, NS, 1>* x0, T* y0, T* u_off) {
-    (*x0)(0) = e[1];
-    (*x0)(1) = e[2];
-    *y0 = T(0.0);
-    *u_off = e[0];
-  }
+struct Traits
+    : ModelTraits<std::variant_alternative_t<static_cast<std::size_t>(Kind.model), ProcessModel>, Kind.tied> {
 };
 
 // Output error of one experiment: y[k] - yhat[k], yhat simulated from the experiment's
@@ -179,11 +163,20 @@ struct OutputError {
     using TU = std::conditional_t<std::is_same_v<TD, double> && !Tr::kInputOffset, double, T>;
     Eigen::Matrix<T, NS, NS> A;
     Eigen::Matrix<T, NS, NU> B;
-    Tr::Matrices(p, s_, &A, &B);
+    T D;
+    Tr::Matrices(p, s_, &A, &B, &D);
     const FohDiscrete<T, NS, NU> d = DiscretiseFoh<T, NS, NU>(A, B, e_.h);
     Eigen::Matrix<T, NS, 1> x;
     T y0, uoff;
     Tr::Initial(nu, &x, &y0, &uoff);
+    // y[k] = x[k](0) + y0, plus D u[k] with a feedthrough.
+    const auto output = [&](const T& x0, const auto& u) {
+      if constexpr (Tr::kFeedthrough) {
+        return T(x0 + y0 + D * u);
+      } else {
+        return T(x0 + y0);
+      }
+    };
     const std::size_t n = e_.y.size();
     // u(t_k - delay), linear between samples and held at u[0] before the first (consistent with
     // the first-order hold), the delay split once into whole samples and a fraction that carries
@@ -206,7 +199,7 @@ struct OutputError {
       T xs = x(0);
       TU uks = input(0)(0);
       for (std::size_t k = 0; k < n; ++k) {
-        each(k, xs + y0);
+        each(k, output(xs, uks));
         if (k + 1 < n) {
           const TU uk1s = input(k + 1)(0);
           xs = phi * xs + g0 * uks + g1 * (uk1s - uks);
@@ -217,7 +210,7 @@ struct OutputError {
     }
     Eigen::Matrix<TU, NU, 1> uk = input(0), uk1;
     for (std::size_t k = 0; k < n; ++k) {
-      each(k, x(0) + y0);
+      each(k, output(x(0), uk(0)));
       if (k + 1 < n) {
         uk1 = input(k + 1);
         if (s_.zero_order_hold) {
@@ -250,7 +243,8 @@ struct OutputError {
     for (int i = 0; i < Tr::NP; ++i) pj[static_cast<std::size_t>(i)] = JP(p[i], i);
     Eigen::Matrix<JP, NS, NS> A;
     Eigen::Matrix<JP, NS, NU> B;
-    Tr::Matrices(pj.data(), s_, &A, &B);
+    JP Dj;
+    Tr::Matrices(pj.data(), s_, &A, &B, &Dj);
     const FohDiscrete<JP, NS, NU> d = DiscretiseFoh<JP, NS, NU>(A, B, e_.h);
     using Vec = Eigen::Matrix<double, NS, 1>;
     using Mat = Eigen::Matrix<double, NS, NS>;
@@ -273,6 +267,24 @@ struct OutputError {
     Vec x;
     double y0, uoff;
     Tr::Initial(nu, &x, &y0, &uoff);
+    // A feedthrough D u[k] adds to the output D u[k], to its parameters' sensitivities dD u[k], to
+    // the delay's D du[k]/d delay.
+    const double Dv = Dj.a;
+    std::array<double, NP> dD{};
+    for (int i = 0; i < NP; ++i) dD[static_cast<std::size_t>(i)] = Dj.v(i);
+    const auto rows = [&](auto sens, double xk, double uk, double dk, std::size_t k) {
+      for (int i = 0; i < NQ; ++i) {
+        double si = sens(i);
+        if constexpr (Tr::kFeedthrough) si += i < NP ? dD[static_cast<std::size_t>(i)] * uk : Dv * dk;
+        (*acc)(i) = -si;
+      }
+      (*acc)(NQ) = -1;
+      if constexpr (Tr::kFeedthrough) {
+        (*acc)(D) = e_.y[k] - (xk + y0 + Dv * uk);
+      } else {
+        (*acc)(D) = e_.y[k] - (xk + y0);
+      }
+    };
     // The delayed input u0 + frac (u1 - u0) and its derivative with respect to the delay, for
     // k = 0, 1, ... in turn: u1 at k is u0 at k - 1, so one load per sample.
     const long whole = WholeSamples(delay);
@@ -301,10 +313,8 @@ struct OutputError {
       double xs = x(0), sx = 1;
       std::array<double, NQ> sv{};
       for (std::size_t k = 0; k < n; ++k) {
-        for (int i = 0; i < NQ; ++i) (*acc)(i) = -sv[static_cast<std::size_t>(i)];
-        (*acc)(NQ) = -1;
+        rows([&](int i) { return sv[static_cast<std::size_t>(i)]; }, xs, uk, dk, k);
         (*acc)(NQ + 1) = -sx;
-        (*acc)(D) = e_.y[k] - (xs + y0);
         acc->Next();
         if (k + 1 < n) {
           double uk1, dk1;
@@ -325,10 +335,8 @@ struct OutputError {
       Eigen::Matrix<double, NS, NQ> S = Eigen::Matrix<double, NS, NQ>::Zero();
       Mat Sx = Mat::Identity();
       for (std::size_t k = 0; k < n; ++k) {
-        for (int i = 0; i < NQ; ++i) (*acc)(i) = -S(0, i);
-        (*acc)(NQ) = -1;
+        rows([&](int i) { return S(0, i); }, x(0), uk, dk, k);
         for (int i = 0; i < NS; ++i) (*acc)(NQ + 1 + i) = -Sx(0, i);
-        (*acc)(D) = e_.y[k] - (x(0) + y0);
         acc->Next();
         if (k + 1 < n) {
           double uk1, dk1;

@@ -82,6 +82,9 @@ constexpr auto TimeConstantsOf() {
   return out;
 }
 
+template <typename T>
+struct GyroHoverTied;
+
 /// y = K / (1 + tau s) u with state x = y (the thesis's first-order lag).
 template <typename T>
 void FirstOrderMatrices(const T& K, const T& tau, Eigen::Matrix<T, 1, 1>* A, Eigen::Matrix<T, 1, 1>* B) {
@@ -133,8 +136,13 @@ struct GyroHover {
                                                              {"tau1", "s", ParameterRole::kTimeConstant},
                                                              {"tau2", "s", ParameterRole::kTimeConstant}}};
   static constexpr std::string_view kDelayName = "delay";
+  /// The states' names (the fit's initial state per experiment): the angle and its rate.
+  static constexpr std::array<std::string_view, 2> kStateNames{"x0", "xdot0"};
   /// The two poles may be listed in any order (reported slowest first).
   static constexpr bool kInterchangeablePoles = true;
+  /// The packing with one time constant for both poles (Table 3.7's tau1 = tau2).
+  template <typename U>
+  using Tied = GyroHoverTied<U>;
   static GyroHover Unpack(const T* p, const T& delay) { return {p[0], p[1], p[2], delay}; }
   void Pack(T* p) const {
     p[0] = K;
@@ -154,6 +162,10 @@ struct GyroHoverTied {
   static constexpr std::array<ParameterInfo, 2> kParameters{
       {{"K", "rad per unit input"}, {"tau1", "s", ParameterRole::kTimeConstant}}};
   static GyroHover<T> Unpack(const T* p, const T& delay) { return {p[0], p[1], p[1], delay}; }
+  static void Pack(const GyroHover<T>& m, T* p) {
+    p[0] = m.K;
+    p[1] = m.tau1;
+  }
 };
 
 /// Total rotor thrust against the motors' summed input (eqs. 3.19, 3.22):
@@ -195,6 +207,10 @@ struct YawTorque {
         std::numeric_limits<double>::infinity(),
         "the motor differential m1 - m2 + m3 - m4 has the opposite sign "
         "to the yaw rate; check the rotor numbering (docs/log-format.md)"}}};
+  /// The states' names: the yaw rate and the rotors' speed differential.
+  static constexpr std::array<std::string_view, 2> kStateNames{"r0", "Omega0"};
+  /// The offset estimated beside d is the motor differential's (b), not the output's.
+  static constexpr bool kInputOffset = true;
   static YawTorque Unpack(const T* p, const T& /*delay*/) { return {p[0], {}}; }
   void Pack(T* p) const { p[0] = d; }
   void StateSpace(Eigen::Matrix<T, 2, 2>* A, Eigen::Matrix<T, 2, 2>* B) const {
@@ -321,6 +337,8 @@ struct Process {
       S != ProcessStructure::kP1 && S != ProcessStructure::kP1I && S != ProcessStructure::kP2U;
   /// An integrator: the residual tests' time scale is at least a second (as for yaw).
   static constexpr bool kIntegrates = S == ProcessStructure::kP1I || S == ProcessStructure::kP2I;
+  /// The initial state carries the output's offset (an integrator's): no separate offset is fitted.
+  static constexpr bool kOffsetInState = kIntegrates;
   /// A start for the fit's grid over one time constant tau: every pole at tau, no zero, damping 0.7.
   static void GridShape(double tau, double* p) {
     for (int i = 1; i < kShape; ++i) p[i] = tau;
@@ -400,6 +418,30 @@ using ProcessP2Z = Process<T, ProcessStructure::kP2Z>;
 template <typename T = double>
 using ProcessP2U = Process<T, ProcessStructure::kP2U>;
 
+/// The model family of M (a model for double) on the scalar T: FirstOrderRate<double> -> FirstOrderRate<T>.
+template <typename M, typename T>
+struct Rebind;
+template <template <typename> class M, typename U, typename T>
+struct Rebind<M<U>, T> {
+  using type = M<T>;
+};
+template <typename U, ProcessStructure S, typename T>
+struct Rebind<Process<U, S>, T> {
+  using type = Process<T, S>;
+};
+template <typename M, typename T>
+using WithScalar = typename Rebind<M, T>::type;
+
+/// The output's direct feedthrough of the first input, y = x(0) + D u (0 for a model without one).
+template <typename T, typename Model>
+T FeedthroughOf(const Model& m) {
+  if constexpr (requires { m.Feedthrough(); }) {
+    return m.Feedthrough();
+  } else {
+    return T(0.0);
+  }
+}
+
 /// The model's state derivative A x + B u, the one place a simulation evaluates its dynamics.
 template <typename Model, typename T, int N, int M>
 Eigen::Matrix<T, N, 1> Derivative(const Model& m, const Eigen::Matrix<T, N, 1>& x,
@@ -434,8 +476,9 @@ std::complex<double> FrequencyResponse(const Model& m, double w) {
   m.StateSpace(&A, &B);
   using C = std::complex<double>;
   const Eigen::Matrix<C, N, N> sIA = C(0, w) * Eigen::Matrix<C, N, N>::Identity() - A.template cast<C>();
-  const Eigen::Matrix<C, N, 1> x = sIA.partialPivLu().solve(B.template cast<C>().col(0));
-  return x(0) * std::exp(C(0, -w * DelayOf(m)));
+  // An input that reaches no state (a pure gain's) has no response through them, at w = 0 too.
+  const C through = B.col(0).isZero() ? C(0.0) : C(sIA.partialPivLu().solve(B.template cast<C>().col(0))(0));
+  return (through + FeedthroughOf<double>(m)) * std::exp(C(0, -w * DelayOf(m)));
 }
 
 /// H(e^jwh) from the first input to the output of the model as the time-domain fit simulates it
@@ -457,10 +500,10 @@ std::complex<double> DiscreteFrequencyResponse(const Model& m, double w, double 
   Eigen::Matrix<C, N, 1> g = d.g0.template cast<C>().col(0);
   if (!zero_order_hold) g += (z - 1.0) * d.g1.template cast<C>().col(0);
   const Eigen::Matrix<C, N, N> zI = z * Eigen::Matrix<C, N, N>::Identity() - d.phi.template cast<C>();
-  const Eigen::Matrix<C, N, 1> x = zI.partialPivLu().solve(g);
+  const C through = g.isZero() ? C(0.0) : C(zI.partialPivLu().solve(g)(0));
   const double samples = DelayOf(m) / h;
   const double whole = std::floor(samples), f = samples - whole;
-  return x(0) * std::pow(z, -whole) * (1.0 - f + f / z);
+  return (through + FeedthroughOf<double>(m)) * std::pow(z, -whole) * (1.0 - f + f / z);
 }
 
 /// Any identified model, as the estimator returns it and validate and the report take it.

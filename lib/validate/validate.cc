@@ -50,7 +50,7 @@ ProcessModel StdsOf(const YAML::Node& sec, const ProcessModel& m) {
 VehicleModel FromVehicle(const VehicleFile& vf, const ModelSpec& spec) {
   const Vehicle& v = vf.params;
   VehicleModel m;
-  m.structure.kind = spec.kind == ModelKind::kSecondOrderTied ? ModelKind::kSecondOrder : spec.kind;
+  m.structure.kind = ModelKind{spec.kind.model, false};  // a tied fit's model is the untied model
   auto first = [&](const std::optional<FirstOrderRate<>>& f, const std::string& sec, const YAML::Node& node) {
     if (!f) throw Error(vf.path, fmt::format("{} is missing: identify it first (crossid identify)", sec));
     m.section = sec;
@@ -210,7 +210,7 @@ ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, Identif
     // Fit on the first part, validate on the rest, both from this log.
     const auto [fit_part, val_part] = SplitHoldout(e, o.holdout);
     ModelStructure s = vm.structure;
-    s.kind = spec.kind == ModelKind::kSecondOrderTied ? ModelKind::kSecondOrder : spec.kind;
+    s.kind = ModelKind{spec.kind.model, false};  // a tied fit's model is the untied model
     // As `crossid identify` is best used: a delay for every model but yaw's integrator.
     s.estimate_delay = spec.model != IdentifiedModel::kYaw;
     FitOptions fo;  // no fit bar: validate judges; the user's verdict options for the residuals

@@ -95,7 +95,7 @@ TEST(FrequencyFit, TheSystemIdPlantWithItsDelay) {
   // and a sweep's band edges bias a response estimated with long windows (docs/frequency-domain.md).
   const Experiment e = Multisine(truth, 400, 0.05, 15, 200, 0.05, 12);
   ModelStructure s;
-  s.kind = ModelKind::kP2;
+  s.kind = ProcessKind(ProcessStructure::kP2);
   s.estimate_delay = true;
   ProcessP2<> start = truth;
   start.K *= 1.3, start.Tp1 *= 0.7, start.Tp2 *= 1.5, start.Td = 0.002;

@@ -154,25 +154,25 @@ TEST(Process, DiscreteResponsesAreTheirDifferenceEquations) {
 TEST(Process, EveryStructureIsRecoveredFromItsOwnFlight) {
   ProcessP1<> p1;
   p1.K = 2.5, p1.Tp1 = 0.15, p1.Td = 0.02;
-  ExpectRecovered(p1, ModelKind::kP1, 0.01, 0.03);
+  ExpectRecovered(p1, ProcessKind(ProcessStructure::kP1), 0.01, 0.03);
   ProcessP2<> p2;  // the ArduPilot mixer-roll plant: b = 45, d = 1.6, tau_m = 0.024
   p2.K = 45 / 1.6, p2.Tp1 = 1 / 1.6, p2.Tp2 = 0.024, p2.Td = 0.0075;
-  ExpectRecovered(p2, ModelKind::kP2, 0.05, 0.03);
+  ExpectRecovered(p2, ProcessKind(ProcessStructure::kP2), 0.05, 0.03);
   ProcessP3<> p3;
   p3.K = 1.2, p3.Tp1 = 0.5, p3.Tp2 = 0.12, p3.Tp3 = 0.03, p3.Td = 0.01;
-  ExpectRecovered(p3, ModelKind::kP3, 0.002, 0.25);
+  ExpectRecovered(p3, ProcessKind(ProcessStructure::kP3), 0.002, 0.25);
   ProcessP1I<> p1i;  // an angle from a rate command
   p1i.K = 1.8, p1i.Tp1 = 0.06, p1i.Td = 0.015;
-  ExpectRecovered(p1i, ModelKind::kP1I, 0.002, 0.03);
+  ExpectRecovered(p1i, ProcessKind(ProcessStructure::kP1I), 0.002, 0.03);
   ProcessP2I<> p2i;
   p2i.K = 1.8, p2i.Tp1 = 0.2, p2i.Tp2 = 0.03, p2i.Td = 0.01;
-  ExpectRecovered(p2i, ModelKind::kP2I, 0.002, 0.25);
+  ExpectRecovered(p2i, ProcessKind(ProcessStructure::kP2I), 0.002, 0.25);
   ProcessP2Z<> p2z;
   p2z.K = 1.5, p2z.Tp1 = 0.3, p2z.Tp2 = 0.05, p2z.Tz = 0.1, p2z.Td = 0.01;
-  ExpectRecovered(p2z, ModelKind::kP2Z, 0.003, 0.05);
+  ExpectRecovered(p2z, ProcessKind(ProcessStructure::kP2Z), 0.003, 0.05);
   ProcessP2U<> p2u;  // an underdamped rate loop
   p2u.K = 1.05, p2u.Tw = 0.03, p2u.Zeta = 0.45, p2u.Td = 0.005;
-  ExpectRecovered(p2u, ModelKind::kP2U, 0.01, 0.03);
+  ExpectRecovered(p2u, ProcessKind(ProcessStructure::kP2U), 0.01, 0.03);
 }
 
 TEST(Process, TheSlowerPoleIsReportedFirst) {
@@ -180,7 +180,7 @@ TEST(Process, TheSlowerPoleIsReportedFirst) {
   truth.K = 2, truth.Tp1 = 0.05, truth.Tp2 = 0.4;  // given fast first
   const Experiment e = FlightOf(truth, 100, 0.005, 3, 0.1);
   ModelStructure s;
-  s.kind = ModelKind::kP2;
+  s.kind = ProcessKind(ProcessStructure::kP2);
   const FitResult r = FitProcessModel({e}, s, {});
   const auto& m = r.Model<ProcessP2<>>();
   EXPECT_NEAR(m.Tp1, 0.4, 0.02);
@@ -213,11 +213,11 @@ TEST(Process, DerivativesMatchFiniteDifferencesAndTheStreamingPass) {
       EXPECT_TRUE(CheckStreamingNormalEquations(e, s, m, m.Td, nu, &err)) << err;
     }
   };
-  check(u, ModelKind::kP2U);
-  check(z, ModelKind::kP2Z);
-  check(p3, ModelKind::kP3);
-  check(i2, ModelKind::kP2I);
-  check(i1, ModelKind::kP1I);
+  check(u, ProcessKind(ProcessStructure::kP2U));
+  check(z, ProcessKind(ProcessStructure::kP2Z));
+  check(p3, ProcessKind(ProcessStructure::kP3));
+  check(i2, ProcessKind(ProcessStructure::kP2I));
+  check(i1, ProcessKind(ProcessStructure::kP1I));
 }
 
 }  // namespace
