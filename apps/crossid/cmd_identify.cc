@@ -565,10 +565,7 @@ int RunProcess(const po::variables_map& vm) {
   bool delay = false;
   const std::optional<ProcessStructure> st = ParseProcessStructure(text, &delay);
   if (!st) {
-    throw UsageError(fmt::format(
-        "--structure must be P1, P2 or P3 with D (delay) and one of I (integrator; P1, P2), Z (zero; "
-        "P2) or U (underdamped; P2), found \"{}\"",
-        text));
+    throw UsageError(fmt::format("--structure must be {}, found \"{}\"", ProcessStructureSyntax(), text));
   }
   FitJob job;
   job.spec = SpecOf(IdentifiedModel::kProcess);
@@ -612,8 +609,8 @@ Command ProcessCommand() {
   c.options = [] {
     po::options_description d = FitOptionsDescription();
     d.add_options()("input", po::value<std::string>(), "the input channel")(
-        "output", po::value<std::string>(), "the output channel")(
-        "structure", po::value<std::string>(), "P1, P2, P3 with D, I, Z or U (procest's names)")(
+        "output", po::value<std::string>(), "the output channel")("structure", po::value<std::string>(),
+                                                                  "procest's names: P1D, P2DI, ...")(
         "name", po::value<std::string>(),
         "the vehicle file's section process.NAME (default INPUT_to_OUTPUT)");
     return d;

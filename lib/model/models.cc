@@ -63,21 +63,20 @@ double TimeScale(const ProcessModel& model) {
   return std::visit(
       [](const auto& m) {
         using M = std::decay_t<decltype(m)>;
-        if constexpr (TimeConstantsOf<M>().empty()) {
-          return std::max(1.0, m.known.tau_f);
-        } else if constexpr (requires { M::kIntegrates; }) {
-          std::vector<double> v(M::kShape);
-          m.Pack(v.data());
-          double top = 0;
-          for (int i : TimeConstantsOf<M>()) top = std::max(top, v[static_cast<std::size_t>(i)]);
-          if constexpr (M::kStructure == ProcessStructure::kP2U)
-            top = std::max(top, m.Tw / std::max(m.Zeta, 0.1));
-          return M::kIntegrates ? std::max(1.0, top) : top;
+        if constexpr (requires { m.known; }) {
+          return std::max(1.0, m.known.tau_f);  // yaw: its rate integrates the torque
         } else {
           std::vector<double> v(M::kShape);
           m.Pack(v.data());
-          double top = 0;
+          double top = 0;  // 0 for a pure gain: the residual tests take two samples
           for (int i : TimeConstantsOf<M>()) top = std::max(top, v[static_cast<std::size_t>(i)]);
+          if constexpr (requires { M::kStructure; }) {
+            if constexpr (M::kStructure == ProcessStructure::kP2U)
+              top = std::max(top, m.Tw / std::max(m.Zeta, 0.1));
+          }
+          if constexpr (requires { M::kIntegrates; }) {
+            if (M::kIntegrates) top = std::max(1.0, top);
+          }
           return top;
         }
       },
@@ -123,6 +122,11 @@ std::optional<ProcessStructure> ParseProcessStructure(std::string_view name, boo
   if (poles == '2' && u && !i && !z) return ProcessStructure::kP2U;
   if (poles == '3' && !i && !z && !u) return ProcessStructure::kP3;
   return std::nullopt;
+}
+
+const char* ProcessStructureSyntax() {
+  return "P1, P2 or P3 with D (delay) and one of I (integrator; P1, P2), Z (zero; P2) or U (underdamped; "
+         "P2)";
 }
 
 std::complex<double> FrequencyResponse(const ProcessModel& model, double w) {

@@ -258,6 +258,8 @@ constexpr const char* Name(ProcessStructure s) {
 /// order ("P2D", "P2DI", "P1ID", "P2ZD", "P2DU"); `delay` is set when it holds D. Nothing for a
 /// structure crossid has not (P0, P3I, P3Z, P1Z, an underdamped pair with I or Z, a letter twice).
 std::optional<ProcessStructure> ParseProcessStructure(std::string_view name, bool* delay);
+/// What ParseProcessStructure takes, for messages.
+const char* ProcessStructureSyntax();
 
 /// The parameters of each structure, in the optimiser's order (the gain first), with their roles,
 /// and the states of its canonical form.
