@@ -222,6 +222,7 @@ struct YawTorque {
 /// MATLAB procest's process-model structures (System Identification Toolbox, `idproc`): the
 /// number of real poles, an integrator (I), a zero (Z), or a pair of underdamped poles (U); a
 /// delay (D) is the estimator's option (ModelStructure::estimate_delay), not a structure.
+///   P0   y = K e^(-Td s) u  (a pure gain; its one state is the output's constant offset)
 ///   P1   y = K / (1 + Tp1 s) e^(-Td s) u
 ///   P2   y = K / ((1 + Tp1 s)(1 + Tp2 s)) e^(-Td s) u
 ///   P3   y = K / ((1 + Tp1 s)(1 + Tp2 s)(1 + Tp3 s)) e^(-Td s) u
@@ -231,11 +232,13 @@ struct YawTorque {
 ///   P2U  y = K / (1 + 2 Zeta Tw s + (Tw s)^2) e^(-Td s) u
 /// An ArduPilot SystemID mixer-axis sweep's plant b e^(-Td s) / ((tau_m s + 1)(s + d)) is P2D
 /// with K = b / d, Tp1 = 1 / d, Tp2 = tau_m.
-enum class ProcessStructure { kP1, kP2, kP3, kP1I, kP2I, kP2Z, kP2U };
+enum class ProcessStructure { kP0, kP1, kP2, kP3, kP1I, kP2I, kP2Z, kP2U };
 
 /// The structure's name without the delay letter ("P2I"), as procest spells it.
 constexpr const char* Name(ProcessStructure s) {
   switch (s) {
+    case ProcessStructure::kP0:
+      return "P0";
     case ProcessStructure::kP1:
       return "P1";
     case ProcessStructure::kP2:
@@ -256,7 +259,7 @@ constexpr const char* Name(ProcessStructure s) {
 
 /// A structure's name as the command line gives it: P, the number of poles, then D, I, Z or U in any
 /// order ("P2D", "P2DI", "P1ID", "P2ZD", "P2DU"); `delay` is set when it holds D. Nothing for a
-/// structure crossid has not (P0, P3I, P3Z, P1Z, an underdamped pair with I or Z, a letter twice).
+/// structure crossid has not (P0I, P3I, P3Z, P1Z, an underdamped pair with I or Z, a letter twice).
 std::optional<ProcessStructure> ParseProcessStructure(std::string_view name, bool* delay);
 /// What ParseProcessStructure takes, for messages.
 const char* ProcessStructureSyntax();
@@ -265,6 +268,11 @@ const char* ProcessStructureSyntax();
 /// and the states of its canonical form.
 template <ProcessStructure S>
 struct ProcessLayout;
+template <>
+struct ProcessLayout<ProcessStructure::kP0> {
+  static constexpr int kStates = 1;
+  static constexpr std::array<ParameterInfo, 1> kParameters{{{"K", "output per unit input"}}};
+};
 template <>
 struct ProcessLayout<ProcessStructure::kP1> {
   static constexpr int kStates = 1;
@@ -336,11 +344,19 @@ struct Process {
   static constexpr std::string_view kDelayName = "Td";
   /// Structures whose poles may be listed in any order (reported slowest first).
   static constexpr bool kInterchangeablePoles =
-      S != ProcessStructure::kP1 && S != ProcessStructure::kP1I && S != ProcessStructure::kP2U;
+      S != ProcessStructure::kP0 && S != ProcessStructure::kP1 && S != ProcessStructure::kP1I &&
+      S != ProcessStructure::kP2U;
   /// An integrator: the residual tests' time scale is at least a second (as for yaw).
   static constexpr bool kIntegrates = S == ProcessStructure::kP1I || S == ProcessStructure::kP2I;
   /// The initial state carries the output's offset (an integrator's): no separate offset is fitted.
-  static constexpr bool kOffsetInState = kIntegrates;
+  /// P0's one state is constant: the offset too.
+  static constexpr bool kOffsetInState = kIntegrates || S == ProcessStructure::kP0;
+  /// P0: the output follows the input through K alone (y = x + K u).
+  T Feedthrough() const
+    requires(S == ProcessStructure::kP0)
+  {
+    return K;
+  }
   /// A start for the fit's grid over one time constant tau: every pole at tau, no zero, damping 0.7.
   static void GridShape(double tau, double* p) {
     for (int i = 1; i < kShape; ++i) p[i] = tau;
@@ -353,7 +369,7 @@ struct Process {
     if constexpr (S == ProcessStructure::kP2U) {
       m.Tw = p[1];
       m.Zeta = p[2];
-    } else {
+    } else if constexpr (kShape > 1) {
       m.Tp1 = p[1];
       if constexpr (kShape > 2) m.Tp2 = p[2];
       if constexpr (S == ProcessStructure::kP3) m.Tp3 = p[3];
@@ -367,7 +383,7 @@ struct Process {
     if constexpr (S == ProcessStructure::kP2U) {
       p[1] = Tw;
       p[2] = Zeta;
-    } else {
+    } else if constexpr (kShape > 1) {
       p[1] = Tp1;
       if constexpr (kShape > 2) p[2] = Tp2;
       if constexpr (S == ProcessStructure::kP3) p[3] = Tp3;
@@ -375,7 +391,10 @@ struct Process {
     }
   }
   void StateSpace(Eigen::Matrix<T, kStates, kStates>* A, Eigen::Matrix<T, kStates, 1>* B) const {
-    if constexpr (S == ProcessStructure::kP1) {
+    if constexpr (S == ProcessStructure::kP0) {
+      *A << T(0.0);  // the offset, constant; the input reaches the output by Feedthrough
+      *B << T(0.0);
+    } else if constexpr (S == ProcessStructure::kP1) {
       FirstOrderMatrices(K, Tp1, A, B);
     } else if constexpr (S == ProcessStructure::kP2) {
       SecondOrderMatrices(K, Tp1, Tp2, A, B);
@@ -405,6 +424,8 @@ struct Process {
   }
 };
 
+template <typename T = double>
+using ProcessP0 = Process<T, ProcessStructure::kP0>;
 template <typename T = double>
 using ProcessP1 = Process<T, ProcessStructure::kP1>;
 template <typename T = double>
@@ -511,7 +532,7 @@ std::complex<double> DiscreteFrequencyResponse(const Model& m, double w, double 
 /// Any identified model, as the estimator returns it and validate and the report take it.
 using ProcessModel =
     std::variant<FirstOrderRate<>, GyroHover<>, RotorThrust<>, YawTorque<>, ProcessP1<>, ProcessP2<>,
-                 ProcessP3<>, ProcessP1I<>, ProcessP2I<>, ProcessP2Z<>, ProcessP2U<>>;
+                 ProcessP3<>, ProcessP1I<>, ProcessP2I<>, ProcessP2Z<>, ProcessP2U<>, ProcessP0<>>;
 
 /// The model's declared parameters (kParameters), its delay last (role kDelay, unit s) when it has
 /// one: what every stage reads of a parameter's name, unit, role and bounds.

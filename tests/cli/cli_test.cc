@@ -733,7 +733,13 @@ TEST(CliSystemId, SweepsImportAndProcessModel) {
   EXPECT_EQ(Crossid(fit + " --structure P2D --reference sid_targ").status, 2);  // time domain: no reference
   EXPECT_EQ(Crossid(fit + " --structure P2D --domain frequency --reference sid_p").status, 2);
   // Usage errors change nothing.
-  for (const std::string bad : {" --structure P0D", " --structure P2DD", " --structure P3I", " --structure",
+  // A pure gain with a delay is a structure (P0D), and on this second-order plant it is refused for
+  // what it misses, the file unchanged.
+  r = Crossid(fit + " --structure P0D");
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_NE(r.err.find("the residuals depend on the input"), std::string::npos) << r.err;
+  EXPECT_EQ(crossid::test::ReadText(v), written);
+  for (const std::string bad : {" --structure P0I", " --structure P2DD", " --structure P3I", " --structure",
                                 " --structure P2D --name 'a b'", " --structure P2D --output-shift -1",
                                 " --structure P2D --output-shift 1e9", " --structure P2D --input sid_p"}) {
     r = Crossid(fit + bad);

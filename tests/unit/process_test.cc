@@ -6,6 +6,7 @@
 #include <cmath>
 #include <complex>
 #include <numbers>
+#include <random>
 
 #include "fit/estimator.h"
 #include "model/models.h"
@@ -31,8 +32,10 @@ TEST(Process, StructureNamesParseAsProcestWritesThem) {
   EXPECT_EQ(ParseProcessStructure("p2zd", &d), ProcessStructure::kP2Z);
   EXPECT_EQ(ParseProcessStructure("P2DU", &d), ProcessStructure::kP2U);
   EXPECT_EQ(ParseProcessStructure("P3D", &d), ProcessStructure::kP3);
-  for (const char* bad : {"", "P", "P0", "P0D", "P4", "P3I", "P3Z", "P1Z", "P1U", "P2IZ", "P2UI", "P2DD",
-                          "P2X", "Q2D", "P2 D", "P22"}) {
+  EXPECT_EQ(ParseProcessStructure("P0D", &d), ProcessStructure::kP0);  // a gain with a delay
+  EXPECT_TRUE(d);
+  for (const char* bad : {"", "P", "P0I", "P0Z", "P0U", "P4", "P3I", "P3Z", "P1Z", "P1U", "P2IZ", "P2UI",
+                          "P2DD", "P2X", "Q2D", "P2 D", "P22"}) {
     EXPECT_FALSE(ParseProcessStructure(bad, &d)) << bad;
   }
   EXPECT_STREQ(Name(ProcessStructure::kP2U), "P2U");
@@ -173,6 +176,71 @@ TEST(Process, EveryStructureIsRecoveredFromItsOwnFlight) {
   ProcessP2U<> p2u;  // an underdamped rate loop
   p2u.K = 1.05, p2u.Tw = 0.03, p2u.Zeta = 0.45, p2u.Td = 0.005;
   ExpectRecovered(p2u, ProcessKind(ProcessStructure::kP2U), 0.01, 0.03);
+}
+
+// P0D, y = K u(t - Td): the delayed input passes straight to the output (Feedthrough), its one
+// state the constant offset. A flight of it written out by hand (the sweep at t - Td, between
+// samples), and the fit of the pure gain's structure gives K and Td back; its response is
+// K e^(-j w Td) at every frequency, w = 0 included; its derivatives (through the feedthrough) match
+// finite differences and the streaming pass.
+Experiment GainFlight(double K, double Td, double offset, double rate, double noise, std::uint64_t seed) {
+  SweepInput in;
+  in.f0 = 0.1;
+  in.f1 = 15.0;
+  in.duration = 60;
+  in.amplitude = 0.1;
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g(0.0, noise);
+  Experiment e;
+  e.source = "synthetic.log";
+  e.h = 1.0 / rate;
+  const auto n = static_cast<std::size_t>(std::floor(in.Total() * rate)) + 1;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double t = static_cast<double>(k) * e.h;
+    e.u.push_back(in(t));
+    e.y.push_back(K * in(t - Td) + offset + g(rng));
+  }
+  e.t1 = static_cast<double>(n - 1) * e.h;
+  return e;
+}
+
+TEST(Process, AGainWithADelayIsP0D) {
+  ProcessP0<> m;
+  m.K = -1.7, m.Td = 0.0132;
+  const double w = 2 * std::numbers::pi * 7;
+  EXPECT_LT(std::abs(FrequencyResponse(ProcessModel(m), w) - m.K * std::exp(C(0, -w * m.Td))), 1e-12);
+  EXPECT_NEAR(FrequencyResponse(ProcessModel(m), 0.0).real(), m.K, 1e-12);  // no singular A at w = 0
+  const double h = 0.005, f = m.Td / h - 2;  // 2.64 samples: z^-2 (1 - f + f z^-1)
+  const C z = std::exp(C(0, w * h));
+  EXPECT_LT(
+      std::abs(DiscreteFrequencyResponse(ProcessModel(m), w, h, false) - m.K / (z * z) * (1 - f + f / z)),
+      1e-12);
+  EXPECT_EQ(TimeScale(m), 0.0);  // the residual tests take two samples
+
+  // At 1 kHz: the fit takes the input as linear between samples, which at 200 Hz flattens the
+  // sweep's 15 Hz end by up to (w h)^2 / 8 = 2.8 % between samples (K came out 0.8 % low there).
+  const Experiment e = GainFlight(m.K, m.Td, 0.3, 1000, 0.01, 11);
+  ModelStructure s;
+  s.kind = ProcessKind(ProcessStructure::kP0);
+  s.estimate_delay = true;
+  FitOptions o;
+  o.max_delay_s = 0.05;
+  const FitResult r = FitProcessModel({e}, s, o);
+  EXPECT_TRUE(r.IsUsable()) << r.BriefReport();
+  EXPECT_NEAR(r.Value("K"), m.K, 4 * r.Std("K") + 1e-4);
+  EXPECT_NEAR(r.Value("Td"), m.Td, 4 * r.Std("Td") + 1e-5);
+  EXPECT_LT(r.Std("Td"), 2e-4);
+  EXPECT_NEAR(r.nuisance[0][1], 0.3, 2e-3);  // the offset, carried by the one state
+
+  std::vector<double> nu{0.0, 0.02};
+  for (const bool zoh : {false, true}) {
+    ModelStructure c = s;
+    c.zero_order_hold = zoh;
+    c.estimate_offsets = false;
+    double err = 0;
+    EXPECT_TRUE(CheckResidualJacobians(e, c, m, m.Td, nu, &err)) << err;
+    EXPECT_TRUE(CheckStreamingNormalEquations(e, c, m, m.Td, nu, &err)) << err;
+  }
 }
 
 TEST(Process, TheSlowerPoleIsReportedFirst) {
