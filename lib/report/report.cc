@@ -176,22 +176,32 @@ bool PlotLog(const std::string& dir, const std::string& name, const std::string&
   return WriteFigure(dir, f, message);
 }
 
-ReportResult WriteValidationReport(const std::string& dir, const std::string& vehicle_path,
-                                   const ValidationReport& rep, const VehicleFile& vehicle) {
-  struct stat st {};
-  if (::stat(dir.c_str(), &st) != 0 && ::mkdir(dir.c_str(), 0777) != 0)
-    throw Error(dir, "cannot create the report folder");
-  ReportResult out;
-  out.index = dir + "/index.html";
-  auto plot = [&](const Figure& f) {
+namespace {
+
+// The figures of one report, written beside its page; a figure gnuplot could not draw leaves the
+// report's `plotted` false with why.
+class Figures {
+ public:
+  Figures(const std::string& dir, ReportResult* out) : dir_(dir), out_(out) {}
+  void operator()(const Figure& f) const {
     std::string msg;
-    if (!WriteFigure(dir, f, &msg)) {
-      out.plotted = false;
-      out.message = msg;
+    if (!WriteFigure(dir_, f, &msg)) {
+      out_->plotted = false;
+      out_->message = msg;
     }
-    out.figures.push_back(f.name);
-  };
-  std::ostringstream h;
+    out_->figures.push_back(f.name);
+  }
+  const std::string& dir() const { return dir_; }
+  ReportResult* out() const { return out_; }
+
+ private:
+  const std::string& dir_;
+  ReportResult* out_;
+};
+
+// The page's head, style and the verdict's summary.
+void WriteHead(std::ostringstream& h, const std::string& vehicle_path, const ValidationReport& rep,
+               const ReportResult& out) {
   h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>crossid validation</title>\n"
        "<style>body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}"
        "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:4px "
@@ -215,6 +225,10 @@ ReportResult WriteValidationReport(const std::string& dir, const std::string& ve
     h << "<p class=\"short\">gnuplot is not installed: the figures' numbers and scripts are written, not the "
          "pictures (apt-get install gnuplot-nox).</p>\n";
   }
+}
+
+// The verdict table: every model and full-model check, with why one falls short.
+void WriteVerdictTable(std::ostringstream& h, const ValidationReport& rep) {
   h << "<h2>Verdict</h2>\n<p>A model passes within the error limits when its residuals do not depend on "
        "the input beyond the bar (the share of the output's spread the model misses), at the tests' "
        "confidence; the fit the sensor noise allows is shown beside the fit obtained.</p>\n"
@@ -249,173 +263,223 @@ ReportResult WriteValidationReport(const std::string& dir, const std::string& ve
   }
   h << "</table>\n";
   for (const auto& n : rep.notes) h << "<p>" << Html(n) << "</p>\n";
-  // Per model.
+}
+
+// A model's parameters with their uncertainties, and its residuals' statistics.
+void WriteModelSummary(std::ostringstream& h, const ModelValidation& m) {
+  h << "<h2>" << Html(m.model) << " (" << Html(m.equation) << ") on " << Html(m.log) << "</h2>\n";
+  h << "<table><tr><th class=\"l\">parameter</th><th>value</th><th>std</th><th>relative</th></tr>\n";
+  const std::vector<std::string> names = ParameterNames(m.estimate);
+  const std::vector<double> values = ParameterValues(m.estimate), stds = ParameterValues(m.estimate_std);
+  for (std::size_t k = 0; k < names.size(); ++k) {
+    const double sd = stds[k];
+    h << fmt::format(
+        "<tr><td class=\"l\">{}</td><td>{:.6g}</td><td>{}</td><td>{}</td></tr>\n", Html(names[k]), values[k],
+        std::isfinite(sd) ? fmt::format("{:.3g}", sd) : "-",
+        std::isfinite(sd) ? fmt::format("{:.1f} %", 100 * sd / std::max(1e-300, std::abs(values[k]))) : "-");
+  }
+  h << "</table>\n";
+  h << fmt::format(
+      "<p>Noise {:.3g} {} (an AR({}) model of the residual), fit {:.1f} % of an attainable {:.1f} %, the "
+      "model "
+      "missing {:.1f} % of the output's spread (bar {:g} %; dependence F = {:.3g}, p = {:.2g}; whiteness "
+      "Ljung-Box Q = {:.3g}, p = {:.2g}; confidence {:g} %).</p>\n",
+      m.residuals.noise_std, Html(m.unit), m.residuals.noise.order(), m.fit, m.residuals.attainable_fit,
+      m.residuals.model_error_percent, m.residuals.max_model_error, m.residuals.dependence_f,
+      m.residuals.dependence_p, m.residuals.whiteness_q, m.residuals.whiteness_p,
+      100 * m.residuals.confidence);
+  h << "<p>Residual tests: " << Html(m.residuals.reading) << ".</p>\n";
+}
+
+// Measured against simulated, the residual with its limit, the residual correlations.
+void PlotFitAndResiduals(const ModelValidation& m, const std::string& id, const Figures& plot) {
+  Figure fit;
+  fit.name = id + "_fit";
+  fit.title = m.model + ": measured and simulated";
+  fit.xlabel = "time (s)";
+  PlotPanel p1;
+  p1.ylabel = m.output_name + " (" + m.unit + ")";
+  p1.series.push_back({"measured", m.t, m.y, {}, "lines", 5, 1.2});
+  p1.series.push_back({"simulated", m.t, m.yhat, {}, "lines", 2, 1.5});
+  PlotPanel p2;
+  p2.ylabel = m.input_name + " (input)";
+  p2.series.push_back({m.input_name, m.t, m.u, {}, "lines", 3, 1.0});
+  fit.panels = {p1, p2};
+  plot(fit);
+  Figure res;
+  res.name = id + "_residuals";
+  res.title = m.model + ": residual (measured - simulated) and its limit";
+  res.xlabel = "time (s)";
+  PlotPanel pr;
+  pr.ylabel = "residual (" + m.unit + ")";
+  std::vector<double> e(m.y.size());
+  for (std::size_t k = 0; k < e.size(); ++k) e[k] = m.y[k] - m.yhat[k];
+  pr.series.push_back({"residual", m.t, e, {}, "lines", 4, 1.0});
+  pr.hlines = {m.limit, -m.limit};
+  res.panels = {pr};
+  plot(res);
+  Figure corr;
+  corr.name = id + "_correlation";
+  corr.title =
+      fmt::format("{}: residual correlations with their {:g} % bands (the cross-correlation prewhitened)",
+                  m.model, 100 * m.residuals.confidence);
+  corr.xlabel = "lag (samples)";
+  PlotPanel pa, pc;
+  std::vector<double> la, lc;
+  for (int k = 0; k <= m.residuals.lags; ++k) la.push_back(k);
+  for (int k = -m.residuals.lags; k <= m.residuals.lags; ++k) lc.push_back(k);
+  pa.ylabel = "autocorrelation of e";
+  pa.series.push_back({"whiteness", la, m.residuals.autocorr, {}, "impulses", 1, 3});
+  pa.hlines = {m.residuals.band, -m.residuals.band};
+  pc.ylabel = "cross-corr. e, " + m.input_name + " (prewhitened)";
+  pc.series.push_back(
+      {"independence (lag > 0: past input)", lc, m.residuals.crosscorr, {}, "impulses", 3, 3});
+  pc.hlines = {m.residuals.band, -m.residuals.band};
+  corr.panels = {pa, pc};
+  plot(corr);
+}
+
+// The input's spectrum: where the flight excited the model.
+void PlotInputSpectrum(std::ostringstream& h, const ModelValidation& m, const std::string& id,
+                       const Figures& plot) {
+  if (m.u.size() >= 64) {
+    const double fs = 1.0 / ((m.t.back() - m.t.front()) / static_cast<double>(m.t.size() - 1));
+    const Spectrum sp = WelchSpectrum(m.u, fs, std::min<std::size_t>(512, m.u.size()));
+    Figure spec;
+    spec.name = id + "_input_spectrum";
+    spec.title = fmt::format("{}: input spectrum ({} holds 95 % of its power in {:.2f}-{:.2f} Hz)", m.model,
+                             m.input_name, sp.band_lo_hz, sp.band_hi_hz);
+    spec.xlabel = "frequency (Hz)";
+    PlotPanel ps;
+    ps.ylabel = "PSD (1/Hz)";
+    ps.logy = true;
+    std::vector<double> fx(sp.freq_hz.begin() + 1, sp.freq_hz.end()), py(sp.psd.begin() + 1, sp.psd.end());
+    for (double& v : py) v = std::max(v, 1e-16);
+    ps.series.push_back({"Welch PSD", fx, py, {}, "lines", 1, 1.5});
+    spec.panels = {ps};
+    plot(spec);
+    h << fmt::format("<p>Excitation: 95 % of the input's power lies in {:.2f}-{:.2f} Hz.</p>\n",
+                     sp.band_lo_hz, sp.band_hi_hz);
+  }
+}
+
+// The model's Bode plot with its parameters' uncertainty band (not the yaw model's, whose input is
+// two signals).
+void PlotBode(const ModelValidation& m, const std::string& id, const std::vector<double>& freq,
+              const Figures& plot) {
+  if (m.model != "yaw") {
+    const Bode b = ModelBode(m.estimate, m.estimate_std, freq);
+    Figure bode;
+    bode.name = id + "_bode";
+    bode.title = m.model + ": Bode plot with the 90 % band of its parameters' uncertainty";
+    bode.xlabel = "frequency (Hz)";
+    bode.logx = true;
+    PlotPanel pm, pp;
+    pm.ylabel = "magnitude (dB)";
+    pm.series.push_back({"uncertainty (5-95 %)", freq, b.mag_lo, b.mag_hi, "lines", 1, 1});
+    pm.series.push_back({"identified", freq, b.mag_db, {}, "lines", 1, 2});
+    pp.ylabel = "phase (deg)";
+    pp.series.push_back({"uncertainty (5-95 %)", freq, b.phase_lo, b.phase_hi, "lines", 2, 1});
+    pp.series.push_back({"identified", freq, b.phase_deg, {}, "lines", 2, 2});
+    bode.panels = {pm, pp};
+    plot(bode);
+  }
+}
+
+// The flight's own frequency response (composite, with coherence and random-error bands),
+void PlotFlightResponse(std::ostringstream& h, const ModelValidation& m, const std::string& id,
+                        const Figures& plot) {
+  const std::string& dir = plot.dir();
+  ReportResult& out = *plot.out();
+  // the identified model drawn over it: the frequency-domain view of the same check. The yaw
+  // model's is its motors' response conditioned on its second input, p q (as its fit's).
+  const bool two_inputs = !m.w.empty();
+  if (m.u.size() >= 160 && m.u.size() == m.y.size() && (!two_inputs || m.w.size() == m.u.size())) {
+    const double fs = 1.0 / ((m.t.back() - m.t.front()) / static_cast<double>(m.t.size() - 1));
+    try {
+      const FrequencyResponseEstimate r =
+          two_inputs ? CompositeTwoInputResponse({{m.u, m.w, m.y}}, fs, {}).Response(0)
+                     : CompositeFrequencyResponse({{m.u, m.y}}, fs, {});
+      std::vector<std::complex<double>> hm;
+      for (double f : r.freq_hz) hm.push_back(FrequencyResponse(m.estimate, 2 * std::numbers::pi * f));
+      std::string msg;
+      if (!PlotFrequencyResponse(
+              dir, id + "_frf",
+              fmt::format("{}: {} -> {} on {}, and the model", m.model, m.input_name, m.output_name, m.log),
+              r, {{"identified", hm}}, 0.6, &msg)) {
+        out.plotted = false;
+        out.message = msg;
+      }
+      out.figures.push_back(id + "_frf");
+    } catch (const Error& e) {
+      h << "<p>No frequency response of this flight: " << Html(e.what()) << ".</p>\n";
+    }
+  }
+}
+
+// One model's section: its summary, its figures, and the list of them.
+void WriteModelSection(std::ostringstream& h, const ModelValidation& m, std::size_t i,
+                       const std::vector<double>& freq, const Figures& plot) {
+  const std::string id = fmt::format("m{}", i + 1);
+  WriteModelSummary(h, m);
+  PlotFitAndResiduals(m, id, plot);
+  PlotInputSpectrum(h, m, id, plot);
+  PlotBode(m, id, freq, plot);
+  PlotFlightResponse(h, m, id, plot);
+  const ReportResult& out = *plot.out();
+  for (const char* kind : {"_fit", "_residuals", "_correlation", "_input_spectrum", "_bode", "_frf"}) {
+    const std::string stem = id + kind;
+    if (std::find(out.figures.begin(), out.figures.end(), stem) == out.figures.end()) continue;
+    h << "<figure><a href=\"" << stem << ".png\"><img src=\"" << stem << ".svg\" alt=\"" << stem
+      << "\"></a><figcaption>" << stem
+      << ".svg (also .png; numbers in .dat, script in .gp)</figcaption></figure>\n";
+  }
+}
+
+// A full-model check's section (Figures 3.32-3.35).
+void WriteFullModelSection(std::ostringstream& h, const FullModelCheck& f, std::size_t j,
+                           const Figures& plot) {
+  const std::string id = fmt::format("full{}", j + 1);
+  h << "<h2>Full model on " << Html(f.log) << " (gyro " << f.mode << " mode; Figures 3.32-3.35)</h2>\n";
+  h << "<table><tr><th class=\"l\">channel</th><th>RMSE</th><th>max error</th><th>limit</th></tr>\n";
+  for (std::size_t c = 0; c < f.channels.size(); ++c) {
+    h << fmt::format("<tr><td class=\"l\">{}</td><td>{:.3g}</td><td>{:.3g}</td><td>{:.3g}</td></tr>\n",
+                     f.channels[c], f.rmse[c], f.max_error[c], f.limit[c]);
+  }
+  h << "</table>\n";
+  Figure fig;
+  fig.name = id;
+  fig.title = "gyro-in-the-loop plant on the recorded sticks: measured and predicted";
+  fig.xlabel = "time (s)";
+  for (std::size_t c = 0; c < f.channels.size(); ++c) {
+    PlotPanel p;
+    p.ylabel = f.channels[c] + (c < 3 ? " (rad/s)" : " (m/s^2)");
+    p.series.push_back({"measured", f.t, f.measured[c], {}, "lines", 5, 1});
+    p.series.push_back({"predicted", f.t, f.predicted[c], {}, "lines", 2, 1.3});
+    fig.panels.push_back(p);
+  }
+  plot(fig);
+  h << "<figure><a href=\"" << id << ".png\"><img src=\"" << id << ".svg\" alt=\"" << id
+    << "\"></a></figure>\n";
+}
+
+}  // namespace
+
+ReportResult WriteValidationReport(const std::string& dir, const std::string& vehicle_path,
+                                   const ValidationReport& rep, const VehicleFile& vehicle) {
+  struct stat st {};
+  if (::stat(dir.c_str(), &st) != 0 && ::mkdir(dir.c_str(), 0777) != 0)
+    throw Error(dir, "cannot create the report folder");
+  ReportResult out;
+  out.index = dir + "/index.html";
+  const Figures plot(dir, &out);
+  std::ostringstream h;
+  WriteHead(h, vehicle_path, rep, out);
+  WriteVerdictTable(h, rep);
   std::vector<double> freq;
   for (int i = 0; i <= 120; ++i) freq.push_back(0.05 * std::pow(10.0, 2.4 * i / 120.0));  // 0.05 .. 12.6 Hz
-  for (std::size_t i = 0; i < rep.models.size(); ++i) {
-    const ModelValidation& m = rep.models[i];
-    const std::string id = fmt::format("m{}", i + 1);
-    h << "<h2>" << Html(m.model) << " (" << Html(m.equation) << ") on " << Html(m.log) << "</h2>\n";
-    h << "<table><tr><th class=\"l\">parameter</th><th>value</th><th>std</th><th>relative</th></tr>\n";
-    const std::vector<std::string> names = ParameterNames(m.estimate);
-    const std::vector<double> values = ParameterValues(m.estimate), stds = ParameterValues(m.estimate_std);
-    for (std::size_t k = 0; k < names.size(); ++k) {
-      const double sd = stds[k];
-      h << fmt::format("<tr><td class=\"l\">{}</td><td>{:.6g}</td><td>{}</td><td>{}</td></tr>\n",
-                       Html(names[k]), values[k], std::isfinite(sd) ? fmt::format("{:.3g}", sd) : "-",
-                       std::isfinite(sd)
-                           ? fmt::format("{:.1f} %", 100 * sd / std::max(1e-300, std::abs(values[k])))
-                           : "-");
-    }
-    h << "</table>\n";
-    h << fmt::format(
-        "<p>Noise {:.3g} {} (an AR({}) model of the residual), fit {:.1f} % of an attainable {:.1f} %, the "
-        "model "
-        "missing {:.1f} % of the output's spread (bar {:g} %; dependence F = {:.3g}, p = {:.2g}; whiteness "
-        "Ljung-Box Q = {:.3g}, p = {:.2g}; confidence {:g} %).</p>\n",
-        m.residuals.noise_std, Html(m.unit), m.residuals.noise.order(), m.fit, m.residuals.attainable_fit,
-        m.residuals.model_error_percent, m.residuals.max_model_error, m.residuals.dependence_f,
-        m.residuals.dependence_p, m.residuals.whiteness_q, m.residuals.whiteness_p,
-        100 * m.residuals.confidence);
-    h << "<p>Residual tests: " << Html(m.residuals.reading) << ".</p>\n";
-    Figure fit;
-    fit.name = id + "_fit";
-    fit.title = m.model + ": measured and simulated";
-    fit.xlabel = "time (s)";
-    PlotPanel p1;
-    p1.ylabel = m.output_name + " (" + m.unit + ")";
-    p1.series.push_back({"measured", m.t, m.y, {}, "lines", 5, 1.2});
-    p1.series.push_back({"simulated", m.t, m.yhat, {}, "lines", 2, 1.5});
-    PlotPanel p2;
-    p2.ylabel = m.input_name + " (input)";
-    p2.series.push_back({m.input_name, m.t, m.u, {}, "lines", 3, 1.0});
-    fit.panels = {p1, p2};
-    plot(fit);
-    Figure res;
-    res.name = id + "_residuals";
-    res.title = m.model + ": residual (measured - simulated) and its limit";
-    res.xlabel = "time (s)";
-    PlotPanel pr;
-    pr.ylabel = "residual (" + m.unit + ")";
-    std::vector<double> e(m.y.size());
-    for (std::size_t k = 0; k < e.size(); ++k) e[k] = m.y[k] - m.yhat[k];
-    pr.series.push_back({"residual", m.t, e, {}, "lines", 4, 1.0});
-    pr.hlines = {m.limit, -m.limit};
-    res.panels = {pr};
-    plot(res);
-    Figure corr;
-    corr.name = id + "_correlation";
-    corr.title =
-        fmt::format("{}: residual correlations with their {:g} % bands (the cross-correlation prewhitened)",
-                    m.model, 100 * m.residuals.confidence);
-    corr.xlabel = "lag (samples)";
-    PlotPanel pa, pc;
-    std::vector<double> la, lc;
-    for (int k = 0; k <= m.residuals.lags; ++k) la.push_back(k);
-    for (int k = -m.residuals.lags; k <= m.residuals.lags; ++k) lc.push_back(k);
-    pa.ylabel = "autocorrelation of e";
-    pa.series.push_back({"whiteness", la, m.residuals.autocorr, {}, "impulses", 1, 3});
-    pa.hlines = {m.residuals.band, -m.residuals.band};
-    pc.ylabel = "cross-corr. e, " + m.input_name + " (prewhitened)";
-    pc.series.push_back(
-        {"independence (lag > 0: past input)", lc, m.residuals.crosscorr, {}, "impulses", 3, 3});
-    pc.hlines = {m.residuals.band, -m.residuals.band};
-    corr.panels = {pa, pc};
-    plot(corr);
-    if (m.u.size() >= 64) {
-      const double fs = 1.0 / ((m.t.back() - m.t.front()) / static_cast<double>(m.t.size() - 1));
-      const Spectrum sp = WelchSpectrum(m.u, fs, std::min<std::size_t>(512, m.u.size()));
-      Figure spec;
-      spec.name = id + "_input_spectrum";
-      spec.title = fmt::format("{}: input spectrum ({} holds 95 % of its power in {:.2f}-{:.2f} Hz)", m.model,
-                               m.input_name, sp.band_lo_hz, sp.band_hi_hz);
-      spec.xlabel = "frequency (Hz)";
-      PlotPanel ps;
-      ps.ylabel = "PSD (1/Hz)";
-      ps.logy = true;
-      std::vector<double> fx(sp.freq_hz.begin() + 1, sp.freq_hz.end()), py(sp.psd.begin() + 1, sp.psd.end());
-      for (double& v : py) v = std::max(v, 1e-16);
-      ps.series.push_back({"Welch PSD", fx, py, {}, "lines", 1, 1.5});
-      spec.panels = {ps};
-      plot(spec);
-      h << fmt::format("<p>Excitation: 95 % of the input's power lies in {:.2f}-{:.2f} Hz.</p>\n",
-                       sp.band_lo_hz, sp.band_hi_hz);
-    }
-    if (m.model != "yaw") {
-      const Bode b = ModelBode(m.estimate, m.estimate_std, freq);
-      Figure bode;
-      bode.name = id + "_bode";
-      bode.title = m.model + ": Bode plot with the 90 % band of its parameters' uncertainty";
-      bode.xlabel = "frequency (Hz)";
-      bode.logx = true;
-      PlotPanel pm, pp;
-      pm.ylabel = "magnitude (dB)";
-      pm.series.push_back({"uncertainty (5-95 %)", freq, b.mag_lo, b.mag_hi, "lines", 1, 1});
-      pm.series.push_back({"identified", freq, b.mag_db, {}, "lines", 1, 2});
-      pp.ylabel = "phase (deg)";
-      pp.series.push_back({"uncertainty (5-95 %)", freq, b.phase_lo, b.phase_hi, "lines", 2, 1});
-      pp.series.push_back({"identified", freq, b.phase_deg, {}, "lines", 2, 2});
-      bode.panels = {pm, pp};
-      plot(bode);
-    }
-    // The flight's own frequency response (composite, with coherence and random-error bands),
-    // the identified model drawn over it: the frequency-domain view of the same check. The yaw
-    // model's is its motors' response conditioned on its second input, p q (as its fit's).
-    const bool two_inputs = !m.w.empty();
-    if (m.u.size() >= 160 && m.u.size() == m.y.size() && (!two_inputs || m.w.size() == m.u.size())) {
-      const double fs = 1.0 / ((m.t.back() - m.t.front()) / static_cast<double>(m.t.size() - 1));
-      try {
-        const FrequencyResponseEstimate r =
-            two_inputs ? CompositeTwoInputResponse({{m.u, m.w, m.y}}, fs, {}).Response(0)
-                       : CompositeFrequencyResponse({{m.u, m.y}}, fs, {});
-        std::vector<std::complex<double>> hm;
-        for (double f : r.freq_hz) hm.push_back(FrequencyResponse(m.estimate, 2 * std::numbers::pi * f));
-        std::string msg;
-        if (!PlotFrequencyResponse(
-                dir, id + "_frf",
-                fmt::format("{}: {} -> {} on {}, and the model", m.model, m.input_name, m.output_name, m.log),
-                r, {{"identified", hm}}, 0.6, &msg)) {
-          out.plotted = false;
-          out.message = msg;
-        }
-        out.figures.push_back(id + "_frf");
-      } catch (const Error& e) {
-        h << "<p>No frequency response of this flight: " << Html(e.what()) << ".</p>\n";
-      }
-    }
-    for (const char* kind : {"_fit", "_residuals", "_correlation", "_input_spectrum", "_bode", "_frf"}) {
-      const std::string stem = id + kind;
-      if (std::find(out.figures.begin(), out.figures.end(), stem) == out.figures.end()) continue;
-      h << "<figure><a href=\"" << stem << ".png\"><img src=\"" << stem << ".svg\" alt=\"" << stem
-        << "\"></a><figcaption>" << stem
-        << ".svg (also .png; numbers in .dat, script in .gp)</figcaption></figure>\n";
-    }
-  }
-  for (std::size_t j = 0; j < rep.full.size(); ++j) {
-    const FullModelCheck& f = rep.full[j];
-    const std::string id = fmt::format("full{}", j + 1);
-    h << "<h2>Full model on " << Html(f.log) << " (gyro " << f.mode << " mode; Figures 3.32-3.35)</h2>\n";
-    h << "<table><tr><th class=\"l\">channel</th><th>RMSE</th><th>max error</th><th>limit</th></tr>\n";
-    for (std::size_t c = 0; c < f.channels.size(); ++c) {
-      h << fmt::format("<tr><td class=\"l\">{}</td><td>{:.3g}</td><td>{:.3g}</td><td>{:.3g}</td></tr>\n",
-                       f.channels[c], f.rmse[c], f.max_error[c], f.limit[c]);
-    }
-    h << "</table>\n";
-    Figure fig;
-    fig.name = id;
-    fig.title = "gyro-in-the-loop plant on the recorded sticks: measured and predicted";
-    fig.xlabel = "time (s)";
-    for (std::size_t c = 0; c < f.channels.size(); ++c) {
-      PlotPanel p;
-      p.ylabel = f.channels[c] + (c < 3 ? " (rad/s)" : " (m/s^2)");
-      p.series.push_back({"measured", f.t, f.measured[c], {}, "lines", 5, 1});
-      p.series.push_back({"predicted", f.t, f.predicted[c], {}, "lines", 2, 1.3});
-      fig.panels.push_back(p);
-    }
-    plot(fig);
-    h << "<figure><a href=\"" << id << ".png\"><img src=\"" << id << ".svg\" alt=\"" << id
-      << "\"></a></figure>\n";
-  }
+  for (std::size_t i = 0; i < rep.models.size(); ++i) WriteModelSection(h, rep.models[i], i, freq, plot);
+  for (std::size_t j = 0; j < rep.full.size(); ++j) WriteFullModelSection(h, rep.full[j], j, plot);
   h << "<h2>How to read this page</h2><p>See docs/validation.md. Fit is 100 (1 - |y - y&#770;| / |y - mean "
        "y|); the "
        "residual correlations should stay inside the dashed 99 % bands: outside in the autocorrelation means "
