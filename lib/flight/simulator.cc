@@ -406,9 +406,10 @@ class ChannelTable {
   std::vector<std::vector<double>> data_;
 };
 
-SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
-  const GyroPlantParams gp = GyroParamsFromVehicle(vehicle);
-  const FullModelConstants fc = gp.body;
+namespace {
+
+// The flight's length, checked against the rate and the size a simulated flight may have.
+double CheckedDuration(const SimOptions& opt) {
   double duration = opt.duration;
   for (const auto& i : kScenarios) {
     if (i.s == opt.scenario && duration <= 0) duration = i.duration;
@@ -421,6 +422,220 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
     throw Error(fmt::format("{:g} s at {:g} Hz is {:.4g} samples, above the {} a simulated flight may have",
                             duration, opt.rate_hz, duration * opt.rate_hz, kMaxSimSamples));
   }
+  return duration;
+}
+
+bool FlownByAutopilot(Scenario s) {
+  return s == Scenario::kAttitudeRegulation || s == Scenario::kAttitudeTracking ||
+         s == Scenario::kAttitudeSweep || s == Scenario::kPositionHold;
+}
+
+// The autopilot's phase of a scenario: engaged bumplessly at engage_at, its references (a
+// sinusoid of varying amplitude when tracking, the position where the switch was flipped when
+// holding), the pilot keeping the altitude (section 4.5).
+class AutopilotPhase {
+ public:
+  AutopilotPhase(const VehicleFile& vehicle, const SimOptions& opt, const GyroPlantParams& gp,
+                 const Eigen::Vector3d& home)
+      : opt_(opt),
+        active_(FlownByAutopilot(opt.scenario)),
+        ap_(GainsFromVehicle(vehicle.params, opt.tuned_gains), gp, opt.gyro_mode),
+        hold_(home.head<2>()) {}
+  static constexpr double kEngageAt = 5.0;
+  bool active() const { return active_; }
+  bool On(double tk) const { return active_ && tk >= kEngageAt; }
+
+  // The controller's command at tk (NaN when the scenario has no autopilot), its references in refs.
+  GyroInputs Command(double tk, const Measurement& m, const GyroInputs& manual, double dt,
+                     AutopilotRefs* refs) {
+    AutopilotRefs& r = *refs;
+    if (active_ && tk >= kEngageAt && !engaged_) hold_ = m.s.pos.head<2>();
+    r.x = hold_(0);
+    r.y = hold_(1);
+    GyroInputs ctl{NAN, NAN, NAN, NAN};
+    if (!active_) return ctl;
+    if (opt_.scenario == Scenario::kAttitudeTracking) {
+      // A sinusoid of varying amplitude (Figure 4.5): 5 to 15 degrees at 0.1 Hz on roll and pitch.
+      const double a = (10 + 5 * std::sin(2 * std::numbers::pi * 0.02 * tk)) / kDeg;
+      r.phi = a * std::sin(2 * std::numbers::pi * 0.1 * tk);
+      r.theta = a * std::sin(2 * std::numbers::pi * 0.1 * tk + std::numbers::pi / 2);
+    }
+    r.position = opt_.scenario == Scenario::kPositionHold;
+    AutopilotInputs ai{m.s.pos(0), m.s.pos(1), m.s.vel_ned(0), m.s.vel_ned(1), m.s.eul(0),
+                       m.s.eul(1), m.s.eul(2), m.s.rate(0),    m.s.rate(1),    m.s.rate(2)};
+    if (On(tk) && !engaged_) {
+      ap_.Engage(manual, ai, r);  // bumpless: the fail-safe switch flips to autopilot
+      engaged_ = true;
+    }
+    ctl = ap_.Update(ai, &r, dt);
+    ctl.uth = manual.uth;  // the pilot keeps the altitude (section 4.5)
+    return ctl;
+  }
+
+ private:
+  const SimOptions& opt_;
+  bool active_;
+  Autopilot ap_;
+  bool engaged_ = false;
+  Eigen::Vector2d hold_;  // position hold: where the switch was flipped
+};
+
+// A logarithmic sweep added to the roll controller's output, as ArduPilot's SystemID mode injects
+// into the mixer: 0.1 Hz to 0.4 of the loop rate over 120 s from 10 s, 0.05 of full input (eased in
+// and out over a second), the references held at 0. The log's ctl_ua is the controller's output,
+// ua what the gyro receives: their difference the injection (crossid margins LOG
+// --controller-output ctl_ua --plant-input ua).
+void InjectSweep(const SimOptions& opt, double tk, GyroInputs* u) {
+  ChirpOptions c;
+  c.f0_hz = 0.1;
+  c.f1_hz = 0.4 * opt.rate_hz;
+  c.duration_s = 120;
+  c.logarithmic = true;
+  c.rate_hz = opt.rate_hz;
+  const double tau = tk - 10.0;
+  if (tau >= 0 && tau <= c.duration_s) {
+    double ph = 0, f = 0;
+    ChirpPhase(c, tau, &ph, &f);
+    const double edge = std::min(1.0, std::min(tau, c.duration_s - tau));
+    u->ua =
+        std::clamp(u->ua + 0.05 * (0.5 - 0.5 * std::cos(std::numbers::pi * edge)) * std::sin(ph), -1.0, 1.0);
+  }
+}
+
+// One sample of the log: what the INS reports, and what was commanded.
+void LogSample(ChannelTable* data, std::size_t k, const Measurement& m, const VehicleState& s,
+               const GyroInputs& u, const Eigen::Vector4d& motors_now, double mode, const GyroInputs& ctl,
+               const AutopilotRefs& refs, bool autopilot) {
+  const Eigen::Vector3d& p = m.s.pos;
+  data->Put(k, {{"x", p(0)},
+                {"y", p(1)},
+                {"z", p(2)},
+                {"vn", m.s.vel_ned(0)},
+                {"ve", m.s.vel_ned(1)},
+                {"vd", m.s.vel_ned(2)},
+                {"u", m.s.vel_body(0)},
+                {"v", m.s.vel_body(1)},
+                {"w", m.s.vel_body(2)},
+                {"phi", m.s.eul(0)},
+                {"theta", m.s.eul(1)},
+                {"psi", WrapPi(m.s.eul(2))},
+                {"p", m.s.rate(0)},
+                {"q", m.s.rate(1)},
+                {"r", m.s.rate(2)},
+                {"acx", m.s.accel(0)},
+                {"acy", m.s.accel(1)},
+                {"acz", m.s.accel(2)},
+                {"ua", u.ua},
+                {"ue", u.ue},
+                {"uth", u.uth},
+                {"ur", u.ur},
+                {"m1", motors_now(0)},
+                {"m2", motors_now(1)},
+                {"m3", motors_now(2)},
+                {"m4", motors_now(3)},
+                {"mode", mode},
+                {"ctl_ua", ctl.ua},
+                {"ctl_ue", ctl.ue},
+                {"ctl_uth", ctl.uth},
+                {"ctl_ur", ctl.ur},
+                {"ref_phi", autopilot ? refs.phi : NAN},
+                {"ref_theta", autopilot ? refs.theta : NAN},
+                {"ref_psi", autopilot ? refs.psi : NAN},
+                {"ref_x", refs.position ? refs.x : NAN},
+                {"ref_y", refs.position ? refs.y : NAN},
+                {"ref_z", NAN},
+                {"baro_alt", m.baro_alt},
+                {"gps_alt", m.gps_alt},
+                {"sat", s.saturated ? 1.0 : 0.0}});
+}
+
+// The hardware-in-the-loop tick hook's timing, a sample at a time, and its summary.
+struct LoopTiming {
+  std::vector<double> dt, compute, missed;
+  double jitter_sq = 0;
+  void Record(const SimOptions& opt, std::size_t k, const GyroInputs& u, double h, SimSummary* sum) {
+    double period = NAN, comp = NAN;
+    bool miss = false;
+    opt.tick_hook(k, u, &period, &comp, &miss);
+    dt.push_back(period);
+    compute.push_back(comp);
+    missed.push_back(miss ? 1.0 : 0.0);
+    if (std::isfinite(period) && k > 0) {
+      jitter_sq += (period - h) * (period - h);
+      sum->period_max = std::max(sum->period_max, period);
+    }
+    if (std::isfinite(comp)) sum->compute_max = std::max(sum->compute_max, comp);
+    if (miss) ++sum->missed_deadlines;
+  }
+  void Resize(std::size_t n) {
+    dt.resize(n);
+    compute.resize(n);
+    missed.resize(n);
+  }
+  // The channels loop_dt, loop_compute, loop_missed and the jitter, into the log.
+  void MoveInto(Dataset* d, SimSummary* sum) {
+    dt.resize(d->size(), NAN);
+    compute.resize(d->size(), NAN);
+    missed.resize(d->size(), 0.0);
+    d->AddChannel("loop_dt", std::move(dt));
+    d->AddChannel("loop_compute", std::move(compute));
+    d->AddChannel("loop_missed", std::move(missed));
+    sum->period_jitter_rms = d->size() > 1 ? std::sqrt(jitter_sq / static_cast<double>(d->size() - 1)) : 0;
+    d->metadata().Set("hil", "1");
+  }
+};
+
+// The autopilot's scores on the true state, once the switch-in transient is over.
+struct Scores {
+  double att_sq = 0, pos_sq = 0;
+  std::size_t att_n = 0, pos_n = 0;
+  void Add(const VehicleState& s, const AutopilotRefs& refs, SimSummary* sum) {
+    const double ea = std::max(std::abs(s.eul(0) - refs.phi), std::abs(s.eul(1) - refs.theta)) * kDeg;
+    sum->max_attitude_error_deg = std::max(sum->max_attitude_error_deg, ea);
+    att_sq += ea * ea;
+    ++att_n;
+    if (refs.position) {
+      const double ep = std::hypot(s.pos(0) - refs.x, s.pos(1) - refs.y);
+      sum->max_position_error_m = std::max(sum->max_position_error_m, ep);
+      pos_sq += ep * ep;
+      ++pos_n;
+    }
+  }
+  void Finish(SimSummary* sum) const {
+    sum->rms_attitude_error_deg = att_n ? std::sqrt(att_sq / static_cast<double>(att_n)) : 0;
+    sum->rms_position_error_m = pos_n ? std::sqrt(pos_sq / static_cast<double>(pos_n)) : 0;
+  }
+};
+
+bool Diverged(const VehicleState& s) {
+  return !std::isfinite(s.pos.norm()) || std::abs(s.eul(0)) > 1.4 || std::abs(s.eul(1)) > 1.4 ||
+         s.pos.norm() > 1e4;
+}
+
+// The log's metadata: how it was flown.
+void DescribeFlight(const SimOptions& opt, const std::string& axis, Dataset* d) {
+  d->set_source("simulate");
+  d->metadata().Set("rate_hz", FormatDouble(opt.rate_hz));
+  d->metadata().Set("gyro_mode", Name(opt.gyro_mode));
+  d->metadata().Set("scenario", ScenarioName(opt.scenario));
+  d->metadata().Set("plant", opt.plant == PlantKind::kGyro ? "gyro" : "full");
+  d->metadata().Set("seed", std::to_string(opt.seed));
+  if (!axis.empty()) d->metadata().Set("perturbed", axis);
+  d->metadata().Set("wind", fmt::format("mean {} {} {} m/s, gusts {} m/s", FormatDouble(opt.wind.mean(0)),
+                                        FormatDouble(opt.wind.mean(1)), FormatDouble(opt.wind.mean(2)),
+                                        FormatDouble(opt.wind.gust_std)));
+  d->metadata().Set(
+      "note",
+      fmt::format("crossid simulate {} ({} plant, gyro in {} mode)", ScenarioName(opt.scenario),
+                  opt.plant == PlantKind::kGyro ? "gyro-in-the-loop" : "full 6-DOF", Name(opt.gyro_mode)));
+}
+
+}  // namespace
+
+SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
+  const GyroPlantParams gp = GyroParamsFromVehicle(vehicle);
+  const FullModelConstants fc = gp.body;
+  const double duration = CheckedDuration(opt);
   const double dt = 1.0 / opt.rate_hz;
   // Seeds of the independent random sources, all from the one seed.
   std::mt19937_64 seeder(opt.seed);
@@ -441,23 +656,15 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
   const std::string axis = SweptStick(opt);
   if (!axis.empty())
     pilot.SetSweep(axis, opt.profile ? *opt.profile : DefaultSweep(axis, opt.gyro_mode), 10.0);
-  const bool autopilot = opt.scenario == Scenario::kAttitudeRegulation ||
-                         opt.scenario == Scenario::kAttitudeTracking ||
-                         opt.scenario == Scenario::kAttitudeSweep || opt.scenario == Scenario::kPositionHold;
-  const double engage_at = 5.0;
-  Autopilot ap(GainsFromVehicle(vehicle.params, opt.tuned_gains), gp, opt.gyro_mode);
+  AutopilotPhase autopilot(vehicle, opt, gp, home);
   const auto n = static_cast<std::size_t>(std::floor(duration * opt.rate_hz + 1e-9)) + 1;
   ChannelTable data(n);
-  std::vector<double> loop_dt, loop_compute, loop_missed;
-  double jitter_sq = 0;
+  LoopTiming timing;
+  Scores scores;
   std::vector<double> t(n);
   SimResult res;
   GyroInputs u{gp.ua0, gp.ue0, gp.uth0, gp.ur0};
   GyroInputs stick_at = u;  // the pilot's stick at this tick
-  bool engaged = false;
-  Eigen::Vector2d hold = home.head<2>();  // position hold: where the switch was flipped
-  double att_sq = 0, pos_sq = 0;
-  std::size_t att_n = 0, pos_n = 0;
   Eigen::Vector3d w = wind.Step(0);
   for (std::size_t k = 0; k < n; ++k) {
     const double tk = static_cast<double>(k) * dt;
@@ -472,135 +679,23 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
     const GyroInputs manual = stick_at;
     const GyroInputs target = pilot.Command(tk + dt, m, home, dt);
     AutopilotRefs refs;
-    if (autopilot && tk >= engage_at && !engaged) hold = m.s.pos.head<2>();
-    refs.x = hold(0);
-    refs.y = hold(1);
-    const bool on = autopilot && tk >= engage_at;
-    double mode = on ? 1 : 0;
-    GyroInputs ctl{NAN, NAN, NAN, NAN};
-    if (autopilot) {
-      if (opt.scenario == Scenario::kAttitudeTracking) {
-        // A sinusoid of varying amplitude (Figure 4.5): 5 to 15 degrees at 0.1 Hz on roll and pitch.
-        const double a = (10 + 5 * std::sin(2 * std::numbers::pi * 0.02 * tk)) / kDeg;
-        refs.phi = a * std::sin(2 * std::numbers::pi * 0.1 * tk);
-        refs.theta = a * std::sin(2 * std::numbers::pi * 0.1 * tk + std::numbers::pi / 2);
-      }
-      refs.position = opt.scenario == Scenario::kPositionHold;
-      AutopilotInputs ai{m.s.pos(0), m.s.pos(1), m.s.vel_ned(0), m.s.vel_ned(1), m.s.eul(0),
-                         m.s.eul(1), m.s.eul(2), m.s.rate(0),    m.s.rate(1),    m.s.rate(2)};
-      if (on && !engaged) {
-        ap.Engage(manual, ai, refs);  // bumpless: the fail-safe switch flips to autopilot
-        engaged = true;
-      }
-      ctl = ap.Update(ai, &refs, dt);
-      ctl.uth = manual.uth;  // the pilot keeps the altitude (section 4.5)
-    }
+    const GyroInputs ctl = autopilot.Command(tk, m, manual, dt, &refs);
+    const bool on = autopilot.On(tk);
     u = on ? ctl : manual;
-    if (on && opt.scenario == Scenario::kAttitudeSweep) {
-      // A logarithmic sweep added to the roll controller's output, as ArduPilot's SystemID mode
-      // injects into the mixer: 0.1 Hz to 0.4 of the loop rate over 120 s from 10 s, 0.05 of full
-      // input (eased in and out over a second), the references held at 0. The log's ctl_ua is the
-      // controller's output, ua what the gyro receives: their difference the injection (crossid
-      // margins LOG --controller-output ctl_ua --plant-input ua).
-      ChirpOptions c;
-      c.f0_hz = 0.1;
-      c.f1_hz = 0.4 * opt.rate_hz;
-      c.duration_s = 120;
-      c.logarithmic = true;
-      c.rate_hz = opt.rate_hz;
-      const double tau = tk - 10.0;
-      if (tau >= 0 && tau <= c.duration_s) {
-        double ph = 0, f = 0;
-        ChirpPhase(c, tau, &ph, &f);
-        const double edge = std::min(1.0, std::min(tau, c.duration_s - tau));
-        u.ua = std::clamp(u.ua + 0.05 * (0.5 - 0.5 * std::cos(std::numbers::pi * edge)) * std::sin(ph), -1.0,
-                          1.0);
-      }
-    }
+    if (on && opt.scenario == Scenario::kAttitudeSweep) InjectSweep(opt, tk, &u);
     // The motor inputs at this tick, for the inputs just decided (the PWM measurement board
     // logs what the gyro sends the ESCs now; the gyro plant's motors follow the throttle).
     const Eigen::Vector4d motors_now = full ? full->MotorsNow(u) : Eigen::Vector4d::Constant(u.uth);
-    // Log the sample (what the INS reports, and what was commanded).
-    const Eigen::Vector3d& p = m.s.pos;
-    data.Put(k, {{"x", p(0)},
-                 {"y", p(1)},
-                 {"z", p(2)},
-                 {"vn", m.s.vel_ned(0)},
-                 {"ve", m.s.vel_ned(1)},
-                 {"vd", m.s.vel_ned(2)},
-                 {"u", m.s.vel_body(0)},
-                 {"v", m.s.vel_body(1)},
-                 {"w", m.s.vel_body(2)},
-                 {"phi", m.s.eul(0)},
-                 {"theta", m.s.eul(1)},
-                 {"psi", WrapPi(m.s.eul(2))},
-                 {"p", m.s.rate(0)},
-                 {"q", m.s.rate(1)},
-                 {"r", m.s.rate(2)},
-                 {"acx", m.s.accel(0)},
-                 {"acy", m.s.accel(1)},
-                 {"acz", m.s.accel(2)},
-                 {"ua", u.ua},
-                 {"ue", u.ue},
-                 {"uth", u.uth},
-                 {"ur", u.ur},
-                 {"m1", motors_now(0)},
-                 {"m2", motors_now(1)},
-                 {"m3", motors_now(2)},
-                 {"m4", motors_now(3)},
-                 {"mode", mode},
-                 {"ctl_ua", ctl.ua},
-                 {"ctl_ue", ctl.ue},
-                 {"ctl_uth", ctl.uth},
-                 {"ctl_ur", ctl.ur},
-                 {"ref_phi", autopilot ? refs.phi : NAN},
-                 {"ref_theta", autopilot ? refs.theta : NAN},
-                 {"ref_psi", autopilot ? refs.psi : NAN},
-                 {"ref_x", refs.position ? refs.x : NAN},
-                 {"ref_y", refs.position ? refs.y : NAN},
-                 {"ref_z", NAN},
-                 {"baro_alt", m.baro_alt},
-                 {"gps_alt", m.gps_alt},
-                 {"sat", s.saturated ? 1.0 : 0.0}});
-    if (opt.tick_hook) {
-      double period = NAN, compute = NAN;
-      bool missed = false;
-      opt.tick_hook(k, u, &period, &compute, &missed);
-      loop_dt.push_back(period);
-      loop_compute.push_back(compute);
-      loop_missed.push_back(missed ? 1.0 : 0.0);
-      if (std::isfinite(period) && k > 0) {
-        jitter_sq += (period - dt) * (period - dt);
-        res.summary.period_max = std::max(res.summary.period_max, period);
-      }
-      if (std::isfinite(compute)) res.summary.compute_max = std::max(res.summary.compute_max, compute);
-      if (missed) ++res.summary.missed_deadlines;
-    }
-    // Scores (true state) over the autopilot phase, once the switch-in transient is over.
-    if (on && tk >= engage_at + 2.0) {
-      const double ea = std::max(std::abs(s.eul(0) - refs.phi), std::abs(s.eul(1) - refs.theta)) * kDeg;
-      res.summary.max_attitude_error_deg = std::max(res.summary.max_attitude_error_deg, ea);
-      att_sq += ea * ea;
-      ++att_n;
-      if (refs.position) {
-        const double ep = std::hypot(s.pos(0) - refs.x, s.pos(1) - refs.y);
-        res.summary.max_position_error_m = std::max(res.summary.max_position_error_m, ep);
-        pos_sq += ep * ep;
-        ++pos_n;
-      }
-    }
+    LogSample(&data, k, m, s, u, motors_now, on ? 1 : 0, ctl, refs, autopilot.active());
+    if (opt.tick_hook) timing.Record(opt, k, u, dt, &res.summary);
+    if (on && tk >= AutopilotPhase::kEngageAt + 2.0) scores.Add(s, refs, &res.summary);
     res.summary.max_tilt_deg =
         std::max(res.summary.max_tilt_deg, std::max(std::abs(s.eul(0)), std::abs(s.eul(1))) * kDeg);
-    if (!std::isfinite(s.pos.norm()) || std::abs(s.eul(0)) > 1.4 || std::abs(s.eul(1)) > 1.4 ||
-        s.pos.norm() > 1e4) {
+    if (Diverged(s)) {
       res.summary.diverged = true;
       t.resize(k + 1);
       data.Resize(k + 1);
-      if (opt.tick_hook) {
-        loop_dt.resize(k + 1);
-        loop_compute.resize(k + 1);
-        loop_missed.resize(k + 1);
-      }
+      if (opt.tick_hook) timing.Resize(k + 1);
       break;
     }
     if (k + 1 < n) {
@@ -622,36 +717,12 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
     stick_at = target;
   }
   res.summary.duration = t.back();
-  res.summary.rms_attitude_error_deg = att_n ? std::sqrt(att_sq / static_cast<double>(att_n)) : 0;
-  res.summary.rms_position_error_m = pos_n ? std::sqrt(pos_sq / static_cast<double>(pos_n)) : 0;
+  scores.Finish(&res.summary);
   Dataset& d = res.log;
-  d.set_source("simulate");
-  d.metadata().Set("rate_hz", FormatDouble(opt.rate_hz));
-  d.metadata().Set("gyro_mode", Name(opt.gyro_mode));
-  d.metadata().Set("scenario", ScenarioName(opt.scenario));
-  d.metadata().Set("plant", opt.plant == PlantKind::kGyro ? "gyro" : "full");
-  d.metadata().Set("seed", std::to_string(opt.seed));
-  if (!axis.empty()) d.metadata().Set("perturbed", axis);
-  d.metadata().Set("wind", fmt::format("mean {} {} {} m/s, gusts {} m/s", FormatDouble(opt.wind.mean(0)),
-                                       FormatDouble(opt.wind.mean(1)), FormatDouble(opt.wind.mean(2)),
-                                       FormatDouble(opt.wind.gust_std)));
-  d.metadata().Set(
-      "note",
-      fmt::format("crossid simulate {} ({} plant, gyro in {} mode)", ScenarioName(opt.scenario),
-                  opt.plant == PlantKind::kGyro ? "gyro-in-the-loop" : "full 6-DOF", Name(opt.gyro_mode)));
+  DescribeFlight(opt, axis, &d);
   d.mutable_t() = std::move(t);
   data.MoveInto(&d);
-  if (opt.tick_hook) {
-    loop_dt.resize(d.size(), NAN);
-    loop_compute.resize(d.size(), NAN);
-    loop_missed.resize(d.size(), 0.0);
-    d.AddChannel("loop_dt", std::move(loop_dt));
-    d.AddChannel("loop_compute", std::move(loop_compute));
-    d.AddChannel("loop_missed", std::move(loop_missed));
-    res.summary.period_jitter_rms =
-        d.size() > 1 ? std::sqrt(jitter_sq / static_cast<double>(d.size() - 1)) : 0;
-    d.metadata().Set("hil", "1");
-  }
+  if (opt.tick_hook) timing.MoveInto(&d, &res.summary);
   return res;
 }
 
