@@ -247,63 +247,35 @@ NoiseModel FitNoiseModel(const std::vector<const std::vector<double>*>& residual
   return ChooseOrder(r, n, std::min<int>(max_order, static_cast<int>(n / 10)));
 }
 
-ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, const ResidualTestOptions& o) {
-  std::string why;
-  if (!o.IsValid(&why)) throw Error("residual analysis: " + why);
-  ResidualAnalysis r;
-  r.lags = o.lags;
-  r.confidence = o.confidence;
-  r.max_model_error = o.max_model_error;
-  const int nl = 8, nb = 1 + nl;
-  // The output's spread and the fit, each segment's residual and input means.
-  double n = 0, ysum = 0, sq = 0;
-  std::vector<double> me, mu;
-  for (const ResidualSegment& s : segs) {
-    if (s.y->size() != s.yhat->size() || s.y->size() != s.u->size())
-      throw Error("residual analysis: the output, model output and input differ in length");
-    double es = 0;
-    for (std::size_t k = 0; k < s.y->size(); ++k) {
-      const double e = (*s.y)[k] - (*s.yhat)[k];
-      sq += e * e;
-      es += e;
-      ysum += (*s.y)[k];
-    }
-    n += static_cast<double>(s.y->size());
-    me.push_back(s.y->empty() ? 0 : es / static_cast<double>(s.y->size()));
-    mu.push_back(Mean(*s.u));
-  }
-  const int max_order = std::min<int>(o.max_noise_order, static_cast<int>(n / 20));
-  if (n < 4.0 * (nb + o.lags) || n < 50)
-    throw Error(fmt::format("residual analysis: {} samples are too few for {} lags", n, o.lags));
-  const double ymean = ysum / n;
-  double yy = 0;
-  for (const ResidualSegment& s : segs)
-    for (double v : *s.y) yy += (v - ymean) * (v - ymean);
-  r.output_std = std::sqrt(yy / n);
-  r.fit = yy > 0 ? 100.0 * (1.0 - std::sqrt(sq / yy)) : -std::numeric_limits<double>::infinity();
-  constexpr std::size_t kBlock = 4096;
-  const auto residual_at = [&](std::size_t j, std::size_t k) {
-    return (*segs[j].y)[k] - (*segs[j].yhat)[k] - me[j];
-  };
+namespace {
 
-  // The residual's autocovariance: its correlations, its whiteness, its colour.
-  const int top = std::max(o.lags, max_order);
+// The residual's autocovariance at lags 0..top over every segment (each segment's mean removed),
+// divided by the sample count n.
+template <typename ResidualAt>
+std::vector<double> ResidualAutocovariance(const std::vector<ResidualSegment>& segs, int top, double n,
+                                           const ResidualAt& residual_at) {
+  constexpr std::size_t kBlock = 4096;
   std::vector<double> acov(static_cast<std::size_t>(top) + 1, 0.0);
-  {
-    Blocked eb(static_cast<std::size_t>(top), kBlock);
-    for (std::size_t j = 0; j < segs.size(); ++j) {
-      eb.Reset();
-      const std::size_t len = segs[j].y->size();
-      for (std::size_t c0 = 0; c0 < len; c0 += kBlock) {
-        const std::size_t m = std::min(kBlock, len - c0);
-        double* e = eb.cur();
-        for (std::size_t i = 0; i < m; ++i) e[i] = residual_at(j, c0 + i);
-        for (int lag = 0; lag <= top; ++lag) acov[static_cast<std::size_t>(lag)] += Dot(e, e - lag, m);
-        eb.Shift(m);
-      }
+  Blocked eb(static_cast<std::size_t>(top), kBlock);
+  for (std::size_t j = 0; j < segs.size(); ++j) {
+    eb.Reset();
+    const std::size_t len = segs[j].y->size();
+    for (std::size_t c0 = 0; c0 < len; c0 += kBlock) {
+      const std::size_t m = std::min(kBlock, len - c0);
+      double* e = eb.cur();
+      for (std::size_t i = 0; i < m; ++i) e[i] = residual_at(j, c0 + i);
+      for (int lag = 0; lag <= top; ++lag) acov[static_cast<std::size_t>(lag)] += Dot(e, e - lag, m);
+      eb.Shift(m);
     }
   }
   for (double& v : acov) v /= n;
+  return acov;
+}
+
+// Whiteness from the autocovariance: the correlations, their band, Ljung-Box Q, the noise's colour.
+void Whiteness(const std::vector<double>& acov, double n, int max_order, const ResidualTestOptions& o,
+               ResidualAnalysis* out) {
+  ResidualAnalysis& r = *out;
   r.autocorr.assign(static_cast<std::size_t>(o.lags) + 1, 0.0);
   const double z = NormalQuantile(o.confidence);
   for (int k = 0; k <= o.lags; ++k)
@@ -318,26 +290,32 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
   r.whiteness_q = n * (n + 2) * q;
   r.whiteness_p = boost::math::cdf(boost::math::complement(boost::math::chi_squared(o.lags), r.whiteness_q));
   r.white = r.whiteness_p >= 1 - o.confidence;
-  {
-    std::vector<double> head(acov.begin(), acov.begin() + max_order + 1);
-    r.noise = ChooseOrder(head, n, max_order);
-  }
+  std::vector<double> head(acov.begin(), acov.begin() + max_order + 1);
+  r.noise = ChooseOrder(head, n, max_order);
+}
 
-  // Dependence on the input: prewhitened by the noise's A(q), the residual regressed on the
-  // basis of the input; on the raw series, the same regression gives the model's own error.
-  r.basis = nb;
-  const double tau = o.time_scale_s > 0 ? o.time_scale_s : 2 * o.h;
-  r.basis_pole = std::clamp(std::exp(-o.h / tau), 0.0, 0.995);
-  const long delay_samples = std::lround(o.delay_s / o.h);
-  // Lag 0 is left out: a controller (or a simulated pilot) acting on the same sample's
-  // measurement puts that sample's noise into the input (feedback, not a model error).
-  const auto s0 = static_cast<std::size_t>(std::max(1L, delay_samples - 2));
-  const std::vector<double>& a = r.noise.a;
+// What the dependence test accumulates over the segments: the basis regressions of the prewhitened
+// and the raw residual on the input, the prewhitened cross-covariance at lags -L..L, and the
+// prewhitened series' sample count and energies.
+struct DependenceSums {
+  BasisRegression gw, graw;
+  std::vector<double> cross;
+  double nw = 0, ew2 = 0, vw2 = 0;
+  DependenceSums(int nl, double pole, int lags) : gw(nl, pole), graw(nl, pole), cross(2 * lags + 1, 0.0) {}
+};
+
+// The residual prewhitened by the noise's A(q) and the input likewise, block by block: the
+// residual regressed on the input's basis s0 samples back, and the cross-covariances.
+template <typename ResidualAt>
+void AccumulateDependence(const std::vector<ResidualSegment>& segs, const std::vector<double>& mu,
+                          const std::vector<double>& a, std::size_t s0, const ResidualTestOptions& o,
+                          const ResidualAt& residual_at, DependenceSums* sums) {
+  constexpr std::size_t kBlock = 4096;
   const std::size_t na = a.size();
   const std::size_t halo = std::max({static_cast<std::size_t>(o.lags), na, s0}) + 1;
-  BasisRegression gw(nl, r.basis_pole), graw(nl, r.basis_pole);
-  std::vector<double> cross(2 * static_cast<std::size_t>(o.lags) + 1, 0.0);
-  double nw = 0, ew2 = 0, vw2 = 0;
+  BasisRegression &gw = sums->gw, &graw = sums->graw;
+  std::vector<double>& cross = sums->cross;
+  double &nw = sums->nw, &ew2 = sums->ew2, &vw2 = sums->vw2;
   Blocked eb(halo, kBlock), ub(halo, kBlock), ewb(halo, kBlock), vwb(halo, kBlock);
   for (std::size_t j = 0; j < segs.size(); ++j) {
     for (Blocked* b : {&eb, &ub, &ewb, &vwb}) b->Reset();
@@ -391,10 +369,17 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
       for (Blocked* b : {&eb, &ub, &ewb, &vwb}) b->Shift(m);
     }
   }
+}
+
+// The prewhitened cross-correlation, its band and peak, and whether the input reacts to the output.
+void CrossCorrelation(const DependenceSums& sums, const ResidualTestOptions& o, ResidualAnalysis* out) {
+  ResidualAnalysis& r = *out;
+  const std::vector<double>& cross = sums.cross;
+  const double z = NormalQuantile(o.confidence);
   r.crosscorr.assign(cross.size(), 0.0);
-  const double norm = std::sqrt(ew2 * vw2);
+  const double norm = std::sqrt(sums.ew2 * sums.vw2);
   double peak = 0, future_peak = 0;
-  const double wband = z / std::sqrt(std::max(1.0, nw));
+  const double wband = z / std::sqrt(std::max(1.0, sums.nw));
   for (int lag = -o.lags; lag <= o.lags; ++lag) {
     const double c = norm > 0 ? cross[static_cast<std::size_t>(lag + o.lags)] / norm : 0;
     r.crosscorr[static_cast<std::size_t>(lag + o.lags)] = c;
@@ -406,10 +391,19 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
     }
   }
   r.feedback = r.cross_future_outside > 1 || future_peak > 1.5 * wband;
+}
+
+// The F test of the dependence, the noise's and the model error's size, the attainable fit.
+void DependenceStatistics(const DependenceSums& sums, double n, std::size_t segments, std::size_t na,
+                          const ResidualTestOptions& o, ResidualAnalysis* out) {
+  ResidualAnalysis& r = *out;
+  const int nb = r.basis;
+  const double nw = sums.nw;
+  const BasisRegression &gw = sums.gw, &graw = sums.graw;
   Eigen::VectorXd b;
   const Eigen::MatrixXd gram_w = gw.Gram(), gram_raw = na == 0 ? gram_w : graw.Gram();
   const double rss0 = gram_w(nb, nb), explained_w = std::min(rss0, Explained(gram_w, &b));
-  const double dof = nw - nb * static_cast<double>(segs.size());
+  const double dof = nw - nb * static_cast<double>(segments);
   if (rss0 > 0 && dof > 1) {
     const double rss1 = std::max(rss0 - explained_w, 1e-300 * rss0);
     r.dependence_f = (explained_w / nb) / (rss1 / dof);
@@ -418,7 +412,7 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
   }
   r.dependence_significant = r.dependence_p < 1 - o.confidence;
   const double ee = gram_raw(nb, nb), explained = std::min(ee, Explained(gram_raw, &b));
-  const double dof_raw = std::max(1.0, n - nb * static_cast<double>(segs.size()));
+  const double dof_raw = std::max(1.0, n - nb * static_cast<double>(segments));
   const double noise_var = std::max(0.0, ee - explained) / dof_raw;
   r.noise_std = std::sqrt(noise_var);
   // The model's error: what the basis explains, less what it explains of white noise by chance.
@@ -427,7 +421,11 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
   r.attainable_fit = r.output_std > 0 ? 100.0 * (1.0 - r.noise_std / r.output_std)
                                       : -std::numeric_limits<double>::infinity();
   r.independent = !r.dependence_significant || r.model_error_percent <= o.max_model_error;
+}
 
+// The residual tests' reading, in words.
+void Read(const ResidualTestOptions& o, ResidualAnalysis* out) {
+  ResidualAnalysis& r = *out;
   std::vector<std::string> said;
   const int pct = static_cast<int>(std::lround(100 * o.confidence));
   if (!r.independent) {
@@ -467,6 +465,65 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
   }
   if (said.empty()) said.push_back("white and independent of the input: nothing left to explain");
   for (const auto& s : said) r.reading += (r.reading.empty() ? "" : "; ") + s;
+}
+
+}  // namespace
+
+ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, const ResidualTestOptions& o) {
+  std::string why;
+  if (!o.IsValid(&why)) throw Error("residual analysis: " + why);
+  ResidualAnalysis r;
+  r.lags = o.lags;
+  r.confidence = o.confidence;
+  r.max_model_error = o.max_model_error;
+  const int nl = 8, nb = 1 + nl;
+  // The output's spread and the fit, each segment's residual and input means.
+  double n = 0, ysum = 0, sq = 0;
+  std::vector<double> me, mu;
+  for (const ResidualSegment& s : segs) {
+    if (s.y->size() != s.yhat->size() || s.y->size() != s.u->size())
+      throw Error("residual analysis: the output, model output and input differ in length");
+    double es = 0;
+    for (std::size_t k = 0; k < s.y->size(); ++k) {
+      const double e = (*s.y)[k] - (*s.yhat)[k];
+      sq += e * e;
+      es += e;
+      ysum += (*s.y)[k];
+    }
+    n += static_cast<double>(s.y->size());
+    me.push_back(s.y->empty() ? 0 : es / static_cast<double>(s.y->size()));
+    mu.push_back(Mean(*s.u));
+  }
+  const int max_order = std::min<int>(o.max_noise_order, static_cast<int>(n / 20));
+  if (n < 4.0 * (nb + o.lags) || n < 50)
+    throw Error(fmt::format("residual analysis: {} samples are too few for {} lags", n, o.lags));
+  const double ymean = ysum / n;
+  double yy = 0;
+  for (const ResidualSegment& s : segs)
+    for (double v : *s.y) yy += (v - ymean) * (v - ymean);
+  r.output_std = std::sqrt(yy / n);
+  r.fit = yy > 0 ? 100.0 * (1.0 - std::sqrt(sq / yy)) : -std::numeric_limits<double>::infinity();
+  const auto residual_at = [&](std::size_t j, std::size_t k) {
+    return (*segs[j].y)[k] - (*segs[j].yhat)[k] - me[j];
+  };
+
+  // The residual's autocovariance: its correlations, its whiteness, its colour.
+  Whiteness(ResidualAutocovariance(segs, std::max(o.lags, max_order), n, residual_at), n, max_order, o, &r);
+
+  // Dependence on the input: prewhitened by the noise's A(q), the residual regressed on the
+  // basis of the input; on the raw series, the same regression gives the model's own error.
+  r.basis = nb;
+  const double tau = o.time_scale_s > 0 ? o.time_scale_s : 2 * o.h;
+  r.basis_pole = std::clamp(std::exp(-o.h / tau), 0.0, 0.995);
+  const long delay_samples = std::lround(o.delay_s / o.h);
+  // Lag 0 is left out: a controller (or a simulated pilot) acting on the same sample's
+  // measurement puts that sample's noise into the input (feedback, not a model error).
+  const auto s0 = static_cast<std::size_t>(std::max(1L, delay_samples - 2));
+  DependenceSums sums(nl, r.basis_pole, o.lags);
+  AccumulateDependence(segs, mu, r.noise.a, s0, o, residual_at, &sums);
+  CrossCorrelation(sums, o, &r);
+  DependenceStatistics(sums, n, segs.size(), r.noise.a.size(), o, &r);
+  Read(o, &r);
   return r;
 }
 
