@@ -39,6 +39,126 @@ bool StepOptions::IsValid(double fs, std::string* why) const {
   return true;
 }
 
+namespace {
+
+// The windows' input RMS (after removing their means) and the bar below which a window's input does
+// not move: min_activity of their median.
+struct Windows {
+  std::vector<std::size_t> starts;
+  std::vector<double> rms;
+  double bar = 0;
+};
+
+Windows ActiveWindows(std::span<const double> x, std::size_t n, std::size_t step, const StepOptions& o) {
+  Windows w;
+  for (std::size_t s = 0; s + n <= x.size(); s += step) {
+    double m = 0, q = 0;
+    for (std::size_t i = 0; i < n; ++i) m += x[s + i];
+    m /= static_cast<double>(n);
+    for (std::size_t i = 0; i < n; ++i) q += (x[s + i] - m) * (x[s + i] - m);
+    w.starts.push_back(s);
+    w.rms.push_back(std::sqrt(q / static_cast<double>(n)));
+  }
+  std::vector<double> sorted = w.rms;
+  std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2),
+                   sorted.end());
+  w.bar = o.min_activity * sorted[sorted.size() / 2];
+  return w;
+}
+
+// The Wiener-Hopf equations of the impulse response h[0..len) in the window of n samples from s0:
+// R the input's lagged products, r the output's with them, u[k - i] taken from before the window
+// where the record has it (no edge effects). uc and yc are the caller's buffers.
+void WindowEquations(std::span<const double> x, std::span<const double> y, std::size_t s0, std::size_t n,
+                     std::size_t len, std::vector<double>& uc, std::vector<double>& yc, Eigen::MatrixXd& R,
+                     Eigen::VectorXd& r) {
+  double mx = 0, my = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    mx += x[s0 + i];
+    my += y[s0 + i];
+  }
+  mx /= static_cast<double>(n);
+  my /= static_cast<double>(n);
+  // uc[j] = u[s0 - len + j] - mean (held at the record's first sample before it), yc the output.
+  for (std::size_t j = 0; j < n + len; ++j) {
+    const std::ptrdiff_t at = static_cast<std::ptrdiff_t>(s0 + j) - static_cast<std::ptrdiff_t>(len);
+    uc[j] = x[static_cast<std::size_t>(std::max<std::ptrdiff_t>(0, at))] - mx;
+  }
+  for (std::size_t i = 0; i < n; ++i) yc[i] = y[s0 + i] - my;
+  // R_ab = sum_k u[k - a] u[k - b], r_a = sum_k y[k] u[k - a], k over the window: the first
+  // column and r by dot products, the rest down each diagonal (R_{a+1,b+1} is R_ab with one
+  // product entering at the window's start and one leaving at its end).
+  const auto at = [&](std::size_t lag, std::size_t i) { return uc[len - lag + i]; };
+  for (std::size_t a = 0; a < len; ++a) {
+    double ra = 0, c0 = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      ra += yc[i] * at(a, i);
+      c0 += at(a, i) * at(0, i);
+    }
+    r(static_cast<Eigen::Index>(a)) = ra;
+    R(static_cast<Eigen::Index>(a), 0) = c0;
+  }
+  for (std::size_t a = 1; a < len; ++a) {
+    for (std::size_t b = 1; b <= a; ++b) {
+      // lags (a, b) from (a - 1, b - 1): index i of lag a is index i - 1 of lag a - 1
+      R(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(b)) =
+          R(static_cast<Eigen::Index>(a - 1), static_cast<Eigen::Index>(b - 1)) + at(a, 0) * at(b, 0) -
+          at(a, n) * at(b, n);
+    }
+  }
+}
+
+// The mean response's figures: its final value, 10 / 50 / 90 % crossings, overshoot, 2 % settling,
+// and what it does not reach.
+void Characterise(std::size_t len, double fs, StepResponse* o) {
+  StepResponse& out = *o;
+  // The figures of the mean response.
+  const std::size_t tail = std::max<std::size_t>(1, len / 5);
+  double fin = 0;
+  for (std::size_t i = len - tail; i < len; ++i) fin += out.mean[i];
+  fin /= static_cast<double>(tail);
+  out.final_value = fin;
+  std::vector<std::string> missing;
+  // In units of the final value; before lag 0 the response is 0 (causal), so a loop that answers
+  // within a sample still has its crossings (between -1 and 0 samples).
+  const auto first_reaching = [&](double fraction) {
+    for (std::size_t i = 0; i < len; ++i) {
+      const double a = i ? out.mean[i - 1] / fin : 0.0, b = out.mean[i] / fin;
+      if (a < fraction && b >= fraction) return (static_cast<double>(i) - 1 + (fraction - a) / (b - a)) / fs;
+    }
+    return std::numeric_limits<double>::quiet_NaN();
+  };
+  if (!(std::abs(fin) > 0)) {
+    out.note = "the response settles at 0: no rise, overshoot or settling";
+    out.delay_s = out.t10_s = out.t90_s = out.rise_time_s = out.settling_time_s = NAN;
+    return;
+  }
+  out.t10_s = first_reaching(0.1);
+  out.t90_s = first_reaching(0.9);
+  out.delay_s = first_reaching(0.5);
+  out.rise_time_s = out.t90_s - out.t10_s;
+  double peak = 0;
+  for (double v : out.mean) peak = std::max(peak, v / fin);
+  out.overshoot_percent = std::max(0.0, 100 * (peak - 1));
+  std::size_t last_out = 0;
+  bool ever = false;
+  for (std::size_t i = 0; i < len; ++i) {
+    if (std::abs(out.mean[i] / fin - 1) > 0.02) {
+      last_out = i;
+      ever = true;
+    }
+  }
+  out.settling_time_s = ever ? static_cast<double>(last_out + 1) / fs : 0.0;
+  if (ever && last_out + 1 >= len - tail) {
+    missing.push_back("it does not settle within 2 % inside the response's length: lengthen --length");
+    out.settling_time_s = NAN;
+  }
+  if (std::isnan(out.t90_s)) missing.push_back("it never reaches 90 % of its final value");
+  for (const auto& m : missing) out.note += (out.note.empty() ? "" : "; ") + m;
+}
+
+}  // namespace
+
 StepResponse EstimateStepResponse(std::span<const double> x_in, std::span<const double> y_in, double fs_in,
                                   const StepOptions& o) {
   std::string why;
@@ -75,20 +195,10 @@ StepResponse EstimateStepResponse(std::span<const double> x_in, std::span<const 
   const std::size_t step =
       std::max<std::size_t>(1, static_cast<std::size_t>(std::floor(n * (1 - o.overlap))));
   // The windows' input RMS (after removing their means), to leave out those where it does not move.
-  std::vector<std::size_t> starts;
-  std::vector<double> rms;
-  for (std::size_t s = 0; s + n <= x.size(); s += step) {
-    double m = 0, q = 0;
-    for (std::size_t i = 0; i < n; ++i) m += x[s + i];
-    m /= static_cast<double>(n);
-    for (std::size_t i = 0; i < n; ++i) q += (x[s + i] - m) * (x[s + i] - m);
-    starts.push_back(s);
-    rms.push_back(std::sqrt(q / static_cast<double>(n)));
-  }
-  std::vector<double> sorted = rms;
-  std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2),
-                   sorted.end());
-  const double bar = o.min_activity * sorted[sorted.size() / 2];
+  const Windows w = ActiveWindows(x, n, step, o);
+  const std::vector<std::size_t>& starts = w.starts;
+  const std::vector<double>& rms = w.rms;
+  const double bar = w.bar;
   StepResponse out;
   out.windows_total = starts.size();
   out.decimation = dec;
@@ -102,41 +212,7 @@ StepResponse EstimateStepResponse(std::span<const double> x_in, std::span<const 
   std::vector<double> uc(n + len), yc(n);
   for (std::size_t k = 0; k < starts.size(); ++k) {
     if (!(rms[k] > bar) || !(rms[k] > 0)) continue;
-    const std::size_t s0 = starts[k];
-    double mx = 0, my = 0;
-    for (std::size_t i = 0; i < n; ++i) {
-      mx += x[s0 + i];
-      my += y[s0 + i];
-    }
-    mx /= static_cast<double>(n);
-    my /= static_cast<double>(n);
-    // uc[j] = u[s0 - len + j] - mean (held at the record's first sample before it), yc the output.
-    for (std::size_t j = 0; j < n + len; ++j) {
-      const std::ptrdiff_t at = static_cast<std::ptrdiff_t>(s0 + j) - static_cast<std::ptrdiff_t>(len);
-      uc[j] = x[static_cast<std::size_t>(std::max<std::ptrdiff_t>(0, at))] - mx;
-    }
-    for (std::size_t i = 0; i < n; ++i) yc[i] = y[s0 + i] - my;
-    // R_ab = sum_k u[k - a] u[k - b], r_a = sum_k y[k] u[k - a], k over the window: the first
-    // column and r by dot products, the rest down each diagonal (R_{a+1,b+1} is R_ab with one
-    // product entering at the window's start and one leaving at its end).
-    const auto at = [&](std::size_t lag, std::size_t i) { return uc[len - lag + i]; };
-    for (std::size_t a = 0; a < len; ++a) {
-      double ra = 0, c0 = 0;
-      for (std::size_t i = 0; i < n; ++i) {
-        ra += yc[i] * at(a, i);
-        c0 += at(a, i) * at(0, i);
-      }
-      r(static_cast<Eigen::Index>(a)) = ra;
-      R(static_cast<Eigen::Index>(a), 0) = c0;
-    }
-    for (std::size_t a = 1; a < len; ++a) {
-      for (std::size_t b = 1; b <= a; ++b) {
-        // lags (a, b) from (a - 1, b - 1): index i of lag a is index i - 1 of lag a - 1
-        R(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(b)) =
-            R(static_cast<Eigen::Index>(a - 1), static_cast<Eigen::Index>(b - 1)) + at(a, 0) * at(b, 0) -
-            at(a, n) * at(b, n);
-      }
-    }
+    WindowEquations(x, y, starts[k], n, len, uc, yc, R, r);
     const double lambda = o.regularisation * R.diagonal().mean();
     R.diagonal().array() += lambda;
     const Eigen::VectorXd h = R.selfadjointView<Eigen::Lower>().llt().solve(r);
@@ -162,49 +238,7 @@ StepResponse EstimateStepResponse(std::span<const double> x_in, std::span<const 
     out.lo.push_back(mean - half);
     out.hi.push_back(mean + half);
   }
-  // The figures of the mean response.
-  const std::size_t tail = std::max<std::size_t>(1, len / 5);
-  double fin = 0;
-  for (std::size_t i = len - tail; i < len; ++i) fin += out.mean[i];
-  fin /= static_cast<double>(tail);
-  out.final_value = fin;
-  std::vector<std::string> missing;
-  // In units of the final value; before lag 0 the response is 0 (causal), so a loop that answers
-  // within a sample still has its crossings (between -1 and 0 samples).
-  const auto first_reaching = [&](double fraction) {
-    for (std::size_t i = 0; i < len; ++i) {
-      const double a = i ? out.mean[i - 1] / fin : 0.0, b = out.mean[i] / fin;
-      if (a < fraction && b >= fraction) return (static_cast<double>(i) - 1 + (fraction - a) / (b - a)) / fs;
-    }
-    return std::numeric_limits<double>::quiet_NaN();
-  };
-  if (!(std::abs(fin) > 0)) {
-    out.note = "the response settles at 0: no rise, overshoot or settling";
-    out.delay_s = out.t10_s = out.t90_s = out.rise_time_s = out.settling_time_s = NAN;
-    return out;
-  }
-  out.t10_s = first_reaching(0.1);
-  out.t90_s = first_reaching(0.9);
-  out.delay_s = first_reaching(0.5);
-  out.rise_time_s = out.t90_s - out.t10_s;
-  double peak = 0;
-  for (double v : out.mean) peak = std::max(peak, v / fin);
-  out.overshoot_percent = std::max(0.0, 100 * (peak - 1));
-  std::size_t last_out = 0;
-  bool ever = false;
-  for (std::size_t i = 0; i < len; ++i) {
-    if (std::abs(out.mean[i] / fin - 1) > 0.02) {
-      last_out = i;
-      ever = true;
-    }
-  }
-  out.settling_time_s = ever ? static_cast<double>(last_out + 1) / fs : 0.0;
-  if (ever && last_out + 1 >= len - tail) {
-    missing.push_back("it does not settle within 2 % inside the response's length: lengthen --length");
-    out.settling_time_s = NAN;
-  }
-  if (std::isnan(out.t90_s)) missing.push_back("it never reaches 90 % of its final value");
-  for (const auto& m : missing) out.note += (out.note.empty() ? "" : "; ") + m;
+  Characterise(len, fs, &out);
   return out;
 }
 
