@@ -7,6 +7,7 @@
 #include <cmath>
 #include <complex>
 #include <limits>
+#include <memory>
 #include <numbers>
 
 #include "common/error.h"
@@ -170,19 +171,13 @@ double ResponseTimeScale(const ProcessModel& m, double f_hz) {
   return std::isfinite(tau) ? tau : 0.0;
 }
 
-FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& ex, const ModelStructure& s,
-                                      const ProcessModel& start, const FrequencyFitOptions& o) {
-  if (ex.empty()) throw Error("no experiment to fit");
-  std::string why;
-  if (!o.IsValid(&why)) throw Error(why);
-  // The yaw model has a second input, the gyroscopic p q of eq. 3.23: its response is the motor
-  // input's conditioned on p q (the two-input composite's first response, its partial coherence),
-  // so that a p q correlated with the motors is not taken for them.
-  const bool two_inputs = s.kind == ModelKind::kYaw;
-  if (two_inputs && !o.references.empty())
-    throw Error(ex[0].source,
-                "the yaw model's response is conditioned on its second input (p q), not "
-                "taken from a reference: fit it without --reference");
+namespace {
+
+// The flights' composite response (two-input, conditioned on p q, for yaw; through the reference
+// when one is given: the closed loop's input and output responses to it), naming the flight in an
+// error.
+FrequencyResponseEstimate FlightResponse(const std::vector<Experiment>& ex, bool two_inputs,
+                                         const ProcessModel& start, const FrequencyFitOptions& o) {
   std::vector<Record> records;
   std::vector<TwoInputRecord> two;
   for (const Experiment& e : ex) {
@@ -218,6 +213,13 @@ FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& ex, const M
   } catch (const Error& e) {
     throw Error(ex[0].source, e.what());  // the response's reason, naming the flight
   }
+  return out.response;
+}
+
+// The frequencies the fit uses: coherent enough, inside the band, a finite nonzero response.
+std::vector<std::size_t> FittedFrequencies(const std::vector<Experiment>& ex, const FrequencyFitOptions& o,
+                                           FrequencyFitResult* fit) {
+  FrequencyFitResult& out = *fit;
   const FrequencyResponseEstimate& r = out.response;
   out.in_band.assign(r.freq_hz.size(), false);
   std::vector<std::size_t> at;
@@ -239,17 +241,26 @@ FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& ex, const M
   out.points = at.size();
   out.band_lo_hz = r.freq_hz[at.front()];
   out.band_hi_hz = r.freq_hz[at.back()];
-  const Layout l = MakeLayout(s, start, o, ex[0].h);
-  out.hold = Intersample{ex[0].h, s.zero_order_hold};
+  return at;
+}
+
+// The bounded least squares of the weighted residuals (numeric central differences), from the
+// start's free parameters x; returns the cost function for the bounds' Jacobian.
+std::unique_ptr<ceres::DynamicNumericDiffCostFunction<Residuals, ceres::CENTRAL>> SolveWeighted(
+    const FrequencyResponseEstimate& r, const std::vector<std::size_t>& at, const Layout& l,
+    const ProcessModel& start, const FrequencyFitOptions& o, std::vector<double>* xv,
+    FrequencyFitResult* fit) {
+  FrequencyFitResult& out = *fit;
+  std::vector<double>& x = *xv;
   const int np = static_cast<int>(l.free.size());
-  std::vector<double> x(l.free.size());
-  for (std::size_t k = 0; k < l.free.size(); ++k) x[k] = l.full[l.free[k]];
-  auto* cost = new ceres::DynamicNumericDiffCostFunction<Residuals, ceres::CENTRAL>(
+  auto cost = std::make_unique<ceres::DynamicNumericDiffCostFunction<Residuals, ceres::CENTRAL>>(
       new Residuals{r, at, l, start, out.hold});
   cost->AddParameterBlock(np);
   cost->SetNumResiduals(static_cast<int>(2 * at.size()));
-  ceres::Problem problem;
-  problem.AddResidualBlock(cost, nullptr, x.data());
+  ceres::Problem::Options po;
+  po.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(po);
+  problem.AddResidualBlock(cost.get(), nullptr, x.data());
   for (int k = 0; k < np; ++k) {
     const auto u = static_cast<std::size_t>(k);
     if (std::isfinite(l.lo[u])) problem.SetParameterLowerBound(x.data(), k, l.lo[u]);
@@ -267,6 +278,16 @@ FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& ex, const M
   out.report = sum.BriefReport();
   out.model = ModelOf(l, start, x.data());
   out.cost = 2 * sum.final_cost;  // Ceres' cost is half the sum of squares
+  return cost;
+}
+
+// The Cramer-Rao bounds and insensitivities of the free parameters at the optimum x; the standard
+// deviations of every parameter of the layout (NaN for the fixed, a tied one's its partner's).
+std::vector<double> Bounds(const ceres::CostFunction& costf, const std::vector<std::size_t>& at,
+                           const Layout& l, const std::vector<double>& x, FrequencyFitResult* fit) {
+  FrequencyFitResult& out = *fit;
+  const ceres::CostFunction* cost = &costf;
+  const int np = static_cast<int>(l.free.size());
   // The Cramer-Rao bounds: the weighted residuals' Jacobian at the optimum, scaled by the fit's own
   // residual variance (J over the degrees of freedom); the insensitivity holds the others fixed.
   std::vector<double> res(2 * at.size()), jac(res.size() * l.free.size());
@@ -301,6 +322,34 @@ FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& ex, const M
   }
   if (l.tied >= 0 && l.tied_to >= 0)
     sd[static_cast<std::size_t>(l.tied)] = sd[static_cast<std::size_t>(l.tied_to)];
+  return sd;
+}
+
+}  // namespace
+
+FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& ex, const ModelStructure& s,
+                                      const ProcessModel& start, const FrequencyFitOptions& o) {
+  if (ex.empty()) throw Error("no experiment to fit");
+  std::string why;
+  if (!o.IsValid(&why)) throw Error(why);
+  // The yaw model has a second input, the gyroscopic p q of eq. 3.23: its response is the motor
+  // input's conditioned on p q (the two-input composite's first response, its partial coherence),
+  // so that a p q correlated with the motors is not taken for them.
+  const bool two_inputs = s.kind == ModelKind::kYaw;
+  if (two_inputs && !o.references.empty())
+    throw Error(ex[0].source,
+                "the yaw model's response is conditioned on its second input (p q), not "
+                "taken from a reference: fit it without --reference");
+  FrequencyFitResult out;
+  out.response = FlightResponse(ex, two_inputs, start, o);
+  const FrequencyResponseEstimate& r = out.response;
+  const std::vector<std::size_t> at = FittedFrequencies(ex, o, &out);
+  const Layout l = MakeLayout(s, start, o, ex[0].h);
+  out.hold = Intersample{ex[0].h, s.zero_order_hold};
+  std::vector<double> x(l.free.size());
+  for (std::size_t k = 0; k < l.free.size(); ++k) x[k] = l.full[l.free[k]];
+  const auto cost = SolveWeighted(r, at, l, start, o, &x, &out);
+  const std::vector<double> sd = Bounds(*cost, at, l, x, &out);
   out.model_std = WithParameterValues(start, sd);
   JudgeFrequencyFit(o, &out);
   return out;
