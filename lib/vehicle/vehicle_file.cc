@@ -109,23 +109,47 @@ Inertia ReadInertia(const Reader& r, const YAML::Node& n, const std::string& key
   return {r.Required(n, key, "Jxx", sign), r.Required(n, key, "Jyy", sign), r.Required(n, key, "Jzz", sign)};
 }
 
-FirstOrderRate<> ReadFirstOrder(const Reader& r, const YAML::Node& n, const std::string& key) {
+// A model's section, read from the model's declared parameters (lib/model/models.h): a gain or a
+// zero any number, a time constant or a damping ratio positive, the delay optional (0) and not
+// negative; of poles that may be listed in any order, those after the first may be left out (tied
+// to it, as Table 3.7 gives the hover poles).
+template <typename M>
+M ReadModel(const Reader& r, const YAML::Node& n, const std::string& key) {
   CheckStatistics(r, n, key);
-  FirstOrderRate<> m;
-  m.K = r.Required(n, key, "K", Sign::kAny);
-  m.tau = r.Required(n, key, "tau", Sign::kPositive);
-  m.delay = r.Optional(n, key, "delay", Sign::kNonNegative).value_or(0.0);
-  return m;
-}
-
-GyroHover<> ReadSecondOrder(const Reader& r, const YAML::Node& n, const std::string& key) {
-  CheckStatistics(r, n, key);
-  GyroHover<> m;
-  m.K = r.Required(n, key, "K", Sign::kAny);
-  m.tau1 = r.Required(n, key, "tau1", Sign::kPositive);
-  m.tau2 = r.Optional(n, key, "tau2", Sign::kPositive).value_or(m.tau1);
-  m.delay = r.Optional(n, key, "delay", Sign::kNonNegative).value_or(0.0);
-  return m;
+  const ProcessModel like = M{};
+  const std::vector<ParameterInfo> declared = DeclaredParameters(like);
+  std::vector<double> v(declared.size(), 0.0);
+  constexpr bool kInterchangeable = [] {
+    if constexpr (requires { M::kInterchangeablePoles; }) {
+      return M::kInterchangeablePoles;
+    } else {
+      return false;
+    }
+  }();
+  std::optional<double> first_pole;
+  for (std::size_t i = 0; i < declared.size(); ++i) {
+    const std::string name(declared[i].name);
+    switch (declared[i].role) {
+      case ParameterRole::kDelay:
+        v[i] = r.Optional(n, key, name.c_str(), Sign::kNonNegative).value_or(0.0);
+        break;
+      case ParameterRole::kTimeConstant:
+        if (first_pole && kInterchangeable) {
+          v[i] = r.Optional(n, key, name.c_str(), Sign::kPositive).value_or(*first_pole);
+        } else {
+          v[i] = r.Required(n, key, name.c_str(), Sign::kPositive);
+          if (!first_pole) first_pole = v[i];
+        }
+        break;
+      case ParameterRole::kDamping:
+        v[i] = r.Required(n, key, name.c_str(), Sign::kPositive);
+        break;
+      default:
+        v[i] = r.Required(n, key, name.c_str(), Sign::kAny);
+        break;
+    }
+  }
+  return std::get<M>(WithParameterValues(like, v));
 }
 
 PidGains ReadPid(const Reader& r, const YAML::Node& n, const std::string& key);
@@ -236,6 +260,127 @@ void CheckFinite(const YAML::Node& n, const std::string& key, const std::string&
   }
 }
 
+// The vehicle group: mass, arm length, drag, the CG and the inertia (each axis checked; the typed
+// view holds the inertia once all three are known).
+void ReadVehicleGroup(const Reader& r, const YAML::Node& v, VehicleParams* out_vehicle) {
+  VehicleParams& vp = *out_vehicle;
+  vp.mass = r.Optional(v, "vehicle", "mass", Sign::kPositive);
+  vp.arm_length = r.Optional(v, "vehicle", "arm_length", Sign::kPositive);
+  vp.drag = r.Optional(v, "vehicle", "drag", Sign::kNonNegative);
+  if (const YAML::Node cg = v["cg"]; r.Map(cg, "vehicle.cg")) {
+    Inertia c;  // three lengths, not moments: any sign
+    for (const auto& kv : cg) {
+      const std::string axis = r.Key(kv.first, "vehicle.cg");
+      const double x = r.Number(kv.second, "vehicle.cg." + axis, Sign::kAny);
+      if (axis == "x")
+        c.Jxx = x;
+      else if (axis == "y")
+        c.Jyy = x;
+      else if (axis == "z")
+        c.Jzz = x;
+      else
+        r.Fail("vehicle.cg." + axis, "is not an axis (x, y or z)");
+    }
+    vp.cg = std::array<double, 3>{c.Jxx, c.Jyy, c.Jzz};
+  }
+  if (const YAML::Node j = v["inertia"]; r.Map(j, "vehicle.inertia")) {
+    // A rig may have measured only some axes so far: each is checked; the typed view holds
+    // the inertia once all three are known.
+    for (const char* k : {"Jxx", "Jyy", "Jzz"}) r.Optional(j, "vehicle.inertia", k, Sign::kPositive);
+    if (j["Jxx"] && j["Jyy"] && j["Jzz"]) vp.inertia = ReadInertia(r, j, "vehicle.inertia", Sign::kPositive);
+    if (const YAML::Node s = j["std"]; r.Map(s, "vehicle.inertia.std")) {
+      for (const char* k : {"Jxx", "Jyy", "Jzz"}) r.Optional(s, "vehicle.inertia.std", k, Sign::kNonNegative);
+      if (s["Jxx"] && s["Jyy"] && s["Jzz"])
+        vp.inertia_std = ReadInertia(r, s, "vehicle.inertia.std", Sign::kNonNegative);
+    }
+  }
+}
+
+void ReadRotor(const Reader& r, const YAML::Node& n, RotorParams* rotor) {
+  rotor->K_f = r.Optional(n, "rotor", "K_f", Sign::kPositive);
+  rotor->tau_f = r.Optional(n, "rotor", "tau_f", Sign::kPositive);
+  rotor->K_v = r.Optional(n, "rotor", "K_v", Sign::kPositive);
+  rotor->K_omega = r.Optional(n, "rotor", "K_omega", Sign::kPositive);
+  rotor->d = r.Optional(n, "rotor", "d", Sign::kPositive);
+  CheckStatistics(r, n, "rotor");
+}
+
+void ReadGyro(const Reader& r, const YAML::Node& g, Vehicle* vehicle) {
+  Vehicle& out = *vehicle;
+  if (const YAML::Node h = g["hover"]; r.Map(h, "gyro.hover")) {
+    if (r.Map(h["roll"], "gyro.hover.roll"))
+      out.gyro_hover.roll = ReadModel<GyroHover<>>(r, h["roll"], "gyro.hover.roll");
+    if (r.Map(h["pitch"], "gyro.hover.pitch"))
+      out.gyro_hover.pitch = ReadModel<GyroHover<>>(r, h["pitch"], "gyro.hover.pitch");
+    if (r.Map(h["yaw_rate"], "gyro.hover.yaw_rate"))
+      out.gyro_hover.yaw_rate = ReadModel<FirstOrderRate<>>(r, h["yaw_rate"], "gyro.hover.yaw_rate");
+  }
+  if (const YAML::Node c = g["cruise"]; r.Map(c, "gyro.cruise")) {
+    if (r.Map(c["roll_rate"], "gyro.cruise.roll_rate"))
+      out.gyro_cruise.roll_rate = ReadModel<FirstOrderRate<>>(r, c["roll_rate"], "gyro.cruise.roll_rate");
+    if (r.Map(c["pitch_rate"], "gyro.cruise.pitch_rate"))
+      out.gyro_cruise.pitch_rate = ReadModel<FirstOrderRate<>>(r, c["pitch_rate"], "gyro.cruise.pitch_rate");
+    if (r.Map(c["yaw_rate"], "gyro.cruise.yaw_rate"))
+      out.gyro_cruise.yaw_rate = ReadModel<FirstOrderRate<>>(r, c["yaw_rate"], "gyro.cruise.yaw_rate");
+  }
+}
+
+// The trim: its inputs within -1..1, its attitude, and the other groups identify trim writes.
+TrimParams ReadTrim(const Reader& r, const YAML::Node& t, const std::string& name) {
+  TrimParams tp;
+  if (const YAML::Node i = t["inputs"]; r.Map(i, "trim.inputs")) {
+    tp.ua = r.Optional(i, "trim.inputs", "ua", Sign::kAny).value_or(0);
+    tp.ue = r.Optional(i, "trim.inputs", "ue", Sign::kAny).value_or(0);
+    tp.uth = r.Optional(i, "trim.inputs", "uth", Sign::kAny).value_or(0);
+    tp.ur = r.Optional(i, "trim.inputs", "ur", Sign::kAny).value_or(0);
+  }
+  if (const YAML::Node a = t["attitude"]; r.Map(a, "trim.attitude")) {
+    tp.phi = r.Optional(a, "trim.attitude", "phi", Sign::kAny).value_or(0);
+    tp.theta = r.Optional(a, "trim.attitude", "theta", Sign::kAny).value_or(0);
+    tp.psi = r.Optional(a, "trim.attitude", "psi", Sign::kAny).value_or(0);
+  }
+  // The other groups identify trim writes: maps of numbers, each checked.
+  for (const char* group : {"rates", "velocity", "acceleration", "motors", "std"}) {
+    const std::string g = std::string("trim.") + group;
+    if (const YAML::Node m = t[group]; r.Map(m, g)) {
+      for (const auto& kv : m) r.Number(kv.second, g + "." + r.Key(kv.first, g), Sign::kAny);
+    }
+  }
+  for (const double* v : {&tp.ua, &tp.ue, &tp.uth, &tp.ur}) {
+    if (std::abs(*v) > 1) throw Error(name, fmt::format("trim.inputs must lie in -1..1, found {}", *v));
+  }
+  return tp;
+}
+
+ServoParams ReadServo(const Reader& r, const YAML::Node& s, const std::string& name) {
+  ServoParams sp;
+  if (const YAML::Node ch = s["channels"]; r.Map(ch, "servo.channels")) {
+    std::set<int> used;
+    for (const auto& kv : ch) {
+      const std::string input = r.Key(kv.first, "servo.channels");
+      const std::string key = "servo.channels." + input;
+      const double v = r.Number(kv.second, key, Sign::kNonNegative);
+      if (v != std::floor(v) || v > 23)
+        r.Fail(key, fmt::format("must be a servo output 0..23, found {}", r.Describe(kv.second)));
+      if (!used.insert(static_cast<int>(v)).second) r.Fail(key, fmt::format("uses output {} twice", v));
+      sp.channels[input] = static_cast<int>(v);
+    }
+  }
+  if (const YAML::Node p = s["pulse_us"]; r.Map(p, "servo.pulse_us")) {
+    sp.pulse_min_us = r.Optional(p, "servo.pulse_us", "min", Sign::kPositive).value_or(sp.pulse_min_us);
+    sp.pulse_center_us =
+        r.Optional(p, "servo.pulse_us", "center", Sign::kPositive).value_or(sp.pulse_center_us);
+    sp.pulse_max_us = r.Optional(p, "servo.pulse_us", "max", Sign::kPositive).value_or(sp.pulse_max_us);
+  }
+  if (!(sp.pulse_min_us < sp.pulse_center_us && sp.pulse_center_us < sp.pulse_max_us) ||
+      sp.pulse_min_us < 250 || sp.pulse_max_us > 2750) {
+    throw Error(name, fmt::format("servo.pulse_us must satisfy 250 <= min < center < max <= 2750 us, found "
+                                  "{} {} {}",
+                                  sp.pulse_min_us, sp.pulse_center_us, sp.pulse_max_us));
+  }
+  return sp;
+}
+
 }  // namespace
 
 Vehicle ReadVehicle(const YAML::Node& root, const std::string& name) {
@@ -250,124 +395,16 @@ Vehicle ReadVehicle(const YAML::Node& root, const std::string& name) {
     }
   }
   CheckFinite(root, "", name);
-  if (const YAML::Node v = root["vehicle"]; r.Map(v, "vehicle")) {
-    out.vehicle.mass = r.Optional(v, "vehicle", "mass", Sign::kPositive);
-    out.vehicle.arm_length = r.Optional(v, "vehicle", "arm_length", Sign::kPositive);
-    out.vehicle.drag = r.Optional(v, "vehicle", "drag", Sign::kNonNegative);
-    if (const YAML::Node cg = v["cg"]; r.Map(cg, "vehicle.cg")) {
-      Inertia c;  // three lengths, not moments: any sign
-      for (const auto& kv : cg) {
-        const std::string axis = r.Key(kv.first, "vehicle.cg");
-        const double x = r.Number(kv.second, "vehicle.cg." + axis, Sign::kAny);
-        if (axis == "x")
-          c.Jxx = x;
-        else if (axis == "y")
-          c.Jyy = x;
-        else if (axis == "z")
-          c.Jzz = x;
-        else
-          r.Fail("vehicle.cg." + axis, "is not an axis (x, y or z)");
-      }
-      out.vehicle.cg = std::array<double, 3>{c.Jxx, c.Jyy, c.Jzz};
-    }
-    if (const YAML::Node j = v["inertia"]; r.Map(j, "vehicle.inertia")) {
-      // A rig may have measured only some axes so far: each is checked; the typed view holds
-      // the inertia once all three are known.
-      for (const char* k : {"Jxx", "Jyy", "Jzz"}) r.Optional(j, "vehicle.inertia", k, Sign::kPositive);
-      if (j["Jxx"] && j["Jyy"] && j["Jzz"])
-        out.vehicle.inertia = ReadInertia(r, j, "vehicle.inertia", Sign::kPositive);
-      if (const YAML::Node s = j["std"]; r.Map(s, "vehicle.inertia.std")) {
-        for (const char* k : {"Jxx", "Jyy", "Jzz"})
-          r.Optional(s, "vehicle.inertia.std", k, Sign::kNonNegative);
-        if (s["Jxx"] && s["Jyy"] && s["Jzz"])
-          out.vehicle.inertia_std = ReadInertia(r, s, "vehicle.inertia.std", Sign::kNonNegative);
-      }
-    }
-  }
-  if (const YAML::Node n = root["rotor"]; r.Map(n, "rotor")) {
-    out.rotor.K_f = r.Optional(n, "rotor", "K_f", Sign::kPositive);
-    out.rotor.tau_f = r.Optional(n, "rotor", "tau_f", Sign::kPositive);
-    out.rotor.K_v = r.Optional(n, "rotor", "K_v", Sign::kPositive);
-    out.rotor.K_omega = r.Optional(n, "rotor", "K_omega", Sign::kPositive);
-    out.rotor.d = r.Optional(n, "rotor", "d", Sign::kPositive);
-    CheckStatistics(r, n, "rotor");
-  }
-  if (const YAML::Node g = root["gyro"]; r.Map(g, "gyro")) {
-    if (const YAML::Node h = g["hover"]; r.Map(h, "gyro.hover")) {
-      if (r.Map(h["roll"], "gyro.hover.roll"))
-        out.gyro_hover.roll = ReadSecondOrder(r, h["roll"], "gyro.hover.roll");
-      if (r.Map(h["pitch"], "gyro.hover.pitch"))
-        out.gyro_hover.pitch = ReadSecondOrder(r, h["pitch"], "gyro.hover.pitch");
-      if (r.Map(h["yaw_rate"], "gyro.hover.yaw_rate"))
-        out.gyro_hover.yaw_rate = ReadFirstOrder(r, h["yaw_rate"], "gyro.hover.yaw_rate");
-    }
-    if (const YAML::Node c = g["cruise"]; r.Map(c, "gyro.cruise")) {
-      if (r.Map(c["roll_rate"], "gyro.cruise.roll_rate"))
-        out.gyro_cruise.roll_rate = ReadFirstOrder(r, c["roll_rate"], "gyro.cruise.roll_rate");
-      if (r.Map(c["pitch_rate"], "gyro.cruise.pitch_rate"))
-        out.gyro_cruise.pitch_rate = ReadFirstOrder(r, c["pitch_rate"], "gyro.cruise.pitch_rate");
-      if (r.Map(c["yaw_rate"], "gyro.cruise.yaw_rate"))
-        out.gyro_cruise.yaw_rate = ReadFirstOrder(r, c["yaw_rate"], "gyro.cruise.yaw_rate");
-    }
-  }
-  if (const YAML::Node t = root["trim"]; r.Map(t, "trim")) {
-    TrimParams tp;
-    if (const YAML::Node i = t["inputs"]; r.Map(i, "trim.inputs")) {
-      tp.ua = r.Optional(i, "trim.inputs", "ua", Sign::kAny).value_or(0);
-      tp.ue = r.Optional(i, "trim.inputs", "ue", Sign::kAny).value_or(0);
-      tp.uth = r.Optional(i, "trim.inputs", "uth", Sign::kAny).value_or(0);
-      tp.ur = r.Optional(i, "trim.inputs", "ur", Sign::kAny).value_or(0);
-    }
-    if (const YAML::Node a = t["attitude"]; r.Map(a, "trim.attitude")) {
-      tp.phi = r.Optional(a, "trim.attitude", "phi", Sign::kAny).value_or(0);
-      tp.theta = r.Optional(a, "trim.attitude", "theta", Sign::kAny).value_or(0);
-      tp.psi = r.Optional(a, "trim.attitude", "psi", Sign::kAny).value_or(0);
-    }
-    // The other groups identify trim writes: maps of numbers, each checked.
-    for (const char* group : {"rates", "velocity", "acceleration", "motors", "std"}) {
-      const std::string g = std::string("trim.") + group;
-      if (const YAML::Node m = t[group]; r.Map(m, g)) {
-        for (const auto& kv : m) r.Number(kv.second, g + "." + r.Key(kv.first, g), Sign::kAny);
-      }
-    }
-    for (const double* v : {&tp.ua, &tp.ue, &tp.uth, &tp.ur}) {
-      if (std::abs(*v) > 1) throw Error(name, fmt::format("trim.inputs must lie in -1..1, found {}", *v));
-    }
-    out.trim = tp;
-  }
+  if (const YAML::Node v = root["vehicle"]; r.Map(v, "vehicle")) ReadVehicleGroup(r, v, &out.vehicle);
+  if (const YAML::Node n = root["rotor"]; r.Map(n, "rotor")) ReadRotor(r, n, &out.rotor);
+  if (const YAML::Node g = root["gyro"]; r.Map(g, "gyro")) ReadGyro(r, g, &out);
+  if (const YAML::Node t = root["trim"]; r.Map(t, "trim")) out.trim = ReadTrim(r, t, name);
   if (const YAML::Node c = root["control"]; r.Map(c, "control")) {
     ReadLoops(r, c, "control", &out.control);
     if (const YAML::Node t = c["tuned"]; r.Map(t, "control.tuned"))
       ReadLoops(r, t, "control.tuned", &out.control.tuned);
   }
-  if (const YAML::Node s = root["servo"]; r.Map(s, "servo")) {
-    ServoParams sp;
-    if (const YAML::Node ch = s["channels"]; r.Map(ch, "servo.channels")) {
-      std::set<int> used;
-      for (const auto& kv : ch) {
-        const std::string input = r.Key(kv.first, "servo.channels");
-        const std::string key = "servo.channels." + input;
-        const double v = r.Number(kv.second, key, Sign::kNonNegative);
-        if (v != std::floor(v) || v > 23)
-          r.Fail(key, fmt::format("must be a servo output 0..23, found {}", r.Describe(kv.second)));
-        if (!used.insert(static_cast<int>(v)).second) r.Fail(key, fmt::format("uses output {} twice", v));
-        sp.channels[input] = static_cast<int>(v);
-      }
-    }
-    if (const YAML::Node p = s["pulse_us"]; r.Map(p, "servo.pulse_us")) {
-      sp.pulse_min_us = r.Optional(p, "servo.pulse_us", "min", Sign::kPositive).value_or(sp.pulse_min_us);
-      sp.pulse_center_us =
-          r.Optional(p, "servo.pulse_us", "center", Sign::kPositive).value_or(sp.pulse_center_us);
-      sp.pulse_max_us = r.Optional(p, "servo.pulse_us", "max", Sign::kPositive).value_or(sp.pulse_max_us);
-    }
-    if (!(sp.pulse_min_us < sp.pulse_center_us && sp.pulse_center_us < sp.pulse_max_us) ||
-        sp.pulse_min_us < 250 || sp.pulse_max_us > 2750) {
-      throw Error(name, fmt::format("servo.pulse_us must satisfy 250 <= min < center < max <= 2750 us, found "
-                                    "{} {} {}",
-                                    sp.pulse_min_us, sp.pulse_center_us, sp.pulse_max_us));
-    }
-    out.servo = sp;
-  }
+  if (const YAML::Node s = root["servo"]; r.Map(s, "servo")) out.servo = ReadServo(r, s, name);
   return out;
 }
 
