@@ -205,32 +205,132 @@ std::string DataflashLog::Text(const DataflashType& t, std::size_t row, int colu
   return s;
 }
 
+namespace {
+
+// The FMT type, which describes itself (a log's own FMT of FMT replaces it).
+DataflashType FmtOfFmt(std::vector<std::string>* warnings) {
+  DataflashType f;
+  f.id = kFmtId;
+  f.length = kFmtLength;
+  f.name = "FMT";
+  f.format = "BBnNZ";
+  f.columns = {"Type", "Length", "Name", "Format", "Columns"};
+  Layout(&f, warnings);
+  return f;
+}
+
+// A FMT message's type, declared for the messages after it (the same FMT again, a restarted log,
+// keeps one type).
+void DeclareType(const char* payload, DataflashLog* out) {
+  DataflashLog& log = *out;
+  const std::string& b = log.bytes;
+  DataflashType nt;
+  nt.id = Get<std::uint8_t>(payload);
+  nt.length = Get<std::uint8_t>(payload + 1);
+  nt.name = CString(payload + 2, 4);
+  nt.format = CString(payload + 6, 16);
+  const std::string cols = CString(payload + 22, 64);
+  if (!cols.empty()) nt.columns = Split(cols, ',');
+  if (nt.id != kFmtId) {
+    Layout(&nt, &log.warnings);
+    const int old = log.by_id[static_cast<std::size_t>(nt.id)];
+    if (old >= 0 && log.types[static_cast<std::size_t>(old)].name == nt.name &&
+        log.types[static_cast<std::size_t>(old)].format == nt.format) {
+      // The same FMT again (a log restarted): keep the messages under one type.
+    } else {
+      log.by_id[static_cast<std::size_t>(nt.id)] = static_cast<int>(log.types.size());
+      nt.base = b.data();
+      log.types.push_back(std::move(nt));
+    }
+  }
+}
+
+// What FMTU, UNIT and MULT messages say, applied once all are read (a FMTU may come before its
+// UNIT); PARM values go to the log's parameters.
+struct UnitTables {
+  std::map<char, std::string> unit_names;
+  std::map<char, double> mult_values;
+  std::vector<std::pair<int, std::pair<std::string, std::string>>> fmtu;  // type index -> unit, mult ids
+
+  void Read(const DataflashType& t, DataflashLog* out) {
+    DataflashLog& log = *out;
+    if (!t.decodable) return;
+    if (t.name == "FMTU") {
+      const int ft = t.Column("FmtType"), ui = t.Column("UnitIds"), mi = t.Column("MultIds");
+      const std::size_t row = t.count - 1;
+      // It describes the type that holds the id now (a FMTU before its type's FMT describes nothing).
+      const double ftype = ft >= 0 ? log.Value(t, row, ft) : -1;  // FmtType is a byte ('B')
+      const int at = ftype >= 0 && ftype < 256 ? log.by_id[static_cast<std::size_t>(ftype)] : -1;
+      if (at >= 0 && ui >= 0 && mi >= 0) fmtu.push_back({at, {log.Text(t, row, ui), log.Text(t, row, mi)}});
+    } else if (t.name == "UNIT") {
+      const int ci = t.Column("Id"), cl = t.Column("Label");
+      if (ci >= 0 && cl >= 0)
+        unit_names[static_cast<char>(static_cast<int>(log.Value(t, t.count - 1, ci)))] =
+            log.Text(t, t.count - 1, cl);
+    } else if (t.name == "MULT") {
+      const int ci = t.Column("Id"), cm = t.Column("Mult");
+      if (ci >= 0 && cm >= 0)
+        mult_values[static_cast<char>(static_cast<int>(log.Value(t, t.count - 1, ci)))] =
+            log.Value(t, t.count - 1, cm);
+    } else if (t.name == "PARM") {
+      const int cn = t.Column("Name"), cv = t.Column("Value");
+      if (cn >= 0 && cv >= 0)
+        log.parameters.push_back({log.Text(t, t.count - 1, cn), log.Value(t, t.count - 1, cv)});
+    }
+  }
+
+  // Each described type's units and multipliers, the units named as DFReader names them.
+  void Apply(DataflashLog* out) const {
+    DataflashLog& log = *out;
+    for (const auto& [index, ids] : fmtu) {
+      DataflashType& t = log.types[static_cast<std::size_t>(index)];
+      t.units.assign(t.columns.size(), "");
+      t.multipliers.assign(t.columns.size(), std::numeric_limits<double>::quiet_NaN());
+      for (std::size_t c = 0; c < t.columns.size(); ++c) {
+        if (c < ids.second.size()) {
+          const auto mu = mult_values.find(ids.second[c]);
+          if (mu != mult_values.end() && ids.second[c] != '-' && ids.second[c] != '?')
+            t.multipliers[c] = mu->second;
+        }
+        if (c >= ids.first.size()) continue;
+        const auto un = unit_names.find(ids.first[c]);
+        t.units[c] = un != unit_names.end() ? un->second : "UNKNOWN";
+        // The unit of the stored number, as DFReader names it: the multiplier as an SI prefix ("s" at
+        // 1e-6 is "µs"), except for the fields whose format already scales them (c C e E L). MULT holds
+        // float32 values widened (1e-6 is 9.99999997e-07): compared to 1e-6 relative.
+        const char f = c < t.format.size() ? t.format[c] : '?';
+        const double m = t.multipliers[c];
+        if (un == unit_names.end() || !std::isfinite(m) || std::abs(m - 1) < 1e-6 || std::strchr("cCeEL", f))
+          continue;
+        const auto near = [m](double p) { return std::abs(m / p - 1) < 1e-6; };
+        const char* prefix = near(1e-1)   ? "d"
+                             : near(1e-2) ? "c"
+                             : near(1e-3) ? "m"
+                             : near(1e-6) ? "µ"
+                             : near(1e-9) ? "n"
+                                          : nullptr;
+        t.units[c] = prefix ? prefix + t.units[c] : fmt::format("{:g} {}", m, t.units[c]);
+      }
+    }
+  }
+};
+
+}  // namespace
+
 DataflashLog ParseDataflash(std::string bytes, const std::string& name) {
   DataflashLog log;
   log.path = name;
   log.bytes = std::move(bytes);
   const std::string& b = log.bytes;
   // The FMT type describes itself; a log's own FMT of FMT replaces this one.
-  {
-    DataflashType f;
-    f.id = kFmtId;
-    f.length = kFmtLength;
-    f.name = "FMT";
-    f.format = "BBnNZ";
-    f.columns = {"Type", "Length", "Name", "Format", "Columns"};
-    Layout(&f, &log.warnings);
-    log.by_id[kFmtId] = 0;  // the type of each id byte: the per-message lookup
-    log.types.push_back(std::move(f));
-  }
+  log.by_id[kFmtId] = 0;  // the type of each id byte: the per-message lookup
+  log.types.push_back(FmtOfFmt(&log.warnings));
   log.types[0].base = b.data();
   const auto* u = reinterpret_cast<const unsigned char*>(b.data());
   const std::size_t n = b.size();
   std::size_t pos = 0, garbage_runs = 0;
   bool in_garbage = false;
-  // FMTU, UNIT and MULT are applied once all are read (a FMTU may come before its UNIT).
-  std::map<char, std::string> unit_names;
-  std::map<char, double> mult_values;
-  std::vector<std::pair<int, std::pair<std::string, std::string>>> fmtu;  // type index -> unit, mult ids
+  UnitTables tables;  // FMTU, UNIT and MULT, applied once all are read
   while (pos + 3 <= n) {
     if (u[pos] != kHead1 || u[pos + 1] != kHead2) {
       ++log.skipped_bytes;
@@ -264,82 +364,16 @@ DataflashLog ParseDataflash(std::string bytes, const std::string& name) {
     ++t.count;
     ++log.messages;
     if (id == kFmtId) {
-      DataflashType nt;
-      nt.id = Get<std::uint8_t>(payload);
-      nt.length = Get<std::uint8_t>(payload + 1);
-      nt.name = CString(payload + 2, 4);
-      nt.format = CString(payload + 6, 16);
-      const std::string cols = CString(payload + 22, 64);
-      if (!cols.empty()) nt.columns = Split(cols, ',');
-      if (nt.id != kFmtId) {
-        Layout(&nt, &log.warnings);
-        const int old = log.by_id[static_cast<std::size_t>(nt.id)];
-        if (old >= 0 && log.types[static_cast<std::size_t>(old)].name == nt.name &&
-            log.types[static_cast<std::size_t>(old)].format == nt.format) {
-          // The same FMT again (a log restarted): keep the messages under one type.
-        } else {
-          log.by_id[static_cast<std::size_t>(nt.id)] = static_cast<int>(log.types.size());
-          nt.base = b.data();
-          log.types.push_back(std::move(nt));
-        }
-      }
-    } else if (t.decodable && t.name == "FMTU") {
-      const int ft = t.Column("FmtType"), ui = t.Column("UnitIds"), mi = t.Column("MultIds");
-      const std::size_t row = t.count - 1;
-      // It describes the type that holds the id now (a FMTU before its type's FMT describes nothing).
-      const double ftype = ft >= 0 ? log.Value(t, row, ft) : -1;  // FmtType is a byte ('B')
-      const int at = ftype >= 0 && ftype < 256 ? log.by_id[static_cast<std::size_t>(ftype)] : -1;
-      if (at >= 0 && ui >= 0 && mi >= 0) fmtu.push_back({at, {log.Text(t, row, ui), log.Text(t, row, mi)}});
-    } else if (t.decodable && t.name == "UNIT") {
-      const int ci = t.Column("Id"), cl = t.Column("Label");
-      if (ci >= 0 && cl >= 0)
-        unit_names[static_cast<char>(static_cast<int>(log.Value(t, t.count - 1, ci)))] =
-            log.Text(t, t.count - 1, cl);
-    } else if (t.decodable && t.name == "MULT") {
-      const int ci = t.Column("Id"), cm = t.Column("Mult");
-      if (ci >= 0 && cm >= 0)
-        mult_values[static_cast<char>(static_cast<int>(log.Value(t, t.count - 1, ci)))] =
-            log.Value(t, t.count - 1, cm);
-    } else if (t.decodable && t.name == "PARM") {
-      const int cn = t.Column("Name"), cv = t.Column("Value");
-      if (cn >= 0 && cv >= 0)
-        log.parameters.push_back({log.Text(t, t.count - 1, cn), log.Value(t, t.count - 1, cv)});
+      DeclareType(payload, &log);
+    } else {
+      tables.Read(t, &log);
     }
     pos += len;
   }
   if (log.messages == 0)
     throw Error(name,
                 "no DataFlash message (0xA3 0x95 framing with a FMT) in the file: not an ArduPilot .bin log");
-  for (const auto& [index, ids] : fmtu) {
-    DataflashType& t = log.types[static_cast<std::size_t>(index)];
-    t.units.assign(t.columns.size(), "");
-    t.multipliers.assign(t.columns.size(), std::numeric_limits<double>::quiet_NaN());
-    for (std::size_t c = 0; c < t.columns.size(); ++c) {
-      if (c < ids.second.size()) {
-        const auto mu = mult_values.find(ids.second[c]);
-        if (mu != mult_values.end() && ids.second[c] != '-' && ids.second[c] != '?')
-          t.multipliers[c] = mu->second;
-      }
-      if (c >= ids.first.size()) continue;
-      const auto un = unit_names.find(ids.first[c]);
-      t.units[c] = un != unit_names.end() ? un->second : "UNKNOWN";
-      // The unit of the stored number, as DFReader names it: the multiplier as an SI prefix ("s" at
-      // 1e-6 is "µs"), except for the fields whose format already scales them (c C e E L). MULT holds
-      // float32 values widened (1e-6 is 9.99999997e-07): compared to 1e-6 relative.
-      const char f = c < t.format.size() ? t.format[c] : '?';
-      const double m = t.multipliers[c];
-      if (un == unit_names.end() || !std::isfinite(m) || std::abs(m - 1) < 1e-6 || std::strchr("cCeEL", f))
-        continue;
-      const auto near = [m](double p) { return std::abs(m / p - 1) < 1e-6; };
-      const char* prefix = near(1e-1)   ? "d"
-                           : near(1e-2) ? "c"
-                           : near(1e-3) ? "m"
-                           : near(1e-6) ? "µ"
-                           : near(1e-9) ? "n"
-                                        : nullptr;
-      t.units[c] = prefix ? prefix + t.units[c] : fmt::format("{:g} {}", m, t.units[c]);
-    }
-  }
+  tables.Apply(&log);
   if (log.skipped_bytes > 0) {
     log.warnings.push_back(
         fmt::format("{} bytes skipped between messages ({} runs, {} headers of undeclared types)",
