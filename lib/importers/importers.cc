@@ -843,6 +843,88 @@ std::vector<SystemIdSweep> Sweeps(const DataflashLog& log) {
   return out;
 }
 
+namespace {
+
+// RCOU onto m1..m4 for a quad X (FRAME_CLASS 1, FRAME_TYPE 1), through SERVOn_FUNCTION and the
+// motors' PWM range; a note saying why not for any other frame.
+void MapMotors(Dataset& d, const Source* s, const std::map<std::string, double>& params,
+               std::vector<std::string>* out_notes) {
+  std::vector<std::string>& notes = *out_notes;
+  // ArduPilot's quad X motors: 1 front-right, 2 rear-left, 3 front-left, 4 rear-right (as PX4),
+  // on the outputs whose SERVOn_FUNCTION is 33 + motor - 1 (default: output n is motor n); ours
+  // 1 front-right, 2 front-left, 3 rear-left, 4 rear-right.
+  const double fclass = Param(params, "FRAME_CLASS", NAN), ftype = Param(params, "FRAME_TYPE", NAN);
+  if (fclass == 1 && ftype == 1) {
+    std::array<int, 4> out_of_motor{1, 2, 3, 4};
+    for (int n = 1; n <= 16; ++n) {
+      const double f = Param(params, fmt::format("SERVO{}_FUNCTION", n).c_str(), 0);
+      if (f >= 33 && f <= 36) out_of_motor[static_cast<std::size_t>(f - 33)] = n;
+    }
+    double lo = Param(params, "MOT_PWM_MIN", 0), hi = Param(params, "MOT_PWM_MAX", 0);
+    if (!(hi > lo)) {
+      lo = Param(params, "RC3_MIN", 1000);
+      hi = Param(params, "RC3_MAX", 2000);
+    }
+    if (!(hi > lo)) lo = 1000, hi = 2000;
+    const double sc = 2.0 / (hi - lo), of = -1.0 - 2.0 * lo / (hi - lo);
+    const std::array<int, 4> ours{1, 3, 2, 4};  // our m1..m4 are ArduPilot's motors 1, 3, 2, 4
+    for (int m = 0; m < 4; ++m) {
+      const int ap = ours[static_cast<std::size_t>(m)];
+      Map(d, *s, fmt::format("C{}", out_of_motor[static_cast<std::size_t>(ap - 1)]),
+          fmt::format("m{}", m + 1), sc, of);
+    }
+  } else {
+    notes.push_back(
+        std::isnan(fclass) || std::isnan(ftype)
+            ? std::string("RCOU not mapped to motors: no FRAME_CLASS / FRAME_TYPE parameter (not "
+                          "an ArduCopter 3.5+ log)")
+            : fmt::format("RCOU not mapped to motors: FRAME_CLASS {} FRAME_TYPE {} is not a quad X", fclass,
+                          ftype));
+  }
+}
+
+// RCIN onto the sticks through RCMAP_* (1000-2000 us to -1..1).
+void MapSticks(Dataset& d, const Source* s, const std::map<std::string, double>& params) {
+  const auto ch = [&](const char* p, int def) {
+    const double v = Param(params, p, def);
+    return v >= 1 && v <= 16 ? static_cast<int>(v) : def;
+  };
+  Map(d, *s, fmt::format("C{}", ch("RCMAP_ROLL", 1)), "ua", 1 / 500.0, -3.0);
+  Map(d, *s, fmt::format("C{}", ch("RCMAP_PITCH", 2)), "ue", 1 / 500.0, -3.0);
+  Map(d, *s, fmt::format("C{}", ch("RCMAP_THROTTLE", 3)), "uth", 1 / 500.0, -3.0);
+  Map(d, *s, fmt::format("C{}", ch("RCMAP_YAW", 4)), "ur", 1 / 500.0, -3.0);
+}
+
+// The import's metadata: rate, format, start, the sweep it cut, the frame's parameters, warnings.
+void DescribeDataflashImport(const DataflashLog& log, double rate_hz, double t0,
+                             const std::optional<SystemIdSweep>& sweep, const std::vector<std::string>& notes,
+                             Dataset& d) {
+  const std::string& name = log.path;
+  d.metadata().Set("rate_hz", FormatDouble(rate_hz));
+  d.metadata().Set("gyro_mode", "cruise");
+  d.metadata().Set("source_format", "ardupilot-dataflash");
+  d.metadata().Set("t0_us", FormatMicroseconds(t0 * 1e6));
+  if (sweep) {
+    const SystemIdSweep& w = *sweep;
+    d.metadata().Set(
+        "systemid", fmt::format("sweep {}: SID_AXIS {} ({}), {:g} to {:g} Hz, magnitude {:g}; natural "
+                                "model {} -> {}",
+                                w.index, w.axis, w.axis_name, w.f_start_hz, w.f_stop_hz, w.magnitude, w.input,
+                                w.output.empty() ? "?" : w.output));
+  }
+  for (const auto& [k, v] : log.parameters) {
+    if (k == "FRAME_CLASS" || k == "FRAME_TYPE" || k == "SCHED_LOOP_RATE")
+      d.metadata().Set("ap_" + k, FormatDouble(v));
+  }
+  std::string warn;
+  for (const auto& w : log.warnings) warn += (warn.empty() ? "" : "; ") + w;
+  for (const auto& n : notes) warn += (warn.empty() ? "" : "; ") + n;
+  if (!warn.empty()) d.metadata().Set("import_warning", warn);
+  d.metadata().Set("note", "imported from " + name + " (crossid import; docs/import.md)");
+}
+
+}  // namespace
+
 // The ArduPilot mapping (docs/import.md): RATE, ATT, IMU (instance 0), RCOU (the frame's motor
 // order to ours), RCIN (RCMAP_*), MODE, SIDD onto one time base at RATE's rate (or, for a sweep,
 // SIDD's over its chirp).
@@ -912,48 +994,11 @@ Dataset FromDataflash(const DataflashLog& log, const ImportOptions& o) {
     }
   }
   if (const auto [t, s] = get("RCOU"); s) {
-    // ArduPilot's quad X motors: 1 front-right, 2 rear-left, 3 front-left, 4 rear-right (as PX4),
-    // on the outputs whose SERVOn_FUNCTION is 33 + motor - 1 (default: output n is motor n); ours
-    // 1 front-right, 2 front-left, 3 rear-left, 4 rear-right.
-    const double fclass = Param(params, "FRAME_CLASS", NAN), ftype = Param(params, "FRAME_TYPE", NAN);
-    if (fclass == 1 && ftype == 1) {
-      std::array<int, 4> out_of_motor{1, 2, 3, 4};
-      for (int n = 1; n <= 16; ++n) {
-        const double f = Param(params, fmt::format("SERVO{}_FUNCTION", n).c_str(), 0);
-        if (f >= 33 && f <= 36) out_of_motor[static_cast<std::size_t>(f - 33)] = n;
-      }
-      double lo = Param(params, "MOT_PWM_MIN", 0), hi = Param(params, "MOT_PWM_MAX", 0);
-      if (!(hi > lo)) {
-        lo = Param(params, "RC3_MIN", 1000);
-        hi = Param(params, "RC3_MAX", 2000);
-      }
-      if (!(hi > lo)) lo = 1000, hi = 2000;
-      const double sc = 2.0 / (hi - lo), of = -1.0 - 2.0 * lo / (hi - lo);
-      const std::array<int, 4> ours{1, 3, 2, 4};  // our m1..m4 are ArduPilot's motors 1, 3, 2, 4
-      for (int m = 0; m < 4; ++m) {
-        const int ap = ours[static_cast<std::size_t>(m)];
-        Map(d, *s, fmt::format("C{}", out_of_motor[static_cast<std::size_t>(ap - 1)]),
-            fmt::format("m{}", m + 1), sc, of);
-      }
-    } else {
-      notes.push_back(
-          std::isnan(fclass) || std::isnan(ftype)
-              ? std::string("RCOU not mapped to motors: no FRAME_CLASS / FRAME_TYPE parameter (not "
-                            "an ArduCopter 3.5+ log)")
-              : fmt::format("RCOU not mapped to motors: FRAME_CLASS {} FRAME_TYPE {} is not a quad X", fclass,
-                            ftype));
-    }
+    MapMotors(d, s, params, &notes);
     (void)t;
   }
   if (const auto [t, s] = get("RCIN"); s) {
-    const auto ch = [&](const char* p, int def) {
-      const double v = Param(params, p, def);
-      return v >= 1 && v <= 16 ? static_cast<int>(v) : def;
-    };
-    Map(d, *s, fmt::format("C{}", ch("RCMAP_ROLL", 1)), "ua", 1 / 500.0, -3.0);
-    Map(d, *s, fmt::format("C{}", ch("RCMAP_PITCH", 2)), "ue", 1 / 500.0, -3.0);
-    Map(d, *s, fmt::format("C{}", ch("RCMAP_THROTTLE", 3)), "uth", 1 / 500.0, -3.0);
-    Map(d, *s, fmt::format("C{}", ch("RCMAP_YAW", 4)), "ur", 1 / 500.0, -3.0);
+    MapSticks(d, s, params);
     (void)t;
   }
   if (const auto [t, s] = get("MODE"); s) {
@@ -966,27 +1011,7 @@ Dataset FromDataflash(const DataflashLog& log, const ImportOptions& o) {
       acz[i] = d.Get("fz")[i] + kG * std::cos(d.Get("theta")[i]) * std::cos(d.Get("phi")[i]);
     d.AddChannel("acz", acz);
   }
-  d.metadata().Set("rate_hz", FormatDouble(rate_hz));
-  d.metadata().Set("gyro_mode", "cruise");
-  d.metadata().Set("source_format", "ardupilot-dataflash");
-  d.metadata().Set("t0_us", FormatMicroseconds(t0 * 1e6));
-  if (sweep) {
-    const SystemIdSweep& w = *sweep;
-    d.metadata().Set(
-        "systemid", fmt::format("sweep {}: SID_AXIS {} ({}), {:g} to {:g} Hz, magnitude {:g}; natural "
-                                "model {} -> {}",
-                                w.index, w.axis, w.axis_name, w.f_start_hz, w.f_stop_hz, w.magnitude, w.input,
-                                w.output.empty() ? "?" : w.output));
-  }
-  for (const auto& [k, v] : log.parameters) {
-    if (k == "FRAME_CLASS" || k == "FRAME_TYPE" || k == "SCHED_LOOP_RATE")
-      d.metadata().Set("ap_" + k, FormatDouble(v));
-  }
-  std::string warn;
-  for (const auto& w : log.warnings) warn += (warn.empty() ? "" : "; ") + w;
-  for (const auto& n : notes) warn += (warn.empty() ? "" : "; ") + n;
-  if (!warn.empty()) d.metadata().Set("import_warning", warn);
-  d.metadata().Set("note", "imported from " + name + " (crossid import; docs/import.md)");
+  DescribeDataflashImport(log, rate_hz, t0, sweep, notes, d);
   return d;
 }
 
