@@ -178,111 +178,25 @@ class Parser {
         DefineFormat(std::string(p, n), at);
         break;
       case 'I':
-      case 'M': {
-        const std::size_t off = type == 'M' ? 1 : 0;
-        if (n < off + 1) throw Error(name_, fmt::format("byte {}: an info message too short", at));
-        const std::size_t klen = static_cast<unsigned char>(p[off]);
-        if (off + 1 + klen > n)
-          throw Error(name_, fmt::format("byte {}: an info key longer than its message", at));
-        const std::string key(p + off + 1, klen);
-        const std::string value(p + off + 1 + klen, n - off - 1 - klen);
-        const auto sp = key.find(' ');
-        const std::string ktype = key.substr(0, sp),
-                          kname = sp == std::string::npos ? key : key.substr(sp + 1);
-        const std::string text = InfoValueText(ktype, value);
-        if (type == 'I') {
-          f_.info[kname] = text;
-        } else {
-          auto& seqs = f_.info_multiple[kname];
-          if (p[0] != 0 && !seqs.empty())
-            seqs.back().push_back(text);  // is_continued
-          else
-            seqs.push_back({text});
-        }
+      case 'M':
+        Info(type, p, n, at);
         break;
-      }
       case 'P':
-      case 'Q': {
-        const std::size_t off = type == 'Q' ? 1 : 0;
-        if (n < off + 1) throw Error(name_, fmt::format("byte {}: a parameter message too short", at));
-        const std::size_t klen = static_cast<unsigned char>(p[off]);
-        if (off + 1 + klen > n)
-          throw Error(name_, fmt::format("byte {}: a parameter key longer than its message", at));
-        const std::string key(p + off + 1, klen);
-        const auto sp = key.find(' ');
-        const std::string ktype = key.substr(0, sp), kname = key.substr(sp + 1);
-        char kind;
-        const int bs = BaseSize(ktype, &kind);
-        if (bs && off + 1 + klen + static_cast<std::size_t>(bs) <= n && type == 'P') {
-          f_.parameters[kname] = Decode(p + off + 1 + klen, kind, bs);
-        }
+      case 'Q':
+        Parameter(type, p, n, at);
         break;
-      }
-      case 'A': {
-        if (n < 3) throw Error(name_, fmt::format("byte {}: a subscription message too short", at));
-        const int multi = static_cast<unsigned char>(p[0]);
-        const int id = Get<std::uint16_t>(p + 1);
-        const std::string topic(p + 3, n - 3);
-        auto it = formats_.find(topic);
-        if (it == formats_.end())
-          throw Error(name_, fmt::format("byte {}: subscription to {}, which no format defines", at,
-                                         QuoteForMessage(topic)));
-        UlogTopic t;
-        t.name = topic;
-        t.multi_id = multi;
-        std::size_t offset = 0;
-        std::vector<Primitive> all;
-        Flatten(topic, "", &t.fields, &all, &offset, 0, at);
-        t.message_size = offset;
-        // The specification: padding at the end of a message is not written. As pyulog, the
-        // minimum drops trailing top-level padding fields only.
-        while (!all.empty() && all.back().name.rfind("_padding", 0) == 0) all.pop_back();
-        t.min_message_size = all.empty() ? 0 : all.back().offset + all.back().size;
-        t.csv_fields = CsvFields(all);
-        t.columns.assign(t.fields.size(), {});
-        subs_[id] = f_.topics.size();
-        f_.topics.push_back(std::move(t));
+      case 'A':
+        Subscribe(p, n, at);
         break;
-      }
       case 'R':
         break;
-      case 'D': {
-        if (n < 2) throw Error(name_, fmt::format("byte {}: a data message too short", at));
-        const int id = Get<std::uint16_t>(p);
-        auto it = subs_.find(id);
-        if (it == subs_.end()) break;  // data of a subscription never made: skipped, as pyulog does
-        UlogTopic& t = f_.topics[it->second];
-        if (n - 2 > t.message_size || n - 2 < t.min_message_size) {
-          // pyulog skips such a message as corrupt; so do we, counted, with the first one's place.
-          if (f_.corrupt_messages++ == 0) {
-            first_corrupt_ =
-                fmt::format("the first at byte {}: a {} message of {} bytes, its format defines {}", at,
-                            QuoteForMessage(t.name), n - 2,
-                            t.message_size == t.min_message_size
-                                ? fmt::format("{}", t.message_size)
-                                : fmt::format("{}-{}", t.min_message_size, t.message_size));
-          }
-          ++t.corrupt_messages;
-          break;
-        }
-        if (keep_bytes_) t.raw.append(p + 2, t.min_message_size);
-        for (std::size_t c = 0; c < t.fields.size(); ++c) {
-          t.columns[c].push_back(Decode(p + 2 + t.fields[c].offset, t.fields[c].kind, t.fields[c].size));
-        }
+      case 'D':
+        Data(p, n, at);
         break;
-      }
       case 'L':
-      case 'C': {
-        const std::size_t head = type == 'L' ? 9 : 11;
-        if (n < head) throw Error(name_, fmt::format("byte {}: a logging message too short", at));
-        UlogLogMessage m;
-        m.level = static_cast<unsigned char>(p[0]);
-        if (type == 'C') m.tag = Get<std::uint16_t>(p + 1);
-        m.timestamp = Get<std::uint64_t>(p + (type == 'L' ? 1 : 3));
-        m.text.assign(p + head, n - head);
-        f_.messages.push_back(m);
+      case 'C':
+        Logging(type, p, n, at);
         break;
-      }
       case 'O':
         ++f_.dropouts;
         if (n >= 2) f_.dropout_ms += Get<std::uint16_t>(p);
@@ -292,6 +206,110 @@ class Parser {
       default:
         break;  // unknown message types are skipped, per the specification
     }
+  }
+
+  // An info message (I), or one of a multi-part info (M, continued when its flag is set).
+  void Info(char type, const char* p, std::size_t n, std::size_t at) {
+    const std::size_t off = type == 'M' ? 1 : 0;
+    if (n < off + 1) throw Error(name_, fmt::format("byte {}: an info message too short", at));
+    const std::size_t klen = static_cast<unsigned char>(p[off]);
+    if (off + 1 + klen > n)
+      throw Error(name_, fmt::format("byte {}: an info key longer than its message", at));
+    const std::string key(p + off + 1, klen);
+    const std::string value(p + off + 1 + klen, n - off - 1 - klen);
+    const auto sp = key.find(' ');
+    const std::string ktype = key.substr(0, sp), kname = sp == std::string::npos ? key : key.substr(sp + 1);
+    const std::string text = InfoValueText(ktype, value);
+    if (type == 'I') {
+      f_.info[kname] = text;
+    } else {
+      auto& seqs = f_.info_multiple[kname];
+      if (p[0] != 0 && !seqs.empty())
+        seqs.back().push_back(text);  // is_continued
+      else
+        seqs.push_back({text});
+    }
+  }
+
+  // A parameter (P; a default, Q, is read past).
+  void Parameter(char type, const char* p, std::size_t n, std::size_t at) {
+    const std::size_t off = type == 'Q' ? 1 : 0;
+    if (n < off + 1) throw Error(name_, fmt::format("byte {}: a parameter message too short", at));
+    const std::size_t klen = static_cast<unsigned char>(p[off]);
+    if (off + 1 + klen > n)
+      throw Error(name_, fmt::format("byte {}: a parameter key longer than its message", at));
+    const std::string key(p + off + 1, klen);
+    const auto sp = key.find(' ');
+    const std::string ktype = key.substr(0, sp), kname = key.substr(sp + 1);
+    char kind;
+    const int bs = BaseSize(ktype, &kind);
+    if (bs && off + 1 + klen + static_cast<std::size_t>(bs) <= n && type == 'P') {
+      f_.parameters[kname] = Decode(p + off + 1 + klen, kind, bs);
+    }
+  }
+
+  // A subscription (A): a topic instance, its fields flattened from its format.
+  void Subscribe(const char* p, std::size_t n, std::size_t at) {
+    if (n < 3) throw Error(name_, fmt::format("byte {}: a subscription message too short", at));
+    const int multi = static_cast<unsigned char>(p[0]);
+    const int id = Get<std::uint16_t>(p + 1);
+    const std::string topic(p + 3, n - 3);
+    auto it = formats_.find(topic);
+    if (it == formats_.end())
+      throw Error(name_, fmt::format("byte {}: subscription to {}, which no format defines", at,
+                                     QuoteForMessage(topic)));
+    UlogTopic t;
+    t.name = topic;
+    t.multi_id = multi;
+    std::size_t offset = 0;
+    std::vector<Primitive> all;
+    Flatten(topic, "", &t.fields, &all, &offset, 0, at);
+    t.message_size = offset;
+    // The specification: padding at the end of a message is not written. As pyulog, the
+    // minimum drops trailing top-level padding fields only.
+    while (!all.empty() && all.back().name.rfind("_padding", 0) == 0) all.pop_back();
+    t.min_message_size = all.empty() ? 0 : all.back().offset + all.back().size;
+    t.csv_fields = CsvFields(all);
+    t.columns.assign(t.fields.size(), {});
+    subs_[id] = f_.topics.size();
+    f_.topics.push_back(std::move(t));
+  }
+
+  // A data message (D) of a subscription: its fields decoded into their columns.
+  void Data(const char* p, std::size_t n, std::size_t at) {
+    if (n < 2) throw Error(name_, fmt::format("byte {}: a data message too short", at));
+    const int id = Get<std::uint16_t>(p);
+    auto it = subs_.find(id);
+    if (it == subs_.end()) return;  // data of a subscription never made: skipped, as pyulog does
+    UlogTopic& t = f_.topics[it->second];
+    if (n - 2 > t.message_size || n - 2 < t.min_message_size) {
+      // pyulog skips such a message as corrupt; so do we, counted, with the first one's place.
+      if (f_.corrupt_messages++ == 0) {
+        first_corrupt_ = fmt::format("the first at byte {}: a {} message of {} bytes, its format defines {}",
+                                     at, QuoteForMessage(t.name), n - 2,
+                                     t.message_size == t.min_message_size
+                                         ? fmt::format("{}", t.message_size)
+                                         : fmt::format("{}-{}", t.min_message_size, t.message_size));
+      }
+      ++t.corrupt_messages;
+      return;
+    }
+    if (keep_bytes_) t.raw.append(p + 2, t.min_message_size);
+    for (std::size_t c = 0; c < t.fields.size(); ++c) {
+      t.columns[c].push_back(Decode(p + 2 + t.fields[c].offset, t.fields[c].kind, t.fields[c].size));
+    }
+  }
+
+  // A logged string (L; tagged, C).
+  void Logging(char type, const char* p, std::size_t n, std::size_t at) {
+    const std::size_t head = type == 'L' ? 9 : 11;
+    if (n < head) throw Error(name_, fmt::format("byte {}: a logging message too short", at));
+    UlogLogMessage m;
+    m.level = static_cast<unsigned char>(p[0]);
+    if (type == 'C') m.tag = Get<std::uint16_t>(p + 1);
+    m.timestamp = Get<std::uint64_t>(p + (type == 'L' ? 1 : 3));
+    m.text.assign(p + head, n - head);
+    f_.messages.push_back(m);
   }
 
   void DefineFormat(const std::string& s, std::size_t at) {
