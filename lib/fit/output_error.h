@@ -223,6 +223,45 @@ struct OutputError {
     }
   }
 
+  // The discretised model (Phi, G0, G1 and the feedthrough D) and their derivatives with respect to
+  // the first NP packed parameters (none: the values alone), taken once by Jets.
+  template <int NP>
+  struct Linearised {
+    Eigen::Matrix<double, NS, NS> phi;
+    Eigen::Matrix<double, NS, 1> g0, g1 = Eigen::Matrix<double, NS, 1>::Zero();
+    std::array<Eigen::Matrix<double, NS, NS>, NP> dphi;
+    std::array<Eigen::Matrix<double, NS, 1>, NP> dg0, dg1;
+    double D = 0;
+    std::array<double, NP> dD{};
+  };
+  template <int NP>
+  Linearised<NP> Linearise(const double* p) const {
+    using JP = ceres::Jet<double, Tr::NP>;
+    std::array<JP, Tr::NP> pj;
+    for (int i = 0; i < Tr::NP; ++i) pj[static_cast<std::size_t>(i)] = JP(p[i], i);
+    Eigen::Matrix<JP, NS, NS> A;
+    Eigen::Matrix<JP, NS, NU> B;
+    JP Dj;
+    Tr::Matrices(pj.data(), s_, &A, &B, &Dj);
+    const FohDiscrete<JP, NS, NU> d = DiscretiseFoh<JP, NS, NU>(A, B, e_.h);
+    Linearised<NP> L;
+    for (int i = 0; i < NP; ++i) L.dg1[static_cast<std::size_t>(i)].setZero();
+    for (int a = 0; a < NS; ++a) {
+      L.g0(a) = d.g0(a, 0).a;
+      if (!s_.zero_order_hold) L.g1(a) = d.g1(a, 0).a;
+      for (int b = 0; b < NS; ++b) L.phi(a, b) = d.phi(a, b).a;
+      for (int i = 0; i < NP; ++i) {
+        const auto u = static_cast<std::size_t>(i);
+        L.dg0[u](a) = d.g0(a, 0).v(i);
+        if (!s_.zero_order_hold) L.dg1[u](a) = d.g1(a, 0).v(i);
+        for (int b = 0; b < NS; ++b) L.dphi[u](a, b) = d.phi(a, b).v(i);
+      }
+    }
+    L.D = Dj.a;
+    for (int i = 0; i < NP; ++i) L.dD[static_cast<std::size_t>(i)] = Dj.v(i);
+    return L;
+  }
+
   // The residual and its derivatives with respect to [p, the delay (when kDelay), nu], sample by
   // sample, as Run with Jets in all of them gives, into `acc` (rows of [dr/dx, r]), by forward
   // sensitivities in plain doubles: the discretised matrices' derivatives are taken once, then
@@ -238,40 +277,19 @@ struct OutputError {
     constexpr int D = Acc::kDim;
     constexpr int NP = kModel ? Tr::NP : 0, ND = kDelay ? 1 : 0, NQ = NP + ND;
     static_assert(!Tr::kInputOffset && NU == 1 && Tr::NE == 1 + NS && D == NQ + 1 + NS);
-    using JP = ceres::Jet<double, Tr::NP>;
-    std::array<JP, Tr::NP> pj;
-    for (int i = 0; i < Tr::NP; ++i) pj[static_cast<std::size_t>(i)] = JP(p[i], i);
-    Eigen::Matrix<JP, NS, NS> A;
-    Eigen::Matrix<JP, NS, NU> B;
-    JP Dj;
-    Tr::Matrices(pj.data(), s_, &A, &B, &Dj);
-    const FohDiscrete<JP, NS, NU> d = DiscretiseFoh<JP, NS, NU>(A, B, e_.h);
+    const Linearised<NP> L = Linearise<NP>(p);
     using Vec = Eigen::Matrix<double, NS, 1>;
     using Mat = Eigen::Matrix<double, NS, NS>;
-    Mat phi;
-    Vec g0, g1 = Vec::Zero();
-    std::array<Mat, NP> dphi;
-    std::array<Vec, NP> dg0, dg1;
-    for (int i = 0; i < NP; ++i) dg1[static_cast<std::size_t>(i)].setZero();
-    for (int a = 0; a < NS; ++a) {
-      g0(a) = d.g0(a, 0).a;
-      if (!s_.zero_order_hold) g1(a) = d.g1(a, 0).a;
-      for (int b = 0; b < NS; ++b) phi(a, b) = d.phi(a, b).a;
-      for (int i = 0; i < NP; ++i) {
-        const auto u = static_cast<std::size_t>(i);
-        dg0[u](a) = d.g0(a, 0).v(i);
-        if (!s_.zero_order_hold) dg1[u](a) = d.g1(a, 0).v(i);
-        for (int b = 0; b < NS; ++b) dphi[u](a, b) = d.phi(a, b).v(i);
-      }
-    }
+    const Mat& phi = L.phi;
+    const Vec &g0 = L.g0, &g1 = L.g1;
+    const auto &dphi = L.dphi, &dg0 = L.dg0, &dg1 = L.dg1;
     Vec x;
     double y0, uoff;
     Tr::Initial(nu, &x, &y0, &uoff);
     // A feedthrough D u[k] adds to the output D u[k], to its parameters' sensitivities dD u[k], to
     // the delay's D du[k]/d delay.
-    const double Dv = Dj.a;
-    std::array<double, NP> dD{};
-    for (int i = 0; i < NP; ++i) dD[static_cast<std::size_t>(i)] = Dj.v(i);
+    const double Dv = L.D;
+    const std::array<double, NP>& dD = L.dD;
     const auto rows = [&](auto sens, double xk, double uk, double dk, std::size_t k) {
       for (int i = 0; i < NQ; ++i) {
         double si = sens(i);
