@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <set>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <tuple>
 #include <vector>
@@ -87,6 +88,19 @@ class Reader {
  private:
   const std::string& name_;
 };
+
+// The name model M declares for its parameter of role `role` (the rotor section holds RotorThrust's
+// gain and lag, and YawTorque's coefficient, under their models' names).
+template <typename M>
+std::string NameOf(ParameterRole role) {
+  for (const ParameterInfo& p : M::kParameters) {
+    if (p.role == role) return std::string(p.name);
+  }
+  throw std::logic_error("the model declares no parameter of that role");
+}
+const std::string kThrustGain = NameOf<RotorThrust<>>(ParameterRole::kGain);
+const std::string kThrustLag = NameOf<RotorThrust<>>(ParameterRole::kTimeConstant);
+const std::string kYawCoefficient = NameOf<YawTorque<>>(ParameterRole::kCoefficient);
 
 // An identified group's `std` map: a standard deviation per parameter, each a number >= 0; and
 // its `fit`, a percentage or a map of them.
@@ -297,11 +311,11 @@ void ReadVehicleGroup(const Reader& r, const YAML::Node& v, VehicleParams* out_v
 }
 
 void ReadRotor(const Reader& r, const YAML::Node& n, RotorParams* rotor) {
-  rotor->K_f = r.Optional(n, "rotor", "K_f", Sign::kPositive);
-  rotor->tau_f = r.Optional(n, "rotor", "tau_f", Sign::kPositive);
+  rotor->K_f = r.Optional(n, "rotor", kThrustGain.c_str(), Sign::kPositive);
+  rotor->tau_f = r.Optional(n, "rotor", kThrustLag.c_str(), Sign::kPositive);
   rotor->K_v = r.Optional(n, "rotor", "K_v", Sign::kPositive);
   rotor->K_omega = r.Optional(n, "rotor", "K_omega", Sign::kPositive);
-  rotor->d = r.Optional(n, "rotor", "d", Sign::kPositive);
+  rotor->d = r.Optional(n, "rotor", kYawCoefficient.c_str(), Sign::kPositive);
   CheckStatistics(r, n, "rotor");
 }
 
@@ -604,9 +618,9 @@ YAML::Node CgUpdate(const std::string& axis_u, double u, const std::string& axis
 YAML::Node StaticRotorUpdate(const StaticRotor& m, const RotorParams& existing) {
   YAML::Node up, st(YAML::NodeType::Map);
   if (m.K_f) {
-    st["K_f"] = NumberNode(*m.K_f);
+    st[kThrustGain] = NumberNode(*m.K_f);
     st["r2"]["thrust_input"] = NumberNode(*m.r2_thrust_input);
-    if (!existing.K_f) up["rotor"]["K_f"] = NumberNode(*m.K_f);  // a start for the flight's fit
+    if (!existing.K_f) up["rotor"][kThrustGain] = NumberNode(*m.K_f);  // a start for the flight's fit
   }
   if (m.K_omega) {
     st["K_omega"] = NumberNode(*m.K_omega);
@@ -617,9 +631,9 @@ YAML::Node StaticRotorUpdate(const StaticRotor& m, const RotorParams& existing) 
     up["rotor"]["K_v"] = NumberNode(*m.K_v);
   }
   if (m.tau_f) {
-    st["tau_f"] = NumberNode(*m.tau_f);
-    st["std"]["tau_f"] = NumberNode(*m.tau_f_std);
-    if (!existing.tau_f) up["rotor"]["tau_f"] = NumberNode(*m.tau_f);
+    st[kThrustLag] = NumberNode(*m.tau_f);
+    st["std"][kThrustLag] = NumberNode(*m.tau_f_std);
+    if (!existing.tau_f) up["rotor"][kThrustLag] = NumberNode(*m.tau_f);
   }
   up["rotor"]["static"] = st;
   return up;
