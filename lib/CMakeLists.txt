@@ -71,6 +71,15 @@ foreach(KIND RANGE ${last_kind})
     list(APPEND CROSSID_FIT_KINDS ${CMAKE_CURRENT_BINARY_DIR}/fit/kinds/${out}.cc)
   endforeach()
 endforeach()
+# Under the sanitizers, UBSan's null, alignment, vptr, object-size and pointer-overflow checks on
+# every reference into Eigen's and Ceres' Jet templates more than double a kind unit's compile
+# (81 s -> 36 s for the hover model's at -O1 here); ASan still checks every access in them and the
+# rest of UBSan (overflow, bounds, shifts, division, enums, unreachable, return) stays on. Every
+# other file, the parsers of binary logs among them, keeps all of UBSan.
+if(CROSSID_SANITIZE)
+  set_source_files_properties(${CROSSID_FIT_KINDS} PROPERTIES COMPILE_OPTIONS
+    "-fno-sanitize=alignment,null,vptr,object-size,pointer-overflow")
+endif()
 set_property(SOURCE fit/estimator.cc APPEND PROPERTY COMPILE_DEFINITIONS
   CROSSID_FIT_KIND_COUNT=${CROSSID_FIT_KIND_COUNT})
 crossid_library(fit SOURCES fit/estimator.cc fit/levenberg_marquardt.cc fit/covariance.cc fit/start.cc
