@@ -14,12 +14,33 @@
 namespace crossid {
 namespace {
 
+// The 5-95 % spread: the two order statistics alone (a sort of a 10-minute log took a tenth of
+// validate's time).
 double Spread(const std::vector<double>& v) {
+  if (v.size() < 10) return 0;
   std::vector<double> s = v;
-  std::sort(s.begin(), s.end());
-  if (s.size() < 10) return 0;
-  return s[s.size() * 95 / 100] - s[s.size() * 5 / 100];
+  const auto hi = s.begin() + static_cast<std::ptrdiff_t>(s.size() * 95 / 100);
+  const auto lo = s.begin() + static_cast<std::ptrdiff_t>(s.size() * 5 / 100);
+  std::nth_element(s.begin(), hi, s.end());
+  std::nth_element(s.begin(), lo, hi);
+  return *hi - *lo;
 }
+
+// The experiment options ValidateModel gives model id.
+ExperimentOptions ExperimentOptionsOf(IdentifiedModel id, const ValidateOptions& o) {
+  const ModelSpec spec = SpecOf(id);
+  ExperimentOptions eo;
+  eo.range = o.range;
+  eo.lowpass_hz = o.lowpass_hz;
+  if (!o.input.empty() && id != IdentifiedModel::kThrust && id != IdentifiedModel::kYaw) {
+    eo.input_override = o.input == "setpoint" ? "sp_" + spec.output : o.input;
+  }
+  return eo;
+}
+
+// What the full-model check reads: the sticks, the start's position and heading, what it compares.
+const std::vector<std::string> kFullModelInputs = {"ua", "ue", "uth", "ur", "x", "y", "z", "psi"};
+const std::vector<std::string> kFullModelOutputs = {"p", "q", "r", "acx", "acy", "acz"};
 
 // The model of a vehicle file for one model: its structure, the model and its standard deviations.
 struct VehicleModel {
@@ -184,12 +205,7 @@ ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, Identif
                               const ValidateOptions& o) {
   const ModelSpec spec = SpecOf(id);
   VehicleModel vm = FromVehicle(vf, spec);
-  ExperimentOptions eo;
-  eo.range = o.range;
-  eo.lowpass_hz = o.lowpass_hz;
-  if (!o.input.empty() && id != IdentifiedModel::kThrust && id != IdentifiedModel::kYaw) {
-    eo.input_override = o.input == "setpoint" ? "sp_" + spec.output : o.input;
-  }
+  ExperimentOptions eo = ExperimentOptionsOf(id, o);
   if (id == IdentifiedModel::kThrust) {
     eo.mass = vf.Require(vf.params.vehicle.mass, "vehicle.mass");
     eo.drag = vf.params.vehicle.drag.value_or(0.0);
@@ -313,7 +329,7 @@ bool CheckFullModel(const VehicleFile& vf, const Dataset& log, const ValidateOpt
   Dataset d = o.range ? log.Slice(o.range->first, o.range->second) : log;
   fc->log = log.source();
   fc->mode = Name(mode);
-  fc->channels = {"p", "q", "r", "acx", "acy", "acz"};
+  fc->channels = kFullModelOutputs;
   for (const auto& c : fc->channels) {
     if (!d.Has(c)) {
       notes->push_back(fmt::format("{}: no full-model check: no channel {}", log.source(), c));
@@ -365,6 +381,29 @@ bool CheckFullModel(const VehicleFile& vf, const Dataset& log, const ValidateOpt
 }
 
 }  // namespace
+
+std::vector<std::string> ChannelsValidated(const ValidateOptions& o) {
+  std::vector<IdentifiedModel> models = o.models;
+  std::vector<std::string> out;
+  if (models.empty()) {
+    for (IdentifiedModel id :
+         {IdentifiedModel::kThrust, IdentifiedModel::kYaw, IdentifiedModel::kGyroHoverRoll,
+          IdentifiedModel::kGyroHoverPitch, IdentifiedModel::kGyroHoverYaw, IdentifiedModel::kGyroCruiseRoll,
+          IdentifiedModel::kGyroCruisePitch, IdentifiedModel::kGyroCruiseYaw})
+      models.push_back(id);
+    out = {"ua", "ue", "ur", "uth", "m1", "m2", "m3", "m4"};  // what ModelsForLog compares
+  }
+  for (IdentifiedModel id : models) {
+    for (const std::string& c : ChannelsRead(SpecOf(id), ExperimentOptionsOf(id, o))) out.push_back(c);
+  }
+  if (o.full_model) {
+    out.insert(out.end(), kFullModelInputs.begin(), kFullModelInputs.end());
+    out.insert(out.end(), kFullModelOutputs.begin(), kFullModelOutputs.end());
+  }
+  std::sort(out.begin(), out.end());
+  out.erase(std::unique(out.begin(), out.end()), out.end());
+  return out;
+}
 
 ValidationReport Validate(const VehicleFile& vf, const std::vector<Dataset>& logs, const ValidateOptions& o) {
   ValidationReport rep;

@@ -83,6 +83,11 @@ struct ValidationReport {
 /// excited input, and its `gyro_mode`. Throws crossid::Error when it cannot tell.
 std::vector<IdentifiedModel> ModelsForLog(const Dataset& log, const Vehicle& v);
 
+/// The channels Validate reads of a log with these options: the models' (every model's when none
+/// is named, for ModelsForLog's choice, with the sticks and motors that choice compares) and the
+/// full-model check's. A log read with only these (LogReadOptions::columns) validates the same.
+std::vector<std::string> ChannelsValidated(const ValidateOptions& o);
+
 /// Validates the vehicle file's models on the logs.
 ValidationReport Validate(const VehicleFile& vehicle, const std::vector<Dataset>& logs,
                           const ValidateOptions& options);
