@@ -233,8 +233,9 @@ nlohmann::json FitJson(const FitJob& job, const FitResult& r, const std::vector<
                         {"t1", ex[k].t1},
                         {"samples", ex[k].y.size()},
                         {"fit", r.fit_per_experiment[k]}};
-    for (std::size_t i = 0; i < r.nuisance_names.size(); ++i)
-      e["initial"][r.nuisance_names[i]] = r.nuisance[k][i];
+    e["initial"][r.offset_name] = r.initial[k].offset;
+    for (std::size_t i = 0; i < r.state_names.size(); ++i)
+      e["initial"][r.state_names[i]] = r.initial[k].state[i];
     exps.push_back(e);
   }
   j["experiments"] = exps;

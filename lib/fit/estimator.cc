@@ -96,24 +96,41 @@ void CheckExcitation(const Experiment& e, const FitOptions& o) {
 
 }  // namespace
 
+std::vector<double> InitialCondition::Packed() const {
+  std::vector<double> p{offset};
+  p.insert(p.end(), state.begin(), state.end());
+  return p;
+}
+
+InitialCondition InitialCondition::FromPacked(const std::vector<double>& packed) {
+  InitialCondition c;
+  if (packed.empty()) return c;
+  c.offset = packed[0];
+  c.state.assign(packed.begin() + 1, packed.end());
+  return c;
+}
+
 std::vector<double> SimulateWithEstimatedInitialState(const Experiment& e, const ModelStructure& s,
-                                                      const ProcessModel& model, std::vector<double>* nu) {
+                                                      const ProcessModel& model, InitialCondition* ic) {
   if (OffsetInInitialState(s.kind) && s.estimate_offsets) {
     ModelStructure without = s;
     without.estimate_offsets = false;
-    return SimulateWithEstimatedInitialState(e, without, model, nu);
+    return SimulateWithEstimatedInitialState(e, without, model, ic);
   }
-  return OpsOf(s.kind).simulate_with_nuisance(e, s, model, nu);
+  std::vector<double> nu;
+  std::vector<double> y = OpsOf(s.kind).simulate_with_nuisance(e, s, model, ic ? &nu : nullptr);
+  if (ic) *ic = InitialCondition::FromPacked(nu);
+  return y;
 }
 
 bool CheckResidualJacobians(const Experiment& e, const ModelStructure& s, const ProcessModel& model,
-                            double delay, const std::vector<double>& nuisance, double* err) {
-  return ReferenceOpsOf(s.kind).check_jacobians(e, s, model, delay, nuisance, err);
+                            double delay, const InitialCondition& initial, double* err) {
+  return ReferenceOpsOf(s.kind).check_jacobians(e, s, model, delay, initial.Packed(), err);
 }
 
 bool CheckStreamingNormalEquations(const Experiment& e, const ModelStructure& s, const ProcessModel& model,
-                                   double delay, const std::vector<double>& nuisance, double* err) {
-  return ReferenceOpsOf(s.kind).check_normal_equations(e, s, model, delay, nuisance, err);
+                                   double delay, const InitialCondition& initial, double* err) {
+  return ReferenceOpsOf(s.kind).check_normal_equations(e, s, model, delay, initial.Packed(), err);
 }
 
 bool FitOptions::IsValid(std::string* why) const {

@@ -74,6 +74,17 @@ ModelKind ProcessKind(ProcessStructure s);
 /// no separate offset is then estimated.
 bool OffsetInInitialState(ModelKind k);
 
+/// What an experiment's output holds beside the model's response to its input, fitted with the
+/// model per experiment: an offset (the output's; the yaw model's is its input's, the motor
+/// differential's b; none for a model whose initial state carries it) and the initial state.
+struct InitialCondition {
+  double offset = 0;
+  std::vector<double> state;  ///< x(0), in the model's state order
+  /// As the solver packs them, [offset, state...], and back.
+  std::vector<double> Packed() const;
+  static InitialCondition FromPacked(const std::vector<double>& packed);
+};
+
 struct ModelStructure {
   ModelKind kind = ModelKind::kFirstOrder;
   bool estimate_delay = false;
@@ -170,8 +181,10 @@ struct FitResult {
   ResidualAnalysis residuals;
   bool analysed = false;
   std::vector<std::vector<double>> simulated;  ///< model output per experiment
-  std::vector<std::vector<double>> nuisance;   ///< per experiment: offsets and initial state
-  std::vector<std::string> nuisance_names;
+  std::vector<InitialCondition> initial;       ///< per experiment
+  /// Their names: the offset's ("y0"; yaw: "input_offset") and each state's ("x0", "xdot0", ...).
+  std::string offset_name;
+  std::vector<std::string> state_names;
   std::vector<FitWarning> warnings;
   std::vector<FitProblem> problems;  ///< empty: usable
   int iterations = 0;
@@ -210,29 +223,29 @@ void RequireCompleteSamples(const Experiment& e);
 /// With the model fixed (its delay included; structure.kind tells how it is packed, the rest of
 /// `structure` how the input is held and whether offsets are estimated), estimates only
 /// experiment `e`'s offsets and initial state and returns the simulated output (what MATLAB's
-/// compare does with InitialCondition 'estimate'). `nuisance_out` receives them when not null.
+/// compare does with InitialCondition 'estimate'). `initial_out` receives them when not null.
 std::vector<double> SimulateWithEstimatedInitialState(const Experiment& e, const ModelStructure& structure,
                                                       const ProcessModel& model,
-                                                      std::vector<double>* nuisance_out = nullptr);
+                                                      InitialCondition* initial_out = nullptr);
 
 /// Compares the automatic-differentiation Jacobians of the output-error residual of `e`
-/// at (`model`, `nuisance`) with central finite differences; returns true when they agree
+/// at (`model`, `initial`) with central finite differences; returns true when they agree
 /// to 1e-5 of each Jacobian column's largest entry, and the worst such error.
 /// (ceres::GradientChecker's Ridders differences disagreed with both here; see the note in
 /// docs/identification.md.)
 /// The delay block is evaluated at `delay` (DelayOf(model) for models with one; any value for
 /// the yaw model, whose residual takes a delay block though eq. 3.23 has none).
 bool CheckResidualJacobians(const Experiment& e, const ModelStructure& structure, const ProcessModel& model,
-                            double delay, const std::vector<double>& nuisance, double* max_relative_error);
+                            double delay, const InitialCondition& initial, double* max_relative_error);
 
 /// Checks the streaming solver's normal equations (J^T J, J^T r and the cost, accumulated from
 /// its sensitivity pass, hand-written for all but the yaw model) against those formed from the
-/// autodiff Jacobian of the dense solver's residual, at (`model`, `delay`, `nuisance`) with the
+/// autodiff Jacobian of the dense solver's residual, at (`model`, `delay`, `initial`) with the
 /// delay free when `structure.estimate_delay`; true when every entry agrees to 1e-9 of its scale
 /// (sqrt(H_aa H_bb) for H, sqrt(H_aa r^T r) for J^T r), and the worst such error.
 bool CheckStreamingNormalEquations(const Experiment& e, const ModelStructure& structure,
-                                   const ProcessModel& model, double delay,
-                                   const std::vector<double>& nuisance, double* max_relative_error);
+                                   const ProcessModel& model, double delay, const InitialCondition& initial,
+                                   double* max_relative_error);
 
 /// Root mean square.
 double Rms(const std::vector<double>& v);

@@ -263,8 +263,12 @@ FitResult Fit(const std::vector<Experiment>& ex, const ModelStructure& s, const 
   }
   const VerdictModel vm = VerdictModelOf<Kind>(s, h, tau_min);
   AddBoundProblems(vm, p, delay, o, &res.problems);  // answers the data cannot give
-  res.nuisance_names = Tr::NuisanceNames();
-  res.nuisance = sol.nu;
+  {
+    const std::vector<std::string> names = Tr::NuisanceNames();
+    res.offset_name = names[0];
+    res.state_names.assign(names.begin() + 1, names.end());
+  }
+  for (const std::vector<double>& nu : sol.nu) res.initial.push_back(InitialCondition::FromPacked(nu));
   for (std::size_t j = 0; j < ex.size(); ++j)
     res.simulated.push_back(SimT<Kind>(ex[j], s, p.data(), delay, sol.nu[j].data()));
   const int free_params =

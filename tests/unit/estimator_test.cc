@@ -59,8 +59,8 @@ void ExpectWithin3Sigma(const FitResult& r, const std::string& name, double trut
 template <int N>
 void ExpectExactNuisance(const Experiment& e, const ModelStructure& s, const ProcessModel& m,
                          const Eigen::Matrix<double, N, N>& A, const Eigen::Matrix<double, N, 1>& B) {
-  std::vector<double> nu;
-  const std::vector<double> yhat = SimulateWithEstimatedInitialState(e, s, m, &nu);
+  InitialCondition ic;
+  const std::vector<double> yhat = SimulateWithEstimatedInitialState(e, s, m, &ic);
   ASSERT_EQ(yhat.size(), e.y.size());
   const FohDiscrete<double, N, 1> d = DiscretiseFoh<double, N, 1>(A, B, e.h);
   std::vector<std::vector<double>> directions(1, std::vector<double>(e.y.size(), 1.0));
@@ -92,11 +92,11 @@ TEST(Estimator, EstimatedInitialStateIsTheExactLeastSquares) {
     Eigen::Matrix<double, 1, 1> A, B;
     FirstOrderMatrices(K, tau, &A, &B);
     ExpectExactNuisance<1>(e, s, FirstOrderRate<>{K, tau, 0.0}, A, B);
-    std::vector<double> nu;
-    SimulateWithEstimatedInitialState(e, s, FirstOrderRate<>{K, tau, 0.0}, &nu);
-    ASSERT_EQ(nu.size(), 2u);
+    InitialCondition ic;
+    SimulateWithEstimatedInitialState(e, s, FirstOrderRate<>{K, tau, 0.0}, &ic);
+    ASSERT_EQ(ic.state.size(), 1u);
     // y0 + x0 is the first sample's level: the trim's steady output K * 0.05 plus the offset 0.02.
-    EXPECT_NEAR(nu[0] + nu[1], K * 0.05 + 0.02, 0.03);
+    EXPECT_NEAR(ic.offset + ic.state[0], K * 0.05 + 0.02, 0.03);
   }
   // Second order with a delay, its offset and both states.
   {
@@ -199,8 +199,8 @@ TEST(Estimator, SeveralExperimentsWithTheirOwnOffsets) {
   ModelStructure s;
   const FitResult one = FitProcessModel({a}, s, {});
   const FitResult both = FitProcessModel({a, b}, s, {});
-  ASSERT_EQ(both.nuisance.size(), 2u);
-  EXPECT_NEAR(both.nuisance[1][0] - both.nuisance[0][0], 0.4, 0.01);
+  ASSERT_EQ(both.initial.size(), 2u);
+  EXPECT_NEAR(both.initial[1].offset - both.initial[0].offset, 0.4, 0.01);
   EXPECT_LT(both.Std("tau"), one.Std("tau"));  // twice the data, a tighter estimate
   EXPECT_NEAR(both.Value("tau"), tau, 0.05 * tau);
 }
@@ -246,7 +246,8 @@ TEST(Estimator, YawReactiveTorqueWithARotorImbalance) {
     const FitResult r = FitProcessModel({e}, s, {});
     EXPECT_NEAR(r.Value("d"), d, 0.05 * d) << seed;
     ExpectWithin3Sigma(r, "d", d);
-    EXPECT_NEAR(r.nuisance[0][0], -b, 0.1 * b);
+    EXPECT_EQ(r.offset_name, "input_offset");
+    EXPECT_NEAR(r.initial[0].offset, -b, 0.1 * b);
     EXPECT_GT(r.fit_percent, 90);
   }
 }
@@ -368,9 +369,11 @@ TEST(Estimator, StreamingAndDenseSolversAgree) {
       EXPECT_NEAR(pa.std, pb.std, 1e-4 * pb.std) << c.name << " " << pa.name;
     }
     EXPECT_NEAR(a.fit_percent, b.fit_percent, 1e-6) << c.name;
-    for (std::size_t j = 0; j < a.nuisance.size(); ++j)
-      for (std::size_t l = 0; l < a.nuisance[j].size(); ++l)
-        EXPECT_NEAR(a.nuisance[j][l], b.nuisance[j][l], 1e-5 * (1 + std::abs(b.nuisance[j][l]))) << c.name;
+    for (std::size_t j = 0; j < a.initial.size(); ++j) {
+      const std::vector<double> na = a.initial[j].Packed(), nb = b.initial[j].Packed();
+      for (std::size_t l = 0; l < na.size(); ++l)
+        EXPECT_NEAR(na[l], nb[l], 1e-5 * (1 + std::abs(nb[l]))) << c.name;
+    }
   }
 }
 
@@ -417,15 +420,15 @@ TEST(Estimator, ResidualJacobiansMatchFiniteDifferences) {
   double err = 0;
   // Delays off the sample grid, so the interpolation derivative is smooth where checked.
   EXPECT_TRUE(
-      CheckResidualJacobians(first, s1, FirstOrderRate<>{-2.2, 0.04, 0.033}, 0.033, {0.01, -0.1}, &err))
+      CheckResidualJacobians(first, s1, FirstOrderRate<>{-2.2, 0.04, 0.033}, 0.033, {0.01, {-0.1}}, &err))
       << err;
   EXPECT_TRUE(CheckResidualJacobians(second, s2, GyroHover<>{-0.8, 0.1, 0.05, 0.091}, 0.091,
-                                     {0.0, -0.05, 0.01}, &err))
+                                     {0.0, {-0.05, 0.01}}, &err))
       << err;
   EXPECT_TRUE(CheckResidualJacobians(second, s3, GyroHover<>{-0.8, 0.08, 0.08, 0.091}, 0.091,
-                                     {0.0, -0.05, 0.01}, &err))
+                                     {0.0, {-0.05, 0.01}}, &err))
       << err;
-  EXPECT_TRUE(CheckResidualJacobians(yaw, sy, YawTorque<>{0.012, sy.yaw}, 0.011, {0.003, 0.01, 0.02}, &err))
+  EXPECT_TRUE(CheckResidualJacobians(yaw, sy, YawTorque<>{0.012, sy.yaw}, 0.011, {0.003, {0.01, 0.02}}, &err))
       << err;
 }
 
@@ -445,27 +448,27 @@ TEST(Estimator, StreamingNormalEquationsMatchAutodiff) {
       double err = 0;
       s.kind = ModelKind::kFirstOrder;
       EXPECT_TRUE(CheckStreamingNormalEquations(first, s, FirstOrderRate<>{-2.2, 0.04, 0.033}, 0.033,
-                                                {0.01, -0.1}, &err))
+                                                {0.01, {-0.1}}, &err))
           << err;
       EXPECT_TRUE(CheckStreamingNormalEquations(first, s, FirstOrderRate<>{-2.2, 0.04, 0.04}, 0.04,
-                                                {0.01, -0.1}, &err))
+                                                {0.01, {-0.1}}, &err))
           << err;  // on the grid: two whole samples
       s.kind = ModelKind::kThrust;
       EXPECT_TRUE(
-          CheckStreamingNormalEquations(first, s, RotorThrust<>{1.9, 0.05, 0.013}, 0.013, {0.2, 0.1}, &err))
+          CheckStreamingNormalEquations(first, s, RotorThrust<>{1.9, 0.05, 0.013}, 0.013, {0.2, {0.1}}, &err))
           << err;
       s.kind = ModelKind::kSecondOrder;
       EXPECT_TRUE(CheckStreamingNormalEquations(second, s, GyroHover<>{-0.8, 0.1, 0.05, 0.091}, 0.091,
-                                                {0.02, -0.05, 0.01}, &err))
+                                                {0.02, {-0.05, 0.01}}, &err))
           << err;
       s.kind = ModelKind::kSecondOrderTied;
       EXPECT_TRUE(CheckStreamingNormalEquations(second, s, GyroHover<>{-0.8, 0.08, 0.08, 0.091}, 0.091,
-                                                {0.02, -0.05, 0.01}, &err))
+                                                {0.02, {-0.05, 0.01}}, &err))
           << err;
       s.kind = ModelKind::kYaw;
       s.yaw = {0.05423, 9.2994, 0.095583, 0.043};
-      EXPECT_TRUE(
-          CheckStreamingNormalEquations(yaw, s, YawTorque<>{0.012, s.yaw}, 0.011, {0.003, 0.01, 0.02}, &err))
+      EXPECT_TRUE(CheckStreamingNormalEquations(yaw, s, YawTorque<>{0.012, s.yaw}, 0.011,
+                                                {0.003, {0.01, 0.02}}, &err))
           << err;
     }
   }

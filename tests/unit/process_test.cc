@@ -230,9 +230,9 @@ TEST(Process, AGainWithADelayIsP0D) {
   EXPECT_NEAR(r.Value("K"), m.K, 4 * r.Std("K") + 1e-4);
   EXPECT_NEAR(r.Value("Td"), m.Td, 4 * r.Std("Td") + 1e-5);
   EXPECT_LT(r.Std("Td"), 2e-4);
-  EXPECT_NEAR(r.nuisance[0][1], 0.3, 2e-3);  // the offset, carried by the one state
+  EXPECT_NEAR(r.initial[0].state[0], 0.3, 2e-3);  // the offset, carried by the one state
 
-  std::vector<double> nu{0.0, 0.02};
+  const InitialCondition nu{0.0, {0.02}};
   for (const bool zoh : {false, true}) {
     ModelStructure c = s;
     c.zero_order_hold = zoh;
@@ -270,7 +270,7 @@ TEST(Process, DerivativesMatchFiniteDifferencesAndTheStreamingPass) {
   const auto check = [](const auto& m, ModelKind kind) {
     SCOPED_TRACE(Name(std::decay_t<decltype(m)>::kStructure));
     const Experiment e = FlightOf(m, 100, 0.01, 5, 0.0);
-    std::vector<double> nu(1 + std::decay_t<decltype(m)>::kStates, 0.01);
+    const InitialCondition nu{0.01, std::vector<double>(std::decay_t<decltype(m)>::kStates, 0.01)};
     for (const bool zoh : {false, true}) {
       ModelStructure s;
       s.kind = kind;
