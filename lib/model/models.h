@@ -343,20 +343,15 @@ struct Process {
   static constexpr auto kParameters = Layout::kParameters;
   static constexpr std::string_view kDelayName = "Td";
   /// Structures whose poles may be listed in any order (reported slowest first).
-  static constexpr bool kInterchangeablePoles =
-      S != ProcessStructure::kP0 && S != ProcessStructure::kP1 && S != ProcessStructure::kP1I &&
-      S != ProcessStructure::kP2U;
+  static constexpr bool kInterchangeablePoles = S != ProcessStructure::kP0 && S != ProcessStructure::kP1 &&
+                                                S != ProcessStructure::kP1I && S != ProcessStructure::kP2U;
   /// An integrator: the residual tests' time scale is at least a second (as for yaw).
   static constexpr bool kIntegrates = S == ProcessStructure::kP1I || S == ProcessStructure::kP2I;
   /// The initial state carries the output's offset (an integrator's): no separate offset is fitted.
   /// P0's one state is constant: the offset too.
   static constexpr bool kOffsetInState = kIntegrates || S == ProcessStructure::kP0;
   /// P0: the output follows the input through K alone (y = x + K u).
-  T Feedthrough() const
-    requires(S == ProcessStructure::kP0)
-  {
-    return K;
-  }
+  T Feedthrough() const requires(S == ProcessStructure::kP0) { return K; }
   /// A start for the fit's grid over one time constant tau: every pole at tau, no zero, damping 0.7.
   static void GridShape(double tau, double* p) {
     for (int i = 1; i < kShape; ++i) p[i] = tau;
