@@ -25,6 +25,8 @@ endif()
 if(CROSSID_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=address,undefined)
+  # The checks the numeric stages and their tests are built without (lib/CMakeLists.txt says why).
+  set(CROSSID_NUMERIC_SANITIZE_EXCEPTIONS -fno-sanitize=alignment,null,vptr,object-size,pointer-overflow)
 endif()
 
 include(GNUInstallDirs)

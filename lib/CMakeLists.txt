@@ -71,15 +71,6 @@ foreach(KIND RANGE ${last_kind})
     list(APPEND CROSSID_FIT_KINDS ${CMAKE_CURRENT_BINARY_DIR}/fit/kinds/${out}.cc)
   endforeach()
 endforeach()
-# Under the sanitizers, UBSan's null, alignment, vptr, object-size and pointer-overflow checks on
-# every reference into Eigen's and Ceres' Jet templates more than double a kind unit's compile
-# (81 s -> 36 s for the hover model's at -O1 here); ASan still checks every access in them and the
-# rest of UBSan (overflow, bounds, shifts, division, enums, unreachable, return) stays on. Every
-# other file, the parsers of binary logs among them, keeps all of UBSan.
-if(CROSSID_SANITIZE)
-  set_source_files_properties(${CROSSID_FIT_KINDS} PROPERTIES COMPILE_OPTIONS
-    "-fno-sanitize=alignment,null,vptr,object-size,pointer-overflow")
-endif()
 set_property(SOURCE fit/estimator.cc APPEND PROPERTY COMPILE_DEFINITIONS
   CROSSID_FIT_KIND_COUNT=${CROSSID_FIT_KIND_COUNT})
 crossid_library(fit SOURCES fit/estimator.cc fit/levenberg_marquardt.cc fit/covariance.cc fit/start.cc
@@ -121,3 +112,17 @@ crossid_library(importers SOURCES importers/importers.cc
 # Serial driver: the INS packet codec, the Pololu servo protocols (pure), the POSIX port. No Ceres.
 crossid_library(serial SOURCES serial/ins_packet.cc serial/ins_log.cc serial/servo.cc serial/port.cc
   DEPS crossid::common crossid::log PRIVATE_DEPS fmt::fmt)
+
+# Under the sanitizers, UBSan's null, alignment, vptr, object-size and pointer-overflow checks on
+# every reference into Eigen's and Ceres' Jet templates more than double the numeric stages'
+# compile (a model kind's unit 81 s -> 36 s at -O1 here): those stages are built without them (ASan
+# still checks every access, and the rest of UBSan, overflow, bounds, shifts, division, enums,
+# unreachable and return, stays on). The readers of logs and files, whose input is anybody's, and
+# the program keep all of UBSan.
+if(CROSSID_SANITIZE)
+  foreach(stage fit preprocess flight ground model validate report)
+    if(TARGET crossid_${stage})
+      target_compile_options(crossid_${stage} PRIVATE ${CROSSID_NUMERIC_SANITIZE_EXCEPTIONS})
+    endif()
+  endforeach()
+endif()

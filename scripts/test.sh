@@ -22,6 +22,22 @@ if ! clang-format-14 --dry-run --Werror "${sources[@]}" >/dev/null 2>&1; then
 fi
 echo "${#sources[@]} files formatted"
 
+# The sanitizer build starts now, beside the Release tests and the campaigns below (which run one
+# program at a time and leave a core idle), at a lower priority so that they keep theirs.
+if [ ! -f build-asan/CMakeCache.txt ] || ! grep -q "CMAKE_BUILD_TYPE:STRING=Sanitize" build-asan/CMakeCache.txt \
+  || ! grep -q "CROSSID_WERROR:BOOL=ON" build-asan/CMakeCache.txt; then
+  rm -rf build-asan
+  GEN=()
+  command -v ninja >/dev/null && GEN=(-G Ninja)
+  # -O1 with line tables only: a sanitised build that compiles in minutes on two cores, keeps
+  # its asserts, and still names the file and line of a fault.
+  cmake -S . -B build-asan "${GEN[@]}" -DCMAKE_BUILD_TYPE=Sanitize -DCMAKE_CXX_FLAGS_SANITIZE="-O1 -g1" \
+    -DCROSSID_SANITIZE=ON -DCROSSID_WERROR=ON -DCROSSID_BUILD_BENCHMARKS=OFF >/dev/null
+fi
+setsid nice -n 10 cmake --build build-asan -j "${JOBS:-2}" >build-asan/build.log 2>&1 &
+asan_build=$!
+trap 'kill -- -"$asan_build" 2>/dev/null || true' EXIT
+
 echo "== tests (Release build)"
 ctest --test-dir build --output-on-failure -j "${JOBS:-2}"
 
@@ -33,23 +49,19 @@ CROSSID_SHARED_DIR=$hidden ctest --test-dir build --output-on-failure -j "${JOBS
 CROSSID_SHARED_DIR=$hidden python3 tests/campaign/campaign.py --exe build/apps/crossid/crossid \
   --cases "${CAMPAIGN_HIDDEN_CASES:-300}" --seed 2
 
+echo "== seeded random campaign over every subcommand (Release build)"
+python3 tests/campaign/campaign.py --exe build/apps/crossid/crossid --cases "${CAMPAIGN_CASES:-2500}" --seed 1
+
 echo "== every test again under ASan + UBSan (the program itself too: the CLI tests run it)"
-if [ ! -f build-asan/CMakeCache.txt ] || ! grep -q "CMAKE_BUILD_TYPE:STRING=Sanitize" build-asan/CMakeCache.txt \
-  || ! grep -q "CROSSID_WERROR:BOOL=ON" build-asan/CMakeCache.txt; then
-  rm -rf build-asan
-  GEN=()
-  command -v ninja >/dev/null && GEN=(-G Ninja)
-  # -O1 with line tables only: a sanitised build that compiles in minutes on two cores, keeps
-  # its asserts, and still names the file and line of a fault.
-  cmake -S . -B build-asan "${GEN[@]}" -DCMAKE_BUILD_TYPE=Sanitize -DCMAKE_CXX_FLAGS_SANITIZE="-O1 -g1" \
-    -DCROSSID_SANITIZE=ON -DCROSSID_WERROR=ON -DCROSSID_BUILD_BENCHMARKS=OFF >/dev/null
+if ! wait "$asan_build"; then
+  tail -40 build-asan/build.log
+  echo "the sanitizer build failed (build-asan/build.log)" >&2
+  exit 1
 fi
-cmake --build build-asan -j "${JOBS:-2}"
+echo "sanitizer build: $(grep -c '^\[' build-asan/build.log) steps (build-asan/build.log)"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir build-asan --output-on-failure -j "${JOBS:-2}" --timeout 600
 
-echo "== seeded random campaign over every subcommand (Release build)"
-python3 tests/campaign/campaign.py --exe build/apps/crossid/crossid --cases "${CAMPAIGN_CASES:-2500}" --seed 1
 
 echo "== libFuzzer on the INS packet codec (stream decoding and encode -> decode round trips) (when clang is installed)"
 probe='extern "C" int LLVMFuzzerTestOneInput(const unsigned char*, unsigned long) { return 0; }'
@@ -57,18 +69,12 @@ if command -v clang++ >/dev/null 2>&1 && echo "$probe" | clang++ -x c++ -fsaniti
   mkdir -p build-fuzz
   clang++ -std=c++20 -O1 -g -Wall -Wextra -Werror -fsanitize=fuzzer,address,undefined -Ilib tests/fuzz/fuzz_ins_decoder.cc \
     lib/serial/ins_packet.cc -o build-fuzz/fuzz_ins_decoder
-  build-fuzz/fuzz_ins_decoder -max_total_time=20 -seed=1 -max_len=2048 >build-fuzz/fuzz.log 2>&1 \
-    || { tail -30 build-fuzz/fuzz.log; exit 1; }
-  grep -E "^Done|#[0-9]+ *DONE" build-fuzz/fuzz.log | tail -1 || true
   # The DataFlash reader, seeded with the shared real logs when they are there.
   clang++ -std=c++20 -O1 -g -Wall -Wextra -Werror -fsanitize=fuzzer,address,undefined -Ilib tests/fuzz/fuzz_dataflash.cc \
     lib/dataflash/dataflash.cc lib/common/atomic_file.cc lib/common/error.cc lib/common/memory.cc \
-    lib/common/numbers.cc -lfmt -o build-fuzz/fuzz_dataflash
+    lib/common/numbers.cc lib/common/text.cc -lfmt -o build-fuzz/fuzz_dataflash
   mkdir -p build-fuzz/dataflash-corpus
   cp "$SHARED"/data/ardupilot/*.bin "$SHARED"/data/ardupilot/*.BIN build-fuzz/dataflash-corpus/ 2>/dev/null || true
-  build-fuzz/fuzz_dataflash -max_total_time=20 -seed=1 -max_len=16384 build-fuzz/dataflash-corpus \
-    >build-fuzz/fuzz-dataflash.log 2>&1 || { tail -30 build-fuzz/fuzz-dataflash.log; exit 1; }
-  grep -E "^Done|#[0-9]+ *DONE" build-fuzz/fuzz-dataflash.log | tail -1 || true
   # The blackbox decoder, seeded with the heads of the shared real logs (headers and first frames).
   clang++ -std=c++20 -O1 -g -Wall -Wextra -Werror -fsanitize=fuzzer,address,undefined -Ilib tests/fuzz/fuzz_blackbox.cc \
     lib/blackbox/blackbox.cc lib/common/atomic_file.cc lib/common/error.cc lib/common/memory.cc \
@@ -77,16 +83,31 @@ if command -v clang++ >/dev/null 2>&1 && echo "$probe" | clang++ -x c++ -fsaniti
   for f in data/real/*.BFL "$SHARED"/data/real/*/test/*.bbl "$SHARED"/data/real/*/src/test-data/*; do
     [ -f "$f" ] && head -c 12000 "$f" >"build-fuzz/blackbox-corpus/$(basename "$f")"
   done
+  # The three fuzz for 20 s each, side by side (each is one process).
+  build-fuzz/fuzz_ins_decoder -max_total_time=20 -seed=1 -max_len=2048 >build-fuzz/fuzz.log 2>&1 &
+  f1=$!
+  build-fuzz/fuzz_dataflash -max_total_time=20 -seed=1 -max_len=16384 build-fuzz/dataflash-corpus \
+    >build-fuzz/fuzz-dataflash.log 2>&1 &
+  f2=$!
   build-fuzz/fuzz_blackbox -max_total_time=20 -seed=1 -max_len=16384 build-fuzz/blackbox-corpus \
-    >build-fuzz/fuzz-blackbox.log 2>&1 || { tail -30 build-fuzz/fuzz-blackbox.log; exit 1; }
-  grep -E "^Done|#[0-9]+ *DONE" build-fuzz/fuzz-blackbox.log | tail -1 || true
+    >build-fuzz/fuzz-blackbox.log 2>&1 &
+  f3=$!
+  for run in "$f1:build-fuzz/fuzz.log" "$f2:build-fuzz/fuzz-dataflash.log" "$f3:build-fuzz/fuzz-blackbox.log"; do
+    pid=${run%%:*} log=${run#*:}
+    if ! wait "$pid"; then
+      tail -30 "$log"
+      echo "fuzzing found a fault: $log" >&2
+      exit 1
+    fi
+    echo "$log: $(grep -E "^Done|#[0-9]+ *DONE" "$log" | tail -1 || true)"
+  done
 else
   echo "clang with libFuzzer is not installed: skipped"
 fi
 
 echo "== install and find_package(crossid) from another project"
 prefix=$(mktemp -d)
-trap 'rm -rf "$prefix"' EXIT
+trap 'rm -rf "$prefix"' EXIT  # (the sanitizer build has ended: its trap is no longer needed)
 cmake --install build --prefix "$prefix/usr" >/dev/null
 cmake -S tests/install -B "$prefix/consumer" -DCMAKE_PREFIX_PATH="$prefix/usr" >/dev/null
 cmake --build "$prefix/consumer" >/dev/null

@@ -108,3 +108,13 @@ if(NOT CROSSID_PARSERS_ONLY)
     target_link_libraries(bench_identify PRIVATE crossid::fit benchmark::benchmark)
   endif()
 endif()
+
+# The numeric stages' tests are built as those stages are under the sanitizers (lib/CMakeLists.txt).
+if(CROSSID_SANITIZE)
+  foreach(t crossid_preprocess_tests crossid_fit_tests crossid_flight_tests crossid_validate_tests
+            crossid_ground_tests)
+    if(TARGET ${t})
+      target_compile_options(${t} PRIVATE ${CROSSID_NUMERIC_SANITIZE_EXCEPTIONS})
+    endif()
+  endforeach()
+endif()
