@@ -114,7 +114,8 @@ struct FitOptions {
   double confidence = 0.99;
   double max_model_error = 5;
   /// A model parameter whose (colour-corrected) standard deviation exceeds this fraction of its
-  /// value is not determined by the data: not usable. The delay is exempt (it may be 0).
+  /// value is not determined by the data: not usable. A delay (it may be 0) when its std exceeds
+  /// both that share of it and one sample (Undetermined, fit/verdict.h).
   double max_relative_std = 0.2;
   double min_excitation = 0.01;  ///< input RMS below this is no excitation (input units)
   double correlation_warning = 0.95;

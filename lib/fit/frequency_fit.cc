@@ -117,9 +117,8 @@ void JudgeFrequencyFit(const FrequencyFitOptions& o, FrequencyFitResult* ff) {
     const auto d = std::find_if(declared.begin(), declared.end(),
                                 [&](const ParameterInfo& i) { return i.name == p.name; });
     // No Cramer-Rao bound (a singular information matrix) is no determination either.
-    const double relative = std::isfinite(p.cramer_rao_percent) ? p.cramer_rao_percent / 100
-                                                                : std::numeric_limits<double>::infinity();
-    if (d != declared.end() && Undetermined(*d, relative, o.max_relative_std)) {
+    const double bound = std::isfinite(p.cramer_rao) ? p.cramer_rao : std::numeric_limits<double>::infinity();
+    if (d != declared.end() && Undetermined(*d, p.value, bound, o.max_relative_std, ff->hold.interval_s)) {
       ff->problems.push_back(
           {Kind::kUndetermined,
            fmt::format("{} is not determined by the response: Cramer-Rao bound {:.1f} % (bar {:g} %)", p.name,

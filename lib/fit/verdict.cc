@@ -61,8 +61,23 @@ std::vector<std::pair<double, double>> ParameterBounds(const std::vector<Paramet
   return b;
 }
 
-bool Undetermined(const ParameterInfo& p, double relative_std, double max_relative_std) {
-  return p.role != ParameterRole::kDelay && !std::isnan(relative_std) && relative_std > max_relative_std;
+bool Undetermined(const ParameterInfo& p, double value, double std, double max_relative_std, double h) {
+  if (std::isnan(std)) return false;
+  if (p.role == ParameterRole::kDelay) return std > std::max(max_relative_std * std::abs(value), h);
+  const double relative = std / std::abs(value);
+  return !std::isnan(relative) && relative > max_relative_std;
+}
+
+std::string UndeterminedReason(const ParameterInfo& p, double value, double std, double max_relative_std,
+                               double h) {
+  if (p.role == ParameterRole::kDelay) {
+    return fmt::format(
+        "{} is not determined by this data: {:.3g} ms +- {:.3g} ms, more than {:.0f} % of it and more than a "
+        "sample ({:.3g} ms)",
+        p.name, 1000 * value, 1000 * std, 100 * max_relative_std, 1000 * h);
+  }
+  return fmt::format("{} is not determined by this data: {:.4g} +- {:.3g} ({:.0f} %, bar {:.0f} %)", p.name,
+                     value, std, 100 * std / std::abs(value), 100 * max_relative_std);
 }
 
 FitNoise AnalyseFit(const std::vector<Experiment>& ex, double time_scale, double delay, int free_params,
@@ -218,18 +233,16 @@ void AddVerdict(const VerdictModel& m, double delay, const FitOptions& o, FitRes
   if (res->analysed && !res->residuals.independent) {
     res->problems.push_back(
         {Problem::kInputDependent,
-         res->residuals.DependenceReason() + " (wrong gyro mode or axis, a missing delay or pole)"});
+         res->residuals.DependenceReason() +
+             " (a missing delay or pole, or an input or output that is not the model's)"});
   }
   const std::vector<bool> below = BelowOneSample(m, delay, o, res);
   for (std::size_t a = 0; a < m.declared.size(); ++a) {
     const ParameterEstimate& pe = res->parameters[a];
     if (below[a]) continue;
-    if (Undetermined(m.declared[a], pe.std / std::abs(pe.value), o.max_relative_std)) {
-      res->problems.push_back(
-          {Problem::kUndetermined,
-           fmt::format("{} is not determined by this data: {:.4g} +- {:.3g} ({:.0f} %, bar {:.0f} %)",
-                       pe.name, pe.value, pe.std, 100 * pe.std / std::abs(pe.value),
-                       100 * o.max_relative_std)});
+    if (Undetermined(m.declared[a], pe.value, pe.std, o.max_relative_std, m.h)) {
+      res->problems.push_back({Problem::kUndetermined,
+                               UndeterminedReason(m.declared[a], pe.value, pe.std, o.max_relative_std, m.h)});
     }
   }
   if (o.min_fit_percent && !(res->fit_percent >= *o.min_fit_percent)) {

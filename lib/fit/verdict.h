@@ -15,10 +15,16 @@
 namespace crossid {
 
 /// The one "determined" rule of every verdict (time- and frequency-domain fits, validate): a
-/// parameter whose relative standard deviation exceeds max_relative_std is not determined by the
-/// data (a value of 0 with any std: infinite). A delay is exempt (it may be 0, where a relative std
-/// means nothing); a NaN relative std (no covariance) is not judged here.
-bool Undetermined(const ParameterInfo& p, double relative_std, double max_relative_std);
+/// parameter whose standard deviation exceeds max_relative_std of its value is not determined by
+/// the data (a value of 0 with any std: infinitely). A delay may be 0, where a relative std means
+/// nothing: it is not determined when its std exceeds both that share of it and one sample
+/// interval h (a delay known to within a sample is known). A NaN std (no covariance) is not judged
+/// here.
+bool Undetermined(const ParameterInfo& p, double value, double std, double max_relative_std, double h);
+/// Why: "NAME is not determined by this data: V +- S (P %, bar B %)" (a delay: "... more than a
+/// sample, H ms").
+std::string UndeterminedReason(const ParameterInfo& p, double value, double std, double max_relative_std,
+                               double h);
 
 /// Each parameter's bounds in a fit, from its declared role: a time constant within [tau_min,
 /// tau_max], a delay within [0, max_delay], a model's declared range where it gives one (it takes

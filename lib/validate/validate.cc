@@ -289,10 +289,8 @@ ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, Identif
     const std::vector<ParameterInfo> declared = DeclaredParameters(mv.estimate);
     const std::vector<double> values = ParameterValues(mv.estimate), stds = ParameterValues(mv.estimate_std);
     for (std::size_t i = 0; i < declared.size(); ++i) {
-      if (Undetermined(declared[i], stds[i] / std::abs(values[i]), o.max_relative_std)) {
-        mv.reasons.push_back(fmt::format("{} is not determined: std {:.3g} is {:.0f} % of it (bar {:.0f} %)",
-                                         declared[i].name, stds[i], 100 * stds[i] / std::abs(values[i]),
-                                         100 * o.max_relative_std));
+      if (Undetermined(declared[i], values[i], stds[i], o.max_relative_std, e.h)) {
+        mv.reasons.push_back(UndeterminedReason(declared[i], values[i], stds[i], o.max_relative_std, e.h));
         mv.decided_by.push_back("determined");
       }
     }

@@ -398,7 +398,7 @@ TEST(Residuals, BadOptionsAreRefused) {
 
 // Every model's declared parameters (models.h) walk through the vehicle file's writer, YAML text and
 // back, and the one "determined" rule: the names, values and stds come back bit for bit, and exactly
-// the parameter given a 50 % std is undetermined (never a delay, which may be 0).
+// the parameter given a 50 % std is undetermined (a delay too, its std being over a 1 ms sample).
 template <std::size_t I = 0>
 void WalkEveryModel(int* walked) {
   if constexpr (I < std::variant_size_v<ProcessModel>) {
@@ -419,13 +419,28 @@ void WalkEveryModel(int* walked) {
       ASSERT_TRUE(back[name].IsScalar()) << I << " " << name;
       EXPECT_EQ(back[name].as<double>(), values[k]) << I << " " << name;
       EXPECT_EQ(back["std"][name].as<double>(), stds[k]) << I << " " << name;
-      EXPECT_EQ(Undetermined(declared[k], stds[k] / std::abs(values[k]), 0.2),
-                k == 1 && declared[k].role != ParameterRole::kDelay)
-          << I << " " << name;
+      EXPECT_EQ(Undetermined(declared[k], values[k], stds[k], 0.2, 0.001), k == 1) << I << " " << name;
     }
     ++*walked;
     WalkEveryModel<I + 1>(walked);
   }
+}
+
+// A delay may be 0: it is determined when known to within a sample or to the bar's share of it, and
+// not when its std exceeds both (the 250 Hz pitch fit that wrote a delay of 3 ms +- 1813 %).
+TEST(Verdict, ADelayIsDeterminedToWithinASample) {
+  const ParameterInfo delay{"delay", "s", ParameterRole::kDelay};
+  const double h = 0.004;
+  EXPECT_FALSE(Undetermined(delay, 0.0, 0.001, 0.2, h));   // 0 +- a quarter of a sample
+  EXPECT_FALSE(Undetermined(delay, 0.1, 0.015, 0.2, h));   // 15 %, over a sample
+  EXPECT_TRUE(Undetermined(delay, 0.003, 0.054, 0.2, h));  // 1813 %, 13 samples
+  EXPECT_TRUE(Undetermined(delay, 0.1, 0.03, 0.2, h));     // 30 %, over the bar and a sample
+  EXPECT_FALSE(Undetermined(delay, 0.003, NAN, 0.2, h));   // no covariance: not judged here
+  const ParameterInfo gain{"K", "1"};
+  EXPECT_TRUE(Undetermined(gain, 0.0, 0.001, 0.2, h));  // a zero gain: infinitely relative
+  EXPECT_EQ(UndeterminedReason(delay, 0.003, 0.054, 0.2, h),
+            "delay is not determined by this data: 3 ms +- 54 ms, more than 20 % of it and more than a "
+            "sample (4 ms)");
 }
 
 TEST(Verdict, EveryDeclaredParameterWritesReadsAndIsJudged) {
