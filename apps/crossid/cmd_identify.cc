@@ -129,24 +129,49 @@ struct FitJob {
   std::string section;  // "gyro.hover.roll", or "rotor" (which also holds ground results: merged)
 };
 
-// What to do about a fit that is not usable, by the option that fixes it.
-std::string WhatToDo(const FitProblem& p) {
+// What to do about a fit that is not usable, by the options this job's command has: a gyro model
+// its mode and axis, --delay (first order) and --tie-poles (hover roll and pitch); thrust --delay;
+// a process model its --structure and channels.
+std::string WhatToDo(const FitJob& job, const FitProblem& p) {
+  const IdentifiedModel m = job.spec.model;
+  const bool process = m == IdentifiedModel::kProcess, thrust = m == IdentifiedModel::kThrust,
+             yaw = m == IdentifiedModel::kYaw, gyro = !process && !thrust && !yaw;
+  const bool two_poles = job.structure.kind == ModelKind::kSecondOrder;
+  // The options that add what the model may lack, as this command names them.
+  std::string more;
+  if (process) {
+    more = "try another --structure (D for a delay, another pole, a zero)";
+  } else if (two_poles) {
+    more = "try --tie-poles";
+  } else if ((gyro || thrust) && !job.structure.estimate_delay) {
+    more = "try --delay";
+  }
+  const std::string channels = gyro      ? "check the gyro mode and axis"
+                               : process ? "check --input and --output"
+                               : thrust  ? "check the motor channels (docs/log-format.md)"
+                                         : "check the rotor numbering (docs/log-format.md)";
+  const auto list = [](std::initializer_list<std::string> parts) {
+    std::string out;
+    for (const std::string& x : parts) {
+      if (!x.empty()) out += (out.empty() ? "" : ", ") + x;
+    }
+    return out;
+  };
   switch (p.kind) {
     case FitProblem::Kind::kNotConverged:
       return "check that the log holds the model's input and output, or try --lowpass to remove noise";
     case FitProblem::Kind::kAtLowerBound:
-      return "fix the model structure or sample faster";
+      return process ? "try a structure with fewer poles, or sample faster" : "sample faster";
     case FitProblem::Kind::kAtUpperBound:
-      return "check the channels and the gyro mode, or choose a window with --range";
+      return list({channels, "choose a window with --range"});
     case FitProblem::Kind::kDelayAtRangeEnd:
       return "raise --max-delay, or check that input and output belong together";
     case FitProblem::Kind::kBelowMinimumFit:
-      return "try --lowpass, --delay, or lower --min-fit; nothing written";
+      return list({"try --lowpass", more, "lower --min-fit"}) + "; nothing written";
     case FitProblem::Kind::kWrongSign:
       return "";
     case FitProblem::Kind::kInputDependent:
-      return "check the gyro mode and axis, try --delay (or --tie-poles), or fly a longer sweep; nothing "
-             "written";
+      return list({channels, more, "fly a longer sweep"}) + "; nothing written";
     case FitProblem::Kind::kUndetermined:
       return "fly a longer or stronger sweep of this axis, or fit several logs together; nothing written";
     case FitProblem::Kind::kAboveMaximumCost:
@@ -193,7 +218,7 @@ nlohmann::json FitJson(const FitJob& job, const FitResult& r, const std::vector<
   j["equation"] = job.spec.equation;
   j["vehicle"] = vpath;
   j["section"] = job.section;
-  j["written"] = !dry;
+  j["written"] = !dry && r.IsUsable();
   std::vector<std::string> names;
   for (const ParameterEstimate& p : r.parameters) {
     j["parameters"][p.name] = {
@@ -219,6 +244,9 @@ nlohmann::json FitJson(const FitJob& job, const FitResult& r, const std::vector<
                                  : "all tests passed (record too short "
                                    "for the residual tests)");
   j["decided_by"] = decided;
+  std::vector<std::string> reasons;
+  for (const auto& p : r.problems) reasons.push_back(p.message);
+  j["reasons"] = reasons;  // why it is not usable: empty when it is
   if (r.analysed) {
     j["attainable_fit"] = JsonNumber(r.residuals.attainable_fit);
     j["residuals"] = ResidualJson(r.residuals);
@@ -268,8 +296,10 @@ void PrintFitText(const FitJob& job, const FitResult& r, const std::vector<Exper
         r.fit_percent, a.attainable_fit, a.noise_std, a.noise.order(), a.model_error_percent,
         a.max_model_error, a.reading);
   }
-  std::cout << fmt::format("  {} {}: {}\n", dry ? "not written (--dry-run)" : "written to", vpath,
-                           job.section);
+  const char* written = !r.IsUsable() ? "not written (not usable)"
+                        : dry         ? "not written (--dry-run)"
+                                      : "written to";
+  std::cout << fmt::format("  {} {}: {}\n", written, vpath, job.section);
 }
 
 // identify ... --domain frequency: the model fitted to the flights' composite frequency response with
@@ -320,7 +350,8 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
                                o.min_coherence, &msg))
       Warn(cmd, msg);
   }
-  if (!ff.IsUsable()) throw Error(ex[0].source, ff.problems.front().message + "; nothing written");
+  // A refused fit is printed too (with --json: usable false and the reasons), then refused.
+  const bool usable = ff.IsUsable();
   FitResult as;  // what the vehicle file's writers take
   as.model = ff.model;
   as.model_std = ff.model_std;
@@ -329,11 +360,15 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
   FitRecord record{mean, {}};
   for (const auto& e : ex) record.sources.push_back({e.source, e.t0, e.t1});
   const bool dry = vm.count("dry-run") > 0;
-  if (!dry) {
+  if (!dry && usable) {
     MergeIntoVehicleFile(
         vpath, VehicleUpdate(job, as, record),
         job.section == "rotor" ? std::vector<std::string>{} : std::vector<std::string>{job.section});
   }
+  const auto refuse = [&] {
+    if (!usable) throw Error(ex[0].source, ff.problems.front().message + "; nothing written");
+    return 0;
+  };
   if (vm.count("json")) {
     nlohmann::json j;
     j["model"] = job.spec.name;
@@ -342,8 +377,11 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
     if (vm.count("reference")) j["reference"] = vm["reference"].as<std::string>();
     j["vehicle"] = vpath;
     j["section"] = job.section;
-    j["written"] = !dry;
-    j["usable"] = true;
+    j["written"] = !dry && usable;
+    j["usable"] = usable;
+    std::vector<std::string> reasons;
+    for (const auto& p : ff.problems) reasons.push_back(p.message);
+    j["reasons"] = reasons;
     for (const FrequencyParameter& p : ff.parameters) {
       j["parameters"][p.name] = {{"value", p.value},
                                  {"std", JsonNumber(p.cramer_rao)},
@@ -360,7 +398,7 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
     j["fit_per_experiment"] = fits;
     for (const auto& [path, f] : held_out) j["verification"].push_back({{"log", path}, {"fit", f}});
     PrintJson(j);
-    return 0;
+    return refuse();
   }
   std::cout << fmt::format(
       "{} ({}), frequency domain{}: {} frequencies with coherence >= {:g} in {:.3g}-{:.3g} Hz, {} "
@@ -379,12 +417,15 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
                              t ? fmt::format("; time domain {:.6g} +- {:.3g}", t->value, t->std) : "");
   }
   std::cout << fmt::format("  CIFER cost J = {:.1f} ({}); time-domain fit of the flights {:.1f} %\n", ff.cost,
-                           ff.cost <= 50 ? "excellent, <= 50" : "acceptable, <= 100", mean);
+                           ff.cost > o.max_cost ? fmt::format("above the bar of {:g}", o.max_cost)
+                           : ff.cost <= 50      ? std::string("excellent, <= 50")
+                                                : fmt::format("acceptable, <= {:g}", o.max_cost),
+                           mean);
   for (const auto& [path, f] : held_out)
     std::cout << fmt::format("  verified on {}: fit {:.1f} %\n", path, f);
-  std::cout << fmt::format("  {} {}: {}\n", dry ? "not written (--dry-run)" : "written to", vpath,
-                           job.section);
-  return 0;
+  const char* written = !usable ? "not written (not usable)" : dry ? "not written (--dry-run)" : "written to";
+  std::cout << fmt::format("  {} {}: {}\n", written, vpath, job.section);
+  return refuse();
 }
 
 int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_override = "") {
@@ -483,8 +524,15 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   const FitResult r = FitProcessModel(ex, job.structure, fo);
   if (frequency) return RunFrequencyJob(vm, job, ex, r, fo, eo, vpath, std::move(references));
   if (!r.IsUsable()) {
+    // What was estimated, though not written, on stdout (with --json: usable false and the
+    // reasons); why, on stderr.
+    if (vm.count("json")) {
+      PrintJson(FitJson(job, r, ex, vpath, true));
+    } else {
+      PrintFitText(job, r, ex, vpath, true);
+    }
     const FitProblem& p = r.problems.front();
-    const std::string what = WhatToDo(p);
+    const std::string what = WhatToDo(job, p);
     throw Error(ex[0].source, what.empty() ? p.message : p.message + ": " + what);
   }
   FitRecord record{r.fit_percent, {}};

@@ -739,6 +739,25 @@ TEST(CliSystemId, SweepsImportAndProcessModel) {
   EXPECT_EQ(r.status, 1) << r.err;
   EXPECT_NE(r.err.find("the residuals depend on the input"), std::string::npos) << r.err;
   EXPECT_EQ(crossid::test::ReadText(v), written);
+  // What was refused is printed, and the advice names this command's options only.
+  EXPECT_NE(r.out.find("not written (not usable)"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("  K "), std::string::npos) << r.out;
+  EXPECT_NE(r.err.find("try another --structure"), std::string::npos) << r.err;
+  for (const char* foreign : {"gyro mode", "--tie-poles", "--delay"})
+    EXPECT_EQ(r.err.find(foreign), std::string::npos) << foreign << ": " << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1);  // one line
+  r = Crossid(fit + " --structure P0D --json");
+  EXPECT_EQ(r.status, 1) << r.err;
+  {
+    const auto j = nlohmann::json::parse(r.out);
+    EXPECT_FALSE(j["usable"].get<bool>());
+    EXPECT_FALSE(j["written"].get<bool>());
+    ASSERT_FALSE(j["reasons"].empty());
+    EXPECT_NE(j["reasons"][0].get<std::string>().find("the residuals depend on the input"),
+              std::string::npos);
+    EXPECT_TRUE(j["parameters"].contains("K"));
+  }
+  EXPECT_EQ(crossid::test::ReadText(v), written);
   for (const std::string bad : {" --structure P0I", " --structure P2DD", " --structure P3I", " --structure",
                                 " --structure P2D --name 'a b'", " --structure P2D --output-shift -1",
                                 " --structure P2D --output-shift 1e9", " --structure P2D --input sid_p"}) {
@@ -856,6 +875,11 @@ TEST(CliDataflash, TypesParametersCsvAndBadFiles) {
   r = Crossid("dataflash " + bin + " --type NOPE");
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find(bin + ": no message type \"NOPE\" in the log"), std::string::npos) << r.err;
+  // A type the log lacks beside one it has: a warning, and the other written.
+  r = Crossid("dataflash " + bin + " --csv " + dir.File("csv2") + " --type ATT,NOPE");
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("no message type \"NOPE\" in the log"), std::string::npos) << r.err;
+  EXPECT_TRUE(std::ifstream(dir.File("csv2/ATT.csv")).good());
   crossid::test::WriteText(dir.File("text.bin"), "not a log at all\n");
   r = Crossid("dataflash " + dir.File("text.bin"));
   EXPECT_EQ(r.status, 1);
