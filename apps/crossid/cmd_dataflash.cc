@@ -34,11 +34,22 @@ int RunDataflash(const po::variables_map& vm) {
   for (const auto& w : log.warnings) Warn("dataflash", path + ": " + w);
   std::vector<std::string> only;
   if (vm.count("type")) {
+    // A type the log lacks is a warning; the others are shown or written. None at all: an error.
+    std::vector<std::string> missing;
     for (const auto& name : SplitList(vm["type"].as<std::string>())) {
-      if (!log.Find(name))
-        throw Error(path, fmt::format("no message type {} in the log", QuoteForMessage(name)));
-      only.push_back(name);
+      if (log.Find(name)) {
+        only.push_back(name);
+      } else {
+        missing.push_back(QuoteForMessage(name));
+      }
     }
+    if (only.empty()) {
+      std::string names;
+      for (const auto& m : missing) names += (names.empty() ? "" : ", ") + m;
+      throw Error(path, fmt::format("no message type {} in the log", names));
+    }
+    for (const auto& m : missing)
+      Warn("dataflash", fmt::format("{}: no message type {} in the log", path, m));
   }
   const auto wanted = [&](const DataflashType& t) {
     return only.empty() || std::find(only.begin(), only.end(), t.name) != only.end();

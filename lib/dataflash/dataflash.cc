@@ -10,6 +10,7 @@
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/numbers.h"
+#include "common/text.h"
 
 namespace crossid {
 namespace {
@@ -393,7 +394,10 @@ bool LooksLikeDataflash(const std::string& path) {
 
 std::string DataflashCsv(const DataflashLog& log, const DataflashType& t, bool apply_units) {
   std::string out;
-  for (std::size_t c = 0; c < t.columns.size(); ++c) out += (c ? "," : "") + t.columns[c];
+  for (std::size_t c = 0; c < t.columns.size(); ++c) {
+    if (c) out += ',';
+    out += CsvField(t.columns[c]);
+  }
   out += '\n';
   if (!t.decodable) return out;
   for (std::size_t r = 0; r < t.count; ++r) {
@@ -405,7 +409,7 @@ std::string DataflashCsv(const DataflashLog& log, const DataflashType& t, bool a
           std::isfinite(t.multipliers[c])) {
         AppendShortestFloat(out, log.Value(t, r, ci, true));
       } else {
-        out += log.Text(t, r, ci);
+        out += CsvField(log.Text(t, r, ci));  // FMT's column lists and 'a' arrays hold commas
       }
     }
     out += '\n';

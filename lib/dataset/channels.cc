@@ -5,7 +5,7 @@
 namespace crossid {
 namespace {
 
-constexpr std::array<ChannelSpec, 71> kChannels{{
+constexpr std::array<ChannelSpec, 80> kChannels{{
     {"t", "s", "time since the logger started"},
     {"x", "m", "north position (NED)"},
     {"y", "m", "east position (NED)"},
@@ -78,6 +78,15 @@ constexpr std::array<ChannelSpec, 71> kChannels{{
     {"axisF_0", "-", "Betaflight roll feed-forward term"},
     {"axisF_1", "-", "Betaflight pitch feed-forward term"},
     {"axisF_2", "-", "Betaflight yaw feed-forward term"},
+    {"ap_mode", "-", "ArduPilot flight mode number (MODE.ModeNum)"},
+    {"sid_p", "rad/s", "ArduPilot SystemID: roll rate (SIDD.Gx)"},
+    {"sid_q", "rad/s", "ArduPilot SystemID: pitch rate (SIDD.Gy)"},
+    {"sid_r", "rad/s", "ArduPilot SystemID: yaw rate (SIDD.Gz)"},
+    {"sid_ax", "m/s^2", "ArduPilot SystemID: body x acceleration (SIDD.Ax)"},
+    {"sid_ay", "m/s^2", "ArduPilot SystemID: body y acceleration (SIDD.Ay)"},
+    {"sid_az", "m/s^2", "ArduPilot SystemID: body z acceleration (SIDD.Az)"},
+    {"sid_targ", "-", "ArduPilot SystemID: the injected sweep (SIDD.Targ), the swept axis's units"},
+    {"sid_f", "Hz", "ArduPilot SystemID: the sweep's instantaneous frequency (SIDD.F)"},
 }};
 
 }  // namespace

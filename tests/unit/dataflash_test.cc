@@ -14,6 +14,7 @@
 #include <sstream>
 
 #include "common/error.h"
+#include "common/text.h"
 #include "test_util.h"
 
 namespace crossid {
@@ -150,6 +151,37 @@ std::string Tst(std::uint64_t t, float f, std::int16_t c, std::int32_t lat, cons
   Put(&p, lat);
   p.append(name, 4);
   return Message(200, p);
+}
+
+// A field holding a comma, a quote or a line break is quoted as RFC 4180 (and Python's csv
+// module) writes it: FMT's column lists no longer split into extra fields.
+TEST(Dataflash, CsvFieldsAreQuotedAsCsvQuotesThem) {
+  EXPECT_EQ(CsvField("AB"), "AB");
+  EXPECT_EQ(CsvField(""), "");
+  EXPECT_EQ(CsvField("TimeUS,F"), "\"TimeUS,F\"");
+  EXPECT_EQ(CsvField("say \"hi\""), "\"say \"\"hi\"\"\"");
+  EXPECT_EQ(CsvField("two\nlines"), "\"two\nlines\"");
+  const std::string log = Fmt(128, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns") +
+                          Fmt(200, 25, "TST", "QfcLn", "TimeUS,F,C,Lat,Nm");
+  const DataflashLog d = ParseDataflash(log, "hand.bin");
+  const std::string csv = DataflashCsv(d, *d.Find("FMT"));
+  EXPECT_EQ(csv.substr(0, csv.find('\n')), "Type,Length,Name,Format,Columns");
+  EXPECT_NE(csv.find(",\"TimeUS,F,C,Lat,Nm\"\n"), std::string::npos) << csv;
+  // Every row has the header's five fields once the quotes are read.
+  std::size_t rows = 0;
+  for (std::size_t at = 0; at < csv.size();) {
+    const std::size_t end = csv.find('\n', at);
+    int fields = 1;
+    bool quoted = false;
+    for (std::size_t i = at; i < end; ++i) {
+      if (csv[i] == '"') quoted = !quoted;
+      if (csv[i] == ',' && !quoted) ++fields;
+    }
+    EXPECT_EQ(fields, 5) << csv.substr(at, end - at);
+    ++rows;
+    at = end + 1;
+  }
+  EXPECT_EQ(rows, 3u);  // the header and the two FMT messages
 }
 
 TEST(Dataflash, ValuesFollowDfReadersConventions) {

@@ -15,6 +15,7 @@
 #include "common/csv.h"
 #include "common/error.h"
 #include "common/numbers.h"
+#include "dataset/channels.h"
 #include "fit/estimator.h"
 #include "fit/experiments.h"
 #include "importers/importers.h"
@@ -400,6 +401,19 @@ TEST(ArduPilot, SyntheticSystemIdSweepGivesItsPlant) {
 // Both real logs import: ArduCopter 4.6.2 (RATE, ATT, IMU, RCOU, RCIN on RATE's time base, its motors
 // in our order) and ArduPlane 3.8.2 (no RATE: the IMU's rates; no motor mapping for a plane), with
 // the channels equal to the messages' values at the grid's instants.
+// Every channel an ArduPilot import makes has its unit (crossid info showed "?" for sid_p).
+TEST(ArduPilot, EveryImportedChannelHasItsUnit) {
+  for (const std::string& f :
+       {kArdu + "synthetic_systemid_roll.bin", kArdu + "arducopter-4.6.2_backend_log_80k.bin"}) {
+    NEED(f);
+    const Dataset d = ImportFlight({f}, {});
+    const std::vector<std::string> names = d.ColumnNames();
+    ASSERT_GT(names.size(), 1u);
+    for (std::size_t i = 1; i < names.size(); ++i)  // "t" first
+      EXPECT_FALSE(ChannelUnit(names[i]).empty()) << f << ": " << names[i];
+  }
+}
+
 TEST(ArduPilot, RealLogsImportOnOneTimeBase) {
   const std::string copter = kArdu + "arducopter-4.6.2_backend_log_80k.bin";
   const std::string plane = kArdu + "arduplane-3.8.2_pymavlink_test.BIN";
