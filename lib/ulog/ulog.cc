@@ -208,22 +208,31 @@ class Parser {
     }
   }
 
-  // An info message (I), or one of a multi-part info (M, continued when its flag is set).
-  void Info(char type, const char* p, std::size_t n, std::size_t at) {
-    const std::size_t off = type == 'M' ? 1 : 0;
-    if (n < off + 1) throw Error(name_, fmt::format("byte {}: an info message too short", at));
+  // The typed key of an info or parameter message ("float x"), its length at byte `off`: its type,
+  // its name, and where the value after it starts. `what` names the message in errors.
+  struct TypedKey {
+    std::string type, name;
+    std::size_t value_at = 0;
+  };
+  TypedKey ReadTypedKey(const char* p, std::size_t n, std::size_t off, std::size_t at,
+                        const char* what) const {
+    if (n < off + 1) throw Error(name_, fmt::format("byte {}: {} message too short", at, what));
     const std::size_t klen = static_cast<unsigned char>(p[off]);
     if (off + 1 + klen > n)
-      throw Error(name_, fmt::format("byte {}: an info key longer than its message", at));
+      throw Error(name_, fmt::format("byte {}: {} key longer than its message", at, what));
     const std::string key(p + off + 1, klen);
-    const std::string value(p + off + 1 + klen, n - off - 1 - klen);
     const auto sp = key.find(' ');
-    const std::string ktype = key.substr(0, sp), kname = sp == std::string::npos ? key : key.substr(sp + 1);
-    const std::string text = InfoValueText(ktype, value);
+    return {key.substr(0, sp), sp == std::string::npos ? key : key.substr(sp + 1), off + 1 + klen};
+  }
+
+  // An info message (I), or one of a multi-part info (M, continued when its flag is set).
+  void Info(char type, const char* p, std::size_t n, std::size_t at) {
+    const TypedKey k = ReadTypedKey(p, n, type == 'M' ? 1 : 0, at, "an info");
+    const std::string text = InfoValueText(k.type, std::string(p + k.value_at, n - k.value_at));
     if (type == 'I') {
-      f_.info[kname] = text;
+      f_.info[k.name] = text;
     } else {
-      auto& seqs = f_.info_multiple[kname];
+      auto& seqs = f_.info_multiple[k.name];
       if (p[0] != 0 && !seqs.empty())
         seqs.back().push_back(text);  // is_continued
       else
@@ -233,18 +242,11 @@ class Parser {
 
   // A parameter (P; a default, Q, is read past).
   void Parameter(char type, const char* p, std::size_t n, std::size_t at) {
-    const std::size_t off = type == 'Q' ? 1 : 0;
-    if (n < off + 1) throw Error(name_, fmt::format("byte {}: a parameter message too short", at));
-    const std::size_t klen = static_cast<unsigned char>(p[off]);
-    if (off + 1 + klen > n)
-      throw Error(name_, fmt::format("byte {}: a parameter key longer than its message", at));
-    const std::string key(p + off + 1, klen);
-    const auto sp = key.find(' ');
-    const std::string ktype = key.substr(0, sp), kname = key.substr(sp + 1);
+    const TypedKey k = ReadTypedKey(p, n, type == 'Q' ? 1 : 0, at, "a parameter");
     char kind;
-    const int bs = BaseSize(ktype, &kind);
-    if (bs && off + 1 + klen + static_cast<std::size_t>(bs) <= n && type == 'P') {
-      f_.parameters[kname] = Decode(p + off + 1 + klen, kind, bs);
+    const int bs = BaseSize(k.type, &kind);
+    if (bs && k.value_at + static_cast<std::size_t>(bs) <= n && type == 'P') {
+      f_.parameters[k.name] = Decode(p + k.value_at, kind, bs);
     }
   }
 
