@@ -180,6 +180,19 @@ std::string WhatToDo(const FitJob& job, const FitProblem& p) {
   return "";
 }
 
+// The problems' messages, for --json's "reasons" (both domains' fits).
+std::vector<std::string> Reasons(const std::vector<FitProblem>& problems) {
+  std::vector<std::string> out;
+  for (const FitProblem& p : problems) out.push_back(p.message);
+  return out;
+}
+
+// The text output's last line: where the fit went, or why it did not.
+std::string WrittenLine(bool usable, bool dry, const std::string& vpath, const std::string& section) {
+  const char* what = !usable ? "not written (not usable)" : dry ? "not written (--dry-run)" : "written to";
+  return fmt::format("  {} {}: {}\n", what, vpath, section);
+}
+
 // The vehicle-file update of a fit, from the typed writers of lib/vehicle.
 YAML::Node VehicleUpdate(const FitJob& job, const FitResult& r, const FitRecord& rec) {
   const bool with_delay = job.structure.estimate_delay;
@@ -244,9 +257,7 @@ nlohmann::json FitJson(const FitJob& job, const FitResult& r, const std::vector<
                                  : "all tests passed (record too short "
                                    "for the residual tests)");
   j["decided_by"] = decided;
-  std::vector<std::string> reasons;
-  for (const auto& p : r.problems) reasons.push_back(p.message);
-  j["reasons"] = reasons;  // why it is not usable: empty when it is
+  j["reasons"] = Reasons(r.problems);  // why it is not usable: empty when it is
   if (r.analysed) {
     j["attainable_fit"] = JsonNumber(r.residuals.attainable_fit);
     j["residuals"] = ResidualJson(r.residuals);
@@ -296,10 +307,7 @@ void PrintFitText(const FitJob& job, const FitResult& r, const std::vector<Exper
         r.fit_percent, a.attainable_fit, a.noise_std, a.noise.order(), a.model_error_percent,
         a.max_model_error, a.reading);
   }
-  const char* written = !r.IsUsable() ? "not written (not usable)"
-                        : dry         ? "not written (--dry-run)"
-                                      : "written to";
-  std::cout << fmt::format("  {} {}: {}\n", written, vpath, job.section);
+  std::cout << WrittenLine(r.IsUsable(), dry, vpath, job.section);
 }
 
 // identify ... --domain frequency: the model fitted to the flights' composite frequency response with
@@ -379,9 +387,7 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
     j["section"] = job.section;
     j["written"] = !dry && usable;
     j["usable"] = usable;
-    std::vector<std::string> reasons;
-    for (const auto& p : ff.problems) reasons.push_back(p.message);
-    j["reasons"] = reasons;
+    j["reasons"] = Reasons(ff.problems);
     for (const FrequencyParameter& p : ff.parameters) {
       j["parameters"][p.name] = {{"value", p.value},
                                  {"std", JsonNumber(p.cramer_rao)},
@@ -423,8 +429,7 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
                            mean);
   for (const auto& [path, f] : held_out)
     std::cout << fmt::format("  verified on {}: fit {:.1f} %\n", path, f);
-  const char* written = !usable ? "not written (not usable)" : dry ? "not written (--dry-run)" : "written to";
-  std::cout << fmt::format("  {} {}: {}\n", written, vpath, job.section);
+  std::cout << WrittenLine(usable, dry, vpath, job.section);
   return refuse();
 }
 
