@@ -68,13 +68,7 @@ struct ModelTraits {
   }
   static constexpr auto TimeConstants() { return TimeConstantsOf<Packing<double>>(); }
   /// Poles that may be listed in any order (reported slowest first), as the packing declares.
-  static constexpr bool kInterchangeablePoles = [] {
-    if constexpr (requires { Packing<double>::kInterchangeablePoles; }) {
-      return Packing<double>::kInterchangeablePoles;
-    } else {
-      return false;
-    }
-  }();
+  static constexpr bool kInterchangeablePoles = InterchangeablePoles<Packing<double>>();
   /// The packed parameters' declarations (names, roles, bounds).
   static std::vector<ParameterInfo> Declared() {
     return {Packing<double>::kParameters.begin(), Packing<double>::kParameters.end()};

@@ -85,6 +85,17 @@ constexpr auto TimeConstantsOf() {
 template <typename T>
 struct GyroHoverTied;
 
+/// Whether M's poles may be listed in any order (reported slowest first): what M declares as
+/// kInterchangeablePoles, false when it declares nothing.
+template <typename M>
+constexpr bool InterchangeablePoles() {
+  if constexpr (requires { M::kInterchangeablePoles; }) {
+    return M::kInterchangeablePoles;
+  } else {
+    return false;
+  }
+}
+
 /// y = K / (1 + tau s) u with state x = y (the thesis's first-order lag).
 template <typename T>
 void FirstOrderMatrices(const T& K, const T& tau, Eigen::Matrix<T, 1, 1>* A, Eigen::Matrix<T, 1, 1>* B) {

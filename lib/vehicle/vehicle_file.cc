@@ -133,13 +133,7 @@ M ReadModel(const Reader& r, const YAML::Node& n, const std::string& key) {
   const ProcessModel like = M{};
   const std::vector<ParameterInfo> declared = DeclaredParameters(like);
   std::vector<double> v(declared.size(), 0.0);
-  constexpr bool kInterchangeable = [] {
-    if constexpr (requires { M::kInterchangeablePoles; }) {
-      return M::kInterchangeablePoles;
-    } else {
-      return false;
-    }
-  }();
+  constexpr bool kInterchangeable = InterchangeablePoles<M>();
   std::optional<double> first_pole;
   for (std::size_t i = 0; i < declared.size(); ++i) {
     const std::string name(declared[i].name);
