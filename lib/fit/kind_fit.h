@@ -5,7 +5,7 @@
 // compile in parallel and an edit to one model rebuilds one file.
 #pragma once
 
-#include <ceres/ceres.h>
+#include <ceres/jet.h>
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -21,7 +21,6 @@
 #include "fit/levenberg_marquardt.h"
 #include "fit/normal_equations.h"
 #include "fit/output_error.h"
-#include "fit/solver.h"
 #include "fit/start.h"
 #include "fit/verdict.h"
 
@@ -190,10 +189,7 @@ class GridStart {
       }
       G(0, 0) = gg;
       bv(0) = gy;
-      Eigen::VectorXd dsc = G.diagonal().cwiseSqrt();
-      for (Eigen::Index a = 0; a < dsc.size(); ++a) dsc(a) = dsc(a) > 0 ? 1.0 / dsc(a) : 1.0;
-      const Eigen::MatrixXd Gs = dsc.asDiagonal() * G * dsc.asDiagonal();
-      const Eigen::VectorXd beta = dsc.asDiagonal() * Gs.ldlt().solve(dsc.asDiagonal() * bv);
+      const Eigen::VectorXd beta = SolveScaledNormalEquations(G, bv);
       Consider(p, delay, beta, yy - 2 * beta.dot(bv) + beta.dot(G * beta));
     }
   }
@@ -219,8 +215,9 @@ class GridStart {
           Y(r) = ex_[j].y[k] - base_[j][k];
         }
       }
-      const Eigen::VectorXd beta = X.colPivHouseholderQr().solve(Y);
-      Consider(p, delay, beta, (Y - X * beta).squaredNorm());
+      double cost = 0;
+      const Eigen::VectorXd beta = SolveLeastSquares(X, Y, &cost);
+      Consider(p, delay, beta, cost);
     }
   }
 
@@ -297,7 +294,7 @@ std::vector<double> LinearNuisanceOf(const Experiment& e, const ModelStructure& 
   const int m = NE - first;
   const Eigen::MatrixXd G = full.topLeftCorner(NE, NE).bottomRightCorner(m, m);
   const Eigen::VectorXd b = -full.col(NE).segment(first, m);
-  const Eigen::VectorXd beta = G.completeOrthogonalDecomposition().solve(b);
+  const Eigen::VectorXd beta = SolveMinimumNorm(G, b);
   std::vector<double> nu(NE, 0.0);
   for (int c = 0; c < m; ++c) nu[static_cast<std::size_t>(first + c)] = beta.allFinite() ? beta(c) : 0.0;
   return nu;

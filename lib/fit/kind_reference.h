@@ -5,7 +5,10 @@
 // lib/fit/kinds/*_reference.cc, one per kind.
 #pragma once
 
+#include <ceres/ceres.h>
+
 #include "fit/kind_fit.h"
+#include "fit/solver.h"
 
 namespace crossid::fit_detail {
 

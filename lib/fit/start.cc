@@ -1,5 +1,6 @@
 #include "fit/start.h"
 
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
 
@@ -73,6 +74,23 @@ StartPoint SearchDelays(int nmax, double h, const std::function<StartPoint(const
   StartPoint st = grid(fine);
   *searched = static_cast<int>(coarse.size() + fine.size());
   return st.cost <= c.cost ? st : c;
+}
+
+Eigen::VectorXd SolveScaledNormalEquations(const Eigen::MatrixXd& G, const Eigen::VectorXd& b) {
+  Eigen::VectorXd dsc = G.diagonal().cwiseSqrt();
+  for (Eigen::Index a = 0; a < dsc.size(); ++a) dsc(a) = dsc(a) > 0 ? 1.0 / dsc(a) : 1.0;
+  const Eigen::MatrixXd Gs = dsc.asDiagonal() * G * dsc.asDiagonal();
+  return dsc.asDiagonal() * Gs.ldlt().solve(dsc.asDiagonal() * b);
+}
+
+Eigen::VectorXd SolveLeastSquares(const Eigen::MatrixXd& X, const Eigen::VectorXd& Y, double* cost) {
+  const Eigen::VectorXd beta = X.colPivHouseholderQr().solve(Y);
+  *cost = (Y - X * beta).squaredNorm();
+  return beta;
+}
+
+Eigen::VectorXd SolveMinimumNorm(const Eigen::MatrixXd& G, const Eigen::VectorXd& b) {
+  return G.completeOrthogonalDecomposition().solve(b);
 }
 
 }  // namespace crossid

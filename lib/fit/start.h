@@ -4,6 +4,7 @@
 // (linear parameters by least squares at each grid point) is in lib/fit/kind_fit.h.
 #pragma once
 
+#include <Eigen/Core>
 #include <cstddef>
 #include <functional>
 #include <limits>
@@ -43,5 +44,15 @@ std::vector<double> DelayGrid(const ModelStructure& s, const FitOptions& o, doub
 /// receives the number of delays tried.
 StartPoint SearchDelays(int nmax, double h, const std::function<StartPoint(const std::vector<double>&)>& grid,
                         int* searched);
+
+/// The linear least squares of the grid, compiled once rather than in every kind's unit: the
+/// normal equations G beta = b solved after scaling G to a unit diagonal (LDLT; a zero column is
+/// left unscaled), ...
+Eigen::VectorXd SolveScaledNormalEquations(const Eigen::MatrixXd& G, const Eigen::VectorXd& b);
+/// ... min |Y - X beta| by column-pivoting QR, its residual sum of squares in `cost`, ...
+Eigen::VectorXd SolveLeastSquares(const Eigen::MatrixXd& X, const Eigen::VectorXd& Y, double* cost);
+/// ... and the minimum-norm solution of G beta = b (a complete orthogonal decomposition) for a
+/// G that may be singular.
+Eigen::VectorXd SolveMinimumNorm(const Eigen::MatrixXd& G, const Eigen::VectorXd& b);
 
 }  // namespace crossid
