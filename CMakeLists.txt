@@ -36,6 +36,7 @@ find_package(nlohmann_json REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Ceres REQUIRED)
 find_package(ZLIB REQUIRED)
+find_package(Threads REQUIRED)
 # Boost: Math's distributions (the residual tests' quantiles) in lib/, ProgramOptions in apps/.
 find_package(Boost REQUIRED)
 

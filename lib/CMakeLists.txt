@@ -24,7 +24,7 @@ crossid_library(common SOURCES common/error.cc common/atomic_file.cc common/numb
 crossid_library(dataset SOURCES dataset/channels.cc dataset/dataset.cc dataset/timing.cc
   DEPS crossid::common PRIVATE_DEPS fmt::fmt)
 crossid_library(log SOURCES log/log_reader.cc log/log_writer.cc
-  DEPS crossid::dataset PRIVATE_DEPS fmt::fmt)
+  DEPS crossid::dataset PRIVATE_DEPS fmt::fmt Threads::Threads)
 crossid_library(vehicle SOURCES vehicle/vehicle_file.cc
   DEPS crossid::common crossid::model yaml-cpp PRIVATE_DEPS fmt::fmt)
 
@@ -48,7 +48,7 @@ endif()
 
 # Excitation: chirp profiles (eq. 3.21); no Ceres (the fit of a flown sweep is in fit/).
 crossid_library(excitation SOURCES excitation/chirp.cc
-  DEPS crossid::dataset PRIVATE_DEPS fmt::fmt)
+  DEPS crossid::dataset PRIVATE_DEPS fmt::fmt Threads::Threads)
 
 # Model: each process model written once (named parameters, state-space matrices templated on
 # the scalar, H(jw), packing) and their exact discretisation. The estimator, the flight core,

@@ -1,7 +1,7 @@
 include(GoogleTest)
 
 # Parser tests: built in every configuration, including the sanitizer build.
-add_executable(crossid_parser_tests unit/numbers_test.cc unit/log_reader_test.cc unit/log_writer_test.cc
+add_executable(crossid_parser_tests unit/numbers_test.cc unit/log_reader_test.cc unit/log_reader_parallel_test.cc unit/log_writer_test.cc
   unit/dataset_test.cc unit/vehicle_file_test.cc unit/atomic_file_test.cc)
 target_link_libraries(crossid_parser_tests PRIVATE crossid::log crossid::vehicle fmt::fmt GTest::gtest_main)
 target_compile_definitions(crossid_parser_tests PRIVATE

@@ -5,15 +5,23 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <algorithm>
+#include <atomic>
 #include <bit>
 #include <cctype>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <functional>
+#include <limits>
 #include <memory>
 #include <optional>
+#include <thread>
 
 #include "common/error.h"
 #include "common/memory.h"
@@ -48,14 +56,21 @@ class MemorySource : public ByteSource {
   std::size_t pos_ = 0;
 };
 
+// The bytes [begin, end) of an open file, read with pread (several sources share one descriptor).
 class FileSource : public ByteSource {
  public:
-  FileSource(int fd, std::string name) : fd_(fd), name_(std::move(name)) {}
-  ~FileSource() override { ::close(fd_); }
+  FileSource(int fd, const std::string& name, std::size_t begin, std::size_t end)
+      : fd_(fd), name_(name), pos_(begin), end_(end) {}
   std::size_t Read(char* dst, std::size_t n) override {
+    n = std::min(n, end_ - pos_);
+    if (n == 0) return 0;
     for (;;) {
-      const ssize_t r = ::read(fd_, dst, n);
-      if (r >= 0) return static_cast<std::size_t>(r);
+      const ssize_t r = ::pread(fd_, dst, n, static_cast<off_t>(pos_));
+      if (r >= 0) {
+        pos_ += static_cast<std::size_t>(r);
+        if (r == 0) end_ = pos_;  // the file shrank under us: its end is here
+        return static_cast<std::size_t>(r);
+      }
       if (errno == EINTR) continue;
       throw Error(name_, std::string("read failed: ") + std::strerror(errno));
     }
@@ -63,7 +78,14 @@ class FileSource : public ByteSource {
 
  private:
   int fd_;
-  std::string name_;
+  const std::string& name_;
+  std::size_t pos_, end_;
+};
+
+// Closes a descriptor when it goes out of scope.
+struct FdCloser {
+  int fd;
+  ~FdCloser() { ::close(fd); }
 };
 
 // Splits a byte stream into lines through a fixed buffer of max_line + kChunk bytes.
@@ -199,6 +221,55 @@ inline const char* SkipField(const char* p, const char* end) {
   return p;
 }
 
+// From p, at a field's first byte, past `n` fields: returns the first byte of the field after them
+// (or `end`), and in *passed how many were passed (fewer than n only at the line's end). Sixteen
+// bytes at a time where SSE2 is (every x86-64): the separators' mask, and a field begins where a
+// separator is followed by another byte.
+inline const char* SkipFields(const char* p, const char* end, std::size_t n, std::size_t* passed) {
+  std::size_t want = n + 1;  // the field starts to find: this one, then n more
+#if defined(__SSE2__)
+  unsigned carry = 1;  // the byte before p is taken as a separator: p starts a field
+  while (end - p >= 16) {
+    const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
+    const __m128i sep = _mm_or_si128(
+        _mm_or_si128(_mm_cmpeq_epi8(v, _mm_set1_epi8(' ')), _mm_cmpeq_epi8(v, _mm_set1_epi8('\t'))),
+        _mm_cmpeq_epi8(v, _mm_set1_epi8('\r')));
+    const auto blank = static_cast<unsigned>(_mm_movemask_epi8(sep));
+    unsigned starts = ~blank & ((blank << 1) | carry) & 0xFFFFu;
+    const auto c = static_cast<std::size_t>(std::popcount(starts));
+    if (c >= want) {
+      while (--want) starts &= starts - 1;
+      *passed = n;
+      return p + std::countr_zero(starts);
+    }
+    want -= c;
+    carry = blank >> 15;
+    p += 16;
+  }
+  // The last bytes one at a time (carry: whether the byte before p is a separator).
+  bool prev_blank = carry != 0;
+  for (; p < end; ++p) {
+    const bool b = IsBlank(*p);
+    if (!b && prev_blank && --want == 0) {
+      *passed = n;
+      return p;
+    }
+    prev_blank = b;
+  }
+  *passed = n + 1 - want;
+  return end;
+#else
+  std::size_t k = 0;
+  while (k < n && p < end) {
+    p = SkipField(p, end);
+    ++k;
+    while (p < end && IsBlank(*p)) ++p;
+  }
+  *passed = k;
+  return p;
+#endif
+}
+
 std::string_view Trim(std::string_view s) {
   while (!s.empty() && (IsBlank(s.front()))) s.remove_prefix(1);
   while (!s.empty() && (IsBlank(s.back()))) s.remove_suffix(1);
@@ -221,20 +292,32 @@ class Parser {
   }
 
   LogReadResult Run(ByteSource& src) {
+    Feed(src);
+    return Finish();
+  }
+
+  // Parses every line of `src`, continuing from the lines fed before.
+  void Feed(ByteSource& src) {
     LineSplitter split(src, opt_.max_line_bytes);
     split_ = &split;
     LineSplitter::Line line{};
-    bool any_bytes = false;
     while (split.Next(&line)) {
       ++lineno_;
-      if (lineno_ == 1 && split.LooksBinary()) {
+      if (lineno_ == 1 && !fragment_ && split.LooksBinary()) {
         throw Error(name_, 1, "binary data (NUL bytes): not a crossid text log");
       }
-      any_bytes = any_bytes || line.length > 0 || line.terminated;
+      any_bytes_ = any_bytes_ || line.length > 0 || line.terminated;
+      if (fragment_ && cancel_ && (lineno_ & 4095) == 0 && cancel_->load(std::memory_order_relaxed)) {
+        throw FragmentAbort{};
+      }
       HandleLine(line);
     }
+    split_ = nullptr;
+  }
+
+  LogReadResult Finish() {
     result_.report.lines = lineno_;
-    if (!any_bytes) throw Error(name_, "empty file: no header and no samples");
+    if (!any_bytes_) throw Error(name_, "empty file: no header and no samples");
     if (!columns_set_) SetColumns(DefaultColumns(), 0);
     if (result_.data.empty()) {
       throw Error(name_,
@@ -246,9 +329,60 @@ class Parser {
     return std::move(result_);
   }
 
+  // A part of a file read by another thread (ReadLog): data lines only, in the layout `header`
+  // set; anything else (a header line, a malformed line, `cancel` raised) throws FragmentAbort.
+  struct FragmentAbort {};
+  void BecomeFragment(const std::vector<std::string>& names, const std::atomic<bool>* cancel) {
+    fragment_ = true;
+    cancel_ = cancel;
+    SetColumns(names, 1);
+  }
+  const std::vector<std::string>& Names() const { return names_; }
+  bool ColumnsSet() const { return columns_set_; }
+  // Of the columns' reserved storage, only the first `fraction` is mapped at once (ReserveLarge);
+  // the parts read by other threads map the rest (MapColumnsShare), each its own share.
+  void MapOnlyFirst(double fraction) { mapped_fraction_ = fraction; }
+  // The columns' reserved storage (taken when the columns are set, in this thread: another may
+  // then map its pages while this one fills them; were a column to grow and move, mapping the old
+  // storage's pages would change nothing).
+  struct Storage {
+    double* data;
+    std::size_t capacity;
+  };
+  std::vector<Storage> ColumnStorage() {
+    std::vector<Storage> out;
+    for (std::vector<double>* v : targets_)
+      if (v) out.push_back({v->data(), v->capacity()});
+    return out;
+  }
+  // The lines `bytes` more of the stream may hold, from the lines per byte of its first read (a
+  // tenth more).
+  std::size_t LinesFor(std::size_t bytes) const {
+    return static_cast<std::size_t>(1.1 * lines_per_byte_ * static_cast<double>(bytes)) + 64;
+  }
+  // Called once, when the columns are set (the parts of a file can then start).
+  std::function<void()> on_columns;
+
+  // Takes `part`, the fragment read after the lines fed so far, when it follows them: its first
+  // time after the last one. Returns false (and takes nothing) otherwise.
+  bool Append(Parser& part) {
+    const auto& t = result_.data.t();
+    const auto& pt = part.result_.data.t();
+    if (!t.empty() && !pt.empty() && !(pt.front() > t.back())) return false;
+    for (std::size_t i = 0; i < ncols_; ++i) {
+      if (!targets_[i]) continue;
+      targets_[i]->insert(targets_[i]->end(), part.targets_[i]->begin(), part.targets_[i]->end());
+    }
+    if (part.last_data_line_) last_data_line_ = lineno_ + part.last_data_line_;
+    lineno_ += part.lineno_;
+    any_bytes_ = any_bytes_ || part.any_bytes_;
+    return true;
+  }
+
  private:
   void HandleLine(const LineSplitter::Line& line) {
     if (line.overlong) {
+      if (fragment_) throw FragmentAbort{};
       BadLine(line, fmt::format("line is {} bytes long, over the limit of {} bytes: not a log line",
                                 line.length, opt_.max_line_bytes));
       return;
@@ -258,6 +392,7 @@ class Parser {
     while (i < s.size() && IsBlank(s[i])) ++i;
     if (i == s.size()) return;  // blank line
     if (s[i] == '#') {
+      if (fragment_) throw FragmentAbort{};
       HandleHeader(s.substr(i + 1));
       return;
     }
@@ -344,18 +479,18 @@ class Parser {
     // more samples than the bytes can hold (blank lines or a short-lined head would otherwise
     // size the columns).
     std::size_t lines = expected_lines_;
-    if (lines == kEstimateLines) {
+    if (lines == kEstimateLines && split_) {
       // The first read's lines per byte, a tenth more (a file of shorter lines further on grows
       // its columns); exact when that read was the whole stream.
       const std::size_t got = split_->FirstReadBytes(), newlines = split_->FirstReadNewlines();
       lines = newlines + 1;
-      if (got > 0 && got < bytes_) {
-        const double per_byte = static_cast<double>(newlines + 1) / static_cast<double>(got);
-        lines = static_cast<std::size_t>(1.1 * per_byte * static_cast<double>(bytes_)) + 64;
-      }
+      if (got > 0) lines_per_byte_ = static_cast<double>(newlines + 1) / static_cast<double>(got);
+      if (got > 0 && got < bytes_) lines = LinesFor(bytes_);
+    } else if (lines == kEstimateLines) {
+      lines = 1;  // no line read (an empty stream): nothing to reserve for
     }
     const std::size_t reserve = std::min(lines, bytes_ / (2 * ncols_) + 1);
-    ReserveLarge(data.mutable_t(), reserve);
+    Reserve(data.mutable_t(), reserve);
     targets_.assign(ncols_, nullptr);
     wanted_.assign(ncols_, opt_.columns.empty());
     wanted_[t_index_] = true;
@@ -367,7 +502,7 @@ class Parser {
     for (std::size_t i = 0; i < ncols_; ++i) {
       if (i == t_index_ || !wanted_[i]) continue;
       chans.push_back({names[i], {}});
-      ReserveLarge(chans.back().values, reserve);
+      Reserve(chans.back().values, reserve);
     }
     targets_[t_index_] = &data.mutable_t();
     std::size_t c = 0;
@@ -375,7 +510,17 @@ class Parser {
       if (i != t_index_ && wanted_[i]) targets_[i] = &chans[c++].values;
     }
     all_wanted_ = opt_.columns.empty();
+    unwanted_run_.assign(ncols_ + 1, 0);
+    for (std::size_t i = ncols_; i-- > 0;) unwanted_run_[i] = wanted_[i] ? 0 : unwanted_run_[i + 1] + 1;
     names_ = names;
+    if (on_columns) on_columns();
+  }
+
+  void Reserve(std::vector<double>& v, std::size_t n) const {
+    v.reserve(n);
+    AdviseHugePages(v.data(), v.capacity() * sizeof(double));
+    const auto mapped = static_cast<std::size_t>(mapped_fraction_ * static_cast<double>(v.capacity()));
+    PopulatePages(v.data(), std::min(v.capacity(), mapped + 512) * sizeof(double));
   }
 
   void HandleData(const LineSplitter::Line& line, std::string_view s) {
@@ -388,8 +533,10 @@ class Parser {
       while (p < end && IsBlank(*p)) ++p;
       if (p == end) break;
       if (!all_wanted_ && k < ncols_ && !wanted_[k]) {
-        p = SkipField(p, end);  // a column not asked for: counted, not parsed
-        ++k;
+        // The columns not asked for up to the next one asked for: counted, not parsed.
+        std::size_t passed = 0;
+        p = SkipFields(p, end, unwanted_run_[k], &passed);
+        k += passed;
         continue;
       }
       if (k < ncols_ && bad_field == 0) {
@@ -448,6 +595,7 @@ class Parser {
   const std::string& ColumnName(std::size_t col) const { return names_[col]; }
 
   void BadLine(const LineSplitter::Line& line, std::string message) {
+    if (fragment_) throw FragmentAbort{};
     if (!line.terminated) {
       // The last bytes of the file, not ended by a newline: a write cut off by a power loss.
       result_.report.warnings.push_back(
@@ -477,9 +625,15 @@ class Parser {
   std::vector<double> row_;
   std::vector<std::vector<double>*> targets_;  // null for a column not asked for
   std::vector<bool> wanted_;
+  std::vector<std::size_t> unwanted_run_;  // from each column, how many in a row are not asked for
   bool all_wanted_ = true;
   std::vector<std::string> names_;
   std::size_t last_data_line_ = 0;
+  bool any_bytes_ = false;
+  double lines_per_byte_ = 0;
+  double mapped_fraction_ = 1;
+  bool fragment_ = false;
+  const std::atomic<bool>* cancel_ = nullptr;
 };
 
 void CheckOptions(const LogReadOptions& options) {
@@ -513,12 +667,128 @@ LogReadResult ParseLog(std::string_view text, const std::string& name, const Log
   return Parser(name, options, lines, text.size()).Run(src);
 }
 
+namespace {
+
+// How many threads read a file of `size` bytes (LogReadOptions::parallel_min_bytes, read_threads).
+std::size_t ReadThreads(std::size_t size, const LogReadOptions& o) {
+  if (size < o.parallel_min_bytes) return 1;
+  const std::size_t cores = o.read_threads ? o.read_threads : std::thread::hardware_concurrency();
+  return std::clamp<std::size_t>(cores, 1, 8);
+}
+
+// Where the parts of a file of `size` bytes begin: the first at 0, each other just after the first
+// newline at or after an equal cut; fewer parts where no newline is found within a line's length.
+std::vector<std::size_t> PartStarts(int fd, const std::string& name, std::size_t size, std::size_t parts,
+                                    const LogReadOptions& o) {
+  std::vector<std::size_t> starts{0};
+  std::vector<char> buf(std::size_t{1} << 16);
+  for (std::size_t k = 1; k < parts; ++k) {
+    std::size_t at = std::max(size * k / parts, starts.back() + 1) - 1;  // look from the byte before
+    bool found = false;
+    FileSource src(fd, name, at, std::min(size, at + o.max_line_bytes + 1));
+    while (!found) {
+      const std::size_t got = src.Read(buf.data(), buf.size());
+      if (got == 0) break;
+      if (const void* nl = std::memchr(buf.data(), '\n', got)) {
+        at += static_cast<std::size_t>(static_cast<const char*>(nl) - buf.data()) + 1;
+        found = true;
+      } else {
+        at += got;
+      }
+    }
+    if (!found || at >= size) break;
+    starts.push_back(at);
+  }
+  return starts;
+}
+
+// Maps the pages of [begin, end) (fractions) of a column's storage, and a page beyond.
+void MapShare(const Parser::Storage& c, double begin, double end) {
+  const auto at = [&](double f) { return static_cast<std::size_t>(f * static_cast<double>(c.capacity)); };
+  const std::size_t b = at(begin), e = std::min(c.capacity, at(end) + 512);
+  if (e > b) PopulatePages(c.data + b, (e - b) * sizeof(double));
+}
+
+// Reads a file of `threads` * 4 parts with `threads` threads. This one reads the first part (the
+// header's); once the header has set the columns, the others are shared out (each thread takes the
+// next part not yet taken, so a slower thread takes fewer) and each is parsed as a fragment
+// (Parser::BecomeFragment) into columns of its own; then they are joined in order, and any part
+// not taken is read again here, after the ones before it.
+LogReadResult ReadInParts(int fd, const std::string& path, const LogReadOptions& o, std::size_t size,
+                          std::size_t threads) {
+  const std::vector<std::size_t> starts = PartStarts(fd, path, size, 4 * threads, o);
+  const std::size_t n = starts.size();
+  const auto end_of = [&](std::size_t k) { return k + 1 < n ? starts[k + 1] : size; };
+  const auto share = [&](std::size_t at) { return static_cast<double>(at) / static_cast<double>(size); };
+  Parser head(path, o, Parser::kEstimateLines, size);
+  head.MapOnlyFirst(share(end_of(0)));  // the others map their shares of the head's columns
+  std::atomic<bool> cancel{false};
+  std::atomic<std::size_t> next{1};
+  std::vector<std::unique_ptr<Parser>> parts(n);
+  std::vector<char> read_whole(n, 0);
+  std::vector<std::string> names;
+  std::vector<Parser::Storage> storage;
+  // Takes parts until none is left (each part's slots written by the thread that took it alone).
+  const auto work = [&] {
+    for (std::size_t k = next++; k < n; k = next++) {
+      try {
+        for (const Parser::Storage& c : storage) MapShare(c, share(starts[k]), share(end_of(k)));
+        const std::size_t bytes = end_of(k) - starts[k];
+        parts[k] = std::make_unique<Parser>(path, o, head.LinesFor(bytes), bytes);
+        parts[k]->BecomeFragment(names, &cancel);
+        FileSource src(fd, path, starts[k], end_of(k));
+        parts[k]->Feed(src);
+        read_whole[k] = 1;
+      } catch (...) {
+        // not taken: read again by the first thread, which reports what is wrong
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  struct Joiner {
+    std::atomic<bool>& cancel;
+    std::vector<std::thread>& pool;
+    void Join() {
+      for (std::thread& t : pool) t.join();
+      pool.clear();
+    }
+    ~Joiner() {
+      cancel = true;  // an error here: the parts stop at their next check
+      Join();
+    }
+  } joiner{cancel, pool};
+  bool first = true;
+  head.on_columns = [&] {
+    if (!first) return;
+    names = head.Names();
+    storage = head.ColumnStorage();
+    for (std::size_t k = 1; k < threads && k < n; ++k) pool.emplace_back(work);
+  };
+  {
+    FileSource src(fd, path, 0, end_of(0));
+    head.Feed(src);
+  }
+  first = false;
+  if (!pool.empty()) work();  // this thread too, once its part is read
+  joiner.Join();
+  for (std::size_t k = 1; k < n; ++k) {
+    if (!(parts[k] && read_whole[k] && head.Append(*parts[k]))) {
+      FileSource src(fd, path, starts[k], end_of(k));
+      head.Feed(src);
+    }
+    parts[k].reset();
+  }
+  return head.Finish();
+}
+
+}  // namespace
+
 LogReadResult ReadLog(const std::string& path, const LogReadOptions& options) {
   CheckOptions(options);
   // O_NONBLOCK: a FIFO without a writer must not hang before the check below.
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
   if (fd < 0) throw Error(path, std::string("cannot open: ") + std::strerror(errno));
-  FileSource src(fd, path);
+  const FdCloser closer{fd};
   struct stat st {};
   if (::fstat(fd, &st) == 0 && S_ISDIR(st.st_mode)) throw Error(path, "is a folder, not a log file");
   if (!S_ISREG(st.st_mode)) {
@@ -526,14 +796,17 @@ LogReadResult ReadLog(const std::string& path, const LogReadOptions& options) {
                 "is not a regular file (a device, FIFO or socket): the reader needs a file of known size");
   }
   if (const int flags = ::fcntl(fd, F_GETFL); flags >= 0) ::fcntl(fd, F_SETFL, flags & ~O_NONBLOCK);
+  const auto size = static_cast<std::size_t>(std::max<off_t>(st.st_size, 0));
+  // A big file in parts, one thread each (LogReadOptions::parallel_min_bytes).
+  if (const std::size_t threads = ReadThreads(size, options); threads > 1)
+    return ReadInParts(fd, path, options, size, threads);
   // One pass. The columns are reserved once from the lines per byte of the first read (1 MiB,
   // into the parse's own buffer: no copy of it, no second buffer to fault in), a tenth more
   // than the estimate, their pages mapped at once; a file of shorter lines further on grows its
   // columns. Counting the lines first meant reading the file twice, a third of the read's time
   // on these machines; reading it whole into one buffer costs its page faults.
-  return Parser(path, options, Parser::kEstimateLines,
-                static_cast<std::size_t>(std::max<off_t>(st.st_size, 0)))
-      .Run(src);
+  FileSource src(fd, path, 0, std::numeric_limits<std::size_t>::max());
+  return Parser(path, options, Parser::kEstimateLines, size).Run(src);
 }
 
 }  // namespace crossid

@@ -32,6 +32,16 @@ struct LogReadOptions {
   /// is not an error (a command reading two channels of a 25-column log parses three numbers a
   /// line instead of 25). Names the log does not have are left for the caller to report.
   std::vector<std::string> columns;
+  /// A file at least this big is read by up to min(cores, 8) threads: the first reads the header
+  /// and its part, each other parses the data lines of its part (a byte range cut at a line
+  /// boundary) into columns of its own, and the parts are joined in order. A part holding
+  /// anything but data lines (a header line, a malformed or overlong line) or whose first time
+  /// does not follow the part before it is read again by the first thread, so that the result,
+  /// the report and every error are those of the one-thread read. Files only: ParseLog is
+  /// always one thread.
+  std::size_t parallel_min_bytes = std::size_t{16} << 20;
+  /// The parts (threads) of such a read; 0: the machine's cores. At most 8 either way.
+  std::size_t read_threads = 0;
 
   /// Returns false and sets *why when the options make no sense.
   bool IsValid(std::string* why) const;
