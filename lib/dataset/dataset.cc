@@ -85,11 +85,33 @@ double Dataset::NominalRate() const {
     if (auto v = ParseDouble(*r); v && std::isfinite(*v) && *v > 0) return *v;
   }
   if (t_.size() < 2) return 0.0;
-  std::vector<double> dt(t_.size() - 1);
-  for (std::size_t i = 1; i < t_.size(); ++i) dt[i - 1] = t_[i] - t_[i - 1];
-  auto mid = dt.begin() + static_cast<std::ptrdiff_t>(dt.size() / 2);
-  std::nth_element(dt.begin(), mid, dt.end());
-  return *mid > 0 ? 1.0 / *mid : 0.0;
+  const double step = MedianStep(t_);
+  return step > 0 ? 1.0 / step : 0.0;
+}
+
+double MedianStep(const std::vector<double>& t) {
+  if (t.size() < 2) return 0.0;
+  const std::size_t n = t.size() - 1, mid = n / 2;
+  const auto step = [&](std::size_t i) { return t[i + 1] - t[i]; };
+  // A candidate, the median of at most 1024 steps spread over the record; it is the median when
+  // fewer than `mid + 1` steps lie below it and at least that many at or below it.
+  std::vector<double> sample;
+  const std::size_t stride = std::max<std::size_t>(1, n / 1024);
+  for (std::size_t i = 0; i < n; i += stride) sample.push_back(step(i));
+  std::nth_element(sample.begin(), sample.begin() + static_cast<std::ptrdiff_t>(sample.size() / 2),
+                   sample.end());
+  const double c = sample[sample.size() / 2];
+  std::size_t below = 0, equal = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double d = step(i);
+    below += d < c;
+    equal += d == c;
+  }
+  if (below <= mid && mid < below + equal) return c;
+  std::vector<double> dt(n);
+  for (std::size_t i = 0; i < n; ++i) dt[i] = step(i);
+  std::nth_element(dt.begin(), dt.begin() + static_cast<std::ptrdiff_t>(mid), dt.end());
+  return dt[mid];
 }
 
 Dataset Dataset::SliceIndex(std::size_t first, std::size_t last) const {

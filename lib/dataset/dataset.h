@@ -97,4 +97,9 @@ class Dataset {
 /// Throws crossid::Error for anything else.
 std::pair<double, double> ParseTimeRange(std::string_view text);
 
+/// The median of the steps t[i] - t[i-1] (the upper median of an even count, as std::nth_element
+/// at size / 2 picks it); 0 for fewer than two times. Exact; without a sort or a copy of the steps
+/// when most of them are equal (a logger's clock), which a 10-minute 2 kHz log made 20 ms.
+double MedianStep(const std::vector<double>& t);
+
 }  // namespace crossid

@@ -9,17 +9,13 @@ TimingReport AnalyseTiming(const Dataset& data) {
   TimingReport rep;
   const auto& t = data.t();
   if (t.size() < 2) return rep;
-  std::vector<double> dt(t.size() - 1);
+  // The steps dt[k] = t[k+1] - t[k], computed where used (a 10-minute 2 kHz log's would be 10 MB).
+  const std::size_t steps = t.size() - 1;
+  const auto dt = [&](std::size_t k) { return t[k + 1] - t[k]; };
   double sum = 0;
-  for (std::size_t i = 1; i < t.size(); ++i) {
-    dt[i - 1] = t[i] - t[i - 1];
-    sum += dt[i - 1];
-  }
-  rep.mean_dt = sum / static_cast<double>(dt.size());
-  std::vector<double> sorted = dt;
-  auto mid = sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2);
-  std::nth_element(sorted.begin(), mid, sorted.end());
-  rep.median_dt = *mid;
+  for (std::size_t k = 0; k < steps; ++k) sum += dt(k);
+  rep.mean_dt = sum / static_cast<double>(steps);
+  rep.median_dt = MedianStep(t);
   rep.measured_rate_hz = rep.median_dt > 0 ? 1.0 / rep.median_dt : 0;
   rep.nominal_rate_hz = data.NominalRate();
   if (rep.nominal_rate_hz <= 0) return rep;
@@ -27,11 +23,12 @@ TimingReport AnalyseTiming(const Dataset& data) {
   rep.rate_mismatch = std::abs(rep.measured_rate_hz - rep.nominal_rate_hz) > 0.05 * rep.nominal_rate_hz;
   double sq = 0;
   std::size_t n_sq = 0;
-  for (std::size_t k = 0; k < dt.size(); ++k) {
-    const double dev = dt[k] - period;
-    TimingEvent ev{TimingEvent::Kind::kGap, k + 1, t[k + 1], dt[k], 0};
-    if (dt[k] > 1.5 * period) {
-      ev.missing = static_cast<std::size_t>(std::llround(dt[k] / period)) - 1;
+  for (std::size_t k = 0; k < steps; ++k) {
+    const double step = dt(k);
+    const double dev = step - period;
+    TimingEvent ev{TimingEvent::Kind::kGap, k + 1, t[k + 1], step, 0};
+    if (step > 1.5 * period) {
+      ev.missing = static_cast<std::size_t>(std::llround(step / period)) - 1;
       if (ev.missing == 0) ev.missing = 1;
       ++rep.gap_count;
       rep.missing_samples += ev.missing;
@@ -41,7 +38,7 @@ TimingReport AnalyseTiming(const Dataset& data) {
     sq += dev * dev;
     ++n_sq;
     rep.jitter_max = std::max(rep.jitter_max, std::abs(dev));
-    if (dt[k] < 0.5 * period) {
+    if (step < 0.5 * period) {
       ev.kind = TimingEvent::Kind::kJitter;
       ++rep.jitter_count;
       if (rep.events.size() < TimingReport::kMaxEvents) rep.events.push_back(ev);

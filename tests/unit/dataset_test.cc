@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <random>
 
 #include "common/error.h"
 #include "dataset/channels.h"
@@ -56,6 +58,36 @@ TEST(Dataset, NominalRateFromMetadataOrMedian) {
   EXPECT_NEAR(d.NominalRate(), 100.0, 1e-9);
   d.metadata().Set("rate_hz", "50");
   EXPECT_EQ(d.NominalRate(), 50.0);
+}
+
+// MedianStep is the exact (upper) median of the steps, as a sort gives it: when most steps are equal
+// (its fast path), when they all differ (its fallback), for odd and even counts and ties across the
+// median.
+TEST(Dataset, MedianStepIsTheSortedMedian) {
+  std::mt19937 rng(3);
+  const auto sorted_median = [](const std::vector<double>& t) {
+    std::vector<double> dt;
+    for (std::size_t i = 1; i < t.size(); ++i) dt.push_back(t[i] - t[i - 1]);
+    std::sort(dt.begin(), dt.end());
+    return dt[dt.size() / 2];
+  };
+  EXPECT_EQ(MedianStep({}), 0.0);
+  EXPECT_EQ(MedianStep({1.0}), 0.0);
+  EXPECT_EQ(MedianStep({0.0, 0.25}), 0.25);
+  EXPECT_EQ(MedianStep({0.0, 1.0, 3.0}), 2.0);  // steps 1, 2: the upper one
+  for (int trial = 0; trial < 300; ++trial) {
+    const std::size_t n = 2 + rng() % 5000;
+    const int kind = trial % 3;  // a clock with rare jitter, two rates half and half, all distinct
+    std::vector<double> t{0.0};
+    for (std::size_t i = 1; i < n; ++i) {
+      double step = 0.001;
+      if (kind == 0 && rng() % 50 == 0) step = 0.0005 * static_cast<double>(1 + rng() % 4);
+      if (kind == 1) step = rng() % 2 ? 0.001 : 0.002;
+      if (kind == 2) step = 0.001 + 1e-9 * static_cast<double>(rng() % 100000);
+      t.push_back(t.back() + step);
+    }
+    ASSERT_EQ(MedianStep(t), sorted_median(t)) << "trial " << trial << ", " << n << " times";
+  }
 }
 
 TEST(Dataset, ParseTimeRange) {
