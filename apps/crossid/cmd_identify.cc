@@ -509,22 +509,24 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   std::vector<std::string> columns = ChannelsRead(job.spec, eo);
   if (!reference.empty()) columns.push_back(reference);
   for (const auto& path : logs) {
-    const LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0, columns);
+    LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0, columns);
     if (job.spec.gyro_mode) {
       const char* mode = Name(*job.spec.gyro_mode);
       if (const std::string* m = in.data.metadata().Find("gyro_mode"); m && *m != mode) {
         Warn(cmd, fmt::format("{}: the log says gyro_mode {}, fitting the {} model", path, *m, mode));
       }
     }
-    ex.push_back(MakeExperiment(in.data, job.spec, eo));
-    if (!reference.empty()) {
-      if (reference == ex.back().input_name || reference == job.spec.output)
-        throw UsageError("--reference must be a third channel (the loop's setpoint or injected sweep)");
-      ExperimentOptions ro = eo;
-      ro.input_override = reference;
-      ro.trims.clear();
-      references.push_back(MakeExperiment(in.data, job.spec, ro).u);
+    if (reference.empty()) {
+      ex.push_back(MakeExperiment(std::move(in.data), job.spec, eo));  // the log is not needed after
+      continue;
     }
+    ex.push_back(MakeExperiment(in.data, job.spec, eo));
+    if (reference == ex.back().input_name || reference == job.spec.output)
+      throw UsageError("--reference must be a third channel (the loop's setpoint or injected sweep)");
+    ExperimentOptions ro = eo;
+    ro.input_override = reference;
+    ro.trims.clear();
+    references.push_back(MakeExperiment(in.data, job.spec, ro).u);
   }
   const FitResult r = FitProcessModel(ex, job.structure, fo);
   if (frequency) return RunFrequencyJob(vm, job, ex, r, fo, eo, vpath, std::move(references));

@@ -94,9 +94,11 @@ std::vector<std::string> ChannelsRead(const ModelSpec& spec, const ExperimentOpt
   return read;
 }
 
-Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const ExperimentOptions& o) {
+namespace {
+
+// Throws naming the log when it lacks a channel the model needs.
+void CheckChannels(const Dataset& log, const ModelSpec& spec, const ExperimentOptions& o) {
   const std::string where = log.source().empty() ? "log" : log.source();
-  const std::string input = o.input_override.empty() ? spec.input : o.input_override;
   const std::vector<std::string> need = ChannelsNeeded(spec, o);
   for (const auto& c : need) {
     if (!log.Has(c)) {
@@ -108,13 +110,13 @@ Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const Exper
                   }()));
     }
   }
-  // Only the channels the model reads are cut and filtered (a long log has dozens more).
-  Dataset sub;
-  sub.set_source(log.source());
-  sub.metadata() = log.metadata();
-  sub.mutable_t() = log.t();
-  for (const auto& c : ChannelsRead(spec, o))
-    if (log.Has(c)) sub.AddChannel(c, log.Get(c));
+}
+
+// The experiment from `sub`, the log's channels the model reads (ChannelsRead), cut and filtered.
+Experiment FromChannels(Dataset sub, const ModelSpec& spec, const ExperimentOptions& o) {
+  const std::string where = sub.source().empty() ? "log" : sub.source();
+  const std::string input = o.input_override.empty() ? spec.input : o.input_override;
+  const std::vector<std::string> need = ChannelsNeeded(spec, o);
   PreprocessOptions po;
   po.range = o.range;
   po.lowpass_hz = o.lowpass_hz;
@@ -124,14 +126,18 @@ Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const Exper
     po.detrend = DetrendKind::kTrim;
     po.trims = o.trims;
   }
-  const TimingReport tr = AnalyseTiming(o.range ? sub.Slice(o.range->first, o.range->second) : sub);
+  // (Not `AnalyseTiming(o.range ? slice : sub)`: that conditional copies sub.)
+  const TimingReport tr =
+      o.range ? AnalyseTiming(sub.Slice(o.range->first, o.range->second)) : AnalyseTiming(sub);
   if (tr.gap_count) {
     throw Error(
         where, fmt::format("{} gaps in the time base (first at t = {:.3f} s): the fit needs uniform samples; "
                            "choose a window without them or resample the log onto a uniform time base",
                            tr.gap_count, tr.events.front().t));
   }
-  const Dataset d = Preprocess(sub, po).data;
+  Dataset d = Preprocess(std::move(sub), po).data;
+  // The processed channels are taken, not copied (each is used once below).
+  const auto take = [&d](const std::string& c) { return std::move(d.GetMutable(c)); };
   Experiment e;
   e.source = where;
   e.t0 = d.t().front();
@@ -175,13 +181,13 @@ Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const Exper
         e.u[k] = m1[k] - m2[k] + m3[k] - m4[k];  // eq. 3.23: sum (-1)^(i+1) v_i
         e.w[k] = p[k] * q[k];
       }
-      e.y = d.Get("r");
+      e.y = take("r");
       e.input_name = "m1-m2+m3-m4";
       break;
     }
     default:
-      e.u = d.Get(input);
-      e.y = d.Get(spec.output);
+      e.u = input == spec.output ? d.Get(input) : take(input);
+      e.y = take(spec.output);
   }
   if (o.output_shift_s != 0) {
     // Row k's output was measured at t_k + shift: the output at t_k is the logged one at t_k - shift
@@ -205,6 +211,31 @@ Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const Exper
     e.t0 += static_cast<double>(drop) * e.h;
   }
   return e;
+}
+
+}  // namespace
+
+Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const ExperimentOptions& o) {
+  CheckChannels(log, spec, o);
+  // Only the channels the model reads are cut and filtered (a long log has dozens more).
+  Dataset sub;
+  sub.set_source(log.source());
+  sub.metadata() = log.metadata();
+  sub.mutable_t() = log.t();
+  for (const auto& c : ChannelsRead(spec, o))
+    if (log.Has(c)) sub.AddChannel(c, log.Get(c));
+  return FromChannels(std::move(sub), spec, o);
+}
+
+Experiment MakeExperiment(Dataset&& log, const ModelSpec& spec, const ExperimentOptions& o) {
+  CheckChannels(log, spec, o);
+  Dataset sub;
+  sub.set_source(log.source());
+  sub.metadata() = log.metadata();
+  sub.mutable_t() = std::move(log.mutable_t());
+  for (const auto& c : ChannelsRead(spec, o))
+    if (log.Has(c) && !sub.Has(c)) sub.AddChannel(c, std::move(log.GetMutable(c)));
+  return FromChannels(std::move(sub), spec, o);
 }
 
 }  // namespace crossid

@@ -70,6 +70,9 @@ struct ExperimentOptions {
 /// yaw: u = m1 - m2 + m3 - m4 and w = p q). Throws crossid::Error naming the log for a
 /// missing channel, gaps in the time base, or a missing mass.
 Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const ExperimentOptions& options);
+/// The same from a log that is not needed afterwards: its time and the model's channels are taken,
+/// not copied (`log` is left without them).
+Experiment MakeExperiment(Dataset&& log, const ModelSpec& spec, const ExperimentOptions& options);
 
 /// The channels MakeExperiment needs (an error names them when the log lacks one), and those it
 /// reads when they are there (the thrust model's body velocities, for the drag): a command that

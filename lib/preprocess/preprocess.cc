@@ -30,11 +30,15 @@ bool PreprocessOptions::IsValid(std::string* why, std::string* field) const {
 }
 
 PreprocessResult Preprocess(const Dataset& in, const PreprocessOptions& opt) {
+  return Preprocess(Dataset(in), opt);
+}
+
+PreprocessResult Preprocess(Dataset&& in, const PreprocessOptions& opt) {
   const std::string where = in.source().empty() ? "dataset" : in.source();
   std::string why;
   if (!opt.IsValid(&why)) throw Error(why);
   PreprocessResult res;
-  Dataset d = in;
+  Dataset d = std::move(in);
   if (opt.range) {
     d = d.Slice(opt.range->first, opt.range->second);
     res.steps.push_back(fmt::format("range {}:{}", FormatDouble(d.t().front()), FormatDouble(d.t().back())));

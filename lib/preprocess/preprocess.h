@@ -44,6 +44,8 @@ struct PreprocessResult {
 /// the time base (resample first, or cut them out), NaN samples in a filtered channel, a
 /// range outside the data, a trim missing for --detrend trim.
 PreprocessResult Preprocess(const Dataset& in, const PreprocessOptions& options);
+/// The same, processing `in` in place (no copy of its channels: a 10-minute log's are 10 MB each).
+PreprocessResult Preprocess(Dataset&& in, const PreprocessOptions& options);
 
 /// True for channels that hold codes, not signals (never filtered or detrended): `mode`.
 bool IsDiscreteChannel(const std::string& name);
