@@ -725,24 +725,30 @@ LogReadResult ReadInParts(int fd, const std::string& path, const LogReadOptions&
   std::atomic<bool> cancel{false};
   std::atomic<std::size_t> next{1};
   std::vector<std::unique_ptr<Parser>> parts(n);
-  std::vector<char> read_whole(n, 0);
+  // Each part's state: 0 not read yet, 1 read whole, 2 not taken (its slots written by the thread
+  // that took it alone, then published by this flag).
+  std::vector<std::atomic<char>> state(n);
   std::vector<std::string> names;
   std::vector<Parser::Storage> storage;
-  // Takes parts until none is left (each part's slots written by the thread that took it alone).
-  const auto work = [&] {
-    for (std::size_t k = next++; k < n; k = next++) {
-      try {
-        for (const Parser::Storage& c : storage) MapShare(c, share(starts[k]), share(end_of(k)));
-        const std::size_t bytes = end_of(k) - starts[k];
-        parts[k] = std::make_unique<Parser>(path, o, head.LinesFor(bytes), bytes);
-        parts[k]->BecomeFragment(names, &cancel);
-        FileSource src(fd, path, starts[k], end_of(k));
-        parts[k]->Feed(src);
-        read_whole[k] = 1;
-      } catch (...) {
-        // not taken: read again by the first thread, which reports what is wrong
-      }
+  const auto parse = [&](std::size_t k) {
+    char result = 2;
+    try {
+      for (const Parser::Storage& c : storage) MapShare(c, share(starts[k]), share(end_of(k)));
+      const std::size_t bytes = end_of(k) - starts[k];
+      parts[k] = std::make_unique<Parser>(path, o, head.LinesFor(bytes), bytes);
+      parts[k]->BecomeFragment(names, &cancel);
+      FileSource src(fd, path, starts[k], end_of(k));
+      parts[k]->Feed(src);
+      result = 1;
+    } catch (...) {
+      // not taken: read again by the first thread, which reports what is wrong
     }
+    state[k].store(result);
+    state[k].notify_one();
+  };
+  // The other threads take the parts in order until none is left.
+  const auto work = [&] {
+    for (std::size_t k = next++; k < n; k = next++) parse(k);
   };
   std::vector<std::thread> pool;
   struct Joiner {
@@ -769,15 +775,28 @@ LogReadResult ReadInParts(int fd, const std::string& path, const LogReadOptions&
     head.Feed(src);
   }
   first = false;
-  if (!pool.empty()) work();  // this thread too, once its part is read
-  joiner.Join();
+  // Then the parts in order: each taken as soon as it is read and its columns freed (only the
+  // parts being read, or read ahead, are held beside the head's columns).
+  const bool shared = !pool.empty();
   for (std::size_t k = 1; k < n; ++k) {
-    if (!(parts[k] && read_whole[k] && head.Append(*parts[k]))) {
+    if (shared) {
+      if (std::size_t free = k; next.compare_exchange_strong(free, k + 1)) parse(k);
+      // While another thread reads it, this one reads the next part nobody has begun.
+      while (state[k].load() == 0) {
+        if (const std::size_t j = next++; j < n) {
+          parse(j);
+        } else {
+          state[k].wait(0);
+        }
+      }
+    }
+    if (!(state[k].load() == 1 && head.Append(*parts[k]))) {
       FileSource src(fd, path, starts[k], end_of(k));
       head.Feed(src);
     }
     parts[k].reset();
   }
+  joiner.Join();
   return head.Finish();
 }
 
