@@ -221,6 +221,16 @@ inline const char* SkipField(const char* p, const char* end) {
   return p;
 }
 
+// The set bits of every byte value.
+struct BitCounts {
+  unsigned char n[256] = {};
+  constexpr BitCounts() {
+    for (int i = 1; i < 256; ++i) n[i] = static_cast<unsigned char>(n[i / 2] + (i & 1));
+  }
+  constexpr unsigned char operator[](unsigned i) const { return n[i]; }
+};
+constexpr BitCounts kBits;
+
 // From p, at a field's first byte, past `n` fields: returns the first byte of the field after them
 // (or `end`), and in *passed how many were passed (fewer than n only at the line's end). Sixteen
 // bytes at a time where SSE2 is (every x86-64): the separators' mask, and a field begins where a
@@ -236,7 +246,7 @@ inline const char* SkipFields(const char* p, const char* end, std::size_t n, std
         _mm_cmpeq_epi8(v, _mm_set1_epi8('\r')));
     const auto blank = static_cast<unsigned>(_mm_movemask_epi8(sep));
     unsigned starts = ~blank & ((blank << 1) | carry) & 0xFFFFu;
-    const auto c = static_cast<std::size_t>(std::popcount(starts));
+    const std::size_t c = kBits[starts & 0xFFu] + kBits[starts >> 8];  // (baseline x86-64 has no popcnt)
     if (c >= want) {
       while (--want) starts &= starts - 1;
       *passed = n;
