@@ -519,6 +519,9 @@ class Parser {
     for (std::size_t i = 0; i < ncols_; ++i) {
       if (i != t_index_ && wanted_[i]) targets_[i] = &chans[c++].values;
     }
+    kept_.clear();
+    for (std::size_t i = 0; i < ncols_; ++i)
+      if (targets_[i]) kept_.push_back({i, targets_[i]});
     all_wanted_ = opt_.columns.empty();
     unwanted_run_.assign(ncols_ + 1, 0);
     for (std::size_t i = ncols_; i-- > 0;) unwanted_run_[i] = wanted_[i] ? 0 : unwanted_run_[i + 1] + 1;
@@ -558,8 +561,7 @@ class Parser {
           continue;
         }
       }
-      const char* q = p;
-      while (q < end && !IsBlank(*q)) ++q;
+      const char* q = SkipField(p, end);
       if (k < ncols_ && bad_field == 0) {
         if (double v = 0; [&] {
               const auto r = std::from_chars(p, q, v);
@@ -597,8 +599,7 @@ class Parser {
                                 last_data_line_, tv.back()));
       return;
     }
-    for (std::size_t i = 0; i < ncols_; ++i)
-      if (targets_[i]) targets_[i]->push_back(row_[i]);
+    for (const auto& [i, column] : kept_) column->push_back(row_[i]);
     last_data_line_ = lineno_;
   }
 
@@ -633,7 +634,8 @@ class Parser {
   std::size_t ncols_ = 0;
   std::size_t t_index_ = 0;
   std::vector<double> row_;
-  std::vector<std::vector<double>*> targets_;  // null for a column not asked for
+  std::vector<std::vector<double>*> targets_;                       // null for a column not asked for
+  std::vector<std::pair<std::size_t, std::vector<double>*>> kept_;  // the others, and their fields
   std::vector<bool> wanted_;
   std::vector<std::size_t> unwanted_run_;  // from each column, how many in a row are not asked for
   bool all_wanted_ = true;
