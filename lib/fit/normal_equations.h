@@ -7,6 +7,8 @@
 #include <cstddef>
 #include <vector>
 
+#include "common/dot.h"
+
 namespace crossid::fit_detail {
 
 // J^T J, J^T r and r^T r accumulated row by row: rows [dr/dx (D), r] are gathered in a block
@@ -36,14 +38,12 @@ class NormalEquations {
   }
 
  private:
+  // By Dot (built for AVX2 and FMA as well as the baseline, which Eigen's dot here is not): the
+  // sums are a third of a pass.
   void Flush() {
-    if (filled_ == kBlock) {
-      for (int a = 0; a <= D; ++a)
-        for (int b = 0; b <= a; ++b) hh_(a, b) += rows_.col(a).dot(rows_.col(b));
-    } else {
-      for (int a = 0; a <= D; ++a)
-        for (int b = 0; b <= a; ++b) hh_(a, b) += rows_.col(a).head(filled_).dot(rows_.col(b).head(filled_));
-    }
+    const auto n = static_cast<std::size_t>(filled_);
+    for (int a = 0; a <= D; ++a)
+      for (int b = 0; b <= a; ++b) hh_(a, b) += Dot(rows_.col(a).data(), rows_.col(b).data(), n);
     filled_ = 0;
   }
   Eigen::Matrix<double, kBlock, D + 1> rows_;
