@@ -31,20 +31,8 @@ crossid_library(vehicle SOURCES vehicle/vehicle_file.cc
 # Preprocessing: filters, detrend, resampling, spectra, segments, hover trim (Eigen only).
 
 crossid_library(preprocess SOURCES preprocess/filter.cc preprocess/signal.cc preprocess/preprocess.cc
-  preprocess/segment.cc preprocess/trim.cc preprocess/frequency_response.cc preprocess/step_response.cc
+  preprocess/segment.cc preprocess/trim.cc
   DEPS crossid::dataset Eigen3::Eigen PRIVATE_DEPS fmt::fmt)
-# The frequency responses' FFT: pocketfft (BSD; NumPy's and SciPy's), which Debian ships as a C++
-# header in python3-pythran; Eigen's kissfft when it is missing or CROSSID_POCKETFFT is OFF.
-option(CROSSID_POCKETFFT "Use pocketfft's header for the frequency responses when found" ON)
-find_path(CROSSID_POCKETFFT_DIR pythran/pythonic/numpy/fft/pocketfft.hpp
-  HINTS /usr/lib/python3/dist-packages /usr/local/lib/python3/dist-packages)
-if(CROSSID_POCKETFFT AND CROSSID_POCKETFFT_DIR)
-  message(STATUS "crossid: frequency responses with pocketfft (${CROSSID_POCKETFFT_DIR})")
-  target_include_directories(crossid_preprocess SYSTEM PRIVATE ${CROSSID_POCKETFFT_DIR})
-  set_property(SOURCE preprocess/frequency_response.cc APPEND PROPERTY COMPILE_DEFINITIONS CROSSID_HAVE_POCKETFFT=1)
-else()
-  message(STATUS "crossid: frequency responses with Eigen's FFT (pocketfft not found or off)")
-endif()
 
 # Excitation: chirp profiles (eq. 3.21); no Ceres (the fit of a flown sweep is in fit/).
 crossid_library(excitation SOURCES excitation/chirp.cc
@@ -75,9 +63,28 @@ set_property(SOURCE fit/estimator.cc APPEND PROPERTY COMPILE_DEFINITIONS
   CROSSID_FIT_KIND_COUNT=${CROSSID_FIT_KIND_COUNT})
 crossid_library(fit SOURCES fit/estimator.cc fit/levenberg_marquardt.cc fit/covariance.cc fit/start.cc
   fit/verdict.cc ${CROSSID_FIT_KINDS} fit/residuals.cc fit/experiments.cc fit/chirp_fit.cc fit/oscillation.cc
-  fit/solver.cc fit/frequency_fit.cc
+  fit/solver.cc
   DEPS crossid::dataset crossid::model crossid::excitation crossid::preprocess PRIVATE_DEPS Ceres::ceres fmt::fmt
   Boost::headers)
+
+# The frequency domain: responses with coherence and random error (Welch, the composite's windows,
+# two inputs, the closed loop), margins and handling qualities, step responses, and the fit of a
+# model to a response (CIFER's cost) with the same verdict as the time-domain fit.
+crossid_library(frequency SOURCES frequency/response.cc frequency/margins.cc frequency/step_response.cc
+  frequency/fit.cc
+  DEPS crossid::preprocess crossid::model crossid::fit PRIVATE_DEPS Ceres::ceres fmt::fmt)
+# The frequency responses' FFT: pocketfft (BSD; NumPy's and SciPy's), which Debian ships as a C++
+# header in python3-pythran; Eigen's kissfft when it is missing or CROSSID_POCKETFFT is OFF.
+option(CROSSID_POCKETFFT "Use pocketfft's header for the frequency responses when found" ON)
+find_path(CROSSID_POCKETFFT_DIR pythran/pythonic/numpy/fft/pocketfft.hpp
+  HINTS /usr/lib/python3/dist-packages /usr/local/lib/python3/dist-packages)
+if(CROSSID_POCKETFFT AND CROSSID_POCKETFFT_DIR)
+  message(STATUS "crossid: frequency responses with pocketfft (${CROSSID_POCKETFFT_DIR})")
+  target_include_directories(crossid_frequency SYSTEM PRIVATE ${CROSSID_POCKETFFT_DIR})
+  set_property(SOURCE frequency/response.cc APPEND PROPERTY COMPILE_DEFINITIONS CROSSID_HAVE_POCKETFFT=1)
+else()
+  message(STATUS "crossid: frequency responses with Eigen's FFT (pocketfft not found or off)")
+endif()
 
 # Flight core: the full model, the gyro-in-the-loop plant, sensors, wind, pilot, autopilot and
 # the simulator. No Ceres.
@@ -90,7 +97,7 @@ crossid_library(validate SOURCES validate/validate.cc
 
 # Report: gnuplot figures (SVG + PNG, with their .gp and .dat) and an index.html.
 crossid_library(report SOURCES report/plot.cc report/report.cc
-  DEPS crossid::validate PRIVATE_DEPS crossid::preprocess fmt::fmt)
+  DEPS crossid::validate crossid::frequency PRIVATE_DEPS crossid::preprocess fmt::fmt)
 
 # Ground experiments: trifilar inertia, CG, thrust stand (section 3.3.1).
 crossid_library(ground SOURCES ground/ground.cc

@@ -11,17 +11,17 @@ gtest_discover_tests(crossid_parser_tests DISCOVERY_TIMEOUT 60)
 if(NOT CROSSID_PARSERS_ONLY)
   add_executable(crossid_preprocess_tests unit/filter_test.cc unit/preprocess_test.cc unit/chirp_test.cc
     unit/frequency_response_test.cc unit/step_response_test.cc)
-  target_link_libraries(crossid_preprocess_tests PRIVATE crossid::preprocess crossid::excitation crossid::fit GTest::gtest_main)
+  target_link_libraries(crossid_preprocess_tests PRIVATE crossid::preprocess crossid::frequency crossid::excitation crossid::fit GTest::gtest_main)
   target_compile_definitions(crossid_preprocess_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(crossid_preprocess_tests DISCOVERY_TIMEOUT 60)
 
   add_executable(crossid_fit_tests unit/estimator_test.cc unit/verdict_test.cc unit/process_test.cc
     unit/frequency_fit_test.cc)
-  target_link_libraries(crossid_fit_tests PRIVATE crossid::fit crossid::vehicle Ceres::ceres fmt::fmt GTest::gtest_main)
+  target_link_libraries(crossid_fit_tests PRIVATE crossid::fit crossid::frequency crossid::vehicle Ceres::ceres fmt::fmt GTest::gtest_main)
   gtest_discover_tests(crossid_fit_tests DISCOVERY_TIMEOUT 60)
 
   add_executable(crossid_flight_tests unit/flight_test.cc unit/model_test.cc)
-  target_link_libraries(crossid_flight_tests PRIVATE crossid::flight crossid::fit crossid::log Ceres::ceres GTest::gtest_main)
+  target_link_libraries(crossid_flight_tests PRIVATE crossid::flight crossid::frequency crossid::fit crossid::log Ceres::ceres GTest::gtest_main)
   target_compile_definitions(crossid_flight_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(crossid_flight_tests DISCOVERY_TIMEOUT 60)
 
@@ -53,7 +53,7 @@ if(NOT CROSSID_PARSERS_ONLY)
   gtest_discover_tests(crossid_blackbox_tests DISCOVERY_TIMEOUT 60)
 
   add_executable(crossid_real_log_tests unit/real_logs_test.cc)
-  target_link_libraries(crossid_real_log_tests PRIVATE crossid::importers crossid::validate crossid::fit GTest::gtest_main)
+  target_link_libraries(crossid_real_log_tests PRIVATE crossid::importers crossid::validate crossid::frequency crossid::fit GTest::gtest_main)
   target_compile_definitions(crossid_real_log_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(crossid_real_log_tests DISCOVERY_TIMEOUT 60)
 
@@ -95,7 +95,7 @@ if(NOT CROSSID_PARSERS_ONLY)
       benchmark::benchmark)
     target_compile_definitions(bench_log_reader PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
     add_executable(bench_filter bench/bench_filter.cc)
-    target_link_libraries(bench_filter PRIVATE crossid::preprocess benchmark::benchmark)
+    target_link_libraries(bench_filter PRIVATE crossid::preprocess crossid::frequency benchmark::benchmark)
     add_executable(bench_flight bench/bench_flight.cc)
     target_link_libraries(bench_flight PRIVATE crossid::flight benchmark::benchmark)
     target_compile_definitions(bench_flight PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,5 +1,5 @@
 // crossid frf LOG... --input CH --output CH: the frequency response, coherence and random error
-// of a channel pair (lib/preprocess/frequency_response.h).
+// of a channel pair (lib/frequency/response.h).
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -14,7 +14,8 @@
 #include "common/error.h"
 #include "dataset/channels.h"
 #include "dataset/timing.h"
-#include "preprocess/frequency_response.h"
+#include "frequency/margins.h"
+#include "frequency/response.h"
 #include "preprocess/signal.h"
 #include "report/report.h"
 #include "response_logs.h"

@@ -13,7 +13,7 @@
 #include "common/numbers.h"
 #include "fit/estimator.h"
 #include "fit/experiments.h"
-#include "fit/frequency_fit.h"
+#include "frequency/fit.h"
 #include "preprocess/trim.h"
 #include "report/report.h"
 #include "vehicle/vehicle_file.h"
@@ -311,7 +311,7 @@ void PrintFitText(const FitJob& job, const FitResult& r, const std::vector<Exper
 }
 
 // identify ... --domain frequency: the model fitted to the flights' composite frequency response with
-// CIFER's cost (fit/frequency_fit.h), started from the time-domain estimate `td`, verified in the
+// CIFER's cost (frequency/fit.h), started from the time-domain estimate `td`, verified in the
 // time domain on the flights (and on --verify flights not used), written as the time-domain fit is.
 int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::vector<Experiment>& ex,
                     const FitResult& td, const FitOptions& fo, const ExperimentOptions& eo,

@@ -1,6 +1,6 @@
 // crossid margins: crossover, phase, gain and delay margins of the autopilot's attitude loops,
 // from the vehicle file's controller (chapter 4) around the identified plant, or measured on a
-// flight with the loop's reference and output logged (lib/preprocess/frequency_response.h,
+// flight with the loop's reference and output logged (lib/frequency/response.h,
 // lib/flight/control.h).
 #include <fmt/format.h>
 
@@ -13,7 +13,8 @@
 #include "common/error.h"
 #include "flight/control.h"
 #include "flight/simulator.h"
-#include "preprocess/frequency_response.h"
+#include "frequency/margins.h"
+#include "frequency/response.h"
 #include "report/report.h"
 #include "response_logs.h"
 #include "vehicle/vehicle_file.h"

@@ -1,5 +1,5 @@
 // crossid step LOG --input CH --output CH: the step response of a loop estimated from a flight
-// (lib/preprocess/step_response.h), with rise time, overshoot and settling.
+// (lib/frequency/step_response.h), with rise time, overshoot and settling.
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -10,7 +10,7 @@
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "dataset/timing.h"
-#include "preprocess/step_response.h"
+#include "frequency/step_response.h"
 #include "report/plot.h"
 
 namespace crossid::cli {

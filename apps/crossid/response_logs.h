@@ -8,7 +8,7 @@
 
 #include "cli.h"
 #include "dataset/dataset.h"
-#include "preprocess/frequency_response.h"
+#include "frequency/response.h"
 
 namespace crossid::cli {
 

@@ -12,7 +12,7 @@
 
 #include "common/atomic_file.h"
 #include "common/error.h"
-#include "preprocess/frequency_response.h"
+#include "frequency/response.h"
 #include "preprocess/signal.h"
 
 namespace crossid {

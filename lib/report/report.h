@@ -7,7 +7,7 @@
 #include <utility>
 #include <vector>
 
-#include "preprocess/frequency_response.h"
+#include "frequency/response.h"
 #include "report/plot.h"
 #include "validate/validate.h"
 

@@ -6,8 +6,8 @@
 #include <random>
 #include <vector>
 
+#include "frequency/response.h"
 #include "preprocess/filter.h"
-#include "preprocess/frequency_response.h"
 #include "preprocess/signal.h"
 
 namespace {

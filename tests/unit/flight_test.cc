@@ -9,8 +9,9 @@
 #include "flight/full_model.h"
 #include "flight/gyro_plant.h"
 #include "flight/simulator.h"
+#include "frequency/margins.h"
+#include "frequency/response.h"
 #include "log/log_writer.h"
-#include "preprocess/frequency_response.h"
 
 namespace crossid {
 namespace {

@@ -1,8 +1,6 @@
-// Models fitted in the frequency domain with CIFER's cost (fit/frequency_fit.h): seeded synthetic
+// Models fitted in the frequency domain with CIFER's cost (frequency/fit.h): seeded synthetic
 // open-loop sweeps of known models, the parameters recovered within their Cramer-Rao bounds, the
 // cost against hand-computed values, and the refusals.
-#include "fit/frequency_fit.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -10,6 +8,7 @@
 #include <random>
 
 #include "common/error.h"
+#include "frequency/fit.h"
 #include "synthetic.h"
 
 namespace crossid {

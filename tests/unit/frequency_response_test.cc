@@ -1,5 +1,3 @@
-#include "preprocess/frequency_response.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -14,6 +12,8 @@
 #include <vector>
 
 #include "common/error.h"
+#include "frequency/margins.h"
+#include "frequency/response.h"
 #include "test_util.h"
 
 namespace crossid {

@@ -1,7 +1,7 @@
-// The step response estimated from a flight (preprocess/step_response.h): seeded synthetic loops
+// The step response estimated from a flight (frequency/step_response.h): seeded synthetic loops
 // of known step responses (first order with a delay, an underdamped second order), their figures
 // against the closed forms, the band covering the truth, and the refusals.
-#include "preprocess/step_response.h"
+#include "frequency/step_response.h"
 
 #include <gtest/gtest.h>
 

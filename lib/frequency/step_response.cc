@@ -1,4 +1,4 @@
-#include "preprocess/step_response.h"
+#include "frequency/step_response.h"
 
 #include <fmt/format.h>
 

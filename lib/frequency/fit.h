@@ -1,6 +1,6 @@
 // The models fitted in the frequency domain, as CIFER's NAVFIT does it (Tischler and Remple,
 // Aircraft and Rotorcraft System Identification, chapter 11): the composite frequency response of
-// the flights (preprocess/frequency_response.h) against the model's own H(jw) (model/models.h),
+// the flights (frequency/response.h) against the model's own H(jw) (model/models.h),
 // with CIFER's cost
 //   J = 20/n sum_k W_k [ (|H_k| - |T_k|)^2 (dB) + 0.01745 (angle H_k - angle T_k)^2 (deg) ],
 //   W_k = [1.58 (1 - exp(-gamma_k^2))]^2,
@@ -16,8 +16,8 @@
 #include <vector>
 
 #include "fit/estimator.h"
+#include "frequency/response.h"
 #include "model/models.h"
-#include "preprocess/frequency_response.h"
 
 namespace crossid {
 

@@ -1,4 +1,4 @@
-#include "fit/frequency_fit.h"
+#include "frequency/fit.h"
 
 #include <ceres/ceres.h>
 #include <fmt/format.h>
