@@ -1115,21 +1115,25 @@ Dataset ImportFlight(const std::vector<std::string>& files, const ImportOptions&
   std::map<std::string, Source> topics;
   std::map<std::string, double> params;
   const std::vector<CsvTopic> names = TopicsOfCsvs(files);
+  std::string notes;
   for (std::size_t i = 0; i < files.size(); ++i) {
     if (!tables[i].Find("timestamp")) {
       throw Error(files[i],
                   "not a ulog2csv file (no timestamp column) nor a blackbox_decode CSV (no \"time (us)\")");
     }
-    for (const auto& [col, example] : tables[i].text_columns) {
-      throw Error(files[i], fmt::format("column {} holds text ({}): not a ulog2csv number",
-                                        QuoteForMessage(col), QuoteForMessage(example)));
-    }
     if (names[i].multi != InstanceOf(o, names[i].topic)) continue;  // another instance, whatever the order
+    // A text field (a char array: transponder_report's callsign) is no signal: left out, and said.
+    for (const auto& [col, example] : tables[i].text_columns) {
+      notes += fmt::format("{}{}.{} left out: it holds text (e.g. {})", notes.empty() ? "" : "; ",
+                           names[i].topic, col, QuoteForMessage(example));
+    }
     Source src = SourceFromCsv(tables[i], "timestamp", 1e-6);
     src.on_change = IsOnChangeTopic(names[i].topic);
     topics[names[i].topic] = std::move(src);
   }
-  return Tidy(FromPx4(std::move(topics), params, first, o));
+  Dataset d = Tidy(FromPx4(std::move(topics), params, first, o));
+  if (!notes.empty()) d.metadata().Set("import_note", notes);
+  return d;
 }
 
 std::vector<SystemIdSweep> SystemIdSweeps(const std::string& path) { return Sweeps(ReadDataflash(path)); }

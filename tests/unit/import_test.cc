@@ -178,6 +178,28 @@ TEST(Px4Csv, TopicNamesAreMatchedExactlyAndInstanceZeroIsUsedWhateverTheOrder) {
   EXPECT_FALSE(lone.Has("nav_state"));
 }
 
+// Every topic ulog2csv wrote, one of them with a text field (transponder_report's callsign, empty or
+// not): the text is left out and said in import_note; the flight imports as without that topic.
+TEST(Px4Csv, ATopicWithATextFieldIsImportedWithoutIt) {
+  test::TempDir dir;
+  test::WriteText(dir.File("f_vehicle_attitude_0.csv"), AttitudeCsv(1e6, 500, 4000, 0, 0));
+  test::WriteText(dir.File("f_vehicle_rates_setpoint_0.csv"), RatesCsv(1e6, 500, 4000, 0.1));
+  test::WriteText(dir.File("f_transponder_report_0.csv"),
+                  "timestamp,icao_address,callsign,altitude\n1000000,11259375,N123AB,120.5\n"
+                  "2000000,11259375,,121\n");
+  const std::vector<std::string> without = {dir.File("f_vehicle_attitude_0.csv"),
+                                            dir.File("f_vehicle_rates_setpoint_0.csv")};
+  std::vector<std::string> all = without;
+  all.push_back(dir.File("f_transponder_report_0.csv"));
+  const Dataset d = ImportFlight(all, {}), base = ImportFlight(without, {});
+  EXPECT_EQ(d.t(), base.t());
+  EXPECT_EQ(d.Get("p"), base.Get("p"));
+  ASSERT_NE(d.metadata().Find("import_note"), nullptr);
+  EXPECT_EQ(*d.metadata().Find("import_note"),
+            "transponder_report.callsign left out: it holds text (e.g. \"N123AB\")");
+  EXPECT_EQ(base.metadata().Find("import_note"), nullptr);
+}
+
 TEST(Px4Csv, TZeroIsTheSourceTimeOfTheFirstSampleKeptAndAnInteger) {
   test::TempDir dir;
   // The gyro starts at 1 s, the rate setpoints at 1.25 s: t = 0 is 1.25 s of source time.
