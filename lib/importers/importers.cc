@@ -1030,6 +1030,21 @@ Dataset Tidy(Dataset d) {
     }
   }
   if (first >= d.size()) throw Error(d.source(), "no instant holds every body rate and rate setpoint");
+  // A channel that starts or ends just inside the record (its source's first or last sample falls
+  // within 0.2 s, or two rows, of the grid's ends) bounds the record: no row at the record's ends
+  // holds it as NaN. One that begins or ends well inside (SystemID's channels of a sweep within a
+  // longer flight, a GPS that comes up late) keeps its NaN stretch.
+  const double span = d.t()[last] - d.t()[first];
+  const auto slack = static_cast<std::size_t>(
+      std::max(2.0, span > 0 ? 0.2 * static_cast<double>(last - first) / span : 0.0));
+  for (const Channel& c : d.channels()) {
+    std::size_t a = first, b = last;
+    while (a <= last && !std::isfinite(c.values[a])) ++a;
+    if (a > last) continue;  // no data at all: dropped below
+    while (!std::isfinite(c.values[b])) --b;
+    if (a - first <= slack) first = a;
+    if (last - b <= slack) last = b;
+  }
   Dataset out = d.SliceIndex(first, last + 1);
   const double t0 = out.t().front();
   for (double& t : out.mutable_t()) t -= t0;

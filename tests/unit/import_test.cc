@@ -200,6 +200,39 @@ TEST(Px4Csv, ATopicWithATextFieldIsImportedWithoutIt) {
   EXPECT_EQ(base.metadata().Find("import_note"), nullptr);
 }
 
+// A topic whose last sample falls a sample short of the record's end ends the record there (no NaN
+// tail left by the grid); one that stops well inside keeps its NaN stretch.
+std::string ControlsCsv(double t0_us, int rows, double dt_us) {
+  std::string s = "timestamp,control[0],control[1],control[2],control[3]\n";
+  for (int i = 0; i < rows; ++i) s += FormatDouble(t0_us + dt_us * i) + ",0.1,0,0,0.5\n";
+  return s;
+}
+
+TEST(Px4Csv, TheRecordEndsWhereAChannelEndingAtItsEndEnds) {
+  test::TempDir dir;
+  test::WriteText(dir.File("f_vehicle_attitude_0.csv"), AttitudeCsv(1e6, 1000, 4000, 0, 0));
+  test::WriteText(dir.File("f_vehicle_rates_setpoint_0.csv"), RatesCsv(1e6, 1000, 4000, 0.1));
+  const std::vector<std::string> base = {dir.File("f_vehicle_attitude_0.csv"),
+                                         dir.File("f_vehicle_rates_setpoint_0.csv")};
+  const Dataset whole = ImportFlight(base, {});
+  for (const auto& [rows, tail_nan] : {std::pair{998, false}, std::pair{500, true}}) {
+    SCOPED_TRACE(rows);
+    test::WriteText(dir.File("f_actuator_controls_0_0.csv"), ControlsCsv(1e6, rows, 4000));
+    std::vector<std::string> files = base;
+    files.push_back(dir.File("f_actuator_controls_0_0.csv"));
+    const Dataset d = ImportFlight(files, {});
+    ASSERT_TRUE(d.Has("ctl_roll"));
+    EXPECT_EQ(std::isnan(d.Get("ctl_roll").back()), tail_nan);
+    if (tail_nan) {
+      EXPECT_EQ(d.size(), whole.size());  // a sweep's channel inside a longer flight: the flight kept
+    } else {
+      EXPECT_LT(d.size(), whole.size());
+      EXPECT_GE(d.size() + 3, whole.size());  // cut by the rows it lacked, no more
+    }
+    for (const Channel& c : d.channels()) EXPECT_TRUE(std::isfinite(c.values.front())) << c.name;
+  }
+}
+
 TEST(Px4Csv, TZeroIsTheSourceTimeOfTheFirstSampleKeptAndAnInteger) {
   test::TempDir dir;
   // The gyro starts at 1 s, the rate setpoints at 1.25 s: t = 0 is 1.25 s of source time.
