@@ -93,7 +93,7 @@ crossid_library(flight SOURCES flight/gyro_plant.cc flight/environment.cc flight
 
 # Validation: models against flights, residual tests, the full-model check, a verdict.
 crossid_library(validate SOURCES validate/validate.cc
-  DEPS crossid::fit crossid::flight crossid::vehicle PRIVATE_DEPS fmt::fmt)
+  DEPS crossid::fit crossid::flight crossid::vehicle crossid::log PRIVATE_DEPS fmt::fmt)
 
 # Report: gnuplot figures (SVG + PNG, with their .gp and .dat) and an index.html.
 crossid_library(report SOURCES report/plot.cc report/report.cc

@@ -118,13 +118,16 @@ LogReadResult LoadLog(std::string_view command, const std::string& path, bool sk
   opt.skip_bad_lines = skip_bad_lines;
   opt.columns = columns;
   LogReadResult res = ReadLog(path, opt);
-  for (const auto& w : res.report.warnings) Warn(command, fmt::format("{}:{}: {}", path, w.line, w.message));
-  if (res.report.skipped_count) {
-    Warn(command,
-         fmt::format("{}: skipped {} bad lines (first at line {}: {})", path, res.report.skipped_count,
-                     res.report.skipped.front().line, res.report.skipped.front().message));
-  }
+  WarnAboutRead(command, path, res.report);
   return res;
+}
+
+void WarnAboutRead(std::string_view command, const std::string& path, const LogReadReport& report) {
+  for (const auto& w : report.warnings) Warn(command, fmt::format("{}:{}: {}", path, w.line, w.message));
+  if (report.skipped_count) {
+    Warn(command, fmt::format("{}: skipped {} bad lines (first at line {}: {})", path, report.skipped_count,
+                              report.skipped.front().line, report.skipped.front().message));
+  }
 }
 
 void AddLogReadOptions(po::options_description& d) {

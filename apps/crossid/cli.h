@@ -82,6 +82,8 @@ void Warn(std::string_view command, std::string_view message);
 /// only those and t (LogReadOptions::columns).
 LogReadResult LoadLog(std::string_view command, const std::string& path, bool skip_bad_lines,
                       const std::vector<std::string>& columns = {});
+/// LoadLog's warnings of a read.
+void WarnAboutRead(std::string_view command, const std::string& path, const LogReadReport& report);
 
 /// Options every log-reading command shares.
 void AddLogReadOptions(po::options_description& d);

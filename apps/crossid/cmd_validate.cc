@@ -43,11 +43,11 @@ int RunValidate(const po::variables_map& vm) {
   const std::string vpath = vm["params"].as<std::string>();
   const VehicleFile vf = VehicleFile::Load(vpath);
   std::vector<Dataset> logs;
-  // Only the channels validate reads are parsed (a 10-minute log's other columns cost most of its
-  // time and memory).
-  const std::vector<std::string> columns = ChannelsValidated(o);
-  for (const auto& p : vm["log"].as<std::vector<std::string>>())
-    logs.push_back(LoadLog("validate", p, vm.count("skip-bad-lines") > 0, columns).data);
+  for (const auto& p : vm["log"].as<std::vector<std::string>>()) {
+    LogReadResult in = ReadLogForValidation(p, o, vm.count("skip-bad-lines") > 0);
+    WarnAboutRead("validate", p, in.report);
+    logs.push_back(std::move(in.data));
+  }
   const ValidationReport rep = Validate(vf, logs, o);
   std::optional<ReportResult> rr;
   if (vm.count("report")) {

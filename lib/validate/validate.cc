@@ -141,13 +141,16 @@ std::string Unit(const ModelSpec& s) {
 
 }  // namespace
 
-std::vector<IdentifiedModel> ModelsForLog(const Dataset& log, const Vehicle& v) {
+namespace {
+
+// The input a log's models follow: its `perturbed` metadata, else its most moved stick.
+std::string PerturbedAxis(const Dataset& log) {
   const std::string where = log.source().empty() ? "log" : log.source();
   std::string axis;
   if (const std::string* p = log.metadata().Find("perturbed")) axis = *p;
   if (axis.empty()) {
     double best = 0;
-    for (const char* c : {"ua", "ue", "ur", "uth"}) {
+    for (const std::string& c : ChoiceChannels()) {
       if (!log.Has(c)) continue;
       const double s = Spread(log.Get(c));
       if (s > best) {
@@ -157,8 +160,49 @@ std::vector<IdentifiedModel> ModelsForLog(const Dataset& log, const Vehicle& v) 
     }
     if (best < 0.05) throw Error(where, "no input is excited: name the model to validate");
   }
+  return axis;
+}
+
+GyroMode GyroModeOf(const Dataset& log) {
   const std::string* gm = log.metadata().Find("gyro_mode");
-  const GyroMode mode = gm ? ParseGyroMode(*gm).value_or(GyroMode::kHover) : GyroMode::kHover;
+  return gm ? ParseGyroMode(*gm).value_or(GyroMode::kHover) : GyroMode::kHover;
+}
+
+}  // namespace
+
+const std::vector<std::string>& ChoiceChannels() {
+  static const std::vector<std::string> sticks = {"ua", "ue", "ur", "uth"};
+  return sticks;
+}
+
+std::vector<std::string> ChannelsForChoice(const Dataset& sticks, const ValidateOptions& o) {
+  const std::string axis = PerturbedAxis(sticks);
+  const GyroMode mode = GyroModeOf(sticks);
+  std::vector<IdentifiedModel> candidates;
+  if (axis == "ua") candidates = {GyroModel(mode, Axis::kRoll)};
+  if (axis == "ue") candidates = {GyroModel(mode, Axis::kPitch)};
+  if (axis == "ur") candidates = {GyroModel(mode, Axis::kYaw), IdentifiedModel::kYaw};
+  if (axis == "uth") candidates = {IdentifiedModel::kThrust};
+  std::vector<std::string> out;
+  if (axis == "ur" || axis == "uth") out = {"m1", "m2", "m3", "m4"};  // what ModelsForLog compares there
+  for (IdentifiedModel id : candidates)
+    for (const std::string& c : ChannelsRead(SpecOf(id), ExperimentOptionsOf(id, o))) out.push_back(c);
+  if (o.full_model) {
+    out.insert(out.end(), kFullModelInputs.begin(), kFullModelInputs.end());
+    out.insert(out.end(), kFullModelOutputs.begin(), kFullModelOutputs.end());
+  }
+  std::sort(out.begin(), out.end());
+  out.erase(std::unique(out.begin(), out.end()), out.end());
+  std::erase_if(out, [](const std::string& c) {
+    return std::find(ChoiceChannels().begin(), ChoiceChannels().end(), c) != ChoiceChannels().end();
+  });
+  return out;
+}
+
+std::vector<IdentifiedModel> ModelsForLog(const Dataset& log, const Vehicle& v) {
+  const std::string where = log.source().empty() ? "log" : log.source();
+  const std::string axis = PerturbedAxis(log);
+  const GyroMode mode = GyroModeOf(log);
   const bool motors =
       log.Has("m1") && log.Has("m2") && log.Has("m3") && log.Has("m4") && Spread(log.Get("m1")) > 1e-6;
   const bool motor_diff = motors && [&] {
@@ -401,6 +445,24 @@ std::vector<std::string> ChannelsValidated(const ValidateOptions& o) {
   std::sort(out.begin(), out.end());
   out.erase(std::unique(out.begin(), out.end()), out.end());
   return out;
+}
+
+LogReadResult ReadLogForValidation(const std::string& path, const ValidateOptions& o, bool skip_bad_lines) {
+  LogReadOptions opt;
+  opt.skip_bad_lines = skip_bad_lines;
+  opt.columns = o.models.empty() ? ChoiceChannels() : ChannelsValidated(o);
+  LogReadResult first = ReadLog(path, opt);
+  if (!o.models.empty()) return first;
+  opt.columns = ChannelsForChoice(first.data, o);
+  if (opt.columns.empty()) return first;
+  LogReadResult rest = ReadLog(path, opt);
+  if (rest.data.t() != first.data.t()) {
+    opt.columns = ChannelsValidated(o);
+    return ReadLog(path, opt);
+  }
+  for (Channel& c : first.data.mutable_channels())
+    if (!rest.data.Has(c.name)) rest.data.AddChannel(c.name, std::move(c.values));
+  return rest;
 }
 
 ValidationReport Validate(const VehicleFile& vf, const std::vector<Dataset>& logs, const ValidateOptions& o) {

@@ -11,6 +11,7 @@
 #include "fit/estimator.h"
 #include "fit/experiments.h"
 #include "fit/residuals.h"
+#include "log/log_reader.h"
 #include "vehicle/vehicle_file.h"
 
 namespace crossid {
@@ -87,6 +88,26 @@ std::vector<IdentifiedModel> ModelsForLog(const Dataset& log, const Vehicle& v);
 /// is named, for ModelsForLog's choice, with the sticks and motors that choice compares) and the
 /// full-model check's. A log read with only these (LogReadOptions::columns) validates the same.
 std::vector<std::string> ChannelsValidated(const ValidateOptions& o);
+
+/// The sticks ModelsForLog compares to choose a log's models (ua ue ur uth): what a log is read
+/// for first when its models are chosen.
+const std::vector<std::string>& ChoiceChannels();
+/// The other channels Validate reads of a log whose sticks (and metadata) are `sticks`, when the
+/// models are chosen: those of the models its perturbed axis calls for, the motors the choice
+/// compares for the yaw and thrust axes, the full-model check's. A log read with ChoiceChannels(), then with
+/// these, validates as one read with ChannelsValidated(o) (and parses fewer columns: a 10-minute log's cost).
+/// Throws ModelsForLog's error when no stick is excited.
+std::vector<std::string> ChannelsForChoice(const Dataset& sticks, const ValidateOptions& o);
+
+/// The log at `path` with only the channels Validate reads parsed (a 10-minute log's other columns
+/// cost most of its time and memory): ChannelsValidated(o) when the models are named; when they are
+/// chosen, its sticks first (the choice compares them), then ChannelsForChoice's: two reads of a
+/// few columns rather than one of every candidate's (as fast as one read of the sticks and every
+/// gyro model's output, with half its memory). Should the two reads keep different lines (a bad
+/// number in a column only one parses, with `skip_bad_lines`), the log is read once with
+/// ChannelsValidated(o). The report is the last read's. Throws as ReadLog, or as ModelsForLog when
+/// no stick is excited.
+LogReadResult ReadLogForValidation(const std::string& path, const ValidateOptions& o, bool skip_bad_lines);
 
 /// Validates the vehicle file's models on the logs.
 ValidationReport Validate(const VehicleFile& vehicle, const std::vector<Dataset>& logs,

@@ -146,6 +146,39 @@ TEST(Validate, ModelsFromTheLogsMetadata) {
   EXPECT_THROW(ModelsForLog(flat, Thesis().params), Error);
 }
 
+// With the models chosen, validate reads a log's sticks, then what the models of their axis read
+// (ReadLogForValidation): the same models and verdicts as one read of every candidate's channels,
+// on a log of each axis, with and without the full-model check; with fewer columns parsed.
+TEST(Validate, ChoosingFromTheSticksReadsLessAndValidatesTheSame) {
+  for (const char* name :
+       {"cruise_roll_val.log", "hover_pitch_val.log", "rudder_val.log", "throttle_val.log"}) {
+    for (bool full : {false, true}) {
+      SCOPED_TRACE(testing::Message() << name << (full ? ", full model" : ""));
+      ValidateOptions o;
+      o.full_model = full;
+      const std::string path = kSrc + "/data/flights/" + name;
+      LogReadOptions every;
+      every.columns = ChannelsValidated(o);
+      const Dataset one = ReadLog(path, every).data;
+      const LogReadResult two = ReadLogForValidation(path, o, false);
+      EXPECT_EQ(two.data.t(), one.t());
+      EXPECT_LE(two.data.channels().size(), one.channels().size());
+      if (!full) {
+        EXPECT_LT(two.data.channels().size(), one.channels().size());
+      }
+      const ValidationReport a = Validate(Thesis(), {one}, o), b = Validate(Thesis(), {two.data}, o);
+      ASSERT_EQ(a.models.size(), b.models.size());
+      EXPECT_EQ(a.pass, b.pass);
+      for (std::size_t i = 0; i < a.models.size(); ++i) {
+        EXPECT_EQ(a.models[i].model, b.models[i].model);
+        EXPECT_EQ(a.models[i].fit, b.models[i].fit);
+        EXPECT_EQ(a.models[i].rmse, b.models[i].rmse);
+        EXPECT_EQ(a.models[i].reasons, b.models[i].reasons);
+      }
+    }
+  }
+}
+
 bool StartsWith(const std::string& s, const std::string& p) { return s.compare(0, p.size(), p) == 0; }
 
 TEST(Report, EveryFigureExistsIsValidAndIsReferenced) {
