@@ -179,6 +179,29 @@ TEST(Validate, ChoosingFromTheSticksReadsLessAndValidatesTheSame) {
   }
 }
 
+// A bad number in a column only the second read parses, with skip_bad_lines: the two reads keep
+// different lines, and the log is read once with every candidate's channels instead.
+TEST(Validate, ReadsThatKeepDifferentLinesFallBackToOneRead) {
+  std::string text = test::ReadText(kSrc + "/data/flights/cruise_roll_val.log");
+  std::size_t at = 0;
+  for (int n = 0; n < 300; ++n) at = text.find('\n', at) + 1;  // a data line well inside
+  std::size_t field = at;
+  for (int f = 0; f < 13; ++f) field = text.find(' ', field) + 1;  // its 14th field, p
+  text.replace(field, text.find(' ', field) - field, "abc");
+  test::TempDir dir;
+  test::WriteText(dir.File("bad.log"), text);
+  ValidateOptions o;
+  o.full_model = false;
+  LogReadOptions every;
+  every.columns = ChannelsValidated(o);
+  every.skip_bad_lines = true;
+  const LogReadResult one = ReadLog(dir.File("bad.log"), every);
+  ASSERT_EQ(one.report.skipped_count, 1u);
+  const LogReadResult two = ReadLogForValidation(dir.File("bad.log"), o, true);
+  EXPECT_EQ(two.data, one.data);
+  EXPECT_EQ(two.report.skipped_count, 1u);
+}
+
 bool StartsWith(const std::string& s, const std::string& p) { return s.compare(0, p.size(), p) == 0; }
 
 TEST(Report, EveryFigureExistsIsValidAndIsReferenced) {
