@@ -1,6 +1,7 @@
 // crossid step LOG --input CH --output CH: the step response of a loop estimated from a flight
 // (lib/frequency/step_response.h), with rise time, overshoot and settling.
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <algorithm>
 #include <cmath>
@@ -15,6 +16,13 @@
 
 namespace crossid::cli {
 namespace {
+
+// 0 for a response the data determine; else its first reason, naming the log, and exit status 1
+// (what was estimated is printed first, as identify prints a refused fit).
+int Refuse(const std::string& path, const StepResponse& s) {
+  if (s.IsUsable()) return 0;
+  throw Error(path, "the step response is not usable: " + s.reasons.front());
+}
 
 int RunStep(const po::variables_map& vm) {
   if (!vm.count("log")) throw UsageError("give the LOG");
@@ -102,12 +110,14 @@ int RunStep(const po::variables_map& vm) {
     j["overshoot_percent"] = JsonNumber(s.overshoot_percent);
     j["settling_time_s"] = JsonNumber(s.settling_time_s);
     j["note"] = s.note;
+    j["usable"] = s.IsUsable();
+    j["reasons"] = s.reasons;
     j["t"] = s.t;
     j["step"] = s.mean;
     j["lo"] = s.lo;
     j["hi"] = s.hi;
     PrintJson(j);
-    return 0;
+    return Refuse(path, s);
   }
   std::cout << fmt::format("{} -> {}: step response from {} of {} {:g} s windows ({} Hz{})\n", in, out,
                            s.windows_used, s.windows_total, o.window_s, tr.nominal_rate_hz,
@@ -121,7 +131,8 @@ int RunStep(const po::variables_map& vm) {
       "(2 %) {:.1f} ms{}\n",
       s.final_value, 1000 * s.delay_s, 1000 * s.rise_time_s, s.overshoot_percent, 1000 * s.settling_time_s,
       s.note.empty() ? "" : " (" + s.note + ")");
-  return 0;
+  if (!s.IsUsable()) std::cout << "  not usable: " << fmt::format("{}", fmt::join(s.reasons, "; ")) << "\n";
+  return Refuse(path, s);
 }
 
 }  // namespace

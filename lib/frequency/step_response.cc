@@ -157,6 +157,49 @@ void Characterise(std::size_t len, double fs, StepResponse* o) {
   for (const auto& m : missing) out.note += (out.note.empty() ? "" : "; ") + m;
 }
 
+// What the data support: a band from at least three windows, a final value above its band, a
+// rise time of at least two samples (else NaN), an overshoot above the band at its peak (else said).
+void Judge(std::size_t len, double fs, StepResponse* o) {
+  StepResponse& out = *o;
+  std::vector<std::string> notes;
+  if (!out.note.empty()) notes.push_back(out.note);
+  if (out.windows_used < 3) {
+    out.reasons.push_back(
+        fmt::format("only {} window{} where the input moves: too few for a confidence band "
+                    "(3 at least; a longer record or shorter --window)",
+                    out.windows_used, out.windows_used == 1 ? "" : "s"));
+  }
+  const std::size_t tail = std::max<std::size_t>(1, len / 5);
+  double band = 0;
+  for (std::size_t i = len - tail; i < len; ++i) band += out.hi[i] - out.mean[i];
+  band /= static_cast<double>(tail);
+  const double fin = out.final_value;
+  if (!(std::abs(fin) > 2 * band)) {
+    out.reasons.push_back(fmt::format(
+        "the final value {:.3g} is not determined: its 95 % band is +-{:.3g} ({}): the input does not move "
+        "the loop enough to tell its response from noise",
+        fin, band, std::abs(fin) > 0 ? fmt::format("{:.0f} % of it", 100 * band / std::abs(fin)) : "wider"));
+  }
+  // A rise within two samples is the sampling's (and the regularisation's), not the loop's: a pure
+  // gain, which answers within the sample, comes out rising over about two.
+  if (std::isfinite(out.rise_time_s) && out.rise_time_s < 2 / fs) {
+    notes.push_back(fmt::format("the rise time ({:.2g} ms) is under two samples at {:.4g} Hz: not resolved",
+                                1000 * out.rise_time_s, fs));
+    out.rise_time_s = NAN;
+  }
+  if (out.overshoot_percent > 0 && std::abs(fin) > 0) {
+    std::size_t peak = 0;
+    for (std::size_t i = 0; i < len; ++i)
+      if (out.mean[i] / fin > out.mean[peak] / fin) peak = i;
+    const double above = std::abs(out.mean[peak] - fin), half = out.hi[peak] - out.mean[peak];
+    if (!(above > half)) {
+      notes.push_back("the overshoot is within the 95 % band: not told from none");
+    }
+  }
+  out.note.clear();
+  for (const std::string& n : notes) out.note += (out.note.empty() ? "" : "; ") + n;
+}
+
 }  // namespace
 
 StepResponse EstimateStepResponse(std::span<const double> x_in, std::span<const double> y_in, double fs_in,
@@ -239,6 +282,7 @@ StepResponse EstimateStepResponse(std::span<const double> x_in, std::span<const 
     out.hi.push_back(mean + half);
   }
   Characterise(len, fs, &out);
+  Judge(len, fs, &out);
   return out;
 }
 

@@ -45,10 +45,17 @@ struct StepResponse {
   double overshoot_percent = 0;  ///< (peak - final) / |final|, 0 when it never exceeds it
   double settling_time_s = 0;    ///< after which it stays within 2 % of the final value
   std::string note;              ///< figures that could not be found, and why
+  /// Why the response is not determined by the data (empty: it is): too few windows where the input
+  /// moves for a confidence band (3), or a final value within its own 95 % band's half of it (the
+  /// input does not lift the response above the noise). `note` names a figure the data cannot
+  /// support: a rise time under two samples (then NaN), an overshoot within the band.
+  std::vector<std::string> reasons;
+  bool IsUsable() const { return reasons.empty(); }
 };
 
 /// Throws crossid::Error for records of unequal length, non-finite samples, a record shorter than
-/// one window, or no window with input activity.
+/// one window, or no window with input activity. A response the data do not determine is returned
+/// with its `reasons` (StepResponse::IsUsable).
 StepResponse EstimateStepResponse(std::span<const double> input, std::span<const double> output,
                                   double sample_rate_hz, const StepOptions& options);
 

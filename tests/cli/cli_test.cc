@@ -644,6 +644,29 @@ TEST(CliStep, StepResponseOfTheBundledCruiseRoll) {
   EXPECT_EQ(Crossid("step " + log + " --input ua").status, 2);
 }
 
+// A stick that does not move the loop (an idle log: the input at a thousandth of the output's noise)
+// gives no step response: step prints what it estimated, says why it is not usable, exits 1.
+TEST(CliStep, AnUnexcitedLogIsRefused) {
+  crossid::test::TempDir dir;
+  std::mt19937 rng(11);
+  std::normal_distribution<double> g(0, 1);
+  std::string text = "# crossid-log 1\n# rate_hz: 50\n# columns: t ua p\n";
+  for (int k = 0; k < 3000; ++k) text += fmt::format("{} {} {}\n", k * 0.02, 1e-4 * g(rng), 0.05 * g(rng));
+  crossid::test::WriteText(dir.File("idle.log"), text);
+  CmdResult r = Crossid("step " + dir.File("idle.log") + " --input ua --output p");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.out.find("final value"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("not usable: the final value"), std::string::npos) << r.out;
+  EXPECT_NE(r.err.find(dir.File("idle.log") + ": the step response is not usable: the final value"),
+            std::string::npos)
+      << r.err;
+  r = Crossid("step " + dir.File("idle.log") + " --input ua --output p --json");
+  EXPECT_EQ(r.status, 1);
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_FALSE(j["usable"].get<bool>());
+  ASSERT_FALSE(j["reasons"].empty());
+}
+
 // The SystemID workflow of docs/import.md through the command line: list the sweeps, cut one,
 // fit its plant as a process model into the vehicle file; bad structures, names and options are
 // usage errors, and a failed run leaves the vehicle file as it was.

@@ -152,5 +152,41 @@ TEST(StepResponse, RefusalsAndOptionBounds) {
   EXPECT_THROW(EstimateStepResponse(l.u, bad, 250, {}), Error);
 }
 
+// What the data do not support is said: an input at the noise's level (an idle stick) leaves the
+// final value within its band, and the response is not usable; three windows at least; a loop that
+// answers within a sample has no rise time to resolve. A well-excited loop is usable (above).
+TEST(StepResponse, TheDataMustDetermineTheResponse) {
+  const double fs = 250;
+  const Loop strong = Fly(fs, 60, 0.008, 0, 0, 0.03, 0.05, 5);
+  const StepResponse ok = EstimateStepResponse(strong.u, strong.y, fs, {});
+  EXPECT_TRUE(ok.IsUsable());
+  // The same loop, its input a thousandth as large: the output is the sensor's noise.
+  Loop idle = strong;
+  for (double& v : idle.u) v *= 0.001;
+  std::mt19937_64 rng(6);
+  std::normal_distribution<double> g(0, 0.05);
+  for (std::size_t k = 0; k < idle.y.size(); ++k) idle.y[k] = 0.001 * strong.y[k] + g(rng);
+  const StepResponse no = EstimateStepResponse(idle.u, idle.y, fs, {});
+  ASSERT_FALSE(no.IsUsable());
+  EXPECT_NE(no.reasons.front().find("is not determined: its 95 % band"), std::string::npos)
+      << no.reasons.front();
+  // Two windows: no band to judge by.
+  const std::vector<double> u(strong.u.begin(), strong.u.begin() + 750),
+      y(strong.y.begin(), strong.y.begin() + 750);
+  const StepResponse few = EstimateStepResponse(u, y, fs, {});
+  EXPECT_LT(few.windows_used, 3u);
+  ASSERT_FALSE(few.IsUsable());
+  EXPECT_NE(few.reasons.front().find("too few for a confidence band"), std::string::npos);
+  // A pure gain answers within the sample: the estimated 10-90 % rise (about two samples, the
+  // regularisation's) is not resolved.
+  std::vector<double> gain = strong.u;
+  for (std::size_t k = 0; k < gain.size(); ++k) gain[k] = 2 * strong.u[k] + g(rng);
+  const StepResponse fast = EstimateStepResponse(strong.u, gain, fs, {});
+  EXPECT_TRUE(fast.IsUsable());
+  EXPECT_NEAR(fast.final_value, 2, 0.1);
+  EXPECT_TRUE(std::isnan(fast.rise_time_s));
+  EXPECT_NE(fast.note.find("under two samples"), std::string::npos) << fast.note;
+}
+
 }  // namespace
 }  // namespace crossid
