@@ -11,6 +11,7 @@
 #include "cli.h"
 #include "common/error.h"
 #include "common/numbers.h"
+#include "excitation/chirp.h"
 #include "fit/estimator.h"
 #include "fit/experiments.h"
 #include "frequency/fit.h"
@@ -315,7 +316,8 @@ void PrintFitText(const FitJob& job, const FitResult& r, const std::vector<Exper
 // time domain on the flights (and on --verify flights not used), written as the time-domain fit is.
 int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::vector<Experiment>& ex,
                     const FitResult& td, const FitOptions& fo, const ExperimentOptions& eo,
-                    const std::string& vpath, std::vector<std::vector<double>> references) {
+                    const std::string& vpath, std::vector<std::vector<double>> references,
+                    std::optional<std::pair<double, double>> excited) {
   const std::string cmd = job.spec.gyro_mode ? "identify gyro" : "identify " + job.spec.name;
   FrequencyFitOptions o;
   o.references = std::move(references);
@@ -326,6 +328,22 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
   if (o.f_max_hz > 0 && o.f_min_hz >= o.f_max_hz)
     throw UsageError(fmt::format("--fmin {} must be below --fmax {}", o.f_min_hz, o.f_max_hz));
   o.composite.f_max_hz = o.f_max_hz;
+  // The band the logs' sweep excites, unless --fmin / --fmax say otherwise: below a sweep's start
+  // the input is the loop's own (the controller answering the output), and the plain response's
+  // windows still find coherent bins there, a few dB and degrees off (issue 28: on the ArduPilot
+  // SystemID sweep they took d 17 % off its truth). With --reference the ratio of the two responses
+  // to the reference has no such bias, and those bins carry the slow pole: the response's own band.
+  // The response is computed as before; only the fit keeps to the band.
+  bool from_band = false;
+  if (vm.count("reference")) excited.reset();
+  if (excited && !vm.count("fmin") && !(vm.count("fmax") && o.f_max_hz <= excited->first)) {
+    o.f_min_hz = excited->first;
+    from_band = true;
+  }
+  if (excited && !vm.count("fmax") && excited->second > o.f_min_hz) {
+    o.f_max_hz = excited->second;
+    from_band = true;
+  }
   o.max_cost = RangeOption(vm, "max-cost", 1, 1e6, o.max_cost);
   o.max_relative_std = fo.max_relative_std;
   const FrequencyFitResult ff = FitFrequencyDomain(ex, job.structure, td.model, o);
@@ -398,6 +416,7 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
       j["time_domain"][p.name] = {{"value", p.value}, {"std", JsonNumber(p.std)}};
     j["cost"] = ff.cost;
     j["band_hz"] = {ff.band_lo_hz, ff.band_hi_hz};
+    if (excited) j["excitation_band_hz"] = {excited->first, excited->second};
     j["points"] = ff.points;
     j["iterations"] = ff.iterations;
     j["fit"] = mean;
@@ -414,6 +433,11 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
                                           vm["reference"].as<std::string>())
                             : std::string(),
       ff.points, o.min_coherence, ff.band_lo_hz, ff.band_hi_hz, ff.iterations);
+  if (from_band) {
+    std::cout << fmt::format(
+        "  fitted within {:g}-{:g} Hz, the band the logs' sweep excites (--fmin, --fmax to change it)\n",
+        o.f_min_hz, o.f_max_hz > 0 ? o.f_max_hz : ff.band_hi_hz);
+  }
   for (const FrequencyParameter& p : ff.parameters) {
     const ParameterEstimate* t = nullptr;
     for (const ParameterEstimate& q : td.parameters)
@@ -508,8 +532,18 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   // Only the channels the model reads (and the reference) are parsed (LogReadOptions::columns).
   std::vector<std::string> columns = ChannelsRead(job.spec, eo);
   if (!reference.empty()) columns.push_back(reference);
+  // The band every log's input was designed to excite, when each says (its sweep's or chirp's).
+  std::optional<std::pair<double, double>> excited;
+  bool every_excited = true;
   for (const auto& path : logs) {
     LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0, columns);
+    if (const auto band = ExcitationBand(in.data.metadata()); band && every_excited) {
+      excited =
+          excited ? std::pair{std::min(excited->first, band->first), std::max(excited->second, band->second)}
+                  : *band;
+    } else {
+      every_excited = false;
+    }
     if (job.spec.gyro_mode) {
       const char* mode = Name(*job.spec.gyro_mode);
       if (const std::string* m = in.data.metadata().Find("gyro_mode"); m && *m != mode) {
@@ -529,7 +563,8 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
     references.push_back(MakeExperiment(in.data, job.spec, ro).u);
   }
   const FitResult r = FitProcessModel(ex, job.structure, fo);
-  if (frequency) return RunFrequencyJob(vm, job, ex, r, fo, eo, vpath, std::move(references));
+  if (!every_excited) excited.reset();
+  if (frequency) return RunFrequencyJob(vm, job, ex, r, fo, eo, vpath, std::move(references), excited);
   if (!r.IsUsable()) {
     // What was estimated, though not written, on stdout (with --json: usable false and the
     // reasons); why, on stderr.

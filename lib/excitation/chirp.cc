@@ -207,4 +207,15 @@ std::vector<std::pair<std::string, double>> SystemIdParameters(const ChirpOption
           {"SID_T_FADE_OUT", o.fade_s}};
 }
 
+std::optional<std::pair<double, double>> ExcitationBand(const Metadata& m) {
+  for (const auto& [lo, hi] :
+       {std::pair{"sid_f_start_hz", "sid_f_stop_hz"}, std::pair{"chirp_f0", "chirp_f1"}}) {
+    const std::string *a = m.Find(lo), *b = m.Find(hi);
+    if (!a || !b) continue;
+    const auto f0 = ParseDouble(*a), f1 = ParseDouble(*b);
+    if (f0 && f1 && *f0 > 0 && *f1 > *f0 && std::isfinite(*f1)) return std::pair{*f0, *f1};
+  }
+  return std::nullopt;
+}
+
 }  // namespace crossid

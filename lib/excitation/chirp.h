@@ -2,7 +2,9 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
+#include <utility>
 
 #include "dataset/dataset.h"
 
@@ -55,5 +57,11 @@ std::vector<std::pair<std::string, double>> SystemIdParameters(const ChirpOption
 /// Reads a profile's settings back from its metadata (for `simulate --profile` and
 /// `chirp --fit --profile`). Throws crossid::Error naming the file when one is missing.
 ChirpOptions ChirpOptionsFromMetadata(const Dataset& profile);
+
+/// The band a log's input was designed to excite, from its metadata: an ArduPilot SystemID sweep's
+/// (`sid_f_start_hz`, `sid_f_stop_hz`: SID_F_START_HZ and SID_F_STOP_HZ, which `crossid import
+/// --systemid` writes) or a crossid chirp profile's (`chirp_f0`, `chirp_f1`); none when it says
+/// neither (or not two positive, increasing frequencies).
+std::optional<std::pair<double, double>> ExcitationBand(const Metadata& metadata);
 
 }  // namespace crossid

@@ -911,6 +911,9 @@ void DescribeDataflashImport(const DataflashLog& log, double rate_hz, double t0,
                                 "model {} -> {}",
                                 w.index, w.axis, w.axis_name, w.f_start_hz, w.f_stop_hz, w.magnitude, w.input,
                                 w.output.empty() ? "?" : w.output));
+    // The band the sweep excites (excitation/chirp.h ExcitationBand): the frequency-domain fit's.
+    d.metadata().Set("sid_f_start_hz", FormatDouble(w.f_start_hz));
+    d.metadata().Set("sid_f_stop_hz", FormatDouble(w.f_stop_hz));
   }
   for (const auto& [k, v] : log.parameters) {
     if (k == "FRAME_CLASS" || k == "FRAME_TYPE" || k == "SCHED_LOOP_RATE")

@@ -753,6 +753,31 @@ TEST(CliSystemId, SweepsImportAndProcessModel) {
   EXPECT_NEAR(fp["K"]["value"].get<double>(), 45.0 / 1.6, 2 * fp["K"]["std"].get<double>());
   EXPECT_NEAR(fp["Tp1"]["value"].get<double>(), 1 / 1.6, 2 * fp["Tp1"]["std"].get<double>());
   EXPECT_NEAR(fp["Tp2"]["value"].get<double>(), 0.024, 4 * fp["Tp2"]["std"].get<double>());
+  // Without the reference, with default options: the fit keeps to the band the sweep excites
+  // (SID_F_START_HZ to SID_F_STOP_HZ, which the import wrote), where every parameter lands within 3 %
+  // of the truth (issue 28: the default band took the bins below the sweep's start, d 17 % off).
+  EXPECT_NE(crossid::test::ReadText(sweep).find("# sid_f_start_hz: 0.5\n# sid_f_stop_hz: 20\n"),
+            std::string::npos);
+  r = Crossid(fit +
+              " --structure P2D --intersample zoh --output-shift 0.0025 --domain frequency --dry-run --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  {
+    const auto j = nlohmann::json::parse(r.out);
+    EXPECT_EQ(j["excitation_band_hz"][0].get<double>(), 0.5);
+    EXPECT_EQ(j["excitation_band_hz"][1].get<double>(), 20.0);
+    EXPECT_GE(j["band_hz"][0].get<double>(), 0.5);
+    const auto q = j["parameters"];
+    EXPECT_NEAR(q["K"]["value"].get<double>(), 45.0 / 1.6, 0.03 * 45.0 / 1.6);
+    EXPECT_NEAR(q["Tp1"]["value"].get<double>(), 1 / 1.6, 0.03 / 1.6);
+    EXPECT_NEAR(q["Tp2"]["value"].get<double>(), 0.024, 0.03 * 0.024);
+    EXPECT_NEAR(q["Td"]["value"].get<double>(), 0.0075, 0.03 * 0.0075);
+  }
+  r = Crossid(fit + " --structure P2D --domain frequency --dry-run");
+  EXPECT_NE(r.out.find("fitted within 0.5-20 Hz, the band the logs' sweep excites"), std::string::npos)
+      << r.out;
+  r = Crossid(fit + " --structure P2D --domain frequency --dry-run --json --fmin 0.2");  // the user's band
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_LT(nlohmann::json::parse(r.out)["band_hz"][0].get<double>(), 0.5);
   EXPECT_EQ(Crossid(fit + " --structure P2D --reference sid_targ").status, 2);  // time domain: no reference
   EXPECT_EQ(Crossid(fit + " --structure P2D --domain frequency --reference sid_p").status, 2);
   // Usage errors change nothing.
