@@ -208,6 +208,7 @@ nlohmann::json ResidualJson(const ResidualAnalysis& r) {
           {"crosscorr_outside", r.cross_past_outside},
           {"feedback_lags_outside", r.cross_future_outside},
           {"feedback", r.feedback},
+          {"feedback_percent", r.feedback_percent},
           {"reading", r.reading},
           {"autocorr", r.autocorr},
           {"crosscorr", r.crosscorr}};

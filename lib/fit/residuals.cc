@@ -9,7 +9,9 @@
 #include <boost/math/distributions/normal.hpp>
 #include <cmath>
 #include <cstring>
+#include <future>
 #include <limits>
+#include <optional>
 
 #include "common/dot.h"
 #include "common/error.h"
@@ -297,6 +299,9 @@ void Whiteness(const std::vector<double>& acov, double n, int max_order, const R
 // What the dependence test accumulates over the segments: the basis regressions of the prewhitened
 // and the raw residual on the input, the prewhitened cross-covariance at lags -L..L, and the
 // prewhitened series' sample count and energies.
+// Records at least this long run their dependence pass beside the autocovariance (AnalyseResiduals).
+constexpr double kSpeculateSamples = 100000;
+
 struct DependenceSums {
   BasisRegression gw, graw;
   std::vector<double> cross;
@@ -378,19 +383,22 @@ void CrossCorrelation(const DependenceSums& sums, const ResidualTestOptions& o, 
   const double z = NormalQuantile(o.confidence);
   r.crosscorr.assign(cross.size(), 0.0);
   const double norm = std::sqrt(sums.ew2 * sums.vw2);
-  double peak = 0, future_peak = 0;
+  double peak = 0, future_peak = 0, future_sq = 0;
   const double wband = z / std::sqrt(std::max(1.0, sums.nw));
   for (int lag = -o.lags; lag <= o.lags; ++lag) {
     const double c = norm > 0 ? cross[static_cast<std::size_t>(lag + o.lags)] / norm : 0;
     r.crosscorr[static_cast<std::size_t>(lag + o.lags)] = c;
     if (std::abs(c) > wband) (lag >= 0 ? r.cross_past_outside : r.cross_future_outside)++;
+    if (lag < 0 && std::abs(c) > wband) future_sq += c * c;
     if (lag < 0) future_peak = std::max(future_peak, std::abs(c));
     if (lag >= 0 && std::abs(c) > peak) {
       peak = std::abs(c);
       r.cross_peak_lag = lag;
     }
   }
-  r.feedback = r.cross_future_outside > 1 || future_peak > 1.5 * wband;
+  r.feedback_percent = 100 * std::sqrt(future_sq);
+  r.feedback = (r.cross_future_outside > 1 || future_peak > 1.5 * wband) &&
+               r.feedback_percent > ResidualAnalysis::kFeedbackBar;
 }
 
 // The F test of the dependence, the noise's and the model error's size, the attainable fit.
@@ -459,9 +467,10 @@ void Read(const ResidualTestOptions& o, ResidualAnalysis* out) {
   }
   if (r.feedback) {
     said.push_back(
-        fmt::format("the input correlates with later residuals ({} negative lags): the input reacts to "
-                    "the output, i.e. feedback (a pilot or controller correcting); expect some bias",
-                    r.cross_future_outside));
+        fmt::format("the input correlates with later residuals ({} negative lags, {:.1f} % of its spread): "
+                    "the input reacts to the output, i.e. feedback (a pilot or controller correcting); "
+                    "expect some bias",
+                    r.cross_future_outside, r.feedback_percent));
   }
   if (said.empty()) said.push_back("white and independent of the input: nothing left to explain");
   for (const auto& s : said) r.reading += (r.reading.empty() ? "" : "; ") + s;
@@ -507,9 +516,6 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
     return (*segs[j].y)[k] - (*segs[j].yhat)[k] - me[j];
   };
 
-  // The residual's autocovariance: its correlations, its whiteness, its colour.
-  Whiteness(ResidualAutocovariance(segs, std::max(o.lags, max_order), n, residual_at), n, max_order, o, &r);
-
   // Dependence on the input: prewhitened by the noise's A(q), the residual regressed on the
   // basis of the input; on the raw series, the same regression gives the model's own error.
   r.basis = nb;
@@ -519,8 +525,26 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
   // Lag 0 is left out: a controller (or a simulated pilot) acting on the same sample's
   // measurement puts that sample's noise into the input (feedback, not a model error).
   const auto s0 = static_cast<std::size_t>(std::max(1L, delay_samples - 2));
-  DependenceSums sums(nl, r.basis_pole, o.lags);
-  AccumulateDependence(segs, mu, r.noise.a, s0, o, residual_at, &sums);
+  // The dependence pass needs the noise's A(q), which the autocovariance gives; on a long record it
+  // is run meanwhile on another thread as for a white residual (A = 1, the usual outcome of a good
+  // fit) and kept when the residual is white: the same sums, in half the time.
+  const double pole = r.basis_pole;  // (r is written meanwhile: the thread reads none of it)
+  const auto dependence = [&](const std::vector<double>& a) {
+    DependenceSums d(nl, pole, o.lags);
+    AccumulateDependence(segs, mu, a, s0, o, residual_at, &d);
+    return d;
+  };
+  std::future<DependenceSums> as_white;
+  if (n >= kSpeculateSamples)
+    as_white = std::async(std::launch::async, [&] { return dependence(std::vector<double>{}); });
+
+  // The residual's autocovariance: its correlations, its whiteness, its colour.
+  Whiteness(ResidualAutocovariance(segs, std::max(o.lags, max_order), n, residual_at), n, max_order, o, &r);
+
+  std::optional<DependenceSums> white_sums;
+  if (as_white.valid()) white_sums.emplace(as_white.get());
+  const DependenceSums sums =
+      r.noise.a.empty() && white_sums ? std::move(*white_sums) : dependence(r.noise.a);
   CrossCorrelation(sums, o, &r);
   DependenceStatistics(sums, n, segs.size(), r.noise.a.size(), o, &r);
   Read(o, &r);

@@ -63,7 +63,14 @@ struct ResidualAnalysis {
   int cross_past_outside = 0;     ///< lags 0..L
   int cross_future_outside = 0;   ///< lags -L..-1 (the input reacting to the residual: feedback)
   int cross_peak_lag = 0;
+  /// How much the input reacts to earlier residuals: 100 sqrt(sum c^2) over the negative lags
+  /// outside the band, % of the (prewhitened) input's spread they explain.
+  double feedback_percent = 0;
+  /// Feedback is said when the input reacts to earlier residuals at more than one lag (or at one
+  /// far outside the band) *and* by more than kFeedbackBar % of its spread: with a million samples a
+  /// trace is significant and explains nothing.
   bool feedback = false;
+  static constexpr double kFeedbackBar = 5;
 
   /// Whiteness: Ljung-Box Q of lags 1..L against chi^2(L) at `confidence`.
   double whiteness_q = 0, whiteness_p = 1;

@@ -69,6 +69,30 @@ TEST(Residuals, HandComputedCorrelations) {
   EXPECT_NE(r.reading.find("feedback"), std::string::npos);
 }
 
+// Feedback is sized: a controller acting on the residual by a fraction a of the input's spread is
+// said (with its size, about 100 a %) above the 5 % bar; a trace that a million samples find
+// significant (a = 1 %) is not, though its lags lie outside the band.
+TEST(Residuals, FeedbackIsSizedNotOnlySignificant) {
+  const std::size_t n = 1000000;
+  std::mt19937_64 rng(8);
+  std::normal_distribution<double> g(0, 1);
+  std::vector<double> e(n), free(n), u(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    e[k] = g(rng);
+    free[k] = g(rng);
+  }
+  for (const auto& [a, said] : {std::pair{0.3, true}, std::pair{0.01, false}}) {
+    SCOPED_TRACE(a);
+    const double b = std::sqrt(1 - a * a);  // the input's spread stays 1
+    for (std::size_t k = 0; k < n; ++k) u[k] = b * free[k] + a * (k >= 2 ? e[k - 2] : 0.0);
+    const ResidualAnalysis r = AnalyseResiduals(e, u, 25);
+    EXPECT_GT(r.cross_future_outside, 0);  // significant either way
+    EXPECT_NEAR(r.feedback_percent, 100 * a, 100 * a * 0.3 + 0.5);
+    EXPECT_EQ(r.feedback, said);
+    EXPECT_EQ(r.reading.find("feedback") != std::string::npos, said) << r.reading;
+  }
+}
+
 TEST(Validate, TheTrueVehiclePassesOnTheFlightCoresFlights) {
   ValidateOptions o;
   o.full_model = true;
