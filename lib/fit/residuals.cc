@@ -525,9 +525,9 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
   // Lag 0 is left out: a controller (or a simulated pilot) acting on the same sample's
   // measurement puts that sample's noise into the input (feedback, not a model error).
   const auto s0 = static_cast<std::size_t>(std::max(1L, delay_samples - 2));
-  // The dependence pass needs the noise's A(q), which the autocovariance gives; on a long record it
-  // is run meanwhile on another thread as for a white residual (A = 1, the usual outcome of a good
-  // fit) and kept when the residual is white: the same sums, in half the time.
+  // The dependence pass needs the noise's A(q), which the autocovariance gives; for a fit's own long
+  // record (likely_white) it is run meanwhile on another thread as for a white residual (A = 1)
+  // and kept when the residual is white: the same sums, in about half the time.
   const double pole = r.basis_pole;  // (r is written meanwhile: the thread reads none of it)
   const auto dependence = [&](const std::vector<double>& a) {
     DependenceSums d(nl, pole, o.lags);
@@ -535,7 +535,7 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
     return d;
   };
   std::future<DependenceSums> as_white;
-  if (n >= kSpeculateSamples)
+  if (o.likely_white && n >= kSpeculateSamples)
     as_white = std::async(std::launch::async, [&] { return dependence(std::vector<double>{}); });
 
   // The residual's autocovariance: its correlations, its whiteness, its colour.

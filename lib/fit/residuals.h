@@ -48,6 +48,11 @@ struct ResidualTestOptions {
   double delay_s = 0;          ///< the model's delay (the basis starts two samples before it, at
                                ///< lag 1 at the earliest)
   int max_noise_order = 20;
+  /// The residual is likely white (a fit's own, which the fit has just minimised): on a long record
+  /// the dependence pass is then run beside the autocovariance, as for a white residual, and kept
+  /// when it is (the same sums in about half the time; a coloured one pays a wasted pass on the
+  /// other core, which validate's residuals of another flight would mostly do).
+  bool likely_white = false;
   bool IsValid(std::string* why) const;
 };
 

@@ -112,6 +112,7 @@ FitNoise AnalyseFit(const std::vector<Experiment>& ex, double time_scale, double
     ro.h = h;
     ro.time_scale_s = time_scale;
     ro.delay_s = delay;
+    ro.likely_white = true;  // the fit's own residuals
     res->residuals = AnalyseResiduals(segs, ro);
     res->analysed = true;
     fn.noise = res->residuals.noise;
