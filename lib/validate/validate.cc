@@ -163,6 +163,21 @@ std::string PerturbedAxis(const Dataset& log) {
   return axis;
 }
 
+// `out` and the channels `models` read, with the full-model check's when it runs: sorted, each once.
+std::vector<std::string> WithChannelsOf(std::vector<std::string> out,
+                                        const std::vector<IdentifiedModel>& models,
+                                        const ValidateOptions& o) {
+  for (IdentifiedModel id : models)
+    for (const std::string& c : ChannelsRead(SpecOf(id), ExperimentOptionsOf(id, o))) out.push_back(c);
+  if (o.full_model) {
+    out.insert(out.end(), kFullModelInputs.begin(), kFullModelInputs.end());
+    out.insert(out.end(), kFullModelOutputs.begin(), kFullModelOutputs.end());
+  }
+  std::sort(out.begin(), out.end());
+  out.erase(std::unique(out.begin(), out.end()), out.end());
+  return out;
+}
+
 GyroMode GyroModeOf(const Dataset& log) {
   const std::string* gm = log.metadata().Find("gyro_mode");
   return gm ? ParseGyroMode(*gm).value_or(GyroMode::kHover) : GyroMode::kHover;
@@ -185,14 +200,7 @@ std::vector<std::string> ChannelsForChoice(const Dataset& sticks, const Validate
   if (axis == "uth") candidates = {IdentifiedModel::kThrust};
   std::vector<std::string> out;
   if (axis == "ur" || axis == "uth") out = {"m1", "m2", "m3", "m4"};  // what ModelsForLog compares there
-  for (IdentifiedModel id : candidates)
-    for (const std::string& c : ChannelsRead(SpecOf(id), ExperimentOptionsOf(id, o))) out.push_back(c);
-  if (o.full_model) {
-    out.insert(out.end(), kFullModelInputs.begin(), kFullModelInputs.end());
-    out.insert(out.end(), kFullModelOutputs.begin(), kFullModelOutputs.end());
-  }
-  std::sort(out.begin(), out.end());
-  out.erase(std::unique(out.begin(), out.end()), out.end());
+  out = WithChannelsOf(std::move(out), candidates, o);
   std::erase_if(out, [](const std::string& c) {
     return std::find(ChoiceChannels().begin(), ChoiceChannels().end(), c) != ChoiceChannels().end();
   });
@@ -435,16 +443,7 @@ std::vector<std::string> ChannelsValidated(const ValidateOptions& o) {
       models.push_back(id);
     out = {"ua", "ue", "ur", "uth", "m1", "m2", "m3", "m4"};  // what ModelsForLog compares
   }
-  for (IdentifiedModel id : models) {
-    for (const std::string& c : ChannelsRead(SpecOf(id), ExperimentOptionsOf(id, o))) out.push_back(c);
-  }
-  if (o.full_model) {
-    out.insert(out.end(), kFullModelInputs.begin(), kFullModelInputs.end());
-    out.insert(out.end(), kFullModelOutputs.begin(), kFullModelOutputs.end());
-  }
-  std::sort(out.begin(), out.end());
-  out.erase(std::unique(out.begin(), out.end()), out.end());
-  return out;
+  return WithChannelsOf(std::move(out), models, o);
 }
 
 LogReadResult ReadLogForValidation(const std::string& path, const ValidateOptions& o, bool skip_bad_lines) {
