@@ -3,7 +3,9 @@
 // interior (where the kernel offers them only on request) makes that one fault per 2 MiB.
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
+#include <limits>
 #include <vector>
 
 namespace crossid {
@@ -18,11 +20,13 @@ void AdviseHugePages(void* p, std::size_t bytes);
 void PopulatePages(void* p, std::size_t bytes);
 
 /// Reserves `n` values in `v` that are about to be written: huge pages advised for the reserved
-/// storage, and its pages mapped at once.
-inline void ReserveLarge(std::vector<double>& v, std::size_t n) {
+/// storage, and the pages of its first `mapped` values (all by default; another thread may map the
+/// rest) mapped at once.
+inline void ReserveLarge(std::vector<double>& v, std::size_t n,
+                         std::size_t mapped = std::numeric_limits<std::size_t>::max()) {
   v.reserve(n);
   AdviseHugePages(v.data(), v.capacity() * sizeof(double));
-  PopulatePages(v.data(), v.capacity() * sizeof(double));
+  PopulatePages(v.data(), std::min(v.capacity(), mapped) * sizeof(double));
 }
 
 }  // namespace crossid

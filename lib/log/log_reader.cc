@@ -339,8 +339,9 @@ class Parser {
     return std::move(result_);
   }
 
-  // A part of a file read by another thread (ReadLog): data lines only, in the layout `header`
-  // set; anything else (a header line, a malformed line, `cancel` raised) throws FragmentAbort.
+  // A part of a file read by another thread (ReadInParts): data lines only, in the columns `names`
+  // the header set; anything else (a header line, a malformed line, `cancel` raised) throws
+  // FragmentAbort.
   struct FragmentAbort {};
   void BecomeFragment(const std::vector<std::string>& names, const std::atomic<bool>* cancel) {
     fragment_ = true;
@@ -348,9 +349,8 @@ class Parser {
     SetColumns(names, 1);
   }
   const std::vector<std::string>& Names() const { return names_; }
-  bool ColumnsSet() const { return columns_set_; }
   // Of the columns' reserved storage, only the first `fraction` is mapped at once (ReserveLarge);
-  // the parts read by other threads map the rest (MapColumnsShare), each its own share.
+  // the parts read by other threads map the rest (MapShare), each its own share.
   void MapOnlyFirst(double fraction) { mapped_fraction_ = fraction; }
   // The columns' reserved storage (taken when the columns are set, in this thread: another may
   // then map its pages while this one fills them; were a column to grow and move, mapping the old
@@ -529,11 +529,9 @@ class Parser {
     if (on_columns) on_columns();
   }
 
+  // The column's storage for n values, the pages of its first share mapped (MapOnlyFirst).
   void Reserve(std::vector<double>& v, std::size_t n) const {
-    v.reserve(n);
-    AdviseHugePages(v.data(), v.capacity() * sizeof(double));
-    const auto mapped = static_cast<std::size_t>(mapped_fraction_ * static_cast<double>(v.capacity()));
-    PopulatePages(v.data(), std::min(v.capacity(), mapped + 512) * sizeof(double));
+    ReserveLarge(v, n, static_cast<std::size_t>(mapped_fraction_ * static_cast<double>(n)) + 512);
   }
 
   void HandleData(const LineSplitter::Line& line, std::string_view s) {
