@@ -537,12 +537,12 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   bool every_excited = true;
   for (const auto& path : logs) {
     LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0, columns);
-    if (const auto band = ExcitationBand(in.data.metadata()); band && every_excited) {
+    if (const auto band = ExcitationBand(in.data.metadata()); !band) {
+      every_excited = false;
+    } else {
       excited =
           excited ? std::pair{std::min(excited->first, band->first), std::max(excited->second, band->second)}
                   : *band;
-    } else {
-      every_excited = false;
     }
     if (job.spec.gyro_mode) {
       const char* mode = Name(*job.spec.gyro_mode);
