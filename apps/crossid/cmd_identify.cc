@@ -419,6 +419,15 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
     if (excited) j["excitation_band_hz"] = {excited->first, excited->second};
     j["points"] = ff.points;
     j["iterations"] = ff.iterations;
+    for (std::size_t i = 0; i < ff.starts.size(); ++i) {
+      const FrequencyStart& st = ff.starts[i];
+      j["starts"].push_back({{"origin", st.origin},
+                             {"values", st.values},
+                             {"start_cost", JsonNumber(st.start_cost)},
+                             {"cost", JsonNumber(st.cost)},
+                             {"converged", st.converged},
+                             {"kept", i == ff.kept_start}});
+    }
     j["fit"] = mean;
     j["fit_per_experiment"] = fits;
     for (const auto& [path, f] : held_out) j["verification"].push_back({{"log", path}, {"fit", f}});
@@ -451,6 +460,21 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
                            : ff.cost <= 50      ? std::string("excellent, <= 50")
                                                 : fmt::format("acceptable, <= {:g}", o.max_cost),
                            mean);
+  if (ff.kept_start > 0) {
+    // The time-domain estimate was not the best start: say where the fit from it ended.
+    double grid = INFINITY;
+    std::size_t n = 0;
+    for (const FrequencyStart& st : ff.starts) {
+      if (st.origin != "grid") continue;
+      grid = std::min(grid, st.cost);
+      ++n;
+    }
+    std::cout << fmt::format(
+        "  started from the time-domain estimate the fit ends at J = {:.1f}; the best of {} starts on a "
+        "coarse grid ends at J = {:.1f} and is kept{}\n",
+        ff.starts.front().cost, n, grid,
+        ff.starts.back().origin == "refit" ? " (refitted on the response whose windows follow it)" : "");
+  }
   for (const auto& [path, f] : held_out)
     std::cout << fmt::format("  verified on {}: fit {:.1f} %\n", path, f);
   std::cout << WrittenLine(usable, dry, vpath, job.section);

@@ -243,23 +243,157 @@ std::vector<std::size_t> FittedFrequencies(const std::vector<Experiment>& ex, co
   return at;
 }
 
-// The bounded least squares of the weighted residuals (numeric central differences), from the
-// start's free parameters x; returns the cost function for the bounds' Jacobian.
-std::unique_ptr<ceres::DynamicNumericDiffCostFunction<Residuals, ceres::CENTRAL>> SolveWeighted(
-    const FrequencyResponseEstimate& r, const std::vector<std::size_t>& at, const Layout& l,
-    const ProcessModel& start, const FrequencyFitOptions& o, std::vector<double>* xv,
-    FrequencyFitResult* fit) {
-  FrequencyFitResult& out = *fit;
-  std::vector<double>& x = *xv;
-  const int np = static_cast<int>(l.free.size());
-  auto cost = std::make_unique<ceres::DynamicNumericDiffCostFunction<Residuals, ceres::CENTRAL>>(
-      new Residuals{r, at, l, start, out.hold});
-  cost->AddParameterBlock(np);
+using WeightedCost = ceres::DynamicNumericDiffCostFunction<Residuals, ceres::CENTRAL>;
+
+std::unique_ptr<WeightedCost> MakeCost(const FrequencyResponseEstimate& r, const std::vector<std::size_t>& at,
+                                       const Layout& l, const ProcessModel& like, const Intersample& hold) {
+  auto cost = std::make_unique<WeightedCost>(new Residuals{r, at, l, like, hold});
+  cost->AddParameterBlock(static_cast<int>(l.free.size()));
   cost->SetNumResiduals(static_cast<int>(2 * at.size()));
+  return cost;
+}
+
+// CIFER's J at the free parameters x: the weighted residuals' sum of squares.
+double CostAt(const Residuals& res, const std::vector<double>& x, std::vector<double>* buffer) {
+  buffer->resize(2 * res.at.size());
+  const double* xp = x.data();
+  res(&xp, buffer->data());
+  double j = 0;
+  for (double v : *buffer) j += v * v;
+  return j;
+}
+
+// The free gain x[gain] that minimises J with the others held: the response is linear in it, so
+// 20 log10 |K| is the coherence-weighted mean of the magnitude errors (dB) at K = 1, and its sign
+// the one with the lower J (a sign is 180 deg of phase).
+void SolveGain(const Residuals& res, std::size_t gain, std::vector<double>* xv, std::vector<double>* buffer) {
+  std::vector<double>& x = *xv;
+  x[gain] = 1;
+  CostAt(res, x, buffer);
+  const double scale = 20.0 / static_cast<double>(res.at.size());
+  double sum = 0, weight = 0;
+  for (std::size_t k = 0; k < res.at.size(); ++k) {
+    const double w2 = scale * CoherenceWeight(res.r.coherence[res.at[k]]), m = (*buffer)[2 * k];
+    if (!(w2 > 0) || std::abs(m) >= 1e6) continue;
+    sum += std::sqrt(w2) * m;
+    weight += w2;
+  }
+  const double k = weight > 0 ? std::pow(10.0, sum / weight / 20) : 1.0;
+  x[gain] = k;
+  const double plus = CostAt(res, x, buffer);
+  x[gain] = -k;
+  if (CostAt(res, x, buffer) >= plus) x[gain] = k;
+}
+
+// The values the grid tries for one free parameter (its role's), within its bounds.
+std::vector<double> GridValues(const ParameterInfo& p, double start, double lo, double hi, double f_lo,
+                               double f_hi) {
+  const auto inside = [&](std::vector<double> v) {
+    for (double& x : v) x = std::clamp(x, lo, hi);
+    std::sort(v.begin(), v.end());
+    v.erase(std::unique(v.begin(), v.end()), v.end());
+    return v;
+  };
+  switch (p.role) {
+    case ParameterRole::kTimeConstant: {
+      // From a third of the band's fastest time scale to three times its slowest, five per span.
+      const double a = 1 / (2 * std::numbers::pi * f_hi) / 3, b = 3 / (2 * std::numbers::pi * f_lo);
+      std::vector<double> v;
+      for (int i = 0; i < 5; ++i) v.push_back(a * std::pow(b / a, i / 4.0));
+      return inside(v);
+    }
+    case ParameterRole::kDelay: {
+      // A quarter period of the band's top frequency apart (90 deg of phase there), 17 at most.
+      std::vector<double> v;
+      for (int i = 0; i <= 16 && i * 0.25 / f_hi <= hi; ++i) v.push_back(i * 0.25 / f_hi);
+      return inside(v);
+    }
+    case ParameterRole::kDamping:
+      return inside({0.3, 0.7, 1.5});
+    case ParameterRole::kZero:
+      return inside({0.0, start});
+    default:
+      return {start};  // a gain is solved per point; a coefficient is kept
+  }
+}
+
+// The best `keep` points of the coarse grid (FrequencyFitOptions::grid_starts), no two neighbours
+// (a kept point differs from every other kept one by two grid steps in some parameter), ranked by J
+// with the continuous response (the hold's part matters only near the Nyquist frequency, and the
+// fit from each point takes it).
+std::vector<std::vector<double>> GridStarts(const Residuals& exact, const Layout& l, const ProcessModel& like,
+                                            const std::vector<double>& start, double f_lo, double f_hi,
+                                            int keep) {
+  const std::vector<ParameterInfo> declared = DeclaredParameters(like);
+  std::vector<std::vector<double>> values;
+  int gain = -1;
+  for (std::size_t k = 0; k < l.free.size(); ++k) {
+    const ParameterInfo& p = declared[l.free[k]];
+    if (p.role == ParameterRole::kGain && gain < 0) gain = static_cast<int>(k);
+    values.push_back(GridValues(p, start[k], l.lo[k], l.hi[k], f_lo, f_hi));
+  }
+  const Residuals res{exact.r, exact.at, exact.l, exact.like, Intersample{}};
+  struct Point {
+    double cost;
+    std::vector<std::size_t> index;
+    std::vector<double> x;
+  };
+  std::vector<Point> points;
+  std::vector<std::size_t> index(values.size(), 0);
+  std::vector<double> buffer;
+  for (bool more = true; more;) {
+    std::vector<double> x(values.size());
+    for (std::size_t k = 0; k < values.size(); ++k) x[k] = values[k][index[k]];
+    if (gain >= 0) SolveGain(res, static_cast<std::size_t>(gain), &x, &buffer);
+    const double j = CostAt(res, x, &buffer);
+    if (std::isfinite(j)) points.push_back({j, index, x});
+    more = false;  // the next index, as an odometer
+    for (std::size_t k = 0; k < values.size() && !more; ++k) {
+      if (++index[k] < values[k].size())
+        more = true;
+      else
+        index[k] = 0;
+    }
+  }
+  std::sort(points.begin(), points.end(), [](const Point& a, const Point& b) { return a.cost < b.cost; });
+  std::vector<const Point*> kept;
+  for (const Point& p : points) {
+    if (static_cast<int>(kept.size()) >= keep) break;
+    const bool apart = std::all_of(kept.begin(), kept.end(), [&](const Point* q) {
+      for (std::size_t k = 0; k < p.index.size(); ++k) {
+        const auto d = p.index[k] > q->index[k] ? p.index[k] - q->index[k] : q->index[k] - p.index[k];
+        if (d >= 2) return true;
+      }
+      return false;
+    });
+    // Poles listed in another order have the same response, to the last bit: one of them.
+    const bool same = std::any_of(kept.begin(), kept.end(), [&](const Point* q) {
+      return std::abs(q->cost - p.cost) <= 1e-12 * std::max(1.0, p.cost);
+    });
+    if (apart && !same) kept.push_back(&p);
+  }
+  std::vector<std::vector<double>> out;
+  for (const Point* p : kept) out.push_back(p->x);
+  return out;
+}
+
+struct Solution {
+  std::vector<double> x;
+  bool converged = false;
+  int iterations = 0;
+  std::string report;
+  double cost = 0;
+};
+
+// The bounded least squares of the weighted residuals (numeric central differences) from the free
+// parameters x.
+Solution SolveWeighted(WeightedCost* cost, const Layout& l, const FrequencyFitOptions& o,
+                       std::vector<double> x) {
+  const int np = static_cast<int>(l.free.size());
   ceres::Problem::Options po;
   po.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   ceres::Problem problem(po);
-  problem.AddResidualBlock(cost.get(), nullptr, x.data());
+  problem.AddResidualBlock(cost, nullptr, x.data());
   for (int k = 0; k < np; ++k) {
     const auto u = static_cast<std::size_t>(k);
     if (std::isfinite(l.lo[u])) problem.SetParameterLowerBound(x.data(), k, l.lo[u]);
@@ -272,12 +406,13 @@ std::unique_ptr<ceres::DynamicNumericDiffCostFunction<Residuals, ceres::CENTRAL>
   so.parameter_tolerance = 1e-12;
   ceres::Solver::Summary sum;
   ceres::Solve(so, &problem, &sum);
-  out.converged = sum.termination_type == ceres::CONVERGENCE;
-  out.iterations = static_cast<int>(sum.iterations.size());
-  out.report = sum.BriefReport();
-  out.model = ModelOf(l, start, x.data());
-  out.cost = 2 * sum.final_cost;  // Ceres' cost is half the sum of squares
-  return cost;
+  Solution s;
+  s.converged = sum.termination_type == ceres::CONVERGENCE;
+  s.iterations = static_cast<int>(sum.iterations.size());
+  s.report = sum.BriefReport();
+  s.cost = 2 * sum.final_cost;  // Ceres' cost is half the sum of squares
+  s.x = std::move(x);
+  return s;
 }
 
 // The Cramer-Rao bounds and insensitivities of the free parameters at the optimum x; the standard
@@ -324,6 +459,63 @@ std::vector<double> Bounds(const ceres::CostFunction& costf, const std::vector<s
   return sd;
 }
 
+// One fit: the flights' response (its windows chosen for `start` unless the options give a time
+// scale), every start fitted to it, the lowest kept, its bounds.
+FrequencyFitResult FitOnResponse(const std::vector<Experiment>& ex, const ModelStructure& s,
+                                 const ProcessModel& start, const FrequencyFitOptions& o, bool two_inputs) {
+  FrequencyFitResult out;
+  out.response = FlightResponse(ex, two_inputs, start, o);
+  const FrequencyResponseEstimate& r = out.response;
+  const std::vector<std::size_t> at = FittedFrequencies(ex, o, &out);
+  const Layout l = MakeLayout(s, start, o, ex[0].h);
+  out.hold = Intersample{ex[0].h, s.zero_order_hold};
+  std::vector<double> given(l.free.size());
+  for (std::size_t k = 0; k < l.free.size(); ++k) given[k] = l.full[l.free[k]];
+  const auto cost = MakeCost(r, at, l, start, out.hold);
+  const Residuals exact{r, at, l, start, out.hold};
+  std::vector<std::vector<double>> xs{given};
+  if (o.grid_starts > 0) {
+    for (auto& x : GridStarts(exact, l, start, given, out.band_lo_hz, out.band_hi_hz, o.grid_starts))
+      xs.push_back(std::move(x));
+  }
+  // Every start fitted; the given one kept unless another ends more than 5 % lower (a basin of its
+  // own: two starts in one basin end a rounding apart, and a few percent is not worth a response
+  // of other windows), or the given one's fit failed.
+  Solution best;
+  std::vector<double> buffer;
+  for (std::size_t i = 0; i < xs.size(); ++i) {
+    Solution sol = SolveWeighted(cost.get(), l, o, xs[i]);
+    out.starts.push_back({i == 0 ? "given" : "grid", ParameterValues(ModelOf(l, start, xs[i].data())),
+                          CostAt(exact, xs[i], &buffer), sol.cost, sol.converged});
+    const bool better = !std::isfinite(best.cost) ? std::isfinite(sol.cost)
+                                                  : sol.cost < (out.kept_start == 0 ? 0.95 : 1.0) * best.cost;
+    if (i == 0 || better) {
+      best = std::move(sol);
+      out.kept_start = i;
+    }
+  }
+  // Poles in any order are reported slowest first, as the time-domain fit reports them.
+  if (std::visit([](const auto& m) { return InterchangeablePoles<std::decay_t<decltype(m)>>(); }, start)) {
+    const std::vector<ParameterInfo> declared = DeclaredParameters(start);
+    std::vector<double*> taus;
+    for (std::size_t k = 0; k < l.free.size(); ++k)
+      if (declared[l.free[k]].role == ParameterRole::kTimeConstant) taus.push_back(&best.x[k]);
+    std::vector<double> v;
+    for (double* t : taus) v.push_back(*t);
+    std::sort(v.rbegin(), v.rend());
+    for (std::size_t k = 0; k < taus.size(); ++k) *taus[k] = v[k];
+  }
+  out.converged = best.converged;
+  out.iterations = best.iterations;
+  out.report = best.report;
+  out.cost = best.cost;
+  out.model = ModelOf(l, start, best.x.data());
+  const std::vector<double>& x = best.x;
+  const std::vector<double> sd = Bounds(*cost, at, l, x, &out);
+  out.model_std = WithParameterValues(start, sd);
+  return out;
+}
+
 }  // namespace
 
 FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& ex, const ModelStructure& s,
@@ -339,17 +531,21 @@ FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& ex, const M
     throw Error(ex[0].source,
                 "the yaw model's response is conditioned on its second input (p q), not "
                 "taken from a reference: fit it without --reference");
-  FrequencyFitResult out;
-  out.response = FlightResponse(ex, two_inputs, start, o);
-  const FrequencyResponseEstimate& r = out.response;
-  const std::vector<std::size_t> at = FittedFrequencies(ex, o, &out);
-  const Layout l = MakeLayout(s, start, o, ex[0].h);
-  out.hold = Intersample{ex[0].h, s.zero_order_hold};
-  std::vector<double> x(l.free.size());
-  for (std::size_t k = 0; k < l.free.size(); ++k) x[k] = l.full[l.free[k]];
-  const auto cost = SolveWeighted(r, at, l, start, o, &x, &out);
-  const std::vector<double> sd = Bounds(*cost, at, l, x, &out);
-  out.model_std = WithParameterValues(start, sd);
+  FrequencyFitResult out = FitOnResponse(ex, s, start, o, two_inputs);
+  // A grid's start won: the response's windows were chosen for a start the data do not support.
+  // The kept model is fitted again on the response whose windows follow it (the last start,
+  // "refit"), so that neither the response nor the fit depends on a bad start.
+  if (out.kept_start > 0 && !o.composite.time_scale) {
+    FrequencyFitOptions again = o;
+    again.grid_starts = 0;
+    FrequencyFitResult refit = FitOnResponse(ex, s, out.model, again, two_inputs);
+    refit.starts.front().origin = "refit";
+    std::vector<FrequencyStart> starts = std::move(out.starts);
+    starts.push_back(refit.starts.front());
+    out = std::move(refit);
+    out.starts = std::move(starts);
+    out.kept_start = out.starts.size() - 1;
+  }
   JudgeFrequencyFit(o, &out);
   return out;
 }

@@ -42,6 +42,13 @@ struct FrequencyFitOptions {
   /// parameter's Cramer-Rao bound against its value (the time-domain fit's max_relative_std).
   double max_cost = 100;
   double max_relative_std = 0.2;
+  /// Besides `start`, the fit is begun from the best `grid_starts` points of a coarse grid over the
+  /// band's time scales (each time constant log-spaced from a third of 1/(2 pi f_max) to three times
+  /// 1/(2 pi f_min), the delay in steps of a quarter period of f_max, a damping ratio at 0.3, 0.7
+  /// and 1.5, the gain solved for each point), each distinct grid point ranked by its CIFER cost;
+  /// the lowest J of all the fits is kept (a start in the wrong phase wrap or pole order converges
+  /// to a local minimum). 0: `start` only.
+  int grid_starts = 3;
   bool IsValid(std::string* why) const;
 };
 
@@ -71,6 +78,15 @@ struct Intersample {
   std::complex<double> Response(const ProcessModel& m, double w) const;
 };
 
+/// One start of the fit: where it came from ("given": the caller's start, e.g. the time-domain
+/// estimate; "grid": a point of the coarse grid), its CIFER cost there and where the fit from it ended.
+struct FrequencyStart {
+  std::string origin;
+  std::vector<double> values;  ///< ParameterValues' order
+  double start_cost = 0, cost = 0;
+  bool converged = false;
+};
+
 struct FrequencyFitResult {
   ProcessModel model;
   ProcessModel model_std;  ///< each parameter's Cramer-Rao bound in its own field (NaN: not fitted)
@@ -83,7 +99,9 @@ struct FrequencyFitResult {
   std::vector<bool> in_band;           ///< per frequency of `response`
   bool converged = false;
   int iterations = 0;
-  std::string report;  ///< Ceres' BriefReport
+  std::string report;                  ///< Ceres' BriefReport (the kept start's)
+  std::vector<FrequencyStart> starts;  ///< every start tried, the given one first
+  std::size_t kept_start = 0;          ///< the start whose fit is the result
   /// Why the fit is not an answer, as FitResult's: not converged, J above options.max_cost, a
   /// parameter the response does not determine (its Cramer-Rao bound, or none). Empty: usable.
   std::vector<FitProblem> problems;

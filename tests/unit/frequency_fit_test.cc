@@ -112,6 +112,60 @@ TEST(FrequencyFit, TheSystemIdPlantWithItsDelay) {
   EXPECT_NEAR(m.K / m.Tp1, 45, 0.05 * 45);  // b
 }
 
+// A start in another phase wrap: from a delay of 120 ms (the truth's 7.5 ms plus a period and a
+// half at 12 Hz), and poles swapped and misplaced, the fit from that start alone stops in a local
+// minimum far above CIFER's bar; the grid's starts find the truth's basin, and the result is that fit.
+TEST(FrequencyFit, TheGridsStartsFindTheGlobalMinimum) {
+  ProcessP2<> truth;
+  truth.K = 45 / 1.6, truth.Tp1 = 1 / 1.6, truth.Tp2 = 0.024, truth.Td = 0.0075;
+  const Experiment e = Multisine(truth, 400, 0.05, 15, 200, 0.05, 12);
+  ModelStructure s;
+  s.kind = ProcessKind(ProcessStructure::kP2);
+  s.estimate_delay = true;
+  ProcessP2<> start;
+  start.K = -5, start.Tp1 = 0.004, start.Tp2 = 0.002, start.Td = 0.12;
+  FrequencyFitOptions o;
+  o.f_max_hz = 15;
+  o.composite.f_max_hz = 15;
+  o.grid_starts = 0;
+  const FrequencyFitResult alone = FitFrequencyDomain({e}, s, start, o);
+  ASSERT_EQ(alone.starts.size(), 1u);
+  EXPECT_GT(alone.cost, 1000) << "the single start did not fail: the test shows nothing";
+  EXPECT_FALSE(alone.IsUsable());
+  o.grid_starts = 3;
+  const FrequencyFitResult r = FitFrequencyDomain({e}, s, start, o);
+  // The given start, three grid points (the best, no two neighbours, no pole order twice), and the
+  // kept grid fit refitted on the response whose windows follow it.
+  ASSERT_EQ(r.starts.size(), 5u);
+  EXPECT_EQ(r.starts[0].origin, "given");
+  EXPECT_NEAR(r.starts[0].cost, alone.cost, 1e-6 * alone.cost);  // the same fit from the same start
+  EXPECT_EQ(r.kept_start, r.starts.size() - 1);
+  EXPECT_EQ(r.starts.back().origin, "refit");
+  EXPECT_NEAR(r.starts.back().cost, r.cost, 1e-12 * r.cost);
+  double grid_best = INFINITY;
+  for (std::size_t i = 1; i + 1 < r.starts.size(); ++i) {
+    EXPECT_EQ(r.starts[i].origin, "grid");
+    EXPECT_LT(r.starts[i].start_cost, alone.starts[0].start_cost);
+    grid_best = std::min(grid_best, r.starts[i].cost);
+  }
+  EXPECT_LT(grid_best, 10);
+  EXPECT_LT(r.cost, 10);
+  EXPECT_TRUE(r.IsUsable());
+  ExpectWithin(r, "K", truth.K, 0.05);
+  ExpectWithin(r, "Tp1", truth.Tp1, 0.05);
+  ExpectWithin(r, "Tp2", truth.Tp2, 0.05);
+  ExpectWithin(r, "Td", truth.Td, 0.1);
+  // A first-order model from a start of the wrong sign and a tenfold time constant: the grid's
+  // gain takes the response's sign.
+  const FirstOrderRate<> lag{-2.3167, 0.033855, 0.0};
+  const Experiment e1 = Sweep(lag, 100, 8, 120, 0.02, 11);
+  ModelStructure s1;
+  s1.kind = ModelKind::kFirstOrder;
+  const FrequencyFitResult r1 = FitFrequencyDomain({e1}, s1, FirstOrderRate<>{3.0, 0.5, 0.0}, {});
+  ExpectWithin(r1, "K", lag.K, 0.02);
+  ExpectWithin(r1, "tau", lag.tau, 0.03);
+}
+
 // J by hand: a model 50 % too strong everywhere misses every magnitude by 20 log10 1.5 = 3.52 dB
 // and no phase, so J = 20/n sum W (3.52)^2 = 20 W (3.52)^2 with W the mean coherence weight.
 TEST(FrequencyFit, CiferCostAsDefined) {
