@@ -31,7 +31,7 @@ crossid_library(vehicle SOURCES vehicle/vehicle_file.cc
 # Preprocessing: filters, detrend, resampling, spectra, segments, hover trim (Eigen only).
 
 crossid_library(preprocess SOURCES preprocess/filter.cc preprocess/signal.cc preprocess/preprocess.cc
-  preprocess/segment.cc preprocess/trim.cc
+  preprocess/segment.cc preprocess/trim.cc preprocess/regimes.cc
   DEPS crossid::dataset Eigen3::Eigen PRIVATE_DEPS fmt::fmt)
 
 # Excitation: chirp profiles (eq. 3.21); no Ceres (the fit of a flown sweep is in fit/).
@@ -62,7 +62,7 @@ endforeach()
 set_property(SOURCE fit/estimator.cc APPEND PROPERTY COMPILE_DEFINITIONS
   CROSSID_FIT_KIND_COUNT=${CROSSID_FIT_KIND_COUNT})
 crossid_library(fit SOURCES fit/estimator.cc fit/levenberg_marquardt.cc fit/covariance.cc fit/start.cc
-  fit/verdict.cc ${CROSSID_FIT_KINDS} fit/residuals.cc fit/experiments.cc fit/chirp_fit.cc fit/oscillation.cc
+  fit/verdict.cc fit/regime_verdict.cc ${CROSSID_FIT_KINDS} fit/residuals.cc fit/experiments.cc fit/chirp_fit.cc fit/oscillation.cc
   fit/solver.cc
   DEPS crossid::dataset crossid::model crossid::excitation crossid::preprocess PRIVATE_DEPS Ceres::ceres fmt::fmt
   Boost::headers)

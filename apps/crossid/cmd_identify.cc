@@ -177,8 +177,26 @@ std::string WhatToDo(const FitJob& job, const FitProblem& p) {
       return "fly a longer or stronger sweep of this axis, or fit several logs together; nothing written";
     case FitProblem::Kind::kAboveMaximumCost:
       return "";
+    case FitProblem::Kind::kNotOneRegime:
+      return "cut the flight to the range named (--range), or fit the flight's other logs; nothing written";
   }
   return "";
+}
+
+// An experiment's irregular stretches (preprocess/regimes.h), for --json: kind, times, channel, peak.
+nlohmann::json IrregularJson(const Experiment& e) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const IrregularStretch& s : e.irregular) {
+    const char* kind = s.kind == IrregularStretch::Kind::kFullScale    ? "full-scale"
+                       : s.kind == IrregularStretch::Kind::kMotorLimit ? "motor-limit"
+                                                                       : "idle";
+    out.push_back({{"kind", kind},
+                   {"t0", e.t0 + static_cast<double>(s.begin) * e.h},
+                   {"t1", e.t0 + static_cast<double>(s.end - 1) * e.h},
+                   {"channel", s.channel},
+                   {"peak", s.peak}});
+  }
+  return out;
 }
 
 // The problems' messages, for --json's "reasons" (both domains' fits).
@@ -276,6 +294,7 @@ nlohmann::json FitJson(const FitJob& job, const FitResult& r, const std::vector<
     e["initial"][r.offset_name] = r.initial[k].offset;
     for (std::size_t i = 0; i < r.state_names.size(); ++i)
       e["initial"][r.state_names[i]] = r.initial[k].state[i];
+    e["irregular"] = IrregularJson(ex[k]);
     exps.push_back(e);
   }
   j["experiments"] = exps;
@@ -376,6 +395,7 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
                                o.min_coherence, &msg))
       Warn(cmd, msg);
   }
+  for (const FitWarning& w : ff.warnings) Warn(cmd, w.message);
   // A refused fit is printed too (with --json: usable false and the reasons), then refused.
   const bool usable = ff.IsUsable();
   FitResult as;  // what the vehicle file's writers take

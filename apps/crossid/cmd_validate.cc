@@ -72,6 +72,7 @@ int RunValidate(const po::variables_map& vm) {
                           {"unit", m.unit},
                           {"pass", m.pass},
                           {"reasons", m.reasons},
+                          {"notes", m.notes},
                           {"decided_by", m.decided_by},
                           {"attainable_fit", JsonNumber(m.residuals.attainable_fit)},
                           {"noise_std", m.residuals.noise_std},
@@ -119,6 +120,7 @@ int RunValidate(const po::variables_map& vm) {
           "    noise {:.3g} {} (AR({})), model error {:.1f} % of the output (bar {:g} %); residuals: {}\n",
           m.residuals.noise_std, m.unit, m.residuals.noise.order(), m.residuals.model_error_percent,
           m.residuals.max_model_error, m.residuals.reading);
+      for (const std::string& note : m.notes) std::cout << "    note: " << note << "\n";
     }
     for (const auto& f : rep.full) {
       std::string worst;

@@ -17,6 +17,7 @@
 #include "common/error.h"
 #include "common/numbers.h"
 #include "fit/kinds.h"
+#include "fit/regime_verdict.h"
 
 namespace crossid {
 namespace {
@@ -169,6 +170,8 @@ const char* FitProblem::Test() const {
       return "determined";
     case Kind::kAboveMaximumCost:
       return "max-cost";
+    case Kind::kNotOneRegime:
+      return "regime";
   }
   return "";
 }
@@ -268,7 +271,12 @@ FitResult FitProcessModel(const std::vector<Experiment>& ex, const ModelStructur
     without.estimate_offsets = false;
     return FitProcessModel(ex, without, o);
   }
-  return OpsOf(s.kind).fit(ex, s, o);
+  FitResult res = OpsOf(s.kind).fit(ex, s, o);
+  // A segment that is not one regime comes first: the other problems follow from it.
+  std::vector<FitProblem> regime;
+  JudgeRegimes(ex, res.simulated, &regime, &res.warnings);
+  res.problems.insert(res.problems.begin(), regime.begin(), regime.end());
+  return res;
 }
 
 ModelKind ProcessKind(ProcessStructure s) {

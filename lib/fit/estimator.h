@@ -19,6 +19,7 @@
 
 #include "fit/residuals.h"
 #include "model/models.h"
+#include "preprocess/regimes.h"
 
 namespace crossid {
 
@@ -32,6 +33,10 @@ struct Experiment {
   std::vector<double> y;             ///< the measured output
   std::string input_name = "u";      ///< for messages: "ua"
   std::string excitation = "input";  ///< for messages: "roll"
+  /// The stretches that are not the flying vehicle's linear regime (preprocess/regimes.h: a body
+  /// rate at the gyro's full scale, a motor at its maximum, an idle input), in samples of u and y,
+  /// found by MakeExperiment from the log; the fit sizes them by their share of its residual.
+  std::vector<IrregularStretch> irregular;
 };
 
 /// Which model is fitted: an alternative of the ProcessModel variant (lib/model/models.h), by its
@@ -136,11 +141,12 @@ struct FitProblem {
     kInputDependent,    ///< the residuals depend on the input beyond FitOptions::max_model_error
     kUndetermined,      ///< a parameter's relative std beyond FitOptions::max_relative_std
     kAboveMaximumCost,  ///< the frequency-domain fit's CIFER cost beyond its bar
+    kNotOneRegime,      ///< a crash, or saturated motors or an idle input holding much of the residual
   };
   Kind kind;
   std::string message;
   /// The test that found it, for reports and JSON: "converged", "bounds", "delay-range",
-  /// "min-fit", "sign", "independence", "determined", "max-cost".
+  /// "min-fit", "sign", "independence", "determined", "max-cost", "regime".
   const char* Test() const;
 };
 
@@ -149,6 +155,7 @@ struct FitWarning {
     kCorrelated,      ///< two parameters nearly indistinguishable
     kNoCovariance,    ///< no uncertainties
     kBelowOneSample,  ///< a time constant below one sample: the model reads as one with fewer lags
+    kIrregular,       ///< saturated motors or an idle input, holding little of the residual: left in
   };
   Kind kind;
   std::string message;

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "common/error.h"
@@ -91,6 +92,9 @@ std::vector<std::string> ChannelsNeeded(const ModelSpec& spec, const ExperimentO
 std::vector<std::string> ChannelsRead(const ModelSpec& spec, const ExperimentOptions& o) {
   std::vector<std::string> read = ChannelsNeeded(spec, o);
   if (spec.model == IdentifiedModel::kThrust) read.insert(read.end(), {"u", "v", "w"});
+  // The regime check's (preprocess/regimes.h): the body rates for a crash, the motors for their limits.
+  for (const char* c : {"p", "q", "r", "m1", "m2", "m3", "m4"})
+    if (std::find(read.begin(), read.end(), c) == read.end()) read.push_back(c);
   return read;
 }
 
@@ -110,6 +114,30 @@ void CheckChannels(const Dataset& log, const ModelSpec& spec, const ExperimentOp
                   }()));
     }
   }
+}
+
+// The experiment's irregular stretches (preprocess/regimes.h) from the processed log `d`: its body
+// rates (the experiment's output when that is one of them: the log's channel was moved there) and
+// motors, and the experiment's input.
+std::vector<IrregularStretch> IrregularStretchesOf(const Dataset& d, const Experiment& e,
+                                                   const ModelSpec& spec) {
+  RegimeSignals s;
+  s.h = e.h;
+  s.input = &e.u;
+  s.input_name = e.input_name;
+  for (const char* c : {"p", "q", "r"}) {
+    const std::vector<double>* v = spec.output == c ? &e.y : d.Has(c) ? &d.Get(c) : nullptr;
+    if (!v || v->size() != e.u.size()) continue;
+    s.rates.push_back(v);
+    s.rate_names.emplace_back(c);
+  }
+  if (!s.rates.empty()) s.rate_full_scale = kGyroFullScale;
+  for (const char* c : {"m1", "m2", "m3", "m4"}) {
+    if (!d.Has(c) || d.Get(c).size() != e.u.size()) continue;
+    s.motors.push_back(&d.Get(c));
+    s.motor_names.emplace_back(c);
+  }
+  return FindIrregularStretches(s);
 }
 
 // The experiment from `sub`, the log's channels the model reads (ChannelsRead), cut and filtered.
@@ -189,6 +217,7 @@ Experiment FromChannels(Dataset sub, const ModelSpec& spec, const ExperimentOpti
       e.u = input == spec.output ? d.Get(input) : take(input);
       e.y = take(spec.output);
   }
+  e.irregular = IrregularStretchesOf(d, e, spec);
   if (o.output_shift_s != 0) {
     // Row k's output was measured at t_k + shift: the output at t_k is the logged one at t_k - shift
     // (linear between rows); the samples the shift leaves without one are dropped from the start.
@@ -209,6 +238,11 @@ Experiment FromChannels(Dataset sub, const ModelSpec& spec, const ExperimentOpti
     e.u.erase(e.u.begin(), e.u.begin() + static_cast<std::ptrdiff_t>(drop));
     if (!e.w.empty()) e.w.erase(e.w.begin(), e.w.begin() + static_cast<std::ptrdiff_t>(drop));
     e.t0 += static_cast<double>(drop) * e.h;
+    for (IrregularStretch& st : e.irregular) {
+      st.begin = st.begin > drop ? st.begin - drop : 0;
+      st.end = st.end > drop ? st.end - drop : 0;
+    }
+    std::erase_if(e.irregular, [](const IrregularStretch& st) { return st.end <= st.begin; });
   }
   return e;
 }

@@ -11,6 +11,7 @@
 #include <numbers>
 
 #include "common/error.h"
+#include "fit/regime_verdict.h"
 #include "fit/solver.h"
 #include "fit/verdict.h"
 
@@ -547,6 +548,14 @@ FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& ex, const M
     out.kept_start = out.starts.size() - 1;
   }
   JudgeFrequencyFit(o, &out);
+  // The time domain's rule for the flights' regimes, on the residual of the fitted model.
+  if (std::any_of(ex.begin(), ex.end(), [](const Experiment& e) { return !e.irregular.empty(); })) {
+    std::vector<std::vector<double>> simulated;
+    for (const Experiment& e : ex) simulated.push_back(SimulateWithEstimatedInitialState(e, s, out.model));
+    std::vector<FitProblem> regime;
+    JudgeRegimes(ex, simulated, &regime, &out.warnings);
+    out.problems.insert(out.problems.begin(), regime.begin(), regime.end());
+  }
   return out;
 }
 

@@ -102,9 +102,12 @@ struct FrequencyFitResult {
   std::string report;                  ///< Ceres' BriefReport (the kept start's)
   std::vector<FrequencyStart> starts;  ///< every start tried, the given one first
   std::size_t kept_start = 0;          ///< the start whose fit is the result
-  /// Why the fit is not an answer, as FitResult's: not converged, J above options.max_cost, a
+  /// Why the fit is not an answer, as FitResult's: a segment that is not one regime (the flights
+  /// simulated with the fitted model, JudgeRegimes), not converged, J above options.max_cost, a
   /// parameter the response does not determine (its Cramer-Rao bound, or none). Empty: usable.
   std::vector<FitProblem> problems;
+  /// The irregular stretches left in (fit/regime_verdict.h), each naming its log.
+  std::vector<FitWarning> warnings;
   bool IsUsable() const { return problems.empty(); }
 };
 

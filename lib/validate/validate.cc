@@ -7,6 +7,7 @@
 
 #include "common/error.h"
 #include "common/numbers.h"
+#include "fit/regime_verdict.h"
 #include "fit/verdict.h"
 #include "flight/gyro_plant.h"
 #include "flight/simulator.h"
@@ -249,6 +250,21 @@ std::pair<Experiment, Experiment> SplitHoldout(const Experiment& e, double fract
   val_part.y.erase(val_part.y.begin(), val_part.y.begin() + at);
   if (!e.w.empty()) val_part.w.erase(val_part.w.begin(), val_part.w.begin() + at);
   val_part.t0 = e.t0 + static_cast<double>(cut) * e.h;
+  // The irregular stretches on either side of the cut, in each part's samples.
+  fit_part.irregular.clear();
+  val_part.irregular.clear();
+  for (IrregularStretch st : e.irregular) {
+    if (st.begin < cut) {
+      IrregularStretch a = st;
+      a.end = std::min(a.end, cut);
+      fit_part.irregular.push_back(a);
+    }
+    if (st.end > cut) {
+      st.begin = st.begin > cut ? st.begin - cut : 0;
+      st.end -= cut;
+      val_part.irregular.push_back(st);
+    }
+  }
   return {std::move(fit_part), std::move(val_part)};
 }
 
@@ -346,6 +362,18 @@ ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, Identif
         mv.decided_by.push_back("determined");
       }
     }
+  }
+  {
+    // As identify judges a fit: a crash in the flight, or saturated motors or an idle input where
+    // the model does not hold (fit/regime_verdict.h); the stretches left in are notes.
+    std::vector<FitProblem> regime;
+    std::vector<FitWarning> left_in;
+    JudgeRegimes({e}, {mv.yhat}, &regime, &left_in);
+    for (const FitProblem& p : regime) {
+      mv.reasons.insert(mv.reasons.begin(), p.message);
+      mv.decided_by.insert(mv.decided_by.begin(), "regime");
+    }
+    for (const FitWarning& w : left_in) mv.notes.push_back(w.message);
   }
   if (o.min_fit && !(mv.fit >= *o.min_fit)) {
     mv.reasons.push_back(

@@ -28,7 +28,9 @@ struct ModelValidation {
   std::string input_name, output_name;
   bool pass = false;
   std::vector<std::string> reasons;  ///< why it falls short (empty when it passes)
-  /// The tests that decided: "limit", "independence", "min-fit", "determined", "whiteness" (those
+  std::vector<std::string>
+      notes;  ///< irregular stretches left in (fit/regime_verdict.h), each naming its log
+  /// The tests that decided: "regime", "limit", "independence", "min-fit", "determined", "whiteness" (those
   /// failed), or "residuals independent, within limits" when it passes.
   std::vector<std::string> decided_by;
   ResidualAnalysis residuals;

@@ -483,6 +483,38 @@ TEST(ArduPilot, RealLogsImportOnOneTimeBase) {
 namespace crossid {
 namespace {
 
+// Issue 28: the first two logs of btfl_001 end in a crash (every gyro axis at the sensor's 2000 deg/s).
+// Over the whole flight the roll model is refused as not one regime, the message naming the crash
+// and the range before it; over that range the model is written (K about 1: Betaflight tracks its
+// setpoint), the punch-outs named and left in.
+TEST(RealLogs, ABetaflightCrashIsNamedAndTheFlightBeforeItFitted) {
+  const std::string bbl = kReal + "gimbal-ghost/test/btfl_001.bbl";
+  NEED(bbl);
+  ImportOptions io;
+  io.log = 1;
+  const Dataset bf = ImportFlight({bbl}, io);
+  ModelStructure s;
+  s.kind = ModelKind::kFirstOrder;
+  s.estimate_delay = true;
+  const FitResult whole = FitProcessModel({SetpointExperiment(bf, "p")}, s, {});
+  ASSERT_FALSE(whole.IsUsable());
+  const FitProblem& p = whole.problems.front();
+  EXPECT_EQ(p.kind, FitProblem::Kind::kNotOneRegime);
+  EXPECT_NE(p.message.find("q reaches 36.2 rad/s at 64.79-65.90 s"), std::string::npos) << p.message;
+  EXPECT_NE(p.message.find("the longest stretch free of them is 0.00-64.78 s (--range -0.001:64.785)"),
+            std::string::npos)
+      << p.message;
+  EXPECT_LT(whole.fit_percent, 10);  // what a fit through the crash is worth
+  const FitResult before = FitProcessModel({SetpointExperiment(bf, "p", std::pair{-0.001, 64.785})}, s, {});
+  EXPECT_TRUE(before.IsUsable()) << before.BriefReport();
+  EXPECT_GT(before.fit_percent, 90);
+  EXPECT_NEAR(before.Value("K"), 1.0, 0.02);
+  EXPECT_LT(before.Value("delay"), 0.012);
+  std::size_t named = 0;
+  for (const FitWarning& w : before.warnings) named += w.kind == FitWarning::Kind::kIrregular ? 1 : 0;
+  EXPECT_EQ(named, 2u);  // a punch-out, and the stick centred at the start
+}
+
 // Step responses of real rate loops (crossid step): Betaflight's roll, pitch and yaw (btfl_001 log 3,
 // 250 Hz, decoded natively) and PX4's roll (ZMR250 flips), against what their time-domain fits say
 // (K about 1, delays of 5 and 45 ms) and what a tuned rate loop is (a rise of tens of ms).

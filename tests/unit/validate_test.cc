@@ -187,7 +187,9 @@ TEST(Validate, ChoosingFromTheSticksReadsLessAndValidatesTheSame) {
       const LogReadResult two = ReadLogForValidation(path, o, false);
       EXPECT_EQ(two.data.t(), one.t());
       EXPECT_LE(two.data.channels().size(), one.channels().size());
-      if (!full) {
+      // (The thrust model reads the motors, and every model the regime check's body rates and
+      // motors: on the throttle log that is every column validated.)
+      if (!full && std::string(name) != "throttle_val.log") {
         EXPECT_LT(two.data.channels().size(), one.channels().size());
       }
       const ValidationReport a = Validate(Thesis(), {one}, o), b = Validate(Thesis(), {two.data}, o);
