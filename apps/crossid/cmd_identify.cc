@@ -199,6 +199,22 @@ nlohmann::json IrregularJson(const Experiment& e) {
   return out;
 }
 
+// A refused time-domain fit whose residuals show the input reacting to the output by more than the
+// feedback bar: the data are closed-loop, which biases every time-domain structure (issue 28: on an
+// X8's SystemID flight every structure was refused, fit 2-6 %), so the advice is the frequency
+// domain over the excited band, through the loop's reference where the command takes one.
+std::string ClosedLoopAdvice(const FitJob& job, const FitResult& r) {
+  if (!r.analysed || !r.residuals.feedback) return "";
+  return fmt::format(
+      " (and the input reacts to the output, {:.0f} % of it: the data are closed-loop, the input a "
+      "controller's answer to the output, which biases every time-domain structure; fit in the frequency "
+      "domain over the excited band: --domain frequency{})",
+      r.residuals.feedback_percent,
+      job.spec.model == IdentifiedModel::kYaw
+          ? ""
+          : ", with --reference CH for the loop's setpoint or injected sweep");
+}
+
 // The problems' messages, for --json's "reasons" (both domains' fits).
 std::vector<std::string> Reasons(const std::vector<FitProblem>& problems) {
   std::vector<std::string> out;
@@ -619,7 +635,8 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
     }
     const FitProblem& p = r.problems.front();
     const std::string what = WhatToDo(job, p);
-    throw Error(ex[0].source, what.empty() ? p.message : p.message + ": " + what);
+    throw Error(ex[0].source,
+                (what.empty() ? p.message : p.message + ": " + what) + ClosedLoopAdvice(job, r));
   }
   FitRecord record{r.fit_percent, {}};
   for (const auto& e : ex) record.sources.push_back({e.source, e.t0, e.t1});

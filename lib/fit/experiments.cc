@@ -92,9 +92,14 @@ std::vector<std::string> ChannelsNeeded(const ModelSpec& spec, const ExperimentO
 std::vector<std::string> ChannelsRead(const ModelSpec& spec, const ExperimentOptions& o) {
   std::vector<std::string> read = ChannelsNeeded(spec, o);
   if (spec.model == IdentifiedModel::kThrust) read.insert(read.end(), {"u", "v", "w"});
-  // The regime check's (preprocess/regimes.h): the body rates for a crash, the motors for their limits.
-  for (const char* c : {"p", "q", "r", "m1", "m2", "m3", "m4"})
+  // The regime check's (preprocess/regimes.h): the motors for their limits, and for a crash the body
+  // rates, or only the output when it is one (a crash reaches full scale on every axis: on the real
+  // Betaflight crashes p, q and r all did; each column parsed costs a long log a few percent).
+  const bool rate_output = spec.output == "p" || spec.output == "q" || spec.output == "r";
+  for (const char* c : {"p", "q", "r", "m1", "m2", "m3", "m4"}) {
+    if (rate_output && c[0] != 'm') continue;
     if (std::find(read.begin(), read.end(), c) == read.end()) read.push_back(c);
+  }
   return read;
 }
 

@@ -92,44 +92,48 @@ void Idle(const RegimeSignals& s, std::vector<IrregularStretch>* out) {
   const auto w = static_cast<std::size_t>(std::lround(1.0 / s.h));
   const auto min_len = static_cast<std::size_t>(std::lround(2.0 / s.h));
   if (n < std::max<std::size_t>(w, 2) || w < 4) return;
-  double mean = 0;
+  double mean = 0, whole = 0;
   for (double v : u) mean += v / static_cast<double>(n);
-  // Prefix sums of the centred input and its square: each window's variance in O(1).
-  std::vector<double> s1(n + 1, 0), s2(n + 1, 0);
-  for (std::size_t k = 0; k < n; ++k) {
+  for (double v : u) whole += (v - mean) * (v - mean) / static_cast<double>(n);
+  if (!(whole > 0)) return;         // an input still throughout is refused as unexcited before any of this
+  const double bar = 1e-4 * whole;  // (1 % of the record's std)^2
+  // The window [k, k + w) slides one sample a step, its sums of the centred input and its square
+  // kept (added at the front, taken off at the back); a sample is still when a still window covers
+  // it, i.e. when the last still window to begin at or before it has not ended.
+  double s1 = 0, s2 = 0;
+  for (std::size_t k = 0; k < w; ++k) {
     const double c = u[k] - mean;
-    s1[k + 1] = s1[k] + c;
-    s2[k + 1] = s2[k] + c * c;
+    s1 += c;
+    s2 += c * c;
   }
-  const double whole = std::sqrt(s2[n] / static_cast<double>(n));
-  if (!(whole > 0)) return;  // an input still throughout is refused as unexcited before any of this
-  // still[k]: the window [k, k + w) moves less than 1 % of the record.
-  const auto window_std = [&](std::size_t k) {
-    const double m = (s1[k + w] - s1[k]) / static_cast<double>(w);
-    return std::sqrt(std::max(0.0, (s2[k + w] - s2[k]) / static_cast<double>(w) - m * m));
-  };
-  // A sample is still when a still window covers it: windows' starts +1, their ends -1, summed.
-  std::vector<int> cover(n + 1, 0);
-  for (std::size_t k = 0; k + w <= n; ++k) {
-    if (window_std(k) >= 0.01 * whole) continue;
-    ++cover[k];
-    --cover[k + w];
-  }
-  std::vector<char> still(n, 0);
-  int covered = 0;
-  for (std::size_t k = 0; k < n; ++k) {
-    covered += cover[k];
-    still[k] = covered > 0;
-  }
-  for (auto [b, e] : Runs(
-           n, [&](std::size_t k) { return still[k] != 0; }, min_len, 0)) {
+  const auto emit = [&](std::size_t b, std::size_t e) {
+    if (e - b < min_len) return;
     IrregularStretch st{Kind::kIdle, b, e, s.input_name.empty() ? std::string("input") : s.input_name, 0};
     double m = 0, q = 0;
     for (std::size_t k = b; k < e; ++k) m += u[k] / static_cast<double>(e - b);
     for (std::size_t k = b; k < e; ++k) q += (u[k] - m) * (u[k] - m) / static_cast<double>(e - b);
     st.peak = std::sqrt(q);
     out->push_back(st);
+  };
+  std::size_t still_until = 0, run = 0;
+  bool in_run = false;
+  const double dw = static_cast<double>(w);
+  for (std::size_t k = 0; k < n; ++k) {
+    if (k + w <= n) {
+      const double m = s1 / dw;
+      if (s2 / dw - m * m < bar) still_until = k + w;
+      if (k + w < n) {  // slide to [k + 1, k + w + 1)
+        const double add = u[k + w] - mean, drop = u[k] - mean;
+        s1 += add - drop;
+        s2 += add * add - drop * drop;
+      }
+    }
+    const bool still = still_until > k;
+    if (still && !in_run) run = k;
+    if (!still && in_run) emit(run, k);
+    in_run = still;
   }
+  if (in_run) emit(run, n);
 }
 
 }  // namespace

@@ -237,6 +237,35 @@ std::string Synth(const crossid::test::TempDir& dir, const std::string& model,
   return out;
 }
 
+// Issue 28: a seeded closed-loop flight (the cruise roll rate under a proportional controller from a
+// swept setpoint, a coloured disturbance it answers). Every time-domain structure is refused (the
+// input is the controller's answer to the output: K comes out near -0.95 against the truth's -2.32),
+// and the refusal says so and names the frequency domain through the reference; that fit is written
+// with K and tau within 3 Cramer-Rao bounds of the truth.
+TEST(CliIdentify, AClosedLoopFlightIsNamedAndFittedThroughItsReference) {
+  crossid::test::TempDir dir;
+  const std::string v = dir.File("v.yaml");
+  crossid::test::WriteText(v, "format: crossid-params/1\n");
+  const std::string log = Synth(dir, "closed-loop-roll", "--rate 200 --duration 120 --seed 3");
+  const std::string fit = "identify process " + log + " --input ua --output p -p " + v;
+  for (const char* s : {"P1", "P1D", "P2D"}) {
+    SCOPED_TRACE(s);
+    const CmdResult r = Crossid(fit + " --structure " + s);
+    EXPECT_EQ(r.status, 1);
+    EXPECT_NE(r.err.find("the data are closed-loop"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("--domain frequency, with --reference CH"), std::string::npos) << r.err;
+  }
+  EXPECT_EQ(crossid::test::ReadText(v), "format: crossid-params/1\n");
+  const CmdResult r = Crossid(fit + " --structure P1 --domain frequency --reference sp_p --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(j["usable"].get<bool>());
+  const auto& p = j["parameters"];
+  EXPECT_NEAR(p["K"]["value"].get<double>(), -2.3167, 3 * p["K"]["std"].get<double>());
+  EXPECT_NEAR(p["Tp1"]["value"].get<double>(), 0.033855, 3 * p["Tp1"]["std"].get<double>());
+  EXPECT_NE(crossid::test::ReadText(v).find("ua_to_p:"), std::string::npos);
+}
+
 TEST(CliIdentify, GyroHoverAndCruiseWriteTheirSections) {
   crossid::test::TempDir dir;
   const std::string v = dir.File("v.yaml");

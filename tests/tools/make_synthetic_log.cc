@@ -1,11 +1,16 @@
 // Writes a seeded synthetic identification log for the CLI tests and the benchmarks:
 //   make_synthetic_log MODEL OUT [--duration S] [--rate HZ] [--noise X] [--seed N] [--delay S]
-// MODEL: hover-roll | cruise-roll | hover-yaw | thrust | yaw | hover (a quiet hover).
+// MODEL: hover-roll | cruise-roll | hover-yaw | thrust | yaw | hover (a quiet hover) |
+// closed-loop-roll (the cruise roll rate, eq. 3.27, under a proportional rate controller from a
+// swept setpoint sp_p, with a coloured torque disturbance the controller answers: ua is the
+// controller's output, held over each sample).
 // The process models are integrated with RK4 at 1 kHz on a pilot-like chirp (tests/unit/
 // synthetic.h), every default column is written, the unexcited ones at the hover trim.
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <map>
+#include <random>
 #include <string>
 
 #include "../unit/synthetic.h"
@@ -61,6 +66,34 @@ int main(int argc, char** argv) {
     input = "ur";
     output = "r";
     mode = "hover";
+  } else if (model == "closed-loop-roll") {
+    // p' = (K ua - p) / tau + d, ua = Kp (sp_p - p_measured) at each sample; d low-passed white noise
+    // (1 Hz), 1 ms integration steps.
+    const double K = -2.3167, tau = 0.033855, Kp = -0.8, sigma = noise < 0 ? 0.02 : noise;
+    in.offset = 0;
+    in.amplitude = 0.5;
+    in.f1 = 8.0;
+    std::mt19937_64 rng(seed);
+    std::normal_distribution<double> g(0.0, 1.0);
+    const double h = 1.0 / rate;
+    const int sub = std::max(1, static_cast<int>(std::lround(h / 1e-3)));
+    const double dt = h / sub, a = std::exp(-2 * 3.14159265358979 * 1.0 * dt);
+    double x = 0, dist = 0;
+    e.h = h;
+    for (std::size_t k = 0; k < n; ++k) {
+      const double tk = static_cast<double>(k) * h, ym = x + sigma * g(rng), r = in(tk);
+      const double u = Kp * (r - ym);
+      e.w.push_back(r);  // the setpoint, written as sp_p
+      e.u.push_back(u);
+      e.y.push_back(ym);
+      for (int j = 0; j < sub; ++j) {
+        dist = a * dist + std::sqrt(1 - a * a) * 8.0 * g(rng);
+        x += dt * ((K * u - x) / tau + dist);
+      }
+    }
+    input = "ua";
+    output = "p";
+    mode = "cruise";
   } else {
     std::fprintf(stderr, "unknown model %s\n", model.c_str());
     return 2;
@@ -84,6 +117,8 @@ int main(int argc, char** argv) {
     if (c == output) v.assign(e.y.begin(), e.y.begin() + static_cast<std::ptrdiff_t>(m));
     d.AddChannel(c, v);
   }
+  if (model == "closed-loop-roll")
+    d.AddChannel("sp_p", {e.w.begin(), e.w.begin() + static_cast<std::ptrdiff_t>(m)});
   WriteLogFile(d, out);
   return 0;
 }

@@ -500,12 +500,12 @@ TEST(RealLogs, ABetaflightCrashIsNamedAndTheFlightBeforeItFitted) {
   ASSERT_FALSE(whole.IsUsable());
   const FitProblem& p = whole.problems.front();
   EXPECT_EQ(p.kind, FitProblem::Kind::kNotOneRegime);
-  EXPECT_NE(p.message.find("q reaches 36.2 rad/s at 64.79-65.90 s"), std::string::npos) << p.message;
-  EXPECT_NE(p.message.find("the longest stretch free of them is 0.00-64.78 s (--range -0.001:64.785)"),
+  EXPECT_NE(p.message.find("p reaches 35.3 rad/s at 64.82-65.90 s"), std::string::npos) << p.message;
+  EXPECT_NE(p.message.find("the longest stretch free of them is 0.00-64.82 s (--range -0.001:64.817)"),
             std::string::npos)
       << p.message;
   EXPECT_LT(whole.fit_percent, 10);  // what a fit through the crash is worth
-  const FitResult before = FitProcessModel({SetpointExperiment(bf, "p", std::pair{-0.001, 64.785})}, s, {});
+  const FitResult before = FitProcessModel({SetpointExperiment(bf, "p", std::pair{-0.001, 64.817})}, s, {});
   EXPECT_TRUE(before.IsUsable()) << before.BriefReport();
   EXPECT_GT(before.fit_percent, 90);
   EXPECT_NEAR(before.Value("K"), 1.0, 0.02);
