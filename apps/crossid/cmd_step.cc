@@ -10,8 +10,10 @@
 #include "cli.h"
 #include "common/atomic_file.h"
 #include "common/error.h"
+#include "common/numbers.h"
 #include "dataset/timing.h"
 #include "frequency/step_response.h"
+#include "preprocess/regimes.h"
 #include "report/plot.h"
 
 namespace crossid::cli {
@@ -22,6 +24,31 @@ namespace {
 int Refuse(const std::string& path, const StepResponse& s) {
   if (s.IsUsable()) return 0;
   throw Error(path, "the step response is not usable: " + s.reasons.front());
+}
+
+// The regime check's crash rule (preprocess/regimes.h) on the window's body rates: a rate at the
+// gyro's full scale, with the longest stretch free of it; empty when there is none.
+std::string CrashReason(const Dataset& d) {
+  RegimeSignals rs;
+  rs.h = d.size() > 1 ? (d.t().back() - d.t().front()) / static_cast<double>(d.size() - 1) : 0;
+  for (const char* c : {"p", "q", "r"}) {
+    if (!d.Has(c)) continue;
+    rs.rates.push_back(&d.Get(c));
+    rs.rate_names.emplace_back(c);
+  }
+  rs.rate_full_scale = kGyroFullScale;
+  const std::vector<IrregularStretch> found = FindIrregularStretches(rs);
+  if (found.empty()) return "";
+  const IrregularStretch& c = found.front();
+  const auto [a, b] = LongestClearRun(d.size(), found);
+  const double t0 = d.t()[c.begin], t1 = d.t()[c.end - 1];
+  std::string range = "no stretch is free of it";
+  if (b > a + 1)
+    range = fmt::format("the longest stretch free of it is {:.2f}-{:.2f} s (--range {})", d.t()[a],
+                        d.t()[b - 1], RangeTextInside(d.t()[a], d.t()[b - 1], rs.h));
+  return fmt::format(
+      "not one regime: {} reaches {:.1f} rad/s at {:.2f}-{:.2f} s{}, {}; {}", c.channel, c.peak, t0, t1,
+      found.size() > 1 ? fmt::format(" ({} such stretches)", found.size()) : "", Describe(c.kind), range);
 }
 
 int RunStep(const po::variables_map& vm) {
@@ -37,7 +64,8 @@ int RunStep(const po::variables_map& vm) {
   o.regularisation = RangeOption(vm, "regularisation", 1e-9, 1e3, o.regularisation);
   o.max_taps = static_cast<std::size_t>(
       std::lround(RangeOption(vm, "max-taps", 16, 4096, static_cast<double>(o.max_taps))));
-  Dataset d = LoadLog("step", path, vm.count("skip-bad-lines") > 0, {in, out}).data;
+  // The body rates too, for the regime check (a crash in the window is no step response).
+  Dataset d = LoadLog("step", path, vm.count("skip-bad-lines") > 0, {in, out, "p", "q", "r"}).data;
   if (vm.count("range")) {
     const auto [t0, t1] = RangeArgument(vm);
     d = d.Slice(t0, t1);
@@ -70,6 +98,7 @@ int RunStep(const po::variables_map& vm) {
   } catch (const Error& e) {
     throw Error(path, e.what());
   }
+  if (const std::string crash = CrashReason(d); !crash.empty()) s.reasons.insert(s.reasons.begin(), crash);
   if (vm.count("csv")) {
     std::string text = "t,step,lo,hi\n";
     for (std::size_t k = 0; k < s.t.size(); ++k)

@@ -882,6 +882,36 @@ TEST(CliSystemId, SweepsImportAndProcessModel) {
 
 // Betaflight blackbox files natively: info lists the logs, import takes one (--log N for a file
 // of several) and gives what the blackbox_decode CSV route gives; bad uses are clear errors.
+// Issue 28: the first log of btfl_001 ends in a crash. `identify` refuses the whole flight as not one
+// regime, naming the range before the crash, and fits that range; `step` refuses the crash too.
+TEST(CliBlackbox, ACrashIsRefusedByIdentifyAndStepWithTheRangeBeforeIt) {
+  const std::string bbl = crossid::test::SharedDir() + "/data/real/gimbal-ghost/test/btfl_001.bbl";
+  if (!std::ifstream(bbl).good()) GTEST_SKIP() << bbl << " is absent (../shared not beside the repository)";
+  crossid::test::TempDir dir;
+  const std::string log = dir.File("crash.log"), v = dir.File("v.yaml");
+  ASSERT_EQ(Crossid("import " + bbl + " --log 1 -o " + log).status, 0);
+  crossid::test::WriteText(v, "format: crossid-params/1\n");
+  const std::string fit =
+      "identify gyro " + log + " --mode cruise --axis roll --input setpoint --delay -p " + v;
+  CmdResult r = Crossid(fit + " --json");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("not one regime: p reaches 35.3 rad/s at 64.82-65.90 s"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("(--range -0.001:64.817)"), std::string::npos) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_FALSE(j["usable"].get<bool>());
+  EXPECT_EQ(j["decided_by"][0], "regime");
+  ASSERT_FALSE(j["experiments"][0]["irregular"].empty());
+  EXPECT_EQ(j["experiments"][0]["irregular"][0]["kind"], "full-scale");
+  EXPECT_EQ(crossid::test::ReadText(v), "format: crossid-params/1\n");
+  r = Crossid(fit + " --range -0.001:64.817");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(crossid::test::ReadText(v).find("roll_rate:"), std::string::npos);
+  r = Crossid("step " + log + " --input sp_p --output p");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("not one regime: q reaches 36.2 rad/s"), std::string::npos) << r.err;
+  EXPECT_EQ(Crossid("step " + log + " --input sp_p --output p --range 0:60").status, 0);
+}
+
 TEST(CliBlackbox, InfoListsTheLogsAndImportTakesOne) {
   const std::string bbl = crossid::test::SharedDir() + "/data/real/gimbal-ghost/test/btfl_001.bbl";
   if (!std::ifstream(bbl).good()) GTEST_SKIP() << bbl << " is absent (../shared not beside the repository)";
