@@ -76,18 +76,24 @@ ProcessModel ModelOf(const Layout& l, const ProcessModel& like, const double* x)
 // The weighted residuals whose squares sum to J: per frequency in the band, magnitude (dB) and
 // phase (deg) errors.
 struct Residuals {
+  Residuals(const FrequencyResponseEstimate& response, std::vector<std::size_t> bins, const Layout& layout,
+            const ProcessModel& model, Intersample h = {})
+      : r(response), at(std::move(bins)), l(layout), like(model), hold(h) {
+    for (std::size_t i : at) w_rad.push_back(2 * std::numbers::pi * r.freq_hz[i]);
+  }
   const FrequencyResponseEstimate& r;
   std::vector<std::size_t> at;  // frequencies in the band
   const Layout& l;
   const ProcessModel& like;
   Intersample hold{};
+  std::vector<double> w_rad;  // at's, rad/s
   bool operator()(double const* const* x, double* out) const {
     const ProcessModel m = ModelOf(l, like, x[0]);
+    const std::vector<std::complex<double>> model = hold.Responses(m, w_rad);
     const double scale = 20.0 / static_cast<double>(at.size());
     for (std::size_t k = 0; k < at.size(); ++k) {
       const std::size_t i = at[k];
-      const double w_rad = 2 * std::numbers::pi * r.freq_hz[i];
-      const std::complex<double> t = hold.Response(m, w_rad);
+      const std::complex<double> t = model[k];
       const std::complex<double> hm = r.h[i];
       const double mag = 20 * std::log10(std::abs(hm)) - 20 * std::log10(std::abs(t));
       const double ph = WrapDeg((std::arg(hm) - std::arg(t)) * 180 / std::numbers::pi);
@@ -147,14 +153,24 @@ std::complex<double> Intersample::Response(const ProcessModel& m, double w) cons
   return interval_s > 0 ? DiscreteFrequencyResponse(m, w, interval_s, zero_order) : FrequencyResponse(m, w);
 }
 
+std::vector<std::complex<double>> Intersample::Responses(const ProcessModel& m,
+                                                         std::span<const double> w) const {
+  if (interval_s > 0) return DiscreteFrequencyResponses(m, w, interval_s, zero_order);
+  std::vector<std::complex<double>> out;
+  out.reserve(w.size());
+  for (double wk : w) out.push_back(FrequencyResponse(m, wk));
+  return out;
+}
+
 double CiferCost(const FrequencyResponseEstimate& response, const std::vector<bool>& in_band,
                  const ProcessModel& model, const Intersample& hold) {
   Layout l;
   l.full = ParameterValues(model);
-  Residuals res{response, {}, l, model, hold};
+  std::vector<std::size_t> at;
   for (std::size_t i = 0; i < in_band.size(); ++i)
-    if (in_band[i]) res.at.push_back(i);
-  if (res.at.empty()) return NAN;
+    if (in_band[i]) at.push_back(i);
+  if (at.empty()) return NAN;
+  const Residuals res{response, std::move(at), l, model, hold};
   std::vector<double> r(2 * res.at.size());
   const double* none = nullptr;
   res(&none, r.data());
@@ -264,28 +280,6 @@ double CostAt(const Residuals& res, const std::vector<double>& x, std::vector<do
   return j;
 }
 
-// The free gain x[gain] that minimises J with the others held: the response is linear in it, so
-// 20 log10 |K| is the coherence-weighted mean of the magnitude errors (dB) at K = 1, and its sign
-// the one with the lower J (a sign is 180 deg of phase).
-void SolveGain(const Residuals& res, std::size_t gain, std::vector<double>* xv, std::vector<double>* buffer) {
-  std::vector<double>& x = *xv;
-  x[gain] = 1;
-  CostAt(res, x, buffer);
-  const double scale = 20.0 / static_cast<double>(res.at.size());
-  double sum = 0, weight = 0;
-  for (std::size_t k = 0; k < res.at.size(); ++k) {
-    const double w2 = scale * CoherenceWeight(res.r.coherence[res.at[k]]), m = (*buffer)[2 * k];
-    if (!(w2 > 0) || std::abs(m) >= 1e6) continue;
-    sum += std::sqrt(w2) * m;
-    weight += w2;
-  }
-  const double k = weight > 0 ? std::pow(10.0, sum / weight / 20) : 1.0;
-  x[gain] = k;
-  const double plus = CostAt(res, x, buffer);
-  x[gain] = -k;
-  if (CostAt(res, x, buffer) >= plus) x[gain] = k;
-}
-
 // The values the grid tries for one free parameter (its role's), within its bounds.
 std::vector<double> GridValues(const ParameterInfo& p, double start, double lo, double hi, double f_lo,
                                double f_hi) {
@@ -327,13 +321,27 @@ std::vector<std::vector<double>> GridStarts(const Residuals& exact, const Layout
                                             int keep) {
   const std::vector<ParameterInfo> declared = DeclaredParameters(like);
   std::vector<std::vector<double>> values;
-  int gain = -1;
+  int gain = -1, delay = -1;
   for (std::size_t k = 0; k < l.free.size(); ++k) {
     const ParameterInfo& p = declared[l.free[k]];
     if (p.role == ParameterRole::kGain && gain < 0) gain = static_cast<int>(k);
+    if (p.role == ParameterRole::kDelay) delay = static_cast<int>(k);
     values.push_back(GridValues(p, start[k], l.lo[k], l.hi[k], f_lo, f_hi));
   }
-  const Residuals res{exact.r, exact.at, exact.l, exact.like, Intersample{}};
+  // The gain and the delay are not evaluated point by point: the response is K times the rest and
+  // e^(-j w Td) times it, so at each point of the other parameters the model is evaluated once (K =
+  // 1, no delay), the best gain is the weighted mean of the magnitude errors, and each delay and sign
+  // only turns the phase errors.
+  std::vector<double> delays{0.0};
+  if (delay >= 0) {
+    delays = values[static_cast<std::size_t>(delay)];
+    values[static_cast<std::size_t>(delay)] = {0.0};
+  }
+  if (gain >= 0) values[static_cast<std::size_t>(gain)] = {1.0};
+  const std::size_t nb = exact.at.size();
+  const double scale = 20.0 / static_cast<double>(nb);
+  std::vector<double> weight(nb), mag(nb), phase(nb);
+  for (std::size_t k = 0; k < nb; ++k) weight[k] = scale * CoherenceWeight(exact.r.coherence[exact.at[k]]);
   struct Point {
     double cost;
     std::vector<std::size_t> index;
@@ -341,13 +349,43 @@ std::vector<std::vector<double>> GridStarts(const Residuals& exact, const Layout
   };
   std::vector<Point> points;
   std::vector<std::size_t> index(values.size(), 0);
-  std::vector<double> buffer;
   for (bool more = true; more;) {
     std::vector<double> x(values.size());
     for (std::size_t k = 0; k < values.size(); ++k) x[k] = values[k][index[k]];
-    if (gain >= 0) SolveGain(res, static_cast<std::size_t>(gain), &x, &buffer);
-    const double j = CostAt(res, x, &buffer);
-    if (std::isfinite(j)) points.push_back({j, index, x});
+    const ProcessModel m = ModelOf(l, like, x.data());
+    bool finite = true;
+    double wsum = 0, msum = 0;
+    for (std::size_t k = 0; k < nb && finite; ++k) {
+      const std::complex<double> t = FrequencyResponse(m, exact.w_rad[k]), hm = exact.r.h[exact.at[k]];
+      mag[k] = 20 * std::log10(std::abs(hm) / std::abs(t));
+      phase[k] = (std::arg(hm) - std::arg(t)) * 180 / std::numbers::pi;
+      finite = std::isfinite(mag[k]) && std::isfinite(phase[k]);
+      wsum += weight[k];
+      msum += weight[k] * mag[k];
+    }
+    if (finite && wsum > 0) {
+      const double g = gain >= 0 ? msum / wsum : 0.0;  // 20 log10 |K|
+      double jmag = 0;
+      for (std::size_t k = 0; k < nb; ++k) jmag += weight[k] * (mag[k] - g) * (mag[k] - g);
+      for (std::size_t d = 0; d < delays.size(); ++d) {
+        for (const double sign : {1.0, -1.0}) {
+          if (sign < 0 && gain < 0) continue;
+          double jph = 0;
+          for (std::size_t k = 0; k < nb; ++k) {
+            const double e = WrapDeg(phase[k] + (sign < 0 ? 180.0 : 0.0) +
+                                     exact.w_rad[k] * delays[d] * 180 / std::numbers::pi);
+            jph += weight[k] * kPhaseWeight * e * e;
+          }
+          Point pt{jmag + jph, index, x};
+          if (gain >= 0) pt.x[static_cast<std::size_t>(gain)] = sign * std::pow(10.0, g / 20);
+          if (delay >= 0) {
+            pt.x[static_cast<std::size_t>(delay)] = delays[d];
+            pt.index[static_cast<std::size_t>(delay)] = d;
+          }
+          points.push_back(std::move(pt));
+        }
+      }
+    }
     more = false;  // the next index, as an odometer
     for (std::size_t k = 0; k < values.size() && !more; ++k) {
       if (++index[k] < values[k].size())

@@ -12,6 +12,7 @@
 #pragma once
 
 #include <complex>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -76,6 +77,8 @@ struct Intersample {
   double interval_s = 0;
   bool zero_order = false;
   std::complex<double> Response(const ProcessModel& m, double w) const;
+  /// At each of `w` (rad/s): a discrete response's discretisation done once.
+  std::vector<std::complex<double>> Responses(const ProcessModel& m, std::span<const double> w) const;
 };
 
 /// One start of the fit: where it came from ("given": the caller's start, e.g. the time-domain

@@ -138,4 +138,9 @@ std::complex<double> DiscreteFrequencyResponse(const ProcessModel& model, double
   return std::visit([&](const auto& m) { return DiscreteFrequencyResponse(m, w, h, zoh); }, model);
 }
 
+std::vector<std::complex<double>> DiscreteFrequencyResponses(const ProcessModel& model,
+                                                             std::span<const double> w, double h, bool zoh) {
+  return std::visit([&](const auto& m) { return DiscreteFrequencyResponses(m, w, h, zoh); }, model);
+}
+
 }  // namespace crossid

@@ -20,6 +20,7 @@
 #include <complex>
 #include <limits>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <variant>
@@ -518,21 +519,33 @@ std::complex<double> FrequencyResponse(const Model& m, double w) {
 /// the continuous FrequencyResponse; towards the Nyquist frequency the hold's phase (half a sample)
 /// and the interpolation's gain set it apart.
 template <typename Model>
-std::complex<double> DiscreteFrequencyResponse(const Model& m, double w, double h, bool zero_order_hold) {
+std::vector<std::complex<double>> DiscreteFrequencyResponses(const Model& m, std::span<const double> w,
+                                                             double h, bool zero_order_hold) {
   constexpr int N = Model::kStates, M = Model::kInputs;
   using C = std::complex<double>;
   Eigen::Matrix<double, N, N> A;
   Eigen::Matrix<double, N, M> B;
   m.StateSpace(&A, &B);
-  const FohDiscrete<double, N, M> d = DiscretiseFoh<double, N, M>(A, B, h);
-  const C z = std::exp(C(0.0, w * h));
-  Eigen::Matrix<C, N, 1> g = d.g0.template cast<C>().col(0);
-  if (!zero_order_hold) g += (z - 1.0) * d.g1.template cast<C>().col(0);
-  const Eigen::Matrix<C, N, N> zI = z * Eigen::Matrix<C, N, N>::Identity() - d.phi.template cast<C>();
-  const C through = g.isZero() ? C(0.0) : C(zI.partialPivLu().solve(g)(0));
+  const FohDiscrete<double, N, M> d = DiscretiseFoh<double, N, M>(A, B, h);  // once for every w
   const double samples = DelayOf(m) / h;
   const double whole = std::floor(samples), f = samples - whole;
-  return (through + FeedthroughOf<double>(m)) * std::pow(z, -whole) * (1.0 - f + f / z);
+  std::vector<C> out;
+  out.reserve(w.size());
+  for (const double wk : w) {
+    const C z = std::exp(C(0.0, wk * h));
+    Eigen::Matrix<C, N, 1> g = d.g0.template cast<C>().col(0);
+    if (!zero_order_hold) g += (z - 1.0) * d.g1.template cast<C>().col(0);
+    const Eigen::Matrix<C, N, N> zI = z * Eigen::Matrix<C, N, N>::Identity() - d.phi.template cast<C>();
+    const C through = g.isZero() ? C(0.0) : C(zI.partialPivLu().solve(g)(0));
+    out.push_back((through + FeedthroughOf<double>(m)) * std::pow(z, -whole) * (1.0 - f + f / z));
+  }
+  return out;
+}
+
+/// One frequency of DiscreteFrequencyResponses.
+template <typename Model>
+std::complex<double> DiscreteFrequencyResponse(const Model& m, double w, double h, bool zero_order_hold) {
+  return DiscreteFrequencyResponses(m, std::span<const double>(&w, 1), h, zero_order_hold).front();
 }
 
 /// Any identified model, as the estimator returns it and validate and the report take it.
@@ -561,5 +574,7 @@ double TimeScale(const ProcessModel& m);
 std::complex<double> FrequencyResponse(const ProcessModel& m, double w);
 std::complex<double> DiscreteFrequencyResponse(const ProcessModel& m, double w, double h,
                                                bool zero_order_hold);
+std::vector<std::complex<double>> DiscreteFrequencyResponses(const ProcessModel& m, std::span<const double> w,
+                                                             double h, bool zero_order_hold);
 
 }  // namespace crossid
