@@ -10,7 +10,8 @@ gtest_discover_tests(crossid_parser_tests DISCOVERY_TIMEOUT 60)
 
 if(NOT CROSSID_PARSERS_ONLY)
   add_executable(crossid_preprocess_tests unit/filter_test.cc unit/preprocess_test.cc unit/chirp_test.cc
-    unit/frequency_response_test.cc unit/step_response_test.cc unit/regimes_test.cc)
+    unit/frequency_response_test.cc unit/step_response_test.cc unit/regimes_test.cc
+    unit/frequency_coverage_test.cc)
   target_link_libraries(crossid_preprocess_tests PRIVATE crossid::preprocess crossid::frequency crossid::excitation crossid::fit GTest::gtest_main)
   target_compile_definitions(crossid_preprocess_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(crossid_preprocess_tests DISCOVERY_TIMEOUT 60)

@@ -288,6 +288,11 @@ int RunFrf(const po::variables_map& vm) {
     j["coherence"] = arr(f.coherence);
     j["random_error_db"] = arr(edb);
     j["random_error_deg"] = arr(edeg);
+    // The composite's excited band (response.h): false below a sweep's start and beyond its end,
+    // where the estimate is reported, not fitted. Every point true for a plain estimate.
+    auto excited = nlohmann::json::array();
+    for (std::size_t k = 0; k < f.freq_hz.size(); ++k) excited.push_back(f.Excited(k));
+    j["excited"] = excited;
     if (hq) {
       j["handling_qualities"] = {{"f180_hz", JsonNumber(hq->f180_hz)},
                                  {"bandwidth_phase_hz", JsonNumber(hq->bandwidth_phase_hz)},

@@ -241,8 +241,8 @@ std::vector<std::size_t> FittedFrequencies(const std::vector<Experiment>& ex, co
   std::vector<std::size_t> at;
   for (std::size_t i = 0; i < r.freq_hz.size(); ++i) {
     const double f = r.freq_hz[i];
-    const bool ok = std::isfinite(r.coherence[i]) && r.coherence[i] >= o.min_coherence && f >= o.f_min_hz &&
-                    (o.f_max_hz == 0 || f <= o.f_max_hz) && std::abs(r.h[i]) > 0 &&
+    const bool ok = r.Excited(i) && std::isfinite(r.coherence[i]) && r.coherence[i] >= o.min_coherence &&
+                    f >= o.f_min_hz && (o.f_max_hz == 0 || f <= o.f_max_hz) && std::abs(r.h[i]) > 0 &&
                     std::isfinite(std::abs(r.h[i]));
     out.in_band[i] = ok;
     if (ok) at.push_back(i);

@@ -33,7 +33,8 @@ namespace {
 
 using cd = std::complex<double>;
 
-double EquivalentAveragesOf(std::size_t segments, const std::vector<double>& w, std::size_t step) {
+double EquivalentAveragesOf(std::size_t segments, const std::vector<double>& w, std::size_t step,
+                            bool amplitude = false) {
   if (segments == 0) return 0;
   double ww = 0;
   for (double v : w) ww += v * v;
@@ -42,7 +43,7 @@ double EquivalentAveragesOf(std::size_t segments, const std::vector<double>& w, 
   for (std::size_t j = 1; j < segments && j * step < w.size(); ++j) {
     double c = 0;
     for (std::size_t i = 0; i + j * step < w.size(); ++i) c += w[i] * w[i + j * step];
-    const double rho = (c / ww) * (c / ww);
+    const double rho = amplitude ? c / ww : (c / ww) * (c / ww);
     sum += (1.0 - static_cast<double>(j) / k) * rho;
   }
   return k / (1.0 + 2.0 * sum);
@@ -61,7 +62,11 @@ struct SpectralSums {
   std::size_t m = 0;               // signals
   std::vector<std::vector<cd>> g;  // pair (a, b), a <= b, row-major over the upper triangle
   std::size_t segments = 0;
-  double equivalent = 0;    // independent averages: the records' EquivalentAverages summed
+  double equivalent = 0;  // independent averages: the records' EquivalentAverages summed
+  // The same for a deterministic input (a sweep): the output noise of overlapping segments is
+  // weighted by the same input there, so it adds with the window's amplitude overlap, not its square
+  // (a random input's): fewer averages (30 against 42 in 100 Hann segments at 80 % overlap).
+  double coherent = 0;
   double window_power = 0;  // sum of the window's squares (the density scaling's)
 
   static std::size_t Pair(std::size_t m, std::size_t a, std::size_t b) { return a * m - a * (a + 1) / 2 + b; }
@@ -213,6 +218,7 @@ SpectralSums SumSpectra(const std::vector<SignalSet>& records, std::size_t n, st
     for (std::size_t start = 0; start + n <= len; start += step, ++here) segs.push_back({r, start});
     s.segments += here;
     s.equivalent += EquivalentAveragesOf(here, w, step);
+    s.coherent += EquivalentAveragesOf(here, w, step, true);
   }
   // A chunk per 2^21 transformed samples (a few milliseconds of work), at most 4.
   const std::size_t work = segs.size() * n * m;
@@ -355,8 +361,15 @@ void FillFromSums(const SpectralSums& s, std::size_t k, FrequencyResponseEstimat
 // triangle, SpectralSums' order) interpolated between two bins and weighted by 1 / eps^2, with the
 // best window's error and averages behind it (the windows share their data: taking the composite's
 // error as that of independent estimates would be optimistic). `g` is empty where no window counts.
+// A window's input power at a frequency beyond this many times the longest window's is leakage.
+constexpr double kOwnPower = 4.0;
+// An input density below this share of its largest in the band (30 dB down) does not excite.
+constexpr double kFloor = 1e-3;
+
 struct CompositePoint {
   double f = 0;
+  bool excited = true;
+  double bias = 0;  ///< the longest window's resolution bias, relative (single input)
   std::vector<cd> g;
   double eps = std::numeric_limits<double>::infinity(), averages = 0;
 };
@@ -382,27 +395,90 @@ std::vector<CompositePoint> CombineWindows(const std::vector<SignalSet>& sets, s
     const double scale = 2.0 / (fs * sums.window_power * static_cast<double>(sums.segments));
     for (auto& v : sums.g)
       for (cd& x : v) x *= scale;
-    est.push_back({n, std::move(sums.g), sums.equivalent});
+    est.push_back({n, std::move(sums.g), sums.coherent});  // flights' inputs are sweeps and sticks
   }
   const auto [f_lo, f_hi] = CompositeBand(fs, sizes.front(), o);
   const std::size_t m = sets.front().size(), pairs = m * (m + 1) / 2;
+  // Each input's largest density, as the longest window resolves it (from its second bin up).
+  std::vector<double> peak(m > 0 ? m - 1 : 0, 0.0);
+  double band_lo = std::numeric_limits<double>::infinity(), band_hi = -band_lo;
   std::vector<CompositePoint> out(static_cast<std::size_t>(o.points));
-  std::vector<cd> g(pairs), sum(pairs);
+  std::vector<cd> g(pairs), sum(pairs), finest(pairs);
+  // The inputs' auto-spectra in the packed matrix (row-major upper triangle; the output is last).
+  std::vector<std::size_t> input_auto;
+  for (std::size_t a = 0; a + 1 < m; ++a) input_auto.push_back(a * m - a * (a - 1) / 2);
+  // One window's matrix at f, linearly interpolated between its bins; false where it has none.
+  const auto at = [&](const Est& e, double f, std::vector<cd>* into) {
+    const double df = fs / static_cast<double>(e.n);
+    if (f < 2 * df) return false;
+    const double pos = f / df;
+    const auto k0 = static_cast<std::size_t>(std::floor(pos));
+    if (k0 + 1 >= e.g[0].size()) return false;
+    const double t = pos - static_cast<double>(k0);
+    for (std::size_t p = 0; p < pairs; ++p) (*into)[p] = (1 - t) * e.g[p][k0] + t * e.g[p][k0 + 1];
+    return true;
+  };
+  if (!est.empty()) {
+    const Est& e = est.front();
+    const double df = fs / static_cast<double>(e.n);
+    for (std::size_t k = 0; k < e.g[0].size(); ++k) {
+      const double f = static_cast<double>(k) * df;
+      if (f < f_lo) continue;  // the whole spectrum the window resolves, whatever the band asked for
+      for (std::size_t a = 0; a < peak.size(); ++a) peak[a] = std::max(peak[a], e.g[input_auto[a]][k].real());
+    }
+    // The excited band: from the lowest to the highest frequency where every input's density is at
+    // least kFloor of its peak (a multisine's gaps between its tones are inside).
+    for (std::size_t k = 0; k < e.g[0].size(); ++k) {
+      const double f = static_cast<double>(k) * df;
+      if (f < f_lo) continue;
+      bool all = true;
+      for (std::size_t a = 0; a < peak.size(); ++a)
+        all = all && e.g[input_auto[a]][k].real() >= kFloor * peak[a];
+      if (!all) continue;
+      band_lo = std::min(band_lo, f);
+      band_hi = std::max(band_hi, f);
+    }
+  }
   for (int i = 0; i < o.points; ++i) {
     CompositePoint& pt = out[static_cast<std::size_t>(i)];
     pt.f = f_lo * std::pow(f_hi / f_lo, static_cast<double>(i) / (o.points - 1));
     std::fill(sum.begin(), sum.end(), cd(0.0, 0.0));
     double wsum = 0;
+    const bool have_finest = !est.empty() && at(est.front(), pt.f, &finest);
+    // Excited: inside the excited band (outside, below a sweep's start or beyond its end, what the
+    // estimate holds is a start-up, a lead's transient or the band's edge seen through a window's
+    // lobe: coherent, and not the response at f). Outside it, the longest window resolves the input
+    // best: a shorter window whose input power at f is kOwnPower times the longest's gathers it from
+    // the band through its wider lobe, and is left out.
+    pt.excited = !have_finest || (pt.f >= band_lo && pt.f <= band_hi);
+    // A single input's response by window, to test the shorter windows against the longest and to
+    // size the longest's own bias.
+    const double eps_finest = have_finest ? eps_of(finest.data(), est.front().averages) : NAN;
+    const auto response = [](const std::vector<cd>& v) { return v[1] / v[0].real(); };
+    const bool single = m == 2 && have_finest && std::isfinite(eps_finest) && std::abs(finest[0]) > 0;
+    // Its bias, as the next window's estimate shows it (Richardson: a window's resolution bias falls
+    // as its length grows, about as 1 / T; the next window is about half as long, so the longest's
+    // bias is about their difference, beyond what their random errors explain). Unknown (0) where
+    // the next window has no estimate.
+    pt.bias = 0;
+    if (single && est.size() > 1 && at(est[1], pt.f, &g)) {
+      const double eps_next = eps_of(g.data(), est[1].averages);
+      const cd hl = response(finest);
+      const double d = std::abs(response(g) - hl) / std::abs(hl);
+      if (std::isfinite(eps_next) && std::isfinite(d))
+        pt.bias = std::sqrt(std::max(0.0, d * d - eps_next * eps_next - eps_finest * eps_finest));
+    }
     for (const Est& e : est) {
-      const double df = fs / static_cast<double>(e.n);
-      if (pt.f < 2 * df || (e.n != est.front().n && !Resolves(o, e.n, fs, pt.f))) continue;
-      const double pos = pt.f / df;
-      const auto k0 = static_cast<std::size_t>(std::floor(pos));
-      if (k0 + 1 >= e.g[0].size()) continue;
-      const double t = pos - static_cast<double>(k0);
-      for (std::size_t p = 0; p < pairs; ++p) g[p] = (1 - t) * e.g[p][k0] + t * e.g[p][k0 + 1];
+      const bool longest = e.n == est.front().n;
+      if (!longest && !Resolves(o, e.n, fs, pt.f)) continue;
+      if (!at(e, pt.f, &g)) continue;
+      if (!longest && !pt.excited && std::any_of(input_auto.begin(), input_auto.end(), [&](std::size_t d) {
+            return g[d].real() > kOwnPower * finest[d].real();
+          }))
+        continue;
       const double eps = eps_of(g.data(), e.averages);
       if (!std::isfinite(eps) || eps <= 0) continue;
+
       const double weight = 1.0 / (eps * eps);
       wsum += weight;
       for (std::size_t p = 0; p < pairs; ++p) sum[p] += weight * g[p];
@@ -616,6 +692,7 @@ TwoInputResponse CompositeTwoInputResponse(const std::vector<TwoInputRecord>& re
     }
     const cd nan(std::nan(""), std::nan(""));
     out.freq_hz.push_back(pt.f);
+    out.excited.push_back(pt.excited);
     for (std::size_t k = 0; k < 2; ++k) {
       out.h[k].push_back(nan);
       out.partial_coherence[k].push_back(0.0);
@@ -633,6 +710,7 @@ FrequencyResponseEstimate TwoInputResponse::Response(int i) const {
   r.h = h[static_cast<std::size_t>(i)];
   r.coherence = partial_coherence[static_cast<std::size_t>(i)];
   r.random_error = random_error[static_cast<std::size_t>(i)];
+  r.excited = excited;
   r.segments = segments;
   r.window = window;
   return r;
@@ -658,13 +736,14 @@ FrequencyResponseEstimate CompositeFrequencyResponse(const std::vector<Record>& 
   FrequencyResponseEstimate out;
   for (const CompositePoint& pt : points) {
     out.freq_hz.push_back(pt.f);
+    out.excited.push_back(pt.excited);
     if (!pt.g.empty()) {
       const double gxx = pt.g[0].real(), gyy = pt.g[2].real();
       out.h.push_back(pt.g[1] / gxx);
       out.coherence.push_back(std::min(1.0, std::norm(pt.g[1]) / (gxx * gyy)));
       out.gxx.push_back(gxx);
       out.gyy.push_back(gyy);
-      out.random_error.push_back(pt.eps);
+      out.random_error.push_back(std::hypot(pt.eps, pt.bias));
       out.averages.push_back(pt.averages);
     } else {
       out.h.push_back(cd(std::nan(""), std::nan("")));
@@ -685,6 +764,7 @@ FrequencyResponseEstimate ClosedLoopResponse(const FrequencyResponseEstimate& rx
   for (std::size_t k = 0; k < h.freq_hz.size(); ++k) {
     h.h[k] = ry.h[k] / rx.h[k];
     h.coherence[k] = std::min(rx.coherence[k], ry.coherence[k]);
+    if (k < h.excited.size()) h.excited[k] = rx.Excited(k) && ry.Excited(k);
     h.random_error[k] = std::hypot(rx.random_error[k], ry.random_error[k]);
     if (k < h.gxx.size() && k < rx.gyy.size()) h.gxx[k] = rx.gyy[k];  // the input's spectrum
     if (k < h.averages.size() && k < rx.averages.size())

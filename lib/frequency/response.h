@@ -51,8 +51,14 @@ struct FrequencyResponseEstimate {
   std::vector<double> gxx, gyy;         ///< one-sided auto spectra, units^2 / Hz
   std::vector<double> random_error;     ///< normalised random error of |H| (fraction)
   std::vector<double> averages;         ///< the independent averages n_d behind each point
-  std::size_t segments = 0;             ///< plain Welch: segments averaged (all records)
-  std::size_t window = 0;               ///< plain Welch: the window, samples
+  /// Composite only (empty otherwise: every point): whether the input's density at the point, as
+  /// the longest window resolves it, is at least a thousandth (30 dB down) of its largest in the band.
+  /// Below, the estimate holds a sweep's start-up, a lead's transient or a sidelobe, coherent and not
+  /// the response there: such points are reported, not fitted.
+  std::vector<bool> excited;
+  bool Excited(std::size_t k) const { return excited.empty() || excited[k]; }
+  std::size_t segments = 0;  ///< plain Welch: segments averaged (all records)
+  std::size_t window = 0;    ///< plain Welch: the window, samples
 
   std::vector<double> MagnitudeDb() const;        ///< 20 log10 |H|
   std::vector<double> PhaseDegUnwrapped() const;  ///< angle H in degrees, unwrapped from the lowest frequency
@@ -126,6 +132,7 @@ struct TwoInputResponse {
   std::array<std::vector<double>, 2> partial_coherence, random_error;
   std::vector<double> multiple_coherence;
   std::vector<double> input_coherence;  ///< |G_12|^2 / (G_11 G_22): how correlated the inputs are
+  std::vector<bool> excited;  ///< composite only: both inputs above their floors (as the single input's)
   std::size_t segments = 0, window = 0;
   /// input i's response as a single-input one (its partial coherence as the coherence), for the
   /// text / JSON writers and the plots.

@@ -309,7 +309,9 @@ TEST(FrequencyResponse, CompositeLeavesOutWindowsTooShortForTheTimeScale) {
   double differ = 0;
   for (std::size_t k = 0; k < b.freq_hz.size(); ++k) {
     EXPECT_NEAR(std::abs(b.h[k] - c.h[k]), 0.0, 1e-12 * std::abs(c.h[k])) << b.freq_hz[k];
-    EXPECT_NEAR(b.random_error[k], c.random_error[k], 1e-12);
+    // (The composite's error adds the longest window's bias as the next window shows it: one window
+    // alone has no such estimate.)
+    EXPECT_GE(b.random_error[k], c.random_error[k] - 1e-12);
     differ = std::max(differ, std::abs(a.h[k] - c.h[k]));
   }
   EXPECT_GT(differ, 1e-4);  // the default composite does use the shorter windows
