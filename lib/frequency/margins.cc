@@ -17,7 +17,7 @@ HandlingQualities AttitudeBandwidth(const FrequencyResponseEstimate& r, bool rat
   std::vector<double> lf, mag, ph;  // the coherent points: log10 f, dB, deg
   for (std::size_t k = 0; k < r.freq_hz.size(); ++k) {
     const double f = r.freq_hz[k];
-    if (!(f > 0) || !(r.coherence[k] >= min_coherence) || !std::isfinite(mag_all[k]) ||
+    if (!(f > 0) || !(r.coherence[k] >= min_coherence) || !r.Excited(k) || !std::isfinite(mag_all[k]) ||
         !std::isfinite(ph_all[k]))
       continue;
     double m = mag_all[k], p = ph_all[k];
@@ -104,8 +104,8 @@ LoopMargins BrokenLoopMargins(const FrequencyResponseEstimate& r, double min_coh
   const std::vector<double> mag_all = r.MagnitudeDb(), ph_all = r.PhaseDegUnwrapped();
   std::vector<double> lf, mag, ph, err;  // the coherent points: log10 f, dB, deg, eps
   for (std::size_t k = 0; k < r.freq_hz.size(); ++k) {
-    if (!(r.freq_hz[k] > 0) || !(r.coherence[k] >= min_coherence) || !std::isfinite(mag_all[k]) ||
-        !std::isfinite(ph_all[k]))
+    if (!(r.freq_hz[k] > 0) || !(r.coherence[k] >= min_coherence) || !r.Excited(k) ||
+        !std::isfinite(mag_all[k]) || !std::isfinite(ph_all[k]))
       continue;
     lf.push_back(std::log10(r.freq_hz[k]));
     mag.push_back(mag_all[k]);

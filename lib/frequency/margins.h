@@ -13,7 +13,8 @@ namespace crossid {
 
 /// ADS-33E-PRF's bandwidth and phase delay of an attitude response (Tischler and Remple, chapter
 /// 13): from the response's magnitude and unwrapped phase over the frequencies where its coherence
-/// reaches `min_coherence` (linear in log frequency between them):
+/// reaches `min_coherence` and the input excites it (FrequencyResponseEstimate::Excited; linear in log
+/// frequency between them):
 ///   f180: the phase crosses -180 deg; bandwidth_phase: it crosses -135 deg; bandwidth_gain: the
 ///   magnitude is 6 dB above its value at f180 (a 6 dB gain margin); the bandwidth is the smaller
 ///   of the two (ADS-33's rate-response types; attitude-command types use bandwidth_phase);
