@@ -98,9 +98,9 @@ void JudgeRegimes(const std::vector<Experiment>& ex, const std::vector<std::vect
       } else {
         warnings->push_back(
             {FitWarning::Kind::kIrregular,
-             fmt::format("{}: {}: {}; left in (its residual is not {:g} times the rest's per "
-                         "sample and above {:.0f} % of it)",
-                         e.source, Describe(v.front()->kind), text, kRegimeDensityBar, 100 * kRegimeShareBar),
+             fmt::format("{}: {}: {}; left in, the model holds there (cut when such stretches hold over "
+                         "{:.0f} % of the residual at over {:g} times the rest's per sample)",
+                         e.source, Describe(v.front()->kind), text, 100 * kRegimeShareBar, kRegimeDensityBar),
              {},
              {}});
       }
