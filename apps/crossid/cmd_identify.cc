@@ -346,6 +346,39 @@ void PrintFitText(const FitJob& job, const FitResult& r, const std::vector<Exper
   std::cout << WrittenLine(r.IsUsable(), dry, vpath, job.section);
 }
 
+// The frequency-domain fit's starts (FrequencyFitResult::starts), for --json.
+nlohmann::json StartsJson(const FrequencyFitResult& ff) {
+  nlohmann::json out = nlohmann::json::array();
+  for (std::size_t i = 0; i < ff.starts.size(); ++i) {
+    const FrequencyStart& st = ff.starts[i];
+    out.push_back({{"origin", st.origin},
+                   {"values", st.values},
+                   {"start_cost", JsonNumber(st.start_cost)},
+                   {"cost", JsonNumber(st.cost)},
+                   {"converged", st.converged},
+                   {"kept", i == ff.kept_start}});
+  }
+  return out;
+}
+
+// A line when the time-domain estimate was not the best start: where the fit from it ended, and
+// from the grid's.
+std::string StartsText(const FrequencyFitResult& ff) {
+  if (ff.kept_start == 0) return "";
+  double grid = INFINITY;
+  std::size_t n = 0;
+  for (const FrequencyStart& st : ff.starts) {
+    if (st.origin != "grid") continue;
+    grid = std::min(grid, st.cost);
+    ++n;
+  }
+  return fmt::format(
+      "  started from the time-domain estimate the fit ends at J = {:.1f}; the best of {} starts on a coarse "
+      "grid ends at J = {:.1f} and is kept{}\n",
+      ff.starts.front().cost, n, grid,
+      ff.starts.back().origin == "refit" ? " (refitted on the response whose windows follow it)" : "");
+}
+
 // identify ... --domain frequency: the model fitted to the flights' composite frequency response with
 // CIFER's cost (frequency/fit.h), started from the time-domain estimate `td`, verified in the
 // time domain on the flights (and on --verify flights not used), written as the time-domain fit is.
@@ -455,15 +488,7 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
     if (excited) j["excitation_band_hz"] = {excited->first, excited->second};
     j["points"] = ff.points;
     j["iterations"] = ff.iterations;
-    for (std::size_t i = 0; i < ff.starts.size(); ++i) {
-      const FrequencyStart& st = ff.starts[i];
-      j["starts"].push_back({{"origin", st.origin},
-                             {"values", st.values},
-                             {"start_cost", JsonNumber(st.start_cost)},
-                             {"cost", JsonNumber(st.cost)},
-                             {"converged", st.converged},
-                             {"kept", i == ff.kept_start}});
-    }
+    j["starts"] = StartsJson(ff);
     j["fit"] = mean;
     j["fit_per_experiment"] = fits;
     for (const auto& [path, f] : held_out) j["verification"].push_back({{"log", path}, {"fit", f}});
@@ -496,21 +521,7 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
                            : ff.cost <= 50      ? std::string("excellent, <= 50")
                                                 : fmt::format("acceptable, <= {:g}", o.max_cost),
                            mean);
-  if (ff.kept_start > 0) {
-    // The time-domain estimate was not the best start: say where the fit from it ended.
-    double grid = INFINITY;
-    std::size_t n = 0;
-    for (const FrequencyStart& st : ff.starts) {
-      if (st.origin != "grid") continue;
-      grid = std::min(grid, st.cost);
-      ++n;
-    }
-    std::cout << fmt::format(
-        "  started from the time-domain estimate the fit ends at J = {:.1f}; the best of {} starts on a "
-        "coarse grid ends at J = {:.1f} and is kept{}\n",
-        ff.starts.front().cost, n, grid,
-        ff.starts.back().origin == "refit" ? " (refitted on the response whose windows follow it)" : "");
-  }
+  std::cout << StartsText(ff);
   for (const auto& [path, f] : held_out)
     std::cout << fmt::format("  verified on {}: fit {:.1f} %\n", path, f);
   std::cout << WrittenLine(usable, dry, vpath, job.section);

@@ -8,6 +8,7 @@
 #include <memory>
 #include <numbers>
 #include <thread>
+#include <tuple>
 #if CROSSID_HAVE_POCKETFFT
 #include <cstdlib>
 // pocketfft asks aligned_alloc(64, n) for sizes n that are not multiples of 64, which C11 leaves
@@ -366,6 +367,30 @@ constexpr double kOwnPower = 4.0;
 // An input density below this share of its largest in the band (30 dB down) does not excite.
 constexpr double kFloor = 1e-3;
 
+// The excited band of a window's spectral matrix `g` (bins df apart): from the lowest to the highest
+// frequency from f_lo up where every input's density (its auto-spectrum, at `input_auto` in the
+// packed matrix) is at least kFloor of its largest there (a multisine's gaps between its tones are
+// inside). The whole spectrum the window resolves, whatever the band asked for.
+std::pair<double, double> ExcitedBand(const std::vector<std::vector<cd>>& g, double df, double f_lo,
+                                      const std::vector<std::size_t>& input_auto) {
+  std::vector<double> peak(input_auto.size(), 0.0);
+  for (std::size_t k = 0; k < g[0].size(); ++k) {
+    if (static_cast<double>(k) * df < f_lo) continue;
+    for (std::size_t a = 0; a < peak.size(); ++a) peak[a] = std::max(peak[a], g[input_auto[a]][k].real());
+  }
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (std::size_t k = 0; k < g[0].size(); ++k) {
+    const double f = static_cast<double>(k) * df;
+    if (f < f_lo) continue;
+    bool all = true;
+    for (std::size_t a = 0; a < peak.size(); ++a) all = all && g[input_auto[a]][k].real() >= kFloor * peak[a];
+    if (!all) continue;
+    lo = std::min(lo, f);
+    hi = std::max(hi, f);
+  }
+  return {lo, hi};
+}
+
 struct CompositePoint {
   double f = 0;
   bool excited = true;
@@ -399,8 +424,6 @@ std::vector<CompositePoint> CombineWindows(const std::vector<SignalSet>& sets, s
   }
   const auto [f_lo, f_hi] = CompositeBand(fs, sizes.front(), o);
   const std::size_t m = sets.front().size(), pairs = m * (m + 1) / 2;
-  // Each input's largest density, as the longest window resolves it (from its second bin up).
-  std::vector<double> peak(m > 0 ? m - 1 : 0, 0.0);
   double band_lo = std::numeric_limits<double>::infinity(), band_hi = -band_lo;
   std::vector<CompositePoint> out(static_cast<std::size_t>(o.points));
   std::vector<cd> g(pairs), sum(pairs), finest(pairs);
@@ -419,25 +442,8 @@ std::vector<CompositePoint> CombineWindows(const std::vector<SignalSet>& sets, s
     return true;
   };
   if (!est.empty()) {
-    const Est& e = est.front();
-    const double df = fs / static_cast<double>(e.n);
-    for (std::size_t k = 0; k < e.g[0].size(); ++k) {
-      const double f = static_cast<double>(k) * df;
-      if (f < f_lo) continue;  // the whole spectrum the window resolves, whatever the band asked for
-      for (std::size_t a = 0; a < peak.size(); ++a) peak[a] = std::max(peak[a], e.g[input_auto[a]][k].real());
-    }
-    // The excited band: from the lowest to the highest frequency where every input's density is at
-    // least kFloor of its peak (a multisine's gaps between its tones are inside).
-    for (std::size_t k = 0; k < e.g[0].size(); ++k) {
-      const double f = static_cast<double>(k) * df;
-      if (f < f_lo) continue;
-      bool all = true;
-      for (std::size_t a = 0; a < peak.size(); ++a)
-        all = all && e.g[input_auto[a]][k].real() >= kFloor * peak[a];
-      if (!all) continue;
-      band_lo = std::min(band_lo, f);
-      band_hi = std::max(band_hi, f);
-    }
+    std::tie(band_lo, band_hi) =
+        ExcitedBand(est.front().g, fs / static_cast<double>(est.front().n), f_lo, input_auto);
   }
   for (int i = 0; i < o.points; ++i) {
     CompositePoint& pt = out[static_cast<std::size_t>(i)];
