@@ -26,11 +26,6 @@ struct Coverage {
 
 template <typename M>
 Coverage Measure(const M& m, double rate, double f0, double f1, double duration, double noise, int seeds) {
-  constexpr int N = M::kStates;
-  Eigen::Matrix<double, N, N> A;
-  Eigen::Matrix<double, N, 1> B1;
-  m.StateSpace(&A, &B1);
-  const Eigen::Matrix<double, N, Eigen::Dynamic> B = B1;
   test::SweepInput in;
   in.f0 = f0;
   in.f1 = f1;
@@ -41,9 +36,7 @@ Coverage Measure(const M& m, double rate, double f0, double f1, double duration,
   o.time_scale = [m](double f) { return ResponseTimeScale(ProcessModel(m), f); };
   Coverage c;
   for (int seed = 1; seed <= seeds; ++seed) {
-    const Experiment e =
-        test::Synthesize<N>(A, B, in, nullptr, DelayOf(m), rate, in.Total(), noise,
-                            static_cast<std::uint64_t>(seed), Eigen::Matrix<double, N, 1>::Zero(), 0.0);
+    const Experiment e = test::ModelSweep(m, in, rate, noise, static_cast<std::uint64_t>(seed));
     const FrequencyResponseEstimate r = CompositeFrequencyResponse({{e.u, e.y}}, rate, o);
     for (std::size_t k = 0; k < r.freq_hz.size(); ++k) {
       if (!(r.coherence[k] >= 0.6) || !r.Excited(k)) continue;

@@ -17,18 +17,12 @@ namespace {
 template <typename M>
 Experiment Sweep(const M& m, double rate, double f1, double duration, double noise, std::uint64_t seed,
                  double f0 = 0.1) {
-  constexpr int N = M::kStates;
-  Eigen::Matrix<double, N, N> A;
-  Eigen::Matrix<double, N, 1> B1;
-  m.StateSpace(&A, &B1);
-  const Eigen::Matrix<double, N, Eigen::Dynamic> B = B1;
   test::SweepInput in;
   in.f0 = f0;
   in.f1 = f1;
   in.duration = duration;
   in.amplitude = 0.1;
-  return test::Synthesize<N>(A, B, in, nullptr, DelayOf(m), rate, in.Total(), noise, seed,
-                             Eigen::Matrix<double, N, 1>::Zero(), 0.0);
+  return test::ModelSweep(m, in, rate, noise, seed);
 }
 
 // A stationary broadband input: a multisine of `n` log-spaced tones from f0 to f1 Hz with seeded

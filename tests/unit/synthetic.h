@@ -74,6 +74,19 @@ Experiment Synthesize(const Eigen::Matrix<double, N, N>& A, const Eigen::Matrix<
   return e;
 }
 
+/// A single-input model's open-loop sweep: `in` through M's own state-space matrices with its delay,
+/// sampled at `rate` with white output noise of std `noise`, seeded.
+template <typename M>
+Experiment ModelSweep(const M& m, const SweepInput& in, double rate, double noise, std::uint64_t seed) {
+  constexpr int N = M::kStates;
+  Eigen::Matrix<double, N, N> A;
+  Eigen::Matrix<double, N, 1> B1;
+  m.StateSpace(&A, &B1);
+  const Eigen::Matrix<double, N, Eigen::Dynamic> B = B1;
+  return Synthesize<N>(A, B, in, nullptr, DelayOf(m), rate, in.Total(), noise, seed,
+                       Eigen::Matrix<double, N, 1>::Zero(), 0.0);
+}
+
 /// The hover roll-angle flight of `make_synthetic_log hover-roll` (eqs. 3.24, 3.25: the thesis's
 /// K and tied poles, a 0.1 s delay, a sweep about 0.066 from trim).
 inline Experiment HoverRollFlight(double rate, double duration, double noise_std = 0.01,
