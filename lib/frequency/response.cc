@@ -399,6 +399,41 @@ struct CompositePoint {
   double eps = std::numeric_limits<double>::infinity(), averages = 0;
 };
 
+// A single-input composite's own time scale at each of its points: |d ln H / d omega| from the
+// neighbouring points' ratio (no unwrapping), the median of seven, 0 where a point or a neighbour is
+// not coherent (gamma^2 < 0.6: no restriction there). As a function of f, the nearest point's.
+std::function<double(double)> OwnTimeScale(const std::vector<CompositePoint>& pts, double f_lo, double f_hi) {
+  const std::size_t n = pts.size();
+  const auto h = [&](std::size_t i, cd* v) {
+    const CompositePoint& p = pts[i];
+    if (p.g.size() < 3 || !(p.g[0].real() > 0) || !(p.g[2].real() > 0)) return false;
+    if (std::norm(p.g[1]) / (p.g[0].real() * p.g[2].real()) < 0.6) return false;
+    *v = p.g[1] / p.g[0].real();
+    return std::abs(*v) > 0;
+  };
+  std::vector<double> raw(n, 0.0);
+  for (std::size_t i = 1; i + 1 < n; ++i) {
+    cd a, b;
+    if (!h(i - 1, &a) || !h(i + 1, &b)) continue;
+    const double dw = 2 * std::numbers::pi * (pts[i + 1].f - pts[i - 1].f);
+    const double tau = std::abs(std::log(b / a)) / dw;
+    if (std::isfinite(tau)) raw[i] = tau;
+  }
+  std::vector<double> tau(n, 0.0), w;
+  for (std::size_t i = 0; i < n; ++i) {
+    w.clear();
+    for (std::size_t j = i >= 3 ? i - 3 : 0; j <= std::min(n - 1, i + 3); ++j) w.push_back(raw[j]);
+    std::nth_element(w.begin(), w.begin() + static_cast<std::ptrdiff_t>(w.size() / 2), w.end());
+    tau[i] = w[w.size() / 2];
+  }
+  const double step = n > 1 ? std::log(f_hi / f_lo) / static_cast<double>(n - 1) : 1.0;
+  return [tau, f_lo, step](double f) {
+    if (tau.empty() || !(f > 0)) return 0.0;
+    const double k = std::round(std::log(f / f_lo) / step);
+    return tau[static_cast<std::size_t>(std::clamp(k, 0.0, static_cast<double>(tau.size() - 1)))];
+  };
+}
+
 // The composite's frequencies from its windows (CompositeOptions), for the signal sets' spectral
 // matrices; eps_of(g, averages) is one window's random error from its interpolated matrix (the
 // single input's coherence, the two inputs' multiple coherence).
@@ -425,7 +460,6 @@ std::vector<CompositePoint> CombineWindows(const std::vector<SignalSet>& sets, s
   const auto [f_lo, f_hi] = CompositeBand(fs, sizes.front(), o);
   const std::size_t m = sets.front().size(), pairs = m * (m + 1) / 2;
   double band_lo = std::numeric_limits<double>::infinity(), band_hi = -band_lo;
-  std::vector<CompositePoint> out(static_cast<std::size_t>(o.points));
   std::vector<cd> g(pairs), sum(pairs), finest(pairs);
   // The inputs' auto-spectra in the packed matrix (row-major upper triangle; the output is last).
   std::vector<std::size_t> input_auto;
@@ -445,55 +479,69 @@ std::vector<CompositePoint> CombineWindows(const std::vector<SignalSet>& sets, s
     std::tie(band_lo, band_hi) =
         ExcitedBand(est.front().g, fs / static_cast<double>(est.front().n), f_lo, input_auto);
   }
-  for (int i = 0; i < o.points; ++i) {
-    CompositePoint& pt = out[static_cast<std::size_t>(i)];
-    pt.f = f_lo * std::pow(f_hi / f_lo, static_cast<double>(i) / (o.points - 1));
-    std::fill(sum.begin(), sum.end(), cd(0.0, 0.0));
-    double wsum = 0;
-    const bool have_finest = !est.empty() && at(est.front(), pt.f, &finest);
-    // Excited: inside the excited band (outside, below a sweep's start or beyond its end, what the
-    // estimate holds is a start-up, a lead's transient or the band's edge seen through a window's
-    // lobe: coherent, and not the response at f). Outside it, the longest window resolves the input
-    // best: a shorter window whose input power at f is kOwnPower times the longest's gathers it from
-    // the band through its wider lobe, and is left out.
-    pt.excited = !have_finest || (pt.f >= band_lo && pt.f <= band_hi);
-    // A single input's response by window, to test the shorter windows against the longest and to
-    // size the longest's own bias.
-    const double eps_finest = have_finest ? eps_of(finest.data(), est.front().averages) : NAN;
-    const auto response = [](const std::vector<cd>& v) { return v[1] / v[0].real(); };
-    const bool single = m == 2 && have_finest && std::isfinite(eps_finest) && std::abs(finest[0]) > 0;
-    // Its bias, as the next window's estimate shows it (Richardson: a window's resolution bias falls
-    // as its length grows, about as 1 / T; the next window is about half as long, so the longest's
-    // bias is about their difference, beyond what their random errors explain). Unknown (0) where
-    // the next window has no estimate.
-    pt.bias = 0;
-    if (single && est.size() > 1 && at(est[1], pt.f, &g)) {
-      const double eps_next = eps_of(g.data(), est[1].averages);
-      const cd hl = response(finest);
-      const double d = std::abs(response(g) - hl) / std::abs(hl);
-      if (std::isfinite(eps_next) && std::isfinite(d))
-        pt.bias = std::sqrt(std::max(0.0, d * d - eps_next * eps_next - eps_finest * eps_finest));
-    }
-    for (const Est& e : est) {
-      const bool longest = e.n == est.front().n;
-      if (!longest && !Resolves(o, e.n, fs, pt.f)) continue;
-      if (!at(e, pt.f, &g)) continue;
-      if (!longest && !pt.excited && std::any_of(input_auto.begin(), input_auto.end(), [&](std::size_t d) {
-            return g[d].real() > kOwnPower * finest[d].real();
-          }))
-        continue;
-      const double eps = eps_of(g.data(), e.averages);
-      if (!std::isfinite(eps) || eps <= 0) continue;
+  const auto combine = [&](const CompositeOptions& oo) {
+    std::vector<CompositePoint> out(static_cast<std::size_t>(oo.points));
+    for (int i = 0; i < o.points; ++i) {
+      CompositePoint& pt = out[static_cast<std::size_t>(i)];
+      pt.f = f_lo * std::pow(f_hi / f_lo, static_cast<double>(i) / (o.points - 1));
+      std::fill(sum.begin(), sum.end(), cd(0.0, 0.0));
+      double wsum = 0;
+      const bool have_finest = !est.empty() && at(est.front(), pt.f, &finest);
+      // Excited: inside the excited band (outside, below a sweep's start or beyond its end, what the
+      // estimate holds is a start-up, a lead's transient or the band's edge seen through a window's
+      // lobe: coherent, and not the response at f). Outside it, the longest window resolves the input
+      // best: a shorter window whose input power at f is kOwnPower times the longest's gathers it from
+      // the band through its wider lobe, and is left out.
+      pt.excited = !have_finest || (pt.f >= band_lo && pt.f <= band_hi);
+      // A single input's response by window, to test the shorter windows against the longest and to
+      // size the longest's own bias.
+      const double eps_finest = have_finest ? eps_of(finest.data(), est.front().averages) : NAN;
+      const auto response = [](const std::vector<cd>& v) { return v[1] / v[0].real(); };
+      const bool single = m == 2 && have_finest && std::isfinite(eps_finest) && std::abs(finest[0]) > 0;
+      // Its bias, as the next window's estimate shows it (Richardson: a window's resolution bias falls
+      // as its length grows, about as 1 / T; the next window is about half as long, so the longest's
+      // bias is about their difference, beyond what their random errors explain). Unknown (0) where
+      // the next window has no estimate.
+      pt.bias = 0;
+      if (single && est.size() > 1 && at(est[1], pt.f, &g)) {
+        const double eps_next = eps_of(g.data(), est[1].averages);
+        const cd hl = response(finest);
+        const double d = std::abs(response(g) - hl) / std::abs(hl);
+        if (std::isfinite(eps_next) && std::isfinite(d))
+          pt.bias = std::sqrt(std::max(0.0, d * d - eps_next * eps_next - eps_finest * eps_finest));
+      }
+      for (const Est& e : est) {
+        const bool longest = e.n == est.front().n;
+        if (!longest && !Resolves(oo, e.n, fs, pt.f)) continue;
+        if (!at(e, pt.f, &g)) continue;
+        if (!longest && !pt.excited && std::any_of(input_auto.begin(), input_auto.end(), [&](std::size_t d) {
+              return g[d].real() > kOwnPower * finest[d].real();
+            }))
+          continue;
+        const double eps = eps_of(g.data(), e.averages);
+        if (!std::isfinite(eps) || eps <= 0) continue;
 
-      const double weight = 1.0 / (eps * eps);
-      wsum += weight;
-      for (std::size_t p = 0; p < pairs; ++p) sum[p] += weight * g[p];
-      if (eps < pt.eps) pt.eps = eps, pt.averages = e.averages;
+        const double weight = 1.0 / (eps * eps);
+        wsum += weight;
+        for (std::size_t p = 0; p < pairs; ++p) sum[p] += weight * g[p];
+        if (eps < pt.eps) pt.eps = eps, pt.averages = e.averages;
+      }
+      if (wsum > 0) {
+        pt.g = sum;
+        for (cd& x : pt.g) x /= wsum;
+      }
     }
-    if (wsum > 0) {
-      pt.g = sum;
-      for (cd& x : pt.g) x /= wsum;
-    }
+    return out;
+  };
+  std::vector<CompositePoint> out = combine(o);
+  // Without a model's time scale (crossid frf), the response's own: where it changes fast, a short
+  // window's lobe averages it (a first order's magnitude, convex in f, comes out high), so the
+  // windows too short for the first pass's |d ln H / d omega| are left out, as a fit's start model
+  // would leave them out.
+  if (!o.time_scale && m == 2) {
+    CompositeOptions own = o;
+    own.time_scale = OwnTimeScale(out, f_lo, f_hi);
+    out = combine(own);
   }
   return out;
 }

@@ -2,9 +2,9 @@
 // models (first order with and without a delay, the SystemID plant's second order with its delay;
 // output noise from a few percent to half the output; sweeps that end far below the Nyquist
 // frequency), the composite estimated as the frequency-domain fit estimates it (its windows chosen
-// for the model's time scale), and every bin it reports (coherence >= 0.6, inside its excited band)
-// checked against the model's exact response: the share of bins whose magnitude and phase are both
-// within twice the stated error.
+// for the model's time scale) and as crossid frf does (for its own first estimate's), and every bin it
+// reports (coherence >= 0.6, inside its excited band) checked against the model's exact response: the share
+// of bins whose magnitude and phase are both within twice the stated error.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -25,7 +25,8 @@ struct Coverage {
 };
 
 template <typename M>
-Coverage Measure(const M& m, double rate, double f0, double f1, double duration, double noise, int seeds) {
+Coverage Measure(const M& m, double rate, double f0, double f1, double duration, double noise, int seeds,
+                 bool with_model = true) {
   test::SweepInput in;
   in.f0 = f0;
   in.f1 = f1;
@@ -33,7 +34,7 @@ Coverage Measure(const M& m, double rate, double f0, double f1, double duration,
   in.amplitude = 0.1;
   in.lead = 2;
   CompositeOptions o;
-  o.time_scale = [m](double f) { return ResponseTimeScale(ProcessModel(m), f); };
+  if (with_model) o.time_scale = [m](double f) { return ResponseTimeScale(ProcessModel(m), f); };
   Coverage c;
   for (int seed = 1; seed <= seeds; ++seed) {
     const Experiment e = test::ModelSweep(m, in, rate, noise, static_cast<std::uint64_t>(seed));
@@ -87,6 +88,18 @@ TEST(FrequencyCoverage, TheSystemIdPlantWithItsDelay) {
   p2.K = 45 / 1.6, p2.Tp1 = 1 / 1.6, p2.Tp2 = 0.024, p2.Td = 0.0075;
   Expect("400 Hz, 0.5-15 Hz, noise 0.05", Measure(p2, 400, 0.5, 15, 60, 0.05, 6));
   Expect("400 Hz, 0.5-15 Hz, noise 0.5", Measure(p2, 400, 0.5, 15, 60, 0.5, 8));
+}
+
+// Without a model (crossid frf): the composite's windows chosen for its own first estimate's time
+// scale, with the same coverage.
+TEST(FrequencyCoverage, WithoutAModel) {
+  const FirstOrderRate<> delayed{-2.3167, 0.033855, 0.02};
+  Expect("100 Hz, 0.2-8 Hz, 20 ms delay, noise 0.05", Measure(delayed, 100, 0.2, 8, 120, 0.05, 8, false));
+  Expect("50 Hz, 0.1-3.5 Hz, noise 0.02",
+         Measure(FirstOrderRate<>{-2.3167, 0.033855, 0.0}, 50, 0.1, 3.5, 120, 0.02, 8, false));
+  ProcessP2<> p2;
+  p2.K = 45 / 1.6, p2.Tp1 = 1 / 1.6, p2.Tp2 = 0.024, p2.Td = 0.0075;
+  Expect("400 Hz, 0.5-15 Hz, noise 0.5", Measure(p2, 400, 0.5, 15, 60, 0.5, 8, false));
 }
 
 }  // namespace

@@ -294,12 +294,15 @@ TEST(FrequencyResponse, CompositeFollowsAKnownFilterOverItsBand) {
 
 // CompositeOptions::time_scale: a window shorter than window_time_scales times it is left out at
 // that frequency; with a time scale that rules out every window but the longest, the composite is
-// the longest window's estimate alone, and with none it is the default composite.
+// the longest window's estimate alone, and with one of 0 it is every window wherever it reaches.
 TEST(FrequencyResponse, CompositeLeavesOutWindowsTooShortForTheTimeScale) {
   const double fs = 100;
   std::vector<double> u, y;
   LagRecord(11, 20000, 0.9, 0.05, &u, &y);
   CompositeOptions all, longest_only, one;
+  // Every window wherever it reaches: a time scale of 0 restricts none (without any, the composite
+  // takes its own first estimate's).
+  all.time_scale = [](double) { return 0.0; };
   one.windows = 1;
   longest_only.time_scale = [](double) { return 1e3; };  // no window is 100 000 s long
   const FrequencyResponseEstimate a = CompositeFrequencyResponse({{u, y}}, fs, all);
