@@ -324,6 +324,24 @@ int RunFrf(const po::variables_map& vm) {
         hq->bandwidth_phase_hz, hq->bandwidth_gain_hz, hq->f180_hz, hq->phase_delay_s,
         hq->note.empty() ? "" : " (" + hq->note + ")");
   }
+  // The composite's excited band (lib/frequency/response.h), when some points lie outside it.
+  std::size_t outside = 0;
+  double lo = INFINITY, hi = -INFINITY;
+  for (std::size_t k = 0; k < f.freq_hz.size(); ++k) {
+    if (!f.Excited(k)) {
+      ++outside;
+      continue;
+    }
+    lo = std::min(lo, f.freq_hz[k]);
+    hi = std::max(hi, f.freq_hz[k]);
+  }
+  if (outside > 0 && lo <= hi) {
+    std::cout << fmt::format(
+        "  excited {:.4g}-{:.4g} Hz (the input within 30 dB of its peak); the {} points outside are a "
+        "sweep's "
+        "start-up or its band's edge, reported, not fitted (--json: \"excited\")\n",
+        lo, hi, outside);
+  }
   std::cout << fmt::format("  {:>10} {:>9} {:>9} {:>7} {:>8} {:>8}\n", "f Hz", "|H| dB", "phase", "coh",
                            "err dB", "err deg");
   for (std::size_t k = 0; k < f.freq_hz.size(); ++k) {

@@ -1324,7 +1324,21 @@ TEST(CliFrf, JsonCsvAndErrorsOfTheFrequencyResponse) {
   // The composite (default): 200 log-spaced points.
   r = Crossid("frf " + log + " " + log + " --input ua --output p --json");
   ASSERT_EQ(r.status, 0) << r.err;
-  EXPECT_EQ(nlohmann::json::parse(r.out)["frequency_hz"].size(), 200u);
+  const auto c = nlohmann::json::parse(r.out);
+  EXPECT_EQ(c["frequency_hz"].size(), 200u);
+  // Its excited band (issue 28): the pilot's sweep ends at 3 Hz, so the top of the default band (to
+  // 12.5 Hz, half Nyquist) is outside it, its points reported, not fitted; the plain estimate's are
+  // all excited.
+  ASSERT_EQ(c["excited"].size(), 200u);
+  EXPECT_TRUE(c["excited"][100].get<bool>());
+  EXPECT_FALSE(c["excited"][199].get<bool>());
+  EXPECT_TRUE(j["excited"][128].get<bool>());
+  r = Crossid("frf " + log + " --input ua --output p");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("  excited 0."), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("points outside are a sweep's start-up or its band's edge, reported, not fitted"),
+            std::string::npos)
+      << r.out;
   // Errors: a missing channel names the file; options out of range and what is not built are usage.
   r = Crossid("frf " + log + " --input ua --output nope");
   EXPECT_EQ(r.status, 1);
