@@ -358,10 +358,6 @@ void FillFromSums(const SpectralSums& s, std::size_t k, FrequencyResponseEstimat
   out->coherence.push_back(sxx > 0 && syy > 0 ? std::min(1.0, std::norm(sxy) / (sxx * syy)) : 0.0);
 }
 
-// One frequency of a composite: its windows' density-scaled spectral matrices (the upper
-// triangle, SpectralSums' order) interpolated between two bins and weighted by 1 / eps^2, with the
-// best window's error and averages behind it (the windows share their data: taking the composite's
-// error as that of independent estimates would be optimistic). `g` is empty where no window counts.
 // A window's input power at a frequency beyond this many times the longest window's is leakage.
 constexpr double kOwnPower = 4.0;
 // An input density below this share of its largest in the band (30 dB down) does not excite.
@@ -391,6 +387,10 @@ std::pair<double, double> ExcitedBand(const std::vector<std::vector<cd>>& g, dou
   return {lo, hi};
 }
 
+// One frequency of a composite: its windows' density-scaled spectral matrices (the upper
+// triangle, SpectralSums' order) interpolated between two bins and weighted by 1 / eps^2, with the
+// best window's error and averages behind it (the windows share their data: taking the composite's
+// error as that of independent estimates would be optimistic). `g` is empty where no window counts.
 struct CompositePoint {
   double f = 0;
   bool excited = true;
@@ -463,7 +463,7 @@ std::vector<CompositePoint> CombineWindows(const std::vector<SignalSet>& sets, s
   std::vector<cd> g(pairs), sum(pairs), finest(pairs);
   // The inputs' auto-spectra in the packed matrix (row-major upper triangle; the output is last).
   std::vector<std::size_t> input_auto;
-  for (std::size_t a = 0; a + 1 < m; ++a) input_auto.push_back(a * m - a * (a - 1) / 2);
+  for (std::size_t a = 0; a + 1 < m; ++a) input_auto.push_back(SpectralSums::Pair(m, a, a));
   // One window's matrix at f, linearly interpolated between its bins; false where it has none.
   const auto at = [&](const Est& e, double f, std::vector<cd>* into) {
     const double df = fs / static_cast<double>(e.n);
@@ -481,9 +481,9 @@ std::vector<CompositePoint> CombineWindows(const std::vector<SignalSet>& sets, s
   }
   const auto combine = [&](const CompositeOptions& oo) {
     std::vector<CompositePoint> out(static_cast<std::size_t>(oo.points));
-    for (int i = 0; i < o.points; ++i) {
+    for (int i = 0; i < oo.points; ++i) {
       CompositePoint& pt = out[static_cast<std::size_t>(i)];
-      pt.f = f_lo * std::pow(f_hi / f_lo, static_cast<double>(i) / (o.points - 1));
+      pt.f = f_lo * std::pow(f_hi / f_lo, static_cast<double>(i) / (oo.points - 1));
       std::fill(sum.begin(), sum.end(), cd(0.0, 0.0));
       double wsum = 0;
       const bool have_finest = !est.empty() && at(est.front(), pt.f, &finest);
@@ -493,8 +493,7 @@ std::vector<CompositePoint> CombineWindows(const std::vector<SignalSet>& sets, s
       // best: a shorter window whose input power at f is kOwnPower times the longest's gathers it from
       // the band through its wider lobe, and is left out.
       pt.excited = !have_finest || (pt.f >= band_lo && pt.f <= band_hi);
-      // A single input's response by window, to test the shorter windows against the longest and to
-      // size the longest's own bias.
+      // A single input's response by window, to size the longest window's own bias.
       const double eps_finest = have_finest ? eps_of(finest.data(), est.front().averages) : NAN;
       const auto response = [](const std::vector<cd>& v) { return v[1] / v[0].real(); };
       const bool single = m == 2 && have_finest && std::isfinite(eps_finest) && std::abs(finest[0]) > 0;
@@ -520,7 +519,6 @@ std::vector<CompositePoint> CombineWindows(const std::vector<SignalSet>& sets, s
           continue;
         const double eps = eps_of(g.data(), e.averages);
         if (!std::isfinite(eps) || eps <= 0) continue;
-
         const double weight = 1.0 / (eps * eps);
         wsum += weight;
         for (std::size_t p = 0; p < pairs; ++p) sum[p] += weight * g[p];
