@@ -420,7 +420,7 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
     return FitPercent(e.y, SimulateWithEstimatedInitialState(e, job.structure, ff.model));
   };
   std::vector<double> fits;
-  for (const Experiment& e : ex) fits.push_back(verify(e));
+  for (std::size_t i = 0; i < ex.size(); ++i) fits.push_back(FitPercent(ex[i].y, ff.simulated[i]));
   std::vector<std::pair<std::string, double>> held_out;
   if (vm.count("verify")) {
     for (const auto& path : vm["verify"].as<std::vector<std::string>>()) {

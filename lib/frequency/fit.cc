@@ -262,11 +262,11 @@ std::vector<std::size_t> FittedFrequencies(const std::vector<Experiment>& ex, co
 
 using WeightedCost = ceres::DynamicNumericDiffCostFunction<Residuals, ceres::CENTRAL>;
 
-std::unique_ptr<WeightedCost> MakeCost(const FrequencyResponseEstimate& r, const std::vector<std::size_t>& at,
-                                       const Layout& l, const ProcessModel& like, const Intersample& hold) {
-  auto cost = std::make_unique<WeightedCost>(new Residuals{r, at, l, like, hold});
-  cost->AddParameterBlock(static_cast<int>(l.free.size()));
-  cost->SetNumResiduals(static_cast<int>(2 * at.size()));
+// Ceres' cost function of the residuals (a copy of them: Ceres owns its functor).
+std::unique_ptr<WeightedCost> MakeCost(const Residuals& res) {
+  auto cost = std::make_unique<WeightedCost>(new Residuals(res));
+  cost->AddParameterBlock(static_cast<int>(res.l.free.size()));
+  cost->SetNumResiduals(static_cast<int>(2 * res.at.size()));
   return cost;
 }
 
@@ -510,8 +510,8 @@ FrequencyFitResult FitOnResponse(const std::vector<Experiment>& ex, const ModelS
   out.hold = Intersample{ex[0].h, s.zero_order_hold};
   std::vector<double> given(l.free.size());
   for (std::size_t k = 0; k < l.free.size(); ++k) given[k] = l.full[l.free[k]];
-  const auto cost = MakeCost(r, at, l, start, out.hold);
   const Residuals exact{r, at, l, start, out.hold};
+  const auto cost = MakeCost(exact);
   std::vector<std::vector<double>> xs{given};
   if (o.grid_starts > 0) {
     for (auto& x : GridStarts(exact, l, start, given, out.band_lo_hz, out.band_hi_hz, o.grid_starts))
@@ -587,13 +587,10 @@ FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& ex, const M
   }
   JudgeFrequencyFit(o, &out);
   // The time domain's rule for the flights' regimes, on the residual of the fitted model.
-  if (std::any_of(ex.begin(), ex.end(), [](const Experiment& e) { return !e.irregular.empty(); })) {
-    std::vector<std::vector<double>> simulated;
-    for (const Experiment& e : ex) simulated.push_back(SimulateWithEstimatedInitialState(e, s, out.model));
-    std::vector<FitProblem> regime;
-    JudgeRegimes(ex, simulated, &regime, &out.warnings);
-    out.problems.insert(out.problems.begin(), regime.begin(), regime.end());
-  }
+  for (const Experiment& e : ex) out.simulated.push_back(SimulateWithEstimatedInitialState(e, s, out.model));
+  std::vector<FitProblem> regime;
+  JudgeRegimes(ex, out.simulated, &regime, &out.warnings);
+  out.problems.insert(out.problems.begin(), regime.begin(), regime.end());
   return out;
 }
 

@@ -111,6 +111,9 @@ struct FrequencyFitResult {
   std::vector<FitProblem> problems;
   /// The irregular stretches left in (fit/regime_verdict.h), each naming its log.
   std::vector<FitWarning> warnings;
+  /// Each experiment simulated with the fitted model from its estimated initial state (the
+  /// time-domain verification, and the regime verdict's residual).
+  std::vector<std::vector<double>> simulated;
   bool IsUsable() const { return problems.empty(); }
 };
 
