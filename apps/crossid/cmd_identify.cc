@@ -174,6 +174,9 @@ std::string WhatToDo(const FitJob& job, const FitProblem& p) {
     case FitProblem::Kind::kInputDependent:
       return list({channels, more, "fly a longer sweep"}) + "; nothing written";
     case FitProblem::Kind::kUndetermined:
+      if (p.message.find("below one sample") != std::string::npos)  // verdict.h: a lag the rate cannot see
+        return process ? "fit a --structure with one pole fewer, or sample faster; nothing written"
+                       : "sample faster; nothing written";
       return "fly a longer or stronger sweep of this axis, or fit several logs together; nothing written";
     case FitProblem::Kind::kAboveMaximumCost:
       return "";
@@ -243,7 +246,14 @@ YAML::Node VehicleUpdate(const FitJob& job, const FitResult& r, const FitRecord&
         } else if constexpr (std::is_same_v<M, RotorThrust<>>) {
           sec = RotorThrustKeys(m, sd, with_delay, rec);
         } else if constexpr (requires { M::kStructure; }) {
-          sec = ProcessSection(m, sd, with_delay, job.spec.equation, job.spec.input, job.spec.output, rec);
+          if (IsReduced(m)) {  // P1 with its lag below a sample: written as the P0 it reduces to
+            const ProcessModel gain = Reduced(m);
+            const std::vector<double> s = ParameterValues(sd);  // K, Tp1 (none), Td
+            sec = ProcessSection(gain, WithParameterValues(gain, {s.front(), s.back()}), with_delay,
+                                 with_delay ? "P0D" : "P0", job.spec.input, job.spec.output, rec);
+          } else {
+            sec = ProcessSection(m, sd, with_delay, job.spec.equation, job.spec.input, job.spec.output, rec);
+          }
         } else {
           sec = YawTorqueKeys(m, sd, rec);
         }
@@ -285,6 +295,9 @@ nlohmann::json FitJson(const FitJob& job, const FitResult& r, const std::vector<
   j["noise_std"] = r.noise_std;
   j["iterations"] = r.iterations;
   j["usable"] = r.IsUsable();
+  // A one-pole model whose lag is below a sample and undetermined: fitted and written as the gain
+  // with a delay it reduces to (tau 0; a process model as P0 / P0D).
+  j["reduced"] = IsReduced(r.model);
   std::vector<std::string> decided;
   for (const auto& p : r.problems) decided.push_back(p.Test());
   if (decided.empty())

@@ -113,6 +113,11 @@ InitialCondition InitialCondition::FromPacked(const std::vector<double>& packed)
 
 std::vector<double> SimulateWithEstimatedInitialState(const Experiment& e, const ModelStructure& s,
                                                       const ProcessModel& model, InitialCondition* ic) {
+  if (IsReduced(model)) {  // a one-pole model with its time constant 0: the gain with a delay
+    ModelStructure gain = s;
+    gain.kind = KindOf<ProcessP0<>>();
+    return SimulateWithEstimatedInitialState(e, gain, Reduced(model), ic);
+  }
   if (OffsetInInitialState(s.kind) && s.estimate_offsets) {
     ModelStructure without = s;
     without.estimate_offsets = false;
@@ -244,6 +249,53 @@ void RequireCompleteSamples(const Experiment& e) {
   }
 }
 
+namespace {
+
+// A one-pole fit whose time constant came out below one sample without the data determining it
+// (verdict.cc's BelowOneSample warning): issue 28's reduced model.
+bool ReducesToGain(const ModelStructure& s, const FitResult& r) {
+  if (!(s.kind == ModelKind::kFirstOrder || s.kind == KindOf<ProcessP1<>>())) return false;
+  return std::any_of(r.warnings.begin(), r.warnings.end(),
+                     [](const FitWarning& w) { return w.kind == FitWarning::Kind::kBelowOneSample; });
+}
+
+// The same data fitted as the gain with a delay the one-pole model reduces to (P0, its delay
+// estimated or fixed as the first order's), with that fit's own uncertainties and verdict, and the
+// model given back in the declared type with its time constant 0 (Reduced, model/models.h): K and
+// the delay are what the data determine; the lag below a sample is not written as a number.
+FitResult FitAsGainWithDelay(const std::vector<Experiment>& ex, const ModelStructure& s, const FitOptions& o,
+                             const FitResult& full) {
+  ModelStructure gain = s;
+  gain.kind = KindOf<ProcessP0<>>();
+  FitResult r = FitProcessModel(ex, gain, o);
+  const std::vector<ParameterInfo> declared = DeclaredParameters(full.model);  // K, tau, delay
+  const std::string delay_name(declared.back().name);
+  auto in_declared = [&](const ProcessModel& p0, double tau) {
+    const std::vector<double> v = ParameterValues(p0);  // K, Td
+    return WithParameterValues(full.model, {v[0], tau, v[1]});
+  };
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  r.model = in_declared(r.model, 0.0);
+  r.model_std = in_declared(r.model_std, nan);
+  r.model_std_white = in_declared(r.model_std_white, nan);
+  for (ParameterEstimate& p : r.parameters)
+    if (p.name == ProcessP0<>::kDelayName) p.name = delay_name;
+  const ParameterEstimate& tau = full.parameters[1];
+  r.warnings.insert(
+      r.warnings.begin(),
+      {FitWarning::Kind::kBelowOneSample,
+       fmt::format(
+           "{} = {:.3g} ms +- {:.2g} ms is below one sample ({:.3g} ms) and not determined by the "
+           "data: the output follows the input within a sample, so the model is the gain{} it reduces "
+           "to ({} = 0), fitted as such",
+           tau.name, 1000 * tau.value, 1000 * tau.std, 1000 * ex[0].h,
+           s.estimate_delay ? " with a delay" : "", tau.name),
+       tau.name, ""});
+  return r;
+}
+
+}  // namespace
+
 FitResult FitProcessModel(const std::vector<Experiment>& ex, const ModelStructure& s, const FitOptions& o) {
   std::string why;
   if (!o.IsValid(&why)) throw Error(why);
@@ -272,6 +324,7 @@ FitResult FitProcessModel(const std::vector<Experiment>& ex, const ModelStructur
     return FitProcessModel(ex, without, o);
   }
   FitResult res = OpsOf(s.kind).fit(ex, s, o);
+  if (ReducesToGain(s, res)) return FitAsGainWithDelay(ex, s, o, res);
   // A segment that is not one regime comes first: the other problems follow from it.
   std::vector<FitProblem> regime;
   JudgeRegimes(ex, res.simulated, &regime, &res.warnings);

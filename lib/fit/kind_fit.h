@@ -32,7 +32,8 @@ constexpr double kFunctionTolerance = 1e-14, kGradientTolerance = 1e-14, kParame
 
 template <ModelKind Kind>
 VerdictModel VerdictModelOf(const ModelStructure& s, double h, double tau_min) {
-  return {Traits<Kind>::Declared(), Traits<Kind>::DelayName(), s.estimate_delay, h, tau_min};
+  constexpr bool kReduces = Kind == ModelKind::kFirstOrder || Kind == KindOf<ProcessP1<>>();
+  return {Traits<Kind>::Declared(), Traits<Kind>::DelayName(), s.estimate_delay, h, tau_min, kReduces};
 }
 
 // The start's grid: at each time constant of the grid and each delay, the parameters that enter

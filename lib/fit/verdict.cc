@@ -21,7 +21,9 @@ std::vector<int> TimeConstants(const VerdictModel& m) {
 }
 
 // A time constant below one sample (at its lower bound, or not told from zero): the output follows
-// the input within a sample, and the model is read as one with fewer lags.
+// the input within a sample, and the model reads as one with one lag fewer. A one-pole model is
+// then fitted again as the gain with a delay (the estimator's FitAsGainWithDelay, on this warning);
+// any other model's such lag would be written as a number the data do not give: a refusal.
 std::vector<bool> BelowOneSample(const VerdictModel& m, double delay, const FitOptions& o, FitResult* res) {
   const std::size_t np = m.declared.size();
   std::vector<bool> below(np, false);
@@ -30,18 +32,24 @@ std::vector<bool> BelowOneSample(const VerdictModel& m, double delay, const FitO
     if (!(pe.value < m.h)) continue;
     if (!(pe.value <= m.tau_min * 1.001 || !(pe.std <= o.max_relative_std * pe.value))) continue;
     below[static_cast<std::size_t>(i)] = true;
-    const ParameterEstimate& k = res->parameters[0];
-    const std::string reduced =
-        np == 2 ? fmt::format(
-                      "the output follows the input within a sample: the model reduces to a gain "
-                      "{} = {:.4g} +- {:.2g}{}",
-                      k.name, k.value, k.std,
-                      m.estimate_delay ? fmt::format(" with a delay of {:.3g} ms", 1000 * delay) : "")
-                : std::string("the model reduces to one pole (or try --tie-poles)");
-    res->warnings.push_back({FitWarning::Kind::kBelowOneSample,
-                             fmt::format("{} = {:.3g} ms is below one sample ({:.3g} ms) here: {}", pe.name,
-                                         1000 * pe.value, 1000 * m.h, reduced),
-                             pe.name, ""});
+    const std::string what = fmt::format("{} = {:.3g} ms +- {:.2g} ms is below one sample ({:.3g} ms)",
+                                         pe.name, 1000 * pe.value, 1000 * pe.std, 1000 * m.h);
+    if (m.reduces_to_gain) {
+      const ParameterEstimate& k = res->parameters[0];
+      res->warnings.push_back(
+          {FitWarning::Kind::kBelowOneSample,
+           fmt::format("{} here: the output follows the input within a sample: the model reduces to a gain "
+                       "{} = {:.4g} +- {:.2g}{}",
+                       what, k.name, k.value, k.std,
+                       m.estimate_delay ? fmt::format(" with a delay of {:.3g} ms", 1000 * delay) : ""),
+           pe.name, ""});
+    } else {
+      res->problems.push_back(
+          {Problem::kUndetermined,
+           fmt::format("{} and not determined by this data: the model reduces to one with a pole fewer, "
+                       "which is the model to fit",
+                       what)});
+    }
   }
   return below;
 }

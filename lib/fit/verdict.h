@@ -40,6 +40,10 @@ struct VerdictModel {
   bool estimate_delay = false;
   double h = 0;        ///< sample interval, s
   double tau_min = 0;  ///< the time constants' lower bound, s
+  /// A one-pole model (FirstOrderRate, P1) that the estimator fits again as the gain with a delay
+  /// when its lag is below a sample and undetermined (FitProcessModel); any other model's such lag
+  /// is a refusal: it is written as no number.
+  bool reduces_to_gain = false;
 };
 
 /// The noise the residuals show, for the covariances: the noise model, the residual variance (its
@@ -73,8 +77,10 @@ void SetEstimates(const VerdictModel& m, const std::vector<double>& p, double de
                   FitResult* res);
 
 /// The verdict on what the data allow, after SetEstimates: a sign the physics fixes, residuals that
-/// depend on the input, time constants below one sample (a warning: the model reads as one with
-/// fewer lags), parameters the data do not determine, and the fit bar.
+/// depend on the input, time constants below one sample that the data do not determine (a warning
+/// for a model that reduces to the gain with a delay, which the estimator then fits; a refusal
+/// naming the model with one pole fewer otherwise), parameters the data do not determine, and the
+/// fit bar.
 void AddVerdict(const VerdictModel& m, double delay, const FitOptions& o, FitResult* res);
 
 }  // namespace crossid

@@ -188,6 +188,16 @@ std::complex<double> BrokenLoopResponse(const ControlGains& gains, const GyroPla
       : loop == AttitudeLoop::kPitch ? &gains.pitch
                                      : &gains.heading;
   const double T = 1.0 / loop_rate_hz;
+  const C z = std::exp(C(0.0, w * T));
+  const C integral = g->ki * T / (1.0 - 1.0 / z);
+  const C delay = std::exp(C(0.0, -w * rate->delay));
+  if (rate->tau == 0) {
+    // The gain with a delay (Reduced, model/models.h): the rate K u follows the held input at once,
+    // the angle integrates it, K T u per step; sampled at the step's start the rate is the input
+    // before (the limit tau -> 0 of the first order below).
+    const C angle = rate->K * T / (z - 1.0), rate_sampled = rate->K / z;
+    return Sign(rate->K) * ((g->kp + integral) * angle + g->kd * rate_sampled) * delay;
+  }
   // The plant from the held input to the sampled angle and rate, exactly (zero-order hold): the
   // rate model's (A, B) with the angle its integral, x = [angle, rate], over one step.
   Eigen::Matrix<double, 1, 1> a, b;
@@ -200,14 +210,12 @@ std::complex<double> BrokenLoopResponse(const ControlGains& gains, const GyroPla
   const FohDiscrete<double, 2, 1> held = DiscretiseFoh<double, 2, 1>(A, B, T);  // g0: the held input's
   const Eigen::Matrix2d& phi = held.phi;
   const Eigen::Vector2d gamma = held.g0;
-  const C z = std::exp(C(0.0, w * T));
   const Eigen::Vector2cd x =
       (z * Eigen::Matrix2cd::Identity() - phi.cast<C>()).partialPivLu().solve(gamma.cast<C>());  // per unit u
   // Pid::Update on the sampled error -angle and its rate -rate: kp e + kd (measured error rate) +
   // the integral advanced by ki e T each step; the rate model's delay as e^-jw delay.
-  const C integral = g->ki * T / (1.0 - 1.0 / z);
   const C l = (g->kp + integral) * x(0) + g->kd * x(1);
-  return Sign(rate->K) * l * std::exp(C(0.0, -w * rate->delay));
+  return Sign(rate->K) * l * delay;
 }
 
 }  // namespace crossid

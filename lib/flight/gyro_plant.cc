@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 namespace crossid {
 namespace {
@@ -16,6 +17,14 @@ template <typename Model>
 Eigen::Matrix<double, Model::kStates, 1> SingleInputDerivative(
     const Model& m, const Eigen::Matrix<double, Model::kStates, 1>& x, double u) {
   return Derivative(m, x, Eigen::Matrix<double, 1, 1>(u));
+}
+
+// A first-order rate model's rate and its state's derivative at state x and (delayed) input u. With
+// tau 0, the gain with a delay that identify writes for a lag below one sample (Reduced,
+// model/models.h), the rate follows the input at once and its state is not used.
+std::pair<double, double> FirstOrderRateAt(const FirstOrderRate<>& m, double x, double u) {
+  if (m.tau == 0) return {m.K * u, 0.0};
+  return {x, SingleInputDerivative(m, Eigen::Matrix<double, 1, 1>(x), u)(0)};
 }
 }  // namespace
 
@@ -54,6 +63,22 @@ GyroInputs GyroPlant::Delayed(double t, double delay, bool left_limit) const {
   return history_.front().in;
 }
 
+Eigen::Vector3d GyroPlant::CruiseRates(const Vec& x, double t, bool left_limit, Vec* dx) const {
+  const GyroInputs a = Delayed(t, p_.cruise_roll_rate.delay, left_limit),
+                   b = Delayed(t, p_.cruise_pitch_rate.delay, left_limit),
+                   c = Delayed(t, p_.cruise_yaw_rate.delay, left_limit);
+  const auto [pr, pd] = FirstOrderRateAt(p_.cruise_roll_rate, x(6), a.ua - p_.ua0);   // 4.18
+  const auto [qr, qd] = FirstOrderRateAt(p_.cruise_pitch_rate, x(7), b.ue - p_.ue0);  // 4.19
+  const auto [rr, rd] = FirstOrderRateAt(p_.cruise_yaw_rate, x(8), c.ur - p_.ur0);    // 4.20
+  if (dx) dx->segment<3>(6) = Eigen::Vector3d(pd, qd, rd);
+  return {pr, qr, rr};
+}
+
+double GyroPlant::HoverYawRate(const Vec& x, double t) const {
+  const GyroInputs uy = Delayed(t, p_.hover_yaw_rate.delay);
+  return FirstOrderRateAt(p_.hover_yaw_rate, x(10), uy.ur - p_.ur0).first;
+}
+
 GyroPlant::Vec GyroPlant::Derivative(const Vec& x, double t, const Eigen::Vector3d& wind,
                                      bool left_limit) const {
   const auto Delayed = [&](double at, double delay) { return GyroPlant::Delayed(at, delay, left_limit); };
@@ -65,23 +90,19 @@ GyroPlant::Vec GyroPlant::Derivative(const Vec& x, double t, const Eigen::Vector
                      uy = Delayed(t, p_.hover_yaw_rate.delay);
     dx.segment<2>(6) = SingleInputDerivative(p_.hover_roll, x.segment<2>(6), ur.ua - p_.ua0);
     dx.segment<2>(8) = SingleInputDerivative(p_.hover_pitch, x.segment<2>(8), up.ue - p_.ue0);
-    dx.segment<1>(10) = SingleInputDerivative(p_.hover_yaw_rate, x.segment<1>(10), uy.ur - p_.ur0);
+    const auto [r, rdot] = FirstOrderRateAt(p_.hover_yaw_rate, x(10), uy.ur - p_.ur0);
+    dx(10) = rdot;
     phi = p_.phi0 + x(6);
     theta = p_.theta0 + x(8);
     // psi' from eq. 3.16 with the body yaw rate r of the model and the body q implied by
     // theta' = cos(phi) q - sin(phi) r.
-    const double r = x(10);
     const double q = (x(9) + std::sin(phi) * r) / std::cos(phi);
     dx(11) = (std::sin(phi) * q + std::cos(phi) * r) / std::cos(theta);
   } else {
-    const GyroInputs a = Delayed(t, p_.cruise_roll_rate.delay), b = Delayed(t, p_.cruise_pitch_rate.delay),
-                     c = Delayed(t, p_.cruise_yaw_rate.delay);
-    dx.segment<1>(6) = SingleInputDerivative(p_.cruise_roll_rate, x.segment<1>(6), a.ua - p_.ua0);   // 4.18
-    dx.segment<1>(7) = SingleInputDerivative(p_.cruise_pitch_rate, x.segment<1>(7), b.ue - p_.ue0);  // 4.19
-    dx.segment<1>(8) = SingleInputDerivative(p_.cruise_yaw_rate, x.segment<1>(8), c.ur - p_.ur0);    // 4.20
+    const Eigen::Vector3d rate = CruiseRates(x, t, left_limit, &dx);  // 4.18-4.20
     phi = x(9);
     theta = x(10);
-    const double pr = x(6), qr = x(7), rr = x(8);
+    const double pr = rate(0), qr = rate(1), rr = rate(2);
     dx(9) = pr + std::sin(phi) * std::tan(theta) * qr + std::cos(phi) * std::tan(theta) * rr;  // eq. 3.16
     dx(10) = std::cos(phi) * qr - std::sin(phi) * rr;
     dx(11) = (std::sin(phi) * qr + std::cos(phi) * rr) / std::cos(theta);
@@ -143,7 +164,7 @@ void GyroPlant::UpdateOutputs(const Eigen::Vector3d& wind) {
     theta = p_.theta0 + x_(8);
     // Body rates from the Euler rates (inverse of eq. 3.16).
     const double phid = x_(7), thetad = x_(9);
-    const double r = x_(10);
+    const double r = HoverYawRate(x_, t_);
     const double q = (thetad + std::sin(phi) * r) / std::cos(phi);
     const double psid = (std::sin(phi) * q + std::cos(phi) * r) / std::cos(theta);
     const double p = phid - std::sin(theta) * psid;
@@ -151,7 +172,7 @@ void GyroPlant::UpdateOutputs(const Eigen::Vector3d& wind) {
   } else {
     phi = x_(9);
     theta = x_(10);
-    o.rate = x_.segment<3>(6);
+    o.rate = CruiseRates(x_, t_, false, nullptr);
   }
   o.eul = {phi, theta, psi};
   const Eigen::Matrix3d R = RotationBodyToNed(phi, theta, psi);

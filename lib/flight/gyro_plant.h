@@ -82,6 +82,11 @@ class GyroPlant {
   /// The input that had taken effect by t - delay (just before it, with `left_limit`).
   GyroInputs Delayed(double t, double delay, bool left_limit = false) const;
   void UpdateOutputs(const Eigen::Vector3d& wind);
+  /// Cruise mode's body rates p, q, r at t (eqs. 4.18-4.20), and their states' derivatives into dx
+  /// when given; a rate model with tau 0 follows its delayed input at once.
+  Eigen::Vector3d CruiseRates(const Vec& x, double t, bool left_limit, Vec* dx) const;
+  /// Hover mode's yaw rate at t (eq. 4.17).
+  double HoverYawRate(const Vec& x, double t) const;
 
   GyroPlantParams p_;
   GyroMode mode_;

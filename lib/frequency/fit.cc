@@ -570,7 +570,15 @@ FrequencyFitResult FitFrequencyDomain(const std::vector<Experiment>& ex, const M
     throw Error(ex[0].source,
                 "the yaw model's response is conditioned on its second input (p q), not "
                 "taken from a reference: fit it without --reference");
-  FrequencyFitResult out = FitOnResponse(ex, s, start, o, two_inputs);
+  // A time-domain estimate reduced to the gain with a delay (its lag below a sample, 0: Reduced,
+  // model/models.h) starts the one-pole fit at half a sample, where its time constant is positive.
+  ProcessModel first = start;
+  if (IsReduced(start)) {
+    std::vector<double> v = ParameterValues(start);  // K, tau, delay
+    v[1] = ex[0].h / 2;
+    first = WithParameterValues(start, v);
+  }
+  FrequencyFitResult out = FitOnResponse(ex, s, first, o, two_inputs);
   // A grid's start won: the response's windows were chosen for a start the data do not support.
   // The kept model is fitted again on the response whose windows follow it (the last start,
   // "refit"), so that neither the response nor the fit depends on a bad start.

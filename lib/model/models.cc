@@ -11,6 +11,13 @@ constexpr bool kHasDelay = requires(M m) {
   M::kDelayName;
 };
 
+ProcessModel GainWithDelay(double K, double delay) {
+  ProcessP0<> p;
+  p.K = K;
+  p.Td = delay;
+  return p;
+}
+
 }  // namespace
 
 std::vector<ParameterInfo> DeclaredParameters(const ProcessModel& model) {
@@ -130,17 +137,33 @@ const char* ProcessStructureSyntax() {
          "P2)";
 }
 
+ProcessModel Reduced(const ProcessModel& model) {
+  return std::visit(
+      [&](const auto& m) -> ProcessModel {
+        using M = std::decay_t<decltype(m)>;
+        if constexpr (std::is_same_v<M, FirstOrderRate<>>) {
+          if (m.tau == 0) return GainWithDelay(m.K, m.delay);
+        } else if constexpr (std::is_same_v<M, ProcessP1<>>) {
+          if (m.Tp1 == 0) return GainWithDelay(m.K, m.Td);
+        }
+        return model;
+      },
+      model);
+}
+
+bool IsReduced(const ProcessModel& m) { return Reduced(m).index() != m.index(); }
+
 std::complex<double> FrequencyResponse(const ProcessModel& model, double w) {
-  return std::visit([w](const auto& m) { return FrequencyResponse(m, w); }, model);
+  return std::visit([w](const auto& m) { return FrequencyResponse(m, w); }, Reduced(model));
 }
 
 std::complex<double> DiscreteFrequencyResponse(const ProcessModel& model, double w, double h, bool zoh) {
-  return std::visit([&](const auto& m) { return DiscreteFrequencyResponse(m, w, h, zoh); }, model);
+  return std::visit([&](const auto& m) { return DiscreteFrequencyResponse(m, w, h, zoh); }, Reduced(model));
 }
 
 std::vector<std::complex<double>> DiscreteFrequencyResponses(const ProcessModel& model,
                                                              std::span<const double> w, double h, bool zoh) {
-  return std::visit([&](const auto& m) { return DiscreteFrequencyResponses(m, w, h, zoh); }, model);
+  return std::visit([&](const auto& m) { return DiscreteFrequencyResponses(m, w, h, zoh); }, Reduced(model));
 }
 
 }  // namespace crossid

@@ -565,6 +565,14 @@ std::vector<double> ParameterValues(const ProcessModel& m);
 /// known constants are kept. Throws std::invalid_argument for a vector of the wrong size.
 ProcessModel WithParameterValues(const ProcessModel& like, const std::vector<double>& values);
 
+/// A one-pole model (FirstOrderRate, P1) whose time constant is 0 is the gain with a delay it
+/// reduces to: the P0 with that gain and delay (how identify writes a lag below one sample that the
+/// data cannot determine, docs/identification.md). Every other model is returned as it is. What
+/// simulates or evaluates a model read from a vehicle file goes through it.
+ProcessModel Reduced(const ProcessModel& m);
+/// Whether Reduced(m) is another model than m.
+bool IsReduced(const ProcessModel& m);
+
 /// The model's delay and its frequency response, whichever model it is.
 double DelayOf(const ProcessModel& m);
 /// The model's slowest time constant, s (the residual tests' time scale): the largest of its

@@ -126,7 +126,8 @@ Inertia ReadInertia(const Reader& r, const YAML::Node& n, const std::string& key
 // A model's section, read from the model's declared parameters (lib/model/models.h): a gain or a
 // zero any number, a time constant or a damping ratio positive, the delay optional (0) and not
 // negative; of poles that may be listed in any order, those after the first may be left out (tied
-// to it, as Table 3.7 gives the hover poles).
+// to it, as Table 3.7 gives the hover poles). A first-order rate's tau may be 0: the gain with a
+// delay that identify writes for a lag below one sample (Reduced, model/models.h).
 template <typename M>
 M ReadModel(const Reader& r, const YAML::Node& n, const std::string& key) {
   CheckStatistics(r, n, key);
@@ -145,7 +146,8 @@ M ReadModel(const Reader& r, const YAML::Node& n, const std::string& key) {
         if (first_pole && kInterchangeable) {
           v[i] = r.Optional(n, key, name.c_str(), Sign::kPositive).value_or(*first_pole);
         } else {
-          v[i] = r.Required(n, key, name.c_str(), Sign::kPositive);
+          v[i] = r.Required(n, key, name.c_str(),
+                            std::is_same_v<M, FirstOrderRate<>> ? Sign::kNonNegative : Sign::kPositive);
           if (!first_pole) first_pole = v[i];
         }
         break;

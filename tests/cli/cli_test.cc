@@ -287,6 +287,50 @@ TEST(CliIdentify, GyroHoverAndCruiseWriteTheirSections) {
   EXPECT_NE(yaml.find("mass: 1.37"), std::string::npos);
 }
 
+// Issue 28's reduced model, end to end: a roll rate loop far faster than the 50 Hz log (tau 2 ms)
+// is written as the gain with its delay (tau 0, the std of K and delay only), and the file is then
+// validated on another flight, its margins computed and flown in the flight core.
+TEST(CliIdentify, ALagBelowOneSampleIsWrittenAsTheGainWithADelayAndUsedDownstream) {
+  crossid::test::TempDir dir;
+  const std::string v = dir.File("v.yaml");
+  crossid::test::WriteText(v, crossid::test::ReadText(kData + "/vehicles/thesis.yaml"));
+  const std::string fit = Synth(dir, "cruise-roll", "--tau 0.002 --delay 0.03 --seed 3");
+  CmdResult r = Crossid("identify gyro --mode cruise --axis roll --delay " + fit + " -p " + v + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(j["reduced"].get<bool>());
+  EXPECT_FALSE(j["parameters"].contains("tau"));
+  const double K = j["parameters"]["K"]["value"].get<double>(),
+               sK = j["parameters"]["K"]["std"].get<double>();
+  const double d = j["parameters"]["delay"]["value"].get<double>();
+  EXPECT_NEAR(K, -2.3167, std::max(3 * sK, 0.01));
+  EXPECT_NEAR(d, 0.032, 0.003);  // the delay and the lag it stands for
+  EXPECT_NE(r.err.find("and not determined by the data: the output follows the input within a sample, so the "
+                       "model is the gain with a delay it reduces to (tau = 0), fitted as such"),
+            std::string::npos)
+      << r.err;
+  const std::string yaml = crossid::test::ReadText(v);
+  EXPECT_NE(yaml.find("roll_rate: {K: -2.3"), std::string::npos) << yaml;
+  const std::string line = yaml.substr(yaml.find("roll_rate: {K:"), 200);
+  EXPECT_NE(line.find(", tau: 0, delay: 0.03"), std::string::npos) << line;
+  EXPECT_EQ(line.substr(line.find("std: {")).find("tau"), std::string::npos) << line;
+  // Downstream: another flight of the same loop validates, the margins and a flight run.
+  const std::string other = dir.File("other.log");
+  ASSERT_EQ(
+      std::system(
+          fmt::format("'{}' cruise-roll {} --tau 0.002 --delay 0.03 --seed 4", SYNTH_EXE, other).c_str()),
+      0);
+  r = Crossid("validate -p " + v + " --model gyro-cruise-roll " + other + " --no-full-model --json");
+  EXPECT_EQ(r.status, 0) << r.out << r.err;
+  const auto m = nlohmann::json::parse(r.out)["models"][0];
+  EXPECT_NEAR(m["fit"].get<double>(), m["attainable_fit"].get<double>(), 1.0);  // all but the noise
+  r = Crossid("margins -p " + v + " --loop roll --json");
+  EXPECT_EQ(r.status, 0) << r.err;
+  r = Crossid("simulate -p " + v + " --scenario position-hold --gyro-mode cruise --duration 10 -o " +
+              dir.File("sim.log"));
+  EXPECT_EQ(r.status, 0) << r.err;
+}
+
 TEST(CliIdentify, FailuresLeaveTheVehicleFileUntouched) {
   crossid::test::TempDir dir;
   const std::string v = dir.File("v.yaml");

@@ -1,5 +1,5 @@
 // Writes a seeded synthetic identification log for the CLI tests and the benchmarks:
-//   make_synthetic_log MODEL OUT [--duration S] [--rate HZ] [--noise X] [--seed N] [--delay S]
+//   make_synthetic_log MODEL OUT [--duration S] [--rate HZ] [--noise X] [--seed N] [--delay S] [--tau S]
 // MODEL: hover-roll | cruise-roll | hover-yaw | thrust | yaw | hover (a quiet hover) |
 // closed-loop-roll (the cruise roll rate, eq. 3.27, under a proportional rate controller from a
 // swept setpoint sp_p, with a coloured torque disturbance the controller answers: ua is the
@@ -23,11 +23,11 @@ int main(int argc, char** argv) {
   if (argc < 3) {
     std::fprintf(stderr,
                  "usage: make_synthetic_log MODEL OUT [--duration S] [--rate HZ] [--noise X] [--seed N] "
-                 "[--delay S]\n");
+                 "[--delay S] [--tau S]\n");
     return 2;
   }
   const std::string model = argv[1], out = argv[2];
-  double duration = 100, rate = 50, noise = -1, delay = 0;
+  double duration = 100, rate = 50, noise = -1, delay = 0, tau = 0.033855;
   std::uint64_t seed = 1;
   for (int i = 3; i + 1 < argc; i += 2) {
     const std::string k = argv[i];
@@ -39,6 +39,8 @@ int main(int argc, char** argv) {
       noise = std::atof(argv[i + 1]);
     else if (k == "--delay")
       delay = std::atof(argv[i + 1]);  // cruise-roll: the rate's delay behind the stick, s
+    else if (k == "--tau")
+      tau = std::atof(argv[i + 1]);  // cruise-roll: its time constant, s (eq. 3.27's 33.9 ms by default)
     else if (k == "--seed")
       seed = std::strtoull(argv[i + 1], nullptr, 10);
   }
@@ -51,7 +53,7 @@ int main(int argc, char** argv) {
   if (model == "hover-roll" || model == "hover") {
     e = test::HoverRollFlight(rate, duration, noise < 0 ? 0.01 : noise, seed, model == "hover" ? 0.0 : 0.1);
   } else if (model == "cruise-roll") {
-    e = test::CruiseRollFlight(rate, duration, noise < 0 ? 0.03 : noise, seed, delay);
+    e = test::CruiseRollFlight(rate, duration, noise < 0 ? 0.03 : noise, seed, delay, tau);
     input = "ua";
     output = "p";
     mode = "cruise";

@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <complex>
+#include <numbers>
 
 #include "common/error.h"
 #include "model/lti.h"
@@ -285,8 +287,8 @@ TEST(Estimator, FailuresAreAnswers) {
         << m;
     EXPECT_NE(u.BriefReport().find("not usable: " + m), std::string::npos) << u.BriefReport();
   }
-  // A time constant far below what the sample rate can see ends at its bound: an answer, read as
-  // the gain it reduces to.
+  // A time constant far below what the sample rate can see ends at its bound: an answer, the gain
+  // it reduces to, fitted as such and given back with tau 0 (issue 28: no undetermined number).
   Experiment fast = FirstOrderFlight(-2.3, 0.002, 0, 50, 0.001, 6);
   FitOptions o;
   o.tau_min_s = 0.005;
@@ -294,11 +296,18 @@ TEST(Estimator, FailuresAreAnswers) {
   EXPECT_TRUE(f.IsUsable()) << f.BriefReport();
   ASSERT_FALSE(f.warnings.empty());
   EXPECT_EQ(f.warnings.front().kind, FitWarning::Kind::kBelowOneSample);
-  EXPECT_NE(
-      f.warnings.front().message.find("tau = 5 ms is below one sample (20 ms) here: the output follows "
-                                      "the input within a sample: the model reduces to a gain K = -2.3"),
-      std::string::npos)
+  EXPECT_NE(f.warnings.front().message.find("tau = 5 ms +- "), std::string::npos)
       << f.warnings.front().message;
+  EXPECT_NE(f.warnings.front().message.find(
+                "is below one sample (20 ms) and not determined by the data: the output follows the input "
+                "within a sample, so the model is the gain it reduces to (tau = 0), fitted as such"),
+            std::string::npos)
+      << f.warnings.front().message;
+  EXPECT_EQ(f.Model<FirstOrderRate<>>().tau, 0.0);
+  EXPECT_TRUE(IsReduced(f.model));
+  EXPECT_NEAR(f.Value("K"), -2.3, 0.01);
+  ASSERT_EQ(f.parameters.size(), 1u);  // K alone: no delay was asked for
+  EXPECT_TRUE(std::isnan(f.ModelStd<FirstOrderRate<>>().tau));
   // A lower bound of a sample or more is a refusal: the data cannot resolve the lag.
   o.tau_min_s = 0.02;
   const FitResult f2 = FitProcessModel({fast}, s, o);
@@ -472,6 +481,56 @@ TEST(Estimator, StreamingNormalEquationsMatchAutodiff) {
           << err;
     }
   }
+}
+
+// Issue 28's reduced model: a rate loop faster than the log's sample (tau 2 ms at 250 Hz, a delay of
+// 4.37 ms between samples) is written as the gain with a delay, both within 3 of their own standard
+// deviations of the truth, the first order's undetermined tau as 0; simulating the reduced model
+// gives the fit's own output, and a two-pole model with such a lag is refused, naming the model with
+// a pole fewer, instead of written with a number the data do not give.
+TEST(Estimator, ALagBelowOneSampleIsWrittenAsTheGainWithADelay) {
+  const double K = -2.3167, tau = 0.002, delay = 0.00437;
+  ModelStructure s;
+  s.kind = ModelKind::kFirstOrder;
+  s.estimate_delay = true;
+  int reduced = 0;
+  for (std::uint64_t seed : {1u, 2u, 3u, 4u}) {
+    const Experiment e = FirstOrderFlight(K, tau, delay, 250, 0.03, seed);
+    const FitResult r = FitProcessModel({e}, s, {});
+    if (!IsReduced(r.model)) {
+      // At 250 Hz a 2 ms lag may still be told from zero by a flight; then it is determined.
+      EXPECT_LE(r.Std("tau"), 0.2 * r.Value("tau")) << seed << ": " << r.BriefReport();
+      continue;
+    }
+    ++reduced;
+    ASSERT_TRUE(r.IsUsable()) << seed << ": " << r.BriefReport();
+    ASSERT_EQ(r.parameters.size(), 2u);
+    EXPECT_EQ(r.parameters[1].name, "delay");
+    ExpectWithin3Sigma(r, "K", K);
+    // The gain with a delay matches the lag with the delay it stands for: tau + delay to first order.
+    EXPECT_NEAR(r.Value("delay"), delay + tau, std::max(3 * r.Std("delay"), 0.05 * (delay + tau))) << seed;
+    EXPECT_LT(r.Std("delay"), 0.2 * r.Value("delay"));
+    const std::vector<double> again = SimulateWithEstimatedInitialState(e, s, r.model);
+    ASSERT_EQ(again.size(), r.simulated[0].size());
+    for (std::size_t k = 0; k < again.size(); k += 97) EXPECT_NEAR(again[k], r.simulated[0][k], 1e-9) << k;
+    const std::complex<double> h1 = FrequencyResponse(r.model, 2 * std::numbers::pi * 3.0);
+    EXPECT_NEAR(std::abs(h1), std::abs(r.Value("K")), 1e-12);  // a gain: flat
+  }
+  EXPECT_GE(reduced, 2);
+  // A second-order model with one such lag: refused (the hover angle's two poles, the fast one below
+  // a sample at 50 Hz).
+  ModelStructure two;
+  two.kind = ModelKind::kSecondOrder;
+  two.estimate_delay = true;
+  const Experiment e2 = FirstOrderFlight(K, 0.08, 0.02, 50, 0.01, 7);
+  const FitResult r2 = FitProcessModel({e2}, two, {});
+  ASSERT_FALSE(r2.IsUsable()) << r2.BriefReport();
+  bool named = false;
+  for (const FitProblem& p : r2.problems)
+    named |= p.kind == FitProblem::Kind::kUndetermined &&
+             p.message.find("below one sample (20 ms)") != std::string::npos &&
+             p.message.find("a pole fewer") != std::string::npos;
+  EXPECT_TRUE(named) << r2.BriefReport();
 }
 
 }  // namespace

@@ -222,6 +222,57 @@ TEST_F(ClosedLoop, DeterministicForASeed) {
 // The autopilot's roll loop as the simulator flies it, measured from the sweep the attitude-sweep
 // scenario adds to the controller's output (perfect sensors, no wind), against BrokenLoopResponse
 // of the vehicle file: L = -H(d -> ctl_ua) / H(d -> ua), at the 50 Hz of the thesis and at 200 Hz.
+// A rate model written with tau 0 (the gain with a delay identify writes for a lag below one
+// sample, issue 28): the rate is K (u - u0) once the delay has passed, at once, and the roll angle
+// its integral; the hover yaw rate likewise. The lag of a tenth of a millisecond it stands for
+// gives the same to within that lag.
+TEST(GyroPlant, ARateModelWithTauZeroFollowsItsDelayedInputAtOnce) {
+  const VehicleFile v = VehicleFile::Load(kThesis);
+  GyroPlantParams p = GyroParamsFromVehicle(v);
+  p.cruise_roll_rate = {-2.3, 0.0, 0.03};
+  GyroPlantParams q = p;
+  q.cruise_roll_rate.tau = 1e-4;
+  GyroPlant plant(p, GyroMode::kCruise), lag(q, GyroMode::kCruise);
+  plant.Reset({0, 0, 0}, 0);
+  lag.Reset({0, 0, 0}, 0);
+  const GyroInputs u{p.ua0 + 0.1, p.ue0, p.uth0, p.ur0};
+  auto step = [&] {
+    plant.Step(u, 0.02, {0, 0, 0});
+    lag.Step(u, 0.02, {0, 0, 0}, 0.5e-4);
+  };
+  step();
+  EXPECT_EQ(plant.state().rate(0), 0.0);  // 20 ms: the delay has not passed
+  step();
+  EXPECT_NEAR(plant.state().rate(0), -0.23, 1e-12);
+  // The angle: the rate's integral from 30 ms on (q = r = 0: phi' = p).
+  EXPECT_NEAR(plant.state().eul(0) - p.phi0, -0.23 * 0.01, 1e-12);
+  for (int k = 0; k < 25; ++k) step();
+  // The lag trails by tau: K (u - u0) tau in angle.
+  EXPECT_NEAR(plant.state().eul(0) - lag.state().eul(0), -0.23 * 1e-4, 0.23 * 1e-4 * 0.01);
+  GyroPlantParams h = GyroParamsFromVehicle(v);
+  h.hover_yaw_rate = {-4.8, 0.0, 0.0};
+  GyroPlant hover(h, GyroMode::kHover);
+  hover.Reset({0, 0, 0}, 0);
+  hover.Step(GyroInputs{h.ua0, h.ue0, h.uth0, h.ur0 + 0.05}, 0.02, {0, 0, 0});
+  EXPECT_NEAR(hover.state().rate(2), -0.24, 1e-9);
+}
+
+// The broken loop of a rate model with tau 0 is the limit of its first order's as tau -> 0.
+TEST(BrokenLoop, ARateModelWithTauZeroIsTheLimitOfTheFirstOrder) {
+  const VehicleFile v = VehicleFile::Load(kThesis);
+  const ControlGains g = GainsFromVehicle(v.params, true);
+  GyroPlantParams zero = GyroParamsFromVehicle(v), small = zero;
+  zero.cruise_roll_rate = {-2.3, 0.0, 0.01};
+  small.cruise_roll_rate = {-2.3, 1e-6, 0.01};
+  for (double f : {0.1, 1.0, 5.0, 20.0}) {
+    const double w = 2 * std::numbers::pi * f;
+    const std::complex<double> a = BrokenLoopResponse(g, zero, GyroMode::kCruise, AttitudeLoop::kRoll, 50, w),
+                               b = BrokenLoopResponse(g, small, GyroMode::kCruise, AttitudeLoop::kRoll, 50,
+                                                      w);
+    EXPECT_LT(std::abs(a - b), 1e-3 * std::abs(b)) << f << " Hz: " << a << " vs " << b;
+  }
+}
+
 TEST(BrokenLoop, TheSimulatedLoopIsTheVehicleFilesController) {
   const VehicleFile v = VehicleFile::Load(kThesis);
   for (const double rate : {50.0, 200.0}) {

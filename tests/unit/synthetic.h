@@ -108,9 +108,9 @@ inline Experiment HoverRollFlight(double rate, double duration, double noise_std
 /// K and tau, a 0.2-3 Hz sweep about 0.066), so a benchmark fits in memory the very flight whose
 /// log a SciPy reference reads.
 inline Experiment CruiseRollFlight(double rate, double duration, double noise_std = 0.03,
-                                   std::uint64_t seed = 1, double delay = 0) {
+                                   std::uint64_t seed = 1, double delay = 0, double tau = 0.033855) {
   Eigen::Matrix<double, 1, 1> A, B1;
-  FirstOrderRate<>{-2.3167, 0.033855, 0.0}.StateSpace(&A, &B1);
+  FirstOrderRate<>{-2.3167, tau, 0.0}.StateSpace(&A, &B1);
   const Eigen::Matrix<double, 1, Eigen::Dynamic> B = B1;
   SweepInput in;
   in.lead = 5;

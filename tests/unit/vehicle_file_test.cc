@@ -62,6 +62,15 @@ TEST(VehicleFile, TypedErrorsNameTheKeyAndValue) {
             "vehicle.yaml: gyro.hover.roll.delay must be a number >= 0, found \"-1\"");
   EXPECT_EQ(ErrorOf("gyro: {cruise: {roll_rate: {tau: 0.1}}}"),
             "vehicle.yaml: gyro.cruise.roll_rate.K is missing");
+  // A rate model's tau may be 0, the gain with a delay that identify writes for a lag below one
+  // sample (issue 28); the hover poles and tau_f may not.
+  EXPECT_EQ(
+      ErrorOf("gyro: {cruise: {roll_rate: {K: -2.3, tau: 0, delay: 0.004, std: {K: 0.01, delay: 1e-4}}}}"),
+      "");
+  EXPECT_EQ(ErrorOf("gyro: {cruise: {roll_rate: {K: -2.3, tau: -0.01}}}"),
+            "vehicle.yaml: gyro.cruise.roll_rate.tau must be a number >= 0, found \"-0.01\"");
+  EXPECT_EQ(ErrorOf("gyro: {hover: {roll: {K: 1, tau1: 0.1, tau2: 0}}}"),
+            "vehicle.yaml: gyro.hover.roll.tau2 must be a positive number, found \"0\"");
   EXPECT_EQ(ErrorOf("rotor: 5"), "vehicle.yaml: rotor must be a map, found \"5\"");
   EXPECT_EQ(ErrorOf("format: crossid-params/9"),
             "vehicle.yaml: format must be crossid-params/1, found \"crossid-params/9\"");
