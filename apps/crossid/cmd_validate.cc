@@ -15,12 +15,18 @@ int RunValidate(const po::variables_map& vm) {
   if (!vm.count("params")) throw UsageError("give the vehicle file with -p VEHICLE");
   if (!vm.count("log")) throw UsageError("give at least one LOG");
   ValidateOptions o;
+  std::vector<std::string> processes;  // --model process.NAME: resolved once the vehicle file is read
   if (vm.count("model")) {
     for (const auto& m : vm["model"].as<std::vector<std::string>>()) {
+      if (m.starts_with("process.")) {
+        if (m.size() == 8) throw UsageError("--model process.NAME needs the NAME identify process wrote");
+        processes.push_back(m.substr(8));
+        continue;
+      }
       try {
         o.models.push_back(ParseModelName(m));
       } catch (const Error& e) {
-        throw UsageError(e.what());
+        throw UsageError(std::string(e.what()) + ", or process.NAME");
       }
     }
   }
@@ -42,6 +48,7 @@ int RunValidate(const po::variables_map& vm) {
   if (vm.count("range")) o.range = RangeArgument(vm);
   const std::string vpath = vm["params"].as<std::string>();
   const VehicleFile vf = VehicleFile::Load(vpath);
+  for (const std::string& name : processes) o.processes.push_back(ProcessSpec(vf, name));
   std::vector<Dataset> logs;
   for (const auto& p : vm["log"].as<std::vector<std::string>>()) {
     LogReadResult in = ReadLogForValidation(p, o, vm.count("skip-bad-lines") > 0);
@@ -163,7 +170,8 @@ Command ValidateCommand() {
       "                 [--holdout FRACTION] [--range T0:T1] [--lowpass HZ]";
   c.description =
       "For each log, the models its perturbed input and gyro mode call for (or --model: thrust, yaw,\n"
-      "gyro-hover-roll, ..., gyro-cruise-yaw) are simulated on the recorded input from an estimated initial\n"
+      "gyro-hover-roll, ..., gyro-cruise-yaw, or process.NAME as identify process wrote it) are simulated\n"
+      "on the recorded input from an estimated initial\n"
       "state and compared with the measurement: fit % (NRMSE), RMSE, max error against the thesis's limits\n"
       "(rates 1 rad/s, accelerations 5 m/s^2, angles 5 degrees), and the residual tests: the noise the data\n"
       "holds (an AR model of the residual), the fit it allows, and whether the residuals depend on the "

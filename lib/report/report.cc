@@ -315,7 +315,7 @@ void PlotFitAndResiduals(const ModelValidation& m, const std::string& id, const 
   std::vector<double> e(m.y.size());
   for (std::size_t k = 0; k < e.size(); ++k) e[k] = m.y[k] - m.yhat[k];
   pr.series.push_back({"residual", m.t, e, {}, "lines", 4, 1.0});
-  pr.hlines = {m.limit, -m.limit};
+  if (std::isfinite(m.limit)) pr.hlines = {m.limit, -m.limit};  // a process model has none
   res.panels = {pr};
   plot(res);
   Figure corr;

@@ -4,9 +4,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <string_view>
 
 #include "common/error.h"
 #include "common/numbers.h"
+#include "dataset/channels.h"
 #include "fit/regime_verdict.h"
 #include "fit/verdict.h"
 #include "flight/gyro_plant.h"
@@ -27,13 +30,15 @@ double Spread(const std::vector<double>& v) {
   return *hi - *lo;
 }
 
-// The experiment options ValidateModel gives model id.
-ExperimentOptions ExperimentOptionsOf(IdentifiedModel id, const ValidateOptions& o) {
-  const ModelSpec spec = SpecOf(id);
+// The experiment options ValidateModel gives a model (--input is the gyro models': a process model
+// reads the channels its section names).
+ExperimentOptions ExperimentOptionsOf(const ModelSpec& spec, const ValidateOptions& o) {
   ExperimentOptions eo;
   eo.range = o.range;
   eo.lowpass_hz = o.lowpass_hz;
-  if (!o.input.empty() && id != IdentifiedModel::kThrust && id != IdentifiedModel::kYaw) {
+  const IdentifiedModel id = spec.model;
+  if (!o.input.empty() && id != IdentifiedModel::kThrust && id != IdentifiedModel::kYaw &&
+      id != IdentifiedModel::kProcess) {
     eo.input_override = o.input == "setpoint" ? "sp_" + spec.output : o.input;
   }
   return eo;
@@ -116,9 +121,18 @@ VehicleModel FromVehicle(const VehicleFile& vf, const ModelSpec& spec) {
       m.std = StdsOf(vf.root["rotor"], m.model);
       break;
     }
-    case IdentifiedModel::kProcess:
-      throw Error(vf.path,
-                  "validate takes the thesis's models (--model); a process model is checked by its fit");
+    case IdentifiedModel::kProcess: {
+      m.section = spec.name;  // "process.NAME"
+      const auto it = v.processes.find(spec.name.substr(std::string_view("process.").size()));
+      if (it == v.processes.end())
+        throw Error(vf.path,
+                    fmt::format("{} is missing: identify it first (crossid identify process)", m.section));
+      m.model = it->second.model;
+      m.structure.kind = spec.kind;
+      m.structure.estimate_delay = it->second.delay;
+      m.std = StdsOf(vf.root["process"][it->first], m.model);
+      break;
+    }
     case IdentifiedModel::kYaw: {
       m.section = "rotor";
       if (!v.vehicle.inertia) throw Error(vf.path, "vehicle.inertia is missing");
@@ -136,6 +150,8 @@ VehicleModel FromVehicle(const VehicleFile& vf, const ModelSpec& spec) {
 
 std::string Unit(const ModelSpec& s) {
   if (s.model == IdentifiedModel::kThrust) return "N";
+  if (s.model == IdentifiedModel::kProcess)
+    return std::string(ChannelUnit(s.output));  // "" if not a known one
   if (s.output == "phi" || s.output == "theta") return "rad";
   return "rad/s";
 }
@@ -169,7 +185,10 @@ std::vector<std::string> WithChannelsOf(std::vector<std::string> out,
                                         const std::vector<IdentifiedModel>& models,
                                         const ValidateOptions& o) {
   for (IdentifiedModel id : models)
-    for (const std::string& c : ChannelsRead(SpecOf(id), ExperimentOptionsOf(id, o))) out.push_back(c);
+    for (const std::string& c : ChannelsRead(SpecOf(id), ExperimentOptionsOf(SpecOf(id), o)))
+      out.push_back(c);
+  for (const ModelSpec& p : o.processes)
+    for (const std::string& c : ChannelsRead(p, ExperimentOptionsOf(p, o))) out.push_back(c);
   if (o.full_model) {
     out.insert(out.end(), kFullModelInputs.begin(), kFullModelInputs.end());
     out.insert(out.end(), kFullModelOutputs.begin(), kFullModelOutputs.end());
@@ -269,11 +288,11 @@ std::pair<Experiment, Experiment> SplitHoldout(const Experiment& e, double fract
 }
 
 // One model of the vehicle file on one log: simulated, compared, tested, judged.
-ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, IdentifiedModel id,
+ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, const ModelSpec& spec,
                               const ValidateOptions& o) {
-  const ModelSpec spec = SpecOf(id);
+  const IdentifiedModel id = spec.model;
   VehicleModel vm = FromVehicle(vf, spec);
-  ExperimentOptions eo = ExperimentOptionsOf(id, o);
+  ExperimentOptions eo = ExperimentOptionsOf(spec, o);
   if (id == IdentifiedModel::kThrust) {
     eo.mass = vf.Require(vf.params.vehicle.mass, "vehicle.mass");
     eo.drag = vf.params.vehicle.drag.value_or(0.0);
@@ -295,8 +314,10 @@ ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, Identif
     const auto [fit_part, val_part] = SplitHoldout(e, o.holdout);
     ModelStructure s = vm.structure;
     s.kind = ModelKind{spec.kind.model, false};  // a tied fit's model is the untied model
-    // As `crossid identify` is best used: a delay for every model but yaw's integrator.
-    s.estimate_delay = spec.model != IdentifiedModel::kYaw;
+    // As `crossid identify` is best used: a delay for every model but yaw's integrator; a process
+    // model's as its structure says.
+    s.estimate_delay = spec.model == IdentifiedModel::kProcess ? vm.structure.estimate_delay
+                                                               : spec.model != IdentifiedModel::kYaw;
     FitOptions fo;  // no fit bar: validate judges; the user's verdict options for the residuals
     fo.confidence = o.confidence;
     fo.max_model_error = o.max_model_error;
@@ -328,10 +349,11 @@ ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, Identif
   mv.rmse = std::sqrt(sq / static_cast<double>(e.y.size()));
   mv.fit = FitPercent(e.y, mv.yhat);
   mv.min_fit = o.min_fit;
-  mv.limit = o.max_error        ? *o.max_error
-             : mv.unit == "N"   ? o.accel_limit * eo.mass
-             : mv.unit == "rad" ? o.angle_limit
-                                : o.rate_limit;
+  mv.limit = o.max_error                       ? *o.max_error
+             : id == IdentifiedModel::kProcess ? std::numeric_limits<double>::infinity()
+             : mv.unit == "N"                  ? o.accel_limit * eo.mass
+             : mv.unit == "rad"                ? o.angle_limit
+                                               : o.rate_limit;
   ResidualTestOptions ro;
   ro.lags = o.lags;
   ro.confidence = o.confidence;
@@ -463,7 +485,7 @@ bool CheckFullModel(const VehicleFile& vf, const Dataset& log, const ValidateOpt
 std::vector<std::string> ChannelsValidated(const ValidateOptions& o) {
   std::vector<IdentifiedModel> models = o.models;
   std::vector<std::string> out;
-  if (models.empty()) {
+  if (models.empty() && o.processes.empty()) {
     for (IdentifiedModel id :
          {IdentifiedModel::kThrust, IdentifiedModel::kYaw, IdentifiedModel::kGyroHoverRoll,
           IdentifiedModel::kGyroHoverPitch, IdentifiedModel::kGyroHoverYaw, IdentifiedModel::kGyroCruiseRoll,
@@ -477,9 +499,10 @@ std::vector<std::string> ChannelsValidated(const ValidateOptions& o) {
 LogReadResult ReadLogForValidation(const std::string& path, const ValidateOptions& o, bool skip_bad_lines) {
   LogReadOptions opt;
   opt.skip_bad_lines = skip_bad_lines;
-  opt.columns = o.models.empty() ? ChoiceChannels() : ChannelsValidated(o);
+  const bool named = !o.models.empty() || !o.processes.empty();
+  opt.columns = named ? ChannelsValidated(o) : ChoiceChannels();
   LogReadResult first = ReadLog(path, opt);
-  if (!o.models.empty()) return first;
+  if (named) return first;
   opt.columns = ChannelsForChoice(first.data, o);
   if (opt.columns.empty()) return first;
   LogReadResult rest = ReadLog(path, opt);
@@ -492,12 +515,35 @@ LogReadResult ReadLogForValidation(const std::string& path, const ValidateOption
   return rest;
 }
 
+ModelSpec ProcessSpec(const VehicleFile& vf, const std::string& name) {
+  const auto it = vf.params.processes.find(name);
+  if (it == vf.params.processes.end()) {
+    std::string known;
+    for (const auto& [n, p] : vf.params.processes) known += (known.empty() ? "process." : ", process.") + n;
+    throw Error(vf.path, fmt::format("process.{} is missing: identify it first (crossid identify process){}",
+                                     name, known.empty() ? "" : "; the file has " + known));
+  }
+  const ProcessSectionModel& p = it->second;
+  ModelSpec spec = SpecOf(IdentifiedModel::kProcess);
+  spec.name = "process." + name;
+  spec.input = p.input;
+  spec.output = p.output;
+  spec.excitation = p.input;
+  spec.equation = p.structure;
+  bool delay = false;
+  spec.kind = ProcessKind(*ParseProcessStructure(p.structure, &delay));  // checked when the file was read
+  return spec;
+}
+
 ValidationReport Validate(const VehicleFile& vf, const std::vector<Dataset>& logs, const ValidateOptions& o) {
   ValidationReport rep;
   for (const Dataset& log : logs) {
-    const std::vector<IdentifiedModel> models = o.models.empty() ? ModelsForLog(log, vf.params) : o.models;
-    for (IdentifiedModel id : models) {
-      ModelValidation mv = ValidateModel(vf, log, id, o);
+    std::vector<ModelSpec> specs;
+    const bool named = !o.models.empty() || !o.processes.empty();
+    for (IdentifiedModel id : named ? o.models : ModelsForLog(log, vf.params)) specs.push_back(SpecOf(id));
+    specs.insert(specs.end(), o.processes.begin(), o.processes.end());
+    for (const ModelSpec& spec : specs) {
+      ModelValidation mv = ValidateModel(vf, log, spec, o);
       rep.pass = rep.pass && mv.pass;
       rep.models.push_back(std::move(mv));
     }

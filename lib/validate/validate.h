@@ -53,7 +53,10 @@ struct FullModelCheck {
 };
 
 struct ValidateOptions {
-  std::vector<IdentifiedModel> models;  ///< empty: chosen per log from its metadata and inputs
+  std::vector<IdentifiedModel>
+      models;  ///< empty (and no processes): chosen per log from its metadata and inputs
+  /// process.NAME models of the vehicle file (ProcessSpec), validated on every log beside `models`.
+  std::vector<ModelSpec> processes;
   /// Minimum fit, percent: a user's explicit extra bar. Unset: none (the fit a model can reach
   /// is set by the sensor noise; the verdict rests on the residual tests).
   std::optional<double> min_fit;
@@ -110,6 +113,10 @@ std::vector<std::string> ChannelsForChoice(const Dataset& sticks, const Validate
 /// ChannelsValidated(o). The report is the last read's. Throws as ReadLog, or as ModelsForLog when
 /// no stick is excited.
 LogReadResult ReadLogForValidation(const std::string& path, const ValidateOptions& o, bool skip_bad_lines);
+
+/// The spec of the vehicle file's process.NAME model (identify process): its structure, channels and
+/// kind. Throws crossid::Error naming the file (and the process models it has) when it has none such.
+ModelSpec ProcessSpec(const VehicleFile& vehicle, const std::string& name);
 
 /// Validates the vehicle file's models on the logs.
 ValidationReport Validate(const VehicleFile& vehicle, const std::vector<Dataset>& logs,

@@ -14,6 +14,8 @@
 #include <stdexcept>
 #include <string>
 #include <tuple>
+#include <utility>
+#include <variant>
 #include <vector>
 
 #include "common/atomic_file.h"
@@ -128,13 +130,14 @@ Inertia ReadInertia(const Reader& r, const YAML::Node& n, const std::string& key
 // negative; of poles that may be listed in any order, those after the first may be left out (tied
 // to it, as Table 3.7 gives the hover poles). A first-order rate's tau may be 0: the gain with a
 // delay that identify writes for a lag below one sample (Reduced, model/models.h).
-template <typename M>
-M ReadModel(const Reader& r, const YAML::Node& n, const std::string& key) {
+ProcessModel ReadModelLike(const Reader& r, const YAML::Node& n, const std::string& key,
+                           const ProcessModel& like) {
   CheckStatistics(r, n, key);
-  const ProcessModel like = M{};
   const std::vector<ParameterInfo> declared = DeclaredParameters(like);
   std::vector<double> v(declared.size(), 0.0);
-  constexpr bool kInterchangeable = InterchangeablePoles<M>();
+  const bool interchangeable =
+      std::visit([](const auto& m) { return InterchangeablePoles<std::decay_t<decltype(m)>>(); }, like);
+  const Sign lag = std::holds_alternative<FirstOrderRate<>>(like) ? Sign::kNonNegative : Sign::kPositive;
   std::optional<double> first_pole;
   for (std::size_t i = 0; i < declared.size(); ++i) {
     const std::string name(declared[i].name);
@@ -143,11 +146,10 @@ M ReadModel(const Reader& r, const YAML::Node& n, const std::string& key) {
         v[i] = r.Optional(n, key, name.c_str(), Sign::kNonNegative).value_or(0.0);
         break;
       case ParameterRole::kTimeConstant:
-        if (first_pole && kInterchangeable) {
+        if (first_pole && interchangeable) {
           v[i] = r.Optional(n, key, name.c_str(), Sign::kPositive).value_or(*first_pole);
         } else {
-          v[i] = r.Required(n, key, name.c_str(),
-                            std::is_same_v<M, FirstOrderRate<>> ? Sign::kNonNegative : Sign::kPositive);
+          v[i] = r.Required(n, key, name.c_str(), lag);
           if (!first_pole) first_pole = v[i];
         }
         break;
@@ -159,7 +161,48 @@ M ReadModel(const Reader& r, const YAML::Node& n, const std::string& key) {
         break;
     }
   }
-  return std::get<M>(WithParameterValues(like, v));
+  return WithParameterValues(like, v);
+}
+
+template <typename M>
+M ReadModel(const Reader& r, const YAML::Node& n, const std::string& key) {
+  return std::get<M>(ReadModelLike(r, n, key, M{}));
+}
+
+// The process model of structure s, its parameters zero.
+template <std::size_t... I>
+ProcessModel ProcessOfStructure(ProcessStructure s, std::index_sequence<I...>) {
+  ProcessModel out;
+  (
+      [&] {
+        using M = std::variant_alternative_t<I, ProcessModel>;
+        if constexpr (requires { M::kStructure; }) {
+          if (M::kStructure == s) out = M{};
+        }
+      }(),
+      ...);
+  return out;
+}
+
+// One process.NAME section (identify process): its structure, channels and parameters.
+ProcessSectionModel ReadProcess(const Reader& r, const YAML::Node& n, const std::string& key) {
+  ProcessSectionModel p;
+  auto text = [&](const char* k) {
+    const YAML::Node v = n[k];
+    if (!v || v.IsNull()) r.Fail(key + "." + k, "is missing");
+    if (!v.IsScalar() || v.Scalar().empty()) r.Fail(key + "." + k, "must be a name, found " + r.Describe(v));
+    return v.Scalar();
+  };
+  p.structure = text("structure");
+  p.input = text("input");
+  p.output = text("output");
+  const std::optional<ProcessStructure> st = ParseProcessStructure(p.structure, &p.delay);
+  if (!st)
+    r.Fail(key + ".structure",
+           fmt::format("must be {}, found {}", ProcessStructureSyntax(), QuoteForMessage(p.structure)));
+  p.model = ReadModelLike(
+      r, n, key, ProcessOfStructure(*st, std::make_index_sequence<std::variant_size_v<ProcessModel>>{}));
+  return p;
 }
 
 PidGains ReadPid(const Reader& r, const YAML::Node& n, const std::string& key);
@@ -415,6 +458,12 @@ Vehicle ReadVehicle(const YAML::Node& root, const std::string& name) {
       ReadLoops(r, t, "control.tuned", &out.control.tuned);
   }
   if (const YAML::Node s = root["servo"]; r.Map(s, "servo")) out.servo = ReadServo(r, s, name);
+  if (const YAML::Node p = root["process"]; r.Map(p, "process")) {
+    for (const auto& kv : p) {
+      const std::string key = "process." + r.Key(kv.first, "process");
+      if (r.Map(kv.second, key)) out.processes[kv.first.Scalar()] = ReadProcess(r, kv.second, key);
+    }
+  }
   return out;
 }
 

@@ -78,6 +78,14 @@ struct ServoParams {
   double pulse_min_us = 1000, pulse_center_us = 1500, pulse_max_us = 2000;
 };
 
+/// A process model under process.NAME (identify process): its structure as written ("P1D", with D
+/// when the delay was estimated), its channels and the model with its parameters.
+struct ProcessSectionModel {
+  std::string structure, input, output;
+  bool delay = false;  ///< the structure has D
+  ProcessModel model;
+};
+
 /// Everything crossid reads from a vehicle file; absent sections stay empty.
 struct Vehicle {
   VehicleParams vehicle;
@@ -87,6 +95,7 @@ struct Vehicle {
   std::optional<TrimParams> trim;
   ControlParams control;
   std::optional<ServoParams> servo;
+  std::map<std::string, ProcessSectionModel> processes;  ///< process.NAME, by NAME
 };
 
 /// A loaded vehicle file: the typed view and the YAML tree it came from.

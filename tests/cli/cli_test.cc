@@ -956,6 +956,48 @@ TEST(CliBlackbox, ACrashIsRefusedByIdentifyAndStepWithTheRangeBeforeIt) {
   EXPECT_EQ(Crossid("step " + log + " --input sp_p --output p --range 0:60").status, 0);
 }
 
+// Issue 29: a process.NAME model identified from one Betaflight log validates on another flight of
+// the same quad (btfl_001: logs 3 and 2, the latter cut before its crash). Roll's lag is below a
+// sample at 250 Hz: written as P0D (issue 28); pitch keeps its P1D.
+TEST(CliBlackbox, AProcessModelFromOneLogValidatesOnAnother) {
+  const std::string bbl = crossid::test::SharedDir() + "/data/real/gimbal-ghost/test/btfl_001.bbl";
+  if (!std::ifstream(bbl).good()) GTEST_SKIP() << bbl << " is absent (../shared not beside the repository)";
+  crossid::test::TempDir dir;
+  const std::string l2 = dir.File("l2.log"), l3 = dir.File("l3.log"), v = dir.File("v.yaml");
+  ASSERT_EQ(Crossid("import " + bbl + " --log 2 -o " + l2).status, 0);
+  ASSERT_EQ(Crossid("import " + bbl + " --log 3 -o " + l3).status, 0);
+  crossid::test::WriteText(v, "format: crossid-params/1\n");
+  CmdResult r =
+      Crossid("identify process --structure P1D --input sp_p --output p --name roll " + l3 + " -p " + v);
+  ASSERT_EQ(r.status, 0) << r.err;
+  r = Crossid("identify process --structure P1D --input sp_q --output q --name pitch " + l3 + " -p " + v);
+  ASSERT_EQ(r.status, 0) << r.err;
+  const std::string yaml = crossid::test::ReadText(v);
+  EXPECT_NE(yaml.find("structure: P0D"), std::string::npos) << yaml;
+  EXPECT_NE(yaml.find("structure: P1D"), std::string::npos) << yaml;
+  r = Crossid("validate -p " + v + " --model process.roll --model process.pitch " + l2 +
+              " --range -0.001:88.0 --no-full-model --json");
+  EXPECT_EQ(r.status, 0) << r.out << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["models"].size(), 2u);
+  for (const auto& m : j["models"]) {
+    EXPECT_TRUE(m["pass"].get<bool>()) << m.dump();
+    EXPECT_GT(m["fit"].get<double>(), 85) << m["model"];
+    EXPECT_NEAR(m["fit"].get<double>(), m["attainable_fit"].get<double>(), 1.0) << m["model"];
+  }
+  // Over the crash it is refused, naming the clear range; an unknown name names the file's models.
+  r = Crossid("validate -p " + v + " --model process.roll " + l2 + " --no-full-model");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.out.find("not one regime: p reaches 35.0 rad/s"), std::string::npos) << r.out;
+  r = Crossid("validate -p " + v + " --model process.yaw " + l2);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("process.yaw is missing: identify it first (crossid identify process); the file has "
+                       "process.pitch, process.roll"),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(Crossid("validate -p " + v + " --model process. " + l2).status, 2);
+}
+
 TEST(CliBlackbox, InfoListsTheLogsAndImportTakesOne) {
   const std::string bbl = crossid::test::SharedDir() + "/data/real/gimbal-ghost/test/btfl_001.bbl";
   if (!std::ifstream(bbl).good()) GTEST_SKIP() << bbl << " is absent (../shared not beside the repository)";

@@ -157,6 +157,66 @@ TEST(Validate, HoldoutFitsOnTheFirstPartAndValidatesOnTheRest) {
   EXPECT_TRUE(r.models[0].pass);
 }
 
+// Issue 29: a process.NAME model of the vehicle file is validated as the thesis's are: the cruise
+// roll rate written as the P1D identify process writes it (the truth, eq. 3.27) passes on the
+// flight core's cruise-roll flight, its channels read from the section; a gain 30 % off falls
+// short for what the residuals then follow; the holdout fit refits the same structure; an absent
+// name is an error naming the file and the process models it has.
+TEST(Validate, AProcessModelOfTheVehicleFileIsValidatedAsTheThesissAre) {
+  const std::string process =
+      "process:\n  roll:\n    structure: P1D\n    input: ua\n    output: p\n    K: {K}\n    Tp1: 0.033855\n"
+      "    Td: 0\n    std: {{K: 0.006, Tp1: 0.0009, Td: 0.0007}}\n";
+  auto vehicle = [&](const std::string& K) {
+    std::string text = test::ReadText(kSrc + "/data/vehicles/thesis.yaml");
+    std::string p = process;
+    p.replace(p.find("{K}"), 3, K);
+    p.replace(p.find("{{"), 2, "{");
+    p.replace(p.find("}}"), 2, "}");
+    return VehicleFile::Parse(text + p, "edited.yaml");
+  };
+  const VehicleFile good = vehicle("-2.3167");
+  ASSERT_EQ(good.params.processes.count("roll"), 1u);
+  EXPECT_EQ(good.params.processes.at("roll").structure, "P1D");
+  ValidateOptions o;
+  o.full_model = false;
+  o.processes = {ProcessSpec(good, "roll")};
+  // Its channels, and the motors the regime check reads.
+  EXPECT_EQ(ChannelsValidated(o), (std::vector<std::string>{"m1", "m2", "m3", "m4", "p", "ua"}));
+  const Dataset log = Flight("cruise_roll_val.log");
+  const ValidationReport r = Validate(good, {log}, o);
+  ASSERT_EQ(r.models.size(), 1u);
+  const ModelValidation& m = r.models[0];
+  EXPECT_EQ(m.model, "process.roll");
+  EXPECT_EQ(m.equation, "P1D");
+  EXPECT_EQ(m.unit, "rad/s");
+  EXPECT_TRUE(m.pass) << (m.reasons.empty() ? "" : m.reasons[0]);
+  EXPECT_TRUE(std::isinf(m.limit));  // the thesis's limits are its own models'
+  EXPECT_NEAR(m.fit, m.residuals.attainable_fit, 1.0);
+  // The same flight against the thesis's own cruise roll model: the same model, the same fit.
+  ValidateOptions thesis = o;
+  thesis.processes.clear();
+  thesis.models = {IdentifiedModel::kGyroCruiseRoll};
+  EXPECT_NEAR(Validate(good, {log}, thesis).models[0].fit, m.fit, 0.05);
+  const ValidationReport bad = Validate(vehicle("-1.6217"), {log}, o);
+  EXPECT_FALSE(bad.models[0].pass);
+  EXPECT_EQ(bad.models[0].decided_by, std::vector<std::string>{"independence"});
+  ValidateOptions h = o;
+  h.holdout = 0.3;
+  const ValidationReport hr = Validate(vehicle("-1.6217"), {Flight("cruise_roll_est.log")}, h);
+  ASSERT_TRUE(std::holds_alternative<ProcessP1<>>(hr.models[0].estimate));
+  EXPECT_NEAR(std::get<ProcessP1<>>(hr.models[0].estimate).K, -2.3167, 0.05 * 2.3167);
+  EXPECT_TRUE(hr.models[0].pass);
+  try {
+    ProcessSpec(good, "pitch");
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_STREQ(
+        e.what(),
+        "edited.yaml: process.pitch is missing: identify it first (crossid identify process); the file "
+        "has process.roll");
+  }
+}
+
 TEST(Validate, ModelsFromTheLogsMetadata) {
   const auto m = ModelsForLog(Flight("rudder_val.log"), Thesis().params);
   ASSERT_EQ(m.size(), 2u);

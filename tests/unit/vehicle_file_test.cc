@@ -71,6 +71,24 @@ TEST(VehicleFile, TypedErrorsNameTheKeyAndValue) {
             "vehicle.yaml: gyro.cruise.roll_rate.tau must be a number >= 0, found \"-0.01\"");
   EXPECT_EQ(ErrorOf("gyro: {hover: {roll: {K: 1, tau1: 0.1, tau2: 0}}}"),
             "vehicle.yaml: gyro.hover.roll.tau2 must be a positive number, found \"0\"");
+  // process.NAME (identify process): its structure, channels and parameters, checked as the gyro's.
+  EXPECT_EQ(
+      ErrorOf("process: {a: {structure: P2ZD, input: ua, output: p, K: 1, Tp1: 0.1, Tp2: 0.01, Tz: -0.02, "
+              "Td: 0.01}}"),
+      "");  // a zero may be negative (non-minimum phase)
+  EXPECT_EQ(
+      ErrorOf("process: {a: {structure: P4, input: ua, output: p, K: 1}}"),
+      "vehicle.yaml: process.a.structure must be P0, P1, P2 or P3 with D (delay) and one of I (integrator; "
+      "P1, P2), Z (zero; P2) or U (underdamped; P2), found \"P4\"");
+  EXPECT_EQ(ErrorOf("process: {a: {structure: P1, output: p, K: 1, Tp1: 0.1}}"),
+            "vehicle.yaml: process.a.input is missing");
+  EXPECT_EQ(ErrorOf("process: {a: {structure: P1, input: ua, output: p, K: 1, Tp1: 0}}"),
+            "vehicle.yaml: process.a.Tp1 must be a positive number, found \"0\"");
+  EXPECT_EQ(ErrorOf("process: {a: {structure: P1, input: ua, output: p, K: 1}}"),
+            "vehicle.yaml: process.a.Tp1 is missing");
+  EXPECT_EQ(ErrorOf("process: {a: {structure: P0D, input: [u], output: p, K: 1}}"),
+            "vehicle.yaml: process.a.input must be a name, found a list");
+  EXPECT_EQ(ErrorOf("process: {a: 3}"), "vehicle.yaml: process.a must be a map, found \"3\"");
   EXPECT_EQ(ErrorOf("rotor: 5"), "vehicle.yaml: rotor must be a map, found \"5\"");
   EXPECT_EQ(ErrorOf("format: crossid-params/9"),
             "vehicle.yaml: format must be crossid-params/1, found \"crossid-params/9\"");
@@ -237,6 +255,21 @@ TEST(VehicleFile, TypedWritersReadBackBitForBitAndKeepKeyOrder) {
   EXPECT_EQ(order("hover"), before);
   const YAML::Node rotor = vf.root["rotor"];
   EXPECT_TRUE(rotor["K_omega"]);  // the ground results beside the fit are kept
+  // A process model (P2U with its delay) reads back as written, for validate (issue 29).
+  ProcessP2U<> pu, psd;
+  pu.K = -U(rng), pu.Tw = U(rng), pu.Zeta = U(rng), pu.Td = U(rng);
+  psd.K = U(rng), psd.Tw = U(rng), psd.Zeta = U(rng), psd.Td = U(rng);
+  MergeIntoVehicleFile(p, UpdateAt("process.roll", ProcessSection(pu, psd, true, "P2DU", "ua", "p", rec)),
+                       {"process.roll"});
+  const Vehicle w = VehicleFile::Load(p).params;
+  ASSERT_EQ(w.processes.count("roll"), 1u);
+  const ProcessSectionModel& pm = w.processes.at("roll");
+  EXPECT_EQ(pm.structure, "P2DU");
+  EXPECT_EQ(pm.input, "ua");
+  EXPECT_EQ(pm.output, "p");
+  EXPECT_TRUE(pm.delay);
+  ASSERT_TRUE(std::holds_alternative<ProcessP2U<>>(pm.model));
+  EXPECT_EQ(ParameterValues(pm.model), ParameterValues(pu));
 }
 
 TEST(VehicleFile, DottedKeys) {
