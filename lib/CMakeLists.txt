@@ -38,6 +38,11 @@ crossid_library(preprocess SOURCES preprocess/filter.cc preprocess/signal.cc pre
 crossid_library(excitation SOURCES excitation/chirp.cc
   DEPS crossid::dataset PRIVATE_DEPS fmt::fmt Threads::Threads)
 
+# Controller: the firmwares' own rate controllers as models (Betaflight 4.2's PID), read from a log's
+# header and replayed on its setpoint and gyro (issue 29's closed-loop identification goes through
+# them). Only the numbers: the logs are read by their readers.
+crossid_library(controller SOURCES controller/betaflight_rate.cc DEPS crossid::common PRIVATE_DEPS fmt::fmt)
+
 # Model: each process model written once (named parameters, state-space matrices templated on
 # the scalar, H(jw), packing) and their exact discretisation. The estimator, the flight core,
 # validate, the report and the vehicle file all use it; no Ceres here.

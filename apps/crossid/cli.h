@@ -155,5 +155,6 @@ Command ReplayCommand();
 Command FrfCommand();
 Command StepCommand();
 Command MarginsCommand();
+Command ControllerCommand();
 
 }  // namespace crossid::cli
