@@ -48,8 +48,9 @@ if(NOT CROSSID_PARSERS_ONLY)
   target_compile_definitions(crossid_dataflash_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(crossid_dataflash_tests DISCOVERY_TIMEOUT 60)
 
-  add_executable(crossid_blackbox_tests unit/blackbox_test.cc)
-  target_link_libraries(crossid_blackbox_tests PRIVATE crossid::blackbox crossid::importers fmt::fmt GTest::gtest_main)
+  add_executable(crossid_blackbox_tests unit/blackbox_test.cc unit/controller_test.cc)
+  target_link_libraries(crossid_blackbox_tests PRIVATE crossid::blackbox crossid::controller crossid::importers fmt::fmt
+    GTest::gtest_main)
   target_compile_definitions(crossid_blackbox_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(crossid_blackbox_tests DISCOVERY_TIMEOUT 60)
 

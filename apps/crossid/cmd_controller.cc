@@ -115,6 +115,8 @@ int RunController(const po::variables_map& vm) {
   if (index > static_cast<int>(count))
     throw Error(path, fmt::format("holds {} log{}: --log {} is not one", count, count > 1 ? "s" : "", index));
   const BlackboxLog log = DecodeBlackbox(bytes, index, path);
+  if (log.rows() < 2)
+    throw Error(path, fmt::format("log {} holds {} main frames: nothing to replay", index, log.rows()));
   const BetaflightRateConfig c =
       BetaflightRateConfigFromHeaders(log.headers, fmt::format("{} log {}", path, index));
   std::vector<int> axes = {0, 1, 2};

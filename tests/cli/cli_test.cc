@@ -998,6 +998,41 @@ TEST(CliBlackbox, AProcessModelFromOneLogValidatesOnAnother) {
   EXPECT_EQ(Crossid("validate -p " + v + " --model process. " + l2).status, 2);
 }
 
+// Issue 29: the log's own rate controller replayed against its logged terms (--json's fields), and
+// what it refuses.
+TEST(CliBlackbox, TheControllerReplaysTheLogsTerms) {
+  const std::string bbl = crossid::test::SharedDir() + "/data/real/gimbal-ghost/test/btfl_001.bbl";
+  if (!std::ifstream(bbl).good()) GTEST_SKIP() << bbl << " is absent (../shared not beside the repository)";
+  CmdResult r = Crossid("controller " + bbl + " --log 1 --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["firmware"], "Betaflight 4.2.9 (e097f4ab7) STM32F7X2");
+  EXPECT_EQ(j["pid_hz"].get<double>(), 4000);
+  EXPECT_GT(j["crash_frames"].get<int>(), 200);  // the log ends in a crash, left out
+  const auto& roll = j["axes"]["roll"];
+  EXPECT_EQ(roll["gains"]["P"], 47);
+  EXPECT_EQ(roll["terms"]["P"]["within_bound"].get<double>(), 1.0);
+  EXPECT_GT(roll["terms"]["I"]["within_bound"].get<double>(), 0.99);
+  EXPECT_LT(roll["terms"]["D"]["rms_error"].get<double>(),
+            0.3 * roll["terms"]["D"]["rms_logged"].get<double>());
+  EXPECT_TRUE(roll["terms"]["I"].contains("free_running"));
+  r = Crossid("controller " + bbl + " --log 3 --axis pitch");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("pitch  P "), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("roll "), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("100.0 % of the 24569 frames below the TPA breakpoint within +-2.57"),
+            std::string::npos)
+      << r.out;
+  EXPECT_EQ(Crossid("controller " + bbl + " --axis elevator").status, 2);
+  EXPECT_EQ(Crossid("controller " + bbl + " --log 0").status, 2);
+  r = Crossid("controller " + bbl + " --log 4");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("holds 3 logs: --log 4 is not one"), std::string::npos) << r.err;
+  r = Crossid("controller " + kData + "/flights/trim_hover.log");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("not a Betaflight blackbox log"), std::string::npos) << r.err;
+}
+
 TEST(CliBlackbox, InfoListsTheLogsAndImportTakesOne) {
   const std::string bbl = crossid::test::SharedDir() + "/data/real/gimbal-ghost/test/btfl_001.bbl";
   if (!std::ifstream(bbl).good()) GTEST_SKIP() << bbl << " is absent (../shared not beside the repository)";
