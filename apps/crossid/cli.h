@@ -26,6 +26,17 @@ class UsageError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// The work ran and its verdict is negative (exit status 3, ../shared/spec/cli.md): a model
+/// identify judges not usable and does not write, a step response the data do not support. Its
+/// message is the one-line reason, naming the file, as any Error's.
+class VerdictError : public Error {
+ public:
+  using Error::Error;
+};
+
+/// The exit status of a run whose verdict is negative (validate's falling short included).
+inline constexpr int kNegativeVerdict = 3;
+
 using Args = std::vector<std::string>;
 
 struct Command {

@@ -474,7 +474,7 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
         job.section == "rotor" ? std::vector<std::string>{} : std::vector<std::string>{job.section});
   }
   const auto refuse = [&] {
-    if (!usable) throw Error(ex[0].source, ff.problems.front().message + "; nothing written");
+    if (!usable) throw VerdictError(ex[0].source, ff.problems.front().message + "; nothing written");
     return 0;
   };
   if (vm.count("json")) {
@@ -659,8 +659,8 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
     }
     const FitProblem& p = r.problems.front();
     const std::string what = WhatToDo(job, p);
-    throw Error(ex[0].source,
-                (what.empty() ? p.message : p.message + ": " + what) + ClosedLoopAdvice(job, r));
+    throw VerdictError(ex[0].source,
+                       (what.empty() ? p.message : p.message + ": " + what) + ClosedLoopAdvice(job, r));
   }
   FitRecord record{r.fit_percent, {}};
   for (const auto& e : ex) record.sources.push_back({e.source, e.t0, e.t1});

@@ -19,11 +19,11 @@
 namespace crossid::cli {
 namespace {
 
-// 0 for a response the data determine; else its first reason, naming the log, and exit status 1
-// (what was estimated is printed first, as identify prints a refused fit).
+// 0 for a response the data determine; else its first reason, naming the log, and exit status 3, a
+// negative verdict (what was estimated is printed first, as identify prints a refused fit).
 int Refuse(const std::string& path, const StepResponse& s) {
   if (s.IsUsable()) return 0;
-  throw Error(path, "the step response is not usable: " + s.reasons.front());
+  throw VerdictError(path, "the step response is not usable: " + s.reasons.front());
 }
 
 // The regime check's crash rule (preprocess/regimes.h) on the window's body rates: a rate at the

@@ -154,7 +154,7 @@ int RunValidate(const po::variables_map& vm) {
         "crossid validate: {}: {} of {} models and {} of {} full-model checks fall short\n", logs,
         short_models, rep.models.size(), short_full, rep.full.size());
   }
-  return rep.pass ? 0 : 1;
+  return rep.pass ? 0 : kNegativeVerdict;
 }
 
 }  // namespace
@@ -179,7 +179,9 @@ Command ValidateCommand() {
       "(prewhitened, at --confidence 0.99). A model passes within the limits when it misses no more than\n"
       "--max-model-error (5 %) of the output's spread that the input explains (docs/validation.md).\n"
       "The gyro-in-the-loop plant driven by the recorded sticks is checked on body rates and accelerations.\n"
-      "Exit status 1 when any model falls short. --report DIR writes index.html with the figures.";
+      "Exit status 3 when any model falls short (1: the run failed). --report DIR writes index.html with "
+      "the\n"
+      "figures.";
   c.options = [] {
     po::options_description d("options");
     d.add_options()("params,p", po::value<std::string>(), "vehicle file")(

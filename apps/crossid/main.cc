@@ -97,6 +97,9 @@ int main(int argc, char** argv) {
   } catch (const crossid::cli::UsageError& e) {
     std::cerr << fmt::format("crossid {}: {} (see crossid help {})\n", name, e.what(), name);
     return 2;
+  } catch (const crossid::cli::VerdictError& e) {
+    std::cerr << fmt::format("crossid {}: {}\n", name, e.what());
+    return crossid::cli::kNegativeVerdict;
   } catch (const crossid::Error& e) {
     std::cerr << fmt::format("crossid {}: {}\n", name, e.what());
     return 1;

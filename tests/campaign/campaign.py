@@ -6,7 +6,7 @@ Each case runs one subcommand with options drawn from its own --help (values fro
 extreme, non-finite, negative, huge and malformed numbers and of junk names) and with input files
 drawn from a pool of valid, corrupted and odd files (binary, empty, a device, a FIFO, a folder,
 missing). A case fails when the program
-  - ends by a signal or with an exit status other than 0, 1 or 2,
+  - ends by a signal or with an exit status other than 0, 1, 2 or 3 (a negative verdict),
   - runs longer than --timeout seconds or peaks above --max-rss-mb of memory,
   - fails (status 1) without a one-line message that names one of the files it was given,
   - prints "internal error" or a usage error (status 2) without saying what was wrong.
@@ -306,14 +306,14 @@ def main():
                 problems.append(f"ran over {a.timeout} s")
             elif rc < 0:
                 problems.append(f"killed by signal {-rc}")
-            elif rc not in (0, 1, 2):
+            elif rc not in (0, 1, 2, 3):
                 problems.append(f"exit status {rc}")
             if rss_mb > a.max_rss_mb:
                 problems.append(f"peak memory {rss_mb:.0f} MB")
             if "internal error" in err_text:
                 problems.append("internal error")
             last = err_text.strip().split("\n")[-1] if err_text.strip() else ""
-            if rc == 1:
+            if rc in (1, 3):
                 if not last.startswith("crossid "):
                     problems.append("no crossid message")
                 # A file it was given, or a token the option parser took as one (a value that

@@ -251,7 +251,7 @@ TEST(CliIdentify, AClosedLoopFlightIsNamedAndFittedThroughItsReference) {
   for (const char* s : {"P1", "P1D", "P2D"}) {
     SCOPED_TRACE(s);
     const CmdResult r = Crossid(fit + " --structure " + s);
-    EXPECT_EQ(r.status, 1);
+    EXPECT_EQ(r.status, 3);
     EXPECT_NE(r.err.find("the data are closed-loop"), std::string::npos) << r.err;
     EXPECT_NE(r.err.find("--domain frequency, with --reference CH"), std::string::npos) << r.err;
   }
@@ -480,7 +480,7 @@ TEST(CliValidate, NoisySensorsVerdictsFollowTheModelNotTheNoise) {
   crossid::test::WriteText(dir.File("bad.yaml"), text);
   for (const std::string& args : {"--model thrust " + dir.File("t2.log"), dir.File("c2.log")}) {
     r = Crossid("validate -p " + dir.File("bad.yaml") + " " + args + " --no-full-model --json");
-    EXPECT_EQ(r.status, 1) << args;
+    EXPECT_EQ(r.status, 3) << args;
     const nlohmann::json v = nlohmann::json::parse(r.out)["models"][0];
     EXPECT_EQ(v["decided_by"][0], "independence") << args;
     EXPECT_GT(v["model_error_percent"].get<double>(), 10) << args;
@@ -568,7 +568,7 @@ TEST(CliIdentify, FrequencyDomainFitOfTheBundledCruiseRoll) {
             std::string::npos)
       << r.err;
   r = Crossid(cmd + " --domain frequency --min-coherence 0.99 --fmax 0.1");  // a band far below the pole
-  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(r.status, 3);
   EXPECT_NE(r.err.find("tau is not determined by the response: Cramer-Rao bound"), std::string::npos)
       << r.err;
   EXPECT_EQ(crossid::test::ReadText(v), after);
@@ -727,14 +727,14 @@ TEST(CliStep, AnUnexcitedLogIsRefused) {
   for (int k = 0; k < 3000; ++k) text += fmt::format("{} {} {}\n", k * 0.02, 1e-4 * g(rng), 0.05 * g(rng));
   crossid::test::WriteText(dir.File("idle.log"), text);
   CmdResult r = Crossid("step " + dir.File("idle.log") + " --input ua --output p");
-  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(r.status, 3);
   EXPECT_NE(r.out.find("final value"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("not usable: the final value"), std::string::npos) << r.out;
   EXPECT_NE(r.err.find(dir.File("idle.log") + ": the step response is not usable: the final value"),
             std::string::npos)
       << r.err;
   r = Crossid("step " + dir.File("idle.log") + " --input ua --output p --json");
-  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(r.status, 3);
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_FALSE(j["usable"].get<bool>());
   ASSERT_FALSE(j["reasons"].empty());
@@ -857,7 +857,7 @@ TEST(CliSystemId, SweepsImportAndProcessModel) {
   // A pure gain with a delay is a structure (P0D), and on this second-order plant it is refused for
   // what it misses, the file unchanged.
   r = Crossid(fit + " --structure P0D");
-  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_EQ(r.status, 3) << r.err;
   EXPECT_NE(r.err.find("the residuals depend on the input"), std::string::npos) << r.err;
   EXPECT_EQ(crossid::test::ReadText(v), written);
   // What was refused is printed, and the advice names this command's options only.
@@ -868,7 +868,7 @@ TEST(CliSystemId, SweepsImportAndProcessModel) {
     EXPECT_EQ(r.err.find(foreign), std::string::npos) << foreign << ": " << r.err;
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1);  // one line
   r = Crossid(fit + " --structure P0D --json");
-  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_EQ(r.status, 3) << r.err;
   {
     const auto j = nlohmann::json::parse(r.out);
     EXPECT_FALSE(j["usable"].get<bool>());
@@ -919,7 +919,7 @@ TEST(CliSystemId, SweepsImportAndProcessModel) {
   EXPECT_EQ(dj["types"].size(), 13u);
   // A first-order model misses the plant's second pole: refused by the residual tests, nothing written.
   r = Crossid(fit + " --structure P1 --name first");
-  EXPECT_EQ(r.status, 1) << r.out;
+  EXPECT_EQ(r.status, 3) << r.out;
   EXPECT_NE(r.err.find("depend on the input"), std::string::npos) << r.err;
   EXPECT_EQ(crossid::test::ReadText(v), written);
 }
@@ -938,7 +938,7 @@ TEST(CliBlackbox, ACrashIsRefusedByIdentifyAndStepWithTheRangeBeforeIt) {
   const std::string fit =
       "identify gyro " + log + " --mode cruise --axis roll --input setpoint --delay -p " + v;
   CmdResult r = Crossid(fit + " --json");
-  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(r.status, 3);
   EXPECT_NE(r.err.find("not one regime: p reaches 35.3 rad/s at 64.82-65.90 s"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("(--range -0.001:64.817)"), std::string::npos) << r.err;
   const auto j = nlohmann::json::parse(r.out);
@@ -951,7 +951,7 @@ TEST(CliBlackbox, ACrashIsRefusedByIdentifyAndStepWithTheRangeBeforeIt) {
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(crossid::test::ReadText(v).find("roll_rate:"), std::string::npos);
   r = Crossid("step " + log + " --input sp_p --output p");
-  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(r.status, 3);
   EXPECT_NE(r.err.find("not one regime: q reaches 36.2 rad/s"), std::string::npos) << r.err;
   EXPECT_EQ(Crossid("step " + log + " --input sp_p --output p --range 0:60").status, 0);
 }
@@ -987,7 +987,7 @@ TEST(CliBlackbox, AProcessModelFromOneLogValidatesOnAnother) {
   }
   // Over the crash it is refused, naming the clear range; an unknown name names the file's models.
   r = Crossid("validate -p " + v + " --model process.roll " + l2 + " --no-full-model");
-  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(r.status, 3);
   EXPECT_NE(r.out.find("not one regime: p reaches 35.0 rad/s"), std::string::npos) << r.out;
   r = Crossid("validate -p " + v + " --model process.yaw " + l2);
   EXPECT_EQ(r.status, 1);
@@ -1129,7 +1129,7 @@ TEST(CliValidate, VerdictsExitStatusAndReport) {
   crossid::test::WriteText(dir.File("bad.yaml"), text);
   r = Crossid("validate -p " + dir.File("bad.yaml") + " " + f + "hover_roll_val.log --report " +
               dir.File("rep"));
-  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(r.status, 3);
   EXPECT_NE(r.out.find("falls short: the residuals depend on the input"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("of an attainable"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("report: " + dir.File("rep") + "/index.html"), std::string::npos);
@@ -1137,7 +1137,7 @@ TEST(CliValidate, VerdictsExitStatusAndReport) {
   EXPECT_EQ(r.err, "crossid validate: " + f +
                        "hover_roll_val.log: 1 of 1 models and 0 of 1 full-model checks fall short\n");
   r = Crossid("validate -p " + dir.File("bad.yaml") + " " + f + "hover_roll_val.log --json");
-  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(r.status, 3);
   EXPECT_NE(r.err.find("1 of 1 models"), std::string::npos) << r.err;
   EXPECT_NE(crossid::test::ReadText(dir.File("rep/index.html")).find("falls short"), std::string::npos);
   EXPECT_EQ(
