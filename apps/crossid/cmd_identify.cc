@@ -280,7 +280,10 @@ nlohmann::json FitJson(const FitJob& job, const FitResult& r, const std::vector<
   std::vector<std::string> names;
   for (const ParameterEstimate& p : r.parameters) {
     j["parameters"][p.name] = {
-        {"value", p.value}, {"std", JsonNumber(p.std)}, {"std_white", JsonNumber(p.std_white)}};
+        {"value", p.value},
+        {"std", JsonNumber(p.std)},
+        {"std_corrected", JsonNumber(p.std)},  // the spec's name for the corrected one, which "std" is
+        {"std_white", JsonNumber(p.std_white)}};
     names.push_back(p.name);
   }
   nlohmann::json corr = nlohmann::json::array();

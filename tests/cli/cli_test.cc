@@ -468,6 +468,9 @@ TEST(CliValidate, NoisySensorsVerdictsFollowTheModelNotTheNoise) {
   EXPECT_EQ(j["decided_by"][0], "all tests passed");
   EXPECT_GT(j["residuals"]["noise_model"]["order"].get<int>(), 0);  // the vibration is coloured
   for (const char* k : {"std", "std_white"}) EXPECT_GT(j["parameters"]["K_f"][k].get<double>(), 0);
+  // The spec's name for the corrected std, beside "std" (which is it).
+  EXPECT_EQ(j["parameters"]["K_f"]["std_corrected"].get<double>(),
+            j["parameters"]["K_f"]["std"].get<double>());
   // The true models pass on flights not fitted; the gain 30 % off falls short, saying why.
   r = Crossid("validate -p " + thesis + " --model thrust " + dir.File("t2.log") + " --no-full-model --json");
   EXPECT_EQ(r.status, 0) << r.out;
