@@ -516,6 +516,21 @@ Dataset FromBetaflight(CsvTable t, const std::string& name, const ImportOptions&
   for (const char* term : {"axisP", "axisI", "axisD", "axisF"}) {
     for (int i = 0; i < 3; ++i) Map(d, s, fmt::format("{}[{}]", term, i), fmt::format("{}_{}", term, i));
   }
+  // The rate controllers' outputs to the mixer, as the ArduPilot and PX4 imports have them: the PID
+  // sum over PID_MIXER_SCALING (1000; mixer.c), before the pidsum limit. A term the log leaves out
+  // (yaw's D with D8 = 0) is zero.
+  const char* ctl[] = {"ctl_roll", "ctl_pitch", "ctl_yaw"};
+  for (int i = 0; i < 3; ++i) {
+    if (!d.Has(fmt::format("axisP_{}", i))) continue;
+    std::vector<double> sum(d.size(), 0.0);
+    for (const char* term : {"axisP", "axisI", "axisD", "axisF"}) {
+      const std::string n = fmt::format("{}_{}", term, i);
+      if (!d.Has(n)) continue;
+      const std::vector<double>& v = d.Get(n);
+      for (std::size_t k = 0; k < sum.size(); ++k) sum[k] += v[k] / 1000.0;
+    }
+    d.AddChannel(ctl[i], std::move(sum));
+  }
   d.metadata().Set("rate_hz", FormatDouble(rate));
   d.metadata().Set("gyro_mode", "cruise");
   d.metadata().Set("source_format", "betaflight");

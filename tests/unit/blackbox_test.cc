@@ -502,6 +502,20 @@ TEST(Blackbox, ImportEqualsTheCsvRoute) {
     ++channels;
   }
   EXPECT_EQ(channels, 12);
+  // The controllers' outputs to the mixer: the PID sum over 1000 (issue 29); yaw's D is not logged.
+  ASSERT_TRUE(native.Has("ctl_roll") && native.Has("ctl_yaw"));
+  for (std::size_t k = 100; k < n; k += 997) {
+    EXPECT_NEAR(native.Get("ctl_roll")[k],
+                (native.Get("axisP_0")[k] + native.Get("axisI_0")[k] + native.Get("axisD_0")[k] +
+                 native.Get("axisF_0")[k]) /
+                    1000,
+                1e-12)
+        << k;
+    EXPECT_NEAR(native.Get("ctl_yaw")[k],
+                (native.Get("axisP_2")[k] + native.Get("axisI_2")[k] + native.Get("axisF_2")[k]) / 1000,
+                1e-12)
+        << k;
+  }
   // A file of three logs needs --log; a log out of range names the file.
   EXPECT_THROW(ImportFlight({kBtfl001}, {}), Error);
   o.log = 4;
