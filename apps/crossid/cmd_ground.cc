@@ -83,7 +83,7 @@ int RunStatic(const po::variables_map& vm) {
   if (!vm.count("params")) throw UsageError("give the vehicle file with -p VEHICLE");
   const auto files = vm["csv"].as<std::vector<std::string>>();
   const std::string vpath = vm["params"].as<std::string>();
-  const VehicleFile vf = VehicleFile::Load(vpath);
+  const VehicleFile vf = VehicleFile::LoadOrNew(vpath);  // a first section creates the file
   StaticRotor rotor;
   nlohmann::json js = {{"vehicle", vpath}};
   std::string text;

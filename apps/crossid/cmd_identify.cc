@@ -549,7 +549,7 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   if (!vm.count("params")) throw UsageError("give the vehicle file with -p VEHICLE");
   const auto logs = vm["log"].as<std::vector<std::string>>();
   const std::string vpath = vm["params"].as<std::string>();
-  const VehicleFile vf = VehicleFile::Load(vpath);
+  const VehicleFile vf = VehicleFile::LoadOrNew(vpath);  // a first section creates the file
   const Vehicle& v = vf.params;
   const std::string cmd = job.spec.gyro_mode ? "identify gyro" : "identify " + job.spec.name;
   if (job.spec.model == IdentifiedModel::kProcess && job.spec.input == job.spec.output) {

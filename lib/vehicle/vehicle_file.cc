@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <array>
 #include <cctype>
+#include <cerrno>
 #include <cmath>
 #include <cstdint>
 #include <set>
@@ -504,6 +505,13 @@ VehicleFile VehicleFile::Load(const std::string& path) {
   if (::stat(path.c_str(), &st) != 0) throw Error(path, "no such vehicle file");
   if (S_ISDIR(st.st_mode)) throw Error(path, "is a folder, not a vehicle file");
   return Parse(ReadWholeFile(path, kMaxSmallFileBytes), path);
+}
+
+VehicleFile VehicleFile::LoadOrNew(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0 && errno == ENOENT)
+    return Parse(std::string("format: ") + kFormat + "\n", path);
+  return Load(path);
 }
 
 double VehicleFile::Require(const std::optional<double>& v, const std::string& key,

@@ -106,6 +106,9 @@ struct VehicleFile {
 
   /// Loads and checks `path`. Throws crossid::Error naming the file and the key.
   static VehicleFile Load(const std::string& path);
+  /// Load, or, when no file is at `path`, a new empty vehicle (format crossid-params/1) that a
+  /// tool's first section creates (MergeIntoVehicleFile): what the commands that write one use.
+  static VehicleFile LoadOrNew(const std::string& path);
   /// Parses YAML text; `name` stands for the file in messages.
   static VehicleFile Parse(const std::string& text, const std::string& name);
 

@@ -331,6 +331,27 @@ TEST(CliIdentify, ALagBelowOneSampleIsWrittenAsTheGainWithADelayAndUsedDownstrea
   EXPECT_EQ(r.status, 0) << r.err;
 }
 
+// Issue 31: a vehicle file that does not exist yet is created by the first identify that writes
+// (format line and the section), not with --dry-run; a folder that does not exist is an error
+// naming the file.
+TEST(CliIdentify, AMissingVehicleFileIsCreatedByTheFirstSection) {
+  crossid::test::TempDir dir;
+  const std::string v = dir.File("new.yaml"), log = Synth(dir, "cruise-roll");
+  CmdResult r = Crossid("identify gyro --mode cruise --axis roll " + log + " -p " + v + " --dry-run");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_FALSE(std::ifstream(v).good());
+  r = Crossid("identify gyro --mode cruise --axis roll " + log + " -p " + v);
+  ASSERT_EQ(r.status, 0) << r.err;
+  const std::string yaml = crossid::test::ReadText(v);
+  EXPECT_EQ(yaml.rfind("format: crossid-params/1\n", 0), 0u) << yaml;
+  EXPECT_NE(yaml.find("roll_rate: {K: -2.3"), std::string::npos) << yaml;
+  EXPECT_EQ(Crossid("identify gyro --mode cruise --axis roll " + log + " -p " + v).status,
+            0);  // it reads back
+  r = Crossid("identify gyro --mode cruise --axis roll " + log + " -p " + dir.File("no/such/dir/v.yaml"));
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("no/such/dir/v.yaml"), std::string::npos) << r.err;
+}
+
 TEST(CliIdentify, FailuresLeaveTheVehicleFileUntouched) {
   crossid::test::TempDir dir;
   const std::string v = dir.File("v.yaml");
