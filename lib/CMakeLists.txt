@@ -18,7 +18,7 @@ function(crossid_library name)
   install(FILES ${headers} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/crossid/${name})
 endfunction()
 
-crossid_library(common SOURCES common/error.cc common/atomic_file.cc common/numbers.cc common/csv.cc
+crossid_library(common SOURCES common/error.cc common/atomic_file.cc common/numbers.cc common/csv.cc common/suggest.cc
   common/limits.cc common/text.cc common/ticker.cc common/memory.cc common/dot.cc
   PRIVATE_DEPS fmt::fmt ZLIB::ZLIB)
 crossid_library(dataset SOURCES dataset/channels.cc dataset/dataset.cc dataset/timing.cc

@@ -10,6 +10,7 @@
 #include <typeinfo>
 
 #include "common/error.h"
+#include "common/suggest.h"
 
 namespace crossid::cli {
 
@@ -106,6 +107,11 @@ bool ParseCommandLine(const Command& cmd, const Args& args, po::variables_map* v
     throw UsageError(cmd.max_positional == 0
                          ? "this command takes no positional argument"
                          : fmt::format("too many arguments: at most {}", cmd.max_positional));
+  } catch (const po::unknown_option& e) {
+    // "unrecognised option '--rnage' (did you mean --range?)"
+    std::vector<std::string> names;
+    for (const auto& o : desc.options()) names.push_back("--" + o->long_name());
+    throw UsageError(std::string(e.what()) + DidYouMean(e.get_option_name(), names));
   } catch (const po::error& e) {
     throw UsageError(e.what());
   }
@@ -120,6 +126,15 @@ LogReadResult LoadLog(std::string_view command, const std::string& path, bool sk
   LogReadResult res = ReadLog(path, opt);
   WarnAboutRead(command, path, res.report);
   return res;
+}
+
+void SuggestChannels(const std::string& path, const LogReadResult& in,
+                     const std::vector<std::string>& needed) {
+  for (const std::string& c : needed) {
+    if (c == "t" || in.data.Has(c)) continue;
+    if (const std::string near = NearestName(c, in.report.columns); !near.empty())
+      throw Error(path, fmt::format("no channel {} (did you mean {}?)", c, near));
+  }
 }
 
 void WarnAboutRead(std::string_view command, const std::string& path, const LogReadReport& report) {

@@ -91,6 +91,12 @@ void Warn(std::string_view command, std::string_view message);
 
 /// Reads a log, printing its warnings (cut-off last line, skipped lines) on stderr; with `columns`,
 /// only those and t (LogReadOptions::columns).
+/// A channel in `needed` that the log read into `in` lacks, while the file holds one near its name
+/// (a misspelt --input): an error naming the file, "no channel sp_pp (did you mean sp_p?)". Without
+/// a near name it returns, for the stage's own message to say what it needs.
+void SuggestChannels(const std::string& path, const LogReadResult& in,
+                     const std::vector<std::string>& needed);
+
 LogReadResult LoadLog(std::string_view command, const std::string& path, bool skip_bad_lines,
                       const std::vector<std::string>& columns = {});
 /// LoadLog's warnings of a read.

@@ -165,7 +165,9 @@ ResponseLogs LoadResponseLogs(const po::variables_map& vm, const std::string& co
   std::vector<Dataset>& logs = out.logs;
   double& rate = out.rate;
   for (const std::string& p : paths) {
-    Dataset d = LoadLog(command, p, vm.count("skip-bad-lines") > 0, need).data;  // only what it needs
+    LogReadResult in = LoadLog(command, p, vm.count("skip-bad-lines") > 0, need);  // only what it needs
+    SuggestChannels(p, in, need);
+    Dataset d = std::move(in.data);
     if (vm.count("range")) {
       const auto [t0, t1] = RangeArgument(vm);
       d = d.Slice(t0, t1);

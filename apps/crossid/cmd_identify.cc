@@ -624,6 +624,11 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   bool every_excited = true;
   for (const auto& path : logs) {
     LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0, columns);
+    {
+      std::vector<std::string> needed = ChannelsNeeded(job.spec, eo);
+      if (!reference.empty()) needed.push_back(reference);
+      SuggestChannels(path, in, needed);
+    }
     if (const auto band = ExcitationBand(in.data.metadata()); !band) {
       every_excited = false;
     } else {

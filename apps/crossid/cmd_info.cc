@@ -147,6 +147,55 @@ void PrintInfoText(const LogReadResult& res, const TimingReport& tr, std::ostrea
   for (const auto& c : d.channels()) row(c.name, c.values);
 }
 
+// The rate controller's and the filters' settings a Betaflight header carries (as PIDtoolbox shows
+// them; docs/closed-loop.md reads them into the controller model), by blackbox_decode's names, each
+// with its label and whether it starts a group of the text line.
+struct BlackboxSetting {
+  const char* key;
+  const char* label;
+  bool group;
+};
+const std::vector<BlackboxSetting>& BlackboxSettings() {
+  static const std::vector<BlackboxSetting> kSettings = {{"rollPID", "PID roll", true},
+                                                         {"pitchPID", "pitch", false},
+                                                         {"yawPID", "yaw", false},
+                                                         {"feedforward_weight", "feedforward", true},
+                                                         {"d_min", "d_min", true},
+                                                         {"tpa_rate", "TPA %", true},
+                                                         {"tpa_breakpoint", "above", false},
+                                                         {"dterm_lowpass_hz", "D-term lowpass Hz", true},
+                                                         {"dterm_lowpass_dyn_hz", "dynamic", false},
+                                                         {"dterm_lowpass2_hz", "lowpass2", false},
+                                                         {"gyro_lowpass_hz", "gyro lowpass Hz", true},
+                                                         {"gyro_lowpass_dyn_hz", "dynamic", false},
+                                                         {"gyro_lowpass2_hz", "lowpass2", false},
+                                                         {"rc_rates", "rates: rc", true},
+                                                         {"rates", "super", false},
+                                                         {"rc_expo", "expo", false},
+                                                         {"looptime", "looptime us", true},
+                                                         {"pid_process_denom", "PID denom", false}};
+  return kSettings;
+}
+
+nlohmann::json BlackboxSettingsJson(const BlackboxLog& l) {
+  nlohmann::json j = nlohmann::json::object();
+  for (const BlackboxSetting& b : BlackboxSettings())
+    if (const std::string* v = l.Header(b.key)) j[b.key] = *v;
+  return j;
+}
+
+// "PID roll 47,85,38 pitch 49,90,40 yaw 32,90,0; feedforward ...; ..." of the settings the header
+// has; empty when it has none.
+std::string BlackboxSettingsText(const BlackboxLog& l) {
+  std::string out;
+  for (const BlackboxSetting& b : BlackboxSettings()) {
+    const std::string* v = l.Header(b.key);
+    if (!v) continue;
+    out += fmt::format("{}{} {}", out.empty() ? "" : b.group ? "; " : " ", b.label, EscapeForTerminal(*v));
+  }
+  return out;
+}
+
 int RunInfo(const po::variables_map& vm) {
   if (!vm.count("log")) throw UsageError("give at least one LOG");
   const auto logs = vm["log"].as<std::vector<std::string>>();
@@ -180,7 +229,8 @@ int RunInfo(const po::variables_map& vm) {
                              {"gps_frames", l.stats.g_frames},
                              {"events", l.stats.e_frames},
                              {"corrupt_frames", l.stats.corrupt_frames},
-                             {"ended", l.stats.ended}});
+                             {"ended", l.stats.ended},
+                             {"settings", BlackboxSettingsJson(l)}});
         if (!json) {
           std::cout << fmt::format(
               "  log {}: byte {}, {} bytes, {}{}; {} main frames over {:.2f} s (I {}, P {}), {} slow, {} "
@@ -190,6 +240,7 @@ int RunInfo(const po::variables_map& vm) {
               craft && !craft->empty() ? ", " + EscapeForTerminal(*craft) : "", l.rows(), (t1 - t0) * 1e-6,
               l.stats.i_frames, l.stats.p_frames, l.stats.s_frames, l.stats.g_frames, l.stats.e_frames,
               l.stats.corrupt_frames);
+          if (const std::string t = BlackboxSettingsText(l); !t.empty()) std::cout << "    " << t << "\n";
         }
       }
       all.push_back(j);

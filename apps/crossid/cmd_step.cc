@@ -65,7 +65,9 @@ int RunStep(const po::variables_map& vm) {
   o.max_taps = static_cast<std::size_t>(
       std::lround(RangeOption(vm, "max-taps", 16, 4096, static_cast<double>(o.max_taps))));
   // The body rates too, for the regime check (a crash in the window is no step response).
-  Dataset d = LoadLog("step", path, vm.count("skip-bad-lines") > 0, {in, out, "p", "q", "r"}).data;
+  LogReadResult read = LoadLog("step", path, vm.count("skip-bad-lines") > 0, {in, out, "p", "q", "r"});
+  SuggestChannels(path, read, {in, out});
+  Dataset d = std::move(read.data);
   if (vm.count("range")) {
     const auto [t0, t1] = RangeArgument(vm);
     d = d.Slice(t0, t1);

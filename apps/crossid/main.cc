@@ -9,6 +9,7 @@
 
 #include "cli.h"
 #include "common/error.h"
+#include "common/suggest.h"
 
 namespace {
 
@@ -68,7 +69,11 @@ int main(int argc, char** argv) {
   }
   if (!first.empty() && first[0] == '-') return Usage(fmt::format("unknown option {}", first));
   const auto* cmd = FindCommand(first);
-  if (!cmd) return Usage(fmt::format("no command \"{}\"", first));
+  if (!cmd) {
+    std::vector<std::string> names;
+    for (const auto& c : crossid::cli::Commands()) names.emplace_back(c.name);
+    return Usage(fmt::format("no command \"{}\"{}", first, crossid::DidYouMean(first, names)));
+  }
   args.erase(args.begin());
   std::string name(cmd->name);
   if (!cmd->subcommands.empty()) {
@@ -81,8 +86,10 @@ int main(int argc, char** argv) {
       if (s.name == args[0]) sub = &s;
     }
     if (!sub) {
-      std::cerr << fmt::format("crossid {}: no model \"{}\" (see crossid help {})\n", cmd->name, args[0],
-                               cmd->name);
+      std::vector<std::string> names;
+      for (const auto& s : cmd->subcommands) names.emplace_back(s.name);
+      std::cerr << fmt::format("crossid {}: no model \"{}\"{} (see crossid help {})\n", cmd->name, args[0],
+                               crossid::DidYouMean(args[0], names), cmd->name);
       return 2;
     }
     name += ' ';

@@ -8,6 +8,7 @@
 
 #include "common/error.h"
 #include "common/numbers.h"
+#include "common/suggest.h"
 
 namespace crossid {
 
@@ -43,12 +44,14 @@ std::vector<double>& Dataset::GetMutable(std::string_view name) {
     if (c.name == name) return c.values;
   }
   std::string have;
+  std::vector<std::string> names;
   for (const auto& c : channels_) {
     if (!have.empty()) have += ' ';
     have += c.name;
+    names.push_back(c.name);
   }
   throw Error(source_.empty() ? "dataset" : source_,
-              fmt::format("no channel {} (the log has: t {})", name, have));
+              fmt::format("no channel {}{} (the log has: t {})", name, DidYouMean(name, names), have));
 }
 
 void Dataset::AddChannel(std::string name, std::vector<double> values) {

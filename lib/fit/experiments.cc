@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "common/error.h"
+#include "common/suggest.h"
 #include "dataset/timing.h"
 #include "preprocess/preprocess.h"
 
@@ -39,14 +40,17 @@ ModelSpec SpecOf(IdentifiedModel m, bool tie) {
 }
 
 IdentifiedModel ParseModelName(const std::string& n) {
+  std::vector<std::string> names;
   for (auto m :
        {IdentifiedModel::kThrust, IdentifiedModel::kYaw, IdentifiedModel::kGyroHoverRoll,
         IdentifiedModel::kGyroHoverPitch, IdentifiedModel::kGyroHoverYaw, IdentifiedModel::kGyroCruiseRoll,
         IdentifiedModel::kGyroCruisePitch, IdentifiedModel::kGyroCruiseYaw}) {
     if (SpecOf(m).name == n) return m;
+    names.push_back(SpecOf(m).name);
   }
   throw Error(fmt::format(
-      "unknown model \"{}\": thrust, yaw or gyro-MODE-AXIS (gyro-hover-roll, gyro-cruise-yaw, ...)", n));
+      "unknown model \"{}\"{}: thrust, yaw or gyro-MODE-AXIS (gyro-hover-roll, gyro-cruise-yaw, ...)", n,
+      DidYouMean(n, names)));
 }
 
 IdentifiedModel GyroModel(GyroMode mode, Axis axis) {
@@ -111,12 +115,14 @@ void CheckChannels(const Dataset& log, const ModelSpec& spec, const ExperimentOp
   const std::vector<std::string> need = ChannelsNeeded(spec, o);
   for (const auto& c : need) {
     if (!log.Has(c)) {
-      throw Error(where,
-                  fmt::format("no channel {}: the {} model ({}) needs {}", c, spec.name, spec.equation, [&] {
-                    std::string s;
-                    for (const auto& n : need) s += (s.empty() ? "" : " ") + n;
-                    return s;
-                  }()));
+      std::vector<std::string> have;
+      for (const Channel& ch : log.channels()) have.push_back(ch.name);
+      throw Error(where, fmt::format("no channel {}{}: the {} model ({}) needs {}", c, DidYouMean(c, have),
+                                     spec.name, spec.equation, [&] {
+                                       std::string s;
+                                       for (const auto& n : need) s += (s.empty() ? "" : " ") + n;
+                                       return s;
+                                     }()));
     }
   }
 }

@@ -481,6 +481,7 @@ class Parser {
     columns_set_ = true;
     columns_line_ = line;
     result_.report.default_layout = (line == 0);
+    result_.report.columns = names;
     ncols_ = names.size();
     t_index_ = static_cast<std::size_t>(t_index);
     row_.assign(ncols_, 0.0);

@@ -59,6 +59,9 @@ struct LogReadReport {
   std::vector<LogLineIssue> skipped;   ///< the first kMaxListed skipped lines
   std::vector<LogLineIssue> warnings;  ///< e.g. the cut-off last line
   bool default_layout = false;         ///< no "# columns:" line: the spec's default layout
+  /// Every column the file holds, in its order (t among them), whichever LogReadOptions::columns
+  /// kept: what a message about a missing channel can name.
+  std::vector<std::string> columns;
   static constexpr std::size_t kMaxListed = 100;
 };
 

@@ -334,6 +334,37 @@ TEST(CliIdentify, ALagBelowOneSampleIsWrittenAsTheGainWithADelayAndUsedDownstrea
 // Issue 31: a vehicle file that does not exist yet is created by the first identify that writes
 // (format line and the section), not with --dry-run; a folder that does not exist is an error
 // naming the file.
+// Issue 31: did-you-mean for commands, models, options and channels.
+TEST(Cli, MisspellingsAreAnsweredWithTheNearestName) {
+  CmdResult r = Crossid("idnetify gyro");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("no command \"idnetify\" (did you mean identify?)"), std::string::npos) << r.err;
+  r = Crossid("identify gryo");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("no model \"gryo\" (did you mean gyro?)"), std::string::npos) << r.err;
+  r = Crossid("frf x.log --input ua --output p --rnage 0:10");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("(did you mean --range?)"), std::string::npos) << r.err;
+  r = Crossid("validate -p " + kData + "/vehicles/thesis.yaml --model gyro-cruise-rol x.log");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("(did you mean gyro-cruise-roll?)"), std::string::npos) << r.err;
+  crossid::test::TempDir dir;
+  r = Crossid("identify gyro --mode cruise --axis roll --input sp_pp " + Synth(dir, "closed-loop-roll") +
+              " -p " + dir.File("v.yaml"));
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("no channel sp_pp (did you mean sp_p?)"), std::string::npos) << r.err;
+  r = Crossid("frf " + dir.File("closed-loop-roll.log") + " --input uaa --output p");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("no channel uaa (did you mean ua?)"), std::string::npos) << r.err;
+  // No near name: the stage's own message, which says what the model needs.
+  r = Crossid("identify gyro --mode cruise --axis roll --input zzz " + dir.File("closed-loop-roll.log") +
+              " -p " + dir.File("v.yaml"));
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("no channel zzz: the gyro-cruise-roll model (eq. 3.27) needs zzz p"),
+            std::string::npos)
+      << r.err;
+}
+
 TEST(CliIdentify, AMissingVehicleFileIsCreatedByTheFirstSection) {
   crossid::test::TempDir dir;
   const std::string v = dir.File("new.yaml"), log = Synth(dir, "cruise-roll");
@@ -1069,11 +1100,19 @@ TEST(CliBlackbox, InfoListsTheLogsAndImportTakesOne) {
                  "ROMA F5; 32387 main frames over 130.02 s (I 4049, P 28338)"),
       std::string::npos)
       << r.out;
+  EXPECT_NE(
+      r.out.find("    PID roll 47,85,38 pitch 49,90,40 yaw 32,90,0; feedforward 90,95,90; d_min 23,25,0; "
+                 "TPA % 65 above 1350; D-term lowpass Hz 150 dynamic 70,170 lowpass2 150;"),
+      std::string::npos)
+      << r.out;
   r = Crossid("info " + bbl + " --json");
   ASSERT_EQ(r.status, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   ASSERT_EQ(j["logs"].size(), 3u);
   EXPECT_EQ(j["logs"][0]["main_frames"], 16420);
+  // The header's rate controller and filters (issue 31: PIDtoolbox shows them), as text and JSON.
+  EXPECT_EQ(j["logs"][2]["settings"]["rollPID"], "47,85,38");
+  EXPECT_EQ(j["logs"][2]["settings"]["dterm_lowpass_dyn_hz"], "70,170");
   EXPECT_EQ(j["logs"][2]["corrupt_frames"], 0);
 
   const std::string out = dir.File("bb.log");

@@ -9,6 +9,8 @@
 #include <random>
 #include <tuple>
 
+#include "common/suggest.h"
+
 namespace crossid {
 namespace {
 
@@ -124,6 +126,23 @@ TEST(Numbers, SuggestedRangesSelectExactlyTheStretch) {
     EXPECT_LT(b, last + step) << r;
   }
   EXPECT_EQ(RangeTextInside(18.02, 130.0, 0.02), "18.011:130.008");
+}
+
+// "Did you mean": the nearest name within a third of the word's length (1 to 3 edits, a swap of two
+// neighbours one), case aside; nothing when none is near (issue 31).
+TEST(Suggest, TheNearestNameOrNone) {
+  const std::vector<std::string> commands = {"identify", "info", "import", "validate", "margins", "step"};
+  EXPECT_EQ(NearestName("idnetify", commands), "identify");  // a swap
+  EXPECT_EQ(NearestName("identfy", commands), "identify");   // a deletion
+  EXPECT_EQ(NearestName("VALIDATE", commands), "validate");  // case
+  EXPECT_EQ(NearestName("stpe", commands), "step");
+  EXPECT_EQ(NearestName("inf", commands), "info");
+  EXPECT_EQ(NearestName("simulate", commands), "");  // nothing near
+  EXPECT_EQ(NearestName("", commands), "");
+  EXPECT_EQ(NearestName("info", commands), "");  // itself is not a suggestion
+  EXPECT_EQ(DidYouMean("--rnage", {"--range", "--json"}), " (did you mean --range?)");
+  EXPECT_EQ(DidYouMean("--xyz", {"--range", "--json"}), "");
+  EXPECT_EQ(NearestName(std::string(100, 'a'), {std::string(100, 'a') + "b"}), "");  // over 64: not compared
 }
 
 }  // namespace
