@@ -224,6 +224,11 @@ int RunFrf(const po::variables_map& vm) {
   const std::vector<Dataset>& logs = loaded.logs;
   const std::vector<std::string>& paths = loaded.paths;
   const double rate = loaded.rate;
+  // A band beyond what the samples hold: the top bin would be NaN (issue 31).
+  if (!estimator.plain && estimator.composite.f_max_hz >= rate / 2 * (1 - 1e-9))
+    throw UsageError(
+        fmt::format("--fmax {:g} Hz must be below the Nyquist frequency of the logs ({:g} Hz at {:g} Hz)",
+                    estimator.composite.f_max_hz, rate / 2, rate));
   const bool plain = estimator.plain;
   const WelchOptions& wo = estimator.welch;
   const CompositeOptions& co = estimator.composite;

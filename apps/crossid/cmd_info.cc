@@ -11,10 +11,12 @@
 #include "common/error.h"
 #include "common/limits.h"
 #include "common/text.h"
+#include "dataflash/dataflash.h"
 #include "dataset/channels.h"
 #include "dataset/timing.h"
 #include "log/log_reader.h"
 #include "preprocess/signal.h"
+#include "ulog/ulog.h"
 
 namespace crossid::cli {
 namespace {
@@ -205,6 +207,19 @@ int RunInfo(const po::variables_map& vm) {
   nlohmann::json all = nlohmann::json::array();
   bool first = true;
   for (const auto& path : logs) {
+    // A DataFlash or ULog file: what it is and which command reads it (issue 31).
+    if (const char* kind = LooksLikeDataflash(path) ? "ArduPilot DataFlash log"
+                           : LooksLikeUlog(path)    ? "PX4 ULog"
+                                                    : nullptr) {
+      const bool df = LooksLikeDataflash(path);
+      const std::string see =
+          fmt::format("crossid {} {} lists its {}; crossid import {} -o LOG makes a crossid log of it",
+                      df ? "dataflash" : "ulog", path,
+                      df ? "messages, parameters and modes" : "topics and parameters", path);
+      all.push_back({{"file", path}, {"format", df ? "dataflash" : "ulog"}, {"see", see}});
+      if (!json) std::cout << fmt::format("{}: {}: {}\n", path, kind, see);
+      continue;
+    }
     if (LooksLikeBlackboxFile(path)) {  // a raw blackbox file: its logs
       const std::vector<BlackboxLog> bl = ReadBlackboxLogs(path, false);
       nlohmann::json j = {{"file", path}, {"format", "blackbox"}, {"logs", nlohmann::json::array()}};

@@ -365,6 +365,36 @@ TEST(Cli, MisspellingsAreAnsweredWithTheNearestName) {
       << r.err;
 }
 
+// Issue 31: info on a DataFlash or ULog file says what it is and what reads it; frf refuses a band
+// beyond the Nyquist frequency instead of printing a NaN row.
+TEST(Cli, InfoPointsToTheReaderAndFrfKeepsBelowNyquist) {
+  const std::string bin = crossid::test::SharedDir() + "/data/ardupilot/synthetic_systemid_roll.bin";
+  const std::string ulg = kData + "/real/sample_log_small.ulg";
+  CmdResult r = Crossid("info " + ulg);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find(ulg + ": PX4 ULog: crossid ulog " + ulg +
+                       " lists its topics and parameters; crossid import " + ulg +
+                       " -o LOG makes a crossid log of it"),
+            std::string::npos)
+      << r.out;
+  r = Crossid("info --json " + ulg);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["format"], "ulog");  // one file: one object
+  if (std::ifstream(bin).good()) {
+    r = Crossid("info " + bin);
+    ASSERT_EQ(r.status, 0) << r.err;
+    EXPECT_NE(r.out.find(": ArduPilot DataFlash log: crossid dataflash "), std::string::npos) << r.out;
+  }
+  crossid::test::TempDir dir;
+  const std::string log = Synth(dir, "cruise-roll");
+  r = Crossid("frf " + log + " --input ua --output p --fmax 25");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("--fmax 25 Hz must be below the Nyquist frequency of the logs (25 Hz at 50 Hz)"),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(Crossid("frf " + log + " --input ua --output p --fmax 24").status, 0);
+}
+
 TEST(CliIdentify, AMissingVehicleFileIsCreatedByTheFirstSection) {
   crossid::test::TempDir dir;
   const std::string v = dir.File("new.yaml"), log = Synth(dir, "cruise-roll");
