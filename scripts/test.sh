@@ -41,11 +41,15 @@ trap 'kill -- -"$asan_build" 2>/dev/null || true' EXIT
 echo "== tests (Release build)"
 ctest --test-dir build --output-on-failure -j "${JOBS:-2}"
 
+echo "== the README's recipes on the logs in ../shared (scripts/recipes.sh)"
+scripts/recipes.sh build/apps/crossid/crossid
+
 echo "== the tests and the campaign that read ../shared, once more with it hidden (as in a clone without it)"
 # They must skip cleanly, each saying what it skipped, and the campaign draw its seeds from data/.
 hidden=$(mktemp -d)/no-shared
 CROSSID_SHARED_DIR=$hidden ctest --test-dir build --output-on-failure -j "${JOBS:-2}" \
-  -R '^(RealLogs|Ulog|ArduPilot|Blackbox|Dataflash|CliSystemId|CliBlackbox|CliDataflash|CliImport)\.|^UlogCsvEqualsPyulog$'
+  -R '^(RealLogs|Ulog|ArduPilot|Blackbox|BetaflightRate|Dataflash|CliSystemId|CliBlackbox|CliDataflash|CliImport)\.|^UlogCsvEqualsPyulog$'
+CROSSID_SHARED_DIR=$hidden scripts/recipes.sh build/apps/crossid/crossid
 CROSSID_SHARED_DIR=$hidden python3 tests/campaign/campaign.py --exe build/apps/crossid/crossid \
   --cases "${CAMPAIGN_HIDDEN_CASES:-300}" --seed 2
 
