@@ -268,15 +268,20 @@ void WriteVerdictTable(std::ostringstream& h, const ValidationReport& rep) {
 // A model's parameters with their uncertainties, and its residuals' statistics.
 void WriteModelSummary(std::ostringstream& h, const ModelValidation& m) {
   h << "<h2>" << Html(m.model) << " (" << Html(m.equation) << ") on " << Html(m.log) << "</h2>\n";
-  h << "<table><tr><th class=\"l\">parameter</th><th>value</th><th>std</th><th>relative</th></tr>\n";
-  const std::vector<std::string> names = ParameterNames(m.estimate);
+  h << "<table><tr><th class=\"l\">parameter</th><th class=\"l\">unit</th><th>value</th><th>std</th>"
+       "<th>relative</th></tr>\n";
+  const std::vector<ParameterInfo> declared = DeclaredParameters(m.estimate);
   const std::vector<double> values = ParameterValues(m.estimate), stds = ParameterValues(m.estimate_std);
-  for (std::size_t k = 0; k < names.size(); ++k) {
+  for (std::size_t k = 0; k < declared.size(); ++k) {
     const double sd = stds[k];
+    // A relative std exists only for a non-zero value (a delay of 0 has none: issue 31 found a
+    // 300-digit number there).
+    const bool relative = std::isfinite(sd) && values[k] != 0 && std::abs(sd / values[k]) < 1e6;
     h << fmt::format(
-        "<tr><td class=\"l\">{}</td><td>{:.6g}</td><td>{}</td><td>{}</td></tr>\n", Html(names[k]), values[k],
+        "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{:.6g}</td><td>{}</td><td>{}</td></tr>\n",
+        Html(std::string(declared[k].name)), Html(std::string(declared[k].unit)), values[k],
         std::isfinite(sd) ? fmt::format("{:.3g}", sd) : "-",
-        std::isfinite(sd) ? fmt::format("{:.1f} %", 100 * sd / std::max(1e-300, std::abs(values[k]))) : "-");
+        relative ? fmt::format("{:.1f} %", 100 * sd / std::abs(values[k])) : "-");
   }
   h << "</table>\n";
   h << fmt::format(

@@ -293,14 +293,25 @@ bool StartsWith(const std::string& s, const std::string& p) { return s.compare(0
 TEST(Report, EveryFigureExistsIsValidAndIsReferenced) {
   if (!GnuplotAvailable()) GTEST_SKIP() << "gnuplot is not installed";
   ValidateOptions o;
-  const ValidationReport r = Validate(Thesis(), {Flight("hover_roll_val.log")}, o);
+  // The hover roll's delay 0 with a std: its relative std does not exist (it printed 300 digits).
+  const VehicleFile v =
+      Edited("tau2: 0.076615, delay: 0.1}", "tau2: 0.076615, delay: 0, std: {delay: 0.0005}}");
+  const ValidationReport r = Validate(v, {Flight("hover_roll_val.log")}, o);
   test::TempDir dir;
   const std::string out = dir.File("report");
-  const ReportResult rr = WriteValidationReport(out, "thesis.yaml", r, Thesis());
+  const ReportResult rr = WriteValidationReport(out, "thesis.yaml", r, v);
   EXPECT_TRUE(rr.plotted) << rr.message;
   const std::string html = test::ReadText(rr.index);
   EXPECT_TRUE(StartsWith(html, "<!DOCTYPE html>"));
   EXPECT_EQ(html.find("http://"), std::string::npos);  // nothing to fetch
+  // The parameter tables have units, and no number of over 30 digits (a zero delay's relative
+  // std, issue 31).
+  EXPECT_NE(html.find("<th class=\"l\">unit</th>"), std::string::npos);
+  EXPECT_NE(html.find("<td class=\"l\">rad per unit input</td>"), std::string::npos);
+  EXPECT_NE(html.find("<td class=\"l\">delay</td><td class=\"l\">s</td><td>0</td><td>0.0005</td><td>-</td>"),
+            std::string::npos);
+  for (std::size_t p = html.find("<td>"); p != std::string::npos; p = html.find("<td>", p + 1))
+    EXPECT_LT(html.find('<', p + 4) - p, 40u) << html.substr(p, 60);
   EXPECT_EQ(html.find("https://"), std::string::npos);
   ASSERT_GE(rr.figures.size(), 6u);
   for (const auto& f : rr.figures) {
