@@ -141,6 +141,9 @@ int RunStep(const po::variables_map& vm) {
     j["overshoot_percent"] = JsonNumber(s.overshoot_percent);
     j["settling_time_s"] = JsonNumber(s.settling_time_s);
     j["note"] = s.note;
+    // A perfect loop's step with these settings on this input: what they can resolve.
+    j["reference"] = {{"rise_time_s", JsonNumber(s.reference_rise_s)},
+                      {"overshoot_percent", JsonNumber(s.reference_overshoot_percent)}};
     j["usable"] = s.IsUsable();
     j["reasons"] = s.reasons;
     j["t"] = s.t;
@@ -162,6 +165,13 @@ int RunStep(const po::variables_map& vm) {
       "(2 %) {:.1f} ms{}\n",
       s.final_value, 1000 * s.delay_s, 1000 * s.rise_time_s, s.overshoot_percent, 1000 * s.settling_time_s,
       s.note.empty() ? "" : " (" + s.note + ")");
+  const std::string rise = std::isfinite(s.reference_rise_s)
+                               ? fmt::format("{:.1f} ms", 1000 * s.reference_rise_s)
+                               : std::string("under two samples");
+  std::cout << fmt::format(
+      "  a perfect loop with these settings on this input: rise time {}, overshoot {:.1f} % (what they "
+      "resolve)\n",
+      rise, s.reference_overshoot_percent);
   if (!s.IsUsable()) std::cout << "  not usable: " << fmt::format("{}", fmt::join(s.reasons, "; ")) << "\n";
   return Refuse(path, s);
 }

@@ -204,6 +204,24 @@ void Judge(std::size_t len, double fs, StepResponse* o) {
 
 StepResponse EstimateStepResponse(std::span<const double> x_in, std::span<const double> y_in, double fs_in,
                                   const StepOptions& o) {
+  StepResponse out = EstimateStepResponseAlone(x_in, y_in, fs_in, o);
+  const StepResponse perfect = EstimateStepResponseAlone(x_in, x_in, fs_in, o);
+  out.reference_rise_s = perfect.rise_time_s;
+  out.reference_overshoot_percent = perfect.overshoot_percent;
+  if (std::isfinite(out.rise_time_s) && std::isfinite(perfect.rise_time_s) && out.rise_time_s > 0 &&
+      out.rise_time_s < 1.5 * perfect.rise_time_s) {
+    out.note += fmt::format(
+        "{}the rise ({:.1f} ms) is within 1.5 times a perfect loop's with these settings on this input "
+        "({:.1f} "
+        "ms): the loop may be faster than they resolve (a lower --regularisation, a longer --window, or a "
+        "wider-band input)",
+        out.note.empty() ? "" : "; ", 1000 * out.rise_time_s, 1000 * perfect.rise_time_s);
+  }
+  return out;
+}
+
+StepResponse EstimateStepResponseAlone(std::span<const double> x_in, std::span<const double> y_in,
+                                       double fs_in, const StepOptions& o) {
   std::string why;
   if (!o.IsValid(fs_in, &why)) throw Error(why);
   if (x_in.size() != y_in.size()) throw Error("internal: input and output lengths differ");

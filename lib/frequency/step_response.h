@@ -44,7 +44,12 @@ struct StepResponse {
   double rise_time_s = 0;        ///< t90 - t10
   double overshoot_percent = 0;  ///< (peak - final) / |final|, 0 when it never exceeds it
   double settling_time_s = 0;    ///< after which it stays within 2 % of the final value
-  std::string note;              ///< figures that could not be found, and why
+  /// The same estimate with the input as its own output: the step a perfect loop would show with
+  /// these settings on this input (issue 31: the regularisation and the input's band shape the
+  /// figures too). A measured rise within 1.5 times this one is noted: the loop may be faster than
+  /// the settings resolve. NaN where it has no rise.
+  double reference_rise_s = 0, reference_overshoot_percent = 0;
+  std::string note;  ///< figures that could not be found, and why
   /// Why the response is not determined by the data (empty: it is): too few windows where the input
   /// moves for a confidence band (3), or a final value within its own 95 % band's half of it (the
   /// input does not lift the response above the noise). `note` names a figure the data cannot
@@ -58,5 +63,9 @@ struct StepResponse {
 /// with its `reasons` (StepResponse::IsUsable).
 StepResponse EstimateStepResponse(std::span<const double> input, std::span<const double> output,
                                   double sample_rate_hz, const StepOptions& options);
+
+/// EstimateStepResponse without the perfect loop's reference (its figures left 0).
+StepResponse EstimateStepResponseAlone(std::span<const double> input, std::span<const double> output,
+                                       double sample_rate_hz, const StepOptions& options);
 
 }  // namespace crossid

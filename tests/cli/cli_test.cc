@@ -785,6 +785,9 @@ TEST(CliStep, StepResponseOfTheBundledCruiseRoll) {
   EXPECT_LT(j["overshoot_percent"].get<double>(), 5);
   EXPECT_EQ(j["t"].size(), j["step"].size());
   EXPECT_EQ(j["t"].size(), 25u);  // 0.5 s at 50 Hz
+  // What the settings resolve on this input (issue 31): a perfect loop's rise, well below this one.
+  EXPECT_LT(j["reference"]["rise_time_s"].get<double>(), j["rise_time_s"].get<double>());
+  EXPECT_TRUE(j["reference"].contains("overshoot_percent"));
   EXPECT_NE(crossid::test::ReadText(dir.File("s.csv")).find("t,step,lo,hi\n0,"), std::string::npos);
   EXPECT_TRUE(std::ifstream(dir.File("plots/step_ua_p.gp")).good());
   r = Crossid("step " + log + " --input ua --output p");

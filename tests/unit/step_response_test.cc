@@ -94,6 +94,30 @@ TEST(StepResponse, FirstOrderWithADelayAsTheClosedFormGives) {
   EXPECT_TRUE(s.note.empty()) << s.note;
 }
 
+// What the settings resolve (issue 31): the input as its own output is a perfect loop, whose step
+// the estimate gives as the reference; a loop whose rise is within 1.5 times it is noted, a slow
+// one (tau 20 ms, rising in 44 ms against the reference's few milliseconds) is not, and a lower
+// regularisation resolves a faster rise.
+TEST(StepResponse, APerfectLoopIsTheReferenceOfWhatTheSettingsResolve) {
+  const double fs = 500;
+  const Loop l = Fly(fs, 60, 0.006, 0, 0, 0.02, 0.05, 1);
+  const StepResponse slow = EstimateStepResponse(l.u, l.y, fs, {});
+  const StepResponse perfect = EstimateStepResponseAlone(l.u, l.u, fs, {});
+  EXPECT_EQ(slow.reference_rise_s, perfect.rise_time_s);
+  EXPECT_EQ(slow.reference_overshoot_percent, perfect.overshoot_percent);
+  EXPECT_LT(slow.reference_rise_s, 0.3 * slow.rise_time_s);
+  EXPECT_EQ(slow.note.find("faster than they resolve"), std::string::npos) << slow.note;
+  const StepResponse self = EstimateStepResponse(l.u, l.u, fs, {});
+  EXPECT_EQ(self.rise_time_s, self.reference_rise_s);
+  EXPECT_NE(self.note.find("is within 1.5 times a perfect loop's with these settings on this input"),
+            std::string::npos)
+      << self.note;
+  StepOptions sharp;
+  sharp.regularisation = 0.001;
+  const double r = EstimateStepResponse(l.u, l.y, fs, sharp).reference_rise_s;
+  EXPECT_TRUE(std::isnan(r) || r < slow.reference_rise_s) << r;  // NaN: within two samples
+}
+
 // A 2 kHz log: the 0.5 s response (1 000 samples) is estimated on the record decimated by 4
 // (250 lags at 500 Hz) and keeps the closed form's figures.
 TEST(StepResponse, AHighRateRecordIsDecimatedToTheTapLimit) {
