@@ -54,7 +54,7 @@ crossid_library(model SOURCES model/models.cc DEPS Eigen3::Eigen)
 # Ceres reference and checks, so the kinds build in parallel. The kinds are the ProcessModel
 # variant's models, then those with a tied packing (fit/kinds.h); estimator.cc checks that this
 # count is theirs, so a model added to the variant without raising it fails to compile, saying so.
-set(CROSSID_FIT_KIND_COUNT 13)
+set(CROSSID_FIT_KIND_COUNT 14)
 set(CROSSID_FIT_KINDS "")
 math(EXPR last_kind "${CROSSID_FIT_KIND_COUNT} - 1")
 foreach(KIND RANGE ${last_kind})

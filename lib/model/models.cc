@@ -121,7 +121,7 @@ std::optional<ProcessStructure> ParseProcessStructure(std::string_view name, boo
     *flag = true;
   }
   *delay = d;
-  if (poles == '0' && !i && !z && !u) return ProcessStructure::kP0;
+  if (poles == '0' && !z && !u) return i ? ProcessStructure::kP0I : ProcessStructure::kP0;
   if (poles == '1' && !z && !u) return i ? ProcessStructure::kP1I : ProcessStructure::kP1;
   if (poles == '2' && !u) {
     if (i && z) return std::nullopt;
@@ -133,7 +133,8 @@ std::optional<ProcessStructure> ParseProcessStructure(std::string_view name, boo
 }
 
 const char* ProcessStructureSyntax() {
-  return "P0, P1, P2 or P3 with D (delay) and one of I (integrator; P1, P2), Z (zero; P2) or U (underdamped; "
+  return "P0, P1, P2 or P3 with D (delay) and one of I (integrator; P0, P1, P2), Z (zero; P2) or U "
+         "(underdamped; "
          "P2)";
 }
 

@@ -235,6 +235,8 @@ struct YawTorque {
 /// number of real poles, an integrator (I), a zero (Z), or a pair of underdamped poles (U); a
 /// delay (D) is the estimator's option (ModelStructure::estimate_delay), not a structure.
 ///   P0   y = K e^(-Td s) u  (a pure gain; its one state is the output's constant offset)
+///   P0I  y = K / s e^(-Td s) u  (an integrator: a bare airframe's torque to rate where its lag
+///        lies below the band; its state is the output, its initial value the offset)
 ///   P1   y = K / (1 + Tp1 s) e^(-Td s) u
 ///   P2   y = K / ((1 + Tp1 s)(1 + Tp2 s)) e^(-Td s) u
 ///   P3   y = K / ((1 + Tp1 s)(1 + Tp2 s)(1 + Tp3 s)) e^(-Td s) u
@@ -244,7 +246,7 @@ struct YawTorque {
 ///   P2U  y = K / (1 + 2 Zeta Tw s + (Tw s)^2) e^(-Td s) u
 /// An ArduPilot SystemID mixer-axis sweep's plant b e^(-Td s) / ((tau_m s + 1)(s + d)) is P2D
 /// with K = b / d, Tp1 = 1 / d, Tp2 = tau_m.
-enum class ProcessStructure { kP0, kP1, kP2, kP3, kP1I, kP2I, kP2Z, kP2U };
+enum class ProcessStructure { kP0, kP1, kP2, kP3, kP1I, kP2I, kP2Z, kP2U, kP0I };
 
 /// The structure's name without the delay letter ("P2I"), as procest spells it.
 constexpr const char* Name(ProcessStructure s) {
@@ -263,6 +265,8 @@ constexpr const char* Name(ProcessStructure s) {
       return "P2I";
     case ProcessStructure::kP2Z:
       return "P2Z";
+    case ProcessStructure::kP0I:
+      return "P0I";
     case ProcessStructure::kP2U:
       return "P2U";
   }
@@ -271,7 +275,7 @@ constexpr const char* Name(ProcessStructure s) {
 
 /// A structure's name as the command line gives it: P, the number of poles, then D, I, Z or U in any
 /// order ("P2D", "P2DI", "P1ID", "P2ZD", "P2DU"); `delay` is set when it holds D. Nothing for a
-/// structure crossid has not (P0I, P3I, P3Z, P1Z, an underdamped pair with I or Z, a letter twice).
+/// structure crossid has not (P3I, P3Z, P1Z, an underdamped pair with I or Z, a letter twice).
 std::optional<ProcessStructure> ParseProcessStructure(std::string_view name, bool* delay);
 /// What ParseProcessStructure takes, for messages.
 const char* ProcessStructureSyntax();
@@ -284,6 +288,11 @@ template <>
 struct ProcessLayout<ProcessStructure::kP0> {
   static constexpr int kStates = 1;
   static constexpr std::array<ParameterInfo, 1> kParameters{{{"K", "output per unit input"}}};
+};
+template <>
+struct ProcessLayout<ProcessStructure::kP0I> {
+  static constexpr int kStates = 1;
+  static constexpr std::array<ParameterInfo, 1> kParameters{{{"K", "output per second per unit input"}}};
 };
 template <>
 struct ProcessLayout<ProcessStructure::kP1> {
@@ -355,10 +364,12 @@ struct Process {
   static constexpr auto kParameters = Layout::kParameters;
   static constexpr std::string_view kDelayName = "Td";
   /// Structures whose poles may be listed in any order (reported slowest first).
-  static constexpr bool kInterchangeablePoles = S != ProcessStructure::kP0 && S != ProcessStructure::kP1 &&
-                                                S != ProcessStructure::kP1I && S != ProcessStructure::kP2U;
+  static constexpr bool kInterchangeablePoles = S != ProcessStructure::kP0 && S != ProcessStructure::kP0I &&
+                                                S != ProcessStructure::kP1 && S != ProcessStructure::kP1I &&
+                                                S != ProcessStructure::kP2U;
   /// An integrator: the residual tests' time scale is at least a second (as for yaw).
-  static constexpr bool kIntegrates = S == ProcessStructure::kP1I || S == ProcessStructure::kP2I;
+  static constexpr bool kIntegrates =
+      S == ProcessStructure::kP0I || S == ProcessStructure::kP1I || S == ProcessStructure::kP2I;
   /// The initial state carries the output's offset (an integrator's): no separate offset is fitted.
   /// P0's one state is constant: the offset too.
   static constexpr bool kOffsetInState = kIntegrates || S == ProcessStructure::kP0;
@@ -401,6 +412,9 @@ struct Process {
     if constexpr (S == ProcessStructure::kP0) {
       *A << T(0.0);  // the offset, constant; the input reaches the output by Feedthrough
       *B << T(0.0);
+    } else if constexpr (S == ProcessStructure::kP0I) {
+      *A << T(0.0);  // y' = K u
+      *B << K;
     } else if constexpr (S == ProcessStructure::kP1) {
       FirstOrderMatrices(K, Tp1, A, B);
     } else if constexpr (S == ProcessStructure::kP2) {
@@ -433,6 +447,8 @@ struct Process {
 
 template <typename T = double>
 using ProcessP0 = Process<T, ProcessStructure::kP0>;
+template <typename T = double>
+using ProcessP0I = Process<T, ProcessStructure::kP0I>;
 template <typename T = double>
 using ProcessP1 = Process<T, ProcessStructure::kP1>;
 template <typename T = double>
@@ -549,9 +565,9 @@ std::complex<double> DiscreteFrequencyResponse(const Model& m, double w, double 
 }
 
 /// Any identified model, as the estimator returns it and validate and the report take it.
-using ProcessModel =
-    std::variant<FirstOrderRate<>, GyroHover<>, RotorThrust<>, YawTorque<>, ProcessP1<>, ProcessP2<>,
-                 ProcessP3<>, ProcessP1I<>, ProcessP2I<>, ProcessP2Z<>, ProcessP2U<>, ProcessP0<>>;
+using ProcessModel = std::variant<FirstOrderRate<>, GyroHover<>, RotorThrust<>, YawTorque<>, ProcessP1<>,
+                                  ProcessP2<>, ProcessP3<>, ProcessP1I<>, ProcessP2I<>, ProcessP2Z<>,
+                                  ProcessP2U<>, ProcessP0<>, ProcessP0I<>>;
 
 /// The model's declared parameters (kParameters), its delay last (role kDelay, unit s) when it has
 /// one: what every stage reads of a parameter's name, unit, role and bounds.

@@ -967,7 +967,7 @@ TEST(CliSystemId, SweepsImportAndProcessModel) {
     EXPECT_TRUE(j["parameters"].contains("K"));
   }
   EXPECT_EQ(crossid::test::ReadText(v), written);
-  for (const std::string bad : {" --structure P0I", " --structure P2DD", " --structure P3I", " --structure",
+  for (const std::string bad : {" --structure P0Z", " --structure P2DD", " --structure P3I", " --structure",
                                 " --structure P2D --name 'a b'", " --structure P2D --output-shift -1",
                                 " --structure P2D --output-shift 1e9", " --structure P2D --input sid_p"}) {
     r = Crossid(fit + bad);

@@ -34,8 +34,11 @@ TEST(Process, StructureNamesParseAsProcestWritesThem) {
   EXPECT_EQ(ParseProcessStructure("P3D", &d), ProcessStructure::kP3);
   EXPECT_EQ(ParseProcessStructure("P0D", &d), ProcessStructure::kP0);  // a gain with a delay
   EXPECT_TRUE(d);
-  for (const char* bad : {"", "P", "P0I", "P0Z", "P0U", "P4", "P3I", "P3Z", "P1Z", "P1U", "P2IZ", "P2UI",
-                          "P2DD", "P2X", "Q2D", "P2 D", "P22"}) {
+  EXPECT_EQ(ParseProcessStructure("P0DI", &d), ProcessStructure::kP0I);  // an integrator with a delay
+  EXPECT_TRUE(d);
+  EXPECT_STREQ(Name(ProcessStructure::kP0I), "P0I");
+  for (const char* bad : {"", "P", "P0Z", "P0U", "P4", "P3I", "P3Z", "P1Z", "P1U", "P2IZ", "P2UI", "P2DD",
+                          "P2X", "Q2D", "P2 D", "P22"}) {
     EXPECT_FALSE(ParseProcessStructure(bad, &d)) << bad;
   }
   EXPECT_STREQ(Name(ProcessStructure::kP2U), "P2U");
@@ -62,6 +65,9 @@ TEST(Process, FrequencyResponsesAreTheirTransferFunctions) {
     ProcessP1I<> p1i;
     p1i.K = K, p1i.Tp1 = T1, p1i.Td = Td;
     near(p1i, K / (s * (1.0 + T1 * s)) * delay, "P1DI");
+    ProcessP0I<> p0i;
+    p0i.K = K, p0i.Td = Td;
+    near(p0i, K / s * delay, "P0DI");
     ProcessP2I<> p2i;
     p2i.K = K, p2i.Tp1 = T1, p2i.Tp2 = T2, p2i.Td = Td;
     near(p2i, K / (s * (1.0 + T1 * s) * (1.0 + T2 * s)) * delay, "P2DI");
@@ -176,6 +182,9 @@ TEST(Process, EveryStructureIsRecoveredFromItsOwnFlight) {
   ProcessP2U<> p2u;  // an underdamped rate loop
   p2u.K = 1.05, p2u.Tw = 0.03, p2u.Zeta = 0.45, p2u.Td = 0.005;
   ExpectRecovered(p2u, ProcessKind(ProcessStructure::kP2U), 0.01, 0.03);
+  ProcessP0I<> p0i;  // a bare airframe's torque to rate, its lag below the band
+  p0i.K = 4.0, p0i.Td = 0.012;
+  ExpectRecovered(p0i, ProcessKind(ProcessStructure::kP0I), 0.002, 0.03);
 }
 
 // P0D, y = K u(t - Td): the delayed input passes straight to the output (Feedthrough), its one
@@ -267,6 +276,8 @@ TEST(Process, DerivativesMatchFiniteDifferencesAndTheStreamingPass) {
   i2.K = 1.8, i2.Tp1 = 0.2, i2.Tp2 = 0.03, i2.Td = 0.0132;
   ProcessP1I<> i1;
   i1.K = 1.8, i1.Tp1 = 0.06, i1.Td = 0.0132;
+  ProcessP0I<> i0;
+  i0.K = 4.0, i0.Td = 0.0132;
   const auto check = [](const auto& m, ModelKind kind) {
     SCOPED_TRACE(Name(std::decay_t<decltype(m)>::kStructure));
     const Experiment e = FlightOf(m, 100, 0.01, 5, 0.0);
@@ -286,6 +297,7 @@ TEST(Process, DerivativesMatchFiniteDifferencesAndTheStreamingPass) {
   check(p3, ProcessKind(ProcessStructure::kP3));
   check(i2, ProcessKind(ProcessStructure::kP2I));
   check(i1, ProcessKind(ProcessStructure::kP1I));
+  check(i0, ProcessKind(ProcessStructure::kP0I));
 }
 
 }  // namespace

@@ -79,7 +79,7 @@ TEST(VehicleFile, TypedErrorsNameTheKeyAndValue) {
   EXPECT_EQ(
       ErrorOf("process: {a: {structure: P4, input: ua, output: p, K: 1}}"),
       "vehicle.yaml: process.a.structure must be P0, P1, P2 or P3 with D (delay) and one of I (integrator; "
-      "P1, P2), Z (zero; P2) or U (underdamped; P2), found \"P4\"");
+      "P0, P1, P2), Z (zero; P2) or U (underdamped; P2), found \"P4\"");
   EXPECT_EQ(ErrorOf("process: {a: {structure: P1, output: p, K: 1, Tp1: 0.1}}"),
             "vehicle.yaml: process.a.input is missing");
   EXPECT_EQ(ErrorOf("process: {a: {structure: P1, input: ua, output: p, K: 1, Tp1: 0}}"),
