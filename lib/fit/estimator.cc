@@ -251,10 +251,11 @@ void RequireCompleteSamples(const Experiment& e) {
 
 namespace {
 
-// A one-pole fit whose time constant came out below one sample without the data determining it
-// (verdict.cc's BelowOneSample warning): issue 28's reduced model.
-bool ReducesToGain(const ModelStructure& s, const FitResult& r) {
-  if (!(s.kind == ModelKind::kFirstOrder || s.kind == KindOf<ProcessP1<>>())) return false;
+// A one-pole fit whose time constant came out below one sample without the data determining it:
+// verdict.cc's BelowOneSample warns so only for the models that reduce (VerdictModel::reduces_to_gain,
+// which kind_fit.h sets for FirstOrderRate and P1; any other model's such lag is a refusal), so the
+// warning alone says so.
+bool ReducesToGain(const FitResult& r) {
   return std::any_of(r.warnings.begin(), r.warnings.end(),
                      [](const FitWarning& w) { return w.kind == FitWarning::Kind::kBelowOneSample; });
 }
@@ -324,7 +325,7 @@ FitResult FitProcessModel(const std::vector<Experiment>& ex, const ModelStructur
     return FitProcessModel(ex, without, o);
   }
   FitResult res = OpsOf(s.kind).fit(ex, s, o);
-  if (ReducesToGain(s, res)) return FitAsGainWithDelay(ex, s, o, res);
+  if (ReducesToGain(res)) return FitAsGainWithDelay(ex, s, o, res);
   // A segment that is not one regime comes first: the other problems follow from it.
   std::vector<FitProblem> regime;
   JudgeRegimes(ex, res.simulated, &regime, &res.warnings);
