@@ -36,11 +36,18 @@ std::vector<double> Column(const BlackboxLog& log, std::size_t field, double sca
 // The frames a crash holds (preprocess/regimes.h: a body rate at 90 % of the gyro's full scale, from
 // 0.25 s before to 0.5 s after): the firmware's gyro overflow and crash handling zero or bend the
 // terms there, which the model leaves out.
-std::vector<bool> OutsideCrashes(const BlackboxLog& log, const std::string& path, std::size_t* crashed) {
-  const std::vector<double> t = Column(log, Field(log, "time", path));
+// The log's frame times (us) and their mean interval (s), read once for every axis.
+struct Frames {
+  std::vector<double> time_us;
+  double interval_s = 0;
+};
+
+std::vector<bool> OutsideCrashes(const BlackboxLog& log, const std::string& path, const Frames& frames,
+                                 std::size_t* crashed) {
+  const std::vector<double>& t = frames.time_us;
   std::vector<std::vector<double>> rates;
   RegimeSignals rs;
-  rs.h = t.size() > 1 ? (t.back() - t.front()) * 1e-6 / static_cast<double>(t.size() - 1) : 0;
+  rs.h = frames.interval_s;
   for (int a = 0; a < 3; ++a)
     rates.push_back(
         Column(log, Field(log, "gyroADC[" + std::to_string(a) + "]", path), std::numbers::pi / 180));
@@ -67,10 +74,10 @@ struct AxisReplay {
 };
 
 AxisReplay ReplayAxis(const BlackboxLog& log, const BetaflightRateConfig& c, int axis,
-                      const std::string& path, const std::vector<bool>& use) {
+                      const std::string& path, const Frames& frames, const std::vector<bool>& use) {
   const std::string a = std::to_string(axis);
   BetaflightAxisSignals s;
-  s.time_us = Column(log, Field(log, "time", path));
+  s.time_us = frames.time_us;
   s.setpoint = Column(log, Field(log, "setpoint[" + a + "]", path));
   s.gyro = Column(log, Field(log, "gyroADC[" + a + "]", path));
   s.throttle = Column(log, Field(log, "rcCommand[3]", path));
@@ -85,10 +92,7 @@ AxisReplay ReplayAxis(const BlackboxLog& log, const BetaflightRateConfig& c, int
   const BetaflightTerms free = ReplayBetaflightRate(c, axis, s, logged[1], false);
   AxisReplay out;
   out.axis = axis;
-  const double loops = s.time_us.size() > 1 ? c.pid_hz * 1e-6 * (s.time_us.back() - s.time_us.front()) /
-                                                  static_cast<double>(s.time_us.size() - 1)
-                                            : 1.0;
-  out.i_bound = BetaflightIBound(c, axis, loops);
+  out.i_bound = BetaflightIBound(c, axis, c.pid_hz * frames.interval_s);  // the loops of a frame
   out.p_bound = BetaflightPBound(c, axis);
   std::vector<bool> below(s.throttle.size());
   for (std::size_t k = 0; k < below.size(); ++k) {
@@ -127,10 +131,14 @@ int RunController(const po::variables_map& vm) {
       if (a == kAxes[i]) axes.push_back(i);
     if (axes.empty()) throw UsageError("--axis must be roll, pitch or yaw");
   }
+  Frames frames;
+  frames.time_us = Column(log, Field(log, "time", path));
+  frames.interval_s = (frames.time_us.back() - frames.time_us.front()) * 1e-6 /
+                      static_cast<double>(frames.time_us.size() - 1);  // two frames at least (above)
   std::size_t crashed = 0;
-  const std::vector<bool> use = OutsideCrashes(log, path, &crashed);
+  const std::vector<bool> use = OutsideCrashes(log, path, frames, &crashed);
   std::vector<AxisReplay> rs;
-  for (int a : axes) rs.push_back(ReplayAxis(log, c, a, path, use));
+  for (int a : axes) rs.push_back(ReplayAxis(log, c, a, path, frames, use));
   if (vm.count("json")) {
     nlohmann::json j;
     j["log"] = path;
@@ -163,9 +171,7 @@ int RunController(const po::variables_map& vm) {
     PrintJson(j);
     return 0;
   }
-  const std::vector<double> t = Column(log, Field(log, "time", path));
-  const double every =
-      t.size() > 1 ? c.pid_hz * 1e-6 * (t.back() - t.front()) / static_cast<double>(t.size() - 1) : 0;
+  const double every = c.pid_hz * frames.interval_s;
   std::cout << fmt::format("{} log {}: {}, rate PID at {:g} Hz, {} frames logged (one every {:.1f} loops)\n",
                            path, index, c.firmware, c.pid_hz, log.rows(), every);
   if (crashed)
