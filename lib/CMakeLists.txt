@@ -41,7 +41,8 @@ crossid_library(excitation SOURCES excitation/chirp.cc
 # Controller: the firmwares' own rate controllers as models (Betaflight 4.2's PID), read from a log's
 # header and replayed on its setpoint and gyro (issue 29's closed-loop identification goes through
 # them). Only the numbers: the logs are read by their readers.
-crossid_library(controller SOURCES controller/betaflight_rate.cc DEPS crossid::common PRIVATE_DEPS fmt::fmt)
+crossid_library(controller SOURCES controller/betaflight_rate.cc controller/loop.cc controller/ardupilot_rate.cc
+  DEPS crossid::common Eigen3::Eigen PRIVATE_DEPS fmt::fmt)
 
 # Model: each process model written once (named parameters, state-space matrices templated on
 # the scalar, H(jw), packing) and their exact discretisation. The estimator, the flight core,
@@ -68,8 +69,8 @@ set_property(SOURCE fit/estimator.cc APPEND PROPERTY COMPILE_DEFINITIONS
   CROSSID_FIT_KIND_COUNT=${CROSSID_FIT_KIND_COUNT})
 crossid_library(fit SOURCES fit/estimator.cc fit/levenberg_marquardt.cc fit/covariance.cc fit/start.cc
   fit/verdict.cc fit/regime_verdict.cc ${CROSSID_FIT_KINDS} fit/residuals.cc fit/experiments.cc fit/chirp_fit.cc fit/oscillation.cc
-  fit/solver.cc
-  DEPS crossid::dataset crossid::model crossid::excitation crossid::preprocess PRIVATE_DEPS Ceres::ceres fmt::fmt
+  fit/solver.cc fit/closed_loop.cc
+  DEPS crossid::dataset crossid::model crossid::excitation crossid::preprocess crossid::controller PRIVATE_DEPS Ceres::ceres fmt::fmt
   Boost::headers)
 
 # The frequency domain: responses with coherence and random error (Welch, the composite's windows,

@@ -21,6 +21,10 @@ if(NOT CROSSID_PARSERS_ONLY)
   target_link_libraries(crossid_fit_tests PRIVATE crossid::fit crossid::frequency crossid::vehicle Ceres::ceres fmt::fmt GTest::gtest_main)
   gtest_discover_tests(crossid_fit_tests DISCOVERY_TIMEOUT 60)
 
+  add_executable(crossid_closed_loop_tests unit/closed_loop_test.cc)
+  target_link_libraries(crossid_closed_loop_tests PRIVATE crossid::fit crossid::controller GTest::gtest_main)
+  gtest_discover_tests(crossid_closed_loop_tests DISCOVERY_TIMEOUT 60)
+
   add_executable(crossid_flight_tests unit/flight_test.cc unit/model_test.cc)
   target_link_libraries(crossid_flight_tests PRIVATE crossid::flight crossid::frequency crossid::fit crossid::log Ceres::ceres GTest::gtest_main)
   target_compile_definitions(crossid_flight_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

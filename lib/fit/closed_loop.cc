@@ -1,0 +1,467 @@
+#include "fit/closed_loop.h"
+
+#include <ceres/jet.h>
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "common/error.h"
+#include "fit/covariance.h"
+#include "fit/levenberg_marquardt.h"
+#include "fit/verdict.h"
+#include "model/lti.h"
+
+namespace crossid {
+namespace {
+
+constexpr int kLocal = 12;  // the most parameters one record's residual depends on (P3: 4 + 1 + 1 + 3 + 3)
+using Jet = ceres::Jet<double, kLocal>;
+
+// The record's excitation from outside the loop: the injection where there is one, else the reference.
+const std::vector<double>& Excitation(const ClosedLoopExperiment& e) {
+  return e.injection.empty() ? e.reference : e.injection;
+}
+
+// The closed loop of plant S and the linear controller, on the scalar T (double, or Jets for the
+// normal equations): per sample the output estimate and the command, handed to `sample(k, yhat, u)`.
+// nu = [output offset (not for a model whose state carries it), the controller's free initial states,
+// the plant's initial state].
+template <ProcessStructure S, typename T, typename F>
+void RunLoop(const ClosedLoopExperiment& e, const LinearLoopController& c, const Process<T, S>& m,
+             const T& delay, const T* nu, F&& sample) {
+  using M = Process<T, S>;
+  constexpr int NS = M::kStates;
+  const double h = c.h;
+  Eigen::Matrix<T, NS, NS> A;
+  Eigen::Matrix<T, NS, 1> B;
+  m.StateSpace(&A, &B);
+  const FohDiscrete<T, NS, 1> d = DiscretiseFoh<T, NS, 1>(A, B, h);  // held: g0 alone
+  const double samples = ScalarValue(delay) / h;
+  const int whole = static_cast<int>(std::floor(samples));
+  const T f = delay / h - T(static_cast<double>(whole));
+  const int nf = c.free_states(), nc = c.states();
+  int o = 0;
+  T offset(0.0);
+  if constexpr (!M::kOffsetInState) offset = nu[o++];
+  const T* free = nu + o;
+  const T* x0 = nu + o + nf;
+  // The controller's state before sample 0, X0 [r0; y0; free].
+  std::vector<T> xc(static_cast<std::size_t>(nc), T(0.0)), next(xc.size());
+  for (int i = 0; i < nc; ++i) {
+    T v = T(c.X0(i, 0) * e.reference[0] + c.X0(i, 1) * e.data.y[0]);
+    for (int j = 0; j < nf; ++j) v += c.X0(i, 2 + j) * free[j];
+    xc[static_cast<std::size_t>(i)] = v;
+  }
+  Eigen::Matrix<T, NS, 1> x;
+  for (int i = 0; i < NS; ++i) x(i) = x0[i];
+  // The commands of the last whole + 2 samples; before the record, the logged command's first value.
+  const std::size_t ring = static_cast<std::size_t>(whole) + 2;
+  std::vector<T> hist(ring, T(e.data.u[0]));
+  const std::size_t n = e.data.y.size();
+  for (std::size_t k = 0; k < n; ++k) {
+    const T yhat = x(0) + offset;
+    const T r(e.reference[k]);
+    T u = c.D(0, 0) * r + c.D(0, 1) * yhat;
+    for (int i = 0; i < nc; ++i) u += c.C(0, i) * xc[static_cast<std::size_t>(i)];
+    for (int i = 0; i < nc; ++i) {
+      T v = c.B(i, 0) * r + c.B(i, 1) * yhat;
+      for (int j = 0; j < nc; ++j) v += c.A(i, j) * xc[static_cast<std::size_t>(j)];
+      next[static_cast<std::size_t>(i)] = v;
+    }
+    std::swap(xc, next);
+    if (!e.injection.empty()) u += e.injection[k];
+    hist[k % ring] = u;
+    // The plant's input over [k, k + 1): the command `whole` samples back, and the fraction f of the one
+    // before (the delay as the open-loop fit applies it).
+    const auto at = [&](std::size_t back) -> T {
+      return back > k ? T(e.data.u[0]) : hist[(k - back) % ring];
+    };
+    const T ud =
+        (T(1.0) - f) * at(static_cast<std::size_t>(whole)) + f * at(static_cast<std::size_t>(whole) + 1);
+    sample(k, yhat, u);
+    x = d.phi * x + d.g0 * ud;
+  }
+}
+
+template <ProcessStructure S>
+class ClosedLoopProblem : public NormalEquationProblem {
+ public:
+  using M = Process<double, S>;
+  static constexpr int NP = M::kShape, NS = M::kStates;
+
+  ClosedLoopProblem(const std::vector<ClosedLoopExperiment>& ex, const LinearLoopController& c)
+      : ex_(ex), c_(c) {
+    ne_ = (M::kOffsetInState ? 0 : 1) + c.free_states() + NS;
+    if (NP + 1 + ne_ > kLocal)
+      throw Error("internal: the closed-loop fit has too many parameters per record");
+  }
+  int size() const override { return NP + 1 + static_cast<int>(ex_.size()) * ne_; }
+  int nuisances() const { return ne_; }
+
+  double Linearize(const Eigen::VectorXd& x, Eigen::MatrixXd* H, Eigen::VectorXd* g) const override {
+    return Accumulate(x, nullptr, H, g, nullptr);
+  }
+  // Also B = Z^T Z, Z the Jacobian's rows filtered by the noise model A(q) (covariance.h).
+  double Accumulate(const Eigen::VectorXd& x, const std::vector<double>* ar, Eigen::MatrixXd* H,
+                    Eigen::VectorXd* g, Eigen::MatrixXd* Bz) const {
+    const int n = size();
+    H->setZero(n, n);
+    g->setZero(n);
+    if (Bz) Bz->setZero(n, n);
+    double cost = 0;
+    const int local = NP + 1 + ne_;
+    for (std::size_t j = 0; j < ex_.size(); ++j) {
+      std::vector<int> map(static_cast<std::size_t>(local));
+      for (int i = 0; i <= NP; ++i) map[static_cast<std::size_t>(i)] = i;
+      for (int i = 0; i < ne_; ++i)
+        map[static_cast<std::size_t>(NP + 1 + i)] = NP + 1 + static_cast<int>(j) * ne_ + i;
+      std::vector<Jet> v(static_cast<std::size_t>(local));
+      for (int i = 0; i < local; ++i)
+        v[static_cast<std::size_t>(i)] = Jet(x(map[static_cast<std::size_t>(i)]), i);
+      const Process<Jet, S> m = Process<Jet, S>::Unpack(v.data(), v[NP]);
+      Eigen::Matrix<double, kLocal, kLocal> h = Eigen::Matrix<double, kLocal, kLocal>::Zero(), b = h;
+      Eigen::Matrix<double, kLocal, 1> gl = Eigen::Matrix<double, kLocal, 1>::Zero();
+      const std::size_t order = ar ? ar->size() : 0;
+      std::vector<Eigen::Matrix<double, kLocal, 1>> past(order + 1, Eigen::Matrix<double, kLocal, 1>::Zero());
+      const std::vector<double>& y = ex_[j].data.y;
+      RunLoop<S>(ex_[j], c_, m, v[NP], v.data() + NP + 1, [&](std::size_t k, const Jet& yhat, const Jet&) {
+        const Jet r = yhat - y[k];
+        cost += 0.5 * r.a * r.a;
+        gl += r.a * r.v;
+        h.noalias() += r.v * r.v.transpose();
+        if (ar) {
+          // z = J / A(q): e[k] + a1 e[k-1] + ... = w[k], so the rows are shaped as the noise is.
+          Eigen::Matrix<double, kLocal, 1> z = r.v;
+          for (std::size_t i = 1; i <= order && i <= k; ++i) z -= (*ar)[i - 1] * past[(k - i) % (order + 1)];
+          past[k % (order + 1)] = z;
+          b.noalias() += z * z.transpose();
+        }
+      });
+      for (int a = 0; a < local; ++a) {
+        const int ga = map[static_cast<std::size_t>(a)];
+        (*g)(ga) += gl(a);
+        for (int c = 0; c < local; ++c) {
+          (*H)(ga, map[static_cast<std::size_t>(c)]) += h(a, c);
+          if (Bz) (*Bz)(ga, map[static_cast<std::size_t>(c)]) += b(a, c);
+        }
+      }
+    }
+    return cost;
+  }
+
+  // The simulation in doubles at x: per record the output and the command.
+  std::vector<ClosedLoopSimulation> Simulate(const Eigen::VectorXd& x) const {
+    std::vector<ClosedLoopSimulation> out;
+    const M m = M::Unpack(x.data(), x(NP));
+    for (std::size_t j = 0; j < ex_.size(); ++j) {
+      ClosedLoopSimulation s;
+      const double* nu = x.data() + NP + 1 + static_cast<int>(j) * ne_;
+      RunLoop<S>(ex_[j], c_, m, x(NP), nu, [&](std::size_t, double yhat, double u) {
+        s.y.push_back(yhat);
+        s.u.push_back(u);
+      });
+      out.push_back(std::move(s));
+    }
+    return out;
+  }
+
+ private:
+  const std::vector<ClosedLoopExperiment>& ex_;
+  const LinearLoopController& c_;
+  int ne_ = 0;
+};
+
+// The nuisances (offset, free states, initial state) at fixed plant parameters: they enter the
+// output linearly, so one Gauss-Newton step on them alone is their least-squares value.
+template <ProcessStructure S>
+void SolveNuisances(const ClosedLoopProblem<S>& prob, Eigen::VectorXd* x) {
+  constexpr int NP = ClosedLoopProblem<S>::NP;
+  Eigen::MatrixXd H;
+  Eigen::VectorXd g;
+  prob.Linearize(*x, &H, &g);
+  const int n = prob.size() - NP - 1;
+  if (n <= 0) return;
+  const Eigen::MatrixXd Hn = H.bottomRightCorner(n, n);
+  const Eigen::VectorXd step = Hn.completeOrthogonalDecomposition().solve(-g.tail(n));
+  if (step.allFinite()) x->tail(n) += step;
+}
+
+template <ProcessStructure S>
+ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const LinearLoopController& c,
+                     const ModelStructure& s, const FitOptions& o) {
+  using M = Process<double, S>;
+  constexpr int NP = M::kShape, NS = M::kStates;
+  const double h = c.h;
+  const double tau_min = o.tau_min_s > 0 ? o.tau_min_s : h / 20;
+  ClosedLoopResult out;
+  // The direct method first: the comparison the report shows, and the closed-loop fit's first start.
+  // On strongly closed-loop data it may not be possible at all (the command is the D term's noise).
+  {
+    std::vector<Experiment> direct;
+    for (const ClosedLoopExperiment& e : ex) direct.push_back(e.data);
+    try {
+      out.direct = FitProcessModel(direct, s, o);
+      out.direct_fitted = true;
+    } catch (const Error& err) {
+      out.direct_error = err.what();
+    }
+  }
+  const ClosedLoopProblem<S> prob(ex, c);
+  const int ne = prob.nuisances();
+  std::vector<ParameterInfo> declared(M::kParameters.begin(), M::kParameters.end());
+  declared.push_back({M::kDelayName, "s", ParameterRole::kDelay});
+  const auto bounds = ParameterBounds(declared, tau_min, o.tau_max_s, o.max_delay_s);
+  BoxConstraints box = BoxConstraints::Free(prob.size());
+  for (int i = 0; i <= NP; ++i) {
+    box.lower(i) = bounds[static_cast<std::size_t>(i)].first;
+    box.upper(i) = bounds[static_cast<std::size_t>(i)].second;
+  }
+  box.fixed[NP] = !s.estimate_delay;
+  // Starts: the direct fit's plant, and its time constants halved and doubled (on strongly closed-loop
+  // data the direct estimate leans towards the controller's inverse); without a direct fit, a grid of
+  // time constants and gains about the output's spread over the command's.
+  std::vector<Eigen::VectorXd> starts;
+  const auto start_of = [&](const std::vector<double>& p, double delay) {
+    Eigen::VectorXd x = Eigen::VectorXd::Zero(prob.size());
+    for (int i = 0; i < NP; ++i) x(i) = p[static_cast<std::size_t>(i)];
+    x(NP) = s.estimate_delay ? delay : s.fixed_delay;
+    for (int i = 0; i <= NP; ++i)
+      if (std::isfinite(box.lower(i)) && std::isfinite(box.upper(i)))
+        x(i) = std::clamp(x(i), box.lower(i) + 0.01 * std::abs(box.lower(i)), box.upper(i) * 0.99);
+    // The plant at rest at the first output (the offset 0 to start with).
+    for (std::size_t j = 0; j < ex.size(); ++j)
+      x(NP + 1 + static_cast<int>(j) * ne + (ne - NS)) = ex[j].data.y[0];
+    return x;
+  };
+  const auto shaped = [&](const std::vector<double>& p, double scale) {
+    std::vector<double> q = p;
+    for (int i = 1; i < NP; ++i)
+      if (declared[static_cast<std::size_t>(i)].role == ParameterRole::kTimeConstant)
+        q[static_cast<std::size_t>(i)] *= scale;
+    return q;
+  };
+  if (out.direct_fitted) {
+    std::vector<double> p0(NP);
+    std::get<M>(out.direct.model).Pack(p0.data());
+    const double delay0 = DelayOf(std::get<M>(out.direct.model));
+    for (const double scale : {1.0, 0.5, 2.0}) starts.push_back(start_of(shaped(p0, scale), delay0));
+  }
+  {
+    double su = 0, sy = 0, mu = 0, my = 0, n = 0;
+    for (const ClosedLoopExperiment& e : ex)
+      for (std::size_t k = 0; k < e.data.y.size(); ++k, ++n) {
+        mu += e.data.u[k];
+        my += e.data.y[k];
+      }
+    mu /= n;
+    my /= n;
+    for (const ClosedLoopExperiment& e : ex)
+      for (std::size_t k = 0; k < e.data.y.size(); ++k) {
+        su += (e.data.u[k] - mu) * (e.data.u[k] - mu);
+        sy += (e.data.y[k] - my) * (e.data.y[k] - my);
+      }
+    const double ratio = su > 0 ? std::sqrt(sy / su) : 1.0;
+    for (const double tau : {0.02, 0.1, 0.5}) {
+      std::vector<double> p(NP, tau);
+      M::GridShape(tau, p.data());
+      for (const double gain : {1.0, 10.0}) {
+        // An integrator's gain is per second: the ratio over its time scale.
+        p[0] = ratio * gain * (M::kIntegrates ? 1.0 / tau : 1.0);
+        starts.push_back(start_of(p, 2 * h));
+      }
+    }
+  }
+  // Each start's nuisances by least squares, its cost; the solver from the three best, and from the
+  // direct fit's own (the one the closed-loop fit most often refines) when it is not among them.
+  struct Ranked {
+    double cost;
+    std::size_t index;
+    Eigen::VectorXd x;
+  };
+  std::vector<Ranked> ranked;
+  for (std::size_t i = 0; i < starts.size(); ++i) {
+    Eigen::VectorXd x = starts[i];
+    if (!x.allFinite()) continue;
+    SolveNuisances<S>(prob, &x);
+    Eigen::MatrixXd H0;
+    Eigen::VectorXd g0;
+    const double cost = prob.Linearize(x, &H0, &g0);
+    if (std::isfinite(cost)) ranked.push_back({cost, i, std::move(x)});
+  }
+  std::stable_sort(ranked.begin(), ranked.end(),
+                   [](const Ranked& a, const Ranked& b) { return a.cost < b.cost; });
+  LevenbergMarquardtOptions lo;
+  lo.max_iterations = o.max_iterations;
+  LevenbergMarquardtSummary best;
+  best.final_cost = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < ranked.size(); ++i) {
+    if (i >= 3 && !(out.direct_fitted && ranked[i].index == 0)) continue;
+    ++out.starts;
+    const LevenbergMarquardtSummary sum = SolveLevenbergMarquardt(prob, ranked[i].x, box, lo);
+    if (std::isfinite(sum.final_cost) && sum.final_cost < best.final_cost) best = sum;
+  }
+  if (!std::isfinite(best.final_cost))
+    throw Error(ex[0].data.source,
+                "the closed loop could not be simulated from any start (the plant with this "
+                "controller is unstable there): no closed-loop fit");
+  const Eigen::VectorXd& x = best.x;
+  FitResult& res = out.fit;
+  res.iterations = best.iterations;
+  res.solver_report = best.BriefReport();
+  if (!best.converged)
+    res.problems.push_back({FitProblem::Kind::kNotConverged,
+                            fmt::format("the closed-loop fit did not converge in {} iterations ({})",
+                                        best.iterations, best.message)});
+  std::vector<double> p(x.data(), x.data() + NP);
+  const double delay = x(NP);
+  const VerdictModel vm{std::vector<ParameterInfo>(M::kParameters.begin(), M::kParameters.end()),
+                        std::string(M::kDelayName),
+                        s.estimate_delay,
+                        h,
+                        tau_min,
+                        false};
+  AddBoundProblems(vm, p, delay, o, &res.problems);
+  // The simulation, and what the verdict reads: the residual against the loop's excitation.
+  const std::vector<ClosedLoopSimulation> sims = prob.Simulate(x);
+  std::vector<Experiment> judged;
+  std::vector<double> all_u, all_e, all_uhat;
+  for (std::size_t j = 0; j < ex.size(); ++j) {
+    Experiment e = ex[j].data;
+    e.u = Excitation(ex[j]);
+    e.input_name = ex[j].injection.empty() ? ex[j].reference_name : ex[j].injection_name;
+    judged.push_back(std::move(e));
+    res.simulated.push_back(sims[j].y);
+    out.simulated_command.push_back(sims[j].u);
+    const double* nu = x.data() + NP + 1 + static_cast<int>(j) * ne;
+    InitialCondition ic;
+    int k = 0;
+    if constexpr (!M::kOffsetInState) ic.offset = nu[k++];
+    out.free_initial.emplace_back(nu + k, nu + k + c.free_states());
+    k += c.free_states();
+    ic.state.assign(nu + k, nu + k + NS);
+    res.initial.push_back(ic);
+    for (std::size_t i = 0; i < sims[j].y.size(); ++i) {
+      all_u.push_back(ex[j].data.u[i]);
+      all_e.push_back(ex[j].data.y[i] - sims[j].y[i]);
+      all_uhat.push_back(sims[j].u[i]);
+    }
+  }
+  out.free_names = c.free_names;
+  out.command_fit_percent = FitPercent(all_u, all_uhat);
+  // How the logged command reacts to the noise the closed-loop fit leaves: the residual tests' feedback
+  // measure (fit/residuals.h) of that residual against the command.
+  out.command_reacts_to_noise_percent = AnalyseResiduals(all_e, all_u, 25, o.confidence).feedback_percent;
+  res.offset_name = M::kOffsetInState ? "" : "y0";
+  for (int i = 0; i < NS; ++i) res.state_names.push_back(fmt::format("x{}", i));
+  const int free_params = NP + (s.estimate_delay ? 1 : 0) + static_cast<int>(ex.size()) * ne;
+  const ProcessModel model = M::Unpack(p.data(), delay);
+  const FitNoise fn = AnalyseFit(judged, TimeScale(model), delay, free_params, o, &res);
+  // Covariances over the plant's parameters and delay (the nuisances marginalised by the inverse).
+  const int nrep = NP + (s.estimate_delay ? 1 : 0);
+  Eigen::MatrixXd cov = Eigen::MatrixXd::Constant(nrep, nrep, std::numeric_limits<double>::quiet_NaN());
+  Eigen::MatrixXd cov_white = cov;
+  {
+    Eigen::MatrixXd H, Bz;
+    Eigen::VectorXd g;
+    prob.Accumulate(x, fn.noise.order() > 0 ? &fn.noise.a : nullptr, &H, &g, &Bz);
+    // The delay's row and column are dropped when it is fixed; the model's parameters come first.
+    std::vector<bool> fixed(static_cast<std::size_t>(prob.size()), false);
+    fixed[NP] = !s.estimate_delay;
+    bool ok = false;
+    const Eigen::MatrixXd unscaled = UnscaledCovariance(H, fixed, nrep, &ok);
+    if (ok) {
+      cov_white = unscaled * fn.sigma2;
+      cov = fn.noise.order() == 0 ? Eigen::MatrixXd(unscaled * fn.innovation)
+                                  : ColouredCovariance(H, Bz, fixed, nrep, fn.innovation);
+    } else {
+      res.warnings.push_back({FitWarning::Kind::kNoCovariance,
+                              "the covariance could not be computed (the parameters are not all identifiable "
+                              "from this data): no uncertainties",
+                              "", ""});
+    }
+  }
+  if constexpr (M::kInterchangeablePoles) SortPolesSlowestFirst(vm, &p, &cov, &cov_white);
+  SetEstimates(vm, p, delay, cov, cov_white, o, &res);
+  std::vector<double> sd, sdw;
+  for (const ParameterEstimate& pe : res.parameters) {
+    sd.push_back(pe.std);
+    sdw.push_back(pe.std_white);
+  }
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  res.model = M::Unpack(p.data(), delay);
+  res.model_std = M::Unpack(sd.data(), s.estimate_delay ? sd.back() : nan);
+  res.model_std_white = M::Unpack(sdw.data(), s.estimate_delay ? sdw.back() : nan);
+  AddVerdict(vm, delay, o, &res);
+  return out;
+}
+
+}  // namespace
+
+ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experiments,
+                               const LinearLoopController& controller, const ModelStructure& structure,
+                               const FitOptions& options) {
+  if (experiments.empty()) throw Error("no closed-loop records to fit");
+  for (const ClosedLoopExperiment& e : experiments) {
+    const std::size_t n = e.data.y.size();
+    if (std::abs(e.data.h - controller.h) > 1e-9 * controller.h)
+      throw Error(e.data.source, fmt::format("the record's interval {:g} ms is not the controller's {:g} ms",
+                                             e.data.h * 1e3, controller.h * 1e3));
+    if (e.data.u.size() != n || e.reference.size() != n || (!e.injection.empty() && e.injection.size() != n))
+      throw Error(e.data.source, "the command, reference and injection are not all as long as the output");
+    if (n < 20) throw Error(e.data.source, "too few samples for a closed-loop fit");
+    RequireCompleteSamples(e.data);
+  }
+  ModelStructure s = structure;
+  s.zero_order_hold = true;  // the controller holds its command over the loop
+  const auto ofKind = [&](ProcessStructure p) { return ProcessKind(p) == s.kind; };
+  if (ofKind(ProcessStructure::kP1)) return Fit<ProcessStructure::kP1>(experiments, controller, s, options);
+  if (ofKind(ProcessStructure::kP2)) return Fit<ProcessStructure::kP2>(experiments, controller, s, options);
+  if (ofKind(ProcessStructure::kP3)) return Fit<ProcessStructure::kP3>(experiments, controller, s, options);
+  if (ofKind(ProcessStructure::kP1I)) return Fit<ProcessStructure::kP1I>(experiments, controller, s, options);
+  if (ofKind(ProcessStructure::kP2I)) return Fit<ProcessStructure::kP2I>(experiments, controller, s, options);
+  if (ofKind(ProcessStructure::kP0I)) return Fit<ProcessStructure::kP0I>(experiments, controller, s, options);
+  if (ofKind(ProcessStructure::kP2U)) return Fit<ProcessStructure::kP2U>(experiments, controller, s, options);
+  if (ofKind(ProcessStructure::kP2Z)) return Fit<ProcessStructure::kP2Z>(experiments, controller, s, options);
+  throw Error(
+      "the closed-loop fit takes a process model with a lag or an integrator (P1, P2, P3, P1I, P2I, P0I, "
+      "P2U, "
+      "P2Z): a gain alone closes an algebraic loop with the controller");
+}
+
+ClosedLoopSimulation SimulateClosedLoop(const ClosedLoopExperiment& e, const LinearLoopController& controller,
+                                        const ProcessModel& model, const std::vector<double>& free_initial,
+                                        const std::vector<double>& plant_initial, double output_offset) {
+  ClosedLoopSimulation out;
+  const bool done = std::visit(
+      [&](const auto& m) {
+        using M = std::decay_t<decltype(m)>;
+        if constexpr (requires { M::kStructure; }) {
+          constexpr ProcessStructure S = M::kStructure;
+          if constexpr (S == ProcessStructure::kP0) {
+            return false;
+          } else {
+            std::vector<double> nu;
+            if constexpr (!M::kOffsetInState) nu.push_back(output_offset);
+            nu.insert(nu.end(), free_initial.begin(), free_initial.end());
+            nu.insert(nu.end(), plant_initial.begin(), plant_initial.end());
+            if (static_cast<int>(free_initial.size()) != controller.free_states() ||
+                static_cast<int>(plant_initial.size()) != M::kStates)
+              throw Error("internal: the closed loop's initial states do not match the model and controller");
+            RunLoop<S>(e, controller, m, m.Td, nu.data(), [&](std::size_t, double yhat, double u) {
+              out.y.push_back(yhat);
+              out.u.push_back(u);
+            });
+            return true;
+          }
+        } else {
+          return false;
+        }
+      },
+      model);
+  if (!done) throw Error("the closed loop is simulated with a process model with a lag or an integrator");
+  return out;
+}
+
+}  // namespace crossid

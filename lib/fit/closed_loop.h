@@ -1,0 +1,74 @@
+// Closed-loop identification through the known controller (issue 29): the indirect method.
+//
+// On a closed-loop flight the actuator command reacts to the measured output, so the noise the
+// output carries reaches the command: the direct method (FitProcessModel on the logged command) is
+// then biased, towards the controller's inverse as the feedback grows. Here the command is not taken
+// from the log: plant and controller are simulated together from what is external to the loop (the
+// reference r, the pilot's or the autopilot's target, and an injection d added to the command, as
+// ArduPilot's SystemID adds its chirp at the mixer),
+//
+//   u[k] = controller(r[k], yhat[k]) + d[k],   yhat = plant(u),
+//
+// and the plant's parameters (with its delay, the output's offset, the plant's initial state and the
+// controller's free initial states: its integrator, its attitude) minimise the output error
+// sum (y - yhat)^2. The external signals are independent of the noise, so the estimate is consistent
+// however strong the feedback; its covariance is the output-error one corrected for the residual's
+// colour (which the loop's sensitivity shapes), and its verdict is the open-loop fit's (fit/verdict.h),
+// the residuals tested against the external excitation.
+#pragma once
+
+#include <vector>
+
+#include "controller/loop.h"
+#include "fit/estimator.h"
+
+namespace crossid {
+
+/// One closed-loop record: the open-loop experiment (u the logged command, y the output) and what
+/// drives the loop from outside.
+struct ClosedLoopExperiment {
+  Experiment data;
+  std::vector<double> reference;  ///< the controller's reference (a rate or attitude target), as data.y
+  std::vector<double> injection;  ///< added to the controller's output (empty: none)
+  std::string reference_name = "reference", injection_name = "injection";
+};
+
+struct ClosedLoopResult {
+  FitResult fit;     ///< the plant through the loop (its residual tests against the external excitation)
+  FitResult direct;  ///< the direct method on the logged command, the closed-loop fit's first start
+  bool direct_fitted = false;
+  std::string direct_error;  ///< why the direct method could not fit (the command below its own noise)
+  /// How the logged command reacts to earlier noise (the residual the closed-loop fit leaves): the
+  /// share of its spread that those residuals explain (ResidualAnalysis::feedback_percent of that
+  /// residual against the command). The source of the direct method's bias; about 0 on open-loop data.
+  double command_reacts_to_noise_percent = 0;
+  /// The controller's simulated command per record, and how it follows the logged one (NRMSE %): a
+  /// controller that is not the one that flew, a limit reached or a loop at another rate shows here
+  /// (the logged command also holds the controller's answer to the noise, which the simulation has not).
+  std::vector<std::vector<double>> simulated_command;
+  double command_fit_percent = 0;
+  std::vector<std::vector<double>> free_initial;  ///< the controller's free initial states per record
+  std::vector<std::string> free_names;
+  int starts = 0;  ///< starts tried (the direct fit's, and its time constants scaled)
+};
+
+/// Fits `structure` (a process model: P1, P2, P3, P1I, P2I, P0I, P2U, P2Z; with or without its delay)
+/// through `controller` to `experiments` (all at the controller's interval h). Throws crossid::Error
+/// for a structure the loop cannot be closed around (a gain without lag or delay: an algebraic loop),
+/// records at another interval, a reference or injection of another length, a loop unstable at the
+/// start.
+ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experiments,
+                               const LinearLoopController& controller, const ModelStructure& structure,
+                               const FitOptions& options);
+
+/// The loop simulated with the plant `model` (its delay included) from each record's reference and
+/// injection, with the given free initial states, plant initial state and output offset: the output
+/// and the command. What FitClosedLoop's residual is made of, for checks and the report.
+struct ClosedLoopSimulation {
+  std::vector<double> y, u;
+};
+ClosedLoopSimulation SimulateClosedLoop(const ClosedLoopExperiment& e, const LinearLoopController& controller,
+                                        const ProcessModel& model, const std::vector<double>& free_initial,
+                                        const std::vector<double>& plant_initial, double output_offset);
+
+}  // namespace crossid

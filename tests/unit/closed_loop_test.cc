@@ -1,0 +1,331 @@
+// The closed-loop fit through the known controller (fit/closed_loop.h) and ArduPilot's rate PID as a
+// model (controller/ardupilot_rate.h): the PID against hand-computed loops, its linear form against
+// the PID itself, and seeded closed-loop flights whose measurement noise enters the loop, made here by
+// a generator of their own (the continuous plant integrated by RK4 between the controller's samples,
+// the PID written out again), on which the direct method is biased and the closed-loop one is not.
+#include "fit/closed_loop.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+
+#include "controller/ardupilot_rate.h"
+
+namespace crossid {
+namespace {
+
+ArduPilotRateGains Gains() {
+  ArduPilotRateGains g;
+  g.axis = "RLL";
+  g.P = 0.135;
+  g.I = 0.135;
+  g.D = 0.0036;
+  g.FF = 0.05;
+  g.IMAX = 0.5;
+  g.FLTT = 20;
+  g.FLTE = 0;
+  g.FLTD = 20;
+  g.angle_P = 4.5;
+  return g;
+}
+
+TEST(ArduPilotRate, ReadsTheGainsAndNamesWhatIsAbsent) {
+  const std::vector<std::pair<std::string, double>> params{
+      {"ATC_RAT_RLL_P", 0.1},   {"ATC_RAT_RLL_I", 0.2}, {"ATC_RAT_RLL_D", 0.003}, {"ATC_RAT_RLL_FLTD", 30},
+      {"ATC_RAT_RLL_P", 0.135}, {"ATC_ANG_RLL_P", 4.5}, {"SCHED_LOOP_RATE", 400}};
+  const ArduPilotRateGains g = ArduPilotRateGainsFromParameters(params, 0, "a.bin");
+  EXPECT_DOUBLE_EQ(g.P, 0.135);  // the last value of a name
+  EXPECT_DOUBLE_EQ(g.I, 0.2);
+  EXPECT_DOUBLE_EQ(g.FLTD, 30);
+  EXPECT_DOUBLE_EQ(g.angle_P, 4.5);
+  EXPECT_DOUBLE_EQ(g.loop_hz, 400);
+  EXPECT_EQ(g.absent, (std::vector<std::string>{"ATC_RAT_RLL_FF", "ATC_RAT_RLL_D_FF", "ATC_RAT_RLL_IMAX",
+                                                "ATC_RAT_RLL_FLTT", "ATC_RAT_RLL_FLTE"}));
+  EXPECT_NE(g.Describe().find("not in the log, taken as 0: ATC_RAT_RLL_FF"), std::string::npos);
+  try {
+    ArduPilotRateGainsFromParameters(params, 1, "a.bin");
+    FAIL();
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("a.bin: the log holds no ATC_RAT_PIT_P"), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(ArduPilotRate, OneLoopByHand) {
+  const ArduPilotRateGains g = Gains();
+  const double dt = 0.0025;
+  AcPidState s;
+  // The first loop resets the filters: T = target, E = T - y, no derivative.
+  AcPidTerms t = StepAcPid(g, dt, 1.0, 0.2, false, &s);
+  EXPECT_DOUBLE_EQ(t.error, 0.8);
+  EXPECT_DOUBLE_EQ(t.P, 0.135 * 0.8);
+  EXPECT_DOUBLE_EQ(t.I, 0.135 * 0.8 * dt);
+  EXPECT_DOUBLE_EQ(t.D, 0.0);
+  EXPECT_DOUBLE_EQ(t.FF, 0.05);
+  // The second: the target through FLTT's alpha, the derivative through FLTD's.
+  const double a = dt / (dt + 1 / (2 * std::numbers::pi * 20));
+  t = StepAcPid(g, dt, 2.0, 0.3, false, &s);
+  const double T = 1.0 + a * (2.0 - 1.0), E = T - 0.3, Dv = a * (E - 0.8) / dt;
+  EXPECT_NEAR(t.target, T, 1e-15);
+  EXPECT_NEAR(t.error, E, 1e-15);
+  EXPECT_NEAR(t.D, 0.0036 * Dv, 1e-15);
+  EXPECT_NEAR(t.I, 0.135 * dt * (0.8 + E), 1e-15);
+  EXPECT_NEAR(t.out, 0.135 * E + t.I + 0.0036 * Dv + 0.05 * T, 1e-14);
+  // IMAX, and at a motor limit the integrator only shrinks.
+  s.integrator = 0.49;
+  t = StepAcPid(g, 1.0, 5.0, 0.0, false, &s);  // a whole second: alpha near 1
+  EXPECT_DOUBLE_EQ(t.I, 0.5);
+  const double before = s.integrator;
+  StepAcPid(g, dt, 5.0, 0.0, true, &s);
+  EXPECT_DOUBLE_EQ(s.integrator, before);
+  StepAcPid(g, 1.0, -5.0, 0.0, true, &s);
+  EXPECT_LT(s.integrator, before);
+}
+
+// The linear form run on a sequence equals the PID run loop by loop (below the integrator's limit).
+TEST(ArduPilotRate, TheLinearFormIsThePid) {
+  for (const bool attitude : {false, true}) {
+    ArduPilotRateGains g = Gains();
+    g.D_FF = 0.001;
+    const double h = 0.0025;
+    const LinearLoopController c = ArduPilotRateLoop(g, h, attitude);
+    ASSERT_EQ(c.states(), attitude ? 5 : 4);
+    std::mt19937 rng(3);
+    std::normal_distribution<double> n(0, 0.2);
+    const double i0 = 0.01, att0 = 0.02;
+    Eigen::VectorXd x(c.states());
+    {
+      const double r0 = 0.1, y0 = -0.05;
+      Eigen::VectorXd v(2 + c.free_states());
+      if (attitude) {
+        v << r0, y0, i0, att0;
+      } else {
+        v << r0, y0, i0;
+      }
+      x = c.X0 * v;
+    }
+    AcPidState s;
+    s.integrator = i0;
+    double attitude_state = att0;
+    double worst = 0;
+    for (int k = 0; k < 400; ++k) {
+      const double r = k == 0 ? 0.1 : n(rng), y = k == 0 ? -0.05 : n(rng);
+      Eigen::Vector2d v(r, y);
+      const double u = (c.C * x + c.D * v)(0);
+      x = c.A * x + c.B * v;
+      double target = r;
+      if (attitude) {
+        attitude_state += h * y;
+        target = g.angle_P * (r - attitude_state);
+      }
+      g.IMAX = 0;
+      const double ref = StepAcPid(g, h, target, y, false, &s).out;
+      worst = std::max(worst, std::abs(u - ref));
+    }
+    EXPECT_LT(worst, 1e-12) << "attitude " << attitude;
+  }
+  // Its response from the output: -(P + I h / (1 - z^-1) + D (1 - z^-1) / h) without filters.
+  ArduPilotRateGains g = Gains();
+  g.FLTT = g.FLTD = 0;
+  g.FF = 0;
+  const double h = 0.0025, w = 2 * std::numbers::pi * 3;
+  const LinearLoopController c = ArduPilotRateLoop(g, h, false);
+  const std::complex<double> zi = std::exp(std::complex<double>(0, -w * h));
+  const std::complex<double> pid = g.P + g.I * h / (1.0 - zi) + g.D * (1.0 - zi) / h;
+  EXPECT_LT(std::abs(c.FromOutput(w) + pid), 1e-12 * std::abs(pid));
+  EXPECT_LT(std::abs(c.FromReference(w) - pid), 1e-12 * std::abs(pid));
+  EXPECT_THROW(ArduPilotRateLoop(
+                   [] {
+                     ArduPilotRateGains a = Gains();
+                     a.angle_P = 0;
+                     return a;
+                   }(),
+                   h, true),
+               std::exception);
+}
+
+// The plant K / ((Tp1 s + 1)(Tp2 s + 1)) e^(-Td s) in a rate loop at 400 Hz, the controller reading
+// the gyro with its noise; the pilot sweeps the rate target (or, `injected`, a chirp is added at the
+// mixer as ArduPilot's SystemID does and the target is held). Integrated by RK4 on 20 steps a loop,
+// the delay a whole number of them.
+struct Truth {
+  double K = 28.125, Tp1 = 0.625, Tp2 = 0.024, Td = 0.008125;
+};
+struct Weather {
+  double noise = 0.005;        ///< the gyro's white noise, rad/s
+  double turbulence = 0.0;     ///< a torque disturbance at the plant's input, command units (rms)
+  double turbulence_hz = 2.0;  ///< its bandwidth (a first-order lowpass of white noise)
+};
+ClosedLoopExperiment Flight(const Truth& tr, const ArduPilotRateGains& g, unsigned seed, const Weather& w,
+                            bool injected, double seconds = 30, bool attitude_loop = false) {
+  const double h = 0.0025;
+  const int sub = 20, n = static_cast<int>(seconds / h);
+  const double dt = h / sub;
+  const int delay_steps = static_cast<int>(std::lround(tr.Td / dt));
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> gauss(0, 1);
+  ClosedLoopExperiment e;
+  e.data.source = "seeded";
+  e.data.h = h;
+  e.data.t0 = 0;
+  e.data.t1 = (n - 1) * h;
+  double p = 0, m = 0;          // the rate, and the motors' lagged command
+  std::vector<double> applied;  // the command per RK4 step, for the delay
+  AcPidState s;
+  double pilot = 0, attitude = 0, gust = 0;
+  const double a = std::exp(-2 * std::numbers::pi * w.turbulence_hz * h);
+  for (int k = 0; k < n; ++k) {
+    const double t = k * h;
+    // A sweep from 0.3 to 8 Hz over the flight with the pilot's own wander, or a SystemID chirp.
+    const double f0 = 0.3, f1 = 8,
+                 phase = 2 * std::numbers::pi * (f0 * t + (f1 - f0) * t * t / (2 * seconds));
+    pilot = 0.995 * pilot + 0.02 * gauss(rng);
+    const double r = injected ? 0.0 : 0.5 * std::sin(phase) + pilot;
+    const double d = injected ? 0.1 * std::sin(phase) : 0.0;
+    const double y = p + w.noise * gauss(rng);
+    gust = a * gust + std::sqrt(1 - a * a) * w.turbulence * gauss(rng);
+    double target = r;
+    if (attitude_loop) {
+      attitude += h * y;  // the attitude target r, the attitude from the gyro
+      target = g.angle_P * (r - attitude);
+    }
+    const double u = StepAcPid(g, h, target, y, false, &s).out + d;
+    e.data.y.push_back(y);
+    e.data.u.push_back(u);
+    e.reference.push_back(r);
+    if (injected) e.injection.push_back(d);
+    for (int i = 0; i < sub; ++i) {
+      applied.push_back(u);
+      const int back = static_cast<int>(applied.size()) - 1 - delay_steps;
+      const double ud = (back >= 0 ? applied[static_cast<std::size_t>(back)] : 0.0) + gust;
+      const auto f = [&](double pp, double mm, double* dp, double* dm) {
+        *dm = (ud - mm) / tr.Tp2;
+        *dp = (tr.K * mm - pp) / tr.Tp1;
+      };
+      double k1p, k1m, k2p, k2m, k3p, k3m, k4p, k4m;
+      f(p, m, &k1p, &k1m);
+      f(p + dt / 2 * k1p, m + dt / 2 * k1m, &k2p, &k2m);
+      f(p + dt / 2 * k2p, m + dt / 2 * k2m, &k3p, &k3m);
+      f(p + dt * k3p, m + dt * k3m, &k4p, &k4m);
+      p += dt / 6 * (k1p + 2 * k2p + 2 * k3p + k4p);
+      m += dt / 6 * (k1m + 2 * k2m + 2 * k3m + k4m);
+    }
+  }
+  e.data.input_name = "ctl_roll";
+  return e;
+}
+
+Weather Gusty() {
+  Weather w;
+  w.noise = 0.005;
+  w.turbulence = 0.02;
+  return w;
+}
+
+ArduPilotRateGains HighGain() {
+  ArduPilotRateGains g;
+  g.axis = "RLL";
+  g.P = 0.25;
+  g.I = 0.25;
+  g.D = 0.006;
+  g.FLTD = 40;
+  return g;
+}
+
+ModelStructure P2D() {
+  ModelStructure s;
+  s.kind = ProcessKind(ProcessStructure::kP2);
+  s.estimate_delay = true;
+  s.zero_order_hold = true;
+  return s;
+}
+
+TEST(ClosedLoopFit, RecoversTheBarePlantWhereTheDirectMethodIsBiased) {
+  const Truth tr;
+  const ArduPilotRateGains g = HighGain();
+  const LinearLoopController c = ArduPilotRateLoop(g, 0.0025, false);
+  const ClosedLoopResult r = FitClosedLoop({Flight(tr, g, 11, Gusty(), false)}, c, P2D(), FitOptions{});
+  const auto& m = r.fit.Model<ProcessP2<>>();
+  const auto& sd = r.fit.ModelStd<ProcessP2<>>();
+  EXPECT_TRUE(r.fit.IsUsable()) << r.fit.BriefReport();
+  EXPECT_NEAR(m.K, tr.K, 2 * sd.K) << r.fit.BriefReport();
+  EXPECT_NEAR(m.Tp1, tr.Tp1, 2 * sd.Tp1);
+  EXPECT_NEAR(m.Tp2, tr.Tp2, 2 * sd.Tp2);
+  EXPECT_NEAR(m.Td, tr.Td, 2 * sd.Td);
+  // The direct method on the same flight: the command reacts to the turbulence the loop feeds back,
+  // and its estimate is off by many of its standard deviations; its verdict sees the dependence.
+  EXPECT_GT(r.command_reacts_to_noise_percent, 5);
+  ASSERT_TRUE(r.direct_fitted) << r.direct_error;
+  const auto& d = r.direct.Model<ProcessP2<>>();
+  const auto& dsd = r.direct.ModelStd<ProcessP2<>>();
+  EXPECT_GT(std::abs(d.K - tr.K), 3 * dsd.K) << r.direct.BriefReport();
+  EXPECT_FALSE(r.direct.IsUsable());
+  // Without turbulence (white gyro noise alone) the direct output-error fit is consistent too.
+  const ClosedLoopResult calm = FitClosedLoop({Flight(tr, g, 11, Weather{}, false)}, c, P2D(), FitOptions{});
+  EXPECT_NEAR(calm.direct.Model<ProcessP2<>>().K, tr.K, 3 * calm.direct.ModelStd<ProcessP2<>>().K);
+  EXPECT_NEAR(calm.fit.Model<ProcessP2<>>().K, tr.K, 3 * calm.fit.ModelStd<ProcessP2<>>().K);
+  EXPECT_GT(calm.command_fit_percent, -100);
+}
+
+TEST(ClosedLoopFit, AnInjectedChirpWithTheAttitudeLoopClosed) {
+  const Truth tr;
+  ArduPilotRateGains g = HighGain();
+  g.angle_P = 4.5;
+  const double h = 0.0025;
+  const ClosedLoopExperiment e = Flight(tr, g, 5, Weather{}, true, 20, true);
+  const ClosedLoopResult r = FitClosedLoop({e}, ArduPilotRateLoop(g, h, true), P2D(), FitOptions{});
+  const auto& m = r.fit.Model<ProcessP2<>>();
+  const auto& sd = r.fit.ModelStd<ProcessP2<>>();
+  EXPECT_TRUE(r.fit.IsUsable()) << r.fit.BriefReport();
+  EXPECT_NEAR(m.K, tr.K, 3 * sd.K) << r.fit.BriefReport();
+  EXPECT_NEAR(m.Tp1, tr.Tp1, 3 * sd.Tp1);
+  EXPECT_NEAR(m.Tp2, tr.Tp2, 3 * sd.Tp2);
+  EXPECT_NEAR(m.Td, tr.Td, 3 * sd.Td);
+  EXPECT_EQ(r.free_names, (std::vector<std::string>{"integrator0", "attitude0"}));
+  // Without the attitude loop the same flight's command is not the controller's.
+  const ClosedLoopResult wrong = FitClosedLoop({e}, ArduPilotRateLoop(g, h, false), P2D(), FitOptions{});
+  EXPECT_LT(wrong.command_fit_percent, r.command_fit_percent - 5);
+}
+
+// Coverage: over seeded flights, the truth lies within two standard deviations of the closed-loop
+// estimate about 95 % of the time (issue 14's test for the open loop, here through the loop).
+TEST(ClosedLoopFit, MonteCarloCoverage) {
+  const Truth tr;
+  const ArduPilotRateGains g = HighGain();
+  const LinearLoopController c = ArduPilotRateLoop(g, 0.0025, false);
+  const int runs = 24;
+  int inside[4] = {0, 0, 0, 0};
+  double direct_bias = 0;
+  for (int i = 0; i < runs; ++i) {
+    const ClosedLoopResult r =
+        FitClosedLoop({Flight(tr, g, 100 + i, Gusty(), false, 15)}, c, P2D(), FitOptions{});
+    const auto& m = r.fit.Model<ProcessP2<>>();
+    const auto& sd = r.fit.ModelStd<ProcessP2<>>();
+    inside[0] += std::abs(m.K - tr.K) < 2 * sd.K;
+    inside[1] += std::abs(m.Tp1 - tr.Tp1) < 2 * sd.Tp1;
+    inside[2] += std::abs(m.Tp2 - tr.Tp2) < 2 * sd.Tp2;
+    inside[3] += std::abs(m.Td - tr.Td) < 2 * sd.Td;
+    direct_bias += (r.direct.Model<ProcessP2<>>().K - tr.K) / tr.K / runs;
+  }
+  for (int j = 0; j < 4; ++j)
+    EXPECT_GE(inside[j], 19) << "parameter " << j << ": " << inside[j] << " of " << runs;
+  EXPECT_GT(std::abs(direct_bias), 0.05);
+}
+
+TEST(ClosedLoopFit, Refusals) {
+  const ArduPilotRateGains g = HighGain();
+  const LinearLoopController c = ArduPilotRateLoop(g, 0.0025, false);
+  ClosedLoopExperiment e = Flight(Truth{}, g, 1, Gusty(), false, 2);
+  ModelStructure p0 = P2D();
+  p0.kind = ProcessKind(ProcessStructure::kP0);
+  EXPECT_THROW(FitClosedLoop({e}, c, p0, FitOptions{}), std::exception);
+  ClosedLoopExperiment shorter = e;
+  shorter.reference.pop_back();
+  EXPECT_THROW(FitClosedLoop({shorter}, c, P2D(), FitOptions{}), std::exception);
+  EXPECT_THROW(FitClosedLoop({e}, ArduPilotRateLoop(g, 0.005, false), P2D(), FitOptions{}), std::exception);
+}
+
+}  // namespace
+}  // namespace crossid
