@@ -78,7 +78,7 @@ crossid_library(fit SOURCES fit/estimator.cc fit/levenberg_marquardt.cc fit/cova
 # model to a response (CIFER's cost) with the same verdict as the time-domain fit.
 crossid_library(frequency SOURCES frequency/response.cc frequency/margins.cc frequency/step_response.cc
   frequency/fit.cc
-  DEPS crossid::preprocess crossid::model crossid::fit PRIVATE_DEPS Ceres::ceres fmt::fmt)
+  DEPS crossid::preprocess crossid::model crossid::fit crossid::controller PRIVATE_DEPS Ceres::ceres fmt::fmt)
 # The frequency responses' FFT: pocketfft (BSD; NumPy's and SciPy's), which Debian ships as a C++
 # header in python3-pythran; Eigen's kissfft when it is missing or CROSSID_POCKETFFT is OFF.
 option(CROSSID_POCKETFFT "Use pocketfft's header for the frequency responses when found" ON)

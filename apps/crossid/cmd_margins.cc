@@ -15,6 +15,7 @@
 #include "flight/simulator.h"
 #include "frequency/margins.h"
 #include "frequency/response.h"
+#include "identify_fit.h"
 #include "report/report.h"
 #include "response_logs.h"
 #include "vehicle/vehicle_file.h"
@@ -178,11 +179,15 @@ int RunMargins(const po::variables_map& vm) {
   // Where the loop is broken: at the plant's input, with an excitation added to the controller's
   // output (--controller-output U with --plant-input V = U + D, or --injection D), or at the error,
   // with a reference sweep (--reference R --output Y).
-  const bool at_input = vm.count("controller-output") > 0;
+  // Or --plant-input V with --injection D: the controller's output is V - D (an ArduPilot SystemID
+  // sweep's mixer command, RATE.ROut, and its chirp, SIDD.Targ).
+  const bool from_plant_input =
+      !vm.count("controller-output") && vm.count("plant-input") && vm.count("injection");
+  const bool at_input = vm.count("controller-output") > 0 || from_plant_input;
   if (at_input && (vm.count("reference") || vm.count("output")))
     throw UsageError(
         "give either --controller-output with --plant-input or --injection, or --reference with --output");
-  if (at_input && vm.count("plant-input") == vm.count("injection"))
+  if (at_input && !from_plant_input && vm.count("plant-input") == vm.count("injection"))
     throw UsageError(
         "with --controller-output, give one of --plant-input (controller output + injection) or --injection");
   if (!at_input && (!vm.count("reference") || !vm.count("output")))
@@ -190,11 +195,13 @@ int RunMargins(const po::variables_map& vm) {
         "give the loop's reference and its measured output (--reference ref_phi --output phi), or the "
         "controller's "
         "output and the plant's input (--controller-output ctl_ua --plant-input ua)");
-  const std::string a =
-      at_input ? vm["controller-output"].as<std::string>() : vm["reference"].as<std::string>();
-  const std::string b = at_input ? (vm.count("plant-input") ? vm["plant-input"].as<std::string>()
-                                                            : vm["injection"].as<std::string>())
-                                 : vm["output"].as<std::string>();
+  const std::string a = from_plant_input ? vm["plant-input"].as<std::string>()
+                        : at_input       ? vm["controller-output"].as<std::string>()
+                                         : vm["reference"].as<std::string>();
+  const std::string b = from_plant_input ? vm["injection"].as<std::string>()
+                        : at_input       ? (vm.count("plant-input") ? vm["plant-input"].as<std::string>()
+                                                                    : vm["injection"].as<std::string>())
+                                         : vm["output"].as<std::string>();
   if (a == b) throw UsageError("the loop's two channels must be two different channels");
   const std::string &ref = a, &out = b;
   const ResponseEstimator estimator = ResponseEstimatorFromOptions(vm);
@@ -204,18 +211,26 @@ int RunMargins(const po::variables_map& vm) {
     if (at_input) {
       // L = -H(d -> u) / H(d -> u + d): the injection d is the one input the loop's noise does not
       // reach, so both responses are free of the feedback's bias.
-      std::vector<std::vector<double>> d(loaded.logs.size()), v(loaded.logs.size());
+      // (Record holds views: each series lives here for the estimates.)
+      std::vector<std::vector<double>> d(loaded.logs.size()), v(loaded.logs.size()), c(loaded.logs.size());
       std::vector<Record> du, dv;
       for (std::size_t i = 0; i < loaded.logs.size(); ++i) {
         const auto& u = loaded.logs[i].Get(a);
         const auto& w = loaded.logs[i].Get(b);
         d[i].resize(u.size());
         v[i].resize(u.size());
+        c[i] = u;  // the controller's output
         for (std::size_t k = 0; k < u.size(); ++k) {
-          d[i][k] = vm.count("plant-input") ? w[k] - u[k] : w[k];
-          v[i][k] = vm.count("plant-input") ? w[k] : u[k] + w[k];
+          if (from_plant_input) {  // a: the plant input, b: the injection
+            d[i][k] = w[k];
+            v[i][k] = u[k];
+            c[i][k] = u[k] - w[k];
+          } else {
+            d[i][k] = vm.count("plant-input") ? w[k] - u[k] : w[k];
+            v[i][k] = vm.count("plant-input") ? w[k] : u[k] + w[k];
+          }
         }
-        du.push_back({d[i], u});
+        du.push_back({d[i], c[i]});
         dv.push_back({d[i], v[i]});
       }
       l = ClosedLoopResponse(estimator(dv, loaded.rate), estimator(du, loaded.rate));
@@ -233,7 +248,36 @@ int RunMargins(const po::variables_map& vm) {
   std::optional<LoopMargins> model;
   std::vector<std::pair<std::string, std::vector<std::complex<double>>>> overlays;
   std::optional<ModelLoop> ml;
-  if (vm.count("params")) {
+  std::string model_name;  // "vehicle file's" or "process.NAME with the log's controller"
+  if (vm.count("model")) {
+    // A process model of the vehicle file with the log's own controller (ArduPilot's rate PID from its
+    // ATC_ parameters; the attitude loop too with --setpoint ref_phi, ...): the loop predicted.
+    if (!vm.count("params"))
+      throw UsageError("--model NAME reads process.NAME of the vehicle file: give -p VEHICLE");
+    if (vm.count("loop"))
+      throw UsageError("give --loop (the chapter-4 loop) or --model (a process model), not both");
+    if (!at_input)
+      throw UsageError("--model predicts the loop broken at the plant's input: measure it there too");
+    const VehicleFile v = VehicleFile::Load(vm["params"].as<std::string>());
+    std::string name = vm["model"].as<std::string>();
+    if (name.rfind("process.", 0) == 0) name = name.substr(8);
+    const auto it = v.params.processes.find(name);
+    if (it == v.params.processes.end())
+      throw Error(v.path,
+                  fmt::format("has no process.{} (identify process ... --name {} writes it)", name, name));
+    const int axis = ProcessAxis(it->second.input, it->second.output);
+    if (axis < 0)
+      throw Error(v.path, fmt::format("process.{}: the axis of {} -> {} is not known", name, it->second.input,
+                                      it->second.output));
+    const std::string setpoint = vm.count("setpoint") ? vm["setpoint"].as<std::string>() : "";
+    const ArduPilotRateGains g = LogRateGains(loaded.logs.front().metadata(), axis, loaded.paths.front());
+    const LinearLoopController c = ArduPilotRateLoop(g, 1.0 / loaded.rate, IsAttitudeTarget(setpoint));
+    overlays.push_back({"process." + name + " with the log's controller",
+                        PredictedBrokenLoop(it->second.model, c, l.freq_hz).h});
+    model = BrokenLoopMargins(PredictedBrokenLoop(it->second.model, c, LogGrid(0.001, loaded.rate / 2, 600)),
+                              0.0);
+    model_name = "process." + name + " with the log's controller (" + c.description + ")";
+  } else if (vm.count("params")) {
     if (!vm.count("loop"))
       throw UsageError("with -p VEHICLE, name the loop the log measures: --loop roll|pitch|heading");
     const VehicleFile v = VehicleFile::Load(vm["params"].as<std::string>());
@@ -251,6 +295,7 @@ int RunMargins(const po::variables_map& vm) {
     }
     model = BrokenLoopMargins(Sampled(*ml, LogGrid(0.001, ml->rate_hz / 2, 600)), 0.0);
     overlays.push_back({"vehicle file's loop", lm.h});
+    model_name = "vehicle file's loop";
   }
   if (vm.count("plot")) {
     const std::string dir = vm["plot"].as<std::string>();
@@ -266,7 +311,11 @@ int RunMargins(const po::variables_map& vm) {
   if (vm.count("json")) {
     nlohmann::json j;
     j["logs"] = loaded.paths;
-    if (at_input) {
+    if (from_plant_input) {
+      j["plant_input"] = a;
+      j["injection"] = b;
+      j["broken_at"] = "plant input";
+    } else if (at_input) {
       j["controller_output"] = a;
       j[vm.count("plant-input") ? "plant_input" : "injection"] = b;
       j["broken_at"] = "plant input";
@@ -278,7 +327,10 @@ int RunMargins(const po::variables_map& vm) {
     j["sample_rate_hz"] = loaded.rate;
     j["method"] = estimator.plain ? "welch" : "composite";
     j["margins"] = MarginsJson(measured);
-    if (model) j["model_margins"] = MarginsJson(*model);
+    if (model) {
+      j["model_margins"] = MarginsJson(*model);
+      j["model"] = model_name;
+    }
     PrintJson(j);
     return 0;
   }
@@ -291,7 +343,11 @@ int RunMargins(const po::variables_map& vm) {
                            estimator.plain ? "plain Welch" : "composite", loaded.paths.size(),
                            loaded.paths.size() == 1 ? "" : "s", loaded.rate);
   std::cout << "  measured:         " << MarginsText(measured, true) << "\n";
-  if (model) std::cout << "  vehicle file's:   " << MarginsText(*model, false) << "\n";
+  if (model && vm.count("model")) {
+    std::cout << "  predicted:        " << MarginsText(*model, false) << "\n    from " << model_name << "\n";
+  } else if (model) {
+    std::cout << "  vehicle file's:   " << MarginsText(*model, false) << "\n";
+  }
   return 0;
 }
 
@@ -305,8 +361,10 @@ Command MarginsCommand() {
       "crossid margins -p VEHICLE [--loop roll|pitch|heading] [--gyro-mode cruise|hover] [--gains "
       "tuned|thesis] "
       "[--rate HZ] [--json] [--plot DIR]\n"
-      "       crossid margins LOG... --controller-output CH (--plant-input CH | --injection CH) [-p VEHICLE "
-      "--loop L]\n"
+      "       crossid margins LOG... (--controller-output CH (--plant-input CH | --injection CH) | "
+      "--plant-input CH "
+      "--injection CH)\n"
+      "                       [-p VEHICLE (--loop L | --model NAME [--setpoint CH])]\n"
       "       crossid margins LOG... --reference CH --output CH [-p VEHICLE --loop L]\n"
       "                       [--range T0:T1] [--window N] [--fmax HZ] [--min-coherence G] [--json] [--plot "
       "DIR]";
@@ -322,7 +380,10 @@ Command MarginsCommand() {
       "the error from a reference sweep, L = T / (1 - T), T = reference -> output. Responses composite (or\n"
       "--window N); margins over the band where the coherence reaches --min-coherence (0.6), with their "
       "random\n"
-      "errors; with -p and --loop, the vehicle file's loop beside (and drawn over the measured one).";
+      "errors; with -p and --loop, the vehicle file's loop beside (and drawn over the measured one); with "
+      "-p\n"
+      "and --model NAME, process.NAME of the vehicle file with the log's own controller (ArduPilot's ATC_\n"
+      "parameters), the loop predicted from the identified plant (docs/closed-loop.md).";
   c.options = [] {
     po::options_description d("options");
     d.add_options()("params,p", po::value<std::string>(), "vehicle file")(
@@ -334,7 +395,15 @@ Command MarginsCommand() {
         "the controller's output (ctl_ua, ...): the loop broken at the plant input")(
         "plant-input", po::value<std::string>(),
         "what the plant receives: the controller's output plus an injection (ua)")(
-        "injection", po::value<std::string>(), "the injection itself, when the plant input is not logged")(
+        "injection", po::value<std::string>(),
+        "the injection itself: with --controller-output when the plant input is not logged, or with "
+        "--plant-input when the controller's output is not (ArduPilot SystemID: --plant-input ctl_roll "
+        "--injection sid_targ)")(
+        "model", po::value<std::string>(),
+        "with -p VEHICLE and a LOG broken at the plant input: process.NAME with the log's own controller "
+        "(ArduPilot's ATC_ parameters), the loop predicted beside the measured one")(
+        "setpoint", po::value<std::string>(),
+        "with --model: the loop's reference; an attitude target (ref_phi, ...) closes the attitude loop too")(
         "reference", po::value<std::string>(), "the loop's reference channel (ref_phi, ...)")(
         "output", po::value<std::string>(), "the loop's measured output (phi, ...)")(
         "min-coherence", po::value<double>(), "the band the margins are read in (default 0.6)")(

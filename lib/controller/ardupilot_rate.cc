@@ -19,11 +19,14 @@ double Alpha(double dt, double cutoff_hz) {
   return dt / (dt + rc);
 }
 
-// The loop of ArduPilotRateLoop: x = [T, E, Dv, I] (+ [attitude] first with the attitude loop).
+// The loop of ArduPilotRateLoop: x = [T, E, Dv, I] (+ [attitude, the last rate] first with the attitude
+// loop: the attitude integrates the measured rate by the trapezoid, as the EKF's delta angles integrate
+// the gyro between two loops; the rectangle rule's half sample of phase biased a SystemID sweep's slow
+// pole by 2 %).
 class AcPidLoop : public LoopStep {
  public:
   AcPidLoop(const ArduPilotRateGains& g, double h, bool attitude) : g_(g), h_(h), attitude_(attitude) {}
-  int states() const override { return attitude_ ? 5 : 4; }
+  int states() const override { return attitude_ ? 6 : 4; }
   int free_states() const override { return attitude_ ? 2 : 1; }
   std::vector<std::string> free_state_names() const override {
     if (attitude_) return {"integrator0", "attitude0"};
@@ -32,10 +35,11 @@ class AcPidLoop : public LoopStep {
   // AC_PID's reset on the first loop: T = target, E = T - y, the derivative 0; the integrator and the
   // attitude as given. The state before sample 0 that the first step turns into exactly that.
   void Start(double r0, double y0, const double* free, double* x) const override {
-    const int o = attitude_ ? 1 : 0;
+    const int o = attitude_ ? 2 : 0;
     double target = r0;
     if (attitude_) {
       x[0] = free[1];
+      x[1] = y0;
       target = g_.angle_P * (r0 - (free[1] + h_ * y0));
     }
     x[o + 0] = target;
@@ -44,10 +48,11 @@ class AcPidLoop : public LoopStep {
     x[o + 3] = free[0];
   }
   double Step(double* x, double r, double y) const override {
-    const int o = attitude_ ? 1 : 0;
+    const int o = attitude_ ? 2 : 0;
     double target = r;
     if (attitude_) {
-      x[0] += h_ * y;  // the attitude, from the rate the loop measures
+      x[0] += h_ * 0.5 * (y + x[1]);  // the attitude, from the rate the loop measures
+      x[1] = y;
       target = g_.angle_P * (r - x[0]);
     }
     AcPidState s{x[o + 0], x[o + 1], x[o + 2], x[o + 3], false};

@@ -26,8 +26,10 @@ const std::vector<double>& Excitation(const ClosedLoopExperiment& e) {
 
 // The closed loop of plant S and the linear controller, on the scalar T (double, or Jets for the
 // normal equations): per sample the output estimate and the command, handed to `sample(k, yhat, u)`.
-// nu = [output offset (not for a model whose state carries it), the controller's free initial states,
-// the plant's initial state].
+// nu = [the controller's free initial states, the plant's initial state]. No output offset: a loop with
+// integral action holds the measured output at its reference whatever the sensor's offset (the plant
+// settles at the reference less it), so the output cannot tell the offset; the firmware has removed the
+// gyro's bias before its controller reads it.
 template <ProcessStructure S, typename T, typename F>
 void RunLoop(const ClosedLoopExperiment& e, const LinearLoopController& c, const Process<T, S>& m,
              const T& delay, const T* nu, F&& sample) {
@@ -42,11 +44,8 @@ void RunLoop(const ClosedLoopExperiment& e, const LinearLoopController& c, const
   const int whole = static_cast<int>(std::floor(samples));
   const T f = delay / h - T(static_cast<double>(whole));
   const int nf = c.free_states(), nc = c.states();
-  int o = 0;
-  T offset(0.0);
-  if constexpr (!M::kOffsetInState) offset = nu[o++];
-  const T* free = nu + o;
-  const T* x0 = nu + o + nf;
+  const T* free = nu;
+  const T* x0 = nu + nf;
   // The controller's state before sample 0, X0 [r0; y0; free].
   std::vector<T> xc(static_cast<std::size_t>(nc), T(0.0)), next(xc.size());
   for (int i = 0; i < nc; ++i) {
@@ -61,7 +60,7 @@ void RunLoop(const ClosedLoopExperiment& e, const LinearLoopController& c, const
   std::vector<T> hist(ring, T(e.data.u[0]));
   const std::size_t n = e.data.y.size();
   for (std::size_t k = 0; k < n; ++k) {
-    const T yhat = x(0) + offset;
+    const T yhat = x(0);
     const T r(e.reference[k]);
     T u = c.D(0, 0) * r + c.D(0, 1) * yhat;
     for (int i = 0; i < nc; ++i) u += c.C(0, i) * xc[static_cast<std::size_t>(i)];
@@ -93,7 +92,7 @@ class ClosedLoopProblem : public NormalEquationProblem {
 
   ClosedLoopProblem(const std::vector<ClosedLoopExperiment>& ex, const LinearLoopController& c)
       : ex_(ex), c_(c) {
-    ne_ = (M::kOffsetInState ? 0 : 1) + c.free_states() + NS;
+    ne_ = c.free_states() + NS;
     if (NP + 1 + ne_ > kLocal)
       throw Error("internal: the closed-loop fit has too many parameters per record");
   }
@@ -173,7 +172,7 @@ class ClosedLoopProblem : public NormalEquationProblem {
   int ne_ = 0;
 };
 
-// The nuisances (offset, free states, initial state) at fixed plant parameters: they enter the
+// The nuisances (the controller's free states, the plant's initial state) at fixed plant parameters: they enter the
 // output linearly, so one Gauss-Newton step on them alone is their least-squares value.
 template <ProcessStructure S>
 void SolveNuisances(const ClosedLoopProblem<S>& prob, Eigen::VectorXd* x) {
@@ -230,7 +229,7 @@ ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const LinearLo
     for (int i = 0; i <= NP; ++i)
       if (std::isfinite(box.lower(i)) && std::isfinite(box.upper(i)))
         x(i) = std::clamp(x(i), box.lower(i) + 0.01 * std::abs(box.lower(i)), box.upper(i) * 0.99);
-    // The plant at rest at the first output (the offset 0 to start with).
+    // The plant at rest at the first output.
     for (std::size_t j = 0; j < ex.size(); ++j)
       x(NP + 1 + static_cast<int>(j) * ne + (ne - NS)) = ex[j].data.y[0];
     return x;
@@ -336,11 +335,8 @@ ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const LinearLo
     out.simulated_command.push_back(sims[j].u);
     const double* nu = x.data() + NP + 1 + static_cast<int>(j) * ne;
     InitialCondition ic;
-    int k = 0;
-    if constexpr (!M::kOffsetInState) ic.offset = nu[k++];
-    out.free_initial.emplace_back(nu + k, nu + k + c.free_states());
-    k += c.free_states();
-    ic.state.assign(nu + k, nu + k + NS);
+    out.free_initial.emplace_back(nu, nu + c.free_states());
+    ic.state.assign(nu + c.free_states(), nu + c.free_states() + NS);
     res.initial.push_back(ic);
     for (std::size_t i = 0; i < sims[j].y.size(); ++i) {
       all_u.push_back(ex[j].data.u[i]);
@@ -353,7 +349,7 @@ ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const LinearLo
   // How the logged command reacts to the noise the closed-loop fit leaves: the residual tests' feedback
   // measure (fit/residuals.h) of that residual against the command.
   out.command_reacts_to_noise_percent = AnalyseResiduals(all_e, all_u, 25, o.confidence).feedback_percent;
-  res.offset_name = M::kOffsetInState ? "" : "y0";
+  res.offset_name = "";  // none estimated (RunLoop)
   for (int i = 0; i < NS; ++i) res.state_names.push_back(fmt::format("x{}", i));
   const int free_params = NP + (s.estimate_delay ? 1 : 0) + static_cast<int>(ex.size()) * ne;
   const ProcessModel model = M::Unpack(p.data(), delay);
@@ -432,7 +428,7 @@ ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experime
 
 ClosedLoopSimulation SimulateClosedLoop(const ClosedLoopExperiment& e, const LinearLoopController& controller,
                                         const ProcessModel& model, const std::vector<double>& free_initial,
-                                        const std::vector<double>& plant_initial, double output_offset) {
+                                        const std::vector<double>& plant_initial) {
   ClosedLoopSimulation out;
   const bool done = std::visit(
       [&](const auto& m) {
@@ -443,7 +439,6 @@ ClosedLoopSimulation SimulateClosedLoop(const ClosedLoopExperiment& e, const Lin
             return false;
           } else {
             std::vector<double> nu;
-            if constexpr (!M::kOffsetInState) nu.push_back(output_offset);
             nu.insert(nu.end(), free_initial.begin(), free_initial.end());
             nu.insert(nu.end(), plant_initial.begin(), plant_initial.end());
             if (static_cast<int>(free_initial.size()) != controller.free_states() ||

@@ -9,8 +9,9 @@
 //
 //   u[k] = controller(r[k], yhat[k]) + d[k],   yhat = plant(u),
 //
-// and the plant's parameters (with its delay, the output's offset, the plant's initial state and the
-// controller's free initial states: its integrator, its attitude) minimise the output error
+// and the plant's parameters (with its delay, the plant's initial state and the controller's free
+// initial states: its integrator, its attitude; no output offset, which the loop's integral action
+// hides) minimise the output error
 // sum (y - yhat)^2. The external signals are independent of the noise, so the estimate is consistent
 // however strong the feedback; its covariance is the output-error one corrected for the residual's
 // colour (which the loop's sensitivity shapes), and its verdict is the open-loop fit's (fit/verdict.h),
@@ -62,13 +63,13 @@ ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experime
                                const FitOptions& options);
 
 /// The loop simulated with the plant `model` (its delay included) from each record's reference and
-/// injection, with the given free initial states, plant initial state and output offset: the output
+/// injection, with the given free initial states and plant initial state: the output
 /// and the command. What FitClosedLoop's residual is made of, for checks and the report.
 struct ClosedLoopSimulation {
   std::vector<double> y, u;
 };
 ClosedLoopSimulation SimulateClosedLoop(const ClosedLoopExperiment& e, const LinearLoopController& controller,
                                         const ProcessModel& model, const std::vector<double>& free_initial,
-                                        const std::vector<double>& plant_initial, double output_offset);
+                                        const std::vector<double>& plant_initial);
 
 }  // namespace crossid

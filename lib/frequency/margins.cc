@@ -176,4 +176,21 @@ LoopMargins BrokenLoopMargins(const FrequencyResponseEstimate& r, double min_coh
   return m;
 }
 
+FrequencyResponseEstimate PredictedBrokenLoop(const ProcessModel& plant,
+                                              const LinearLoopController& controller,
+                                              const std::vector<double>& freq_hz) {
+  FrequencyResponseEstimate r;
+  std::vector<double> w;
+  for (double f : freq_hz) w.push_back(2 * std::numbers::pi * f);
+  const std::vector<std::complex<double>> g =
+      DiscreteFrequencyResponses(Reduced(plant), w, controller.h, /*zero_order_hold=*/true);
+  for (std::size_t i = 0; i < w.size(); ++i) {
+    r.freq_hz.push_back(freq_hz[i]);
+    r.h.push_back(-controller.FromOutput(w[i]) * g[i]);
+    r.coherence.push_back(1.0);
+    r.random_error.push_back(0.0);
+  }
+  return r;
+}
+
 }  // namespace crossid

@@ -7,7 +7,9 @@
 #include <string>
 #include <vector>
 
+#include "controller/loop.h"
 #include "frequency/response.h"
+#include "model/models.h"
 
 namespace crossid {
 
@@ -55,5 +57,15 @@ LoopMargins BrokenLoopMargins(const FrequencyResponseEstimate& loop, double min_
 /// loop (the error e = r - y drives the controller): L = T / (1 - T), its coherence and random
 /// error T's (the error's response to the reference, 1 - T, shares T's spectra).
 FrequencyResponseEstimate BrokenLoopFromClosedLoop(const FrequencyResponseEstimate& closed);
+
+/// The loop a plant model and a known controller make, broken at the plant's input: L = -C_y G with
+/// G the plant as the closed-loop fit simulates it (discrete at the controller's interval, the command
+/// held: DiscreteFrequencyResponse) and C_y the controller's response from the measured output to its
+/// command (LinearLoopController::FromOutput, whose sign carries the feedback's). What `crossid margins`
+/// measures from an injection at the plant's input, predicted; on `freq_hz`, coherence 1, no random
+/// error.
+FrequencyResponseEstimate PredictedBrokenLoop(const ProcessModel& plant,
+                                              const LinearLoopController& controller,
+                                              const std::vector<double>& freq_hz);
 
 }  // namespace crossid

@@ -930,8 +930,11 @@ void DescribeDataflashImport(const DataflashLog& log, double rate_hz, double t0,
     d.metadata().Set("sid_f_start_hz", FormatDouble(w.f_start_hz));
     d.metadata().Set("sid_f_stop_hz", FormatDouble(w.f_stop_hz));
   }
+  // The frame, the loop's rate, and the rate and attitude controllers' parameters (the closed-loop
+  // fit's controller, controller/ardupilot_rate.h); the last value of a name, as the firmware's.
   for (const auto& [k, v] : log.parameters) {
-    if (k == "FRAME_CLASS" || k == "FRAME_TYPE" || k == "SCHED_LOOP_RATE")
+    if (k == "FRAME_CLASS" || k == "FRAME_TYPE" || k == "SCHED_LOOP_RATE" || k == "INS_GYRO_FILTER" ||
+        k.rfind("ATC_RAT_", 0) == 0 || k.rfind("ATC_ANG_", 0) == 0)
       d.metadata().Set("ap_" + k, FormatDouble(v));
   }
   std::string warn;

@@ -91,7 +91,7 @@ TEST(ArduPilotRate, TheLinearFormIsThePid) {
     g.D_FF = 0.001;
     const double h = 0.0025;
     const LinearLoopController c = ArduPilotRateLoop(g, h, attitude);
-    ASSERT_EQ(c.states(), attitude ? 5 : 4);
+    ASSERT_EQ(c.states(), attitude ? 6 : 4);
     std::mt19937 rng(3);
     std::normal_distribution<double> n(0, 0.2);
     const double i0 = 0.01, att0 = 0.02;
@@ -108,7 +108,7 @@ TEST(ArduPilotRate, TheLinearFormIsThePid) {
     }
     AcPidState s;
     s.integrator = i0;
-    double attitude_state = att0;
+    double attitude_state = att0, last = -0.05;
     double worst = 0;
     for (int k = 0; k < 400; ++k) {
       const double r = k == 0 ? 0.1 : n(rng), y = k == 0 ? -0.05 : n(rng);
@@ -117,7 +117,8 @@ TEST(ArduPilotRate, TheLinearFormIsThePid) {
       x = c.A * x + c.B * v;
       double target = r;
       if (attitude) {
-        attitude_state += h * y;
+        attitude_state += h * 0.5 * (y + last);
+        last = y;
         target = g.angle_P * (r - attitude_state);
       }
       g.IMAX = 0;
@@ -187,10 +188,7 @@ ClosedLoopExperiment Flight(const Truth& tr, const ArduPilotRateGains& g, unsign
     const double y = p + w.noise * gauss(rng);
     gust = a * gust + std::sqrt(1 - a * a) * w.turbulence * gauss(rng);
     double target = r;
-    if (attitude_loop) {
-      attitude += h * y;  // the attitude target r, the attitude from the gyro
-      target = g.angle_P * (r - attitude);
-    }
+    if (attitude_loop) target = g.angle_P * (r - attitude);  // the attitude: the true rate's integral
     const double u = StepAcPid(g, h, target, y, false, &s).out + d;
     e.data.y.push_back(y);
     e.data.u.push_back(u);
@@ -209,6 +207,7 @@ ClosedLoopExperiment Flight(const Truth& tr, const ArduPilotRateGains& g, unsign
       f(p + dt / 2 * k1p, m + dt / 2 * k1m, &k2p, &k2m);
       f(p + dt / 2 * k2p, m + dt / 2 * k2m, &k3p, &k3m);
       f(p + dt * k3p, m + dt * k3m, &k4p, &k4m);
+      attitude += dt / 6 * (p + 2 * (p + dt / 2 * k1p) + 2 * (p + dt / 2 * k2p) + (p + dt * k3p));
       p += dt / 6 * (k1p + 2 * k2p + 2 * k3p + k4p);
       m += dt / 6 * (k1m + 2 * k2m + 2 * k3m + k4m);
     }

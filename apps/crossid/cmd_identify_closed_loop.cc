@@ -1,0 +1,179 @@
+// crossid identify process ... --closed-loop: the plant fitted through the log's own controller, from
+// the loop's setpoint and the injection (fit/closed_loop.h, docs/closed-loop.md).
+#include <fmt/format.h>
+
+#include <iostream>
+#include <string_view>
+
+#include "common/error.h"
+#include "common/numbers.h"
+#include "controller/ardupilot_rate.h"
+#include "fit/closed_loop.h"
+#include "frequency/margins.h"
+#include "identify_fit.h"
+
+namespace crossid::cli {
+
+int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::vector<std::string>& logs,
+                     const ExperimentOptions& eo, const FitOptions& fo, const std::string& vpath) {
+  const std::string cmd = "identify process";
+  if (eo.lowpass_hz > 0)
+    throw UsageError(
+        "--lowpass does not go with --closed-loop: the controller acts on the signals as logged");
+  if (!eo.trims.empty()) throw UsageError("--detrend trim does not go with --closed-loop");
+  const int axis = ProcessAxis(job.spec.input, job.spec.output);
+  if (axis < 0)
+    throw UsageError(
+        fmt::format("--closed-loop: the axis of {} -> {} is not known (the mixer's ctl_roll, "
+                    "ctl_pitch or ctl_yaw, or the body rate p, q, r)",
+                    job.spec.input, job.spec.output));
+  static const char* const kSetpoint[] = {"sp_p", "sp_q", "sp_r"};
+  const std::string setpoint = vm.count("setpoint") ? vm["setpoint"].as<std::string>() : kSetpoint[axis];
+  const bool attitude = IsAttitudeTarget(setpoint);
+  std::vector<ClosedLoopExperiment> ex;
+  std::string injection = vm.count("injection") ? vm["injection"].as<std::string>() : "";
+  if (injection == "none") injection.clear();
+  std::optional<ArduPilotRateGains> gains;
+  for (const std::string& path : logs) {
+    std::vector<std::string> columns = ChannelsRead(job.spec, eo);
+    columns.push_back(setpoint);
+    // An ArduPilot SystemID sweep of this axis's mixer: its chirp is the injection, unless told.
+    LogReadResult probe = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0, {});
+    const Metadata& md = probe.data.metadata();
+    if (!vm.count("injection") && MixerSweepOf(md, axis)) injection = "sid_targ";
+    std::vector<std::string> needed = ChannelsNeeded(job.spec, eo);
+    needed.push_back(setpoint);
+    if (!injection.empty()) needed.push_back(injection);
+    SuggestChannels(path, probe, needed);
+    for (const std::string& ch : {setpoint, injection}) {
+      if (!ch.empty() && (ch == job.spec.input || ch == job.spec.output))
+        throw UsageError(
+            fmt::format("--setpoint and --injection must be other channels than --input and "
+                        "--output ({})",
+                        ch));
+    }
+    const ArduPilotRateGains g = LogRateGains(md, axis, path);
+    if (gains && (g.P != gains->P || g.I != gains->I || g.D != gains->D || g.angle_P != gains->angle_P))
+      throw Error(path, fmt::format("its controller ({}) is not the first log's ({}): fit each on its own",
+                                    g.Describe(), gains->Describe()));
+    if (!gains) gains = g;
+    ClosedLoopExperiment e;
+    e.data = MakeExperiment(probe.data, job.spec, eo);
+    ExperimentOptions ro = eo;
+    ro.input_override = setpoint;
+    e.reference = MakeExperiment(probe.data, job.spec, ro).u;
+    e.reference_name = setpoint;
+    if (!injection.empty()) {
+      ro.input_override = injection;
+      e.injection = MakeExperiment(probe.data, job.spec, ro).u;
+      e.injection_name = injection;
+    }
+    ex.push_back(std::move(e));
+  }
+  const double h = ex[0].data.h;
+  if (gains->loop_hz > 0 && std::abs(gains->loop_hz * h - 1) > 0.01)
+    Warn(cmd,
+         fmt::format("the controller runs at {:g} Hz (SCHED_LOOP_RATE), the log at {:g} Hz: the controller "
+                     "is simulated at the log's rate",
+                     gains->loop_hz, 1 / h));
+  const LinearLoopController controller = ArduPilotRateLoop(*gains, h, attitude);
+  const ClosedLoopResult cl = FitClosedLoop(ex, controller, job.structure, fo);
+  const FitResult& r = cl.fit;
+  std::vector<Experiment> data;
+  for (const ClosedLoopExperiment& e : ex) data.push_back(e.data);
+  const bool dry = vm.count("dry-run") > 0 || !r.IsUsable();
+  // The loop the identified plant makes with this controller, broken at the plant's input (what
+  // `crossid margins LOG --plant-input ... --injection ...` measures on a flight).
+  std::vector<double> grid;
+  for (int i = 0; i < 600; ++i) grid.push_back(0.001 * std::pow(0.5 / h / 0.001, i / 599.0));
+  const LoopMargins lm = BrokenLoopMargins(PredictedBrokenLoop(r.model, controller, grid), 0.0);
+  const std::string through =
+      fmt::format("{} from {}{}", controller.description, setpoint,
+                  injection.empty() ? "" : fmt::format(" with {} added to the command", injection));
+  if (vm.count("json")) {
+    nlohmann::json j = FitJson(job, r, data, vpath, dry);
+    nlohmann::json c;
+    c["controller"] = controller.description;
+    c["setpoint"] = setpoint;
+    c["injection"] = injection;
+    c["attitude_loop"] = attitude;
+    c["starts"] = cl.starts;
+    c["command_fit"] = JsonNumber(cl.command_fit_percent);
+    c["command_reacts_to_noise_percent"] = JsonNumber(cl.command_reacts_to_noise_percent);
+    c["predicted_margins"] = {{"crossover_hz", JsonNumber(lm.crossover_hz)},
+                              {"phase_margin_deg", JsonNumber(lm.phase_margin_deg)},
+                              {"delay_margin_s", JsonNumber(lm.delay_margin_s)},
+                              {"gain_margin_db", JsonNumber(lm.gain_margin_db)},
+                              {"f180_hz", JsonNumber(lm.f180_hz)}};
+    nlohmann::json fi = nlohmann::json::array();
+    for (const auto& v : cl.free_initial) {
+      nlohmann::json o;
+      for (std::size_t i = 0; i < v.size() && i < cl.free_names.size(); ++i) o[cl.free_names[i]] = v[i];
+      fi.push_back(o);
+    }
+    c["free_initial"] = fi;
+    nlohmann::json d;
+    d["fitted"] = cl.direct_fitted;
+    if (cl.direct_fitted) {
+      for (const ParameterEstimate& p : cl.direct.parameters)
+        d["parameters"][p.name] = {{"value", p.value}, {"std", JsonNumber(p.std)}};
+      d["fit"] = cl.direct.fit_percent;
+      d["usable"] = cl.direct.IsUsable();
+      d["reasons"] = Reasons(cl.direct.problems);
+    } else {
+      d["error"] = cl.direct_error;
+    }
+    c["direct"] = d;
+    j["closed_loop"] = c;
+    PrintJson(j);
+  } else {
+    std::cout << fmt::format("closed loop: the plant through {}\n", through);
+    PrintFitText(job, r, data, vpath, dry, false);  // where it went: the last line, below
+    std::cout << fmt::format(
+        "  the controller's simulated command follows the logged one at {:.1f} %; the logged "
+        "command reacts to the noise by {:.1f} % of its spread\n",
+        cl.command_fit_percent, cl.command_reacts_to_noise_percent);
+    std::cout << fmt::format(
+        "  the loop with this controller, broken at the plant input: crossover {:.3g} Hz, phase "
+        "margin {:.1f} deg, delay margin {:.3g} s, gain margin {:.1f} dB at {:.3g} Hz\n",
+        lm.crossover_hz, lm.phase_margin_deg, lm.delay_margin_s, lm.gain_margin_db, lm.f180_hz);
+    if (cl.direct_fitted) {
+      std::string ps;
+      for (const ParameterEstimate& p : cl.direct.parameters)
+        ps += fmt::format("{}{} {:.6g} +- {:.3g}", ps.empty() ? "" : ", ", p.name, p.value, p.std);
+      std::cout << fmt::format(
+          "  direct method ({} -> {}, the logged command): {}; fit {:.1f} %{}\n", job.spec.input,
+          job.spec.output, ps, cl.direct.fit_percent,
+          cl.direct.IsUsable() ? "" : "; not usable: " + cl.direct.problems.front().message);
+    } else {
+      std::cout << fmt::format("  direct method: {}\n", cl.direct_error);
+    }
+  }
+  if (!r.IsUsable()) {
+    const FitProblem& p = r.problems.front();
+    const std::string what = WhatToDo(job, p);
+    if (!vm.count("json")) std::cout << WrittenLine(false, true, vpath, job.section);
+    throw VerdictError(ex[0].data.source, what.empty() ? p.message : p.message + ": " + what);
+  }
+  FitRecord record{r.fit_percent, {}};
+  for (const auto& e : data) record.sources.push_back({e.source, e.t0, e.t1});
+  YAML::Node sec = VehicleUpdate(job, r, record);
+  // The section says how it was identified: through which controller, from which signals.
+  {
+    // (yaml-cpp: assigning a Node writes into the node it refers to; reset moves the reference.)
+    YAML::Node leaf;
+    leaf.reset(sec);
+    std::string rest = job.section;
+    for (std::size_t dot; (dot = rest.find('.')) != std::string::npos; rest = rest.substr(dot + 1))
+      leaf.reset(leaf[rest.substr(0, dot)]);
+    leaf.reset(leaf[rest]);
+    leaf["method"] = "closed-loop";
+    leaf["through"] = through;
+  }
+  if (vm.count("dry-run") == 0) MergeIntoVehicleFile(vpath, sec, {job.section});
+  for (const auto& w : r.warnings) Warn(cmd, w.message);
+  if (!vm.count("json")) std::cout << WrittenLine(true, vm.count("dry-run") > 0, vpath, job.section);
+  return 0;
+}
+
+}  // namespace crossid::cli
