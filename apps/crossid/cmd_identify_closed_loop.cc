@@ -21,6 +21,10 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
     throw UsageError(
         "--lowpass does not go with --closed-loop: the controller acts on the signals as logged");
   if (!eo.trims.empty()) throw UsageError("--detrend trim does not go with --closed-loop");
+  if (job.structure.kind == ProcessKind(ProcessStructure::kP0))
+    throw UsageError(
+        "--closed-loop takes a structure with a lag or an integrator (P1D, P2D, P0DI, ...): a gain alone "
+        "closes an algebraic loop with the controller");
   const int axis = ProcessAxis(job.spec.input, job.spec.output);
   if (axis < 0)
     throw UsageError(

@@ -1012,6 +1012,75 @@ TEST(CliSystemId, SweepsImportAndProcessModel) {
   EXPECT_EQ(crossid::test::ReadText(v), written);
 }
 
+// The closed-loop route through the log's own controller (docs/closed-loop.md): the plant from the
+// injected chirp and the attitude target through ArduPilot's rate PID and attitude P, equal to the
+// open-loop fit and to the truth within 3 %; its loop's margins as `margins` measures them.
+TEST(CliSystemId, TheClosedLoopRouteThroughTheLogsController) {
+  const std::string bin = crossid::test::SharedDir() + "/data/ardupilot/synthetic_systemid_roll.bin";
+  if (!std::ifstream(bin).good()) GTEST_SKIP() << bin << " is absent (../shared not beside the repository)";
+  crossid::test::TempDir dir;
+  const std::string sweep = dir.File("sweep.log");
+  CmdResult r = Crossid("import " + bin + " --systemid 1 -o " + sweep);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(crossid::test::ReadText(sweep).find("# ap_ATC_RAT_RLL_P: 0.135"), std::string::npos);
+  const std::string v = dir.File("v.yaml");
+  const std::string fit = "identify process " + sweep +
+                          " --input ctl_roll --output sid_p --structure P2D "
+                          "--output-shift 0.0025 --name mixer_roll -p " +
+                          v;
+  r = Crossid(fit + " --closed-loop --setpoint ref_phi --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  const auto& cl = j["closed_loop"];
+  EXPECT_EQ(cl["injection"], "sid_targ");  // the sweep's chirp, from the log's SystemID header
+  EXPECT_TRUE(cl["attitude_loop"].get<bool>());
+  EXPECT_GT(cl["command_fit"].get<double>(), 99);  // the controller is the one that flew
+  const double K = j["parameters"]["K"]["value"], Tp1 = j["parameters"]["Tp1"]["value"],
+               Tp2 = j["parameters"]["Tp2"]["value"], Td = j["parameters"]["Td"]["value"];
+  EXPECT_NEAR(K, 28.125, 0.03 * 28.125);
+  EXPECT_NEAR(Tp1, 0.625, 0.03 * 0.625);
+  EXPECT_NEAR(Tp2, 0.024, 0.03 * 0.024);
+  EXPECT_NEAR(Td, 0.0075, 0.03 * 0.0075);
+  for (const char* p : {"K", "Tp1", "Tp2", "Td"}) {
+    const double direct = cl["direct"]["parameters"][p]["value"], closed = j["parameters"][p]["value"];
+    EXPECT_NEAR(closed, direct, 0.03 * std::abs(direct)) << p;
+  }
+  EXPECT_TRUE(j["written"].get<bool>());
+  const std::string written = crossid::test::ReadText(v);
+  EXPECT_NE(written.find("method: closed-loop"), std::string::npos) << written;
+  // The predicted loop's margins against the flight's own (broken at the mixer by the chirp).
+  r = Crossid("margins " + sweep + " --plant-input ctl_roll --injection sid_targ -p " + v +
+              " --model mixer_roll --setpoint ref_phi --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto m = nlohmann::json::parse(r.out);
+  const double fc = m["margins"]["crossover_hz"], fc_err = m["margins"]["crossover_error_hz"];
+  const double pm = m["margins"]["phase_margin_deg"], pm_err = m["margins"]["phase_margin_error_deg"];
+  EXPECT_NEAR(m["model_margins"]["crossover_hz"].get<double>(), fc, 2 * fc_err);
+  EXPECT_NEAR(m["model_margins"]["phase_margin_deg"].get<double>(), pm, 2 * pm_err);
+  EXPECT_NEAR(cl["predicted_margins"]["crossover_hz"].get<double>(),
+              m["model_margins"]["crossover_hz"].get<double>(), 1e-9);
+  // The rate loop alone from the logged rate target, and the refusals.
+  r = Crossid(fit + " --closed-loop --dry-run");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("from sp_p with sid_targ added to the command"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("direct method (ctl_roll -> sid_p, the logged command)"), std::string::npos) << r.out;
+  EXPECT_EQ(Crossid(fit + " --closed-loop --domain frequency").status, 2);
+  EXPECT_EQ(Crossid(fit + " --closed-loop --lowpass 20").status, 2);
+  EXPECT_EQ(Crossid(fit + " --setpoint ref_phi").status, 2);
+  r = Crossid("identify process " + sweep +
+              " --input ctl_roll --output sid_p --structure P0D --closed-loop -p " + v);
+  EXPECT_EQ(r.status, 2) << r.err;
+  EXPECT_NE(r.err.find("algebraic loop"), std::string::npos) << r.err;
+  r = Crossid("identify process " + sweep +
+              " --input ctl_pitch --output q --structure P1D --closed-loop -p " + v);
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_NE(r.err.find("ATC_RAT_PIT_P"), std::string::npos) << r.err;  // the synthetic log holds roll's only
+  r = Crossid("margins " + sweep + " --plant-input ctl_roll --injection sid_targ -p " + v +
+              " --model nothing");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("has no process.nothing"), std::string::npos) << r.err;
+}
+
 // Betaflight blackbox files natively: info lists the logs, import takes one (--log N for a file
 // of several) and gives what the blackbox_decode CSV route gives; bad uses are clear errors.
 // Issue 28: the first log of btfl_001 ends in a crash. `identify` refuses the whole flight as not one
