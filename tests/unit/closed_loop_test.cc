@@ -7,11 +7,13 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
 
 #include "controller/ardupilot_rate.h"
+#include "frequency/fit.h"
 
 namespace crossid {
 namespace {
@@ -294,7 +296,7 @@ TEST(ClosedLoopFit, MonteCarloCoverage) {
   const Truth tr;
   const ArduPilotRateGains g = HighGain();
   const LinearLoopController c = ArduPilotRateLoop(g, 0.0025, false);
-  const int runs = 24;
+  const int runs = getenv("CROSSID_MC_RUNS") ? atoi(getenv("CROSSID_MC_RUNS")) : 24;
   int inside[4] = {0, 0, 0, 0};
   double direct_bias = 0;
   for (int i = 0; i < runs; ++i) {
@@ -309,7 +311,7 @@ TEST(ClosedLoopFit, MonteCarloCoverage) {
     direct_bias += (r.direct.Model<ProcessP2<>>().K - tr.K) / tr.K / runs;
   }
   for (int j = 0; j < 4; ++j)
-    EXPECT_GE(inside[j], 19) << "parameter " << j << ": " << inside[j] << " of " << runs;
+    EXPECT_GE(inside[j], runs * 19 / 24) << "parameter " << j << ": " << inside[j] << " of " << runs;
   EXPECT_GT(std::abs(direct_bias), 0.05);
 }
 
@@ -324,6 +326,60 @@ TEST(ClosedLoopFit, Refusals) {
   shorter.reference.pop_back();
   EXPECT_THROW(FitClosedLoop({shorter}, c, P2D(), FitOptions{}), std::exception);
   EXPECT_THROW(FitClosedLoop({e}, ArduPilotRateLoop(g, 0.005, false), P2D(), FitOptions{}), std::exception);
+}
+
+}  // namespace
+}  // namespace crossid
+
+namespace crossid {
+namespace {
+
+// The same in the frequency domain (frequency/fit.h): the plant as (reference -> output) /
+// (reference -> command), which the turbulence the loop feeds back does not bias, over the band from
+// 1 Hz (the sweep starts at 0.3 Hz; below 1 Hz the ratio's bins are few and turbulent); the direct
+// response (command -> output) leans towards the controller's inverse. Its Cramer-Rao bounds are
+// CIFER's (the band counted as 20 independent points a decade): over 100 seeds the slow pole's K and
+// Tp1 scatter twice their bounds (84 % within 2 bounds), Tp2 80 %, Td 95 % (docs/closed-loop.md).
+TEST(ClosedLoopFit, FrequencyDomainThroughTheReference) {
+  const Truth tr;
+  const ArduPilotRateGains g = HighGain();
+  const int runs = getenv("CROSSID_MC_RUNS") ? atoi(getenv("CROSSID_MC_RUNS")) : 24;
+  int inside[4] = {0, 0, 0, 0};
+  std::vector<double> k_closed, b_closed, k_direct;
+  for (int i = 0; i < runs; ++i) {
+    const ClosedLoopExperiment e = Flight(tr, g, 200 + i, Gusty(), false, 30);
+    ProcessP2<> start;  // far from the truth: 30 % off each
+    start.K = 20;
+    start.Tp1 = 0.4;
+    start.Tp2 = 0.03;
+    start.Td = 0.005;
+    FrequencyFitOptions fo;
+    fo.references = {e.reference};
+    fo.f_min_hz = 1.0;
+    const FrequencyFitResult f = FitFrequencyDomain({e.data}, P2D(), start, fo);
+    const auto& m = std::get<ProcessP2<>>(f.model);
+    const auto& sd = std::get<ProcessP2<>>(f.model_std);
+    inside[0] += std::abs(m.K - tr.K) < 2 * sd.K;
+    inside[1] += std::abs(m.Tp1 - tr.Tp1) < 2 * sd.Tp1;
+    inside[2] += std::abs(m.Tp2 - tr.Tp2) < 2 * sd.Tp2;
+    inside[3] += std::abs(m.Td - tr.Td) < 2 * sd.Td;
+    k_closed.push_back(m.K);
+    b_closed.push_back(m.K / m.Tp1);
+    FrequencyFitOptions plain;
+    plain.f_min_hz = 1.0;
+    k_direct.push_back(std::get<ProcessP2<>>(FitFrequencyDomain({e.data}, P2D(), start, plain).model).K);
+  }
+  const auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+    return v[v.size() / 2];
+  };
+  // The slow pole lies below the band: K and Tp1 trade off (median K 9 % high over 100 seeds), their
+  // ratio b = K / Tp1, the band's gain, does not.
+  EXPECT_NEAR(median(k_closed), tr.K, 0.15 * tr.K);
+  EXPECT_NEAR(median(b_closed), tr.K / tr.Tp1, 0.03 * tr.K / tr.Tp1);
+  EXPECT_GT(median(k_direct), 2 * tr.K);  // the direct response's bias
+  for (int j = 0; j < 3; ++j) EXPECT_GE(inside[j], runs * 3 / 4) << "parameter " << j << ": " << inside[j];
+  EXPECT_GE(inside[3], runs * 7 / 8) << "Td: " << inside[3];
 }
 
 }  // namespace
