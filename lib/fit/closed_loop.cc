@@ -172,8 +172,8 @@ class ClosedLoopProblem : public NormalEquationProblem {
   int ne_ = 0;
 };
 
-// The nuisances (the controller's free states, the plant's initial state) at fixed plant parameters: they enter the
-// output linearly, so one Gauss-Newton step on them alone is their least-squares value.
+// The nuisances (the controller's free states, the plant's initial state) at fixed plant parameters: they
+// enter the output linearly, so one Gauss-Newton step on them alone is their least-squares value.
 template <ProcessStructure S>
 void SolveNuisances(const ClosedLoopProblem<S>& prob, Eigen::VectorXd* x) {
   constexpr int NP = ClosedLoopProblem<S>::NP;
