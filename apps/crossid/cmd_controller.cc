@@ -12,9 +12,14 @@
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "controller/betaflight_rate.h"
+#include "dataflash/dataflash.h"
 #include "preprocess/regimes.h"
 
 namespace crossid::cli {
+
+// cmd_controller_ardupilot.cc: the same for an ArduPilot DataFlash log.
+int RunArduPilotController(const po::variables_map& vm, const std::string& path);
+
 namespace {
 
 const char* kAxes[3] = {"roll", "pitch", "yaw"};
@@ -108,12 +113,16 @@ AxisReplay ReplayAxis(const BlackboxLog& log, const BetaflightRateConfig& c, int
 }
 
 int RunController(const po::variables_map& vm) {
-  if (!vm.count("file")) throw UsageError("give a Betaflight blackbox log (.bbl, .BFL)");
+  if (!vm.count("file"))
+    throw UsageError("give a Betaflight blackbox log (.bbl, .BFL) or an ArduPilot DataFlash log (.bin)");
   const std::string path = vm["file"].as<std::vector<std::string>>()[0];
+  if (LooksLikeDataflash(path)) return RunArduPilotController(vm, path);
   const int index = vm.count("log") ? vm["log"].as<int>() : 1;
   if (index < 1) throw UsageError("--log must be 1 or more");
   if (!LooksLikeBlackboxFile(path))
-    throw Error(path, "not a Betaflight blackbox log: crossid controller reads .bbl / .BFL files");
+    throw Error(path,
+                "neither a Betaflight blackbox log nor an ArduPilot DataFlash log: crossid controller reads "
+                ".bbl / .BFL and .bin files");
   const std::string bytes = ReadWholeFile(path);
   const std::size_t count = FindBlackboxLogs(bytes).size();
   if (index > static_cast<int>(count))
@@ -209,8 +218,11 @@ Command ControllerCommand() {
   Command c;
   c.name = "controller";
   c.summary =
-      "a blackbox log's own rate controller (Betaflight 4.2's PID), replayed against its logged terms";
-  c.usage = "crossid controller LOG.bbl [--log N] [--axis roll|pitch|yaw] [--json]";
+      "a log's own rate controller (Betaflight 4.2's PID, ArduPilot's AC_PID), replayed against its logged "
+      "terms";
+  c.usage =
+      "crossid controller LOG.bbl [--log N] [--axis roll|pitch|yaw] [--json]\n"
+      "       crossid controller LOG.bin [--axis roll|pitch|yaw] [--json]";
   c.description =
       "Reads the rate PID's settings from the log's header (rollPID, feedforward_weight, d_min, TPA, D-term\n"
       "lowpasses, iterm relax, anti-gravity, the PID loop rate) and runs the controller at the PID rate on "
@@ -218,7 +230,13 @@ Command ControllerCommand() {
       "log's own setpoint and gyro, comparing its P, I, D and F with the terms the firmware logged. P is "
       "judged\n"
       "frame by frame below the TPA breakpoint within the logged rounding (1 + Kp); I, D and F by their rms\n"
-      "error against the term's rms (docs/closed-loop.md gives what the log lets the replay reproduce).";
+      "error against the term's rms (docs/closed-loop.md gives what the log lets the replay reproduce).\n"
+      "An ArduPilot DataFlash log: the gains from its PARM messages (ATC_RAT_*, ATC_ANG_*), the PID "
+      "messages'\n"
+      "P and FF recomputed from their own error and target (to the logged float's resolution), and where "
+      "RATE\n"
+      "is logged every loop the whole AC_PID replayed on RATE's target and rate against its command (less a\n"
+      "SystemID sweep's chirp on that axis's mixer).";
   c.options = [] {
     po::options_description d("options");
     d.add_options()("log", po::value<int>(), "the log N (1-based) of a file of several (default 1)")(

@@ -1157,6 +1157,44 @@ TEST(CliBlackbox, AProcessModelFromOneLogValidatesOnAnother) {
 
 // Issue 29: the log's own rate controller replayed against its logged terms (--json's fields), and
 // what it refuses.
+// ArduPilot's AC_PID from a DataFlash log's PARM (docs/closed-loop.md): on the real ArduCopter log its
+// PID messages' P and error recomputed to the float, on the SystemID flight (RATE every loop) the
+// whole loop replayed against the command less the chirp.
+TEST(CliDataflash, TheControllerReplaysArduPilotsPid) {
+  const std::string real =
+      crossid::test::SharedDir() + "/data/ardupilot/arducopter-4.6.2_backend_log_80k.bin";
+  const std::string sweep = crossid::test::SharedDir() + "/data/ardupilot/synthetic_systemid_roll.bin";
+  if (!std::ifstream(real).good() || !std::ifstream(sweep).good())
+    GTEST_SKIP() << "../shared/data/ardupilot is absent";
+  CmdResult r = Crossid("controller " + real + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  auto j = nlohmann::json::parse(r.out);
+  for (const char* axis : {"roll", "pitch", "yaw"}) {
+    const auto& ax = j["axes"][axis];
+    EXPECT_EQ(ax["checks"]["P"]["frames"], 5) << axis;
+    EXPECT_EQ(ax["checks"]["P"]["within_resolution"], 5) << axis;
+    EXPECT_EQ(ax["checks"]["FF"]["within_resolution"], 5) << axis;
+    EXPECT_FALSE(ax["replayed"].get<bool>());  // RATE at 10 Hz: the PID's state between is not logged
+  }
+  EXPECT_EQ(j["axes"]["roll"]["checks"]["Err"]["within_resolution"], 5);
+  EXPECT_FALSE(j["axes"]["yaw"]["checks"].contains("Err"));  // FLTE 2 Hz on yaw: not recomputable
+  r = Crossid("controller " + sweep + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  j = nlohmann::json::parse(r.out);
+  const auto& rep = j["axes"]["roll"]["replay"];
+  EXPECT_GT(rep["samples"].get<int>(), 13000);
+  EXPECT_LT(rep["rms_error"].get<double>(), 1e-6 * rep["rms_logged"].get<double>() + 1e-7);
+  EXPECT_EQ(rep["gyro"], "previous row");  // the generator samples the rate at the end of the loop
+  r = Crossid("controller " + sweep + " --axis pitch");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("ATC_RAT_PIT_P"), std::string::npos) << r.err;
+  EXPECT_EQ(Crossid("controller " + sweep + " --log 2").status, 2);
+  r = Crossid("controller " + crossid::test::SharedDir() +
+              "/data/ardupilot/arduplane-3.8.2_pymavlink_test.BIN");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("no ArduCopter rate controller"), std::string::npos) << r.err;
+}
+
 TEST(CliBlackbox, TheControllerReplaysTheLogsTerms) {
   const std::string bbl = crossid::test::SharedDir() + "/data/real/gimbal-ghost/test/btfl_001.bbl";
   if (!std::ifstream(bbl).good()) GTEST_SKIP() << bbl << " is absent (../shared not beside the repository)";
