@@ -69,7 +69,7 @@ set_property(SOURCE fit/estimator.cc APPEND PROPERTY COMPILE_DEFINITIONS
   CROSSID_FIT_KIND_COUNT=${CROSSID_FIT_KIND_COUNT})
 crossid_library(fit SOURCES fit/estimator.cc fit/levenberg_marquardt.cc fit/covariance.cc fit/start.cc
   fit/verdict.cc fit/regime_verdict.cc ${CROSSID_FIT_KINDS} fit/residuals.cc fit/experiments.cc fit/chirp_fit.cc fit/oscillation.cc
-  fit/solver.cc fit/closed_loop.cc
+  fit/solver.cc fit/closed_loop.cc fit/closed_loop_log.cc
   DEPS crossid::dataset crossid::model crossid::excitation crossid::preprocess crossid::controller PRIVATE_DEPS Ceres::ceres fmt::fmt
   Boost::headers)
 

@@ -459,7 +459,9 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   }
   FitRecord record{r.fit_percent, {}};
   for (const auto& e : ex) record.sources.push_back({e.source, e.t0, e.t1});
-  const YAML::Node up = VehicleUpdate(job, r, record);
+  YAML::Node up = VehicleUpdate(job, r, record);
+  if (job.spec.model == IdentifiedModel::kProcess && eo.output_shift_s > 0)
+    SetSectionKey(up, job.section, "output_shift", YAML::Node(FormatDouble(eo.output_shift_s)));
   const bool dry = vm.count("dry-run") > 0;
   // A gyro axis is one model: replace it whole. The rotor section also holds ground results.
   if (!dry) {

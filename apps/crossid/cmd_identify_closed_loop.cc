@@ -9,6 +9,7 @@
 #include "common/numbers.h"
 #include "controller/ardupilot_rate.h"
 #include "fit/closed_loop.h"
+#include "fit/closed_loop_log.h"
 #include "frequency/margins.h"
 #include "identify_fit.h"
 
@@ -31,49 +32,36 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
         fmt::format("--closed-loop: the axis of {} -> {} is not known (the mixer's ctl_roll, "
                     "ctl_pitch or ctl_yaw, or the body rate p, q, r)",
                     job.spec.input, job.spec.output));
-  static const char* const kSetpoint[] = {"sp_p", "sp_q", "sp_r"};
-  const std::string setpoint = vm.count("setpoint") ? vm["setpoint"].as<std::string>() : kSetpoint[axis];
-  const bool attitude = IsAttitudeTarget(setpoint);
+  const std::optional<std::string> setpoint_option =
+      vm.count("setpoint") ? std::optional<std::string>(vm["setpoint"].as<std::string>()) : std::nullopt;
+  const std::optional<std::string> injection_option =
+      vm.count("injection") ? std::optional<std::string>(vm["injection"].as<std::string>()) : std::nullopt;
+  for (const auto& ch : {setpoint_option, injection_option}) {
+    if (ch && (*ch == job.spec.input || *ch == job.spec.output))
+      throw UsageError(fmt::format(
+          "--setpoint and --injection must be other channels than --input and --output ({})", *ch));
+  }
   std::vector<ClosedLoopExperiment> ex;
-  std::string injection = vm.count("injection") ? vm["injection"].as<std::string>() : "";
-  if (injection == "none") injection.clear();
+  ClosedLoopSignals signals;
   std::optional<ArduPilotRateGains> gains;
   for (const std::string& path : logs) {
-    std::vector<std::string> columns = ChannelsRead(job.spec, eo);
-    columns.push_back(setpoint);
+    LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0, {});
     // An ArduPilot SystemID sweep of this axis's mixer: its chirp is the injection, unless told.
-    LogReadResult probe = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0, {});
-    const Metadata& md = probe.data.metadata();
-    if (!vm.count("injection") && MixerSweepOf(md, axis)) injection = "sid_targ";
+    signals = ClosedLoopSignalsOf(in.data, job.spec, setpoint_option, injection_option);
     std::vector<std::string> needed = ChannelsNeeded(job.spec, eo);
-    needed.push_back(setpoint);
-    if (!injection.empty()) needed.push_back(injection);
-    SuggestChannels(path, probe, needed);
-    for (const std::string& ch : {setpoint, injection}) {
-      if (!ch.empty() && (ch == job.spec.input || ch == job.spec.output))
-        throw UsageError(
-            fmt::format("--setpoint and --injection must be other channels than --input and "
-                        "--output ({})",
-                        ch));
-    }
-    const ArduPilotRateGains g = LogRateGains(md, axis, path);
+    needed.push_back(signals.setpoint);
+    if (!signals.injection.empty()) needed.push_back(signals.injection);
+    SuggestChannels(path, in, needed);
+    const ArduPilotRateGains g = LogRateGains(in.data, axis);
     if (gains && (g.P != gains->P || g.I != gains->I || g.D != gains->D || g.angle_P != gains->angle_P))
       throw Error(path, fmt::format("its controller ({}) is not the first log's ({}): fit each on its own",
                                     g.Describe(), gains->Describe()));
     if (!gains) gains = g;
-    ClosedLoopExperiment e;
-    e.data = MakeExperiment(probe.data, job.spec, eo);
-    ExperimentOptions ro = eo;
-    ro.input_override = setpoint;
-    e.reference = MakeExperiment(probe.data, job.spec, ro).u;
-    e.reference_name = setpoint;
-    if (!injection.empty()) {
-      ro.input_override = injection;
-      e.injection = MakeExperiment(probe.data, job.spec, ro).u;
-      e.injection_name = injection;
-    }
-    ex.push_back(std::move(e));
+    ex.push_back(MakeClosedLoopExperiment(in.data, job.spec, eo, signals));
   }
+  const std::string& setpoint = signals.setpoint;
+  const std::string& injection = signals.injection;
+  const bool attitude = signals.attitude_loop();
   const double h = ex[0].data.h;
   if (gains->loop_hz > 0 && std::abs(gains->loop_hz * h - 1) > 0.01)
     Warn(cmd,
@@ -163,17 +151,9 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
   for (const auto& e : data) record.sources.push_back({e.source, e.t0, e.t1});
   YAML::Node sec = VehicleUpdate(job, r, record);
   // The section says how it was identified: through which controller, from which signals.
-  {
-    // (yaml-cpp: assigning a Node writes into the node it refers to; reset moves the reference.)
-    YAML::Node leaf;
-    leaf.reset(sec);
-    std::string rest = job.section;
-    for (std::size_t dot; (dot = rest.find('.')) != std::string::npos; rest = rest.substr(dot + 1))
-      leaf.reset(leaf[rest.substr(0, dot)]);
-    leaf.reset(leaf[rest]);
-    leaf["method"] = "closed-loop";
-    leaf["through"] = through;
-  }
+  SetSectionKey(sec, job.section, "method", YAML::Node("closed-loop"));
+  SetSectionKey(sec, job.section, "through", YAML::Node(through));
+  if (eo.output_shift_s > 0) SetSectionKey(sec, job.section, "output_shift", YAML::Node(FormatDouble(eo.output_shift_s)));
   if (vm.count("dry-run") == 0) MergeIntoVehicleFile(vpath, sec, {job.section});
   for (const auto& w : r.warnings) Warn(cmd, w.message);
   if (!vm.count("json")) std::cout << WrittenLine(true, vm.count("dry-run") > 0, vpath, job.section);

@@ -11,11 +11,11 @@
 
 #include "cli.h"
 #include "common/error.h"
+#include "fit/closed_loop_log.h"
 #include "flight/control.h"
 #include "flight/simulator.h"
 #include "frequency/margins.h"
 #include "frequency/response.h"
-#include "identify_fit.h"
 #include "report/report.h"
 #include "response_logs.h"
 #include "vehicle/vehicle_file.h"
@@ -270,7 +270,7 @@ int RunMargins(const po::variables_map& vm) {
       throw Error(v.path, fmt::format("process.{}: the axis of {} -> {} is not known", name, it->second.input,
                                       it->second.output));
     const std::string setpoint = vm.count("setpoint") ? vm["setpoint"].as<std::string>() : "";
-    const ArduPilotRateGains g = LogRateGains(loaded.logs.front().metadata(), axis, loaded.paths.front());
+    const ArduPilotRateGains g = LogRateGains(loaded.logs.front(), axis);
     const LinearLoopController c = ArduPilotRateLoop(g, 1.0 / loaded.rate, IsAttitudeTarget(setpoint));
     overlays.push_back({"process." + name + " with the log's controller",
                         PredictedBrokenLoop(it->second.model, c, l.freq_hz).h});

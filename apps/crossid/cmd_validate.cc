@@ -46,6 +46,19 @@ int RunValidate(const po::variables_map& vm) {
   if (vm.count("input"))
     o.input = vm["input"].as<std::string>() == "stick" ? "" : vm["input"].as<std::string>();
   if (vm.count("range")) o.range = RangeArgument(vm);
+  o.closed_loop = vm.count("closed-loop") > 0;
+  for (const char* only : {"setpoint", "injection"})
+    if (vm.count(only) && !o.closed_loop) throw UsageError(fmt::format("--{} goes with --closed-loop", only));
+  if (o.closed_loop) {
+    if (processes.empty())
+      throw UsageError("--closed-loop validates process.NAME models: name one with --model");
+    if (o.holdout > 0) throw UsageError("--holdout does not go with --closed-loop");
+    if (o.lowpass_hz > 0)
+      throw UsageError(
+          "--lowpass does not go with --closed-loop: the controller acts on the signals as logged");
+    if (vm.count("setpoint")) o.setpoint = vm["setpoint"].as<std::string>();
+    if (vm.count("injection")) o.injection = vm["injection"].as<std::string>();
+  }
   const std::string vpath = vm["params"].as<std::string>();
   const VehicleFile vf = VehicleFile::Load(vpath);
   for (const std::string& name : processes) o.processes.push_back(ProcessSpec(vf, name));
@@ -195,7 +208,17 @@ Command ValidateCommand() {
         "range", po::value<std::string>(), "limit each log to T0:T1")(
         "lowpass", po::value<double>(), "zero-phase prefilter on input and output, Hz")(
         "no-full-model", "skip the full-model check")(
-        "input", po::value<std::string>(), "gyro models' input: stick (default), setpoint, or a channel");
+        "input", po::value<std::string>(), "gyro models' input: stick (default), setpoint, or a channel")(
+        "closed-loop",
+        "process.NAME models through the log's own controller (ArduPilot's ATC_ parameters), simulated with "
+        "it "
+        "from --setpoint and --injection (docs/closed-loop.md)")(
+        "setpoint", po::value<std::string>(),
+        "with --closed-loop: the loop's reference (default the axis's rate target; ref_phi, ... closes the "
+        "attitude loop too)")(
+        "injection", po::value<std::string>(),
+        "with --closed-loop: added to the command (default sid_targ on a SystemID sweep of "
+        "the axis's mixer; none)");
     AddVerdictOptions(d);
     AddLogReadOptions(d);
     return d;

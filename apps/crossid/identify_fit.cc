@@ -242,36 +242,16 @@ void PrintFitText(const FitJob& job, const FitResult& r, const std::vector<Exper
   if (written_line) std::cout << WrittenLine(r.IsUsable(), dry, vpath, job.section);
 }
 
-int ProcessAxis(const std::string& input, const std::string& output) {
-  static const char* const kCommand[] = {"ctl_roll", "ctl_pitch", "ctl_yaw"};
-  static const char* const kRate[] = {"p", "q", "r"};
-  static const char* const kRaw[] = {"sid_p", "sid_q", "sid_r"};
-  for (const std::string& ch : {input, output}) {
-    for (int a = 0; a < 3; ++a)
-      if (ch == kCommand[a] || ch == kRate[a] || ch == kRaw[a]) return a;
-  }
-  return -1;
-}
-
-bool IsAttitudeTarget(const std::string& channel) {
-  return channel == "ref_phi" || channel == "ref_theta" || channel == "ref_psi";
-}
-
-ArduPilotRateGains LogRateGains(const Metadata& md, int axis, const std::string& path) {
-  std::vector<std::pair<std::string, double>> params;
-  for (const auto& [k, v] : md.entries()) {
-    if (k.rfind("ap_", 0) != 0) continue;
-    if (const std::optional<double> x = ParseDouble(v)) params.emplace_back(k.substr(3), *x);
-  }
-  return ArduPilotRateGainsFromParameters(params, axis, path);
-}
-
-bool MixerSweepOf(const Metadata& md, int axis) {
-  const std::string* s = md.Find("systemid");
-  if (!s) return false;
-  const std::size_t at = s->find("SID_AXIS ");
-  if (at == std::string::npos) return false;
-  return std::atoi(s->c_str() + at + 9) == 10 + axis;
+void SetSectionKey(YAML::Node& update, const std::string& section, const std::string& key,
+                   const YAML::Node& value) {
+  // (yaml-cpp: assigning a Node writes into the node it refers to; reset moves the reference.)
+  YAML::Node leaf;
+  leaf.reset(update);
+  std::string rest = section;
+  for (std::size_t dot; (dot = rest.find('.')) != std::string::npos; rest = rest.substr(dot + 1))
+    leaf.reset(leaf[rest.substr(0, dot)]);
+  leaf.reset(leaf[rest]);
+  leaf[key] = value;
 }
 
 }  // namespace crossid::cli

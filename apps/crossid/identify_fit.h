@@ -10,8 +10,6 @@
 #include <vector>
 
 #include "cli.h"
-#include "controller/ardupilot_rate.h"
-#include "dataset/dataset.h"
 #include "fit/estimator.h"
 #include "fit/experiments.h"
 #include "vehicle/vehicle_file.h"
@@ -41,21 +39,13 @@ std::string Join(const std::vector<std::string>& v, const char* sep);
 nlohmann::json FitJson(const FitJob& job, const FitResult& r, const std::vector<Experiment>& ex,
                        const std::string& vpath, bool dry);
 /// The fit as text: the parameters with their uncertainties, the fit, where it was written.
+/// Sets `key` of the section `section` ("process.NAME") inside a vehicle-file update.
+void SetSectionKey(YAML::Node& update, const std::string& section, const std::string& key,
+                   const YAML::Node& value);
+
 /// `written_line`: end with WrittenLine (a caller with more to say prints it itself).
 void PrintFitText(const FitJob& job, const FitResult& r, const std::vector<Experiment>& ex,
                   const std::string& vpath, bool dry, bool written_line = true);
-
-/// The body axis (0 roll, 1 pitch, 2 yaw) of a process model's channels: the mixer's command (ctl_roll,
-/// ...) or the body rate (p, sid_p, ...); -1 for neither.
-int ProcessAxis(const std::string& input, const std::string& output);
-/// An attitude target (ref_phi, ref_theta, ref_psi): a loop reference that closes the attitude loop.
-bool IsAttitudeTarget(const std::string& channel);
-/// The rate controller of `axis` a crossid log carries: ArduPilot's ATC_ parameters as crossid import
-/// keeps them (`ap_ATC_RAT_RLL_P: 0.135`). Throws naming `path` when they are not there.
-ArduPilotRateGains LogRateGains(const Metadata& md, int axis, const std::string& path);
-/// Whether the log is an ArduPilot SystemID sweep of `axis`'s mixer (SID_AXIS 10, 11, 12), whose chirp
-/// (sid_targ) is added to the rate controller's command.
-bool MixerSweepOf(const Metadata& md, int axis);
 
 /// identify process ... --closed-loop (cmd_identify_closed_loop.cc): the plant through the log's own
 /// controller, fitted, printed and written as the open-loop fit is.

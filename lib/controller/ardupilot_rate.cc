@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <map>
 #include <numbers>
 
@@ -129,6 +130,18 @@ ArduPilotRateGains ArduPilotRateGainsFromParameters(const std::vector<std::pair<
   const auto loop = p.find("SCHED_LOOP_RATE");
   if (loop != p.end()) g.loop_hz = loop->second;
   return g;
+}
+
+std::vector<std::pair<std::string, double>> ArduPilotParametersOfHeader(
+    const std::vector<std::pair<std::string, std::string>>& header) {
+  std::vector<std::pair<std::string, double>> out;
+  for (const auto& [k, v] : header) {
+    if (k.rfind("ap_", 0) != 0) continue;
+    char* end = nullptr;
+    const double x = std::strtod(v.c_str(), &end);
+    if (end != v.c_str() && *end == '\0' && std::isfinite(x)) out.emplace_back(k.substr(3), x);
+  }
+  return out;
 }
 
 AcPidTerms StepAcPid(const ArduPilotRateGains& g, double dt, double target, double measurement, bool limit,

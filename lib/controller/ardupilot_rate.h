@@ -50,6 +50,11 @@ const char* ArduPilotAxisName(int axis);
 ArduPilotRateGains ArduPilotRateGainsFromParameters(const std::vector<std::pair<std::string, double>>& params,
                                                     int axis, const std::string& source);
 
+/// The ArduPilot parameters a crossid log's header keeps (crossid import: `ap_NAME: value`), as PARM
+/// name/value pairs for ArduPilotRateGainsFromParameters; lines that are not numbers are left out.
+std::vector<std::pair<std::string, double>> ArduPilotParametersOfHeader(
+    const std::vector<std::pair<std::string, std::string>>& header);
+
 /// The AC_PID's state between loops, and the terms of one loop as PIDR/PIDP/PIDY log them.
 struct AcPidState {
   double target = 0, error = 0, derivative = 0, integrator = 0;

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include "common/error.h"
 #include "fit/covariance.h"
@@ -424,6 +425,47 @@ ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experime
       "the closed-loop fit takes a process model with a lag or an integrator (P1, P2, P3, P1I, P2I, P0I, "
       "P2U, "
       "P2Z): a gain alone closes an algebraic loop with the controller");
+}
+
+namespace {
+template <ProcessStructure S>
+ClosedLoopSimulation SimulateWithFreeStates(const ClosedLoopExperiment& e, const LinearLoopController& c,
+                                            const Process<double, S>& m, std::vector<double>* free_out) {
+  constexpr int NP = Process<double, S>::kShape, NS = Process<double, S>::kStates;
+  const std::vector<ClosedLoopExperiment> one{e};
+  const ClosedLoopProblem<S> prob(one, c);
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(prob.size());
+  m.Pack(x.data());
+  x(NP) = m.Td;
+  x(NP + 1 + prob.nuisances() - NS) = e.data.y[0];
+  SolveNuisances<S>(prob, &x);
+  if (free_out) free_out->assign(x.data() + NP + 1, x.data() + NP + 1 + c.free_states());
+  return prob.Simulate(x).front();
+}
+}  // namespace
+
+ClosedLoopSimulation SimulateClosedLoopWithEstimatedInitialState(const ClosedLoopExperiment& e,
+                                                                 const LinearLoopController& controller,
+                                                                 const ProcessModel& model,
+                                                                 std::vector<double>* free_initial) {
+  if (std::abs(e.data.h - controller.h) > 1e-9 * controller.h)
+    throw Error(e.data.source, fmt::format("the record's interval {:g} ms is not the controller's {:g} ms",
+                                           e.data.h * 1e3, controller.h * 1e3));
+  const std::size_t n = e.data.y.size();
+  if (e.data.u.size() != n || e.reference.size() != n || (!e.injection.empty() && e.injection.size() != n))
+    throw Error(e.data.source, "the command, reference and injection are not all as long as the output");
+  std::optional<ClosedLoopSimulation> out;
+  std::visit(
+      [&](const auto& m) {
+        using M = std::decay_t<decltype(m)>;
+        if constexpr (requires { M::kStructure; }) {
+          if constexpr (M::kStructure != ProcessStructure::kP0)
+            out = SimulateWithFreeStates(e, controller, m, free_initial);
+        }
+      },
+      Reduced(model));
+  if (!out) throw Error("the closed loop is simulated with a process model with a lag or an integrator");
+  return *out;
 }
 
 ClosedLoopSimulation SimulateClosedLoop(const ClosedLoopExperiment& e, const LinearLoopController& controller,

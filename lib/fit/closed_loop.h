@@ -72,4 +72,13 @@ ClosedLoopSimulation SimulateClosedLoop(const ClosedLoopExperiment& e, const Lin
                                         const ProcessModel& model, const std::vector<double>& free_initial,
                                         const std::vector<double>& plant_initial);
 
+/// With the model fixed (its delay included), the controller's free initial states and the plant's
+/// initial state by least squares (they enter the output linearly), and the loop simulated from them:
+/// what validate compares with another flight (as SimulateWithEstimatedInitialState for the open
+/// loop). `free_initial` receives the free states when not null.
+ClosedLoopSimulation SimulateClosedLoopWithEstimatedInitialState(const ClosedLoopExperiment& e,
+                                                                 const LinearLoopController& controller,
+                                                                 const ProcessModel& model,
+                                                                 std::vector<double>* free_initial = nullptr);
+
 }  // namespace crossid

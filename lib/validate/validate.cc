@@ -10,6 +10,7 @@
 #include "common/error.h"
 #include "common/numbers.h"
 #include "dataset/channels.h"
+#include "fit/closed_loop_log.h"
 #include "fit/regime_verdict.h"
 #include "fit/verdict.h"
 #include "flight/gyro_plant.h"
@@ -187,8 +188,16 @@ std::vector<std::string> WithChannelsOf(std::vector<std::string> out,
   for (IdentifiedModel id : models)
     for (const std::string& c : ChannelsRead(SpecOf(id), ExperimentOptionsOf(SpecOf(id), o)))
       out.push_back(c);
-  for (const ModelSpec& p : o.processes)
+  for (const ModelSpec& p : o.processes) {
     for (const std::string& c : ChannelsRead(p, ExperimentOptionsOf(p, o))) out.push_back(c);
+    if (o.closed_loop) {  // the loop's signals (a channel the log lacks is named when it is needed)
+      static const char* const kSetpoint[] = {"sp_p", "sp_q", "sp_r"};
+      const int axis = ProcessAxis(p.input, p.output);
+      if (o.setpoint) out.push_back(*o.setpoint);
+      if (!o.setpoint && axis >= 0) out.push_back(kSetpoint[axis]);
+      out.push_back(o.injection && *o.injection != "none" ? *o.injection : "sid_targ");
+    }
+  }
   if (o.full_model) {
     out.insert(out.end(), kFullModelInputs.begin(), kFullModelInputs.end());
     out.insert(out.end(), kFullModelOutputs.begin(), kFullModelOutputs.end());
@@ -293,6 +302,10 @@ ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, const M
   const IdentifiedModel id = spec.model;
   VehicleModel vm = FromVehicle(vf, spec);
   ExperimentOptions eo = ExperimentOptionsOf(spec, o);
+  if (id == IdentifiedModel::kProcess) {  // the output read as the fit read it (identify --output-shift)
+    const auto it = vf.params.processes.find(spec.name.substr(std::string_view("process.").size()));
+    if (it != vf.params.processes.end()) eo.output_shift_s = it->second.output_shift;
+  }
   if (id == IdentifiedModel::kThrust) {
     eo.mass = vf.Require(vf.params.vehicle.mass, "vehicle.mass");
     eo.drag = vf.params.vehicle.drag.value_or(0.0);
@@ -334,7 +347,22 @@ ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, const M
   }
   mv.t0 = e.t0;
   mv.t1 = e.t1;
-  mv.yhat = SimulateWithEstimatedInitialState(e, vm.structure, vm.model);
+  if (o.closed_loop && id == IdentifiedModel::kProcess) {
+    // Through the log's own controller from the loop's setpoint and injection; the residuals are
+    // tested against that excitation, which the loop's noise does not reach.
+    if (o.holdout > 0) throw Error(e.source, "--holdout does not go with the closed-loop validation");
+    const ClosedLoopSignals sig = ClosedLoopSignalsOf(log, spec, o.setpoint, o.injection);
+    const ClosedLoopExperiment ce = MakeClosedLoopExperiment(log, spec, eo, sig);
+    const LinearLoopController c = LogLoopController(log, spec, e.h, sig);
+    mv.yhat = SimulateClosedLoopWithEstimatedInitialState(ce, c, vm.model).y;
+    e.u = ce.injection.empty() ? ce.reference : ce.injection;
+    mv.input_name = ce.injection.empty() ? ce.reference_name : ce.injection_name;
+    mv.notes.push_back(
+        fmt::format("simulated through {} from {}{}", c.description, sig.setpoint,
+                    sig.injection.empty() ? "" : " with " + sig.injection + " added to the command"));
+  } else {
+    mv.yhat = SimulateWithEstimatedInitialState(e, vm.structure, vm.model);
+  }
   mv.y = e.y;
   mv.u = e.u;
   mv.w = e.w;

@@ -73,6 +73,11 @@ struct ValidateOptions {
   double lowpass_hz = 0;
   bool full_model = true;
   std::optional<std::pair<double, double>> range;
+  /// process.NAME models through the log's own controller (fit/closed_loop_log.h: ArduPilot's rate PID
+  /// from the log's ATC_ parameters), simulated with it from the loop's setpoint and injection (the
+  /// defaults as identify's --closed-loop) and their residuals tested against that excitation.
+  bool closed_loop = false;
+  std::optional<std::string> setpoint, injection;
   /// The gyro models' input: empty for the stick, "setpoint" for the axis's rate setpoint
   /// (sp_p, sp_q, sp_r: imported PX4 / Betaflight logs), or a channel name.
   std::string input;

@@ -203,6 +203,7 @@ ProcessSectionModel ReadProcess(const Reader& r, const YAML::Node& n, const std:
            fmt::format("must be {}, found {}", ProcessStructureSyntax(), QuoteForMessage(p.structure)));
   p.model = ReadModelLike(
       r, n, key, ProcessOfStructure(*st, std::make_index_sequence<std::variant_size_v<ProcessModel>>{}));
+  p.output_shift = r.Optional(n, key, "output_shift", Sign::kNonNegative).value_or(0.0);
   return p;
 }
 

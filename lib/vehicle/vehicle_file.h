@@ -84,6 +84,9 @@ struct ProcessSectionModel {
   std::string structure, input, output;
   bool delay = false;  ///< the structure has D
   ProcessModel model;
+  /// s: each output sample was measured this long after its time stamp (identify --output-shift,
+  /// written as `output_shift`); validate reads the output as the fit did.
+  double output_shift = 0;
 };
 
 /// Everything crossid reads from a vehicle file; absent sections stay empty.

@@ -1048,6 +1048,18 @@ TEST(CliSystemId, TheClosedLoopRouteThroughTheLogsController) {
   EXPECT_TRUE(j["written"].get<bool>());
   const std::string written = crossid::test::ReadText(v);
   EXPECT_NE(written.find("method: closed-loop"), std::string::npos) << written;
+  EXPECT_NE(written.find("output_shift: 0.0025"), std::string::npos) << written;
+  // Validated through the same controller (the output read as the fit read it): at the attainable fit.
+  r = Crossid("validate " + sweep + " -p " + v +
+              " --model process.mixer_roll --closed-loop --setpoint ref_phi --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto val = nlohmann::json::parse(r.out);
+  ASSERT_EQ(val["models"].size(), 1u);
+  EXPECT_TRUE(val["models"][0]["pass"].get<bool>());
+  EXPECT_GT(val["models"][0]["fit"].get<double>(), 98.0);
+  EXPECT_EQ(
+      Crossid("validate " + sweep + " -p " + v + " --model process.mixer_roll --setpoint ref_phi").status, 2);
+  EXPECT_EQ(Crossid("validate " + sweep + " -p " + v + " --closed-loop").status, 2);
   // The predicted loop's margins against the flight's own (broken at the mixer by the chirp).
   r = Crossid("margins " + sweep + " --plant-input ctl_roll --injection sid_targ -p " + v +
               " --model mixer_roll --setpoint ref_phi --json");

@@ -1,0 +1,90 @@
+#include "fit/closed_loop_log.h"
+
+#include <fmt/format.h>
+
+#include <cstdlib>
+
+#include "common/error.h"
+
+namespace crossid {
+
+int ProcessAxis(const std::string& input, const std::string& output) {
+  static const char* const kCommand[] = {"ctl_roll", "ctl_pitch", "ctl_yaw"};
+  static const char* const kRate[] = {"p", "q", "r"};
+  static const char* const kRaw[] = {"sid_p", "sid_q", "sid_r"};
+  for (const std::string& ch : {input, output}) {
+    for (int a = 0; a < 3; ++a)
+      if (ch == kCommand[a] || ch == kRate[a] || ch == kRaw[a]) return a;
+  }
+  return -1;
+}
+
+bool IsAttitudeTarget(const std::string& channel) {
+  return channel == "ref_phi" || channel == "ref_theta" || channel == "ref_psi";
+}
+
+bool MixerSweepOf(const Metadata& md, int axis) {
+  const std::string* s = md.Find("systemid");
+  if (!s) return false;
+  const std::size_t at = s->find("SID_AXIS ");
+  if (at == std::string::npos) return false;
+  return std::atoi(s->c_str() + at + 9) == 10 + axis;
+}
+
+ClosedLoopSignals ClosedLoopSignalsOf(const Dataset& log, const ModelSpec& spec,
+                                      const std::optional<std::string>& setpoint,
+                                      const std::optional<std::string>& injection) {
+  const int axis = ProcessAxis(spec.input, spec.output);
+  if (axis < 0)
+    throw Error(
+        fmt::format("the closed loop's axis of {} -> {} is not known (the mixer's ctl_roll, ctl_pitch or "
+                    "ctl_yaw, or the body rate p, q, r)",
+                    spec.input, spec.output));
+  static const char* const kSetpoint[] = {"sp_p", "sp_q", "sp_r"};
+  ClosedLoopSignals s;
+  s.setpoint = setpoint ? *setpoint : kSetpoint[axis];
+  if (injection) {
+    s.injection = *injection == "none" ? "" : *injection;
+  } else if (MixerSweepOf(log.metadata(), axis)) {
+    s.injection = "sid_targ";
+  }
+  for (const std::string& ch : {s.setpoint, s.injection}) {
+    if (!ch.empty() && (ch == spec.input || ch == spec.output))
+      throw Error(
+          fmt::format("the loop's setpoint and injection must be other channels than its input and "
+                      "output ({})",
+                      ch));
+  }
+  return s;
+}
+
+ClosedLoopExperiment MakeClosedLoopExperiment(const Dataset& log, const ModelSpec& spec,
+                                              const ExperimentOptions& options, const ClosedLoopSignals& s) {
+  ClosedLoopExperiment e;
+  e.data = MakeExperiment(log, spec, options);
+  ExperimentOptions ro = options;
+  ro.trims.clear();
+  ro.input_override = s.setpoint;
+  e.reference = MakeExperiment(log, spec, ro).u;
+  e.reference_name = s.setpoint;
+  if (!s.injection.empty()) {
+    ro.input_override = s.injection;
+    e.injection = MakeExperiment(log, spec, ro).u;
+    e.injection_name = s.injection;
+  }
+  return e;
+}
+
+ArduPilotRateGains LogRateGains(const Dataset& log, int axis) {
+  return ArduPilotRateGainsFromParameters(ArduPilotParametersOfHeader(log.metadata().entries()), axis,
+                                          log.source());
+}
+
+LinearLoopController LogLoopController(const Dataset& log, const ModelSpec& spec, double h,
+                                       const ClosedLoopSignals& s) {
+  const int axis = ProcessAxis(spec.input, spec.output);
+  if (axis < 0) throw Error(log.source(), "the closed loop's axis is not known");
+  return ArduPilotRateLoop(LogRateGains(log, axis), h, s.attitude_loop());
+}
+
+}  // namespace crossid
