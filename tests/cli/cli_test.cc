@@ -1237,7 +1237,7 @@ TEST(CliBlackbox, TheControllerReplaysTheLogsTerms) {
   EXPECT_NE(r.err.find("holds 3 logs: --log 4 is not one"), std::string::npos) << r.err;
   r = Crossid("controller " + kData + "/flights/trim_hover.log");
   EXPECT_EQ(r.status, 1);
-  EXPECT_NE(r.err.find("not a Betaflight blackbox log"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("neither a Betaflight blackbox log nor an ArduPilot DataFlash log"), std::string::npos) << r.err;
 }
 
 TEST(CliBlackbox, InfoListsTheLogsAndImportTakesOne) {
