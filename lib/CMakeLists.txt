@@ -120,7 +120,7 @@ crossid_library(blackbox SOURCES blackbox/blackbox.cc DEPS crossid::common PRIVA
 # Importers: PX4 ULog, PX4 ulog2csv CSV, ArduPilot DataFlash and Betaflight blackbox_decode CSV to a
 # crossid dataset.
 crossid_library(importers SOURCES importers/importers.cc
-  DEPS crossid::dataset crossid::ulog crossid::dataflash crossid::blackbox PRIVATE_DEPS fmt::fmt)
+  DEPS crossid::dataset crossid::ulog crossid::dataflash crossid::blackbox PRIVATE_DEPS crossid::controller fmt::fmt)
 
 # Serial driver: the INS packet codec, the Pololu servo protocols (pure), the POSIX port. No Ceres.
 crossid_library(serial SOURCES serial/ins_packet.cc serial/ins_log.cc serial/servo.cc serial/port.cc

@@ -43,7 +43,8 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
   }
   std::vector<ClosedLoopExperiment> ex;
   ClosedLoopSignals signals;
-  std::optional<ArduPilotRateGains> gains;
+  std::optional<LinearLoopController> controller;
+  std::vector<std::pair<std::string, double>> loop_rate;  // the first log's ArduPilot parameters
   for (const std::string& path : logs) {
     LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0, {});
     // An ArduPilot SystemID sweep of this axis's mixer: its chirp is the injection, unless told.
@@ -52,24 +53,29 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
     needed.push_back(signals.setpoint);
     if (!signals.injection.empty()) needed.push_back(signals.injection);
     SuggestChannels(path, in, needed);
-    const ArduPilotRateGains g = LogRateGains(in.data, axis);
-    if (gains && (g.P != gains->P || g.I != gains->I || g.D != gains->D || g.angle_P != gains->angle_P))
+    ClosedLoopExperiment e = MakeClosedLoopExperiment(in.data, job.spec, eo, signals);
+    const LinearLoopController c = LogLoopController(in.data, job.spec, e.data.h, signals);
+    if (controller && (c.description != controller->description || c.h != controller->h))
       throw Error(path, fmt::format("its controller ({}) is not the first log's ({}): fit each on its own",
-                                    g.Describe(), gains->Describe()));
-    if (!gains) gains = g;
-    ex.push_back(MakeClosedLoopExperiment(in.data, job.spec, eo, signals));
+                                    c.description, controller->description));
+    if (!controller) {
+      controller = c;
+      loop_rate = ArduPilotParametersOfHeader(in.data.metadata().entries());
+    }
+    ex.push_back(std::move(e));
   }
   const std::string& setpoint = signals.setpoint;
   const std::string& injection = signals.injection;
   const bool attitude = signals.attitude_loop();
   const double h = ex[0].data.h;
-  if (gains->loop_hz > 0 && std::abs(gains->loop_hz * h - 1) > 0.01)
-    Warn(cmd,
-         fmt::format("the controller runs at {:g} Hz (SCHED_LOOP_RATE), the log at {:g} Hz: the controller "
-                     "is simulated at the log's rate",
-                     gains->loop_hz, 1 / h));
-  const LinearLoopController controller = ArduPilotRateLoop(*gains, h, attitude);
-  const ClosedLoopResult cl = FitClosedLoop(ex, controller, job.structure, fo);
+  // An ArduPilot controller is simulated at the log's rate: say so when its loop ran at another.
+  for (const auto& [k, v] : loop_rate)
+    if (k == "SCHED_LOOP_RATE" && v > 0 && std::abs(v * h - 1) > 0.01)
+      Warn(cmd,
+           fmt::format("the controller runs at {:g} Hz (SCHED_LOOP_RATE), the log at {:g} Hz: the controller "
+                       "is simulated at the log's rate",
+                       v, 1 / h));
+  const ClosedLoopResult cl = FitClosedLoop(ex, *controller, job.structure, fo);
   const FitResult& r = cl.fit;
   std::vector<Experiment> data;
   for (const ClosedLoopExperiment& e : ex) data.push_back(e.data);
@@ -78,14 +84,14 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
   // `crossid margins LOG --plant-input ... --injection ...` measures on a flight).
   std::vector<double> grid;
   for (int i = 0; i < 600; ++i) grid.push_back(0.001 * std::pow(0.5 / h / 0.001, i / 599.0));
-  const LoopMargins lm = BrokenLoopMargins(PredictedBrokenLoop(r.model, controller, grid), 0.0);
+  const LoopMargins lm = BrokenLoopMargins(PredictedBrokenLoop(r.model, *controller, grid), 0.0);
   const std::string through =
-      fmt::format("{} from {}{}", controller.description, setpoint,
+      fmt::format("{} from {}{}", controller->description, setpoint,
                   injection.empty() ? "" : fmt::format(" with {} added to the command", injection));
   if (vm.count("json")) {
     nlohmann::json j = FitJson(job, r, data, vpath, dry);
     nlohmann::json c;
-    c["controller"] = controller.description;
+    c["controller"] = controller->description;
     c["setpoint"] = setpoint;
     c["injection"] = injection;
     c["attitude_loop"] = attitude;
@@ -153,7 +159,8 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
   // The section says how it was identified: through which controller, from which signals.
   SetSectionKey(sec, job.section, "method", YAML::Node("closed-loop"));
   SetSectionKey(sec, job.section, "through", YAML::Node(through));
-  if (eo.output_shift_s > 0) SetSectionKey(sec, job.section, "output_shift", YAML::Node(FormatDouble(eo.output_shift_s)));
+  if (eo.output_shift_s > 0)
+    SetSectionKey(sec, job.section, "output_shift", YAML::Node(FormatDouble(eo.output_shift_s)));
   if (vm.count("dry-run") == 0) MergeIntoVehicleFile(vpath, sec, {job.section});
   for (const auto& w : r.warnings) Warn(cmd, w.message);
   if (!vm.count("json")) std::cout << WrittenLine(true, vm.count("dry-run") > 0, vpath, job.section);

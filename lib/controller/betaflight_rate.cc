@@ -10,6 +10,7 @@
 
 #include "common/error.h"
 #include "common/numbers.h"
+#include "controller/loop.h"
 
 namespace crossid {
 namespace {
@@ -116,6 +117,25 @@ struct DtermLowpass {
   double Apply(double x) { return !on ? x : type == kFilterPt1 ? pt1.Apply(x) : biquad.Apply(x); }
 };
 
+// The dynamic D-term lowpass's cutoff at the mixer throttle t (0..1; dynLpfDTermUpdate, curve expo as
+// the header's or 4.2's default), an unsigned int as the firmware keeps it.
+double DynamicDtermCutoff(const BetaflightRateConfig& c, double t) {
+  const double expo = c.dyn_curve_expo / 10.0;
+  const double cutoff =
+      c.dyn_curve_expo > 0
+          ? (c.dterm_dyn_max_hz - c.dterm_dyn_min_hz) * (t * (1 - t) * expo + t) + c.dterm_dyn_min_hz
+          : std::max(t * (1 - t * t / 3.0) * 1.5 * c.dterm_dyn_max_hz, double(c.dterm_dyn_min_hz));
+  return std::floor(cutoff);
+}
+
+// TPA's attenuation at the RX throttle (1000..2000), in integer percent as rc.c computes it.
+double TpaAt(const BetaflightRateConfig& c, double throttle) {
+  if (throttle < c.tpa_breakpoint) return 1.0;
+  const int over = static_cast<int>(std::min(throttle, 2000.0)) - c.tpa_breakpoint;
+  const int prop = throttle < 2000 ? 100 - c.tpa_rate * over / (2000 - c.tpa_breakpoint) : 100 - c.tpa_rate;
+  return prop / 100.0;
+}
+
 // One axis's controller state across PID loops.
 class AxisController {
  public:
@@ -207,23 +227,12 @@ class AxisController {
   double P = 0, I = 0, D = 0, F = 0;
 
  private:
-  double Tpa(double throttle) const {
-    if (throttle < c_.tpa_breakpoint) return 1.0;
-    const int over = static_cast<int>(std::min(throttle, 2000.0)) - c_.tpa_breakpoint;
-    const int prop =
-        throttle < 2000 ? 100 - c_.tpa_rate * over / (2000 - c_.tpa_breakpoint) : 100 - c_.tpa_rate;
-    return prop / 100.0;
-  }
+  double Tpa(double throttle) const { return TpaAt(c_, throttle); }
   void UpdateDynamicLowpass(double t_us, double mixer) {
     if (c_.dterm_dyn_min_hz <= 0 || t_us - last_dyn_us_ < kDynLpfUpdateUs) return;
     const int q = static_cast<int>(std::lround(mixer * 100));
     if (q == last_quantized_) return;
-    const double t = q / 100.0, expo = c_.dyn_curve_expo / 10.0;
-    const double cutoff =
-        c_.dyn_curve_expo > 0
-            ? (c_.dterm_dyn_max_hz - c_.dterm_dyn_min_hz) * (t * (1 - t) * expo + t) + c_.dterm_dyn_min_hz
-            : std::max(t * (1 - t * t / 3.0) * 1.5 * c_.dterm_dyn_max_hz, double(c_.dterm_dyn_min_hz));
-    lp1_.SetCutoff(std::floor(cutoff), dt_);  // an unsigned int in dynLpfDTermUpdate
+    lp1_.SetCutoff(DynamicDtermCutoff(c_, q / 100.0), dt_);
     last_quantized_ = q;
     last_dyn_us_ = t_us;
   }
@@ -385,6 +394,170 @@ double BetaflightPBound(const BetaflightRateConfig& c, int axis) { return 1.0 + 
 
 double BetaflightIBound(const BetaflightRateConfig& c, int axis, double loops_per_frame) {
   return 1.5 + 0.5 * kIScale * c.I[axis] * loops_per_frame / c.pid_hz;
+}
+
+namespace {
+
+// The linear form of one axis's PID (BetaflightRateLoop): AxisController's arithmetic with what is not
+// linear held at an operating point. x = [lp1 (4), lp2 (4), previous g_D, previous setpoint, I, F's
+// derivative PT1, yaw's P PT1]; the lowpasses' states as their kind keeps them (PT1: 1, biquad DF2T: 2,
+// DF1: 4), the rest zero. Inputs in rad/s, the output the PID sum / 1000 (ctl_roll ...).
+class BetaflightLinearLoop : public LoopStep {
+ public:
+  BetaflightLinearLoop(const BetaflightRateConfig& c, int axis, double mixer, double rc_throttle)
+      : c_(c), axis_(axis), dt_(1.0 / c.pid_hz) {
+    kp_ = static_cast<float>(kPScale) * static_cast<float>(c.P[axis]);
+    ki_ = kIScale * c.I[axis];
+    kd_ = kDScale * c.D[axis];
+    kf_ = kFScale * c.F[axis] / 100.0;
+    tpa_ = TpaAt(c, rc_throttle);
+    // d_min: the D gain at its base (the boost follows the gyro's and the setpoint's speed).
+    d_min_ = c.d_min[axis] > 0 && c.d_min[axis] < c.D[axis] ? c.d_min[axis] / double(c.D[axis]) : 1.0;
+    const bool dyn = c.dterm_dyn_min_hz > 0;
+    lp1_.Init(c.dterm_filter_type, dyn ? DynamicDtermCutoff(c, mixer) : c.dterm_lowpass_hz, dt_, dyn);
+    lp2_.Init(c.dterm_filter2_type, c.dterm_lowpass2_hz, dt_, false);
+    ff_.SetCutoff(c.derivative_hz, dt_);
+    yaw_p_.SetCutoff(c.yaw_lowpass_hz, dt_);
+  }
+  int states() const override { return 13; }
+  int free_states() const override { return 1; }
+  std::vector<std::string> free_state_names() const override { return {"integrator0"}; }
+  // At rest at the first sample: the lowpasses holding its gyro, the derivatives zero; the integral free.
+  void Start(double r0, double y0, const double* free, double* x) const override {
+    const double sp = r0 * kToDeg, g = y0 * kToDeg;
+    std::fill(x, x + states(), 0.0);
+    Settle(lp1_, g, x);
+    Settle(lp2_, g, x + 4);
+    x[8] = g;
+    x[9] = sp;
+    x[10] = free[0] * 1000;  // the integrator in the firmware's counts
+    if (axis_ == 2 && c_.yaw_lowpass_hz > 0) x[12] = kp_ * (sp - g) * tpa_;
+  }
+  double Step(double* x, double r, double y) const override {
+    const double sp = r * kToDeg, gyro = y * kToDeg;
+    DtermLowpass lp1 = lp1_, lp2 = lp2_;
+    Load(&lp1, x);
+    Load(&lp2, x + 4);
+    const double g_d = lp2.Apply(lp1.Apply(gyro));
+    Store(lp1, x);
+    Store(lp2, x + 4);
+    double P = kp_ * (sp - gyro) * tpa_;
+    if (axis_ == 2 && c_.yaw_lowpass_hz > 0) {
+      Pt1 f = yaw_p_;
+      f.state = x[12];
+      P = f.Apply(P);
+      x[12] = f.state;
+    }
+    x[10] += ki_ * dt_ * (sp - gyro);
+    const double delta = -(g_d - x[8]) * c_.pid_hz;
+    x[8] = g_d;
+    const double D = kd_ > 0 ? kd_ * delta * tpa_ * d_min_ : 0;
+    double ff_delta = sp - x[9];
+    x[9] = sp;
+    if (c_.derivative_hz > 0) {
+      Pt1 f = ff_;
+      f.state = x[11];
+      ff_delta = f.Apply(ff_delta);
+      x[11] = f.state;
+    }
+    const double F = kf_ * ff_delta * c_.pid_hz;
+    return (P + x[10] + D + F) / 1000;
+  }
+
+ private:
+  static constexpr double kToDeg = 180 / std::numbers::pi;
+  static void Load(DtermLowpass* f, const double* x) {
+    f->pt1.state = x[0];
+    f->biquad.x1 = x[0], f->biquad.x2 = x[1], f->biquad.y1 = x[2], f->biquad.y2 = x[3];
+  }
+  static void Store(const DtermLowpass& f, double* x) {
+    if (!f.on) return;
+    if (f.type == kFilterPt1) {
+      x[0] = f.pt1.state;
+    } else {
+      x[0] = f.biquad.x1, x[1] = f.biquad.x2, x[2] = f.biquad.y1, x[3] = f.biquad.y2;
+    }
+  }
+  // A lowpass's state at rest under the input g (unit DC gain: its output g).
+  static void Settle(const DtermLowpass& f, double g, double* x) {
+    if (!f.on) return;
+    if (f.type == kFilterPt1) {
+      x[0] = g;
+    } else if (f.biquad.df1) {
+      x[0] = x[1] = x[2] = x[3] = g;
+    } else {
+      x[0] = g * (1 - f.biquad.b0);
+      x[1] = g * (f.biquad.b2 - f.biquad.a2);
+    }
+  }
+  const BetaflightRateConfig& c_;
+  int axis_;
+  double dt_, kp_ = 0, ki_ = 0, kd_ = 0, kf_ = 0, tpa_ = 1, d_min_ = 1;
+  DtermLowpass lp1_, lp2_;
+  Pt1 ff_, yaw_p_;
+};
+
+}  // namespace
+
+LinearLoopController BetaflightRateLoop(const BetaflightRateConfig& c, int axis, double mixer_throttle,
+                                        double rc_throttle) {
+  if (axis < 0 || axis > 2) throw Error(fmt::format("internal: axis {}", axis));
+  const BetaflightLinearLoop loop(c, axis, mixer_throttle, rc_throttle);
+  static const char* const kNames[] = {"roll", "pitch", "yaw"};
+  return Linearised(
+      loop, 1.0 / c.pid_hz,
+      fmt::format(
+          "{} rate PID {} at {:g} Hz: P {} I {} D {} (d_min {}) F {}, TPA {:.0f} %, D lowpass {} Hz{}",
+          c.firmware, kNames[axis], c.pid_hz, c.P[axis], c.I[axis], c.D[axis], c.d_min[axis], c.F[axis],
+          100 * TpaAt(c, rc_throttle),
+          c.dterm_dyn_min_hz > 0 ? DynamicDtermCutoff(c, mixer_throttle) : c.dterm_lowpass_hz,
+          c.dterm_lowpass2_hz > 0 ? fmt::format(" and {} Hz", c.dterm_lowpass2_hz) : ""));
+}
+
+const std::vector<std::string>& BetaflightRateHeaderNames() {
+  static const std::vector<std::string> names = {"looptime",
+                                                 "pid_process_denom",
+                                                 "rollPID",
+                                                 "pitchPID",
+                                                 "yawPID",
+                                                 "feedforward_weight",
+                                                 "d_min",
+                                                 "tpa_rate",
+                                                 "tpa_breakpoint",
+                                                 "dterm_filter_type",
+                                                 "dterm_lowpass_hz",
+                                                 "dterm_lowpass_dyn_hz",
+                                                 "dterm_filter2_type",
+                                                 "dterm_lowpass2_hz",
+                                                 "dterm_notch_hz",
+                                                 "yaw_lowpass_hz",
+                                                 "d_min_gain",
+                                                 "d_min_advance",
+                                                 "iterm_relax",
+                                                 "iterm_relax_type",
+                                                 "iterm_relax_cutoff",
+                                                 "iterm_limit",
+                                                 "anti_gravity_mode",
+                                                 "anti_gravity_gain",
+                                                 "features",
+                                                 "airmode_activate_throttle",
+                                                 "rc_smoothing_filter_type",
+                                                 "rc_smoothing_active_cutoffs",
+                                                 "ff_interpolate_sp",
+                                                 "feedforward_transition",
+                                                 "deadband",
+                                                 "yaw_deadband"};
+  return names;
+}
+
+std::vector<std::pair<std::string, std::string>> BetaflightHeadersOfMetadata(
+    const std::vector<std::pair<std::string, std::string>>& metadata) {
+  std::vector<std::pair<std::string, std::string>> out;
+  for (const auto& [k, v] : metadata) {
+    if (k == "firmware") out.emplace_back("Firmware revision", v);
+    if (k.rfind("bf_", 0) == 0) out.emplace_back(k.substr(3), v);
+  }
+  return out;
 }
 
 }  // namespace crossid

@@ -30,6 +30,8 @@
 #include <utility>
 #include <vector>
 
+#include "controller/loop.h"
+
 namespace crossid {
 
 /// The header numbers the model reads (blackbox_decode's names), with the 4.2 defaults where a
@@ -107,5 +109,23 @@ TermAgreement CompareTerm(const std::vector<double>& replayed, const std::vector
 /// P's per-frame bound at tpa 1: the logged setpoint and gyro are each rounded to 1 deg/s (half a
 /// degree each way) and the term truncated to a count: 1 + Kp.
 double BetaflightPBound(const BetaflightRateConfig& config, int axis);
+
+/// The axis's PID as the closed-loop fit takes it (controller/loop.h), at the PID rate, inputs in rad/s
+/// and its output the PID sum / 1000 (the import's ctl_roll ...): P, I, D through the D-term lowpasses and
+/// F through the RC smoothing's derivative filter, each as the replay computes them, with what is not
+/// linear held at an operating point: TPA and the dynamic lowpass's cutoff at the throttles given
+/// (`mixer_throttle` 0..1 as setpoint[3] / 1000, `rc_throttle` 1000..2000), d_min at its base, and no
+/// iterm relax, anti-gravity, integral limit or feedforward_transition. The integral's value is the
+/// one free initial state (in PID sum / 1000).
+LinearLoopController BetaflightRateLoop(const BetaflightRateConfig& config, int axis, double mixer_throttle,
+                                        double rc_throttle);
+
+/// The header lines BetaflightRateConfigFromHeaders reads (besides "Firmware revision"): what crossid
+/// import keeps of a blackbox log as `bf_NAME: value`.
+const std::vector<std::string>& BetaflightRateHeaderNames();
+/// Those header lines back from a crossid log's metadata (`bf_NAME`, and `firmware` as "Firmware
+/// revision"), for BetaflightRateConfigFromHeaders.
+std::vector<std::pair<std::string, std::string>> BetaflightHeadersOfMetadata(
+    const std::vector<std::pair<std::string, std::string>>& metadata);
 
 }  // namespace crossid

@@ -17,9 +17,6 @@
 namespace crossid {
 namespace {
 
-constexpr int kLocal = 12;  // the most parameters one record's residual depends on (P3: 4 + 1 + 1 + 3 + 3)
-using Jet = ceres::Jet<double, kLocal>;
-
 // The record's excitation from outside the loop: the injection where there is one, else the reference.
 const std::vector<double>& Excitation(const ClosedLoopExperiment& e) {
   return e.injection.empty() ? e.reference : e.injection;
@@ -31,19 +28,62 @@ const std::vector<double>& Excitation(const ClosedLoopExperiment& e) {
 // integral action holds the measured output at its reference whatever the sensor's offset (the plant
 // settles at the reference less it), so the output cannot tell the offset; the firmware has removed the
 // gyro's bias before its controller reads it.
+// The loop's interval against the record's: the controller (and the plant with it) runs `substeps`
+// loops per logged sample (a Betaflight PID at 4 kHz logged at 250 Hz: 16), 1 when they are one.
+int Substeps(const ClosedLoopExperiment& e, const LinearLoopController& c) {
+  const double ratio = e.data.h / c.h;
+  const int m = static_cast<int>(std::lround(ratio));
+  if (m < 1 || std::abs(ratio - m) > 1e-6 * ratio)
+    throw Error(e.data.source, fmt::format("the record's interval {:g} ms is not a whole number of the "
+                                           "controller's loops ({:g} ms)",
+                                           e.data.h * 1e3, c.h * 1e3));
+  return m;
+}
+
+// The controller's matrices without their zeros (a firmware's PID has a few dozen entries of its 13 x
+// 13), for the loop's inner product at every substep.
+struct SparseController {
+  struct Entry {
+    int row, col;
+    double value;
+  };
+  std::vector<Entry> A, B, C, D;  // B, D: col 0 the reference, 1 the output
+  explicit SparseController(const LinearLoopController& c) {
+    const auto take = [](const Eigen::MatrixXd& m, std::vector<Entry>* out) {
+      for (int i = 0; i < m.rows(); ++i)
+        for (int j = 0; j < m.cols(); ++j)
+          if (m(i, j) != 0) out->push_back({i, j, m(i, j)});
+    };
+    take(c.A, &A);
+    take(c.B, &B);
+    take(c.C, &C);
+    take(c.D, &D);
+  }
+};
+
+// The closed loop of plant S and the linear controller, on the scalar T (double, or Jets for the
+// normal equations): per sample the output estimate and the command, handed to `sample(k, yhat, u)`.
+// nu = [the controller's free initial states, the plant's initial state]. No output offset: a loop with
+// integral action holds the measured output at its reference whatever the sensor's offset (the plant
+// settles at the reference less it), so the output cannot tell the offset; the firmware has removed the
+// gyro's bias before its controller reads it. With several loops per sample the reference is
+// interpolated linearly between its samples (a smoothed setpoint) and the injection held (a digital
+// command), and the controller reads the plant's output at every loop.
 template <ProcessStructure S, typename T, typename F>
 void RunLoop(const ClosedLoopExperiment& e, const LinearLoopController& c, const Process<T, S>& m,
              const T& delay, const T* nu, F&& sample) {
   using M = Process<T, S>;
   constexpr int NS = M::kStates;
-  const double h = c.h;
+  const int sub = Substeps(e, c);
+  const double hs = c.h;  // the loop's interval
+  const SparseController sc(c);
   Eigen::Matrix<T, NS, NS> A;
   Eigen::Matrix<T, NS, 1> B;
   m.StateSpace(&A, &B);
-  const FohDiscrete<T, NS, 1> d = DiscretiseFoh<T, NS, 1>(A, B, h);  // held: g0 alone
-  const double samples = ScalarValue(delay) / h;
-  const int whole = static_cast<int>(std::floor(samples));
-  const T f = delay / h - T(static_cast<double>(whole));
+  const FohDiscrete<T, NS, 1> d = DiscretiseFoh<T, NS, 1>(A, B, hs);  // held: g0 alone
+  const double loops = ScalarValue(delay) / hs;
+  const int whole = static_cast<int>(std::floor(loops));
+  const T f = delay / hs - T(static_cast<double>(whole));
   const int nf = c.free_states(), nc = c.states();
   const T* free = nu;
   const T* x0 = nu + nf;
@@ -56,32 +96,37 @@ void RunLoop(const ClosedLoopExperiment& e, const LinearLoopController& c, const
   }
   Eigen::Matrix<T, NS, 1> x;
   for (int i = 0; i < NS; ++i) x(i) = x0[i];
-  // The commands of the last whole + 2 samples; before the record, the logged command's first value.
+  // The commands of the last whole + 2 loops; before the record, the logged command's first value.
   const std::size_t ring = static_cast<std::size_t>(whole) + 2;
   std::vector<T> hist(ring, T(e.data.u[0]));
   const std::size_t n = e.data.y.size();
+  std::size_t loop = 0;
   for (std::size_t k = 0; k < n; ++k) {
-    const T yhat = x(0);
-    const T r(e.reference[k]);
-    T u = c.D(0, 0) * r + c.D(0, 1) * yhat;
-    for (int i = 0; i < nc; ++i) u += c.C(0, i) * xc[static_cast<std::size_t>(i)];
-    for (int i = 0; i < nc; ++i) {
-      T v = c.B(i, 0) * r + c.B(i, 1) * yhat;
-      for (int j = 0; j < nc; ++j) v += c.A(i, j) * xc[static_cast<std::size_t>(j)];
-      next[static_cast<std::size_t>(i)] = v;
+    const double r0 = e.reference[k], r1 = k + 1 < n ? e.reference[k + 1] : r0;
+    const double inj = e.injection.empty() ? 0.0 : e.injection[k];
+    for (int s = 0; s < sub; ++s, ++loop) {
+      const T yhat = x(0);
+      const T r(r0 + (r1 - r0) * s / sub);
+      const T v[2] = {r, yhat};
+      T u(inj);
+      for (const auto& en : sc.D) u += en.value * v[en.col];
+      for (const auto& en : sc.C) u += en.value * xc[static_cast<std::size_t>(en.col)];
+      std::fill(next.begin(), next.end(), T(0.0));
+      for (const auto& en : sc.B) next[static_cast<std::size_t>(en.row)] += en.value * v[en.col];
+      for (const auto& en : sc.A)
+        next[static_cast<std::size_t>(en.row)] += en.value * xc[static_cast<std::size_t>(en.col)];
+      std::swap(xc, next);
+      hist[loop % ring] = u;
+      // The plant's input over this loop: the command `whole` loops back, and the fraction f of the one
+      // before (the delay as the open-loop fit applies it).
+      const auto at = [&](std::size_t back) -> T {
+        return back > loop ? T(e.data.u[0]) : hist[(loop - back) % ring];
+      };
+      const T ud =
+          (T(1.0) - f) * at(static_cast<std::size_t>(whole)) + f * at(static_cast<std::size_t>(whole) + 1);
+      if (s == 0) sample(k, yhat, u);
+      x = d.phi * x + d.g0 * ud;
     }
-    std::swap(xc, next);
-    if (!e.injection.empty()) u += e.injection[k];
-    hist[k % ring] = u;
-    // The plant's input over [k, k + 1): the command `whole` samples back, and the fraction f of the one
-    // before (the delay as the open-loop fit applies it).
-    const auto at = [&](std::size_t back) -> T {
-      return back > k ? T(e.data.u[0]) : hist[(k - back) % ring];
-    };
-    const T ud =
-        (T(1.0) - f) * at(static_cast<std::size_t>(whole)) + f * at(static_cast<std::size_t>(whole) + 1);
-    sample(k, yhat, u);
-    x = d.phi * x + d.g0 * ud;
   }
 }
 
@@ -90,12 +135,15 @@ class ClosedLoopProblem : public NormalEquationProblem {
  public:
   using M = Process<double, S>;
   static constexpr int NP = M::kShape, NS = M::kStates;
+  // The most parameters one record's residual depends on: the plant's, its delay, the controller's free
+  // initial states (two at most: an integrator and an attitude) and the plant's initial state.
+  static constexpr int kFree = 2, kLocal = NP + 1 + kFree + NS;
+  using Jet = ceres::Jet<double, kLocal>;
 
   ClosedLoopProblem(const std::vector<ClosedLoopExperiment>& ex, const LinearLoopController& c)
       : ex_(ex), c_(c) {
     ne_ = c.free_states() + NS;
-    if (NP + 1 + ne_ > kLocal)
-      throw Error("internal: the closed-loop fit has too many parameters per record");
+    if (c.free_states() > kFree) throw Error("internal: a controller with more than two free initial states");
   }
   int size() const override { return NP + 1 + static_cast<int>(ex_.size()) * ne_; }
   int nuisances() const { return ne_; }
@@ -402,9 +450,7 @@ ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experime
   if (experiments.empty()) throw Error("no closed-loop records to fit");
   for (const ClosedLoopExperiment& e : experiments) {
     const std::size_t n = e.data.y.size();
-    if (std::abs(e.data.h - controller.h) > 1e-9 * controller.h)
-      throw Error(e.data.source, fmt::format("the record's interval {:g} ms is not the controller's {:g} ms",
-                                             e.data.h * 1e3, controller.h * 1e3));
+    Substeps(e, controller);  // a whole number of the controller's loops per sample, or an error
     if (e.data.u.size() != n || e.reference.size() != n || (!e.injection.empty() && e.injection.size() != n))
       throw Error(e.data.source, "the command, reference and injection are not all as long as the output");
     if (n < 20) throw Error(e.data.source, "too few samples for a closed-loop fit");
@@ -448,9 +494,7 @@ ClosedLoopSimulation SimulateClosedLoopWithEstimatedInitialState(const ClosedLoo
                                                                  const LinearLoopController& controller,
                                                                  const ProcessModel& model,
                                                                  std::vector<double>* free_initial) {
-  if (std::abs(e.data.h - controller.h) > 1e-9 * controller.h)
-    throw Error(e.data.source, fmt::format("the record's interval {:g} ms is not the controller's {:g} ms",
-                                           e.data.h * 1e3, controller.h * 1e3));
+  Substeps(e, controller);
   const std::size_t n = e.data.y.size();
   if (e.data.u.size() != n || e.reference.size() != n || (!e.injection.empty() && e.injection.size() != n))
     throw Error(e.data.source, "the command, reference and injection are not all as long as the output");

@@ -54,10 +54,12 @@ struct ClosedLoopResult {
 };
 
 /// Fits `structure` (a process model: P1, P2, P3, P1I, P2I, P0I, P2U, P2Z; with or without its delay)
-/// through `controller` to `experiments` (all at the controller's interval h). Throws crossid::Error
+/// through `controller` to `experiments` (each at a whole number of the controller's loops per sample:
+/// the loop then runs at the controller's rate, the reference interpolated linearly between samples,
+/// the injection held, the output compared at the samples). Throws crossid::Error
 /// for a structure the loop cannot be closed around (a gain without lag or delay: an algebraic loop),
-/// records at another interval, a reference or injection of another length, a loop unstable at the
-/// start.
+/// records whose interval is not a whole number of the controller's, a reference or injection of another
+/// length, a loop unstable at the start.
 ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experiments,
                                const LinearLoopController& controller, const ModelStructure& structure,
                                const FitOptions& options);

@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdlib>
 
 #include "common/error.h"
@@ -80,11 +82,40 @@ ArduPilotRateGains LogRateGains(const Dataset& log, int axis) {
                                           log.source());
 }
 
+namespace {
+double MedianOf(const Dataset& log, const char* channel, double fallback) {
+  if (!log.Has(channel)) return fallback;
+  std::vector<double> v;
+  for (double x : log.Get(channel))
+    if (std::isfinite(x)) v.push_back(x);
+  if (v.empty()) return fallback;
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+}  // namespace
+
 LinearLoopController LogLoopController(const Dataset& log, const ModelSpec& spec, double h,
                                        const ClosedLoopSignals& s) {
   const int axis = ProcessAxis(spec.input, spec.output);
   if (axis < 0) throw Error(log.source(), "the closed loop's axis is not known");
-  return ArduPilotRateLoop(LogRateGains(log, axis), h, s.attitude_loop());
+  const auto& md = log.metadata().entries();
+  if (!ArduPilotParametersOfHeader(md).empty())
+    return ArduPilotRateLoop(LogRateGains(log, axis), h, s.attitude_loop());
+  const std::vector<std::pair<std::string, std::string>> bf = BetaflightHeadersOfMetadata(md);
+  if (bf.size() > 1) {
+    if (s.attitude_loop())
+      throw Error(log.source(),
+                  "Betaflight's level modes are not modelled: give the rate target as the loop's "
+                  "reference (sp_p, sp_q, sp_r)");
+    const BetaflightRateConfig c = BetaflightRateConfigFromHeaders(bf, log.source());
+    // The operating point of what is not linear: the flight's median throttles (the mixer's, setpoint[3]
+    // / 1000, for the dynamic lowpass; the RX's, rcCommand[3], for TPA).
+    const double mixer = MedianOf(log, "sp_thrust", 0.5), rc = 1500 + 500 * MedianOf(log, "uth", 0.0);
+    return BetaflightRateLoop(c, axis, mixer, rc);
+  }
+  throw Error(log.source(),
+              "the log carries no controller crossid models: ArduPilot's ATC_ parameters (crossid "
+              "import of a DataFlash log) or Betaflight 4.2's header (of a blackbox log)");
 }
 
 }  // namespace crossid

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "controller/ardupilot_rate.h"
+#include "controller/betaflight_rate.h"
 #include "dataset/dataset.h"
 #include "fit/closed_loop.h"
 #include "fit/experiments.h"
@@ -40,10 +41,14 @@ ClosedLoopSignals ClosedLoopSignalsOf(const Dataset& log, const ModelSpec& spec,
 ClosedLoopExperiment MakeClosedLoopExperiment(const Dataset& log, const ModelSpec& spec,
                                               const ExperimentOptions& options, const ClosedLoopSignals& s);
 
-/// The rate controller of `spec`'s axis the log carries, and its loop at interval h (the attitude loop
-/// too when the setpoint is an attitude target). Throws crossid::Error naming the log when its header
-/// has no ATC_RAT_ gains for the axis.
+/// The ArduPilot rate controller of `axis` the log carries (its `ap_ATC_...` header lines). Throws
+/// crossid::Error naming the log when it has no ATC_RAT_ gains for the axis.
 ArduPilotRateGains LogRateGains(const Dataset& log, int axis);
+/// The rate controller of `spec`'s axis the log carries, as the closed-loop fit takes it: ArduPilot's
+/// AC_PID at interval h (the log's; with the attitude loop when the setpoint is an attitude target), or
+/// Betaflight 4.2's PID at its PID rate from the header lines crossid import keeps (`bf_...`), TPA and
+/// the dynamic D-term lowpass at the flight's median throttles (BetaflightRateLoop). Throws
+/// crossid::Error naming the log when it carries neither, or for Betaflight's level modes.
 LinearLoopController LogLoopController(const Dataset& log, const ModelSpec& spec, double h,
                                        const ClosedLoopSignals& s);
 

@@ -16,6 +16,7 @@
 #include "common/error.h"
 #include "common/limits.h"
 #include "common/numbers.h"
+#include "controller/betaflight_rate.h"
 #include "dataflash/dataflash.h"
 #include "ulog/ulog.h"
 
@@ -595,6 +596,9 @@ Dataset FromBlackbox(const std::string& path, const ImportOptions& o) {
   d.metadata().Set("source_format", "betaflight-blackbox");
   d.metadata().Set("blackbox_log", fmt::format("{}", log.index));
   d.metadata().Set("firmware", log.Firmware());
+  // The rate PID's settings (controller/betaflight_rate.h), for the closed-loop fit through it.
+  for (const std::string& name : BetaflightRateHeaderNames())
+    if (const std::string* v = log.Header(name)) d.metadata().Set("bf_" + name, *v);
   std::string warn;
   if (const std::string* w = d.metadata().Find("import_warning")) warn = *w;
   for (const auto& n : notes) warn += (warn.empty() ? "" : "; ") + n;

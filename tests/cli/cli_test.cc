@@ -1207,6 +1207,49 @@ TEST(CliDataflash, TheControllerReplaysArduPilotsPid) {
   EXPECT_NE(r.err.find("no ArduCopter rate controller"), std::string::npos) << r.err;
 }
 
+// A Betaflight freestyle flight through its own PID (docs/closed-loop.md): the roll plant from log 3,
+// where the direct method finds nothing (fit near 0 %), validated through the same controller on the
+// flight's other two logs before their crashes.
+TEST(CliBlackbox, TheClosedLoopFitThroughBetaflightsPid) {
+  const std::string bbl = crossid::test::SharedDir() + "/data/real/gimbal-ghost/test/btfl_001.bbl";
+  if (!std::ifstream(bbl).good()) GTEST_SKIP() << bbl << " is absent (../shared not beside the repository)";
+  crossid::test::TempDir dir;
+  for (int i = 1; i <= 3; ++i) {
+    const CmdResult r =
+        Crossid(fmt::format("import {} --log {} -o {}", bbl, i, dir.File(fmt::format("bf{}.log", i))));
+    ASSERT_EQ(r.status, 0) << r.err;
+  }
+  EXPECT_NE(crossid::test::ReadText(dir.File("bf3.log")).find("# bf_rollPID: 47,85,38"), std::string::npos);
+  const std::string v = dir.File("v.yaml");
+  CmdResult r =
+      Crossid("identify process " + dir.File("bf3.log") +
+              " --input ctl_roll --output p --structure P0DI --closed-loop --name roll -p " + v + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_NE(
+      j["closed_loop"]["controller"].get<std::string>().find("rate PID roll at 4000 Hz: P 47 I 85 D 38"),
+      std::string::npos);
+  const double K = j["parameters"]["K"]["value"], Td = j["parameters"]["Td"]["value"];
+  EXPECT_NEAR(K, 894.6, 3 * j["parameters"]["K"]["std"].get<double>());
+  EXPECT_NEAR(Td, 0.0096, 0.001);
+  EXPECT_GT(j["fit"].get<double>(), 94);
+  EXPECT_LT(j["closed_loop"]["direct"]["fit"].get<double>(), 10);  // the logged command's fit
+  EXPECT_FALSE(j["closed_loop"]["direct"]["usable"].get<bool>());
+  for (const auto& [log, range] : {std::pair{"bf1.log", "0:64.7"}, std::pair{"bf2.log", "0:88"}}) {
+    r = Crossid("validate " + dir.File(log) + " -p " + v + " --model process.roll --closed-loop --range " +
+                range + " --json");
+    ASSERT_EQ(r.status, 0) << log << ": " << r.err << r.out;
+    const auto m = nlohmann::json::parse(r.out)["models"][0];
+    EXPECT_TRUE(m["pass"].get<bool>()) << log;
+    EXPECT_GT(m["fit"].get<double>(), m["attainable_fit"].get<double>() - 1) << log;
+  }
+  r = Crossid(
+      "identify process " + dir.File("bf3.log") +
+      " --input ctl_roll --output p --structure P0DI --closed-loop --setpoint ref_phi --name roll -p " + v);
+  EXPECT_EQ(r.status, 1);  // a rate-mode flight has no attitude target
+  EXPECT_NE(r.err.find("no channel ref_phi"), std::string::npos) << r.err;
+}
+
 TEST(CliBlackbox, TheControllerReplaysTheLogsTerms) {
   const std::string bbl = crossid::test::SharedDir() + "/data/real/gimbal-ghost/test/btfl_001.bbl";
   if (!std::ifstream(bbl).good()) GTEST_SKIP() << bbl << " is absent (../shared not beside the repository)";
@@ -1237,7 +1280,8 @@ TEST(CliBlackbox, TheControllerReplaysTheLogsTerms) {
   EXPECT_NE(r.err.find("holds 3 logs: --log 4 is not one"), std::string::npos) << r.err;
   r = Crossid("controller " + kData + "/flights/trim_hover.log");
   EXPECT_EQ(r.status, 1);
-  EXPECT_NE(r.err.find("neither a Betaflight blackbox log nor an ArduPilot DataFlash log"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("neither a Betaflight blackbox log nor an ArduPilot DataFlash log"), std::string::npos)
+      << r.err;
 }
 
 TEST(CliBlackbox, InfoListsTheLogsAndImportTakesOne) {

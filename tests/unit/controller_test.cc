@@ -4,7 +4,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <complex>
 #include <fstream>
+#include <numbers>
 #include <string>
 #include <vector>
 
@@ -182,6 +184,50 @@ TEST(BetaflightRate, AGapRestartsFromTheLoggedIntegralAndAgreementIsCounted) {
 // The real log (BF 4.2.9, 4 kHz PID logged at 250 Hz): the replayed P lies within the logged
 // rounding on every frame below the TPA breakpoint, I one frame ahead within its bound on nearly
 // every frame, D within a fifth of its rms on roll and a tenth on pitch.
+// The linear form the closed-loop fit takes (BetaflightRateLoop): with the nonlinear parts at rest it
+// is the PID's own arithmetic. Its response from the gyro against the hand-written discrete PID:
+// -(Kp + Ki dT / (1 - z^-1) + Kd (1 - z^-1) f_pid PT1(z)) in PID sum / 1000 per rad/s; from the
+// setpoint the same without D and with F's derivative.
+TEST(BetaflightRate, TheLinearLoopIsThePidAtItsOperatingPoint) {
+  Headers h = Header429();
+  for (auto& [k, v] : h) {
+    if (k == "d_min") v = "0,0,0";
+    if (k == "dterm_lowpass_dyn_hz") v = "0,0";
+    if (k == "dterm_lowpass_hz") v = "100";
+    if (k == "dterm_lowpass2_hz") v = "0";
+    if (k == "rc_smoothing_filter_type") v = "1, 0";  // no derivative filter on F
+  }
+  const BetaflightRateConfig c = BetaflightRateConfigFromHeaders(h, "test");
+  const LinearLoopController loop = BetaflightRateLoop(c, 1, 0.3, 1200);  // pitch, below the TPA breakpoint
+  EXPECT_DOUBLE_EQ(loop.h, 1.0 / 4000);
+  const double dt = 1.0 / 4000, deg = 180 / std::numbers::pi;
+  const double kp = static_cast<float>(0.032029) * 49.0f, ki = 0.244381 * 90, kd = 0.000529 * 40,
+               kf = 0.013754 * 95 / 100.0;
+  const double k1 = dt / (1 / (2 * std::numbers::pi * 100) + dt);  // the D lowpass's PT1
+  for (const double f : {0.5, 5.0, 50.0, 400.0}) {
+    const double w = 2 * std::numbers::pi * f;
+    const std::complex<double> zi = std::exp(std::complex<double>(0, -w * dt));
+    const std::complex<double> pt1 = k1 / (1.0 - (1 - k1) * zi);
+    const std::complex<double> from_gyro =
+        -(kp + ki * dt / (1.0 - zi) + kd * (1.0 - zi) / dt * pt1) * deg / 1000.0;
+    const std::complex<double> from_setpoint =
+        (kp + ki * dt / (1.0 - zi) + kf * (1.0 - zi) / dt) * deg / 1000.0;
+    EXPECT_LT(std::abs(loop.FromOutput(w) - from_gyro), 1e-6 * std::abs(from_gyro)) << f;
+    EXPECT_LT(std::abs(loop.FromReference(w) - from_setpoint), 1e-6 * std::abs(from_setpoint)) << f;
+  }
+  // TPA above the breakpoint scales P and D; the dynamic lowpass's cutoff follows the mixer throttle.
+  const LinearLoopController high = BetaflightRateLoop(c, 1, 0.3, 1675);  // 65 (1675 - 1350) / 650 = 32 %
+  const double w = 2 * std::numbers::pi * 20;
+  const std::complex<double> zi = std::exp(std::complex<double>(0, -w * dt));
+  const std::complex<double> i_part = -ki * dt / (1.0 - zi) * deg / 1000.0;
+  EXPECT_NEAR(std::abs(high.FromOutput(w) - i_part), 0.68 * std::abs(loop.FromOutput(w) - i_part),
+              1e-9 * std::abs(loop.FromOutput(w)));
+  const LinearLoopController dyn =
+      BetaflightRateLoop(BetaflightRateConfigFromHeaders(Header429(), "test"), 0, 0.5, 1200);
+  EXPECT_NE(dyn.description.find("D lowpass 132 Hz and 150 Hz"), std::string::npos) << dyn.description;
+  EXPECT_EQ(dyn.free_names, std::vector<std::string>{"integrator0"});
+}
+
 TEST(BetaflightRate, ReplaysARealLogWithinTheStatedTolerances) {
   const std::string bbl = test::SharedDir() + "/data/real/gimbal-ghost/test/btfl_001.bbl";
   if (!std::ifstream(bbl).good()) GTEST_SKIP() << bbl << " is absent (../shared not beside the repository)";
