@@ -236,6 +236,30 @@ void SolveNuisances(const ClosedLoopProblem<S>& prob, Eigen::VectorXd* x) {
   if (step.allFinite()) x->tail(n) += step;
 }
 
+constexpr std::size_t kWindow = 5000;
+
+// Samples [begin, begin + n) of a record, as a record of its own (its initial states its own).
+ClosedLoopExperiment Window(const ClosedLoopExperiment& e, std::size_t begin, std::size_t n) {
+  ClosedLoopExperiment w;
+  const auto cut = [&](const std::vector<double>& v) {
+    return v.empty() ? v
+                     : std::vector<double>(v.begin() + static_cast<std::ptrdiff_t>(begin),
+                                           v.begin() + static_cast<std::ptrdiff_t>(begin + n));
+  };
+  w.data.source = e.data.source;
+  w.data.h = e.data.h;
+  w.data.t0 = e.data.t0 + static_cast<double>(begin) * e.data.h;
+  w.data.t1 = w.data.t0 + static_cast<double>(n - 1) * e.data.h;
+  w.data.u = cut(e.data.u);
+  w.data.y = cut(e.data.y);
+  w.data.input_name = e.data.input_name;
+  w.reference = cut(e.reference);
+  w.injection = cut(e.injection);
+  w.reference_name = e.reference_name;
+  w.injection_name = e.injection_name;
+  return w;
+}
+
 template <ProcessStructure S>
 ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const LinearLoopController& c,
                      const ModelStructure& s, const FitOptions& o) {
@@ -269,19 +293,17 @@ ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const LinearLo
   box.fixed[NP] = !s.estimate_delay;
   // Starts: the direct fit's plant, and its time constants halved and doubled (on strongly closed-loop
   // data the direct estimate leans towards the controller's inverse); without a direct fit, a grid of
-  // time constants and gains about the output's spread over the command's.
-  std::vector<Eigen::VectorXd> starts;
-  const auto start_of = [&](const std::vector<double>& p, double delay) {
-    Eigen::VectorXd x = Eigen::VectorXd::Zero(prob.size());
-    for (int i = 0; i < NP; ++i) x(i) = p[static_cast<std::size_t>(i)];
-    x(NP) = s.estimate_delay ? delay : s.fixed_delay;
-    for (int i = 0; i <= NP; ++i)
+  // time constants and gains about the output's spread over the command's. Each is the plant's
+  // parameters and delay; a problem's vector adds its records' initial states.
+  std::vector<std::vector<double>> starts;  // [p..., delay]
+  const auto clamp_start = [&](std::vector<double> p, double delay) {
+    p.push_back(s.estimate_delay ? delay : s.fixed_delay);
+    for (int i = 0; i <= NP; ++i) {
+      auto& v = p[static_cast<std::size_t>(i)];
       if (std::isfinite(box.lower(i)) && std::isfinite(box.upper(i)))
-        x(i) = std::clamp(x(i), box.lower(i) + 0.01 * std::abs(box.lower(i)), box.upper(i) * 0.99);
-    // The plant at rest at the first output.
-    for (std::size_t j = 0; j < ex.size(); ++j)
-      x(NP + 1 + static_cast<int>(j) * ne + (ne - NS)) = ex[j].data.y[0];
-    return x;
+        v = std::clamp(v, box.lower(i) + 0.01 * std::abs(box.lower(i)), box.upper(i) * 0.99);
+    }
+    return p;
   };
   const auto shaped = [&](const std::vector<double>& p, double scale) {
     std::vector<double> q = p;
@@ -294,7 +316,7 @@ ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const LinearLo
     std::vector<double> p0(NP);
     std::get<M>(out.direct.model).Pack(p0.data());
     const double delay0 = DelayOf(std::get<M>(out.direct.model));
-    for (const double scale : {1.0, 0.5, 2.0}) starts.push_back(start_of(shaped(p0, scale), delay0));
+    for (const double scale : {1.0, 0.5, 2.0}) starts.push_back(clamp_start(shaped(p0, scale), delay0));
   }
   {
     double su = 0, sy = 0, mu = 0, my = 0, n = 0;
@@ -317,38 +339,88 @@ ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const LinearLo
       for (const double gain : {1.0, 10.0}) {
         // An integrator's gain is per second: the ratio over its time scale.
         p[0] = ratio * gain * (M::kIntegrates ? 1.0 / tau : 1.0);
-        starts.push_back(start_of(p, 2 * h));
+        starts.push_back(clamp_start(p, 2 * h));
       }
     }
   }
-  // Each start's nuisances by least squares, its cost; the solver from the three best, and from the
-  // direct fit's own (the one the closed-loop fit most often refines) when it is not among them.
-  struct Ranked {
-    double cost;
-    std::size_t index;
-    Eigen::VectorXd x;
+  // A problem's vector for a start: the plant's, its delay, each record's initial states by least
+  // squares (the plant at rest at the record's first output to begin with).
+  const auto vector_of = [&](const ClosedLoopProblem<S>& pr, const std::vector<ClosedLoopExperiment>& recs,
+                             const std::vector<double>& st) {
+    Eigen::VectorXd x = Eigen::VectorXd::Zero(pr.size());
+    for (int i = 0; i <= NP; ++i) x(i) = st[static_cast<std::size_t>(i)];
+    for (std::size_t j = 0; j < recs.size(); ++j)
+      x(NP + 1 + static_cast<int>(j) * ne + (ne - NS)) = recs[j].data.y[0];
+    SolveNuisances<S>(pr, &x);
+    return x;
   };
-  std::vector<Ranked> ranked;
-  for (std::size_t i = 0; i < starts.size(); ++i) {
-    Eigen::VectorXd x = starts[i];
-    if (!x.allFinite()) continue;
-    SolveNuisances<S>(prob, &x);
-    Eigen::MatrixXd H0;
-    Eigen::VectorXd g0;
-    const double cost = prob.Linearize(x, &H0, &g0);
-    if (std::isfinite(cost)) ranked.push_back({cost, i, std::move(x)});
-  }
-  std::stable_sort(ranked.begin(), ranked.end(),
-                   [](const Ranked& a, const Ranked& b) { return a.cost < b.cost; });
   LevenbergMarquardtOptions lo;
   lo.max_iterations = o.max_iterations;
+  // Each start's cost; the solver from the three best, and from the direct fit's own (the one the
+  // closed-loop fit most often refines) when it is not among them.
+  const auto best_of = [&](const ClosedLoopProblem<S>& pr, const std::vector<ClosedLoopExperiment>& recs) {
+    BoxConstraints b = BoxConstraints::Free(pr.size());
+    b.lower.head(NP + 1) = box.lower.head(NP + 1);
+    b.upper.head(NP + 1) = box.upper.head(NP + 1);
+    b.fixed[NP] = box.fixed[NP];
+    struct Ranked {
+      double cost;
+      std::size_t index;
+      Eigen::VectorXd x;
+    };
+    std::vector<Ranked> ranked;
+    for (std::size_t i = 0; i < starts.size(); ++i) {
+      Eigen::VectorXd x = vector_of(pr, recs, starts[i]);
+      if (!x.allFinite()) continue;
+      Eigen::MatrixXd H0;
+      Eigen::VectorXd g0;
+      const double cost = pr.Linearize(x, &H0, &g0);
+      if (std::isfinite(cost)) ranked.push_back({cost, i, std::move(x)});
+    }
+    std::stable_sort(ranked.begin(), ranked.end(),
+                     [](const Ranked& a, const Ranked& c) { return a.cost < c.cost; });
+    LevenbergMarquardtSummary best;
+    best.final_cost = std::numeric_limits<double>::infinity();
+    for (std::size_t i = 0; i < ranked.size(); ++i) {
+      if (i >= 3 && !(out.direct_fitted && ranked[i].index == 0)) continue;
+      ++out.starts;
+      const LevenbergMarquardtSummary sum = SolveLevenbergMarquardt(pr, ranked[i].x, b, lo);
+      if (std::isfinite(sum.final_cost) && sum.final_cost < best.final_cost) best = sum;
+    }
+    return best;
+  };
+  // A long record (over 40 000 samples in all, each record 22 500 or more; btfl_001's 130 s at 250 Hz is
+  // not: from windows its fit ended 0.14 ms of delay away, half a PID loop, and took longer):
+  // the starts are solved on windows of it first (four of 5 000 samples a record, one in each quarter,
+  // each with its own initial states), and the whole record's fit starts from the best: one solve of the
+  // whole record instead of three (a 10-minute 2 kHz flight: 11.6 s before, 2.0 s).
+  std::size_t samples = 0;
+  for (const ClosedLoopExperiment& e : ex) samples += e.data.y.size();
   LevenbergMarquardtSummary best;
-  best.final_cost = std::numeric_limits<double>::infinity();
-  for (std::size_t i = 0; i < ranked.size(); ++i) {
-    if (i >= 3 && !(out.direct_fitted && ranked[i].index == 0)) continue;
-    ++out.starts;
-    const LevenbergMarquardtSummary sum = SolveLevenbergMarquardt(prob, ranked[i].x, box, lo);
-    if (std::isfinite(sum.final_cost) && sum.final_cost < best.final_cost) best = sum;
+  const bool long_records = std::all_of(ex.begin(), ex.end(), [](const ClosedLoopExperiment& e) {
+    return e.data.y.size() >= 4 * kWindow + kWindow / 2;
+  });
+  if (samples > 8 * kWindow && long_records) {
+    std::vector<ClosedLoopExperiment> windows;
+    for (const ClosedLoopExperiment& e : ex) {
+      const std::size_t n = e.data.y.size();
+      for (std::size_t q = 0; q < 4; ++q) {
+        if (n / 4 < kWindow) continue;
+        const std::size_t begin = q * (n / 4) + (n / 4 - kWindow) / 2;
+        windows.push_back(Window(e, begin, kWindow));
+      }
+    }
+    const ClosedLoopProblem<S> wp(windows, c);
+    const LevenbergMarquardtSummary w = best_of(wp, windows);
+    if (std::isfinite(w.final_cost)) {
+      const std::vector<double> st(w.x.data(), w.x.data() + NP + 1);
+      ++out.starts;
+      best = SolveLevenbergMarquardt(prob, vector_of(prob, ex, st), box, lo);
+    } else {
+      best.final_cost = std::numeric_limits<double>::infinity();
+    }
+  } else {
+    best = best_of(prob, ex);
   }
   if (!std::isfinite(best.final_cost))
     throw Error(ex[0].data.source,
