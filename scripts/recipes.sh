@@ -49,6 +49,9 @@ if [ -f "$bbl" ]; then
     --input setpoint flight2.log --range 0:88 --no-full-model --max-error 5
   run 0 "final value" "$CROSSID" step flight3.log --input sp_p --output p
   run 0 "within +-2.51 (the logged rounding)" "$CROSSID" controller "$bbl" --log 3
+  run 0 "written to quad.yaml: process.roll" "$CROSSID" identify process flight3.log --input ctl_roll --output p \
+    --structure P0DI --closed-loop --name roll -p quad.yaml
+  run 0 "passes" "$CROSSID" validate -p quad.yaml --model process.roll --closed-loop flight2.log --range 0:88
 else
   echo "recipes: the Betaflight recipe skipped ($bbl is absent)"
 fi
@@ -67,6 +70,11 @@ if [ -f "$sweep" ]; then
     -p quad.yaml
   run 0 "excited" "$CROSSID" frf sweep.log --input ctl_roll --output sid_p
   run 0 "passes" "$CROSSID" validate -p quad.yaml --model process.roll sweep.log --no-full-model
+  run 0 "the gyro of the row before" "$CROSSID" controller "$sweep"
+  run 0 "written to quad.yaml: process.roll_cl" "$CROSSID" identify process sweep.log --input ctl_roll \
+    --output sid_p --structure P2D --output-shift 0.0025 --closed-loop --setpoint ref_phi --name roll_cl -p quad.yaml
+  run 0 "predicted:" "$CROSSID" margins sweep.log --plant-input ctl_roll --injection sid_targ -p quad.yaml \
+    --model roll_cl --setpoint ref_phi
 else
   echo "recipes: the ArduPilot recipe skipped ($sweep is absent)"
 fi

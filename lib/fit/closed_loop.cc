@@ -527,6 +527,15 @@ ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experime
       throw Error(e.data.source, "the command, reference and injection are not all as long as the output");
     if (n < 20) throw Error(e.data.source, "too few samples for a closed-loop fit");
     RequireCompleteSamples(e.data);
+    for (const auto& [v, name] :
+         {std::pair{&e.reference, &e.reference_name}, std::pair{&e.injection, &e.injection_name}}) {
+      const auto bad = std::find_if(v->begin(), v->end(), [](double x) { return !std::isfinite(x); });
+      if (bad != v->end())
+        throw Error(e.data.source,
+                    fmt::format("{} is not finite at {:.3f} s: the loop cannot be simulated through it "
+                                "(choose a --range without it)",
+                                *name, e.data.t0 + static_cast<double>(bad - v->begin()) * e.data.h));
+    }
   }
   ModelStructure s = structure;
   s.zero_order_hold = true;  // the controller holds its command over the loop

@@ -326,6 +326,15 @@ TEST(ClosedLoopFit, Refusals) {
   shorter.reference.pop_back();
   EXPECT_THROW(FitClosedLoop({shorter}, c, P2D(), FitOptions{}), std::exception);
   EXPECT_THROW(FitClosedLoop({e}, ArduPilotRateLoop(g, 0.005, false), P2D(), FitOptions{}), std::exception);
+  ClosedLoopExperiment gap = e;
+  gap.reference[100] = std::nan("");
+  try {
+    FitClosedLoop({gap}, c, P2D(), FitOptions{});
+    FAIL();
+  } catch (const std::exception& err) {
+    EXPECT_NE(std::string(err.what()).find("seeded: reference is not finite at 0.250 s"), std::string::npos)
+        << err.what();
+  }
 }
 
 }  // namespace
