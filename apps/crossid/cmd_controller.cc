@@ -20,6 +20,16 @@ namespace crossid::cli {
 // cmd_controller_ardupilot.cc: the same for an ArduPilot DataFlash log.
 int RunArduPilotController(const po::variables_map& vm, const std::string& path);
 
+// The axes --axis names (0 roll, 1 pitch, 2 yaw), all three without it.
+std::vector<int> ControllerAxes(const po::variables_map& vm) {
+  if (!vm.count("axis")) return {0, 1, 2};
+  static const char* const kNames[3] = {"roll", "pitch", "yaw"};
+  const std::string a = vm["axis"].as<std::string>();
+  for (int i = 0; i < 3; ++i)
+    if (a == kNames[i]) return {i};
+  throw UsageError("--axis must be roll, pitch or yaw");
+}
+
 namespace {
 
 const char* kAxes[3] = {"roll", "pitch", "yaw"};
@@ -132,14 +142,7 @@ int RunController(const po::variables_map& vm) {
     throw Error(path, fmt::format("log {} holds {} main frames: nothing to replay", index, log.rows()));
   const BetaflightRateConfig c =
       BetaflightRateConfigFromHeaders(log.headers, fmt::format("{} log {}", path, index));
-  std::vector<int> axes = {0, 1, 2};
-  if (vm.count("axis")) {
-    const std::string a = vm["axis"].as<std::string>();
-    axes.clear();
-    for (int i = 0; i < 3; ++i)
-      if (a == kAxes[i]) axes.push_back(i);
-    if (axes.empty()) throw UsageError("--axis must be roll, pitch or yaw");
-  }
+  const std::vector<int> axes = ControllerAxes(vm);
   Frames frames;
   frames.time_us = Column(log, Field(log, "time", path));
   frames.interval_s = (frames.time_us.back() - frames.time_us.front()) * 1e-6 /

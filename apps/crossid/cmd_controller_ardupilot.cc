@@ -16,6 +16,9 @@
 #include "dataflash/dataflash.h"
 
 namespace crossid::cli {
+
+std::vector<int> ControllerAxes(const po::variables_map& vm);  // cmd_controller.cc
+
 namespace {
 
 constexpr const char* kAxes[3] = {"roll", "pitch", "yaw"};
@@ -207,14 +210,7 @@ AxisResult CheckAxis(const DataflashLog& log, int axis, const std::string& path)
 
 int RunArduPilotController(const po::variables_map& vm, const std::string& path) {
   const DataflashLog log = ReadDataflash(path);
-  std::vector<int> axes = {0, 1, 2};
-  if (vm.count("axis")) {
-    const std::string a = vm["axis"].as<std::string>();
-    axes.clear();
-    for (int i = 0; i < 3; ++i)
-      if (a == kAxes[i]) axes.push_back(i);
-    if (axes.empty()) throw UsageError("--axis must be roll, pitch or yaw");
-  }
+  const std::vector<int> axes = ControllerAxes(vm);
   if (vm.count("log"))
     throw UsageError("--log picks one of a blackbox file's logs; a DataFlash file holds one");
   std::vector<AxisResult> rs;
