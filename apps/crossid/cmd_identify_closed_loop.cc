@@ -43,7 +43,7 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
   }
   std::vector<ClosedLoopExperiment> ex;
   ClosedLoopSignals signals;
-  std::optional<LinearLoopController> controller;
+  std::vector<LinearLoopController> controllers;
   std::vector<std::pair<std::string, double>> loop_rate;  // the first log's ArduPilot parameters
   for (const std::string& path : logs) {
     LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0, {});
@@ -54,14 +54,10 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
     if (!signals.injection.empty()) needed.push_back(signals.injection);
     SuggestChannels(path, in, needed);
     ClosedLoopExperiment e = MakeClosedLoopExperiment(in.data, job.spec, eo, signals);
-    const LinearLoopController c = LogLoopController(in.data, job.spec, e.data.h, signals);
-    if (controller && (c.description != controller->description || c.h != controller->h))
-      throw Error(path, fmt::format("its controller ({}) is not the first log's ({}): fit each on its own",
-                                    c.description, controller->description));
-    if (!controller) {
-      controller = c;
-      loop_rate = ArduPilotParametersOfHeader(in.data.metadata().entries());
-    }
+    // Each log its own controller: the same quad's operating point (Betaflight's TPA, its dynamic
+    // lowpass) differs from flight to flight.
+    controllers.push_back(LogLoopController(in.data, job.spec, e.data.h, signals));
+    if (controllers.size() == 1) loop_rate = ArduPilotParametersOfHeader(in.data.metadata().entries());
     ex.push_back(std::move(e));
   }
   const std::string& setpoint = signals.setpoint;
@@ -75,7 +71,8 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
            fmt::format("the controller runs at {:g} Hz (SCHED_LOOP_RATE), the log at {:g} Hz: the controller "
                        "is simulated at the log's rate",
                        v, 1 / h));
-  const ClosedLoopResult cl = FitClosedLoop(ex, *controller, job.structure, fo);
+  const ClosedLoopResult cl = FitClosedLoop(ex, controllers, job.structure, fo);
+  const LinearLoopController* controller = &controllers.front();  // the first log's, for the margins
   const FitResult& r = cl.fit;
   std::vector<Experiment> data;
   for (const ClosedLoopExperiment& e : ex) data.push_back(e.data);
@@ -85,13 +82,17 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
   std::vector<double> grid;
   for (int i = 0; i < 600; ++i) grid.push_back(0.001 * std::pow(0.5 / h / 0.001, i / 599.0));
   const LoopMargins lm = BrokenLoopMargins(PredictedBrokenLoop(r.model, *controller, grid), 0.0);
-  const std::string through =
-      fmt::format("{} from {}{}", controller->description, setpoint,
-                  injection.empty() ? "" : fmt::format(" with {} added to the command", injection));
+  const std::string through = fmt::format(
+      "{}{} from {}{}", controller->description,
+      controllers.size() > 1 ? fmt::format(" (the first of {} logs' own)", controllers.size()) : "", setpoint,
+      injection.empty() ? "" : fmt::format(" with {} added to the command", injection));
   if (vm.count("json")) {
     nlohmann::json j = FitJson(job, r, data, vpath, dry);
     nlohmann::json c;
     c["controller"] = controller->description;
+    nlohmann::json all = nlohmann::json::array();
+    for (const LinearLoopController& k : controllers) all.push_back(k.description);
+    c["controllers"] = all;  // each log's
     c["setpoint"] = setpoint;
     c["injection"] = injection;
     c["attitude_loop"] = attitude;

@@ -140,10 +140,17 @@ class ClosedLoopProblem : public NormalEquationProblem {
   static constexpr int kFree = 2, kLocal = NP + 1 + kFree + NS;
   using Jet = ceres::Jet<double, kLocal>;
 
-  ClosedLoopProblem(const std::vector<ClosedLoopExperiment>& ex, const LinearLoopController& c)
+  // One controller per record, or one for all.
+  ClosedLoopProblem(const std::vector<ClosedLoopExperiment>& ex, const std::vector<LinearLoopController>& c)
       : ex_(ex), c_(c) {
-    ne_ = c.free_states() + NS;
-    if (c.free_states() > kFree) throw Error("internal: a controller with more than two free initial states");
+    if (c.empty() || (c.size() != 1 && c.size() != ex.size()))
+      throw Error("internal: one controller per closed-loop record, or one for all");
+    for (const LinearLoopController& k : c)
+      if (k.free_states() != c[0].free_states())
+        throw Error("the records' controllers differ in their free initial states: fit each on its own");
+    ne_ = c[0].free_states() + NS;
+    if (c[0].free_states() > kFree)
+      throw Error("internal: a controller with more than two free initial states");
   }
   int size() const override { return NP + 1 + static_cast<int>(ex_.size()) * ne_; }
   int nuisances() const { return ne_; }
@@ -174,7 +181,7 @@ class ClosedLoopProblem : public NormalEquationProblem {
       const std::size_t order = ar ? ar->size() : 0;
       std::vector<Eigen::Matrix<double, kLocal, 1>> past(order + 1, Eigen::Matrix<double, kLocal, 1>::Zero());
       const std::vector<double>& y = ex_[j].data.y;
-      RunLoop<S>(ex_[j], c_, m, v[NP], v.data() + NP + 1, [&](std::size_t k, const Jet& yhat, const Jet&) {
+      RunLoop<S>(ex_[j], Of(j), m, v[NP], v.data() + NP + 1, [&](std::size_t k, const Jet& yhat, const Jet&) {
         const Jet r = yhat - y[k];
         cost += 0.5 * r.a * r.a;
         gl += r.a * r.v;
@@ -206,7 +213,7 @@ class ClosedLoopProblem : public NormalEquationProblem {
     for (std::size_t j = 0; j < ex_.size(); ++j) {
       ClosedLoopSimulation s;
       const double* nu = x.data() + NP + 1 + static_cast<int>(j) * ne_;
-      RunLoop<S>(ex_[j], c_, m, x(NP), nu, [&](std::size_t, double yhat, double u) {
+      RunLoop<S>(ex_[j], Of(j), m, x(NP), nu, [&](std::size_t, double yhat, double u) {
         s.y.push_back(yhat);
         s.u.push_back(u);
       });
@@ -216,8 +223,9 @@ class ClosedLoopProblem : public NormalEquationProblem {
   }
 
  private:
+  const LinearLoopController& Of(std::size_t j) const { return c_.size() == 1 ? c_[0] : c_[j]; }
   const std::vector<ClosedLoopExperiment>& ex_;
-  const LinearLoopController& c_;
+  const std::vector<LinearLoopController>& c_;
   int ne_ = 0;
 };
 
@@ -261,11 +269,11 @@ ClosedLoopExperiment Window(const ClosedLoopExperiment& e, std::size_t begin, st
 }
 
 template <ProcessStructure S>
-ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const LinearLoopController& c,
+ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const std::vector<LinearLoopController>& c,
                      const ModelStructure& s, const FitOptions& o) {
   using M = Process<double, S>;
   constexpr int NP = M::kShape, NS = M::kStates;
-  const double h = c.h;
+  const double h = ex[0].data.h;  // the log's sample interval: the verdict's "one sample", the bounds'
   const double tau_min = o.tau_min_s > 0 ? o.tau_min_s : h / 20;
   ClosedLoopResult out;
   // The direct method first: the comparison the report shows, and the closed-loop fit's first start.
@@ -402,15 +410,16 @@ ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const LinearLo
   });
   if (samples > 8 * kWindow && long_records) {
     std::vector<ClosedLoopExperiment> windows;
-    for (const ClosedLoopExperiment& e : ex) {
-      const std::size_t n = e.data.y.size();
+    std::vector<LinearLoopController> wc;  // each window's controller, its record's
+    for (std::size_t j = 0; j < ex.size(); ++j) {
+      const std::size_t n = ex[j].data.y.size();
       for (std::size_t q = 0; q < 4; ++q) {
-        if (n / 4 < kWindow) continue;
         const std::size_t begin = q * (n / 4) + (n / 4 - kWindow) / 2;
-        windows.push_back(Window(e, begin, kWindow));
+        windows.push_back(Window(ex[j], begin, kWindow));
+        wc.push_back(c.size() == 1 ? c[0] : c[j]);
       }
     }
-    const ClosedLoopProblem<S> wp(windows, c);
+    const ClosedLoopProblem<S> wp(windows, wc);
     const LevenbergMarquardtSummary w = best_of(wp, windows);
     if (std::isfinite(w.final_cost)) {
       const std::vector<double> st(w.x.data(), w.x.data() + NP + 1);
@@ -456,8 +465,9 @@ ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const LinearLo
     out.simulated_command.push_back(sims[j].u);
     const double* nu = x.data() + NP + 1 + static_cast<int>(j) * ne;
     InitialCondition ic;
-    out.free_initial.emplace_back(nu, nu + c.free_states());
-    ic.state.assign(nu + c.free_states(), nu + c.free_states() + NS);
+    const int nf = c[0].free_states();
+    out.free_initial.emplace_back(nu, nu + nf);
+    ic.state.assign(nu + nf, nu + nf + NS);
     res.initial.push_back(ic);
     for (std::size_t i = 0; i < sims[j].y.size(); ++i) {
       all_u.push_back(ex[j].data.u[i]);
@@ -465,7 +475,7 @@ ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const LinearLo
       all_uhat.push_back(sims[j].u[i]);
     }
   }
-  out.free_names = c.free_names;
+  out.free_names = c[0].free_names;
   out.command_fit_percent = FitPercent(all_u, all_uhat);
   // How the logged command reacts to the noise the closed-loop fit leaves: the residual tests' feedback
   // measure (fit/residuals.h) of that residual against the command.
@@ -519,10 +529,23 @@ ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const LinearLo
 ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experiments,
                                const LinearLoopController& controller, const ModelStructure& structure,
                                const FitOptions& options) {
+  return FitClosedLoop(experiments, std::vector<LinearLoopController>{controller}, structure, options);
+}
+
+ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experiments,
+                               const std::vector<LinearLoopController>& controllers,
+                               const ModelStructure& structure, const FitOptions& options) {
   if (experiments.empty()) throw Error("no closed-loop records to fit");
-  for (const ClosedLoopExperiment& e : experiments) {
+  if (controllers.size() != 1 && controllers.size() != experiments.size())
+    throw Error("internal: one controller per closed-loop record, or one for all");
+  const auto& controller = controllers;
+  for (std::size_t j = 0; j < experiments.size(); ++j) {
+    const ClosedLoopExperiment& e = experiments[j];
     const std::size_t n = e.data.y.size();
-    Substeps(e, controller);  // a whole number of the controller's loops per sample, or an error
+    if (std::abs(e.data.h - experiments[0].data.h) > 1e-9 * e.data.h)
+      throw Error(e.data.source, "the records are not all at one sample rate");
+    Substeps(e,
+             controllers.size() == 1 ? controllers[0] : controllers[j]);  // whole loops a sample, or an error
     if (e.data.u.size() != n || e.reference.size() != n || (!e.injection.empty() && e.injection.size() != n))
       throw Error(e.data.source, "the command, reference and injection are not all as long as the output");
     if (n < 20) throw Error(e.data.source, "too few samples for a closed-loop fit");
@@ -560,7 +583,8 @@ ClosedLoopSimulation SimulateWithFreeStates(const ClosedLoopExperiment& e, const
                                             const Process<double, S>& m, std::vector<double>* free_out) {
   constexpr int NP = Process<double, S>::kShape, NS = Process<double, S>::kStates;
   const std::vector<ClosedLoopExperiment> one{e};
-  const ClosedLoopProblem<S> prob(one, c);
+  const std::vector<LinearLoopController> cs{c};
+  const ClosedLoopProblem<S> prob(one, cs);
   Eigen::VectorXd x = Eigen::VectorXd::Zero(prob.size());
   m.Pack(x.data());
   x(NP) = m.Td;

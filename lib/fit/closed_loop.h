@@ -63,6 +63,12 @@ struct ClosedLoopResult {
 ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experiments,
                                const LinearLoopController& controller, const ModelStructure& structure,
                                const FitOptions& options);
+/// The same with each record's own controller (one per record, or one for all): records of one vehicle
+/// whose controller's operating point differs (Betaflight's TPA and dynamic lowpass at each flight's
+/// throttle). The controllers must have the same free initial states.
+ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experiments,
+                               const std::vector<LinearLoopController>& controllers,
+                               const ModelStructure& structure, const FitOptions& options);
 
 /// The loop simulated with the plant `model` (its delay included) from each record's reference and
 /// injection, with the given free initial states and plant initial state: the output

@@ -1243,6 +1243,17 @@ TEST(CliBlackbox, TheClosedLoopFitThroughBetaflightsPid) {
     EXPECT_TRUE(m["pass"].get<bool>()) << log;
     EXPECT_GT(m["fit"].get<double>(), m["attainable_fit"].get<double>() - 1) << log;
   }
+  // Two flights together, each through its own controller (its operating point: the first 60 s of log 1).
+  r = Crossid(
+      "identify process " + dir.File("bf3.log") + " " + dir.File("bf1.log") +
+      " --range 0:60 --input ctl_roll --output p --structure P0DI --closed-loop --name both --dry-run -p " +
+      v + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto both = nlohmann::json::parse(r.out);
+  EXPECT_EQ(both["closed_loop"]["controllers"].size(), 2u);
+  EXPECT_NEAR(both["parameters"]["K"]["value"].get<double>(), K,
+              3 * std::hypot(both["parameters"]["K"]["std"].get<double>(),
+                             j["parameters"]["K"]["std"].get<double>()));
   r = Crossid(
       "identify process " + dir.File("bf3.log") +
       " --input ctl_roll --output p --structure P0DI --closed-loop --setpoint ref_phi --name roll -p " + v);
