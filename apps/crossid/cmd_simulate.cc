@@ -18,9 +18,16 @@
 #include "serial/servo.h"
 
 namespace crossid::cli {
+
+// cmd_simulate_process.cc: a process model flown through a flight's own controller.
+int RunSimulateProcess(const po::variables_map& vm);
+
 namespace {
 
 int RunSimulate(const po::variables_map& vm) {
+  if (vm.count("process")) return RunSimulateProcess(vm);
+  for (const char* only : {"like", "setpoint", "injection", "range"})
+    if (vm.count(only)) throw UsageError(fmt::format("--{} goes with --process", only));
   if (!vm.count("params")) throw UsageError("give the vehicle file with -p VEHICLE");
   if (!vm.count("scenario")) throw UsageError("give --scenario NAME");
   if (!vm.count("output")) throw UsageError("give the output log with -o LOG");
@@ -180,7 +187,9 @@ Command SimulateCommand() {
   c.usage =
       "crossid simulate -p VEHICLE --scenario NAME -o LOG [--gyro-mode hover|cruise] [--plant gyro|full]\n"
       "                 [--duration S] [--seed N] [--wind MS] [--profile FILE --axis AXIS] [--gains "
-      "thesis|tuned]";
+      "thesis|tuned]\n"
+      "       crossid simulate -p VEHICLE --process NAME --like LOG -o OUT [--setpoint CH] [--injection CH] "
+      "[--range T0:T1]";
   c.description =
       "Scenarios: trim-hover, chirp-roll, chirp-pitch, chirp-yaw, chirp-throttle (a pilot flies three "
       "sweeps\n"
@@ -188,12 +197,26 @@ Command SimulateCommand() {
       "attitude-sweep (a sweep added to the autopilot's roll output, 0.1 Hz to 0.4 of --rate),\n"
       "position-hold (the autopilot of chapter 4, engaged at 5 s with a bumpless switch). The log holds\n"
       "every default column plus vn ve vd, the autopilot outputs ctl_*, the references ref_*, baro_alt,\n"
-      "gps_alt and sat (a motor saturated). Everything random is seeded by --seed.";
+      "gps_alt and sat (a motor saturated). Everything random is seeded by --seed.\n"
+      "--process NAME: process.NAME of the vehicle file flown through LOG's own rate controller "
+      "(ArduPilot's\n"
+      "ATC_ parameters, Betaflight 4.2's header) from LOG's setpoint and injection, as validate "
+      "--closed-loop\n"
+      "simulates it; OUT holds them, the simulated output and command, and LOG's own as NAME_logged.";
   c.options = [] {
     po::options_description d("options");
     d.add_options()("params,p", po::value<std::string>(), "vehicle file")(
-        "scenario", po::value<std::string>(), "what to fly")("output,o", po::value<std::string>(),
-                                                             "output log")(
+        "scenario", po::value<std::string>(), "what to fly")(
+        "process", po::value<std::string>(), "process.NAME flown through --like LOG's own controller")(
+        "like", po::value<std::string>(),
+        "with --process: the flight whose setpoint, injection and controller fly it")(
+        "setpoint", po::value<std::string>(),
+        "with --process: the loop's reference (default the axis's rate target)")(
+        "injection", po::value<std::string>(),
+        "with --process: added to the command (default sid_targ on a SystemID "
+        "sweep; none)")("range", po::value<std::string>(),
+                        "with --process: the part of --like LOG flown, T0:T1")(
+        "output,o", po::value<std::string>(), "output log")(
         "gyro-mode", po::value<std::string>()->default_value("hover"), "hover or cruise")(
         "plant", po::value<std::string>()->default_value("gyro"), "gyro (identified models) or full (6-DOF)")(
         "duration", po::value<double>(), "s (default: the scenario's; at most 2 M samples at --rate)")(

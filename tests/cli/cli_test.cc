@@ -1071,6 +1071,19 @@ TEST(CliSystemId, TheClosedLoopRouteThroughTheLogsController) {
   EXPECT_NEAR(m["model_margins"]["phase_margin_deg"].get<double>(), pm, 2 * pm_err);
   EXPECT_NEAR(cl["predicted_margins"]["crossover_hz"].get<double>(),
               m["model_margins"]["crossover_hz"].get<double>(), 1e-9);
+  // The model flown through the log's controller from its chirp and attitude target (simulate --process):
+  // the simulated flight read as the real one, its measured loop the predicted one.
+  const std::string sim = dir.File("sim.log");
+  r = Crossid("simulate -p " + v + " --process mixer_roll --like " + sweep + " --setpoint ref_phi -o " + sim);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("fit to the flight's sid_p 98.5 %"), std::string::npos) << r.out;
+  r = Crossid("margins " + sim + " --plant-input ctl_roll --injection sid_targ --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto sm = nlohmann::json::parse(r.out)["margins"];
+  EXPECT_NEAR(sm["crossover_hz"].get<double>(), m["model_margins"]["crossover_hz"].get<double>(),
+              2 * sm["crossover_error_hz"].get<double>());
+  EXPECT_EQ(Crossid("simulate -p " + v + " --process mixer_roll -o " + sim).status, 2);  // no --like
+  EXPECT_EQ(Crossid("simulate -p " + v + " --scenario trim-hover --like " + sweep + " -o " + sim).status, 2);
   // The rate loop alone from the logged rate target, and the refusals.
   r = Crossid(fit + " --closed-loop --dry-run");
   ASSERT_EQ(r.status, 0) << r.err;
