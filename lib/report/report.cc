@@ -268,6 +268,8 @@ void WriteVerdictTable(std::ostringstream& h, const ValidationReport& rep) {
 // A model's parameters with their uncertainties, and its residuals' statistics.
 void WriteModelSummary(std::ostringstream& h, const ModelValidation& m) {
   h << "<h2>" << Html(m.model) << " (" << Html(m.equation) << ") on " << Html(m.log) << "</h2>\n";
+  // How it was simulated (through the log's controller, validate --closed-loop) and the stretches left in.
+  for (const std::string& n : m.notes) h << "<p>" << Html(n) << "</p>\n";
   h << "<table><tr><th class=\"l\">parameter</th><th class=\"l\">unit</th><th>value</th><th>std</th>"
        "<th>relative</th></tr>\n";
   const std::vector<ParameterInfo> declared = DeclaredParameters(m.estimate);
