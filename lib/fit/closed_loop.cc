@@ -485,6 +485,7 @@ ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const std::vec
   const int free_params = NP + (s.estimate_delay ? 1 : 0) + static_cast<int>(ex.size()) * ne;
   const ProcessModel model = M::Unpack(p.data(), delay);
   const FitNoise fn = AnalyseFit(judged, TimeScale(model), delay, free_params, o, &res);
+  ReadAsExternalExcitation(&res.residuals);
   // Covariances over the plant's parameters and delay (the nuisances marginalised by the inverse).
   const int nrep = NP + (s.estimate_delay ? 1 : 0);
   Eigen::MatrixXd cov = Eigen::MatrixXd::Constant(nrep, nrep, std::numeric_limits<double>::quiet_NaN());
@@ -525,6 +526,19 @@ ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const std::vec
 }
 
 }  // namespace
+
+void ReadAsExternalExcitation(ResidualAnalysis* r) {
+  if (!r->feedback) return;
+  static const std::string said =
+      "the input reacts to the output, i.e. feedback (a pilot or controller correcting); expect some bias";
+  const std::size_t at = r->reading.find(said);
+  if (at != std::string::npos)
+    r->reading.replace(
+        at, said.size(),
+        "the excitation is external to the loop (the reference or an injected sweep), so this is "
+        "its own colour left by the prewhitening, not feedback");
+  r->feedback = false;
+}
 
 ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experiments,
                                const LinearLoopController& controller, const ModelStructure& structure,

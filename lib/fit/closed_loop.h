@@ -80,6 +80,12 @@ ClosedLoopSimulation SimulateClosedLoop(const ClosedLoopExperiment& e, const Lin
                                         const ProcessModel& model, const std::vector<double>& free_initial,
                                         const std::vector<double>& plant_initial);
 
+/// The residual tests' reading of a closed-loop fit or validation, whose excitation is external to the
+/// loop (a reference, an injected sweep): what they take for feedback there (the excitation correlating
+/// with later residuals) is the excitation's own colour the prewhitening leaves (a sweep's), not a loop
+/// reacting to the output; said so, and `feedback` cleared.
+void ReadAsExternalExcitation(ResidualAnalysis* r);
+
 /// With the model fixed (its delay included), the controller's free initial states and the plant's
 /// initial state by least squares (they enter the output linearly), and the loop simulated from them:
 /// what validate compares with another flight (as SimulateWithEstimatedInitialState for the open

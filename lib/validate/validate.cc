@@ -390,6 +390,7 @@ ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, const M
   ro.time_scale_s = TimeScale(mv.estimate);
   ro.delay_s = DelayOf(mv.estimate);
   mv.residuals = AnalyseResiduals({{&e.y, &mv.yhat, &e.u}}, ro);
+  if (o.closed_loop && id == IdentifiedModel::kProcess) ReadAsExternalExcitation(&mv.residuals);
   const ResidualAnalysis& ra = mv.residuals;
   // The verdict: the thesis's error limit (section 3.5), the residuals independent of the input
   // at the stated confidence (a model that misses the input's effect by more than the bar), the

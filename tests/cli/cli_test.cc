@@ -1035,6 +1035,7 @@ TEST(CliSystemId, TheClosedLoopRouteThroughTheLogsController) {
   EXPECT_EQ(cl["injection"], "sid_targ");  // the sweep's chirp, from the log's SystemID header
   EXPECT_TRUE(cl["attitude_loop"].get<bool>());
   EXPECT_GT(cl["command_fit"].get<double>(), 99);  // the controller is the one that flew
+  EXPECT_FALSE(j["residuals"]["feedback"].get<bool>());
   const double K = j["parameters"]["K"]["value"], Tp1 = j["parameters"]["Tp1"]["value"],
                Tp2 = j["parameters"]["Tp2"]["value"], Td = j["parameters"]["Td"]["value"];
   EXPECT_NEAR(K, 28.125, 0.03 * 28.125);
@@ -1089,6 +1090,8 @@ TEST(CliSystemId, TheClosedLoopRouteThroughTheLogsController) {
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("from sp_p with sid_targ added to the command"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("direct method (ctl_roll -> sid_p, the logged command)"), std::string::npos) << r.out;
+  // The chirp is external to the loop: its correlation with later residuals is not read as feedback.
+  EXPECT_EQ(r.out.find("expect some bias"), std::string::npos) << r.out;
   EXPECT_EQ(Crossid(fit + " --closed-loop --domain frequency").status, 2);
   EXPECT_EQ(Crossid(fit + " --closed-loop --lowpass 20").status, 2);
   EXPECT_EQ(Crossid(fit + " --setpoint ref_phi").status, 2);

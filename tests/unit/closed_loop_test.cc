@@ -315,6 +315,25 @@ TEST(ClosedLoopFit, MonteCarloCoverage) {
   EXPECT_GT(std::abs(direct_bias), 0.05);
 }
 
+// An input that reacts to earlier residuals reads as feedback; a closed-loop fit's excitation is
+// external to the loop, and its reading says so instead.
+TEST(ClosedLoopFit, AnExternalExcitationIsNotReadAsFeedback) {
+  std::mt19937 rng(9);
+  std::normal_distribution<double> n(0, 1);
+  std::vector<double> e(4000), u(4000);
+  for (std::size_t k = 0; k < e.size(); ++k) {
+    e[k] = n(rng);
+    u[k] = 0.3 * n(rng) + (k ? 0.8 * e[k - 1] : 0.0) + (k > 1 ? 0.5 * e[k - 2] : 0.0);
+  }
+  ResidualAnalysis r = AnalyseResiduals(e, u);
+  ASSERT_TRUE(r.feedback) << r.reading;
+  ASSERT_NE(r.reading.find("expect some bias"), std::string::npos) << r.reading;
+  ReadAsExternalExcitation(&r);
+  EXPECT_FALSE(r.feedback);
+  EXPECT_EQ(r.reading.find("expect some bias"), std::string::npos) << r.reading;
+  EXPECT_NE(r.reading.find("is external to the loop"), std::string::npos) << r.reading;
+}
+
 TEST(ClosedLoopFit, Refusals) {
   const ArduPilotRateGains g = HighGain();
   const LinearLoopController c = ArduPilotRateLoop(g, 0.0025, false);
