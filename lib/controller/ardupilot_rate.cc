@@ -116,6 +116,9 @@ ArduPilotRateGains ArduPilotRateGainsFromParameters(const std::vector<std::pair<
       *out = it->second;
     }
   };
+  for (const auto& [k, v] : p)
+    if (!std::isfinite(v) && (k.rfind("ATC_", 0) == 0 || k == "SCHED_LOOP_RATE"))
+      throw Error(source, fmt::format("{} is {}: not a controller's number", k, v));
   g.P = p[rat + "P"];
   g.I = p[rat + "I"];
   g.D = p[rat + "D"];
@@ -139,7 +142,8 @@ std::vector<std::pair<std::string, double>> ArduPilotParametersOfHeader(
     if (k.rfind("ap_", 0) != 0) continue;
     char* end = nullptr;
     const double x = std::strtod(v.c_str(), &end);
-    if (end != v.c_str() && *end == '\0' && std::isfinite(x)) out.emplace_back(k.substr(3), x);
+    if (end != v.c_str() && *end == '\0')
+      out.emplace_back(k.substr(3), x);  // nan and inf kept: refused by name
   }
   return out;
 }

@@ -454,6 +454,19 @@ ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const std::vec
   AddBoundProblems(vm, p, delay, o, &res.problems);
   // The simulation, and what the verdict reads: the residual against the loop's excitation.
   const std::vector<ClosedLoopSimulation> sims = prob.Simulate(x);
+  // A loop that diverges with the best plant found (a controller that is not the one that flew, a
+  // gain's sign): no estimate to judge.
+  for (std::size_t j = 0; j < ex.size(); ++j) {
+    double ymax = 0, shat = 0;
+    for (double v : ex[j].data.y) ymax = std::max(ymax, std::abs(v));
+    for (double v : sims[j].y) shat = std::isfinite(v) ? std::max(shat, std::abs(v)) : INFINITY;
+    if (!(shat <= 100 * ymax + 1))
+      throw Error(
+          ex[j].data.source,
+          fmt::format("the loop through this controller diverges with every plant tried (its output reaches "
+                      "{:.3g} where the flight's stays within {:.3g}): is the controller the one that flew?",
+                      shat, ymax));
+  }
   std::vector<Experiment> judged;
   std::vector<double> all_u, all_e, all_uhat;
   for (std::size_t j = 0; j < ex.size(); ++j) {

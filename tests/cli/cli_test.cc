@@ -1085,6 +1085,28 @@ TEST(CliSystemId, TheClosedLoopRouteThroughTheLogsController) {
               2 * sm["crossover_error_hz"].get<double>());
   EXPECT_EQ(Crossid("simulate -p " + v + " --process mixer_roll -o " + sim).status, 2);  // no --like
   EXPECT_EQ(Crossid("simulate -p " + v + " --scenario trim-hover --like " + sweep + " -o " + sim).status, 2);
+  // A controller's number that is not one, and a controller that is not the one that flew (P's sign):
+  // refused, naming the log.
+  {
+    std::string text = crossid::test::ReadText(sweep);
+    const std::size_t at = text.find("# ap_ATC_RAT_RLL_P: ");
+    ASSERT_NE(at, std::string::npos);
+    const std::size_t eol = text.find('\n', at);
+    for (const auto& [value, said] :
+         {std::pair{"nan", "ATC_RAT_RLL_P is nan"}, std::pair{"-5", "diverges"}}) {
+      std::string bad = text;
+      bad.replace(at, eol - at, std::string("# ap_ATC_RAT_RLL_P: ") + value);
+      const std::string path = dir.File(std::string("bad_") + value + ".log");
+      crossid::test::WriteText(path, bad);
+      r = Crossid("identify process " + path +
+                  " --input ctl_roll --output sid_p --structure P2D --closed-loop "
+                  "--dry-run -p " +
+                  v);
+      EXPECT_EQ(r.status, 1) << value << ": " << r.err;
+      EXPECT_NE(r.err.find(path + ": "), std::string::npos) << r.err;
+      EXPECT_NE(r.err.find(said), std::string::npos) << r.err;
+    }
+  }
   // The rate loop alone from the logged rate target, and the refusals.
   r = Crossid(fit + " --closed-loop --dry-run");
   ASSERT_EQ(r.status, 0) << r.err;
