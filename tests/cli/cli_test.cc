@@ -1259,9 +1259,12 @@ TEST(CliBlackbox, TheClosedLoopFitThroughBetaflightsPid) {
   }
   EXPECT_NE(crossid::test::ReadText(dir.File("bf3.log")).find("# bf_rollPID: 47,85,38"), std::string::npos);
   const std::string v = dir.File("v.yaml");
+  // Its first minute (the whole 130 s: K 894.6 +- 15.4, Td 9.58 ms; a minute keeps the sanitizer build's
+  // run short).
   CmdResult r =
       Crossid("identify process " + dir.File("bf3.log") +
-              " --input ctl_roll --output p --structure P0DI --closed-loop --name roll -p " + v + " --json");
+              " --range 0:60 --input ctl_roll --output p --structure P0DI --closed-loop --name roll -p " + v +
+              " --json");
   ASSERT_EQ(r.status, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_NE(
@@ -1269,7 +1272,7 @@ TEST(CliBlackbox, TheClosedLoopFitThroughBetaflightsPid) {
       std::string::npos);
   const double K = j["parameters"]["K"]["value"], Td = j["parameters"]["Td"]["value"];
   EXPECT_NEAR(K, 894.6, 3 * j["parameters"]["K"]["std"].get<double>());
-  EXPECT_NEAR(Td, 0.0096, 0.001);
+  EXPECT_NEAR(Td, 0.0092, 0.001);
   EXPECT_GT(j["fit"].get<double>(), 94);
   EXPECT_LT(j["closed_loop"]["direct"]["fit"].get<double>(), 10);  // the logged command's fit
   EXPECT_FALSE(j["closed_loop"]["direct"]["usable"].get<bool>());
@@ -1281,17 +1284,6 @@ TEST(CliBlackbox, TheClosedLoopFitThroughBetaflightsPid) {
     EXPECT_TRUE(m["pass"].get<bool>()) << log;
     EXPECT_GT(m["fit"].get<double>(), m["attainable_fit"].get<double>() - 1) << log;
   }
-  // Two flights together, each through its own controller (its operating point: the first 60 s of log 1).
-  r = Crossid(
-      "identify process " + dir.File("bf3.log") + " " + dir.File("bf1.log") +
-      " --range 0:60 --input ctl_roll --output p --structure P0DI --closed-loop --name both --dry-run -p " +
-      v + " --json");
-  ASSERT_EQ(r.status, 0) << r.err;
-  const auto both = nlohmann::json::parse(r.out);
-  EXPECT_EQ(both["closed_loop"]["controllers"].size(), 2u);
-  EXPECT_NEAR(both["parameters"]["K"]["value"].get<double>(), K,
-              3 * std::hypot(both["parameters"]["K"]["std"].get<double>(),
-                             j["parameters"]["K"]["std"].get<double>()));
   r = Crossid(
       "identify process " + dir.File("bf3.log") +
       " --input ctl_roll --output p --structure P0DI --closed-loop --setpoint ref_phi --name roll -p " + v);

@@ -315,6 +315,32 @@ TEST(ClosedLoopFit, MonteCarloCoverage) {
   EXPECT_GT(std::abs(direct_bias), 0.05);
 }
 
+// Two flights of one plant under two tunes, fitted together, each through its own controller; through
+// one controller for both, the second flight's loop is not the one that flew.
+TEST(ClosedLoopFit, EachRecordThroughItsOwnController) {
+  const Truth tr;
+  ArduPilotRateGains soft = HighGain();
+  soft.P = 0.12;
+  soft.I = 0.1;
+  const ArduPilotRateGains hard = HighGain();
+  const std::vector<ClosedLoopExperiment> ex = {Flight(tr, soft, 31, Weather{}, false, 10),
+                                                Flight(tr, hard, 32, Weather{}, false, 10)};
+  const std::vector<LinearLoopController> own = {ArduPilotRateLoop(soft, 0.0025, false),
+                                                 ArduPilotRateLoop(hard, 0.0025, false)};
+  const ClosedLoopResult r = FitClosedLoop(ex, own, P2D(), FitOptions{});
+  const auto& m = r.fit.Model<ProcessP2<>>();
+  const auto& sd = r.fit.ModelStd<ProcessP2<>>();
+  EXPECT_TRUE(r.fit.IsUsable()) << r.fit.BriefReport();
+  EXPECT_NEAR(m.K, tr.K, 3 * sd.K) << r.fit.BriefReport();
+  EXPECT_NEAR(m.Td, tr.Td, 3 * sd.Td);
+  ASSERT_EQ(r.fit.fit_per_experiment.size(), 2u);
+  const ClosedLoopResult wrong = FitClosedLoop(ex, own[0], P2D(), FitOptions{});
+  EXPECT_LT(wrong.fit.fit_per_experiment[1], r.fit.fit_per_experiment[1] - 1);
+  EXPECT_THROW(
+      FitClosedLoop(ex, std::vector<LinearLoopController>{own[0], own[1], own[0]}, P2D(), FitOptions{}),
+      std::exception);
+}
+
 // An input that reacts to earlier residuals reads as feedback; a closed-loop fit's excitation is
 // external to the loop, and its reading says so instead.
 TEST(ClosedLoopFit, AnExternalExcitationIsNotReadAsFeedback) {
