@@ -22,12 +22,6 @@ const std::vector<double>& Excitation(const ClosedLoopExperiment& e) {
   return e.injection.empty() ? e.reference : e.injection;
 }
 
-// The closed loop of plant S and the linear controller, on the scalar T (double, or Jets for the
-// normal equations): per sample the output estimate and the command, handed to `sample(k, yhat, u)`.
-// nu = [the controller's free initial states, the plant's initial state]. No output offset: a loop with
-// integral action holds the measured output at its reference whatever the sensor's offset (the plant
-// settles at the reference less it), so the output cannot tell the offset; the firmware has removed the
-// gyro's bias before its controller reads it.
 // The loop's interval against the record's: the controller (and the plant with it) runs `substeps`
 // loops per logged sample (a Betaflight PID at 4 kHz logged at 250 Hz: 16), 1 when they are one.
 int Substeps(const ClosedLoopExperiment& e, const LinearLoopController& c) {
@@ -38,6 +32,15 @@ int Substeps(const ClosedLoopExperiment& e, const LinearLoopController& c) {
                                            "controller's loops ({:g} ms)",
                                            e.data.h * 1e3, c.h * 1e3));
   return m;
+}
+
+// A record the loop can be run on: a whole number of the controller's loops a sample, its command,
+// reference and injection as long as its output.
+void CheckRecord(const ClosedLoopExperiment& e, const LinearLoopController& c) {
+  Substeps(e, c);
+  const std::size_t n = e.data.y.size();
+  if (e.data.u.size() != n || e.reference.size() != n || (!e.injection.empty() && e.injection.size() != n))
+    throw Error(e.data.source, "the command, reference and injection are not all as long as the output");
 }
 
 // The controller's matrices without their zeros (a firmware's PID has a few dozen entries of its 13 x
@@ -202,6 +205,20 @@ class ClosedLoopProblem : public NormalEquationProblem {
           if (Bz) (*Bz)(ga, map[static_cast<std::size_t>(c)]) += b(a, c);
         }
       }
+    }
+    return cost;
+  }
+
+  // The cost 0.5 |y - yhat|^2 at x, simulated in doubles (what ranking the starts needs; a Jet pass
+  // would carry the derivatives too).
+  double Cost(const Eigen::VectorXd& x) const {
+    const M m = M::Unpack(x.data(), x(NP));
+    double cost = 0;
+    for (std::size_t j = 0; j < ex_.size(); ++j) {
+      const double* nu = x.data() + NP + 1 + static_cast<int>(j) * ne_;
+      const std::vector<double>& y = ex_[j].data.y;
+      RunLoop<S>(ex_[j], Of(j), m, x(NP), nu,
+                 [&](std::size_t k, double yhat, double) { cost += 0.5 * (yhat - y[k]) * (yhat - y[k]); });
     }
     return cost;
   }
@@ -380,9 +397,7 @@ ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const std::vec
     for (std::size_t i = 0; i < starts.size(); ++i) {
       Eigen::VectorXd x = vector_of(pr, recs, starts[i]);
       if (!x.allFinite()) continue;
-      Eigen::MatrixXd H0;
-      Eigen::VectorXd g0;
-      const double cost = pr.Linearize(x, &H0, &g0);
+      const double cost = pr.Cost(x);
       if (std::isfinite(cost)) ranked.push_back({cost, i, std::move(x)});
     }
     std::stable_sort(ranked.begin(), ranked.end(),
@@ -565,16 +580,12 @@ ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experime
   if (experiments.empty()) throw Error("no closed-loop records to fit");
   if (controllers.size() != 1 && controllers.size() != experiments.size())
     throw Error("internal: one controller per closed-loop record, or one for all");
-  const auto& controller = controllers;
   for (std::size_t j = 0; j < experiments.size(); ++j) {
     const ClosedLoopExperiment& e = experiments[j];
     const std::size_t n = e.data.y.size();
     if (std::abs(e.data.h - experiments[0].data.h) > 1e-9 * e.data.h)
       throw Error(e.data.source, "the records are not all at one sample rate");
-    Substeps(e,
-             controllers.size() == 1 ? controllers[0] : controllers[j]);  // whole loops a sample, or an error
-    if (e.data.u.size() != n || e.reference.size() != n || (!e.injection.empty() && e.injection.size() != n))
-      throw Error(e.data.source, "the command, reference and injection are not all as long as the output");
+    CheckRecord(e, controllers.size() == 1 ? controllers[0] : controllers[j]);
     if (n < 20) throw Error(e.data.source, "too few samples for a closed-loop fit");
     RequireCompleteSamples(e.data);
     for (const auto& [v, name] :
@@ -590,14 +601,19 @@ ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experime
   ModelStructure s = structure;
   s.zero_order_hold = true;  // the controller holds its command over the loop
   const auto ofKind = [&](ProcessStructure p) { return ProcessKind(p) == s.kind; };
-  if (ofKind(ProcessStructure::kP1)) return Fit<ProcessStructure::kP1>(experiments, controller, s, options);
-  if (ofKind(ProcessStructure::kP2)) return Fit<ProcessStructure::kP2>(experiments, controller, s, options);
-  if (ofKind(ProcessStructure::kP3)) return Fit<ProcessStructure::kP3>(experiments, controller, s, options);
-  if (ofKind(ProcessStructure::kP1I)) return Fit<ProcessStructure::kP1I>(experiments, controller, s, options);
-  if (ofKind(ProcessStructure::kP2I)) return Fit<ProcessStructure::kP2I>(experiments, controller, s, options);
-  if (ofKind(ProcessStructure::kP0I)) return Fit<ProcessStructure::kP0I>(experiments, controller, s, options);
-  if (ofKind(ProcessStructure::kP2U)) return Fit<ProcessStructure::kP2U>(experiments, controller, s, options);
-  if (ofKind(ProcessStructure::kP2Z)) return Fit<ProcessStructure::kP2Z>(experiments, controller, s, options);
+  if (ofKind(ProcessStructure::kP1)) return Fit<ProcessStructure::kP1>(experiments, controllers, s, options);
+  if (ofKind(ProcessStructure::kP2)) return Fit<ProcessStructure::kP2>(experiments, controllers, s, options);
+  if (ofKind(ProcessStructure::kP3)) return Fit<ProcessStructure::kP3>(experiments, controllers, s, options);
+  if (ofKind(ProcessStructure::kP1I))
+    return Fit<ProcessStructure::kP1I>(experiments, controllers, s, options);
+  if (ofKind(ProcessStructure::kP2I))
+    return Fit<ProcessStructure::kP2I>(experiments, controllers, s, options);
+  if (ofKind(ProcessStructure::kP0I))
+    return Fit<ProcessStructure::kP0I>(experiments, controllers, s, options);
+  if (ofKind(ProcessStructure::kP2U))
+    return Fit<ProcessStructure::kP2U>(experiments, controllers, s, options);
+  if (ofKind(ProcessStructure::kP2Z))
+    return Fit<ProcessStructure::kP2Z>(experiments, controllers, s, options);
   throw Error(
       "the closed-loop fit takes a process model with a lag or an integrator (P1, P2, P3, P1I, P2I, P0I, "
       "P2U, "
@@ -626,10 +642,7 @@ ClosedLoopSimulation SimulateClosedLoopWithEstimatedInitialState(const ClosedLoo
                                                                  const LinearLoopController& controller,
                                                                  const ProcessModel& model,
                                                                  std::vector<double>* free_initial) {
-  Substeps(e, controller);
-  const std::size_t n = e.data.y.size();
-  if (e.data.u.size() != n || e.reference.size() != n || (!e.injection.empty() && e.injection.size() != n))
-    throw Error(e.data.source, "the command, reference and injection are not all as long as the output");
+  CheckRecord(e, controller);
   std::optional<ClosedLoopSimulation> out;
   std::visit(
       [&](const auto& m) {
@@ -642,39 +655,6 @@ ClosedLoopSimulation SimulateClosedLoopWithEstimatedInitialState(const ClosedLoo
       Reduced(model));
   if (!out) throw Error("the closed loop is simulated with a process model with a lag or an integrator");
   return *out;
-}
-
-ClosedLoopSimulation SimulateClosedLoop(const ClosedLoopExperiment& e, const LinearLoopController& controller,
-                                        const ProcessModel& model, const std::vector<double>& free_initial,
-                                        const std::vector<double>& plant_initial) {
-  ClosedLoopSimulation out;
-  const bool done = std::visit(
-      [&](const auto& m) {
-        using M = std::decay_t<decltype(m)>;
-        if constexpr (requires { M::kStructure; }) {
-          constexpr ProcessStructure S = M::kStructure;
-          if constexpr (S == ProcessStructure::kP0) {
-            return false;
-          } else {
-            std::vector<double> nu;
-            nu.insert(nu.end(), free_initial.begin(), free_initial.end());
-            nu.insert(nu.end(), plant_initial.begin(), plant_initial.end());
-            if (static_cast<int>(free_initial.size()) != controller.free_states() ||
-                static_cast<int>(plant_initial.size()) != M::kStates)
-              throw Error("internal: the closed loop's initial states do not match the model and controller");
-            RunLoop<S>(e, controller, m, m.Td, nu.data(), [&](std::size_t, double yhat, double u) {
-              out.y.push_back(yhat);
-              out.u.push_back(u);
-            });
-            return true;
-          }
-        } else {
-          return false;
-        }
-      },
-      model);
-  if (!done) throw Error("the closed loop is simulated with a process model with a lag or an integrator");
-  return out;
 }
 
 }  // namespace crossid

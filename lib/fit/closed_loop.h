@@ -70,15 +70,10 @@ ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experime
                                const std::vector<LinearLoopController>& controllers,
                                const ModelStructure& structure, const FitOptions& options);
 
-/// The loop simulated with the plant `model` (its delay included) from each record's reference and
-/// injection, with the given free initial states and plant initial state: the output
-/// and the command. What FitClosedLoop's residual is made of, for checks and the report.
+/// The loop simulated: the output and the command per sample (what FitClosedLoop's residual is made of).
 struct ClosedLoopSimulation {
   std::vector<double> y, u;
 };
-ClosedLoopSimulation SimulateClosedLoop(const ClosedLoopExperiment& e, const LinearLoopController& controller,
-                                        const ProcessModel& model, const std::vector<double>& free_initial,
-                                        const std::vector<double>& plant_initial);
 
 /// The residual tests' reading of a closed-loop fit or validation, whose excitation is external to the
 /// loop (a reference, an injected sweep): what they take for feedback there (the excitation correlating
