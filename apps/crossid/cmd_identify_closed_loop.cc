@@ -45,8 +45,11 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
   ClosedLoopSignals signals;
   std::vector<LinearLoopController> controllers;
   std::vector<std::pair<std::string, double>> loop_rate;  // the first log's ArduPilot parameters
+  // Only the channels the loop reads are parsed (a 10-minute log's other columns cost most of the read).
+  const std::vector<std::string> columns =
+      ClosedLoopChannelsRead(job.spec, eo, setpoint_option, injection_option);
   for (const std::string& path : logs) {
-    LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0, {});
+    LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0, columns);
     // An ArduPilot SystemID sweep of this axis's mixer: its chirp is the injection, unless told.
     signals = ClosedLoopSignalsOf(in.data, job.spec, setpoint_option, injection_option);
     std::vector<std::string> needed = ChannelsNeeded(job.spec, eo);

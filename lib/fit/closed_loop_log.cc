@@ -60,6 +60,19 @@ ClosedLoopSignals ClosedLoopSignalsOf(const Dataset& log, const ModelSpec& spec,
   return s;
 }
 
+std::vector<std::string> ClosedLoopChannelsRead(const ModelSpec& spec, const ExperimentOptions& options,
+                                                const std::optional<std::string>& setpoint,
+                                                const std::optional<std::string>& injection) {
+  static const char* const kSetpoint[] = {"sp_p", "sp_q", "sp_r"};
+  std::vector<std::string> out = ChannelsRead(spec, options);
+  const int axis = ProcessAxis(spec.input, spec.output);
+  if (setpoint) out.push_back(*setpoint);
+  if (!setpoint && axis >= 0) out.push_back(kSetpoint[axis]);
+  out.push_back(injection && *injection != "none" ? *injection : "sid_targ");
+  for (const char* throttle : {"sp_thrust", "uth"}) out.emplace_back(throttle);  // LogLoopController's
+  return out;
+}
+
 ClosedLoopExperiment MakeClosedLoopExperiment(const Dataset& log, const ModelSpec& spec,
                                               const ExperimentOptions& options, const ClosedLoopSignals& s) {
   ClosedLoopExperiment e;

@@ -37,6 +37,14 @@ ClosedLoopSignals ClosedLoopSignalsOf(const Dataset& log, const ModelSpec& spec,
                                       const std::optional<std::string>& setpoint,
                                       const std::optional<std::string>& injection);
 
+/// The channels a closed-loop record of `spec` reads of a log (ChannelsRead's, the setpoint as given or
+/// the axis's rate target, the injection as given or sid_targ, and the throttles Betaflight's operating
+/// point reads): a log read with only these (LogReadOptions::columns) gives the same record. Names the
+/// log lacks are left for the caller to report.
+std::vector<std::string> ClosedLoopChannelsRead(const ModelSpec& spec, const ExperimentOptions& options,
+                                                const std::optional<std::string>& setpoint,
+                                                const std::optional<std::string>& injection);
+
 /// The record: MakeExperiment's, with the reference and injection cut and shifted as its input.
 ClosedLoopExperiment MakeClosedLoopExperiment(const Dataset& log, const ModelSpec& spec,
                                               const ExperimentOptions& options, const ClosedLoopSignals& s);

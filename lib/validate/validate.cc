@@ -190,13 +190,10 @@ std::vector<std::string> WithChannelsOf(std::vector<std::string> out,
       out.push_back(c);
   for (const ModelSpec& p : o.processes) {
     for (const std::string& c : ChannelsRead(p, ExperimentOptionsOf(p, o))) out.push_back(c);
-    if (o.closed_loop) {  // the loop's signals (a channel the log lacks is named when it is needed)
-      static const char* const kSetpoint[] = {"sp_p", "sp_q", "sp_r"};
-      const int axis = ProcessAxis(p.input, p.output);
-      if (o.setpoint) out.push_back(*o.setpoint);
-      if (!o.setpoint && axis >= 0) out.push_back(kSetpoint[axis]);
-      out.push_back(o.injection && *o.injection != "none" ? *o.injection : "sid_targ");
-    }
+    if (o.closed_loop)  // the loop's signals (a channel the log lacks is named when it is needed)
+      for (const std::string& c :
+           ClosedLoopChannelsRead(p, ExperimentOptionsOf(p, o), o.setpoint, o.injection))
+        out.push_back(c);
   }
   if (o.full_model) {
     out.insert(out.end(), kFullModelInputs.begin(), kFullModelInputs.end());
