@@ -97,6 +97,11 @@ endif()
 crossid_library(flight SOURCES flight/gyro_plant.cc flight/environment.cc flight/control.cc flight/simulator.cc
   DEPS crossid::dataset crossid::model crossid::vehicle crossid::excitation Eigen3::Eigen PRIVATE_DEPS fmt::fmt)
 
+# The flight core flying identified process models through a flight's own controller: the closed-loop
+# fit's simulation (so Ceres, kept out of crossid::flight) and the rigid body's rotation.
+crossid_library(flight_process SOURCES flight/process_flight.cc
+  DEPS crossid::fit crossid::controller Eigen3::Eigen PRIVATE_DEPS fmt::fmt)
+
 # Validation: models against flights, residual tests, the full-model check, a verdict.
 crossid_library(validate SOURCES validate/validate.cc
   DEPS crossid::fit crossid::flight crossid::vehicle crossid::log PRIVATE_DEPS fmt::fmt)

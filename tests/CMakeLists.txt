@@ -22,7 +22,7 @@ if(NOT CROSSID_PARSERS_ONLY)
   gtest_discover_tests(crossid_fit_tests DISCOVERY_TIMEOUT 60)
 
   add_executable(crossid_closed_loop_tests unit/closed_loop_test.cc)
-  target_link_libraries(crossid_closed_loop_tests PRIVATE crossid::fit crossid::frequency crossid::controller GTest::gtest_main)
+  target_link_libraries(crossid_closed_loop_tests PRIVATE crossid::flight_process crossid::fit crossid::frequency crossid::controller GTest::gtest_main)
   gtest_discover_tests(crossid_closed_loop_tests DISCOVERY_TIMEOUT 60)
 
   add_executable(crossid_flight_tests unit/flight_test.cc unit/model_test.cc)

@@ -4,6 +4,6 @@ add_executable(crossid main.cc cli.cc cmd_info.cc cmd_preprocess.cc cmd_segment.
   cmd_import.cc cmd_serial.cc cmd_frf.cc cmd_dataflash.cc cmd_step.cc cmd_margins.cc cmd_controller.cc cmd_controller_ardupilot.cc)
 target_compile_definitions(crossid PRIVATE CROSSID_VERSION="${PROJECT_VERSION}")
 target_link_libraries(crossid PRIVATE crossid::log crossid::vehicle crossid::preprocess
-  crossid::excitation crossid::fit crossid::frequency crossid::flight crossid::validate crossid::report crossid::ground crossid::importers crossid::serial crossid::dataflash crossid::blackbox crossid::controller Boost::program_options fmt::fmt
+  crossid::excitation crossid::fit crossid::frequency crossid::flight crossid::flight_process crossid::validate crossid::report crossid::ground crossid::importers crossid::serial crossid::dataflash crossid::blackbox crossid::controller Boost::program_options fmt::fmt
   nlohmann_json::nlohmann_json)
 install(TARGETS crossid RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1078,6 +1078,11 @@ TEST(CliSystemId, TheClosedLoopRouteThroughTheLogsController) {
   r = Crossid("simulate -p " + v + " --process mixer_roll --like " + sweep + " --setpoint ref_phi -o " + sim);
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("fit to the flight's sid_p 98.5 %"), std::string::npos) << r.out;
+  // Its roll integrated into the attitude follows the flight's ATT.Roll; pitch and yaw held at the flight's.
+  EXPECT_NE(r.out.find("attitude integrated from the body rates (q, r held at the flight's); fit to the "
+                       "flight's phi 98.7 %"),
+            std::string::npos)
+      << r.out;
   r = Crossid("margins " + sim + " --plant-input ctl_roll --injection sid_targ --json");
   ASSERT_EQ(r.status, 0) << r.err;
   const auto sm = nlohmann::json::parse(r.out)["margins"];
@@ -1283,6 +1288,34 @@ TEST(CliBlackbox, TheClosedLoopFitThroughBetaflightsPid) {
     const auto m = nlohmann::json::parse(r.out)["models"][0];
     EXPECT_TRUE(m["pass"].get<bool>()) << log;
     EXPECT_GT(m["fit"].get<double>(), m["attainable_fit"].get<double>() - 1) << log;
+    if (std::string(log) == "bf1.log") {
+      // The flight core flies it with its controller and log 1's sticks: the simulation validate compares.
+      const std::string sim = dir.File("fly1.log");
+      const CmdResult f = Crossid("simulate -p " + v + " --process roll --like " + dir.File(log) +
+                                  " --range " + range + " -o " + sim);
+      ASSERT_EQ(f.status, 0) << f.err;
+      EXPECT_NE(f.out.find(fmt::format("fit to the flight's p {:.1f} %", m["fit"].get<double>())),
+                std::string::npos)
+          << f.out;
+      EXPECT_NE(f.out.find(
+                    "attitude integrated from the body rates (q, r held at the flight's); the flight logs no "
+                    "attitude to compare"),
+                std::string::npos)
+          << f.out;
+      const std::string flown = crossid::test::ReadText(sim);
+      EXPECT_NE(flown.find("p_logged"), std::string::npos);
+      EXPECT_NE(flown.find("phi"), std::string::npos);
+      const CmdResult twice =
+          Crossid("simulate -p " + v + " --process roll,roll --like " + dir.File(log) + " -o " + sim);
+      EXPECT_EQ(twice.status, 1);
+      EXPECT_NE(twice.err.find("process.roll and process.roll are both models of the roll rate"),
+                std::string::npos)
+          << twice.err;
+      EXPECT_EQ(Crossid("simulate -p " + v + " --process roll,roll --setpoint sp_p --like " + dir.File(log) +
+                        " -o " + sim)
+                    .status,
+                2);
+    }
   }
   r = Crossid(
       "identify process " + dir.File("bf3.log") +

@@ -12,7 +12,9 @@
 #include <numbers>
 #include <random>
 
+#include "common/error.h"
 #include "controller/ardupilot_rate.h"
+#include "flight/process_flight.h"
 #include "frequency/fit.h"
 
 namespace crossid {
@@ -434,6 +436,124 @@ TEST(ClosedLoopFit, FrequencyDomainThroughTheReference) {
   EXPECT_GT(median(k_direct), 2 * tr.K);  // the direct response's bias
   for (int j = 0; j < 3; ++j) EXPECT_GE(inside[j], runs * 3 / 4) << "parameter " << j << ": " << inside[j];
   EXPECT_GE(inside[3], runs * 7 / 8) << "Td: " << inside[3];
+}
+
+}  // namespace
+}  // namespace crossid
+
+namespace crossid {
+namespace {
+
+// The flight core's rotation for process-model flights (flight/process_flight.h): the Euler angles and
+// the quaternion agree both ways, a rate of fixed direction is integrated exactly, and varying rates as
+// a fine Runge-Kutta integration of q' = q (0, w) / 2 with the rates linear between samples does.
+TEST(ProcessFlight, TheKinematicsAreTheRigidBodys) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (int i = 0; i < 50; ++i) {
+    const Eigen::Vector3d e(3 * u(rng), 1.5 * u(rng), 3 * u(rng));
+    EXPECT_LT((EulerOf(QuaternionOf(e)) - e).norm(), 1e-12) << e.transpose();
+  }
+  const double h = 0.01;
+  const std::size_t n = 301;
+  {
+    const Eigen::Vector3d w = Eigen::Vector3d(0.3, -0.2, 0.5);
+    std::array<std::vector<double>, 3> rate;
+    for (int j = 0; j < 3; ++j) rate[static_cast<std::size_t>(j)].assign(n, w(j));
+    const Eigen::Vector3d start(0.1, 0.2, -0.3);
+    const auto att = IntegrateAttitude(rate, h, start);
+    const double T = static_cast<double>(n - 1) * h;
+    const Eigen::Quaterniond exact =
+        QuaternionOf(start) * Eigen::Quaterniond(Eigen::AngleAxisd(w.norm() * T, w.normalized()));
+    const Eigen::Vector3d e = EulerOf(exact);
+    for (int j = 0; j < 3; ++j) EXPECT_NEAR(att[static_cast<std::size_t>(j)].back(), e(j), 1e-12);
+  }
+  std::array<std::vector<double>, 3> rate;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double t = static_cast<double>(k) * h;
+    rate[0].push_back(2 * std::sin(3 * t));  // a flip's worth of roll, a coning pitch and yaw
+    rate[1].push_back(1.5 * std::cos(3 * t));
+    rate[2].push_back(0.5 + 0.3 * t);
+  }
+  const auto att = IntegrateAttitude(rate, h, Eigen::Vector3d::Zero());
+  Eigen::Vector4d q(1, 0, 0, 0);  // w x y z
+  const auto deriv = [](const Eigen::Vector4d& q, const Eigen::Vector3d& w) {
+    const Eigen::Quaterniond a(q(0), q(1), q(2), q(3)), b(0, w(0), w(1), w(2));
+    const Eigen::Quaterniond d = a * b;
+    return Eigen::Vector4d(0.5 * d.w(), 0.5 * d.x(), 0.5 * d.y(), 0.5 * d.z());
+  };
+  double worst = 0;
+  const int sub = 100;
+  for (std::size_t k = 1; k < n; ++k) {
+    const Eigen::Vector3d w0(rate[0][k - 1], rate[1][k - 1], rate[2][k - 1]),
+        w1(rate[0][k], rate[1][k], rate[2][k]);
+    const auto w = [&](double s) { return w0 + s * (w1 - w0); };
+    for (int i = 0; i < sub; ++i) {
+      const double s = static_cast<double>(i) / sub, ds = 1.0 / sub, dt = h / sub;
+      const Eigen::Vector4d k1 = deriv(q, w(s)), k2 = deriv(q + dt / 2 * k1, w(s + ds / 2)),
+                            k3 = deriv(q + dt / 2 * k2, w(s + ds / 2)), k4 = deriv(q + dt * k3, w(s + ds));
+      q += dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
+    }
+    q.normalize();
+    const Eigen::Vector3d e = EulerOf(Eigen::Quaterniond(q(0), q(1), q(2), q(3)));
+    for (int j = 0; j < 3; ++j)
+      worst = std::max(
+          worst, std::abs(std::remainder(att[static_cast<std::size_t>(j)][k] - e(j), 2 * std::numbers::pi)));
+  }
+  EXPECT_LT(worst, 1e-7);
+}
+
+// A process model flown by the flight core through the flight's controller: each axis is the closed-loop
+// simulation validate runs, its rate integrated into the attitude with the held axes' rates; the flight's
+// own roll attitude (the integral of its true rate) is followed; what cannot be flown is refused.
+TEST(ProcessFlight, FliesTheModelThroughTheFlightsController) {
+  const Truth tr;
+  const ArduPilotRateGains g = HighGain();
+  ProcessP2<> truth;
+  truth.K = tr.K;
+  truth.Tp1 = tr.Tp1;
+  truth.Tp2 = tr.Tp2;
+  truth.Td = tr.Td;
+  ProcessAxisFlight roll;
+  roll.axis = 0;
+  roll.name = "roll";
+  roll.experiment = Flight(tr, g, 21, Weather{}, false, 10);
+  roll.controller = ArduPilotRateLoop(g, roll.experiment.data.h, false);
+  roll.model = truth;
+  const std::size_t n = roll.experiment.data.y.size();
+  std::array<std::vector<double>, 3> held;
+  held[1].assign(n, 0.0);  // pitch held level, yaw not logged
+  const ProcessFlight f = FlyProcessModels({roll}, held, Eigen::Vector3d(0.05, 0, 0));
+  ASSERT_EQ(f.samples, n);
+  const ClosedLoopSimulation alone =
+      SimulateClosedLoopWithEstimatedInitialState(roll.experiment, roll.controller, truth);
+  EXPECT_EQ(f.axes[0].y, alone.y);
+  EXPECT_EQ(f.axes[0].u, alone.u);
+  EXPECT_GT(FitPercent(roll.experiment.data.y, f.axes[0].y), 95);
+  // The roll attitude: the logged rate's running integral (its gyro noise integrates to 0.4 mrad).
+  double phi = 0.05, worst = 0;
+  for (std::size_t k = 1; k < n; ++k) {
+    phi += 0.5 * roll.experiment.data.h * (roll.experiment.data.y[k - 1] + roll.experiment.data.y[k]);
+    worst = std::max(worst, std::abs(f.attitude[0][k] - phi));
+    ASSERT_NEAR(f.attitude[1][k], 0, 1e-12);
+  }
+  EXPECT_LT(worst, 0.01);
+  // Refused: two roll models, a record on another grid, a held rate too short.
+  ProcessAxisFlight again = roll;
+  again.name = "roll2";
+  EXPECT_THROW(FlyProcessModels({roll, again}, held, Eigen::Vector3d::Zero()), Error);
+  ProcessAxisFlight pitch = roll;
+  pitch.axis = 1;
+  pitch.name = "pitch";
+  pitch.experiment.data.t0 += roll.experiment.data.h;
+  try {
+    FlyProcessModels({roll, pitch}, {}, Eigen::Vector3d::Zero());
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("process.pitch's record"), std::string::npos) << e.what();
+  }
+  held[1].resize(n / 2);
+  EXPECT_THROW(FlyProcessModels({roll}, held, Eigen::Vector3d::Zero()), Error);
 }
 
 }  // namespace
