@@ -7,6 +7,7 @@
 #include <cstdlib>
 
 #include "common/error.h"
+#include "controller/px4_rate.h"
 
 namespace crossid {
 
@@ -126,9 +127,30 @@ LinearLoopController LogLoopController(const Dataset& log, const ModelSpec& spec
     const double mixer = MedianOf(log, "sp_thrust", 0.5), rc = 1500 + 500 * MedianOf(log, "uth", 0.0);
     return BetaflightRateLoop(c, axis, mixer, rc);
   }
+  const std::vector<std::pair<std::string, double>> px4 = Px4ParametersOfHeader(md);
+  if (!px4.empty()) {
+    const Px4RateGains g = Px4RateGainsFromParameters(px4, axis, log.source());
+    // The loop at the gyro's rate (IMU_GYRO_RATEMAX) where the log's interval is a whole number of its
+    // loops; else at the log's interval (a log imported at the loop's rate, --rate, runs it as flown).
+    const double loops = g.loop_hz * h;
+    if (g.loop_hz > 0 && loops >= 1.5 && std::abs(loops - std::round(loops)) < 1e-6) {
+      LinearLoopController c = Px4RateLoop(g, 1 / g.loop_hz, s.attitude_loop());
+      c.description += fmt::format(", at {:g} Hz", g.loop_hz);
+      return c;
+    }
+    LinearLoopController c = Px4RateLoop(g, h, s.attitude_loop());
+    c.description +=
+        g.loop_hz > 0
+            ? fmt::format(
+                  ", at the log's {:.4g} Hz (the firmware's {:g} Hz is not a whole number of loops a sample)",
+                  1 / h, g.loop_hz)
+            : fmt::format(", at the log's {:.4g} Hz", 1 / h);
+    return c;
+  }
   throw Error(log.source(),
               "the log carries no controller crossid models: ArduPilot's ATC_ parameters (crossid "
-              "import of a DataFlash log) or Betaflight 4.2's header (of a blackbox log)");
+              "import of a DataFlash log), Betaflight 4.2's header (of a blackbox log) or PX4's MC_ "
+              "parameters (of a ULog, or ulog2csv files with their parameters.octave)");
 }
 
 }  // namespace crossid

@@ -17,6 +17,7 @@
 #include "common/limits.h"
 #include "common/numbers.h"
 #include "controller/betaflight_rate.h"
+#include "controller/px4_rate.h"
 #include "dataflash/dataflash.h"
 #include "ulog/ulog.h"
 
@@ -299,6 +300,9 @@ Dataset FromPx4(std::map<std::string, Source> topics, const std::map<std::string
   d.metadata().Set("source_format", "px4");
   d.metadata().Set("t0_us", FormatMicroseconds(t0 * 1e6));
   d.metadata().Set("note", "imported from " + name + " (crossid import; docs/import.md)");
+  // The rate and attitude controllers' parameters (the closed-loop fit's controller, controller/px4_rate.h).
+  for (const auto& [k, v] : params)
+    if (IsPx4ControllerParameter(k)) d.metadata().Set("px4_" + k, FormatDouble(v));
   return d;
 }
 
@@ -1101,6 +1105,46 @@ bool IsForeignLog(const std::string& path) {
          (b.size() > 7 && b.substr(b.size() - 7) == ".csv.gz");
 }
 
+namespace {
+Dataset ImportCsvs(const std::vector<std::string>& files, std::map<std::string, double> params,
+                   const ImportOptions& o);
+
+// pyulog's `ulog_params -o octave` file: "# name NAME", "# type: scalar", the value, a blank line.
+bool IsOctaveParameters(const std::string& path) {
+  std::ifstream in(path);
+  std::string line;
+  return std::getline(in, line) && line.rfind("# name ", 0) == 0;
+}
+
+void ReadOctaveParameters(const std::string& path, std::map<std::string, double>* params) {
+  std::ifstream in(path);
+  if (!in) throw Error(path, "cannot be read");
+  std::string line, name;
+  std::size_t number = 0, name_line = 0;
+  bool scalar = false;
+  while (std::getline(in, line)) {
+    ++number;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.rfind("# name ", 0) == 0) {
+      name = line.substr(7);
+      name_line = number;
+      scalar = false;
+    } else if (line == "# type: scalar") {
+      scalar = true;
+    } else if (!line.empty() && line[0] != '#' && !name.empty()) {
+      if (!scalar) throw Error(path, number, fmt::format("{} (line {}) is not a scalar", name, name_line));
+      char* end = nullptr;
+      const double v = std::strtod(line.c_str(), &end);
+      if (end == line.c_str() || *end != '\0')
+        throw Error(path, number, fmt::format("{}'s value {} is not a number", name, QuoteForMessage(line)));
+      (*params)[name] = v;
+      name.clear();
+    }
+  }
+  if (params->empty()) throw Error(path, "holds no parameter (pyulog's ulog_params -o octave output)");
+}
+}  // namespace
+
 Dataset ImportFlight(const std::vector<std::string>& files, const ImportOptions& o) {
   if (files.empty()) throw Error("give at least one file to import");
   const std::string& first = files.front();
@@ -1137,7 +1181,24 @@ Dataset ImportFlight(const std::vector<std::string>& files, const ImportOptions&
     if (!warnings.empty()) d.metadata().Set("import_warning", warnings);
     return d;
   }
-  // CSV: Betaflight's one file, or PX4's one file per topic.
+  // CSV: Betaflight's one file, or PX4's one file per topic (with pyulog's `ulog_params -o octave` output
+  // of the log's parameters beside them, when given).
+  std::map<std::string, double> params;
+  std::vector<std::string> csvs;
+  for (const auto& f : files) {
+    if (IsOctaveParameters(f))
+      ReadOctaveParameters(f, &params);
+    else
+      csvs.push_back(f);
+  }
+  if (csvs.empty()) throw Error(first, "a parameter file alone: give the topics' ulog2csv files beside it");
+  return ImportCsvs(csvs, std::move(params), o);
+}
+
+namespace {
+Dataset ImportCsvs(const std::vector<std::string>& files, std::map<std::string, double> params,
+                   const ImportOptions& o) {
+  const std::string& first = files.front();
   CsvOptions co;
   co.allow_text_columns = true;  // blackbox_decode's flag columns hold names
   std::vector<CsvTable> tables;
@@ -1150,10 +1211,11 @@ Dataset ImportFlight(const std::vector<std::string>& files, const ImportOptions&
       o.profile == ImportProfile::kBetaflight || (o.profile == ImportProfile::kAuto && has_time(tables[0]));
   if (bf) {
     if (files.size() > 1) throw Error(files[1], "give one blackbox_decode CSV (one log)");
+    if (!params.empty())
+      throw Error(first, "a PX4 parameter file (parameters.octave) given with a blackbox_decode CSV");
     return Tidy(FromBetaflight(std::move(tables[0]), first, o));
   }
   std::map<std::string, Source> topics;
-  std::map<std::string, double> params;
   const std::vector<CsvTopic> names = TopicsOfCsvs(files);
   std::string notes;
   for (std::size_t i = 0; i < files.size(); ++i) {
@@ -1175,6 +1237,7 @@ Dataset ImportFlight(const std::vector<std::string>& files, const ImportOptions&
   if (!notes.empty()) d.metadata().Set("import_note", notes);
   return d;
 }
+}  // namespace
 
 std::vector<SystemIdSweep> SystemIdSweeps(const std::string& path) { return Sweeps(ReadDataflash(path)); }
 

@@ -1951,3 +1951,36 @@ TEST(CliSegment, FindsEverySweepOfTheBundledFlights) {
 }
 
 }  // namespace
+
+// A PX4 flight of 2016 through its own rate controller (docs/closed-loop.md): the S250AQ's ACRO stretch,
+// pyulog's CSVs with their parameters.octave, the loop at the 250 Hz the firmware ran it. The closed-loop
+// fit follows the rate (68 %, where the direct method's 19.6 %), and names why it is not usable: the
+// logged command at 47 Hz and the rate at 92 Hz, TPA, a model error of 15 % of the output.
+TEST(CliPx4, TheClosedLoopFitThroughPx4sRateController) {
+  const std::string d =
+      crossid::test::SharedDir() + "/data/real/kd0aij-impulse-response/sample_ulogs/S250AQ/2016-12-05/log002";
+  if (!std::ifstream(d + "/parameters.octave").good())
+    GTEST_SKIP() << d << " is absent (../shared not beside the repository)";
+  crossid::test::TempDir dir;
+  std::string files;
+  for (const char* t :
+       {"actuator_controls_0_0", "vehicle_attitude_0", "vehicle_rates_setpoint_0", "vehicle_status_0"})
+    files += fmt::format(" {}/log002_{}.csv", d, t);
+  const std::string log = dir.File("s250aq.log");
+  CmdResult r = Crossid("import" + files + " " + d + "/parameters.octave --rate 250 -o " + log);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(crossid::test::ReadText(log).find("# px4_MC_ROLLRATE_P: 0.0500000007451"), std::string::npos);
+  r = Crossid(
+      "identify process " + log +
+      " --input ctl_roll --output p --structure P1DI --closed-loop --range 67:100 --name roll --json -p " +
+      dir.File("v.yaml"));
+  ASSERT_EQ(r.status, 3) << r.err;  // fitted, not usable, not written
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_NE(j["closed_loop"]["controller"].get<std::string>().find(
+                "PX4 rate controller roll: P 0.05 I 0.05 D 0.002 FF 0 K 1 (parallel)"),
+            std::string::npos)
+      << j["closed_loop"]["controller"];
+  EXPECT_GT(j["fit"].get<double>(), 60);
+  EXPECT_LT(j["closed_loop"]["direct"]["fit"].get<double>(), 30);
+  EXPECT_FALSE(j["usable"].get<bool>());
+}

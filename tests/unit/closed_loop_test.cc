@@ -14,6 +14,7 @@
 
 #include "common/error.h"
 #include "controller/ardupilot_rate.h"
+#include "controller/px4_rate.h"
 #include "flight/process_flight.h"
 #include "frequency/fit.h"
 
@@ -164,7 +165,8 @@ struct Weather {
   double turbulence_hz = 2.0;  ///< its bandwidth (a first-order lowpass of white noise)
 };
 ClosedLoopExperiment Flight(const Truth& tr, const ArduPilotRateGains& g, unsigned seed, const Weather& w,
-                            bool injected, double seconds = 30, bool attitude_loop = false) {
+                            bool injected, double seconds = 30, bool attitude_loop = false,
+                            const Px4RateGains* px4 = nullptr) {
   const double h = 0.0025;
   const int sub = 20, n = static_cast<int>(seconds / h);
   const double dt = h / sub;
@@ -179,6 +181,7 @@ ClosedLoopExperiment Flight(const Truth& tr, const ArduPilotRateGains& g, unsign
   double p = 0, m = 0;          // the rate, and the motors' lagged command
   std::vector<double> applied;  // the command per RK4 step, for the delay
   AcPidState s;
+  Px4RateState ps;
   double pilot = 0, attitude = 0, gust = 0;
   const double a = std::exp(-2 * std::numbers::pi * w.turbulence_hz * h);
   for (int k = 0; k < n; ++k) {
@@ -193,7 +196,9 @@ ClosedLoopExperiment Flight(const Truth& tr, const ArduPilotRateGains& g, unsign
     gust = a * gust + std::sqrt(1 - a * a) * w.turbulence * gauss(rng);
     double target = r;
     if (attitude_loop) target = g.angle_P * (r - attitude);  // the attitude: the true rate's integral
-    const double u = StepAcPid(g, h, target, y, false, &s).out + d;
+    const double u =
+        (px4 ? StepPx4Rate(*px4, h, target, y, false, &ps).out : StepAcPid(g, h, target, y, false, &s).out) +
+        d;
     e.data.y.push_back(y);
     e.data.u.push_back(u);
     e.reference.push_back(r);
@@ -554,6 +559,158 @@ TEST(ProcessFlight, FliesTheModelThroughTheFlightsController) {
   }
   held[1].resize(n / 2);
   EXPECT_THROW(FlyProcessModels({roll}, held, Eigen::Vector3d::Zero()), Error);
+}
+
+}  // namespace
+}  // namespace crossid
+
+namespace crossid {
+namespace {
+
+// PX4's rate controller (controller/px4_rate.h): its parameters, one loop by hand, its linear form, and
+// the bare plant recovered through it from a seeded closed-loop flight.
+TEST(Px4Rate, ReadsTheGainsAndNamesWhatIsAbsent) {
+  const std::vector<std::pair<std::string, double>> params{
+      {"MC_PITCHRATE_P", 0.15}, {"MC_PITCHRATE_I", 0.2},  {"MC_PITCHRATE_D", 0.003},
+      {"MC_PITCHRATE_K", 1.5},  {"MC_PR_INT_LIM", 0.3},   {"IMU_DGYRO_CUTOFF", 30},
+      {"MC_PITCH_P", 6.5},      {"IMU_GYRO_RATEMAX", 400}};
+  const Px4RateGains g = Px4RateGainsFromParameters(params, 1, "a.ulg");
+  EXPECT_DOUBLE_EQ(g.P, 0.15);
+  EXPECT_DOUBLE_EQ(g.K, 1.5);
+  EXPECT_DOUBLE_EQ(g.int_lim, 0.3);
+  EXPECT_DOUBLE_EQ(g.dgyro_cutoff_hz, 30);
+  EXPECT_DOUBLE_EQ(g.angle_P, 6.5);
+  EXPECT_DOUBLE_EQ(g.loop_hz, 400);
+  EXPECT_EQ(g.absent, std::vector<std::string>{"MC_PITCHRATE_FF"});
+  EXPECT_NE(
+      g.Describe().find("PX4 rate controller pitch: P 0.15 I 0.2 D 0.003 FF 0 K 1.5 (ideal), INT_LIM 0.3, "
+                        "D lowpass 30 Hz; MC_PITCH_P 6.5"),
+      std::string::npos)
+      << g.Describe();
+  // The firmware of 2016: no K (the parallel form), the D term's lowpass MC_DTERM_CUTOFF or none.
+  const Px4RateGains old = Px4RateGainsFromParameters(
+      {{"MC_ROLLRATE_P", 0.05}, {"MC_ROLLRATE_I", 0.05}, {"MC_ROLLRATE_D", 0.002}, {"MC_DTERM_CUTOFF", 50}},
+      0, "old.csv");
+  EXPECT_DOUBLE_EQ(old.K, 1);
+  EXPECT_DOUBLE_EQ(old.dgyro_cutoff_hz, 50);
+  EXPECT_NE(old.Describe().find("(parallel)"), std::string::npos);
+  try {
+    Px4RateGainsFromParameters(params, 0, "a.ulg");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("a.ulg: the log holds no MC_ROLLRATE_P"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_THROW(Px4RateGainsFromParameters(
+                   {{"MC_ROLLRATE_P", NAN}, {"MC_ROLLRATE_I", 0}, {"MC_ROLLRATE_D", 0}}, 0, "n"),
+               Error);
+  EXPECT_TRUE(IsPx4ControllerParameter("MC_YR_INT_LIM"));
+  EXPECT_FALSE(IsPx4ControllerParameter("MPC_XY_P"));
+}
+
+TEST(Px4Rate, OneLoopByHand) {
+  Px4RateGains g;
+  g.P = 0.15;
+  g.I = 0.2;
+  g.D = 0.003;
+  g.FF = 0.01;
+  g.K = 2;
+  g.int_lim = 0.3;
+  g.dgyro_cutoff_hz = 30;
+  const double dt = 0.0025;
+  Px4RateState s;
+  // The first loop: no derivative, the output before the integrator's update.
+  Px4RateTerms t = StepPx4Rate(g, dt, 1.0, 0.2, false, &s);
+  EXPECT_DOUBLE_EQ(t.P, 2 * 0.15 * 0.8);
+  EXPECT_DOUBLE_EQ(t.I, 0);
+  EXPECT_DOUBLE_EQ(t.D, 0);
+  EXPECT_DOUBLE_EQ(t.FF, 0.01);
+  const double ratio = 0.8 / (400 * std::numbers::pi / 180), i_factor = 1 - ratio * ratio;
+  EXPECT_NEAR(s.integrator, i_factor * 2 * 0.2 * 0.8 * dt, 1e-15);
+  // The second: the derivative through the Butterworth lowpass's first tap, b0 = W^2 / c.
+  const double W = std::tan(std::numbers::pi * 30 * dt), c = 1 + std::sqrt(2.0) * W + W * W;
+  t = StepPx4Rate(g, dt, 1.0, 0.3, false, &s);
+  EXPECT_NEAR(t.accel, W * W / c * (0.1 / dt), 1e-12);
+  EXPECT_NEAR(t.D, -2 * 0.003 * t.accel, 1e-15);
+  // The lowpass has unit gain at DC: a steady ramp's derivative comes out as its slope.
+  for (int k = 0; k < 2000; ++k) t = StepPx4Rate(g, dt, 1.0, 0.3 + 0.5 * dt * (k + 1), true, &s);
+  EXPECT_NEAR(t.accel, 0.5, 1e-9);
+  // The integrator's limit (not in the linear form).
+  s.integrator = 0.29;
+  StepPx4Rate(g, 1.0, 1.0, 0.0, false, &s);
+  EXPECT_DOUBLE_EQ(s.integrator, 0.3);
+  s.integrator = 0.29;
+  StepPx4Rate(g, 1.0, 1.0, 0.0, true, &s);
+  EXPECT_NEAR(s.integrator, 0.29 + 2 * 0.2 * 1.0, 1e-9);
+}
+
+TEST(Px4Rate, TheLinearFormIsTheController) {
+  for (const bool attitude : {false, true}) {
+    Px4RateGains g;
+    g.P = 0.15;
+    g.I = 0.2;
+    g.D = 0.003;
+    g.FF = 0.02;
+    g.K = 1.3;
+    g.dgyro_cutoff_hz = 30;
+    g.angle_P = 6.5;
+    const double h = 0.0025;
+    const LinearLoopController c = Px4RateLoop(g, h, attitude);
+    std::mt19937 rng(7);
+    std::normal_distribution<double> n(0, 0.2);
+    const double i0 = 0.01, att0 = 0.03, r0 = 0.1, y0 = -0.05;
+    Eigen::VectorXd v(2 + c.free_states());
+    if (attitude)
+      v << r0, y0, i0, att0;
+    else
+      v << r0, y0, i0;
+    Eigen::VectorXd x = c.X0 * v;
+    Px4RateState s;
+    s.integrator = i0;
+    double att = att0, last = y0, worst = 0;
+    for (int k = 0; k < 400; ++k) {
+      const double r = k == 0 ? r0 : n(rng), y = k == 0 ? y0 : n(rng);
+      const Eigen::Vector2d in(r, y);
+      const double u = (c.C * x + c.D * in)(0);
+      x = c.A * x + c.B * in;
+      double sp = r;
+      if (attitude) {
+        att += h * 0.5 * (y + last);
+        last = y;
+        sp = g.angle_P * (r - att);
+      }
+      worst = std::max(worst, std::abs(u - StepPx4Rate(g, h, sp, y, true, &s).out));
+    }
+    EXPECT_LT(worst, 1e-9) << attitude;
+  }
+  Px4RateGains none;
+  EXPECT_THROW(Px4RateLoop(none, 0.0025, true), Error);  // no MC_ROLL_P
+}
+
+TEST(Px4Rate, TheClosedLoopFitRecoversThePlantThroughIt) {
+  const Truth tr;
+  Px4RateGains g;
+  g.P = 0.25;
+  g.I = 0.25;
+  g.D = 0.006;
+  g.K = 1;
+  g.int_lim = 5;
+  g.dgyro_cutoff_hz = 40;
+  const ClosedLoopExperiment e = Flight(tr, HighGain(), 13, Gusty(), false, 30, false, &g);
+  const ClosedLoopResult r = FitClosedLoop({e}, Px4RateLoop(g, e.data.h, false), P2D(), FitOptions{});
+  const auto& m = r.fit.Model<ProcessP2<>>();
+  const auto& sd = r.fit.ModelStd<ProcessP2<>>();
+  EXPECT_TRUE(r.fit.IsUsable()) << r.fit.BriefReport();
+  EXPECT_NEAR(m.K, tr.K, 2.5 * sd.K) << r.fit.BriefReport();
+  EXPECT_NEAR(m.Tp1, tr.Tp1, 2.5 * sd.Tp1);
+  EXPECT_NEAR(m.Tp2, tr.Tp2, 2.5 * sd.Tp2);
+  EXPECT_NEAR(m.Td, tr.Td, 2.5 * sd.Td);
+  ASSERT_TRUE(r.direct_fitted);
+  const auto& d = r.direct.Model<ProcessP2<>>();
+  // The direct method's bias: a third of K off, more than 3 of its own standard deviations.
+  EXPECT_GT(std::abs(d.K - tr.K), 0.2 * tr.K);
+  EXPECT_GT(std::abs(d.K - tr.K), 3 * r.direct.ModelStd<ProcessP2<>>().K);
+  EXPECT_GT(r.command_fit_percent, 50);
 }
 
 }  // namespace

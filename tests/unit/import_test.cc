@@ -281,3 +281,47 @@ TEST(Px4Csv, OnChangeTopicsHoldAcrossTheirNormalGaps) {
 
 }  // namespace
 }  // namespace crossid
+
+namespace crossid {
+namespace {
+
+// pyulog's `ulog_params -o octave` beside the topics' CSVs: the rate controllers' parameters kept as
+// `px4_` header lines (what the closed-loop fit reads), the rest left out; every malformed line named.
+TEST(Px4Csv, TheParameterFileBesideTheCsvsGivesTheControllersParameters) {
+  test::TempDir dir;
+  test::WriteText(dir.File("l_vehicle_rates_setpoint_0.csv"), RatesCsv(1e6, 500, 4000, 0.1));
+  test::WriteText(dir.File("l_vehicle_attitude_0.csv"), AttitudeCsv(1e6, 500, 4000, 0, 0));
+  test::WriteText(
+      dir.File("parameters.octave"),
+      "# name MC_ROLLRATE_P\n# type: scalar\n0.0500000007451\n\n# name MC_ROLL_P\n# type: scalar\n7.0\n\n"
+      "# name SYS_AUTOSTART\n# type: scalar\n4009\n");
+  const Dataset d = ImportFlight({dir.File("l_vehicle_rates_setpoint_0.csv"),
+                                  dir.File("l_vehicle_attitude_0.csv"), dir.File("parameters.octave")},
+                                 {});
+  ASSERT_NE(d.metadata().Find("px4_MC_ROLLRATE_P"), nullptr);
+  EXPECT_EQ(*d.metadata().Find("px4_MC_ROLLRATE_P"), "0.0500000007451");
+  EXPECT_EQ(*d.metadata().Find("px4_MC_ROLL_P"), "7");
+  EXPECT_EQ(d.metadata().Find("px4_SYS_AUTOSTART"), nullptr);
+  const auto bad = [&](const std::string& text, const std::string& said) {
+    test::WriteText(dir.File("bad.octave"), text);
+    try {
+      ImportFlight({dir.File("l_vehicle_rates_setpoint_0.csv"), dir.File("bad.octave")}, {});
+      ADD_FAILURE() << said;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(said), std::string::npos) << e.what();
+    }
+  };
+  bad("# name MC_ROLLRATE_P\n# type: scalar\n0.05x\n",
+      "bad.octave:3: MC_ROLLRATE_P's value \"0.05x\" is not a number");
+  bad("# name MC_ROLLRATE_P\n# type: matrix\n1 2\n", "bad.octave:3: MC_ROLLRATE_P (line 1) is not a scalar");
+  bad("# name MC_ROLLRATE_P\n# type: scalar\n", "bad.octave: holds no parameter");
+  try {
+    ImportFlight({dir.File("parameters.octave")}, {});
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("a parameter file alone"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace crossid
