@@ -267,7 +267,9 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
     j["reasons"] = Reasons(ff.problems);
     for (const FrequencyParameter& p : ff.parameters) {
       j["parameters"][p.name] = {{"value", p.value},
-                                 {"std", JsonNumber(p.cramer_rao)},
+                                 {"std", JsonNumber(p.std)},
+                                 {"std_percent", JsonNumber(p.std_percent)},
+                                 {"cramer_rao", JsonNumber(p.cramer_rao)},
                                  {"cramer_rao_percent", JsonNumber(p.cramer_rao_percent)},
                                  {"insensitivity_percent", JsonNumber(p.insensitivity_percent)}};
     }
@@ -302,9 +304,10 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
     const ParameterEstimate* t = nullptr;
     for (const ParameterEstimate& q : td.parameters)
       if (q.name == p.name) t = &q;
-    std::cout << fmt::format("  {:<6} {:>12.6g}  CR {:<10.3g} ({:.1f} %, insensitivity {:.1f} %){}\n", p.name,
-                             p.value, p.cramer_rao, p.cramer_rao_percent, p.insensitivity_percent,
-                             t ? fmt::format("; time domain {:.6g} +- {:.3g}", t->value, t->std) : "");
+    std::cout << fmt::format(
+        "  {:<6} {:>12.6g}  +- {:<10.3g} ({:.1f} %; CR {:.3g}, {:.1f} %, insensitivity {:.1f} %){}\n", p.name,
+        p.value, p.std, p.std_percent, p.cramer_rao, p.cramer_rao_percent, p.insensitivity_percent,
+        t ? fmt::format("; time domain {:.6g} +- {:.3g}", t->value, t->std) : "");
   }
   std::cout << fmt::format("  CIFER cost J = {:.1f} ({}); time-domain fit of the flights {:.1f} %\n", ff.cost,
                            ff.cost > o.max_cost ? fmt::format("above the bar of {:g}", o.max_cost)

@@ -123,13 +123,16 @@ void JudgeFrequencyFit(const FrequencyFitOptions& o, FrequencyFitResult* ff) {
   for (const FrequencyParameter& p : ff->parameters) {
     const auto d = std::find_if(declared.begin(), declared.end(),
                                 [&](const ParameterInfo& i) { return i.name == p.name; });
-    // No Cramer-Rao bound (a singular information matrix) is no determination either.
-    const double bound = std::isfinite(p.cramer_rao) ? p.cramer_rao : std::numeric_limits<double>::infinity();
-    if (d != declared.end() && Undetermined(*d, p.value, bound, o.max_relative_std, ff->hold.interval_s)) {
+    // Judged by the standard deviation the vehicle file would hold (the response's random error through
+    // the fit), which covers the truth, not by CIFER's bound (up to half of it, FrequencyFit.
+    // TheStandardDeviationsCoverTheTruth); none (a singular information matrix) is no determination.
+    const double sd = std::isfinite(p.std) ? p.std : std::numeric_limits<double>::infinity();
+    if (d != declared.end() && Undetermined(*d, p.value, sd, o.max_relative_std, ff->hold.interval_s)) {
       ff->problems.push_back(
           {Kind::kUndetermined,
-           fmt::format("{} is not determined by the response: Cramer-Rao bound {:.1f} % (bar {:g} %)", p.name,
-                       p.cramer_rao_percent, 100 * o.max_relative_std)});
+           fmt::format(
+               "{} is not determined by the response: std {:.1f} % (bar {:g} %; Cramer-Rao bound {:.1f} %)",
+               p.name, p.std_percent, 100 * o.max_relative_std, p.cramer_rao_percent)});
     }
   }
 }
@@ -480,6 +483,52 @@ std::vector<double> Bounds(const ceres::CostFunction& costf, const std::vector<s
   Eigen::MatrixXd C = Eigen::MatrixXd::Constant(np, np, NAN);
   Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod(M);
   if (cod.rank() == np) C = cod.pseudoInverse() * s2;
+  // The standard deviations from the response's own random error (its magnitude's and phase's,
+  // from the coherence and the independent averages: docs/frequency-domain.md), propagated through
+  // the weighted least squares as a sandwich, M^-1 (J^T W Sigma W J) M^-1, with the estimates that lie
+  // within the noise bandwidth of the windows behind them counted as sharing their error: each point's
+  // term weighted by the points per bandwidth there, c_k (the log-spaced points crowd at low frequency,
+  // where a slow pole is decided: CIFER's uniform 20 a decade undercounts them there and overcounts
+  // them at the top).
+  Eigen::MatrixXd cov = Eigen::MatrixXd::Constant(np, np, NAN);
+  if (cod.rank() == np) {
+    const FrequencyResponseEstimate& r = out.response;
+    const std::size_t nf = at.size();
+    const double scale = 20.0 / static_cast<double>(nf);  // the residuals' weight (Residuals)
+    Eigen::MatrixXd meat = Eigen::MatrixXd::Zero(np, np);
+    std::vector<double> counted(nf, 1.0);
+    for (std::size_t k = 0; k < nf; ++k) {
+      const std::size_t i = at[k];
+      const double lo = r.freq_hz[at[k > 0 ? k - 1 : k]], hi = r.freq_hz[at[k + 1 < nf ? k + 1 : k]];
+      const int sides = (k > 0) + (k + 1 < nf);
+      const double spacing = sides > 0 ? (hi - lo) / sides : 0;
+      const double bw = i < r.bandwidth_hz.size() ? r.bandwidth_hz[i] : 0.0;
+      const double c = spacing > 0 ? std::max(1.0, bw / spacing) : 1.0;
+      counted[k] = c;
+      const double eps = r.random_error[i];
+      const double w = scale * CoherenceWeight(r.coherence[i]);
+      const double s_mag = 20 * std::log10(1 + eps), s_ph = eps * 180 / std::numbers::pi;
+      const auto row = static_cast<Eigen::Index>(2 * k);
+      meat += c * w * s_mag * s_mag * J.row(row).transpose() * J.row(row);
+      meat += c * w * kPhaseWeight * s_ph * s_ph * J.row(row + 1).transpose() * J.row(row + 1);
+    }
+    const Eigen::MatrixXd Mi = cod.pseudoInverse();
+    cov = Mi * meat * Mi;
+    // Where the residuals are larger than the random error explains (a model error, a bias the error
+    // does not hold: the ratio's, a sweep's edges), the spread is scaled up by their ratio (the
+    // weighted least squares' reduced chi-square, counted over the independent points), never down.
+    double expected = 0, independent_points = 0;
+    for (std::size_t k = 0; k < nf; ++k) {
+      const std::size_t i = at[k];
+      const double eps = r.random_error[i];
+      const double w = scale * CoherenceWeight(r.coherence[i]);
+      const double s_mag = 20 * std::log10(1 + eps), s_ph = eps * 180 / std::numbers::pi;
+      expected += w * (s_mag * s_mag + kPhaseWeight * s_ph * s_ph);
+      independent_points += 1 / counted[k];
+    }
+    expected *= std::max(0.1, 1 - np / std::max(1.0, 2 * independent_points));
+    if (expected > 0 && out.cost > expected) cov *= out.cost / expected;
+  }
   std::vector<double> sd(l.full.size(), NAN);
   for (int k = 0; k < np; ++k) {
     const auto u = static_cast<std::size_t>(k);
@@ -490,7 +539,9 @@ std::vector<double> Bounds(const ceres::CostFunction& costf, const std::vector<s
     p.insensitivity = M(k, k) > 0 ? std::sqrt(s2 / M(k, k)) : NAN;
     p.cramer_rao_percent = 100 * p.cramer_rao / std::abs(p.value);
     p.insensitivity_percent = 100 * p.insensitivity / std::abs(p.value);
-    sd[l.free[u]] = p.cramer_rao;
+    p.std = std::sqrt(cov(k, k));
+    p.std_percent = 100 * p.std / std::abs(p.value);
+    sd[l.free[u]] = p.std;
     out.parameters.push_back(p);
   }
   if (l.tied >= 0 && l.tied_to >= 0)

@@ -58,12 +58,17 @@ struct FrequencyFitOptions {
 /// over 0.1 % of f. A first-order lag's is tau / sqrt(1 + (omega tau)^2), a delay's the delay.
 double ResponseTimeScale(const ProcessModel& m, double f_hz);
 
-/// One parameter: its value, Cramer-Rao bound (a standard deviation) and insensitivity, both also
-/// in percent of the value (CIFER's guidelines: CR <= 20 %, insensitivity <= 10 %).
+/// One parameter: its value, Cramer-Rao bound and insensitivity as CIFER computes them (from the
+/// cost's own residual variance, the band counted as 20 independent points a decade), both also in
+/// percent of the value (CIFER's guidelines: CR <= 20 %, insensitivity <= 10 %); and its standard
+/// deviation from the response's random error (what the vehicle file and `model_std` take: the
+/// truth within 2 of them in 93-95 % of seeded open- and closed-loop flights, where CIFER's bound
+/// covers 45-87 %).
 struct FrequencyParameter {
   std::string name;
   double value = 0, cramer_rao = 0, insensitivity = 0;
   double cramer_rao_percent = 0, insensitivity_percent = 0;
+  double std = 0, std_percent = 0;
 };
 
 /// The model's response as the fit compares it with a flight's. An input held over each sample

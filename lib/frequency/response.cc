@@ -327,6 +327,9 @@ std::pair<double, double> CompositeBand(double fs, std::size_t longest_window, c
   return {f_lo, f_hi};
 }
 
+// A taper's equivalent noise bandwidth, in bins: Hann's 1.5, the rectangle's 1.
+double NoiseBandwidthBins(Taper taper) { return taper == Taper::kHann ? 1.5 : 1.0; }
+
 double RandomError(double coherence, double averages) {
   if (!(coherence > 0) || !(averages > 0)) return std::numeric_limits<double>::infinity();
   return std::sqrt(std::max(0.0, 1.0 - coherence)) / (std::sqrt(coherence) * std::sqrt(2.0 * averages));
@@ -397,6 +400,7 @@ struct CompositePoint {
   double bias = 0;  ///< the longest window's resolution bias, relative (single input)
   std::vector<cd> g;
   double eps = std::numeric_limits<double>::infinity(), averages = 0;
+  double bandwidth_hz = 0;  ///< the windows' noise bandwidths, averaged by their weights
 };
 
 // A single-input composite's own time scale at each of its points: |d ln H / d omega| from the
@@ -521,12 +525,14 @@ std::vector<CompositePoint> CombineWindows(const std::vector<SignalSet>& sets, s
         if (!std::isfinite(eps) || eps <= 0) continue;
         const double weight = 1.0 / (eps * eps);
         wsum += weight;
+        pt.bandwidth_hz += weight * NoiseBandwidthBins(oo.taper) * fs / static_cast<double>(e.n);
         for (std::size_t p = 0; p < pairs; ++p) sum[p] += weight * g[p];
         if (eps < pt.eps) pt.eps = eps, pt.averages = e.averages;
       }
       if (wsum > 0) {
         pt.g = sum;
         for (cd& x : pt.g) x /= wsum;
+        pt.bandwidth_hz /= wsum;
       }
     }
     return out;
@@ -617,6 +623,7 @@ FrequencyResponseEstimate WelchFrequencyResponse(const std::vector<Record>& reco
   out.segments = s.segments;
   out.window = n;
   const std::size_t bins = n / 2 + 1;
+  out.bandwidth_hz.assign(bins, NoiseBandwidthBins(o.taper) * fs / static_cast<double>(n));
   for (std::size_t k = 0; k < bins; ++k) {
     out.freq_hz.push_back(static_cast<double>(k) * fs / static_cast<double>(n));
     FillFromSums(s, k, &out);
@@ -714,6 +721,7 @@ TwoInputResponse WelchTwoInputResponse(const std::vector<TwoInputRecord>& record
   TwoInputResponse out;
   out.segments = segments;
   out.window = n;
+  out.bandwidth_hz.assign(bins, NoiseBandwidthBins(o.taper) * fs / static_cast<double>(n));
   for (std::size_t k = 0; k < bins; ++k) {
     std::array<cd, 6> g;
     for (std::size_t p = 0; p < 6; ++p) g[p] = sums.g[p][k];
@@ -737,6 +745,7 @@ TwoInputResponse CompositeTwoInputResponse(const std::vector<TwoInputRecord>& re
   TwoInputResponse out;
   out.window = CompositeWindowLengths(longest, o.windows).front();
   for (const CompositePoint& pt : points) {
+    out.bandwidth_hz.push_back(pt.bandwidth_hz);
     if (!pt.g.empty()) {
       // As the single-input composite: the best window's averages behind the errors.
       AppendTwoInput(pt.f, pt.g.data(), pt.averages, &out);
@@ -765,6 +774,7 @@ FrequencyResponseEstimate TwoInputResponse::Response(int i) const {
   r.excited = excited;
   r.segments = segments;
   r.window = window;
+  r.bandwidth_hz = bandwidth_hz;
   return r;
 }
 
@@ -787,6 +797,7 @@ FrequencyResponseEstimate CompositeFrequencyResponse(const std::vector<Record>& 
       });
   FrequencyResponseEstimate out;
   for (const CompositePoint& pt : points) {
+    out.bandwidth_hz.push_back(pt.bandwidth_hz);
     out.freq_hz.push_back(pt.f);
     out.excited.push_back(pt.excited);
     if (!pt.g.empty()) {
@@ -821,6 +832,8 @@ FrequencyResponseEstimate ClosedLoopResponse(const FrequencyResponseEstimate& rx
     if (k < h.gxx.size() && k < rx.gyy.size()) h.gxx[k] = rx.gyy[k];  // the input's spectrum
     if (k < h.averages.size() && k < rx.averages.size())
       h.averages[k] = std::min(rx.averages[k], ry.averages[k]);
+    if (k < h.bandwidth_hz.size() && k < rx.bandwidth_hz.size())
+      h.bandwidth_hz[k] = std::max(rx.bandwidth_hz[k], ry.bandwidth_hz[k]);
   }
   return h;
 }

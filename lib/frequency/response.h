@@ -57,6 +57,10 @@ struct FrequencyResponseEstimate {
   /// the response there: such points are reported, not fitted.
   std::vector<bool> excited;
   bool Excited(std::size_t k) const { return excited.empty() || excited[k]; }
+  /// Per point, the equivalent noise bandwidth of the windows behind it, Hz (1.5 / T with the Hann
+  /// taper, 1 / T without; a composite's the mean of its windows' by their weights): estimates closer
+  /// than this share their random error (a fit's standard deviations count them so).
+  std::vector<double> bandwidth_hz;
   std::size_t segments = 0;  ///< plain Welch: segments averaged (all records)
   std::size_t window = 0;    ///< plain Welch: the window, samples
 
@@ -134,6 +138,7 @@ struct TwoInputResponse {
   std::vector<double> input_coherence;  ///< |G_12|^2 / (G_11 G_22): how correlated the inputs are
   std::vector<bool> excited;  ///< composite only: both inputs above their floors (as the single input's)
   std::size_t segments = 0, window = 0;
+  std::vector<double> bandwidth_hz;  ///< as FrequencyResponseEstimate's
   /// input i's response as a single-input one (its partial coherence as the coherence), for the
   /// text / JSON writers and the plots.
   FrequencyResponseEstimate Response(int i) const;

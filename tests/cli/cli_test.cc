@@ -654,7 +654,7 @@ TEST(CliIdentify, FrequencyDomainFitOfTheBundledCruiseRoll) {
       << r.err;
   r = Crossid(cmd + " --domain frequency --min-coherence 0.99 --fmax 0.1");  // a band far below the pole
   EXPECT_EQ(r.status, 3);
-  EXPECT_NE(r.err.find("tau is not determined by the response: Cramer-Rao bound"), std::string::npos)
+  EXPECT_NE(r.err.find("tau is not determined by the response: std "), std::string::npos)
       << r.err;
   EXPECT_EQ(crossid::test::ReadText(v), after);
   for (const std::string bad : {" --domain space", " --min-coherence 0.5", " --fmax 3", " --max-cost 50",

@@ -398,9 +398,9 @@ namespace {
 // The same in the frequency domain (frequency/fit.h): the plant as (reference -> output) /
 // (reference -> command), which the turbulence the loop feeds back does not bias, over the band from
 // 1 Hz (the sweep starts at 0.3 Hz; below 1 Hz the ratio's bins are few and turbulent); the direct
-// response (command -> output) leans towards the controller's inverse. Its Cramer-Rao bounds are
-// CIFER's (the band counted as 20 independent points a decade): over 100 seeds the slow pole's K and
-// Tp1 scatter twice their bounds (84 % within 2 bounds), Tp2 80 %, Td 95 % (docs/closed-loop.md).
+// response (command -> output) leans towards the controller's inverse. The standard deviations are the
+// response's own random error through the fit, its points within a window's noise bandwidth counted as
+// one (docs/frequency-domain.md): the truth within 2 of them in near 95 % of the seeds.
 TEST(ClosedLoopFit, FrequencyDomainThroughTheReference) {
   const Truth tr;
   const ArduPilotRateGains g = HighGain();
@@ -439,8 +439,9 @@ TEST(ClosedLoopFit, FrequencyDomainThroughTheReference) {
   EXPECT_NEAR(median(k_closed), tr.K, 0.15 * tr.K);
   EXPECT_NEAR(median(b_closed), tr.K / tr.Tp1, 0.03 * tr.K / tr.Tp1);
   EXPECT_GT(median(k_direct), 2 * tr.K);  // the direct response's bias
-  for (int j = 0; j < 3; ++j) EXPECT_GE(inside[j], runs * 3 / 4) << "parameter " << j << ": " << inside[j];
-  EXPECT_GE(inside[3], runs * 7 / 8) << "Td: " << inside[3];
+  // Over 100 seeds 95, 95, 93 and 94 % (CIFER's Cramer-Rao bounds: 84, 84, 80, 95 %); here 24, 24, 22, 23
+  // of 24.
+  for (int j = 0; j < 4; ++j) EXPECT_GE(inside[j], runs * 7 / 8) << "parameter " << j << ": " << inside[j];
 }
 
 }  // namespace

@@ -289,3 +289,61 @@ TEST(FrequencyFit, RefusalsNameTheLog) {
 
 }  // namespace
 }  // namespace crossid
+namespace crossid {
+namespace {
+
+// The standard deviations a frequency-domain fit gives (the response's random error through the fit)
+// cover the truth as a standard deviation should, on seeded open-loop flights: the thesis's cruise roll
+// lag from a sweep and the SystemID plant with its delay from a multisine. Over 40 seeds each: 100 and
+// 98 % within 2 of them for the lag, 100, 100, 95, 93 % for the second order; CIFER's Cramer-Rao bounds
+// (the cost's residual variance, 20 points a decade) cover 68 and 85 %, and 90, 45, 85, 78 %.
+TEST(FrequencyFit, TheStandardDeviationsCoverTheTruth) {
+  const int runs = 8;
+  int lag[2] = {0, 0}, lag_cr[2] = {0, 0}, p2[4] = {0, 0, 0, 0};
+  const auto cr = [](const FrequencyFitResult& r, const char* name) -> double {
+    for (const FrequencyParameter& p : r.parameters)
+      if (p.name == name) return p.cramer_rao;
+    return NAN;
+  };
+  for (int i = 0; i < runs; ++i) {
+    const FirstOrderRate<> truth{-2.3167, 0.033855, 0.0};
+    const Experiment e = Sweep(truth, 100, 8, 60, 0.05, 100 + static_cast<std::uint64_t>(i));
+    ModelStructure s;
+    s.kind = ModelKind::kFirstOrder;
+    const FrequencyFitResult r = FitFrequencyDomain({e}, s, FirstOrderRate<>{-3.0, 0.06, 0.0}, {});
+    const auto& m = std::get<FirstOrderRate<>>(r.model);
+    const auto& sd = std::get<FirstOrderRate<>>(r.model_std);
+    lag[0] += std::abs(m.K - truth.K) < 2 * sd.K;
+    lag[1] += std::abs(m.tau - truth.tau) < 2 * sd.tau;
+    lag_cr[0] += std::abs(m.K - truth.K) < 2 * cr(r, "K");
+    lag_cr[1] += std::abs(m.tau - truth.tau) < 2 * cr(r, "tau");
+  }
+  for (int i = 0; i < runs; ++i) {
+    ProcessP2<> truth;
+    truth.K = 45 / 1.6, truth.Tp1 = 1 / 1.6, truth.Tp2 = 0.024, truth.Td = 0.0075;
+    const Experiment e = Multisine(truth, 400, 0.05, 15, 100, 0.1, 200 + static_cast<std::uint64_t>(i));
+    ModelStructure s;
+    s.kind = ProcessKind(ProcessStructure::kP2);
+    s.estimate_delay = true;
+    ProcessP2<> start = truth;
+    start.K *= 1.3, start.Tp1 *= 0.7, start.Tp2 *= 1.5, start.Td = 0.002;
+    FrequencyFitOptions o;
+    o.f_max_hz = 15;
+    o.composite.f_max_hz = 15;
+    const FrequencyFitResult r = FitFrequencyDomain({e}, s, start, o);
+    const auto& m = std::get<ProcessP2<>>(r.model);
+    const auto& sd = std::get<ProcessP2<>>(r.model_std);
+    p2[0] += std::abs(m.K - truth.K) < 2 * sd.K;
+    p2[1] += std::abs(m.Tp1 - truth.Tp1) < 2 * sd.Tp1;
+    p2[2] += std::abs(m.Tp2 - truth.Tp2) < 2 * sd.Tp2;
+    p2[3] += std::abs(m.Td - truth.Td) < 2 * sd.Td;
+  }
+  for (int j = 0; j < 2; ++j) EXPECT_GE(lag[j], runs - 1) << j;
+  for (int j = 0; j < 4; ++j) EXPECT_GE(p2[j], runs - 1) << j;
+  EXPECT_LT(lag_cr[0] + lag_cr[1], lag[0] + lag[1]);  // CIFER's bounds are the optimistic ones
+  printf("lag %d %d (CR %d %d), P2D %d %d %d %d of %d\n", lag[0], lag[1], lag_cr[0], lag_cr[1], p2[0], p2[1],
+         p2[2], p2[3], runs);
+}
+
+}  // namespace
+}  // namespace crossid
