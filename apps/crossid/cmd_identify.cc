@@ -125,6 +125,9 @@ po::options_description FitOptionsDescription() {
       "with --closed-loop: a signal added to the controller's command (default sid_targ on a SystemID sweep "
       "of "
       "the axis's mixer; none: nothing)")(
+      "joint",
+      "with --closed-loop: the joint input-output method (the simulated command's residual against the "
+      "logged command beside the output's; the indirect fit printed beside)")(
       "output-shift", po::value<double>(),
       "s: each output sample was measured this long after its time stamp (e.g. one loop); the delay is then "
       "the physical one")(
@@ -387,7 +390,7 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
     if (vm.count(only) && !frequency)
       throw UsageError(fmt::format("--{} goes with --domain frequency", only));
   }
-  for (const char* only : {"setpoint", "injection"}) {
+  for (const char* only : {"setpoint", "injection", "joint"}) {
     if (vm.count(only) && !vm.count("closed-loop"))
       throw UsageError(fmt::format("--{} goes with --closed-loop", only));
   }

@@ -74,7 +74,9 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
            fmt::format("the controller runs at {:g} Hz (SCHED_LOOP_RATE), the log at {:g} Hz: the controller "
                        "is simulated at the log's rate",
                        v, 1 / h));
-  const ClosedLoopResult cl = FitClosedLoop(ex, controllers, job.structure, fo);
+  ClosedLoopOptions clo;
+  clo.joint_input_output = vm.count("joint") > 0;
+  const ClosedLoopResult cl = FitClosedLoop(ex, controllers, job.structure, fo, clo);
   const LinearLoopController* controller = &controllers.front();  // the first log's, for the margins
   const FitResult& r = cl.fit;
   std::vector<Experiment> data;
@@ -86,9 +88,17 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
   for (int i = 0; i < 600; ++i) grid.push_back(0.001 * std::pow(0.5 / h / 0.001, i / 599.0));
   const LoopMargins lm = BrokenLoopMargins(PredictedBrokenLoop(r.model, *controller, grid), 0.0);
   const std::string through = fmt::format(
-      "{}{} from {}{}", controller->description,
+      "{}{} from {}{}{}", controller->description,
       controllers.size() > 1 ? fmt::format(" (the first of {} logs' own)", controllers.size()) : "", setpoint,
-      injection.empty() ? "" : fmt::format(" with {} added to the command", injection));
+      injection.empty() ? "" : fmt::format(" with {} added to the command", injection),
+      cl.joint ? "; joint input-output (the command's residual beside the output's)" : "");
+  // The indirect estimate the joint fit started from, one line.
+  const auto estimates = [](const FitResult& f) {
+    std::string ps;
+    for (const ParameterEstimate& p : f.parameters)
+      ps += fmt::format("{}{} {:.6g} +- {:.3g}", ps.empty() ? "" : ", ", p.name, p.value, p.std);
+    return ps;
+  };
   if (vm.count("json")) {
     nlohmann::json j = FitJson(job, r, data, vpath, dry);
     nlohmann::json c;
@@ -100,6 +110,16 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
     c["injection"] = injection;
     c["attitude_loop"] = attitude;
     c["starts"] = cl.starts;
+    c["joint"] = cl.joint;
+    if (cl.joint) {
+      c["command_weight"] = JsonNumber(cl.command_weight);
+      nlohmann::json ind;
+      for (const ParameterEstimate& p : cl.indirect.parameters)
+        ind["parameters"][p.name] = {{"value", p.value}, {"std", JsonNumber(p.std)}};
+      ind["fit"] = cl.indirect.fit_percent;
+      ind["usable"] = cl.indirect.IsUsable();
+      c["indirect"] = ind;
+    }
     c["command_fit"] = JsonNumber(cl.command_fit_percent);
     c["command_reacts_to_noise_percent"] = JsonNumber(cl.command_reacts_to_noise_percent);
     c["predicted_margins"] = {{"crossover_hz", JsonNumber(lm.crossover_hz)},
@@ -139,10 +159,13 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
         "  the loop with this controller, broken at the plant input: crossover {:.3g} Hz, phase "
         "margin {:.1f} deg, delay margin {:.3g} s, gain margin {:.1f} dB at {:.3g} Hz\n",
         lm.crossover_hz, lm.phase_margin_deg, lm.delay_margin_s, lm.gain_margin_db, lm.f180_hz);
+    if (cl.joint)
+      std::cout << fmt::format(
+          "  indirect method (the output's residual alone): {}; fit {:.1f} %; the command weighted {:.3g} "
+          "times the output (their variances' inverse ratio)\n",
+          estimates(cl.indirect), cl.indirect.fit_percent, cl.command_weight);
     if (cl.direct_fitted) {
-      std::string ps;
-      for (const ParameterEstimate& p : cl.direct.parameters)
-        ps += fmt::format("{}{} {:.6g} +- {:.3g}", ps.empty() ? "" : ", ", p.name, p.value, p.std);
+      const std::string ps = estimates(cl.direct);
       std::cout << fmt::format(
           "  direct method ({} -> {}, the logged command): {}; fit {:.1f} %{}\n", job.spec.input,
           job.spec.output, ps, cl.direct.fit_percent,

@@ -143,9 +143,11 @@ class ClosedLoopProblem : public NormalEquationProblem {
   static constexpr int kFree = 2, kLocal = NP + 1 + kFree + NS;
   using Jet = ceres::Jet<double, kLocal>;
 
-  // One controller per record, or one for all.
-  ClosedLoopProblem(const std::vector<ClosedLoopExperiment>& ex, const std::vector<LinearLoopController>& c)
-      : ex_(ex), c_(c) {
+  // One controller per record, or one for all; the output's residual weighted by wy and the command's by wu
+  // (0: the indirect method's output error alone; both: the joint input-output method's).
+  ClosedLoopProblem(const std::vector<ClosedLoopExperiment>& ex, const std::vector<LinearLoopController>& c,
+                    double wy = 1, double wu = 0)
+      : ex_(ex), c_(c), wy_(std::sqrt(wy)), wu_(std::sqrt(wu)) {
     if (c.empty() || (c.size() != 1 && c.size() != ex.size()))
       throw Error("internal: one controller per closed-loop record, or one for all");
     for (const LinearLoopController& k : c)
@@ -161,8 +163,19 @@ class ClosedLoopProblem : public NormalEquationProblem {
   double Linearize(const Eigen::VectorXd& x, Eigen::MatrixXd* H, Eigen::VectorXd* g) const override {
     return Accumulate(x, nullptr, H, g, nullptr);
   }
+  // How each residual's Jacobian rows enter B: filtered by its noise model A(q) (a1..an; none: white) and
+  // scaled (covariance.h: B = sum scale Z^T Z).
+  struct Colour {
+    const std::vector<double>* ar = nullptr;
+    double scale = 1;
+    bool used = false;  ///< the residual enters B
+  };
   // Also B = Z^T Z, Z the Jacobian's rows filtered by the noise model A(q) (covariance.h).
   double Accumulate(const Eigen::VectorXd& x, const std::vector<double>* ar, Eigen::MatrixXd* H,
+                    Eigen::VectorXd* g, Eigen::MatrixXd* Bz) const {
+    return Accumulate(x, Colour{ar, 1, ar != nullptr}, Colour{}, H, g, Bz);
+  }
+  double Accumulate(const Eigen::VectorXd& x, const Colour& cy, const Colour& cu, Eigen::MatrixXd* H,
                     Eigen::VectorXd* g, Eigen::MatrixXd* Bz) const {
     const int n = size();
     H->setZero(n, n);
@@ -181,22 +194,43 @@ class ClosedLoopProblem : public NormalEquationProblem {
       const Process<Jet, S> m = Process<Jet, S>::Unpack(v.data(), v[NP]);
       Eigen::Matrix<double, kLocal, kLocal> h = Eigen::Matrix<double, kLocal, kLocal>::Zero(), b = h;
       Eigen::Matrix<double, kLocal, 1> gl = Eigen::Matrix<double, kLocal, 1>::Zero();
-      const std::size_t order = ar ? ar->size() : 0;
-      std::vector<Eigen::Matrix<double, kLocal, 1>> past(order + 1, Eigen::Matrix<double, kLocal, 1>::Zero());
-      const std::vector<double>& y = ex_[j].data.y;
-      RunLoop<S>(ex_[j], Of(j), m, v[NP], v.data() + NP + 1, [&](std::size_t k, const Jet& yhat, const Jet&) {
-        const Jet r = yhat - y[k];
-        cost += 0.5 * r.a * r.a;
-        gl += r.a * r.v;
-        h.noalias() += r.v * r.v.transpose();
-        if (ar) {
-          // z = J / A(q): e[k] + a1 e[k-1] + ... = w[k], so the rows are shaped as the noise is.
-          Eigen::Matrix<double, kLocal, 1> z = r.v;
-          for (std::size_t i = 1; i <= order && i <= k; ++i) z -= (*ar)[i - 1] * past[(k - i) % (order + 1)];
+      // z = J / A(q): e[k] + a1 e[k-1] + ... = w[k], so the rows are shaped as the noise is.
+      struct Filter {
+        const Colour& c;
+        std::vector<Eigen::Matrix<double, kLocal, 1>> past;
+        void Add(std::size_t k, const Eigen::Matrix<double, kLocal, 1>& row,
+                 Eigen::Matrix<double, kLocal, kLocal>* b) {
+          const std::size_t order = c.ar ? c.ar->size() : 0;
+          Eigen::Matrix<double, kLocal, 1> z = row;
+          for (std::size_t i = 1; i <= order && i <= k; ++i)
+            z -= (*c.ar)[i - 1] * past[(k - i) % (order + 1)];
           past[k % (order + 1)] = z;
-          b.noalias() += z * z.transpose();
+          b->noalias() += c.scale * z * z.transpose();
         }
-      });
+      };
+      const auto rows = [](const Colour& c) {
+        return std::vector<Eigen::Matrix<double, kLocal, 1>>((c.ar ? c.ar->size() : 0) + 1,
+                                                             Eigen::Matrix<double, kLocal, 1>::Zero());
+      };
+      Filter fy{cy, rows(cy)}, fu{cu, rows(cu)};
+      const bool colour_y = Bz && cy.used, colour_u = Bz && cu.used;
+      const std::vector<double>& y = ex_[j].data.y;
+      const std::vector<double>& ul = ex_[j].data.u;
+      RunLoop<S>(ex_[j], Of(j), m, v[NP], v.data() + NP + 1,
+                 [&](std::size_t k, const Jet& yhat, const Jet& u) {
+                   const Jet r = wy_ * (yhat - y[k]);
+                   cost += 0.5 * r.a * r.a;
+                   gl += r.a * r.v;
+                   h.noalias() += r.v * r.v.transpose();
+                   if (colour_y) fy.Add(k, r.v, &b);
+                   if (wu_ > 0) {
+                     const Jet q = wu_ * (u - ul[k]);
+                     cost += 0.5 * q.a * q.a;
+                     gl += q.a * q.v;
+                     h.noalias() += q.v * q.v.transpose();
+                     if (colour_u) fu.Add(k, q.v, &b);
+                   }
+                 });
       for (int a = 0; a < local; ++a) {
         const int ga = map[static_cast<std::size_t>(a)];
         (*g)(ga) += gl(a);
@@ -209,6 +243,76 @@ class ClosedLoopProblem : public NormalEquationProblem {
     return cost;
   }
 
+  // The joint method's meat: the sum of the per-sample scores' products, g_k = e_y[k] z_y[k] + e_u[k]
+  // z_u[k] (each residual and its Jacobian row filtered by its own noise model A(q), so that the scores
+  // are near white), with their products up to `lags` samples apart (Bartlett-weighted): the output's and
+  // the command's residuals are not independent (the logged command holds the controller's answer to
+  // the output's noise), which a sum of the two streams' own terms would miss.
+  Eigen::MatrixXd Scores(const Eigen::VectorXd& x, const std::vector<double>& ar_y,
+                         const std::vector<double>& ar_u, int lags) const {
+    const int n = size();
+    Eigen::MatrixXd meat = Eigen::MatrixXd::Zero(n, n);
+    const int local = NP + 1 + ne_;
+    using Row = Eigen::Matrix<double, kLocal, 1>;
+    for (std::size_t j = 0; j < ex_.size(); ++j) {
+      std::vector<int> map(static_cast<std::size_t>(local));
+      for (int i = 0; i <= NP; ++i) map[static_cast<std::size_t>(i)] = i;
+      for (int i = 0; i < ne_; ++i)
+        map[static_cast<std::size_t>(NP + 1 + i)] = NP + 1 + static_cast<int>(j) * ne_ + i;
+      std::vector<Jet> v(static_cast<std::size_t>(local));
+      for (int i = 0; i < local; ++i)
+        v[static_cast<std::size_t>(i)] = Jet(x(map[static_cast<std::size_t>(i)]), i);
+      const Process<Jet, S> m = Process<Jet, S>::Unpack(v.data(), v[NP]);
+      Eigen::Matrix<double, kLocal, kLocal> b = Eigen::Matrix<double, kLocal, kLocal>::Zero();
+      // e[k] + a1 e[k-1] + ... = w[k]: the residual whitened by A(q), its Jacobian row filtered by 1 / A(q)
+      // (covariance.h's Z), so that sum z w = sum J e and each stream's scores are near white.
+      struct Whiten {
+        const std::vector<double>& a;
+        std::vector<double> past_e;
+        std::vector<Eigen::Matrix<double, kLocal, 1>> past_z;
+        std::size_t k = 0;
+        Eigen::Matrix<double, kLocal, 1> Next(const Jet& r) {
+          const std::size_t order = a.size(), slots = order + 1;
+          double w = r.a;
+          Eigen::Matrix<double, kLocal, 1> z = r.v;
+          for (std::size_t i = 1; i <= order && i <= k; ++i) {
+            w += a[i - 1] * past_e[(k - i) % slots];
+            z -= a[i - 1] * past_z[(k - i) % slots];
+          }
+          past_e[k % slots] = r.a;
+          past_z[k % slots] = z;
+          ++k;
+          return w * z;
+        }
+      };
+      const auto whiten = [](const std::vector<double>& a) {
+        return Whiten{a, std::vector<double>(a.size() + 1, 0.0),
+                      std::vector<Eigen::Matrix<double, kLocal, 1>>(
+                          a.size() + 1, Eigen::Matrix<double, kLocal, 1>::Zero())};
+      };
+      Whiten wy = whiten(ar_y), wu = whiten(ar_u);
+      const std::size_t ring = static_cast<std::size_t>(lags) + 1;
+      std::vector<Row> recent(ring, Row::Zero());
+      const std::vector<double>& y = ex_[j].data.y;
+      const std::vector<double>& ul = ex_[j].data.u;
+      RunLoop<S>(ex_[j], Of(j), m, v[NP], v.data() + NP + 1,
+                 [&](std::size_t k, const Jet& yhat, const Jet& u) {
+                   const Row g = wy.Next(wy_ * (yhat - y[k])) + wu.Next(wu_ * (u - ul[k]));
+                   b.noalias() += g * g.transpose();
+                   for (std::size_t l = 1; l < ring && l <= k; ++l) {
+                     const double weight = 1 - static_cast<double>(l) / static_cast<double>(ring);
+                     const Row& past = recent[(k - l) % ring];
+                     b.noalias() += weight * (g * past.transpose() + past * g.transpose());
+                   }
+                   recent[k % ring] = g;
+                 });
+      for (int a = 0; a < local; ++a)
+        for (int c = 0; c < local; ++c)
+          meat(map[static_cast<std::size_t>(a)], map[static_cast<std::size_t>(c)]) += b(a, c);
+    }
+    return meat;
+  }
+
   // The cost 0.5 |y - yhat|^2 at x, simulated in doubles (what ranking the starts needs; a Jet pass
   // would carry the derivatives too).
   double Cost(const Eigen::VectorXd& x) const {
@@ -217,8 +321,10 @@ class ClosedLoopProblem : public NormalEquationProblem {
     for (std::size_t j = 0; j < ex_.size(); ++j) {
       const double* nu = x.data() + NP + 1 + static_cast<int>(j) * ne_;
       const std::vector<double>& y = ex_[j].data.y;
-      RunLoop<S>(ex_[j], Of(j), m, x(NP), nu,
-                 [&](std::size_t k, double yhat, double) { cost += 0.5 * (yhat - y[k]) * (yhat - y[k]); });
+      const std::vector<double>& ul = ex_[j].data.u;
+      RunLoop<S>(ex_[j], Of(j), m, x(NP), nu, [&](std::size_t k, double yhat, double u) {
+        cost += 0.5 * wy_ * wy_ * (yhat - y[k]) * (yhat - y[k]) + 0.5 * wu_ * wu_ * (u - ul[k]) * (u - ul[k]);
+      });
     }
     return cost;
   }
@@ -243,6 +349,7 @@ class ClosedLoopProblem : public NormalEquationProblem {
   const LinearLoopController& Of(std::size_t j) const { return c_.size() == 1 ? c_[0] : c_[j]; }
   const std::vector<ClosedLoopExperiment>& ex_;
   const std::vector<LinearLoopController>& c_;
+  double wy_ = 1, wu_ = 0;  // the residuals' weights' square roots
   int ne_ = 0;
 };
 
@@ -262,6 +369,8 @@ void SolveNuisances(const ClosedLoopProblem<S>& prob, Eigen::VectorXd* x) {
 }
 
 constexpr std::size_t kWindow = 5000;
+// The joint method's scores: their products counted up to this many samples apart (fit/closed_loop.h).
+constexpr int kScoreLags = 40;
 
 // Samples [begin, begin + n) of a record, as a record of its own (its initial states its own).
 ClosedLoopExperiment Window(const ClosedLoopExperiment& e, std::size_t begin, std::size_t n) {
@@ -287,7 +396,7 @@ ClosedLoopExperiment Window(const ClosedLoopExperiment& e, std::size_t begin, st
 
 template <ProcessStructure S>
 ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const std::vector<LinearLoopController>& c,
-                     const ModelStructure& s, const FitOptions& o) {
+                     const ModelStructure& s, const FitOptions& o, const ClosedLoopOptions& cl) {
   using M = Process<double, S>;
   constexpr int NP = M::kShape, NS = M::kStates;
   const double h = ex[0].data.h;  // the log's sample interval: the verdict's "one sample", the bounds'
@@ -450,106 +559,161 @@ ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const std::vec
     throw Error(ex[0].data.source,
                 "the closed loop could not be simulated from any start (the plant with this "
                 "controller is unstable there): no closed-loop fit");
-  const Eigen::VectorXd& x = best.x;
-  FitResult& res = out.fit;
-  res.iterations = best.iterations;
-  res.solver_report = best.BriefReport();
-  if (!best.converged)
-    res.problems.push_back({FitProblem::Kind::kNotConverged,
-                            fmt::format("the closed-loop fit did not converge in {} iterations ({})",
-                                        best.iterations, best.message)});
-  std::vector<double> p(x.data(), x.data() + NP);
-  const double delay = x(NP);
-  const VerdictModel vm{std::vector<ParameterInfo>(M::kParameters.begin(), M::kParameters.end()),
-                        std::string(M::kDelayName),
-                        s.estimate_delay,
-                        h,
-                        tau_min,
-                        false};
-  AddBoundProblems(vm, p, delay, o, &res.problems);
-  // The simulation, and what the verdict reads: the residual against the loop's excitation.
-  const std::vector<ClosedLoopSimulation> sims = prob.Simulate(x);
-  // A loop that diverges with the best plant found (a controller that is not the one that flew, a
-  // gain's sign): no estimate to judge.
-  for (std::size_t j = 0; j < ex.size(); ++j) {
-    double ymax = 0, shat = 0;
-    for (double v : ex[j].data.y) ymax = std::max(ymax, std::abs(v));
-    for (double v : sims[j].y) shat = std::isfinite(v) ? std::max(shat, std::abs(v)) : INFINITY;
-    if (!(shat <= 100 * ymax + 1))
-      throw Error(
-          ex[j].data.source,
-          fmt::format("the loop through this controller diverges with every plant tried (its output reaches "
-                      "{:.3g} where the flight's stays within {:.3g}): is the controller the one that flew?",
-                      shat, ymax));
-  }
-  std::vector<Experiment> judged;
-  std::vector<double> all_u, all_e, all_uhat;
-  for (std::size_t j = 0; j < ex.size(); ++j) {
-    Experiment e = ex[j].data;
-    e.u = Excitation(ex[j]);
-    e.input_name = ex[j].injection.empty() ? ex[j].reference_name : ex[j].injection_name;
-    judged.push_back(std::move(e));
-    res.simulated.push_back(sims[j].y);
-    out.simulated_command.push_back(sims[j].u);
-    const double* nu = x.data() + NP + 1 + static_cast<int>(j) * ne;
-    InitialCondition ic;
-    const int nf = c[0].free_states();
-    out.free_initial.emplace_back(nu, nu + nf);
-    ic.state.assign(nu + nf, nu + nf + NS);
-    res.initial.push_back(ic);
-    for (std::size_t i = 0; i < sims[j].y.size(); ++i) {
-      all_u.push_back(ex[j].data.u[i]);
-      all_e.push_back(ex[j].data.y[i] - sims[j].y[i]);
-      all_uhat.push_back(sims[j].u[i]);
+  // The estimate at a solution of `pr` (the indirect problem, or the joint one with its weights): its
+  // simulation, verdict and covariance, into `res` and the result's loop fields.
+  const auto judge = [&](const LevenbergMarquardtSummary& best, const ClosedLoopProblem<S>& pr, bool joint,
+                         FitResult& res) {
+    const Eigen::VectorXd& x = best.x;
+    out.simulated_command.clear();
+    out.free_initial.clear();
+    res.iterations = best.iterations;
+    res.solver_report = best.BriefReport();
+    if (!best.converged)
+      res.problems.push_back({FitProblem::Kind::kNotConverged,
+                              fmt::format("the closed-loop fit did not converge in {} iterations ({})",
+                                          best.iterations, best.message)});
+    std::vector<double> p(x.data(), x.data() + NP);
+    const double delay = x(NP);
+    const VerdictModel vm{std::vector<ParameterInfo>(M::kParameters.begin(), M::kParameters.end()),
+                          std::string(M::kDelayName),
+                          s.estimate_delay,
+                          h,
+                          tau_min,
+                          false};
+    AddBoundProblems(vm, p, delay, o, &res.problems);
+    // The simulation, and what the verdict reads: the residual against the loop's excitation.
+    const std::vector<ClosedLoopSimulation> sims = pr.Simulate(x);
+    // A loop that diverges with the best plant found (a controller that is not the one that flew, a
+    // gain's sign): no estimate to judge.
+    for (std::size_t j = 0; j < ex.size(); ++j) {
+      double ymax = 0, shat = 0;
+      for (double v : ex[j].data.y) ymax = std::max(ymax, std::abs(v));
+      for (double v : sims[j].y) shat = std::isfinite(v) ? std::max(shat, std::abs(v)) : INFINITY;
+      if (!(shat <= 100 * ymax + 1))
+        throw Error(
+            ex[j].data.source,
+            fmt::format(
+                "the loop through this controller diverges with every plant tried (its output reaches "
+                "{:.3g} where the flight's stays within {:.3g}): is the controller the one that flew?",
+                shat, ymax));
+    }
+    std::vector<Experiment> judged;
+    std::vector<double> all_u, all_e, all_uhat;
+    for (std::size_t j = 0; j < ex.size(); ++j) {
+      Experiment e = ex[j].data;
+      e.u = Excitation(ex[j]);
+      e.input_name = ex[j].injection.empty() ? ex[j].reference_name : ex[j].injection_name;
+      judged.push_back(std::move(e));
+      res.simulated.push_back(sims[j].y);
+      out.simulated_command.push_back(sims[j].u);
+      const double* nu = x.data() + NP + 1 + static_cast<int>(j) * ne;
+      InitialCondition ic;
+      const int nf = c[0].free_states();
+      out.free_initial.emplace_back(nu, nu + nf);
+      ic.state.assign(nu + nf, nu + nf + NS);
+      res.initial.push_back(ic);
+      for (std::size_t i = 0; i < sims[j].y.size(); ++i) {
+        all_u.push_back(ex[j].data.u[i]);
+        all_e.push_back(ex[j].data.y[i] - sims[j].y[i]);
+        all_uhat.push_back(sims[j].u[i]);
+      }
+    }
+    out.free_names = c[0].free_names;
+    out.command_fit_percent = FitPercent(all_u, all_uhat);
+    // How the logged command reacts to the noise the closed-loop fit leaves: the residual tests' feedback
+    // measure (fit/residuals.h) of that residual against the command.
+    out.command_reacts_to_noise_percent = AnalyseResiduals(all_e, all_u, 25, o.confidence).feedback_percent;
+    res.offset_name = "";  // none estimated (RunLoop)
+    for (int i = 0; i < NS; ++i) res.state_names.push_back(fmt::format("x{}", i));
+    const int free_params = NP + (s.estimate_delay ? 1 : 0) + static_cast<int>(ex.size()) * ne;
+    const ProcessModel model = M::Unpack(p.data(), delay);
+    const FitNoise fn = AnalyseFit(judged, TimeScale(model), delay, free_params, o, &res);
+    ReadAsExternalExcitation(&res.residuals);
+    // Covariances over the plant's parameters and delay (the nuisances marginalised by the inverse).
+    const int nrep = NP + (s.estimate_delay ? 1 : 0);
+    Eigen::MatrixXd cov = Eigen::MatrixXd::Constant(nrep, nrep, std::numeric_limits<double>::quiet_NaN());
+    Eigen::MatrixXd cov_white = cov;
+    {
+      Eigen::MatrixXd H, Bz;
+      Eigen::VectorXd g;
+      if (joint) {
+        // The joint input-output method's: each residual's rows filtered by its own noise model, weighted
+        // by its weight and innovation variance (covariance.h: C B C).
+        std::vector<std::vector<double>> eu;
+        for (std::size_t j = 0; j < ex.size(); ++j) {
+          eu.emplace_back();
+          for (std::size_t i = 0; i < sims[j].u.size(); ++i)
+            eu.back().push_back(ex[j].data.u[i] - sims[j].u[i]);
+        }
+        std::vector<const std::vector<double>*> segs;
+        for (const auto& v : eu) segs.push_back(&v);
+        const NoiseModel nu = FitNoiseModel(segs);
+        pr.Linearize(x, &H, &g);
+        Bz = pr.Scores(x, fn.noise.a, nu.a, kScoreLags);
+      } else {
+        pr.Accumulate(x, fn.noise.order() > 0 ? &fn.noise.a : nullptr, &H, &g, &Bz);
+      }
+      // The delay's row and column are dropped when it is fixed; the model's parameters come first.
+      std::vector<bool> fixed(static_cast<std::size_t>(pr.size()), false);
+      fixed[NP] = !s.estimate_delay;
+      bool ok = false;
+      const Eigen::MatrixXd unscaled = UnscaledCovariance(H, fixed, nrep, &ok);
+      if (ok) {
+        cov_white = unscaled * (joint ? 1.0 : fn.sigma2);
+        cov = joint                   ? ColouredCovariance(H, Bz, fixed, nrep, 1.0)
+              : fn.noise.order() == 0 ? Eigen::MatrixXd(unscaled * fn.innovation)
+                                      : ColouredCovariance(H, Bz, fixed, nrep, fn.innovation);
+      } else {
+        res.warnings.push_back(
+            {FitWarning::Kind::kNoCovariance,
+             "the covariance could not be computed (the parameters are not all identifiable "
+             "from this data): no uncertainties",
+             "", ""});
+      }
+    }
+    if constexpr (M::kInterchangeablePoles) SortPolesSlowestFirst(vm, &p, &cov, &cov_white);
+    SetEstimates(vm, p, delay, cov, cov_white, o, &res);
+    std::vector<double> sd, sdw;
+    for (const ParameterEstimate& pe : res.parameters) {
+      sd.push_back(pe.std);
+      sdw.push_back(pe.std_white);
+    }
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    res.model = M::Unpack(p.data(), delay);
+    res.model_std = M::Unpack(sd.data(), s.estimate_delay ? sd.back() : nan);
+    res.model_std_white = M::Unpack(sdw.data(), s.estimate_delay ? sdw.back() : nan);
+    AddVerdict(vm, delay, o, &res);
+  };
+  judge(best, prob, false, out.fit);
+  if (cl.joint_input_output) {
+    // The joint input-output method: the command's residual beside the output's, each weighted by the
+    // inverse of its variance at the indirect fit (then at the joint one's), from the indirect estimate.
+    out.indirect = out.fit;
+    LevenbergMarquardtSummary joint = best;
+    double wy = 1, wu = 0;
+    for (int pass = 0; pass < 2; ++pass) {
+      const std::vector<ClosedLoopSimulation> at = prob.Simulate(joint.x);
+      double sy = 0, su = 0, n = 0;
+      for (std::size_t j = 0; j < ex.size(); ++j)
+        for (std::size_t i = 0; i < at[j].y.size(); ++i, ++n) {
+          sy += (ex[j].data.y[i] - at[j].y[i]) * (ex[j].data.y[i] - at[j].y[i]);
+          su += (ex[j].data.u[i] - at[j].u[i]) * (ex[j].data.u[i] - at[j].u[i]);
+        }
+      if (!(sy > 0) || !(su > 0)) break;
+      wy = n / sy;
+      wu = n / su;
+      const ClosedLoopProblem<S> jp(ex, c, wy, wu);
+      const LevenbergMarquardtSummary next = SolveLevenbergMarquardt(jp, joint.x, box, lo);
+      if (!std::isfinite(next.final_cost)) break;
+      joint = next;
+    }
+    out.joint = wu > 0;
+    if (out.joint) {
+      out.fit = FitResult{};
+      out.command_weight = wu / wy;
+      judge(joint, ClosedLoopProblem<S>(ex, c, wy, wu), true, out.fit);
     }
   }
-  out.free_names = c[0].free_names;
-  out.command_fit_percent = FitPercent(all_u, all_uhat);
-  // How the logged command reacts to the noise the closed-loop fit leaves: the residual tests' feedback
-  // measure (fit/residuals.h) of that residual against the command.
-  out.command_reacts_to_noise_percent = AnalyseResiduals(all_e, all_u, 25, o.confidence).feedback_percent;
-  res.offset_name = "";  // none estimated (RunLoop)
-  for (int i = 0; i < NS; ++i) res.state_names.push_back(fmt::format("x{}", i));
-  const int free_params = NP + (s.estimate_delay ? 1 : 0) + static_cast<int>(ex.size()) * ne;
-  const ProcessModel model = M::Unpack(p.data(), delay);
-  const FitNoise fn = AnalyseFit(judged, TimeScale(model), delay, free_params, o, &res);
-  ReadAsExternalExcitation(&res.residuals);
-  // Covariances over the plant's parameters and delay (the nuisances marginalised by the inverse).
-  const int nrep = NP + (s.estimate_delay ? 1 : 0);
-  Eigen::MatrixXd cov = Eigen::MatrixXd::Constant(nrep, nrep, std::numeric_limits<double>::quiet_NaN());
-  Eigen::MatrixXd cov_white = cov;
-  {
-    Eigen::MatrixXd H, Bz;
-    Eigen::VectorXd g;
-    prob.Accumulate(x, fn.noise.order() > 0 ? &fn.noise.a : nullptr, &H, &g, &Bz);
-    // The delay's row and column are dropped when it is fixed; the model's parameters come first.
-    std::vector<bool> fixed(static_cast<std::size_t>(prob.size()), false);
-    fixed[NP] = !s.estimate_delay;
-    bool ok = false;
-    const Eigen::MatrixXd unscaled = UnscaledCovariance(H, fixed, nrep, &ok);
-    if (ok) {
-      cov_white = unscaled * fn.sigma2;
-      cov = fn.noise.order() == 0 ? Eigen::MatrixXd(unscaled * fn.innovation)
-                                  : ColouredCovariance(H, Bz, fixed, nrep, fn.innovation);
-    } else {
-      res.warnings.push_back({FitWarning::Kind::kNoCovariance,
-                              "the covariance could not be computed (the parameters are not all identifiable "
-                              "from this data): no uncertainties",
-                              "", ""});
-    }
-  }
-  if constexpr (M::kInterchangeablePoles) SortPolesSlowestFirst(vm, &p, &cov, &cov_white);
-  SetEstimates(vm, p, delay, cov, cov_white, o, &res);
-  std::vector<double> sd, sdw;
-  for (const ParameterEstimate& pe : res.parameters) {
-    sd.push_back(pe.std);
-    sdw.push_back(pe.std_white);
-  }
-  const double nan = std::numeric_limits<double>::quiet_NaN();
-  res.model = M::Unpack(p.data(), delay);
-  res.model_std = M::Unpack(sd.data(), s.estimate_delay ? sd.back() : nan);
-  res.model_std_white = M::Unpack(sdw.data(), s.estimate_delay ? sdw.back() : nan);
-  AddVerdict(vm, delay, o, &res);
   return out;
 }
 
@@ -570,13 +734,14 @@ void ReadAsExternalExcitation(ResidualAnalysis* r) {
 
 ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experiments,
                                const LinearLoopController& controller, const ModelStructure& structure,
-                               const FitOptions& options) {
-  return FitClosedLoop(experiments, std::vector<LinearLoopController>{controller}, structure, options);
+                               const FitOptions& options, const ClosedLoopOptions& cl) {
+  return FitClosedLoop(experiments, std::vector<LinearLoopController>{controller}, structure, options, cl);
 }
 
 ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experiments,
                                const std::vector<LinearLoopController>& controllers,
-                               const ModelStructure& structure, const FitOptions& options) {
+                               const ModelStructure& structure, const FitOptions& options,
+                               const ClosedLoopOptions& cl) {
   if (experiments.empty()) throw Error("no closed-loop records to fit");
   if (controllers.size() != 1 && controllers.size() != experiments.size())
     throw Error("internal: one controller per closed-loop record, or one for all");
@@ -601,19 +766,22 @@ ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experime
   ModelStructure s = structure;
   s.zero_order_hold = true;  // the controller holds its command over the loop
   const auto ofKind = [&](ProcessStructure p) { return ProcessKind(p) == s.kind; };
-  if (ofKind(ProcessStructure::kP1)) return Fit<ProcessStructure::kP1>(experiments, controllers, s, options);
-  if (ofKind(ProcessStructure::kP2)) return Fit<ProcessStructure::kP2>(experiments, controllers, s, options);
-  if (ofKind(ProcessStructure::kP3)) return Fit<ProcessStructure::kP3>(experiments, controllers, s, options);
+  if (ofKind(ProcessStructure::kP1))
+    return Fit<ProcessStructure::kP1>(experiments, controllers, s, options, cl);
+  if (ofKind(ProcessStructure::kP2))
+    return Fit<ProcessStructure::kP2>(experiments, controllers, s, options, cl);
+  if (ofKind(ProcessStructure::kP3))
+    return Fit<ProcessStructure::kP3>(experiments, controllers, s, options, cl);
   if (ofKind(ProcessStructure::kP1I))
-    return Fit<ProcessStructure::kP1I>(experiments, controllers, s, options);
+    return Fit<ProcessStructure::kP1I>(experiments, controllers, s, options, cl);
   if (ofKind(ProcessStructure::kP2I))
-    return Fit<ProcessStructure::kP2I>(experiments, controllers, s, options);
+    return Fit<ProcessStructure::kP2I>(experiments, controllers, s, options, cl);
   if (ofKind(ProcessStructure::kP0I))
-    return Fit<ProcessStructure::kP0I>(experiments, controllers, s, options);
+    return Fit<ProcessStructure::kP0I>(experiments, controllers, s, options, cl);
   if (ofKind(ProcessStructure::kP2U))
-    return Fit<ProcessStructure::kP2U>(experiments, controllers, s, options);
+    return Fit<ProcessStructure::kP2U>(experiments, controllers, s, options, cl);
   if (ofKind(ProcessStructure::kP2Z))
-    return Fit<ProcessStructure::kP2Z>(experiments, controllers, s, options);
+    return Fit<ProcessStructure::kP2Z>(experiments, controllers, s, options, cl);
   throw Error(
       "the closed-loop fit takes a process model with a lag or an integrator (P1, P2, P3, P1I, P2I, P0I, "
       "P2U, "

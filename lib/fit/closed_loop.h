@@ -34,8 +34,25 @@ struct ClosedLoopExperiment {
   std::string reference_name = "reference", injection_name = "injection";
 };
 
+/// How the closed-loop fit weighs what it compares.
+struct ClosedLoopOptions {
+  /// The joint input-output method: the simulated command's residual against the logged command beside
+  /// the output's, each weighted by the inverse of its variance (estimated at the indirect fit, then at
+  /// the joint one), from the indirect estimate; the covariance a sandwich with each residual's own
+  /// noise model. Uses what the command carries of the plant where the output alone is weak; its price,
+  /// that the logged command's noise (the controller's answer to the measurement noise) is counted as
+  /// noise, which it is. The indirect fit stays beside (ClosedLoopResult::indirect).
+  bool joint_input_output = false;
+};
+
 struct ClosedLoopResult {
-  FitResult fit;     ///< the plant through the loop (its residual tests against the external excitation)
+  FitResult fit;  ///< the plant through the loop (its residual tests against the external excitation)
+  /// With ClosedLoopOptions::joint_input_output: the indirect method's fit, from which the joint one
+  /// started; `joint` whether the joint fit was made (false when a residual is zero), and the command's
+  /// weight relative to the output's (their variances' inverse ratio).
+  FitResult indirect;
+  bool joint = false;
+  double command_weight = 0;
   FitResult direct;  ///< the direct method on the logged command, the closed-loop fit's first start
   bool direct_fitted = false;
   std::string direct_error;  ///< why the direct method could not fit (the command below its own noise)
@@ -62,13 +79,14 @@ struct ClosedLoopResult {
 /// length, a loop unstable at the start.
 ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experiments,
                                const LinearLoopController& controller, const ModelStructure& structure,
-                               const FitOptions& options);
+                               const FitOptions& options, const ClosedLoopOptions& cl = {});
 /// The same with each record's own controller (one per record, or one for all): records of one vehicle
 /// whose controller's operating point differs (Betaflight's TPA and dynamic lowpass at each flight's
 /// throttle). The controllers must have the same free initial states.
 ClosedLoopResult FitClosedLoop(const std::vector<ClosedLoopExperiment>& experiments,
                                const std::vector<LinearLoopController>& controllers,
-                               const ModelStructure& structure, const FitOptions& options);
+                               const ModelStructure& structure, const FitOptions& options,
+                               const ClosedLoopOptions& cl = {});
 
 /// The loop simulated: the output and the command per sample (what FitClosedLoop's residual is made of).
 struct ClosedLoopSimulation {

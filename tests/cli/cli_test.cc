@@ -654,8 +654,7 @@ TEST(CliIdentify, FrequencyDomainFitOfTheBundledCruiseRoll) {
       << r.err;
   r = Crossid(cmd + " --domain frequency --min-coherence 0.99 --fmax 0.1");  // a band far below the pole
   EXPECT_EQ(r.status, 3);
-  EXPECT_NE(r.err.find("tau is not determined by the response: std "), std::string::npos)
-      << r.err;
+  EXPECT_NE(r.err.find("tau is not determined by the response: std "), std::string::npos) << r.err;
   EXPECT_EQ(crossid::test::ReadText(v), after);
   for (const std::string bad : {" --domain space", " --min-coherence 0.5", " --fmax 3", " --max-cost 50",
                                 " --domain frequency --min-coherence 1.2", " --domain frequency --fmax -1"}) {
@@ -1047,6 +1046,21 @@ TEST(CliSystemId, TheClosedLoopRouteThroughTheLogsController) {
     EXPECT_NEAR(closed, direct, 0.03 * std::abs(direct)) << p;
   }
   EXPECT_TRUE(j["written"].get<bool>());
+  {
+    // The joint input-output method: within 3.5 % of the truth too, the indirect fit beside; --joint
+    // alone is a usage error.
+    const CmdResult jr = Crossid(fit + " --closed-loop --setpoint ref_phi --joint --dry-run --json");
+    ASSERT_EQ(jr.status, 0) << jr.err;
+    const auto jj = nlohmann::json::parse(jr.out);
+    EXPECT_TRUE(jj["closed_loop"]["joint"].get<bool>());
+    EXPECT_GT(jj["closed_loop"]["command_weight"].get<double>(), 1);
+    EXPECT_NEAR(jj["closed_loop"]["indirect"]["parameters"]["K"]["value"].get<double>(), K, 1e-9 * K);
+    const std::pair<const char*, double> truth[] = {
+        {"K", 28.125}, {"Tp1", 0.625}, {"Tp2", 0.024}, {"Td", 0.0075}};
+    for (const auto& [p, t] : truth)
+      EXPECT_NEAR(jj["parameters"][p]["value"].get<double>(), t, 0.035 * t) << p;
+    EXPECT_EQ(Crossid(fit + " --joint").status, 2);
+  }
   const std::string written = crossid::test::ReadText(v);
   EXPECT_NE(written.find("method: closed-loop"), std::string::npos) << written;
   EXPECT_NE(written.find("output_shift: 0.0025"), std::string::npos) << written;

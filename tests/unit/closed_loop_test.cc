@@ -716,3 +716,45 @@ TEST(Px4Rate, TheClosedLoopFitRecoversThePlantThroughIt) {
 
 }  // namespace
 }  // namespace crossid
+
+namespace crossid {
+namespace {
+
+// The joint input-output method (ClosedLoopOptions::joint_input_output): the command's residual beside
+// the output's. Over seeded flights its estimates cover the truth as the indirect ones do, more precise,
+// with the indirect fit kept beside.
+TEST(ClosedLoopFit, TheJointInputOutputMethod) {
+  const Truth tr;
+  const ArduPilotRateGains g = HighGain();
+  const LinearLoopController c = ArduPilotRateLoop(g, 0.0025, false);
+  const int runs = getenv("CROSSID_MC_RUNS") ? atoi(getenv("CROSSID_MC_RUNS")) : 12;
+  int inside[4] = {0, 0, 0, 0};
+  double ratio[4] = {0, 0, 0, 0};
+  ClosedLoopOptions joint;
+  joint.joint_input_output = true;
+  for (int i = 0; i < runs; ++i) {
+    const ClosedLoopResult r =
+        FitClosedLoop({Flight(tr, g, 100 + i, Gusty(), false, 15)}, c, P2D(), FitOptions{}, joint);
+    ASSERT_TRUE(r.joint);
+    const auto& m = r.fit.Model<ProcessP2<>>();
+    const auto& sd = r.fit.ModelStd<ProcessP2<>>();
+    const auto& si = r.indirect.ModelStd<ProcessP2<>>();
+    inside[0] += std::abs(m.K - tr.K) < 2 * sd.K;
+    inside[1] += std::abs(m.Tp1 - tr.Tp1) < 2 * sd.Tp1;
+    inside[2] += std::abs(m.Tp2 - tr.Tp2) < 2 * sd.Tp2;
+    inside[3] += std::abs(m.Td - tr.Td) < 2 * sd.Td;
+    ratio[0] += sd.K / si.K / runs;
+    ratio[1] += sd.Tp1 / si.Tp1 / runs;
+    ratio[2] += sd.Tp2 / si.Tp2 / runs;
+    ratio[3] += sd.Td / si.Td / runs;
+  }
+  // Over 100 seeds 92, 91, 94 and 96 % within 2 standard deviations (the indirect method's, on the same
+  // flights: 92, 91, 97, 97 % over 200), the standard deviations 0.97, 0.97, 0.85, 0.81 of the indirect
+  // method's and its errors' rms 0.93, 0.93, 0.88, 0.83 of the indirect's; here 12, 12, 11, 11 of 12.
+  for (int j = 0; j < 4; ++j) EXPECT_GE(inside[j], runs * 5 / 6) << "parameter " << j << ": " << inside[j];
+  EXPECT_LT(ratio[2], 0.95);  // the command's information: the fast pole and the delay most
+  EXPECT_LT(ratio[3], 0.95);
+}
+
+}  // namespace
+}  // namespace crossid
