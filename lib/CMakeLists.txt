@@ -41,7 +41,7 @@ crossid_library(excitation SOURCES excitation/chirp.cc
 # Controller: the firmwares' own rate controllers as models (Betaflight 4.2's PID), read from a log's
 # header and replayed on its setpoint and gyro (issue 29's closed-loop identification goes through
 # them). Only the numbers: the logs are read by their readers.
-crossid_library(controller SOURCES controller/betaflight_rate.cc controller/loop.cc controller/ardupilot_rate.cc controller/px4_rate.cc
+crossid_library(controller SOURCES controller/betaflight_rate.cc controller/loop.cc controller/ardupilot_rate.cc controller/px4_rate.cc controller/thesis_autopilot.cc
   DEPS crossid::common Eigen3::Eigen PRIVATE_DEPS fmt::fmt)
 
 # Model: each process model written once (named parameters, state-space matrices templated on

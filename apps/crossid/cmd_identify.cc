@@ -395,8 +395,8 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
       throw UsageError(fmt::format("--{} goes with --closed-loop", only));
   }
   if (vm.count("closed-loop")) {
-    if (job.spec.model != IdentifiedModel::kProcess)
-      throw UsageError("--closed-loop goes with identify process");
+    if (job.spec.model != IdentifiedModel::kProcess && !job.spec.gyro_mode)
+      throw UsageError("--closed-loop goes with identify process and identify gyro");
     if (frequency)
       throw UsageError(
           "--closed-loop is the time-domain fit through the controller; in the frequency domain the loop's "

@@ -8,12 +8,74 @@
 #include "common/error.h"
 #include "common/numbers.h"
 #include "controller/ardupilot_rate.h"
+#include "controller/thesis_autopilot.h"
 #include "fit/closed_loop.h"
 #include "fit/closed_loop_log.h"
+#include "flight/control.h"
 #include "frequency/margins.h"
 #include "identify_fit.h"
+#include "vehicle/vehicle_file.h"
 
 namespace crossid::cli {
+namespace {
+
+// One attitude loop of chapter 4's autopilot, as the flight core flies it (flight/control.h).
+struct ThesisLoopGains {
+  PidGains si;        ///< SI: normalised input per rad, per rad/s, per rad s
+  double sign = 1;    ///< the gyro gain's sign the autopilot multiplies by (Autopilot::Update)
+  std::string label;  ///< "chapter 4 autopilot roll PID (eq. 4.22, tuned): kp ... ; sign of gyro.cruise..."
+};
+
+ThesisLoopGains ThesisGainsOf(const po::variables_map& vm, const std::string& vpath, int axis,
+                              GyroMode mode) {
+  const std::string which = vm.count("gains") ? vm["gains"].as<std::string>() : "tuned";
+  if (which != "tuned" && which != "thesis")
+    throw UsageError("--gains must be tuned or thesis, found " + which);
+  const VehicleFile vf = VehicleFile::Load(vpath);
+  const Vehicle& v = vf.params;
+  const ControlGains g = GainsFromVehicle(v, which == "tuned");
+  static const char* const kLoop[] = {"roll", "pitch", "heading"};
+  static const char* const kEq[] = {"4.22", "4.23", "4.21"};
+  static const char* const kSection[] = {"gyro.cruise.roll_rate", "gyro.cruise.pitch_rate",
+                                         "gyro.cruise.yaw_rate"};
+  const std::optional<FirstOrderRate<>>* rate[] = {&v.gyro_cruise.roll_rate, &v.gyro_cruise.pitch_rate,
+                                                   &v.gyro_cruise.yaw_rate};
+  const bool hover = mode == GyroMode::kHover;
+  const std::optional<FirstOrderRate<>>& model = hover ? v.gyro_hover.yaw_rate : *rate[axis];
+  const std::string section = hover ? "gyro.hover.yaw_rate" : kSection[axis];
+  if (!model)
+    throw Error(vpath,
+                fmt::format("has no {}: the autopilot multiplies by its gain's sign (flight/control.h); "
+                            "identify it open-loop first",
+                            section));
+  ThesisLoopGains t;
+  t.si = axis == 0 ? g.roll : axis == 1 ? g.pitch : g.heading;
+  t.sign = model->K < 0 ? -1 : 1;
+  t.label = fmt::format(
+      "chapter 4 autopilot {} PID (eq. {}, {} gains): kp {:.4g} ki {:.4g} kd {:.4g} per rad, "
+      "times the sign of {}'s K ({:+g})",
+      kLoop[axis], kEq[axis], which, t.si.kp, t.si.ki, t.si.kd, section, t.sign);
+  return t;
+}
+
+// The first-order process model (K, Tp1, Td) as the gyro's rate model (K, tau, delay).
+FitResult AsGyroRate(const FitResult& f) {
+  FitResult r = f;
+  const auto as = [](const ProcessModel& m) {
+    const auto& p = std::get<ProcessP1<>>(m);
+    return FirstOrderRate<>{p.K, p.Tp1, p.Td};
+  };
+  r.model = as(f.model);
+  r.model_std = as(f.model_std);
+  r.model_std_white = as(f.model_std_white);
+  for (ParameterEstimate& p : r.parameters) {
+    if (p.name == "Tp1") p.name = "tau";
+    if (p.name == "Td") p.name = "delay";
+  }
+  return r;
+}
+
+}  // namespace
 
 int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::vector<std::string>& logs,
                      const ExperimentOptions& eo, const FitOptions& fo, const std::string& vpath) {
@@ -26,6 +88,20 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
     throw UsageError(
         "--closed-loop takes a structure with a lag or an integrator (P1D, P2D, P0DI, ...): a gain alone "
         "closes an algebraic loop with the controller");
+  // A gyro rate model (cruise roll, pitch, yaw; hover yaw) through chapter 4's autopilot: a first-order
+  // process model fitted through the vehicle file's attitude PID, written as the gyro section.
+  const bool gyro = job.spec.gyro_mode.has_value();
+  if (!gyro && vm.count("gains")) throw UsageError("--gains goes with identify gyro --closed-loop");
+  ModelStructure structure = job.structure;
+  if (gyro) {
+    if (job.spec.kind != ModelKind::kFirstOrder)
+      throw UsageError(
+          "--closed-loop: in hover the gyro holds roll and pitch and the autopilot closes no loop around "
+          "them "
+          "(it applies the references through their static gain); the rate models (cruise roll, pitch, yaw; "
+          "hover yaw) are fitted through its attitude PIDs");
+    structure.kind = ProcessKind(ProcessStructure::kP1);
+  }
   const int axis = ProcessAxis(job.spec.input, job.spec.output);
   if (axis < 0)
     throw UsageError(
@@ -45,13 +121,42 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
   ClosedLoopSignals signals;
   std::vector<LinearLoopController> controllers;
   std::vector<std::pair<std::string, double>> loop_rate;  // the first log's ArduPilot parameters
+  // The autopilot's attitude loop of this axis, from the vehicle file (chapter 4's PIDs, the gains the
+  // flight core flies: tuned by default, --gains thesis Table 4.1's).
+  std::optional<ThesisLoopGains> thesis;
+  if (gyro) thesis = ThesisGainsOf(vm, vpath, axis, *job.spec.gyro_mode);
+  static const char* const kAttitude[] = {"ref_phi", "ref_theta", "ref_psi"};
   // Only the channels the loop reads are parsed (a 10-minute log's other columns cost most of the read).
-  const std::vector<std::string> columns =
-      ClosedLoopChannelsRead(job.spec, eo, setpoint_option, injection_option);
+  std::vector<std::string> columns = ClosedLoopChannelsRead(job.spec, eo, setpoint_option, injection_option);
+  if (gyro) {
+    columns = ChannelsRead(job.spec, eo);
+    columns.push_back(setpoint_option.value_or(kAttitude[axis]));
+    columns.push_back(injection_option.value_or("ctl_" + job.spec.input));
+  }
   for (const std::string& path : logs) {
     LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0, columns);
-    // An ArduPilot SystemID sweep of this axis's mixer: its chirp is the injection, unless told.
-    signals = ClosedLoopSignalsOf(in.data, job.spec, setpoint_option, injection_option);
+    if (gyro) {
+      // What was added to the autopilot's output (the attitude-sweep's chirp): the gyro's input less the
+      // controller's (ctl_ua), unless told.
+      signals.setpoint = setpoint_option.value_or(kAttitude[axis]);
+      signals.injection = injection_option.value_or("injected_" + job.spec.input);
+      if (!injection_option) {
+        const std::string ctl = "ctl_" + job.spec.input;
+        SuggestChannels(path, in, {job.spec.input, ctl});
+        if (!in.data.Has(ctl))
+          throw Error(path,
+                      fmt::format("no channel {} (the autopilot's output): not an autopilot flight", ctl));
+        std::vector<double> d(in.data.size());
+        for (std::size_t k = 0; k < d.size(); ++k)
+          d[k] = in.data.Get(job.spec.input)[k] - in.data.Get(ctl)[k];
+        in.data.AddChannel(signals.injection, std::move(d));
+      } else if (*injection_option == "none") {
+        signals.injection.clear();
+      }
+    } else {
+      // An ArduPilot SystemID sweep of this axis's mixer: its chirp is the injection, unless told.
+      signals = ClosedLoopSignalsOf(in.data, job.spec, setpoint_option, injection_option);
+    }
     std::vector<std::string> needed = ChannelsNeeded(job.spec, eo);
     needed.push_back(signals.setpoint);
     if (!signals.injection.empty()) needed.push_back(signals.injection);
@@ -59,7 +164,9 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
     ClosedLoopExperiment e = MakeClosedLoopExperiment(in.data, job.spec, eo, signals);
     // Each log its own controller: the same quad's operating point (Betaflight's TPA, its dynamic
     // lowpass) differs from flight to flight.
-    controllers.push_back(LogLoopController(in.data, job.spec, e.data.h, signals));
+    controllers.push_back(gyro ? ThesisAttitudeLoop(thesis->si.kp, thesis->si.ki, thesis->si.kd, thesis->sign,
+                                                    e.data.h, thesis->label)
+                               : LogLoopController(in.data, job.spec, e.data.h, signals));
     if (controllers.size() == 1) loop_rate = ArduPilotParametersOfHeader(in.data.metadata().entries());
     ex.push_back(std::move(e));
   }
@@ -76,9 +183,10 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
                        v, 1 / h));
   ClosedLoopOptions clo;
   clo.joint_input_output = vm.count("joint") > 0;
-  const ClosedLoopResult cl = FitClosedLoop(ex, controllers, job.structure, fo, clo);
+  const ClosedLoopResult cl = FitClosedLoop(ex, controllers, structure, fo, clo);
   const LinearLoopController* controller = &controllers.front();  // the first log's, for the margins
-  const FitResult& r = cl.fit;
+  // A gyro rate model: the first-order process model as the gyro's (K, tau, delay).
+  const FitResult r = gyro ? AsGyroRate(cl.fit) : cl.fit;
   std::vector<Experiment> data;
   for (const ClosedLoopExperiment& e : ex) data.push_back(e.data);
   const bool dry = vm.count("dry-run") > 0 || !r.IsUsable();
@@ -86,7 +194,7 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
   // `crossid margins LOG --plant-input ... --injection ...` measures on a flight).
   std::vector<double> grid;
   for (int i = 0; i < 600; ++i) grid.push_back(0.001 * std::pow(0.5 / h / 0.001, i / 599.0));
-  const LoopMargins lm = BrokenLoopMargins(PredictedBrokenLoop(r.model, *controller, grid), 0.0);
+  const LoopMargins lm = BrokenLoopMargins(PredictedBrokenLoop(cl.fit.model, *controller, grid), 0.0);
   const std::string through = fmt::format(
       "{}{} from {}{}{}", controller->description,
       controllers.size() > 1 ? fmt::format(" (the first of {} logs' own)", controllers.size()) : "", setpoint,

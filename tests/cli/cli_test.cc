@@ -266,6 +266,42 @@ TEST(CliIdentify, AClosedLoopFlightIsNamedAndFittedThroughItsReference) {
   EXPECT_NE(crossid::test::ReadText(v).find("ua_to_p:"), std::string::npos);
 }
 
+// The thesis's own closed loop: the flight core's autopilot holding the roll in cruise mode while a
+// sweep is added to its output (simulate attitude-sweep). The loop cancels the sweep in the gyro's
+// input, so the open-loop fit finds no excitation; through chapter 4's roll PID from the vehicle file
+// the cruise roll rate model comes out within 2 standard deviations of Table 3.7 (19 of 20 seeds), and
+// is written with how it was identified.
+TEST(CliIdentify, TheGyroThroughTheChapter4Autopilot) {
+  crossid::test::TempDir dir;
+  const std::string v = dir.File("v.yaml");
+  crossid::test::WriteText(v, crossid::test::ReadText(kData + "/vehicles/thesis.yaml"));
+  const std::string log = dir.File("sweep.log");
+  CmdResult r =
+      Crossid("simulate -p " + v + " --scenario attitude-sweep --gyro-mode cruise --seed 1 -o " + log);
+  ASSERT_EQ(r.status, 0) << r.err;
+  const std::string fit = "identify gyro --mode cruise --axis roll " + log + " --range 10:130 -p " + v;
+  r = Crossid(fit);
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("no roll excitation"), std::string::npos) << r.err;
+  r = Crossid(fit + " --closed-loop --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_NE(
+      j["closed_loop"]["controller"].get<std::string>().find("chapter 4 autopilot roll PID (eq. 4.22, tuned"),
+      std::string::npos)
+      << j["closed_loop"]["controller"];
+  EXPECT_EQ(j["closed_loop"]["injection"], "injected_ua");
+  const auto& p = j["parameters"];
+  EXPECT_NEAR(p["K"]["value"].get<double>(), -2.3167, 2 * p["K"]["std"].get<double>());
+  EXPECT_NEAR(p["tau"]["value"].get<double>(), 0.033855, 2 * p["tau"]["std"].get<double>());
+  const std::string written = crossid::test::ReadText(v);
+  EXPECT_NE(written.find("method: closed-loop"), std::string::npos) << written;
+  EXPECT_EQ(Crossid(fit + " --closed-loop --gains nosuch").status, 2);
+  EXPECT_EQ(Crossid("identify gyro --mode hover --axis roll " + log + " -p " + v + " --closed-loop").status,
+            2);
+  EXPECT_EQ(Crossid(fit + " --gains tuned").status, 2);  // --gains goes with --closed-loop
+}
+
 TEST(CliIdentify, GyroHoverAndCruiseWriteTheirSections) {
   crossid::test::TempDir dir;
   const std::string v = dir.File("v.yaml");

@@ -4,8 +4,11 @@
 #include <cmath>
 #include <complex>
 #include <numbers>
+#include <random>
 
 #include "common/error.h"
+#include "controller/thesis_autopilot.h"
+#include "flight/control.h"
 #include "flight/full_model.h"
 #include "flight/gyro_plant.h"
 #include "flight/simulator.h"
@@ -323,6 +326,48 @@ TEST(Simulator, RefusesWhatItCannotFly) {
   VehicleFile v = VehicleFile::Parse("vehicle: {mass: 1}\n", "thin.yaml");
   SimOptions o;
   EXPECT_THROW(Simulate(v, o), Error);
+}
+
+}  // namespace
+}  // namespace crossid
+
+namespace crossid {
+namespace {
+
+// The chapter 4 attitude loop as the closed-loop fit takes it (controller/thesis_autopilot.h) is the
+// flight core's Pid as Autopilot::Update runs it in cruise mode (kd on the reference's rate less the
+// measured rate, the sign of the gyro's gain), the attitude the measured rate's integral, below the
+// limits: equal to 1e-12 on random references and rates.
+TEST(ThesisAttitudeLoop, IsTheAutopilotsPid) {
+  const PidGains g = AttitudeGainsFromTable(PidGains{50, 10, 0.02});
+  const double h = 0.02, sign = -1;
+  const LinearLoopController c = ThesisAttitudeLoop(g.kp, g.ki, g.kd, sign, h, "roll");
+  ASSERT_EQ(c.free_states(), 2);
+  PidLimits wide;
+  wide.out_min = -1e9;
+  wide.out_max = 1e9;
+  Pid pid(g, wide);
+  std::mt19937 rng(9);
+  std::normal_distribution<double> n(0, 0.02);
+  const double i0 = 0.01, att0 = 0.03, r0 = 0.02, y0 = -0.1;
+  Eigen::VectorXd v(4);
+  v << r0, y0, i0, att0;
+  Eigen::VectorXd x = c.X0 * v;
+  // The Pid's integral starts at i0: one Preset of an output with no error and no rate.
+  pid.Preset(i0, 0.0, 0.0);
+  double att = att0, last_y = y0, last_r = r0, worst = 0;
+  for (int k = 0; k < 500; ++k) {
+    const double r = k == 0 ? r0 : 0.05 * std::sin(0.1 * k) + n(rng), y = k == 0 ? y0 : n(rng) * 10;
+    const Eigen::Vector2d in(r, y);
+    const double u = (c.C * x + c.D * in)(0);
+    x = c.A * x + c.B * in;
+    if (k > 0) att += h * 0.5 * (y + last_y);
+    const double reference_rate = k == 0 ? 0.0 : (r - last_r) / h;
+    last_y = y;
+    last_r = r;
+    worst = std::max(worst, std::abs(u - sign * pid.Update(r - att, h, reference_rate - y)));
+  }
+  EXPECT_LT(worst, 1e-12);
 }
 
 }  // namespace
