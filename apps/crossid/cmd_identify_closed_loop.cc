@@ -183,6 +183,7 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
                        v, 1 / h));
   ClosedLoopOptions clo;
   clo.joint_input_output = vm.count("joint") > 0;
+  if (gyro) clo.grid_gain_sign = thesis->sign;  // the gain the autopilot flew with
   const ClosedLoopResult cl = FitClosedLoop(ex, controllers, structure, fo, clo);
   const LinearLoopController* controller = &controllers.front();  // the first log's, for the margins
   // A gyro rate model: the first-order process model as the gyro's (K, tau, delay).

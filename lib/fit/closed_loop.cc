@@ -470,7 +470,7 @@ ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const std::vec
     for (const double tau : {0.02, 0.1, 0.5}) {
       std::vector<double> p(NP, tau);
       M::GridShape(tau, p.data());
-      for (const double gain : {1.0, 10.0, -1.0, -10.0}) {  // a gyro's gain is negative (Table 3.7)
+      for (const double gain : {cl.grid_gain_sign, 10 * cl.grid_gain_sign}) {
         // An integrator's gain is per second: the ratio over its time scale.
         p[0] = ratio * gain * (M::kIntegrates ? 1.0 / tau : 1.0);
         starts.push_back(clamp_start(p, 2 * h));

@@ -43,6 +43,10 @@ struct ClosedLoopOptions {
   /// that the logged command's noise (the controller's answer to the measurement noise) is counted as
   /// noise, which it is. The indirect fit stays beside (ClosedLoopResult::indirect).
   bool joint_input_output = false;
+  /// The sign of the plant's gain the grid's starts take where the direct fit gives none (a firmware's
+  /// mixer-to-rate gain is positive; the thesis's gyro gains are negative, Table 3.7). A start of the
+  /// wrong sign closes an unstable loop and is not simulated further.
+  double grid_gain_sign = 1;
 };
 
 struct ClosedLoopResult {
