@@ -19,6 +19,9 @@ namespace crossid::cli {
 
 // cmd_controller_ardupilot.cc: the same for an ArduPilot DataFlash log.
 int RunArduPilotController(const po::variables_map& vm, const std::string& path);
+// cmd_controller_px4.cc: PX4's rate controller on a crossid log imported from a PX4 flight.
+bool IsPx4Log(const Dataset& d);
+int RunPx4Controller(const po::variables_map& vm, const LogReadResult& in);
 
 // The axes --axis names (0 roll, 1 pitch, 2 yaw), all three without it.
 std::vector<int> ControllerAxes(const po::variables_map& vm) {
@@ -124,15 +127,26 @@ AxisReplay ReplayAxis(const BlackboxLog& log, const BetaflightRateConfig& c, int
 
 int RunController(const po::variables_map& vm) {
   if (!vm.count("file"))
-    throw UsageError("give a Betaflight blackbox log (.bbl, .BFL) or an ArduPilot DataFlash log (.bin)");
+    throw UsageError(
+        "give a Betaflight blackbox log (.bbl, .BFL), an ArduPilot DataFlash log (.bin) or a crossid log "
+        "imported from PX4");
   const std::string path = vm["file"].as<std::vector<std::string>>()[0];
   if (LooksLikeDataflash(path)) return RunArduPilotController(vm, path);
   const int index = vm.count("log") ? vm["log"].as<int>() : 1;
   if (index < 1) throw UsageError("--log must be 1 or more");
-  if (!LooksLikeBlackboxFile(path))
-    throw Error(path,
-                "neither a Betaflight blackbox log nor an ArduPilot DataFlash log: crossid controller reads "
-                ".bbl / .BFL and .bin files");
+  if (!LooksLikeBlackboxFile(path)) {
+    // A crossid log imported from a PX4 flight (its px4_ parameter lines): PX4's rate controller.
+    std::optional<LogReadResult> in;
+    try {
+      in = LoadLog("controller", path, false);
+    } catch (const Error&) {
+    }
+    if (in && IsPx4Log(in->data)) return RunPx4Controller(vm, *in);
+    throw Error(
+        path,
+        "neither a Betaflight blackbox log, an ArduPilot DataFlash log nor a crossid log imported from "
+        "PX4: crossid controller reads .bbl / .BFL and .bin files, and PX4 flights through crossid import");
+  }
   const std::string bytes = ReadWholeFile(path);
   const std::size_t count = FindBlackboxLogs(bytes).size();
   if (index > static_cast<int>(count))
@@ -221,11 +235,13 @@ Command ControllerCommand() {
   Command c;
   c.name = "controller";
   c.summary =
-      "a log's own rate controller (Betaflight 4.2's PID, ArduPilot's AC_PID), replayed against its logged "
-      "terms";
+      "a log's own rate controller (Betaflight 4.2's PID, ArduPilot's AC_PID, PX4's rate controller), "
+      "replayed "
+      "against its logged terms";
   c.usage =
       "crossid controller LOG.bbl [--log N] [--axis roll|pitch|yaw] [--json]\n"
-      "       crossid controller LOG.bin [--axis roll|pitch|yaw] [--json]";
+      "       crossid controller LOG.bin [--axis roll|pitch|yaw] [--json]\n"
+      "       crossid controller LOG [--axis roll|pitch|yaw] [--json]   (a crossid log imported from PX4)";
   c.description =
       "Reads the rate PID's settings from the log's header (rollPID, feedforward_weight, d_min, TPA, D-term\n"
       "lowpasses, iterm relax, anti-gravity, the PID loop rate) and runs the controller at the PID rate on "
@@ -239,7 +255,11 @@ Command ControllerCommand() {
       "P and FF recomputed from their own error and target (to the logged float's resolution), and where "
       "RATE\n"
       "is logged every loop the whole AC_PID replayed on RATE's target and rate against its command (less a\n"
-      "SystemID sweep's chirp on that axis's mixer).";
+      "SystemID sweep's chirp on that axis's mixer).\n"
+      "A crossid log imported from a PX4 flight (its px4_ parameter lines: crossid import of a ULog, or of\n"
+      "ulog2csv files with their parameters.octave): PX4's rate controller replayed on the log's rate\n"
+      "setpoints and rates against its torque setpoints, in flight; an agreement (rms error, correlation,\n"
+      "scale), as the log's topic rates allow.";
   c.options = [] {
     po::options_description d("options");
     d.add_options()("log", po::value<int>(), "the log N (1-based) of a file of several (default 1)")(

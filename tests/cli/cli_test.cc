@@ -1404,7 +1404,9 @@ TEST(CliBlackbox, TheControllerReplaysTheLogsTerms) {
   EXPECT_NE(r.err.find("holds 3 logs: --log 4 is not one"), std::string::npos) << r.err;
   r = Crossid("controller " + kData + "/flights/trim_hover.log");
   EXPECT_EQ(r.status, 1);
-  EXPECT_NE(r.err.find("neither a Betaflight blackbox log nor an ArduPilot DataFlash log"), std::string::npos)
+  EXPECT_NE(r.err.find("neither a Betaflight blackbox log, an ArduPilot DataFlash log nor a crossid log "
+                       "imported from PX4"),
+            std::string::npos)
       << r.err;
 }
 
@@ -2020,6 +2022,17 @@ TEST(CliPx4, TheClosedLoopFitThroughPx4sRateController) {
   CmdResult r = Crossid("import" + files + " " + d + "/parameters.octave --rate 250 -o " + log);
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(crossid::test::ReadText(log).find("# px4_MC_ROLLRATE_P: 0.0500000007451"), std::string::npos);
+  // The controller replayed on the log's setpoints and rates against its torque setpoints: roll and yaw
+  // follow (correlation 0.903, 0.982), pitch less (0.665: its D term on a rate logged at 92 Hz).
+  r = Crossid("controller " + log + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  {
+    const auto c = nlohmann::json::parse(r.out)["axes"];
+    EXPECT_GT(c["roll"]["replay"]["correlation"].get<double>(), 0.88);
+    EXPECT_GT(c["yaw"]["replay"]["correlation"].get<double>(), 0.97);
+    EXPECT_GT(c["pitch"]["replay"]["correlation"].get<double>(), 0.6);
+    EXPECT_NEAR(c["roll"]["replay"]["scale"].get<double>(), 1.0, 0.05);
+  }
   r = Crossid(
       "identify process " + log +
       " --input ctl_roll --output p --structure P1DI --closed-loop --range 67:100 --name roll --json -p " +
