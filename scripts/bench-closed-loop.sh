@@ -6,7 +6,8 @@
 #      through ArduPilot's rate PID and attitude P from the chirp: both programs' estimates and times;
 #   2. a seeded 10-minute SystemID flight at 2 kHz (1.2 M samples, scripts/make_closed_loop_flight.py):
 #      crossid, and the peer's cost of one evaluation of its residual there (its whole fit takes
-#      dozens of them).
+#      dozens of them);
+#   and on both, --joint (the joint input-output method) against the indirect fit.
 #   scripts/bench-closed-loop.sh [RUNS]     (builds first)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,6 +30,8 @@ if [ -f "$bin" ]; then
     "$PY" -c 'import json,sys; j=json.load(sys.stdin)["parameters"]; print(" ".join("%s %.6g" % (k, j[k]["value"]) for k in ("K","Tp1","Tp2","Td")))')"
   echo "  scipy:   $("$PY" scripts/scipy_closed_loop_fit.py "$tmp/sweep.log" 0.135 0.135 0.0036 4.5 1)"
   awk -v c="$c" -v p="$p" 'BEGIN {printf "  crossid %.3f s, scipy %.3f s: %.1fx\n", c, p, p / c}'
+  j=$(median_time "$CROSSID" "${fit[@]}" "$tmp/sweep.log" --output-shift 0.0025 -p "$tmp/v.yaml" --joint)
+  awk -v c="$c" -v j="$j" 'BEGIN {printf "  --joint (the joint input-output method after the indirect fit): %.3f s, %.2fx the indirect\n", j, j / c}'
 else
   echo "== the shared SystemID sweep: $bin is absent, skipped"
 fi
@@ -57,3 +60,5 @@ print(f"{time.perf_counter() - t0:.3f}")
 PYEOF
 )
 awk -v c="$c" -v o="$one" 'BEGIN {printf "  crossid %.3f s; the peer: %.3f s for one evaluation of its residual (a fit: dozens)\n", c, o}'
+j=$(median_time "$CROSSID" "${fit[@]}" "$tmp/long.log" -p "$tmp/v.yaml" --joint)
+awk -v c="$c" -v j="$j" 'BEGIN {printf "  --joint: %.3f s, %.2fx the indirect\n", j, j / c}'

@@ -295,17 +295,17 @@ class ClosedLoopProblem : public NormalEquationProblem {
       std::vector<Row> recent(ring, Row::Zero());
       const std::vector<double>& y = ex_[j].data.y;
       const std::vector<double>& ul = ex_[j].data.u;
-      RunLoop<S>(ex_[j], Of(j), m, v[NP], v.data() + NP + 1,
-                 [&](std::size_t k, const Jet& yhat, const Jet& u) {
-                   const Row g = wy.Next(wy_ * (yhat - y[k])) + wu.Next(wu_ * (u - ul[k]));
-                   b.noalias() += g * g.transpose();
-                   for (std::size_t l = 1; l < ring && l <= k; ++l) {
-                     const double weight = 1 - static_cast<double>(l) / static_cast<double>(ring);
-                     const Row& past = recent[(k - l) % ring];
-                     b.noalias() += weight * (g * past.transpose() + past * g.transpose());
-                   }
-                   recent[k % ring] = g;
-                 });
+      RunLoop<S>(
+          ex_[j], Of(j), m, v[NP], v.data() + NP + 1, [&](std::size_t k, const Jet& yhat, const Jet& u) {
+            const Row g = wy.Next(wy_ * (yhat - y[k])) + wu.Next(wu_ * (u - ul[k]));
+            // The lagged products through the Bartlett-weighted sum of the past scores: two outer
+            // products a sample, not two a lag.
+            Row past = Row::Zero();
+            for (std::size_t l = 1; l < ring && l <= k; ++l)
+              past += (1 - static_cast<double>(l) / static_cast<double>(ring)) * recent[(k - l) % ring];
+            b.noalias() += g * g.transpose() + g * past.transpose() + past * g.transpose();
+            recent[k % ring] = g;
+          });
       for (int a = 0; a < local; ++a)
         for (int c = 0; c < local; ++c)
           meat(map[static_cast<std::size_t>(a)], map[static_cast<std::size_t>(c)]) += b(a, c);
