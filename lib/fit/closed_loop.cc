@@ -184,13 +184,8 @@ class ClosedLoopProblem : public NormalEquationProblem {
     double cost = 0;
     const int local = NP + 1 + ne_;
     for (std::size_t j = 0; j < ex_.size(); ++j) {
-      std::vector<int> map(static_cast<std::size_t>(local));
-      for (int i = 0; i <= NP; ++i) map[static_cast<std::size_t>(i)] = i;
-      for (int i = 0; i < ne_; ++i)
-        map[static_cast<std::size_t>(NP + 1 + i)] = NP + 1 + static_cast<int>(j) * ne_ + i;
-      std::vector<Jet> v(static_cast<std::size_t>(local));
-      for (int i = 0; i < local; ++i)
-        v[static_cast<std::size_t>(i)] = Jet(x(map[static_cast<std::size_t>(i)]), i);
+      std::vector<int> map;
+      const std::vector<Jet> v = LocalJets(j, x, &map);
       const Process<Jet, S> m = Process<Jet, S>::Unpack(v.data(), v[NP]);
       Eigen::Matrix<double, kLocal, kLocal> h = Eigen::Matrix<double, kLocal, kLocal>::Zero(), b = h;
       Eigen::Matrix<double, kLocal, 1> gl = Eigen::Matrix<double, kLocal, 1>::Zero();
@@ -255,13 +250,8 @@ class ClosedLoopProblem : public NormalEquationProblem {
     const int local = NP + 1 + ne_;
     using Row = Eigen::Matrix<double, kLocal, 1>;
     for (std::size_t j = 0; j < ex_.size(); ++j) {
-      std::vector<int> map(static_cast<std::size_t>(local));
-      for (int i = 0; i <= NP; ++i) map[static_cast<std::size_t>(i)] = i;
-      for (int i = 0; i < ne_; ++i)
-        map[static_cast<std::size_t>(NP + 1 + i)] = NP + 1 + static_cast<int>(j) * ne_ + i;
-      std::vector<Jet> v(static_cast<std::size_t>(local));
-      for (int i = 0; i < local; ++i)
-        v[static_cast<std::size_t>(i)] = Jet(x(map[static_cast<std::size_t>(i)]), i);
+      std::vector<int> map;
+      const std::vector<Jet> v = LocalJets(j, x, &map);
       const Process<Jet, S> m = Process<Jet, S>::Unpack(v.data(), v[NP]);
       Eigen::Matrix<double, kLocal, kLocal> b = Eigen::Matrix<double, kLocal, kLocal>::Zero();
       // e[k] + a1 e[k-1] + ... = w[k]: the residual whitened by A(q), its Jacobian row filtered by 1 / A(q)
@@ -347,6 +337,19 @@ class ClosedLoopProblem : public NormalEquationProblem {
 
  private:
   const LinearLoopController& Of(std::size_t j) const { return c_.size() == 1 ? c_[0] : c_[j]; }
+  // Record j's parameters as Jets (the plant's, its delay, the record's own initial states), and where
+  // each sits in the problem's vector.
+  std::vector<Jet> LocalJets(std::size_t j, const Eigen::VectorXd& x, std::vector<int>* map) const {
+    const int local = NP + 1 + ne_;
+    map->assign(static_cast<std::size_t>(local), 0);
+    for (int i = 0; i <= NP; ++i) (*map)[static_cast<std::size_t>(i)] = i;
+    for (int i = 0; i < ne_; ++i)
+      (*map)[static_cast<std::size_t>(NP + 1 + i)] = NP + 1 + static_cast<int>(j) * ne_ + i;
+    std::vector<Jet> v(static_cast<std::size_t>(local));
+    for (int i = 0; i < local; ++i)
+      v[static_cast<std::size_t>(i)] = Jet(x((*map)[static_cast<std::size_t>(i)]), i);
+    return v;
+  }
   const std::vector<ClosedLoopExperiment>& ex_;
   const std::vector<LinearLoopController>& c_;
   double wy_ = 1, wu_ = 0;  // the residuals' weights' square roots
