@@ -115,16 +115,20 @@ po::options_description FitOptionsDescription() {
       "frequency domain, closed-loop flights: the loop's reference or injected sweep; the plant's response "
       "as (reference -> output) / (reference -> input)")(
       "closed-loop",
-      "process models: fit the plant through the log's own controller (ArduPilot's rate PID from its ATC_ "
-      "parameters), simulated with it from --setpoint and --injection: the indirect method "
-      "(docs/closed-loop.md)")("setpoint", po::value<std::string>(),
-                               "with --closed-loop: the loop's reference (default the axis's rate target "
-                               "sp_p, sp_q, sp_r; an attitude "
-                               "target ref_phi, ref_theta, ref_psi closes the attitude loop too)")(
+      "fit the plant through the log's own controller (ArduPilot's, Betaflight 4.2's or PX4's rate "
+      "controller from the log's parameters; for identify gyro, chapter 4's autopilot from the vehicle "
+      "file), simulated with it from --setpoint and --injection: the indirect method (docs/closed-loop.md)")(
+      "setpoint", po::value<std::string>(),
+      "with --closed-loop: the loop's reference (default the axis's rate target "
+      "sp_p, sp_q, sp_r; an attitude "
+      "target ref_phi, ref_theta, ref_psi closes the attitude loop too)")(
       "injection", po::value<std::string>(),
       "with --closed-loop: a signal added to the controller's command (default sid_targ on a SystemID sweep "
       "of "
-      "the axis's mixer; none: nothing)")(
+      "the axis's mixer; none: nothing)")("gains", po::value<std::string>(),
+                                          "identify gyro --closed-loop: the autopilot gains the flight flew, "
+                                          "tuned (the default) or thesis (Table "
+                                          "4.1)")(
       "joint",
       "with --closed-loop: the joint input-output method (the simulated command's residual against the "
       "logged command beside the output's; the indirect fit printed beside)")(
@@ -390,7 +394,7 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
     if (vm.count(only) && !frequency)
       throw UsageError(fmt::format("--{} goes with --domain frequency", only));
   }
-  for (const char* only : {"setpoint", "injection", "joint"}) {
+  for (const char* only : {"setpoint", "injection", "joint", "gains"}) {
     if (vm.count(only) && !vm.count("closed-loop"))
       throw UsageError(fmt::format("--{} goes with --closed-loop", only));
   }

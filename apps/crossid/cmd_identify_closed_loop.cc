@@ -220,6 +220,7 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
     c["attitude_loop"] = attitude;
     c["starts"] = cl.starts;
     c["joint"] = cl.joint;
+    if (!cl.joint_note.empty()) c["joint_note"] = cl.joint_note;
     if (cl.joint) {
       c["command_weight"] = JsonNumber(cl.command_weight);
       nlohmann::json ind;
@@ -268,6 +269,7 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
         "  the loop with this controller, broken at the plant input: crossover {:.3g} Hz, phase "
         "margin {:.1f} deg, delay margin {:.3g} s, gain margin {:.1f} dB at {:.3g} Hz\n",
         lm.crossover_hz, lm.phase_margin_deg, lm.delay_margin_s, lm.gain_margin_db, lm.f180_hz);
+    if (!cl.joint_note.empty()) std::cout << fmt::format("  joint input-output method: {}\n", cl.joint_note);
     if (cl.joint)
       std::cout << fmt::format(
           "  indirect method (the output's residual alone): {}; fit {:.1f} %; the command weighted {:.3g} "

@@ -711,10 +711,34 @@ ClosedLoopResult Fit(const std::vector<ClosedLoopExperiment>& ex, const std::vec
       joint = next;
     }
     out.joint = wu > 0;
+    if (!out.joint)
+      out.joint_note = "the output's or the command's residual is zero: no weights, the indirect fit kept";
     if (out.joint) {
       out.fit = FitResult{};
       out.command_weight = wu / wy;
       judge(joint, ClosedLoopProblem<S>(ex, c, wy, wu), true, out.fit);
+      // Both methods are consistent when the controller's model is the one that flew; where the command
+      // tells another plant than the output (a controller read from another signal than its own, an
+      // operating point), the joint estimate leaves the indirect one: the indirect fit is kept.
+      for (std::size_t i = 0; i < out.fit.parameters.size() && i < out.indirect.parameters.size(); ++i) {
+        const ParameterEstimate& a = out.fit.parameters[i];
+        const ParameterEstimate& b = out.indirect.parameters[i];
+        // Significant and material: more than 3 standard deviations and 5 % apart (a model's small
+        // mismatch moves both methods' estimates by a few of their standard deviations, not by 5 %).
+        const double z = std::abs(a.value - b.value) / b.std;
+        const double relative = std::abs(a.value - b.value) / std::max(std::abs(a.value), std::abs(b.value));
+        if (!(z <= 3 || relative <= 0.05) || (out.indirect.IsUsable() && !out.fit.IsUsable())) {
+          out.joint_note = fmt::format(
+              "the joint fit's {} {:.6g} is {:.3g} of the indirect fit's standard deviations from its "
+              "{:.6g}{}: the "
+              "logged command is not the simulated controller's answer (its model is not the one that flew, "
+              "or reads another signal); the indirect fit kept",
+              a.name, a.value, z, b.value, out.fit.IsUsable() ? "" : ", and it is not usable");
+          out.fit = out.indirect;
+          out.joint = false;
+          break;
+        }
+      }
     }
   }
   return out;

@@ -57,6 +57,9 @@ struct ClosedLoopResult {
   FitResult indirect;
   bool joint = false;
   double command_weight = 0;
+  /// Why the joint fit asked for was not kept (`fit` is then the indirect one): a parameter more than 3
+  /// of the indirect one's standard deviations and 5 % from it, or not usable where the indirect is.
+  std::string joint_note;
   FitResult direct;  ///< the direct method on the logged command, the closed-loop fit's first start
   bool direct_fitted = false;
   std::string direct_error;  ///< why the direct method could not fit (the command below its own noise)

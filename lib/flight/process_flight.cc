@@ -75,6 +75,9 @@ ProcessFlight FlyProcessModels(const std::vector<ProcessAxisFlight>& axes,
           a.name, d.h, d.t0, axes.front().name, out.h, out.t0));
     out.samples = std::min(out.samples, d.y.size());
   }
+  if (out.samples < 10)
+    throw Error(fmt::format("{}: the record holds {} samples: too short to fly (at least 10)", first.source,
+                            out.samples));
   for (int k = 0; k < 3; ++k) {
     const auto& held = held_rate[static_cast<std::size_t>(k)];
     if (flown[static_cast<std::size_t>(k)] < 0 && !held.empty() && held.size() < out.samples)

@@ -44,7 +44,7 @@ struct ProcessFlight {
 /// axes not flown hold `held_rate` (each empty, read as 0, or at least `samples` long: the flight's own
 /// logged rate at the records' samples). The attitude starts at `initial_attitude` (phi, theta, psi) at
 /// the first sample, the rates between samples linear. Throws crossid::Error for two models of an axis,
-/// records on different grids, a held rate too short, an axis out of range.
+/// records on different grids or under 10 samples, a held rate too short, an axis out of range.
 ProcessFlight FlyProcessModels(const std::vector<ProcessAxisFlight>& axes,
                                const std::array<std::vector<double>, 3>& held_rate,
                                const Eigen::Vector3d& initial_attitude);

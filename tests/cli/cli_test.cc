@@ -296,6 +296,16 @@ TEST(CliIdentify, TheGyroThroughTheChapter4Autopilot) {
   EXPECT_NEAR(p["tau"]["value"].get<double>(), 0.033855, 2 * p["tau"]["std"].get<double>());
   const std::string written = crossid::test::ReadText(v);
   EXPECT_NE(written.find("method: closed-loop"), std::string::npos) << written;
+  // The joint method here: the autopilot reads the INS attitude, the model integrates the rate, so the
+  // logged command is not the simulated one's answer; the joint estimate leaves the indirect one and
+  // the indirect fit is kept, said.
+  r = Crossid(fit + " --closed-loop --joint --dry-run --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto jj = nlohmann::json::parse(r.out);
+  EXPECT_FALSE(jj["closed_loop"]["joint"].get<bool>());
+  EXPECT_NE(jj["closed_loop"]["joint_note"].get<std::string>().find("the indirect fit kept"),
+            std::string::npos);
+  EXPECT_DOUBLE_EQ(jj["parameters"]["K"]["value"].get<double>(), p["K"]["value"].get<double>());
   EXPECT_EQ(Crossid(fit + " --closed-loop --gains nosuch").status, 2);
   EXPECT_EQ(Crossid("identify gyro --mode hover --axis roll " + log + " -p " + v + " --closed-loop").status,
             2);
