@@ -170,8 +170,13 @@ void UnwrapInPlace(std::span<double> x, double period) {
   double offset = 0, last = std::nan("");
   for (double& v : x) {
     if (std::isfinite(v) && std::isfinite(last)) {
-      while (v + offset - last > period / 2) offset -= period;
-      while (v + offset - last < -period / 2) offset += period;
+      // The whole turns at once (a sample of 1e12 rad is 1.6e11 turns: one at a time never ends), then
+      // at most a turn either way for the rounding.
+      const double d = v + offset - last;
+      if (d > period / 2) offset -= std::ceil((d - period / 2) / period) * period;
+      if (d < -period / 2) offset += std::ceil((-period / 2 - d) / period) * period;
+      for (int i = 0; i < 2 && v + offset - last > period / 2; ++i) offset -= period;
+      for (int i = 0; i < 2 && v + offset - last < -period / 2; ++i) offset += period;
     }
     v += offset;
     if (std::isfinite(v)) last = v;

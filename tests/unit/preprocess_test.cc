@@ -9,6 +9,7 @@
 #include "common/error.h"
 #include "excitation/chirp.h"
 #include "preprocess/segment.h"
+#include "preprocess/signal.h"
 #include "preprocess/trim.h"
 
 namespace crossid {
@@ -177,6 +178,39 @@ TEST(Trim, AveragesASteadyHoverAndRefusesAManoeuvre) {
         << e.what();
   }
   EXPECT_THROW(EstimateHoverTrim(d.SliceIndex(0, 50)), Error);  // 1 s is too short
+}
+
+}  // namespace
+}  // namespace crossid
+
+namespace crossid {
+namespace {
+
+// Issue 34: the unwrapping takes whole turns at once (a sample of 1e12 rad is 1.6e11 turns; one at a
+// time never returned), and unwraps as before: a heading crossing south, a ramp over several turns, NaN
+// kept; the turn's jump back after the wild sample is taken too.
+TEST(Unwrap, WholeTurnsAtOnceAsBefore) {
+  const double pi = std::numbers::pi;
+  std::vector<double> x{3.0, -3.0, -2.9, 3.1, NAN, 3.0, 1e12, 0.1, 0.2};
+  UnwrapInPlace(x, 2 * pi);
+  EXPECT_DOUBLE_EQ(x[0], 3.0);
+  EXPECT_NEAR(x[1], -3.0 + 2 * pi, 1e-12);
+  EXPECT_NEAR(x[2], -2.9 + 2 * pi, 1e-12);
+  EXPECT_NEAR(x[3], 3.1, 1e-12);
+  EXPECT_TRUE(std::isnan(x[4]));
+  EXPECT_NEAR(x[5], 3.0, 1e-12);
+  EXPECT_LE(std::abs(x[6] - x[5]), pi + 1e-3);  // the wild sample within half a turn of its neighbour
+  EXPECT_LE(std::abs(x[7] - x[6]), pi + 1e-3);
+  EXPECT_NEAR(x[8] - x[7], 0.1, 1e-6);
+  // A ramp of 0.3 rad a sample over ten turns, wrapped, comes back.
+  std::vector<double> ramp, wrapped;
+  for (int k = 0; k < 200; ++k) {
+    ramp.push_back(0.3 * k);
+    wrapped.push_back(std::remainder(0.3 * k, 2 * pi));
+  }
+  UnwrapInPlace(wrapped, 2 * pi);
+  for (int k = 0; k < 200; ++k)
+    EXPECT_NEAR(wrapped[static_cast<std::size_t>(k)], ramp[static_cast<std::size_t>(k)], 1e-9);
 }
 
 }  // namespace
