@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <iostream>
+#include <set>
 
 #include "cli.h"
 #include "common/atomic_file.h"
@@ -59,9 +60,26 @@ int RunDataflash(const po::variables_map& vm) {
     const std::string dir = vm["csv"].as<std::string>();
     EnsureFolder(dir);
     int written = 0;
+    // A type's name is the log's (four bytes of it): used as a file name only when it is one (letters,
+    // digits, '_'), and once; otherwise TYPE<id>.csv, or NAME.<id>.csv for a name two ids share, said.
+    std::set<std::string> used;
     for (const auto& t : log.types) {
       if (!wanted(t) || t.count == 0) continue;
-      WriteFileAtomically(fmt::format("{}/{}.csv", dir, t.name),
+      const bool plain = !t.name.empty() && std::all_of(t.name.begin(), t.name.end(), [](char c) {
+        return (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_';
+      });
+      std::string file = plain ? t.name : fmt::format("TYPE{}", t.id);
+      if (!plain)
+        Warn("dataflash", fmt::format("{}: type id {} is named {}, not a file name: written as {}.csv", path,
+                                      t.id, QuoteForMessage(t.name), file));
+      if (used.count(file)) {
+        const std::string again = fmt::format("{}.{}", file, t.id);
+        Warn("dataflash", fmt::format("{}: type id {} is named {} as another type: written as {}.csv", path,
+                                      t.id, QuoteForMessage(t.name), again));
+        file = again;
+      }
+      used.insert(file);
+      WriteFileAtomically(fmt::format("{}/{}.csv", dir, file),
                           DataflashCsv(log, t, vm.count("apply-units") > 0));
       ++written;
     }

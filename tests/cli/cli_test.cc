@@ -2057,3 +2057,53 @@ TEST(CliPx4, TheClosedLoopFitThroughPx4sRateController) {
   EXPECT_LT(j["closed_loop"]["direct"]["fit"].get<double>(), 30);
   EXPECT_FALSE(j["usable"].get<bool>());
 }
+
+namespace {
+
+// A DataFlash message: the two sync bytes, the type id, the payload.
+std::string DfMessage(int id, const std::string& payload) {
+  return std::string("\xA3\x95", 2) + static_cast<char>(id) + payload;
+}
+// A FMT message describing type `id` of `length` bytes.
+std::string DfFmt(int id, int length, const std::string& name, const std::string& format,
+                  const std::string& cols) {
+  std::string p(86, '\0');
+  p[0] = static_cast<char>(id);
+  p[1] = static_cast<char>(length);
+  for (std::size_t i = 0; i < name.size() && i < 4; ++i) p[2 + i] = name[i];
+  for (std::size_t i = 0; i < format.size() && i < 16; ++i) p[6 + i] = format[i];
+  for (std::size_t i = 0; i < cols.size() && i < 64; ++i) p[22 + i] = cols[i];
+  return DfMessage(128, p);
+}
+
+}  // namespace
+
+// Issue 34: a type's name from the log is no path: "../z" is written as TYPE200.csv inside the folder
+// (nothing beside it), and two ids of one name both kept (TST.csv, TST.202.csv), each said.
+TEST(CliDataflash, TypeNamesAreNotPathsAndTwoOfANameAreBothKept) {
+  crossid::test::TempDir dir;
+  std::string log = DfFmt(128, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns");
+  for (const auto& [id, name] : {std::pair{200, "../z"}, std::pair{201, "TST"}, std::pair{202, "TST"}})
+    log += DfFmt(id, 11, name, "Q", "TimeUS");
+  for (int k = 0; k < 3; ++k)
+    for (int id : {200, 201, 202}) {
+      std::string p(8, '\0');
+      p[0] = static_cast<char>(k + 1);
+      log += DfMessage(id, p);
+    }
+  const std::string bin = dir.File("hostile.bin");
+  crossid::test::WriteText(bin, log);
+  const std::string out = dir.File("sub/csv");
+  const CmdResult r = Crossid("dataflash " + bin + " --csv " + out);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("type id 200 is named \"../z\", not a file name: written as TYPE200.csv"),
+            std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("type id 202 is named \"TST\" as another type: written as TST.202.csv"),
+            std::string::npos)
+      << r.err;
+  for (const char* f : {"TYPE200.csv", "TST.csv", "TST.202.csv"})
+    EXPECT_TRUE(std::ifstream(out + "/" + f).good()) << f;
+  EXPECT_FALSE(std::ifstream(dir.File("sub/z.csv")).good());
+  EXPECT_NE(crossid::test::ReadText(out + "/TST.202.csv").find("TimeUS"), std::string::npos);
+}
