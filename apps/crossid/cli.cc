@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <filesystem>
@@ -156,6 +157,34 @@ std::pair<double, double> RangeArgument(const po::variables_map& vm) {
 
 double OptionOr(const po::variables_map& vm, const char* name, double fallback) {
   return vm.count(name) ? vm[name].as<double>() : fallback;
+}
+
+void CheckFilterOptions(const po::variables_map& vm) {
+  if (vm.count("lowpass")) {
+    const double hz = vm["lowpass"].as<double>();
+    if (!std::isfinite(hz) || hz < 0)
+      throw UsageError(fmt::format("--lowpass must be a frequency in Hz (> 0), found {:g}", hz));
+  }
+  if (vm.count("order")) {
+    const int order = vm["order"].as<int>();
+    if (order < 1 || order > 20) throw UsageError(fmt::format("--order must be 1..20, found {}", order));
+  }
+}
+
+void CheckLowpassForLog(const po::variables_map& vm, const Dataset& log) {
+  if (!vm.count("lowpass")) return;
+  const double hz = vm["lowpass"].as<double>();
+  const std::vector<double>& t = log.t();
+  if (t.size() < 2 || !(hz > 0)) return;
+  std::vector<double> dt;
+  for (std::size_t k = 1; k < t.size(); ++k) dt.push_back(t[k] - t[k - 1]);
+  std::nth_element(dt.begin(), dt.begin() + static_cast<std::ptrdiff_t>(dt.size() / 2), dt.end());
+  const double nyquist = 0.5 / dt[dt.size() / 2];
+  if (hz >= nyquist)
+    throw UsageError(
+        fmt::format("--lowpass {:g} Hz: {} is sampled at {:g} Hz, the cut-off must lie below its "
+                    "Nyquist frequency {:g} Hz",
+                    hz, log.source(), 2 * nyquist, nyquist));
 }
 
 std::vector<std::string> SplitList(const std::string& text) {

@@ -144,6 +144,11 @@ auto ParseOptionValue(const char* name, F&& parse) -> decltype(parse()) {
 /// --range T0:T1 parsed (ParseTimeRange), a malformed one a UsageError.
 std::pair<double, double> RangeArgument(const po::variables_map& vm);
 
+/// --lowpass (a frequency, > 0) and --order (1..20) of the commands that prefilter: usage errors.
+void CheckFilterOptions(const po::variables_map& vm);
+/// --lowpass against a log's Nyquist frequency (its median interval): a usage error naming the log.
+void CheckLowpassForLog(const po::variables_map& vm, const Dataset& log);
+
 /// Splits "a,b,c" into names.
 std::vector<std::string> SplitList(const std::string& text);
 

@@ -341,6 +341,7 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   }
   ExperimentOptions eo;
   if (vm.count("range")) eo.range = RangeArgument(vm);
+  CheckFilterOptions(vm);
   eo.lowpass_hz = OptionOr(vm, "lowpass", 0);
   eo.order = vm["order"].as<int>();
   eo.input_override = input_override;
@@ -421,6 +422,7 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   bool every_excited = true;
   for (const auto& path : logs) {
     LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0, columns);
+    CheckLowpassForLog(vm, in.data);
     {
       std::vector<std::string> needed = ChannelsNeeded(job.spec, eo);
       if (!reference.empty()) needed.push_back(reference);

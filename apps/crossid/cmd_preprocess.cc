@@ -49,6 +49,7 @@ int RunPreprocess(const po::variables_map& vm) {
                         {"range", "--range"}});
   }
   const LogReadResult in = LoadLog("preprocess", logs[0], vm.count("skip-bad-lines") > 0);
+  CheckLowpassForLog(vm, in.data);
   if (vm.count("segment")) {
     if (!vm.count("channel")) throw UsageError("--segment N needs --channel NAME (the perturbed input)");
     const SegmentResult seg = FindSegments(in.data, vm["channel"].as<std::string>());

@@ -41,6 +41,7 @@ int RunValidate(const po::variables_map& vm) {
   }
   o.holdout = OptionOr(vm, "holdout", 0);
   if (o.holdout < 0 || o.holdout >= 0.9) throw UsageError("--holdout must be a fraction in [0, 0.9)");
+  CheckFilterOptions(vm);
   o.lowpass_hz = OptionOr(vm, "lowpass", 0);
   o.full_model = !vm.count("no-full-model");
   if (vm.count("input"))
@@ -66,6 +67,7 @@ int RunValidate(const po::variables_map& vm) {
   for (const auto& p : vm["log"].as<std::vector<std::string>>()) {
     LogReadResult in = ReadLogForValidation(p, o, vm.count("skip-bad-lines") > 0);
     WarnAboutRead("validate", p, in.report);
+    CheckLowpassForLog(vm, in.data);
     logs.push_back(std::move(in.data));
   }
   const ValidationReport rep = Validate(vf, logs, o);

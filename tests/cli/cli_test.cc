@@ -177,7 +177,7 @@ TEST(CliPreprocess, FiltersAndCuts) {
   EXPECT_NE(r.out.find("\"samples\":801"), std::string::npos) << r.out;
   EXPECT_NE(crossid::test::ReadText(out).find("# preprocess: range 2:18; lowpass 5 Hz"), std::string::npos);
   r = Crossid("preprocess " + in + " -o " + out + " --lowpass 40");
-  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(r.status, 2);  // an option out of range for the log: usage (issue 34), the log named
   EXPECT_NE(r.err.find("Nyquist"), std::string::npos);
   r = Crossid("preprocess " + in + " -o " + out + " --detrend trim");
   EXPECT_EQ(r.status, 2);
@@ -2106,4 +2106,23 @@ TEST(CliDataflash, TypeNamesAreNotPathsAndTwoOfANameAreBothKept) {
     EXPECT_TRUE(std::ifstream(out + "/" + f).good()) << f;
   EXPECT_FALSE(std::ifstream(dir.File("sub/z.csv")).good());
   EXPECT_NE(crossid::test::ReadText(out + "/TST.202.csv").find("TimeUS"), std::string::npos);
+}
+
+// Issue 34: a prefilter option out of its range is a usage error (exit 2), the Nyquist frequency's
+// naming the log, in identify, validate and preprocess alike.
+TEST(CliIdentify, FilterOptionsOutOfRangeAreUsageErrors) {
+  crossid::test::TempDir dir;
+  const std::string v = dir.File("v.yaml");
+  crossid::test::WriteText(v, crossid::test::ReadText(kData + "/vehicles/thesis.yaml"));
+  const std::string log = kData + "/flights/cruise_roll_est.log";
+  const std::string fit = "identify gyro --mode cruise --axis roll " + log + " -p " + v + " --dry-run";
+  EXPECT_EQ(Crossid(fit + " --order 99").status, 2);
+  EXPECT_EQ(Crossid(fit + " --order 0").status, 2);
+  EXPECT_EQ(Crossid(fit + " --lowpass -3").status, 2);
+  CmdResult r = Crossid(fit + " --lowpass 1e9");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("cruise_roll_est.log is sampled at"), std::string::npos) << r.err;
+  EXPECT_EQ(Crossid(fit + " --lowpass 10").status, 0);
+  EXPECT_EQ(Crossid("validate -p " + v + " " + log + " --lowpass 1e9").status, 2);
+  EXPECT_EQ(Crossid("preprocess " + log + " -o " + dir.File("p.log") + " --lowpass 1e9").status, 2);
 }
