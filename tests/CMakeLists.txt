@@ -44,7 +44,7 @@ if(NOT CROSSID_PARSERS_ONLY)
   gtest_discover_tests(crossid_ulog_tests DISCOVERY_TIMEOUT 60)
 
   add_executable(crossid_import_tests unit/import_test.cc)
-  target_link_libraries(crossid_import_tests PRIVATE crossid::importers ZLIB::ZLIB GTest::gtest_main)
+  target_link_libraries(crossid_import_tests PRIVATE crossid::importers crossid::log ZLIB::ZLIB GTest::gtest_main)
   gtest_discover_tests(crossid_import_tests DISCOVERY_TIMEOUT 60)
 
   add_executable(crossid_dataflash_tests unit/dataflash_test.cc)

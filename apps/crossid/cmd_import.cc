@@ -52,6 +52,8 @@ int RunImport(const po::variables_map& vm) {
   }
   const auto files = vm["file"].as<std::vector<std::string>>();
   Dataset d = ImportFlight(files, o);
+  if (const std::string* w = d.metadata().Find("import_nonfinite"))
+    Warn("import", fmt::format("{}: {}", files[0], *w));
   const std::string out = vm["output"].as<std::string>();
   WriteLogFile(d, out);
   std::string chans;

@@ -1045,6 +1045,19 @@ Dataset FromDataflash(const DataflashLog& log, const ImportOptions& o) {
 }
 
 Dataset Tidy(Dataset d) {
+  // A +-inf sample (a ulog2csv `inf`, a float's overflow in a DataFlash or blackbox field) is no
+  // measurement: written as nan, the log format's missing value, and counted (crossid's reader refuses
+  // an infinity, so the log written would not be read back).
+  std::string nonfinite;
+  for (Channel& c : d.mutable_channels()) {
+    std::size_t n = 0;
+    for (double& v : c.values)
+      if (std::isinf(v)) v = std::numeric_limits<double>::quiet_NaN(), ++n;
+    if (n > 0)
+      nonfinite +=
+          fmt::format("{}{} ({} +-inf sample{})", nonfinite.empty() ? "" : ", ", c.name, n, n > 1 ? "s" : "");
+  }
+  if (!nonfinite.empty()) d.metadata().Set("import_nonfinite", nonfinite + ": written as nan (missing)");
   std::vector<std::string> core;
   for (const char* c : {"p", "q", "r", "sp_p", "sp_q", "sp_r"}) {
     if (d.Has(c)) core.push_back(c);

@@ -12,6 +12,8 @@
 #include "common/error.h"
 #include "common/numbers.h"
 #include "importers/importers.h"
+#include "log/log_reader.h"
+#include "log/log_writer.h"
 #include "test_util.h"
 
 namespace crossid {
@@ -321,6 +323,35 @@ TEST(Px4Csv, TheParameterFileBesideTheCsvsGivesTheControllersParameters) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("a parameter file alone"), std::string::npos) << e.what();
   }
+}
+
+}  // namespace
+}  // namespace crossid
+
+namespace crossid {
+namespace {
+
+// Issue 34: a +-inf sample is written as nan (the log format's missing value) and counted, so the log
+// crossid writes is read back by crossid (its reader refuses an infinity).
+TEST(Px4Csv, InfiniteSamplesAreWrittenAsMissingAndSaid) {
+  test::TempDir dir;
+  std::string rates = RatesCsv(1e6, 500, 4000, 0.1);
+  const std::size_t at = rates.find('\n', rates.find('\n', rates.find('\n') + 1) + 1);  // the third row
+  const std::size_t comma = rates.find(',', at + 1);
+  rates.replace(comma + 1, rates.find(',', comma + 1) - comma - 1, "inf");
+  test::WriteText(dir.File("l_vehicle_rates_setpoint_0.csv"), rates);
+  test::WriteText(dir.File("l_vehicle_attitude_0.csv"), AttitudeCsv(1e6, 500, 4000, 0, 0));
+  const Dataset d =
+      ImportFlight({dir.File("l_vehicle_rates_setpoint_0.csv"), dir.File("l_vehicle_attitude_0.csv")}, {});
+  const std::string* said = d.metadata().Find("import_nonfinite");
+  ASSERT_NE(said, nullptr);
+  EXPECT_NE(said->find("sp_p ("), std::string::npos) << *said;
+  EXPECT_NE(said->find("written as nan (missing)"), std::string::npos) << *said;
+  for (const Channel& c : d.channels())
+    for (double v : c.values) EXPECT_FALSE(std::isinf(v)) << c.name;
+  WriteLogFile(d, dir.File("out.log"));
+  const LogReadResult back = ReadLog(dir.File("out.log"));
+  EXPECT_EQ(back.data.size(), d.size());
 }
 
 }  // namespace
