@@ -69,7 +69,17 @@ std::string ReadTextMaybeGzip(const std::string& path) {
       throw Error(path, "decompresses to more than 4 GiB: refused");
     }
   }
+  // A stream that ends before its end (a truncated download or copy): zlib hands out what it had and
+  // says so only here (Z_BUF_ERROR, "unexpected end of file"); the rows it held would import as a
+  // shorter flight with nothing said.
+  int code = Z_OK;
+  const std::string msg = gzerror(gz, &code);
   gzclose(gz);
+  if (code != Z_OK)
+    throw Error(path,
+                fmt::format("the gzip stream is cut short ({}) after {} decompressed bytes: a truncated "
+                            "file; refused",
+                            msg, out.size()));
   return out;
 }
 

@@ -111,6 +111,16 @@ TEST(BetaflightCsv, GzipIsReadDirectly) {
   EXPECT_EQ(z.Get("p"), p.Get("p"));
   test::WriteText(dir.File("bad.csv.gz"), std::string("\x1f\x8b\x08\x00garbage", 12));
   EXPECT_THROW(ImportFlight({dir.File("bad.csv.gz")}, {}), Error);
+  // Issue 34: cut short (a truncated copy), refused naming the file, not imported as a shorter flight.
+  const std::string whole = test::ReadText(dir.File("a.csv.gz"));
+  test::WriteText(dir.File("cut.csv.gz"), whole.substr(0, whole.size() * 2 / 3));
+  try {
+    ImportFlight({dir.File("cut.csv.gz")}, {});
+    FAIL() << "a truncated gzip imported";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("cut.csv.gz: the gzip stream is cut short"), std::string::npos)
+        << e.what();
+  }
 }
 
 // A raw blackbox file is decoded natively (tests/unit/blackbox_test.cc); one whose header
