@@ -496,7 +496,9 @@ std::vector<double> Bounds(const ceres::CostFunction& costf, const std::vector<s
     const std::size_t nf = at.size();
     const double scale = 20.0 / static_cast<double>(nf);  // the residuals' weight (Residuals)
     Eigen::MatrixXd meat = Eigen::MatrixXd::Zero(np, np);
-    std::vector<double> counted(nf, 1.0);
+    // Also what the residuals' weighted sum of squares would be from the random error alone, and the
+    // independent points it is counted over (for the scaling below).
+    double expected = 0, independent_points = 0;
     for (std::size_t k = 0; k < nf; ++k) {
       const std::size_t i = at[k];
       const double lo = r.freq_hz[at[k > 0 ? k - 1 : k]], hi = r.freq_hz[at[k + 1 < nf ? k + 1 : k]];
@@ -504,28 +506,20 @@ std::vector<double> Bounds(const ceres::CostFunction& costf, const std::vector<s
       const double spacing = sides > 0 ? (hi - lo) / sides : 0;
       const double bw = i < r.bandwidth_hz.size() ? r.bandwidth_hz[i] : 0.0;
       const double c = spacing > 0 ? std::max(1.0, bw / spacing) : 1.0;
-      counted[k] = c;
       const double eps = r.random_error[i];
       const double w = scale * CoherenceWeight(r.coherence[i]);
       const double s_mag = 20 * std::log10(1 + eps), s_ph = eps * 180 / std::numbers::pi;
       const auto row = static_cast<Eigen::Index>(2 * k);
       meat += c * w * s_mag * s_mag * J.row(row).transpose() * J.row(row);
       meat += c * w * kPhaseWeight * s_ph * s_ph * J.row(row + 1).transpose() * J.row(row + 1);
+      expected += w * (s_mag * s_mag + kPhaseWeight * s_ph * s_ph);
+      independent_points += 1 / c;
     }
     const Eigen::MatrixXd Mi = cod.pseudoInverse();
     cov = Mi * meat * Mi;
     // Where the residuals are larger than the random error explains (a model error, a bias the error
     // does not hold: the ratio's, a sweep's edges), the spread is scaled up by their ratio (the
     // weighted least squares' reduced chi-square, counted over the independent points), never down.
-    double expected = 0, independent_points = 0;
-    for (std::size_t k = 0; k < nf; ++k) {
-      const std::size_t i = at[k];
-      const double eps = r.random_error[i];
-      const double w = scale * CoherenceWeight(r.coherence[i]);
-      const double s_mag = 20 * std::log10(1 + eps), s_ph = eps * 180 / std::numbers::pi;
-      expected += w * (s_mag * s_mag + kPhaseWeight * s_ph * s_ph);
-      independent_points += 1 / counted[k];
-    }
     expected *= std::max(0.1, 1 - np / std::max(1.0, 2 * independent_points));
     if (expected > 0 && out.cost > expected) cov *= out.cost / expected;
   }
