@@ -146,9 +146,10 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
         if (!in.data.Has(ctl))
           throw Error(path,
                       fmt::format("no channel {} (the autopilot's output): not an autopilot flight", ctl));
-        std::vector<double> d(in.data.size());
-        for (std::size_t k = 0; k < d.size(); ++k)
-          d[k] = in.data.Get(job.spec.input)[k] - in.data.Get(ctl)[k];
+        const std::vector<double>& gyro_input = in.data.Get(job.spec.input);
+        const std::vector<double>& autopilot = in.data.Get(ctl);
+        std::vector<double> d(gyro_input.size());
+        for (std::size_t k = 0; k < d.size(); ++k) d[k] = gyro_input[k] - autopilot[k];
         in.data.AddChannel(signals.injection, std::move(d));
       } else if (*injection_option == "none") {
         signals.injection.clear();
