@@ -102,13 +102,19 @@ crossid_library(flight SOURCES flight/gyro_plant.cc flight/environment.cc flight
 crossid_library(flight_process SOURCES flight/process_flight.cc
   DEPS crossid::fit crossid::controller Eigen3::Eigen PRIVATE_DEPS fmt::fmt)
 
+# Tune: the robust design of the controllers' gains on the identified models (issue 30): loops
+# linear in their gains, margins and time responses, Ceres on the targets' hinges; the chapter-4
+# autopilot's loops as tuning problems.
+crossid_library(tune SOURCES tune/loop_responses.cc tune/design.cc tune/autopilot_loops.cc tune/verify.cc
+  DEPS crossid::flight crossid::frequency crossid::vehicle PRIVATE_DEPS Ceres::ceres fmt::fmt)
+
 # Validation: models against flights, residual tests, the full-model check, a verdict.
 crossid_library(validate SOURCES validate/validate.cc
   DEPS crossid::fit crossid::flight crossid::vehicle crossid::log PRIVATE_DEPS fmt::fmt)
 
 # Report: gnuplot figures (SVG + PNG, with their .gp and .dat) and an index.html.
-crossid_library(report SOURCES report/plot.cc report/report.cc
-  DEPS crossid::validate crossid::frequency PRIVATE_DEPS crossid::preprocess fmt::fmt)
+crossid_library(report SOURCES report/plot.cc report/report.cc report/tune_report.cc
+  DEPS crossid::validate crossid::frequency crossid::tune PRIVATE_DEPS crossid::preprocess fmt::fmt)
 
 # Ground experiments: trifilar inertia, CG, thrust stand (section 3.3.1).
 crossid_library(ground SOURCES ground/ground.cc
@@ -138,7 +144,7 @@ crossid_library(serial SOURCES serial/ins_packet.cc serial/ins_log.cc serial/ser
 # unreachable and return, stays on). The readers of logs and files, whose input is anybody's, and
 # the program keep all of UBSan.
 if(CROSSID_SANITIZE)
-  foreach(stage fit preprocess flight ground model validate report)
+  foreach(stage fit preprocess flight ground model validate report tune)
     if(TARGET crossid_${stage})
       target_compile_options(crossid_${stage} PRIVATE ${CROSSID_NUMERIC_SANITIZE_EXCEPTIONS})
     endif()

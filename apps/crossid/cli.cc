@@ -20,7 +20,7 @@ const std::vector<Command>& Commands() {
       InfoCommand(),      PreprocessCommand(), SegmentCommand(),   ChirpCommand(),  IdentifyCommand(),
       SimulateCommand(),  ValidateCommand(),   InertiaCommand(),   CgCommand(),     UlogCommand(),
       DataflashCommand(), ImportCommand(),     RecordCommand(),    ReplayCommand(), FrfCommand(),
-      StepCommand(),      MarginsCommand(),    ControllerCommand()};
+      StepCommand(),      MarginsCommand(),    TuneCommand(),      ControllerCommand()};
   return kCommands;
 }
 

@@ -177,6 +177,7 @@ Command ReplayCommand();
 Command FrfCommand();
 Command StepCommand();
 Command MarginsCommand();
+Command TuneCommand();
 Command ControllerCommand();
 
 }  // namespace crossid::cli

@@ -43,6 +43,16 @@ int RunSimulate(const po::variables_map& vm) {
   const std::string plant = vm["plant"].as<std::string>();
   if (plant != "gyro" && plant != "full") throw UsageError("--plant must be gyro or full");
   o.plant = plant == "gyro" ? PlantKind::kGyro : PlantKind::kFull;
+  if (vm.count("loop")) {
+    if (o.scenario != Scenario::kAttitudeSweep && o.scenario != Scenario::kPositionSweep)
+      throw UsageError("--loop names the loop attitude-sweep or position-sweep measures");
+    o.sweep_loop = vm["loop"].as<std::string>();
+    const auto& l = o.sweep_loop;
+    if (o.scenario == Scenario::kAttitudeSweep && l != "roll" && l != "pitch" && l != "heading" && l != "yaw")
+      throw UsageError("--loop must be roll, pitch or heading for attitude-sweep, found " + l);
+    if (o.scenario == Scenario::kPositionSweep && l != "x" && l != "y")
+      throw UsageError("--loop must be x or y for position-sweep, found " + l);
+  }
   o.seed = vm["seed"].as<std::uint64_t>();
   o.rate_hz = vm["rate"].as<double>();
   RequireWithin("rate", o.rate_hz, 1, kMaxSimRateHz, " Hz");
@@ -194,9 +204,11 @@ Command SimulateCommand() {
       "Scenarios: trim-hover, chirp-roll, chirp-pitch, chirp-yaw, chirp-throttle (a pilot flies three "
       "sweeps\n"
       "on one channel in manual mode), attitude-regulation, attitude-tracking (a sinusoid reference),\n"
-      "attitude-sweep (a sweep added to the autopilot's roll output, 0.1 Hz to 0.4 of --rate),\n"
-      "position-hold (the autopilot of chapter 4, engaged at 5 s with a bumpless switch). The log holds\n"
-      "every default column plus vn ve vd, the autopilot outputs ctl_*, the references ref_*, baro_alt,\n"
+      "attitude-sweep (a sweep added to the autopilot's roll, pitch or heading output, --loop; 0.1 Hz to\n"
+      "0.4 of --rate), position-hold (the autopilot of chapter 4, engaged at 5 s with a bumpless switch),\n"
+      "position-sweep (position hold with a sweep added to the x or y loop's acceleration command, --loop;\n"
+      "0.03 to 3 Hz). The log holds every default column plus vn ve vd, the autopilot outputs ctl_*, the\n"
+      "position loop's ctl_an ctl_ae and acc_n acc_e (with the sweep), the references ref_*, baro_alt,\n"
       "gps_alt and sat (a motor saturated). Everything random is seeded by --seed.\n"
       "--process NAME: process.NAME of the vehicle file flown through LOG's own rate controller "
       "(ArduPilot's\n"
@@ -207,6 +219,8 @@ Command SimulateCommand() {
     po::options_description d("options");
     d.add_options()("params,p", po::value<std::string>(), "vehicle file")(
         "scenario", po::value<std::string>(), "what to fly")(
+        "loop", po::value<std::string>(),
+        "the loop a sweep measures: roll, pitch, heading (attitude-sweep), x, y (position-sweep)")(
         "process", po::value<std::string>(), "process.NAME flown through --like LOG's own controller")(
         "like", po::value<std::string>(),
         "with --process: the flight whose setpoint, injection and controller fly it")(

@@ -93,8 +93,9 @@ GyroInputs Autopilot::Update(const AutopilotInputs& in, AutopilotRefs* refs, dou
   const double g = gp_.body.gravity;
   if (refs->position) {
     // Outer loop (4.28, 4.29) on the NED errors, derivative from the measured velocity.
-    const double ux_n = x_.Update(refs->x - in.x, dt, -in.vn);
-    const double uy_n = y_.Update(refs->y - in.y, dt, -in.ve);
+    refs->ctl_n = x_.Update(refs->x - in.x, dt, -in.vn);
+    refs->ctl_e = y_.Update(refs->y - in.y, dt, -in.ve);
+    const double ux_n = refs->ctl_n + refs->inject_n, uy_n = refs->ctl_e + refs->inject_e;
     // Into the heading frame, then the inverse dynamics (4.30, 4.31).
     const double c = std::cos(in.psi), s = std::sin(in.psi);
     const double ux = c * ux_n + s * uy_n, uy = -s * ux_n + c * uy_n;
@@ -165,57 +166,66 @@ const char* AttitudeLoopName(AttitudeLoop loop) {
   return "heading";
 }
 
-std::complex<double> BrokenLoopResponse(const ControlGains& gains, const GyroPlantParams& gp, GyroMode mode,
-                                        AttitudeLoop loop, double loop_rate_hz, double w) {
-  using C = std::complex<double>;
+const FirstOrderRate<>& LoopRateModel(const GyroPlantParams& gp, GyroMode mode, AttitudeLoop loop) {
+  if (mode == GyroMode::kCruise) {
+    return loop == AttitudeLoop::kRoll    ? gp.cruise_roll_rate
+           : loop == AttitudeLoop::kPitch ? gp.cruise_pitch_rate
+                                          : gp.cruise_yaw_rate;
+  }
+  if (loop == AttitudeLoop::kHeading) return gp.hover_yaw_rate;
+  throw Error(fmt::format(
+      "in hover mode the gyro holds the {} angle: the autopilot closes no {} loop (the identified hover "
+      "model is the gyro's closed loop itself)",
+      AttitudeLoopName(loop), AttitudeLoopName(loop)));
+}
+
+AttitudePlant::AttitudePlant(const FirstOrderRate<>& rate, double loop_rate_hz) : rate_(rate) {
   if (!(loop_rate_hz > 0) || !std::isfinite(loop_rate_hz))
     throw Error(fmt::format("the loop rate must be positive, not {}", loop_rate_hz));
-  const FirstOrderRate<>* rate = nullptr;
-  const PidGains* g = nullptr;
-  if (mode == GyroMode::kCruise) {
-    rate = loop == AttitudeLoop::kRoll    ? &gp.cruise_roll_rate
-           : loop == AttitudeLoop::kPitch ? &gp.cruise_pitch_rate
-                                          : &gp.cruise_yaw_rate;
-  } else if (loop == AttitudeLoop::kHeading) {
-    rate = &gp.hover_yaw_rate;
-  } else {
-    throw Error(fmt::format(
-        "in hover mode the gyro holds the {} angle: the autopilot closes no {} loop (the identified hover "
-        "model is the gyro's closed loop itself)",
-        AttitudeLoopName(loop), AttitudeLoopName(loop)));
-  }
-  g = loop == AttitudeLoop::kRoll    ? &gains.roll
-      : loop == AttitudeLoop::kPitch ? &gains.pitch
-                                     : &gains.heading;
-  const double T = 1.0 / loop_rate_hz;
-  const C z = std::exp(C(0.0, w * T));
-  const C integral = g->ki * T / (1.0 - 1.0 / z);
-  const C delay = std::exp(C(0.0, -w * rate->delay));
-  if (rate->tau == 0) {
-    // The gain with a delay (Reduced, model/models.h): the rate K u follows the held input at once,
-    // the angle integrates it, K T u per step; sampled at the step's start the rate is the input
-    // before (the limit tau -> 0 of the first order below).
-    const C angle = rate->K * T / (z - 1.0), rate_sampled = rate->K / z;
-    return Sign(rate->K) * ((g->kp + integral) * angle + g->kd * rate_sampled) * delay;
-  }
-  // The plant from the held input to the sampled angle and rate, exactly (zero-order hold): the
-  // rate model's (A, B) with the angle its integral, x = [angle, rate], over one step.
+  T_ = 1.0 / loop_rate_hz;
+  if (rate.tau == 0) return;
+  // The rate model's (A, B) with the angle its integral, x = [angle, rate], over one held step.
   Eigen::Matrix<double, 1, 1> a, b;
-  rate->StateSpace(&a, &b);
+  rate.StateSpace(&a, &b);
   Eigen::Matrix2d A = Eigen::Matrix2d::Zero();
   Eigen::Vector2d B = Eigen::Vector2d::Zero();
   A(0, 1) = 1.0;
   A(1, 1) = a(0, 0);
   B(1) = b(0, 0);
-  const FohDiscrete<double, 2, 1> held = DiscretiseFoh<double, 2, 1>(A, B, T);  // g0: the held input's
-  const Eigen::Matrix2d& phi = held.phi;
-  const Eigen::Vector2d gamma = held.g0;
-  const Eigen::Vector2cd x =
-      (z * Eigen::Matrix2cd::Identity() - phi.cast<C>()).partialPivLu().solve(gamma.cast<C>());  // per unit u
+  const FohDiscrete<double, 2, 1> held = DiscretiseFoh<double, 2, 1>(A, B, T_);  // g0: the held input's
+  phi_ = held.phi;
+  gamma_ = held.g0;
+}
+
+AttitudePlantResponse AttitudePlant::At(double w) const {
+  using C = std::complex<double>;
+  const C z = std::exp(C(0.0, w * T_));
+  const C delay = Sign(rate_.K) * std::exp(C(0.0, -w * rate_.delay));
+  if (rate_.tau == 0) {
+    // The gain with a delay (Reduced, model/models.h): the rate K u follows the held input at once,
+    // the angle integrates it, K T u per step; sampled at the step's start the rate is the input
+    // before (the limit tau -> 0 of the first order).
+    return {rate_.K * T_ / (z - 1.0) * delay, rate_.K / z * delay};
+  }
+  const Eigen::Vector2cd x = (z * Eigen::Matrix2cd::Identity() - phi_.cast<C>())
+                                 .partialPivLu()
+                                 .solve(gamma_.cast<C>());  // per unit u
+  return {x(0) * delay, x(1) * delay};
+}
+
+std::complex<double> BrokenLoopResponse(const ControlGains& gains, const GyroPlantParams& gp, GyroMode mode,
+                                        AttitudeLoop loop, double loop_rate_hz, double w) {
+  using C = std::complex<double>;
+  const AttitudePlant plant(LoopRateModel(gp, mode, loop), loop_rate_hz);
+  const PidGains& g = loop == AttitudeLoop::kRoll    ? gains.roll
+                      : loop == AttitudeLoop::kPitch ? gains.pitch
+                                                     : gains.heading;
   // Pid::Update on the sampled error -angle and its rate -rate: kp e + kd (measured error rate) +
-  // the integral advanced by ki e T each step; the rate model's delay as e^-jw delay.
-  const C l = (g->kp + integral) * x(0) + g->kd * x(1);
-  return Sign(rate->K) * l * delay;
+  // the integral advanced by ki e T each step.
+  const double T = plant.interval();
+  const C integral = g.ki * T / (1.0 - std::exp(C(0.0, -w * T)));
+  const AttitudePlantResponse p = plant.At(w);
+  return (g.kp + integral) * p.angle + g.kd * p.rate;
 }
 
 }  // namespace crossid

@@ -3,6 +3,7 @@
 // the inverse dynamics (4.30, 4.31); outputs are gyro inputs about the hover trims.
 #pragma once
 
+#include <Eigen/Dense>
 #include <cmath>
 #include <complex>
 #include <numbers>
@@ -68,6 +69,12 @@ struct AutopilotRefs {
   double phi = 0, theta = 0, psi = 0;  ///< attitude references, rad
   double x = 0, y = 0;                 ///< position references, m
   bool position = false;               ///< true: the position loop sets phi / theta
+  /// m/s^2, NED: added to the position loop's outputs before the inverse dynamics (a sweep that
+  /// measures that loop broken at its output: the position-sweep scenario).
+  double inject_n = 0, inject_e = 0;
+  /// Completed by Autopilot::Update with the position loop on: its outputs (m/s^2, NED) before the
+  /// injection.
+  double ctl_n = NAN, ctl_e = NAN;
 };
 
 /// Attitude and position control with the gyro in the loop (Figures 4.1, 4.4, 4.10).
@@ -100,6 +107,33 @@ enum class AttitudeLoop { kRoll, kPitch, kHeading };
 /// "roll", "pitch", "heading" (also "yaw"); throws crossid::Error otherwise.
 AttitudeLoop ParseAttitudeLoop(const std::string& name);
 const char* AttitudeLoopName(AttitudeLoop loop);
+
+/// The identified rate model one autopilot loop closes around: gyro.cruise.<axis>_rate, or
+/// gyro.hover.yaw_rate for the heading in hover mode. Throws crossid::Error for hover roll or
+/// pitch (the gyro holds those angles: the autopilot closes no loop there).
+const FirstOrderRate<>& LoopRateModel(const GyroPlantParams& plant, GyroMode mode, AttitudeLoop loop);
+
+/// What one autopilot loop's PID sees of the plant per unit of its output, at w rad/s: the sampled
+/// angle and rate (the gyro gain's sign folded in, so that positive gains are negative feedback;
+/// the model's delay as e^-jw delay).
+struct AttitudePlantResponse {
+  std::complex<double> angle, rate;
+};
+
+/// A rate model with the angle its integral, discretised exactly for an input held over each step
+/// of the loop (zero-order hold), once; At(w) its response at w rad/s.
+class AttitudePlant {
+ public:
+  AttitudePlant(const FirstOrderRate<>& rate, double loop_rate_hz);
+  AttitudePlantResponse At(double w) const;
+  double interval() const { return T_; }
+
+ private:
+  FirstOrderRate<> rate_;
+  double T_;
+  Eigen::Matrix2d phi_;
+  Eigen::Vector2d gamma_;
+};
 
 /// The broken-loop response L(e^jwT) of one autopilot loop, cut at the plant's input (w in rad/s,
 /// T = 1 / loop_rate_hz), as the simulator flies it: the identified rate model (gyro.cruise.*_rate,

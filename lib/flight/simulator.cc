@@ -30,6 +30,7 @@ constexpr ScenarioInfo kScenarios[] = {
     {Scenario::kAttitudeTracking, "attitude-tracking", 65},
     {Scenario::kAttitudeSweep, "attitude-sweep", 135},
     {Scenario::kPositionHold, "position-hold", 125},
+    {Scenario::kPositionSweep, "position-sweep", 215},
 };
 
 }  // namespace
@@ -427,7 +428,7 @@ double CheckedDuration(const SimOptions& opt) {
 
 bool FlownByAutopilot(Scenario s) {
   return s == Scenario::kAttitudeRegulation || s == Scenario::kAttitudeTracking ||
-         s == Scenario::kAttitudeSweep || s == Scenario::kPositionHold;
+         s == Scenario::kAttitudeSweep || s == Scenario::kPositionHold || s == Scenario::kPositionSweep;
 }
 
 // The autopilot's phase of a scenario: engaged bumplessly at engage_at, its references (a
@@ -460,7 +461,7 @@ class AutopilotPhase {
       r.phi = a * std::sin(2 * std::numbers::pi * 0.1 * tk);
       r.theta = a * std::sin(2 * std::numbers::pi * 0.1 * tk + std::numbers::pi / 2);
     }
-    r.position = opt_.scenario == Scenario::kPositionHold;
+    r.position = opt_.scenario == Scenario::kPositionHold || opt_.scenario == Scenario::kPositionSweep;
     AutopilotInputs ai{m.s.pos(0), m.s.pos(1), m.s.vel_ned(0), m.s.vel_ned(1), m.s.eul(0),
                        m.s.eul(1), m.s.eul(2), m.s.rate(0),    m.s.rate(1),    m.s.rate(2)};
     if (On(tk) && !engaged_) {
@@ -480,26 +481,51 @@ class AutopilotPhase {
   Eigen::Vector2d hold_;  // position hold: where the switch was flipped
 };
 
-// A logarithmic sweep added to the roll controller's output, as ArduPilot's SystemID mode injects
-// into the mixer: 0.1 Hz to 0.4 of the loop rate over 120 s from 10 s, 0.05 of full input (eased in
-// and out over a second), the references held at 0. The log's ctl_ua is the controller's output,
-// ua what the gyro receives: their difference the injection (crossid margins LOG
-// --controller-output ctl_ua --plant-input ua).
-void InjectSweep(const SimOptions& opt, double tk, GyroInputs* u) {
+// The loop a sweep scenario measures (SimOptions::sweep_loop), checked once.
+enum class SweptLoop { kNone, kRoll, kPitch, kHeading, kX, kY };
+SweptLoop SweptLoopOf(const SimOptions& opt) {
+  const std::string& l = opt.sweep_loop;
+  if (opt.scenario == Scenario::kAttitudeSweep) {
+    if (l.empty() || l == "roll") return SweptLoop::kRoll;
+    if (l == "pitch") return SweptLoop::kPitch;
+    if (l == "heading" || l == "yaw") return SweptLoop::kHeading;
+    throw Error(fmt::format("attitude-sweep sweeps the roll, pitch or heading loop, not \"{}\"", l));
+  }
+  if (opt.scenario == Scenario::kPositionSweep) {
+    if (l.empty() || l == "x") return SweptLoop::kX;
+    if (l == "y") return SweptLoop::kY;
+    throw Error(fmt::format("position-sweep sweeps the x or y position loop, not \"{}\"", l));
+  }
+  if (!l.empty()) throw Error("a swept loop is for the attitude-sweep and position-sweep scenarios");
+  return SweptLoop::kNone;
+}
+
+// A logarithmic sweep added to a controller's output, as ArduPilot's SystemID mode injects into the
+// mixer, from 10 s, eased in and out over a second, the references held: attitude loops 0.1 Hz to 0.4
+// of the loop rate over 120 s, 0.05 of full input; position loops 0.03 to 3 Hz over 200 s, 1 m/s^2
+// (5.8 degrees of tilt). The log's ctl_ua (ctl_an) is the controller's output, ua (acc_n) what the
+// plant receives: their difference the injection (crossid margins LOG --controller-output ctl_ua
+// --plant-input ua).
+double SweepAt(const SimOptions& opt, SweptLoop loop, double tk) {
+  const bool position = loop == SweptLoop::kX || loop == SweptLoop::kY;
   ChirpOptions c;
-  c.f0_hz = 0.1;
-  c.f1_hz = 0.4 * opt.rate_hz;
-  c.duration_s = 120;
+  c.f0_hz = position ? 0.03 : 0.1;
+  c.f1_hz = position ? std::min(3.0, 0.4 * opt.rate_hz) : 0.4 * opt.rate_hz;
+  c.duration_s = position ? 200 : 120;
   c.logarithmic = true;
   c.rate_hz = opt.rate_hz;
   const double tau = tk - 10.0;
-  if (tau >= 0 && tau <= c.duration_s) {
-    double ph = 0, f = 0;
-    ChirpPhase(c, tau, &ph, &f);
-    const double edge = std::min(1.0, std::min(tau, c.duration_s - tau));
-    u->ua =
-        std::clamp(u->ua + 0.05 * (0.5 - 0.5 * std::cos(std::numbers::pi * edge)) * std::sin(ph), -1.0, 1.0);
-  }
+  if (!(tau >= 0 && tau <= c.duration_s)) return 0;
+  double ph = 0, f = 0;
+  ChirpPhase(c, tau, &ph, &f);
+  const double edge = std::min(1.0, std::min(tau, c.duration_s - tau));
+  const double a = opt.sweep_amplitude > 0 ? opt.sweep_amplitude : position ? 1.0 : 0.05;
+  return a * (0.5 - 0.5 * std::cos(std::numbers::pi * edge)) * std::sin(ph);
+}
+
+void InjectSweep(const SimOptions& opt, SweptLoop loop, double tk, GyroInputs* u) {
+  double* slot = loop == SweptLoop::kRoll ? &u->ua : loop == SweptLoop::kPitch ? &u->ue : &u->ur;
+  *slot = std::clamp(*slot + SweepAt(opt, loop, tk), -1.0, 1.0);
 }
 
 // One sample of the log: what the INS reports, and what was commanded.
@@ -621,6 +647,10 @@ void DescribeFlight(const SimOptions& opt, const std::string& axis, Dataset* d) 
   d->metadata().Set("plant", opt.plant == PlantKind::kGyro ? "gyro" : "full");
   d->metadata().Set("seed", std::to_string(opt.seed));
   if (!axis.empty()) d->metadata().Set("perturbed", axis);
+  if (opt.scenario == Scenario::kAttitudeSweep || opt.scenario == Scenario::kPositionSweep)
+    d->metadata().Set("swept_loop", !opt.sweep_loop.empty()                    ? opt.sweep_loop
+                                    : opt.scenario == Scenario::kAttitudeSweep ? "roll"
+                                                                               : "x");
   d->metadata().Set("wind", fmt::format("mean {} {} {} m/s, gusts {} m/s", FormatDouble(opt.wind.mean(0)),
                                         FormatDouble(opt.wind.mean(1)), FormatDouble(opt.wind.mean(2)),
                                         FormatDouble(opt.wind.gust_std)));
@@ -657,8 +687,14 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
   if (!axis.empty())
     pilot.SetSweep(axis, opt.profile ? *opt.profile : DefaultSweep(axis, opt.gyro_mode), 10.0);
   AutopilotPhase autopilot(vehicle, opt, gp, home);
+  const SweptLoop swept = SweptLoopOf(opt);
   const auto n = static_cast<std::size_t>(std::floor(duration * opt.rate_hz + 1e-9)) + 1;
   ChannelTable data(n);
+  // The position loop's outputs, logged in the scenarios that fly it (ctl_an ctl_ae: the PIDs', acc_n
+  // acc_e: with a position sweep's injection), so that other flights' logs keep their columns.
+  const bool position_log =
+      opt.scenario == Scenario::kPositionHold || opt.scenario == Scenario::kPositionSweep;
+  std::vector<std::vector<double>> pos_cols(position_log ? 4 : 0, std::vector<double>(n, NAN));
   LoopTiming timing;
   Scores scores;
   std::vector<double> t(n);
@@ -679,14 +715,23 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
     const GyroInputs manual = stick_at;
     const GyroInputs target = pilot.Command(tk + dt, m, home, dt);
     AutopilotRefs refs;
-    const GyroInputs ctl = autopilot.Command(tk, m, manual, dt, &refs);
     const bool on = autopilot.On(tk);
+    if (on && swept == SweptLoop::kX) refs.inject_n = SweepAt(opt, swept, tk);
+    if (on && swept == SweptLoop::kY) refs.inject_e = SweepAt(opt, swept, tk);
+    const GyroInputs ctl = autopilot.Command(tk, m, manual, dt, &refs);
     u = on ? ctl : manual;
-    if (on && opt.scenario == Scenario::kAttitudeSweep) InjectSweep(opt, tk, &u);
+    if (on && (swept == SweptLoop::kRoll || swept == SweptLoop::kPitch || swept == SweptLoop::kHeading))
+      InjectSweep(opt, swept, tk, &u);
     // The motor inputs at this tick, for the inputs just decided (the PWM measurement board
     // logs what the gyro sends the ESCs now; the gyro plant's motors follow the throttle).
     const Eigen::Vector4d motors_now = full ? full->MotorsNow(u) : Eigen::Vector4d::Constant(u.uth);
     LogSample(&data, k, m, s, u, motors_now, on ? 1 : 0, ctl, refs, autopilot.active());
+    if (position_log && refs.position && on) {
+      pos_cols[0][k] = refs.ctl_n;
+      pos_cols[1][k] = refs.ctl_e;
+      pos_cols[2][k] = refs.ctl_n + refs.inject_n;
+      pos_cols[3][k] = refs.ctl_e + refs.inject_e;
+    }
     if (opt.tick_hook) timing.Record(opt, k, u, dt, &res.summary);
     if (on && tk >= AutopilotPhase::kEngageAt + 2.0) scores.Add(s, refs, &res.summary);
     res.summary.max_tilt_deg =
@@ -695,6 +740,7 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
       res.summary.diverged = true;
       t.resize(k + 1);
       data.Resize(k + 1);
+      for (auto& c : pos_cols) c.resize(k + 1);
       if (opt.tick_hook) timing.Resize(k + 1);
       break;
     }
@@ -722,6 +768,10 @@ SimResult Simulate(const VehicleFile& vehicle, const SimOptions& opt) {
   DescribeFlight(opt, axis, &d);
   d.mutable_t() = std::move(t);
   data.MoveInto(&d);
+  if (position_log) {
+    const char* names[4] = {"ctl_an", "ctl_ae", "acc_n", "acc_e"};
+    for (int c = 0; c < 4; ++c) d.AddChannel(names[c], std::move(pos_cols[c]));
+  }
   if (opt.tick_hook) timing.MoveInto(&d, &res.summary);
   return res;
 }

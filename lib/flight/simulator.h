@@ -28,6 +28,7 @@ enum class Scenario {
   kAttitudeTracking,
   kAttitudeSweep,
   kPositionHold,
+  kPositionSweep,
 };
 
 /// "trim-hover", "chirp-roll", ...; throws crossid::Error listing the names otherwise.
@@ -62,6 +63,12 @@ struct SimOptions {
   std::string profile_axis;             ///< ... on this input (ua, ue, uth, ur)
   GyroEmulationGains emulation;
   double field_radius = 8.0;  ///< m: the pilot corrects only beyond this
+  /// The loop a sweep scenario measures: attitude-sweep roll (default), pitch or heading (the sweep
+  /// added to ctl_ua, ctl_ue or ctl_ur); position-sweep x (default) or y (added to the position
+  /// loop's north or east acceleration command, ctl_an or ctl_ae).
+  std::string sweep_loop;
+  /// The sweep's amplitude (normalised input, or m/s^2 for a position loop); 0: 0.05 (1 m/s^2).
+  double sweep_amplitude = 0;
   /// Hardware in the loop: called once per control tick with the inputs just decided (after the
   /// controllers ran); it sends them to the servos and waits for the tick's absolute deadline,
   /// reporting the tick's period and compute time (s) and whether the deadline was missed. The

@@ -202,6 +202,18 @@ void Judge(std::size_t len, double fs, StepResponse* o) {
 
 }  // namespace
 
+StepResponse CharacteriseStep(std::vector<double> response, double fs) {
+  if (response.size() < 5 || !(fs > 0)) throw Error("a step response needs at least 5 samples and a rate");
+  StepResponse o;
+  o.t.resize(response.size());
+  for (std::size_t i = 0; i < response.size(); ++i) o.t[i] = static_cast<double>(i) / fs;
+  o.mean = std::move(response);
+  o.lo = o.hi = o.mean;
+  o.reference_rise_s = o.reference_overshoot_percent = NAN;
+  Characterise(o.mean.size(), fs, &o);
+  return o;
+}
+
 StepResponse EstimateStepResponse(std::span<const double> x_in, std::span<const double> y_in, double fs_in,
                                   const StepOptions& o) {
   StepResponse out = EstimateStepResponseAlone(x_in, y_in, fs_in, o);

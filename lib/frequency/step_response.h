@@ -64,6 +64,11 @@ struct StepResponse {
 StepResponse EstimateStepResponse(std::span<const double> input, std::span<const double> output,
                                   double sample_rate_hz, const StepOptions& options);
 
+/// The figures of a step response computed elsewhere (a model's: crossid tune), sampled at
+/// `sample_rate_hz` from t = 0: final value (the mean of its last fifth), delay, rise, overshoot and
+/// settling as EstimateStepResponse gives them of its mean; the band is the response itself.
+StepResponse CharacteriseStep(std::vector<double> response, double sample_rate_hz);
+
 /// EstimateStepResponse without the perfect loop's reference (its figures left 0).
 StepResponse EstimateStepResponseAlone(std::span<const double> input, std::span<const double> output,
                                        double sample_rate_hz, const StepOptions& options);
