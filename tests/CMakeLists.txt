@@ -30,6 +30,11 @@ if(NOT CROSSID_PARSERS_ONLY)
   target_compile_definitions(crossid_flight_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(crossid_flight_tests DISCOVERY_TIMEOUT 60)
 
+  add_executable(crossid_tune_tests unit/tune_test.cc)
+  target_link_libraries(crossid_tune_tests PRIVATE crossid::tune crossid::flight GTest::gtest_main)
+  target_compile_definitions(crossid_tune_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(crossid_tune_tests DISCOVERY_TIMEOUT 60)
+
   add_executable(crossid_validate_tests unit/validate_test.cc)
   target_link_libraries(crossid_validate_tests PRIVATE crossid::report crossid::log GTest::gtest_main)
   target_compile_definitions(crossid_validate_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -78,7 +83,7 @@ if(NOT CROSSID_PARSERS_ONLY)
   add_executable(make_synthetic_log tools/make_synthetic_log.cc)
   target_link_libraries(make_synthetic_log PRIVATE crossid::log crossid::fit)
 
-  add_executable(crossid_cli_tests cli/cli_test.cc)
+  add_executable(crossid_cli_tests cli/cli_test.cc cli/tune_cli_test.cc)
   target_link_libraries(crossid_cli_tests PRIVATE crossid::log fmt::fmt GTest::gtest_main util pthread
     nlohmann_json::nlohmann_json)
   target_compile_definitions(crossid_cli_tests PRIVATE

@@ -3,6 +3,7 @@
 // into the vehicle file's control.tuned section (lib/tune, docs/tune.md).
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <iostream>
 #include <numbers>
@@ -170,6 +171,10 @@ int RunTune(const po::variables_map& vm) {
   for (AutopilotLoop loop : loops) {
     // Cascaded loops inner first: a position loop closes around the attitude gains tuned above.
     const TuneProblem pr = AutopilotTuneProblem(v, loop, gains, ao);
+    if (std::all_of(pr.plant_std.begin(), pr.plant_std.end(), [](double s) { return s == 0; }))
+      Warn("tune", fmt::format("{}: the {} loop's model has no standard deviations: designed at the estimate "
+                               "alone (identify writes them)",
+                               v.path, AutopilotLoopName(loop)));
     LoopRun run{loop, Tune(pr, targets, seed), std::nullopt};
     if (StderrIsTerminal())
       std::cerr << fmt::format("crossid tune: {} loop designed ({} solves)\n", AutopilotLoopName(loop),

@@ -33,6 +33,7 @@ std::vector<Corner> CornersOf(const TuneProblem& pr, double sigma) {
     if (pr.plant_std[j] > 0 || pr.plant_extra[j] > 0) uncertain.push_back(j);
   std::vector<Corner> c{{pr.plant, "estimate"}};
   const std::size_t n = uncertain.size();
+  if (n == 0 || !(sigma > 0)) return c;  // no spread: the estimate alone
   for (std::size_t mask = 0; mask < (std::size_t{1} << n); ++mask) {
     Corner k{pr.plant, ""};
     for (std::size_t b = 0; b < n; ++b) {
