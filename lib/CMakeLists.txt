@@ -105,8 +105,8 @@ crossid_library(flight_process SOURCES flight/process_flight.cc
 # Tune: the robust design of the controllers' gains on the identified models (issue 30): loops
 # linear in their gains, margins and time responses, Ceres on the targets' hinges; the chapter-4
 # autopilot's loops as tuning problems.
-crossid_library(tune SOURCES tune/loop_responses.cc tune/design.cc tune/autopilot_loops.cc tune/verify.cc
-  DEPS crossid::flight crossid::frequency crossid::vehicle PRIVATE_DEPS Ceres::ceres fmt::fmt)
+crossid_library(tune SOURCES tune/loop_responses.cc tune/design.cc tune/autopilot_loops.cc tune/verify.cc tune/firmware_loops.cc
+  DEPS crossid::flight crossid::frequency crossid::vehicle crossid::controller crossid::dataset PRIVATE_DEPS Ceres::ceres fmt::fmt)
 
 # Validation: models against flights, residual tests, the full-model check, a verdict.
 crossid_library(validate SOURCES validate/validate.cc

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Set-up as scripts/setup.sh, then the main job on the bundled data/: the thesis's
-# identification campaign (trims, every identification) on the flights in data/flights/,
+# identification campaign (trims, every identification, validation, the tune of chapter 4's
+# autopilot) on the flights in data/flights/,
 # starting from a vehicle file that holds only the ground measurements. Ends by printing
 # where the vehicle file is.
 set -euo pipefail
@@ -40,7 +41,14 @@ step "$CROSSID" validate -p "$V" "$F"/hover_{roll,pitch,yaw}_val.log "$F"/cruise
   --report "$out/report" || status=$?
 step "$CROSSID" validate -p "$V" --model thrust "$F/throttle_val.log" --no-full-model || status=$?
 step "$CROSSID" validate -p "$V" --model yaw "$F/rudder_val.log" --no-full-model || status=$?
+# Tune (chapter 4): the autopilot's loops designed on the identified models (attitude first, then the
+# position loops whose Table 4.1 gains are unstable), verified in the flight core, written into
+# control.tuned; then the flight core holds position in wind with them.
+step "$CROSSID" tune -p "$V" --loop all --report "$out/tune" || status=$?
+step "$CROSSID" simulate -p "$V" --scenario position-hold --gyro-mode cruise -o "$out/position_hold_tuned.log" \
+  || status=$?
 echo
 echo "vehicle file: $V"
 echo "report:       $out/report/index.html"
+echo "tune:         $out/tune/index.html"
 exit $status

@@ -30,7 +30,7 @@ if(NOT CROSSID_PARSERS_ONLY)
   target_compile_definitions(crossid_flight_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(crossid_flight_tests DISCOVERY_TIMEOUT 60)
 
-  add_executable(crossid_tune_tests unit/tune_test.cc)
+  add_executable(crossid_tune_tests unit/tune_test.cc unit/tune_firmware_test.cc)
   target_link_libraries(crossid_tune_tests PRIVATE crossid::tune crossid::flight GTest::gtest_main)
   target_compile_definitions(crossid_tune_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(crossid_tune_tests DISCOVERY_TIMEOUT 60)

@@ -16,6 +16,7 @@
 #include "tune/autopilot_loops.h"
 #include "tune/design.h"
 #include "tune/verify.h"
+#include "tune_output.h"
 #include "vehicle/vehicle_file.h"
 
 namespace crossid::cli {
@@ -29,10 +30,6 @@ std::vector<AutopilotLoop> LoopsFromOptions(const po::variables_map& vm, GyroMod
           : std::vector<AutopilotLoop>{AutopilotLoop::kRoll, AutopilotLoop::kPitch, AutopilotLoop::kHeading};
   const std::vector<AutopilotLoop> position{AutopilotLoop::kX, AutopilotLoop::kY};
   std::vector<AutopilotLoop> loops;
-  if (loop == "rate")
-    throw UsageError(
-        "--loop rate: the thesis vehicle's rate loops are inside its gyro (not crossid's to tune); tune its "
-        "attitude or position loops");
   if (loop == "attitude")
     loops = attitude;
   else if (loop == "position")
@@ -68,6 +65,8 @@ TuneTargets TargetsFromOptions(const po::variables_map& vm) {
   t.monte_carlo = static_cast<int>(RangeOption(vm, "monte-carlo", 0, 100000, 200));
   return t;
 }
+
+}  // namespace
 
 nlohmann::json GainsJson(const std::vector<std::string>& names, const std::vector<double>& g) {
   nlohmann::json j;
@@ -141,6 +140,8 @@ std::string GainsText(const std::vector<std::string>& names, const std::vector<d
   return s;
 }
 
+namespace {
+
 struct LoopRun {
   AutopilotLoop loop;
   TuneOutcome outcome;
@@ -149,6 +150,11 @@ struct LoopRun {
 
 int RunTune(const po::variables_map& vm) {
   if (!vm.count("params")) throw UsageError("give the vehicle file with -p VEHICLE");
+  if (vm.count("export")) return RunTuneExport(vm);
+  if (vm.count("output")) throw UsageError("-o FILE goes with --export");
+  if (vm["loop"].as<std::string>() == "rate") return RunTuneFirmware(vm, TargetsFromOptions(vm));
+  for (const char* only : {"process", "like", "setpoint", "rate-noise"})
+    if (vm.count(only)) throw UsageError(fmt::format("--{} goes with --loop rate", only));
   const std::string mode_name = vm["gyro-mode"].as<std::string>();
   if (mode_name != "hover" && mode_name != "cruise") throw UsageError("--gyro-mode must be hover or cruise");
   const GyroMode mode = mode_name == "hover" ? GyroMode::kHover : GyroMode::kCruise;
@@ -352,7 +358,10 @@ Command TuneCommand() {
       "cruise|hover]\n"
       "             [--phase-margin DEG] [--gain-margin DB] [--max-sensitivity DB] [--crossover HZ]\n"
       "             [--max-overshoot PCT] [--max-command-noise F] [--sigma K] [--extra-delay S]\n"
-      "             [--no-verify] [--verify-plant gyro|full] [--dry-run] [--json] [--report DIR]";
+      "             [--no-verify] [--verify-plant gyro|full] [--dry-run] [--json] [--report DIR]\n"
+      "       crossid tune -p VEHICLE --loop rate --process NAME --like LOG [--setpoint CH] [--rate-noise R] "
+      "[targets]\n"
+      "       crossid tune -p VEHICLE --export betaflight|ardupilot|px4 -o FILE";
   c.description =
       "Designs the PID gains of chapter 4's loops (roll, pitch, heading: 4.21-4.23; position x, y: 4.28, "
       "4.29, around\n"
@@ -368,11 +377,26 @@ Command TuneCommand() {
       "loops, a hold\n"
       "in wind before and after. Writes control.tuned.<loop> only when every target is met and every flight "
       "agrees\n"
-      "(exit 3 otherwise, the file unchanged). --dry-run writes nothing. docs/tune.md.";
+      "(exit 3 otherwise, the file unchanged). --dry-run writes nothing.\n"
+      "--loop rate: a firmware's rate PID (ArduPilot's AC_PID, Betaflight 4.2's, PX4's, as LOG's parameters "
+      "set it)\n"
+      "around process.NAME, the same targets; the parameters for the firmware read back through its "
+      "controller;\n"
+      "written to control.firmware. --export writes them as the firmware loads them. docs/tune.md.";
   c.options = [] {
     po::options_description d("options");
     d.add_options()("params,p", po::value<std::string>(), "vehicle file")(
-        "loop", po::value<std::string>()->default_value("attitude"), "attitude, position or all")(
+        "loop", po::value<std::string>()->default_value("attitude"),
+        "attitude, position or all (the autopilot's); rate (a firmware's rate PID: --process, --like)")(
+        "process", po::value<std::string>(), "--loop rate: the plant, process.NAME of the vehicle file")(
+        "like", po::value<std::string>(), "--loop rate: the log whose firmware controller the loop flies")(
+        "setpoint", po::value<std::string>(),
+        "--loop rate: the loop's reference (an attitude target ref_phi, ...: with the attitude P in front)")(
+        "rate-noise", po::value<double>(),
+        "--loop rate: the gyro's white noise, rad/s rms (default: measured on the log's rate)")(
+        "export", po::value<std::string>(),
+        "write the vehicle file's firmware tune: betaflight, ardupilot or px4")(
+        "output,o", po::value<std::string>(), "with --export: the file")(
         "axis", po::value<std::string>(), "one loop: roll, pitch, heading, x or y")(
         "gyro-mode", po::value<std::string>()->default_value("cruise"), "cruise or hover")(
         "rate", po::value<double>(), "the autopilot's loop rate, Hz (default 50)")(

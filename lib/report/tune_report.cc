@@ -213,12 +213,31 @@ bool WriteTuneReport(const std::string& dir, const std::string& vehicle_path,
           "{1}\"><figcaption>tune_{0}_{1}</figcaption></figure>\n",
           Esc(o.name), kind);
   }
-  if (hold_before && hold_after)
+  if (hold_before && hold_after) {
     h << fmt::format(
         "<h2>Position hold in wind</h2><p>The flight core holding position (1.5 m/s mean wind, 0.6 m/s "
-        "gusts): "
-        "before max {:.2f} m, rms {:.2f} m; after max {:.2f} m, rms {:.2f} m.</p>\n",
+        "gusts, the "
+        "same seed): before max {:.2f} m, rms {:.2f} m; after max {:.2f} m, rms {:.2f} m.</p>\n",
         hold_before->max_m, hold_before->rms_m, hold_after->max_m, hold_after->rms_m);
+    Figure hold;
+    hold.name = "tune_position_hold";
+    hold.title = "the flight core holding position in wind: the INS's position about the reference";
+    hold.xlabel = "time (s)";
+    hold.panels = {{"north (m)",
+                    {{"before", hold_before->t, hold_before->north_m, {}, "lines", 2, 1.5},
+                     {"after", hold_after->t, hold_after->north_m, {}, "lines", 1, 1.5}},
+                    {0.0},
+                    false},
+                   {"east (m)",
+                    {{"before", hold_before->t, hold_before->east_m, {}, "lines", 2, 1.5},
+                     {"after", hold_after->t, hold_after->east_m, {}, "lines", 1, 1.5}},
+                    {0.0},
+                    false}};
+    std::string msg;
+    if (!WriteFigure(dir, hold, &msg)) ok = false, *message = msg;
+    h << "<figure><img src=\"tune_position_hold.svg\" alt=\"position hold\"><figcaption>tune_position_hold"
+         "</figcaption></figure>\n";
+  }
   h << "</body></html>\n";
   WriteFileAtomically((std::filesystem::path(dir) / "index.html").string(), h.str());
   return ok;

@@ -107,7 +107,17 @@ HoldScore FlyPositionHold(const VehicleFile& vehicle, const ControlGains& gains,
   s.wind.mean = s.wind.mean.normalized() * wind_ms;
   s.tuned_gains = true;
   const SimResult r = Simulate(WithGains(vehicle, gains), s);
-  return {r.summary.max_position_error_m, r.summary.rms_position_error_m, r.summary.diverged};
+  HoldScore h{r.summary.max_position_error_m, r.summary.rms_position_error_m, r.summary.diverged, {}, {}, {}};
+  const auto& t = r.log.t();
+  const auto &x = r.log.Get("x"), &y = r.log.Get("y"), &rx = r.log.Get("ref_x"), &ry = r.log.Get("ref_y");
+  const auto every = static_cast<std::size_t>(std::max(1.0, std::round(0.1 * s.rate_hz)));
+  for (std::size_t k = 0; k < t.size(); k += every) {
+    if (!std::isfinite(rx[k])) continue;
+    h.t.push_back(t[k]);
+    h.north_m.push_back(x[k] - rx[k]);
+    h.east_m.push_back(y[k] - ry[k]);
+  }
+  return h;
 }
 
 }  // namespace crossid

@@ -50,6 +50,7 @@ FrequencyResponseEstimate MeasureLoopAtPlantInput(const std::vector<double>& u, 
 struct HoldScore {
   double max_m = 0, rms_m = 0;
   bool diverged = false;
+  std::vector<double> t, north_m, east_m;  ///< the INS's position about the reference, every 0.1 s
 };
 HoldScore FlyPositionHold(const VehicleFile& vehicle, const ControlGains& gains, GyroMode mode,
                           PlantKind plant, std::uint64_t seed, double wind_ms = 1.5);
