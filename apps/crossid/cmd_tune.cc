@@ -288,8 +288,14 @@ int RunTune(const po::variables_map& vm) {
       j["loops"].push_back(l);
     }
     if (hold_before)
-      j["position_hold"] = {{"before", {{"max_m", hold_before->max_m}, {"rms_m", hold_before->rms_m}}},
-                            {"after", {{"max_m", hold_after->max_m}, {"rms_m", hold_after->rms_m}}}};
+      j["position_hold"] = {{"before",
+                             {{"max_m", hold_before->max_m},
+                              {"rms_m", hold_before->rms_m},
+                              {"saturated", hold_before->saturated}}},
+                            {"after",
+                             {{"max_m", hold_after->max_m},
+                              {"rms_m", hold_after->rms_m},
+                              {"saturated", hold_after->saturated}}}};
     j["written"] = write;
     PrintJson(j);
   } else {
@@ -328,9 +334,11 @@ int RunTune(const po::variables_map& vm) {
     }
     if (hold_before)
       std::cout << fmt::format(
-          "position hold in wind (1.5 m/s, seed {}): max {:.2f} m, rms {:.2f} m before; max "
-          "{:.2f} m, rms {:.2f} m after\n",
-          seed, hold_before->max_m, hold_before->rms_m, hold_after->max_m, hold_after->rms_m);
+          "position hold in wind (1.5 m/s, seed {}): max {:.2f} m, rms {:.2f} m before; max {:.2f} m, rms "
+          "{:.2f} m "
+          "after (a roll or pitch PID at its limit {:.0f} % of the time before, {:.0f} % after)\n",
+          seed, hold_before->max_m, hold_before->rms_m, hold_after->max_m, hold_after->rms_m,
+          100 * hold_before->saturated, 100 * hold_after->saturated);
     if (write)
       std::cout << fmt::format("wrote control.tuned ({}) into {}\n",
                                runs.size() == 1 ? AutopilotLoopName(runs[0].loop) : "every loop above",

@@ -103,14 +103,20 @@ GyroInputs Autopilot::Update(const AutopilotInputs& in, AutopilotRefs* refs, dou
     refs->phi = std::clamp(std::atan(uy * std::cos(in.theta) / g), -max_tilt, max_tilt);
   }
   GyroInputs u{gp_.ua0, gp_.ue0, gp_.uth0, gp_.ur0};
-  // The error's rate: the reference's rate (differenced) minus the gyro's measured rate.
-  const auto ref_rate = [dt](double ref, double* prev) {
-    const double r = std::isfinite(*prev) ? (ref - *prev) / dt : 0.0;
+  // The error's rate: the reference's rate minus the gyro's measured rate. The reference has no
+  // measured rate: it is differenced and filtered as the PIDs filter a differenced error (40 ms first
+  // order, PidLimits::d_filter_tau), so that a position loop's noisy references are not differentiated
+  // raw into the gyro's inputs.
+  const double a = dt / (kReferenceRateTau + dt);
+  const auto ref_rate = [dt, a](double ref, double* prev, double* rate) {
+    const double raw = std::isfinite(*prev) ? (ref - *prev) / dt : 0.0;
     *prev = ref;
-    return r;
+    *rate += a * (raw - *rate);
+    return *rate;
   };
-  const double dphi = ref_rate(refs->phi, &prev_phi_ref_), dtheta = ref_rate(refs->theta, &prev_theta_ref_),
-               dpsi = ref_rate(refs->psi, &prev_psi_ref_);
+  const double dphi = ref_rate(refs->phi, &prev_phi_ref_, &phi_ref_rate_),
+               dtheta = ref_rate(refs->theta, &prev_theta_ref_, &theta_ref_rate_),
+               dpsi = ref_rate(refs->psi, &prev_psi_ref_, &psi_ref_rate_);
   if (mode_ == GyroMode::kCruise) {
     // 4.22, 4.23; the sign of the gyro's gain (negative in Table 3.7) makes the loop negative feedback.
     u.ua += Sign(gp_.cruise_roll_rate.K) * roll_.Update(refs->phi - in.phi, dt, dphi - in.p);
@@ -143,6 +149,7 @@ GyroInputs Autopilot::Update(const AutopilotInputs& in, AutopilotRefs* refs, dou
 void Autopilot::Engage(const GyroInputs& manual, const AutopilotInputs&, const AutopilotRefs&) {
   for (Pid* p : {&roll_, &pitch_, &heading_, &x_, &y_}) p->Reset();
   prev_phi_ref_ = prev_theta_ref_ = prev_psi_ref_ = NAN;
+  phi_ref_rate_ = theta_ref_rate_ = psi_ref_rate_ = 0;
   pending_manual_ = manual;
   blend_pending_ = true;
 }

@@ -97,10 +97,15 @@ class Autopilot {
   GyroMode mode_;
   Pid roll_, pitch_, heading_, x_, y_;
   double prev_phi_ref_ = NAN, prev_theta_ref_ = NAN, prev_psi_ref_ = NAN;
+  double phi_ref_rate_ = 0, theta_ref_rate_ = 0, psi_ref_rate_ = 0;  ///< the references' filtered rates
   GyroInputs blend_{0, 0, 0, 0};  ///< manual minus automatic at the switch, fading
   bool blend_pending_ = false;
   GyroInputs pending_manual_;
 };
+
+/// s: the first-order filter on the attitude references' differenced rate (Autopilot::Update), the PIDs'
+/// own derivative filter (PidLimits::d_filter_tau).
+inline constexpr double kReferenceRateTau = 0.04;
 
 /// One attitude loop of the autopilot.
 enum class AttitudeLoop { kRoll, kPitch, kHeading };

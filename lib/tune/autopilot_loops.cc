@@ -42,7 +42,13 @@ std::string RateSection(GyroMode mode, AttitudeLoop a) {
 // The PID of Autopilot::Update per unit gain at z = e^{jwT}: the integral's ki T / (1 - z^-1) and the
 // reference's difference (1 - z^-1) / T.
 C IntegralOf(double w, double T) { return T / (1.0 - std::exp(C(0.0, -w * T))); }
-C DifferenceOf(double w, double T) { return (1.0 - std::exp(C(0.0, -w * T))) / T; }
+// The reference's rate as Autopilot::Update forms it: differenced, then the first-order filter
+// a / (1 - (1 - a) z^-1), a = T / (kReferenceRateTau + T).
+C DifferenceOf(double w, double T) {
+  const C zi = std::exp(C(0.0, -w * T));
+  const double a = T / (kReferenceRateTau + T);
+  return (1.0 - zi) / T * a / (1.0 - (1.0 - a) * zi);
+}
 
 // The attitude loop around one rate model: L, R per unit kp, kd, ki and the plant's angle.
 LoopBasisPoint AttitudePoint(const AttitudePlant& plant, double w) {

@@ -359,7 +359,7 @@ TuneOutcome Tune(const TuneProblem& pr, const TuneTargets& targets, std::uint64_
   if (std::isfinite(t.crossover_hz)) {
     starts = {t.crossover_hz};
   } else {
-    constexpr int kStarts = 3;
+    constexpr int kStarts = 5;
     for (int i = 0; i < kStarts; ++i)
       starts.push_back(pr.f_min_hz * std::pow(pr.f_max_hz / pr.f_min_hz, (i + 0.5) / kStarts));
   }

@@ -110,6 +110,15 @@ HoldScore FlyPositionHold(const VehicleFile& vehicle, const ControlGains& gains,
   HoldScore h{r.summary.max_position_error_m, r.summary.rms_position_error_m, r.summary.diverged, {}, {}, {}};
   const auto& t = r.log.t();
   const auto &x = r.log.Get("x"), &y = r.log.Get("y"), &rx = r.log.Get("ref_x"), &ry = r.log.Get("ref_y");
+  const GyroPlantParams gp = GyroParamsFromVehicle(vehicle);
+  const auto &ua = r.log.Get("ctl_ua"), &ue = r.log.Get("ctl_ue");
+  std::size_t on = 0, at_limit = 0;
+  for (std::size_t k = 0; k < t.size(); ++k) {
+    if (!std::isfinite(rx[k]) || !std::isfinite(ua[k])) continue;
+    ++on;
+    if (std::abs(ua[k] - gp.ua0) > 0.499 || std::abs(ue[k] - gp.ue0) > 0.499) ++at_limit;
+  }
+  h.saturated = on ? static_cast<double>(at_limit) / static_cast<double>(on) : 0.0;
   const auto every = static_cast<std::size_t>(std::max(1.0, std::round(0.1 * s.rate_hz)));
   for (std::size_t k = 0; k < t.size(); k += every) {
     if (!std::isfinite(rx[k])) continue;

@@ -51,6 +51,8 @@ struct HoldScore {
   double max_m = 0, rms_m = 0;
   bool diverged = false;
   std::vector<double> t, north_m, east_m;  ///< the INS's position about the reference, every 0.1 s
+  /// The share of the autopilot's ticks at which a roll or pitch PID's output sits at its +-0.5 limit.
+  double saturated = 0;
 };
 HoldScore FlyPositionHold(const VehicleFile& vehicle, const ControlGains& gains, GyroMode mode,
                           PlantKind plant, std::uint64_t seed, double wind_ms = 1.5);

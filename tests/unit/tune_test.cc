@@ -70,7 +70,8 @@ TEST(TuneLoop, TheTimeResponsesAreTheDiscreteLoops) {
   const LoopTimeResponses r = TimeResponses(s, {3.0, 0.2, 4.0}, 5.0);
   ASSERT_DOUBLE_EQ(s.time_step(), T);
   for (int which = 0; which < 2; ++which) {
-    double angle = 0, rate = 0, integral = 0, prev_ref = 0, u_prev = 0;
+    double angle = 0, rate = 0, integral = 0, prev_ref = 0, ref_rate = 0, u_prev = 0;
+    const double a = T / (kReferenceRateTau + T);
     double worst = 0;
     for (std::size_t k = 0; k < r.t.size(); ++k) {
       const double ref = which == 0 ? 1.0 : 0.0, dist = which == 0 ? 0.0 : 1.0;
@@ -79,7 +80,8 @@ TEST(TuneLoop, TheTimeResponsesAreTheDiscreteLoops) {
       // The controller at sample k on the sampled angle and rate.
       const double e = ref - angle;
       integral += 4.0 * e * T;
-      const double u = 3.0 * e + 0.2 * ((ref - prev_ref) / T - rate) + integral;
+      ref_rate += a * ((ref - prev_ref) / T - ref_rate);  // the reference's filtered difference
+      const double u = 3.0 * e + 0.2 * (ref_rate - rate) + integral;
       prev_ref = ref;
       // The plant over the step: the rate is K times the input held before; sampled next step.
       const double v_in = u + dist;
