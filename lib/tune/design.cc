@@ -304,12 +304,8 @@ TuneOutcome Tune(const TuneProblem& pr, const TuneTargets& targets, std::uint64_
     fn->AddParameterBlock(static_cast<int>(free.size()));
     fn->SetNumResiduals(cost.Residuals());
     problem.AddResidualBlock(fn, nullptr, x.data());
-    for (std::size_t i = 0; i < free.size(); ++i) {
-      problem.SetParameterLowerBound(x.data(), static_cast<int>(i), x[i] - 25);
-      problem.SetParameterUpperBound(x.data(), static_cast<int>(i), x[i] + 25);
-    }
     ceres::Solver::Options o;
-    o.max_num_iterations = 30;
+    o.max_num_iterations = 60;
     o.function_tolerance = 1e-10;
     o.parameter_tolerance = 1e-10;
     o.logging_type = ceres::SILENT;

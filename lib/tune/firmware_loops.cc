@@ -10,6 +10,7 @@
 #include <optional>
 #include <sstream>
 #include <string_view>
+#include <unordered_map>
 
 #include "common/error.h"
 #include "common/numbers.h"
@@ -249,19 +250,35 @@ TuneProblem FirmwareTuneProblem(const FirmwareRateLoop& loop, const ProcessModel
                                         loop.Controller({0, 0, 1}, false), loop.Controller({0, 0, 0}, true)});
   const double h = loop.h;
   const bool attitude = loop.attitude_loop;
-  pr.make = [basis, plant, h, rate_noise, attitude](const std::vector<double>& p, const std::string& sample) {
+  // The controllers' responses do not depend on the plant: computed once per frequency for every
+  // sample (the samples share their grids, so their frequencies are the same numbers).
+  struct ControllerAt {
+    std::vector<C> from_output, from_reference;
+  };
+  const auto cache = std::make_shared<std::unordered_map<double, ControllerAt>>();
+  pr.make = [basis, cache, plant, h, rate_noise, attitude](const std::vector<double>& p,
+                                                           const std::string& sample) {
     const ProcessModel m = Reduced(WithParameterValues(plant, p));
     return LoopSample(
         sample,
-        [basis, m, h, attitude](double w) {
+        [basis, cache, m, h, attitude](double w) {
+          auto it = cache->find(w);
+          if (it == cache->end()) {
+            ControllerAt c;
+            for (const LinearLoopController& b : *basis) {
+              c.from_output.push_back(b.FromOutput(w));
+              c.from_reference.push_back(b.FromReference(w));
+            }
+            it = cache->emplace(w, std::move(c)).first;
+          }
           const C g = DiscreteFrequencyResponse(m, w, h, /*zero_order_hold=*/true);
           // With an attitude reference the reference's output is the attitude, the rate's sum.
           const C out = attitude ? h / (1.0 - std::exp(C(0.0, -w * h))) : C(1.0);
           LoopBasisPoint b;
-          for (const LinearLoopController& c : *basis) {
-            const C y = c.FromOutput(w);
+          for (std::size_t i = 0; i < basis->size(); ++i) {
+            const C y = it->second.from_output[i];
             b.L.push_back(-y * g);  // the loop broken at the plant's input (controller/loop.h's sign)
-            b.R.push_back(c.FromReference(w) * g * out);
+            b.R.push_back(it->second.from_reference[i] * g * out);
             b.C.push_back(y);
           }
           b.P = g;

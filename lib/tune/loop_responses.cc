@@ -120,26 +120,28 @@ LoopFigures FiguresOf(const LoopSample& s, const std::vector<double>& gains, boo
   const LoopMargins& m = f.margins;
   f.stable = std::isfinite(m.crossover_hz) && m.phase_margin_deg > 0 && !(m.gain_margin_db <= 0);
   const ClosedLoopCurves c = ClosedLoopOn(s, gains);
-  double ms = 0, ks = 0, mt = 0;
+  // Squared magnitudes (no square root per point): the peaks, the -3 dB crossing, the noise gain.
+  double ms2 = 0, ks2 = 0, mt2 = 0;
   bool drb_found = false;
   for (std::size_t k = 0; k < c.freq_hz.size(); ++k) {
-    const double sk = std::abs(c.S[k]);
-    mt = std::max(mt, std::abs(c.T[k]));
-    if (sk > ms) ms = sk, f.sensitivity_peak_hz = c.freq_hz[k];
-    if (!drb_found && sk >= std::sqrt(0.5)) {
+    const double s2 = std::norm(c.S[k]);
+    mt2 = std::max(mt2, std::norm(c.T[k]));
+    if (s2 > ms2) ms2 = s2, f.sensitivity_peak_hz = c.freq_hz[k];
+    if (!drb_found && s2 >= 0.5) {
       drb_found = true;
       if (k == 0) {
         f.disturbance_bandwidth_hz = c.freq_hz[0];
       } else {  // linear in log frequency and dB between the grid's points
-        const double a = 20 * std::log10(std::abs(c.S[k - 1])), b = 20 * std::log10(sk),
+        const double a = 10 * std::log10(std::norm(c.S[k - 1])), b = 10 * std::log10(s2),
                      x = -10 * std::log10(2.0);
         const double u = (x - a) / (b - a);
         f.disturbance_bandwidth_hz = c.freq_hz[k - 1] * std::pow(c.freq_hz[k] / c.freq_hz[k - 1], u);
       }
     }
-    if (std::isfinite(m.crossover_hz) && c.freq_hz[k] >= m.crossover_hz && std::abs(c.D[k]) > 0)
-      ks = std::max(ks, std::abs(c.L[k] / (c.D[k] * (1.0 + c.L[k]) * (1.0 + c.L[k]))));  // (L / P) S
+    if (std::isfinite(m.crossover_hz) && c.freq_hz[k] >= m.crossover_hz && std::norm(c.D[k]) > 0)
+      ks2 = std::max(ks2, std::norm(c.L[k] * c.S[k] * c.S[k] / c.D[k]));  // (L / P) S, P = D / S
   }
+  const double ms = std::sqrt(ms2), ks = std::sqrt(ks2), mt = std::sqrt(mt2);
   f.max_sensitivity_db = 20 * std::log10(ms);
   f.max_complementary_db = 20 * std::log10(mt);
   // The command's noise: each sensor's white noise (variance rms^2, flat to the Nyquist frequency)
