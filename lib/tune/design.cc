@@ -260,7 +260,7 @@ TuneOutcome Tune(const TuneProblem& pr, const TuneTargets& targets, std::uint64_
   const LoopSample& estimate = samples.front();
 
   // One solve from the start gains scaled (and the integral placed) to cross over at fc.
-  const auto solve = [&](double fc, const std::vector<double>* warm) {
+  const auto solve = [&](double fc, const std::vector<double>* warm, bool optimise = true) {
     ++out.solves;
     const double wc = 2 * std::numbers::pi * fc;
     // The classic loop-shaping start (Astrom and Hagglund, Advanced PID Control, 6.4): the integral's
@@ -311,7 +311,7 @@ TuneOutcome Tune(const TuneProblem& pr, const TuneTargets& targets, std::uint64_
     o.logging_type = ceres::SILENT;
     o.linear_solver_type = ceres::DENSE_QR;
     ceres::Solver::Summary summary;
-    ceres::Solve(o, &problem, &summary);
+    if (optimise) ceres::Solve(o, &problem, &summary);
     Solved s;
     s.x = x;
     s.gains = GainsOf(pr, free, x.data());
@@ -368,6 +368,12 @@ TuneOutcome Tune(const TuneProblem& pr, const TuneTargets& targets, std::uint64_
   for (std::size_t i = 0; i < starts.size(); ++i) {
     Solved s = solve(starts[i], nullptr);
     if (i == 0 || better(s, best)) best = std::move(s);
+  }
+  // The gains flown now, as they are and as a start: a tune never takes less integral action than a
+  // start that already meets the targets.
+  for (bool optimise : {false, true}) {
+    Solved s = solve(starts.front(), &pr.start, optimise);
+    if (better(s, best)) best = std::move(s);
   }
   out.met = best.feasible;
   out.crossover_target_hz = best.crossover_hz;
