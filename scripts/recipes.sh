@@ -52,6 +52,9 @@ if [ -f "$bbl" ]; then
   run 0 "written to quad.yaml: process.roll" "$CROSSID" identify process flight3.log --input ctl_roll --output p \
     --structure P0DI --closed-loop --name roll -p quad.yaml
   run 0 "passes" "$CROSSID" validate -p quad.yaml --model process.roll --closed-loop flight2.log --range 0:88
+  run 0 "read back through its controller: the designed loop" "$CROSSID" tune -p quad.yaml --loop rate \
+    --process roll --like flight3.log
+  run 0 "wrote 5 parameters for betaflight" "$CROSSID" tune -p quad.yaml --export betaflight -o roll.txt
 else
   echo "recipes: the Betaflight recipe skipped ($bbl is absent)"
 fi
@@ -75,6 +78,9 @@ if [ -f "$sweep" ]; then
     --output sid_p --structure P2D --output-shift 0.0025 --closed-loop --setpoint ref_phi --name roll_cl -p quad.yaml
   run 0 "predicted:" "$CROSSID" margins sweep.log --plant-input ctl_roll --injection sid_targ -p quad.yaml \
     --model roll_cl --setpoint ref_phi
+  run 0 "measured on sweep.log (its SystemID sweep): crossover 1.15 Hz" "$CROSSID" tune -p quad.yaml --loop rate \
+    --process roll_cl --like sweep.log --setpoint ref_phi
+  run 0 "wrote 3 parameters for ardupilot" "$CROSSID" tune -p quad.yaml --export ardupilot -o roll.param
 else
   echo "recipes: the ArduPilot recipe skipped ($sweep is absent)"
 fi
