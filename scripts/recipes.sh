@@ -54,7 +54,7 @@ if [ -f "$bbl" ]; then
   run 0 "passes" "$CROSSID" validate -p quad.yaml --model process.roll --closed-loop flight2.log --range 0:88
   run 0 "read back through its controller: the designed loop" "$CROSSID" tune -p quad.yaml --loop rate \
     --process roll --like flight3.log
-  run 0 "wrote 5 parameters for betaflight" "$CROSSID" tune -p quad.yaml --export betaflight -o roll.txt
+  run 0 "parameters for betaflight into roll.txt" "$CROSSID" tune -p quad.yaml --export betaflight -o roll.txt
 else
   echo "recipes: the Betaflight recipe skipped ($bbl is absent)"
 fi
@@ -80,7 +80,7 @@ if [ -f "$sweep" ]; then
     --model roll_cl --setpoint ref_phi
   run 0 "measured on sweep.log (its SystemID sweep): crossover 1.15 Hz" "$CROSSID" tune -p quad.yaml --loop rate \
     --process roll_cl --like sweep.log --setpoint ref_phi
-  run 0 "wrote 3 parameters for ardupilot" "$CROSSID" tune -p quad.yaml --export ardupilot -o roll.param
+  run 0 "parameters for ardupilot into roll.param" "$CROSSID" tune -p quad.yaml --export ardupilot -o roll.param
 else
   echo "recipes: the ArduPilot recipe skipped ($sweep is absent)"
 fi

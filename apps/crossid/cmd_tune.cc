@@ -61,6 +61,7 @@ TuneTargets TargetsFromOptions(const po::variables_map& vm) {
   t.crossover_hz = RangeOption(vm, "crossover", 1e-4, 1e4, NAN);
   t.max_overshoot_percent = RangeOption(vm, "max-overshoot", 0, 1000, 25);
   t.max_command_noise = RangeOption(vm, "max-command-noise", 0, 10, 0.1);
+  t.min_disturbance_bandwidth_hz = RangeOption(vm, "min-disturbance-bandwidth", 1e-4, 1e4, NAN);
   t.sigma = RangeOption(vm, "sigma", 0, 10, 3);
   t.monte_carlo = static_cast<int>(RangeOption(vm, "monte-carlo", 0, 100000, 200));
   return t;
@@ -253,6 +254,7 @@ int RunTune(const po::variables_map& vm) {
                     {"crossover_hz", JsonNumber(targets.crossover_hz)},
                     {"max_overshoot_percent", JsonNumber(targets.max_overshoot_percent)},
                     {"max_command_noise", targets.max_command_noise},
+                    {"min_disturbance_bandwidth_hz", JsonNumber(targets.min_disturbance_bandwidth_hz)},
                     {"sigma", targets.sigma},
                     {"extra_delay_s", ao.extra_delay_s}};
     for (const LoopRun& r : runs) {
@@ -365,7 +367,8 @@ Command TuneCommand() {
       "crossid tune -p VEHICLE [--loop attitude|position|all] [--axis roll|pitch|heading|x|y] [--gyro-mode "
       "cruise|hover]\n"
       "             [--phase-margin DEG] [--gain-margin DB] [--max-sensitivity DB] [--crossover HZ]\n"
-      "             [--max-overshoot PCT] [--max-command-noise F] [--sigma K] [--extra-delay S]\n"
+      "             [--max-overshoot PCT] [--max-command-noise F] [--min-disturbance-bandwidth HZ] [--sigma "
+      "K] [--extra-delay S]\n"
       "             [--no-verify] [--verify-plant gyro|full] [--dry-run] [--json] [--report DIR]\n"
       "       crossid tune -p VEHICLE --loop rate --process NAME --like LOG [--setpoint CH] [--rate-noise R] "
       "[targets]\n"
@@ -413,6 +416,9 @@ Command TuneCommand() {
                                                               "the sensitivity peak's bound, dB (default 6)")(
         "crossover", po::value<double>(), "Hz: this crossover (default: the highest the targets allow)")(
         "max-overshoot", po::value<double>(), "percent, of the reference step on every corner (default 25)")(
+        "min-disturbance-bandwidth", po::value<double>(),
+        "Hz: the sensitivity through -3 dB at or above this (the disturbance-rejection bandwidth), on every "
+        "corner")(
         "max-command-noise", po::value<double>(),
         "the command's rms from the sensors' noise, a fraction of the output limit (default 0.1; 0: none)")(
         "sigma", po::value<double>(), "the uncertainty box, standard deviations (default 3)")(

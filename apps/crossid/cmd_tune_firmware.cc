@@ -4,6 +4,7 @@
 // docs/tune.md).
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <iostream>
 #include <numbers>
@@ -238,7 +239,12 @@ int RunTuneExport(const po::variables_map& vm) {
       double x = 0;
       if (!kv.second.IsScalar() || !YAML::convert<double>::decode(kv.second, x) || !std::isfinite(x))
         throw Error(v.path, fmt::format("control.firmware.{}.{} must be a number", axis, n));
-      p.push_back({n, x});
+      // A global setting (Betaflight's D-term lowpasses) an axis repeats: written once, its last value.
+      const auto same = std::find_if(p.begin(), p.end(), [&](const auto& e) { return e.first == n; });
+      if (same != p.end())
+        same->second = x;
+      else
+        p.push_back({n, x});
     }
   }
   if (p.empty()) throw Error(v.path, "control.firmware holds no axis");

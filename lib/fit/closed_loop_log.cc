@@ -96,7 +96,6 @@ ArduPilotRateGains LogRateGains(const Dataset& log, int axis) {
                                           log.source());
 }
 
-namespace {
 double MedianOf(const Dataset& log, const char* channel, double fallback) {
   if (!log.Has(channel)) return fallback;
   std::vector<double> v;
@@ -106,7 +105,6 @@ double MedianOf(const Dataset& log, const char* channel, double fallback) {
   std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
   return v[v.size() / 2];
 }
-}  // namespace
 
 LinearLoopController LogLoopController(const Dataset& log, const ModelSpec& spec, double h,
                                        const ClosedLoopSignals& s) {

@@ -49,6 +49,10 @@ std::vector<std::string> ClosedLoopChannelsRead(const ModelSpec& spec, const Exp
 ClosedLoopExperiment MakeClosedLoopExperiment(const Dataset& log, const ModelSpec& spec,
                                               const ExperimentOptions& options, const ClosedLoopSignals& s);
 
+/// The median of a channel's finite samples, `fallback` when the log lacks it or has none (the
+/// operating point of Betaflight's TPA and dynamic lowpass: the flight's median throttles).
+double MedianOf(const Dataset& log, const char* channel, double fallback);
+
 /// The ArduPilot rate controller of `axis` the log carries (its `ap_ATC_...` header lines). Throws
 /// crossid::Error naming the log when it has no ATC_RAT_ gains for the axis.
 ArduPilotRateGains LogRateGains(const Dataset& log, int axis);

@@ -20,7 +20,9 @@ namespace {
 
 using cd = std::complex<double>;
 
-std::string Html(const std::string& s) {
+}  // namespace
+
+std::string HtmlEscape(const std::string& s) {
   std::string o;
   for (char c : s) {
     if (c == '<')
@@ -34,6 +36,10 @@ std::string Html(const std::string& s) {
   }
   return o;
 }
+
+namespace {
+
+std::string Html(const std::string& s) { return HtmlEscape(s); }
 
 double Percentile(std::vector<double> v, double q) {
   std::sort(v.begin(), v.end());

@@ -22,6 +22,9 @@ struct Bode {
 Bode ModelBode(const ProcessModel& model, const ProcessModel& std, const std::vector<double>& freq_hz,
                int samples = 200);
 
+/// `s` with <, > and & escaped for an HTML page.
+std::string HtmlEscape(const std::string& s);
+
 struct ReportResult {
   std::string index;                 ///< path of index.html
   std::vector<std::string> figures;  ///< stems written

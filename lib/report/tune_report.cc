@@ -11,24 +11,12 @@
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "report/plot.h"
+#include "report/report.h"
 
 namespace crossid {
 namespace {
 
-std::string Esc(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    if (c == '<')
-      o += "&lt;";
-    else if (c == '>')
-      o += "&gt;";
-    else if (c == '&')
-      o += "&amp;";
-    else
-      o += c;
-  }
-  return o;
-}
+std::string Esc(const std::string& s) { return HtmlEscape(s); }
 
 std::string Cell(double v, int digits = 3) {
   return std::isfinite(v) ? fmt::format("{:.{}g}", v, digits) : std::string("&ndash;");

@@ -65,6 +65,11 @@ void TargetResiduals(const LoopFigures& f, const TuneTargets& t, std::vector<dou
                    ? Hinge(t.gain_margin_db + m.lower_gain_margin_db, kGmScale)
                    : 0.0);
   r->push_back(Hinge(f.max_sensitivity_db - t.max_sensitivity_db, kMsScale));
+  if (std::isfinite(t.min_disturbance_bandwidth_hz))
+    r->push_back(
+        std::isfinite(f.disturbance_bandwidth_hz)
+            ? Hinge(std::log(t.min_disturbance_bandwidth_hz / f.disturbance_bandwidth_hz), kNoiseScale)
+            : kNoFigure);
   // The overshoot through its frequency-domain proxy, the closed loop's resonance peak (a second
   // order's Mt for that overshoot, tightened by Tune until the time responses meet the target).
   if (std::isfinite(t.max_overshoot_percent))
@@ -150,6 +155,10 @@ std::string Describe(const LoopFigures& f, const TuneTargets& t, double* violati
     vs.push_back(
         {(f.step.overshoot_percent - t.max_overshoot_percent) / kOsScale,
          fmt::format("the overshoot ({:.1f} % of {:g})", f.step.overshoot_percent, t.max_overshoot_percent)});
+  if (std::isfinite(t.min_disturbance_bandwidth_hz) && std::isfinite(f.disturbance_bandwidth_hz))
+    vs.push_back({std::log(t.min_disturbance_bandwidth_hz / f.disturbance_bandwidth_hz) / kNoiseScale,
+                  fmt::format("the disturbance bandwidth ({:.3g} Hz of {:g})", f.disturbance_bandwidth_hz,
+                              t.min_disturbance_bandwidth_hz)});
   if (std::isfinite(t.command_noise_limit) && std::isfinite(f.command_noise_rms))
     vs.push_back({std::log(f.command_noise_rms / t.command_noise_limit) / kNoiseScale,
                   fmt::format("the command's noise ({:.3g} rms of {:.3g})", f.command_noise_rms,
@@ -183,6 +192,10 @@ bool MeetsTargets(const LoopFigures& f, const TuneTargets& t, std::string* why) 
   else if (std::isfinite(t.max_overshoot_percent) && f.with_time &&
            f.step.overshoot_percent > t.max_overshoot_percent + kOsTol)
     w = fmt::format("overshoot {:.1f} % > {:g}", f.step.overshoot_percent, t.max_overshoot_percent);
+  else if (std::isfinite(t.min_disturbance_bandwidth_hz) &&
+           !(f.disturbance_bandwidth_hz >= t.min_disturbance_bandwidth_hz * std::exp(-kNoiseTol)))
+    w = fmt::format("disturbance bandwidth {:.3g} Hz < {:g}", f.disturbance_bandwidth_hz,
+                    t.min_disturbance_bandwidth_hz);
   else if (std::isfinite(t.command_noise_limit) &&
            f.command_noise_rms > t.command_noise_limit * std::exp(kNoiseTol))
     w = fmt::format("command noise {:.3g} rms > {:.3g}", f.command_noise_rms, t.command_noise_limit);

@@ -24,9 +24,10 @@ namespace crossid {
 struct TuneTargets {
   double phase_margin_deg = 45;
   double gain_margin_db = 6;
-  double max_sensitivity_db = 6;      ///< 20 log10 max |S| (6 dB: Ms 2)
-  double crossover_hz = NAN;          ///< fixed; NaN: the highest the targets allow in the search range
-  double max_overshoot_percent = 25;  ///< of the reference step on every corner (NaN: no bound)
+  double max_sensitivity_db = 6;  ///< 20 log10 max |S| (6 dB: Ms 2)
+  double crossover_hz = NAN;      ///< fixed; NaN: the highest the targets allow in the search range
+  double min_disturbance_bandwidth_hz = NAN;  ///< |S| through -3 dB at or above this, on every corner
+  double max_overshoot_percent = 25;          ///< of the reference step on every corner (NaN: no bound)
   /// The command's rms from the sensors' noise, as a fraction of the loop's output limit, on every
   /// corner (actuator use: 0.1 leaves nine tenths of the range to the loop's work).
   double max_command_noise = 0.1;

@@ -14,22 +14,13 @@
 
 #include "common/error.h"
 #include "common/numbers.h"
+#include "fit/closed_loop_log.h"
 
 namespace crossid {
 namespace {
 
 using C = std::complex<double>;
 const char* const kAxisWord[3] = {"roll", "pitch", "yaw"};
-
-double Median(const Dataset& log, const char* channel, double fallback) {
-  if (!log.Has(channel)) return fallback;
-  std::vector<double> v;
-  for (double x : log.Get(channel))
-    if (std::isfinite(x)) v.push_back(x);
-  if (v.empty()) return fallback;
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
-  return v[v.size() / 2];
-}
 
 bool DMinOn(const BetaflightRateConfig& c, int axis) {
   return c.d_min[axis] > 0 && c.d_min[axis] < c.D[axis];
@@ -91,8 +82,8 @@ FirmwareRateLoop FirmwareRateLoopOf(const Dataset& log, int axis, double h, bool
       throw Error(log.source(),
                   "Betaflight's level modes are not modelled: tune its rate loop (sp_p, sp_q, sp_r)");
     l.betaflight = BetaflightRateConfigFromHeaders(bf, log.source());
-    l.mixer_throttle = Median(log, "sp_thrust", 0.5);
-    l.rc_throttle = 1500 + 500 * Median(log, "uth", 0.0);
+    l.mixer_throttle = MedianOf(log, "sp_thrust", 0.5);
+    l.rc_throttle = 1500 + 500 * MedianOf(log, "uth", 0.0);
     l.h = 1 / l.betaflight.pid_hz;
     const auto& c = l.betaflight;
     l.start = {double(c.P[axis]), double(c.I[axis]), double(DMinOn(c, axis) ? c.d_min[axis] : c.D[axis])};
@@ -161,6 +152,8 @@ FirmwareParameters FirmwareRateLoop::Export(const std::vector<double>& pid) cons
            {std::pair{"FF", g.FF}, std::pair{"D_FF", g.D_FF}, std::pair{"IMAX", g.IMAX},
             std::pair{"FLTT", g.FLTT}, std::pair{"FLTE", g.FLTE}, std::pair{"FLTD", g.FLTD}})
         if (held(ArduPilotName(axis, gain))) out.push_back({ArduPilotName(axis, gain), Float32(value)});
+      const std::string angle = fmt::format("ATC_ANG_{}_P", ArduPilotAxisName(axis));
+      if (held(angle)) out.push_back({angle, Float32(g.angle_P)});
       return out;
     }
     case Firmware::kPx4: {
@@ -170,6 +163,8 @@ FirmwareParameters FirmwareRateLoop::Export(const std::vector<double>& pid) cons
              {Px4RateParameter(axis, "D"), Float32(pid[2])}};
       for (const auto& [gain, value] : {std::pair{"FF", g.FF}, std::pair{"K", g.K}})
         if (held(Px4RateParameter(axis, gain))) out.push_back({Px4RateParameter(axis, gain), Float32(value)});
+      const char* const angle[3] = {"MC_ROLL_P", "MC_PITCH_P", "MC_YAW_P"};
+      if (held(angle[axis])) out.push_back({angle[axis], Float32(g.angle_P)});
       return out;
     }
     case Firmware::kBetaflight:
@@ -187,7 +182,12 @@ FirmwareParameters FirmwareRateLoop::Export(const std::vector<double>& pid) cons
           {fmt::format("i_{}", a), double(Rounded(pid[1]))},
           {fmt::format("d_{}", a), double(d)},
           {fmt::format("d_min_{}", a), double(d_min)},
-          {fmt::format("f_{}", a), double(c.F[axis])}};
+          {fmt::format("f_{}", a), double(c.F[axis])},
+          // The D-term lowpasses the design flew (global settings, not the axis's).
+          {"dterm_lowpass_hz", double(c.dterm_lowpass_hz)},
+          {"dterm_lowpass_dyn_min_hz", double(c.dterm_dyn_min_hz)},
+          {"dterm_lowpass_dyn_max_hz", double(c.dterm_dyn_max_hz)},
+          {"dterm_lowpass2_hz", double(c.dterm_lowpass2_hz)}};
 }
 
 LinearLoopController FirmwareRateLoop::ReadBack(const FirmwareParameters& exported) const {
@@ -216,6 +216,10 @@ LinearLoopController FirmwareRateLoop::ReadBack(const FirmwareParameters& export
       if (name == "f_" + a) field = &c.F[ax];
       if (name == "d_min_" + a) field = &c.d_min[ax];
     }
+    if (name == "dterm_lowpass_hz") field = &c.dterm_lowpass_hz;
+    if (name == "dterm_lowpass_dyn_min_hz") field = &c.dterm_dyn_min_hz;
+    if (name == "dterm_lowpass_dyn_max_hz") field = &c.dterm_dyn_max_hz;
+    if (name == "dterm_lowpass2_hz") field = &c.dterm_lowpass2_hz;
     if (!field)
       throw Error(fmt::format("the export sets {}, which the Betaflight model does not read", name));
     *field = static_cast<int>(std::lround(value));

@@ -108,25 +108,28 @@ TEST(FirmwareTune, EachFirmwaresTuneMeetsItsTargetsAndReadsBackAsDesigned) {
   // A P2D like the SystemID sweep's (K 28 rad/s per unit, 0.62 s and 24 ms, Td 7.7 ms); Betaflight's
   // command is the PID sum / 1000, a fifth-inch quad's larger gain per unit.
   std::vector<Case> cases;
-  cases.push_back({"ardupilot",
-                   ArduPilotLog(),
-                   1 / 400.0,
-                   P2D(28.0, 0.62, 0.024, 0.0077),
-                   {0.3, 0.008, 0.0007, 0.0005},
-                   {"ATC_RAT_RLL_P", "ATC_RAT_RLL_I", "ATC_RAT_RLL_D", "ATC_RAT_RLL_FF", "ATC_RAT_RLL_D_FF",
-                    "ATC_RAT_RLL_IMAX", "ATC_RAT_RLL_FLTT", "ATC_RAT_RLL_FLTE", "ATC_RAT_RLL_FLTD"}});
-  cases.push_back({"px4",
-                   Px4Log(),
-                   1 / 250.0,
-                   P2D(28.0, 0.62, 0.024, 0.0077),
-                   {0.3, 0.008, 0.0007, 0.0005},
-                   {"MC_ROLLRATE_P", "MC_ROLLRATE_I", "MC_ROLLRATE_D", "MC_ROLLRATE_FF", "MC_ROLLRATE_K"}});
+  cases.push_back(
+      {"ardupilot",
+       ArduPilotLog(),
+       1 / 400.0,
+       P2D(28.0, 0.62, 0.024, 0.0077),
+       {0.3, 0.008, 0.0007, 0.0005},
+       {"ATC_RAT_RLL_P", "ATC_RAT_RLL_I", "ATC_RAT_RLL_D", "ATC_RAT_RLL_FF", "ATC_RAT_RLL_D_FF",
+        "ATC_RAT_RLL_IMAX", "ATC_RAT_RLL_FLTT", "ATC_RAT_RLL_FLTE", "ATC_RAT_RLL_FLTD", "ATC_ANG_RLL_P"}});
+  cases.push_back(
+      {"px4",
+       Px4Log(),
+       1 / 250.0,
+       P2D(28.0, 0.62, 0.024, 0.0077),
+       {0.3, 0.008, 0.0007, 0.0005},
+       {"MC_ROLLRATE_P", "MC_ROLLRATE_I", "MC_ROLLRATE_D", "MC_ROLLRATE_FF", "MC_ROLLRATE_K", "MC_ROLL_P"}});
   cases.push_back({"betaflight",
                    BetaflightLog(),
                    1 / 4000.0,
                    P2D(900.0, 0.3, 0.02, 0.0095),
                    {15.0, 0.004, 0.0005, 0.0003},
-                   {"p_roll", "i_roll", "d_roll", "d_min_roll", "f_roll"}});
+                   {"p_roll", "i_roll", "d_roll", "d_min_roll", "f_roll", "dterm_lowpass_hz",
+                    "dterm_lowpass_dyn_min_hz", "dterm_lowpass_dyn_max_hz", "dterm_lowpass2_hz"}});
   TuneTargets t;
   t.monte_carlo = 50;
   for (const Case& c : cases) {

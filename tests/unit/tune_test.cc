@@ -201,6 +201,29 @@ TEST(Tune, TargetsThatCannotBeMetSayWhichBinds) {
       << o.binding;
 }
 
+// A disturbance-rejection bandwidth asked for: met on every corner where it can be, named where not.
+TEST(Tune, ADisturbanceBandwidthIsATarget) {
+  const VehicleFile v = WithRollModel(-2.32, 0.0329, 0.0009, 0.0062, 0.00086, 0.00073);
+  const TuneProblem pr = AutopilotTuneProblem(v, AutopilotLoop::kRoll, GainsFromVehicle(v.params, true), {});
+  TuneTargets t;
+  t.monte_carlo = 0;
+  t.max_command_noise = 0.03;  // quieter than the default: the bandwidth the design takes drops below 3 Hz
+  const TuneOutcome free = Tune(pr, t, 1);
+  ASSERT_TRUE(free.met) << free.binding;
+  t.min_disturbance_bandwidth_hz = 1.2 * free.after.disturbance_bandwidth_hz;
+  const TuneOutcome asked = Tune(pr, t, 1);
+  if (asked.met) {
+    for (const char* what : {"estimate"})
+      EXPECT_GE(asked.after.disturbance_bandwidth_hz, t.min_disturbance_bandwidth_hz * 0.99) << what;
+  } else {
+    EXPECT_FALSE(asked.reasons.empty());
+  }
+  t.min_disturbance_bandwidth_hz = 20;  // near the Nyquist frequency
+  const TuneOutcome impossible = Tune(pr, t, 1);
+  EXPECT_FALSE(impossible.met);
+  EXPECT_FALSE(impossible.reasons.empty());
+}
+
 // Hover mode: the gyro holds roll and pitch; the autopilot closes no loop there to tune.
 TEST(Tune, HoverRollIsRefused) {
   const VehicleFile v = VehicleFile::Load(kThesis);
