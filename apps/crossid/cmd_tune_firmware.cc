@@ -14,6 +14,7 @@
 #include "common/error.h"
 #include "dataset/timing.h"
 #include "fit/closed_loop_log.h"
+#include "report/tune_report.h"
 #include "tune/autopilot_loops.h"
 #include "tune/firmware_loops.h"
 #include "tune/verify.h"
@@ -144,6 +145,12 @@ int RunTuneFirmware(const po::variables_map& vm, const TuneTargets& targets) {
     if (old && old["type"] && old["type"].as<std::string>("") != FirmwareName(loop.firmware))
       replace = {"control.firmware"};
     MergeIntoVehicleFile(v.path, update, replace);
+  }
+  if (vm.count("report")) {
+    std::string msg;
+    if (!WriteTuneReport(vm["report"].as<std::string>(), v.path, {{o, pr, std::nullopt}}, targets,
+                         std::nullopt, std::nullopt, &msg))
+      Warn("tune", msg);
   }
   if (vm.count("json")) {
     nlohmann::json j{{"vehicle", v.path},
