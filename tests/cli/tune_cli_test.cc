@@ -1,8 +1,10 @@
 // crossid tune from the command line (issue 30): the design written only when its targets are met
 // and the flight core agrees, the JSON the spec names, the report, and every bad input refused with
 // the file left as it was.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -102,6 +104,56 @@ TEST(CliTune, TargetsThatCannotBeMetAndBadInputLeaveTheFileAsItWas) {
   r = Crossid("tune -p " + dir.File("missing.yaml"));
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find("missing.yaml"), std::string::npos) << r.err;
+}
+
+// A firmware's rate loop from the command line: an ArduPilot log's parameters and a process model,
+// the tune written to control.firmware and exported as a .param file that reads back as written.
+TEST(CliTune, AFirmwaresRateLoopIsTunedWrittenAndExported) {
+  TempDir dir;
+  const std::string log = dir.File("flight.log");
+  {
+    std::ofstream o(log);
+    o << "# crossid-log 1\n# rate_hz: 400\n# ap_ATC_RAT_RLL_P: 0.135\n# ap_ATC_RAT_RLL_I: 0.135\n"
+         "# ap_ATC_RAT_RLL_D: 0.0036\n# ap_ATC_RAT_RLL_FLTD: 20\n# ap_ATC_ANG_RLL_P: 4.5\n# columns: t "
+         "ctl_roll p\n";
+    for (int k = 0; k < 400; ++k)
+      o << k / 400.0 << " " << 0.01 * std::sin(k * 0.1) << " " << 0.001 * (k % 7) << "\n";
+  }
+  const std::string v = dir.File("quad.yaml");
+  std::ofstream(v) << "format: crossid-params/1\nprocess:\n  roll:\n    structure: P2D\n    input: ctl_roll\n"
+                      "    output: p\n    K: 28\n    Tp1: 0.62\n    Tp2: 0.024\n    Td: 0.0077\n"
+                      "    std: {K: 0.03, Tp1: 0.0008, Tp2: 0.00007, Td: 0.00005}\n";
+  CmdResult r =
+      Crossid("tune -p " + v + " --loop rate --process roll --like " + log + " --rate-noise 0.01 --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["firmware"], "ardupilot");
+  const auto& l = j["loops"][0];
+  EXPECT_TRUE(l["met"].get<bool>());
+  EXPECT_LT(l["round_trip_difference"].get<double>(), 1e-5);
+  EXPECT_GE(l["worst_after"]["phase_margin_deg"].get<double>(), 45 - 0.1);
+  EXPECT_TRUE(j["written"].get<bool>());
+  const double p = l["export"]["ATC_RAT_RLL_P"].get<double>();
+  EXPECT_NE(ReadText(v).find("firmware:"), std::string::npos);
+  // Exported: the gains the design gave, as float32; the attitude P and the filter the log held.
+  r = Crossid("tune -p " + v + " --export ardupilot -o " + dir.File("roll.param"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  const std::string file = ReadText(dir.File("roll.param"));
+  EXPECT_NE(file.find(fmt::format("ATC_RAT_RLL_P,{}", static_cast<float>(p))), std::string::npos) << file;
+  EXPECT_NE(file.find("ATC_RAT_RLL_FLTD,20"), std::string::npos) << file;
+  EXPECT_NE(file.find("ATC_ANG_RLL_P,4.5"), std::string::npos) << file;
+  EXPECT_EQ(file.find("ATC_RAT_RLL_IMAX"), std::string::npos) << "not in the log, not written: " << file;
+  // Another firmware's export of this tune, a vehicle without one, a missing -o: refused.
+  EXPECT_EQ(Crossid("tune -p " + v + " --export px4 -o " + dir.File("x")).status, 1);
+  EXPECT_EQ(Crossid("tune -p " + v + " --export ardupilot").status, 2);
+  EXPECT_EQ(Crossid("tune -p " + v + " --export inav -o " + dir.File("x")).status, 2);
+  EXPECT_EQ(Crossid("tune -p " + v + " --loop rate --process roll").status, 2);
+  EXPECT_EQ(Crossid("tune -p " + v + " --loop rate --process pitch --like " + log).status, 1);
+  const std::string bare = dir.File("bare.yaml");
+  std::ofstream(bare) << "format: crossid-params/1\n";
+  r = Crossid("tune -p " + bare + " --export ardupilot -o " + dir.File("x"));
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("no control.firmware"), std::string::npos) << r.err;
 }
 
 }  // namespace
