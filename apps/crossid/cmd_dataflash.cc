@@ -63,6 +63,7 @@ int RunDataflash(const po::variables_map& vm) {
     // A type's name is the log's (four bytes of it): used as a file name only when it is one (letters,
     // digits, '_'), and once; otherwise TYPE<id>.csv, or NAME.<id>.csv for a name two ids share, said.
     std::set<std::string> used;
+    AtomicFileBatch batch;  // one sync for every type's file
     for (const auto& t : log.types) {
       if (!wanted(t) || t.count == 0) continue;
       const bool plain = !t.name.empty() && std::all_of(t.name.begin(), t.name.end(), [](char c) {
@@ -79,10 +80,10 @@ int RunDataflash(const po::variables_map& vm) {
         file = again;
       }
       used.insert(file);
-      WriteFileAtomically(fmt::format("{}/{}.csv", dir, file),
-                          DataflashCsv(log, t, vm.count("apply-units") > 0));
+      batch.Write(fmt::format("{}/{}.csv", dir, file), DataflashCsv(log, t, vm.count("apply-units") > 0));
       ++written;
     }
+    batch.Commit();
     std::cout << fmt::format("{}: {} message types written to {}\n", path, written, dir);
     return 0;
   }

@@ -62,15 +62,17 @@ int RunUlog(const po::variables_map& vm) {
     if (ext == ".ulg") stem.resize(stem.size() - 4);
   }
   int written = 0;
+  AtomicFileBatch batch;  // one sync for every topic's file (a ULog may hold thousands)
   for (const auto& t : u.topics) {
     if (!only.empty() && t.name != only) continue;
     if (t.Rows() == 0) continue;  // ulog2csv writes only topics with data
     std::string topic = t.name;
     std::replace(topic.begin(), topic.end(), '/', '_');
     const std::string out = fmt::format("{}/{}_{}_{}.csv", dir, stem, topic, t.multi_id);
-    WriteFileAtomically(out, UlogTopicCsv(t));
+    batch.Write(out, UlogTopicCsv(t));
     ++written;
   }
+  batch.Commit();
   if (!only.empty() && written == 0)
     throw Error(path, fmt::format("no topic {} with data in the file", only));
   if (!vm.count("quiet")) std::cout << fmt::format("{}: {} topics written to {}\n", path, written, dir);

@@ -17,6 +17,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
+#include <memory>
 #include <optional>
 #include <vector>
 
@@ -51,7 +52,7 @@ const char* KindOf(mode_t m) {
 
 // Temporary files being written, removed by the signal handler before the process ends. A fixed
 // table of fixed buffers: the handler may only touch what is async-signal-safe.
-constexpr std::size_t kSlots = 8;
+constexpr std::size_t kSlots = 64;  // AtomicFileBatch keeps up to kBatch of them
 enum SlotState : int { kFree = 0, kFilling = 1, kActive = 2 };
 struct TempSlot {
   std::atomic<int> state{kFree};
@@ -276,14 +277,27 @@ mode_t CheckReplaceableTarget(const std::string& path, const std::string& target
 
 void RequireReplaceable(const std::string& path) { CheckReplaceableTarget(path, ResolveWriteTarget(path)); }
 
-void WriteFileAtomically(const std::string& path, const std::function<void(std::ostream&)>& write) {
-  const std::string target = ResolveWriteTarget(path);
-  const std::string dir = DirectoryOf(target);
-  const std::string base = BaseOf(target);
-  const mode_t mode = CheckReplaceableTarget(path, target);
-  SweepStaleTemps(dir, base);
+namespace {
+
+// A written temporary file not yet renamed over its target.
+struct PreparedTemp {
+  std::string path, target, dir, tmp;
+  std::unique_ptr<TempRegistration> registered;
+};
+
+// Writes `write`'s output to a temporary file beside `path`'s target, with the target's permission
+// bits; fsyncs it when `sync`. Throws (the temporary file removed) as WriteFileAtomically does.
+PreparedTemp PrepareTemp(const std::string& path, const std::function<void(std::ostream&)>& write,
+                         bool sync) {
+  PreparedTemp p;
+  p.path = path;
+  p.target = ResolveWriteTarget(path);
+  p.dir = DirectoryOf(p.target);
+  const std::string base = BaseOf(p.target);
+  const mode_t mode = CheckReplaceableTarget(path, p.target);
+  SweepStaleTemps(p.dir, base);
   InstallCleanupHandlers();
-  std::string tmpl = dir + "/." + base + ".tmp." + std::to_string(::getpid()) + ".XXXXXX";
+  std::string tmpl = p.dir + "/." + base + ".tmp." + std::to_string(::getpid()) + ".XXXXXX";
   std::vector<char> name(tmpl.begin(), tmpl.end());
   name.push_back('\0');
   // The clean-up signals held off from the temporary file's creation to its registration: one
@@ -300,13 +314,13 @@ void WriteFileAtomically(const std::string& path, const std::function<void(std::
   };
   std::optional<HeldSignals> held(std::in_place);
   const int fd = ::mkstemp(name.data());
-  if (fd < 0) throw Error(path, "cannot create a temporary file in " + dir + ": " + Errno(errno));
-  const std::string tmp(name.data());
-  TempRegistration registered(tmp);
+  if (fd < 0) throw Error(path, "cannot create a temporary file in " + p.dir + ": " + Errno(errno));
+  p.tmp = name.data();
+  p.registered = std::make_unique<TempRegistration>(p.tmp);
   held.reset();
   auto fail = [&](const std::string& what, int err) {
     ::close(fd);
-    ::unlink(tmp.c_str());
+    ::unlink(p.tmp.c_str());
     throw Error(path, what + (err ? ": " + Errno(err) : std::string()));
   };
   {
@@ -316,29 +330,100 @@ void WriteFileAtomically(const std::string& path, const std::function<void(std::
       write(out);
     } catch (...) {
       ::close(fd);
-      ::unlink(tmp.c_str());
+      ::unlink(p.tmp.c_str());
       throw;
     }
     out.flush();
     if (!buf.Flush() || !out) fail("write failed", buf.error());
   }
   if (::fchmod(fd, mode) != 0) fail("cannot set permissions", errno);
-  if (::fsync(fd) != 0) fail("fsync failed", errno);
+  if (sync && ::fsync(fd) != 0) fail("fsync failed", errno);
   if (::close(fd) != 0) {
     const int err = errno;
-    ::unlink(tmp.c_str());
+    ::unlink(p.tmp.c_str());
     throw Error(path, "close failed: " + Errno(err));
   }
-  if (::rename(tmp.c_str(), target.c_str()) != 0) {
+  return p;
+}
+
+// Renames a prepared file over its target (the temporary file removed when it cannot).
+void InstallTemp(const PreparedTemp& p) {
+  if (::rename(p.tmp.c_str(), p.target.c_str()) != 0) {
     const int err = errno;
-    ::unlink(tmp.c_str());
-    throw Error(path, "cannot replace the file: " + Errno(err));
+    ::unlink(p.tmp.c_str());
+    throw Error(p.path, "cannot replace the file: " + Errno(err));
   }
+}
+
+void SyncFolder(const std::string& dir) {
   const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (dfd >= 0) {
     ::fsync(dfd);  // best effort: the rename is durable once the folder is synced
     ::close(dfd);
   }
+}
+
+}  // namespace
+
+void WriteFileAtomically(const std::string& path, const std::function<void(std::ostream&)>& write) {
+  const PreparedTemp p = PrepareTemp(path, write, /*sync=*/true);
+  InstallTemp(p);
+  SyncFolder(p.dir);
+}
+
+struct AtomicFileBatch::Pending {
+  std::vector<PreparedTemp> files;
+};
+
+AtomicFileBatch::AtomicFileBatch() : pending_(std::make_unique<Pending>()) {}
+
+AtomicFileBatch::~AtomicFileBatch() {
+  for (const PreparedTemp& p : pending_->files) ::unlink(p.tmp.c_str());
+}
+
+void AtomicFileBatch::Write(const std::string& path, std::string_view content) {
+  if (pending_->files.size() >= kBatch) Commit();
+  pending_->files.push_back(PrepareTemp(
+      path,
+      [&](std::ostream& out) { out.write(content.data(), static_cast<std::streamsize>(content.size())); },
+      /*sync=*/false));
+}
+
+void AtomicFileBatch::Commit() {
+  std::vector<PreparedTemp>& files = pending_->files;
+  if (files.empty()) return;
+  // The temporary files' data durable at once (one syncfs of their filesystem; each file's own
+  // fsync where that fails), then each renamed over its target and each folder synced.
+  const int dfd = ::open(files.front().dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  const bool synced = dfd >= 0 && ::syncfs(dfd) == 0;
+  if (dfd >= 0) ::close(dfd);
+  for (std::size_t i = 0; i < files.size(); ++i) {
+    if (!synced) {
+      const int fd = ::open(files[i].tmp.c_str(), O_RDONLY | O_CLOEXEC);
+      const bool ok = fd >= 0 && ::fsync(fd) == 0;
+      const int err = errno;
+      if (fd >= 0) ::close(fd);
+      if (!ok) {
+        for (std::size_t j = i; j < files.size(); ++j) ::unlink(files[j].tmp.c_str());
+        const std::string path = files[i].path;
+        files.clear();
+        throw Error(path, "fsync failed: " + Errno(err));
+      }
+    }
+  }
+  std::vector<std::string> dirs;
+  for (std::size_t i = 0; i < files.size(); ++i) {
+    try {
+      InstallTemp(files[i]);
+    } catch (...) {
+      for (std::size_t j = i + 1; j < files.size(); ++j) ::unlink(files[j].tmp.c_str());
+      files.clear();
+      throw;
+    }
+    if (std::find(dirs.begin(), dirs.end(), files[i].dir) == dirs.end()) dirs.push_back(files[i].dir);
+  }
+  files.clear();
+  for (const std::string& d : dirs) SyncFolder(d);
 }
 
 void WriteFileAtomically(const std::string& path, std::string_view content) {

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <functional>
 #include <limits>
+#include <memory>
 #include <ostream>
 #include <string>
 #include <string_view>
@@ -24,6 +25,27 @@ namespace crossid {
 /// file is `.NAME.tmp.PID.XXXXXX`: SIGINT, SIGTERM and SIGHUP during the write remove it
 /// before the process ends, and a later write sweeps those a killed process left behind.
 void WriteFileAtomically(const std::string& path, const std::function<void(std::ostream&)>& write);
+
+/// Many files replaced as WriteFileAtomically replaces one (a folder of CSV files: `ulog --csv`,
+/// `dataflash --csv`), with one sync for all instead of one each: every Write writes its temporary
+/// file, Commit syncs their filesystem once (syncfs; each file's fsync where that fails), renames
+/// each over its target and syncs each folder. A reader sees each target old or new, never half
+/// written; temporary files not committed (an exception, the batch destroyed) are removed. At most
+/// kBatch are pending (a Write beyond commits them first).
+class AtomicFileBatch {
+ public:
+  static constexpr std::size_t kBatch = 48;
+  AtomicFileBatch();
+  ~AtomicFileBatch();
+  AtomicFileBatch(const AtomicFileBatch&) = delete;
+  AtomicFileBatch& operator=(const AtomicFileBatch&) = delete;
+  void Write(const std::string& path, std::string_view content);
+  void Commit();
+
+ private:
+  struct Pending;
+  std::unique_ptr<Pending> pending_;
+};
 
 /// Throws the crossid::Error WriteFileAtomically would throw for a target it may not replace
 /// (not a regular file, read-only), before any work is done.

@@ -1,6 +1,7 @@
 #include "common/atomic_file.h"
 
 #include <dirent.h>
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 
@@ -20,6 +21,45 @@ int CountEntries(const std::string& dir) {
   }
   ::closedir(d);
   return n;
+}
+
+// Many files with one sync: every one replaced, more than a batch's worth committed in chunks, no
+// temporary file left; a failing Write leaves the uncommitted ones unwritten and no temporary file.
+TEST(AtomicFileBatch, ReplacesEveryFileAndLeavesNoTemporaryOne) {
+  test::TempDir dir;
+  const std::size_t n = 2 * AtomicFileBatch::kBatch + 5;
+  WriteFileAtomically(dir.File("f7.csv"), "old");
+  {
+    AtomicFileBatch batch;
+    for (std::size_t i = 0; i < n; ++i) batch.Write(dir.File(fmt::format("f{}.csv", i)), std::to_string(i));
+    batch.Commit();
+  }
+  for (std::size_t i = 0; i < n; ++i)
+    EXPECT_EQ(test::ReadText(dir.File(fmt::format("f{}.csv", i))), std::to_string(i));
+  std::size_t entries = 0, temps = 0;
+  DIR* d = ::opendir(dir.path().c_str());
+  while (const dirent* e = ::readdir(d)) {
+    const std::string name = e->d_name;
+    if (name == "." || name == "..") continue;
+    ++entries;
+    if (name.find(".tmp.") != std::string::npos) ++temps;
+  }
+  ::closedir(d);
+  EXPECT_EQ(entries, n);
+  EXPECT_EQ(temps, 0u);
+  ::mkdir(dir.File("sub").c_str(), 0755);
+  {
+    AtomicFileBatch batch;
+    batch.Write(dir.File("g.csv"), "g");
+    EXPECT_THROW(batch.Write(dir.File("sub"), "a folder is not replaced"), Error);
+  }  // destroyed uncommitted: g.csv not written, its temporary file removed
+  EXPECT_FALSE(test::ReadText(dir.File("g.csv")).size());
+  d = ::opendir(dir.path().c_str());
+  temps = 0;
+  while (const dirent* e = ::readdir(d))
+    if (std::string(e->d_name).find(".tmp.") != std::string::npos) ++temps;
+  ::closedir(d);
+  EXPECT_EQ(temps, 0u);
 }
 
 TEST(AtomicFile, ReplacesContent) {
