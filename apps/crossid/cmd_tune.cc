@@ -114,6 +114,19 @@ nlohmann::json WorstJson(const WorstFigures& w) {
           {"all_stable", w.all_stable}};
 }
 
+nlohmann::json OutcomeJson(const TuneOutcome& o) {
+  return {{"loop", o.name},
+          {"met", o.met},
+          {"binding", o.binding},
+          {"reasons", o.reasons},
+          {"gains_before", GainsJson(o.gain_names, o.before_gains)},
+          {"gains", GainsJson(o.gain_names, o.gains)},
+          {"before", FiguresJson(o.before)},
+          {"after", FiguresJson(o.after)},
+          {"worst_after", WorstJson(o.after_worst)},
+          {"monte_carlo", WorstJson(o.monte_carlo)}};
+}
+
 std::string Fig(double v, const char* fmt_spec) {
   return std::isfinite(v) ? fmt::format(fmt::runtime(fmt_spec), v) : std::string("-");
 }
@@ -145,6 +158,7 @@ namespace {
 
 struct LoopRun {
   AutopilotLoop loop;
+  TuneProblem problem;  ///< as designed: a position loop around the attitude gains tuned before it
   TuneOutcome outcome;
   std::optional<FlightCheck> check;
 };
@@ -182,7 +196,7 @@ int RunTune(const po::variables_map& vm) {
       Warn("tune", fmt::format("{}: the {} loop's model has no standard deviations: designed at the estimate "
                                "alone (identify writes them)",
                                v.path, AutopilotLoopName(loop)));
-    LoopRun run{loop, Tune(pr, targets, seed), std::nullopt};
+    LoopRun run{loop, pr, Tune(pr, targets, seed), std::nullopt};
     if (StderrIsTerminal())
       std::cerr << fmt::format("crossid tune: {} loop designed ({} solves)\n", AutopilotLoopName(loop),
                                run.outcome.solves);
@@ -236,10 +250,7 @@ int RunTune(const po::variables_map& vm) {
   if (vm.count("report")) {
     std::string msg;
     std::vector<TuneReportLoop> rl;
-    for (const LoopRun& r : runs) {
-      const TuneProblem pr = AutopilotTuneProblem(v, r.loop, before, ao);
-      rl.push_back({r.outcome, pr, r.check});
-    }
+    for (const LoopRun& r : runs) rl.push_back({r.outcome, r.problem, r.check});
     if (!WriteTuneReport(vm["report"].as<std::string>(), v.path, rl, targets, hold_before, hold_after, &msg))
       Warn("tune", msg);
   }
@@ -259,19 +270,10 @@ int RunTune(const po::variables_map& vm) {
                     {"extra_delay_s", ao.extra_delay_s}};
     for (const LoopRun& r : runs) {
       const TuneOutcome& o = r.outcome;
-      nlohmann::json l{{"loop", o.name},
-                       {"met", o.met},
-                       {"binding", o.binding},
-                       {"reasons", o.reasons},
-                       {"gains_before", GainsJson(o.gain_names, o.before_gains)},
-                       {"gains", GainsJson(o.gain_names, o.gains)},
-                       {"before", FiguresJson(o.before)},
-                       {"after", FiguresJson(o.after)},
-                       {"worst_before", WorstJson(o.before_worst)},
-                       {"worst_after", WorstJson(o.after_worst)},
-                       {"monte_carlo", WorstJson(o.monte_carlo)},
-                       {"corners", o.corner_names.size() - 1},
-                       {"solves", o.solves}};
+      nlohmann::json l = OutcomeJson(o);
+      l["worst_before"] = WorstJson(o.before_worst);
+      l["corners"] = o.corner_names.size() - 1;
+      l["solves"] = o.solves;
       const PidGains fu = FileUnits(r.loop, {o.gains[0], o.gains[1], o.gains[2]});
       l["gains_file_units"] = {{"kp", fu.kp}, {"kd", fu.kd}, {"ki", fu.ki}};
       if (r.check) {

@@ -159,18 +159,10 @@ int RunTuneFirmware(const po::variables_map& vm, const TuneTargets& targets) {
                      {"log", like},
                      {"rate_noise", noise},
                      {"written", write}};
-    nlohmann::json l{{"loop", o.name},
-                     {"met", met},
-                     {"binding", o.binding},
-                     {"reasons", o.reasons},
-                     {"gains_before", GainsJson(o.gain_names, o.before_gains)},
-                     {"gains", GainsJson(o.gain_names, o.gains)},
-                     {"before", FiguresJson(o.before)},
-                     {"after", FiguresJson(o.after)},
-                     {"worst_after", WorstJson(o.after_worst)},
-                     {"monte_carlo", WorstJson(o.monte_carlo)},
-                     {"export", nlohmann::json::object()},
-                     {"round_trip_difference", difference}};
+    nlohmann::json l = OutcomeJson(o);
+    l["met"] = met;  // the design's, the firmware's integers and the round trip together
+    l["export"] = nlohmann::json::object();
+    l["round_trip_difference"] = difference;
     for (const auto& [n, val] : exported) l["export"][n] = val;
     if (measured)
       l["measured_before"] = {{"crossover_hz", JsonNumber(measured->crossover_hz)},

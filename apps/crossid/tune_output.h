@@ -14,6 +14,9 @@ namespace crossid::cli {
 nlohmann::json GainsJson(const std::vector<std::string>& names, const std::vector<double>& g);
 nlohmann::json FiguresJson(const LoopFigures& f);
 nlohmann::json WorstJson(const WorstFigures& w);
+/// What both kinds of loop print of a design: loop, met, binding, reasons, the gains and the figures
+/// before and after, the worst over the corners after, the Monte Carlo draws.
+nlohmann::json OutcomeJson(const TuneOutcome& o);
 /// `v` formatted by `spec`, "-" when it is not finite.
 std::string Fig(double v, const char* spec);
 std::string FiguresLine(const LoopFigures& f);

@@ -37,6 +37,19 @@ std::string HtmlEscape(const std::string& s) {
   return o;
 }
 
+std::string HtmlPageHead(const std::string& title) {
+  return "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>" + HtmlEscape(title) +
+         "</title>\n"
+         "<style>body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}"
+         "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:4px "
+         "8px;text-align:right}"
+         "th{background:#f4f4f4}td.l,th.l{text-align:left}.pass{color:#2a7d2a;font-weight:bold}"
+         ".short{color:#c0392b;font-weight:bold}figure{margin:1em 0}figure img{width:100%;border:1px solid "
+         "#eee}"
+         "figcaption{font-size:90%;color:#555}code{background:#f6f6f6;padding:1px "
+         "3px}</style></head><body>\n";
+}
+
 namespace {
 
 std::string Html(const std::string& s) { return HtmlEscape(s); }
@@ -208,14 +221,7 @@ class Figures {
 // The page's head, style and the verdict's summary.
 void WriteHead(std::ostringstream& h, const std::string& vehicle_path, const ValidationReport& rep,
                const ReportResult& out) {
-  h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>crossid validation</title>\n"
-       "<style>body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}"
-       "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:4px "
-       "8px;text-align:right}"
-       "th{background:#f4f4f4}td.l,th.l{text-align:left}.pass{color:#2a7d2a;font-weight:bold}"
-       ".short{color:#c0392b;font-weight:bold}figure{margin:1em 0}figure img{width:100%;border:1px solid "
-       "#eee}"
-       "figcaption{font-size:90%;color:#555}code{background:#f6f6f6;padding:1px 3px}</style></head><body>\n";
+  h << HtmlPageHead("crossid validation");
   h << "<h1>Validation of " << Html(vehicle_path) << "</h1>\n";
   h << "<p>Verdict: "
     << (rep.pass ? "<span class=\"pass\">every model passes</span>"

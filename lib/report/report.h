@@ -25,6 +25,9 @@ Bode ModelBode(const ProcessModel& model, const ProcessModel& std, const std::ve
 /// `s` with <, > and & escaped for an HTML page.
 std::string HtmlEscape(const std::string& s);
 
+/// An HTML page's head with the reports' style, up to the opened body.
+std::string HtmlPageHead(const std::string& title);
+
 struct ReportResult {
   std::string index;                 ///< path of index.html
   std::vector<std::string> figures;  ///< stems written

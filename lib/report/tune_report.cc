@@ -139,14 +139,7 @@ bool WriteTuneReport(const std::string& dir, const std::string& vehicle_path,
   if (ec) throw Error(dir, "cannot create the report's folder: " + ec.message());
   bool ok = true;
   std::ostringstream h;
-  h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>crossid tune</title>\n"
-       "<style>body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}"
-       "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:4px "
-       "8px;text-align:right}"
-       "th{background:#f4f4f4}td.l,th.l{text-align:left}.pass{color:#2a7d2a;font-weight:bold}"
-       ".short{color:#c0392b;font-weight:bold}figure{margin:1em 0}figure img{width:100%;border:1px solid "
-       "#eee}"
-       "figcaption{font-size:90%;color:#555}</style></head><body>\n";
+  h << HtmlPageHead("crossid tune");
   h << "<h1>Tune of " << Esc(vehicle_path) << "</h1>\n";
   h << fmt::format(
       "<p>Targets on every corner of the models' uncertainty ({:g} standard deviations): phase margin &ge; "
