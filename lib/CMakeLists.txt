@@ -19,8 +19,9 @@ function(crossid_library name)
 endfunction()
 
 crossid_library(common SOURCES common/error.cc common/atomic_file.cc common/numbers.cc common/csv.cc common/suggest.cc
-  common/limits.cc common/text.cc common/ticker.cc common/memory.cc common/dot.cc
+  common/limits.cc common/text.cc common/ticker.cc common/memory.cc common/dot.cc common/run_info.cc
   PRIVATE_DEPS fmt::fmt ZLIB::ZLIB)
+target_compile_definitions(crossid_common PRIVATE CROSSID_LIBRARY_VERSION="${PROJECT_VERSION}")
 crossid_library(dataset SOURCES dataset/channels.cc dataset/dataset.cc dataset/timing.cc
   DEPS crossid::common PRIVATE_DEPS fmt::fmt)
 crossid_library(log SOURCES log/log_reader.cc log/log_writer.cc
@@ -112,8 +113,44 @@ crossid_library(tune SOURCES tune/loop_responses.cc tune/design.cc tune/autopilo
 crossid_library(validate SOURCES validate/validate.cc
   DEPS crossid::fit crossid::flight crossid::vehicle crossid::log PRIVATE_DEPS fmt::fmt)
 
-# Report: gnuplot figures (SVG + PNG, with their .gp and .dat) and an index.html.
-crossid_library(report SOURCES report/plot.cc report/report.cc report/tune_report.cc
+# The interactive reports' browser plotting library, uPlot (MIT), pinned in report/web/package-lock.json:
+# npm installs it into the build folder at configure time and the program embeds it with the page's
+# own script and style, so that a report opens offline from its file.
+set(CROSSID_WEB_DIR ${CMAKE_CURRENT_BINARY_DIR}/report-web)
+set(CROSSID_UPLOT ${CROSSID_WEB_DIR}/node_modules/uplot)
+set(lock ${CMAKE_CURRENT_SOURCE_DIR}/report/web/package-lock.json)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${lock} ${CMAKE_CURRENT_SOURCE_DIR}/report/web/package.json)
+if(NOT EXISTS ${CROSSID_UPLOT}/dist/uPlot.iife.min.js OR ${lock} IS_NEWER_THAN ${CROSSID_UPLOT}/package.json)
+  find_program(CROSSID_NPM npm)
+  if(NOT CROSSID_NPM)
+    message(FATAL_ERROR "npm is needed to install the reports' plotting library (apt-get install npm; scripts/setup.sh does)")
+  endif()
+  file(COPY report/web/package.json report/web/package-lock.json DESTINATION ${CROSSID_WEB_DIR})
+  execute_process(COMMAND ${CROSSID_NPM} ci --no-audit --no-fund --loglevel=error
+    WORKING_DIRECTORY ${CROSSID_WEB_DIR} RESULT_VARIABLE npm_rc)
+  if(NOT npm_rc EQUAL 0 OR NOT EXISTS ${CROSSID_UPLOT}/dist/uPlot.iife.min.js)
+    message(FATAL_ERROR "npm ci in ${CROSSID_WEB_DIR} failed: the reports' plotting library (uplot, lib/report/web/package-lock.json) is not installed")
+  endif()
+endif()
+set(report_assets
+  kUplotJs=${CROSSID_UPLOT}/dist/uPlot.iife.min.js kUplotCss=${CROSSID_UPLOT}/dist/uPlot.min.css
+  kUplotLicense=${CROSSID_UPLOT}/LICENSE
+  kPageJs=${CMAKE_CURRENT_SOURCE_DIR}/report/web/report.js kPageCss=${CMAKE_CURRENT_SOURCE_DIR}/report/web/report.css)
+set(asset_files)
+foreach(a ${report_assets})
+  string(REGEX REPLACE "^[^=]*=" "" f "${a}")
+  list(APPEND asset_files ${f})
+endforeach()
+add_custom_command(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/report_assets.cc
+  COMMAND ${CMAKE_COMMAND} "-DASSETS=${report_assets}" -DOUT=${CMAKE_CURRENT_BINARY_DIR}/report_assets.cc
+    -P ${PROJECT_SOURCE_DIR}/cmake/embed_assets.cmake
+  DEPENDS ${asset_files} ${PROJECT_SOURCE_DIR}/cmake/embed_assets.cmake
+  COMMENT "Embedding the report's uPlot and page script" VERBATIM)
+
+# Report: the interactive page (uPlot, data decimated to min/max envelopes) and gnuplot figures (SVG +
+# PNG, with their .gp and .dat) for papers.
+crossid_library(report SOURCES report/plot.cc report/envelope.cc report/page.cc report/report.cc report/tune_report.cc
+  ${CMAKE_CURRENT_BINARY_DIR}/report_assets.cc
   DEPS crossid::validate crossid::frequency crossid::tune PRIVATE_DEPS crossid::preprocess fmt::fmt)
 
 # Ground experiments: trifilar inertia, CG, thrust stand (section 3.3.1).

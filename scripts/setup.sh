@@ -12,6 +12,9 @@ PACKAGES=(g++ cmake ninja-build pkg-config
   ${EXTRA_PACKAGES:-})
 
 missing=()
+# npm installs the reports' plotting library (lib/report/web) at configure time; a machine may have
+# Node.js and npm from elsewhere than Debian's packages.
+command -v npm >/dev/null 2>&1 || missing+=(npm)
 for p in "${PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done

@@ -35,8 +35,9 @@ if(NOT CROSSID_PARSERS_ONLY)
   target_compile_definitions(crossid_tune_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(crossid_tune_tests DISCOVERY_TIMEOUT 60)
 
-  add_executable(crossid_validate_tests unit/validate_test.cc)
-  target_link_libraries(crossid_validate_tests PRIVATE crossid::report crossid::log GTest::gtest_main)
+  add_executable(crossid_validate_tests unit/validate_test.cc unit/report_page_test.cc)
+  target_link_libraries(crossid_validate_tests PRIVATE crossid::report crossid::log nlohmann_json::nlohmann_json
+    GTest::gtest_main)
   target_compile_definitions(crossid_validate_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(crossid_validate_tests DISCOVERY_TIMEOUT 60)
 

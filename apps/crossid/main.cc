@@ -9,6 +9,7 @@
 
 #include "cli.h"
 #include "common/error.h"
+#include "common/run_info.h"
 #include "common/suggest.h"
 
 namespace {
@@ -35,6 +36,7 @@ int Usage(const std::string& message) {
 
 int main(int argc, char** argv) {
   std::vector<std::string> args(argv + 1, argv + argc);
+  crossid::SetCommandLine("crossid", args);  // what a report says made it
   if (args.empty()) {
     PrintMainHelp(std::cerr);
     return 2;

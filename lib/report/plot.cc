@@ -10,6 +10,7 @@
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/numbers.h"
+#include "report/envelope.h"
 
 namespace crossid {
 namespace {
@@ -40,21 +41,53 @@ std::string GnuString(const std::string& s) {  // a gnuplot double-quoted string
 
 bool GnuplotAvailable() { return std::system("gnuplot --version >/dev/null 2>&1") == 0; }
 
+std::vector<XSpan> LowCoherenceSpans(const std::vector<double>& f, const std::vector<double>& coh,
+                                     double min_coherence) {
+  std::vector<XSpan> spans;
+  const std::size_t n = std::min(f.size(), coh.size());
+  for (std::size_t k = 0; k < n; ++k) {
+    if (!(coh[k] < min_coherence)) continue;
+    // Halfway to the neighbours (geometrically: the axes are logarithmic).
+    auto mid = [&](std::size_t a, std::size_t b) {
+      return f[a] > 0 && f[b] > 0 ? std::sqrt(f[a] * f[b]) : 0.5 * (f[a] + f[b]);
+    };
+    const double lo = k > 0 ? mid(k - 1, k) : f[k], hi = k + 1 < n ? mid(k, k + 1) : f[k];
+    if (!spans.empty() && spans.back().hi >= lo) {
+      spans.back().hi = hi;
+    } else {
+      spans.push_back({lo, hi, XSpan::kLowCoherence});
+    }
+  }
+  return spans;
+}
+
 bool WriteFigure(const std::string& dir, const Figure& f, std::string* message) {
   // The numbers: one block per series (gnuplot's "index").
   std::string dat;
   int block = 0;
   std::vector<std::vector<int>> index(f.panels.size());
   for (std::size_t p = 0; p < f.panels.size(); ++p) {
-    for (const PlotSeries& s : f.panels[p].series) {
-      dat += fmt::format("# {} ({})\n", s.title, f.panels[p].ylabel);
-      for (std::size_t k = 0; k < s.x.size() && k < s.y.size(); ++k) {
+    for (const PlotSeries& full : f.panels[p].series) {
+      dat += fmt::format("# {} ({})\n", full.title, f.panels[p].ylabel);
+      // A picture f.width pixels wide shows no more than the envelope of as many columns.
+      std::size_t n = std::min(full.x.size(), full.y.size());
+      if (!full.y_high.empty()) n = std::min(n, full.y_high.size());
+      const std::vector<double> x(full.x.begin(), full.x.begin() + static_cast<std::ptrdiff_t>(n)),
+          y(full.y.begin(), full.y.begin() + static_cast<std::ptrdiff_t>(n));
+      std::vector<double> yh;
+      if (!full.y_high.empty())
+        yh.assign(full.y_high.begin(), full.y_high.begin() + static_cast<std::ptrdiff_t>(n));
+      std::vector<const std::vector<double>*> cols{&y};
+      if (!yh.empty()) cols.push_back(&yh);
+      const bool impulses = full.style == "impulses";
+      const EnvelopeTable s = MinMaxEnvelope(x, cols, impulses ? 0 : static_cast<std::size_t>(f.width));
+      for (std::size_t k = 0; k < s.x.size(); ++k) {
         if (!std::isfinite(s.x[k])) continue;
-        dat +=
-            FormatDouble(s.x[k]) + " " + (std::isfinite(s.y[k]) ? FormatDouble(s.y[k]) : std::string("NaN"));
-        if (!s.y_high.empty()) {
+        dat += FormatDouble(s.x[k]) + " " +
+               (std::isfinite(s.y[0][k]) ? FormatDouble(s.y[0][k]) : std::string("NaN"));
+        if (s.y.size() > 1) {
           dat += ' ';  // (not " " + string: GCC 12's -Wrestrict misfires on it, GCC bug 105329)
-          dat += FormatDouble(s.y_high[k]);
+          dat += FormatDouble(s.y[1][k]);
         }
         dat += '\n';
       }
@@ -70,6 +103,12 @@ bool WriteFigure(const std::string& dir, const Figure& f, std::string* message) 
   gp << "set grid lc rgb '#dddddd'\nset key outside right top box opaque\nset border lw 1\nset autoscale "
         "xfix\n";
   if (f.logx) gp << "set logscale x\n";
+  int object = 1;
+  for (const XSpan& sp : f.spans) {
+    gp << "set object " << object++ << " rect from first " << FormatDouble(sp.lo) << ", graph 0 to first "
+       << FormatDouble(sp.hi) << ", graph 1 behind fc rgb '"
+       << (sp.kind == XSpan::kFitted ? "#e3eefa" : "#e6e6e6") << "' fs solid noborder\n";
+  }
   for (int pass = 0; pass < 2; ++pass) {
     if (pass == 0)
       gp << "set terminal svg size " << f.width << "," << h

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <complex>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <sstream>
@@ -21,34 +22,6 @@ namespace {
 using cd = std::complex<double>;
 
 }  // namespace
-
-std::string HtmlEscape(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    if (c == '<')
-      o += "&lt;";
-    else if (c == '>')
-      o += "&gt;";
-    else if (c == '&')
-      o += "&amp;";
-    else
-      o += c;
-  }
-  return o;
-}
-
-std::string HtmlPageHead(const std::string& title) {
-  return "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>" + HtmlEscape(title) +
-         "</title>\n"
-         "<style>body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}"
-         "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:4px "
-         "8px;text-align:right}"
-         "th{background:#f4f4f4}td.l,th.l{text-align:left}.pass{color:#2a7d2a;font-weight:bold}"
-         ".short{color:#c0392b;font-weight:bold}figure{margin:1em 0}figure img{width:100%;border:1px solid "
-         "#eee}"
-         "figcaption{font-size:90%;color:#555}code{background:#f6f6f6;padding:1px "
-         "3px}</style></head><body>\n";
-}
 
 namespace {
 
@@ -102,21 +75,45 @@ Bode ModelBode(const ProcessModel& model, const ProcessModel& std, const std::ve
   return b;
 }
 
-bool PlotFrequencyResponse(
-    const std::string& dir, const std::string& name, const std::string& title,
-    const FrequencyResponseEstimate& r,
+std::vector<double> PhaseForFigure(const FrequencyResponseEstimate& r, double min_coherence) {
+  std::vector<double> out(r.h.size(), std::numeric_limits<double>::quiet_NaN());
+  bool first = true;
+  double last = 0;
+  for (std::size_t k = 0; k < r.h.size(); ++k) {
+    double a = std::arg(r.h[k]) * 180 / std::numbers::pi;
+    if (!std::isfinite(a)) continue;
+    const bool coherent = k < r.coherence.size() && r.coherence[k] >= min_coherence;
+    if (first) {
+      if (!coherent) {
+        out[k] = a;  // before the first coherent point: wrapped, (-180, 180]
+        continue;
+      }
+      first = false;
+    } else {
+      a += 360 * std::round((last - a) / 360);
+    }
+    out[k] = a;
+    if (coherent) last = a;
+  }
+  return out;
+}
+
+Figure FrequencyResponseFigure(
+    const std::string& name, const std::string& title, const FrequencyResponseEstimate& r,
     const std::vector<std::pair<std::string, std::vector<std::complex<double>>>>& models,
-    double min_coherence, std::string* message) {
+    double min_coherence, const std::string& h_unit, std::pair<double, double> fitted) {
   Figure f;
   f.name = name;
   f.title = title;
   f.xlabel = "frequency (Hz)";
   f.logx = true;
-  const std::vector<double> mag = r.MagnitudeDb(), phase = r.PhaseDegUnwrapped(), edb = r.RandomErrorDb(),
-                            edeg = r.RandomErrorDeg();
+  const std::vector<double> mag = r.MagnitudeDb(), phase = PhaseForFigure(r, min_coherence),
+                            edb = r.RandomErrorDb(), edeg = r.RandomErrorDeg();
   std::vector<double> x, m, p, mlo, mhi, plo, phi, coh;
+  std::vector<std::size_t> kept;
   for (std::size_t k = 0; k < r.freq_hz.size(); ++k) {
     if (!(r.freq_hz[k] > 0) || !std::isfinite(mag[k])) continue;  // a log axis: no DC
+    kept.push_back(k);
     x.push_back(r.freq_hz[k]);
     m.push_back(mag[k]);
     p.push_back(phase[k]);
@@ -126,12 +123,8 @@ bool PlotFrequencyResponse(
     phi.push_back(phase[k] + edeg[k]);
     coh.push_back(r.coherence[k]);
   }
-  if (x.size() < 2) {
-    if (message) *message = "fewer than two frequencies to plot";
-    return false;
-  }
-  PlotPanel pm{"|H| (dB)", {}, {}, false}, pp{"phase (deg)", {}, {}, false},
-      pc{"coherence", {}, {min_coherence}, false};
+  PlotPanel pm{h_unit.empty() ? "|H| (dB)" : "|H| (dB re 1 " + h_unit + ")", {}, {}, false},
+      pp{"phase (deg)", {}, {}, false}, pc{"coherence gamma^2", {}, {min_coherence}, false};
   pm.series.push_back({"random error", x, mlo, mhi, "lines", 5, 1.0});
   pm.series.push_back({"flights", x, m, {}, "lines", 1, 1.5});
   pp.series.push_back({"random error", x, plo, phi, "lines", 5, 1.0});
@@ -140,16 +133,13 @@ bool PlotFrequencyResponse(
   for (const auto& [label, h] : models) {
     std::vector<double> hm, hp;
     double last = 0;
-    for (std::size_t k = 0; k < r.freq_hz.size(); ++k) {
-      if (!(r.freq_hz[k] > 0) || !std::isfinite(mag[k])) continue;
+    for (std::size_t i = 0; i < kept.size(); ++i) {
+      const std::size_t k = kept[i];
       hm.push_back(20 * std::log10(std::abs(h[k])));
       // Unwrapped, and placed on the flights' branch at the first frequency.
       double a = std::arg(h[k]) * 180 / std::numbers::pi;
-      if (hp.empty()) {
-        a += 360 * std::round((p.front() - a) / 360);
-      } else {
-        a += 360 * std::round((last - a) / 360);
-      }
+      a += 360 * std::round(((hp.empty() ? p[i] : last) - a) / 360);
+      if (!std::isfinite(a)) a = std::arg(h[k]) * 180 / std::numbers::pi;
       last = a;
       hp.push_back(a);
     }
@@ -159,6 +149,26 @@ bool PlotFrequencyResponse(
   }
   pc.series.push_back({"gamma^2", x, coh, {}, "lines", 3, 1.5});
   f.panels = {pm, pp, pc};
+  f.spans = LowCoherenceSpans(x, coh, min_coherence);
+  if (fitted.second > fitted.first) f.spans.push_back({fitted.first, fitted.second, XSpan::kFitted});
+  f.caption =
+      fmt::format("Grey: coherence below {:g} (the estimate is not the response there){}.", min_coherence,
+                  fitted.second > fitted.first
+                      ? fmt::format("; blue: the band fitted, {:.3g}-{:.3g} Hz", fitted.first, fitted.second)
+                      : "");
+  return f;
+}
+
+bool PlotFrequencyResponse(
+    const std::string& dir, const std::string& name, const std::string& title,
+    const FrequencyResponseEstimate& r,
+    const std::vector<std::pair<std::string, std::vector<std::complex<double>>>>& models,
+    double min_coherence, std::string* message) {
+  const Figure f = FrequencyResponseFigure(name, title, r, models, min_coherence);
+  if (f.panels.empty() || f.panels[0].series[1].x.size() < 2) {
+    if (message) *message = "fewer than two frequencies to plot";
+    return false;
+  }
   return WriteFigure(dir, f, message);
 }
 
@@ -197,12 +207,14 @@ bool PlotLog(const std::string& dir, const std::string& name, const std::string&
 
 namespace {
 
-// The figures of one report, written beside its page; a figure gnuplot could not draw leaves the
-// report's `plotted` false with why.
+// The figures of one report: each drawn on the page where it is called and, for papers, by gnuplot
+// into DIR/figures; one gnuplot could not draw leaves the report's `plotted` false with why.
 class Figures {
  public:
-  Figures(const std::string& dir, ReportResult* out) : dir_(dir), out_(out) {}
+  Figures(std::string dir, ReportPage* page, ReportResult* out)
+      : dir_(std::move(dir)), page_(page), out_(out) {}
   void operator()(const Figure& f) const {
+    page_->Plot(f);
     std::string msg;
     if (!WriteFigure(dir_, f, &msg)) {
       out_->plotted = false;
@@ -210,80 +222,84 @@ class Figures {
     }
     out_->figures.push_back(f.name);
   }
-  const std::string& dir() const { return dir_; }
-  ReportResult* out() const { return out_; }
 
  private:
-  const std::string& dir_;
+  std::string dir_;
+  ReportPage* page_;
   ReportResult* out_;
 };
 
-// The page's head, style and the verdict's summary.
-void WriteHead(std::ostringstream& h, const std::string& vehicle_path, const ValidationReport& rep,
-               const ReportResult& out) {
-  h << HtmlPageHead("crossid validation");
-  h << "<h1>Validation of " << Html(vehicle_path) << "</h1>\n";
-  h << "<p>Verdict: "
-    << (rep.pass ? "<span class=\"pass\">every model passes</span>"
-                 : "<span class=\"short\">"
-                   "at least one model falls short</span>")
-    << ". Each model is simulated on the recorded input from an estimated initial state (MATLAB "
-       "<code>compare</code>) "
-       "and judged by its fit (NRMSE) and its largest error against the thesis's limits (section 3.5: body "
-       "rates "
-       "within &plusmn;1 rad/s, accelerations within &plusmn;5 m/s&sup2;; angles within a few "
-       "degrees).</p>\n";
-  if (!out.plotted || !GnuplotAvailable()) {
-    h << "<p class=\"short\">gnuplot is not installed: the figures' numbers and scripts are written, not the "
-         "pictures (apt-get install gnuplot-nox).</p>\n";
-  }
+std::string Reasons(const std::vector<std::string>& reasons) {
+  std::string r;
+  for (const auto& x : reasons) r += (r.empty() ? "" : "; ") + x;
+  return r;
 }
 
-// The verdict table: every model and full-model check, with why one falls short.
-void WriteVerdictTable(std::ostringstream& h, const ValidationReport& rep) {
-  h << "<h2>Verdict</h2>\n<p>A model passes within the error limits when its residuals do not depend on "
-       "the input beyond the bar (the share of the output's spread the model misses), at the tests' "
-       "confidence; the fit the sensor noise allows is shown beside the fit obtained.</p>\n"
-       "<table><tr><th class=\"l\">model</th><th class=\"l\">log</th><th>window "
-       "(s)</th><th>fit %</th><th>attainable %</th><th>model error %</th>"
-       "<th>RMSE</th><th>max error</th><th>limit</th><th>residuals white</th><th>independent of input</th>"
-       "<th class=\"l\">verdict</th></tr>\n";
+// What the table says of the residuals' dependence on the input, in the reading's words.
+std::string Dependence(const ResidualAnalysis& r) {
+  if (!r.dependence_significant) return "none significant";
+  return r.independent ? "significant, within the bar" : "above the bar";
+}
+
+std::string Verdict(bool pass, const std::vector<std::string>& reasons) {
+  return pass ? "<span class=\"pass\">passes</span>"
+              : "<span class=\"short\">falls short</span>: " + Html(Reasons(reasons));
+}
+
+// The verdict's summary and table: every model and full-model check, with why one falls short.
+void WriteVerdict(ReportPage& page, const std::string& vehicle_path, const ValidationReport& rep) {
+  page.Section("Verdict");
+  page.Html(fmt::format(
+      "<p>Vehicle file <code>{}</code>: {}. Each model is simulated on the recorded input from an estimated "
+      "initial state (MATLAB <code>compare</code>) and judged by its fit (NRMSE), by whether its residuals "
+      "still depend on the input beyond the bar (the share of the output's spread the model misses, at the "
+      "tests' confidence) and by its largest error against the vehicle's limit (the thesis's section 3.5 for "
+      "its vehicle). The fit the sensor noise allows is shown beside the fit obtained.</p>\n",
+      Html(vehicle_path),
+      rep.pass ? "<span class=\"pass\">every model passes</span>"
+               : "<span class=\"short\">at least one model falls short</span>"));
+  ReportTable t;
+  t.columns = {{"model", "", true},
+               {"log", "", true},
+               {"window", "s"},
+               {"fit", "%"},
+               {"attainable fit", "%"},
+               {"model error", "% of spread"},
+               {"RMSE", "output's unit"},
+               {"max error", "output's unit"},
+               {"limit", "output's unit"},
+               {"residuals white", ""},
+               {"residuals' dependence on the input", ""},
+               {"verdict", "", true}};
   for (const auto& m : rep.models) {
-    h << fmt::format(
-        "<tr><td class=\"l\">{}{}</td><td "
-        "class=\"l\">{}</td><td>{:.1f}-{:.1f}</td><td>{:.1f}</td><td>{:.1f}</td>"
-        "<td>{:.1f}</td><td>{:.3g} {}</td>"
-        "<td>{:.3g}</td><td>{:.3g}</td><td>{}</td><td>{}</td><td class=\"l\">{}</td></tr>\n",
-        Html(m.model), m.holdout ? " (holdout)" : "", Html(m.log), m.t0, m.t1, m.fit,
-        m.residuals.attainable_fit, m.residuals.model_error_percent, m.rmse, m.unit, m.max_error, m.limit,
-        m.residuals.white ? "yes" : "no", m.residuals.independent ? "yes" : "no",
-        m.pass ? "<span class=\"pass\">passes</span>"
-               : "<span class=\"short\">falls short</span>: " + Html([&] {
-                   std::string r;
-                   for (const auto& x : m.reasons) r += (r.empty() ? "" : "; ") + x;
-                   return r;
-                 }()));
+    t.rows.push_back({Html(m.model) + (m.holdout ? " (holdout)" : ""), Html(m.log),
+                      fmt::format("{:.1f}-{:.1f}", m.t0, m.t1), fmt::format("{:.1f}", m.fit),
+                      fmt::format("{:.1f}", m.residuals.attainable_fit),
+                      fmt::format("{:.1f}", m.residuals.model_error_percent),
+                      fmt::format("{:.3g} {}", m.rmse, Html(m.unit)),
+                      fmt::format("{:.3g} {}", m.max_error, Html(m.unit)),
+                      std::isfinite(m.limit) ? fmt::format("{:.3g} {}", m.limit, Html(m.unit)) : "-",
+                      m.residuals.white ? "yes" : "no", Dependence(m.residuals), Verdict(m.pass, m.reasons)});
   }
   for (const auto& f : rep.full) {
-    h << fmt::format(
-        "<tr><td class=\"l\">full model (gyro {})</td><td "
-        "class=\"l\">{}</td><td></td><td></td><td></td><td></td>"
-        "<td></td><td></td><td></td><td class=\"l\">{}</td></tr>\n",
-        f.mode, Html(f.log),
-        f.pass ? "<span class=\"pass\">passes</span>"
-               : "<span class=\"short\">falls short</span>: " + Html(f.reasons.front()));
+    // Every cell of the row, so that its verdict is under the verdict column; the channels' errors
+    // are in the full model's own table.
+    t.rows.push_back({fmt::format("full model (gyro {})", Html(f.mode)), Html(f.log), "-", "-", "-", "-", "-",
+                      "per channel", "per channel", "-", "-", Verdict(f.pass, f.reasons)});
   }
-  h << "</table>\n";
-  for (const auto& n : rep.notes) h << "<p>" << Html(n) << "</p>\n";
+  page.Table(t);
+  for (const auto& n : rep.notes) page.Text(n);
 }
 
 // A model's parameters with their uncertainties, and its residuals' statistics.
-void WriteModelSummary(std::ostringstream& h, const ModelValidation& m) {
-  h << "<h2>" << Html(m.model) << " (" << Html(m.equation) << ") on " << Html(m.log) << "</h2>\n";
-  // How it was simulated (through the log's controller, validate --closed-loop) and the stretches left in.
-  for (const std::string& n : m.notes) h << "<p>" << Html(n) << "</p>\n";
-  h << "<table><tr><th class=\"l\">parameter</th><th class=\"l\">unit</th><th>value</th><th>std</th>"
-       "<th>relative</th></tr>\n";
+void WriteModelSummary(ReportPage& page, const ModelValidation& m) {
+  for (const std::string& n : m.notes) page.Text(n);
+  ReportTable t;
+  t.columns = {{"parameter", "", true},
+               {"unit", "", true},
+               {"value"},
+               {"std", "parameter's unit"},
+               {"relative std", "%"}};
   const std::vector<ParameterInfo> declared = DeclaredParameters(m.estimate);
   const std::vector<double> values = ParameterValues(m.estimate), stds = ParameterValues(m.estimate_std);
   for (std::size_t k = 0; k < declared.size(); ++k) {
@@ -291,35 +307,35 @@ void WriteModelSummary(std::ostringstream& h, const ModelValidation& m) {
     // A relative std exists only for a non-zero value (a delay of 0 has none: issue 31 found a
     // 300-digit number there).
     const bool relative = std::isfinite(sd) && values[k] != 0 && std::abs(sd / values[k]) < 1e6;
-    h << fmt::format(
-        "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{:.6g}</td><td>{}</td><td>{}</td></tr>\n",
-        Html(std::string(declared[k].name)), Html(std::string(declared[k].unit)), values[k],
-        std::isfinite(sd) ? fmt::format("{:.3g}", sd) : "-",
-        relative ? fmt::format("{:.1f} %", 100 * sd / std::abs(values[k])) : "-");
+    t.rows.push_back({Html(std::string(declared[k].name)), Html(std::string(declared[k].unit)),
+                      fmt::format("{:.6g}", values[k]), std::isfinite(sd) ? fmt::format("{:.3g}", sd) : "-",
+                      relative ? fmt::format("{:.1f}", 100 * sd / std::abs(values[k])) : "-"});
   }
-  h << "</table>\n";
-  h << fmt::format(
-      "<p>Noise {:.3g} {} (an AR({}) model of the residual), fit {:.1f} % of an attainable {:.1f} %, the "
-      "model "
-      "missing {:.1f} % of the output's spread (bar {:g} %; dependence F = {:.3g}, p = {:.2g}; whiteness "
-      "Ljung-Box Q = {:.3g}, p = {:.2g}; confidence {:g} %).</p>\n",
-      m.residuals.noise_std, Html(m.unit), m.residuals.noise.order(), m.fit, m.residuals.attainable_fit,
-      m.residuals.model_error_percent, m.residuals.max_model_error, m.residuals.dependence_f,
-      m.residuals.dependence_p, m.residuals.whiteness_q, m.residuals.whiteness_p,
-      100 * m.residuals.confidence);
-  h << "<p>Residual tests: " << Html(m.residuals.reading) << ".</p>\n";
+  page.Table(t);
+  const ResidualAnalysis& r = m.residuals;
+  // The residual tests' reading says in words what the table's yes/no say.
+  page.Text(fmt::format(
+      "Residuals: {}, their dependence on the input {} ({}). Noise {:.3g} {} (an AR({}) model of the "
+      "residual); fit {:.1f} % "
+      "of an attainable {:.1f} %, the model missing {:.1f} % of the output's spread (bar {:g} %; dependence "
+      "F = {:.3g}, p = {:.2g}; whiteness Ljung-Box Q = {:.3g}, p = {:.2g}; confidence {:g} %).",
+      r.white ? "white" : "coloured", Dependence(r), r.reading, r.noise_std, m.unit, r.noise.order(), m.fit,
+      r.attainable_fit, r.model_error_percent, r.max_model_error, r.dependence_f, r.dependence_p,
+      r.whiteness_q, r.whiteness_p, 100 * r.confidence));
 }
 
-// Measured against simulated, the residual with its limit, the residual correlations.
+// Measured against simulated (the fit in the legend, as MATLAB's compare), the residual with its
+// limit, the residual correlations. The time figures of one log share their axis.
 void PlotFitAndResiduals(const ModelValidation& m, const std::string& id, const Figures& plot) {
   Figure fit;
   fit.name = id + "_fit";
   fit.title = m.model + ": measured and simulated";
   fit.xlabel = "time (s)";
+  fit.link = "time:" + m.log;
   PlotPanel p1;
   p1.ylabel = m.output_name + " (" + m.unit + ")";
   p1.series.push_back({"measured", m.t, m.y, {}, "lines", 5, 1.2});
-  p1.series.push_back({"simulated", m.t, m.yhat, {}, "lines", 2, 1.5});
+  p1.series.push_back({fmt::format("simulated (fit {:.1f} %)", m.fit), m.t, m.yhat, {}, "lines", 2, 1.5});
   PlotPanel p2;
   p2.ylabel = m.input_name + " (input)";
   p2.series.push_back({m.input_name, m.t, m.u, {}, "lines", 3, 1.0});
@@ -329,6 +345,7 @@ void PlotFitAndResiduals(const ModelValidation& m, const std::string& id, const 
   res.name = id + "_residuals";
   res.title = m.model + ": residual (measured - simulated) and its limit";
   res.xlabel = "time (s)";
+  res.link = fit.link;
   PlotPanel pr;
   pr.ylabel = "residual (" + m.unit + ")";
   std::vector<double> e(m.y.size());
@@ -350,126 +367,104 @@ void PlotFitAndResiduals(const ModelValidation& m, const std::string& id, const 
   pa.ylabel = "autocorrelation of e";
   pa.series.push_back({"whiteness", la, m.residuals.autocorr, {}, "impulses", 1, 3});
   pa.hlines = {m.residuals.band, -m.residuals.band};
-  pc.ylabel = "cross-corr. e, " + m.input_name + " (prewhitened)";
+  pc.ylabel = "cross-corr. e, " + m.input_name;
   pc.series.push_back(
       {"independence (lag > 0: past input)", lc, m.residuals.crosscorr, {}, "impulses", 3, 3});
   pc.hlines = {m.residuals.band, -m.residuals.band};
   corr.panels = {pa, pc};
+  corr.caption =
+      "Outside the dashed bands: in the autocorrelation, dynamics the model lacks; in the cross-correlation "
+      "at "
+      "small positive lags, a wrong delay; at negative lags, feedback.";
   plot(corr);
 }
 
 // The input's spectrum: where the flight excited the model.
-void PlotInputSpectrum(std::ostringstream& h, const ModelValidation& m, const std::string& id,
+void PlotInputSpectrum(ReportPage& page, const ModelValidation& m, const std::string& id,
                        const Figures& plot) {
-  if (m.u.size() >= 64) {
-    const double fs = 1.0 / ((m.t.back() - m.t.front()) / static_cast<double>(m.t.size() - 1));
-    const Spectrum sp = WelchSpectrum(m.u, fs, std::min<std::size_t>(512, m.u.size()));
-    Figure spec;
-    spec.name = id + "_input_spectrum";
-    spec.title = fmt::format("{}: input spectrum ({} holds 95 % of its power in {:.2f}-{:.2f} Hz)", m.model,
-                             m.input_name, sp.band_lo_hz, sp.band_hi_hz);
-    spec.xlabel = "frequency (Hz)";
-    PlotPanel ps;
-    ps.ylabel = "PSD (1/Hz)";
-    ps.logy = true;
-    std::vector<double> fx(sp.freq_hz.begin() + 1, sp.freq_hz.end()), py(sp.psd.begin() + 1, sp.psd.end());
-    for (double& v : py) v = std::max(v, 1e-16);
-    ps.series.push_back({"Welch PSD", fx, py, {}, "lines", 1, 1.5});
-    spec.panels = {ps};
-    plot(spec);
-    h << fmt::format("<p>Excitation: 95 % of the input's power lies in {:.2f}-{:.2f} Hz.</p>\n",
-                     sp.band_lo_hz, sp.band_hi_hz);
-  }
+  if (m.u.size() < 64) return;
+  const double fs = 1.0 / ((m.t.back() - m.t.front()) / static_cast<double>(m.t.size() - 1));
+  const Spectrum sp = WelchSpectrum(m.u, fs, std::min<std::size_t>(512, m.u.size()));
+  Figure spec;
+  spec.name = id + "_input_spectrum";
+  spec.title = fmt::format("{}: input spectrum ({} holds 95 % of its power in {:.2f}-{:.2f} Hz)", m.model,
+                           m.input_name, sp.band_lo_hz, sp.band_hi_hz);
+  spec.xlabel = "frequency (Hz)";
+  spec.logx = true;
+  PlotPanel ps;
+  ps.ylabel = "PSD (input's unit^2/Hz)";
+  ps.logy = true;
+  std::vector<double> fx(sp.freq_hz.begin() + 1, sp.freq_hz.end()), py(sp.psd.begin() + 1, sp.psd.end());
+  for (double& v : py) v = std::max(v, 1e-16);
+  ps.series.push_back({"Welch PSD", fx, py, {}, "lines", 1, 1.5});
+  spec.panels = {ps};
+  spec.spans.push_back({sp.band_lo_hz, sp.band_hi_hz, XSpan::kFitted});
+  spec.caption = "Blue: the band holding 95 % of the input's power.";
+  plot(spec);
+  page.Text(fmt::format("Excitation: 95 % of the input's power lies in {:.2f}-{:.2f} Hz.", sp.band_lo_hz,
+                        sp.band_hi_hz));
 }
 
 // The model's Bode plot with its parameters' uncertainty band (not the yaw model's, whose input is
 // two signals).
 void PlotBode(const ModelValidation& m, const std::string& id, const std::vector<double>& freq,
               const Figures& plot) {
-  if (m.model != "yaw") {
-    const Bode b = ModelBode(m.estimate, m.estimate_std, freq);
-    Figure bode;
-    bode.name = id + "_bode";
-    bode.title = m.model + ": Bode plot with the 90 % band of its parameters' uncertainty";
-    bode.xlabel = "frequency (Hz)";
-    bode.logx = true;
-    PlotPanel pm, pp;
-    pm.ylabel = "magnitude (dB)";
-    pm.series.push_back({"uncertainty (5-95 %)", freq, b.mag_lo, b.mag_hi, "lines", 1, 1});
-    pm.series.push_back({"identified", freq, b.mag_db, {}, "lines", 1, 2});
-    pp.ylabel = "phase (deg)";
-    pp.series.push_back({"uncertainty (5-95 %)", freq, b.phase_lo, b.phase_hi, "lines", 2, 1});
-    pp.series.push_back({"identified", freq, b.phase_deg, {}, "lines", 2, 2});
-    bode.panels = {pm, pp};
-    plot(bode);
-  }
+  if (m.model == "yaw") return;
+  const Bode b = ModelBode(m.estimate, m.estimate_std, freq);
+  Figure bode;
+  bode.name = id + "_bode";
+  bode.title = m.model + ": Bode plot with the 90 % band of its parameters' uncertainty";
+  bode.xlabel = "frequency (Hz)";
+  bode.logx = true;
+  PlotPanel pm, pp;
+  pm.ylabel = "|H| (dB re 1 " + m.unit + "/" + m.input_name + ")";
+  pm.series.push_back({"uncertainty (5-95 %)", freq, b.mag_lo, b.mag_hi, "lines", 1, 1});
+  pm.series.push_back({"identified", freq, b.mag_db, {}, "lines", 1, 2});
+  pp.ylabel = "phase (deg)";
+  pp.series.push_back({"uncertainty (5-95 %)", freq, b.phase_lo, b.phase_hi, "lines", 2, 1});
+  pp.series.push_back({"identified", freq, b.phase_deg, {}, "lines", 2, 2});
+  bode.panels = {pm, pp};
+  plot(bode);
 }
 
-// The flight's own frequency response (composite, with coherence and random-error bands),
-void PlotFlightResponse(std::ostringstream& h, const ModelValidation& m, const std::string& id,
+// The flight's own frequency response (composite, with coherence and random-error bands), the
+// identified model drawn over it: the frequency-domain view of the same check. The yaw model's is
+// its motors' response conditioned on its second input, p q (as its fit's).
+void PlotFlightResponse(ReportPage& page, const ModelValidation& m, const std::string& id,
                         const Figures& plot) {
-  const std::string& dir = plot.dir();
-  ReportResult& out = *plot.out();
-  // the identified model drawn over it: the frequency-domain view of the same check. The yaw
-  // model's is its motors' response conditioned on its second input, p q (as its fit's).
   const bool two_inputs = !m.w.empty();
-  if (m.u.size() >= 160 && m.u.size() == m.y.size() && (!two_inputs || m.w.size() == m.u.size())) {
-    const double fs = 1.0 / ((m.t.back() - m.t.front()) / static_cast<double>(m.t.size() - 1));
-    try {
-      const FrequencyResponseEstimate r =
-          two_inputs ? CompositeTwoInputResponse({{m.u, m.w, m.y}}, fs, {}).Response(0)
-                     : CompositeFrequencyResponse({{m.u, m.y}}, fs, {});
-      std::vector<std::complex<double>> hm;
-      for (double f : r.freq_hz) hm.push_back(FrequencyResponse(m.estimate, 2 * std::numbers::pi * f));
-      std::string msg;
-      if (!PlotFrequencyResponse(
-              dir, id + "_frf",
-              fmt::format("{}: {} -> {} on {}, and the model", m.model, m.input_name, m.output_name, m.log),
-              r, {{"identified", hm}}, 0.6, &msg)) {
-        out.plotted = false;
-        out.message = msg;
-      }
-      out.figures.push_back(id + "_frf");
-    } catch (const Error& e) {
-      h << "<p>No frequency response of this flight: " << Html(e.what()) << ".</p>\n";
-    }
-  }
-}
-
-// One model's section: its summary, its figures, and the list of them.
-void WriteModelSection(std::ostringstream& h, const ModelValidation& m, std::size_t i,
-                       const std::vector<double>& freq, const Figures& plot) {
-  const std::string id = fmt::format("m{}", i + 1);
-  WriteModelSummary(h, m);
-  PlotFitAndResiduals(m, id, plot);
-  PlotInputSpectrum(h, m, id, plot);
-  PlotBode(m, id, freq, plot);
-  PlotFlightResponse(h, m, id, plot);
-  const ReportResult& out = *plot.out();
-  for (const char* kind : {"_fit", "_residuals", "_correlation", "_input_spectrum", "_bode", "_frf"}) {
-    const std::string stem = id + kind;
-    if (std::find(out.figures.begin(), out.figures.end(), stem) == out.figures.end()) continue;
-    h << "<figure><a href=\"" << stem << ".png\"><img src=\"" << stem << ".svg\" alt=\"" << stem
-      << "\"></a><figcaption>" << stem
-      << ".svg (also .png; numbers in .dat, script in .gp)</figcaption></figure>\n";
+  if (m.u.size() < 160 || m.u.size() != m.y.size() || (two_inputs && m.w.size() != m.u.size())) return;
+  const double fs = 1.0 / ((m.t.back() - m.t.front()) / static_cast<double>(m.t.size() - 1));
+  try {
+    const FrequencyResponseEstimate r = two_inputs
+                                            ? CompositeTwoInputResponse({{m.u, m.w, m.y}}, fs, {}).Response(0)
+                                            : CompositeFrequencyResponse({{m.u, m.y}}, fs, {});
+    std::vector<std::complex<double>> hm;
+    for (double f : r.freq_hz) hm.push_back(FrequencyResponse(m.estimate, 2 * std::numbers::pi * f));
+    plot(FrequencyResponseFigure(
+        id + "_frf",
+        fmt::format("{}: {} -> {} on {}, and the model", m.model, m.input_name, m.output_name, m.log), r,
+        {{"identified", hm}}, 0.6, m.unit + "/" + m.input_name));
+  } catch (const Error& e) {
+    page.Text(std::string("No frequency response of this flight: ") + e.what() + ".");
   }
 }
 
 // A full-model check's section (Figures 3.32-3.35).
-void WriteFullModelSection(std::ostringstream& h, const FullModelCheck& f, std::size_t j,
-                           const Figures& plot) {
-  const std::string id = fmt::format("full{}", j + 1);
-  h << "<h2>Full model on " << Html(f.log) << " (gyro " << f.mode << " mode; Figures 3.32-3.35)</h2>\n";
-  h << "<table><tr><th class=\"l\">channel</th><th>RMSE</th><th>max error</th><th>limit</th></tr>\n";
+void WriteFullModelSection(ReportPage& page, const FullModelCheck& f, std::size_t j, const Figures& plot) {
+  page.Subsection(fmt::format("Full model on {} (gyro {} mode; Figures 3.32-3.35)", f.log, f.mode));
+  ReportTable t;
+  t.columns = {{"channel", "", true}, {"unit", "", true}, {"RMSE"}, {"max error"}, {"limit"}};
   for (std::size_t c = 0; c < f.channels.size(); ++c) {
-    h << fmt::format("<tr><td class=\"l\">{}</td><td>{:.3g}</td><td>{:.3g}</td><td>{:.3g}</td></tr>\n",
-                     f.channels[c], f.rmse[c], f.max_error[c], f.limit[c]);
+    t.rows.push_back({Html(f.channels[c]), c < 3 ? "rad/s" : "m/s^2", fmt::format("{:.3g}", f.rmse[c]),
+                      fmt::format("{:.3g}", f.max_error[c]), fmt::format("{:.3g}", f.limit[c])});
   }
-  h << "</table>\n";
+  page.Table(t);
   Figure fig;
-  fig.name = id;
+  fig.name = fmt::format("full{}", j + 1);
   fig.title = "gyro-in-the-loop plant on the recorded sticks: measured and predicted";
   fig.xlabel = "time (s)";
+  fig.link = "time:" + f.log;
   for (std::size_t c = 0; c < f.channels.size(); ++c) {
     PlotPanel p;
     p.ylabel = f.channels[c] + (c < 3 ? " (rad/s)" : " (m/s^2)");
@@ -478,8 +473,6 @@ void WriteFullModelSection(std::ostringstream& h, const FullModelCheck& f, std::
     fig.panels.push_back(p);
   }
   plot(fig);
-  h << "<figure><a href=\"" << id << ".png\"><img src=\"" << id << ".svg\" alt=\"" << id
-    << "\"></a></figure>\n";
 }
 
 }  // namespace
@@ -489,26 +482,42 @@ ReportResult WriteValidationReport(const std::string& dir, const std::string& ve
   struct stat st {};
   if (::stat(dir.c_str(), &st) != 0 && ::mkdir(dir.c_str(), 0777) != 0)
     throw Error(dir, "cannot create the report folder");
+  const std::string figures_dir = dir + "/figures";
+  if (::stat(figures_dir.c_str(), &st) != 0 && ::mkdir(figures_dir.c_str(), 0777) != 0)
+    throw Error(figures_dir, "cannot create the report's figures folder");
   ReportResult out;
   out.index = dir + "/index.html";
-  const Figures plot(dir, &out);
-  std::ostringstream h;
-  WriteHead(h, vehicle_path, rep, out);
-  WriteVerdictTable(h, rep);
+  ReportPage page("Validation of " + vehicle_path);
+  const Figures plot(figures_dir, &page, &out);
+  WriteVerdict(page, vehicle_path, rep);
   std::vector<double> freq;
   for (int i = 0; i <= 120; ++i) freq.push_back(0.05 * std::pow(10.0, 2.4 * i / 120.0));  // 0.05 .. 12.6 Hz
-  for (std::size_t i = 0; i < rep.models.size(); ++i) WriteModelSection(h, rep.models[i], i, freq, plot);
-  for (std::size_t j = 0; j < rep.full.size(); ++j) WriteFullModelSection(h, rep.full[j], j, plot);
-  h << "<h2>How to read this page</h2><p>See docs/validation.md. Fit is 100 (1 - |y - y&#770;| / |y - mean "
-       "y|); the "
-       "residual correlations should stay inside the dashed 99 % bands: outside in the autocorrelation means "
-       "dynamics the model lacks, in the cross-correlation at small positive lags a wrong delay, at negative "
-       "lags "
-       "feedback.</p>\n";
-  h << "<p>Vehicle file format: "
-    << Html(vehicle.root["format"] ? vehicle.root["format"].Scalar() : "crossid-params/1")
-    << ". Written by crossid validate.</p>\n</body></html>\n";
-  WriteFileAtomically(out.index, h.str());
+  for (std::size_t i = 0; i < rep.models.size(); ++i) {
+    const ModelValidation& m = rep.models[i];
+    const std::string id = fmt::format("m{}", i + 1);
+    page.Section(fmt::format("{} ({}) on {}", m.model, m.equation, m.log));
+    WriteModelSummary(page, m);
+    page.Subsection(m.model + ": in time");
+    PlotFitAndResiduals(m, id, plot);
+    page.Subsection(m.model + ": in frequency");
+    PlotInputSpectrum(page, m, id, plot);
+    PlotBode(m, id, freq, plot);
+    PlotFlightResponse(page, m, id, plot);
+  }
+  if (!rep.full.empty()) page.Section("Full model");
+  for (std::size_t j = 0; j < rep.full.size(); ++j) WriteFullModelSection(page, rep.full[j], j, plot);
+  page.Section("How to read this page");
+  page.Html(
+      "<p>See docs/validation.md. Fit is 100 (1 - |y - y&#770;| / |y - mean y|). The figures for papers, "
+      "drawn by gnuplot, are in <code>figures/</code> (SVG and PNG, with the numbers in .dat and the script "
+      "in .gp to edit and re-run).</p>\n");
+  if (!out.plotted) {
+    page.Html("<p class=\"short\">The figures in figures/ are not drawn: " + Html(out.message) + ".</p>\n");
+  }
+  page.Html("<p>Vehicle file format: " +
+            Html(vehicle.root["format"] ? vehicle.root["format"].Scalar() : "crossid-params/1") +
+            ". Written by crossid validate.</p>\n");
+  WriteFileAtomically(out.index, page.Render());
   return out;
 }
 

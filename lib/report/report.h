@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "frequency/response.h"
+#include "report/page.h"
 #include "report/plot.h"
 #include "validate/validate.h"
 
@@ -22,22 +23,32 @@ struct Bode {
 Bode ModelBode(const ProcessModel& model, const ProcessModel& std, const std::vector<double>& freq_hz,
                int samples = 200);
 
-/// `s` with <, > and & escaped for an HTML page.
-std::string HtmlEscape(const std::string& s);
-
-/// An HTML page's head with the reports' style, up to the opened body.
-std::string HtmlPageHead(const std::string& title);
-
 struct ReportResult {
-  std::string index;                 ///< path of index.html
-  std::vector<std::string> figures;  ///< stems written
+  std::string index;                 ///< path of index.html (interactive)
+  std::vector<std::string> figures;  ///< stems of the gnuplot figures written in DIR/figures
   bool plotted = true;
   std::string message;  ///< why figures are missing, when they are
 };
 
-/// Writes DIR/index.html and the figures. Creates DIR. Throws crossid::Error when it cannot.
+/// Writes DIR/index.html (interactive, report/page.h) and the same figures for papers, drawn by
+/// gnuplot into DIR/figures. Creates DIR. Throws crossid::Error when it cannot.
 ReportResult WriteValidationReport(const std::string& dir, const std::string& vehicle_path,
                                    const ValidationReport& report, const VehicleFile& vehicle);
+
+/// The phase of a response in degrees for a figure: unwrapped through the points whose coherence is
+/// at least `min_coherence`, each other point on the branch nearest the last coherent one (noise
+/// where nothing was measured does not carry the curve down by turns), the first coherent point
+/// within (-180, 180].
+std::vector<double> PhaseForFigure(const FrequencyResponseEstimate& r, double min_coherence);
+
+/// The Bode figure of a response estimated from flights: magnitude (dB of `h_unit`, e.g. "rad/s per
+/// unit") with its random-error band, phase (deg) with its band, coherence with the `min_coherence`
+/// line, the stretches below it greyed (CIFER), `fitted` (lo, hi Hz; ignored when hi <= lo) shaded
+/// blue; each model in `models` drawn over magnitude and phase.
+Figure FrequencyResponseFigure(
+    const std::string& name, const std::string& title, const FrequencyResponseEstimate& response,
+    const std::vector<std::pair<std::string, std::vector<std::complex<double>>>>& models,
+    double min_coherence, const std::string& h_unit = "", std::pair<double, double> fitted = {0, 0});
 
 /// A Bode figure of a response estimated from flights (crossid frf --plot, identify --domain
 /// frequency --plot): magnitude (dB) with its random-error band, phase (deg, unwrapped) with its

@@ -10,6 +10,7 @@
 
 #include "common/atomic_file.h"
 #include "common/error.h"
+#include "report/page.h"
 #include "report/plot.h"
 #include "report/report.h"
 
@@ -50,7 +51,8 @@ std::vector<double> Unwrapped(const std::vector<std::complex<double>>& h) {
   return p;
 }
 
-bool DrawLoop(const std::string& dir, const TuneReportLoop& l, double sigma, std::string* msg) {
+bool DrawLoop(const std::string& dir, const TuneReportLoop& l, double sigma, ReportPage* page,
+              std::string* msg) {
   const std::vector<LoopSample> samples = UncertaintySamples(l.problem, sigma);
   const TuneOutcome& o = l.outcome;
   bool ok = true;
@@ -71,9 +73,9 @@ bool DrawLoop(const std::string& dir, const TuneReportLoop& l, double sigma, std
     phs.push_back(Unwrapped(L.h));
   }
   const std::vector<double>& f = samples.front().shape_hz();
-  PlotSeries band_m{"after, corners", f, {}, {}, "filledcurves", 5, 1};
+  PlotSeries band_m{"after, corners", f, {}, {}, "lines", 5, 1};
   Band(mags, &band_m.y, &band_m.y_high);
-  PlotSeries band_p{"after, corners", f, {}, {}, "filledcurves", 5, 1};
+  PlotSeries band_p{"after, corners", f, {}, {}, "lines", 5, 1};
   Band(phs, &band_p.y, &band_p.y_high);
   const FrequencyResponseEstimate lb = BrokenLoopOn(samples.front(), o.before_gains);
   PlotSeries bm{"before", f, {}, {}, "lines", 2, 1.5}, am{"after", f, mags.front(), {}, "lines", 1, 2};
@@ -84,6 +86,7 @@ bool DrawLoop(const std::string& dir, const TuneReportLoop& l, double sigma, std
   ph.series = {band_p, bp, ap};
   bode.panels = {mag, ph};
   std::string m1;
+  page->Plot(bode);
   if (!WriteFigure(dir, bode, &m1)) ok = false, *msg = m1;
   // Steps: the reference's and the disturbance's, before and after, the after's corners as a band.
   Figure step;
@@ -103,9 +106,9 @@ bool DrawLoop(const std::string& dir, const TuneReportLoop& l, double sigma, std
   }
   const LoopTimeResponses ta = TimeResponses(samples.front(), o.gains, len),
                           tb = TimeResponses(samples.front(), o.before_gains, len);
-  PlotSeries bs{"after, corners", ta.t, {}, {}, "filledcurves", 5, 1};
+  PlotSeries bs{"after, corners", ta.t, {}, {}, "lines", 5, 1};
   Band(steps, &bs.y, &bs.y_high);
-  PlotSeries bd{"after, corners", ta.t, {}, {}, "filledcurves", 5, 1};
+  PlotSeries bd{"after, corners", ta.t, {}, {}, "lines", 5, 1};
   Band(dists, &bd.y, &bd.y_high);
   PlotPanel sp{
       "output per unit reference",
@@ -120,6 +123,7 @@ bool DrawLoop(const std::string& dir, const TuneReportLoop& l, double sigma, std
                false};
   step.panels = {sp, dp};
   std::string m2;
+  page->Plot(step);
   if (!WriteFigure(dir, step, &m2)) ok = false, *msg = m2;
   return ok;
 }
@@ -138,9 +142,12 @@ bool WriteTuneReport(const std::string& dir, const std::string& vehicle_path,
   std::filesystem::create_directories(dir, ec);
   if (ec) throw Error(dir, "cannot create the report's folder: " + ec.message());
   bool ok = true;
-  std::ostringstream h;
-  h << HtmlPageHead("crossid tune");
-  h << "<h1>Tune of " << Esc(vehicle_path) << "</h1>\n";
+  ReportPage page("Tune of " + vehicle_path);
+  std::ostringstream h;  // the HTML between two headings or figures
+  const auto flush = [&] {
+    page.Html(h.str());
+    h.str("");
+  };
   h << fmt::format(
       "<p>Targets on every corner of the models' uncertainty ({:g} standard deviations): phase margin &ge; "
       "{:g} deg, "
@@ -150,9 +157,11 @@ bool WriteTuneReport(const std::string& dir, const std::string& vehicle_path,
                                              : "");
   for (const TuneReportLoop& l : loops) {
     const TuneOutcome& o = l.outcome;
-    h << "<h2>" << Esc(o.name) << " loop: "
+    flush();
+    page.Section(o.name + " loop");
+    h << "<p>"
       << (o.met ? "<span class=\"pass\">targets met</span>" : "<span class=\"short\">targets not met</span>")
-      << "</h2>\n<p>Binds: " << Esc(o.binding) << "</p>\n";
+      << ". Binds: " << Esc(o.binding) << "</p>\n";
     h << "<table><tr><th class=\"l\"></th><th>before</th><th>after</th></tr>\n";
     for (std::size_t i = 0; i < o.gain_names.size(); ++i)
       Row(h, o.gain_names[i].c_str(), Cell(o.before_gains[i], 4), Cell(o.gains[i], 4));
@@ -186,17 +195,15 @@ bool WriteTuneReport(const std::string& dir, const std::string& vehicle_path,
           l.check->agree ? "<span class=\"pass\">agrees with the prediction</span>"
                          : "<span class=\"short\">disagrees</span>: " + Esc(l.check->why));
     }
+    flush();
     std::string msg;
-    if (!DrawLoop(dir, l, t.sigma, &msg)) ok = false, *message = msg;
-    for (const char* kind : {"bode", "step"})
-      h << fmt::format(
-          "<figure><img src=\"tune_{0}_{1}.svg\" alt=\"{0} "
-          "{1}\"><figcaption>tune_{0}_{1}</figcaption></figure>\n",
-          Esc(o.name), kind);
+    if (!DrawLoop(dir, l, t.sigma, &page, &msg)) ok = false, *message = msg;
   }
   if (hold_before && hold_after) {
+    flush();
+    page.Section("Position hold in wind");
     h << fmt::format(
-        "<h2>Position hold in wind</h2><p>The flight core holding position (1.5 m/s mean wind, 0.6 m/s "
+        "<p>The flight core holding position (1.5 m/s mean wind, 0.6 m/s "
         "gusts, the "
         "same seed): before max {:.2f} m, rms {:.2f} m; after max {:.2f} m, rms {:.2f} m.</p>\n",
         hold_before->max_m, hold_before->rms_m, hold_after->max_m, hold_after->rms_m);
@@ -214,13 +221,16 @@ bool WriteTuneReport(const std::string& dir, const std::string& vehicle_path,
                      {"after", hold_after->t, hold_after->east_m, {}, "lines", 1, 1.5}},
                     {0.0},
                     false}};
+    flush();
+    page.Plot(hold);
     std::string msg;
     if (!WriteFigure(dir, hold, &msg)) ok = false, *message = msg;
-    h << "<figure><img src=\"tune_position_hold.svg\" alt=\"position hold\"><figcaption>tune_position_hold"
-         "</figcaption></figure>\n";
   }
-  h << "</body></html>\n";
-  WriteFileAtomically((std::filesystem::path(dir) / "index.html").string(), h.str());
+  h << "<p>The figures for papers, drawn by gnuplot, are beside this page (SVG and PNG, the numbers in .dat, "
+       "the "
+       "script in .gp).</p>\n";
+  flush();
+  WriteFileAtomically((std::filesystem::path(dir) / "index.html").string(), page.Render());
   return ok;
 }
 

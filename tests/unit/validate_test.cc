@@ -303,35 +303,61 @@ TEST(Report, EveryFigureExistsIsValidAndIsReferenced) {
   EXPECT_TRUE(rr.plotted) << rr.message;
   const std::string html = test::ReadText(rr.index);
   EXPECT_TRUE(StartsWith(html, "<!DOCTYPE html>"));
-  EXPECT_EQ(html.find("http://"), std::string::npos);  // nothing to fetch
+  for (const char* fetch : {"src=\"http", "href=\"http", "url(http", "@import"})  // nothing to fetch
+    EXPECT_EQ(html.find(fetch), std::string::npos) << fetch;
   // The parameter tables have units, and no number of over 30 digits (a zero delay's relative
   // std, issue 31).
   EXPECT_NE(html.find("<th class=\"l\">unit</th>"), std::string::npos);
+  EXPECT_NE(html.find("<th>relative std (%)</th>"), std::string::npos);
+  EXPECT_NE(html.find("<th>fit (%)</th>"), std::string::npos);
   EXPECT_NE(html.find("<td class=\"l\">rad per unit input</td>"), std::string::npos);
   EXPECT_NE(html.find("<td class=\"l\">delay</td><td class=\"l\">s</td><td>0</td><td>0.0005</td><td>-</td>"),
             std::string::npos);
   for (std::size_t p = html.find("<td>"); p != std::string::npos; p = html.find("<td>", p + 1))
     EXPECT_LT(html.find('<', p + 4) - p, 40u) << html.substr(p, 60);
-  EXPECT_EQ(html.find("https://"), std::string::npos);
+  // Every row of the verdict table has as many cells as its header (the full model's were short).
+  const std::size_t verdict = html.find("<table>"), verdict_end = html.find("</table>", verdict);
+  const auto cells = [&](std::size_t row) {
+    const std::size_t end = html.find("</tr>", row);
+    int n = 0;
+    for (std::size_t c = html.find("<t", row + 3); c < end; c = html.find("<t", c + 1))
+      n += html[c + 2] == 'd' || html[c + 2] == 'h';
+    return n;
+  };
+  int header = -1, rows = 0;
+  for (std::size_t row = html.find("<tr>", verdict); row < verdict_end;
+       row = html.find("<tr>", row + 1), ++rows) {
+    if (header < 0) header = cells(row);
+    EXPECT_EQ(cells(row), header) << html.substr(row, 200);
+  }
+  EXPECT_GE(rows, 3);  // the header, the model, the full model
+  // The page says what made it, and has contents.
+  EXPECT_NE(html.find("<nav class=\"contents\">"), std::string::npos);
+  EXPECT_NE(html.find("<p class=\"meta\">crossid "), std::string::npos);
+  // Its figures are interactive (uPlot in the page) and, for papers, drawn by gnuplot in figures/.
+  EXPECT_NE(html.find("var uPlot="), std::string::npos);
+  EXPECT_NE(html.find("id=\"crossid-figures\""), std::string::npos);
+  EXPECT_NE(html.find("\"name\":\"m1_fit\""), std::string::npos);
+  EXPECT_NE(html.find("simulated (fit "), std::string::npos);  // the fit in the legend
   ASSERT_GE(rr.figures.size(), 6u);
   for (const auto& f : rr.figures) {
-    const std::string svg = test::ReadText(out + "/" + f + ".svg");
-    const std::string png = test::ReadText(out + "/" + f + ".png");
+    EXPECT_NE(html.find("\"name\":\"" + f + "\""), std::string::npos) << f;
+    const std::string svg = test::ReadText(out + "/figures/" + f + ".svg");
+    const std::string png = test::ReadText(out + "/figures/" + f + ".png");
     EXPECT_NE(svg.find("<svg"), std::string::npos) << f;
     EXPECT_NE(svg.find("</svg>"), std::string::npos) << f;
     ASSERT_GT(png.size(), 8u) << f;
     EXPECT_EQ(png.substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8)) << f;
-    EXPECT_FALSE(test::ReadText(out + "/" + f + ".gp").empty());
-    EXPECT_FALSE(test::ReadText(out + "/" + f + ".dat").empty());
-    EXPECT_NE(html.find("src=\"" + f + ".svg\""), std::string::npos) << f;
+    EXPECT_FALSE(test::ReadText(out + "/figures/" + f + ".gp").empty());
+    EXPECT_FALSE(test::ReadText(out + "/figures/" + f + ".dat").empty());
   }
   // The flight's own frequency response with its coherence, the model over it.
   ASSERT_NE(std::find(rr.figures.begin(), rr.figures.end(), "m1_frf"), rr.figures.end());
-  const std::string frf = test::ReadText(out + "/m1_frf.gp");
+  const std::string frf = test::ReadText(out + "/figures/m1_frf.gp");
   EXPECT_NE(frf.find("coherence"), std::string::npos);
   EXPECT_NE(frf.find("title \"identified\""), std::string::npos) << frf;
   // Axis labels with units, and legends.
-  const std::string fit = test::ReadText(out + "/m1_fit.gp");
+  const std::string fit = test::ReadText(out + "/figures/m1_fit.gp");
   EXPECT_NE(fit.find("set ylabel \"phi (rad)\""), std::string::npos);
   EXPECT_NE(fit.find("set xlabel \"time (s)\""), std::string::npos);
   EXPECT_NE(fit.find("title \"measured\""), std::string::npos);
@@ -363,7 +389,7 @@ TEST(Report, TheYawModelsFrequencyResponseIsConditionedOnPq) {
   const ReportResult rr = WriteValidationReport(dir.File("report"), "thesis.yaml", r, Thesis());
   EXPECT_TRUE(rr.plotted) << rr.message;
   ASSERT_NE(std::find(rr.figures.begin(), rr.figures.end(), "m1_frf"), rr.figures.end());
-  EXPECT_NE(test::ReadText(dir.File("report") + "/m1_frf.gp").find("title \"identified\""),
+  EXPECT_NE(test::ReadText(dir.File("report") + "/figures/m1_frf.gp").find("title \"identified\""),
             std::string::npos);
 }
 

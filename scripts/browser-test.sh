@@ -1,0 +1,55 @@
+#!/usr/bin/env bash
+# The interactive reports in a real browser: Debian's headless chromium, driven by playwright-core
+# (pinned in tests/browser/package-lock.json, installed here with npm ci), opens the pages crossid
+# writes and fails unless each loads without console errors, every figure drew data, every canvas
+# holds ink, linked time axes zoom together and a screenshot is not blank (tests/browser/check_report.mjs).
+# Pages: the bundled campaign's validation, a 10-minute 2 kHz validation (its size under 20 MB),
+# the tune's report, and `crossid view` of the bundled log and of a shared real log when ../shared is there.
+#   scripts/browser-test.sh [CROSSID]      (chromium and npm installed by scripts/setup.sh's callers)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+CROSSID=${1:-build/apps/crossid/crossid}
+SYNTH=${SYNTH:-build/tests/make_synthetic_log}
+SHARED=${CROSSID_SHARED_DIR:-../shared}
+work=build/browser-tests
+mkdir -p "$work"
+cp tests/browser/package.json tests/browser/package-lock.json "$work/"
+if [ ! -d "$work/node_modules/playwright-core" ] || [ tests/browser/package-lock.json -nt "$work/node_modules/playwright-core/package.json" ]; then
+  (cd "$work" && npm ci --no-audit --no-fund --loglevel=error)
+fi
+cp tests/browser/check_report.mjs "$work/"
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+F=data/flights
+cp data/vehicles/thesis.yaml "$tmp/v.yaml"
+pages=()
+# The campaign's validation: every gyro model on its validation flights, the full model too.
+"$CROSSID" validate -p "$tmp/v.yaml" "$F"/hover_{roll,pitch,yaw}_val.log "$F"/cruise_{roll,pitch,yaw}_val.log \
+  --report "$tmp/campaign" >/dev/null || [ $? -eq 3 ]
+pages+=("$tmp/campaign/index.html")
+# A 10-minute 2 kHz log (1.2 M samples): the report stays small (min/max envelopes).
+"$SYNTH" cruise-roll "$tmp/long.log" --rate 2000 --duration 600 --delay 0.00437 --seed 5
+"$CROSSID" validate -p "$tmp/v.yaml" "$tmp/long.log" --no-full-model --report "$tmp/long" >/dev/null || [ $? -eq 3 ]
+size=$(stat -c %s "$tmp/long/index.html")
+echo "10-minute 2 kHz validation report: $size bytes"
+if [ "$size" -gt 20000000 ]; then
+  echo "the 10-minute 2 kHz report is $size bytes, over 20 MB" >&2
+  exit 1
+fi
+pages+=("$tmp/long/index.html")
+# A log's channels over time and their spectra.
+"$CROSSID" view "$F/cruise_roll_val.log" p q ua --output "$tmp/view-campaign" >/dev/null
+pages+=("$tmp/view-campaign/index.html")
+"$CROSSID" view "$tmp/long.log" --output "$tmp/view-long" >/dev/null
+pages+=("$tmp/view-long/index.html")
+if [ -d "$SHARED/data/real" ]; then
+  for bbl in "$SHARED"/data/real/*/*.bbl "$SHARED"/data/real/*.bbl; do
+    [ -f "$bbl" ] || continue
+    "$CROSSID" view "$bbl" --output "$tmp/view-bbl" >/dev/null
+    pages+=("$tmp/view-bbl/index.html")
+    break
+  done
+else
+  echo "browser-test: $SHARED is absent: no page of a shared real log" >&2
+fi
+node "$work/check_report.mjs" "${pages[@]}" --screenshot "$work/shots"
