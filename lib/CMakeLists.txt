@@ -149,7 +149,7 @@ add_custom_command(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/report_assets.cc
 
 # Report: the interactive page (uPlot, data decimated to min/max envelopes) and gnuplot figures (SVG +
 # PNG, with their .gp and .dat) for papers.
-crossid_library(report SOURCES report/plot.cc report/envelope.cc report/page.cc report/report.cc report/tune_report.cc
+crossid_library(report SOURCES report/plot.cc report/envelope.cc report/page.cc report/report.cc report/tune_report.cc report/view.cc
   ${CMAKE_CURRENT_BINARY_DIR}/report_assets.cc
   DEPS crossid::validate crossid::frequency crossid::tune PRIVATE_DEPS crossid::preprocess fmt::fmt)
 

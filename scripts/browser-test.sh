@@ -4,7 +4,7 @@
 # writes and fails unless each loads without console errors, every figure drew data, every canvas
 # holds ink, linked time axes zoom together and a screenshot is not blank (tests/browser/check_report.mjs).
 # Pages: the bundled campaign's validation, a 10-minute 2 kHz validation (its size under 20 MB),
-# the tune's report, and `crossid view` of the bundled log and of a shared real log when ../shared is there.
+# the tune's report, and `crossid view` of the bundled logs and of shared real logs when ../shared is there.
 #   scripts/browser-test.sh [CROSSID]      (chromium and npm installed by scripts/setup.sh's callers)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -42,14 +42,17 @@ pages+=("$tmp/long/index.html")
 pages+=("$tmp/view-campaign/index.html")
 "$CROSSID" view "$tmp/long.log" --output "$tmp/view-long" >/dev/null
 pages+=("$tmp/view-long/index.html")
-if [ -d "$SHARED/data/real" ]; then
-  for bbl in "$SHARED"/data/real/*/*.bbl "$SHARED"/data/real/*.bbl; do
-    [ -f "$bbl" ] || continue
-    "$CROSSID" view "$bbl" --output "$tmp/view-bbl" >/dev/null
-    pages+=("$tmp/view-bbl/index.html")
-    break
-  done
+# The tune's report: the roll loop's Bode and steps before and after.
+"$CROSSID" tune -p "$tmp/v.yaml" --axis roll --dry-run --report "$tmp/tune" >/dev/null
+pages+=("$tmp/tune/index.html")
+# Real flights recorded by others: a Betaflight blackbox's third log and a 1 kHz PX4 ULog.
+bbl=$SHARED/data/real/gimbal-ghost/test/btfl_001.bbl
+ulg=$SHARED/data/real/kd0aij-impulse-response/sample_ulogs/1KHz/S250/flight3/log1.ulg
+if [ -f "$bbl" ] && [ -f "$ulg" ]; then
+  "$CROSSID" view "$bbl" --log 3 --output "$tmp/view-bbl" >/dev/null 2>&1
+  "$CROSSID" view "$ulg" --output "$tmp/view-ulg" >/dev/null 2>&1
+  pages+=("$tmp/view-bbl/index.html" "$tmp/view-ulg/index.html")
 else
-  echo "browser-test: $SHARED is absent: no page of a shared real log" >&2
+  echo "browser-test: the shared real logs are absent ($SHARED): no page of them" >&2
 fi
 node "$work/check_report.mjs" "${pages[@]}" --screenshot "$work/shots"

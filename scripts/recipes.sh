@@ -35,6 +35,7 @@ bbl=$SHARED/data/real/gimbal-ghost/test/btfl_001.bbl
 if [ -f "$bbl" ]; then
   echo "== Betaflight: a rate model from a blackbox log, validated on another flight of the quad"
   run 0 "log 3:" "$CROSSID" info "$bbl"
+  run 0 "5 channels over 130.02 s" "$CROSSID" view "$bbl" --log 3 p q r sp_p m1
   run 0 "at 250 Hz" "$CROSSID" import "$bbl" --log 3 -o flight3.log
   run 0 "at 250 Hz" "$CROSSID" import "$bbl" --log 2 -o flight2.log
   run 0 "written to quad.yaml: gyro.cruise.roll_rate" \

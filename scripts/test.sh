@@ -7,7 +7,8 @@ cd "$(dirname "$0")/.."
 # The third-party logs beside the repository (CI has them; a user's clone has not).
 SHARED=${CROSSID_SHARED_DIR:-../shared}
 # The test build treats every compiler warning (-Wall -Wextra -Wpedantic) as an error.
-EXTRA_PACKAGES="clang-format-14" scripts/setup.sh -DCROSSID_WERROR=ON
+# chromium: the interactive reports are opened in a real browser (scripts/browser-test.sh).
+EXTRA_PACKAGES="clang-format-14 chromium" scripts/setup.sh -DCROSSID_WERROR=ON
 
 echo "== formatting: every C++ file as the repository's .clang-format writes it"
 if git rev-parse --is-inside-work-tree >/dev/null 2>&1; then
@@ -40,6 +41,9 @@ trap 'kill -- -"$asan_build" 2>/dev/null || true' EXIT
 
 echo "== tests (Release build)"
 ctest --test-dir build --output-on-failure -j "${JOBS:-2}"
+
+echo "== the interactive reports in headless chromium (scripts/browser-test.sh)"
+scripts/browser-test.sh build/apps/crossid/crossid
 
 echo "== the README's recipes on the logs in ../shared (scripts/recipes.sh)"
 scripts/recipes.sh build/apps/crossid/crossid

@@ -17,10 +17,10 @@ namespace crossid::cli {
 
 const std::vector<Command>& Commands() {
   static const std::vector<Command> kCommands = {
-      InfoCommand(),      PreprocessCommand(), SegmentCommand(), ChirpCommand(),     IdentifyCommand(),
-      SimulateCommand(),  ValidateCommand(),   InertiaCommand(), CgCommand(),        UlogCommand(),
-      DataflashCommand(), ImportCommand(),     RecordCommand(),  ReplayCommand(),    FrfCommand(),
-      StepCommand(),      MarginsCommand(),    TuneCommand(),    ControllerCommand()};
+      InfoCommand(),      PreprocessCommand(), SegmentCommand(), ChirpCommand(),      IdentifyCommand(),
+      SimulateCommand(),  ValidateCommand(),   InertiaCommand(), CgCommand(),         UlogCommand(),
+      DataflashCommand(), ImportCommand(),     RecordCommand(),  ReplayCommand(),     FrfCommand(),
+      StepCommand(),      MarginsCommand(),    TuneCommand(),    ControllerCommand(), ViewCommand()};
   return kCommands;
 }
 

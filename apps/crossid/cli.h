@@ -179,5 +179,6 @@ Command StepCommand();
 Command MarginsCommand();
 Command TuneCommand();
 Command ControllerCommand();
+Command ViewCommand();
 
 }  // namespace crossid::cli

@@ -190,7 +190,7 @@ COMMANDS = {
     ("identify", "gyro"): ["log"], ("identify", "process"): ["log"], ("identify", "static"): ["csv"], ("simulate",): [], ("validate",): ["log"],
     ("inertia",): ["rig"], ("cg",): ["photos"], ("ulog",): ["ulog"], ("import",): ["csv", "ulog", "log", "bin", "bbl"],
     ("record",): [], ("replay",): ["log"], ("frf",): ["log"], ("step",): ["log"], ("margins",): ["log"], ("dataflash",): ["bin", "ulog"],
-    ("controller",): ["bbl"],
+    ("controller",): ["bbl"], ("view",): ["log", "ulog", "bbl", "bin"],
 }
 VALUE_KIND = {"params": "vehicle", "profile": "log", "fit": "log"}
 OUTPUTS = {"output", "csv", "split", "report", "plot"}

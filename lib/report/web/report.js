@@ -67,7 +67,9 @@
       const s = new Array(keep.length);
       for (let k = 0; k < keep.length; k++) {
         const v = y[keep[k]];
-        s[k] = Number.isFinite(v) && (!logy || v > 0) ? v : null;
+        // A logarithmic y axis is drawn as a linear one of log10 y, as x (uPlot's own log axes
+        // lose themselves in ticks over tens of decades).
+        s[k] = Number.isFinite(v) && (!logy || v > 0) ? (logy ? Math.log10(v) : v) : null;
       }
       out.push(s);
     }
@@ -157,7 +159,8 @@
     ctx.setLineDash([6, 4]);
     ctx.lineWidth = 1.2 * devicePixelRatio;
     for (const v of c.panel.hlines) {
-      const y = u.valToPos(v, "y", true);
+      if (c.panel.logy && !(v > 0)) continue;
+      const y = u.valToPos(c.panel.logy ? Math.log10(v) : v, "y", true);
       if (!(y >= top && y <= top + height)) continue;
       ctx.beginPath();
       ctx.moveTo(left, y);
@@ -210,11 +213,20 @@
     );
   }
 
+  // A tick label of a log10 axis at 10^v: "1e-5" for a power of ten far from 1.
+  function powerTick(v) {
+    const x = Math.pow(10, v);
+    if (Math.abs(v - Math.round(v)) < 1e-9 && Math.abs(v) >= 4) return "1e" + Math.round(v);
+    return format(x);
+  }
+
   // Ticks of a log10 axis at 1, 2 and 5 per decade (every integer multiple within less than two decades).
   function logSplits(u, ai, min, max) {
     const out = [];
+    if (!(max > min) || !Number.isFinite(min) || !Number.isFinite(max)) return [];
     const mults = max - min < 2 ? [1, 2, 3, 4, 5, 6, 7, 8, 9] : max - min < 5 ? [1, 2, 5] : [1];
-    for (let d = Math.floor(min); d <= Math.ceil(max); d++) {
+    const step = Math.max(1, Math.ceil((max - min) / 10)); // at most ~10 decades labelled
+    for (let d = Math.floor(min); d <= Math.ceil(max); d += mults.length > 1 ? 1 : step) {
       for (const m of mults) {
         const v = d + Math.log10(m);
         if (v >= min && v <= max) out.push(v);
@@ -256,7 +268,7 @@
         for (const s of panel.series) {
           if (s.t !== t) continue;
           const color = COLORS[s.color] || COLORS[1];
-          const value = (u, v) => format(v);
+          const value = panel.logy ? (u, v) => (v == null ? "-" : format(Math.pow(10, v))) : (u, v) => format(v);
           if (s.hi >= 0) {
             cols.push(s.c, s.hi);
             // One legend entry (the low edge's, its value the band's edges): the high edge follows it.
@@ -293,14 +305,17 @@
         scales: {
           // The x range is what is asked (the data's extent at first): no rounding out to decades.
           x: { time: false },
-          y: { distr: panel.logy ? 3 : 1 },
+          y: {},
         },
         axes: [
           Object.assign(
             { label: last ? fig.xlabel : "", size: last ? 46 : 30, labelFont: "bold 12px sans-serif" },
-            fig.xlog10 ? { splits: logSplits, values: (u, splits) => splits.map((v) => format(Math.pow(10, v))) } : {}
+            fig.xlog10 ? { splits: logSplits, values: (u, splits) => splits.map(powerTick) } : {}
           ),
-          { label: panel.ylabel, size: 78, labelSize: 16, labelFont: "bold 12px sans-serif" },
+          Object.assign(
+            { label: panel.ylabel, size: 78, labelSize: 16, labelFont: "bold 12px sans-serif" },
+            panel.logy ? { splits: logSplits, values: (u, splits) => splits.map(powerTick) } : {}
+          ),
         ],
         series: configs,
         bands: bandsOut,
