@@ -39,9 +39,9 @@ if [ -f "$bbl" ]; then
   run 0 "at 250 Hz" "$CROSSID" import "$bbl" --log 3 -o flight3.log
   run 0 "at 250 Hz" "$CROSSID" import "$bbl" --log 2 -o flight2.log
   run 0 "written to quad.yaml: gyro.cruise.roll_rate" \
-    "$CROSSID" identify gyro --mode cruise --axis roll --delay --input setpoint flight3.log -p quad.yaml
+    "$CROSSID" identify gyro --mode rate --axis roll --delay --input setpoint flight3.log -p quad.yaml
   run 0 "written to quad.yaml: gyro.cruise.pitch_rate" \
-    "$CROSSID" identify gyro --mode cruise --axis pitch --delay --input setpoint flight3.log -p quad.yaml
+    "$CROSSID" identify gyro --mode rate --axis pitch --delay --input setpoint flight3.log -p quad.yaml
   # Log 2 ends in a crash: validated up to it (the refusal names the range). The thesis's 1 rad/s
   # error limit is its own vehicle's; a racing quad's flips need a wider one.
   run 3 "not one regime" "$CROSSID" validate -p quad.yaml --model gyro-cruise-roll --input setpoint flight2.log \
@@ -92,8 +92,8 @@ if [ -d "$zmr" ]; then
   run 0 "from 8 files (px4)" "$CROSSID" import "$zmr"/log001_*.csv -o zmr.log
   # Its rates start with NaN: the refusal names the complete stretch, which the next step takes.
   run 1 "the longest complete stretch is 11.44-100.06 s" \
-    "$CROSSID" identify gyro --mode cruise --axis roll --delay --input setpoint zmr.log -p quad.yaml
-  run 0 "written to quad.yaml: gyro.cruise.roll_rate" "$CROSSID" identify gyro --mode cruise --axis roll --delay \
+    "$CROSSID" identify gyro --mode rate --axis roll --delay --input setpoint zmr.log -p quad.yaml
+  run 0 "written to quad.yaml: gyro.cruise.roll_rate" "$CROSSID" identify gyro --mode rate --axis roll --delay \
     --input setpoint zmr.log -p quad.yaml --range 11.44:100.06
 else
   echo "recipes: the PX4 recipe skipped ($zmr is absent)"

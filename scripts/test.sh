@@ -121,3 +121,11 @@ cmake -S tests/install -B "$prefix/consumer" -DCMAKE_PREFIX_PATH="$prefix/usr" >
 cmake --build "$prefix/consumer" >/dev/null
 "$prefix/consumer/consumer" data/flights/sample.log data/vehicles/thesis.yaml
 "$prefix/usr/bin/crossid" --version
+# The install carries the man page, the completions, the documentation and the bundled data.
+for f in share/man/man1/crossid.1 share/bash-completion/completions/crossid share/zsh/vendor-completions/_crossid \
+  share/doc/crossid/reports.md share/doc/crossid/README.md share/crossid/data/flights/sample.log; do
+  if [ ! -s "$prefix/usr/$f" ]; then
+    echo "cmake --install did not install $f" >&2
+    exit 1
+  fi
+done

@@ -37,6 +37,8 @@ void PrintCommandHelp(const Command& cmd, std::ostream& out) {
     if (!cmd.description.empty()) out << cmd.description << "\n\n";
     out << "models:\n";
     for (const auto& s : cmd.subcommands) out << fmt::format("  {:<8} {}\n", s.name, s.summary);
+    if (!cmd.examples.empty()) out << "\nexamples:\n";
+    for (const auto& e : cmd.examples) out << "  " << e << "\n";
     out << fmt::format("\nSee crossid help {} MODEL.\n", cmd.name);
     return;
   }
@@ -45,6 +47,8 @@ void PrintCommandHelp(const Command& cmd, std::ostream& out) {
   po::options_description desc = cmd.options();
   desc.add_options()("help,h", "show this help");
   out << "\n" << desc;
+  if (!cmd.examples.empty()) out << "\nexamples:\n";
+  for (const auto& e : cmd.examples) out << "  " << e << "\n";
 }
 
 namespace {
@@ -216,9 +220,32 @@ std::string PathStem(const std::string& path) {
   return dot == std::string::npos || dot == 0 ? base : base.substr(0, dot);
 }
 
+namespace {
+std::string& JsonSchema() {
+  static std::string schema;
+  return schema;
+}
+}  // namespace
+
+void SetJsonSchema(const std::string& command) {
+  std::string dotted = command;
+  std::replace(dotted.begin(), dotted.end(), ' ', '.');
+  JsonSchema() = fmt::format("crossid.{}/{}", dotted, kJsonSchemaVersion);
+}
+
 void PrintJson(const nlohmann::json& j) {
   // Text from a user's file may not be UTF-8: such bytes become U+FFFD rather than an exception.
-  std::cout << j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << std::endl;
+  const auto dump = [](const nlohmann::json& x) {
+    return x.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+  };
+  if (!j.is_object() || JsonSchema().empty() || j.contains("schema")) {
+    std::cout << dump(j) << std::endl;
+    return;
+  }
+  // The schema first (nlohmann's objects keep their keys sorted: written by hand in front).
+  const std::string body = dump(j);
+  std::cout << "{\"schema\":" << dump(JsonSchema()) << (body == "{}" ? "" : ",") << body.substr(1)
+            << std::endl;
 }
 
 nlohmann::json JsonNumber(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }

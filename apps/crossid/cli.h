@@ -44,6 +44,9 @@ struct Command {
   std::string_view summary;
   std::string_view usage;        ///< e.g. "crossid info LOG... [--json]"
   std::string_view description;  ///< a paragraph for `crossid help CMD`
+  /// Command lines a user can adapt, printed by `crossid help CMD` and in the man page; every option
+  /// they name is one of the command's (tests/cli/help_test.cc).
+  std::vector<std::string_view> examples;
   std::function<po::options_description()> options;
   /// Runs the command with the parsed options; returns the exit status.
   std::function<int(const po::variables_map&)> run;
@@ -68,6 +71,12 @@ bool ParseCommandLine(const Command& cmd, const Args& args, po::variables_map* v
 
 /// Prints `j` as one line on stdout.
 void PrintJson(const nlohmann::json& j);
+
+/// The schema every JSON object the command prints names first, "crossid.COMMAND/1"
+/// ("crossid.identify.gyro/1" for a model), its version raised when a field changes meaning or goes
+/// (docs/cli.md).
+void SetJsonSchema(const std::string& command);
+constexpr int kJsonSchemaVersion = 1;
 
 /// A number for JSON: NaN and infinities become null.
 nlohmann::json JsonNumber(double v);

@@ -209,6 +209,9 @@ Command ChirpCommand() {
       "       crossid chirp --f0 HZ --f1 HZ --duration S --amplitude A [--fade S] --ardupilot-axis N -o "
       "OUT.param\n"
       "       crossid chirp --fit LOG --channel NAME [--range T0:T1] [--profile FILE] [--degree N] [--json]";
+  c.examples = {"crossid chirp --f0 0.1 --f1 8 --duration 60 --amplitude 0.15 --rate 50 -o chirp.log",
+                "crossid chirp --f0 0.5 --f1 20 --duration 30 --amplitude 0.1 --log --fade 2 -o sweep.log "
+                "--plot chirp-fig"};
   c.description =
       "The linear sweep is eq. 3.21: u = A sin(2 pi (f0 + k/2 t) t), k = (f1 - f0) / (duration - dwell);\n"
       "--dwell N flies N whole cycles at f0 first, --log sweeps exponentially, --wander W lets the\n"

@@ -242,6 +242,8 @@ Command ControllerCommand() {
       "crossid controller LOG.bbl [--log N] [--axis roll|pitch|yaw] [--json]\n"
       "       crossid controller LOG.bin [--axis roll|pitch|yaw] [--json]\n"
       "       crossid controller LOG [--axis roll|pitch|yaw] [--json]   (a crossid log imported from PX4)";
+  c.examples = {"crossid controller btfl_001.bbl --log 3",
+                "crossid controller btfl_001.bbl --log 3 --axis pitch --json"};
   c.description =
       "Reads the rate PID's settings from the log's header (rollPID, feedforward_weight, d_min, TPA, D-term\n"
       "lowpasses, iterm relax, anti-gravity, the PID loop rate) and runs the controller at the PID rate on "

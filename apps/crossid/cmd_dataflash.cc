@@ -188,6 +188,8 @@ Command DataflashCommand() {
       "an ArduPilot DataFlash log (.bin): its types, parameters, messages; --csv as DFReader gives them";
   c.usage =
       "crossid dataflash LOG.bin [--type T1,T2] [--params [PREFIX]] [--csv DIR [--apply-units]] [--json]";
+  c.examples = {"crossid dataflash flight.bin", "crossid dataflash flight.bin --params ATC_RAT",
+                "crossid dataflash flight.bin --type ATT,RATE --csv csv/ --apply-units"};
   c.description =
       "Without options: every message type with its count, FMT id, length, format, first and last TimeUS,\n"
       "columns and units (FMTU / UNIT), then the mode changes and text messages with their times.\n"

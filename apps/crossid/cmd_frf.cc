@@ -368,6 +368,8 @@ Command FrfCommand() {
   c.usage =
       "crossid frf LOG... --input CH --output CH [--range T0:T1] [--window N --overlap F --taper hann|rect] "
       "[--points N] [--fmax HZ] [--json] [--csv FILE] [--plot DIR] [--handling-qualities attitude|rate]";
+  c.examples = {"crossid frf flight.log --input ua --output p",
+                "crossid frf flight3.log --input sp_p --output p --fmax 40 --plot frf-fig --json"};
   c.description =
       "H1 = Gxy / Gxx from Welch-averaged spectra, the coherence gamma^2 = |Gxy|^2 / (Gxx Gyy) and the\n"
       "random error of |H| (eps = sqrt(1 - gamma^2) / (|gamma| sqrt(2 n_d)), n_d the independent\n"

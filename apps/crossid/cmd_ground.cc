@@ -155,6 +155,7 @@ Command InertiaCommand() {
   c.name = "inertia";
   c.summary = "moments of inertia from trifilar pendulum periods (eq. 3.18, corrected)";
   c.usage = "crossid inertia RIG.yaml -p VEHICLE [--json]";
+  c.examples = {"crossid inertia data/ground/trifilar.yaml -p quad.yaml"};
   c.description =
       "The rig file is described in docs/ground.md. Writes vehicle.inertia and vehicle.inertia.std.";
   c.options = GroundOptions;
@@ -169,6 +170,7 @@ Command CgCommand() {
   c.name = "cg";
   c.summary = "the centre of gravity from suspension photos (least-squares plumb-line intersection)";
   c.usage = "crossid cg PHOTOS.yaml [-p VEHICLE] [--json]";
+  c.examples = {"crossid cg data/ground/cg_photos.yaml -p quad.yaml"};
   c.description = "The photo file is described in docs/ground.md; with -p, writes vehicle.cg.";
   c.options = GroundOptions;
   c.run = RunCg;
@@ -182,6 +184,7 @@ Command StaticCommand() {
   c.name = "static";
   c.summary = "K_f, K_v, K_omega (and tau_f from a step record) from thrust-stand data";
   c.usage = "crossid identify static STAND.csv [STEP.csv] -p VEHICLE [--json]";
+  c.examples = {"crossid identify static data/ground/thrust_stand.csv -p quad.yaml"};
   c.description =
       "STAND.csv: a header naming input, thrust (N), optionally rpm or omega, current, voltage; several "
       "sweeps\n"

@@ -60,6 +60,7 @@ Command TrimCommand() {
   c.name = "trim";
   c.summary = "hover trims (Table 3.4) from a steady hover window; writes the trim section";
   c.usage = "crossid identify trim LOG --range T0:T1 -p VEHICLE [--max-rate R] [--max-input-std S] [--json]";
+  c.examples = {"crossid identify trim data/flights/trim_hover.log --range 5:25 -p quad.yaml"};
   c.description =
       "Averages every input and state of Table 3.4 over the window and merges them into the\n"
       "vehicle file's trim section (inputs, attitude, rates, velocity, acceleration, motors, std,\n"
@@ -495,12 +496,15 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
 }
 
 FitJob GyroJob(const po::variables_map& vm) {
-  if (!vm.count("mode")) throw UsageError("give the gyro mode: --mode hover|cruise");
+  if (!vm.count("mode"))
+    throw UsageError("give the gyro mode: --mode rate|attitude (the thesis's cruise|hover)");
   if (!vm.count("axis")) throw UsageError("give the axis: --axis roll|pitch|yaw");
   const std::string mode_text = vm["mode"].as<std::string>(), axis_text = vm["axis"].as<std::string>();
   const std::optional<GyroMode> mode = ParseGyroMode(mode_text);
   const std::optional<Axis> axis = ParseAxis(axis_text);
-  if (!mode) throw UsageError(fmt::format("--mode must be hover or cruise, found \"{}\"", mode_text));
+  if (!mode)
+    throw UsageError(
+        fmt::format("--mode must be rate (cruise) or attitude (hover), found \"{}\"", mode_text));
   if (!axis) throw UsageError(fmt::format("--axis must be roll, pitch or yaw, found \"{}\"", axis_text));
   FitJob job;
   job.spec = SpecOf(GyroModel(*mode, *axis), vm.count("tie-poles") > 0);
@@ -583,6 +587,9 @@ Command ProcessCommand() {
       "crossid identify process LOG... --input CH --output CH --structure "
       "P1|P1D|P2|P2D|P3D|P1DI|P2DI|P2DZ|P2DU "
       "[--name NAME] -p VEHICLE [options]";
+  c.examples = {"crossid identify process flight.log --input ua --output p --structure P1D -p quad.yaml",
+                "crossid identify process flight3.log --input ctl_roll --output p --structure P0DI "
+                "--closed-loop --name roll -p quad.yaml"};
   c.description =
       "P1  K / (1 + Tp1 s)            P2  K / ((1 + Tp1 s)(1 + Tp2 s))    P3  three real poles\n"
       "I   an integrator: K / s ...   Z   a zero (1 + Tz s) (P2)          U   K / (1 + 2 Zeta Tw s + (Tw "
@@ -610,18 +617,25 @@ Command GyroCommand() {
   Command c;
   c.name = "gyro";
   c.summary =
-      "gyro-in-the-loop attitude models: hover (angle, 2nd order + delay) or cruise (rate, 1st order)";
-  c.usage = "crossid identify gyro --mode hover|cruise --axis roll|pitch|yaw LOG... -p VEHICLE [options]";
+      "gyro-in-the-loop models: attitude (hover: angle, 2nd order + delay) or rate (cruise: 1st order)";
+  c.usage = "crossid identify gyro --mode rate|attitude --axis roll|pitch|yaw LOG... -p VEHICLE [options]";
+  c.examples = {
+      "crossid identify gyro --mode rate --axis roll --delay flight.log -p quad.yaml",
+      "crossid identify gyro --mode rate --axis roll --delay --input setpoint flight3.log -p quad.yaml",
+      "crossid identify gyro --mode attitude --axis pitch --tie-poles hover_pitch_est.log -p quad.yaml"};
   c.description =
       "hover, roll / pitch: angle = K / ((1 + tau1 s)(1 + tau2 s)) e^(-delay s) u (eqs. 3.24, 3.25),\n"
       "  with the delay estimated (--tie-poles for tau1 = tau2, --no-delay to drop it);\n"
       "hover, yaw and cruise, all axes: rate = K / (1 + tau s) u (eqs. 3.26-3.29), --delay to estimate one.\n"
       "Inputs ua / ue / ur, outputs phi / theta / r (hover) or p / q / r (cruise). Several LOGs are\n"
-      "separate experiments fitted together, each with its own offset and initial state.";
+      "separate experiments fitted together, each with its own offset and initial state.\n"
+      "--mode rate is the thesis's cruise mode, --mode attitude its hover mode (either name works).";
   c.options = [] {
     po::options_description d = FitOptionsDescription();
-    d.add_options()("mode", po::value<std::string>(), "hover or cruise")("axis", po::value<std::string>(),
-                                                                         "roll, pitch or yaw")(
+    d.add_options()(
+        "mode", po::value<std::string>(),
+        "rate (the gyro holds a rate: the thesis's cruise) or attitude (it holds an angle: hover)")(
+        "axis", po::value<std::string>(), "roll, pitch or yaw")(
         "tie-poles", "hover roll / pitch: one time constant for both poles (tau1 = tau2, as Table 3.7)")(
         "delay", "first-order models: estimate a delay too")("no-delay", "hover roll / pitch: no delay")(
         "input", po::value<std::string>(),
@@ -639,6 +653,7 @@ Command ThrustCommand() {
   c.name = "thrust";
   c.summary = "rotor thrust K_f, tau_f from throttle perturbation flights (eqs. 3.19, 3.22)";
   c.usage = "crossid identify thrust LOG... -p VEHICLE [options]";
+  c.examples = {"crossid identify thrust data/flights/throttle_est.log -p quad.yaml"};
   c.description =
       "Input: the sum of the motor inputs m1 + m2 + m3 + m4; output: the total thrust from the body z\n"
       "acceleration, attitude and mass, sum f = m (g cos theta cos phi - acz). Model: sum f = K_f / (1 +\n"
@@ -661,6 +676,7 @@ Command YawCommand() {
   c.name = "yaw";
   c.summary = "reactive torque coefficient d from rudder perturbation flights (eq. 3.23)";
   c.usage = "crossid identify yaw LOG... -p VEHICLE [options]";
+  c.examples = {"crossid identify yaw data/flights/rudder_est.log -p quad.yaml"};
   c.description =
       "dr/dt = (Jxx - Jyy)/Jzz p q + (d / Jzz) Omega, Omega = K_v / (1 + tau_f s) (m1 - m2 + m3 - m4 - b).\n"
       "Jxx, Jyy, Jzz, K_v and tau_f come from the vehicle file; d is the unknown, and the offset b of the\n"
@@ -679,6 +695,8 @@ Command IdentifyCommand() {
   c.name = "identify";
   c.summary = "identify a model from logs and write it into the vehicle file";
   c.usage = "crossid identify MODEL LOG... -p VEHICLE [options]";
+  c.examples = {"crossid identify gyro --mode rate --axis roll --delay flight.log -p quad.yaml",
+                "crossid identify thrust throttle_est.log -p quad.yaml"};
   c.description =
       "Each model writes its own section of the vehicle file (merged, atomically), only when it succeeds.";
   c.subcommands = {TrimCommand(), ThrustCommand(),  YawCommand(),

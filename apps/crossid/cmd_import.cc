@@ -79,6 +79,8 @@ Command ImportCommand() {
   c.usage =
       "crossid import FILE... -o LOG [--profile auto|px4|betaflight] [--rate HZ] [--instance TOPIC:N]... "
       "[--systemid N] [--log N]";
+  c.examples = {"crossid import log1.ulg -o flight.log", "crossid import btfl_001.bbl --log 3 -o flight3.log",
+                "crossid import sweep.bin --systemid 1 -o sweep.log"};
   c.description =
       "Topics and fields map onto crossid channels in SI units, resampled onto one uniform time base by\n"
       "explicit linear interpolation (NaN outside a topic's span): body rates p q r, rate setpoints sp_p\n"

@@ -334,6 +334,8 @@ Command InfoCommand() {
   c.name = "info";
   c.summary = "show what a log holds: channels, rate, duration, gaps, ranges, metadata";
   c.usage = "crossid info LOG... [--json] [--skip-bad-lines] [--spectrum CHANNEL [--nperseg N]]";
+  c.examples = {"crossid info flight.log", "crossid info btfl_001.bbl",
+                "crossid info flight.log --spectrum p --json"};
   c.description =
       "Reads each LOG (crossid text log) and prints its sample count, duration, nominal and\n"
       "measured rate, timing gaps and jitter (reported, never resampled), metadata, and per\n"

@@ -368,6 +368,8 @@ Command MarginsCommand() {
       "       crossid margins LOG... --reference CH --output CH [-p VEHICLE --loop L]\n"
       "                       [--range T0:T1] [--window N] [--fmax HZ] [--min-coherence G] [--json] [--plot "
       "DIR]";
+  c.examples = {"crossid margins -p quad.yaml",
+                "crossid margins -p quad.yaml --loop pitch --gains tuned --plot margins-fig"};
   c.description =
       "With -p alone: the broken-loop response of each loop of the chapter-4 autopilot (the vehicle file's "
       "PID,\n"

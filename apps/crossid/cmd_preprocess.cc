@@ -90,6 +90,8 @@ Command PreprocessCommand() {
   c.usage =
       "crossid preprocess LOG -o OUT [--range T0:T1 | --segment N --channel NAME] [--resample HZ]\n"
       "                          [--lowpass HZ] [--order N] [--detrend none|mean|linear|trim] [--params P]";
+  c.examples = {"crossid preprocess flight.log -o cut.log --range 10:70",
+                "crossid preprocess flight.log -o slow.log --resample 100"};
   c.description =
       "Stages run in this order: range cut, resampling (only when asked), Butterworth low-pass\n"
       "applied forward and backward (scipy.signal.filtfilt; no phase lag, the same filter on\n"

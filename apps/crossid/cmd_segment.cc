@@ -141,6 +141,7 @@ Command SegmentCommand() {
   c.usage =
       "crossid segment LOG --channel NAME [--json] [--split DIR] [--threshold X] [--min-duration S]\n"
       "       crossid segment LOG.bin --systemid [--json]";
+  c.examples = {"crossid segment flight.log --channel ua", "crossid segment sweep.bin --systemid"};
   c.description =
       "A segment is a stretch where the moving RMS of the input about its hover level stays above\n"
       "a threshold (automatic: 4 x the hover noise, or a quarter of the strongest excitation),\n"

@@ -165,6 +165,7 @@ Command RecordCommand() {
   c.name = "record";
   c.summary = "read the INS packet stream from a serial port into a crossid log (SIGINT ends it cleanly)";
   c.usage = "crossid record --port DEV -o LOG [--baud B] [--duration S] [-p VEHICLE]";
+  c.examples = {"crossid record --port /dev/ttyUSB0 -o flight.log --duration 120"};
   c.description =
       "The packet is docs/ins-packet.md. The log is written and flushed packet by packet; at the end one\n"
       "line of statistics goes to stderr: packets, CRC failures, foreign packets, resyncs, gaps.";
@@ -182,6 +183,7 @@ Command ReplayCommand() {
   c.name = "replay";
   c.summary = "send a log as an INS packet stream (an INS emulator for bench and HIL tests)";
   c.usage = "crossid replay LOG --port DEV [--rate HZ] [--baud B] [--duration S] [-p VEHICLE]";
+  c.examples = {"crossid replay flight.log --port /dev/ttyUSB1 -p quad.yaml"};
   c.options = [] {
     po::options_description d = PortOptions();
     d.add_options()("rate", po::value<double>(), "packets per second (default: the log's rate)");

@@ -200,6 +200,9 @@ Command SimulateCommand() {
       "thesis|tuned]\n"
       "       crossid simulate -p VEHICLE --process NAME --like LOG -o OUT [--setpoint CH] [--injection CH] "
       "[--range T0:T1]";
+  c.examples = {
+      "crossid simulate -p quad.yaml --scenario position-hold -o hold.log --duration 30",
+      "crossid simulate -p quad.yaml --scenario attitude-sweep --loop roll -o sweep.log --gains tuned"};
   c.description =
       "Scenarios: trim-hover, chirp-roll, chirp-pitch, chirp-yaw, chirp-throttle (a pilot flies three "
       "sweeps\n"

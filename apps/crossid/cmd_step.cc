@@ -185,6 +185,8 @@ Command StepCommand() {
   c.usage =
       "crossid step LOG --input CH --output CH [--range T0:T1] [--window S] [--length S] [--overlap F] "
       "[--regularisation L] [--max-taps N] [--json] [--csv FILE] [--plot DIR]";
+  c.examples = {"crossid step flight3.log --input sp_p --output p",
+                "crossid step flight3.log --input sp_q --output q --range 10:80 --json"};
   c.description =
       "The record is cut into --window s windows (2, --overlap 0.5); in each the impulse response of "
       "--length s\n"

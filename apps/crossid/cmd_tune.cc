@@ -375,6 +375,10 @@ Command TuneCommand() {
       "       crossid tune -p VEHICLE --loop rate --process NAME --like LOG [--setpoint CH] [--rate-noise R] "
       "[targets]\n"
       "       crossid tune -p VEHICLE --export betaflight|ardupilot|px4 -o FILE";
+  c.examples = {"crossid tune -p quad.yaml --dry-run",
+                "crossid tune -p quad.yaml --loop all --report tune-report",
+                "crossid tune -p quad.yaml --loop rate --process roll --like flight3.log",
+                "crossid tune -p quad.yaml --export betaflight -o roll.txt"};
   c.description =
       "Designs the PID gains of chapter 4's loops (roll, pitch, heading: 4.21-4.23; position x, y: 4.28, "
       "4.29, around\n"

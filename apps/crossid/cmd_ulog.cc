@@ -86,6 +86,7 @@ Command UlogCommand() {
   c.name = "ulog";
   c.summary = "a PX4 ULog file's topics (info without --csv; CSV files as pyulog's ulog2csv writes them)";
   c.usage = "crossid ulog FILE [--topic NAME] [--csv DIR]";
+  c.examples = {"crossid ulog log1.ulg", "crossid ulog log1.ulg --topic vehicle_angular_velocity --csv csv/"};
   c.description =
       "With --csv, every topic (or --topic NAME) with data becomes DIR/<log>_<topic>_<multi_id>.csv: a "
       "timestamp\n"

@@ -72,11 +72,13 @@ int RunValidate(const po::variables_map& vm) {
   }
   const ValidationReport rep = Validate(vf, logs, o);
   std::optional<ReportResult> rr;
-  if (vm.count("report")) {
+  const auto write_report = [&] {
+    if (!vm.count("report")) return;
     rr = WriteValidationReport(vm["report"].as<std::string>(), vpath, rep, vf);
     if (!rr->plotted) Warn("validate", rr->message);
-  }
+  };
   if (vm.count("json")) {
+    write_report();  // the JSON names it
     nlohmann::json j;
     j["vehicle"] = vpath;
     j["pass"] = rep.pass;
@@ -156,6 +158,9 @@ int RunValidate(const po::variables_map& vm) {
     for (const auto& n : rep.notes) std::cout << "note: " << n << "\n";
     if (o.holdout > 0)
       std::cout << "* parameters fitted on the first part of the log, validated on the rest\n";
+    // The verdict is out before the report is written (it is what a user waits for).
+    std::cout.flush();
+    write_report();
     if (rr) std::cout << "report: " << rr->index << "\n";
   }
   if (!rep.pass) {
@@ -183,6 +188,9 @@ Command ValidateCommand() {
       "[--max-error X]\n"
       "                 [--strict] [--confidence C] [--max-model-error PCT] [--max-std PCT]\n"
       "                 [--holdout FRACTION] [--range T0:T1] [--lowpass HZ]";
+  c.examples = {"crossid validate -p quad.yaml flight2.log --report report",
+                "crossid validate -p quad.yaml --model gyro-cruise-roll --input setpoint flight2.log --range "
+                "0:88 --no-full-model"};
   c.description =
       "For each log, the models its perturbed input and gyro mode call for (or --model: thrust, yaw,\n"
       "gyro-hover-roll, ..., gyro-cruise-yaw, or process.NAME as identify process wrote it) are simulated\n"

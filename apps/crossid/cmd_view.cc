@@ -75,16 +75,15 @@ Command ViewCommand() {
   c.name = "view";
   c.summary = "a log's channels over time and their spectra, in an interactive page";
   c.usage = "crossid view LOG [CHANNEL...] [-o DIR] [--range T0:T1] [--max-channels N] [--log N]";
+  c.examples = {"crossid view data/flights/cruise_roll_val.log p ua -o roll-view",
+                "crossid view btfl_001.bbl --log 3 p q sp_p m1 --range 10:20"};
   c.description =
       "Writes DIR/index.html (default: LOGSTEM-view/): the log's channels over time, grouped by unit, "
       "their power spectra, each channel's unit, range and spread, and the log's metadata (what an "
       "import kept of the firmware's settings). Zoom by dragging or Ctrl+wheel, Shift+drag to pan, "
       "double-click to see all; the time panels move together. LOG is a crossid log or any file crossid "
       "imports (ULog, DataFlash .bin, Betaflight .bbl, ulog2csv and blackbox_decode CSVs). Without "
-      "CHANNELS, the first --max-channels (16) of the log.\n\n"
-      "Examples:\n"
-      "  crossid view data/flights/cruise_roll_val.log p ua -o roll-view\n"
-      "  crossid view btfl_001.bbl --log 3 gyro_p sp_p --range 10:20";
+      "CHANNELS, the first --max-channels (16) of the log.";
   c.options = [] {
     po::options_description d("options");
     d.add_options()("output,o", po::value<std::string>(), "the page's folder (default LOGSTEM-view)")(

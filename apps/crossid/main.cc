@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "cli.h"
+#include "cli_docs.h"
 #include "common/error.h"
 #include "common/run_info.h"
 #include "common/suggest.h"
@@ -20,7 +21,7 @@ using crossid::cli::FindCommand;
 void PrintMainHelp(std::ostream& out) {
   out << "usage: crossid COMMAND [ARGS...]\n"
          "       crossid help COMMAND | crossid COMMAND --help\n"
-         "       crossid --version\n\n"
+         "       crossid --version | --man | --completion bash|zsh\n\n"
          "System identification of a cross-style quadrotor, from flight logs to a vehicle file.\n\n"
          "commands:\n";
   for (const auto& c : Commands()) out << fmt::format("  {:<12} {}\n", c.name, c.summary);
@@ -48,6 +49,23 @@ int main(int argc, char** argv) {
   }
   if (first == "--version" || first == "version") {
     std::cout << "crossid " << CROSSID_VERSION << "\n";
+    return 0;
+  }
+  // Generated from the command table (cmake --install installs them: share/man/man1/crossid.1 and
+  // the bash and zsh completions).
+  if (first == "--man") {
+    std::cout << crossid::cli::ManPage(CROSSID_VERSION);
+    return 0;
+  }
+  if (first == "--completion") {
+    const std::string shell = args.size() > 1 ? args[1] : "";
+    if (shell == "bash") {
+      std::cout << crossid::cli::BashCompletion();
+    } else if (shell == "zsh") {
+      std::cout << crossid::cli::ZshCompletion();
+    } else {
+      return Usage("--completion takes bash or zsh");
+    }
     return 0;
   }
   if (first == "help") {
@@ -99,6 +117,7 @@ int main(int argc, char** argv) {
     cmd = sub;
     args.erase(args.begin());
   }
+  crossid::cli::SetJsonSchema(name);
   try {
     boost::program_options::variables_map vm;
     if (!crossid::cli::ParseCommandLine(*cmd, args, &vm)) return 0;

@@ -70,6 +70,10 @@ std::optional<GyroMode> ParseGyroMode(const std::string& name) {
   for (GyroMode m : {GyroMode::kHover, GyroMode::kCruise}) {
     if (name == Name(m)) return m;
   }
+  // The plain names (issue 31): the gyro holding an attitude (the thesis's hover mode, an angle
+  // out) or a rate (its cruise mode).
+  if (name == "attitude") return GyroMode::kHover;
+  if (name == "rate") return GyroMode::kCruise;
   return std::nullopt;
 }
 

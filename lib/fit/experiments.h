@@ -44,7 +44,8 @@ IdentifiedModel ParseModelName(const std::string& name);
 /// The gyro model of a mode and axis.
 IdentifiedModel GyroModel(GyroMode mode, Axis axis);
 
-/// "hover" / "cruise" and "roll" / "pitch" / "yaw" (as Name() writes them); nothing for another word.
+/// "hover" / "cruise" (as Name() writes them, or by their plain names "attitude" / "rate": the gyro
+/// holds an attitude or a rate) and "roll" / "pitch" / "yaw"; nothing for another word.
 std::optional<GyroMode> ParseGyroMode(const std::string& name);
 std::optional<Axis> ParseAxis(const std::string& name);
 
