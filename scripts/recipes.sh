@@ -43,11 +43,11 @@ if [ -f "$bbl" ]; then
   run 0 "written to quad.yaml: gyro.cruise.pitch_rate" \
     "$CROSSID" identify gyro --mode rate --axis pitch --delay --input setpoint flight3.log -p quad.yaml
   # Log 2 ends in a crash: validated up to it (the refusal names the range). The thesis's 1 rad/s
-  # error limit is its own vehicle's; a racing quad's flips need a wider one.
+  # error limit is its own vehicle's: this quad's is half the output's range (the default).
   run 3 "not one regime" "$CROSSID" validate -p quad.yaml --model gyro-cruise-roll --input setpoint flight2.log \
     --no-full-model
   run 0 "passes" "$CROSSID" validate -p quad.yaml --model gyro-cruise-roll --model gyro-cruise-pitch \
-    --input setpoint flight2.log --range 0:88 --no-full-model --max-error 5
+    --input setpoint flight2.log --range 0:88 --no-full-model
   run 0 "final value" "$CROSSID" step flight3.log --input sp_p --output p
   run 0 "within +-2.51 (the logged rounding)" "$CROSSID" controller "$bbl" --log 3
   run 0 "written to quad.yaml: process.roll" "$CROSSID" identify process flight3.log --input ctl_roll --output p \

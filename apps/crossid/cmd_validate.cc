@@ -62,6 +62,7 @@ int RunValidate(const po::variables_map& vm) {
   }
   const std::string vpath = vm["params"].as<std::string>();
   const VehicleFile vf = VehicleFile::Load(vpath);
+  LimitsFromVehicle(vf, &o);  // the vehicle's own error limits (the thesis's for its vehicle)
   for (const std::string& name : processes) o.processes.push_back(ProcessSpec(vf, name));
   std::vector<Dataset> logs;
   for (const auto& p : vm["log"].as<std::vector<std::string>>()) {
@@ -92,7 +93,8 @@ int RunValidate(const po::variables_map& vm) {
                           {"fit", m.fit},
                           {"rmse", m.rmse},
                           {"max_error", m.max_error},
-                          {"limit", m.limit},
+                          {"limit", JsonNumber(m.limit)},
+                          {"limit_source", m.limit_source},
                           {"unit", m.unit},
                           {"pass", m.pass},
                           {"reasons", m.reasons},
@@ -156,6 +158,7 @@ int RunValidate(const po::variables_map& vm) {
                                f.pass ? "passes" : "falls short", worst);
     }
     for (const auto& n : rep.notes) std::cout << "note: " << n << "\n";
+    if (!rep.models.empty() && !o.max_error) std::cout << "limits: " << o.limit_source << "\n";
     if (o.holdout > 0)
       std::cout << "* parameters fitted on the first part of the log, validated on the rest\n";
     // The verdict is out before the report is written (it is what a user waits for).

@@ -288,6 +288,7 @@ void WriteVerdict(ReportPage& page, const std::string& vehicle_path, const Valid
                       "per channel", "per channel", "-", "-", Verdict(f.pass, f.reasons)});
   }
   page.Table(t);
+  if (!rep.models.empty()) page.Text("Error limits: " + rep.models.front().limit_source + ".");
   for (const auto& n : rep.notes) page.Text(n);
 }
 

@@ -1,6 +1,7 @@
 #include "validate/validate.h"
 
 #include <fmt/format.h>
+#include <yaml-cpp/yaml.h>
 
 #include <algorithm>
 #include <cmath>
@@ -17,6 +18,66 @@
 #include "flight/simulator.h"
 
 namespace crossid {
+namespace {
+
+// Largest minus smallest finite sample (0 for none).
+double RangeOf(const std::vector<double>& y) {
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (double v : y) {
+    if (!std::isfinite(v)) continue;
+    lo = std::min(lo, v);
+    hi = std::max(hi, v);
+  }
+  return hi >= lo ? hi - lo : 0;
+}
+
+}  // namespace
+
+bool IsThesisVehicle(const VehicleFile& v) {
+  const YAML::Node veh = v.root["vehicle"];
+  if (!veh || !veh.IsMap() || !veh["mass"] || !veh["arm_length"]) return false;
+  try {
+    const double m = veh["mass"].as<double>(), l = veh["arm_length"].as<double>();
+    return std::abs(m - 1.37) <= 0.01 * 1.37 && std::abs(l - 0.325) <= 0.01 * 0.325;
+  } catch (const YAML::Exception&) {
+    return false;
+  }
+}
+
+void LimitsFromVehicle(const VehicleFile& v, ValidateOptions* o) {
+  const YAML::Node lim = v.root["validation"] ? v.root["validation"]["limits"] : YAML::Node();
+  if (lim && lim.IsMap()) {
+    const auto number = [&](const char* key) -> std::optional<double> {
+      if (!lim[key]) return std::nullopt;
+      double x = 0;
+      try {
+        x = lim[key].as<double>();
+      } catch (const YAML::Exception&) {
+        x = -1;
+      }
+      if (!(x > 0) || !std::isfinite(x))
+        throw Error(v.path, fmt::format("validation.limits.{} must be a positive number", key));
+      return x;
+    };
+    if (const auto r = number("relative")) o->relative_limit = *r;
+    if (const auto r = number("rate")) o->rate_limit = *r;
+    if (const auto r = number("accel")) o->accel_limit = *r;
+    if (const auto r = number("angle")) o->angle_limit = *r;
+    o->limit_source = "the vehicle file's validation.limits";
+    return;
+  }
+  if (IsThesisVehicle(v)) {
+    o->limit_source = "the thesis's section 3.5, for its vehicle";
+    return;
+  }
+  o->relative_limit = kDefaultRelativeLimit;
+  o->limit_source = fmt::format(
+      "{:g} % of the output's range: the default for a vehicle other than the thesis's; set "
+      "validation.limits "
+      "in the vehicle file",
+      100 * kDefaultRelativeLimit);
+}
+
 namespace {
 
 // The 5-95 % spread: the two order statistics alone (a sort of a 10-minute log took a tenth of
@@ -376,9 +437,11 @@ ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, const M
   mv.min_fit = o.min_fit;
   mv.limit = o.max_error                       ? *o.max_error
              : id == IdentifiedModel::kProcess ? std::numeric_limits<double>::infinity()
+             : o.relative_limit                ? *o.relative_limit * RangeOf(e.y)
              : mv.unit == "N"                  ? o.accel_limit * eo.mass
              : mv.unit == "rad"                ? o.angle_limit
                                                : o.rate_limit;
+  mv.limit_source = o.max_error ? std::string("--max-error") : o.limit_source;
   ResidualTestOptions ro;
   ro.lags = o.lags;
   ro.confidence = o.confidence;
@@ -393,8 +456,8 @@ ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, const M
   // at the stated confidence (a model that misses the input's effect by more than the bar), the
   // parameters determined; the user's fit bar and, with --strict, whiteness, when asked for.
   if (mv.max_error > mv.limit) {
-    mv.reasons.push_back(fmt::format("the error reaches {:.3g} {}, beyond the limit of {:.3g} {}",
-                                     mv.max_error, mv.unit, mv.limit, mv.unit));
+    mv.reasons.push_back(fmt::format("the error reaches {:.3g} {}, beyond the limit of {:.3g} {} ({})",
+                                     mv.max_error, mv.unit, mv.limit, mv.unit, mv.limit_source));
     mv.decided_by.push_back("limit");
   }
   if (!ra.independent) {
@@ -492,7 +555,9 @@ bool CheckFullModel(const VehicleFile& vf, const Dataset& log, const ValidateOpt
       sq += (m[k] - p[k]) * (m[k] - p[k]);
       mx = std::max(mx, std::abs(m[k] - p[k]));
     }
-    const double lim = c < 3 ? o.rate_limit : o.accel_limit;
+    const double lim = o.relative_limit ? *o.relative_limit * RangeOf(m)
+                       : c < 3          ? o.rate_limit
+                                        : o.accel_limit;
     fc->rmse.push_back(std::sqrt(sq / static_cast<double>(m.size())));
     fc->max_error.push_back(mx);
     fc->limit.push_back(lim);

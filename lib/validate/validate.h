@@ -23,6 +23,7 @@ struct ModelValidation {
   ProcessModel estimate_std;  ///< its parameters' standard deviations (NaN unknown)
   double fit = 0, rmse = 0, max_error = 0;
   double limit = 0;               ///< the error limit in the output's unit
+  std::string limit_source;       ///< where it comes from (ValidateOptions::limit_source, or --max-error)
   std::optional<double> min_fit;  ///< the user's bar, when given
   std::string unit;               ///< of the output
   std::string input_name, output_name;
@@ -67,8 +68,13 @@ struct ValidateOptions {
   double rate_limit = 1.0;          ///< rad/s (section 3.5)
   double accel_limit = 5.0;         ///< m/s^2 (section 3.5); the thrust model's limit is m times it
   double angle_limit = 5.0 * std::numbers::pi / 180.0;  ///< rad: "a few degrees" (section 3.3.2.6)
-  bool strict = false;                                  ///< the whiteness test counts toward the verdict too
-  double holdout = 0;  ///< fit on the first 1 - holdout of each log, validate on the rest
+  /// When set (and no max_error): each model's limit is this fraction of its output's range (largest
+  /// minus smallest sample of the window), each full-model channel's of its measured range, instead of
+  /// the absolute limits above (LimitsFromVehicle: a vehicle other than the thesis's).
+  std::optional<double> relative_limit;
+  std::string limit_source = "the thesis's section 3.5";  ///< where the limits come from, for the reasons
+  bool strict = false;  ///< the whiteness test counts toward the verdict too
+  double holdout = 0;   ///< fit on the first 1 - holdout of each log, validate on the rest
   int lags = 25;
   double lowpass_hz = 0;
   bool full_model = true;
@@ -82,6 +88,21 @@ struct ValidateOptions {
   /// (sp_p, sp_q, sp_r: imported PX4 / Betaflight logs), or a channel name.
   std::string input;
 };
+
+/// The thesis's vehicle: its mass (1.37 kg) and arm length (0.325 m) within 1 % (Table 3.2).
+bool IsThesisVehicle(const VehicleFile& v);
+
+/// The fraction of an output's range a vehicle other than the thesis's is allowed as its largest error
+/// when its file sets no limits: half (the thesis's own 1 rad/s is more than its cruise roll's whole
+/// range; the verdict rests on the residual tests, the limit catches a model that is plainly off).
+inline constexpr double kDefaultRelativeLimit = 0.5;
+
+/// The error limits `crossid validate` judges `v`'s models by: the file's `validation.limits` (`rate`
+/// rad/s, `accel` m/s^2, `angle` rad, or `relative`, a fraction of each output's range; each a positive
+/// number), else the thesis's section 3.5 for the thesis's vehicle, else kDefaultRelativeLimit of each
+/// output's range (the thesis's 1 rad/s judged every vehicle: a racing quad's 12 rad/s flip failed a
+/// 94.7 % fit). Throws crossid::Error naming the file and key for a limit that is not a positive number.
+void LimitsFromVehicle(const VehicleFile& v, ValidateOptions* o);
 
 struct ValidationReport {
   std::vector<ModelValidation> models;

@@ -404,3 +404,68 @@ TEST(Report, ModelBodeIsTheTransferFunction) {
 
 }  // namespace
 }  // namespace crossid
+
+namespace crossid {
+namespace {
+
+// The error limits a vehicle is judged by (issue 31): its file's, the thesis's for its vehicle, else a
+// quarter of each output's range.
+TEST(ValidateLimits, ComeFromTheVehicleFileTheThesisOrTheOutputsRange) {
+  ValidateOptions o;
+  LimitsFromVehicle(Thesis(), &o);
+  EXPECT_TRUE(IsThesisVehicle(Thesis()));
+  EXPECT_FALSE(o.relative_limit);
+  EXPECT_EQ(o.rate_limit, 1.0);
+  const VehicleFile racer =
+      VehicleFile::Parse("format: crossid-params/1\nvehicle: {mass: 0.65, arm_length: 0.11}\n", "racer.yaml");
+  EXPECT_FALSE(IsThesisVehicle(racer));
+  ValidateOptions r;
+  LimitsFromVehicle(racer, &r);
+  ASSERT_TRUE(r.relative_limit);
+  EXPECT_EQ(*r.relative_limit, kDefaultRelativeLimit);
+  const VehicleFile set = VehicleFile::Parse(
+      "format: crossid-params/1\nvehicle: {mass: 1.37, arm_length: 0.325}\nvalidation: {limits: {rate: 3, "
+      "angle: 0.2}}\n",
+      "set.yaml");
+  ValidateOptions s;
+  LimitsFromVehicle(set, &s);
+  EXPECT_EQ(s.rate_limit, 3);
+  EXPECT_EQ(s.angle_limit, 0.2);
+  EXPECT_EQ(s.accel_limit, 5);
+  EXPECT_FALSE(s.relative_limit);
+  EXPECT_EQ(s.limit_source, "the vehicle file's validation.limits");
+  for (const char* bad : {"{rate: -1}", "{rate: abc}", "{relative: 0}", "{angle: .nan}"}) {
+    ValidateOptions x;
+    try {  // (the file's reader refuses a non-finite number itself)
+      const VehicleFile b = VehicleFile::Parse(
+          std::string("format: crossid-params/1\nvalidation: {limits: ") + bad + "}\n", "bad.yaml");
+      LimitsFromVehicle(b, &x);
+      ADD_FAILURE() << bad;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("bad.yaml: validation.limits."), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(ValidateLimits, ARelativeLimitIsAShareOfTheOutputsRange) {
+  ValidateOptions o;
+  o.full_model = false;
+  o.models = {IdentifiedModel::kGyroCruiseRoll};
+  o.relative_limit = 0.25;
+  o.limit_source = "a quarter";
+  const ValidationReport r = Validate(Thesis(), {Flight("cruise_roll_val.log")}, o);
+  ASSERT_EQ(r.models.size(), 1u);
+  const ModelValidation& m = r.models[0];
+  const double range = *std::max_element(m.y.begin(), m.y.end()) - *std::min_element(m.y.begin(), m.y.end());
+  EXPECT_NEAR(m.limit, 0.25 * range, 1e-12);
+  EXPECT_EQ(m.limit_source, "a quarter");
+  // A limit below the largest error is a reason that names where it came from.
+  o.relative_limit = 0.25 * m.max_error / range;
+  const ValidationReport tight = Validate(Thesis(), {Flight("cruise_roll_val.log")}, o);
+  ASSERT_FALSE(tight.models[0].pass);
+  EXPECT_NE(tight.models[0].reasons.front().find("(a quarter)"), std::string::npos)
+      << tight.models[0].reasons.front();
+}
+
+}  // namespace
+}  // namespace crossid
