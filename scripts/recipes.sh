@@ -65,13 +65,12 @@ if [ -f "$sweep" ]; then
   echo "== ArduPilot SystemID: the roll plant from a mixer sweep, in both domains"
   run 0 "SID_AXIS 10 (mixer roll), 0.5 to 20 Hz" "$CROSSID" segment "$sweep" --systemid
   run 0 "at 400 Hz" "$CROSSID" import "$sweep" --systemid 1 -o sweep.log
-  # The mixer holds its input over each loop and the rate is sampled at the loop's end: zoh and a
-  # half-sample output shift (docs/import.md), without which the delay comes out 2.5 ms short.
-  run 0 "written to quad.yaml: process.roll" "$CROSSID" identify process sweep.log --input ctl_roll --output sid_p \
-    --structure P2D --intersample zoh --output-shift 0.0025 --name roll -p quad.yaml
+  # The mixer holds its input over each loop and the rate is sampled at the loop's end: the import
+  # records zoh and a one-loop output shift (docs/import.md), which identify uses unless told.
+  run 0 "fitted with --intersample zoh --output-shift 0.0025 as its import recorded" "$CROSSID" identify process \
+    sweep.log --input ctl_roll --output sid_p --structure P2D --name roll -p quad.yaml
   run 0 "written to quad.yaml: process.roll_freq" "$CROSSID" identify process sweep.log --input ctl_roll \
-    --output sid_p --structure P2D --intersample zoh --output-shift 0.0025 --domain frequency --name roll_freq \
-    -p quad.yaml
+    --output sid_p --structure P2D --domain frequency --name roll_freq -p quad.yaml
   run 0 "excited" "$CROSSID" frf sweep.log --input ctl_roll --output sid_p
   run 0 "passes" "$CROSSID" validate -p quad.yaml --model process.roll sweep.log --no-full-model
   run 0 "the gyro of the row before" "$CROSSID" controller "$sweep"

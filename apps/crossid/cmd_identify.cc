@@ -329,6 +329,33 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
   return refuse();
 }
 
+// What an import recorded that the data need (an ArduPilot log: the mixer's command held over each
+// loop, the gyro sampled a loop after its stamp): used unless --intersample or --output-shift says
+// otherwise, and said. The first log's; the logs of one fit come from one firmware.
+void ApplyImportConventions(const std::string& path, const Metadata& md, const po::variables_map& vm,
+                            ExperimentOptions* eo, ModelStructure* structure) {
+  std::vector<std::string> used;
+  if (const std::string* is = md.Find("intersample"); is && !vm.count("intersample") && *is == "zoh") {
+    structure->zero_order_hold = true;
+    used.emplace_back("--intersample zoh");
+  }
+  if (const std::string* os = md.Find("output_shift_s"); os && !vm.count("output-shift")) {
+    const std::optional<double> shift = ParseDouble(*os);
+    if (shift && std::isfinite(*shift) && *shift >= 0 && *shift <= 10) {
+      eo->output_shift_s = *shift;
+      used.push_back(fmt::format("--output-shift {}", *os));
+    }
+  }
+  if (used.empty() || vm.count("json")) return;  // (the JSON's own fields say what was fitted)
+  std::string what;
+  for (const auto& u : used) what += (what.empty() ? "" : " ") + u;
+  std::cout << fmt::format(
+      "note: {}: fitted with {} as its import recorded (the input held over each loop, the "
+      "output "
+      "sampled a loop after its stamp); give --intersample foh --output-shift 0 to fit without\n",
+      path, what);
+}
+
 int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_override = "") {
   if (!vm.count("log")) throw UsageError("give at least one LOG");
   if (!vm.count("params")) throw UsageError("give the vehicle file with -p VEHICLE");
@@ -424,6 +451,7 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   for (const auto& path : logs) {
     LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0, columns);
     CheckLowpassForLog(vm, in.data);
+    if (&path == &logs.front()) ApplyImportConventions(path, in.data.metadata(), vm, &eo, &job.structure);
     {
       std::vector<std::string> needed = ChannelsNeeded(job.spec, eo);
       if (!reference.empty()) needed.push_back(reference);

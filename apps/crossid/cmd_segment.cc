@@ -14,6 +14,23 @@
 namespace crossid::cli {
 namespace {
 
+// A path as one shell word (quoted when it holds anything but letters, digits and ./_-+:@%=,).
+std::string ShellWord(const std::string& p) {
+  if (!p.empty() &&
+      p.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789./_-+:@%=,") ==
+          std::string::npos)
+    return p;
+  std::string q(1, '\'');
+  for (char c : p) {
+    if (c == '\'')
+      q.append("'\\''");
+    else
+      q.push_back(c);
+  }
+  q.push_back('\'');
+  return q;
+}
+
 // crossid segment LOG.bin --systemid: the SystemID sweeps of an ArduPilot log.
 int RunSystemIdSweeps(const std::string& path, bool json) {
   const std::vector<SystemIdSweep> sweeps = SystemIdSweeps(path);
@@ -49,14 +66,19 @@ int RunSystemIdSweeps(const std::string& path, bool json) {
   for (const SystemIdSweep& w : sweeps) {
     std::cout << fmt::format(
         "  {:>2}  SID_AXIS {} ({}), {:g} to {:g} Hz, magnitude {:g}; chirp {:.3f}-{:.3f} s ({:.2f} s of a "
-        "declared "
-        "{:g} s, {} rows at {:.0f} Hz); SIDS at {:.3f} s, SIDD until {:.3f} s\n"
-        "      model: crossid import {} --systemid {} -o SWEEP.log; identify process SWEEP.log --input {} "
-        "--output "
-        "{} ...\n",
+        "declared {:g} s, {} rows at {:.0f} Hz); SIDS at {:.3f} s, SIDD until {:.3f} s\n",
         w.index, w.axis, w.axis_name, w.f_start_hz, w.f_stop_hz, w.magnitude, w.t0, w.t1, w.t1 - w.t0,
-        w.record_s, w.rows, w.rate_hz, w.declared_s, w.left_s, path, w.index, w.input,
-        w.output.empty() ? "?" : w.output);
+        w.record_s, w.rows, w.rate_hz, w.declared_s, w.left_s);
+    // Commands that work when pasted (issue 31): the import records the held mixer and the loop's
+    // sampling instant, which identify then uses; the structure is the axis's natural one.
+    const std::string log = fmt::format("sweep{}.log", w.index);
+    std::cout << fmt::format("      crossid import {} --systemid {} -o {}\n", ShellWord(path), w.index, log);
+    if (!w.output.empty()) {
+      const char* structure = w.axis >= 7 && w.axis <= 9 ? "P1D" : w.axis == 13 ? "P1D" : "P2D";
+      std::cout << fmt::format(
+          "      crossid identify process {} --input {} --output {} --structure {} -p vehicle.yaml\n", log,
+          w.input, w.output, structure);
+    }
   }
   return 0;
 }

@@ -945,6 +945,17 @@ void DescribeDataflashImport(const DataflashLog& log, double rate_hz, double t0,
         k.rfind("ATC_RAT_", 0) == 0 || k.rfind("ATC_ANG_", 0) == 0)
       d.metadata().Set("ap_" + k, FormatDouble(v));
   }
+  // What the data need to be fitted as they were made (issue 31): ArduPilot holds each loop's mixer
+  // command for the whole loop (a zero-order hold, not a line between samples) and logs the gyro sample
+  // that answers it one loop later than its stamp; `identify` takes both from here unless told otherwise
+  // (without them a SystemID sweep's delay came out 15 % off, printed as +- 0.8 %).
+  double loop_hz = sweep && sweep->rate_hz > 0 ? sweep->rate_hz : 0;
+  for (const auto& [k, v] : log.parameters) {  // the last value of the name, as the firmware's
+    if (k == "SCHED_LOOP_RATE" && !(sweep && sweep->rate_hz > 0)) loop_hz = v;
+  }
+  if (!(loop_hz > 0)) loop_hz = rate_hz;
+  d.metadata().Set("intersample", "zoh");
+  d.metadata().Set("output_shift_s", fmt::format("{:.6g}", 1 / loop_hz));
   std::string warn;
   for (const auto& w : log.warnings) warn += (warn.empty() ? "" : "; ") + w;
   for (const auto& n : notes) warn += (warn.empty() ? "" : "; ") + n;

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 #include <numbers>
 #include <random>
+#include <sstream>
 #include <string>
 
 #include "../unit/test_util.h"
@@ -876,6 +877,32 @@ TEST(CliStep, AnUnexcitedLogIsRefused) {
 // The SystemID workflow of docs/import.md through the command line: list the sweeps, cut one,
 // fit its plant as a process model into the vehicle file; bad structures, names and options are
 // usage errors, and a failed run leaves the vehicle file as it was.
+// segment's hint is commands that work when pasted (issue 31): run in a folder as printed, they import
+// the sweep and identify its plant, the delay within 2 % of the truth (the import's conventions used).
+TEST(CliSystemId, TheSegmentsHintWorksWhenPasted) {
+  const std::string bin = crossid::test::SharedDir() + "/data/ardupilot/synthetic_systemid_roll.bin";
+  if (!std::ifstream(bin).good()) GTEST_SKIP() << bin << " is absent (../shared not beside the repository)";
+  crossid::test::TempDir dir;
+  const CmdResult r = Crossid("segment " + bin + " --systemid");
+  ASSERT_EQ(r.status, 0) << r.err;
+  std::vector<std::string> commands;
+  std::istringstream in(r.out);
+  for (std::string l; std::getline(in, l);) {
+    if (l.rfind("      crossid ", 0) == 0) commands.push_back(l.substr(14));
+  }
+  ASSERT_EQ(commands.size(), 2u) << r.out;
+  // As printed, in the folder (the second with --json to read its delay).
+  const std::string run1 =
+      "cd '" + dir.File("") + "' && '" + CROSSID_EXE + "' " + commands[0] + " >/dev/null 2>&1";
+  ASSERT_EQ(std::system(run1.c_str()), 0) << commands[0];
+  const std::string run2 =
+      "cd '" + dir.File("") + "' && '" + CROSSID_EXE + "' " + commands[1] + " --json > out.json 2>err.txt";
+  ASSERT_EQ(std::system(run2.c_str()), 0)
+      << commands[1] << ": " << crossid::test::ReadText(dir.File("err.txt"));
+  const auto j = nlohmann::json::parse(crossid::test::ReadText(dir.File("out.json")));
+  EXPECT_NEAR(j["parameters"]["Td"]["value"].get<double>(), 0.0075, 0.02 * 0.0075);
+}
+
 TEST(CliSystemId, SweepsImportAndProcessModel) {
   const std::string bin = crossid::test::SharedDir() + "/data/ardupilot/synthetic_systemid_roll.bin";
   if (!std::ifstream(bin).good()) GTEST_SKIP() << bin << " is absent (../shared not beside the repository)";
@@ -944,6 +971,22 @@ TEST(CliSystemId, SweepsImportAndProcessModel) {
             std::string::npos)
       << written;
   EXPECT_NE(written.find("mass: 1.2"), std::string::npos);  // merged
+  // The import recorded the held mixer and the loop's sampling instant (issue 31): without being told,
+  // identify fits the same plant, and says why; told otherwise, it does as told.
+  EXPECT_NE(crossid::test::ReadText(sweep).find("# intersample: zoh\n# output_shift_s: 0.0025\n"),
+            std::string::npos);
+  r = Crossid(fit + " --structure P2D --dry-run");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("fitted with --intersample zoh --output-shift 0.0025 as its import recorded"),
+            std::string::npos)
+      << r.out;
+  r = Crossid(fit + " --structure P2D --dry-run --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NEAR(nlohmann::json::parse(r.out)["parameters"]["Td"]["value"].get<double>(), 0.0075, 0.00015);
+  r = Crossid(fit + " --structure P2D --intersample foh --output-shift 0 --dry-run --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_GT(std::abs(nlohmann::json::parse(r.out)["parameters"]["Td"]["value"].get<double>() - 0.0075),
+            0.0005);
   // In the frequency domain, the plant from the injected chirp as the reference and the held
   // input's own response (no half sample of the hold taken for delay): b, d, tau_m within a few
   // Cramer-Rao bounds, Td within one.
