@@ -84,7 +84,7 @@ if(NOT CROSSID_PARSERS_ONLY)
   add_executable(make_synthetic_log tools/make_synthetic_log.cc)
   target_link_libraries(make_synthetic_log PRIVATE crossid::log crossid::fit)
 
-  add_executable(crossid_cli_tests cli/cli_test.cc cli/tune_cli_test.cc cli/view_cli_test.cc cli/help_test.cc)
+  add_executable(crossid_cli_tests cli/cli_test.cc cli/tune_cli_test.cc cli/view_cli_test.cc cli/help_test.cc cli/checks_cli_test.cc)
   target_link_libraries(crossid_cli_tests PRIVATE crossid::log fmt::fmt GTest::gtest_main util pthread
     nlohmann_json::nlohmann_json)
   target_compile_definitions(crossid_cli_tests PRIVATE

@@ -11,6 +11,7 @@
 #include <typeinfo>
 
 #include "common/error.h"
+#include "common/numbers.h"
 #include "common/suggest.h"
 
 namespace crossid::cli {
@@ -173,6 +174,20 @@ void CheckFilterOptions(const po::variables_map& vm) {
     const int order = vm["order"].as<int>();
     if (order < 1 || order > 20) throw UsageError(fmt::format("--order must be 1..20, found {}", order));
   }
+}
+
+void WarnRangeBeyondLog(std::string_view command, const po::variables_map& vm, const Dataset& log) {
+  if (!vm.count("range") || log.size() < 2) return;
+  const auto [t0, t1] = RangeArgument(vm);
+  const double a = log.t().front(), b = log.t().back();
+  // Entirely outside, the cut itself refuses it (naming the log's span); partly outside, it is cut to
+  // the log, and said (it passed silently: issue 31).
+  // (Within a sample of the ends is the log: the ranges crossid suggests reach half a sample out.)
+  const double h = (b - a) / static_cast<double>(log.size() - 1);
+  if (t1 <= a || t0 >= b || (t0 >= a - h && t1 <= b + h)) return;
+  Warn(command, fmt::format("{}: --range {} reaches beyond the log ({}:{}): {}:{} used", log.source(),
+                            vm["range"].as<std::string>(), FormatDouble(a), FormatDouble(b),
+                            FormatDouble(std::max(t0, a)), FormatDouble(std::min(t1, b))));
 }
 
 void CheckLowpassForLog(const po::variables_map& vm, const Dataset& log) {

@@ -157,6 +157,9 @@ std::pair<double, double> RangeArgument(const po::variables_map& vm);
 void CheckFilterOptions(const po::variables_map& vm);
 /// --lowpass against a log's Nyquist frequency (its median interval): a usage error naming the log.
 void CheckLowpassForLog(const po::variables_map& vm, const Dataset& log);
+/// A --range reaching beyond `log`'s span (partly: one wholly outside is refused where it is cut) is
+/// cut to the log, with a warning naming it and the span used.
+void WarnRangeBeyondLog(std::string_view command, const po::variables_map& vm, const Dataset& log);
 
 /// Splits "a,b,c" into names.
 std::vector<std::string> SplitList(const std::string& text);

@@ -147,7 +147,8 @@ int RunChirp(const po::variables_map& vm) {
   if (vm.count("ardupilot-axis")) {
     // A parameter file for the ground station (Mission Planner's NAME,VALUE lines), not a profile.
     std::string reason;
-    const auto params = SystemIdParameters(o, vm["ardupilot-axis"].as<int>(), &reason);
+    const double loop = vm.count("loop-rate") ? vm["loop-rate"].as<double>() : 400;
+    const auto params = SystemIdParameters(o, vm["ardupilot-axis"].as<int>(), &reason, loop);
     if (params.empty()) throw UsageError(reason);
     std::string text = fmt::format(
         "# crossid chirp: ArduPilot SystemID (mode 25) sweep {:g}-{:g} Hz over {:g} s, magnitude {:g}\n"
@@ -241,6 +242,9 @@ Command ChirpCommand() {
         "degree", po::value<int>()->default_value(4), "degree of the polynomial phase (--fit)")(
         "plot", po::value<std::string>(),
         "also draw the profile into DIR (gnuplot: chirp.svg, .png, .gp, .dat)")(
+        "loop-rate", po::value<double>(),
+        "with --ardupilot-axis: the vehicle's loop rate, SCHED_LOOP_RATE (Hz, default 400): the stop "
+        "frequency must lie below half of it")(
         "ardupilot-axis", po::value<int>(),
         "write the ArduPilot SystemID parameters (SID_*, a .param file) for this SID_AXIS instead of a "
         "profile")("json", "print the result as one JSON object");

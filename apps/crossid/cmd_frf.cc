@@ -170,6 +170,7 @@ ResponseLogs LoadResponseLogs(const po::variables_map& vm, const std::string& co
     Dataset d = std::move(in.data);
     if (vm.count("range")) {
       const auto [t0, t1] = RangeArgument(vm);
+      WarnRangeBeyondLog("frf", vm, d);
       d = d.Slice(t0, t1);
       if (d.size() < 8)
         throw Error(p, fmt::format("--range {}:{} holds {} samples: too few", t0, t1, d.size()));

@@ -451,6 +451,7 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
   for (const auto& path : logs) {
     LogReadResult in = LoadLog(cmd, path, vm.count("skip-bad-lines") > 0, columns);
     CheckLowpassForLog(vm, in.data);
+    WarnRangeBeyondLog(cmd, vm, in.data);
     if (&path == &logs.front()) ApplyImportConventions(path, in.data.metadata(), vm, &eo, &job.structure);
     {
       std::vector<std::string> needed = ChannelsNeeded(job.spec, eo);

@@ -50,6 +50,7 @@ int RunPreprocess(const po::variables_map& vm) {
   }
   const LogReadResult in = LoadLog("preprocess", logs[0], vm.count("skip-bad-lines") > 0);
   CheckLowpassForLog(vm, in.data);
+  WarnRangeBeyondLog("preprocess", vm, in.data);
   if (vm.count("segment")) {
     if (!vm.count("channel")) throw UsageError("--segment N needs --channel NAME (the perturbed input)");
     const SegmentResult seg = FindSegments(in.data, vm["channel"].as<std::string>());

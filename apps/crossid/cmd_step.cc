@@ -70,6 +70,7 @@ int RunStep(const po::variables_map& vm) {
   Dataset d = std::move(read.data);
   if (vm.count("range")) {
     const auto [t0, t1] = RangeArgument(vm);
+    WarnRangeBeyondLog("step", vm, d);
     d = d.Slice(t0, t1);
   }
   for (const std::string& ch : {in, out}) {

@@ -69,6 +69,7 @@ int RunValidate(const po::variables_map& vm) {
     LogReadResult in = ReadLogForValidation(p, o, vm.count("skip-bad-lines") > 0);
     WarnAboutRead("validate", p, in.report);
     CheckLowpassForLog(vm, in.data);
+    WarnRangeBeyondLog("validate", vm, in.data);
     logs.push_back(std::move(in.data));
   }
   const ValidationReport rep = Validate(vf, logs, o);

@@ -57,6 +57,7 @@ int RunView(const po::variables_map& vm) {
     if (t1 <= d.t().front() || t0 >= d.t().back())
       throw UsageError(fmt::format("--range {} lies outside {} ({:.3f}-{:.3f} s)",
                                    vm["range"].as<std::string>(), path, d.t().front(), d.t().back()));
+    WarnRangeBeyondLog("view", vm, d);
     d = d.Slice(t0, t1);
   }
   const std::string dir = vm.count("output") ? vm["output"].as<std::string>() : PathStem(path) + "-view";

@@ -176,7 +176,7 @@ ChirpOptions ChirpOptionsFromMetadata(const Dataset& p) {
 }
 
 std::vector<std::pair<std::string, double>> SystemIdParameters(const ChirpOptions& o, int axis,
-                                                               std::string* why) {
+                                                               std::string* why, double loop_rate_hz) {
   std::string reason;
   if (!o.IsValid(&reason)) {
     *why = reason;
@@ -184,6 +184,28 @@ std::vector<std::pair<std::string, double>> SystemIdParameters(const ChirpOption
   }
   if (axis < 1 || axis > 19) {
     *why = fmt::format("SID_AXIS must be 1 to 19 (10 is mixer roll, 7 rate roll), found {}", axis);
+    return {};
+  }
+  if (!(loop_rate_hz > 0) || !std::isfinite(loop_rate_hz)) {
+    *why = fmt::format("the loop rate must be a positive number of Hz, found {:g}", loop_rate_hz);
+    return {};
+  }
+  // The sweep is sampled at the loop's rate: at or above its Nyquist frequency it aliases (issue 31).
+  if (o.f1_hz >= loop_rate_hz / 2) {
+    *why = fmt::format(
+        "the stop frequency {:g} Hz is at or above the {:g} Hz loop's Nyquist frequency {:g} Hz: the sweep "
+        "would alias (lower --f1, or give the vehicle's SCHED_LOOP_RATE as --loop-rate)",
+        o.f1_hz, loop_rate_hz, loop_rate_hz / 2);
+    return {};
+  }
+  // SID_AXIS 10-13 sweep the mixer's input, whose range is -1..1 (thrust 0..1): a magnitude over 1
+  // saturates it the whole sweep.
+  if (axis >= 10 && axis <= 13 && o.amplitude > 1) {
+    *why = fmt::format(
+        "SID_AXIS {} sweeps the mixer, whose input spans -1..1: a magnitude of {:g} ({:g} % of it) saturates "
+        "it "
+        "(mixer sweeps are flown at 0.05-0.2)",
+        axis, o.amplitude, 100 * o.amplitude);
     return {};
   }
   if (o.repeat != 1 || o.gap_s != 0) {

@@ -50,9 +50,11 @@ Dataset MakeChirp(const ChirpOptions& options);
 /// its start frequency for two cycles, then sweeps exponentially (Tischler's recommended sweep),
 /// not linearly as eq. 3.21: the band, duration and amplitude are the profile's. Empty with a
 /// reason in `why` when ArduPilot cannot fly it (no dwell, a fixed 2-cycle one; repeats; the two
-/// start cycles and the fades longer than the sweep; the axis outside 1..19).
+/// start cycles and the fades longer than the sweep; the axis outside 1..19; a stop frequency at or
+/// above the loop's Nyquist frequency, `loop_rate_hz` / 2 (SCHED_LOOP_RATE, 400 Hz by default); a
+/// mixer axis' magnitude, a fraction of the mixer's range, above 1).
 std::vector<std::pair<std::string, double>> SystemIdParameters(const ChirpOptions& options, int axis,
-                                                               std::string* why);
+                                                               std::string* why, double loop_rate_hz = 400);
 
 /// Reads a profile's settings back from its metadata (for `simulate --profile` and
 /// `chirp --fit --profile`). Throws crossid::Error naming the file when one is missing.

@@ -1,0 +1,53 @@
+// Options checked against the data (issue 31): a --range reaching beyond the log is said and cut to
+// it, and an ArduPilot sweep its loop cannot fly (a stop frequency at or above its Nyquist, a mixer
+// magnitude over the mixer's range) is refused, nothing written.
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "cli_util.h"
+
+namespace crossid::test {
+namespace {
+
+TEST(CliChecks, ARangeBeyondTheLogIsSaidAndCutToIt) {
+  const std::string log = kData + "/flights/cruise_roll_val.log";  // 0:130 s
+  for (const std::string& cmd :
+       {"frf " + log + " --input ua --output p", "step " + log + " --input ua --output p",
+        "view " + log + " p -o " + TempDir().File("v")}) {
+    const CmdResult r = Crossid(cmd + " --range 100:600");
+    EXPECT_NE(r.status, 2) << cmd;
+    EXPECT_NE(r.err.find("--range 100:600 reaches beyond the log (0:130): 100:130 used"), std::string::npos)
+        << cmd << ": " << r.err;
+    EXPECT_EQ(Crossid(cmd + " --range 10:100").err.find("reaches beyond"), std::string::npos) << cmd;
+  }
+  // Wholly outside: refused, naming the log's span.
+  const CmdResult r = Crossid("frf " + log + " --input ua --output p --range 500:600");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("the log covers 0:130"), std::string::npos) << r.err;
+}
+
+TEST(CliChecks, AnArduPilotSweepTheLoopCannotFlyIsRefused) {
+  TempDir dir;
+  const std::string out = dir.File("sid.param");
+  const std::string base = "chirp --f0 0.5 --duration 30 --ardupilot-axis 10 -o " + out;
+  CmdResult r = Crossid(base + " --f1 250 --amplitude 0.1");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("at or above the 400 Hz loop's Nyquist frequency 200 Hz"), std::string::npos) << r.err;
+  r = Crossid(base + " --f1 150 --amplitude 0.1 --loop-rate 250");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("250 Hz loop's Nyquist frequency 125 Hz"), std::string::npos) << r.err;
+  r = Crossid(base + " --f1 20 --amplitude 5");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("a magnitude of 5 (500 % of it) saturates it"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::ifstream(out).good());
+  // A rate axis' magnitude is in deg/s: 5 is a gentle sweep.
+  r = Crossid("chirp --f0 0.5 --duration 30 --ardupilot-axis 7 -o " + out + " --f1 20 --amplitude 5");
+  EXPECT_EQ(r.status, 0) << r.err;
+  r = Crossid(base + " --f1 20 --amplitude 0.1");
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(ReadText(out).find("SID_F_STOP_HZ,20\n"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace crossid::test
