@@ -42,6 +42,14 @@ pages+=("$tmp/long/index.html")
 pages+=("$tmp/view-campaign/index.html")
 "$CROSSID" view "$tmp/long.log" --output "$tmp/view-long" >/dev/null
 pages+=("$tmp/view-long/index.html")
+# The --plot folders' pages: a flight's frequency response, a frequency-domain fit with its band, a
+# step response.
+"$CROSSID" frf "$F/cruise_roll_val.log" --input ua --output p --plot "$tmp/frf" >/dev/null
+"$CROSSID" identify gyro --mode rate --axis roll --delay "$F/cruise_roll_est.log" -p "$tmp/v.yaml" --domain frequency \
+  --dry-run --plot "$tmp/fit" >/dev/null
+"$CROSSID" step "$F/cruise_roll_val.log" --input ua --output p --plot "$tmp/step" >/dev/null || [ $? -eq 3 ]
+pages+=("$tmp/frf/index.html" "$tmp/fit/index.html")
+[ -f "$tmp/step/index.html" ] && pages+=("$tmp/step/index.html")
 # The tune's report: the roll loop's Bode and steps before and after.
 "$CROSSID" tune -p "$tmp/v.yaml" --axis roll --dry-run --report "$tmp/tune" >/dev/null
 pages+=("$tmp/tune/index.html")

@@ -239,7 +239,7 @@ int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::v
     if (!PlotFrequencyResponse(dir, name,
                                fmt::format("{} ({}): J = {:.1f}", job.spec.name, job.spec.equation, ff.cost),
                                ff.response, {{"frequency-domain fit", model}, {"time-domain fit", start}},
-                               o.min_coherence, &msg))
+                               o.min_coherence, &msg, {ff.band_lo_hz, ff.band_hi_hz}))
       Warn(cmd, msg);
   }
   for (const FitWarning& w : ff.warnings) Warn(cmd, w.message);

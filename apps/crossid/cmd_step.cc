@@ -15,6 +15,7 @@
 #include "frequency/step_response.h"
 #include "preprocess/regimes.h"
 #include "report/plot.h"
+#include "report/report.h"
 
 namespace crossid::cli {
 namespace {
@@ -122,6 +123,7 @@ int RunStep(const po::variables_map& vm) {
     p.hlines = {s.final_value, 0.98 * s.final_value, 1.02 * s.final_value};
     f.panels = {p};
     std::string msg;
+    AddToPlotPage(dir, f);
     if (!WriteFigure(dir, f, &msg)) Warn("step", msg);
   }
   if (vm.count("json")) {

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <complex>
 #include <limits>
+#include <map>
 #include <numbers>
 #include <random>
 #include <sstream>
@@ -159,16 +160,33 @@ Figure FrequencyResponseFigure(
   return f;
 }
 
+void AddToPlotPage(const std::string& dir, const Figure& figure) {
+  static std::map<std::string, std::vector<Figure>> pages;  // this run's figures, by folder
+  std::vector<Figure>& figs = pages[dir];
+  std::erase_if(figs, [&](const Figure& f) { return f.name == figure.name; });
+  figs.push_back(figure);
+  ReportPage page("Figures in " + dir);
+  page.Html(
+      "<p>The figures this run drew, interactive; for papers each is also beside this page as NAME.svg and "
+      "NAME.png, drawn by gnuplot from NAME.gp and NAME.dat.</p>\n");
+  for (const Figure& f : figs) {
+    page.Section(f.title);
+    page.Plot(f);
+  }
+  WriteFileAtomically(dir + "/index.html", page.Render());
+}
+
 bool PlotFrequencyResponse(
     const std::string& dir, const std::string& name, const std::string& title,
     const FrequencyResponseEstimate& r,
     const std::vector<std::pair<std::string, std::vector<std::complex<double>>>>& models,
-    double min_coherence, std::string* message) {
-  const Figure f = FrequencyResponseFigure(name, title, r, models, min_coherence);
+    double min_coherence, std::string* message, std::pair<double, double> fitted) {
+  const Figure f = FrequencyResponseFigure(name, title, r, models, min_coherence, "", fitted);
   if (f.panels.empty() || f.panels[0].series[1].x.size() < 2) {
     if (message) *message = "fewer than two frequencies to plot";
     return false;
   }
+  AddToPlotPage(dir, f);
   return WriteFigure(dir, f, message);
 }
 
@@ -202,6 +220,8 @@ bool PlotLog(const std::string& dir, const std::string& name, const std::string&
     if (message) *message = "none of the channels to plot is in the log";
     return false;
   }
+  f.link = "time:" + name;
+  AddToPlotPage(dir, f);
   return WriteFigure(dir, f, message);
 }
 

@@ -55,14 +55,20 @@ Figure FrequencyResponseFigure(
 /// band, and the coherence with the `min_coherence` line; each model in `models` (a name and its
 /// H(jw) at the response's frequencies) drawn over magnitude and phase. Returns what WriteFigure
 /// returned.
+/// `fitted` (lo, hi Hz), when hi > lo, is shaded as the band a model was fitted on. The figure is
+/// also added to DIR/index.html (AddToPlotPage).
 bool PlotFrequencyResponse(
     const std::string& dir, const std::string& name, const std::string& title,
     const FrequencyResponseEstimate& response,
     const std::vector<std::pair<std::string, std::vector<std::complex<double>>>>& models,
-    double min_coherence, std::string* message);
+    double min_coherence, std::string* message, std::pair<double, double> fitted = {0, 0});
+
+/// The interactive page of a `--plot DIR` folder (report/page.h): DIR/index.html holding every figure
+/// this run has drawn into DIR so far, rewritten with each (a folder's figures are few and small).
+void AddToPlotPage(const std::string& dir, const Figure& figure);
 
 /// Figures for `crossid simulate --plot` and `crossid chirp --plot`: the named channels of a
-/// log against time, one panel each. Returns what WriteFigure returned.
+/// log against time, one panel each, also added to DIR/index.html. Returns what WriteFigure returned.
 bool PlotLog(const std::string& dir, const std::string& name, const std::string& title, const Dataset& log,
              const std::vector<std::vector<std::string>>& panels, std::string* message);
 

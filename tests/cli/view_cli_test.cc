@@ -62,6 +62,28 @@ TEST(CliView, AnImportedFormatIsReadAsImportReadsItAndLongListsAreCut) {
   EXPECT_NE(r.out.find("1 channels over 10.00 s"), std::string::npos) << r.out;
 }
 
+// Every --plot folder has its interactive page beside the gnuplot figures (issue 31): a frequency-domain
+// fit's marks the band it was fitted on and greys the incoherent frequencies.
+TEST(CliView, PlotFoldersHaveTheirInteractivePage) {
+  TempDir dir;
+  const std::string v = dir.File("v.yaml");
+  std::ofstream(v) << ReadText(kData + "/vehicles/thesis.yaml");
+  CmdResult r = Crossid("identify gyro --mode rate --axis roll --delay " + kData +
+                        "/flights/cruise_roll_est.log --domain frequency --dry-run -p " + v + " --plot " +
+                        dir.File("fit"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  const nlohmann::json figs = FiguresOf(ReadText(dir.File("fit") + "/index.html"));
+  ASSERT_EQ(figs.size(), 1u);
+  bool fitted = false;
+  for (const auto& s : figs[0]["spans"]) fitted |= s[2].get<int>() == 1;
+  EXPECT_TRUE(fitted);
+  EXPECT_EQ(figs[0]["panels"].size(), 3u);  // |H|, phase, coherence
+  r = Crossid("frf " + kData + "/flights/cruise_roll_val.log --input ua --output p --plot " +
+              dir.File("frf"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(FiguresOf(ReadText(dir.File("frf") + "/index.html")).size(), 1u);
+}
+
 TEST(CliView, RefusesWhatItCannotDraw) {
   TempDir dir;
   const std::string log = kData + "/flights/cruise_roll_val.log";
