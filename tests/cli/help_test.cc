@@ -3,7 +3,6 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
-#include <regex>
 #include <set>
 #include <sstream>
 
@@ -45,11 +44,18 @@ std::vector<std::string> Examples(const std::string& help) {
   return out;
 }
 
+// Every "--name" in `text` (a letter, then letters, digits and '-'). (Scanned by hand: GCC 12 warns
+// falsely inside std::regex under the sanitizer build's -O1.)
 std::set<std::string> LongOptions(const std::string& text) {
   std::set<std::string> out;
-  const std::regex re("--([a-z][a-z0-9-]*)");
-  for (auto it = std::sregex_iterator(text.begin(), text.end(), re); it != std::sregex_iterator(); ++it)
-    out.insert((*it)[1]);
+  const auto word = [](char c) { return (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '-'; };
+  for (std::size_t k = text.find("--"); k != std::string::npos; k = text.find("--", k + 2)) {
+    std::size_t e = k + 2;
+    if (e >= text.size() || !(text[e] >= 'a' && text[e] <= 'z')) continue;
+    while (e < text.size() && word(text[e])) ++e;
+    out.insert(text.substr(k + 2, e - k - 2));
+    k = e - 2;
+  }
   return out;
 }
 
