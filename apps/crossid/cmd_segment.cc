@@ -7,29 +7,13 @@
 #include "cli.h"
 #include "common/error.h"
 #include "common/numbers.h"
+#include "common/run_info.h"
 #include "importers/importers.h"
 #include "log/log_writer.h"
 #include "preprocess/segment.h"
 
 namespace crossid::cli {
 namespace {
-
-// A path as one shell word (quoted when it holds anything but letters, digits and ./_-+:@%=,).
-std::string ShellWord(const std::string& p) {
-  if (!p.empty() &&
-      p.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789./_-+:@%=,") ==
-          std::string::npos)
-    return p;
-  std::string q(1, '\'');
-  for (char c : p) {
-    if (c == '\'')
-      q.append("'\\''");
-    else
-      q.push_back(c);
-  }
-  q.push_back('\'');
-  return q;
-}
 
 // crossid segment LOG.bin --systemid: the SystemID sweeps of an ArduPilot log.
 int RunSystemIdSweeps(const std::string& path, bool json) {

@@ -10,7 +10,9 @@ std::string& Stored() {
   return line;
 }
 
-std::string ShellQuoted(const std::string& a) {
+}  // namespace
+
+std::string ShellWord(const std::string& a) {
   if (!a.empty() &&
       a.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_./=:,+%@") ==
           std::string::npos)
@@ -26,13 +28,11 @@ std::string ShellQuoted(const std::string& a) {
   return q;
 }
 
-}  // namespace
-
 void SetCommandLine(const std::string& program, const std::vector<std::string>& args) {
-  std::string line = ShellQuoted(program);
+  std::string line = ShellWord(program);
   for (const auto& a : args) {
     line.push_back(' ');
-    line.append(ShellQuoted(a));
+    line.append(ShellWord(a));
   }
   Stored() = line;
 }

@@ -14,6 +14,10 @@ void SetCommandLine(const std::string& program, const std::vector<std::string>& 
 /// SetCommandLine was not called (a library user).
 std::string CommandLine();
 
+/// `word` as one shell word: as it is when it holds only letters, digits and -_./=:,+%@, else in single
+/// quotes (a quote inside written '\'').
+std::string ShellWord(const std::string& word);
+
 /// The library's version (the project's, from CMake).
 std::string Version();
 
