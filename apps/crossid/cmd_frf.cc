@@ -249,6 +249,19 @@ int RunFrf(const po::variables_map& vm) {
     for (const Dataset& d : logs) records.push_back({d.Get(in), d.Get(out)});
     f = estimate(records);
   }
+  // |H|'s unit: the output's per the input's, rates and angles in degrees with --deg (as ArduPilot and
+  // Betaflight users read them: deg/s per unit of the mixer).
+  const bool deg = vm.count("deg") > 0;
+  const auto unit_of = [&](const std::string& ch) {
+    const std::string u(ChannelUnit(ch));
+    if (deg && u == "rad") return std::pair<std::string, double>{"deg", 180 / std::numbers::pi};
+    if (deg && u == "rad/s") return std::pair<std::string, double>{"deg/s", 180 / std::numbers::pi};
+    return std::pair<std::string, double>{u.empty() ? "unit" : u, 1.0};
+  };
+  const auto [out_unit, out_scale] = unit_of(out);
+  const auto [in_unit, in_scale] = unit_of(in);
+  const std::string h_unit = fmt::format("{} per {}", out_unit, in_unit);
+  for (auto& h : f.h) h *= out_scale / in_scale;
   std::optional<HandlingQualities> hq;
   if (vm.count("handling-qualities")) {
     const std::string kind = vm["handling-qualities"].as<std::string>();
@@ -262,8 +275,8 @@ int RunFrf(const po::variables_map& vm) {
     const std::string dir = vm["plot"].as<std::string>();
     EnsureFolder(dir);
     std::string msg;
-    if (!PlotFrequencyResponse(dir, fmt::format("frf_{}_{}", in, out), fmt::format("{} -> {}", in, out), f,
-                               {}, 0.6, &msg))
+    if (!PlotFrequencyResponse(dir, fmt::format("frf_{}_{}", in, out),
+                               fmt::format("{} -> {} (|H| in {})", in, out, h_unit), f, {}, 0.6, &msg))
       Warn("frf", msg);
   }
   if (vm.count("csv")) {
@@ -280,6 +293,7 @@ int RunFrf(const po::variables_map& vm) {
     j["logs"] = paths;
     j["sample_rate_hz"] = rate;
     j["method"] = plain ? "welch" : "composite";
+    j["h_unit"] = h_unit;
     if (!reference.empty()) j["reference"] = reference;  // closed loop: (r -> output) / (r -> input)
     if (plain) {
       j["window"] = f.window;
@@ -314,13 +328,13 @@ int RunFrf(const po::variables_map& vm) {
     return 0;
   }
   std::cout << fmt::format(
-      "{} -> {}: {} ({} log{}, {} Hz)\n", in, out,
+      "{} -> {}: {} ({} log{}, {} Hz; |H| in {})\n", in, out,
       (plain ? fmt::format("Welch H1, {}-sample {} window, {} segments", f.window,
                            wo.taper == Taper::kHann ? "Hann" : "rectangular", f.segments)
              : fmt::format("composite of {} windows", co.windows)) +
           (reference.empty() ? std::string()
                              : fmt::format(", closed loop: ({0} -> {1}) / ({0} -> {2})", reference, out, in)),
-      paths.size(), paths.size() == 1 ? "" : "s", rate);
+      paths.size(), paths.size() == 1 ? "" : "s", rate, h_unit);
   if (hq) {
     const auto rad = [](double hz) { return 2 * std::numbers::pi * hz; };
     std::cout << fmt::format(
@@ -383,8 +397,10 @@ Command FrfCommand() {
     d.add_options()("input", po::value<std::vector<std::string>>(),
                     "input channel (ua, ue, ur, uth, ...); twice: the conditioned two-input responses")(
         "output", po::value<std::string>(), "output channel (p, q, r, phi, ...)")(
-        "json", "print the response as one JSON object")("csv", po::value<std::string>(),
-                                                         "write the response as CSV to FILE")(
+        "json", "print the response as one JSON object")("deg",
+                                                         "rates and angles in degrees: |H| in deg/s per unit "
+                                                         "of the mixer, as ArduPilot and Betaflight show it")(
+        "csv", po::value<std::string>(), "write the response as CSV to FILE")(
         "plot", po::value<std::string>(),
         "draw the Bode plot with coherence into DIR (gnuplot: frf_IN_OUT.svg, .png, .gp, .dat)")(
         "reference", po::value<std::string>(),

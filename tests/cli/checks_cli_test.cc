@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "cli_util.h"
 
@@ -47,6 +48,24 @@ TEST(CliChecks, AnArduPilotSweepTheLoopCannotFlyIsRefused) {
   r = Crossid(base + " --f1 20 --amplitude 0.1");
   EXPECT_EQ(r.status, 0) << r.err;
   EXPECT_NE(ReadText(out).find("SID_F_STOP_HZ,20\n"), std::string::npos);
+}
+
+// frf --deg (issue 31): rates in deg/s as ArduPilot and Betaflight users read them; |H| of a stick to a
+// rate 20 log10(180 / pi) = 35.16 dB higher, its phase and coherence the same, and the unit named.
+TEST(CliChecks, FrfInDegreesPerSecond) {
+  const std::string args = "frf " + kData + "/flights/cruise_roll_val.log --input ua --output p --json";
+  const CmdResult rad = Crossid(args), deg = Crossid(args + " --deg");
+  ASSERT_EQ(rad.status, 0) << rad.err;
+  ASSERT_EQ(deg.status, 0) << deg.err;
+  const auto a = nlohmann::json::parse(rad.out), b = nlohmann::json::parse(deg.out);
+  EXPECT_EQ(a["h_unit"], "rad/s per 1");
+  EXPECT_EQ(b["h_unit"], "deg/s per 1");
+  ASSERT_EQ(a["magnitude_db"].size(), b["magnitude_db"].size());
+  for (std::size_t k = 0; k < a["magnitude_db"].size(); ++k) {
+    if (a["magnitude_db"][k].is_null()) continue;
+    EXPECT_NEAR(b["magnitude_db"][k].get<double>() - a["magnitude_db"][k].get<double>(), 35.1627, 1e-3) << k;
+    EXPECT_NEAR(b["phase_deg"][k].get<double>(), a["phase_deg"][k].get<double>(), 1e-9) << k;
+  }
 }
 
 }  // namespace
