@@ -63,6 +63,8 @@ int RunStep(const po::variables_map& vm) {
   o.length_s = RangeOption(vm, "length", 1e-4, 1e5, o.length_s);
   o.overlap = RangeOption(vm, "overlap", 0, 0.99, o.overlap);
   o.regularisation = RangeOption(vm, "regularisation", 1e-9, 1e3, o.regularisation);
+  // Without --regularisation, lambda is the data's: the one whose estimate predicts best (cross-validated).
+  o.regularisation_from_data = !vm.count("regularisation");
   o.max_taps = static_cast<std::size_t>(
       std::lround(RangeOption(vm, "max-taps", 16, 4096, static_cast<double>(o.max_taps))));
   // The body rates too, for the regime check (a crash in the window is no step response).
@@ -147,6 +149,8 @@ int RunStep(const po::variables_map& vm) {
     // A perfect loop's step with these settings on this input: what they can resolve.
     j["reference"] = {{"rise_time_s", JsonNumber(s.reference_rise_s)},
                       {"overshoot_percent", JsonNumber(s.reference_overshoot_percent)}};
+    j["regularisation"] = s.regularisation;
+    j["regularisation_from_data"] = s.regularisation_from_data;
     j["usable"] = s.IsUsable();
     j["reasons"] = s.reasons;
     j["t"] = s.t;
@@ -156,12 +160,13 @@ int RunStep(const po::variables_map& vm) {
     PrintJson(j);
     return Refuse(path, s);
   }
-  std::cout << fmt::format("{} -> {}: step response from {} of {} {:g} s windows ({} Hz{})\n", in, out,
-                           s.windows_used, s.windows_total, o.window_s, tr.nominal_rate_hz,
-                           s.decimation > 1
-                               ? fmt::format(", decimated by {} to {:g} Hz", s.decimation,
-                                             tr.nominal_rate_hz / static_cast<double>(s.decimation))
-                               : std::string());
+  std::cout << fmt::format(
+      "{} -> {}: step response from {} of {} {:g} s windows ({} Hz{}; regularisation {:g}{})\n", in, out,
+      s.windows_used, s.windows_total, o.window_s, tr.nominal_rate_hz,
+      s.decimation > 1 ? fmt::format(", decimated by {} to {:g} Hz", s.decimation,
+                                     tr.nominal_rate_hz / static_cast<double>(s.decimation))
+                       : std::string(),
+      s.regularisation, s.regularisation_from_data ? ", cross-validated on the data" : "");
   std::cout << fmt::format(
       "  final value {:.4g}, delay (50 %) {:.1f} ms, rise time (10-90 %) {:.1f} ms, overshoot {:.1f} %, "
       "settling "
@@ -207,9 +212,10 @@ Command StepCommand() {
                                                              "deconvolution window, s (default 2)")(
         "length", po::value<double>(), "step response length, s (default 0.5, at most half the window)")(
         "overlap", po::value<double>(), "window overlap, fraction (default 0.5)")(
-        "regularisation", po::value<double>(), "Tikhonov lambda, of the mean input power (default 0.01)")(
-        "max-taps", po::value<double>(),
-        "the response's samples at most, else decimated (16-4096, default 250)")(
+        "regularisation", po::value<double>(),
+        "Tikhonov lambda, of the mean input power (default: the data's, cross-validated between the "
+        "windows)")("max-taps", po::value<double>(),
+                    "the response's samples at most, else decimated (16-4096, default 250)")(
         "json", "print the result as one JSON object")("csv", po::value<std::string>(),
                                                        "write t, step, lo, hi to FILE")(
         "plot", po::value<std::string>(), "draw the step response into DIR (gnuplot: step_IN_OUT.svg, ...)");

@@ -215,8 +215,11 @@ StepResponse CharacteriseStep(std::vector<double> response, double fs) {
 }
 
 StepResponse EstimateStepResponse(std::span<const double> x_in, std::span<const double> y_in, double fs_in,
-                                  const StepOptions& o) {
+                                  const StepOptions& given) {
+  StepOptions o = given;
+  if (given.regularisation_from_data) o.regularisation = RegularisationFromData(x_in, y_in, fs_in, given);
   StepResponse out = EstimateStepResponseAlone(x_in, y_in, fs_in, o);
+  out.regularisation_from_data = given.regularisation_from_data;
   const StepResponse perfect = EstimateStepResponseAlone(x_in, x_in, fs_in, o);
   out.reference_rise_s = perfect.rise_time_s;
   out.reference_overshoot_percent = perfect.overshoot_percent;
@@ -232,8 +235,59 @@ StepResponse EstimateStepResponse(std::span<const double> x_in, std::span<const 
   return out;
 }
 
+namespace {
+
+// How Core uses the windows: all of them (fold -1), or one half of them (fold 0: the even ones, 1:
+// the odd) for a cross-validation of the regularisation; with `evaluate`, it also sums, over the
+// windows it uses, the output power that `evaluate` (an impulse response) leaves unexplained.
+struct CoreMode {
+  int fold = -1;
+  const std::vector<double>* evaluate = nullptr;
+  double* unexplained = nullptr;
+};
+
+StepResponse Core(std::span<const double> x_in, std::span<const double> y_in, double fs_in,
+                  const StepOptions& o, const CoreMode& mode);
+
+}  // namespace
+
 StepResponse EstimateStepResponseAlone(std::span<const double> x_in, std::span<const double> y_in,
                                        double fs_in, const StepOptions& o) {
+  return Core(x_in, y_in, fs_in, o, {});
+}
+
+double RegularisationFromData(std::span<const double> x, std::span<const double> y, double fs,
+                              const StepOptions& o) {
+  // Two-fold cross-validation over the windows: each half's mean impulse response at a lambda
+  // predicts the other half's outputs; the lambda whose predictions miss least is the data's (the
+  // noise decides: a noisy log needs more smoothing than a clean one). Candidates 1e-4 .. 0.3.
+  double best = o.regularisation, best_err = std::numeric_limits<double>::infinity();
+  for (double lambda : {1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2, 1e-1, 3e-1}) {
+    StepOptions l = o;
+    l.regularisation = lambda;
+    double err = 0;
+    bool ok = true;
+    for (int fold = 0; fold < 2 && ok; ++fold) {
+      try {
+        const StepResponse a = Core(x, y, fs, l, {fold, nullptr, nullptr});
+        std::vector<double> h(a.mean.size());
+        for (std::size_t i = 0; i < h.size(); ++i) h[i] = a.mean[i] - (i ? a.mean[i - 1] : 0.0);
+        double e = 0;
+        Core(x, y, fs, l, {1 - fold, &h, &e});
+        err += e;
+      } catch (const Error&) {
+        ok = false;  // a half without a moving window: no cross-validation
+      }
+    }
+    if (ok && err < best_err) best_err = err, best = lambda;
+  }
+  return best;
+}
+
+namespace {
+
+StepResponse Core(std::span<const double> x_in, std::span<const double> y_in, double fs_in,
+                  const StepOptions& o, const CoreMode& mode) {
   std::string why;
   if (!o.IsValid(fs_in, &why)) throw Error(why);
   if (x_in.size() != y_in.size()) throw Error("internal: input and output lengths differ");
@@ -283,9 +337,18 @@ StepResponse EstimateStepResponseAlone(std::span<const double> x_in, std::span<c
   Eigen::MatrixXd R(static_cast<Eigen::Index>(len), static_cast<Eigen::Index>(len));
   Eigen::VectorXd r(static_cast<Eigen::Index>(len));
   std::vector<double> uc(n + len), yc(n);
+  std::size_t active = 0;
   for (std::size_t k = 0; k < starts.size(); ++k) {
     if (!(rms[k] > bar) || !(rms[k] > 0)) continue;
+    if (mode.fold >= 0 && static_cast<int>(active++ % 2) != mode.fold) continue;
     WindowEquations(x, y, starts[k], n, len, uc, yc, R, r);
+    if (mode.evaluate) {
+      // What the given impulse response leaves of this window's output: y'y - 2 h'r + h'R h.
+      const Eigen::Map<const Eigen::VectorXd> g(mode.evaluate->data(), static_cast<Eigen::Index>(len));
+      double yy = 0;
+      for (double v : yc) yy += v * v;
+      *mode.unexplained += yy - 2 * g.dot(r) + g.dot(R.selfadjointView<Eigen::Lower>() * g);
+    }
     const double lambda = o.regularisation * R.diagonal().mean();
     R.diagonal().array() += lambda;
     const Eigen::VectorXd h = R.selfadjointView<Eigen::Lower>().llt().solve(r);
@@ -311,9 +374,12 @@ StepResponse EstimateStepResponseAlone(std::span<const double> x_in, std::span<c
     out.lo.push_back(mean - half);
     out.hi.push_back(mean + half);
   }
+  out.regularisation = o.regularisation;
   Characterise(len, fs, &out);
   Judge(len, fs, &out);
   return out;
 }
+
+}  // namespace
 
 }  // namespace crossid

@@ -21,6 +21,9 @@ struct StepOptions {
   double overlap = 0.5;          ///< fraction, 0 <= f < 1
   double length_s = 0.5;         ///< the step response's length (at most half the window)
   double regularisation = 0.01;  ///< lambda, of the window's mean lagged input power
+  /// EstimateStepResponse: lambda chosen from the data instead (RegularisationFromData; `crossid step`
+  /// without --regularisation).
+  bool regularisation_from_data = false;
   double min_activity = 0.25;  ///< windows whose input RMS is below this fraction of the median are left out
   /// The response's samples at most: a longer one (a high-rate log) is estimated on the record
   /// decimated by D = ceil(length / max_taps) (both signals low-passed, zero phase, 4th-order
@@ -49,6 +52,8 @@ struct StepResponse {
   /// figures too). A measured rise within 1.5 times this one is noted: the loop may be faster than
   /// the settings resolve. NaN where it has no rise.
   double reference_rise_s = 0, reference_overshoot_percent = 0;
+  double regularisation = 0;  ///< the lambda used
+  bool regularisation_from_data = false;
   std::string note;  ///< figures that could not be found, and why
   /// Why the response is not determined by the data (empty: it is): too few windows where the input
   /// moves for a confidence band (3), or a final value within its own 95 % band's half of it (the
@@ -70,6 +75,14 @@ StepResponse EstimateStepResponse(std::span<const double> input, std::span<const
 StepResponse CharacteriseStep(std::vector<double> response, double sample_rate_hz);
 
 /// EstimateStepResponse without the perfect loop's reference (its figures left 0).
+/// The regularisation the data call for (issue 31: the figures came from the regulariser, lowering
+/// it moved an overshoot from 11 % to 32 %): two-fold cross-validation over the active windows, each
+/// half's mean impulse response predicting the other half's outputs, over lambda = 1e-4, 3e-4, ...,
+/// 0.3; the lambda that predicts best. The noise decides, as in Wiener's deconvolution, without
+/// assuming the noise white. `options.regularisation` when a half has no active window.
+double RegularisationFromData(std::span<const double> input, std::span<const double> output,
+                              double sample_rate_hz, const StepOptions& options);
+
 StepResponse EstimateStepResponseAlone(std::span<const double> input, std::span<const double> output,
                                        double sample_rate_hz, const StepOptions& options);
 

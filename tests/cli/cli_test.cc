@@ -826,13 +826,25 @@ TEST(CliStep, StepResponseOfTheBundledCruiseRoll) {
                         " --plot " + dir.File("plots"));
   ASSERT_EQ(r.status, 0) << r.err;
   const auto j = nlohmann::json::parse(r.out);
-  EXPECT_NEAR(j["final_value"].get<double>(), -2.3167, 0.15);  // 5 % low: the regularisation at 50 Hz
+  // The regularisation cross-validated on the data (issue 31): 1e-3 here, the final value 2 % low (5 %
+  // at the old fixed 0.01).
+  EXPECT_TRUE(j["regularisation_from_data"].get<bool>());
+  EXPECT_EQ(j["regularisation"].get<double>(), 1e-3);
+  EXPECT_NEAR(j["final_value"].get<double>(), -2.3167, 0.06);
   EXPECT_NEAR(j["rise_time_s"].get<double>(), 0.033855 * std::log(9.0), 0.025);  // a sample is 20 ms
   EXPECT_LT(j["overshoot_percent"].get<double>(), 5);
   EXPECT_EQ(j["t"].size(), j["step"].size());
   EXPECT_EQ(j["t"].size(), 25u);  // 0.5 s at 50 Hz
-  // What the settings resolve on this input (issue 31): a perfect loop's rise, well below this one.
-  EXPECT_LT(j["reference"]["rise_time_s"].get<double>(), j["rise_time_s"].get<double>());
+  // What the settings resolve on this input (issue 31): a perfect loop's rise, under two samples
+  // (null) at the data's regularisation, well below this one at 0.01.
+  EXPECT_TRUE(j["reference"]["rise_time_s"].is_null()) << j["reference"];
+  {
+    const auto fixed = nlohmann::json::parse(
+        Crossid("step " + log + " --input ua --output p --json --regularisation 0.01").out);
+    EXPECT_FALSE(fixed["regularisation_from_data"].get<bool>());
+    EXPECT_EQ(fixed["regularisation"].get<double>(), 0.01);
+    EXPECT_LT(fixed["reference"]["rise_time_s"].get<double>(), fixed["rise_time_s"].get<double>());
+  }
   EXPECT_TRUE(j["reference"].contains("overshoot_percent"));
   EXPECT_NE(crossid::test::ReadText(dir.File("s.csv")).find("t,step,lo,hi\n0,"), std::string::npos);
   EXPECT_TRUE(std::ifstream(dir.File("plots/step_ua_p.gp")).good());

@@ -214,3 +214,26 @@ TEST(StepResponse, TheDataMustDetermineTheResponse) {
 
 }  // namespace
 }  // namespace crossid
+
+namespace crossid {
+namespace {
+
+// The regularisation from the data (issue 31) follows the noise: a clean loop is left nearly
+// unregularised, a noisy one smoothed, and at its choice the final value is the loop's.
+TEST(StepResponse, TheDataChooseTheRegularisationByTheirNoise) {
+  StepOptions o;
+  const Loop clean = Fly(250, 120, 0.008, 0, 0, 0.02, 0.0, 11),
+             noisy = Fly(250, 120, 0.008, 0, 0, 0.02, 3.0, 11);
+  const double quiet = RegularisationFromData(clean.u, clean.y, 250, o),
+               loud = RegularisationFromData(noisy.u, noisy.y, 250, o);
+  EXPECT_LE(quiet, 1e-3);
+  EXPECT_GT(loud, quiet);
+  o.regularisation_from_data = true;
+  const StepResponse s = EstimateStepResponse(noisy.u, noisy.y, 250, o);
+  EXPECT_TRUE(s.regularisation_from_data);
+  EXPECT_EQ(s.regularisation, loud);
+  EXPECT_NEAR(s.final_value, 1.0, 0.05);
+}
+
+}  // namespace
+}  // namespace crossid
