@@ -52,6 +52,52 @@ std::string CrashReason(const Dataset& d) {
       found.size() > 1 ? fmt::format(" ({} such stretches)", found.size()) : "", Describe(c.kind), range);
 }
 
+// PIDtoolbox's step response by throttle band: the log's throttle (uth, else sp_thrust) split into
+// --throttle-bands N equal bands between its 1st and 99th percentiles, each band's windows alone.
+struct ThrottleBand {
+  std::string channel;
+  double lo = 0, hi = 0;
+  StepResponse step;
+  std::string why;  ///< no response in the band, and why
+};
+
+std::vector<ThrottleBand> ByThrottle(const po::variables_map& vm, const std::string& path, const Dataset& d,
+                                     const std::string& in, const std::string& out, double rate,
+                                     const StepOptions& o) {
+  const int n = vm["throttle-bands"].as<int>();
+  if (n < 2 || n > 10) throw UsageError("--throttle-bands must be 2 to 10");
+  const char* ch = d.Has("uth") ? "uth" : d.Has("sp_thrust") ? "sp_thrust" : nullptr;
+  if (!ch) throw Error(path, "no throttle channel (uth or sp_thrust) for --throttle-bands");
+  std::vector<double> v;
+  for (double x : d.Get(ch))
+    if (std::isfinite(x)) v.push_back(x);
+  if (v.size() < 2) throw Error(path, fmt::format("{} has no finite samples for --throttle-bands", ch));
+  std::sort(v.begin(), v.end());
+  const double lo = v[v.size() / 100], hi = v[v.size() - 1 - v.size() / 100];
+  if (!(hi > lo)) throw Error(path, fmt::format("{} does not vary: no throttle bands", ch));
+  std::vector<double> throttle = d.Get(ch);
+  for (double& x : throttle)
+    if (!std::isfinite(x)) x = lo - 1;  // a missing sample is in no band
+  std::vector<ThrottleBand> bands;
+  for (int b = 0; b < n; ++b) {
+    ThrottleBand tb;
+    tb.channel = ch;
+    tb.lo = lo + (hi - lo) * b / n;
+    tb.hi = b + 1 == n ? hi + 1e-9 * (hi - lo) : lo + (hi - lo) * (b + 1) / n;
+    StepOptions bo = o;
+    bo.band_signal = throttle;
+    bo.band_lo = tb.lo;
+    bo.band_hi = tb.hi;
+    try {
+      tb.step = EstimateStepResponse(d.Get(in), d.Get(out), rate, bo);
+    } catch (const Error& e) {
+      tb.why = std::string("no response: ") + e.what();
+    }
+    bands.push_back(std::move(tb));
+  }
+  return bands;
+}
+
 int RunStep(const po::variables_map& vm) {
   if (!vm.count("log")) throw UsageError("give the LOG");
   if (!vm.count("input") || !vm.count("output"))
@@ -68,7 +114,8 @@ int RunStep(const po::variables_map& vm) {
   o.max_taps = static_cast<std::size_t>(
       std::lround(RangeOption(vm, "max-taps", 16, 4096, static_cast<double>(o.max_taps))));
   // The body rates too, for the regime check (a crash in the window is no step response).
-  LogReadResult read = LoadLog("step", path, vm.count("skip-bad-lines") > 0, {in, out, "p", "q", "r"});
+  LogReadResult read =
+      LoadLog("step", path, vm.count("skip-bad-lines") > 0, {in, out, "p", "q", "r", "uth", "sp_thrust"});
   SuggestChannels(path, read, {in, out});
   Dataset d = std::move(read.data);
   if (vm.count("range")) {
@@ -105,6 +152,9 @@ int RunStep(const po::variables_map& vm) {
     throw Error(path, e.what());
   }
   if (const std::string crash = CrashReason(d); !crash.empty()) s.reasons.insert(s.reasons.begin(), crash);
+  const std::vector<ThrottleBand> bands = vm.count("throttle-bands")
+                                              ? ByThrottle(vm, path, d, in, out, tr.nominal_rate_hz, o)
+                                              : std::vector<ThrottleBand>{};
   if (vm.count("csv")) {
     std::string text = "t,step,lo,hi\n";
     for (std::size_t k = 0; k < s.t.size(); ++k)
@@ -149,6 +199,22 @@ int RunStep(const po::variables_map& vm) {
     // A perfect loop's step with these settings on this input: what they can resolve.
     j["reference"] = {{"rise_time_s", JsonNumber(s.reference_rise_s)},
                       {"overshoot_percent", JsonNumber(s.reference_overshoot_percent)}};
+    if (!bands.empty()) {
+      j["throttle"] = bands.front().channel;
+      for (const ThrottleBand& b : bands) {
+        nlohmann::json e = {{"lo", b.lo}, {"hi", b.hi}, {"windows_used", b.step.windows_used}};
+        if (b.why.empty()) {
+          e["final_value"] = b.step.final_value;
+          e["rise_time_s"] = JsonNumber(b.step.rise_time_s);
+          e["overshoot_percent"] = JsonNumber(b.step.overshoot_percent);
+          e["settling_time_s"] = JsonNumber(b.step.settling_time_s);
+          e["usable"] = b.step.IsUsable();
+        } else {
+          e["why"] = b.why;
+        }
+        j["throttle_bands"].push_back(e);
+      }
+    }
     j["regularisation"] = s.regularisation;
     j["regularisation_from_data"] = s.regularisation_from_data;
     j["usable"] = s.IsUsable();
@@ -181,6 +247,22 @@ int RunStep(const po::variables_map& vm) {
       "resolve)\n",
       rise, s.reference_overshoot_percent);
   if (!s.IsUsable()) std::cout << "  not usable: " << fmt::format("{}", fmt::join(s.reasons, "; ")) << "\n";
+  if (!bands.empty()) {
+    std::cout << fmt::format("  by throttle ({}, as PIDtoolbox splits it):\n", bands.front().channel);
+    for (const ThrottleBand& b : bands) {
+      if (!b.why.empty()) {
+        std::cout << fmt::format("    {:.3g} to {:.3g}: {}\n", b.lo, b.hi, b.why);
+        continue;
+      }
+      std::cout << fmt::format(
+          "    {:.3g} to {:.3g}: {} windows, final value {:.4g}, rise time {:.1f} ms, overshoot {:.1f} %, "
+          "settling "
+          "{:.1f} ms{}\n",
+          b.lo, b.hi, b.step.windows_used, b.step.final_value, 1000 * b.step.rise_time_s,
+          b.step.overshoot_percent, 1000 * b.step.settling_time_s,
+          b.step.IsUsable() ? "" : " (not usable: " + b.step.reasons.front() + ")");
+    }
+  }
   return Refuse(path, s);
 }
 
@@ -216,6 +298,8 @@ Command StepCommand() {
         "Tikhonov lambda, of the mean input power (default: the data's, cross-validated between the "
         "windows)")("max-taps", po::value<double>(),
                     "the response's samples at most, else decimated (16-4096, default 250)")(
+        "throttle-bands", po::value<int>(),
+        "also the step response in N throttle bands (2-10; uth or sp_thrust), as PIDtoolbox shows it")(
         "json", "print the result as one JSON object")("csv", po::value<std::string>(),
                                                        "write t, step, lo, hi to FILE")(
         "plot", po::value<std::string>(), "draw the step response into DIR (gnuplot: step_IN_OUT.svg, ...)");

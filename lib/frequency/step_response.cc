@@ -35,6 +35,7 @@ bool StepOptions::IsValid(double fs, std::string* why) const {
   if (!(regularisation > 0) || !std::isfinite(regularisation))
     return fail("the regularisation must be positive");
   if (!(min_activity >= 0 && min_activity < 1)) return fail("the activity fraction must be in [0, 1)");
+  if (!band_signal.empty() && !(band_lo < band_hi)) return fail("the band must be lo < hi");
   if (max_taps < 16 || max_taps > 4096) return fail(fmt::format("{} taps: give 16 to 4096", max_taps));
   return true;
 }
@@ -291,6 +292,8 @@ StepResponse Core(std::span<const double> x_in, std::span<const double> y_in, do
   std::string why;
   if (!o.IsValid(fs_in, &why)) throw Error(why);
   if (x_in.size() != y_in.size()) throw Error("internal: input and output lengths differ");
+  if (!o.band_signal.empty() && o.band_signal.size() != x_in.size())
+    throw Error("internal: the band signal is not as long as the input");
   for (std::size_t k = 0; k < x_in.size(); ++k) {
     if (!std::isfinite(x_in[k]) || !std::isfinite(y_in[k]))
       throw Error(fmt::format("sample {} is not finite: cut the record to its complete part", k + 1));
@@ -338,8 +341,19 @@ StepResponse Core(std::span<const double> x_in, std::span<const double> y_in, do
   Eigen::VectorXd r(static_cast<Eigen::Index>(len));
   std::vector<double> uc(n + len), yc(n);
   std::size_t active = 0;
+  // A window's mean of the band signal (on the record's own rate: the window's samples times D).
+  const auto in_band = [&](std::size_t s0) {
+    if (o.band_signal.empty()) return true;
+    const std::size_t a = s0 * dec, b = std::min(o.band_signal.size(), (s0 + n) * dec);
+    if (b <= a) return false;
+    double m = 0;
+    for (std::size_t i = a; i < b; ++i) m += o.band_signal[i];
+    m /= static_cast<double>(b - a);
+    return m >= o.band_lo && m < o.band_hi;
+  };
   for (std::size_t k = 0; k < starts.size(); ++k) {
     if (!(rms[k] > bar) || !(rms[k] > 0)) continue;
+    if (!in_band(starts[k])) continue;
     if (mode.fold >= 0 && static_cast<int>(active++ % 2) != mode.fold) continue;
     WindowEquations(x, y, starts[k], n, len, uc, yc, R, r);
     if (mode.evaluate) {

@@ -24,6 +24,11 @@ struct StepOptions {
   /// EstimateStepResponse: lambda chosen from the data instead (RegularisationFromData; `crossid step`
   /// without --regularisation).
   bool regularisation_from_data = false;
+  /// Only the windows whose mean of `band_signal` (a record as long as the input, e.g. the throttle;
+  /// viewed, not owned) lies in [band_lo, band_hi): PIDtoolbox's step response by throttle band.
+  /// Empty: every window.
+  std::span<const double> band_signal;
+  double band_lo = 0, band_hi = 0;
   double min_activity = 0.25;  ///< windows whose input RMS is below this fraction of the median are left out
   /// The response's samples at most: a longer one (a high-rate log) is estimated on the record
   /// decimated by D = ceil(length / max_taps) (both signals low-passed, zero phase, 4th-order

@@ -68,5 +68,29 @@ TEST(CliChecks, FrfInDegreesPerSecond) {
   }
 }
 
+// step --throttle-bands (issue 31): PIDtoolbox's split of a Betaflight flight's step response by throttle.
+TEST(CliChecks, StepByThrottleBand) {
+  const std::string bbl = SharedDir() + "/data/real/gimbal-ghost/test/btfl_001.bbl";
+  if (!std::ifstream(bbl).good()) GTEST_SKIP() << bbl << " is absent (../shared not beside the repository)";
+  TempDir dir;
+  ASSERT_EQ(Crossid("import " + bbl + " --log 3 -o " + dir.File("f3.log")).status, 0);
+  const CmdResult r =
+      Crossid("step " + dir.File("f3.log") + " --input sp_p --output p --throttle-bands 4 --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["throttle"], "uth");
+  ASSERT_EQ(j["throttle_bands"].size(), 4u);
+  std::size_t used = 0;
+  for (const auto& b : j["throttle_bands"]) {
+    EXPECT_LT(b["lo"].get<double>(), b["hi"].get<double>());
+    used += b["windows_used"].get<std::size_t>();
+  }
+  EXPECT_LE(used, j["windows_used"].get<std::size_t>());
+  EXPECT_GE(used,
+            j["windows_used"].get<std::size_t>() * 9 / 10);  // the 1st and 99th percentiles bound the bands
+  EXPECT_NEAR(j["throttle_bands"][1]["final_value"].get<double>(), 1.0, 0.1);  // the band most flown
+  EXPECT_EQ(Crossid("step " + dir.File("f3.log") + " --input sp_p --output p --throttle-bands 1").status, 2);
+}
+
 }  // namespace
 }  // namespace crossid::test

@@ -237,3 +237,34 @@ TEST(StepResponse, TheDataChooseTheRegularisationByTheirNoise) {
 
 }  // namespace
 }  // namespace crossid
+
+namespace crossid {
+namespace {
+
+// By throttle band (issue 31, PIDtoolbox): a band takes only the windows whose mean band signal lies in
+// it; two bands that split the record share its windows between them.
+TEST(StepResponse, ABandTakesOnlyItsWindows) {
+  const Loop l = Fly(250, 60, 0.008, 0, 0, 0.02, 0.05, 5);
+  std::vector<double> throttle(l.u.size());
+  for (std::size_t k = 0; k < throttle.size(); ++k) throttle[k] = k < throttle.size() / 2 ? 0.2 : 0.7;
+  StepOptions o;
+  const StepResponse all = EstimateStepResponse(l.u, l.y, 250, o);
+  o.band_signal = throttle;
+  o.band_lo = 0, o.band_hi = 0.5;
+  const StepResponse low = EstimateStepResponse(l.u, l.y, 250, o);
+  o.band_lo = 0.5, o.band_hi = 1;
+  const StepResponse high = EstimateStepResponse(l.u, l.y, 250, o);
+  EXPECT_GT(low.windows_used, 10u);
+  EXPECT_GT(high.windows_used, 10u);
+  // Every window's mean lies in one band or the other.
+  EXPECT_EQ(low.windows_used + high.windows_used, all.windows_used);
+  EXPECT_NEAR(low.final_value, 1.0, 0.05);
+  EXPECT_NEAR(high.final_value, 1.0, 0.05);
+  o.band_lo = 0.8, o.band_hi = 0.9;
+  EXPECT_THROW(EstimateStepResponse(l.u, l.y, 250, o), Error);  // no window in the band
+  o.band_lo = 0.9, o.band_hi = 0.8;
+  EXPECT_THROW(EstimateStepResponse(l.u, l.y, 250, o), Error);  // an empty band
+}
+
+}  // namespace
+}  // namespace crossid
