@@ -15,6 +15,7 @@
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "frequency/response.h"
+#include "frequency/step_response.h"
 #include "preprocess/signal.h"
 
 namespace crossid {
@@ -471,6 +472,51 @@ void PlotFlightResponse(ReportPage& page, const ModelValidation& m, const std::s
   }
 }
 
+// The step response of the flight and of the model, both estimated from the record by the same
+// deconvolution (frequency/step_response.h, the regularisation cross-validated on the flight), so that
+// they differ only by what the model misses: the loop's rise and overshoot as a pilot reads them.
+void PlotStep(ReportPage& page, const ModelValidation& m, const std::string& id, const Figures& plot) {
+  if (m.u.size() < 160 || m.u.size() != m.y.size() || m.yhat.size() != m.y.size() || !m.w.empty()) return;
+  const double fs = 1.0 / ((m.t.back() - m.t.front()) / static_cast<double>(m.t.size() - 1));
+  try {
+    StepOptions o;
+    o.window_s = std::min(2.0, 0.25 * (m.t.back() - m.t.front()));
+    o.length_s = std::min(o.window_s / 2, std::max(0.5, 5 * TimeScale(m.estimate) + DelayOf(m.estimate)));
+    std::string why;
+    if (!o.IsValid(fs, &why)) return;
+    // At most two minutes of the record (its middle): a long log's hundreds of windows add nothing a
+    // figure shows, and cost the report seconds.
+    const std::size_t keep = std::min(m.u.size(), static_cast<std::size_t>(120 * fs));
+    const std::size_t at = (m.u.size() - keep) / 2;
+    const std::span<const double> u(m.u.data() + at, keep), y(m.y.data() + at, keep),
+        yh(m.yhat.data() + at, keep);
+    o.regularisation = RegularisationFromData(u, y, fs, o);
+    const StepResponse flight = EstimateStepResponseAlone(u, y, fs, o);
+    const StepResponse model = EstimateStepResponseAlone(u, yh, fs, o);
+    Figure f;
+    f.name = id + "_step";
+    f.title = fmt::format("{}: step response of the flight and of the model ({} -> {}, {} windows{})",
+                          m.model, m.input_name, m.output_name, flight.windows_used,
+                          keep < m.u.size() ? " of the log's middle two minutes" : "");
+    f.xlabel = "time (s)";
+    PlotPanel p;
+    p.ylabel = m.output_name + " per unit " + m.input_name + " (" + m.unit + ")";
+    p.series.push_back({"flight (95 %)", flight.t, flight.lo, flight.hi, "lines", 5, 1});
+    p.series.push_back({"flight", flight.t, flight.mean, {}, "lines", 1, 1.5});
+    p.series.push_back({"model", model.t, model.mean, {}, "lines", 2, 1.5});
+    f.panels = {p};
+    f.caption = fmt::format(
+        "Both by the same deconvolution of the record (regularisation {:g}, cross-validated on the flight): "
+        "the "
+        "flight rises in {:.1f} ms with {:.1f} % overshoot, the model in {:.1f} ms with {:.1f} %.",
+        o.regularisation, 1000 * flight.rise_time_s, flight.overshoot_percent, 1000 * model.rise_time_s,
+        model.overshoot_percent);
+    plot(f);
+  } catch (const Error& e) {
+    page.Text(std::string("No step response of this flight: ") + e.what() + ".");
+  }
+}
+
 // A full-model check's section (Figures 3.32-3.35).
 void WriteFullModelSection(ReportPage& page, const FullModelCheck& f, std::size_t j, const Figures& plot) {
   page.Subsection(fmt::format("Full model on {} (gyro {} mode; Figures 3.32-3.35)", f.log, f.mode));
@@ -520,6 +566,7 @@ ReportResult WriteValidationReport(const std::string& dir, const std::string& ve
     WriteModelSummary(page, m);
     page.Subsection(m.model + ": in time");
     PlotFitAndResiduals(m, id, plot);
+    PlotStep(page, m, id, plot);
     page.Subsection(m.model + ": in frequency");
     PlotInputSpectrum(page, m, id, plot);
     PlotBode(m, id, freq, plot);

@@ -351,8 +351,9 @@ TEST(Report, EveryFigureExistsIsValidAndIsReferenced) {
     EXPECT_FALSE(test::ReadText(out + "/figures/" + f + ".gp").empty());
     EXPECT_FALSE(test::ReadText(out + "/figures/" + f + ".dat").empty());
   }
-  // The flight's own frequency response with its coherence, the model over it.
+  // The flight's own frequency response with its coherence, the model over it, and the step responses.
   ASSERT_NE(std::find(rr.figures.begin(), rr.figures.end(), "m1_frf"), rr.figures.end());
+  EXPECT_NE(std::find(rr.figures.begin(), rr.figures.end(), "m1_step"), rr.figures.end());
   const std::string frf = test::ReadText(out + "/figures/m1_frf.gp");
   EXPECT_NE(frf.find("coherence"), std::string::npos);
   EXPECT_NE(frf.find("title \"identified\""), std::string::npos) << frf;

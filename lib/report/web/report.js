@@ -272,8 +272,24 @@
           if (s.hi >= 0) {
             cols.push(s.c, s.hi);
             // One legend entry (the low edge's, its value the band's edges): the high edge follows it.
-            configs.push({ label: s.label, stroke: color + "80", width: 0.5, spanGaps, value, crossidBandLow: true });
-            configs.push({ label: s.label + " (high)", stroke: color + "80", width: 0.5, spanGaps, value, crossidBandHigh: true });
+            configs.push({
+              label: s.label,
+              stroke: color + "80",
+              width: 0.5,
+              spanGaps,
+              value,
+              points: { show: false },
+              crossidBandLow: true,
+            });
+            configs.push({
+              label: s.label + " (high)",
+              stroke: color + "80",
+              width: 0.5,
+              spanGaps,
+              value,
+              points: { show: false },
+              crossidBandHigh: true,
+            });
             bandsOut.push({ series: [configs.length - 1, configs.length - 2], fill: color + "40" });
             continue;
           }
