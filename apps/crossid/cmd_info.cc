@@ -4,6 +4,7 @@
 #include <cmath>
 #include <iostream>
 #include <limits>
+#include <map>
 #include <optional>
 
 #include "blackbox/blackbox.h"
@@ -11,6 +12,7 @@
 #include "common/error.h"
 #include "common/limits.h"
 #include "common/text.h"
+#include "controller/px4_rate.h"
 #include "dataflash/dataflash.h"
 #include "dataset/channels.h"
 #include "dataset/timing.h"
@@ -216,8 +218,32 @@ int RunInfo(const po::variables_map& vm) {
           fmt::format("crossid {} {} lists its {}; crossid import {} -o LOG makes a crossid log of it",
                       df ? "dataflash" : "ulog", path,
                       df ? "messages, parameters and modes" : "topics and parameters", path);
-      all.push_back({{"file", path}, {"format", df ? "dataflash" : "ulog"}, {"see", see}});
-      if (!json) std::cout << fmt::format("{}: {}: {}\n", path, kind, see);
+      // The firmware's rate and attitude controllers, their filters and the loop's rate, as
+      // PIDtoolbox shows a Betaflight header's (issue 31): the last value of each name.
+      std::vector<std::pair<std::string, double>> ctl;
+      if (df) {
+        const DataflashLog log = ReadDataflash(path);
+        std::map<std::string, double> last;
+        for (const auto& [k, v] : log.parameters) {
+          if (k.rfind("ATC_RAT_", 0) == 0 || k.rfind("ATC_ANG_", 0) == 0 || k.rfind("INS_HNTCH_", 0) == 0 ||
+              k == "INS_GYRO_FILTER" || k == "SCHED_LOOP_RATE" || k == "ATC_INPUT_TC")
+            last[k] = v;
+        }
+        ctl.assign(last.begin(), last.end());
+      } else {
+        const UlogFile u = ReadUlog(path);
+        for (const auto& [k, v] : u.parameters)
+          if (IsPx4ControllerParameter(k)) ctl.emplace_back(k, v);
+      }
+      nlohmann::json j = {{"file", path}, {"format", df ? "dataflash" : "ulog"}, {"see", see}};
+      for (const auto& [k, v] : ctl) j["controller"][k] = v;
+      all.push_back(j);
+      if (!json) {
+        std::cout << fmt::format("{}: {}: {}\n", path, kind, see);
+        std::string line;
+        for (const auto& [k, v] : ctl) line += fmt::format("{}{} {:.6g}", line.empty() ? "" : ", ", k, v);
+        if (!line.empty()) std::cout << fmt::format("  controller (its parameters): {}\n", line);
+      }
       continue;
     }
     if (LooksLikeBlackboxFile(path)) {  // a raw blackbox file: its logs

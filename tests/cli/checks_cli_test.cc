@@ -92,5 +92,25 @@ TEST(CliChecks, StepByThrottleBand) {
   EXPECT_EQ(Crossid("step " + dir.File("f3.log") + " --input sp_p --output p --throttle-bands 1").status, 2);
 }
 
+// info on a ULog or DataFlash log shows the firmware's rate controller, its filters and loop rate, as
+// it shows a Betaflight header's (issue 31).
+TEST(CliChecks, InfoShowsTheFirmwaresControllerParameters) {
+  const std::string ulg = kData + "/real/sample_log_small.ulg";
+  CmdResult r = Crossid("info " + ulg);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("  controller (its parameters): "), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("MC_ROLLRATE_P 0.15,"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("IMU_GYRO_CUTOFF 40"), std::string::npos) << r.out;
+  r = Crossid("info " + ulg + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NEAR(nlohmann::json::parse(r.out)["controller"]["MC_ROLLRATE_P"].get<double>(), 0.15, 1e-6);
+  const std::string bin = SharedDir() + "/data/ardupilot/synthetic_systemid_roll.bin";
+  if (!std::ifstream(bin).good()) GTEST_SKIP() << bin << " is absent (../shared not beside the repository)";
+  r = Crossid("info " + bin);
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("ATC_RAT_RLL_P 0.135, INS_GYRO_FILTER 20, SCHED_LOOP_RATE 400"), std::string::npos)
+      << r.out;
+}
+
 }  // namespace
 }  // namespace crossid::test
