@@ -15,6 +15,7 @@
 #include "controller/px4_rate.h"
 #include "dataflash/dataflash.h"
 #include "dataset/channels.h"
+#include "dataset/summary.h"
 #include "dataset/timing.h"
 #include "log/log_reader.h"
 #include "preprocess/signal.h"
@@ -22,36 +23,6 @@
 
 namespace crossid::cli {
 namespace {
-
-struct ChannelStats {
-  double min = std::numeric_limits<double>::quiet_NaN();
-  double max = std::numeric_limits<double>::quiet_NaN();
-  double mean = std::numeric_limits<double>::quiet_NaN();
-  std::size_t nan = 0;
-};
-
-ChannelStats Stats(const std::vector<double>& v) {
-  ChannelStats s;
-  double sum = 0;
-  std::size_t n = 0;
-  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-  for (double x : v) {
-    if (std::isnan(x)) {
-      ++s.nan;
-      continue;
-    }
-    lo = std::min(lo, x);
-    hi = std::max(hi, x);
-    sum += x;
-    ++n;
-  }
-  if (n) {
-    s.min = lo;
-    s.max = hi;
-    s.mean = sum / static_cast<double>(n);
-  }
-  return s;
-}
 
 nlohmann::json InfoJson(const LogReadResult& res, const TimingReport& tr) {
   const Dataset& d = res.data;
@@ -85,14 +56,14 @@ nlohmann::json InfoJson(const LogReadResult& res, const TimingReport& tr) {
   j["metadata"] = meta;
   auto chans = nlohmann::json::array();
   const auto add = [&](const std::string& name, const std::vector<double>& v) {
-    const ChannelStats s = Stats(v);
+    const ChannelSummary s = Summarise(v);
     chans.push_back({{"name", name},
                      {"unit", std::string(ChannelUnit(name))},
                      {"known", FindChannelSpec(name) != nullptr},
                      {"min", JsonNumber(s.min)},
                      {"max", JsonNumber(s.max)},
                      {"mean", JsonNumber(s.mean)},
-                     {"nan", s.nan}});
+                     {"nan", s.missing}});
   };
   add("t", d.t());
   for (const auto& c : d.channels()) add(c.name, c.values);
@@ -141,11 +112,11 @@ void PrintInfoText(const LogReadResult& res, const TimingReport& tr, std::ostrea
   out << fmt::format("    {:<10} {:<6} {:>12} {:>12} {:>12} {:>6}\n", "name", "unit", "min", "max", "mean",
                      "nan");
   const auto row = [&](std::string_view name, const std::vector<double>& v) {
-    const ChannelStats s = Stats(v);
+    const ChannelSummary s = Summarise(v);
     const std::string_view known = ChannelUnit(name);
     const std::string_view unit = known.empty() ? std::string_view("?") : known;
     out << fmt::format("    {:<10} {:<6} {:>12.5g} {:>12.5g} {:>12.5g} {:>6}\n", name, unit, s.min, s.max,
-                       s.mean, s.nan);
+                       s.mean, s.missing);
   };
   row("t", d.t());
   for (const auto& c : d.channels()) row(c.name, c.values);

@@ -10,6 +10,7 @@
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "dataset/channels.h"
+#include "dataset/summary.h"
 #include "preprocess/signal.h"
 #include "report/page.h"
 
@@ -85,18 +86,11 @@ LogViewResult WriteLogView(const std::string& dir, const std::string& path, cons
   ct.columns = {{"channel", "", true}, {"unit", "", true}, {"min"}, {"max"}, {"mean"}, {"std"},
                 {"finite", "%"}};
   for (const Channel& c : log.channels()) {
-    double lo = INFINITY, hi = -INFINITY, sum = 0, sum2 = 0;
-    std::size_t n = 0;
-    for (double x : c.values) {
-      if (!std::isfinite(x)) continue;
-      lo = std::min(lo, x), hi = std::max(hi, x), sum += x, sum2 += x * x, ++n;
-    }
-    const double mean = n ? sum / static_cast<double>(n) : NAN;
-    const double sd = n > 1 ? std::sqrt(std::max(0.0, sum2 / static_cast<double>(n) - mean * mean)) : NAN;
+    const ChannelSummary m = Summarise(c.values);
     const auto num = [](double v) { return std::isfinite(v) ? fmt::format("{:.6g}", v) : std::string("-"); };
     ct.rows.push_back(
-        {HtmlEscape(c.name), HtmlEscape(UnitOf(c.name)), num(n ? lo : NAN), num(n ? hi : NAN), num(mean),
-         num(sd), fmt::format("{:.1f}", 100.0 * static_cast<double>(n) / static_cast<double>(log.size()))});
+        {HtmlEscape(c.name), HtmlEscape(UnitOf(c.name)), num(m.min), num(m.max), num(m.mean), num(m.std),
+         fmt::format("{:.1f}", 100.0 * static_cast<double>(m.finite) / static_cast<double>(log.size()))});
   }
   page.Table(ct);
   if (!out.left.empty()) {

@@ -11,6 +11,7 @@
 #include "common/error.h"
 #include "common/numbers.h"
 #include "dataset/channels.h"
+#include "dataset/summary.h"
 #include "fit/closed_loop_log.h"
 #include "fit/regime_verdict.h"
 #include "fit/verdict.h"
@@ -18,20 +19,6 @@
 #include "flight/simulator.h"
 
 namespace crossid {
-namespace {
-
-// Largest minus smallest finite sample (0 for none).
-double RangeOf(const std::vector<double>& y) {
-  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-  for (double v : y) {
-    if (!std::isfinite(v)) continue;
-    lo = std::min(lo, v);
-    hi = std::max(hi, v);
-  }
-  return hi >= lo ? hi - lo : 0;
-}
-
-}  // namespace
 
 bool IsThesisVehicle(const VehicleFile& v) {
   const YAML::Node veh = v.root["vehicle"];
@@ -437,7 +424,7 @@ ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, const M
   mv.min_fit = o.min_fit;
   mv.limit = o.max_error                       ? *o.max_error
              : id == IdentifiedModel::kProcess ? std::numeric_limits<double>::infinity()
-             : o.relative_limit                ? *o.relative_limit * RangeOf(e.y)
+             : o.relative_limit                ? *o.relative_limit * Summarise(e.y).Range()
              : mv.unit == "N"                  ? o.accel_limit * eo.mass
              : mv.unit == "rad"                ? o.angle_limit
                                                : o.rate_limit;
@@ -555,7 +542,7 @@ bool CheckFullModel(const VehicleFile& vf, const Dataset& log, const ValidateOpt
       sq += (m[k] - p[k]) * (m[k] - p[k]);
       mx = std::max(mx, std::abs(m[k] - p[k]));
     }
-    const double lim = o.relative_limit ? *o.relative_limit * RangeOf(m)
+    const double lim = o.relative_limit ? *o.relative_limit * Summarise(m).Range()
                        : c < 3          ? o.rate_limit
                                         : o.accel_limit;
     fc->rmse.push_back(std::sqrt(sq / static_cast<double>(m.size())));

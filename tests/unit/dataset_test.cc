@@ -4,10 +4,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "common/error.h"
 #include "dataset/channels.h"
+#include "dataset/summary.h"
 #include "dataset/timing.h"
 
 namespace crossid {
@@ -127,6 +129,25 @@ TEST(Timing, RateMetadataMismatchIsFlagged) {
   Dataset d = Uniform(100, 100);
   d.metadata().Set("rate_hz", "50");
   EXPECT_TRUE(AnalyseTiming(d).rate_mismatch);
+}
+
+// One summary for info, view and validate's relative limit: finite samples only, hand-computed values.
+TEST(ChannelSummary, FiniteSamplesOnly) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const std::vector<double> v{1, 3, nan, -2, std::numeric_limits<double>::infinity(), 4};
+  const ChannelSummary s = Summarise(v);
+  EXPECT_EQ(s.finite, 4u);
+  EXPECT_EQ(s.missing, 2u);
+  EXPECT_EQ(s.min, -2);
+  EXPECT_EQ(s.max, 4);
+  EXPECT_EQ(s.Range(), 6);
+  EXPECT_DOUBLE_EQ(s.mean, 1.5);
+  EXPECT_DOUBLE_EQ(s.std, std::sqrt((0.25 + 2.25 + 12.25 + 6.25) / 4));
+  const ChannelSummary one = Summarise(std::vector<double>{7});
+  EXPECT_TRUE(std::isnan(one.std));
+  const ChannelSummary none = Summarise(std::vector<double>{nan});
+  EXPECT_TRUE(std::isnan(none.min));
+  EXPECT_EQ(none.Range(), 0);
 }
 
 }  // namespace
