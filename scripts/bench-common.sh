@@ -27,3 +27,12 @@ bench_identify_env() {
   tmp=$(mktemp -d)
   trap 'rm -rf "$tmp"' EXIT
 }
+
+# The validation benchmarks' flight: a seeded 10-minute 2 kHz cruise-roll log (1.2 M samples, the
+# thesis's first-order model 4.37 ms behind the stick) as $log, and the thesis vehicle as $tmp/v.yaml
+# (after bench_identify_env).
+bench_validation_flight() {
+  cp data/vehicles/thesis.yaml "$tmp/v.yaml"
+  log="$tmp/cruise_10min.log"
+  "$SYNTH" cruise-roll "$log" --rate 2000 --duration 600 --delay 0.00437 --seed 5
+}

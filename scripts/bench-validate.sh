@@ -12,9 +12,7 @@ cd "$(dirname "$0")/.."
 scripts/setup.sh >&2
 runs=${1:-3}
 bench_identify_env
-cp data/vehicles/thesis.yaml "$tmp/v.yaml"
-log="$tmp/cruise_10min.log"
-"$SYNTH" cruise-roll "$log" --rate 2000 --duration 600 --delay 0.00437 --seed 5
+bench_validation_flight
 echo "== validate, gyro cruise roll, 10 min at 2 kHz (1.2 M samples), --no-full-model"
 for how in chosen named; do
   args=(validate -p "$tmp/v.yaml" "$log" --no-full-model)
