@@ -6,16 +6,16 @@
 
 namespace crossid {
 
-EnvelopeTable MinMaxEnvelope(const std::vector<double>& x, const std::vector<const std::vector<double>*>& ys,
+EnvelopeTable MinMaxEnvelope(std::span<const double> x, const std::vector<std::span<const double>>& ys,
                              std::size_t columns) {
-  for (const auto* y : ys) {
-    if (y->size() != x.size()) throw std::invalid_argument("MinMaxEnvelope: a series is not as long as x");
+  for (const auto& y : ys) {
+    if (y.size() != x.size()) throw std::invalid_argument("MinMaxEnvelope: a series is not as long as x");
   }
   EnvelopeTable out;
   const std::size_t n = x.size();
   if (columns == 0 || n <= 2 * columns) {
-    out.x = x;
-    for (const auto* y : ys) out.y.push_back(*y);
+    out.x.assign(x.begin(), x.end());
+    for (const auto& y : ys) out.y.emplace_back(y.begin(), y.end());
     return out;
   }
   out.decimated = true;
@@ -29,7 +29,7 @@ EnvelopeTable MinMaxEnvelope(const std::vector<double>& x, const std::vector<con
     out.x.push_back(x[a]);
     out.x.push_back(x[b - 1]);
     for (std::size_t s = 0; s < ys.size(); ++s) {
-      const std::vector<double>& y = *ys[s];
+      const std::span<const double> y = ys[s];
       std::size_t lo = b, hi = b;
       for (std::size_t k = a; k < b; ++k) {
         if (!std::isfinite(y[k])) continue;
@@ -48,8 +48,8 @@ EnvelopeTable MinMaxEnvelope(const std::vector<double>& x, const std::vector<con
   return out;
 }
 
-std::vector<EnvelopeTable> EnvelopeLevels(const std::vector<double>& x,
-                                          const std::vector<const std::vector<double>*>& ys) {
+std::vector<EnvelopeTable> EnvelopeLevels(std::span<const double> x,
+                                          const std::vector<std::span<const double>>& ys) {
   std::vector<EnvelopeTable> levels;
   for (std::size_t columns : {2048u, 8192u, 32768u}) {
     levels.push_back(MinMaxEnvelope(x, ys, columns));

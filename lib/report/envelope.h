@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstddef>
+#include <span>
 #include <vector>
 
 namespace crossid {
@@ -21,14 +22,14 @@ struct EnvelopeTable {
 /// smallest and largest value in the order they occur in the bucket. Non-finite samples are skipped
 /// (a bucket of only those gives NaN, a gap). With at most 2 `columns` samples: the samples
 /// themselves (`decimated` false). Throws std::invalid_argument when a series' length is not x's.
-EnvelopeTable MinMaxEnvelope(const std::vector<double>& x, const std::vector<const std::vector<double>*>& ys,
+EnvelopeTable MinMaxEnvelope(std::span<const double> x, const std::vector<std::span<const double>>& ys,
                              std::size_t columns);
 
 /// The levels an interactive figure ships of such a table, coarsest first: envelopes of 2,048,
 /// 8,192 and 32,768 columns while the samples are more than twice that, then the samples
 /// themselves when there are at most 65,536 (the page draws, for the range on screen, the coarsest
 /// level with at least a point per pixel).
-std::vector<EnvelopeTable> EnvelopeLevels(const std::vector<double>& x,
-                                          const std::vector<const std::vector<double>*>& ys);
+std::vector<EnvelopeTable> EnvelopeLevels(std::span<const double> x,
+                                          const std::vector<std::span<const double>>& ys);
 
 }  // namespace crossid

@@ -61,7 +61,7 @@ std::string Slug(int n) { return fmt::format("s{}", n); }
 // y (and band tops), shipped at the envelope's levels.
 struct TableBuild {
   const std::vector<double>* x;
-  std::vector<const std::vector<double>*> cols;
+  std::vector<std::span<const double>> cols;
 };
 
 int TableOf(std::vector<TableBuild>& tables, const std::vector<double>& x) {
@@ -156,11 +156,11 @@ void ReportPage::Plot(const Figure& f) {
       if (s.x.size() != s.y.size() || (!s.y_high.empty() && s.y_high.size() != s.y.size()) || s.x.empty())
         continue;
       const int t = TableOf(tables, s.x);
-      tables[static_cast<std::size_t>(t)].cols.push_back(&s.y);
+      tables[static_cast<std::size_t>(t)].cols.push_back(s.y);
       const int col = static_cast<int>(tables[static_cast<std::size_t>(t)].cols.size()) - 1;
       int hi = -1;
       if (!s.y_high.empty()) {
-        tables[static_cast<std::size_t>(t)].cols.push_back(&s.y_high);
+        tables[static_cast<std::size_t>(t)].cols.push_back(s.y_high);
         hi = col + 1;
       }
       pj["series"].push_back({{"label", s.title},

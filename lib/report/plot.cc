@@ -72,15 +72,11 @@ bool WriteFigure(const std::string& dir, const Figure& f, std::string* message) 
       // A picture f.width pixels wide shows no more than the envelope of as many columns.
       std::size_t n = std::min(full.x.size(), full.y.size());
       if (!full.y_high.empty()) n = std::min(n, full.y_high.size());
-      const std::vector<double> x(full.x.begin(), full.x.begin() + static_cast<std::ptrdiff_t>(n)),
-          y(full.y.begin(), full.y.begin() + static_cast<std::ptrdiff_t>(n));
-      std::vector<double> yh;
-      if (!full.y_high.empty())
-        yh.assign(full.y_high.begin(), full.y_high.begin() + static_cast<std::ptrdiff_t>(n));
-      std::vector<const std::vector<double>*> cols{&y};
-      if (!yh.empty()) cols.push_back(&yh);
+      std::vector<std::span<const double>> cols{std::span<const double>(full.y).first(n)};
+      if (!full.y_high.empty()) cols.push_back(std::span<const double>(full.y_high).first(n));
       const bool impulses = full.style == "impulses";
-      const EnvelopeTable s = MinMaxEnvelope(x, cols, impulses ? 0 : static_cast<std::size_t>(f.width));
+      const EnvelopeTable s = MinMaxEnvelope(std::span<const double>(full.x).first(n), cols,
+                                             impulses ? 0 : static_cast<std::size_t>(f.width));
       for (std::size_t k = 0; k < s.x.size(); ++k) {
         if (!std::isfinite(s.x[k])) continue;
         dat += FormatDouble(s.x[k]) + " " +

@@ -58,7 +58,7 @@ TEST(Envelope, KeepsEveryColumnsExtremesInTheirOrder) {
     z[k] = std::sin(0.001 * static_cast<double>(k));
   }
   y[54321] = 40;  // a spike
-  const EnvelopeTable e = MinMaxEnvelope(x, {&y, &z}, columns);
+  const EnvelopeTable e = MinMaxEnvelope(x, {y, z}, columns);
   ASSERT_TRUE(e.decimated);
   ASSERT_EQ(e.x.size(), 2 * columns);
   ASSERT_EQ(e.y.size(), 2u);
@@ -86,7 +86,7 @@ TEST(Envelope, SkipsNonFiniteSamplesAndGivesAGapForABucketOfThem) {
   for (std::size_t k = 0; k < 10; ++k) y[k] = nan;  // bucket 0 of 4: only NaN
   y[12] = std::numeric_limits<double>::infinity();  // skipped in bucket 1
   y[13] = -3;
-  const EnvelopeTable e = MinMaxEnvelope(x, {&y}, 4);
+  const EnvelopeTable e = MinMaxEnvelope(x, {y}, 4);
   ASSERT_EQ(e.y[0].size(), 8u);
   EXPECT_TRUE(std::isnan(e.y[0][0]) && std::isnan(e.y[0][1]));
   EXPECT_EQ(e.y[0][2], 1);  // bucket 1's largest (sample 10) comes before its smallest (13)
@@ -95,24 +95,24 @@ TEST(Envelope, SkipsNonFiniteSamplesAndGivesAGapForABucketOfThem) {
 
 TEST(Envelope, FewSamplesAreShippedAsTheyAreAndALengthMismatchThrows) {
   const std::vector<double> x{0, 1, 2, 3, 4}, y{5, 4, 3, 2, 1}, shorter{1, 2};
-  const EnvelopeTable e = MinMaxEnvelope(x, {&y}, 3);
+  const EnvelopeTable e = MinMaxEnvelope(x, {y}, 3);
   EXPECT_FALSE(e.decimated);
   EXPECT_EQ(e.x, x);
   EXPECT_EQ(e.y[0], y);
-  EXPECT_THROW(MinMaxEnvelope(x, {&shorter}, 3), std::invalid_argument);
+  EXPECT_THROW(MinMaxEnvelope(x, {shorter}, 3), std::invalid_argument);
 }
 
 TEST(Envelope, ALongLogShipsThreeLevelsAndAShortOneItsSamples) {
   std::vector<double> x(1200000), y(1200000);
   for (std::size_t k = 0; k < x.size(); ++k) x[k] = static_cast<double>(k) / 2000, y[k] = std::sin(x[k]);
-  const std::vector<EnvelopeTable> levels = EnvelopeLevels(x, {&y});
+  const std::vector<EnvelopeTable> levels = EnvelopeLevels(x, {y});
   ASSERT_EQ(levels.size(), 3u);
   EXPECT_EQ(levels[0].x.size(), 4096u);
   EXPECT_EQ(levels[1].x.size(), 16384u);
   EXPECT_EQ(levels[2].x.size(), 65536u);
   x.resize(20000);
   y.resize(20000);
-  const std::vector<EnvelopeTable> few = EnvelopeLevels(x, {&y});
+  const std::vector<EnvelopeTable> few = EnvelopeLevels(x, {y});
   ASSERT_EQ(few.size(), 3u);  // 2,048 and 8,192 columns, then the 20,000 samples
   EXPECT_TRUE(few[1].decimated);
   EXPECT_FALSE(few[2].decimated);
@@ -121,7 +121,7 @@ TEST(Envelope, ALongLogShipsThreeLevelsAndAShortOneItsSamples) {
   x.assign(60000, 0);
   y.assign(60000, 0);
   for (std::size_t k = 0; k < x.size(); ++k) x[k] = static_cast<double>(k);
-  EXPECT_EQ(EnvelopeLevels(x, {&y}).size(), 3u);  // 2,048, 8,192 columns; 60,000 <= 2 x 32,768
+  EXPECT_EQ(EnvelopeLevels(x, {y}).size(), 3u);  // 2,048, 8,192 columns; 60,000 <= 2 x 32,768
 }
 
 TEST(Report, LowCoherenceSpansReachHalfwayToTheNeighbours) {
@@ -193,7 +193,7 @@ TEST(ReportPage, CarriesItsFiguresDataTablesWithUnitsAndWhatMadeIt) {
   const nlohmann::json& levels = figs[0]["tables"][0]["levels"];
   ASSERT_EQ(levels.size(), 3u);  // 300,000 samples: 2,048, 8,192 and 32,768 columns
   const std::vector<double> x0 = Decode<double>(levels[0]["x"]), y0 = Decode<float>(levels[0]["y"][0]);
-  const EnvelopeTable e = MinMaxEnvelope(t, {&y}, 2048);
+  const EnvelopeTable e = MinMaxEnvelope(t, {y}, 2048);
   ASSERT_EQ(x0.size(), e.x.size());
   for (std::size_t k = 0; k < x0.size(); ++k) {
     EXPECT_EQ(x0[k], e.x[k]);
