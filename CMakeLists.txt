@@ -37,6 +37,9 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Ceres REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(Threads REQUIRED)
+# The fleet's results database (SQLite) and its content hashes (OpenSSL's libcrypto, SHA-256).
+find_package(SQLite3 REQUIRED)
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)
 # Boost: Math's distributions (the residual tests' quantiles) in lib/, ProgramOptions in apps/.
 find_package(Boost REQUIRED)
 

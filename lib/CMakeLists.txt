@@ -170,6 +170,11 @@ crossid_library(blackbox SOURCES blackbox/blackbox.cc DEPS crossid::common PRIVA
 crossid_library(importers SOURCES importers/importers.cc
   DEPS crossid::dataset crossid::ulog crossid::dataflash crossid::blackbox PRIVATE_DEPS crossid::controller fmt::fmt)
 
+# Fleet: a manifest's jobs, their results database (SQLite) and the drift of each vehicle's parameters
+# over its flights (EWMA and CUSUM charts); above every stage, it runs identifications, not their numbers.
+crossid_library(fleet SOURCES fleet/manifest.cc fleet/content_hash.cc fleet/results_db.cc fleet/trend.cc
+  DEPS crossid::common PRIVATE_DEPS SQLite::SQLite3 OpenSSL::Crypto yaml-cpp fmt::fmt)
+
 # Serial driver: the INS packet codec, the Pololu servo protocols (pure), the POSIX port. No Ceres.
 crossid_library(serial SOURCES serial/ins_packet.cc serial/ins_log.cc serial/servo.cc serial/port.cc
   DEPS crossid::common crossid::log PRIVATE_DEPS fmt::fmt)

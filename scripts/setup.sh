@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 PACKAGES=(g++ cmake ninja-build pkg-config
   libeigen3-dev libceres-dev libboost-program-options-dev libfmt-dev libyaml-cpp-dev
   nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox zlib1g-dev python3 python3-numpy
-  python3-pythran
+  python3-pythran libsqlite3-dev libssl-dev sqlite3
   ${EXTRA_PACKAGES:-})
 
 missing=()

@@ -21,8 +21,40 @@ const std::vector<Command>& Commands() {
       InfoCommand(),      PreprocessCommand(), SegmentCommand(), ChirpCommand(),      IdentifyCommand(),
       SimulateCommand(),  ValidateCommand(),   InertiaCommand(), CgCommand(),         UlogCommand(),
       DataflashCommand(), ImportCommand(),     RecordCommand(),  ReplayCommand(),     FrfCommand(),
-      StepCommand(),      MarginsCommand(),    TuneCommand(),    ControllerCommand(), ViewCommand()};
+      StepCommand(),      MarginsCommand(),    TuneCommand(),    ControllerCommand(), ViewCommand(),
+      BatchCommand(),     TrendCommand()};
   return kCommands;
+}
+
+const Command* FindModel(std::string_view command, std::string_view model) {
+  const Command* c = FindCommand(command);
+  if (!c) return nullptr;
+  for (const auto& s : c->subcommands)
+    if (s.name == model) return &s;
+  return nullptr;
+}
+
+int RunCommand(const Command& cmd, const std::string& name, const Args& args) {
+  try {
+    po::variables_map vm;
+    if (!ParseCommandLine(cmd, args, &vm)) return 0;
+    return cmd.run(vm);
+  } catch (const UsageError& e) {
+    std::cerr << fmt::format("crossid {}: {} (see crossid help {})\n", name, e.what(), name);
+    return 2;
+  } catch (const VerdictError& e) {
+    std::cerr << fmt::format("crossid {}: {}\n", name, e.what());
+    return kNegativeVerdict;
+  } catch (const Error& e) {
+    std::cerr << fmt::format("crossid {}: {}\n", name, e.what());
+    return 1;
+  } catch (const std::bad_alloc&) {
+    std::cerr << fmt::format("crossid {}: out of memory\n", name);
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << fmt::format("crossid {}: internal error: {}\n", name, e.what());
+    return 1;
+  }
 }
 
 const Command* FindCommand(std::string_view name) {

@@ -69,6 +69,14 @@ void PrintCommandHelp(const Command& cmd, std::ostream& out);
 /// Throws UsageError for unknown options, missing values, too many arguments.
 bool ParseCommandLine(const Command& cmd, const Args& args, po::variables_map* vm);
 
+/// Parses `args` for `cmd` and runs it, turning its errors into one line on stderr and an exit status
+/// (2 usage, 3 a negative verdict, 1 any other failure), as the program does; `name` is what the
+/// messages call it ("identify thrust"). main and batch's workers run commands through it.
+int RunCommand(const Command& cmd, const std::string& name, const Args& args);
+
+/// The command `identify MODEL` (nullptr when there is none).
+const Command* FindModel(std::string_view command, std::string_view model);
+
 /// Prints `j` as one line on stdout.
 void PrintJson(const nlohmann::json& j);
 
@@ -192,5 +200,7 @@ Command MarginsCommand();
 Command TuneCommand();
 Command ControllerCommand();
 Command ViewCommand();
+Command BatchCommand();
+Command TrendCommand();
 
 }  // namespace crossid::cli

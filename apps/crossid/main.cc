@@ -118,24 +118,5 @@ int main(int argc, char** argv) {
     args.erase(args.begin());
   }
   crossid::cli::SetJsonSchema(name);
-  try {
-    boost::program_options::variables_map vm;
-    if (!crossid::cli::ParseCommandLine(*cmd, args, &vm)) return 0;
-    return cmd->run(vm);
-  } catch (const crossid::cli::UsageError& e) {
-    std::cerr << fmt::format("crossid {}: {} (see crossid help {})\n", name, e.what(), name);
-    return 2;
-  } catch (const crossid::cli::VerdictError& e) {
-    std::cerr << fmt::format("crossid {}: {}\n", name, e.what());
-    return crossid::cli::kNegativeVerdict;
-  } catch (const crossid::Error& e) {
-    std::cerr << fmt::format("crossid {}: {}\n", name, e.what());
-    return 1;
-  } catch (const std::bad_alloc&) {
-    std::cerr << fmt::format("crossid {}: out of memory\n", name);
-    return 1;
-  } catch (const std::exception& e) {
-    std::cerr << fmt::format("crossid {}: internal error: {}\n", name, e.what());
-    return 1;
-  }
+  return crossid::cli::RunCommand(*cmd, name, args);
 }
