@@ -69,6 +69,10 @@ if(NOT CROSSID_PARSERS_ONLY)
   target_compile_definitions(crossid_real_log_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(crossid_real_log_tests DISCOVERY_TIMEOUT 60)
 
+  add_executable(crossid_fleet_tests unit/fleet_test.cc)
+  target_link_libraries(crossid_fleet_tests PRIVATE crossid::fleet GTest::gtest_main)
+  gtest_discover_tests(crossid_fleet_tests DISCOVERY_TIMEOUT 60)
+
   add_executable(crossid_serial_tests unit/serial_test.cc)
   target_link_libraries(crossid_serial_tests PRIVATE crossid::serial crossid::log GTest::gtest_main util)
   gtest_discover_tests(crossid_serial_tests DISCOVERY_TIMEOUT 60)
@@ -84,7 +88,8 @@ if(NOT CROSSID_PARSERS_ONLY)
   add_executable(make_synthetic_log tools/make_synthetic_log.cc)
   target_link_libraries(make_synthetic_log PRIVATE crossid::log crossid::fit)
 
-  add_executable(crossid_cli_tests cli/cli_test.cc cli/tune_cli_test.cc cli/view_cli_test.cc cli/help_test.cc cli/checks_cli_test.cc)
+  add_executable(crossid_cli_tests cli/cli_test.cc cli/tune_cli_test.cc cli/view_cli_test.cc cli/help_test.cc cli/checks_cli_test.cc
+    cli/batch_cli_test.cc)
   target_link_libraries(crossid_cli_tests PRIVATE crossid::log fmt::fmt GTest::gtest_main util pthread
     nlohmann_json::nlohmann_json)
   target_compile_definitions(crossid_cli_tests PRIVATE

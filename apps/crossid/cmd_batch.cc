@@ -427,7 +427,7 @@ Command BatchCommand() {
       "crossid batch M --shard {}/4 ::: 0 1 2 3); --emit-slurm writes an sbatch --array script, one\n"
       "task per shard into its own database, which `crossid batch merge` joins. `crossid trend DB` reads it.";
   c.examples = {"crossid batch fleet.csv --db fleet.sqlite",
-                "parallel -j 2 crossid batch fleet.csv --db fleet.sqlite --shard {}/2 ::: 0 1",
+                "crossid batch fleet.csv --db fleet.sqlite --shard 1/4 --job-timeout 600",
                 "crossid batch fleet.csv --emit-slurm --shards 64 -o fleet.sbatch",
                 "crossid batch merge -o fleet.sqlite fleet-shards/shard-*.sqlite"};
   c.options = [] {

@@ -90,7 +90,7 @@ std::vector<Row> ReadCsvRows(const std::string& path, const std::string& text) {
           if (Columns()[static_cast<std::size_t>(c)] == name) k = c;
         if (k < 0)
           throw Error(path, lineno,
-                      fmt::format("no manifest column \"{}\"{} (the columns: vehicle, date, log, jobs, base)",
+                      fmt::format("no manifest column {}{} (the columns: vehicle, date, log, jobs, base)",
                                   QuoteForMessage(name, 30), DidYouMean(name, Columns())));
         if (seen[k]) throw Error(path, lineno, fmt::format("the column \"{}\" appears twice", name));
         seen[k] = true;
@@ -157,7 +157,7 @@ std::vector<Row> ReadYamlRows(const std::string& path, const std::string& text) 
     const std::string k = kv.first.as<std::string>();
     if (k != "format" && k != "flights" && k != "base" && k != "jobs" && k != "vehicle")
       throw Error(path, static_cast<std::size_t>(kv.first.Mark().line + 1),
-                  fmt::format("no manifest key \"{}\" (format, base, jobs, vehicle, flights)",
+                  fmt::format("no manifest key {} (format, base, jobs, vehicle, flights)",
                               QuoteForMessage(k, 30)));
   }
   if (root["format"] && Scalar(root["format"], path, "format") != "crossid-manifest/1")
@@ -176,7 +176,7 @@ std::vector<Row> ReadYamlRows(const std::string& path, const std::string& text) 
       for (const auto& c : Columns()) known = known || c == k;
       if (!known)
         throw Error(path, static_cast<std::size_t>(kv.first.Mark().line + 1),
-                    fmt::format("no flight key \"{}\"{} (vehicle, date, log, jobs, base)",
+                    fmt::format("no flight key {}{} (vehicle, date, log, jobs, base)",
                                 QuoteForMessage(k, 30), DidYouMean(k, Columns())));
     }
     Row r;
@@ -284,7 +284,7 @@ Manifest ReadManifest(const std::string& path, const JobChecker& check) {
       throw Error(path, r.line, "a vehicle id is one short line");
     if (!IsIsoDate(r.date))
       throw Error(path, r.line,
-                  fmt::format("date \"{}\" is not ISO 8601 (YYYY-MM-DD or YYYY-MM-DDTHH:MM[:SS])",
+                  fmt::format("date {} is not ISO 8601 (YYYY-MM-DD or YYYY-MM-DDTHH:MM[:SS])",
                               QuoteForMessage(r.date, 30)));
     if (r.log.empty()) throw Error(path, r.line, "no log");
     if (r.base.empty())
@@ -306,7 +306,7 @@ Manifest ReadManifest(const std::string& path, const JobChecker& check) {
       try {
         words = SplitWords(one);
       } catch (const Error& e) {
-        throw Error(path, r.line, fmt::format("job \"{}\": {}", QuoteForMessage(one, 40), e.what()));
+        throw Error(path, r.line, fmt::format("job {}: {}", QuoteForMessage(one, 40), e.what()));
       }
       ManifestJob j;
       j.index = m.jobs.size();
@@ -322,7 +322,7 @@ Manifest ReadManifest(const std::string& path, const JobChecker& check) {
       if (check) {
         const std::string why = check(j.model, j.options);
         if (!why.empty())
-          throw Error(path, r.line, fmt::format("job \"{}\": {}", QuoteForMessage(one, 60), why));
+          throw Error(path, r.line, fmt::format("job {}: {}", QuoteForMessage(one, 60), why));
       }
       const std::string key = j.vehicle + '\n' + j.log + '\n' + j.Canonical();
       const auto [it, fresh] = seen.emplace(key, r.line);

@@ -40,7 +40,8 @@ RANGES = ["1:5", "5:1", ":", "1:", ":3", "nan:1", "0:1e308", "-inf:inf", "abc", 
 
 def make_inputs(work, rng):
     """The file pool: name -> path, grouped by what a command expects."""
-    files = {"log": [], "vehicle": [], "rig": [], "photos": [], "csv": [], "ulog": [], "bin": [], "bbl": [], "odd": []}
+    files = {"log": [], "vehicle": [], "rig": [], "photos": [], "csv": [], "ulog": [], "bin": [], "bbl": [], "odd": [],
+             "manifest": [], "db": []}
     sample = os.path.join(DATA, "flights", "sample.log")
     text = open(sample).read()
     lines = text.split("\n")
@@ -162,6 +163,22 @@ def make_inputs(work, rng):
             del b[rng.randrange(0, len(b)) : rng.randrange(0, len(b))]
             put("bbl", f"flipped{k}.bbl", bytes(b[: rng.randint(len(b) // 3, len(b))]), binary=True)
         put("bbl", "header_only.bbl", raw[: raw.find(b"\nI") + 1], binary=True)
+    # Fleet manifests (crossid batch): a good CSV and YAML naming the bundled rotor flights, and hostile ones.
+    shutil.copy(os.path.join(DATA, "vehicles", "thesis.yaml"), os.path.join(work, "base.yaml"))
+    shutil.copy(os.path.join(DATA, "flights", "rudder_est.log"), os.path.join(work, "rudder_est.log"))
+    good = ("vehicle,date,log,jobs,base\nq,2026-01-02,throttle_est.log,thrust,base.yaml\n"
+            "q,2026-01-02,rudder_est.log,yaw,base.yaml\nq,2026-01-03,good.log,thrust;yaw --range 1:9,base.yaml\n")
+    put("manifest", "good.csv", good)
+    put("manifest", "good.yaml", "base: base.yaml\nflights:\n  - {vehicle: q, date: 2026-01-02, log: throttle_est.log,"
+                                 " jobs: [thrust]}\n  - {vehicle: q, date: 2026-01-02, log: rudder_est.log, jobs: yaw}\n")
+    for k in range(6):  # bytes flipped, lines dropped, cut short
+        b = bytearray(good.encode())
+        for _ in range(rng.randint(1, 6)):
+            b[rng.randrange(0, len(b))] = rng.choice(b',;"\'\n x\x00\xff-:')
+        put("manifest", f"bad{k}.csv", bytes(b[: rng.randint(len(b) // 2, len(b))]), binary=True)
+    put("manifest", "binary.yaml", bytes(rng.getrandbits(8) for _ in range(512)), binary=True)
+    put("manifest", "anchors.yaml", "a: &a [*a]\nflights: *a\n")
+    put("manifest", "empty.csv", "")
     # A pool the commands draw from is never empty: a file of each kind that is not one.
     for kind, ext in (("ulog", "ulg"), ("bin", "bin"), ("bbl", "bbl"), ("csv", "csv"), ("log", "log")):
         if not files[kind]:
@@ -190,9 +207,10 @@ COMMANDS = {
     ("identify", "gyro"): ["log"], ("identify", "process"): ["log"], ("identify", "static"): ["csv"], ("simulate",): [], ("validate",): ["log"],
     ("inertia",): ["rig"], ("cg",): ["photos"], ("ulog",): ["ulog"], ("import",): ["csv", "ulog", "log", "bin", "bbl"],
     ("record",): [], ("replay",): ["log"], ("frf",): ["log"], ("step",): ["log"], ("margins",): ["log"], ("dataflash",): ["bin", "ulog"],
-    ("controller",): ["bbl"], ("view",): ["log", "ulog", "bbl", "bin"],
+    ("controller",): ["bbl"], ("view",): ["log", "ulog", "bbl", "bin"], ("batch",): ["manifest", "db"],
+    ("trend",): ["db"],
 }
-VALUE_KIND = {"params": "vehicle", "profile": "log", "fit": "log"}
+VALUE_KIND = {"params": "vehicle", "profile": "log", "fit": "log", "db": "db"}
 OUTPUTS = {"output", "csv", "split", "report", "plot"}
 SKIP = {"hil", "port", "baud", "servo-protocol"}  # need a real serial device
 
@@ -216,7 +234,7 @@ def build_case(rng, exe, command, opts, files, case_dir):
             continue
         if name in VALUE_KIND:
             src = rng.choice(files[VALUE_KIND[name]] + files["odd"][:2])
-            if VALUE_KIND[name] == "vehicle" and os.path.isfile(src):
+            if VALUE_KIND[name] in ("vehicle", "db") and os.path.isfile(src):
                 dst = os.path.join(case_dir, "v_" + os.path.basename(src))
                 shutil.copy(src, dst)  # every case writes its own copy
                 src = dst
@@ -290,6 +308,20 @@ def main():
     env = dict(os.environ, LC_ALL="C")
     try:
         files = make_inputs(work, rng)
+        # Results databases (crossid trend, batch --db): a real one, and it damaged.
+        db = os.path.join(work, "results.sqlite")
+        subprocess.run([exe, "batch", files["manifest"][0], "--db", db], capture_output=True, check=True)
+        raw = open(db, "rb").read()
+        files["db"].append(db)
+        for k, cut in enumerate((len(raw) // 2, 100)):
+            p = os.path.join(work, f"cut{k}.sqlite")
+            open(p, "wb").write(raw[:cut])
+            files["db"].append(p)
+        b = bytearray(raw)
+        for _ in range(30):
+            b[rng.randrange(100, len(b))] = rng.getrandbits(8)
+        open(os.path.join(work, "flipped.sqlite"), "wb").write(bytes(b))
+        files["db"] += [os.path.join(work, "flipped.sqlite"), files["manifest"][0]]
         opts = {c: parse_options(exe, list(c)) for c in COMMANDS}
         failures = []
         per_command = {}
