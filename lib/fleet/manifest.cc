@@ -156,9 +156,9 @@ std::vector<Row> ReadYamlRows(const std::string& path, const std::string& text) 
   for (const auto& kv : root) {
     const std::string k = kv.first.as<std::string>();
     if (k != "format" && k != "flights" && k != "base" && k != "jobs" && k != "vehicle")
-      throw Error(path, static_cast<std::size_t>(kv.first.Mark().line + 1),
-                  fmt::format("no manifest key {} (format, base, jobs, vehicle, flights)",
-                              QuoteForMessage(k, 30)));
+      throw Error(
+          path, static_cast<std::size_t>(kv.first.Mark().line + 1),
+          fmt::format("no manifest key {} (format, base, jobs, vehicle, flights)", QuoteForMessage(k, 30)));
   }
   if (root["format"] && Scalar(root["format"], path, "format") != "crossid-manifest/1")
     throw Error(path, static_cast<std::size_t>(root["format"].Mark().line + 1),
@@ -176,8 +176,8 @@ std::vector<Row> ReadYamlRows(const std::string& path, const std::string& text) 
       for (const auto& c : Columns()) known = known || c == k;
       if (!known)
         throw Error(path, static_cast<std::size_t>(kv.first.Mark().line + 1),
-                    fmt::format("no flight key {}{} (vehicle, date, log, jobs, base)",
-                                QuoteForMessage(k, 30), DidYouMean(k, Columns())));
+                    fmt::format("no flight key {}{} (vehicle, date, log, jobs, base)", QuoteForMessage(k, 30),
+                                DidYouMean(k, Columns())));
     }
     Row r;
     r.line = line;
@@ -321,8 +321,7 @@ Manifest ReadManifest(const std::string& path, const JobChecker& check) {
       j.options.assign(words.begin() + 1, words.end());
       if (check) {
         const std::string why = check(j.model, j.options);
-        if (!why.empty())
-          throw Error(path, r.line, fmt::format("job {}: {}", QuoteForMessage(one, 60), why));
+        if (!why.empty()) throw Error(path, r.line, fmt::format("job {}: {}", QuoteForMessage(one, 60), why));
       }
       const std::string key = j.vehicle + '\n' + j.log + '\n' + j.Canonical();
       const auto [it, fresh] = seen.emplace(key, r.line);

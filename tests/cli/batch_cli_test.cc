@@ -83,7 +83,8 @@ TEST(CliBatch, ResultsEqualTheCliAndAFlightsJobsReadEachOthers) {
   const auto tr2 = Json(Crossid("trend " + c.db + " --json --parameter d"));
   ASSERT_EQ(tr2["trends"].size(), 1u);
   EXPECT_EQ(tr2["trends"][0]["flights"], 2);
-  EXPECT_EQ(tr2["trends"][0]["series"][0]["value"].get<double>(), yaw_alone["parameters"]["d"]["value"].get<double>());
+  EXPECT_EQ(tr2["trends"][0]["series"][0]["value"].get<double>(),
+            yaw_alone["parameters"]["d"]["value"].get<double>());
 }
 
 TEST(CliBatch, ASecondRunRunsNothingAndRetryFailedReruns) {
