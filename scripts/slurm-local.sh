@@ -75,7 +75,6 @@ MaxArraySize=100001
 NodeName=$host NodeAddr=127.0.0.1 CPUs=$cpus State=UNKNOWN
 PartitionName=test Nodes=$host Default=YES MaxTime=INFINITE State=UP
 CONF
-touch "$dir/cgroup.conf"
 export SLURM_CONF=$dir/slurm.conf
 slurmctld -c -f "$SLURM_CONF"
 slurmd -f "$SLURM_CONF"

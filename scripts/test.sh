@@ -8,7 +8,8 @@ cd "$(dirname "$0")/.."
 SHARED=${CROSSID_SHARED_DIR:-../shared}
 # The test build treats every compiler warning (-Wall -Wextra -Wpedantic) as an error.
 # chromium: the interactive reports are opened in a real browser (scripts/browser-test.sh).
-EXTRA_PACKAGES="clang-format-14 chromium" scripts/setup.sh -DCROSSID_WERROR=ON
+# parallel, slurm-wlm, munge: the fleet runs on GNU parallel and a Slurm array (scripts/fleet-test.sh).
+EXTRA_PACKAGES="clang-format-14 chromium parallel slurm-wlm munge" scripts/setup.sh -DCROSSID_WERROR=ON
 
 echo "== formatting: every C++ file as the repository's .clang-format writes it"
 if git rev-parse --is-inside-work-tree >/dev/null 2>&1; then
@@ -47,6 +48,10 @@ scripts/browser-test.sh build/apps/crossid/crossid
 
 echo "== the README's recipes on the logs in ../shared (scripts/recipes.sh)"
 scripts/recipes.sh build/apps/crossid/crossid
+
+echo "== the fleet: 1,000 flights through batch and trend, kill -9, GNU parallel, a Slurm array (scripts/fleet-test.sh)"
+if [ "$(id -u)" = 0 ]; then export CROSSID_REQUIRE_SLURM=1; fi
+scripts/fleet-test.sh build/apps/crossid/crossid
 
 echo "== the tests and the campaign that read ../shared, once more with it hidden (as in a clone without it)"
 # They must skip cleanly, each saying what it skipped, and the campaign draw its seeds from data/.
