@@ -53,6 +53,11 @@ pages+=("$tmp/frf/index.html" "$tmp/fit/index.html")
 # The tune's report: the roll loop's Bode and steps before and after.
 "$CROSSID" tune -p "$tmp/v.yaml" --axis roll --dry-run --report "$tmp/tune" >/dev/null
 pages+=("$tmp/tune/index.html")
+# A small fleet's trend (3 vehicles x 12 flights, v03's K_f drifting): every chart, an alarm among them.
+python3 scripts/make-fleet.py "$tmp/fleet" --vehicles 3 --flights 12 --duration 30 --exe "$CROSSID" 2>/dev/null
+"$CROSSID" batch "$tmp/fleet/manifest.csv" >/dev/null
+"$CROSSID" trend "$tmp/fleet/manifest.sqlite" --report "$tmp/trend" >/dev/null 2>&1
+pages+=("$tmp/trend/index.html")
 # Real flights recorded by others: a Betaflight blackbox's third log and a 1 kHz PX4 ULog.
 bbl=$SHARED/data/real/gimbal-ghost/test/btfl_001.bbl
 ulg=$SHARED/data/real/kd0aij-impulse-response/sample_ulogs/1KHz/S250/flight3/log1.ulg

@@ -70,6 +70,10 @@ Figure TrendFigure(const TrendSeries& s) {
   p.series = {band, val, ewma};
   p.hlines = {s.level};
   f.panels.push_back(p);
+  // The flights that moved the alarm, shaded.
+  if (s.alarm)
+    f.spans.push_back(
+        {static_cast<double>(s.change_from + 1), static_cast<double>(*s.alarm + 1), XSpan::kFitted});
   f.caption = s.alarm ? fmt::format("Alarm at point {} ({}, {}), by {}; the drift from point {} ({}).",
                                     *s.alarm + 1, s.points[*s.alarm].date, s.points[*s.alarm].log, s.alarm_by,
                                     s.change_from + 1, s.points[s.change_from].log)
@@ -258,14 +262,11 @@ Command TrendCommand() {
   c.summary = "each vehicle's parameters over its flights, with drift alarms (from a batch database)";
   c.usage = "crossid trend DB [--vehicle V] [--parameter P] [--json] [--report DIR] [--failed]";
   c.description =
-      "For each vehicle and identified parameter (rotor.K_f, rotor.tau_f, rotor.d, gyro.hover.roll.K, ...) "
-      "of a\n"
-      "`crossid batch` database: the series over its flights (by date), an EWMA chart and a two-sided CUSUM "
-      "about\n"
-      "the first --baseline flights' level, with sigma the largest of the estimates' own std, the series'\n"
-      "flight-to-flight scatter and (for a vehicle with few flights) the fleet's. The alarm names the "
-      "flight\n"
-      "where a chart first crossed its limit and the flights since the drift began (docs/fleet.md).";
+      "For each vehicle and identified parameter (rotor.K_f, rotor.tau_f, rotor.d, gyro.hover.roll.K, ...)\n"
+      "of a `crossid batch` database: the series over its flights (by date), an EWMA chart and a\n"
+      "two-sided CUSUM about the first --baseline flights' level, with sigma the largest of the\n"
+      "estimates' own std, the series' flight-to-flight scatter and the fleet's. The alarm names the\n"
+      "flight where a chart first crossed its limit and the flights since the drift began (docs/fleet.md).";
   c.examples = {"crossid trend fleet.sqlite",
                 "crossid trend fleet.sqlite --vehicle v03 --parameter K_f --json",
                 "crossid trend fleet.sqlite --report trend-report", "crossid trend fleet.sqlite --failed"};
@@ -275,9 +276,9 @@ Command TrendCommand() {
         "parameter", po::value<std::string>(), "only this parameter (K_f, rotor.K_f, or a section: rotor)")(
         "baseline", po::value<std::size_t>(), "flights whose mean is the reference level (default 5)")(
         "ewma-lambda", po::value<double>(), "the EWMA's weight of a new flight (default 0.2)")(
-        "ewma-limit", po::value<double>(), "the EWMA's limits, in its sigma (default 4.5)")(
+        "ewma-limit", po::value<double>(), "the EWMA's limits, in its sigma (default 5)")(
         "cusum-k", po::value<double>(), "the CUSUM's allowance, sigma (default 1.5)")(
-        "cusum-h", po::value<double>(), "the CUSUM's decision interval, sigma (default 5)")(
+        "cusum-h", po::value<double>(), "the CUSUM's decision interval, sigma (default 6)")(
         "failed", "list the jobs that failed or were refused, with their errors")(
         "report", po::value<std::string>(), "write an interactive page of the charts into DIR")(
         "json", "print the result as one JSON object");

@@ -18,12 +18,24 @@ double Median(std::vector<double> v) {
 }
 
 // The flight-to-flight scatter from successive differences: a slow drift barely moves it (a drift of
-// delta per flight adds delta to a difference, not its whole run), and the median ignores an odd flight.
-// For white Gaussian estimates |x[i+1] - x[i]| has the median 0.6745 * sqrt(2) sigma = 0.9539 sigma.
+// delta per flight adds delta to a difference, not its whole run). For white Gaussian estimates
+// |x[i+1] - x[i]| has the median 0.6745 sqrt(2) sigma = 0.9539 sigma: that robust first guess drops
+// the differences beyond 4 sqrt(2) of it (an odd flight), and the mean square of the rest gives sigma
+// (the mean square successive difference, twice as efficient as the median).
 double SuccessiveScatter(const std::vector<TrendPoint>& p) {
   std::vector<double> d;
-  for (std::size_t i = 1; i < p.size(); ++i) d.push_back(std::abs(p[i].value - p[i - 1].value));
-  return Median(d) / 0.9539;
+  for (std::size_t i = 1; i < p.size(); ++i) d.push_back(p[i].value - p[i - 1].value);
+  std::vector<double> a;
+  for (double x : d) a.push_back(std::abs(x));
+  const double s0 = Median(a) / 0.9539;
+  double ss = 0;
+  std::size_t n = 0;
+  for (double x : d) {
+    if (std::abs(x) > 4 * std::sqrt(2.0) * s0) continue;
+    ss += x * x;
+    ++n;
+  }
+  return n ? std::sqrt(ss / (2.0 * static_cast<double>(n))) : s0;
 }
 
 }  // namespace
@@ -58,8 +70,10 @@ std::vector<TrendSeries> AnalyseTrends(
     s.sigma_fleet = rel == relative.end() ? 0 : Median(rel->second) * std::abs(s.level);
     s.sigma_scatter = n >= o.min_scatter_flights ? SuccessiveScatter(pts) : 0;
     // The largest of the three: a vehicle whose flights scatter more than their error bars say, or
-    // more than the fleet's, is judged on its own scatter; one with few flights on the fleet's.
-    s.sigma = std::max({s.sigma_own, s.sigma_scatter, n >= o.min_scatter_flights ? 0.0 : s.sigma_fleet});
+    // more than the fleet's, is judged on its own scatter; the fleet's (a median over many series,
+    // precise where one series' is not) keeps a series that happens to scatter little from alarming
+    // on its noise, and stands in for a vehicle with too few flights.
+    s.sigma = std::max({s.sigma_own, s.sigma_scatter, s.sigma_fleet});
     if (!(s.sigma > 0)) s.sigma = std::max(s.sigma_fleet, 1e-12 * std::max(1.0, std::abs(s.level)));
     const double lam = o.ewma_lambda, sig = s.sigma, base_var = 1.0 / static_cast<double>(b);
     double z = s.level, up = 0, down = 0;

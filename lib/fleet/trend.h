@@ -24,7 +24,7 @@ struct TrendOptions {
   double ewma_limit = 4.5;               ///< L: the EWMA's limits at +-L of its own standard deviation
   double cusum_k = 1.5;                  ///< the CUSUM's allowance, in sigma
   double cusum_h = 5.0;                  ///< the CUSUM's decision interval, in sigma
-  std::size_t min_scatter_flights = 10;  ///< fewer: the vehicle's scatter is the fleet's (relative)
+  std::size_t min_scatter_flights = 10;  ///< fewer: no scatter of its own (the fleet's and its std)
 };
 
 struct TrendSeries {

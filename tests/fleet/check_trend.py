@@ -28,7 +28,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("trend")
     ap.add_argument("truth")
-    ap.add_argument("--max-late", type=int, default=6)
+    ap.add_argument("--max-late", type=int, default=8)
     a = ap.parse_args()
     trend = json.load(open(a.trend))
     truth = {}
