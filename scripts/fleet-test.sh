@@ -65,6 +65,15 @@ done
 [ "$(dump "$F/killed.sqlite")" = "$want" ] || { echo "the killed-and-resumed database differs from the serial run's" >&2; exit 1; }
 echo "500 jobs, each once, equal to the serial run's"
 
+echo "== two workers on one database with no shards: the flights' claims keep them apart"
+"$CROSSID" batch "$F/sub.csv" --db "$F/shared.sqlite" >/dev/null &
+w1=$!
+"$CROSSID" batch "$F/sub.csv" --db "$F/shared.sqlite" >/dev/null
+wait "$w1"
+[ "$(count "$F/shared.sqlite")" = "500 500" ] && [ "$(dump "$F/shared.sqlite")" = "$want" ] \
+  || { echo "two unsharded workers: $(count "$F/shared.sqlite") jobs, or another database" >&2; exit 1; }
+echo "500 jobs, each once, equal to the serial run's"
+
 echo "== Slurm: an array of 4 tasks on a one-node cluster, merged"
 if command -v slurmctld >/dev/null && command -v munged >/dev/null && [ "$(id -u)" = 0 ]; then
   slurm=$work/slurm

@@ -56,6 +56,17 @@ if [ -f "$bbl" ]; then
   run 0 "read back through its controller: the designed loop" "$CROSSID" tune -p quad.yaml --loop rate \
     --process roll --like flight3.log
   run 0 "parameters for betaflight into roll.txt" "$CROSSID" tune -p quad.yaml --export betaflight -o roll.txt
+  # The quad's three logs as a fleet of one: batch records the two crashes' refusals, trend the rest.
+  run 0 "at 250 Hz" "$CROSSID" import "$bbl" --log 1 -o flight1.log
+  printf 'vehicle,date,log,jobs,base\n' >fleet.csv
+  for k in 1 2 3; do
+    echo "roma,2026-06-0$k,flight$k.log,gyro --mode rate --axis roll --delay --input setpoint;gyro --mode rate --axis pitch --delay --input setpoint,quad.yaml"
+  done >>fleet.csv
+  run 0 "6 jobs: 6 run (2 ok, 4 refused by their verdict, 0 failed)" "$CROSSID" batch fleet.csv
+  run 0 "6 already stored" "$CROSSID" batch fleet.csv
+  run 0 "(1 flight; 8 for an alarm" "$CROSSID" trend fleet.sqlite
+  run 0 "flight2.log [gyro --mode rate --axis roll --delay --input setpoint] refused: crossid identify gyro: flight2.log: not one regime" \
+    "$CROSSID" trend fleet.sqlite --failed
 else
   echo "recipes: the Betaflight recipe skipped ($bbl is absent)"
 fi

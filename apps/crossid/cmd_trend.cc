@@ -45,6 +45,13 @@ nlohmann::json PointJson(const TrendSeries& s, std::size_t i) {
           {"cusum_down", s.cusum_down[i]}};
 }
 
+// sigma in percent of the level; "-" for a level at zero (a delay fitted as none), where a percentage says
+// nothing.
+std::string SigmaPercent(const TrendSeries& s) {
+  if (!(std::abs(s.level) > 1e-9 * std::max(1.0, s.sigma)) || s.sigma > 100 * std::abs(s.level)) return "-";
+  return fmt::format("{:.3f}", 100 * s.sigma / std::abs(s.level));
+}
+
 Figure TrendFigure(const TrendSeries& s) {
   Figure f;
   f.name = fmt::format("trend_{}_{}", s.vehicle, s.parameter);
@@ -90,6 +97,10 @@ int RunTrend(const po::variables_map& vm) {
   if (vm.count("baseline")) {
     o.baseline = vm["baseline"].as<std::size_t>();
     if (o.baseline < 1 || o.baseline > 10'000) throw UsageError("--baseline must be 1..10000 flights");
+  }
+  if (vm.count("min-flights")) {
+    o.min_flights = vm["min-flights"].as<std::size_t>();
+    if (o.min_flights < 2 || o.min_flights > 10'000) throw UsageError("--min-flights must be 2..10000");
   }
   o.ewma_lambda = RangeOption(vm, "ewma-lambda", 0.01, 1, o.ewma_lambda);
   o.ewma_limit = RangeOption(vm, "ewma-limit", 0.5, 20, o.ewma_limit);
@@ -179,6 +190,7 @@ int RunTrend(const po::variables_map& vm) {
                      {"shift_sigma", s->shift_sigma},
                      {"shift_percent", s->shift_percent},
                      {"alarm", alarm},
+                     {"too_few_flights", s->too_few},
                      {"series", pts}});
     }
     PrintJson({{"db", path},
@@ -194,16 +206,18 @@ int RunTrend(const po::variables_map& vm) {
     std::cout << fmt::format(
         "{}: {} vehicles, {} series; EWMA lambda {:g} at +-{:g} sigma, CUSUM k {:g} h {:g}\n", path,
         vehicles.size(), shown.size(), o.ewma_lambda, o.ewma_limit, o.cusum_k, o.cusum_h);
-    std::cout << fmt::format("{:<12} {:<22} {:>7} {:>12} {:>9} {:>9}  {}\n", "vehicle", "parameter",
+    std::cout << fmt::format("{:<12} {:<28} {:>7} {:>12} {:>9} {:>9}  {}\n", "vehicle", "parameter",
                              "flights", "level", "sigma %", "shift", "alarm");
     for (const auto* s : shown) {
       const std::string alarm =
           s->alarm ? fmt::format("{} {} (point {}, by {}; drifting from point {})", s->points[*s->alarm].date,
                                  s->points[*s->alarm].log, *s->alarm + 1, s->alarm_by, s->change_from + 1)
-                   : "-";
-      std::cout << fmt::format("{:<12} {:<22} {:>7} {:>12.6g} {:>9.3f} {:>+8.1f}s  {}\n", s->vehicle,
-                               s->parameter, s->points.size(), s->level,
-                               100 * s->sigma / std::max(std::abs(s->level), 1e-300), s->shift_sigma, alarm);
+          : s->too_few ? fmt::format("- ({} flight{}; {} for an alarm: --min-flights)", s->points.size(),
+                                     s->points.size() == 1 ? "" : "s", o.min_flights)
+                       : "-";
+      std::cout << fmt::format("{:<12} {:<28} {:>7} {:>12.6g} {:>9} {:>+8.1f}s  {}\n", s->vehicle,
+                               s->parameter, s->points.size(), s->level, SigmaPercent(*s), s->shift_sigma,
+                               alarm);
     }
     std::cout << fmt::format("{} alarm{}\n", alarms, alarms == 1 ? "" : "s");
     for (const auto* s : shown) {
@@ -227,14 +241,12 @@ int RunTrend(const po::variables_map& vm) {
     t.columns = {{"vehicle", "", true}, {"parameter", "", true}, {"flights"},        {"level"},
                  {"sigma", "%"},        {"shift", "sigma"},      {"alarm", "", true}};
     for (const auto* s : shown)
-      t.rows.push_back({HtmlEscape(s->vehicle), HtmlEscape(s->parameter), std::to_string(s->points.size()),
-                        fmt::format("{:.6g}", s->level),
-                        fmt::format("{:.3f}", 100 * s->sigma / std::max(std::abs(s->level), 1e-300)),
-                        fmt::format("{:+.1f}", s->shift_sigma),
-                        s->alarm
-                            ? HtmlEscape(fmt::format("{} {} (point {}), {}", s->points[*s->alarm].date,
-                                                     s->points[*s->alarm].log, *s->alarm + 1, s->alarm_by))
-                            : "-"});
+      t.rows.push_back(
+          {HtmlEscape(s->vehicle), HtmlEscape(s->parameter), std::to_string(s->points.size()),
+           fmt::format("{:.6g}", s->level), SigmaPercent(*s), fmt::format("{:+.1f}", s->shift_sigma),
+           s->alarm ? HtmlEscape(fmt::format("{} {} (point {}), {}", s->points[*s->alarm].date,
+                                             s->points[*s->alarm].log, *s->alarm + 1, s->alarm_by))
+                    : "-"});
     page.Table(t);
     page.Section("Charts");
     page.Text(
@@ -275,6 +287,7 @@ Command TrendCommand() {
     d.add_options()("vehicle", po::value<std::string>(), "only this vehicle")(
         "parameter", po::value<std::string>(), "only this parameter (K_f, rotor.K_f, or a section: rotor)")(
         "baseline", po::value<std::size_t>(), "flights whose mean is the reference level (default 5)")(
+        "min-flights", po::value<std::size_t>(), "a series with fewer raises no alarm (default 8)")(
         "ewma-lambda", po::value<double>(), "the EWMA's weight of a new flight (default 0.2)")(
         "ewma-limit", po::value<double>(), "the EWMA's limits, in its sigma (default 5)")(
         "cusum-k", po::value<double>(), "the CUSUM's allowance, sigma (default 1.5)")(

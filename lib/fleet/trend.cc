@@ -97,7 +97,7 @@ std::vector<TrendSeries> AnalyseTrends(
       s.cusum_down.push_back(down);
       const bool by_ewma = std::abs(z - s.level) > limit;
       const bool by_cusum = up > o.cusum_h || down > o.cusum_h;
-      if (!alarmed && (by_ewma || by_cusum)) {
+      if (!alarmed && n >= o.min_flights && (by_ewma || by_cusum)) {
         alarmed = true;
         s.alarm = i;
         s.alarm_by = by_ewma && by_cusum ? "ewma+cusum" : by_ewma ? "ewma" : "cusum";
@@ -105,6 +105,7 @@ std::vector<TrendSeries> AnalyseTrends(
         s.change_from = rising ? up_from : down_from;
       }
     }
+    s.too_few = n < o.min_flights;
     s.shift_sigma = (z - s.level) / sig;
     s.shift_percent = s.level != 0 ? 100 * (z - s.level) / std::abs(s.level) : 0;
     out.push_back(std::move(s));

@@ -21,9 +21,10 @@ struct TrendPoint {
 struct TrendOptions {
   std::size_t baseline = 5;              ///< the first flights, whose mean is the reference level
   double ewma_lambda = 0.2;              ///< the EWMA's weight of the newest flight
-  double ewma_limit = 4.5;               ///< L: the EWMA's limits at +-L of its own standard deviation
+  double ewma_limit = 5.0;               ///< L: the EWMA's limits at +-L of its own standard deviation
   double cusum_k = 1.5;                  ///< the CUSUM's allowance, in sigma
-  double cusum_h = 5.0;                  ///< the CUSUM's decision interval, in sigma
+  double cusum_h = 6.0;                  ///< the CUSUM's decision interval, in sigma
+  std::size_t min_flights = 8;           ///< fewer: the series is charted but raises no alarm
   std::size_t min_scatter_flights = 10;  ///< fewer: no scatter of its own (the fleet's and its std)
 };
 
@@ -38,6 +39,7 @@ struct TrendSeries {
   std::vector<double> ewma, ewma_limit;      ///< EWMA and its half-width about `level`, per flight
   std::vector<double> cusum_up, cusum_down;  ///< in sigma
   std::optional<std::size_t> alarm;          ///< the flight at which the drift became significant
+  bool too_few = false;                      ///< fewer flights than TrendOptions::min_flights: no alarm
   std::string alarm_by;                      ///< "ewma", "cusum" or "ewma+cusum"
   std::size_t change_from = 0;  ///< the first flight of the run that raised the alarm (the CUSUM's)
   double shift_sigma = 0;       ///< the last EWMA's distance from the level, in sigma

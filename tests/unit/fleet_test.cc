@@ -272,6 +272,11 @@ TEST(Trend, TheChartsMatchTheirEquationsByHand) {
   o.ewma_limit = 3;
   o.cusum_k = 0.5;
   o.cusum_h = 4;
+  o.min_flights = 8;  // too few: charted, no alarm
+  const auto few = AnalyseTrends(s, o);
+  EXPECT_TRUE(few[0].too_few);
+  EXPECT_FALSE(few[0].alarm.has_value());
+  o.min_flights = 4;
   const auto t = AnalyseTrends(s, o);
   ASSERT_EQ(t.size(), 1u);
   const auto& r = t[0];
