@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <signal.h>
 #include <sqlite3.h>
+#include <unistd.h>
 
 #include <cerrno>
 #include <cmath>
@@ -147,38 +148,52 @@ ResultsDb::ResultsDb(const std::string& path, bool create) : path_(path) {
   }
   // Concurrent workers wait for each other's transactions instead of failing.
   sqlite3_busy_timeout(db_, 120'000);
-  try {
-    // Whether it is a crossid database (or a new, empty file) before anything is written into it.
-    {
-      Stmt s(db_, "SELECT count(*) FROM sqlite_master", path_);
-      const bool empty = s.Step() && s.ColInt(0) == 0;
-      if (!empty) {
-        Stmt m(db_, "SELECT count(*) FROM sqlite_master WHERE type = 'table' AND name = 'meta'", path_);
-        if (!(m.Step() && m.ColInt(0) == 1) || Meta("schema") != kResultsSchema)
-          throw Error(path, fmt::format("not a crossid results database ({} expected)", kResultsSchema));
+  // Two workers opening a new database at once: the first sets the WAL journal and writes the schema;
+  // SQLite answers the other "busy" at once where its lock would deadlock (no busy handler there), so
+  // the set-up is tried again until the first is done.
+  for (int attempt = 0;; ++attempt) {
+    try {
+      Initialise();
+      return;
+    } catch (const Error&) {
+      const int code = sqlite3_errcode(db_) & 0xff;
+      if ((code == SQLITE_BUSY || code == SQLITE_LOCKED) && attempt < 1200) {
+        ::usleep(50'000);
+        continue;
       }
+      sqlite3_close(db_);
+      db_ = nullptr;
+      throw;
+    } catch (...) {
+      sqlite3_close(db_);
+      db_ = nullptr;
+      throw;
     }
-    Exec("PRAGMA journal_mode = WAL");
-    // A committed job survives the process being killed at any instant (WAL); NORMAL leaves out the
-    // fsync of each commit, which only a power cut between checkpoints would need.
-    Exec("PRAGMA synchronous = NORMAL");
-    Exec("PRAGMA foreign_keys = ON");
-    {
-      Transaction t(db_, path_);
-      Exec(kSchema);
-      Stmt s(db_, "INSERT OR IGNORE INTO meta(key, value) VALUES ('schema', ?1)", path_);
-      s.Text(1, kResultsSchema).Step();
-      t.Commit();
-    }
-  } catch (const Error&) {
-    sqlite3_close(db_);
-    db_ = nullptr;
-    throw;
-  } catch (...) {
-    sqlite3_close(db_);
-    db_ = nullptr;
-    throw;
   }
+}
+
+void ResultsDb::Initialise() {
+  const std::string& path = path_;
+  // Whether it is a crossid database (or a new, empty file) before anything is written into it.
+  {
+    Stmt s(db_, "SELECT count(*) FROM sqlite_master", path_);
+    const bool empty = s.Step() && s.ColInt(0) == 0;
+    if (!empty) {
+      Stmt m(db_, "SELECT count(*) FROM sqlite_master WHERE type = 'table' AND name = 'meta'", path_);
+      if (!(m.Step() && m.ColInt(0) == 1) || Meta("schema") != kResultsSchema)
+        throw Error(path, fmt::format("not a crossid results database ({} expected)", kResultsSchema));
+    }
+  }
+  Exec("PRAGMA journal_mode = WAL");
+  // A committed job survives the process being killed at any instant (WAL); NORMAL leaves out the
+  // fsync of each commit, which only a power cut between checkpoints would need.
+  Exec("PRAGMA synchronous = NORMAL");
+  Exec("PRAGMA foreign_keys = ON");
+  Transaction t(db_, path_);
+  Exec(kSchema);
+  Stmt s(db_, "INSERT OR IGNORE INTO meta(key, value) VALUES ('schema', ?1)", path_);
+  s.Text(1, kResultsSchema).Step();
+  t.Commit();
 }
 
 ResultsDb::~ResultsDb() { sqlite3_close(db_); }

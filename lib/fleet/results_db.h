@@ -101,6 +101,7 @@ class ResultsDb {
 
  private:
   void Exec(const char* sql) const;
+  void Initialise();
   std::string path_;
   sqlite3* db_ = nullptr;
 };
