@@ -166,18 +166,20 @@ int RunTrend(const po::variables_map& vm) {
     for (const auto* s : shown) {
       nlohmann::json pts = nlohmann::json::array();
       for (std::size_t i = 0; i < s->points.size(); ++i) pts.push_back(PointJson(*s, i));
-      nlohmann::json alarm = false;
+      // "alarm": false, or the flight at which the drift became significant (its log, as the manifest
+      // names it: ../shared/spec/cli.md); "alarm_detail": where in the series, by which chart, since when.
+      nlohmann::json alarm = false, detail = nullptr;
       if (s->alarm) {
         nlohmann::json moved = nlohmann::json::array();
         for (std::size_t i = s->change_from; i <= *s->alarm; ++i) moved.push_back(s->points[i].log);
-        // "flight": the alarm's flight, by its log; "point": its place in the series of usable flights.
-        alarm = {{"flight", s->points[*s->alarm].log},
-                 {"point", *s->alarm + 1},
-                 {"date", s->points[*s->alarm].date},
-                 {"by", s->alarm_by},
-                 {"change_from", s->change_from + 1},
-                 {"change_from_log", s->points[s->change_from].log},
-                 {"moved_by", moved}};
+        alarm = s->points[*s->alarm].log;
+        detail = {{"flight", s->points[*s->alarm].log},
+                  {"point", *s->alarm + 1},
+                  {"date", s->points[*s->alarm].date},
+                  {"by", s->alarm_by},
+                  {"change_from", s->change_from + 1},
+                  {"change_from_log", s->points[s->change_from].log},
+                  {"moved_by", moved}};
       }
       arr.push_back({{"vehicle", s->vehicle},
                      {"parameter", s->parameter},
@@ -190,6 +192,7 @@ int RunTrend(const po::variables_map& vm) {
                      {"shift_sigma", s->shift_sigma},
                      {"shift_percent", s->shift_percent},
                      {"alarm", alarm},
+                     {"alarm_detail", detail},
                      {"too_few_flights", s->too_few},
                      {"series", pts}});
     }

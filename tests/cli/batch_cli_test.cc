@@ -72,6 +72,8 @@ TEST(CliBatch, ResultsEqualTheCliAndAFlightsJobsReadEachOthers) {
             yaw_alone["parameters"]["d"]["value"].get<double>());
   EXPECT_EQ(by["rotor.K_f"]["flights"], 2);
   EXPECT_EQ(by["rotor.K_f"]["alarm"], false);
+  EXPECT_TRUE(by["rotor.K_f"]["alarm_detail"].is_null());
+  EXPECT_EQ(by["rotor.K_f"]["too_few_flights"], true);
   // The failed job: its one-line error, listed by trend --failed.
   const CmdResult f = Crossid("trend " + c.db + " --failed");
   EXPECT_NE(f.out.find("sample.log [thrust] failed: crossid identify thrust: sample.log:"), std::string::npos)

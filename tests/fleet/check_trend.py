@@ -52,7 +52,7 @@ def main():
         alarm = s["alarm"]
         if key not in DRIFTING:
             if alarm:
-                problems.append(f"false alarm: {key} at {alarm['flight']}")
+                problems.append(f"false alarm: {key} at {alarm}")
             continue
         first = truth[(s["vehicle"], 1)][name]
         one = three = None
@@ -64,7 +64,7 @@ def main():
                 one = k
             if three is None and drift > 3 * sigma[name]:
                 three = k
-        got = flight_of(alarm["flight"]) if alarm else None
+        got = flight_of(alarm) if alarm else None
         print(f"{s['vehicle']:8} {s['parameter']:12} {100 * sigma[name]:8.3f} {one!s:>8} {three!s:>8} {got!s:>6}")
         if not alarm:
             problems.append(f"missed: {key} (the drift exceeds 3 sigma at flight {three})")
