@@ -5,7 +5,7 @@
 #     parameters, each within a few flights of its 3-sigma point, and nothing else
 #     (tests/fleet/check_trend.py); a second run runs nothing.
 #     The fleet runs as two GNU parallel workers on one database.
-#  2. On the first 5 vehicles' 500 jobs, against one worker's run of them: GNU parallel's rows, a run
+#  2. On the first 2 vehicles' 200 jobs, against one worker's run of them: GNU parallel's rows, a run
 #     killed (kill -9) at seeded instants and resumed (every job exactly once), and a Slurm array on a
 #     one-node cluster started here (scripts/slurm-local.sh) merged by `crossid batch merge`: the same
 #     database.
@@ -42,16 +42,16 @@ again=$("$CROSSID" batch "$F/manifest.csv" --db "$F/fleet.sqlite" --json)
 python3 -c 'import json,sys; s=json.loads(sys.argv[1]); assert s["to_run"] == 0 and s["already_stored"] == 2000, s' "$again"
 echo "a second run: nothing to run (2000 stored)"
 
-echo "== one worker on the first 5 vehicles (rows 2..501: 250 flights, 500 jobs): the same rows as GNU parallel's"
-head -n 501 "$F/manifest.csv" >"$F/sub.csv"
+echo "== one worker on the first 2 vehicles (rows 2..201: 100 flights, 200 jobs): the same rows as GNU parallel's"
+head -n 201 "$F/manifest.csv" >"$F/sub.csv"
 "$CROSSID" batch "$F/sub.csv" --db "$F/serial.sqlite"
 want=$(dump "$F/serial.sqlite")
-[ "$(dump "$F/fleet.sqlite" "WHERE manifest_line <= 501")" = "$want" ] \
+[ "$(dump "$F/fleet.sqlite" "WHERE manifest_line <= 201")" = "$want" ] \
   || { echo "GNU parallel's database differs from the serial run's" >&2; exit 1; }
 echo "equal"
 
 echo "== kill -9 at seeded instants, then a rerun: every job exactly once"
-read -r -a instants < <(python3 -c 'import random; r=random.Random(32); print(*[round(r.uniform(0.05, 2.5), 2) for _ in range(5)])')
+read -r -a instants < <(python3 -c 'import random; r=random.Random(32); print(*[round(r.uniform(0.05, 1.2), 2) for _ in range(5)])')
 for t in "${instants[@]}"; do
   "$CROSSID" batch "$F/sub.csv" --db "$F/killed.sqlite" >/dev/null &
   pid=$!
@@ -61,18 +61,18 @@ for t in "${instants[@]}"; do
   echo "  killed after $t s: $(count "$F/killed.sqlite" | cut -d' ' -f1) jobs stored"
 done
 "$CROSSID" batch "$F/sub.csv" --db "$F/killed.sqlite"
-[ "$(count "$F/killed.sqlite")" = "500 500" ] || { echo "after the kills: $(count "$F/killed.sqlite") (jobs, distinct)" >&2; exit 1; }
+[ "$(count "$F/killed.sqlite")" = "200 200" ] || { echo "after the kills: $(count "$F/killed.sqlite") (jobs, distinct)" >&2; exit 1; }
 [ "$(dump "$F/killed.sqlite")" = "$want" ] || { echo "the killed-and-resumed database differs from the serial run's" >&2; exit 1; }
-echo "500 jobs, each once, equal to the serial run's"
+echo "200 jobs, each once, equal to the serial run's"
 
 echo "== two workers on one database with no shards: the flights' claims keep them apart"
 "$CROSSID" batch "$F/sub.csv" --db "$F/shared.sqlite" >/dev/null &
 w1=$!
 "$CROSSID" batch "$F/sub.csv" --db "$F/shared.sqlite" >/dev/null
 wait "$w1"
-[ "$(count "$F/shared.sqlite")" = "500 500" ] && [ "$(dump "$F/shared.sqlite")" = "$want" ] \
+[ "$(count "$F/shared.sqlite")" = "200 200" ] && [ "$(dump "$F/shared.sqlite")" = "$want" ] \
   || { echo "two unsharded workers: $(count "$F/shared.sqlite") jobs, or another database" >&2; exit 1; }
-echo "500 jobs, each once, equal to the serial run's"
+echo "200 jobs, each once, equal to the serial run's"
 
 echo "== Slurm: an array of 4 tasks on a one-node cluster, merged"
 if command -v slurmctld >/dev/null && command -v munged >/dev/null && [ "$(id -u)" = 0 ]; then

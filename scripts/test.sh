@@ -72,8 +72,11 @@ if ! wait "$asan_build"; then
   exit 1
 fi
 echo "sanitizer build: $(grep -c '^\[' build-asan/build.log) steps (build-asan/build.log)"
+# (Less the Monte Carlo and data-regeneration tests: the same code paths many times over, 90 s of the
+# sanitised run, checked numerically by the Release run above.)
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-  ctest --test-dir build-asan --output-on-failure -j "${JOBS:-2}" --timeout 600
+  ctest --test-dir build-asan --output-on-failure -j "${JOBS:-2}" --timeout 600 \
+  -E '^(ClosedLoopFit\.MonteCarloCoverage|ClosedLoopFit\.TheJointInputOutputMethod|StepResponse\.AHighRateRecordIsDecimatedToTheTapLimit|FrequencyFit\.TheStandardDeviationsCoverTheTruth|Tune\.SeededPlantsFromDetunedGainsMeetTheirTargetsEverywhere|BundledFlightsAreReproducible)$'
 
 
 echo "== libFuzzer on the INS packet codec (stream decoding and encode -> decode round trips) (when clang is installed)"

@@ -223,8 +223,22 @@ int RunInfo(const po::variables_map& vm) {
       if (!json)
         std::cout << fmt::format("{}: Betaflight blackbox, {} log{}\n", path, bl.size(),
                                  bl.size() == 1 ? "" : "s");
+      // The first warnings, then a count: a file of thousands of damaged logs is not thousands of lines.
+      constexpr std::size_t kWarnings = 20;
+      std::size_t warned = 0, unsaid = 0;
+      for (const BlackboxLog& l : bl)
+        for (const auto& w : l.warnings) {
+          if (warned++ < kWarnings)
+            Warn("info", path + ": " + w);
+          else
+            ++unsaid;
+        }
+      if (unsaid)
+        Warn("info",
+             fmt::format(
+                 "{}: {} more warnings like these (the table says which logs are damaged or cut short)", path,
+                 unsaid));
       for (const BlackboxLog& l : bl) {
-        for (const auto& w : l.warnings) Warn("info", path + ": " + w);
         const double t0 = l.rows() ? static_cast<double>(l.Value(0, 1)) : 0;
         const double t1 = l.rows() ? static_cast<double>(l.Value(l.rows() - 1, 1)) : 0;
         const std::string* craft = l.Header("Craft name");

@@ -141,7 +141,10 @@ int RunReplay(const po::variables_map& vm) {
   for (std::size_t k = 0; k < d.size() && !g_stop; ++k) {
     if (duration > 0 && ticker.Now() >= duration) break;  // wall-clock seconds, whatever the rate
     const auto b = EncodeInsPacket(InsStateOfSample(d, k, pulses));
-    if (!port.Write(b.data(), b.size())) break;
+    // A port that does not drain holds the stream no longer than --duration (or a signal).
+    if (!port.Write(b.data(), b.size(),
+                    [&] { return !g_stop && !(duration > 0 && ticker.Now() >= duration); }))
+      break;
     ++sent;
     ticker.SleepUntilNext(duration);  // never past the end of --duration
   }

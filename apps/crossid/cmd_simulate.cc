@@ -123,8 +123,9 @@ int RunSimulate(const po::variables_map& vm) {
       const double woke_before = ticker->last_wake();
       const auto bytes =
           ServoCommands(smap, proto, {{"ua", u.ua}, {"ue", u.ue}, {"uth", u.uth}, {"ur", u.ur}});
-      if (!port->Write(bytes.data(), bytes.size()))
-        throw Error(port->device(), "the servo controller's port went away");
+      const double since = ticker->Now();  // a port that takes nothing for a second has stalled
+      if (!port->Write(bytes.data(), bytes.size(), [&] { return ticker->Now() - since < 1.0; }))
+        throw Error(port->device(), "the servo controller's port went away or took nothing for 1 s");
       *compute = ticker->Now() - woke_before;  // from the tick's wake-up to the commands out
       *missed = ticker->SleepUntilNext();
       *period = k == 0 ? NAN : ticker->last_wake() - woke_before;

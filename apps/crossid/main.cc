@@ -2,6 +2,7 @@
 // Exit status: 0 success, 1 the work failed, 2 bad usage.
 #include <fmt/format.h>
 
+#include <csignal>
 #include <exception>
 #include <iostream>
 #include <string>
@@ -36,6 +37,9 @@ int Usage(const std::string& message) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Past a file-size limit (ulimit -f) a write fails with EFBIG, reported as any failed write (the
+  // temporary file removed, the target untouched), instead of SIGXFSZ killing the process mid-write.
+  std::signal(SIGXFSZ, SIG_IGN);
   std::vector<std::string> args(argv + 1, argv + argc);
   crossid::SetCommandLine("crossid", args);  // what a report says made it
   if (args.empty()) {

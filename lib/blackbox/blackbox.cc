@@ -726,8 +726,12 @@ std::vector<std::size_t> FindBlackboxLogs(std::string_view bytes) {
   return at;
 }
 
-BlackboxLog DecodeBlackbox(std::string_view bytes, int index, const std::string& name) {
-  const std::vector<std::size_t> starts = FindBlackboxLogs(bytes);
+namespace {
+
+// One log of a file whose logs start at `starts` (FindBlackboxLogs): found once for the whole file, so
+// that reading every log of a file costs its size, not its size times its logs.
+BlackboxLog DecodeOne(std::string_view bytes, const std::vector<std::size_t>& starts, int index,
+                      const std::string& name) {
   if (starts.empty())
     throw Error(name, "no blackbox log start marker (\"H Product:Blackbox flight data recorder\")");
   if (index < 1 || index > static_cast<int>(starts.size())) {
@@ -756,6 +760,12 @@ BlackboxLog DecodeBlackbox(std::string_view bytes, int index, const std::string&
   return log;
 }
 
+}  // namespace
+
+BlackboxLog DecodeBlackbox(std::string_view bytes, int index, const std::string& name) {
+  return DecodeOne(bytes, FindBlackboxLogs(bytes), index, name);
+}
+
 std::vector<BlackboxLog> ReadBlackboxLogs(const std::string& path, bool headers_only) {
   const std::string bytes = ReadWholeFile(path);
   std::vector<BlackboxLog> out;
@@ -764,7 +774,7 @@ std::vector<BlackboxLog> ReadBlackboxLogs(const std::string& path, bool headers_
     throw Error(path, "no blackbox log start marker (\"H Product:Blackbox flight data recorder\")");
   for (std::size_t k = 0; k < starts.size(); ++k) {
     if (!headers_only) {
-      out.push_back(DecodeBlackbox(bytes, static_cast<int>(k + 1), path));
+      out.push_back(DecodeOne(bytes, starts, static_cast<int>(k + 1), path));
       continue;
     }
     BlackboxLog log;

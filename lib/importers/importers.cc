@@ -170,6 +170,18 @@ std::vector<double> Grid(double t0, double t1, double rate, const std::string& n
   return t;
 }
 
+// A --rate asked of an import, against the log's own rate: resampling far above it adds samples and no
+// information, and it was the way to a 2 GB import inside the option's bounds (issue 34).
+constexpr double kMaxUpsampling = 8;
+double CheckedRate(double asked, double native, const std::string& name) {
+  if (asked > 0 && native > 0 && asked > kMaxUpsampling * native)
+    throw Error(name,
+                fmt::format("--rate {:g} Hz is {:.0f} times the log's own rate ({:g} Hz): at most {:g} times "
+                            "({:g} Hz), as resampling adds no information",
+                            asked, asked / native, native, kMaxUpsampling, kMaxUpsampling * native));
+  return asked;
+}
+
 // The rate of a time base from its median step; refused when the times do not advance.
 double RateOf(const std::vector<double>& t, const std::string& name) {
   const double dt = MedianDt(t);
@@ -204,8 +216,8 @@ Dataset FromPx4(std::map<std::string, Source> topics, const std::map<std::string
     t0 = std::max(t0, gyro->t.front());
     t1 = std::min(t1, gyro->t.back());
   }
-  const double rate =
-      o.rate_hz > 0 ? o.rate_hz : std::min(1000.0, std::max(1.0, std::round(RateOf(base->t, name))));
+  const double native = std::max(1.0, std::round(RateOf(base->t, name)));
+  const double rate = o.rate_hz > 0 ? CheckedRate(o.rate_hz, native, name) : std::min(1000.0, native);
   Dataset d(name);
   d.mutable_t() = Grid(t0, t1, rate, name);
   // Shift every source to the common zero (the topics are ours: in place).
@@ -492,7 +504,8 @@ Dataset FromBetaflight(CsvTable t, const std::string& name, const ImportOptions&
   const double t0 = s.t.front();
   for (double& v : s.t) v -= t0;
   // Blackbox logging keeps one PID loop in N: uniform but for missing iterations; resample.
-  const double rate = o.rate_hz > 0 ? o.rate_hz : std::max(1.0, std::round(RateOf(s.t, name)));
+  const double native = std::max(1.0, std::round(RateOf(s.t, name)));
+  const double rate = o.rate_hz > 0 ? CheckedRate(o.rate_hz, native, name) : native;
   Dataset d(name);
   d.mutable_t() = Grid(0, s.t.back(), rate, name);
   for (int i = 0; i < 3; ++i) {
@@ -1014,9 +1027,10 @@ Dataset FromDataflash(const DataflashLog& log, const ImportOptions& o) {
     t1 = std::min(t1, imu->t.back());
     if (!(t1 > t0)) t0 = base->t.front(), t1 = base->t.back();
   }
-  const double rate_hz = o.rate_hz > 0 ? o.rate_hz
+  const double native = hz > 0 ? hz : std::max(1.0, std::round(RateOf(base->t, name)));
+  const double rate_hz = o.rate_hz > 0 ? CheckedRate(o.rate_hz, native, name)
                          : hz > 0      ? hz
-                                       : std::min(2000.0, std::max(1.0, std::round(RateOf(base->t, name))));
+                                       : std::min(2000.0, native);
   Dataset d(name);
   d.mutable_t() = Grid(0, t1 - t0, rate_hz, name);
   for (auto& [k, v] : src)

@@ -78,10 +78,13 @@ void WriteLog(const Dataset& data, std::ostream& out, const LogWriteOptions& opt
     if (buf.size() > (1 << 16)) {
       out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
       buf.clear();
+      if (!out) return;  // a full disk: the rest would fail too
     }
   }
   out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
-  if (!out) throw Error(data.source().empty() ? "log writer" : data.source(), "write failed");
+  // A failed stream is the caller's to report: WriteLogFile's atomic writer names the output and the
+  // system's reason ("OUT.log: write failed: No space left on device"), where this would have named
+  // the log the data came from.
 }
 
 void WriteLogFile(const Dataset& data, const std::string& path, const LogWriteOptions& options) {

@@ -4,6 +4,7 @@
 #include <fmt/format.h>
 #include <poll.h>
 #include <sys/file.h>
+#include <sys/ioctl.h>
 #include <termios.h>
 #include <unistd.h>
 
@@ -72,7 +73,16 @@ SerialPort::SerialPort(const std::string& device, int baud) : device_(device) {
 }
 
 SerialPort::~SerialPort() {
-  if (fd_ >= 0) ::close(fd_);
+  if (fd_ < 0) return;
+  // What is still queued gets a second to go; then it is dropped, so that close() does not wait for a
+  // line nobody drains (a tty's close waits for its output, 30 s by default).
+  for (int i = 0; i < 50; ++i) {
+    int queued = 0;
+    if (::ioctl(fd_, TIOCOUTQ, &queued) != 0 || queued == 0) break;
+    ::usleep(20'000);
+  }
+  ::tcflush(fd_, TCOFLUSH);
+  ::close(fd_);
 }
 
 long SerialPort::Read(std::uint8_t* buf, std::size_t n, int timeout_ms) {
@@ -88,13 +98,14 @@ long SerialPort::Read(std::uint8_t* buf, std::size_t n, int timeout_ms) {
   return k == 0 ? -1 : -1;  // end of file or EIO: the port has gone
 }
 
-bool SerialPort::Write(const std::uint8_t* d, std::size_t n) {
+bool SerialPort::Write(const std::uint8_t* d, std::size_t n, const std::function<bool()>& keep_going) {
   while (n > 0) {
     const ssize_t k = ::write(fd_, d, n);
     if (k < 0) {
       if (errno == EAGAIN || errno == EINTR) {
+        if (keep_going && !keep_going()) return false;
         pollfd p{fd_, POLLOUT, 0};
-        ::poll(&p, 1, 100);
+        ::poll(&p, 1, 20);
         continue;
       }
       return false;

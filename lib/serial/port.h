@@ -4,6 +4,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <string>
 
 namespace crossid {
@@ -20,8 +21,9 @@ class SerialPort {
   /// Reads what arrives within `timeout_ms`: the count (0 on a timeout), or -1 when the port has
   /// gone (USB unplugged, the other end closed): the caller ends cleanly.
   long Read(std::uint8_t* buf, std::size_t n, int timeout_ms);
-  /// Writes everything; false when the port has gone.
-  bool Write(const std::uint8_t* data, std::size_t n);
+  /// Writes everything; false when the port has gone, or when `keep_going` (asked while the port
+  /// does not drain) says to stop: a port nobody reads never holds a caller past its deadline.
+  bool Write(const std::uint8_t* data, std::size_t n, const std::function<bool()>& keep_going = {});
   const std::string& device() const { return device_; }
 
  private:

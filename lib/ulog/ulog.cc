@@ -15,6 +15,9 @@
 namespace crossid {
 namespace {
 
+// A ULog message's size field is a uint16 (the format's specification): no logged format is larger.
+constexpr long kMaxMessageBytes = 65535;
+
 constexpr unsigned char kMagic[7] = {'U', 'L', 'o', 'g', 0x01, 0x12, 0x35};
 
 struct FormatField {
@@ -335,8 +338,17 @@ class Parser {
       ff.name = item.substr(sp + 1);
       const auto br = ff.type.find('[');
       if (br != std::string::npos) {
-        ff.array = std::atoi(ff.type.c_str() + br + 1);
+        // A message's size is a uint16: no array of a logged format holds more than 65,535 bytes, and a
+        // larger one (float[10000000]) would only size memory (issue 34).
+        char* end = nullptr;
+        const long n = std::strtol(ff.type.c_str() + br + 1, &end, 10);
+        ff.array = n > 0 && n <= kMaxMessageBytes ? static_cast<int>(n) : 0;
         ff.type = ff.type.substr(0, br);
+        if (n > kMaxMessageBytes)
+          throw Error(
+              name_,
+              fmt::format("byte {}: format {}: array of {} in {}: a ULog message holds at most {} bytes", at,
+                          QuoteForMessage(name), n, QuoteForMessage(item), kMaxMessageBytes));
         if (ff.array <= 0)
           throw Error(name_, fmt::format("byte {}: format {}: bad array size in {}", at,
                                          QuoteForMessage(name), QuoteForMessage(item)));
@@ -360,6 +372,10 @@ class Parser {
       const int count = f.array ? f.array : 1;
       const bool padding = f.name.rfind("_padding", 0) == 0;
       for (int i = 0; i < count; ++i) {
+        if (*offset > static_cast<std::size_t>(kMaxMessageBytes))
+          throw Error(name_,
+                      fmt::format("byte {}: format {} is over {} bytes, more than a ULog message holds", at,
+                                  QuoteForMessage(fmtname), kMaxMessageBytes));
         const std::string nm = prefix + f.name + (f.array ? fmt::format("[{}]", i) : "");
         if (bs) {
           all->push_back({nm, f.type, *offset, static_cast<std::size_t>(bs)});

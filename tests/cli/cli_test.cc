@@ -2181,3 +2181,31 @@ TEST(CliIdentify, FilterOptionsOutOfRangeAreUsageErrors) {
   EXPECT_EQ(Crossid("validate -p " + v + " " + log + " --lowpass 1e9").status, 2);
   EXPECT_EQ(Crossid("preprocess " + log + " -o " + dir.File("p.log") + " --lowpass 1e9").status, 2);
 }
+
+namespace {
+
+// A port nobody reads (a pty whose master is never drained) holds replay no longer than its
+// --duration, and its close does not wait for the queued bytes (issue 34: it blocked in write() for
+// ever). The child is given 20 s before it counts as hung.
+TEST(CliSerial, ReplayOntoAPortThatDoesNotDrainEndsOnTime) {
+  int master = -1, slave = -1;
+  char name[256];
+  ASSERT_EQ(openpty(&master, &slave, name, nullptr, nullptr), 0);
+  termios t{};
+  tcgetattr(slave, &t);
+  cfmakeraw(&t);
+  tcsetattr(slave, TCSANOW, &t);
+  ::close(slave);
+  crossid::test::TempDir dir;
+  const std::string err = dir.File("err");
+  const std::string cmd = "timeout -s KILL 20 '" + std::string(CROSSID_EXE) + "' replay " +
+                          crossid::test::kData + "/flights/hover_roll_est.log --port " + name +
+                          " --rate 2000 --duration 0.5 2>" + err;
+  const int rc = std::system(cmd.c_str());
+  ::close(master);
+  ASSERT_TRUE(WIFEXITED(rc));
+  EXPECT_EQ(WEXITSTATUS(rc), 0) << crossid::test::ReadText(err);  // 137 would be timeout's kill
+  EXPECT_NE(crossid::test::ReadText(err).find("packets sent at 2000 Hz"), std::string::npos);
+}
+
+}  // namespace

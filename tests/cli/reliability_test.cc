@@ -13,6 +13,7 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <thread>
 #include <vector>
@@ -491,3 +492,63 @@ TEST(Reliability, ACorruptULogNeverPrintsRawBytes) {
 }
 
 }  // namespace
+
+// Past a file-size limit (ulimit -f) a write fails (EFBIG) instead of SIGXFSZ killing the process: the
+// error names the output and the reason, the temporary file goes, an existing target is untouched
+// (issue 34). The log writer's failure names the output, not the log the data came from.
+TEST(Reliability, AFileSizeLimitFailsTheWriteNotTheProcess) {
+  TempDir dir;
+  const std::string out = dir.File("o.log"), err = dir.File("err");
+  WriteText(out, "before\n");
+  const std::string bbl = std::string(CROSSID_SOURCE_DIR) + "/data/real/LOG00037.BFL";
+  for (const std::string& args :
+       {std::string("chirp --f0 0.1 --f1 5 --duration 400 --amplitude 1 --rate 1000 -o ") + out,
+        "import " + bbl + " -o " + out}) {
+    const std::string cmd =
+        "ulimit -f 64; '" + std::string(CROSSID_EXE) + "' " + args + " >/dev/null 2>" + err;
+    const int rc = std::system(cmd.c_str());
+    ASSERT_TRUE(WIFEXITED(rc)) << args << ": killed by a signal";
+    EXPECT_EQ(WEXITSTATUS(rc), 1) << args;
+    const std::string e = ReadText(err);
+    EXPECT_NE(e.find(out + ": write failed: File too large"), std::string::npos) << args << ": " << e;
+    EXPECT_EQ(e.find("LOG00037.BFL: write failed"), std::string::npos) << e;
+    EXPECT_EQ(ReadText(out), "before\n");
+    EXPECT_FALSE(AnyTempFile(dir.path())) << args;
+  }
+}
+
+// `info FILE.bbl` on a file of 3,000 tiny logs (each a header and no frames): every log listed, the
+// file's log starts found once, not once a log (it was quadratic: 3,000 logs over 10 s; issue 34).
+TEST(Reliability, ABlackboxFileOfThousandsOfLogsIsListedWhole) {
+  const std::string raw = ReadText(std::string(CROSSID_SOURCE_DIR) + "/data/real/LOG00037.BFL");
+  const std::size_t header_end = raw.find("\nI");
+  ASSERT_NE(header_end, std::string::npos);
+  const std::string one = raw.substr(0, header_end + 1);
+  std::string many;
+  for (int k = 0; k < 3000; ++k) many += one;
+  TempDir dir;
+  WriteText(dir.File("many.bbl"), many);
+  const CmdResult r = Crossid("info " + dir.File("many.bbl") + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_TRUE(j.contains("logs")) << r.out.substr(0, 300);
+  EXPECT_EQ(j["logs"].size(), 3000u);
+}
+
+// An import resampled far above the log's own rate is refused before it sizes anything: --rate 100000
+// of a 400 Hz DataFlash log peaked at 1.96 GB and wrote 1.8 GB (issue 34). Up to 8 times is taken.
+TEST(Reliability, AnImportFarAboveTheLogsOwnRateIsRefused) {
+  TempDir dir;
+  const std::string bbl = std::string(CROSSID_SOURCE_DIR) + "/data/real/LOG00037.BFL";
+  const CmdResult r = Crossid("import " + bbl + " --rate 100000 -o " + dir.File("o.log"));
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("LOG00037.BFL: --rate 100000 Hz is "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("at most 8 times"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::ifstream(dir.File("o.log")).good());
+  const CmdResult ok = Crossid("import " + bbl + " -o " + dir.File("n.log"));
+  ASSERT_EQ(ok.status, 0) << ok.err;
+  const std::string native = ok.out.substr(ok.out.find(" at ") + 4);
+  const double hz = std::stod(native);
+  EXPECT_EQ(
+      Crossid("import " + bbl + " --rate " + std::to_string(4 * hz) + " -o " + dir.File("x.log")).status, 0);
+}

@@ -132,3 +132,35 @@ TEST(UlogData, MessagesOfTheWrongSizeAreSkippedAndCountedAsPyulogSkipsThem) {
 
 }  // namespace
 }  // namespace crossid
+
+namespace crossid {
+namespace {
+
+// A format larger than a ULog message can be (its size is a uint16) is refused where it is declared,
+// before it sizes anything: a 180-byte file declaring float[10000000] ran out of memory (issue 34).
+TEST(UlogFormats, AnArrayNoMessageCouldHoldIsRefusedBeforeItSizesMemory) {
+  for (const std::string& decl : {std::string("t:uint64_t timestamp;float[10000000] x;"),
+                                  std::string("t:uint64_t timestamp;float[99999999999999999999] x;"),
+                                  std::string("big:float[10000] a;float[10000] b;")}) {
+    UlogWriter w;
+    w.Msg('F', decl);
+    if (decl.rfind("big:", 0) == 0) w.Msg('F', "t:uint64_t timestamp;big[2] x;");
+    w.Subscribe(0, "t");
+    try {
+      ParseUlog(w.bytes(), "hostile.ulg");
+      ADD_FAILURE() << "accepted " << decl;
+    } catch (const Error& e) {
+      const std::string m = e.what();
+      EXPECT_NE(m.find("hostile.ulg: byte "), std::string::npos) << m;
+      EXPECT_NE(m.find("65535 bytes"), std::string::npos) << m;
+    }
+  }
+  // The largest a message holds is read as before.
+  UlogWriter w;
+  w.Msg('F', "t:uint64_t timestamp;uint8_t[65000] x;");
+  w.Subscribe(0, "t");
+  EXPECT_NO_THROW(ParseUlog(w.bytes(), "big.ulg"));
+}
+
+}  // namespace
+}  // namespace crossid
