@@ -31,7 +31,8 @@ void WriteFileAtomically(const std::string& path, const std::function<void(std::
 /// file, Commit syncs their filesystem once (syncfs; each file's fsync where that fails), renames
 /// each over its target and syncs each folder. A reader sees each target old or new, never half
 /// written; temporary files not committed (an exception, the batch destroyed) are removed. At most
-/// kBatch are pending (a Write beyond commits them first).
+/// kBatch are pending (a Write beyond commits them first). A target that is a symbolic link is refused
+/// (the folder's names come from the input: a planted link must not be followed).
 class AtomicFileBatch {
  public:
   static constexpr std::size_t kBatch = 48;

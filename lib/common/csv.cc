@@ -3,9 +3,11 @@
 #include <fmt/format.h>
 #include <zlib.h>
 
+#include <algorithm>
 #include <cctype>
 #include <cerrno>
 #include <cstring>
+#include <filesystem>
 #include <limits>
 
 #include "common/atomic_file.h"
@@ -53,7 +55,12 @@ std::string ReadTextMaybeGzip(const std::string& path) {
   gzbuffer(gz, 1 << 20);
   std::string out;
   std::vector<char> buf(1 << 20);
-  constexpr std::size_t kLimit = std::size_t{4} << 30;
+  // Text of numbers deflates 3 to 10 times; a stream that inflates over 100 times its size (past 64
+  // MiB) is a bomb (1 GiB of zeros is 1 MB compressed), refused before it fills memory (issue 34).
+  std::error_code ec;
+  const auto packed = std::filesystem::file_size(path, ec);
+  constexpr std::size_t kMaxRatio = 100, kFloor = std::size_t{64} << 20, kCeiling = std::size_t{4} << 30;
+  const std::size_t kLimit = std::min(kCeiling, std::max(kFloor, ec ? kCeiling : kMaxRatio * static_cast<std::size_t>(packed)));
   for (;;) {
     const int got = gzread(gz, buf.data(), static_cast<unsigned>(buf.size()));
     if (got < 0) {
@@ -66,7 +73,9 @@ std::string ReadTextMaybeGzip(const std::string& path) {
     out.append(buf.data(), static_cast<std::size_t>(got));
     if (out.size() > kLimit) {
       gzclose(gz);
-      throw Error(path, "decompresses to more than 4 GiB: refused");
+      throw Error(path, fmt::format("decompresses to more than {} MiB from {} bytes (at most {} times its size, "
+                                    "and 64 MiB, are read): a gzip bomb, or not a log; refused",
+                                    kLimit >> 20, ec ? 0 : packed, kMaxRatio));
     }
   }
   // A stream that ends before its end (a truncated download or copy): zlib hands out what it had and

@@ -20,10 +20,12 @@ import random
 import re
 import shutil
 import signal
+import struct
 import subprocess
 import sys
 import tempfile
 import time
+import zlib
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 DATA = os.path.join(ROOT, "data")
@@ -163,6 +165,56 @@ def make_inputs(work, rng):
             del b[rng.randrange(0, len(b)) : rng.randrange(0, len(b))]
             put("bbl", f"flipped{k}.bbl", bytes(b[: rng.randint(len(b) // 3, len(b))]), binary=True)
         put("bbl", "header_only.bbl", raw[: raw.find(b"\nI") + 1], binary=True)
+        # Header extremes: 300 fields, an interval of zero, a logging rate 1/0.
+        hdr = raw[: raw.find(b"\nI") + 1]
+        names = b",".join(b"f%d" % i for i in range(300))
+        put("bbl", "wide_header.bbl", re.sub(rb"H Field I name:[^\n]*", b"H Field I name:" + names, hdr, count=1),
+            binary=True)
+        put("bbl", "zero_interval.bbl", re.sub(rb"H I interval:[^\n]*", b"H I interval:0", raw, count=1), binary=True)
+        put("bbl", "rate_zero.bbl", re.sub(rb"H P interval:[^\n]*", b"H P interval:1/0", raw, count=1), binary=True)
+    # Issue 34's generators. Hostile angle channels: one sample of phi at 1e12 rad or beyond (the phase
+    # unwrapping of frf and margins looped on them).
+    cols = next(l for l in head if l.startswith("# columns:")).split(":", 1)[1].split()
+    iphi = cols.index("phi")
+    for k, big in enumerate(("1e12", "-1e15", "1e300")):
+        rows = [l.split() for l in body]
+        rows[rng.randrange(len(rows))][iphi] = big
+        put("log", f"angle{k}.log", "\n".join(head + [" ".join(r) for r in rows]) + "\n")
+
+    # ULog arrays no message could hold (a 180-byte file declaring float[10000000] ran out of memory).
+    def ulog_msg(kind, payload):
+        return struct.pack("<H", len(payload)) + kind + payload
+    for k, n in enumerate(("10000000", "1000000", "65536", "99999999999999999999", "0", "-5")):
+        b = b"ULog\x01\x12\x35\x01" + struct.pack("<Q", 1000)
+        b += ulog_msg(b"F", f"t:uint64_t timestamp;float[{n}] x;".encode())
+        b += ulog_msg(b"A", b"\x00" + struct.pack("<H", 0) + b"t")
+        b += ulog_msg(b"D", struct.pack("<H", 0) + struct.pack("<Q", 5000) + bytes(4))
+        put("ulog", f"array{k}.ulg", b, binary=True)
+    # gzip: a bomb (256 MiB of zeros in 256 KB) and a stream cut short, as ulog2csv / blackbox_decode CSVs.
+    z = zlib.compressobj(9, zlib.DEFLATED, 31)
+    chunk = bytes(1 << 20)
+    bomb = b"".join(z.compress(chunk) for _ in range(256)) + z.flush()
+    put("csv", "bomb.csv.gz", bomb, binary=True)
+    okcsv = bf + "".join(f"{i},{500 * i},{i % 7},2,3,1,2,3\n" for i in range(4000))
+    gz = zlib.compressobj(6, zlib.DEFLATED, 31)
+    whole = gz.compress(okcsv.encode()) + gz.flush()
+    put("csv", "bf_ok.csv.gz", whole, binary=True)
+    put("csv", "bf_cut.csv.gz", whole[: len(whole) * 2 // 3], binary=True)
+    # DataFlash FMT lies: a type named like a path, two types with one name, a length its format does
+    # not fill, a format character that is none.
+    def fmt_msg(type_id, length, name, fmt, cols):
+        return (b"\xa3\x95\x80" + bytes([type_id, length]) + name.ljust(4, b"\0")[:4] + fmt.ljust(16, b"\0")[:16]
+                + cols.ljust(64, b"\0")[:64])
+    fmt_self = fmt_msg(128, 89, b"FMT", b"BBnNZ", b"Type,Length,Name,Format,Columns")
+    lies = {
+        "path_name.bin": fmt_msg(200, 11, b"../z", b"Q", b"TimeUS") + b"\xa3\x95\xc8" + struct.pack("<Q", 1),
+        "same_name.bin": fmt_msg(200, 11, b"ABC", b"Q", b"TimeUS") + fmt_msg(201, 11, b"ABC", b"Q", b"TimeUS")
+        + b"\xa3\x95\xc8" + struct.pack("<Q", 1) + b"\xa3\x95\xc9" + struct.pack("<Q", 2),
+        "short_len.bin": fmt_msg(202, 4, b"SHRT", b"QQQQ", b"TimeUS,a,b,c") + b"\xa3\x95\xca" + bytes(1),
+        "bad_char.bin": fmt_msg(203, 20, b"ODD", b"Q!", b"TimeUS,x") + b"\xa3\x95\xcb" + bytes(17),
+    }
+    for name, b in lies.items():
+        put("bin", name, fmt_self + b, binary=True)
     # Fleet manifests (crossid batch): a good CSV and YAML naming the bundled rotor flights, and hostile ones.
     shutil.copy(os.path.join(DATA, "vehicles", "thesis.yaml"), os.path.join(work, "base.yaml"))
     shutil.copy(os.path.join(DATA, "flights", "rudder_est.log"), os.path.join(work, "rudder_est.log"))

@@ -552,3 +552,25 @@ TEST(Reliability, AnImportFarAboveTheLogsOwnRateIsRefused) {
   EXPECT_EQ(
       Crossid("import " + bbl + " --rate " + std::to_string(4 * hz) + " -o " + dir.File("x.log")).status, 0);
 }
+
+// `ulog --csv DIR` writes files named by the log's topics: a symbolic link planted at one of those
+// names is refused, not followed to the file it names (as root, to any file; issue 34).
+TEST(Reliability, AFolderOfCsvsDoesNotWriteThroughAPlantedLink) {
+  TempDir dir;
+  const std::string ulg = std::string(CROSSID_SOURCE_DIR) + "/data/real/sample_log_small.ulg";
+  ASSERT_EQ(Crossid("ulog " + ulg + " --csv " + dir.File("first")).status, 0);
+  DIR* d = ::opendir(dir.File("first").c_str());
+  ASSERT_NE(d, nullptr);
+  std::string name;
+  while (const dirent* e = ::readdir(d))
+    if (std::string(e->d_name).size() > 4 && std::string(e->d_name).find(".csv") != std::string::npos) name = e->d_name;
+  ::closedir(d);
+  ASSERT_FALSE(name.empty());
+  ::mkdir(dir.File("out").c_str(), 0755);
+  WriteText(dir.File("victim"), "keep me\n");
+  ASSERT_EQ(::symlink(dir.File("victim").c_str(), (dir.File("out") + "/" + name).c_str()), 0);
+  const CmdResult r = Crossid("ulog " + ulg + " --csv " + dir.File("out"));
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find(name + ": is a symbolic link in the output folder: refused"), std::string::npos) << r.err;
+  EXPECT_EQ(ReadText(dir.File("victim")), "keep me\n");
+}

@@ -366,3 +366,37 @@ TEST(Px4Csv, InfiniteSamplesAreWrittenAsMissingAndSaid) {
 
 }  // namespace
 }  // namespace crossid
+
+namespace crossid {
+namespace {
+
+// A gzip bomb (100 MiB of zeros: 100 KB compressed) is refused once it inflates past 100 times its size
+// and 64 MiB, naming the file, before it fills memory; it was inflated whole (1 GiB ran out of memory,
+// issue 34). Text that deflates as logs do is read as before.
+TEST(Gzip, ABombIsRefusedBeforeItFillsMemory) {
+  test::TempDir dir;
+  gzFile gz = gzopen(dir.File("bomb.csv.gz").c_str(), "wb9");
+  ASSERT_NE(gz, nullptr);
+  const std::string zeros(1 << 20, '\0');
+  for (int k = 0; k < 100; ++k)
+    ASSERT_EQ(gzwrite(gz, zeros.data(), static_cast<unsigned>(zeros.size())), static_cast<int>(zeros.size()));
+  gzclose(gz);
+  try {
+    ReadTextMaybeGzip(dir.File("bomb.csv.gz"));
+    FAIL() << "a gzip bomb was inflated";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("bomb.csv.gz: decompresses to more than 64 MiB"), std::string::npos)
+        << e.what();
+    EXPECT_NE(std::string(e.what()).find("gzip bomb"), std::string::npos) << e.what();
+  }
+  std::string text;
+  for (int k = 0; k < 200000; ++k) text += std::to_string(k) + "," + std::to_string(k * 0.001) + "\n";
+  gz = gzopen(dir.File("ok.csv.gz").c_str(), "wb");
+  ASSERT_NE(gz, nullptr);
+  gzwrite(gz, text.data(), static_cast<unsigned>(text.size()));
+  gzclose(gz);
+  EXPECT_EQ(ReadTextMaybeGzip(dir.File("ok.csv.gz")), text);
+}
+
+}  // namespace
+}  // namespace crossid
