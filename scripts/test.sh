@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Set-up as scripts/setup.sh, then every test: the unit and CLI tests through CTest, and the
-# whole suite again under AddressSanitizer and UndefinedBehaviorSanitizer, then a seeded random
-# campaign of hostile options and inputs over every subcommand.
+# Set-up as scripts/setup.sh, then every test: the unit and CLI tests through CTest, the readers',
+# the fleet's and every CLI test again under AddressSanitizer and UndefinedBehaviorSanitizer (the
+# program sanitised), then a seeded random campaign of hostile options and inputs over every subcommand.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # The third-party logs beside the repository (CI has them; a user's clone has not).
@@ -65,18 +65,17 @@ CROSSID_SHARED_DIR=$hidden python3 tests/campaign/campaign.py --exe build/apps/c
 echo "== seeded random campaign over every subcommand (Release build)"
 python3 tests/campaign/campaign.py --exe build/apps/crossid/crossid --cases "${CAMPAIGN_CASES:-2500}" --seed 1
 
-echo "== every test again under ASan + UBSan (the program itself too: the CLI tests run it)"
+echo "== the readers', the fleet's and every CLI test again under ASan + UBSan (the program itself too)"
 if ! wait "$asan_build"; then
   tail -40 build-asan/build.log
   echo "the sanitizer build failed (build-asan/build.log)" >&2
   exit 1
 fi
 echo "sanitizer build: $(grep -c '^\[' build-asan/build.log) steps (build-asan/build.log)"
-# (Less the Monte Carlo and data-regeneration tests: the same code paths many times over, 90 s of the
-# sanitised run, checked numerically by the Release run above.)
+# (The numeric stages' own unit tests are the Release run's: tests/CMakeLists.txt leaves them out of
+# the sanitised build, whose program still runs their code through every CLI test.)
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-  ctest --test-dir build-asan --output-on-failure -j "${JOBS:-2}" --timeout 600 \
-  -E '^(ClosedLoopFit\.MonteCarloCoverage|ClosedLoopFit\.TheJointInputOutputMethod|StepResponse\.AHighRateRecordIsDecimatedToTheTapLimit|FrequencyFit\.TheStandardDeviationsCoverTheTruth|Tune\.SeededPlantsFromDetunedGainsMeetTheirTargetsEverywhere|BundledFlightsAreReproducible)$'
+  ctest --test-dir build-asan --output-on-failure -j "${JOBS:-2}" --timeout 600
 
 
 echo "== libFuzzer on the INS packet codec (stream decoding and encode -> decode round trips) (when clang is installed)"

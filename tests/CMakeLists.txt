@@ -9,41 +9,47 @@ target_compile_definitions(crossid_parser_tests PRIVATE
 gtest_discover_tests(crossid_parser_tests DISCOVERY_TIMEOUT 60)
 
 if(NOT CROSSID_PARSERS_ONLY)
-  add_executable(crossid_preprocess_tests unit/filter_test.cc unit/preprocess_test.cc unit/chirp_test.cc
-    unit/frequency_response_test.cc unit/step_response_test.cc unit/regimes_test.cc
-    unit/frequency_coverage_test.cc)
-  target_link_libraries(crossid_preprocess_tests PRIVATE crossid::preprocess crossid::frequency crossid::excitation crossid::fit GTest::gtest_main)
-  target_compile_definitions(crossid_preprocess_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  gtest_discover_tests(crossid_preprocess_tests DISCOVERY_TIMEOUT 60)
+  # The numeric stages' unit tests (filters, the estimator, the flight core, tune, validate, ground) run
+  # in the Release build; the sanitised build runs the readers' tests, the fleet's, and the program
+  # itself through every CLI test (which drive the same numeric code): the two-core CI stays well under
+  # its 30 minutes (scripts/test.sh).
+  if(NOT CROSSID_SANITIZE)
+    add_executable(crossid_preprocess_tests unit/filter_test.cc unit/preprocess_test.cc unit/chirp_test.cc
+      unit/frequency_response_test.cc unit/step_response_test.cc unit/regimes_test.cc
+      unit/frequency_coverage_test.cc)
+    target_link_libraries(crossid_preprocess_tests PRIVATE crossid::preprocess crossid::frequency crossid::excitation crossid::fit GTest::gtest_main)
+    target_compile_definitions(crossid_preprocess_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    gtest_discover_tests(crossid_preprocess_tests DISCOVERY_TIMEOUT 60)
 
-  add_executable(crossid_fit_tests unit/estimator_test.cc unit/verdict_test.cc unit/process_test.cc
-    unit/frequency_fit_test.cc unit/regime_verdict_test.cc)
-  target_link_libraries(crossid_fit_tests PRIVATE crossid::fit crossid::frequency crossid::vehicle Ceres::ceres fmt::fmt GTest::gtest_main)
-  gtest_discover_tests(crossid_fit_tests DISCOVERY_TIMEOUT 60)
+    add_executable(crossid_fit_tests unit/estimator_test.cc unit/verdict_test.cc unit/process_test.cc
+      unit/frequency_fit_test.cc unit/regime_verdict_test.cc)
+    target_link_libraries(crossid_fit_tests PRIVATE crossid::fit crossid::frequency crossid::vehicle Ceres::ceres fmt::fmt GTest::gtest_main)
+    gtest_discover_tests(crossid_fit_tests DISCOVERY_TIMEOUT 60)
 
-  add_executable(crossid_closed_loop_tests unit/closed_loop_test.cc)
-  target_link_libraries(crossid_closed_loop_tests PRIVATE crossid::flight_process crossid::fit crossid::frequency crossid::controller GTest::gtest_main)
-  gtest_discover_tests(crossid_closed_loop_tests DISCOVERY_TIMEOUT 60)
+    add_executable(crossid_closed_loop_tests unit/closed_loop_test.cc)
+    target_link_libraries(crossid_closed_loop_tests PRIVATE crossid::flight_process crossid::fit crossid::frequency crossid::controller GTest::gtest_main)
+    gtest_discover_tests(crossid_closed_loop_tests DISCOVERY_TIMEOUT 60)
 
-  add_executable(crossid_flight_tests unit/flight_test.cc unit/model_test.cc)
-  target_link_libraries(crossid_flight_tests PRIVATE crossid::flight crossid::frequency crossid::fit crossid::log Ceres::ceres GTest::gtest_main)
-  target_compile_definitions(crossid_flight_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  gtest_discover_tests(crossid_flight_tests DISCOVERY_TIMEOUT 60)
+    add_executable(crossid_flight_tests unit/flight_test.cc unit/model_test.cc)
+    target_link_libraries(crossid_flight_tests PRIVATE crossid::flight crossid::frequency crossid::fit crossid::log Ceres::ceres GTest::gtest_main)
+    target_compile_definitions(crossid_flight_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    gtest_discover_tests(crossid_flight_tests DISCOVERY_TIMEOUT 60)
 
-  add_executable(crossid_tune_tests unit/tune_test.cc unit/tune_firmware_test.cc)
-  target_link_libraries(crossid_tune_tests PRIVATE crossid::tune crossid::flight GTest::gtest_main)
-  target_compile_definitions(crossid_tune_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  gtest_discover_tests(crossid_tune_tests DISCOVERY_TIMEOUT 60)
+    add_executable(crossid_tune_tests unit/tune_test.cc unit/tune_firmware_test.cc)
+    target_link_libraries(crossid_tune_tests PRIVATE crossid::tune crossid::flight GTest::gtest_main)
+    target_compile_definitions(crossid_tune_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    gtest_discover_tests(crossid_tune_tests DISCOVERY_TIMEOUT 60)
 
-  add_executable(crossid_validate_tests unit/validate_test.cc unit/report_page_test.cc)
-  target_link_libraries(crossid_validate_tests PRIVATE crossid::report crossid::log nlohmann_json::nlohmann_json
-    GTest::gtest_main)
-  target_compile_definitions(crossid_validate_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  gtest_discover_tests(crossid_validate_tests DISCOVERY_TIMEOUT 60)
+    add_executable(crossid_validate_tests unit/validate_test.cc unit/report_page_test.cc)
+    target_link_libraries(crossid_validate_tests PRIVATE crossid::report crossid::log nlohmann_json::nlohmann_json
+      GTest::gtest_main)
+    target_compile_definitions(crossid_validate_tests PRIVATE CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    gtest_discover_tests(crossid_validate_tests DISCOVERY_TIMEOUT 60)
 
-  add_executable(crossid_ground_tests unit/ground_test.cc)
-  target_link_libraries(crossid_ground_tests PRIVATE crossid::ground crossid::fit crossid::log GTest::gtest_main)
-  gtest_discover_tests(crossid_ground_tests DISCOVERY_TIMEOUT 60)
+    add_executable(crossid_ground_tests unit/ground_test.cc)
+    target_link_libraries(crossid_ground_tests PRIVATE crossid::ground crossid::fit crossid::log GTest::gtest_main)
+    gtest_discover_tests(crossid_ground_tests DISCOVERY_TIMEOUT 60)
+  endif()
 
   add_executable(crossid_ulog_tests unit/ulog_test.cc)
   target_link_libraries(crossid_ulog_tests PRIVATE crossid::ulog GTest::gtest_main)
@@ -81,9 +87,11 @@ if(NOT CROSSID_PARSERS_ONLY)
   set_tests_properties(UlogCsvEqualsPyulog PROPERTIES SKIP_RETURN_CODE 77
     ENVIRONMENT "CROSSID=$<TARGET_FILE:crossid>" WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 
-  add_test(NAME BundledFlightsAreReproducible COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check-data.sh)
-  set_tests_properties(BundledFlightsAreReproducible PROPERTIES
-    ENVIRONMENT "CROSSID=$<TARGET_FILE:crossid>" WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  if(NOT CROSSID_SANITIZE)  # (a data regeneration check: the Release run's)
+    add_test(NAME BundledFlightsAreReproducible COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check-data.sh)
+    set_tests_properties(BundledFlightsAreReproducible PROPERTIES
+      ENVIRONMENT "CROSSID=$<TARGET_FILE:crossid>" WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  endif()
 
   add_executable(make_synthetic_log tools/make_synthetic_log.cc)
   target_link_libraries(make_synthetic_log PRIVATE crossid::log crossid::fit)
