@@ -387,7 +387,8 @@ void AtomicFileBatch::Write(const std::string& path, std::string_view content) {
   // where WriteFileAtomically follows a link the user made to their own vehicle file.
   struct stat st {};
   if (::lstat(path.c_str(), &st) == 0 && S_ISLNK(st.st_mode))
-    throw Error(path, "is a symbolic link in the output folder: refused (it would write where the link points)");
+    throw Error(path,
+                "is a symbolic link in the output folder: refused (it would write where the link points)");
   if (pending_->files.size() >= kBatch) Commit();
   pending_->files.push_back(PrepareTemp(
       path,

@@ -60,7 +60,8 @@ std::string ReadTextMaybeGzip(const std::string& path) {
   std::error_code ec;
   const auto packed = std::filesystem::file_size(path, ec);
   constexpr std::size_t kMaxRatio = 100, kFloor = std::size_t{64} << 20, kCeiling = std::size_t{4} << 30;
-  const std::size_t kLimit = std::min(kCeiling, std::max(kFloor, ec ? kCeiling : kMaxRatio * static_cast<std::size_t>(packed)));
+  const std::size_t kLimit =
+      std::min(kCeiling, std::max(kFloor, ec ? kCeiling : kMaxRatio * static_cast<std::size_t>(packed)));
   for (;;) {
     const int got = gzread(gz, buf.data(), static_cast<unsigned>(buf.size()));
     if (got < 0) {
@@ -73,9 +74,10 @@ std::string ReadTextMaybeGzip(const std::string& path) {
     out.append(buf.data(), static_cast<std::size_t>(got));
     if (out.size() > kLimit) {
       gzclose(gz);
-      throw Error(path, fmt::format("decompresses to more than {} MiB from {} bytes (at most {} times its size, "
-                                    "and 64 MiB, are read): a gzip bomb, or not a log; refused",
-                                    kLimit >> 20, ec ? 0 : packed, kMaxRatio));
+      throw Error(path,
+                  fmt::format("decompresses to more than {} MiB from {} bytes (at most {} times its size, "
+                              "and 64 MiB, are read): a gzip bomb, or not a log; refused",
+                              kLimit >> 20, ec ? 0 : packed, kMaxRatio));
     }
   }
   // A stream that ends before its end (a truncated download or copy): zlib hands out what it had and

@@ -563,7 +563,8 @@ TEST(Reliability, AFolderOfCsvsDoesNotWriteThroughAPlantedLink) {
   ASSERT_NE(d, nullptr);
   std::string name;
   while (const dirent* e = ::readdir(d))
-    if (std::string(e->d_name).size() > 4 && std::string(e->d_name).find(".csv") != std::string::npos) name = e->d_name;
+    if (std::string(e->d_name).size() > 4 && std::string(e->d_name).find(".csv") != std::string::npos)
+      name = e->d_name;
   ::closedir(d);
   ASSERT_FALSE(name.empty());
   ::mkdir(dir.File("out").c_str(), 0755);
@@ -571,6 +572,7 @@ TEST(Reliability, AFolderOfCsvsDoesNotWriteThroughAPlantedLink) {
   ASSERT_EQ(::symlink(dir.File("victim").c_str(), (dir.File("out") + "/" + name).c_str()), 0);
   const CmdResult r = Crossid("ulog " + ulg + " --csv " + dir.File("out"));
   EXPECT_EQ(r.status, 1);
-  EXPECT_NE(r.err.find(name + ": is a symbolic link in the output folder: refused"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(name + ": is a symbolic link in the output folder: refused"), std::string::npos)
+      << r.err;
   EXPECT_EQ(ReadText(dir.File("victim")), "keep me\n");
 }
