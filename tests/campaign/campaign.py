@@ -328,7 +328,10 @@ def run_case(args, timeout, env, case_dir):
     t0 = time.monotonic()
     outp, errp = os.path.join(case_dir, ".stdout"), os.path.join(case_dir, ".stderr")
     with open(outp, "wb") as fo, open(errp, "wb") as fe:
-        proc = subprocess.Popen(args, stdout=fo, stderr=fe, stdin=subprocess.DEVNULL, env=env, start_new_session=True)
+        # In the case's own folder: an output a command writes by default (`view LOG` writes LOGSTEM-view)
+        # lands there, not in the folder the campaign was started from.
+        proc = subprocess.Popen(args, stdout=fo, stderr=fe, stdin=subprocess.DEVNULL, env=env, start_new_session=True,
+                                cwd=case_dir)
     killed = False
     while True:  # wait4 gives this child's own peak memory
         pid, status, ru = os.wait4(proc.pid, os.WNOHANG)
