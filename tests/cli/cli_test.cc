@@ -1664,6 +1664,14 @@ TEST(CliGround, InertiaCgAndStandWriteTheVehicleFile) {
 
 namespace {
 
+// A pseudo-terminal's side in raw mode, as a serial port is (no line discipline between the bytes).
+void MakeRaw(int fd) {
+  termios t{};
+  tcgetattr(fd, &t);
+  cfmakeraw(&t);
+  tcsetattr(fd, TCSANOW, &t);
+}
+
 // Two pseudo-terminal pairs joined by a relay thread: a serial line between replay and record,
 // with seeded bit flips when asked.
 struct Line {
@@ -1677,12 +1685,7 @@ struct Line {
     openpty(&mb, &sb, nb, nullptr, nullptr);
     a = na;
     b = nb;
-    for (int fd : {sa, sb}) {
-      termios t{};
-      tcgetattr(fd, &t);
-      cfmakeraw(&t);
-      tcsetattr(fd, TCSANOW, &t);
-    }
+    for (int fd : {sa, sb}) MakeRaw(fd);
     ::fcntl(mb, F_SETFL, ::fcntl(mb, F_GETFL) | O_NONBLOCK);
     relay = std::thread([this, flip_probability, seed] {
       std::mt19937_64 rng(seed);
@@ -1992,10 +1995,7 @@ TEST(CliSerial, HilLoopDrivesTheServosOnARealTimeClock) {
   int master = -1, slave = -1;
   char name[256];
   ASSERT_EQ(openpty(&master, &slave, name, nullptr, nullptr), 0);
-  termios t{};
-  tcgetattr(slave, &t);
-  cfmakeraw(&t);
-  tcsetattr(slave, TCSANOW, &t);
+  MakeRaw(slave);
   std::vector<std::uint8_t> bytes;
   std::atomic<bool> stop{false};
   std::thread reader([&] {
@@ -2191,10 +2191,7 @@ TEST(CliSerial, ReplayOntoAPortThatDoesNotDrainEndsOnTime) {
   int master = -1, slave = -1;
   char name[256];
   ASSERT_EQ(openpty(&master, &slave, name, nullptr, nullptr), 0);
-  termios t{};
-  tcgetattr(slave, &t);
-  cfmakeraw(&t);
-  tcsetattr(slave, TCSANOW, &t);
+  MakeRaw(slave);
   ::close(slave);
   crossid::test::TempDir dir;
   const std::string err = dir.File("err");
