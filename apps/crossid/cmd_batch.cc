@@ -65,32 +65,29 @@ std::string Hostname() {
 // database last hashed it (a 10,000-flight manifest resumed costs 10,000 stats, not 10,000 reads).
 std::unordered_map<std::string, std::string> HashFiles(ResultsDb& db, const std::vector<std::string>& paths,
                                                        bool progress) {
-  std::unordered_map<std::string, std::pair<std::int64_t, std::int64_t>> stamps;
-  auto cached = db.CachedHashes(&stamps);
+  const auto cached = db.CachedHashes();
   std::unordered_map<std::string, std::string> out;
-  std::vector<std::pair<std::string, std::pair<std::int64_t, std::int64_t>>> fresh;
-  std::vector<std::string> fresh_hashes;
+  std::vector<std::pair<std::string, fleet::CachedHash>> fresh;
   std::size_t done = 0;
   for (const std::string& p : paths) {
     if (out.count(p)) continue;
     struct stat st {};
     if (::stat(p.c_str(), &st) != 0) throw Error(p, std::strerror(errno));
-    const std::pair<std::int64_t, std::int64_t> stamp{
-        static_cast<std::int64_t>(st.st_size),
-        static_cast<std::int64_t>(st.st_mtim.tv_sec) * 1'000'000'000 + st.st_mtim.tv_nsec};
-    const auto it = stamps.find(p);
-    if (it != stamps.end() && it->second == stamp) {
-      out[p] = cached[p];
+    fleet::CachedHash now{static_cast<std::int64_t>(st.st_size),
+                          static_cast<std::int64_t>(st.st_mtim.tv_sec) * 1'000'000'000 + st.st_mtim.tv_nsec,
+                          ""};
+    const auto it = cached.find(p);
+    if (it != cached.end() && it->second.size == now.size && it->second.mtime_ns == now.mtime_ns) {
+      out[p] = it->second.hash;
     } else {
-      out[p] = fleet::Sha256FileHex(p);
-      fresh.emplace_back(p, stamp);
-      fresh_hashes.push_back(out[p]);
+      now.hash = out[p] = fleet::Sha256FileHex(p);
+      fresh.emplace_back(p, now);
     }
     if (progress && ++done % 500 == 0)
       std::cerr << fmt::format("\rbatch: hashing files {}/{}", done, paths.size());
   }
   if (progress && done >= 500) std::cerr << "\r\033[K";
-  db.CacheHashes(fresh, fresh_hashes);
+  db.CacheHashes(fresh);
   return out;
 }
 

@@ -108,7 +108,7 @@ int RunTrend(const po::variables_map& vm) {
   o.cusum_h = RangeOption(vm, "cusum-h", 0.1, 100, o.cusum_h);
   const std::string want_vehicle = vm.count("vehicle") ? vm["vehicle"].as<std::string>() : "";
   const std::string want_param = vm.count("parameter") ? vm["parameter"].as<std::string>() : "";
-  fleet::ResultsDb db(path, false);
+  fleet::ResultsDb db(path, fleet::ResultsDb::Access::kReadOnly);
   const auto jobs = db.Jobs();
   if (vm.count("failed")) {
     std::size_t n = 0;

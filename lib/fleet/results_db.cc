@@ -94,6 +94,18 @@ class Stmt {
   const std::string& path_;
 };
 
+// Runs SQL that returns no rows; an error names the database (a file that is not one, said so).
+void Run(sqlite3* db, const std::string& path, const char* sql) {
+  char* err = nullptr;
+  if (sqlite3_exec(db, sql, nullptr, nullptr, &err) != SQLITE_OK) {
+    const std::string m = err ? err : sqlite3_errmsg(db);
+    sqlite3_free(err);
+    if (sqlite3_errcode(db) == SQLITE_NOTADB)
+      throw Error(path, "not an SQLite database (a crossid results database expected)");
+    throw Error(path, fmt::format("SQLite: {}", m));
+  }
+}
+
 double Now() {
   timespec ts{};
   clock_gettime(CLOCK_REALTIME, &ts);
@@ -103,24 +115,18 @@ double Now() {
 // A transaction that rolls back unless committed (an exception on the way leaves nothing half done).
 class Transaction {
  public:
-  Transaction(sqlite3* db, const std::string& path) : db_(db), path_(path) { Run("BEGIN IMMEDIATE"); }
+  Transaction(sqlite3* db, const std::string& path) : db_(db), path_(path) {
+    Run(db_, path_, "BEGIN IMMEDIATE");
+  }
   ~Transaction() {
     if (open_) sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
   }
   void Commit() {
-    Run("COMMIT");
+    Run(db_, path_, "COMMIT");
     open_ = false;
   }
 
  private:
-  void Run(const char* sql) {
-    char* err = nullptr;
-    if (sqlite3_exec(db_, sql, nullptr, nullptr, &err) != SQLITE_OK) {
-      const std::string m = err ? err : sqlite3_errmsg(db_);
-      sqlite3_free(err);
-      throw Error(path_, fmt::format("SQLite: {}", m));
-    }
-  }
   sqlite3* db_;
   const std::string& path_;
   bool open_ = true;
@@ -138,8 +144,10 @@ std::string JobKey(const std::string& vehicle, const std::string& log_hash, cons
   return Sha256Hex(s);
 }
 
-ResultsDb::ResultsDb(const std::string& path, bool create) : path_(path) {
-  const int flags = SQLITE_OPEN_READWRITE | (create ? SQLITE_OPEN_CREATE : 0) | SQLITE_OPEN_NOMUTEX;
+ResultsDb::ResultsDb(const std::string& path, Access access) : path_(path) {
+  const int flags =
+      (access == Access::kReadWrite ? SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE : SQLITE_OPEN_READONLY) |
+      SQLITE_OPEN_NOMUTEX;
   if (sqlite3_open_v2(path.c_str(), &db_, flags, nullptr) != SQLITE_OK) {
     const std::string m = db_ ? sqlite3_errmsg(db_) : "cannot open";
     sqlite3_close(db_);
@@ -153,7 +161,10 @@ ResultsDb::ResultsDb(const std::string& path, bool create) : path_(path) {
   // the set-up is tried again until the first is done.
   for (int attempt = 0;; ++attempt) {
     try {
-      Initialise();
+      if (access == Access::kReadOnly)
+        CheckSchema(false);
+      else
+        Initialise();
       return;
     } catch (const Error&) {
       const int code = sqlite3_errcode(db_) & 0xff;
@@ -172,18 +183,17 @@ ResultsDb::ResultsDb(const std::string& path, bool create) : path_(path) {
   }
 }
 
+void ResultsDb::CheckSchema(bool may_be_empty) const {
+  Stmt s(db_, "SELECT count(*) FROM sqlite_master", path_);
+  if (may_be_empty && s.Step() && s.ColInt(0) == 0) return;
+  Stmt m(db_, "SELECT count(*) FROM sqlite_master WHERE type = 'table' AND name = 'meta'", path_);
+  if (!(m.Step() && m.ColInt(0) == 1) || Meta("schema") != kResultsSchema)
+    throw Error(path_, fmt::format("not a crossid results database ({} expected)", kResultsSchema));
+}
+
 void ResultsDb::Initialise() {
-  const std::string& path = path_;
   // Whether it is a crossid database (or a new, empty file) before anything is written into it.
-  {
-    Stmt s(db_, "SELECT count(*) FROM sqlite_master", path_);
-    const bool empty = s.Step() && s.ColInt(0) == 0;
-    if (!empty) {
-      Stmt m(db_, "SELECT count(*) FROM sqlite_master WHERE type = 'table' AND name = 'meta'", path_);
-      if (!(m.Step() && m.ColInt(0) == 1) || Meta("schema") != kResultsSchema)
-        throw Error(path, fmt::format("not a crossid results database ({} expected)", kResultsSchema));
-    }
-  }
+  CheckSchema(true);
   Exec("PRAGMA journal_mode = WAL");
   // A committed job survives the process being killed at any instant (WAL); NORMAL leaves out the
   // fsync of each commit, which only a power cut between checkpoints would need.
@@ -198,16 +208,7 @@ void ResultsDb::Initialise() {
 
 ResultsDb::~ResultsDb() { sqlite3_close(db_); }
 
-void ResultsDb::Exec(const char* sql) const {
-  char* err = nullptr;
-  if (sqlite3_exec(db_, sql, nullptr, nullptr, &err) != SQLITE_OK) {
-    std::string m = err ? err : sqlite3_errmsg(db_);
-    sqlite3_free(err);
-    if (m.find("file is not a database") != std::string::npos)
-      throw Error(path_, "not an SQLite database (a crossid results database expected)");
-    throw Error(path_, fmt::format("SQLite: {}", m));
-  }
-}
+void ResultsDb::Exec(const char* sql) const { Run(db_, path_, sql); }
 
 std::string ResultsDb::Meta(const std::string& key) const {
   Stmt s(db_, "SELECT value FROM meta WHERE key = ?1", path_);
@@ -303,29 +304,19 @@ std::size_t ResultsDb::Forget(const std::vector<std::string>& keys, const std::s
   return n;
 }
 
-std::unordered_map<std::string, std::string> ResultsDb::CachedHashes(
-    std::unordered_map<std::string, std::pair<std::int64_t, std::int64_t>>* stamps) const {
-  std::unordered_map<std::string, std::string> out;
+std::unordered_map<std::string, CachedHash> ResultsDb::CachedHashes() const {
+  std::unordered_map<std::string, CachedHash> out;
   Stmt s(db_, "SELECT path, size, mtime_ns, hash FROM log_hashes", path_);
-  while (s.Step()) {
-    out.emplace(s.ColText(0), s.ColText(3));
-    (*stamps)[s.ColText(0)] = {s.ColInt(1), s.ColInt(2)};
-  }
+  while (s.Step()) out.emplace(s.ColText(0), CachedHash{s.ColInt(1), s.ColInt(2), s.ColText(3)});
   return out;
 }
 
-void ResultsDb::CacheHashes(
-    const std::vector<std::pair<std::string, std::pair<std::int64_t, std::int64_t>>>& files,
-    const std::vector<std::string>& hashes) {
+void ResultsDb::CacheHashes(const std::vector<std::pair<std::string, CachedHash>>& files) {
   if (files.empty()) return;
   Transaction t(db_, path_);
   Stmt s(db_, "INSERT OR REPLACE INTO log_hashes(path, size, mtime_ns, hash) VALUES (?1, ?2, ?3, ?4)", path_);
-  for (std::size_t i = 0; i < files.size(); ++i) {
-    s.Text(1, files[i].first)
-        .Int(2, files[i].second.first)
-        .Int(3, files[i].second.second)
-        .Text(4, hashes[i])
-        .Step();
+  for (const auto& [path, h] : files) {
+    s.Text(1, path).Int(2, h.size).Int(3, h.mtime_ns).Text(4, h.hash).Step();
     s.Reset();
   }
   t.Commit();
@@ -389,7 +380,7 @@ std::vector<JobRecord> ResultsDb::Jobs(bool with_json) const {
 void ResultsDb::Checkpoint() { Exec("PRAGMA wal_checkpoint(TRUNCATE)"); }
 
 MergeCounts ResultsDb::MergeFrom(const std::string& other) {
-  { ResultsDb check(other, false); }  // a crossid results database, or a one-line error naming it
+  { ResultsDb check(other, Access::kReadOnly); }  // a crossid results database, or a one-line error naming it
   MergeCounts n;
   {
     Stmt a(db_, "ATTACH DATABASE ?1 AS src", path_);

@@ -57,11 +57,20 @@ struct MergeCounts {
   std::size_t added = 0, present = 0, differing = 0;  ///< differing: same key, another status or fit
 };
 
+/// A file's hash as the database last took it, with the size and modification time it had then.
+struct CachedHash {
+  std::int64_t size = 0, mtime_ns = 0;
+  std::string hash;
+};
+
 class ResultsDb {
  public:
-  /// Opens (creating it and its tables when missing) the database; throws crossid::Error naming the
-  /// file when it is not SQLite or not a crossid results database.
-  explicit ResultsDb(const std::string& path, bool create = true);
+  /// kReadWrite creates the database and its tables when missing (a batch, a merge's output);
+  /// kReadOnly reads one that is there, writing nothing into it (trend, a merge's inputs).
+  enum class Access { kReadWrite, kReadOnly };
+  /// Opens the database; throws crossid::Error naming the file when it is not SQLite or not a crossid
+  /// results database.
+  explicit ResultsDb(const std::string& path, Access access = Access::kReadWrite);
   ~ResultsDb();
   ResultsDb(const ResultsDb&) = delete;
   ResultsDb& operator=(const ResultsDb&) = delete;
@@ -82,11 +91,10 @@ class ResultsDb {
   /// Deletes stored jobs of a status ("failed" for --retry-failed) among `keys`; how many went.
   std::size_t Forget(const std::vector<std::string>& keys, const std::string& status);
 
-  /// The log hash cache: a file already hashed with this size and modification time is not read again.
-  std::unordered_map<std::string, std::string> CachedHashes(
-      std::unordered_map<std::string, std::pair<std::int64_t, std::int64_t>>* stamps) const;
-  void CacheHashes(const std::vector<std::pair<std::string, std::pair<std::int64_t, std::int64_t>>>& files,
-                   const std::vector<std::string>& hashes);
+  /// The log hash cache, by path: a file already hashed with this size and modification time is not
+  /// read again.
+  std::unordered_map<std::string, CachedHash> CachedHashes() const;
+  void CacheHashes(const std::vector<std::pair<std::string, CachedHash>>& files);
 
   /// Every stored job (with its parameters), in the order they were stored; `with_json`: also the
   /// whole result.
@@ -101,6 +109,8 @@ class ResultsDb {
 
  private:
   void Exec(const char* sql) const;
+  /// Checks that the file is a crossid results database (or, when `may_be_empty`, a new empty one).
+  void CheckSchema(bool may_be_empty) const;
   void Initialise();
   std::string path_;
   sqlite3* db_ = nullptr;

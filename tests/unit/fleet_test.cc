@@ -201,6 +201,15 @@ TEST(ResultsDb, AJobIsStoredOnceAndReadBackWhole) {
   EXPECT_EQ(db.Forget({"k1", "k2"}, "failed"), 1u);
   EXPECT_EQ(db.Statuses().size(), 1u);
   EXPECT_EQ(db.Meta("schema"), kResultsSchema);
+  // Opened to read (trend, a merge's inputs): the jobs are there, and nothing is written.
+  db.Checkpoint();
+  const std::string before = test::ReadText(d.File("r.sqlite"));
+  {
+    ResultsDb reader(d.File("r.sqlite"), ResultsDb::Access::kReadOnly);
+    EXPECT_EQ(reader.Jobs().size(), 1u);
+    EXPECT_THROW(reader.Store(Record("k9", "ok", 1)), Error);
+  }
+  EXPECT_EQ(test::ReadText(d.File("r.sqlite")), before);
 }
 
 TEST(ResultsDb, ClaimsKeepTwoWorkersOffOneJob) {
@@ -258,7 +267,7 @@ TEST(ResultsDb, AFileThatIsNotOneIsRefusedUntouched) {
   {  // an SQLite database of something else
     ResultsDb db(d.File("ok.sqlite"));
   }
-  EXPECT_THROW(ResultsDb(d.File("missing.sqlite"), false), Error);
+  EXPECT_THROW(ResultsDb(d.File("missing.sqlite"), ResultsDb::Access::kReadOnly), Error);
 }
 
 TEST(Trend, TheChartsMatchTheirEquationsByHand) {
