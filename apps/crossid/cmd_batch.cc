@@ -49,11 +49,12 @@ Shard ParseShard(const std::string& text) {
   return {i, n};
 }
 
-std::string DefaultDb(const std::string& manifest) {
-  std::filesystem::path p(manifest);
-  p.replace_extension(".sqlite");
-  return p.string();
+// The manifest's name with another ending: "fleet.csv" -> "fleet.sqlite", "fleet-shards".
+std::string ManifestSibling(const std::string& manifest, const std::string& ending) {
+  return std::filesystem::path(manifest).replace_extension("").string() + ending;
 }
+
+std::string DefaultDb(const std::string& manifest) { return ManifestSibling(manifest, ".sqlite"); }
 
 std::string Hostname() {
   char buf[256] = {};
@@ -139,14 +140,11 @@ int RunMerge(const po::variables_map& vm, const std::vector<std::string>& inputs
   return 0;
 }
 
-std::string Quoted(const std::string& s) { return ShellWord(s); }
-
 int EmitSlurm(const po::variables_map& vm, const std::string& manifest, std::size_t jobs) {
   const std::size_t shards = vm.count("shards") ? vm["shards"].as<std::size_t>() : 16;
   if (shards < 1 || shards > 100'000) throw UsageError("--shards must be 1..100000");
-  const std::string dir = vm.count("shard-dir")
-                              ? vm["shard-dir"].as<std::string>()
-                              : DefaultDb(manifest).substr(0, DefaultDb(manifest).size() - 7) + "-shards";
+  const std::string dir =
+      vm.count("shard-dir") ? vm["shard-dir"].as<std::string>() : ManifestSibling(manifest, "-shards");
   std::error_code ec;
   const std::string exe = std::filesystem::read_symlink("/proc/self/exe", ec).string();
   const std::string abs_manifest = std::filesystem::absolute(manifest).lexically_normal().string();
@@ -160,7 +158,7 @@ int EmitSlurm(const po::variables_map& vm, const std::string& manifest, std::siz
       "# database; when the array is done, merge them:\n"
       "#   {} batch merge -o {} {}/shard-*.sqlite\n"
       "# Submit with: mkdir -p {} && sbatch THIS_FILE\n",
-      abs_manifest, jobs, Quoted(exe), Quoted(abs_db), Quoted(abs_dir), Quoted(abs_dir));
+      abs_manifest, jobs, ShellWord(exe), ShellWord(abs_db), ShellWord(abs_dir), ShellWord(abs_dir));
   s += "#SBATCH --job-name=crossid-batch\n";
   s += fmt::format("#SBATCH --array=0-{}{}\n", shards - 1,
                    vm.count("max-tasks") ? fmt::format("%{}", vm["max-tasks"].as<std::size_t>()) : "");
@@ -168,11 +166,11 @@ int EmitSlurm(const po::variables_map& vm, const std::string& manifest, std::siz
   s += fmt::format("#SBATCH --output={}/slurm-%A_%a.out\n", abs_dir);
   if (vm.count("partition")) s += fmt::format("#SBATCH --partition={}\n", vm["partition"].as<std::string>());
   s += "set -euo pipefail\n";
-  s += fmt::format("mkdir -p {}\n", Quoted(abs_dir));
+  s += fmt::format("mkdir -p {}\n", ShellWord(abs_dir));
   s += fmt::format(
       "exec {} batch {} --shard \"${{SLURM_ARRAY_TASK_ID}}/{}\" --db "
       "{}/\"shard-${{SLURM_ARRAY_TASK_ID}}.sqlite\"{}\n",
-      Quoted(exe), Quoted(abs_manifest), shards, Quoted(abs_dir),
+      ShellWord(exe), ShellWord(abs_manifest), shards, ShellWord(abs_dir),
       vm.count("job-timeout") ? fmt::format(" --job-timeout {:g}", vm["job-timeout"].as<double>()) : "");
   if (vm.count("output")) {
     const std::string out = vm["output"].as<std::string>();

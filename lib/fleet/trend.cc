@@ -25,8 +25,8 @@ double Median(std::vector<double> v) {
 double SuccessiveScatter(const std::vector<TrendPoint>& p) {
   std::vector<double> d;
   for (std::size_t i = 1; i < p.size(); ++i) d.push_back(p[i].value - p[i - 1].value);
-  std::vector<double> a;
-  for (double x : d) a.push_back(std::abs(x));
+  std::vector<double> a(d.size());
+  std::transform(d.begin(), d.end(), a.begin(), [](double x) { return std::abs(x); });
   const double s0 = Median(a) / 0.9539;
   double ss = 0;
   std::size_t n = 0;
@@ -38,20 +38,32 @@ double SuccessiveScatter(const std::vector<TrendPoint>& p) {
   return n ? std::sqrt(ss / (2.0 * static_cast<double>(n))) : s0;
 }
 
+// The flights the level is the mean of: --baseline, or half a shorter series (at least one).
+std::size_t BaselineFlights(std::size_t n, const TrendOptions& o) {
+  return std::clamp<std::size_t>(std::min(o.baseline, n / 2), 1, std::max<std::size_t>(n, 1));
+}
+
+double Level(const std::vector<TrendPoint>& p, std::size_t b) {
+  double level = 0;
+  for (std::size_t i = 0; i < b; ++i) level += p[i].value / static_cast<double>(b);
+  return level;
+}
+
 }  // namespace
 
 std::vector<TrendSeries> AnalyseTrends(
     const std::map<std::pair<std::string, std::string>, std::vector<TrendPoint>>& series,
     const TrendOptions& o) {
   std::vector<TrendSeries> out;
-  // The fleet's relative scatter per parameter: the median over the vehicles with enough flights.
+  // Each series' scatter (with enough flights), and the fleet's relative scatter per parameter: the
+  // median over those vehicles of their scatter over their level.
+  std::map<std::pair<std::string, std::string>, double> scatter;
   std::map<std::string, std::vector<double>> relative;
   for (const auto& [id, pts] : series) {
     if (pts.size() < o.min_scatter_flights) continue;
-    double level = 0;
-    const std::size_t b = std::min(o.baseline, pts.size());
-    for (std::size_t i = 0; i < b; ++i) level += pts[i].value / static_cast<double>(b);
-    if (level != 0) relative[id.second].push_back(SuccessiveScatter(pts) / std::abs(level));
+    const double sc = scatter[id] = SuccessiveScatter(pts);
+    const double level = Level(pts, BaselineFlights(pts.size(), o));
+    if (level != 0) relative[id.second].push_back(sc / std::abs(level));
   }
   for (const auto& [id, pts] : series) {
     TrendSeries s;
@@ -60,15 +72,16 @@ std::vector<TrendSeries> AnalyseTrends(
     s.points = pts;
     const std::size_t n = pts.size();
     if (n == 0) continue;
-    const std::size_t b = std::clamp<std::size_t>(std::min(o.baseline, n / 2), 1, n);
-    for (std::size_t i = 0; i < b; ++i) s.level += pts[i].value / static_cast<double>(b);
+    const std::size_t b = BaselineFlights(n, o);
+    s.level = Level(pts, b);
     std::vector<double> own;
     for (const auto& p : pts)
       if (std::isfinite(p.std)) own.push_back(p.std);
     s.sigma_own = Median(own);
     const auto rel = relative.find(id.second);
     s.sigma_fleet = rel == relative.end() ? 0 : Median(rel->second) * std::abs(s.level);
-    s.sigma_scatter = n >= o.min_scatter_flights ? SuccessiveScatter(pts) : 0;
+    const auto sc = scatter.find(id);
+    s.sigma_scatter = sc == scatter.end() ? 0 : sc->second;
     // The largest of the three: a vehicle whose flights scatter more than their error bars say, or
     // more than the fleet's, is judged on its own scatter; the fleet's (a median over many series,
     // precise where one series' is not) keeps a series that happens to scatter little from alarming
