@@ -140,9 +140,13 @@ int RunMerge(const po::variables_map& vm, const std::vector<std::string>& inputs
   return 0;
 }
 
-int EmitSlurm(const po::variables_map& vm, const std::string& manifest, std::size_t jobs) {
+int EmitSlurm(const po::variables_map& vm, const std::string& manifest, std::size_t jobs,
+              std::size_t flights) {
   const std::size_t shards = vm.count("shards") ? vm["shards"].as<std::size_t>() : 16;
   if (shards < 1 || shards > 100'000) throw UsageError("--shards must be 1..100000");
+  if (shards > flights)
+    Warn("batch", fmt::format("--shards {} for {} flights: {} of the array's tasks will have nothing to run",
+                              shards, flights, shards - flights));
   const std::string dir =
       vm.count("shard-dir") ? vm["shard-dir"].as<std::string>() : ManifestSibling(manifest, "-shards");
   std::error_code ec;
@@ -195,8 +199,6 @@ int RunBatch(const po::variables_map& vm) {
   const double timeout = OptionOr(vm, "job-timeout", 0);
   if (timeout < 0 || timeout > 1e6) throw UsageError("--job-timeout must be 0 (none) .. 1e6 s");
   const fleet::Manifest m = fleet::ReadManifest(manifest_path, CheckBatchJob);
-  if (vm.count("emit-slurm")) return EmitSlurm(vm, manifest_path, m.jobs.size());
-  if (vm.count("output")) throw UsageError("-o is for batch merge and --emit-slurm; the results go to --db");
   // The manifest's flights (the rows of one vehicle with one date), in order; a shard is every N-th
   // flight, so that a flight's jobs run in one worker, in the manifest's order, on one working copy of
   // the base file: each job reads what the flight's earlier jobs identified (thrust before yaw, as the
@@ -210,6 +212,8 @@ int RunBatch(const po::variables_map& vm) {
       flights[it->second].push_back(&j);
     }
   }
+  if (vm.count("emit-slurm")) return EmitSlurm(vm, manifest_path, m.jobs.size(), flights.size());
+  if (vm.count("output")) throw UsageError("-o is for batch merge and --emit-slurm; the results go to --db");
   const bool independent = vm.count("independent") > 0;
   std::vector<std::vector<const ManifestJob*>> mine;
   for (std::size_t f = 0; f < flights.size(); ++f)
