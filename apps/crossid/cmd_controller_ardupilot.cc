@@ -209,7 +209,7 @@ AxisResult CheckAxis(const DataflashLog& log, int axis, const std::string& path)
 }  // namespace
 
 int RunArduPilotController(const po::variables_map& vm, const std::string& path) {
-  const DataflashLog log = ReadDataflash(path);
+  const DataflashLog log = ReadDataflash(path, {{"SIDD", "SIDS", "PIDR", "PIDP", "PIDY", "RATE"}});
   const std::vector<int> axes = ControllerAxes(vm);
   if (vm.count("log"))
     throw UsageError("--log picks one of a blackbox file's logs; a DataFlash file holds one");

@@ -91,7 +91,7 @@ int RunDataflash(const po::variables_map& vm) {
     // Everything the text gives, as one object: types, parameters (or those of --params PREFIX),
     // mode changes and messages with their times, the damage counts.
     nlohmann::json j = {{"file", path},
-                        {"bytes", log.bytes.size()},
+                        {"bytes", log.file_bytes},
                         {"messages", log.messages},
                         {"skipped_bytes", log.skipped_bytes},
                         {"unknown_messages", log.unknown_messages},
@@ -149,7 +149,7 @@ int RunDataflash(const po::variables_map& vm) {
   std::size_t with = 0;
   for (const auto& t : log.types) with += t.count > 0;
   std::cout << fmt::format("{}: {} bytes, {} messages, {} types with messages ({} declared), {} parameters\n",
-                           path, log.bytes.size(), log.messages, with, log.types.size(),
+                           path, log.file_bytes, log.messages, with, log.types.size(),
                            log.parameters.size());
   for (const auto& t : log.types) {
     if (!wanted(t) || t.count == 0) continue;

@@ -193,7 +193,7 @@ int RunInfo(const po::variables_map& vm) {
       // PIDtoolbox shows a Betaflight header's (issue 31): the last value of each name.
       std::vector<std::pair<std::string, double>> ctl;
       if (df) {
-        const DataflashLog log = ReadDataflash(path);
+        const DataflashLog log = ReadDataflash(path, {{"PARM"}});  // the parameters only
         std::map<std::string, double> last;
         for (const auto& [k, v] : log.parameters) {
           if (k.rfind("ATC_RAT_", 0) == 0 || k.rfind("ATC_ANG_", 0) == 0 || k.rfind("INS_HNTCH_", 0) == 0 ||

@@ -766,7 +766,8 @@ BlackboxLog DecodeBlackbox(std::string_view bytes, int index, const std::string&
   return DecodeOne(bytes, FindBlackboxLogs(bytes), index, name);
 }
 
-std::vector<BlackboxLog> ReadBlackboxLogs(const std::string& path, bool headers_only) {
+namespace {
+std::vector<BlackboxLog> ReadLogsOf(const std::string& path, bool headers_only) {
   const std::string bytes = ReadWholeFile(path);
   std::vector<BlackboxLog> out;
   const std::vector<std::size_t> starts = FindBlackboxLogs(bytes);
@@ -786,6 +787,11 @@ std::vector<BlackboxLog> ReadBlackboxLogs(const std::string& path, bool headers_
     out.push_back(std::move(log));
   }
   return out;
+}
+}  // namespace
+
+std::vector<BlackboxLog> ReadBlackboxLogs(const std::string& path, bool headers_only) {
+  return NamingOutOfMemory(path, [&] { return ReadLogsOf(path, headers_only); });
 }
 
 bool LooksLikeBlackboxFile(const std::string& path) {

@@ -449,12 +449,32 @@ std::string ReadWholeFile(const std::string& path, std::uint64_t max_bytes) {
   }
   const std::uint64_t limit =
       max_bytes == std::numeric_limits<std::uint64_t>::max() ? max_bytes : max_bytes + 1;
-  std::string out = ReadUpTo(fd, path, size, limit);
+  std::string out;
+  try {
+    out = ReadUpTo(fd, path, size, limit);
+  } catch (const std::bad_alloc&) {
+    ::close(fd);
+    ThrowOutOfMemory(path);
+  }
   ::close(fd);
   if (out.size() > max_bytes) {
     throw Error(path, "grew past " + std::to_string(max_bytes) + " bytes while it was read");
   }
   return out;
+}
+
+FileReader::FileReader(const std::string& path) : path_(path) { fd_ = OpenRegular(path, &size_); }
+
+FileReader::~FileReader() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+std::size_t FileReader::Read(char* out, std::size_t n) {
+  for (;;) {
+    const ssize_t r = ::read(fd_, out, n);
+    if (r >= 0) return static_cast<std::size_t>(r);
+    if (errno != EINTR) throw Error(path_, "read failed: " + Errno(errno));
+  }
 }
 
 std::string ReadFileHead(const std::string& path, std::size_t n) {

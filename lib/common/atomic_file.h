@@ -61,6 +61,25 @@ void WriteFileAtomically(const std::string& path, std::string_view content);
 std::string ReadWholeFile(const std::string& path,
                           std::uint64_t max_bytes = std::numeric_limits<std::uint64_t>::max());
 
+/// A regular file opened for reading in pieces (a reader that streams): checked as ReadWholeFile
+/// checks it, errors naming the file.
+class FileReader {
+ public:
+  explicit FileReader(const std::string& path);
+  ~FileReader();
+  FileReader(const FileReader&) = delete;
+  FileReader& operator=(const FileReader&) = delete;
+  /// Up to `n` bytes into `out`; 0 at the end of the file.
+  std::size_t Read(char* out, std::size_t n);
+  std::uint64_t size() const { return size_; }
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+  int fd_ = -1;
+  std::uint64_t size_ = 0;
+};
+
 /// The first `n` bytes of a regular file (fewer when it is shorter), checked as ReadWholeFile
 /// checks it: a reader checks a magic number before it reads on.
 std::string ReadFileHead(const std::string& path, std::size_t n);

@@ -1,8 +1,23 @@
 #include "common/error.h"
 
 #include <fmt/format.h>
+#include <sys/resource.h>
+#include <sys/stat.h>
 
 namespace crossid {
+
+void ThrowOutOfMemory(const std::string& path) {
+  std::string facts;
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0) facts = fmt::format("the file is {} bytes", st.st_size);
+  struct rlimit as {};
+  if (::getrlimit(RLIMIT_AS, &as) == 0 && as.rlim_cur != RLIM_INFINITY)
+    facts += fmt::format("{}this process may use {} MiB of memory (ulimit -v)", facts.empty() ? "" : "; ",
+                         as.rlim_cur >> 20);
+  throw Error(path,
+              fmt::format("out of memory reading it{}: read a shorter log, or give the process more memory",
+                          facts.empty() ? "" : " (" + facts + ")"));
+}
 
 Error::Error(const std::string& message) : std::runtime_error(message), reason_(message) {}
 

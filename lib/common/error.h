@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstddef>
+#include <new>
 #include <stdexcept>
 #include <string>
 
@@ -29,6 +30,18 @@ class Error : public std::runtime_error {
   std::size_t line_ = 0;
   std::string reason_;
 };
+
+/// Runs `read` (a reader of the file at `path`) and turns running out of memory in it into a
+/// crossid::Error naming the file: "FILE: out of memory reading it (the file is N bytes; ...)".
+[[noreturn]] void ThrowOutOfMemory(const std::string& path);
+template <typename Read>
+auto NamingOutOfMemory(const std::string& path, Read&& read) -> decltype(read()) {
+  try {
+    return read();
+  } catch (const std::bad_alloc&) {
+    ThrowOutOfMemory(path);
+  }
+}
 
 /// Quote a short piece of user text for an error message: printable ASCII is kept,
 /// anything else is escaped as \xNN, and long text is cut with "...".

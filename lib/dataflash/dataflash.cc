@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -9,6 +10,7 @@
 
 #include "common/atomic_file.h"
 #include "common/error.h"
+#include "common/memory.h"
 #include "common/numbers.h"
 #include "common/text.h"
 
@@ -220,11 +222,18 @@ DataflashType FmtOfFmt(std::vector<std::string>* warnings) {
   return f;
 }
 
+// Whether a type's messages are held: the asked-for types, and those the reader itself reads.
+bool Kept(const std::string& name, const DataflashReadOptions& o) {
+  if (o.types.empty()) return true;
+  for (const char* meta : {"FMT", "FMTU", "UNIT", "MULT", "PARM"})
+    if (name == meta) return true;
+  return std::find(o.types.begin(), o.types.end(), name) != o.types.end();
+}
+
 // A FMT message's type, declared for the messages after it (the same FMT again, a restarted log,
 // keeps one type).
-void DeclareType(const char* payload, DataflashLog* out) {
+void DeclareType(const char* payload, const DataflashReadOptions& o, DataflashLog* out) {
   DataflashLog& log = *out;
-  const std::string& b = log.bytes;
   DataflashType nt;
   nt.id = Get<std::uint8_t>(payload);
   nt.length = Get<std::uint8_t>(payload + 1);
@@ -236,11 +245,12 @@ void DeclareType(const char* payload, DataflashLog* out) {
     Layout(&nt, &log.warnings);
     const int old = log.by_id[static_cast<std::size_t>(nt.id)];
     if (old >= 0 && log.types[static_cast<std::size_t>(old)].name == nt.name &&
-        log.types[static_cast<std::size_t>(old)].format == nt.format) {
+        log.types[static_cast<std::size_t>(old)].format == nt.format &&
+        log.types[static_cast<std::size_t>(old)].length == nt.length) {
       // The same FMT again (a log restarted): keep the messages under one type.
     } else {
       log.by_id[static_cast<std::size_t>(nt.id)] = static_cast<int>(log.types.size());
-      nt.base = b.data();
+      nt.kept = Kept(nt.name, o);
       log.types.push_back(std::move(nt));
     }
   }
@@ -318,58 +328,100 @@ struct UnitTables {
 
 }  // namespace
 
-DataflashLog ParseDataflash(std::string bytes, const std::string& name) {
+namespace {
+
+// Appends to a type's payloads, growing them by doubling into a fresh buffer advised for huge pages
+// before it is first written: a 64 MB log's payloads then cost a fault per 2 MiB, not per 4 KiB (the
+// faults were most of the read: 265 MB/s against 1 GB/s with them advised).
+void AppendPayload(std::string* to, const char* p, std::size_t n) {
+  if (to->size() + n > to->capacity()) {
+    std::string grown;
+    grown.reserve(std::max(2 * to->capacity(), std::max<std::size_t>(to->size() + n, 4096)));
+    AdviseHugePages(grown.data(), grown.capacity());
+    grown.append(*to);
+    to->swap(grown);
+  }
+  to->append(p, n);
+}
+
+// The messages of a byte stream, pulled through a window of the stream (a message is at most 255
+// bytes, so a window of a few MiB holds any one whole); `fill` appends up to n bytes, 0 at the end.
+template <typename Fill>
+DataflashLog Parse(const std::string& name, const DataflashReadOptions& o, Fill fill) {
   DataflashLog log;
   log.path = name;
-  log.bytes = std::move(bytes);
-  const std::string& b = log.bytes;
   // The FMT type describes itself; a log's own FMT of FMT replaces this one.
   log.by_id[kFmtId] = 0;  // the type of each id byte: the per-message lookup
   log.types.push_back(FmtOfFmt(&log.warnings));
-  log.types[0].base = b.data();
-  const auto* u = reinterpret_cast<const unsigned char*>(b.data());
-  const std::size_t n = b.size();
-  std::size_t pos = 0, garbage_runs = 0;
+  constexpr std::size_t kWindow = std::size_t{4} << 20;
+  std::string buf(kWindow, '\0');
+  std::size_t lo = 0, hi = 0;  // the unread bytes: buf[lo, hi)
+  bool eof = false;
+  // True when at least k bytes are unread, reading on (the unread moved to the front) if need be.
+  const auto need = [&](std::size_t k) {
+    if (hi - lo >= k) return true;
+    if (eof) return false;
+    std::memmove(buf.data(), buf.data() + lo, hi - lo);
+    hi -= lo;
+    lo = 0;
+    while (hi < buf.size() && !eof) {
+      const std::size_t got = fill(buf.data() + hi, buf.size() - hi);
+      if (got == 0) eof = true;
+      hi += got;
+      log.file_bytes += got;
+    }
+    return hi - lo >= k;
+  };
+  std::size_t garbage_runs = 0;
   bool in_garbage = false;
   UnitTables tables;  // FMTU, UNIT and MULT, applied once all are read
-  while (pos + 3 <= n) {
-    if (u[pos] != kHead1 || u[pos + 1] != kHead2) {
-      ++log.skipped_bytes;
+  while (need(3)) {
+    const auto* u = reinterpret_cast<const unsigned char*>(buf.data() + lo);
+    if (u[0] != kHead1 || u[1] != kHead2) {
       if (!in_garbage) ++garbage_runs;
       in_garbage = true;
-      ++pos;
+      // On to the next 0xA3 that leaves room for a header in the window (the bytes after it are
+      // looked at when the window has moved on).
+      const char* from = buf.data() + lo + 1;
+      const char* stop = buf.data() + hi - 2;
+      const void* next =
+          from < stop ? std::memchr(from, kHead1, static_cast<std::size_t>(stop - from)) : nullptr;
+      const std::size_t to = next ? static_cast<std::size_t>(static_cast<const char*>(next) - buf.data())
+                                  : std::max(lo + 1, hi - 2);
+      log.skipped_bytes += to - lo;
+      lo = to;
       continue;
     }
-    const int id = u[pos + 2];
+    const int id = u[2];
     const int index = log.by_id[static_cast<std::size_t>(id)];
     if (index < 0) {
       ++log.unknown_messages;  // a header of an undeclared type: resynchronise at the next byte
       ++log.skipped_bytes;
-      ++pos;
+      ++lo;
       continue;
     }
     DataflashType& t = log.types[static_cast<std::size_t>(index)];
     if (t.length < 3) {
       ++log.skipped_bytes;
-      ++pos;
+      ++lo;
       continue;
     }
     const auto len = static_cast<std::size_t>(t.length);
-    if (pos + len > n) {
+    if (!need(len)) {
       log.truncated = true;
       break;
     }
     in_garbage = false;
-    const char* payload = b.data() + pos + 3;
-    t.at.push_back(pos + 3);
+    const char* payload = buf.data() + lo + 3;
+    if (t.kept) AppendPayload(&t.payloads, payload, len - 3);
     ++t.count;
     ++log.messages;
     if (id == kFmtId) {
-      DeclareType(payload, &log);
+      DeclareType(payload, o, &log);
     } else {
       tables.Read(t, &log);
     }
-    pos += len;
+    lo += len;
   }
   if (log.messages == 0)
     throw Error(name,
@@ -384,7 +436,23 @@ DataflashLog ParseDataflash(std::string bytes, const std::string& name) {
   return log;
 }
 
-DataflashLog ReadDataflash(const std::string& path) { return ParseDataflash(ReadWholeFile(path), path); }
+}  // namespace
+
+DataflashLog ParseDataflash(std::string_view bytes, const std::string& name, const DataflashReadOptions& o) {
+  std::size_t at = 0;
+  return Parse(name, o, [&](char* out, std::size_t n) {
+    const std::size_t k = std::min(n, bytes.size() - at);
+    std::memcpy(out, bytes.data() + at, k);
+    at += k;
+    return k;
+  });
+}
+
+DataflashLog ReadDataflash(const std::string& path, const DataflashReadOptions& o) {
+  FileReader file(path);
+  return NamingOutOfMemory(
+      path, [&] { return Parse(path, o, [&](char* out, std::size_t n) { return file.Read(out, n); }); });
+}
 
 bool LooksLikeDataflash(const std::string& path) {
   const std::string h = ReadFileHead(path, 3);

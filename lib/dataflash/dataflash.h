@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace crossid {
@@ -21,21 +22,20 @@ struct DataflashType {
   std::vector<double> multipliers;  ///< per column from FMTU / MULT (NaN: none)
   std::vector<int> offsets;         ///< of each column in the payload
   bool decodable = false;           ///< the format characters are all known and fit the length
-  std::vector<std::size_t> at;      ///< where each message's payload starts in the log's bytes
-  std::size_t count = 0;
-  const char* base = nullptr;  ///< the log's bytes (DataflashLog::bytes)
-  const char* Payload(std::size_t row) const { return base + at[row]; }
+  std::size_t count = 0;            ///< messages of the type in the log
+  /// Whether the messages' payloads are held (DataflashReadOptions::types); a type not kept is
+  /// counted only, and Value/Text must not be asked for its rows.
+  bool kept = true;
+  std::string payloads;  ///< every message's payload (length - 3 bytes), one after another
+  const char* Payload(std::size_t row) const {
+    return payloads.data() + row * static_cast<std::size_t>(length - 3);
+  }
   int Column(const std::string& name) const;  ///< index, or -1
 };
 
 struct DataflashLog {
   std::string path;
-  std::string bytes;  ///< the file; the messages are read where they lie
-  DataflashLog() = default;
-  DataflashLog(const DataflashLog&) = delete;  // the types point into `bytes`
-  DataflashLog& operator=(const DataflashLog&) = delete;
-  DataflashLog(DataflashLog&&) = default;  // a moved string keeps its buffer
-  DataflashLog& operator=(DataflashLog&&) = default;
+  std::uint64_t file_bytes = 0;                        ///< the size of the log read
   std::vector<DataflashType> types;                    ///< in the order of their FMT
   std::vector<int> by_id = std::vector<int>(256, -1);  ///< FMT id -> index in types (-1: none; the latest
                                                        ///< FMT of an id wins)
@@ -54,11 +54,21 @@ struct DataflashLog {
   std::string Text(const DataflashType& t, std::size_t row, int column) const;
 };
 
-/// Reads and parses the file. Throws crossid::Error naming the file for an unreadable file or
-/// one with no DataFlash message at all; damage inside (garbage between messages, a truncated
-/// last message, a FMT whose length lies) is skipped with its counts in warnings.
-DataflashLog ReadDataflash(const std::string& path);
-DataflashLog ParseDataflash(std::string bytes, const std::string& name);
+struct DataflashReadOptions {
+  /// The types whose payloads are kept (by name); empty: all. FMT, FMTU, UNIT, MULT and PARM are
+  /// always read. Every other type is still declared and counted, but its messages are not held:
+  /// a command that needs RATE and SIDD of a 1 GB log holds those, not the log.
+  std::vector<std::string> types;
+};
+
+/// Reads and parses the file, streamed through a 4 MiB buffer: memory is the payloads kept, not
+/// the file. Throws crossid::Error naming the file for an unreadable file or one with no
+/// DataFlash message at all; damage inside (garbage between messages, a truncated last message, a
+/// FMT whose length lies) is skipped with its counts in warnings.
+DataflashLog ReadDataflash(const std::string& path, const DataflashReadOptions& options = {});
+/// The same from bytes in memory; `name` stands for the file in messages.
+DataflashLog ParseDataflash(std::string_view bytes, const std::string& name,
+                            const DataflashReadOptions& options = {});
 
 /// True when the file starts with a DataFlash message header (0xA3 0x95).
 bool LooksLikeDataflash(const std::string& path);

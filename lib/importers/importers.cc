@@ -9,6 +9,7 @@
 #include <map>
 #include <numbers>
 #include <optional>
+#include <sstream>
 
 #include "blackbox/blackbox.h"
 #include "common/atomic_file.h"
@@ -1148,15 +1149,11 @@ Dataset ImportCsvs(const std::vector<std::string>& files, std::map<std::string, 
                    const ImportOptions& o);
 
 // pyulog's `ulog_params -o octave` file: "# name NAME", "# type: scalar", the value, a blank line.
-bool IsOctaveParameters(const std::string& path) {
-  std::ifstream in(path);
-  std::string line;
-  return std::getline(in, line) && line.rfind("# name ", 0) == 0;
-}
+// Its first bytes only: the first line of a big file of another kind may be all of it.
+bool IsOctaveParameters(const std::string& path) { return ReadFileHead(path, 7) == "# name "; }
 
 void ReadOctaveParameters(const std::string& path, std::map<std::string, double>* params) {
-  std::ifstream in(path);
-  if (!in) throw Error(path, "cannot be read");
+  std::istringstream in(ReadWholeFile(path, kMaxSmallFileBytes));  // a parameter list: small
   std::string line, name;
   std::size_t number = 0, name_line = 0;
   bool scalar = false;
@@ -1183,7 +1180,8 @@ void ReadOctaveParameters(const std::string& path, std::map<std::string, double>
 }
 }  // namespace
 
-Dataset ImportFlight(const std::vector<std::string>& files, const ImportOptions& o) {
+namespace {
+Dataset ImportFlightOf(const std::vector<std::string>& files, const ImportOptions& o) {
   if (files.empty()) throw Error("give at least one file to import");
   const std::string& first = files.front();
   const bool blackbox = LooksLikeBlackboxFile(first);
@@ -1197,7 +1195,9 @@ Dataset ImportFlight(const std::vector<std::string>& files, const ImportOptions&
   }
   if (LooksLikeDataflash(first)) {
     if (files.size() > 1) throw Error(files[1], "give one DataFlash log (its messages are all inside it)");
-    const DataflashLog log = ReadDataflash(first);
+    // Only the types the mapping reads are held (a long log's GPS, EKF and BARO are counted only).
+    const DataflashLog log =
+        ReadDataflash(first, {{"RATE", "ATT", "IMU", "RCOU", "RCIN", "MODE", "SIDD", "SIDS"}});
     Dataset d = FromDataflash(log, o);
     return o.systemid ? d : Tidy(std::move(d));
   }
@@ -1231,6 +1231,12 @@ Dataset ImportFlight(const std::vector<std::string>& files, const ImportOptions&
   }
   if (csvs.empty()) throw Error(first, "a parameter file alone: give the topics' ulog2csv files beside it");
   return ImportCsvs(csvs, std::move(params), o);
+}
+}  // namespace
+
+Dataset ImportFlight(const std::vector<std::string>& files, const ImportOptions& o) {
+  if (files.empty()) return ImportFlightOf(files, o);
+  return NamingOutOfMemory(files[0], [&] { return ImportFlightOf(files, o); });
 }
 
 namespace {
@@ -1277,6 +1283,8 @@ Dataset ImportCsvs(const std::vector<std::string>& files, std::map<std::string, 
 }
 }  // namespace
 
-std::vector<SystemIdSweep> SystemIdSweeps(const std::string& path) { return Sweeps(ReadDataflash(path)); }
+std::vector<SystemIdSweep> SystemIdSweeps(const std::string& path) {
+  return Sweeps(ReadDataflash(path, {{"SIDD", "SIDS"}}));
+}
 
 }  // namespace crossid

@@ -829,14 +829,15 @@ LogReadResult ReadLog(const std::string& path, const LogReadOptions& options) {
   const auto size = static_cast<std::size_t>(std::max<off_t>(st.st_size, 0));
   // A big file in parts, one thread each (LogReadOptions::parallel_min_bytes).
   if (const std::size_t threads = ReadThreads(size, options); threads > 1)
-    return ReadInParts(fd, path, options, size, threads);
+    return NamingOutOfMemory(path, [&] { return ReadInParts(fd, path, options, size, threads); });
   // One pass. The columns are reserved once from the lines per byte of the first read (1 MiB,
   // into the parse's own buffer: no copy of it, no second buffer to fault in), a tenth more
   // than the estimate, their pages mapped at once; a file of shorter lines further on grows its
   // columns. Counting the lines first meant reading the file twice, a third of the read's time
   // on these machines; reading it whole into one buffer costs its page faults.
   FileSource src(fd, path, 0, std::numeric_limits<std::size_t>::max());
-  return Parser(path, options, Parser::kEstimateLines, size).Run(src);
+  return NamingOutOfMemory(path,
+                           [&] { return Parser(path, options, Parser::kEstimateLines, size).Run(src); });
 }
 
 }  // namespace crossid

@@ -429,7 +429,7 @@ UlogFile ReadUlog(const std::string& path, bool keep_message_bytes) {
   if (head.size() < 16)
     throw Error(path, fmt::format("{} bytes: shorter than a ULog header (16)", head.size()));
   if (std::memcmp(head.data(), kMagic, 7) != 0) throw Error(path, "not a ULog file (bad magic at byte 0)");
-  return ParseUlog(ReadWholeFile(path), path, keep_message_bytes);
+  return NamingOutOfMemory(path, [&] { return ParseUlog(ReadWholeFile(path), path, keep_message_bytes); });
 }
 
 bool LooksLikeUlog(const std::string& path) {

@@ -119,12 +119,7 @@ std::string DataflashBytes(std::size_t megabytes) {
 
 void BM_ParseDataflash(benchmark::State& state) {
   static const std::string bytes = DataflashBytes(static_cast<std::size_t>(state.range(0)));
-  for (auto _ : state) {
-    state.PauseTiming();  // the parse owns its bytes: the copy handed to it is not the parse
-    std::string copy = bytes;
-    state.ResumeTiming();
-    benchmark::DoNotOptimize(crossid::ParseDataflash(std::move(copy), "bench.bin"));
-  }
+  for (auto _ : state) benchmark::DoNotOptimize(crossid::ParseDataflash(bytes, "bench.bin"));
   state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) *
                           static_cast<std::int64_t>(bytes.size()));
 }

@@ -356,6 +356,8 @@ def main():
     ap.add_argument("--timeout", type=float, default=10.0)
     ap.add_argument("--max-rss-mb", type=float, default=500.0)
     ap.add_argument("--verbose", action="store_true")
+    ap.add_argument("--commands", default="",
+                    help="comma-separated subcommands to draw from (e.g. dataflash,import,frf); all by default")
     a = ap.parse_args()
     exe = os.path.abspath(a.exe)
     rng = random.Random(a.seed)
@@ -377,15 +379,38 @@ def main():
             b[rng.randrange(100, len(b))] = rng.getrandbits(8)
         open(os.path.join(work, "flipped.sqlite"), "wb").write(bytes(b))
         files["db"] += [os.path.join(work, "flipped.sqlite"), files["manifest"][0]]
-        opts = {c: parse_options(exe, list(c)) for c in COMMANDS}
+        chosen = [c for c in COMMANDS if not a.commands or " ".join(c) in a.commands.split(",") or c[0] in a.commands.split(",")]
+        if not chosen:
+            ap.error(f"--commands {a.commands}: none of them is a campaign command")
+        opts = {c: parse_options(exe, list(c)) for c in chosen}
+        # Nothing a case writes may land outside its own folder, and the shared inputs must stay as
+        # they are: the work folder's files (the case folders aside) are compared after the run.
+        def snapshot():
+            seen = {}
+            for root, dirs, names in os.walk(work):
+                dirs[:] = [d for d in dirs if not (root == work and d.startswith("case"))]
+                for n in names:
+                    p = os.path.join(root, n)
+                    try:
+                        st = os.lstat(p)
+                    except OSError:
+                        continue
+                    seen[p] = (st.st_size, st.st_mtime_ns)
+            return seen
+        before_files = snapshot()
+        root_names = set(os.listdir(work))
         failures = []
         per_command = {}
         before = os.times()
         for k in range(a.cases):
-            command = rng.choice(list(COMMANDS))
+            command = rng.choice(chosen)
             case_dir = os.path.join(work, f"case{k}")
             os.mkdir(case_dir)
+            root_names.add(f"case{k}")
             args, given = build_case(rng, exe, command, opts[command], files, case_dir)
+            # A vehicle file given to the case (its own copy) must be unchanged by a run that failed.
+            targets = {g: open(g, "rb").read() for g in given
+                       if g.startswith(case_dir) and g.endswith(".yaml") and os.path.isfile(g)}
             rc, out, err, secs, killed, rss_mb = run_case(args, a.timeout, env, case_dir)
             err_text = err.decode("utf-8", "replace")
             problems = []
@@ -410,6 +435,19 @@ def main():
                     problems.append("the message names no file it was given")
             if rc == 2 and not last.startswith("crossid"):
                 problems.append("a usage error without a message")
+            if set(os.listdir(work)) != root_names:
+                problems.append("wrote outside its folder: " + ", ".join(sorted(set(os.listdir(work)) ^ root_names)[:5]))
+                root_names = set(os.listdir(work))
+            if rc != 0:
+                for g, content in targets.items():
+                    if not os.path.isfile(g) or open(g, "rb").read() != content:
+                        problems.append(f"a failed run changed {os.path.basename(g)}")
+            if k % 500 == 499 or k == a.cases - 1:
+                now = snapshot()
+                if now != before_files:
+                    changed = sorted(set(now) ^ set(before_files) | {p for p in now if p in before_files and now[p] != before_files[p]})
+                    problems.append("wrote outside its folder or changed an input: " + ", ".join(changed[:5]))
+                    before_files = now
             name = " ".join(command)
             per_command.setdefault(name, [0, 0])[0 if not problems else 1] += 1
             if problems:
@@ -417,6 +455,7 @@ def main():
                 if a.verbose:
                     print("FAIL", problems, " ".join(args[1:]), "->", rc, last, file=sys.stderr)
             shutil.rmtree(case_dir, ignore_errors=True)
+            root_names.discard(f"case{k}")
         spent = os.times()
         for args, rc, last, problems in failures[:40]:
             print(f"  {'; '.join(problems)}: crossid {' '.join(x if x else repr(x) for x in args[1:])} -> {rc}: {last}")

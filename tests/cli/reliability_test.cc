@@ -517,6 +517,72 @@ TEST(Reliability, AFileSizeLimitFailsTheWriteNotTheProcess) {
   }
 }
 
+// A 1 GiB input under a 1 GB address-space limit, as the hostile campaign ran them (issue 34: identify
+// static, import, dataflash and segment --systemid ran out of memory, 4.2 GB peak, naming no file): the
+// CSV reader streams and refuses the endless first line at once; the DataFlash reader streams (memory
+// is the messages held, not the file), so a log whose FMT is followed by 1 GiB of nothing lists its
+// types and says what it skipped. A CSV whose numbers do not fit in memory is refused naming the file.
+TEST(Reliability, GigabyteInputsAreStreamedOrRefusedNamingTheFile) {
+  if (CROSSID_EXE_SANITIZED)
+    GTEST_SKIP() << "AddressSanitizer's shadow memory does not fit under an address-space limit (ulimit -v)";
+  TempDir dir;
+  const auto sparse = [&](const std::string& name, const std::string& head) {
+    const std::string p = dir.File(name);
+    WriteText(p, head);
+    EXPECT_EQ(::truncate(p.c_str(), off_t{1} << 30), 0);
+    return p;
+  };
+  std::string fmt_of_fmt("\xA3\x95\x80\x80\x59", 5);
+  fmt_of_fmt += std::string("FMT\0", 4) + std::string("BBnNZ").append(11, '\0');
+  fmt_of_fmt += std::string("Type,Length,Name,Format,Columns").append(64 - 31, '\0');
+  ASSERT_EQ(fmt_of_fmt.size(), 89u);
+  const std::string csv = sparse("huge.csv", ""), bin = sparse("huge.bin", fmt_of_fmt);
+  struct Case {
+    std::string args, file;
+    int status;
+    std::string says;
+  };
+  for (const Case& c : std::vector<Case>{
+           {"identify static " + csv + " -p " + dir.File("v.yaml"), csv, 1, ":1: a line longer than 1 MiB"},
+           {"import " + csv + " -o " + dir.File("o.log"), csv, 1, ":1: a line longer than 1 MiB"},
+           {"dataflash " + bin, bin, 0, "1073741733 bytes skipped between messages"},
+           {"segment --systemid " + bin, bin, 0, "huge.bin: 0 SystemID sweeps"},
+           {"import " + bin + " -o " + dir.File("o.log"), bin, 1, ""}}) {
+    const std::string err = dir.File("err"), out = dir.File("out");
+    const std::string cmd =
+        "ulimit -v 1000000; '" + std::string(CROSSID_EXE) + "' " + c.args + " >" + out + " 2>" + err;
+    const auto t0 = std::chrono::steady_clock::now();
+    const int rc = std::system(cmd.c_str());
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    ASSERT_TRUE(WIFEXITED(rc)) << c.args << ": killed by a signal";
+    EXPECT_EQ(WEXITSTATUS(rc), c.status) << c.args << ": " << ReadText(err);
+    const std::string e = ReadText(err), o = ReadText(out);
+    EXPECT_EQ(e.find("out of memory"), std::string::npos) << c.args << ": " << e;
+    if (c.status != 0) {
+      EXPECT_NE(e.find(c.file + ":"), std::string::npos) << c.args << ": " << e;
+      EXPECT_EQ(std::count(e.begin(), e.end(), '\n'), 1) << c.args << ": " << e;
+    }
+    if (!c.says.empty()) {
+      EXPECT_NE((e + o).find(c.says), std::string::npos) << c.args << ": " << e << o;
+    }
+    EXPECT_LT(secs, 10.0) << c.args;  // a bound that says "not a hang", not a speed figure
+  }
+  // Numbers that need more memory than the process may have: refused naming the file.
+  std::string rows = "input,thrust\n";
+  for (int k = 0; k < 20'000'000; ++k) rows += "1,2\n";  // 80 MB: 320 MB of numbers
+  WriteText(dir.File("rows.csv"), rows);
+  const std::string err = dir.File("err");
+  const std::string cmd = "ulimit -v 300000; '" + std::string(CROSSID_EXE) + "' identify static " +
+                          dir.File("rows.csv") + " -p " + dir.File("v.yaml") + " >/dev/null 2>" + err;
+  const int rc = std::system(cmd.c_str());
+  ASSERT_TRUE(WIFEXITED(rc));
+  EXPECT_EQ(WEXITSTATUS(rc), 1);
+  EXPECT_EQ(ReadText(err), "crossid identify static: " + dir.File("rows.csv") +
+                               ": out of memory reading it (the file is 80000013 bytes; this process may use "
+                               "292 MiB of memory (ulimit -v)): read a shorter log, or give the process more "
+                               "memory\n");
+}
+
 // `info FILE.bbl` on a file of 3,000 tiny logs (each a header and no frames): every log listed, the
 // file's log starts found once, not once a log (it was quadratic: 3,000 logs over 10 s; issue 34).
 TEST(Reliability, ABlackboxFileOfThousandsOfLogsIsListedWhole) {

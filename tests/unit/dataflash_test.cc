@@ -201,6 +201,55 @@ TEST(Dataflash, ValuesFollowDfReadersConventions) {
   EXPECT_TRUE(std::isnan(d.Value(*t, 0, 4)));  // a text field has no number
 }
 
+// The reader streams through a 4 MiB window: messages and garbage that straddle its edges read as
+// the bytes say (a 12 MB log of 480,000 messages with a garbage run every 1,000), and a type not
+// asked for is counted but not held (issue 34: a 1 GiB log was read whole into memory).
+TEST(Dataflash, StreamedAcrossTheWindowAndOnlyTheTypesAskedForAreHeld) {
+  std::string log = Fmt(128, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns") +
+                    Fmt(200, 25, "TST", "QfcLn", "TimeUS,F,C,Lat,Nm") + Fmt(201, 11, "OTH", "Q", "TimeUS");
+  std::mt19937 rng(34);
+  std::size_t garbage = 0;
+  for (int i = 0; i < 480000; ++i) {
+    log += Tst(static_cast<std::uint64_t>(i), 0.5f * static_cast<float>(i),
+               static_cast<std::int16_t>(i % 3000), i, "ABCD");
+    if (i % 1000 == 500) {
+      const std::size_t n = 1 + rng() % 300;
+      log += std::string(n, 'z');
+      garbage += n;
+    }
+    if (i % 2 == 0) {
+      std::string p;
+      Put(&p, static_cast<std::uint64_t>(i));
+      log += Message(201, p);
+    }
+  }
+  ASSERT_GT(log.size(), std::size_t{12} << 20);
+  const DataflashLog all = ParseDataflash(log, "big.bin");
+  const DataflashType* t = all.Find("TST");
+  ASSERT_NE(t, nullptr);
+  ASSERT_EQ(t->count, 480000u);
+  EXPECT_EQ(all.skipped_bytes, garbage);
+  EXPECT_FALSE(all.truncated);
+  for (const std::size_t r : {0ul, 167771ul, 167772ul, 335544ul, 479999ul}) {
+    EXPECT_EQ(all.Value(*t, r, 0), static_cast<double>(r)) << r;
+    EXPECT_EQ(all.Value(*t, r, 1), 0.5 * static_cast<double>(r)) << r;
+    EXPECT_EQ(all.Value(*t, r, 3), static_cast<double>(r) / 1e7) << r;
+    EXPECT_EQ(all.Text(*t, r, 4), "ABCD") << r;
+  }
+  EXPECT_EQ(all.Find("OTH")->count, 240000u);
+  EXPECT_EQ(all.Find("OTH")->payloads.size(), 240000u * 8);
+  const DataflashLog some = ParseDataflash(log, "big.bin", {{"OTH"}});
+  EXPECT_EQ(some.Find("TST")->count, 480000u);
+  EXPECT_FALSE(some.Find("TST")->kept);
+  EXPECT_TRUE(some.Find("TST")->payloads.empty());
+  EXPECT_TRUE(some.Find("OTH")->kept);
+  EXPECT_EQ(some.Value(*some.Find("OTH"), 239999, 0), 479998.0);
+  EXPECT_EQ(some.messages, all.messages);
+  // A message cut by the end of the stream is still seen as cut when the window ends there.
+  const DataflashLog cut = ParseDataflash(std::string_view(log).substr(0, log.size() - 3), "cut.bin");
+  EXPECT_TRUE(cut.truncated);
+}
+
 TEST(Dataflash, DamageIsSkippedAndCountedNeverACrash) {
   const std::string head = Fmt(128, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns") +
                            Fmt(200, 25, "TST", "QfcLn", "TimeUS,F,C,Lat,Nm");

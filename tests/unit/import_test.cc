@@ -1,6 +1,7 @@
 // The importers on small files written here in the layouts the reference tools write
 // (blackbox_decode with its option variants, pyulog's ulog2csv): numbers, units, text columns,
 // gzip, topic names, instances, t0_us, and how each kind of channel crosses onto the time base.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <zlib.h>
 
@@ -396,6 +397,41 @@ TEST(Gzip, ABombIsRefusedBeforeItFillsMemory) {
   gzwrite(gz, text.data(), static_cast<unsigned>(text.size()));
   gzclose(gz);
   EXPECT_EQ(ReadTextMaybeGzip(dir.File("ok.csv.gz")), text);
+}
+
+// A CSV is parsed as it is read, a gzip one as it is inflated (it was inflated whole first): the
+// table of a 3 MB gzip stream equals the plain file's, a cut stream is still refused, and a line
+// longer than the 1 MiB window (a file of zeros, one endless line) is refused at line 1 at once.
+TEST(Gzip, ACsvIsParsedAsItIsInflated) {
+  test::TempDir dir;
+  std::string text = "t,x\n";
+  for (int k = 0; k < 300000; ++k) text += fmt::format("{},{}\n", k, k * 0.25);
+  test::WriteText(dir.File("plain.csv"), text);
+  gzFile gz = gzopen(dir.File("z.csv.gz").c_str(), "wb");
+  ASSERT_NE(gz, nullptr);
+  gzwrite(gz, text.data(), static_cast<unsigned>(text.size()));
+  gzclose(gz);
+  const CsvTable a = ReadCsv(dir.File("plain.csv")), b = ReadCsv(dir.File("z.csv.gz"));
+  ASSERT_EQ(a.columns.size(), 2u);
+  ASSERT_EQ(a.columns[0].size(), 300000u);
+  EXPECT_EQ(a.columns, b.columns);
+  EXPECT_EQ(b.columns[1][299999], 299999 * 0.25);
+  const std::string packed = test::ReadText(dir.File("z.csv.gz"));
+  test::WriteText(dir.File("cut.csv.gz"), packed.substr(0, packed.size() / 2));
+  try {
+    ReadCsv(dir.File("cut.csv.gz"));
+    FAIL() << "a cut gzip stream was read";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("cut.csv.gz: the gzip stream is cut short"), std::string::npos)
+        << e.what();
+  }
+  test::WriteText(dir.File("zeros.csv"), std::string(3 << 20, '\0'));
+  try {
+    ReadCsv(dir.File("zeros.csv"));
+    FAIL() << "a line of 3 MiB was read";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()), dir.File("zeros.csv") + ":1: a line longer than 1 MiB: not a CSV table");
+  }
 }
 
 }  // namespace
