@@ -149,8 +149,7 @@ int RunDataflash(const po::variables_map& vm) {
   std::size_t with = 0;
   for (const auto& t : log.types) with += t.count > 0;
   std::cout << fmt::format("{}: {} bytes, {} messages, {} types with messages ({} declared), {} parameters\n",
-                           path, log.file_bytes, log.messages, with, log.types.size(),
-                           log.parameters.size());
+                           path, log.file_bytes, log.messages, with, log.types.size(), log.parameters.size());
   for (const auto& t : log.types) {
     if (!wanted(t) || t.count == 0) continue;
     const auto [t0, t1] = TimeRange(log, t);
