@@ -48,7 +48,7 @@ crossid_library(controller SOURCES controller/betaflight_rate.cc controller/loop
 # Model: each process model written once (named parameters, state-space matrices templated on
 # the scalar, H(jw), packing) and their exact discretisation. The estimator, the flight core,
 # validate, the report and the vehicle file all use it; no Ceres here.
-crossid_library(model SOURCES model/models.cc DEPS Eigen3::Eigen)
+crossid_library(model SOURCES model/models.cc model/simulate.cc DEPS Eigen3::Eigen)
 
 # Fit: output-error identification with Ceres. The non-template core (estimator.cc: entry points;
 # levenberg_marquardt, covariance, start, verdict) and two translation units per model kind,

@@ -103,7 +103,6 @@ void RunBatchJob(const fleet::ManifestJob& job, const std::string& folder, const
     }
     if (timeout_s > 0) ::alarm(static_cast<unsigned>(std::max(1.0, std::ceil(timeout_s))));
     const Command* cmd = FindModel("identify", job.model);
-    SetJsonSchema(name);
     const int rc = cmd ? RunCommand(*cmd, name, args) : 2;
     std::cout.flush();
     std::cerr.flush();

@@ -35,6 +35,7 @@ const Command* FindModel(std::string_view command, std::string_view model) {
 }
 
 int RunCommand(const Command& cmd, const std::string& name, const Args& args) {
+  SetJsonSchema(name);
   try {
     po::variables_map vm;
     if (!ParseCommandLine(cmd, args, &vm)) return 0;

@@ -71,7 +71,8 @@ bool ParseCommandLine(const Command& cmd, const Args& args, po::variables_map* v
 
 /// Parses `args` for `cmd` and runs it, turning its errors into one line on stderr and an exit status
 /// (2 usage, 3 a negative verdict, 1 any other failure), as the program does; `name` is what the
-/// messages call it ("identify thrust"). main and batch's workers run commands through it.
+/// messages call it ("identify thrust") and names the JSON schema. main, batch's workers and the
+/// Python module run commands through it.
 int RunCommand(const Command& cmd, const std::string& name, const Args& args);
 
 /// The command `identify MODEL` (nullptr when there is none).

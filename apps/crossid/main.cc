@@ -121,6 +121,5 @@ int main(int argc, char** argv) {
     cmd = sub;
     args.erase(args.begin());
   }
-  crossid::cli::SetJsonSchema(name);
   return crossid::cli::RunCommand(*cmd, name, args);
 }

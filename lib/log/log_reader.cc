@@ -813,8 +813,44 @@ LogReadResult ReadInParts(int fd, const std::string& path, const LogReadOptions&
 
 }  // namespace
 
+namespace {
+const MemoryLogs* g_memory_logs = nullptr;
+
+// A registered dataset as ReadLog of a file of it reads it: the asked-for columns (all without a
+// list) copied, the report's columns every channel.
+LogReadResult FromMemory(const Dataset& d, const std::string& name, const LogReadOptions& o) {
+  LogReadResult r;
+  r.data = Dataset(name);
+  r.data.metadata() = d.metadata();
+  r.data.mutable_t() = d.t();
+  r.report.columns.push_back("t");
+  for (const Channel& c : d.channels()) {
+    r.report.columns.push_back(c.name);
+    if (o.columns.empty() || std::find(o.columns.begin(), o.columns.end(), c.name) != o.columns.end())
+      r.data.AddChannel(c.name, c.values);
+  }
+  r.report.lines = r.report.data_lines = d.size();
+  return r;
+}
+}  // namespace
+
+MemoryLogs::MemoryLogs(std::vector<std::pair<std::string, const Dataset*>> logs)
+    : logs_(std::move(logs)), previous_(g_memory_logs) {
+  g_memory_logs = this;
+}
+
+MemoryLogs::~MemoryLogs() { g_memory_logs = previous_; }
+
+const Dataset* MemoryLogs::Find(const std::string& name) {
+  if (!g_memory_logs) return nullptr;
+  for (const auto& [n, d] : g_memory_logs->logs_)
+    if (n == name) return d;
+  return nullptr;
+}
+
 LogReadResult ReadLog(const std::string& path, const LogReadOptions& options) {
   CheckOptions(options);
+  if (const Dataset* d = MemoryLogs::Find(path)) return FromMemory(*d, path, options);
   // O_NONBLOCK: a FIFO without a writer must not hang before the check below.
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
   if (fd < 0) throw Error(path, std::string("cannot open: ") + std::strerror(errno));

@@ -76,6 +76,26 @@ bool IsMetadataKey(std::string_view key);
 /// Reads the log at `path`. Throws crossid::Error naming the file (and line).
 LogReadResult ReadLog(const std::string& path, const LogReadOptions& options = {});
 
+/// Logs held in memory (the Python module's datasets, docs/python.md): while an object of this
+/// class lives, ReadLog of a registered name reads that dataset instead of a file, as a file of it
+/// would read (LogReadOptions::columns kept, the report's columns every channel), so that every
+/// command and stage reads a dataset in memory exactly as it reads a log on disk. Only the asked-for
+/// columns are copied (the model's two or three channels of a wide log). One registry per process,
+/// replaced by a nested object and restored when it ends; the datasets must outlive it.
+class MemoryLogs {
+ public:
+  explicit MemoryLogs(std::vector<std::pair<std::string, const Dataset*>> logs);
+  ~MemoryLogs();
+  MemoryLogs(const MemoryLogs&) = delete;
+  MemoryLogs& operator=(const MemoryLogs&) = delete;
+  /// The dataset registered under `name`, or nullptr.
+  static const Dataset* Find(const std::string& name);
+
+ private:
+  std::vector<std::pair<std::string, const Dataset*>> logs_;
+  const MemoryLogs* previous_ = nullptr;
+};
+
 /// Parses log text held in memory; `name` stands for the file in messages.
 LogReadResult ParseLog(std::string_view text, const std::string& name, const LogReadOptions& options = {});
 

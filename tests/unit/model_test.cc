@@ -13,6 +13,7 @@
 #include "flight/gyro_plant.h"
 #include "model/lti.h"
 #include "model/models.h"
+#include "model/simulate.h"
 
 namespace crossid {
 namespace {
@@ -139,6 +140,37 @@ TEST(Models, GyroPlantStepEqualsTheEstimatorsDiscretisedResponse) {
   }
   EXPECT_GT(peak, 0.03);                   // the step moved the vehicle: K 0.05 = 0.043 rad
   EXPECT_LT(worst, 1e-6 * peak) << worst;  // RK4 at 1 ms against the exact discretisation
+}
+
+// SimulateFromRest against hand-computed responses: a first-order lag's step response K (1 - e^(-t/tau))
+// (exact at the samples for an input linear between them), its delayed copy (a 1.5-sample delay
+// interpolated), a second-order model's step response for two distinct poles, and the yaw model's
+// second input.
+TEST(SimulateFromRest, StepResponsesEqualTheirClosedForms) {
+  const double h = 0.01;
+  const std::vector<double> u(300, 1.0);
+  const std::vector<double> y = SimulateFromRest(FirstOrderRate<>{2.0, 0.1, 0.0}, u, h);
+  for (std::size_t k = 0; k < u.size(); k += 37)
+    EXPECT_NEAR(y[k], 2.0 * (1 - std::exp(-static_cast<double>(k) * h / 0.1)), 1e-12) << k;
+  // A delay of 1.5 samples: the input reaches the lag as 0, 0, 0.5, 1, 1, ...: after it, the response
+  // is the undelayed one shifted, within the half-sample ramp's difference.
+  const std::vector<double> yd = SimulateFromRest(FirstOrderRate<>{2.0, 0.1, 0.015}, u, h);
+  EXPECT_EQ(yd[0], 0.0);
+  EXPECT_EQ(yd[1], 0.0);
+  EXPECT_NEAR(yd[200], 2.0 * (1 - std::exp(-(2.0 - 0.015) / 0.1)), 2e-3);
+  GyroHover<> g;
+  g.K = 1.5;
+  g.tau1 = 0.2;
+  g.tau2 = 0.05;
+  const std::vector<double> y2 = SimulateFromRest(g, u, h);
+  for (std::size_t k = 0; k < u.size(); k += 41) {
+    const double t = static_cast<double>(k) * h;
+    const double want = 1.5 * (1 - (0.2 * std::exp(-t / 0.2) - 0.05 * std::exp(-t / 0.05)) / (0.2 - 0.05));
+    EXPECT_NEAR(y2[k], want, 1e-9) << k;
+  }
+  EXPECT_THROW(SimulateFromRest(g, u, 0.0), std::invalid_argument);
+  EXPECT_THROW(SimulateFromRest(g, u, h, u), std::invalid_argument);
+  EXPECT_TRUE(SimulateFromRest(g, {}, h).empty());
 }
 
 }  // namespace
