@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 PACKAGES=(g++ cmake ninja-build pkg-config
   libeigen3-dev libceres-dev libboost-program-options-dev libfmt-dev libyaml-cpp-dev
   nlohmann-json3-dev libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox zlib1g-dev python3 python3-numpy
-  python3-pythran libsqlite3-dev libssl-dev sqlite3
+  python3-pythran libsqlite3-dev libssl-dev sqlite3 pybind11-dev python3-dev
   ${EXTRA_PACKAGES:-})
 
 missing=()
@@ -35,3 +35,17 @@ elif [ $# -gt 0 ]; then
   cmake -S . -B "$BUILD_DIR" "$@" >/dev/null  # new options for an existing build
 fi
 cmake --build "$BUILD_DIR" -j "${JOBS:-2}"
+
+# The Python module (docs/python.md), installed where Debian's python3 finds it: as root under the
+# prefix (/usr/local/lib/python3.X/dist-packages), otherwise in the user's site-packages.
+if [ -f "$BUILD_DIR/python/crossid/__init__.py" ] && [ "${CROSSID_INSTALL_PYTHON:-1}" = 1 ]; then
+  if [ "$(id -u)" -eq 0 ]; then
+    cmake --install "$BUILD_DIR" --component python >/dev/null
+  else
+    user_site=$(/usr/bin/python3 -m site --user-site)
+    mkdir -p "$user_site"
+    rm -rf "$user_site/crossid"
+    cp -r "$BUILD_DIR/python/crossid" "$user_site/crossid"
+  fi
+  echo "setup: the Python module: $(cd / && /usr/bin/python3 -c 'import crossid, os; print(os.path.dirname(crossid.__file__))')" >&2
+fi

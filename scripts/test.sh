@@ -9,7 +9,9 @@ SHARED=${CROSSID_SHARED_DIR:-../shared}
 # The test build treats every compiler warning (-Wall -Wextra -Wpedantic) as an error.
 # chromium: the interactive reports are opened in a real browser (scripts/browser-test.sh).
 # parallel, slurm-wlm, munge: the fleet runs on GNU parallel and a Slurm array (scripts/fleet-test.sh).
-EXTRA_PACKAGES="clang-format-14 chromium parallel slurm-wlm munge" scripts/setup.sh -DCROSSID_WERROR=ON
+# python3-pytest, -pandas, -matplotlib: the Python module's tests and its tutorial (tests/python).
+EXTRA_PACKAGES="clang-format-14 chromium parallel slurm-wlm munge python3-pytest python3-pandas python3-matplotlib" \
+  scripts/setup.sh -DCROSSID_WERROR=ON
 
 echo "== formatting: every C++ file as the repository's .clang-format writes it"
 if git rev-parse --is-inside-work-tree >/dev/null 2>&1; then
@@ -43,6 +45,9 @@ trap 'kill -- -"$asan_build" 2>/dev/null || true' EXIT
 echo "== tests (Release build)"
 ctest --test-dir build --output-on-failure -j "${JOBS:-2}"
 
+echo "== the Python module, as installed (tests/python: every binding against the CLI, the tutorial)"
+(cd tests/python && CROSSID_EXE="$PWD/../../build/apps/crossid/crossid" /usr/bin/python3 -m pytest -q -p no:cacheprovider .)
+
 echo "== the interactive reports in headless chromium (scripts/browser-test.sh)"
 scripts/browser-test.sh build/apps/crossid/crossid
 
@@ -59,6 +64,8 @@ hidden=$(mktemp -d)/no-shared
 CROSSID_SHARED_DIR=$hidden ctest --test-dir build --output-on-failure -j "${JOBS:-2}" \
   -R '^(RealLogs|Ulog|ArduPilot|Blackbox|BetaflightRate|Dataflash|CliSystemId|CliBlackbox|CliDataflash|CliImport)\.|^UlogCsvEqualsPyulog$'
 CROSSID_SHARED_DIR=$hidden scripts/recipes.sh build/apps/crossid/crossid
+(cd tests/python && CROSSID_SHARED_DIR=$hidden CROSSID_EXE="$PWD/../../build/apps/crossid/crossid" \
+  /usr/bin/python3 -m pytest -q -p no:cacheprovider -rs . -k "ulog or dataflash or real_flight")
 CROSSID_SHARED_DIR=$hidden python3 tests/campaign/campaign.py --exe build/apps/crossid/crossid \
   --cases "${CAMPAIGN_HIDDEN_CASES:-300}" --seed 2
 
@@ -128,6 +135,9 @@ cmake -S tests/install -B "$prefix/consumer" -DCMAKE_PREFIX_PATH="$prefix/usr" >
 cmake --build "$prefix/consumer" >/dev/null
 "$prefix/consumer/consumer" data/flights/sample.log data/vehicles/thesis.yaml
 "$prefix/usr/bin/crossid" --version
+# The Python package, under the prefix as Debian's python3 lays it out.
+(cd / && PYTHONPATH=$(echo "$prefix"/usr/lib/python3*/dist-packages) /usr/bin/python3 -c \
+  'import crossid; d = crossid.read_log("'"$PWD"'/data/flights/sample.log"); print("python:", crossid.__file__, len(d))')
 # The install carries the man page, the completions, the documentation and the bundled data.
 for f in share/man/man1/crossid.1 share/bash-completion/completions/crossid share/zsh/vendor-completions/_crossid \
   share/doc/crossid/reports.md share/doc/crossid/README.md share/crossid/data/flights/sample.log; do
