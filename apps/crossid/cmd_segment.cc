@@ -5,6 +5,7 @@
 #include <iostream>
 
 #include "cli.h"
+#include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/numbers.h"
 #include "common/run_info.h"
@@ -95,6 +96,7 @@ int RunSegment(const po::variables_map& vm) {
           "segment", fmt::format("{} of {} on {}: {}-{} s (from {})", k + 1, res.segments.size(), channel,
                                  FormatDouble(s.t0), FormatDouble(s.t1), path));
       const std::string out = fmt::format("{}/{}_{}_seg{}.log", dir, PathStem(path), channel, k + 1);
+      RefuseLinkInFolder(out);  // a link planted in the folder is not followed
       WriteLogFile(part, out);
       written.push_back(out);
     }

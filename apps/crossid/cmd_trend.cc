@@ -263,7 +263,7 @@ int RunTrend(const po::variables_map& vm) {
           page.Plot(TrendFigure(*s));
           ++drawn;
         }
-    WriteFileAtomically(dir + "/index.html", page.Render());
+    WriteIntoFolderAtomically(dir, "index.html", page.Render());
     std::cerr << fmt::format("trend: report in {}/index.html\n", dir);
   }
   return 0;

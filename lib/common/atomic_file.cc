@@ -381,14 +381,24 @@ AtomicFileBatch::~AtomicFileBatch() {
   for (const PreparedTemp& p : pending_->files) ::unlink(p.tmp.c_str());
 }
 
-void AtomicFileBatch::Write(const std::string& path, std::string_view content) {
-  // The batch writes a folder of files named by the input (topics, message types): a symbolic link
-  // planted among them would be followed to any file the user may write (issue 34). Refused here,
-  // where WriteFileAtomically follows a link the user made to their own vehicle file.
+void RefuseLinkInFolder(const std::string& path) {
   struct stat st {};
   if (::lstat(path.c_str(), &st) == 0 && S_ISLNK(st.st_mode))
     throw Error(path,
                 "is a symbolic link in the output folder: refused (it would write where the link points)");
+}
+
+void WriteIntoFolderAtomically(const std::string& folder, const std::string& name, std::string_view content) {
+  const std::string path = folder.empty() ? name : folder + "/" + name;
+  RefuseLinkInFolder(path);
+  WriteFileAtomically(path, content);
+}
+
+void AtomicFileBatch::Write(const std::string& path, std::string_view content) {
+  // The batch writes a folder of files named by the input (topics, message types): a symbolic link
+  // planted among them would be followed to any file the user may write (issue 34). Refused here,
+  // where WriteFileAtomically follows a link the user made to their own vehicle file.
+  RefuseLinkInFolder(path);
   if (pending_->files.size() >= kBatch) Commit();
   pending_->files.push_back(PrepareTemp(
       path,

@@ -55,6 +55,14 @@ void RequireReplaceable(const std::string& path);
 /// Convenience overload for content already in memory.
 void WriteFileAtomically(const std::string& path, std::string_view content);
 
+/// `folder/name` written as WriteFileAtomically writes it, for the files crossid writes into an output
+/// folder (--report DIR, --plot DIR): a symbolic link at that name is refused, not followed (a link
+/// planted in a shared folder must not redirect the write; issue 34). The atomic rename gives the
+/// file a new inode, so a hard link to the old one keeps the old content (docs/architecture.md).
+void WriteIntoFolderAtomically(const std::string& folder, const std::string& name, std::string_view content);
+/// Throws crossid::Error naming `path` when it is a symbolic link (a file of an output folder).
+void RefuseLinkInFolder(const std::string& path);
+
 /// Reads a whole file; throws crossid::Error naming the file when it cannot, when it is not a
 /// regular file (a FIFO, a device such as /dev/zero, a folder) or when it is larger than
 /// `max_bytes` (the message says how large it is and what the limit is).

@@ -91,7 +91,7 @@ bool WriteFigure(const std::string& dir, const Figure& f, std::string* message) 
       index[p].push_back(block++);
     }
   }
-  WriteFileAtomically(dir + "/" + f.name + ".dat", dat);
+  WriteIntoFolderAtomically(dir, f.name + ".dat", dat);
   const int h = f.height ? f.height : static_cast<int>(300 * f.panels.size() + 60);
   std::ostringstream gp;
   gp << "# " << f.title << ": edit and re-run with  gnuplot " << f.name << ".gp\n";
@@ -144,7 +144,7 @@ bool WriteFigure(const std::string& dir, const Figure& f, std::string* message) 
     }
     gp << "unset multiplot\n";
   }
-  WriteFileAtomically(dir + "/" + f.name + ".gp", gp.str());
+  WriteIntoFolderAtomically(dir, f.name + ".gp", gp.str());
   if (!GnuplotAvailable()) {
     if (message)
       *message =

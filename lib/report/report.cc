@@ -174,7 +174,7 @@ void AddToPlotPage(const std::string& dir, const Figure& figure) {
     page.Section(f.title);
     page.Plot(f);
   }
-  WriteFileAtomically(dir + "/index.html", page.Render());
+  WriteIntoFolderAtomically(dir, "index.html", page.Render());
 }
 
 bool PlotFrequencyResponse(
@@ -585,7 +585,7 @@ ReportResult WriteValidationReport(const std::string& dir, const std::string& ve
   page.Html("<p>Vehicle file format: " +
             Html(vehicle.root["format"] ? vehicle.root["format"].Scalar() : "crossid-params/1") +
             ". Written by crossid validate.</p>\n");
-  WriteFileAtomically(out.index, page.Render());
+  WriteIntoFolderAtomically(dir, "index.html", page.Render());
   return out;
 }
 

@@ -230,7 +230,7 @@ bool WriteTuneReport(const std::string& dir, const std::string& vehicle_path,
        "the "
        "script in .gp).</p>\n";
   flush();
-  WriteFileAtomically((std::filesystem::path(dir) / "index.html").string(), page.Render());
+  WriteIntoFolderAtomically(dir, "index.html", page.Render());
   return ok;
 }
 

@@ -183,7 +183,7 @@ LogViewResult WriteLogView(const std::string& dir, const std::string& path, cons
     if (!s.panels.empty()) page.Plot(s);
   }
   out.index = (std::filesystem::path(dir) / "index.html").string();
-  WriteFileAtomically(out.index, page.Render());
+  WriteIntoFolderAtomically(dir, "index.html", page.Render());
   return out;
 }
 

@@ -641,4 +641,19 @@ TEST(Reliability, AFolderOfCsvsDoesNotWriteThroughAPlantedLink) {
   EXPECT_NE(r.err.find(name + ": is a symbolic link in the output folder: refused"), std::string::npos)
       << r.err;
   EXPECT_EQ(ReadText(dir.File("victim")), "keep me\n");
+  // The folders of fixed names too: a report's index.html, segment --split's logs.
+  const std::string log = std::string(CROSSID_SOURCE_DIR) + "/data/flights/sample.log";
+  ::mkdir(dir.File("view").c_str(), 0755);
+  ASSERT_EQ(::symlink(dir.File("victim").c_str(), dir.File("view/index.html").c_str()), 0);
+  const CmdResult v = Crossid("view " + log + " -o " + dir.File("view"));
+  EXPECT_EQ(v.status, 1) << v.err;
+  EXPECT_NE(v.err.find("index.html: is a symbolic link in the output folder: refused"), std::string::npos)
+      << v.err;
+  ::mkdir(dir.File("split").c_str(), 0755);
+  ASSERT_EQ(::symlink(dir.File("victim").c_str(), dir.File("split/sample_ua_seg1.log").c_str()), 0);
+  const CmdResult g = Crossid("segment " + log + " --channel ua --split " + dir.File("split"));
+  EXPECT_EQ(g.status, 1) << g.err;
+  EXPECT_NE(g.err.find("sample_ua_seg1.log: is a symbolic link in the output folder"), std::string::npos)
+      << g.err;
+  EXPECT_EQ(ReadText(dir.File("victim")), "keep me\n");
 }
