@@ -34,6 +34,22 @@ const Command* FindModel(std::string_view command, std::string_view model) {
   return nullptr;
 }
 
+namespace {
+// A message as one line: a line break in it (an option's value holding one, echoed) written as \n.
+std::string OneLine(std::string_view m) {
+  std::string out;
+  for (const char c : m) {
+    if (c == '\n')
+      out += "\\n";
+    else if (c == '\r')
+      out += "\\r";
+    else
+      out += c;
+  }
+  return out;
+}
+}  // namespace
+
 int RunCommand(const Command& cmd, const std::string& name, const Args& args) {
   SetJsonSchema(name);
   try {
@@ -41,19 +57,19 @@ int RunCommand(const Command& cmd, const std::string& name, const Args& args) {
     if (!ParseCommandLine(cmd, args, &vm)) return 0;
     return cmd.run(vm);
   } catch (const UsageError& e) {
-    std::cerr << fmt::format("crossid {}: {} (see crossid help {})\n", name, e.what(), name);
+    std::cerr << fmt::format("crossid {}: {} (see crossid help {})\n", name, OneLine(e.what()), name);
     return 2;
   } catch (const VerdictError& e) {
-    std::cerr << fmt::format("crossid {}: {}\n", name, e.what());
+    std::cerr << fmt::format("crossid {}: {}\n", name, OneLine(e.what()));
     return kNegativeVerdict;
   } catch (const Error& e) {
-    std::cerr << fmt::format("crossid {}: {}\n", name, e.what());
+    std::cerr << fmt::format("crossid {}: {}\n", name, OneLine(e.what()));
     return 1;
   } catch (const std::bad_alloc&) {
     std::cerr << fmt::format("crossid {}: out of memory\n", name);
     return 1;
   } catch (const std::exception& e) {
-    std::cerr << fmt::format("crossid {}: internal error: {}\n", name, e.what());
+    std::cerr << fmt::format("crossid {}: internal error: {}\n", name, OneLine(e.what()));
     return 1;
   }
 }

@@ -402,7 +402,15 @@ class Decoder {
       const std::size_t n = def->names.size();
       if (n == 0) continue;
       if (def->is_signed.empty()) def->is_signed.assign(n, 0);
-      if (n > 256 || def->is_signed.size() != n || def->predictor.size() != n || def->encoding.size() != n) {
+      if (n > 256) {
+        // More fields than any firmware logs (Betaflight 4.x: ~50): a damaged or hostile header, refused
+        // before it sizes the frame decoder.
+        throw Error(name_,
+                    fmt::format("{}: the {} frame declares {} fields, more than the 256 a blackbox frame "
+                                "may have: a damaged header",
+                                where, letter, n));
+      }
+      if (def->is_signed.size() != n || def->predictor.size() != n || def->encoding.size() != n) {
         throw Error(name_, fmt::format("{}: the {} frame's field headers disagree ({} names, {} signed, {} "
                                        "predictors, {} encodings)",
                                        where, letter, n, def->is_signed.size(), def->predictor.size(),

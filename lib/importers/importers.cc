@@ -366,6 +366,7 @@ std::vector<CsvTopic> TopicsOfCsvs(const std::vector<std::string>& files) {
   std::vector<std::string> stems;
   for (const auto& f : files) {
     std::string b = Base(f);
+    if (b.size() > 3 && b.substr(b.size() - 3) == ".gz") b.resize(b.size() - 3);  // ulog2csv's, compressed
     if (b.size() > 4 && b.substr(b.size() - 4) == ".csv") b.resize(b.size() - 4);
     stems.push_back(b);
   }

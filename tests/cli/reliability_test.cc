@@ -14,6 +14,7 @@
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -581,6 +582,36 @@ TEST(Reliability, GigabyteInputsAreStreamedOrRefusedNamingTheFile) {
                                ": out of memory reading it (the file is 80000013 bytes; this process may use "
                                "292 MiB of memory (ulimit -v)): read a shorter log, or give the process more "
                                "memory\n");
+}
+
+// An option's value holding a line break is echoed in the message as \n: the error stays one line (it
+// was two; issue 34). PX4's ulog2csv files compressed (.csv.gz) import as the plain ones do (they were
+// not recognised as topics).
+TEST(Reliability, MessagesStayOneLineAndCompressedUlog2csvFilesImport) {
+  TempDir dir;
+  const std::string log = std::string(CROSSID_SOURCE_DIR) + "/data/flights/sample.log";
+  const CmdResult r = Crossid("frf " + log + " --input ua --output p --range '1:2\n3'");
+  EXPECT_EQ(r.status, 2);
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_NE(r.err.find("\"1:2\\n3\""), std::string::npos) << r.err;
+  const std::string ulg = std::string(CROSSID_SOURCE_DIR) + "/data/real/sample_log_small.ulg";
+  ASSERT_EQ(Crossid("ulog " + ulg + " --csv " + dir.File("csv")).status, 0);
+  ASSERT_EQ(std::system(("mkdir " + dir.File("gz") + " && for f in " + dir.File("csv") +
+                         "/*.csv; do gzip -c \"$f\" > " + dir.File("gz") + "/$(basename \"$f\").gz; done")
+                            .c_str()),
+            0);
+  const CmdResult a = Crossid("import " + dir.File("csv") + "/*.csv -o " + dir.File("a.log"));
+  const CmdResult b = Crossid("import " + dir.File("gz") + "/*.csv.gz -o " + dir.File("b.log"));
+  ASSERT_EQ(a.status, 0) << a.err;
+  ASSERT_EQ(b.status, 0) << b.err;
+  const auto data = [](const std::string& text) {  // the note names the files it came from
+    std::string out;
+    std::istringstream in(text);
+    for (std::string line; std::getline(in, line);)
+      if (line.rfind("# note", 0) != 0) out += line + "\n";
+    return out;
+  };
+  EXPECT_EQ(data(ReadText(dir.File("a.log"))), data(ReadText(dir.File("b.log"))));
 }
 
 // `info FILE.bbl` on a file of 3,000 tiny logs (each a header and no frames): every log listed, the

@@ -448,6 +448,18 @@ TEST(Blackbox, BadHeadersAreOneLineErrors) {
             std::string::npos);
   EXPECT_NE(error_of(Log(names, "0,0", "0,0,0", "1,1,0", "6,2,1", "9,0,0", "")).find("headers disagree"),
             std::string::npos);
+  // 300 fields whose lists agree: the count is what is wrong, and the message says so (it said the
+  // headers "disagree"; issue 34).
+  std::string many = "loopIteration,time", zeros = "0,0", ones = "1,1";
+  for (int k = 0; k < 298; ++k) {
+    many += ",f" + std::to_string(k);
+    zeros += ",0";
+    ones += ",1";
+  }
+  EXPECT_NE(error_of(Log(many, zeros, zeros, ones, "6,2,1", "9,0,0", ""))
+                .find("the I frame declares 300 fields, more than the 256 a blackbox frame may have"),
+            std::string::npos)
+      << error_of(Log(many, zeros, zeros, ones, "6,2,1", "9,0,0", ""));
   EXPECT_NE(
       error_of(Log(names, "0,0,x", "0,0,0", "1,1,0", "6,2,1", "9,0,0", "")).find("not a list of integers"),
       std::string::npos);
