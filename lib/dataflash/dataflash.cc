@@ -347,14 +347,15 @@ void AppendPayload(std::string* to, const char* p, std::size_t n) {
 // The messages of a byte stream, pulled through a window of the stream (a message is at most 255
 // bytes, so a window of a few MiB holds any one whole); `fill` appends up to n bytes, 0 at the end.
 template <typename Fill>
-DataflashLog Parse(const std::string& name, const DataflashReadOptions& o, Fill fill) {
+DataflashLog Parse(const std::string& name, const DataflashReadOptions& o, std::uint64_t size, Fill fill) {
   DataflashLog log;
   log.path = name;
   // The FMT type describes itself; a log's own FMT of FMT replaces this one.
   log.by_id[kFmtId] = 0;  // the type of each id byte: the per-message lookup
   log.types.push_back(FmtOfFmt(&log.warnings));
-  constexpr std::size_t kWindow = std::size_t{4} << 20;
-  std::string buf(kWindow, '\0');
+  // The window: 4 MiB, or the whole of a smaller input (and at least a message's 255 bytes).
+  constexpr std::uint64_t kWindow = std::uint64_t{4} << 20;
+  std::string buf(static_cast<std::size_t>(std::clamp<std::uint64_t>(size + 1, 4096, kWindow)), '\0');
   std::size_t lo = 0, hi = 0;  // the unread bytes: buf[lo, hi)
   bool eof = false;
   // True when at least k bytes are unread, reading on (the unread moved to the front) if need be.
@@ -440,7 +441,7 @@ DataflashLog Parse(const std::string& name, const DataflashReadOptions& o, Fill 
 
 DataflashLog ParseDataflash(std::string_view bytes, const std::string& name, const DataflashReadOptions& o) {
   std::size_t at = 0;
-  return Parse(name, o, [&](char* out, std::size_t n) {
+  return Parse(name, o, bytes.size(), [&](char* out, std::size_t n) {
     const std::size_t k = std::min(n, bytes.size() - at);
     std::memcpy(out, bytes.data() + at, k);
     at += k;
@@ -450,8 +451,9 @@ DataflashLog ParseDataflash(std::string_view bytes, const std::string& name, con
 
 DataflashLog ReadDataflash(const std::string& path, const DataflashReadOptions& o) {
   FileReader file(path);
-  return NamingOutOfMemory(
-      path, [&] { return Parse(path, o, [&](char* out, std::size_t n) { return file.Read(out, n); }); });
+  return NamingOutOfMemory(path, [&] {
+    return Parse(path, o, file.size(), [&](char* out, std::size_t n) { return file.Read(out, n); });
+  });
 }
 
 bool LooksLikeDataflash(const std::string& path) {
