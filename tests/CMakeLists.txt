@@ -107,7 +107,7 @@ if(NOT CROSSID_PARSERS_ONLY)
   gtest_discover_tests(crossid_cli_tests DISCOVERY_TIMEOUT 60)
 
   add_executable(crossid_reliability_tests cli/reliability_test.cc)
-  target_link_libraries(crossid_reliability_tests PRIVATE GTest::gtest_main pthread nlohmann_json::nlohmann_json)
+  target_link_libraries(crossid_reliability_tests PRIVATE GTest::gtest_main pthread nlohmann_json::nlohmann_json fmt::fmt)
   target_compile_definitions(crossid_reliability_tests PRIVATE
     CROSSID_EXE="$<TARGET_FILE:crossid>" CROSSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     CROSSID_EXE_SANITIZED=$<BOOL:${CROSSID_SANITIZE}>)

@@ -200,6 +200,20 @@ def make_inputs(work, rng):
     whole = gz.compress(okcsv.encode()) + gz.flush()
     put("csv", "bf_ok.csv.gz", whole, binary=True)
     put("csv", "bf_cut.csv.gz", whole[: len(whole) * 2 // 3], binary=True)
+    # A bomb of rows (1 GB of "1,2" lines in 1 MB): refused past 100 times its size, its numbers held
+    # until then within the memory bound; and a ULog of 3,000 topics (ulog --csv wrote one fsync a
+    # file: 18 s).
+    zr = zlib.compressobj(9, zlib.DEFLATED, 31)
+    rows = b"1,2\n" * (1 << 18)
+    put("csv", "rows_bomb.csv.gz", zr.compress(b"input,thrust\n") + b"".join(zr.compress(rows) for _ in range(1024))
+        + zr.flush(), binary=True)
+    many = b"ULog\x01\x12\x35\x01" + struct.pack("<Q", 1000)
+    for t in range(3000):
+        many += ulog_msg(b"F", f"t{t}:uint64_t timestamp;float x;".encode())
+    for t in range(3000):
+        many += ulog_msg(b"A", b"\x00" + struct.pack("<H", t) + f"t{t}".encode())
+        many += ulog_msg(b"D", struct.pack("<H", t) + struct.pack("<Q", 5000 + t) + struct.pack("<f", 1.0))
+    put("ulog", "many_topics.ulg", many, binary=True)
     # DataFlash FMT lies: a type named like a path, two types with one name, a length its format does
     # not fill, a format character that is none.
     def fmt_msg(type_id, length, name, fmt, cols):

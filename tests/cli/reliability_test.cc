@@ -3,6 +3,7 @@
 // for usage), and no run loses or corrupts a file it writes.
 #include <dirent.h>
 #include <fcntl.h>
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/stat.h>
@@ -612,6 +613,54 @@ TEST(Reliability, MessagesStayOneLineAndCompressedUlog2csvFilesImport) {
     return out;
   };
   EXPECT_EQ(data(ReadText(dir.File("a.log"))), data(ReadText(dir.File("b.log"))));
+}
+
+// `ulog --csv` of a ULog of 3,000 topics writes its 3,000 files with one sync for all (one fsync a
+// file took 18 s for a 190 KB log; issue 34). A damaged blackbox header never echoes its raw bytes.
+TEST(Reliability, ThousandsOfTopicsAreWrittenInOneBatchAndRawBytesAreNeverEchoed) {
+  TempDir dir;
+  const auto msg = [](char kind, const std::string& payload) {
+    std::string m(2, '\0');
+    m[0] = static_cast<char>(payload.size() & 0xff);
+    m[1] = static_cast<char>(payload.size() >> 8);
+    m.push_back(kind);
+    m.append(payload);
+    return m;
+  };
+  const auto le = [](std::uint64_t v, int bytes) {
+    std::string out;
+    for (int b = 0; b < bytes; ++b) out += static_cast<char>((v >> (8 * b)) & 0xff);
+    return out;
+  };
+  std::string u = std::string("ULog\x01\x12\x35\x01", 8) + le(1000, 8);
+  for (int t = 0; t < 3000; ++t) u += msg('F', fmt::format("t{}:uint64_t timestamp;float x;", t));
+  for (int t = 0; t < 3000; ++t) {
+    std::string a(1, '\0');
+    a.append(le(static_cast<std::uint64_t>(t), 2)).append("t").append(std::to_string(t));
+    u += msg('A', a);
+    std::string d = le(static_cast<std::uint64_t>(t), 2);
+    d.append(le(5000 + static_cast<std::uint64_t>(t), 8)).append(std::string("\x00\x00\x80\x3f", 4));
+    u += msg('D', d);
+  }
+  WriteText(dir.File("many.ulg"), u);
+  const CmdResult r = Crossid("ulog " + dir.File("many.ulg") + " --csv " + dir.File("csv"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("3000 topics written"), std::string::npos) << r.out;
+  EXPECT_EQ(ReadText(dir.File("csv/many_t2999_0.csv")), "timestamp,x\n7999,1.0\n");
+  std::string raw = ReadText(std::string(CROSSID_SOURCE_DIR) + "/data/real/LOG00037.BFL");
+  const std::size_t at = raw.find("H Field I name:");
+  ASSERT_NE(at, std::string::npos);
+  raw.insert(at + 15, "\x9f");
+  WriteText(dir.File("bad.bbl"), raw);
+  for (const std::string& args :
+       {"info " + dir.File("bad.bbl"), "import " + dir.File("bad.bbl") + " -o " + dir.File("x.log")}) {
+    const CmdResult b = Crossid(args);
+    EXPECT_EQ(b.status, 1) << b.err;
+    EXPECT_TRUE(std::all_of(b.err.begin(), b.err.end(), [](char c) {
+      return static_cast<unsigned char>(c) < 0x80;
+    })) << b.err;
+    EXPECT_NE(b.err.find("bad.bbl"), std::string::npos) << b.err;
+  }
 }
 
 // `info FILE.bbl` on a file of 3,000 tiny logs (each a header and no frames): every log listed, the
