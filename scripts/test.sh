@@ -4,6 +4,8 @@
 # program sanitised), then a seeded random campaign of hostile options and inputs over every subcommand.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# Each section says when it starts (seconds since the script began): where CI's time goes.
+section() { echo "== $* (at ${SECONDS} s)"; }
 # The third-party logs beside the repository (CI has them; a user's clone has not).
 SHARED=${CROSSID_SHARED_DIR:-../shared}
 # The test build treats every compiler warning (-Wall -Wextra -Wpedantic) as an error.
@@ -13,7 +15,7 @@ SHARED=${CROSSID_SHARED_DIR:-../shared}
 EXTRA_PACKAGES="clang-format-14 chromium parallel slurm-wlm munge python3-pytest python3-pandas python3-matplotlib" \
   scripts/setup.sh -DCROSSID_WERROR=ON
 
-echo "== formatting: every C++ file as the repository's .clang-format writes it"
+section "formatting: every C++ file as the repository's .clang-format writes it"
 if git rev-parse --is-inside-work-tree >/dev/null 2>&1; then
   mapfile -t sources < <(git ls-files '*.cc' '*.h')
 else
@@ -42,23 +44,23 @@ setsid nice -n 10 cmake --build build-asan -j "${JOBS:-2}" >build-asan/build.log
 asan_build=$!
 trap 'kill -- -"$asan_build" 2>/dev/null || true' EXIT
 
-echo "== tests (Release build)"
+section "tests (Release build)"
 ctest --test-dir build --output-on-failure -j "${JOBS:-2}"
 
-echo "== the Python module, as installed (tests/python: every binding against the CLI, the tutorial)"
+section "the Python module, as installed (tests/python: every binding against the CLI, the tutorial)"
 (cd tests/python && CROSSID_EXE="$PWD/../../build/apps/crossid/crossid" /usr/bin/python3 -m pytest -q -p no:cacheprovider .)
 
-echo "== the interactive reports in headless chromium (scripts/browser-test.sh)"
+section "the interactive reports in headless chromium (scripts/browser-test.sh)"
 scripts/browser-test.sh build/apps/crossid/crossid
 
-echo "== the README's recipes on the logs in ../shared (scripts/recipes.sh)"
+section "the README's recipes on the logs in ../shared (scripts/recipes.sh)"
 scripts/recipes.sh build/apps/crossid/crossid
 
-echo "== the fleet: 1,000 flights through batch and trend, kill -9, GNU parallel, a Slurm array (scripts/fleet-test.sh)"
+section "the fleet: 1,000 flights through batch and trend, kill -9, GNU parallel, a Slurm array (scripts/fleet-test.sh)"
 if [ "$(id -u)" = 0 ]; then export CROSSID_REQUIRE_SLURM=1; fi
 scripts/fleet-test.sh build/apps/crossid/crossid
 
-echo "== the tests and the campaign that read ../shared, once more with it hidden (as in a clone without it)"
+section "the tests and the campaign that read ../shared, once more with it hidden (as in a clone without it)"
 # They must skip cleanly, each saying what it skipped, and the campaign draw its seeds from data/.
 hidden=$(mktemp -d)/no-shared
 CROSSID_SHARED_DIR=$hidden ctest --test-dir build --output-on-failure -j "${JOBS:-2}" \
@@ -69,10 +71,10 @@ CROSSID_SHARED_DIR=$hidden scripts/recipes.sh build/apps/crossid/crossid
 CROSSID_SHARED_DIR=$hidden python3 tests/campaign/campaign.py --exe build/apps/crossid/crossid \
   --cases "${CAMPAIGN_HIDDEN_CASES:-300}" --seed 2
 
-echo "== seeded random campaign over every subcommand (Release build)"
+section "seeded random campaign over every subcommand (Release build)"
 python3 tests/campaign/campaign.py --exe build/apps/crossid/crossid --cases "${CAMPAIGN_CASES:-2500}" --seed 1
 
-echo "== the readers', the fleet's and every CLI test again under ASan + UBSan (the program itself too)"
+section "the readers', the fleet's and every CLI test again under ASan + UBSan (the program itself too)"
 if ! wait "$asan_build"; then
   tail -40 build-asan/build.log
   echo "the sanitizer build failed (build-asan/build.log)" >&2
@@ -82,10 +84,13 @@ echo "sanitizer build: $(grep -c '^\[' build-asan/build.log) steps (build-asan/b
 # (The numeric stages' own unit tests are the Release run's: tests/CMakeLists.txt leaves them out of
 # the sanitised build, whose program still runs their code through every CLI test.)
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-  ctest --test-dir build-asan --output-on-failure -j "${JOBS:-2}" --timeout 600
+  ctest --test-dir build-asan --output-on-failure -j "${JOBS:-2}" --timeout 600 \
+  -E '^CliBlackbox\.TheClosedLoopFitThroughBetaflightsPid$'
+# (That one is the Release run's: 69 s sanitised, the longest by far; the closed-loop fit and the
+# blackbox decoder it runs are sanitised through CliSystemId's closed-loop route and CliBlackbox's others.)
 
 
-echo "== libFuzzer on the INS packet codec (stream decoding and encode -> decode round trips) (when clang is installed)"
+section "libFuzzer on the INS packet codec (stream decoding and encode -> decode round trips) (when clang is installed)"
 probe='extern "C" int LLVMFuzzerTestOneInput(const unsigned char*, unsigned long) { return 0; }'
 if command -v clang++ >/dev/null 2>&1 && echo "$probe" | clang++ -x c++ -fsanitize=fuzzer - -o /tmp/crossid-fuzz-probe 2>/dev/null; then
   mkdir -p build-fuzz
@@ -127,7 +132,7 @@ else
   echo "clang with libFuzzer is not installed: skipped"
 fi
 
-echo "== install and find_package(crossid) from another project"
+section "install and find_package(crossid) from another project"
 prefix=$(mktemp -d)
 trap 'rm -rf "$prefix"' EXIT  # (the sanitizer build has ended: its trap is no longer needed)
 cmake --install build --prefix "$prefix/usr" >/dev/null
@@ -146,3 +151,4 @@ for f in share/man/man1/crossid.1 share/bash-completion/completions/crossid shar
     exit 1
   fi
 done
+section "every test passed"
