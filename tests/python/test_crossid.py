@@ -209,6 +209,23 @@ def test_identify_equals_the_program(vehicle, model, log, options):
         assert p.value == ref["parameters"][k]["value"] and p.std == ref["parameters"][k]["std"]
 
 
+def test_trim_and_static_equal_the_program(vehicle, tmp_path):
+    # They have no --dry-run: the program writes a copy, the module (dry_run) a copy of its own.
+    copy = tmp_path / "v.yaml"
+    shutil.copy(vehicle, copy)
+    before = open(vehicle).read()
+    trim = os.path.join(FLIGHTS, "trim_hover.log")
+    ref = cli_json("identify", "trim", trim, "--range", "10:50", "-p", copy)
+    got = crossid.identify("trim", trim, range=(10, 50), vehicle=vehicle, dry_run=True).json
+    assert without(got, "vehicle") == without(ref, "vehicle")
+    g = os.path.join(ROOT, "data", "ground")
+    stand, stepf = os.path.join(g, "thrust_stand.csv"), os.path.join(g, "step.csv")
+    ref = cli_json("identify", "static", stand, stepf, "-p", copy)
+    got = crossid.identify("static", stand, stepf, vehicle=vehicle, dry_run=True).json
+    assert without(got, "vehicle") == without(ref, "vehicle")
+    assert open(vehicle).read() == before
+
+
 def test_identify_writes_the_vehicle_file_as_the_program_does(vehicle, tmp_path):
     a, b = tmp_path / "a.yaml", tmp_path / "b.yaml"
     shutil.copy(vehicle, a)

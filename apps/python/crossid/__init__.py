@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import tempfile
 import warnings as _warnings
 from dataclasses import dataclass, field
@@ -294,11 +295,21 @@ def _num(v) -> float:
     return float("nan") if v is None else float(v)
 
 
-def _vehicle_args(vehicle, dry_run: bool) -> Tuple[List[str], Optional[tempfile.TemporaryDirectory]]:
-    if vehicle is not None:
-        return ["-p", os.fspath(vehicle)] + (["--dry-run"] if dry_run else []), None
+# The identify models that write without a --dry-run of their own (the ground ones): a run that must
+# not write gets a temporary copy of the vehicle file.
+_NO_DRY_RUN = {"trim", "static"}
+
+
+def _vehicle_args(model: str, vehicle, dry_run: bool) -> Tuple[List[str], Optional[tempfile.TemporaryDirectory]]:
+    if vehicle is not None and not dry_run:
+        return ["-p", os.fspath(vehicle)], None
+    if vehicle is not None and model not in _NO_DRY_RUN:
+        return ["-p", os.fspath(vehicle), "--dry-run"], None
     tmp = tempfile.TemporaryDirectory(prefix="crossid-")
-    return ["-p", os.path.join(tmp.name, "vehicle.yaml"), "--dry-run"], tmp
+    copy = os.path.join(tmp.name, "vehicle.yaml")
+    if vehicle is not None and os.path.exists(vehicle):
+        shutil.copy(vehicle, copy)
+    return ["-p", copy] + ([] if model in _NO_DRY_RUN else ["--dry-run"]), tmp
 
 
 def identify(model: str, *logs: LogLike, vehicle: Union[str, os.PathLike, None] = None, dry_run: bool = False,
@@ -310,7 +321,7 @@ def identify(model: str, *logs: LogLike, vehicle: Union[str, os.PathLike, None] 
     ``dry_run`` (without ``vehicle`` a temporary one is used, not written). A fit that is not
     usable is returned (``usable`` False, with its reasons), not raised."""
     names, memory = _logs(logs)
-    vargs, tmp = _vehicle_args(vehicle, dry_run)
+    vargs, tmp = _vehicle_args(model, vehicle, dry_run)
     try:
         args = names + vargs + [a for k, v in options.items() for a in _option(k, v)]
         _, j = _run_json(["identify", model], args, memory, verdict_is_result=True)
