@@ -68,9 +68,7 @@ read = [c for c in ("ua", "p", "mode", "m1", "m2", "m3", "m4") if c in full]
 few = crossid.Dataset.from_arrays(full.t, {c: full[c] for c in read}, full.metadata, path)
 kw = dict(mode="cruise", axis="roll", delay=True)
 crossid.identify("gyro", few, **kw)  # warm
-rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 t_full = median_time(lambda: crossid.identify("gyro", full, **kw))
-rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 t_few = median_time(lambda: crossid.identify("gyro", few, **kw))
 t_file = median_time(lambda: crossid.identify("gyro", path, **kw))
 r1, r2 = crossid.identify("gyro", full, **kw), crossid.identify("gyro", path, **kw)
@@ -80,6 +78,16 @@ print(f"  from the 25-channel dataset in memory     {t_full:7.3f} s")
 print(f"  from a dataset of only the {len(read)} channels it reads {t_few:7.3f} s   (the others are not copied)")
 print(f"  from the log file (read + fit)            {t_file:7.3f} s")
 read_mb = 8 * len(full) * (1 + len(read)) / 1e6
-print(f"  peak memory added by the call: {rss1 - rss0:.0f} MB; the dataset holds {data_mb:.0f} MB, the channels read {read_mb:.0f} MB")
+# Peak memory in fresh processes: the log read alone, then read and identified from memory.
+import subprocess
+probe = ("import crossid, resource, warnings, sys; warnings.simplefilter('ignore'); "
+         "d = crossid.read_log(sys.argv[1]); {}; "
+         "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)")
+peak = lambda body: float(subprocess.run([sys.executable, "-c", probe.format(body), path], capture_output=True,
+                                          text=True, check=True, env=dict(os.environ)).stdout)
+alone = peak("pass")
+fitted = peak("crossid.identify('gyro', d, mode='cruise', axis='roll', delay=True)")
+print(f"  peak memory: the read {alone:.0f} MB, read + identify from memory {fitted:.0f} MB (+{fitted - alone:.0f} MB);")
+print(f"  the dataset holds {data_mb:.0f} MB, the channels the fit reads {read_mb:.0f} MB")
 print(f"  the same fit from memory and from the file: {r1.json['parameters'] == r2.json['parameters']}")
 PY
