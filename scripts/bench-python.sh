@@ -18,7 +18,7 @@ tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 build/tests/make_synthetic_log cruise-roll "$tmp/c.log" --rate 2000 --duration 600 --seed 5
 PYTHONPATH=build/python${PYTHONPATH:+:$PYTHONPATH} /usr/bin/python3 - "$tmp/c.log" "$runs" "${CROSSID_SHARED_DIR:-../shared}" <<'PY'
-import os, resource, statistics, sys, time
+import os, statistics, sys, time
 import numpy as np
 import crossid
 
@@ -80,14 +80,16 @@ print(f"  from the log file (read + fit)            {t_file:7.3f} s")
 read_mb = 8 * len(full) * (1 + len(read)) / 1e6
 # Peak memory in fresh processes: the log read alone, then read and identified from memory.
 import subprocess
-probe = ("import crossid, resource, warnings, sys; warnings.simplefilter('ignore'); "
-         "d = crossid.read_log(sys.argv[1]); {}; "
-         "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)")
-peak = lambda body: float(subprocess.run([sys.executable, "-c", probe.format(body), path], capture_output=True,
-                                          text=True, check=True, env=dict(os.environ)).stdout)
-alone = peak("pass")
-fitted = peak("crossid.identify('gyro', d, mode='cruise', axis='roll', delay=True)")
-print(f"  peak memory: the read {alone:.0f} MB, read + identify from memory {fitted:.0f} MB (+{fitted - alone:.0f} MB);")
+# In a fresh process: the log read, the high-water mark reset (clear_refs 5) once it is in memory, then
+# the call; its peak over the resident size before it is what the call adds.
+probe = ("import crossid, warnings, sys; warnings.simplefilter('ignore'); "
+         "st = lambda k: [int(l.split()[1]) for l in open('/proc/self/status') if l.startswith(k)][0] / 1024; "
+         "d = crossid.read_log(sys.argv[1]); open('/proc/self/clear_refs', 'w').write('5'); before = st('VmRSS'); "
+         "{}; print(st('VmHWM') - before)")
+added = lambda body: float(subprocess.run([sys.executable, "-c", probe.format(body), path], capture_output=True,
+                                           text=True, check=True, env=dict(os.environ)).stdout)
+fit = "crossid.identify('gyro', d, mode='cruise', axis='roll', delay=True)"
+print(f"  memory the call adds (peak over resident, a fresh process): {added(fit):.0f} MB")
 print(f"  the dataset holds {data_mb:.0f} MB, the channels the fit reads {read_mb:.0f} MB")
 print(f"  the same fit from memory and from the file: {r1.json['parameters'] == r2.json['parameters']}")
 PY
