@@ -5,9 +5,11 @@
 #include <sqlite3.h>
 #include <unistd.h>
 
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <ctime>
+#include <filesystem>
 
 #include "common/error.h"
 #include "fleet/content_hash.h"
@@ -144,11 +146,33 @@ std::string JobKey(const std::string& vehicle, const std::string& log_hash, cons
   return Sha256Hex(s);
 }
 
+namespace {
+// `path` as an SQLite file: URI (RFC 3986: every byte but the unreserved ones and '/' percent-encoded).
+std::string FileUri(const std::string& path, const char* query) {
+  std::string out = "file:";
+  for (const unsigned char c : path) {
+    if (std::isalnum(c) || c == '/' || c == '-' || c == '.' || c == '_' || c == '~')
+      out += static_cast<char>(c);
+    else
+      out += fmt::format("%{:02X}", c);
+  }
+  return out + "?" + query;
+}
+}  // namespace
+
 ResultsDb::ResultsDb(const std::string& path, Access access) : path_(path) {
-  const int flags =
+  int flags =
       (access == Access::kReadWrite ? SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE : SQLITE_OPEN_READONLY) |
       SQLITE_OPEN_NOMUTEX;
-  if (sqlite3_open_v2(path.c_str(), &db_, flags, nullptr) != SQLITE_OK) {
+  // A read (trend, a merge's inputs) leaves nothing beside the database: a WAL database opened
+  // read-only gets -wal and -shm files made beside it. With no writer's -wal there (no batch running
+  // on it), it is opened immutable, which reads the main file only and makes none.
+  std::string name = path;
+  if (access == Access::kReadOnly && !std::filesystem::exists(path + "-wal")) {
+    name = FileUri(path, "immutable=1");
+    flags |= SQLITE_OPEN_URI;
+  }
+  if (sqlite3_open_v2(name.c_str(), &db_, flags, nullptr) != SQLITE_OK) {
     const std::string m = db_ ? sqlite3_errmsg(db_) : "cannot open";
     sqlite3_close(db_);
     db_ = nullptr;

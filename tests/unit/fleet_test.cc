@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <random>
 
 #include "common/error.h"
@@ -210,6 +211,25 @@ TEST(ResultsDb, AJobIsStoredOnceAndReadBackWhole) {
     EXPECT_THROW(reader.Store(Record("k9", "ok", 1)), Error);
   }
   EXPECT_EQ(test::ReadText(d.File("r.sqlite")), before);
+  // A copy of the database with no writer (no -wal beside it), read, and a damaged copy refused: no
+  // -wal or -shm file is made beside either (they were: the campaign found them; issue 34). The name
+  // holds characters a file: URI escapes.
+  const std::string copy = d.File("a copy?#%.sqlite"), cut = d.File("cut.sqlite");
+  WriteText(copy, before);
+  WriteText(cut, before.substr(0, before.size() / 2));
+  {
+    ResultsDb reader(copy, ResultsDb::Access::kReadOnly);
+    EXPECT_EQ(reader.Jobs().size(), 1u);
+  }
+  EXPECT_THROW(
+      {
+        ResultsDb broken(cut, ResultsDb::Access::kReadOnly);
+        broken.Jobs();
+      },
+      Error);
+  for (const std::string& f : {copy, cut})
+    for (const char* side : {"-wal", "-shm", "-journal"})
+      EXPECT_FALSE(std::filesystem::exists(f + side)) << f << side;
 }
 
 TEST(ResultsDb, ClaimsKeepTwoWorkersOffOneJob) {
