@@ -141,8 +141,9 @@ cmake --build "$prefix/consumer" >/dev/null
 "$prefix/consumer/consumer" data/flights/sample.log data/vehicles/thesis.yaml
 "$prefix/usr/bin/crossid" --version
 # The Python package, under the prefix as Debian's python3 lays it out.
+repo=$PWD
 (cd / && PYTHONPATH=$(echo "$prefix"/usr/lib/python3*/dist-packages) /usr/bin/python3 -c \
-  'import crossid; d = crossid.read_log("'"$PWD"'/data/flights/sample.log"); print("python:", crossid.__file__, len(d))')
+  'import crossid; d = crossid.read_log("'"$repo"'/data/flights/sample.log"); print("python:", crossid.__file__, len(d))')
 # The install carries the man page, the completions, the documentation and the bundled data.
 for f in share/man/man1/crossid.1 share/bash-completion/completions/crossid share/zsh/vendor-completions/_crossid \
   share/doc/crossid/reports.md share/doc/crossid/README.md share/crossid/data/flights/sample.log; do
