@@ -195,28 +195,42 @@ def _warn(err: str, command: str):
             _warnings.warn(line[len(marker):], stacklevel=3)
 
 
+def _call(words: List[str], args: List[str], memory: Mapping[str, Dataset]) -> Tuple[int, str, str]:
+    """The command run in-process: its exit status and its stdout and stderr as text."""
+    status, out, err = _crossid._run(words, args, dict(memory))
+    return status, out.decode("utf-8", "replace"), err.decode("utf-8", "replace")
+
+
 def run(command: Union[str, Sequence[str]], *args: str, logs: Optional[Mapping[str, Dataset]] = None,
         check: bool = True) -> Tuple[int, str, str]:
     """Runs ``crossid COMMAND ARGS...`` in this process: (exit status, stdout, stderr). ``logs``:
     datasets in memory that the command reads under these names as it would read log files. With
     ``check``, a failure raises Error / UsageError / VerdictError with the program's one line."""
     words = command.split() if isinstance(command, str) else list(command)
-    status, out, err = _crossid._run(words, [os.fspath(a) for a in args], dict(logs or {}))
-    out, err = out.decode("utf-8", "replace"), err.decode("utf-8", "replace")
-    if check and status not in (0,):
+    status, out, err = _call(words, [os.fspath(a) for a in args], logs or {})
+    if check and status != 0:
         _raise_for(status, " ".join(words), err)
     return status, out, err
 
 
 def _run_json(words: List[str], args: List[str], memory: Dict[str, Dataset],
               verdict_is_result: bool = False) -> Tuple[int, Dict[str, Any]]:
-    status, out, err = _crossid._run(words, args + ["--json"], memory)
-    out, err = out.decode("utf-8", "replace"), err.decode("utf-8", "replace")
+    status, out, err = _call(words, args + ["--json"], memory)
     command = " ".join(words)
     if status != 0 and not (verdict_is_result and status == 3 and out.strip()):
         _raise_for(status, command, err)
     _warn(err, command)
     return status, json.loads(out.strip().splitlines()[-1])
+
+
+class _JsonFields:
+    """The program's JSON fields as attributes (``result.usable`` is ``result.json["usable"]``)."""
+
+    def __getattr__(self, name: str):
+        try:
+            return self.__dict__["json"][name]
+        except KeyError:
+            raise AttributeError(name) from None
 
 
 @dataclass(frozen=True)
@@ -261,7 +275,7 @@ class Model:
 
 
 @dataclass
-class Result:
+class Result(_JsonFields):
     """What ``crossid identify MODEL --json`` reports (docs/identification.md): the parameters with
     their uncertainties, the verdict (``usable``, ``reasons``, ``decided_by``), the fit, the residual
     analysis, and the model (``model``: simulate it, take its frequency response)."""
@@ -274,12 +288,6 @@ class Result:
             k: Parameter(float(v["value"]), _num(v.get("std")), _num(v.get("std_corrected")), _num(v.get("std_white")))
             for k, v in self.json.get("parameters", {}).items()
         }
-
-    def __getattr__(self, name: str):
-        try:
-            return self.__dict__["json"][name]
-        except KeyError:
-            raise AttributeError(name) from None
 
     @property
     def model(self) -> Model:
@@ -332,16 +340,10 @@ def identify(model: str, *logs: LogLike, vehicle: Union[str, os.PathLike, None] 
 
 
 @dataclass
-class FrequencyResponse:
+class FrequencyResponse(_JsonFields):
     """``crossid frf --json``: frequencies (Hz), the response H (complex), coherence and the random
     error, and everything else the program reports (``json``)."""
     json: Dict[str, Any]
-
-    def __getattr__(self, name: str):
-        try:
-            return self.__dict__["json"][name]
-        except KeyError:
-            raise AttributeError(name) from None
 
     def _series(self, key: str) -> np.ndarray:
         return np.array([_num(v) for v in self.json[key]])
@@ -408,8 +410,7 @@ def validate(vehicle: Union[str, os.PathLike], *logs: LogLike, **options: Any) -
 def _to_dataset(words: List[str], args: List[str], memory: Dict[str, Dataset]) -> Dataset:
     with tempfile.TemporaryDirectory(prefix="crossid-") as tmp:
         out = os.path.join(tmp, "out.log")
-        status, _, err = _crossid._run(words, args + ["-o", out], memory)
-        err = err.decode("utf-8", "replace")
+        status, _, err = _call(words, args + ["-o", out], memory)
         if status != 0:
             _raise_for(status, " ".join(words), err)
         _warn(err, " ".join(words))
