@@ -192,12 +192,18 @@ void SuggestChannels(const std::string& path, const LogReadResult& in,
   }
 }
 
-void WarnAboutRead(std::string_view command, const std::string& path, const LogReadReport& report) {
-  for (const auto& w : report.warnings) Warn(command, fmt::format("{}:{}: {}", path, w.line, w.message));
+std::vector<std::string> ReadWarnings(const std::string& path, const LogReadReport& report) {
+  std::vector<std::string> out;
+  for (const auto& w : report.warnings) out.push_back(fmt::format("{}:{}: {}", path, w.line, w.message));
   if (report.skipped_count) {
-    Warn(command, fmt::format("{}: skipped {} bad lines (first at line {}: {})", path, report.skipped_count,
+    out.push_back(fmt::format("{}: skipped {} bad lines (first at line {}: {})", path, report.skipped_count,
                               report.skipped.front().line, report.skipped.front().message));
   }
+  return out;
+}
+
+void WarnAboutRead(std::string_view command, const std::string& path, const LogReadReport& report) {
+  for (const std::string& w : ReadWarnings(path, report)) Warn(command, w);
 }
 
 void AddLogReadOptions(po::options_description& d) {

@@ -119,6 +119,9 @@ LogReadResult LoadLog(std::string_view command, const std::string& path, bool sk
                       const std::vector<std::string>& columns = {});
 /// LoadLog's warnings of a read.
 void WarnAboutRead(std::string_view command, const std::string& path, const LogReadReport& report);
+/// Those warnings' texts ("PATH:LINE: ...", "PATH: skipped N bad lines ..."), for a caller that
+/// reports them otherwise (the Python module issues them as Python warnings).
+std::vector<std::string> ReadWarnings(const std::string& path, const LogReadReport& report);
 
 /// Options every log-reading command shares.
 void AddLogReadOptions(po::options_description& d);

@@ -8,6 +8,7 @@
 #include <memory>
 
 #include "blackbox/blackbox.h"
+#include "cli.h"
 #include "common/csv.h"
 #include "common/error.h"
 #include "dataflash/dataflash.h"
@@ -169,13 +170,8 @@ dataset alive.)")
         o.columns = std::move(columns);
         o.skip_bad_lines = skip_bad_lines;
         LogReadResult r = ReadLog(path, o);
-        std::vector<std::string> warnings;
-        for (const auto& w : r.report.warnings)
-          warnings.push_back(fmt::format("{}:{}: {}", path, w.line, w.message));
-        if (r.report.skipped_count)
-          warnings.push_back(fmt::format("{}: skipped {} bad lines (first at line {}: {})", path,
-                                         r.report.skipped_count, r.report.skipped.front().line,
-                                         r.report.skipped.front().message));
+        const std::vector<std::string> warnings =
+            cli::ReadWarnings(path, r.report);  // as the program says them
         return py::make_tuple(std::make_shared<Dataset>(std::move(r.data)), warnings);
       },
       py::arg("path"), py::arg("columns"), py::arg("skip_bad_lines"));
