@@ -22,7 +22,7 @@ crossid_library(common SOURCES common/error.cc common/atomic_file.cc common/numb
   common/limits.cc common/text.cc common/ticker.cc common/memory.cc common/dot.cc common/run_info.cc
   PRIVATE_DEPS fmt::fmt ZLIB::ZLIB)
 target_compile_definitions(crossid_common PRIVATE CROSSID_LIBRARY_VERSION="${PROJECT_VERSION}")
-crossid_library(dataset SOURCES dataset/channels.cc dataset/dataset.cc dataset/timing.cc dataset/summary.cc
+crossid_library(dataset SOURCES dataset/channels.cc dataset/dataset.cc dataset/samples.cc dataset/timing.cc dataset/summary.cc
   DEPS crossid::common PRIVATE_DEPS fmt::fmt)
 crossid_library(log SOURCES log/log_reader.cc log/log_writer.cc
   DEPS crossid::dataset PRIVATE_DEPS fmt::fmt Threads::Threads)

@@ -66,30 +66,47 @@ full = crossid.read_log(path)
 # The channels identify gyro reads of a log (lib/fit/experiments.cc ChannelsRead): ua, p, the motors.
 read = [c for c in ("ua", "p", "mode", "m1", "m2", "m3", "m4") if c in full]
 few = crossid.Dataset.from_arrays(full.t, {c: full[c] for c in read}, full.metadata, path)
+# A user's own arrays (NumPy's, as np.loadtxt or pandas would leave them): shared, not copied.
+mine = {c: np.array(full[c]) for c in read}
+arrays = crossid.Dataset.from_arrays(np.array(full.t), mine, full.metadata, path)
 kw = dict(mode="cruise", axis="roll", delay=True)
 crossid.identify("gyro", few, **kw)  # warm
 t_full = median_time(lambda: crossid.identify("gyro", full, **kw))
 t_few = median_time(lambda: crossid.identify("gyro", few, **kw))
+t_arrays = median_time(lambda: crossid.identify("gyro", arrays, **kw))
 t_file = median_time(lambda: crossid.identify("gyro", path, **kw))
-r1, r2 = crossid.identify("gyro", full, **kw), crossid.identify("gyro", path, **kw)
+r1, r2, r3 = (crossid.identify("gyro", x, **kw) for x in (full, path, arrays))
 data_mb = 8 * len(full) * (1 + len(full.channels)) / 1e6
 print(f"identify gyro cruise roll --delay on 1.2 M samples, median of {runs}:")
 print(f"  from the 25-channel dataset in memory     {t_full:7.3f} s")
 print(f"  from a dataset of only the {len(read)} channels it reads {t_few:7.3f} s   (the others are not copied)")
+print(f"  from a dataset of the user's NumPy arrays {t_arrays:7.3f} s")
 print(f"  from the log file (read + fit)            {t_file:7.3f} s")
 read_mb = 8 * len(full) * (1 + len(read)) / 1e6
-# Peak memory in fresh processes: the log read alone, then read and identified from memory.
+channel_mb = 8 * len(full) / 1e6
+# Peak memory in fresh processes: the data put in memory (the log read, or the user's arrays), the
+# high-water mark reset (clear_refs 5), then the call; its peak over the resident size before it is what
+# the call adds. Every block over 128 kB is its own mapping, returned when freed (MALLOC_MMAP_THRESHOLD_):
+# the call's arrays cannot hide in heap pages an earlier free left resident.
 import subprocess
-# In a fresh process: the log read, the high-water mark reset (clear_refs 5) once it is in memory, then
-# the call; its peak over the resident size before it is what the call adds.
-probe = ("import crossid, warnings, sys; warnings.simplefilter('ignore'); "
+probe = ("import crossid, warnings, sys, numpy as np; warnings.simplefilter('ignore'); "
          "st = lambda k: [int(l.split()[1]) for l in open('/proc/self/status') if l.startswith(k)][0] / 1024; "
-         "d = crossid.read_log(sys.argv[1]); open('/proc/self/clear_refs', 'w').write('5'); before = st('VmRSS'); "
-         "{}; print(st('VmHWM') - before)")
-added = lambda body: float(subprocess.run([sys.executable, "-c", probe.format(body), path], capture_output=True,
-                                           text=True, check=True, env=dict(os.environ)).stdout)
-fit = "crossid.identify('gyro', d, mode='cruise', axis='roll', delay=True)"
-print(f"  memory the call adds (peak over resident, a fresh process): {added(fit):.0f} MB")
-print(f"  the dataset holds {data_mb:.0f} MB, the channels the fit reads {read_mb:.0f} MB")
-print(f"  the same fit from memory and from the file: {r1.json['parameters'] == r2.json['parameters']}")
+         "d = crossid.read_log(sys.argv[1]); {}; open('/proc/self/clear_refs', 'w').write('5'); "
+         "before = st('VmRSS'); crossid.identify('gyro', {}, mode='cruise', axis='roll', delay=True); "
+         "print(st('VmHWM') - before)")
+env = dict(os.environ, MALLOC_MMAP_THRESHOLD_="131072")
+added = lambda setup, arg="d": float(subprocess.run([sys.executable, "-c", probe.format(setup, arg), path],
+                                                    capture_output=True, text=True, check=True, env=env).stdout)
+own = ("a = {c: np.array(d[c]) for c in d.channels}; t = np.array(d.t); m = d.metadata; del d; "
+       "d = crossid.Dataset.from_arrays(t, a, m, sys.argv[1])")
+# The same call with the channels it reads copied inside it (copy=True): what a copy costs, measured.
+read_arg = "{" + ", ".join(f"'{c}': d['{c}']" for c in read) + "}"
+copied = f"crossid.Dataset.from_arrays(d.t, {read_arg}, d.metadata, sys.argv[1], copy=True)"
+print(f"  memory the call adds (peak over resident, a fresh process): the log read into a dataset "
+      f"{added('pass'):.0f} MB; the user's NumPy arrays {added(own):.0f} MB; "
+      f"the same call copying the {len(read)} channels first {added('pass', copied):.0f} MB")
+print(f"  the dataset holds {data_mb:.0f} MB, the channels the fit reads {read_mb:.0f} MB; "
+      f"one channel is {channel_mb:.1f} MB (a copy of the input and output alone would add {2 * channel_mb:.0f} MB)")
+print(f"  the same fit from memory, the user's arrays and the file: "
+      f"{r1.json['parameters'] == r2.json['parameters'] == r3.json['parameters']}")
 PY

@@ -23,7 +23,7 @@ if(NOT CROSSID_PARSERS_ONLY)
 
     add_executable(crossid_fit_tests unit/estimator_test.cc unit/verdict_test.cc unit/process_test.cc
       unit/frequency_fit_test.cc unit/regime_verdict_test.cc)
-    target_link_libraries(crossid_fit_tests PRIVATE crossid::fit crossid::frequency crossid::vehicle Ceres::ceres fmt::fmt GTest::gtest_main)
+    target_link_libraries(crossid_fit_tests PRIVATE crossid::fit crossid::frequency crossid::vehicle crossid::log Ceres::ceres fmt::fmt GTest::gtest_main)
     gtest_discover_tests(crossid_fit_tests DISCOVERY_TIMEOUT 60)
 
     add_executable(crossid_closed_loop_tests unit/closed_loop_test.cc)

@@ -248,7 +248,7 @@ void WarnRangeBeyondLog(std::string_view command, const po::variables_map& vm, c
 void CheckLowpassForLog(const po::variables_map& vm, const Dataset& log) {
   if (!vm.count("lowpass")) return;
   const double hz = vm["lowpass"].as<double>();
-  const std::vector<double>& t = log.t();
+  const Samples& t = log.t();
   if (t.size() < 2 || !(hz > 0)) return;
   std::vector<double> dt;
   for (std::size_t k = 1; k < t.size(); ++k) dt.push_back(t[k] - t[k - 1]);

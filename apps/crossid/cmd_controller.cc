@@ -70,7 +70,7 @@ std::vector<bool> OutsideCrashes(const BlackboxLog& log, const std::string& path
     rates.push_back(
         Column(log, Field(log, "gyroADC[" + std::to_string(a) + "]", path), std::numbers::pi / 180));
   for (int a = 0; a < 3; ++a) {
-    rs.rates.push_back(&rates[static_cast<std::size_t>(a)]);
+    rs.rates.push_back(rates[static_cast<std::size_t>(a)]);
     rs.rate_names.emplace_back(kAxes[a]);
   }
   rs.rate_full_scale = kGyroFullScale;

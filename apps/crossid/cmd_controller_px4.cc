@@ -47,10 +47,10 @@ Px4Replay Replay(const Dataset& d, int axis, const Px4RateGains& g) {
       out.absent = ch;
       return out;
     }
-  const std::vector<double>& sp = d.Get(kSetpoint[axis]);
-  const std::vector<double>& rate = d.Get(kRate[axis]);
-  const std::vector<double>& cmd = d.Get(kCommand[axis]);
-  const std::vector<double>* thrust = d.Has("sp_thrust") ? &d.Get("sp_thrust") : nullptr;
+  const Samples& sp = d.Get(kSetpoint[axis]);
+  const Samples& rate = d.Get(kRate[axis]);
+  const Samples& cmd = d.Get(kCommand[axis]);
+  const Samples* thrust = d.Has("sp_thrust") ? &d.Get("sp_thrust") : nullptr;
   const double h =
       d.t().size() > 1 ? (d.t().back() - d.t().front()) / static_cast<double>(d.t().size() - 1) : 0;
   std::vector<bool> use(sp.size(), false);

@@ -182,7 +182,7 @@ std::string StartsText(const FrequencyFitResult& ff) {
 // time domain on the flights (and on --verify flights not used), written as the time-domain fit is.
 int RunFrequencyJob(const po::variables_map& vm, const FitJob& job, const std::vector<Experiment>& ex,
                     const FitResult& td, const FitOptions& fo, const ExperimentOptions& eo,
-                    const std::string& vpath, std::vector<std::vector<double>> references,
+                    const std::string& vpath, std::vector<Samples> references,
                     std::optional<std::pair<double, double>> excited) {
   const std::string cmd = job.spec.gyro_mode ? "identify gyro" : "identify " + job.spec.name;
   FrequencyFitOptions o;
@@ -437,7 +437,7 @@ int RunFitJob(const po::variables_map& vm, FitJob job, const std::string& input_
     return RunClosedLoopFit(vm, job, logs, eo, fo, vpath);
   }
   std::vector<Experiment> ex;
-  std::vector<std::vector<double>> references;  // --reference: each log's, cut and filtered as its input
+  std::vector<Samples> references;  // --reference: each log's, cut and filtered as its input
   const std::string reference = vm.count("reference") ? vm["reference"].as<std::string>() : "";
   if (!reference.empty() && job.spec.model == IdentifiedModel::kThrust)
     throw UsageError(

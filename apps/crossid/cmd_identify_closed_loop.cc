@@ -146,8 +146,8 @@ int RunClosedLoopFit(const po::variables_map& vm, const FitJob& job, const std::
         if (!in.data.Has(ctl))
           throw Error(path,
                       fmt::format("no channel {} (the autopilot's output): not an autopilot flight", ctl));
-        const std::vector<double>& gyro_input = in.data.Get(job.spec.input);
-        const std::vector<double>& autopilot = in.data.Get(ctl);
+        const Samples& gyro_input = in.data.Get(job.spec.input);
+        const Samples& autopilot = in.data.Get(ctl);
         std::vector<double> d(gyro_input.size());
         for (std::size_t k = 0; k < d.size(); ++k) d[k] = gyro_input[k] - autopilot[k];
         in.data.AddChannel(signals.injection, std::move(d));

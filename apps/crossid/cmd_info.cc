@@ -55,7 +55,7 @@ nlohmann::json InfoJson(const LogReadResult& res, const TimingReport& tr) {
   for (const auto& [k, v] : d.metadata().entries()) meta[k] = v;
   j["metadata"] = meta;
   auto chans = nlohmann::json::array();
-  const auto add = [&](const std::string& name, const std::vector<double>& v) {
+  const auto add = [&](const std::string& name, std::span<const double> v) {
     const ChannelSummary s = Summarise(v);
     chans.push_back({{"name", name},
                      {"unit", std::string(ChannelUnit(name))},
@@ -111,7 +111,7 @@ void PrintInfoText(const LogReadResult& res, const TimingReport& tr, std::ostrea
   out << fmt::format("  channels ({})\n", d.channels().size() + 1);
   out << fmt::format("    {:<10} {:<6} {:>12} {:>12} {:>12} {:>6}\n", "name", "unit", "min", "max", "mean",
                      "nan");
-  const auto row = [&](std::string_view name, const std::vector<double>& v) {
+  const auto row = [&](std::string_view name, std::span<const double> v) {
     const ChannelSummary s = Summarise(v);
     const std::string_view known = ChannelUnit(name);
     const std::string_view unit = known.empty() ? std::string_view("?") : known;

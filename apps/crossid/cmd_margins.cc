@@ -219,7 +219,7 @@ int RunMargins(const po::variables_map& vm) {
         const auto& w = loaded.logs[i].Get(b);
         d[i].resize(u.size());
         v[i].resize(u.size());
-        c[i] = u;  // the controller's output
+        c[i] = u.ToVector();  // the controller's output
         for (std::size_t k = 0; k < u.size(); ++k) {
           if (from_plant_input) {  // a: the plant input, b: the injection
             d[i][k] = w[k];

@@ -31,7 +31,7 @@ constexpr const char* kAngle[] = {"phi", "theta", "psi"};
 std::vector<double> AtSamples(const Dataset& log, const std::string& ch, double t0, double h, std::size_t n) {
   std::vector<double> tq(n);
   for (std::size_t k = 0; k < n; ++k) tq[k] = t0 + static_cast<double>(k) * h;
-  const std::vector<double>& t = log.t();
+  const Samples& t = log.t();
   std::vector<double> inside;
   for (double x : tq) inside.push_back(std::clamp(x, t.front(), t.back()));
   std::vector<double> v = InterpolateLinear(t, log.Get(ch), inside);
@@ -131,7 +131,7 @@ int RunSimulateProcess(const po::variables_map& vm) {
   Dataset out(vm["output"].as<std::string>());
   std::vector<double>& t = out.mutable_t();
   for (std::size_t k = 0; k < n; ++k) t.push_back(flight.t0 + static_cast<double>(k) * flight.h);
-  const auto first = [n](const std::vector<double>& v) {
+  const auto first = [n](std::span<const double> v) {
     return std::vector<double>(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(std::min(n, v.size())));
   };
   std::vector<std::string> flown;

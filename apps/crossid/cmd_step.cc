@@ -34,7 +34,7 @@ std::string CrashReason(const Dataset& d) {
   rs.h = d.size() > 1 ? (d.t().back() - d.t().front()) / static_cast<double>(d.size() - 1) : 0;
   for (const char* c : {"p", "q", "r"}) {
     if (!d.Has(c)) continue;
-    rs.rates.push_back(&d.Get(c));
+    rs.rates.push_back(d.Get(c));
     rs.rate_names.emplace_back(c);
   }
   rs.rate_full_scale = kGyroFullScale;
@@ -75,7 +75,7 @@ std::vector<ThrottleBand> ByThrottle(const po::variables_map& vm, const std::str
   std::sort(v.begin(), v.end());
   const double lo = v[v.size() / 100], hi = v[v.size() - 1 - v.size() / 100];
   if (!(hi > lo)) throw Error(path, fmt::format("{} does not vary: no throttle bands", ch));
-  std::vector<double> throttle = d.Get(ch);
+  std::vector<double> throttle = d.Get(ch).ToVector();
   for (double& x : throttle)
     if (!std::isfinite(x)) x = lo - 1;  // a missing sample is in no band
   std::vector<ThrottleBand> bands;

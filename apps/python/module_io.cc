@@ -27,16 +27,32 @@ using DatasetPtr = std::shared_ptr<Dataset>;
 
 // A read-only view of `v` whose base is `owner` (the Python Dataset): no copy, and the Dataset
 // lives as long as the array does.
-py::array_t<double> View(const std::vector<double>& v, py::handle owner) {
+py::array_t<double> View(std::span<const double> v, py::handle owner) {
   py::array_t<double> a({static_cast<py::ssize_t>(v.size())}, {sizeof(double)}, v.data(), owner);
   a.attr("setflags")(py::arg("write") = false);
   return a;
 }
 
-std::vector<double> ToVector(const py::array_t<double, py::array::c_style | py::array::forcecast>& a,
-                             const std::string& what) {
+using DoubleArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+// A channel from an array. An array of float64 in one contiguous block is not copied: the samples
+// are its memory, and the dataset holds a reference to it (released with the GIL held, whichever
+// thread lets the last samples go). Any other array (ints, float32, a strided slice, a list) is
+// converted once by NumPy into a new array, which the dataset then holds the same way. `copy`: the
+// dataset's own copy, whatever the array.
+Samples FromArray(py::handle obj, const std::string& what, bool copy) {
+  const DoubleArray a = DoubleArray::ensure(obj);
+  if (!a) throw Error(what + ": not an array of numbers");
   if (a.ndim() != 1) throw Error(what + ": a one-dimensional array is needed");
-  return std::vector<double>(a.data(), a.data() + a.size());
+  const std::span<const double> values(a.data(), static_cast<std::size_t>(a.size()));
+  if (copy) return std::vector<double>(values.begin(), values.end());
+  auto* ref = new py::object(a);
+  const std::shared_ptr<const void> owner(ref, [](const py::object* r) {
+    if (!Py_IsInitialized()) return;  // the interpreter is gone with its arrays
+    const py::gil_scoped_acquire gil;
+    delete r;
+  });
+  return Samples::Borrow(values, owner);
 }
 
 py::dict MetadataOf(const Dataset& d) {
@@ -45,14 +61,12 @@ py::dict MetadataOf(const Dataset& d) {
   return out;
 }
 
-DatasetPtr FromArrays(py::array_t<double, py::array::c_style | py::array::forcecast> t, py::dict channels,
-                      py::dict metadata, std::string source) {
+DatasetPtr FromArrays(py::object t, py::dict channels, py::dict metadata, std::string source, bool copy) {
   auto d = std::make_shared<Dataset>(source);
-  d->mutable_t() = ToVector(t, source + ": t");
+  d->set_t(FromArray(t, source + ": t", copy));
   for (auto [k, v] : channels) {
     const std::string name = py::str(k);
-    std::vector<double> values = ToVector(
-        v.cast<py::array_t<double, py::array::c_style | py::array::forcecast>>(), source + ": " + name);
+    Samples values = FromArray(v, source + ": " + name, copy);
     if (values.size() != d->size())
       throw Error(source, fmt::format("channel {} has {} samples, t has {}", name, values.size(), d->size()));
     d->AddChannel(name, std::move(values));
@@ -123,9 +137,10 @@ void BindIo(py::module_& m) {
 
 Channels are NumPy views of the dataset's own memory (read-only, no copy); a view keeps the
 dataset alive.)")
-      .def_static("from_arrays", &FromArrays, py::arg("t"), py::arg("channels"),
-                  py::arg("metadata") = py::dict(), py::arg("source") = "<memory>",
-                  "A dataset from arrays (copied once into the dataset).")
+      .def_static(
+          "from_arrays", &FromArrays, py::arg("t"), py::arg("channels"), py::arg("metadata") = py::dict(),
+          py::arg("source") = "<memory>", py::arg("copy") = false,
+          "A dataset from arrays: float64 contiguous arrays are shared, not copied (copy=True: copied).")
       .def_property_readonly("source", &Dataset::source)
       .def_property_readonly("t", [](py::object self) { return View(self.cast<const Dataset&>().t(), self); })
       .def_property_readonly("channels",

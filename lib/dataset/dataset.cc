@@ -34,11 +34,9 @@ bool Dataset::Has(std::string_view name) const {
   return std::any_of(channels_.begin(), channels_.end(), [&](const Channel& c) { return c.name == name; });
 }
 
-const std::vector<double>& Dataset::Get(std::string_view name) const {
-  return const_cast<Dataset*>(this)->GetMutable(name);
-}
+const Samples& Dataset::Get(std::string_view name) const { return const_cast<Dataset*>(this)->Find(name); }
 
-std::vector<double>& Dataset::GetMutable(std::string_view name) {
+Samples& Dataset::Find(std::string_view name) {
   if (name == "t") return t_;
   for (auto& c : channels_) {
     if (c.name == name) return c.values;
@@ -54,7 +52,7 @@ std::vector<double>& Dataset::GetMutable(std::string_view name) {
               fmt::format("no channel {}{} (the log has: t {})", name, DidYouMean(name, names), have));
 }
 
-void Dataset::AddChannel(std::string name, std::vector<double> values) {
+void Dataset::AddChannel(std::string name, Samples values) {
   if (Has(name)) throw Error(source_, fmt::format("channel {} is already present", name));
   if (values.size() != t_.size()) {
     throw Error(source_,
@@ -63,13 +61,13 @@ void Dataset::AddChannel(std::string name, std::vector<double> values) {
   channels_.push_back({std::move(name), std::move(values)});
 }
 
-void Dataset::SetChannel(const std::string& name, std::vector<double> values) {
+void Dataset::SetChannel(const std::string& name, Samples values) {
   if (Has(name) && name != "t") {
     if (values.size() != t_.size()) {
       throw Error(source_,
                   fmt::format("channel {} has {} values for {} samples", name, values.size(), t_.size()));
     }
-    GetMutable(name) = std::move(values);
+    Find(name) = std::move(values);
   } else {
     AddChannel(name, std::move(values));
   }
@@ -92,7 +90,7 @@ double Dataset::NominalRate() const {
   return step > 0 ? 1.0 / step : 0.0;
 }
 
-double MedianStep(const std::vector<double>& t) {
+double MedianStep(std::span<const double> t) {
   if (t.size() < 2) return 0.0;
   const std::size_t n = t.size() - 1, mid = n / 2;
   const auto step = [&](std::size_t i) { return t[i + 1] - t[i]; };
@@ -122,14 +120,9 @@ Dataset Dataset::SliceIndex(std::size_t first, std::size_t last) const {
   first = std::min(first, last);
   Dataset out(source_);
   out.metadata_ = metadata_;
-  out.t_.assign(t_.begin() + static_cast<std::ptrdiff_t>(first),
-                t_.begin() + static_cast<std::ptrdiff_t>(last));
+  out.t_ = t_.Sub(first, last - first);
   out.channels_.reserve(channels_.size());
-  for (const auto& c : channels_) {
-    out.channels_.push_back(
-        {c.name, std::vector<double>(c.values.begin() + static_cast<std::ptrdiff_t>(first),
-                                     c.values.begin() + static_cast<std::ptrdiff_t>(last))});
-  }
+  for (const auto& c : channels_) out.channels_.push_back({c.name, c.values.Sub(first, last - first)});
   return out;
 }
 
@@ -150,8 +143,8 @@ Dataset Dataset::Slice(double t0, double t1) const {
 }
 
 std::size_t Dataset::StorageBytes() const {
-  std::size_t bytes = t_.capacity() * sizeof(double);
-  for (const auto& c : channels_) bytes += c.values.capacity() * sizeof(double);
+  std::size_t bytes = t_.StorageBytes();
+  for (const auto& c : channels_) bytes += c.values.StorageBytes();
   return bytes;
 }
 

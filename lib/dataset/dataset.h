@@ -7,6 +7,8 @@
 #include <utility>
 #include <vector>
 
+#include "dataset/samples.h"
+
 namespace crossid {
 
 /// Ordered `key: value` metadata (order is kept so a log round-trips exactly).
@@ -26,12 +28,14 @@ class Metadata {
 
 struct Channel {
   std::string name;
-  std::vector<double> values;  ///< one per sample, NaN where missing
+  Samples values;  ///< one per sample, NaN where missing (shared by copies of the dataset)
   bool operator==(const Channel&) const = default;
 };
 
 /// Channels by name on one strictly increasing time base `t` (seconds).
 /// Invariant: every channel has exactly t().size() values.
+/// A copy of a dataset, a cut of it (Slice) and a channel given to another dataset share their samples
+/// (lib/dataset/samples.h): a write through mutable_t() or GetMutable() copies them first when shared.
 class Dataset {
  public:
   Dataset() = default;
@@ -46,8 +50,11 @@ class Dataset {
 
   std::size_t size() const { return t_.size(); }
   bool empty() const { return t_.empty(); }
-  const std::vector<double>& t() const { return t_; }
-  std::vector<double>& mutable_t() { return t_; }
+  const Samples& t() const { return t_; }
+  /// The time base to change (copied first when it is shared).
+  std::vector<double>& mutable_t() { return t_.Mutable(); }
+  /// Sets the time base; the channels must then be set to its size.
+  void set_t(Samples t) { t_ = std::move(t); }
 
   /// Channels other than t, in file order.
   const std::vector<Channel>& channels() const { return channels_; }
@@ -56,13 +63,16 @@ class Dataset {
   bool Has(std::string_view name) const;
   /// Values of channel `name`; throws crossid::Error "SOURCE: no channel NAME (the log has
   /// ...)" when the dataset lacks it. `name` "t" returns the time base.
-  const std::vector<double>& Get(std::string_view name) const;
-  std::vector<double>& GetMutable(std::string_view name);
+  const Samples& Get(std::string_view name) const;
+  /// The channel's values to change (copied first when they are shared).
+  std::vector<double>& GetMutable(std::string_view name) { return Find(name).Mutable(); }
+  /// Moves the channel's values out (no copy), leaving it empty: for a dataset about to be dropped.
+  Samples Take(std::string_view name) { return std::move(Find(name)); }
 
   /// Adds a channel (its size must equal size()); throws when the name exists already.
-  void AddChannel(std::string name, std::vector<double> values);
+  void AddChannel(std::string name, Samples values);
   /// Adds the channel or replaces its values.
-  void SetChannel(const std::string& name, std::vector<double> values);
+  void SetChannel(const std::string& name, Samples values);
 
   /// Column names as in a log: "t" first, then every channel.
   std::vector<std::string> ColumnNames() const;
@@ -78,18 +88,21 @@ class Dataset {
   /// outside the data.
   Dataset Slice(double t0, double t1) const;
 
-  /// Samples [first, last).
+  /// Samples [first, last). Both share this dataset's samples (no copy).
   Dataset SliceIndex(std::size_t first, std::size_t last) const;
 
-  /// Heap bytes held by the sample storage (capacity), for memory accounting.
+  /// Heap bytes held by the sample storage (the capacity of the vectors it holds; borrowed or
+  /// shared ranges count their size), for memory accounting.
   std::size_t StorageBytes() const;
 
   bool operator==(const Dataset&) const = default;
 
  private:
+  Samples& Find(std::string_view name);
+
   std::string source_;
   Metadata metadata_;
-  std::vector<double> t_;
+  Samples t_;
   std::vector<Channel> channels_;
 };
 
@@ -100,6 +113,6 @@ std::pair<double, double> ParseTimeRange(std::string_view text);
 /// The median of the steps t[i] - t[i-1] (the upper median of an even count, as std::nth_element
 /// at size / 2 picks it); 0 for fewer than two times. Exact; without a sort or a copy of the steps
 /// when most of them are equal (a logger's clock), which a 10-minute 2 kHz log made 20 ms.
-double MedianStep(const std::vector<double>& t);
+double MedianStep(std::span<const double> t);
 
 }  // namespace crossid

@@ -21,7 +21,7 @@ constexpr int kMaxCoef = 8;
 // Residual of one sample: u_i - (offset + A sin(sum_j c_j s^j)), s = tau_i / T.
 // Parameters: [offset, A, c_0 .. c_degree].
 struct SweepResidual {
-  SweepResidual(const std::vector<double>& s, const std::vector<double>& u, int degree)
+  SweepResidual(const std::vector<double>& s, std::span<const double> u, int degree)
       : s_(s), u_(u), degree_(degree) {}
   template <typename T>
   bool operator()(T const* const* params, T* r) const {
@@ -34,7 +34,7 @@ struct SweepResidual {
     return true;
   }
   const std::vector<double>& s_;
-  const std::vector<double>& u_;
+  std::span<const double> u_;
   int degree_;
 };
 
@@ -45,8 +45,7 @@ struct Crossings {
 
 // Zero crossings of u - level with hysteresis (the signal must leave a band of +-h between
 // crossings), each placed by linear interpolation.
-Crossings FindCrossings(const std::vector<double>& tau, const std::vector<double>& u, double level,
-                        double h) {
+Crossings FindCrossings(const std::vector<double>& tau, std::span<const double> u, double level, double h) {
   Crossings c;
   int state = 0;  // -1 below -h, +1 above +h
   std::size_t last_i = 0;
@@ -69,7 +68,7 @@ Crossings FindCrossings(const std::vector<double>& tau, const std::vector<double
   return c;
 }
 
-ChirpModelFit FitModel(const std::vector<double>& s, const std::vector<double>& u, double T, int degree,
+ChirpModelFit FitModel(const std::vector<double>& s, std::span<const double> u, double T, int degree,
                        const Crossings& cr, double level, double amp0) {
   // Initial phase polynomial: least squares of phase(s_i) = i pi (+ pi when the first
   // crossing goes down) over the crossings.
@@ -173,7 +172,7 @@ ChirpFitResult FitChirp(const Dataset& w, const std::string& channel, const Chir
     tau[i] = w.t()[i] - r.t0;
     s[i] = tau[i] / T;
   }
-  std::vector<double> sorted = u;
+  std::vector<double> sorted(u.begin(), u.end());
   std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2),
                    sorted.end());
   const double level = sorted[sorted.size() / 2];

@@ -18,7 +18,7 @@ namespace crossid {
 namespace {
 
 // The record's excitation from outside the loop: the injection where there is one, else the reference.
-const std::vector<double>& Excitation(const ClosedLoopExperiment& e) {
+const Samples& Excitation(const ClosedLoopExperiment& e) {
   return e.injection.empty() ? e.reference : e.injection;
 }
 
@@ -209,8 +209,8 @@ class ClosedLoopProblem : public NormalEquationProblem {
       };
       Filter fy{cy, rows(cy)}, fu{cu, rows(cu)};
       const bool colour_y = Bz && cy.used, colour_u = Bz && cu.used;
-      const std::vector<double>& y = ex_[j].data.y;
-      const std::vector<double>& ul = ex_[j].data.u;
+      const Samples& y = ex_[j].data.y;
+      const Samples& ul = ex_[j].data.u;
       RunLoop<S>(ex_[j], Of(j), m, v[NP], v.data() + NP + 1,
                  [&](std::size_t k, const Jet& yhat, const Jet& u) {
                    const Jet r = wy_ * (yhat - y[k]);
@@ -283,8 +283,8 @@ class ClosedLoopProblem : public NormalEquationProblem {
       Whiten wy = whiten(ar_y), wu = whiten(ar_u);
       const std::size_t ring = static_cast<std::size_t>(lags) + 1;
       std::vector<Row> recent(ring, Row::Zero());
-      const std::vector<double>& y = ex_[j].data.y;
-      const std::vector<double>& ul = ex_[j].data.u;
+      const Samples& y = ex_[j].data.y;
+      const Samples& ul = ex_[j].data.u;
       RunLoop<S>(
           ex_[j], Of(j), m, v[NP], v.data() + NP + 1, [&](std::size_t k, const Jet& yhat, const Jet& u) {
             const Row g = wy.Next(wy_ * (yhat - y[k])) + wu.Next(wu_ * (u - ul[k]));
@@ -310,8 +310,8 @@ class ClosedLoopProblem : public NormalEquationProblem {
     double cost = 0;
     for (std::size_t j = 0; j < ex_.size(); ++j) {
       const double* nu = x.data() + NP + 1 + static_cast<int>(j) * ne_;
-      const std::vector<double>& y = ex_[j].data.y;
-      const std::vector<double>& ul = ex_[j].data.u;
+      const Samples& y = ex_[j].data.y;
+      const Samples& ul = ex_[j].data.u;
       RunLoop<S>(ex_[j], Of(j), m, x(NP), nu, [&](std::size_t k, double yhat, double u) {
         cost += 0.5 * wy_ * wy_ * (yhat - y[k]) * (yhat - y[k]) + 0.5 * wu_ * wu_ * (u - ul[k]) * (u - ul[k]);
       });
@@ -378,11 +378,7 @@ constexpr int kScoreLags = 40;
 // Samples [begin, begin + n) of a record, as a record of its own (its initial states its own).
 ClosedLoopExperiment Window(const ClosedLoopExperiment& e, std::size_t begin, std::size_t n) {
   ClosedLoopExperiment w;
-  const auto cut = [&](const std::vector<double>& v) {
-    return v.empty() ? v
-                     : std::vector<double>(v.begin() + static_cast<std::ptrdiff_t>(begin),
-                                           v.begin() + static_cast<std::ptrdiff_t>(begin + n));
-  };
+  const auto cut = [&](const Samples& v) { return v.empty() ? v : v.Sub(begin, n); };
   w.data.source = e.data.source;
   w.data.h = e.data.h;
   w.data.t0 = e.data.t0 + static_cast<double>(begin) * e.data.h;

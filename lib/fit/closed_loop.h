@@ -29,8 +29,8 @@ namespace crossid {
 /// drives the loop from outside.
 struct ClosedLoopExperiment {
   Experiment data;
-  std::vector<double> reference;  ///< the controller's reference (a rate or attitude target), as data.y
-  std::vector<double> injection;  ///< added to the controller's output (empty: none)
+  Samples reference;  ///< the controller's reference (a rate or attitude target), as data.y
+  Samples injection;  ///< added to the controller's output (empty: none)
   std::string reference_name = "reference", injection_name = "injection";
 };
 

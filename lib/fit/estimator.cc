@@ -205,13 +205,13 @@ std::string FitResult::BriefReport() const {
   return s;
 }
 
-double Rms(const std::vector<double>& v) {
+double Rms(std::span<const double> v) {
   double s = 0;
   for (double x : v) s += x * x;
   return v.empty() ? 0 : std::sqrt(s / static_cast<double>(v.size()));
 }
 
-double FitPercent(const std::vector<double>& y, const std::vector<double>& yhat) {
+double FitPercent(std::span<const double> y, std::span<const double> yhat) {
   double mean = 0;
   for (double v : y) mean += v;
   mean /= static_cast<double>(y.size());

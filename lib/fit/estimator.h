@@ -17,20 +17,23 @@
 #include <variant>
 #include <vector>
 
+#include "dataset/samples.h"
 #include "fit/residuals.h"
 #include "model/models.h"
 #include "preprocess/regimes.h"
 
 namespace crossid {
 
-/// One experiment: uniformly sampled input(s) and output.
+/// One experiment: uniformly sampled input(s) and output. The signals are a log's samples when the
+/// experiment reads them as they are (shared with the dataset, or an array in memory: no copy), or the
+/// ones computed from it (a filtered, detrended or summed channel).
 struct Experiment {
   std::string source;  ///< log file, for messages and the vehicle file's `source`
   double t0 = 0, t1 = 0;
   double h = 0.02;                   ///< sample interval, s
-  std::vector<double> u;             ///< the input
-  std::vector<double> w;             ///< a known second input (the yaw model's p q), empty otherwise
-  std::vector<double> y;             ///< the measured output
+  Samples u;                         ///< the input
+  Samples w;                         ///< a known second input (the yaw model's p q), empty otherwise
+  Samples y;                         ///< the measured output
   std::string input_name = "u";      ///< for messages: "ua"
   std::string excitation = "input";  ///< for messages: "roll"
   /// The stretches that are not the flying vehicle's linear regime (preprocess/regimes.h: a body
@@ -256,9 +259,9 @@ bool CheckStreamingNormalEquations(const Experiment& e, const ModelStructure& st
                                    double* max_relative_error);
 
 /// Root mean square.
-double Rms(const std::vector<double>& v);
+double Rms(std::span<const double> v);
 
 /// NRMSE fit in percent: 100 (1 - |y - yhat| / |y - mean(y)|), MATLAB compare's definition.
-double FitPercent(const std::vector<double>& y, const std::vector<double>& yhat);
+double FitPercent(std::span<const double> y, std::span<const double> yhat);
 
 }  // namespace crossid

@@ -138,18 +138,18 @@ std::vector<IrregularStretch> IrregularStretchesOf(const Dataset& d, const Exper
                                                    const ModelSpec& spec) {
   RegimeSignals s;
   s.h = e.h;
-  s.input = &e.u;
+  s.input = e.u;
   s.input_name = e.input_name;
   for (const char* c : {"p", "q", "r"}) {
-    const std::vector<double>* v = spec.output == c ? &e.y : d.Has(c) ? &d.Get(c) : nullptr;
+    const Samples* v = spec.output == c ? &e.y : d.Has(c) ? &d.Get(c) : nullptr;
     if (!v || v->size() != e.u.size()) continue;
-    s.rates.push_back(v);
+    s.rates.push_back(*v);
     s.rate_names.emplace_back(c);
   }
   if (!s.rates.empty()) s.rate_full_scale = kGyroFullScale;
   for (const char* c : {"m1", "m2", "m3", "m4"}) {
     if (!d.Has(c) || d.Get(c).size() != e.u.size()) continue;
-    s.motors.push_back(&d.Get(c));
+    s.motors.push_back(d.Get(c));
     s.motor_names.emplace_back(c);
   }
   return FindIrregularStretches(s);
@@ -179,8 +179,9 @@ Experiment FromChannels(Dataset sub, const ModelSpec& spec, const ExperimentOpti
                            tr.gap_count, tr.events.front().t));
   }
   Dataset d = Preprocess(std::move(sub), po).data;
-  // The processed channels are taken, not copied (each is used once below).
-  const auto take = [&d](const std::string& c) { return std::move(d.GetMutable(c)); };
+  // The processed channels are taken, not copied (each is used once below): a channel the
+  // preprocessing left as it was is still the log's samples (an array in memory: no copy at all).
+  const auto take = [&d](const std::string& c) { return d.Take(c); };
   Experiment e;
   e.source = where;
   e.t0 = d.t().front();
@@ -193,37 +194,40 @@ Experiment FromChannels(Dataset sub, const ModelSpec& spec, const ExperimentOpti
     case IdentifiedModel::kThrust: {
       if (!(o.mass > 0))
         throw Error(where, "the thrust model needs the vehicle mass (vehicle.mass in the vehicle file)");
-      e.u.resize(n);
       if (o.input_override.empty()) {
+        std::vector<double> sum(n);
         const auto &m1 = d.Get("m1"), &m2 = d.Get("m2"), &m3 = d.Get("m3"), &m4 = d.Get("m4");
-        for (std::size_t k = 0; k < n; ++k) e.u[k] = m1[k] + m2[k] + m3[k] + m4[k];
+        for (std::size_t k = 0; k < n; ++k) sum[k] = m1[k] + m2[k] + m3[k] + m4[k];
+        e.u = std::move(sum);
       } else {
         e.u = d.Get(input);
       }
       const auto &acz = d.Get("acz"), &phi = d.Get("phi"), &theta = d.Get("theta");
-      e.y.resize(n);
+      std::vector<double> y(n);
       // ERRATA eq. 3.22: the log's acz already holds dw/dt + p v - q u.
       for (std::size_t k = 0; k < n; ++k)
-        e.y[k] = o.mass * (o.gravity * std::cos(theta[k]) * std::cos(phi[k]) - acz[k]);
+        y[k] = o.mass * (o.gravity * std::cos(theta[k]) * std::cos(phi[k]) - acz[k]);
       // Eq. 3.9 keeps the drag that eq. 3.22 drops: m acz = m g c c - sum f - c |v| w.
       if (o.drag > 0 && d.Has("u") && d.Has("v") && d.Has("w")) {
         const auto &u = d.Get("u"), &v = d.Get("v"), &w = d.Get("w");
         for (std::size_t k = 0; k < n; ++k) {
           const double speed = std::sqrt(u[k] * u[k] + v[k] * v[k] + w[k] * w[k]);
-          if (std::isfinite(speed)) e.y[k] -= o.drag * speed * w[k];
+          if (std::isfinite(speed)) y[k] -= o.drag * speed * w[k];
         }
       }
+      e.y = std::move(y);
       break;
     }
     case IdentifiedModel::kYaw: {
       const auto &m1 = d.Get("m1"), &m2 = d.Get("m2"), &m3 = d.Get("m3"), &m4 = d.Get("m4");
       const auto &p = d.Get("p"), &q = d.Get("q");
-      e.u.resize(n);
-      e.w.resize(n);
+      std::vector<double> u(n), w(n);
       for (std::size_t k = 0; k < n; ++k) {
-        e.u[k] = m1[k] - m2[k] + m3[k] - m4[k];  // eq. 3.23: sum (-1)^(i+1) v_i
-        e.w[k] = p[k] * q[k];
+        u[k] = m1[k] - m2[k] + m3[k] - m4[k];  // eq. 3.23: sum (-1)^(i+1) v_i
+        w[k] = p[k] * q[k];
       }
+      e.u = std::move(u);
+      e.w = std::move(w);
       e.y = take("r");
       e.input_name = "m1-m2+m3-m4";
       break;
@@ -250,8 +254,8 @@ Experiment FromChannels(Dataset sub, const ModelSpec& spec, const ExperimentOpti
       y[k - drop] = a + frac * (b - a);
     }
     e.y = std::move(y);
-    e.u.erase(e.u.begin(), e.u.begin() + static_cast<std::ptrdiff_t>(drop));
-    if (!e.w.empty()) e.w.erase(e.w.begin(), e.w.begin() + static_cast<std::ptrdiff_t>(drop));
+    e.u = e.u.Sub(drop, n - drop);
+    if (!e.w.empty()) e.w = e.w.Sub(drop, n - drop);
     e.t0 += static_cast<double>(drop) * e.h;
     for (IrregularStretch& st : e.irregular) {
       st.begin = st.begin > drop ? st.begin - drop : 0;
@@ -270,7 +274,7 @@ Experiment MakeExperiment(const Dataset& log, const ModelSpec& spec, const Exper
   Dataset sub;
   sub.set_source(log.source());
   sub.metadata() = log.metadata();
-  sub.mutable_t() = log.t();
+  sub.set_t(log.t());  // shared, not copied
   for (const auto& c : ChannelsRead(spec, o))
     if (log.Has(c)) sub.AddChannel(c, log.Get(c));
   return FromChannels(std::move(sub), spec, o);
@@ -281,9 +285,9 @@ Experiment MakeExperiment(Dataset&& log, const ModelSpec& spec, const Experiment
   Dataset sub;
   sub.set_source(log.source());
   sub.metadata() = log.metadata();
-  sub.mutable_t() = std::move(log.mutable_t());
+  sub.set_t(log.Take("t"));
   for (const auto& c : ChannelsRead(spec, o))
-    if (log.Has(c) && !sub.Has(c)) sub.AddChannel(c, std::move(log.GetMutable(c)));
+    if (log.Has(c) && !sub.Has(c)) sub.AddChannel(c, log.Take(c));
   return FromChannels(std::move(sub), spec, o);
 }
 

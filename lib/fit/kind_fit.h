@@ -65,12 +65,13 @@ class GridStart {
         for (std::size_t j = 0; j < E_; ++j) {
           Experiment v;
           v.h = ex[j].h;
-          v.y.assign(ex[j].y.size(), 0.0);
-          v.u = ex[j].u;
-          const double u0 = v.u[0];
-          for (double& x : v.u) x -= u0;
+          v.y = std::vector<double>(ex[j].y.size(), 0.0);
+          const double u0 = ex[j].u[0];
+          std::vector<double> du(ex[j].u.size());
+          for (std::size_t k = 0; k < du.size(); ++k) du[k] = ex[j].u[k] - u0;
+          v.u = std::move(du);
           deviation_.push_back(v);
-          std::fill(v.u.begin(), v.u.end(), u0);
+          v.u = std::vector<double>(ex[j].u.size(), u0);
           constant_.push_back(std::move(v));
         }
       }

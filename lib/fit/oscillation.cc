@@ -15,7 +15,7 @@ namespace crossid {
 namespace {
 
 struct DampedResidual {
-  DampedResidual(const std::vector<double>& t, const std::vector<double>& y) : t_(t), y_(y) {}
+  DampedResidual(const std::vector<double>& t, std::span<const double> y) : t_(t), y_(y) {}
   template <typename T>
   bool operator()(const T* p, T* r) const {  // p: A, sigma, wd, phi, c
     for (std::size_t i = 0; i < t_.size(); ++i) {
@@ -24,12 +24,12 @@ struct DampedResidual {
     return true;
   }
   const std::vector<double>& t_;
-  const std::vector<double>& y_;
+  std::span<const double> y_;
 };
 
 }  // namespace
 
-DampedSine FitDampedSine(const std::vector<double>& t0, const std::vector<double>& y) {
+DampedSine FitDampedSine(std::span<const double> t0, std::span<const double> y) {
   if (t0.size() != y.size() || t0.size() < 20) throw Error("the oscillation record is too short to fit");
   std::vector<double> t(t0.size());
   for (std::size_t i = 0; i < t.size(); ++i) t[i] = t0[i] - t0[0];

@@ -1,6 +1,7 @@
 // A damped sinusoid fitted to a recorded oscillation (the trifilar pendulum logged by the IMU).
 #pragma once
 
+#include <span>
 #include <vector>
 
 namespace crossid {
@@ -15,6 +16,6 @@ struct DampedSine {
 
 /// Fits with Ceres from a start given by the zero crossings and the decay of the peaks.
 /// Throws crossid::Error when the record holds fewer than three half-cycles.
-DampedSine FitDampedSine(const std::vector<double>& t, const std::vector<double>& y);
+DampedSine FitDampedSine(std::span<const double> t, std::span<const double> y);
 
 }  // namespace crossid

@@ -19,7 +19,7 @@
 namespace crossid {
 namespace {
 
-double Mean(const std::vector<double>& v) {
+double Mean(std::span<const double> v) {
   double s = 0;
   for (double x : v) s += x;
   return v.empty() ? 0 : s / static_cast<double>(v.size());
@@ -261,7 +261,7 @@ std::vector<double> ResidualAutocovariance(const std::vector<ResidualSegment>& s
   Blocked eb(static_cast<std::size_t>(top), kBlock);
   for (std::size_t j = 0; j < segs.size(); ++j) {
     eb.Reset();
-    const std::size_t len = segs[j].y->size();
+    const std::size_t len = segs[j].y.size();
     for (std::size_t c0 = 0; c0 < len; c0 += kBlock) {
       const std::size_t m = std::min(kBlock, len - c0);
       double* e = eb.cur();
@@ -326,7 +326,7 @@ void AccumulateDependence(const std::vector<ResidualSegment>& segs, const std::v
     for (Blocked* b : {&eb, &ub, &ewb, &vwb}) b->Reset();
     gw.Reset();
     graw.Reset();
-    const std::vector<double>& u = *segs[j].u;
+    const std::span<const double> u = segs[j].u;
     const std::size_t len = u.size();
     for (std::size_t c0 = 0; c0 < len; c0 += kBlock) {
       const std::size_t m = std::min(kBlock, len - c0);
@@ -490,18 +490,18 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
   double n = 0, ysum = 0, sq = 0;
   std::vector<double> me, mu;
   for (const ResidualSegment& s : segs) {
-    if (s.y->size() != s.yhat->size() || s.y->size() != s.u->size())
+    if (s.y.size() != s.yhat.size() || s.y.size() != s.u.size())
       throw Error("residual analysis: the output, model output and input differ in length");
     double es = 0;
-    for (std::size_t k = 0; k < s.y->size(); ++k) {
-      const double e = (*s.y)[k] - (*s.yhat)[k];
+    for (std::size_t k = 0; k < s.y.size(); ++k) {
+      const double e = s.y[k] - s.yhat[k];
       sq += e * e;
       es += e;
-      ysum += (*s.y)[k];
+      ysum += s.y[k];
     }
-    n += static_cast<double>(s.y->size());
-    me.push_back(s.y->empty() ? 0 : es / static_cast<double>(s.y->size()));
-    mu.push_back(Mean(*s.u));
+    n += static_cast<double>(s.y.size());
+    me.push_back(s.y.empty() ? 0 : es / static_cast<double>(s.y.size()));
+    mu.push_back(Mean(s.u));
   }
   const int max_order = std::min<int>(o.max_noise_order, static_cast<int>(n / 20));
   if (n < 4.0 * (nb + o.lags) || n < 50)
@@ -509,11 +509,11 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
   const double ymean = ysum / n;
   double yy = 0;
   for (const ResidualSegment& s : segs)
-    for (double v : *s.y) yy += (v - ymean) * (v - ymean);
+    for (double v : s.y) yy += (v - ymean) * (v - ymean);
   r.output_std = std::sqrt(yy / n);
   r.fit = yy > 0 ? 100.0 * (1.0 - std::sqrt(sq / yy)) : -std::numeric_limits<double>::infinity();
   const auto residual_at = [&](std::size_t j, std::size_t k) {
-    return (*segs[j].y)[k] - (*segs[j].yhat)[k] - me[j];
+    return segs[j].y[k] - segs[j].yhat[k] - me[j];
   };
 
   // Dependence on the input: prewhitened by the noise's A(q), the residual regressed on the
@@ -551,14 +551,14 @@ ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segs, cons
   return r;
 }
 
-ResidualAnalysis AnalyseResiduals(const std::vector<double>& residual, const std::vector<double>& input,
-                                  int lags, double confidence) {
+ResidualAnalysis AnalyseResiduals(std::span<const double> residual, std::span<const double> input, int lags,
+                                  double confidence) {
   const std::vector<double> zero(residual.size(), 0.0);
   ResidualTestOptions o;
   o.lags = lags;
   o.confidence = confidence;
   o.h = 1;
-  return AnalyseResiduals({{&residual, &zero, &input}}, o);
+  return AnalyseResiduals({{residual, zero, input}}, o);
 }
 
 }  // namespace crossid

@@ -10,6 +10,7 @@
 // left is the noise no model of this input could explain: it gives the fit the data allows.
 #pragma once
 
+#include <span>
 #include <string>
 #include <vector>
 
@@ -33,9 +34,9 @@ NoiseModel FitNoiseModel(const std::vector<const std::vector<double>*>& residual
 
 /// One experiment's measurement, model output and input.
 struct ResidualSegment {
-  const std::vector<double>* y = nullptr;
-  const std::vector<double>* yhat = nullptr;
-  const std::vector<double>* u = nullptr;
+  std::span<const double> y;
+  std::span<const double> yhat;
+  std::span<const double> u;
 };
 
 struct ResidualTestOptions {
@@ -113,7 +114,7 @@ struct ResidualAnalysis {
 ResidualAnalysis AnalyseResiduals(const std::vector<ResidualSegment>& segments, const ResidualTestOptions& o);
 
 /// The analysis of a residual alone against an input (the output taken as the residual itself).
-ResidualAnalysis AnalyseResiduals(const std::vector<double>& residual, const std::vector<double>& input,
+ResidualAnalysis AnalyseResiduals(std::span<const double> residual, std::span<const double> input,
                                   int lags = 25, double confidence = 0.99);
 
 /// The two-sided standard normal quantile of `confidence` (2.5758 for 0.99).

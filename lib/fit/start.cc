@@ -31,10 +31,9 @@ std::vector<Experiment> StartWindows(const Experiment& e, std::size_t cap, std::
     w.h = e.h;
     w.t0 = e.t0 + static_cast<double>(at) * e.h;
     w.t1 = w.t0 + static_cast<double>(len - 1) * e.h;
-    const auto a = static_cast<std::ptrdiff_t>(at), b = static_cast<std::ptrdiff_t>(at + len);
-    w.u.assign(e.u.begin() + a, e.u.begin() + b);
-    w.y.assign(e.y.begin() + a, e.y.begin() + b);
-    if (!e.w.empty()) w.w.assign(e.w.begin() + a, e.w.begin() + b);
+    w.u = e.u.Sub(at, len);  // windows of the record, not copies
+    w.y = e.y.Sub(at, len);
+    if (!e.w.empty()) w.w = e.w.Sub(at, len);
     out.push_back(std::move(w));
   }
   return out;

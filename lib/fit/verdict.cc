@@ -113,7 +113,7 @@ FitNoise AnalyseFit(const std::vector<Experiment>& ex, double time_scale, double
   res->noise_std = std::sqrt(fn.sigma2);
   if (total >= 200) {
     std::vector<ResidualSegment> segs;
-    for (std::size_t j = 0; j < ex.size(); ++j) segs.push_back({&ex[j].y, &res->simulated[j], &ex[j].u});
+    for (std::size_t j = 0; j < ex.size(); ++j) segs.push_back({ex[j].y, res->simulated[j], ex[j].u});
     ResidualTestOptions ro;
     ro.confidence = o.confidence;
     ro.max_model_error = o.max_model_error;

@@ -38,7 +38,7 @@ struct FrequencyFitOptions {
   /// excitation the loop's noise does not reach), as long as its input; the response is then the
   /// plant's from the reference, (reference -> output) / (reference -> input) (ClosedLoopResponse),
   /// free of the feedback's bias. Empty: the plain input -> output response.
-  std::vector<std::vector<double>> references;
+  std::vector<Samples> references;
   /// The verdict's bars: CIFER's cost J (<= 100 acceptable, <= 50 excellent), and each fitted
   /// parameter's Cramer-Rao bound against its value (the time-domain fit's max_relative_std).
   double max_cost = 100;

@@ -78,7 +78,7 @@ double WrapPi(double a) {
 // Calls f(i, j, w) for every instant tq[i] within the source's span and not inside one of its
 // gaps (> 5 of its periods: a dropout): tq[i] lies between t[j] and t[j + 1], at fraction w.
 template <typename F>
-void ForEachBracket(const std::vector<double>& t, const std::vector<double>& tq, F&& f) {
+void ForEachBracket(const std::vector<double>& t, std::span<const double> tq, F&& f) {
   if (t.size() < 2) return;
   const double gap = 5 * MedianDt(t);
   std::size_t j = 0;
@@ -92,7 +92,7 @@ void ForEachBracket(const std::vector<double>& t, const std::vector<double>& tq,
 }
 
 std::vector<double> Resample(const std::vector<double>& t, const std::vector<double>& x,
-                             const std::vector<double>& tq, Interp how, bool on_change = false) {
+                             std::span<const double> tq, Interp how, bool on_change = false) {
   std::vector<double> y(tq.size(), NAN);
   if (t.empty()) return y;
   if (how == Interp::kHold || on_change) {
@@ -130,7 +130,7 @@ void MapAttitude(Dataset& d, const Source& s, const char* prefix) {
   std::array<const std::vector<double>*, 4> q{};
   for (int k = 0; k < 4; ++k) q[static_cast<std::size_t>(k)] = s.Get(fmt::format("{}[{}]", prefix, k));
   if (!q[0] || !q[1] || !q[2] || !q[3] || d.Has("phi") || s.t.size() < 2) return;
-  const std::vector<double>& tq = d.t();
+  const Samples& tq = d.t();
   std::vector<double> ph(tq.size(), NAN), th(tq.size(), NAN), ps(tq.size(), NAN);
   ForEachBracket(s.t, tq, [&](std::size_t i, std::size_t j, double w) {
     double a[4], b[4], dot = 0;
@@ -546,7 +546,7 @@ Dataset FromBetaflight(CsvTable t, const std::string& name, const ImportOptions&
     for (const char* term : {"axisP", "axisI", "axisD", "axisF"}) {
       const std::string n = fmt::format("{}_{}", term, i);
       if (!d.Has(n)) continue;
-      const std::vector<double>& v = d.Get(n);
+      const Samples& v = d.Get(n);
       for (std::size_t k = 0; k < sum.size(); ++k) sum[k] += v[k] / 1000.0;
     }
     d.AddChannel(ctl[i], std::move(sum));
@@ -1044,7 +1044,7 @@ Dataset FromDataflash(const DataflashLog& log, const ImportOptions& o) {
   if (att) {
     // psi in (-pi, pi] like every import (ATT.Yaw is a 0..360 heading)
     if (d.Has("psi")) {
-      std::vector<double> v = d.Get("psi");
+      std::vector<double> v = d.Get("psi").ToVector();
       for (double& x : v) x = WrapPi(x);
       d.SetChannel("psi", v);
     }
@@ -1078,7 +1078,7 @@ Dataset Tidy(Dataset d) {
   std::string nonfinite;
   for (Channel& c : d.mutable_channels()) {
     std::size_t n = 0;
-    for (double& v : c.values)
+    for (double& v : c.values.Mutable())
       if (std::isinf(v)) v = std::numeric_limits<double>::quiet_NaN(), ++n;
     if (n > 0)
       nonfinite +=

@@ -513,12 +513,12 @@ class Parser {
     for (std::size_t i = 0; i < ncols_; ++i) {
       if (i == t_index_ || !wanted_[i]) continue;
       chans.push_back({names[i], {}});
-      Reserve(chans.back().values, reserve);
+      Reserve(chans.back().values.Mutable(), reserve);
     }
     targets_[t_index_] = &data.mutable_t();
     std::size_t c = 0;
     for (std::size_t i = 0; i < ncols_; ++i) {
-      if (i != t_index_ && wanted_[i]) targets_[i] = &chans[c++].values;
+      if (i != t_index_ && wanted_[i]) targets_[i] = &chans[c++].values.Mutable();
     }
     kept_.clear();
     for (std::size_t i = 0; i < ncols_; ++i)
@@ -822,7 +822,7 @@ LogReadResult FromMemory(const Dataset& d, const std::string& name, const LogRea
   LogReadResult r;
   r.data = Dataset(name);
   r.data.metadata() = d.metadata();
-  r.data.mutable_t() = d.t();
+  r.data.set_t(d.t());
   r.report.columns.push_back("t");
   for (const Channel& c : d.channels()) {
     r.report.columns.push_back(c.name);

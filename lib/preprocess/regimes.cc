@@ -35,14 +35,14 @@ std::vector<std::pair<std::size_t, std::size_t>> Runs(std::size_t n, Hit hit, st
 
 void FullScale(const RegimeSignals& s, std::vector<IrregularStretch>* out) {
   if (!(s.rate_full_scale > 0) || s.rates.empty()) return;
-  const std::size_t n = s.rates.front()->size();
+  const std::size_t n = s.rates.front().size();
   const double bar = 0.9 * s.rate_full_scale;
   const auto before = static_cast<std::size_t>(std::lround(0.25 / s.h));
   const auto after = static_cast<std::size_t>(std::lround(0.5 / s.h));
   const auto to_end = static_cast<std::size_t>(std::lround(1.0 / s.h));
   const auto hit = [&](std::size_t k) {
-    for (const auto* r : s.rates)
-      if (std::abs((*r)[k]) >= bar) return true;
+    for (const auto& r : s.rates)
+      if (std::abs(r[k]) >= bar) return true;
     return false;
   };
   for (auto [b, e] : Runs(n, hit, 1, before + after)) {
@@ -50,7 +50,7 @@ void FullScale(const RegimeSignals& s, std::vector<IrregularStretch>* out) {
     if (n - st.end <= to_end) st.end = n;
     for (std::size_t i = 0; i < s.rates.size(); ++i) {
       for (std::size_t k = b; k < e; ++k) {
-        const double v = std::abs((*s.rates[i])[k]);
+        const double v = std::abs(s.rates[i][k]);
         if (v <= st.peak) continue;
         st.peak = v;
         st.channel = i < s.rate_names.size() ? s.rate_names[i] : "rate";
@@ -62,11 +62,11 @@ void FullScale(const RegimeSignals& s, std::vector<IrregularStretch>* out) {
 
 void MotorLimits(const RegimeSignals& s, std::vector<IrregularStretch>* out) {
   if (s.motors.empty()) return;
-  const std::size_t n = s.motors.front()->size();
+  const std::size_t n = s.motors.front().size();
   const auto join = static_cast<std::size_t>(std::lround(0.1 / s.h));
   const auto at_top = [&](std::size_t k) {
-    for (const auto* m : s.motors)
-      if ((*m)[k] >= 0.98) return true;
+    for (const auto& m : s.motors)
+      if (m[k] >= 0.98) return true;
     return false;
   };
   for (auto [b, e] : Runs(n, at_top, 3, join)) {
@@ -74,20 +74,20 @@ void MotorLimits(const RegimeSignals& s, std::vector<IrregularStretch>* out) {
     double most = -1;
     for (std::size_t i = 0; i < s.motors.size(); ++i) {
       std::size_t c = 0;
-      for (std::size_t k = b; k < e; ++k) c += (*s.motors[i])[k] >= 0.98 ? 1 : 0;
+      for (std::size_t k = b; k < e; ++k) c += s.motors[i][k] >= 0.98 ? 1 : 0;
       if (static_cast<double>(c) > most) {
         most = static_cast<double>(c);
         st.channel = i < s.motor_names.size() ? s.motor_names[i] : std::string("motor");
       }
-      for (std::size_t k = b; k < e; ++k) st.peak = std::max(st.peak, (*s.motors[i])[k]);
+      for (std::size_t k = b; k < e; ++k) st.peak = std::max(st.peak, s.motors[i][k]);
     }
     out->push_back(st);
   }
 }
 
 void Idle(const RegimeSignals& s, std::vector<IrregularStretch>* out) {
-  if (!s.input) return;
-  const std::vector<double>& u = *s.input;
+  if (s.input.empty()) return;
+  const std::span<const double> u = s.input;
   const std::size_t n = u.size();
   const auto w = static_cast<std::size_t>(std::lround(1.0 / s.h));
   const auto min_len = static_cast<std::size_t>(std::lround(2.0 / s.h));

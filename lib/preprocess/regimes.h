@@ -16,6 +16,7 @@
 #pragma once
 
 #include <cstddef>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -33,16 +34,16 @@ struct IrregularStretch {
 const char* Describe(IrregularStretch::Kind k);
 
 struct RegimeSignals {
-  double h = 0;  ///< sample interval, s
-  const std::vector<double>* input = nullptr;
-  std::string input_name;  ///< for messages; empty: "input"
+  double h = 0;                   ///< sample interval, s
+  std::span<const double> input;  ///< empty: no idle check
+  std::string input_name;         ///< for messages; empty: "input"
   /// The body rates (p, q, r in rad/s, when the log has them) and their sensor's full scale: a
   /// crash shows on every axis, whichever the model's output is.
-  std::vector<const std::vector<double>*> rates;
+  std::vector<std::span<const double>> rates;
   std::vector<std::string> rate_names;
   double rate_full_scale = 0;  ///< rad/s (kGyroFullScale); 0: no full-scale check
   /// The motors over the same samples (m1..m4, -1..1), when the log has them.
-  std::vector<const std::vector<double>*> motors;
+  std::vector<std::span<const double>> motors;
   std::vector<std::string> motor_names;
 };
 

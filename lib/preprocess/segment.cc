@@ -57,7 +57,7 @@ SegmentResult FindSegments(const Dataset& data, const std::string& channel, cons
     }
   }
   // Two passes: the hover level is the median of the quiet samples of the first pass.
-  double level = Quantile(x, 0.5);
+  double level = Quantile(x.ToVector(), 0.5);
   std::vector<double> mrms(n);
   std::vector<bool> active(n);
   for (int pass = 0; pass < 2; ++pass) {

@@ -205,8 +205,8 @@ bool PlotLog(const std::string& dir, const std::string& name, const std::string&
       if (!log.Has(c)) continue;
       PlotSeries s;
       s.title = c;
-      s.x = log.t();
-      s.y = log.Get(c);
+      s.x = log.t().ToVector();
+      s.y = log.Get(c).ToVector();
       s.color = color++ % 6 + 1;
       p.series.push_back(std::move(s));
       label += (label.empty() ? "" : ", ") + c;
@@ -356,11 +356,11 @@ void PlotFitAndResiduals(const ModelValidation& m, const std::string& id, const 
   fit.link = "time:" + m.log;
   PlotPanel p1;
   p1.ylabel = m.output_name + " (" + m.unit + ")";
-  p1.series.push_back({"measured", m.t, m.y, {}, "lines", 5, 1.2});
+  p1.series.push_back({"measured", m.t, m.y.ToVector(), {}, "lines", 5, 1.2});
   p1.series.push_back({fmt::format("simulated (fit {:.1f} %)", m.fit), m.t, m.yhat, {}, "lines", 2, 1.5});
   PlotPanel p2;
   p2.ylabel = m.input_name + " (input)";
-  p2.series.push_back({m.input_name, m.t, m.u, {}, "lines", 3, 1.0});
+  p2.series.push_back({m.input_name, m.t, m.u.ToVector(), {}, "lines", 3, 1.0});
   fit.panels = {p1, p2};
   plot(fit);
   Figure res;

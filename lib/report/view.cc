@@ -23,7 +23,7 @@ std::string UnitOf(const std::string& name) {
 }
 
 // The channel's longest stretch of finite samples (a spectrum needs one without gaps).
-std::pair<std::size_t, std::size_t> LongestFinite(const std::vector<double>& v) {
+std::pair<std::size_t, std::size_t> LongestFinite(std::span<const double> v) {
   std::size_t best_a = 0, best_b = 0, a = 0;
   for (std::size_t k = 0; k <= v.size(); ++k) {
     if (k == v.size() || !std::isfinite(v[k])) {
@@ -58,13 +58,13 @@ LogViewResult WriteLogView(const std::string& dir, const std::string& path, cons
   for (const std::string& c : wanted) {
     if (!log.Has(c)) throw Error(path, "no channel " + c);
   }
-  const std::vector<double>& t = log.t();
+  const Samples& t = log.t();
   const double fs = log.NominalRate();
   // Channels of one unit share panels, in the order the units first appear.
   std::vector<std::string> units;
   std::map<std::string, std::vector<std::string>> by_unit;
   for (const std::string& c : wanted) {
-    const std::vector<double>& v = log.Get(c);
+    const Samples& v = log.Get(c);
     if (std::none_of(v.begin(), v.end(), [](double x) { return std::isfinite(x); })) {
       out.silent.push_back(c);
       continue;
@@ -128,7 +128,8 @@ LogViewResult WriteLogView(const std::string& dir, const std::string& path, cons
         PlotPanel p;
         std::string label;
         for (std::size_t k = a; k < std::min(cs.size(), a + static_cast<std::size_t>(o.per_panel)); ++k) {
-          p.series.push_back({cs[k], t, log.Get(cs[k]), {}, "lines", color++ % 6 + 1, 1.2});
+          p.series.push_back(
+              {cs[k], t.ToVector(), log.Get(cs[k]).ToVector(), {}, "lines", color++ % 6 + 1, 1.2});
           label += (label.empty() ? "" : ", ") + cs[k];
         }
         p.ylabel = label + " (" + u + ")";
@@ -156,7 +157,7 @@ LogViewResult WriteLogView(const std::string& dir, const std::string& path, cons
         p.logy = true;
         std::string label;
         for (std::size_t k = a; k < std::min(cs.size(), a + static_cast<std::size_t>(o.per_panel)); ++k) {
-          const std::vector<double>& v = log.Get(cs[k]);
+          const Samples& v = log.Get(cs[k]);
           const auto [i0, i1] = LongestFinite(v);
           const int col = color++;  // the channel's colour over time
           if (i1 - i0 < 16) continue;

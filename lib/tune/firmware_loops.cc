@@ -297,7 +297,7 @@ TuneProblem FirmwareTuneProblem(const FirmwareRateLoop& loop, const ProcessModel
   return pr;
 }
 
-double WhiteNoiseLevel(const std::vector<double>& x) {
+double WhiteNoiseLevel(std::span<const double> x) {
   double s = 0;
   std::size_t n = 0;
   for (std::size_t k = 1; k < x.size(); ++k) {

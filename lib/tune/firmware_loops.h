@@ -81,7 +81,7 @@ TuneProblem FirmwareTuneProblem(const FirmwareRateLoop& loop, const ProcessModel
 
 /// A white-noise level of a logged rate: the rms of its first differences over sqrt 2 (the motion's
 /// own increments at the log's rate are far below a gyro's noise; an upper bound otherwise).
-double WhiteNoiseLevel(const std::vector<double>& x);
+double WhiteNoiseLevel(std::span<const double> x);
 
 /// The firmware's file: ArduPilot .param (NAME,VALUE), PX4's QGroundControl parameter file, Betaflight
 /// CLI (set NAME = VALUE). `comment` goes on the first lines in the format's comment syntax.

@@ -21,7 +21,7 @@ VehicleFile WithGains(const VehicleFile& vehicle, const ControlGains& g) {
   return v;
 }
 
-FrequencyResponseEstimate MeasureLoopAtPlantInput(const std::vector<double>& u, const std::vector<double>& v,
+FrequencyResponseEstimate MeasureLoopAtPlantInput(std::span<const double> u, std::span<const double> v,
                                                   double rate_hz, double f_max_hz) {
   if (u.size() != v.size()) throw Error("the controller's output and the plant's input differ in length");
   std::vector<double> d(u.size());

@@ -43,7 +43,7 @@ FlightCheck CheckInFlightCore(const VehicleFile& vehicle, const ControlGains& ga
 
 /// The loop broken at the plant's input measured on a flight: the controller's output `u` and the
 /// plant's input `v` = u + injection (composite windows up to `f_max_hz`).
-FrequencyResponseEstimate MeasureLoopAtPlantInput(const std::vector<double>& u, const std::vector<double>& v,
+FrequencyResponseEstimate MeasureLoopAtPlantInput(std::span<const double> u, std::span<const double> v,
                                                   double rate_hz, double f_max_hz);
 
 /// A position hold in wind flown with `gains`: its maximum and rms position error (m).

@@ -69,9 +69,9 @@ namespace {
 
 // The 5-95 % spread: the two order statistics alone (a sort of a 10-minute log took a tenth of
 // validate's time).
-double Spread(const std::vector<double>& v) {
+double Spread(std::span<const double> v) {
   if (v.size() < 10) return 0;
-  std::vector<double> s = v;
+  std::vector<double> s(v.begin(), v.end());
   const auto hi = s.begin() + static_cast<std::ptrdiff_t>(s.size() * 95 / 100);
   const auto lo = s.begin() + static_cast<std::ptrdiff_t>(s.size() * 5 / 100);
   std::nth_element(s.begin(), hi, s.end());
@@ -314,14 +314,15 @@ std::pair<Experiment, Experiment> SplitHoldout(const Experiment& e, double fract
   if (cut < 50 || e.y.size() - cut < 50)
     throw Error(e.source, "the holdout split leaves too few samples on one side");
   Experiment fit_part = e, val_part = e;
-  fit_part.u.resize(cut);
-  fit_part.y.resize(cut);
-  if (!e.w.empty()) fit_part.w.resize(cut);
+  // Each part a range of the experiment's samples, not a copy.
+  const std::size_t n = e.y.size();
+  fit_part.u = e.u.Sub(0, cut);
+  fit_part.y = e.y.Sub(0, cut);
+  if (!e.w.empty()) fit_part.w = e.w.Sub(0, cut);
   fit_part.t1 = e.t0 + static_cast<double>(cut - 1) * e.h;
-  const auto at = static_cast<std::ptrdiff_t>(cut);
-  val_part.u.erase(val_part.u.begin(), val_part.u.begin() + at);
-  val_part.y.erase(val_part.y.begin(), val_part.y.begin() + at);
-  if (!e.w.empty()) val_part.w.erase(val_part.w.begin(), val_part.w.begin() + at);
+  val_part.u = e.u.Sub(cut, n - cut);
+  val_part.y = e.y.Sub(cut, n - cut);
+  if (!e.w.empty()) val_part.w = e.w.Sub(cut, n - cut);
   val_part.t0 = e.t0 + static_cast<double>(cut) * e.h;
   // The irregular stretches on either side of the cut, in each part's samples.
   fit_part.irregular.clear();
@@ -436,7 +437,7 @@ ModelValidation ValidateModel(const VehicleFile& vf, const Dataset& log, const M
   ro.h = e.h;
   ro.time_scale_s = TimeScale(mv.estimate);
   ro.delay_s = DelayOf(mv.estimate);
-  mv.residuals = AnalyseResiduals({{&e.y, &mv.yhat, &e.u}}, ro);
+  mv.residuals = AnalyseResiduals({{e.y, mv.yhat, e.u}}, ro);
   if (o.closed_loop && id == IdentifiedModel::kProcess) ReadAsExternalExcitation(&mv.residuals);
   const ResidualAnalysis& ra = mv.residuals;
   // The verdict: the thesis's error limit (section 3.5), the residuals independent of the input

@@ -36,8 +36,10 @@ struct ModelValidation {
   std::vector<std::string> decided_by;
   ResidualAnalysis residuals;
   bool holdout = false;  ///< parameters fitted on the first part of this log
-  std::vector<double> t, u, y, yhat;
-  std::vector<double> w;  ///< the yaw model's second input (p q); empty for the others
+  std::vector<double> t;
+  Samples u, y;  ///< the experiment's (shared with it)
+  std::vector<double> yhat;
+  Samples w;  ///< the yaw model's second input (p q); empty for the others
 };
 
 /// The gyro-in-the-loop plant driven by the recorded stick inputs (Figures 3.32-3.35):

@@ -108,17 +108,17 @@ void BM_ResidualTests(benchmark::State& state) {
   if (yhat_white.empty()) {
     ModelStructure s;
     yhat_white = SimulateWithEstimatedInitialState(e, s, FirstOrderRate<>{-2.3167, 0.033855, 0.0});
-    y_coloured = e.y;
+    y_coloured = e.y.ToVector();
     std::mt19937_64 rng(5);
     std::normal_distribution<double> g(0, 0.02);
     double c = 0;
     for (double& v : y_coloured) v += (c = 0.9 * c + g(rng));
   }
-  const std::vector<double>& y = state.range(0) ? y_coloured : e.y;
+  const std::span<const double> y = state.range(0) ? std::span<const double>(y_coloured) : e.y.span();
   ResidualTestOptions o;
   o.h = e.h;
   o.time_scale_s = 0.033855;
-  for (auto _ : state) benchmark::DoNotOptimize(AnalyseResiduals({{&y, &yhat_white, &e.u}}, o));
+  for (auto _ : state) benchmark::DoNotOptimize(AnalyseResiduals({{y, yhat_white, e.u}}, o));
   state.counters["samples/s"] =
       benchmark::Counter(static_cast<double>(e.y.size()), benchmark::Counter::kIsIterationInvariantRate);
 }

@@ -118,6 +118,35 @@ def test_from_arrays_checks_what_a_log_reader_checks():
         d["nope"]
 
 
+def test_from_arrays_shares_the_arrays_and_identifies_from_them_without_a_copy(vehicle):
+    d0 = crossid.read_log(os.path.join(FLIGHTS, "cruise_roll_est.log"))
+    t, ua, p = np.array(d0.t), np.array(d0["ua"]), np.array(d0["p"])
+    before = sys.getrefcount(ua)
+    d = crossid.Dataset.from_arrays(t, {"ua": ua, "p": p}, d0.metadata, "mine.log")
+    # float64 and contiguous: the dataset's channels are the arrays themselves, held by a reference.
+    assert np.shares_memory(d["ua"], ua) and np.shares_memory(d.t, t)
+    assert sys.getrefcount(ua) == before + 1
+    assert not d["ua"].flags.writeable
+    # The fit reads them where they are and equals the fit of the log file.
+    fit = dict(vehicle=vehicle, dry_run=True, mode="cruise", axis="roll")
+    a = crossid.identify("gyro", d, **fit)
+    b = crossid.identify("gyro", os.path.join(FLIGHTS, "cruise_roll_est.log"), **fit)
+    assert a.json["parameters"] == b.json["parameters"]
+    assert sys.getrefcount(ua) == before + 1  # the call kept no reference of its own
+    del d
+    assert sys.getrefcount(ua) == before  # released with the dataset
+    # copy=True, or an array NumPy must convert (ints, a strided slice): the dataset's own memory.
+    c = crossid.Dataset.from_arrays(t, {"ua": ua}, copy=True)
+    assert not np.shares_memory(c["ua"], ua) and sys.getrefcount(ua) == before
+    strided = np.repeat(ua, 2)[::2]
+    s = crossid.Dataset.from_arrays(t, {"ua": strided, "n": np.arange(len(t))})
+    assert not np.shares_memory(s["ua"], strided)
+    np.testing.assert_array_equal(s["ua"], ua)
+    assert s["n"].dtype == np.float64 and s["n"][-1] == len(t) - 1
+    with pytest.raises(crossid.Error, match="mine: u: a one-dimensional array is needed"):
+        crossid.Dataset.from_arrays(np.arange(3.0), {"u": np.ones((3, 2))}, source="mine")
+
+
 def test_read_ulog_equals_pyulog():
     sys.path.insert(0, shared("tools/pyulog-1.2.3"))
     from pyulog import ULog
@@ -367,6 +396,9 @@ def test_no_leak_over_repeated_calls(vehicle):
         d = crossid.read_log(path)
         crossid.identify("gyro", d, vehicle=vehicle, dry_run=True, mode="cruise", axis="roll")
         d["p"], d.to_numpy(), crossid.read_ulog(ULG), crossid.read_blackbox(BFL)
+        # A dataset borrowing another's arrays, identified: every reference it takes is released.
+        m = crossid.Dataset.from_arrays(d.t, {"ua": d["ua"], "p": d["p"]}, d.metadata, "m.log")
+        crossid.identify("gyro", m, vehicle=vehicle, dry_run=True, mode="cruise", axis="roll")
         try:
             crossid.read_log("nope.log")
         except crossid.Error:

@@ -85,9 +85,9 @@ int main(int argc, char** argv) {
     for (std::size_t k = 0; k < n; ++k) {
       const double tk = static_cast<double>(k) * h, ym = x + sigma * g(rng), r = in(tk);
       const double u = Kp * (r - ym);
-      e.w.push_back(r);  // the setpoint, written as sp_p
-      e.u.push_back(u);
-      e.y.push_back(ym);
+      e.w.Mutable().push_back(r);  // the setpoint, written as sp_p
+      e.u.Mutable().push_back(u);
+      e.y.Mutable().push_back(ym);
       for (int j = 0; j < sub; ++j) {
         dist = a * dist + std::sqrt(1 - a * a) * 8.0 * g(rng);
         x += dt * ((K * u - x) / tau + dist);
@@ -119,8 +119,7 @@ int main(int argc, char** argv) {
     if (c == output) v.assign(e.y.begin(), e.y.begin() + static_cast<std::ptrdiff_t>(m));
     d.AddChannel(c, v);
   }
-  if (model == "closed-loop-roll")
-    d.AddChannel("sp_p", {e.w.begin(), e.w.begin() + static_cast<std::ptrdiff_t>(m)});
+  if (model == "closed-loop-roll") d.AddChannel("sp_p", e.w.Sub(0, m));
   WriteLogFile(d, out);
   return 0;
 }

@@ -199,10 +199,10 @@ ClosedLoopExperiment Flight(const Truth& tr, const ArduPilotRateGains& g, unsign
     const double u =
         (px4 ? StepPx4Rate(*px4, h, target, y, false, &ps).out : StepAcPid(g, h, target, y, false, &s).out) +
         d;
-    e.data.y.push_back(y);
-    e.data.u.push_back(u);
-    e.reference.push_back(r);
-    if (injected) e.injection.push_back(d);
+    e.data.y.Mutable().push_back(y);
+    e.data.u.Mutable().push_back(u);
+    e.reference.Mutable().push_back(r);
+    if (injected) e.injection.Mutable().push_back(d);
     for (int i = 0; i < sub; ++i) {
       applied.push_back(u);
       const int back = static_cast<int>(applied.size()) - 1 - delay_steps;
@@ -375,11 +375,11 @@ TEST(ClosedLoopFit, Refusals) {
   p0.kind = ProcessKind(ProcessStructure::kP0);
   EXPECT_THROW(FitClosedLoop({e}, c, p0, FitOptions{}), std::exception);
   ClosedLoopExperiment shorter = e;
-  shorter.reference.pop_back();
+  shorter.reference.Mutable().pop_back();
   EXPECT_THROW(FitClosedLoop({shorter}, c, P2D(), FitOptions{}), std::exception);
   EXPECT_THROW(FitClosedLoop({e}, ArduPilotRateLoop(g, 0.005, false), P2D(), FitOptions{}), std::exception);
   ClosedLoopExperiment gap = e;
-  gap.reference[100] = std::nan("");
+  gap.reference.Mutable()[100] = std::nan("");
   try {
     FitClosedLoop({gap}, c, P2D(), FitOptions{});
     FAIL();

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <random>
 
 #include "common/error.h"
@@ -55,6 +56,77 @@ TEST(Dataset, SliceKeepsClosedRange) {
   EXPECT_THROW(d.Slice(5.0, 6.0), Error);
 }
 
+TEST(Samples, BorrowedMemoryIsReadInPlaceAndReleasedWithTheLastReference) {
+  // An owner whose deleter counts: the memory is someone else's (a NumPy array in the module).
+  auto values = std::make_shared<std::vector<double>>(std::vector<double>{1, 2, 3, 4, 5});
+  int released = 0;
+  {
+    const std::shared_ptr<const void> owner(values.get(), [&released, values](const void*) { ++released; });
+    const Samples s = Samples::Borrow(*values, owner);
+    EXPECT_EQ(s.data(), values->data());  // no copy
+    EXPECT_TRUE(s.IsShared());
+    EXPECT_EQ(s.StorageBytes(), 5 * sizeof(double));
+    Samples sub = s.Sub(1, 3);  // a range of it: still its memory
+    EXPECT_EQ(sub.data(), values->data() + 1);
+    EXPECT_EQ(sub.size(), 3u);
+    EXPECT_EQ(sub, (std::vector<double>{2, 3, 4}));
+    EXPECT_EQ(s.Sub(4, 99).size(), 1u);  // clamped to the samples there are
+    EXPECT_TRUE(s.Sub(9, 2).empty());
+    // A write copies first: the borrowed memory never changes.
+    sub.Mutable()[0] = 20;
+    EXPECT_EQ((*values)[1], 2.0);
+    EXPECT_EQ(sub, (std::vector<double>{20, 3, 4}));
+    EXPECT_FALSE(sub.IsShared());
+    EXPECT_EQ(released, 0);
+  }
+  EXPECT_EQ(released, 1);  // once, when the last samples referring to it went
+}
+
+TEST(Samples, CopiesShareUntilOneIsWritten) {
+  Samples a(std::vector<double>{1, 2, 3});
+  EXPECT_FALSE(a.IsShared());
+  const double* before = a.data();
+  EXPECT_EQ(a.Mutable().data(), before);  // alone: written in place
+  Samples b = a;
+  EXPECT_EQ(b.data(), a.data());
+  EXPECT_TRUE(a.IsShared());
+  b.Mutable().push_back(4);  // shared: b copies, a is untouched
+  EXPECT_NE(b.data(), a.data());
+  EXPECT_EQ(a, (std::vector<double>{1, 2, 3}));
+  EXPECT_EQ(b, (std::vector<double>{1, 2, 3, 4}));
+  // A range keeps the whole vector alive and makes it shared.
+  Samples whole(std::vector<double>{5, 6, 7});
+  const Samples tail = whole.Sub(1, 2);
+  whole.Mutable()[1] = 60;
+  EXPECT_EQ(tail, (std::vector<double>{6, 7}));
+  EXPECT_EQ(whole, (std::vector<double>{5, 60, 7}));
+  // NaN equals nothing, as in a vector.
+  EXPECT_FALSE(Samples({std::nan("")}) == Samples({std::nan("")}));
+  EXPECT_EQ(Samples(), std::vector<double>{});
+}
+
+TEST(Dataset, CopiesAndCutsShareTheSamplesAndAWriteCopiesThemFirst) {
+  Dataset d = Uniform(101, 50);
+  const Dataset copy = d;
+  EXPECT_EQ(copy.Get("phi").data(), d.Get("phi").data());
+  EXPECT_EQ(copy.t().data(), d.t().data());
+  const Dataset cut = d.Slice(0.5, 1.0);
+  EXPECT_EQ(cut.Get("phi").data(), d.Get("phi").data() + 25);
+  EXPECT_EQ(cut.t().data(), d.t().data() + 25);
+  d.GetMutable("phi")[25] = -1;
+  d.mutable_t()[0] = -5;
+  EXPECT_EQ(copy.Get("phi")[25], 25.0);
+  EXPECT_EQ(cut.Get("phi")[0], 25.0);
+  EXPECT_EQ(copy.t()[0], 0.0);
+  EXPECT_EQ(d.Get("phi")[25], -1.0);
+  // Take moves a channel out without a copy.
+  Dataset e = copy;
+  const double* phi = e.Get("phi").data();
+  const Samples taken = e.Take("phi");
+  EXPECT_EQ(taken.data(), phi);
+  EXPECT_TRUE(e.Get("phi").empty());
+}
+
 TEST(Dataset, NominalRateFromMetadataOrMedian) {
   Dataset d = Uniform(50, 100);
   EXPECT_NEAR(d.NominalRate(), 100.0, 1e-9);
@@ -73,10 +145,10 @@ TEST(Dataset, MedianStepIsTheSortedMedian) {
     std::sort(dt.begin(), dt.end());
     return dt[dt.size() / 2];
   };
-  EXPECT_EQ(MedianStep({}), 0.0);
-  EXPECT_EQ(MedianStep({1.0}), 0.0);
-  EXPECT_EQ(MedianStep({0.0, 0.25}), 0.25);
-  EXPECT_EQ(MedianStep({0.0, 1.0, 3.0}), 2.0);  // steps 1, 2: the upper one
+  EXPECT_EQ(MedianStep(std::vector<double>{}), 0.0);
+  EXPECT_EQ(MedianStep(std::vector<double>{1.0}), 0.0);
+  EXPECT_EQ(MedianStep(std::vector<double>{0.0, 0.25}), 0.25);
+  EXPECT_EQ(MedianStep(std::vector<double>{0.0, 1.0, 3.0}), 2.0);  // steps 1, 2: the upper one
   for (int trial = 0; trial < 300; ++trial) {
     const std::size_t n = 2 + rng() % 5000;
     const int kind = trial % 3;  // a clock with rare jitter, two rates half and half, all distinct

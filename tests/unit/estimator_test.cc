@@ -197,7 +197,7 @@ TEST(Estimator, SeveralExperimentsWithTheirOwnOffsets) {
   const double K = -2.4967, tau = 0.046672;  // cruise pitch rate
   Experiment a = FirstOrderFlight(K, tau, 0, 50, 0.02, 11, 0.05);
   Experiment b = FirstOrderFlight(K, tau, 0, 50, 0.02, 12, -0.03);
-  for (auto& y : b.y) y += 0.4;  // a gyro bias in the second flight only
+  for (auto& y : b.y.Mutable()) y += 0.4;  // a gyro bias in the second flight only
   ModelStructure s;
   const FitResult one = FitProcessModel({a}, s, {});
   const FitResult both = FitProcessModel({a, b}, s, {});
@@ -244,7 +244,7 @@ TEST(Estimator, YawReactiveTorqueWithARotorImbalance) {
   for (std::uint64_t seed : {1u, 2u, 3u}) {
     // The imbalance makes the yaw rate drift: the offset of the input must be estimated.
     Experiment e = YawFlight(d, b, 0.01, seed);
-    for (auto& u : e.u) u -= b;  // the log records the differential without the imbalance
+    for (auto& u : e.u.Mutable()) u -= b;  // the log records the differential without the imbalance
     const FitResult r = FitProcessModel({e}, s, {});
     EXPECT_NEAR(r.Value("d"), d, 0.05 * d) << seed;
     ExpectWithin3Sigma(r, "d", d);
@@ -259,7 +259,7 @@ TEST(Estimator, FailuresAreAnswers) {
   // No excitation: a hover.
   Experiment e = FirstOrderFlight(-2.3, 0.034, 0, 50, 0.01, 5);
   Experiment hover = e;
-  for (auto& u : hover.u) u = 0.066;
+  for (auto& u : hover.u.Mutable()) u = 0.066;
   hover.input_name = "ua";
   hover.excitation = "roll";
   try {
@@ -275,7 +275,7 @@ TEST(Estimator, FailuresAreAnswers) {
   Experiment unrelated = e;
   std::mt19937_64 rng(1);
   std::normal_distribution<double> g(0, 1);
-  for (auto& y : unrelated.y) y = g(rng);
+  for (auto& y : unrelated.y.Mutable()) y = g(rng);
   FitOptions bar;
   bar.min_fit_percent = 50;
   const FitResult u = FitProcessModel({unrelated}, s, bar);
@@ -357,7 +357,7 @@ TEST(Estimator, StreamingAndDenseSolversAgree) {
     y.kind = ModelKind::kYaw;
     y.yaw = {0.05423, 9.2994, 0.095583, (0.03356 - 0.03122) / 0.05423};
     Experiment ye = YawFlight(0.013, 0.006, 0.01, 37);
-    for (auto& u : ye.u) u -= 0.006;
+    for (auto& u : ye.u.Mutable()) u -= 0.006;
     cases.push_back({"yaw", {ye}, y});
   }
   for (const Case& c : cases) {

@@ -271,8 +271,8 @@ TEST(FrequencyFit, RefusalsNameTheLog) {
   Experiment quiet = e;
   std::mt19937_64 rng(3);
   std::normal_distribution<double> g(0, 1);
-  for (double& u : quiet.u) u = g(rng) * 1e-9;
-  for (double& y : quiet.y) y = g(rng);
+  for (double& u : quiet.u.Mutable()) u = g(rng) * 1e-9;
+  for (double& y : quiet.y.Mutable()) y = g(rng);
   ModelStructure s;
   s.kind = ModelKind::kFirstOrder;
   try {

@@ -13,7 +13,7 @@
 namespace crossid {
 namespace {
 
-bool BitEqual(const std::vector<double>& a, const std::vector<double>& b) {
+bool BitEqual(std::span<const double> a, std::span<const double> b) {
   if (a.size() != b.size()) return false;
   for (std::size_t i = 0; i < a.size(); ++i) {
     if (std::isnan(a[i]) != std::isnan(b[i])) return false;

@@ -124,8 +124,8 @@ TEST(Models, GyroPlantStepEqualsTheEstimatorsDiscretisedResponse) {
   const int n = 150;
   for (int k = 0; k < n; ++k) {
     const double ua = p.ua0 + (k >= 10 ? 0.05 : 0.0);  // a step at 0.2 s
-    e.u.push_back(ua - p.ua0);
-    e.y.push_back(plant.state().eul(0));
+    e.u.Mutable().push_back(ua - p.ua0);
+    e.y.Mutable().push_back(plant.state().eul(0));
     plant.Step(GyroInputs{ua, p.ue0, p.uth0, p.ur0}, h, {0, 0, 0}, 0.001);
   }
   ModelStructure s;

@@ -72,7 +72,7 @@ TEST(Preprocess, FilterRefusesGapsUnlessResampled) {
   for (std::size_t i = 0; i < tail.size(); ++i) {
     g.mutable_t().push_back(tail.t()[i]);
     for (std::size_t c = 0; c < g.channels().size(); ++c)
-      g.mutable_channels()[c].values.push_back(tail.channels()[c].values[i]);
+      g.mutable_channels()[c].values.Mutable().push_back(tail.channels()[c].values[i]);
   }
   PreprocessOptions o;
   o.lowpass_hz = 5;
@@ -120,7 +120,7 @@ Dataset SweepFlight(std::uint64_t seed, double rate) {
   for (std::size_t i = 0; i < ua.size(); ++i) ua[i] = 0.066 + p.Get("u")[i] + g(rng);
   Dataset d("sweeps.log");
   d.metadata().Set("rate_hz", std::to_string(rate));
-  d.mutable_t() = p.t();
+  d.set_t(p.t());
   d.AddChannel("ua", ua);
   return d;
 }

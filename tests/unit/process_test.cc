@@ -206,8 +206,8 @@ Experiment GainFlight(double K, double Td, double offset, double rate, double no
   const auto n = static_cast<std::size_t>(std::floor(in.Total() * rate)) + 1;
   for (std::size_t k = 0; k < n; ++k) {
     const double t = static_cast<double>(k) * e.h;
-    e.u.push_back(in(t));
-    e.y.push_back(K * in(t - Td) + offset + g(rng));
+    e.u.Mutable().push_back(in(t));
+    e.y.Mutable().push_back(K * in(t - Td) + offset + g(rng));
   }
   e.t1 = static_cast<double>(n - 1) * e.h;
   return e;

@@ -12,6 +12,7 @@
 #include <random>
 
 #include "fit/experiments.h"
+#include "log/log_reader.h"
 #include "synthetic.h"
 
 namespace crossid {
@@ -157,11 +158,11 @@ TEST(RegimeVerdict, TheShareAndDensityBarsByHand) {
     Experiment e;
     e.source = "hand.log";
     e.h = 0.01;
-    e.u.assign(100, 0.0);
-    e.y.assign(100, 1.0);
+    e.u.Mutable().assign(100, 0.0);
+    e.y.Mutable().assign(100, 1.0);
     const double r =
         std::sqrt(c.share * static_cast<double>(100 - c.m) / (1 - c.share) / static_cast<double>(c.m));
-    for (std::size_t k = 0; k < c.m; ++k) e.y[k] = r;
+    for (std::size_t k = 0; k < c.m; ++k) e.y.Mutable()[k] = r;
     IrregularStretch st;
     st.kind = IrregularStretch::Kind::kMotorLimit;
     st.begin = 0, st.end = c.m;
@@ -183,6 +184,41 @@ TEST(RegimeVerdict, TheShareAndDensityBarsByHand) {
           << m;
     }
   }
+}
+
+// Identifying from a dataset in memory reads its samples where they are: the log read of a registered
+// dataset (the Python module's) shares its channels, the experiment's input and output are those
+// channels (a cut: a range of them), and only what is computed (a filtered channel) is new memory.
+TEST(Experiments, ADatasetInMemoryIsReadWithoutACopy) {
+  const test::SweepInput in = Sweep(20);
+  const Dataset d = FlightLog(
+      in, in, [](double) { return false; }, 20, 81);
+  const MemoryLogs registered({{"in-memory.log", &d}});
+  LogReadOptions ro;
+  ro.columns = {"ua", "p"};
+  LogReadResult r = ReadLog("in-memory.log", ro);
+  EXPECT_EQ(r.data.Get("ua").data(), d.Get("ua").data());
+  EXPECT_EQ(r.data.t().data(), d.t().data());
+  EXPECT_FALSE(r.data.Has("q"));  // only the asked-for columns, as from a file
+  const ModelSpec spec = SpecOf(IdentifiedModel::kGyroCruiseRoll);
+  const Experiment whole = MakeExperiment(std::move(r.data), spec, {});
+  EXPECT_EQ(whole.u.data(), d.Get("ua").data());
+  EXPECT_EQ(whole.y.data(), d.Get("p").data());
+  ExperimentOptions cut;
+  cut.range = std::make_pair(5.0, 15.0);
+  const Experiment part = MakeExperiment(d, spec, cut);
+  EXPECT_EQ(part.u.data(), d.Get("ua").data() + 500);  // t = 5 s at 100 Hz
+  EXPECT_EQ(part.y.size(), 1001u);
+  ExperimentOptions filtered = cut;
+  filtered.lowpass_hz = 20;
+  const Experiment f = MakeExperiment(d, spec, filtered);
+  EXPECT_NE(f.y.data(), d.Get("p").data() + 500);
+  EXPECT_FALSE(f.y.IsShared());
+  // The same fit either way: the samples are the same.
+  ModelStructure s;
+  s.kind = spec.kind;
+  const FitResult a = FitProcessModel({whole}, s, {}), b = Fit(d);
+  EXPECT_EQ(ParameterValues(a.model), ParameterValues(b.model));
 }
 
 }  // namespace

@@ -34,8 +34,8 @@ TEST(Regimes, AFullScaleBurstReachesBackAQuarterSecondAndOnHalfASecond) {
   p[1000] = 0.9 * kGyroFullScale * (1 - 1e-9);
   RegimeSignals s{};
   s.h = h;
-  s.input = &u;
-  s.rates = {&p, &q};
+  s.input = u;
+  s.rates = {p, q};
   s.rate_names = {"p", "q"};
   s.rate_full_scale = kGyroFullScale;
   const auto found = FindIrregularStretches(s);
@@ -70,8 +70,8 @@ TEST(Regimes, AMotorAtItsMaximumForThreeSamplesOrMore) {
   for (std::size_t k = 3000; k < 3100; ++k) m1[k] = 0.995;
   RegimeSignals s{};
   s.h = h;
-  s.input = &u;
-  s.motors = {&m1, &m2};
+  s.input = u;
+  s.motors = {m1, m2};
   s.motor_names = {"m1", "m2"};
   const auto found = FindIrregularStretches(s);
   ASSERT_EQ(found.size(), 2u);
@@ -93,7 +93,7 @@ TEST(Regimes, AnInputStillForTwoSecondsOrMore) {
   for (std::size_t k = 4000; k < 4150; ++k) u[k] = 0.05;  // 1.5 s: too short
   RegimeSignals s{};
   s.h = h;
-  s.input = &u;
+  s.input = u;
   s.input_name = "ua";
   const auto found = FindIrregularStretches(s);
   ASSERT_EQ(found.size(), 1u);
@@ -114,9 +114,9 @@ TEST(Regimes, AnInputStillForTwoSecondsOrMore) {
     a[k] = 0.05 + 0.005 * sd * z;
     b[k] = 0.05 + 0.02 * sd * z;
   }
-  s.input = &a;
+  s.input = a;
   EXPECT_EQ(FindIrregularStretches(s).size(), 1u);
-  s.input = &b;
+  s.input = b;
   EXPECT_TRUE(FindIrregularStretches(s).empty());
 }
 

@@ -59,9 +59,9 @@ Experiment Synthesize(const Eigen::Matrix<double, N, N>& A, const Eigen::Matrix<
   dt = e.h / sub;
   for (std::size_t k = 0; k < n; ++k) {
     const double tk = static_cast<double>(k) * e.h;
-    e.u.push_back(u(tk));
-    if (B.cols() > 1) e.w.push_back(w(tk));
-    e.y.push_back(x(0) + y_offset + g(rng));
+    e.u.Mutable().push_back(u(tk));
+    if (B.cols() > 1) e.w.Mutable().push_back(w(tk));
+    e.y.Mutable().push_back(x(0) + y_offset + g(rng));
     for (int s = 0; s < sub; ++s) {
       const auto k1 = f(t, x), k2 = f(t + dt / 2, x + dt / 2 * k1), k3 = f(t + dt / 2, x + dt / 2 * k2),
                  k4 = f(t + dt, x + dt * k3);

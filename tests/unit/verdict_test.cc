@@ -49,7 +49,7 @@ std::vector<double> Noise(std::size_t n, double rms, Colour c, std::uint64_t see
   return x;
 }
 
-double Std(const std::vector<double>& y) {
+double Std(std::span<const double> y) {
   double m = 0, s = 0;
   for (double v : y) m += v;
   m /= static_cast<double>(y.size());
@@ -117,7 +117,7 @@ std::vector<Flight> Flights() {
 Experiment WithNoise(const Experiment& clean, double fraction, Colour c, std::uint64_t seed) {
   Experiment e = clean;
   const std::vector<double> n = Noise(e.y.size(), fraction * Std(clean.y), c, seed);
-  for (std::size_t k = 0; k < e.y.size(); ++k) e.y[k] += n[k];
+  for (std::size_t k = 0; k < e.y.size(); ++k) e.y.Mutable()[k] += n[k];
   return e;
 }
 
@@ -130,7 +130,7 @@ ResidualAnalysis Judge(const Experiment& e, ModelStructure s, const ProcessModel
   o.h = e.h;
   o.time_scale_s = TimeScale(m);
   o.delay_s = DelayOf(m);
-  return AnalyseResiduals({{&e.y, &yhat, &e.u}}, o);
+  return AnalyseResiduals({{e.y, yhat, e.u}}, o);
 }
 
 // Noise from 5 % of the output's spread to 80 % (an attainable fit of about 20 %).
@@ -220,8 +220,8 @@ TEST(Verdict, CorrectedStandardDeviationsCoverTheTruth) {
   const Flight f = Flights()[0];
   const std::vector<double> truth = ParameterValues(f.truth);
   Experiment shorter = f.clean;
-  shorter.y.resize(1501);
-  shorter.u.resize(1501);
+  shorter.y.Mutable().resize(1501);
+  shorter.u.Mutable().resize(1501);
   for (Colour c : {Colour::kWhite, Colour::kLowPass}) {
     int covered = 0, covered_white = 0, total = 0;
     double ratio = 0;
@@ -315,7 +315,7 @@ TEST(Residuals, TheBlockedRegressionEqualsADirectOne) {
   o.h = 0.02;
   o.time_scale_s = 0.08;
   o.delay_s = 0.1;  // the basis from the input 3 samples back
-  const ResidualAnalysis r = AnalyseResiduals({{&y, &yhat, &u}}, o);
+  const ResidualAnalysis r = AnalyseResiduals({{y, yhat, u}}, o);
   ASSERT_GT(r.noise.order(), 0);
   // Written out: means off, prewhitened from the sample where A's memory is full, the basis.
   auto mean = [](const std::vector<double>& v) {
