@@ -51,7 +51,7 @@ class Dataset {
   std::size_t size() const { return t_.size(); }
   bool empty() const { return t_.empty(); }
   const Samples& t() const { return t_; }
-  /// The time base to change (copied first when it is shared).
+  /// The time base to change (copied first when it is shared; the reference as GetMutable's).
   std::vector<double>& mutable_t() { return t_.Mutable(); }
   /// Sets the time base; the channels must then be set to its size.
   void set_t(Samples t) { t_ = std::move(t); }
@@ -64,7 +64,8 @@ class Dataset {
   /// Values of channel `name`; throws crossid::Error "SOURCE: no channel NAME (the log has
   /// ...)" when the dataset lacks it. `name` "t" returns the time base.
   const Samples& Get(std::string_view name) const;
-  /// The channel's values to change (copied first when they are shared).
+  /// The channel's values to change (copied first when they are shared). The reference is to values
+  /// this dataset alone holds until it (or the channel) is next copied: write through it before.
   std::vector<double>& GetMutable(std::string_view name) { return Find(name).Mutable(); }
   /// Moves the channel's values out (no copy), leaving it empty: for a dataset about to be dropped.
   Samples Take(std::string_view name) { return std::move(Find(name)); }
