@@ -36,13 +36,12 @@ std::vector<double>& Samples::Mutable() {
     auto own = std::make_shared<std::vector<double>>(begin(), end());
     owned_ = std::move(own);
     keep_.reset();
-    data_ = nullptr;
-    size_ = 0;
   }
+  written_ = true;
   return *owned_;
 }
 
-bool Samples::IsShared() const { return owned_ ? owned_.use_count() > 1 : size_ > 0; }
+bool Samples::IsShared() const { return owned_ ? owned_.use_count() > 1 : static_cast<bool>(keep_); }
 
 bool Samples::operator==(const Samples& other) const {
   return std::equal(begin(), end(), other.begin(), other.end());

@@ -25,16 +25,42 @@ class Samples {
   Samples() = default;
   /// Holds `values` (implicit: a vector is a channel's values).
   Samples(std::vector<double> values)  // NOLINT(google-explicit-constructor)
-      : owned_(std::make_shared<std::vector<double>>(std::move(values))) {}
+      : owned_(std::make_shared<std::vector<double>>(std::move(values))),
+        data_(owned_->data()),
+        size_(owned_->size()) {}
+  // A copy or a move reads the values' place once; reads then cost what a vector's cost (no
+  // indirection: the fit reads its input and output a sample at a time).
+  Samples(const Samples& o) : owned_(o.owned_), keep_(o.keep_), data_(o.data()), size_(o.size()) {}
+  Samples(Samples&& o) noexcept
+      : owned_(std::move(o.owned_)), keep_(std::move(o.keep_)), data_(o.data_), size_(o.size_) {
+    if (o.written_) data_ = owned_->data(), size_ = owned_->size();
+    o.Clear();
+  }
+  Samples& operator=(const Samples& o) {
+    if (this != &o) *this = Samples(o);
+    return *this;
+  }
+  Samples& operator=(Samples&& o) noexcept {
+    if (this != &o) {
+      owned_ = std::move(o.owned_);
+      keep_ = std::move(o.keep_);
+      data_ = o.written_ ? owned_->data() : o.data_;
+      size_ = o.written_ ? owned_->size() : o.size_;
+      written_ = false;
+      o.Clear();
+    }
+    return *this;
+  }
+  ~Samples() = default;
   Samples(std::initializer_list<double> values) : Samples(std::vector<double>(values)) {}
   /// Refers to `values`, which `owner` keeps alive (its deleter runs when the last Samples referring
   /// to them is gone). The values must not change while they are referred to: they are read as they
   /// are, from any thread.
   static Samples Borrow(std::span<const double> values, std::shared_ptr<const void> owner);
 
-  std::size_t size() const { return owned_ ? owned_->size() : size_; }
+  std::size_t size() const { return written_ ? owned_->size() : size_; }
   bool empty() const { return size() == 0; }
-  const double* data() const { return owned_ ? owned_->data() : data_; }
+  const double* data() const { return written_ ? owned_->data() : data_; }
   const double* begin() const { return data(); }
   const double* end() const { return data() + size(); }
   const double& operator[](std::size_t i) const { return data()[i]; }
@@ -48,10 +74,11 @@ class Samples {
   /// The values as a vector of their own (a copy).
   std::vector<double> ToVector() const { return {begin(), end()}; }
   /// The values to change: these samples' own vector when nobody else refers to it, otherwise a copy
-  /// made now that they then hold.
+  /// made now that they then hold. The reference is to values these samples alone hold until they are
+  /// next copied: write through it before (a copy made after sees later writes and not a resize).
   std::vector<double>& Mutable();
   /// Heap bytes these samples hold: their vector's capacity, or a borrowed range's size.
-  std::size_t StorageBytes() const { return (owned_ ? owned_->capacity() : size_) * sizeof(double); }
+  std::size_t StorageBytes() const { return (owned_ ? owned_->capacity() : size()) * sizeof(double); }
   /// Whether these samples share their memory with other samples or borrow it (a write copies).
   bool IsShared() const;
 
@@ -63,12 +90,23 @@ class Samples {
   // A non-owning reference to `v` for the comparison above.
   static Samples View(const std::vector<double>& v);
 
-  // Either owned_ (the whole vector, shared by copies of these samples) or a range data_/size_ of
-  // memory that keep_ keeps alive (a borrowed array, or a range of another Samples' vector).
+  void Clear() {
+    owned_.reset();
+    keep_.reset();
+    data_ = nullptr;
+    size_ = 0;
+    written_ = false;
+  }
+
+  // Either owned_ (the whole vector, shared by copies of these samples) or memory that keep_ keeps
+  // alive (a borrowed array, or a range of another Samples' vector); data_/size_ is where the values
+  // are, except after Mutable() (written_), when the vector may have moved or grown: then it is read
+  // from owned_ until the samples are next copied or moved.
   std::shared_ptr<std::vector<double>> owned_;
   std::shared_ptr<const void> keep_;
   const double* data_ = nullptr;
   std::size_t size_ = 0;
+  bool written_ = false;
 };
 
 }  // namespace crossid

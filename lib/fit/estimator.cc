@@ -76,17 +76,18 @@ int ProcessIndex(ProcessStructure s, std::index_sequence<I...>) {
 constexpr auto kModelSequence = std::make_index_sequence<std::variant_size_v<ProcessModel>>{};
 
 void CheckExcitation(const Experiment& e, const FitOptions& o) {
+  const std::span<const double> u = e.u;
   double mean = 0;
-  for (double v : e.u) mean += v;
-  mean /= static_cast<double>(e.u.size());
+  for (double v : u) mean += v;
+  mean /= static_cast<double>(u.size());
   double sq = 0, dsq = 0;
-  for (std::size_t k = 0; k < e.u.size(); ++k) {
-    sq += (e.u[k] - mean) * (e.u[k] - mean);
-    if (k) dsq += (e.u[k] - e.u[k - 1]) * (e.u[k] - e.u[k - 1]);
+  for (std::size_t k = 0; k < u.size(); ++k) {
+    sq += (u[k] - mean) * (u[k] - mean);
+    if (k) dsq += (u[k] - u[k - 1]) * (u[k] - u[k - 1]);
   }
-  const double rms = std::sqrt(sq / static_cast<double>(e.u.size()));
+  const double rms = std::sqrt(sq / static_cast<double>(u.size()));
   // White noise of std s has first differences of std s sqrt(2): an upper bound of the noise.
-  const double noise = std::sqrt(dsq / std::max<double>(1.0, static_cast<double>(e.u.size() - 1)) / 2.0);
+  const double noise = std::sqrt(dsq / std::max<double>(1.0, static_cast<double>(u.size() - 1)) / 2.0);
   if (rms < o.min_excitation || rms < 2.0 * noise) {
     throw Error(e.source,
                 fmt::format("{}: {:.4f} RMS, below the noise: no {} excitation in {:.1f}-{:.1f} s (fly a "

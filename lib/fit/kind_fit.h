@@ -208,13 +208,14 @@ class GridStart {
         std::vector<double> p1 = p, nu(NE, 0.0);
         p1[0] = 1;
         const std::vector<double> g = SimT<Kind>(ex_[j], s_, p1.data(), delay, nu.data());
+        const std::span<const double> y = ex_[j].y;
         const int c0 = 1 + static_cast<int>(j) * per_exp_;
         for (std::size_t k = 0; k < g.size(); ++k, ++row) {
           const auto r = static_cast<Eigen::Index>(row);
           X(r, 0) = g[k] - base_[j][k];
           for (std::size_t i = 0; i < free_[j].size(); ++i) X(r, c0 + static_cast<int>(i)) = free_[j][i][k];
           if (s_.estimate_offsets) X(r, c0 + static_cast<int>(free_[j].size())) = offset_[j][k];
-          Y(r) = ex_[j].y[k] - base_[j][k];
+          Y(r) = y[k] - base_[j][k];
         }
       }
       double cost = 0;

@@ -136,7 +136,7 @@ template <ModelKind Kind>
 struct OutputError {
   using Tr = Traits<Kind>;
   static constexpr int NS = Tr::NS, NU = Tr::NU;
-  OutputError(const Experiment& e, const ModelStructure& s) : e_(e), s_(s) {}
+  OutputError(const Experiment& e, const ModelStructure& s) : e_(e), u_(e.u), w_(e.w), y_(e.y), s_(s) {}
 
   template <typename T, typename TD>
   void Simulate(const T* p, const TD* delay, const T* nu, T* out) const {
@@ -146,7 +146,7 @@ struct OutputError {
   // Streams the residual r[k] = y[k] - yhat[k] to each(k, r), storing nothing.
   template <typename T, typename TD, typename F>
   void Run(const T* p, const TD* delay, const T* nu, F&& each) const {
-    Trajectory(p, delay, nu, [&](std::size_t k, const T& yhat) { each(k, T(e_.y[k]) - yhat); });
+    Trajectory(p, delay, nu, [&](std::size_t k, const T& yhat) { each(k, T(y_[k]) - yhat); });
   }
 
   // The simulated output, sample by sample: each(k, yhat[k]). The delay may be a plain double
@@ -171,7 +171,7 @@ struct OutputError {
         return T(x0 + y0);
       }
     };
-    const std::size_t n = e_.y.size();
+    const std::size_t n = y_.size();
     // u(t_k - delay), linear between samples and held at u[0] before the first (consistent with
     // the first-order hold), the delay split once into whole samples and a fraction that carries
     // its derivative.
@@ -183,7 +183,7 @@ struct OutputError {
       Bracket(k, whole, &u0, &u1);
       v(0) = TU(u0) + frac * (u1 - u0);
       if constexpr (Tr::kInputOffset) v(0) -= uoff;
-      if constexpr (NU == 2) v(1) = TU(e_.w[k]);
+      if constexpr (NU == 2) v(1) = TU(w_[k]);
       return v;
     };
     if constexpr (NS == 1 && NU == 1) {
@@ -292,9 +292,9 @@ struct OutputError {
       }
       (*acc)(NQ) = -1;
       if constexpr (Tr::kFeedthrough) {
-        (*acc)(D) = e_.y[k] - (xk + y0 + Dv * uk);
+        (*acc)(D) = y_[k] - (xk + y0 + Dv * uk);
       } else {
-        (*acc)(D) = e_.y[k] - (xk + y0);
+        (*acc)(D) = y_[k] - (xk + y0);
       }
     };
     // The delayed input u0 + frac (u1 - u0) and its derivative with respect to the delay, for
@@ -308,7 +308,7 @@ struct OutputError {
       *du_dd = (before - u0) / e_.h;
       before = u0;
     };
-    const std::size_t n = e_.y.size();
+    const std::size_t n = y_.size();
     double uk, dk;
     input(0, &uk, &dk);
     if constexpr (NS == 1) {
@@ -381,7 +381,7 @@ struct OutputError {
   long WholeSamples(double delay) const { return static_cast<long>(std::floor(delay / e_.h)); }
   // u[i], held at u[0] before the first sample and at the last after it.
   double InputAt(long i) const {
-    return e_.u[static_cast<std::size_t>(std::clamp(i, 0L, static_cast<long>(e_.u.size()) - 1))];
+    return u_[static_cast<std::size_t>(std::clamp(i, 0L, static_cast<long>(u_.size()) - 1))];
   }
   // u[k - whole] and u[k - whole - 1]: u(t_k - delay) is u0 + frac (u1 - u0).
   void Bracket(std::size_t k, long whole, double* u0, double* u1) const {
@@ -393,11 +393,13 @@ struct OutputError {
   template <typename T>
   bool operator()(const T* p, const T* delay, const T* nu, T* r) const {
     Simulate(p, delay, nu, r);
-    for (std::size_t k = 0; k < e_.y.size(); ++k) r[k] = T(e_.y[k]) - r[k];
+    for (std::size_t k = 0; k < y_.size(); ++k) r[k] = T(y_[k]) - r[k];
     return true;
   }
 
   const Experiment& e_;
+  // The experiment's signals, read a sample at a time in the simulation's loops.
+  std::span<const double> u_, w_, y_;
   const ModelStructure& s_;
 };
 

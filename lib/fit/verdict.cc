@@ -95,16 +95,17 @@ FitNoise AnalyseFit(const std::vector<Experiment>& ex, double time_scale, double
   std::size_t total = 0;
   for (std::size_t j = 0; j < ex.size(); ++j) {
     const std::vector<double>& yhat = res->simulated[j];
-    res->fit_per_experiment.push_back(FitPercent(ex[j].y, yhat));
+    const std::span<const double> y = ex[j].y;
+    res->fit_per_experiment.push_back(FitPercent(y, yhat));
     for (std::size_t k = 0; k < yhat.size(); ++k) {
-      sq += (ex[j].y[k] - yhat[k]) * (ex[j].y[k] - yhat[k]);
-      ysum += ex[j].y[k];
+      sq += (y[k] - yhat[k]) * (y[k] - yhat[k]);
+      ysum += y[k];
     }
-    total += ex[j].y.size();
+    total += y.size();
   }
   const double ymean = ysum / static_cast<double>(total);
   for (const auto& e : ex)
-    for (double v : e.y) yy += (v - ymean) * (v - ymean);
+    for (double v : e.y.span()) yy += (v - ymean) * (v - ymean);
   res->fit_percent = yy > 0 ? 100.0 * (1.0 - std::sqrt(sq / yy)) : -std::numeric_limits<double>::infinity();
   res->rmse = std::sqrt(sq / static_cast<double>(total));
   const double dof = std::max(1.0, static_cast<double>(total) - free_params);
@@ -128,7 +129,8 @@ FitNoise AnalyseFit(const std::vector<Experiment>& ex, double time_scale, double
     std::vector<std::vector<double>> e(ex.size());
     std::vector<const std::vector<double>*> ep;
     for (std::size_t j = 0; j < ex.size(); ++j) {
-      for (std::size_t k = 0; k < ex[j].y.size(); ++k) e[j].push_back(ex[j].y[k] - res->simulated[j][k]);
+      const std::span<const double> y = ex[j].y;
+      for (std::size_t k = 0; k < y.size(); ++k) e[j].push_back(y[k] - res->simulated[j][k]);
       ep.push_back(&e[j]);
     }
     fn.noise = FitNoiseModel(ep, 5);
