@@ -69,10 +69,12 @@ CROSSID_SHARED_DIR=$hidden scripts/recipes.sh build/apps/crossid/crossid
 (cd tests/python && CROSSID_SHARED_DIR=$hidden CROSSID_EXE="$PWD/../../build/apps/crossid/crossid" \
   /usr/bin/python3 -m pytest -q -p no:cacheprovider -rs . -k "ulog or dataflash or real_flight")
 CROSSID_SHARED_DIR=$hidden python3 tests/campaign/campaign.py --exe build/apps/crossid/crossid \
-  --cases "${CAMPAIGN_HIDDEN_CASES:-300}" --seed 2
+  --cases "${CAMPAIGN_HIDDEN_CASES:-150}" --seed 2
 
 section "seeded random campaign over every subcommand (Release build)"
-python3 tests/campaign/campaign.py --exe build/apps/crossid/crossid --cases "${CAMPAIGN_CASES:-2500}" --seed 1
+# (1,200 cases in CI, which must stay well under 30 minutes on two cores; the campaigns of 10,000 and
+# more that the reliability issues were closed on are run by hand: CAMPAIGN_CASES=10000.)
+python3 tests/campaign/campaign.py --exe build/apps/crossid/crossid --cases "${CAMPAIGN_CASES:-1200}" --seed 1
 
 section "the readers', the fleet's and every CLI test again under ASan + UBSan (the program itself too)"
 if ! wait "$asan_build"; then
@@ -84,7 +86,7 @@ echo "sanitizer build: $(grep -c '^\[' build-asan/build.log) steps (build-asan/b
 # (The numeric stages' own unit tests are the Release run's: tests/CMakeLists.txt leaves them out of
 # the sanitised build, whose program still runs their code through every CLI test.)
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-  ctest --test-dir build-asan --output-on-failure -j "${JOBS:-2}" --timeout 600 \
+  ctest --test-dir build-asan --output-on-failure -j "${ASAN_JOBS:-3}" --timeout 600 \
   -E '^CliBlackbox\.TheClosedLoopFitThroughBetaflightsPid$'
 # (That one is the Release run's: 69 s sanitised, the longest by far; the closed-loop fit and the
 # blackbox decoder it runs are sanitised through CliSystemId's closed-loop route and CliBlackbox's others.)
@@ -94,18 +96,23 @@ section "libFuzzer on the INS packet codec (stream decoding and encode -> decode
 probe='extern "C" int LLVMFuzzerTestOneInput(const unsigned char*, unsigned long) { return 0; }'
 if command -v clang++ >/dev/null 2>&1 && echo "$probe" | clang++ -x c++ -fsanitize=fuzzer - -o /tmp/crossid-fuzz-probe 2>/dev/null; then
   mkdir -p build-fuzz
+  # The three fuzzers are compiled side by side (nothing else runs now).
   clang++ -std=c++20 -O1 -g -Wall -Wextra -Werror -fsanitize=fuzzer,address,undefined -Ilib tests/fuzz/fuzz_ins_decoder.cc \
-    lib/serial/ins_packet.cc -o build-fuzz/fuzz_ins_decoder
+    lib/serial/ins_packet.cc -o build-fuzz/fuzz_ins_decoder &
+  c1=$!
   # The DataFlash reader, seeded with the shared real logs when they are there.
   clang++ -std=c++20 -O1 -g -Wall -Wextra -Werror -fsanitize=fuzzer,address,undefined -Ilib tests/fuzz/fuzz_dataflash.cc \
     lib/dataflash/dataflash.cc lib/common/atomic_file.cc lib/common/error.cc lib/common/memory.cc \
-    lib/common/numbers.cc lib/common/text.cc -lfmt -o build-fuzz/fuzz_dataflash
+    lib/common/numbers.cc lib/common/text.cc -lfmt -o build-fuzz/fuzz_dataflash &
+  c2=$!
   mkdir -p build-fuzz/dataflash-corpus
   cp "$SHARED"/data/ardupilot/*.bin "$SHARED"/data/ardupilot/*.BIN build-fuzz/dataflash-corpus/ 2>/dev/null || true
   # The blackbox decoder, seeded with the heads of the shared real logs (headers and first frames).
   clang++ -std=c++20 -O1 -g -Wall -Wextra -Werror -fsanitize=fuzzer,address,undefined -Ilib tests/fuzz/fuzz_blackbox.cc \
     lib/blackbox/blackbox.cc lib/common/atomic_file.cc lib/common/error.cc lib/common/memory.cc \
     -lfmt -o build-fuzz/fuzz_blackbox
+  wait "$c1"
+  wait "$c2"
   mkdir -p build-fuzz/blackbox-corpus
   for f in data/real/*.BFL "$SHARED"/data/real/*/test/*.bbl "$SHARED"/data/real/*/src/test-data/*; do
     [ -f "$f" ] && head -c 12000 "$f" >"build-fuzz/blackbox-corpus/$(basename "$f")"

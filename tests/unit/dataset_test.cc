@@ -105,6 +105,28 @@ TEST(Samples, CopiesShareUntilOneIsWritten) {
   EXPECT_EQ(Samples(), std::vector<double>{});
 }
 
+TEST(Samples, GrownThroughMutableTheyAreReadWhereTheVectorNowIsAndMovedOrCopiedSo) {
+  Samples s;
+  for (int i = 0; i < 1000; ++i) s.Mutable().push_back(i);  // the vector moves as it grows
+  EXPECT_EQ(s.size(), 1000u);
+  EXPECT_EQ(s.back(), 999.0);
+  Samples moved = std::move(s);
+  EXPECT_EQ(moved.size(), 1000u);
+  EXPECT_EQ(moved[500], 500.0);
+  EXPECT_TRUE(s.empty());  // NOLINT(bugprone-use-after-move): a moved-from Samples is empty
+  const Samples copy = moved;
+  EXPECT_EQ(copy.data(), moved.data());
+  moved.Mutable().resize(3);  // shared: copied first, the copy keeps its 1000
+  EXPECT_EQ(moved.size(), 3u);
+  EXPECT_EQ(copy.size(), 1000u);
+  EXPECT_EQ(copy[999], 999.0);
+  Samples assigned;
+  assigned = copy;
+  EXPECT_EQ(assigned.data(), copy.data());
+  assigned = std::move(moved);
+  EXPECT_EQ(assigned, (std::vector<double>{0, 1, 2}));
+}
+
 TEST(Dataset, CopiesAndCutsShareTheSamplesAndAWriteCopiesThemFirst) {
   Dataset d = Uniform(101, 50);
   const Dataset copy = d;
