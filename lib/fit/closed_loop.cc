@@ -103,10 +103,12 @@ void RunLoop(const ClosedLoopExperiment& e, const LinearLoopController& c, const
   const std::size_t ring = static_cast<std::size_t>(whole) + 2;
   std::vector<T> hist(ring, T(e.data.u[0]));
   const std::size_t n = e.data.y.size();
+  // The record's signals as spans, read a sample at a time below.
+  const std::span<const double> reference = e.reference, injection = e.injection;
   std::size_t loop = 0;
   for (std::size_t k = 0; k < n; ++k) {
-    const double r0 = e.reference[k], r1 = k + 1 < n ? e.reference[k + 1] : r0;
-    const double inj = e.injection.empty() ? 0.0 : e.injection[k];
+    const double r0 = reference[k], r1 = k + 1 < n ? reference[k + 1] : r0;
+    const double inj = injection.empty() ? 0.0 : injection[k];
     for (int s = 0; s < sub; ++s, ++loop) {
       const T yhat = x(0);
       const T r(r0 + (r1 - r0) * s / sub);
@@ -209,8 +211,7 @@ class ClosedLoopProblem : public NormalEquationProblem {
       };
       Filter fy{cy, rows(cy)}, fu{cu, rows(cu)};
       const bool colour_y = Bz && cy.used, colour_u = Bz && cu.used;
-      const Samples& y = ex_[j].data.y;
-      const Samples& ul = ex_[j].data.u;
+      const std::span<const double> y = ex_[j].data.y, ul = ex_[j].data.u;
       RunLoop<S>(ex_[j], Of(j), m, v[NP], v.data() + NP + 1,
                  [&](std::size_t k, const Jet& yhat, const Jet& u) {
                    const Jet r = wy_ * (yhat - y[k]);
@@ -283,8 +284,7 @@ class ClosedLoopProblem : public NormalEquationProblem {
       Whiten wy = whiten(ar_y), wu = whiten(ar_u);
       const std::size_t ring = static_cast<std::size_t>(lags) + 1;
       std::vector<Row> recent(ring, Row::Zero());
-      const Samples& y = ex_[j].data.y;
-      const Samples& ul = ex_[j].data.u;
+      const std::span<const double> y = ex_[j].data.y, ul = ex_[j].data.u;
       RunLoop<S>(
           ex_[j], Of(j), m, v[NP], v.data() + NP + 1, [&](std::size_t k, const Jet& yhat, const Jet& u) {
             const Row g = wy.Next(wy_ * (yhat - y[k])) + wu.Next(wu_ * (u - ul[k]));
@@ -310,8 +310,7 @@ class ClosedLoopProblem : public NormalEquationProblem {
     double cost = 0;
     for (std::size_t j = 0; j < ex_.size(); ++j) {
       const double* nu = x.data() + NP + 1 + static_cast<int>(j) * ne_;
-      const Samples& y = ex_[j].data.y;
-      const Samples& ul = ex_[j].data.u;
+      const std::span<const double> y = ex_[j].data.y, ul = ex_[j].data.u;
       RunLoop<S>(ex_[j], Of(j), m, x(NP), nu, [&](std::size_t k, double yhat, double u) {
         cost += 0.5 * wy_ * wy_ * (yhat - y[k]) * (yhat - y[k]) + 0.5 * wu_ * wu_ * (u - ul[k]) * (u - ul[k]);
       });
@@ -378,7 +377,7 @@ constexpr int kScoreLags = 40;
 // Samples [begin, begin + n) of a record, as a record of its own (its initial states its own).
 ClosedLoopExperiment Window(const ClosedLoopExperiment& e, std::size_t begin, std::size_t n) {
   ClosedLoopExperiment w;
-  const auto cut = [&](const Samples& v) { return v.empty() ? v : v.Sub(begin, n); };
+  const auto cut = [&](const Samples& v) { return v.Sub(begin, n); };  // (an empty one stays empty)
   w.data.source = e.data.source;
   w.data.h = e.data.h;
   w.data.t0 = e.data.t0 + static_cast<double>(begin) * e.data.h;
